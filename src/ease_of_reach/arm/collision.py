@@ -1,0 +1,160 @@
+"""Collision checking of the JACO2 against itself and a table-top scene (pinocchio + coal).
+
+One :class:`CollisionChecker` serves one scene and any number of arm base positions: the environment
+objects (table top, target cup, obstacles) are attached to the universe and their ``base_T_obj``
+placements are rewritten when the base moves (:meth:`CollisionChecker.set_base`).
+
+Choices, each for a reason:
+
+* Links are convex hulls of the real meshes: a hull contains its mesh, so the check is never less
+  conservative than the meshes, and GJK on convex shapes is fast.
+* Adjacent links (and geometries on the same joint) are not checked against each other: their meshes
+  touch by construction. Neither is the base link against the table top it is bolted to.
+* Every environment object is inflated by ``padding`` (default 1 cm). This is a safety margin for a real
+  wheelchair, and it makes motions validated at a finite joint step also collision-free between the
+  checks (a 0.01 rad step moves no point of the arm by more than about 1.4 cm).
+* The table top is a 10 m x 10 m x 1 m box whose upper face is the table plane: the paper's infinite
+  table, seen by the arm.
+
+Lengths are metres, angles radians.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+from .model import ArmModel
+
+#: Half-extent of the table-top slab (m): "infinite" for a 1 m-reach arm.
+TABLE_HALF_EXTENT = 5.0
+TABLE_THICKNESS = 1.0
+
+
+@dataclass(frozen=True)
+class EnvObject:
+    """A static environment body: coal geometry and its pose in the world frame."""
+
+    name: str
+    kind: str  # "table" | "target" | "obstacle"
+    geometry: coal.CollisionGeometry
+    world_T_obj: pin.SE3
+
+
+def _yaw_se3(x: float, y: float, z: float, yaw: float = 0.0) -> pin.SE3:
+    c, s = np.cos(yaw), np.sin(yaw)
+    R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    return pin.SE3(R, np.array([x, y, z], dtype=float))
+
+
+def env_objects(scene, padding: float = 0.01) -> list[EnvObject]:
+    """The table plane, the target cup and the obstacles of ``scene`` (world frame), inflated by ``padding`` m."""
+    h = scene.table.height
+    tx, ty = scene.target.position
+    objs = [
+        EnvObject(
+            "table", "table",
+            coal.Box(2 * TABLE_HALF_EXTENT, 2 * TABLE_HALF_EXTENT, TABLE_THICKNESS),
+            _yaw_se3(tx, ty, h - TABLE_THICKNESS / 2 + padding),
+        )
+    ]
+    t = scene.target
+    objs.append(
+        EnvObject(
+            "target", "target",
+            coal.Cylinder(t.radius + padding, t.height + 2 * padding),
+            _yaw_se3(tx, ty, h + t.height / 2),
+        )
+    )
+    for i, o in enumerate(scene.obstacles):
+        if o.shape == "box":
+            sx, sy, sz = o.size
+            geom = coal.Box(sx + 2 * padding, sy + 2 * padding, sz + 2 * padding)
+            pose = _yaw_se3(o.position[0], o.position[1], h + sz / 2, o.yaw)
+        else:
+            geom = coal.Cylinder(o.radius + padding, o.height + 2 * padding)
+            pose = _yaw_se3(o.position[0], o.position[1], h + o.height / 2)
+        objs.append(EnvObject(f"obstacle_{i}", "obstacle", geom, pose))
+    return objs
+
+
+class CollisionChecker:
+    """Is a configuration of the arm, based at ``p_world``, free of self- and scene collisions?"""
+
+    def __init__(self, arm: ArmModel, objects: list[EnvObject]):
+        self.arm = arm
+        self.model = arm.model
+        self.data = arm.model.createData()
+        gm = arm.collision_model.copy()
+        n_arm = gm.ngeoms
+        arm_joint = [gm.geometryObjects[i].parentJoint for i in range(n_arm)]
+        self.objects = list(objects)
+        self._env_ids = []
+        for obj in self.objects:
+            go = pin.GeometryObject(obj.name, 0, 0, obj.world_T_obj, obj.geometry)
+            self._env_ids.append(gm.addGeometryObject(go))
+        # Index pairs only (never hold pair objects from gm.collisionPairs while editing the list).
+        pairs = []
+        for i in range(n_arm):
+            for j in range(i + 1, n_arm):
+                if abs(arm_joint[i] - arm_joint[j]) > 1:
+                    pairs.append((i, j))
+        self._target_pairs = []
+        for obj, k in zip(self.objects, self._env_ids):
+            for i in range(n_arm):
+                if obj.kind == "table" and arm_joint[i] == 0:
+                    continue  # the base link stands on the table top
+                if obj.kind == "target":
+                    self._target_pairs.append(len(pairs))
+                pairs.append((i, k))
+        gm.removeAllCollisionPairs()
+        for i, j in pairs:
+            gm.addCollisionPair(pin.CollisionPair(i, j))
+        self.geom_model = gm
+        self.pairs = pairs
+        self.n_self_pairs = sum(1 for i, j in pairs if j < n_arm)
+        # GeometryData only now, after the pair list is final (an earlier one segfaults).
+        self.geom_data = pin.GeometryData(gm)
+        self.geom_data_no_target = pin.GeometryData(gm)
+        for p in self._target_pairs:
+            self.geom_data_no_target.deactivateCollisionPair(p)
+        # Broad phase (AABB culling, then GJK on the surviving registered pairs): ~5x faster than
+        # checking every pair. It reads the object placements at each call, so set_base needs no update.
+        self._manager = pin.BroadPhaseManager_NaiveCollisionManager(self.model, gm, self.geom_data)
+        self._manager_no_target = pin.BroadPhaseManager_NaiveCollisionManager(self.model, gm, self.geom_data_no_target)
+        self.world_T_base = pin.SE3.Identity()
+        self.set_base(np.zeros(3))
+
+    def set_base(self, p_world: np.ndarray) -> None:
+        """Put the arm base at world position ``p_world`` (m); the base frame has the world's axes."""
+        self.world_T_base = pin.SE3(np.eye(3), np.asarray(p_world, dtype=float))
+        base_T_world = self.world_T_base.inverse()
+        for obj, k in zip(self.objects, self._env_ids):
+            self.geom_model.geometryObjects[k].placement = base_T_world * obj.world_T_obj
+
+    def in_collision(self, q: np.ndarray, ignore_target: bool = False) -> bool:
+        """True if ``q`` (radians) collides; ``ignore_target`` lets the hand touch the cup (the approach)."""
+        manager = self._manager_no_target if ignore_target else self._manager
+        return bool(pin.computeCollisions(self.model, self.data, manager, np.asarray(q, dtype=float), True))
+
+    def in_collision_pairwise(self, q: np.ndarray, ignore_target: bool = False) -> bool:
+        """The same test, every registered pair checked in turn (no broad phase): the reference."""
+        gd = self.geom_data_no_target if ignore_target else self.geom_data
+        return bool(pin.computeCollisions(self.model, self.data, self.geom_model, gd, np.asarray(q, dtype=float), True))
+
+    def is_valid(self, q: np.ndarray) -> bool:
+        """Collision-free (the planner's validity checker)."""
+        return not self.in_collision(q)
+
+    def colliding_pairs(self, q: np.ndarray) -> list[tuple[str, str]]:
+        """Names of every colliding pair at ``q`` (diagnostics)."""
+        gd = self.geom_data
+        pin.computeCollisions(self.model, self.data, self.geom_model, gd, np.asarray(q, dtype=float), False)
+        out = []
+        for k, (i, j) in enumerate(self.pairs):
+            if gd.collisionResults[k].isCollision():
+                out.append((self.geom_model.geometryObjects[i].name, self.geom_model.geometryObjects[j].name))
+        return out

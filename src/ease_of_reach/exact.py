@@ -1,0 +1,553 @@
+"""Brute-force CDGT and ERS_act over a grid of arm base positions (the paper's ground truth).
+
+For a base position p and each of the 17 approach directions (:mod:`ease_of_reach.grasps`), the
+direction counts toward CDGT(p) when, for some IK branch:
+
+1. the pre-grasp pose has an IK solution within the joint limits (else ``unreachable``);
+2. that configuration collides with nothing, the cup included (else ``in_collision``);
+3. the straight approach from pre-grasp to grasp (IK every ``approach_step`` m, same branch) collides
+   with nothing but the cup (else ``approach_blocked``);
+4. RRT-Connect (OMPL) connects the home configuration to the pre-grasp configuration within the
+   planning budget (else ``no_path``).
+
+A direction is counted once however many branches succeed: "distinct" grasps are the paper's
+approach directions π/4 apart, not IK branches. Branches are tried nearest-to-home first; at most
+``max_plan_attempts`` of them are planned for, because a failed query costs its whole budget.
+
+Speed, without changing the answer:
+
+* IK is closed-form and batched over all directions and approach steps of a cell.
+* Before calling RRT-Connect the straight joint-space segment home → pre-grasp is checked; when it is
+  free it is the path (RRT-Connect's first connection attempt would return the same segment's
+  endpoints).
+* The paper's Eq. 1 (obstacles only remove grasps): the empty scene's map, with every ``ok`` record's
+  configuration and path, is computed once per arm/grid/settings and cached. In a scene with obstacles
+  a direction that failed in the empty scene fails again, and one whose cached pre-grasp, approach and
+  path stay collision-free among the obstacles is ``ok`` with that path, with no new planning. Only the
+  remaining (cell, direction) pairs are evaluated from scratch.
+
+Determinism: every (cell, direction, attempt) seeds OMPL from ``(seed, ix, iy, k, attempt)``, so the
+map does not depend on the number of workers or the order of evaluation.
+
+Lengths are metres, angles radians.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from dataclasses import asdict, dataclass, field
+from typing import Iterable
+
+import numpy as np
+
+from .arm.collision import CollisionChecker, env_objects
+from .arm.ik import AnalyticIK
+from .arm.model import HOME_Q, ArmModel, load_arm
+from .grasps import N_DIRECTIONS, approach_directions, grasp_poses
+from .planning import Planner, PlannerOptions
+
+#: Status of one (cell, direction), as written to ``grasps.jsonl``.
+STATUSES = ("ok", "unreachable", "in_collision", "approach_blocked", "no_path")
+OK, UNREACHABLE, IN_COLLISION, APPROACH_BLOCKED, NO_PATH = range(5)
+#: Bump when the engine's answer for the same inputs changes: it invalidates cached empty maps.
+ENGINE_VERSION = 1
+
+
+@dataclass(frozen=True)
+class ExactOptions:
+    """Settings of the exact engine; every length in metres, every angle in radians."""
+
+    standoff: float = 0.10  # m, pre-grasp distance back along the approach direction
+    approach_step: float = 0.01  # m, spacing of the IK/collision checks along the straight approach
+    padding: float = 0.01  # m, safety margin added to every environment object
+    max_approach_joint_step: float = 0.25  # rad, largest joint jump between approach steps (else a branch switch)
+    home_ee_xyz: tuple[float, float, float] = (0.30, 0.0, 0.42)  # m, home EE position, base frame turned toward the cup
+    planning_time: float = 1.0  # s, RRT-Connect budget of one query
+    max_joint_step: float = 0.01  # rad, joint-space distance between two validity checks along a motion
+    max_plan_attempts: int = 2  # IK branches planned for per direction
+    straight_line_first: bool = True  # try the straight joint-space segment before RRT-Connect
+
+    def planner(self) -> PlannerOptions:
+        """The OMPL settings these options imply."""
+        return PlannerOptions(planning_time=self.planning_time, max_joint_step=self.max_joint_step)
+
+    def to_dict(self) -> dict:
+        """Plain JSON-able dict."""
+        d = asdict(self)
+        d["home_ee_xyz"] = list(self.home_ee_xyz)
+        return d
+
+
+@dataclass
+class GraspRecord:
+    """The outcome of one (cell, direction): status, pre-grasp configuration and path (``ok`` only)."""
+
+    ix: int
+    iy: int
+    direction: int
+    status: int
+    q: np.ndarray | None = None
+    path: np.ndarray | None = None
+
+    def to_json(self, base_world: Iterable[float]) -> dict:
+        """The ``grasps.jsonl`` line."""
+        out = {
+            "ix": self.ix,
+            "iy": self.iy,
+            "base_world": [round(float(v), 6) for v in base_world],
+            "direction": self.direction,
+            "status": STATUSES[self.status],
+        }
+        if self.status == OK:
+            out["q"] = [float(v) for v in self.q]
+            out["path"] = [[float(v) for v in row] for row in self.path]
+        return out
+
+
+def task_seed(seed: int, ix: int, iy: int, k: int, attempt: int) -> int:
+    """Seed of one planning query, independent of worker count and evaluation order."""
+    ss = np.random.SeedSequence([int(seed) & 0xFFFFFFFF, ix, iy, k, attempt])
+    return int(ss.generate_state(1)[0])
+
+
+def _rz(yaw: float) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+class CellEvaluator:
+    """Evaluates the 17 directions at any base position of one scene (one per worker process)."""
+
+    def __init__(self, scene, options: ExactOptions = ExactOptions(), arm: ArmModel | None = None):
+        self.scene = scene
+        self.options = options
+        self.arm = arm if arm is not None else load_arm()
+        self.ik = AnalyticIK(self.arm.model, self.arm.ee_frame_id)
+        self.checker = CollisionChecker(self.arm, env_objects(scene, options.padding))
+        self.planner = Planner(self.checker.is_valid, self.arm.lower, self.arm.upper, options.planner())
+        t = scene.target
+        self.p_grasp_world = np.array([t.position[0], t.position[1], scene.table.height + t.height / 2])
+        n_steps = max(1, int(np.ceil(options.standoff / options.approach_step)))
+        self.approach_offsets = np.linspace(options.standoff, 0.0, n_steps + 1)
+
+    # -- geometry ------------------------------------------------------------------------------------
+    def base_world(self, x: float, y: float) -> np.ndarray:
+        """World position (m) of the arm base at grid cell centre (x, y)."""
+        return np.array([x, y, self.scene.base_height])
+
+    def bearing_to_base(self, p_base_world: np.ndarray) -> float:
+        """Azimuth (rad) of the base seen from the cup."""
+        d = p_base_world[:2] - self.p_grasp_world[:2]
+        return float(np.arctan2(d[1], d[0]))
+
+    def home(self, p_base_world: np.ndarray) -> np.ndarray | None:
+        """The home configuration at this base: upper arm up, forearm toward the cup, hand pointing down.
+
+        Defined by its EE pose in the base frame turned toward the cup, so that the map is invariant
+        under rotations about the cup; the IK branch with the upper arm nearest vertical that is
+        collision-free. None if every branch collides (e.g. an obstacle on the base).
+        """
+        d = self.p_grasp_world[:2] - p_base_world[:2]
+        yaw = float(np.arctan2(d[1], d[0]))
+        Rz = _rz(yaw)
+        T = np.eye(4)
+        R_down = np.column_stack([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])
+        T[:3, :3] = Rz @ R_down
+        T[:3, 3] = Rz @ np.asarray(self.options.home_ee_xyz)
+        sol = self.ik.solve(T, q_ref=HOME_Q)
+        order = np.argsort(np.abs(sol.q[0, :, 1] - np.pi) + 0.01 * np.abs(sol.q[0, :, 2] - HOME_Q[2]))
+        for b in order:
+            if sol.ok[0, b] and not self.checker.in_collision(sol.q[0, b]):
+                return sol.q[0, b].copy()
+        return None
+
+    # -- the four checks -------------------------------------------------------------------------------
+    def approach_configs(self, sol_q: np.ndarray, sol_ok: np.ndarray, k: int, b: int) -> np.ndarray | None:
+        """Configurations along the approach of direction k, following branch b (None if it breaks)."""
+        q_prev = sol_q[k, 0, b]
+        out = [q_prev]
+        for s in range(1, sol_q.shape[1]):
+            cand = sol_ok[k, s]
+            if not cand.any():
+                return None
+            dist = np.where(cand, np.linalg.norm(sol_q[k, s] - q_prev, axis=-1), np.inf)
+            j = int(np.argmin(dist))
+            if dist[j] > self.options.max_approach_joint_step:
+                return None
+            q_prev = sol_q[k, s, j]
+            out.append(q_prev)
+        return np.array(out)
+
+    def approach_free(self, configs: np.ndarray) -> bool:
+        """The straight approach (all but the pre-grasp itself) touches nothing but the cup."""
+        return not any(self.checker.in_collision(q, ignore_target=True) for q in configs[1:])
+
+    def segment_free(self, a: np.ndarray, b: np.ndarray) -> bool:
+        """The straight joint-space segment a → b is collision-free at ``max_joint_step`` resolution."""
+        n = max(1, int(np.ceil(np.linalg.norm(b - a) / self.options.max_joint_step)))
+        for t in np.linspace(0.0, 1.0, n + 1)[1:-1]:
+            if self.checker.in_collision(a + t * (b - a)):
+                return False
+        return True
+
+    def path_free(self, path: np.ndarray) -> bool:
+        """Every waypoint and every segment of ``path`` is collision-free."""
+        for q in path:
+            if self.checker.in_collision(q):
+                return False
+        return all(self.segment_free(path[i], path[i + 1]) for i in range(len(path) - 1))
+
+    def solve_cell(self, p_base_world: np.ndarray):
+        """IK of the pre-grasp and every approach step of all 17 directions: (q, ok) arrays."""
+        T_world = grasp_poses(self.p_grasp_world, self.bearing_to_base(p_base_world), self.options.standoff,
+                              self.approach_offsets)
+        T_base = T_world.copy()
+        T_base[..., :3, 3] -= p_base_world
+        sol = self.ik.solve(T_base.reshape(-1, 4, 4), q_ref=HOME_Q)
+        shape = (N_DIRECTIONS, len(self.approach_offsets))
+        return sol.q.reshape(*shape, -1, 6), sol.ok.reshape(*shape, -1)
+
+    def evaluate(self, ix: int, iy: int, p_base_world: np.ndarray, seed: int,
+                 directions: Iterable[int] | None = None, home: np.ndarray | None = None) -> list[GraspRecord]:
+        """Evaluate ``directions`` (default all 17) from scratch at this base."""
+        self.checker.set_base(p_base_world)
+        ks = list(range(N_DIRECTIONS)) if directions is None else list(directions)
+        home = self.home(p_base_world) if home is None else home
+        sol_q, sol_ok = self.solve_cell(p_base_world)
+        records = []
+        for k in ks:
+            records.append(self._evaluate_direction(ix, iy, k, sol_q, sol_ok, home, seed))
+        return records
+
+    def _evaluate_direction(self, ix, iy, k, sol_q, sol_ok, home, seed) -> GraspRecord:
+        branches = np.nonzero(sol_ok[k, 0])[0]
+        if len(branches) == 0:
+            return GraspRecord(ix, iy, k, UNREACHABLE)
+        ref = home if home is not None else HOME_Q
+        branches = sorted(branches, key=lambda b: float(np.linalg.norm(sol_q[k, 0, b] - ref)))
+        status = IN_COLLISION
+        attempts = 0
+        for b in branches:
+            q_pre = sol_q[k, 0, b]
+            if self.checker.in_collision(q_pre):
+                continue
+            status = max(status, APPROACH_BLOCKED)
+            configs = self.approach_configs(sol_q, sol_ok, k, b)
+            if configs is None or not self.approach_free(configs):
+                continue
+            status = NO_PATH
+            if home is None or attempts >= self.options.max_plan_attempts:
+                continue
+            if self.options.straight_line_first and self.segment_free(home, q_pre):
+                return GraspRecord(ix, iy, k, OK, q_pre.copy(), np.array([home, q_pre]))
+            path = self.planner.plan(home, q_pre, seed=task_seed(seed, ix, iy, k, attempts))
+            attempts += 1
+            if path is not None:
+                return GraspRecord(ix, iy, k, OK, q_pre.copy(), path)
+        return GraspRecord(ix, iy, k, status)
+
+    def recheck(self, ix: int, iy: int, p_base_world: np.ndarray, cached: list[GraspRecord], seed: int,
+                home: np.ndarray | None = None) -> list[GraspRecord]:
+        """Evaluate a cell given its empty-scene records (Eq. 1): failures stay, surviving paths are reused."""
+        self.checker.set_base(p_base_world)
+        home_here = self.home(p_base_world)
+        out: list[GraspRecord | None] = [None] * len(cached)
+        redo = []
+        sol = None
+        for i, rec in enumerate(cached):
+            if rec.status != OK:
+                out[i] = GraspRecord(ix, iy, rec.direction, rec.status)
+                continue
+            if home_here is None:
+                out[i] = GraspRecord(ix, iy, rec.direction, NO_PATH)
+                continue
+            if sol is None:
+                sol = self.solve_cell(p_base_world)
+            keep = (
+                np.allclose(rec.path[0], home_here)
+                and not self.checker.in_collision(rec.q)
+                and self._cached_approach_free(sol, rec)
+                and self.path_free(rec.path)
+            )
+            if keep:
+                out[i] = GraspRecord(ix, iy, rec.direction, OK, rec.q, rec.path)
+            else:
+                redo.append(i)
+        if redo:
+            fresh = self.evaluate(ix, iy, p_base_world, seed, [cached[i].direction for i in redo], home=home_here)
+            for i, rec in zip(redo, fresh):
+                out[i] = rec
+        return out  # type: ignore[return-value]
+
+    def _cached_approach_free(self, sol, rec: GraspRecord) -> bool:
+        sol_q, sol_ok = sol
+        k = rec.direction
+        dist = np.where(sol_ok[k, 0], np.linalg.norm(sol_q[k, 0] - rec.q, axis=-1), np.inf)
+        b = int(np.argmin(dist))
+        if dist[b] > 1e-6:
+            return False
+        configs = self.approach_configs(sol_q, sol_ok, k, b)
+        return configs is not None and self.approach_free(configs)
+
+    def close(self) -> None:
+        """Release OMPL objects."""
+        self.planner.close()
+
+
+# ---------------------------------------------------------------------------------------------------
+# The map: every cell, in parallel, with the empty-scene cache.
+# ---------------------------------------------------------------------------------------------------
+
+def reach_bound(ik: AnalyticIK, standoff: float) -> float:
+    """An upper bound (m) on the distance from the shoulder point to a reachable grasp point."""
+    w3, r3 = ik.axes[2], ik.points[2]
+    u = ik.p_wrist0 - r3
+    v = ik.p_shoulder - r3
+    arm = np.linalg.norm(u - (u @ w3) * w3) + np.linalg.norm(v - (v @ w3) * w3) + abs((u - v) @ w3)
+    return float(arm + np.linalg.norm(ik.wrist_in_ee) + standoff + 1e-3)
+
+
+@dataclass
+class ExactResult:
+    """An exact map, its per-(cell, direction) records and where its empty-scene reference came from."""
+
+    map: "ErsMap"
+    records: list[GraspRecord]
+    empty_cdgt: np.ndarray
+    empty_from_cache: bool
+    base_z: float
+
+    def grasps_jsonl(self) -> str:
+        """The ``grasps.jsonl`` text: one line per evaluated (cell, direction)."""
+        x, y = self.map.x, self.map.y
+        lines = [json.dumps(r.to_json((x[r.ix], y[r.iy], self.base_z)), separators=(",", ":")) for r in self.records]
+        return "\n".join(lines) + ("\n" if lines else "")
+
+
+_WORKER: dict = {}
+
+
+def _worker_init(scene_dict: dict, options_dict: dict) -> None:
+    from .planning import set_ompl_log_level
+    from .scene import scene_from_dict
+
+    set_ompl_log_level("none")
+    opts = dict(options_dict)
+    opts["home_ee_xyz"] = tuple(opts["home_ee_xyz"])
+    _WORKER["ev"] = CellEvaluator(scene_from_dict(scene_dict), ExactOptions(**opts))
+
+
+def _worker_cell(task):
+    ix, iy, x, y, seed, cached = task
+    ev: CellEvaluator = _WORKER["ev"]
+    p = ev.base_world(x, y)
+    if cached is None:
+        recs = ev.evaluate(ix, iy, p, seed)
+    else:
+        recs = ev.recheck(ix, iy, p, [GraspRecord(ix, iy, k, s, q, pa) for k, s, q, pa in cached], seed)
+    return ix, iy, [(r.direction, r.status, r.q, r.path) for r in recs]
+
+
+def _run_cells(scene, options: ExactOptions, tasks: list, workers: int, progress, desc: str) -> dict:
+    """Run ``tasks`` (see ``_worker_cell``) on ``workers`` processes; {(ix, iy): [records]}."""
+    from tqdm import tqdm
+
+    out: dict = {}
+    bar = tqdm(total=len(tasks), desc=desc, unit="cell", disable=not progress, file=__import__("sys").stderr,
+               dynamic_ncols=True, leave=False)
+    try:
+        if workers <= 1 or len(tasks) <= 1:
+            _worker_init(scene.to_dict(), options.to_dict())
+            try:
+                for t in tasks:
+                    ix, iy, recs = _worker_cell(t)
+                    out[(ix, iy)] = recs
+                    bar.update()
+            finally:
+                _WORKER.pop("ev").close()
+        else:
+            import multiprocessing as mp
+            from concurrent.futures import ProcessPoolExecutor
+
+            with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
+                                     initializer=_worker_init,
+                                     initargs=(scene.to_dict(), options.to_dict())) as pool:
+                for ix, iy, recs in pool.map(_worker_cell, tasks, chunksize=1):
+                    out[(ix, iy)] = recs
+                    bar.update()
+    finally:
+        bar.close()
+    return out
+
+
+def default_cache_dir() -> "os.PathLike":
+    """Where computed empty-scene maps are kept: ``$ERS_CACHE_DIR`` or ``~/.cache/ease_of_reach``."""
+    from pathlib import Path
+
+    env = os.environ.get("ERS_CACHE_DIR")
+    return Path(env) if env else Path.home() / ".cache" / "ease_of_reach"
+
+
+def empty_key(scene, options: ExactOptions, seed: int) -> str:
+    """Identity of an empty-scene map: what it depends on, hashed (target-relative, so position-free)."""
+    from .arm.model import urdf_text
+
+    ident = {
+        "engine": ENGINE_VERSION,
+        "urdf": hashlib.sha256(urdf_text().encode()).hexdigest(),
+        "options": options.to_dict(),
+        "grid": {"cells": scene.grid.cells, "spacing": scene.grid.spacing},
+        "target": {"radius": scene.target.radius, "height": scene.target.height},
+        "base_above_table": round(scene.base_height - scene.table.height, 9),
+        "seed": int(seed),
+    }
+    return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:20]
+
+
+def _save_empty(path, n: int, recs: dict, key: str) -> None:
+    status = np.full((n, n, N_DIRECTIONS), UNREACHABLE, dtype=np.int8)
+    q = np.full((n, n, N_DIRECTIONS, 6), np.nan)
+    index = np.zeros((n, n, N_DIRECTIONS, 2), dtype=np.int64)
+    chunks, offset = [], 0
+    for (ix, iy), rows in sorted(recs.items(), key=lambda kv: (kv[0][1], kv[0][0])):
+        for k, s, qq, pa in rows:
+            status[iy, ix, k] = s
+            if s == OK:
+                q[iy, ix, k] = qq
+                index[iy, ix, k] = (offset, len(pa))
+                chunks.append(pa)
+                offset += len(pa)
+    paths = np.concatenate(chunks) if chunks else np.zeros((0, 6))
+    from pathlib import Path
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + f".{os.getpid()}.tmp.npz")
+    np.savez_compressed(tmp, key=np.array(key), status=status, q=q, index=index, paths=paths)
+    os.replace(tmp, path)
+
+
+def _load_empty(path, n: int, key: str) -> dict | None:
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            if str(z["key"]) != key or z["status"].shape != (n, n, N_DIRECTIONS):
+                return None
+            status, q, index, paths = z["status"], z["q"], z["index"], z["paths"]
+    except (OSError, KeyError, ValueError):
+        return None
+    out = {}
+    for iy in range(n):
+        for ix in range(n):
+            rows = []
+            for k in range(N_DIRECTIONS):
+                s = int(status[iy, ix, k])
+                if s == OK:
+                    a, m = index[iy, ix, k]
+                    rows.append((k, s, q[iy, ix, k].copy(), paths[a:a + m].copy()))
+                else:
+                    rows.append((k, s, None, None))
+            out[(ix, iy)] = rows
+    return out
+
+
+def packaged_empty_dir():
+    """The folder of empty-scene maps shipped with the package."""
+    from importlib.resources import files
+
+    return files("ease_of_reach") / "data" / "empty"
+
+
+def empty_records(scene, options: ExactOptions, seed: int, workers: int, progress: bool,
+                  cache_dir=None, use_cache: bool = True) -> tuple[dict, bool]:
+    """The empty scene's records per cell, from the shipped or user cache or computed (and cached)."""
+    from pathlib import Path
+
+    n = scene.grid.cells
+    key = empty_key(scene, options, seed)
+    name = f"empty-{key}.npz"
+    if use_cache:
+        for folder in (Path(str(packaged_empty_dir())), Path(cache_dir) if cache_dir else default_cache_dir()):
+            recs = _load_empty(folder / name, n, key) if (folder / name).is_file() else None
+            if recs is not None:
+                return recs, True
+    empty = scene.empty()
+    x, y = empty.grid_xy()
+    tasks = _cell_tasks(empty, options, x, y, seed, None)
+    recs = _run_cells(empty, options, tasks, workers, progress, "empty scene")
+    recs = _fill_unreachable(recs, n)
+    if use_cache:
+        _save_empty((Path(cache_dir) if cache_dir else default_cache_dir()) / name, n, recs, key)
+    return recs, False
+
+
+def _fill_unreachable(recs: dict, n: int) -> dict:
+    for iy in range(n):
+        for ix in range(n):
+            recs.setdefault((ix, iy), [(k, UNREACHABLE, None, None) for k in range(N_DIRECTIONS)])
+    return recs
+
+
+def _cell_tasks(scene, options, x, y, seed, cached: dict | None) -> list:
+    """One task per cell that might reach the cup (others are unreachable without IK)."""
+    from .arm.model import kinematic_model, EE_FRAME
+
+    model = kinematic_model()
+    ik = AnalyticIK(model, model.getFrameId(EE_FRAME))
+    bound = reach_bound(ik, options.standoff)
+    t = scene.target
+    p_grasp = np.array([t.position[0], t.position[1], scene.table.height + t.height / 2])
+    tasks = []
+    for iy, yy in enumerate(y):
+        for ix, xx in enumerate(x):
+            shoulder = np.array([xx, yy, scene.base_height]) + ik.p_shoulder
+            if np.linalg.norm(p_grasp - shoulder) > bound:
+                continue
+            rows = None
+            if cached is not None:
+                rows = cached[(ix, iy)]
+                if all(s != OK for _, s, _, _ in rows):
+                    continue  # Eq. 1: nothing to re-check
+            tasks.append((ix, iy, float(xx), float(yy), int(seed), rows))
+    return tasks
+
+
+def compute_exact(scene, options: ExactOptions = ExactOptions(), seed: int = 0, workers: int | None = None,
+                  progress: bool = False, cache_dir=None, use_cache: bool = True) -> ExactResult:
+    """CDGT and ERS_act (Eqs. 2) of ``scene`` over its grid; see the module docstring for the method."""
+    import time
+
+    from .grid import ErsMap, ers_from_cdgt
+
+    t0 = time.perf_counter()
+    workers = workers or os.cpu_count() or 1
+    n = scene.grid.cells
+    x, y = scene.grid_xy()
+    empty, from_cache = empty_records(scene, options, seed, workers, progress, cache_dir, use_cache)
+    if scene.obstacles:
+        tasks = _cell_tasks(scene, options, x, y, seed, empty)
+        recs = dict(empty)
+        for key, rows in empty.items():  # statuses of failed directions carry over (Eq. 1)
+            recs[key] = [(k, s, None, None) if s != OK else (k, s, q, pa) for k, s, q, pa in rows]
+        recs.update(_run_cells(scene, options, tasks, workers, progress, "scene"))
+    else:
+        recs = empty
+    records = []
+    cdgt = np.zeros((n, n), dtype=int)
+    empty_cdgt = np.zeros((n, n), dtype=int)
+    for iy in range(n):
+        for ix in range(n):
+            for k, s, q, pa in recs[(ix, iy)]:
+                records.append(GraspRecord(ix, iy, k, s, q, pa))
+                cdgt[iy, ix] += s == OK
+            empty_cdgt[iy, ix] = sum(s == OK for _, s, _, _ in empty[(ix, iy)])
+    cmax = int(empty_cdgt.max())
+    m = ErsMap(
+        kind="exact", x=x, y=y, ers=ers_from_cdgt(cdgt, cmax), cdgt=cdgt, cdgt_max_empty=cmax,
+        directions=approach_directions(), seconds=time.perf_counter() - t0,
+        meta={"seed": int(seed), "options": options.to_dict(), "scene": scene.to_dict(),
+              "statuses": list(STATUSES), "empty_from_cache": from_cache, "workers": workers,
+              "engine_version": ENGINE_VERSION},
+    )
+    return ExactResult(m, records, empty_cdgt, from_cache, scene.base_height)

@@ -1,0 +1,471 @@
+"""Validated scene description: table, target cup, obstacles on the table, the base grid, the arm base.
+
+All lengths are metres, angles radians, the world frame has z up. Positions are (x, y) on the table
+top; every object stands on the table top, so overlap checks are 2-D (in the xy plane).
+
+Scene files are YAML or JSON; :func:`load_scene` turns every user mistake into one
+:class:`~ease_of_reach.errors.SceneError` line ``"{path}: {field}: {message}"``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from importlib import resources
+from pathlib import Path
+from typing import Annotated, Any, Iterable, Literal, Sequence, Union
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic_core import PydanticCustomError
+
+from ease_of_reach.errors import SceneError
+
+__all__ = [
+    "OVERLAP_TOL",
+    "Arm",
+    "BoxObstacle",
+    "CylinderObstacle",
+    "Footprint",
+    "Grid",
+    "Obstacle",
+    "Scene",
+    "Table",
+    "Target",
+    "default_scene_path",
+    "load_default_scene",
+    "load_scene",
+    "penetration",
+    "save_scene",
+    "scene_from_dict",
+    "shapes_overlap",
+]
+
+#: Two shapes overlap when they penetrate by more than this (m); touching is allowed.
+OVERLAP_TOL = 1e-9
+
+# Strict floats: ints are accepted, strings/bools/None are not; NaN and +-inf are rejected.
+_Real = Annotated[float, Field(strict=True, allow_inf_nan=False)]
+_Positive = Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0)]
+_XY = tuple[_Real, _Real]
+
+_MODEL_CONFIG = ConfigDict(extra="forbid", frozen=True)
+
+
+class Footprint(BaseModel):
+    """Oriented rectangle the table occupies on the floor (where the wheelchair cannot stand)."""
+
+    model_config = _MODEL_CONFIG
+
+    center: _XY = Field(description="centre of the rectangle in the world xy plane (m)")
+    size: tuple[_Positive, _Positive] = Field(
+        description="full edge lengths along the rectangle's own x and y axes (m)"
+    )
+    yaw: _Real = Field(default=0.0, description="rotation of the rectangle about world z (rad)")
+
+
+class Table(BaseModel):
+    """The table: its top height above the floor and optional floor footprint."""
+
+    model_config = _MODEL_CONFIG
+
+    height: _Positive = Field(description="height of the table top above the floor (m)")
+    footprint: Footprint | None = Field(
+        default=None, description="floor rectangle occupied by the table (m, rad); None if unknown"
+    )
+
+
+class Target(BaseModel):
+    """The cup to grasp: an upright cylinder standing on the table top."""
+
+    model_config = _MODEL_CONFIG
+
+    position: _XY = Field(description="centre of the cup's base in the world xy plane (m)")
+    radius: _Positive = Field(default=0.04, description="radius of the cup (m)")
+    height: _Positive = Field(default=0.12, description="height of the cup above the table top (m)")
+
+
+class BoxObstacle(BaseModel):
+    """A box standing on the table top, rotated by yaw about z."""
+
+    model_config = _MODEL_CONFIG
+
+    shape: Literal["box"] = Field(description="shape tag, always 'box' (no unit)")
+    position: _XY = Field(description="centre of the box's base in the world xy plane (m)")
+    size: tuple[_Positive, _Positive, _Positive] = Field(
+        description="full edge lengths along the box's own x, y and z axes (m)"
+    )
+    yaw: _Real = Field(default=0.0, description="rotation of the box about world z (rad)")
+
+    @property
+    def footprint_radius(self) -> float:
+        """Circumscribed radius of the box's xy rectangle (m)."""
+        return 0.5 * math.hypot(self.size[0], self.size[1])
+
+    @property
+    def height_z(self) -> float:
+        """Height of the box above the table top (m)."""
+        return self.size[2]
+
+    @property
+    def size_m(self) -> float:
+        """Scalar size for the paper's blocking model: the longer xy edge (m)."""
+        return max(self.size[0], self.size[1])
+
+
+class CylinderObstacle(BaseModel):
+    """An upright cylinder standing on the table top."""
+
+    model_config = _MODEL_CONFIG
+
+    shape: Literal["cylinder"] = Field(description="shape tag, always 'cylinder' (no unit)")
+    position: _XY = Field(description="centre of the cylinder's base in the world xy plane (m)")
+    radius: _Positive = Field(description="radius of the cylinder (m)")
+    height: _Positive = Field(description="height of the cylinder above the table top (m)")
+
+    @property
+    def footprint_radius(self) -> float:
+        """Circumscribed radius in the xy plane, i.e. the radius (m)."""
+        return self.radius
+
+    @property
+    def height_z(self) -> float:
+        """Height of the cylinder above the table top (m)."""
+        return self.height
+
+    @property
+    def size_m(self) -> float:
+        """Scalar size for the paper's blocking model: the diameter (m)."""
+        return 2.0 * self.radius
+
+
+Obstacle = Annotated[Union[BoxObstacle, CylinderObstacle], Field(discriminator="shape")]
+_DISCRIMINATOR_TAGS = frozenset({"box", "cylinder"})
+
+
+class Grid(BaseModel):
+    """Square grid of candidate arm-base positions, centred on the target."""
+
+    model_config = _MODEL_CONFIG
+
+    cells: int = Field(default=20, ge=1, strict=True, description="number of cells along x and along y (count)")
+    spacing: _Positive = Field(default=0.1, description="distance between neighbouring cell centres (m)")
+
+
+class Arm(BaseModel):
+    """Where the arm base is mounted."""
+
+    model_config = _MODEL_CONFIG
+
+    base_height: _Positive | None = Field(
+        default=None, description="height of the arm base above the floor (m); None means the table height"
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# 2-D overlap geometry (exact): circles and oriented rectangles in the xy plane.
+# ---------------------------------------------------------------------------------------------
+
+_Shape = Union[BoxObstacle, CylinderObstacle, Target]
+
+
+def _rect_axes(yaw: float) -> tuple[np.ndarray, np.ndarray]:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([c, s]), np.array([-s, c])
+
+
+def _rect_rect_penetration(
+    c1: Sequence[float], h1: Sequence[float], yaw1: float,
+    c2: Sequence[float], h2: Sequence[float], yaw2: float,
+) -> float:
+    """Penetration depth of two oriented rectangles (centres, half sizes, yaws) by SAT; <= 0 if apart."""
+    a1 = _rect_axes(yaw1)
+    a2 = _rect_axes(yaw2)
+    d = np.asarray(c2, dtype=float) - np.asarray(c1, dtype=float)
+    depth = math.inf
+    for axis in (*a1, *a2):
+        r1 = h1[0] * abs(float(axis @ a1[0])) + h1[1] * abs(float(axis @ a1[1]))
+        r2 = h2[0] * abs(float(axis @ a2[0])) + h2[1] * abs(float(axis @ a2[1]))
+        depth = min(depth, r1 + r2 - abs(float(axis @ d)))
+    return depth
+
+
+def _rect_circle_penetration(
+    c: Sequence[float], h: Sequence[float], yaw: float, p: Sequence[float], r: float
+) -> float:
+    """Penetration depth of an oriented rectangle and a circle; <= 0 if apart."""
+    ax, ay = _rect_axes(yaw)
+    d = np.asarray(p, dtype=float) - np.asarray(c, dtype=float)
+    lx, ly = float(d @ ax), float(d @ ay)  # circle centre in the rectangle's frame
+    qx = min(max(lx, -h[0]), h[0])
+    qy = min(max(ly, -h[1]), h[1])
+    dist = math.hypot(lx - qx, ly - qy)
+    if dist > 0.0:
+        return r - dist
+    # Centre inside the rectangle: it must move to the nearest edge and then a radius further.
+    return r + min(h[0] - abs(lx), h[1] - abs(ly))
+
+
+def _as_primitive(shape: _Shape) -> tuple[str, tuple[float, float], Any, float]:
+    if isinstance(shape, BoxObstacle):
+        return "rect", shape.position, (0.5 * shape.size[0], 0.5 * shape.size[1]), shape.yaw
+    if isinstance(shape, (CylinderObstacle, Target)):
+        return "circle", shape.position, shape.radius, 0.0
+    raise TypeError(f"not a scene shape: {type(shape).__name__}")
+
+
+def penetration(a: _Shape, b: _Shape) -> float:
+    """Exact 2-D penetration depth of two shapes' xy footprints (m): > 0 overlap, 0 touching, < 0 apart.
+
+    For two circles and for a rectangle and a circle this is the signed gap negated; for two
+    rectangles it is the minimum projection overlap over the four SAT axes (negative means some
+    axis separates them; its magnitude is then a lower bound of the gap, not the gap itself).
+    """
+    ka, ca, ga, ya = _as_primitive(a)
+    kb, cb, gb, yb = _as_primitive(b)
+    if ka == "circle" and kb == "circle":
+        return ga + gb - math.hypot(cb[0] - ca[0], cb[1] - ca[1])
+    if ka == "rect" and kb == "rect":
+        return _rect_rect_penetration(ca, ga, ya, cb, gb, yb)
+    if ka == "rect":
+        return _rect_circle_penetration(ca, ga, ya, cb, gb)
+    return _rect_circle_penetration(cb, gb, yb, ca, ga)
+
+
+def shapes_overlap(a: _Shape, b: _Shape, tol: float = OVERLAP_TOL) -> bool:
+    """True if the xy footprints of two shapes (obstacles or the target) penetrate by more than tol (m)."""
+    return penetration(a, b) > tol
+
+
+# ---------------------------------------------------------------------------------------------
+# The scene.
+# ---------------------------------------------------------------------------------------------
+
+
+class Scene(BaseModel):
+    """A complete scene: table, target cup, obstacles on the table, base grid and arm mount."""
+
+    model_config = _MODEL_CONFIG
+
+    table: Table = Field(description="the table (m)")
+    target: Target = Field(description="the cup to grasp (m)")
+    obstacles: tuple[Obstacle, ...] = Field(default=(), description="obstacles standing on the table top (m, rad)")
+    grid: Grid = Field(default_factory=Grid, description="candidate arm-base grid centred on the target (m)")
+    arm: Arm = Field(default_factory=Arm, description="arm mount (m)")
+
+    @model_validator(mode="after")
+    def _check_overlaps(self) -> "Scene":
+        for i, obstacle in enumerate(self.obstacles):
+            if shapes_overlap(obstacle, self.target):
+                raise PydanticCustomError(
+                    "scene_overlap", "{field}: {detail}", {"field": f"obstacles[{i}]", "detail": "overlaps the target"}
+                )
+            for j in range(i):
+                if shapes_overlap(obstacle, self.obstacles[j]):
+                    raise PydanticCustomError(
+                        "scene_overlap",
+                        "{field}: {detail}",
+                        {"field": f"obstacles[{i}]", "detail": f"overlaps obstacles[{j}]"},
+                    )
+        return self
+
+    @property
+    def base_height(self) -> float:
+        """Height of the arm base above the floor (m): arm.base_height if set, else the table height."""
+        return self.arm.base_height if self.arm.base_height is not None else self.table.height
+
+    def with_obstacles(self, obstacles: Iterable[Obstacle | dict]) -> "Scene":
+        """A validated copy of this scene with the given obstacles instead of its own."""
+        return type(self)(
+            table=self.table, target=self.target, obstacles=tuple(obstacles), grid=self.grid, arm=self.arm
+        )
+
+    def empty(self) -> "Scene":
+        """A copy of this scene with no obstacles."""
+        return self.with_obstacles(())
+
+    def grid_xy(self) -> tuple[np.ndarray, np.ndarray]:
+        """Cell-centre coordinates (x, y) of the base grid in the world frame (m), centred on the target."""
+        n, spacing = self.grid.cells, self.grid.spacing
+        offsets = (np.arange(n, dtype=float) - (n - 1) / 2.0) * spacing
+        return self.target.position[0] + offsets, self.target.position[1] + offsets
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict (lists, floats, ints, None) that round-trips through :func:`scene_from_dict`."""
+        return self.model_dump(mode="json")
+
+
+# ---------------------------------------------------------------------------------------------
+# Loading and saving, with one-line error messages.
+# ---------------------------------------------------------------------------------------------
+
+
+def _format_loc(loc: Sequence[Any]) -> str:
+    parts: list[str] = []
+    prev_was_index = False
+    for item in loc:
+        if isinstance(item, int):
+            parts.append(f"[{item}]")
+            prev_was_index = True
+            continue
+        if prev_was_index and item in _DISCRIMINATOR_TAGS:
+            # pydantic inserts the tagged-union tag after the list index: obstacles.0.box.size
+            prev_was_index = False
+            continue
+        parts.append(f".{item}" if parts else str(item))
+        prev_was_index = False
+    return "".join(parts) or "<top level>"
+
+
+def _type_name(value: Any) -> str:
+    return "null" if value is None else type(value).__name__
+
+
+def _describe_error(err: dict[str, Any]) -> tuple[str, str]:
+    """(field path, message) for one pydantic error."""
+    kind = err["type"]
+    loc = list(err.get("loc", ()))
+    ctx = err.get("ctx") or {}
+    value = err.get("input")
+    if kind == "scene_overlap":
+        return ctx["field"], ctx["detail"]
+    if kind == "missing":
+        if loc and isinstance(loc[-1], int) and isinstance(value, (list, tuple)):
+            return _format_loc(loc[:-1]), f"too few values (got {len(value)})"
+        return _format_loc(loc), "field required"
+    if kind == "extra_forbidden":
+        return _format_loc(loc), "unknown field"
+    if kind in ("union_tag_invalid", "union_tag_not_found"):
+        field = _format_loc([*loc, "shape"])
+        if kind == "union_tag_not_found":
+            return field, "field required (one of 'box', 'cylinder')"
+        return field, f"unknown shape {ctx.get('tag')!r} (expected one of {ctx.get('expected_tags')})"
+    if kind == "finite_number":
+        return _format_loc(loc), "must be a finite number"
+    if kind == "greater_than":
+        return _format_loc(loc), f"must be > {ctx.get('gt')} (got {value!r})"
+    if kind == "greater_than_equal":
+        return _format_loc(loc), f"must be >= {ctx.get('ge')} (got {value!r})"
+    if kind == "float_type":
+        return _format_loc(loc), f"must be a number (got {_type_name(value)} {value!r})"
+    if kind == "int_type":
+        return _format_loc(loc), f"must be an integer (got {_type_name(value)} {value!r})"
+    if kind in ("tuple_type", "list_type"):
+        return _format_loc(loc), f"must be a list (got {_type_name(value)})"
+    if kind == "too_long":
+        return _format_loc(loc), f"too many values (expected {ctx.get('max_length')}, got {ctx.get('actual_length')})"
+    if kind == "too_short":
+        return _format_loc(loc), f"too few values (expected {ctx.get('min_length')}, got {ctx.get('actual_length')})"
+    if kind in ("model_type", "model_attributes_type", "dict_type"):
+        return _format_loc(loc), f"must be a mapping (got {_type_name(value)})"
+    msg = str(err.get("msg", kind))
+    return _format_loc(loc), (msg[:1].lower() + msg[1:]) if msg else kind
+
+
+def _fail(source: str, field: str, message: str) -> SceneError:
+    return SceneError(f"{source}: {field}: {message}", source=source, field=field)
+
+
+def scene_from_dict(data: Any, source: str = "<scene>") -> Scene:
+    """Validate a plain dict into a :class:`Scene`; raise :class:`SceneError` naming source and field."""
+    if not isinstance(data, dict):
+        raise _fail(source, "<top level>", f"must be a mapping (got {_type_name(data)})")
+    try:
+        return Scene.model_validate(data)
+    except ValidationError as exc:
+        errors = exc.errors(include_url=False)
+        field, message = _describe_error(errors[0]) if errors else ("<top level>", "invalid scene")
+        raise _fail(source, field, message) from None
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """Safe YAML loader that rejects duplicate mapping keys."""
+
+
+def _construct_unique_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: bool = False) -> dict:
+    seen: set[Any] = set()
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=deep)
+        try:
+            duplicate = key in seen
+        except TypeError:  # unhashable key; let the default constructor report it
+            break
+        if duplicate:
+            raise yaml.constructor.ConstructorError(
+                None, None, f"duplicate key {key!r}", key_node.start_mark
+            )
+        seen.add(key)
+    return loader.construct_mapping(node, deep=deep)
+
+
+_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_unique_mapping)
+
+
+def _parse_text(text: str, source: str, as_json: bool) -> Any:
+    if as_json:
+        try:
+            return json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise _fail(source, f"line {exc.lineno}, column {exc.colno}", f"invalid JSON: {exc.msg}") from None
+    try:
+        return yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark is not None else "<file>"
+        problem = exc.problem or exc.context or "malformed"
+        raise _fail(source, where, f"invalid YAML: {problem}") from None
+    except yaml.YAMLError as exc:
+        raise _fail(source, "<file>", f"invalid YAML: {exc}") from None
+
+
+def load_scene(path: str | os.PathLike[str]) -> Scene:
+    """Read and validate a scene from a .yaml/.yml/.json file (other suffixes are parsed as YAML)."""
+    source = os.fspath(path)
+    p = Path(source)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise _fail(source, "cannot read file", "No such file") from None
+    except IsADirectoryError:
+        raise _fail(source, "cannot read file", "is a directory") from None
+    except UnicodeDecodeError as exc:
+        raise _fail(source, "cannot read file", f"not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    except OSError as exc:
+        raise _fail(source, "cannot read file", exc.strerror or str(exc)) from None
+    data = _parse_text(text, source, as_json=p.suffix.lower() == ".json")
+    return scene_from_dict(data, source=source)
+
+
+def save_scene(scene: Scene, path: str | os.PathLike[str]) -> None:
+    """Write a scene atomically as JSON (.json suffix) or YAML (anything else) via path.tmp + os.replace."""
+    p = Path(path)
+    data = scene.to_dict()
+    if p.suffix.lower() == ".json":
+        text = json.dumps(data, indent=2) + "\n"
+    else:
+        text = yaml.safe_dump(data, sort_keys=False, default_flow_style=None)
+    tmp = p.with_name(p.name + ".tmp")
+    try:
+        with open(tmp, "w", encoding="utf-8") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, p)
+    except OSError as exc:
+        try:
+            tmp.unlink()
+        except OSError:
+            pass
+        raise _fail(os.fspath(p), "cannot write file", exc.strerror or str(exc)) from None
+
+
+def default_scene_path() -> Path:
+    """Path of the embedded default scene, ``ease_of_reach/data/scenes/default.yaml``."""
+    return Path(str(resources.files("ease_of_reach").joinpath("data", "scenes", "default.yaml")))
+
+
+def load_default_scene() -> Scene:
+    """Load the embedded default scene."""
+    return load_scene(default_scene_path())
