@@ -45,6 +45,7 @@ import numpy as np
 from .arm.collision import CollisionChecker, env_objects
 from .arm.ik import AnalyticIK
 from .arm.model import HOME_Q, ArmModel, load_arm
+from .arm.spheres import SphereCover, SphereScene, SweptSpheres, segments_clear, sweep_bounds
 from .grasps import N_DIRECTIONS, approach_directions, grasp_poses
 from .planning import Planner, PlannerOptions
 
@@ -125,7 +126,16 @@ class CellEvaluator:
         self.options = options
         self.arm = arm if arm is not None else load_arm()
         self.ik = AnalyticIK(self.arm.model, self.arm.ee_frame_id)
-        self.checker = CollisionChecker(self.arm, env_objects(scene, options.padding))
+        objects = env_objects(scene, options.padding)
+        self.checker = CollisionChecker(self.arm, objects)
+        # For re-checking cached empty-scene motions: the obstacles alone (self, table and cup were
+        # already checked in the empty scene), swept spheres first, coal only near contact.
+        self.obstacle_objects = [o for o in objects if o.kind == "obstacle"]
+        self.obstacle_checker = CollisionChecker(self.arm, self.obstacle_objects, self_collision=False)
+        self.cover = SphereCover.from_arm(self.arm)
+        self.sweep_L = sweep_bounds(self.cover, self.arm.model)
+        self.objects = objects
+        self.set_base(np.array([0.0, 0.0, scene.base_height]))
         self.planner = Planner(self.checker.is_valid, self.arm.lower, self.arm.upper, options.planner())
         t = scene.target
         self.p_grasp_world = np.array([t.position[0], t.position[1], scene.table.height + t.height / 2])
@@ -133,6 +143,15 @@ class CellEvaluator:
         self.approach_offsets = np.linspace(options.standoff, 0.0, n_steps + 1)
 
     # -- geometry ------------------------------------------------------------------------------------
+    def set_base(self, p_base_world: np.ndarray) -> None:
+        """Put the arm base at ``p_base_world`` (m) for every checker of this evaluator."""
+        self.checker.set_base(p_base_world)
+        self.obstacle_checker.set_base(p_base_world)
+        W = self.checker.world_T_base
+        j = self.cover.joint
+        self.swept_obstacles = SweptSpheres(self.cover, self.sweep_L,
+                                            SphereScene.from_objects(self.obstacle_objects, W, j))
+
     def base_world(self, x: float, y: float) -> np.ndarray:
         """World position (m) of the arm base at grid cell centre (x, y)."""
         return np.array([x, y, self.scene.base_height])
@@ -185,7 +204,12 @@ class CellEvaluator:
         return not any(self.checker.in_collision(q, ignore_target=True) for q in configs[1:])
 
     def segment_free(self, a: np.ndarray, b: np.ndarray) -> bool:
-        """The straight joint-space segment a → b is collision-free at ``max_joint_step`` resolution."""
+        """The straight joint-space segment a → b (ends excluded) is collision-free every ``max_joint_step``.
+
+        Single configurations go to coal directly: for one segment at a time the NumPy sphere test
+        costs more than it saves (measured); it pays off when many motions are checked at once
+        (:meth:`recheck`).
+        """
         n = max(1, int(np.ceil(np.linalg.norm(b - a) / self.options.max_joint_step)))
         for t in np.linspace(0.0, 1.0, n + 1)[1:-1]:
             if self.checker.in_collision(a + t * (b - a)):
@@ -194,9 +218,8 @@ class CellEvaluator:
 
     def path_free(self, path: np.ndarray) -> bool:
         """Every waypoint and every segment of ``path`` is collision-free."""
-        for q in path:
-            if self.checker.in_collision(q):
-                return False
+        if any(self.checker.in_collision(q) for q in path):
+            return False
         return all(self.segment_free(path[i], path[i + 1]) for i in range(len(path) - 1))
 
     def solve_cell(self, p_base_world: np.ndarray):
@@ -212,7 +235,7 @@ class CellEvaluator:
     def evaluate(self, ix: int, iy: int, p_base_world: np.ndarray, seed: int,
                  directions: Iterable[int] | None = None, home: np.ndarray | None = None) -> list[GraspRecord]:
         """Evaluate ``directions`` (default all 17) from scratch at this base."""
-        self.checker.set_base(p_base_world)
+        self.set_base(p_base_world)
         ks = list(range(N_DIRECTIONS)) if directions is None else list(directions)
         home = self.home(p_base_world) if home is None else home
         sol_q, sol_ok = self.solve_cell(p_base_world)
@@ -250,46 +273,64 @@ class CellEvaluator:
 
     def recheck(self, ix: int, iy: int, p_base_world: np.ndarray, cached: list[GraspRecord], seed: int,
                 home: np.ndarray | None = None) -> list[GraspRecord]:
-        """Evaluate a cell given its empty-scene records (Eq. 1): failures stay, surviving paths are reused."""
-        self.checker.set_base(p_base_world)
+        """Evaluate a cell given its empty-scene records (Eq. 1): failures stay, surviving paths are reused.
+
+        A cached ``ok`` survives when its pre-grasp, its approach configurations and its path (at
+        ``max_joint_step`` resolution) stay clear of the obstacles; the rest is evaluated from scratch.
+        """
+        self.set_base(p_base_world)
         home_here = self.home(p_base_world)
         out: list[GraspRecord | None] = [None] * len(cached)
-        redo = []
-        sol = None
+        todo = []
         for i, rec in enumerate(cached):
             if rec.status != OK:
                 out[i] = GraspRecord(ix, iy, rec.direction, rec.status)
-                continue
-            if home_here is None:
+            elif home_here is None:
                 out[i] = GraspRecord(ix, iy, rec.direction, NO_PATH)
-                continue
-            if sol is None:
-                sol = self.solve_cell(p_base_world)
-            keep = (
-                np.allclose(rec.path[0], home_here)
-                and not self.checker.in_collision(rec.q)
-                and self._cached_approach_free(sol, rec)
-                and self.path_free(rec.path)
-            )
-            if keep:
-                out[i] = GraspRecord(ix, iy, rec.direction, OK, rec.q, rec.path)
+            elif not np.allclose(rec.path[0], home_here):
+                out[i] = None  # another home here: evaluate afresh
             else:
-                redo.append(i)
+                todo.append(i)
+        redo = [i for i, o in enumerate(out) if o is None and i not in todo]
+        if todo:
+            sol = self.solve_cell(p_base_world)
+            seg_a, seg_b, owner = [], [], []
+            for i in todo:
+                rec = cached[i]
+                configs = self._cached_approach(sol, rec)
+                if configs is None:
+                    redo.append(i)
+                    continue
+                pts = np.vstack([configs, rec.path])
+                seg_a += [pts, rec.path[:-1]]
+                seg_b += [pts, rec.path[1:]]
+                owner += [i] * (len(pts) + len(rec.path) - 1)
+            if owner:
+                clear = segments_clear(np.vstack(seg_a), np.vstack(seg_b), self.swept_obstacles.maybe_hit,
+                                       self.options.max_joint_step, self.obstacle_checker.in_collision)
+                owner = np.array(owner)
+                for i in set(owner.tolist()):
+                    if clear[owner == i].all():
+                        rec = cached[i]
+                        out[i] = GraspRecord(ix, iy, rec.direction, OK, rec.q, rec.path)
+                    else:
+                        redo.append(i)
         if redo:
+            redo.sort()
             fresh = self.evaluate(ix, iy, p_base_world, seed, [cached[i].direction for i in redo], home=home_here)
             for i, rec in zip(redo, fresh):
                 out[i] = rec
         return out  # type: ignore[return-value]
 
-    def _cached_approach_free(self, sol, rec: GraspRecord) -> bool:
+    def _cached_approach(self, sol, rec: GraspRecord) -> np.ndarray | None:
+        """The approach configurations of a cached record's branch (None if that branch is gone)."""
         sol_q, sol_ok = sol
         k = rec.direction
         dist = np.where(sol_ok[k, 0], np.linalg.norm(sol_q[k, 0] - rec.q, axis=-1), np.inf)
         b = int(np.argmin(dist))
         if dist[b] > 1e-6:
-            return False
-        configs = self.approach_configs(sol_q, sol_ok, k, b)
-        return configs is not None and self.approach_free(configs)
+            return None
+        return self.approach_configs(sol_q, sol_ok, k, b)
 
     def close(self) -> None:
         """Release OMPL objects."""

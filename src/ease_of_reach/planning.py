@@ -199,6 +199,7 @@ class Planner:
         self._space = self._ss = self._si = self._start = self._goal = None
         self._is_valid = None
 
+
     def __enter__(self) -> Planner:
         return self
 

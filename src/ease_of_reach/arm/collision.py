@@ -84,7 +84,8 @@ def env_objects(scene, padding: float = 0.01) -> list[EnvObject]:
 class CollisionChecker:
     """Is a configuration of the arm, based at ``p_world``, free of self- and scene collisions?"""
 
-    def __init__(self, arm: ArmModel, objects: list[EnvObject]):
+    def __init__(self, arm: ArmModel, objects: list[EnvObject], self_collision: bool = True):
+        """``self_collision=False`` checks the arm against ``objects`` only."""
         self.arm = arm
         self.model = arm.model
         self.data = arm.model.createData()
@@ -100,7 +101,7 @@ class CollisionChecker:
         pairs = []
         for i in range(n_arm):
             for j in range(i + 1, n_arm):
-                if abs(arm_joint[i] - arm_joint[j]) > 1:
+                if self_collision and abs(arm_joint[i] - arm_joint[j]) > 1:
                     pairs.append((i, j))
         self._target_pairs = []
         for obj, k in zip(self.objects, self._env_ids):

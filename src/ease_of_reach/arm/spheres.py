@@ -1,0 +1,261 @@
+"""A conservative sphere cover of the arm, checked against the scene in NumPy for many configurations.
+
+Each collision geometry (a convex hull of a link mesh) is covered by a few spheres placed along its
+principal axis that together contain the whole hull (see :meth:`SphereCover.from_arm` for the proof);
+so spheres that are clear of an object prove the hull is clear of it. Configurations whose spheres all stay clear of every object
+are collision-free without calling coal; the others (the few near contact) go to coal for the exact
+hull test. This turns the checking of whole paths (hundreds of configurations) from hundreds of coal
+calls into a handful of array operations, and it never changes a verdict: a config is declared free
+only when the spheres prove it.
+
+Lengths are metres; configurations radians; positions in the arm base frame unless named ``_world``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+from .model import ArmModel
+
+
+def _rot_batch(w: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    K = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+    s = np.sin(theta)[:, None, None]
+    c = np.cos(theta)[:, None, None]
+    return np.eye(3) + s * K + (1.0 - c) * (K @ K)
+
+
+@dataclass(frozen=True)
+class SphereCover:
+    """Spheres covering every collision geometry: parent joint, centre in the joint frame, radius (m)."""
+
+    joint: np.ndarray  # (S,) parent joint index (0 = base, fixed)
+    centre: np.ndarray  # (S, 3) in the parent joint frame at q = 0 convention (local)
+    radius: np.ndarray  # (S,)
+    geom: np.ndarray  # (S,) index of the geometry it covers
+    axes: np.ndarray  # (6, 3) joint axes in the base frame at q = 0
+    points: np.ndarray  # (6, 3) points on the joint axes at q = 0
+    oMi0: np.ndarray  # (7, 4, 4) joint placements at q = 0 (index 0: the base)
+
+    @classmethod
+    def from_arm(cls, arm: ArmModel, max_spheres: int = 8) -> "SphereCover":
+        """Cover each geometry with up to ``max_spheres`` spheres along its principal axis."""
+        model = arm.model
+        data = model.createData()
+        pin.forwardKinematics(model, data, pin.neutral(model))
+        oMi0 = np.array([data.oMi[i].homogeneous for i in range(model.njoints)])
+        axes = np.array([data.oMi[i].rotation[:, 2] for i in range(1, model.njoints)])
+        points = np.array([data.oMi[i].translation for i in range(1, model.njoints)])
+        joints, centres, radii, geoms = [], [], [], []
+        for g, go in enumerate(arm.collision_model.geometryObjects):
+            V = _vertices(go.geometry)
+            P = go.placement  # joint_T_geom
+            V = V @ P.rotation.T + P.translation
+            c0 = V.mean(axis=0)
+            _, _, vt = np.linalg.svd(V - c0, full_matrices=False)
+            a = vt[0]
+            t = (V - c0) @ a
+            # Every vertex lies in the finite cylinder {axial t in [tmin, tmax], distance to the axis
+            # <= cross}; that cylinder is convex, so it contains the whole hull. Cut it into m slices of
+            # length delta: a sphere at a slice's centre of radius sqrt(cross^2 + (delta/2)^2) contains
+            # the slice. Hence the spheres contain the hull.
+            cross = float(np.linalg.norm((V - c0) - np.outer(t, a), axis=1).max())
+            length = float(t.max() - t.min())
+            m = int(np.clip(np.ceil(length / max(cross, 1e-3)), 1, max_spheres))
+            delta = length / m
+            ts = t.min() + delta * (np.arange(m) + 0.5)
+            r = float(np.hypot(cross, delta / 2)) + 1e-6
+            for s in range(m):
+                joints.append(go.parentJoint)
+                centres.append(c0 + ts[s] * a)
+                radii.append(r)
+                geoms.append(g)
+        return cls(np.array(joints), np.array(centres), np.array(radii), np.array(geoms), axes, points, oMi0)
+
+    def joint_placements(self, q: np.ndarray) -> np.ndarray:
+        """``base_T_joint`` (N, 7, 4, 4) for configurations ``q`` (N, 6): product of exponentials."""
+        q = np.atleast_2d(q)
+        n = q.shape[0]
+        out = np.empty((n, 7, 4, 4))
+        out[:, 0] = self.oMi0[0]
+        G = np.broadcast_to(np.eye(4), (n, 4, 4)).copy()
+        for j in range(6):
+            R = _rot_batch(self.axes[j], q[:, j])
+            r = self.points[j]
+            Gj = np.zeros((n, 4, 4))
+            Gj[:, :3, :3] = R
+            Gj[:, :3, 3] = r - R @ r
+            Gj[:, 3, 3] = 1.0
+            G = G @ Gj
+            out[:, j + 1] = G @ self.oMi0[j + 1]
+        return out
+
+    def centres(self, q: np.ndarray) -> np.ndarray:
+        """Sphere centres (N, S, 3) in the base frame."""
+        M = self.joint_placements(q)
+        out = np.empty((M.shape[0], len(self.radius), 3))
+        for j in np.unique(self.joint):
+            idx = np.nonzero(self.joint == j)[0]
+            out[:, idx] = self.centre[idx] @ M[:, j, :3, :3].transpose(0, 2, 1) + M[:, j, None, :3, 3]
+        return out
+
+
+def _vertices(geom) -> np.ndarray:
+    """Vertices of a coal convex hull (or BVH mesh) as an (n, 3) array."""
+    if hasattr(geom, "points") and hasattr(geom, "num_points"):
+        pts = geom.points()
+        return np.array([np.asarray(pts[i]) for i in range(geom.num_points)]) if not isinstance(pts, np.ndarray) else np.asarray(pts)
+    raise TypeError(f"cannot read vertices of {type(geom).__name__}")
+
+
+@dataclass(frozen=True)
+class SphereScene:
+    """Scene objects as analytic shapes in the arm base frame, for sphere tests."""
+
+    boxes_R: np.ndarray  # (B, 3, 3) base_R_box
+    boxes_p: np.ndarray  # (B, 3)
+    boxes_half: np.ndarray  # (B, 3)
+    cyl_p: np.ndarray  # (C, 3) centres
+    cyl_radius: np.ndarray  # (C,)
+    cyl_half: np.ndarray  # (C,) half heights (axis is z)
+    box_mask: np.ndarray  # (B, S) which spheres are tested against each box
+    cyl_mask: np.ndarray  # (C, S)
+
+    @classmethod
+    def from_objects(cls, objects, world_T_base: pin.SE3, sphere_joint: np.ndarray) -> "SphereScene":
+        """From :class:`~ease_of_reach.arm.collision.EnvObject` s (their inflated coal shapes).
+
+        As in the coal model, the base link (joint 0) is not tested against the table it stands on.
+        """
+        base_T_world = world_T_base.inverse()
+        bR, bp, bh, cp, cr, ch, bm, cm = [], [], [], [], [], [], [], []
+        for obj in objects:
+            M = base_T_world * obj.world_T_obj
+            g = obj.geometry
+            mask = (sphere_joint != 0) if obj.kind == "table" else np.ones(len(sphere_joint), dtype=bool)
+            if isinstance(g, coal.Box):
+                bR.append(M.rotation)
+                bp.append(M.translation)
+                bh.append(np.asarray(g.halfSide))
+                bm.append(mask)
+            elif isinstance(g, coal.Cylinder):
+                cp.append(M.translation)
+                cr.append(g.radius)
+                ch.append(g.halfLength)
+                cm.append(mask)
+            else:
+                raise TypeError(type(g).__name__)
+        z3 = np.zeros((0, 3))
+        return cls(np.array(bR).reshape(-1, 3, 3), np.array(bp).reshape(-1, 3) if bp else z3,
+                   np.array(bh).reshape(-1, 3) if bh else z3, np.array(cp).reshape(-1, 3) if cp else z3,
+                   np.array(cr, dtype=float), np.array(ch, dtype=float),
+                   np.array(bm, dtype=bool).reshape(-1, len(sphere_joint)),
+                   np.array(cm, dtype=bool).reshape(-1, len(sphere_joint)))
+
+    def maybe_hit(self, C: np.ndarray, r: np.ndarray) -> np.ndarray:
+        """(N,) True where some sphere (centres C (N, S, 3), radii r (S,) or (N, S)) touches some object."""
+        n = C.shape[0]
+        hit = np.zeros(n, dtype=bool)
+        for R, p, h, m in zip(self.boxes_R, self.boxes_p, self.boxes_half, self.box_mask):
+            L = (C - p) @ R  # box frame
+            d = np.linalg.norm(np.maximum(np.abs(L) - h, 0.0), axis=-1)
+            hit |= ((d < r) & m).any(axis=1)
+        for p, rad, hh, m in zip(self.cyl_p, self.cyl_radius, self.cyl_half, self.cyl_mask):
+            D = C - p
+            dr = np.maximum(np.hypot(D[..., 0], D[..., 1]) - rad, 0.0)
+            dz = np.maximum(np.abs(D[..., 2]) - hh, 0.0)
+            hit |= ((np.hypot(dr, dz) < r) & m).any(axis=1)
+        return hit
+
+
+def sweep_bounds(cover: SphereCover, model: pin.Model) -> np.ndarray:
+    """``L[i, s]`` (6, S), m: an upper bound, valid in every configuration, on the distance from joint
+    axis i to sphere centre s (0 when joint i does not move the sphere).
+
+    Turning joint i by δ moves the centre by at most ``L[i, s]·|δ|``; so along a joint-space segment of
+    half-extents ``h`` every centre stays within ``h @ L`` of where it is at the segment's midpoint.
+    """
+    # |o_{k+1} - o_k| is the constant length of joint k+1's placement in joint k's frame.
+    link = np.array([np.linalg.norm(model.jointPlacements[k].translation) for k in range(model.njoints)])
+    L = np.zeros((6, len(cover.radius)))
+    for s, (j, c) in enumerate(zip(cover.joint, cover.centre)):
+        for i in range(1, int(j) + 1):  # joints 1..j move a sphere on joint j
+            L[i - 1, s] = link[i + 1:int(j) + 1].sum() + np.linalg.norm(c)
+    return L
+
+
+def segments_clear(a: np.ndarray, b: np.ndarray, maybe_hit, max_joint_step: float, exact_collides) -> np.ndarray:
+    """Which joint-space segments ``a[k] → b[k]`` (K, 6) are collision-free: (K,) bool.
+
+    Conservative bisection: ``maybe_hit(mid, h)`` says, for segments of midpoints ``mid`` and joint
+    half-extents ``h`` (radians), whether the swept spheres may touch something; a segment for which it
+    says no is clear. Otherwise the segment is halved, down to pieces no longer than
+    ``max_joint_step`` (rad), whose end configurations go to ``exact_collides(q) -> bool`` (coal on the
+    hulls). A segment is reported blocked only when the exact test finds a collision at one of those
+    configurations: the planner's own discrete criterion, at a resolution at least as fine.
+    """
+    a = np.atleast_2d(np.asarray(a, dtype=float))
+    b = np.atleast_2d(np.asarray(b, dtype=float))
+    K = a.shape[0]
+    clear = np.ones(K, dtype=bool)
+    ids = np.arange(K)
+    checked: dict[bytes, bool] = {}
+    while len(ids):
+        mid = 0.5 * (a + b)
+        hit = maybe_hit(mid, 0.5 * np.abs(b - a))
+        a, b, ids, mid = a[hit], b[hit], ids[hit], mid[hit]
+        if not len(ids):
+            break
+        leaf = np.linalg.norm(b - a, axis=1) <= max_joint_step
+        for k in np.nonzero(leaf)[0]:
+            if not clear[ids[k]]:
+                continue
+            for q in (a[k], b[k]):
+                key = q.tobytes()
+                if key not in checked:
+                    checked[key] = bool(exact_collides(q))
+                if checked[key]:
+                    clear[ids[k]] = False
+                    break
+        keep = ~leaf & clear[ids]
+        a, b, ids, mid = a[keep], b[keep], ids[keep], mid[keep]
+        a, b, ids = np.concatenate([a, mid]), np.concatenate([mid, b]), np.concatenate([ids, ids])
+    return clear
+
+
+class SweptSpheres:
+    """Swept-sphere tests of the arm against a scene and itself, for segments of configurations."""
+
+    def __init__(self, cover: SphereCover, L: np.ndarray, scene: SphereScene,
+                 self_pairs: list[tuple[int, int]] = ()):
+        """``self_pairs``: geometry index pairs checked for self-collision (as in the coal model)."""
+        self.cover, self.L, self.scene = cover, L, scene
+        pa, pb, la = [], [], []
+        geom, joint = cover.geom, cover.joint
+        for gi, gj in self_pairs:
+            for s in np.nonzero(geom == gi)[0]:
+                for t in np.nonzero(geom == gj)[0]:
+                    if joint[s] > joint[t]:
+                        s, t = t, s
+                    pa.append(s)
+                    pb.append(t)
+        self.pa, self.pb = np.array(pa, dtype=int), np.array(pb, dtype=int)
+        # Only joints between the two links change their relative position: those after joint[pa] up to joint[pb].
+        if len(pa):
+            i = np.arange(1, 7)[:, None]
+            mask = (i > joint[self.pa][None]) & (i <= joint[self.pb][None])
+            self.L_rel = np.where(mask, L[:, self.pb], 0.0)  # (6, P)
+            self.r_pair = cover.radius[self.pa] + cover.radius[self.pb]
+
+    def maybe_hit(self, mid: np.ndarray, h: np.ndarray) -> np.ndarray:
+        """(N,) whether segments (midpoints ``mid``, half-extents ``h``, radians) may collide."""
+        C = self.cover.centres(mid)
+        hit = self.scene.maybe_hit(C, self.cover.radius[None, :] + h @ self.L)
+        if len(self.pa):
+            d = np.linalg.norm(C[:, self.pa] - C[:, self.pb], axis=-1)
+            hit |= (d < self.r_pair[None, :] + h @ self.L_rel).any(axis=1)
+        return hit
