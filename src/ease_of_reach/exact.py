@@ -26,8 +26,10 @@ Speed, without changing the answer:
   path stay collision-free among the obstacles is ``ok`` with that path, with no new planning. Only the
   remaining (cell, direction) pairs are evaluated from scratch.
 
-Determinism: every (cell, direction, attempt) seeds OMPL from ``(seed, ix, iy, k, attempt)``, so the
-map does not depend on the number of workers or the order of evaluation.
+Determinism: every (cell, direction, attempt) seeds OMPL from ``(seed, ix, iy, k, attempt)``, and a
+query's budget is a number of RRT-Connect iterations (``planning_iterations``; the wall-clock
+``planning_time`` is only a safety net), so the map depends neither on the number of workers, nor on
+the order of evaluation, nor on how loaded the machine is.
 
 Lengths are metres, angles radians.
 """
@@ -53,7 +55,7 @@ from .planning import Planner, PlannerOptions
 STATUSES = ("ok", "unreachable", "in_collision", "approach_blocked", "no_path")
 OK, UNREACHABLE, IN_COLLISION, APPROACH_BLOCKED, NO_PATH = range(5)
 #: Bump when the engine's answer for the same inputs changes: it invalidates cached empty maps.
-ENGINE_VERSION = 1
+ENGINE_VERSION = 3
 
 
 @dataclass(frozen=True)
@@ -65,14 +67,17 @@ class ExactOptions:
     padding: float = 0.01  # m, safety margin added to every environment object
     max_approach_joint_step: float = 0.25  # rad, largest joint jump between approach steps (else a branch switch)
     home_ee_xyz: tuple[float, float, float] = (0.30, 0.0, 0.42)  # m, home EE position, base frame turned toward the cup
-    planning_time: float = 1.0  # s, RRT-Connect budget of one query
+    planning_iterations: int = 1500  # RRT-Connect iterations of one query (the deterministic budget)
+    planning_time: float = 5.0  # s, wall-clock cap of one query (a safety net; the iteration budget binds first)
     max_joint_step: float = 0.01  # rad, joint-space distance between two validity checks along a motion
     max_plan_attempts: int = 2  # IK branches planned for per direction
     straight_line_first: bool = True  # try the straight joint-space segment before RRT-Connect
+    continuous_window: float = 2 * np.pi  # rad, planning range of joints 1, 4, 6 (±2π in the URDF), centred on home; 0 = full range
 
     def planner(self) -> PlannerOptions:
         """The OMPL settings these options imply."""
-        return PlannerOptions(planning_time=self.planning_time, max_joint_step=self.max_joint_step)
+        return PlannerOptions(planning_time=self.planning_time, max_joint_step=self.max_joint_step,
+                              max_iterations=self.planning_iterations)
 
     def to_dict(self) -> dict:
         """Plain JSON-able dict."""
@@ -137,6 +142,7 @@ class CellEvaluator:
         self.objects = objects
         self.set_base(np.array([0.0, 0.0, scene.base_height]))
         self.planner = Planner(self.checker.is_valid, self.arm.lower, self.arm.upper, options.planner())
+        self._planner_home: np.ndarray | None = None
         t = scene.target
         self.p_grasp_world = np.array([t.position[0], t.position[1], scene.table.height + t.height / 2])
         n_steps = max(1, int(np.ceil(options.standoff / options.approach_step)))
@@ -222,13 +228,15 @@ class CellEvaluator:
             return False
         return all(self.segment_free(path[i], path[i + 1]) for i in range(len(path) - 1))
 
-    def solve_cell(self, p_base_world: np.ndarray):
-        """IK of the pre-grasp and every approach step of all 17 directions: (q, ok) arrays."""
+    def solve_cell(self, p_base_world: np.ndarray, home: np.ndarray | None = None):
+        """IK of the pre-grasp and every approach step of all 17 directions: (q, ok) arrays.
+
+        Wide joints take the value nearest ``home`` (default :data:`HOME_Q`)."""
         T_world = grasp_poses(self.p_grasp_world, self.bearing_to_base(p_base_world), self.options.standoff,
                               self.approach_offsets)
         T_base = T_world.copy()
         T_base[..., :3, 3] -= p_base_world
-        sol = self.ik.solve(T_base.reshape(-1, 4, 4), q_ref=HOME_Q)
+        sol = self.ik.solve(T_base.reshape(-1, 4, 4), q_ref=HOME_Q if home is None else home)
         shape = (N_DIRECTIONS, len(self.approach_offsets))
         return sol.q.reshape(*shape, -1, 6), sol.ok.reshape(*shape, -1)
 
@@ -238,7 +246,7 @@ class CellEvaluator:
         self.set_base(p_base_world)
         ks = list(range(N_DIRECTIONS)) if directions is None else list(directions)
         home = self.home(p_base_world) if home is None else home
-        sol_q, sol_ok = self.solve_cell(p_base_world)
+        sol_q, sol_ok = self.solve_cell(p_base_world, home)
         records = []
         for k in ks:
             records.append(self._evaluate_direction(ix, iy, k, sol_q, sol_ok, home, seed))
@@ -265,11 +273,30 @@ class CellEvaluator:
                 continue
             if self.options.straight_line_first and self.segment_free(home, q_pre):
                 return GraspRecord(ix, iy, k, OK, q_pre.copy(), np.array([home, q_pre]))
-            path = self.planner.plan(home, q_pre, seed=task_seed(seed, ix, iy, k, attempts))
+            path = self._planner_for(home).plan(home, q_pre, seed=task_seed(seed, ix, iy, k, attempts))
             attempts += 1
             if path is not None:
                 return GraspRecord(ix, iy, k, OK, q_pre.copy(), path)
         return GraspRecord(ix, iy, k, status)
+
+    def planning_bounds(self, home: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Joint bounds (rad) of the planning space: the URDF limits, with the wide joints (1, 4, 6)
+        narrowed to ``continuous_window`` around ``home`` (IK returns their values nearest home)."""
+        lo, hi = self.arm.lower.copy(), self.arm.upper.copy()
+        w = self.options.continuous_window
+        if w > 0:
+            wide = (hi - lo) > w
+            lo[wide] = np.maximum(lo[wide], home[wide] - w / 2)
+            hi[wide] = np.minimum(hi[wide], home[wide] + w / 2)
+        return lo, hi
+
+    def _planner_for(self, home: np.ndarray) -> Planner:
+        if self._planner_home is None or not np.array_equal(self._planner_home, home):
+            self.planner.close()
+            lo, hi = self.planning_bounds(home)
+            self.planner = Planner(self.checker.is_valid, lo, hi, self.options.planner())
+            self._planner_home = home.copy()
+        return self.planner
 
     def recheck(self, ix: int, iy: int, p_base_world: np.ndarray, cached: list[GraspRecord], seed: int,
                 home: np.ndarray | None = None) -> list[GraspRecord]:
@@ -293,7 +320,7 @@ class CellEvaluator:
                 todo.append(i)
         redo = [i for i, o in enumerate(out) if o is None and i not in todo]
         if todo:
-            sol = self.solve_cell(p_base_world)
+            sol = self.solve_cell(p_base_world, home_here)
             seg_a, seg_b, owner = [], [], []
             for i in todo:
                 rec = cached[i]

@@ -1,0 +1,73 @@
+"""Benchmark of the exact engine: 20 x 20 cells x 17 directions, the paper's "26 minutes a map".
+
+    .venv/bin/python benchmarks/bench_exact.py [--workers N] [--repeat R] [--out FILE.json]
+
+Measures, on this machine, in a fresh cache folder:
+  1. the empty scene from scratch (what the shipped cache saves);
+  2. the default three-obstacle scene given the cached empty map (the normal case);
+  3. the same scene with no cache at all (empty map + scene).
+Prints a Markdown table for docs/BENCHMARKS.md and writes the raw figures as JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import sys
+import tempfile
+import time
+from datetime import date
+
+
+def main() -> int:
+    from ease_of_reach.exact import ExactOptions, compute_exact
+    from ease_of_reach.planning import silence_leak_warnings
+    from ease_of_reach.scene import load_default_scene
+
+    silence_leak_warnings()
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--workers", type=int, default=os.cpu_count())
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--out", default=None)
+    args = ap.parse_args()
+
+    scene = load_default_scene()
+    opts = ExactOptions()
+    rows = {"empty (from scratch)": [], "3 obstacles (empty map cached)": [], "3 obstacles (nothing cached)": []}
+    facts = {}
+    for _ in range(args.repeat):
+        with tempfile.TemporaryDirectory() as cache:
+            t = time.perf_counter()
+            e = compute_exact(scene.empty(), opts, seed=0, workers=args.workers, cache_dir=cache)
+            rows["empty (from scratch)"].append(time.perf_counter() - t)
+            t = time.perf_counter()
+            r = compute_exact(scene, opts, seed=0, workers=args.workers, cache_dir=cache)
+            rows["3 obstacles (empty map cached)"].append(time.perf_counter() - t)
+            facts = {"empty_cdgt_max": int(e.map.cdgt_max_empty), "empty_cdgt_sum": int(e.map.cdgt.sum()),
+                     "scene_cdgt_sum": int(r.map.cdgt.sum())}
+        with tempfile.TemporaryDirectory() as cache:
+            t = time.perf_counter()
+            compute_exact(scene, opts, seed=0, workers=args.workers, cache_dir=cache)
+            rows["3 obstacles (nothing cached)"].append(time.perf_counter() - t)
+
+    machine = f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}"
+    paper = 26 * 60.0
+    print(f"Exact map, 20 x 20 cells x 17 directions, {args.workers} workers; {machine}; {date.today()}")
+    print("| case | median s | min s | vs paper's 26 min |")
+    print("|---|---|---|---|")
+    for name, ts in rows.items():
+        med = statistics.median(ts)
+        print(f"| {name} | {med:.1f} | {min(ts):.1f} | {paper / med:.0f}x |")
+    print(json.dumps(facts))
+    if args.out:
+        with open(args.out, "w") as f:
+            json.dump({"date": str(date.today()), "machine": machine, "workers": args.workers,
+                       "seconds": rows, **facts}, f, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
