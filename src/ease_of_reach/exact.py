@@ -39,6 +39,8 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import zipfile
+import zlib
 from dataclasses import asdict, dataclass, field
 from typing import Iterable
 
@@ -174,6 +176,8 @@ class CellEvaluator:
         under rotations about the cup; the IK branch with the upper arm nearest vertical that is
         collision-free. None if every branch collides (e.g. an obstacle on the base).
         """
+        if not np.array_equal(self.checker.world_T_base.translation, p_base_world):
+            self.set_base(p_base_world)
         d = self.p_grasp_world[:2] - p_base_world[:2]
         yaw = float(np.arctan2(d[1], d[0]))
         Rz = _rz(yaw)
@@ -503,8 +507,8 @@ def _load_empty(path, n: int, key: str) -> dict | None:
             if str(z["key"]) != key or z["status"].shape != (n, n, N_DIRECTIONS):
                 return None
             status, q, index, paths = z["status"], z["q"], z["index"], z["paths"]
-    except (OSError, KeyError, ValueError):
-        return None
+    except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile, zlib.error):
+        return None  # a truncated or foreign file is a cache miss
     out = {}
     for iy in range(n):
         for ix in range(n):

@@ -1,0 +1,341 @@
+"""The exact engine (ease_of_reach.exact): valid paths, Eq. 1 monotonicity, ring shape, determinism, cache."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+from conftest import FAST, SEED, SMALL_GRID, SMALL_OBSTACLES, make_scene
+from ease_of_reach.arm.collision import CollisionChecker, env_objects
+from ease_of_reach.arm.model import load_arm
+from ease_of_reach.errors import SceneError
+from ease_of_reach.exact import (
+    IN_COLLISION,
+    NO_PATH,
+    OK,
+    STATUSES,
+    CellEvaluator,
+    compute_exact,
+    empty_key,
+)
+from ease_of_reach.grasps import N_DIRECTIONS, grasp_poses
+from ease_of_reach.grid import ErsMap, ers_from_cdgt
+
+DENSE_STEP = 0.0025  # rad, re-check resolution of the paths (4x finer than the engine's)
+
+
+@pytest.fixture(scope="module")
+def arm():
+    return load_arm()
+
+
+def records_by_cell(result):
+    out = {}
+    for r in result.records:
+        out.setdefault((r.ix, r.iy), {})[r.direction] = r
+    return out
+
+
+def check_map_consistency(result, empty_max):
+    n = result.map.x.size
+    assert result.map.cdgt.shape == (n, n)
+    by_cell = records_by_cell(result)
+    assert set(by_cell) == {(ix, iy) for ix in range(n) for iy in range(n)}
+    for (ix, iy), recs in by_cell.items():
+        assert sorted(recs) == list(range(N_DIRECTIONS))
+        assert result.map.cdgt[iy, ix] == sum(r.status == OK for r in recs.values())
+    assert result.map.cdgt_max_empty == empty_max
+    np.testing.assert_array_equal(result.map.ers, ers_from_cdgt(result.map.cdgt, empty_max))
+    assert result.map.ers.min() >= 0.0
+
+
+# --------------------------------------------------------------------------------------------------
+# 1. Every ok record is a collision-free motion from home to the pre-grasp.
+# --------------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("which", ["obstacles", "empty"])
+def test_ok_records_are_valid_motions(which, request, small_empty, arm):
+    sc = request.getfixturevalue("small_obstacle_scene" if which == "obstacles" else "small_empty_scene")
+    res = request.getfixturevalue("small_obstacle" if which == "obstacles" else "small_empty")
+    check_map_consistency(res, int(small_empty.map.cdgt.max()))
+    checker = CollisionChecker(arm, env_objects(sc, padding=0.0))
+    ev = CellEvaluator(sc, FAST, arm=arm)
+    x, y = res.map.x, res.map.y
+    oks = [r for r in res.records if r.status == OK]
+    assert len(oks) >= 20, len(oks)
+    if which == "obstacles":
+        assert len(oks) < sum(r.status == OK for r in small_empty.records)  # the obstacles remove some
+    homes = {}
+    bad = []
+    n_checks = 0
+    for r in oks:
+        base = np.array([x[r.ix], y[r.iy], sc.base_height])
+        checker.set_base(base)
+        assert r.q.shape == (6,) and r.path.ndim == 2 and r.path.shape[1] == 6 and len(r.path) >= 2
+        assert np.all(r.path >= arm.lower) and np.all(r.path <= arm.upper)
+        # Ends: home, then the record's pre-grasp configuration.
+        if (r.ix, r.iy) not in homes:
+            ev.checker.set_base(base)
+            homes[(r.ix, r.iy)] = ev.home(base)
+        assert homes[(r.ix, r.iy)] is not None
+        np.testing.assert_allclose(r.path[0], homes[(r.ix, r.iy)], atol=1e-12)
+        np.testing.assert_array_equal(r.path[-1], r.q)
+        # q is the pre-grasp pose of its direction.
+        T = grasp_poses(ev.p_grasp_world, ev.bearing_to_base(base), FAST.standoff)[r.direction, 0]
+        M = arm.base_T_ee(r.q)
+        np.testing.assert_allclose(M.translation + base, T[:3, 3], atol=1e-6)
+        np.testing.assert_allclose(M.rotation, T[:3, :3], atol=1e-6)
+        # Collision-free at q and densely along every segment, against the unpadded scene.
+        if checker.in_collision(r.q) or checker.in_collision_pairwise(r.q):
+            bad.append((r.ix, r.iy, r.direction, "q", checker.colliding_pairs(r.q)))
+            continue
+        for a, b in zip(r.path[:-1], r.path[1:]):
+            m = max(1, int(np.ceil(np.linalg.norm(b - a) / DENSE_STEP)))
+            for t in np.linspace(0.0, 1.0, m + 1):
+                n_checks += 1
+                qt = a + t * (b - a)
+                if checker.in_collision(qt):
+                    bad.append((r.ix, r.iy, r.direction, float(t), checker.colliding_pairs(qt)))
+                    break
+    print(f"{len(oks)} ok records, {n_checks} dense checks")
+    assert not bad, bad[:5]
+
+
+# --------------------------------------------------------------------------------------------------
+# 2. Eq. 1: adding an obstacle never raises CDGT.
+# --------------------------------------------------------------------------------------------------
+
+def obstacle_dict(shape, s1, s2, h, dist, bearing, yaw):
+    pos = [dist * np.cos(bearing), dist * np.sin(bearing)]
+    if shape == "box":
+        return {"shape": "box", "position": pos, "size": [s1, s2, h], "yaw": yaw}
+    return {"shape": "cylinder", "position": pos, "radius": s1 / 2, "height": h}
+
+
+def scene_or_reject(obstacles):
+    try:
+        return make_scene(obstacles)
+    except SceneError:
+        assume(False)
+
+
+@settings(max_examples=6, deadline=None, database=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    shape=st.sampled_from(["box", "cylinder"]),
+    s1=st.floats(0.05, 0.3), s2=st.floats(0.05, 0.3), h=st.floats(0.05, 0.3),
+    dist=st.floats(0.15, 0.6), bearing=st.floats(-np.pi, np.pi), yaw=st.floats(0.0, np.pi),
+)
+def test_obstacle_never_raises_cdgt(small_empty, cache_root, arm, shape, s1, s2, h, dist, bearing, yaw):
+    sc = scene_or_reject([obstacle_dict(shape, s1, s2, h, dist, bearing, yaw)])
+    res = compute_exact(sc, FAST, seed=SEED, workers=1, progress=False, cache_dir=cache_root)
+    assert res.empty_from_cache
+    np.testing.assert_array_equal(res.empty_cdgt, small_empty.map.cdgt)
+    assert np.all(res.map.cdgt <= small_empty.map.cdgt), (res.map.cdgt, small_empty.map.cdgt)
+    check_map_consistency(res, int(small_empty.map.cdgt.max()))
+    # Failed directions keep their status; every ok pre-grasp is free of the (padded) obstacle.
+    empty_recs = records_by_cell(small_empty)
+    checker = CollisionChecker(arm, env_objects(sc, FAST.padding))
+    for r in res.records:
+        e = empty_recs[(r.ix, r.iy)][r.direction]
+        if e.status != OK:
+            assert r.status == e.status
+        elif r.status == OK:
+            checker.set_base([res.map.x[r.ix], res.map.y[r.iy], sc.base_height])
+            assert not checker.in_collision(r.q)
+
+
+def _geometric_progress(status):
+    """How far a direction got through the geometric checks (the planner aside): 0..3."""
+    return {STATUSES.index("unreachable"): 0, IN_COLLISION: 1, STATUSES.index("approach_blocked"): 2,
+            NO_PATH: 3, OK: 3}[status]
+
+
+def test_obstacle_never_raises_cdgt_without_cache(small_empty, tmp_path_factory, arm):
+    """One obstacle, the cache disabled: the empty map is recomputed, and the obstacle scene is also
+    evaluated cell by cell from scratch (no Eq. 1 shortcut) for the geometric checks."""
+    cache = tmp_path_factory.mktemp("no_cache")
+    sc = make_scene([obstacle_dict("box", 0.15, 0.1, 0.2, 0.25, 2.6, 0.5)])
+    res = compute_exact(sc, FAST, seed=SEED, workers=1, progress=False, cache_dir=cache, use_cache=False)
+    assert not res.empty_from_cache
+    assert not any(cache.iterdir())  # nothing written
+    np.testing.assert_array_equal(res.empty_cdgt, small_empty.map.cdgt)  # from scratch == cached
+    assert np.all(res.map.cdgt <= small_empty.map.cdgt)
+    assert (res.map.cdgt < small_empty.map.cdgt).any()  # this obstacle matters
+    # From scratch, without the empty map: an obstacle can only stop a direction earlier.
+    ev = CellEvaluator(sc, FAST, arm=arm)
+    empty_recs = records_by_cell(small_empty)
+    scratch_cdgt = np.zeros_like(res.map.cdgt)
+    flips = 0
+    try:
+        for iy, yy in enumerate(res.map.y):
+            for ix, xx in enumerate(res.map.x):
+                for r in ev.evaluate(ix, iy, ev.base_world(xx, yy), SEED):
+                    e = empty_recs[(ix, iy)][r.direction]
+                    assert _geometric_progress(r.status) <= _geometric_progress(e.status), (ix, iy, r.direction,
+                                                                                          r.status, e.status)
+                    scratch_cdgt[iy, ix] += r.status == OK
+                    flips += r.status == OK and e.status != OK
+    finally:
+        ev.close()
+    print(f"from scratch: cdgt {scratch_cdgt.sum()} (Eq. 1: {res.map.cdgt.sum()}, empty {small_empty.map.cdgt.sum()}); "
+          f"planner no_path->ok flips: {flips}")
+    assert flips <= 2
+
+
+# --------------------------------------------------------------------------------------------------
+# 3. The empty map is a ring.
+# --------------------------------------------------------------------------------------------------
+
+def test_empty_map_is_ring_shaped(tmp_path_factory):
+    """Fig. 3 of the paper: a ring around the cup, 0 far away and where the base stands on the cup."""
+    sc = make_scene(grid={"cells": 11, "spacing": 0.2})  # +-1.0 m, one cell on the cup
+    t0 = time.perf_counter()
+    res = compute_exact(sc, FAST, seed=SEED, workers=1, progress=False, cache_dir=tmp_path_factory.mktemp("ring"))
+    print(f"ring map: {time.perf_counter() - t0:.1f} s")
+    m = res.map
+    X, Y = np.meshgrid(m.x - sc.target.position[0], m.y - sc.target.position[1])
+    R = np.hypot(X, Y)
+    radii = np.unique(np.round(R, 6))
+    prof = np.array([m.ers[np.isclose(R, r)].mean() for r in radii])
+    print("radius (m) -> mean ERS:", {float(np.round(r, 3)): float(np.round(v, 3)) for r, v in zip(radii, prof)})
+    assert m.ers.max() == 1.0
+    assert m.cdgt.max() == res.empty_cdgt.max() == m.cdgt_max_empty > 0
+    # The base on the cup (within 0.1 m: only the centre cell on this grid) grasps nothing.
+    assert (R <= 0.1).any() and np.all(m.ers[R <= 0.1] == 0.0)
+    # Beyond reach: nothing.
+    assert (R > 1.1).sum() >= 8 and np.all(m.ers[R > 1.1] == 0.0)
+    r_best = R[m.ers == m.ers.max()]
+    assert np.all((r_best >= 0.25) & (r_best <= 0.65)), r_best
+    # A ring: the mean over each radius rises from the centre to its maximum, then falls off.
+    i_max = int(np.argmax(prof))
+    assert 1 < i_max < len(radii) - 1  # not at the innermost ring of cells around the centre either
+    assert prof[1] < prof[i_max]
+    assert prof[radii > 0.85].max() < 0.5 * prof[i_max]
+    # Symmetric under the grid's quarter turns about the cup (the engine is rotation-invariant; the
+    # 17 directions are symmetric under multiples of pi/4, the grid under pi/2).
+    np.testing.assert_array_equal(m.cdgt, np.rot90(m.cdgt))
+
+
+# --------------------------------------------------------------------------------------------------
+# 4. Worker-count independence.
+# --------------------------------------------------------------------------------------------------
+
+def test_same_map_whatever_the_number_of_workers(small_obstacle, small_obstacle_scene, tmp_path_factory):
+    w1 = compute_exact(small_obstacle_scene, FAST, seed=SEED, workers=1, progress=False,
+                       cache_dir=tmp_path_factory.mktemp("w1"))
+    w2 = compute_exact(small_obstacle_scene, FAST, seed=SEED, workers=2, progress=False,
+                       cache_dir=tmp_path_factory.mktemp("w2"))
+    assert not w1.empty_from_cache and not w2.empty_from_cache
+    assert w2.map.meta["workers"] == 2
+    np.testing.assert_array_equal(w1.empty_cdgt, w2.empty_cdgt)
+    np.testing.assert_array_equal(w1.map.cdgt, w2.map.cdgt)
+    assert w1.grasps_jsonl() == w2.grasps_jsonl()
+    # And the session's map, whose empty reference came from the cache, is the same as well.
+    np.testing.assert_array_equal(small_obstacle.map.cdgt, w1.map.cdgt)
+    assert small_obstacle.grasps_jsonl() == w1.grasps_jsonl()
+
+
+# --------------------------------------------------------------------------------------------------
+# 5. The empty-map cache.
+# --------------------------------------------------------------------------------------------------
+
+def test_cache_second_call_loads_same_map(small_empty, small_empty_scene, cache_root):
+    assert not small_empty.empty_from_cache
+    key = empty_key(small_empty_scene, FAST, SEED)
+    assert (cache_root / f"empty-{key}.npz").is_file()
+    again = compute_exact(small_empty_scene, FAST, seed=SEED, workers=1, progress=False, cache_dir=cache_root)
+    assert again.empty_from_cache and again.map.meta["empty_from_cache"]
+    np.testing.assert_array_equal(again.map.cdgt, small_empty.map.cdgt)
+    np.testing.assert_array_equal(again.map.ers, small_empty.map.ers)
+    assert again.grasps_jsonl() == small_empty.grasps_jsonl()
+    assert again.map.cdgt.max() > 0
+
+
+def test_cache_key_depends_on_what_matters(small_empty_scene):
+    k = empty_key(small_empty_scene, FAST, SEED)
+    others = {
+        "standoff": empty_key(small_empty_scene, dataclasses.replace(FAST, standoff=0.12), SEED),
+        "padding": empty_key(small_empty_scene, dataclasses.replace(FAST, padding=0.02), SEED),
+        "planning_time": empty_key(small_empty_scene, dataclasses.replace(FAST, planning_time=0.4), SEED),
+        "seed": empty_key(small_empty_scene, FAST, SEED + 1),
+        "grid": empty_key(make_scene(grid={"cells": 4, "spacing": 0.25}), FAST, SEED),
+    }
+    d = small_empty_scene.to_dict()
+    d["target"]["radius"] = 0.05
+    others["cup"] = empty_key(type(small_empty_scene).model_validate(d), FAST, SEED)
+    d = small_empty_scene.to_dict()
+    d["arm"]["base_height"] = 0.8
+    others["base height"] = empty_key(type(small_empty_scene).model_validate(d), FAST, SEED)
+    for name, other in others.items():
+        assert other != k, name
+    assert len(set(others.values())) == len(others)
+    # The key ignores obstacles and where the cup stands (maps are cup-relative).
+    assert empty_key(make_scene(SMALL_OBSTACLES), FAST, SEED) == k
+    d = small_empty_scene.to_dict()
+    d["target"]["position"] = [0.3, -0.2]
+    assert empty_key(type(small_empty_scene).model_validate(d), FAST, SEED) == k
+
+
+def test_cache_different_options_recompute(tmp_path_factory):
+    """On a one-cell grid (cheap): other options miss the cache, a corrupt cache file is recomputed."""
+    cache = tmp_path_factory.mktemp("opts")
+    sc = make_scene(grid={"cells": 1, "spacing": 0.2})
+    a = compute_exact(sc, FAST, seed=SEED, workers=1, cache_dir=cache)
+    assert not a.empty_from_cache
+    assert compute_exact(sc, FAST, seed=SEED, workers=1, cache_dir=cache).empty_from_cache
+    other = dataclasses.replace(FAST, standoff=0.12)
+    b = compute_exact(sc, other, seed=SEED, workers=1, cache_dir=cache)
+    assert not b.empty_from_cache
+    assert len(list(cache.glob("empty-*.npz"))) == 2
+    assert compute_exact(sc, other, seed=SEED, workers=1, cache_dir=cache).empty_from_cache
+    # A corrupt cache file is ignored and replaced.
+    path = cache / f"empty-{empty_key(sc, FAST, SEED)}.npz"
+    path.write_bytes(b"not an npz file")
+    c = compute_exact(sc, FAST, seed=SEED, workers=1, cache_dir=cache)
+    assert not c.empty_from_cache
+    assert c.grasps_jsonl() == a.grasps_jsonl()
+    assert compute_exact(sc, FAST, seed=SEED, workers=1, cache_dir=cache).empty_from_cache
+
+
+# --------------------------------------------------------------------------------------------------
+# 6. map.json round trip.
+# --------------------------------------------------------------------------------------------------
+
+def test_map_json_round_trip(small_obstacle, tmp_path):
+    m = small_obstacle.map
+    path = tmp_path / "map.json"
+    m.save(path)
+    back = ErsMap.load(path)
+    assert back.kind == m.kind == "exact"
+    np.testing.assert_allclose(back.x, m.x, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(back.y, m.y, rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(back.ers, m.ers)
+    np.testing.assert_array_equal(back.cdgt, m.cdgt)
+    assert back.cdgt.dtype.kind == "i"
+    assert back.cdgt_max_empty == m.cdgt_max_empty
+    np.testing.assert_allclose(back.directions, m.directions, rtol=0, atol=1e-12)
+    assert back.seconds == m.seconds
+    assert back.meta == json.loads(json.dumps(m.meta))
+    assert back.to_dict() == m.to_dict()
+    # Saving the loaded map again gives the same file.
+    path2 = tmp_path / "map2.json"
+    back.save(path2)
+    assert path2.read_text() == path.read_text()
+
+
+def test_cache_truncated_file_is_recomputed(tmp_path_factory):
+    cache = tmp_path_factory.mktemp("truncated")
+    sc = make_scene(grid={"cells": 1, "spacing": 0.2})
+    a = compute_exact(sc, FAST, seed=SEED, workers=1, cache_dir=cache)
+    path = cache / f"empty-{empty_key(sc, FAST, SEED)}.npz"
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 2])  # e.g. a copy interrupted, a full disk
+    c = compute_exact(sc, FAST, seed=SEED, workers=1, cache_dir=cache)
+    assert not c.empty_from_cache
+    assert c.grasps_jsonl() == a.grasps_jsonl()
