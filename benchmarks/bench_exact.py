@@ -41,16 +41,16 @@ def main() -> int:
     for _ in range(args.repeat):
         with tempfile.TemporaryDirectory() as cache:
             t = time.perf_counter()
-            e = compute_exact(scene.empty(), opts, seed=0, workers=args.workers, cache_dir=cache)
+            e = compute_exact(scene.empty(), opts, seed=0, workers=args.workers, cache_dir=cache, packaged=False)
             rows["empty (from scratch)"].append(time.perf_counter() - t)
             t = time.perf_counter()
-            r = compute_exact(scene, opts, seed=0, workers=args.workers, cache_dir=cache)
+            r = compute_exact(scene, opts, seed=0, workers=args.workers, cache_dir=cache, packaged=False)
             rows["3 obstacles (empty map cached)"].append(time.perf_counter() - t)
             facts = {"empty_cdgt_max": int(e.map.cdgt_max_empty), "empty_cdgt_sum": int(e.map.cdgt.sum()),
                      "scene_cdgt_sum": int(r.map.cdgt.sum())}
         with tempfile.TemporaryDirectory() as cache:
             t = time.perf_counter()
-            compute_exact(scene, opts, seed=0, workers=args.workers, cache_dir=cache)
+            compute_exact(scene, opts, seed=0, workers=args.workers, cache_dir=cache, packaged=False)
             rows["3 obstacles (nothing cached)"].append(time.perf_counter() - t)
 
     machine = f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}"

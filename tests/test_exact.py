@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -339,3 +340,23 @@ def test_cache_truncated_file_is_recomputed(tmp_path_factory):
     c = compute_exact(sc, FAST, seed=SEED, workers=1, cache_dir=cache)
     assert not c.empty_from_cache
     assert c.grasps_jsonl() == a.grasps_jsonl()
+
+
+def test_shipped_empty_map_matches_the_current_engine():
+    """The package ships the empty-scene map for the default settings and seed 0, under the key the
+    current engine computes (a stale file would silently never be used)."""
+    from ease_of_reach.exact import ExactOptions, _load_empty, empty_key, packaged_empty_dir
+    from ease_of_reach.scene import load_default_scene
+
+    sc = load_default_scene()
+    key = empty_key(sc, ExactOptions(), 0)
+    path = Path(str(packaged_empty_dir())) / f"empty-{key}.npz"
+    assert path.is_file(), f"no shipped empty map {path.name}: regenerate it (docs/BENCHMARKS.md)"
+    recs = _load_empty(path, sc.grid.cells, key)
+    assert recs is not None and len(recs) == sc.grid.cells**2
+    cdgt = np.array([[sum(s == 0 for _, s, _, _ in recs[(ix, iy)]) for ix in range(sc.grid.cells)]
+                     for iy in range(sc.grid.cells)])
+    assert 10 <= cdgt.max() <= 17
+    # Ring: nothing at the cup (the four cells around it are 0.07 m away) and nothing at the corners.
+    n = sc.grid.cells
+    assert cdgt[n // 2, n // 2] == 0 and cdgt[0, 0] == 0 and cdgt[-1, -1] == 0

@@ -245,12 +245,13 @@ class CellEvaluator:
         return sol.q.reshape(*shape, -1, 6), sol.ok.reshape(*shape, -1)
 
     def evaluate(self, ix: int, iy: int, p_base_world: np.ndarray, seed: int,
-                 directions: Iterable[int] | None = None, home: np.ndarray | None = None) -> list[GraspRecord]:
-        """Evaluate ``directions`` (default all 17) from scratch at this base."""
+                 directions: Iterable[int] | None = None, home: np.ndarray | None = None,
+                 sol=None) -> list[GraspRecord]:
+        """Evaluate ``directions`` (default all 17) from scratch at this base (``sol``: its IK, if known)."""
         self.set_base(p_base_world)
         ks = list(range(N_DIRECTIONS)) if directions is None else list(directions)
         home = self.home(p_base_world) if home is None else home
-        sol_q, sol_ok = self.solve_cell(p_base_world, home)
+        sol_q, sol_ok = self.solve_cell(p_base_world, home) if sol is None else sol
         records = []
         for k in ks:
             records.append(self._evaluate_direction(ix, iy, k, sol_q, sol_ok, home, seed))
@@ -323,6 +324,7 @@ class CellEvaluator:
             else:
                 todo.append(i)
         redo = [i for i, o in enumerate(out) if o is None and i not in todo]
+        sol = None
         if todo:
             sol = self.solve_cell(p_base_world, home_here)
             seg_a, seg_b, owner = [], [], []
@@ -348,7 +350,8 @@ class CellEvaluator:
                         redo.append(i)
         if redo:
             redo.sort()
-            fresh = self.evaluate(ix, iy, p_base_world, seed, [cached[i].direction for i in redo], home=home_here)
+            fresh = self.evaluate(ix, iy, p_base_world, seed, [cached[i].direction for i in redo], home=home_here,
+                                  sol=sol)
             for i, rec in zip(redo, fresh):
                 out[i] = rec
         return out  # type: ignore[return-value]
@@ -532,15 +535,18 @@ def packaged_empty_dir():
 
 
 def empty_records(scene, options: ExactOptions, seed: int, workers: int, progress: bool,
-                  cache_dir=None, use_cache: bool = True) -> tuple[dict, bool]:
-    """The empty scene's records per cell, from the shipped or user cache or computed (and cached)."""
+                  cache_dir=None, use_cache: bool = True, packaged: bool = True) -> tuple[dict, bool]:
+    """The empty scene's records per cell, from the shipped (``packaged``) or user cache, or computed
+    (and then cached)."""
     from pathlib import Path
 
     n = scene.grid.cells
     key = empty_key(scene, options, seed)
     name = f"empty-{key}.npz"
     if use_cache:
-        for folder in (Path(str(packaged_empty_dir())), Path(cache_dir) if cache_dir else default_cache_dir()):
+        folders = [Path(str(packaged_empty_dir()))] if packaged else []
+        folders.append(Path(cache_dir) if cache_dir else default_cache_dir())
+        for folder in folders:
             recs = _load_empty(folder / name, n, key) if (folder / name).is_file() else None
             if recs is not None:
                 return recs, True
@@ -586,8 +592,14 @@ def _cell_tasks(scene, options, x, y, seed, cached: dict | None) -> list:
 
 
 def compute_exact(scene, options: ExactOptions = ExactOptions(), seed: int = 0, workers: int | None = None,
-                  progress: bool = False, cache_dir=None, use_cache: bool = True) -> ExactResult:
-    """CDGT and ERS_act (Eqs. 2) of ``scene`` over its grid; see the module docstring for the method."""
+                  progress: bool = False, cache_dir=None, use_cache: bool = True,
+                  packaged: bool = True) -> ExactResult:
+    """CDGT and ERS_act (Eq. 2) of ``scene`` over its grid; see the module docstring for the method.
+
+    ``workers``: processes (default: all cores); ``progress``: a bar on stderr; ``cache_dir``: where
+    empty-scene maps are cached (default :func:`default_cache_dir`); ``use_cache=False`` neither reads
+    nor writes a cache; ``packaged=False`` ignores the empty maps shipped with the package.
+    """
     import time
 
     from .grid import ErsMap, ers_from_cdgt
@@ -596,7 +608,7 @@ def compute_exact(scene, options: ExactOptions = ExactOptions(), seed: int = 0, 
     workers = workers or os.cpu_count() or 1
     n = scene.grid.cells
     x, y = scene.grid_xy()
-    empty, from_cache = empty_records(scene, options, seed, workers, progress, cache_dir, use_cache)
+    empty, from_cache = empty_records(scene, options, seed, workers, progress, cache_dir, use_cache, packaged)
     if scene.obstacles:
         tasks = _cell_tasks(scene, options, x, y, seed, empty)
         recs = dict(empty)

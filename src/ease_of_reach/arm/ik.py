@@ -38,11 +38,18 @@ def _rot(w: np.ndarray, theta: np.ndarray) -> np.ndarray:
     return np.eye(3) + s * K + (1.0 - c) * K2
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of (n, 3) arrays (``np.cross`` costs ~50 µs of overhead a call)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
 def _sub1(w: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Paden–Kahan 1: angle about axis ``w`` (through the origin) turning vectors ``u`` onto ``v`` (n, 3)."""
-    up = u - np.outer(u @ w, w)
-    vp = v - np.outer(v @ w, w)
-    return np.arctan2(np.cross(up, vp) @ w, np.einsum("ij,ij->i", up, vp))
+    up = u - (u @ w)[:, None] * w
+    vp = v - (v @ w)[:, None] * w
+    return np.arctan2(_cross(up, vp) @ w, (up * vp).sum(axis=1))
 
 
 def _sub2(w1: np.ndarray, w2: np.ndarray, u: np.ndarray, v: np.ndarray, sign: float):
@@ -56,11 +63,11 @@ def _sub2(w1: np.ndarray, w2: np.ndarray, u: np.ndarray, v: np.ndarray, sign: fl
     w1v = v @ w1
     alpha = (a * w2u - w1v) / den
     beta = (a * w1v - w2u) / den
-    c12 = np.cross(w1, w2)
-    g2 = (np.einsum("ij,ij->i", u, u) - alpha**2 - beta**2 - 2.0 * alpha * beta * a) / float(c12 @ c12)
+    c12 = _cross(w1, w2)
+    g2 = ((u * u).sum(axis=1) - alpha**2 - beta**2 - 2.0 * alpha * beta * a) / float(c12 @ c12)
     ok = g2 > -1e-9
     gamma = sign * np.sqrt(np.clip(g2, 0.0, None))
-    z = np.outer(alpha, w1) + np.outer(beta, w2) + np.outer(gamma, c12)
+    z = alpha[:, None] * w1 + beta[:, None] * w2 + gamma[:, None] * c12
     t2 = _sub1(w2, u, z)
     t1 = -_sub1(w1, v, z)  # rot(w1, t1) z = v  <=>  rot(w1, -t1) v = z
     return t1, t2, ok
@@ -98,6 +105,11 @@ class AnalyticIK:
         self._check_geometry()
         R0, p0 = self.base_T_ee0[:3, :3], self.base_T_ee0[:3, 3]
         self.wrist_in_ee = R0.T @ (self.p_wrist0 - p0)
+        # A unit vector off axis 6, for subproblem 1 on q6.
+        x = np.cross(self.axes[5], self.axes[4])
+        if np.linalg.norm(x) < 1e-6:
+            x = np.cross(self.axes[5], self.axes[3])
+        self._x6 = x / np.linalg.norm(x)
 
     @staticmethod
     def _closest_point(p1, w1, p2, w2):
@@ -161,9 +173,9 @@ class AnalyticIK:
         u = self.p_wrist0 - r3
         v = s - r3
         up, vp = u - (u @ w3) * w3, v - (v @ w3) * w3
-        delta2 = np.einsum("ij,ij->i", p_w - s, p_w - s) - float((u - v) @ w3) ** 2
+        delta2 = ((p_w - s) ** 2).sum(axis=1) - float((u - v) @ w3) ** 2
         nu, nv = np.linalg.norm(up), np.linalg.norm(vp)
-        theta0 = np.arctan2(np.cross(up, vp) @ w3, up @ vp)
+        theta0 = np.arctan2(_cross(up, vp) @ w3, up @ vp)
         cos_arg = (nu**2 + nv**2 - delta2) / (2.0 * nu * nv)
         ok3 = np.abs(cos_arg) <= 1.0 + 1e-12
         phi = np.arccos(np.clip(cos_arg, -1.0, 1.0))
@@ -181,8 +193,7 @@ class AnalyticIK:
                 for s45 in (1.0, -1.0):
                     q4, q5, ok45 = _sub2(w[3], w[4], np.broadcast_to(w6, (n, 3)), RG @ w6, s45)
                     R45 = _rot(w[3], q4) @ _rot(w[4], q5)
-                    x = np.cross(w6, w[4]) if np.linalg.norm(np.cross(w6, w[4])) > 1e-6 else np.cross(w6, w[3])
-                    x = x / np.linalg.norm(x)
+                    x = self._x6
                     lhs = np.broadcast_to(x, (n, 3))
                     rhs = np.einsum("nji,njk,k->ni", R45, RG, x)
                     q6 = _sub1(w6, lhs, rhs)

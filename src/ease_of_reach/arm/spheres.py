@@ -188,7 +188,8 @@ def sweep_bounds(cover: SphereCover, model: pin.Model) -> np.ndarray:
     return L
 
 
-def segments_clear(a: np.ndarray, b: np.ndarray, maybe_hit, max_joint_step: float, exact_collides) -> np.ndarray:
+def segments_clear(a: np.ndarray, b: np.ndarray, maybe_hit, max_joint_step: float, exact_collides,
+                   initial_step: float = 0.08) -> np.ndarray:
     """Which joint-space segments ``a[k] → b[k]`` (K, 6) are collision-free: (K,) bool.
 
     Conservative bisection: ``maybe_hit(mid, h)`` says, for segments of midpoints ``mid`` and joint
@@ -197,12 +198,19 @@ def segments_clear(a: np.ndarray, b: np.ndarray, maybe_hit, max_joint_step: floa
     ``max_joint_step`` (rad), whose end configurations go to ``exact_collides(q) -> bool`` (coal on the
     hulls). A segment is reported blocked only when the exact test finds a collision at one of those
     configurations: the planner's own discrete criterion, at a resolution at least as fine.
+
+    Segments are first cut into pieces of at most ``initial_step`` rad (long pieces never pass the
+    swept test: their bound grows with their length), which saves the first rounds of halving.
     """
     a = np.atleast_2d(np.asarray(a, dtype=float))
     b = np.atleast_2d(np.asarray(b, dtype=float))
     K = a.shape[0]
     clear = np.ones(K, dtype=bool)
-    ids = np.arange(K)
+    n = np.maximum(1, np.ceil(np.linalg.norm(b - a, axis=1) / initial_step).astype(int))
+    ids = np.repeat(np.arange(K), n)
+    t0 = np.concatenate([np.arange(m) / m for m in n])
+    t1 = np.concatenate([np.arange(1, m + 1) / m for m in n])
+    a, b = a[ids] + t0[:, None] * (b[ids] - a[ids]), a[ids] + t1[:, None] * (b[ids] - a[ids])
     checked: dict[bytes, bool] = {}
     while len(ids):
         mid = 0.5 * (a + b)
