@@ -354,7 +354,7 @@ def test_shipped_empty_map_matches_the_current_engine():
     assert path.is_file(), f"no shipped empty map {path.name}: regenerate it (docs/BENCHMARKS.md)"
     recs = _load_empty(path, sc.grid.cells, key)
     assert recs is not None and len(recs) == sc.grid.cells**2
-    cdgt = np.array([[sum(s == 0 for _, s, _, _ in recs[(ix, iy)]) for ix in range(sc.grid.cells)]
+    cdgt = np.array([[sum(r.status == 0 for r in recs[(ix, iy)]) for ix in range(sc.grid.cells)]
                      for iy in range(sc.grid.cells)])
     assert 10 <= cdgt.max() <= 17
     # Ring: nothing at the cup (the four cells around it are 0.07 m away) and nothing at the corners.

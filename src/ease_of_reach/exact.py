@@ -36,6 +36,7 @@ Lengths are metres, angles radians.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -98,6 +99,7 @@ class GraspRecord:
     status: int
     q: np.ndarray | None = None
     path: np.ndarray | None = None
+    approach: np.ndarray | None = None  # (ok only) configurations along the straight approach, pre-grasp first
 
     def to_json(self, base_world: Iterable[float]) -> dict:
         """The ``grasps.jsonl`` line."""
@@ -112,6 +114,12 @@ class GraspRecord:
             out["q"] = [float(v) for v in self.q]
             out["path"] = [[float(v) for v in row] for row in self.path]
         return out
+
+
+@functools.lru_cache(maxsize=1)
+def shared_arm() -> ArmModel:
+    """One arm model per process (building the convex hulls takes ~0.6 s); checkers copy its geometry."""
+    return load_arm()
 
 
 def task_seed(seed: int, ix: int, iy: int, k: int, attempt: int) -> int:
@@ -131,7 +139,7 @@ class CellEvaluator:
     def __init__(self, scene, options: ExactOptions = ExactOptions(), arm: ArmModel | None = None):
         self.scene = scene
         self.options = options
-        self.arm = arm if arm is not None else load_arm()
+        self.arm = arm if arm is not None else shared_arm()
         self.ik = AnalyticIK(self.arm.model, self.arm.ee_frame_id)
         objects = env_objects(scene, options.padding)
         self.checker = CollisionChecker(self.arm, objects)
@@ -277,11 +285,11 @@ class CellEvaluator:
             if home is None or attempts >= self.options.max_plan_attempts:
                 continue
             if self.options.straight_line_first and self.segment_free(home, q_pre):
-                return GraspRecord(ix, iy, k, OK, q_pre.copy(), np.array([home, q_pre]))
+                return GraspRecord(ix, iy, k, OK, q_pre.copy(), np.array([home, q_pre]), configs)
             path = self._planner_for(home).plan(home, q_pre, seed=task_seed(seed, ix, iy, k, attempts))
             attempts += 1
             if path is not None:
-                return GraspRecord(ix, iy, k, OK, q_pre.copy(), path)
+                return GraspRecord(ix, iy, k, OK, q_pre.copy(), path, configs)
         return GraspRecord(ix, iy, k, status)
 
     def planning_bounds(self, home: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -303,34 +311,40 @@ class CellEvaluator:
             self._planner_home = home.copy()
         return self.planner
 
-    def recheck(self, ix: int, iy: int, p_base_world: np.ndarray, cached: list[GraspRecord], seed: int,
-                home: np.ndarray | None = None) -> list[GraspRecord]:
+    def recheck(self, ix: int, iy: int, p_base_world: np.ndarray, cached: list[GraspRecord], seed: int) -> list[GraspRecord]:
         """Evaluate a cell given its empty-scene records (Eq. 1): failures stay, surviving paths are reused.
 
         A cached ``ok`` survives when its pre-grasp, its approach configurations and its path (at
         ``max_joint_step`` resolution) stay clear of the obstacles; the rest is evaluated from scratch.
+        The cached home (every path's first configuration) is the home here too unless an obstacle
+        touches it: the branches :meth:`home` tried before it collided in the empty scene already.
         """
         self.set_base(p_base_world)
-        home_here = self.home(p_base_world)
+        oks = [r for r in cached if r.status == OK]
+        home_here = None
+        if oks:
+            cached_home = oks[0].path[0]
+            home_here = cached_home if not self.obstacle_checker.in_collision(cached_home) else self.home(p_base_world)
         out: list[GraspRecord | None] = [None] * len(cached)
-        todo = []
+        todo, redo = [], []
         for i, rec in enumerate(cached):
             if rec.status != OK:
                 out[i] = GraspRecord(ix, iy, rec.direction, rec.status)
             elif home_here is None:
                 out[i] = GraspRecord(ix, iy, rec.direction, NO_PATH)
-            elif not np.allclose(rec.path[0], home_here):
-                out[i] = None  # another home here: evaluate afresh
+            elif not np.array_equal(rec.path[0], home_here):
+                redo.append(i)  # another home here: evaluate afresh
             else:
                 todo.append(i)
-        redo = [i for i, o in enumerate(out) if o is None and i not in todo]
         sol = None
         if todo:
-            sol = self.solve_cell(p_base_world, home_here)
             seg_a, seg_b, owner = [], [], []
             for i in todo:
                 rec = cached[i]
-                configs = self._cached_approach(sol, rec)
+                configs = rec.approach
+                if configs is None:
+                    sol = sol if sol is not None else self.solve_cell(p_base_world, home_here)
+                    configs = self._cached_approach(sol, rec)
                 if configs is None:
                     redo.append(i)
                     continue
@@ -342,10 +356,10 @@ class CellEvaluator:
                 clear = segments_clear(np.vstack(seg_a), np.vstack(seg_b), self.swept_obstacles.maybe_hit,
                                        self.options.max_joint_step, self.obstacle_checker.in_collision)
                 owner = np.array(owner)
-                for i in set(owner.tolist()):
+                for i in sorted(set(owner.tolist())):
                     if clear[owner == i].all():
                         rec = cached[i]
-                        out[i] = GraspRecord(ix, iy, rec.direction, OK, rec.q, rec.path)
+                        out[i] = GraspRecord(ix, iy, rec.direction, OK, rec.q, rec.path, rec.approach)
                     else:
                         redo.append(i)
         if redo:
@@ -418,11 +432,8 @@ def _worker_cell(task):
     ix, iy, x, y, seed, cached = task
     ev: CellEvaluator = _WORKER["ev"]
     p = ev.base_world(x, y)
-    if cached is None:
-        recs = ev.evaluate(ix, iy, p, seed)
-    else:
-        recs = ev.recheck(ix, iy, p, [GraspRecord(ix, iy, k, s, q, pa) for k, s, q, pa in cached], seed)
-    return ix, iy, [(r.direction, r.status, r.q, r.path) for r in recs]
+    recs = ev.evaluate(ix, iy, p, seed) if cached is None else ev.recheck(ix, iy, p, cached, seed)
+    return ix, iy, recs
 
 
 def _run_cells(scene, options: ExactOptions, tasks: list, workers: int, progress, desc: str) -> dict:
@@ -482,36 +493,46 @@ def empty_key(scene, options: ExactOptions, seed: int) -> str:
 
 
 def _save_empty(path, n: int, recs: dict, key: str) -> None:
+    """Write the empty scene's records as ``.npz`` (no objects): statuses, configurations, ragged paths
+    and the approach configurations of every ``ok`` record."""
     status = np.full((n, n, N_DIRECTIONS), UNREACHABLE, dtype=np.int8)
     q = np.full((n, n, N_DIRECTIONS, 6), np.nan)
     index = np.zeros((n, n, N_DIRECTIONS, 2), dtype=np.int64)
-    chunks, offset = [], 0
+    aindex = np.zeros((n, n, N_DIRECTIONS, 2), dtype=np.int64)
+    chunks, achunks, offset, aoffset = [], [], 0, 0
     for (ix, iy), rows in sorted(recs.items(), key=lambda kv: (kv[0][1], kv[0][0])):
-        for k, s, qq, pa in rows:
-            status[iy, ix, k] = s
-            if s == OK:
-                q[iy, ix, k] = qq
-                index[iy, ix, k] = (offset, len(pa))
-                chunks.append(pa)
-                offset += len(pa)
+        for r in rows:
+            status[iy, ix, r.direction] = r.status
+            if r.status == OK:
+                q[iy, ix, r.direction] = r.q
+                index[iy, ix, r.direction] = (offset, len(r.path))
+                chunks.append(r.path)
+                offset += len(r.path)
+                aindex[iy, ix, r.direction] = (aoffset, len(r.approach))
+                achunks.append(r.approach)
+                aoffset += len(r.approach)
     paths = np.concatenate(chunks) if chunks else np.zeros((0, 6))
+    approach = np.concatenate(achunks) if achunks else np.zeros((0, 6))
     from pathlib import Path
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + f".{os.getpid()}.tmp.npz")
-    np.savez_compressed(tmp, key=np.array(key), status=status, q=q, index=index, paths=paths)
+    np.savez_compressed(tmp, key=np.array(key), status=status, q=q, index=index, paths=paths,
+                        approach_index=aindex, approach=approach)
     os.replace(tmp, path)
 
 
 def _load_empty(path, n: int, key: str) -> dict | None:
+    """The records written by :func:`_save_empty`, or None if the file is not a valid cache for ``key``."""
     try:
         with np.load(path, allow_pickle=False) as z:
             if str(z["key"]) != key or z["status"].shape != (n, n, N_DIRECTIONS):
                 return None
             status, q, index, paths = z["status"], z["q"], z["index"], z["paths"]
+            aindex, approach = z["approach_index"], z["approach"]
     except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile, zlib.error):
-        return None  # a truncated or foreign file is a cache miss
+        return None  # a truncated, foreign or older-format file is a cache miss
     out = {}
     for iy in range(n):
         for ix in range(n):
@@ -520,9 +541,11 @@ def _load_empty(path, n: int, key: str) -> dict | None:
                 s = int(status[iy, ix, k])
                 if s == OK:
                     a, m = index[iy, ix, k]
-                    rows.append((k, s, q[iy, ix, k].copy(), paths[a:a + m].copy()))
+                    b, l = aindex[iy, ix, k]
+                    rows.append(GraspRecord(ix, iy, k, s, q[iy, ix, k].copy(), paths[a:a + m].copy(),
+                                            approach[b:b + l].copy()))
                 else:
-                    rows.append((k, s, None, None))
+                    rows.append(GraspRecord(ix, iy, k, s))
             out[(ix, iy)] = rows
     return out
 
@@ -563,7 +586,7 @@ def empty_records(scene, options: ExactOptions, seed: int, workers: int, progres
 def _fill_unreachable(recs: dict, n: int) -> dict:
     for iy in range(n):
         for ix in range(n):
-            recs.setdefault((ix, iy), [(k, UNREACHABLE, None, None) for k in range(N_DIRECTIONS)])
+            recs.setdefault((ix, iy), [GraspRecord(ix, iy, k, UNREACHABLE) for k in range(N_DIRECTIONS)])
     return recs
 
 
@@ -585,7 +608,7 @@ def _cell_tasks(scene, options, x, y, seed, cached: dict | None) -> list:
             rows = None
             if cached is not None:
                 rows = cached[(ix, iy)]
-                if all(s != OK for _, s, _, _ in rows):
+                if all(r.status != OK for r in rows):
                     continue  # Eq. 1: nothing to re-check
             tasks.append((ix, iy, float(xx), float(yy), int(seed), rows))
     return tasks
@@ -611,9 +634,7 @@ def compute_exact(scene, options: ExactOptions = ExactOptions(), seed: int = 0, 
     empty, from_cache = empty_records(scene, options, seed, workers, progress, cache_dir, use_cache, packaged)
     if scene.obstacles:
         tasks = _cell_tasks(scene, options, x, y, seed, empty)
-        recs = dict(empty)
-        for key, rows in empty.items():  # statuses of failed directions carry over (Eq. 1)
-            recs[key] = [(k, s, None, None) if s != OK else (k, s, q, pa) for k, s, q, pa in rows]
+        recs = dict(empty)  # cells with nothing to re-check keep their empty-scene records (Eq. 1)
         recs.update(_run_cells(scene, options, tasks, workers, progress, "scene"))
     else:
         recs = empty
@@ -622,10 +643,10 @@ def compute_exact(scene, options: ExactOptions = ExactOptions(), seed: int = 0, 
     empty_cdgt = np.zeros((n, n), dtype=int)
     for iy in range(n):
         for ix in range(n):
-            for k, s, q, pa in recs[(ix, iy)]:
-                records.append(GraspRecord(ix, iy, k, s, q, pa))
-                cdgt[iy, ix] += s == OK
-            empty_cdgt[iy, ix] = sum(s == OK for _, s, _, _ in empty[(ix, iy)])
+            for r in recs[(ix, iy)]:
+                records.append(r)
+                cdgt[iy, ix] += r.status == OK
+            empty_cdgt[iy, ix] = sum(r.status == OK for r in empty[(ix, iy)])
     cmax = int(empty_cdgt.max())
     m = ErsMap(
         kind="exact", x=x, y=y, ers=ers_from_cdgt(cdgt, cmax), cdgt=cdgt, cdgt_max_empty=cmax,
