@@ -1,5 +1,10 @@
 """The ``ers`` command line: a thin shell over the Python API.
 
+``ers dataset --samples N --out DIR`` computes (or, with ``--resume``, continues) the single-obstacle
+dataset of the paper's offline learning with :func:`ease_of_reach.blocking.dataset.run_dataset`, on
+local processes or a Dask cluster (``--scheduler local`` or ``--scheduler tcp://host:8786``; see
+docs/CLUSTER.md).
+
 ``ers exact SCENE --out DIR`` computes the exact (brute-force) CDGT / ERS map of a scene with
 :func:`ease_of_reach.exact.compute_exact` and writes ``DIR/map.json``, ``DIR/grasps.jsonl`` and
 ``DIR/heatmap.png``. The three files are rendered to temporary names in ``DIR`` and renamed into
@@ -63,6 +68,19 @@ positive_int = _int_at_least(1)
 nonnegative_int = _int_at_least(0)
 
 
+def _scheduler_address(text: str) -> str:
+    """``local`` or a Dask scheduler address (``tcp://host:port``, ``tls://...``, ``host:port``)."""
+    import re
+
+    text = text.strip()
+    if text == "local":
+        return text
+    if re.fullmatch(r"[A-Za-z][A-Za-z0-9+.-]*://\S+", text) or re.fullmatch(r"[^\s:/]+:\d+", text):
+        return text
+    raise argparse.ArgumentTypeError(
+        f"must be 'local' or a Dask scheduler address such as tcp://host:8786 (got {text!r})")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``ers`` argument parser."""
     parser = argparse.ArgumentParser(
@@ -99,6 +117,42 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cache-dir", type=Path, default=None, metavar="DIR",
                    help="cache of empty-scene maps (default: $ERS_CACHE_DIR or ~/.cache/ease_of_reach)")
     p.set_defaults(func=_cmd_exact)
+
+    from .blocking.dataset import DatasetConfig
+
+    dflt = DatasetConfig()
+    d = sub.add_parser(
+        "dataset",
+        help="the single-obstacle dataset of the offline learning (resumable, local or on Dask)",
+        description="Compute the paper's single-obstacle dataset: N scenes of the cup and one cube, each "
+        "with its exact blocking map B = ERS(empty) - ERS(with the cube), one file per sample in "
+        "DIR/samples/ and DIR/manifest.json. Sample i depends only on (--seed, i): the result is the "
+        "same for any --workers, --scheduler or interruption. Ctrl-C or a kill keeps the finished "
+        "samples; rerun with --resume to compute the rest.",
+    )
+    d.add_argument("--samples", type=positive_int, required=True, metavar="N", help="number of samples")
+    d.add_argument("--out", required=True, metavar="DIR", type=Path,
+                   help="dataset folder (created if missing; written by this process, also with --scheduler)")
+    d.add_argument("--workers", type=positive_int, default=None, metavar="W",
+                   help="local worker processes, or the workers of --scheduler local (default: all cores)")
+    d.add_argument("--scheduler", type=_scheduler_address, default=None, metavar="ADDRESS",
+                   help="run on Dask: 'local' (a LocalCluster of W single-threaded workers) or the address "
+                   "of a running scheduler, e.g. tcp://host:8786 (default: local processes, no Dask)")
+    d.add_argument("--resume", action="store_true",
+                   help="continue the dataset in DIR (same settings), computing only the missing samples")
+    d.add_argument("--seed", type=nonnegative_int, default=dflt.seed, metavar="S",
+                   help=f"seed of the obstacles and the planner (default: {dflt.seed})")
+    d.add_argument("--cells", type=positive_int, default=dflt.cells, metavar="C",
+                   help=f"grid cells along x and along y (default: {dflt.cells})")
+    d.add_argument("--spacing", type=_positive_float, default=dflt.spacing, metavar="M",
+                   help=f"m between cell centres (default: {dflt.spacing:g})")
+    d.add_argument("--planning-time", type=_positive_float, default=None, metavar="SECONDS",
+                   help=f"RRT-Connect budget per query in seconds (default: {default_planning_time:g})")
+    d.add_argument("--cache-dir", type=Path, default=None, metavar="DIR",
+                   help="cache of empty-scene maps, read by every worker (default: $ERS_CACHE_DIR or "
+                   "~/.cache/ease_of_reach)")
+    d.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    d.set_defaults(func=_cmd_dataset)
     return parser
 
 
@@ -233,6 +287,33 @@ def _cmd_exact(args: argparse.Namespace) -> int:
     )
     paths = _write_outputs(args.out, result, scene)
     print(_summary(result, paths))
+    return 0
+
+
+def _cmd_dataset(args: argparse.Namespace) -> int:
+    from .blocking.dataset import DatasetConfig, run_dataset
+    from .exact import ExactOptions
+
+    _check_out_dir(args.out)
+    options = ExactOptions()
+    if args.planning_time is not None:
+        options = replace(options, planning_time=args.planning_time)
+    config = DatasetConfig(samples=args.samples, seed=args.seed, cells=args.cells, spacing=args.spacing,
+                           options=options)
+    try:
+        config.base_scene()  # a grid the scene model rejects fails here, naming the field
+    except ErsError as exc:
+        raise ErsError(f"--cells/--spacing: {exc}") from None
+    cache_dir = os.fspath(args.cache_dir.resolve()) if args.cache_dir is not None else None
+    result = run_dataset(args.out, config, workers=args.workers, scheduler=args.scheduler,
+                         resume=args.resume, progress=not args.no_progress, cache_dir=cache_dir)
+    where = "local processes" if args.scheduler is None else (
+        "a local Dask cluster" if args.scheduler == "local" else f"the Dask cluster at {args.scheduler}")
+    out = Path(result["out"])
+    print(f"dataset: {result['done']} of {result['samples']} samples done in {out} "
+          f"({result['computed']} computed now in {result['seconds']:.1f} s on {where}; "
+          f"{result['done'] - result['computed']} were already there); "
+          f"samples in {out / 'samples'}, settings and index in {out / 'manifest.json'}.")
     return 0
 
 

@@ -50,7 +50,7 @@ import numpy as np
 from .arm.collision import CollisionChecker, env_objects
 from .arm.ik import AnalyticIK
 from .arm.model import HOME_Q, ArmModel, load_arm
-from .arm.spheres import SphereCover, SphereScene, SweptSpheres, segments_clear, sweep_bounds
+from .arm.spheres import SphereCover, SphereScene, SweptSpheres, segments_clear, swept_aabb, sweep_bounds
 from .grasps import N_DIRECTIONS, approach_directions, grasp_poses
 from .planning import Planner, PlannerOptions
 
@@ -339,8 +339,12 @@ class CellEvaluator:
         sol = None
         if todo:
             seg_a, seg_b, owner = [], [], []
+            boxes = self.swept_obstacles.scene.aabbs()
             for i in todo:
                 rec = cached[i]
+                if rec.approach is not None and not self._may_meet(rec, boxes):
+                    out[i] = GraspRecord(ix, iy, rec.direction, OK, rec.q, rec.path, rec.approach)
+                    continue  # the motion's swept box misses every obstacle's box: clear
                 configs = rec.approach
                 if configs is None:
                     sol = sol if sol is not None else self.solve_cell(p_base_world, home_here)
@@ -369,6 +373,18 @@ class CellEvaluator:
             for i, rec in zip(redo, fresh):
                 out[i] = rec
         return out  # type: ignore[return-value]
+
+    def _may_meet(self, rec: GraspRecord, boxes: np.ndarray) -> bool:
+        """Whether the box swept by the record's motions (approach and path) meets an obstacle's box.
+
+        The swept box depends only on the (cached) motion, so it is kept per record object.
+        """
+        box = getattr(rec, "_swept_box", None)
+        if box is None:
+            pts = np.vstack([rec.approach, rec.path])
+            box = swept_aabb(self.cover, self.sweep_L, np.vstack([pts, rec.path[:-1]]), np.vstack([pts, rec.path[1:]]))
+            object.__setattr__(rec, "_swept_box", box)
+        return bool(np.any(np.all((box[0] <= boxes[:, 1]) & (boxes[:, 0] <= box[1]), axis=1)))
 
     def _cached_approach(self, sol, rec: GraspRecord) -> np.ndarray | None:
         """The approach configurations of a cached record's branch (None if that branch is gone)."""

@@ -156,6 +156,17 @@ class SphereScene:
                    np.array(bm, dtype=bool).reshape(-1, len(sphere_joint)),
                    np.array(cm, dtype=bool).reshape(-1, len(sphere_joint)))
 
+    def aabbs(self) -> np.ndarray:
+        """Axis-aligned boxes (n_objects, 2, 3) of the scene's objects, base frame, m."""
+        out = []
+        for R, p, h in zip(self.boxes_R, self.boxes_p, self.boxes_half):
+            e = np.abs(R) @ h
+            out.append([p - e, p + e])
+        for p, rad, hh in zip(self.cyl_p, self.cyl_radius, self.cyl_half):
+            e = np.array([rad, rad, hh])
+            out.append([p - e, p + e])
+        return np.array(out).reshape(-1, 2, 3)
+
     def maybe_hit(self, C: np.ndarray, r: np.ndarray) -> np.ndarray:
         """(N,) True where some sphere (centres C (N, S, 3), radii r (S,) or (N, S)) touches some object."""
         n = C.shape[0]
@@ -188,6 +199,26 @@ def sweep_bounds(cover: SphereCover, model: pin.Model) -> np.ndarray:
     return L
 
 
+def split_segments(a: np.ndarray, b: np.ndarray, step: float):
+    """Cut segments a[k] → b[k] into equal pieces of at most ``step`` rad: (a', b', owner k)."""
+    a = np.atleast_2d(np.asarray(a, dtype=float))
+    b = np.atleast_2d(np.asarray(b, dtype=float))
+    n = np.maximum(1, np.ceil(np.linalg.norm(b - a, axis=1) / step).astype(int))
+    ids = np.repeat(np.arange(a.shape[0]), n)
+    t0 = np.concatenate([np.arange(m) / m for m in n])
+    t1 = np.concatenate([np.arange(1, m + 1) / m for m in n])
+    return a[ids] + t0[:, None] * (b[ids] - a[ids]), a[ids] + t1[:, None] * (b[ids] - a[ids]), ids
+
+
+def swept_aabb(cover: SphereCover, L: np.ndarray, a: np.ndarray, b: np.ndarray, step: float = 0.08) -> np.ndarray:
+    """An axis-aligned box (2, 3), base frame, m, containing the arm's hulls along every segment a → b."""
+    pa, pb, _ = split_segments(a, b, step)
+    mid = 0.5 * (pa + pb)
+    C = cover.centres(mid)
+    R = cover.radius[None, :] + (0.5 * np.abs(pb - pa)) @ L
+    return np.array([(C - R[..., None]).min(axis=(0, 1)), (C + R[..., None]).max(axis=(0, 1))])
+
+
 def segments_clear(a: np.ndarray, b: np.ndarray, maybe_hit, max_joint_step: float, exact_collides,
                    initial_step: float = 0.08) -> np.ndarray:
     """Which joint-space segments ``a[k] → b[k]`` (K, 6) are collision-free: (K,) bool.
@@ -206,11 +237,7 @@ def segments_clear(a: np.ndarray, b: np.ndarray, maybe_hit, max_joint_step: floa
     b = np.atleast_2d(np.asarray(b, dtype=float))
     K = a.shape[0]
     clear = np.ones(K, dtype=bool)
-    n = np.maximum(1, np.ceil(np.linalg.norm(b - a, axis=1) / initial_step).astype(int))
-    ids = np.repeat(np.arange(K), n)
-    t0 = np.concatenate([np.arange(m) / m for m in n])
-    t1 = np.concatenate([np.arange(1, m + 1) / m for m in n])
-    a, b = a[ids] + t0[:, None] * (b[ids] - a[ids]), a[ids] + t1[:, None] * (b[ids] - a[ids])
+    a, b, ids = split_segments(a, b, initial_step)
     checked: dict[bytes, bool] = {}
     while len(ids):
         mid = 0.5 * (a + b)

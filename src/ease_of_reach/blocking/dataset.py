@@ -23,6 +23,7 @@ Lengths are metres, angles radians.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -255,8 +256,10 @@ def read_manifest(out: Path) -> dict:
         raise ErsError(f"{path}: dataset_version: {m['dataset_version']} is not {DATASET_VERSION}")
     try:
         DatasetConfig.from_dict(m["config"])
-    except (TypeError, KeyError, ValueError) as e:
+    except (TypeError, KeyError, ValueError, AttributeError) as e:
         raise ErsError(f"{path}: config: {e}") from None
+    if not isinstance(m["done"], list) or not all(type(i) is int and i >= 0 for i in m["done"]):
+        raise ErsError(f"{path}: done: must be a list of sample indices")
     return m
 
 
@@ -290,60 +293,110 @@ def run_dataset(out: str | os.PathLike, config: DatasetConfig, workers: int | No
 
     ``scheduler``: None (local processes), ``"local"`` (a Dask ``LocalCluster`` with ``workers``
     single-threaded worker processes) or a Dask scheduler address (``tcp://host:8786``).
+
+    Everything that can fail fast (an existing dataset without ``resume``, other settings on
+    ``resume``, a corrupt manifest, an unreachable scheduler) fails before anything is written.
     """
     out = Path(out)
     if _manifest_path(out).exists():
         if not resume:
             raise ErsError(f"{out}: already holds a dataset; pass --resume to continue it")
         m = read_manifest(out)
-        if {k: v for k, v in m.items() if k != "done"} != _identity(config):
-            raise ErsError(f"{_manifest_path(out)}: config: differs from this run's settings; "
+        mine = _identity(config)
+        theirs = {k: v for k, v in m.items() if k != "done"}
+        if theirs != mine:
+            raise ErsError(f"{_manifest_path(out)}: {_difference(theirs, mine)}; "
                            "use the same options or another --out")
     elif out.exists() and any(out.iterdir()) and not resume:
         raise ErsError(f"{out}: exists and is not empty (and holds no dataset)")
-    out.mkdir(parents=True, exist_ok=True)
     done = finished(out, config)
-    write_manifest(out, config, done)
     todo = [i for i in range(config.samples) if i not in done]
     workers = workers or os.cpu_count() or 1
-    t0 = time.perf_counter()
-    # The empty-scene map once, before fanning out (every worker then reads it from the cache).
-    from ..exact import empty_records
+    with contextlib.ExitStack() as stack:
+        client = None
+        if todo and scheduler is not None:  # connect (or start the cluster) before writing anything
+            client = stack.enter_context(_dask_client(scheduler, workers))
+        out.mkdir(parents=True, exist_ok=True)
+        _remove_stale_temporaries(out)
+        write_manifest(out, config, done)
+        t0 = time.perf_counter()
+        n_new = 0
+        if todo:
+            # The empty-scene map once, before fanning out (every worker then reads it from the cache).
+            from ..exact import empty_records
 
-    empty_records(config.base_scene(), config.options, config.seed, workers=workers, progress=progress,
-                  cache_dir=cache_dir)
-    from tqdm import tqdm
+            empty_records(config.base_scene(), config.options, config.seed, workers=workers,
+                          progress=progress, cache_dir=cache_dir)
+            from tqdm import tqdm
 
-    bar = tqdm(total=config.samples, initial=len(done), desc="samples", unit="sample", file=sys.stderr,
-               disable=not progress, dynamic_ncols=True, smoothing=0.05)
-    cfg = config.to_dict()
-    n_new = 0
-    try:
-        for sample in _execute(todo, cfg, workers, scheduler, cache_dir):
-            write_sample(out, sample)
-            done.add(sample["index"])
-            write_manifest(out, config, done)
-            n_new += 1
-            bar.update()
-    finally:
-        bar.close()
+            bar = tqdm(total=config.samples, initial=len(done), desc="samples", unit="sample",
+                       file=sys.stderr, disable=not progress, dynamic_ncols=True, smoothing=0.05)
+            cfg = config.to_dict()
+            try:
+                for sample in _execute(todo, cfg, workers, scheduler, cache_dir, client=client):
+                    write_sample(out, sample)
+                    done.add(sample["index"])
+                    write_manifest(out, config, done)
+                    n_new += 1
+                    bar.update()
+            finally:
+                bar.close()
     return {"out": str(out), "samples": config.samples, "computed": n_new, "done": len(done),
             "seconds": time.perf_counter() - t0}
 
 
-def _execute(todo: list[int], cfg: dict, workers: int, scheduler: str | None, cache_dir: str | None):
-    """Yield finished samples as they complete, on local processes or Dask."""
+def _difference(theirs: dict, mine: dict) -> str:
+    """The first setting in which a manifest (``theirs``) differs from this run (``mine``)."""
+    def flat(d, prefix=""):
+        out = {}
+        for k, v in d.items():
+            if isinstance(v, dict):
+                out.update(flat(v, f"{prefix}{k}."))
+            else:
+                out[f"{prefix}{k}"] = v
+        return out
+
+    a, b = flat(theirs), flat(mine)
+    for k in sorted(set(a) | set(b), key=lambda k: (k not in b or k not in a, k.startswith("empty_key"), k)):
+        if a.get(k) != b.get(k):
+            return (f"{k}: the dataset has {json.dumps(a.get(k))}, this run {json.dumps(b.get(k))} "
+                    "(differs from this run's settings)")
+    return "config: differs from this run's settings"
+
+
+def _remove_stale_temporaries(out: Path) -> None:
+    """Delete the temporary files of samples a killed run was writing (never complete samples)."""
+    folder = Path(out) / "samples"
+    if folder.is_dir():
+        for p in folder.glob(".sample-*.tmp.npz"):
+            try:
+                p.unlink()
+            except OSError:
+                pass
+
+
+#: What a local run that lost a worker process raises (the pool cannot continue).
+_WORKER_DIED = ("dataset: a worker process died ({}); finished samples are kept, "
+                "rerun with --resume to compute the rest")
+
+
+def _execute(todo: list[int], cfg: dict, workers: int, scheduler: str | None, cache_dir: str | None,
+             client=None):
+    """Yield finished samples as they complete, on local processes or Dask (``client``: a connected
+    Dask client to use instead of connecting to ``scheduler``)."""
     if not todo:
         return
-    if scheduler is None:
+    if scheduler is None and client is None:
         if workers <= 1:
             for i in todo:
                 yield compute_sample(cfg, i, cache_dir)
             return
         import multiprocessing as mp
         from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+        from concurrent.futures.process import BrokenProcessPool
 
-        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
+        try:
             pending = set()
             it = iter(todo)
             for i in it:  # keep a bounded number of samples in flight: at most what a kill loses
@@ -353,17 +406,50 @@ def _execute(todo: list[int], cfg: dict, workers: int, scheduler: str | None, ca
             while pending:
                 finished_, pending = wait(pending, return_when=FIRST_COMPLETED)
                 for f in finished_:
-                    yield f.result()
+                    try:
+                        sample = f.result()
+                    except BrokenProcessPool as e:
+                        raise ErsError(_WORKER_DIED.format(f"{e} Killed, or out of memory?")) from None
+                    yield sample
                     nxt = next(it, None)
                     if nxt is not None:
                         pending.add(pool.submit(compute_sample, cfg, nxt, cache_dir))
+        except BaseException:
+            # Ctrl-C, a dead worker, or the caller stopped reading (an unwritable sample): drop the
+            # queued samples and stop the running ones instead of waiting for them.
+            _stop_pool(pool)
+            raise
+        pool.shutdown(wait=True)
         return
-    yield from _execute_dask(todo, cfg, workers, scheduler, cache_dir)
+    yield from _execute_dask(todo, cfg, workers, scheduler, cache_dir, client=client)
 
 
-def _execute_dask(todo, cfg, workers, scheduler, cache_dir):
+def _stop_pool(pool) -> None:
+    """Shut ``pool`` down without waiting for its queued or running tasks."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        try:
+            p.terminate()
+        except Exception:  # already gone
+            pass
+    for p in procs:
+        try:
+            p.join(timeout=5)
+        except Exception:
+            pass
+
+
+#: Seconds to wait for a Dask scheduler before giving up on it.
+SCHEDULER_TIMEOUT = 10
+
+
+@contextlib.contextmanager
+def _dask_client(scheduler: str, workers: int):
+    """A Dask client of ``scheduler`` (``"local"``: a new ``LocalCluster`` of ``workers`` single-threaded
+    processes), closed on exit; an unreachable scheduler is an :class:`ErsError` naming ``--scheduler``."""
     try:
-        from distributed import Client, LocalCluster, as_completed
+        from distributed import Client, LocalCluster
     except ImportError:
         raise ErsError("--scheduler: needs dask.distributed (pip install 'dask[distributed]')") from None
     cluster = None
@@ -374,17 +460,38 @@ def _execute_dask(todo, cfg, workers, scheduler, cache_dir):
             client = Client(cluster)
         else:
             try:
-                client = Client(scheduler, timeout=30)
-            except (OSError, TimeoutError, ValueError) as e:
-                raise ErsError(f"--scheduler: cannot reach {scheduler}: {e}") from None
+                client = Client(scheduler, timeout=SCHEDULER_TIMEOUT)
+            except (OSError, TimeoutError, ValueError, TypeError) as e:
+                msg = str(e).splitlines()[0] if str(e) else type(e).__name__
+                raise ErsError(f"--scheduler: cannot reach {scheduler}: {msg}") from None
         with client:
-            futures = client.map(compute_sample, [cfg] * len(todo), todo, [cache_dir] * len(todo),
-                                 pure=False, key=[f"ers-sample-{i}" for i in todo])
-            for fut in as_completed(futures):
-                yield fut.result()
+            yield client
     finally:
         if cluster is not None:
             cluster.close()
+
+
+def _execute_dask(todo, cfg, workers, scheduler, cache_dir, client=None):
+    from concurrent.futures import CancelledError
+
+    from distributed import KilledWorker, as_completed
+    from distributed.comm.core import CommClosedError
+
+    with contextlib.ExitStack() as stack:
+        if client is None:
+            client = stack.enter_context(_dask_client(scheduler, workers))
+        futures = client.map(compute_sample, [cfg] * len(todo), todo, [cache_dir] * len(todo),
+                             pure=False, key=[f"ers-sample-{i}" for i in todo])
+        for fut in as_completed(futures):
+            try:
+                sample = fut.result()
+            except KilledWorker as e:
+                raise ErsError(f"dataset: task {fut.key} killed its Dask workers ({e}); finished "
+                               "samples are kept, rerun with --resume to compute the rest") from None
+            except (CommClosedError, CancelledError) as e:  # a lost scheduler
+                raise ErsError(f"dataset: lost the Dask scheduler {scheduler} ({type(e).__name__}: {e}); "
+                               "finished samples are kept, rerun with --resume") from None
+            yield sample
 
 
 def load_dataset(out: str | os.PathLike) -> tuple[DatasetConfig, list[dict]]:

@@ -1,0 +1,247 @@
+"""Fitting the blocking maps: one Gaussian per sample (Eq. 9) and LOESS surfaces of its parameters.
+
+Eq. 9 fits ``f(A, σ, p) = A · exp(−|p − centre|² / (2σ²))`` to a sample's brute-force blocking map
+``B(p)`` (Eq. 8) by least squares over every grid cell. The paper's text says the blocking function is
+"highest for values of p = o" (the obstacle) while Eq. 5 writes ``dist(p, c)`` (the cup); we fit both
+centres and report which explains the data better (:func:`fit_dataset`).
+
+The per-sample parameters are then smoothed over (distance, size) by two-dimensional LOESS (Cleveland
+1979; Cleveland & Devlin 1988), with scikit-misc's wrapping of Cleveland's own ``dloess`` code.
+scikit-misc misreads the memory layout of a 2-D predictor array (a fit of ``z = 3·x0`` explains
+nothing): every array handed to it goes through :func:`_skmisc_layout`, and the tests guard it.
+
+Lengths are metres.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from .dataset import TARGET
+
+#: Bounds of the Gaussian's height A (blocking is a fraction of the best empty-scene cell count).
+A_BOUNDS = (0.0, 1.5)
+#: Bounds of its standard deviation σ (m). With all-zero blocking σ is undetermined: it is set to the
+#: lower bound (see :func:`fit_gaussian`).
+SIGMA_BOUNDS = (0.02, 1.5)
+#: The cup's position: every dataset sample has it at the origin.
+CUP_XY = tuple(float(v) for v in TARGET["position"])
+#: σ values (m) tried before the least-squares polish, besides the moment estimate (cheap and
+#: vectorised: it keeps the solver out of the flat tails of the objective).
+_SIGMA_SCAN = np.geomspace(SIGMA_BOUNDS[0], SIGMA_BOUNDS[1], 32)
+
+
+@dataclass(frozen=True)
+class GaussianFit:
+    """A least-squares Gaussian ``A · exp(−r² / 2σ²)`` on one blocking map.
+
+    ``rmse`` is the root-mean-square residual over the ``n_points`` cells; ``success`` is the solver's
+    flag (True for an all-zero map, whose fit is exact: A = 0, σ = the lower bound, by convention).
+    """
+
+    A: float
+    sigma: float
+    rmse: float
+    n_points: int
+    success: bool
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def _squared_radius(x, y, blocking, centre_xy) -> tuple[np.ndarray, np.ndarray]:
+    """Flattened ``|p − centre|²`` and ``B(p)`` over the grid (``blocking[iy, ix]`` at ``(x[ix], y[iy])``)."""
+    b = np.asarray(blocking, dtype=float)
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if x.ndim == 1 and y.ndim == 1:
+        if b.shape != (y.size, x.size):
+            raise ValueError(f"blocking has shape {b.shape}, expected (len(y), len(x)) = ({y.size}, {x.size})")
+        dx2 = (x - centre_xy[0]) ** 2
+        dy2 = (y - centre_xy[1]) ** 2
+        r2 = dy2[:, None] + dx2[None, :]
+    else:  # full meshes of cell centres
+        if not (x.shape == y.shape == b.shape):
+            raise ValueError(f"x {x.shape}, y {y.shape} and blocking {b.shape} must match")
+        r2 = (x - centre_xy[0]) ** 2 + (y - centre_xy[1]) ** 2
+    return r2.ravel(), b.ravel()
+
+
+def fit_gaussian(x, y, blocking, centre_xy) -> GaussianFit:
+    """Fit ``A · exp(−|p − centre|² / (2σ²))`` to ``blocking`` over every grid cell (Eq. 9).
+
+    ``x`` (nx,) and ``y`` (ny,) are the cell centres (m) and ``blocking`` is ``[iy, ix]`` (or ``x``,
+    ``y`` and ``blocking`` are three meshes of one shape). Bounds: A ∈ [0, 1.5], σ ∈ [0.02, 1.5] m.
+
+    The initial guess is A = max B (clipped) and σ from the B-weighted spread around the centre
+    (``E_B[r²] = 2σ²`` for a 2-D Gaussian, clipped to the bounds); a vectorised scan of σ with the
+    best A for each σ (closed form) replaces it when it has a lower cost, then
+    ``scipy.optimize.least_squares`` (trust-region reflective, analytic Jacobian) polishes.
+
+    An all-zero (or all-non-positive) map has the exact fit A = 0 for any σ: it returns A = 0,
+    σ = ``SIGMA_BOUNDS[0]``, success = True, rmse of the map itself (0 if all zero).
+    """
+    r2, b = _squared_radius(x, y, blocking, centre_xy)
+    if not np.all(np.isfinite(b)):
+        raise ValueError("blocking map holds non-finite values")
+    n = int(b.size)
+    lo = np.array([A_BOUNDS[0], SIGMA_BOUNDS[0]])
+    hi = np.array([A_BOUNDS[1], SIGMA_BOUNDS[1]])
+    pos = np.clip(b, 0.0, None)
+    if n == 0 or pos.max() <= 0.0:
+        return GaussianFit(A=0.0, sigma=float(SIGMA_BOUNDS[0]), rmse=float(np.sqrt(np.mean(b ** 2))) if n else 0.0,
+                           n_points=n, success=True)
+
+    # Initial guess from the moments of B⁺.
+    a0 = float(np.clip(pos.max(), *A_BOUNDS))
+    s0 = float(np.clip(np.sqrt(np.sum(pos * r2) / (2.0 * np.sum(pos))), *SIGMA_BOUNDS))
+
+    def cost(a, s):
+        g = np.exp(-r2 / (2.0 * s * s))
+        return float(np.sum((a * g - b) ** 2))
+
+    # Scan of σ with A*(σ) = clip(<g, B> / <g, g>): the global shape of the 1-D profile.
+    g = np.exp(-r2[None, :] / (2.0 * _SIGMA_SCAN[:, None] ** 2))
+    gg = np.einsum("ij,ij->i", g, g)
+    a_scan = np.clip((g @ b) / np.maximum(gg, 1e-300), *A_BOUNDS)
+    c_scan = np.sum((a_scan[:, None] * g - b[None, :]) ** 2, axis=1)
+    k = int(np.argmin(c_scan))
+    start = np.array([a0, s0])
+    if c_scan[k] < cost(a0, s0):
+        start = np.array([a_scan[k], _SIGMA_SCAN[k]])
+    start = np.clip(start, lo + 1e-12, hi - 1e-12)
+
+    def residual(p):
+        a, s = p
+        return a * np.exp(-r2 / (2.0 * s * s)) - b
+
+    def jacobian(p):
+        a, s = p
+        e = np.exp(-r2 / (2.0 * s * s))
+        return np.column_stack([e, a * e * r2 / s ** 3])
+
+    res = least_squares(residual, start, jac=jacobian, bounds=(lo, hi), method="trf",
+                        x_scale=np.array([1.0, 0.1]), xtol=1e-10, ftol=1e-10, gtol=1e-10, max_nfev=200)
+    a, s = (float(v) for v in res.x)
+    rmse = float(np.sqrt(np.mean(res.fun ** 2)))
+    return GaussianFit(A=a, sigma=s, rmse=rmse, n_points=n, success=bool(res.success))
+
+
+def gaussian_map(x, y, centre_xy, A: float, sigma: float) -> np.ndarray:
+    """``A · exp(−|p − centre|² / 2σ²)`` on the grid, ``[iy, ix]``."""
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    r2 = (y[:, None] - centre_xy[1]) ** 2 + (x[None, :] - centre_xy[0]) ** 2
+    return A * np.exp(-r2 / (2.0 * sigma * sigma))
+
+
+def fit_sample(sample: dict) -> dict:
+    """Both fits of one dataset sample: ``{"obstacle": GaussianFit, "cup": GaussianFit, "better": str}``.
+
+    ``obstacle``: centred on the obstacle's position (p = o, the paper's text); ``cup``: centred on the
+    cup (Eq. 5 as written, dist(p, c)). ``better`` names the centre with the lower rmse (ties: obstacle).
+    """
+    x, y, b = sample["x"], sample["y"], sample["blocking"]
+    obstacle = fit_gaussian(x, y, b, tuple(np.asarray(sample["position"], dtype=float)[:2]))
+    cup = fit_gaussian(x, y, b, CUP_XY)
+    return {"obstacle": obstacle, "cup": cup, "better": "obstacle" if obstacle.rmse <= cup.rmse else "cup"}
+
+
+#: Columns of :func:`fit_dataset`'s table, in order (also the samples CSV's).
+TABLE_COLUMNS = ("index", "distance", "size", "bearing", "A", "sigma", "rmse", "A_cup", "sigma_cup", "rmse_cup")
+
+
+def fit_dataset(samples: list[dict]) -> tuple[dict, dict]:
+    """Fit every sample; returns ``(table, summary)``.
+
+    ``table``: numpy arrays (one entry per sample) named by :data:`TABLE_COLUMNS`, plus the boolean
+    ``success`` and ``success_cup``. ``A``/``sigma``/``rmse`` are the obstacle-centred fit, the
+    ``_cup`` columns the cup-centred one. ``summary``: the mean rmse of each centre, the fraction of
+    samples where the obstacle-centred fit is better (strictly lower rmse; all-zero maps, where both
+    fits are exact, count as ties and are left out), the number of all-zero maps and of solver failures.
+    """
+    rows = {k: [] for k in TABLE_COLUMNS + ("success", "success_cup")}
+    for s in samples:
+        f = fit_sample(s)
+        o, c = f["obstacle"], f["cup"]
+        for k, v in (("index", int(s["index"])), ("distance", float(s["distance"])), ("size", float(s["size"])),
+                     ("bearing", float(s["bearing"])), ("A", o.A), ("sigma", o.sigma), ("rmse", o.rmse),
+                     ("A_cup", c.A), ("sigma_cup", c.sigma), ("rmse_cup", c.rmse),
+                     ("success", o.success), ("success_cup", c.success)):
+            rows[k].append(v)
+    table = {k: np.asarray(v, dtype=int if k == "index" else bool if k.startswith("success") else float)
+             for k, v in rows.items()}
+    n = len(samples)
+    zero = (table["A"] == 0.0) & (table["A_cup"] == 0.0) & (table["rmse"] == table["rmse_cup"])
+    decided = ~zero
+    summary = {
+        "samples": n,
+        "mean_rmse_obstacle": float(np.mean(table["rmse"])) if n else float("nan"),
+        "mean_rmse_cup": float(np.mean(table["rmse_cup"])) if n else float("nan"),
+        "fraction_obstacle_better": (float(np.mean(table["rmse"][decided] < table["rmse_cup"][decided]))
+                                     if decided.any() else float("nan")),
+        "all_zero_maps": int(zero.sum()),
+        "failed_fits_obstacle": int((~table["success"]).sum()),
+        "failed_fits_cup": int((~table["success_cup"]).sum()),
+    }
+    return table, summary
+
+
+# ---------------------------------------------------------------------------------------------------
+# LOESS in two dimensions (scikit-misc)
+# ---------------------------------------------------------------------------------------------------
+
+LOESS_PACKAGE = "scikit-misc"
+
+
+def _skmisc_layout(X: np.ndarray) -> np.ndarray:
+    """The (n, 2) array as scikit-misc 0.5.3 reads it correctly (it misreads a plain C-ordered array)."""
+    X = np.asarray(X, dtype=float)
+    return np.ascontiguousarray(X.T).reshape(X.shape)
+
+
+def loess_fit(distance, size, values, frac: float = 0.5, degree: int = 2, family: str = "gaussian"):
+    """A fitted ``skmisc.loess.loess`` of ``values`` over (distance, size), predictors normalised.
+
+    ``surface="direct"`` (exact local fits everywhere, also outside the data's box, no kd-tree
+    interpolation). ``family="symmetric"`` adds Cleveland's robustness iterations.
+    """
+    from skmisc.loess import loess
+
+    d = np.asarray(distance, dtype=float).ravel()
+    s = np.asarray(size, dtype=float).ravel()
+    z = np.asarray(values, dtype=float).ravel()
+    if not (d.size == s.size == z.size):
+        raise ValueError(f"distance ({d.size}), size ({s.size}) and values ({z.size}) must have one length")
+    if not (np.all(np.isfinite(d)) and np.all(np.isfinite(s)) and np.all(np.isfinite(z))):
+        raise ValueError("LOESS inputs must be finite")
+    if not 0.0 < frac <= 1.0 or frac * d.size < 3 * (degree + 1):
+        raise ValueError(f"LOESS: span {frac} on {d.size} points is too small (needs ~{3 * (degree + 1)} points)")
+    model = loess(_skmisc_layout(np.column_stack([d, s])), z, span=float(frac), degree=int(degree),
+                  family=family, surface="direct", normalize=True)
+    model.fit()
+    return model
+
+
+def loess_predict(model, distance, size) -> np.ndarray:
+    """Evaluate a :func:`loess_fit` model at points (distance, size)."""
+    d = np.asarray(distance, dtype=float).ravel()
+    s = np.asarray(size, dtype=float).ravel()
+    return np.asarray(model.predict(_skmisc_layout(np.column_stack([d, s])), stderror=False).values, dtype=float)
+
+
+def loess_surface(distance, size, values, grid_d, grid_s, frac: float = 0.5, degree: int = 2,
+                  family: str = "gaussian") -> np.ndarray:
+    """LOESS of ``values`` over (distance, size) evaluated on the regular grid: ``table[i_d, i_s]``.
+
+    ``frac`` is LOESS's span (fraction of the points in each local fit), ``degree`` its local
+    polynomial degree. Returns an array of shape ``(len(grid_d), len(grid_s))``.
+    """
+    gd = np.asarray(grid_d, dtype=float).ravel()
+    gs = np.asarray(grid_s, dtype=float).ravel()
+    model = loess_fit(distance, size, values, frac=frac, degree=degree, family=family)
+    D, S = np.meshgrid(gd, gs, indexing="ij")
+    return loess_predict(model, D.ravel(), S.ravel()).reshape(gd.size, gs.size)
