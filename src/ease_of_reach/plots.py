@@ -124,3 +124,140 @@ def plot_heatmap(ers_map, scene, path: str | os.PathLike, title: str | None = No
             os.unlink(tmp)
         raise
     return path
+
+
+# ---------------------------------------------------------------------------------------------------
+# Placement and evaluation figures (the paper's Figures 2, 6 and 7)
+# ---------------------------------------------------------------------------------------------------
+
+def _draw_scene(ax, scene, with_table: bool = True) -> None:
+    from matplotlib.patches import Circle, Polygon
+
+    fp = scene.table.footprint
+    if with_table and fp is not None:
+        ax.add_patch(Polygon(_rect_corners(fp.center, fp.size, fp.yaw), closed=True, fill=False,
+                             edgecolor="black", linestyle="--", linewidth=1.2, zorder=3))
+    style = dict(facecolor="0.55", edgecolor="black", linewidth=1.0, alpha=0.9, zorder=4)
+    for ob in scene.obstacles:
+        if ob.shape == "box":
+            ax.add_patch(Polygon(_rect_corners(ob.position, ob.size[:2], ob.yaw), closed=True, **style))
+        else:
+            ax.add_patch(Circle(tuple(ob.position), ob.radius, **style))
+    t = scene.target
+    ax.add_patch(Circle(tuple(t.position), t.radius, facecolor="white", edgecolor="black", linewidth=1.2, zorder=5))
+
+
+def _save(fig, path: Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".png")
+    os.close(fd)
+    try:
+        fig.savefig(tmp, format="png")
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def _ers_image(ax, m, spacing):
+    xe, ye = cell_edges(np.asarray(m.x, float), spacing), cell_edges(np.asarray(m.y, float), spacing)
+    mesh = ax.pcolormesh(xe, ye, np.asarray(m.ers, float), cmap="jet", vmin=0.0, vmax=1.0, shading="flat")
+    ax.set_xlim(xe[0], xe[-1])
+    ax.set_ylim(ye[0], ye[-1])
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    return mesh
+
+
+def plot_placement(ers_map, scene, placement, path) -> Path:
+    """Figure 2: the ERS_est heatmap, table, obstacles and the wheelchair drawn at its chosen pose."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Polygon
+
+    from .placement import footprint_corners
+
+    fig = Figure(figsize=(7.5, 6.5), dpi=110)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(1, 1, 1)
+    mesh = _ers_image(ax, ers_map, scene.grid.spacing)
+    fig.colorbar(mesh, ax=ax, label="ERS (estimate)")
+    _draw_scene(ax, scene)
+    poses = ([placement.best] if placement.best else []) + list(placement.runners_up)
+    for rank, pose in enumerate(poses):
+        corners = footprint_corners(scene, pose.x, pose.y, pose.yaw)[0]
+        best = rank == 0
+        ax.add_patch(Polygon(corners, closed=True, fill=best, facecolor=(1, 1, 1, 0.35), edgecolor="white" if best else "0.85",
+                             linewidth=2.0 if best else 1.0, linestyle="-" if best else ":", zorder=6))
+        # heading arrow
+        L = scene.wheelchair.size[0] / 2
+        ax.annotate("", xy=(pose.x + L * np.cos(pose.yaw), pose.y + L * np.sin(pose.yaw)), xytext=(pose.x, pose.y),
+                    arrowprops=dict(arrowstyle="->", color="white" if best else "0.85"), zorder=7)
+        ax.plot([pose.base_xy[0]], [pose.base_xy[1]], marker="*" if best else "o", markersize=14 if best else 6,
+                color="white", markeredgecolor="black", zorder=8, linestyle="none")
+    if placement.best:
+        b = placement.best
+        ax.set_title(f"Wheelchair placement: arm base ({b.base_xy[0]:.2f}, {b.base_xy[1]:.2f}) m, ERS_est {b.ers:.2f}")
+    else:
+        ax.set_title("Wheelchair placement: no possible pose reaches the cup")
+    lim = max(abs(np.asarray(ers_map.x)).max(), abs(np.asarray(ers_map.y)).max()) + 0.6
+    cx, cy = scene.target.position
+    ax.set_xlim(cx - lim, cx + lim)
+    ax.set_ylim(cy - lim, cy + lim)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def plot_exact_vs_estimate(exact, est, scene, path) -> Path:
+    """Figure 6: ERS_act above ERS_est, same colour scale."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6.0, 10.5), dpi=100)
+    FigureCanvasAgg(fig)
+    for k, (m, name) in enumerate(((exact, "(a) actual ERS (exact)"), (est, "(b) estimated ERS"))):
+        ax = fig.add_subplot(2, 1, k + 1)
+        mesh = _ers_image(ax, m, scene.grid.spacing)
+        _draw_scene(ax, scene)
+        ax.set_title(name)
+        fig.colorbar(mesh, ax=ax, label="ERS")
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def plot_error_types(exact, est, scene, path) -> Path:
+    """Figure 7: where the estimate is right (both positive: dot), Type 2 (triangle) and Type 3 (square)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from .metrics import AGREE, TYPE1, TYPE2, TYPE3, error_types
+
+    t = error_types(est.ers, exact.ers)
+    X, Y = np.meshgrid(np.asarray(exact.x, float), np.asarray(exact.y, float))
+    fig = Figure(figsize=(6.5, 6.0), dpi=110)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(1, 1, 1)
+    _draw_scene(ax, scene)
+    both = (t == AGREE) | (t == TYPE1)
+    ax.plot(X[both], Y[both], "o", color="0.2", markersize=3, linestyle="none", label=f"both > 0 ({both.sum()})")
+    ax.plot(X[t == TYPE2], Y[t == TYPE2], "^", color="tab:red", markersize=8, linestyle="none",
+            label=f"Type 2: act > 0, est = 0 ({(t == TYPE2).sum()})")
+    ax.plot(X[t == TYPE3], Y[t == TYPE3], "s", color="tab:blue", markersize=7, fillstyle="none", linestyle="none",
+            label=f"Type 3: act = 0, est > 0 ({(t == TYPE3).sum()})")
+    s = scene.grid.spacing
+    ax.set_xlim(X.min() - s, X.max() + s)
+    ax.set_ylim(Y.min() - s, Y.max() + s)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title("Errors of the estimate (no mark: both zero)")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), fontsize="small", frameon=False, ncol=1)
+    fig.tight_layout()
+    return _save(fig, path)

@@ -164,6 +164,21 @@ class Arm(BaseModel):
     )
 
 
+class Wheelchair(BaseModel):
+    """The wheelchair: a footprint rectangle in its own frame (origin at the rectangle's centre, x
+    forward, y to the left) and where the arm base is mounted in that frame."""
+
+    model_config = _MODEL_CONFIG
+
+    size: tuple[_Positive, _Positive] = Field(
+        default=(1.10, 0.66), description="footprint length (along x) and width (along y) (m)"
+    )
+    arm_offset: _XY = Field(
+        default=(0.20, -0.30),
+        description="arm base position in the wheelchair frame (m); the default is a JACO on the right armrest",
+    )
+
+
 # ---------------------------------------------------------------------------------------------
 # 2-D overlap geometry (exact): circles and oriented rectangles in the xy plane.
 # ---------------------------------------------------------------------------------------------
@@ -254,6 +269,7 @@ class Scene(BaseModel):
     obstacles: tuple[Obstacle, ...] = Field(default=(), description="obstacles standing on the table top (m, rad)")
     grid: Grid = Field(default_factory=Grid, description="candidate arm-base grid centred on the target (m)")
     arm: Arm = Field(default_factory=Arm, description="arm mount (m)")
+    wheelchair: Wheelchair = Field(default_factory=Wheelchair, description="the wheelchair the arm is on (m)")
 
     @model_validator(mode="after")
     def _check_overlaps(self) -> "Scene":
@@ -279,7 +295,8 @@ class Scene(BaseModel):
     def with_obstacles(self, obstacles: Iterable[Obstacle | dict]) -> "Scene":
         """A validated copy of this scene with the given obstacles instead of its own."""
         return type(self)(
-            table=self.table, target=self.target, obstacles=tuple(obstacles), grid=self.grid, arm=self.arm
+            table=self.table, target=self.target, obstacles=tuple(obstacles), grid=self.grid, arm=self.arm,
+            wheelchair=self.wheelchair,
         )
 
     def empty(self) -> "Scene":

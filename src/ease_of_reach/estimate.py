@@ -1,0 +1,133 @@
+"""The real-time estimate of the paper's Eq. 4: ERS_est(p) = max(0, ERS(p, ∅) − Σ_i B(p, c, o_i)).
+
+``ERS(p, ∅)`` is the exact empty-scene map shipped with the package (or one given), read at any base
+position by bilinear interpolation in cup-relative coordinates (zero beyond the map, where the arm
+cannot reach); each obstacle's blocking function B is the learned Gaussian of
+:class:`~ease_of_reach.blocking.model.BlockingModel` (height A and width σ from the obstacle's distance
+to the cup and its size). An obstacle's *size* is the paper's single number: the larger horizontal
+edge of a box, the diameter of a cylinder (:attr:`Obstacle.size_m`).
+
+Everything is vectorised NumPy: a 20 x 20 map with 8 obstacles takes microseconds, a 200 x 200 one
+about a millisecond (``benchmarks/bench_estimate.py``). Lengths are metres.
+"""
+
+from __future__ import annotations
+
+import functools
+import time
+from importlib.resources import files
+from pathlib import Path
+
+import numpy as np
+
+from .errors import ErsError
+from .grid import ErsMap
+
+#: The shipped model and empty-scene map (default arm, grid and settings).
+MODEL_FILE = "jaco.json"
+EMPTY_FILE = "jaco-empty-map.json"
+
+
+def data_path(name: str) -> Path:
+    """Path of a file shipped in ``ease_of_reach/data/models``."""
+    return Path(str(files("ease_of_reach") / "data" / "models" / name))
+
+
+@functools.lru_cache(maxsize=8)
+def _load_model(path: str):
+    from .blocking.model import BlockingModel
+
+    return BlockingModel.load(path)
+
+
+def load_model(path: str | Path | None = None):
+    """The blocking model at ``path`` (default: the shipped one), cached per path."""
+    p = Path(path) if path is not None else data_path(MODEL_FILE)
+    if path is None and not p.is_file():
+        raise ErsError(f"{p}: cannot read file: the package ships no trained model (run `ers train`)")
+    return _load_model(str(p))
+
+
+class EmptyMap:
+    """ERS of the empty scene at any base position: bilinear interpolation of an exact empty map."""
+
+    def __init__(self, ers_map: ErsMap, cup_xy: tuple[float, float] = (0.0, 0.0)):
+        """``ers_map``: an exact empty-scene map whose cup was at ``cup_xy`` (m)."""
+        self.map = ers_map
+        self.dx = np.asarray(ers_map.x, dtype=float) - cup_xy[0]
+        self.dy = np.asarray(ers_map.y, dtype=float) - cup_xy[1]
+        self.ers = np.asarray(ers_map.ers, dtype=float)
+        self.cdgt_max_empty = ers_map.cdgt_max_empty
+        if len(self.dx) < 2 or len(self.dy) < 2:
+            raise ErsError("empty map: needs at least 2 x 2 cells to interpolate")
+        self._sx = self.dx[1] - self.dx[0]
+        self._sy = self.dy[1] - self.dy[0]
+        # A ring of zeros around the map: it fades to 0 over one cell beyond its edge.
+        self._E = np.zeros((len(self.dy) + 2, len(self.dx) + 2))
+        self._E[1:-1, 1:-1] = self.ers
+
+    @classmethod
+    def load(cls, path: str | Path | None = None) -> "EmptyMap":
+        """From a ``map.json`` of an empty scene (default: the shipped one)."""
+        p = Path(path) if path is not None else data_path(EMPTY_FILE)
+        m = ErsMap.load(p)
+        cup = tuple(m.meta.get("scene", {}).get("target", {}).get("position", (0.0, 0.0)))
+        return cls(m, cup)
+
+    def at(self, rel_xy: np.ndarray) -> np.ndarray:
+        """ERS(p, ∅) at cup-relative positions ``rel_xy`` (n, 2), m; 0 outside the map."""
+        rel = np.asarray(rel_xy, dtype=float).reshape(-1, 2)
+        fx = (rel[:, 0] - self.dx[0]) / self._sx
+        fy = (rel[:, 1] - self.dy[0]) / self._sy
+        nx, ny = len(self.dx), len(self.dy)
+        E = self._E
+        fx, fy = np.clip(fx + 1, 0, nx + 1), np.clip(fy + 1, 0, ny + 1)
+        i = np.minimum(np.floor(fx).astype(int), nx)
+        j = np.minimum(np.floor(fy).astype(int), ny)
+        t, u = fx - i, fy - j
+        return ((1 - u) * ((1 - t) * E[j, i] + t * E[j, i + 1]) + u * ((1 - t) * E[j + 1, i] + t * E[j + 1, i + 1]))
+
+
+@functools.lru_cache(maxsize=1)
+def default_empty() -> EmptyMap:
+    """The shipped empty-scene map."""
+    return EmptyMap.load()
+
+
+def obstacle_features(scene) -> list[tuple[tuple[float, float], float, float]]:
+    """``(position_xy, distance to the cup, size)`` of every obstacle (m): the blocking model's input."""
+    c = np.asarray(scene.target.position, dtype=float)
+    out = []
+    for o in scene.obstacles:
+        pos = (float(o.position[0]), float(o.position[1]))
+        out.append((pos, float(np.hypot(pos[0] - c[0], pos[1] - c[1])), float(o.size_m)))
+    return out
+
+
+def ers_estimate_at(scene, p_xy: np.ndarray, model=None, empty: EmptyMap | None = None) -> np.ndarray:
+    """ERS_est (Eq. 4) at world base positions ``p_xy`` (n, 2), m."""
+    model = load_model() if model is None else model
+    empty = default_empty() if empty is None else empty
+    p = np.asarray(p_xy, dtype=float).reshape(-1, 2)
+    c = np.asarray(scene.target.position, dtype=float)
+    e = empty.at(p - c)
+    feats = obstacle_features(scene)
+    if feats:
+        e = e - model.blocking(p, c, feats)
+    return np.maximum(e, 0.0)
+
+
+def estimate(scene, model=None, empty: EmptyMap | None = None) -> ErsMap:
+    """The ERS_est map of ``scene`` over its grid (``kind="estimate"``; ``.ers[iy, ix]`` at ``.x``, ``.y``)."""
+    t0 = time.perf_counter()
+    from .grasps import approach_directions
+
+    model = load_model() if model is None else model
+    empty = default_empty() if empty is None else empty
+    x, y = scene.grid_xy()
+    X, Y = np.meshgrid(x, y)
+    ers = ers_estimate_at(scene, np.column_stack([X.ravel(), Y.ravel()]), model, empty).reshape(X.shape)
+    return ErsMap(kind="estimate", x=x, y=y, ers=ers, cdgt=None, cdgt_max_empty=empty.cdgt_max_empty,
+                  directions=approach_directions(), seconds=time.perf_counter() - t0,
+                  meta={"scene": scene.to_dict(), "model": getattr(model, "provenance_", {}) and
+                        {"n_samples": int(getattr(model, "n_samples_", 0)), "centre": model.centre}})

@@ -1,0 +1,108 @@
+"""The paper's evaluation: exact vs estimated maps of a collection of scenes (Table 1, Figures 6–7).
+
+For each scene: the exact map (:func:`~ease_of_reach.exact.compute_exact`), the estimate
+(:func:`~ease_of_reach.estimate.estimate`), the ARE and the Type 1/2/3 counts
+(:mod:`~ease_of_reach.metrics`), and the placement quality: the exact ERS at the arm base chosen from
+the estimate (:func:`~ease_of_reach.placement.place`, checked by
+:func:`~ease_of_reach.placement.verify`) divided by the best exact ERS over the grid cells where the
+wheelchair can put its arm base. Writes per scene ``<name>/exact.json``, ``<name>/estimate.json``,
+``<name>/figure6.png``, ``<name>/figure7.png``, and ``summary.json`` and ``summary.md`` for all.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .grid import atomic_write_text
+
+#: The paper's Table 1: ARE per scene (obstacle counts 3, 3, 2, 2, 4, 4, 8).
+PAPER_ARE = (0.086, 0.091, 0.085, 0.039, 0.128, 0.106, 0.206)
+
+
+def feasible_cells(scene, exact_map, placement_options=None) -> np.ndarray:
+    """(ny, nx) whether the wheelchair can put its arm base at each cell centre (some yaw)."""
+    from .placement import PlacementOptions, chair_from_base, pose_is_free
+
+    opts = placement_options or PlacementOptions()
+    X, Y = np.meshgrid(np.asarray(exact_map.x, float), np.asarray(exact_map.y, float))
+    base = np.stack([X.ravel(), Y.ravel()], -1)
+    yaws = -np.pi + 2 * np.pi * np.arange(opts.yaws) / opts.yaws
+    P = np.repeat(base, len(yaws), 0)
+    Yw = np.tile(yaws, len(base))
+    ch = chair_from_base(scene, P, Yw)
+    free = pose_is_free(scene, ch[:, 0], ch[:, 1], Yw, opts.clearance).reshape(len(base), len(yaws))
+    return free.any(axis=1).reshape(X.shape)
+
+
+def evaluate_scene(scene, name: str, out: Path, options=None, seed: int = 0, workers: int | None = None,
+                   model=None, progress: bool = False) -> dict:
+    """Evaluate one scene; returns its summary row."""
+    from .estimate import estimate
+    from .exact import ExactOptions, compute_exact
+    from .metrics import accuracy
+    from .placement import place, verify
+    from .plots import plot_exact_vs_estimate, plot_error_types
+
+    options = options or ExactOptions()
+    exact = compute_exact(scene, options, seed=seed, workers=workers, progress=progress)
+    t = time.perf_counter()
+    est = estimate(scene, model)
+    # The estimate's own time, without the one-off loading of the model: repeat it.
+    reps = 50
+    t = time.perf_counter()
+    for _ in range(reps):
+        est = estimate(scene, model)
+    est_seconds = (time.perf_counter() - t) / reps
+    acc = accuracy(est.ers, exact.map.ers)
+    placement = place(scene, model=model)
+    row = {"scene": name, "obstacles": len(scene.obstacles), **acc.to_dict(),
+           "exact_seconds": exact.map.seconds, "estimate_seconds": est_seconds}
+    if placement.best is not None:
+        v = verify(scene, placement.best.base_xy, seed=seed, options=options)
+        feas = feasible_cells(scene, exact.map)
+        best_exact = float(np.max(np.where(feas, exact.map.ers, 0.0)))
+        row.update({"chosen_base": list(placement.best.base_xy), "chosen_ers_est": placement.best.ers,
+                    "chosen_ers_exact": v["ers"], "best_feasible_exact": best_exact,
+                    "placement_quality": v["ers"] / best_exact if best_exact > 0 else None})
+    else:
+        row.update({"chosen_base": None, "placement_quality": None})
+    d = out / name
+    d.mkdir(parents=True, exist_ok=True)
+    exact.map.save(d / "exact.json")
+    est.save(d / "estimate.json")
+    plot_exact_vs_estimate(exact.map, est, scene, d / "figure6.png")
+    plot_error_types(exact.map, est, scene, d / "figure7.png")
+    atomic_write_text(d / "summary.json", json.dumps(row, indent=1) + "\n")
+    return row
+
+
+def summary_markdown(rows: list[dict]) -> str:
+    """Table 1 beside the paper's figures, as Markdown."""
+    lines = ["| scene | obstacles | ARE | paper's ARE | #P | Type 1 | Type 2 | Type 3 | placement quality | exact s | estimate ms |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for i, r in enumerate(rows):
+        paper = f"{PAPER_ARE[i]:.3f}" if i < len(PAPER_ARE) else ""
+        q = f"{r['placement_quality']:.2f}" if r.get("placement_quality") is not None else "infeasible"
+        lines.append(f"| {r['scene']} | {r['obstacles']} | {r['are']:.3f} | {paper} | {r['relevant']} | {r['type1']} | "
+                     f"{r['type2']} | {r['type3']} | {q} | {r['exact_seconds']:.1f} | {r['estimate_seconds'] * 1e3:.3f} |")
+    mean = float(np.mean([r["are"] for r in rows])) if rows else float("nan")
+    lines.append(f"| mean | | {mean:.3f} | {np.mean(PAPER_ARE[:len(rows)]):.3f} | | | | | | | |")
+    return "\n".join(lines) + "\n"
+
+
+def evaluate(scene_paths: list[str], out, options=None, seed: int = 0, workers: int | None = None,
+             model=None, progress: bool = False) -> list[dict]:
+    """Evaluate every scene file; writes ``summary.json`` and ``summary.md`` in ``out``."""
+    from .scene import load_scene
+
+    out = Path(out)
+    scenes = [(Path(p).stem, load_scene(p)) for p in scene_paths]  # validate all before computing
+    rows = [evaluate_scene(sc, name, out, options, seed, workers, model, progress) for name, sc in scenes]
+    atomic_write_text(out / "summary.json", json.dumps({"scenes": rows, "mean_are": float(np.mean([r["are"] for r in rows])),
+                                                        "paper_are": list(PAPER_ARE)}, indent=1) + "\n")
+    atomic_write_text(out / "summary.md", summary_markdown(rows))
+    return rows

@@ -1,0 +1,227 @@
+"""Wheelchair placement: the pose (x, y, yaw) whose arm base has the best ERS, among poses it can take.
+
+The wheelchair is a footprint rectangle in its own frame (x forward, y left, origin at its centre) with
+the arm base at ``scene.wheelchair.arm_offset``; a pose puts that frame at world (x, y) turned by yaw,
+so the arm base is at ``world_T_chair · arm_offset``. The arm's ERS does not depend on the yaw (joint 1
+turns freely); whether the pose is *possible* does: the footprint, grown by ``clearance``, must not
+overlap the table's footprint or any obstacle.
+
+Search: arm-base positions on a fine square grid (``xy_step``) around the cup, each with ``yaws`` yaw
+angles; the score of a base position is its **robust ERS**, the ERS_est expected under a Gaussian
+localisation error of ``localisation_sigma`` m (a 3 x 3 Gauss–Hermite rule per axis). This prefers the
+interior of the feasible region, where the paper found no Type 2/3 errors, over its boundary. The best
+pose is reported with ``runners_up`` more, each at least ``min_separation`` m from the ones before.
+
+Lengths are metres, angles radians.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from .errors import ErsError
+
+
+@dataclass(frozen=True)
+class PlacementOptions:
+    """Search settings."""
+
+    xy_step: float = 0.02  # m, spacing of candidate arm-base positions
+    search_radius: float = 1.0  # m, candidates within this distance of the cup
+    yaws: int = 24  # yaw angles tried per position (360°/yaws apart)
+    localisation_sigma: float = 0.03  # m, std of the wheelchair's position error (robust score)
+    clearance: float = 0.03  # m, the footprint is grown by this much before the overlap test
+    runners_up: int = 3
+    min_separation: float = 0.15  # m, between the arm bases of reported poses
+
+
+@dataclass(frozen=True)
+class Pose:
+    """A wheelchair pose and its arm base (world frame)."""
+
+    x: float
+    y: float
+    yaw: float
+    base_xy: tuple[float, float]
+    ers: float  # ERS_est at the arm base
+    robust_ers: float  # expected ERS_est under the localisation error
+
+    def to_dict(self) -> dict:
+        """Plain dict."""
+        d = asdict(self)
+        d["base_xy"] = list(self.base_xy)
+        return d
+
+
+@dataclass
+class Placement:
+    """The chosen pose, the runners-up, and the search's maps (for plots)."""
+
+    best: Pose | None
+    runners_up: list[Pose]
+    base_x: np.ndarray
+    base_y: np.ndarray
+    robust: np.ndarray  # (ny, nx) robust ERS of each candidate base
+    feasible: np.ndarray  # (ny, nx) some yaw is possible there
+    seconds: float
+
+
+def _rect_corners(cx, cy, yaw, hx, hy):
+    """Corners (n, 4, 2) of rectangles of half sizes (hx, hy)."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    loc = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]])
+    R = np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)  # (n, 2, 2)
+    return np.einsum("nij,kj->nki", R, loc) + np.stack([cx, cy], -1)[:, None, :]
+
+
+def _rects_overlap(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """SAT test of rectangles with corners A (n, 4, 2) against one rectangle B (4, 2): (n,) bool."""
+    n = A.shape[0]
+    hit = np.ones(n, dtype=bool)
+    axes = [A[:, 1] - A[:, 0], A[:, 3] - A[:, 0], np.broadcast_to(B[1] - B[0], (n, 2)), np.broadcast_to(B[3] - B[0], (n, 2))]
+    for ax in axes:
+        pa = np.einsum("nkj,nj->nk", A, ax)
+        pb = np.einsum("kj,nj->nk", B, ax)
+        hit &= (pa.max(1) > pb.min(1)) & (pb.max(1) > pa.min(1))
+    return hit
+
+
+def _rect_circle_overlap(A: np.ndarray, yaw: np.ndarray, centre: np.ndarray, r: float) -> np.ndarray:
+    """Rectangles (corners A, yaws) against a circle: (n,) bool."""
+    ctr = A.mean(axis=1)
+    c, s = np.cos(yaw), np.sin(yaw)
+    d = centre[None, :] - ctr
+    lx = c * d[:, 0] + s * d[:, 1]
+    ly = -s * d[:, 0] + c * d[:, 1]
+    hx = np.linalg.norm(A[:, 0] - A[:, 1], axis=1) / 2
+    hy = np.linalg.norm(A[:, 0] - A[:, 3], axis=1) / 2
+    qx = np.clip(lx, -hx, hx)
+    qy = np.clip(ly, -hy, hy)
+    return (lx - qx) ** 2 + (ly - qy) ** 2 < r * r
+
+
+def footprint_corners(scene, x, y, yaw, grow: float = 0.0) -> np.ndarray:
+    """Corners (n, 4, 2) of the wheelchair footprint at poses (x, y, yaw), grown by ``grow`` m."""
+    L, W = scene.wheelchair.size
+    x, y, yaw = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float), np.asarray(yaw, float))
+    return _rect_corners(x.ravel(), y.ravel(), yaw.ravel(), L / 2 + grow, W / 2 + grow)
+
+
+def pose_is_free(scene, x, y, yaw, grow: float = 0.0) -> np.ndarray:
+    """Whether the footprint at poses (x, y, yaw) overlaps neither the table footprint nor an obstacle."""
+    A = footprint_corners(scene, x, y, yaw, grow)
+    yaw_flat = np.broadcast_to(np.asarray(yaw, float), np.broadcast(np.asarray(x), np.asarray(yaw)).shape).ravel()
+    free = np.ones(A.shape[0], dtype=bool)
+    fp = scene.table.footprint
+    if fp is not None:
+        B = _rect_corners(np.array([fp.center[0]]), np.array([fp.center[1]]), np.array([fp.yaw]),
+                          fp.size[0] / 2, fp.size[1] / 2)[0]
+        free &= ~_rects_overlap(A, B)
+    for o in scene.obstacles:
+        if o.shape == "box":
+            B = _rect_corners(np.array([o.position[0]]), np.array([o.position[1]]), np.array([o.yaw]),
+                              o.size[0] / 2, o.size[1] / 2)[0]
+            free &= ~_rects_overlap(A, B)
+        else:
+            free &= ~_rect_circle_overlap(A, yaw_flat, np.asarray(o.position, float), o.radius)
+    return free
+
+
+def chair_from_base(scene, base_xy: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+    """Wheelchair centres (n, 2) that put the arm base at ``base_xy`` with heading ``yaw``."""
+    ox, oy = scene.wheelchair.arm_offset
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.stack([base_xy[..., 0] - (c * ox - s * oy), base_xy[..., 1] - (s * ox + c * oy)], -1)
+
+
+def robust_ers(scene, base_xy: np.ndarray, sigma: float, model=None, empty=None) -> np.ndarray:
+    """E[ERS_est(p + e)], e ~ N(0, σ² I), by a 3 x 3 Gauss–Hermite rule (exact for quadratics)."""
+    from .estimate import ers_estimate_at
+
+    p = np.asarray(base_xy, dtype=float).reshape(-1, 2)
+    if sigma <= 0:
+        return ers_estimate_at(scene, p, model, empty)
+    nodes = np.array([-np.sqrt(3.0), 0.0, np.sqrt(3.0)]) * sigma
+    w = np.array([1 / 6, 2 / 3, 1 / 6])
+    out = np.zeros(p.shape[0])
+    for dx, wx in zip(nodes, w):
+        for dy, wy in zip(nodes, w):
+            out += wx * wy * ers_estimate_at(scene, p + [dx, dy], model, empty)
+    return out
+
+
+def place(scene, options: PlacementOptions = PlacementOptions(), model=None, empty=None) -> Placement:
+    """Search wheelchair poses; ``best`` is None when no possible pose has ERS_est > 0 (infeasible)."""
+    import time
+
+    from .estimate import ers_estimate_at
+
+    t0 = time.perf_counter()
+    if options.xy_step <= 0 or options.yaws < 1:
+        raise ErsError("placement: xy_step must be > 0 and yaws >= 1")
+    c = np.asarray(scene.target.position, dtype=float)
+    n = int(np.ceil(options.search_radius / options.xy_step))
+    off = np.arange(-n, n + 1) * options.xy_step
+    bx, by = c[0] + off, c[1] + off
+    BX, BY = np.meshgrid(bx, by)
+    base = np.stack([BX.ravel(), BY.ravel()], -1)
+    inside = np.hypot(base[:, 0] - c[0], base[:, 1] - c[1]) <= options.search_radius
+    ers = np.zeros(len(base))
+    robust = np.zeros(len(base))
+    ers[inside] = ers_estimate_at(scene, base[inside], model, empty)
+    robust[inside] = robust_ers(scene, base[inside], options.localisation_sigma, model, empty)
+    yaws = -np.pi + 2 * np.pi * np.arange(options.yaws) / options.yaws
+    # Only positions with a positive score need the footprint test.
+    cand = np.nonzero(inside & (robust > 0))[0]
+    feasible_yaw = np.zeros((len(base), options.yaws), dtype=bool)
+    if len(cand):
+        P = np.repeat(base[cand], options.yaws, axis=0)
+        Y = np.tile(yaws, len(cand))
+        chair = chair_from_base(scene, P, Y)
+        free = pose_is_free(scene, chair[:, 0], chair[:, 1], Y, options.clearance)
+        feasible_yaw[cand] = free.reshape(len(cand), options.yaws)
+    feasible = feasible_yaw.any(axis=1)
+    order = np.argsort(-np.where(feasible, robust, -1.0), kind="stable")
+    picks: list[Pose] = []
+    for i in order:
+        if not feasible[i] or robust[i] <= 0 or ers[i] <= 0:
+            break
+        if any(np.hypot(base[i, 0] - p.base_xy[0], base[i, 1] - p.base_xy[1]) < options.min_separation for p in picks):
+            continue
+        # Of the possible yaws, the one with the most clearance (largest growth still free).
+        ys = yaws[feasible_yaw[i]]
+        best_yaw, best_room = ys[0], -1.0
+        for g in (0.05, 0.10, 0.20, 0.30):
+            ch = chair_from_base(scene, np.repeat(base[i:i + 1], len(ys), 0), ys)
+            ok = pose_is_free(scene, ch[:, 0], ch[:, 1], ys, options.clearance + g)
+            if ok.any():
+                best_yaw, best_room = ys[np.argmax(ok)], g
+            else:
+                break
+        chair = chair_from_base(scene, base[i:i + 1], np.array([best_yaw]))[0]
+        picks.append(Pose(float(chair[0]), float(chair[1]), float(best_yaw), (float(base[i, 0]), float(base[i, 1])),
+                          float(ers[i]), float(robust[i])))
+        if len(picks) > options.runners_up:
+            break
+    return Placement(picks[0] if picks else None, picks[1:], bx, by, robust.reshape(BX.shape),
+                     feasible.reshape(BX.shape), time.perf_counter() - t0)
+
+
+def verify(scene, base_xy: tuple[float, float], seed: int = 0, options=None) -> dict:
+    """Run the exact engine at one arm base: its CDGT and ERS, and each direction's status."""
+    from .exact import STATUSES, CellEvaluator, ExactOptions, empty_records
+
+    options = options or ExactOptions()
+    empty, _ = empty_records(scene, options, seed, workers=1, progress=False)
+    cmax = max(sum(r.status == 0 for r in rows) for rows in empty.values())
+    ev = CellEvaluator(scene, options)
+    try:
+        p = ev.base_world(base_xy[0], base_xy[1])
+        recs = ev.evaluate(0, 0, p, seed)
+    finally:
+        ev.close()
+    cdgt = sum(r.status == 0 for r in recs)
+    return {"base_xy": [float(base_xy[0]), float(base_xy[1])], "cdgt": int(cdgt), "cdgt_max_empty": int(cmax),
+            "ers": cdgt / cmax if cmax else 0.0, "statuses": [STATUSES[r.status] for r in recs]}
