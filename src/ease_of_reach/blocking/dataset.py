@@ -332,13 +332,17 @@ def run_dataset(out: str | os.PathLike, config: DatasetConfig, workers: int | No
             bar = tqdm(total=config.samples, initial=len(done), desc="samples", unit="sample",
                        file=sys.stderr, disable=not progress, dynamic_ncols=True, smoothing=0.05)
             cfg = config.to_dict()
+            # closing(): an exception here (Ctrl-C, a failed write) stops the workers now, not when
+            # the traceback is garbage collected
             try:
-                for sample in _execute(todo, cfg, workers, scheduler, cache_dir, client=client):
-                    write_sample(out, sample)
-                    done.add(sample["index"])
-                    write_manifest(out, config, done)
-                    n_new += 1
-                    bar.update()
+                with contextlib.closing(_execute(todo, cfg, workers, scheduler, cache_dir,
+                                                 client=client)) as samples:
+                    for sample in samples:
+                        write_sample(out, sample)
+                        done.add(sample["index"])
+                        write_manifest(out, config, done)
+                        n_new += 1
+                        bar.update()
             finally:
                 bar.close()
     return {"out": str(out), "samples": config.samples, "computed": n_new, "done": len(done),
