@@ -14,14 +14,16 @@ $(STAMP): pyproject.toml
 	$(VENV)/bin/python -m pip install -e ".[test]"
 	touch $@
 
+# The main job on the embedded default scene: where to park the wheelchair, checked exactly.
 demo: .venv
-	$(VENV)/bin/ers exact default --out runs/demo
-	@echo "heatmap: runs/demo/heatmap.png"
+	$(VENV)/bin/ers place default --out runs/demo --verify
+	@echo "picture: runs/demo/placement.png"
 
 test: .venv
 	$(VENV)/bin/python -m pytest -q
 
 bench: .venv
+	$(VENV)/bin/python benchmarks/bench_estimate.py
 	$(VENV)/bin/python benchmarks/bench_exact.py
 
 clean:

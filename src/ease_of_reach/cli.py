@@ -25,6 +25,8 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Callable, Sequence
 
+import numpy as np
+
 from . import __version__
 from .errors import ErsError
 
@@ -109,6 +111,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=nonnegative_int, default=0, metavar="S", help="planner seed (default: 0)")
     p.add_argument("--planning-time", type=_positive_float, default=None, metavar="SECONDS",
                    help=f"RRT-Connect budget per query in seconds (default: {default_planning_time:g})")
+    p.add_argument("--planning-iterations", type=positive_int, default=None, metavar="N",
+                   help=f"RRT-Connect iterations per query, the deterministic budget "
+                        f"(default: {ExactOptions().planning_iterations})")
     p.add_argument("--cells", type=positive_int, default=None, metavar="N",
                    help="override the scene's grid.cells (cells along x and along y)")
     p.add_argument("--spacing", type=_positive_float, default=None, metavar="M",
@@ -117,6 +122,59 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cache-dir", type=Path, default=None, metavar="DIR",
                    help="cache of empty-scene maps (default: $ERS_CACHE_DIR or ~/.cache/ease_of_reach)")
     p.set_defaults(func=_cmd_exact)
+
+    e = sub.add_parser("estimate", help="real-time ERS estimate of a scene (Eq. 4)",
+                       description="ERS_est = max(0, ERS_empty - sum of the obstacles' blocking functions); "
+                       "writes DIR/map.json (kind 'estimate') and DIR/heatmap.png.")
+    e.add_argument("scene", metavar="SCENE", help="scene file, or 'default'")
+    e.add_argument("--out", required=True, metavar="DIR", type=Path, help="output folder (created if missing)")
+    e.add_argument("--model", type=Path, default=None, metavar="MODEL.json",
+                   help="blocking model (default: the one shipped with the package)")
+    e.add_argument("--cells", type=positive_int, default=None, metavar="N", help="override grid.cells")
+    e.add_argument("--spacing", type=_positive_float, default=None, metavar="M", help="override grid.spacing (m)")
+    e.set_defaults(func=_cmd_estimate)
+
+    pl = sub.add_parser("place", help="where to park the wheelchair (the main job)",
+                        description="Search wheelchair poses (x, y, yaw) whose footprint is free, maximising the "
+                        "ERS expected at the arm base under a localisation error; writes DIR/place.json and "
+                        "DIR/placement.png. Exit code 1 when no pose can reach the cup.")
+    pl.add_argument("scene", metavar="SCENE", help="scene file, or 'default'")
+    pl.add_argument("--out", required=True, metavar="DIR", type=Path, help="output folder (created if missing)")
+    pl.add_argument("--model", type=Path, default=None, metavar="MODEL.json", help="blocking model (default: shipped)")
+    pl.add_argument("--verify", action="store_true", help="run the exact engine at the chosen arm base")
+    pl.add_argument("--seed", type=nonnegative_int, default=0, metavar="S", help="planner seed for --verify")
+    pl.add_argument("--sigma", type=_positive_float, default=None, metavar="M",
+                    help="localisation error std (m) of the robust score (default 0.03)")
+    pl.set_defaults(func=_cmd_place)
+
+    tr = sub.add_parser("train", help="learn the blocking model from a dataset (Gaussian fits + 2-D LOESS)",
+                        description="Fit A and sigma of every sample's blocking map (Eq. 9), then a 2-D LOESS of "
+                        "each over (distance, size); writes MODEL.json and MODEL-samples.csv.")
+    tr.add_argument("dataset", metavar="DATASET", type=Path, help="dataset folder made by `ers dataset`")
+    tr.add_argument("--out", required=True, metavar="MODEL.json", type=Path, help="model file to write")
+    tr.add_argument("--span", type=_positive_float, default=0.5, metavar="F", help="LOESS span (default 0.5)")
+    tr.add_argument("--centre", choices=("obstacle", "cup"), default="obstacle",
+                    help="where each Gaussian is centred (default: obstacle; 'cup' is Eq. 5 as written)")
+    tr.set_defaults(func=_cmd_train)
+
+    pm = sub.add_parser("plot-model", help="the paper's Figures 4 and 5 for a model",
+                        description="Write figure5.png (sigma and A over distance x size, Gaussian shapes) and, "
+                        "with --dataset, figure4.png (one sample's brute-force B beside its fitted Gaussian).")
+    pm.add_argument("model", metavar="MODEL.json", type=Path, help="model file")
+    pm.add_argument("--out", required=True, metavar="DIR", type=Path, help="output folder")
+    pm.add_argument("--dataset", type=Path, default=None, metavar="DATASET", help="dataset folder (for Figure 4)")
+    pm.set_defaults(func=_cmd_plot_model)
+
+    ev = sub.add_parser("evaluate", help="exact vs estimate on scenes: ARE, error types, Table 1",
+                        description="For each scene: exact and estimated maps, ARE (Eqs. 10-11), Type 1/2/3 "
+                        "counts, Figures 6 and 7, placement quality; DIR/summary.json and DIR/summary.md.")
+    ev.add_argument("scenes", metavar="SCENE", nargs="+", help="scene files")
+    ev.add_argument("--out", required=True, metavar="DIR", type=Path, help="output folder (created if missing)")
+    ev.add_argument("--model", type=Path, default=None, metavar="MODEL.json", help="blocking model (default: shipped)")
+    ev.add_argument("--workers", type=positive_int, default=None, metavar="N", help="worker processes")
+    ev.add_argument("--seed", type=nonnegative_int, default=0, metavar="S", help="planner seed (default: 0)")
+    ev.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    ev.set_defaults(func=_cmd_evaluate)
 
     from .blocking.dataset import DatasetConfig
 
@@ -277,6 +335,8 @@ def _cmd_exact(args: argparse.Namespace) -> int:
     options = ExactOptions()
     if args.planning_time is not None:
         options = replace(options, planning_time=args.planning_time)
+    if args.planning_iterations is not None:
+        options = replace(options, planning_iterations=args.planning_iterations)
     result = compute_exact(
         scene,
         options=options,
@@ -314,6 +374,115 @@ def _cmd_dataset(args: argparse.Namespace) -> int:
           f"({result['computed']} computed now in {result['seconds']:.1f} s on {where}; "
           f"{result['done'] - result['computed']} were already there); "
           f"samples in {out / 'samples'}, settings and index in {out / 'manifest.json'}.")
+    return 0
+
+
+def _model_arg(path):
+    from .estimate import load_model
+
+    return load_model(path)
+
+
+def _write_json_atomic(path: Path, obj) -> None:
+    import json
+
+    from .grid import atomic_write_text
+
+    atomic_write_text(path, json.dumps(obj, indent=1) + "\n")
+
+
+def _cmd_estimate(args: argparse.Namespace) -> int:
+    from .estimate import estimate
+    from .plots import plot_heatmap
+
+    scene = _load_scene_arg(args.scene, args.cells, args.spacing)
+    _check_out_dir(args.out)
+    model = _model_arg(args.model)
+    m = estimate(scene, model)
+    args.out.mkdir(parents=True, exist_ok=True)
+    m.save(args.out / "map.json")
+    plot_heatmap(m, scene, args.out / "heatmap.png")
+    bx, by = m.argmax_xy()
+    print(f"estimate: best cell x = {bx:.3f} m, y = {by:.3f} m, ERS_est = {float(m.ers.max()):.3f}; "
+          f"{m.seconds * 1e3:.2f} ms; map: {args.out / 'map.json'}; heatmap: {args.out / 'heatmap.png'}")
+    return 0
+
+
+def _cmd_place(args: argparse.Namespace) -> int:
+    from .estimate import estimate
+    from .placement import PlacementOptions, place, verify
+    from .plots import plot_placement
+
+    scene = _load_scene_arg(args.scene, None, None)
+    _check_out_dir(args.out)
+    model = _model_arg(args.model)
+    opts = PlacementOptions() if args.sigma is None else replace(PlacementOptions(), localisation_sigma=args.sigma)
+    result = place(scene, opts, model=model)
+    est = estimate(scene, model)
+    out = {"scene": scene.to_dict(), "options": {k: getattr(opts, k) for k in opts.__dataclass_fields__},
+           "feasible": result.best is not None, "seconds": result.seconds,
+           "best": result.best.to_dict() if result.best else None,
+           "runners_up": [p.to_dict() for p in result.runners_up]}
+    if result.best is not None and args.verify:
+        out["verify"] = verify(scene, result.best.base_xy, seed=args.seed)
+    args.out.mkdir(parents=True, exist_ok=True)
+    _write_json_atomic(args.out / "place.json", out)
+    plot_placement(est, scene, result, args.out / "placement.png")
+    if result.best is None:
+        print(f"place: no wheelchair pose can reach the cup in this scene (infeasible); "
+              f"see {args.out / 'placement.png'}")
+        return 1
+    b = result.best
+    print(f"place: park the wheelchair at x = {b.x:.3f} m, y = {b.y:.3f} m, yaw = {b.yaw:.3f} rad "
+          f"({np.degrees(b.yaw):.0f} deg); arm base at ({b.base_xy[0]:.3f}, {b.base_xy[1]:.3f}) m, "
+          f"ERS_est {b.ers:.2f} (robust {b.robust_ers:.2f})")
+    if "verify" in out:
+        v = out["verify"]
+        print(f"verify: exact CDGT {v['cdgt']} of {v['cdgt_max_empty']} (ERS {v['ers']:.2f}) at the arm base")
+    for i, p in enumerate(result.runners_up, start=2):
+        print(f"  #{i}: x = {p.x:.3f}, y = {p.y:.3f}, yaw = {p.yaw:.3f}; base ({p.base_xy[0]:.3f}, {p.base_xy[1]:.3f}), "
+              f"ERS_est {p.ers:.2f}")
+    print(f"files: {args.out / 'place.json'}, {args.out / 'placement.png'}")
+    return 0
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    from .blocking.commands import train
+
+    if args.out.exists() and args.out.is_dir():
+        raise ErsError(f"{args.out}: --out: is a directory (give the model file's path)")
+    r = train(args.dataset, args.out, span=args.span, centre=args.centre)
+    c = r["comparison"]
+    print(f"train: {r['samples']} samples -> {r['model']} ({r['seconds']['total']:.1f} s); "
+          f"per-sample table {r['samples_csv']}")
+    print(f"  Gaussian centre: obstacle rmse {c['mean_rmse_obstacle']:.3f}, cup rmse {c['mean_rmse_cup']:.3f}; "
+          f"obstacle-centred fits better in {100 * c['fraction_obstacle_better']:.0f} % of samples")
+    return 0
+
+
+def _cmd_plot_model(args: argparse.Namespace) -> int:
+    from .blocking.commands import plot_model
+
+    notes: list = []
+    paths = plot_model(args.model, args.out, args.dataset, notes=notes)
+    for n in notes:
+        print(f"plot-model: {n}")
+    print("plot-model: wrote " + ", ".join(str(p) for p in paths))
+    return 0
+
+
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    from .evaluate import evaluate
+    from .scene import load_scene
+
+    for s in args.scenes:  # every scene must load before the long work starts
+        load_scene(s)
+    _check_out_dir(args.out)
+    model = _model_arg(args.model)
+    rows = evaluate(args.scenes, args.out, seed=args.seed, workers=args.workers, model=model,
+                    progress=not args.no_progress)
+    print((args.out / "summary.md").read_text(), end="")
+    print(f"files: {args.out / 'summary.json'}, {args.out / 'summary.md'} and one folder per scene")
     return 0
 
 

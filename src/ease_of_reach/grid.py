@@ -71,6 +71,8 @@ class ErsMap:
         }
         if self.cdgt is not None:
             out["cdgt"] = [[int(v) for v in row] for row in self.cdgt]
+        else:
+            out["cdgt"] = None  # an estimate counts no grasps
         if self.cdgt_max_empty is not None:
             out["cdgt_max_empty"] = int(self.cdgt_max_empty)
         if self.directions is not None:
@@ -102,7 +104,8 @@ class ErsMap:
             x = np.asarray(d.pop("x"), dtype=float)
             y = np.asarray(d.pop("y"), dtype=float)
             ers = np.asarray(d.pop("ers"), dtype=float)
-            cdgt = np.asarray(d.pop("cdgt"), dtype=int) if "cdgt" in d else None
+            cdgt = d.pop("cdgt", None)
+            cdgt = np.asarray(cdgt, dtype=int) if cdgt is not None else None
             directions = np.asarray(d.pop("directions"), dtype=float) if "directions" in d else None
         except (TypeError, ValueError) as e:
             raise ErsError(f"{path}: map arrays: {e}") from None

@@ -7,7 +7,7 @@ is written to a temporary name in its folder and renamed. Lengths are metres.
 from __future__ import annotations
 
 import os
-import tempfile
+import uuid
 from pathlib import Path
 
 import numpy as np
@@ -32,14 +32,14 @@ def save_figure(fig, path) -> Path:
     """Save ``fig`` as a PNG atomically (temporary file in the same folder, then ``os.replace``)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp.png")
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
     try:
-        with os.fdopen(fd, "wb") as f:
+        with open(tmp, "xb") as f:  # ordinary permissions (umask), unlike mkstemp's 0600
             fig.savefig(f, format="png")
         os.replace(tmp, path)
     except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+        if tmp.exists():
+            tmp.unlink()
         raise
     return path
 
@@ -136,8 +136,8 @@ def figure5(model, path, points=None) -> Path:
         ax.plot([xs[0], xs[-1]], [s - 0.4 * step_s] * 2, color="0.7", linewidth=0.6)
     ax.set_xlim(ds[0] - 0.6 * step_d, ds[-1] + 0.6 * step_d)
     ax.set_ylim(ss[0] - 0.6 * step_s, ss[-1] + 0.6 * step_s)
-    ax.set_title(f"(c) B(r) = A exp(−r²/2σ²), r ∈ [−{r_max}, {r_max}] m\n(heights relative to max A = {a_max:.2f};"
-                 " widths not on the axes' scale)", fontsize=9)
+    ax.set_title(f"(c) B(r) = A exp(−r²/2σ²), |r| ≤ {r_max} m\nheights ∝ A (max {a_max:.2f}), "
+                 "widths not to scale", fontsize=9)
     ax.set_xlabel("obstacle distance to the cup (m)")
     ax.set_ylabel("obstacle size (m)")
     fig.suptitle(f"Blocking model ({model.n_samples_} samples, LOESS span {model.span}, "

@@ -124,7 +124,7 @@ def fit_gaussian(x, y, blocking, centre_xy) -> GaussianFit:
         return np.column_stack([e, a * e * r2 / s ** 3])
 
     res = least_squares(residual, start, jac=jacobian, bounds=(lo, hi), method="trf",
-                        x_scale=np.array([1.0, 0.1]), xtol=1e-10, ftol=1e-10, gtol=1e-10, max_nfev=200)
+                        x_scale=np.array([1.0, 0.1]), xtol=1e-8, ftol=1e-8, gtol=1e-8, max_nfev=200)
     a, s = (float(v) for v in res.x)
     rmse = float(np.sqrt(np.mean(res.fun ** 2)))
     return GaussianFit(A=a, sigma=s, rmse=rmse, n_points=n, success=bool(res.success))

@@ -20,12 +20,12 @@ from __future__ import annotations
 import json
 import math
 import os
+import uuid
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import ErsError
-from ..grid import atomic_write_text
 from .fit import SIGMA_BOUNDS, loess_surface
 
 FORMAT = "ease_of_reach.blocking_model"
@@ -55,6 +55,22 @@ def _jsonable(v):
     return v
 
 
+def write_text_atomic(path, text: str) -> Path:
+    """Write ``text`` through a temporary file in the same folder and ``os.replace`` (umask permissions)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
+    try:
+        with open(tmp, "x") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        if tmp.exists():
+            tmp.unlink()
+        raise
+    return path
+
+
 def _numbers_only(v) -> bool:
     """Whether nested lists hold only JSON numbers (no strings, booleans or nulls)."""
     if isinstance(v, list):
@@ -62,12 +78,9 @@ def _numbers_only(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
-def _bilinear_index(grid: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Lower cell index and weight in [0, 1] of ``v`` on an increasing ``grid``, clamped at the edges."""
-    v = np.clip(v, grid[0], grid[-1])
-    i = np.clip(np.searchsorted(grid, v, side="right") - 1, 0, grid.size - 2)
-    t = (v - grid[i]) / (grid[i + 1] - grid[i])
-    return i, t
+def _freeze(model) -> None:
+    for k in ("distance_grid_", "size_grid_", "A_table_", "sigma_table_"):
+        getattr(model, k).flags.writeable = False
 
 
 class BlockingModel:
@@ -125,6 +138,7 @@ class BlockingModel:
         self.A_table_ = np.clip(a_tab, 0.0, None)
         self.sigma_table_ = np.clip(s_tab, SIGMA_FLOOR, None)
         self.n_samples_ = int(X.shape[0])
+        _freeze(self)
         p = self.predict(X)
         self.train_rmse_ = [float(np.sqrt(np.mean((p[:, 0] - y[:, 0]) ** 2))),
                             float(np.sqrt(np.mean((p[ok, 1] - y[ok, 1]) ** 2))) if ok.any() else float("nan")]
@@ -145,15 +159,40 @@ class BlockingModel:
         X = np.asarray(X, dtype=float)
         if X.ndim == 1:
             X = X.reshape(1, -1)
-        i, t = _bilinear_index(self.distance_grid_, X[:, 0])
-        j, u = _bilinear_index(self.size_grid_, X[:, 1])
-        out = np.empty((X.shape[0], 2))
-        for k, tab in enumerate((self.A_table_, self.sigma_table_)):
-            out[:, k] = ((1 - t) * ((1 - u) * tab[i, j] + u * tab[i, j + 1])
-                         + t * ((1 - u) * tab[i + 1, j] + u * tab[i + 1, j + 1]))
-        np.maximum(out[:, 0], 0.0, out=out[:, 0])
-        np.maximum(out[:, 1], SIGMA_FLOOR, out=out[:, 1])
+        if X.ndim != 2 or X.shape[1] != 2 or not np.isfinite(X).all():
+            raise ValueError(f"X must be a finite (n, 2) array of [distance, size]; got shape {X.shape}")
+        gd, gs, flat, off = self._lookup()
+        # Fractional table indices, clamped to the edges (np.interp clamps), valid for any increasing grid.
+        fd = np.interp(X[:, 0], gd, np.arange(gd.size, dtype=float))
+        fs = np.interp(X[:, 1], gs, np.arange(gs.size, dtype=float))
+        i = np.minimum(fd.astype(np.intp), gd.size - 2)
+        j = np.minimum(fs.astype(np.intp), gs.size - 2)
+        t = fd - i
+        u = fs - j
+        w = (np.stack([1.0 - t, t], axis=1)[:, :, None] * np.stack([1.0 - u, u], axis=1)[:, None, :]).reshape(-1, 4)
+        corners = flat[(i * gs.size + j)[:, None] + off]  # (n, 4, 2): A and σ at the cell's corners
+        out = np.einsum("nk,nkc->nc", w, corners)
+        np.maximum(out, self._floor, out=out)
         return out
+
+    _floor = np.array([0.0, SIGMA_FLOOR])
+
+    def _lookup(self):
+        """Grids, both tables as one (G_d·G_s, 2) array and the corner offsets.
+
+        Cached while the attributes are the same objects (they are made read-only by ``fit`` and
+        ``load``; assign new arrays to change a model).
+        """
+        key = (self.distance_grid_, self.size_grid_, self.A_table_, self.sigma_table_)
+        cached = getattr(self, "_lookup_key", None)
+        if cached is None or any(a is not b for a, b in zip(cached, key)):
+            gd = np.asarray(self.distance_grid_, dtype=float)
+            gs = np.asarray(self.size_grid_, dtype=float)
+            flat = np.stack([self.A_table_, self.sigma_table_], axis=-1).reshape(-1, 2)
+            off = np.array([0, 1, gs.size, gs.size + 1], dtype=np.intp)
+            self._lookup_cache = (gd, gs, flat, off)
+            self._lookup_key = key
+        return self._lookup_cache
 
     def blocking(self, p_xy, cup_xy, obstacles) -> np.ndarray:
         """Σ_obstacles A · exp(−|p − centre|² / 2σ²) at the base positions ``p_xy`` (m, 2).
@@ -192,7 +231,7 @@ class BlockingModel:
         if provenance is not None:
             self.provenance_ = dict(provenance)
         text = json.dumps(self.to_dict(), indent=1, allow_nan=False)
-        atomic_write_text(path, text + "\n")
+        write_text_atomic(path, text + "\n")
         return path
 
     @classmethod
@@ -264,6 +303,7 @@ class BlockingModel:
         m.distance_grid_, m.size_grid_ = gd, gs
         m.A_table_, m.sigma_table_ = tabs["A_table"], tabs["sigma_table"]
         m.n_samples_ = int(n_samples)
+        _freeze(m)
         tr = d.get("train_rmse")
         m.train_rmse_ = ([float("nan") if x is None else float(x) for x in tr]
                          if isinstance(tr, list) and len(tr) == 2 and all(x is None or isinstance(x, (int, float)) for x in tr)

@@ -1,0 +1,130 @@
+"""What the CLI runs for the blocking model: ``train`` (dataset → model file) and ``plot_model``.
+
+Both print nothing; they return what they did.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ErsError
+from .dataset import dataset_hash, load_dataset, read_manifest
+from .fit import LOESS_PACKAGE, TABLE_COLUMNS, fit_dataset
+from .model import CENTRES, BlockingModel, write_text_atomic
+
+
+def samples_csv_path(model_path) -> Path:
+    """Where ``train`` writes the per-sample fits next to the model: ``<stem>-samples.csv``."""
+    p = Path(model_path)
+    return p.with_name(f"{p.stem}-samples.csv")
+
+
+def write_samples_csv(path, table: dict) -> Path:
+    """One row per sample: the columns of :data:`TABLE_COLUMNS` (m, rad; full float precision)."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(TABLE_COLUMNS)
+    for row in zip(*(table[k] for k in TABLE_COLUMNS)):
+        w.writerow([int(row[0])] + [repr(float(v)) for v in row[1:]])
+    write_text_atomic(path, buf.getvalue())
+    return Path(path)
+
+
+def _loess_version() -> str:
+    try:
+        from importlib.metadata import version
+
+        return version(LOESS_PACKAGE)
+    except Exception:  # pragma: no cover - metadata missing
+        return "unknown"
+
+
+def train(dataset_dir, out_path, span: float = 0.5, centre: str = "obstacle", grid_points: int = 24) -> dict:
+    """Fit every sample of the dataset, learn the blocking model and save it (JSON) with provenance.
+
+    Also writes ``<stem>-samples.csv`` beside the model (see :func:`samples_csv_path`). The model is
+    trained on the ``centre``-centred fits (``"obstacle"``, our choice, or ``"cup"``, Eq. 5 as
+    written); samples with an all-zero map (A = 0) have no defined σ and are left out of the σ surface.
+    Returns a summary dict (paths, counts, the centre comparison, timings).
+    """
+    if centre not in CENTRES:
+        raise ErsError(f"--centre: {centre!r} is not one of {', '.join(CENTRES)}")
+    if not (0.0 < float(span) <= 1.0):
+        raise ErsError(f"--span: {span} must be in (0, 1]")
+    t0 = time.perf_counter()
+    out_path = Path(out_path)
+    manifest = read_manifest(Path(dataset_dir))
+    config, samples = load_dataset(dataset_dir)
+    t_load = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    table, comparison = fit_dataset(samples)
+    t_fit = time.perf_counter() - t1
+    suffix = "" if centre == "obstacle" else "_cup"
+    a, sig = table["A" + suffix], table["sigma" + suffix].copy()
+    sig[a <= 0.0] = np.nan  # undetermined width
+    X = np.column_stack([table["distance"], table["size"]])
+    min_points = 3 * 3  # LOESS degree 2 needs a few points per local fit
+    if len(samples) * float(span) < min_points or np.isfinite(sig).sum() * float(span) < min_points:
+        raise ErsError(f"{dataset_dir}: done: {len(samples)} samples ({int(np.isfinite(sig).sum())} with a "
+                       f"non-zero blocking map) are too few for LOESS with span {span}")
+    t2 = time.perf_counter()
+    model = BlockingModel(span=float(span), grid_points=int(grid_points), centre=centre)
+    try:
+        model.fit(X, np.column_stack([a, sig]))
+    except ValueError as e:
+        raise ErsError(f"{dataset_dir}: cannot fit the blocking model: {e}") from None
+    t_loess = time.perf_counter() - t2
+    cfg = config.to_dict()
+    provenance = {
+        "dataset": str(Path(dataset_dir)),
+        "n_samples": len(samples),
+        "dataset_hash": dataset_hash(samples),
+        "arm": {"urdf_sha256": manifest.get("urdf_sha256"), "engine_version": manifest.get("engine_version")},
+        "grid": {"cells": cfg["cells"], "spacing": cfg["spacing"]},
+        "planner": cfg["options"],
+        "seed": cfg["seed"],
+        "distance_range": cfg["distance_range"],
+        "size_range": cfg["size_range"],
+        "centre": centre,
+        "centre_comparison": comparison,
+        "fit_errors": {"gaussian_rmse_mean": comparison["mean_rmse_obstacle" if centre == "obstacle" else "mean_rmse_cup"],
+                       "loess_rmse_A": model.train_rmse_[0], "loess_rmse_sigma": model.train_rmse_[1]},
+        "loess": {"package": f"{LOESS_PACKAGE} {_loess_version()}", "span": float(span), "degree": model.degree,
+                  "samples_for_sigma": int(np.isfinite(sig).sum())},
+        "seconds": {"load": t_load, "gaussian_fits": t_fit, "loess": t_loess},
+    }
+    provenance["seconds"]["total"] = time.perf_counter() - t0
+    model.save(out_path, provenance=provenance)
+    csv_path = write_samples_csv(samples_csv_path(out_path), table)
+    return {"model": str(out_path), "samples_csv": str(csv_path), "samples": len(samples),
+            "centre": centre, "comparison": comparison, "train_rmse": list(model.train_rmse_),
+            "seconds": {**provenance["seconds"], "total": time.perf_counter() - t0}}
+
+
+def plot_model(model_path, out_dir, dataset_dir=None, notes: list | None = None) -> list[Path]:
+    """Write ``figure5.png`` (and ``figure4.png`` when ``dataset_dir`` is given) into ``out_dir``.
+
+    Returns the written paths. Figure 4 needs the dataset's brute-force maps: without ``dataset_dir``
+    it is skipped and, if ``notes`` is a list, a line saying so is appended to it.
+    """
+    from .figures import figure4, figure5, nearest_sample
+
+    model = BlockingModel.load(model_path)
+    out_dir = Path(out_dir)
+    written = []
+    points = None
+    samples = None
+    if dataset_dir is not None:
+        _, samples = load_dataset(dataset_dir)
+        points = np.array([[s["distance"], s["size"]] for s in samples])
+    written.append(figure5(model, out_dir / "figure5.png", points=points))
+    if samples is not None:
+        written.append(figure4(nearest_sample(samples), out_dir / "figure4.png", centre=model.centre))
+    elif notes is not None:
+        notes.append("figure4.png: skipped (it needs the dataset's brute-force maps: pass the dataset folder)")
+    return written
