@@ -21,6 +21,7 @@ import math
 import os
 import sys
 import tempfile
+import time
 from dataclasses import replace
 from pathlib import Path
 from typing import Callable, Sequence
@@ -211,6 +212,30 @@ def build_parser() -> argparse.ArgumentParser:
                    "~/.cache/ease_of_reach)")
     d.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     d.set_defaults(func=_cmd_dataset)
+
+    vw = sub.add_parser("view", help="interactive 3-D page of a scene (viser, loopback only)",
+                        description="Serve an interactive 3-D page of the scene: table, cup, obstacles (draggable), "
+                        "the ERS estimate as a heat map, the chosen wheelchair pose and the JACO in the pre-grasp "
+                        "configuration of each feasible direction; an 'Exact check' button runs the exact engine. "
+                        "Listens on a loopback address only, unless --allow-remote.")
+    vw.add_argument("scene", metavar="SCENE", help="scene file, or 'default'")
+    vw.add_argument("--host", default="127.0.0.1", help="address to listen on (default: 127.0.0.1)")
+    vw.add_argument("--port", type=_int_at_least(1), default=8080, metavar="PORT", help="port (default: 8080)")
+    vw.add_argument("--allow-remote", action="store_true", help="allow a --host that is not a loopback address")
+    vw.add_argument("--seed", type=nonnegative_int, default=0, metavar="S", help="planner seed (default: 0)")
+    vw.add_argument("--no-exact", action="store_true", help="do not run the exact engine at start-up")
+    vw.add_argument("--duration", type=_positive_float, default=None, metavar="SECONDS",
+                    help="stop serving after this many seconds (default: until Ctrl-C)")
+    vw.add_argument("--no-block", action="store_true", help="start the server and return at once (for tests)")
+    vw.set_defaults(func=_cmd_view)
+
+    rp = sub.add_parser("report", help="one self-contained HTML page of a run folder",
+                        description="Write a static HTML page (figures embedded, no network) of a run folder made "
+                        "by `ers exact`, `ers estimate`, `ers place` or `ers evaluate`: figures, key numbers and "
+                        "the scene. Default: RUN_DIR/report.html (written atomically).")
+    rp.add_argument("run_dir", metavar="RUN_DIR", type=Path, help="run folder")
+    rp.add_argument("--out", type=Path, default=None, metavar="FILE.html", help="output file (default RUN_DIR/report.html)")
+    rp.set_defaults(func=_cmd_report)
     return parser
 
 
@@ -483,6 +508,41 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
                     progress=not args.no_progress)
     print((args.out / "summary.md").read_text(), end="")
     print(f"files: {args.out / 'summary.json'}, {args.out / 'summary.md'} and one folder per scene")
+    return 0
+
+
+def _cmd_view(args: argparse.Namespace) -> int:
+    from .viewer import serve
+
+    scene = _load_scene_arg(args.scene, None, None)
+
+    def log(msg: str) -> None:
+        print(f"view: {msg}", flush=True)
+
+    server = serve(scene, args.host, args.port, block=False, allow_remote=args.allow_remote, seed=args.seed,
+                   exact_at_start=not args.no_exact, log=log)
+    host = server.get_host()
+    shown = f"[{host}]" if ":" in host else host
+    print(f"view: serving http://{shown}:{server.get_port()}/ (Ctrl-C to stop)", flush=True)
+    if args.no_block:
+        return 0
+    try:
+        if args.duration is None:
+            while True:
+                time.sleep(3600)
+        else:
+            time.sleep(args.duration)
+    finally:
+        server.ers_viewer.close()
+        server.stop()
+    return 0
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from .report import write_report
+
+    out = write_report(args.run_dir, args.out)
+    print(f"report: {out}")
     return 0
 
 

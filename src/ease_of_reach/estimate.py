@@ -7,8 +7,10 @@ cannot reach); each obstacle's blocking function B is the learned Gaussian of
 to the cup and its size). An obstacle's *size* is the paper's single number: the larger horizontal
 edge of a box, the diameter of a cylinder (:attr:`Obstacle.size_m`).
 
-Everything is vectorised NumPy: a 20 x 20 map with 8 obstacles takes microseconds, a 200 x 200 one
-about a millisecond (``benchmarks/bench_estimate.py``). Lengths are metres.
+Everything is vectorised NumPy: a 20 x 20 map with 8 obstacles takes a few hundred microseconds, a
+200 x 200 one about 15 ms (``benchmarks/bench_estimate.py``). Note that ``ease_of_reach.estimate`` is
+this module's :func:`estimate` function (the package exports it); import names from the module with
+``from ease_of_reach.estimate import ...``. Lengths are metres.
 """
 
 from __future__ import annotations

@@ -20,23 +20,29 @@ import numpy as np
 AGREE_ZERO, AGREE, TYPE1, TYPE2, TYPE3 = 0, 1, 2, 3, 4
 
 
+def _pair(est, act) -> tuple[np.ndarray, np.ndarray]:
+    est, act = np.asarray(est, dtype=float), np.asarray(act, dtype=float)
+    if est.shape != act.shape:
+        raise ValueError(f"maps differ in shape: {est.shape} vs {act.shape}")
+    return est, act
+
+
 def relevant(est: np.ndarray, act: np.ndarray, tol: float = 1e-9) -> np.ndarray:
     """Eq. 10: the boolean mask of cells where either map is positive."""
-    return (np.asarray(est) > tol) | (np.asarray(act) > tol)
+    est, act = _pair(est, act)
+    return (est > tol) | (act > tol)
 
 
 def are(est: np.ndarray, act: np.ndarray, tol: float = 1e-9) -> float:
     """Eq. 11: the average relevant error (0 when no cell is relevant)."""
-    est, act = np.asarray(est, dtype=float), np.asarray(act, dtype=float)
-    if est.shape != act.shape:
-        raise ValueError(f"maps differ in shape: {est.shape} vs {act.shape}")
+    est, act = _pair(est, act)
     P = relevant(est, act, tol)
     return float(np.abs(est - act)[P].mean()) if P.any() else 0.0
 
 
 def error_types(est: np.ndarray, act: np.ndarray, tol: float = 1e-9) -> np.ndarray:
     """Per-cell code: 0 both zero, 1 both positive and equal, 2 Type 1, 3 Type 2, 4 Type 3."""
-    est, act = np.asarray(est, dtype=float), np.asarray(act, dtype=float)
+    est, act = _pair(est, act)
     e, a = est > tol, act > tol
     out = np.full(est.shape, AGREE_ZERO, dtype=int)
     out[e & a] = AGREE

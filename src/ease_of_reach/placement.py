@@ -186,8 +186,10 @@ def place(scene, options: PlacementOptions = PlacementOptions(), model=None, emp
     order = np.argsort(-np.where(feasible, robust, -1.0), kind="stable")
     picks: list[Pose] = []
     for i in order:
-        if not feasible[i] or robust[i] <= 0 or ers[i] <= 0:
-            break
+        if not feasible[i] or robust[i] <= 0:
+            break  # sorted: nothing possible and positive follows
+        if ers[i] <= 0:
+            continue  # positive only thanks to its neighbours: not a place to stop
         if any(np.hypot(base[i, 0] - p.base_xy[0], base[i, 1] - p.base_xy[1]) < options.min_separation for p in picks):
             continue
         # Of the possible yaws, the one with the most clearance (largest growth still free).

@@ -1,0 +1,115 @@
+"""Benchmark of the real-time estimate (Eq. 4) and of the placement search, against the paper's 0.82 s.
+
+    .venv/bin/python benchmarks/bench_estimate.py [--scene benchmarks/scenes/scene7.yaml] [--repeat R]
+                                                  [--place-repeat P] [--out FILE.json]
+
+Measures, after one warm-up call each (loading the model and the empty map, NumPy's first calls):
+  1. ``estimate()`` of an 8-obstacle scene on its 20 x 20 grid (the paper's case, "0.82 s");
+  2. ``estimate()`` of the same scene on a 200 x 200 grid (cells 200, spacing 0.01 m);
+  3. ``place()`` of the default scene with the default search options.
+Each repetition is timed on its own; the table gives the median and the minimum. Prints a Markdown
+table (for docs/BENCHMARKS.md) with the machine and the date; ``--out`` also writes the raw times as
+JSON. Runs in well under a minute.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import sys
+import time
+from datetime import date
+from pathlib import Path
+
+#: The paper's time of one ERS_est map ("Performance considerations").
+PAPER_SECONDS = 0.82
+DEFAULT_SCENE = Path(__file__).resolve().parent / "scenes" / "scene7.yaml"
+
+
+def timed(fn, repeat: int) -> list[float]:
+    """Seconds of ``repeat`` calls of ``fn`` (after one warm-up call), each timed on its own."""
+    fn()
+    out = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        out.append(time.perf_counter() - t)
+    return out
+
+
+def fmt(seconds: float) -> str:
+    if seconds >= 1.0:
+        return f"{seconds:.2f} s"
+    if seconds >= 1e-3:
+        return f"{seconds * 1e3:.2f} ms"
+    return f"{seconds * 1e6:.0f} µs"
+
+
+def ratio(r: float) -> str:
+    """The paper's time over ours: "1,298x faster" or "0.61x (slower)"."""
+    if r >= 10:
+        return f"{r:,.0f}x faster"
+    if r >= 1:
+        return f"{r:.1f}x faster"
+    return f"{r:.2f}x (slower)"
+
+
+def main(argv=None) -> int:
+    from ease_of_reach.estimate import default_empty, estimate, load_model
+    from ease_of_reach.placement import PlacementOptions, place
+    from ease_of_reach.scene import load_default_scene, load_scene, scene_from_dict
+
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--scene", type=Path, default=DEFAULT_SCENE, help="scene for the estimate (default: scene7, 8 obstacles)")
+    ap.add_argument("--repeat", type=int, default=200, help="repetitions of the 20 x 20 estimate (default 200)")
+    ap.add_argument("--fine-repeat", type=int, default=30, help="repetitions of the 200 x 200 estimate (default 30)")
+    ap.add_argument("--place-repeat", type=int, default=5, help="repetitions of place() (default 5)")
+    ap.add_argument("--out", type=Path, default=None, metavar="FILE.json", help="also write the raw times here")
+    args = ap.parse_args(argv)
+
+    model, empty = load_model(), default_empty()
+    scene = load_scene(args.scene)
+    scene20 = scene_from_dict({**scene.to_dict(), "grid": {"cells": 20, "spacing": 0.1}})
+    scene200 = scene_from_dict({**scene.to_dict(), "grid": {"cells": 200, "spacing": 0.01}})
+    default = load_default_scene()
+    n_obs = len(scene.obstacles)
+
+    cases = {
+        f"estimate, 20 x 20 cells, {n_obs} obstacles": timed(lambda: estimate(scene20, model, empty), args.repeat),
+        f"estimate, 200 x 200 cells, {n_obs} obstacles": timed(lambda: estimate(scene200, model, empty),
+                                                              args.fine_repeat),
+        f"place(), default scene ({len(default.obstacles)} obstacles, default options)":
+            timed(lambda: place(default, PlacementOptions(), model, empty), args.place_repeat),
+    }
+
+    machine = {"platform": platform.platform(), "processor": platform.processor() or platform.machine(),
+               "cores": os.cpu_count(), "python": platform.python_version()}
+    try:
+        load = os.getloadavg()[0]
+    except OSError:  # pragma: no cover - not on every platform
+        load = None
+    print(f"ERS_est benchmark; scene {args.scene.name}; {machine['platform']}, {machine['processor']}, "
+          f"{machine['cores']} cores, Python {machine['python']}; {date.today()}"
+          + (f"; load average {load:.2f}" if load is not None else ""))
+    print()
+    print("| case | repetitions | median | min | vs the paper's 0.82 s |")
+    print("|---|---|---|---|---|")
+    rows = {}
+    for name, ts in cases.items():
+        med, mn = statistics.median(ts), min(ts)
+        rows[name] = {"seconds": ts, "median": med, "min": mn, "speedup_vs_paper": PAPER_SECONDS / med}
+        print(f"| {name} | {len(ts)} | {fmt(med)} | {fmt(mn)} | {ratio(PAPER_SECONDS / med)} |")
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps({"date": str(date.today()), "machine": machine, "load_average": load,
+                                        "scene": str(args.scene), "paper_seconds": PAPER_SECONDS,
+                                        "cases": rows}, indent=1) + "\n")
+        print(f"\nraw times: {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,363 @@
+"""The real-time estimate (the paper's Eq. 4): ERS_est = max(0, ERS(p, ∅) − Σ_i B(p, c, o_i)).
+
+Uses the shipped blocking model and empty-scene map; no exact engine runs here (the whole file takes
+a few seconds).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+from ease_of_reach.cli import main
+from ease_of_reach.errors import ErsError, SceneError
+from ease_of_reach.estimate import EmptyMap, ers_estimate_at, estimate, load_model
+from ease_of_reach.grasps import approach_directions
+from ease_of_reach.grid import ErsMap
+from ease_of_reach.scene import default_scene_path, load_default_scene, scene_from_dict
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+SETTINGS = settings(max_examples=40, deadline=None, derandomize=True,
+                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+
+
+@pytest.fixture(scope="module")
+def default_scene():
+    return load_default_scene()
+
+
+@pytest.fixture(scope="module")
+def empty_map():
+    return EmptyMap.load()
+
+
+@pytest.fixture(scope="module")
+def model():
+    return load_model()
+
+
+def with_obstacles(obstacles, **overrides):
+    """The default scene with ``obstacles`` (and other top-level fields replaced)."""
+    d = load_default_scene().to_dict()
+    d["obstacles"] = list(obstacles)
+    d.update(overrides)
+    return scene_from_dict(d)
+
+
+# ---------------------------------------------------------------------------------------------
+# Random obstacle sets: 1-8 non-overlapping boxes / cylinders 0.15-0.8 m from the cup.
+# ---------------------------------------------------------------------------------------------
+
+@st.composite
+def obstacle_dicts(draw):
+    r = draw(st.floats(0.15, 0.8))
+    th = draw(st.floats(-math.pi, math.pi))
+    pos = [r * math.cos(th), r * math.sin(th)]
+    if draw(st.booleans()):
+        return {"shape": "box", "position": pos,
+                "size": [draw(st.floats(0.03, 0.25)), draw(st.floats(0.03, 0.25)), draw(st.floats(0.05, 0.35))],
+                "yaw": draw(st.floats(-math.pi, math.pi))}
+    return {"shape": "cylinder", "position": pos, "radius": draw(st.floats(0.015, 0.13)),
+            "height": draw(st.floats(0.05, 0.35))}
+
+
+def non_overlapping(candidates):
+    """Keep the candidates (in order) that the scene model accepts together: a valid obstacle list."""
+    kept = []
+    for o in candidates:
+        try:
+            with_obstacles([*kept, o])
+        except SceneError:
+            continue
+        kept.append(o)
+    return kept
+
+
+obstacle_sets = st.lists(obstacle_dicts(), min_size=1, max_size=12).map(non_overlapping).filter(
+    lambda k: 1 <= len(k) <= 8)
+
+
+# ---------------------------------------------------------------------------------------------
+# The empty scene and the map's layout.
+# ---------------------------------------------------------------------------------------------
+
+def test_no_obstacles_equals_shipped_empty_map(default_scene, empty_map):
+    m = estimate(default_scene.empty())
+    assert m.kind == "estimate"
+    assert m.ers.shape == empty_map.ers.shape == (20, 20)
+    np.testing.assert_allclose(m.x, empty_map.map.x, atol=1e-12)
+    np.testing.assert_allclose(m.y, empty_map.map.y, atol=1e-12)
+    # At the shipped grid the bilinear interpolation returns the nodes (up to rounding of fx, fy).
+    np.testing.assert_allclose(m.ers, empty_map.ers, rtol=0, atol=1e-12)
+    assert (m.ers > 0).any() and m.ers.max() <= 1.0 + 1e-12
+    assert m.cdgt is None
+    assert m.cdgt_max_empty == empty_map.cdgt_max_empty
+
+
+def test_map_layout_is_iy_ix_at_cell_centres(default_scene):
+    m = estimate(default_scene)
+    assert isinstance(m, ErsMap)
+    assert isinstance(m.ers, np.ndarray) and m.ers.dtype == float
+    n, s = default_scene.grid.cells, default_scene.grid.spacing
+    cx, cy = default_scene.target.position
+    expected = (np.arange(n) - (n - 1) / 2) * s
+    np.testing.assert_allclose(m.x, cx + expected, atol=1e-12)
+    np.testing.assert_allclose(m.y, cy + expected, atol=1e-12)
+    assert m.shape == (len(m.y), len(m.x))
+    # ers[iy, ix] is the estimate at (x[ix], y[iy]); the default scene is not symmetric in x <-> y.
+    assert not np.allclose(m.ers, m.ers.T)
+    rng = np.random.default_rng(0)
+    for iy, ix in rng.integers(0, n, size=(25, 2)):
+        v = ers_estimate_at(default_scene, np.array([[m.x[ix], m.y[iy]]]))[0]
+        assert m.ers[iy, ix] == pytest.approx(v, abs=1e-12)
+    np.testing.assert_allclose(m.directions, approach_directions())
+    assert m.seconds >= 0
+
+
+def test_matches_eq4_computed_independently(default_scene, empty_map, model):
+    """max(0, E(p) − Σ A·exp(−|p − o|² / 2σ²)) with A, σ from the model's tables at (dist(o, c), size(o))."""
+    m = estimate(default_scene)
+    X, Y = np.meshgrid(m.x, m.y)
+    c = np.asarray(default_scene.target.position)
+    total = np.zeros_like(X)
+    for o in default_scene.obstacles:
+        d = math.hypot(o.position[0] - c[0], o.position[1] - c[1])
+        A, sigma = model.predict(np.array([[d, o.size_m]]))[0]
+        centre = o.position if model.centre == "obstacle" else c
+        total += A * np.exp(-((X - centre[0]) ** 2 + (Y - centre[1]) ** 2) / (2 * sigma ** 2))
+    expected = np.maximum(0.0, empty_map.ers - total)  # the default grid is the shipped grid
+    np.testing.assert_allclose(m.ers, expected, atol=1e-9)
+    assert (m.ers < empty_map.ers - 1e-6).any()  # the obstacles block something
+
+
+# ---------------------------------------------------------------------------------------------
+# Properties over random scenes.
+# ---------------------------------------------------------------------------------------------
+
+@SETTINGS
+@given(obstacle_sets)
+def test_never_above_empty_and_never_negative(obstacles):
+    scene = with_obstacles(obstacles)
+    m = estimate(scene)
+    e = estimate(scene.empty())
+    assert m.ers.shape == e.ers.shape
+    assert np.isfinite(m.ers).all()
+    assert (m.ers >= 0.0).all()
+    assert (m.ers <= e.ers + 1e-12).all()
+
+
+@SETTINGS
+@given(obstacle_sets)
+def test_adding_an_obstacle_never_raises_the_estimate(obstacles):
+    prev = estimate(with_obstacles([])).ers
+    for k in range(1, len(obstacles) + 1):
+        cur = estimate(with_obstacles(obstacles[:k])).ers
+        assert (cur <= prev + 1e-12).all(), f"obstacle {k - 1} raised ERS_est by {float((cur - prev).max())}"
+        prev = cur
+
+
+@SETTINGS
+@given(obstacle_sets, st.randoms(use_true_random=False))
+def test_obstacle_order_does_not_matter(obstacles, rnd):
+    shuffled = list(obstacles)
+    rnd.shuffle(shuffled)
+    np.testing.assert_allclose(estimate(with_obstacles(shuffled)).ers, estimate(with_obstacles(obstacles)).ers,
+                               atol=1e-12)
+
+
+@settings(max_examples=15, deadline=None, derandomize=True)
+@given(obstacle_sets, st.floats(-0.5, 0.5), st.floats(-0.5, 0.5))
+def test_translation_invariant(obstacles, tx, ty):
+    """Moving the cup, the obstacles (and so the grid, centred on the cup) together changes no value."""
+    base = with_obstacles(obstacles)
+    moved_obs = [dict(o, position=[o["position"][0] + tx, o["position"][1] + ty]) for o in obstacles]
+    d = base.to_dict()
+    d["target"]["position"] = [tx, ty]
+    d["obstacles"] = moved_obs
+    moved = scene_from_dict(d)
+    a, b = estimate(base), estimate(moved)
+    np.testing.assert_allclose(b.x, a.x + tx, atol=1e-12)
+    np.testing.assert_allclose(b.y, a.y + ty, atol=1e-12)
+    np.testing.assert_allclose(b.ers, a.ers, atol=1e-9)
+
+
+@pytest.mark.parametrize("pos", [[3.0, 0.0], [-3.0, 0.0], [0.0, 3.0], [2.2, -2.2]])
+@pytest.mark.parametrize("size", [0.1, 0.3])
+def test_far_obstacle_changes_almost_nothing(default_scene, pos, size):
+    near = [o.model_dump() for o in default_scene.obstacles]
+    far = {"shape": "box", "position": pos, "size": [size, size, 0.2], "yaw": 0.0}
+    a = estimate(with_obstacles(near)).ers
+    b = estimate(with_obstacles([*near, far])).ers
+    assert (b <= a + 1e-12).all()
+    assert np.abs(b - a).max() < 1e-6
+    e = estimate(default_scene.empty()).ers
+    assert np.abs(estimate(with_obstacles([far])).ers - e).max() < 1e-6
+
+
+def test_blocking_everything_gives_zero_not_negative():
+    """Many big obstacles around the cup: the sum of blocking functions exceeds ERS(∅); max(0, ·) clips."""
+    obstacles = [{"shape": "cylinder", "position": [0.3 * math.cos(a), 0.3 * math.sin(a)], "radius": 0.09,
+                  "height": 0.3} for a in np.linspace(0, 2 * math.pi, 8, endpoint=False)]
+    m = estimate(with_obstacles(obstacles))
+    assert (m.ers >= 0).all()
+    e = estimate(with_obstacles([])).ers
+    assert m.ers.sum() < 0.5 * e.sum()
+    assert (m.ers == 0).sum() > (e == 0).sum()  # the clip at 0 is hit on cells that were reachable
+
+
+def test_explicit_model_and_empty_arguments(default_scene, model, empty_map):
+    a = estimate(default_scene)
+    b = estimate(default_scene, model=model, empty=empty_map)
+    np.testing.assert_array_equal(a.ers, b.ers)
+
+
+# ---------------------------------------------------------------------------------------------
+# A finer grid.
+# ---------------------------------------------------------------------------------------------
+
+def test_fine_grid_interpolates_the_coarse_map(default_scene, empty_map):
+    from scipy.interpolate import RegularGridInterpolator
+
+    fine = scene_from_dict({**default_scene.empty().to_dict(), "grid": {"cells": 200, "spacing": 0.01}})
+    m = estimate(fine)
+    assert m.ers.shape == (200, 200)
+    np.testing.assert_allclose(m.x, (np.arange(200) - 99.5) * 0.01, atol=1e-12)
+    cx, cy = np.asarray(empty_map.map.x), np.asarray(empty_map.map.y)
+    E = empty_map.ers
+    inside_x = (m.x >= cx[0]) & (m.x <= cx[-1])
+    inside_y = (m.y >= cy[0]) & (m.y <= cy[-1])
+    # Inside the coarse map: exactly the bilinear interpolation of the coarse values...
+    interp = RegularGridInterpolator((cy, cx), E, method="linear")
+    Yi, Xi = np.meshgrid(m.y[inside_y], m.x[inside_x], indexing="ij")
+    ref = interp(np.stack([Yi.ravel(), Xi.ravel()], -1)).reshape(Yi.shape)
+    np.testing.assert_allclose(m.ers[np.ix_(inside_y, inside_x)], ref, atol=1e-12)
+    # ... so between the four surrounding coarse values.
+    for iy in np.nonzero(inside_y)[0][::7]:
+        for ix in np.nonzero(inside_x)[0][::7]:
+            j = min(np.searchsorted(cy, m.y[iy]) , len(cy) - 1)
+            i = min(np.searchsorted(cx, m.x[ix]), len(cx) - 1)
+            block = E[max(j - 1, 0):j + 1, max(i - 1, 0):i + 1]
+            assert block.min() - 1e-12 <= m.ers[iy, ix] <= block.max() + 1e-12
+    # Beyond the coarse map's edge (the outer 4.5 cm of the fine grid) it fades towards 0, never above the edge value.
+    outside = ~inside_x
+    edge = np.maximum(E[:, 0].max(), E[:, -1].max())
+    assert (m.ers[:, outside] <= edge + 1e-12).all()
+    assert (m.ers >= 0).all()
+
+
+def test_fine_grid_with_obstacles_agrees_with_coarse_at_shared_points(default_scene):
+    """191 cells of 0.01 m contain every 0.1 m cell centre (every 10th point): same values there."""
+    coarse = estimate(default_scene)
+    fine = estimate(scene_from_dict({**default_scene.to_dict(), "grid": {"cells": 191, "spacing": 0.01}}))
+    np.testing.assert_allclose(fine.x[::10], coarse.x, atol=1e-12)
+    np.testing.assert_allclose(fine.ers[::10, ::10], coarse.ers, atol=1e-9)
+    assert (fine.ers >= 0).all()
+
+
+# ---------------------------------------------------------------------------------------------
+# The Python API of the issue: ease_of_reach.load_scene(path), ease_of_reach.estimate(scene).
+# ---------------------------------------------------------------------------------------------
+
+def test_top_level_api(tmp_path):
+    import ease_of_reach
+
+    assert hasattr(ease_of_reach, "load_scene"), "missing export: ease_of_reach.load_scene"
+    assert callable(getattr(ease_of_reach, "estimate", None)), "missing export: ease_of_reach.estimate"
+    from ease_of_reach import estimate as api_estimate
+    from ease_of_reach import load_scene as api_load_scene
+
+    scene = api_load_scene(default_scene_path())
+    m = api_estimate(scene)
+    assert isinstance(m, ErsMap) and m.ers.shape == (20, 20)
+    np.testing.assert_array_equal(m.ers, estimate(load_default_scene()).ers)
+    # the submodule stays importable by its full name
+    import importlib
+
+    mod = importlib.import_module("ease_of_reach.estimate")
+    assert mod.EmptyMap is EmptyMap
+
+
+# ---------------------------------------------------------------------------------------------
+# The command line.
+# ---------------------------------------------------------------------------------------------
+
+def test_cli_estimate_writes_map_and_heatmap(tmp_path, capsys):
+    out = tmp_path / "est"
+    assert main(["estimate", "default", "--out", str(out)]) == 0
+    d = json.loads((out / "map.json").read_text())
+    for key in ("kind", "x", "y", "ers", "cdgt", "cdgt_max_empty", "directions", "seconds"):
+        assert key in d, key
+    assert d["kind"] == "estimate"
+    assert d["cdgt"] is None
+    assert isinstance(d["cdgt_max_empty"], int) and d["cdgt_max_empty"] > 0
+    assert len(d["x"]) == len(d["y"]) == 20
+    assert np.asarray(d["ers"]).shape == (20, 20)
+    assert len(d["directions"]) == len(approach_directions())
+    assert d["seconds"] >= 0
+    np.testing.assert_allclose(np.asarray(d["ers"]), estimate(load_default_scene()).ers, atol=1e-12)
+    assert (out / "heatmap.png").read_bytes()[:8] == PNG_MAGIC
+    # the map reads back
+    m = ErsMap.load(out / "map.json")
+    assert m.kind == "estimate" and m.cdgt is None
+    assert "ERS_est" in capsys.readouterr().out
+
+
+def test_cli_estimate_grid_override(tmp_path):
+    out = tmp_path / "fine"
+    assert main(["estimate", "default", "--out", str(out), "--cells", "40", "--spacing", "0.05"]) == 0
+    d = json.loads((out / "map.json").read_text())
+    assert np.asarray(d["ers"]).shape == (40, 40)
+
+
+def test_cli_estimate_with_explicit_good_model(tmp_path):
+    from ease_of_reach.estimate import MODEL_FILE, data_path
+
+    out = tmp_path / "m"
+    assert main(["estimate", "default", "--out", str(out), "--model", str(data_path(MODEL_FILE))]) == 0
+
+
+BAD_MODELS = {
+    "garbage.json": b"\x00\x01 this is not json {{{",
+    "not-utf8.json": b"\xff\xfe\xfa\x80",
+    "list.json": b"[1, 2, 3]\n",
+    "wrong-format.json": json.dumps({"format": "something.else", "version": 1}).encode(),
+    "no-format.json": json.dumps({"kind": "estimate", "x": [0, 1], "y": [0, 1], "ers": [[0, 0], [0, 0]]}).encode(),
+    "bad-version.json": json.dumps({"format": "ease_of_reach.blocking_model", "version": 99}).encode(),
+    "empty.json": b"",
+}
+
+
+@pytest.mark.parametrize("name", sorted(BAD_MODELS))
+def test_cli_estimate_bad_model_exits_2_one_line(tmp_path, capsys, name):
+    bad = tmp_path / name
+    bad.write_bytes(BAD_MODELS[name])
+    out = tmp_path / "out"
+    code = main(["estimate", "default", "--out", str(out), "--model", str(bad)])
+    err = capsys.readouterr().err
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("ers: error:")
+    assert str(bad) in lines[0]
+    assert "Traceback" not in err
+    assert not (out / "map.json").exists()
+
+
+def test_cli_estimate_missing_or_directory_model(tmp_path, capsys):
+    for path in (tmp_path / "nope.json", tmp_path):
+        code = main(["estimate", "default", "--out", str(tmp_path / "o"), "--model", str(path)])
+        err = capsys.readouterr().err
+        assert code == 2
+        assert len(err.strip().splitlines()) == 1 and str(path) in err
+
+
+def test_load_model_bad_file_raises_ers_error(tmp_path):
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    with pytest.raises(ErsError, match="bad.json"):
+        load_model(bad)
