@@ -54,7 +54,7 @@ def plot_heatmap(ers_map, scene, path: str | os.PathLike, title: str | None = No
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
     from matplotlib.lines import Line2D
-    from matplotlib.patches import Circle, Patch, Polygon
+    from matplotlib.patches import Patch
 
     path = Path(path)
     x = np.asarray(ers_map.x, dtype=float)
@@ -71,22 +71,11 @@ def plot_heatmap(ers_map, scene, path: str | os.PathLike, title: str | None = No
 
     handles = []
     if scene is not None:
-        fp = scene.table.footprint
-        if fp is not None:
-            ax.add_patch(Polygon(_rect_corners(fp.center, fp.size, fp.yaw), closed=True, fill=False,
-                                 edgecolor="black", linestyle="--", linewidth=1.5, zorder=3))
+        _draw_scene(ax, scene)
+        if scene.table.footprint is not None:
             handles.append(Line2D([], [], color="black", linestyle="--", label="table footprint"))
-        obstacle_style = dict(facecolor="0.55", edgecolor="black", linewidth=1.0, alpha=0.9, zorder=4)
-        for ob in scene.obstacles:
-            if ob.shape == "box":
-                ax.add_patch(Polygon(_rect_corners(ob.position, ob.size[:2], ob.yaw), closed=True, **obstacle_style))
-            else:
-                ax.add_patch(Circle(tuple(ob.position), ob.radius, **obstacle_style))
         if scene.obstacles:
             handles.append(Patch(facecolor="0.55", edgecolor="black", label="obstacle"))
-        t = scene.target
-        ax.add_patch(Circle(tuple(t.position), t.radius, facecolor="white", edgecolor="black", linewidth=1.2,
-                            zorder=5))
         handles.append(Patch(facecolor="white", edgecolor="black", label="cup"))
 
     if ers.size and float(np.nanmax(ers)) > 0:
@@ -110,20 +99,7 @@ def plot_heatmap(ers_map, scene, path: str | os.PathLike, title: str | None = No
                   fontsize="small", frameon=False)
     fig.tight_layout()
 
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix or ".png")
-    os.close(fd)
-    try:
-        fig.savefig(tmp, format=(path.suffix[1:] or "png").lower())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    return _save(fig, path)
 
 
 # ---------------------------------------------------------------------------------------------------
