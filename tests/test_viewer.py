@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import base64
+import json
 import os
+import re
 import shutil
 import socket
 import subprocess
@@ -34,14 +37,67 @@ def chromium() -> str:
     pytest.skip("chromium not found: apt-get install chromium (CI installs it in .ci/run)")
 
 
-def screenshot(url: str, out: Path, budget_ms: int = 12000, timeout: float = 90.0) -> None:
-    """Load ``url`` in headless Chromium (fresh profile, no background network) and save a PNG."""
+def _cdp_call(ws, msg_id: int, method: str, params: dict | None = None, timeout: float = 30.0) -> dict:
+    ws.send(json.dumps({"id": msg_id, "method": method, "params": params or {}}))
+    t_end = time.monotonic() + timeout
+    while time.monotonic() < t_end:
+        reply = json.loads(ws.recv(timeout=max(0.1, t_end - time.monotonic())))
+        if reply.get("id") == msg_id:
+            if "error" in reply:
+                raise AssertionError(f"{method}: {reply['error']}")
+            return reply.get("result", {})
+    raise AssertionError(f"{method}: no reply in {timeout} s")
+
+
+def screenshot(url: str, out: Path, min_colours: int = 20, timeout: float = 90.0) -> int:
+    """Load ``url`` in headless Chromium (fresh profile, no background network), driven over the DevTools
+    protocol on loopback; take screenshots until one has more than ``min_colours`` colours (the WebGL
+    canvas has rendered) or ``timeout`` passes. Saves the last one as ``out``; returns its colour count."""
+    from websockets.sync.client import connect
+
     exe = chromium()
     with tempfile.TemporaryDirectory(prefix="ers-chromium-") as profile:
-        cmd = [exe, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", f"--virtual-time-budget={budget_ms}",
-               f"--screenshot={out}", url]
-        subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, timeout=timeout, check=False)
-    assert out.is_file() and out.stat().st_size > 0, f"chromium wrote no screenshot of {url}"
+        proc = subprocess.Popen([exe, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", "--remote-debugging-port=0",
+                                 "--remote-debugging-address=127.0.0.1", "about:blank"],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        try:
+            browser_ws = None
+            t_end = time.monotonic() + 30
+            while time.monotonic() < t_end:
+                line = proc.stderr.readline()
+                if not line and proc.poll() is not None:
+                    break
+                m = re.search(r"DevTools listening on (ws://127\.0\.0\.1:(\d+)/\S+)", line)
+                if m:
+                    browser_ws = m.group(1)
+                    break
+            assert browser_ws, "chromium did not open its DevTools port"
+            threading.Thread(target=lambda: [None for _ in proc.stderr], daemon=True).start()  # drain
+            dev_port = int(re.search(r":(\d+)/", browser_ws).group(1))
+            with urllib.request.urlopen(f"http://127.0.0.1:{dev_port}/json/list", timeout=10) as r:
+                pages = [t for t in json.load(r) if t.get("type") == "page"]
+            assert pages, "no page target in chromium"
+            n = 0
+            with connect(pages[0]["webSocketDebuggerUrl"], max_size=64 * 1024 * 1024, open_timeout=10) as ws:
+                _cdp_call(ws, 1, "Emulation.setDeviceMetricsOverride",
+                          {"width": 1024, "height": 768, "deviceScaleFactor": 1, "mobile": False})
+                _cdp_call(ws, 2, "Page.navigate", {"url": url})
+                msg_id, t_end = 3, time.monotonic() + timeout
+                while True:
+                    time.sleep(2.0)
+                    shot = _cdp_call(ws, msg_id, "Page.captureScreenshot", {"format": "png"}, timeout=60)
+                    msg_id += 1
+                    out.write_bytes(base64.b64decode(shot["data"]))
+                    n, sat = distinct_colours(out), saturated_fraction(out)
+                    if (n > min_colours and sat > 0.02) or time.monotonic() > t_end:
+                        return n
+        finally:
+            proc.terminate()
+            try:
+                proc.wait(10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait(5)
 
 
 def distinct_colours(png: Path) -> int:
@@ -49,6 +105,14 @@ def distinct_colours(png: Path) -> int:
 
     im = np.asarray(Image.open(png).convert("RGB"))
     return len(np.unique(im.reshape(-1, 3), axis=0))
+
+
+def saturated_fraction(png: Path) -> float:
+    """Share of strongly coloured pixels: the jet heat map, not the grey/white page and panel."""
+    from PIL import Image
+
+    im = np.asarray(Image.open(png).convert("RGB")).astype(int)
+    return float(((im.max(-1) - im.min(-1)) > 100).mean())
 
 
 def free_port() -> int:
@@ -171,12 +235,12 @@ def test_view_page_renders_in_chromium(tmp_path):
         assert url == f"http://127.0.0.1:{port}/"
         wait_http(url)
         wait_line("arm meshes loaded", 60)  # the JACO's meshes are in the scene before the page loads
-        png = tmp_path / "view.png"
+        png = Path(os.environ.get("ERS_VIEW_PNG", tmp_path / "view.png"))
         t0 = time.perf_counter()
-        screenshot(url, png)
-        print(f"chromium screenshot of the viewer: {time.perf_counter() - t0:.1f} s")
-        n = distinct_colours(png)
+        n = screenshot(url, png)
+        print(f"chromium screenshot of the viewer: {time.perf_counter() - t0:.1f} s, {n} colours")
         assert n > 20, f"the page looks blank ({n} colours)"
+        assert saturated_fraction(png) > 0.02, "the 3-D scene (heat map) did not render"
         # The page's client connected over the websocket and its 3-D view reported a camera.
         wait_line("view: client connected", 10)
         wait_line("client camera reported", 10)

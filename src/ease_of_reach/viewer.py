@@ -494,7 +494,7 @@ class Viewer:
         with self.lock:
             self.records, self.exact_scene, self.exact_base, self.home_q = recs, scene, base, home
         n_ok = sum(st == "ok" for st in statuses)
-        rows = "\n".join(f"| {r.direction} | {'✅' if st == 'ok' else '❌'} {st} |" for r, st in zip(recs, statuses))
+        rows = "\n".join(f"| {r.direction} | {'**ok**' if st == 'ok' else st} |" for r, st in zip(recs, statuses))
         self.exact_md.content = (f"**Exact check** at ({base[0]:.3f}, {base[1]:.3f}) m: "
                                  f"{n_ok} of {len(recs)} directions ok ({seconds:.1f} s)\n\n"
                                  f"| dir | status |\n|---|---|\n{rows}")
@@ -502,7 +502,8 @@ class Viewer:
         options = ["home"] + [f"direction {r.direction}" for r in recs if r.status == 0 and r.q is not None]
         current = self.dir_dropdown.value
         self.dir_dropdown.options = tuple(options)
-        self.dir_dropdown.value = current if current in options else (options[1] if len(options) > 1 else "home")
+        self.dir_dropdown.value = (current if current in options and current != "home"
+                                   else (options[1] if len(options) > 1 else "home"))
         self._show_selected()
         self.exact_button.disabled = False
         self.exact_done.set()
