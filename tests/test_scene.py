@@ -214,8 +214,13 @@ def bad(tmp_path, data, field, fragment="", as_json=False):
 
 
 def test_unknown_top_level_key(tmp_path):
-    msg = bad(tmp_path, {**base(), "wheelchair": {"x": 1}}, "wheelchair", "unknown field")
-    assert msg.endswith(": wheelchair: unknown field")
+    msg = bad(tmp_path, {**base(), "kitchen": {"x": 1}}, "kitchen", "unknown field")
+    assert msg.endswith(": kitchen: unknown field")
+
+
+def test_unknown_wheelchair_key(tmp_path):
+    msg = bad(tmp_path, {**base(), "wheelchair": {"x": 1}}, "wheelchair.x", "unknown field")
+    assert msg.endswith(": wheelchair.x: unknown field")
 
 
 def test_unknown_obstacle_key(tmp_path):
