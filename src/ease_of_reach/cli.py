@@ -423,7 +423,7 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
     scene = _load_scene_arg(args.scene, args.cells, args.spacing)
     _check_out_dir(args.out)
     model = _model_arg(args.model)
-    m = estimate(scene, model)
+    m = estimate(scene, model, provenance=True)
     args.out.mkdir(parents=True, exist_ok=True)
     m.save(args.out / "map.json")
     plot_heatmap(m, scene, args.out / "heatmap.png")

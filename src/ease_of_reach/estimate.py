@@ -42,9 +42,28 @@ def _load_model(path: str):
     return BlockingModel.load(path)
 
 
+@functools.lru_cache(maxsize=1)
+def _default_model():
+    p = data_path(MODEL_FILE)
+    if not p.is_file():
+        raise ErsError(f"{p}: cannot read file: the package ships no trained model (run `ers train`)")
+    return _load_model(str(p))
+
+
+@functools.lru_cache(maxsize=1)
+def _directions() -> np.ndarray:
+    from .grasps import approach_directions
+
+    d = approach_directions()
+    d.flags.writeable = False
+    return d
+
+
 def load_model(path: str | Path | None = None):
     """The blocking model at ``path`` (default: the shipped one), cached per path."""
-    p = Path(path) if path is not None else data_path(MODEL_FILE)
+    if path is None:
+        return _default_model()
+    p = Path(path)
     if path is None and not p.is_file():
         raise ErsError(f"{p}: cannot read file: the package ships no trained model (run `ers train`)")
     return _load_model(str(p))
@@ -119,17 +138,24 @@ def ers_estimate_at(scene, p_xy: np.ndarray, model=None, empty: EmptyMap | None 
     return np.maximum(e, 0.0)
 
 
-def estimate(scene, model=None, empty: EmptyMap | None = None) -> ErsMap:
-    """The ERS_est map of ``scene`` over its grid (``kind="estimate"``; ``.ers[iy, ix]`` at ``.x``, ``.y``)."""
-    t0 = time.perf_counter()
-    from .grasps import approach_directions
+def estimate(scene, model=None, empty: EmptyMap | None = None, provenance: bool = False) -> ErsMap:
+    """The ERS_est map of ``scene`` over its grid (``kind="estimate"``; ``.ers[iy, ix]`` at ``.x``, ``.y``).
 
+    ``provenance=True`` records the scene and the model in ``.meta`` (for ``map.json``); it costs more
+    than the estimate itself, so a robot's loop leaves it off.
+    """
+    t0 = time.perf_counter()
     model = load_model() if model is None else model
     empty = default_empty() if empty is None else empty
     x, y = scene.grid_xy()
     X, Y = np.meshgrid(x, y)
     ers = ers_estimate_at(scene, np.column_stack([X.ravel(), Y.ravel()]), model, empty).reshape(X.shape)
+    seconds = time.perf_counter() - t0
+    meta = {}
+    if provenance:
+        prov = getattr(model, "provenance_", {}) or {}
+        meta = {"scene": scene.to_dict(),
+                "model": {"n_samples": int(getattr(model, "n_samples_", 0)), "centre": model.centre,
+                          "dataset_hash": prov.get("dataset_hash")}}
     return ErsMap(kind="estimate", x=x, y=y, ers=ers, cdgt=None, cdgt_max_empty=empty.cdgt_max_empty,
-                  directions=approach_directions(), seconds=time.perf_counter() - t0,
-                  meta={"scene": scene.to_dict(), "model": getattr(model, "provenance_", {}) and
-                        {"n_samples": int(getattr(model, "n_samples_", 0)), "centre": model.centre}})
+                  directions=_directions(), seconds=seconds, meta=meta)

@@ -5,7 +5,9 @@ For each scene: the exact map (:func:`~ease_of_reach.exact.compute_exact`), the 
 (:mod:`~ease_of_reach.metrics`), and the placement quality: the exact ERS at the arm base chosen from
 the estimate (:func:`~ease_of_reach.placement.place`, checked by
 :func:`~ease_of_reach.placement.verify`) divided by the best exact ERS over the grid cells where the
-wheelchair can put its arm base. Writes per scene ``<name>/exact.json``, ``<name>/estimate.json``,
+wheelchair can put its arm base. An exact map already in the output folder for the same scene,
+settings, seed and engine version is reused (an interrupted evaluation resumes; a new model is
+evaluated in seconds). Writes per scene ``<name>/exact.json``, ``<name>/estimate.json``,
 ``<name>/figure6.png``, ``<name>/figure7.png``, and ``summary.json`` and ``summary.md`` for all.
 """
 
@@ -38,6 +40,23 @@ def feasible_cells(scene, exact_map, placement_options=None) -> np.ndarray:
     return free.any(axis=1).reshape(X.shape)
 
 
+def _reusable_exact(path: Path, scene, options, seed: int):
+    """A previous run's exact map of the same scene, settings, seed and engine, or None."""
+    from .errors import ErsError
+    from .exact import ENGINE_VERSION
+    from .grid import ErsMap
+
+    if not path.is_file():
+        return None
+    try:
+        m = ErsMap.load(path)
+    except ErsError:
+        return None
+    same = (m.kind == "exact" and m.meta.get("scene") == scene.to_dict() and m.meta.get("options") == options.to_dict()
+            and m.meta.get("seed") == seed and m.meta.get("engine_version") == ENGINE_VERSION)
+    return m if same else None
+
+
 def evaluate_scene(scene, name: str, out: Path, options=None, seed: int = 0, workers: int | None = None,
                    model=None, progress: bool = False) -> dict:
     """Evaluate one scene; returns its summary row."""
@@ -48,8 +67,12 @@ def evaluate_scene(scene, name: str, out: Path, options=None, seed: int = 0, wor
     from .plots import plot_exact_vs_estimate, plot_error_types
 
     options = options or ExactOptions()
-    exact = compute_exact(scene, options, seed=seed, workers=workers, progress=progress)
-    t = time.perf_counter()
+    d = out / name
+    exact_map = _reusable_exact(d / "exact.json", scene, options, seed)
+    if exact_map is None:
+        exact_map = compute_exact(scene, options, seed=seed, workers=workers, progress=progress).map
+        d.mkdir(parents=True, exist_ok=True)
+        exact_map.save(d / "exact.json")  # written first: a rerun after an interruption reuses it
     est = estimate(scene, model)
     # The estimate's own time, without the one-off loading of the model: repeat it.
     reps = 50
@@ -57,25 +80,23 @@ def evaluate_scene(scene, name: str, out: Path, options=None, seed: int = 0, wor
     for _ in range(reps):
         est = estimate(scene, model)
     est_seconds = (time.perf_counter() - t) / reps
-    acc = accuracy(est.ers, exact.map.ers)
+    acc = accuracy(est.ers, exact_map.ers)
     placement = place(scene, model=model)
     row = {"scene": name, "obstacles": len(scene.obstacles), **acc.to_dict(),
-           "exact_seconds": exact.map.seconds, "estimate_seconds": est_seconds}
+           "exact_seconds": exact_map.seconds, "estimate_seconds": est_seconds}
     if placement.best is not None:
         v = verify(scene, placement.best.base_xy, seed=seed, options=options)
-        feas = feasible_cells(scene, exact.map)
-        best_exact = float(np.max(np.where(feas, exact.map.ers, 0.0)))
+        feas = feasible_cells(scene, exact_map)
+        best_exact = float(np.max(np.where(feas, exact_map.ers, 0.0)))
         row.update({"chosen_base": list(placement.best.base_xy), "chosen_ers_est": placement.best.ers,
                     "chosen_ers_exact": v["ers"], "best_feasible_exact": best_exact,
                     "placement_quality": v["ers"] / best_exact if best_exact > 0 else None})
     else:
         row.update({"chosen_base": None, "placement_quality": None})
-    d = out / name
     d.mkdir(parents=True, exist_ok=True)
-    exact.map.save(d / "exact.json")
-    est.save(d / "estimate.json")
-    plot_exact_vs_estimate(exact.map, est, scene, d / "figure6.png")
-    plot_error_types(exact.map, est, scene, d / "figure7.png")
+    estimate(scene, model, provenance=True).save(d / "estimate.json")
+    plot_exact_vs_estimate(exact_map, est, scene, d / "figure6.png")
+    plot_error_types(exact_map, est, scene, d / "figure7.png")
     atomic_write_text(d / "summary.json", json.dumps(row, indent=1) + "\n")
     return row
 
