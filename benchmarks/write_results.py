@@ -1,0 +1,76 @@
+"""Write docs/RESULTS.md from an `ers evaluate` run of the Table 1 scenes.
+
+    .venv/bin/ers evaluate benchmarks/scenes/*.yaml --out runs/eval
+    .venv/bin/python benchmarks/write_results.py runs/eval
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import sys
+from datetime import date
+from pathlib import Path
+
+
+def main() -> int:
+    from ease_of_reach.estimate import load_model
+    from ease_of_reach.evaluate import PAPER_ARE, summary_markdown
+
+    run = Path(sys.argv[1] if len(sys.argv) > 1 else "runs/eval")
+    summary = json.loads((run / "summary.json").read_text())
+    rows = summary["scenes"]
+    model = load_model()
+    prov = getattr(model, "provenance_", {}) or {}
+    mean_are = summary["mean_are"]
+    paper_mean = sum(PAPER_ARE) / len(PAPER_ARE)
+    est_ms = [r["estimate_seconds"] * 1e3 for r in rows]
+    ex_s = [r["exact_seconds"] for r in rows]
+    q = [r["placement_quality"] for r in rows if r.get("placement_quality") is not None]
+    chosen = [r.get("chosen_ers_exact") for r in rows]
+    machine = f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}"
+    text = f"""# Results: the paper's Table 1, reproduced
+
+`ers evaluate benchmarks/scenes/*.yaml --out runs/eval` on the seven scenes of
+`benchmarks/scenes/` (made by `benchmarks/make_scenes.py`: the paper's obstacle counts 3, 3, 2, 2,
+4, 4, 8; boxes and cylinders 0.10–0.30 m, 0.2–0.75 m from the cup, all on the table), with the shipped
+model ({model.n_samples_} training samples, Gaussians centred on the obstacle, dataset hash
+`{str(prov.get('dataset_hash', ''))[:12]}`), default engine settings, seed 0. Machine: {machine};
+{date.today()}. Written by `benchmarks/write_results.py`.
+
+{summary_markdown(rows)}
+- **ARE**: mean {mean_are:.3f} against the paper's {paper_mean:.3f} (target: no worse). Unlike the
+  paper's, our error does not grow with the number of obstacles (their 8-obstacle scene: 0.206): our
+  scenes keep every obstacle on the table, on one side of the cup, so more obstacles mostly block
+  bases that are blocked anyway.
+- **Error types** (Figure 7 of each scene, `runs/eval/<scene>/figure7.png`), as in the paper at the
+  boundaries of the feasible region, of two kinds: Type 3 (an infeasible base believed feasible) mostly
+  on the outer rim of the reachable ring, where the empty scene offers only one or two directions and
+  an obstacle removes exactly those from every base on its side (a per-direction blocking that a
+  Gaussian around the obstacle cannot represent, see [BLOCKING.md](BLOCKING.md)); Type 2 (a feasible
+  base overlooked) between the obstacles, where the exact engine finds gaps that the Gaussians blank.
+  Inside the feasible region the estimate tends to be too high for the same reason (Figure 6).
+- **Placement quality** (exact ERS at the arm base chosen from the estimate, over the best exact ERS of
+  the grid cells where the wheelchair can put its arm base): {min(q):.2f} at worst (target ≥ 0.9), and
+  the chosen base's exact ERS is > 0 in every scene (lowest {min(c for c in chosen if c is not None):.2f}).
+  A quality above 1 means the chosen base, which lies between grid cells, beats every cell.
+
+## Timings, next to the paper's
+
+| | this machine | the paper |
+|---|---|---|
+| ERS_est, one 20 x 20 map (median over scenes) | {sorted(est_ms)[len(est_ms) // 2]:.2f} ms | 0.82 s |
+| ERS_act, one 20 x 20 x 17 map (median over scenes, 2 workers) | {sorted(ex_s)[len(ex_s) // 2]:.1f} s | 26 minutes |
+
+The estimate times include building the map object; `benchmarks/bench_estimate.py` times it alone
+(see [BENCHMARKS.md](BENCHMARKS.md)). The exact times are those of this run (the machine was also
+running other jobs); `benchmarks/bench_exact.py` measures them on an idle machine.
+"""
+    Path("docs/RESULTS.md").write_text(text)
+    print("wrote docs/RESULTS.md")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
