@@ -52,9 +52,12 @@ model ({model.n_samples_} training samples, Gaussians centred on the obstacle, d
   base overlooked) between the obstacles, where the exact engine finds gaps that the Gaussians blank.
   Inside the feasible region the estimate tends to be too high for the same reason (Figure 6).
 - **Placement quality** (exact ERS at the arm base chosen from the estimate, over the best exact ERS of
-  the grid cells where the wheelchair can put its arm base): {min(q):.2f} at worst (target ≥ 0.9), and
+  the grid cells where the wheelchair can put its arm base): {min(q):.2f} at worst (target ≥ 0.9) and
   the chosen base's exact ERS is > 0 in every scene (lowest {min(c for c in chosen if c is not None):.2f}).
-  A quality above 1 means the chosen base, which lies between grid cells, beats every cell.
+  A quality above 1 means the chosen base, which lies between grid cells, beats every cell. With
+  `ers place --rerank` (the estimate's best pose and its three runners-up checked by the exact engine at
+  their arm bases, about 1 s each, and the best exact one kept) the worst scene reaches
+  {min(r['reranked_quality'] for r in rows if r.get('reranked_quality') is not None):.2f}.
 
 ## Timings, next to the paper's
 

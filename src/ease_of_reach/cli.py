@@ -143,6 +143,9 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--out", required=True, metavar="DIR", type=Path, help="output folder (created if missing)")
     pl.add_argument("--model", type=Path, default=None, metavar="MODEL.json", help="blocking model (default: shipped)")
     pl.add_argument("--verify", action="store_true", help="run the exact engine at the chosen arm base")
+    pl.add_argument("--rerank", action="store_true",
+                    help="check the best pose and the runners-up with the exact engine (~1 s each) and choose "
+                         "the one with the best exact ERS (implies --verify)")
     pl.add_argument("--seed", type=nonnegative_int, default=0, metavar="S", help="planner seed for --verify")
     pl.add_argument("--sigma", type=_positive_float, default=None, metavar="M",
                     help="localisation error std (m) of the robust score (default 0.03)")
@@ -153,7 +156,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "each over (distance, size); writes MODEL.json and MODEL-samples.csv.")
     tr.add_argument("dataset", metavar="DATASET", type=Path, help="dataset folder made by `ers dataset`")
     tr.add_argument("--out", required=True, metavar="MODEL.json", type=Path, help="model file to write")
-    tr.add_argument("--span", type=_positive_float, default=0.5, metavar="F", help="LOESS span (default 0.5)")
+    from .blocking.model import DEFAULT_SPAN
+
+    tr.add_argument("--span", type=_positive_float, default=DEFAULT_SPAN, metavar="F",
+                    help=f"LOESS span (default {DEFAULT_SPAN:g}, chosen by cross-validation)")
     tr.add_argument("--centre", choices=("obstacle", "cup"), default="obstacle",
                     help="where each Gaussian is centred (default: obstacle; 'cup' is Eq. 5 as written)")
     tr.set_defaults(func=_cmd_train)
@@ -448,7 +454,17 @@ def _cmd_place(args: argparse.Namespace) -> int:
            "feasible": result.best is not None, "seconds": result.seconds,
            "best": result.best.to_dict() if result.best else None,
            "runners_up": [p.to_dict() for p in result.runners_up]}
-    if result.best is not None and args.verify:
+    if result.best is not None and args.rerank:
+        checks = [verify(scene, p.base_xy, seed=args.seed) for p in [result.best, *result.runners_up]]
+        k = max(range(len(checks)), key=lambda i: (checks[i]["ers"], -i))  # ties: the estimate's order
+        out["reranked"] = [{"pose": p.to_dict(), "verify": c} for p, c in zip([result.best, *result.runners_up], checks)]
+        if k:
+            poses = [result.best, *result.runners_up]
+            result.best, result.runners_up = poses[k], poses[:k] + poses[k + 1:]
+            out["best"] = result.best.to_dict()
+            out["runners_up"] = [p.to_dict() for p in result.runners_up]
+        out["verify"] = checks[k]
+    elif result.best is not None and args.verify:
         out["verify"] = verify(scene, result.best.base_xy, seed=args.seed)
     args.out.mkdir(parents=True, exist_ok=True)
     _write_json_atomic(args.out / "place.json", out)

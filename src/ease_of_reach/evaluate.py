@@ -88,9 +88,13 @@ def evaluate_scene(scene, name: str, out: Path, options=None, seed: int = 0, wor
         v = verify(scene, placement.best.base_xy, seed=seed, options=options)
         feas = feasible_cells(scene, exact_map)
         best_exact = float(np.max(np.where(feas, exact_map.ers, 0.0)))
+        # The estimate's candidates checked exactly (`ers place --rerank`): the best verified one.
+        cand = [v["ers"]] + [verify(scene, p.base_xy, seed=seed, options=options)["ers"] for p in placement.runners_up]
         row.update({"chosen_base": list(placement.best.base_xy), "chosen_ers_est": placement.best.ers,
                     "chosen_ers_exact": v["ers"], "best_feasible_exact": best_exact,
-                    "placement_quality": v["ers"] / best_exact if best_exact > 0 else None})
+                    "placement_quality": v["ers"] / best_exact if best_exact > 0 else None,
+                    "reranked_ers_exact": max(cand),
+                    "reranked_quality": max(cand) / best_exact if best_exact > 0 else None})
     else:
         row.update({"chosen_base": None, "placement_quality": None})
     d.mkdir(parents=True, exist_ok=True)
@@ -103,15 +107,16 @@ def evaluate_scene(scene, name: str, out: Path, options=None, seed: int = 0, wor
 
 def summary_markdown(rows: list[dict]) -> str:
     """Table 1 beside the paper's figures, as Markdown."""
-    lines = ["| scene | obstacles | ARE | paper's ARE | #P | Type 1 | Type 2 | Type 3 | placement quality | exact s | estimate ms |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| scene | obstacles | ARE | paper's ARE | #P | Type 1 | Type 2 | Type 3 | placement quality | after exact re-rank | exact s | estimate ms |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for i, r in enumerate(rows):
         paper = f"{PAPER_ARE[i]:.3f}" if i < len(PAPER_ARE) else ""
         q = f"{r['placement_quality']:.2f}" if r.get("placement_quality") is not None else "infeasible"
+        rq = f"{r['reranked_quality']:.2f}" if r.get("reranked_quality") is not None else ""
         lines.append(f"| {r['scene']} | {r['obstacles']} | {r['are']:.3f} | {paper} | {r['relevant']} | {r['type1']} | "
-                     f"{r['type2']} | {r['type3']} | {q} | {r['exact_seconds']:.1f} | {r['estimate_seconds'] * 1e3:.3f} |")
+                     f"{r['type2']} | {r['type3']} | {q} | {rq} | {r['exact_seconds']:.1f} | {r['estimate_seconds'] * 1e3:.3f} |")
     mean = float(np.mean([r["are"] for r in rows])) if rows else float("nan")
-    lines.append(f"| mean | | {mean:.3f} | {np.mean(PAPER_ARE[:len(rows)]):.3f} | | | | | | | |")
+    lines.append(f"| mean | | {mean:.3f} | {np.mean(PAPER_ARE[:len(rows)]):.3f} | | | | | | | | |")
     return "\n".join(lines) + "\n"
 
 

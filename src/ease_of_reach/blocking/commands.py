@@ -14,6 +14,7 @@ import numpy as np
 
 from ..errors import ErsError
 from .dataset import dataset_hash, load_dataset, read_manifest
+from .model import DEFAULT_SPAN
 from .fit import LOESS_PACKAGE, TABLE_COLUMNS, fit_dataset
 from .model import CENTRES, BlockingModel, write_text_atomic
 
@@ -44,7 +45,7 @@ def _loess_version() -> str:
         return "unknown"
 
 
-def train(dataset_dir, out_path, span: float = 0.5, centre: str = "obstacle", grid_points: int = 24) -> dict:
+def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obstacle", grid_points: int = 24) -> dict:
     """Fit every sample of the dataset, learn the blocking model and save it (JSON) with provenance.
 
     Also writes ``<stem>-samples.csv`` beside the model (see :func:`samples_csv_path`). The model is

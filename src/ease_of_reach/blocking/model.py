@@ -83,6 +83,11 @@ def _freeze(model) -> None:
         getattr(model, k).flags.writeable = False
 
 
+#: LOESS span, chosen by 5-fold cross-validation of the predicted blocking maps on the shipped
+#: dataset (RMSE of B over the grid, degree 2): span 0.1: 0.0947, 0.2: 0.0953, 0.3: 0.0958,
+#: 0.5: 0.0968, 0.75: 0.0981 (degree 1 was worse at every span). See docs/BLOCKING.md.
+DEFAULT_SPAN = 0.1
+
 class BlockingModel:
     """A, σ = T_A, T_σ(distance, size) (Eqs. 6–7) as LOESS tables; scikit-learn style.
 
@@ -97,7 +102,7 @@ class BlockingModel:
     ``provenance_``.
     """
 
-    def __init__(self, span: float = 0.5, grid_points: int = 24, centre: str = "obstacle", degree: int = 2):
+    def __init__(self, span: float = DEFAULT_SPAN, grid_points: int = 24, centre: str = "obstacle", degree: int = 2):
         self.span = span
         self.grid_points = grid_points
         self.centre = centre
