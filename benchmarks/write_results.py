@@ -59,6 +59,12 @@ model ({model.n_samples_} training samples, Gaussians centred on the obstacle, d
   their arm bases, about 1 s each, and the best exact one kept) the worst scene reaches
   {min(r['reranked_quality'] for r in rows if r.get('reranked_quality') is not None):.2f}.
 
+Which model: the LOESS span was chosen by cross-validation on the training samples (span 0.1;
+[BLOCKING.md](BLOCKING.md)), not on these scenes. For the record, the same seven scenes gave a mean
+ARE of 0.107 with span 0.5 and 0.101 with a provisional model trained on the first 212 samples:
+the scatter between models is of the same size as the gap to the paper's 0.106. The main error left
+is the per-direction blocking a Gaussian cannot represent (Type 3 on the rim, BLOCKING.md).
+
 ## Timings, next to the paper's
 
 | | this machine | the paper |
