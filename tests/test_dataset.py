@@ -401,3 +401,33 @@ def test_corrupt_sample_file(copy_of_reference, cache, reference, capsys):
     assert "(2 computed now" in capsys.readouterr().out
     _, samples = load_dataset(out)
     assert_same_samples(samples, reference[1])
+
+
+def test_kill_of_the_main_process_takes_its_workers_along(tmp_path, cache):
+    """A kill -9 of the main process alone (not its group) must not leave orphaned workers computing."""
+    out, log = tmp_path / "orphans", tmp_path / "orphans.log"
+    proc = start_run(out, cache, log)
+    try:
+        wait_for_first_samples(proc, out, log)
+        workers = worker_pids(proc.pid)
+        assert workers, "no worker processes found"
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=30)
+        deadline = time.monotonic() + 15
+        alive = workers
+        while alive and time.monotonic() < deadline:
+            alive = [w for w in alive if Path(f"/proc/{w}").exists() and "Z" not in _state(w)]
+            time.sleep(0.1)
+        assert not alive, f"workers {alive} outlived the main process"
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+
+
+def _state(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0]
+    except OSError:
+        return "Z"

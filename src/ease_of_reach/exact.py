@@ -434,8 +434,30 @@ class ExactResult:
 _WORKER: dict = {}
 
 
-def _worker_init(scene_dict: dict, options_dict: dict) -> None:
+def die_with_parent() -> None:
+    """In a worker process: ask Linux to end it when its parent dies (a ``kill -9`` of the main
+    process would otherwise leave the workers running, orphaned). A no-op elsewhere."""
+    import signal
+    import sys
+
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL("libc.so.6", use_errno=True)
+        libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)  # PR_SET_PDEATHSIG
+    except OSError:
+        return
+    if os.getppid() == 1:  # the parent died before the request took effect
+        os._exit(1)
+
+
+def _worker_init(scene_dict: dict, options_dict: dict, in_pool: bool = False) -> None:
     from .planning import set_ompl_log_level
+
+    if in_pool:
+        die_with_parent()
     from .scene import scene_from_dict
 
     set_ompl_log_level("none")
@@ -475,7 +497,7 @@ def _run_cells(scene, options: ExactOptions, tasks: list, workers: int, progress
 
             with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
                                      initializer=_worker_init,
-                                     initargs=(scene.to_dict(), options.to_dict())) as pool:
+                                     initargs=(scene.to_dict(), options.to_dict(), True)) as pool:
                 for ix, iy, recs in pool.map(_worker_cell, tasks, chunksize=1):
                     out[(ix, iy)] = recs
                     bar.update()

@@ -399,7 +399,10 @@ def _execute(todo: list[int], cfg: dict, workers: int, scheduler: str | None, ca
         from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
         from concurrent.futures.process import BrokenProcessPool
 
-        pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
+        from ..exact import die_with_parent
+
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
+                                   initializer=die_with_parent)
         try:
             pending = set()
             it = iter(todo)
