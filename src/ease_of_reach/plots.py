@@ -99,7 +99,7 @@ def plot_heatmap(ers_map, scene, path: str | os.PathLike, title: str | None = No
                   fontsize="small", frameon=False)
     fig.tight_layout()
 
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -123,7 +123,8 @@ def _draw_scene(ax, scene, with_table: bool = True) -> None:
     ax.add_patch(Circle(tuple(t.position), t.radius, facecolor="white", edgecolor="black", linewidth=1.2, zorder=5))
 
 
-def _save(fig, path: Path) -> Path:
+def save_png(fig, path: Path) -> Path:
+    """Save a matplotlib figure as PNG atomically (temporary file in the same folder, then rename)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".png")
@@ -188,7 +189,7 @@ def plot_placement(ers_map, scene, placement, path) -> Path:
     ax.set_xlim(cx - lim, cx + lim)
     ax.set_ylim(cy - lim, cy + lim)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def plot_exact_vs_estimate(exact, est, scene, path) -> Path:
@@ -205,7 +206,7 @@ def plot_exact_vs_estimate(exact, est, scene, path) -> Path:
         ax.set_title(name)
         fig.colorbar(mesh, ax=ax, label="ERS")
     fig.tight_layout()
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def plot_error_types(exact, est, scene, path) -> Path:
@@ -236,4 +237,4 @@ def plot_error_types(exact, est, scene, path) -> Path:
     ax.set_title("Errors of the estimate (no mark: both zero)")
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), fontsize="small", frameon=False, ncol=1)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_png(fig, path)

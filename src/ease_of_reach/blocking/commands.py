@@ -16,7 +16,8 @@ from ..errors import ErsError
 from .dataset import dataset_hash, load_dataset, read_manifest
 from .model import DEFAULT_SPAN
 from .fit import LOESS_PACKAGE, TABLE_COLUMNS, fit_dataset
-from .model import CENTRES, BlockingModel, write_text_atomic
+from ..grid import atomic_write_text
+from .model import CENTRES, BlockingModel
 
 
 def samples_csv_path(model_path) -> Path:
@@ -32,7 +33,7 @@ def write_samples_csv(path, table: dict) -> Path:
     w.writerow(TABLE_COLUMNS)
     for row in zip(*(table[k] for k in TABLE_COLUMNS)):
         w.writerow([int(row[0])] + [repr(float(v)) for v in row[1:]])
-    write_text_atomic(path, buf.getvalue())
+    atomic_write_text(path, buf.getvalue())
     return Path(path)
 
 

@@ -6,12 +6,11 @@ is written to a temporary name in its folder and renamed. Lengths are metres.
 
 from __future__ import annotations
 
-import os
-import uuid
 from pathlib import Path
 
 import numpy as np
 
+from ..plots import save_png
 from .fit import CUP_XY, fit_gaussian, gaussian_map
 
 #: Figure 4's obstacle in the paper: a 21 cm cube 0.43 m from the cup.
@@ -26,22 +25,6 @@ def _new_figure(width: float, height: float):
     fig = Figure(figsize=(width, height), dpi=110, layout="constrained")
     FigureCanvasAgg(fig)
     return fig
-
-
-def save_figure(fig, path) -> Path:
-    """Save ``fig`` as a PNG atomically (temporary file in the same folder, then ``os.replace``)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
-    try:
-        with open(tmp, "xb") as f:  # ordinary permissions (umask), unlike mkstemp's 0600
-            fig.savefig(f, format="png")
-        os.replace(tmp, path)
-    except BaseException:
-        if tmp.exists():
-            tmp.unlink()
-        raise
-    return path
 
 
 def nearest_sample(samples: list[dict], distance: float = FIG4_DISTANCE, size: float = FIG4_SIZE) -> dict:
@@ -93,7 +76,7 @@ def figure4(sample: dict, path, centre: str = "obstacle") -> Path:
     fig.suptitle(f"Sample {int(sample['index'])}: cube {float(sample['size']):.2f} m at "
                  f"{float(sample['distance']):.2f} m from the cup; Gaussian centred on the {centre}, "
                  f"rmse {f.rmse:.3f}", fontsize=10)
-    return save_figure(fig, path)
+    return save_png(fig, path)
 
 
 def figure5(model, path, points=None) -> Path:
@@ -142,4 +125,4 @@ def figure5(model, path, points=None) -> Path:
     ax.set_ylabel("obstacle size (m)")
     fig.suptitle(f"Blocking model ({model.n_samples_} samples, LOESS span {model.span}, "
                  f"Gaussian centred on the {model.centre})", fontsize=10)
-    return save_figure(fig, path)
+    return save_png(fig, path)

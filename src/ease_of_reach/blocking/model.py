@@ -20,12 +20,12 @@ from __future__ import annotations
 import json
 import math
 import os
-import uuid
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import ErsError
+from ..grid import atomic_write_text
 from .fit import SIGMA_BOUNDS, loess_surface
 
 FORMAT = "ease_of_reach.blocking_model"
@@ -53,22 +53,6 @@ def _jsonable(v):
     if isinstance(v, os.PathLike):
         return os.fspath(v)
     return v
-
-
-def write_text_atomic(path, text: str) -> Path:
-    """Write ``text`` through a temporary file in the same folder and ``os.replace`` (umask permissions)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
-    try:
-        with open(tmp, "x") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if tmp.exists():
-            tmp.unlink()
-        raise
-    return path
 
 
 def _numbers_only(v) -> bool:
@@ -236,7 +220,7 @@ class BlockingModel:
         if provenance is not None:
             self.provenance_ = dict(provenance)
         text = json.dumps(self.to_dict(), indent=1, allow_nan=False)
-        write_text_atomic(path, text + "\n")
+        atomic_write_text(path, text + "\n")
         return path
 
     @classmethod
