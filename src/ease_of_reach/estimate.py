@@ -63,10 +63,7 @@ def load_model(path: str | Path | None = None):
     """The blocking model at ``path`` (default: the shipped one), cached per path."""
     if path is None:
         return _default_model()
-    p = Path(path)
-    if path is None and not p.is_file():
-        raise ErsError(f"{p}: cannot read file: the package ships no trained model (run `ers train`)")
-    return _load_model(str(p))
+    return _load_model(str(Path(path)))
 
 
 class EmptyMap:

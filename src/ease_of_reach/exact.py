@@ -234,12 +234,6 @@ class CellEvaluator:
                 return False
         return True
 
-    def path_free(self, path: np.ndarray) -> bool:
-        """Every waypoint and every segment of ``path`` is collision-free."""
-        if any(self.checker.in_collision(q) for q in path):
-            return False
-        return all(self.segment_free(path[i], path[i + 1]) for i in range(len(path) - 1))
-
     def solve_cell(self, p_base_world: np.ndarray, home: np.ndarray | None = None):
         """IK of the pre-grasp and every approach step of all 17 directions: (q, ok) arrays.
 
@@ -253,13 +247,12 @@ class CellEvaluator:
         return sol.q.reshape(*shape, -1, 6), sol.ok.reshape(*shape, -1)
 
     def evaluate(self, ix: int, iy: int, p_base_world: np.ndarray, seed: int,
-                 directions: Iterable[int] | None = None, home: np.ndarray | None = None,
-                 sol=None) -> list[GraspRecord]:
-        """Evaluate ``directions`` (default all 17) from scratch at this base (``sol``: its IK, if known)."""
+                 directions: Iterable[int] | None = None, home: np.ndarray | None = None) -> list[GraspRecord]:
+        """Evaluate ``directions`` (default all 17) from scratch at this base."""
         self.set_base(p_base_world)
         ks = list(range(N_DIRECTIONS)) if directions is None else list(directions)
         home = self.home(p_base_world) if home is None else home
-        sol_q, sol_ok = self.solve_cell(p_base_world, home) if sol is None else sol
+        sol_q, sol_ok = self.solve_cell(p_base_world, home)
         records = []
         for k in ks:
             records.append(self._evaluate_direction(ix, iy, k, sol_q, sol_ok, home, seed))
@@ -336,23 +329,15 @@ class CellEvaluator:
                 redo.append(i)  # another home here: evaluate afresh
             else:
                 todo.append(i)
-        sol = None
         if todo:
             seg_a, seg_b, owner = [], [], []
             boxes = self.swept_obstacles.scene.aabbs()
             for i in todo:
                 rec = cached[i]
-                if rec.approach is not None and not self._may_meet(rec, boxes):
+                if not self._may_meet(rec, boxes):
                     out[i] = GraspRecord(ix, iy, rec.direction, OK, rec.q, rec.path, rec.approach)
                     continue  # the motion's swept box misses every obstacle's box: clear
-                configs = rec.approach
-                if configs is None:
-                    sol = sol if sol is not None else self.solve_cell(p_base_world, home_here)
-                    configs = self._cached_approach(sol, rec)
-                if configs is None:
-                    redo.append(i)
-                    continue
-                pts = np.vstack([configs, rec.path])
+                pts = np.vstack([rec.approach, rec.path])
                 seg_a += [pts, rec.path[:-1]]
                 seg_b += [pts, rec.path[1:]]
                 owner += [i] * (len(pts) + len(rec.path) - 1)
@@ -368,8 +353,7 @@ class CellEvaluator:
                         redo.append(i)
         if redo:
             redo.sort()
-            fresh = self.evaluate(ix, iy, p_base_world, seed, [cached[i].direction for i in redo], home=home_here,
-                                  sol=sol)
+            fresh = self.evaluate(ix, iy, p_base_world, seed, [cached[i].direction for i in redo], home=home_here)
             for i, rec in zip(redo, fresh):
                 out[i] = rec
         return out  # type: ignore[return-value]
@@ -385,16 +369,6 @@ class CellEvaluator:
             box = swept_aabb(self.cover, self.sweep_L, np.vstack([pts, rec.path[:-1]]), np.vstack([pts, rec.path[1:]]))
             object.__setattr__(rec, "_swept_box", box)
         return bool(np.any(np.all((box[0] <= boxes[:, 1]) & (boxes[:, 0] <= box[1]), axis=1)))
-
-    def _cached_approach(self, sol, rec: GraspRecord) -> np.ndarray | None:
-        """The approach configurations of a cached record's branch (None if that branch is gone)."""
-        sol_q, sol_ok = sol
-        k = rec.direction
-        dist = np.where(sol_ok[k, 0], np.linalg.norm(sol_q[k, 0] - rec.q, axis=-1), np.inf)
-        b = int(np.argmin(dist))
-        if dist[b] > 1e-6:
-            return None
-        return self.approach_configs(sol_q, sol_ok, k, b)
 
     def close(self) -> None:
         """Release OMPL objects."""

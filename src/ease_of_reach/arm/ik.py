@@ -29,7 +29,7 @@ def _skew(w: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
 
 
-def _rot(w: np.ndarray, theta: np.ndarray) -> np.ndarray:
+def rotations(w: np.ndarray, theta: np.ndarray) -> np.ndarray:
     """Rotations about the unit axis ``w`` by angles ``theta`` (shape (n,)) -> (n, 3, 3)."""
     K = _skew(w)
     K2 = K @ K
@@ -139,7 +139,7 @@ class AnalyticIK:
         n = q.shape[0]
         T = np.broadcast_to(np.eye(4), (n, 4, 4)).copy()
         for j in range(6):
-            R = _rot(self.axes[j], q[:, j])
+            R = rotations(self.axes[j], q[:, j])
             r = self.points[j]
             G = np.zeros((n, 4, 4))
             G[:, :3, :3] = R
@@ -182,17 +182,17 @@ class AnalyticIK:
         b = 0
         for s3 in (1.0, -1.0):
             q3 = theta0 - s3 * phi
-            R3 = _rot(w3, q3)
+            R3 = rotations(w3, q3)
             p3 = np.einsum("nij,j->ni", R3, u) + r3  # wrist centre after joint 3 only
             for s12 in (1.0, -1.0):
                 q1, q2, ok12 = _sub2(w[0], w[1], p3 - s, p_w - s, s12)
-                R123 = _rot(w[0], q1) @ _rot(w[1], q2) @ R3
+                R123 = rotations(w[0], q1) @ rotations(w[1], q2) @ R3
                 # Wrist: rot4 rot5 rot6 = R123^T R R0^T.
                 RG = np.einsum("nji,njk,lk->nil", R123, R, R0)
                 w6 = w[5]
                 for s45 in (1.0, -1.0):
                     q4, q5, ok45 = _sub2(w[3], w[4], np.broadcast_to(w6, (n, 3)), RG @ w6, s45)
-                    R45 = _rot(w[3], q4) @ _rot(w[4], q5)
+                    R45 = rotations(w[3], q4) @ rotations(w[4], q5)
                     x = self._x6
                     lhs = np.broadcast_to(x, (n, 3))
                     rhs = np.einsum("nji,njk,k->ni", R45, RG, x)

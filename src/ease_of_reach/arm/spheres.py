@@ -19,14 +19,8 @@ import coal
 import numpy as np
 import pinocchio as pin
 
+from .ik import rotations
 from .model import ArmModel
-
-
-def _rot_batch(w: np.ndarray, theta: np.ndarray) -> np.ndarray:
-    K = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
-    s = np.sin(theta)[:, None, None]
-    c = np.cos(theta)[:, None, None]
-    return np.eye(3) + s * K + (1.0 - c) * (K @ K)
 
 
 @dataclass(frozen=True)
@@ -84,7 +78,7 @@ class SphereCover:
         out[:, 0] = self.oMi0[0]
         G = np.broadcast_to(np.eye(4), (n, 4, 4)).copy()
         for j in range(6):
-            R = _rot_batch(self.axes[j], q[:, j])
+            R = rotations(self.axes[j], q[:, j])
             r = self.points[j]
             Gj = np.zeros((n, 4, 4))
             Gj[:, :3, :3] = R
@@ -263,34 +257,12 @@ def segments_clear(a: np.ndarray, b: np.ndarray, maybe_hit, max_joint_step: floa
 
 
 class SweptSpheres:
-    """Swept-sphere tests of the arm against a scene and itself, for segments of configurations."""
+    """Swept-sphere tests of the arm against a scene, for segments of configurations."""
 
-    def __init__(self, cover: SphereCover, L: np.ndarray, scene: SphereScene,
-                 self_pairs: list[tuple[int, int]] = ()):
-        """``self_pairs``: geometry index pairs checked for self-collision (as in the coal model)."""
+    def __init__(self, cover: SphereCover, L: np.ndarray, scene: SphereScene):
         self.cover, self.L, self.scene = cover, L, scene
-        pa, pb, la = [], [], []
-        geom, joint = cover.geom, cover.joint
-        for gi, gj in self_pairs:
-            for s in np.nonzero(geom == gi)[0]:
-                for t in np.nonzero(geom == gj)[0]:
-                    if joint[s] > joint[t]:
-                        s, t = t, s
-                    pa.append(s)
-                    pb.append(t)
-        self.pa, self.pb = np.array(pa, dtype=int), np.array(pb, dtype=int)
-        # Only joints between the two links change their relative position: those after joint[pa] up to joint[pb].
-        if len(pa):
-            i = np.arange(1, 7)[:, None]
-            mask = (i > joint[self.pa][None]) & (i <= joint[self.pb][None])
-            self.L_rel = np.where(mask, L[:, self.pb], 0.0)  # (6, P)
-            self.r_pair = cover.radius[self.pa] + cover.radius[self.pb]
 
     def maybe_hit(self, mid: np.ndarray, h: np.ndarray) -> np.ndarray:
-        """(N,) whether segments (midpoints ``mid``, half-extents ``h``, radians) may collide."""
+        """(N,) whether segments (midpoints ``mid``, half-extents ``h``, radians) may touch the scene."""
         C = self.cover.centres(mid)
-        hit = self.scene.maybe_hit(C, self.cover.radius[None, :] + h @ self.L)
-        if len(self.pa):
-            d = np.linalg.norm(C[:, self.pa] - C[:, self.pb], axis=-1)
-            hit |= (d < self.r_pair[None, :] + h @ self.L_rel).any(axis=1)
-        return hit
+        return self.scene.maybe_hit(C, self.cover.radius[None, :] + h @ self.L)
