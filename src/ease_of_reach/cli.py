@@ -441,7 +441,7 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
 
 def _cmd_place(args: argparse.Namespace) -> int:
     from .estimate import estimate
-    from .placement import PlacementOptions, place, verify
+    from .placement import PlacementOptions, place, verify, verify_bases
     from .plots import plot_placement
 
     scene = _load_scene_arg(args.scene, None, None)
@@ -455,7 +455,7 @@ def _cmd_place(args: argparse.Namespace) -> int:
            "best": result.best.to_dict() if result.best else None,
            "runners_up": [p.to_dict() for p in result.runners_up]}
     if result.best is not None and args.rerank:
-        checks = [verify(scene, p.base_xy, seed=args.seed) for p in [result.best, *result.runners_up]]
+        checks = verify_bases(scene, [p.base_xy for p in [result.best, *result.runners_up]], seed=args.seed)
         k = max(range(len(checks)), key=lambda i: (checks[i]["ers"], -i))  # ties: the estimate's order
         out["reranked"] = [{"pose": p.to_dict(), "verify": c} for p, c in zip([result.best, *result.runners_up], checks)]
         if k:

@@ -63,7 +63,7 @@ def evaluate_scene(scene, name: str, out: Path, options=None, seed: int = 0, wor
     from .estimate import estimate
     from .exact import ExactOptions, compute_exact
     from .metrics import accuracy
-    from .placement import place, verify
+    from .placement import place, verify_bases
     from .plots import plot_exact_vs_estimate, plot_error_types
 
     options = options or ExactOptions()
@@ -85,11 +85,12 @@ def evaluate_scene(scene, name: str, out: Path, options=None, seed: int = 0, wor
     row = {"scene": name, "obstacles": len(scene.obstacles), **acc.to_dict(),
            "exact_seconds": exact_map.seconds, "estimate_seconds": est_seconds}
     if placement.best is not None:
-        v = verify(scene, placement.best.base_xy, seed=seed, options=options)
+        # The chosen base checked exactly, and the runners-up too (`ers place --rerank` keeps the best).
+        checks = verify_bases(scene, [p.base_xy for p in [placement.best, *placement.runners_up]], seed, options)
+        v = checks[0]
+        cand = [c["ers"] for c in checks]
         feas = feasible_cells(scene, exact_map)
         best_exact = float(np.max(np.where(feas, exact_map.ers, 0.0)))
-        # The estimate's candidates checked exactly (`ers place --rerank`): the best verified one.
-        cand = [v["ers"]] + [verify(scene, p.base_xy, seed=seed, options=options)["ers"] for p in placement.runners_up]
         row.update({"chosen_base": list(placement.best.base_xy), "chosen_ers_est": placement.best.ers,
                     "chosen_ers_exact": v["ers"], "best_feasible_exact": best_exact,
                     "placement_quality": v["ers"] / best_exact if best_exact > 0 else None,

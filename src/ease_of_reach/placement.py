@@ -211,19 +211,30 @@ def place(scene, options: PlacementOptions = PlacementOptions(), model=None, emp
                      feasible.reshape(BX.shape), time.perf_counter() - t0)
 
 
-def verify(scene, base_xy: tuple[float, float], seed: int = 0, options=None) -> dict:
-    """Run the exact engine at one arm base: its CDGT and ERS, and each direction's status."""
-    from .exact import STATUSES, CellEvaluator, ExactOptions, empty_records
+def verify_bases(scene, bases, seed: int = 0, options=None) -> list[dict]:
+    """Run the exact engine at each arm base of ``bases``: CDGT, ERS and each direction's status.
+
+    One evaluator and one read of the empty-scene map serve all the bases.
+    """
+    from .exact import OK, STATUSES, CellEvaluator, ExactOptions, empty_records
 
     options = options or ExactOptions()
     empty, _ = empty_records(scene, options, seed, workers=1, progress=False)
-    cmax = max(sum(r.status == 0 for r in rows) for rows in empty.values())
+    cmax = max(sum(r.status == OK for r in rows) for rows in empty.values())
     ev = CellEvaluator(scene, options)
+    out = []
     try:
-        p = ev.base_world(base_xy[0], base_xy[1])
-        recs = ev.evaluate(0, 0, p, seed)
+        for base_xy in bases:
+            recs = ev.evaluate(0, 0, ev.base_world(base_xy[0], base_xy[1]), seed)
+            cdgt = sum(r.status == OK for r in recs)
+            out.append({"base_xy": [float(base_xy[0]), float(base_xy[1])], "cdgt": int(cdgt),
+                        "cdgt_max_empty": int(cmax), "ers": cdgt / cmax if cmax else 0.0,
+                        "statuses": [STATUSES[r.status] for r in recs]})
     finally:
         ev.close()
-    cdgt = sum(r.status == 0 for r in recs)
-    return {"base_xy": [float(base_xy[0]), float(base_xy[1])], "cdgt": int(cdgt), "cdgt_max_empty": int(cmax),
-            "ers": cdgt / cmax if cmax else 0.0, "statuses": [STATUSES[r.status] for r in recs]}
+    return out
+
+
+def verify(scene, base_xy: tuple[float, float], seed: int = 0, options=None) -> dict:
+    """Run the exact engine at one arm base: its CDGT and ERS, and each direction's status."""
+    return verify_bases(scene, [base_xy], seed, options)[0]
