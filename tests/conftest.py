@@ -79,3 +79,34 @@ def small_obstacle_scene():
 def small_obstacle(small_obstacle_scene, small_empty, cache_root):
     """The small scene with obstacles (workers=1), its empty reference from the session cache."""
     return compute_exact(small_obstacle_scene, FAST, seed=SEED, workers=1, progress=False, cache_dir=cache_root)
+
+
+# -- headless Chromium, for the browser tests (test_viewer.py, test_report.py) ---------------------------
+CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                  "--disable-component-update", "--no-first-run", "--disable-quic", "--disable-sync",
+                  "--window-size=1024,768"]
+
+
+def chromium() -> str:
+    """Path of Debian's chromium, or skip the test saying how to get it."""
+    import shutil
+
+    import pytest
+
+    for name in ("/usr/bin/chromium", "chromium", "chromium-browser"):
+        path = shutil.which(name)
+        if path:
+            return path
+    pytest.skip("chromium not found: apt-get install chromium (CI installs it in .ci/run)")
+
+
+def stop(proc, wait: float = 10.0) -> None:
+    """Terminate a subprocess, killing it if it does not exit within ``wait`` s."""
+    import subprocess
+
+    proc.terminate()
+    try:
+        proc.wait(wait)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait(5)

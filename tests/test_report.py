@@ -15,17 +15,9 @@ import pytest
 from ease_of_reach.cli import main
 from ease_of_reach.report import build_report, run_kind, write_report
 
-CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                  "--disable-component-update", "--no-first-run", "--disable-quic", "--disable-sync",
-                  "--window-size=1024,768"]
+from conftest import CHROMIUM_FLAGS as _BASE_FLAGS, chromium, stop  # noqa: E402
 
-
-def chromium() -> str:
-    for name in ("/usr/bin/chromium", "chromium", "chromium-browser"):
-        path = shutil.which(name)
-        if path:
-            return path
-    pytest.skip("chromium not found: apt-get install chromium (CI installs it in .ci/run)")
+CHROMIUM_FLAGS = _BASE_FLAGS
 
 
 def screenshot(url: str, out: Path, timeout: float = 60.0) -> None:

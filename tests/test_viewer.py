@@ -6,7 +6,6 @@ import base64
 import json
 import os
 import re
-import shutil
 import socket
 import subprocess
 import sys
@@ -24,17 +23,9 @@ from ease_of_reach.errors import ErsError
 from ease_of_reach.scene import load_default_scene
 from ease_of_reach.viewer import is_loopback_host, jet_colors, serve
 
-CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                  "--disable-component-update", "--no-first-run", "--disable-quic", "--disable-sync",
-                  "--enable-unsafe-swiftshader", "--window-size=1024,768"]
+from conftest import CHROMIUM_FLAGS as _BASE_FLAGS, chromium, stop  # noqa: E402
 
-
-def chromium() -> str:
-    for name in ("/usr/bin/chromium", "chromium", "chromium-browser"):
-        path = shutil.which(name)
-        if path:
-            return path
-    pytest.skip("chromium not found: apt-get install chromium (CI installs it in .ci/run)")
+CHROMIUM_FLAGS = [*_BASE_FLAGS, "--enable-unsafe-swiftshader"]  # WebGL in software
 
 
 def _cdp_call(ws, msg_id: int, method: str, params: dict | None = None, timeout: float = 30.0) -> dict:
@@ -92,12 +83,7 @@ def screenshot(url: str, out: Path, min_colours: int = 20, timeout: float = 90.0
                     if (n > min_colours and sat > 0.02) or time.monotonic() > t_end:
                         return n
         finally:
-            proc.terminate()
-            try:
-                proc.wait(10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait(5)
+            stop(proc)
 
 
 def distinct_colours(png: Path) -> int:
@@ -245,9 +231,4 @@ def test_view_page_renders_in_chromium(tmp_path):
         wait_line("view: client connected", 10)
         wait_line("client camera reported", 10)
     finally:
-        proc.terminate()
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(5)
+        stop(proc)
