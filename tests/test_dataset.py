@@ -148,6 +148,11 @@ def test_blocking_maps(reference):
         spec = draw_sample(config(), s["index"])
         assert (s["distance"], s["size"], s["bearing"]) == (spec.distance, spec.size, spec.bearing)
         assert np.array_equal(s["position"], np.array(spec.position))
+        # per-direction statuses: 17 per cell, agreeing with the counts; an obstacle only removes grasps
+        assert s["status"].shape == s["empty_status"].shape == (CELLS, CELLS, 17)
+        assert np.array_equal((s["status"] == 0).sum(axis=2), s["cdgt"])
+        assert np.array_equal((s["empty_status"] == 0).sum(axis=2), s["empty_cdgt"])
+        assert not np.any((s["status"] == 0) & (s["empty_status"] != 0))
     assert any(s["blocking"].max() > 0 for s in samples)  # some cube blocks something
     assert read_manifest(out)["done"] == list(range(N))
 

@@ -38,7 +38,10 @@ from ..errors import ErsError
 from ..exact import ENGINE_VERSION, ExactOptions, empty_key
 from ..grid import atomic_write_text
 
-DATASET_VERSION = 1
+#: 2: samples also store the per-direction statuses (``status``, ``empty_status``); 1 did not.
+DATASET_VERSION = 2
+#: Versions :func:`read_manifest` accepts for reading (training); ``resume`` needs the current one.
+READABLE_VERSIONS = (1, 2)
 TARGET = {"position": [0.0, 0.0], "radius": 0.04, "height": 0.12}
 TABLE_HEIGHT = 0.75
 
@@ -141,6 +144,7 @@ def _empty_for(config: DatasetConfig, cache_dir: str | None):
 def compute_sample(config_dict: dict, index: int, cache_dir: str | None = None) -> dict:
     """Compute sample ``index``: its obstacle and blocking map. Returns plain arrays and numbers."""
     from ..exact import OK, CellEvaluator, _cell_tasks, shared_arm
+    from ..grasps import N_DIRECTIONS
     from ..planning import set_ompl_log_level
     from ..scene import scene_from_dict
 
@@ -155,6 +159,11 @@ def compute_sample(config_dict: dict, index: int, cache_dir: str | None = None) 
     empty_cdgt = np.zeros((n, n), dtype=np.int16)
     for (ix, iy), rows in empty.items():
         empty_cdgt[iy, ix] = sum(r.status == OK for r in rows)
+    empty_status = np.full((n, n, N_DIRECTIONS), -1, dtype=np.int8)
+    for (ix, iy), rows in empty.items():
+        for r in rows:
+            empty_status[iy, ix, r.direction] = r.status
+    status = empty_status.copy()
     cdgt = empty_cdgt.copy()
     x, y = scene.grid_xy()
     ev = CellEvaluator(scene, config.options, arm=shared_arm())
@@ -162,6 +171,8 @@ def compute_sample(config_dict: dict, index: int, cache_dir: str | None = None) 
         for ix, iy, xx, yy, seed, rows in _cell_tasks(scene, config.options, x, y, config.seed, empty):
             recs = ev.recheck(ix, iy, ev.base_world(xx, yy), rows, seed)
             cdgt[iy, ix] = sum(r.status == OK for r in recs)
+            for r in recs:
+                status[iy, ix, r.direction] = r.status
     finally:
         ev.close()
     cmax = int(empty_cdgt.max())
@@ -170,6 +181,7 @@ def compute_sample(config_dict: dict, index: int, cache_dir: str | None = None) 
         "index": int(index), "distance": spec.distance, "size": spec.size, "bearing": spec.bearing,
         "position": np.array(spec.position), "x": x, "y": y, "cdgt": cdgt.astype(np.int16),
         "empty_cdgt": empty_cdgt, "cdgt_max_empty": cmax, "blocking": blocking,
+        "status": status, "empty_status": empty_status,
         "seconds": time.perf_counter() - t0,
     }
 
@@ -198,7 +210,11 @@ def write_sample(out: Path, sample: dict) -> Path:
 
 
 def read_sample(path: Path) -> dict:
-    """Read one sample file; a corrupt or foreign file gets an :class:`ErsError` naming it."""
+    """Read one sample file; a corrupt or foreign file gets an :class:`ErsError` naming it.
+
+    ``status`` and ``empty_status`` ((n, n, 17) int8, indices into :data:`ease_of_reach.exact.STATUSES`,
+    ``[iy, ix, direction]``) are ``None`` in samples of a version-1 dataset, which did not store them.
+    """
     keys = ("index", "distance", "size", "bearing", "position", "x", "y", "cdgt", "empty_cdgt",
             "cdgt_max_empty", "blocking", "seconds")
     try:
@@ -207,6 +223,8 @@ def read_sample(path: Path) -> dict:
             if missing:
                 raise ErsError(f"{path}: {missing[0]}: field required (not a dataset sample)")
             out = {k: z[k] for k in keys}
+            for k in ("status", "empty_status"):
+                out[k] = z[k] if k in z.files else None
     except ErsError:
         raise
     except Exception as e:  # zipfile.BadZipFile, ValueError, OSError, EOFError ...
@@ -252,8 +270,9 @@ def read_manifest(out: Path) -> dict:
     for key in ("dataset_version", "config", "done"):
         if key not in m:
             raise ErsError(f"{path}: {key}: field required")
-    if m["dataset_version"] != DATASET_VERSION:
-        raise ErsError(f"{path}: dataset_version: {m['dataset_version']} is not {DATASET_VERSION}")
+    if m["dataset_version"] not in READABLE_VERSIONS:
+        raise ErsError(f"{path}: dataset_version: {m['dataset_version']} is not one of "
+                       f"{', '.join(map(str, READABLE_VERSIONS))}")
     try:
         DatasetConfig.from_dict(m["config"])
     except (TypeError, KeyError, ValueError, AttributeError) as e:
