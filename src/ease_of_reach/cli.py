@@ -160,6 +160,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     tr.add_argument("--span", type=_positive_float, default=DEFAULT_SPAN, metavar="F",
                     help=f"LOESS span (default {DEFAULT_SPAN:g}, chosen by cross-validation)")
+    tr.add_argument("--kind", choices=("directional", "eq4"), default="directional",
+                    help="directional (default): count the approach directions each obstacle leaves "
+                    "(docs/BLOCKING.md); eq4: the paper's sum of Gaussians")
     tr.add_argument("--centre", choices=("obstacle", "cup"), default="obstacle",
                     help="where each Gaussian is centred (default: obstacle; 'cup' is Eq. 5 as written)")
     tr.set_defaults(func=_cmd_train)
@@ -492,9 +495,9 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
     if args.out.exists() and args.out.is_dir():
         raise ErsError(f"{args.out}: --out: is a directory (give the model file's path)")
-    r = train(args.dataset, args.out, span=args.span, centre=args.centre)
+    r = train(args.dataset, args.out, span=args.span, centre=args.centre, kind=args.kind)
     c = r["comparison"]
-    print(f"train: {r['samples']} samples -> {r['model']} ({r['seconds']['total']:.1f} s); "
+    print(f"train: {r['samples']} samples -> {r['model']} ({r['kind']}, {r['seconds']['total']:.1f} s); "
           f"per-sample table {r['samples_csv']}")
     print(f"  Gaussian centre: obstacle rmse {c['mean_rmse_obstacle']:.3f}, cup rmse {c['mean_rmse_cup']:.3f}; "
           f"obstacle-centred fits better in {100 * c['fraction_obstacle_better']:.0f} % of samples")

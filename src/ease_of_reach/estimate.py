@@ -37,8 +37,18 @@ def data_path(name: str) -> Path:
 
 @functools.lru_cache(maxsize=8)
 def _load_model(path: str):
+    """A model file of either kind, told apart by its ``format`` field."""
+    import json
+
+    from .blocking.directional import FORMAT as DIRECTIONAL, DirectionalModel
     from .blocking.model import BlockingModel
 
+    try:
+        fmt = json.loads(Path(path).read_text()).get("format")
+    except (OSError, ValueError, AttributeError):
+        fmt = None  # BlockingModel.load gives the precise one-line error
+    if fmt == DIRECTIONAL:
+        return DirectionalModel.load(path)
     return BlockingModel.load(path)
 
 
@@ -123,8 +133,15 @@ def obstacle_features(scene) -> list[tuple[tuple[float, float], float, float]]:
 
 
 def ers_estimate_at(scene, p_xy: np.ndarray, model=None, empty: EmptyMap | None = None) -> np.ndarray:
-    """ERS_est (Eq. 4) at world base positions ``p_xy`` (n, 2), m."""
+    """ERS_est at world base positions ``p_xy`` (n, 2), m.
+
+    A :class:`~ease_of_reach.blocking.directional.DirectionalModel` (the shipped default) carries its
+    own per-direction empty map and ignores ``empty``; a
+    :class:`~ease_of_reach.blocking.model.BlockingModel` computes the paper's Eq. 4 on ``empty``.
+    """
     model = load_model() if model is None else model
+    if hasattr(model, "ers_at"):
+        return model.ers_at(scene, p_xy)
     empty = default_empty() if empty is None else empty
     p = np.asarray(p_xy, dtype=float).reshape(-1, 2)
     c = np.asarray(scene.target.position, dtype=float)
@@ -135,6 +152,11 @@ def ers_estimate_at(scene, p_xy: np.ndarray, model=None, empty: EmptyMap | None 
     return np.maximum(e, 0.0)
 
 
+def model_kind(model) -> str:
+    """``"directional"`` (per-direction counts) or ``"eq4"`` (the paper's sum of Gaussians)."""
+    return "directional" if hasattr(model, "ers_at") else "eq4"
+
+
 def estimate(scene, model=None, empty: EmptyMap | None = None, provenance: bool = False) -> ErsMap:
     """The ERS_est map of ``scene`` over its grid (``kind="estimate"``; ``.ers[iy, ix]`` at ``.x``, ``.y``).
 
@@ -143,7 +165,10 @@ def estimate(scene, model=None, empty: EmptyMap | None = None, provenance: bool 
     """
     t0 = time.perf_counter()
     model = load_model() if model is None else model
-    empty = default_empty() if empty is None else empty
+    if hasattr(model, "ers_at"):
+        empty = model.empty
+    else:
+        empty = default_empty() if empty is None else empty
     x, y = scene.grid_xy()
     X, Y = np.meshgrid(x, y)
     ers = ers_estimate_at(scene, np.column_stack([X.ravel(), Y.ravel()]), model, empty).reshape(X.shape)
@@ -152,7 +177,7 @@ def estimate(scene, model=None, empty: EmptyMap | None = None, provenance: bool 
     if provenance:
         prov = getattr(model, "provenance_", {}) or {}
         meta = {"scene": scene.to_dict(),
-                "model": {"n_samples": int(getattr(model, "n_samples_", 0)), "centre": model.centre,
-                          "dataset_hash": prov.get("dataset_hash")}}
+                "model": {"kind": model_kind(model), "n_samples": int(getattr(model, "n_samples_", 0)),
+                          "centre": model.centre, "dataset_hash": prov.get("dataset_hash")}}
     return ErsMap(kind="estimate", x=x, y=y, ers=ers, cdgt=None, cdgt_max_empty=empty.cdgt_max_empty,
                   directions=_directions(), seconds=seconds, meta=meta)

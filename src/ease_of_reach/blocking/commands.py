@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ErsError
-from .dataset import dataset_hash, load_dataset, read_manifest
+from .dataset import _manifest_path, dataset_hash, load_dataset, read_manifest
 from .model import DEFAULT_SPAN
 from .fit import LOESS_PACKAGE, TABLE_COLUMNS, fit_dataset
 from ..grid import atomic_write_text
@@ -46,16 +46,31 @@ def _loess_version() -> str:
         return "unknown"
 
 
-def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obstacle", grid_points: int = 24) -> dict:
+#: What ``ers train --kind`` can learn: the per-direction estimate (default) or the paper's Eq. 4.
+KINDS = ("directional", "eq4")
+
+
+def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obstacle", grid_points: int = 24,
+          kind: str = "directional") -> dict:
     """Fit every sample of the dataset, learn the blocking model and save it (JSON) with provenance.
+
+    ``kind="directional"`` (default): the per-direction model of
+    :mod:`~ease_of_reach.blocking.directional` (needs a dataset with per-direction statuses, version
+    2); ``"eq4"``: the paper's sum of Gaussians (:class:`BlockingModel`). Both write the same
+    per-sample CSV of the paper's Gaussian fits.
 
     Also writes ``<stem>-samples.csv`` beside the model (see :func:`samples_csv_path`). The model is
     trained on the ``centre``-centred fits (``"obstacle"``, our choice, or ``"cup"``, Eq. 5 as
     written); samples with an all-zero map (A = 0) have no defined σ and are left out of the σ surface.
     Returns a summary dict (paths, counts, the centre comparison, timings).
     """
+    if kind not in KINDS:
+        raise ErsError(f"--kind: {kind!r} is not one of {', '.join(KINDS)}")
     if centre not in CENTRES:
         raise ErsError(f"--centre: {centre!r} is not one of {', '.join(CENTRES)}")
+    if kind == "directional" and centre != "obstacle":
+        raise ErsError("--centre: the directional model centres its Gaussians on the obstacle (drop --centre cup "
+                       "or use --kind eq4)")
     if not (0.0 < float(span) <= 1.0):
         raise ErsError(f"--span: {span} must be in (0, 1]")
     t0 = time.perf_counter()
@@ -75,11 +90,25 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
         raise ErsError(f"{dataset_dir}: done: {len(samples)} samples ({int(np.isfinite(sig).sum())} with a "
                        f"non-zero blocking map) are too few for LOESS with span {span}")
     t2 = time.perf_counter()
-    model = BlockingModel(span=float(span), grid_points=int(grid_points), centre=centre)
-    try:
-        model.fit(X, np.column_stack([a, sig]))
-    except ValueError as e:
-        raise ErsError(f"{dataset_dir}: cannot fit the blocking model: {e}") from None
+    if kind == "directional":
+        from .directional import DirectionalModel
+
+        if any(s.get("status") is None for s in samples):
+            raise ErsError(f"{_manifest_path(dataset_dir)}: dataset_version: the directional model needs the "
+                           "per-direction statuses of a version-2 dataset (recompute it with `ers dataset`, "
+                           "or train --kind eq4)")
+        try:
+            model = DirectionalModel(span=float(span)).fit(samples, config.options.to_dict())
+        except ValueError as e:
+            raise ErsError(f"{dataset_dir}: cannot fit the directional model: {e}") from None
+        gaussian = model.gaussian
+    else:
+        model = BlockingModel(span=float(span), grid_points=int(grid_points), centre=centre)
+        try:
+            model.fit(X, np.column_stack([a, sig]))
+        except ValueError as e:
+            raise ErsError(f"{dataset_dir}: cannot fit the blocking model: {e}") from None
+        gaussian = model
     t_loess = time.perf_counter() - t2
     cfg = config.to_dict()
     provenance = {
@@ -92,11 +121,12 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
         "seed": cfg["seed"],
         "distance_range": cfg["distance_range"],
         "size_range": cfg["size_range"],
+        "kind": kind,
         "centre": centre,
         "centre_comparison": comparison,
         "fit_errors": {"gaussian_rmse_mean": comparison["mean_rmse_obstacle" if centre == "obstacle" else "mean_rmse_cup"],
-                       "loess_rmse_A": model.train_rmse_[0], "loess_rmse_sigma": model.train_rmse_[1]},
-        "loess": {"package": f"{LOESS_PACKAGE} {_loess_version()}", "span": float(span), "degree": model.degree,
+                       "loess_rmse_A": gaussian.train_rmse_[0], "loess_rmse_sigma": gaussian.train_rmse_[1]},
+        "loess": {"package": f"{LOESS_PACKAGE} {_loess_version()}", "span": float(span), "degree": gaussian.degree,
                   "samples_for_sigma": int(np.isfinite(sig).sum())},
         "seconds": {"load": t_load, "gaussian_fits": t_fit, "loess": t_loess},
     }
@@ -104,7 +134,7 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
     model.save(out_path, provenance=provenance)
     csv_path = write_samples_csv(samples_csv_path(out_path), table)
     return {"model": str(out_path), "samples_csv": str(csv_path), "samples": len(samples),
-            "centre": centre, "comparison": comparison, "train_rmse": list(model.train_rmse_),
+            "kind": kind, "centre": centre, "comparison": comparison, "train_rmse": list(gaussian.train_rmse_),
             "seconds": {**provenance["seconds"], "total": time.perf_counter() - t0}}
 
 
@@ -116,7 +146,10 @@ def plot_model(model_path, out_dir, dataset_dir=None, notes: list | None = None)
     """
     from .figures import figure4, figure5, nearest_sample
 
-    model = BlockingModel.load(model_path)
+    from ..estimate import load_model
+
+    model = load_model(model_path)
+    model = getattr(model, "gaussian", model)  # a directional model's Gaussian part
     out_dir = Path(out_dir)
     written = []
     points = None

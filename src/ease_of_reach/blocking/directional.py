@@ -1,0 +1,382 @@
+"""The per-direction estimate: count the approach directions each obstacle leaves, as the exact map does.
+
+The paper's Eq. 4 subtracts one Gaussian per obstacle from the empty-scene ERS. Two things the
+exact maps show that a sum of Gaussians cannot (docs/BLOCKING.md, "The plateau"):
+
+1. An obstacle near the cup removes the approach directions that come from its side at *every* base
+   (a plateau of blocking, not a bump): the hand itself meets the obstacle on its way in.
+2. Obstacles on the same side of the cup block the *same* directions: two of them do not remove
+   twice as many grasps. A sum over obstacles counts them twice.
+
+So this model keeps the exact map's structure, ERS = CDGT / CDGT_max with CDGT a count over the 17
+directions, and estimates each direction's chance of surviving every obstacle::
+
+    ERS_est(p) = Σ_d F_d(p) · Π_i (1 − H_id(p)) (1 − h_id) · Π_i (1 − g_i(p))  /  CDGT_max(∅)
+
+* ``F_d(p)``: direction d is feasible at base p in the empty scene (the exact empty map, per
+  direction, bilinearly interpolated in cup-relative coordinates, 0 beyond the map);
+* ``H_id(p)`` ∈ {0, 1}: obstacle i meets the hand's sweep along approach d
+  (:mod:`~ease_of_reach.blocking.hand`: geometry, the obstacle's real shape, height and yaw; it
+  depends on p only for the top grasp, whose roll follows the base's bearing);
+* ``h_id``: the rest of the base-independent blocking of direction d (the wrist and forearm near
+  the cup), learned: a kernel (Nadaraya–Watson) average over the dataset of the per-sample
+  estimates, a function of the obstacle's distance r and size s (the paper's two features) and of
+  the angle φ between direction d's azimuth and the obstacle's bearing from the cup;
+* ``g_i(p) = A_i exp(−|p − o_i|² / 2σ_i²)``: the base-dependent blocking of the arm's body (the
+  paper's Gaussian blocking function, centred on the obstacle, as a fraction of the directions that
+  are left), A and σ by the paper's 2-D LOESS over (r, s) (:class:`BlockingModel`).
+
+Independent causes multiply; with no obstacle the estimate is the exact empty map; it never exceeds
+it. The learned parts are fitted per sample: h from the cells where g is small, then A and σ by
+least squares on the ERS map given h, then h again given g (two rounds).
+
+On disk: JSON (no pickle)::
+
+    {"format": "ease_of_reach.directional_model", "version": 1,
+     "options": {"padding": 0.01, "standoff": 0.1, "approach_step": 0.01},   # m, the engine's
+     "empty": {"dx": [...], "dy": [...], "ok": [[[0/1 ...]]] (17, ny, nx), "cdgt_max_empty": 14},
+     "plateau": {"distance_grid": [...], "size_grid": [...], "phi_grid": [...],
+                 "ring": [[[[...]]]] (2, nr, ns, nφ), "top": [[...]] (nr, ns), "bandwidth": [...]},
+     "gaussian": {... a BlockingModel's JSON ...}, "provenance": {...}}
+
+Lengths are metres, angles radians.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ErsError
+from ..grasps import N_DIRECTIONS
+from ..grid import atomic_write_text
+from .hand import TOP, TOP_BINS, hand_blocked, top_bin
+from .model import DEFAULT_SPAN, BlockingModel, _jsonable
+
+FORMAT = "ease_of_reach.directional_model"
+VERSION = 1
+#: Azimuth (rad) each approach direction comes from (the top grasp: 0, unused).
+AZIMUTH = np.r_[np.arange(8) * np.pi / 4, np.arange(8) * np.pi / 4, 0.0]
+#: Cells at least this far (m) from the obstacle give a sample's first estimate of h.
+R_FAR = 0.45
+#: σ values (m) the per-sample Gaussian fit searches (A is then a closed-form least-squares value).
+SIGMA_SEARCH = np.geomspace(0.02, 1.0, 80)
+#: Default kernel bandwidths of the plateau tables: distance (m), size (m), angle (rad).
+DEFAULT_BANDWIDTH = (0.04, 0.04, 0.2)
+
+
+class DirectionalEmpty:
+    """The exact empty map per direction: F_d at any cup-relative base position (bilinear, 0 beyond)."""
+
+    def __init__(self, dx: np.ndarray, dy: np.ndarray, ok: np.ndarray, cdgt_max_empty: int):
+        """``dx``, ``dy``: cup-relative cell centres (m, evenly spaced); ``ok``: (17, ny, nx) 0/1."""
+        self.dx, self.dy = np.asarray(dx, dtype=float), np.asarray(dy, dtype=float)
+        self.ok = np.asarray(ok, dtype=float)
+        self.cdgt_max_empty = int(cdgt_max_empty)
+        self._sx, self._sy = self.dx[1] - self.dx[0], self.dy[1] - self.dy[0]
+        ny, nx = len(self.dy), len(self.dx)
+        E = np.zeros((ny + 2, nx + 2, N_DIRECTIONS))  # a ring of zeros: fades out over one cell
+        E[1:-1, 1:-1] = np.moveaxis(self.ok, 0, -1)
+        self._E = E
+
+    def at(self, rel_xy: np.ndarray) -> np.ndarray:
+        """F_d at cup-relative positions ``rel_xy`` (n, 2), m: (n, 17) in [0, 1]."""
+        rel = np.asarray(rel_xy, dtype=float).reshape(-1, 2)
+        nx, ny = len(self.dx), len(self.dy)
+        fx = np.clip((rel[:, 0] - self.dx[0]) / self._sx + 1, 0, nx + 1)
+        fy = np.clip((rel[:, 1] - self.dy[0]) / self._sy + 1, 0, ny + 1)
+        i = np.minimum(np.floor(fx).astype(int), nx)
+        j = np.minimum(np.floor(fy).astype(int), ny)
+        t, u = (fx - i)[:, None], (fy - j)[:, None]
+        E = self._E
+        return (1 - u) * ((1 - t) * E[j, i] + t * E[j, i + 1]) + u * ((1 - t) * E[j + 1, i] + t * E[j + 1, i + 1])
+
+    def ers(self) -> np.ndarray:
+        """The empty-scene ERS map [iy, ix] on its own cells."""
+        return self.ok.sum(axis=0) / max(self.cdgt_max_empty, 1)
+
+
+def _wrap(a):
+    return np.angle(np.exp(1j * np.asarray(a, dtype=float)))
+
+
+def _gaussian_fit(ers: np.ndarray, e_h: np.ndarray, r2: np.ndarray) -> tuple[float, float]:
+    """Least squares of ERS ≈ E_h (1 − A exp(−r²/2σ²)) over σ in SIGMA_SEARCH, A in [0, 1]."""
+    w = np.exp(-r2.ravel()[None, :] / (2.0 * SIGMA_SEARCH[:, None] ** 2)) * e_h.ravel()[None, :]  # (S, n)
+    gap = (e_h - ers).ravel()
+    den = (w * w).sum(axis=1)
+    A = np.clip(np.where(den > 0, (w @ gap) / np.where(den > 0, den, 1.0), 0.0), 0.0, 1.0)
+    cost = ((gap[None, :] - A[:, None] * w) ** 2).sum(axis=1)
+    k = int(np.argmin(cost))
+    return float(A[k]), float(SIGMA_SEARCH[k])
+
+
+def sample_terms(sample: dict, options: dict, rounds: int = 2) -> dict:
+    """One sample's learned terms given its hand sweeps: h (17,), their cell counts n (17,), A, σ.
+
+    ``options``: padding, standoff, approach_step (m). h is NaN for a direction with no cell to
+    estimate it from (never feasible, or always in the hand's way).
+    """
+    from ..scene import scene_from_dict
+    from .dataset import TABLE_HEIGHT, TARGET
+
+    if sample.get("status") is None:
+        raise ErsError(f"sample {sample['index']}: no per-direction statuses (a version-1 dataset: "
+                       "recompute it with this version of `ers dataset`)")
+    F = np.moveaxis(sample["empty_status"] == 0, -1, 0)  # (17, ny, nx)
+    G = np.moveaxis(sample["status"] == 0, -1, 0)
+    cmax = int(sample["cdgt_max_empty"])
+    x, y = np.asarray(sample["x"]), np.asarray(sample["y"])
+    X, Y = np.meshgrid(x, y)
+    o = np.asarray(sample["position"], dtype=float)
+    r2 = (X - o[0]) ** 2 + (Y - o[1]) ** 2
+    scene = scene_from_dict({"table": {"height": TABLE_HEIGHT}, "target": TARGET,
+                             "obstacles": [{"shape": "box", "position": [float(o[0]), float(o[1])],
+                                            "size": [float(sample["size"])] * 3,
+                                            "yaw": float(sample["bearing"])}]})
+    Hcols = hand_blocked(scene, options["padding"], options["standoff"], options["approach_step"])[0]
+    H = np.zeros_like(F)
+    H[:TOP] = Hcols[:TOP, None, None]
+    H[TOP] = Hcols[TOP + top_bin(np.arctan2(Y, X))]
+    avail = F & ~H
+    ers = G.sum(axis=0) / cmax
+    n = avail.reshape(N_DIRECTIONS, -1).sum(axis=1).astype(float)
+    far = r2 >= R_FAR ** 2
+    g = np.zeros_like(r2)
+    A, sigma = 0.0, float(SIGMA_SEARCH[0])
+    h = np.full(N_DIRECTIONS, np.nan)
+    for k in range(rounds + 1):
+        if k == 0:  # first guess: only the cells far from the obstacle, where g ≈ 0
+            wgt = (avail & far[None]).astype(float)
+        else:
+            wgt = avail * (1.0 - g)[None]
+        den = wgt.reshape(N_DIRECTIONS, -1).sum(axis=1)
+        got = (G & avail).reshape(N_DIRECTIONS, -1).sum(axis=1) if k else (G & avail & far[None]).reshape(N_DIRECTIONS, -1).sum(axis=1)
+        h = np.where(den > 0.5, np.clip(1.0 - got / np.where(den > 0.5, den, 1.0), 0.0, 1.0), np.nan)
+        if k == rounds:
+            break
+        e_h = (avail * (1.0 - np.nan_to_num(h, nan=0.0))[:, None, None]).sum(axis=0) / cmax
+        A, sigma = _gaussian_fit(ers, e_h, r2)
+        g = A * np.exp(-r2 / (2.0 * sigma ** 2))
+    return {"h": h, "n": n, "A": A, "sigma": sigma, "hand": Hcols}
+
+
+def _kernel_table(points: np.ndarray, values: np.ndarray, weights: np.ndarray, grids: list[np.ndarray],
+                  bandwidth: list[float], periodic: list[bool]) -> np.ndarray:
+    """Nadaraya–Watson averages of ``values`` at every node of ``grids`` (Gaussian product kernel)."""
+    K = None
+    for j, (g, b, per) in enumerate(zip(grids, bandwidth, periodic)):
+        d = g[:, None] - points[None, :, j]
+        if per:
+            d = _wrap(d)
+        k = np.exp(-0.5 * (d / b) ** 2)  # (n_g, n_points)
+        K = k if K is None else K[..., None, :] * k.reshape((1,) * (K.ndim - 1) + k.shape)
+    num = K @ (weights * values)
+    den = K @ weights
+    return np.where(den > 1e-9, num / np.where(den > 1e-9, den, 1.0), 0.0)
+
+
+class DirectionalModel:
+    """The per-direction estimate (module docstring): fit from a dataset, save, load, evaluate."""
+
+    def __init__(self, span: float = DEFAULT_SPAN, bandwidth: tuple[float, float, float] = DEFAULT_BANDWIDTH):
+        self.span = float(span)
+        self.bandwidth = tuple(float(b) for b in bandwidth)
+
+    # -- fitting -------------------------------------------------------------------------------------
+    def fit(self, samples: list[dict], options: dict, terms: list[dict] | None = None) -> "DirectionalModel":
+        """Learn from single-obstacle samples (with per-direction statuses); ``options``: the engine's
+        padding, standoff and approach_step (m). ``terms``: precomputed :func:`sample_terms`."""
+        if not samples:
+            raise ValueError("no samples")
+        terms = [sample_terms(s, options) for s in samples] if terms is None else terms
+        s0 = samples[0]
+        self.options = {k: float(options[k]) for k in ("padding", "standoff", "approach_step")}
+        self.empty = DirectionalEmpty(s0["x"], s0["y"], np.moveaxis(s0["empty_status"] == 0, -1, 0),
+                                      int(s0["cdgt_max_empty"]))
+        r = np.array([s["distance"] for s in samples])
+        sz = np.array([s["size"] for s in samples])
+        bearing = np.array([s["bearing"] for s in samples])
+        h = np.array([t["h"] for t in terms])  # (n, 17)
+        n = np.array([t["n"] for t in terms])
+        gd = np.linspace(r.min(), r.max(), 12)
+        gs = np.linspace(sz.min(), sz.max(), 9)
+        gp = np.linspace(-np.pi, np.pi, 24, endpoint=False)
+        rings = []
+        for ring in (range(0, 8), range(8, 16)):
+            pts, vals, wts = [], [], []
+            for d in ring:
+                ok = np.isfinite(h[:, d])
+                pts.append(np.column_stack([r[ok], sz[ok], _wrap(AZIMUTH[d] - bearing[ok])]))
+                vals.append(h[ok, d])
+                wts.append(np.sqrt(n[ok, d]))
+            rings.append(_kernel_table(np.vstack(pts), np.concatenate(vals), np.concatenate(wts),
+                                       [gd, gs, gp], list(self.bandwidth), [False, False, True]))
+        ok = np.isfinite(h[:, TOP])
+        top = _kernel_table(np.column_stack([r[ok], sz[ok]]), h[ok, TOP], np.sqrt(n[ok, TOP]), [gd, gs],
+                            list(self.bandwidth[:2]), [False, False])
+        self.distance_grid_, self.size_grid_, self.phi_grid_ = gd, gs, gp
+        self.ring_ = np.clip(np.array(rings), 0.0, 1.0)
+        self.top_ = np.clip(top, 0.0, 1.0)
+        A = np.array([t["A"] for t in terms])
+        sig = np.array([t["sigma"] for t in terms])
+        sig[A <= 0.0] = np.nan
+        self.gaussian = BlockingModel(span=self.span).fit(np.column_stack([r, sz]), np.column_stack([A, sig]))
+        self.n_samples_ = len(samples)
+        self.provenance_ = {}
+        return self
+
+    # -- predicting ----------------------------------------------------------------------------------
+    def _interp(self, table: np.ndarray, r: np.ndarray, s: np.ndarray, phi: np.ndarray | None) -> np.ndarray:
+        """Multilinear lookup (clamped in r and s, periodic in φ)."""
+        gd, gs = self.distance_grid_, self.size_grid_
+        fd = np.interp(r, gd, np.arange(gd.size, dtype=float))
+        fs = np.interp(s, gs, np.arange(gs.size, dtype=float))
+        i = np.minimum(fd.astype(int), gd.size - 2)
+        j = np.minimum(fs.astype(int), gs.size - 2)
+        t, u = fd - i, fs - j
+        if phi is None:
+            return ((1 - t) * ((1 - u) * table[i, j] + u * table[i, j + 1])
+                    + t * ((1 - u) * table[i + 1, j] + u * table[i + 1, j + 1]))
+        npg = self.phi_grid_.size
+        fp = np.mod(phi - self.phi_grid_[0], 2 * np.pi) / (2 * np.pi / npg)
+        k = np.floor(fp).astype(int) % npg
+        v = fp - np.floor(fp)
+        k1 = (k + 1) % npg
+        out = 0.0
+        for di, wi in ((0, 1 - t), (1, t)):
+            for dj, wj in ((0, 1 - u), (1, u)):
+                out = out + wi * wj * ((1 - v) * table[i + di, j + dj, k] + v * table[i + di, j + dj, k1])
+        return out
+
+    def plateau(self, distance: np.ndarray, size: np.ndarray, bearing: np.ndarray) -> np.ndarray:
+        """h (n_obstacles, 17): the learned base-independent blocking of each direction."""
+        r, s, b = (np.asarray(a, dtype=float).reshape(-1) for a in (distance, size, bearing))
+        out = np.zeros((r.size, N_DIRECTIONS))
+        if r.size == 0:
+            return out
+        for ring, ds in ((0, range(0, 8)), (1, range(8, 16))):
+            for d in ds:
+                out[:, d] = self._interp(self.ring_[ring], r, s, _wrap(AZIMUTH[d] - b))
+        out[:, TOP] = self._interp(self.top_, r, s, None)
+        return out
+
+    def ers_at(self, scene, p_xy: np.ndarray) -> np.ndarray:
+        """ERS_est at world base positions ``p_xy`` (n, 2), m."""
+        p = np.asarray(p_xy, dtype=float).reshape(-1, 2)
+        c = np.asarray(scene.target.position, dtype=float)
+        rel = p - c
+        F = self.empty.at(rel)  # (n, 17)
+        obs = scene.obstacles
+        if not obs:
+            return F.sum(axis=1) / self.empty.cdgt_max_empty
+        pos = np.array([o.position for o in obs], dtype=float)
+        orel = pos - c
+        dist = np.hypot(orel[:, 0], orel[:, 1])
+        size = np.array([o.size_m for o in obs], dtype=float)
+        H = hand_blocked(scene, self.options["padding"], self.options["standoff"], self.options["approach_step"])
+        h = self.plateau(dist, size, np.arctan2(orel[:, 1], orel[:, 0]))
+        keep = (1.0 - H[:, :TOP]) * (1.0 - h[:, :TOP])  # (k, 16)
+        w = keep.prod(axis=0)  # (16,)
+        tb = top_bin(np.arctan2(rel[:, 1], rel[:, 0]))
+        w_top = ((1.0 - H[:, TOP + tb]) * (1.0 - h[:, TOP])[:, None]).prod(axis=0)  # (n,)
+        cd = F[:, :TOP] @ w + F[:, TOP] * w_top
+        params = self.gaussian.predict(np.column_stack([dist, size]))
+        r2 = ((p[:, None, :] - pos[None, :, :]) ** 2).sum(axis=2)
+        g = np.clip(params[:, 0] * np.exp(-r2 / (2.0 * params[:, 1] ** 2)), 0.0, 1.0)
+        return cd * (1.0 - g).prod(axis=1) / self.empty.cdgt_max_empty
+
+    # -- files ---------------------------------------------------------------------------------------
+    centre = "obstacle"  # the Gaussian part's centre (for provenance printing)
+
+    def to_dict(self, provenance: dict | None = None) -> dict:
+        prov = self.provenance_ if provenance is None else provenance
+        return {
+            "format": FORMAT, "version": VERSION, "n_samples": int(self.n_samples_),
+            "options": dict(self.options),
+            "empty": {"dx": self.empty.dx.tolist(), "dy": self.empty.dy.tolist(),
+                      "ok": self.empty.ok.astype(int).tolist(), "cdgt_max_empty": self.empty.cdgt_max_empty},
+            "plateau": {"distance_grid": self.distance_grid_.tolist(), "size_grid": self.size_grid_.tolist(),
+                        "phi_grid": self.phi_grid_.tolist(), "bandwidth": list(self.bandwidth),
+                        "ring": np.round(self.ring_, 6).tolist(), "top": np.round(self.top_, 6).tolist()},
+            "gaussian": self.gaussian.to_dict(provenance={}),
+            "provenance": _jsonable(dict(prov or {})),
+        }
+
+    def save(self, path, provenance: dict | None = None) -> Path:
+        """Write the model as JSON, atomically."""
+        if provenance is not None:
+            self.provenance_ = dict(provenance)
+        atomic_write_text(Path(path), json.dumps(self.to_dict(), allow_nan=False) + "\n")
+        return Path(path)
+
+    @classmethod
+    def from_dict(cls, d: dict, source: str = "<model>") -> "DirectionalModel":
+        """Validate and load the JSON form; errors are one-line :class:`ErsError` naming source and field."""
+        def bad(field, msg):
+            return ErsError(f"{source}: {field}: {msg}")
+
+        if not isinstance(d, dict):
+            raise bad("<top level>", "must be a mapping")
+        if d.get("format") != FORMAT:
+            raise bad("format", f"{d.get('format')!r} is not {FORMAT!r}")
+        if d.get("version") != VERSION:
+            raise bad("version", f"{d.get('version')!r} is not supported (this version reads {VERSION})")
+        for key in ("n_samples", "options", "empty", "plateau", "gaussian", "provenance"):
+            if key not in d:
+                raise bad(key, "field required")
+
+        def arr(where: dict, key: str, prefix: str, ndim: int) -> np.ndarray:
+            try:
+                a = np.asarray(where[key], dtype=float)
+            except KeyError:
+                raise bad(f"{prefix}.{key}", "field required") from None
+            except (TypeError, ValueError):
+                raise bad(f"{prefix}.{key}", "must be a rectangular list of numbers") from None
+            if a.ndim != ndim or not np.all(np.isfinite(a)):
+                raise bad(f"{prefix}.{key}", f"must be a {ndim}-dimensional array of finite numbers")
+            return a
+
+        opts = d["options"]
+        if not isinstance(opts, dict) or not all(isinstance(opts.get(k), (int, float)) and not isinstance(opts.get(k), bool)
+                                                 and math.isfinite(opts[k]) and opts[k] >= 0
+                                                 for k in ("padding", "standoff", "approach_step")):
+            raise bad("options", "must hold padding, standoff and approach_step (m, numbers ≥ 0)")
+        e, pl = d["empty"], d["plateau"]
+        if not isinstance(e, dict) or not isinstance(pl, dict):
+            raise bad("empty" if not isinstance(e, dict) else "plateau", "must be a mapping")
+        dx, dy, ok = arr(e, "dx", "empty", 1), arr(e, "dy", "empty", 1), arr(e, "ok", "empty", 3)
+        if ok.shape != (N_DIRECTIONS, dy.size, dx.size) or dx.size < 2 or dy.size < 2:
+            raise bad("empty.ok", f"shape {ok.shape} is not (17, {dy.size}, {dx.size}) with at least 2 x 2 cells")
+        cmax = e.get("cdgt_max_empty")
+        if not isinstance(cmax, int) or isinstance(cmax, bool) or cmax < 1:
+            raise bad("empty.cdgt_max_empty", "must be a positive integer")
+        gd, gs, gp = (arr(pl, k, "plateau", 1) for k in ("distance_grid", "size_grid", "phi_grid"))
+        ring, top = arr(pl, "ring", "plateau", 4), arr(pl, "top", "plateau", 2)
+        if ring.shape != (2, gd.size, gs.size, gp.size) or top.shape != (gd.size, gs.size):
+            raise bad("plateau.ring", "shape does not match the grids")
+        bw = arr(pl, "bandwidth", "plateau", 1)
+        m = cls(span=float(d["gaussian"].get("span", DEFAULT_SPAN)) if isinstance(d["gaussian"], dict) else DEFAULT_SPAN,
+                bandwidth=tuple(bw))
+        m.gaussian = BlockingModel.from_dict(d["gaussian"], source=f"{source}: gaussian")
+        m.options = {k: float(opts[k]) for k in ("padding", "standoff", "approach_step")}
+        m.empty = DirectionalEmpty(dx, dy, ok, cmax)
+        m.distance_grid_, m.size_grid_, m.phi_grid_ = gd, gs, gp
+        m.ring_, m.top_ = np.clip(ring, 0, 1), np.clip(top, 0, 1)
+        m.n_samples_ = int(d["n_samples"])
+        m.provenance_ = dict(d["provenance"]) if isinstance(d["provenance"], dict) else {}
+        return m
+
+    @classmethod
+    def load(cls, path) -> "DirectionalModel":
+        path = Path(path)
+        try:
+            d = json.loads(path.read_text())
+        except FileNotFoundError:
+            raise ErsError(f"{path}: cannot read file: No such file") from None
+        except ValueError as e:
+            raise ErsError(f"{path}: not valid JSON: {' '.join(str(e).split())}") from None
+        return cls.from_dict(d, source=str(path))
