@@ -287,7 +287,7 @@ def trained(tmp_path_factory):
     root = tmp_path_factory.mktemp("blocking")
     data = root / "data"
     make_dataset(data, n=30)
-    summary = train(data, root / "model.json", span=0.8)
+    summary = train(data, root / "model.json", span=0.8, kind="eq4")
     return root, data, summary
 
 

@@ -20,11 +20,15 @@ directions, and estimates each direction's chance of surviving every obstacle::
   depends on p only for the top grasp, whose roll follows the base's bearing);
 * ``h_id``: the rest of the base-independent blocking of direction d (the wrist and forearm near
   the cup), learned: a kernel (Nadaraya–Watson) average over the dataset of the per-sample
-  estimates, a function of the obstacle's distance r and size s (the paper's two features) and of
-  the angle φ between direction d's azimuth and the obstacle's bearing from the cup;
+  estimates, a function of the obstacle's distance r and size s (the paper's two features; s read
+  as ``sqrt(size × height)``, :func:`obstacle_size`) and of the angle φ between direction d's
+  azimuth and the obstacle's bearing from the cup;
 * ``g_i(p) = A_i exp(−|p − o_i|² / 2σ_i²)``: the base-dependent blocking of the arm's body (the
   paper's Gaussian blocking function, centred on the obstacle, as a fraction of the directions that
   are left), A and σ by the paper's 2-D LOESS over (r, s) (:class:`BlockingModel`).
+
+(The "sizes" here are the dataset cubes' sides at training time, :func:`obstacle_size` at
+prediction time.)
 
 Independent causes multiply; with no obstacle the estimate is the exact empty map; it never exceeds
 it. The learned parts are fitted per sample: h from the cells where g is small, then A and σ by
@@ -66,6 +70,19 @@ R_FAR = 0.45
 SIGMA_SEARCH = np.geomspace(0.02, 1.0, 80)
 #: Default kernel bandwidths of the plateau tables: distance (m), size (m), angle (rad).
 DEFAULT_BANDWIDTH = (0.04, 0.04, 0.2)
+
+
+def obstacle_size(o) -> float:
+    """The size (m) the learned terms read for obstacle ``o``: sqrt(size_m × height).
+
+    The dataset holds cubes only, whose height equals their size, so the paper's "size" (the larger
+    horizontal edge, :attr:`Obstacle.size_m`) leaves an obstacle's height out. We read each obstacle
+    as the cube with the same side-on silhouette (width × height): a tall bottle counts as more than
+    its footprint, a flat tray as less. Measured on the validation scenes (docs/BLOCKING.md): mean ARE
+    0.059 with size_m, 0.051 with this; the cube of equal volume gave 0.052.
+    """
+    height = o.size[2] if o.shape == "box" else o.height
+    return float(np.sqrt(o.size_m * height))
 
 
 class DirectionalEmpty:
@@ -230,38 +247,41 @@ class DirectionalModel:
         return self
 
     # -- predicting ----------------------------------------------------------------------------------
-    def _interp(self, table: np.ndarray, r: np.ndarray, s: np.ndarray, phi: np.ndarray | None) -> np.ndarray:
-        """Multilinear lookup (clamped in r and s, periodic in φ)."""
+    def _cell(self, r: np.ndarray, s: np.ndarray):
+        """Lower table indices and weights in distance and size (clamped to the grids' edges)."""
         gd, gs = self.distance_grid_, self.size_grid_
         fd = np.interp(r, gd, np.arange(gd.size, dtype=float))
         fs = np.interp(s, gs, np.arange(gs.size, dtype=float))
         i = np.minimum(fd.astype(int), gd.size - 2)
         j = np.minimum(fs.astype(int), gs.size - 2)
-        t, u = fd - i, fs - j
-        if phi is None:
-            return ((1 - t) * ((1 - u) * table[i, j] + u * table[i, j + 1])
-                    + t * ((1 - u) * table[i + 1, j] + u * table[i + 1, j + 1]))
-        npg = self.phi_grid_.size
-        fp = np.mod(phi - self.phi_grid_[0], 2 * np.pi) / (2 * np.pi / npg)
-        k = np.floor(fp).astype(int) % npg
-        v = fp - np.floor(fp)
-        k1 = (k + 1) % npg
-        out = 0.0
-        for di, wi in ((0, 1 - t), (1, t)):
-            for dj, wj in ((0, 1 - u), (1, u)):
-                out = out + wi * wj * ((1 - v) * table[i + di, j + dj, k] + v * table[i + di, j + dj, k1])
-        return out
+        return i, j, fd - i, fs - j
 
     def plateau(self, distance: np.ndarray, size: np.ndarray, bearing: np.ndarray) -> np.ndarray:
-        """h (n_obstacles, 17): the learned base-independent blocking of each direction."""
+        """h (n_obstacles, 17): the learned base-independent blocking of each direction.
+
+        Multilinear lookup of the tables: clamped in distance and size, periodic in the angle.
+        """
         r, s, b = (np.asarray(a, dtype=float).reshape(-1) for a in (distance, size, bearing))
         out = np.zeros((r.size, N_DIRECTIONS))
         if r.size == 0:
             return out
-        for ring, ds in ((0, range(0, 8)), (1, range(8, 16))):
-            for d in ds:
-                out[:, d] = self._interp(self.ring_[ring], r, s, _wrap(AZIMUTH[d] - b))
-        out[:, TOP] = self._interp(self.top_, r, s, None)
+        i, j, t, u = (a[:, None] for a in self._cell(r, s))  # (k, 1)
+        npg = self.phi_grid_.size
+        fp = np.mod(AZIMUTH[None, :TOP] - b[:, None] - self.phi_grid_[0], 2 * np.pi) / (2 * np.pi / npg)  # (k, 16)
+        k0 = np.floor(fp).astype(int)
+        v = fp - k0
+        k0 %= npg
+        k1 = (k0 + 1) % npg
+        ring = (np.arange(TOP) >= 8).astype(int)[None, :]
+        T = self.ring_
+        acc = 0.0
+        for di, wi in ((0, 1 - t), (1, t)):
+            for dj, wj in ((0, 1 - u), (1, u)):
+                acc = acc + wi * wj * ((1 - v) * T[ring, i + di, j + dj, k0] + v * T[ring, i + di, j + dj, k1])
+        out[:, :TOP] = acc
+        i, j, t, u = self._cell(r, s)
+        Q = self.top_
+        out[:, TOP] = ((1 - t) * ((1 - u) * Q[i, j] + u * Q[i, j + 1]) + t * ((1 - u) * Q[i + 1, j] + u * Q[i + 1, j + 1]))
         return out
 
     def ers_at(self, scene, p_xy: np.ndarray) -> np.ndarray:
@@ -276,7 +296,7 @@ class DirectionalModel:
         pos = np.array([o.position for o in obs], dtype=float)
         orel = pos - c
         dist = np.hypot(orel[:, 0], orel[:, 1])
-        size = np.array([o.size_m for o in obs], dtype=float)
+        size = np.array([obstacle_size(o) for o in obs], dtype=float)
         H = hand_blocked(scene, self.options["padding"], self.options["standoff"], self.options["approach_step"])
         h = self.plateau(dist, size, np.arctan2(orel[:, 1], orel[:, 0]))
         keep = (1.0 - H[:, :TOP]) * (1.0 - h[:, :TOP])  # (k, 16)
@@ -301,7 +321,7 @@ class DirectionalModel:
                       "ok": self.empty.ok.astype(int).tolist(), "cdgt_max_empty": self.empty.cdgt_max_empty},
             "plateau": {"distance_grid": self.distance_grid_.tolist(), "size_grid": self.size_grid_.tolist(),
                         "phi_grid": self.phi_grid_.tolist(), "bandwidth": list(self.bandwidth),
-                        "ring": np.round(self.ring_, 6).tolist(), "top": np.round(self.top_, 6).tolist()},
+                        "ring": self.ring_.tolist(), "top": self.top_.tolist()},
             "gaussian": self.gaussian.to_dict(provenance={}),
             "provenance": _jsonable(dict(prov or {})),
         }

@@ -1,0 +1,276 @@
+"""The per-direction estimate: the hand's sweep (blocking/hand.py) and the model (blocking/directional.py).
+
+Synthetic datasets with known per-direction blocking rules check that the model learns them; the
+hand's sweep is checked against coal on the real arm. No exact engine runs here.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from ease_of_reach.blocking.dataset import TABLE_HEIGHT, TARGET, DatasetConfig, write_manifest, write_sample
+from ease_of_reach.blocking.directional import (
+    AZIMUTH,
+    DirectionalModel,
+    obstacle_size,
+    sample_terms,
+)
+from ease_of_reach.blocking.hand import TOP, TOP_BINS, hand_blocked, hand_sweeps, top_bin
+from ease_of_reach.errors import ErsError
+from ease_of_reach.exact import ExactOptions
+from ease_of_reach.scene import scene_from_dict
+
+OPTIONS = {"padding": 0.01, "standoff": 0.10, "approach_step": 0.01}
+
+
+def cup_scene(obstacles=(), cells=10, spacing=0.16):
+    return scene_from_dict({"table": {"height": TABLE_HEIGHT}, "target": TARGET, "obstacles": list(obstacles),
+                            "grid": {"cells": cells, "spacing": spacing}})
+
+
+def cube(distance, bearing, size, height=None):
+    return {"shape": "box", "position": [distance * np.cos(bearing), distance * np.sin(bearing)],
+            "size": [size, size, size if height is None else height], "yaw": bearing}
+
+
+# ---------------------------------------------------------------------------------------------
+# The hand's sweep
+# ---------------------------------------------------------------------------------------------
+
+def test_hand_sweep_blocks_the_directions_from_the_obstacles_side():
+    # A cube 0.2 m on the +x side of the cup: the hands coming from azimuth 0 meet it, not those from -x.
+    H = hand_blocked(cup_scene([cube(0.2, 0.0, 0.12)]))
+    assert H.shape == (1, TOP + TOP_BINS)
+    assert H[0, 0] and not H[0, 8]  # horizontal from +x; the hand from 45° above passes over it
+    assert not H[0, 4] and not H[0, 12]  # from -x
+    tall = hand_blocked(cup_scene([cube(0.2, 0.0, 0.12, height=0.3)]))[0]
+    assert tall[0] and tall[8] and not tall[4] and not tall[12]
+    # far away: nothing; none at all: an empty array
+    assert not hand_blocked(cup_scene([cube(0.7, 0.0, 0.12)])).any()
+    assert hand_blocked(cup_scene()).shape == (0, TOP + TOP_BINS)
+
+
+def test_hand_sweep_sees_height_and_yaw():
+    # A flat tray (1 cm high) beside the cup is under the horizontal hand, whose fingers are at the
+    # cup's mid-height (6 cm): not blocked; the same footprint 20 cm high is.
+    low = hand_blocked(cup_scene([cube(0.17, 0.0, 0.12, height=0.01)]))[0]
+    high = hand_blocked(cup_scene([cube(0.17, 0.0, 0.12, height=0.20)]))[0]
+    assert high[0] and not low[0]
+    # a thin wall beside the cup along x blocks the hands from +x
+    wall = {"shape": "box", "position": [0.16, 0.0], "size": [0.2, 0.02, 0.2], "yaw": 0.0}
+    assert hand_blocked(cup_scene([wall]))[0, 0]
+
+
+def test_hand_sweep_agrees_with_coal_on_the_real_arm():
+    """Every direction the sweep marks as blocked has its hand colliding in coal along the approach."""
+    from ease_of_reach.arm.collision import CollisionChecker, env_objects
+    from ease_of_reach.exact import CellEvaluator, shared_arm
+
+    scene = cup_scene([cube(0.22, 0.3, 0.14)])
+    base_scene = cup_scene()
+    ev = CellEvaluator(base_scene, ExactOptions(), arm=shared_arm())
+    objs = [o for o in env_objects(scene, OPTIONS["padding"]) if o.kind == "obstacle"]
+    cc = CollisionChecker(shared_arm(), objs, self_collision=False)
+    H = hand_blocked(scene)[0]
+    p_base = ev.base_world(-0.4, 0.0)
+    sol_q, sol_ok = ev.solve_cell(p_base)
+    cc.set_base(p_base)
+    checked = 0
+    for k in range(TOP):
+        for b in np.nonzero(sol_ok[k, 0])[0]:
+            configs = ev.approach_configs(sol_q, sol_ok, k, b)
+            if configs is None:
+                continue
+            hand_hits = any(any(("link_6" in a or "finger" in a) for a, _ in cc.colliding_pairs(q)) for q in configs)
+            assert hand_hits == bool(H[k]), (k, b)
+            checked += 1
+            break
+    assert checked >= 4 and H[:TOP].any()
+    ev.close()
+
+
+def test_top_bins():
+    assert top_bin(np.array([0.0, 2 * np.pi - 1e-9, np.pi, -np.pi / 2])).tolist() == [0, 0, TOP_BINS // 2,
+                                                                                       3 * TOP_BINS // 4]
+    pts, d = hand_sweeps()
+    assert set(np.unique(d)) == set(range(TOP + TOP_BINS))
+
+
+def test_obstacle_size_of_a_cube_is_its_side():
+    s = cup_scene([cube(0.4, 1.0, 0.2), cube(0.4, -1.0, 0.2, height=0.05)])
+    assert obstacle_size(s.obstacles[0]) == pytest.approx(0.2)
+    assert obstacle_size(s.obstacles[1]) == pytest.approx(0.1)  # sqrt(0.2 * 0.05)
+
+
+# ---------------------------------------------------------------------------------------------
+# Learning from synthetic datasets with known rules
+# ---------------------------------------------------------------------------------------------
+
+CELLS, SPACING = 10, 0.16
+
+
+def empty_status(cells=CELLS, spacing=SPACING):
+    """A ring of feasible cells, every direction (0 = ok, 1 = unreachable)."""
+    x = (np.arange(cells) - (cells - 1) / 2) * spacing
+    X, Y = np.meshgrid(x, x)
+    r = np.hypot(X, Y)
+    ok = (r > 0.15) & (r < 0.75)
+    st = np.where(ok[..., None], 0, 1).astype(np.int8) * np.ones(17, dtype=np.int8)
+    return x, st
+
+
+def synthetic_sample(index, d, s, bearing, rule):
+    x, est = empty_status()
+    X, Y = np.meshgrid(x, x)
+    pos = np.array([d * np.cos(bearing), d * np.sin(bearing)])
+    scene = cup_scene([cube(d, bearing, s)])
+    H = hand_blocked(scene, **OPTIONS)[0]
+    st = est.copy()
+    for k in range(17):
+        hand = H[TOP + top_bin(np.arctan2(Y, X))] if k == TOP else np.full(X.shape, H[k])
+        blocked = hand | rule(k, X, Y, pos, d, s, bearing)
+        st[..., k] = np.where((est[..., k] == 0) & blocked, 2, est[..., k])
+    cdgt = (st == 0).sum(axis=2).astype(np.int16)
+    ecdgt = (est == 0).sum(axis=2).astype(np.int16)
+    cmax = int(ecdgt.max())
+    return {"index": index, "distance": d, "size": s, "bearing": bearing, "position": pos, "x": x, "y": x.copy(),
+            "cdgt": cdgt, "empty_cdgt": ecdgt, "cdgt_max_empty": cmax, "blocking": (ecdgt - cdgt) / cmax,
+            "seconds": 0.0, "status": st, "empty_status": est}
+
+
+def body_rule(k, X, Y, pos, d, s, bearing):
+    """The arm's body: every direction blocked within 0.6·s + 0.05 m of the obstacle."""
+    return np.hypot(X - pos[0], Y - pos[1]) < 0.6 * s + 0.05
+
+
+def plateau_rule(k, X, Y, pos, d, s, bearing):
+    """Near obstacles (d < 0.4 m) also block, at every base, the horizontal directions within π/5 of their bearing."""
+    phi = np.angle(np.exp(1j * (AZIMUTH[k] - bearing)))
+    return np.full(X.shape, k < 8 and d < 0.4 and abs(phi) < np.pi / 5) | body_rule(k, X, Y, pos, d, s, bearing)
+
+
+def synthetic(n, rule, seed=0):
+    """n samples; a cube that would overlap the cup is redrawn (as the real dataset does)."""
+    from ease_of_reach.errors import SceneError
+
+    rng = np.random.default_rng(seed)
+    out = []
+    while len(out) < n:
+        d, s, b = rng.uniform(0.2, 0.75), rng.uniform(0.1, 0.5), rng.uniform(-np.pi, np.pi)
+        try:
+            out.append(synthetic_sample(len(out), d, s, b, rule))
+        except SceneError:
+            continue
+    return out
+
+
+@pytest.fixture(scope="module")
+def plateau_model():
+    return DirectionalModel(span=0.5).fit(synthetic(150, plateau_rule), OPTIONS)
+
+
+def test_sample_terms_separate_the_plateau_from_the_body():
+    s = synthetic_sample(0, 0.3, 0.2, 0.0, plateau_rule)
+    t = sample_terms(s, OPTIONS)
+    H = t["hand"]
+    for k in range(8):
+        phi = abs(np.angle(np.exp(1j * AZIMUTH[k])))
+        if not H[k] and np.isfinite(t["h"][k]):
+            assert t["h"][k] == pytest.approx(1.0 if phi < np.pi / 5 else 0.0, abs=0.05), k
+    assert 0.5 < t["A"] <= 1.0
+    far = synthetic_sample(1, 0.7, 0.2, 0.0, plateau_rule)
+    assert np.nanmax(sample_terms(far, OPTIONS)["h"]) < 0.05  # no plateau beyond 0.4 m
+
+
+def test_model_learns_the_plateau(plateau_model):
+    h = plateau_model.plateau(np.array([0.3, 0.3, 0.65]), np.array([0.3, 0.3, 0.3]), np.array([0.2, 0.2, 0.2]))
+    # direction 0 (azimuth 0) at φ = -0.2 rad from a near obstacle: blocked; direction 4 (φ ≈ 2.9): not
+    assert h[0, 0] > 0.7 and h[1, 4] < 0.1
+    assert h[2, :8].max() < 0.2  # far obstacle: no plateau
+
+
+def test_model_predicts_held_out_synthetic_maps(plateau_model):
+    from ease_of_reach.metrics import are
+
+    errs = []
+    for s in synthetic(20, plateau_rule, seed=99):
+        scene = cup_scene([cube(s["distance"], s["bearing"], s["size"])])
+        X, Y = np.meshgrid(s["x"], s["y"])
+        est = plateau_model.ers_at(scene, np.column_stack([X.ravel(), Y.ravel()])).reshape(X.shape)
+        errs.append(are(est, s["cdgt"] / s["cdgt_max_empty"]))
+    assert np.mean(errs) < 0.06, np.mean(errs)
+
+
+def test_no_obstacle_is_the_empty_map_and_obstacles_only_remove(plateau_model):
+    x, est = empty_status()
+    X, Y = np.meshgrid(x, x)
+    P = np.column_stack([X.ravel(), Y.ravel()])
+    empty = plateau_model.ers_at(cup_scene(), P)
+    assert np.allclose(empty, ((est == 0).sum(axis=2) / 17).ravel())
+    one = plateau_model.ers_at(cup_scene([cube(0.35, 0.5, 0.2)]), P)
+    two = plateau_model.ers_at(cup_scene([cube(0.35, 0.5, 0.2), cube(0.5, -2.0, 0.2)]), P)
+    assert np.all(one <= empty + 1e-12) and np.all(two <= one + 1e-12) and two.sum() < one.sum() < empty.sum()
+
+
+def test_obstacles_blocking_the_same_direction_count_once(plateau_model):
+    """Composition per direction: a direction two obstacles both block is lost once, not twice."""
+    m = DirectionalModel.from_dict(plateau_model.to_dict())
+    m.ring_ = np.zeros_like(m.ring_)
+    m.top_ = np.zeros_like(m.top_)
+    g = m.gaussian
+    g.A_table_ = np.zeros_like(g.A_table_)  # only the hand's sweep is left
+    a, b = cube(0.18, -0.45, 0.1), cube(0.18, 0.45, 0.1)  # both on the +x side
+    Ha, Hb = hand_blocked(cup_scene([a]))[0, :TOP], hand_blocked(cup_scene([b]))[0, :TOP]
+    assert (Ha & Hb).any()
+    p = np.array([[-0.4, 0.0]])  # a base where every direction is feasible in the empty ring
+    both = m.ers_at(cup_scene([a, b]), p)[0]
+    lost = (Ha | Hb).sum()
+    top_lost = hand_blocked(cup_scene([a, b]))[0, TOP + top_bin(np.pi)]
+    assert both * 17 == pytest.approx(17 - lost - top_lost)
+
+
+def test_round_trip_and_bad_files(plateau_model, tmp_path):
+    path = plateau_model.save(tmp_path / "m.json", provenance={"note": "test"})
+    m = DirectionalModel.load(path)
+    scene = cup_scene([cube(0.3, 1.0, 0.2), cube(0.5, -1.0, 0.3)])
+    P = np.array([[-0.3, 0.2], [0.1, -0.5], [0.6, 0.6]])
+    assert np.array_equal(m.ers_at(scene, P), plateau_model.ers_at(scene, P))
+    assert m.provenance_ == {"note": "test"}
+    d = json.loads(path.read_text())
+    for field, mutate in (("format", lambda d: d.update(format="nope")),
+                          ("version", lambda d: d.update(version=99)),
+                          ("empty.ok", lambda d: d["empty"].update(ok=[[[1]]])),
+                          ("plateau.ring", lambda d: d["plateau"].update(ring=[[[[0.0]]]])),
+                          ("options", lambda d: d["options"].pop("padding")),
+                          ("plateau", lambda d: d.pop("plateau"))):
+        bad = json.loads(json.dumps(d))
+        mutate(bad)
+        p = tmp_path / f"bad-{field}.json"
+        p.write_text(json.dumps(bad))
+        with pytest.raises(ErsError) as e:
+            DirectionalModel.load(p)
+        assert str(e.value).startswith(f"{p}: {field}: ") and "\n" not in str(e.value), str(e.value)
+
+
+def test_train_directional_needs_per_direction_statuses(tmp_path):
+    from ease_of_reach.blocking.commands import train
+    from ease_of_reach.estimate import load_model
+
+    config = DatasetConfig(samples=40, seed=0, cells=CELLS, spacing=SPACING)
+    for s in synthetic(40, plateau_rule, seed=5):
+        write_sample(tmp_path / "ds", s)
+    write_manifest(tmp_path / "ds", config, set(range(40)))
+    r = train(tmp_path / "ds", tmp_path / "m.json", span=0.8)
+    assert r["kind"] == "directional"
+    m = load_model(tmp_path / "m.json")
+    assert isinstance(m, DirectionalModel) and m.n_samples_ == 40
+    # a version-1 sample (no statuses) is refused with the reason, for the directional kind only
+    s = synthetic(1, plateau_rule, seed=6)[0]
+    del s["status"], s["empty_status"]
+    write_sample(tmp_path / "ds", s)
+    with pytest.raises(ErsError, match="per-direction statuses"):
+        train(tmp_path / "ds", tmp_path / "m2.json", span=0.8)
+    assert train(tmp_path / "ds", tmp_path / "m3.json", span=0.8, kind="eq4")["kind"] == "eq4"
