@@ -55,7 +55,12 @@ def hand_points_ee() -> np.ndarray:
 
 
 def _lattice(points: np.ndarray) -> np.ndarray:
-    return np.unique(np.round(points / LATTICE).astype(np.int32), axis=0).astype(float) * LATTICE
+    """The points rounded to the lattice, each lattice point once."""
+    q = np.round(points / LATTICE).astype(np.int64) + (1 << 20)  # non-negative, < 2^21 for |p| < 10 km
+    key = np.unique((q[:, 0] << 42) | (q[:, 1] << 21) | q[:, 2])
+    mask = (1 << 21) - 1
+    q = np.column_stack([key >> 42, (key >> 21) & mask, key & mask]) - (1 << 20)
+    return q.astype(float) * LATTICE
 
 
 @functools.lru_cache(maxsize=4)
