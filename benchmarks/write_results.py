@@ -1,7 +1,10 @@
-"""Write docs/RESULTS.md from an `ers evaluate` run of the Table 1 scenes.
+"""Write docs/RESULTS.md from `ers evaluate` runs of the Table 1 scenes: the shipped model and Eq. 4.
 
     .venv/bin/ers evaluate benchmarks/scenes/*.yaml --out runs/eval
-    .venv/bin/python benchmarks/write_results.py runs/eval
+    mkdir -p runs/eval-eq4 && for d in runs/eval/scene*; do mkdir -p runs/eval-eq4/$(basename $d); \
+        cp $d/exact.json runs/eval-eq4/$(basename $d)/; done     # the same exact maps, reused
+    .venv/bin/ers evaluate benchmarks/scenes/*.yaml --out runs/eval-eq4 --model eq4
+    .venv/bin/python benchmarks/write_results.py runs/eval runs/eval-eq4
 """
 
 from __future__ import annotations
@@ -19,8 +22,12 @@ def main() -> int:
     from ease_of_reach.evaluate import PAPER_ARE, summary_markdown
 
     run = Path(sys.argv[1] if len(sys.argv) > 1 else "runs/eval")
+    run_eq4 = Path(sys.argv[2] if len(sys.argv) > 2 else "runs/eval-eq4")
     summary = json.loads((run / "summary.json").read_text())
     rows = summary["scenes"]
+    eq4 = json.loads((run_eq4 / "summary.json").read_text())
+    rows4 = eq4["scenes"]
+    q4 = [r["placement_quality"] for r in rows4 if r.get("placement_quality") is not None]
     model = load_model()
     prov = getattr(model, "provenance_", {}) or {}
     mean_are = summary["mean_are"]

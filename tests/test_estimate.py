@@ -41,6 +41,18 @@ def model():
     return load_model()
 
 
+@pytest.fixture(scope="module")
+def eq4_model():
+    return both_models()[1]
+
+
+def both_models():
+    """The shipped models: the default (per-direction) and the paper's Eq. 4."""
+    from ease_of_reach.estimate import EQ4_MODEL_FILE, data_path
+
+    return load_model(), load_model(data_path(EQ4_MODEL_FILE))
+
+
 def with_obstacles(obstacles, **overrides):
     """The default scene with ``obstacles`` (and other top-level fields replaced)."""
     d = load_default_scene().to_dict()
@@ -119,9 +131,10 @@ def test_map_layout_is_iy_ix_at_cell_centres(default_scene):
     assert m.seconds >= 0
 
 
-def test_matches_eq4_computed_independently(default_scene, empty_map, model):
+def test_matches_eq4_computed_independently(default_scene, empty_map, eq4_model):
     """max(0, E(p) − Σ A·exp(−|p − o|² / 2σ²)) with A, σ from the model's tables at (dist(o, c), size(o))."""
-    m = estimate(default_scene)
+    model = eq4_model
+    m = estimate(default_scene, model)
     X, Y = np.meshgrid(m.x, m.y)
     c = np.asarray(default_scene.target.position)
     total = np.zeros_like(X)
@@ -143,22 +156,24 @@ def test_matches_eq4_computed_independently(default_scene, empty_map, model):
 @given(obstacle_sets)
 def test_never_above_empty_and_never_negative(obstacles):
     scene = with_obstacles(obstacles)
-    m = estimate(scene)
-    e = estimate(scene.empty())
-    assert m.ers.shape == e.ers.shape
-    assert np.isfinite(m.ers).all()
-    assert (m.ers >= 0.0).all()
-    assert (m.ers <= e.ers + 1e-12).all()
+    for model in both_models():
+        m = estimate(scene, model)
+        e = estimate(scene.empty(), model)
+        assert m.ers.shape == e.ers.shape
+        assert np.isfinite(m.ers).all()
+        assert (m.ers >= 0.0).all()
+        assert (m.ers <= e.ers + 1e-12).all()
 
 
 @SETTINGS
 @given(obstacle_sets)
 def test_adding_an_obstacle_never_raises_the_estimate(obstacles):
-    prev = estimate(with_obstacles([])).ers
-    for k in range(1, len(obstacles) + 1):
-        cur = estimate(with_obstacles(obstacles[:k])).ers
-        assert (cur <= prev + 1e-12).all(), f"obstacle {k - 1} raised ERS_est by {float((cur - prev).max())}"
-        prev = cur
+    for model in both_models():
+        prev = estimate(with_obstacles([]), model).ers
+        for k in range(1, len(obstacles) + 1):
+            cur = estimate(with_obstacles(obstacles[:k]), model).ers
+            assert (cur <= prev + 1e-12).all(), f"obstacle {k - 1} raised ERS_est by {float((cur - prev).max())}"
+            prev = cur
 
 
 @SETTINGS
@@ -166,8 +181,9 @@ def test_adding_an_obstacle_never_raises_the_estimate(obstacles):
 def test_obstacle_order_does_not_matter(obstacles, rnd):
     shuffled = list(obstacles)
     rnd.shuffle(shuffled)
-    np.testing.assert_allclose(estimate(with_obstacles(shuffled)).ers, estimate(with_obstacles(obstacles)).ers,
-                               atol=1e-12)
+    for model in both_models():
+        np.testing.assert_allclose(estimate(with_obstacles(shuffled), model).ers,
+                                   estimate(with_obstacles(obstacles), model).ers, atol=1e-12)
 
 
 @settings(max_examples=15, deadline=None, derandomize=True)
@@ -180,10 +196,11 @@ def test_translation_invariant(obstacles, tx, ty):
     d["target"]["position"] = [tx, ty]
     d["obstacles"] = moved_obs
     moved = scene_from_dict(d)
-    a, b = estimate(base), estimate(moved)
-    np.testing.assert_allclose(b.x, a.x + tx, atol=1e-12)
-    np.testing.assert_allclose(b.y, a.y + ty, atol=1e-12)
-    np.testing.assert_allclose(b.ers, a.ers, atol=1e-9)
+    for model in both_models():
+        a, b = estimate(base, model), estimate(moved, model)
+        np.testing.assert_allclose(b.x, a.x + tx, atol=1e-12)
+        np.testing.assert_allclose(b.y, a.y + ty, atol=1e-12)
+        np.testing.assert_allclose(b.ers, a.ers, atol=1e-9)
 
 
 @pytest.mark.parametrize("pos", [[3.0, 0.0], [-3.0, 0.0], [0.0, 3.0], [2.2, -2.2]])
@@ -191,29 +208,40 @@ def test_translation_invariant(obstacles, tx, ty):
 def test_far_obstacle_changes_almost_nothing(default_scene, pos, size):
     near = [o.model_dump() for o in default_scene.obstacles]
     far = {"shape": "box", "position": pos, "size": [size, size, 0.2], "yaw": 0.0}
-    a = estimate(with_obstacles(near)).ers
-    b = estimate(with_obstacles([*near, far])).ers
-    assert (b <= a + 1e-12).all()
-    assert np.abs(b - a).max() < 1e-6
-    e = estimate(default_scene.empty()).ers
-    assert np.abs(estimate(with_obstacles([far])).ers - e).max() < 1e-6
+    for model in both_models():
+        a = estimate(with_obstacles(near), model).ers
+        b = estimate(with_obstacles([*near, far]), model).ers
+        assert (b <= a + 1e-12).all()
+        assert np.abs(b - a).max() < 1e-6
+        e = estimate(default_scene.empty(), model).ers
+        assert np.abs(estimate(with_obstacles([far]), model).ers - e).max() < 1e-6
 
 
 def test_blocking_everything_gives_zero_not_negative():
-    """Many big obstacles around the cup: the sum of blocking functions exceeds ERS(∅); max(0, ·) clips."""
+    """Many big obstacles around the cup: Eq. 4's sum of blocking functions exceeds ERS(∅) and max(0, ·)
+    clips; the per-direction model loses every direction to the hands' sweeps."""
     obstacles = [{"shape": "cylinder", "position": [0.3 * math.cos(a), 0.3 * math.sin(a)], "radius": 0.09,
                   "height": 0.3} for a in np.linspace(0, 2 * math.pi, 8, endpoint=False)]
-    m = estimate(with_obstacles(obstacles))
-    assert (m.ers >= 0).all()
-    e = estimate(with_obstacles([])).ers
-    assert m.ers.sum() < 0.5 * e.sum()
-    assert (m.ers == 0).sum() > (e == 0).sum()  # the clip at 0 is hit on cells that were reachable
+    for model in both_models():
+        m = estimate(with_obstacles(obstacles), model)
+        assert (m.ers >= 0).all()
+        e = estimate(with_obstacles([]), model).ers
+        assert m.ers.sum() < 0.5 * e.sum()
+        assert (m.ers == 0).sum() > (e == 0).sum()  # zero on cells that were reachable
 
 
-def test_explicit_model_and_empty_arguments(default_scene, model, empty_map):
+def test_explicit_model_and_empty_arguments(default_scene, model, eq4_model, empty_map):
+    from ease_of_reach.blocking.directional import DirectionalModel
+    from ease_of_reach.blocking.model import BlockingModel
+
+    assert isinstance(model, DirectionalModel) and isinstance(eq4_model, BlockingModel)
     a = estimate(default_scene)
     b = estimate(default_scene, model=model, empty=empty_map)
     np.testing.assert_array_equal(a.ers, b.ers)
+    c = estimate(default_scene, model=eq4_model, empty=empty_map)
+    assert not np.allclose(a.ers, c.ers)  # two different estimators
+    # the per-direction model carries its own empty map, the same exact map as the shipped one
+    np.testing.assert_allclose(model.empty.ers(), empty_map.ers, atol=1e-12)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -315,10 +343,13 @@ def test_cli_estimate_grid_override(tmp_path):
 
 
 def test_cli_estimate_with_explicit_good_model(tmp_path):
-    from ease_of_reach.estimate import MODEL_FILE, data_path
+    from ease_of_reach.estimate import EQ4_MODEL_FILE, MODEL_FILE, data_path
 
-    out = tmp_path / "m"
-    assert main(["estimate", "default", "--out", str(out), "--model", str(data_path(MODEL_FILE))]) == 0
+    for name in (MODEL_FILE, EQ4_MODEL_FILE):
+        out = tmp_path / name
+        assert main(["estimate", "default", "--out", str(out), "--model", str(data_path(name))]) == 0
+        kind = json.loads((out / "map.json").read_text())["model"]["kind"]
+        assert kind == ("directional" if name == MODEL_FILE else "eq4")
 
 
 BAD_MODELS = {

@@ -130,7 +130,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("scene", metavar="SCENE", help="scene file, or 'default'")
     e.add_argument("--out", required=True, metavar="DIR", type=Path, help="output folder (created if missing)")
     e.add_argument("--model", type=Path, default=None, metavar="MODEL.json",
-                   help="blocking model (default: the one shipped with the package)")
+                   help="blocking model file, or 'eq4' for the paper's Eq. 4 (default: the shipped per-direction model)")
     e.add_argument("--cells", type=positive_int, default=None, metavar="N", help="override grid.cells")
     e.add_argument("--spacing", type=_positive_float, default=None, metavar="M", help="override grid.spacing (m)")
     e.set_defaults(func=_cmd_estimate)
@@ -141,7 +141,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "DIR/placement.png. Exit code 1 when no pose can reach the cup.")
     pl.add_argument("scene", metavar="SCENE", help="scene file, or 'default'")
     pl.add_argument("--out", required=True, metavar="DIR", type=Path, help="output folder (created if missing)")
-    pl.add_argument("--model", type=Path, default=None, metavar="MODEL.json", help="blocking model (default: shipped)")
+    pl.add_argument("--model", type=Path, default=None, metavar="MODEL.json", help="blocking model file, or 'eq4' for the paper's Eq. 4 (default: the shipped per-direction model)")
     pl.add_argument("--verify", action="store_true", help="run the exact engine at the chosen arm base")
     pl.add_argument("--rerank", action="store_true",
                     help="check the best pose and the runners-up with the exact engine (~1 s each) and choose "
@@ -180,7 +180,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "counts, Figures 6 and 7, placement quality; DIR/summary.json and DIR/summary.md.")
     ev.add_argument("scenes", metavar="SCENE", nargs="+", help="scene files")
     ev.add_argument("--out", required=True, metavar="DIR", type=Path, help="output folder (created if missing)")
-    ev.add_argument("--model", type=Path, default=None, metavar="MODEL.json", help="blocking model (default: shipped)")
+    ev.add_argument("--model", type=Path, default=None, metavar="MODEL.json", help="blocking model file, or 'eq4' for the paper's Eq. 4 (default: the shipped per-direction model)")
     ev.add_argument("--workers", type=positive_int, default=None, metavar="N", help="worker processes")
     ev.add_argument("--seed", type=nonnegative_int, default=0, metavar="S", help="planner seed (default: 0)")
     ev.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
@@ -412,8 +412,12 @@ def _cmd_dataset(args: argparse.Namespace) -> int:
 
 
 def _model_arg(path):
-    from .estimate import load_model
+    """The model of ``--model``: a file, or ``directional`` / ``eq4`` for a shipped one (None: the default)."""
+    from .estimate import EQ4_MODEL_FILE, MODEL_FILE, data_path, load_model
 
+    shipped = {"directional": MODEL_FILE, "eq4": EQ4_MODEL_FILE}
+    if path is not None and str(path) in shipped and not Path(path).exists():
+        path = data_path(shipped[str(path)])
     return load_model(path)
 
 

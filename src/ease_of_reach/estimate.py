@@ -1,16 +1,24 @@
-"""The real-time estimate of the paper's Eq. 4: ERS_est(p) = max(0, ERS(p, ∅) − Σ_i B(p, c, o_i)).
+"""The real-time estimate of the ERS map from the scene's obstacles, without the exact engine.
 
-``ERS(p, ∅)`` is the exact empty-scene map shipped with the package (or one given), read at any base
-position by bilinear interpolation in cup-relative coordinates (zero beyond the map, where the arm
-cannot reach); each obstacle's blocking function B is the learned Gaussian of
-:class:`~ease_of_reach.blocking.model.BlockingModel` (height A and width σ from the obstacle's distance
-to the cup and its size). An obstacle's *size* is the paper's single number: the larger horizontal
-edge of a box, the diameter of a cylinder (:attr:`Obstacle.size_m`).
+Two estimators, chosen by the model file (``load_model`` tells them apart by their ``format``):
+
+* **per-direction** (:class:`~ease_of_reach.blocking.directional.DirectionalModel`, the shipped
+  default, ``data/models/jaco.json``): counts, like the exact map, the approach directions each
+  obstacle leaves at each base: the hand's sweep near the cup (geometry), a learned per-direction
+  plateau and the paper's Gaussian, multiplied per direction (docs/BLOCKING.md). On the validation
+  scenes its mean ARE is about half the paper's estimator's.
+* **the paper's Eq. 4** (:class:`~ease_of_reach.blocking.model.BlockingModel`,
+  ``data/models/jaco-eq4.json``): ERS_est(p) = max(0, ERS(p, ∅) − Σ_i B(p, c, o_i)), ``ERS(p, ∅)``
+  the exact empty-scene map shipped with the package (or one given), read at any base position by
+  bilinear interpolation in cup-relative coordinates (zero beyond the map, where the arm cannot
+  reach), each obstacle's B the learned Gaussian (height A and width σ from the obstacle's distance to
+  the cup and its size: the larger horizontal edge of a box, the diameter of a cylinder,
+  :attr:`Obstacle.size_m`).
 
 Everything is vectorised NumPy: a 20 x 20 map with 8 obstacles takes a few hundred microseconds, a
-200 x 200 one about 15 ms (``benchmarks/bench_estimate.py``). Note that ``ease_of_reach.estimate`` is
-this module's :func:`estimate` function (the package exports it); import names from the module with
-``from ease_of_reach.estimate import ...``. Lengths are metres.
+200 x 200 one some tens of milliseconds (``benchmarks/bench_estimate.py``). Note that
+``ease_of_reach.estimate`` is this module's :func:`estimate` function (the package exports it);
+import names from the module with ``from ease_of_reach.estimate import ...``. Lengths are metres.
 """
 
 from __future__ import annotations
@@ -25,8 +33,9 @@ import numpy as np
 from .errors import ErsError
 from .grid import ErsMap
 
-#: The shipped model and empty-scene map (default arm, grid and settings).
+#: The shipped models (per-direction, the default; the paper's Eq. 4) and empty-scene map.
 MODEL_FILE = "jaco.json"
+EQ4_MODEL_FILE = "jaco-eq4.json"
 EMPTY_FILE = "jaco-empty-map.json"
 
 

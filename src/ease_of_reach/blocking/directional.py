@@ -68,8 +68,11 @@ AZIMUTH = np.r_[np.arange(8) * np.pi / 4, np.arange(8) * np.pi / 4, 0.0]
 R_FAR = 0.45
 #: σ values (m) the per-sample Gaussian fit searches (A is then a closed-form least-squares value).
 SIGMA_SEARCH = np.geomspace(0.02, 1.0, 80)
+#: Beyond the training distances the plateau fades linearly to 0 over this distance (m): it is the
+#: blocking near the cup, which an obstacle farther away cannot cause.
+PLATEAU_FADE = 0.10
 #: Default kernel bandwidths of the plateau tables: distance (m), size (m), angle (rad).
-DEFAULT_BANDWIDTH = (0.04, 0.04, 0.2)
+DEFAULT_BANDWIDTH = (0.025, 0.025, 0.12)
 
 
 def obstacle_size(o) -> float:
@@ -78,8 +81,8 @@ def obstacle_size(o) -> float:
     The dataset holds cubes only, whose height equals their size, so the paper's "size" (the larger
     horizontal edge, :attr:`Obstacle.size_m`) leaves an obstacle's height out. We read each obstacle
     as the cube with the same side-on silhouette (width × height): a tall bottle counts as more than
-    its footprint, a flat tray as less. Measured on the validation scenes (docs/BLOCKING.md): mean ARE
-    0.059 with size_m, 0.051 with this; the cube of equal volume gave 0.052.
+    its footprint, a flat tray as less. Measured on the 12 validation scenes (docs/BLOCKING.md): mean
+    ARE 0.061 with size_m, 0.051 with this; the cube of equal volume gave 0.052, (size + height)/2 0.052.
     """
     height = o.size[2] if o.shape == "box" else o.height
     return float(np.sqrt(o.size_m * height))
@@ -131,11 +134,12 @@ def _gaussian_fit(ers: np.ndarray, e_h: np.ndarray, r2: np.ndarray) -> tuple[flo
     return float(A[k]), float(SIGMA_SEARCH[k])
 
 
-def sample_terms(sample: dict, options: dict, rounds: int = 2) -> dict:
+def sample_terms(sample: dict, options: dict, rounds: int = 2, plateau: bool = True) -> dict:
     """One sample's learned terms given its hand sweeps: h (17,), their cell counts n (17,), A, σ.
 
     ``options``: padding, standoff, approach_step (m). h is NaN for a direction with no cell to
-    estimate it from (never feasible, or always in the hand's way).
+    estimate it from (never feasible, or always in the hand's way). ``plateau=False`` fixes h = 0 and
+    fits A and σ alone (an ablation, benchmarks/ablate_directional.py).
     """
     from ..scene import scene_from_dict
     from .dataset import TABLE_HEIGHT, TARGET
@@ -173,6 +177,8 @@ def sample_terms(sample: dict, options: dict, rounds: int = 2) -> dict:
         den = wgt.reshape(N_DIRECTIONS, -1).sum(axis=1)
         got = (G & avail).reshape(N_DIRECTIONS, -1).sum(axis=1) if k else (G & avail & far[None]).reshape(N_DIRECTIONS, -1).sum(axis=1)
         h = np.where(den > 0.5, np.clip(1.0 - got / np.where(den > 0.5, den, 1.0), 0.0, 1.0), np.nan)
+        if not plateau:
+            h = np.where(np.isnan(h), np.nan, 0.0)
         if k == rounds:
             break
         e_h = (avail * (1.0 - np.nan_to_num(h, nan=0.0))[:, None, None]).sum(axis=0) / cmax
@@ -259,7 +265,8 @@ class DirectionalModel:
     def plateau(self, distance: np.ndarray, size: np.ndarray, bearing: np.ndarray) -> np.ndarray:
         """h (n_obstacles, 17): the learned base-independent blocking of each direction.
 
-        Multilinear lookup of the tables: clamped in distance and size, periodic in the angle.
+        Multilinear lookup of the tables: clamped in size, periodic in the angle, clamped in distance
+        up to the training range and fading to 0 over :data:`PLATEAU_FADE` beyond it.
         """
         r, s, b = (np.asarray(a, dtype=float).reshape(-1) for a in (distance, size, bearing))
         out = np.zeros((r.size, N_DIRECTIONS))
@@ -282,7 +289,8 @@ class DirectionalModel:
         i, j, t, u = self._cell(r, s)
         Q = self.top_
         out[:, TOP] = ((1 - t) * ((1 - u) * Q[i, j] + u * Q[i, j + 1]) + t * ((1 - u) * Q[i + 1, j] + u * Q[i + 1, j + 1]))
-        return out
+        fade = np.clip((self.distance_grid_[-1] + PLATEAU_FADE - r) / PLATEAU_FADE, 0.0, 1.0)
+        return out * fade[:, None]
 
     def ers_at(self, scene, p_xy: np.ndarray) -> np.ndarray:
         """ERS_est at world base positions ``p_xy`` (n, 2), m."""
