@@ -422,11 +422,18 @@ def _execute(todo: list[int], cfg: dict, workers: int, scheduler: str | None, ca
 
         pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
                                    initializer=die_with_parent)
+        def submit(i):
+            # a worker found dead while submitting is the same error as one found dead on a result
+            try:
+                return pool.submit(compute_sample, cfg, i, cache_dir)
+            except BrokenProcessPool as e:
+                raise ErsError(_WORKER_DIED.format(f"{e} Killed, or out of memory?")) from None
+
         try:
             pending = set()
             it = iter(todo)
             for i in it:  # keep a bounded number of samples in flight: at most what a kill loses
-                pending.add(pool.submit(compute_sample, cfg, i, cache_dir))
+                pending.add(submit(i))
                 if len(pending) >= 2 * workers:
                     break
             while pending:
@@ -439,7 +446,7 @@ def _execute(todo: list[int], cfg: dict, workers: int, scheduler: str | None, ca
                     yield sample
                     nxt = next(it, None)
                     if nxt is not None:
-                        pending.add(pool.submit(compute_sample, cfg, nxt, cache_dir))
+                        pending.add(submit(nxt))
         except BaseException:
             # Ctrl-C, a dead worker, or the caller stopped reading (an unwritable sample): drop the
             # queued samples and stop the running ones instead of waiting for them.
