@@ -3,10 +3,13 @@
     .venv/bin/python benchmarks/bench_estimate.py [--scene benchmarks/scenes/scene7.yaml] [--repeat R]
                                                   [--place-repeat P] [--out FILE.json]
 
-Measures, after one warm-up call each (loading the model and the empty map, NumPy's first calls):
-  1. ``estimate()`` of an 8-obstacle scene on its 20 x 20 grid (the paper's case, "0.82 s");
+Measures, after one warm-up call each (loading the model and the empty map, NumPy's first calls),
+with the shipped per-direction model:
+  1. ``estimate()`` of an 8-obstacle scene on its 20 x 20 grid (the paper's case, "0.82 s"), and its
+     very first call in the process (which builds the hand's sweeps from the URDF);
   2. ``estimate()`` of the same scene on a 200 x 200 grid (cells 200, spacing 0.01 m);
-  3. ``place()`` of the default scene with the default search options.
+  3. ``place()`` of the default scene with the default search options;
+and 1–2 again with the paper's Eq. 4 model.
 Each repetition is timed on its own; the table gives the median and the minimum. Prints a Markdown
 table (for docs/BENCHMARKS.md) with the machine and the date; ``--out`` also writes the raw times as
 JSON. Runs in well under a minute.
@@ -70,19 +73,29 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=None, metavar="FILE.json", help="also write the raw times here")
     args = ap.parse_args(argv)
 
+    from ease_of_reach.estimate import EQ4_MODEL_FILE, data_path
+
     model, empty = load_model(), default_empty()
+    eq4 = load_model(data_path(EQ4_MODEL_FILE))
     scene = load_scene(args.scene)
     scene20 = scene_from_dict({**scene.to_dict(), "grid": {"cells": 20, "spacing": 0.1}})
     scene200 = scene_from_dict({**scene.to_dict(), "grid": {"cells": 200, "spacing": 0.01}})
     default = load_default_scene()
     n_obs = len(scene.obstacles)
 
+    t = time.perf_counter()
+    estimate(scene20, model, empty)  # the first call builds the hand's sweeps from the URDF
+    first = time.perf_counter() - t
     cases = {
+        f"estimate, 20 x 20 cells, {n_obs} obstacles, first call (builds the hand sweeps)": [first],
         f"estimate, 20 x 20 cells, {n_obs} obstacles": timed(lambda: estimate(scene20, model, empty), args.repeat),
         f"estimate, 200 x 200 cells, {n_obs} obstacles": timed(lambda: estimate(scene200, model, empty),
                                                               args.fine_repeat),
         f"place(), default scene ({len(default.obstacles)} obstacles, default options)":
             timed(lambda: place(default, PlacementOptions(), model, empty), args.place_repeat),
+        f"Eq. 4 estimate, 20 x 20 cells, {n_obs} obstacles": timed(lambda: estimate(scene20, eq4, empty), args.repeat),
+        f"Eq. 4 estimate, 200 x 200 cells, {n_obs} obstacles": timed(lambda: estimate(scene200, eq4, empty),
+                                                                    args.fine_repeat),
     }
 
     machine = {"platform": platform.platform(), "processor": platform.processor() or platform.machine(),

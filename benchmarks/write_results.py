@@ -37,47 +37,59 @@ def main() -> int:
     q = [r["placement_quality"] for r in rows if r.get("placement_quality") is not None]
     chosen = [r.get("chosen_ers_exact") for r in rows]
     machine = f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}"
+    mean4 = eq4["mean_are"]
     text = f"""# Results: the paper's Table 1, reproduced
 
 `ers evaluate benchmarks/scenes/*.yaml --out runs/eval` on the seven scenes of
 `benchmarks/scenes/` (made by `benchmarks/make_scenes.py`: the paper's obstacle counts 3, 3, 2, 2,
-4, 4, 8; boxes and cylinders 0.10–0.30 m, 0.2–0.75 m from the cup, all on the table), with the shipped
-model ({model.n_samples_} training samples, Gaussians centred on the obstacle, dataset hash
-`{str(prov.get('dataset_hash', ''))[:12]}`), default engine settings, seed 0. Machine: {machine};
-{date.today()}. Written by `benchmarks/write_results.py`.
+4, 4, 8; boxes and cylinders 0.10–0.30 m, 0.2–0.75 m from the cup, all on the table), default engine
+settings, seed 0, with the two shipped estimators on the same exact maps:
+
+- the **per-direction estimate** (the default, `data/models/jaco.json`, {model.n_samples_} training
+  samples, dataset hash `{str(prov.get('dataset_hash', ''))[:12]}`): the approach directions each
+  obstacle leaves, counted like the exact map ([BLOCKING.md](BLOCKING.md#the-per-direction-estimate));
+- the **paper's Eq. 4** (`--model eq4`, `data/models/jaco-eq4.json`, the same samples): the empty map
+  minus one Gaussian per obstacle.
+
+Machine: {machine}; {date.today()}. Written by `benchmarks/write_results.py`.
+
+## The per-direction estimate (shipped default)
 
 {summary_markdown(rows)}
-- **ARE**: mean {mean_are:.3f} against the paper's {paper_mean:.3f} (target: no worse). Unlike the
+## The paper's Eq. 4 (`--model eq4`)
+
+{summary_markdown(rows4)}
+- **ARE**: mean {mean_are:.3f} with the per-direction estimate, {mean4:.3f} with Eq. 4, against the
+  paper's {paper_mean:.3f} (target: no worse). The per-direction estimate was chosen, and its settings
+  fixed, on the single-obstacle dataset (5-fold cross-validation) and on twelve validation scenes drawn
+  like these from other seeds (`benchmarks/scenes/validation/`), never on these seven: there its mean
+  ARE is 0.051 against 0.108 for Eq. 4 ([BLOCKING.md](BLOCKING.md#the-per-direction-estimate)). Unlike the
   paper's, our error does not grow with the number of obstacles (their 8-obstacle scene: 0.206): our
   scenes keep every obstacle on the table, on one side of the cup, so more obstacles mostly block
   bases that are blocked anyway.
-- **Error types** (Figure 7 of each scene, `runs/eval/<scene>/figure7.png`), as in the paper at the
-  boundaries of the feasible region, of two kinds: Type 3 (an infeasible base believed feasible) mostly
-  on the outer rim of the reachable ring, where the empty scene offers only one or two directions and
-  an obstacle removes exactly those from every base on its side (a per-direction blocking that a
-  Gaussian around the obstacle cannot represent, see [BLOCKING.md](BLOCKING.md)); Type 2 (a feasible
-  base overlooked) between the obstacles, where the exact engine finds gaps that the Gaussians blank.
-  Inside the feasible region the estimate tends to be too high for the same reason (Figure 6).
+- **Error types** (Figure 7 of each scene, `runs/eval/<scene>/figure7.png`). With Eq. 4, as in the
+  paper, at the boundaries of the feasible region: Type 3 (an infeasible base believed feasible) on the
+  outer rim of the reachable ring, where an obstacle removes the only directions left from every base
+  on its side, and Type 2 (a feasible base overlooked) between the obstacles, where the sum of Gaussians
+  blanks gaps the exact engine finds. The per-direction estimate has no Type 2 error in any scene; its
+  errors are Type 3 on the rim (a product of survival chances is small there but rarely exactly 0) and
+  Type 1 inside.
 - **Placement quality** (exact ERS at the arm base chosen from the estimate, over the best exact ERS of
-  the grid cells where the wheelchair can put its arm base): {min(q):.2f} at worst (target ≥ 0.9) and
-  the chosen base's exact ERS is > 0 in every scene (lowest {min(c for c in chosen if c is not None):.2f}).
-  A quality above 1 means the chosen base, which lies between grid cells, beats every cell. With
-  `ers place --rerank` (the estimate's best pose and its three runners-up checked by the exact engine at
-  their arm bases, about 1 s each, and the best exact one kept) the worst scene reaches
-  {min(r['reranked_quality'] for r in rows if r.get('reranked_quality') is not None):.2f}.
-
-Which model: the LOESS span was chosen by cross-validation on the training samples (span 0.1;
-[BLOCKING.md](BLOCKING.md)), not on these scenes. For the record, the same seven scenes gave a mean
-ARE of 0.107 with span 0.5 and 0.101 with a provisional model trained on the first 212 samples:
-the scatter between models is of the same size as the gap to the paper's 0.106. The main error left
-is the per-direction blocking a Gaussian cannot represent (Type 3 on the rim, BLOCKING.md).
+  the grid cells where the wheelchair can put its arm base): with the per-direction estimate
+  {min(q):.2f} at worst (target ≥ 0.9), and the chosen base's exact ERS is > 0 in every scene (lowest
+  {min(c for c in chosen if c is not None):.2f}); with Eq. 4 {min(q4):.2f} at worst. A quality above 1
+  means the chosen base, which lies between grid cells, beats every cell. `ers place --rerank` (the
+  estimate's best pose and its three runners-up checked by the exact engine at their arm bases, about
+  1 s each, the best exact one kept) reaches
+  {min(r['reranked_quality'] for r in rows if r.get('reranked_quality') is not None):.2f} at worst with either model.
 
 ## Timings, next to the paper's
 
 | | this machine | the paper |
 |---|---|---|
-| ERS_est, one 20 x 20 map (median over scenes) | {sorted(est_ms)[len(est_ms) // 2]:.2f} ms | 0.82 s |
-| ERS_act, one 20 x 20 x 17 map (median over scenes, 2 workers) | {sorted(ex_s)[len(ex_s) // 2]:.1f} s | 26 minutes |
+| ERS_est, one 20 x 20 map (median over scenes), per-direction | {sorted(est_ms)[len(est_ms) // 2]:.2f} ms | 0.82 s |
+| ERS_est, one 20 x 20 map (median over scenes), Eq. 4 | {sorted(r["estimate_seconds"] * 1e3 for r in rows4)[len(rows4) // 2]:.2f} ms | 0.82 s |
+| ERS_act, one 20 x 20 x 17 map (median over scenes, as computed for this run) | {sorted(ex_s)[len(ex_s) // 2]:.1f} s | 26 minutes |
 
 The estimate times include building the map object; `benchmarks/bench_estimate.py` times it alone
 (see [BENCHMARKS.md](BENCHMARKS.md)). The exact times are those of this run (the machine was also

@@ -125,6 +125,13 @@ def _sweep_columns(standoff: float, approach_step: float):
     return out
 
 
+@functools.lru_cache(maxsize=4)
+def _column_index(standoff: float, approach_step: float) -> tuple[np.ndarray, ...]:
+    """Per column, the indices of its points in :func:`_sweep_columns`'s arrays."""
+    start, end = _sweep_columns(float(standoff), float(approach_step))[4:6]
+    return tuple(np.arange(a, b) for a, b in zip(start, end))
+
+
 def hand_blocked(scene, padding: float = 0.01, standoff: float = 0.10, approach_step: float = 0.01) -> np.ndarray:
     """Which sweeps each obstacle of ``scene`` meets: bool ``(n_obstacles, 16 + TOP_BINS)``.
 
@@ -150,7 +157,7 @@ def hand_blocked(scene, padding: float = 0.01, standoff: float = 0.10, approach_
                           & (hi[:, 1] >= ry - bound) & (zmin + dz <= top))[0]
         if len(cand) == 0:
             continue
-        idx = np.concatenate([np.arange(start[k], end[k]) for k in cand])
+        idx = np.concatenate([_column_index(standoff, approach_step)[k] for k in cand])
         x, y = xy[idx, 0] - rx, xy[idx, 1] - ry
         if o.shape == "box":
             c, s = np.cos(o.yaw), np.sin(o.yaw)
