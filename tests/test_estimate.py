@@ -352,6 +352,13 @@ def test_cli_estimate_with_explicit_good_model(tmp_path):
         assert kind == ("directional" if name == MODEL_FILE else "eq4")
 
 
+def test_cli_model_words_name_the_shipped_models(tmp_path):
+    for word, kind in (("eq4", "eq4"), ("directional", "directional")):
+        out = tmp_path / word
+        assert main(["estimate", "default", "--out", str(out), "--model", word]) == 0
+        assert json.loads((out / "map.json").read_text())["model"]["kind"] == kind
+
+
 BAD_MODELS = {
     "garbage.json": b"\x00\x01 this is not json {{{",
     "not-utf8.json": b"\xff\xfe\xfa\x80",

@@ -124,8 +124,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="cache of empty-scene maps (default: $ERS_CACHE_DIR or ~/.cache/ease_of_reach)")
     p.set_defaults(func=_cmd_exact)
 
-    e = sub.add_parser("estimate", help="real-time ERS estimate of a scene (Eq. 4)",
-                       description="ERS_est = max(0, ERS_empty - sum of the obstacles' blocking functions); "
+    e = sub.add_parser("estimate", help="real-time ERS estimate of a scene",
+                       description="The approach directions each obstacle leaves at each base, estimated from "
+                       "the hand's sweep, a learned per-direction plateau and the obstacles' blocking functions "
+                       "(--model eq4: the paper's Eq. 4, ERS_empty minus the sum of the blocking functions); "
                        "writes DIR/map.json (kind 'estimate') and DIR/heatmap.png.")
     e.add_argument("scene", metavar="SCENE", help="scene file, or 'default'")
     e.add_argument("--out", required=True, metavar="DIR", type=Path, help="output folder (created if missing)")
