@@ -312,7 +312,7 @@ def test_cli_place_default_with_verify(tmp_path, capsys):
     out = tmp_path / "place"
     assert main(["place", "default", "--out", str(out), "--verify"]) == 0
     j = json.loads((out / "place.json").read_text())
-    assert j["feasible"] is True
+    assert j["feasible"] is True and j["estimator"] == "directional"
     for key in ("x", "y", "yaw", "base_xy", "ers", "robust_ers"):
         assert key in j["best"], key
     assert len(j["best"]["base_xy"]) == 2

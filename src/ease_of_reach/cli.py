@@ -459,8 +459,10 @@ def _cmd_place(args: argparse.Namespace) -> int:
     opts = PlacementOptions() if args.sigma is None else replace(PlacementOptions(), localisation_sigma=args.sigma)
     result = place(scene, opts, model=model)
     est = estimate(scene, model)
+    from .estimate import model_kind
+
     out = {"scene": scene.to_dict(), "options": {k: getattr(opts, k) for k in opts.__dataclass_fields__},
-           "feasible": result.best is not None, "seconds": result.seconds,
+           "estimator": model_kind(model), "feasible": result.best is not None, "seconds": result.seconds,
            "best": result.best.to_dict() if result.best else None,
            "runners_up": [p.to_dict() for p in result.runners_up]}
     if result.best is not None and args.rerank:

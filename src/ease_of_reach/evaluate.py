@@ -60,7 +60,7 @@ def _reusable_exact(path: Path, scene, options, seed: int):
 def evaluate_scene(scene, name: str, out: Path, options=None, seed: int = 0, workers: int | None = None,
                    model=None, progress: bool = False) -> dict:
     """Evaluate one scene; returns its summary row."""
-    from .estimate import estimate
+    from .estimate import estimate, load_model, model_kind
     from .exact import ExactOptions, compute_exact
     from .metrics import accuracy
     from .placement import place, verify_bases
@@ -82,7 +82,8 @@ def evaluate_scene(scene, name: str, out: Path, options=None, seed: int = 0, wor
     est_seconds = (time.perf_counter() - t) / reps
     acc = accuracy(est.ers, exact_map.ers)
     placement = place(scene, model=model)
-    row = {"scene": name, "obstacles": len(scene.obstacles), **acc.to_dict(),
+    row = {"scene": name, "obstacles": len(scene.obstacles),
+           "estimator": model_kind(load_model() if model is None else model), **acc.to_dict(),
            "exact_seconds": exact_map.seconds, "estimate_seconds": est_seconds}
     if placement.best is not None:
         # The chosen base checked exactly, and the runners-up too (`ers place --rerank` keeps the best).
