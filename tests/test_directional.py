@@ -274,3 +274,12 @@ def test_train_directional_needs_per_direction_statuses(tmp_path):
     with pytest.raises(ErsError, match="per-direction statuses"):
         train(tmp_path / "ds", tmp_path / "m2.json", span=0.8)
     assert train(tmp_path / "ds", tmp_path / "m3.json", span=0.8, kind="eq4")["kind"] == "eq4"
+
+
+def test_plot_model_draws_the_plateau_of_a_directional_model(plateau_model, tmp_path):
+    from ease_of_reach.blocking.commands import plot_model
+
+    path = plateau_model.save(tmp_path / "m.json")
+    paths = plot_model(path, tmp_path / "figs")
+    assert sorted(p.name for p in paths) == ["figure5.png", "plateau.png"]
+    assert all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 1000 for p in paths)

@@ -139,7 +139,8 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
 
 
 def plot_model(model_path, out_dir, dataset_dir=None, notes: list | None = None) -> list[Path]:
-    """Write ``figure5.png`` (and ``figure4.png`` when ``dataset_dir`` is given) into ``out_dir``.
+    """Write ``figure5.png`` (and ``figure4.png`` when ``dataset_dir`` is given; ``plateau.png`` for a
+    per-direction model) into ``out_dir``.
 
     Returns the written paths. Figure 4 needs the dataset's brute-force maps: without ``dataset_dir``
     it is skipped and, if ``notes`` is a list, a line saying so is appended to it.
@@ -148,10 +149,14 @@ def plot_model(model_path, out_dir, dataset_dir=None, notes: list | None = None)
 
     from ..estimate import load_model
 
-    model = load_model(model_path)
-    model = getattr(model, "gaussian", model)  # a directional model's Gaussian part
+    full = load_model(model_path)
+    model = getattr(full, "gaussian", full)  # a directional model's Gaussian part
     out_dir = Path(out_dir)
     written = []
+    if hasattr(full, "plateau"):
+        from .figures import figure_plateau
+
+        written.append(figure_plateau(full, out_dir / "plateau.png"))
     points = None
     samples = None
     if dataset_dir is not None:

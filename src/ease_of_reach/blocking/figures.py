@@ -126,3 +126,53 @@ def figure5(model, path, points=None) -> Path:
     fig.suptitle(f"Blocking model ({model.n_samples_} samples, LOESS span {model.span}, "
                  f"Gaussian centred on the {model.centre})", fontsize=10)
     return save_png(fig, path)
+
+
+def figure_plateau(model, path, size: float = 0.2) -> Path:
+    """The per-direction model's base-independent blocking for a cube of side ``size`` m facing the cup.
+
+    Rows: the horizontal and the 45° directions; columns: (a) the hand's sweep (geometry: 1 where
+    the hand meets the cube on its way in) and (b) the learned plateau h (what else blocks the
+    direction at every base), over the cube's distance to the cup and the angle between the
+    direction's azimuth and the cube's bearing.
+    """
+    from ..scene import scene_from_dict
+    from .dataset import TABLE_HEIGHT, TARGET
+    from .directional import AZIMUTH
+    from .hand import hand_blocked
+
+    gd = np.linspace(model.distance_grid_[0], model.distance_grid_[-1], 23)
+    phis = np.linspace(-np.pi, np.pi, 73)
+    hand = np.zeros((2, gd.size, phis.size))
+    learned = np.zeros((2, gd.size, phis.size))
+    for i, d in enumerate(gd):
+        # bearing b = -φ puts the cube at angle φ from direction 0's (ring 0) / 8's (ring 1) azimuth
+        for j, phi in enumerate(phis):
+            b = float(AZIMUTH[0] - phi)
+            try:
+                scene = scene_from_dict({"table": {"height": TABLE_HEIGHT}, "target": TARGET, "obstacles": [
+                    {"shape": "box", "position": [d * np.cos(b), d * np.sin(b)], "size": [size] * 3, "yaw": b}]})
+            except Exception:  # the cube would overlap the cup
+                hand[:, i, j] = np.nan
+                learned[:, i, j] = np.nan
+                continue
+            H = hand_blocked(scene, model.options["padding"], model.options["standoff"], model.options["approach_step"])[0]
+            hand[:, i, j] = H[0], H[8]
+            h = model.plateau(np.array([d]), np.array([size]), np.array([b]))[0]
+            learned[:, i, j] = h[0], h[8]
+    fig = _new_figure(11.0, 7.5)
+    axes = fig.subplots(2, 2)
+    ext = (-180.0, 180.0, gd[0], gd[-1])
+    for r, ring in enumerate(("horizontal", "45° from above")):
+        for c, (tab, title) in enumerate(((hand, "(a) the hand's sweep meets the cube"),
+                                          (learned, "(b) learned plateau h"))):
+            ax = axes[r, c]
+            im = ax.imshow(tab[r], origin="lower", extent=ext, aspect="auto", cmap="magma", vmin=0, vmax=1,
+                           interpolation="nearest")
+            fig.colorbar(im, ax=ax, label="blocked fraction of the bases")
+            ax.set_title(f"{title}: {ring} directions", fontsize=9)
+            ax.set_xlabel("angle between the direction's azimuth and the cube's bearing (deg)")
+            ax.set_ylabel("cube distance to the cup (m)")
+    fig.suptitle(f"Base-independent blocking of a {size:.2f} m cube (model: {model.n_samples_} samples; "
+                 "white: the cube would overlap the cup)", fontsize=10)
+    return save_png(fig, path)
