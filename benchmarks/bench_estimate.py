@@ -6,7 +6,7 @@
 Measures, after one warm-up call each (loading the model and the empty map, NumPy's first calls),
 with the shipped per-direction model:
   1. ``estimate()`` of an 8-obstacle scene on its 20 x 20 grid (the paper's case, "0.82 s"), and its
-     very first call in the process (which builds the hand's sweeps from the URDF);
+     very first call in the process (after loading the model file);
   2. ``estimate()`` of the same scene on a 200 x 200 grid (cells 200, spacing 0.01 m);
   3. ``place()`` of the default scene with the default search options;
 and 1–2 again with the paper's Eq. 4 model.
@@ -84,10 +84,10 @@ def main(argv=None) -> int:
     n_obs = len(scene.obstacles)
 
     t = time.perf_counter()
-    estimate(scene20, model, empty)  # the first call builds the hand's sweeps from the URDF
+    estimate(scene20, model, empty)  # the first call: tables to arrays, NumPy warm-up
     first = time.perf_counter() - t
     cases = {
-        f"estimate, 20 x 20 cells, {n_obs} obstacles, first call (builds the hand sweeps)": [first],
+        f"estimate, 20 x 20 cells, {n_obs} obstacles, first call in the process": [first],
         f"estimate, 20 x 20 cells, {n_obs} obstacles": timed(lambda: estimate(scene20, model, empty), args.repeat),
         f"estimate, 200 x 200 cells, {n_obs} obstacles": timed(lambda: estimate(scene200, model, empty),
                                                               args.fine_repeat),

@@ -1,6 +1,7 @@
 """Cross-validate the blocking models on the single-obstacle dataset: Eq. 4 (Gaussians) vs per-direction.
 
-    .venv/bin/python benchmarks/cv_blocking.py DATASET [--folds 5] [--bandwidth 0.04,0.04,0.2 ...]
+    .venv/bin/python benchmarks/cv_blocking.py DATASET [--folds 5] [--bandwidth 0.025,0.025,0.12 ...]
+                                               [--prior 1.0 ...]
 
 For each fold, both models are trained on the other folds' samples and predict the held-out samples'
 exact maps; printed: the mean single-obstacle ARE (Eq. 11) and RMSE of each. Folds are by sample
@@ -37,6 +38,8 @@ def main(argv=None) -> int:
     ap.add_argument("dataset", type=Path)
     ap.add_argument("--folds", type=int, default=5)
     ap.add_argument("--span", type=float, default=DEFAULT_SPAN)
+    ap.add_argument("--prior", type=float, action="append", default=None,
+                    help="prior weight of h = 0, in typical samples; repeat to compare (default: the model's)")
     ap.add_argument("--bandwidth", action="append", default=None,
                     help="distance,size,angle kernel widths (m, m, rad); repeat to compare")
     args = ap.parse_args(argv)
@@ -51,13 +54,17 @@ def main(argv=None) -> int:
     sig[table["A"] <= 0] = np.nan
     Y = np.column_stack([table["A"], sig])
     idx = np.array([s["index"] for s in samples])
-    bws = [tuple(float(v) for v in b.split(",")) for b in (args.bandwidth or ["0.04,0.04,0.2"])]
-    res = {"eq4": []} | {f"directional {b}": [] for b in bws}
+    from ease_of_reach.blocking.directional import DEFAULT_BANDWIDTH, DEFAULT_PRIOR_SAMPLES
+
+    bws = [tuple(float(v) for v in b.split(",")) for b in args.bandwidth] if args.bandwidth else [DEFAULT_BANDWIDTH]
+    priors = args.prior or [DEFAULT_PRIOR_SAMPLES]
+    variants = [(b, p) for b in bws for p in priors]
+    res = {"eq4": []} | {f"directional {b} prior {p}": [] for b, p in variants}
     for f in range(args.folds):
         tr, te = idx % args.folds != f, idx % args.folds == f
         eq4 = BlockingModel(span=args.span).fit(X[tr], Y[tr])
-        dirs = {b: DirectionalModel(span=args.span, bandwidth=b).fit(
-            [s for s, k in zip(samples, tr) if k], opts, [t for t, k in zip(terms, tr) if k]) for b in bws}
+        dirs = {(b, p): DirectionalModel(span=args.span, bandwidth=b, prior_samples=p).fit(
+            [s for s, k in zip(samples, tr) if k], opts, [t for t, k in zip(terms, tr) if k]) for b, p in variants}
         for s in (s for s, k in zip(samples, te) if k):
             act = s["cdgt"] / s["cdgt_max_empty"]
             empty = s["empty_cdgt"] / s["cdgt_max_empty"]
@@ -67,9 +74,9 @@ def main(argv=None) -> int:
             est = np.maximum(empty - b, 0.0)
             res["eq4"].append((are(est, act), float(np.sqrt(np.mean((est - act) ** 2)))))
             sc = cube_scene(s)
-            for bw, m in dirs.items():
+            for (bw, pr), m in dirs.items():
                 est = m.ers_at(sc, P).reshape(act.shape)
-                res[f"directional {bw}"].append((are(est, act), float(np.sqrt(np.mean((est - act) ** 2)))))
+                res[f"directional {bw} prior {pr}"].append((are(est, act), float(np.sqrt(np.mean((est - act) ** 2)))))
     for k, v in res.items():
         v = np.array(v)
         print(f"{k:40s} ARE {v[:, 0].mean():.4f}  RMSE {v[:, 1].mean():.4f}  (n={len(v)})")

@@ -63,7 +63,7 @@ Machine: {machine}; {date.today()}. Written by `benchmarks/write_results.py`.
   paper's {paper_mean:.3f} (target: no worse). The per-direction estimate was chosen, and its settings
   fixed, on the single-obstacle dataset (5-fold cross-validation) and on twelve validation scenes drawn
   like these from other seeds (`benchmarks/scenes/validation/`), never on these seven: there its mean
-  ARE is 0.051 against 0.108 for Eq. 4 ([BLOCKING.md](BLOCKING.md#the-per-direction-estimate)). Unlike the
+  ARE is 0.050 against 0.108 for Eq. 4 ([BLOCKING.md](BLOCKING.md#the-per-direction-estimate)). Unlike the
   paper's, our error does not grow with the number of obstacles (their 8-obstacle scene: 0.206): our
   scenes keep every obstacle on the table, on one side of the cup, so more obstacles mostly block
   bases that are blocked anyway.

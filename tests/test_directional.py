@@ -89,6 +89,27 @@ def test_hand_sweep_agrees_with_coal_on_the_real_arm():
             checked += 1
             break
     assert checked >= 4 and H[:TOP].any()
+    # the top grasp, whose roll follows the base's bearing (here π: bin TOP_BINS / 2)
+    for b in np.nonzero(sol_ok[TOP, 0])[0]:
+        configs = ev.approach_configs(sol_q, sol_ok, TOP, b)
+        if configs is not None:
+            hits = any(any(("link_6" in a or "finger" in a) for a, _ in cc.colliding_pairs(q)) for q in configs)
+            assert hits == bool(H[TOP + top_bin(np.pi)])
+            break
+    tall = cup_scene([cube(0.13, 0.0, 0.1, height=0.3)])  # a tall cube right beside the cup
+    Ht = hand_blocked(tall)[0]
+    cc_t = CollisionChecker(shared_arm(), [o for o in env_objects(tall, 0.01) if o.kind == "obstacle"],
+                            self_collision=False)
+    for bearing, p in ((np.pi, np.array([-0.45, 0.0])), (np.pi / 2, np.array([0.0, 0.45]))):
+        pb = ev.base_world(*p)
+        sq, so = ev.solve_cell(pb)
+        cc_t.set_base(pb)
+        for b in np.nonzero(so[TOP, 0])[0]:
+            configs = ev.approach_configs(sq, so, TOP, b)
+            if configs is not None:
+                hits = any(any(("link_6" in a or "finger" in a) for a, _ in cc_t.colliding_pairs(q)) for q in configs)
+                assert hits == bool(Ht[TOP + top_bin(bearing)]), bearing
+                break
     ev.close()
 
 
@@ -97,6 +118,16 @@ def test_top_bins():
                                                                                        3 * TOP_BINS // 4]
     pts, d = hand_sweeps()
     assert set(np.unique(d)) == set(range(TOP + TOP_BINS))
+    # the thinned sweep keeps real points of the cloud (to 0.1 mm), one per 1 cm cell and column
+    from ease_of_reach.blocking.hand import urdf_sweep
+
+    sw = urdf_sweep()
+    assert len(sw.z) < len(pts) / 50
+    k = 3
+    mine = pts[d == k]
+    for p_xy, p_z in zip(sw.xy[sw.index[k]][:50], sw.z[sw.index[k]][:50]):
+        dist = np.hypot(*(mine[:, :2] - p_xy).T) + np.abs(mine[:, 2] - p_z)
+        assert dist.min() < 2e-4
 
 
 def test_obstacle_size_of_a_cube_is_its_side():
@@ -147,9 +178,9 @@ def body_rule(k, X, Y, pos, d, s, bearing):
 
 
 def plateau_rule(k, X, Y, pos, d, s, bearing):
-    """Near obstacles (d < 0.4 m) also block, at every base, the horizontal directions within π/5 of their bearing."""
+    """Near obstacles (d < 0.5 m) also block, at every base, the horizontal directions within π/5 of their bearing."""
     phi = np.angle(np.exp(1j * (AZIMUTH[k] - bearing)))
-    return np.full(X.shape, k < 8 and d < 0.4 and abs(phi) < np.pi / 5) | body_rule(k, X, Y, pos, d, s, bearing)
+    return np.full(X.shape, k < 8 and d < 0.5 and abs(phi) < np.pi / 5) | body_rule(k, X, Y, pos, d, s, bearing)
 
 
 def synthetic(n, rule, seed=0):
@@ -169,39 +200,47 @@ def synthetic(n, rule, seed=0):
 
 @pytest.fixture(scope="module")
 def plateau_model():
-    return DirectionalModel(span=0.5).fit(synthetic(150, plateau_rule), OPTIONS)
+    # wider kernels than the shipped model's: 150 samples, not 1300
+    return DirectionalModel(span=0.5, bandwidth=(0.08, 0.08, 0.3)).fit(synthetic(150, plateau_rule), OPTIONS)
 
 
 def test_sample_terms_separate_the_plateau_from_the_body():
-    s = synthetic_sample(0, 0.3, 0.2, 0.0, plateau_rule)
+    # 0.38 m at bearing 0.5: beyond the hand's reach; the plateau rule takes directions 0 and 1 (φ < π/5)
+    bearing = 0.5
+    s = synthetic_sample(0, 0.38, 0.2, bearing, plateau_rule)
     t = sample_terms(s, OPTIONS)
-    H = t["hand"]
-    for k in range(8):
-        phi = abs(np.angle(np.exp(1j * AZIMUTH[k])))
-        if not H[k] and np.isfinite(t["h"][k]):
-            assert t["h"][k] == pytest.approx(1.0 if phi < np.pi / 5 else 0.0, abs=0.05), k
+    assert not t["hand"][:8].any()
+    want = [1.0 if abs(np.angle(np.exp(1j * (AZIMUTH[k] - bearing)))) < np.pi / 5 else 0.0 for k in range(8)]
+    assert want[:2] == [1.0, 1.0] and sum(want) == 2
+    np.testing.assert_allclose(t["h"][:8], want, atol=0.05)
     assert 0.5 < t["A"] <= 1.0
     far = synthetic_sample(1, 0.7, 0.2, 0.0, plateau_rule)
     assert np.nanmax(sample_terms(far, OPTIONS)["h"]) < 0.05  # no plateau beyond 0.4 m
 
 
 def test_model_learns_the_plateau(plateau_model):
-    h = plateau_model.plateau(np.array([0.3, 0.3, 0.65]), np.array([0.3, 0.3, 0.3]), np.array([0.2, 0.2, 0.2]))
-    # direction 0 (azimuth 0) at φ = -0.2 rad from a near obstacle: blocked; direction 4 (φ ≈ 2.9): not
-    assert h[0, 0] > 0.7 and h[1, 4] < 0.1
-    assert h[2, :8].max() < 0.2  # far obstacle: no plateau
+    # the rule: a cube nearer than 0.5 m blocks the horizontal directions within π/5 of its bearing
+    r, s = np.array([0.42, 0.42, 0.65]), np.array([0.2, 0.2, 0.2])
+    h = plateau_model.plateau(r, s, np.array([0.0, np.pi, 0.0]))
+    assert h[0, 0] > 0.5  # direction 0 (azimuth 0), a near cube at bearing 0: blocked
+    assert h[1, 0] < 0.1 and h[0, 4] < 0.1  # the cube behind the cup / direction 4 from the other side
+    assert h[2, :8].max() < 0.1  # far cube: no plateau
+    assert h[:, 8:].max() < 0.1  # the rule blocks no 45° direction
 
 
 def test_model_predicts_held_out_synthetic_maps(plateau_model):
     from ease_of_reach.metrics import are
 
-    errs = []
+    errs, empty_errs = [], []
     for s in synthetic(20, plateau_rule, seed=99):
         scene = cup_scene([cube(s["distance"], s["bearing"], s["size"])])
         X, Y = np.meshgrid(s["x"], s["y"])
         est = plateau_model.ers_at(scene, np.column_stack([X.ravel(), Y.ravel()])).reshape(X.shape)
-        errs.append(are(est, s["cdgt"] / s["cdgt_max_empty"]))
-    assert np.mean(errs) < 0.06, np.mean(errs)
+        act = s["cdgt"] / s["cdgt_max_empty"]
+        errs.append(are(est, act))
+        empty_errs.append(are(s["empty_cdgt"] / s["cdgt_max_empty"], act))
+    # the rules' step edges are smoothed by the kernels; still far better than ignoring the obstacle
+    assert np.mean(errs) < 0.4 * np.mean(empty_errs) and np.mean(errs) < 0.08, (np.mean(errs), np.mean(empty_errs))
 
 
 def test_no_obstacle_is_the_empty_map_and_obstacles_only_remove(plateau_model):
@@ -240,11 +279,34 @@ def test_round_trip_and_bad_files(plateau_model, tmp_path):
     assert np.array_equal(m.ers_at(scene, P), plateau_model.ers_at(scene, P))
     assert m.provenance_ == {"note": "test"}
     d = json.loads(path.read_text())
-    for field, mutate in (("format", lambda d: d.update(format="nope")),
-                          ("version", lambda d: d.update(version=99)),
-                          ("empty.ok", lambda d: d["empty"].update(ok=[[[1]]])),
-                          ("plateau.ring", lambda d: d["plateau"].update(ring=[[[[0.0]]]])),
-                          ("options", lambda d: d["options"].pop("padding")),
+    def set_in(part, **kw):
+        return lambda d: (d[part] if part else d).update(**kw)
+
+    def top_gaussian_centre(d):
+        d["gaussian"]["centre"] = "cup"
+
+    for field, mutate in (("format", set_in(None, format="nope")),
+                          ("version", set_in(None, version=99)),
+                          ("version", set_in(None, version=True)),
+                          ("n_samples", set_in(None, n_samples="abc")),
+                          ("empty.ok", set_in("empty", ok=[[[1]]])),
+                          ("empty.ok", lambda d: d["empty"]["ok"][0][0].__setitem__(0, 2)),
+                          ("empty.dx", set_in("empty", dx=[0.0, "0.1"])),
+                          ("empty.dy", lambda d: d["empty"]["dy"].reverse()),
+                          ("empty.cdgt_max_empty", set_in("empty", cdgt_max_empty=0)),
+                          ("plateau.ring", set_in("plateau", ring=[[[[0.0]]]])),
+                          ("plateau.ring", lambda d: d["plateau"]["ring"][0][0][0].__setitem__(0, 1.5)),
+                          ("plateau.top", set_in("plateau", top=[[0.0]])),
+                          ("plateau.phi_grid", lambda d: d["plateau"]["phi_grid"].__setitem__(1, -3.0)),
+                          ("plateau.bandwidth", set_in("plateau", bandwidth=[0.1, 0.1])),
+                          ("options.padding", lambda d: d["options"].pop("padding")),
+                          ("options.approach_step", set_in("options", approach_step=0)),
+                          ("gaussian.centre", top_gaussian_centre),
+                          ("gaussian", set_in(None, gaussian=[1, 2])),
+                          ("hand.column", lambda d: d["hand"]["column"].__setitem__(0, 0.5)),
+                          ("hand", lambda d: d["hand"]["column"].reverse()),
+                          ("hand", lambda d: d["hand"].update(z=d["hand"]["z"][:-1])),
+                          ("hand.xy", lambda d: d["hand"].update(xy=[1.0, 2.0])),
                           ("plateau", lambda d: d.pop("plateau"))):
         bad = json.loads(json.dumps(d))
         mutate(bad)
@@ -253,6 +315,8 @@ def test_round_trip_and_bad_files(plateau_model, tmp_path):
         with pytest.raises(ErsError) as e:
             DirectionalModel.load(p)
         assert str(e.value).startswith(f"{p}: {field}: ") and "\n" not in str(e.value), str(e.value)
+    with pytest.raises(ErsError, match="cannot read file"):
+        DirectionalModel.load(tmp_path)  # a directory
 
 
 def test_train_directional_needs_per_direction_statuses(tmp_path):

@@ -132,7 +132,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("scene", metavar="SCENE", help="scene file, or 'default'")
     e.add_argument("--out", required=True, metavar="DIR", type=Path, help="output folder (created if missing)")
     e.add_argument("--model", type=Path, default=None, metavar="MODEL.json",
-                   help="blocking model file, or 'eq4' for the paper's Eq. 4 (default: the shipped per-direction model)")
+                   help="blocking model file, or a shipped one: 'directional' (the default) or 'eq4' (the paper's Eq. 4)")
     e.add_argument("--cells", type=positive_int, default=None, metavar="N", help="override grid.cells")
     e.add_argument("--spacing", type=_positive_float, default=None, metavar="M", help="override grid.spacing (m)")
     e.set_defaults(func=_cmd_estimate)
@@ -143,7 +143,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "DIR/placement.png. Exit code 1 when no pose can reach the cup.")
     pl.add_argument("scene", metavar="SCENE", help="scene file, or 'default'")
     pl.add_argument("--out", required=True, metavar="DIR", type=Path, help="output folder (created if missing)")
-    pl.add_argument("--model", type=Path, default=None, metavar="MODEL.json", help="blocking model file, or 'eq4' for the paper's Eq. 4 (default: the shipped per-direction model)")
+    pl.add_argument("--model", type=Path, default=None, metavar="MODEL.json", help="blocking model file, or a shipped one: 'directional' (the default) or 'eq4' (the paper's Eq. 4)")
     pl.add_argument("--verify", action="store_true", help="run the exact engine at the chosen arm base")
     pl.add_argument("--rerank", action="store_true",
                     help="check the best pose and the runners-up with the exact engine (~1 s each) and choose "
@@ -182,7 +182,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "counts, Figures 6 and 7, placement quality; DIR/summary.json and DIR/summary.md.")
     ev.add_argument("scenes", metavar="SCENE", nargs="+", help="scene files")
     ev.add_argument("--out", required=True, metavar="DIR", type=Path, help="output folder (created if missing)")
-    ev.add_argument("--model", type=Path, default=None, metavar="MODEL.json", help="blocking model file, or 'eq4' for the paper's Eq. 4 (default: the shipped per-direction model)")
+    ev.add_argument("--model", type=Path, default=None, metavar="MODEL.json", help="blocking model file, or a shipped one: 'directional' (the default) or 'eq4' (the paper's Eq. 4)")
     ev.add_argument("--workers", type=positive_int, default=None, metavar="N", help="worker processes")
     ev.add_argument("--seed", type=nonnegative_int, default=0, metavar="S", help="planner seed (default: 0)")
     ev.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")

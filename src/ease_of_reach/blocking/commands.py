@@ -128,6 +128,12 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
                        "loess_rmse_A": gaussian.train_rmse_[0], "loess_rmse_sigma": gaussian.train_rmse_[1]},
         "loess": {"package": f"{LOESS_PACKAGE} {_loess_version()}", "span": float(span), "degree": gaussian.degree,
                   "samples_for_sigma": int(np.isfinite(sig).sum())},
+        # for the directional kind, "fit_errors" and "loess" above are the paper's Eq. 9 fits (the CSV);
+        # "directional" holds the fits of the model that was saved
+        **({"directional": {**model.fit_summary_, "bandwidth": list(model.bandwidth),
+                            "prior_samples": model.prior_samples,
+                            "loess_rmse_A": gaussian.train_rmse_[0], "loess_rmse_sigma": gaussian.train_rmse_[1]}}
+           if kind == "directional" else {}),
         "seconds": {"load": t_load, "gaussian_fits": t_fit, "loess": t_loess},
     }
     provenance["seconds"]["total"] = time.perf_counter() - t0

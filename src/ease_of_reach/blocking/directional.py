@@ -20,7 +20,7 @@ directions, and estimates each direction's chance of surviving every obstacle::
   depends on p only for the top grasp, whose roll follows the base's bearing);
 * ``h_id``: the rest of the base-independent blocking of direction d (the wrist and forearm near
   the cup), learned: a kernel (Nadaraya–Watson) average over the dataset of the per-sample
-  estimates, a function of the obstacle's distance r and size s (the paper's two features; s read
+  estimates (shrunk toward 0 where few samples are near), a function of the obstacle's distance r and size s (the paper's two features; s read
   as ``sqrt(size × height)``, :func:`obstacle_size`) and of the angle φ between direction d's
   azimuth and the obstacle's bearing from the cup;
 * ``g_i(p) = A_i exp(−|p − o_i|² / 2σ_i²)``: the base-dependent blocking of the arm's body (the
@@ -32,7 +32,7 @@ prediction time.)
 
 Independent causes multiply; with no obstacle the estimate is the exact empty map; it never exceeds
 it. The learned parts are fitted per sample: h from the cells where g is small, then A and σ by
-least squares on the ERS map given h, then h again given g (two rounds).
+least squares on the ERS map given h, then h again given g and A, σ again given h, then h a last time.
 
 On disk: JSON (no pickle)::
 
@@ -41,6 +41,7 @@ On disk: JSON (no pickle)::
      "empty": {"dx": [...], "dy": [...], "ok": [[[0/1 ...]]] (17, ny, nx), "cdgt_max_empty": 14},
      "plateau": {"distance_grid": [...], "size_grid": [...], "phi_grid": [...],
                  "ring": [[[[...]]]] (2, nr, ns, nφ), "top": [[...]] (nr, ns), "bandwidth": [...]},
+     "hand": {"xy": [[...]], "z": [...], "column": [...]},   # the hand's sweeps (HandSweep), m
      "gaussian": {... a BlockingModel's JSON ...}, "provenance": {...}}
 
 Lengths are metres, angles radians.
@@ -57,8 +58,8 @@ import numpy as np
 from ..errors import ErsError
 from ..grasps import N_DIRECTIONS
 from ..grid import atomic_write_text
-from .hand import TOP, TOP_BINS, hand_blocked, top_bin
-from .model import DEFAULT_SPAN, BlockingModel, _jsonable
+from .hand import TOP, TOP_BINS, HandSweep, hand_blocked, top_bin, urdf_sweep
+from .model import DEFAULT_SPAN, BlockingModel, _jsonable, _numbers_only
 
 FORMAT = "ease_of_reach.directional_model"
 VERSION = 1
@@ -73,6 +74,11 @@ SIGMA_SEARCH = np.geomspace(0.02, 1.0, 80)
 PLATEAU_FADE = 0.10
 #: Default kernel bandwidths of the plateau tables: distance (m), size (m), angle (rad).
 DEFAULT_BANDWIDTH = (0.025, 0.025, 0.12)
+#: Weight of the prior "no plateau" (h = 0) in every kernel average, counted in typical samples (the
+#: median weight of a sample's estimate of one direction, sqrt of its cell count): where few samples
+#: are near, h shrinks toward 0 instead of copying far ones. Chosen by 5-fold cross-validation
+#: (docs/BLOCKING.md).
+DEFAULT_PRIOR_SAMPLES = 1.0
 
 
 def obstacle_size(o) -> float:
@@ -82,7 +88,7 @@ def obstacle_size(o) -> float:
     horizontal edge, :attr:`Obstacle.size_m`) leaves an obstacle's height out. We read each obstacle
     as the cube with the same side-on silhouette (width × height): a tall bottle counts as more than
     its footprint, a flat tray as less. Measured on the 12 validation scenes (docs/BLOCKING.md): mean
-    ARE 0.061 with size_m, 0.051 with this; the cube of equal volume gave 0.052, (size + height)/2 0.052.
+    ARE 0.059 with size_m, 0.050 with this; the cube of equal volume gave 0.051, (size + height)/2 0.051.
     """
     height = o.size[2] if o.shape == "box" else o.height
     return float(np.sqrt(o.size_m * height))
@@ -135,7 +141,8 @@ def _gaussian_fit(ers: np.ndarray, e_h: np.ndarray, r2: np.ndarray) -> tuple[flo
 
 
 def sample_terms(sample: dict, options: dict, rounds: int = 2, plateau: bool = True) -> dict:
-    """One sample's learned terms given its hand sweeps: h (17,), their cell counts n (17,), A, σ.
+    """One sample's learned terms given its hand sweeps: h (17,), their cell counts n (17,), A, σ, the
+    hand's sweeps ``hand`` and ``rmse``, the RMSE of the sample's ERS map as these terms reproduce it.
 
     ``options``: padding, standoff, approach_step (m). h is NaN for a direction with no cell to
     estimate it from (never feasible, or always in the hand's way). ``plateau=False`` fixes h = 0 and
@@ -180,16 +187,19 @@ def sample_terms(sample: dict, options: dict, rounds: int = 2, plateau: bool = T
         if not plateau:
             h = np.where(np.isnan(h), np.nan, 0.0)
         if k == rounds:
+            e_h = (avail * (1.0 - np.nan_to_num(h, nan=0.0))[:, None, None]).sum(axis=0) / cmax
+            rmse = float(np.sqrt(np.mean((ers - e_h * (1.0 - g)) ** 2)))
             break
         e_h = (avail * (1.0 - np.nan_to_num(h, nan=0.0))[:, None, None]).sum(axis=0) / cmax
         A, sigma = _gaussian_fit(ers, e_h, r2)
         g = A * np.exp(-r2 / (2.0 * sigma ** 2))
-    return {"h": h, "n": n, "A": A, "sigma": sigma, "hand": Hcols}
+    return {"h": h, "n": n, "A": A, "sigma": sigma, "hand": Hcols, "rmse": rmse}
 
 
 def _kernel_table(points: np.ndarray, values: np.ndarray, weights: np.ndarray, grids: list[np.ndarray],
-                  bandwidth: list[float], periodic: list[bool]) -> np.ndarray:
-    """Nadaraya–Watson averages of ``values`` at every node of ``grids`` (Gaussian product kernel)."""
+                  bandwidth: list[float], periodic: list[bool], prior_samples: float = 0.0) -> np.ndarray:
+    """Nadaraya–Watson averages of ``values`` at every node of ``grids`` (Gaussian product kernel),
+    with a prior value 0 at every node, weighing as much as ``prior_samples`` median-weight points."""
     K = None
     for j, (g, b, per) in enumerate(zip(grids, bandwidth, periodic)):
         d = g[:, None] - points[None, :, j]
@@ -198,16 +208,18 @@ def _kernel_table(points: np.ndarray, values: np.ndarray, weights: np.ndarray, g
         k = np.exp(-0.5 * (d / b) ** 2)  # (n_g, n_points)
         K = k if K is None else K[..., None, :] * k.reshape((1,) * (K.ndim - 1) + k.shape)
     num = K @ (weights * values)
-    den = K @ weights
+    den = K @ weights + float(prior_samples) * (float(np.median(weights)) if len(weights) else 0.0)
     return np.where(den > 1e-9, num / np.where(den > 1e-9, den, 1.0), 0.0)
 
 
 class DirectionalModel:
     """The per-direction estimate (module docstring): fit from a dataset, save, load, evaluate."""
 
-    def __init__(self, span: float = DEFAULT_SPAN, bandwidth: tuple[float, float, float] = DEFAULT_BANDWIDTH):
+    def __init__(self, span: float = DEFAULT_SPAN, bandwidth: tuple[float, float, float] = DEFAULT_BANDWIDTH,
+                 prior_samples: float = DEFAULT_PRIOR_SAMPLES):
         self.span = float(span)
         self.bandwidth = tuple(float(b) for b in bandwidth)
+        self.prior_samples = float(prior_samples)
 
     # -- fitting -------------------------------------------------------------------------------------
     def fit(self, samples: list[dict], options: dict, terms: list[dict] | None = None) -> "DirectionalModel":
@@ -218,6 +230,7 @@ class DirectionalModel:
         terms = [sample_terms(s, options) for s in samples] if terms is None else terms
         s0 = samples[0]
         self.options = {k: float(options[k]) for k in ("padding", "standoff", "approach_step")}
+        self.sweep_ = urdf_sweep(self.options["standoff"], self.options["approach_step"])  # as sample_terms
         self.empty = DirectionalEmpty(s0["x"], s0["y"], np.moveaxis(s0["empty_status"] == 0, -1, 0),
                                       int(s0["cdgt_max_empty"]))
         r = np.array([s["distance"] for s in samples])
@@ -237,10 +250,10 @@ class DirectionalModel:
                 vals.append(h[ok, d])
                 wts.append(np.sqrt(n[ok, d]))
             rings.append(_kernel_table(np.vstack(pts), np.concatenate(vals), np.concatenate(wts),
-                                       [gd, gs, gp], list(self.bandwidth), [False, False, True]))
+                                       [gd, gs, gp], list(self.bandwidth), [False, False, True], self.prior_samples))
         ok = np.isfinite(h[:, TOP])
         top = _kernel_table(np.column_stack([r[ok], sz[ok]]), h[ok, TOP], np.sqrt(n[ok, TOP]), [gd, gs],
-                            list(self.bandwidth[:2]), [False, False])
+                            list(self.bandwidth[:2]), [False, False], self.prior_samples)
         self.distance_grid_, self.size_grid_, self.phi_grid_ = gd, gs, gp
         self.ring_ = np.clip(np.array(rings), 0.0, 1.0)
         self.top_ = np.clip(top, 0.0, 1.0)
@@ -249,6 +262,9 @@ class DirectionalModel:
         sig[A <= 0.0] = np.nan
         self.gaussian = BlockingModel(span=self.span).fit(np.column_stack([r, sz]), np.column_stack([A, sig]))
         self.n_samples_ = len(samples)
+        self.fit_summary_ = {"per_sample_ers_rmse_mean": float(np.mean([t["rmse"] for t in terms])),
+                             "samples_for_sigma": int(np.isfinite(sig).sum()),
+                             "hand_blocked_directions": int(sum(int(t["hand"][:TOP].sum()) for t in terms))}
         self.provenance_ = {}
         return self
 
@@ -305,7 +321,7 @@ class DirectionalModel:
         orel = pos - c
         dist = np.hypot(orel[:, 0], orel[:, 1])
         size = np.array([obstacle_size(o) for o in obs], dtype=float)
-        H = hand_blocked(scene, self.options["padding"], self.options["standoff"], self.options["approach_step"])
+        H = hand_blocked(scene, self.options["padding"], sweep=self.sweep_)
         h = self.plateau(dist, size, np.arctan2(orel[:, 1], orel[:, 0]))
         keep = (1.0 - H[:, :TOP]) * (1.0 - h[:, :TOP])  # (k, 16)
         w = keep.prod(axis=0)  # (16,)
@@ -329,7 +345,10 @@ class DirectionalModel:
                       "ok": self.empty.ok.astype(int).tolist(), "cdgt_max_empty": self.empty.cdgt_max_empty},
             "plateau": {"distance_grid": self.distance_grid_.tolist(), "size_grid": self.size_grid_.tolist(),
                         "phi_grid": self.phi_grid_.tolist(), "bandwidth": list(self.bandwidth),
+                        "prior_samples": self.prior_samples,
                         "ring": self.ring_.tolist(), "top": self.top_.tolist()},
+            "hand": {"xy": self.sweep_.xy.tolist(), "z": self.sweep_.z.tolist(),
+                     "column": self.sweep_.column.tolist()},
             "gaussian": self.gaussian.to_dict(provenance={}),
             "provenance": _jsonable(dict(prov or {})),
         }
@@ -347,64 +366,126 @@ class DirectionalModel:
         def bad(field, msg):
             return ErsError(f"{source}: {field}: {msg}")
 
-        if not isinstance(d, dict):
-            raise bad("<top level>", "must be a mapping")
-        if d.get("format") != FORMAT:
-            raise bad("format", f"{d.get('format')!r} is not {FORMAT!r}")
-        if d.get("version") != VERSION:
-            raise bad("version", f"{d.get('version')!r} is not supported (this version reads {VERSION})")
-        for key in ("n_samples", "options", "empty", "plateau", "gaussian", "provenance"):
-            if key not in d:
-                raise bad(key, "field required")
+        def mapping(where, key, prefix=""):
+            if key not in where:
+                raise bad(prefix + key, "field required")
+            if not isinstance(where[key], dict):
+                raise bad(prefix + key, "must be a mapping")
+            return where[key]
+
+        def integer(where, key, prefix="", minimum=0):
+            if key not in where:
+                raise bad(prefix + key, "field required")
+            v = where[key]
+            if isinstance(v, bool) or not isinstance(v, int) or v < minimum:
+                raise bad(prefix + key, f"must be an integer ≥ {minimum}, not {v!r}")
+            return v
 
         def arr(where: dict, key: str, prefix: str, ndim: int) -> np.ndarray:
+            if key not in where:
+                raise bad(f"{prefix}.{key}", "field required")
+            v = where[key]
+            if not isinstance(v, list) or not _numbers_only(v):
+                raise bad(f"{prefix}.{key}", "must be a list of numbers" if ndim == 1 else
+                          "must be a rectangular list of lists of numbers")
             try:
-                a = np.asarray(where[key], dtype=float)
-            except KeyError:
-                raise bad(f"{prefix}.{key}", "field required") from None
-            except (TypeError, ValueError):
-                raise bad(f"{prefix}.{key}", "must be a rectangular list of numbers") from None
+                a = np.asarray(v, dtype=float)
+            except ValueError:
+                raise bad(f"{prefix}.{key}", "must be a rectangular list of lists of numbers") from None
             if a.ndim != ndim or not np.all(np.isfinite(a)):
                 raise bad(f"{prefix}.{key}", f"must be a {ndim}-dimensional array of finite numbers")
             return a
 
-        opts = d["options"]
-        if not isinstance(opts, dict) or not all(isinstance(opts.get(k), (int, float)) and not isinstance(opts.get(k), bool)
-                                                 and math.isfinite(opts[k]) and opts[k] >= 0
-                                                 for k in ("padding", "standoff", "approach_step")):
-            raise bad("options", "must hold padding, standoff and approach_step (m, numbers ≥ 0)")
-        e, pl = d["empty"], d["plateau"]
-        if not isinstance(e, dict) or not isinstance(pl, dict):
-            raise bad("empty" if not isinstance(e, dict) else "plateau", "must be a mapping")
+        def increasing(a, field, uniform=False):
+            if a.size < 2 or np.any(np.diff(a) <= 0):
+                raise bad(field, "must hold at least 2 strictly increasing values")
+            if uniform and not np.allclose(np.diff(a), a[1] - a[0], rtol=1e-6, atol=1e-9):
+                raise bad(field, "must be evenly spaced")
+
+        if not isinstance(d, dict):
+            raise bad("<top level>", "must be a mapping")
+        if "format" not in d:
+            raise bad("format", "field required (not a model file)")
+        if d["format"] != FORMAT:
+            raise bad("format", f"{d['format']!r} is not {FORMAT!r}")
+        if "version" not in d:
+            raise bad("version", "field required")
+        if isinstance(d["version"], bool) or d["version"] != VERSION:
+            raise bad("version", f"{d['version']!r} is not supported (this version reads {VERSION})")
+        n_samples = integer(d, "n_samples")
+        opts = mapping(d, "options")
+        for k in ("padding", "standoff", "approach_step"):
+            v = opts.get(k)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0 \
+                    or (k == "approach_step" and v <= 0):
+                raise bad(f"options.{k}", f"must be a number {'> 0' if k == 'approach_step' else '≥ 0'} (m), not {v!r}")
+        e = mapping(d, "empty")
         dx, dy, ok = arr(e, "dx", "empty", 1), arr(e, "dy", "empty", 1), arr(e, "ok", "empty", 3)
-        if ok.shape != (N_DIRECTIONS, dy.size, dx.size) or dx.size < 2 or dy.size < 2:
-            raise bad("empty.ok", f"shape {ok.shape} is not (17, {dy.size}, {dx.size}) with at least 2 x 2 cells")
-        cmax = e.get("cdgt_max_empty")
-        if not isinstance(cmax, int) or isinstance(cmax, bool) or cmax < 1:
-            raise bad("empty.cdgt_max_empty", "must be a positive integer")
+        increasing(dx, "empty.dx", uniform=True)
+        increasing(dy, "empty.dy", uniform=True)
+        if ok.shape != (N_DIRECTIONS, dy.size, dx.size):
+            raise bad("empty.ok", f"shape {ok.shape} is not (17, {dy.size}, {dx.size})")
+        if not np.all((ok == 0) | (ok == 1)):
+            raise bad("empty.ok", "must hold 0 or 1 only")
+        cmax = integer(e, "cdgt_max_empty", "empty.", minimum=1)
+        pl = mapping(d, "plateau")
         gd, gs, gp = (arr(pl, k, "plateau", 1) for k in ("distance_grid", "size_grid", "phi_grid"))
+        increasing(gd, "plateau.distance_grid")
+        increasing(gs, "plateau.size_grid")
+        increasing(gp, "plateau.phi_grid", uniform=True)
+        if not (np.isclose(gp[0], -np.pi) and np.isclose(gp[1] - gp[0], 2 * np.pi / gp.size)):
+            raise bad("plateau.phi_grid", "must cover [-π, π) evenly, from -π")
         ring, top = arr(pl, "ring", "plateau", 4), arr(pl, "top", "plateau", 2)
-        if ring.shape != (2, gd.size, gs.size, gp.size) or top.shape != (gd.size, gs.size):
-            raise bad("plateau.ring", "shape does not match the grids")
+        if ring.shape != (2, gd.size, gs.size, gp.size):
+            raise bad("plateau.ring", f"shape {ring.shape} is not (2, {gd.size}, {gs.size}, {gp.size})")
+        if top.shape != (gd.size, gs.size):
+            raise bad("plateau.top", f"shape {top.shape} is not ({gd.size}, {gs.size})")
+        for key, t in (("plateau.ring", ring), ("plateau.top", top)):
+            if np.any((t < 0) | (t > 1)):
+                raise bad(key, "must hold fractions in [0, 1]")
         bw = arr(pl, "bandwidth", "plateau", 1)
-        m = cls(span=float(d["gaussian"].get("span", DEFAULT_SPAN)) if isinstance(d["gaussian"], dict) else DEFAULT_SPAN,
-                bandwidth=tuple(bw))
-        m.gaussian = BlockingModel.from_dict(d["gaussian"], source=f"{source}: gaussian")
+        if bw.shape != (3,) or np.any(bw <= 0):
+            raise bad("plateau.bandwidth", "must be 3 positive numbers (m, m, rad)")
+        pw = pl.get("prior_samples", 0.0)
+        if isinstance(pw, bool) or not isinstance(pw, (int, float)) or not math.isfinite(pw) or pw < 0:
+            raise bad("plateau.prior_samples", f"must be a number ≥ 0, not {pw!r}")
+        hd = mapping(d, "hand")
+        hxy, hz, hcol = arr(hd, "xy", "hand", 2), arr(hd, "z", "hand", 1), arr(hd, "column", "hand", 1)
+        if np.any(hcol != np.round(hcol)):
+            raise bad("hand.column", "must hold integers")
+        try:
+            sweep = HandSweep(hxy, hz, hcol.astype(np.int64))
+        except ValueError as e:
+            raise bad("hand", str(e)) from None
+        g = mapping(d, "gaussian")
+        gaussian = BlockingModel.from_dict(g, source=f"{source}: gaussian")
+        if gaussian.centre != "obstacle":
+            raise bad("gaussian.centre", f"{gaussian.centre!r}: the per-direction model's Gaussians are centred "
+                      "on the obstacle")
+        prov = mapping(d, "provenance")
+        m = cls(span=gaussian.span, bandwidth=tuple(bw), prior_samples=float(pw))
+        m.gaussian = gaussian
         m.options = {k: float(opts[k]) for k in ("padding", "standoff", "approach_step")}
+        m.sweep_ = sweep
         m.empty = DirectionalEmpty(dx, dy, ok, cmax)
         m.distance_grid_, m.size_grid_, m.phi_grid_ = gd, gs, gp
-        m.ring_, m.top_ = np.clip(ring, 0, 1), np.clip(top, 0, 1)
-        m.n_samples_ = int(d["n_samples"])
-        m.provenance_ = dict(d["provenance"]) if isinstance(d["provenance"], dict) else {}
+        m.ring_, m.top_ = ring, top
+        m.n_samples_ = n_samples
+        m.provenance_ = dict(prov)
         return m
 
     @classmethod
     def load(cls, path) -> "DirectionalModel":
+        """Read a model file written by :meth:`save`."""
         path = Path(path)
         try:
-            d = json.loads(path.read_text())
+            text = path.read_text()
         except FileNotFoundError:
             raise ErsError(f"{path}: cannot read file: No such file") from None
+        except (OSError, UnicodeDecodeError) as e:
+            raise ErsError(f"{path}: cannot read file: {type(e).__name__}: {' '.join(str(e).split())}") from None
+        try:
+            d = json.loads(text)
         except ValueError as e:
             raise ErsError(f"{path}: not valid JSON: {' '.join(str(e).split())}") from None
         return cls.from_dict(d, source=str(path))

@@ -156,7 +156,7 @@ def figure_plateau(model, path, size: float = 0.2) -> Path:
                 hand[:, i, j] = np.nan
                 learned[:, i, j] = np.nan
                 continue
-            H = hand_blocked(scene, model.options["padding"], model.options["standoff"], model.options["approach_step"])[0]
+            H = hand_blocked(scene, model.options["padding"], sweep=model.sweep_)[0]
             hand[:, i, j] = H[0], H[8]
             h = model.plateau(np.array([d]), np.array([size]), np.array([b]))[0]
             learned[:, i, j] = h[0], h[8]

@@ -25,8 +25,8 @@ from .dataset import TARGET
 #: Bounds of the Gaussian's height A (blocking is a fraction of the best empty-scene cell count).
 A_BOUNDS = (0.0, 1.5)
 #: Bounds of its standard deviation σ (m). With all-zero blocking σ is undetermined: it is set to the
-#: lower bound (see :func:`fit_gaussian`).
-SIGMA_BOUNDS = (0.02, 1.5)
+#: lower bound (see :func:`fit_gaussian`). Defined in :mod:`.model` (which must not import this module).
+from .model import SIGMA_BOUNDS  # noqa: E402
 #: The cup's position: every dataset sample has it at the origin.
 CUP_XY = tuple(float(v) for v in TARGET["position"])
 #: σ values (m) tried before the least-squares polish, besides the moment estimate (cheap and

@@ -12,10 +12,10 @@ Only the top grasp's roll depends on the base (its fingers close across the bear
 the base), so its sweep is tabulated for :data:`TOP_BINS` bearings.
 
 The sweep is a cloud of points: the vertices of the links' convex hulls (the same hulls the exact
-engine checks) at every approach step (``approach_step``, 1 cm), on a 1 cm lattice. An obstacle blocks
-a direction when one of its points lies inside the obstacle inflated by the engine's padding. It is
-a test for an estimate, not a safety check (a box edge could slip between two points; obstacles are
-10 cm or more). Points are relative to the grasp point (the cup's axis, half-way up the cup), world
+engine checks) at every approach step (``approach_step``, 1 cm), thinned to the lowest point in each
+1 cm cell of the plane (:class:`HandSweep`). An obstacle blocks a direction when one of its
+points lies inside the obstacle inflated by the engine's padding. It is a test for an estimate, not a
+safety check (a box edge could slip between two points; obstacles are 10 cm or more). Points are relative to the grasp point (the cup's axis, half-way up the cup), world
 axes, metres.
 """
 
@@ -29,7 +29,7 @@ from ..grasps import N_DIRECTIONS, grasp_poses
 
 #: Bearings (from the cup to the base) at which the top grasp's sweep is tabulated, over 2π.
 TOP_BINS = 36
-#: Lattice (m) the sweep's points are rounded to (and deduplicated on).
+#: Cell (m) of the plane in which the sweep keeps its lowest point.
 LATTICE = 0.01
 TOP = N_DIRECTIONS - 1
 
@@ -54,16 +54,6 @@ def hand_points_ee() -> np.ndarray:
     return np.vstack(pts)
 
 
-def _lattice(points: np.ndarray) -> np.ndarray:
-    """The points rounded to the lattice, each lattice point once."""
-    q = np.round(points / LATTICE).astype(np.int64) + (1 << 20)  # non-negative, < 2^21 for |p| < 10 km
-    key = np.unique((q[:, 0] << 42) | (q[:, 1] << 21) | q[:, 2])
-    mask = (1 << 21) - 1
-    q = np.column_stack([key >> 42, (key >> 21) & mask, key & mask]) - (1 << 20)
-    return q.astype(float) * LATTICE
-
-
-@functools.lru_cache(maxsize=4)
 def hand_sweeps(standoff: float = 0.10, approach_step: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
     """The sweeps of every direction, stacked: ``(points (n, 3), direction (n,))``.
 
@@ -76,7 +66,7 @@ def hand_sweeps(standoff: float = 0.10, approach_step: float = 0.01) -> tuple[np
     out_p, out_d = [], []
 
     def sweep(T):  # T: (n_offsets, 4, 4) world_T_ee relative to the grasp point
-        return _lattice(np.vstack([P @ t[:3, :3].T + t[:3, 3] for t in T]))
+        return np.vstack([P @ t[:3, :3].T + t[:3, 3] for t in T])
 
     T = grasp_poses(np.zeros(3), 0.0, standoff, offsets)
     for k in range(TOP):
@@ -88,57 +78,69 @@ def hand_sweeps(standoff: float = 0.10, approach_step: float = 0.01) -> tuple[np
         s = sweep(grasp_poses(np.zeros(3), beta, standoff, offsets)[TOP])
         out_p.append(s)
         out_d.append(np.full(len(s), TOP + b))
-    pts, d = np.vstack(out_p), np.concatenate(out_d)
-    pts.flags.writeable = False
-    d.flags.writeable = False
-    return pts, d
+    return np.vstack(out_p), np.concatenate(out_d)
 
 
-@functools.lru_cache(maxsize=4)
-def _sweep_columns(standoff: float, approach_step: float):
-    """The sweeps seen from above: per (column, lattice cell in x, y) the lowest point's height.
+class HandSweep:
+    """The sweeps seen from above: per (column, 1 cm cell of the plane) the lowest point.
 
-    Obstacles are vertical prisms standing on the table, so a point meets one exactly when its
-    (x, y) is in the footprint and the lowest point above that (x, y) is below the obstacle's top.
-    Returns ``(xy (m, 2), z_low (m,), column (m,), radius, start, end, lo, hi, z_min)``, sorted by
-    column; ``radius``: the farthest (x, y) from the grasp point's vertical, m; per column: its
-    points ``start:end``, their (x, y) bounding box ``lo``, ``hi`` and lowest height ``z_min``.
+    Obstacles are vertical prisms standing on the table, so the lowest point above an (x, y) is the
+    one that meets an obstacle first. Keeping one real point per 1 cm cell (not the cell's centre)
+    never marks a direction blocked that the hull's vertices do not reach; on the 1300 dataset
+    samples no direction it marks had a surviving base (rounding to the cells' centres: 58 of 2936).
+
+    ``xy`` (m, 2), ``z`` (m,): the points (m, relative to the grasp point), sorted by ``column``
+    (m,) int: direction k < 16, or 16 + b for the top grasp seen from bearing bin b. A model file
+    carries them (:mod:`~ease_of_reach.blocking.directional`), so an estimate needs neither the URDF
+    nor pinocchio.
     """
-    pts, d = hand_sweeps(standoff, approach_step)
-    key = np.column_stack([d, np.round(pts[:, :2] / LATTICE).astype(np.int64)])
-    order = np.lexsort((pts[:, 2], key[:, 2], key[:, 1], key[:, 0]))
-    key, z = key[order], pts[order, 2]
-    first = np.ones(len(key), dtype=bool)
-    first[1:] = np.any(key[1:] != key[:-1], axis=1)  # the lowest point of each (column, x, y)
-    xy = key[first, 1:].astype(float) * LATTICE
-    col = key[first, 0].copy()
-    cols = np.arange(TOP + TOP_BINS)
-    start = np.searchsorted(col, cols)
-    end = np.append(start[1:], len(col))
-    lo = np.array([xy[a:b].min(axis=0) for a, b in zip(start, end)])
-    hi = np.array([xy[a:b].max(axis=0) for a, b in zip(start, end)])
-    zmin = np.array([z[first][a:b].min() for a, b in zip(start, end)])
-    out = (xy, z[first].copy(), col, float(np.hypot(xy[:, 0], xy[:, 1]).max()), start, end, lo, hi, zmin)
-    for a in out:
-        if isinstance(a, np.ndarray):
-            a.flags.writeable = False
-    return out
+
+    def __init__(self, xy: np.ndarray, z: np.ndarray, column: np.ndarray):
+        self.xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+        self.z = np.asarray(z, dtype=float).reshape(-1)
+        self.column = np.asarray(column, dtype=np.int64).reshape(-1)
+        n_cols = TOP + TOP_BINS
+        if not (len(self.xy) == len(self.z) == len(self.column)) or len(self.column) == 0:
+            raise ValueError("xy, z and column must have the same, non-zero length")
+        if np.any(np.diff(self.column) < 0) or self.column[0] < 0 or self.column[-1] >= n_cols:
+            raise ValueError(f"column must be sorted, in [0, {n_cols})")
+        start = np.searchsorted(self.column, np.arange(n_cols))
+        end = np.append(start[1:], len(self.column))
+        if np.any(end <= start):
+            raise ValueError("every column needs at least one point")
+        self.index = tuple(np.arange(a, b) for a, b in zip(start, end))
+        self.lo = np.array([self.xy[i].min(axis=0) for i in self.index])
+        self.hi = np.array([self.xy[i].max(axis=0) for i in self.index])
+        self.z_min = np.array([self.z[i].min() for i in self.index])
+
+    @classmethod
+    def from_urdf(cls, standoff: float = 0.10, approach_step: float = 0.01, decimals: int = 4) -> "HandSweep":
+        """From the arm's hulls (:func:`hand_sweeps`); coordinates rounded to ``decimals`` (0.1 mm)."""
+        pts, d = hand_sweeps(standoff, approach_step)
+        key = np.column_stack([d, np.round(pts[:, :2] / LATTICE).astype(np.int64)])
+        order = np.lexsort((pts[:, 2], key[:, 2], key[:, 1], key[:, 0]))
+        key, pts = key[order], pts[order]
+        first = np.ones(len(key), dtype=bool)
+        first[1:] = np.any(key[1:] != key[:-1], axis=1)  # the lowest point of each (column, x, y)
+        return cls(np.round(pts[first, :2], decimals), np.round(pts[first, 2], decimals), key[first, 0])
 
 
 @functools.lru_cache(maxsize=4)
-def _column_index(standoff: float, approach_step: float) -> tuple[np.ndarray, ...]:
-    """Per column, the indices of its points in :func:`_sweep_columns`'s arrays."""
-    start, end = _sweep_columns(float(standoff), float(approach_step))[4:6]
-    return tuple(np.arange(a, b) for a, b in zip(start, end))
+def urdf_sweep(standoff: float = 0.10, approach_step: float = 0.01) -> HandSweep:
+    """:meth:`HandSweep.from_urdf`, computed once per process and settings (about a second)."""
+    return HandSweep.from_urdf(float(standoff), float(approach_step))
 
 
-def hand_blocked(scene, padding: float = 0.01, standoff: float = 0.10, approach_step: float = 0.01) -> np.ndarray:
+def hand_blocked(scene, padding: float = 0.01, standoff: float = 0.10, approach_step: float = 0.01,
+                 sweep: HandSweep | None = None) -> np.ndarray:
     """Which sweeps each obstacle of ``scene`` meets: bool ``(n_obstacles, 16 + TOP_BINS)``.
 
     Column k < 16 is direction k; column 16 + b the top grasp seen from bearing bin b
-    (:func:`top_bin`). Obstacles are inflated by ``padding`` m, as in the exact engine.
+    (:func:`top_bin`). Obstacles are inflated by ``padding`` m, as in the exact engine. ``sweep``:
+    the sweeps to use (default: :func:`urdf_sweep` for ``standoff`` and ``approach_step``).
     """
-    xy, z_low, col, radius, start, end, lo, hi, zmin = _sweep_columns(float(standoff), float(approach_step))
+    sw = urdf_sweep(float(standoff), float(approach_step)) if sweep is None else sweep
+    xy, z_low, col, lo, hi, zmin = sw.xy, sw.z, sw.column, sw.lo, sw.hi, sw.z_min
     n_cols = TOP + TOP_BINS
     t = scene.target
     g = np.array([t.position[0], t.position[1], scene.table.height + t.height / 2])
@@ -151,13 +153,11 @@ def hand_blocked(scene, padding: float = 0.01, standoff: float = 0.10, approach_
             bound = np.hypot(hx, hy)
         else:
             top, bound = o.height + padding, o.radius + padding
-        if np.hypot(rx, ry) - bound > radius:
-            continue  # too far from the cup for the hand to meet it
         cand = np.nonzero((lo[:, 0] <= rx + bound) & (hi[:, 0] >= rx - bound) & (lo[:, 1] <= ry + bound)
                           & (hi[:, 1] >= ry - bound) & (zmin + dz <= top))[0]
         if len(cand) == 0:
             continue
-        idx = np.concatenate([_column_index(standoff, approach_step)[k] for k in cand])
+        idx = np.concatenate([sw.index[k] for k in cand])
         x, y = xy[idx, 0] - rx, xy[idx, 1] - ry
         if o.shape == "box":
             c, s = np.cos(o.yaw), np.sin(o.yaw)

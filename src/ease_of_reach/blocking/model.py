@@ -26,7 +26,11 @@ import numpy as np
 
 from ..errors import ErsError
 from ..grid import atomic_write_text
-from .fit import SIGMA_BOUNDS, loess_surface
+
+#: Bounds of the blocking Gaussian's standard deviation σ (m), shared with the fits
+#: (:data:`ease_of_reach.blocking.fit.SIGMA_BOUNDS`). Here, not in ``fit``, so that loading a model
+#: and predicting imports neither SciPy nor the LOESS (nor the exact engine).
+SIGMA_BOUNDS = (0.02, 1.5)
 
 FORMAT = "ease_of_reach.blocking_model"
 VERSION = 1
@@ -119,6 +123,8 @@ class BlockingModel:
             raise ValueError("the training distances and sizes must each span a range")
         gd = np.linspace(d.min(), d.max(), g)
         gs = np.linspace(s.min(), s.max(), g)
+        from .fit import loess_surface
+
         a_tab = loess_surface(d, s, y[:, 0], gd, gs, frac=self.span, degree=self.degree)
         ok = np.isfinite(y[:, 1])
         s_tab = loess_surface(d[ok], s[ok], y[ok, 1], gd, gs, frac=self.span, degree=self.degree)
