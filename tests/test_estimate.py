@@ -399,3 +399,23 @@ def test_load_model_bad_file_raises_ers_error(tmp_path):
     bad.write_text("{not json")
     with pytest.raises(ErsError, match="bad.json"):
         load_model(bad)
+
+
+def test_training_geometry_matches_the_dataset_and_mismatches_are_reported(tmp_path, capsys):
+    from ease_of_reach.blocking.dataset import TARGET
+    from ease_of_reach.estimate import TRAINED_CUP_HEIGHT, TRAINED_CUP_RADIUS, training_mismatch
+
+    assert (TARGET["radius"], TARGET["height"]) == (TRAINED_CUP_RADIUS, TRAINED_CUP_HEIGHT)
+    assert training_mismatch(load_default_scene()) == []
+    d = load_default_scene().to_dict()
+    d["target"]["radius"] = 0.06
+    d["arm"] = {"base_height": d["table"]["height"] + 0.1}
+    scene_file = tmp_path / "odd.json"
+    scene_file.write_text(json.dumps(d))
+    msgs = training_mismatch(scene_from_dict(d))
+    assert [m.split(":")[0] for m in msgs] == ["target", "arm.base_height"]
+    out = tmp_path / "est"
+    assert main(["estimate", str(scene_file), "--out", str(out)]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and all(line.startswith("ers: warning: ") for line in err)
+    assert json.loads((out / "map.json").read_text())["warnings"] == msgs

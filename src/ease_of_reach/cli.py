@@ -431,11 +431,20 @@ def _write_json_atomic(path: Path, obj) -> None:
     atomic_write_text(path, json.dumps(obj, indent=1) + "\n")
 
 
+def _warn_training_mismatch(scene) -> None:
+    """One ``warning:`` line on stderr per way the scene leaves the models' training geometry."""
+    from .estimate import training_mismatch
+
+    for w in training_mismatch(scene):
+        print(f"{PROG}: warning: {w}", file=sys.stderr)
+
+
 def _cmd_estimate(args: argparse.Namespace) -> int:
     from .estimate import estimate
     from .plots import plot_heatmap
 
     scene = _load_scene_arg(args.scene, args.cells, args.spacing)
+    _warn_training_mismatch(scene)
     _check_out_dir(args.out)
     model = _model_arg(args.model)
     m = estimate(scene, model, provenance=True)
@@ -454,6 +463,7 @@ def _cmd_place(args: argparse.Namespace) -> int:
     from .plots import plot_placement
 
     scene = _load_scene_arg(args.scene, None, None)
+    _warn_training_mismatch(scene)
     _check_out_dir(args.out)
     model = _model_arg(args.model)
     opts = PlacementOptions() if args.sigma is None else replace(PlacementOptions(), localisation_sigma=args.sigma)
@@ -524,11 +534,13 @@ def _cmd_plot_model(args: argparse.Namespace) -> int:
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
+    from .estimate import training_mismatch
     from .evaluate import evaluate
     from .scene import load_scene
 
     for s in args.scenes:  # every scene must load before the long work starts
-        load_scene(s)
+        for w in training_mismatch(load_scene(s)):
+            print(f"{PROG}: warning: {s}: {w}", file=sys.stderr)
     _check_out_dir(args.out)
     model = _model_arg(args.model)
     rows = evaluate(args.scenes, args.out, seed=args.seed, workers=args.workers, model=model,

@@ -161,6 +161,32 @@ def ers_estimate_at(scene, p_xy: np.ndarray, model=None, empty: EmptyMap | None 
     return np.maximum(e, 0.0)
 
 
+#: The geometry every shipped model (and every model `ers train` makes) was learned for: the
+#: dataset's cup (blocking/dataset.py's TARGET) and an arm base on the table plane. Lengths in m.
+TRAINED_CUP_RADIUS = 0.04
+TRAINED_CUP_HEIGHT = 0.12
+TRAINED_BASE_ABOVE_TABLE = 0.0
+
+
+def training_mismatch(scene) -> list[str]:
+    """What in ``scene`` differs from the geometry the models were learned for (one line each).
+
+    The empty-scene map and the learned terms hold for that cup and an arm base on the table plane;
+    elsewhere the estimate is an extrapolation (the exact engine is not: ``ers exact`` / ``--verify``).
+    """
+    out = []
+    t = scene.target
+    if abs(t.radius - TRAINED_CUP_RADIUS) > 1e-9 or abs(t.height - TRAINED_CUP_HEIGHT) > 1e-9:
+        out.append(f"target: a cup of radius {t.radius:g} m and height {t.height:g} m; the model was learned for "
+                   f"{TRAINED_CUP_RADIUS:g} m and {TRAINED_CUP_HEIGHT:g} m, so the estimate extrapolates "
+                   "(check it with --verify or ers exact)")
+    above = scene.base_height - scene.table.height
+    if abs(above - TRAINED_BASE_ABOVE_TABLE) > 1e-9:
+        out.append(f"arm.base_height: the arm base is {above:+g} m from the table plane; the model was learned for "
+                   "a base on the table plane, so the estimate extrapolates (check it with --verify or ers exact)")
+    return out
+
+
 def model_kind(model) -> str:
     """``"directional"`` (per-direction counts) or ``"eq4"`` (the paper's sum of Gaussians)."""
     return "directional" if hasattr(model, "ers_at") else "eq4"
@@ -185,7 +211,7 @@ def estimate(scene, model=None, empty: EmptyMap | None = None, provenance: bool 
     meta = {}
     if provenance:
         prov = getattr(model, "provenance_", {}) or {}
-        meta = {"scene": scene.to_dict(),
+        meta = {"scene": scene.to_dict(), "warnings": training_mismatch(scene),
                 "model": {"kind": model_kind(model), "n_samples": int(getattr(model, "n_samples_", 0)),
                           "centre": model.centre, "dataset_hash": prov.get("dataset_hash")}}
     return ErsMap(kind="estimate", x=x, y=y, ers=ers, cdgt=None, cdgt_max_empty=empty.cdgt_max_empty,
