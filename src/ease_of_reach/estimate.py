@@ -47,18 +47,13 @@ def data_path(name: str) -> Path:
 @functools.lru_cache(maxsize=8)
 def _load_model(path: str):
     """A model file of either kind, told apart by its ``format`` field."""
-    import json
-
     from .blocking.directional import FORMAT as DIRECTIONAL, DirectionalModel
-    from .blocking.model import BlockingModel
+    from .blocking.model import BlockingModel, read_json_file
 
-    try:
-        fmt = json.loads(Path(path).read_text()).get("format")
-    except (OSError, ValueError, AttributeError):
-        fmt = None  # BlockingModel.load gives the precise one-line error
-    if fmt == DIRECTIONAL:
-        return DirectionalModel.load(path)
-    return BlockingModel.load(path)
+    d = read_json_file(path)
+    if isinstance(d, dict) and d.get("format") == DIRECTIONAL:
+        return DirectionalModel.from_dict(d, source=str(path))
+    return BlockingModel.from_dict(d, source=str(path))  # its errors name what is wrong
 
 
 @functools.lru_cache(maxsize=1)

@@ -59,7 +59,7 @@ from ..errors import ErsError
 from ..grasps import N_DIRECTIONS
 from ..grid import atomic_write_text
 from .hand import TOP, TOP_BINS, HandSweep, hand_blocked, top_bin, urdf_sweep
-from .model import DEFAULT_SPAN, BlockingModel, _jsonable, _numbers_only
+from .model import DEFAULT_SPAN, BlockingModel, _jsonable, _numbers_only, read_json_file
 
 FORMAT = "ease_of_reach.directional_model"
 VERSION = 1
@@ -477,15 +477,4 @@ class DirectionalModel:
     @classmethod
     def load(cls, path) -> "DirectionalModel":
         """Read a model file written by :meth:`save`."""
-        path = Path(path)
-        try:
-            text = path.read_text()
-        except FileNotFoundError:
-            raise ErsError(f"{path}: cannot read file: No such file") from None
-        except (OSError, UnicodeDecodeError) as e:
-            raise ErsError(f"{path}: cannot read file: {type(e).__name__}: {' '.join(str(e).split())}") from None
-        try:
-            d = json.loads(text)
-        except ValueError as e:
-            raise ErsError(f"{path}: not valid JSON: {' '.join(str(e).split())}") from None
-        return cls.from_dict(d, source=str(path))
+        return cls.from_dict(read_json_file(path), source=str(Path(path)))

@@ -309,15 +309,19 @@ class BlockingModel:
     @classmethod
     def load(cls, path) -> "BlockingModel":
         """Read a model file written by :meth:`save`."""
-        path = Path(path)
-        try:
-            text = path.read_text()
-        except FileNotFoundError:
-            raise ErsError(f"{path}: cannot read file: No such file") from None
-        except (OSError, UnicodeDecodeError) as e:
-            raise ErsError(f"{path}: cannot read file: {type(e).__name__}: {' '.join(str(e).split())}") from None
-        try:
-            d = json.loads(text)
-        except ValueError as e:
-            raise ErsError(f"{path}: not valid JSON: {' '.join(str(e).split())}") from None
-        return cls.from_dict(d, source=str(path))
+        return cls.from_dict(read_json_file(path), source=str(Path(path)))
+
+
+def read_json_file(path):
+    """The parsed JSON of a model file; an unreadable or invalid file is a one-line :class:`ErsError`."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise ErsError(f"{path}: cannot read file: No such file") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise ErsError(f"{path}: cannot read file: {type(e).__name__}: {' '.join(str(e).split())}") from None
+    try:
+        return json.loads(text)
+    except ValueError as e:
+        raise ErsError(f"{path}: not valid JSON: {' '.join(str(e).split())}") from None
