@@ -4,7 +4,10 @@
     mkdir -p runs/eval-eq4 && for d in runs/eval/scene*; do mkdir -p runs/eval-eq4/$(basename $d); \
         cp $d/exact.json runs/eval-eq4/$(basename $d)/; done     # the same exact maps, reused
     .venv/bin/ers evaluate benchmarks/scenes/*.yaml --out runs/eval-eq4 --model eq4
-    .venv/bin/python benchmarks/write_results.py runs/eval runs/eval-eq4
+    .venv/bin/python benchmarks/write_results.py runs/eval runs/eval-eq4 [runs/val]
+
+The optional third folder holds the exact maps of the validation scenes (see
+benchmarks/compare_estimators.py); their ARE with both models is added as a second table.
 """
 
 from __future__ import annotations
@@ -15,6 +18,35 @@ import platform
 import sys
 from datetime import date
 from pathlib import Path
+
+
+def validation_table(root: Path) -> str:
+    """Markdown: ARE and error counts of both shipped models on the validation scenes' exact maps."""
+    import numpy as np
+
+    from ease_of_reach.estimate import EQ4_MODEL_FILE, data_path, estimate, load_model
+    from ease_of_reach.grid import ErsMap
+    from ease_of_reach.metrics import accuracy
+    from ease_of_reach.scene import scene_from_dict
+
+    models = (("per-direction", load_model()), ("Eq. 4", load_model(data_path(EQ4_MODEL_FILE))))
+    lines = ["| scene | obstacles | ARE, per-direction | Type 1/2/3 | ARE, Eq. 4 | Type 1/2/3 |",
+             "|---|---|---|---|---|---|"]
+    means = {name: [] for name, _ in models}
+    for mp in sorted(root.glob("*/map.json")):
+        exact = ErsMap.load(mp)
+        scene = scene_from_dict(exact.meta["scene"])
+        cells = []
+        for name, m in models:
+            a = accuracy(estimate(scene, m).ers, exact.ers)
+            means[name].append(a.are)
+            cells += [f"{a.are:.3f}", f"{a.type1}/{a.type2}/{a.type3}"]
+        lines.append(f"| {mp.parent.name} | {len(scene.obstacles)} | " + " | ".join(cells) + " |")
+    lines.append(f"| mean | | {np.mean(means['per-direction']):.3f} | | {np.mean(means['Eq. 4']):.3f} | |")
+    return ("## The validation scenes\n\nTwelve scenes drawn like Table 1's from other seeds "
+            "(`benchmarks/scenes/validation/`), used to choose the estimator and its settings "
+            "([BLOCKING.md](BLOCKING.md#the-per-direction-estimate)); same engine settings.\n\n"
+            + "\n".join(lines) + "\n\n")
 
 
 def main() -> int:
@@ -28,6 +60,8 @@ def main() -> int:
     eq4 = json.loads((run_eq4 / "summary.json").read_text())
     rows4 = eq4["scenes"]
     q4 = [r["placement_quality"] for r in rows4 if r.get("placement_quality") is not None]
+    val_dir = Path(sys.argv[3]) if len(sys.argv) > 3 else None
+    val_text = validation_table(val_dir) if val_dir is not None else ""
     model = load_model()
     prov = getattr(model, "provenance_", {}) or {}
     mean_are = summary["mean_are"]
@@ -63,7 +97,7 @@ Machine: {machine}; {date.today()}. Written by `benchmarks/write_results.py`.
   paper's {paper_mean:.3f} (target: no worse). The per-direction estimate was chosen, and its settings
   fixed, on the single-obstacle dataset (5-fold cross-validation) and on twelve validation scenes drawn
   like these from other seeds (`benchmarks/scenes/validation/`), never on these seven: there its mean
-  ARE is 0.050 against 0.108 for Eq. 4 ([BLOCKING.md](BLOCKING.md#the-per-direction-estimate)). Unlike the
+  ARE is 0.050 against 0.107 for Eq. 4 ([BLOCKING.md](BLOCKING.md#the-per-direction-estimate)). Unlike the
   paper's, our error does not grow with the number of obstacles (their 8-obstacle scene: 0.206): our
   scenes keep every obstacle on the table, on one side of the cup, so more obstacles mostly block
   bases that are blocked anyway.
@@ -83,7 +117,7 @@ Machine: {machine}; {date.today()}. Written by `benchmarks/write_results.py`.
   1 s each, the best exact one kept) reaches
   {min(r['reranked_quality'] for r in rows if r.get('reranked_quality') is not None):.2f} at worst with either model.
 
-## Timings, next to the paper's
+{val_text}## Timings, next to the paper's
 
 | | this machine | the paper |
 |---|---|---|
