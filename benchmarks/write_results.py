@@ -4,10 +4,11 @@
     mkdir -p runs/eval-eq4 && for d in runs/eval/scene*; do mkdir -p runs/eval-eq4/$(basename $d); \
         cp $d/exact.json runs/eval-eq4/$(basename $d)/; done     # the same exact maps, reused
     .venv/bin/ers evaluate benchmarks/scenes/*.yaml --out runs/eval-eq4 --model eq4
-    .venv/bin/python benchmarks/write_results.py runs/eval runs/eval-eq4 [runs/val]
+    .venv/bin/python benchmarks/write_results.py runs/eval runs/eval-eq4 [runs/eval-val runs/eval-val-eq4]
 
-The optional third folder holds the exact maps of the validation scenes (see
-benchmarks/compare_estimators.py); their ARE with both models is added as a second table.
+The optional third and fourth folders are `ers evaluate` runs of benchmarks/scenes/validation/*.yaml
+with each model (copy the exact maps of a first run, or of `ers exact`, to reuse them); they add a
+second table.
 """
 
 from __future__ import annotations
@@ -20,33 +21,35 @@ from datetime import date
 from pathlib import Path
 
 
-def validation_table(root: Path) -> str:
-    """Markdown: ARE and error counts of both shipped models on the validation scenes' exact maps."""
+def validation_table(run: Path, run_eq4: Path) -> str:
+    """Markdown: both models on the validation scenes, from their `ers evaluate` runs."""
     import numpy as np
 
-    from ease_of_reach.estimate import EQ4_MODEL_FILE, data_path, estimate, load_model
-    from ease_of_reach.grid import ErsMap
-    from ease_of_reach.metrics import accuracy
-    from ease_of_reach.scene import scene_from_dict
+    rows = json.loads((run / "summary.json").read_text())["scenes"]
+    rows4 = {r["scene"]: r for r in json.loads((run_eq4 / "summary.json").read_text())["scenes"]}
+    lines = ["| scene | obstacles | ARE, per-direction | Type 1/2/3 | placement quality | ARE, Eq. 4 | Type 1/2/3 | "
+             "placement quality |", "|---|---|---|---|---|---|---|---|"]
 
-    models = (("per-direction", load_model()), ("Eq. 4", load_model(data_path(EQ4_MODEL_FILE))))
-    lines = ["| scene | obstacles | ARE, per-direction | Type 1/2/3 | ARE, Eq. 4 | Type 1/2/3 |",
-             "|---|---|---|---|---|---|"]
-    means = {name: [] for name, _ in models}
-    for mp in sorted(root.glob("*/map.json")):
-        exact = ErsMap.load(mp)
-        scene = scene_from_dict(exact.meta["scene"])
-        cells = []
-        for name, m in models:
-            a = accuracy(estimate(scene, m).ers, exact.ers)
-            means[name].append(a.are)
-            cells += [f"{a.are:.3f}", f"{a.type1}/{a.type2}/{a.type3}"]
-        lines.append(f"| {mp.parent.name} | {len(scene.obstacles)} | " + " | ".join(cells) + " |")
-    lines.append(f"| mean | | {np.mean(means['per-direction']):.3f} | | {np.mean(means['Eq. 4']):.3f} | |")
+    def q(r):
+        return f"{r['placement_quality']:.2f}" if r.get("placement_quality") is not None else "infeasible"
+
+    for r in rows:
+        r4 = rows4[r["scene"]]
+        lines.append(f"| {r['scene']} | {r['obstacles']} | {r['are']:.3f} | {r['type1']}/{r['type2']}/{r['type3']} | "
+                     f"{q(r)} | {r4['are']:.3f} | {r4['type1']}/{r4['type2']}/{r4['type3']} | {q(r4)} |")
+    lines.append(f"| mean | | {np.mean([r['are'] for r in rows]):.3f} | | | "
+                 f"{np.mean([r['are'] for r in rows4.values()]):.3f} | | |")
+    qs = [r["placement_quality"] for r in rows if r.get("placement_quality") is not None]
+    q4s = [r["placement_quality"] for r in rows4.values() if r.get("placement_quality") is not None]
+    rq = [r["reranked_quality"] for r in rows if r.get("reranked_quality") is not None]
     return ("## The validation scenes\n\nTwelve scenes drawn like Table 1's from other seeds "
             "(`benchmarks/scenes/validation/`), used to choose the estimator and its settings "
-            "([BLOCKING.md](BLOCKING.md#the-per-direction-estimate)); same engine settings.\n\n"
-            + "\n".join(lines) + "\n\n")
+            "([BLOCKING.md](BLOCKING.md#the-per-direction-estimate)); same engine settings, `ers evaluate` with "
+            "each model.\n\n" + "\n".join(lines) + "\n\n"
+            f"Placement quality from the estimate alone: at least {min(qs):.2f} with the per-direction estimate "
+            f"({sum(v >= 0.9 for v in qs)} of {len(qs)} scenes at 0.9 or more), at least {min(q4s):.2f} with Eq. 4 "
+            f"({sum(v >= 0.9 for v in q4s)} of {len(q4s)}); after `--rerank` at least {min(rq):.2f}. The 0.9 target "
+            "of the issue holds on the Table 1 scenes, not on every validation scene.\n\n")
 
 
 def main() -> int:
@@ -60,8 +63,7 @@ def main() -> int:
     eq4 = json.loads((run_eq4 / "summary.json").read_text())
     rows4 = eq4["scenes"]
     q4 = [r["placement_quality"] for r in rows4 if r.get("placement_quality") is not None]
-    val_dir = Path(sys.argv[3]) if len(sys.argv) > 3 else None
-    val_text = validation_table(val_dir) if val_dir is not None else ""
+    val_text = validation_table(Path(sys.argv[3]), Path(sys.argv[4])) if len(sys.argv) > 4 else ""
     model = load_model()
     prov = getattr(model, "provenance_", {}) or {}
     mean_are = summary["mean_are"]

@@ -154,3 +154,17 @@ def test_shape_mismatch_raises_for_broadcastable_shapes(func):
 def test_shape_mismatch_raises_for_incompatible_shapes(func):
     with pytest.raises(ValueError):
         func(np.ones((3, 3)), np.ones((2, 2)))
+
+
+def test_summary_table_quotes_the_paper_only_for_its_scenes():
+    from ease_of_reach.evaluate import PAPER_ARE, paper_are, summary_markdown
+
+    assert paper_are("scene2") == PAPER_ARE[1] and paper_are("scene7") == PAPER_ARE[6]
+    assert paper_are("val01") is None and paper_are("scene8") is None and paper_are("scene10") is None
+    row = {"obstacles": 3, "are": 0.05, "relevant": 10, "type1": 1, "type2": 0, "type3": 2,
+           "placement_quality": 1.0, "reranked_quality": 1.0, "exact_seconds": 9.0, "estimate_seconds": 5e-4}
+    text = summary_markdown([dict(row, scene="scene2"), dict(row, scene="val01")])
+    lines = text.strip().splitlines()
+    assert lines[2].split("|")[4].strip() == "0.091"  # scene2: the paper's value
+    assert lines[3].split("|")[4].strip() == ""  # not a Table 1 scene: none
+    assert lines[4].split("|")[4].strip() == "0.091"  # the mean over the rows that have one

@@ -107,18 +107,31 @@ def evaluate_scene(scene, name: str, out: Path, options=None, seed: int = 0, wor
     return row
 
 
+def paper_are(scene_name: str) -> float | None:
+    """The paper's Table 1 ARE for our scene ``scene1`` .. ``scene7`` (benchmarks/scenes), else None."""
+    import re
+
+    m = re.fullmatch(r"scene([1-7])", scene_name)
+    return PAPER_ARE[int(m.group(1)) - 1] if m else None
+
+
 def summary_markdown(rows: list[dict]) -> str:
     """Table 1 beside the paper's figures, as Markdown."""
     lines = ["| scene | obstacles | ARE | paper's ARE | #P | Type 1 | Type 2 | Type 3 | placement quality | after exact re-rank | exact s | estimate ms |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    for i, r in enumerate(rows):
-        paper = f"{PAPER_ARE[i]:.3f}" if i < len(PAPER_ARE) else ""
+    papers = []
+    for r in rows:
+        p = paper_are(r["scene"])
+        papers.append(p)
+        paper = f"{p:.3f}" if p is not None else ""
         q = f"{r['placement_quality']:.2f}" if r.get("placement_quality") is not None else "infeasible"
         rq = f"{r['reranked_quality']:.2f}" if r.get("reranked_quality") is not None else ""
         lines.append(f"| {r['scene']} | {r['obstacles']} | {r['are']:.3f} | {paper} | {r['relevant']} | {r['type1']} | "
                      f"{r['type2']} | {r['type3']} | {q} | {rq} | {r['exact_seconds']:.1f} | {r['estimate_seconds'] * 1e3:.3f} |")
     mean = float(np.mean([r["are"] for r in rows])) if rows else float("nan")
-    lines.append(f"| mean | | {mean:.3f} | {np.mean(PAPER_ARE[:len(rows)]):.3f} | | | | | | | | |")
+    known = [p for p in papers if p is not None]
+    paper_mean = f"{np.mean(known):.3f}" if known else ""
+    lines.append(f"| mean | | {mean:.3f} | {paper_mean} | | | | | | | | |")
     return "\n".join(lines) + "\n"
 
 
