@@ -90,11 +90,13 @@ def test_hand_sweep_agrees_with_coal_on_the_real_arm():
             break
     assert checked >= 4 and H[:TOP].any()
     # the top grasp, whose roll follows the base's bearing (here π: bin TOP_BINS / 2)
+    top_checked = 0
     for b in np.nonzero(sol_ok[TOP, 0])[0]:
         configs = ev.approach_configs(sol_q, sol_ok, TOP, b)
         if configs is not None:
             hits = any(any(("link_6" in a or "finger" in a) for a, _ in cc.colliding_pairs(q)) for q in configs)
             assert hits == bool(H[TOP + top_bin(np.pi)])
+            top_checked += 1
             break
     tall = cup_scene([cube(0.13, 0.0, 0.1, height=0.3)])  # a tall cube right beside the cup
     Ht = hand_blocked(tall)[0]
@@ -109,7 +111,10 @@ def test_hand_sweep_agrees_with_coal_on_the_real_arm():
             if configs is not None:
                 hits = any(any(("link_6" in a or "finger" in a) for a, _ in cc_t.colliding_pairs(q)) for q in configs)
                 assert hits == bool(Ht[TOP + top_bin(bearing)]), bearing
+                top_checked += 1
                 break
+    # both verdicts occur among the three checks (the tall cube blocks the top grasp seen from +y only)
+    assert top_checked == 3 and not Ht[TOP + top_bin(np.pi)] and Ht[TOP + top_bin(np.pi / 2)]
     ev.close()
 
 
@@ -307,7 +312,15 @@ def test_round_trip_and_bad_files(plateau_model, tmp_path):
                           ("hand", lambda d: d["hand"]["column"].reverse()),
                           ("hand", lambda d: d["hand"].update(z=d["hand"]["z"][:-1])),
                           ("hand.xy", lambda d: d["hand"].update(xy=[1.0, 2.0])),
-                          ("plateau", lambda d: d.pop("plateau"))):
+                          ("plateau", lambda d: d.pop("plateau")),
+                          ("version", set_in(None, version=1.0)),
+                          ("options.padding", set_in("options", padding=10 ** 400)),
+                          ("plateau.distance_grid", lambda d: d["plateau"]["distance_grid"].__setitem__(0, 10 ** 400)),
+                          ("empty.cdgt_max_empty", set_in("empty", cdgt_max_empty=1)),
+                          ("empty.cdgt_max_empty", set_in("empty", cdgt_max_empty=10 ** 400)),
+                          ("hand.column", lambda d: d["hand"]["column"].__setitem__(-1, 10 ** 30)),
+                          ("gaussian: span", lambda d: d["gaussian"].update(span=-0.5)),
+                          ("gaussian: degree", lambda d: d["gaussian"].update(degree=-1))):
         bad = json.loads(json.dumps(d))
         mutate(bad)
         p = tmp_path / f"bad-{field}.json"
@@ -317,6 +330,10 @@ def test_round_trip_and_bad_files(plateau_model, tmp_path):
         assert str(e.value).startswith(f"{p}: {field}: ") and "\n" not in str(e.value), str(e.value)
     with pytest.raises(ErsError, match="cannot read file"):
         DirectionalModel.load(tmp_path)  # a directory
+    deep = tmp_path / "deep.json"
+    deep.write_text("[" * 100_000 + "]" * 100_000)
+    with pytest.raises(ErsError, match="nested too deeply"):
+        DirectionalModel.load(deep)
 
 
 def test_train_directional_needs_per_direction_statuses(tmp_path):

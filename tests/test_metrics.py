@@ -167,4 +167,6 @@ def test_summary_table_quotes_the_paper_only_for_its_scenes():
     lines = text.strip().splitlines()
     assert lines[2].split("|")[4].strip() == "0.091"  # scene2: the paper's value
     assert lines[3].split("|")[4].strip() == ""  # not a Table 1 scene: none
-    assert lines[4].split("|")[4].strip() == "0.091"  # the mean over the rows that have one
+    assert lines[4].split("|")[4].strip() == ""  # no mean of the paper's over other scenes than ours
+    lines = summary_markdown([dict(row, scene="scene2"), dict(row, scene="scene4")]).strip().splitlines()
+    assert lines[4].split("|")[4].strip() == f"{(PAPER_ARE[1] + PAPER_ARE[3]) / 2:.3f}"

@@ -174,11 +174,12 @@ def training_mismatch(scene) -> list[str]:
     if abs(t.radius - TRAINED_CUP_RADIUS) > 1e-9 or abs(t.height - TRAINED_CUP_HEIGHT) > 1e-9:
         out.append(f"target: a cup of radius {t.radius:g} m and height {t.height:g} m; the model was learned for "
                    f"{TRAINED_CUP_RADIUS:g} m and {TRAINED_CUP_HEIGHT:g} m, so the estimate extrapolates "
-                   "(check it with --verify or ers exact)")
+                   "(check it with ers place --verify or ers exact)")
     above = scene.base_height - scene.table.height
     if abs(above - TRAINED_BASE_ABOVE_TABLE) > 1e-9:
         out.append(f"arm.base_height: the arm base is {above:+g} m from the table plane; the model was learned for "
-                   "a base on the table plane, so the estimate extrapolates (check it with --verify or ers exact)")
+                   "a base on the table plane, so the estimate extrapolates "
+                   "(check it with ers place --verify or ers exact)")
     return out
 
 

@@ -129,8 +129,8 @@ def summary_markdown(rows: list[dict]) -> str:
         lines.append(f"| {r['scene']} | {r['obstacles']} | {r['are']:.3f} | {paper} | {r['relevant']} | {r['type1']} | "
                      f"{r['type2']} | {r['type3']} | {q} | {rq} | {r['exact_seconds']:.1f} | {r['estimate_seconds'] * 1e3:.3f} |")
     mean = float(np.mean([r["are"] for r in rows])) if rows else float("nan")
-    known = [p for p in papers if p is not None]
-    paper_mean = f"{np.mean(known):.3f}" if known else ""
+    # the paper's mean only over the same scenes as ours: every row must be one of its scenes
+    paper_mean = f"{np.mean(papers):.3f}" if papers and all(p is not None for p in papers) else ""
     lines.append(f"| mean | | {mean:.3f} | {paper_mean} | | | | | | | | |")
     return "\n".join(lines) + "\n"
 

@@ -127,9 +127,10 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
         "fit_errors": {"gaussian_rmse_mean": comparison["mean_rmse_obstacle" if centre == "obstacle" else "mean_rmse_cup"],
                        "loess_rmse_A": gaussian.train_rmse_[0], "loess_rmse_sigma": gaussian.train_rmse_[1]},
         "loess": {"package": f"{LOESS_PACKAGE} {_loess_version()}", "span": float(span), "degree": gaussian.degree,
-                  "samples_for_sigma": int(np.isfinite(sig).sum())},
-        # for the directional kind, "fit_errors" and "loess" above are the paper's Eq. 9 fits (the CSV);
-        # "directional" holds the fits of the model that was saved
+                  "samples_for_sigma": (model.fit_summary_["samples_for_sigma"] if kind == "directional"
+                                        else int(np.isfinite(sig).sum()))},
+        # "fit_errors.gaussian_rmse_mean" is the paper's per-sample Eq. 9 fits (the CSV); "loess_rmse_*"
+        # and "loess" describe the saved model's Gaussian part; "directional" the rest of a directional model
         **({"directional": {**model.fit_summary_, "bandwidth": list(model.bandwidth),
                             "prior_samples": model.prior_samples,
                             "loess_rmse_A": gaussian.train_rmse_[0], "loess_rmse_sigma": gaussian.train_rmse_[1]}}

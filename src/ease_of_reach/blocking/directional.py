@@ -59,7 +59,7 @@ from ..errors import ErsError
 from ..grasps import N_DIRECTIONS
 from ..grid import atomic_write_text
 from .hand import TOP, TOP_BINS, HandSweep, hand_blocked, top_bin, urdf_sweep
-from .model import DEFAULT_SPAN, BlockingModel, _jsonable, _numbers_only, read_json_file
+from .model import DEFAULT_SPAN, BlockingModel, _jsonable, _numbers_only, finite_number, read_json_file
 
 FORMAT = "ease_of_reach.directional_model"
 VERSION = 1
@@ -392,6 +392,8 @@ class DirectionalModel:
                 a = np.asarray(v, dtype=float)
             except ValueError:
                 raise bad(f"{prefix}.{key}", "must be a rectangular list of lists of numbers") from None
+            except OverflowError:
+                raise bad(f"{prefix}.{key}", f"must be a {ndim}-dimensional array of finite numbers") from None
             if a.ndim != ndim or not np.all(np.isfinite(a)):
                 raise bad(f"{prefix}.{key}", f"must be a {ndim}-dimensional array of finite numbers")
             return a
@@ -410,13 +412,13 @@ class DirectionalModel:
             raise bad("format", f"{d['format']!r} is not {FORMAT!r}")
         if "version" not in d:
             raise bad("version", "field required")
-        if isinstance(d["version"], bool) or d["version"] != VERSION:
+        if type(d["version"]) is not int or d["version"] != VERSION:
             raise bad("version", f"{d['version']!r} is not supported (this version reads {VERSION})")
         n_samples = integer(d, "n_samples")
         opts = mapping(d, "options")
         for k in ("padding", "standoff", "approach_step"):
             v = opts.get(k)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0 \
+            if not finite_number(v) or v < 0 \
                     or (k == "approach_step" and v <= 0):
                 raise bad(f"options.{k}", f"must be a number {'> 0' if k == 'approach_step' else '≥ 0'} (m), not {v!r}")
         e = mapping(d, "empty")
@@ -428,6 +430,8 @@ class DirectionalModel:
         if not np.all((ok == 0) | (ok == 1)):
             raise bad("empty.ok", "must hold 0 or 1 only")
         cmax = integer(e, "cdgt_max_empty", "empty.", minimum=1)
+        if cmax != int(ok.sum(axis=0).max()):
+            raise bad("empty.cdgt_max_empty", f"{cmax} is not the empty map's largest count, {int(ok.sum(axis=0).max())}")
         pl = mapping(d, "plateau")
         gd, gs, gp = (arr(pl, k, "plateau", 1) for k in ("distance_grid", "size_grid", "phi_grid"))
         increasing(gd, "plateau.distance_grid")
@@ -447,12 +451,12 @@ class DirectionalModel:
         if bw.shape != (3,) or np.any(bw <= 0):
             raise bad("plateau.bandwidth", "must be 3 positive numbers (m, m, rad)")
         pw = pl.get("prior_samples", 0.0)
-        if isinstance(pw, bool) or not isinstance(pw, (int, float)) or not math.isfinite(pw) or pw < 0:
+        if not finite_number(pw) or pw < 0:
             raise bad("plateau.prior_samples", f"must be a number ≥ 0, not {pw!r}")
         hd = mapping(d, "hand")
         hxy, hz, hcol = arr(hd, "xy", "hand", 2), arr(hd, "z", "hand", 1), arr(hd, "column", "hand", 1)
-        if np.any(hcol != np.round(hcol)):
-            raise bad("hand.column", "must hold integers")
+        if np.any(hcol != np.round(hcol)) or np.any((hcol < 0) | (hcol >= TOP + TOP_BINS)):
+            raise bad("hand.column", f"must hold integers in [0, {TOP + TOP_BINS})")
         try:
             sweep = HandSweep(hxy, hz, hcol.astype(np.int64))
         except ValueError as e:

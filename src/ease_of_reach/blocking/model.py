@@ -59,6 +59,16 @@ def _jsonable(v):
     return v
 
 
+def finite_number(v) -> bool:
+    """A JSON number (not a boolean) that is finite as a float (a huge integer is not)."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return False
+    try:
+        return math.isfinite(float(v))
+    except OverflowError:
+        return False
+
+
 def _numbers_only(v) -> bool:
     """Whether nested lists hold only JSON numbers (no strings, booleans or nulls)."""
     if isinstance(v, list):
@@ -243,7 +253,7 @@ class BlockingModel:
             raise bad("format", f"{d['format']!r} is not {FORMAT!r} (not a blocking model)")
         if "version" not in d:
             raise bad("version", "field required")
-        if d["version"] != VERSION or isinstance(d["version"], bool):
+        if type(d["version"]) is not int or d["version"] != VERSION:
             raise bad("version", f"{d['version']!r} is not supported (this version reads {VERSION})")
         for key in ("centre", "span", "n_samples", "distance_grid", "size_grid", "A_table", "sigma_table",
                     "provenance"):
@@ -256,14 +266,22 @@ class BlockingModel:
             v = d[key]
             if isinstance(v, bool) or not isinstance(v, (int, float)) or (integer and not isinstance(v, int)):
                 raise bad(key, f"must be {'an integer' if integer else 'a number'}, not {v!r}")
-            if not math.isfinite(v):
+            if not finite_number(v):
                 raise bad(key, "non-finite number")
             return v
 
         span = number("span")
+        if not 0.0 < span <= 1.0:
+            raise bad("span", f"{span!r} is not in (0, 1]")
         n_samples = number("n_samples", integer=True)
+        if n_samples < 0:
+            raise bad("n_samples", f"{n_samples!r} is negative")
         grid_points = number("grid_points", integer=True) if "grid_points" in d else None
+        if grid_points is not None and grid_points < 2:
+            raise bad("grid_points", f"{grid_points!r} is less than 2")
         degree = number("degree", integer=True) if "degree" in d else 2
+        if degree not in (1, 2):
+            raise bad("degree", f"{degree!r} is not 1 or 2 (LOESS degree)")
 
         def array(key, ndim):
             v = d[key]
@@ -273,6 +291,8 @@ class BlockingModel:
                 a = np.asarray(v, dtype=float)
             except (ValueError, TypeError):
                 raise bad(key, "must be a " + ("list of numbers" if ndim == 1 else "rectangular list of lists of numbers")) from None
+            except OverflowError:
+                raise bad(key, "non-finite number") from None
             if a.ndim != ndim:
                 raise bad(key, f"must be {ndim}-dimensional, not of shape {a.shape}")
             if not np.all(np.isfinite(a)):
@@ -325,3 +345,5 @@ def read_json_file(path):
         return json.loads(text)
     except ValueError as e:
         raise ErsError(f"{path}: not valid JSON: {' '.join(str(e).split())}") from None
+    except RecursionError:
+        raise ErsError(f"{path}: not valid JSON: nested too deeply") from None
