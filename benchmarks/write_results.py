@@ -27,6 +27,9 @@ def validation_table(run: Path, run_eq4: Path) -> str:
 
     rows = json.loads((run / "summary.json").read_text())["scenes"]
     rows4 = {r["scene"]: r for r in json.loads((run_eq4 / "summary.json").read_text())["scenes"]}
+    from ease_of_reach.estimate import default_empty
+
+    cmax = default_empty().cdgt_max_empty
     lines = ["| scene | obstacles | ARE, per-direction | Type 1/2/3 | placement quality | ARE, Eq. 4 | Type 1/2/3 | "
              "placement quality |", "|---|---|---|---|---|---|---|---|"]
 
@@ -49,7 +52,11 @@ def validation_table(run: Path, run_eq4: Path) -> str:
             f"Placement quality from the estimate alone: at least {min(qs):.2f} with the per-direction estimate "
             f"({sum(v >= 0.9 for v in qs)} of {len(qs)} scenes at 0.9 or more), at least {min(q4s):.2f} with Eq. 4 "
             f"({sum(v >= 0.9 for v in q4s)} of {len(q4s)}); after `--rerank` at least {min(rq):.2f}. The 0.9 target "
-            "of the issue holds on the Table 1 scenes, not on every validation scene.\n\n")
+            "of the issue holds on the Table 1 scenes, not on every validation scene; "
+            + "; ".join(f"in {r['scene']} the chosen base has {round(r['chosen_ers_exact'] * cmax)} of {cmax} "
+                        f"directions where the best has {round(r['best_feasible_exact'] * cmax)}"
+                        for r in rows if (r.get("placement_quality") or 1.0) < 0.9)
+            + ".\n\n")
 
 
 def main() -> int:
