@@ -364,3 +364,16 @@ def test_plot_model_draws_the_plateau_of_a_directional_model(plateau_model, tmp_
     paths = plot_model(path, tmp_path / "figs")
     assert sorted(p.name for p in paths) == ["figure5.png", "plateau.png"]
     assert all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 1000 for p in paths)
+
+
+def test_direction_survival_adds_up_to_the_estimate(plateau_model):
+    scene = cup_scene([cube(0.2, 0.0, 0.12), cube(0.5, 2.0, 0.3)])
+    rng = np.random.default_rng(1)
+    P = rng.uniform(-0.8, 0.8, size=(40, 2))
+    S = plateau_model.direction_survival(scene, P)
+    assert S.shape == (40, 17) and np.all((S >= 0) & (S <= 1))
+    np.testing.assert_allclose(S.sum(axis=1), plateau_model.ers_at(scene, P) * plateau_model.empty.cdgt_max_empty,
+                               atol=1e-12)
+    H = hand_blocked(scene)[0]
+    assert H[:TOP].any() and np.all(S[:, :TOP][:, H[:TOP]] == 0)  # a direction the hand cannot take: 0 everywhere
+    np.testing.assert_allclose(plateau_model.direction_survival(cup_scene(), P), plateau_model.empty.at(P))

@@ -313,6 +313,9 @@ def test_cli_place_default_with_verify(tmp_path, capsys):
     assert main(["place", "default", "--out", str(out), "--verify"]) == 0
     j = json.loads((out / "place.json").read_text())
     assert j["feasible"] is True and j["estimator"] == "directional"
+    d = j["best"]["directions_est"]  # the estimate's chance for each approach direction at the arm base
+    assert len(d) == 17 and all(0 <= v <= 1 for v in d)
+    assert sum(d) == pytest.approx(j["best"]["ers"] * j["verify"]["cdgt_max_empty"], abs=1e-3)
     for key in ("x", "y", "yaw", "base_xy", "ers", "robust_ers"):
         assert key in j["best"], key
     assert len(j["best"]["base_xy"]) == 2

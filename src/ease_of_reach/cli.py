@@ -475,6 +475,10 @@ def _cmd_place(args: argparse.Namespace) -> int:
            "estimator": model_kind(model), "feasible": result.best is not None, "seconds": result.seconds,
            "best": result.best.to_dict() if result.best else None,
            "runners_up": [p.to_dict() for p in result.runners_up]}
+    if result.best is not None and hasattr(model, "direction_survival"):
+        # which approach directions the estimate expects to work at the chosen arm base (17, in order)
+        surv = model.direction_survival(scene, np.array([result.best.base_xy]))[0]
+        out["best"]["directions_est"] = [round(float(v), 4) for v in surv]
     if result.best is not None and args.rerank:
         checks = verify_bases(scene, [p.base_xy for p in [result.best, *result.runners_up]], seed=args.seed)
         k = max(range(len(checks)), key=lambda i: (checks[i]["ers"], -i))  # ties: the estimate's order
@@ -484,6 +488,9 @@ def _cmd_place(args: argparse.Namespace) -> int:
             result.best, result.runners_up = poses[k], poses[:k] + poses[k + 1:]
             out["best"] = result.best.to_dict()
             out["runners_up"] = [p.to_dict() for p in result.runners_up]
+            if hasattr(model, "direction_survival"):
+                surv = model.direction_survival(scene, np.array([result.best.base_xy]))[0]
+                out["best"]["directions_est"] = [round(float(v), 4) for v in surv]
         out["verify"] = checks[k]
     elif result.best is not None and args.verify:
         out["verify"] = verify(scene, result.best.base_xy, seed=args.seed)

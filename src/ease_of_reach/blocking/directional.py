@@ -310,13 +310,22 @@ class DirectionalModel:
 
     def ers_at(self, scene, p_xy: np.ndarray) -> np.ndarray:
         """ERS_est at world base positions ``p_xy`` (n, 2), m."""
+        return self._survival(scene, p_xy, per_direction=False) / self.empty.cdgt_max_empty
+
+    def direction_survival(self, scene, p_xy: np.ndarray) -> np.ndarray:
+        """(n, 17): the estimated chance that each approach direction is feasible at each base ``p_xy``
+        (m), in :func:`~ease_of_reach.grasps.approach_directions` order; their sum over the directions
+        is the estimated CDGT (``ers_at`` × CDGT_max). Which grasp to try first, from the estimate alone."""
+        return self._survival(scene, p_xy, per_direction=True)
+
+    def _survival(self, scene, p_xy: np.ndarray, per_direction: bool) -> np.ndarray:
         p = np.asarray(p_xy, dtype=float).reshape(-1, 2)
         c = np.asarray(scene.target.position, dtype=float)
         rel = p - c
         F = self.empty.at(rel)  # (n, 17)
         obs = scene.obstacles
         if not obs:
-            return F.sum(axis=1) / self.empty.cdgt_max_empty
+            return F if per_direction else F.sum(axis=1)
         pos = np.array([o.position for o in obs], dtype=float)
         orel = pos - c
         dist = np.hypot(orel[:, 0], orel[:, 1])
@@ -327,11 +336,16 @@ class DirectionalModel:
         w = keep.prod(axis=0)  # (16,)
         tb = top_bin(np.arctan2(rel[:, 1], rel[:, 0]))
         w_top = ((1.0 - H[:, TOP + tb]) * (1.0 - h[:, TOP])[:, None]).prod(axis=0)  # (n,)
-        cd = F[:, :TOP] @ w + F[:, TOP] * w_top
         params = self.gaussian.predict(np.column_stack([dist, size]))
         r2 = ((p[:, None, :] - pos[None, :, :]) ** 2).sum(axis=2)
         g = np.clip(params[:, 0] * np.exp(-r2 / (2.0 * params[:, 1] ** 2)), 0.0, 1.0)
-        return cd * (1.0 - g).prod(axis=1) / self.empty.cdgt_max_empty
+        body = (1.0 - g).prod(axis=1)  # (n,)
+        if per_direction:
+            out = F.copy()
+            out[:, :TOP] *= w[None, :]
+            out[:, TOP] *= w_top
+            return out * body[:, None]
+        return (F[:, :TOP] @ w + F[:, TOP] * w_top) * body
 
     # -- files ---------------------------------------------------------------------------------------
     centre = "obstacle"  # the Gaussian part's centre (for provenance printing)
