@@ -51,7 +51,7 @@ from .arm.collision import CollisionChecker, env_objects
 from .arm.ik import AnalyticIK
 from .arm.model import HOME_Q, ArmModel, load_arm
 from .arm.spheres import SphereCover, SphereScene, SweptSpheres, segments_clear, swept_aabb, sweep_bounds
-from .grasps import N_DIRECTIONS, approach_directions, grasp_poses
+from .grasps import N_DIRECTIONS, approach_directions, approach_offsets, grasp_poses
 from .planning import Planner, PlannerOptions
 
 #: Status of one (cell, direction), as written to ``grasps.jsonl``.
@@ -155,8 +155,7 @@ class CellEvaluator:
         self._planner_home: np.ndarray | None = None
         t = scene.target
         self.p_grasp_world = np.array([t.position[0], t.position[1], scene.table.height + t.height / 2])
-        n_steps = max(1, int(np.ceil(options.standoff / options.approach_step)))
-        self.approach_offsets = np.linspace(options.standoff, 0.0, n_steps + 1)
+        self.approach_offsets = approach_offsets(options.standoff, options.approach_step)
 
     # -- geometry ------------------------------------------------------------------------------------
     def set_base(self, p_base_world: np.ndarray) -> None:

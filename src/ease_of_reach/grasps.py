@@ -61,6 +61,13 @@ def grasp_frames(p_grasp_world: np.ndarray, bearing_to_base: float) -> np.ndarra
     return np.array(Rs)
 
 
+def approach_offsets(standoff: float, approach_step: float) -> np.ndarray:
+    """Distances (m) before the grasp at which the straight approach is checked: from the pre-grasp
+    (``standoff``) down to 0, at most ``approach_step`` apart."""
+    n_steps = max(1, int(np.ceil(standoff / approach_step)))
+    return np.linspace(standoff, 0.0, n_steps + 1)
+
+
 def grasp_poses(p_grasp_world: np.ndarray, bearing_to_base: float, standoff: float, offsets: np.ndarray | None = None) -> np.ndarray:
     """``world_T_ee`` (17, n, 4, 4) along each approach, at distances ``offsets`` (m) before the grasp.
 

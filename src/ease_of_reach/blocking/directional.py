@@ -50,7 +50,6 @@ Lengths are metres, angles radians.
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
 import numpy as np

@@ -15,8 +15,8 @@ The sweep is a cloud of points: the vertices of the links' convex hulls (the sam
 engine checks) at every approach step (``approach_step``, 1 cm), thinned to the lowest point in each
 1 cm cell of the plane (:class:`HandSweep`). An obstacle blocks a direction when one of its
 points lies inside the obstacle inflated by the engine's padding. It is a test for an estimate, not a
-safety check (a box edge could slip between two points; obstacles are 10 cm or more). Points are relative to the grasp point (the cup's axis, half-way up the cup), world
-axes, metres.
+safety check (a box edge could slip between two points; obstacles are 10 cm or more). Points are
+relative to the grasp point (the cup's axis, half-way up the cup), world axes, metres.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ import functools
 
 import numpy as np
 
-from ..grasps import N_DIRECTIONS, grasp_poses
+from ..grasps import N_DIRECTIONS, approach_offsets, grasp_poses
 
 #: Bearings (from the cup to the base) at which the top grasp's sweep is tabulated, over 2π.
 TOP_BINS = 36
@@ -60,8 +60,7 @@ def hand_sweeps(standoff: float = 0.10, approach_step: float = 0.01) -> tuple[np
     Directions 0–15 as they are; the top grasp (16) once per bearing bin ``b`` of :data:`TOP_BINS`,
     with direction index ``16 + b``. Points relative to the grasp point, world axes, m.
     """
-    n_steps = max(1, int(np.ceil(standoff / approach_step)))
-    offsets = np.linspace(standoff, 0.0, n_steps + 1)
+    offsets = approach_offsets(standoff, approach_step)  # the exact engine's approach steps
     P = hand_points_ee()
     out_p, out_d = [], []
 
