@@ -84,6 +84,10 @@ def _scheduler_address(text: str) -> str:
         f"must be 'local' or a Dask scheduler address such as tcp://host:8786 (got {text!r})")
 
 
+#: ``--model`` of estimate, place and evaluate (see :func:`_model_arg`).
+MODEL_HELP = "blocking model file, or a shipped one: 'directional' (the default) or 'eq4' (the paper's Eq. 4)"
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``ers`` argument parser."""
     parser = argparse.ArgumentParser(
@@ -132,7 +136,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("scene", metavar="SCENE", help="scene file, or 'default'")
     e.add_argument("--out", required=True, metavar="DIR", type=Path, help="output folder (created if missing)")
     e.add_argument("--model", type=Path, default=None, metavar="MODEL.json",
-                   help="blocking model file, or a shipped one: 'directional' (the default) or 'eq4' (the paper's Eq. 4)")
+                   help=MODEL_HELP)
     e.add_argument("--cells", type=positive_int, default=None, metavar="N", help="override grid.cells")
     e.add_argument("--spacing", type=_positive_float, default=None, metavar="M", help="override grid.spacing (m)")
     e.set_defaults(func=_cmd_estimate)
@@ -143,7 +147,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "DIR/placement.png. Exit code 1 when no pose can reach the cup.")
     pl.add_argument("scene", metavar="SCENE", help="scene file, or 'default'")
     pl.add_argument("--out", required=True, metavar="DIR", type=Path, help="output folder (created if missing)")
-    pl.add_argument("--model", type=Path, default=None, metavar="MODEL.json", help="blocking model file, or a shipped one: 'directional' (the default) or 'eq4' (the paper's Eq. 4)")
+    pl.add_argument("--model", type=Path, default=None, metavar="MODEL.json", help=MODEL_HELP)
     pl.add_argument("--verify", action="store_true", help="run the exact engine at the chosen arm base")
     pl.add_argument("--rerank", action="store_true",
                     help="check the best pose and the runners-up with the exact engine (~1 s each) and choose "
@@ -182,7 +186,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "counts, Figures 6 and 7, placement quality; DIR/summary.json and DIR/summary.md.")
     ev.add_argument("scenes", metavar="SCENE", nargs="+", help="scene files")
     ev.add_argument("--out", required=True, metavar="DIR", type=Path, help="output folder (created if missing)")
-    ev.add_argument("--model", type=Path, default=None, metavar="MODEL.json", help="blocking model file, or a shipped one: 'directional' (the default) or 'eq4' (the paper's Eq. 4)")
+    ev.add_argument("--model", type=Path, default=None, metavar="MODEL.json", help=MODEL_HELP)
     ev.add_argument("--workers", type=positive_int, default=None, metavar="N", help="worker processes")
     ev.add_argument("--seed", type=nonnegative_int, default=0, metavar="S", help="planner seed (default: 0)")
     ev.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
@@ -475,10 +479,6 @@ def _cmd_place(args: argparse.Namespace) -> int:
            "estimator": model_kind(model), "feasible": result.best is not None, "seconds": result.seconds,
            "best": result.best.to_dict() if result.best else None,
            "runners_up": [p.to_dict() for p in result.runners_up]}
-    if result.best is not None and hasattr(model, "direction_survival"):
-        # which approach directions the estimate expects to work at the chosen arm base (17, in order)
-        surv = model.direction_survival(scene, np.array([result.best.base_xy]))[0]
-        out["best"]["directions_est"] = [round(float(v), 4) for v in surv]
     if result.best is not None and args.rerank:
         checks = verify_bases(scene, [p.base_xy for p in [result.best, *result.runners_up]], seed=args.seed)
         k = max(range(len(checks)), key=lambda i: (checks[i]["ers"], -i))  # ties: the estimate's order
@@ -488,12 +488,13 @@ def _cmd_place(args: argparse.Namespace) -> int:
             result.best, result.runners_up = poses[k], poses[:k] + poses[k + 1:]
             out["best"] = result.best.to_dict()
             out["runners_up"] = [p.to_dict() for p in result.runners_up]
-            if hasattr(model, "direction_survival"):
-                surv = model.direction_survival(scene, np.array([result.best.base_xy]))[0]
-                out["best"]["directions_est"] = [round(float(v), 4) for v in surv]
         out["verify"] = checks[k]
     elif result.best is not None and args.verify:
         out["verify"] = verify(scene, result.best.base_xy, seed=args.seed)
+    if result.best is not None and hasattr(model, "direction_survival"):
+        # which approach directions the estimate expects to work at the chosen arm base (17, in order)
+        surv = model.direction_survival(scene, np.array([result.best.base_xy]))[0]
+        out["best"]["directions_est"] = [round(float(v), 4) for v in surv]
     args.out.mkdir(parents=True, exist_ok=True)
     _write_json_atomic(args.out / "place.json", out)
     plot_placement(est, scene, result, args.out / "placement.png")

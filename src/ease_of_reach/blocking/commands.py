@@ -132,8 +132,7 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
         # "fit_errors.gaussian_rmse_mean" is the paper's per-sample Eq. 9 fits (the CSV); "loess_rmse_*"
         # and "loess" describe the saved model's Gaussian part; "directional" the rest of a directional model
         **({"directional": {**model.fit_summary_, "bandwidth": list(model.bandwidth),
-                            "prior_samples": model.prior_samples,
-                            "loess_rmse_A": gaussian.train_rmse_[0], "loess_rmse_sigma": gaussian.train_rmse_[1]}}
+                            "prior_samples": model.prior_samples}}
            if kind == "directional" else {}),
         "seconds": {"load": t_load, "gaussian_fits": t_fit, "loess": t_loess},
     }
@@ -152,17 +151,14 @@ def plot_model(model_path, out_dir, dataset_dir=None, notes: list | None = None)
     Returns the written paths. Figure 4 needs the dataset's brute-force maps: without ``dataset_dir``
     it is skipped and, if ``notes`` is a list, a line saying so is appended to it.
     """
-    from .figures import figure4, figure5, nearest_sample
-
     from ..estimate import load_model
+    from .figures import figure4, figure5, figure_plateau, nearest_sample
 
     full = load_model(model_path)
     model = getattr(full, "gaussian", full)  # a directional model's Gaussian part
     out_dir = Path(out_dir)
     written = []
     if hasattr(full, "plateau"):
-        from .figures import figure_plateau
-
         written.append(figure_plateau(full, out_dir / "plateau.png"))
     points = None
     samples = None
