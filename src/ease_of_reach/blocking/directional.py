@@ -175,23 +175,21 @@ def sample_terms(sample: dict, options: dict, rounds: int = 2, plateau: bool = T
     g = np.zeros_like(r2)
     A, sigma = 0.0, float(SIGMA_SEARCH[0])
     h = np.full(N_DIRECTIONS, np.nan)
+    flat = (N_DIRECTIONS, -1)
     for k in range(rounds + 1):
-        if k == 0:  # first guess: only the cells far from the obstacle, where g ≈ 0
-            wgt = (avail & far[None]).astype(float)
-        else:
-            wgt = avail * (1.0 - g)[None]
-        den = wgt.reshape(N_DIRECTIONS, -1).sum(axis=1)
-        got = (G & avail).reshape(N_DIRECTIONS, -1).sum(axis=1) if k else (G & avail & far[None]).reshape(N_DIRECTIONS, -1).sum(axis=1)
+        # first guess: only the cells far from the obstacle, where g ≈ 0; then every cell, given g
+        cells = avail & far[None] if k == 0 else avail
+        den = (cells * (1.0 - g)[None]).reshape(flat).sum(axis=1)
+        got = (G & cells).reshape(flat).sum(axis=1)
         h = np.where(den > 0.5, np.clip(1.0 - got / np.where(den > 0.5, den, 1.0), 0.0, 1.0), np.nan)
         if not plateau:
             h = np.where(np.isnan(h), np.nan, 0.0)
-        if k == rounds:
-            e_h = (avail * (1.0 - np.nan_to_num(h, nan=0.0))[:, None, None]).sum(axis=0) / cmax
-            rmse = float(np.sqrt(np.mean((ers - e_h * (1.0 - g)) ** 2)))
-            break
         e_h = (avail * (1.0 - np.nan_to_num(h, nan=0.0))[:, None, None]).sum(axis=0) / cmax
+        if k == rounds:
+            break
         A, sigma = _gaussian_fit(ers, e_h, r2)
         g = A * np.exp(-r2 / (2.0 * sigma ** 2))
+    rmse = float(np.sqrt(np.mean((ers - e_h * (1.0 - g)) ** 2)))
     return {"h": h, "n": n, "A": A, "sigma": sigma, "hand": Hcols, "rmse": rmse}
 
 
