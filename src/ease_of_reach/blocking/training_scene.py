@@ -1,0 +1,29 @@
+"""The geometry the single-obstacle dataset is drawn in and every learned model holds for.
+
+The cup of the paper's running example (radius 4 cm, height 12 cm) at the world origin, on a table top
+0.75 m above the floor, with the arm base on the table plane. A leaf module: the dataset, the fits,
+the per-direction model, the figures and the estimate's training-geometry warning all read these
+numbers from here, so none of them imports another for a constant. Lengths are metres.
+"""
+
+from __future__ import annotations
+
+#: The dataset's cup, as a scene's ``target`` entry.
+TARGET = {"position": [0.0, 0.0], "radius": 0.04, "height": 0.12}
+#: The dataset's table-top height above the floor (m).
+TABLE_HEIGHT = 0.75
+#: The cup's position (x, y), world frame, m.
+CUP_XY = (float(TARGET["position"][0]), float(TARGET["position"][1]))
+#: Height of the arm base above the table top (m) in every sample: on the table plane.
+BASE_ABOVE_TABLE = 0.0
+
+
+def training_scene_dict(obstacles=(), cells: int | None = None, spacing: float | None = None) -> dict:
+    """A scene dict (for :func:`ease_of_reach.scene.scene_from_dict`) of the training geometry with
+    ``obstacles`` (scene entries), on a grid of ``cells`` cells ``spacing`` m apart (scene defaults)."""
+    d: dict = {"table": {"height": TABLE_HEIGHT}, "target": dict(TARGET, position=list(TARGET["position"])),
+               "obstacles": [dict(o) for o in obstacles]}
+    grid = {k: v for k, v in (("cells", cells), ("spacing", spacing)) if v is not None}
+    if grid:
+        d["grid"] = grid
+    return d
