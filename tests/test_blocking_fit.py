@@ -11,11 +11,12 @@ import json
 import numpy as np
 import pytest
 
-from ease_of_reach.blocking.commands import plot_model, samples_csv_path, train
 from ease_of_reach.blocking.dataset import DatasetConfig, write_manifest, write_sample
-from ease_of_reach.blocking.fit import (SIGMA_BOUNDS, fit_dataset, fit_gaussian, fit_sample, loess_surface)
+from ease_of_reach.blocking.fit import SIGMA_BOUNDS, fit_dataset, fit_gaussian, fit_sample
+from ease_of_reach.blocking.loess import loess_surface
 from ease_of_reach.blocking.model import BlockingModel
 from ease_of_reach.errors import ErsError
+from ease_of_reach.training import plot_model, samples_csv_path, train
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
@@ -331,3 +332,15 @@ def test_plot_model_writes_pngs(trained, tmp_path):
         b = p.read_bytes()
         assert len(b) > 1000 and b[:8] == PNG_MAGIC
     assert not [p for p in (tmp_path / "figs").iterdir() if p.name.startswith(".")]
+
+
+@pytest.mark.parametrize("module", ["ease_of_reach.blocking.fit", "ease_of_reach.blocking.model",
+                                    "ease_of_reach.blocking.directional", "ease_of_reach.blocking.hand"])
+def test_the_learning_code_loads_without_the_exact_engine(module):
+    import subprocess
+    import sys
+
+    code = (f"import sys, {module}; "
+            "print(' '.join(m for m in ('ompl', 'coal', 'pinocchio', 'ease_of_reach.exact') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "", f"importing {module} loads {out.strip()}"

@@ -337,7 +337,7 @@ def test_round_trip_and_bad_files(plateau_model, tmp_path):
 
 
 def test_train_directional_needs_per_direction_statuses(tmp_path):
-    from ease_of_reach.blocking.commands import train
+    from ease_of_reach.training import train
     from ease_of_reach.estimate import load_model
 
     config = DatasetConfig(samples=40, seed=0, cells=CELLS, spacing=SPACING)
@@ -358,7 +358,7 @@ def test_train_directional_needs_per_direction_statuses(tmp_path):
 
 
 def test_plot_model_draws_the_plateau_of_a_directional_model(plateau_model, tmp_path):
-    from ease_of_reach.blocking.commands import plot_model
+    from ease_of_reach.training import plot_model
 
     path = plateau_model.save(tmp_path / "m.json")
     paths = plot_model(path, tmp_path / "figs")

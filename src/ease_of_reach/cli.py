@@ -517,7 +517,7 @@ def _cmd_place(args: argparse.Namespace) -> int:
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
-    from .blocking.commands import train
+    from .training import train
 
     if args.out.exists() and args.out.is_dir():
         raise ErsError(f"{args.out}: --out: is a directory (give the model file's path)")
@@ -531,7 +531,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
 
 def _cmd_plot_model(args: argparse.Namespace) -> int:
-    from .blocking.commands import plot_model
+    from .training import plot_model
 
     notes: list = []
     paths = plot_model(args.model, args.out, args.dataset, notes=notes)

@@ -48,9 +48,10 @@ def data_path(name: str) -> Path:
 def _load_model(path: str):
     """A model file of either kind, told apart by its ``format`` field."""
     from .blocking.directional import FORMAT as DIRECTIONAL, DirectionalModel
-    from .blocking.model import BlockingModel, read_json_file
+    from .blocking.model import BlockingModel
+    from .fileio import read_json
 
-    d = read_json_file(path)
+    d = read_json(path)
     if isinstance(d, dict) and d.get("format") == DIRECTIONAL:
         return DirectionalModel.from_dict(d, source=str(path))
     return BlockingModel.from_dict(d, source=str(path))  # its errors name what is wrong

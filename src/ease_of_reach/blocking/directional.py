@@ -55,10 +55,12 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ErsError
+from ..fileio import atomic_write_text, jsonable, read_json
 from ..grasps import N_DIRECTIONS
-from ..grid import atomic_write_text
+from ..scene import scene_from_dict
 from .hand import TOP, TOP_BINS, HandSweep, hand_blocked, top_bin, urdf_sweep
-from .model import DEFAULT_SPAN, BlockingModel, _jsonable, _numbers_only, finite_number, read_json_file
+from .model import DEFAULT_SPAN, BlockingModel, _numbers_only, finite_number
+from .training_scene import training_scene_dict
 
 FORMAT = "ease_of_reach.directional_model"
 VERSION = 1
@@ -147,9 +149,6 @@ def sample_terms(sample: dict, options: dict, rounds: int = 2, plateau: bool = T
     estimate it from (never feasible, or always in the hand's way). ``plateau=False`` fixes h = 0 and
     fits A and σ alone (an ablation, benchmarks/ablate_directional.py).
     """
-    from ..scene import scene_from_dict
-    from .dataset import TABLE_HEIGHT, TARGET
-
     if sample.get("status") is None:
         raise ErsError(f"sample {sample['index']}: no per-direction statuses (a version-1 dataset: "
                        "recompute it with this version of `ers dataset`)")
@@ -160,10 +159,9 @@ def sample_terms(sample: dict, options: dict, rounds: int = 2, plateau: bool = T
     X, Y = np.meshgrid(x, y)
     o = np.asarray(sample["position"], dtype=float)
     r2 = (X - o[0]) ** 2 + (Y - o[1]) ** 2
-    scene = scene_from_dict({"table": {"height": TABLE_HEIGHT}, "target": TARGET,
-                             "obstacles": [{"shape": "box", "position": [float(o[0]), float(o[1])],
-                                            "size": [float(sample["size"])] * 3,
-                                            "yaw": float(sample["bearing"])}]})
+    scene = scene_from_dict(training_scene_dict([{"shape": "box", "position": [float(o[0]), float(o[1])],
+                                                  "size": [float(sample["size"])] * 3,
+                                                  "yaw": float(sample["bearing"])}]))
     Hcols = hand_blocked(scene, options["padding"], options["standoff"], options["approach_step"])[0]
     H = np.zeros_like(F)
     H[:TOP] = Hcols[:TOP, None, None]
@@ -361,7 +359,7 @@ class DirectionalModel:
             "hand": {"xy": self.sweep_.xy.tolist(), "z": self.sweep_.z.tolist(),
                      "column": self.sweep_.column.tolist()},
             "gaussian": self.gaussian.to_dict(provenance={}),
-            "provenance": _jsonable(dict(prov or {})),
+            "provenance": jsonable(dict(prov or {})),
         }
 
     def save(self, path, provenance: dict | None = None) -> Path:
@@ -492,4 +490,4 @@ class DirectionalModel:
     @classmethod
     def load(cls, path) -> "DirectionalModel":
         """Read a model file written by :meth:`save`."""
-        return cls.from_dict(read_json_file(path), source=str(Path(path)))
+        return cls.from_dict(read_json(path), source=str(Path(path)))

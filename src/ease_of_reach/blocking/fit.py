@@ -1,14 +1,11 @@
-"""Fitting the blocking maps: one Gaussian per sample (Eq. 9) and LOESS surfaces of its parameters.
+"""Fitting the blocking maps: one Gaussian per sample (Eq. 9), by least squares.
 
 Eq. 9 fits ``f(A, σ, p) = A · exp(−|p − centre|² / (2σ²))`` to a sample's brute-force blocking map
 ``B(p)`` (Eq. 8) by least squares over every grid cell. The paper's text says the blocking function is
 "highest for values of p = o" (the obstacle) while Eq. 5 writes ``dist(p, c)`` (the cup); we fit both
-centres and report which explains the data better (:func:`fit_dataset`).
-
-The per-sample parameters are then smoothed over (distance, size) by two-dimensional LOESS (Cleveland
-1979; Cleveland & Devlin 1988), with scikit-misc's wrapping of Cleveland's own ``dloess`` code.
-scikit-misc misreads the memory layout of a 2-D predictor array (a fit of ``z = 3·x0`` explains
-nothing): every array handed to it goes through :func:`_skmisc_layout`, and the tests guard it.
+centres and report which explains the data better (:func:`fit_dataset`). The per-sample parameters
+are then smoothed over (distance, size) by the 2-D LOESS of :mod:`.loess`
+(:meth:`~ease_of_reach.blocking.model.BlockingModel.fit`).
 
 Lengths are metres.
 """
@@ -20,15 +17,13 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
-from .dataset import TARGET
+from .model import SIGMA_BOUNDS
+from .training_scene import CUP_XY
 
-#: Bounds of the Gaussian's height A (blocking is a fraction of the best empty-scene cell count).
+#: Bounds of the Gaussian's height A (blocking is a fraction of the best empty-scene cell count). Those
+#: of its standard deviation σ, :data:`SIGMA_BOUNDS` (m), are the model's: with all-zero blocking σ is
+#: undetermined and set to the lower bound (see :func:`fit_gaussian`).
 A_BOUNDS = (0.0, 1.5)
-#: Bounds of its standard deviation σ (m). With all-zero blocking σ is undetermined: it is set to the
-#: lower bound (see :func:`fit_gaussian`). Defined in :mod:`.model` (which must not import this module).
-from .model import SIGMA_BOUNDS  # noqa: E402
-#: The cup's position: every dataset sample has it at the origin.
-CUP_XY = tuple(float(v) for v in TARGET["position"])
 #: σ values (m) tried before the least-squares polish, besides the moment estimate (cheap and
 #: vectorised: it keeps the solver out of the flat tails of the objective).
 _SIGMA_SCAN = np.geomspace(SIGMA_BOUNDS[0], SIGMA_BOUNDS[1], 32)
@@ -188,60 +183,3 @@ def fit_dataset(samples: list[dict]) -> tuple[dict, dict]:
         "failed_fits_cup": int((~table["success_cup"]).sum()),
     }
     return table, summary
-
-
-# ---------------------------------------------------------------------------------------------------
-# LOESS in two dimensions (scikit-misc)
-# ---------------------------------------------------------------------------------------------------
-
-LOESS_PACKAGE = "scikit-misc"
-
-
-def _skmisc_layout(X: np.ndarray) -> np.ndarray:
-    """The (n, 2) array as scikit-misc 0.5.3 reads it correctly (it misreads a plain C-ordered array)."""
-    X = np.asarray(X, dtype=float)
-    return np.ascontiguousarray(X.T).reshape(X.shape)
-
-
-def loess_fit(distance, size, values, frac: float = 0.5, degree: int = 2, family: str = "gaussian"):
-    """A fitted ``skmisc.loess.loess`` of ``values`` over (distance, size), predictors normalised.
-
-    ``surface="direct"`` (exact local fits everywhere, also outside the data's box, no kd-tree
-    interpolation). ``family="symmetric"`` adds Cleveland's robustness iterations.
-    """
-    from skmisc.loess import loess
-
-    d = np.asarray(distance, dtype=float).ravel()
-    s = np.asarray(size, dtype=float).ravel()
-    z = np.asarray(values, dtype=float).ravel()
-    if not (d.size == s.size == z.size):
-        raise ValueError(f"distance ({d.size}), size ({s.size}) and values ({z.size}) must have one length")
-    if not (np.all(np.isfinite(d)) and np.all(np.isfinite(s)) and np.all(np.isfinite(z))):
-        raise ValueError("LOESS inputs must be finite")
-    if not 0.0 < frac <= 1.0 or frac * d.size < 3 * (degree + 1):
-        raise ValueError(f"LOESS: span {frac} on {d.size} points is too small (needs ~{3 * (degree + 1)} points)")
-    model = loess(_skmisc_layout(np.column_stack([d, s])), z, span=float(frac), degree=int(degree),
-                  family=family, surface="direct", normalize=True)
-    model.fit()
-    return model
-
-
-def loess_predict(model, distance, size) -> np.ndarray:
-    """Evaluate a :func:`loess_fit` model at points (distance, size)."""
-    d = np.asarray(distance, dtype=float).ravel()
-    s = np.asarray(size, dtype=float).ravel()
-    return np.asarray(model.predict(_skmisc_layout(np.column_stack([d, s])), stderror=False).values, dtype=float)
-
-
-def loess_surface(distance, size, values, grid_d, grid_s, frac: float = 0.5, degree: int = 2,
-                  family: str = "gaussian") -> np.ndarray:
-    """LOESS of ``values`` over (distance, size) evaluated on the regular grid: ``table[i_d, i_s]``.
-
-    ``frac`` is LOESS's span (fraction of the points in each local fit), ``degree`` its local
-    polynomial degree. Returns an array of shape ``(len(grid_d), len(grid_s))``.
-    """
-    gd = np.asarray(grid_d, dtype=float).ravel()
-    gs = np.asarray(grid_s, dtype=float).ravel()
-    model = loess_fit(distance, size, values, frac=frac, degree=degree, family=family)
-    D, S = np.meshgrid(gd, gs, indexing="ij")
-    return loess_predict(model, D.ravel(), S.ravel()).reshape(gd.size, gs.size)

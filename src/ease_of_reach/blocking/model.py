@@ -19,17 +19,17 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import ErsError
-from ..grid import atomic_write_text
+from ..fileio import atomic_write_text, jsonable, read_json
+from .loess import loess_surface
 
-#: Bounds of the blocking Gaussian's standard deviation σ (m), shared with the fits
-#: (:data:`ease_of_reach.blocking.fit.SIGMA_BOUNDS`). Here, not in ``fit``, so that loading a model
-#: and predicting imports neither SciPy nor the LOESS (nor the exact engine).
+#: Bounds of the blocking Gaussian's standard deviation σ (m), shared with the per-sample fits
+#: (:mod:`.fit`, which imports them from here: loading a model and predicting imports neither SciPy
+#: nor scikit-misc, nor the exact engine).
 SIGMA_BOUNDS = (0.02, 1.5)
 
 FORMAT = "ease_of_reach.blocking_model"
@@ -37,26 +37,6 @@ VERSION = 1
 CENTRES = ("obstacle", "cup")
 #: The smallest σ (m) predict returns (the Gaussian fit's lower bound).
 SIGMA_FLOOR = SIGMA_BOUNDS[0]
-
-
-def _jsonable(v):
-    """Plain JSON values: numpy scalars and arrays to Python, non-finite floats to None, paths to str."""
-    if isinstance(v, dict):
-        return {str(k): _jsonable(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_jsonable(x) for x in v]
-    if isinstance(v, np.ndarray):
-        return _jsonable(v.tolist())
-    if isinstance(v, (np.bool_, bool)):
-        return bool(v)
-    if isinstance(v, (np.integer, int)):
-        return int(v)
-    if isinstance(v, (np.floating, float)):
-        f = float(v)
-        return f if math.isfinite(f) else None
-    if isinstance(v, os.PathLike):
-        return os.fspath(v)
-    return v
 
 
 def finite_number(v) -> bool:
@@ -133,8 +113,6 @@ class BlockingModel:
             raise ValueError("the training distances and sizes must each span a range")
         gd = np.linspace(d.min(), d.max(), g)
         gs = np.linspace(s.min(), s.max(), g)
-        from .fit import loess_surface
-
         a_tab = loess_surface(d, s, y[:, 0], gd, gs, frac=self.span, degree=self.degree)
         ok = np.isfinite(y[:, 1])
         s_tab = loess_surface(d[ok], s[ok], y[ok, 1], gd, gs, frac=self.span, degree=self.degree)
@@ -224,10 +202,10 @@ class BlockingModel:
         return {
             "format": FORMAT, "version": VERSION, "centre": self.centre, "span": float(self.span),
             "grid_points": int(self.grid_points), "degree": int(self.degree), "n_samples": int(self.n_samples_),
-            "train_rmse": _jsonable(list(getattr(self, "train_rmse_", [None, None]))),
+            "train_rmse": jsonable(list(getattr(self, "train_rmse_", [None, None]))),
             "distance_grid": self.distance_grid_.tolist(), "size_grid": self.size_grid_.tolist(),
             "A_table": self.A_table_.tolist(), "sigma_table": self.sigma_table_.tolist(),
-            "provenance": _jsonable(dict(prov or {})),
+            "provenance": jsonable(dict(prov or {})),
         }
 
     def save(self, path, provenance: dict | None = None) -> Path:
@@ -329,21 +307,5 @@ class BlockingModel:
     @classmethod
     def load(cls, path) -> "BlockingModel":
         """Read a model file written by :meth:`save`."""
-        return cls.from_dict(read_json_file(path), source=str(Path(path)))
+        return cls.from_dict(read_json(path), source=str(Path(path)))
 
-
-def read_json_file(path):
-    """The parsed JSON of a model file; an unreadable or invalid file is a one-line :class:`ErsError`."""
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise ErsError(f"{path}: cannot read file: No such file") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise ErsError(f"{path}: cannot read file: {type(e).__name__}: {' '.join(str(e).split())}") from None
-    try:
-        return json.loads(text)
-    except ValueError as e:
-        raise ErsError(f"{path}: not valid JSON: {' '.join(str(e).split())}") from None
-    except RecursionError:
-        raise ErsError(f"{path}: not valid JSON: nested too deeply") from None

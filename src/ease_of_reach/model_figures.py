@@ -1,4 +1,6 @@
-"""The paper's Figures 4 and 5 from a blocking model (and its dataset), as PNG files.
+"""The paper's Figures 4 and 5 from a blocking model (and its dataset), as PNG files; the plateau figure.
+
+Above :mod:`ease_of_reach.blocking` and :mod:`ease_of_reach.plots` (whose PNG writer it uses).
 
 Matplotlib without pyplot (``Figure`` + ``FigureCanvasAgg``: no display, no global state); every file
 is written to a temporary name in its folder and renamed. Lengths are metres.
@@ -10,12 +12,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ..plots import save_png
-from .fit import CUP_XY, fit_gaussian, gaussian_map
+from .blocking.directional import AZIMUTH
+from .blocking.fit import fit_gaussian, gaussian_map
+from .blocking.hand import hand_blocked
+from .blocking.training_scene import CUP_XY, TARGET, training_scene_dict
+from .plots import save_png
+from .scene import scene_from_dict
 
 #: Figure 4's obstacle in the paper: a 21 cm cube 0.43 m from the cup.
 FIG4_DISTANCE, FIG4_SIZE = 0.43, 0.21
-CUP_RADIUS = 0.04
 
 
 def _new_figure(width: float, height: float):
@@ -47,7 +52,7 @@ def _draw_scene(ax, sample: dict) -> None:
     c, s = np.cos(b), np.sin(b)
     corners = [(ox + c * u - s * v, oy + s * u + c * v) for u, v in ((-h, -h), (h, -h), (h, h), (-h, h))]
     ax.add_patch(Polygon(corners, closed=True, fill=False, edgecolor="white", linewidth=1.5, label="obstacle"))
-    ax.add_patch(Circle(CUP_XY, CUP_RADIUS, fill=True, facecolor="white", edgecolor="black", linewidth=1,
+    ax.add_patch(Circle(CUP_XY, TARGET["radius"], fill=True, facecolor="white", edgecolor="black", linewidth=1,
                         label="cup"))
 
 
@@ -136,11 +141,6 @@ def figure_plateau(model, path, size: float = 0.2) -> Path:
     direction at every base), over the cube's distance to the cup and the angle between the
     direction's azimuth and the cube's bearing.
     """
-    from ..scene import scene_from_dict
-    from .dataset import TABLE_HEIGHT, TARGET
-    from .directional import AZIMUTH
-    from .hand import hand_blocked
-
     gd = np.linspace(model.distance_grid_[0], model.distance_grid_[-1], 23)
     phis = np.linspace(-np.pi, np.pi, 73)
     hand = np.zeros((2, gd.size, phis.size))
@@ -150,8 +150,8 @@ def figure_plateau(model, path, size: float = 0.2) -> Path:
         for j, phi in enumerate(phis):
             b = float(AZIMUTH[0] - phi)
             try:
-                scene = scene_from_dict({"table": {"height": TABLE_HEIGHT}, "target": TARGET, "obstacles": [
-                    {"shape": "box", "position": [d * np.cos(b), d * np.sin(b)], "size": [size] * 3, "yaw": b}]})
+                scene = scene_from_dict(training_scene_dict([
+                    {"shape": "box", "position": [d * np.cos(b), d * np.sin(b)], "size": [size] * 3, "yaw": b}]))
             except Exception:  # the cube would overlap the cup
                 hand[:, i, j] = np.nan
                 learned[:, i, j] = np.nan

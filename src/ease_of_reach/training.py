@@ -1,6 +1,8 @@
-"""What the CLI runs for the blocking model: ``train`` (dataset → model file) and ``plot_model``.
+"""The offline learning the CLI runs: ``train`` (dataset → model file) and ``plot_model`` (its figures).
 
-Both print nothing; they return what they did.
+Above :mod:`ease_of_reach.blocking` (it ties the dataset, the fits and both models together) and
+:mod:`ease_of_reach.estimate` (``plot_model`` reads a model file of either kind). Both print
+nothing; they return what they did.
 """
 
 from __future__ import annotations
@@ -12,12 +14,13 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ErsError
-from .dataset import _manifest_path, dataset_hash, load_dataset, read_manifest
-from .model import DEFAULT_SPAN
-from .fit import LOESS_PACKAGE, TABLE_COLUMNS, fit_dataset
-from ..grid import atomic_write_text
-from .model import CENTRES, BlockingModel
+from .blocking.dataset import _manifest_path, dataset_hash, load_dataset, read_manifest
+from .blocking.directional import DirectionalModel
+from .blocking.fit import TABLE_COLUMNS, fit_dataset
+from .blocking.loess import LOESS_PACKAGE
+from .blocking.model import CENTRES, DEFAULT_SPAN, BlockingModel
+from .errors import ErsError
+from .fileio import atomic_write_text
 
 
 def samples_csv_path(model_path) -> Path:
@@ -91,8 +94,6 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
                        f"non-zero blocking map) are too few for LOESS with span {span}")
     t2 = time.perf_counter()
     if kind == "directional":
-        from .directional import DirectionalModel
-
         if any(s.get("status") is None for s in samples):
             raise ErsError(f"{_manifest_path(dataset_dir)}: dataset_version: the directional model needs the "
                            "per-direction statuses of a version-2 dataset (recompute it with `ers dataset`, "
@@ -151,8 +152,8 @@ def plot_model(model_path, out_dir, dataset_dir=None, notes: list | None = None)
     Returns the written paths. Figure 4 needs the dataset's brute-force maps: without ``dataset_dir``
     it is skipped and, if ``notes`` is a list, a line saying so is appended to it.
     """
-    from ..estimate import load_model
-    from .figures import figure4, figure5, figure_plateau, nearest_sample
+    from .estimate import load_model
+    from .model_figures import figure4, figure5, figure_plateau, nearest_sample
 
     full = load_model(model_path)
     model = getattr(full, "gaussian", full)  # a directional model's Gaussian part
