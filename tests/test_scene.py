@@ -111,7 +111,7 @@ def test_round_trip(tmp_path, suffix):
     path = tmp_path / f"out{suffix}"
     save_scene(scene, path)
     assert load_scene(path) == scene
-    assert not (tmp_path / f"out{suffix}.tmp").exists()
+    assert sorted(os.listdir(tmp_path)) == [f"out{suffix}"]  # no temporary left behind
     if suffix == ".json":
         json.loads(path.read_text())  # really JSON
     assert scene_from_dict(scene.to_dict()) == scene
@@ -489,3 +489,13 @@ def test_scene_constructed_in_python_validates_overlap():
             target=Target(position=(0, 0)),
             obstacles=(_box(0.3, 0, 0.1, 0.1, 0), _box(0.35, 0.02, 0.1, 0.1, 0.5)),
         )
+
+
+def test_save_failure_leaves_nothing_and_names_the_file(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.mkdir()  # the rename onto a (non-empty) directory fails
+    (path / "keep").write_text("x")
+    with pytest.raises(SceneError, match=r"s\.yaml: cannot write file"):
+        save_scene(load_default_scene(), path)
+    assert sorted(os.listdir(tmp_path)) == ["s.yaml"]  # the temporary was removed
+    assert sorted(os.listdir(path)) == ["keep"]

@@ -20,7 +20,6 @@ import argparse
 import math
 import os
 import sys
-import tempfile
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -86,84 +85,110 @@ def _scheduler_address(text: str) -> str:
 
 #: ``--model`` of estimate, place and evaluate (see :func:`_model_arg`).
 MODEL_HELP = "blocking model file, or a shipped one: 'directional' (the default) or 'eq4' (the paper's Eq. 4)"
+CACHE_HELP = "cache of empty-scene maps (default: $ERS_CACHE_DIR or ~/.cache/ease_of_reach)"
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The ``ers`` argument parser."""
-    parser = argparse.ArgumentParser(
-        prog=PROG,
-        description="Ease-of-Reach Score (ERS) of a wheelchair-mounted Kinova JACO "
-        "(Abolghasemi, Rahmatizadeh, Behal and Bölöni, AAAI).",
-    )
-    parser.add_argument("--version", action="version", version=f"{PROG} {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    sub.required = True
+# Options shared by several commands: each written once.
+def _scene(p, what: str = "scene file (.yaml/.yml/.json), or the word 'default' for the embedded default scene"):
+    p.add_argument("scene", metavar="SCENE", help=what)
 
-    from .exact import ExactOptions
 
-    default_planning_time = ExactOptions().planning_time
+def _out(p, what: str = "output folder (created if missing)", metavar: str = "DIR", required: bool = True):
+    p.add_argument("--out", required=required, metavar=metavar, type=Path, default=None, help=what)
+
+
+def _model(p):
+    p.add_argument("--model", type=Path, default=None, metavar="MODEL.json", help=MODEL_HELP)
+
+
+def _seed(p, what: str = "planner seed (default: 0)", default: int = 0):
+    p.add_argument("--seed", type=nonnegative_int, default=default, metavar="S", help=what)
+
+
+def _workers(p, what: str = "worker processes (default: all cores)", metavar: str = "N"):
+    p.add_argument("--workers", type=positive_int, default=None, metavar=metavar, help=what)
+
+
+def _no_progress(p):
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+
+
+def _grid_overrides(p):
+    p.add_argument("--cells", type=positive_int, default=None, metavar="N",
+                   help="override the scene's grid.cells (cells along x and along y)")
+    p.add_argument("--spacing", type=_positive_float, default=None, metavar="M",
+                   help="override the scene's grid.spacing (m between cell centres)")
+
+
+def _planning_time(p, default: float):
+    p.add_argument("--planning-time", type=_positive_float, default=None, metavar="SECONDS",
+                   help=f"RRT-Connect budget per query in seconds (default: {default:g})")
+
+
+def _add_exact(sub, exact_defaults) -> None:
+    """The ``exact`` command's arguments."""
     p = sub.add_parser(
         "exact",
         help="brute-force CDGT/ERS map of a scene (the paper's ground truth)",
         description="Compute the exact CDGT and ERS over the scene's grid of arm base positions and write "
         "DIR/map.json, DIR/grasps.jsonl and DIR/heatmap.png (only once everything succeeded).",
     )
-    p.add_argument("scene", metavar="SCENE",
-                   help="scene file (.yaml/.yml/.json), or the word 'default' for the embedded default scene")
-    p.add_argument("--out", required=True, metavar="DIR", type=Path, help="output folder (created if missing)")
-    p.add_argument("--workers", type=positive_int, default=None, metavar="N",
-                   help="worker processes (default: all cores)")
-    p.add_argument("--seed", type=nonnegative_int, default=0, metavar="S", help="planner seed (default: 0)")
-    p.add_argument("--planning-time", type=_positive_float, default=None, metavar="SECONDS",
-                   help=f"RRT-Connect budget per query in seconds (default: {default_planning_time:g})")
+    _scene(p)
+    _out(p)
+    _workers(p)
+    _seed(p)
+    _planning_time(p, exact_defaults.planning_time)
     p.add_argument("--planning-iterations", type=positive_int, default=None, metavar="N",
                    help=f"RRT-Connect iterations per query, the deterministic budget "
-                        f"(default: {ExactOptions().planning_iterations})")
-    p.add_argument("--cells", type=positive_int, default=None, metavar="N",
-                   help="override the scene's grid.cells (cells along x and along y)")
-    p.add_argument("--spacing", type=_positive_float, default=None, metavar="M",
-                   help="override the scene's grid.spacing (m between cell centres)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
-    p.add_argument("--cache-dir", type=Path, default=None, metavar="DIR",
-                   help="cache of empty-scene maps (default: $ERS_CACHE_DIR or ~/.cache/ease_of_reach)")
+                        f"(default: {exact_defaults.planning_iterations})")
+    _grid_overrides(p)
+    _no_progress(p)
+    p.add_argument("--cache-dir", type=Path, default=None, metavar="DIR", help=CACHE_HELP)
     p.set_defaults(func=_cmd_exact)
 
+
+def _add_estimate(sub) -> None:
+    """The ``estimate`` command's arguments."""
     e = sub.add_parser("estimate", help="real-time ERS estimate of a scene",
                        description="The approach directions each obstacle leaves at each base, estimated from "
                        "the hand's sweep, a learned per-direction plateau and the obstacles' blocking functions "
                        "(--model eq4: the paper's Eq. 4, ERS_empty minus the sum of the blocking functions); "
                        "writes DIR/map.json (kind 'estimate') and DIR/heatmap.png.")
-    e.add_argument("scene", metavar="SCENE", help="scene file, or 'default'")
-    e.add_argument("--out", required=True, metavar="DIR", type=Path, help="output folder (created if missing)")
-    e.add_argument("--model", type=Path, default=None, metavar="MODEL.json",
-                   help=MODEL_HELP)
-    e.add_argument("--cells", type=positive_int, default=None, metavar="N", help="override grid.cells")
-    e.add_argument("--spacing", type=_positive_float, default=None, metavar="M", help="override grid.spacing (m)")
+    _scene(e, "scene file, or 'default'")
+    _out(e)
+    _model(e)
+    _grid_overrides(e)
     e.set_defaults(func=_cmd_estimate)
 
+
+def _add_place(sub) -> None:
+    """The ``place`` command's arguments."""
     pl = sub.add_parser("place", help="where to park the wheelchair (the main job)",
                         description="Search wheelchair poses (x, y, yaw) whose footprint is free, maximising the "
                         "ERS expected at the arm base under a localisation error; writes DIR/place.json and "
                         "DIR/placement.png. Exit code 1 when no pose can reach the cup.")
-    pl.add_argument("scene", metavar="SCENE", help="scene file, or 'default'")
-    pl.add_argument("--out", required=True, metavar="DIR", type=Path, help="output folder (created if missing)")
-    pl.add_argument("--model", type=Path, default=None, metavar="MODEL.json", help=MODEL_HELP)
+    _scene(pl, "scene file, or 'default'")
+    _out(pl)
+    _model(pl)
     pl.add_argument("--verify", action="store_true", help="run the exact engine at the chosen arm base")
     pl.add_argument("--rerank", action="store_true",
                     help="check the best pose and the runners-up with the exact engine (~1 s each) and choose "
                          "the one with the best exact ERS (implies --verify)")
-    pl.add_argument("--seed", type=nonnegative_int, default=0, metavar="S", help="planner seed for --verify")
+    _seed(pl, "planner seed for --verify")
     pl.add_argument("--sigma", type=_positive_float, default=None, metavar="M",
                     help="localisation error std (m) of the robust score (default 0.03)")
     pl.set_defaults(func=_cmd_place)
+
+
+def _add_train(sub) -> None:
+    """The ``train`` command's arguments."""
+    from .blocking.model import DEFAULT_SPAN
 
     tr = sub.add_parser("train", help="learn the blocking model from a dataset (Gaussian fits + 2-D LOESS)",
                         description="Fit A and sigma of every sample's blocking map (Eq. 9), then a 2-D LOESS of "
                         "each over (distance, size); writes MODEL.json and MODEL-samples.csv.")
     tr.add_argument("dataset", metavar="DATASET", type=Path, help="dataset folder made by `ers dataset`")
-    tr.add_argument("--out", required=True, metavar="MODEL.json", type=Path, help="model file to write")
-    from .blocking.model import DEFAULT_SPAN
-
+    _out(tr, "model file to write", metavar="MODEL.json")
     tr.add_argument("--span", type=_positive_float, default=DEFAULT_SPAN, metavar="F",
                     help=f"LOESS span (default {DEFAULT_SPAN:g}, chosen by cross-validation)")
     tr.add_argument("--kind", choices=("directional", "eq4"), default="directional",
@@ -173,25 +198,34 @@ def build_parser() -> argparse.ArgumentParser:
                     help="where each Gaussian is centred (default: obstacle; 'cup' is Eq. 5 as written)")
     tr.set_defaults(func=_cmd_train)
 
+
+def _add_plot_model(sub) -> None:
+    """The ``plot-model`` command's arguments."""
     pm = sub.add_parser("plot-model", help="the paper's Figures 4 and 5 for a model",
                         description="Write figure5.png (sigma and A over distance x size, Gaussian shapes) and, "
                         "with --dataset, figure4.png (one sample's brute-force B beside its fitted Gaussian).")
     pm.add_argument("model", metavar="MODEL.json", type=Path, help="model file")
-    pm.add_argument("--out", required=True, metavar="DIR", type=Path, help="output folder")
+    _out(pm, "output folder")
     pm.add_argument("--dataset", type=Path, default=None, metavar="DATASET", help="dataset folder (for Figure 4)")
     pm.set_defaults(func=_cmd_plot_model)
 
+
+def _add_evaluate(sub) -> None:
+    """The ``evaluate`` command's arguments."""
     ev = sub.add_parser("evaluate", help="exact vs estimate on scenes: ARE, error types, Table 1",
                         description="For each scene: exact and estimated maps, ARE (Eqs. 10-11), Type 1/2/3 "
                         "counts, Figures 6 and 7, placement quality; DIR/summary.json and DIR/summary.md.")
     ev.add_argument("scenes", metavar="SCENE", nargs="+", help="scene files")
-    ev.add_argument("--out", required=True, metavar="DIR", type=Path, help="output folder (created if missing)")
-    ev.add_argument("--model", type=Path, default=None, metavar="MODEL.json", help=MODEL_HELP)
-    ev.add_argument("--workers", type=positive_int, default=None, metavar="N", help="worker processes")
-    ev.add_argument("--seed", type=nonnegative_int, default=0, metavar="S", help="planner seed (default: 0)")
-    ev.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    _out(ev)
+    _model(ev)
+    _workers(ev, "worker processes")
+    _seed(ev)
+    _no_progress(ev)
     ev.set_defaults(func=_cmd_evaluate)
 
+
+def _add_dataset(sub, exact_defaults) -> None:
+    """The ``dataset`` command's arguments."""
     from .blocking.dataset import DatasetConfig
 
     dflt = DatasetConfig()
@@ -205,52 +239,78 @@ def build_parser() -> argparse.ArgumentParser:
         "samples; rerun with --resume to compute the rest.",
     )
     d.add_argument("--samples", type=positive_int, required=True, metavar="N", help="number of samples")
-    d.add_argument("--out", required=True, metavar="DIR", type=Path,
-                   help="dataset folder (created if missing; written by this process, also with --scheduler)")
-    d.add_argument("--workers", type=positive_int, default=None, metavar="W",
-                   help="local worker processes, or the workers of --scheduler local (default: all cores)")
+    _out(d, "dataset folder (created if missing; written by this process, also with --scheduler)")
+    _workers(d, "local worker processes, or the workers of --scheduler local (default: all cores)", metavar="W")
     d.add_argument("--scheduler", type=_scheduler_address, default=None, metavar="ADDRESS",
                    help="run on Dask: 'local' (a LocalCluster of W single-threaded workers) or the address "
                    "of a running scheduler, e.g. tcp://host:8786 (default: local processes, no Dask)")
     d.add_argument("--resume", action="store_true",
                    help="continue the dataset in DIR (same settings), computing only the missing samples")
-    d.add_argument("--seed", type=nonnegative_int, default=dflt.seed, metavar="S",
-                   help=f"seed of the obstacles and the planner (default: {dflt.seed})")
+    _seed(d, f"seed of the obstacles and the planner (default: {dflt.seed})", dflt.seed)
     d.add_argument("--cells", type=positive_int, default=dflt.cells, metavar="C",
                    help=f"grid cells along x and along y (default: {dflt.cells})")
     d.add_argument("--spacing", type=_positive_float, default=dflt.spacing, metavar="M",
                    help=f"m between cell centres (default: {dflt.spacing:g})")
-    d.add_argument("--planning-time", type=_positive_float, default=None, metavar="SECONDS",
-                   help=f"RRT-Connect budget per query in seconds (default: {default_planning_time:g})")
+    _planning_time(d, exact_defaults.planning_time)
     d.add_argument("--cache-dir", type=Path, default=None, metavar="DIR",
                    help="cache of empty-scene maps, read by every worker (default: $ERS_CACHE_DIR or "
                    "~/.cache/ease_of_reach)")
-    d.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    _no_progress(d)
     d.set_defaults(func=_cmd_dataset)
 
+
+def _add_view(sub) -> None:
+    """The ``view`` command's arguments."""
     vw = sub.add_parser("view", help="interactive 3-D page of a scene (viser, loopback only)",
                         description="Serve an interactive 3-D page of the scene: table, cup, obstacles (draggable), "
                         "the ERS estimate as a heat map, the chosen wheelchair pose and the JACO in the pre-grasp "
                         "configuration of each feasible direction; an 'Exact check' button runs the exact engine. "
                         "Listens on a loopback address only, unless --allow-remote.")
-    vw.add_argument("scene", metavar="SCENE", help="scene file, or 'default'")
+    _scene(vw, "scene file, or 'default'")
     vw.add_argument("--host", default="127.0.0.1", help="address to listen on (default: 127.0.0.1)")
     vw.add_argument("--port", type=_int_at_least(1), default=8080, metavar="PORT", help="port (default: 8080)")
     vw.add_argument("--allow-remote", action="store_true", help="allow a --host that is not a loopback address")
-    vw.add_argument("--seed", type=nonnegative_int, default=0, metavar="S", help="planner seed (default: 0)")
+    _seed(vw)
     vw.add_argument("--no-exact", action="store_true", help="do not run the exact engine at start-up")
     vw.add_argument("--duration", type=_positive_float, default=None, metavar="SECONDS",
                     help="stop serving after this many seconds (default: until Ctrl-C)")
     vw.add_argument("--no-block", action="store_true", help="start the server and return at once (for tests)")
     vw.set_defaults(func=_cmd_view)
 
+
+def _add_report(sub) -> None:
+    """The ``report`` command's arguments."""
     rp = sub.add_parser("report", help="one self-contained HTML page of a run folder",
                         description="Write a static HTML page (figures embedded, no network) of a run folder made "
                         "by `ers exact`, `ers estimate`, `ers place` or `ers evaluate`: figures, key numbers and "
                         "the scene. Default: RUN_DIR/report.html (written atomically).")
     rp.add_argument("run_dir", metavar="RUN_DIR", type=Path, help="run folder")
-    rp.add_argument("--out", type=Path, default=None, metavar="FILE.html", help="output file (default RUN_DIR/report.html)")
+    _out(rp, "output file (default RUN_DIR/report.html)", metavar="FILE.html", required=False)
     rp.set_defaults(func=_cmd_report)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``ers`` argument parser."""
+    from .exact import ExactOptions
+
+    parser = argparse.ArgumentParser(
+        prog=PROG,
+        description="Ease-of-Reach Score (ERS) of a wheelchair-mounted Kinova JACO "
+        "(Abolghasemi, Rahmatizadeh, Behal and Bölöni, AAAI).",
+    )
+    parser.add_argument("--version", action="version", version=f"{PROG} {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    exact_defaults = ExactOptions()
+    _add_exact(sub, exact_defaults)
+    _add_estimate(sub)
+    _add_place(sub)
+    _add_train(sub)
+    _add_plot_model(sub)
+    _add_evaluate(sub)
+    _add_dataset(sub, exact_defaults)
+    _add_view(sub)
+    _add_report(sub)
     return parser
 
 
@@ -293,53 +353,25 @@ def _check_out_dir(out: Path) -> None:
         raise ErsError(f"{out}: --out: {probe} is not writable")
 
 
-def _file_mode() -> int:
-    """The mode a plain ``open(path, "w")`` would give a new file under the current umask."""
-    umask = os.umask(0)
-    os.umask(umask)
-    return 0o666 & ~umask
-
-
 def _write_outputs(out: Path, result, scene) -> dict[str, Path]:
     """Write map.json, grasps.jsonl and heatmap.png: all to temporary names first, then rename."""
     import json
 
+    from .fileio import atomic_paths
     from .plots import plot_heatmap
 
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise ErsError(f"{out}: --out: cannot create directory: {exc.strerror or exc}") from None
-    final = {
-        "map": out / "map.json",
-        "grasps": out / "grasps.jsonl",
-        "heatmap": out / "heatmap.png",
-    }
-    temps: dict[str, Path] = {}
+    final = {"map": out / "map.json", "grasps": out / "grasps.jsonl", "heatmap": out / "heatmap.png"}
     try:
-        try:
-            for key, path in final.items():
-                fd, tmp = tempfile.mkstemp(dir=out, prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}")
-                os.close(fd)
-                temps[key] = Path(tmp)
-            temps["map"].write_text(json.dumps(result.map.to_dict(), indent=1) + "\n", encoding="utf-8")
-            temps["grasps"].write_text(result.grasps_jsonl(), encoding="utf-8")
-            plot_heatmap(result.map, scene, temps["heatmap"])
-            mode = _file_mode()
-            for key in final:
-                os.chmod(temps[key], mode)  # mkstemp creates 0600; give the usual umask-based mode
-            for key in final:
-                os.replace(temps[key], final[key])
-        except OSError as exc:
-            raise ErsError(f"{out}: cannot write output: {exc.strerror or exc}") from None
-    finally:
-        for tmp in temps.values():
-            try:
-                tmp.unlink()
-            except FileNotFoundError:
-                pass
-            except OSError:
-                pass
+        with atomic_paths(*final.values()) as (map_tmp, grasps_tmp, heatmap_tmp):
+            map_tmp.write_text(json.dumps(result.map.to_dict(), indent=1) + "\n", encoding="utf-8")
+            grasps_tmp.write_text(result.grasps_jsonl(), encoding="utf-8")
+            plot_heatmap(result.map, scene, heatmap_tmp)
+    except OSError as exc:
+        raise ErsError(f"{out}: cannot write output: {exc.strerror or exc}") from None
     return final
 
 
@@ -430,7 +462,7 @@ def _model_arg(path):
 def _write_json_atomic(path: Path, obj) -> None:
     import json
 
-    from .grid import atomic_write_text
+    from .fileio import atomic_write_text
 
     atomic_write_text(path, json.dumps(obj, indent=1) + "\n")
 
@@ -463,7 +495,7 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
 
 def _cmd_place(args: argparse.Namespace) -> int:
     from .estimate import estimate
-    from .placement import PlacementOptions, place, verify, verify_bases
+    from .placement import PlacementOptions, place_report
     from .plots import plot_placement
 
     scene = _load_scene_arg(args.scene, None, None)
@@ -471,32 +503,11 @@ def _cmd_place(args: argparse.Namespace) -> int:
     _check_out_dir(args.out)
     model = _model_arg(args.model)
     opts = PlacementOptions() if args.sigma is None else replace(PlacementOptions(), localisation_sigma=args.sigma)
-    result = place(scene, opts, model=model)
+    report = place_report(scene, opts, model, verify=args.verify, rerank=args.rerank, seed=args.seed)
+    result = report.placement
     est = estimate(scene, model)
-    from .estimate import model_kind
-
-    out = {"scene": scene.to_dict(), "options": {k: getattr(opts, k) for k in opts.__dataclass_fields__},
-           "estimator": model_kind(model), "feasible": result.best is not None, "seconds": result.seconds,
-           "best": result.best.to_dict() if result.best else None,
-           "runners_up": [p.to_dict() for p in result.runners_up]}
-    if result.best is not None and args.rerank:
-        checks = verify_bases(scene, [p.base_xy for p in [result.best, *result.runners_up]], seed=args.seed)
-        k = max(range(len(checks)), key=lambda i: (checks[i]["ers"], -i))  # ties: the estimate's order
-        out["reranked"] = [{"pose": p.to_dict(), "verify": c} for p, c in zip([result.best, *result.runners_up], checks)]
-        if k:
-            poses = [result.best, *result.runners_up]
-            result.best, result.runners_up = poses[k], poses[:k] + poses[k + 1:]
-            out["best"] = result.best.to_dict()
-            out["runners_up"] = [p.to_dict() for p in result.runners_up]
-        out["verify"] = checks[k]
-    elif result.best is not None and args.verify:
-        out["verify"] = verify(scene, result.best.base_xy, seed=args.seed)
-    if result.best is not None and hasattr(model, "direction_survival"):
-        # which approach directions the estimate expects to work at the chosen arm base (17, in order)
-        surv = model.direction_survival(scene, np.array([result.best.base_xy]))[0]
-        out["best"]["directions_est"] = [round(float(v), 4) for v in surv]
     args.out.mkdir(parents=True, exist_ok=True)
-    _write_json_atomic(args.out / "place.json", out)
+    _write_json_atomic(args.out / "place.json", report.to_dict())
     plot_placement(est, scene, result, args.out / "placement.png")
     if result.best is None:
         print(f"place: no wheelchair pose can reach the cup in this scene (infeasible); "
@@ -506,8 +517,8 @@ def _cmd_place(args: argparse.Namespace) -> int:
     print(f"place: park the wheelchair at x = {b.x:.3f} m, y = {b.y:.3f} m, yaw = {b.yaw:.3f} rad "
           f"({np.degrees(b.yaw):.0f} deg); arm base at ({b.base_xy[0]:.3f}, {b.base_xy[1]:.3f}) m, "
           f"ERS_est {b.ers:.2f} (robust {b.robust_ers:.2f})")
-    if "verify" in out:
-        v = out["verify"]
+    if report.verify is not None:
+        v = report.verify
         print(f"verify: exact CDGT {v['cdgt']} of {v['cdgt_max_empty']} (ERS {v['ers']:.2f}) at the arm base")
     for i, p in enumerate(result.runners_up, start=2):
         print(f"  #{i}: x = {p.x:.3f}, y = {p.y:.3f}, yaw = {p.yaw:.3f}; base ({p.base_xy[0]:.3f}, {p.base_xy[1]:.3f}), "

@@ -36,6 +36,14 @@ class PlacementOptions:
     runners_up: int = 3
     min_separation: float = 0.15  # m, between the arm bases of reported poses
 
+    def yaw_grid(self) -> np.ndarray:
+        """The ``yaws`` headings tried (rad), from -π, 2π/yaws apart."""
+        return -np.pi + 2 * np.pi * np.arange(self.yaws) / self.yaws
+
+    def to_dict(self) -> dict:
+        """Plain dict (``place.json``'s ``options``)."""
+        return asdict(self)
+
 
 @dataclass(frozen=True)
 class Pose:
@@ -68,8 +76,9 @@ class Placement:
     seconds: float
 
 
-def _rect_corners(cx, cy, yaw, hx, hy):
-    """Corners (n, 4, 2) of rectangles of half sizes (hx, hy)."""
+def rect_corners(cx, cy, yaw, hx, hy) -> np.ndarray:
+    """Corners (n, 4, 2) of rectangles centred at (cx, cy) (n,) m, turned by yaw (n,) rad, of half sizes
+    (hx, hy) m; counter-clockwise from the (+hx, +hy) corner."""
     c, s = np.cos(yaw), np.sin(yaw)
     loc = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]])
     R = np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)  # (n, 2, 2)
@@ -106,7 +115,7 @@ def footprint_corners(scene, x, y, yaw, grow: float = 0.0) -> np.ndarray:
     """Corners (n, 4, 2) of the wheelchair footprint at poses (x, y, yaw), grown by ``grow`` m."""
     L, W = scene.wheelchair.size
     x, y, yaw = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float), np.asarray(yaw, float))
-    return _rect_corners(x.ravel(), y.ravel(), yaw.ravel(), L / 2 + grow, W / 2 + grow)
+    return rect_corners(x.ravel(), y.ravel(), yaw.ravel(), L / 2 + grow, W / 2 + grow)
 
 
 def pose_is_free(scene, x, y, yaw, grow: float = 0.0) -> np.ndarray:
@@ -116,12 +125,12 @@ def pose_is_free(scene, x, y, yaw, grow: float = 0.0) -> np.ndarray:
     free = np.ones(A.shape[0], dtype=bool)
     fp = scene.table.footprint
     if fp is not None:
-        B = _rect_corners(np.array([fp.center[0]]), np.array([fp.center[1]]), np.array([fp.yaw]),
+        B = rect_corners(np.array([fp.center[0]]), np.array([fp.center[1]]), np.array([fp.yaw]),
                           fp.size[0] / 2, fp.size[1] / 2)[0]
         free &= ~_rects_overlap(A, B)
     for o in scene.obstacles:
         if o.shape == "box":
-            B = _rect_corners(np.array([o.position[0]]), np.array([o.position[1]]), np.array([o.yaw]),
+            B = rect_corners(np.array([o.position[0]]), np.array([o.position[1]]), np.array([o.yaw]),
                               o.size[0] / 2, o.size[1] / 2)[0]
             free &= ~_rects_overlap(A, B)
         else:
@@ -172,7 +181,7 @@ def place(scene, options: PlacementOptions = PlacementOptions(), model=None, emp
     robust = np.zeros(len(base))
     ers[inside] = ers_estimate_at(scene, base[inside], model, empty)
     robust[inside] = robust_ers(scene, base[inside], options.localisation_sigma, model, empty)
-    yaws = -np.pi + 2 * np.pi * np.arange(options.yaws) / options.yaws
+    yaws = options.yaw_grid()
     # Only positions with a positive score need the footprint test.
     cand = np.nonzero(inside & (robust > 0))[0]
     feasible_yaw = np.zeros((len(base), options.yaws), dtype=bool)
@@ -209,6 +218,68 @@ def place(scene, options: PlacementOptions = PlacementOptions(), model=None, emp
             break
     return Placement(picks[0] if picks else None, picks[1:], bx, by, robust.reshape(BX.shape),
                      feasible.reshape(BX.shape), time.perf_counter() - t0)
+
+
+@dataclass
+class PlaceReport:
+    """What ``ers place`` reports (``place.json``): the placement from the estimate and, optionally,
+    the exact engine's check of the chosen arm base (``verify``) or of every reported pose (``reranked``,
+    after which ``placement.best`` is the pose with the best exact ERS)."""
+
+    scene: object
+    options: PlacementOptions
+    estimator: str  # the estimator's kind: "directional" | "eq4"
+    placement: Placement
+    verify: dict | None = None  # the exact check of placement.best (see verify_bases)
+    reranked: list[dict] | None = None  # [{"pose", "verify"}] in the estimate's order
+    directions_est: list[float] | None = None  # the estimate's chance of each approach direction at the best base
+
+    @property
+    def feasible(self) -> bool:
+        """Some possible pose has a positive estimate."""
+        return self.placement.best is not None
+
+    def to_dict(self) -> dict:
+        """The ``place.json`` content."""
+        pl = self.placement
+        out = {"scene": self.scene.to_dict(), "options": self.options.to_dict(), "estimator": self.estimator,
+               "feasible": self.feasible, "seconds": pl.seconds,
+               "best": pl.best.to_dict() if pl.best else None,
+               "runners_up": [p.to_dict() for p in pl.runners_up]}
+        if self.reranked is not None:
+            out["reranked"] = self.reranked
+        if self.verify is not None:
+            out["verify"] = self.verify
+        if self.directions_est is not None:
+            out["best"]["directions_est"] = self.directions_est
+        return out
+
+
+def place_report(scene, options: PlacementOptions = PlacementOptions(), model=None, verify: bool = False,
+                 rerank: bool = False, seed: int = 0) -> PlaceReport:
+    """:func:`place`, then what ``ers place`` adds: with ``verify`` the exact engine at the chosen arm
+    base; with ``rerank`` at every reported pose, keeping the one with the best exact ERS (ties: the
+    estimate's order); and the estimate's per-direction chances at the final best base."""
+    from .estimate import load_model, model_kind
+
+    model = load_model() if model is None else model
+    result = place(scene, options, model=model)
+    report = PlaceReport(scene, options, model_kind(model), result)
+    if result.best is None:
+        return report
+    if rerank:
+        poses = [result.best, *result.runners_up]
+        checks = verify_bases(scene, [p.base_xy for p in poses], seed=seed)
+        k = max(range(len(checks)), key=lambda i: (checks[i]["ers"], -i))
+        report.reranked = [{"pose": p.to_dict(), "verify": c} for p, c in zip(poses, checks)]
+        result.best, result.runners_up = poses[k], poses[:k] + poses[k + 1:]
+        report.verify = checks[k]
+    elif verify:
+        report.verify = verify_bases(scene, [result.best.base_xy], seed=seed)[0]
+    if hasattr(model, "direction_survival"):
+        surv = model.direction_survival(scene, np.array([result.best.base_xy]))[0]
+        report.directions_est = [round(float(v), 4) for v in surv]
+    return report
 
 
 def verify_bases(scene, bases, seed: int = 0, options=None) -> list[dict]:

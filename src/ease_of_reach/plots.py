@@ -8,9 +8,7 @@ the global pyplot state is never touched. Lengths are metres, angles radians.
 
 from __future__ import annotations
 
-import math
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -33,14 +31,13 @@ def cell_edges(centres: np.ndarray, spacing: float | None = None) -> np.ndarray:
     return np.concatenate([[c[0] - (mid[0] - c[0])], mid, [c[-1] + (c[-1] - mid[-1])]])
 
 
-def _rect_corners(center, size, yaw: float) -> np.ndarray:
-    """Corners (4, 2) of an oriented rectangle: centre (x, y), full size (sx, sy), yaw (rad)."""
-    cx, cy = float(center[0]), float(center[1])
-    hx, hy = 0.5 * float(size[0]), 0.5 * float(size[1])
-    c, s = math.cos(yaw), math.sin(yaw)
-    local = np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]])
-    rot = np.array([[c, -s], [s, c]])
-    return local @ rot.T + np.array([cx, cy])
+def _outline(center, size, yaw: float) -> np.ndarray:
+    """Corners (4, 2) of an oriented rectangle: centre (x, y), full size (sx, sy), yaw (rad), from the
+    (-sx/2, -sy/2) corner (where the outline's dash pattern starts)."""
+    from .placement import rect_corners
+
+    return rect_corners(np.array([center[0]], float), np.array([center[1]], float), np.array([yaw], float),
+                        0.5 * float(size[0]), 0.5 * float(size[1]))[0][[2, 3, 0, 1]]
 
 
 def plot_heatmap(ers_map, scene, path: str | os.PathLike, title: str | None = None) -> Path:
@@ -111,12 +108,12 @@ def _draw_scene(ax, scene, with_table: bool = True) -> None:
 
     fp = scene.table.footprint
     if with_table and fp is not None:
-        ax.add_patch(Polygon(_rect_corners(fp.center, fp.size, fp.yaw), closed=True, fill=False,
+        ax.add_patch(Polygon(_outline(fp.center, fp.size, fp.yaw), closed=True, fill=False,
                              edgecolor="black", linestyle="--", linewidth=1.2, zorder=3))
     style = dict(facecolor="0.55", edgecolor="black", linewidth=1.0, alpha=0.9, zorder=4)
     for ob in scene.obstacles:
         if ob.shape == "box":
-            ax.add_patch(Polygon(_rect_corners(ob.position, ob.size[:2], ob.yaw), closed=True, **style))
+            ax.add_patch(Polygon(_outline(ob.position, ob.size[:2], ob.yaw), closed=True, **style))
         else:
             ax.add_patch(Circle(tuple(ob.position), ob.radius, **style))
     t = scene.target
@@ -124,22 +121,12 @@ def _draw_scene(ax, scene, with_table: bool = True) -> None:
 
 
 def save_png(fig, path: Path) -> Path:
-    """Save a matplotlib figure as PNG atomically (temporary file in the same folder, then rename)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".png")
-    os.close(fd)
-    try:
+    """Save a matplotlib figure as PNG atomically (:func:`ease_of_reach.fileio.atomic_paths`)."""
+    from .fileio import atomic_paths
+
+    with atomic_paths(path) as (tmp,):
         fig.savefig(tmp, format="png")
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    return Path(path)
 
 
 def _ers_image(ax, m, spacing):

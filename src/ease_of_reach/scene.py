@@ -22,6 +22,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 from pydantic_core import PydanticCustomError
 
 from ease_of_reach.errors import SceneError
+from ease_of_reach.fileio import atomic_write_text
 
 __all__ = [
     "OVERLAP_TOL",
@@ -456,25 +457,16 @@ def load_scene(path: str | os.PathLike[str]) -> Scene:
 
 
 def save_scene(scene: Scene, path: str | os.PathLike[str]) -> None:
-    """Write a scene atomically as JSON (.json suffix) or YAML (anything else) via path.tmp + os.replace."""
+    """Write a scene atomically (:func:`ease_of_reach.fileio.atomic_write_text`) as JSON (.json suffix) or YAML (anything else)."""
     p = Path(path)
     data = scene.to_dict()
     if p.suffix.lower() == ".json":
         text = json.dumps(data, indent=2) + "\n"
     else:
         text = yaml.safe_dump(data, sort_keys=False, default_flow_style=None)
-    tmp = p.with_name(p.name + ".tmp")
     try:
-        with open(tmp, "w", encoding="utf-8") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, p)
+        atomic_write_text(p, text, fsync=True)
     except OSError as exc:
-        try:
-            tmp.unlink()
-        except OSError:
-            pass
         raise _fail(os.fspath(p), "cannot write file", exc.strerror or str(exc)) from None
 
 
