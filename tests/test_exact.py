@@ -345,14 +345,14 @@ def test_cache_truncated_file_is_recomputed(tmp_path_factory):
 def test_shipped_empty_map_matches_the_current_engine():
     """The package ships the empty-scene map for the default settings and seed 0, under the key the
     current engine computes (a stale file would silently never be used)."""
-    from ease_of_reach.exact import ExactOptions, _load_empty, empty_key, packaged_empty_dir
+    from ease_of_reach.exact import ExactOptions, empty_key, load_empty, packaged_empty_dir
     from ease_of_reach.scene import load_default_scene
 
     sc = load_default_scene()
     key = empty_key(sc, ExactOptions(), 0)
     path = Path(str(packaged_empty_dir())) / f"empty-{key}.npz"
     assert path.is_file(), f"no shipped empty map {path.name}: regenerate it (docs/BENCHMARKS.md)"
-    recs = _load_empty(path, sc.grid.cells, key)
+    recs = load_empty(path, sc.grid.cells, key)
     assert recs is not None and len(recs) == sc.grid.cells**2
     cdgt = np.array([[sum(r.status == 0 for r in recs[(ix, iy)]) for ix in range(sc.grid.cells)]
                      for iy in range(sc.grid.cells)])

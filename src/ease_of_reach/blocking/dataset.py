@@ -143,7 +143,7 @@ def _empty_for(config: DatasetConfig, cache_dir: str | None):
 
 def compute_sample(config_dict: dict, index: int, cache_dir: str | None = None) -> dict:
     """Compute sample ``index``: its obstacle and blocking map. Returns plain arrays and numbers."""
-    from ..exact import OK, CellEvaluator, _cell_tasks, shared_arm
+    from ..exact import OK, CellEvaluator, cell_tasks, shared_arm
     from ..grasps import N_DIRECTIONS
     from ..planning import set_ompl_log_level
     from ..scene import scene_from_dict
@@ -168,7 +168,7 @@ def compute_sample(config_dict: dict, index: int, cache_dir: str | None = None) 
     x, y = scene.grid_xy()
     ev = CellEvaluator(scene, config.options, arm=shared_arm())
     try:
-        for ix, iy, xx, yy, seed, rows in _cell_tasks(scene, config.options, x, y, config.seed, empty):
+        for ix, iy, xx, yy, seed, rows in cell_tasks(scene, config.options, x, y, config.seed, empty):
             recs = ev.recheck(ix, iy, ev.base_world(xx, yy), rows, seed)
             cdgt[iy, ix] = sum(r.status == OK for r in recs)
             for r in recs:

@@ -1,0 +1,82 @@
+"""Brute-force CDGT and ERS_act over a grid of arm base positions (the paper's ground truth).
+
+For a base position p and each of the 17 approach directions (:mod:`ease_of_reach.grasps`), the
+direction counts toward CDGT(p) when, for some IK branch:
+
+1. the pre-grasp pose has an IK solution within the joint limits (else ``unreachable``);
+2. that configuration collides with nothing, the cup included (else ``in_collision``);
+3. the straight approach from pre-grasp to grasp (IK every ``approach_step`` m, same branch) collides
+   with nothing but the cup (else ``approach_blocked``);
+4. RRT-Connect (OMPL) connects the home configuration to the pre-grasp configuration within the
+   planning budget (else ``no_path``).
+
+A direction is counted once however many branches succeed: "distinct" grasps are the paper's
+approach directions π/4 apart, not IK branches. Branches are tried nearest-to-home first; at most
+``max_plan_attempts`` of them are planned for, because a failed query costs its whole budget.
+
+Speed, without changing the answer:
+
+* IK is closed-form and batched over all directions and approach steps of a cell.
+* Before calling RRT-Connect the straight joint-space segment home → pre-grasp is checked; when it is
+  free it is the path (RRT-Connect's first connection attempt would return the same segment's
+  endpoints).
+* The paper's Eq. 1 (obstacles only remove grasps): the empty scene's map, with every ``ok`` record's
+  configuration and path, is computed once per arm/grid/settings and cached. In a scene with obstacles
+  a direction that failed in the empty scene fails again, and one whose cached pre-grasp, approach and
+  path stay collision-free among the obstacles is ``ok`` with that path, with no new planning. Only the
+  remaining (cell, direction) pairs are evaluated from scratch.
+
+Determinism: every (cell, direction, attempt) seeds OMPL from ``(seed, ix, iy, k, attempt)``, and a
+query's budget is a number of RRT-Connect iterations (``planning_iterations``; the wall-clock
+``planning_time`` is only a safety net), so the map depends neither on the number of workers, nor on
+the order of evaluation, nor on how loaded the machine is.
+
+The package, bottom up:
+
+* :mod:`~ease_of_reach.exact.records`: the options, the five statuses, one (cell, direction)'s record
+  (NumPy only);
+* :mod:`~ease_of_reach.exact.cache`: the empty-map key, its ``.npz`` format and folders (no OMPL);
+* :mod:`~ease_of_reach.exact.executor`: one way to run work in this process, on local processes or
+  on Dask (the map, the dataset, the checks of a few bases);
+* :mod:`~ease_of_reach.exact.evaluator`: :class:`CellEvaluator`, the four checks at one base;
+* :mod:`~ease_of_reach.exact.engine`: the map (:func:`compute_exact`) and the empty scene's records;
+* :mod:`~ease_of_reach.exact.checks`: the engine at a few bases (:func:`verify_bases`, :func:`check_bases`).
+
+Every public name is importable from ``ease_of_reach.exact``; a submodule is loaded when one of its
+names is first used, so that ``ExactOptions`` or the cache format do not load OMPL, coal or the arm.
+
+Lengths are metres, angles radians.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+#: Public name -> the submodule that defines it.
+_EXPORTS = {
+    **dict.fromkeys(("STATUSES", "OK", "UNREACHABLE", "IN_COLLISION", "APPROACH_BLOCKED", "NO_PATH",
+                     "ENGINE_VERSION", "ExactOptions", "GraspRecord"), "records"),
+    **dict.fromkeys(("default_cache_dir", "packaged_empty_dir", "empty_key", "empty_file_name", "save_empty",
+                     "load_empty", "find_empty"), "cache"),
+    **dict.fromkeys(("Executor", "Work", "Progress", "WorkerLost", "open_executor", "run_task",
+                     "die_with_parent", "SCHEDULER_TIMEOUT"), "executor"),
+    **dict.fromkeys(("CellEvaluator", "CellTask", "cell_tasks", "reach_bound", "shared_arm", "task_seed"),
+                    "evaluator"),
+    **dict.fromkeys(("ExactResult", "compute_exact", "empty_records", "scene_records", "run_cells", "cell_work",
+                     "evaluator_for"), "engine"),
+    **dict.fromkeys(("BaseCheck", "check_bases", "verify_bases", "verify"), "checks"),
+}
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -1,0 +1,125 @@
+"""The empty-scene cache: the key of an empty map, its ``.npz`` format, and where the files live.
+
+The exact engine computes the empty scene's map once per arm, grid, settings and seed (Eq. 1 makes
+every scene with obstacles start from it) and keeps it as ``empty-<key>.npz`` (arrays only, no
+objects) in the user cache, next to the ones shipped with the package. A file that is truncated,
+foreign, of another key or of an older format is a cache miss, never an error. Needs neither OMPL nor
+coal (pinocchio only, for the URDF's hash in :func:`empty_key`). Lengths are metres, angles radians.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import zipfile
+import zlib
+from pathlib import Path
+
+import numpy as np
+
+from ..fileio import atomic_paths
+from ..grasps import N_DIRECTIONS
+from .records import ENGINE_VERSION, OK, UNREACHABLE, ExactOptions, GraspRecord
+
+
+def default_cache_dir() -> Path:
+    """Where computed empty-scene maps are kept: ``$ERS_CACHE_DIR`` or ``~/.cache/ease_of_reach``."""
+    env = os.environ.get("ERS_CACHE_DIR")
+    return Path(env) if env else Path.home() / ".cache" / "ease_of_reach"
+
+
+def packaged_empty_dir():
+    """The folder of empty-scene maps shipped with the package."""
+    from importlib.resources import files
+
+    return files("ease_of_reach") / "data" / "empty"
+
+
+def empty_key(scene, options: ExactOptions, seed: int) -> str:
+    """Identity of an empty-scene map: what it depends on, hashed (target-relative, so position-free)."""
+    from ..arm.model import urdf_text
+
+    ident = {
+        "engine": ENGINE_VERSION,
+        "urdf": hashlib.sha256(urdf_text().encode()).hexdigest(),
+        "options": options.to_dict(),
+        "grid": {"cells": scene.grid.cells, "spacing": scene.grid.spacing},
+        "target": {"radius": scene.target.radius, "height": scene.target.height},
+        "base_above_table": round(scene.base_height - scene.table.height, 9),
+        "seed": int(seed),
+    }
+    return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:20]
+
+
+def empty_file_name(key: str) -> str:
+    """The cache file name of the empty map of ``key``."""
+    return f"empty-{key}.npz"
+
+
+def save_empty(path, n: int, recs: dict, key: str) -> None:
+    """Write the empty scene's records ({(ix, iy): records} of an n x n grid) as ``.npz`` (no objects),
+    atomically: statuses, configurations, ragged paths and the approach configurations of every ``ok``
+    record."""
+    status = np.full((n, n, N_DIRECTIONS), UNREACHABLE, dtype=np.int8)
+    q = np.full((n, n, N_DIRECTIONS, 6), np.nan)
+    index = np.zeros((n, n, N_DIRECTIONS, 2), dtype=np.int64)
+    aindex = np.zeros((n, n, N_DIRECTIONS, 2), dtype=np.int64)
+    chunks, achunks, offset, aoffset = [], [], 0, 0
+    for (ix, iy), rows in sorted(recs.items(), key=lambda kv: (kv[0][1], kv[0][0])):
+        for r in rows:
+            status[iy, ix, r.direction] = r.status
+            if r.status == OK:
+                q[iy, ix, r.direction] = r.q
+                index[iy, ix, r.direction] = (offset, len(r.path))
+                chunks.append(r.path)
+                offset += len(r.path)
+                aindex[iy, ix, r.direction] = (aoffset, len(r.approach))
+                achunks.append(r.approach)
+                aoffset += len(r.approach)
+    paths = np.concatenate(chunks) if chunks else np.zeros((0, 6))
+    approach = np.concatenate(achunks) if achunks else np.zeros((0, 6))
+    with atomic_paths(path) as (tmp,):
+        np.savez_compressed(tmp, key=np.array(key), status=status, q=q, index=index, paths=paths,
+                            approach_index=aindex, approach=approach)
+
+
+def load_empty(path, n: int, key: str) -> dict | None:
+    """The records written by :func:`save_empty`, or None if the file is not a valid cache for ``key``."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            if str(z["key"]) != key or z["status"].shape != (n, n, N_DIRECTIONS):
+                return None
+            status, q, index, paths = z["status"], z["q"], z["index"], z["paths"]
+            aindex, approach = z["approach_index"], z["approach"]
+    except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile, zlib.error):
+        return None  # a truncated, foreign or older-format file is a cache miss
+    out = {}
+    for iy in range(n):
+        for ix in range(n):
+            rows = []
+            for k in range(N_DIRECTIONS):
+                s = int(status[iy, ix, k])
+                if s == OK:
+                    a, m = index[iy, ix, k]
+                    b, l = aindex[iy, ix, k]
+                    rows.append(GraspRecord(ix, iy, k, s, q[iy, ix, k].copy(), paths[a:a + m].copy(),
+                                            approach[b:b + l].copy()))
+                else:
+                    rows.append(GraspRecord(ix, iy, k, s))
+            out[(ix, iy)] = rows
+    return out
+
+
+def find_empty(scene, options: ExactOptions, seed: int, cache_dir=None, packaged: bool = True) -> dict | None:
+    """The cached empty-scene records of ``scene``'s grid, from the package's folder (``packaged``)
+    or the user cache (``cache_dir``, default :func:`default_cache_dir`); None if neither has them."""
+    key = empty_key(scene, options, seed)
+    name = empty_file_name(key)
+    folders = [Path(str(packaged_empty_dir()))] if packaged else []
+    folders.append(Path(cache_dir) if cache_dir else default_cache_dir())
+    for folder in folders:
+        recs = load_empty(folder / name, scene.grid.cells, key) if (folder / name).is_file() else None
+        if recs is not None:
+            return recs
+    return None

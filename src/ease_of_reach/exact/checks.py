@@ -1,0 +1,65 @@
+"""The exact engine at a few arm bases (the placement's check and re-rank, the viewer's exact check),
+on an :class:`~ease_of_reach.exact.executor.Executor`. Lengths are metres, angles radians."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Iterable
+
+import numpy as np
+
+from .engine import empty_records, evaluator_for
+from .evaluator import CellEvaluator
+from .executor import Executor, Work
+from .records import OK, STATUSES, ExactOptions, GraspRecord
+
+
+@dataclass
+class BaseCheck:
+    """The exact engine at one arm base (x, y) m: its home configuration (None if every branch
+    collides) and the records of the 17 directions (``ix = iy = 0``)."""
+
+    base_xy: tuple[float, float]
+    home: np.ndarray | None
+    records: list[GraspRecord]
+
+    @property
+    def cdgt(self) -> int:
+        """How many directions are ``ok``."""
+        return sum(r.status == OK for r in self.records)
+
+
+def _check_base(ev: CellEvaluator, task: tuple[float, float, int]) -> BaseCheck:
+    x, y, seed = task
+    p = ev.base_world(x, y)
+    home = ev.home(p)
+    return BaseCheck((x, y), home, ev.evaluate(0, 0, p, seed, home=home))
+
+
+def check_bases(scene, bases: Iterable, seed: int = 0, options: ExactOptions | None = None,
+                executor: Executor | None = None) -> list[BaseCheck]:
+    """The exact engine at each arm base (x, y) of ``bases``, in order; on ``executor`` (default: this
+    process, one evaluator for all the bases). Needs no empty-scene map."""
+    options = options or ExactOptions()
+    work = Work(evaluator_for, (scene.to_dict(), options.to_dict()), _check_base, CellEvaluator.close)
+    tasks = [(float(b[0]), float(b[1]), int(seed)) for b in bases]
+    return (executor or Executor()).map(work, tasks)
+
+
+def verify_bases(scene, bases, seed: int = 0, options: ExactOptions | None = None,
+                 executor: Executor | None = None) -> list[dict]:
+    """Run the exact engine at each arm base of ``bases``: CDGT, ERS and each direction's status.
+
+    One read of the empty-scene map (for the ERS's denominator) serves all the bases.
+    """
+    options = options or ExactOptions()
+    empty, _ = empty_records(scene, options, seed, workers=1, progress=False)
+    cmax = max(sum(r.status == OK for r in rows) for rows in empty.values())
+    return [{"base_xy": [c.base_xy[0], c.base_xy[1]], "cdgt": int(c.cdgt), "cdgt_max_empty": int(cmax),
+             "ers": c.cdgt / cmax if cmax else 0.0, "statuses": [STATUSES[r.status] for r in c.records]}
+            for c in check_bases(scene, bases, seed, options, executor)]
+
+
+def verify(scene, base_xy: tuple[float, float], seed: int = 0, options: ExactOptions | None = None) -> dict:
+    """Run the exact engine at one arm base: its CDGT and ERS, and each direction's status."""
+    return verify_bases(scene, [base_xy], seed, options)[0]

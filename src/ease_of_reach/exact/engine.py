@@ -1,0 +1,143 @@
+"""The exact map: every cell of a scene's grid on an :class:`~ease_of_reach.exact.executor.Executor`,
+starting from the cached empty-scene map (Eq. 1). The method: :mod:`ease_of_reach.exact`."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..grasps import N_DIRECTIONS, approach_directions
+from ..grid import ErsMap, ers_from_cdgt
+from .cache import default_cache_dir, empty_file_name, empty_key, find_empty, save_empty
+from .evaluator import CellEvaluator, CellTask, cell_tasks
+from .executor import Executor, Progress, Work
+from .records import ENGINE_VERSION, OK, STATUSES, UNREACHABLE, ExactOptions, GraspRecord
+
+
+@dataclass
+class ExactResult:
+    """An exact map, its per-(cell, direction) records and where its empty-scene reference came from."""
+
+    map: ErsMap
+    records: list[GraspRecord]
+    empty_cdgt: np.ndarray
+    empty_from_cache: bool
+    base_z: float
+
+    def grasps_jsonl(self) -> str:
+        """The ``grasps.jsonl`` text: one line per evaluated (cell, direction)."""
+        x, y = self.map.x, self.map.y
+        lines = [json.dumps(r.to_json((x[r.ix], y[r.iy], self.base_z)), separators=(",", ":")) for r in self.records]
+        return "\n".join(lines) + ("\n" if lines else "")
+
+
+def evaluator_for(scene_dict: dict, options_dict: dict) -> CellEvaluator:
+    """A worker's evaluator of one scene (OMPL's log silenced): the ``setup`` of :func:`cell_work`."""
+    from ..planning import set_ompl_log_level
+    from ..scene import scene_from_dict
+
+    set_ompl_log_level("none")
+    return CellEvaluator(scene_from_dict(scene_dict), ExactOptions.from_dict(options_dict))
+
+
+def _evaluate_cell(ev: CellEvaluator, task: CellTask) -> tuple[int, int, list[GraspRecord]]:
+    return task.ix, task.iy, ev.evaluate_task(task)
+
+
+def cell_work(scene, options: ExactOptions) -> Work:
+    """The work of evaluating :class:`~ease_of_reach.exact.evaluator.CellTask` s of ``scene``."""
+    return Work(evaluator_for, (scene.to_dict(), options.to_dict()), _evaluate_cell, CellEvaluator.close)
+
+
+def run_cells(scene, options: ExactOptions, tasks: list[CellTask], executor: Executor, progress: bool = False,
+              desc: str = "scene") -> dict:
+    """Run ``tasks`` on ``executor``: {(ix, iy): records}."""
+    bar = Progress(desc, unit="cell") if progress else None
+    return {(ix, iy): recs for _, (ix, iy, recs) in executor.imap(cell_work(scene, options), tasks, bar)}
+
+
+def _fill_unreachable(recs: dict, n: int) -> dict:
+    for iy in range(n):
+        for ix in range(n):
+            recs.setdefault((ix, iy), [GraspRecord(ix, iy, k, UNREACHABLE) for k in range(N_DIRECTIONS)])
+    return recs
+
+
+def _own_or(executor: Executor | None, workers: int):
+    """``executor`` as is, or a new one of ``workers`` local processes, closed after the ``with``."""
+    return Executor(workers) if executor is None else contextlib.nullcontext(executor)
+
+
+def empty_records(scene, options: ExactOptions, seed: int, workers: int = 1, progress: bool = False,
+                  cache_dir=None, use_cache: bool = True, packaged: bool = True,
+                  executor: Executor | None = None) -> tuple[dict, bool]:
+    """The empty scene's records per cell and whether they came from a cache: from the shipped
+    (``packaged``) or user cache, or computed on ``executor`` (default: ``workers`` local processes)
+    and then cached."""
+    if use_cache:
+        recs = find_empty(scene, options, seed, cache_dir, packaged)
+        if recs is not None:
+            return recs, True
+    empty = scene.empty()
+    x, y = empty.grid_xy()
+    tasks = cell_tasks(empty, options, x, y, seed, None)
+    with _own_or(executor, workers) as ex:
+        recs = _fill_unreachable(run_cells(empty, options, tasks, ex, progress, "empty scene"), scene.grid.cells)
+    if use_cache:
+        key = empty_key(scene, options, seed)
+        save_empty(Path(cache_dir or default_cache_dir()) / empty_file_name(key), scene.grid.cells, recs, key)
+    return recs, False
+
+
+def scene_records(scene, options: ExactOptions, seed: int, empty: dict, executor: Executor,
+                  progress: bool = False) -> dict:
+    """Every cell's records in ``scene`` given the empty scene's (Eq. 1): the cells where something
+    was ``ok`` are re-checked on ``executor``, the others keep their empty-scene records."""
+    x, y = scene.grid_xy()
+    recs = dict(empty)
+    recs.update(run_cells(scene, options, cell_tasks(scene, options, x, y, seed, empty), executor, progress))
+    return recs
+
+
+def compute_exact(scene, options: ExactOptions = ExactOptions(), seed: int = 0, workers: int | None = None,
+                  progress: bool = False, cache_dir=None, use_cache: bool = True,
+                  packaged: bool = True, executor: Executor | None = None) -> ExactResult:
+    """CDGT and ERS_act (Eq. 2) of ``scene`` over its grid; see :mod:`ease_of_reach.exact` for the method.
+
+    ``workers``: local processes (default: all cores) unless ``executor`` (e.g. one on Dask) is given;
+    ``progress``: a bar on stderr; ``cache_dir``: where empty-scene maps are cached (default
+    :func:`~ease_of_reach.exact.cache.default_cache_dir`); ``use_cache=False`` neither reads nor writes
+    a cache; ``packaged=False`` ignores the empty maps shipped with the package.
+    """
+    t0 = time.perf_counter()
+    workers = executor.workers if executor is not None else (workers or os.cpu_count() or 1)
+    n = scene.grid.cells
+    x, y = scene.grid_xy()
+    with _own_or(executor, workers) as ex:  # one pool for the empty scene and the scene
+        empty, from_cache = empty_records(scene, options, seed, workers, progress, cache_dir, use_cache, packaged,
+                                          executor=ex)
+        recs = scene_records(scene, options, seed, empty, ex, progress) if scene.obstacles else empty
+    records = []
+    cdgt = np.zeros((n, n), dtype=int)
+    empty_cdgt = np.zeros((n, n), dtype=int)
+    for iy in range(n):
+        for ix in range(n):
+            for r in recs[(ix, iy)]:
+                records.append(r)
+                cdgt[iy, ix] += r.status == OK
+            empty_cdgt[iy, ix] = sum(r.status == OK for r in empty[(ix, iy)])
+    cmax = int(empty_cdgt.max())
+    m = ErsMap(
+        kind="exact", x=x, y=y, ers=ers_from_cdgt(cdgt, cmax), cdgt=cdgt, cdgt_max_empty=cmax,
+        directions=approach_directions(), seconds=time.perf_counter() - t0,
+        meta={"seed": int(seed), "options": options.to_dict(), "scene": scene.to_dict(),
+              "statuses": list(STATUSES), "empty_from_cache": from_cache, "workers": workers,
+              "engine_version": ENGINE_VERSION},
+    )
+    return ExactResult(m, records, empty_cdgt, from_cache, scene.base_height)

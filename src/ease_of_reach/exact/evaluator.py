@@ -1,0 +1,333 @@
+"""The per-cell evaluator: the four checks of the 17 approach directions at one arm base.
+
+:class:`CellEvaluator` holds one scene's collision checkers and planner (one per worker process);
+:meth:`~CellEvaluator.evaluate` runs the checks from scratch, :meth:`~CellEvaluator.recheck` reuses a
+cell's empty-scene records (Eq. 1). :func:`cell_tasks` lists the cells of a grid worth evaluating.
+The method and its determinism: :mod:`ease_of_reach.exact`. Lengths are metres, angles radians.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Iterable, NamedTuple
+
+import numpy as np
+
+from ..arm.collision import CollisionChecker, env_objects
+from ..arm.ik import AnalyticIK
+from ..arm.model import HOME_Q, ArmModel, load_arm
+from ..arm.spheres import SphereCover, SphereScene, SweptSpheres, segments_clear, swept_aabb, sweep_bounds
+from ..grasps import N_DIRECTIONS, approach_offsets, grasp_poses
+from ..planning import Planner
+from .records import APPROACH_BLOCKED, IN_COLLISION, NO_PATH, OK, UNREACHABLE, ExactOptions, GraspRecord
+
+
+@functools.lru_cache(maxsize=1)
+def shared_arm() -> ArmModel:
+    """One arm model per process (building the convex hulls takes ~0.6 s); checkers copy its geometry."""
+    return load_arm()
+
+
+def task_seed(seed: int, ix: int, iy: int, k: int, attempt: int) -> int:
+    """Seed of one planning query, independent of worker count and evaluation order."""
+    ss = np.random.SeedSequence([int(seed) & 0xFFFFFFFF, ix, iy, k, attempt])
+    return int(ss.generate_state(1)[0])
+
+
+def _rz(yaw: float) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+class CellTask(NamedTuple):
+    """One cell to evaluate: grid indices, base position (m), seed, and its empty-scene records (or None)."""
+
+    ix: int
+    iy: int
+    x: float
+    y: float
+    seed: int
+    cached: list[GraspRecord] | None
+
+
+class CellEvaluator:
+    """Evaluates the 17 directions at any base position of one scene (one per worker process)."""
+
+    def __init__(self, scene, options: ExactOptions = ExactOptions(), arm: ArmModel | None = None):
+        self.scene = scene
+        self.options = options
+        self.arm = arm if arm is not None else shared_arm()
+        self.ik = AnalyticIK(self.arm.model, self.arm.ee_frame_id)
+        objects = env_objects(scene, options.padding)
+        self.checker = CollisionChecker(self.arm, objects)
+        # For re-checking cached empty-scene motions: the obstacles alone (self, table and cup were
+        # already checked in the empty scene), swept spheres first, coal only near contact.
+        self.obstacle_objects = [o for o in objects if o.kind == "obstacle"]
+        self.obstacle_checker = CollisionChecker(self.arm, self.obstacle_objects, self_collision=False)
+        self.cover = SphereCover.from_arm(self.arm)
+        self.sweep_L = sweep_bounds(self.cover, self.arm.model)
+        self.objects = objects
+        self.set_base(np.array([0.0, 0.0, scene.base_height]))
+        self.planner = Planner(self.checker.is_valid, self.arm.lower, self.arm.upper, options.planner())
+        self._planner_home: np.ndarray | None = None
+        t = scene.target
+        self.p_grasp_world = np.array([t.position[0], t.position[1], scene.table.height + t.height / 2])
+        self.approach_offsets = approach_offsets(options.standoff, options.approach_step)
+
+    # -- geometry ------------------------------------------------------------------------------------
+    def set_base(self, p_base_world: np.ndarray) -> None:
+        """Put the arm base at ``p_base_world`` (m) for every checker of this evaluator."""
+        self.checker.set_base(p_base_world)
+        self.obstacle_checker.set_base(p_base_world)
+        W = self.checker.world_T_base
+        j = self.cover.joint
+        self.swept_obstacles = SweptSpheres(self.cover, self.sweep_L,
+                                            SphereScene.from_objects(self.obstacle_objects, W, j))
+
+    def base_world(self, x: float, y: float) -> np.ndarray:
+        """World position (m) of the arm base at grid cell centre (x, y)."""
+        return np.array([x, y, self.scene.base_height])
+
+    def bearing_to_base(self, p_base_world: np.ndarray) -> float:
+        """Azimuth (rad) of the base seen from the cup."""
+        d = p_base_world[:2] - self.p_grasp_world[:2]
+        return float(np.arctan2(d[1], d[0]))
+
+    def home(self, p_base_world: np.ndarray) -> np.ndarray | None:
+        """The home configuration at this base: upper arm up, forearm toward the cup, hand pointing down.
+
+        Defined by its EE pose in the base frame turned toward the cup, so that the map is invariant
+        under rotations about the cup; the IK branch with the upper arm nearest vertical that is
+        collision-free. None if every branch collides (e.g. an obstacle on the base).
+        """
+        if not np.array_equal(self.checker.world_T_base.translation, p_base_world):
+            self.set_base(p_base_world)
+        d = self.p_grasp_world[:2] - p_base_world[:2]
+        yaw = float(np.arctan2(d[1], d[0]))
+        Rz = _rz(yaw)
+        T = np.eye(4)
+        R_down = np.column_stack([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])
+        T[:3, :3] = Rz @ R_down
+        T[:3, 3] = Rz @ np.asarray(self.options.home_ee_xyz)
+        sol = self.ik.solve(T, q_ref=HOME_Q)
+        order = np.argsort(np.abs(sol.q[0, :, 1] - np.pi) + 0.01 * np.abs(sol.q[0, :, 2] - HOME_Q[2]))
+        for b in order:
+            if sol.ok[0, b] and not self.checker.in_collision(sol.q[0, b]):
+                return sol.q[0, b].copy()
+        return None
+
+    # -- the four checks -------------------------------------------------------------------------------
+    def approach_configs(self, sol_q: np.ndarray, sol_ok: np.ndarray, k: int, b: int) -> np.ndarray | None:
+        """Configurations along the approach of direction k, following branch b (None if it breaks)."""
+        q_prev = sol_q[k, 0, b]
+        out = [q_prev]
+        for s in range(1, sol_q.shape[1]):
+            cand = sol_ok[k, s]
+            if not cand.any():
+                return None
+            dist = np.where(cand, np.linalg.norm(sol_q[k, s] - q_prev, axis=-1), np.inf)
+            j = int(np.argmin(dist))
+            if dist[j] > self.options.max_approach_joint_step:
+                return None
+            q_prev = sol_q[k, s, j]
+            out.append(q_prev)
+        return np.array(out)
+
+    def approach_free(self, configs: np.ndarray) -> bool:
+        """The straight approach (all but the pre-grasp itself) touches nothing but the cup."""
+        return not any(self.checker.in_collision(q, ignore_target=True) for q in configs[1:])
+
+    def segment_free(self, a: np.ndarray, b: np.ndarray) -> bool:
+        """The straight joint-space segment a → b (ends excluded) is collision-free every ``max_joint_step``.
+
+        Single configurations go to coal directly: for one segment at a time the NumPy sphere test
+        costs more than it saves (measured); it pays off when many motions are checked at once
+        (:meth:`recheck`).
+        """
+        n = max(1, int(np.ceil(np.linalg.norm(b - a) / self.options.max_joint_step)))
+        for t in np.linspace(0.0, 1.0, n + 1)[1:-1]:
+            if self.checker.in_collision(a + t * (b - a)):
+                return False
+        return True
+
+    def solve_cell(self, p_base_world: np.ndarray, home: np.ndarray | None = None):
+        """IK of the pre-grasp and every approach step of all 17 directions: (q, ok) arrays.
+
+        Wide joints take the value nearest ``home`` (default :data:`HOME_Q`)."""
+        T_world = grasp_poses(self.p_grasp_world, self.bearing_to_base(p_base_world), self.options.standoff,
+                              self.approach_offsets)
+        T_base = T_world.copy()
+        T_base[..., :3, 3] -= p_base_world
+        sol = self.ik.solve(T_base.reshape(-1, 4, 4), q_ref=HOME_Q if home is None else home)
+        shape = (N_DIRECTIONS, len(self.approach_offsets))
+        return sol.q.reshape(*shape, -1, 6), sol.ok.reshape(*shape, -1)
+
+    def evaluate(self, ix: int, iy: int, p_base_world: np.ndarray, seed: int,
+                 directions: Iterable[int] | None = None, home: np.ndarray | None = None) -> list[GraspRecord]:
+        """Evaluate ``directions`` (default all 17) from scratch at this base."""
+        self.set_base(p_base_world)
+        ks = list(range(N_DIRECTIONS)) if directions is None else list(directions)
+        home = self.home(p_base_world) if home is None else home
+        sol_q, sol_ok = self.solve_cell(p_base_world, home)
+        records = []
+        for k in ks:
+            records.append(self._evaluate_direction(ix, iy, k, sol_q, sol_ok, home, seed))
+        return records
+
+    def _evaluate_direction(self, ix, iy, k, sol_q, sol_ok, home, seed) -> GraspRecord:
+        branches = np.nonzero(sol_ok[k, 0])[0]
+        if len(branches) == 0:
+            return GraspRecord(ix, iy, k, UNREACHABLE)
+        ref = home if home is not None else HOME_Q
+        branches = sorted(branches, key=lambda b: float(np.linalg.norm(sol_q[k, 0, b] - ref)))
+        status = IN_COLLISION
+        attempts = 0
+        for b in branches:
+            q_pre = sol_q[k, 0, b]
+            if self.checker.in_collision(q_pre):
+                continue
+            status = max(status, APPROACH_BLOCKED)
+            configs = self.approach_configs(sol_q, sol_ok, k, b)
+            if configs is None or not self.approach_free(configs):
+                continue
+            status = NO_PATH
+            if home is None or attempts >= self.options.max_plan_attempts:
+                continue
+            if self.options.straight_line_first and self.segment_free(home, q_pre):
+                return GraspRecord(ix, iy, k, OK, q_pre.copy(), np.array([home, q_pre]), configs)
+            path = self._planner_for(home).plan(home, q_pre, seed=task_seed(seed, ix, iy, k, attempts))
+            attempts += 1
+            if path is not None:
+                return GraspRecord(ix, iy, k, OK, q_pre.copy(), path, configs)
+        return GraspRecord(ix, iy, k, status)
+
+    def planning_bounds(self, home: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Joint bounds (rad) of the planning space: the URDF limits, with the wide joints (1, 4, 6)
+        narrowed to ``continuous_window`` around ``home`` (IK returns their values nearest home)."""
+        lo, hi = self.arm.lower.copy(), self.arm.upper.copy()
+        w = self.options.continuous_window
+        if w > 0:
+            wide = (hi - lo) > w
+            lo[wide] = np.maximum(lo[wide], home[wide] - w / 2)
+            hi[wide] = np.minimum(hi[wide], home[wide] + w / 2)
+        return lo, hi
+
+    def _planner_for(self, home: np.ndarray) -> Planner:
+        if self._planner_home is None or not np.array_equal(self._planner_home, home):
+            self.planner.close()
+            lo, hi = self.planning_bounds(home)
+            self.planner = Planner(self.checker.is_valid, lo, hi, self.options.planner())
+            self._planner_home = home.copy()
+        return self.planner
+
+    def recheck(self, ix: int, iy: int, p_base_world: np.ndarray, cached: list[GraspRecord], seed: int) -> list[GraspRecord]:
+        """Evaluate a cell given its empty-scene records (Eq. 1): failures stay, surviving paths are reused.
+
+        A cached ``ok`` survives when its pre-grasp, its approach configurations and its path (at
+        ``max_joint_step`` resolution) stay clear of the obstacles; the rest is evaluated from scratch.
+        The cached home (every path's first configuration) is the home here too unless an obstacle
+        touches it: the branches :meth:`home` tried before it collided in the empty scene already.
+        """
+        self.set_base(p_base_world)
+        oks = [r for r in cached if r.status == OK]
+        home_here = None
+        if oks:
+            cached_home = oks[0].path[0]
+            home_here = cached_home if not self.obstacle_checker.in_collision(cached_home) else self.home(p_base_world)
+        out: list[GraspRecord | None] = [None] * len(cached)
+        todo, redo = [], []
+        for i, rec in enumerate(cached):
+            if rec.status != OK:
+                out[i] = GraspRecord(ix, iy, rec.direction, rec.status)
+            elif home_here is None:
+                out[i] = GraspRecord(ix, iy, rec.direction, NO_PATH)
+            elif not np.array_equal(rec.path[0], home_here):
+                redo.append(i)  # another home here: evaluate afresh
+            else:
+                todo.append(i)
+        if todo:
+            seg_a, seg_b, owner = [], [], []
+            boxes = self.swept_obstacles.scene.aabbs()
+            for i in todo:
+                rec = cached[i]
+                if not self._may_meet(rec, boxes):
+                    out[i] = GraspRecord(ix, iy, rec.direction, OK, rec.q, rec.path, rec.approach)
+                    continue  # the motion's swept box misses every obstacle's box: clear
+                pts = np.vstack([rec.approach, rec.path])
+                seg_a += [pts, rec.path[:-1]]
+                seg_b += [pts, rec.path[1:]]
+                owner += [i] * (len(pts) + len(rec.path) - 1)
+            if owner:
+                clear = segments_clear(np.vstack(seg_a), np.vstack(seg_b), self.swept_obstacles.maybe_hit,
+                                       self.options.max_joint_step, self.obstacle_checker.in_collision)
+                owner = np.array(owner)
+                for i in sorted(set(owner.tolist())):
+                    if clear[owner == i].all():
+                        rec = cached[i]
+                        out[i] = GraspRecord(ix, iy, rec.direction, OK, rec.q, rec.path, rec.approach)
+                    else:
+                        redo.append(i)
+        if redo:
+            redo.sort()
+            fresh = self.evaluate(ix, iy, p_base_world, seed, [cached[i].direction for i in redo], home=home_here)
+            for i, rec in zip(redo, fresh):
+                out[i] = rec
+        return out  # type: ignore[return-value]
+
+    def _may_meet(self, rec: GraspRecord, boxes: np.ndarray) -> bool:
+        """Whether the box swept by the record's motions (approach and path) meets an obstacle's box.
+
+        The swept box depends only on the (cached) motion, so it is kept per record object.
+        """
+        box = getattr(rec, "_swept_box", None)
+        if box is None:
+            pts = np.vstack([rec.approach, rec.path])
+            box = swept_aabb(self.cover, self.sweep_L, np.vstack([pts, rec.path[:-1]]), np.vstack([pts, rec.path[1:]]))
+            object.__setattr__(rec, "_swept_box", box)
+        return bool(np.any(np.all((box[0] <= boxes[:, 1]) & (boxes[:, 0] <= box[1]), axis=1)))
+
+    def evaluate_task(self, task: CellTask) -> list[GraspRecord]:
+        """The records of one task: from scratch, or re-checked from its cached empty-scene records."""
+        p = self.base_world(task.x, task.y)
+        if task.cached is None:
+            return self.evaluate(task.ix, task.iy, p, task.seed)
+        return self.recheck(task.ix, task.iy, p, task.cached, task.seed)
+
+    def close(self) -> None:
+        """Release OMPL objects."""
+        self.planner.close()
+
+
+def reach_bound(ik: AnalyticIK, standoff: float) -> float:
+    """An upper bound (m) on the distance from the shoulder point to a reachable grasp point."""
+    w3, r3 = ik.axes[2], ik.points[2]
+    u = ik.p_wrist0 - r3
+    v = ik.p_shoulder - r3
+    arm = np.linalg.norm(u - (u @ w3) * w3) + np.linalg.norm(v - (v @ w3) * w3) + abs((u - v) @ w3)
+    return float(arm + np.linalg.norm(ik.wrist_in_ee) + standoff + 1e-3)
+
+
+def cell_tasks(scene, options: ExactOptions, x, y, seed: int, cached: dict | None) -> list[CellTask]:
+    """One task per cell that might reach the cup (others are unreachable without IK); with the empty
+    scene's records ``cached`` ({(ix, iy): records}), none for the cells where nothing was ``ok`` (Eq. 1)."""
+    from ..arm.model import EE_FRAME, kinematic_model
+
+    model = kinematic_model()
+    ik = AnalyticIK(model, model.getFrameId(EE_FRAME))
+    bound = reach_bound(ik, options.standoff)
+    t = scene.target
+    p_grasp = np.array([t.position[0], t.position[1], scene.table.height + t.height / 2])
+    tasks = []
+    for iy, yy in enumerate(y):
+        for ix, xx in enumerate(x):
+            shoulder = np.array([xx, yy, scene.base_height]) + ik.p_shoulder
+            if np.linalg.norm(p_grasp - shoulder) > bound:
+                continue
+            rows = None
+            if cached is not None:
+                rows = cached[(ix, iy)]
+                if all(r.status != OK for r in rows):
+                    continue  # Eq. 1: nothing to re-check
+            tasks.append(CellTask(ix, iy, float(xx), float(yy), int(seed), rows))
+    return tasks
+

@@ -1,0 +1,278 @@
+"""One way to run work in parallel, for the map, the dataset and the checks of a few bases: in this
+process, on local processes, or on a Dask cluster.
+
+A :class:`Work` is what a worker does: ``state = setup(*args)`` once (e.g. a
+:class:`~ease_of_reach.exact.evaluator.CellEvaluator` for one scene), then ``step(state, task)`` for
+each task. An :class:`Executor` runs it over a list of tasks and yields ``(index, result)`` as the
+tasks finish:
+
+* one worker, or a single task: in this process, one state for all the tasks, released at the end;
+* ``workers`` > 1: that many ``spawn`` processes that die with their parent (a ``kill -9`` of the
+  main process takes them along), at most 2 x ``workers`` tasks in flight (what an interruption
+  loses), kept for the executor's lifetime so that consecutive runs start them once;
+* a Dask client: every task submitted at once (the scheduler hands them to whichever workers there
+  are); a worker keeps the state of the last work it ran.
+
+Which one never changes an answer: a task's result depends on its arguments only. A lost worker is a
+:class:`WorkerLost`; Ctrl-C, or a caller that stops reading, stops the local processes at once
+instead of waiting for their tasks.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import os
+import sys
+import threading
+from dataclasses import dataclass
+from typing import Any, Callable, Iterator, Sequence
+
+from ..errors import ErsError
+
+#: Seconds to wait for a Dask scheduler before giving up on it.
+SCHEDULER_TIMEOUT = 10
+
+
+class WorkerLost(ErsError):
+    """A local worker process died, or a Dask task killed its workers, or the Dask scheduler was lost."""
+
+
+@dataclass(frozen=True)
+class Work:
+    """What a worker does: ``state = setup(*args)`` once, then ``step(state, task)`` for each task.
+
+    ``setup`` and ``step`` are module-level functions and ``args`` JSON-able values (they travel to
+    worker processes); ``close(state)``, if given, releases a state (OMPL objects) when it is dropped.
+    """
+
+    setup: Callable[..., Any]
+    args: tuple
+    step: Callable[[Any, Any], Any]
+    close: Callable[[Any], None] | None = None
+
+    def token(self) -> str:
+        """Identity of the state ``setup(*args)`` builds: a worker builds a new one when it changes."""
+        ident = [self.setup.__module__, self.setup.__qualname__, list(self.args)]
+        return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:20]
+
+
+@dataclass(frozen=True)
+class Progress:
+    """A progress bar on stderr: label, unit, total (default: the number of tasks) and first count."""
+
+    desc: str
+    unit: str = "task"
+    total: int | None = None
+    initial: int = 0
+    leave: bool = False
+    smoothing: float = 0.3  # tqdm's: weight of the latest rate in the ETA
+
+    def bar(self, n_tasks: int):
+        """The tqdm bar."""
+        from tqdm import tqdm
+
+        return tqdm(total=n_tasks if self.total is None else self.total, initial=self.initial, desc=self.desc,
+                    unit=self.unit, file=sys.stderr, dynamic_ncols=True, leave=self.leave,
+                    smoothing=self.smoothing)
+
+
+#: In a worker (per thread): (token, state, close) of the last work it ran.
+_HELD = threading.local()
+
+
+def run_task(work: Work, token: str, task) -> Any:
+    """One task in a worker process: build the work's state unless it holds it already, then step."""
+    held = getattr(_HELD, "held", None)
+    if held is None or held[0] != token:
+        _HELD.held = None
+        if held is not None and held[2] is not None:
+            held[2](held[1])
+        _HELD.held = held = (token, work.setup(*work.args), work.close)
+    return work.step(held[1], task)
+
+
+def die_with_parent() -> None:
+    """In a worker process: ask Linux to end it when its parent dies (a ``kill -9`` of the main
+    process would otherwise leave the workers running, orphaned). A no-op elsewhere."""
+    import signal
+
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL("libc.so.6", use_errno=True)
+        libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)  # PR_SET_PDEATHSIG
+    except OSError:
+        return
+    if os.getppid() == 1:  # the parent died before the request took effect
+        os._exit(1)
+
+
+class Executor:
+    """Runs a :class:`Work` over tasks: in this process (1 worker), on ``workers`` local processes, or
+    on the Dask ``client`` (``scheduler``: its address, for messages). Use it in a ``with`` block."""
+
+    def __init__(self, workers: int = 1, client=None, scheduler: str | None = None):
+        self.workers = max(1, int(workers))
+        self.client = client
+        self.scheduler = scheduler
+        self._pool = None
+
+    def __enter__(self) -> "Executor":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        self.close(wait=exc_type is None)
+
+    def close(self, wait: bool = True) -> None:
+        """Shut the local processes down: after their tasks (``wait``) or at once."""
+        pool, self._pool = self._pool, None
+        if pool is None:
+            return
+        if wait:
+            pool.shutdown(wait=True)
+            return
+        procs = list((getattr(pool, "_processes", None) or {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for p in procs:
+            with contextlib.suppress(Exception):  # already gone
+                p.terminate()
+        for p in procs:
+            with contextlib.suppress(Exception):
+                p.join(timeout=5)
+
+    def map(self, work: Work, tasks: Sequence, progress: Progress | None = None) -> list:
+        """The results of ``tasks``, in their order."""
+        out: list = [None] * len(tasks)
+        for i, r in self.imap(work, tasks, progress):
+            out[i] = r
+        return out
+
+    def imap(self, work: Work, tasks: Sequence, progress: Progress | None = None,
+             keys: Sequence[str] | None = None) -> Iterator[tuple[int, Any]]:
+        """``(index in tasks, result)`` of every task, as they finish (``keys``: Dask task names)."""
+        tasks = list(tasks)
+        if not tasks:
+            return
+        if self.client is not None:
+            source = self._dask(work, tasks, keys)
+        elif self.workers <= 1 or len(tasks) <= 1:
+            source = self._here(work, tasks)
+        else:
+            source = self._local(work, tasks)
+        bar = progress.bar(len(tasks)) if progress is not None else None
+        try:
+            with contextlib.closing(source) as results:
+                for i, r in results:
+                    yield i, r
+                    if bar is not None:
+                        bar.update()
+        finally:
+            if bar is not None:
+                bar.close()
+
+    def _here(self, work: Work, tasks: list) -> Iterator[tuple[int, Any]]:
+        state = work.setup(*work.args)
+        try:
+            for i, t in enumerate(tasks):
+                yield i, work.step(state, t)
+        finally:
+            if work.close is not None:
+                work.close(state)
+
+    def _local(self, work: Work, tasks: list) -> Iterator[tuple[int, Any]]:
+        import multiprocessing as mp
+        from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+        from concurrent.futures.process import BrokenProcessPool
+
+        if self._pool is None:
+            self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=mp.get_context("spawn"),
+                                             initializer=die_with_parent)
+        pool, token, index = self._pool, work.token(), {}
+
+        def lost(e: Exception) -> WorkerLost:
+            return WorkerLost(f"a worker process died ({e} Killed, or out of memory?)")
+
+        def submit(i: int) -> None:
+            # a worker found dead while submitting is the same error as one found dead on a result
+            try:
+                f = pool.submit(run_task, work, token, tasks[i])
+            except BrokenProcessPool as e:
+                raise lost(e) from None
+            index[f] = i
+
+        try:
+            n = min(len(tasks), 2 * self.workers)  # a bounded number in flight: at most what a kill loses
+            for i in range(n):
+                submit(i)
+            while index:
+                done, _ = wait(list(index), return_when=FIRST_COMPLETED)
+                for f in done:
+                    try:
+                        r = f.result()
+                    except BrokenProcessPool as e:
+                        raise lost(e) from None
+                    yield index.pop(f), r
+                    if n < len(tasks):
+                        submit(n)
+                        n += 1
+        except BaseException:
+            # Ctrl-C, a dead worker, or the caller stopped reading: drop the queued tasks and stop the
+            # running ones instead of waiting for them.
+            self.close(wait=False)
+            raise
+
+    def _dask(self, work: Work, tasks: list, keys: Sequence[str] | None) -> Iterator[tuple[int, Any]]:
+        from concurrent.futures import CancelledError
+
+        from distributed import KilledWorker, as_completed
+        from distributed.comm.core import CommClosedError
+
+        n, token = len(tasks), work.token()
+        named = {"key": list(keys)} if keys is not None else {}
+        futures = self.client.map(run_task, [work] * n, [token] * n, tasks, pure=False, **named)
+        index = {f.key: i for i, f in enumerate(futures)}
+        for fut in as_completed(futures):
+            try:
+                r = fut.result()
+            except KilledWorker as e:
+                raise WorkerLost(f"task {fut.key} killed its Dask workers ({e})") from None
+            except (CommClosedError, CancelledError) as e:  # a lost scheduler
+                raise WorkerLost(f"lost the Dask scheduler {self.scheduler} ({type(e).__name__}: {e})") from None
+            yield index[fut.key], r
+
+
+@contextlib.contextmanager
+def open_executor(scheduler: str | None, workers: int) -> Iterator[Executor]:
+    """An executor of ``workers`` local processes (``scheduler`` None), of a new Dask ``LocalCluster``
+    of ``workers`` single-threaded processes (``"local"``) or of the Dask scheduler at ``scheduler``
+    (``tcp://host:8786``), closed on exit. An unreachable scheduler is an :class:`ErsError` naming
+    ``--scheduler`` (the option that chooses it)."""
+    if scheduler is None:
+        with Executor(workers) as ex:
+            yield ex
+        return
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise ErsError("--scheduler: needs dask.distributed (pip install 'dask[distributed]')") from None
+    cluster = None
+    try:
+        if scheduler == "local":
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=None, host="127.0.0.1")
+            client = Client(cluster)
+        else:
+            try:
+                client = Client(scheduler, timeout=SCHEDULER_TIMEOUT)
+            except (OSError, TimeoutError, ValueError, TypeError) as e:
+                msg = str(e).splitlines()[0] if str(e) else type(e).__name__
+                raise ErsError(f"--scheduler: cannot reach {scheduler}: {msg}") from None
+        with client:
+            yield Executor(workers, client=client, scheduler=scheduler)
+    finally:
+        if cluster is not None:
+            cluster.close()
