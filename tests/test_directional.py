@@ -319,8 +319,8 @@ def test_round_trip_and_bad_files(plateau_model, tmp_path):
                           ("empty.cdgt_max_empty", set_in("empty", cdgt_max_empty=1)),
                           ("empty.cdgt_max_empty", set_in("empty", cdgt_max_empty=10 ** 400)),
                           ("hand.column", lambda d: d["hand"]["column"].__setitem__(-1, 10 ** 30)),
-                          ("gaussian: span", lambda d: d["gaussian"].update(span=-0.5)),
-                          ("gaussian: degree", lambda d: d["gaussian"].update(degree=-1))):
+                          ("gaussian.span", lambda d: d["gaussian"].update(span=-0.5)),
+                          ("gaussian.degree", lambda d: d["gaussian"].update(degree=-1))):
         bad = json.loads(json.dumps(d))
         mutate(bad)
         p = tmp_path / f"bad-{field}.json"

@@ -51,15 +51,19 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+from pydantic import BaseModel, Field, PrivateAttr, ValidationInfo, field_validator, model_validator
 
 from ..errors import ErsError
 from ..fileio import atomic_write_text, jsonable, read_json
 from ..grasps import N_DIRECTIONS
 from ..scene import scene_from_dict
 from .hand import TOP, TOP_BINS, HandSweep, hand_blocked, top_bin, urdf_sweep
-from .model import DEFAULT_SPAN, BlockingModel, _numbers_only, finite_number
+from .files import (SECTION_CONFIG, Array1, Array2, Array3, Array4, Integer, Number, at_least, format_field,
+                    fractions, increasing, invalid, shaped, validate, version_field)
+from .model import DEFAULT_SPAN, BlockingFile, BlockingModel
 from .training_scene import training_scene_dict
 
 FORMAT = "ease_of_reach.directional_model"
@@ -371,123 +375,202 @@ class DirectionalModel:
 
     @classmethod
     def from_dict(cls, d: dict, source: str = "<model>") -> "DirectionalModel":
-        """Validate and load the JSON form; errors are one-line :class:`ErsError` naming source and field."""
-        def bad(field, msg):
-            return ErsError(f"{source}: {field}: {msg}")
-
-        def mapping(where, key, prefix=""):
-            if key not in where:
-                raise bad(prefix + key, "field required")
-            if not isinstance(where[key], dict):
-                raise bad(prefix + key, "must be a mapping")
-            return where[key]
-
-        def integer(where, key, prefix="", minimum=0):
-            if key not in where:
-                raise bad(prefix + key, "field required")
-            v = where[key]
-            if isinstance(v, bool) or not isinstance(v, int) or v < minimum:
-                raise bad(prefix + key, f"must be an integer ≥ {minimum}, not {v!r}")
-            return v
-
-        def arr(where: dict, key: str, prefix: str, ndim: int) -> np.ndarray:
-            if key not in where:
-                raise bad(f"{prefix}.{key}", "field required")
-            v = where[key]
-            if not isinstance(v, list) or not _numbers_only(v):
-                raise bad(f"{prefix}.{key}", "must be a list of numbers" if ndim == 1 else
-                          "must be a rectangular list of lists of numbers")
-            try:
-                a = np.asarray(v, dtype=float)
-            except ValueError:
-                raise bad(f"{prefix}.{key}", "must be a rectangular list of lists of numbers") from None
-            except OverflowError:
-                raise bad(f"{prefix}.{key}", f"must be a {ndim}-dimensional array of finite numbers") from None
-            if a.ndim != ndim or not np.all(np.isfinite(a)):
-                raise bad(f"{prefix}.{key}", f"must be a {ndim}-dimensional array of finite numbers")
-            return a
-
-        def increasing(a, field, uniform=False):
-            if a.size < 2 or np.any(np.diff(a) <= 0):
-                raise bad(field, "must hold at least 2 strictly increasing values")
-            if uniform and not np.allclose(np.diff(a), a[1] - a[0], rtol=1e-6, atol=1e-9):
-                raise bad(field, "must be evenly spaced")
-
-        if not isinstance(d, dict):
-            raise bad("<top level>", "must be a mapping")
-        if "format" not in d:
-            raise bad("format", "field required (not a model file)")
-        if d["format"] != FORMAT:
-            raise bad("format", f"{d['format']!r} is not {FORMAT!r}")
-        if "version" not in d:
-            raise bad("version", "field required")
-        if type(d["version"]) is not int or d["version"] != VERSION:
-            raise bad("version", f"{d['version']!r} is not supported (this version reads {VERSION})")
-        n_samples = integer(d, "n_samples")
-        opts = mapping(d, "options")
-        for k in ("padding", "standoff", "approach_step"):
-            v = opts.get(k)
-            if not finite_number(v) or v < 0 \
-                    or (k == "approach_step" and v <= 0):
-                raise bad(f"options.{k}", f"must be a number {'> 0' if k == 'approach_step' else '≥ 0'} (m), not {v!r}")
-        e = mapping(d, "empty")
-        dx, dy, ok = arr(e, "dx", "empty", 1), arr(e, "dy", "empty", 1), arr(e, "ok", "empty", 3)
-        increasing(dx, "empty.dx", uniform=True)
-        increasing(dy, "empty.dy", uniform=True)
-        if ok.shape != (N_DIRECTIONS, dy.size, dx.size):
-            raise bad("empty.ok", f"shape {ok.shape} is not (17, {dy.size}, {dx.size})")
-        if not np.all((ok == 0) | (ok == 1)):
-            raise bad("empty.ok", "must hold 0 or 1 only")
-        cmax = integer(e, "cdgt_max_empty", "empty.", minimum=1)
-        if cmax != int(ok.sum(axis=0).max()):
-            raise bad("empty.cdgt_max_empty", f"{cmax} is not the empty map's largest count, {int(ok.sum(axis=0).max())}")
-        pl = mapping(d, "plateau")
-        gd, gs, gp = (arr(pl, k, "plateau", 1) for k in ("distance_grid", "size_grid", "phi_grid"))
-        increasing(gd, "plateau.distance_grid")
-        increasing(gs, "plateau.size_grid")
-        increasing(gp, "plateau.phi_grid", uniform=True)
-        if not (np.isclose(gp[0], -np.pi) and np.isclose(gp[1] - gp[0], 2 * np.pi / gp.size)):
-            raise bad("plateau.phi_grid", "must cover [-π, π) evenly, from -π")
-        ring, top = arr(pl, "ring", "plateau", 4), arr(pl, "top", "plateau", 2)
-        if ring.shape != (2, gd.size, gs.size, gp.size):
-            raise bad("plateau.ring", f"shape {ring.shape} is not (2, {gd.size}, {gs.size}, {gp.size})")
-        if top.shape != (gd.size, gs.size):
-            raise bad("plateau.top", f"shape {top.shape} is not ({gd.size}, {gs.size})")
-        for key, t in (("plateau.ring", ring), ("plateau.top", top)):
-            if np.any((t < 0) | (t > 1)):
-                raise bad(key, "must hold fractions in [0, 1]")
-        bw = arr(pl, "bandwidth", "plateau", 1)
-        if bw.shape != (3,) or np.any(bw <= 0):
-            raise bad("plateau.bandwidth", "must be 3 positive numbers (m, m, rad)")
-        pw = pl.get("prior_samples", 0.0)
-        if not finite_number(pw) or pw < 0:
-            raise bad("plateau.prior_samples", f"must be a number ≥ 0, not {pw!r}")
-        hd = mapping(d, "hand")
-        hxy, hz, hcol = arr(hd, "xy", "hand", 2), arr(hd, "z", "hand", 1), arr(hd, "column", "hand", 1)
-        if np.any(hcol != np.round(hcol)) or np.any((hcol < 0) | (hcol >= TOP + TOP_BINS)):
-            raise bad("hand.column", f"must hold integers in [0, {TOP + TOP_BINS})")
-        try:
-            sweep = HandSweep(hxy, hz, hcol.astype(np.int64))
-        except ValueError as e:
-            raise bad("hand", str(e)) from None
-        g = mapping(d, "gaussian")
-        gaussian = BlockingModel.from_dict(g, source=f"{source}: gaussian")
-        if gaussian.centre != "obstacle":
-            raise bad("gaussian.centre", f"{gaussian.centre!r}: the per-direction model's Gaussians are centred "
-                      "on the obstacle")
-        prov = mapping(d, "provenance")
-        m = cls(span=gaussian.span, bandwidth=tuple(bw), prior_samples=float(pw))
+        """Validate and load the JSON form (:class:`DirectionalFile`); errors are one-line
+        :class:`ErsError` naming source and field."""
+        f = validate(DirectionalFile, d, source)
+        gaussian = BlockingModel._from_file(f.gaussian)
+        m = cls(span=gaussian.span, bandwidth=tuple(f.plateau.bandwidth), prior_samples=f.plateau.prior_samples)
         m.gaussian = gaussian
-        m.options = {k: float(opts[k]) for k in ("padding", "standoff", "approach_step")}
-        m.sweep_ = sweep
-        m.empty = DirectionalEmpty(dx, dy, ok, cmax)
-        m.distance_grid_, m.size_grid_, m.phi_grid_ = gd, gs, gp
-        m.ring_, m.top_ = ring, top
-        m.n_samples_ = n_samples
-        m.provenance_ = dict(prov)
+        m.options = f.options.model_dump()
+        m.sweep_ = f.hand.sweep
+        m.empty = DirectionalEmpty(f.empty.dx, f.empty.dy, f.empty.ok, f.empty.cdgt_max_empty)
+        m.distance_grid_, m.size_grid_, m.phi_grid_ = f.plateau.distance_grid, f.plateau.size_grid, f.plateau.phi_grid
+        m.ring_, m.top_ = f.plateau.ring, f.plateau.top
+        m.n_samples_ = f.n_samples
+        m.provenance_ = dict(f.provenance)
         return m
 
     @classmethod
     def load(cls, path) -> "DirectionalModel":
         """Read a model file written by :meth:`save`."""
         return cls.from_dict(read_json(path), source=str(Path(path)))
+
+
+# -- the model file ----------------------------------------------------------------------------------
+class EngineOptions(BaseModel):
+    """``options``: the exact engine's settings the model was learned with (m)."""
+
+    model_config = SECTION_CONFIG
+
+    padding: Number
+    standoff: Number
+    approach_step: Number
+
+    @field_validator("padding", "standoff")
+    @classmethod
+    def _non_negative(cls, v):
+        return at_least(v, 0.0, " m")
+
+    @field_validator("approach_step")
+    @classmethod
+    def _positive(cls, v):
+        return at_least(v, 0.0, " m", strict=True)
+
+
+class EmptySection(BaseModel):
+    """``empty``: the exact empty map per direction (:class:`DirectionalEmpty`)."""
+
+    model_config = SECTION_CONFIG
+
+    dx: Array1
+    dy: Array1
+    ok: Array3
+    cdgt_max_empty: Integer
+
+    @field_validator("dx", "dy")
+    @classmethod
+    def _cells(cls, v):
+        return increasing(v, uniform=True)
+
+    @field_validator("ok")
+    @classmethod
+    def _ok(cls, v, info: ValidationInfo):
+        dx, dy = info.data.get("dx"), info.data.get("dy")
+        if dx is not None and dy is not None:
+            shaped(v, (N_DIRECTIONS, dy.size, dx.size), "directions, dy, dx")
+        if not np.all((v == 0) | (v == 1)):
+            raise invalid("must hold 0 or 1 only")
+        return v
+
+    @field_validator("cdgt_max_empty")
+    @classmethod
+    def _cmax(cls, v, info: ValidationInfo):
+        at_least(v, 1)
+        ok = info.data.get("ok")
+        if ok is not None and v != int(ok.sum(axis=0).max()):
+            raise invalid(f"is {v}, not the empty map's largest count, {int(ok.sum(axis=0).max())}")
+        return v
+
+
+class PlateauSection(BaseModel):
+    """``plateau``: the learned base-independent blocking h, tabulated (fractions)."""
+
+    model_config = SECTION_CONFIG
+
+    distance_grid: Array1
+    size_grid: Array1
+    phi_grid: Array1
+    bandwidth: Array1
+    prior_samples: Number = 0.0
+    ring: Array4
+    top: Array2
+
+    @field_validator("distance_grid", "size_grid")
+    @classmethod
+    def _grids(cls, v):
+        return increasing(v)
+
+    @field_validator("phi_grid")
+    @classmethod
+    def _angles(cls, v):
+        increasing(v, uniform=True)
+        if not (np.isclose(v[0], -np.pi) and np.isclose(v[1] - v[0], 2 * np.pi / v.size)):
+            raise invalid("must cover [-π, π) evenly, from -π")
+        return v
+
+    @field_validator("bandwidth")
+    @classmethod
+    def _bandwidth(cls, v):
+        if v.shape != (3,) or np.any(v <= 0):
+            raise invalid("must be 3 positive numbers (m, m, rad)")
+        return v
+
+    @field_validator("prior_samples")
+    @classmethod
+    def _prior(cls, v):
+        return at_least(v, 0.0)
+
+    @field_validator("ring", "top")
+    @classmethod
+    def _tables(cls, v, info: ValidationInfo):
+        grids = [info.data.get(k) for k in ("distance_grid", "size_grid", "phi_grid")]
+        if all(g is not None for g in grids):
+            gd, gs, gp = grids
+            if info.field_name == "ring":
+                shaped(v, (2, gd.size, gs.size, gp.size), "rings, distance_grid, size_grid, phi_grid")
+            else:
+                shaped(v, (gd.size, gs.size), "distance_grid, size_grid")
+        return fractions(v)
+
+
+class HandSection(BaseModel):
+    """``hand``: the hand's sweeps (:class:`~ease_of_reach.blocking.hand.HandSweep`), m."""
+
+    model_config = SECTION_CONFIG
+
+    xy: Array2
+    z: Array1
+    column: Array1
+    _sweep: HandSweep = PrivateAttr()
+
+    @field_validator("column")
+    @classmethod
+    def _columns(cls, v):
+        if np.any(v != np.round(v)) or np.any((v < 0) | (v >= TOP + TOP_BINS)):
+            raise invalid(f"must hold integers in [0, {TOP + TOP_BINS})")
+        return v
+
+    @model_validator(mode="after")
+    def _as_sweep(self):
+        try:
+            self._sweep = HandSweep(self.xy, self.z, self.column.astype(np.int64))
+        except ValueError as e:
+            raise invalid(str(e)) from None
+        return self
+
+    @property
+    def sweep(self) -> HandSweep:
+        """The sweeps, ready for :func:`~ease_of_reach.blocking.hand.hand_blocked`."""
+        return self._sweep
+
+
+class ObstacleCentredGaussians(BlockingFile):
+    """``gaussian``: the Gaussian part, a blocking model's file whose Gaussians are centred on the obstacle."""
+
+    @field_validator("centre")
+    @classmethod
+    def _on_the_obstacle(cls, v):
+        if v != "obstacle":
+            raise invalid(f"must be 'obstacle' (the per-direction model's Gaussians are centred on it), not {v!r}")
+        return v
+
+
+class DirectionalFile(BaseModel):
+    """The model file of :class:`DirectionalModel` (the module's docstring), validated."""
+
+    model_config = SECTION_CONFIG
+
+    format: Any = Field(default=None, validate_default=True)  # absent: an error naming what the file is not
+    version: Any = Field(default=None, validate_default=True)
+    n_samples: Integer
+    options: EngineOptions
+    empty: EmptySection
+    plateau: PlateauSection
+    hand: HandSection
+    gaussian: ObstacleCentredGaussians
+    provenance: dict[str, Any]
+
+    @field_validator("format")
+    @classmethod
+    def _format(cls, v):
+        return format_field(v, FORMAT, "a per-direction model")
+
+    @field_validator("version")
+    @classmethod
+    def _version(cls, v):
+        return version_field(v, VERSION)
+
+    @field_validator("n_samples")
+    @classmethod
+    def _n_samples(cls, v):
+        return at_least(v, 0)

@@ -18,13 +18,15 @@ Lengths are metres.
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+from pydantic import BaseModel, Field, ValidationInfo, field_validator
 
-from ..errors import ErsError
 from ..fileio import atomic_write_text, jsonable, read_json
+from .files import (SECTION_CONFIG, Array1, Array2, Integer, Number, at_least, format_field, increasing, invalid,
+                    shaped, validate, version_field)
 from .loess import loess_surface
 
 #: Bounds of the blocking Gaussian's standard deviation σ (m), shared with the per-sample fits
@@ -37,23 +39,6 @@ VERSION = 1
 CENTRES = ("obstacle", "cup")
 #: The smallest σ (m) predict returns (the Gaussian fit's lower bound).
 SIGMA_FLOOR = SIGMA_BOUNDS[0]
-
-
-def finite_number(v) -> bool:
-    """A JSON number (not a boolean) that is finite as a float (a huge integer is not)."""
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        return False
-    try:
-        return math.isfinite(float(v))
-    except OverflowError:
-        return False
-
-
-def _numbers_only(v) -> bool:
-    """Whether nested lists hold only JSON numbers (no strings, booleans or nulls)."""
-    if isinstance(v, list):
-        return all(_numbers_only(x) for x in v)
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
 def _freeze(model) -> None:
@@ -219,89 +204,23 @@ class BlockingModel:
 
     @classmethod
     def from_dict(cls, d, source: str = "<model>") -> "BlockingModel":
-        """Validate and load the JSON form; errors are one-line :class:`ErsError` naming source and field."""
-        def bad(field, msg):
-            return ErsError(f"{source}: {field}: {msg}")
+        """Validate and load the JSON form (:class:`BlockingFile`); errors are one-line :class:`ErsError`
+        naming source and field."""
+        return cls._from_file(validate(BlockingFile, d, source))
 
-        if not isinstance(d, dict):
-            raise bad("<top level>", "must be a mapping")
-        if "format" not in d:
-            raise bad("format", "field required (not a blocking model)")
-        if d["format"] != FORMAT:
-            raise bad("format", f"{d['format']!r} is not {FORMAT!r} (not a blocking model)")
-        if "version" not in d:
-            raise bad("version", "field required")
-        if type(d["version"]) is not int or d["version"] != VERSION:
-            raise bad("version", f"{d['version']!r} is not supported (this version reads {VERSION})")
-        for key in ("centre", "span", "n_samples", "distance_grid", "size_grid", "A_table", "sigma_table",
-                    "provenance"):
-            if key not in d:
-                raise bad(key, "field required")
-        if d["centre"] not in CENTRES:
-            raise bad("centre", f"{d['centre']!r} is not one of {', '.join(CENTRES)}")
-
-        def number(key, integer=False):
-            v = d[key]
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or (integer and not isinstance(v, int)):
-                raise bad(key, f"must be {'an integer' if integer else 'a number'}, not {v!r}")
-            if not finite_number(v):
-                raise bad(key, "non-finite number")
-            return v
-
-        span = number("span")
-        if not 0.0 < span <= 1.0:
-            raise bad("span", f"{span!r} is not in (0, 1]")
-        n_samples = number("n_samples", integer=True)
-        if n_samples < 0:
-            raise bad("n_samples", f"{n_samples!r} is negative")
-        grid_points = number("grid_points", integer=True) if "grid_points" in d else None
-        if grid_points is not None and grid_points < 2:
-            raise bad("grid_points", f"{grid_points!r} is less than 2")
-        degree = number("degree", integer=True) if "degree" in d else 2
-        if degree not in (1, 2):
-            raise bad("degree", f"{degree!r} is not 1 or 2 (LOESS degree)")
-
-        def array(key, ndim):
-            v = d[key]
-            try:
-                if not isinstance(v, list) or not _numbers_only(v):
-                    raise ValueError
-                a = np.asarray(v, dtype=float)
-            except (ValueError, TypeError):
-                raise bad(key, "must be a " + ("list of numbers" if ndim == 1 else "rectangular list of lists of numbers")) from None
-            except OverflowError:
-                raise bad(key, "non-finite number") from None
-            if a.ndim != ndim:
-                raise bad(key, f"must be {ndim}-dimensional, not of shape {a.shape}")
-            if not np.all(np.isfinite(a)):
-                raise bad(key, "non-finite number")
-            return a
-
-        gd, gs = array("distance_grid", 1), array("size_grid", 1)
-        for key, g in (("distance_grid", gd), ("size_grid", gs)):
-            if g.size < 2 or np.any(np.diff(g) <= 0):
-                raise bad(key, "must hold at least 2 strictly increasing values")
-        tabs = {}
-        for key in ("A_table", "sigma_table"):
-            a = array(key, 2)
-            if a.shape != (gd.size, gs.size):
-                raise bad(key, f"shape {a.shape} does not match distance_grid × size_grid ({gd.size}, {gs.size})")
-            tabs[key] = a
-        if np.any(tabs["sigma_table"] <= 0):
-            raise bad("sigma_table", "σ must be positive")
-        if not isinstance(d["provenance"], dict):
-            raise bad("provenance", "must be a mapping")
-        m = cls(span=span, grid_points=grid_points if grid_points is not None else int(gd.size),
-                centre=d["centre"], degree=degree)
-        m.distance_grid_, m.size_grid_ = gd, gs
-        m.A_table_, m.sigma_table_ = tabs["A_table"], tabs["sigma_table"]
-        m.n_samples_ = int(n_samples)
+    @classmethod
+    def _from_file(cls, f: "BlockingFile") -> "BlockingModel":
+        m = cls(span=f.span, grid_points=f.grid_points if f.grid_points is not None else int(f.distance_grid.size),
+                centre=f.centre, degree=f.degree)
+        m.distance_grid_, m.size_grid_ = f.distance_grid, f.size_grid
+        m.A_table_, m.sigma_table_ = f.A_table, f.sigma_table
+        m.n_samples_ = int(f.n_samples)
         _freeze(m)
-        tr = d.get("train_rmse")
+        tr = f.train_rmse
         m.train_rmse_ = ([float("nan") if x is None else float(x) for x in tr]
                          if isinstance(tr, list) and len(tr) == 2 and all(x is None or isinstance(x, (int, float)) for x in tr)
                          else [float("nan"), float("nan")])
-        m.provenance_ = dict(d["provenance"])
+        m.provenance_ = dict(f.provenance)
         return m
 
     @classmethod
@@ -309,3 +228,79 @@ class BlockingModel:
         """Read a model file written by :meth:`save`."""
         return cls.from_dict(read_json(path), source=str(Path(path)))
 
+
+
+class BlockingFile(BaseModel):
+    """The model file of :class:`BlockingModel` (the module's docstring), validated."""
+
+    model_config = SECTION_CONFIG
+
+    format: Any = Field(default=None, validate_default=True)  # absent: an error naming what the file is not
+    version: Any = Field(default=None, validate_default=True)
+    centre: str
+    span: Number
+    n_samples: Integer
+    grid_points: Integer | None = None
+    degree: Integer = 2
+    train_rmse: Any = None  # informative only: read leniently
+    distance_grid: Array1
+    size_grid: Array1
+    A_table: Array2
+    sigma_table: Array2
+    provenance: dict[str, Any]
+
+    @field_validator("format")
+    @classmethod
+    def _format(cls, v):
+        return format_field(v, FORMAT, "a blocking model")
+
+    @field_validator("version")
+    @classmethod
+    def _version(cls, v):
+        return version_field(v, VERSION)
+
+    @field_validator("centre")
+    @classmethod
+    def _centre(cls, v):
+        if v not in CENTRES:
+            raise invalid(f"must be one of {', '.join(CENTRES)}, not {v!r}")
+        return v
+
+    @field_validator("span")
+    @classmethod
+    def _span(cls, v):
+        if not 0.0 < v <= 1.0:
+            raise invalid(f"must be in (0, 1], not {v!r}")
+        return v
+
+    @field_validator("n_samples")
+    @classmethod
+    def _n_samples(cls, v):
+        return at_least(v, 0)
+
+    @field_validator("grid_points")
+    @classmethod
+    def _grid_points(cls, v):
+        return v if v is None else at_least(v, 2)
+
+    @field_validator("degree")
+    @classmethod
+    def _degree(cls, v):
+        if v not in (1, 2):
+            raise invalid(f"must be 1 or 2 (LOESS degree), not {v!r}")
+        return v
+
+    @field_validator("distance_grid", "size_grid")
+    @classmethod
+    def _grids(cls, v):
+        return increasing(v)
+
+    @field_validator("A_table", "sigma_table")
+    @classmethod
+    def _tables(cls, v, info: ValidationInfo):
+        gd, gs = info.data.get("distance_grid"), info.data.get("size_grid")
+        if gd is not None and gs is not None:
+            shaped(v, (gd.size, gs.size), "distance_grid × size_grid")
+        if info.field_name == "sigma_table" and np.any(v <= 0):
+            raise invalid("σ must be positive")
+        return v

@@ -1,0 +1,149 @@
+"""The model files' validation: pydantic, like scenes, with the scene's one-line errors.
+
+Both model formats (the paper's Eq. 4, :mod:`.model`; the per-direction model, :mod:`.directional`)
+are a pydantic model per section built from the types below, and :func:`validate` turns the first
+error into one line, ``{file}: {field}: {message}``, with the scene's formatter. Arrays are JSON lists
+of numbers (no strings, booleans or nulls) read as float arrays of a given number of dimensions.
+Lengths are metres.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Any, TypeVar
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, PlainValidator, ValidationError
+from pydantic_core import PydanticCustomError
+
+from ..errors import ErsError
+from ..scene import _describe_error
+
+#: Every section: unknown fields are errors, values are not reassigned.
+SECTION_CONFIG = ConfigDict(extra="forbid", frozen=True)
+
+_M = TypeVar("_M", bound=BaseModel)
+
+
+def invalid(message: str) -> PydanticCustomError:
+    """The error a validator raises: ``message`` is the text after the field's name."""
+    return PydanticCustomError("model_file", "{detail}", {"detail": message})
+
+
+def validate(schema: type[_M], data: Any, source: str) -> _M:
+    """``data`` validated as ``schema``; the first error is a one-line :class:`ErsError` naming
+    ``source`` and the field."""
+    try:
+        return schema.model_validate(data)
+    except ValidationError as e:
+        errors = e.errors(include_url=False)
+        field, message = _describe_error(errors[0]) if errors else ("<top level>", "invalid model file")
+        raise ErsError(f"{source}: {field}: {' '.join(message.split())}") from None
+
+
+def _finite(v: Any) -> float:
+    """``v`` as a float if it is a JSON number (not a boolean) that is finite as a float."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise invalid(f"must be a number, not {v!r}")
+    try:
+        f = float(v)
+    except OverflowError:
+        raise invalid("non-finite number") from None
+    if not math.isfinite(f):
+        raise invalid("non-finite number")
+    return f
+
+
+def _integer(v: Any) -> int:
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise invalid(f"must be an integer, not {v!r}")
+    return v
+
+
+#: A finite JSON number, as a float.
+Number = Annotated[float, PlainValidator(_finite)]
+#: A JSON integer (not a boolean, not 1.0).
+Integer = Annotated[int, PlainValidator(_integer)]
+
+
+def _numbers_only(v: list) -> bool:
+    """Whether nested lists hold only JSON numbers (no strings, booleans or nulls), at one depth."""
+    kinds = set(map(type, v))
+    if list in kinds:
+        return kinds == {list} and all(_numbers_only(x) for x in v)
+    return kinds <= {int, float}
+
+
+def _array_of(ndim: int):
+    def check(v: Any) -> np.ndarray:
+        what = "a list of numbers" if ndim == 1 else "a rectangular list of lists of numbers"
+        if not isinstance(v, list) or not _numbers_only(v):
+            raise invalid(f"must be {what}")
+        try:
+            a = np.asarray(v, dtype=float)
+        except ValueError:
+            raise invalid(f"must be {what}") from None
+        except OverflowError:
+            raise invalid("non-finite number") from None
+        if a.ndim != ndim:
+            raise invalid(f"must be {ndim}-dimensional, not of shape {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise invalid("non-finite number")
+        return a
+
+    return check
+
+
+#: Float arrays (``numpy.ndarray``) of 1 to 4 dimensions, from nested JSON lists of finite numbers.
+Array1 = Annotated[Any, PlainValidator(_array_of(1))]
+Array2 = Annotated[Any, PlainValidator(_array_of(2))]
+Array3 = Annotated[Any, PlainValidator(_array_of(3))]
+Array4 = Annotated[Any, PlainValidator(_array_of(4))]
+
+
+def at_least(v: float, minimum: float, unit: str = "", strict: bool = False) -> float:
+    """``v`` if it is ≥ ``minimum`` (> with ``strict``), else the error naming the bound."""
+    if v < minimum or (strict and v == minimum):
+        raise invalid(f"must be {'>' if strict else '≥'} {minimum:g}{unit}, not {v!r}")
+    return v
+
+
+def increasing(a: np.ndarray, uniform: bool = False) -> np.ndarray:
+    """``a`` if it holds at least 2 strictly increasing values (evenly spaced with ``uniform``)."""
+    if a.size < 2 or np.any(np.diff(a) <= 0):
+        raise invalid("must hold at least 2 strictly increasing values")
+    if uniform and not np.allclose(np.diff(a), a[1] - a[0], rtol=1e-6, atol=1e-9):
+        raise invalid("must be evenly spaced")
+    return a
+
+
+def shaped(a: np.ndarray, shape: tuple, names: str) -> np.ndarray:
+    """``a`` if its shape is ``shape`` (``names`` says what the sizes are)."""
+    if a.shape != tuple(shape):
+        raise invalid(f"shape {a.shape} is not {tuple(shape)} ({names})")
+    return a
+
+
+def fractions(a: np.ndarray) -> np.ndarray:
+    """``a`` if it holds fractions in [0, 1]."""
+    if np.any((a < 0) | (a > 1)):
+        raise invalid("must hold fractions in [0, 1]")
+    return a
+
+
+def format_field(v: Any, expected: str, what: str) -> str:
+    """A file's ``format`` (``None``: absent) if it is ``expected``; ``what`` names such a file."""
+    if v is None:
+        raise invalid(f"field required (not {what})")
+    if v != expected:
+        raise invalid(f"is {v!r}, not {expected!r} (not {what})")
+    return v
+
+
+def version_field(v: Any, supported: int) -> int:
+    """A file's ``version`` (``None``: absent) if it is the integer ``supported`` (not 1.0, not True)."""
+    if v is None:
+        raise invalid("field required")
+    if type(v) is not int or v != supported:
+        raise invalid(f"must be {supported} (the version this package reads), not {v!r}")
+    return v
