@@ -14,7 +14,7 @@ import pytest
 
 from ease_of_reach.cli import main
 from ease_of_reach.estimate import ers_estimate_at
-from ease_of_reach.placement import (Placement, PlacementOptions, Pose, chair_from_base, footprint_corners,
+from ease_of_reach.placement import (Placement, PlacementOptions, Pose, chair_from_base, footprint_corners, place_report,
                                      place, pose_is_free, robust_ers, verify)
 from ease_of_reach.scene import load_default_scene, scene_from_dict
 from ease_of_reach.errors import SceneError
@@ -326,3 +326,24 @@ def test_cli_place_default_with_verify(tmp_path, capsys):
     best = place(load_default_scene()).best
     assert j["best"]["base_xy"] == pytest.approx(list(best.base_xy))
     assert "verify: exact CDGT" in capsys.readouterr().out
+
+
+def test_place_report_rerank_keeps_the_best_exact_pose_and_matches_place_json(default_scene, tmp_path):
+    report = place_report(default_scene, rerank=True)
+    checks = [r["verify"]["ers"] for r in report.reranked]
+    assert len(report.reranked) == 1 + PlacementOptions().runners_up
+    k = max(range(len(checks)), key=lambda i: (checks[i], -i))  # ties: the estimate's order
+    assert report.verify == report.reranked[k]["verify"]
+    assert list(report.placement.best.base_xy) == report.reranked[k]["pose"]["base_xy"]
+    # the best and the runners-up are still the same four poses
+    poses = sorted(tuple(r["pose"]["base_xy"]) for r in report.reranked)
+    mine = sorted(tuple(p.base_xy) for p in [report.placement.best, *report.placement.runners_up])
+    assert poses == mine
+    d = report.to_dict()
+    assert d["best"]["base_xy"] == list(report.placement.best.base_xy)
+    assert len(d["best"]["directions_est"]) == 17
+    # the CLI writes the same report
+    assert main(["place", "default", "--out", str(tmp_path / "p"), "--rerank"]) == 0
+    j = json.loads((tmp_path / "p" / "place.json").read_text())
+    d.pop("seconds"), j.pop("seconds")
+    assert j == json.loads(json.dumps(d))

@@ -17,7 +17,9 @@ Lengths are metres, angles radians.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+import functools
+from dataclasses import asdict, dataclass, field
+from typing import Callable
 
 import numpy as np
 
@@ -72,8 +74,19 @@ class Placement:
     base_x: np.ndarray
     base_y: np.ndarray
     robust: np.ndarray  # (ny, nx) robust ERS of each candidate base
-    feasible: np.ndarray  # (ny, nx) some yaw is possible there
     seconds: float
+    _free_yaws: Callable[[np.ndarray], np.ndarray] = field(repr=False, default=None)
+
+    @functools.cached_property
+    def feasible(self) -> np.ndarray:
+        """(ny, nx) whether some yaw is possible at each candidate base with a positive robust score
+        (computed on first use: the search itself tests only the bases it needs)."""
+        flat = self.robust.ravel()
+        cand = np.nonzero(flat > 0)[0]
+        out = np.zeros(flat.shape, dtype=bool)
+        if len(cand):
+            out[cand] = self._free_yaws(cand).any(axis=1)
+        return out.reshape(self.robust.shape)
 
 
 def rect_corners(cx, cy, yaw, hx, hy) -> np.ndarray:
@@ -86,14 +99,22 @@ def rect_corners(cx, cy, yaw, hx, hy) -> np.ndarray:
 
 
 def _rects_overlap(A: np.ndarray, B: np.ndarray) -> np.ndarray:
-    """SAT test of rectangles with corners A (n, 4, 2) against one rectangle B (4, 2): (n,) bool."""
+    """SAT test of rectangles with corners A (n, 4, 2) against one rectangle B (4, 2): (n,) bool.
+
+    Strict: rectangles that only touch do not overlap. The projections are laid out corner-major
+    ((4, n) arrays) so that every reduction runs over the short axis in contiguous rows (an ``(n, 4)``
+    ``max(axis=1)`` cost ten times more); the arithmetic per element is unchanged.
+    """
     n = A.shape[0]
+    X, Y = np.ascontiguousarray(A[:, :, 0].T), np.ascontiguousarray(A[:, :, 1].T)  # (4, n)
     hit = np.ones(n, dtype=bool)
-    axes = [A[:, 1] - A[:, 0], A[:, 3] - A[:, 0], np.broadcast_to(B[1] - B[0], (n, 2)), np.broadcast_to(B[3] - B[0], (n, 2))]
-    for ax in axes:
-        pa = np.einsum("nkj,nj->nk", A, ax)
-        pb = np.einsum("kj,nj->nk", B, ax)
-        hit &= (pa.max(1) > pb.min(1)) & (pb.max(1) > pa.min(1))
+    axes = [(X[1] - X[0], Y[1] - Y[0]), (X[3] - X[0], Y[3] - Y[0]),
+            (np.full(n, B[1, 0] - B[0, 0]), np.full(n, B[1, 1] - B[0, 1])),
+            (np.full(n, B[3, 0] - B[0, 0]), np.full(n, B[3, 1] - B[0, 1]))]
+    for ux, uy in axes:
+        pa = X * ux + Y * uy
+        pb = B[:, 0, None] * ux + B[:, 1, None] * uy
+        hit &= (pa.max(0) > pb.min(0)) & (pb.max(0) > pa.min(0))
     return hit
 
 
@@ -182,42 +203,46 @@ def place(scene, options: PlacementOptions = PlacementOptions(), model=None, emp
     ers[inside] = ers_estimate_at(scene, base[inside], model, empty)
     robust[inside] = robust_ers(scene, base[inside], options.localisation_sigma, model, empty)
     yaws = options.yaw_grid()
-    # Only positions with a positive score need the footprint test.
-    cand = np.nonzero(inside & (robust > 0))[0]
-    feasible_yaw = np.zeros((len(base), options.yaws), dtype=bool)
-    if len(cand):
-        P = np.repeat(base[cand], options.yaws, axis=0)
-        Y = np.tile(yaws, len(cand))
+
+    def free_yaws(idx: np.ndarray) -> np.ndarray:
+        """(len(idx), yaws) whether the footprint is free with the arm base at base[idx], per yaw."""
+        P = np.repeat(base[idx], options.yaws, axis=0)
+        Y = np.tile(yaws, len(idx))
         chair = chair_from_base(scene, P, Y)
-        free = pose_is_free(scene, chair[:, 0], chair[:, 1], Y, options.clearance)
-        feasible_yaw[cand] = free.reshape(len(cand), options.yaws)
-    feasible = feasible_yaw.any(axis=1)
-    order = np.argsort(-np.where(feasible, robust, -1.0), kind="stable")
+        return pose_is_free(scene, chair[:, 0], chair[:, 1], Y, options.clearance).reshape(len(idx), options.yaws)
+
+    # Best robust score first (ties: grid order); the footprint is tested in growing batches along
+    # that order, only until the best pose and its runners-up are found.
+    cand = np.nonzero(inside & (robust > 0))[0]
+    order = cand[np.argsort(-robust[cand], kind="stable")]
     picks: list[Pose] = []
-    for i in order:
-        if not feasible[i] or robust[i] <= 0:
-            break  # sorted: nothing possible and positive follows
-        if ers[i] <= 0:
-            continue  # positive only thanks to its neighbours: not a place to stop
-        if any(np.hypot(base[i, 0] - p.base_xy[0], base[i, 1] - p.base_xy[1]) < options.min_separation for p in picks):
-            continue
-        # Of the possible yaws, the one with the most clearance (largest growth still free).
-        ys = yaws[feasible_yaw[i]]
-        best_yaw, best_room = ys[0], -1.0
-        for g in (0.05, 0.10, 0.20, 0.30):
-            ch = chair_from_base(scene, np.repeat(base[i:i + 1], len(ys), 0), ys)
-            ok = pose_is_free(scene, ch[:, 0], ch[:, 1], ys, options.clearance + g)
-            if ok.any():
-                best_yaw, best_room = ys[np.argmax(ok)], g
-            else:
+    start, batch = 0, 256
+    while start < len(order) and len(picks) <= options.runners_up:
+        idx = order[start:start + batch]
+        start, batch = start + batch, 2 * batch
+        for i, free in zip(idx, free_yaws(idx)):
+            if not free.any():
+                continue
+            if ers[i] <= 0:
+                continue  # positive only thanks to its neighbours: not a place to stop
+            if any(np.hypot(base[i, 0] - p.base_xy[0], base[i, 1] - p.base_xy[1]) < options.min_separation for p in picks):
+                continue
+            # Of the possible yaws, the one with the most clearance (largest growth still free).
+            ys = yaws[free]
+            best_yaw = ys[0]
+            for g in (0.05, 0.10, 0.20, 0.30):
+                ch = chair_from_base(scene, np.repeat(base[i:i + 1], len(ys), 0), ys)
+                ok = pose_is_free(scene, ch[:, 0], ch[:, 1], ys, options.clearance + g)
+                if not ok.any():
+                    break
+                best_yaw = ys[np.argmax(ok)]
+            chair = chair_from_base(scene, base[i:i + 1], np.array([best_yaw]))[0]
+            picks.append(Pose(float(chair[0]), float(chair[1]), float(best_yaw), (float(base[i, 0]), float(base[i, 1])),
+                              float(ers[i]), float(robust[i])))
+            if len(picks) > options.runners_up:
                 break
-        chair = chair_from_base(scene, base[i:i + 1], np.array([best_yaw]))[0]
-        picks.append(Pose(float(chair[0]), float(chair[1]), float(best_yaw), (float(base[i, 0]), float(base[i, 1])),
-                          float(ers[i]), float(robust[i])))
-        if len(picks) > options.runners_up:
-            break
     return Placement(picks[0] if picks else None, picks[1:], bx, by, robust.reshape(BX.shape),
-                     feasible.reshape(BX.shape), time.perf_counter() - t0)
+                     time.perf_counter() - t0, free_yaws)
 
 
 @dataclass
