@@ -15,7 +15,8 @@ import pytest
 from ease_of_reach.cli import main
 from ease_of_reach.estimate import ers_estimate_at
 from ease_of_reach.placement import (Placement, PlacementOptions, Pose, chair_from_base, footprint_corners, place_report,
-                                     place, pose_is_free, robust_ers, verify)
+                                     place, pose_is_free, robust_ers)
+from ease_of_reach.exact import verify
 from ease_of_reach.scene import load_default_scene, scene_from_dict
 from ease_of_reach.errors import SceneError
 

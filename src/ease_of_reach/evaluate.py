@@ -4,7 +4,7 @@ For each scene: the exact map (:func:`~ease_of_reach.exact.compute_exact`), the 
 (:func:`~ease_of_reach.estimate.estimate`), the ARE and the Type 1/2/3 counts
 (:mod:`~ease_of_reach.metrics`), and the placement quality: the exact ERS at the arm base chosen from
 the estimate (:func:`~ease_of_reach.placement.place`, checked by
-:func:`~ease_of_reach.placement.verify`) divided by the best exact ERS over the grid cells where the
+:func:`~ease_of_reach.exact.verify_bases`) divided by the best exact ERS over the grid cells where the
 wheelchair can put its arm base. An exact map already in the output folder for the same scene,
 settings, seed and engine version is reused (an interrupted evaluation resumes; a new model is
 evaluated in seconds). Writes per scene ``<name>/exact.json``, ``<name>/estimate.json``,
@@ -63,7 +63,8 @@ def evaluate_scene(scene, name: str, out: Path, options=None, seed: int = 0, wor
     from .estimate import estimate, load_model, model_kind
     from .exact import ExactOptions, compute_exact
     from .metrics import accuracy
-    from .placement import place, verify_bases
+    from .exact import verify_bases
+    from .placement import place
     from .plots import plot_exact_vs_estimate, plot_error_types
 
     options = options or ExactOptions()

@@ -255,7 +255,7 @@ class PlaceReport:
     options: PlacementOptions
     estimator: str  # the estimator's kind: "directional" | "eq4"
     placement: Placement
-    verify: dict | None = None  # the exact check of placement.best (see verify_bases)
+    verify: dict | None = None  # the exact check of placement.best (ease_of_reach.exact.verify_bases)
     reranked: list[dict] | None = None  # [{"pose", "verify"}] in the estimate's order
     directions_est: list[float] | None = None  # the estimate's chance of each approach direction at the best base
 
@@ -286,6 +286,7 @@ def place_report(scene, options: PlacementOptions = PlacementOptions(), model=No
     base; with ``rerank`` at every reported pose, keeping the one with the best exact ERS (ties: the
     estimate's order); and the estimate's per-direction chances at the final best base."""
     from .estimate import load_model, model_kind
+    from .exact import verify_bases
 
     model = load_model() if model is None else model
     result = place(scene, options, model=model)
@@ -305,32 +306,3 @@ def place_report(scene, options: PlacementOptions = PlacementOptions(), model=No
         surv = model.direction_survival(scene, np.array([result.best.base_xy]))[0]
         report.directions_est = [round(float(v), 4) for v in surv]
     return report
-
-
-def verify_bases(scene, bases, seed: int = 0, options=None) -> list[dict]:
-    """Run the exact engine at each arm base of ``bases``: CDGT, ERS and each direction's status.
-
-    One evaluator and one read of the empty-scene map serve all the bases.
-    """
-    from .exact import OK, STATUSES, CellEvaluator, ExactOptions, empty_records
-
-    options = options or ExactOptions()
-    empty, _ = empty_records(scene, options, seed, workers=1, progress=False)
-    cmax = max(sum(r.status == OK for r in rows) for rows in empty.values())
-    ev = CellEvaluator(scene, options)
-    out = []
-    try:
-        for base_xy in bases:
-            recs = ev.evaluate(0, 0, ev.base_world(base_xy[0], base_xy[1]), seed)
-            cdgt = sum(r.status == OK for r in recs)
-            out.append({"base_xy": [float(base_xy[0]), float(base_xy[1])], "cdgt": int(cdgt),
-                        "cdgt_max_empty": int(cmax), "ers": cdgt / cmax if cmax else 0.0,
-                        "statuses": [STATUSES[r.status] for r in recs]})
-    finally:
-        ev.close()
-    return out
-
-
-def verify(scene, base_xy: tuple[float, float], seed: int = 0, options=None) -> dict:
-    """Run the exact engine at one arm base: its CDGT and ERS, and each direction's status."""
-    return verify_bases(scene, [base_xy], seed, options)[0]
