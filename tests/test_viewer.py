@@ -173,9 +173,7 @@ def test_serve_in_process_scene_gui_and_live_update():
         before_updates, before_base = v.updates, v.base_world.copy()
         bx, by = before_base[:2]
         assert v.set_obstacle(0, position=[0.30, -0.40])
-        t_end = time.monotonic() + 20
-        while v.updates == before_updates and time.monotonic() < t_end:
-            time.sleep(0.05)
+        assert v.wait_idle(20), "no live update after an obstacle change"  # the whole round is drawn
         assert v.updates > before_updates, "no live update after an obstacle change"
         assert tuple(v.scene.obstacles[0].position) == (0.30, -0.40)
         assert v.obstacle_gui[0]["x"].value == pytest.approx(0.30)

@@ -166,7 +166,8 @@ class Viewer:
         self.node_names: set[str] = set()
         self.clients_seen = 0
         self.camera_updates = 0
-        self.updates = 0  # how many times the estimate/placement were recomputed
+        self.updates = 0  # how many estimate/placement rounds were drawn on the page
+        self.edits = 0  # how many obstacle changes were accepted
         self.placement = None
         self.ers_map = None
         self.base_world: np.ndarray | None = None
@@ -176,8 +177,9 @@ class Viewer:
         self.arm_ready = threading.Event()
         self.arm: _ArmVisual | None = None
         self.arm_handles: list = []
-        self._pending = threading.Event()
-        self._stop = threading.Event()
+        self._shown = 0  # the value of ``edits`` whose scene the page shows
+        self._changed = threading.Condition(self.lock)  # notified on an edit, a drawn round, close()
+        self._closed = False
         self._syncing = False  # True while GUI values are set programmatically
         self.obstacle_gui: list[dict[str, Any]] = []
         self.gizmos: list = []
@@ -327,8 +329,9 @@ class Viewer:
                 self.log(f"rejected change of obstacle #{i}: {msg}")
                 return False
             self.scene = new_scene
+            self.edits += 1
+            self._changed.notify_all()
         self._draw_obstacle(i)
-        self._pending.set()
         return True
 
     def set_obstacle(self, i: int, **changes) -> bool:
@@ -386,13 +389,29 @@ class Viewer:
 
     def _update_loop(self) -> None:
         """Recompute after edits, latest wins (a drag sends many updates; each recompute uses the newest)."""
-        while not self._stop.is_set():
-            if self._pending.wait(0.2):
-                self._pending.clear()
-                try:
-                    self.recompute()
-                except Exception as exc:  # noqa: BLE001 - keep the page alive
+        while True:
+            with self._changed:
+                self._changed.wait_for(lambda: self._closed or self._shown < self.edits)
+                if self._closed:
+                    return
+                edit = self.edits
+            try:
+                self.recompute()
+            except Exception as exc:  # noqa: BLE001 - keep the page alive
+                with self._changed:
                     self.status_md.content = f"**Update failed:** {' '.join(str(exc).split())[:200]}"
+                    self._mark_shown(edit)
+
+    def _mark_shown(self, edit: int) -> None:
+        """The page is done with the scene of ``edit`` (call with the lock held): wake :meth:`wait_idle`."""
+        self._shown = max(self._shown, edit)
+        self._changed.notify_all()
+
+    def wait_idle(self, timeout: float | None = None) -> bool:
+        """Wait until the page shows the estimate and placement of the last accepted obstacle change
+        (heat map, wheelchair and status line all drawn); False if ``timeout`` s pass first."""
+        with self._changed:
+            return self._changed.wait_for(lambda: self._shown >= self.edits, timeout)
 
     # -- estimate + placement --------------------------------------------------------------------------
     def recompute(self) -> None:
@@ -401,16 +420,15 @@ class Viewer:
         from .placement import footprint_corners, place
 
         with self.lock:
-            scene = self.scene
+            scene, edit = self.scene, self.edits
         t0 = time.perf_counter()
         m = estimate(scene)
         result = place(scene)
         seconds = time.perf_counter() - t0
         with self.lock:
-            if scene is not self.scene and self._pending.is_set():
+            if edit != self.edits:
                 return  # outdated: the next round draws the newer scene
             self.ers_map, self.placement = m, result
-            self.updates += 1
         s = self.server.scene
         mesh = heatmap_mesh(m.x, m.y, m.ers, scene.table.height + HEATMAP_LIFT)
         s.add_mesh_trimesh(self._name("/heatmap"), mesh)
@@ -421,8 +439,11 @@ class Viewer:
                     s.remove_by_name(name)
                 except Exception:  # noqa: BLE001
                     pass
-            self.status_md.content = (f"**No wheelchair pose can reach the cup** (estimate + placement "
-                                      f"{seconds * 1e3:.0f} ms). Max ERS_est {float(m.ers.max()):.2f}.")
+            with self._changed:
+                self.updates += 1
+                self.status_md.content = (f"**No wheelchair pose can reach the cup** (estimate + placement "
+                                          f"{seconds * 1e3:.0f} ms). Max ERS_est {float(m.ers.max()):.2f}.")
+                self._mark_shown(edit)
             return
         L, W = scene.wheelchair.size
         s.add_box(self._name("/wheelchair/footprint"), color=(60, 60, 60), dimensions=(float(L), float(W), 0.02),
@@ -435,14 +456,17 @@ class Viewer:
         s.add_icosphere(self._name("/arm_base"), radius=0.03, color=(255, 0, 255), position=tuple(base))
         moved = self.base_world is not None and not np.allclose(self.base_world, base)
         self.base_world = base
-        self.status_md.content = (
-            f"**Wheelchair** at x = {b.x:.3f} m, y = {b.y:.3f} m, yaw = {np.degrees(b.yaw):.0f}°  \n"
-            f"arm base ({b.base_xy[0]:.3f}, {b.base_xy[1]:.3f}) m, ERS_est {b.ers:.2f} "
-            f"(robust {b.robust_ers:.2f})  \n"
-            f"estimate + placement: {seconds * 1e3:.0f} ms (update #{self.updates})")
         if moved and self.arm_ready.is_set():
             self.exact_md.content = "_the arm base moved: press **Exact check** to re-run the exact engine_"
             self._show_selected()
+        with self._changed:  # counted once drawn: a reader who waits for it sees this round's page
+            self.updates += 1
+            self.status_md.content = (
+                f"**Wheelchair** at x = {b.x:.3f} m, y = {b.y:.3f} m, yaw = {np.degrees(b.yaw):.0f}°  \n"
+                f"arm base ({b.base_xy[0]:.3f}, {b.base_xy[1]:.3f}) m, ERS_est {b.ers:.2f} "
+                f"(robust {b.robust_ers:.2f})  \n"
+                f"estimate + placement: {seconds * 1e3:.0f} ms (update #{self.updates})")
+            self._mark_shown(edit)
 
     # -- arm -----------------------------------------------------------------------------------------
     def _load_arm_and_exact(self, run_exact: bool) -> None:
@@ -536,7 +560,10 @@ class Viewer:
             handle.position = pos
 
     def close(self) -> None:
-        self._stop.set()
+        """Stop the update thread (the server itself is stopped by ``server.stop()``)."""
+        with self._changed:
+            self._closed = True
+            self._changed.notify_all()
 
 
 def serve(scene, host: str = "127.0.0.1", port: int = 8080, block: bool = True, *, allow_remote: bool = False,
