@@ -19,18 +19,18 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
-from ease_of_reach.blocking.dataset import TABLE_HEIGHT, TARGET, load_dataset  # noqa: E402
+from ease_of_reach.blocking.dataset import load_dataset  # noqa: E402
 from ease_of_reach.blocking.directional import DirectionalModel, sample_terms  # noqa: E402
 from ease_of_reach.blocking.fit import fit_dataset  # noqa: E402
 from ease_of_reach.blocking.model import DEFAULT_SPAN, BlockingModel  # noqa: E402
+from ease_of_reach.blocking.training_scene import training_scene_dict  # noqa: E402
 from ease_of_reach.metrics import are  # noqa: E402
 from ease_of_reach.scene import scene_from_dict  # noqa: E402
 
 
 def cube_scene(s):
-    return scene_from_dict({"table": {"height": TABLE_HEIGHT}, "target": TARGET,
-                            "obstacles": [{"shape": "box", "position": [float(v) for v in s["position"]],
-                                           "size": [float(s["size"])] * 3, "yaw": float(s["bearing"])}]})
+    return scene_from_dict(training_scene_dict([{"shape": "box", "position": [float(v) for v in s["position"]],
+                                                 "size": [float(s["size"])] * 3, "yaw": float(s["bearing"])}]))
 
 
 def main(argv=None) -> int:

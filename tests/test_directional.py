@@ -11,7 +11,7 @@ import json
 import numpy as np
 import pytest
 
-from ease_of_reach.blocking.dataset import TABLE_HEIGHT, TARGET, DatasetConfig, write_manifest, write_sample
+from ease_of_reach.blocking.dataset import DatasetConfig, write_manifest, write_sample
 from ease_of_reach.blocking.directional import (
     AZIMUTH,
     DirectionalModel,
@@ -19,6 +19,7 @@ from ease_of_reach.blocking.directional import (
     sample_terms,
 )
 from ease_of_reach.blocking.hand import TOP, TOP_BINS, hand_blocked, hand_sweeps, top_bin
+from ease_of_reach.blocking.training_scene import TABLE_HEIGHT, TARGET
 from ease_of_reach.errors import ErsError
 from ease_of_reach.exact import ExactOptions
 from ease_of_reach.scene import scene_from_dict

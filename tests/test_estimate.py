@@ -133,8 +133,8 @@ def test_map_layout_is_iy_ix_at_cell_centres(default_scene):
 
 def test_matches_eq4_computed_independently(default_scene, empty_map, eq4_model):
     """max(0, E(p) − Σ A·exp(−|p − o|² / 2σ²)) with A, σ from the model's tables at (dist(o, c), size(o))."""
-    model = eq4_model
-    m = estimate(default_scene, model)
+    model = eq4_model.gaussian  # the learned tables
+    m = estimate(default_scene, eq4_model)
     X, Y = np.meshgrid(m.x, m.y)
     c = np.asarray(default_scene.target.position)
     total = np.zeros_like(X)
@@ -233,8 +233,10 @@ def test_blocking_everything_gives_zero_not_negative():
 def test_explicit_model_and_empty_arguments(default_scene, model, eq4_model, empty_map):
     from ease_of_reach.blocking.directional import DirectionalModel
     from ease_of_reach.blocking.model import BlockingModel
+    from ease_of_reach.estimate import Eq4Estimator
 
-    assert isinstance(model, DirectionalModel) and isinstance(eq4_model, BlockingModel)
+    assert isinstance(model, DirectionalModel) and isinstance(eq4_model, Eq4Estimator)
+    assert isinstance(eq4_model.gaussian, BlockingModel) and eq4_model.kind == "eq4" and model.kind == "directional"
     a = estimate(default_scene)
     b = estimate(default_scene, model=model, empty=empty_map)
     np.testing.assert_array_equal(a.ers, b.ers)
@@ -402,7 +404,7 @@ def test_load_model_bad_file_raises_ers_error(tmp_path):
 
 
 def test_training_geometry_matches_the_dataset_and_mismatches_are_reported(tmp_path, capsys):
-    from ease_of_reach.blocking.dataset import TARGET
+    from ease_of_reach.blocking.training_scene import TARGET
     from ease_of_reach.estimate import TRAINED_CUP_HEIGHT, TRAINED_CUP_RADIUS, training_mismatch
 
     assert (TARGET["radius"], TARGET["height"]) == (TRAINED_CUP_RADIUS, TRAINED_CUP_HEIGHT)

@@ -25,12 +25,16 @@ from __future__ import annotations
 
 import functools
 import time
+from dataclasses import dataclass
 from importlib.resources import files
 from pathlib import Path
 
 import numpy as np
 
+from .blocking.estimator import CupGrid, Estimator, PreparedScene, prepared
+from .blocking.model import BlockingModel
 from .errors import ErsError
+from .fileio import read_json
 from .grid import ErsMap
 
 #: The shipped models (per-direction, the default; the paper's Eq. 4) and empty-scene map.
@@ -45,16 +49,14 @@ def data_path(name: str) -> Path:
 
 
 @functools.lru_cache(maxsize=8)
-def _load_model(path: str):
-    """A model file of either kind, told apart by its ``format`` field."""
+def _load_model(path: str) -> Estimator:
+    """The estimator of a model file of either kind, told apart by its ``format`` field."""
     from .blocking.directional import FORMAT as DIRECTIONAL, DirectionalModel
-    from .blocking.model import BlockingModel
-    from .fileio import read_json
 
     d = read_json(path)
     if isinstance(d, dict) and d.get("format") == DIRECTIONAL:
         return DirectionalModel.from_dict(d, source=str(path))
-    return BlockingModel.from_dict(d, source=str(path))  # its errors name what is wrong
+    return Eq4Estimator(BlockingModel.from_dict(d, source=str(path)), default_empty())  # its errors name what is wrong
 
 
 @functools.lru_cache(maxsize=1)
@@ -74,30 +76,27 @@ def _directions() -> np.ndarray:
     return d
 
 
-def load_model(path: str | Path | None = None):
-    """The blocking model at ``path`` (default: the shipped one), cached per path."""
+def load_model(path: str | Path | None = None) -> Estimator:
+    """The estimator of the model file at ``path`` (default: the shipped one), cached per path: a
+    :class:`~ease_of_reach.blocking.directional.DirectionalModel`, or an :class:`Eq4Estimator` on the
+    shipped empty map."""
     if path is None:
         return _default_model()
     return _load_model(str(Path(path)))
 
 
-class EmptyMap:
+class EmptyMap(CupGrid):
     """ERS of the empty scene at any base position: bilinear interpolation of an exact empty map."""
 
     def __init__(self, ers_map: ErsMap, cup_xy: tuple[float, float] = (0.0, 0.0)):
         """``ers_map``: an exact empty-scene map whose cup was at ``cup_xy`` (m)."""
         self.map = ers_map
-        self.dx = np.asarray(ers_map.x, dtype=float) - cup_xy[0]
-        self.dy = np.asarray(ers_map.y, dtype=float) - cup_xy[1]
         self.ers = np.asarray(ers_map.ers, dtype=float)
         self.cdgt_max_empty = ers_map.cdgt_max_empty
-        if len(self.dx) < 2 or len(self.dy) < 2:
+        if len(ers_map.x) < 2 or len(ers_map.y) < 2:
             raise ErsError("empty map: needs at least 2 x 2 cells to interpolate")
-        self._sx = self.dx[1] - self.dx[0]
-        self._sy = self.dy[1] - self.dy[0]
-        # A ring of zeros around the map: it fades to 0 over one cell beyond its edge.
-        self._E = np.zeros((len(self.dy) + 2, len(self.dx) + 2))
-        self._E[1:-1, 1:-1] = self.ers
+        super().__init__(np.asarray(ers_map.x, dtype=float) - cup_xy[0], np.asarray(ers_map.y, dtype=float) - cup_xy[1],
+                         self.ers)  # at(rel_xy): ERS(p, ∅) at cup-relative positions (n, 2), m; 0 outside the map
 
     @classmethod
     def load(cls, path: str | Path | None = None) -> "EmptyMap":
@@ -106,19 +105,6 @@ class EmptyMap:
         m = ErsMap.load(p)
         cup = tuple(m.meta.get("scene", {}).get("target", {}).get("position", (0.0, 0.0)))
         return cls(m, cup)
-
-    def at(self, rel_xy: np.ndarray) -> np.ndarray:
-        """ERS(p, ∅) at cup-relative positions ``rel_xy`` (n, 2), m; 0 outside the map."""
-        rel = np.asarray(rel_xy, dtype=float).reshape(-1, 2)
-        fx = (rel[:, 0] - self.dx[0]) / self._sx
-        fy = (rel[:, 1] - self.dy[0]) / self._sy
-        nx, ny = len(self.dx), len(self.dy)
-        E = self._E
-        fx, fy = np.clip(fx + 1, 0, nx + 1), np.clip(fy + 1, 0, ny + 1)
-        i = np.minimum(np.floor(fx).astype(int), nx)
-        j = np.minimum(np.floor(fy).astype(int), ny)
-        t, u = fx - i, fy - j
-        return ((1 - u) * ((1 - t) * E[j, i] + t * E[j, i + 1]) + u * ((1 - t) * E[j + 1, i] + t * E[j + 1, i + 1]))
 
 
 @functools.lru_cache(maxsize=1)
@@ -137,24 +123,75 @@ def obstacle_features(scene) -> list[tuple[tuple[float, float], float, float]]:
     return out
 
 
-def ers_estimate_at(scene, p_xy: np.ndarray, model=None, empty: EmptyMap | None = None) -> np.ndarray:
-    """ERS_est at world base positions ``p_xy`` (n, 2), m.
+@dataclass(frozen=True, eq=False)
+class Eq4Scene(PreparedScene):
+    """A scene read by an :class:`Eq4Estimator`: its obstacles' Gaussians (centres (k, 2), m, and
+    [A, σ] (k, 2)), None without obstacles."""
 
-    A :class:`~ease_of_reach.blocking.directional.DirectionalModel` (the shipped default) carries its
-    own per-direction empty map and ignores ``empty``; a
-    :class:`~ease_of_reach.blocking.model.BlockingModel` computes the paper's Eq. 4 on ``empty``.
+    centres: np.ndarray | None
+    params: np.ndarray | None
+
+
+class Eq4Estimator:
+    """The paper's Eq. 4 as an estimator: ERS(p, ∅) − Σ_i B(p, c, o_i), clipped at 0, with its empty map."""
+
+    kind = "eq4"
+
+    def __init__(self, gaussian: BlockingModel, empty: EmptyMap):
+        """``gaussian``: the learned Gaussians (a model file of format ``blocking_model``);
+        ``empty``: the exact empty-scene map the Gaussians are subtracted from."""
+        self.gaussian = gaussian
+        self.empty = empty
+        self.cdgt_max_empty = empty.cdgt_max_empty
+        self.centre = gaussian.centre
+        self.n_samples_ = gaussian.n_samples_
+        self.provenance_ = gaussian.provenance_
+
+    def __repr__(self) -> str:
+        return f"Eq4Estimator({self.gaussian!r})"
+
+    def prepare(self, scene) -> Eq4Scene:
+        """``scene`` read once: each obstacle's Gaussian (centre, A, σ)."""
+        c = np.asarray(scene.target.position, dtype=float)
+        feats = obstacle_features(scene)
+        if not feats:
+            return Eq4Scene(self, scene, c, None, None)
+        return Eq4Scene(self, scene, c, *self.gaussian.gaussians(c, feats))
+
+    def ers_at(self, scene, p_xy: np.ndarray) -> np.ndarray:
+        """ERS_est at world base positions ``p_xy`` (n, 2), m; ``scene`` plain or prepared (:meth:`prepare`)."""
+        s = prepared(self, scene)
+        p = np.asarray(p_xy, dtype=float).reshape(-1, 2)
+        e = self.empty.at(p - s.cup_xy)
+        if s.centres is not None:
+            e = e - self.gaussian.blocking_at(p, s.centres, s.params)
+        return np.maximum(e, 0.0)
+
+    def direction_survival(self, scene, p_xy: np.ndarray) -> None:
+        """None: Eq. 4 has no per-direction terms."""
+        return None
+
+
+def estimator(model=None, empty: EmptyMap | None = None) -> Estimator:
+    """The estimator ``model`` stands for: None, the shipped default (per-direction); a bare
+    :class:`BlockingModel`, Eq. 4 on ``empty`` (default: the shipped empty map); an estimator
+    (what :func:`load_model` returns), itself (it carries its own empty map)."""
+    if model is None:
+        return load_model()
+    if isinstance(model, BlockingModel):
+        return Eq4Estimator(model, default_empty() if empty is None else empty)
+    return model
+
+
+def ers_estimate_at(scene, p_xy: np.ndarray, model=None, empty: EmptyMap | None = None) -> np.ndarray:
+    """ERS_est at world base positions ``p_xy`` (n, 2), m, by :func:`estimator` (``model``, ``empty``).
+
+    ``scene`` may be prepared (``estimator(model, empty).prepare(scene)``): then it is read by the
+    estimator that prepared it, and the per-obstacle work is not repeated.
     """
-    model = load_model() if model is None else model
-    if hasattr(model, "ers_at"):
-        return model.ers_at(scene, p_xy)
-    empty = default_empty() if empty is None else empty
-    p = np.asarray(p_xy, dtype=float).reshape(-1, 2)
-    c = np.asarray(scene.target.position, dtype=float)
-    e = empty.at(p - c)
-    feats = obstacle_features(scene)
-    if feats:
-        e = e - model.blocking(p, c, feats)
-    return np.maximum(e, 0.0)
+    if isinstance(scene, PreparedScene):
+        return scene.estimator.ers_at(scene, p_xy)
+    return estimator(model, empty).ers_at(scene, p_xy)
 
 
 #: The geometry every shipped model (and every model `ers train` makes) was learned for: the
@@ -185,31 +222,27 @@ def training_mismatch(scene) -> list[str]:
 
 
 def model_kind(model) -> str:
-    """``"directional"`` (per-direction counts) or ``"eq4"`` (the paper's sum of Gaussians)."""
-    return "directional" if hasattr(model, "ers_at") else "eq4"
+    """The :attr:`Estimator.kind` of :func:`estimator` (``model``): ``"directional"`` or ``"eq4"``."""
+    return estimator(model).kind
 
 
 def estimate(scene, model=None, empty: EmptyMap | None = None, provenance: bool = False) -> ErsMap:
-    """The ERS_est map of ``scene`` over its grid (``kind="estimate"``; ``.ers[iy, ix]`` at ``.x``, ``.y``).
+    """The ERS_est map of ``scene`` over its grid (``kind="estimate"``; ``.ers[iy, ix]`` at ``.x``, ``.y``),
+    by :func:`estimator` (``model``, ``empty``).
 
     ``provenance=True`` records the scene and the model in ``.meta`` (for ``map.json``); it costs more
     than the estimate itself, so a robot's loop leaves it off.
     """
     t0 = time.perf_counter()
-    model = load_model() if model is None else model
-    if hasattr(model, "ers_at"):
-        empty = model.empty
-    else:
-        empty = default_empty() if empty is None else empty
+    est = estimator(model, empty)
     x, y = scene.grid_xy()
     X, Y = np.meshgrid(x, y)
-    ers = ers_estimate_at(scene, np.column_stack([X.ravel(), Y.ravel()]), model, empty).reshape(X.shape)
+    ers = est.ers_at(est.prepare(scene), np.column_stack([X.ravel(), Y.ravel()])).reshape(X.shape)
     seconds = time.perf_counter() - t0
     meta = {}
     if provenance:
-        prov = getattr(model, "provenance_", {}) or {}
         meta = {"scene": scene.to_dict(), "warnings": training_mismatch(scene),
-                "model": {"kind": model_kind(model), "n_samples": int(getattr(model, "n_samples_", 0)),
-                          "centre": model.centre, "dataset_hash": prov.get("dataset_hash")}}
-    return ErsMap(kind="estimate", x=x, y=y, ers=ers, cdgt=None, cdgt_max_empty=empty.cdgt_max_empty,
+                "model": {"kind": est.kind, "n_samples": int(est.n_samples_), "centre": est.centre,
+                          "dataset_hash": (est.provenance_ or {}).get("dataset_hash")}}
+    return ErsMap(kind="estimate", x=x, y=y, ers=ers, cdgt=None, cdgt_max_empty=est.cdgt_max_empty,
                   directions=_directions(), seconds=seconds, meta=meta)

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .blocking.dataset import _manifest_path, dataset_hash, load_dataset, read_manifest
+from .blocking.dataset import manifest_path, dataset_hash, load_dataset, read_manifest
 from .blocking.directional import DirectionalModel
 from .blocking.fit import TABLE_COLUMNS, fit_dataset
 from .blocking.loess import LOESS_PACKAGE
@@ -95,7 +95,7 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
     t2 = time.perf_counter()
     if kind == "directional":
         if any(s.get("status") is None for s in samples):
-            raise ErsError(f"{_manifest_path(dataset_dir)}: dataset_version: the directional model needs the "
+            raise ErsError(f"{manifest_path(dataset_dir)}: dataset_version: the directional model needs the "
                            "per-direction statuses of a version-2 dataset (recompute it with `ers dataset`, "
                            "or train --kind eq4)")
         try:
@@ -155,12 +155,12 @@ def plot_model(model_path, out_dir, dataset_dir=None, notes: list | None = None)
     from .estimate import load_model
     from .model_figures import figure4, figure5, figure_plateau, nearest_sample
 
-    full = load_model(model_path)
-    model = getattr(full, "gaussian", full)  # a directional model's Gaussian part
+    estimator = load_model(model_path)
+    model = estimator.gaussian  # Eq. 4's model, or a per-direction model's Gaussian part
     out_dir = Path(out_dir)
     written = []
-    if hasattr(full, "plateau"):
-        written.append(figure_plateau(full, out_dir / "plateau.png"))
+    if estimator.kind == "directional":
+        written.append(figure_plateau(estimator, out_dir / "plateau.png"))
     points = None
     samples = None
     if dataset_dir is not None:

@@ -50,6 +50,7 @@ Lengths are metres, angles radians.
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -61,6 +62,7 @@ from ..fileio import atomic_write_text, jsonable, read_json
 from ..grasps import N_DIRECTIONS
 from ..scene import scene_from_dict
 from .hand import TOP, TOP_BINS, HandSweep, hand_blocked, top_bin, urdf_sweep
+from .estimator import CupGrid, PreparedScene, prepared
 from .files import (SECTION_CONFIG, Array1, Array2, Array3, Array4, Integer, Number, at_least, format_field,
                     fractions, increasing, invalid, shaped, validate, version_field)
 from .model import DEFAULT_SPAN, BlockingFile, BlockingModel
@@ -99,35 +101,34 @@ def obstacle_size(o) -> float:
     return float(np.sqrt(o.size_m * height))
 
 
-class DirectionalEmpty:
+class DirectionalEmpty(CupGrid):
     """The exact empty map per direction: F_d at any cup-relative base position (bilinear, 0 beyond)."""
 
     def __init__(self, dx: np.ndarray, dy: np.ndarray, ok: np.ndarray, cdgt_max_empty: int):
         """``dx``, ``dy``: cup-relative cell centres (m, evenly spaced); ``ok``: (17, ny, nx) 0/1."""
-        self.dx, self.dy = np.asarray(dx, dtype=float), np.asarray(dy, dtype=float)
         self.ok = np.asarray(ok, dtype=float)
         self.cdgt_max_empty = int(cdgt_max_empty)
-        self._sx, self._sy = self.dx[1] - self.dx[0], self.dy[1] - self.dy[0]
-        ny, nx = len(self.dy), len(self.dx)
-        E = np.zeros((ny + 2, nx + 2, N_DIRECTIONS))  # a ring of zeros: fades out over one cell
-        E[1:-1, 1:-1] = np.moveaxis(self.ok, 0, -1)
-        self._E = E
-
-    def at(self, rel_xy: np.ndarray) -> np.ndarray:
-        """F_d at cup-relative positions ``rel_xy`` (n, 2), m: (n, 17) in [0, 1]."""
-        rel = np.asarray(rel_xy, dtype=float).reshape(-1, 2)
-        nx, ny = len(self.dx), len(self.dy)
-        fx = np.clip((rel[:, 0] - self.dx[0]) / self._sx + 1, 0, nx + 1)
-        fy = np.clip((rel[:, 1] - self.dy[0]) / self._sy + 1, 0, ny + 1)
-        i = np.minimum(np.floor(fx).astype(int), nx)
-        j = np.minimum(np.floor(fy).astype(int), ny)
-        t, u = (fx - i)[:, None], (fy - j)[:, None]
-        E = self._E
-        return (1 - u) * ((1 - t) * E[j, i] + t * E[j, i + 1]) + u * ((1 - t) * E[j + 1, i] + t * E[j + 1, i + 1])
+        super().__init__(dx, dy, np.moveaxis(self.ok, 0, -1))  # at(rel_xy): (n, 17) in [0, 1]
 
     def ers(self) -> np.ndarray:
         """The empty-scene ERS map [iy, ix] on its own cells."""
         return self.ok.sum(axis=0) / max(self.cdgt_max_empty, 1)
+
+
+@dataclass(frozen=True, eq=False)
+class DirectionalScene(PreparedScene):
+    """A scene read by a :class:`DirectionalModel`: per obstacle, everything but the Gaussians' values.
+
+    ``positions`` (k, 2), m, and ``params`` (k, 2), the Gaussians' [A, σ]; ``keep`` (16,): each
+    horizontal and 45° direction's chance of surviving every obstacle's hand's sweep and plateau;
+    ``keep_top`` (TOP_BINS,): the top grasp's, per bearing bin of the base. ``positions`` is None
+    without obstacles.
+    """
+
+    positions: np.ndarray | None
+    params: np.ndarray | None
+    keep: np.ndarray | None
+    keep_top: np.ndarray | None
 
 
 def _wrap(a):
@@ -307,44 +308,57 @@ class DirectionalModel:
         fade = np.clip((self.distance_grid_[-1] + PLATEAU_FADE - r) / PLATEAU_FADE, 0.0, 1.0)
         return out * fade[:, None]
 
-    def ers_at(self, scene, p_xy: np.ndarray) -> np.ndarray:
-        """ERS_est at world base positions ``p_xy`` (n, 2), m."""
-        return self._survival(scene, p_xy, per_direction=False) / self.empty.cdgt_max_empty
+    kind = "directional"
 
-    def direction_survival(self, scene, p_xy: np.ndarray) -> np.ndarray:
-        """(n, 17): the estimated chance that each approach direction is feasible at each base ``p_xy``
-        (m), in :func:`~ease_of_reach.grasps.approach_directions` order; their sum over the directions
-        is the estimated CDGT (``ers_at`` × CDGT_max). Which grasp to try first, from the estimate alone."""
-        return self._survival(scene, p_xy, per_direction=True)
+    @property
+    def cdgt_max_empty(self) -> int:
+        """CDGT_max(∅) of the empty map the model carries."""
+        return self.empty.cdgt_max_empty
 
-    def _survival(self, scene, p_xy: np.ndarray, per_direction: bool) -> np.ndarray:
-        p = np.asarray(p_xy, dtype=float).reshape(-1, 2)
+    def prepare(self, scene) -> DirectionalScene:
+        """``scene`` read once: the hand's sweep hits, the plateau and the Gaussians of its obstacles."""
         c = np.asarray(scene.target.position, dtype=float)
-        rel = p - c
-        F = self.empty.at(rel)  # (n, 17)
         obs = scene.obstacles
         if not obs:
-            return F if per_direction else F.sum(axis=1)
+            return DirectionalScene(self, scene, c, None, None, None, None)
         pos = np.array([o.position for o in obs], dtype=float)
         orel = pos - c
         dist = np.hypot(orel[:, 0], orel[:, 1])
         size = np.array([obstacle_size(o) for o in obs], dtype=float)
         H = hand_blocked(scene, self.options["padding"], sweep=self.sweep_)
         h = self.plateau(dist, size, np.arctan2(orel[:, 1], orel[:, 0]))
-        keep = (1.0 - H[:, :TOP]) * (1.0 - h[:, :TOP])  # (k, 16)
-        w = keep.prod(axis=0)  # (16,)
-        tb = top_bin(np.arctan2(rel[:, 1], rel[:, 0]))
-        w_top = ((1.0 - H[:, TOP + tb]) * (1.0 - h[:, TOP])[:, None]).prod(axis=0)  # (n,)
+        keep = ((1.0 - H[:, :TOP]) * (1.0 - h[:, :TOP])).prod(axis=0)  # (16,)
+        keep_top = ((1.0 - H[:, TOP:]) * (1.0 - h[:, TOP])[:, None]).prod(axis=0)  # (TOP_BINS,)
         params = self.gaussian.predict(np.column_stack([dist, size]))
-        r2 = ((p[:, None, :] - pos[None, :, :]) ** 2).sum(axis=2)
-        g = np.clip(params[:, 0] * np.exp(-r2 / (2.0 * params[:, 1] ** 2)), 0.0, 1.0)
+        return DirectionalScene(self, scene, c, pos, params, keep, keep_top)
+
+    def ers_at(self, scene, p_xy: np.ndarray) -> np.ndarray:
+        """ERS_est at world base positions ``p_xy`` (n, 2), m; ``scene`` plain or prepared (:meth:`prepare`)."""
+        return self._survival(prepared(self, scene), p_xy, per_direction=False) / self.empty.cdgt_max_empty
+
+    def direction_survival(self, scene, p_xy: np.ndarray) -> np.ndarray:
+        """(n, 17): the estimated chance that each approach direction is feasible at each base ``p_xy``
+        (m), in :func:`~ease_of_reach.grasps.approach_directions` order; their sum over the directions
+        is the estimated CDGT (``ers_at`` × CDGT_max). Which grasp to try first, from the estimate alone.
+        ``scene`` plain or prepared (:meth:`prepare`)."""
+        return self._survival(prepared(self, scene), p_xy, per_direction=True)
+
+    def _survival(self, s: DirectionalScene, p_xy: np.ndarray, per_direction: bool) -> np.ndarray:
+        p = np.asarray(p_xy, dtype=float).reshape(-1, 2)
+        rel = p - s.cup_xy
+        F = self.empty.at(rel)  # (n, 17)
+        if s.positions is None:
+            return F if per_direction else F.sum(axis=1)
+        w_top = s.keep_top[top_bin(np.arctan2(rel[:, 1], rel[:, 0]))]  # (n,)
+        r2 = ((p[:, None, :] - s.positions[None, :, :]) ** 2).sum(axis=2)
+        g = np.clip(s.params[:, 0] * np.exp(-r2 / (2.0 * s.params[:, 1] ** 2)), 0.0, 1.0)
         body = (1.0 - g).prod(axis=1)  # (n,)
         if per_direction:
             out = F.copy()
-            out[:, :TOP] *= w[None, :]
+            out[:, :TOP] *= s.keep[None, :]
             out[:, TOP] *= w_top
             return out * body[:, None]
-        return (F[:, :TOP] @ w + F[:, TOP] * w_top) * body
+        return (F[:, :TOP] @ s.keep + F[:, TOP] * w_top) * body
 
     # -- files ---------------------------------------------------------------------------------------
     centre = "obstacle"  # the Gaussian part's centre (for provenance printing)

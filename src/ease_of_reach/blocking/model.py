@@ -162,22 +162,37 @@ class BlockingModel:
             self._lookup_key = key
         return self._lookup_cache
 
-    def blocking(self, p_xy, cup_xy, obstacles) -> np.ndarray:
-        """Σ_obstacles A · exp(−|p − centre|² / 2σ²) at the base positions ``p_xy`` (m, 2).
+    def gaussians(self, cup_xy, obstacles) -> tuple[np.ndarray, np.ndarray]:
+        """The obstacles' Gaussians: centres (k, 2), m, and [A, σ] (k, 2).
 
         ``obstacles``: a list of ``(position_xy, distance, size)`` (m; distance from the cup). The
         centre is each obstacle's position (``centre="obstacle"``) or ``cup_xy`` (``centre="cup"``).
         """
         self._check_fitted()
-        p = np.asarray(p_xy, dtype=float).reshape(-1, 2)
-        if len(obstacles) == 0:
-            return np.zeros(p.shape[0])
         pos = np.asarray([o[0] for o in obstacles], dtype=float).reshape(-1, 2)
         feats = np.asarray([(o[1], o[2]) for o in obstacles], dtype=float)
         params = self.predict(feats)
         centres = pos if self.centre == "obstacle" else np.broadcast_to(np.asarray(cup_xy, dtype=float), pos.shape)
+        return centres, params
+
+    @staticmethod
+    def blocking_at(p_xy, centres: np.ndarray, params: np.ndarray) -> np.ndarray:
+        """Σ_k A_k · exp(−|p − centre_k|² / 2σ_k²) at the base positions ``p_xy`` (m, 2), for the
+        Gaussians of :meth:`gaussians`."""
+        p = np.asarray(p_xy, dtype=float).reshape(-1, 2)
         r2 = ((p[:, None, :] - centres[None, :, :]) ** 2).sum(axis=2)  # (m, k)
         return (params[:, 0] * np.exp(-r2 / (2.0 * params[:, 1] ** 2))).sum(axis=1)
+
+    def blocking(self, p_xy, cup_xy, obstacles) -> np.ndarray:
+        """Σ_obstacles A · exp(−|p − centre|² / 2σ²) at the base positions ``p_xy`` (m, 2) (Eq. 4's sum).
+
+        ``obstacles``: a list of ``(position_xy, distance, size)`` (m; distance from the cup), as in
+        :meth:`gaussians`.
+        """
+        self._check_fitted()
+        if len(obstacles) == 0:
+            return np.zeros(np.asarray(p_xy, dtype=float).reshape(-1, 2).shape[0])
+        return self.blocking_at(p_xy, *self.gaussians(cup_xy, obstacles))
 
     # -- files ---------------------------------------------------------------------------------------
     def to_dict(self, provenance: dict | None = None) -> dict:

@@ -1,0 +1,94 @@
+"""What every ERS estimator is: the protocol, its prepared scenes, and the empty map's interpolation.
+
+An estimator (the per-direction :class:`~ease_of_reach.blocking.directional.DirectionalModel`, the
+paper's Eq. 4 :class:`~ease_of_reach.estimate.Eq4Estimator`, or a third one: one class with these
+members) reads a scene once, :meth:`Estimator.prepare`, into what its obstacles do wherever the base
+is (their features, the hand's sweep hits, the learned terms), and then evaluates any number of base
+positions from that: :meth:`Estimator.ers_at` and :meth:`Estimator.direction_survival` take a scene
+or a prepared one. :class:`CupGrid` is the interpolation both empty-scene maps use.
+
+Lengths are metres, angles radians.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+
+class CupGrid:
+    """Values on evenly spaced cup-relative cells, read anywhere by bilinear interpolation, 0 beyond.
+
+    A ring of zeros around the cells makes the values fade to 0 over one cell beyond the edge (where
+    the arm cannot reach).
+    """
+
+    def __init__(self, dx: np.ndarray, dy: np.ndarray, values: np.ndarray):
+        """``dx`` (nx,), ``dy`` (ny,): cell centres relative to the cup (m, evenly spaced, at least 2
+        each); ``values`` (ny, nx, ...): one value (or vector) per cell."""
+        self.dx, self.dy = np.asarray(dx, dtype=float), np.asarray(dy, dtype=float)
+        self._sx, self._sy = self.dx[1] - self.dx[0], self.dy[1] - self.dy[0]
+        v = np.asarray(values, dtype=float)
+        ny, nx = len(self.dy), len(self.dx)
+        self._E = np.zeros((ny + 2, nx + 2) + v.shape[2:])
+        self._E[1:-1, 1:-1] = v
+
+    def at(self, rel_xy: np.ndarray) -> np.ndarray:
+        """The values at cup-relative positions ``rel_xy`` (n, 2), m: (n, ...)."""
+        rel = np.asarray(rel_xy, dtype=float).reshape(-1, 2)
+        nx, ny = len(self.dx), len(self.dy)
+        fx = np.clip((rel[:, 0] - self.dx[0]) / self._sx + 1, 0, nx + 1)
+        fy = np.clip((rel[:, 1] - self.dy[0]) / self._sy + 1, 0, ny + 1)
+        i = np.minimum(np.floor(fx).astype(int), nx)
+        j = np.minimum(np.floor(fy).astype(int), ny)
+        E = self._E
+        tail = (1,) * (E.ndim - 2)
+        t, u = (fx - i).reshape(-1, *tail), (fy - j).reshape(-1, *tail)
+        return (1 - u) * ((1 - t) * E[j, i] + t * E[j, i + 1]) + u * ((1 - t) * E[j + 1, i] + t * E[j + 1, i + 1])
+
+
+@dataclass(frozen=True, eq=False)
+class PreparedScene:
+    """A scene read once by one estimator; each estimator adds what its obstacles contribute."""
+
+    estimator: Any  # the estimator that prepared it (and the only one that can read it)
+    scene: Any  # the :class:`~ease_of_reach.scene.Scene`
+    cup_xy: np.ndarray  # (2,), m
+
+
+def prepared(estimator, scene) -> PreparedScene:
+    """``scene`` as ``estimator`` reads it: itself if it is already prepared for it, else prepared now."""
+    if isinstance(scene, PreparedScene):
+        if scene.estimator is not estimator:
+            raise ValueError("this scene was prepared for another estimator")
+        return scene
+    return estimator.prepare(scene)
+
+
+class Estimator(Protocol):
+    """The interface of an ERS estimator."""
+
+    #: ``"directional"``, ``"eq4"``, ...: what ``place.json``, ``map.json`` and evaluate's rows call it.
+    kind: str
+    #: Its empty-scene map's largest count of directions, CDGT_max(∅) (the ERS's denominator).
+    cdgt_max_empty: int
+    #: The learned Gaussians' :class:`~ease_of_reach.blocking.model.BlockingModel` (the whole Eq. 4
+    #: model, the per-direction model's base-dependent part): its tables are Figure 5.
+    gaussian: Any
+    #: Where the Gaussians are centred (``"obstacle"`` or ``"cup"``), the training samples' number and
+    #: what the model file says it was trained on.
+    centre: str
+    n_samples_: int
+    provenance_: dict
+
+    def prepare(self, scene) -> PreparedScene:
+        """The scene read once: everything that does not depend on the base position."""
+
+    def ers_at(self, scene, p_xy: np.ndarray) -> np.ndarray:
+        """ERS_est (n,) at world base positions ``p_xy`` (n, 2), m; ``scene`` plain or prepared."""
+
+    def direction_survival(self, scene, p_xy: np.ndarray) -> np.ndarray | None:
+        """(n, 17): each approach direction's estimated chance at each base ``p_xy`` (m), or None for
+        an estimator without per-direction terms (Eq. 4)."""
