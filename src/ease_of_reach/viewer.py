@@ -34,7 +34,7 @@ import numpy as np
 
 from .errors import ErsError
 
-__all__ = ["serve", "Viewer", "is_loopback_host", "jet_colors"]
+__all__ = ["serve", "Viewer", "page_url", "is_loopback_host", "jet_colors"]
 
 TABLE_THICKNESS = 0.03  # m, drawn thickness of the table top
 HEATMAP_LIFT = 0.004  # m, the heat map floats this much above the table top (no z-fighting)
@@ -566,15 +566,22 @@ class Viewer:
             self._changed.notify_all()
 
 
+def page_url(server) -> str:
+    """The page's address, ``http://host:port/`` (an IPv6 host in brackets)."""
+    host = server.get_host()
+    return f"http://{f'[{host}]' if ':' in host else host}:{server.get_port()}/"
+
+
 def serve(scene, host: str = "127.0.0.1", port: int = 8080, block: bool = True, *, allow_remote: bool = False,
           seed: int = 0, exact_at_start: bool = True, duration: float | None = None,
           log: Callable[[str], None] | None = None):
     """Serve the interactive page of ``scene`` on ``http://host:port``; returns the viser server.
 
     ``block``: wait until Ctrl-C (or ``duration`` seconds), then stop the server. With ``block=False``
-    it returns at once (the server runs in its own threads; call ``server.stop()``). The
-    :class:`Viewer` is ``server.ers_viewer``. A non-loopback ``host`` raises :class:`ErsError` unless
-    ``allow_remote``.
+    it returns at once (the server runs in its own threads; call ``server.ers_viewer.close()`` and
+    ``server.stop()``). The :class:`Viewer` is ``server.ers_viewer``. ``log`` receives one line per
+    event, the first ``serving http://host:port/ (Ctrl-C to stop)``. A non-loopback ``host`` raises
+    :class:`ErsError` unless ``allow_remote``.
     """
     import logging
 
@@ -594,6 +601,8 @@ def serve(scene, host: str = "127.0.0.1", port: int = 8080, block: bool = True, 
         raise ErsError(f"--port {port}: already in use on {host}")
     viewer = Viewer(server, scene, seed=seed, exact_at_start=exact_at_start, log=log)
     server.ers_viewer = viewer  # type: ignore[attr-defined]
+    if log is not None:
+        log(f"serving {page_url(server)} (Ctrl-C to stop)")
     if block:
         try:
             if duration is None:
