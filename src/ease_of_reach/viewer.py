@@ -492,7 +492,7 @@ class Viewer:
 
     def run_exact(self) -> list | None:
         """The exact engine at the current arm base: statuses in the panel, arrows coloured, configs kept."""
-        from .exact import STATUSES, CellEvaluator
+        from .exact import STATUSES, check_bases
 
         with self.lock:
             scene, base = self.scene, self.base_world
@@ -503,17 +503,13 @@ class Viewer:
         self.exact_md.content = f"_exact engine running at ({base[0]:.3f}, {base[1]:.3f})…_"
         t0 = time.perf_counter()
         try:
-            ev = CellEvaluator(scene)
-            try:
-                recs = ev.evaluate(0, 0, ev.base_world(float(base[0]), float(base[1])), self.seed)
-                home = ev.home(ev.base_world(float(base[0]), float(base[1])))
-            finally:
-                ev.close()
+            check = check_bases(scene, [base[:2]], self.seed)[0]  # in this process, default ExactOptions
         except Exception as exc:  # noqa: BLE001
             self.exact_md.content = f"**Exact check failed:** {' '.join(str(exc).split())[:200]}"
             self.exact_button.disabled = False
             return None
         seconds = time.perf_counter() - t0
+        recs, home = check.records, check.home
         statuses = [STATUSES[r.status] for r in recs]
         with self.lock:
             self.records, self.exact_scene, self.exact_base, self.home_q = recs, scene, base, home
