@@ -31,28 +31,6 @@ def make_scene(obstacles=(), grid=None):
     return scene_from_dict(d)
 
 
-@pytest.fixture(scope="session", autouse=True)
-def _reuse_arm_model():
-    """Build the arm's convex hulls once per session (0.9 s each) for the in-process exact engine.
-
-    ``CellEvaluator`` calls ``load_arm()`` for each map; its checker copies the collision model, so a
-    shared ``ArmModel`` changes no answer. Worker processes (``workers > 1``) still build their own.
-    """
-    import ease_of_reach.exact as exact
-    from ease_of_reach.arm.model import load_arm
-
-    original = getattr(exact, "load_arm", None)
-    if original is not load_arm:  # the engine no longer imports it this way: leave it alone
-        yield
-        return
-    shared = load_arm()
-    exact.load_arm = lambda convex=True: shared if convex else load_arm(convex=False)
-    try:
-        yield
-    finally:
-        exact.load_arm = original
-
-
 @pytest.fixture(scope="session")
 def cache_root(tmp_path_factory):
     """The empty-map cache shared by the session's small maps."""
