@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from .errors import ErsError
+from .fileio import atomic_write_text, read_json
 
 __all__ = ["build_report", "write_report", "run_kind"]
 
@@ -66,12 +67,7 @@ def run_kind(run_dir: Path) -> str:
 
 
 def _read_json(path: Path) -> dict:
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ErsError(f"{path}: cannot read file: {exc.strerror or exc}") from None
-    except ValueError as exc:
-        raise ErsError(f"{path}: not valid JSON: {str(exc).splitlines()[0]}") from None
+    data = read_json(path)
     if not isinstance(data, dict):
         raise ErsError(f"{path}: <top level>: must be a mapping")
     return data
@@ -275,8 +271,6 @@ def build_report(run_dir: str | Path) -> str:
 
 def write_report(run_dir: str | Path, out: str | Path | None = None) -> Path:
     """Write the report of ``run_dir`` to ``out`` (default ``RUN_DIR/report.html``) atomically; its path."""
-    from .grid import atomic_write_text
-
     run_dir = Path(run_dir)
     text = build_report(run_dir)
     out = Path(out) if out is not None else run_dir / "report.html"
