@@ -9,6 +9,8 @@ with the shipped per-direction model:
      very first call in the process (after loading the model file);
   2. ``estimate()`` of the same scene on a 200 x 200 grid (cells 200, spacing 0.01 m);
   3. ``place()`` of the default scene with the default search options;
+  4. the robust score of ``place()``'s candidates (9 estimates each, ``placement.robust_ers``), the
+     scene read per estimate and prepared once (``estimator.prepare``);
 and 1–2 again with the paper's Eq. 4 model.
 Each repetition is timed on its own; the table gives the median and the minimum. Prints a Markdown
 table (for docs/BENCHMARKS.md) with the machine and the date; ``--out`` also writes the raw times as
@@ -61,8 +63,10 @@ def ratio(r: float) -> str:
 
 
 def main(argv=None) -> int:
-    from ease_of_reach.estimate import default_empty, estimate, load_model
-    from ease_of_reach.placement import PlacementOptions, place
+    import numpy as np
+
+    from ease_of_reach.estimate import estimate, load_model
+    from ease_of_reach.placement import PlacementOptions, place, robust_ers
     from ease_of_reach.scene import load_default_scene, load_scene, scene_from_dict
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -75,26 +79,36 @@ def main(argv=None) -> int:
 
     from ease_of_reach.estimate import EQ4_MODEL_FILE, data_path
 
-    model, empty = load_model(), default_empty()
+    model = load_model()
     eq4 = load_model(data_path(EQ4_MODEL_FILE))
     scene = load_scene(args.scene)
     scene20 = scene_from_dict({**scene.to_dict(), "grid": {"cells": 20, "spacing": 0.1}})
     scene200 = scene_from_dict({**scene.to_dict(), "grid": {"cells": 200, "spacing": 0.01}})
     default = load_default_scene()
     n_obs = len(scene.obstacles)
+    opts = PlacementOptions()
+    c = np.asarray(default.target.position, dtype=float)
+    off = np.arange(-50, 51) * opts.xy_step  # place()'s candidate arm bases: 1 m around the cup
+    bases = np.stack(np.meshgrid(c[0] + off, c[1] + off), -1).reshape(-1, 2)
+    bases = bases[np.hypot(*(bases - c).T) <= opts.search_radius]
+    prepared = model.prepare(default)
 
     t = time.perf_counter()
-    estimate(scene20, model, empty)  # the first call: tables to arrays, NumPy warm-up
+    estimate(scene20, model)  # the first call: tables to arrays, NumPy warm-up
     first = time.perf_counter() - t
     cases = {
         f"estimate, 20 x 20 cells, {n_obs} obstacles, first call in the process": [first],
-        f"estimate, 20 x 20 cells, {n_obs} obstacles": timed(lambda: estimate(scene20, model, empty), args.repeat),
-        f"estimate, 200 x 200 cells, {n_obs} obstacles": timed(lambda: estimate(scene200, model, empty),
+        f"estimate, 20 x 20 cells, {n_obs} obstacles": timed(lambda: estimate(scene20, model), args.repeat),
+        f"estimate, 200 x 200 cells, {n_obs} obstacles": timed(lambda: estimate(scene200, model),
                                                               args.fine_repeat),
         f"place(), default scene ({len(default.obstacles)} obstacles, default options)":
-            timed(lambda: place(default, PlacementOptions(), model, empty), args.place_repeat),
-        f"Eq. 4 estimate, 20 x 20 cells, {n_obs} obstacles": timed(lambda: estimate(scene20, eq4, empty), args.repeat),
-        f"Eq. 4 estimate, 200 x 200 cells, {n_obs} obstacles": timed(lambda: estimate(scene200, eq4, empty),
+            timed(lambda: place(default, opts, model), args.place_repeat),
+        f"robust score of place()'s {len(bases)} candidates, default scene, scene read per estimate":
+            timed(lambda: robust_ers(default, bases, opts.localisation_sigma, model), args.place_repeat),
+        f"robust score of place()'s {len(bases)} candidates, default scene, scene prepared once":
+            timed(lambda: robust_ers(prepared, bases, opts.localisation_sigma, model), args.place_repeat),
+        f"Eq. 4 estimate, 20 x 20 cells, {n_obs} obstacles": timed(lambda: estimate(scene20, eq4), args.repeat),
+        f"Eq. 4 estimate, 200 x 200 cells, {n_obs} obstacles": timed(lambda: estimate(scene200, eq4),
                                                                     args.fine_repeat),
     }
 
