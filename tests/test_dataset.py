@@ -20,7 +20,6 @@ import numpy as np
 import pytest
 
 from ease_of_reach.blocking.dataset import (
-    TARGET,
     DatasetConfig,
     draw_sample,
     finished,
@@ -30,6 +29,7 @@ from ease_of_reach.blocking.dataset import (
     run_dataset,
     sample_path,
 )
+from ease_of_reach.blocking.training_scene import TARGET
 from ease_of_reach.cli import main
 from ease_of_reach.errors import ErsError
 from ease_of_reach.scene import BoxObstacle, penetration, scene_from_dict

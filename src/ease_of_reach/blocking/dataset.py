@@ -15,6 +15,10 @@ On disk (``OUT/``):
 * ``samples/sample-NNNNNN.npz``: one finished sample (``.npz`` without objects), written to a temporary
   name and renamed, so a file either is complete or does not exist.
 
+The samples run on the exact engine's executor (:func:`ease_of_reach.exact.open_executor`: local
+processes or Dask); a worker reads the empty-scene map once (:func:`sample_context`) and evaluates a
+sample's cells itself (:func:`ease_of_reach.exact.scene_records`).
+
 A ``kill -9`` loses at most the samples in flight; ``resume`` recomputes only the missing ones (a sample
 file whose index the manifest missed is validated and kept).
 
@@ -27,7 +31,6 @@ import contextlib
 import hashlib
 import json
 import os
-import sys
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -35,15 +38,14 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ErsError
-from ..exact import ENGINE_VERSION, ExactOptions, empty_key
-from ..grid import atomic_write_text
+from ..exact import ENGINE_VERSION, OK, ExactOptions, Executor, Progress, Work, WorkerLost, empty_key, open_executor
+from ..fileio import TMP_MARK, atomic_paths, atomic_write_text
+from .training_scene import training_scene_dict
 
 #: 2: samples also store the per-direction statuses (``status``, ``empty_status``); 1 did not.
 DATASET_VERSION = 2
 #: Versions :func:`read_manifest` accepts for reading (training); ``resume`` needs the current one.
 READABLE_VERSIONS = (1, 2)
-TARGET = {"position": [0.0, 0.0], "radius": 0.04, "height": 0.12}
-TABLE_HEIGHT = 0.75
 
 
 @dataclass(frozen=True)
@@ -70,17 +72,14 @@ class DatasetConfig:
     def from_dict(cls, d: dict) -> "DatasetConfig":
         """Inverse of :meth:`to_dict`."""
         d = dict(d)
-        o = dict(d.pop("options"))
-        o["home_ee_xyz"] = tuple(o["home_ee_xyz"])
-        return cls(options=ExactOptions(**o), size_range=tuple(d.pop("size_range")),
+        return cls(options=ExactOptions.from_dict(d.pop("options")), size_range=tuple(d.pop("size_range")),
                    distance_range=tuple(d.pop("distance_range")), **d)
 
     def base_scene(self):
-        """The empty scene every sample adds its obstacle to."""
+        """The empty scene every sample adds its obstacle to (:mod:`~ease_of_reach.blocking.training_scene`)."""
         from ..scene import scene_from_dict
 
-        return scene_from_dict({"table": {"height": TABLE_HEIGHT}, "target": TARGET,
-                                "grid": {"cells": self.cells, "spacing": self.spacing}})
+        return scene_from_dict(training_scene_dict(cells=self.cells, spacing=self.spacing))
 
 
 @dataclass(frozen=True)
@@ -104,11 +103,10 @@ class SampleSpec:
 
 def draw_sample(config: DatasetConfig, index: int) -> SampleSpec:
     """Sample ``index``'s obstacle, from ``SeedSequence([seed, index])`` only; redrawn while it overlaps the cup."""
-    from ..scene import penetration, scene_from_dict
+    from ..scene import BoxObstacle, penetration, scene_from_dict
 
     rng = np.random.default_rng(np.random.SeedSequence([int(config.seed) & 0xFFFFFFFF, int(index)]))
-    target = scene_from_dict({"table": {"height": TABLE_HEIGHT}, "target": TARGET}).target
-    from ..scene import BoxObstacle
+    target = scene_from_dict(training_scene_dict()).target
 
     for _ in range(10_000):
         d = float(rng.uniform(*config.distance_range))
@@ -126,64 +124,65 @@ def draw_sample(config: DatasetConfig, index: int) -> SampleSpec:
 # Computing one sample (runs in a worker: a local process or a Dask worker)
 # ---------------------------------------------------------------------------------------------------
 
-_WORKER_STATE: dict = {}
+@dataclass(frozen=True)
+class SampleContext:
+    """What the samples of a dataset share in a worker: its settings and the empty scene's records."""
+
+    config: DatasetConfig
+    empty: dict  # {(ix, iy): the 17 records of the cell in the empty scene}
 
 
-def _empty_for(config: DatasetConfig, cache_dir: str | None):
-    key = (json.dumps(config.to_dict(), sort_keys=True), cache_dir)
-    if _WORKER_STATE.get("empty_key") != key:
-        from ..exact import empty_records
+def sample_context(config_dict: dict, cache_dir: str | None = None) -> SampleContext:
+    """The context of a dataset's samples (the empty map read from the cache, or computed, once per
+    worker): the ``setup`` of :func:`sample_work`."""
+    from ..exact import empty_records
 
-        recs, _ = empty_records(config.base_scene(), config.options, config.seed, workers=1, progress=False,
-                                cache_dir=cache_dir)
-        _WORKER_STATE["empty_key"] = key
-        _WORKER_STATE["empty"] = recs
-    return _WORKER_STATE["empty"]
+    config = DatasetConfig.from_dict(config_dict)
+    empty, _ = empty_records(config.base_scene(), config.options, config.seed, workers=1, progress=False,
+                             cache_dir=cache_dir)
+    return SampleContext(config, empty)
 
 
-def compute_sample(config_dict: dict, index: int, cache_dir: str | None = None) -> dict:
-    """Compute sample ``index``: its obstacle and blocking map. Returns plain arrays and numbers."""
-    from ..exact import OK, CellEvaluator, cell_tasks, shared_arm
+def _status_array(recs: dict, n: int) -> np.ndarray:
+    """(n, n, 17) int8 statuses ``[iy, ix, direction]`` of records {(ix, iy): records} (-1: none)."""
     from ..grasps import N_DIRECTIONS
-    from ..planning import set_ompl_log_level
+
+    out = np.full((n, n, N_DIRECTIONS), -1, dtype=np.int8)
+    for (ix, iy), rows in recs.items():
+        for r in rows:
+            out[iy, ix, r.direction] = r.status
+    return out
+
+
+def compute_sample(context: SampleContext, index: int) -> dict:
+    """Compute sample ``index``: its obstacle and blocking map. Returns plain arrays and numbers."""
+    from ..exact import scene_records
     from ..scene import scene_from_dict
 
-    set_ompl_log_level("none")
-    config = DatasetConfig.from_dict(config_dict)
+    config = context.config
     t0 = time.perf_counter()
     spec = draw_sample(config, index)
-    base = config.base_scene()
-    scene = scene_from_dict({**base.to_dict(), "obstacles": [spec.obstacle()]})
-    empty = _empty_for(config, cache_dir)
-    n = config.cells
-    empty_cdgt = np.zeros((n, n), dtype=np.int16)
-    for (ix, iy), rows in empty.items():
-        empty_cdgt[iy, ix] = sum(r.status == OK for r in rows)
-    empty_status = np.full((n, n, N_DIRECTIONS), -1, dtype=np.int8)
-    for (ix, iy), rows in empty.items():
-        for r in rows:
-            empty_status[iy, ix, r.direction] = r.status
-    status = empty_status.copy()
-    cdgt = empty_cdgt.copy()
-    x, y = scene.grid_xy()
-    ev = CellEvaluator(scene, config.options, arm=shared_arm())
-    try:
-        for ix, iy, xx, yy, seed, rows in cell_tasks(scene, config.options, x, y, config.seed, empty):
-            recs = ev.recheck(ix, iy, ev.base_world(xx, yy), rows, seed)
-            cdgt[iy, ix] = sum(r.status == OK for r in recs)
-            for r in recs:
-                status[iy, ix, r.direction] = r.status
-    finally:
-        ev.close()
+    scene = scene_from_dict({**config.base_scene().to_dict(), "obstacles": [spec.obstacle()]})
+    recs = scene_records(scene, config.options, config.seed, context.empty, Executor())  # in this worker
+    empty_status = _status_array(context.empty, config.cells)
+    status = _status_array(recs, config.cells)
+    empty_cdgt = (empty_status == OK).sum(axis=2).astype(np.int16)
+    cdgt = (status == OK).sum(axis=2).astype(np.int16)
     cmax = int(empty_cdgt.max())
     blocking = (empty_cdgt - cdgt).astype(float) / max(cmax, 1)
+    x, y = scene.grid_xy()
     return {
         "index": int(index), "distance": spec.distance, "size": spec.size, "bearing": spec.bearing,
-        "position": np.array(spec.position), "x": x, "y": y, "cdgt": cdgt.astype(np.int16),
+        "position": np.array(spec.position), "x": x, "y": y, "cdgt": cdgt,
         "empty_cdgt": empty_cdgt, "cdgt_max_empty": cmax, "blocking": blocking,
         "status": status, "empty_status": empty_status,
         "seconds": time.perf_counter() - t0,
     }
+
+
+def sample_work(config: DatasetConfig, cache_dir: str | None = None) -> Work:
+    """The :class:`~ease_of_reach.exact.executor.Work` of computing samples (tasks: their indices)."""
+    return Work(sample_context, (config.to_dict(), cache_dir), compute_sample)
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -198,14 +197,9 @@ def sample_path(out: Path, index: int) -> Path:
 def write_sample(out: Path, sample: dict) -> Path:
     """Write one sample atomically (temporary name in the same folder, then rename)."""
     path = sample_path(out, sample["index"])
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
     arrays = {k: np.asarray(v) for k, v in sample.items()}
-    with open(tmp, "wb") as f:
-        np.savez(f, **arrays)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    with atomic_paths(path, fsync=True) as (tmp,):
+        np.savez(tmp, **arrays)
     return path
 
 
@@ -234,7 +228,8 @@ def read_sample(path: Path) -> dict:
     return out
 
 
-def _manifest_path(out: Path) -> Path:
+def manifest_path(out: Path) -> Path:
+    """Where the manifest of dataset ``out`` lives."""
     return Path(out) / "manifest.json"
 
 
@@ -253,12 +248,12 @@ def _identity(config: DatasetConfig) -> dict:
 def write_manifest(out: Path, config: DatasetConfig, done: set[int]) -> None:
     """Rewrite ``manifest.json`` atomically."""
     m = {**_identity(config), "done": sorted(int(i) for i in done)}
-    atomic_write_text(_manifest_path(out), json.dumps(m, indent=1) + "\n")
+    atomic_write_text(manifest_path(out), json.dumps(m, indent=1) + "\n")
 
 
 def read_manifest(out: Path) -> dict:
     """The manifest of dataset ``out``; errors name the file and the field."""
-    path = _manifest_path(out)
+    path = manifest_path(out)
     if not path.is_file():
         raise ErsError(f"{path}: cannot read file: No such file (not a dataset folder)")
     try:
@@ -317,53 +312,51 @@ def run_dataset(out: str | os.PathLike, config: DatasetConfig, workers: int | No
     ``resume``, a corrupt manifest, an unreachable scheduler) fails before anything is written.
     """
     out = Path(out)
-    if _manifest_path(out).exists():
+    if manifest_path(out).exists():
         if not resume:
             raise ErsError(f"{out}: already holds a dataset; pass --resume to continue it")
         m = read_manifest(out)
         mine = _identity(config)
         theirs = {k: v for k, v in m.items() if k != "done"}
         if theirs != mine:
-            raise ErsError(f"{_manifest_path(out)}: {_difference(theirs, mine)}; "
+            raise ErsError(f"{manifest_path(out)}: {_difference(theirs, mine)}; "
                            "use the same options or another --out")
     elif out.exists() and any(out.iterdir()) and not resume:
         raise ErsError(f"{out}: exists and is not empty (and holds no dataset)")
     done = finished(out, config)
     todo = [i for i in range(config.samples) if i not in done]
     workers = workers or os.cpu_count() or 1
+    from ..exact import empty_records
+
     with contextlib.ExitStack() as stack:
-        client = None
-        if todo and scheduler is not None:  # connect (or start the cluster) before writing anything
-            client = stack.enter_context(_dask_client(scheduler, workers))
+        # connect (or start the cluster) before writing anything
+        executor = stack.enter_context(open_executor(scheduler, workers)) if todo else None
         out.mkdir(parents=True, exist_ok=True)
         _remove_stale_temporaries(out)
         write_manifest(out, config, done)
         t0 = time.perf_counter()
         n_new = 0
         if todo:
-            # The empty-scene map once, before fanning out (every worker then reads it from the cache).
-            from ..exact import empty_records
-
-            empty_records(config.base_scene(), config.options, config.seed, workers=workers,
-                          progress=progress, cache_dir=cache_dir)
-            from tqdm import tqdm
-
-            bar = tqdm(total=config.samples, initial=len(done), desc="samples", unit="sample",
-                       file=sys.stderr, disable=not progress, dynamic_ncols=True, smoothing=0.05)
-            cfg = config.to_dict()
+            # The empty-scene map once, on local processes, before fanning out (every worker then
+            # reads it from the cache).
+            local = executor if executor.client is None else stack.enter_context(Executor(workers))
+            empty_records(config.base_scene(), config.options, config.seed, progress=progress,
+                          cache_dir=cache_dir, executor=local)
+            bar = Progress("samples", unit="sample", total=config.samples, initial=len(done), leave=True,
+                           smoothing=0.05) if progress else None
+            samples = executor.imap(sample_work(config, cache_dir), todo, bar, keys=[f"ers-sample-{i}" for i in todo])
             # closing(): an exception here (Ctrl-C, a failed write) stops the workers now, not when
-            # the traceback is garbage collected
+            # the generator is garbage collected
             try:
-                with contextlib.closing(_execute(todo, cfg, workers, scheduler, cache_dir,
-                                                 client=client)) as samples:
-                    for sample in samples:
+                with contextlib.closing(samples):
+                    for _, sample in samples:
                         write_sample(out, sample)
                         done.add(sample["index"])
                         write_manifest(out, config, done)
                         n_new += 1
-                        bar.update()
-            finally:
-                bar.close()
+            except WorkerLost as e:
+                raise ErsError(f"dataset: {e}; finished samples are kept, rerun with --resume to compute "
+                               "the rest") from None
     return {"out": str(out), "samples": config.samples, "computed": n_new, "done": len(done),
             "seconds": time.perf_counter() - t0}
 
@@ -391,140 +384,11 @@ def _remove_stale_temporaries(out: Path) -> None:
     """Delete the temporary files of samples a killed run was writing (never complete samples)."""
     folder = Path(out) / "samples"
     if folder.is_dir():
-        for p in folder.glob(".sample-*.tmp.npz"):
+        for p in folder.glob(f".sample-*{TMP_MARK}.npz"):  # fileio's .<name>.<random>.tmp<suffix>
             try:
                 p.unlink()
             except OSError:
                 pass
-
-
-#: What a local run that lost a worker process raises (the pool cannot continue).
-_WORKER_DIED = ("dataset: a worker process died ({}); finished samples are kept, "
-                "rerun with --resume to compute the rest")
-
-
-def _execute(todo: list[int], cfg: dict, workers: int, scheduler: str | None, cache_dir: str | None,
-             client=None):
-    """Yield finished samples as they complete, on local processes or Dask (``client``: a connected
-    Dask client to use instead of connecting to ``scheduler``)."""
-    if not todo:
-        return
-    if scheduler is None and client is None:
-        if workers <= 1:
-            for i in todo:
-                yield compute_sample(cfg, i, cache_dir)
-            return
-        import multiprocessing as mp
-        from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-        from concurrent.futures.process import BrokenProcessPool
-
-        from ..exact import die_with_parent
-
-        pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
-                                   initializer=die_with_parent)
-        def submit(i):
-            # a worker found dead while submitting is the same error as one found dead on a result
-            try:
-                return pool.submit(compute_sample, cfg, i, cache_dir)
-            except BrokenProcessPool as e:
-                raise ErsError(_WORKER_DIED.format(f"{e} Killed, or out of memory?")) from None
-
-        try:
-            pending = set()
-            it = iter(todo)
-            for i in it:  # keep a bounded number of samples in flight: at most what a kill loses
-                pending.add(submit(i))
-                if len(pending) >= 2 * workers:
-                    break
-            while pending:
-                finished_, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for f in finished_:
-                    try:
-                        sample = f.result()
-                    except BrokenProcessPool as e:
-                        raise ErsError(_WORKER_DIED.format(f"{e} Killed, or out of memory?")) from None
-                    yield sample
-                    nxt = next(it, None)
-                    if nxt is not None:
-                        pending.add(submit(nxt))
-        except BaseException:
-            # Ctrl-C, a dead worker, or the caller stopped reading (an unwritable sample): drop the
-            # queued samples and stop the running ones instead of waiting for them.
-            _stop_pool(pool)
-            raise
-        pool.shutdown(wait=True)
-        return
-    yield from _execute_dask(todo, cfg, workers, scheduler, cache_dir, client=client)
-
-
-def _stop_pool(pool) -> None:
-    """Shut ``pool`` down without waiting for its queued or running tasks."""
-    procs = list((getattr(pool, "_processes", None) or {}).values())
-    pool.shutdown(wait=False, cancel_futures=True)
-    for p in procs:
-        try:
-            p.terminate()
-        except Exception:  # already gone
-            pass
-    for p in procs:
-        try:
-            p.join(timeout=5)
-        except Exception:
-            pass
-
-
-#: Seconds to wait for a Dask scheduler before giving up on it.
-SCHEDULER_TIMEOUT = 10
-
-
-@contextlib.contextmanager
-def _dask_client(scheduler: str, workers: int):
-    """A Dask client of ``scheduler`` (``"local"``: a new ``LocalCluster`` of ``workers`` single-threaded
-    processes), closed on exit; an unreachable scheduler is an :class:`ErsError` naming ``--scheduler``."""
-    try:
-        from distributed import Client, LocalCluster
-    except ImportError:
-        raise ErsError("--scheduler: needs dask.distributed (pip install 'dask[distributed]')") from None
-    cluster = None
-    try:
-        if scheduler == "local":
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=None, host="127.0.0.1")
-            client = Client(cluster)
-        else:
-            try:
-                client = Client(scheduler, timeout=SCHEDULER_TIMEOUT)
-            except (OSError, TimeoutError, ValueError, TypeError) as e:
-                msg = str(e).splitlines()[0] if str(e) else type(e).__name__
-                raise ErsError(f"--scheduler: cannot reach {scheduler}: {msg}") from None
-        with client:
-            yield client
-    finally:
-        if cluster is not None:
-            cluster.close()
-
-
-def _execute_dask(todo, cfg, workers, scheduler, cache_dir, client=None):
-    from concurrent.futures import CancelledError
-
-    from distributed import KilledWorker, as_completed
-    from distributed.comm.core import CommClosedError
-
-    with contextlib.ExitStack() as stack:
-        if client is None:
-            client = stack.enter_context(_dask_client(scheduler, workers))
-        futures = client.map(compute_sample, [cfg] * len(todo), todo, [cache_dir] * len(todo),
-                             pure=False, key=[f"ers-sample-{i}" for i in todo])
-        for fut in as_completed(futures):
-            try:
-                sample = fut.result()
-            except KilledWorker as e:
-                raise ErsError(f"dataset: task {fut.key} killed its Dask workers ({e}); finished "
-                               "samples are kept, rerun with --resume to compute the rest") from None
-            except (CommClosedError, CancelledError) as e:  # a lost scheduler
-                raise ErsError(f"dataset: lost the Dask scheduler {scheduler} ({type(e).__name__}: {e}); "
-                               "finished samples are kept, rerun with --resume") from None
-            yield sample
 
 
 def load_dataset(out: str | os.PathLike) -> tuple[DatasetConfig, list[dict]]:
@@ -536,10 +400,10 @@ def load_dataset(out: str | os.PathLike) -> tuple[DatasetConfig, list[dict]]:
     for i in m["done"]:
         p = sample_path(out, int(i))
         if not p.is_file():
-            raise ErsError(f"{_manifest_path(out)}: done: sample {i} is listed but {p} is missing")
+            raise ErsError(f"{manifest_path(out)}: done: sample {i} is listed but {p} is missing")
         samples.append(read_sample(p))
     if not samples:
-        raise ErsError(f"{_manifest_path(out)}: done: the dataset has no finished sample")
+        raise ErsError(f"{manifest_path(out)}: done: the dataset has no finished sample")
     return config, samples
 
 
