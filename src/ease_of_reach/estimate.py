@@ -1,20 +1,23 @@
 """The real-time estimate of the ERS map from the scene's obstacles, without the exact engine.
 
-Two estimators, chosen by the model file (``load_model`` tells them apart by their ``format``):
+Two estimators behind one interface (:class:`~ease_of_reach.blocking.estimator.Estimator`), chosen by
+the model file (:func:`load_model` tells them apart by their ``format``):
 
 * **per-direction** (:class:`~ease_of_reach.blocking.directional.DirectionalModel`, the shipped
   default, ``data/models/jaco.json``): counts, like the exact map, the approach directions each
   obstacle leaves at each base: the hand's sweep near the cup (geometry), a learned per-direction
   plateau and the paper's Gaussian, multiplied per direction (docs/BLOCKING.md). On the validation
   scenes its mean ARE is about half the paper's estimator's.
-* **the paper's Eq. 4** (:class:`~ease_of_reach.blocking.model.BlockingModel`,
-  ``data/models/jaco-eq4.json``): ERS_est(p) = max(0, ERS(p, ∅) − Σ_i B(p, c, o_i)), ``ERS(p, ∅)``
+* **the paper's Eq. 4** (:class:`Eq4Estimator`: a :class:`~ease_of_reach.blocking.model.BlockingModel`,
+  ``data/models/jaco-eq4.json``, with its empty map): ERS_est(p) = max(0, ERS(p, ∅) − Σ_i B(p, c, o_i)), ``ERS(p, ∅)``
   the exact empty-scene map shipped with the package (or one given), read at any base position by
   bilinear interpolation in cup-relative coordinates (zero beyond the map, where the arm cannot
   reach), each obstacle's B the learned Gaussian (height A and width σ from the obstacle's distance to
   the cup and its size: the larger horizontal edge of a box, the diameter of a cylinder,
   :attr:`Obstacle.size_m`).
 
+An estimator reads a scene once (``prepare``) and then any number of base positions: a caller that
+evaluates one scene many times (the placement's robust score) passes the prepared scene.
 Everything is vectorised NumPy: a 20 x 20 map with 8 obstacles takes a few hundred microseconds, a
 200 x 200 one some tens of milliseconds (``benchmarks/bench_estimate.py``). Note that
 ``ease_of_reach.estimate`` is this module's :func:`estimate` function (the package exports it);
