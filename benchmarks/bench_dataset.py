@@ -23,7 +23,7 @@ from pathlib import Path
 
 
 def main() -> int:
-    from ease_of_reach.blocking.commands import train
+    from ease_of_reach.training import train
     from ease_of_reach.blocking.dataset import DatasetConfig, load_dataset, run_dataset
     from ease_of_reach.planning import silence_leak_warnings
 

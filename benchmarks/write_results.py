@@ -72,7 +72,7 @@ def main() -> int:
     q4 = [r["placement_quality"] for r in rows4 if r.get("placement_quality") is not None]
     val_text = validation_table(Path(sys.argv[3]), Path(sys.argv[4])) if len(sys.argv) > 4 else ""
     model = load_model()
-    prov = getattr(model, "provenance_", {}) or {}
+    prov = model.provenance_ or {}
     mean_are = summary["mean_are"]
     paper_mean = sum(PAPER_ARE) / len(PAPER_ARE)
     est_ms = [r["estimate_seconds"] * 1e3 for r in rows]

@@ -186,11 +186,12 @@ def place(scene, options: PlacementOptions = PlacementOptions(), model=None, emp
     """Search wheelchair poses; ``best`` is None when no possible pose has ERS_est > 0 (infeasible)."""
     import time
 
-    from .estimate import ers_estimate_at
+    from .estimate import ers_estimate_at, estimator
 
     t0 = time.perf_counter()
     if options.xy_step <= 0 or options.yaws < 1:
         raise ErsError("placement: xy_step must be > 0 and yaws >= 1")
+    prepared = estimator(model, empty).prepare(scene)  # the obstacles' features, once for the whole search
     c = np.asarray(scene.target.position, dtype=float)
     n = int(np.ceil(options.search_radius / options.xy_step))
     off = np.arange(-n, n + 1) * options.xy_step
@@ -200,8 +201,8 @@ def place(scene, options: PlacementOptions = PlacementOptions(), model=None, emp
     inside = np.hypot(base[:, 0] - c[0], base[:, 1] - c[1]) <= options.search_radius
     ers = np.zeros(len(base))
     robust = np.zeros(len(base))
-    ers[inside] = ers_estimate_at(scene, base[inside], model, empty)
-    robust[inside] = robust_ers(scene, base[inside], options.localisation_sigma, model, empty)
+    ers[inside] = ers_estimate_at(prepared, base[inside])
+    robust[inside] = robust_ers(prepared, base[inside], options.localisation_sigma)
     yaws = options.yaw_grid()
 
     def free_yaws(idx: np.ndarray) -> np.ndarray:
@@ -285,12 +286,12 @@ def place_report(scene, options: PlacementOptions = PlacementOptions(), model=No
     """:func:`place`, then what ``ers place`` adds: with ``verify`` the exact engine at the chosen arm
     base; with ``rerank`` at every reported pose, keeping the one with the best exact ERS (ties: the
     estimate's order); and the estimate's per-direction chances at the final best base."""
-    from .estimate import load_model, model_kind
+    from .estimate import estimator
     from .exact import verify_bases
 
-    model = load_model() if model is None else model
-    result = place(scene, options, model=model)
-    report = PlaceReport(scene, options, model_kind(model), result)
+    est = estimator(model)
+    result = place(scene, options, model=est)
+    report = PlaceReport(scene, options, est.kind, result)
     if result.best is None:
         return report
     if rerank:
@@ -302,7 +303,7 @@ def place_report(scene, options: PlacementOptions = PlacementOptions(), model=No
         report.verify = checks[k]
     elif verify:
         report.verify = verify_bases(scene, [result.best.base_xy], seed=seed)[0]
-    if hasattr(model, "direction_survival"):
-        surv = model.direction_survival(scene, np.array([result.best.base_xy]))[0]
-        report.directions_est = [round(float(v), 4) for v in surv]
+    surv = est.direction_survival(scene, np.array([result.best.base_xy]))  # None: the estimator counts no directions
+    if surv is not None:
+        report.directions_est = [round(float(v), 4) for v in surv[0]]
     return report

@@ -341,7 +341,7 @@ def _type_name(value: Any) -> str:
     return "null" if value is None else type(value).__name__
 
 
-def _describe_error(err: dict[str, Any]) -> tuple[str, str]:
+def describe_validation_error(err: dict[str, Any]) -> tuple[str, str]:
     """(field path, message) for one pydantic error."""
     kind = err["type"]
     loc = list(err.get("loc", ()))
@@ -394,7 +394,7 @@ def scene_from_dict(data: Any, source: str = "<scene>") -> Scene:
         return Scene.model_validate(data)
     except ValidationError as exc:
         errors = exc.errors(include_url=False)
-        field, message = _describe_error(errors[0]) if errors else ("<top level>", "invalid scene")
+        field, message = describe_validation_error(errors[0]) if errors else ("<top level>", "invalid scene")
         raise _fail(source, field, message) from None
 
 
