@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .grid import atomic_write_text
+from .fileio import atomic_write_text
 
 #: The paper's Table 1: ARE per scene (obstacle counts 3, 3, 2, 2, 4, 4, 8).
 PAPER_ARE = (0.086, 0.091, 0.085, 0.039, 0.128, 0.106, 0.206)

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from .errors import ErsError
-from .fileio import atomic_write_text  # noqa: F401  (re-exported until every caller imports fileio)
+from .fileio import atomic_write_text
 
 
 @dataclass

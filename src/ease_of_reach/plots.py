@@ -46,7 +46,7 @@ def plot_heatmap(ers_map, scene, path: str | os.PathLike, title: str | None = No
     The ERS image uses cell edges derived from the map's cell centres; the cup (circle), obstacles
     (boxes as rectangles rotated by their yaw, cylinders as circles) and the table footprint (dashed)
     are drawn to scale; the best cell is marked. The file is written atomically (temporary file in the
-    same folder, then :func:`os.replace`). Returns the path.
+    same folder, then a rename: :func:`ease_of_reach.fileio.atomic_paths`). Returns the path.
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
