@@ -360,3 +360,72 @@ def test_shipped_empty_map_matches_the_current_engine():
     # Ring: nothing at the cup (the four cells around it are 0.07 m away) and nothing at the corners.
     n = sc.grid.cells
     assert cdgt[n // 2, n // 2] == 0 and cdgt[0, 0] == 0 and cdgt[-1, -1] == 0
+
+
+# --------------------------------------------------------------------------------------------------
+# 7. The package's seams: the cache without the planner, one executor for every caller.
+# --------------------------------------------------------------------------------------------------
+
+
+def test_options_and_cache_format_load_without_the_planner():
+    """``ExactOptions`` and the cache format are read without OMPL or coal (e.g. by the dataset)."""
+    import subprocess
+    import sys
+
+    code = ("import sys; import ease_of_reach.exact.cache; from ease_of_reach.exact import ExactOptions, empty_key; "
+            "import ease_of_reach.blocking.dataset; "
+            "print(sorted(m for m in ('ompl', 'coal') if m in sys.modules))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "[]"
+
+
+def _no_state():
+    return None
+
+
+def _die(state, task):
+    import os
+
+    os._exit(1)  # what the kernel's OOM killer does to a worker
+
+
+def test_check_bases_same_in_this_process_and_on_two_processes(small_obstacle_scene, small_empty, cache_root,
+                                                               monkeypatch):
+    """The executor returns results in task order, the same wherever they were computed; each base
+    gets the records ``CellEvaluator.evaluate`` gives there, and its home."""
+    from ease_of_reach.exact import Executor, check_bases, verify_bases
+
+    bases = [(0.3, 0.0), (0.0, -0.3), (-0.3, 0.3)]
+    here = check_bases(small_obstacle_scene, bases, SEED, FAST)
+    with Executor(2) as ex:
+        there = check_bases(small_obstacle_scene, bases, SEED, FAST, executor=ex)
+    ev = CellEvaluator(small_obstacle_scene, FAST)
+    try:
+        for b, h, t in zip(bases, here, there):
+            p = ev.base_world(*b)
+            want = ev.evaluate(0, 0, p, SEED)
+            assert h.base_xy == t.base_xy == b
+            np.testing.assert_array_equal(h.home, ev.home(p))
+            np.testing.assert_array_equal(t.home, h.home)
+            for got in (h.records, t.records):
+                assert [r.status for r in got] == [r.status for r in want]
+                for r, w in zip(got, want):
+                    if w.status == OK:
+                        np.testing.assert_array_equal(r.path, w.path)
+    finally:
+        ev.close()
+    monkeypatch.setenv("ERS_CACHE_DIR", str(cache_root))  # the session's empty map, not ~/.cache
+    checks = verify_bases(small_obstacle_scene, bases, SEED, FAST)
+    assert [c["statuses"] for c in checks] == [[STATUSES[r.status] for r in h.records] for h in here]
+    assert [c["cdgt"] for c in checks] == [h.cdgt for h in here]
+    assert all(c["cdgt_max_empty"] == small_empty.map.cdgt_max_empty for c in checks)
+
+
+def test_a_dead_worker_process_is_a_worker_lost_error():
+    from ease_of_reach.exact import Executor, Work, WorkerLost
+
+    with Executor(2) as ex:
+        with pytest.raises(WorkerLost, match="worker process died"):
+            ex.map(Work(_no_state, (), _die), [0, 1, 2])
+        assert ex._pool is None  # stopped at once, not left to the garbage collector
