@@ -11,7 +11,7 @@ from ease_of_reach.arm.spheres import (
     SphereCover,
     SphereScene,
     SweptSpheres,
-    _vertices,
+    hull_vertices,
     segments_clear,
     swept_aabb,
     sweep_bounds,
@@ -27,7 +27,7 @@ def test_spheres_contain_every_hull():
     """Every hull vertex, and random points inside each hull, lie in one of its geometry's spheres."""
     rng = np.random.default_rng(0)
     for g, go in enumerate(ARM.collision_model.geometryObjects):
-        V = _vertices(go.geometry) @ go.placement.rotation.T + go.placement.translation
+        V = hull_vertices(go.geometry) @ go.placement.rotation.T + go.placement.translation
         idx = np.nonzero(COVER.geom == g)[0]
         assert len(idx) >= 1
         w = rng.dirichlet(np.ones(len(V)) * 0.05, size=400)  # points inside the hull, many near faces

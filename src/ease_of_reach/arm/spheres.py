@@ -46,7 +46,7 @@ class SphereCover:
         points = np.array([data.oMi[i].translation for i in range(1, model.njoints)])
         joints, centres, radii, geoms = [], [], [], []
         for g, go in enumerate(arm.collision_model.geometryObjects):
-            V = _vertices(go.geometry)
+            V = hull_vertices(go.geometry)
             P = go.placement  # joint_T_geom
             V = V @ P.rotation.T + P.translation
             c0 = V.mean(axis=0)
@@ -98,7 +98,7 @@ class SphereCover:
         return out
 
 
-def _vertices(geom) -> np.ndarray:
+def hull_vertices(geom) -> np.ndarray:
     """Vertices of a coal convex hull (or BVH mesh) as an (n, 3) array."""
     if hasattr(geom, "points") and hasattr(geom, "num_points"):
         pts = geom.points()

@@ -38,7 +38,7 @@ TOP = N_DIRECTIONS - 1
 def hand_points_ee() -> np.ndarray:
     """Hull vertices (n, 3) of the hand's links (everything on joint 6), end-effector frame, m."""
     from ..arm.model import load_arm
-    from ..arm.spheres import _vertices
+    from ..arm.spheres import hull_vertices
 
     arm = load_arm(convex=True)
     ee = arm.model.frames[arm.ee_frame_id]
@@ -49,7 +49,7 @@ def hand_points_ee() -> np.ndarray:
         if g.parentJoint != j6:
             continue
         ee_T_geom = joint_T_ee.inverse() * g.placement
-        v = _vertices(g.geometry)
+        v = hull_vertices(g.geometry)
         pts.append(v @ ee_T_geom.rotation.T + ee_T_geom.translation)
     return np.vstack(pts)
 
