@@ -20,7 +20,6 @@ import argparse
 import math
 import os
 import sys
-import time
 from dataclasses import replace
 from pathlib import Path
 from typing import Callable, Sequence
@@ -573,26 +572,8 @@ def _cmd_view(args: argparse.Namespace) -> int:
     from .viewer import serve
 
     scene = _load_scene_arg(args.scene, None, None)
-
-    def log(msg: str) -> None:
-        print(f"view: {msg}", flush=True)
-
-    server = serve(scene, args.host, args.port, block=False, allow_remote=args.allow_remote, seed=args.seed,
-                   exact_at_start=not args.no_exact, log=log)
-    host = server.get_host()
-    shown = f"[{host}]" if ":" in host else host
-    print(f"view: serving http://{shown}:{server.get_port()}/ (Ctrl-C to stop)", flush=True)
-    if args.no_block:
-        return 0
-    try:
-        if args.duration is None:
-            while True:
-                time.sleep(3600)
-        else:
-            time.sleep(args.duration)
-    finally:
-        server.ers_viewer.close()
-        server.stop()
+    serve(scene, args.host, args.port, block=not args.no_block, allow_remote=args.allow_remote, seed=args.seed,
+          exact_at_start=not args.no_exact, duration=args.duration, log=lambda msg: print(f"view: {msg}", flush=True))
     return 0
 
 
