@@ -7,11 +7,20 @@ STAMP  := $(VENV)/.installed
 
 # The environment, from nothing: a venv with the package (editable) and the test extras.
 # Rebuilt only when pyproject.toml changes (the stamp file records the last install).
+# eaik (the analytical IK) declares urchin, its URDF loader, and with it lxml, networkx, pyribbit,
+# pyglet, PyOpenGL, freetype-py and six (~77 MB) that the package never imports: it builds EAIK's
+# robot from pinocchio's screw axes and needs only numpy. pip cannot drop a dependency's dependency,
+# so the package goes in without dependencies, then eaik alone with --no-deps, then every other
+# requirement pyproject.toml pins (with the test extras); `pip check` still names the missing urchin.
 .venv: $(STAMP)
+
+REQUIRES = $(VENV)/bin/python -c 'import importlib.metadata as m; print(*(r.split(";")[0] for r in m.requires("ease_of_reach")), sep="\n")'
 
 $(STAMP): pyproject.toml
 	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
-	$(VENV)/bin/python -m pip install -e ".[test]"
+	$(VENV)/bin/python -m pip install --no-deps -e .
+	$(VENV)/bin/python -m pip install --no-deps $$($(REQUIRES) | grep '^eaik')
+	$(VENV)/bin/python -m pip install --no-warn-conflicts $$($(REQUIRES) | grep -v '^eaik')
 	touch $@
 
 # The main job on the embedded default scene: where to park the wheelchair, checked exactly.
@@ -25,6 +34,7 @@ test: .venv
 bench: .venv
 	$(VENV)/bin/python benchmarks/bench_estimate.py
 	$(VENV)/bin/python benchmarks/bench_exact.py
+	$(VENV)/bin/python benchmarks/bench_ik.py
 
 clean:
 	rm -rf runs build .pytest_cache .hypothesis src/*.egg-info

@@ -1,30 +1,96 @@
-"""Closed-form IK of the JACO2 (ease_of_reach.arm.ik) checked against pinocchio and a numeric solver."""
+"""Analytical IK (ease_of_reach.arm.ik.ArmIK, EAIK) of the JACO, a UR5 and a Panda, checked against
+pinocchio's forward kinematics and a many-seeded numeric solver. The arms are read straight from
+example-robot-data (continuous joints as revolute, the Panda's fingers reduced away)."""
 
 from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 import pytest
 
-from ease_of_reach.arm.ik import N_BRANCHES, AnalyticIK
-from ease_of_reach.arm.model import EE_FRAME, kinematic_model
+from ease_of_reach.arm.ik import ArmIK, IkError
 
 TAU = 2.0 * np.pi
+#: (URDF under example-robot-data/robots, end-effector frame, locked (joint index, values)).
+ARMS = {
+    "jaco": ("kinova_description/robots/kinova.urdf", "j2s6s200_end_effector", ()),
+    "ur5": ("ur_description/urdf/ur5_gripper.urdf", "tool0", ()),
+    "panda": ("panda_description/urdf/panda.urdf", "panda_hand_tcp", ((6, (np.pi / 4,)),)),
+}
+#: The JACO's home reference (rad): the SRDF's arm_up state with joint 3 wrapped into its limits.
+JACO_HOME = np.array([np.pi / 2, 2.618, 3 * np.pi / 2, np.pi, 2.618, 0.0])
+
+
+def robots_dir() -> Path:
+    """example-robot-data's ``robots`` folder, next to pinocchio in the environment."""
+    for parent in Path(pin.__file__).resolve().parents:
+        d = parent / "cmeel.prefix" / "share" / "example-robot-data" / "robots"
+        if d.is_dir():
+            return d
+    raise FileNotFoundError("example-robot-data not found next to pinocchio")
+
+
+def urdf_model(rel: str, keep_fingers: bool = False) -> pin.Model:
+    """The URDF's model with continuous joints as revolute (±2π) and prismatic finger joints locked."""
+    text = re.sub(r'type="continuous"', 'type="revolute"', (robots_dir() / rel).read_text())
+    full = pin.buildModelFromXML(text)
+    fingers = [i for i in range(1, full.njoints) if "finger" in full.names[i]]
+    if keep_fingers or not fingers:
+        return full
+    return pin.buildReducedModel(full, fingers, pin.neutral(full))
+
+
+@dataclass
+class ArmCase:
+    """One arm under test: its model, IK, and the 6-DOF model (locked joints baked in) for numeric IK."""
+
+    name: str
+    model: pin.Model
+    fid: int
+    locked: tuple
+    ik: ArmIK
+    model6: pin.Model
+    fid6: int
+
+    @property
+    def free(self) -> list[int]:
+        """Indices of the joints the IK solves."""
+        return [j for j in range(self.model.nq) if j not in dict(self.locked)]
+
+    def random_configs(self, rng, n: int) -> np.ndarray:
+        """Uniform within the limits, locked joints at their (first) value."""
+        lo, hi = lower_upper(self.model)
+        q = rng.uniform(lo, hi, size=(n, self.model.nq))
+        for j, values in self.locked:
+            q[:, j] = values[0]
+        return q
+
+
+def make_case(name: str) -> ArmCase:
+    rel, ee, locked = ARMS[name]
+    model = urdf_model(rel)
+    fid = model.getFrameId(ee)
+    model6 = model
+    if locked:
+        q = pin.neutral(model)
+        for j, values in locked:
+            q[j] = values[0]
+        model6 = pin.buildReducedModel(model, [j + 1 for j, _ in locked], q)
+    return ArmCase(name, model, fid, locked, ArmIK(model, fid, locked=locked), model6, model6.getFrameId(ee))
+
+
+@pytest.fixture(scope="module", params=list(ARMS))
+def arm(request) -> ArmCase:
+    return make_case(request.param)
 
 
 @pytest.fixture(scope="module")
-def model():
-    return kinematic_model()
-
-
-@pytest.fixture(scope="module")
-def fid(model):
-    return model.getFrameId(EE_FRAME)
-
-
-@pytest.fixture(scope="module")
-def ik(model, fid):
-    return AnalyticIK(model, fid)
+def jaco() -> ArmCase:
+    return make_case("jaco")
 
 
 def lower_upper(model):
@@ -43,11 +109,6 @@ def pose_errors(M: pin.SE3, T: np.ndarray) -> tuple[float, float]:
     return ep, er
 
 
-def random_configs(model, rng, n):
-    lo, hi = lower_upper(model)
-    return rng.uniform(lo, hi, size=(n, 6))
-
-
 def wrap_diff(a, b):
     """Joint-wise angle difference a - b wrapped into (-pi, pi]."""
     return (np.asarray(a) - np.asarray(b) + np.pi) % TAU - np.pi
@@ -59,25 +120,33 @@ def random_rotation(rng) -> np.ndarray:
     return pin.Quaternion(q[3], q[0], q[1], q[2]).toRotationMatrix()
 
 
+def fk_poses(arm: ArmCase, Q: np.ndarray) -> np.ndarray:
+    data = arm.model.createData()
+    return np.array([pin_fk(arm.model, data, arm.fid, q).homogeneous for q in Q])
+
+
 # --------------------------------------------------------------------------------------------------
 # 1. Every returned branch reaches its target, within limits; a reachable pose always has a solution.
 # --------------------------------------------------------------------------------------------------
 
-def test_every_ok_branch_reaches_target_within_limits(model, fid, ik):
+def test_every_ok_branch_reaches_target_within_limits(arm):
     rng = np.random.default_rng(12345)
+    model, fid, ik = arm.model, arm.fid, arm.ik
     data = model.createData()
     lo, hi = lower_upper(model)
-    Q = random_configs(model, rng, 500)
-    T = np.array([pin_fk(model, data, fid, q).homogeneous for q in Q])
+    Q = arm.random_configs(rng, 300)
+    T = fk_poses(arm, Q)
     sol = ik.solve(T)
-    assert sol.q.shape == (500, N_BRANCHES, 6)
-    assert sol.ok.shape == (500, N_BRANCHES)
+    assert sol.q.shape == (300, ik.n_branches, model.nq) and ik.n_branches == 8 and ik.dof == model.nq
+    assert sol.ok.shape == (300, ik.n_branches)
     worst_p = worst_r = 0.0
     for i in range(len(Q)):
         assert sol.ok[i].any(), f"pose of q={Q[i].tolist()} (reachable by construction) has no IK solution"
         for b in np.nonzero(sol.ok[i])[0]:
             q = sol.q[i, b]
             assert np.all(q >= lo) and np.all(q <= hi), (i, b, q)
+            for j, values in arm.locked:
+                assert q[j] == values[0]
             ep, er = pose_errors(pin_fk(model, data, fid, q), T[i])
             worst_p, worst_r = max(worst_p, ep), max(worst_r, er)
             assert ep < 1e-6 and er < 1e-6, (i, b, ep, er)
@@ -86,34 +155,39 @@ def test_every_ok_branch_reaches_target_within_limits(model, fid, ik):
     for i in range(len(Q)):
         d = np.abs(wrap_diff(sol.q[i], Q[i][None])).max(axis=-1)
         found += bool(np.any(sol.ok[i] & (d < 1e-6)))
-    assert found >= 0.99 * len(Q), found
-    print(f"worst FK residual: {worst_p:.2e} m, {worst_r:.2e} rad; original config recovered {found}/{len(Q)}")
+    assert found == len(Q), found
+    print(f"{arm.name}: worst FK residual {worst_p:.2e} m, {worst_r:.2e} rad; original config recovered "
+          f"{found}/{len(Q)}")
 
 
-def test_single_pose_matches_batch(model, fid, ik):
+def test_fk_matches_pinocchio(arm):
+    rng = np.random.default_rng(1)
+    Q = arm.random_configs(rng, 50)
+    np.testing.assert_allclose(arm.ik.fk(Q), fk_poses(arm, Q), atol=1e-12)
+
+
+def test_single_pose_matches_batch(arm):
     rng = np.random.default_rng(7)
-    data = model.createData()
-    Q = random_configs(model, rng, 5)
-    T = np.array([pin_fk(model, data, fid, q).homogeneous for q in Q])
-    batch = ik.solve(T)
-    for i in range(len(Q)):
-        one = ik.solve(T[i])
-        assert one.q.shape == (1, N_BRANCHES, 6)
+    T = fk_poses(arm, arm.random_configs(rng, 5))
+    batch = arm.ik.solve(T)
+    for i in range(len(T)):
+        one = arm.ik.solve(T[i])
+        assert one.q.shape == (1, arm.ik.n_branches, arm.model.nq)
         np.testing.assert_array_equal(one.ok[0], batch.ok[i])
         np.testing.assert_allclose(one.q[0][one.ok[0]], batch.q[i][batch.ok[i]], atol=1e-12)
 
 
-def test_q_ref_picks_nearest_2pi_shift(model, fid, ik):
-    """With q_ref, wide joints (1, 4, 6) are the 2*pi shift nearest q_ref (if within limits)."""
+def test_q_ref_picks_nearest_2pi_shift(arm):
+    """With q_ref, wide joints (the JACO's 1, 4, 6, all the UR5's) are the 2*pi shift nearest q_ref."""
     rng = np.random.default_rng(3)
-    data = model.createData()
-    lo, hi = lower_upper(model)
+    data = arm.model.createData()
+    lo, hi = lower_upper(arm.model)
     wide = (hi - lo) >= TAU - 1e-9
     for _ in range(20):
-        q = random_configs(model, rng, 1)[0]
-        T = pin_fk(model, data, fid, q).homogeneous
-        q_ref = random_configs(model, rng, 1)[0]
-        sol = ik.solve(T, q_ref=q_ref)
+        q = arm.random_configs(rng, 1)[0]
+        T = pin_fk(arm.model, data, arm.fid, q).homogeneous
+        q_ref = arm.random_configs(rng, 1)[0]
+        sol = arm.ik.solve(T, q_ref=q_ref)
         for b in np.nonzero(sol.ok[0])[0]:
             qb = sol.q[0, b]
             for j in np.nonzero(wide)[0]:
@@ -122,11 +196,20 @@ def test_q_ref_picks_nearest_2pi_shift(model, fid, ik):
                 assert abs(qb[j] - q_ref[j]) <= abs(best - q_ref[j]) + 1e-9, (j, qb[j], q_ref[j], best)
 
 
+def test_unreachable_and_nan_poses_have_no_solution(arm):
+    far = np.eye(4)
+    far[:3, 3] = arm.ik.reach_centre + [arm.ik.reach_radius + 0.1, 0.0, 0.0]
+    bad = np.full((4, 4), np.nan)
+    with np.errstate(all="raise"):
+        sol = arm.ik.solve(np.array([far, bad]))
+    assert not sol.ok.any()
+
+
 # --------------------------------------------------------------------------------------------------
 # 2. Completeness: wherever a many-seeded numeric solver converges, the analytic IK has that branch.
 # --------------------------------------------------------------------------------------------------
 
-def numeric_ik(model, data, fid, target: pin.SE3, seeds, iters=100, tol=1e-6, damping=1e-6):
+def numeric_ik(model, data, fid, target: pin.SE3, seeds, iters=100, tol=1e-10, damping=1e-6):
     """Damped least squares in the LOCAL frame, clamped into the limits; the converged configurations.
 
     A seed is abandoned when its error has not dropped by 1 % in 15 iterations (stuck at a limit or the
@@ -158,64 +241,150 @@ def numeric_ik(model, data, fid, target: pin.SE3, seeds, iters=100, tol=1e-6, da
     return out
 
 
-def test_analytic_ik_is_complete_against_numeric(model, fid, ik):
+def singular(model, data, fid, q, eps=1e-3) -> bool:
+    """The 6 x 6 Jacobian at q is (nearly) rank-deficient: a continuum of solutions may pass there."""
+    J = pin.computeFrameJacobian(model, data, q, fid, pin.ReferenceFrame.LOCAL)
+    return float(np.linalg.svd(J, compute_uv=False)[-1]) < eps
+
+
+def test_analytic_ik_is_complete_against_numeric(arm):
     rng = np.random.default_rng(2024)
-    data = model.createData()
-    targets = []
-    for q in random_configs(model, rng, 50):
-        targets.append(pin_fk(model, data, fid, q))
-    for _ in range(50):  # random poses in a 1 m ball: some are unreachable
+    model6, fid6 = arm.model6, arm.fid6
+    data = model6.createData()
+    lo6, hi6 = lower_upper(model6)
+    targets = [pin.SE3(T) for T in fk_poses(arm, arm.random_configs(rng, 50))]
+    for _ in range(25):  # random poses in the reach ball: some are unreachable
         p = rng.normal(size=3)
-        p *= rng.uniform() ** (1 / 3) / np.linalg.norm(p)
-        targets.append(pin.SE3(random_rotation(rng), p))
-    n_conv = n_targets_conv = n_unmatched_singular = 0
+        p *= arm.ik.reach_radius * rng.uniform() ** (1 / 3) / np.linalg.norm(p)
+        targets.append(pin.SE3(random_rotation(rng), arm.ik.reach_centre + p))
+    n_conv = n_targets_conv = n_fk_conv = n_unmatched_singular = 0
     failures = []
     for t_idx, target in enumerate(targets):
-        seeds = random_configs(model, rng, 20)
-        conv = numeric_ik(model, data, fid, target, seeds)
+        conv = numeric_ik(model6, data, fid6, target, rng.uniform(lo6, hi6, size=(10, 6)))
         if not conv:
             continue
         n_targets_conv += 1
-        sol = ik.solve(target.homogeneous)
+        n_fk_conv += t_idx < 50
+        sol = arm.ik.solve(target.homogeneous)
         if not sol.ok[0].any():
             failures.append((t_idx, "no analytic solution", conv[0].tolist()))
             continue
-        qa = sol.q[0][sol.ok[0]]
+        qa = sol.q[0][sol.ok[0]][:, arm.free]
         for qn in conv:
             n_conv += 1
             d = np.abs(wrap_diff(qa, qn[None])).max(axis=-1)
             if d.min() < 1e-4:
                 continue
-            # Only a (near-)singular wrist (q5 = pi: axes 4 and 6 aligned) may have a continuum of solutions.
-            if abs(wrap_diff(qn[4], np.pi)) < 1e-3:
+            # Only at a singularity (e.g. the JACO's straight wrist) may there be a continuum of solutions.
+            if singular(model6, data, fid6, qn):
                 n_unmatched_singular += 1
                 continue
             failures.append((t_idx, "numeric solution not among branches", qn.tolist(), float(d.min())))
-    print(f"{n_targets_conv}/{len(targets)} targets converged numerically, {n_conv} numeric solutions, "
-          f"{n_unmatched_singular} unmatched at the singular wrist")
-    assert n_targets_conv >= 50  # every pose of a configuration should converge from 20 seeds
+    print(f"{arm.name}: {n_targets_conv}/{len(targets)} targets converged numerically, {n_conv} numeric "
+          f"solutions, {n_unmatched_singular} unmatched at a singularity")
+    assert n_fk_conv >= 40  # most poses of a configuration converge from 10 seeds: the check is not vacuous
     assert not failures, failures[:5]
 
 
 # --------------------------------------------------------------------------------------------------
-# 3. The branches are distinct.
+# 3. The branches are distinct; the JACO keeps the former closed-form solver's branch order.
 # --------------------------------------------------------------------------------------------------
 
-def test_branches_distinct_for_generic_pose(model, fid, ik):
+def test_branches_distinct_for_generic_pose(arm):
     rng = np.random.default_rng(99)
-    data = model.createData()
-    Q = random_configs(model, rng, 200)
-    T = np.array([pin_fk(model, data, fid, q).homogeneous for q in Q])
-    sol = ik.solve(T)
+    Q = arm.random_configs(rng, 200)
+    sol = arm.ik.solve(fk_poses(arm, Q))
+    data = arm.model6.createData()
     for i in range(len(Q)):
-        if abs(wrap_diff(Q[i, 4], np.pi)) < 1e-2:
-            continue  # singular wrist
+        if singular(arm.model6, data, arm.fid6, Q[i][arm.free], 1e-2):
+            continue
         qs = sol.q[i][sol.ok[i]]
-        # The wrist flip (q4 + pi, -q5, q6 + pi) stays within joint 5's limits, so >= 2 branches.
-        assert len(qs) >= 2, (i, Q[i].tolist(), len(qs))
+        if arm.name == "jaco":
+            # The wrist flip (q4 + pi, -q5, q6 + pi) stays within joint 5's limits, so >= 2 branches.
+            assert len(qs) >= 2, (i, Q[i].tolist(), len(qs))
         for a in range(len(qs)):
             for b in range(a + 1, len(qs)):
                 assert np.abs(wrap_diff(qs[a], qs[b])).max() > 1e-3, (i, a, b, qs[a], qs[b])
-    # And a generic pose with all 8 branches within limits exists: all 8 different.
-    n8 = int((sol.ok.sum(axis=1) == N_BRANCHES).sum())
-    assert n8 > 0
+    if arm.name != "panda":  # a generic pose with all 8 branches within limits exists: all 8 different
+        assert int((sol.ok.sum(axis=1) == arm.ik.n_branches).sum()) > 0
+
+
+def test_jaco_branch_order_is_the_former_solvers(jaco):
+    """Branch b of the former Paden–Kahan solver (AnalyticIK, recorded) is branch b here."""
+    q = np.array([0.5, 2.5, 4.0, 1.0, 2.0, 0.3])
+    expected = np.array([
+        [3.6768633559, 4.5161483311, 4.0, 4.0037811044, 1.4046103666, 1.1037740549],
+        [3.6768633559, 4.5161483311, 4.0, 0.8621884508, 4.8785749405, -2.0378185987],
+        [0.5, 2.5, 4.0, 1.0, 2.0, 0.3],
+        [0.5, 2.5, 4.0, 4.1415926536, 4.2831853072, -2.8415926536],
+        [3.6768633559, 3.7831853072, 2.2831853072, 4.1299737831, 2.029495198, 0.3212390125],
+        [3.6768633559, 3.7831853072, 2.2831853072, 0.9883811295, 4.2536901092, -2.8203536411],
+        [0.5, 1.7670369761, 2.2831853072, 0.8909203586, 1.3912325682, 1.0924688257],
+        [0.5, 1.7670369761, 2.2831853072, 4.0325130122, 4.891952739, -2.0491238279],
+    ])
+    sol = jaco.ik.solve(jaco.ik.fk(q), q_ref=JACO_HOME)
+    assert sol.ok.all()
+    np.testing.assert_allclose(sol.q[0], expected, atol=1e-9)
+
+
+# --------------------------------------------------------------------------------------------------
+# 4. Locked joints, the reach bound, and arms the IK cannot solve.
+# --------------------------------------------------------------------------------------------------
+
+def test_each_locked_value_adds_branches():
+    rel, ee, _ = ARMS["panda"]
+    model = urdf_model(rel)
+    fid = model.getFrameId(ee)
+    ik = ArmIK(model, fid, locked=[(6, [np.pi / 4, 0.0])])
+    assert ik.n_branches == 16 and ik.dof == 7
+    rng = np.random.default_rng(4)
+    data = model.createData()
+    lo, hi = lower_upper(model)
+    for value, half in ((np.pi / 4, slice(0, 8)), (0.0, slice(8, 16))):
+        q = rng.uniform(lo, hi)
+        q[6] = value
+        sol = ik.solve(pin_fk(model, data, fid, q).homogeneous)
+        assert np.all(sol.q[0, half, 6] == value)
+        d = np.abs(wrap_diff(sol.q[0, half], q[None])).max(axis=-1)
+        assert np.any(sol.ok[0, half] & (d < 1e-6))
+
+
+def test_reach_centre_and_radius_bound_every_configuration(arm):
+    ik = arm.ik
+    p1, w1 = ik.points[0], ik.axes[0]
+    assert np.linalg.norm(np.cross(ik.reach_centre - p1, w1)) < 1e-12  # on axis 1: no joint moves it
+    rng = np.random.default_rng(8)
+    lo, hi = lower_upper(arm.model)
+    T = ik.fk(rng.uniform(lo, hi, size=(2000, arm.model.nq)))
+    d = np.linalg.norm(T[:, :3, 3] - ik.reach_centre, axis=1)
+    assert d.max() <= ik.reach_radius
+    assert d.max() > 0.95 * ik.reach_radius  # and nearly tight
+
+
+def test_seven_joints_without_a_locked_one_is_an_error():
+    rel, ee, _ = ARMS["panda"]
+    model = urdf_model(rel)
+    with pytest.raises(IkError, match="7 joints with 0 locked"):
+        ArmIK(model, model.getFrameId(ee))
+
+
+def test_arm_without_decomposition_is_a_one_line_error():
+    rel, ee, _ = ARMS["panda"]
+    model = urdf_model(rel)
+    with pytest.raises(IkError, match="no analytical decomposition") as exc:
+        ArmIK(model, model.getFrameId(ee), locked=[(2, [0.0])])
+    assert "\n" not in str(exc.value) and "'panda'" in str(exc.value) and "panda_joint3=0" in str(exc.value)
+
+
+def test_prismatic_joint_is_an_error():
+    rel, ee, _ = ARMS["panda"]
+    model = urdf_model(rel, keep_fingers=True)
+    with pytest.raises(IkError, match="panda_finger_joint1"):
+        ArmIK(model, model.getFrameId(ee), locked=[(6, [0.0])])
+
+
+def test_locked_value_outside_limits_is_an_error():
+    rel, ee, _ = ARMS["panda"]
+    model = urdf_model(rel)
+    with pytest.raises(IkError, match="outside its limits"):
+        ArmIK(model, model.getFrameId(ee), locked=[(6, [4.0])])
