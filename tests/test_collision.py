@@ -7,8 +7,9 @@ import pinocchio as pin
 import pytest
 
 from ease_of_reach.arm.collision import CollisionChecker, env_objects
-from ease_of_reach.arm.ik import AnalyticIK
-from ease_of_reach.arm.model import HOME_Q, load_arm
+from ease_of_reach.arm.model import get_arm, load_arm
+
+HOME_Q = get_arm().home_q  # the default arm's home reference (rad)
 from ease_of_reach.grasps import approach_directions, grasp_poses
 from ease_of_reach.scene import load_default_scene
 
@@ -192,7 +193,7 @@ def test_padding_inflates_obstacles(hull_arm, scene, padding):
 # --------------------------------------------------------------------------------------------------
 
 def _ik_world(hull_arm, base, T_world):
-    ik = AnalyticIK(hull_arm.model, hull_arm.ee_frame_id)
+    ik = hull_arm.arm.ik()
     T = T_world.copy()
     T[:3, 3] -= base
     sol = ik.solve(T, q_ref=HOME_Q)

@@ -100,6 +100,12 @@ def _model(p):
     p.add_argument("--model", type=Path, default=None, metavar="MODEL.json", help=MODEL_HELP)
 
 
+def _arm(p):
+    p.add_argument("--arm", default=None, metavar="NAME|FILE",
+                   help="the arm: a shipped arm's name (see `ers arms`) or an arm file; overrides the scene's "
+                        "arm.name (default: the scene's, else jaco)")
+
+
 def _seed(p, what: str = "planner seed (default: 0)", default: int = 0):
     p.add_argument("--seed", type=nonnegative_int, default=default, metavar="S", help=what)
 
@@ -134,6 +140,7 @@ def _add_exact(sub, exact_defaults) -> None:
     )
     _scene(p)
     _out(p)
+    _arm(p)
     _workers(p)
     _seed(p)
     _planning_time(p, exact_defaults.planning_time)
@@ -155,6 +162,7 @@ def _add_estimate(sub) -> None:
                        "writes DIR/map.json (kind 'estimate') and DIR/heatmap.png.")
     _scene(e, "scene file, or 'default'")
     _out(e)
+    _arm(e)
     _model(e)
     _grid_overrides(e)
     e.set_defaults(func=_cmd_estimate)
@@ -168,6 +176,7 @@ def _add_place(sub) -> None:
                         "DIR/placement.png. Exit code 1 when no pose can reach the cup.")
     _scene(pl, "scene file, or 'default'")
     _out(pl)
+    _arm(pl)
     _model(pl)
     pl.add_argument("--verify", action="store_true", help="run the exact engine at the chosen arm base")
     pl.add_argument("--rerank", action="store_true",
@@ -216,6 +225,7 @@ def _add_evaluate(sub) -> None:
                         "counts, Figures 6 and 7, placement quality; DIR/summary.json and DIR/summary.md.")
     ev.add_argument("scenes", metavar="SCENE", nargs="+", help="scene files")
     _out(ev)
+    _arm(ev)
     _model(ev)
     _workers(ev, "worker processes")
     _seed(ev)
@@ -266,6 +276,7 @@ def _add_view(sub) -> None:
                         "configuration of each feasible direction; an 'Exact check' button runs the exact engine. "
                         "Listens on a loopback address only, unless --allow-remote.")
     _scene(vw, "scene file, or 'default'")
+    _arm(vw)
     vw.add_argument("--host", default="127.0.0.1", help="address to listen on (default: 127.0.0.1)")
     vw.add_argument("--port", type=_int_at_least(1), default=8080, metavar="PORT", help="port (default: 8080)")
     vw.add_argument("--allow-remote", action="store_true", help="allow a --host that is not a loopback address")
@@ -286,6 +297,16 @@ def _add_report(sub) -> None:
     rp.add_argument("run_dir", metavar="RUN_DIR", type=Path, help="run folder")
     _out(rp, "output file (default RUN_DIR/report.html)", metavar="FILE.html", required=False)
     rp.set_defaults(func=_cmd_report)
+
+
+def _add_arms(sub) -> None:
+    """The ``arms`` command's arguments."""
+    a = sub.add_parser("arms", help="the known arms: DOF, reach, which models ship",
+                       description="List the shipped arms (data/arms/*.yaml) and any arm files given: name, "
+                       "degrees of freedom, an upper bound of the reach from the first joint's axis (m), and which "
+                       "trained models ship for it. An arm file is any file in the format of docs/ARMS.md.")
+    a.add_argument("files", metavar="ARM_FILE", nargs="*", help="arm files to list too")
+    a.set_defaults(func=_cmd_arms)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -310,6 +331,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_dataset(sub, exact_defaults)
     _add_view(sub)
     _add_report(sub)
+    _add_arms(sub)
     return parser
 
 
@@ -318,7 +340,8 @@ def build_parser() -> argparse.ArgumentParser:
 # ---------------------------------------------------------------------------------------------
 
 
-def _load_scene_arg(text: str, cells: int | None, spacing: float | None):
+def _load_scene_arg(text: str, cells: int | None, spacing: float | None, arm: str | None = None):
+    """The scene of a SCENE argument, with the --cells/--spacing/--arm overrides applied and checked."""
     from .scene import default_scene_path, load_default_scene, load_scene, scene_from_dict
 
     if text == "default":
@@ -333,7 +356,7 @@ def _load_scene_arg(text: str, cells: int | None, spacing: float | None):
         if spacing is not None:
             grid["spacing"] = spacing
         scene = scene_from_dict({**data, "grid": grid}, source=source)
-    return scene
+    return scene.with_arm(arm)
 
 
 def _check_out_dir(out: Path) -> None:
@@ -401,7 +424,7 @@ def _summary(result, paths: dict[str, Path]) -> str:
 def _cmd_exact(args: argparse.Namespace) -> int:
     from .exact import ExactOptions, compute_exact
 
-    scene = _load_scene_arg(args.scene, args.cells, args.spacing)
+    scene = _load_scene_arg(args.scene, args.cells, args.spacing, args.arm)
     _check_out_dir(args.out)
     options = ExactOptions()
     if args.planning_time is not None:
@@ -478,7 +501,7 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
     from .estimate import estimate
     from .plots import plot_heatmap
 
-    scene = _load_scene_arg(args.scene, args.cells, args.spacing)
+    scene = _load_scene_arg(args.scene, args.cells, args.spacing, args.arm)
     _warn_training_mismatch(scene)
     _check_out_dir(args.out)
     model = _model_arg(args.model)
@@ -497,7 +520,7 @@ def _cmd_place(args: argparse.Namespace) -> int:
     from .placement import PlacementOptions, place_report
     from .plots import plot_placement
 
-    scene = _load_scene_arg(args.scene, None, None)
+    scene = _load_scene_arg(args.scene, None, None, args.arm)
     _warn_training_mismatch(scene)
     _check_out_dir(args.out)
     model = _model_arg(args.model)
@@ -557,12 +580,12 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     from .scene import load_scene
 
     for s in args.scenes:  # every scene must load before the long work starts
-        for w in training_mismatch(load_scene(s)):
+        for w in training_mismatch(load_scene(s).with_arm(args.arm)):
             print(f"{PROG}: warning: {s}: {w}", file=sys.stderr)
     _check_out_dir(args.out)
     model = _model_arg(args.model)
     rows = evaluate(args.scenes, args.out, seed=args.seed, workers=args.workers, model=model,
-                    progress=not args.no_progress)
+                    progress=not args.no_progress, arm=args.arm)
     print((args.out / "summary.md").read_text(), end="")
     print(f"files: {args.out / 'summary.json'}, {args.out / 'summary.md'} and one folder per scene")
     return 0
@@ -571,9 +594,25 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 def _cmd_view(args: argparse.Namespace) -> int:
     from .viewer import serve
 
-    scene = _load_scene_arg(args.scene, None, None)
+    scene = _load_scene_arg(args.scene, None, None, args.arm)
     serve(scene, args.host, args.port, block=not args.no_block, allow_remote=args.allow_remote, seed=args.seed,
           exact_at_start=not args.no_exact, duration=args.duration, log=lambda msg: print(f"view: {msg}", flush=True))
+    return 0
+
+
+def _cmd_arms(args: argparse.Namespace) -> int:
+    from .arm.catalog import shipped_arm_names
+    from .arm.model import get_arm
+    from .estimate import shipped_models
+
+    rows = []
+    for name in [*shipped_arm_names(), *args.files]:
+        arm = get_arm(name)
+        ik = arm.ik()
+        models = ", ".join(shipped_models(arm.name)) or "none (train one: docs/ARMS.md)"
+        rows.append(f"{arm.name}: {arm.dof} joints ({len(arm.locked)} locked for IK), reach <= {ik.reach_radius:.2f} m, "
+                    f"models: {models}; {arm.spec.description or arm.source}")
+    print("\n".join(rows))
     return 0
 
 

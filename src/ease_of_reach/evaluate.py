@@ -137,12 +137,13 @@ def summary_markdown(rows: list[dict]) -> str:
 
 
 def evaluate(scene_paths: list[str], out, options=None, seed: int = 0, workers: int | None = None,
-             model=None, progress: bool = False) -> list[dict]:
-    """Evaluate every scene file; writes ``summary.json`` and ``summary.md`` in ``out``."""
+             model=None, progress: bool = False, arm: str | None = None) -> list[dict]:
+    """Evaluate every scene file (with the arm ``arm``, a name or file, instead of the scenes' own);
+    writes ``summary.json`` and ``summary.md`` in ``out``."""
     from .scene import load_scene
 
     out = Path(out)
-    scenes = [(Path(p).stem, load_scene(p)) for p in scene_paths]  # validate all before computing
+    scenes = [(Path(p).stem, load_scene(p).with_arm(arm)) for p in scene_paths]  # validate all before computing
     rows = [evaluate_scene(sc, name, out, options, seed, workers, model, progress) for name, sc in scenes]
     atomic_write_text(out / "summary.json", json.dumps({"scenes": rows, "mean_are": float(np.mean([r["are"] for r in rows])),
                                                         "paper_are": list(PAPER_ARE)}, indent=1) + "\n")

@@ -18,10 +18,10 @@ from typing import Annotated, Any, Iterable, Literal, Sequence, Union
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
-from ease_of_reach.errors import SceneError
+from ease_of_reach.errors import ErsError, SceneError
 from ease_of_reach.fileio import atomic_write_text
 
 __all__ = [
@@ -39,6 +39,7 @@ __all__ = [
     "load_default_scene",
     "load_scene",
     "penetration",
+    "read_data_file",
     "save_scene",
     "scene_from_dict",
     "shapes_overlap",
@@ -156,13 +157,29 @@ class Grid(BaseModel):
 
 
 class Arm(BaseModel):
-    """Where the arm base is mounted."""
+    """Which arm (its description file) and where its base is mounted."""
 
     model_config = _MODEL_CONFIG
 
     base_height: _Positive | None = Field(
         default=None, description="height of the arm base above the floor (m); None means the table height"
     )
+    name: str | None = Field(
+        default=None, min_length=1,
+        description="a shipped arm's name (`ers arms`) or an arm file's path; None means the default arm (jaco)",
+    )
+
+    @field_validator("name")
+    @classmethod
+    def _known_arm(cls, v: str | None) -> str | None:
+        from .arm.catalog import arm_file
+
+        if v is not None:
+            try:
+                arm_file(v)
+            except ErsError as e:
+                raise ValueError(str(e).removeprefix("arm: ")) from None
+        return v
 
 
 class Wheelchair(BaseModel):
@@ -300,6 +317,18 @@ class Scene(BaseModel):
             wheelchair=self.wheelchair,
         )
 
+    def with_arm(self, name_or_path: str | os.PathLike[str] | None) -> "Scene":
+        """A validated copy of this scene with another arm (``arm.name``: a shipped arm's name or an arm
+        file, made absolute); None keeps this scene's."""
+        if name_or_path is None:
+            return self
+        from .arm.catalog import is_arm_name
+
+        text = os.fspath(name_or_path)
+        name = text if is_arm_name(text) else os.fspath(Path(text).resolve())
+        return scene_from_dict({**self.to_dict(), "arm": {**self.arm.model_dump(mode="json"), "name": name}},
+                               source="--arm")
+
     def empty(self) -> "Scene":
         """A copy of this scene with no obstacles."""
         return self.with_obstacles(())
@@ -378,6 +407,8 @@ def describe_validation_error(err: dict[str, Any]) -> tuple[str, str]:
         return _format_loc(loc), f"too few values (expected {ctx.get('min_length')}, got {ctx.get('actual_length')})"
     if kind in ("model_type", "model_attributes_type", "dict_type"):
         return _format_loc(loc), f"must be a mapping (got {_type_name(value)})"
+    if kind == "value_error" and ctx.get("error") is not None:  # a validator's own words
+        return _format_loc(loc), str(ctx["error"])
     msg = str(err.get("msg", kind))
     return _format_loc(loc), (msg[:1].lower() + msg[1:]) if msg else kind
 
@@ -438,8 +469,9 @@ def _parse_text(text: str, source: str, as_json: bool) -> Any:
         raise _fail(source, "<file>", f"invalid YAML: {exc}") from None
 
 
-def load_scene(path: str | os.PathLike[str]) -> Scene:
-    """Read and validate a scene from a .yaml/.yml/.json file (other suffixes are parsed as YAML)."""
+def read_data_file(path: str | os.PathLike[str]) -> Any:
+    """The parsed content of a .yaml/.yml/.json file (other suffixes are parsed as YAML, duplicate keys
+    rejected); an unreadable or malformed file is a :class:`SceneError` naming it."""
     source = os.fspath(path)
     p = Path(source)
     try:
@@ -452,8 +484,22 @@ def load_scene(path: str | os.PathLike[str]) -> Scene:
         raise _fail(source, "cannot read file", f"not UTF-8 text ({exc.reason} at byte {exc.start})") from None
     except OSError as exc:
         raise _fail(source, "cannot read file", exc.strerror or str(exc)) from None
-    data = _parse_text(text, source, as_json=p.suffix.lower() == ".json")
-    return scene_from_dict(data, source=source)
+    return _parse_text(text, source, as_json=p.suffix.lower() == ".json")
+
+
+def load_scene(path: str | os.PathLike[str]) -> Scene:
+    """Read and validate a scene from a .yaml/.yml/.json file (other suffixes are parsed as YAML).
+
+    An arm file named by a relative path (``arm.name``) is found from the scene file's folder.
+    """
+    from .arm.catalog import is_arm_name
+
+    data = read_data_file(path)
+    arm = data.get("arm") if isinstance(data, dict) else None
+    name = arm.get("name") if isinstance(arm, dict) else None
+    if isinstance(name, str) and name and not is_arm_name(name) and not os.path.isabs(name):
+        data = {**data, "arm": {**arm, "name": os.fspath((Path(path).parent / name).resolve())}}
+    return scene_from_dict(data, source=os.fspath(path))
 
 
 def save_scene(scene: Scene, path: str | os.PathLike[str]) -> None:

@@ -110,7 +110,7 @@ def heatmap_mesh(x: np.ndarray, y: np.ndarray, ers: np.ndarray, z: float):
 
 @dataclass
 class _ArmVisual:
-    """The JACO's visual meshes (vertices in their geometry frame) and the pinocchio objects to pose them."""
+    """An arm's visual meshes (vertices in their geometry frame) and the pinocchio objects to pose them."""
 
     model: Any
     data: Any
@@ -119,23 +119,34 @@ class _ArmVisual:
     meshes: list[tuple[str, np.ndarray, np.ndarray, tuple[int, int, int]]] = field(default_factory=list)
 
     @classmethod
-    def load(cls) -> "_ArmVisual":
+    def load(cls, arm_name: str | None = None) -> "_ArmVisual":
+        """The visual meshes of the arm ``arm_name`` (a scene's ``arm.name``; None: the default arm)."""
+        import coal
         import pinocchio as pin
         import trimesh
 
-        from .arm.model import kinematic_model, robot_data_share, urdf_text
+        from .arm.model import get_arm
 
-        model = kinematic_model()
-        geom = pin.buildGeomFromUrdfString(model, urdf_text(), pin.GeometryType.VISUAL,
-                                           package_dirs=[str(robot_data_share())])
+        arm = get_arm(arm_name)
+        model = arm.kinematic_model
+        geom = arm.geometry("visual")
         out = cls(model, model.createData(), geom, pin.GeometryData(geom))
         for i, go in enumerate(geom.geometryObjects):
-            try:
-                tm = trimesh.load(go.meshPath, force="mesh")
-            except Exception as exc:  # noqa: BLE001 - a mesh that trimesh cannot read
-                raise ErsError(f"{go.meshPath}: cannot load the arm's visual mesh ({exc}); "
-                               f"is pycollada installed?") from None
-            v = np.asarray(tm.vertices, float) * np.asarray(go.meshScale, float)
+            g = go.geometry
+            if isinstance(g, coal.Box):  # primitives (e.g. a gripper's plates) have no mesh file
+                tm = trimesh.creation.box(extents=2 * np.asarray(g.halfSide, float))
+            elif isinstance(g, coal.Cylinder):
+                tm = trimesh.creation.cylinder(radius=g.radius, height=2 * g.halfLength)
+            elif isinstance(g, coal.Sphere):
+                tm = trimesh.creation.icosphere(radius=g.radius)
+            else:
+                try:
+                    tm = trimesh.load(go.meshPath, force="mesh")
+                except Exception as exc:  # noqa: BLE001 - a mesh that trimesh cannot read
+                    raise ErsError(f"{go.meshPath}: cannot load the arm's visual mesh ({exc}); "
+                                   f"is pycollada installed?") from None
+                tm.vertices = np.asarray(tm.vertices, float) * np.asarray(go.meshScale, float)
+            v = np.asarray(tm.vertices, float)
             c = np.asarray(go.meshColor, float)[:3]
             c = tuple(int(round(255 * (0.25 + 0.75 * float(ci)))) for ci in c)  # a little lighter
             out.meshes.append((f"g{i:02d}_{go.name}", v.astype(np.float32), np.asarray(tm.faces, np.uint32), c))
@@ -471,7 +482,7 @@ class Viewer:
     # -- arm -----------------------------------------------------------------------------------------
     def _load_arm_and_exact(self, run_exact: bool) -> None:
         try:
-            self.arm = _ArmVisual.load()
+            self.arm = _ArmVisual.load(self.scene.arm.name)
             for name, v, f, color in self.arm.meshes:
                 self.arm_handles.append(self.server.scene.add_mesh_simple(
                     self._name(f"/arm/{name}"), v, f, color=color, flat_shading=False))
@@ -532,7 +543,7 @@ class Viewer:
 
     def _show_selected(self) -> None:
         """Pose the arm meshes in the configuration picked in the dropdown (home if none)."""
-        from .arm.model import HOME_Q
+        from .arm.model import get_arm
 
         if not self.arm_ready.is_set() or self.arm is None:
             return
@@ -544,7 +555,7 @@ class Viewer:
                 base = self.base_world
         if base is None:
             return
-        q = home if home is not None else HOME_Q
+        q = home if home is not None else get_arm(self.scene.arm.name).home_q
         choice = self.dir_dropdown.value
         if recs is not None and choice.startswith("direction "):
             k = int(choice.split()[1])

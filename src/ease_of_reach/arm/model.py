@@ -1,18 +1,33 @@
-"""The Kinova JACO2 6-DOF arm (j2s6s200) from ``example-robot-data``: kinematic and collision models.
+"""The arm, from its description file: where its URDF is, its joints, grasp frame, hand and home rule.
 
-The URDF's three ``continuous`` joints (1, 4, 6) are loaded as ``revolute`` with limits ±2π rad so
-that pinocchio stores one angle per joint (nq = 6) and the planner sees a box-shaped joint space.
-Lengths are metres, angles radians. The arm's base frame ``base`` is the URDF root; the world frame
-puts it at ``world_T_base`` (a pure translation here: joint 1 turns freely, so base yaw is irrelevant).
+An arm is data: a small YAML file (``data/arms/<name>.yaml`` for the shipped ones, or any user file;
+docs/ARMS.md lists every field) read into an :class:`ArmSpec`, validated like a scene (a bad field is
+one line naming the file and the field), and turned into an :class:`Arm`, which every layer below
+the scene asks for what it needs: the pinocchio model of the actuated joints, the collision geometry
+(convex hulls of the link meshes), the grasp (tool centre point) frame, the home rule, the joints the
+IK locks. Nothing else in the package names a joint, a link or a frame of a particular robot.
+
+Conventions, each for a reason:
+
+* The model keeps the spec's ``joints`` only, in that order (the configuration vector); every other
+  movable joint (fingers) is locked at its ``fixed_joints`` value (default 0) by
+  ``pinocchio.buildReducedModel``. ``continuous`` joints are loaded as ``revolute`` with limits ±2π rad,
+  so that pinocchio stores one angle per joint (nq = nv) and the planner sees a box-shaped joint space.
+* The grasp frame (``tcp``) is a URDF frame, moved by ``xyz`` (m, in that frame) and turned so that
+  its x axis is ``approach_axis`` (the hand moves along it into the target) and its y axis
+  ``closing_axis`` (the fingers close along it): :mod:`ease_of_reach.grasps` poses that frame. When it
+  is the URDF frame itself (no offset, axes +x/+y) the URDF frame is used as it is.
+* The base frame is the URDF root; the world puts it at ``world_T_base`` (a pure translation: the
+  first joint turns the arm about the vertical, so the base's yaw is irrelevant).
+
+Lengths are metres, angles radians.
 """
 
 from __future__ import annotations
 
 import functools
-import glob
 import os
 import re
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,48 +35,31 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ErsError
+from .catalog import ArmDescription, arm_file, read_arm_spec
 
-#: The arm's joints, in URDF (and configuration-vector) order.
-JOINT_NAMES = tuple(f"j2s6s200_joint_{i}" for i in range(1, 7))
-#: The end-effector frame: its x axis is the approach axis, its y axis the fingers' closing axis.
-EE_FRAME = "j2s6s200_end_effector"
-#: The SRDF's ``arm_up`` state with joint 3 wrapped into its limits (radians): collision-free.
-HOME_Q = np.array([np.pi / 2, 2.618, 3 * np.pi / 2, np.pi, 2.618, 0.0])
-
-_URDF_REL = "example-robot-data/robots/kinova_description/robots/kinova.urdf"
+#: The name of the grasp frame added to the model when ``tcp`` is not a URDF frame as it is.
+TCP_FRAME = "ers_tcp"
 
 
-def robot_data_share() -> Path:
-    """The ``share`` folder that holds ``example-robot-data`` (env ``ERS_ROBOT_DATA`` overrides it)."""
-    env = os.environ.get("ERS_ROBOT_DATA")
-    candidates = [Path(env)] if env else []
-    for base in {sys.prefix, *sys.path}:
-        candidates += [Path(p) for p in glob.glob(os.path.join(base, "cmeel.prefix", "share"))]
-        candidates += [Path(p) for p in glob.glob(os.path.join(base, "lib", "python*", "site-packages", "cmeel.prefix", "share"))]
-    for share in candidates:
-        if (share / _URDF_REL).is_file():
-            return share
-    raise ErsError("example-robot-data: kinova.urdf not found; install the package (pip install example-robot-data) or set ERS_ROBOT_DATA")
+def _rotation_to_tcp(approach: str, closing: str) -> np.ndarray:
+    """``frame_R_tcp``: columns are the tcp's x (approach), y (closing), z = x × y in the frame's axes."""
+    def axis(a: str) -> np.ndarray:
+        v = np.zeros(3)
+        v["xyz".index(a[1])] = 1.0 if a[0] == "+" else -1.0
+        return v
+
+    x, y = axis(approach), axis(closing)
+    return np.column_stack([x, y, np.cross(x, y)])
 
 
-def urdf_path() -> Path:
-    """Path of the JACO2 URDF shipped by ``example-robot-data``."""
-    return robot_data_share() / _URDF_REL
-
-
-@functools.lru_cache(maxsize=1)
-def urdf_text() -> str:
-    """The URDF with continuous joints rewritten as revolute (limits ±2π rad already present)."""
-    return re.sub(r'type="continuous"', 'type="revolute"', urdf_path().read_text())
-
-
-@dataclass
+@dataclass(frozen=True)
 class ArmModel:
-    """Pinocchio kinematic model, visual/collision geometry (convex hulls) and the EE frame id."""
+    """Pinocchio kinematic model, collision geometry (convex hulls) and the grasp frame id of one arm."""
 
     model: pin.Model
     collision_model: pin.GeometryModel
     ee_frame_id: int
+    arm: "Arm"
 
     @property
     def lower(self) -> np.ndarray:
@@ -74,32 +72,152 @@ class ArmModel:
         return np.array(self.model.upperPositionLimit)
 
     def base_T_ee(self, q: np.ndarray, data: pin.Data | None = None) -> pin.SE3:
-        """Forward kinematics of the end-effector frame in the arm base frame."""
+        """Forward kinematics of the grasp frame in the arm base frame."""
         data = data if data is not None else self.model.createData()
         pin.framesForwardKinematics(self.model, data, np.asarray(q, dtype=float))
         return data.oMf[self.ee_frame_id].copy()
 
 
-@functools.lru_cache(maxsize=1)
-def kinematic_model() -> pin.Model:
-    """The JACO2 kinematic model (nq = 6, joints in :data:`JOINT_NAMES` order)."""
-    model = pin.buildModelFromXML(urdf_text())
-    names = tuple(model.names[i] for i in range(1, model.njoints))
-    assert names == JOINT_NAMES, names
-    return model
+class Arm(ArmDescription):
+    """One arm, from its description file, with its pinocchio models; built once per file and process
+    (:func:`get_arm`)."""
+
+    # -- models ----------------------------------------------------------------------------------
+    @functools.cached_property
+    def _full(self) -> tuple[pin.Model, list[int]]:
+        """The URDF's model and the ids of the joints the reduced model locks."""
+        try:
+            full = pin.buildModelFromXML(self.urdf_text)
+        except (RuntimeError, ValueError) as e:
+            raise self._fail("urdf", f"pinocchio cannot read it: {' '.join(str(e).split())}") from None
+        continuous = set(re.findall(r'<joint\s+name="([^"]+)"\s+type="continuous"',
+                                    self.urdf_path.read_text()))
+        names = [full.names[i] for i in range(1, full.njoints)]
+        for j in self.spec.joints:
+            if j not in names:
+                raise self._fail("joints", f"{j!r}: no such movable joint in the URDF")
+        for j in self.spec.fixed_joints:
+            if j not in names:
+                raise self._fail(f"fixed_joints.{j}", "no such movable joint in the URDF")
+        for i in range(1, full.njoints):
+            if full.nqs[i] != 1:
+                raise self._fail("joints", f"{full.names[i]!r}: only one-angle (revolute, prismatic, "
+                                           "continuous) joints are supported")
+            k = full.idx_qs[i]
+            if full.names[i] in continuous and not (-7.0 < full.lowerPositionLimit[k] < full.upperPositionLimit[k] < 7.0):
+                full.lowerPositionLimit[k], full.upperPositionLimit[k] = -2 * np.pi, 2 * np.pi  # no usable limits
+        lock = [i for i in range(1, full.njoints) if full.names[i] not in self.spec.joints]
+        return full, lock
+
+    def _q_locked(self, full: pin.Model) -> np.ndarray:
+        q = pin.neutral(full)
+        for j, v in self.spec.fixed_joints.items():
+            q[full.idx_qs[full.getJointId(j)]] = v
+        return q
+
+    def _reduce(self, geometry: pin.GeometryModel | None = None):
+        full, lock = self._full
+        if not lock:
+            return (full, geometry) if geometry is not None else full
+        q = self._q_locked(full)
+        if geometry is None:
+            return pin.buildReducedModel(full, lock, q)
+        model, (geom,) = pin.buildReducedModel(full, [geometry], lock, q)
+        return model, geom
+
+    @functools.cached_property
+    def kinematic_model(self) -> pin.Model:
+        """The model of :attr:`ArmSpec.joints` (nq = nv = dof, in that order), with the grasp frame."""
+        model = self._reduce()
+        names = tuple(model.names[i] for i in range(1, model.njoints))
+        if names != self.spec.joints:
+            raise self._fail("joints", f"must be listed in the URDF's order {list(names)}")
+        self._add_tcp(model)
+        return model
+
+    def _add_tcp(self, model: pin.Model) -> None:
+        t = self.spec.tcp
+        if not model.existFrame(t.frame):
+            raise self._fail("tcp.frame", f"{t.frame!r}: no such frame in the URDF")
+        if t.xyz == (0.0, 0.0, 0.0) and (t.approach_axis, t.closing_axis) == ("+x", "+y"):
+            return
+        parent = model.getFrameId(t.frame)
+        f = model.frames[parent]
+        frame_T_tcp = pin.SE3(_rotation_to_tcp(t.approach_axis, t.closing_axis), np.array(t.xyz, dtype=float))
+        model.addFrame(pin.Frame(TCP_FRAME, f.parentJoint, parent, f.placement * frame_T_tcp, pin.FrameType.OP_FRAME))
+
+    @property
+    def ee_frame_name(self) -> str:
+        """The grasp frame's name in :attr:`kinematic_model`."""
+        t = self.spec.tcp
+        plain = t.xyz == (0.0, 0.0, 0.0) and (t.approach_axis, t.closing_axis) == ("+x", "+y")
+        return t.frame if plain else TCP_FRAME
+
+    @functools.cached_property
+    def home_q(self) -> np.ndarray:
+        """The home reference configuration (rad)."""
+        q = np.array(self.spec.home.q, dtype=float)
+        q.flags.writeable = False
+        return q
+
+    @functools.cached_property
+    def home_preference(self) -> tuple[np.ndarray, np.ndarray]:
+        """(prefer_q, weights): the home pose's branch minimising Σ w |q − prefer_q| is taken."""
+        h = self.spec.home
+        p = np.array(h.prefer_q if h.prefer_q is not None else h.q, dtype=float)
+        w = np.array(h.prefer_weights if h.prefer_weights is not None else np.ones(self.dof), dtype=float)
+        return p, w
+
+    @functools.cached_property
+    def locked(self) -> list[tuple[int, tuple[float, ...]]]:
+        """(joint index, values) the IK holds, in joint order."""
+        return [(self.spec.joints.index(j), tuple(v)) for j, v in self.spec.locked.items()]
+
+    def geometry(self, kind: str = "collision") -> pin.GeometryModel:
+        """The reduced model's ``collision`` or ``visual`` geometry (meshes as the URDF has them)."""
+        full, _ = self._full
+        gtype = pin.GeometryType.COLLISION if kind == "collision" else pin.GeometryType.VISUAL
+        try:
+            geom = pin.buildGeomFromUrdfString(full, self.urdf_text, gtype, package_dirs=self.package_dirs)
+        except (RuntimeError, ValueError) as e:
+            raise self._fail("urdf", f"cannot load its {kind} meshes: {' '.join(str(e).split())}") from None
+        _, geom = self._reduce(geom)
+        return geom
+
+    def load(self, convex: bool = True) -> ArmModel:
+        """The arm with its real meshes; ``convex`` replaces each link mesh by its convex hull.
+
+        Convex hulls contain the meshes, so a hull check is never less conservative than a mesh check.
+        """
+        model = self.kinematic_model
+        geom = self.geometry("collision")
+        if convex:
+            for go in geom.geometryObjects:
+                mesh = go.geometry
+                if hasattr(mesh, "buildConvexHull"):  # a mesh (BVH); primitives (boxes) are convex already
+                    mesh.buildConvexHull(True, "Qt")
+                    go.geometry = mesh.convex
+        return ArmModel(model=model, collision_model=geom, ee_frame_id=model.getFrameId(self.ee_frame_name), arm=self)
+
+    def ik(self, tol: float = 1e-6):
+        """The analytical IK of the grasp frame (:class:`~ease_of_reach.arm.ik.ArmIK`)."""
+        from .ik import ArmIK
+
+        model = self.kinematic_model
+        return ArmIK(model, model.getFrameId(self.ee_frame_name), locked=self.locked, tol=tol)
 
 
-def load_arm(convex: bool = True) -> ArmModel:
-    """Build the arm with its real meshes; ``convex`` replaces each link mesh by its convex hull.
+@functools.lru_cache(maxsize=16)
+def _arm_at(path: str) -> Arm:
+    return Arm(read_arm_spec(Path(path)), Path(path))
 
-    Convex hulls contain the meshes, so a hull check is never less conservative than a mesh check.
-    """
-    model = kinematic_model()
-    share = robot_data_share()
-    geom = pin.buildGeomFromUrdfString(model, urdf_text(), pin.GeometryType.COLLISION, package_dirs=[str(share)])
-    if convex:
-        for go in geom.geometryObjects:
-            mesh = go.geometry
-            mesh.buildConvexHull(True, "Qt")
-            go.geometry = mesh.convex
-    return ArmModel(model=model, collision_model=geom, ee_frame_id=model.getFrameId(EE_FRAME))
+
+def get_arm(name_or_path: str | os.PathLike | None = None) -> Arm:
+    """The arm a shipped name (``ers arms``) or an arm file path stands for (None: the default JACO);
+    one object per file and process."""
+    return _arm_at(os.fspath(arm_file(name_or_path).resolve()))
+
+
+def load_arm(name_or_path: str | os.PathLike | None = None, convex: bool = True) -> ArmModel:
+    """:meth:`Arm.load` of :func:`get_arm` (``name_or_path``)."""
+    return get_arm(name_or_path).load(convex=convex)

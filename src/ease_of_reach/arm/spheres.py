@@ -31,18 +31,22 @@ class SphereCover:
     centre: np.ndarray  # (S, 3) in the parent joint frame at q = 0 convention (local)
     radius: np.ndarray  # (S,)
     geom: np.ndarray  # (S,) index of the geometry it covers
-    axes: np.ndarray  # (6, 3) joint axes in the base frame at q = 0
-    points: np.ndarray  # (6, 3) points on the joint axes at q = 0
-    oMi0: np.ndarray  # (7, 4, 4) joint placements at q = 0 (index 0: the base)
+    axes: np.ndarray  # (dof, 3) joint axes in the base frame at q = 0
+    points: np.ndarray  # (dof, 3) points on the joint axes at q = 0
+    oMi0: np.ndarray  # (dof + 1, 4, 4) joint placements at q = 0 (index 0: the base)
 
     @classmethod
     def from_arm(cls, arm: ArmModel, max_spheres: int = 8) -> "SphereCover":
         """Cover each geometry with up to ``max_spheres`` spheres along its principal axis."""
         model = arm.model
         data = model.createData()
-        pin.forwardKinematics(model, data, pin.neutral(model))
+        q0 = pin.neutral(model)
+        pin.forwardKinematics(model, data, q0)
+        pin.computeJointJacobians(model, data, q0)
         oMi0 = np.array([data.oMi[i].homogeneous for i in range(model.njoints)])
-        axes = np.array([data.oMi[i].rotation[:, 2] for i in range(1, model.njoints)])
+        # Each revolute joint's axis in the base frame: the angular part of its Jacobian column (for a
+        # joint about its frame's z, exactly the frame's third column).
+        axes = np.array([data.J[3:, model.idx_vs[i]] for i in range(1, model.njoints)])
         points = np.array([data.oMi[i].translation for i in range(1, model.njoints)])
         joints, centres, radii, geoms = [], [], [], []
         for g, go in enumerate(arm.collision_model.geometryObjects):
@@ -71,13 +75,14 @@ class SphereCover:
         return cls(np.array(joints), np.array(centres), np.array(radii), np.array(geoms), axes, points, oMi0)
 
     def joint_placements(self, q: np.ndarray) -> np.ndarray:
-        """``base_T_joint`` (N, 7, 4, 4) for configurations ``q`` (N, 6): product of exponentials."""
+        """``base_T_joint`` (N, dof + 1, 4, 4) for configurations ``q`` (N, dof): product of exponentials."""
         q = np.atleast_2d(q)
         n = q.shape[0]
-        out = np.empty((n, 7, 4, 4))
+        dof = len(self.axes)
+        out = np.empty((n, dof + 1, 4, 4))
         out[:, 0] = self.oMi0[0]
         G = np.broadcast_to(np.eye(4), (n, 4, 4)).copy()
-        for j in range(6):
+        for j in range(dof):
             R = rotations(self.axes[j], q[:, j])
             r = self.points[j]
             Gj = np.zeros((n, 4, 4))
@@ -99,11 +104,20 @@ class SphereCover:
 
 
 def hull_vertices(geom) -> np.ndarray:
-    """Vertices of a coal convex hull (or BVH mesh) as an (n, 3) array."""
+    """Vertices (n, 3), geometry frame, m, of a coal convex hull or BVH mesh; for a box, cylinder or
+    sphere, the corners of its bounding box (whose hull contains it: what the sphere cover needs)."""
     if hasattr(geom, "points") and hasattr(geom, "num_points"):
         pts = geom.points()
         return np.array([np.asarray(pts[i]) for i in range(geom.num_points)]) if not isinstance(pts, np.ndarray) else np.asarray(pts)
-    raise TypeError(f"cannot read vertices of {type(geom).__name__}")
+    if isinstance(geom, coal.Box):
+        h = np.asarray(geom.halfSide, dtype=float)
+    elif isinstance(geom, coal.Cylinder):
+        h = np.array([geom.radius, geom.radius, geom.halfLength])
+    elif isinstance(geom, coal.Sphere):
+        h = np.full(3, geom.radius)
+    else:
+        raise TypeError(f"cannot read vertices of {type(geom).__name__}")
+    return np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float) * h
 
 
 @dataclass(frozen=True)
@@ -178,7 +192,7 @@ class SphereScene:
 
 
 def sweep_bounds(cover: SphereCover, model: pin.Model) -> np.ndarray:
-    """``L[i, s]`` (6, S), m: an upper bound, valid in every configuration, on the distance from joint
+    """``L[i, s]`` (dof, S), m: an upper bound, valid in every configuration, on the distance from joint
     axis i to sphere centre s (0 when joint i does not move the sphere).
 
     Turning joint i by δ moves the centre by at most ``L[i, s]·|δ|``; so along a joint-space segment of
@@ -186,7 +200,7 @@ def sweep_bounds(cover: SphereCover, model: pin.Model) -> np.ndarray:
     """
     # |o_{k+1} - o_k| is the constant length of joint k+1's placement in joint k's frame.
     link = np.array([np.linalg.norm(model.jointPlacements[k].translation) for k in range(model.njoints)])
-    L = np.zeros((6, len(cover.radius)))
+    L = np.zeros((len(cover.axes), len(cover.radius)))
     for s, (j, c) in enumerate(zip(cover.joint, cover.centre)):
         for i in range(1, int(j) + 1):  # joints 1..j move a sphere on joint j
             L[i - 1, s] = link[i + 1:int(j) + 1].sum() + np.linalg.norm(c)

@@ -234,12 +234,12 @@ def manifest_path(out: Path) -> Path:
 
 
 def _identity(config: DatasetConfig) -> dict:
-    from ..arm.model import urdf_text
+    from ..arm.model import get_arm
 
     return {
         "dataset_version": DATASET_VERSION,
         "engine_version": ENGINE_VERSION,
-        "urdf_sha256": hashlib.sha256(urdf_text().encode()).hexdigest(),
+        "urdf_sha256": get_arm(config.base_scene().arm.name).urdf_sha256,
         "empty_key": empty_key(config.base_scene(), config.options, config.seed),
         "config": config.to_dict(),
     }

@@ -1,6 +1,6 @@
 """Which approach directions an obstacle blocks at *every* base: the hand's sweep near the cup.
 
-The hand (``j2s6s200_link_6`` and the fingers, all on joint 6) is rigidly attached to the
+The hand (every link on the grasp frame's joint: the JACO's link 6 and fingers) is rigidly attached to the
 end-effector frame, and the pre-grasp and grasp poses of a direction do not depend on where the arm
 base is (:mod:`ease_of_reach.grasps`). So the volume the hand sweeps along the straight approach of
 direction k, from the pre-grasp to the grasp, is the same for every base, and an obstacle that meets
@@ -34,19 +34,20 @@ LATTICE = 0.01
 TOP = N_DIRECTIONS - 1
 
 
-@functools.lru_cache(maxsize=1)
-def hand_points_ee() -> np.ndarray:
-    """Hull vertices (n, 3) of the hand's links (everything on joint 6), end-effector frame, m."""
+@functools.lru_cache(maxsize=4)
+def hand_points_ee(arm_name: str | None = None) -> np.ndarray:
+    """Hull vertices (n, 3) of the hand's links (every geometry on the grasp frame's joint, the last
+    one), grasp frame, m; ``arm_name``: a scene's ``arm.name`` (None: the default arm)."""
     from ..arm.model import load_arm
     from ..arm.spheres import hull_vertices
 
-    arm = load_arm(convex=True)
+    arm = load_arm(arm_name, convex=True)
     ee = arm.model.frames[arm.ee_frame_id]
-    j6 = ee.parentJoint
+    last = ee.parentJoint
     joint_T_ee = ee.placement
     pts = []
     for g in arm.collision_model.geometryObjects:
-        if g.parentJoint != j6:
+        if g.parentJoint != last:
             continue
         ee_T_geom = joint_T_ee.inverse() * g.placement
         v = hull_vertices(g.geometry)

@@ -36,13 +36,29 @@ def packaged_empty_dir():
     return files("ease_of_reach") / "data" / "empty"
 
 
+def library_versions() -> dict[str, str]:
+    """Versions of the libraries whose numbers an exact map depends on (IK, collision, planner, arrays)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {}
+    for dist in ("pin", "coal", "ompl", "numpy", "eaik"):
+        try:
+            out[dist] = version(dist)
+        except PackageNotFoundError:
+            out[dist] = "absent"
+    return out
+
+
 def empty_key(scene, options: ExactOptions, seed: int) -> str:
-    """Identity of an empty-scene map: what it depends on, hashed (target-relative, so position-free)."""
-    from ..arm.model import urdf_text
+    """Identity of an empty-scene map: what it depends on, hashed (target-relative, so position-free):
+    the engine, the library versions, the arm (name, URDF hash, description), the options, the grid,
+    the target's size, the base height above the table and the seed."""
+    from ..arm.model import get_arm
 
     ident = {
         "engine": ENGINE_VERSION,
-        "urdf": hashlib.sha256(urdf_text().encode()).hexdigest(),
+        "versions": library_versions(),
+        "arm": get_arm(scene.arm.name).identity(),
         "options": options.to_dict(),
         "grid": {"cells": scene.grid.cells, "spacing": scene.grid.spacing},
         "target": {"radius": scene.target.radius, "height": scene.target.height},
@@ -57,12 +73,12 @@ def empty_file_name(key: str) -> str:
     return f"empty-{key}.npz"
 
 
-def save_empty(path, n: int, recs: dict, key: str) -> None:
-    """Write the empty scene's records ({(ix, iy): records} of an n x n grid) as ``.npz`` (no objects),
-    atomically: statuses, configurations, ragged paths and the approach configurations of every ``ok``
-    record."""
+def save_empty(path, n: int, recs: dict, key: str, dof: int = 6) -> None:
+    """Write the empty scene's records ({(ix, iy): records} of an n x n grid, configurations of ``dof``
+    joints) as ``.npz`` (no objects), atomically: statuses, configurations, ragged paths and the
+    approach configurations of every ``ok`` record."""
     status = np.full((n, n, N_DIRECTIONS), UNREACHABLE, dtype=np.int8)
-    q = np.full((n, n, N_DIRECTIONS, 6), np.nan)
+    q = np.full((n, n, N_DIRECTIONS, dof), np.nan)
     index = np.zeros((n, n, N_DIRECTIONS, 2), dtype=np.int64)
     aindex = np.zeros((n, n, N_DIRECTIONS, 2), dtype=np.int64)
     chunks, achunks, offset, aoffset = [], [], 0, 0
@@ -77,8 +93,8 @@ def save_empty(path, n: int, recs: dict, key: str) -> None:
                 aindex[iy, ix, r.direction] = (aoffset, len(r.approach))
                 achunks.append(r.approach)
                 aoffset += len(r.approach)
-    paths = np.concatenate(chunks) if chunks else np.zeros((0, 6))
-    approach = np.concatenate(achunks) if achunks else np.zeros((0, 6))
+    paths = np.concatenate(chunks) if chunks else np.zeros((0, dof))
+    approach = np.concatenate(achunks) if achunks else np.zeros((0, dof))
     with atomic_paths(path) as (tmp,):
         np.savez_compressed(tmp, key=np.array(key), status=status, q=q, index=index, paths=paths,
                             approach_index=aindex, approach=approach)

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..arm.catalog import describe_arm
 from ..grasps import N_DIRECTIONS, approach_directions
 from ..grid import ErsMap, ers_from_cdgt
 from .cache import default_cache_dir, empty_file_name, empty_key, find_empty, save_empty
@@ -91,7 +92,8 @@ def empty_records(scene, options: ExactOptions, seed: int, workers: int = 1, pro
         recs = _fill_unreachable(run_cells(empty, options, tasks, ex, progress, "empty scene"), scene.grid.cells)
     if use_cache:
         key = empty_key(scene, options, seed)
-        save_empty(Path(cache_dir or default_cache_dir()) / empty_file_name(key), scene.grid.cells, recs, key)
+        save_empty(Path(cache_dir or default_cache_dir()) / empty_file_name(key), scene.grid.cells, recs, key,
+                   describe_arm(scene.arm.name).dof)
     return recs, False
 
 

@@ -14,18 +14,18 @@ from typing import Iterable, NamedTuple
 import numpy as np
 
 from ..arm.collision import CollisionChecker, env_objects
-from ..arm.ik import AnalyticIK
-from ..arm.model import HOME_Q, ArmModel, load_arm
+from ..arm.model import ArmModel, get_arm
 from ..arm.spheres import SphereCover, SphereScene, SweptSpheres, segments_clear, swept_aabb, sweep_bounds
 from ..grasps import N_DIRECTIONS, approach_offsets, grasp_poses
 from ..planning import Planner
 from .records import APPROACH_BLOCKED, IN_COLLISION, NO_PATH, OK, UNREACHABLE, ExactOptions, GraspRecord
 
 
-@functools.lru_cache(maxsize=1)
-def shared_arm() -> ArmModel:
-    """One arm model per process (building the convex hulls takes ~0.6 s); checkers copy its geometry."""
-    return load_arm()
+@functools.lru_cache(maxsize=4)
+def shared_arm(name_or_path: str | None = None) -> ArmModel:
+    """One model per arm and process (building the convex hulls takes ~0.6 s); checkers copy its geometry.
+    ``name_or_path``: a scene's ``arm.name`` (None: the default arm)."""
+    return get_arm(name_or_path).load()
 
 
 def task_seed(seed: int, ix: int, iy: int, k: int, attempt: int) -> int:
@@ -56,8 +56,9 @@ class CellEvaluator:
     def __init__(self, scene, options: ExactOptions = ExactOptions(), arm: ArmModel | None = None):
         self.scene = scene
         self.options = options
-        self.arm = arm if arm is not None else shared_arm()
-        self.ik = AnalyticIK(self.arm.model, self.arm.ee_frame_id)
+        self.arm = arm if arm is not None else shared_arm(scene.arm.name)
+        self.ik = self.arm.arm.ik()
+        self.home_q = self.arm.arm.home_q  # the IK's reference for joints that wrap (rad)
         objects = env_objects(scene, options.padding)
         self.checker = CollisionChecker(self.arm, objects)
         # For re-checking cached empty-scene motions: the obstacles alone (self, table and cup were
@@ -94,11 +95,11 @@ class CellEvaluator:
         return float(np.arctan2(d[1], d[0]))
 
     def home(self, p_base_world: np.ndarray) -> np.ndarray | None:
-        """The home configuration at this base: upper arm up, forearm toward the cup, hand pointing down.
-
-        Defined by its EE pose in the base frame turned toward the cup, so that the map is invariant
-        under rotations about the cup; the IK branch with the upper arm nearest vertical that is
-        collision-free. None if every branch collides (e.g. an obstacle on the base).
+        """The home configuration at this base: the hand pointing down at ``home_ee_xyz`` in the base
+        frame turned toward the cup (rolled by the arm's ``home.ee_roll``), so that the map is invariant
+        under rotations about the cup; of its IK branches, the collision-free one nearest the arm's
+        ``home.prefer_q`` (the JACO: the upper arm nearest vertical). None if every branch collides
+        (e.g. an obstacle on the base).
         """
         if not np.array_equal(self.checker.world_T_base.translation, p_base_world):
             self.set_base(p_base_world)
@@ -107,10 +108,14 @@ class CellEvaluator:
         Rz = _rz(yaw)
         T = np.eye(4)
         R_down = np.column_stack([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])
+        roll = self.arm.arm.spec.home.ee_roll
+        if roll:
+            R_down = _rz(roll) @ R_down
         T[:3, :3] = Rz @ R_down
         T[:3, 3] = Rz @ np.asarray(self.options.home_ee_xyz)
-        sol = self.ik.solve(T, q_ref=HOME_Q)
-        order = np.argsort(np.abs(sol.q[0, :, 1] - np.pi) + 0.01 * np.abs(sol.q[0, :, 2] - HOME_Q[2]))
+        sol = self.ik.solve(T, q_ref=self.home_q)
+        prefer, weights = self.arm.arm.home_preference
+        order = np.argsort((weights * np.abs(sol.q[0] - prefer)).sum(axis=1))
         for b in order:
             if sol.ok[0, b] and not self.checker.in_collision(sol.q[0, b]):
                 return sol.q[0, b].copy()
@@ -153,14 +158,14 @@ class CellEvaluator:
     def solve_cell(self, p_base_world: np.ndarray, home: np.ndarray | None = None):
         """IK of the pre-grasp and every approach step of all 17 directions: (q, ok) arrays.
 
-        Wide joints take the value nearest ``home`` (default :data:`HOME_Q`)."""
+        Wide joints take the value nearest ``home`` (default: the arm's home reference)."""
         T_world = grasp_poses(self.p_grasp_world, self.bearing_to_base(p_base_world), self.options.standoff,
                               self.approach_offsets)
         T_base = T_world.copy()
         T_base[..., :3, 3] -= p_base_world
-        sol = self.ik.solve(T_base.reshape(-1, 4, 4), q_ref=HOME_Q if home is None else home)
+        sol = self.ik.solve(T_base.reshape(-1, 4, 4), q_ref=self.home_q if home is None else home)
         shape = (N_DIRECTIONS, len(self.approach_offsets))
-        return sol.q.reshape(*shape, -1, 6), sol.ok.reshape(*shape, -1)
+        return sol.q.reshape(*shape, -1, self.arm.model.nq), sol.ok.reshape(*shape, -1)
 
     def evaluate(self, ix: int, iy: int, p_base_world: np.ndarray, seed: int,
                  directions: Iterable[int] | None = None, home: np.ndarray | None = None) -> list[GraspRecord]:
@@ -178,7 +183,7 @@ class CellEvaluator:
         branches = np.nonzero(sol_ok[k, 0])[0]
         if len(branches) == 0:
             return GraspRecord(ix, iy, k, UNREACHABLE)
-        ref = home if home is not None else HOME_Q
+        ref = home if home is not None else self.home_q
         branches = sorted(branches, key=lambda b: float(np.linalg.norm(sol_q[k, 0, b] - ref)))
         status = IN_COLLISION
         attempts = 0
@@ -202,7 +207,7 @@ class CellEvaluator:
         return GraspRecord(ix, iy, k, status)
 
     def planning_bounds(self, home: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Joint bounds (rad) of the planning space: the URDF limits, with the wide joints (1, 4, 6)
+        """Joint bounds (rad) of the planning space: the URDF limits, with the wide joints (range > 2π)
         narrowed to ``continuous_window`` around ``home`` (IK returns their values nearest home)."""
         lo, hi = self.arm.lower.copy(), self.arm.upper.copy()
         w = self.options.continuous_window
@@ -298,30 +303,23 @@ class CellEvaluator:
         self.planner.close()
 
 
-def reach_bound(ik: AnalyticIK, standoff: float) -> float:
-    """An upper bound (m) on the distance from the shoulder point to a reachable grasp point."""
-    w3, r3 = ik.axes[2], ik.points[2]
-    u = ik.p_wrist0 - r3
-    v = ik.p_shoulder - r3
-    arm = np.linalg.norm(u - (u @ w3) * w3) + np.linalg.norm(v - (v @ w3) * w3) + abs((u - v) @ w3)
-    return float(arm + np.linalg.norm(ik.wrist_in_ee) + standoff + 1e-3)
+def reach_bound(ik, standoff: float) -> float:
+    """An upper bound (m) on the distance from the IK's ``reach_centre`` to a reachable grasp point."""
+    return float(ik.reach_radius + standoff + 1e-3)
 
 
 def cell_tasks(scene, options: ExactOptions, x, y, seed: int, cached: dict | None) -> list[CellTask]:
     """One task per cell that might reach the cup (others are unreachable without IK); with the empty
     scene's records ``cached`` ({(ix, iy): records}), none for the cells where nothing was ``ok`` (Eq. 1)."""
-    from ..arm.model import EE_FRAME, kinematic_model
-
-    model = kinematic_model()
-    ik = AnalyticIK(model, model.getFrameId(EE_FRAME))
+    ik = get_arm(scene.arm.name).ik()
     bound = reach_bound(ik, options.standoff)
     t = scene.target
     p_grasp = np.array([t.position[0], t.position[1], scene.table.height + t.height / 2])
     tasks = []
     for iy, yy in enumerate(y):
         for ix, xx in enumerate(x):
-            shoulder = np.array([xx, yy, scene.base_height]) + ik.p_shoulder
-            if np.linalg.norm(p_grasp - shoulder) > bound:
+            centre = np.array([xx, yy, scene.base_height]) + ik.reach_centre
+            if np.linalg.norm(p_grasp - centre) > bound:
                 continue
             rows = None
             if cached is not None:

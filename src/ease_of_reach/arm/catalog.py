@@ -1,0 +1,229 @@
+"""The arm files: which arm a name or path stands for, the file format (:class:`ArmSpec`), and an arm's
+identity (name, URDF hash). No robotics library is imported here, so a scene's ``arm.name`` is
+validated, and an estimate checks that its model was learned for the scene's arm, without pinocchio.
+The models built from an arm file are in :mod:`ease_of_reach.arm.model`. Lengths are metres, angles
+radians.
+"""
+
+from __future__ import annotations
+
+import functools
+import glob
+import hashlib
+import os
+import re
+import sys
+from importlib.resources import files
+from pathlib import Path
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from ..errors import ErsError
+
+#: The arm used when a scene names none.
+DEFAULT_ARM = "jaco"
+
+
+def shipped_arms_dir() -> Path:
+    """The folder of the arm files shipped with the package."""
+    return Path(str(files("ease_of_reach") / "data" / "arms"))
+
+
+def shipped_arm_names() -> list[str]:
+    """Names of the shipped arms (``data/arms/*.yaml``), sorted."""
+    return sorted(p.stem for p in shipped_arms_dir().glob("*.yaml"))
+
+
+def is_arm_name(text: str) -> bool:
+    """Whether ``text`` is written as a name (letters, digits, ``_.-``, no file suffix), not a path."""
+    return bool(re.fullmatch(r"[A-Za-z0-9_.-]+", text)) and not text.endswith((".yaml", ".yml", ".json"))
+
+
+#: Where ``urdf: example-robot-data:<path>`` points: the package's ``share/example-robot-data``.
+ROBOT_DATA = "example-robot-data"
+
+_Axis = Literal["+x", "-x", "+y", "-y", "+z", "-z"]
+_Real = Annotated[float, Field(strict=True, allow_inf_nan=False)]
+_CONFIG = ConfigDict(extra="forbid", frozen=True)
+
+
+class Tcp(BaseModel):
+    """The grasp frame: a URDF frame, an offset in it (m) and which of its axes approach and close."""
+
+    model_config = _CONFIG
+
+    frame: str = Field(min_length=1, description="a frame of the URDF (link or joint name)")
+    xyz: tuple[_Real, _Real, _Real] = Field(default=(0.0, 0.0, 0.0), description="offset in that frame (m)")
+    approach_axis: _Axis = Field(default="+x", description="the frame axis the hand moves along into the target")
+    closing_axis: _Axis = Field(default="+y", description="the frame axis along which the fingers close")
+
+    @model_validator(mode="after")
+    def _perpendicular(self) -> "Tcp":
+        if self.approach_axis[1] == self.closing_axis[1]:
+            raise ValueError("approach_axis and closing_axis must be different axes")
+        return self
+
+
+class Home(BaseModel):
+    """The home configuration rule: the IK reference and the branch preference (rad)."""
+
+    model_config = _CONFIG
+
+    q: tuple[_Real, ...] = Field(description="reference configuration (rad, one per joint): wrapping joints "
+                                             "take the value nearest it")
+    prefer_q: tuple[_Real, ...] | None = Field(default=None, description="of the home pose's IK branches, "
+                                               "the one nearest this (rad; default q) is taken")
+    prefer_weights: tuple[_Real, ...] | None = Field(default=None, description="weights of |q - prefer_q| "
+                                                     "per joint (default 1 each)")
+    ee_roll: _Real = Field(default=0.0, description="the home pose's hand points down; its roll about the "
+                                                    "vertical from the fingers closing along the base's y (rad)")
+
+
+class ArmSpec(BaseModel):
+    """An arm description file."""
+
+    model_config = _CONFIG
+
+    name: str = Field(min_length=1, pattern=r"^[A-Za-z0-9_.-]+$", description="short name (file names, keys)")
+    description: str = ""
+    urdf: str = Field(min_length=1, description="'example-robot-data:<path>' or a file path (relative to the "
+                                                "arm file)")
+    package_dirs: tuple[str, ...] = Field(default=(), description="folders the URDF's package:// meshes are "
+                                                                  "found under (relative to the arm file)")
+    joints: tuple[str, ...] = Field(min_length=1, description="the actuated joints, in configuration order")
+    fixed_joints: dict[str, _Real] = Field(default_factory=dict, description="other movable joints (fingers) "
+                                           "held at these values (rad or m); unnamed ones at 0")
+    locked: dict[str, tuple[_Real, ...]] = Field(default_factory=dict, description="joints the IK holds at "
+                                                 "each of these values (a 7-DOF arm: one joint, 6 left)")
+    tcp: Tcp
+    home: Home
+
+    @model_validator(mode="after")
+    def _consistent(self) -> "ArmSpec":
+        n = len(self.joints)
+        if len(set(self.joints)) != n:
+            raise ValueError("joints: a joint is named twice")
+        for field in ("q", "prefer_q", "prefer_weights"):
+            v = getattr(self.home, field)
+            if v is not None and len(v) != n:
+                raise ValueError(f"home.{field}: {len(v)} values for {n} joints")
+        for j, values in self.locked.items():
+            if j not in self.joints:
+                raise ValueError(f"locked.{j}: not one of joints")
+            if not values:
+                raise ValueError(f"locked.{j}: at least one value")
+        for j in self.fixed_joints:
+            if j in self.joints:
+                raise ValueError(f"fixed_joints.{j}: is one of joints (actuated)")
+        return self
+
+
+def robot_data_share() -> Path:
+    """The ``share`` folder that holds ``example-robot-data`` (env ``ERS_ROBOT_DATA`` overrides it)."""
+    env = os.environ.get("ERS_ROBOT_DATA")
+    candidates = [Path(env)] if env else []
+    for base in {sys.prefix, *sys.path}:
+        candidates += [Path(p) for p in glob.glob(os.path.join(base, "cmeel.prefix", "share"))]
+        candidates += [Path(p) for p in glob.glob(os.path.join(base, "lib", "python*", "site-packages", "cmeel.prefix", "share"))]
+    for share in candidates:
+        if (share / ROBOT_DATA / "robots").is_dir():
+            return share
+    raise ErsError(f"{ROBOT_DATA}: not found; install the package (pip install example-robot-data) or set ERS_ROBOT_DATA")
+
+
+def arm_file(name_or_path: str | os.PathLike | None) -> Path:
+    """The arm file a name (a shipped arm) or path stands for; None is :data:`DEFAULT_ARM`."""
+    text = os.fspath(name_or_path) if name_or_path is not None else DEFAULT_ARM
+    if is_arm_name(text):
+        shipped = shipped_arms_dir() / f"{text}.yaml"
+        if not shipped.is_file():
+            raise ErsError(f"arm: {text!r}: no such shipped arm (known: {', '.join(shipped_arm_names())}) "
+                           "and not an arm file path")
+        return shipped
+    path = Path(text)
+    if not path.is_file():
+        raise ErsError(f"{path}: cannot read file: No such file (an arm file)")
+    return path
+
+
+def read_arm_spec(path: Path) -> ArmSpec:
+    """Read and validate an arm file; a bad field is one :class:`ErsError` line naming file and field."""
+    from ..scene import describe_validation_error, read_data_file
+
+    data = read_data_file(path)
+    if not isinstance(data, dict):
+        raise ErsError(f"{path}: <top level>: must be a mapping")
+    try:
+        return ArmSpec.model_validate(data)
+    except ValidationError as exc:
+        errors = exc.errors(include_url=False)
+        field, message = describe_validation_error(errors[0]) if errors else ("<top level>", "invalid arm file")
+        if field == "<top level>" and ": " in message:  # a cross-field check names its own field
+            field, message = message.split(": ", 1)
+        raise ErsError(f"{path}: {field}: {message}") from None
+
+
+class ArmDescription:
+    """An arm file, read and resolved: its spec, its URDF and their identity (no robotics library needed)."""
+
+    def __init__(self, spec: ArmSpec, source: Path):
+        """``spec``: the validated file; ``source``: its path (relative paths in it are from its folder)."""
+        self.spec = spec
+        self.source = source
+        self.name = spec.name
+
+    # -- files -----------------------------------------------------------------------------------
+    def _fail(self, field: str, message: str) -> ErsError:
+        return ErsError(f"{self.source}: {field}: {message}")
+
+    @functools.cached_property
+    def urdf_path(self) -> Path:
+        """The URDF file."""
+        u = self.spec.urdf
+        if u.startswith(ROBOT_DATA + ":"):
+            p = robot_data_share() / ROBOT_DATA / u.split(":", 1)[1]
+        else:
+            p = Path(u) if Path(u).is_absolute() else self.source.parent / u
+        if not p.is_file():
+            raise self._fail("urdf", f"{p}: no such file")
+        return p
+
+    @functools.cached_property
+    def package_dirs(self) -> list[str]:
+        """Folders the URDF's ``package://`` mesh paths are resolved under."""
+        dirs = [str(robot_data_share())] if self.spec.urdf.startswith(ROBOT_DATA + ":") else []
+        dirs += [str(Path(d) if Path(d).is_absolute() else self.source.parent / d) for d in self.spec.package_dirs]
+        return dirs + [str(self.urdf_path.parent)]
+
+    @functools.cached_property
+    def urdf_text(self) -> str:
+        """The URDF with continuous joints rewritten as revolute (their URDF limits kept, ±2π rad where
+        it gives none)."""
+        return re.sub(r'type="continuous"', 'type="revolute"', self.urdf_path.read_text())
+
+    @functools.cached_property
+    def urdf_sha256(self) -> str:
+        """Hash of the URDF as loaded (what maps and models computed for this arm depend on)."""
+        return hashlib.sha256(self.urdf_text.encode()).hexdigest()
+
+    @property
+    def dof(self) -> int:
+        """Number of actuated joints (the length of a configuration)."""
+        return len(self.spec.joints)
+
+    def identity(self) -> dict:
+        """What a map or model of this arm depends on: its name, URDF and description (for cache keys)."""
+        return {"name": self.name, "urdf_sha256": self.urdf_sha256,
+                "spec": self.spec.model_dump(mode="json", exclude={"description"})}
+
+
+@functools.lru_cache(maxsize=16)
+def _description_at(path: str) -> ArmDescription:
+    return ArmDescription(read_arm_spec(Path(path)), Path(path))
+
+
+def describe_arm(name_or_path: str | os.PathLike | None = None) -> ArmDescription:
+    """The arm file a shipped name or path stands for (None: the default), read and validated; one
+    object per file and process."""
+    return _description_at(os.fspath(arm_file(name_or_path).resolve()))

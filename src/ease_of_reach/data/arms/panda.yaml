@@ -1,0 +1,17 @@
+# Franka Emika Panda (7-DOF) with its hand, fingers held open; joint 7 locked for the analytical IK.
+# Lengths in metres, angles in radians. See docs/ARMS.md for every field.
+name: panda
+description: Franka Emika Panda (7-DOF, joint 7 locked for IK) with its hand, fingers open
+urdf: example-robot-data:robots/panda_description/urdf/panda.urdf
+joints: [panda_joint1, panda_joint2, panda_joint3, panda_joint4, panda_joint5, panda_joint6, panda_joint7]
+fixed_joints: {panda_finger_joint1: 0.04, panda_finger_joint2: 0.04}
+# The IK solves joints 1-6 with joint 7 at each of these values (each adds 8 branches; these four
+# reach as many grasps as twelve values spread over the range did on the default grid).
+locked: {panda_joint7: [-0.7853981633974483, 0.0, 0.7853981633974483, 1.5707963267948966]}
+# panda_hand_tcp: between the finger tips; the hand moves along +z, the fingers close along y.
+tcp: {frame: panda_hand_tcp, approach_axis: +z, closing_axis: +y}
+home:
+  # The SRDF's "default" state.
+  q: [0.0, -0.785398, 0.0, -2.35619, 0.0, 1.5707, 0.785398]
+  # Hand down with the fingers closing along the base's y needs joint 7 outside its range: roll it.
+  ee_roll: 3.141592653589793
