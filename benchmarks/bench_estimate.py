@@ -77,10 +77,10 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=None, metavar="FILE.json", help="also write the raw times here")
     args = ap.parse_args(argv)
 
-    from ease_of_reach.estimate import EQ4_MODEL_FILE, data_path
+    from ease_of_reach.estimate import shipped_model_path
 
     model = load_model()
-    eq4 = load_model(data_path(EQ4_MODEL_FILE))
+    eq4 = load_model(shipped_model_path(None, "eq4"))
     scene = load_scene(args.scene)
     scene20 = scene_from_dict({**scene.to_dict(), "grid": {"cells": 20, "spacing": 0.1}})
     scene200 = scene_from_dict({**scene.to_dict(), "grid": {"cells": 200, "spacing": 0.01}})

@@ -48,9 +48,9 @@ def eq4_model():
 
 def both_models():
     """The shipped models: the default (per-direction) and the paper's Eq. 4."""
-    from ease_of_reach.estimate import EQ4_MODEL_FILE, data_path
+    from ease_of_reach.estimate import shipped_model_path
 
-    return load_model(), load_model(data_path(EQ4_MODEL_FILE))
+    return load_model(), load_model(shipped_model_path(None, "eq4"))
 
 
 def with_obstacles(obstacles, **overrides):
@@ -345,13 +345,13 @@ def test_cli_estimate_grid_override(tmp_path):
 
 
 def test_cli_estimate_with_explicit_good_model(tmp_path):
-    from ease_of_reach.estimate import EQ4_MODEL_FILE, MODEL_FILE, data_path
+    from ease_of_reach.estimate import shipped_model_path
 
-    for name in (MODEL_FILE, EQ4_MODEL_FILE):
+    for name in ("directional", "eq4"):
         out = tmp_path / name
-        assert main(["estimate", "default", "--out", str(out), "--model", str(data_path(name))]) == 0
+        assert main(["estimate", "default", "--out", str(out), "--model", str(shipped_model_path(None, name))]) == 0
         kind = json.loads((out / "map.json").read_text())["model"]["kind"]
-        assert kind == ("directional" if name == MODEL_FILE else "eq4")
+        assert kind == name
 
 
 def test_cli_model_words_name_the_shipped_models(tmp_path):
@@ -421,3 +421,18 @@ def test_training_geometry_matches_the_dataset_and_mismatches_are_reported(tmp_p
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and all(line.startswith("ers: warning: ") for line in err)
     assert json.loads((out / "map.json").read_text())["warnings"] == msgs
+
+
+def test_a_model_of_another_arm_or_no_model_for_the_arm_is_a_one_line_error(tmp_path, capsys):
+    # no model ships for the UR5: say so and how to make one
+    assert main(["estimate", "default", "--arm", "ur5", "--out", str(tmp_path / "a")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "no trained model ships for the arm 'ur5'" in err and len(err.splitlines()) == 1
+    # the JACO's model for the Panda: refused, naming both arms
+    from ease_of_reach.estimate import shipped_model_path
+
+    assert main(["place", "default", "--arm", "panda", "--model", str(shipped_model_path(None)),
+                 "--out", str(tmp_path / "b")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "trained for the arm 'jaco'" in err and "'panda'" in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b" / "place.json").exists()

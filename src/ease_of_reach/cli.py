@@ -100,6 +100,16 @@ def _model(p):
     p.add_argument("--model", type=Path, default=None, metavar="MODEL.json", help=MODEL_HELP)
 
 
+def _arm_value(text: str | None) -> str | None:
+    """An --arm value as stored: a shipped name as it is, a file as an absolute path (checked)."""
+    from .arm.catalog import arm_file, is_arm_name
+
+    if text is None:
+        return None
+    arm_file(text)  # an unknown name or a missing file: one line
+    return text if is_arm_name(text) else os.fspath(Path(text).resolve())
+
+
 def _arm(p):
     p.add_argument("--arm", default=None, metavar="NAME|FILE",
                    help="the arm: a shipped arm's name (see `ers arms`) or an arm file; overrides the scene's "
@@ -196,6 +206,8 @@ def _add_train(sub) -> None:
                         description="Fit A and sigma of every sample's blocking map (Eq. 9), then a 2-D LOESS of "
                         "each over (distance, size); writes MODEL.json and MODEL-samples.csv.")
     tr.add_argument("dataset", metavar="DATASET", type=Path, help="dataset folder made by `ers dataset`")
+    tr.add_argument("--arm", default=None, metavar="NAME|FILE",
+                    help="check that the dataset was computed for this arm (the model is the dataset's arm's)")
     _out(tr, "model file to write", metavar="MODEL.json")
     tr.add_argument("--span", type=_positive_float, default=DEFAULT_SPAN, metavar="F",
                     help=f"LOESS span (default {DEFAULT_SPAN:g}, chosen by cross-validation)")
@@ -248,6 +260,7 @@ def _add_dataset(sub, exact_defaults) -> None:
         "samples; rerun with --resume to compute the rest.",
     )
     d.add_argument("--samples", type=positive_int, required=True, metavar="N", help="number of samples")
+    _arm(d)
     _out(d, "dataset folder (created if missing; written by this process, also with --scheduler)")
     _workers(d, "local worker processes, or the workers of --scheduler local (default: all cores)", metavar="W")
     d.add_argument("--scheduler", type=_scheduler_address, default=None, metavar="ADDRESS",
@@ -453,7 +466,7 @@ def _cmd_dataset(args: argparse.Namespace) -> int:
     if args.planning_time is not None:
         options = replace(options, planning_time=args.planning_time)
     config = DatasetConfig(samples=args.samples, seed=args.seed, cells=args.cells, spacing=args.spacing,
-                           options=options)
+                           options=options, arm=_arm_value(args.arm))
     try:
         config.base_scene()  # a grid the scene model rejects fails here, naming the field
     except ErsError as exc:
@@ -471,14 +484,15 @@ def _cmd_dataset(args: argparse.Namespace) -> int:
     return 0
 
 
-def _model_arg(path):
-    """The model of ``--model``: a file, or ``directional`` / ``eq4`` for a shipped one (None: the default)."""
-    from .estimate import EQ4_MODEL_FILE, MODEL_FILE, data_path, load_model
+def _model_arg(path, scene=None):
+    """The model of ``--model``: a file, or ``directional`` / ``eq4`` for one shipped for the scene's arm
+    (None: the arm's default)."""
+    from .estimate import load_model, shipped_model_path
 
-    shipped = {"directional": MODEL_FILE, "eq4": EQ4_MODEL_FILE}
-    if path is not None and str(path) in shipped and not Path(path).exists():
-        path = data_path(shipped[str(path)])
-    return load_model(path)
+    arm = scene.arm.name if scene is not None else None
+    if path is not None and str(path) in ("directional", "eq4") and not Path(path).exists():
+        path = shipped_model_path(arm, str(path))
+    return load_model(path, arm=arm)
 
 
 def _write_json_atomic(path: Path, obj) -> None:
@@ -504,7 +518,7 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
     scene = _load_scene_arg(args.scene, args.cells, args.spacing, args.arm)
     _warn_training_mismatch(scene)
     _check_out_dir(args.out)
-    model = _model_arg(args.model)
+    model = _model_arg(args.model, scene)
     m = estimate(scene, model, provenance=True)
     args.out.mkdir(parents=True, exist_ok=True)
     m.save(args.out / "map.json")
@@ -523,7 +537,7 @@ def _cmd_place(args: argparse.Namespace) -> int:
     scene = _load_scene_arg(args.scene, None, None, args.arm)
     _warn_training_mismatch(scene)
     _check_out_dir(args.out)
-    model = _model_arg(args.model)
+    model = _model_arg(args.model, scene)
     opts = PlacementOptions() if args.sigma is None else replace(PlacementOptions(), localisation_sigma=args.sigma)
     report = place_report(scene, opts, model, verify=args.verify, rerank=args.rerank, seed=args.seed)
     result = report.placement
@@ -554,7 +568,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
     if args.out.exists() and args.out.is_dir():
         raise ErsError(f"{args.out}: --out: is a directory (give the model file's path)")
-    r = train(args.dataset, args.out, span=args.span, centre=args.centre, kind=args.kind)
+    r = train(args.dataset, args.out, span=args.span, centre=args.centre, kind=args.kind, arm=args.arm)
     c = r["comparison"]
     print(f"train: {r['samples']} samples -> {r['model']} ({r['kind']}, {r['seconds']['total']:.1f} s); "
           f"per-sample table {r['samples_csv']}")
@@ -583,7 +597,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         for w in training_mismatch(load_scene(s).with_arm(args.arm)):
             print(f"{PROG}: warning: {s}: {w}", file=sys.stderr)
     _check_out_dir(args.out)
-    model = _model_arg(args.model)
+    model = _model_arg(args.model, load_scene(args.scenes[0]).with_arm(args.arm))
     rows = evaluate(args.scenes, args.out, seed=args.seed, workers=args.workers, model=model,
                     progress=not args.no_progress, arm=args.arm)
     print((args.out / "summary.md").read_text(), end="")

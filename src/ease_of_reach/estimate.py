@@ -4,12 +4,12 @@ Two estimators behind one interface (:class:`~ease_of_reach.blocking.estimator.E
 the model file (:func:`load_model` tells them apart by their ``format``):
 
 * **per-direction** (:class:`~ease_of_reach.blocking.directional.DirectionalModel`, the shipped
-  default, ``data/models/jaco.json``): counts, like the exact map, the approach directions each
+  default, ``data/models/<arm>.json``): counts, like the exact map, the approach directions each
   obstacle leaves at each base: the hand's sweep near the cup (geometry), a learned per-direction
   plateau and the paper's Gaussian, multiplied per direction (docs/BLOCKING.md). On the validation
   scenes its mean ARE is about half the paper's estimator's.
 * **the paper's Eq. 4** (:class:`Eq4Estimator`: a :class:`~ease_of_reach.blocking.model.BlockingModel`,
-  ``data/models/jaco-eq4.json``, with its empty map): ERS_est(p) = max(0, ERS(p, ∅) − Σ_i B(p, c, o_i)), ``ERS(p, ∅)``
+  ``data/models/<arm>-eq4.json``, with its empty map): ERS_est(p) = max(0, ERS(p, ∅) − Σ_i B(p, c, o_i)), ``ERS(p, ∅)``
   the exact empty-scene map shipped with the package (or one given), read at any base position by
   bilinear interpolation in cup-relative coordinates (zero beyond the map, where the arm cannot
   reach), each obstacle's B the learned Gaussian (height A and width σ from the obstacle's distance to
@@ -40,10 +40,9 @@ from .errors import ErsError
 from .fileio import read_json
 from .grid import ErsMap
 
-#: The shipped models (per-direction, the default; the paper's Eq. 4) and empty-scene map.
-MODEL_FILE = "jaco.json"
-EQ4_MODEL_FILE = "jaco-eq4.json"
-EMPTY_FILE = "jaco-empty-map.json"
+#: The files an arm's trained models ship as, in ``data/models``: ``{arm}.json`` (per-direction, the
+#: default), ``{arm}-eq4.json`` (the paper's Eq. 4) and ``{arm}-empty-map.json`` (Eq. 4's empty map).
+MODEL_KINDS = {"directional": "{arm}.json", "eq4": "{arm}-eq4.json", "empty": "{arm}-empty-map.json"}
 
 
 def data_path(name: str) -> Path:
@@ -51,23 +50,72 @@ def data_path(name: str) -> Path:
     return Path(str(files("ease_of_reach") / "data" / "models" / name))
 
 
+def shipped_model_path(arm: str | None = None, kind: str = "directional") -> Path:
+    """Where the shipped ``kind`` (``directional``, ``eq4`` or ``empty``) model of arm ``arm`` (a name or
+    arm file; None: the default arm) is, whether or not it exists."""
+    from .arm.catalog import describe_arm
+
+    return data_path(MODEL_KINDS[kind].format(arm=describe_arm(arm).name))
+
+
+def shipped_models(arm: str | None = None) -> list[str]:
+    """The kinds of model that ship for arm ``arm`` (``directional``, ``eq4``)."""
+    return [k for k in ("directional", "eq4") if shipped_model_path(arm, k).is_file()]
+
+
 @functools.lru_cache(maxsize=8)
 def _load_model(path: str) -> Estimator:
-    """The estimator of a model file of either kind, told apart by its ``format`` field."""
+    """The estimator of a model file of either kind, told apart by its ``format``; Eq. 4 on the shipped
+    empty map of the arm the model was trained for."""
     from .blocking.directional import FORMAT as DIRECTIONAL, DirectionalModel
 
     d = read_json(path)
     if isinstance(d, dict) and d.get("format") == DIRECTIONAL:
         return DirectionalModel.from_dict(d, source=str(path))
-    return Eq4Estimator(BlockingModel.from_dict(d, source=str(path)), default_empty())  # its errors name what is wrong
+    gaussian = BlockingModel.from_dict(d, source=str(path))  # its errors name what is wrong
+    return Eq4Estimator(gaussian, default_empty(model_arm(gaussian)["name"]))
 
 
-@functools.lru_cache(maxsize=1)
-def _default_model():
-    p = data_path(MODEL_FILE)
-    if not p.is_file():
-        raise ErsError(f"{p}: cannot read file: the package ships no trained model (run `ers train`)")
-    return _load_model(str(p))
+def load_model(path: str | Path | None = None, arm: str | None = None) -> Estimator:
+    """The estimator of the model file at ``path`` (default: the shipped per-direction model of arm
+    ``arm``, a name or arm file, None: the default arm), cached per path: a
+    :class:`~ease_of_reach.blocking.directional.DirectionalModel`, or an :class:`Eq4Estimator` on its
+    arm's shipped empty map."""
+    if path is None:
+        p = shipped_model_path(arm)
+        if not p.is_file():
+            from .arm.catalog import describe_arm
+
+            name = describe_arm(arm).name
+            raise ErsError(f"{p}: cannot read file: no trained model ships for the arm {name!r} (train one: "
+                           f"ers dataset --arm {name} ... && ers train ..., docs/ARMS.md; then --model FILE)")
+        path = p
+    return _load_model(str(Path(path)))
+
+
+def model_arm(model) -> dict:
+    """The arm (``{"name", "urdf_sha256"}``) a model was trained for, from its provenance; a model file
+    written before arms were data (no ``arm`` in its provenance) is the JACO's, the only arm then."""
+    from .arm.catalog import DEFAULT_ARM
+
+    arm = (model.provenance_ or {}).get("arm")
+    arm = arm if isinstance(arm, dict) else {}
+    name = arm.get("name") if isinstance(arm.get("name"), str) else DEFAULT_ARM
+    sha = arm.get("urdf_sha256") if isinstance(arm.get("urdf_sha256"), str) else None
+    return {"name": name, "urdf_sha256": sha}
+
+
+def check_model_arm(model, scene) -> None:
+    """An :class:`ErsError` unless ``model`` was trained for the scene's arm (same name, and the same
+    URDF where the model records its hash)."""
+    from .arm.catalog import describe_arm
+
+    arm = describe_arm(scene.arm.name)
+    mine = model_arm(model)
+    if mine["name"] != arm.name or (mine["urdf_sha256"] not in (None, arm.urdf_sha256)):
+        what = "another URDF of " if mine["name"] == arm.name else ""
+        raise ErsError(f"--model: the model was trained for {what}the arm {mine['name']!r}, the scene's arm is "
+                       f"{arm.name!r} ({arm.source}); use a model trained for it (docs/ARMS.md)")
 
 
 @functools.lru_cache(maxsize=1)
@@ -77,15 +125,6 @@ def _directions() -> np.ndarray:
     d = approach_directions()
     d.flags.writeable = False
     return d
-
-
-def load_model(path: str | Path | None = None) -> Estimator:
-    """The estimator of the model file at ``path`` (default: the shipped one), cached per path: a
-    :class:`~ease_of_reach.blocking.directional.DirectionalModel`, or an :class:`Eq4Estimator` on the
-    shipped empty map."""
-    if path is None:
-        return _default_model()
-    return _load_model(str(Path(path)))
 
 
 class EmptyMap(CupGrid):
@@ -103,17 +142,21 @@ class EmptyMap(CupGrid):
 
     @classmethod
     def load(cls, path: str | Path | None = None) -> "EmptyMap":
-        """From a ``map.json`` of an empty scene (default: the shipped one)."""
-        p = Path(path) if path is not None else data_path(EMPTY_FILE)
+        """From a ``map.json`` of an empty scene (default: the default arm's shipped one)."""
+        p = Path(path) if path is not None else shipped_model_path(None, "empty")
         m = ErsMap.load(p)
         cup = tuple(m.meta.get("scene", {}).get("target", {}).get("position", (0.0, 0.0)))
         return cls(m, cup)
 
 
-@functools.lru_cache(maxsize=1)
-def default_empty() -> EmptyMap:
-    """The shipped empty-scene map."""
-    return EmptyMap.load()
+@functools.lru_cache(maxsize=4)
+def default_empty(arm: str | None = None) -> EmptyMap:
+    """The shipped empty-scene map of arm ``arm`` (a name or arm file; None: the default arm)."""
+    p = shipped_model_path(arm, "empty")
+    if not p.is_file():
+        raise ErsError(f"{p}: cannot read file: no empty-scene map ships for this arm (the paper's Eq. 4 needs "
+                       "one: ers exact on the empty scene, then give the Eq. 4 model its map)")
+    return EmptyMap.load(p)
 
 
 def obstacle_features(scene) -> list[tuple[tuple[float, float], float, float]]:
@@ -175,14 +218,18 @@ class Eq4Estimator:
         return None
 
 
-def estimator(model=None, empty: EmptyMap | None = None) -> Estimator:
-    """The estimator ``model`` stands for: None, the shipped default (per-direction); a bare
-    :class:`BlockingModel`, Eq. 4 on ``empty`` (default: the shipped empty map); an estimator
-    (what :func:`load_model` returns), itself (it carries its own empty map)."""
+def estimator(model=None, empty: EmptyMap | None = None, scene=None) -> Estimator:
+    """The estimator ``model`` stands for, for ``scene``'s arm (None: the default arm): None, the arm's
+    shipped default (per-direction); a bare :class:`BlockingModel`, Eq. 4 on ``empty`` (default: the
+    arm's shipped empty map); an estimator (what :func:`load_model` returns), itself (it carries its
+    own empty map). With a scene, a model trained for another arm is an :class:`ErsError`."""
+    arm = scene.arm.name if scene is not None else None
     if model is None:
-        return load_model()
-    if isinstance(model, BlockingModel):
-        return Eq4Estimator(model, default_empty() if empty is None else empty)
+        model = load_model(arm=arm)
+    elif isinstance(model, BlockingModel):
+        model = Eq4Estimator(model, default_empty(arm) if empty is None else empty)
+    if scene is not None:
+        check_model_arm(model, scene)
     return model
 
 
@@ -194,7 +241,7 @@ def ers_estimate_at(scene, p_xy: np.ndarray, model=None, empty: EmptyMap | None 
     """
     if isinstance(scene, PreparedScene):
         return scene.estimator.ers_at(scene, p_xy)
-    return estimator(model, empty).ers_at(scene, p_xy)
+    return estimator(model, empty, scene).ers_at(scene, p_xy)
 
 
 #: The geometry every shipped model (and every model `ers train` makes) was learned for: the
@@ -237,7 +284,7 @@ def estimate(scene, model=None, empty: EmptyMap | None = None, provenance: bool 
     than the estimate itself, so a robot's loop leaves it off.
     """
     t0 = time.perf_counter()
-    est = estimator(model, empty)
+    est = estimator(model, empty, scene)
     x, y = scene.grid_xy()
     X, Y = np.meshgrid(x, y)
     ers = est.ers_at(est.prepare(scene), np.column_stack([X.ravel(), Y.ravel()])).reshape(X.shape)

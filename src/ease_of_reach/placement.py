@@ -191,7 +191,7 @@ def place(scene, options: PlacementOptions = PlacementOptions(), model=None, emp
     t0 = time.perf_counter()
     if options.xy_step <= 0 or options.yaws < 1:
         raise ErsError("placement: xy_step must be > 0 and yaws >= 1")
-    prepared = estimator(model, empty).prepare(scene)  # the obstacles' features, once for the whole search
+    prepared = estimator(model, empty, scene).prepare(scene)  # the obstacles' features, once for the whole search
     c = np.asarray(scene.target.position, dtype=float)
     n = int(np.ceil(options.search_radius / options.xy_step))
     off = np.arange(-n, n + 1) * options.xy_step
@@ -289,7 +289,7 @@ def place_report(scene, options: PlacementOptions = PlacementOptions(), model=No
     from .estimate import estimator
     from .exact import verify_bases
 
-    est = estimator(model)
+    est = estimator(model, scene=scene)
     result = place(scene, options, model=est)
     report = PlaceReport(scene, options, est.kind, result)
     if result.best is None:

@@ -54,7 +54,7 @@ KINDS = ("directional", "eq4")
 
 
 def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obstacle", grid_points: int = 24,
-          kind: str = "directional") -> dict:
+          kind: str = "directional", arm: str | None = None) -> dict:
     """Fit every sample of the dataset, learn the blocking model and save it (JSON) with provenance.
 
     ``kind="directional"`` (default): the per-direction model of
@@ -65,7 +65,8 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
     Also writes ``<stem>-samples.csv`` beside the model (see :func:`samples_csv_path`). The model is
     trained on the ``centre``-centred fits (``"obstacle"``, our choice, or ``"cup"``, Eq. 5 as
     written); samples with an all-zero map (A = 0) have no defined σ and are left out of the σ surface.
-    Returns a summary dict (paths, counts, the centre comparison, timings).
+    Returns a summary dict (paths, counts, the centre comparison, timings). ``arm`` (a name or arm
+    file): an :class:`ErsError` unless the dataset was computed for it; the model is for the dataset's arm.
     """
     if kind not in KINDS:
         raise ErsError(f"--kind: {kind!r} is not one of {', '.join(KINDS)}")
@@ -80,6 +81,12 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
     out_path = Path(out_path)
     manifest = read_manifest(Path(dataset_dir))
     config, samples = load_dataset(dataset_dir)
+    if arm is not None:
+        from .arm.catalog import describe_arm
+
+        if describe_arm(arm).name != config.arm_name():
+            raise ErsError(f"--arm: {describe_arm(arm).name!r}, but the dataset {dataset_dir} was computed for "
+                           f"the arm {config.arm_name()!r}")
     t_load = time.perf_counter() - t0
     t1 = time.perf_counter()
     table, comparison = fit_dataset(samples)
@@ -99,7 +106,7 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
                            "per-direction statuses of a version-2 dataset (recompute it with `ers dataset`, "
                            "or train --kind eq4)")
         try:
-            model = DirectionalModel(span=float(span)).fit(samples, config.options.to_dict())
+            model = DirectionalModel(span=float(span)).fit(samples, config.options.to_dict(), arm=config.arm)
         except ValueError as e:
             raise ErsError(f"{dataset_dir}: cannot fit the directional model: {e}") from None
         gaussian = model.gaussian
@@ -116,7 +123,8 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
         "dataset": str(Path(dataset_dir)),
         "n_samples": len(samples),
         "dataset_hash": dataset_hash(samples),
-        "arm": {"urdf_sha256": manifest.get("urdf_sha256"), "engine_version": manifest.get("engine_version")},
+        "arm": {"name": config.arm_name(), "urdf_sha256": manifest.get("urdf_sha256"),
+                "engine_version": manifest.get("engine_version")},
         "grid": {"cells": cfg["cells"], "spacing": cfg["spacing"]},
         "planner": cfg["options"],
         "seed": cfg["seed"],

@@ -223,7 +223,8 @@ def _description_at(path: str) -> ArmDescription:
     return ArmDescription(read_arm_spec(Path(path)), Path(path))
 
 
+@functools.lru_cache(maxsize=32)
 def describe_arm(name_or_path: str | os.PathLike | None = None) -> ArmDescription:
     """The arm file a shipped name or path stands for (None: the default), read and validated; one
-    object per file and process."""
+    object per file and process (files are read once: a process sees an arm file as it first was)."""
     return _description_at(os.fspath(arm_file(name_or_path).resolve()))

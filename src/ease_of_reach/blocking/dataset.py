@@ -59,10 +59,13 @@ class DatasetConfig:
     size_range: tuple[float, float] = (0.10, 0.50)  # m, cube side
     distance_range: tuple[float, float] = (0.20, 0.75)  # m, cube centre to cup centre
     options: ExactOptions = field(default_factory=ExactOptions)
+    arm: str | None = None  # a shipped arm's name or an arm file (absolute path); None: the default arm
 
     def to_dict(self) -> dict:
-        """JSON-able form (the manifest's ``config``)."""
+        """JSON-able form (the manifest's ``config``; ``arm`` only when set)."""
         d = asdict(self)
+        if d["arm"] is None:
+            del d["arm"]
         d["options"] = self.options.to_dict()
         d["size_range"] = list(self.size_range)
         d["distance_range"] = list(self.distance_range)
@@ -79,7 +82,13 @@ class DatasetConfig:
         """The empty scene every sample adds its obstacle to (:mod:`~ease_of_reach.blocking.training_scene`)."""
         from ..scene import scene_from_dict
 
-        return scene_from_dict(training_scene_dict(cells=self.cells, spacing=self.spacing))
+        return scene_from_dict(training_scene_dict(cells=self.cells, spacing=self.spacing, arm=self.arm))
+
+    def arm_name(self) -> str:
+        """The name of the dataset's arm (from its arm file)."""
+        from ..arm.catalog import describe_arm
+
+        return describe_arm(self.arm).name
 
 
 @dataclass(frozen=True)
@@ -234,12 +243,12 @@ def manifest_path(out: Path) -> Path:
 
 
 def _identity(config: DatasetConfig) -> dict:
-    from ..arm.model import get_arm
+    from ..arm.catalog import describe_arm
 
     return {
         "dataset_version": DATASET_VERSION,
         "engine_version": ENGINE_VERSION,
-        "urdf_sha256": get_arm(config.base_scene().arm.name).urdf_sha256,
+        "urdf_sha256": describe_arm(config.arm).urdf_sha256,
         "empty_key": empty_key(config.base_scene(), config.options, config.seed),
         "config": config.to_dict(),
     }

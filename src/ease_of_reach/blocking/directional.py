@@ -146,7 +146,7 @@ def _gaussian_fit(ers: np.ndarray, e_h: np.ndarray, r2: np.ndarray) -> tuple[flo
     return float(A[k]), float(SIGMA_SEARCH[k])
 
 
-def sample_terms(sample: dict, options: dict, rounds: int = 2, plateau: bool = True) -> dict:
+def sample_terms(sample: dict, options: dict, rounds: int = 2, plateau: bool = True, arm: str | None = None) -> dict:
     """One sample's learned terms given its hand sweeps: h (17,), their cell counts n (17,), A, σ, the
     hand's sweeps ``hand`` and ``rmse``, the RMSE of the sample's ERS map as these terms reproduce it.
 
@@ -166,7 +166,7 @@ def sample_terms(sample: dict, options: dict, rounds: int = 2, plateau: bool = T
     r2 = (X - o[0]) ** 2 + (Y - o[1]) ** 2
     scene = scene_from_dict(training_scene_dict([{"shape": "box", "position": [float(o[0]), float(o[1])],
                                                   "size": [float(sample["size"])] * 3,
-                                                  "yaw": float(sample["bearing"])}]))
+                                                  "yaw": float(sample["bearing"])}], arm=arm))
     Hcols = hand_blocked(scene, options["padding"], options["standoff"], options["approach_step"])[0]
     H = np.zeros_like(F)
     H[:TOP] = Hcols[:TOP, None, None]
@@ -222,15 +222,16 @@ class DirectionalModel:
         self.prior_samples = float(prior_samples)
 
     # -- fitting -------------------------------------------------------------------------------------
-    def fit(self, samples: list[dict], options: dict, terms: list[dict] | None = None) -> "DirectionalModel":
+    def fit(self, samples: list[dict], options: dict, terms: list[dict] | None = None,
+            arm: str | None = None) -> "DirectionalModel":
         """Learn from single-obstacle samples (with per-direction statuses); ``options``: the engine's
         padding, standoff and approach_step (m). ``terms``: precomputed :func:`sample_terms`."""
         if not samples:
             raise ValueError("no samples")
-        terms = [sample_terms(s, options) for s in samples] if terms is None else terms
+        terms = [sample_terms(s, options, arm=arm) for s in samples] if terms is None else terms
         s0 = samples[0]
         self.options = {k: float(options[k]) for k in ("padding", "standoff", "approach_step")}
-        self.sweep_ = urdf_sweep(self.options["standoff"], self.options["approach_step"])  # as sample_terms
+        self.sweep_ = urdf_sweep(self.options["standoff"], self.options["approach_step"], arm)  # as sample_terms
         self.empty = DirectionalEmpty(s0["x"], s0["y"], np.moveaxis(s0["empty_status"] == 0, -1, 0),
                                       int(s0["cdgt_max_empty"]))
         r = np.array([s["distance"] for s in samples])

@@ -55,14 +55,15 @@ def hand_points_ee(arm_name: str | None = None) -> np.ndarray:
     return np.vstack(pts)
 
 
-def hand_sweeps(standoff: float = 0.10, approach_step: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
+def hand_sweeps(standoff: float = 0.10, approach_step: float = 0.01,
+                arm: str | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The sweeps of every direction, stacked: ``(points (n, 3), direction (n,))``.
 
     Directions 0–15 as they are; the top grasp (16) once per bearing bin ``b`` of :data:`TOP_BINS`,
     with direction index ``16 + b``. Points relative to the grasp point, world axes, m.
     """
     offsets = approach_offsets(standoff, approach_step)  # the exact engine's approach steps
-    P = hand_points_ee()
+    P = hand_points_ee(arm)
     out_p, out_d = [], []
 
     def sweep(T):  # T: (n_offsets, 4, 4) world_T_ee relative to the grasp point
@@ -114,9 +115,11 @@ class HandSweep:
         self.z_min = np.array([self.z[i].min() for i in self.index])
 
     @classmethod
-    def from_urdf(cls, standoff: float = 0.10, approach_step: float = 0.01, decimals: int = 4) -> "HandSweep":
-        """From the arm's hulls (:func:`hand_sweeps`); coordinates rounded to ``decimals`` (0.1 mm)."""
-        pts, d = hand_sweeps(standoff, approach_step)
+    def from_urdf(cls, standoff: float = 0.10, approach_step: float = 0.01, decimals: int = 4,
+                  arm: str | None = None) -> "HandSweep":
+        """From the hulls of arm ``arm`` (a scene's ``arm.name``; :func:`hand_sweeps`); coordinates
+        rounded to ``decimals`` (0.1 mm)."""
+        pts, d = hand_sweeps(standoff, approach_step, arm)
         key = np.column_stack([d, np.round(pts[:, :2] / LATTICE).astype(np.int64)])
         order = np.lexsort((pts[:, 2], key[:, 2], key[:, 1], key[:, 0]))
         key, pts = key[order], pts[order]
@@ -126,9 +129,9 @@ class HandSweep:
 
 
 @functools.lru_cache(maxsize=4)
-def urdf_sweep(standoff: float = 0.10, approach_step: float = 0.01) -> HandSweep:
-    """:meth:`HandSweep.from_urdf`, computed once per process and settings (about a second)."""
-    return HandSweep.from_urdf(float(standoff), float(approach_step))
+def urdf_sweep(standoff: float = 0.10, approach_step: float = 0.01, arm: str | None = None) -> HandSweep:
+    """:meth:`HandSweep.from_urdf`, computed once per process, settings and arm (about a second)."""
+    return HandSweep.from_urdf(float(standoff), float(approach_step), arm=arm)
 
 
 def hand_blocked(scene, padding: float = 0.01, standoff: float = 0.10, approach_step: float = 0.01,
@@ -137,9 +140,9 @@ def hand_blocked(scene, padding: float = 0.01, standoff: float = 0.10, approach_
 
     Column k < 16 is direction k; column 16 + b the top grasp seen from bearing bin b
     (:func:`top_bin`). Obstacles are inflated by ``padding`` m, as in the exact engine. ``sweep``:
-    the sweeps to use (default: :func:`urdf_sweep` for ``standoff`` and ``approach_step``).
+    the sweeps to use (default: :func:`urdf_sweep` of the scene's arm for ``standoff`` and ``approach_step``).
     """
-    sw = urdf_sweep(float(standoff), float(approach_step)) if sweep is None else sweep
+    sw = urdf_sweep(float(standoff), float(approach_step), scene.arm.name) if sweep is None else sweep
     xy, z_low, col, lo, hi, zmin = sw.xy, sw.z, sw.column, sw.lo, sw.hi, sw.z_min
     n_cols = TOP + TOP_BINS
     t = scene.target

@@ -18,11 +18,15 @@ CUP_XY = (float(TARGET["position"][0]), float(TARGET["position"][1]))
 BASE_ABOVE_TABLE = 0.0
 
 
-def training_scene_dict(obstacles=(), cells: int | None = None, spacing: float | None = None) -> dict:
+def training_scene_dict(obstacles=(), cells: int | None = None, spacing: float | None = None,
+                        arm: str | None = None) -> dict:
     """A scene dict (for :func:`ease_of_reach.scene.scene_from_dict`) of the training geometry with
-    ``obstacles`` (scene entries), on a grid of ``cells`` cells ``spacing`` m apart (scene defaults)."""
+    ``obstacles`` (scene entries), on a grid of ``cells`` cells ``spacing`` m apart (scene defaults),
+    for the arm ``arm`` (a shipped name or an arm file; None: the default)."""
     d: dict = {"table": {"height": TABLE_HEIGHT}, "target": dict(TARGET, position=list(TARGET["position"])),
                "obstacles": [dict(o) for o in obstacles]}
+    if arm is not None:
+        d["arm"] = {"name": arm}
     grid = {k: v for k, v in (("cells", cells), ("spacing", spacing)) if v is not None}
     if grid:
         d["grid"] = grid
