@@ -372,6 +372,14 @@ def _load_scene_arg(text: str, cells: int | None, spacing: float | None, arm: st
     return scene.with_arm(arm)
 
 
+def _check_arm(scene) -> None:
+    """Load the scene's arm now (models, hulls, IK, home), so that a bad arm file is one line here
+    rather than an error in a worker process."""
+    from .arm.model import load_arm
+
+    load_arm(scene.arm.name)
+
+
 def _check_out_dir(out: Path) -> None:
     """Fail early (before the long computation) if ``out`` cannot become an output folder."""
     if out.exists() and not out.is_dir():
@@ -439,6 +447,7 @@ def _cmd_exact(args: argparse.Namespace) -> int:
 
     scene = _load_scene_arg(args.scene, args.cells, args.spacing, args.arm)
     _check_out_dir(args.out)
+    _check_arm(scene)
     options = ExactOptions()
     if args.planning_time is not None:
         options = replace(options, planning_time=args.planning_time)
@@ -468,9 +477,10 @@ def _cmd_dataset(args: argparse.Namespace) -> int:
     config = DatasetConfig(samples=args.samples, seed=args.seed, cells=args.cells, spacing=args.spacing,
                            options=options, arm=_arm_value(args.arm))
     try:
-        config.base_scene()  # a grid the scene model rejects fails here, naming the field
+        base = config.base_scene()  # a grid the scene model rejects fails here, naming the field
     except ErsError as exc:
         raise ErsError(f"--cells/--spacing: {exc}") from None
+    _check_arm(base)
     cache_dir = os.fspath(args.cache_dir.resolve()) if args.cache_dir is not None else None
     result = run_dataset(args.out, config, workers=args.workers, scheduler=args.scheduler,
                          resume=args.resume, progress=not args.no_progress, cache_dir=cache_dir)

@@ -76,6 +76,9 @@ class Home(BaseModel):
                                                "the one nearest this (rad; default q) is taken")
     prefer_weights: tuple[_Real, ...] | None = Field(default=None, description="weights of |q - prefer_q| "
                                                      "per joint (default 1 each)")
+    ee_xyz: tuple[_Real, _Real, _Real] | None = Field(default=None, description="the home pose's hand position "
+                                                      "in the base frame turned toward the target (m; default: "
+                                                      "the engine's home_ee_xyz)")
     ee_roll: _Real = Field(default=0.0, description="the home pose's hand points down; its roll about the "
                                                     "vertical from the fingers closing along the base's y (rad)")
 

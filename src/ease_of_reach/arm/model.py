@@ -41,6 +41,14 @@ from .catalog import ArmDescription, arm_file, read_arm_spec
 TCP_FRAME = "ers_tcp"
 
 
+def _frame_id(model: pin.Model, name: str) -> int:
+    """The id of frame ``name``: a link's (body) frame before a joint's or an operational one of that name."""
+    for kind in (pin.FrameType.BODY, pin.FrameType.OP_FRAME, pin.FrameType.FIXED_JOINT, pin.FrameType.JOINT):
+        if model.existFrame(name, kind):
+            return model.getFrameId(name, kind)
+    raise KeyError(name)
+
+
 def _rotation_to_tcp(approach: str, closing: str) -> np.ndarray:
     """``frame_R_tcp``: columns are the tcp's x (approach), y (closing), z = x × y in the frame's axes."""
     def axis(a: str) -> np.ndarray:
@@ -141,7 +149,7 @@ class Arm(ArmDescription):
             raise self._fail("tcp.frame", f"{t.frame!r}: no such frame in the URDF")
         if t.xyz == (0.0, 0.0, 0.0) and (t.approach_axis, t.closing_axis) == ("+x", "+y"):
             return
-        parent = model.getFrameId(t.frame)
+        parent = _frame_id(model, t.frame)
         f = model.frames[parent]
         frame_T_tcp = pin.SE3(_rotation_to_tcp(t.approach_axis, t.closing_axis), np.array(t.xyz, dtype=float))
         model.addFrame(pin.Frame(TCP_FRAME, f.parentJoint, parent, f.placement * frame_T_tcp, pin.FrameType.OP_FRAME))
@@ -197,14 +205,31 @@ class Arm(ArmDescription):
                 if hasattr(mesh, "buildConvexHull"):  # a mesh (BVH); primitives (boxes) are convex already
                     mesh.buildConvexHull(True, "Qt")
                     go.geometry = mesh.convex
-        return ArmModel(model=model, collision_model=geom, ee_frame_id=model.getFrameId(self.ee_frame_name), arm=self)
+        out = ArmModel(model=model, collision_model=geom, ee_frame_id=_frame_id(model, self.ee_frame_name), arm=self)
+        self._check_home(out)
+        return out
+
+    def _check_home(self, arm: ArmModel) -> None:
+        """The home reference must be within the joint limits and free of self-collision."""
+        from .collision import CollisionChecker
+
+        q, lo, hi = self.home_q, arm.lower, arm.upper
+        for i, name in enumerate(self.spec.joints):
+            if not lo[i] - 1e-9 <= q[i] <= hi[i] + 1e-9:
+                raise self._fail("home.q", f"{name} = {q[i]:g} rad is outside its limits [{lo[i]:g}, {hi[i]:g}]")
+        pairs = CollisionChecker(arm, []).colliding_pairs(q)
+        if pairs:
+            raise self._fail("home.q", f"the arm collides with itself there ({pairs[0][0]} with {pairs[0][1]})")
 
     def ik(self, tol: float = 1e-6):
         """The analytical IK of the grasp frame (:class:`~ease_of_reach.arm.ik.ArmIK`)."""
-        from .ik import ArmIK
+        from .ik import ArmIK, IkError
 
         model = self.kinematic_model
-        return ArmIK(model, model.getFrameId(self.ee_frame_name), locked=self.locked, tol=tol)
+        try:
+            return ArmIK(model, _frame_id(model, self.ee_frame_name), locked=self.locked, tol=tol)
+        except IkError as e:
+            raise self._fail("locked" if self.locked else "joints", str(e)) from None
 
 
 @functools.lru_cache(maxsize=16)

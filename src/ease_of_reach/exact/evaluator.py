@@ -95,8 +95,8 @@ class CellEvaluator:
         return float(np.arctan2(d[1], d[0]))
 
     def home(self, p_base_world: np.ndarray) -> np.ndarray | None:
-        """The home configuration at this base: the hand pointing down at ``home_ee_xyz`` in the base
-        frame turned toward the cup (rolled by the arm's ``home.ee_roll``), so that the map is invariant
+        """The home configuration at this base: the hand pointing down at the arm's ``home.ee_xyz``
+        (default: the options' ``home_ee_xyz``) in the base frame turned toward the cup (rolled by the arm's ``home.ee_roll``), so that the map is invariant
         under rotations about the cup; of its IK branches, the collision-free one nearest the arm's
         ``home.prefer_q`` (the JACO: the upper arm nearest vertical). None if every branch collides
         (e.g. an obstacle on the base).
@@ -112,7 +112,8 @@ class CellEvaluator:
         if roll:
             R_down = _rz(roll) @ R_down
         T[:3, :3] = Rz @ R_down
-        T[:3, 3] = Rz @ np.asarray(self.options.home_ee_xyz)
+        xyz = self.arm.arm.spec.home.ee_xyz
+        T[:3, 3] = Rz @ np.asarray(self.options.home_ee_xyz if xyz is None else xyz)
         sol = self.ik.solve(T, q_ref=self.home_q)
         prefer, weights = self.arm.arm.home_preference
         order = np.argsort((weights * np.abs(sol.q[0] - prefer)).sum(axis=1))

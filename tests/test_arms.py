@@ -1,0 +1,141 @@
+"""The arm as data: the shipped arm files, an arm file written here (the Unitree Z1), and bad arm files.
+
+Small grids only (a few seconds each); the full-size maps of each arm are in benchmarks/.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ease_of_reach.arm.catalog import describe_arm, shipped_arm_names
+from ease_of_reach.arm.model import get_arm, load_arm
+from ease_of_reach.cli import main
+from ease_of_reach.errors import ErsError
+from ease_of_reach.exact import compute_exact
+from ease_of_reach.scene import load_default_scene, load_scene
+
+Z1 = """\
+name: z1
+description: Unitree Z1 (6-DOF) with its one-jaw gripper
+urdf: example-robot-data:robots/z1_description/urdf/z1.urdf
+joints: [joint1, joint2, joint3, joint4, joint5, joint6]
+fixed_joints: {jointGripper: -0.8}
+tcp: {frame: gripperStator, xyz: [0.12, 0.0, 0.0], approach_axis: +x, closing_axis: +z}
+home:
+  q: [0.0, 1.65, -1.56, 1.48, 0.0, -1.57]
+  ee_xyz: [0.25, 0.0, 0.20]
+"""
+
+
+def small(scene, cells=6, spacing=0.15):
+    return scene.model_copy(update={"grid": scene.grid.model_copy(update={"cells": cells, "spacing": spacing})})
+
+
+def test_three_arms_ship_and_each_reaches_the_cup():
+    assert {"jaco", "ur5", "panda"} <= set(shipped_arm_names())
+    for name, dof in (("jaco", 6), ("ur5", 6), ("panda", 7)):
+        arm = get_arm(name)
+        assert arm.dof == dof == arm.kinematic_model.nq
+        m = arm.load()
+        # the grasp frame's x is the approach axis: at home the hand points down (the home rule)
+        assert m.base_T_ee(arm.home_q).translation[2] > 0.1
+
+
+@pytest.mark.parametrize("name", ["ur5", "panda"])
+def test_other_arms_compute_an_exact_map(name, tmp_path):
+    scene = small(load_default_scene().with_arm(name), cells=6, spacing=0.2)
+    r = compute_exact(scene, workers=1, cache_dir=tmp_path, packaged=False)
+    assert r.map.cdgt.max() > 0 and r.map.cdgt_max_empty > 0
+    assert r.map.cdgt.shape == (6, 6)
+    # configurations have the arm's joint count and reproduce the pre-grasp pose
+    ok = [rec for rec in r.records if rec.q is not None]
+    assert ok and all(len(rec.q) == get_arm(name).dof for rec in ok)
+
+
+def test_an_arm_file_written_here_computes_an_exact_map(tmp_path):
+    f = tmp_path / "z1.yaml"
+    f.write_text(Z1)
+    scene_file = tmp_path / "scene.yaml"
+    scene_file.write_text("table: {height: 0.75}\ntarget: {position: [0.0, 0.0]}\n"
+                          "grid: {cells: 8, spacing: 0.15}\narm: {name: z1.yaml}\n")  # relative to the scene
+    scene = load_scene(scene_file)
+    assert Path(scene.arm.name) == f.resolve()
+    out = tmp_path / "out"
+    assert main(["exact", str(scene_file), "--out", str(out), "--workers", "1", "--no-progress",
+                 "--cache-dir", str(tmp_path / "cache")]) == 0
+    m = json.loads((out / "map.json").read_text())
+    assert max(max(row) for row in m["cdgt"]) > 0
+    assert m["scene"]["arm"]["name"] == str(f.resolve())
+    lines = [json.loads(line) for line in (out / "grasps.jsonl").read_text().splitlines()]
+    assert all(len(rec["q"]) == 6 for rec in lines if rec["status"] == "ok")
+
+
+def test_the_empty_map_cache_is_keyed_by_the_arm():
+    from ease_of_reach.exact import ExactOptions, empty_key
+
+    keys = {empty_key(load_default_scene().with_arm(n), ExactOptions(), 0) for n in ("jaco", "ur5", "panda")}
+    assert len(keys) == 3
+
+
+def test_ers_arms_lists_the_arms_with_their_models(capsys):
+    assert main(["arms"]) == 0
+    out = capsys.readouterr().out
+    assert "jaco: 6 joints" in out and "models: directional, eq4" in out
+    assert "panda: 7 joints (1 locked for IK)" in out and "ur5: 6 joints" in out
+
+
+BAD = [
+    # (what to change in the Z1 file, the field the error must name)
+    (lambda t: t.replace("z1_description/urdf/z1.urdf", "z1_description/urdf/nope.urdf"), "urdf"),
+    (lambda t: t.replace("joint6]", "joint7]"), "joints"),
+    (lambda t: t.replace("frame: gripperStator", "frame: nowhere"), "tcp.frame"),
+    (lambda t: t.replace("joints: [joint1, ", "joints: ["), "home.q"),  # 5 joints, 6 home values
+    (lambda t: t.replace("q: [0.0, 1.65", "q: [0.0, 4.0"), "home.q"),  # outside joint 2's limits
+    (lambda t: t.replace("q: [0.0, 1.65, -1.56, 1.48, 0.0, -1.57]", "q: [2.47, 2.3, -0.6, 0.79, 0.26, 2.33]"),
+     "home.q"),  # the gripper in the base: self-collision
+    (lambda t: t + "locked: {joint6: [0.0]}\n", "locked"),  # 5 joints left: the IK needs 6
+    (lambda t: t.replace("approach_axis: +x", "approach_axis: +w"), "tcp.approach_axis"),
+    (lambda t: t + "colour: red\n", "colour"),
+]
+
+
+@pytest.mark.parametrize("change, field", BAD)
+def test_a_bad_arm_file_is_one_line_naming_file_and_field_and_writes_nothing(change, field, tmp_path, capsys):
+    f = tmp_path / "arm.yaml"
+    f.write_text(change(Z1))
+    out = tmp_path / "out"
+    code = main(["exact", "default", "--arm", str(f), "--cells", "3", "--out", str(out), "--workers", "1",
+                 "--no-progress", "--cache-dir", str(tmp_path / "cache")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2, err
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+    assert f"{f}: {field}" in err, err
+    assert not out.exists() or not any(out.iterdir())
+
+
+def test_unknown_arm_name_lists_the_known_ones(capsys):
+    assert main(["estimate", "default", "--arm", "ur9", "--out", "/nonexistent/never"]) == 2
+    err = capsys.readouterr().err
+    assert "'ur9': no such shipped arm" in err and "jaco" in err
+
+
+def test_arm_identity_needs_no_robotics_library():
+    import subprocess
+    import sys
+
+    code = ("import sys; from ease_of_reach.arm.catalog import describe_arm; d = describe_arm('panda'); "
+            "print(d.dof, len(d.urdf_sha256), 'pinocchio' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["7", "64", "False"]
+
+
+def test_describe_and_get_agree():
+    for n in ("jaco", "ur5", "panda"):
+        assert describe_arm(n).urdf_sha256 == get_arm(n).urdf_sha256
+        assert np.array_equal(get_arm(n).home_q, np.array(describe_arm(n).spec.home.q))
+    with pytest.raises(ErsError, match="no such shipped arm"):
+        load_arm("nope")
