@@ -1,4 +1,4 @@
-"""ease_of_reach: the Ease-of-Reach Score (ERS) of a wheelchair-mounted Kinova JACO.
+"""ease_of_reach: the Ease-of-Reach Score (ERS) of a wheelchair-mounted robot arm (default: a Kinova JACO).
 
 Implements Abolghasemi, Rahmatizadeh, Behal and Bölöni, "A real-time technique for positioning a
 wheelchair-mounted robotic arm for household manipulation tasks" (AAAI). Lengths are metres, angles

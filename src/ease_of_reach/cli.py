@@ -285,7 +285,7 @@ def _add_view(sub) -> None:
     """The ``view`` command's arguments."""
     vw = sub.add_parser("view", help="interactive 3-D page of a scene (viser, loopback only)",
                         description="Serve an interactive 3-D page of the scene: table, cup, obstacles (draggable), "
-                        "the ERS estimate as a heat map, the chosen wheelchair pose and the JACO in the pre-grasp "
+                        "the ERS estimate as a heat map, the chosen wheelchair pose and the arm in the pre-grasp "
                         "configuration of each feasible direction; an 'Exact check' button runs the exact engine. "
                         "Listens on a loopback address only, unless --allow-remote.")
     _scene(vw, "scene file, or 'default'")
@@ -328,7 +328,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser = argparse.ArgumentParser(
         prog=PROG,
-        description="Ease-of-Reach Score (ERS) of a wheelchair-mounted Kinova JACO "
+        description="Ease-of-Reach Score (ERS) of a wheelchair-mounted robot arm (the Kinova JACO by default) "
         "(Abolghasemi, Rahmatizadeh, Behal and Bölöni, AAAI).",
     )
     parser.add_argument("--version", action="version", version=f"{PROG} {__version__}")

@@ -5,7 +5,7 @@ the same azimuths, 1 straight down; the 8 from 45° below and the one from strai
 the table and not counted. Direction k is stored as the unit vector ``d`` along which the hand
 *moves* toward the cup (so a hand coming from the +x side has ``d = (-1, 0, 0)``).
 
-Poses of the end-effector frame ``j2s6s200_end_effector`` (its x axis is the approach axis, its y
+Poses of the arm's grasp frame (its arm file's ``tcp``: its x axis is the approach axis, its y
 axis the axis along which the two fingers close):
 
 * grasp: the frame's origin (between the finger tips) at the cup's axis, half-way up the cup;

@@ -8,7 +8,7 @@ What the page shows (world frame, z up, metres):
   table plane (colormap ``jet``: blue low, red high);
 * the wheelchair footprint at the pose chosen by :func:`ease_of_reach.placement.place` (a translucent
   flat box on the floor and its outline at the arm base height), and the arm base;
-* the JACO with its real visual meshes (``.dae`` loaded by trimesh + pycollada) at the arm base, in the
+* the scene's arm with its real visual meshes (``.dae`` loaded by trimesh + pycollada) at the arm base, in the
   pre-grasp configuration of each feasible direction (computed once at start-up by the exact engine,
   in a background thread), with a dropdown to step through them;
 * the 17 approach directions as arrows at the cup, coloured after an exact check (green ok, red not).

@@ -1,4 +1,4 @@
-"""Collision checking of the JACO2 against itself and a table-top scene (pinocchio + coal).
+"""Collision checking of an arm against itself and a table-top scene (pinocchio + coal).
 
 One :class:`CollisionChecker` serves one scene and any number of arm base positions: the environment
 objects (table top, target cup, obstacles) are attached to the universe and their ``base_T_obj``
