@@ -1,6 +1,6 @@
 """Benchmark of the exact engine: 20 x 20 cells x 17 directions, the paper's "26 minutes a map".
 
-    .venv/bin/python benchmarks/bench_exact.py [--workers N] [--repeat R] [--out FILE.json]
+    .venv/bin/python benchmarks/bench_exact.py [--workers N] [--repeat R] [--arm NAME|FILE] [--out FILE.json]
 
 Measures, on this machine, in a fresh cache folder:
   1. the empty scene from scratch (what the shipped cache saves);
@@ -31,10 +31,11 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--workers", type=int, default=os.cpu_count())
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--arm", default=None, help="the arm (a shipped name or an arm file; default: the JACO)")
     ap.add_argument("--out", default=None)
     args = ap.parse_args()
 
-    scene = load_default_scene()
+    scene = load_default_scene().with_arm(args.arm)
     opts = ExactOptions()
     rows = {"empty (from scratch)": [], "3 obstacles (empty map cached)": [], "3 obstacles (nothing cached)": []}
     facts = {}
@@ -55,7 +56,8 @@ def main() -> int:
 
     machine = f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}"
     paper = 26 * 60.0
-    print(f"Exact map, 20 x 20 cells x 17 directions, {args.workers} workers; {machine}; {date.today()}")
+    print(f"Exact map, 20 x 20 cells x 17 directions, arm {scene.arm.name or 'jaco'}, {args.workers} workers; "
+          f"{machine}; {date.today()}")
     print("| case | median s | min s | vs paper's 26 min |")
     print("|---|---|---|---|")
     for name, ts in rows.items():

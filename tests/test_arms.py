@@ -81,11 +81,14 @@ def test_the_empty_map_cache_is_keyed_by_the_arm():
     assert len(keys) == 3
 
 
-def test_ers_arms_lists_the_arms_with_their_models(capsys):
-    assert main(["arms"]) == 0
+def test_ers_arms_lists_the_arms_with_their_models(capsys, tmp_path):
+    f = tmp_path / "z1.yaml"
+    f.write_text(Z1)
+    assert main(["arms", str(f)]) == 0
     out = capsys.readouterr().out
     assert "jaco: 6 joints" in out and "models: directional, eq4" in out
     assert "panda: 7 joints (1 locked for IK)" in out and "ur5: 6 joints" in out
+    assert "z1: 6 joints (0 locked for IK)" in out and "Unitree Z1" in out
 
 
 BAD = [

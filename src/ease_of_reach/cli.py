@@ -633,7 +633,7 @@ def _cmd_arms(args: argparse.Namespace) -> int:
     for name in [*shipped_arm_names(), *args.files]:
         arm = get_arm(name)
         ik = arm.ik()
-        models = ", ".join(shipped_models(arm.name)) or "none (train one: docs/ARMS.md)"
+        models = ", ".join(shipped_models(name)) or "none (train one: docs/ARMS.md)"
         rows.append(f"{arm.name}: {arm.dof} joints ({len(arm.locked)} locked for IK), reach <= {ik.reach_radius:.2f} m, "
                     f"models: {models}; {arm.spec.description or arm.source}")
     print("\n".join(rows))

@@ -216,9 +216,10 @@ class ArmDescription:
         return len(self.spec.joints)
 
     def identity(self) -> dict:
-        """What a map or model of this arm depends on: its name, URDF and description (for cache keys)."""
+        """What a map or model of this arm depends on, for cache keys: its name, URDF and the fields of
+        its file that differ from their defaults (so that a new optional field keeps old keys)."""
         return {"name": self.name, "urdf_sha256": self.urdf_sha256,
-                "spec": self.spec.model_dump(mode="json", exclude={"description"})}
+                "spec": self.spec.model_dump(mode="json", exclude={"description"}, exclude_defaults=True)}
 
 
 @functools.lru_cache(maxsize=16)
