@@ -142,3 +142,16 @@ def test_describe_and_get_agree():
         assert np.array_equal(get_arm(n).home_q, np.array(describe_arm(n).spec.home.q))
     with pytest.raises(ErsError, match="no such shipped arm"):
         load_arm("nope")
+
+
+def test_the_viewer_draws_the_chosen_arms_meshes():
+    from ease_of_reach.viewer import _ArmVisual
+
+    arm = get_arm("ur5")
+    v = _ArmVisual.load("ur5")
+    assert len(v.meshes) == arm.geometry("visual").ngeoms > 0  # the gripper's plates are boxes, not files
+    poses = v.poses(arm.home_q, np.array([1.0, 2.0, 0.75]))
+    assert len(poses) == len(v.meshes)
+    assert all(np.isfinite(p).all() for _, p in poses)
+    # the meshes sit around the base, within the arm's reach
+    assert max(np.hypot(p[0] - 1.0, p[1] - 2.0) for _, p in poses) < arm.ik().reach_radius
