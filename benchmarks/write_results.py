@@ -143,8 +143,8 @@ running other jobs); `benchmarks/bench_exact.py` measures them on an idle machin
 - **2026-12-16, the analytical IK from EAIK** (the arm as data): the exact maps of the seven Table 1
   scenes, the twelve validation scenes and the default scene are the same as before, cell by cell
   (every status, CDGT and path length); the joint values written to `grasps.jsonl` differ by at most
-  7.3e-13 rad in the 2,438 of 136,000 records whose inverse kinematics was recomputed (EAIK's
-  arithmetic instead of the former hand-written solver's). The estimates and the placements are
+  7.3e-13 rad in the 23,373 of 136,000 records with a configuration (the shipped empty map was
+  recomputed too: EAIK's arithmetic instead of the former hand-written solver's). The estimates and the placements are
   identical (to the last bit), so every figure above stands. Other arms (`ers arms`) have exact maps
   but no trained estimate yet: their rows come with their datasets (docs/ARMS.md).
 """

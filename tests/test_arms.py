@@ -155,3 +155,59 @@ def test_the_viewer_draws_the_chosen_arms_meshes():
     assert all(np.isfinite(p).all() for _, p in poses)
     # the meshes sit around the base, within the arm's reach
     assert max(np.hypot(p[0] - 1.0, p[1] - 2.0) for _, p in poses) < arm.ik().reach_radius
+
+
+def _relabelled_eq4(tmp_path, arm_name):
+    """The JACO's Eq. 4 model file, its provenance saying it was trained for ``arm_name``."""
+    from ease_of_reach.estimate import shipped_model_path
+
+    d = json.loads(shipped_model_path(None, "eq4").read_text())
+    d["provenance"]["arm"] = {"name": arm_name, "urdf_sha256": describe_arm(arm_name).urdf_sha256}
+    f = tmp_path / f"{arm_name}-eq4.json"
+    f.write_text(json.dumps(d))
+    return f
+
+
+def test_an_eq4_model_of_another_arm_subtracts_from_that_arms_empty_map(tmp_path):
+    from ease_of_reach.estimate import estimate, load_model
+
+    model = load_model(_relabelled_eq4(tmp_path, "ur5"))
+    scene = load_default_scene().with_arm("ur5")
+    m = estimate(scene, model)
+    assert m.cdgt_max_empty == 17  # the UR5's empty map (shipped as the exact engine's records), not the JACO's 15
+    empty = estimate(scene.empty(), model)
+    assert np.all(m.ers <= empty.ers + 1e-12) and m.ers.sum() < empty.ers.sum()
+    with pytest.raises(ErsError, match="trained for the arm 'ur5'"):
+        estimate(load_default_scene(), model)
+
+
+def test_ers_view_of_another_arm_needs_its_model_and_takes_one(tmp_path, capsys):
+    import socket
+
+    assert main(["view", "default", "--arm", "ur5", "--no-block", "--no-exact"]) == 2
+    assert "no trained model ships for the arm 'ur5'" in capsys.readouterr().err
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    from ease_of_reach.estimate import load_model
+    from ease_of_reach.viewer import serve
+
+    server = serve(load_default_scene().with_arm("ur5"), "127.0.0.1", port, block=False, exact_at_start=False,
+                   model=load_model(_relabelled_eq4(tmp_path, "ur5")))
+    try:
+        v = server.ers_viewer
+        assert v.wait_idle(30)
+        assert v.model.kind == "eq4" and v.model.cdgt_max_empty == 17
+        assert v.placement is not None and v.placement.best is not None
+        assert v.arm_ready.wait(30) and len(v.arm.meshes) == get_arm("ur5").geometry("visual").ngeoms
+    finally:
+        v.close()
+        server.stop()
+
+
+def test_ers_arms_checks_the_home_of_an_arm_file(tmp_path, capsys):
+    f = tmp_path / "z1.yaml"
+    f.write_text(Z1.replace("q: [0.0, 1.65", "q: [0.0, 4.0"))
+    assert main(["arms", str(f)]) == 2
+    err = capsys.readouterr().err
+    assert f"{f}: home.q: joint2 = 4 rad is outside its limits" in err

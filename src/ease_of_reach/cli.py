@@ -106,8 +106,10 @@ def _arm_value(text: str | None) -> str | None:
 
     if text is None:
         return None
-    arm_file(text)  # an unknown name or a missing file: one line
-    return text if is_arm_name(text) else os.fspath(Path(text).resolve())
+    f = arm_file(text).resolve()  # an unknown name or a missing file: one line
+    if f == arm_file(None).resolve():
+        return None  # the default arm, named or not: the same dataset
+    return text if is_arm_name(text) else os.fspath(f)
 
 
 def _arm(p):
@@ -290,6 +292,7 @@ def _add_view(sub) -> None:
                         "Listens on a loopback address only, unless --allow-remote.")
     _scene(vw, "scene file, or 'default'")
     _arm(vw)
+    _model(vw)
     vw.add_argument("--host", default="127.0.0.1", help="address to listen on (default: 127.0.0.1)")
     vw.add_argument("--port", type=_int_at_least(1), default=8080, metavar="PORT", help="port (default: 8080)")
     vw.add_argument("--allow-remote", action="store_true", help="allow a --host that is not a loopback address")
@@ -603,11 +606,20 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     from .evaluate import evaluate
     from .scene import load_scene
 
-    for s in args.scenes:  # every scene must load before the long work starts
-        for w in training_mismatch(load_scene(s).with_arm(args.arm)):
+    from .estimate import estimator
+
+    scenes = [load_scene(s).with_arm(args.arm) for s in args.scenes]  # every scene loads before the long work
+    for s, sc in zip(args.scenes, scenes):
+        for w in training_mismatch(sc):
             print(f"{PROG}: warning: {s}: {w}", file=sys.stderr)
     _check_out_dir(args.out)
-    model = _model_arg(args.model, load_scene(args.scenes[0]).with_arm(args.arm))
+    model = _model_arg(args.model, scenes[0])
+    for s, sc in zip(args.scenes, scenes):  # each scene's arm loads, and the model is its arm's
+        _check_arm(sc)
+        try:
+            estimator(model, scene=sc)
+        except ErsError as exc:
+            raise ErsError(f"{s}: {exc}") from None
     rows = evaluate(args.scenes, args.out, seed=args.seed, workers=args.workers, model=model,
                     progress=not args.no_progress, arm=args.arm)
     print((args.out / "summary.md").read_text(), end="")
@@ -620,7 +632,8 @@ def _cmd_view(args: argparse.Namespace) -> int:
 
     scene = _load_scene_arg(args.scene, None, None, args.arm)
     serve(scene, args.host, args.port, block=not args.no_block, allow_remote=args.allow_remote, seed=args.seed,
-          exact_at_start=not args.no_exact, duration=args.duration, log=lambda msg: print(f"view: {msg}", flush=True))
+          exact_at_start=not args.no_exact, duration=args.duration, log=lambda msg: print(f"view: {msg}", flush=True),
+          model=_model_arg(args.model, scene))
     return 0
 
 
@@ -632,6 +645,7 @@ def _cmd_arms(args: argparse.Namespace) -> int:
     rows = []
     for name in [*shipped_arm_names(), *args.files]:
         arm = get_arm(name)
+        arm.load()  # the hulls, and the home's limits and self-collision: a bad file is one line here
         ik = arm.ik()
         models = ", ".join(shipped_models(name)) or "none (train one: docs/ARMS.md)"
         rows.append(f"{arm.name}: {arm.dof} joints ({len(arm.locked)} locked for IK), reach <= {ik.reach_radius:.2f} m, "

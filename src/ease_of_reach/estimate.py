@@ -36,6 +36,7 @@ import numpy as np
 
 from .blocking.estimator import CupGrid, Estimator, PreparedScene, prepared
 from .blocking.model import BlockingModel
+from .blocking.training_scene import BASE_ABOVE_TABLE, TARGET
 from .errors import ErsError
 from .fileio import read_json
 from .grid import ErsMap
@@ -73,7 +74,11 @@ def _load_model(path: str) -> Estimator:
     if isinstance(d, dict) and d.get("format") == DIRECTIONAL:
         return DirectionalModel.from_dict(d, source=str(path))
     gaussian = BlockingModel.from_dict(d, source=str(path))  # its errors name what is wrong
-    return Eq4Estimator(gaussian, default_empty(model_arm(gaussian)["name"]))
+    try:
+        empty = default_empty(model_arm(gaussian)["name"])
+    except ErsError:
+        empty = None  # an arm file shipped with no map: the scene's arm gives it (estimator())
+    return Eq4Estimator(gaussian, empty)
 
 
 def load_model(path: str | Path | None = None, arm: str | None = None) -> Estimator:
@@ -151,12 +156,27 @@ class EmptyMap(CupGrid):
 
 @functools.lru_cache(maxsize=4)
 def default_empty(arm: str | None = None) -> EmptyMap:
-    """The shipped empty-scene map of arm ``arm`` (a name or arm file; None: the default arm)."""
+    """The empty-scene map Eq. 4 subtracts from, for arm ``arm`` (a name or arm file; None: the
+    default arm): the shipped ``<arm>-empty-map.json``, else the exact engine's empty-scene records of
+    the default grid (shipped with the package, or in the user cache once computed)."""
     p = shipped_model_path(arm, "empty")
-    if not p.is_file():
-        raise ErsError(f"{p}: cannot read file: no empty-scene map ships for this arm (the paper's Eq. 4 needs "
-                       "one: ers exact on the empty scene, then give the Eq. 4 model its map)")
-    return EmptyMap.load(p)
+    if p.is_file():
+        return EmptyMap.load(p)
+    from .exact.cache import find_empty
+    from .exact.records import OK, ExactOptions
+    from .grid import ers_from_cdgt
+    from .scene import load_default_scene
+
+    scene = load_default_scene().with_arm(arm).empty()
+    recs = find_empty(scene, ExactOptions(), 0)
+    if recs is None:
+        raise ErsError(f"arm {scene.arm.name or 'jaco'}: the paper's Eq. 4 needs the exact map of the empty default "
+                       f"scene: compute it once with `ers exact default --arm {arm} --out DIR` (it is then cached)")
+    x, y = scene.grid_xy()
+    cdgt = np.array([[sum(r.status == OK for r in recs[(ix, iy)]) for ix in range(len(x))] for iy in range(len(y))])
+    cmax = int(cdgt.max())
+    m = ErsMap(kind="exact", x=x, y=y, ers=ers_from_cdgt(cdgt, cmax), cdgt=cdgt, cdgt_max_empty=cmax)
+    return EmptyMap(m, tuple(scene.target.position))
 
 
 def obstacle_features(scene) -> list[tuple[tuple[float, float], float, float]]:
@@ -183,12 +203,13 @@ class Eq4Estimator:
 
     kind = "eq4"
 
-    def __init__(self, gaussian: BlockingModel, empty: EmptyMap):
+    def __init__(self, gaussian: BlockingModel, empty: EmptyMap | None):
         """``gaussian``: the learned Gaussians (a model file of format ``blocking_model``);
-        ``empty``: the exact empty-scene map the Gaussians are subtracted from."""
+        ``empty``: the exact empty-scene map the Gaussians are subtracted from (None: not known yet,
+        :func:`estimator` gives it the scene's arm's)."""
         self.gaussian = gaussian
         self.empty = empty
-        self.cdgt_max_empty = empty.cdgt_max_empty
+        self.cdgt_max_empty = empty.cdgt_max_empty if empty is not None else None
         self.centre = gaussian.centre
         self.n_samples_ = gaussian.n_samples_
         self.provenance_ = gaussian.provenance_
@@ -228,6 +249,8 @@ def estimator(model=None, empty: EmptyMap | None = None, scene=None) -> Estimato
         model = load_model(arm=arm)
     elif isinstance(model, BlockingModel):
         model = Eq4Estimator(model, default_empty(arm) if empty is None else empty)
+    if isinstance(model, Eq4Estimator) and model.empty is None:
+        model = Eq4Estimator(model.gaussian, default_empty(arm))
     if scene is not None:
         check_model_arm(model, scene)
     return model
@@ -245,10 +268,10 @@ def ers_estimate_at(scene, p_xy: np.ndarray, model=None, empty: EmptyMap | None 
 
 
 #: The geometry every shipped model (and every model `ers train` makes) was learned for: the
-#: dataset's cup (blocking/dataset.py's TARGET) and an arm base on the table plane. Lengths in m.
-TRAINED_CUP_RADIUS = 0.04
-TRAINED_CUP_HEIGHT = 0.12
-TRAINED_BASE_ABOVE_TABLE = 0.0
+#: dataset's cup and an arm base on the table plane (:mod:`~ease_of_reach.blocking.training_scene`). m.
+TRAINED_CUP_RADIUS = float(TARGET["radius"])
+TRAINED_CUP_HEIGHT = float(TARGET["height"])
+TRAINED_BASE_ABOVE_TABLE = BASE_ABOVE_TABLE
 
 
 def training_mismatch(scene) -> list[str]:

@@ -41,7 +41,8 @@ def feasible_cells(scene, exact_map, placement_options=None) -> np.ndarray:
 
 
 def _reusable_exact(path: Path, scene, options, seed: int):
-    """A previous run's exact map of the same scene, settings, seed and engine, or None."""
+    """A previous run's exact map of the same scene, settings, seed, engine, arm (file and URDF) and
+    library versions, or None."""
     from .errors import ErsError
     from .exact import ENGINE_VERSION
     from .grid import ErsMap
@@ -52,15 +53,20 @@ def _reusable_exact(path: Path, scene, options, seed: int):
         m = ErsMap.load(path)
     except ErsError:
         return None
+    from .arm.catalog import describe_arm
+    from .exact import library_versions
+
     same = (m.kind == "exact" and m.meta.get("scene") == scene.to_dict() and m.meta.get("options") == options.to_dict()
-            and m.meta.get("seed") == seed and m.meta.get("engine_version") == ENGINE_VERSION)
+            and m.meta.get("seed") == seed and m.meta.get("engine_version") == ENGINE_VERSION
+            and m.meta.get("arm") == describe_arm(scene.arm.name).identity()
+            and m.meta.get("versions") == library_versions())
     return m if same else None
 
 
 def evaluate_scene(scene, name: str, out: Path, options=None, seed: int = 0, workers: int | None = None,
                    model=None, progress: bool = False) -> dict:
     """Evaluate one scene; returns its summary row."""
-    from .estimate import estimate, load_model, model_kind
+    from .estimate import estimate, estimator
     from .exact import ExactOptions, compute_exact
     from .metrics import accuracy
     from .exact import verify_bases
@@ -84,7 +90,7 @@ def evaluate_scene(scene, name: str, out: Path, options=None, seed: int = 0, wor
     acc = accuracy(est.ers, exact_map.ers)
     placement = place(scene, model=model)
     row = {"scene": name, "obstacles": len(scene.obstacles),
-           "estimator": model_kind(load_model() if model is None else model), **acc.to_dict(),
+           "estimator": estimator(model, scene=scene).kind, **acc.to_dict(),
            "exact_seconds": exact_map.seconds, "estimate_seconds": est_seconds}
     if placement.best is not None:
         # The chosen base checked exactly, and the runners-up too (`ers place --rerank` keeps the best).

@@ -168,9 +168,14 @@ class Viewer:
     """The state behind one served page: the scene, the viser handles, and the callbacks."""
 
     def __init__(self, server, scene, seed: int = 0, exact_at_start: bool = True,
-                 log: Callable[[str], None] | None = None):
+                 log: Callable[[str], None] | None = None, model=None):
+        """``model``: the estimator (or model file's estimator) of the heat map and the placement
+        (default: the one shipped for the scene's arm)."""
+        from .estimate import estimator
+
         self.server = server
         self.scene = scene
+        self.model = estimator(model, scene=scene)
         self.seed = seed
         self.log = log or (lambda msg: None)
         self.lock = threading.RLock()
@@ -433,8 +438,8 @@ class Viewer:
         with self.lock:
             scene, edit = self.scene, self.edits
         t0 = time.perf_counter()
-        m = estimate(scene)
-        result = place(scene)
+        m = estimate(scene, self.model)
+        result = place(scene, model=self.model)
         seconds = time.perf_counter() - t0
         with self.lock:
             if edit != self.edits:
@@ -581,15 +586,19 @@ def page_url(server) -> str:
 
 def serve(scene, host: str = "127.0.0.1", port: int = 8080, block: bool = True, *, allow_remote: bool = False,
           seed: int = 0, exact_at_start: bool = True, duration: float | None = None,
-          log: Callable[[str], None] | None = None):
+          log: Callable[[str], None] | None = None, model=None):
     """Serve the interactive page of ``scene`` on ``http://host:port``; returns the viser server.
 
     ``block``: wait until Ctrl-C (or ``duration`` seconds), then stop the server. With ``block=False``
     it returns at once (the server runs in its own threads; call ``server.ers_viewer.close()`` and
     ``server.stop()``). The :class:`Viewer` is ``server.ers_viewer``. ``log`` receives one line per
     event, the first ``serving http://host:port/ (Ctrl-C to stop)``. A non-loopback ``host`` raises
-    :class:`ErsError` unless ``allow_remote``.
+    :class:`ErsError` unless ``allow_remote``, and so does a ``model`` (default: the one shipped for
+    the scene's arm) that is missing or of another arm, before anything listens.
     """
+    from .estimate import estimator
+
+    model = estimator(model, scene=scene)
     import logging
 
     import viser
@@ -606,7 +615,7 @@ def serve(scene, host: str = "127.0.0.1", port: int = 8080, block: bool = True, 
     if actual != port:  # viser silently moves to the next free port; be explicit about it
         server.stop()
         raise ErsError(f"--port {port}: already in use on {host}")
-    viewer = Viewer(server, scene, seed=seed, exact_at_start=exact_at_start, log=log)
+    viewer = Viewer(server, scene, seed=seed, exact_at_start=exact_at_start, log=log, model=model)
     server.ers_viewer = viewer  # type: ignore[attr-defined]
     if log is not None:
         log(f"serving {page_url(server)} (Ctrl-C to stop)")

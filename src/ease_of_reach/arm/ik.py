@@ -23,6 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ErsError
+from .rotation import rotations
 
 _TWO_PI = 2.0 * np.pi
 #: Branches per EAIK robot: at most 8 solutions a pose for a decomposable 6R arm.
@@ -37,19 +38,6 @@ _REVOLUTE = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevolute
 
 class IkError(ErsError):
     """The arm cannot be solved analytically: wrong joint count or type, or no known decomposition."""
-
-
-def _skew(w: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
-
-
-def rotations(w: np.ndarray, theta: np.ndarray) -> np.ndarray:
-    """Rotations about the unit axis ``w`` by angles ``theta`` (shape (n,)) -> (n, 3, 3)."""
-    K = _skew(w)
-    K2 = K @ K
-    s = np.sin(theta)[:, None, None]
-    c = np.cos(theta)[:, None, None]
-    return np.eye(3) + s * K + (1.0 - c) * K2
 
 
 def _axis_chain(points: np.ndarray, axes: np.ndarray, ee0: np.ndarray, iters: int = 200) -> np.ndarray:

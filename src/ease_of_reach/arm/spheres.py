@@ -19,7 +19,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from .ik import rotations
+from .rotation import rotations
 from .model import ArmModel
 
 

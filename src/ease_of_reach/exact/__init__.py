@@ -56,7 +56,7 @@ import importlib
 _EXPORTS = {
     **dict.fromkeys(("STATUSES", "OK", "UNREACHABLE", "IN_COLLISION", "APPROACH_BLOCKED", "NO_PATH",
                      "ENGINE_VERSION", "ExactOptions", "GraspRecord"), "records"),
-    **dict.fromkeys(("default_cache_dir", "packaged_empty_dir", "empty_key", "empty_file_name", "save_empty",
+    **dict.fromkeys(("default_cache_dir", "packaged_empty_dir", "empty_key", "empty_file_name", "save_empty", "library_versions",
                      "load_empty", "find_empty"), "cache"),
     **dict.fromkeys(("Executor", "Work", "Progress", "WorkerLost", "open_executor", "run_task",
                      "die_with_parent", "SCHEDULER_TIMEOUT"), "executor"),

@@ -4,7 +4,8 @@ The exact engine computes the empty scene's map once per arm, grid, settings and
 every scene with obstacles start from it) and keeps it as ``empty-<key>.npz`` (arrays only, no
 objects) in the user cache, next to the ones shipped with the package. A file that is truncated,
 foreign, of another key or of an older format is a cache miss, never an error. Needs neither OMPL nor
-coal (pinocchio only, for the URDF's hash in :func:`empty_key`). Lengths are metres, angles radians.
+coal nor pinocchio (the arm's identity comes from its file, :mod:`~ease_of_reach.arm.catalog`).
+Lengths are metres, angles radians.
 """
 
 from __future__ import annotations
@@ -53,12 +54,12 @@ def empty_key(scene, options: ExactOptions, seed: int) -> str:
     """Identity of an empty-scene map: what it depends on, hashed (target-relative, so position-free):
     the engine, the library versions, the arm (name, URDF hash, description), the options, the grid,
     the target's size, the base height above the table and the seed."""
-    from ..arm.model import get_arm
+    from ..arm.catalog import describe_arm
 
     ident = {
         "engine": ENGINE_VERSION,
         "versions": library_versions(),
-        "arm": get_arm(scene.arm.name).identity(),
+        "arm": describe_arm(scene.arm.name).identity(),
         "options": options.to_dict(),
         "grid": {"cells": scene.grid.cells, "spacing": scene.grid.spacing},
         "target": {"radius": scene.target.radius, "height": scene.target.height},

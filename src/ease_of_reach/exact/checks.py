@@ -53,7 +53,7 @@ def verify_bases(scene, bases, seed: int = 0, options: ExactOptions | None = Non
     One read of the empty-scene map (for the ERS's denominator) serves all the bases.
     """
     options = options or ExactOptions()
-    empty, _ = empty_records(scene, options, seed, workers=1, progress=False)
+    empty, _ = empty_records(scene, options, seed, workers=1, progress=False, executor=executor)
     cmax = max(sum(r.status == OK for r in rows) for rows in empty.values())
     return [{"base_xy": [c.base_xy[0], c.base_xy[1]], "cdgt": int(c.cdgt), "cdgt_max_empty": int(cmax),
              "ers": c.cdgt / cmax if cmax else 0.0, "statuses": [STATUSES[r.status] for r in c.records]}

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from ..arm.catalog import describe_arm
+from .cache import library_versions
 from ..grasps import N_DIRECTIONS, approach_directions
 from ..grid import ErsMap, ers_from_cdgt
 from .cache import default_cache_dir, empty_file_name, empty_key, find_empty, save_empty
@@ -140,6 +141,7 @@ def compute_exact(scene, options: ExactOptions = ExactOptions(), seed: int = 0, 
         directions=approach_directions(), seconds=time.perf_counter() - t0,
         meta={"seed": int(seed), "options": options.to_dict(), "scene": scene.to_dict(),
               "statuses": list(STATUSES), "empty_from_cache": from_cache, "workers": workers,
-              "engine_version": ENGINE_VERSION},
+              "engine_version": ENGINE_VERSION, "arm": describe_arm(scene.arm.name).identity(),
+              "versions": library_versions()},
     )
     return ExactResult(m, records, empty_cdgt, from_cache, scene.base_height)
