@@ -211,3 +211,53 @@ def test_ers_arms_checks_the_home_of_an_arm_file(tmp_path, capsys):
     assert main(["arms", str(f)]) == 2
     err = capsys.readouterr().err
     assert f"{f}: home.q: joint2 = 4 rad is outside its limits" in err
+
+
+@pytest.mark.parametrize("name", ["jaco", "ur5", "panda"])
+def test_each_shipped_arms_ik_recovers_sampled_configurations(name):
+    """The IK the engine uses (the arm file's grasp frame and locked values) finds every sampled
+    configuration again among its branches, and every branch it returns reproduces the pose."""
+    arm = get_arm(name)
+    model = arm.load()
+    ik = arm.ik()
+    rng = np.random.default_rng(7)
+    lo, hi = model.lower, model.upper
+    found = 0
+    for _ in range(60):
+        q = rng.uniform(lo, hi)
+        for j, values in arm.locked:
+            q[j] = values[rng.integers(len(values))]
+        T = model.base_T_ee(q).homogeneous
+        sol = ik.solve(T, q_ref=q)
+        ok = sol.q[0][sol.ok[0]]
+        assert len(ok) > 0
+        for qs in ok:
+            assert np.allclose(model.base_T_ee(qs).homogeneous, T, atol=1e-6)
+        d = np.abs((ok - q + np.pi) % (2 * np.pi) - np.pi).max(axis=1)
+        found += bool(d.min() < 1e-6)
+    assert found == 60
+
+
+def test_a_continuous_joint_without_limits_gets_two_turns(tmp_path):
+    """A URDF may give a continuous joint no <limit>: it is loaded as revolute over ±2π rad."""
+    import re
+
+    from ease_of_reach.arm.catalog import robot_data_share
+
+    ur5 = describe_arm("ur5")
+    text = ur5.urdf_path.read_text()
+    # the shoulder pan joint, written type-first with single quotes and without its limit
+    text, n = re.subn(r'<joint name="shoulder_pan_joint" type="revolute">(.*?)<limit[^>]*/>',
+                      r"<joint type='continuous' name='shoulder_pan_joint'>\1", text, count=1, flags=re.S)
+    assert n == 1
+    (tmp_path / "ur5c.urdf").write_text(text)
+    spec = (ur5.source.read_text().replace("name: ur5", "name: ur5c")
+            .replace("urdf: example-robot-data:robots/ur_description/urdf/ur5_gripper.urdf",
+                     f"urdf: ur5c.urdf\npackage_dirs: [{robot_data_share()}]"))
+    (tmp_path / "ur5c.yaml").write_text(spec)
+    arm = get_arm(tmp_path / "ur5c.yaml")
+    assert arm.continuous_joints == ("shoulder_pan_joint",)
+    m = arm.kinematic_model
+    assert m.lowerPositionLimit[0] == pytest.approx(-2 * np.pi) and m.upperPositionLimit[0] == pytest.approx(2 * np.pi)
+    assert m.upperPositionLimit[1] == pytest.approx(np.pi, abs=1e-6)  # the others as the URDF has them
+    arm.load()  # meshes found through package_dirs, home checked

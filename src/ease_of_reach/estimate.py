@@ -107,18 +107,20 @@ def model_arm(model) -> dict:
     arm = arm if isinstance(arm, dict) else {}
     name = arm.get("name") if isinstance(arm.get("name"), str) else DEFAULT_ARM
     sha = arm.get("urdf_sha256") if isinstance(arm.get("urdf_sha256"), str) else None
-    return {"name": name, "urdf_sha256": sha}
+    ident = arm.get("identity_sha256") if isinstance(arm.get("identity_sha256"), str) else None
+    return {"name": name, "urdf_sha256": sha, "identity_sha256": ident}
 
 
 def check_model_arm(model, scene) -> None:
-    """An :class:`ErsError` unless ``model`` was trained for the scene's arm (same name, and the same
-    URDF where the model records its hash)."""
+    """An :class:`ErsError` unless ``model`` was trained for the scene's arm: the same name, and the
+    same URDF and arm file where the model records their hashes."""
     from .arm.catalog import describe_arm
 
     arm = describe_arm(scene.arm.name)
     mine = model_arm(model)
-    if mine["name"] != arm.name or (mine["urdf_sha256"] not in (None, arm.urdf_sha256)):
-        what = "another URDF of " if mine["name"] == arm.name else ""
+    if (mine["name"] != arm.name or mine["urdf_sha256"] not in (None, arm.urdf_sha256)
+            or mine["identity_sha256"] not in (None, arm.identity_sha256)):
+        what = "another version (URDF or arm file) of " if mine["name"] == arm.name else ""
         raise ErsError(f"--model: the model was trained for {what}the arm {mine['name']!r}, the scene's arm is "
                        f"{arm.name!r} ({arm.source}); use a model trained for it (docs/ARMS.md)")
 

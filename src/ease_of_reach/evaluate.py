@@ -27,17 +27,11 @@ PAPER_ARE = (0.086, 0.091, 0.085, 0.039, 0.128, 0.106, 0.206)
 
 def feasible_cells(scene, exact_map, placement_options=None) -> np.ndarray:
     """(ny, nx) whether the wheelchair can put its arm base at each cell centre (some yaw)."""
-    from .placement import PlacementOptions, chair_from_base, pose_is_free
+    from .placement import PlacementOptions, free_yaws
 
-    opts = placement_options or PlacementOptions()
     X, Y = np.meshgrid(np.asarray(exact_map.x, float), np.asarray(exact_map.y, float))
     base = np.stack([X.ravel(), Y.ravel()], -1)
-    yaws = opts.yaw_grid()
-    P = np.repeat(base, len(yaws), 0)
-    Yw = np.tile(yaws, len(base))
-    ch = chair_from_base(scene, P, Yw)
-    free = pose_is_free(scene, ch[:, 0], ch[:, 1], Yw, opts.clearance).reshape(len(base), len(yaws))
-    return free.any(axis=1).reshape(X.shape)
+    return free_yaws(scene, base, placement_options or PlacementOptions()).any(axis=1).reshape(X.shape)
 
 
 def _reusable_exact(path: Path, scene, options, seed: int):

@@ -26,6 +26,12 @@ import numpy as np
 N_DIRECTIONS = 17
 
 
+def grasp_point(scene) -> np.ndarray:
+    """The grasp point (world frame, m): the target's axis, half-way up the target."""
+    t = scene.target
+    return np.array([t.position[0], t.position[1], scene.table.height + t.height / 2])
+
+
 def approach_directions() -> np.ndarray:
     """The 17 unit approach vectors ``d`` (17, 3), world frame: the hand moves along ``d`` into the cup."""
     dirs = []

@@ -75,7 +75,7 @@ class Placement:
     base_y: np.ndarray
     robust: np.ndarray  # (ny, nx) robust ERS of each candidate base
     seconds: float
-    _free_yaws: Callable[[np.ndarray], np.ndarray] = field(repr=False, default=None)
+    _free_yaws: Callable[[np.ndarray], np.ndarray] = field(repr=False)  # flat base indices -> (n, yaws) free
 
     @functools.cached_property
     def feasible(self) -> np.ndarray:
@@ -166,6 +166,17 @@ def chair_from_base(scene, base_xy: np.ndarray, yaw: np.ndarray) -> np.ndarray:
     return np.stack([base_xy[..., 0] - (c * ox - s * oy), base_xy[..., 1] - (s * ox + c * oy)], -1)
 
 
+def free_yaws(scene, base_xy: np.ndarray, options: "PlacementOptions") -> np.ndarray:
+    """(n, options.yaws) whether the wheelchair's footprint, grown by ``options.clearance``, is free
+    with its arm base at ``base_xy`` (n, 2), m, for each heading of :meth:`PlacementOptions.yaw_grid`."""
+    base_xy = np.asarray(base_xy, dtype=float).reshape(-1, 2)
+    yaws = options.yaw_grid()
+    P = np.repeat(base_xy, options.yaws, axis=0)
+    Y = np.tile(yaws, len(base_xy))
+    chair = chair_from_base(scene, P, Y)
+    return pose_is_free(scene, chair[:, 0], chair[:, 1], Y, options.clearance).reshape(len(base_xy), options.yaws)
+
+
 def robust_ers(scene, base_xy: np.ndarray, sigma: float, model=None, empty=None) -> np.ndarray:
     """E[ERS_est(p + e)], e ~ N(0, σ² I), by a 3 x 3 Gauss–Hermite rule (exact for quadratics)."""
     from .estimate import ers_estimate_at
@@ -205,12 +216,8 @@ def place(scene, options: PlacementOptions = PlacementOptions(), model=None, emp
     robust[inside] = robust_ers(prepared, base[inside], options.localisation_sigma)
     yaws = options.yaw_grid()
 
-    def free_yaws(idx: np.ndarray) -> np.ndarray:
-        """(len(idx), yaws) whether the footprint is free with the arm base at base[idx], per yaw."""
-        P = np.repeat(base[idx], options.yaws, axis=0)
-        Y = np.tile(yaws, len(idx))
-        chair = chair_from_base(scene, P, Y)
-        return pose_is_free(scene, chair[:, 0], chair[:, 1], Y, options.clearance).reshape(len(idx), options.yaws)
+    def free_at(idx: np.ndarray) -> np.ndarray:
+        return free_yaws(scene, base[idx], options)
 
     # Best robust score first (ties: grid order); the footprint is tested in growing batches along
     # that order, only until the best pose and its runners-up are found.
@@ -221,7 +228,7 @@ def place(scene, options: PlacementOptions = PlacementOptions(), model=None, emp
     while start < len(order) and len(picks) <= options.runners_up:
         idx = order[start:start + batch]
         start, batch = start + batch, 2 * batch
-        for i, free in zip(idx, free_yaws(idx)):
+        for i, free in zip(idx, free_at(idx)):
             if not free.any():
                 continue
             if ers[i] <= 0:
@@ -243,7 +250,7 @@ def place(scene, options: PlacementOptions = PlacementOptions(), model=None, emp
             if len(picks) > options.runners_up:
                 break
     return Placement(picks[0] if picks else None, picks[1:], bx, by, robust.reshape(BX.shape),
-                     time.perf_counter() - t0, free_yaws)
+                     time.perf_counter() - t0, free_at)
 
 
 @dataclass

@@ -19,6 +19,7 @@ from .blocking.directional import DirectionalModel
 from .blocking.fit import TABLE_COLUMNS, fit_dataset
 from .blocking.loess import LOESS_PACKAGE
 from .blocking.model import CENTRES, DEFAULT_SPAN, BlockingModel
+from .arm.catalog import describe_arm
 from .errors import ErsError
 from .fileio import atomic_write_text
 
@@ -82,8 +83,6 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
     manifest = read_manifest(Path(dataset_dir))
     config, samples = load_dataset(dataset_dir)
     if arm is not None:
-        from .arm.catalog import describe_arm
-
         if describe_arm(arm).name != config.arm_name():
             raise ErsError(f"--arm: {describe_arm(arm).name!r}, but the dataset {dataset_dir} was computed for "
                            f"the arm {config.arm_name()!r}")
@@ -124,6 +123,7 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
         "n_samples": len(samples),
         "dataset_hash": dataset_hash(samples),
         "arm": {"name": config.arm_name(), "urdf_sha256": manifest.get("urdf_sha256"),
+                "identity_sha256": describe_arm(config.arm).identity_sha256,
                 "engine_version": manifest.get("engine_version")},
         "grid": {"cells": cfg["cells"], "spacing": cfg["spacing"]},
         "planner": cfg["options"],

@@ -259,10 +259,10 @@ class Viewer:
         self._draw_arrows(None)
 
     def _draw_arrows(self, statuses: list[str] | None) -> None:
-        from .grasps import approach_directions
+        from .grasps import approach_directions, grasp_point
 
         t = self.scene.target
-        p = np.array([t.position[0], t.position[1], self.scene.table.height + t.height / 2])
+        p = grasp_point(self.scene)
         d = approach_directions()
         start = p - d * (t.radius + 0.02 + ARROW_LENGTH)
         end = p - d * (t.radius + 0.02)

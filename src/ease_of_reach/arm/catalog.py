@@ -10,6 +10,7 @@ from __future__ import annotations
 import functools
 import glob
 import hashlib
+import math
 import os
 import re
 import sys
@@ -20,6 +21,9 @@ from typing import Annotated, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from ..errors import ErsError
+
+#: A ``continuous`` joint's type attribute, whatever the attribute order or quotes.
+_CONTINUOUS = re.compile(r"""(<joint\b[^>]*?\btype\s*=\s*)(["'])continuous\2""")
 
 #: The arm used when a scene names none.
 DEFAULT_ARM = "jaco"
@@ -200,15 +204,55 @@ class ArmDescription:
         return dirs + [str(self.urdf_path.parent)]
 
     @functools.cached_property
+    def continuous_joints(self) -> tuple[str, ...]:
+        """Names of the URDF's ``continuous`` joints."""
+        return tuple(j.get("name", "") for j in self._urdf_tree.getroot().iter("joint") if j.get("type") == "continuous")
+
+    @functools.cached_property
+    def _urdf_tree(self):
+        import xml.etree.ElementTree as ET
+
+        try:
+            return ET.ElementTree(ET.fromstring(self.urdf_path.read_text()))
+        except ET.ParseError as e:
+            raise self._fail("urdf", f"{self.urdf_path}: not valid XML: {e}") from None
+
+    @functools.cached_property
     def urdf_text(self) -> str:
-        """The URDF with continuous joints rewritten as revolute (their URDF limits kept, ±2π rad where
-        it gives none)."""
-        return re.sub(r'type="continuous"', 'type="revolute"', self.urdf_path.read_text())
+        """The URDF with continuous joints rewritten as revolute: their URDF limits kept, ±2π rad where
+        it gives none (then the file is rewritten by the XML library)."""
+        import xml.etree.ElementTree as ET
+
+        raw = self.urdf_path.read_text()
+        missing = [j for j in self._urdf_tree.getroot().iter("joint") if j.get("type") == "continuous"
+                   and (j.find("limit") is None or j.find("limit").get("lower") is None
+                        or j.find("limit").get("upper") is None)]
+        if not missing:  # the text as it is, joint types swapped (its hash stays that of earlier versions)
+            return _CONTINUOUS.sub(r"\1\2revolute\2", raw)
+        root = ET.fromstring(raw)
+        for j in root.iter("joint"):
+            if j.get("type") != "continuous":
+                continue
+            j.set("type", "revolute")
+            lim = j.find("limit")
+            if lim is None:
+                lim = ET.SubElement(j, "limit", {"effort": "0", "velocity": "0"})
+            lim.set("lower", lim.get("lower", repr(-2 * math.pi)))
+            lim.set("upper", lim.get("upper", repr(2 * math.pi)))
+        return ET.tostring(root, encoding="unicode")
 
     @functools.cached_property
     def urdf_sha256(self) -> str:
         """Hash of the URDF as loaded (what maps and models computed for this arm depend on)."""
         return hashlib.sha256(self.urdf_text.encode()).hexdigest()
+
+    @functools.cached_property
+    def identity_sha256(self) -> str:
+        """A hash of :meth:`identity` (a model records it: the arm file's grasp frame, home and held
+        joints shape what the model learned, not only the URDF)."""
+        import json
+
+        return hashlib.sha256(json.dumps(self.identity(), sort_keys=True).encode()).hexdigest()
 
     @property
     def dof(self) -> int:

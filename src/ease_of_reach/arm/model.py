@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import functools
 import os
-import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -35,7 +34,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ErsError
-from .catalog import ArmDescription, arm_file, read_arm_spec
+from .catalog import ArmDescription, describe_arm
 
 #: The name of the grasp frame added to the model when ``tcp`` is not a URDF frame as it is.
 TCP_FRAME = "ers_tcp"
@@ -98,8 +97,6 @@ class Arm(ArmDescription):
             full = pin.buildModelFromXML(self.urdf_text)
         except (RuntimeError, ValueError) as e:
             raise self._fail("urdf", f"pinocchio cannot read it: {' '.join(str(e).split())}") from None
-        continuous = set(re.findall(r'<joint\s+name="([^"]+)"\s+type="continuous"',
-                                    self.urdf_path.read_text()))
         names = [full.names[i] for i in range(1, full.njoints)]
         for j in self.spec.joints:
             if j not in names:
@@ -111,9 +108,6 @@ class Arm(ArmDescription):
             if full.nqs[i] != 1:
                 raise self._fail("joints", f"{full.names[i]!r}: only one-angle (revolute, prismatic, "
                                            "continuous) joints are supported")
-            k = full.idx_qs[i]
-            if full.names[i] in continuous and not (-7.0 < full.lowerPositionLimit[k] < full.upperPositionLimit[k] < 7.0):
-                full.lowerPositionLimit[k], full.upperPositionLimit[k] = -2 * np.pi, 2 * np.pi  # no usable limits
         lock = [i for i in range(1, full.njoints) if full.names[i] not in self.spec.joints]
         return full, lock
 
@@ -147,7 +141,7 @@ class Arm(ArmDescription):
         t = self.spec.tcp
         if not model.existFrame(t.frame):
             raise self._fail("tcp.frame", f"{t.frame!r}: no such frame in the URDF")
-        if t.xyz == (0.0, 0.0, 0.0) and (t.approach_axis, t.closing_axis) == ("+x", "+y"):
+        if self._tcp_is_urdf_frame:
             return
         parent = _frame_id(model, t.frame)
         f = model.frames[parent]
@@ -155,11 +149,15 @@ class Arm(ArmDescription):
         model.addFrame(pin.Frame(TCP_FRAME, f.parentJoint, parent, f.placement * frame_T_tcp, pin.FrameType.OP_FRAME))
 
     @property
+    def _tcp_is_urdf_frame(self) -> bool:
+        """The grasp frame is the URDF frame as it is (no offset, x approaching, y closing)."""
+        t = self.spec.tcp
+        return t.xyz == (0.0, 0.0, 0.0) and (t.approach_axis, t.closing_axis) == ("+x", "+y")
+
+    @property
     def ee_frame_name(self) -> str:
         """The grasp frame's name in :attr:`kinematic_model`."""
-        t = self.spec.tcp
-        plain = t.xyz == (0.0, 0.0, 0.0) and (t.approach_axis, t.closing_axis) == ("+x", "+y")
-        return t.frame if plain else TCP_FRAME
+        return self.spec.tcp.frame if self._tcp_is_urdf_frame else TCP_FRAME
 
     @functools.cached_property
     def home_q(self) -> np.ndarray:
@@ -233,14 +231,12 @@ class Arm(ArmDescription):
 
 
 @functools.lru_cache(maxsize=16)
-def _arm_at(path: str) -> Arm:
-    return Arm(read_arm_spec(Path(path)), Path(path))
-
-
 def get_arm(name_or_path: str | os.PathLike | None = None) -> Arm:
     """The arm a shipped name (``ers arms``) or an arm file path stands for (None: the default JACO);
-    one object per file and process."""
-    return _arm_at(os.fspath(arm_file(name_or_path).resolve()))
+    one object per name or path and process, from the spec :func:`~ease_of_reach.arm.catalog.describe_arm`
+    read."""
+    d = describe_arm(name_or_path)
+    return Arm(d.spec, d.source)
 
 
 def load_arm(name_or_path: str | os.PathLike | None = None, convex: bool = True) -> ArmModel:

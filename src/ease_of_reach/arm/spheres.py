@@ -229,7 +229,7 @@ def swept_aabb(cover: SphereCover, L: np.ndarray, a: np.ndarray, b: np.ndarray, 
 
 def segments_clear(a: np.ndarray, b: np.ndarray, maybe_hit, max_joint_step: float, exact_collides,
                    initial_step: float = 0.08) -> np.ndarray:
-    """Which joint-space segments ``a[k] → b[k]`` (K, 6) are collision-free: (K,) bool.
+    """Which joint-space segments ``a[k] → b[k]`` (K, dof) are collision-free: (K,) bool.
 
     Conservative bisection: ``maybe_hit(mid, h)`` says, for segments of midpoints ``mid`` and joint
     half-extents ``h`` (radians), whether the swept spheres may touch something; a segment for which it

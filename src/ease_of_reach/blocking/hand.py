@@ -25,7 +25,7 @@ import functools
 
 import numpy as np
 
-from ..grasps import N_DIRECTIONS, approach_offsets, grasp_poses
+from ..grasps import N_DIRECTIONS, approach_offsets, grasp_point, grasp_poses
 
 #: Bearings (from the cup to the base) at which the top grasp's sweep is tabulated, over 2π.
 TOP_BINS = 36
@@ -145,8 +145,7 @@ def hand_blocked(scene, padding: float = 0.01, standoff: float = 0.10, approach_
     sw = urdf_sweep(float(standoff), float(approach_step), scene.arm.name) if sweep is None else sweep
     xy, z_low, col, lo, hi, zmin = sw.xy, sw.z, sw.column, sw.lo, sw.hi, sw.z_min
     n_cols = TOP + TOP_BINS
-    t = scene.target
-    g = np.array([t.position[0], t.position[1], scene.table.height + t.height / 2])
+    g = grasp_point(scene)
     dz = g[2] - scene.table.height  # the grasp point's height above the table top
     out = np.zeros((len(scene.obstacles), n_cols), dtype=bool)
     for i, o in enumerate(scene.obstacles):

@@ -38,11 +38,13 @@ def packaged_empty_dir():
 
 
 def library_versions() -> dict[str, str]:
-    """Versions of the libraries whose numbers an exact map depends on (IK, collision, planner, arrays)."""
+    """Versions of the libraries whose numbers an exact map depends on (IK, collision, planner, arrays,
+    and the package the shipped arms' URDFs and meshes come from; a user arm's own mesh files are not
+    hashed: after editing them, clear the cache)."""
     from importlib.metadata import PackageNotFoundError, version
 
     out = {}
-    for dist in ("pin", "coal", "ompl", "numpy", "eaik"):
+    for dist in ("pin", "coal", "ompl", "numpy", "eaik", "example-robot-data"):
         try:
             out[dist] = version(dist)
         except PackageNotFoundError:
@@ -74,7 +76,7 @@ def empty_file_name(key: str) -> str:
     return f"empty-{key}.npz"
 
 
-def save_empty(path, n: int, recs: dict, key: str, dof: int = 6) -> None:
+def save_empty(path, n: int, recs: dict, key: str, dof: int) -> None:
     """Write the empty scene's records ({(ix, iy): records} of an n x n grid, configurations of ``dof``
     joints) as ``.npz`` (no objects), atomically: statuses, configurations, ragged paths and the
     approach configurations of every ``ok`` record."""

@@ -16,7 +16,7 @@ import numpy as np
 from ..arm.collision import CollisionChecker, env_objects
 from ..arm.model import ArmModel, get_arm
 from ..arm.spheres import SphereCover, SphereScene, SweptSpheres, segments_clear, swept_aabb, sweep_bounds
-from ..grasps import N_DIRECTIONS, approach_offsets, grasp_poses
+from ..grasps import N_DIRECTIONS, approach_offsets, grasp_point, grasp_poses
 from ..planning import Planner
 from .records import APPROACH_BLOCKED, IN_COLLISION, NO_PATH, OK, UNREACHABLE, ExactOptions, GraspRecord
 
@@ -71,8 +71,7 @@ class CellEvaluator:
         self.set_base(np.array([0.0, 0.0, scene.base_height]))
         self.planner = Planner(self.checker.is_valid, self.arm.lower, self.arm.upper, options.planner())
         self._planner_home: np.ndarray | None = None
-        t = scene.target
-        self.p_grasp_world = np.array([t.position[0], t.position[1], scene.table.height + t.height / 2])
+        self.p_grasp_world = grasp_point(scene)
         self.approach_offsets = approach_offsets(options.standoff, options.approach_step)
 
     # -- geometry ------------------------------------------------------------------------------------
@@ -314,8 +313,7 @@ def cell_tasks(scene, options: ExactOptions, x, y, seed: int, cached: dict | Non
     scene's records ``cached`` ({(ix, iy): records}), none for the cells where nothing was ``ok`` (Eq. 1)."""
     ik = get_arm(scene.arm.name).ik()
     bound = reach_bound(ik, options.standoff)
-    t = scene.target
-    p_grasp = np.array([t.position[0], t.position[1], scene.table.height + t.height / 2])
+    p_grasp = grasp_point(scene)
     tasks = []
     for iy, yy in enumerate(y):
         for ix, xx in enumerate(x):

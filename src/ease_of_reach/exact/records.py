@@ -33,7 +33,7 @@ class ExactOptions:
     max_joint_step: float = 0.01  # rad, joint-space distance between two validity checks along a motion
     max_plan_attempts: int = 2  # IK branches planned for per direction
     straight_line_first: bool = True  # try the straight joint-space segment before RRT-Connect
-    continuous_window: float = 2 * np.pi  # rad, planning range of joints 1, 4, 6 (±2π in the URDF), centred on home; 0 = full range
+    continuous_window: float = 2 * np.pi  # rad, planning range of the joints whose range exceeds it (the JACO's 1, 4, 6: ±2π), centred on home; 0 = full range
 
     def planner(self):
         """The OMPL settings (:class:`~ease_of_reach.planning.PlannerOptions`) these options imply."""
