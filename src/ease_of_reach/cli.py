@@ -620,8 +620,8 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
             estimator(model, scene=sc)
         except ErsError as exc:
             raise ErsError(f"{s}: {exc}") from None
-    rows = evaluate(args.scenes, args.out, seed=args.seed, workers=args.workers, model=model,
-                    progress=not args.no_progress, arm=args.arm)
+    evaluate(args.scenes, args.out, seed=args.seed, workers=args.workers, model=model,
+             progress=not args.no_progress, arm=args.arm)
     print((args.out / "summary.md").read_text(), end="")
     print(f"files: {args.out / 'summary.json'}, {args.out / 'summary.md'} and one folder per scene")
     return 0

@@ -21,7 +21,8 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
-from ease_of_reach.errors import ErsError, SceneError
+from ease_of_reach.datafile import data_error, describe_validation_error, read_data_file, type_name
+from ease_of_reach.errors import ErsError
 from ease_of_reach.fileio import atomic_write_text
 
 __all__ = [
@@ -143,8 +144,7 @@ class CylinderObstacle(BaseModel):
         return 2.0 * self.radius
 
 
-Obstacle = Annotated[Union[BoxObstacle, CylinderObstacle], Field(discriminator="shape")]
-_DISCRIMINATOR_TAGS = frozenset({"box", "cylinder"})
+Obstacle = Annotated[Union[BoxObstacle, CylinderObstacle], Field(discriminator="shape")]  # tags: datafile.UNION_TAGS
 
 
 class Grid(BaseModel):
@@ -349,142 +349,16 @@ class Scene(BaseModel):
 # ---------------------------------------------------------------------------------------------
 
 
-def _format_loc(loc: Sequence[Any]) -> str:
-    parts: list[str] = []
-    prev_was_index = False
-    for item in loc:
-        if isinstance(item, int):
-            parts.append(f"[{item}]")
-            prev_was_index = True
-            continue
-        if prev_was_index and item in _DISCRIMINATOR_TAGS:
-            # pydantic inserts the tagged-union tag after the list index: obstacles.0.box.size
-            prev_was_index = False
-            continue
-        parts.append(f".{item}" if parts else str(item))
-        prev_was_index = False
-    return "".join(parts) or "<top level>"
-
-
-def _type_name(value: Any) -> str:
-    return "null" if value is None else type(value).__name__
-
-
-def describe_validation_error(err: dict[str, Any]) -> tuple[str, str]:
-    """(field path, message) for one pydantic error."""
-    kind = err["type"]
-    loc = list(err.get("loc", ()))
-    ctx = err.get("ctx") or {}
-    value = err.get("input")
-    if kind == "scene_overlap":
-        return ctx["field"], ctx["detail"]
-    if kind == "missing":
-        if loc and isinstance(loc[-1], int) and isinstance(value, (list, tuple)):
-            return _format_loc(loc[:-1]), f"too few values (got {len(value)})"
-        return _format_loc(loc), "field required"
-    if kind == "extra_forbidden":
-        return _format_loc(loc), "unknown field"
-    if kind in ("union_tag_invalid", "union_tag_not_found"):
-        field = _format_loc([*loc, "shape"])
-        if kind == "union_tag_not_found":
-            return field, "field required (one of 'box', 'cylinder')"
-        return field, f"unknown shape {ctx.get('tag')!r} (expected one of {ctx.get('expected_tags')})"
-    if kind == "finite_number":
-        return _format_loc(loc), "must be a finite number"
-    if kind == "greater_than":
-        return _format_loc(loc), f"must be > {ctx.get('gt')} (got {value!r})"
-    if kind == "greater_than_equal":
-        return _format_loc(loc), f"must be >= {ctx.get('ge')} (got {value!r})"
-    if kind == "float_type":
-        return _format_loc(loc), f"must be a number (got {_type_name(value)} {value!r})"
-    if kind == "int_type":
-        return _format_loc(loc), f"must be an integer (got {_type_name(value)} {value!r})"
-    if kind in ("tuple_type", "list_type"):
-        return _format_loc(loc), f"must be a list (got {_type_name(value)})"
-    if kind == "too_long":
-        return _format_loc(loc), f"too many values (expected {ctx.get('max_length')}, got {ctx.get('actual_length')})"
-    if kind == "too_short":
-        return _format_loc(loc), f"too few values (expected {ctx.get('min_length')}, got {ctx.get('actual_length')})"
-    if kind in ("model_type", "model_attributes_type", "dict_type"):
-        return _format_loc(loc), f"must be a mapping (got {_type_name(value)})"
-    if kind == "value_error" and ctx.get("error") is not None:  # a validator's own words
-        return _format_loc(loc), str(ctx["error"])
-    msg = str(err.get("msg", kind))
-    return _format_loc(loc), (msg[:1].lower() + msg[1:]) if msg else kind
-
-
-def _fail(source: str, field: str, message: str) -> SceneError:
-    return SceneError(f"{source}: {field}: {message}", source=source, field=field)
-
-
 def scene_from_dict(data: Any, source: str = "<scene>") -> Scene:
     """Validate a plain dict into a :class:`Scene`; raise :class:`SceneError` naming source and field."""
     if not isinstance(data, dict):
-        raise _fail(source, "<top level>", f"must be a mapping (got {_type_name(data)})")
+        raise data_error(source, "<top level>", f"must be a mapping (got {type_name(data)})")
     try:
         return Scene.model_validate(data)
     except ValidationError as exc:
         errors = exc.errors(include_url=False)
         field, message = describe_validation_error(errors[0]) if errors else ("<top level>", "invalid scene")
-        raise _fail(source, field, message) from None
-
-
-class _UniqueKeyLoader(yaml.SafeLoader):
-    """Safe YAML loader that rejects duplicate mapping keys."""
-
-
-def _construct_unique_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: bool = False) -> dict:
-    seen: set[Any] = set()
-    for key_node, _ in node.value:
-        key = loader.construct_object(key_node, deep=deep)
-        try:
-            duplicate = key in seen
-        except TypeError:  # unhashable key; let the default constructor report it
-            break
-        if duplicate:
-            raise yaml.constructor.ConstructorError(
-                None, None, f"duplicate key {key!r}", key_node.start_mark
-            )
-        seen.add(key)
-    return loader.construct_mapping(node, deep=deep)
-
-
-_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_unique_mapping)
-
-
-def _parse_text(text: str, source: str, as_json: bool) -> Any:
-    if as_json:
-        try:
-            return json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise _fail(source, f"line {exc.lineno}, column {exc.colno}", f"invalid JSON: {exc.msg}") from None
-    try:
-        return yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
-    except yaml.MarkedYAMLError as exc:
-        mark = exc.problem_mark or exc.context_mark
-        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark is not None else "<file>"
-        problem = exc.problem or exc.context or "malformed"
-        raise _fail(source, where, f"invalid YAML: {problem}") from None
-    except yaml.YAMLError as exc:
-        raise _fail(source, "<file>", f"invalid YAML: {exc}") from None
-
-
-def read_data_file(path: str | os.PathLike[str]) -> Any:
-    """The parsed content of a .yaml/.yml/.json file (other suffixes are parsed as YAML, duplicate keys
-    rejected); an unreadable or malformed file is a :class:`SceneError` naming it."""
-    source = os.fspath(path)
-    p = Path(source)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise _fail(source, "cannot read file", "No such file") from None
-    except IsADirectoryError:
-        raise _fail(source, "cannot read file", "is a directory") from None
-    except UnicodeDecodeError as exc:
-        raise _fail(source, "cannot read file", f"not UTF-8 text ({exc.reason} at byte {exc.start})") from None
-    except OSError as exc:
-        raise _fail(source, "cannot read file", exc.strerror or str(exc)) from None
-    return _parse_text(text, source, as_json=p.suffix.lower() == ".json")
+        raise data_error(source, field, message) from None
 
 
 def load_scene(path: str | os.PathLike[str]) -> Scene:
@@ -513,7 +387,7 @@ def save_scene(scene: Scene, path: str | os.PathLike[str]) -> None:
     try:
         atomic_write_text(p, text, fsync=True)
     except OSError as exc:
-        raise _fail(os.fspath(p), "cannot write file", exc.strerror or str(exc)) from None
+        raise data_error(os.fspath(p), "cannot write file", exc.strerror or str(exc)) from None
 
 
 def default_scene_path() -> Path:

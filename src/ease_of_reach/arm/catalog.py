@@ -156,7 +156,7 @@ def arm_file(name_or_path: str | os.PathLike | None) -> Path:
 
 def read_arm_spec(path: Path) -> ArmSpec:
     """Read and validate an arm file; a bad field is one :class:`ErsError` line naming file and field."""
-    from ..scene import describe_validation_error, read_data_file
+    from ..datafile import describe_validation_error, read_data_file
 
     data = read_data_file(path)
     if not isinstance(data, dict):

@@ -28,12 +28,10 @@ from __future__ import annotations
 import functools
 import os
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
-from ..errors import ErsError
 from .catalog import ArmDescription, describe_arm
 
 #: The name of the grasp frame added to the model when ``tcp`` is not a URDF frame as it is.

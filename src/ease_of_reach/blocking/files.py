@@ -17,7 +17,7 @@ from pydantic import BaseModel, ConfigDict, PlainValidator, ValidationError
 from pydantic_core import PydanticCustomError
 
 from ..errors import ErsError
-from ..scene import describe_validation_error
+from ..datafile import describe_validation_error
 
 #: Every section: unknown fields are errors, values are not reassigned.
 SECTION_CONFIG = ConfigDict(extra="forbid", frozen=True)

@@ -1,0 +1,149 @@
+"""Reading the package's data files (scenes, arm files): YAML or JSON, duplicate keys refused, and every
+error one line ``{file}: {field}: {message}``. The one-line formatter of pydantic errors lives here
+too, for every validated file (scenes, arm files, model files). A leaf module: it imports nothing of the
+package but :mod:`ease_of_reach.errors`.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any, Sequence
+
+import yaml
+
+from .errors import SceneError
+
+__all__ = ["describe_validation_error", "read_data_file", "data_error", "type_name"]
+
+#: The tags of the tagged unions in the package's files (a scene's obstacle ``shape``): pydantic puts
+#: the tag in an error's location after the list index (``obstacles.0.box.size``), the message leaves it out.
+UNION_TAGS = frozenset({"box", "cylinder"})
+
+
+def _format_loc(loc: Sequence[Any]) -> str:
+    parts: list[str] = []
+    prev_was_index = False
+    for item in loc:
+        if isinstance(item, int):
+            parts.append(f"[{item}]")
+            prev_was_index = True
+            continue
+        if prev_was_index and item in UNION_TAGS:
+            # pydantic inserts the tagged-union tag after the list index: obstacles.0.box.size
+            prev_was_index = False
+            continue
+        parts.append(f".{item}" if parts else str(item))
+        prev_was_index = False
+    return "".join(parts) or "<top level>"
+
+
+def type_name(value: Any) -> str:
+    return "null" if value is None else type(value).__name__
+
+
+def describe_validation_error(err: dict[str, Any]) -> tuple[str, str]:
+    """(field path, message) for one pydantic error."""
+    kind = err["type"]
+    loc = list(err.get("loc", ()))
+    ctx = err.get("ctx") or {}
+    value = err.get("input")
+    if kind == "scene_overlap":
+        return ctx["field"], ctx["detail"]
+    if kind == "missing":
+        if loc and isinstance(loc[-1], int) and isinstance(value, (list, tuple)):
+            return _format_loc(loc[:-1]), f"too few values (got {len(value)})"
+        return _format_loc(loc), "field required"
+    if kind == "extra_forbidden":
+        return _format_loc(loc), "unknown field"
+    if kind in ("union_tag_invalid", "union_tag_not_found"):
+        field = _format_loc([*loc, "shape"])
+        if kind == "union_tag_not_found":
+            return field, "field required (one of 'box', 'cylinder')"
+        return field, f"unknown shape {ctx.get('tag')!r} (expected one of {ctx.get('expected_tags')})"
+    if kind == "finite_number":
+        return _format_loc(loc), "must be a finite number"
+    if kind == "greater_than":
+        return _format_loc(loc), f"must be > {ctx.get('gt')} (got {value!r})"
+    if kind == "greater_than_equal":
+        return _format_loc(loc), f"must be >= {ctx.get('ge')} (got {value!r})"
+    if kind == "float_type":
+        return _format_loc(loc), f"must be a number (got {type_name(value)} {value!r})"
+    if kind == "int_type":
+        return _format_loc(loc), f"must be an integer (got {type_name(value)} {value!r})"
+    if kind in ("tuple_type", "list_type"):
+        return _format_loc(loc), f"must be a list (got {type_name(value)})"
+    if kind == "too_long":
+        return _format_loc(loc), f"too many values (expected {ctx.get('max_length')}, got {ctx.get('actual_length')})"
+    if kind == "too_short":
+        return _format_loc(loc), f"too few values (expected {ctx.get('min_length')}, got {ctx.get('actual_length')})"
+    if kind in ("model_type", "model_attributes_type", "dict_type"):
+        return _format_loc(loc), f"must be a mapping (got {type_name(value)})"
+    if kind == "value_error" and ctx.get("error") is not None:  # a validator's own words
+        return _format_loc(loc), str(ctx["error"])
+    msg = str(err.get("msg", kind))
+    return _format_loc(loc), (msg[:1].lower() + msg[1:]) if msg else kind
+
+
+def data_error(source: str, field: str, message: str) -> SceneError:
+    """The one-line error of a data file: ``{source}: {field}: {message}``."""
+    return SceneError(f"{source}: {field}: {message}", source=source, field=field)
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """Safe YAML loader that rejects duplicate mapping keys."""
+
+
+def _construct_unique_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: bool = False) -> dict:
+    seen: set[Any] = set()
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=deep)
+        try:
+            duplicate = key in seen
+        except TypeError:  # unhashable key; let the default constructor report it
+            break
+        if duplicate:
+            raise yaml.constructor.ConstructorError(
+                None, None, f"duplicate key {key!r}", key_node.start_mark
+            )
+        seen.add(key)
+    return loader.construct_mapping(node, deep=deep)
+
+
+_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_unique_mapping)
+
+
+def _parse_text(text: str, source: str, as_json: bool) -> Any:
+    if as_json:
+        try:
+            return json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise data_error(source, f"line {exc.lineno}, column {exc.colno}", f"invalid JSON: {exc.msg}") from None
+    try:
+        return yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark is not None else "<file>"
+        problem = exc.problem or exc.context or "malformed"
+        raise data_error(source, where, f"invalid YAML: {problem}") from None
+    except yaml.YAMLError as exc:
+        raise data_error(source, "<file>", f"invalid YAML: {exc}") from None
+
+
+def read_data_file(path: str | os.PathLike[str]) -> Any:
+    """The parsed content of a .yaml/.yml/.json file (other suffixes are parsed as YAML, duplicate keys
+    rejected); an unreadable or malformed file is a :class:`SceneError` naming it."""
+    source = os.fspath(path)
+    p = Path(source)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise data_error(source, "cannot read file", "No such file") from None
+    except IsADirectoryError:
+        raise data_error(source, "cannot read file", "is a directory") from None
+    except UnicodeDecodeError as exc:
+        raise data_error(source, "cannot read file", f"not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    except OSError as exc:
+        raise data_error(source, "cannot read file", exc.strerror or str(exc)) from None
+    return _parse_text(text, source, as_json=p.suffix.lower() == ".json")
