@@ -261,3 +261,26 @@ def test_a_continuous_joint_without_limits_gets_two_turns(tmp_path):
     assert m.lowerPositionLimit[0] == pytest.approx(-2 * np.pi) and m.upperPositionLimit[0] == pytest.approx(2 * np.pi)
     assert m.upperPositionLimit[1] == pytest.approx(np.pi, abs=1e-6)  # the others as the URDF has them
     arm.load()  # meshes found through package_dirs, home checked
+
+
+def test_another_arm_end_to_end_dataset_train_estimate_place(tmp_path, capsys):
+    """The UR5 through the whole pipeline on a tiny dataset: its samples, a model that records the
+    arm, the estimate and the placement with it, and the JACO refusing it."""
+    ds, model = tmp_path / "ds", tmp_path / "ur5.json"
+    assert main(["dataset", "--arm", "ur5", "--samples", "10", "--cells", "4", "--spacing", "0.25",
+                 "--out", str(ds), "--workers", "1", "--no-progress"]) == 0
+    manifest = json.loads((ds / "manifest.json").read_text())
+    assert manifest["config"]["arm"] == "ur5" and manifest["urdf_sha256"] == describe_arm("ur5").urdf_sha256
+    assert main(["train", str(ds), "--arm", "ur5", "--span", "1.0", "--out", str(model)]) == 0
+    assert json.loads(model.read_text())["provenance"]["arm"]["name"] == "ur5"
+    assert main(["train", str(ds), "--arm", "jaco", "--span", "1.0", "--out", str(tmp_path / "no.json")]) == 2
+    capsys.readouterr()
+    out = tmp_path / "est"
+    assert main(["estimate", "default", "--arm", "ur5", "--model", str(model), "--out", str(out)]) == 0
+    m = json.loads((out / "map.json").read_text())
+    assert m["cdgt_max_empty"] == json.loads(model.read_text())["empty"]["cdgt_max_empty"]  # the UR5 model's map
+    assert max(max(r) for r in m["ers"]) > 0.5
+    assert main(["place", "default", "--arm", "ur5", "--model", str(model), "--out", str(tmp_path / "p")]) == 0
+    assert json.loads((tmp_path / "p" / "place.json").read_text())["feasible"] is True
+    assert main(["estimate", "default", "--model", str(model), "--out", str(tmp_path / "j")]) == 2
+    assert "trained for the arm 'ur5'" in capsys.readouterr().err
