@@ -34,6 +34,7 @@ test: .venv
 bench: .venv
 	$(VENV)/bin/python benchmarks/bench_estimate.py
 	$(VENV)/bin/python benchmarks/bench_exact.py
+	$(VENV)/bin/python benchmarks/bench_viewer.py
 	$(VENV)/bin/python benchmarks/bench_ik.py
 
 clean:
