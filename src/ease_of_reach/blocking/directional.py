@@ -52,10 +52,10 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import ClassVar
 
 import numpy as np
-from pydantic import BaseModel, Field, PrivateAttr, ValidationInfo, field_validator, model_validator
+from pydantic import BaseModel, PrivateAttr, ValidationInfo, field_validator, model_validator
 
 from ..errors import ErsError
 from ..fileio import atomic_write_text, jsonable, read_json
@@ -63,8 +63,8 @@ from ..grasps import N_DIRECTIONS
 from ..scene import scene_from_dict
 from .hand import TOP, TOP_BINS, HandSweep, hand_blocked, top_bin, urdf_sweep
 from .estimator import CupGrid, PreparedScene, prepared
-from .files import (SECTION_CONFIG, Array1, Array2, Array3, Array4, Integer, Number, at_least, format_field,
-                    fractions, increasing, invalid, shaped, validate, version_field)
+from .files import (SECTION_CONFIG, Array1, Array2, Array3, Array4, Integer, ModelFile, Number, at_least,
+                    fractions, increasing, invalid, shaped, validate)
 from .model import DEFAULT_SPAN, BlockingFile, BlockingModel
 from .training_scene import training_scene_dict
 
@@ -560,32 +560,15 @@ class ObstacleCentredGaussians(BlockingFile):
         return v
 
 
-class DirectionalFile(BaseModel):
+class DirectionalFile(ModelFile):
     """The model file of :class:`DirectionalModel` (the module's docstring), validated."""
 
-    model_config = SECTION_CONFIG
+    FORMAT: ClassVar[str] = FORMAT
+    VERSION: ClassVar[int] = VERSION
+    WHAT: ClassVar[str] = "a per-direction model"
 
-    format: Any = Field(default=None, validate_default=True)  # absent: an error naming what the file is not
-    version: Any = Field(default=None, validate_default=True)
-    n_samples: Integer
     options: EngineOptions
     empty: EmptySection
     plateau: PlateauSection
     hand: HandSection
     gaussian: ObstacleCentredGaussians
-    provenance: dict[str, Any]
-
-    @field_validator("format")
-    @classmethod
-    def _format(cls, v):
-        return format_field(v, FORMAT, "a per-direction model")
-
-    @field_validator("version")
-    @classmethod
-    def _version(cls, v):
-        return version_field(v, VERSION)
-
-    @field_validator("n_samples")
-    @classmethod
-    def _n_samples(cls, v):
-        return at_least(v, 0)

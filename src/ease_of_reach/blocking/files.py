@@ -10,10 +10,10 @@ Lengths are metres.
 from __future__ import annotations
 
 import math
-from typing import Annotated, Any, TypeVar
+from typing import Annotated, Any, ClassVar, TypeVar
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, PlainValidator, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, PlainValidator, ValidationError, field_validator
 from pydantic_core import PydanticCustomError
 
 from ..errors import ErsError
@@ -147,3 +147,33 @@ def version_field(v: Any, supported: int) -> int:
     if type(v) is not int or v != supported:
         raise invalid(f"must be {supported} (the version this package reads), not {v!r}")
     return v
+
+
+class ModelFile(BaseModel):
+    """What every model file starts with: its ``format`` and ``version`` (the subclass's
+    :attr:`FORMAT`, :attr:`VERSION`), its sample count and its free-form ``provenance``."""
+
+    model_config = SECTION_CONFIG
+    FORMAT: ClassVar[str]
+    VERSION: ClassVar[int]
+    WHAT: ClassVar[str]  # what such a file is, for "not a ..." errors
+
+    format: Any = Field(default=None, validate_default=True)  # absent: an error naming what the file is not
+    version: Any = Field(default=None, validate_default=True)
+    n_samples: Integer
+    provenance: dict[str, Any]
+
+    @field_validator("format")
+    @classmethod
+    def _format(cls, v):
+        return format_field(v, cls.FORMAT, cls.WHAT)
+
+    @field_validator("version")
+    @classmethod
+    def _version(cls, v):
+        return version_field(v, cls.VERSION)
+
+    @field_validator("n_samples")
+    @classmethod
+    def _n_samples(cls, v):
+        return at_least(v, 0)

@@ -19,14 +19,14 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
-from pydantic import BaseModel, Field, ValidationInfo, field_validator
+from pydantic import ValidationInfo, field_validator
 
 from ..fileio import atomic_write_text, jsonable, read_json
-from .files import (SECTION_CONFIG, Array1, Array2, Integer, Number, at_least, format_field, increasing, invalid,
-                    shaped, validate, version_field)
+from .files import (Array1, Array2, Integer, ModelFile, Number, at_least, increasing, invalid,
+                    shaped, validate)
 from .loess import loess_surface
 
 #: Bounds of the blocking Gaussian's standard deviation σ (m), shared with the per-sample fits
@@ -245,16 +245,15 @@ class BlockingModel:
 
 
 
-class BlockingFile(BaseModel):
+class BlockingFile(ModelFile):
     """The model file of :class:`BlockingModel` (the module's docstring), validated."""
 
-    model_config = SECTION_CONFIG
+    FORMAT: ClassVar[str] = FORMAT
+    VERSION: ClassVar[int] = VERSION
+    WHAT: ClassVar[str] = "a blocking model"
 
-    format: Any = Field(default=None, validate_default=True)  # absent: an error naming what the file is not
-    version: Any = Field(default=None, validate_default=True)
     centre: str
     span: Number
-    n_samples: Integer
     grid_points: Integer | None = None
     degree: Integer = 2
     train_rmse: Any = None  # informative only: read leniently
@@ -262,17 +261,6 @@ class BlockingFile(BaseModel):
     size_grid: Array1
     A_table: Array2
     sigma_table: Array2
-    provenance: dict[str, Any]
-
-    @field_validator("format")
-    @classmethod
-    def _format(cls, v):
-        return format_field(v, FORMAT, "a blocking model")
-
-    @field_validator("version")
-    @classmethod
-    def _version(cls, v):
-        return version_field(v, VERSION)
 
     @field_validator("centre")
     @classmethod
@@ -287,11 +275,6 @@ class BlockingFile(BaseModel):
         if not 0.0 < v <= 1.0:
             raise invalid(f"must be in (0, 1], not {v!r}")
         return v
-
-    @field_validator("n_samples")
-    @classmethod
-    def _n_samples(cls, v):
-        return at_least(v, 0)
 
     @field_validator("grid_points")
     @classmethod
