@@ -139,11 +139,11 @@ class Planner:
 
         getter = operator.itemgetter(*range(dof))
         if dof == 1:
-            def checker(state, _get=getter, _valid=is_valid):
-                return bool(_valid(np.array((_get(state),))))
+            def checker(state, _get=getter, _valid=is_valid, _array=np.array):
+                return bool(_valid(_array((_get(state),))))
         else:
-            def checker(state, _get=getter, _valid=is_valid):
-                return bool(_valid(np.array(_get(state))))
+            def checker(state, _get=getter, _valid=is_valid, _array=np.array):
+                return bool(_valid(_array(_get(state))))
         ss.setStateValidityChecker(checker)
         # consecutive checks along an edge are at most max_joint_step apart (Euclidean, joint space)
         si.setStateValidityCheckingResolution(min(1.0, options.max_joint_step / space.getMaximumExtent()))
