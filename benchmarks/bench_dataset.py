@@ -23,6 +23,7 @@ from pathlib import Path
 
 
 def main() -> int:
+    from ease_of_reach.blocking.model import DEFAULT_SPAN
     from ease_of_reach.training import train
     from ease_of_reach.blocking.dataset import DatasetConfig, load_dataset, run_dataset
     from ease_of_reach.planning import silence_leak_warnings
@@ -51,8 +52,10 @@ def main() -> int:
             print(f"dataset {dataset}: {len(samples)} samples, compute {statistics.median(secs):.2f} s median, "
                   f"{sum(secs) / 3600:.2f} CPU-hours in all -> {sum(secs) / args.workers / 60:.0f} min "
                   f"on {args.workers} workers")
+        n = len(load_dataset(dataset)[1])
+        span = max(DEFAULT_SPAN, 10.0 / n)  # LOESS needs about 10 samples a local fit: a small run widens it
         t = time.perf_counter()
-        r = train(dataset, Path(tmp) / "model.json")
+        r = train(dataset, Path(tmp) / "model.json", span=min(span, 1.0))
         print(f"train: {r['samples']} samples in {time.perf_counter() - t:.1f} s (paper: 2 min 5 s)")
     print(f"machine: {machine}; {date.today()}")
     return 0
