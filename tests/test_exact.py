@@ -12,7 +12,7 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from conftest import FAST, SEED, SMALL_GRID, SMALL_OBSTACLES, make_scene
+from conftest import FAST, SEED, SMALL_OBSTACLES, make_scene
 from ease_of_reach.arm.collision import CollisionChecker, env_objects
 from ease_of_reach.arm.model import load_arm
 from ease_of_reach.errors import SceneError

@@ -15,7 +15,7 @@ import pytest
 from ease_of_reach.cli import main
 from ease_of_reach.report import build_report, run_kind, write_report
 
-from conftest import CHROMIUM_FLAGS as _BASE_FLAGS, chromium, stop  # noqa: E402
+from conftest import CHROMIUM_FLAGS as _BASE_FLAGS, chromium  # noqa: E402
 
 CHROMIUM_FLAGS = _BASE_FLAGS
 
