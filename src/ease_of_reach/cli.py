@@ -673,8 +673,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)  # bad arguments: argparse prints usage + message naming the option
     except SystemExit as exc:  # --help/--version (0) or a usage error (2); return it instead of exiting
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
+    import warnings
+
+    def _one_line_warning(message, category, filename, lineno, file=None, line=None):
+        print(f"{PROG}: warning: {_one_line(message)}", file=sys.stderr)
+
     try:
-        return args.func(args)
+        with warnings.catch_warnings():
+            warnings.showwarning = _one_line_warning  # e.g. a large point cloud downsampled
+            return args.func(args)
     except ErsError as exc:
         print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
         return 2

@@ -19,7 +19,7 @@ __all__ = ["describe_validation_error", "read_data_file", "data_error", "type_na
 
 #: The tags of the tagged unions in the package's files (a scene's obstacle ``shape``): pydantic puts
 #: the tag in an error's location after the list index (``obstacles.0.box.size``), the message leaves it out.
-UNION_TAGS = frozenset({"box", "cylinder"})
+UNION_TAGS = frozenset({"box", "cylinder", "mesh", "points"})
 
 
 def _format_loc(loc: Sequence[Any]) -> str:
@@ -51,6 +51,9 @@ def describe_validation_error(err: dict[str, Any]) -> tuple[str, str]:
     value = err.get("input")
     if kind == "scene_overlap":
         return ctx["field"], ctx["detail"]
+    if kind == "subfield_error":  # a model validator's words about one of its fields
+        prefix = _format_loc(loc)
+        return (ctx["field"] if prefix == "<top level>" else f"{prefix}.{ctx['field']}"), ctx["detail"]
     if kind == "missing":
         if loc and isinstance(loc[-1], int) and isinstance(value, (list, tuple)):
             return _format_loc(loc[:-1]), f"too few values (got {len(value)})"
@@ -60,7 +63,7 @@ def describe_validation_error(err: dict[str, Any]) -> tuple[str, str]:
     if kind in ("union_tag_invalid", "union_tag_not_found"):
         field = _format_loc([*loc, "shape"])
         if kind == "union_tag_not_found":
-            return field, "field required (one of 'box', 'cylinder')"
+            return field, f"field required (one of {', '.join(repr(t) for t in sorted(UNION_TAGS))})"
         return field, f"unknown shape {ctx.get('tag')!r} (expected one of {ctx.get('expected_tags')})"
     if kind == "finite_number":
         return _format_loc(loc), "must be a finite number"

@@ -220,9 +220,10 @@ class Eq4Estimator:
         return f"Eq4Estimator({self.gaussian!r})"
 
     def prepare(self, scene) -> Eq4Scene:
-        """``scene`` read once: each obstacle's Gaussian (centre, A, σ)."""
+        """``scene`` read once: each obstacle's Gaussian (centre, A, σ); a mesh or a point cloud is read
+        as its boxes (:meth:`~ease_of_reach.scene.Scene.for_estimate`)."""
         c = np.asarray(scene.target.position, dtype=float)
-        feats = obstacle_features(scene)
+        feats = obstacle_features(scene.for_estimate())
         if not feats:
             return Eq4Scene(self, scene, c, None, None)
         return Eq4Scene(self, scene, c, *self.gaussian.gaussians(c, feats))

@@ -149,7 +149,7 @@ def pose_is_free(scene, x, y, yaw, grow: float = 0.0) -> np.ndarray:
         B = rect_corners(np.array([fp.center[0]]), np.array([fp.center[1]]), np.array([fp.yaw]),
                           fp.size[0] / 2, fp.size[1] / 2)[0]
         free &= ~_rects_overlap(A, B)
-    for o in scene.obstacles:
+    for o in scene.primitive_obstacles:  # a mesh's or a cloud's boxes
         if o.shape == "box":
             B = rect_corners(np.array([o.position[0]]), np.array([o.position[1]]), np.array([o.yaw]),
                               o.size[0] / 2, o.size[1] / 2)[0]

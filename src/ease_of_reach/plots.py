@@ -114,8 +114,17 @@ def _draw_scene(ax, scene, with_table: bool = True) -> None:
     for ob in scene.obstacles:
         if ob.shape == "box":
             ax.add_patch(Polygon(_outline(ob.position, ob.size[:2], ob.yaw), closed=True, **style))
-        else:
+        elif ob.shape == "cylinder":
             ax.add_patch(Circle(tuple(ob.position), ob.radius, **style))
+        elif ob.shape == "mesh":  # its convex hull seen from above (what the exact engine checks)
+            from scipy.spatial import ConvexHull
+
+            xy = ob.world_hull_xy()
+            ax.add_patch(Polygon(xy[ConvexHull(xy).vertices], closed=True, **style))
+        else:  # a point cloud: its points from above (every n-th of a large cloud)
+            pts = ob.geometry(scene.table.height).points
+            pts = pts[:: max(1, len(pts) // 4000)]
+            ax.scatter(pts[:, 0], pts[:, 1], s=1.0, color="0.35", linewidths=0, zorder=4)
     t = scene.target
     ax.add_patch(Circle(tuple(t.position), t.radius, facecolor="white", edgecolor="black", linewidth=1.2, zorder=5))
 

@@ -30,6 +30,8 @@ __all__ = [
     "Arm",
     "BoxObstacle",
     "CylinderObstacle",
+    "MeshObstacle",
+    "PointsObstacle",
     "Footprint",
     "Grid",
     "Obstacle",
@@ -144,7 +146,98 @@ class CylinderObstacle(BaseModel):
         return 2.0 * self.radius
 
 
-Obstacle = Annotated[Union[BoxObstacle, CylinderObstacle], Field(discriminator="shape")]  # tags: datafile.UNION_TAGS
+def _file_error(field: str, exc: Exception) -> PydanticCustomError:
+    return PydanticCustomError("subfield_error", "{field}: {detail}", {"field": field, "detail": str(exc)})
+
+
+class MeshObstacle(BaseModel):
+    """A triangle mesh (STL, OBJ or PLY) standing on the table top: its own frame scaled by ``scale``,
+    lifted so that its lowest point rests on the table top, turned by ``yaw`` about z and its origin put
+    at ``position``. The exact engine checks its convex hull, the estimate its bounding box
+    (:mod:`ease_of_reach.shapes`)."""
+
+    model_config = _MODEL_CONFIG
+
+    shape: Literal["mesh"] = Field(description="shape tag, always 'mesh' (no unit)")
+    file: str = Field(min_length=1, description="the mesh file (STL/OBJ/PLY); relative to the scene file's folder")
+    position: _XY = Field(description="where the mesh frame's origin stands, world xy (m)")
+    yaw: _Real = Field(default=0.0, description="rotation of the mesh about world z (rad)")
+    scale: _Positive = Field(default=1.0, description="factor from the file's units to metres (e.g. 0.001 for mm)")
+
+    @model_validator(mode="after")
+    def _readable(self) -> "MeshObstacle":
+        from .shapes import ShapeFileError
+
+        try:
+            self.geometry()
+        except ShapeFileError as exc:
+            raise _file_error("file", exc) from None
+        return self
+
+    def geometry(self):
+        """The mesh in its own frame (:class:`~ease_of_reach.shapes.MeshGeometry`, m), read once."""
+        from .shapes import mesh_geometry
+
+        return mesh_geometry(self.file, self.scale)
+
+    def world_hull_xy(self) -> np.ndarray:
+        """The xy of its convex hull's vertices in the world frame (m)."""
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        h = self.geometry().hull
+        return np.column_stack([self.position[0] + c * h[:, 0] - s * h[:, 1],
+                                self.position[1] + s * h[:, 0] + c * h[:, 1]])
+
+    def primitives(self, table_height: float) -> tuple["BoxObstacle", ...]:
+        """The box the estimate and the 2-D checks read: the smallest rectangle around its footprint
+        (m, rad) times its height."""
+        from .shapes import box_proxy
+
+        return (BoxObstacle(**box_proxy(self.world_hull_xy(), self.geometry().height)),)
+
+
+class PointsObstacle(BaseModel):
+    """A point cloud (PLY or PCD) in the world frame, as a depth camera sees the things on a table.
+
+    Points at or below the table top (within half a voxel) are the table's and are dropped. The exact
+    engine checks voxels of ``resolution`` m dilated by the padding, the estimate one box per cluster
+    (:mod:`ease_of_reach.shapes`)."""
+
+    model_config = _MODEL_CONFIG
+
+    shape: Literal["points"] = Field(description="shape tag, always 'points' (no unit)")
+    file: str = Field(min_length=1, description="the point file (PLY/PCD, world frame, m); relative to the scene file's folder")
+    resolution: float = Field(default=0.01, strict=True, ge=0.002, le=0.1, allow_inf_nan=False,
+                              description="voxel side of the exact engine's octree (m)")
+
+    @field_validator("file")
+    @classmethod
+    def _readable(cls, v: str) -> str:
+        from .shapes import ShapeFileError, read_points
+
+        try:
+            from .shapes import _check_file
+
+            _check_file(v)
+            if os.path.splitext(v)[1].lower() not in (".ply", ".pcd"):
+                read_points(v)  # the suffix error
+        except ShapeFileError as exc:
+            raise ValueError(str(exc)) from None
+        return v
+
+    def geometry(self, table_height: float):
+        """Its points above a table top at ``table_height`` m, voxels and clusters
+        (:class:`~ease_of_reach.shapes.PointsGeometry`), read once."""
+        from .shapes import points_geometry
+
+        return points_geometry(self.file, self.resolution, table_height)
+
+    def primitives(self, table_height: float) -> tuple["BoxObstacle", ...]:
+        """One box per cluster of its points (m, rad)."""
+        return tuple(BoxObstacle(**p) for p in self.geometry(table_height).proxies())
+
+
+Obstacle = Annotated[Union[BoxObstacle, CylinderObstacle, MeshObstacle, PointsObstacle],
+                     Field(discriminator="shape")]  # tags: datafile.UNION_TAGS
 
 
 class Grid(BaseModel):
@@ -195,6 +288,10 @@ class Wheelchair(BaseModel):
         default=(0.20, -0.30),
         description="arm base position in the wheelchair frame (m); the default is a JACO on the right armrest",
     )
+
+
+def _primitives(o, table_height: float) -> tuple:
+    return (o,) if isinstance(o, (BoxObstacle, CylinderObstacle)) else o.primitives(table_height)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -291,19 +388,53 @@ class Scene(BaseModel):
 
     @model_validator(mode="after")
     def _check_overlaps(self) -> "Scene":
+        from .shapes import ShapeFileError
+
+        h = self.table.height
+        prims: list[tuple] = []
         for i, obstacle in enumerate(self.obstacles):
-            if shapes_overlap(obstacle, self.target):
+            try:
+                mine = _primitives(obstacle, h)
+            except ShapeFileError as exc:
+                raise _file_error(f"obstacles[{i}].file", exc) from None
+            if isinstance(obstacle, PointsObstacle):
+                # the points themselves against the cup (a cluster's box may reach round it)
+                pts = obstacle.geometry(h).points
+                d = np.hypot(pts[:, 0] - self.target.position[0], pts[:, 1] - self.target.position[1])
+                near = pts[(d < self.target.radius) & (pts[:, 2] < h + self.target.height)]
+                if len(near):
+                    raise PydanticCustomError(
+                        "scene_overlap", "{field}: {detail}",
+                        {"field": f"obstacles[{i}]", "detail": f"{len(near)} of its points are inside the target"})
+            elif any(shapes_overlap(p, self.target) for p in mine):
                 raise PydanticCustomError(
                     "scene_overlap", "{field}: {detail}", {"field": f"obstacles[{i}]", "detail": "overlaps the target"}
                 )
-            for j in range(i):
-                if shapes_overlap(obstacle, self.obstacles[j]):
-                    raise PydanticCustomError(
-                        "scene_overlap",
-                        "{field}: {detail}",
-                        {"field": f"obstacles[{i}]", "detail": f"overlaps obstacles[{j}]"},
-                    )
+            if isinstance(obstacle, (BoxObstacle, CylinderObstacle)):
+                # two primitives must not overlap (a modelling error); meshes and clouds may touch
+                for j, other in prims:
+                    if isinstance(other, (BoxObstacle, CylinderObstacle)) and shapes_overlap(obstacle, other):
+                        raise PydanticCustomError(
+                            "scene_overlap",
+                            "{field}: {detail}",
+                            {"field": f"obstacles[{i}]", "detail": f"overlaps obstacles[{j}]"},
+                        )
+            prims.append((i, obstacle))
         return self
+
+    @property
+    def primitive_obstacles(self) -> tuple[BoxObstacle | CylinderObstacle, ...]:
+        """Every obstacle as boxes and cylinders (m, rad): itself for a box or cylinder, its bounding
+        box for a mesh, a box per cluster for a point cloud. What the estimate, the plots and the
+        wheelchair's footprint test read (:mod:`ease_of_reach.shapes`)."""
+        return tuple(p for o in self.obstacles for p in _primitives(o, self.table.height))
+
+    def for_estimate(self) -> "Scene":
+        """This scene with :attr:`primitive_obstacles` as its obstacles (not re-validated): the scene the
+        estimators read. Itself when every obstacle is already a box or a cylinder."""
+        if all(isinstance(o, (BoxObstacle, CylinderObstacle)) for o in self.obstacles):
+            return self
+        return self.model_copy(update={"obstacles": self.primitive_obstacles})
 
     @property
     def base_height(self) -> float:
@@ -369,11 +500,25 @@ def load_scene(path: str | os.PathLike[str]) -> Scene:
     from .arm.catalog import is_arm_name
 
     data = read_data_file(path)
+    data = _resolve_obstacle_files(data, Path(path).parent)
     arm = data.get("arm") if isinstance(data, dict) else None
     name = arm.get("name") if isinstance(arm, dict) else None
     if isinstance(name, str) and name and not is_arm_name(name) and not os.path.isabs(name):
         data = {**data, "arm": {**arm, "name": os.fspath((Path(path).parent / name).resolve())}}
     return scene_from_dict(data, source=os.fspath(path))
+
+
+def _resolve_obstacle_files(data: Any, folder: Path) -> Any:
+    """``data`` with every obstacle's relative ``file`` made absolute from the scene file's ``folder``."""
+    if not isinstance(data, dict) or not isinstance(data.get("obstacles"), list):
+        return data
+    obstacles = []
+    for o in data["obstacles"]:
+        f = o.get("file") if isinstance(o, dict) else None
+        if isinstance(f, str) and f and not os.path.isabs(f):
+            o = {**o, "file": os.fspath((folder / f).resolve())}
+        obstacles.append(o)
+    return {**data, "obstacles": obstacles}
 
 
 def save_scene(scene: Scene, path: str | os.PathLike[str]) -> None:

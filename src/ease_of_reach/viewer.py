@@ -3,7 +3,8 @@
 What the page shows (world frame, z up, metres):
 
 * the table top (a thin box at ``table.height`` over the table's footprint, or a 2 m square centred on
-  the cup when the footprint is unknown), the cup (cylinder) and the obstacles (boxes and cylinders);
+  the cup when the footprint is unknown), the cup (cylinder) and the obstacles (boxes, cylinders and
+  meshes, draggable; point clouds as their points, fixed where the scan saw them);
 * the ERS estimate over the scene's grid of arm base positions, as a coloured mesh of cells on the
   table plane (colormap ``jet``: blue low, red high);
 * the wheelchair footprint at the pose chosen by :func:`ease_of_reach.placement.place` (a translucent
@@ -278,9 +279,12 @@ class Viewer:
         for i, _ in enumerate(self.scene.obstacles):
             self._draw_obstacle(i)
             ob = self.scene.obstacles[i]
+            if ob.shape == "points":  # a scan is where the camera saw it: not draggable
+                self.gizmos.append(None)
+                continue
             gz = self.server.scene.add_transform_controls(
                 self._name(f"/gizmo/{i}"), scale=0.25, active_axes=(True, True, False),
-                disable_rotations=ob.shape != "box", disable_sliders=False,
+                disable_rotations=ob.shape not in ("box", "mesh"), disable_sliders=False,
                 position=(float(ob.position[0]), float(ob.position[1]), self.scene.table.height + 0.005),
                 wxyz=_wxyz_z(getattr(ob, "yaw", 0.0)))
             gz.on_update(lambda _e, i=i: self._on_gizmo(i))
@@ -295,9 +299,19 @@ class Viewer:
             handle = s.add_box(name, color=(70, 110, 200), dimensions=tuple(float(v) for v in ob.size),
                                position=(float(ob.position[0]), float(ob.position[1]), h + ob.size[2] / 2),
                                wxyz=_wxyz_z(ob.yaw))
-        else:
+        elif ob.shape == "cylinder":
             handle = s.add_cylinder(name, radius=float(ob.radius), height=float(ob.height), color=(230, 150, 40),
                                     position=(float(ob.position[0]), float(ob.position[1]), h + ob.height / 2))
+        elif ob.shape == "mesh":
+            g = ob.geometry()
+            handle = s.add_mesh_simple(name, vertices=g.vertices.astype(np.float32), faces=g.faces.astype(np.uint32),
+                                       color=(120, 170, 90), position=(float(ob.position[0]), float(ob.position[1]), h),
+                                       wxyz=_wxyz_z(ob.yaw))
+        else:
+            pts = ob.geometry(h).points
+            pts = pts[:: max(1, len(pts) // 50000)].astype(np.float32)
+            handle = s.add_point_cloud(name, points=pts, colors=(150, 90, 200),
+                                       point_size=float(ob.resolution) * 0.6)
         if i < len(self.obstacle_handles):
             self.obstacle_handles[i] = handle
         else:
@@ -316,11 +330,19 @@ class Viewer:
         with gui.add_folder("Obstacles"):
             for i, ob in enumerate(self.scene.obstacles):
                 with gui.add_folder(f"#{i} {ob.shape}"):
-                    inputs: dict[str, Any] = {
+                    inputs: dict[str, Any] = {} if ob.shape == "points" else {
                         "x": gui.add_number("x (m)", float(ob.position[0]), step=0.01),
                         "y": gui.add_number("y (m)", float(ob.position[1]), step=0.01),
                     }
-                    if ob.shape == "box":
+                    if ob.shape == "points":
+                        g = ob.geometry(self.scene.table.height)
+                        gui.add_markdown(f"{len(g.points)} points, {len(g.clusters)} clusters (where the scan "
+                                         f"saw them: fixed)")
+                        self.obstacle_gui.append({})
+                        continue
+                    if ob.shape == "mesh":
+                        inputs["yaw"] = gui.add_number("yaw (rad)", float(ob.yaw), step=0.05)
+                    elif ob.shape == "box":
                         for k, label in enumerate(("size x (m)", "size y (m)", "size z (m)")):
                             inputs[f"s{k}"] = gui.add_number(label, float(ob.size[k]), min=0.01, step=0.01)
                         inputs["yaw"] = gui.add_number("yaw (rad)", float(ob.yaw), step=0.05)
@@ -363,7 +385,7 @@ class Viewer:
         gz = self.gizmos[i]
         ob = self.scene.obstacles[i]
         changes: dict[str, Any] = {"position": [float(gz.position[0]), float(gz.position[1])]}
-        if ob.shape == "box":
+        if ob.shape in ("box", "mesh"):
             changes["yaw"] = _yaw_of(gz.wxyz)
         self._replace_obstacle(i, changes)
         self._sync_controls(i, gizmo=False)
@@ -377,6 +399,8 @@ class Viewer:
         if ob.shape == "box":
             changes["size"] = [float(g["s0"].value), float(g["s1"].value), float(g["s2"].value)]
             changes["yaw"] = float(g["yaw"].value)
+        elif ob.shape == "mesh":
+            changes["yaw"] = float(g["yaw"].value)
         else:
             changes["radius"] = float(g["radius"].value)
             changes["height"] = float(g["height"].value)
@@ -386,6 +410,8 @@ class Viewer:
     def _sync_controls(self, i: int, gizmo: bool = True, inputs: bool = True) -> None:
         """Show obstacle i's current (accepted) values in its gizmo and its number inputs."""
         ob = self.scene.obstacles[i]
+        if ob.shape == "points":
+            return
         self._syncing = True
         try:
             if gizmo:
@@ -397,6 +423,8 @@ class Viewer:
                 g["x"].value, g["y"].value = float(ob.position[0]), float(ob.position[1])
                 if ob.shape == "box":
                     g["s0"].value, g["s1"].value, g["s2"].value = (float(v) for v in ob.size)
+                    g["yaw"].value = float(ob.yaw)
+                elif ob.shape == "mesh":
                     g["yaw"].value = float(ob.yaw)
                 else:
                     g["radius"].value, g["height"].value = float(ob.radius), float(ob.height)

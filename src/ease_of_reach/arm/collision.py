@@ -44,6 +44,12 @@ class EnvObject:
     kind: str  # "table" | "target" | "obstacle"
     geometry: coal.CollisionGeometry
     world_T_obj: pin.SE3
+    #: For the sphere tests (:class:`~ease_of_reach.arm.spheres.SphereScene`) of a mesh's inflated hull:
+    #: its face planes (F, 4) in the object frame, ``n·x + d <= 0`` inside, and its vertices (k, 3); of
+    #: a point cloud's voxels: a :class:`~ease_of_reach.arm.spheres.VoxelSet`. None for a box or cylinder.
+    planes: np.ndarray | None = None
+    vertices: np.ndarray | None = None
+    voxels: object | None = None
 
 
 def _yaw_se3(x: float, y: float, z: float, yaw: float = 0.0) -> pin.SE3:
@@ -72,15 +78,39 @@ def env_objects(scene, padding: float = 0.01) -> list[EnvObject]:
         )
     )
     for i, o in enumerate(scene.obstacles):
+        name = f"obstacle_{i}"
         if o.shape == "box":
             sx, sy, sz = o.size
             geom = coal.Box(sx + 2 * padding, sy + 2 * padding, sz + 2 * padding)
-            pose = _yaw_se3(o.position[0], o.position[1], h + sz / 2, o.yaw)
-        else:
+            objs.append(EnvObject(name, "obstacle", geom, _yaw_se3(o.position[0], o.position[1], h + sz / 2, o.yaw)))
+        elif o.shape == "cylinder":
             geom = coal.Cylinder(o.radius + padding, o.height + 2 * padding)
-            pose = _yaw_se3(o.position[0], o.position[1], h + o.height / 2)
-        objs.append(EnvObject(f"obstacle_{i}", "obstacle", geom, pose))
+            objs.append(EnvObject(name, "obstacle", geom, _yaw_se3(o.position[0], o.position[1], h + o.height / 2)))
+        elif o.shape == "mesh":
+            objs.append(_mesh_object(name, o, h, padding))
+        else:
+            objs.append(_points_object(name, o, h, padding))
     return objs
+
+
+def _mesh_object(name: str, o, table_height: float, padding: float) -> EnvObject:
+    """A mesh obstacle as its convex hull inflated face by face (:func:`~ease_of_reach.shapes.inflated_hull`)."""
+    from ..shapes import inflated_hull
+
+    verts, planes = inflated_hull(o.geometry().hull, padding)
+    geom = coal.ConvexBase.convexHull([v for v in verts], False, None)
+    pose = _yaw_se3(o.position[0], o.position[1], table_height, o.yaw)
+    return EnvObject(name, "obstacle", geom, pose, planes=planes, vertices=verts)
+
+
+def _points_object(name: str, o, table_height: float, padding: float) -> EnvObject:
+    """A point cloud as an octree of its voxels dilated by the padding (world frame)."""
+    from .spheres import VoxelSet
+
+    g = o.geometry(table_height)
+    centres = g.voxel_centres(padding)
+    geom = coal.makeOctree(centres, g.resolution)
+    return EnvObject(name, "obstacle", geom, pin.SE3.Identity(), voxels=VoxelSet(centres, g.resolution))
 
 
 class CollisionChecker:

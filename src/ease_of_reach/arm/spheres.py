@@ -13,6 +13,7 @@ Lengths are metres; configurations radians; positions in the arm base frame unle
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import coal
@@ -120,9 +121,30 @@ def hull_vertices(geom) -> np.ndarray:
     return np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float) * h
 
 
+class VoxelSet:
+    """Cubic voxels (centres (k, 3), m, side ``resolution`` m) with a k-d tree for sphere tests."""
+
+    def __init__(self, centres: np.ndarray, resolution: float):
+        from scipy.spatial import cKDTree
+
+        self.centres = np.asarray(centres, dtype=float).reshape(-1, 3)
+        self.resolution = float(resolution)
+        self.tree = cKDTree(self.centres)
+        #: a sphere closer than its radius plus this to a voxel's centre may touch the voxel
+        self.reach = 0.5 * self.resolution * math.sqrt(3.0)
+
+    def maybe_hit(self, C: np.ndarray, r: np.ndarray) -> np.ndarray:
+        """(N, S) whether spheres (centres C (N, S, 3) in the voxels' frame, radii r (N, S)) may touch."""
+        flat = C.reshape(-1, 3)
+        bound = (r.reshape(-1) + self.reach)
+        d, _ = self.tree.query(flat, k=1, distance_upper_bound=float(bound.max()) + 1e-9)
+        return (d < bound).reshape(r.shape)
+
+
 @dataclass(frozen=True)
 class SphereScene:
-    """Scene objects as analytic shapes in the arm base frame, for sphere tests."""
+    """Scene objects as analytic shapes in the arm base frame, for sphere tests: boxes, cylinders, the
+    convex polytopes of mesh obstacles (face planes) and the voxels of point clouds."""
 
     boxes_R: np.ndarray  # (B, 3, 3) base_R_box
     boxes_p: np.ndarray  # (B, 3)
@@ -132,6 +154,10 @@ class SphereScene:
     cyl_half: np.ndarray  # (C,) half heights (axis is z)
     box_mask: np.ndarray  # (B, S) which spheres are tested against each box
     cyl_mask: np.ndarray  # (C, S)
+    #: per mesh obstacle: (face planes (F, 4) in the base frame, n·x + d <= 0 inside; vertices (k, 3))
+    polytopes: tuple = ()
+    #: per point cloud: (VoxelSet, base_R_obj (3, 3), base_p_obj (3,))
+    voxel_sets: tuple = ()
 
     @classmethod
     def from_objects(cls, objects, world_T_base: pin.SE3, sphere_joint: np.ndarray) -> "SphereScene":
@@ -141,11 +167,18 @@ class SphereScene:
         """
         base_T_world = world_T_base.inverse()
         bR, bp, bh, cp, cr, ch, bm, cm = [], [], [], [], [], [], [], []
+        polys, voxels = [], []
         for obj in objects:
             M = base_T_world * obj.world_T_obj
             g = obj.geometry
             mask = (sphere_joint != 0) if obj.kind == "table" else np.ones(len(sphere_joint), dtype=bool)
-            if isinstance(g, coal.Box):
+            if getattr(obj, "planes", None) is not None:
+                R, p = M.rotation, M.translation
+                n = obj.planes[:, :3] @ R.T
+                polys.append((np.column_stack([n, obj.planes[:, 3] - n @ p]), obj.vertices @ R.T + p))
+            elif getattr(obj, "voxels", None) is not None:
+                voxels.append((obj.voxels, M.rotation.copy(), M.translation.copy()))
+            elif isinstance(g, coal.Box):
                 bR.append(M.rotation)
                 bp.append(M.translation)
                 bh.append(np.asarray(g.halfSide))
@@ -162,7 +195,7 @@ class SphereScene:
                    np.array(bh).reshape(-1, 3) if bh else z3, np.array(cp).reshape(-1, 3) if cp else z3,
                    np.array(cr, dtype=float), np.array(ch, dtype=float),
                    np.array(bm, dtype=bool).reshape(-1, len(sphere_joint)),
-                   np.array(cm, dtype=bool).reshape(-1, len(sphere_joint)))
+                   np.array(cm, dtype=bool).reshape(-1, len(sphere_joint)), tuple(polys), tuple(voxels))
 
     def aabbs(self) -> np.ndarray:
         """Axis-aligned boxes (n_objects, 2, 3) of the scene's objects, base frame, m."""
@@ -173,6 +206,13 @@ class SphereScene:
         for p, rad, hh in zip(self.cyl_p, self.cyl_radius, self.cyl_half):
             e = np.array([rad, rad, hh])
             out.append([p - e, p + e])
+        for _, V in self.polytopes:
+            out.append([V.min(axis=0), V.max(axis=0)])
+        for vs, R, p in self.voxel_sets:
+            lo, hi = vs.centres.min(axis=0) - 0.5 * vs.resolution, vs.centres.max(axis=0) + 0.5 * vs.resolution
+            corners = np.array([[a[0], b[1], c[2]] for a in (lo, hi) for b in (lo, hi) for c in (lo, hi)])
+            W = corners @ R.T + p
+            out.append([W.min(axis=0), W.max(axis=0)])
         return np.array(out).reshape(-1, 2, 3)
 
     def maybe_hit(self, C: np.ndarray, r: np.ndarray) -> np.ndarray:
@@ -188,6 +228,16 @@ class SphereScene:
             dr = np.maximum(np.hypot(D[..., 0], D[..., 1]) - rad, 0.0)
             dz = np.maximum(np.abs(D[..., 2]) - hh, 0.0)
             hit |= ((np.hypot(dr, dz) < r) & m).any(axis=1)
+        if self.polytopes or self.voxel_sets:
+            rr = np.broadcast_to(r, C.shape[:2])
+            for planes, _ in self.polytopes:
+                # A sphere meeting a convex polytope is within r of every face plane's inner side (a
+                # necessary condition, so "no" is a proof of clearance).
+                for a in range(0, n, 256):
+                    D = C[a:a + 256] @ planes[:, :3].T + planes[:, 3]  # (n', S, F)
+                    hit[a:a + 256] |= (D < rr[a:a + 256, :, None]).all(axis=2).any(axis=1)
+            for vs, R, p in self.voxel_sets:
+                hit |= vs.maybe_hit((C - p) @ R, rr).any(axis=1)
         return hit
 
 

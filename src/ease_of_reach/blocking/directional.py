@@ -317,16 +317,18 @@ class DirectionalModel:
         return self.empty.cdgt_max_empty
 
     def prepare(self, scene) -> DirectionalScene:
-        """``scene`` read once: the hand's sweep hits, the plateau and the Gaussians of its obstacles."""
+        """``scene`` read once: the hand's sweep hits, the plateau and the Gaussians of its obstacles; a
+        mesh or a point cloud is read as its boxes (:meth:`~ease_of_reach.scene.Scene.for_estimate`)."""
         c = np.asarray(scene.target.position, dtype=float)
-        obs = scene.obstacles
+        seen = scene.for_estimate()
+        obs = seen.obstacles
         if not obs:
             return DirectionalScene(self, scene, c, None, None, None, None)
         pos = np.array([o.position for o in obs], dtype=float)
         orel = pos - c
         dist = np.hypot(orel[:, 0], orel[:, 1])
         size = np.array([obstacle_size(o) for o in obs], dtype=float)
-        H = hand_blocked(scene, self.options["padding"], sweep=self.sweep_)
+        H = hand_blocked(seen, self.options["padding"], sweep=self.sweep_)
         h = self.plateau(dist, size, np.arctan2(orel[:, 1], orel[:, 0]))
         keep = ((1.0 - H[:, :TOP]) * (1.0 - h[:, :TOP])).prod(axis=0)  # (16,)
         keep_top = ((1.0 - H[:, TOP:]) * (1.0 - h[:, TOP])[:, None]).prod(axis=0)  # (TOP_BINS,)

@@ -1,0 +1,343 @@
+"""Obstacles read from files: triangle meshes and point clouds, and what each layer needs of them.
+
+A scene's ``mesh`` obstacle is a triangle mesh (STL, OBJ or PLY, read by trimesh) placed on the table
+top; a ``points`` obstacle is a point cloud (PLY by trimesh, PCD by pypcd4) given in the world frame,
+as a depth camera sees it. Each layer reads them as follows (docs/SCENES.md):
+
+* **The exact engine** checks a mesh as its **convex hull** (coal's ``Convex``), inflated by the
+  padding face by face (each face plane moved out by the padding, as a box's sides are): exact for a
+  convex mesh (a box as a mesh gives the box's map), conservative for a concave one (the hull contains
+  the mesh, so a motion clear of the hull is clear of the mesh; a map never above the mesh's own).
+  A point cloud becomes voxels of ``resolution`` m (coal's ``OcTree``): every voxel that comes within
+  the padding of a point (:func:`inflate`), so the voxels contain every point's padding ball: a map
+  never above the one of the surface the points were sampled from (where the samples are denser than
+  the voxels), lower by at most the voxels' rounding (one voxel diagonal).
+* **The estimate** reads every obstacle as boxes: a mesh as the smallest rectangle around its
+  footprint (trimesh's ``oriented_bounds_2D``) times its height, a point cloud as one such box per
+  cluster (26-connected components of its dilated voxels, scipy's ``ndimage.label``): what the learned
+  terms were trained on (boxes), with their real size, height and yaw.
+* **Overlap checks and the wheelchair's footprint** use the same boxes, and for a point cloud against
+  the target its points themselves.
+
+Lengths are metres, angles radians; a mesh's own frame is scaled by ``scale`` and lifted so that its
+lowest point rests on the table top.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = [
+    "MAX_FILE_BYTES",
+    "MAX_POINTS",
+    "MeshGeometry",
+    "PointsGeometry",
+    "ShapeFileError",
+    "box_proxy",
+    "inflated_hull",
+    "mesh_geometry",
+    "points_geometry",
+    "read_points",
+]
+
+#: Files larger than this are refused before they are read (m of memory would follow): 512 MB, about
+#: 40 million float32 points.
+MAX_FILE_BYTES = 512 * 2**20
+#: A cloud with more points than this is voxel-downsampled (to its ``resolution``) with a warning.
+MAX_POINTS = 2_000_000
+#: The smallest extent (m) a mesh or cloud must have in each of its three principal directions: thinner
+#: is "all on one plane".
+MIN_THICKNESS = 1e-4
+
+
+class ShapeFileError(ValueError):
+    """A mesh or point file that cannot be used; the message says why in one line (no path: the scene
+    loader adds it with the field)."""
+
+
+def _check_file(path: str) -> None:
+    if not os.path.exists(path):
+        raise ShapeFileError(f"no such file: {path}")
+    if not os.path.isfile(path):
+        raise ShapeFileError(f"not a file: {path}")
+    size = os.path.getsize(path)
+    if size == 0:
+        raise ShapeFileError(f"{path} is empty")
+    if size > MAX_FILE_BYTES:
+        raise ShapeFileError(f"{path} is {size / 2**20:.0f} MB; at most {MAX_FILE_BYTES // 2**20} MB "
+                             f"(downsample the cloud first, e.g. to 1 cm voxels)")
+
+
+def _stamp(path: str) -> tuple[str, int, int]:
+    st = os.stat(path)
+    return os.path.abspath(path), st.st_mtime_ns, st.st_size
+
+
+def _principal_thickness(points: np.ndarray) -> float:
+    """The smallest extent (m) of ``points`` (n, 3) across its best-fit plane."""
+    c = points - points.mean(axis=0)
+    _, _, vt = np.linalg.svd(c[:: max(1, len(c) // 20000)], full_matrices=False)
+    t = c @ vt[-1]
+    return float(t.max() - t.min())
+
+
+# ---------------------------------------------------------------------------------------------
+# Meshes.
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class MeshGeometry:
+    """A mesh obstacle in its own frame (m): scaled, lowest point on z = 0 (the table top)."""
+
+    vertices: np.ndarray  # (n, 3)
+    faces: np.ndarray  # (f, 3) int
+    hull: np.ndarray  # (h, 3) vertices of its convex hull
+
+    @property
+    def height(self) -> float:
+        """Height above the table top (m)."""
+        return float(self.vertices[:, 2].max())
+
+
+def _load_trimesh(path: str):
+    import trimesh
+
+    try:
+        loaded = trimesh.load(path, force="mesh", process=True)
+    except Exception as exc:  # trimesh raises many types on unreadable files
+        raise ShapeFileError(f"cannot read {path} as a mesh ({type(exc).__name__}: {exc})".splitlines()[0]) from None
+    if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
+        raise ShapeFileError(f"{path} has no triangles (an STL, OBJ or PLY triangle mesh is expected)")
+    return loaded
+
+
+@functools.lru_cache(maxsize=64)
+def _mesh_geometry(stamp: tuple[str, int, int], scale: float) -> MeshGeometry:
+    from scipy.spatial import ConvexHull, QhullError
+
+    path = stamp[0]
+    mesh = _load_trimesh(path)
+    V = np.asarray(mesh.vertices, dtype=float) * scale
+    F = np.asarray(mesh.faces, dtype=np.int64)
+    if not np.isfinite(V).all():
+        raise ShapeFileError(f"{path} has vertices that are not finite numbers")
+    _, counts = np.unique(np.asarray(mesh.edges_sorted), axis=0, return_counts=True)
+    if np.any(counts > 2):
+        raise ShapeFileError(f"{path} is not manifold: {int(np.sum(counts > 2))} edges are shared by more "
+                             f"than two triangles")
+    if _principal_thickness(V) < MIN_THICKNESS:
+        raise ShapeFileError(f"{path} is flat (all its vertices lie on one plane): it has no volume")
+    V = V - np.array([0.0, 0.0, V[:, 2].min()])
+    try:
+        hull = ConvexHull(V)
+    except QhullError as exc:  # pragma: no cover - flat meshes are caught above
+        raise ShapeFileError(f"{path}: no convex hull ({str(exc).splitlines()[0]})") from None
+    return MeshGeometry(V, F, V[hull.vertices])
+
+
+def mesh_geometry(path: str | os.PathLike[str], scale: float = 1.0) -> MeshGeometry:
+    """The mesh in ``path`` (STL/OBJ/PLY) scaled by ``scale`` and lifted onto z = 0; read once per file
+    version (its path, modification time and size). Raises :class:`ShapeFileError`."""
+    path = os.fspath(path)
+    _check_file(path)
+    return _mesh_geometry(_stamp(path), float(scale))
+
+
+def inflated_hull(vertices: np.ndarray, padding: float) -> tuple[np.ndarray, np.ndarray]:
+    """The convex hull of ``vertices`` (n, 3) with each face plane moved out by ``padding`` m.
+
+    Returns the inflated hull's vertices (k, 3) and its face planes (F, 4), ``n·x + d <= 0`` inside
+    (unit normals, coplanar triangles merged). For a box this is the box with ``padding`` added on each
+    side, exactly as the engine pads a box obstacle.
+    """
+    from scipy.spatial import ConvexHull, HalfspaceIntersection
+
+    hull = ConvexHull(np.asarray(vertices, dtype=float))
+    eq = np.unique(np.round(hull.equations, 12), axis=0)
+    eq[:, 3] -= padding
+    inside = np.asarray(vertices, dtype=float)[hull.vertices].mean(axis=0)
+    pts = HalfspaceIntersection(eq, inside).intersections
+    return pts, eq
+
+
+def _oriented_rect(xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """The smallest-area rectangle around points ``xy`` (n, 2): centre (2,), full sizes (2,), yaw (rad)."""
+    import trimesh
+
+    xy = np.asarray(xy, dtype=float)
+    if len(xy) < 3 or np.ptp(xy, axis=0).min() < 1e-9:
+        lo, hi = xy.min(axis=0), xy.max(axis=0)
+        return 0.5 * (lo + hi), np.maximum(hi - lo, 1e-3), 0.0
+    T, extents = trimesh.bounds.oriented_bounds_2D(xy)
+    inv = np.linalg.inv(T)
+    centre = inv[:2, 2]
+    yaw = float(math.atan2(inv[1, 0], inv[0, 0]))
+    return centre, np.maximum(np.asarray(extents, dtype=float), 1e-3), yaw
+
+
+def box_proxy(xy: np.ndarray, height: float) -> dict:
+    """A box obstacle's fields (a dict for :class:`~ease_of_reach.scene.BoxObstacle`) around the world
+    footprint points ``xy`` (n, 2), m, of the given height above the table top (m)."""
+    centre, size, yaw = _oriented_rect(xy)
+    return {"shape": "box", "position": (float(centre[0]), float(centre[1])),
+            "size": (float(size[0]), float(size[1]), max(float(height), 1e-3)), "yaw": yaw}
+
+
+# ---------------------------------------------------------------------------------------------
+# Point clouds.
+# ---------------------------------------------------------------------------------------------
+
+
+def read_points(path: str | os.PathLike[str]) -> np.ndarray:
+    """The points (n, 3), float64, m, of a PLY (trimesh: a cloud, or a mesh's vertices) or PCD
+    (pypcd4: its x, y, z fields) file. Raises :class:`ShapeFileError`."""
+    path = os.fspath(path)
+    _check_file(path)
+    suffix = os.path.splitext(path)[1].lower()
+    if suffix == ".pcd":
+        try:
+            from pypcd4 import PointCloud
+
+            pc = PointCloud.from_path(path)
+            fields = tuple(pc.fields)
+            if not {"x", "y", "z"} <= set(fields):
+                raise ShapeFileError(f"{path} has no x, y, z fields (fields: {', '.join(fields)})")
+            arr = np.asarray(pc.numpy(("x", "y", "z")), dtype=float)
+        except ShapeFileError:
+            raise
+        except Exception as exc:
+            raise ShapeFileError(f"cannot read {path} as a PCD file ({type(exc).__name__}: {exc})".splitlines()[0]) from None
+    elif suffix == ".ply":
+        import trimesh
+
+        try:
+            loaded = trimesh.load(path, process=False)
+        except Exception as exc:
+            raise ShapeFileError(f"cannot read {path} as a PLY file ({type(exc).__name__}: {exc})".splitlines()[0]) from None
+        verts = getattr(loaded, "vertices", None)
+        if verts is None:
+            raise ShapeFileError(f"{path} has no vertices")
+        arr = np.asarray(verts, dtype=float)
+    else:
+        raise ShapeFileError(f"{path}: a point cloud must be a .ply or .pcd file (got {suffix or 'no suffix'!r})")
+    arr = arr.reshape(-1, 3)
+    if len(arr) == 0:
+        raise ShapeFileError(f"{path} has no points")
+    finite = np.isfinite(arr).all(axis=1)
+    if not finite.any():
+        raise ShapeFileError(f"{path} has no finite points")
+    return arr[finite]  # a depth camera's invalid returns (NaN) are dropped
+
+
+def voxel_keys(points: np.ndarray, resolution: float) -> np.ndarray:
+    """The distinct voxels (k, 3) int64 of size ``resolution`` m holding ``points`` (n, 3)."""
+    return np.unique(np.floor(points / resolution).astype(np.int64), axis=0)
+
+
+def dilate(keys: np.ndarray, k: int) -> np.ndarray:
+    """Voxels ``keys`` (n, 3) and every voxel within ``k`` of one of them along each axis."""
+    if k <= 0:
+        return keys
+    r = np.arange(-k, k + 1)
+    offs = np.stack(np.meshgrid(r, r, r, indexing="ij"), axis=-1).reshape(-1, 3)
+    return np.unique((keys[:, None, :] + offs[None, :, :]).reshape(-1, 3), axis=0)
+
+
+def inflate(points: np.ndarray, keys: np.ndarray, resolution: float, padding: float) -> np.ndarray:
+    """The voxels (int64 (k, 3), side ``resolution`` m) that come within ``padding`` m of a point of
+    ``points`` (n, 3), m; ``keys`` are the points' own voxels (:func:`voxel_keys`).
+
+    A voxel is kept when its cube's distance to some point is at most ``padding``: the union of the
+    points' padding balls is inside the kept voxels, and a kept voxel reaches at most one voxel
+    diagonal beyond it (against two voxels along each axis for a plain dilation of the voxels).
+    """
+    if padding <= 0:
+        return keys
+    k = int(math.ceil(padding / resolution - 1e-9))
+    r = np.arange(-k, k + 1)
+    offs = np.stack(np.meshgrid(r, r, r, indexing="ij"), axis=-1).reshape(-1, 3)
+    out = [keys]
+    # each point's own voxel, then its neighbours whose cube is within padding of it (in chunks)
+    pk = np.floor(points / resolution).astype(np.int64)
+    for a in range(0, len(points), 20000):
+        p, base = points[a:a + 20000], pk[a:a + 20000]
+        cand = base[:, None, :] + offs[None, :, :]  # (n, m, 3)
+        lo = cand * resolution
+        gap = np.maximum(np.maximum(lo - p[:, None, :], p[:, None, :] - (lo + resolution)), 0.0)
+        near = (gap * gap).sum(axis=2) <= padding * padding
+        out.append(np.unique(cand[near], axis=0))
+    return np.unique(np.concatenate(out), axis=0)
+
+
+@dataclass(frozen=True, eq=False)
+class PointsGeometry:
+    """A point-cloud obstacle (world frame, m): its points above the table top and their voxels."""
+
+    points: np.ndarray  # (n, 3) the points kept (above the table top), voxel-downsampled if many
+    resolution: float  # voxel side (m)
+    keys: np.ndarray  # (k, 3) int64 occupied voxels (undilated)
+    clusters: tuple[np.ndarray, ...]  # per cluster, the indices into points
+    table_height: float
+
+    def voxel_centres(self, padding: float) -> np.ndarray:
+        """Centres (m, (k, 3)) of the voxels that meet some point's ball of radius ``padding`` m: the
+        cloud inflated as the engine inflates every obstacle, rounded up to whole voxels."""
+        return (inflate(self.points, self.keys, self.resolution, padding) + 0.5) * self.resolution
+
+    def proxies(self) -> list[dict]:
+        """One box per cluster (:func:`box_proxy`)."""
+        out = []
+        for idx in self.clusters:
+            p = self.points[idx]
+            out.append(box_proxy(p[:, :2], float(p[:, 2].max()) - self.table_height))
+        return out
+
+
+@functools.lru_cache(maxsize=32)
+def _points_geometry(stamp: tuple[str, int, int], resolution: float, table_height: float) -> PointsGeometry:
+    import warnings
+
+    from scipy import ndimage
+
+    path = stamp[0]
+    pts = read_points(path)
+    above = pts[:, 2] > table_height + 0.5 * resolution  # the table top's own points are the table
+    pts = pts[above]
+    if len(pts) == 0:
+        raise ShapeFileError(f"{path} has no point above the table top (z > {table_height:g} m)")
+    keys = voxel_keys(pts, resolution)
+    if len(pts) > MAX_POINTS:
+        warnings.warn(f"{path}: {len(pts)} points, downsampled to {len(keys)} voxel centres of "
+                      f"{resolution:g} m", stacklevel=2)
+        pts = (keys + 0.5) * resolution
+    if len(pts) < 4 or _principal_thickness(pts) < MIN_THICKNESS:
+        raise ShapeFileError(f"{path}: its points above the table all lie on one plane (no volume)")
+    # Clusters: 26-connected components of the voxels dilated by one (gaps under 2 voxels join).
+    grown = dilate(keys, 1)
+    lo = grown.min(axis=0)
+    shape = tuple(grown.max(axis=0) - lo + 1)
+    if int(np.prod(shape)) > 50_000_000:
+        raise ShapeFileError(f"{path} spans {np.array(shape) * resolution} m at {resolution:g} m voxels: "
+                             f"too large a region (crop the cloud to the table)")
+    grid = np.zeros(shape, dtype=bool)
+    grid[tuple((grown - lo).T)] = True
+    labels, _ = ndimage.label(grid, structure=np.ones((3, 3, 3), dtype=bool))
+    own = labels[tuple((np.floor(pts / resolution).astype(np.int64) - lo).T)]
+    order = np.argsort(own, kind="stable")
+    bounds = np.flatnonzero(np.diff(own[order])) + 1
+    clusters = tuple(np.split(order, bounds))
+    return PointsGeometry(pts, float(resolution), keys, clusters, float(table_height))
+
+
+def points_geometry(path: str | os.PathLike[str], resolution: float, table_height: float) -> PointsGeometry:
+    """The cloud in ``path`` above a table top at ``table_height`` m, as voxels of ``resolution`` m and
+    clusters; read once per file version. Raises :class:`ShapeFileError`."""
+    path = os.fspath(path)
+    _check_file(path)
+    return _points_geometry(_stamp(path), float(resolution), float(table_height))

@@ -1,0 +1,265 @@
+"""Obstacles from files: meshes and point clouds in the scene, the exact engine, the estimate and the CLI."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import trimesh
+import yaml
+
+from ease_of_reach.cli import main
+from ease_of_reach.errors import SceneError
+from ease_of_reach.exact import compute_exact
+from ease_of_reach.scene import load_scene, scene_from_dict
+from ease_of_reach import shapes
+
+from conftest import FAST, SEED, make_scene
+
+TABLE = 0.75
+#: One box between the cup and the base cells of GRID (m, rad).
+BOX = {"shape": "box", "position": [-0.25, 0.1], "size": [0.12, 0.16, 0.2], "yaw": 0.3}
+GRID = {"cells": 4, "spacing": 0.2}
+
+
+def box_mesh(size=BOX["size"]) -> trimesh.Trimesh:
+    """The box as a mesh, its frame at the centre of its base (the scene's convention)."""
+    m = trimesh.creation.box(size)
+    m.apply_translation([0.0, 0.0, size[2] / 2])
+    return m
+
+
+def world_box_points(n: int = 30000, seed: int = 0, noise: float = 0.0) -> np.ndarray:
+    """Points sampled on BOX's surface, world frame (m)."""
+    m = box_mesh()
+    c, s = np.cos(BOX["yaw"]), np.sin(BOX["yaw"])
+    T = np.eye(4)
+    T[:2, :2] = [[c, -s], [s, c]]
+    T[:3, 3] = [BOX["position"][0], BOX["position"][1], TABLE]
+    m.apply_transform(T)
+    pts, _ = trimesh.sample.sample_surface(m, n, seed=seed)
+    return pts + np.random.default_rng(seed).normal(0.0, noise, pts.shape) if noise else pts
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("shapes")
+    box_mesh().export(d / "box.stl")
+    box_mesh().export(d / "box.obj")
+    trimesh.PointCloud(world_box_points()).export(d / "box.ply")
+    from pypcd4 import PointCloud
+
+    PointCloud.from_xyz_points(world_box_points(5000, seed=1).astype(np.float32)).save(str(d / "box.pcd"))
+    return d
+
+
+def mesh_ob(files, name="box.stl", **kw):
+    return {"shape": "mesh", "file": str(files / name), "position": BOX["position"], "yaw": BOX["yaw"], **kw}
+
+
+# -- the scene ----------------------------------------------------------------------------------------
+
+
+def test_mesh_obstacle_reads_as_its_box(files):
+    for name in ("box.stl", "box.obj"):
+        sc = make_scene([mesh_ob(files, name)], GRID)
+        (p,) = sc.primitive_obstacles
+        assert p.shape == "box"
+        assert np.allclose(p.position, BOX["position"], atol=1e-6)
+        assert sorted(p.size[:2]) == pytest.approx(sorted(BOX["size"][:2]), abs=1e-6)
+        assert p.size[2] == pytest.approx(BOX["size"][2], abs=1e-6)
+        # a yaw that turns the rectangle onto itself (mod π/2) with its sides matched
+        turn = (p.yaw - BOX["yaw"]) % (np.pi / 2)
+        assert min(turn, np.pi / 2 - turn) < 1e-6
+
+
+def test_mesh_in_millimetres_is_scaled_and_lifted(tmp_path):
+    m = box_mesh([120.0, 160.0, 200.0])
+    m.apply_translation([0.0, 0.0, -100.0])  # its origin at its centre: lifted onto the table
+    m.export(tmp_path / "mm.stl")
+    sc = make_scene([{"shape": "mesh", "file": str(tmp_path / "mm.stl"), "position": [-0.25, 0.1], "scale": 0.001}],
+                    GRID)
+    g = sc.obstacles[0].geometry()
+    assert g.vertices[:, 2].min() == pytest.approx(0.0) and g.height == pytest.approx(0.2)
+
+
+def test_point_cloud_clusters_into_boxes(files, tmp_path):
+    two = np.vstack([world_box_points(), world_box_points() + [0.0, 0.45, 0.0]])
+    two = np.vstack([two, [[0.3, 0.3, TABLE]] * 50])  # points on the table top are the table's
+    trimesh.PointCloud(two).export(tmp_path / "two.ply")
+    sc = make_scene([{"shape": "points", "file": str(tmp_path / "two.ply")}], GRID)
+    prims = sc.primitive_obstacles
+    assert len(prims) == 2
+    for p in prims:
+        assert p.size[2] == pytest.approx(BOX["size"][2], abs=0.01)
+        assert sorted(p.size[:2]) == pytest.approx(sorted(BOX["size"][:2]), abs=0.01)
+    assert sorted(p.position[1] for p in prims) == pytest.approx([0.1, 0.55], abs=0.01)
+
+
+def test_pcd_and_ply_read_the_same_cloud(files):
+    pts = shapes.read_points(files / "box.pcd")
+    assert pts.shape == (5000, 3)
+    assert np.allclose(pts, world_box_points(5000, seed=1), atol=1e-6)  # float32 in the file
+
+
+def test_relative_files_are_found_from_the_scene_folder(files, tmp_path):
+    d = make_scene(grid=GRID).to_dict()
+    d["obstacles"] = [{**mesh_ob(files), "file": "box.stl"}]
+    (files / "scene.yaml").write_text(yaml.safe_dump(d))
+    sc = load_scene(files / "scene.yaml")
+    assert sc.obstacles[0].file == str((files / "box.stl").resolve())
+
+
+# -- the exact engine: the same box as a box, a mesh and a cloud ----------------------------------------
+
+
+@pytest.fixture(scope="module")
+def three_maps(files, cache_root):
+    out = {}
+    for name, ob in [("box", BOX), ("mesh", mesh_ob(files)), ("points", {"shape": "points", "file": str(files / "box.ply")})]:
+        out[name] = compute_exact(make_scene([ob], GRID), FAST, seed=SEED, workers=1, cache_dir=cache_root)
+    out["empty"] = compute_exact(make_scene([], GRID), FAST, seed=SEED, workers=1, cache_dir=cache_root)
+    return out
+
+
+def test_box_as_mesh_gives_the_box_map(three_maps):
+    box, mesh, empty = three_maps["box"].map.cdgt, three_maps["mesh"].map.cdgt, three_maps["empty"].map.cdgt
+    assert (box < empty).any(), "the box must block something for the test to mean anything"
+    assert np.array_equal(mesh, box)
+
+
+def test_box_as_points_is_never_above_and_close(three_maps):
+    box, pts = three_maps["box"].map.cdgt, three_maps["points"].map.cdgt
+    assert (pts <= box).all()
+    # the cloud's voxels (1 cm) reach at most a voxel diagonal (1.7 cm) beyond the padded box. (A box
+    # whose padded corner the open fingers skim by a few mm at the cup loses those directions at every
+    # base: docs/SCENES.md.)
+    assert box.sum() - pts.sum() <= 0.05 * box.sum()
+
+
+def test_sphere_tests_never_miss_a_collision(files):
+    """The swept-sphere pre-test of a mesh's hull and a cloud's voxels is conservative against coal."""
+    from ease_of_reach.arm.collision import CollisionChecker, env_objects
+    from ease_of_reach.arm.spheres import SphereCover, SphereScene
+    from ease_of_reach.exact.evaluator import shared_arm
+
+    near = {"position": [-0.25, -0.05]}  # 0.3 m from the arm base at (-0.3, -0.35)
+    sc = make_scene([{**mesh_ob(files), **near}], GRID)
+    shift = np.array(near["position"]) - BOX["position"]
+    trimesh.PointCloud(world_box_points() + [*shift, 0.0]).export(files / "near.ply")
+    sc2 = make_scene([{"shape": "points", "file": str(files / "near.ply")}], GRID)
+    arm = shared_arm(None)
+    cover = SphereCover.from_arm(arm)
+    rng = np.random.default_rng(3)
+    q = rng.uniform(arm.lower, arm.upper, size=(300, len(arm.lower)))
+    for s in (sc, sc2):
+        objs = [o for o in env_objects(s, 0.01) if o.kind == "obstacle"]
+        chk = CollisionChecker(arm, objs, self_collision=False)
+        base = np.array([-0.3, -0.35, TABLE])
+        chk.set_base(base)
+        ss = SphereScene.from_objects(objs, chk.world_T_base, cover.joint)
+        maybe = ss.maybe_hit(cover.centres(q), cover.radius)
+        hits = np.array([chk.in_collision(qi) for qi in q])
+        assert hits.any() and (~maybe).any(), "the sample must have both cases"
+        assert not (hits & ~maybe).any()
+        boxes = ss.aabbs()
+        assert boxes.shape == (1, 2, 3) and (boxes[0, 1] > boxes[0, 0]).all()
+
+
+# -- the estimate ----------------------------------------------------------------------------------------
+
+
+def test_estimate_reads_a_mesh_as_its_box(files):
+    from ease_of_reach.estimate import load_model
+
+    model = load_model()
+    mesh_scene = make_scene([mesh_ob(files)], {"cells": 20, "spacing": 0.1})
+    box_scene = make_scene([mesh_scene.primitive_obstacles[0].model_dump()], {"cells": 20, "spacing": 0.1})
+    x, y = mesh_scene.grid_xy()
+    p = np.column_stack([a.ravel() for a in np.meshgrid(x, y)])
+    e_mesh, e_box = model.ers_at(mesh_scene, p), model.ers_at(box_scene, p)
+    assert np.allclose(e_mesh, e_box, atol=1e-12)
+    assert (e_box < model.ers_at(make_scene([], {"cells": 20, "spacing": 0.1}), p) - 1e-9).any()
+
+
+# -- bad input --------------------------------------------------------------------------------------------
+
+
+def _error(files, ob) -> str:
+    with pytest.raises(SceneError) as e:
+        make_scene([ob], GRID)
+    msg = str(e.value)
+    assert "\n" not in msg
+    return msg
+
+
+def test_bad_mesh_files_are_one_line_errors(files, tmp_path):
+    assert "obstacles[0].file: no such file" in _error(files, mesh_ob(files, "missing.stl"))
+    (tmp_path / "garbage.stl").write_text("solid nothing here\n")
+    assert "obstacles[0].file" in _error(files, {**mesh_ob(files), "file": str(tmp_path / "garbage.stl")})
+    (tmp_path / "empty.stl").write_bytes(b"")
+    assert "is empty" in _error(files, {**mesh_ob(files), "file": str(tmp_path / "empty.stl")})
+    flat = trimesh.Trimesh(vertices=[[0, 0, 0], [0.1, 0, 0], [0, 0.1, 0], [0.1, 0.1, 0]], faces=[[0, 1, 2], [1, 3, 2]])
+    flat.export(tmp_path / "flat.stl")
+    assert "flat" in _error(files, {**mesh_ob(files), "file": str(tmp_path / "flat.stl")})
+    # three triangles on one edge: not manifold
+    nm = trimesh.Trimesh(vertices=[[0, 0, 0], [0, 0, 0.1], [0.1, 0, 0], [0, 0.1, 0], [-0.1, -0.1, 0]],
+                         faces=[[0, 1, 2], [0, 1, 3], [0, 1, 4]], process=False)
+    nm.export(tmp_path / "nm.ply")
+    assert "not manifold" in _error(files, {**mesh_ob(files), "file": str(tmp_path / "nm.ply")})
+    assert "obstacles[0].scale" in _error(files, mesh_ob(files, scale=0))
+
+
+def test_bad_point_files_are_one_line_errors(files, tmp_path, monkeypatch):
+    pts_ob = lambda f, **kw: {"shape": "points", "file": str(f), **kw}  # noqa: E731
+    assert "obstacles[0].file: no such file" in _error(files, pts_ob(tmp_path / "none.ply"))
+    (tmp_path / "scan.xyz").write_text("0 0 0\n")
+    assert ".ply or .pcd" in _error(files, pts_ob(tmp_path / "scan.xyz"))
+    table_only = np.column_stack([np.random.default_rng(0).uniform(-1, 1, (500, 2)), np.full(500, TABLE)])
+    trimesh.PointCloud(table_only).export(tmp_path / "table.ply")
+    assert "no point above the table top" in _error(files, pts_ob(tmp_path / "table.ply"))
+    wall = np.column_stack([np.full(500, -0.3), np.random.default_rng(0).uniform(-0.3, 0.3, 500),
+                            np.random.default_rng(1).uniform(TABLE + 0.02, TABLE + 0.3, 500)])
+    trimesh.PointCloud(wall).export(tmp_path / "wall.ply")
+    assert "on one plane" in _error(files, pts_ob(tmp_path / "wall.ply"))
+    rng = np.random.default_rng(2)
+    cup = np.column_stack([rng.uniform(-0.05, 0.05, (2000, 2)), rng.uniform(TABLE + 0.01, TABLE + 0.2, 2000)])
+    trimesh.PointCloud(cup).export(tmp_path / "cup.ply")
+    assert "inside the target" in _error(files, pts_ob(tmp_path / "cup.ply"))
+    assert "obstacles[0].resolution" in _error(files, pts_ob(files / "box.ply", resolution=0.0005))
+    monkeypatch.setattr(shapes, "MAX_FILE_BYTES", 1000)
+    assert "at most" in _error(files, pts_ob(files / "box.ply"))
+
+
+def test_large_cloud_is_downsampled_with_a_warning(files, monkeypatch):
+    monkeypatch.setattr(shapes, "MAX_POINTS", 1000)
+    shapes._points_geometry.cache_clear()
+    with pytest.warns(UserWarning, match="downsampled"):
+        g = shapes.points_geometry(files / "box.ply", 0.01, TABLE)
+    shapes._points_geometry.cache_clear()
+    assert len(g.points) == len(g.keys) < 30000
+
+
+def test_cli_bad_mesh_exit_2_no_traceback_nothing_written(files, tmp_path, capsys):
+    d = make_scene(grid=GRID).to_dict()
+    d["obstacles"] = [mesh_ob(files, "missing.stl")]
+    (tmp_path / "s.json").write_text(json.dumps(d))
+    out = tmp_path / "out"
+    assert main(["estimate", str(tmp_path / "s.json"), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "obstacles[0].file: no such file" in err and "Traceback" not in err
+    assert not out.exists()
+
+
+def test_cli_estimate_and_place_with_a_mesh_and_a_cloud(files, tmp_path):
+    d = make_scene(grid={"cells": 20, "spacing": 0.1}).to_dict()
+    d["obstacles"] = [mesh_ob(files), {"shape": "points", "file": str(files / "box.ply")}]
+    d["obstacles"][1] = {"shape": "points", "file": str(files / "box.ply")}
+    d["obstacles"][0] = {**mesh_ob(files), "position": [0.25, 0.2]}
+    (tmp_path / "s.yaml").write_text(yaml.safe_dump(d))
+    assert main(["estimate", str(tmp_path / "s.yaml"), "--out", str(tmp_path / "est")]) == 0
+    assert (tmp_path / "est" / "map.json").exists() and (tmp_path / "est" / "heatmap.png").exists()
+    assert main(["place", str(tmp_path / "s.yaml"), "--out", str(tmp_path / "pl")]) == 0
+    place = json.loads((tmp_path / "pl" / "place.json").read_text())
+    assert place["scene"]["obstacles"][0]["shape"] == "mesh"
