@@ -5,13 +5,14 @@ STAMP  := $(VENV)/.installed
 
 .PHONY: demo test bench clean distclean
 
-# The environment, from nothing: a venv with the package (editable) and the test extras.
+# The environment, from nothing: a venv with the package (editable) and its extras (test; scan, for
+# `ers scene-from-points`).
 # Rebuilt only when pyproject.toml changes (the stamp file records the last install).
 # eaik (the analytical IK) declares urchin, its URDF loader, and with it lxml, networkx, pyribbit,
 # pyglet, PyOpenGL, freetype-py and six (~77 MB) that the package never imports: it builds EAIK's
 # robot from pinocchio's screw axes and needs only numpy. pip cannot drop a dependency's dependency,
 # so the package goes in without dependencies, then eaik alone with --no-deps, then every other
-# requirement pyproject.toml pins (with the test extras); `pip check` still names the missing urchin.
+# requirement pyproject.toml pins (with the extras); `pip check` still names the missing urchin.
 .venv: $(STAMP)
 
 REQUIRES = $(VENV)/bin/python -c 'import importlib.metadata as m; print(*(r.split(";")[0] for r in m.requires("ease_of_reach")), sep="\n")'

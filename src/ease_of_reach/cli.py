@@ -325,6 +325,40 @@ def _add_arms(sub) -> None:
     a.set_defaults(func=_cmd_arms)
 
 
+def _xy(text: str) -> tuple[float, float]:
+    """An ``X,Y`` argument (m)."""
+    try:
+        x, y = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected X,Y in metres (e.g. 0.1,-0.2), got {text!r}") from None
+    if not (np.isfinite(x) and np.isfinite(y)):
+        raise argparse.ArgumentTypeError(f"X and Y must be finite numbers, got {text!r}")
+    return x, y
+
+
+def _add_scene_from_points(sub) -> None:
+    """The ``scene-from-points`` command's arguments."""
+    from .scan import ScanOptions
+
+    d = ScanOptions()
+    sp = sub.add_parser(
+        "scene-from-points", help="turn a point cloud of a table (PLY/PCD) into a scene file",
+        description="Fit the table plane (RANSAC), cluster what stands on it (DBSCAN), take the target (the "
+        "object nearest --target, else the tallest cylinder-like one) and turn the rest into obstacles: the "
+        "cloud itself (a points obstacle, its points written to OUT's stem + '-obstacles.ply') or one box per "
+        "object. Points in the world frame (z up, metres). Check the result with `ers view OUT`. Needs the "
+        "scan extra (scikit-learn).")
+    sp.add_argument("scan", metavar="SCAN", type=Path, help="the point cloud (.ply or .pcd)")
+    _out(sp, "the scene file to write (.yaml, or .json)", metavar="SCENE.yaml")
+    sp.add_argument("--target", type=_xy, default=None, metavar="X,Y",
+                    help="a point (m) near the object to grasp (default: the tallest cylinder-like object)")
+    sp.add_argument("--obstacles", choices=("points", "boxes"), default="points",
+                    help="the obstacles as their points (default; the exact engine checks voxels) or as boxes")
+    sp.add_argument("--resolution", type=_positive_float, default=d.resolution, metavar="M",
+                    help=f"voxel size of the clustering and of the points obstacle (m, default {d.resolution})")
+    sp.set_defaults(func=_cmd_scene_from_points)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``ers`` argument parser."""
     from .exact import ExactOptions
@@ -348,6 +382,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_view(sub)
     _add_report(sub)
     _add_arms(sub)
+    _add_scene_from_points(sub)
     return parser
 
 
@@ -651,6 +686,22 @@ def _cmd_arms(args: argparse.Namespace) -> int:
         rows.append(f"{arm.name}: {arm.dof} joints ({len(arm.locked)} locked for IK), reach <= {ik.reach_radius:.2f} m, "
                     f"models: {models}; {arm.spec.description or arm.source}")
     print("\n".join(rows))
+    return 0
+
+
+def _cmd_scene_from_points(args: argparse.Namespace) -> int:
+    from .scan import ScanOptions, write_scan_scene
+
+    if args.resolution < 0.002 or args.resolution > 0.1:
+        raise ErsError(f"--resolution: must be in [0.002, 0.1] m (got {args.resolution:g})")
+    if args.out.exists() and args.out.is_dir():
+        raise ErsError(f"{args.out}: --out: is a folder (a scene file name is expected)")
+    r = write_scan_scene(args.scan, args.out, args.target, args.obstacles, ScanOptions(resolution=args.resolution))
+    t = r.scene["target"]
+    print(f"table: top at {r.table_height:.3f} m ({r.table_points} points); target: radius {t['radius']:.3f} m, "
+          f"height {t['height']:.3f} m at ({t['position'][0]:.3f}, {t['position'][1]:.3f}) ({r.target_points} points); "
+          f"{r.clusters - 1} other object(s) as {args.obstacles}")
+    print(f"scene: {args.out}")
     return 0
 
 

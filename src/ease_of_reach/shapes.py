@@ -178,7 +178,13 @@ def _oriented_rect(xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     inv = np.linalg.inv(T)
     centre = inv[:2, 2]
     yaw = float(math.atan2(inv[1, 0], inv[0, 0]))
-    return centre, np.maximum(np.asarray(extents, dtype=float), 1e-3), yaw
+    size = np.maximum(np.asarray(extents, dtype=float), 1e-3)
+    # the same rectangle with its yaw in [-π/4, π/4] (sides swapped by each quarter turn)
+    quarter = int(np.round(yaw / (np.pi / 2)))
+    yaw -= quarter * np.pi / 2
+    if quarter % 2:
+        size = size[::-1].copy()
+    return centre, size, yaw
 
 
 def box_proxy(xy: np.ndarray, height: float) -> dict:

@@ -1,0 +1,353 @@
+"""A point cloud of a table with things on it, turned into a scene (``ers scene-from-points``).
+
+The steps, each with the field's tool (scikit-learn, the optional ``scan`` extra):
+
+1. **The table**: the highest horizontal plane of the cloud, found by RANSAC (scikit-learn's
+   ``RANSACRegressor`` fitting z = a·x + b·y + c, inliers within ``plane_tolerance``). Up to three planes
+   are fitted in turn (a floor, a seat, the table), each with at least ``min_plane_fraction`` of the
+   points and tilted less than ``max_tilt``; the highest is the table. Its height is the inliers'
+   median z, its footprint the smallest rectangle around the inliers (what the camera saw of it).
+2. **The objects**: the points above the table top (by more than ``above``) are clustered by DBSCAN
+   (scikit-learn; neighbours within ``cluster_gap``), after a voxel downsample to ``resolution``.
+3. **The target**: the cluster nearest ``target_xy`` if given (within ``target_reach``), else the tallest
+   cylinder-like one (a circle fits its side wall's points: RMS residual under 8 % of the radius, where
+   a square's is 10 % and a 4 cm cup's under 2 mm of noise 5 %; footprint
+   rectangle's sides within 1.5 : 1). Its radius is the least-squares circle's through its side wall
+   (10-80 % of its height; a depth camera sees one side of a cup: the fit uses the arc), its height
+   the cluster's top (the median z of its points within 1 cm of their 99th percentile: the rim,
+   through the noise).
+4. **The obstacles**: every other cluster, either as the cloud itself (a ``points`` obstacle whose
+   points go to a PLY file beside the scene; the exact engine checks their voxels) or as one box per
+   cluster (``boxes``: the smallest rectangle around its footprint times its height, editable in
+   ``ers view``).
+
+Input is in the world frame (z up, metres), as a calibrated camera on the wheelchair gives it. The
+scene keeps the default grid, arm and wheelchair; edit them in the written file.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import ErsError
+from .shapes import ShapeFileError, box_proxy, read_points
+
+__all__ = ["ScanOptions", "ScanResult", "sample_scan", "scene_from_points", "write_scan_scene"]
+
+
+class ScanError(ErsError):
+    """A scan that cannot be turned into a scene (one line, naming the file)."""
+
+
+@dataclass(frozen=True)
+class ScanOptions:
+    """Settings of :func:`scene_from_points` (m, rad)."""
+
+    resolution: float = 0.01  #: voxel downsample before clustering, and the points obstacle's resolution (m)
+    plane_tolerance: float = 0.01  #: RANSAC inlier distance from the table plane (m)
+    min_plane_fraction: float = 0.05  #: a plane needs this share of the points
+    max_tilt: float = math.radians(10.0)  #: a table is within this of horizontal (rad)
+    above: float = 0.01  #: objects start this far above the table top (m)
+    cluster_gap: float = 0.025  #: DBSCAN's neighbour distance (m)
+    min_cluster_points: int = 10  #: smaller clusters are noise
+    target_reach: float = 0.10  #: the given target point must be this close to a cluster (m)
+    seed: int = 0  #: RANSAC's random state
+
+
+@dataclass
+class ScanResult:
+    """What :func:`scene_from_points` found."""
+
+    scene: dict  #: a scene dict (obstacle ``file`` fields refer to ``obstacle_points``' file, if any)
+    table_height: float  #: m
+    table_points: int
+    target_points: int
+    clusters: int  #: objects found on the table, the target included
+    obstacle_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  #: (n, 3) m
+
+
+def _sklearn():
+    try:
+        from sklearn.cluster import DBSCAN
+        from sklearn.linear_model import LinearRegression, RANSACRegressor
+    except ImportError:  # pragma: no cover - the extra is installed by make and CI
+        raise ScanError("ers scene-from-points needs scikit-learn: pip install 'ease_of_reach[scan]'") from None
+    return DBSCAN, LinearRegression, RANSACRegressor
+
+
+def _table_plane(points: np.ndarray, o: ScanOptions, source: str) -> tuple[float, np.ndarray]:
+    """The table top's height (m) and its inliers' mask."""
+    _, LinearRegression, RANSACRegressor = _sklearn()
+    n = len(points)
+    remaining = np.ones(n, dtype=bool)
+    planes = []
+    for _ in range(3):
+        idx = np.flatnonzero(remaining)
+        if len(idx) < max(10, o.min_plane_fraction * n):
+            break
+        sample = idx[:: max(1, len(idx) // 200_000)]
+        ransac = RANSACRegressor(LinearRegression(), residual_threshold=o.plane_tolerance,
+                                 random_state=o.seed, max_trials=200)
+        try:
+            ransac.fit(points[sample, :2], points[sample, 2])
+        except ValueError:
+            break
+        a, b = ransac.estimator_.coef_
+        resid = np.abs(ransac.predict(points[idx, :2]) - points[idx, 2])
+        inl = idx[resid <= o.plane_tolerance]
+        if len(inl) < o.min_plane_fraction * n:
+            break
+        tilt = math.atan(math.hypot(a, b))
+        if tilt <= o.max_tilt:
+            planes.append((float(np.median(points[inl, 2])), inl))
+        remaining[inl] = False
+    if not planes:
+        raise ScanError(f"{source}: no table: no horizontal plane holds {o.min_plane_fraction:.0%} of the "
+                        f"points (within {math.degrees(o.max_tilt):.0f}° of level; the scan must be in a "
+                        f"z-up world frame)")
+    h, inl = max(planes, key=lambda p: p[0])
+    mask = np.zeros(n, dtype=bool)
+    mask[inl] = True
+    return h, mask
+
+
+def _wall(points: np.ndarray, h: float) -> np.ndarray:
+    """The side wall of an object's points (n, 3) on a table at ``h`` m: between 10 % and 80 % of its
+    height (not its lid or rim, nor the table's edge under it)."""
+    top = np.percentile(points[:, 2], 99.0) - h
+    z = points[:, 2] - h
+    wall = points[(z > 0.1 * top) & (z < 0.8 * top)]
+    return wall if len(wall) >= 3 else points
+
+
+def _circle(xy: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """Least-squares circle through points ``xy`` (n, 2): centre, radius, RMS radial residual (m)."""
+    A = np.column_stack([2 * xy, np.ones(len(xy))])
+    sol, *_ = np.linalg.lstsq(A, (xy ** 2).sum(axis=1), rcond=None)
+    c = sol[:2]
+    r = math.sqrt(max(sol[2] + c @ c, 0.0))
+    res = float(np.sqrt(np.mean((np.hypot(*(xy - c).T) - r) ** 2)))
+    return c, r, res
+
+
+def scene_from_points(points: np.ndarray, target_xy=None, obstacles: str = "points",
+                      options: ScanOptions = ScanOptions(), source: str = "<points>") -> ScanResult:
+    """The scene a cloud ``points`` (n, 3), world frame, m, shows (the steps: this module's docstring).
+
+    ``target_xy``: a point (m) near the object to grasp (default: the tallest cylinder-like object);
+    ``obstacles``: ``"points"`` (the cloud itself) or ``"boxes"``. Raises :class:`ScanError`.
+    """
+    from .scene import load_default_scene
+
+    if obstacles not in ("points", "boxes"):
+        raise ValueError(f"obstacles must be 'points' or 'boxes', not {obstacles!r}")
+    DBSCAN, _, _ = _sklearn()
+    o = options
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)
+    if len(pts) < 10:
+        raise ScanError(f"{source}: {len(pts)} points: too few for a scan")
+    h, on_table = _table_plane(pts, o, source)
+    table_xy = pts[on_table, :2]
+    above = pts[(pts[:, 2] > h + o.above) & ~on_table]
+    if len(above) == 0:
+        raise ScanError(f"{source}: nothing stands on the table (no point {o.above:g} m above its top at {h:.3f} m)")
+    # keep what stands over the table's seen extent (plus the gap): not the wall behind it
+    lo, hi = table_xy.min(axis=0) - o.cluster_gap, table_xy.max(axis=0) + o.cluster_gap
+    above = above[np.all((above[:, :2] >= lo) & (above[:, :2] <= hi), axis=1)]
+    keys, own = np.unique(np.floor(above / o.resolution).astype(np.int64), axis=0, return_inverse=True)
+    own = own.reshape(-1)  # each point's voxel
+    vox = (keys + 0.5) * o.resolution
+    if len(vox) < o.min_cluster_points:
+        raise ScanError(f"{source}: nothing stands on the table (only {len(vox)} voxels above it)")
+    labels = DBSCAN(eps=o.cluster_gap, min_samples=3).fit(vox).labels_
+    clusters = [np.flatnonzero(labels == k) for k in range(labels.max() + 1)]
+    clusters = [c for c in clusters if len(c) >= o.min_cluster_points]
+    if not clusters:
+        raise ScanError(f"{source}: no object on the table (every cluster under {o.min_cluster_points} voxels)")
+
+    def top(c):
+        return float(vox[c, 2].max() + 0.5 * o.resolution - h)
+
+    if target_xy is not None:
+        t = np.asarray(target_xy, dtype=float)
+        gaps = [float(np.hypot(*(vox[c, :2] - t).T).min()) for c in clusters]
+        ti = int(np.argmin(gaps))
+        if gaps[ti] > o.target_reach:
+            raise ScanError(f"{source}: no object within {o.target_reach:g} m of the target point "
+                            f"({t[0]:g}, {t[1]:g}); the nearest is {gaps[ti]:.2f} m away")
+    else:
+        cands = []
+        for i, c in enumerate(clusters):
+            xy = _wall(above[np.isin(own, c)], h)[:, :2]
+            _, r, res = _circle(xy)
+            _, size, _ = _oriented_size(xy)
+            if r > 0 and res < 0.08 * r and max(size) / max(min(size), 1e-9) <= 1.5 and r < 0.2:
+                cands.append((top(c), i))
+        if not cands:
+            raise ScanError(f"{source}: no cylinder-like object on the table to grasp; give its position "
+                            f"(--target X,Y)")
+        ti = max(cands)[1]
+    tc = clusters[ti]
+    # The target from the full-resolution points of its voxels (a better circle than the voxel centres).
+    target_pts = above[np.isin(own, tc)]
+    c, r, _ = _circle(_wall(target_pts, h)[:, :2])
+    z99 = np.percentile(target_pts[:, 2], 99.0)
+    height = float(np.median(target_pts[target_pts[:, 2] > z99 - 0.01, 2]) - h)  # the rim, through the noise
+    scene = load_default_scene().to_dict()
+    # Measured values to the millimetre (a depth camera's noise is a few mm): a re-scan of the same
+    # table then finds the same empty-scene map in the cache.
+    mm = lambda v: round(float(v), 3)  # noqa: E731
+    fp = _footprint(table_xy)
+    scene["table"] = {"height": mm(h), "footprint": {"center": [mm(v) for v in fp["center"]],
+                                                     "size": [mm(v) for v in fp["size"]], "yaw": mm(fp["yaw"])}}
+    scene["target"] = {"position": [mm(c[0]), mm(c[1])], "radius": mm(r), "height": mm(height)}
+    others = [cl for i, cl in enumerate(clusters) if i != ti]
+    obstacle_pts = above[np.isin(own, np.concatenate(others))] if others else np.zeros((0, 3))
+    if obstacles == "boxes":
+        scene["obstacles"] = [_as_box(vox[cl], o.resolution, h) for cl in others]
+        obstacle_pts = np.zeros((0, 3))
+    else:
+        scene["obstacles"] = ([{"shape": "points", "file": "", "resolution": float(o.resolution)}]
+                              if len(obstacle_pts) else [])
+    return ScanResult(scene, float(h), int(on_table.sum()), int(len(target_pts)), len(clusters), obstacle_pts)
+
+
+def _oriented_size(xy):
+    from .shapes import _oriented_rect
+
+    return _oriented_rect(xy)
+
+
+def _footprint(xy: np.ndarray) -> dict:
+    centre, size, yaw = _oriented_size(xy)
+    return {"center": [float(centre[0]), float(centre[1])], "size": [float(size[0]), float(size[1])], "yaw": float(yaw)}
+
+
+def _as_box(p: np.ndarray, resolution: float, h: float) -> dict:
+    """A box obstacle's fields around voxel centres ``p`` (n, 3) of a table at ``h`` m."""
+    half = 0.5 * resolution
+    # the voxels' own extent: the centres' rectangle grown by half a voxel each side
+    b = box_proxy(p[:, :2], float(p[:, 2].max() + half - h))
+    b["size"] = (b["size"][0] + 2 * half, b["size"][1] + 2 * half, b["size"][2])
+    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in b.items()}
+
+
+def write_scan_scene(scan: str | os.PathLike[str], out: str | os.PathLike[str], target_xy=None,
+                     obstacles: str = "points", options: ScanOptions = ScanOptions()) -> ScanResult:
+    """Read ``scan`` (PLY/PCD), find its scene and write it to ``out`` (YAML, or JSON by suffix); a
+    ``points`` obstacle's cloud goes to ``<out stem>-obstacles.ply`` beside it. Both are written to
+    temporary names and renamed only when the scene validates. Raises :class:`ScanError` /
+    :class:`~ease_of_reach.errors.SceneError`."""
+    import json
+
+    import trimesh
+    import yaml
+
+    from .fileio import atomic_paths
+    from .scene import scene_from_dict
+
+    source = os.fspath(scan)
+    try:
+        pts = read_points(source)
+    except ShapeFileError as exc:
+        msg = str(exc)
+        raise ScanError(msg if msg.startswith(source) else f"{source}: {msg}") from None
+    result = scene_from_points(pts, target_xy, obstacles, options, source)
+    out = Path(out)
+    side = out.with_name(out.stem + "-obstacles.ply")
+    paths = [out, side] if len(result.obstacle_points) else [out]
+    with atomic_paths(*paths) as tmps:
+        data = result.scene
+        if len(result.obstacle_points):
+            trimesh.PointCloud(result.obstacle_points).export(tmps[1], file_type="ply")
+            checked = {**data, "obstacles": [{**data["obstacles"][0], "file": os.fspath(tmps[1])}]}
+            scene_from_dict(checked, source=os.fspath(out))  # validate with the cloud at its temporary name
+            data["obstacles"][0]["file"] = side.name  # relative: found from the scene's folder
+        else:
+            scene_from_dict(data, source=os.fspath(out))
+        text = (json.dumps(data, indent=2) + "\n" if out.suffix.lower() == ".json"
+                else yaml.safe_dump(data, sort_keys=False, default_flow_style=None))
+        Path(tmps[0]).write_text(text, encoding="utf-8")
+    return result
+
+
+# ---------------------------------------------------------------------------------------------
+# Scans sampled from scenes: for tests, benchmarks and trying the command.
+# ---------------------------------------------------------------------------------------------
+
+
+def sample_scan(scene, spacing: float = 0.005, noise: float = 0.002, seed: int = 0,
+                table_margin: float = 0.3, floor: bool = True) -> np.ndarray:
+    """A synthetic depth scan of ``scene`` (n, 3), world frame, m: the table top (its footprint, or a
+    square ``table_margin`` m beyond the objects), the floor around it (``floor``), and the surfaces of
+    the cup and the obstacles sampled about every ``spacing`` m, each point moved by Gaussian
+    ``noise`` (m, per axis). Every surface is sampled (no occlusion): an upper bound of what a camera
+    sees."""
+    import trimesh
+
+    rng = np.random.default_rng(seed)
+    h = scene.table.height
+    parts = []
+    fp = scene.table.footprint
+    if fp is not None:
+        cx, cy = fp.center
+        sx, sy = fp.size
+        yaw = fp.yaw
+    else:
+        xy = np.array([scene.target.position] + [p.position for p in scene.primitive_obstacles])
+        cx, cy = xy.mean(axis=0)
+        sx, sy = np.ptp(xy, axis=0) + 2 * table_margin
+        yaw = 0.0
+    n_top = int(sx * sy / spacing**2)
+    u = rng.uniform(-0.5, 0.5, (n_top, 2)) * [sx, sy]
+    c, s = math.cos(yaw), math.sin(yaw)
+    top = np.column_stack([cx + c * u[:, 0] - s * u[:, 1], cy + s * u[:, 0] + c * u[:, 1], np.full(n_top, h)])
+    keep = np.ones(len(top), dtype=bool)  # the objects' bases hide the table under them
+    for p in [scene.target, *scene.primitive_obstacles]:
+        keep &= ~_inside_xy(p, top[:, :2])
+    parts.append(top[keep])
+    if floor:
+        n_floor = int((sx + 1.0) * (sy + 1.0) / (2 * spacing) ** 2)
+        f = rng.uniform(-0.5, 0.5, (n_floor, 2)) * [sx + 1.0, sy + 1.0]
+        parts.append(np.column_stack([cx + f[:, 0], cy + f[:, 1], np.zeros(n_floor)]))
+    shapes = [("target", scene.target)] + [("obstacle", o) for o in scene.obstacles]
+    for kind, o in shapes:
+        if kind == "target" or o.shape == "cylinder":
+            m = trimesh.creation.cylinder(radius=o.radius, height=o.height, sections=48)
+            m.apply_translation([o.position[0], o.position[1], h + o.height / 2])
+        elif o.shape == "box":
+            m = trimesh.creation.box(o.size)
+            T = np.eye(4)
+            T[:2, :2] = [[math.cos(o.yaw), -math.sin(o.yaw)], [math.sin(o.yaw), math.cos(o.yaw)]]
+            T[:3, 3] = [o.position[0], o.position[1], h + o.size[2] / 2]
+            m.apply_transform(T)
+        elif o.shape == "mesh":
+            g = o.geometry()
+            m = trimesh.Trimesh(g.vertices, g.faces, process=False)
+            T = np.eye(4)
+            T[:2, :2] = [[math.cos(o.yaw), -math.sin(o.yaw)], [math.sin(o.yaw), math.cos(o.yaw)]]
+            T[:3, 3] = [o.position[0], o.position[1], h]
+            m.apply_transform(T)
+        else:
+            parts.append(o.geometry(h).points)
+            continue
+        n = max(50, int(m.area / spacing**2))
+        p, fi = trimesh.sample.sample_surface(m, n, seed=int(rng.integers(2**31)))
+        p = p[m.face_normals[fi][:, 2] > -0.5]  # the bottom face stands on the table: unseen
+        parts.append(p)
+    pts = np.vstack(parts)
+    return pts + rng.normal(0.0, noise, pts.shape) if noise > 0 else pts
+
+
+def _inside_xy(p, xy: np.ndarray) -> np.ndarray:
+    d = xy - np.asarray(p.position, dtype=float)
+    if getattr(p, "shape", "cylinder") == "box":
+        c, s = math.cos(p.yaw), math.sin(p.yaw)
+        lx, ly = c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]
+        return (np.abs(lx) <= p.size[0] / 2) & (np.abs(ly) <= p.size[1] / 2)
+    return np.hypot(d[:, 0], d[:, 1]) <= p.radius

@@ -1,0 +1,101 @@
+"""``ers scene-from-points``: scans sampled (with noise) from scenes turned back into scenes."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import trimesh
+import yaml
+
+from ease_of_reach.cli import main
+from ease_of_reach.exact import compute_exact
+from ease_of_reach.scan import ScanError, sample_scan, scene_from_points
+from ease_of_reach.scene import load_default_scene, load_scene, scene_from_dict
+
+from conftest import FAST, SEED
+
+pytest.importorskip("sklearn")  # the scan extra (installed by make and CI)
+
+
+@pytest.fixture(scope="module")
+def default_scan(tmp_path_factory):
+    d = tmp_path_factory.mktemp("scan")
+    pts = sample_scan(load_default_scene(), seed=1)
+    trimesh.PointCloud(pts).export(d / "scan.ply")
+    return d / "scan.ply", pts
+
+
+def test_recovers_table_target_and_obstacles(default_scan):
+    sc = load_default_scene()
+    _, pts = default_scan
+    r = scene_from_points(pts, target_xy=(0.01, 0.0), obstacles="boxes")
+    assert r.table_height == pytest.approx(sc.table.height, abs=0.002)
+    t = r.scene["target"]
+    assert np.hypot(*np.subtract(t["position"], sc.target.position)) < 0.005
+    assert t["radius"] == pytest.approx(sc.target.radius, abs=0.004)
+    assert t["height"] == pytest.approx(sc.target.height, abs=0.008)
+    fp = r.scene["table"]["footprint"]
+    assert sorted(fp["size"]) == pytest.approx(sorted(sc.table.footprint.size), abs=0.02)
+    got = sorted((o["position"] for o in r.scene["obstacles"]), key=lambda p: p[0])
+    want = sorted((o.position for o in sc.obstacles), key=lambda p: p[0])
+    assert len(got) == len(want)
+    assert np.allclose(got, want, atol=0.01)
+    # every box contains its original's footprint centre and is at least as tall
+    for o in r.scene["obstacles"]:
+        orig = min(sc.obstacles, key=lambda q: np.hypot(*np.subtract(q.position, o["position"])))
+        assert o["size"][2] >= (orig.size[2] if orig.shape == "box" else orig.height) - 0.005
+
+
+def test_scene_file_validates_and_exact_map_is_close_and_never_above(default_scan, tmp_path, cache_root):
+    scan, _ = default_scan
+    out = tmp_path / "rec.yaml"
+    assert main(["scene-from-points", str(scan), "--out", str(out), "--target", "0,0"]) == 0
+    side = tmp_path / "rec-obstacles.ply"
+    assert side.exists()
+    data = yaml.safe_load(out.read_text())
+    assert data["obstacles"] == [{"shape": "points", "file": "rec-obstacles.ply", "resolution": 0.01}]
+    rec = load_scene(out)
+    orig = load_default_scene()
+    grid = {"cells": 4, "spacing": 0.2}
+    def on_grid(s, **kw):
+        return scene_from_dict({**s.to_dict(), "grid": grid, **kw})
+    # the recovered cup and table differ by millimetres: compare with the recovered target on both
+    a = compute_exact(on_grid(orig, target=rec.target.model_dump()), FAST, seed=SEED, workers=1, cache_dir=cache_root).map
+    b = compute_exact(on_grid(rec), FAST, seed=SEED, workers=1, cache_dir=cache_root).map
+    assert (b.cdgt <= a.cdgt).all()
+    assert b.cdgt.sum() >= 0.8 * a.cdgt.sum()
+    assert a.cdgt.sum() > 0
+
+
+def test_default_target_is_the_tallest_cylinder_like(tmp_path):
+    d = load_default_scene().to_dict()
+    d["obstacles"] = [{"shape": "box", "position": [0.3, 0.12], "size": [0.21, 0.21, 0.21]}]  # a box, not a cup
+    pts = sample_scan(scene_from_dict(d), seed=2)
+    r = scene_from_points(pts)
+    assert np.hypot(*r.scene["target"]["position"]) < 0.005
+
+
+def test_bad_scans_are_one_line_errors(tmp_path, capsys):
+    rng = np.random.default_rng(0)
+    flat = np.column_stack([rng.uniform(-0.5, 0.5, (3000, 2)), np.full(3000, 0.75)])
+    trimesh.PointCloud(flat).export(tmp_path / "flat.ply")
+    blob = rng.normal(0.0, 0.3, (3000, 3))
+    trimesh.PointCloud(blob).export(tmp_path / "blob.ply")
+    for name, words in (("flat.ply", "nothing stands on the table"), ("blob.ply", "no table"),
+                        ("missing.ply", "no such file")):
+        out = tmp_path / f"{name}.yaml"
+        assert main(["scene-from-points", str(tmp_path / name), "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and words in err and "Traceback" not in err, err
+        assert not out.exists() and not list(tmp_path.glob(".*tmp*"))
+    pts = sample_scan(load_default_scene(), seed=1)
+    trimesh.PointCloud(pts).export(tmp_path / "ok.ply")
+    assert main(["scene-from-points", str(tmp_path / "ok.ply"), "--out", str(tmp_path / "x.yaml"),
+                 "--target", "2,2"]) == 2
+    assert "no object within" in capsys.readouterr().err
+    assert main(["scene-from-points", str(tmp_path / "ok.ply"), "--out", str(tmp_path / "x.yaml"),
+                 "--target", "nope"]) == 2
+    with pytest.raises(ScanError, match="too few"):
+        scene_from_points(np.zeros((3, 3)))
