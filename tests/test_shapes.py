@@ -263,3 +263,31 @@ def test_cli_estimate_and_place_with_a_mesh_and_a_cloud(files, tmp_path):
     assert main(["place", str(tmp_path / "s.yaml"), "--out", str(tmp_path / "pl")]) == 0
     place = json.loads((tmp_path / "pl" / "place.json").read_text())
     assert place["scene"]["obstacles"][0]["shape"] == "mesh"
+
+
+def test_viewer_draws_a_mesh_and_a_cloud_and_drags_the_mesh(files):
+    import socket
+
+    from ease_of_reach.viewer import serve
+
+    d = make_scene(grid={"cells": 20, "spacing": 0.1}).to_dict()
+    d["obstacles"] = [{**mesh_ob(files), "position": [0.25, 0.2]}, {"shape": "points", "file": str(files / "box.ply")}]
+    scene = scene_from_dict(d)
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    server = serve(scene, host="127.0.0.1", port=port, block=False, exact_at_start=False)
+    try:
+        v = server.ers_viewer
+        assert {"/obstacles/0", "/obstacles/1", "/gizmo/0"} <= v.node_names
+        assert "/gizmo/1" not in v.node_names  # a scan stays where the camera saw it
+        assert v.gizmos[1] is None and v.obstacle_gui[1] == {}
+        assert v.set_obstacle(0, position=[0.3, 0.3], yaw=0.5)
+        assert v.wait_idle(20)
+        assert tuple(v.scene.obstacles[0].position) == (0.3, 0.3) and v.scene.obstacles[0].yaw == 0.5
+        assert v.obstacle_gui[0]["yaw"].value == pytest.approx(0.5)
+        assert not v.set_obstacle(0, position=[0.0, 0.0])  # onto the cup: rejected
+        assert v.wait_idle(20)
+    finally:
+        server.ers_viewer.close()
+        server.stop()
