@@ -291,3 +291,20 @@ def test_viewer_draws_a_mesh_and_a_cloud_and_drags_the_mesh(files):
     finally:
         server.ers_viewer.close()
         server.stop()
+
+
+def test_cli_exact_and_evaluate_with_a_mesh(files, tmp_path, cache_root, monkeypatch):
+    monkeypatch.setenv("ERS_CACHE_DIR", str(cache_root))  # evaluate's empty map: never in ~/.cache
+    d = make_scene(grid=GRID).to_dict()
+    d["obstacles"] = [mesh_ob(files)]
+    (tmp_path / "s.yaml").write_text(yaml.safe_dump(d))
+    common = ["--workers", "1", "--seed", str(SEED), "--planning-time", "1.0", "--cache-dir", str(cache_root),
+              "--no-progress"]
+    assert main(["exact", str(tmp_path / "s.yaml"), "--out", str(tmp_path / "ex"), *common]) == 0
+    m = json.loads((tmp_path / "ex" / "map.json").read_text())
+    assert m["scene"]["obstacles"][0]["shape"] == "mesh"
+    assert main(["evaluate", str(tmp_path / "s.yaml"), "--out", str(tmp_path / "ev"), "--workers", "1",
+                 "--no-progress"]) == 0
+    (row,) = json.loads((tmp_path / "ev" / "summary.json").read_text())["scenes"]
+    assert row["obstacles"] == 1 and 0.0 <= row["are"] <= 1.0
+    assert (tmp_path / "ev" / "s" / "figure6.png").exists()
