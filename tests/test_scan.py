@@ -99,3 +99,17 @@ def test_bad_scans_are_one_line_errors(tmp_path, capsys):
                  "--target", "nope"]) == 2
     with pytest.raises(ScanError, match="too few"):
         scene_from_points(np.zeros((3, 3)))
+
+
+def test_boxes_of_crowded_objects_merge_and_never_reach_into_the_cup(tmp_path):
+    """Eight obstacles close together (Table 1's scene 7): the boxes of objects closer than their boxes'
+    size become one, and an object whose box would reach into the cup stays a cloud; the scene validates."""
+    from ease_of_reach.scan import write_scan_scene
+
+    sc = load_scene("benchmarks/scenes/scene7.yaml")
+    trimesh.PointCloud(sample_scan(sc, seed=1)).export(tmp_path / "s.ply")
+    write_scan_scene(tmp_path / "s.ply", tmp_path / "r.yaml", target_xy=sc.target.position, obstacles="boxes")
+    rec = load_scene(tmp_path / "r.yaml")
+    kinds = [o.shape for o in rec.obstacles]
+    assert "box" in kinds and kinds.count("points") <= 1
+    assert (tmp_path / "r-obstacles.ply").exists() == ("points" in kinds)

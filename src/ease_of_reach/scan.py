@@ -19,7 +19,8 @@ The steps, each with the field's tool (scikit-learn, the optional ``scan`` extra
 4. **The obstacles**: every other cluster, either as the cloud itself (a ``points`` obstacle whose
    points go to a PLY file beside the scene; the exact engine checks their voxels) or as one box per
    cluster (``boxes``: the smallest rectangle around its footprint times its height, editable in
-   ``ers view``).
+   ``ers view``; two objects whose boxes would overlap become one box, and an object whose box would
+   reach into the cup stays a cloud).
 
 Input is in the world frame (z up, metres), as a calibrated camera on the wheelchair gives it. The
 scene keeps the default grid, arm and wheelchair; edit them in the written file.
@@ -208,12 +209,18 @@ def scene_from_points(points: np.ndarray, target_xy=None, obstacles: str = "poin
     scene["target"] = {"position": [mm(c[0]), mm(c[1])], "radius": mm(r), "height": mm(height)}
     others = [cl for i, cl in enumerate(clusters) if i != ti]
     obstacle_pts = above[np.isin(own, np.concatenate(others))] if others else np.zeros((0, 3))
+    scene["obstacles"] = []
     if obstacles == "boxes":
-        scene["obstacles"] = [_as_box(vox[cl], o.resolution, h) for cl in others]
-        obstacle_pts = np.zeros((0, 3))
-    else:
-        scene["obstacles"] = ([{"shape": "points", "file": "", "resolution": float(o.resolution)}]
-                              if len(obstacle_pts) else [])
+        from .scene import BoxObstacle, Target, shapes_overlap
+
+        cup = Target(**scene["target"])
+        boxes, groups = _boxes(vox, others, o.resolution, h)
+        near = [g for b, g in zip(boxes, groups) if shapes_overlap(BoxObstacle(**b), cup)]
+        scene["obstacles"] = [b for b in boxes if not shapes_overlap(BoxObstacle(**b), cup)]
+        # an object whose box would reach into the cup stays a cloud
+        obstacle_pts = above[np.isin(own, np.concatenate(near))] if near else np.zeros((0, 3))
+    if len(obstacle_pts):
+        scene["obstacles"].append({"shape": "points", "file": "", "resolution": float(o.resolution)})
     return ScanResult(scene, float(h), int(on_table.sum()), int(len(target_pts)), len(clusters), obstacle_pts)
 
 
@@ -226,6 +233,23 @@ def _oriented_size(xy):
 def _footprint(xy: np.ndarray) -> dict:
     centre, size, yaw = _oriented_size(xy)
     return {"center": [float(centre[0]), float(centre[1])], "size": [float(size[0]), float(size[1])], "yaw": float(yaw)}
+
+
+def _boxes(vox: np.ndarray, clusters: list[np.ndarray], resolution: float, h: float) -> tuple[list[dict], list]:
+    """One box per cluster of voxels ``vox``, and the clusters (voxel indices) they hold: two clusters
+    whose boxes overlap become one (a scene's boxes may touch, not overlap)."""
+    from .scene import BoxObstacle, shapes_overlap
+
+    groups = [np.asarray(c) for c in clusters]
+    while True:
+        boxes = [_as_box(vox[g], resolution, h) for g in groups]
+        shapes = [BoxObstacle(**b) for b in boxes]
+        pair = next(((i, j) for i in range(len(shapes)) for j in range(i) if shapes_overlap(shapes[i], shapes[j])), None)
+        if pair is None:
+            return boxes, groups
+        i, j = pair
+        groups[j] = np.concatenate([groups[j], groups[i]])
+        del groups[i]
 
 
 def _as_box(p: np.ndarray, resolution: float, h: float) -> dict:
@@ -265,9 +289,11 @@ def write_scan_scene(scan: str | os.PathLike[str], out: str | os.PathLike[str], 
         data = result.scene
         if len(result.obstacle_points):
             trimesh.PointCloud(result.obstacle_points).export(tmps[1], file_type="ply")
-            checked = {**data, "obstacles": [{**data["obstacles"][0], "file": os.fspath(tmps[1])}]}
+            k = next(i for i, ob in enumerate(data["obstacles"]) if ob["shape"] == "points")
+            checked = {**data, "obstacles": [*data["obstacles"][:k], {**data["obstacles"][k], "file": os.fspath(tmps[1])},
+                                             *data["obstacles"][k + 1:]]}
             scene_from_dict(checked, source=os.fspath(out))  # validate with the cloud at its temporary name
-            data["obstacles"][0]["file"] = side.name  # relative: found from the scene's folder
+            data["obstacles"][k]["file"] = side.name  # relative: found from the scene's folder
         else:
             scene_from_dict(data, source=os.fspath(out))
         text = (json.dumps(data, indent=2) + "\n" if out.suffix.lower() == ".json"
