@@ -122,23 +122,49 @@ def hull_vertices(geom) -> np.ndarray:
 
 
 class VoxelSet:
-    """Cubic voxels (centres (k, 3), m, side ``resolution`` m) with a k-d tree for sphere tests."""
+    """Cubic voxels (centres (k, 3), m, side ``resolution`` m, on the grid of multiples of it), with a
+    distance field for sphere tests.
 
-    def __init__(self, centres: np.ndarray, resolution: float):
+    ``field[i, j, k]`` is the distance (m) from the centre of grid cell (i, j, k) to the nearest voxel's
+    centre (scipy's exact Euclidean distance transform) over the voxels' box grown by ``margin`` m. A
+    sphere centred in a cell is within ``field - half diagonal`` of every voxel centre, so a sphere
+    that does not reach that far, plus the voxel's own half diagonal, cannot touch a voxel. Spheres
+    outside the grown box are at least ``margin`` from every voxel; bigger ones go to a k-d tree.
+    """
+
+    def __init__(self, centres: np.ndarray, resolution: float, margin: float = 0.15):
+        from scipy import ndimage
         from scipy.spatial import cKDTree
 
         self.centres = np.asarray(centres, dtype=float).reshape(-1, 3)
-        self.resolution = float(resolution)
+        self.resolution = res = float(resolution)
         self.tree = cKDTree(self.centres)
         #: a sphere closer than its radius plus this to a voxel's centre may touch the voxel
-        self.reach = 0.5 * self.resolution * math.sqrt(3.0)
+        self.reach = 0.5 * res * math.sqrt(3.0)
+        self.margin = float(margin)
+        keys = np.floor(self.centres / res).astype(np.int64)
+        pad = int(math.ceil(margin / res))
+        self.origin = keys.min(axis=0) - pad  # grid index of cell (0, 0, 0)
+        shape = tuple(keys.max(axis=0) + pad - self.origin + 1)
+        occupied = np.zeros(shape, dtype=bool)
+        occupied[tuple((keys - self.origin).T)] = True
+        self.field = (ndimage.distance_transform_edt(~occupied) * res).astype(np.float32)
+        self.shape = np.array(shape)
 
     def maybe_hit(self, C: np.ndarray, r: np.ndarray) -> np.ndarray:
         """(N, S) whether spheres (centres C (N, S, 3) in the voxels' frame, radii r (N, S)) may touch."""
         flat = C.reshape(-1, 3)
-        bound = (r.reshape(-1) + self.reach)
-        d, _ = self.tree.query(flat, k=1, distance_upper_bound=float(bound.max()) + 1e-9)
-        return (d < bound).reshape(r.shape)
+        bound = r.reshape(-1) + self.reach
+        idx = np.floor(flat / self.resolution).astype(np.int64) - self.origin
+        inside = np.all((idx >= 0) & (idx < self.shape), axis=1)
+        out = np.zeros(len(flat), dtype=bool)
+        i = np.flatnonzero(inside)
+        out[i] = self.field[tuple(idx[i].T)] - self.reach < bound[i]
+        far = np.flatnonzero(~inside & (bound >= self.margin))  # outside the grid: at least margin away
+        if len(far):
+            d, _ = self.tree.query(flat[far], k=1, distance_upper_bound=float(bound[far].max()) + 1e-9)
+            out[far] = d < bound[far]
+        return out.reshape(r.shape)
 
 
 @dataclass(frozen=True)
