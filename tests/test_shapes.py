@@ -308,3 +308,17 @@ def test_cli_exact_and_evaluate_with_a_mesh(files, tmp_path, cache_root, monkeyp
     (row,) = json.loads((tmp_path / "ev" / "summary.json").read_text())["scenes"]
     assert row["obstacles"] == 1 and 0.0 <= row["are"] <= 1.0
     assert (tmp_path / "ev" / "s" / "figure6.png").exists()
+
+
+def test_cli_downsample_warning_is_one_line(files, tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(shapes, "MAX_POINTS", 1000)
+    shapes._points_geometry.cache_clear()
+    d = make_scene(grid={"cells": 20, "spacing": 0.1}).to_dict()
+    d["obstacles"] = [{"shape": "points", "file": str(files / "box.ply")}]
+    (tmp_path / "s.yaml").write_text(yaml.safe_dump(d))
+    try:
+        assert main(["estimate", str(tmp_path / "s.yaml"), "--out", str(tmp_path / "est")]) == 0
+    finally:
+        shapes._points_geometry.cache_clear()
+    warnings = [line for line in capsys.readouterr().err.splitlines() if "downsampled" in line]
+    assert len(warnings) == 1 and warnings[0].startswith("ers: warning: ") and "box.ply" in warnings[0]
