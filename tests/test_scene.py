@@ -499,3 +499,15 @@ def test_save_failure_leaves_nothing_and_names_the_file(tmp_path):
         save_scene(load_default_scene(), path)
     assert sorted(os.listdir(tmp_path)) == ["s.yaml"]  # the temporary was removed
     assert sorted(os.listdir(path)) == ["keep"]
+
+
+def test_grid_too_large_to_compute_is_one_line(capsys):
+    from ease_of_reach.cli import main
+    from ease_of_reach.scene import MAX_GRID_CELLS
+
+    with pytest.raises(SceneError, match=r"grid\.cells: at most 200 cells a side"):
+        scene_from_dict({**base(), "grid": {"cells": 10**8}})
+    assert scene_from_dict({**base(), "grid": {"cells": MAX_GRID_CELLS}}).grid.cells == MAX_GRID_CELLS
+    assert main(["exact", "default", "--cells", str(10**8), "--out", "/nonexistent/never"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "at most 200 cells a side" in err

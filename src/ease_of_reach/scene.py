@@ -48,6 +48,10 @@ __all__ = [
     "shapes_overlap",
 ]
 
+#: The largest grid a scene may ask for, cells a side: 200 x 200 bases at the default 0.1 m cover 20 m
+#: (an arm reaches about 1 m), and an exact map of the reachable ones would take hours.
+MAX_GRID_CELLS = 200
+
 #: Two shapes overlap when they penetrate by more than this (m); touching is allowed.
 OVERLAP_TOL = 1e-9
 
@@ -247,6 +251,14 @@ class Grid(BaseModel):
 
     cells: int = Field(default=20, ge=1, strict=True, description="number of cells along x and along y (count)")
     spacing: _Positive = Field(default=0.1, description="distance between neighbouring cell centres (m)")
+
+    @field_validator("cells")
+    @classmethod
+    def _computable(cls, v: int) -> int:
+        if v > MAX_GRID_CELLS:
+            raise ValueError(f"at most {MAX_GRID_CELLS} cells a side ({MAX_GRID_CELLS ** 2:,} bases: an exact map "
+                             f"of that many takes hours), got {v:,}")
+        return v
 
 
 class Arm(BaseModel):
