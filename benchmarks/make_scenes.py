@@ -29,36 +29,46 @@ TARGET = {"position": [0.0, 0.0], "radius": 0.04, "height": 0.12}
 VALIDATION_COUNTS = (2, 3, 4, 5, 6, 8, 2, 3, 4, 5, 6, 8)
 
 
-def make(i: int, count: int, seed_base: int = 1000) -> dict:
+def _fill(rng, count: int, table: dict, draw, tries: int) -> dict:
+    """A scene on ``table`` with ``count`` obstacles, each ``draw(rng)`` (a dict, or None when it falls
+    off the table) kept when the scene stays valid (no overlap), ``tries`` draws a round."""
     from ease_of_reach.scene import scene_from_dict
 
-    rng = np.random.default_rng(seed_base + i)
-    x0 = TABLE["footprint"]["center"][0] - TABLE["footprint"]["size"][0] / 2
-    y1 = TABLE["footprint"]["size"][1] / 2
     while True:
         obstacles = []
-        for _ in range(2000):
+        for _ in range(tries):
             if len(obstacles) == count:
                 break
-            d = rng.uniform(0.2, 0.75)
-            b = rng.uniform(-np.pi / 2 - 0.3, np.pi / 2 + 0.3)
-            s = rng.uniform(0.10, 0.30)
-            x, y = d * np.cos(b), d * np.sin(b)
-            if x - s / 2 < x0 or abs(y) + s / 2 > y1:
-                continue  # must stand on the table
-            if rng.random() < 0.7:
-                o = {"shape": "box", "position": [round(float(x), 3), round(float(y), 3)], "size": [round(float(s), 3)] * 2 + [round(float(rng.uniform(0.1, 0.35)), 3)],
-                     "yaw": round(float(rng.uniform(-np.pi / 4, np.pi / 4)), 3)}
-            else:
-                o = {"shape": "cylinder", "position": [round(float(x), 3), round(float(y), 3)], "radius": round(float(s) / 2, 3),
-                     "height": round(float(rng.uniform(0.1, 0.35)), 3)}
+            o = draw(rng)
+            if o is None:
+                continue
             try:
-                scene_from_dict({"table": TABLE, "target": TARGET, "obstacles": obstacles + [o]})
+                scene_from_dict({"table": table, "target": TARGET, "obstacles": obstacles + [o]})
             except Exception:
                 continue
             obstacles.append(o)
         if len(obstacles) == count:
-            return {"table": TABLE, "target": TARGET, "obstacles": obstacles}
+            return {"table": table, "target": TARGET, "obstacles": obstacles}
+
+
+def make(i: int, count: int, seed_base: int = 1000) -> dict:
+    x0 = TABLE["footprint"]["center"][0] - TABLE["footprint"]["size"][0] / 2
+    y1 = TABLE["footprint"]["size"][1] / 2
+
+    def draw(rng):
+        d = rng.uniform(0.2, 0.75)
+        b = rng.uniform(-np.pi / 2 - 0.3, np.pi / 2 + 0.3)
+        s = rng.uniform(0.10, 0.30)
+        x, y = d * np.cos(b), d * np.sin(b)
+        if x - s / 2 < x0 or abs(y) + s / 2 > y1:
+            return None  # must stand on the table
+        if rng.random() < 0.7:
+            return {"shape": "box", "position": [round(float(x), 3), round(float(y), 3)], "size": [round(float(s), 3)] * 2 + [round(float(rng.uniform(0.1, 0.35)), 3)],
+                    "yaw": round(float(rng.uniform(-np.pi / 4, np.pi / 4)), 3)}
+        return {"shape": "cylinder", "position": [round(float(x), 3), round(float(y), 3)], "radius": round(float(s) / 2, 3),
+                "height": round(float(rng.uniform(0.1, 0.35)), 3)}
+
+    return _fill(np.random.default_rng(seed_base + i), count, TABLE, draw, 2000)
 
 
 #: The second validation family (issue 13): obstacles at every bearing around the cup, some between
@@ -70,38 +80,26 @@ AROUND_COUNTS = (2, 3, 4, 5, 6, 8, 2, 3, 4, 5, 6, 8)
 
 def make_around(i: int, count: int, seed_base: int = 3000) -> dict:
     """Scene ``i`` of the "around" family: seeds 3001.. (Table 1: 1001.., validation: 2001..)."""
-    from ease_of_reach.scene import scene_from_dict
-
-    rng = np.random.default_rng(seed_base + i)
     fp = AROUND_TABLE["footprint"]
     x0, x1 = fp["center"][0] - fp["size"][0] / 2, fp["center"][0] + fp["size"][0] / 2
     y1 = fp["size"][1] / 2
-    while True:
-        obstacles = []
-        for _ in range(4000):
-            if len(obstacles) == count:
-                break
-            d = rng.uniform(0.15, 1.0)
-            b = rng.uniform(-np.pi, np.pi)
-            s = rng.uniform(0.10, 0.32)
-            x, y = d * np.cos(b), d * np.sin(b)
-            if x - s / 2 < x0 or x + s / 2 > x1 or abs(y) + s / 2 > y1:
-                continue  # must stand on the table
-            h = round(float(rng.uniform(0.08, 0.35)), 3)
-            if rng.random() < 0.6:
-                o = {"shape": "box", "position": [round(float(x), 3), round(float(y), 3)],
-                     "size": [round(float(s), 3), round(float(s * rng.uniform(0.5, 1.0)), 3), h],
-                     "yaw": round(float(rng.uniform(-np.pi / 2, np.pi / 2)), 3)}
-            else:
-                o = {"shape": "cylinder", "position": [round(float(x), 3), round(float(y), 3)],
-                     "radius": round(float(s) / 2, 3), "height": h}
-            try:
-                scene_from_dict({"table": AROUND_TABLE, "target": TARGET, "obstacles": obstacles + [o]})
-            except Exception:
-                continue
-            obstacles.append(o)
-        if len(obstacles) == count:
-            return {"table": AROUND_TABLE, "target": TARGET, "obstacles": obstacles}
+
+    def draw(rng):
+        d = rng.uniform(0.15, 1.0)
+        b = rng.uniform(-np.pi, np.pi)
+        s = rng.uniform(0.10, 0.32)
+        x, y = d * np.cos(b), d * np.sin(b)
+        if x - s / 2 < x0 or x + s / 2 > x1 or abs(y) + s / 2 > y1:
+            return None  # must stand on the table
+        h = round(float(rng.uniform(0.08, 0.35)), 3)
+        if rng.random() < 0.6:
+            return {"shape": "box", "position": [round(float(x), 3), round(float(y), 3)],
+                    "size": [round(float(s), 3), round(float(s * rng.uniform(0.5, 1.0)), 3), h],
+                    "yaw": round(float(rng.uniform(-np.pi / 2, np.pi / 2)), 3)}
+        return {"shape": "cylinder", "position": [round(float(x), 3), round(float(y), 3)],
+                "radius": round(float(s) / 2, 3), "height": h}
+
+    return _fill(np.random.default_rng(seed_base + i), count, AROUND_TABLE, draw, 4000)
 
 
 def main() -> None:
