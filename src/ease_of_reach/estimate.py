@@ -34,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .blocking.footprint import base_regions, blocked
 from .blocking.estimator import CupGrid, Estimator, PreparedScene, prepared
 from .blocking.model import BlockingModel
 from .blocking.training_scene import BASE_ABOVE_TABLE, TARGET
@@ -198,6 +199,8 @@ class Eq4Scene(PreparedScene):
 
     centres: np.ndarray | None
     params: np.ndarray | None
+    #: where the arm's base ring stands in an obstacle (:func:`~ease_of_reach.blocking.footprint.base_regions`)
+    base_regions: list | None = None
 
 
 class Eq4Estimator:
@@ -226,7 +229,10 @@ class Eq4Estimator:
         feats = obstacle_features(scene.for_estimate())
         if not feats:
             return Eq4Scene(self, scene, c, None, None)
-        return Eq4Scene(self, scene, c, *self.gaussian.gaussians(c, feats))
+        prov = self.provenance_ or {}
+        regions = base_regions(scene, (prov.get("arm") or {}).get("base_ring"),
+                               float((prov.get("planner") or {}).get("padding", 0.01)))
+        return Eq4Scene(self, scene, c, *self.gaussian.gaussians(c, feats), regions)
 
     def ers_at(self, scene, p_xy: np.ndarray) -> np.ndarray:
         """ERS_est at world base positions ``p_xy`` (n, 2), m; ``scene`` plain or prepared (:meth:`prepare`)."""
@@ -235,6 +241,8 @@ class Eq4Estimator:
         e = self.empty.at(p - s.cup_xy)
         if s.centres is not None:
             e = e - self.gaussian.blocking_at(p, s.centres, s.params)
+        if s.base_regions:
+            e = e * ~blocked(s.base_regions, p)  # the base link stands in an obstacle
         return np.maximum(e, 0.0)
 
     def direction_survival(self, scene, p_xy: np.ndarray) -> None:

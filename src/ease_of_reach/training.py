@@ -24,6 +24,31 @@ from .errors import ErsError
 from .fileio import atomic_write_text
 
 
+def arm_base_ring(arm: str | None) -> dict:
+    """The arm's base ring (:func:`~ease_of_reach.blocking.footprint.base_ring_of`) for a model's provenance."""
+    from .arm.model import load_arm
+    from .blocking.footprint import base_ring_of
+
+    return base_ring_of(load_arm(arm))
+
+
+def add_base_ring(model_path) -> dict:
+    """Write the arm's base ring into an existing model file's provenance (``arm.base_ring``; the learned
+    terms are untouched): for models trained before the rule existed. Returns the ring."""
+    import json
+
+    from .fileio import atomic_write_text
+
+    p = Path(model_path)
+    text = p.read_text()
+    data = json.loads(text)
+    arm = data.setdefault("provenance", {}).setdefault("arm", {})
+    ring = arm_base_ring(arm.get("name"))
+    arm["base_ring"] = ring
+    atomic_write_text(p, json.dumps(data, indent=1 if text.startswith("{\n") else None) + "\n")  # the file's own layout
+    return ring
+
+
 def samples_csv_path(model_path) -> Path:
     """Where ``train`` writes the per-sample fits next to the model: ``<stem>-samples.csv``."""
     p = Path(model_path)
@@ -124,7 +149,8 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
         "dataset_hash": dataset_hash(samples),
         "arm": {"name": config.arm_name(), "urdf_sha256": manifest.get("urdf_sha256"),
                 "identity_sha256": describe_arm(config.arm).identity_sha256,
-                "engine_version": manifest.get("engine_version")},
+                "engine_version": manifest.get("engine_version"),
+                "base_ring": arm_base_ring(config.arm)},
         "grid": {"cells": cfg["cells"], "spacing": cfg["spacing"]},
         "planner": cfg["options"],
         "seed": cfg["seed"],

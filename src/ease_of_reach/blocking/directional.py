@@ -63,6 +63,7 @@ from ..grasps import N_DIRECTIONS
 from ..scene import scene_from_dict
 from .hand import TOP, TOP_BINS, HandSweep, hand_blocked, top_bin, urdf_sweep
 from .estimator import CupGrid, PreparedScene, prepared
+from .footprint import base_regions, blocked
 from .files import (SECTION_CONFIG, Array1, Array2, Array3, Array4, Integer, ModelFile, Number, at_least,
                     fractions, increasing, invalid, shaped, validate)
 from .model import DEFAULT_SPAN, BlockingFile, BlockingModel
@@ -129,6 +130,8 @@ class DirectionalScene(PreparedScene):
     params: np.ndarray | None
     keep: np.ndarray | None
     keep_top: np.ndarray | None
+    #: where the arm's base ring stands in an obstacle (:func:`~ease_of_reach.blocking.footprint.base_regions`)
+    base_regions: list | None = None
 
 
 def _wrap(a):
@@ -324,6 +327,8 @@ class DirectionalModel:
         obs = seen.obstacles
         if not obs:
             return DirectionalScene(self, scene, c, None, None, None, None)
+        regions = base_regions(scene, ((self.provenance_ or {}).get("arm") or {}).get("base_ring"),
+                               self.options["padding"])
         pos = np.array([o.position for o in obs], dtype=float)
         orel = pos - c
         dist = np.hypot(orel[:, 0], orel[:, 1])
@@ -333,7 +338,7 @@ class DirectionalModel:
         keep = ((1.0 - H[:, :TOP]) * (1.0 - h[:, :TOP])).prod(axis=0)  # (16,)
         keep_top = ((1.0 - H[:, TOP:]) * (1.0 - h[:, TOP])[:, None]).prod(axis=0)  # (TOP_BINS,)
         params = self.gaussian.predict(np.column_stack([dist, size]))
-        return DirectionalScene(self, scene, c, pos, params, keep, keep_top)
+        return DirectionalScene(self, scene, c, pos, params, keep, keep_top, regions)
 
     def ers_at(self, scene, p_xy: np.ndarray) -> np.ndarray:
         """ERS_est at world base positions ``p_xy`` (n, 2), m; ``scene`` plain or prepared (:meth:`prepare`)."""
@@ -356,6 +361,8 @@ class DirectionalModel:
         r2 = ((p[:, None, :] - s.positions[None, :, :]) ** 2).sum(axis=2)
         g = np.clip(s.params[:, 0] * np.exp(-r2 / (2.0 * s.params[:, 1] ** 2)), 0.0, 1.0)
         body = (1.0 - g).prod(axis=1)  # (n,)
+        if s.base_regions:
+            body = body * ~blocked(s.base_regions, p)  # the base link stands in an obstacle
         if per_direction:
             out = F.copy()
             out[:, :TOP] *= s.keep[None, :]

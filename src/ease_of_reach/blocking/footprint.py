@@ -1,0 +1,111 @@
+"""What geometry alone decides in an estimate: a base whose arm base link stands in an obstacle is 0.
+
+The exact engine checks every link against every obstacle (padded), the base link too (only the table
+it stands on is left out). So where the base link's foot overlaps a padded obstacle, every
+configuration collides and the exact map is 0, whatever the learned terms say. The estimators read
+this rule from the arm's **base ring**: the convex polygon (base frame, m) of the base link's hull
+vertices within ``RING_HEIGHT`` of its lowest point. The ring is inside the hull, and an obstacle
+standing on the table covers its height, so an overlap of the ring's footprint with an obstacle's
+padded footprint is a collision in 3-D: a sure 0, never a guess.
+
+The ring comes with the model file (its provenance's ``arm.base_ring``: ``xy`` vertices and the ring's
+``z`` range above the base, m), computed from the arm's hulls at training time
+(:func:`base_ring_of`), so that an estimate needs neither the URDF nor pinocchio. Only boxes and
+cylinders apply the rule (a mesh's or a cloud's box contains more than the obstacle). A base frame has
+the world's axes (the engine never turns the base), so the ring does not turn with the base.
+
+Lengths are metres.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Height (m) of the base link's ring read from its lowest point.
+RING_HEIGHT = 0.02
+#: Sides of the polygon inscribed in a padded cylinder's circle (a subset of it: still a sure 0).
+CIRCLE_SIDES = 32
+
+
+def base_ring_of(arm_model, height: float = RING_HEIGHT) -> dict:
+    """The base ring of a loaded arm (:class:`~ease_of_reach.arm.model.ArmModel`): its convex polygon's
+    ``xy`` (k, 2) and its ``z`` range (2,), base frame, m."""
+    from scipy.spatial import ConvexHull
+
+    from ..arm.spheres import hull_vertices
+
+    pts = []
+    for go in arm_model.collision_model.geometryObjects:
+        if go.parentJoint != 0:
+            continue
+        V = hull_vertices(go.geometry)
+        P = go.placement
+        pts.append(V @ P.rotation.T + P.translation)
+    if not pts:
+        raise ValueError("the arm has no geometry on its base link")
+    V = np.vstack(pts)
+    z0 = float(V[:, 2].min())
+    ring = V[V[:, 2] <= z0 + height, :2]
+    if len(ring) < 3 or np.ptp(ring, axis=0).min() < 1e-6:
+        raise ValueError("the base link's ring has no area")
+    xy = ring[ConvexHull(ring).vertices]
+    return {"xy": np.round(xy, 6).tolist(), "z": [round(z0, 6), round(z0 + height, 6)]}
+
+
+def _halfplanes(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A convex polygon (its vertices, any order) as ``A x <= b``."""
+    from scipy.spatial import ConvexHull
+
+    h = ConvexHull(vertices)
+    return h.equations[:, :2], -h.equations[:, 2]
+
+
+def _minkowski(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Vertices of the Minkowski sum of two convex polygons (their vertices' pairwise sums)."""
+    return (a[:, None, :] + b[None, :, :]).reshape(-1, 2)
+
+
+def _obstacle_polygon(o, padding: float) -> np.ndarray | None:
+    """An obstacle's footprint grown by ``padding`` (m), as a convex polygon (inscribed for a circle);
+    None for meshes and clouds."""
+    if o.shape == "box":
+        hx, hy = o.size[0] / 2 + padding, o.size[1] / 2 + padding
+        c, s = np.cos(o.yaw), np.sin(o.yaw)
+        R = np.array([[c, -s], [s, c]])
+        corners = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]]) @ R.T
+        return corners + np.asarray(o.position, dtype=float)
+    if o.shape == "cylinder":
+        t = np.arange(CIRCLE_SIDES) * 2 * np.pi / CIRCLE_SIDES
+        r = o.radius + padding  # vertices on the circle: the polygon is inside it
+        return np.column_stack([np.cos(t), np.sin(t)]) * r + np.asarray(o.position, dtype=float)
+    return None
+
+
+def base_regions(scene, ring: dict | None, padding: float) -> list[tuple[np.ndarray, np.ndarray]] | None:
+    """The world regions (each ``A p <= b``) where a base position ``p`` puts the ring of ``ring`` into a
+    padded box or cylinder of ``scene``: every obstacle's polygon ⊕ (−ring), for the obstacles whose
+    padded height range meets the ring's. None without a ring or such an obstacle."""
+    if not ring:
+        return None
+    xy = np.asarray(ring["xy"], dtype=float)
+    z0, z1 = (scene.base_height + float(v) for v in ring["z"])
+    h = scene.table.height
+    out = []
+    for o in scene.obstacles:
+        poly = _obstacle_polygon(o, padding)
+        if poly is None:
+            continue
+        top = h + (o.size[2] if o.shape == "box" else o.height) + padding
+        if z1 < h - padding or z0 > top:
+            continue  # the ring is above (or below) the obstacle
+        out.append(_halfplanes(_minkowski(poly, -xy)))
+    return out or None
+
+
+def blocked(regions, p_xy: np.ndarray) -> np.ndarray:
+    """(n,) True where a base ``p_xy`` (n, 2), m, lies strictly inside one of ``regions``."""
+    p = np.asarray(p_xy, dtype=float).reshape(-1, 2)
+    out = np.zeros(len(p), dtype=bool)
+    for A, b in regions or ():
+        out |= np.all(p @ A.T < b - 1e-9, axis=1)
+    return out
