@@ -52,17 +52,12 @@ def base_ring_of(arm_model, height: float = RING_HEIGHT) -> dict:
     return {"xy": np.round(xy, 6).tolist(), "z": [round(z0, 6), round(z0 + height, 6)]}
 
 
-def _halfplanes(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """A convex polygon (its vertices, any order) as ``A x <= b``."""
-    from scipy.spatial import ConvexHull
-
-    h = ConvexHull(vertices)
-    return h.equations[:, :2], -h.equations[:, 2]
-
-
-def _minkowski(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Vertices of the Minkowski sum of two convex polygons (their vertices' pairwise sums)."""
-    return (a[:, None, :] + b[None, :, :]).reshape(-1, 2)
+def _edge_normals(poly: np.ndarray) -> np.ndarray:
+    """Unit normals (k, 2) of a convex polygon's edges (its vertices in order, either sense)."""
+    e = np.roll(poly, -1, axis=0) - poly
+    n = np.column_stack([e[:, 1], -e[:, 0]])
+    length = np.hypot(n[:, 0], n[:, 1])
+    return n[length > 1e-12] / length[length > 1e-12, None]
 
 
 def _obstacle_polygon(o, padding: float) -> np.ndarray | None:
@@ -81,15 +76,18 @@ def _obstacle_polygon(o, padding: float) -> np.ndarray | None:
     return None
 
 
-def base_regions(scene, ring: dict | None, padding: float) -> list[tuple[np.ndarray, np.ndarray]] | None:
-    """The world regions (each ``A p <= b``) where a base position ``p`` puts the ring of ``ring`` into a
-    padded box or cylinder of ``scene``: every obstacle's polygon ⊕ (−ring), for the obstacles whose
-    padded height range meets the ring's. None without a ring or such an obstacle."""
+def base_regions(scene, ring: dict | None, padding: float) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]] | None:
+    """The world regions where a base position ``p`` puts the ring of ``ring`` into a padded box or
+    cylinder of ``scene`` (for the obstacles whose padded height range meets the ring's), each as
+    ``lo < A p < hi``: by the separating-axis theorem two convex polygons overlap exactly when their
+    projections overlap on every edge normal of both, and the ring's projection moves by ``A p``.
+    None without a ring or such an obstacle. NumPy only (an estimate needs no SciPy)."""
     if not ring:
         return None
     xy = np.asarray(ring["xy"], dtype=float)
     z0, z1 = (scene.base_height + float(v) for v in ring["z"])
     h = scene.table.height
+    ring_axes = _edge_normals(xy)
     out = []
     for o in scene.obstacles:
         poly = _obstacle_polygon(o, padding)
@@ -98,7 +96,9 @@ def base_regions(scene, ring: dict | None, padding: float) -> list[tuple[np.ndar
         top = h + (o.size[2] if o.shape == "box" else o.height) + padding
         if z1 < h - padding or z0 > top:
             continue  # the ring is above (or below) the obstacle
-        out.append(_halfplanes(_minkowski(poly, -xy)))
+        A = np.vstack([ring_axes, _edge_normals(poly)])
+        r, q = xy @ A.T, poly @ A.T  # projections (k, m)
+        out.append((A, q.min(axis=0) - r.max(axis=0), q.max(axis=0) - r.min(axis=0)))
     return out or None
 
 
@@ -106,6 +106,7 @@ def blocked(regions, p_xy: np.ndarray) -> np.ndarray:
     """(n,) True where a base ``p_xy`` (n, 2), m, lies strictly inside one of ``regions``."""
     p = np.asarray(p_xy, dtype=float).reshape(-1, 2)
     out = np.zeros(len(p), dtype=bool)
-    for A, b in regions or ():
-        out |= np.all(p @ A.T < b - 1e-9, axis=1)
+    for A, lo, hi in regions or ():
+        t = p @ A.T
+        out |= np.all((t > lo + 1e-9) & (t < hi - 1e-9), axis=1)
     return out
