@@ -3,7 +3,8 @@
     python benchmarks/arm_results.py ARM=RUNS_ROOT [ARM=RUNS_ROOT ...]
 
 Each RUNS_ROOT holds `eval`, `eval-eq4` (the Table 1 scenes with the arm's per-direction model and its
-Eq. 4 model, on the same exact maps) and `eval-val`, `eval-val-eq4` (the validation scenes), as made by
+Eq. 4 model, on the same exact maps), `eval-val`, `eval-val-eq4` (the validation scenes) and, where
+run, `eval-around`, `eval-around-eq4` (the second validation family), as made by
 
     ers evaluate benchmarks/scenes/scene*.yaml --arm ur5 --out ROOT/eval
     (copy ROOT/eval/*/exact.json to ROOT/eval-eq4/*/)  ers evaluate ... --model eq4 --out ROOT/eval-eq4
@@ -42,7 +43,7 @@ def main(argv: list[str]) -> None:
     for spec in argv:
         arm, root = spec.split("=", 1)
         root = Path(root)
-        for family, sub in (("Table 1", "eval"), ("validation", "eval-val")):
+        for family, sub in (("Table 1", "eval"), ("validation", "eval-val"), ("around", "eval-around")):
             for kind, suffix in (("per-direction", ""), ("Eq. 4", "-eq4")):
                 run = root / f"{sub}{suffix}"
                 if (run / "summary.json").exists():

@@ -19,12 +19,18 @@ Lengths are metres.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 #: Height (m) of the base link's ring read from its lowest point.
 RING_HEIGHT = 0.02
-#: Sides of the polygon inscribed in a padded cylinder's circle (a subset of it: still a sure 0).
-CIRCLE_SIDES = 32
+#: Sides of the polygon inscribed in a padded cylinder's circle (a subset of it: still a sure 0; 16
+#: sides lose 2 % of the radius, 1 mm of a 5 cm can).
+CIRCLE_SIDES = 16
+#: The ring read with at most this many of its vertices (a polygon on a subset of a convex polygon's
+#: vertices lies inside it: still a sure 0), for speed.
+RING_VERTICES = 16
 
 
 def base_ring_of(arm_model, height: float = RING_HEIGHT) -> dict:
@@ -76,6 +82,15 @@ def _obstacle_polygon(o, padding: float) -> np.ndarray | None:
     return None
 
 
+@functools.lru_cache(maxsize=8)
+def _ring(xy: tuple, z: tuple) -> tuple[np.ndarray, np.ndarray, tuple[float, float]]:
+    """A ring's vertices (at most :data:`RING_VERTICES`, evenly picked), edge normals and z range."""
+    v = np.asarray(xy, dtype=float)
+    if len(v) > RING_VERTICES:
+        v = v[np.linspace(0, len(v), RING_VERTICES, endpoint=False).astype(int)]
+    return v, _edge_normals(v), (float(z[0]), float(z[1]))
+
+
 def base_regions(scene, ring: dict | None, padding: float) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]] | None:
     """The world regions where a base position ``p`` puts the ring of ``ring`` into a padded box or
     cylinder of ``scene`` (for the obstacles whose padded height range meets the ring's), each as
@@ -84,10 +99,9 @@ def base_regions(scene, ring: dict | None, padding: float) -> list[tuple[np.ndar
     None without a ring or such an obstacle. NumPy only (an estimate needs no SciPy)."""
     if not ring:
         return None
-    xy = np.asarray(ring["xy"], dtype=float)
-    z0, z1 = (scene.base_height + float(v) for v in ring["z"])
+    xy, ring_axes, z_range = _ring(tuple(map(tuple, ring["xy"])), tuple(ring["z"]))
+    z0, z1 = (scene.base_height + v for v in z_range)
     h = scene.table.height
-    ring_axes = _edge_normals(xy)
     out = []
     for o in scene.obstacles:
         poly = _obstacle_polygon(o, padding)
