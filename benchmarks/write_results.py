@@ -59,6 +59,23 @@ def validation_table(run: Path, run_eq4: Path) -> str:
             + ".\n\n")
 
 
+def keep_other_sections(text: str, old_path: Path) -> str:
+    """``text`` with the sections of the old file that this script does not write (``## ...`` headings
+    it lacks: per-arm results, scans, other families, written by other runs) put back before the
+    timings, in their old order."""
+    import re
+
+    if not old_path.exists():
+        return text
+    sections = re.split(r"(?m)^(?=## )", old_path.read_text())
+    mine = {line for line in text.splitlines() if line.startswith("## ")}
+    kept = [sec for sec in sections if sec.startswith("## ") and sec.splitlines()[0] not in mine]
+    if not kept:
+        return text
+    at = text.index("## Timings, next to the paper's")
+    return text[:at] + "".join(sec if sec.endswith("\n\n") else sec.rstrip("\n") + "\n\n" for sec in kept) + text[at:]
+
+
 def main() -> int:
     from ease_of_reach.estimate import load_model
     from ease_of_reach.evaluate import PAPER_ARE, summary_markdown
@@ -140,6 +157,14 @@ running other jobs); `benchmarks/bench_exact.py` measures them on an idle machin
 
 ## What changed, and why
 
+- **2026-12-16, the base link's rule** (issue 13): an estimate is now 0 at a base whose arm base
+  link stands in a padded box or cylinder, as the exact map always is there (every configuration
+  collides). The rule reads the base link's lowest 2 cm (its "ring", shipped in the model's
+  provenance; the learned terms are untouched). On the JACO's exact maps it zeroes 209 cells of the
+  Table 1 scenes, 419 of the validation scenes and 380 of the "around" family, and the exact CDGT is 0
+  at every one of them. It removes Type 3 errors only: the per-direction estimate's mean ARE on Table 1
+  went from 0.047 to 0.040, on the validation scenes from 0.050 to 0.042; the placements are the same.
+
 - **2026-12-16, the analytical IK from EAIK** (the arm as data): the exact maps of the seven Table 1
   scenes, the twelve validation scenes and the default scene are the same as before, cell by cell
   (every status, CDGT and path length); the joint values written to `grasps.jsonl` differ by at most
@@ -148,6 +173,7 @@ running other jobs); `benchmarks/bench_exact.py` measures them on an idle machin
   identical (to the last bit), so every figure above stands. Other arms (`ers arms`) have exact maps
   but no trained estimate yet: their rows come with their datasets (docs/ARMS.md).
 """
+    text = keep_other_sections(text, Path("docs/RESULTS.md"))
     Path("docs/RESULTS.md").write_text(text)
     print("wrote docs/RESULTS.md")
     return 0
