@@ -144,6 +144,13 @@ def test_matches_eq4_computed_independently(default_scene, empty_map, eq4_model)
         centre = o.position if model.centre == "obstacle" else c
         total += A * np.exp(-((X - centre[0]) ** 2 + (Y - centre[1]) ** 2) / (2 * sigma ** 2))
     expected = np.maximum(0.0, empty_map.ers - total)  # the default grid is the shipped grid
+    # ... and 0 where the arm's base link stands in an obstacle (blocking/footprint.py)
+    from ease_of_reach.blocking.footprint import base_regions, blocked
+
+    regions = base_regions(default_scene, eq4_model.provenance_["arm"]["base_ring"], 0.01)
+    inside = blocked(regions, np.column_stack([X.ravel(), Y.ravel()])).reshape(X.shape)
+    assert inside.any() and (expected[inside] > 0).any()  # the rule changes something here
+    expected[inside] = 0.0
     np.testing.assert_allclose(m.ers, expected, atol=1e-9)
     assert (m.ers < empty_map.ers - 1e-6).any()  # the obstacles block something
 
