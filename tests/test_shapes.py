@@ -179,7 +179,13 @@ def test_estimate_reads_a_mesh_as_its_box(files):
     x, y = mesh_scene.grid_xy()
     p = np.column_stack([a.ravel() for a in np.meshgrid(x, y)])
     e_mesh, e_box = model.ers_at(mesh_scene, p), model.ers_at(box_scene, p)
-    assert np.allclose(e_mesh, e_box, atol=1e-12)
+    # the same, but where the arm's base link would stand in the box: the box's rule (a mesh's box
+    # contains more than the mesh, so the rule is for boxes and cylinders only)
+    from ease_of_reach.blocking.footprint import base_regions, blocked
+
+    inside = blocked(base_regions(box_scene, model.provenance_["arm"]["base_ring"], 0.01), p)
+    assert np.allclose(e_mesh[~inside], e_box[~inside], atol=1e-12)
+    assert (e_box[inside] == 0).all() and (e_mesh[inside] >= 0).all()
     assert (e_box < model.ers_at(make_scene([], {"cells": 20, "spacing": 0.1}), p) - 1e-9).any()
 
 
