@@ -328,3 +328,45 @@ def test_cli_downsample_warning_is_one_line(files, tmp_path, monkeypatch, capsys
         shapes._points_geometry.cache_clear()
     warnings = [line for line in capsys.readouterr().err.splitlines() if "downsampled" in line]
     assert len(warnings) == 1 and warnings[0].startswith("ers: warning: ") and "box.ply" in warnings[0]
+
+
+def test_concave_mesh_decomposed_follows_it_and_is_cached(tmp_path, monkeypatch, cache_root):
+    """An L-shaped block: its hull fills the corner, CoACD's pieces follow it; the pieces are kept on
+    disk and read back without CoACD."""
+    from ease_of_reach.arm.collision import env_objects
+
+    monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path / "cache"))
+    xy = np.array([[-0.15, -0.15], [0.15, -0.15], [0.15, -0.07], [-0.07, -0.07], [-0.07, 0.15], [-0.15, 0.15]])
+    V = np.vstack([np.column_stack([xy, np.zeros(6)]), np.column_stack([xy, np.full(6, 0.15)])])
+    cap = [(0, 1, 2), (0, 2, 3), (0, 3, 5), (3, 4, 5)]  # the L, counter-clockwise
+    F = [tuple(reversed(t)) for t in cap] + [tuple(i + 6 for i in t) for t in cap]
+    for i in range(6):
+        j = (i + 1) % 6
+        F += [(i, j, j + 6), (i, j + 6, i + 6)]
+    L = trimesh.Trimesh(V, F, process=True)
+    assert L.is_watertight and L.volume > 0
+    L.export(tmp_path / "L.stl")
+    ob = {"shape": "mesh", "file": str(tmp_path / "L.stl"), "position": [-0.35, 0.25]}
+    hull = env_objects(make_scene([ob], GRID), 0.01)
+    pieces = env_objects(make_scene([{**ob, "collision": "decomposed"}], GRID), 0.01)
+    n_hull = sum(o.kind == "obstacle" for o in hull)
+    n_pieces = sum(o.kind == "obstacle" for o in pieces)
+    assert n_hull == 1 and n_pieces >= 2
+    # the corner the hull fills and the pieces leave free: the L's inner corner region
+    corner = np.array([-0.35 + 0.01, 0.25 + 0.01, TABLE + 0.07])  # inside the hull, 8 cm from both inner faces
+    def inside(objs):
+        for o in objs:
+            if o.kind != "obstacle":
+                continue
+            x = o.world_T_obj.inverse().act(corner)
+            if np.all(o.planes[:, :3] @ x + o.planes[:, 3] <= 0):
+                return True
+        return False
+    assert inside(hull) and not inside(pieces)
+    assert list((tmp_path / "cache").glob("mesh-*.npz"))
+    shapes._decomposed.cache_clear()
+    import coacd
+
+    monkeypatch.setattr(coacd, "run_coacd", lambda *a, **k: (_ for _ in ()).throw(AssertionError("not cached")))
+    again = env_objects(make_scene([{**ob, "collision": "decomposed"}], GRID), 0.01)
+    assert sum(o.kind == "obstacle" for o in again) == n_pieces

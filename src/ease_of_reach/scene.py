@@ -157,8 +157,8 @@ def _file_error(field: str, exc: Exception) -> PydanticCustomError:
 class MeshObstacle(BaseModel):
     """A triangle mesh (STL, OBJ or PLY) standing on the table top: its own frame scaled by ``scale``,
     lifted so that its lowest point rests on the table top, turned by ``yaw`` about z and its origin put
-    at ``position``. The exact engine checks its convex hull, the estimate its bounding box
-    (:mod:`ease_of_reach.shapes`)."""
+    at ``position``. The exact engine checks its convex hull (or, with ``collision: decomposed``, its
+    convex pieces), the estimate its bounding box (:mod:`ease_of_reach.shapes`)."""
 
     model_config = _MODEL_CONFIG
 
@@ -167,6 +167,9 @@ class MeshObstacle(BaseModel):
     position: _XY = Field(description="where the mesh frame's origin stands, world xy (m)")
     yaw: _Real = Field(default=0.0, description="rotation of the mesh about world z (rad)")
     scale: _Positive = Field(default=1.0, description="factor from the file's units to metres (e.g. 0.001 for mm)")
+    collision: Literal["hull", "decomposed"] = Field(
+        default="hull", description="what the exact engine checks: its convex hull (conservative) or CoACD's "
+        "convex decomposition (follows a concave mesh; approximate)")
 
     @model_validator(mode="after")
     def _readable(self) -> "MeshObstacle":
@@ -174,6 +177,10 @@ class MeshObstacle(BaseModel):
 
         try:
             self.geometry()
+            if self.collision == "decomposed":
+                from .shapes import mesh_pieces
+
+                mesh_pieces(self.file, self.scale, self.collision)  # now, once, and on disk for the workers
         except ShapeFileError as exc:
             raise _file_error("file", exc) from None
         return self

@@ -29,6 +29,7 @@ import functools
 import math
 import os
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -147,6 +148,61 @@ def mesh_geometry(path: str | os.PathLike[str], scale: float = 1.0) -> MeshGeome
     path = os.fspath(path)
     _check_file(path)
     return _mesh_geometry(_stamp(path), float(scale))
+
+
+#: CoACD's concavity threshold for ``collision: decomposed`` (its default; relative to the mesh's size).
+DECOMPOSITION_THRESHOLD = 0.05
+
+
+def mesh_pieces(path: str | os.PathLike[str], scale: float = 1.0, collision: str = "hull") -> list[np.ndarray]:
+    """The convex pieces (each its vertices (k, 3), the mesh's own frame, m) the exact engine checks
+    for a mesh: ``"hull"``, its convex hull (one piece: contains the mesh); ``"decomposed"``, CoACD's
+    approximate convex decomposition (the pieces follow a concave mesh, within CoACD's concavity
+    threshold, so they may leave out slivers of it: not a proof of clearance the way the hull is).
+    A decomposition takes seconds: it is kept on disk (the empty-map cache folder, ``mesh-<hash>.npz``,
+    keyed by the file's bytes, the scale, the threshold and CoACD's version)."""
+    g = mesh_geometry(path, scale)
+    if collision == "hull":
+        return [g.hull]
+    if collision != "decomposed":
+        raise ValueError(f"collision must be 'hull' or 'decomposed', not {collision!r}")
+    return list(_decomposed(_stamp(os.fspath(path)), float(scale)))
+
+
+@functools.lru_cache(maxsize=32)
+def _decomposed(stamp: tuple[str, int, int], scale: float) -> tuple[np.ndarray, ...]:
+    import hashlib
+    from importlib.metadata import version
+
+    from .exact.cache import default_cache_dir
+    from .fileio import atomic_paths
+
+    path = stamp[0]
+    g = _mesh_geometry(stamp, scale)
+    key = hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
+    key = hashlib.sha256(f"{key}|{scale!r}|{DECOMPOSITION_THRESHOLD!r}|{version('coacd')}".encode()).hexdigest()[:20]
+    cached = default_cache_dir() / f"mesh-{key}.npz"
+    if cached.is_file():
+        with np.load(cached, allow_pickle=False) as z:
+            V, counts = z["vertices"], z["counts"]
+        return tuple(np.split(V, np.cumsum(counts)[:-1]))
+    import coacd
+
+    coacd.set_log_level("error")
+    try:
+        parts = coacd.run_coacd(coacd.Mesh(g.vertices, g.faces), threshold=DECOMPOSITION_THRESHOLD, seed=0)
+    except Exception as exc:  # CoACD's own failures (e.g. a mesh it cannot repair)
+        raise ShapeFileError(f"{path}: CoACD cannot decompose it ({type(exc).__name__}: {exc})".splitlines()[0]) from None
+    pieces = tuple(np.asarray(v, dtype=float) for v, _ in parts if len(v) >= 4)
+    if not pieces:
+        return (g.hull,)
+    try:
+        cached.parent.mkdir(parents=True, exist_ok=True)
+        with atomic_paths(cached) as (tmp,):
+            np.savez(tmp, vertices=np.vstack(pieces), counts=np.array([len(p) for p in pieces]))
+    except OSError:
+        pass  # a read-only cache: decompose again next time
+    return pieces
 
 
 def inflated_hull(vertices: np.ndarray, padding: float) -> tuple[np.ndarray, np.ndarray]:

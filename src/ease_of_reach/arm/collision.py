@@ -87,20 +87,27 @@ def env_objects(scene, padding: float = 0.01) -> list[EnvObject]:
             geom = coal.Cylinder(o.radius + padding, o.height + 2 * padding)
             objs.append(EnvObject(name, "obstacle", geom, _yaw_se3(o.position[0], o.position[1], h + o.height / 2)))
         elif o.shape == "mesh":
-            objs.append(_mesh_object(name, o, h, padding))
+            objs.extend(_mesh_objects(name, o, h, padding))
         else:
             objs.append(_points_object(name, o, h, padding))
     return objs
 
 
-def _mesh_object(name: str, o, table_height: float, padding: float) -> EnvObject:
-    """A mesh obstacle as its convex hull inflated face by face (:func:`~ease_of_reach.shapes.inflated_hull`)."""
-    from ..shapes import inflated_hull
+def _mesh_objects(name: str, o, table_height: float, padding: float) -> list[EnvObject]:
+    """A mesh obstacle as its convex pieces (its hull, or its decomposition:
+    :func:`~ease_of_reach.shapes.mesh_pieces`), each inflated face by face
+    (:func:`~ease_of_reach.shapes.inflated_hull`)."""
+    from ..shapes import inflated_hull, mesh_pieces
 
-    verts, planes = inflated_hull(o.geometry().hull, padding)
-    geom = coal.ConvexBase.convexHull([v for v in verts], False, None)
     pose = _yaw_se3(o.position[0], o.position[1], table_height, o.yaw)
-    return EnvObject(name, "obstacle", geom, pose, planes=planes, vertices=verts)
+    out = []
+    pieces = mesh_pieces(o.file, o.scale, o.collision)
+    for k, piece in enumerate(pieces):
+        verts, planes = inflated_hull(piece, padding)
+        geom = coal.ConvexBase.convexHull([v for v in verts], False, None)
+        out.append(EnvObject(name if len(pieces) == 1 else f"{name}_{k}", "obstacle", geom, pose,
+                             planes=planes, vertices=verts))
+    return out
 
 
 def _points_object(name: str, o, table_height: float, padding: float) -> EnvObject:
