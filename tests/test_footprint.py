@@ -33,7 +33,7 @@ def test_blocked_bases_always_collide_in_the_exact_engine(ring):
                  {"shape": "cylinder", "position": [-0.3, 0.25], "radius": 0.06, "height": 0.15}]
     sc = make_scene(obstacles)
     regions = base_regions(sc, ring, 0.01)
-    assert regions is not None and len(regions) == 2
+    assert regions is not None and regions[0].shape[0] == 2 and regions[3].shape == (2, 2, 2)
     rng = np.random.default_rng(0)
     p = rng.uniform([-0.5, 0.0], [0.5, 0.5], size=(4000, 2))
     inside = blocked(regions, p)

@@ -241,7 +241,7 @@ class Eq4Estimator:
         e = self.empty.at(p - s.cup_xy)
         if s.centres is not None:
             e = e - self.gaussian.blocking_at(p, s.centres, s.params)
-        if s.base_regions:
+        if s.base_regions is not None:
             e = e * ~blocked(s.base_regions, p)  # the base link stands in an obstacle
         return np.maximum(e, 0.0)
 

@@ -361,7 +361,7 @@ class DirectionalModel:
         r2 = ((p[:, None, :] - s.positions[None, :, :]) ** 2).sum(axis=2)
         g = np.clip(s.params[:, 0] * np.exp(-r2 / (2.0 * s.params[:, 1] ** 2)), 0.0, 1.0)
         body = (1.0 - g).prod(axis=1)  # (n,)
-        if s.base_regions:
+        if s.base_regions is not None:
             body = body * ~blocked(s.base_regions, p)  # the base link stands in an obstacle
         if per_direction:
             out = F.copy()

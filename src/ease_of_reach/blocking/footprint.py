@@ -66,19 +66,24 @@ def _edge_normals(poly: np.ndarray) -> np.ndarray:
     return n[length > 1e-12] / length[length > 1e-12, None]
 
 
-def _obstacle_polygon(o, padding: float) -> np.ndarray | None:
-    """An obstacle's footprint grown by ``padding`` (m), as a convex polygon (inscribed for a circle);
-    None for meshes and clouds."""
+#: The inscribed 16-gon of a unit circle and its edges' normal directions (a normal and its opposite
+#: test the same projections, so half of them).
+_T = np.arange(CIRCLE_SIDES) * 2 * np.pi / CIRCLE_SIDES
+_CIRCLE = np.column_stack([np.cos(_T), np.sin(_T)])
+_CIRCLE_AXES = _edge_normals(_CIRCLE)[: CIRCLE_SIDES // 2]
+
+
+def _obstacle_polygon(o, padding: float) -> tuple[np.ndarray, np.ndarray] | None:
+    """An obstacle's footprint grown by ``padding`` (m) as a convex polygon (inscribed for a circle) and
+    its edges' normal directions; None for meshes and clouds."""
     if o.shape == "box":
         hx, hy = o.size[0] / 2 + padding, o.size[1] / 2 + padding
         c, s = np.cos(o.yaw), np.sin(o.yaw)
         R = np.array([[c, -s], [s, c]])
         corners = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]]) @ R.T
-        return corners + np.asarray(o.position, dtype=float)
+        return corners + np.asarray(o.position, dtype=float), R.T  # normals: the box's two axes
     if o.shape == "cylinder":
-        t = np.arange(CIRCLE_SIDES) * 2 * np.pi / CIRCLE_SIDES
-        r = o.radius + padding  # vertices on the circle: the polygon is inside it
-        return np.column_stack([np.cos(t), np.sin(t)]) * r + np.asarray(o.position, dtype=float)
+        return _CIRCLE * (o.radius + padding) + np.asarray(o.position, dtype=float), _CIRCLE_AXES
     return None
 
 
@@ -91,36 +96,56 @@ def _ring(xy: tuple, z: tuple) -> tuple[np.ndarray, np.ndarray, tuple[float, flo
     return v, _edge_normals(v), (float(z[0]), float(z[1]))
 
 
-def base_regions(scene, ring: dict | None, padding: float) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]] | None:
+def base_regions(scene, ring: dict | None, padding: float) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """The world regions where a base position ``p`` puts the ring of ``ring`` into a padded box or
-    cylinder of ``scene`` (for the obstacles whose padded height range meets the ring's), each as
-    ``lo < A p < hi``: by the separating-axis theorem two convex polygons overlap exactly when their
-    projections overlap on every edge normal of both, and the ring's projection moves by ``A p``.
-    None without a ring or such an obstacle. NumPy only (an estimate needs no SciPy)."""
+    cylinder of ``scene`` (for the obstacles whose padded height range meets the ring's): region r is
+    ``lo[r] < A[r] p < hi[r]`` (arrays (R, M, 2), (R, M), (R, M); unused rows never bind), inside its
+    bounding box ``box[r]`` ((R, 2, 2): low and high corners, m). By the
+    separating-axis theorem two convex polygons overlap exactly when their projections overlap on
+    every edge normal of both, and the ring's projection moves by ``A p``. None without a ring or such
+    an obstacle. NumPy only (an estimate needs no SciPy)."""
     if not ring:
         return None
     xy, ring_axes, z_range = _ring(tuple(map(tuple, ring["xy"])), tuple(ring["z"]))
     z0, z1 = (scene.base_height + v for v in z_range)
     h = scene.table.height
-    out = []
+    rows = []
     for o in scene.obstacles:
-        poly = _obstacle_polygon(o, padding)
-        if poly is None:
+        got = _obstacle_polygon(o, padding)
+        if got is None:
             continue
         top = h + (o.size[2] if o.shape == "box" else o.height) + padding
         if z1 < h - padding or z0 > top:
             continue  # the ring is above (or below) the obstacle
-        A = np.vstack([ring_axes, _edge_normals(poly)])
+        poly, axes = got
+        A = np.vstack([ring_axes, axes])
         r, q = xy @ A.T, poly @ A.T  # projections (k, m)
-        out.append((A, q.min(axis=0) - r.max(axis=0), q.max(axis=0) - r.min(axis=0)))
-    return out or None
+        rows.append((A, q.min(axis=0) - r.max(axis=0), q.max(axis=0) - r.min(axis=0),
+                     poly.min(axis=0) - xy.max(axis=0), poly.max(axis=0) - xy.min(axis=0)))
+    if not rows:
+        return None
+    M = max(len(row[0]) for row in rows)
+    A = np.zeros((len(rows), M, 2))
+    lo = np.full((len(rows), M), -np.inf)
+    hi = np.full((len(rows), M), np.inf)
+    for k, (a, l, u, _, _) in enumerate(rows):
+        A[k, : len(a)], lo[k, : len(a)], hi[k, : len(a)] = a, l, u
+    box = np.array([[row[3], row[4]] for row in rows])  # (R, 2, 2): each region's bounding box
+    return A, lo, hi, box
 
 
 def blocked(regions, p_xy: np.ndarray) -> np.ndarray:
     """(n,) True where a base ``p_xy`` (n, 2), m, lies strictly inside one of ``regions``."""
     p = np.asarray(p_xy, dtype=float).reshape(-1, 2)
+    if regions is None:
+        return np.zeros(len(p), dtype=bool)
+    A, lo, hi, box = regions
+    # the regions' bounding boxes first (a few bases are near an obstacle), then the exact test there
+    near = np.all((p[:, None, :] > box[None, :, 0]) & (p[:, None, :] < box[None, :, 1]), axis=2)  # (n, R)
+    i, r = np.nonzero(near)
     out = np.zeros(len(p), dtype=bool)
-    for A, lo, hi in regions or ():
-        t = p @ A.T
-        out |= np.all((t > lo + 1e-9) & (t < hi - 1e-9), axis=1)
+    if len(i):
+        t = np.einsum("nk,nmk->nm", p[i], A[r])
+        inside = np.all((t > lo[r] + 1e-9) & (t < hi[r] - 1e-9), axis=1)
+        out[i[inside]] = True
     return out
