@@ -76,3 +76,16 @@ def test_meshes_and_clouds_do_not_apply_the_rule(ring, tmp_path):
     assert base_regions(sc, ring, 0.01) is None
     assert base_regions(make_scene([]), ring, 0.01) is None
     assert base_regions(sc, None, 0.01) is None
+
+
+def test_rule_needs_the_obstacle_to_cover_the_ring_height(ring):
+    """A mat 5 mm high, or a box under an arm mounted 3 cm above the table: the ring's widest outline
+    may be above the obstacle, so the rule keeps off (review finding)."""
+    mat = {"shape": "box", "position": [0.3, 0.2], "size": [0.2, 0.2, 0.005], "yaw": 0.0}
+    assert base_regions(make_scene([mat]), ring, 0.01) is None
+    d = make_scene([{**mat, "size": [0.2, 0.2, 0.025]}]).to_dict()
+    d["arm"]["base_height"] = d["table"]["height"] + 0.03
+    from ease_of_reach.scene import scene_from_dict
+
+    assert base_regions(scene_from_dict(d), ring, 0.01) is None
+    assert base_regions(make_scene([{**mat, "size": [0.2, 0.2, 0.1]}]), ring, 0.01) is not None

@@ -113,3 +113,22 @@ def test_boxes_of_crowded_objects_merge_and_never_reach_into_the_cup(tmp_path):
     kinds = [o.shape for o in rec.obstacles]
     assert "box" in kinds and kinds.count("points") <= 1
     assert (tmp_path / "r-obstacles.ply").exists() == ("points" in kinds)
+
+
+def test_coarse_resolution_still_finds_the_objects_and_unwritable_out_is_one_line(default_scan, tmp_path, capsys):
+    scan, pts = default_scan
+    from ease_of_reach.scan import ScanOptions
+
+    r = scene_from_points(pts, target_xy=(0.0, 0.0), options=ScanOptions(resolution=0.05))
+    assert r.clusters >= 2
+    (tmp_path / "afile").write_text("x")
+    assert main(["scene-from-points", str(scan), "--out", str(tmp_path / "afile" / "s.yaml"), "--target", "0,0"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "cannot write file" in err and "Traceback" not in err
+
+
+def test_collinear_cluster_is_a_thin_box_not_a_traceback():
+    from ease_of_reach.shapes import _oriented_rect
+
+    centre, size, yaw = _oriented_rect(np.array([[0.005, 0.005], [0.005, 0.005], [0.015, 0.015]]))
+    assert np.allclose(centre, [0.01, 0.01]) and size[0] == pytest.approx(np.sqrt(2) * 0.01) and size[1] == 1e-3

@@ -370,3 +370,21 @@ def test_concave_mesh_decomposed_follows_it_and_is_cached(tmp_path, monkeypatch,
     monkeypatch.setattr(coacd, "run_coacd", lambda *a, **k: (_ for _ in ()).throw(AssertionError("not cached")))
     again = env_objects(make_scene([{**ob, "collision": "decomposed"}], GRID), 0.01)
     assert sum(o.kind == "obstacle" for o in again) == n_pieces
+
+
+def test_a_changed_file_is_not_taken_for_the_old_one(files, tmp_path):
+    """evaluate's reuse of exact.json and the workers' evaluators are keyed by the files' bytes too."""
+    import os
+
+    from ease_of_reach.exact.engine import cell_work
+    from ease_of_reach.exact import ExactOptions
+
+    path = tmp_path / "m.stl"
+    box_mesh().export(path)
+    sc = make_scene([{**mesh_ob(files), "file": str(path)}], GRID)
+    h1, t1 = sc.file_hashes(), cell_work(sc, ExactOptions()).token()
+    box_mesh([0.1, 0.1, 0.3]).export(path)
+    os.utime(path, ns=(os.stat(path).st_mtime_ns + 10**9,) * 2)
+    sc2 = make_scene([{**mesh_ob(files), "file": str(path)}], GRID)
+    assert sc2.to_dict() == sc.to_dict()  # the same fields ...
+    assert sc2.file_hashes() != h1 and cell_work(sc2, ExactOptions()).token() != t1  # ... not the same scene

@@ -51,6 +51,7 @@ def _reusable_exact(path: Path, scene, options, seed: int):
     from .exact import library_versions
 
     same = (m.kind == "exact" and m.meta.get("scene") == scene.to_dict() and m.meta.get("options") == options.to_dict()
+            and m.meta.get("obstacle_files", {}) == scene.file_hashes()  # a mesh or cloud file edited since
             and m.meta.get("seed") == seed and m.meta.get("engine_version") == ENGINE_VERSION
             and m.meta.get("arm") == describe_arm(scene.arm.name).identity()
             and m.meta.get("versions") == library_versions())

@@ -165,7 +165,8 @@ def scene_from_points(points: np.ndarray, target_xy=None, obstacles: str = "poin
     vox = (keys + 0.5) * o.resolution
     if len(vox) < o.min_cluster_points:
         raise ScanError(f"{source}: nothing stands on the table (only {len(vox)} voxels above it)")
-    labels = DBSCAN(eps=o.cluster_gap, min_samples=3).fit(vox).labels_
+    # neighbours within the gap, and at least a voxel's diagonal (coarse voxels must still touch)
+    labels = DBSCAN(eps=max(o.cluster_gap, 1.8 * o.resolution), min_samples=3).fit(vox).labels_
     clusters = [np.flatnonzero(labels == k) for k in range(labels.max() + 1)]
     clusters = [c for c in clusters if len(c) >= o.min_cluster_points]
     if not clusters:
@@ -211,9 +212,15 @@ def scene_from_points(points: np.ndarray, target_xy=None, obstacles: str = "poin
     obstacle_pts = above[np.isin(own, np.concatenate(others))] if others else np.zeros((0, 3))
     scene["obstacles"] = []
     if obstacles == "boxes":
+        from pydantic import ValidationError
+
         from .scene import BoxObstacle, Target, shapes_overlap
 
-        cup = Target(**scene["target"])
+        try:
+            cup = Target(**scene["target"])
+        except ValidationError:
+            raise ScanError(f"{source}: the target found is not a cup (radius {scene['target']['radius']:g} m, "
+                            f"height {scene['target']['height']:g} m); give its position (--target X,Y)") from None
         boxes, groups = _boxes(vox, others, o.resolution, h)
         near = [g for b, g in zip(boxes, groups) if shapes_overlap(BoxObstacle(**b), cup)]
         scene["obstacles"] = [b for b in boxes if not shapes_overlap(BoxObstacle(**b), cup)]
@@ -267,14 +274,6 @@ def write_scan_scene(scan: str | os.PathLike[str], out: str | os.PathLike[str], 
     ``points`` obstacle's cloud goes to ``<out stem>-obstacles.ply`` beside it. Both are written to
     temporary names and renamed only when the scene validates. Raises :class:`ScanError` /
     :class:`~ease_of_reach.errors.SceneError`."""
-    import json
-
-    import trimesh
-    import yaml
-
-    from .fileio import atomic_paths
-    from .scene import scene_from_dict
-
     source = os.fspath(scan)
     try:
         pts = read_points(source)
@@ -285,6 +284,23 @@ def write_scan_scene(scan: str | os.PathLike[str], out: str | os.PathLike[str], 
     out = Path(out)
     side = out.with_name(out.stem + "-obstacles.ply")
     paths = [out, side] if len(result.obstacle_points) else [out]
+    try:
+        _write(result, out, side, paths)
+    except OSError as exc:
+        raise ScanError(f"{out}: cannot write file: {exc.strerror or exc}") from None
+    return result
+
+
+def _write(result: ScanResult, out: Path, side: Path, paths: list[Path]) -> None:
+    """The scene (and its cloud) to temporary names, renamed once the scene validates."""
+    import json
+
+    import trimesh
+    import yaml
+
+    from .fileio import atomic_paths
+    from .scene import scene_from_dict
+
     with atomic_paths(*paths) as tmps:
         data = result.scene
         if len(result.obstacle_points):
@@ -299,7 +315,6 @@ def write_scan_scene(scan: str | os.PathLike[str], out: str | os.PathLike[str], 
         text = (json.dumps(data, indent=2) + "\n" if out.suffix.lower() == ".json"
                 else yaml.safe_dump(data, sort_keys=False, default_flow_style=None))
         Path(tmps[0]).write_text(text, encoding="utf-8")
-    return result
 
 
 # ---------------------------------------------------------------------------------------------

@@ -479,6 +479,13 @@ class Scene(BaseModel):
         return scene_from_dict({**self.to_dict(), "arm": {**self.arm.model_dump(mode="json"), "name": name}},
                                source="--arm")
 
+    def file_hashes(self) -> dict[str, str]:
+        """The SHA-256 of every mesh and point file the obstacles read, by path: what a cached map of
+        this scene must match besides its fields (the same path may hold a new scan)."""
+        from .shapes import file_sha256
+
+        return {o.file: file_sha256(o.file) for o in self.obstacles if o.shape in ("mesh", "points")}
+
     def empty(self) -> "Scene":
         """A copy of this scene with no obstacles."""
         return self.with_obstacles(())

@@ -51,6 +51,9 @@ __all__ = [
 MAX_FILE_BYTES = 512 * 2**20
 #: A cloud with more points than this is voxel-downsampled (to its ``resolution``) with a warning.
 MAX_POINTS = 2_000_000
+#: The largest box of voxels a cloud may span (its clusters and the engine's distance field are dense
+#: grids over it): 20 million voxels, 2.7 m x 2.7 m x 2.7 m at 1 cm.
+MAX_GRID_VOXELS = 20_000_000
 #: The smallest extent (m) a mesh or cloud must have in each of its three principal directions: thinner
 #: is "all on one plane".
 MIN_THICKNESS = 1e-4
@@ -77,6 +80,22 @@ def _check_file(path: str) -> None:
 def _stamp(path: str) -> tuple[str, int, int]:
     st = os.stat(path)
     return os.path.abspath(path), st.st_mtime_ns, st.st_size
+
+
+@functools.lru_cache(maxsize=64)
+def _sha256(stamp: tuple[str, int, int]) -> str:
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(stamp[0], "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def file_sha256(path: str | os.PathLike[str]) -> str:
+    """The SHA-256 of a file's bytes, computed once per version (path, modification time, size)."""
+    return _sha256(_stamp(os.fspath(path)))
 
 
 def _principal_thickness(points: np.ndarray) -> float:
@@ -230,12 +249,24 @@ def _oriented_rect(xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     if len(xy) < 3 or np.ptp(xy, axis=0).min() < 1e-9:
         lo, hi = xy.min(axis=0), xy.max(axis=0)
         return 0.5 * (lo + hi), np.maximum(hi - lo, 1e-3), 0.0
-    T, extents = trimesh.bounds.oriented_bounds_2D(xy)
+    try:
+        T, extents = trimesh.bounds.oriented_bounds_2D(xy)
+    except Exception:  # collinear points (qhull cannot hull them): a thin rectangle along their line
+        c = xy.mean(axis=0)
+        _, _, vt = np.linalg.svd(xy - c, full_matrices=False)
+        t = (xy - c) @ vt.T
+        lo, hi = t.min(axis=0), t.max(axis=0)
+        yaw = float(math.atan2(vt[0, 1], vt[0, 0]))
+        centre = c + (0.5 * (lo + hi)) @ vt
+        return _quarter(centre, np.maximum(hi - lo, 1e-3), yaw)
     inv = np.linalg.inv(T)
     centre = inv[:2, 2]
     yaw = float(math.atan2(inv[1, 0], inv[0, 0]))
-    size = np.maximum(np.asarray(extents, dtype=float), 1e-3)
-    # the same rectangle with its yaw in [-π/4, π/4] (sides swapped by each quarter turn)
+    return _quarter(centre, np.maximum(np.asarray(extents, dtype=float), 1e-3), yaw)
+
+
+def _quarter(centre: np.ndarray, size: np.ndarray, yaw: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """The same rectangle with its yaw in [-π/4, π/4] (sides swapped by each quarter turn)."""
     quarter = int(np.round(yaw / (np.pi / 2)))
     yaw -= quarter * np.pi / 2
     if quarter % 2:
@@ -325,10 +356,12 @@ def inflate(points: np.ndarray, keys: np.ndarray, resolution: float, padding: fl
     r = np.arange(-k, k + 1)
     offs = np.stack(np.meshgrid(r, r, r, indexing="ij"), axis=-1).reshape(-1, 3)
     out = [keys]
-    # each point's own voxel, then its neighbours whose cube is within padding of it (in chunks)
+    # each point's own voxel, then its neighbours whose cube is within padding of it (in chunks of
+    # about 4 million candidates: bounded memory at any resolution)
     pk = np.floor(points / resolution).astype(np.int64)
-    for a in range(0, len(points), 20000):
-        p, base = points[a:a + 20000], pk[a:a + 20000]
+    chunk = max(1, 4_000_000 // len(offs))
+    for a in range(0, len(points), chunk):
+        p, base = points[a:a + chunk], pk[a:a + chunk]
         cand = base[:, None, :] + offs[None, :, :]  # (n, m, 3)
         lo = cand * resolution
         gap = np.maximum(np.maximum(lo - p[:, None, :], p[:, None, :] - (lo + resolution)), 0.0)
@@ -346,11 +379,14 @@ class PointsGeometry:
     keys: np.ndarray  # (k, 3) int64 occupied voxels (undilated)
     clusters: tuple[np.ndarray, ...]  # per cluster, the indices into points
     table_height: float
+    #: how far (m) a point of the file may be from the points kept (half a voxel diagonal when the
+    #: cloud was downsampled to voxel centres, else 0): added to the padding
+    spread: float = 0.0
 
     def voxel_centres(self, padding: float) -> np.ndarray:
         """Centres (m, (k, 3)) of the voxels that meet some point's ball of radius ``padding`` m: the
         cloud inflated as the engine inflates every obstacle, rounded up to whole voxels."""
-        return (inflate(self.points, self.keys, self.resolution, padding) + 0.5) * self.resolution
+        return (inflate(self.points, self.keys, self.resolution, padding + self.spread) + 0.5) * self.resolution
 
     def proxies(self) -> list[dict]:
         """One box per cluster (:func:`box_proxy`)."""
@@ -374,19 +410,22 @@ def _points_geometry(stamp: tuple[str, int, int], resolution: float, table_heigh
     if len(pts) == 0:
         raise ShapeFileError(f"{path} has no point above the table top (z > {table_height:g} m)")
     keys = voxel_keys(pts, resolution)
+    spread = 0.0
     if len(pts) > MAX_POINTS:
         warnings.warn(f"{path}: {len(pts)} points, downsampled to {len(keys)} voxel centres of "
                       f"{resolution:g} m", stacklevel=2)
         pts = (keys + 0.5) * resolution
+        spread = 0.5 * math.sqrt(3.0) * resolution  # a file's point may be a half diagonal from its centre
     if len(pts) < 4 or _principal_thickness(pts) < MIN_THICKNESS:
         raise ShapeFileError(f"{path}: its points above the table all lie on one plane (no volume)")
     # Clusters: 26-connected components of the voxels dilated by one (gaps under 2 voxels join).
+    lo = keys.min(axis=0) - 1
+    shape = tuple(keys.max(axis=0) + 1 - lo + 1)
+    if int(np.prod(shape)) > MAX_GRID_VOXELS:
+        span = ", ".join(f"{v:.2f}" for v in np.array(shape) * resolution)
+        raise ShapeFileError(f"{path} spans {span} m at {resolution:g} m voxels: too large a region "
+                             f"(crop the cloud to the table, or a coarser resolution)")
     grown = dilate(keys, 1)
-    lo = grown.min(axis=0)
-    shape = tuple(grown.max(axis=0) - lo + 1)
-    if int(np.prod(shape)) > 50_000_000:
-        raise ShapeFileError(f"{path} spans {np.array(shape) * resolution} m at {resolution:g} m voxels: "
-                             f"too large a region (crop the cloud to the table)")
     grid = np.zeros(shape, dtype=bool)
     grid[tuple((grown - lo).T)] = True
     labels, _ = ndimage.label(grid, structure=np.ones((3, 3, 3), dtype=bool))
@@ -394,7 +433,7 @@ def _points_geometry(stamp: tuple[str, int, int], resolution: float, table_heigh
     order = np.argsort(own, kind="stable")
     bounds = np.flatnonzero(np.diff(own[order])) + 1
     clusters = tuple(np.split(order, bounds))
-    return PointsGeometry(pts, float(resolution), keys, clusters, float(table_height))
+    return PointsGeometry(pts, float(resolution), keys, clusters, float(table_height), spread)
 
 
 def points_geometry(path: str | os.PathLike[str], resolution: float, table_height: float) -> PointsGeometry:

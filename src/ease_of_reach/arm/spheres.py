@@ -132,6 +132,9 @@ class VoxelSet:
     outside the grown box are at least ``margin`` from every voxel; bigger ones go to a k-d tree.
     """
 
+    #: The largest distance field (cells; float32 plus the transform's own arrays: ~0.5 GB at most).
+    MAX_FIELD_CELLS = 30_000_000
+
     def __init__(self, centres: np.ndarray, resolution: float, margin: float = 0.15):
         from scipy import ndimage
         from scipy.spatial import cKDTree
@@ -146,6 +149,9 @@ class VoxelSet:
         pad = int(math.ceil(margin / res))
         self.origin = keys.min(axis=0) - pad  # grid index of cell (0, 0, 0)
         shape = tuple(keys.max(axis=0) + pad - self.origin + 1)
+        if int(np.prod(shape)) > self.MAX_FIELD_CELLS:  # too big a grid: the k-d tree alone
+            self.field, self.shape, self.margin = None, np.zeros(3, dtype=np.int64), 0.0
+            return
         occupied = np.zeros(shape, dtype=bool)
         occupied[tuple((keys - self.origin).T)] = True
         self.field = (ndimage.distance_transform_edt(~occupied) * res).astype(np.float32)
@@ -159,7 +165,8 @@ class VoxelSet:
         inside = np.all((idx >= 0) & (idx < self.shape), axis=1)
         out = np.zeros(len(flat), dtype=bool)
         i = np.flatnonzero(inside)
-        out[i] = self.field[tuple(idx[i].T)] - self.reach < bound[i]
+        if len(i):
+            out[i] = self.field[tuple(idx[i].T)] - self.reach < bound[i]
         far = np.flatnonzero(~inside & (bound >= self.margin))  # outside the grid: at least margin away
         if len(far):
             d, _ = self.tree.query(flat[far], k=1, distance_upper_bound=float(bound[far].max()) + 1e-9)

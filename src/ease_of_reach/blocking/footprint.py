@@ -6,7 +6,8 @@ configuration collides and the exact map is 0, whatever the learned terms say. T
 this rule from the arm's **base ring**: the convex polygon (base frame, m) of the base link's hull
 vertices within ``RING_HEIGHT`` of its lowest point. The ring is inside the hull, and an obstacle
 standing on the table covers its height, so an overlap of the ring's footprint with an obstacle's
-padded footprint is a collision in 3-D: a sure 0, never a guess.
+padded footprint is a collision in 3-D: a sure 0, never a guess. (Only where the padded obstacle
+covers the ring's whole height: the ring's widest outline may be at its top, 2 cm up.)
 
 The ring comes with the model file (its provenance's ``arm.base_ring``: ``xy`` vertices and the ring's
 ``z`` range above the base, m), computed from the arm's hulls at training time
@@ -115,8 +116,8 @@ def base_regions(scene, ring: dict | None, padding: float) -> tuple[np.ndarray, 
         if got is None:
             continue
         top = h + (o.size[2] if o.shape == "box" else o.height) + padding
-        if z1 < h - padding or z0 > top:
-            continue  # the ring is above (or below) the obstacle
+        if z0 < h - padding or z1 > top:
+            continue  # the obstacle does not cover the ring's whole height: its outline may be higher up
         poly, axes = got
         A = np.vstack([ring_axes, axes])
         r, q = xy @ A.T, poly @ A.T  # projections (k, m)
@@ -146,6 +147,6 @@ def blocked(regions, p_xy: np.ndarray) -> np.ndarray:
     out = np.zeros(len(p), dtype=bool)
     if len(i):
         t = np.einsum("nk,nmk->nm", p[i], A[r])
-        inside = np.all((t > lo[r] + 1e-9) & (t < hi[r] - 1e-9), axis=1)
+        inside = np.all((t > lo[r] + 1e-6) & (t < hi[r] - 1e-6), axis=1)  # the ring is rounded to 1e-6 m
         out[i[inside]] = True
     return out

@@ -41,7 +41,8 @@ def check_bases(scene, bases: Iterable, seed: int = 0, options: ExactOptions | N
     """The exact engine at each arm base (x, y) of ``bases``, in order; on ``executor`` (default: this
     process, one evaluator for all the bases). Needs no empty-scene map."""
     options = options or ExactOptions()
-    work = Work(evaluator_for, (scene.to_dict(), options.to_dict()), _check_base, CellEvaluator.close)
+    work = Work(evaluator_for, (scene.to_dict(), options.to_dict(), scene.file_hashes()), _check_base,
+                CellEvaluator.close)
     tasks = [(float(b[0]), float(b[1]), int(seed)) for b in bases]
     return (executor or Executor()).map(work, tasks)
 

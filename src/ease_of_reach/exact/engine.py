@@ -39,13 +39,20 @@ class ExactResult:
         return "\n".join(lines) + ("\n" if lines else "")
 
 
-def evaluator_for(scene_dict: dict, options_dict: dict) -> CellEvaluator:
-    """A worker's evaluator of one scene (OMPL's log silenced): the ``setup`` of :func:`cell_work`."""
+def evaluator_for(scene_dict: dict, options_dict: dict, files: dict | None = None) -> CellEvaluator:
+    """A worker's evaluator of one scene (OMPL's log silenced): the ``setup`` of :func:`cell_work`.
+    ``files`` (the scene's :meth:`~ease_of_reach.scene.Scene.file_hashes`) is not read here: it is in
+    the work's identity, so that a worker holding an evaluator of an older version of a mesh or cloud
+    file builds a new one."""
     from ..planning import set_ompl_log_level
     from ..scene import scene_from_dict
 
+    import warnings
+
     set_ompl_log_level("none")
-    return CellEvaluator(scene_from_dict(scene_dict), ExactOptions.from_dict(options_dict))
+    with warnings.catch_warnings():  # the main process read the scene first and said it once
+        warnings.simplefilter("ignore")
+        return CellEvaluator(scene_from_dict(scene_dict), ExactOptions.from_dict(options_dict))
 
 
 def _evaluate_cell(ev: CellEvaluator, task: CellTask) -> tuple[int, int, list[GraspRecord]]:
@@ -54,7 +61,8 @@ def _evaluate_cell(ev: CellEvaluator, task: CellTask) -> tuple[int, int, list[Gr
 
 def cell_work(scene, options: ExactOptions) -> Work:
     """The work of evaluating :class:`~ease_of_reach.exact.evaluator.CellTask` s of ``scene``."""
-    return Work(evaluator_for, (scene.to_dict(), options.to_dict()), _evaluate_cell, CellEvaluator.close)
+    return Work(evaluator_for, (scene.to_dict(), options.to_dict(), scene.file_hashes()), _evaluate_cell,
+                CellEvaluator.close)
 
 
 def run_cells(scene, options: ExactOptions, tasks: list[CellTask], executor: Executor, progress: bool = False,
@@ -140,6 +148,7 @@ def compute_exact(scene, options: ExactOptions = ExactOptions(), seed: int = 0, 
         kind="exact", x=x, y=y, ers=ers_from_cdgt(cdgt, cmax), cdgt=cdgt, cdgt_max_empty=cmax,
         directions=approach_directions(), seconds=time.perf_counter() - t0,
         meta={"seed": int(seed), "options": options.to_dict(), "scene": scene.to_dict(),
+              **({"obstacle_files": scene.file_hashes()} if scene.file_hashes() else {}),
               "statuses": list(STATUSES), "empty_from_cache": from_cache, "workers": workers,
               "engine_version": ENGINE_VERSION, "arm": describe_arm(scene.arm.name).identity(),
               "versions": library_versions()},
