@@ -184,8 +184,11 @@ def test_an_eq4_model_of_another_arm_subtracts_from_that_arms_empty_map(tmp_path
 def test_ers_view_of_another_arm_needs_its_model_and_takes_one(tmp_path, capsys):
     import socket
 
-    assert main(["view", "default", "--arm", "ur5", "--no-block", "--no-exact"]) == 2
-    assert "no trained model ships for the arm 'ur5'" in capsys.readouterr().err
+    # an arm no model ships for: the UR5's file under another name
+    copy = tmp_path / "ur5c.yaml"
+    copy.write_text(describe_arm("ur5").source.read_text().replace("name: ur5", "name: ur5c"))
+    assert main(["view", "default", "--arm", str(copy), "--no-block", "--no-exact"]) == 2
+    assert "no trained model ships for the arm 'ur5c'" in capsys.readouterr().err
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
