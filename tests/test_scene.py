@@ -511,3 +511,13 @@ def test_grid_too_large_to_compute_is_one_line(capsys):
     assert main(["exact", "default", "--cells", str(10**8), "--out", "/nonexistent/never"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "at most 200 cells a side" in err
+
+
+def test_target_off_the_table_is_one_line():
+    d = base()
+    d["table"] = {"height": 0.75, "footprint": {"center": [0.4, 0.0], "size": [0.9, 1.4], "yaw": 0.0}}
+    d["target"] = {"position": [-0.2, 0.0]}  # the table's near edge is x = -0.05
+    with pytest.raises(SceneError, match=r"target\.position: stands off the table"):
+        scene_from_dict(d)
+    d["target"] = {"position": [-0.04, 0.0]}
+    assert scene_from_dict(d).target.position == (-0.04, 0.0)

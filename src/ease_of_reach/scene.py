@@ -410,6 +410,14 @@ class Scene(BaseModel):
         from .shapes import ShapeFileError
 
         h = self.table.height
+        fp = self.table.footprint
+        if fp is not None:  # the cup must stand on the table
+            c, s = math.cos(fp.yaw), math.sin(fp.yaw)
+            dx, dy = self.target.position[0] - fp.center[0], self.target.position[1] - fp.center[1]
+            if abs(c * dx + s * dy) > fp.size[0] / 2 or abs(-s * dx + c * dy) > fp.size[1] / 2:
+                raise PydanticCustomError(
+                    "scene_overlap", "{field}: {detail}",
+                    {"field": "target.position", "detail": "stands off the table (outside table.footprint)"})
         prims: list[tuple] = []
         for i, obstacle in enumerate(self.obstacles):
             try:
