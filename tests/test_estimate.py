@@ -202,6 +202,9 @@ def test_translation_invariant(obstacles, tx, ty):
     d = base.to_dict()
     d["target"]["position"] = [tx, ty]
     d["obstacles"] = moved_obs
+    if d["table"].get("footprint"):  # the table moves with them
+        c = d["table"]["footprint"]["center"]
+        d["table"]["footprint"]["center"] = [c[0] + tx, c[1] + ty]
     moved = scene_from_dict(d)
     for model in both_models():
         a, b = estimate(base, model), estimate(moved, model)

@@ -600,7 +600,8 @@ def _cmd_place(args: argparse.Namespace) -> int:
     b = result.best
     print(f"place: park the wheelchair at x = {b.x:.3f} m, y = {b.y:.3f} m, yaw = {b.yaw:.3f} rad "
           f"({np.degrees(b.yaw):.0f} deg); arm base at ({b.base_xy[0]:.3f}, {b.base_xy[1]:.3f}) m, "
-          f"ERS_est {b.ers:.2f} (robust {b.robust_ers:.2f})")
+          f"ERS_est {b.ers:.2f} (robust {b.robust_ers:.2f})"
+          + (f", feasible with probability {b.p_feasible:.2f}" if b.p_feasible is not None else ""))
     if report.verify is not None:
         v = report.verify
         print(f"verify: exact CDGT {v['cdgt']} of {v['cdgt_max_empty']} (ERS {v['ers']:.2f}) at the arm base")

@@ -314,8 +314,10 @@ def estimate(scene, model=None, empty: EmptyMap | None = None, provenance: bool 
     """The ERS_est map of ``scene`` over its grid (``kind="estimate"``; ``.ers[iy, ix]`` at ``.x``, ``.y``),
     by :func:`estimator` (``model``, ``empty``).
 
-    ``provenance=True`` records the scene and the model in ``.meta`` (for ``map.json``); it costs more
-    than the estimate itself, so a robot's loop leaves it off.
+    ``provenance=True`` records the scene and the model in ``.meta`` (for ``map.json``), and, where
+    the arm's calibration ships (:mod:`~ease_of_reach.blocking.calibration`), ``meta["p_feasible"]``:
+    each cell's calibrated chance of being feasible, ``[iy][ix]``; it costs more than the estimate
+    itself, so a robot's loop leaves it off.
     """
     t0 = time.perf_counter()
     est = estimator(model, empty, scene)
@@ -328,5 +330,10 @@ def estimate(scene, model=None, empty: EmptyMap | None = None, provenance: bool 
         meta = {"scene": scene.to_dict(), "warnings": training_mismatch(scene),
                 "model": {"kind": est.kind, "n_samples": int(est.n_samples_), "centre": est.centre,
                           "dataset_hash": (est.provenance_ or {}).get("dataset_hash")}}
+        from .blocking.calibration import calibration_for
+
+        cal = calibration_for(est)
+        if cal is not None:
+            meta["p_feasible"] = np.round(cal.p_feasible(ers * est.cdgt_max_empty), 4).tolist()
     return ErsMap(kind="estimate", x=x, y=y, ers=ers, cdgt=None, cdgt_max_empty=est.cdgt_max_empty,
                   directions=_directions(), seconds=seconds, meta=meta)

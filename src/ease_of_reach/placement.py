@@ -57,6 +57,9 @@ class Pose:
     base_xy: tuple[float, float]
     ers: float  # ERS_est at the arm base
     robust_ers: float  # expected ERS_est under the localisation error
+    #: the calibrated chance that the arm base is feasible (:mod:`~ease_of_reach.blocking.calibration`;
+    #: None without a calibration for the estimator)
+    p_feasible: float | None = None
 
     def to_dict(self) -> dict:
         """Plain dict."""
@@ -202,7 +205,11 @@ def place(scene, options: PlacementOptions = PlacementOptions(), model=None, emp
     t0 = time.perf_counter()
     if options.xy_step <= 0 or options.yaws < 1:
         raise ErsError("placement: xy_step must be > 0 and yaws >= 1")
-    prepared = estimator(model, empty, scene).prepare(scene)  # the obstacles' features, once for the whole search
+    est = estimator(model, empty, scene)
+    prepared = est.prepare(scene)  # the obstacles' features, once for the whole search
+    from .blocking.calibration import MIN_FEASIBLE, calibration_for
+
+    cal = calibration_for(est)
     c = np.asarray(scene.target.position, dtype=float)
     n = int(np.ceil(options.search_radius / options.xy_step))
     off = np.arange(-n, n + 1) * options.xy_step
@@ -223,6 +230,19 @@ def place(scene, options: PlacementOptions = PlacementOptions(), model=None, emp
     # that order, only until the best pose and its runners-up are found.
     cand = np.nonzero(inside & (robust > 0))[0]
     order = cand[np.argsort(-robust[cand], kind="stable")]
+    p_ok = (np.ones(len(base)) if cal is None
+            else cal.p_feasible(ers * est.cdgt_max_empty))  # the chance each base is feasible
+    # A base the calibration is sure of (>= MIN_FEASIBLE) first; only if none is free, any base.
+    sure = order[p_ok[order] >= MIN_FEASIBLE] if cal is not None else order
+    picks = _search(scene, options, base, ers, robust, p_ok if cal is not None else None, sure, yaws, free_at)
+    if not picks and len(sure) < len(order):
+        picks = _search(scene, options, base, ers, robust, p_ok, order, yaws, free_at)
+    return Placement(picks[0] if picks else None, picks[1:], bx, by, robust.reshape(BX.shape),
+                     time.perf_counter() - t0, free_at)
+
+
+def _search(scene, options: PlacementOptions, base, ers, robust, p_ok, order, yaws, free_at) -> list[Pose]:
+    """The best pose and its runners-up among the bases ``order`` (best robust score first)."""
     picks: list[Pose] = []
     start, batch = 0, 256
     while start < len(order) and len(picks) <= options.runners_up:
@@ -246,11 +266,10 @@ def place(scene, options: PlacementOptions = PlacementOptions(), model=None, emp
                 best_yaw = ys[np.argmax(ok)]
             chair = chair_from_base(scene, base[i:i + 1], np.array([best_yaw]))[0]
             picks.append(Pose(float(chair[0]), float(chair[1]), float(best_yaw), (float(base[i, 0]), float(base[i, 1])),
-                              float(ers[i]), float(robust[i])))
+                              float(ers[i]), float(robust[i]), None if p_ok is None else float(p_ok[i])))
             if len(picks) > options.runners_up:
                 break
-    return Placement(picks[0] if picks else None, picks[1:], bx, by, robust.reshape(BX.shape),
-                     time.perf_counter() - t0, free_at)
+    return picks
 
 
 @dataclass

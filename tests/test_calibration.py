@@ -1,0 +1,59 @@
+"""The calibrated chance that a base is feasible, and placement asking for a base the estimate is sure of."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ease_of_reach.blocking import calibration as C
+from ease_of_reach.blocking.calibration import Calibration, calibration_for
+from ease_of_reach.errors import ErsError
+from ease_of_reach.estimate import load_model, shipped_model_path
+
+
+def test_fit_is_monotone_and_matches_the_shares():
+    rng = np.random.default_rng(0)
+    e = rng.uniform(0, 12, 20000)
+    f = rng.random(20000) < np.clip(e / 6, 0, 1)  # true chance rises with the count
+    e[:500], f[:500] = 0.0, False
+    cal = Calibration.fit(e, f)
+    assert all(a <= b for a, b in zip(cal.p, cal.p[1:])) and cal.p0 == 0.0
+    k = np.searchsorted(np.asarray(cal.edges), e, side="right") - 1
+    for b in range(len(cal.p)):
+        m = (k == b) & (e > 0)
+        if m.sum() > 200:
+            assert cal.p[b] == pytest.approx(f[m].mean(), abs=0.02)
+    assert cal.p_feasible(np.array([0.0]))[0] == 0.0 and cal.p_feasible(np.array([11.0]))[0] > 0.95
+    # a violation pooled away: a lower share after a higher one
+    bad = Calibration.fit(np.r_[np.full(100, 0.3), np.full(100, 0.7)], np.r_[np.ones(100, bool), np.zeros(100, bool)])
+    assert bad.p[1] == bad.p[2] == pytest.approx(0.5)
+
+
+def test_shipped_calibrations_load_for_their_arm_and_kind():
+    for arm in ("jaco", "ur5"):
+        for kind in ("directional", "eq4"):
+            cal = calibration_for(load_model(shipped_model_path(arm, kind)))
+            assert cal is not None and all(a <= b for a, b in zip(cal.p, cal.p[1:])) and sum(cal.n) > 1000
+    assert calibration_for(load_model(shipped_model_path("jaco"))).p0 == 0.0  # never feasible at an estimate of 0
+    with pytest.raises(ErsError, match="not a calibration table"):
+        Calibration.from_dict({"edges": [0, 1], "p": [0.9, 0.1], "n": [1, 1]})
+
+
+def test_placement_asks_for_a_base_the_estimate_is_sure_of(monkeypatch):
+    from ease_of_reach.placement import place
+    from ease_of_reach.scene import load_default_scene
+
+    scene = load_default_scene()
+    usual = place(scene).best
+    assert usual.p_feasible is not None and usual.p_feasible >= C.MIN_FEASIBLE
+    cmax = load_model().cdgt_max_empty
+    est = usual.ers * cmax
+    # a calibration that doubts every base estimated at or below the usual choice's count
+    doubt = Calibration((0.0, est + 1e-6), (0.5, 0.99), (1, 1))
+    monkeypatch.setattr(C, "calibration_for", lambda e: doubt)
+    sure = place(scene).best
+    assert sure.ers * cmax > est and sure.p_feasible == 0.99 and tuple(sure.base_xy) != tuple(usual.base_xy)
+    # no base is sure: the best one anyway, its doubt reported
+    monkeypatch.setattr(C, "calibration_for", lambda e: Calibration((0.0,), (0.5,), (1,)))
+    anyway = place(scene).best
+    assert tuple(anyway.base_xy) == tuple(usual.base_xy) and anyway.p_feasible == 0.5
