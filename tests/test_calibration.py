@@ -30,7 +30,7 @@ def test_fit_is_monotone_and_matches_the_shares():
 
 
 def test_shipped_calibrations_load_for_their_arm_and_kind():
-    for arm in ("jaco", "ur5"):
+    for arm in ("jaco", "ur5", "panda"):
         for kind in ("directional", "eq4"):
             cal = calibration_for(load_model(shipped_model_path(arm, kind)))
             assert cal is not None and all(a <= b for a, b in zip(cal.p, cal.p[1:])) and sum(cal.n) > 1000
