@@ -111,7 +111,9 @@ def _load(path: str) -> dict:
 
 def calibration_for(estimator) -> Calibration | None:
     """The shipped calibration of ``estimator``'s arm and kind, or None (no file, or not that kind)."""
-    arm = ((getattr(estimator, "provenance_", None) or {}).get("arm") or {}).get("name") or "jaco"
+    from ..arm.catalog import describe_arm
+
+    arm = ((getattr(estimator, "provenance_", None) or {}).get("arm") or {}).get("name") or describe_arm(None).name
     path = calibration_path(arm)
     if not path.is_file():
         return None
