@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ErsError
-from .shapes import ShapeFileError, box_proxy, read_points
+from .shapes import ShapeFileError, _oriented_rect, box_proxy, read_points
 
 __all__ = ["ScanOptions", "ScanResult", "sample_scan", "scene_from_points", "write_scan_scene"]
 
@@ -187,7 +187,7 @@ def scene_from_points(points: np.ndarray, target_xy=None, obstacles: str = "poin
         for i, c in enumerate(clusters):
             xy = _wall(above[np.isin(own, c)], h)[:, :2]
             _, r, res = _circle(xy)
-            _, size, _ = _oriented_size(xy)
+            _, size, _ = _oriented_rect(xy)
             if r > 0 and res < 0.08 * r and max(size) / max(min(size), 1e-9) <= 1.5 and r < 0.2:
                 cands.append((top(c), i))
         if not cands:
@@ -231,14 +231,8 @@ def scene_from_points(points: np.ndarray, target_xy=None, obstacles: str = "poin
     return ScanResult(scene, float(h), int(on_table.sum()), int(len(target_pts)), len(clusters), obstacle_pts)
 
 
-def _oriented_size(xy):
-    from .shapes import _oriented_rect
-
-    return _oriented_rect(xy)
-
-
 def _footprint(xy: np.ndarray) -> dict:
-    centre, size, yaw = _oriented_size(xy)
+    centre, size, yaw = _oriented_rect(xy)
     return {"center": [float(centre[0]), float(centre[1])], "size": [float(size[0]), float(size[1])], "yaw": float(yaw)}
 
 
@@ -363,17 +357,11 @@ def sample_scan(scene, spacing: float = 0.005, noise: float = 0.002, seed: int =
             m.apply_translation([o.position[0], o.position[1], h + o.height / 2])
         elif o.shape == "box":
             m = trimesh.creation.box(o.size)
-            T = np.eye(4)
-            T[:2, :2] = [[math.cos(o.yaw), -math.sin(o.yaw)], [math.sin(o.yaw), math.cos(o.yaw)]]
-            T[:3, 3] = [o.position[0], o.position[1], h + o.size[2] / 2]
-            m.apply_transform(T)
+            m.apply_transform(_yaw_at(o.position, h + o.size[2] / 2, o.yaw))
         elif o.shape == "mesh":
             g = o.geometry()
             m = trimesh.Trimesh(g.vertices, g.faces, process=False)
-            T = np.eye(4)
-            T[:2, :2] = [[math.cos(o.yaw), -math.sin(o.yaw)], [math.sin(o.yaw), math.cos(o.yaw)]]
-            T[:3, 3] = [o.position[0], o.position[1], h]
-            m.apply_transform(T)
+            m.apply_transform(_yaw_at(o.position, h, o.yaw))
         else:
             parts.append(o.geometry(h).points)
             continue
@@ -383,6 +371,14 @@ def sample_scan(scene, spacing: float = 0.005, noise: float = 0.002, seed: int =
         parts.append(p)
     pts = np.vstack(parts)
     return pts + rng.normal(0.0, noise, pts.shape) if noise > 0 else pts
+
+
+def _yaw_at(xy, z: float, yaw: float) -> np.ndarray:
+    """The 4 x 4 transform that turns by ``yaw`` (rad) about z and puts the origin at (x, y, z) (m)."""
+    T = np.eye(4)
+    T[:2, :2] = [[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]]
+    T[:3, 3] = [xy[0], xy[1], z]
+    return T
 
 
 def _inside_xy(p, xy: np.ndarray) -> np.ndarray:
