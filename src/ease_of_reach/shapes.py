@@ -389,12 +389,14 @@ class PointsGeometry:
         return (inflate(self.points, self.keys, self.resolution, padding + self.spread) + 0.5) * self.resolution
 
     def proxies(self) -> list[dict]:
-        """One box per cluster (:func:`box_proxy`)."""
-        out = []
-        for idx in self.clusters:
-            p = self.points[idx]
-            out.append(box_proxy(p[:, :2], float(p[:, 2].max()) - self.table_height))
-        return out
+        """One box per cluster (:func:`box_proxy`), computed once: every estimate of the scene reads them."""
+        if "_proxies" not in self.__dict__:
+            boxes = []
+            for idx in self.clusters:
+                p = self.points[idx]
+                boxes.append(box_proxy(p[:, :2], float(p[:, 2].max()) - self.table_height))
+            object.__setattr__(self, "_proxies", tuple(boxes))
+        return [dict(b) for b in self.__dict__["_proxies"]]
 
 
 @functools.lru_cache(maxsize=32)
