@@ -521,3 +521,53 @@ def test_target_off_the_table_is_one_line():
         scene_from_dict(d)
     d["target"] = {"position": [-0.04, 0.0]}
     assert scene_from_dict(d).target.position == (-0.04, 0.0)
+
+
+# -- target shapes ------------------------------------------------------------------------------------
+
+
+def test_box_target_round_trips_and_has_its_height():
+    d = base()
+    d["target"] = {"shape": "box", "position": [0.0, 0.0], "size": [0.06, 0.06, 0.15], "yaw": 0.3}
+    s = scene_from_dict(d)
+    assert s.target.height == pytest.approx(0.15) and s.target.radius is None
+    assert s.target.grasp_z == pytest.approx(0.075)
+    assert scene_from_dict(s.to_dict()) == s
+    # the cup's entry is what it always was
+    assert load_default_scene().to_dict()["target"].keys() == {"position", "radius", "height"}
+
+
+def test_box_target_overlap_is_its_rectangle():
+    d = base()
+    d["obstacles"] = [{"shape": "box", "position": [0.08, 0.0], "size": [0.1, 0.1, 0.1]}]
+    d["target"] = {"shape": "box", "position": [0.0, 0.0], "size": [0.06, 0.06, 0.15]}
+    assert scene_from_dict(d)  # 0.03 + 0.05 = 0.08: touching
+    d["target"]["yaw"] = math.pi / 4  # its corner now reaches 0.042 m
+    with pytest.raises(SceneError, match=r"obstacles\[0\]: overlaps the target"):
+        scene_from_dict(d)
+
+
+@pytest.mark.parametrize("target, field, fragment", [
+    ({"shape": "box", "position": [0, 0]}, "target.size", "needs size"),
+    ({"shape": "box", "position": [0, 0], "size": [0.1, 0.1, 0.1], "radius": 0.04}, "target.radius", "no radius"),
+    ({"shape": "box", "position": [0, 0], "size": [0.1, 0.1, 0.1], "height": 0.2}, "target.height", "size[2]"),
+    ({"position": [0, 0], "size": [0.1, 0.1, 0.1]}, "target.size", "cylinder"),
+    ({"position": [0, 0], "yaw": 0.5}, "target.yaw", "only a box"),
+    ({"position": [0, 0], "grasp_height": 0.2}, "target.grasp_height", "above the target's top"),
+    ({"shape": "sphere", "position": [0, 0]}, "target.shape", "'cylinder' or 'box'"),
+    ({"position": [0, 0], "weight": 0}, "target.weight", "> 0"),
+])
+def test_bad_target_fields_are_one_line(tmp_path, target, field, fragment):
+    d = base()
+    d["target"] = target
+    path = write(tmp_path, json.dumps(d), "scene.json")
+    expect_error(path, field, fragment)
+
+
+def test_grasp_height_moves_the_grasp_point():
+    from ease_of_reach.grasps import grasp_point
+
+    d = base()
+    d["target"]["grasp_height"] = 0.03
+    assert grasp_point(scene_from_dict(d))[2] == pytest.approx(0.78)
+    assert grasp_point(scene_from_dict(base()))[2] == pytest.approx(0.81)

@@ -293,7 +293,12 @@ def training_mismatch(scene) -> list[str]:
     """
     out = []
     t = scene.target
-    if abs(t.radius - TRAINED_CUP_RADIUS) > 1e-9 or abs(t.height - TRAINED_CUP_HEIGHT) > 1e-9:
+    if t.shape == "box":
+        out.append(f"target: a box of {t.size[0]:g} x {t.size[1]:g} x {t.size[2]:g} m; the model was learned for a cup "
+                   f"of radius {TRAINED_CUP_RADIUS:g} m and height {TRAINED_CUP_HEIGHT:g} m, so the estimate extrapolates "
+                   "(check it with ers place --verify or ers exact)")
+    elif (abs(t.radius - TRAINED_CUP_RADIUS) > 1e-9 or abs(t.height - TRAINED_CUP_HEIGHT) > 1e-9
+          or abs(t.grasp_z - TRAINED_CUP_HEIGHT / 2) > 1e-9):
         out.append(f"target: a cup of radius {t.radius:g} m and height {t.height:g} m; the model was learned for "
                    f"{TRAINED_CUP_RADIUS:g} m and {TRAINED_CUP_HEIGHT:g} m, so the estimate extrapolates "
                    "(check it with ers place --verify or ers exact)")

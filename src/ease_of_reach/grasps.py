@@ -27,9 +27,10 @@ N_DIRECTIONS = 17
 
 
 def grasp_point(scene) -> np.ndarray:
-    """The grasp point (world frame, m): the target's axis, half-way up the target."""
+    """The grasp point (world frame, m): on the target's vertical axis, at its ``grasp_height`` above the
+    table top (default half-way up the target)."""
     t = scene.target
-    return np.array([t.position[0], t.position[1], scene.table.height + t.height / 2])
+    return np.array([t.position[0], t.position[1], scene.table.height + t.grasp_z])
 
 
 def approach_directions() -> np.ndarray:

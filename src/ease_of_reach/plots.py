@@ -126,7 +126,11 @@ def _draw_scene(ax, scene, with_table: bool = True) -> None:
             pts = pts[:: max(1, len(pts) // 4000)]
             ax.scatter(pts[:, 0], pts[:, 1], s=1.0, color="0.35", linewidths=0, zorder=4)
     t = scene.target
-    ax.add_patch(Circle(tuple(t.position), t.radius, facecolor="white", edgecolor="black", linewidth=1.2, zorder=5))
+    cup = dict(facecolor="white", edgecolor="black", linewidth=1.2, zorder=5)
+    if t.shape == "box":
+        ax.add_patch(Polygon(_outline(t.position, t.size[:2], t.yaw), closed=True, **cup))
+    else:
+        ax.add_patch(Circle(tuple(t.position), t.radius, **cup))
 
 
 def save_png(fig, path: Path) -> Path:

@@ -87,13 +87,99 @@ class Table(BaseModel):
 
 
 class Target(BaseModel):
-    """The cup to grasp: an upright cylinder standing on the table top."""
+    """The object to grasp, standing on the table top: an upright cylinder (a cup, a bottle, a mug: the
+    default, a 4 cm x 12 cm cup) or a box turned by ``yaw`` about z.
+
+    The grasp point is on the target's vertical axis at ``grasp_height`` above the table top (default:
+    half its height). ``height`` is the target's top above the table top for both shapes (a box's is
+    ``size[2]``). ``weight`` counts only when the scene has several targets (``target:`` a list).
+    """
 
     model_config = _MODEL_CONFIG
 
-    position: _XY = Field(description="centre of the cup's base in the world xy plane (m)")
-    radius: _Positive = Field(default=0.04, description="radius of the cup (m)")
-    height: _Positive = Field(default=0.12, description="height of the cup above the table top (m)")
+    shape: Literal["cylinder", "box"] = Field(default="cylinder", description="'cylinder' or 'box' (no unit)")
+    position: _XY = Field(description="centre of the target's base in the world xy plane (m)")
+    radius: _Positive | None = Field(default=None, description="radius of a cylinder (m); default 0.04")
+    height: _Positive | None = Field(default=None, description="height above the table top (m); a cylinder's "
+                                     "default 0.12, a box's is size[2]")
+    size: tuple[_Positive, _Positive, _Positive] | None = Field(
+        default=None, description="a box's full edge lengths along its own x, y and z axes (m)")
+    yaw: _Real = Field(default=0.0, description="a box's rotation about world z (rad)")
+    grasp_height: _Positive | None = Field(
+        default=None, description="height of the grasp point above the table top (m); default half the height")
+    weight: _Positive = Field(default=1.0, description="its weight among several targets (no unit)")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _fill(cls, data: Any) -> Any:
+        if not isinstance(data, dict):
+            return data
+        d = dict(data)
+        if d.get("shape", "cylinder") == "box":
+            if d.get("size") is None:
+                raise PydanticCustomError("subfield_error", "{field}: {detail}",
+                                          {"field": "size", "detail": "a box target needs size [x, y, z] (m)"})
+            if d.get("radius") is not None:
+                raise PydanticCustomError("subfield_error", "{field}: {detail}",
+                                          {"field": "radius", "detail": "a box target has no radius (use size)"})
+            size = d["size"]
+            if d.get("height") is None and isinstance(size, (list, tuple)) and len(size) == 3:
+                d["height"] = size[2]
+        else:
+            if d.get("size") is not None:
+                raise PydanticCustomError("subfield_error", "{field}: {detail}", {
+                    "field": "size", "detail": "a cylinder target has radius and height (or shape: box)"})
+            if d.get("yaw", 0.0) not in (0, 0.0):
+                raise PydanticCustomError("subfield_error", "{field}: {detail}",
+                                          {"field": "yaw", "detail": "only a box target has a yaw"})
+            d.setdefault("radius", 0.04)
+            d.setdefault("height", 0.12)
+            if d["radius"] is None:
+                d["radius"] = 0.04
+            if d["height"] is None:
+                d["height"] = 0.12
+        return d
+
+    @model_validator(mode="after")
+    def _consistent(self) -> "Target":
+        if self.shape == "box" and abs(self.height - self.size[2]) > 1e-9:
+            raise PydanticCustomError("subfield_error", "{field}: {detail}", {
+                "field": "height", "detail": f"is {self.height:g} m but the box's size[2] is {self.size[2]:g} m"})
+        if self.grasp_height is not None and self.grasp_height > self.height:
+            raise PydanticCustomError("subfield_error", "{field}: {detail}", {
+                "field": "grasp_height", "detail": f"{self.grasp_height:g} m is above the target's top "
+                f"({self.height:g} m above the table)"})
+        return self
+
+    @property
+    def grasp_z(self) -> float:
+        """Height of the grasp point above the table top (m)."""
+        return self.grasp_height if self.grasp_height is not None else self.height / 2
+
+    @property
+    def footprint_radius(self) -> float:
+        """Circumscribed radius of its footprint (m): a cylinder's radius, a box's half diagonal."""
+        return self.radius if self.shape == "cylinder" else 0.5 * math.hypot(self.size[0], self.size[1])
+
+    @property
+    def height_z(self) -> float:
+        """Height of its top above the table top (m)."""
+        return self.height
+
+    def contains_xy(self, xy: np.ndarray) -> np.ndarray:
+        """Which of the points ``xy`` (n, 2), world, m, lie strictly inside its footprint."""
+        d = np.asarray(xy, dtype=float) - np.asarray(self.position, dtype=float)
+        if self.shape == "box":
+            c, s = math.cos(self.yaw), math.sin(self.yaw)
+            u, v = c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]
+            return (np.abs(u) < self.size[0] / 2) & (np.abs(v) < self.size[1] / 2)
+        return np.hypot(d[:, 0], d[:, 1]) < self.radius
+
+    def as_obstacle(self) -> "BoxObstacle | CylinderObstacle":
+        """The same solid as an obstacle (what it is for the arm when another target is grasped)."""
+        if self.shape == "box":
+            return BoxObstacle(shape="box", position=self.position, size=self.size, yaw=self.yaw)
+        return CylinderObstacle(shape="cylinder", position=self.position, radius=self.radius, height=self.height)
 
 
 class BoxObstacle(BaseModel):
@@ -358,7 +444,7 @@ def _rect_circle_penetration(
 
 
 def _as_primitive(shape: _Shape) -> tuple[str, tuple[float, float], Any, float]:
-    if isinstance(shape, BoxObstacle):
+    if isinstance(shape, BoxObstacle) or (isinstance(shape, Target) and shape.shape == "box"):
         return "rect", shape.position, (0.5 * shape.size[0], 0.5 * shape.size[1]), shape.yaw
     if isinstance(shape, (CylinderObstacle, Target)):
         return "circle", shape.position, shape.radius, 0.0
@@ -427,8 +513,7 @@ class Scene(BaseModel):
             if isinstance(obstacle, PointsObstacle):
                 # the points themselves against the cup (a cluster's box may reach round it)
                 pts = obstacle.geometry(h).points
-                d = np.hypot(pts[:, 0] - self.target.position[0], pts[:, 1] - self.target.position[1])
-                near = pts[(d < self.target.radius) & (pts[:, 2] < h + self.target.height)]
+                near = pts[self.target.contains_xy(pts[:, :2]) & (pts[:, 2] < h + self.target.height)]
                 if len(near):
                     raise PydanticCustomError(
                         "scene_overlap", "{field}: {detail}",
@@ -505,8 +590,11 @@ class Scene(BaseModel):
         return self.target.position[0] + offsets, self.target.position[1] + offsets
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain dict (lists, floats, ints, None) that round-trips through :func:`scene_from_dict`."""
-        return self.model_dump(mode="json")
+        """Plain dict (lists, floats, ints, None) that round-trips through :func:`scene_from_dict`; the
+        target without its unset fields (a cup's entry is what it was before targets had shapes)."""
+        d = self.model_dump(mode="json")
+        d["target"] = self.target.model_dump(mode="json", exclude_defaults=True)
+        return d
 
 
 # ---------------------------------------------------------------------------------------------

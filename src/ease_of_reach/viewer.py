@@ -255,8 +255,12 @@ class Viewer:
                   dimensions=(float(size[0]), float(size[1]), TABLE_THICKNESS),
                   position=(float(center[0]), float(center[1]), h - TABLE_THICKNESS / 2), wxyz=_wxyz_z(yaw))
         t = sc.target
-        s.add_cylinder(self._name("/cup"), radius=float(t.radius), height=float(t.height), color=(250, 250, 250),
-                       position=(float(t.position[0]), float(t.position[1]), h + t.height / 2))
+        if t.shape == "box":
+            s.add_box(self._name("/cup"), color=(250, 250, 250), dimensions=tuple(float(v) for v in t.size),
+                      position=(float(t.position[0]), float(t.position[1]), h + t.height / 2), wxyz=_wxyz_z(t.yaw))
+        else:
+            s.add_cylinder(self._name("/cup"), radius=float(t.radius), height=float(t.height), color=(250, 250, 250),
+                           position=(float(t.position[0]), float(t.position[1]), h + t.height / 2))
         self._draw_arrows(None)
 
     def _draw_arrows(self, statuses: list[str] | None) -> None:
@@ -265,8 +269,8 @@ class Viewer:
         t = self.scene.target
         p = grasp_point(self.scene)
         d = approach_directions()
-        start = p - d * (t.radius + 0.02 + ARROW_LENGTH)
-        end = p - d * (t.radius + 0.02)
+        start = p - d * (t.footprint_radius + 0.02 + ARROW_LENGTH)
+        end = p - d * (t.footprint_radius + 0.02)
         pts = np.stack([start, end], 1).astype(np.float32)
         if statuses is None:
             colors = np.tile(np.array(_GREY, np.uint8), (len(d), 1))

@@ -58,6 +58,17 @@ def _yaw_se3(x: float, y: float, z: float, yaw: float = 0.0) -> pin.SE3:
     return pin.SE3(R, np.array([x, y, z], dtype=float))
 
 
+def target_geometry(target, table_height: float, padding: float = 0.0) -> tuple[coal.CollisionGeometry, pin.SE3]:
+    """The target's solid inflated by ``padding`` m (0: the target itself) and its world pose: an
+    upright cylinder, or a box turned by its yaw, standing on the table top at ``table_height`` m."""
+    tx, ty = target.position
+    if target.shape == "box":
+        sx, sy, sz = target.size
+        geom = coal.Box(sx + 2 * padding, sy + 2 * padding, sz + 2 * padding)
+        return geom, _yaw_se3(tx, ty, table_height + sz / 2, target.yaw)
+    return coal.Cylinder(target.radius + padding, target.height + 2 * padding), _yaw_se3(tx, ty, table_height + target.height / 2)
+
+
 def env_objects(scene, padding: float = 0.01) -> list[EnvObject]:
     """The table plane, the target cup and the obstacles of ``scene`` (world frame), inflated by ``padding`` m."""
     h = scene.table.height
@@ -69,14 +80,7 @@ def env_objects(scene, padding: float = 0.01) -> list[EnvObject]:
             _yaw_se3(tx, ty, h - TABLE_THICKNESS / 2 + padding),
         )
     ]
-    t = scene.target
-    objs.append(
-        EnvObject(
-            "target", "target",
-            coal.Cylinder(t.radius + padding, t.height + 2 * padding),
-            _yaw_se3(tx, ty, h + t.height / 2),
-        )
-    )
+    objs.append(EnvObject("target", "target", *target_geometry(scene.target, h, padding)))
     for i, o in enumerate(scene.obstacles):
         name = f"obstacle_{i}"
         if o.shape == "box":

@@ -52,6 +52,19 @@ def library_versions() -> dict[str, str]:
     return out
 
 
+def target_identity(target) -> dict:
+    """What of the target an empty map depends on (not its position: maps are target-relative): a
+    cylinder's radius and height (the only fields of the first cache keys, kept so that their files stay
+    valid), a box's size and yaw, and the grasp height when it is not the default half-way up."""
+    if target.shape == "box":
+        out = {"shape": "box", "size": list(target.size), "yaw": target.yaw}
+    else:
+        out = {"radius": target.radius, "height": target.height}
+    if target.grasp_height is not None:
+        out["grasp_z"] = target.grasp_z
+    return out
+
+
 def empty_key(scene, options: ExactOptions, seed: int) -> str:
     """Identity of an empty-scene map: what it depends on, hashed (target-relative, so position-free):
     the engine, the library versions, the arm (name, URDF hash, description), the options, the grid,
@@ -64,7 +77,7 @@ def empty_key(scene, options: ExactOptions, seed: int) -> str:
         "arm": describe_arm(scene.arm.name).identity(),
         "options": options.to_dict(),
         "grid": {"cells": scene.grid.cells, "spacing": scene.grid.spacing},
-        "target": {"radius": scene.target.radius, "height": scene.target.height},
+        "target": target_identity(scene.target),
         "base_above_table": round(scene.base_height - scene.table.height, 9),
         "seed": int(seed),
     }
