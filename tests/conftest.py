@@ -88,3 +88,18 @@ def stop(proc, wait: float = 10.0) -> None:
     except subprocess.TimeoutExpired:
         proc.kill()
         proc.wait(5)
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _session_cache_dir(tmp_path_factory):
+    """Every empty map a test computes (e.g. an estimate's own empty map for another target) goes to
+    a session folder, never to ~/.cache."""
+    import os
+
+    old = os.environ.get("ERS_CACHE_DIR")
+    os.environ["ERS_CACHE_DIR"] = str(tmp_path_factory.mktemp("ers_user_cache"))
+    yield
+    if old is None:
+        os.environ.pop("ERS_CACHE_DIR", None)
+    else:
+        os.environ["ERS_CACHE_DIR"] = old

@@ -429,7 +429,8 @@ def test_training_geometry_matches_the_dataset_and_mismatches_are_reported(tmp_p
     out = tmp_path / "est"
     assert main(["estimate", str(scene_file), "--out", str(out)]) == 0
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 2 and all(line.startswith("ers: warning: ") for line in err)
+    assert sum(line.startswith("ers: warning: ") for line in err) == 2
+    assert any("exact empty-scene map of this target and mount" in line for line in err)  # computed once, said
     assert json.loads((out / "map.json").read_text())["warnings"] == msgs
 
 

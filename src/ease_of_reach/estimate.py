@@ -250,6 +250,118 @@ class Eq4Estimator:
         return None
 
 
+def own_geometry(scene) -> list[str]:
+    """What of ``scene``'s empty scene differs from the geometry the models' empty maps were computed
+    for (the dataset's cup, an arm base on the table plane): ``target``, ``arm.base_height``,
+    ``table`` (a slab). Empty: the model's own empty map holds."""
+    out = []
+    t = scene.target
+    if (t.shape != "cylinder" or abs(t.radius - TRAINED_CUP_RADIUS) > 1e-9 or abs(t.height - TRAINED_CUP_HEIGHT) > 1e-9
+            or abs(t.grasp_z - TRAINED_CUP_HEIGHT / 2) > 1e-9):
+        out.append("target")
+    if abs(scene.base_height - scene.table.height - TRAINED_BASE_ABOVE_TABLE) > 1e-9:
+        out.append("arm.base_height")
+    if scene.table_is_slab:
+        out.append("table")
+    return out
+
+
+def empty_scene_for(scene, cells: int, spacing: float):
+    """``scene`` with no obstacles on a ``cells`` x ``spacing`` m grid centred on its target: the scene
+    whose exact map an estimate of ``scene`` starts from."""
+    from .scene import scene_from_dict
+
+    d = scene.to_dict()
+    d["obstacles"] = []
+    d["grid"] = {"cells": int(cells), "spacing": float(spacing)}
+    return scene_from_dict(d, source="<empty scene>")
+
+
+@functools.lru_cache(maxsize=16)
+def _own_empty_records(scene_json: str, options_json: str, progress: bool) -> tuple[np.ndarray, int]:
+    """ok (17, n, n) and CDGT_max of an empty scene's exact map (from the cache, or computed and cached)."""
+    import json
+    import os
+    import sys
+
+    from .exact.cache import default_cache_dir, find_empty
+    from .exact.engine import empty_records
+    from .exact.records import OK, ExactOptions
+    from .scene import scene_from_dict
+
+    scene = scene_from_dict(json.loads(scene_json), source="<empty scene>")
+    options = ExactOptions(**json.loads(options_json))
+    recs = find_empty(scene, options, 0)
+    if recs is None:
+        if progress:
+            print(f"ers: the estimate starts from the exact empty-scene map of this target and mount "
+                  f"({scene.grid.cells} x {scene.grid.cells} bases): computing it once (seconds), then cached in "
+                  f"{default_cache_dir()}", file=sys.stderr)
+        recs, _ = empty_records(scene, options, 0, workers=os.cpu_count() or 1, progress=progress and sys.stderr.isatty())
+    n = scene.grid.cells
+    ok = np.zeros((17, n, n))
+    for (ix, iy), rows in recs.items():
+        for r in rows:
+            ok[r.direction, iy, ix] = r.status == OK
+    return ok, int(ok.sum(axis=0).max())
+
+
+def with_own_empty(model, scene, progress: bool = True):
+    """``model`` (an estimator) on the exact empty map of ``scene``'s own target, mount and table instead
+    of the one it was trained with, when they differ (:func:`own_geometry`); itself otherwise.
+
+    The empty map depends on the target and the mount, and the exact engine computes it in seconds: it
+    is computed on demand (on all cores, a bar on stderr with ``progress``), kept in the empty-map cache
+    (:mod:`ease_of_reach.exact.cache`, keyed by arm, target, mount, table, grid, engine settings and
+    library versions), and the learned blocking terms apply on top of it. The model's grid
+    (cup-relative cells) is kept. An :class:`ErsError` if no base of that grid reaches the target.
+    """
+    import copy
+    import json
+
+    if not own_geometry(scene):
+        return model
+    from .blocking.directional import DirectionalEmpty, DirectionalModel
+    from .exact.records import ExactOptions
+
+    if isinstance(model, DirectionalModel):
+        dx, dy, opts = model.empty.dx, model.empty.dy, model.options
+    elif isinstance(model, Eq4Estimator) and model.empty is not None:
+        dx, dy = model.empty.dx, model.empty.dy
+        opts = {k: float(((model.provenance_ or {}).get("planner") or {}).get(k, getattr(ExactOptions, k)))
+                for k in ("padding", "standoff", "approach_step")}
+    else:
+        return model
+    spacing = float(dx[1] - dx[0])
+    if len(dx) != len(dy) or abs(dx[0] + dx[-1]) > 1e-6 or abs(dy[0] + dy[-1]) > 1e-6:
+        return model  # not a grid centred on the cup: keep the model's own map
+    empty_scene = empty_scene_for(scene, len(dx), spacing)
+    key = (json.dumps(empty_scene.to_dict(), sort_keys=True), json.dumps({k: float(v) for k, v in opts.items()},
+                                                                         sort_keys=True))
+    held = model.__dict__.setdefault("_own_empties", {})  # one estimator per geometry (prepared scenes know theirs)
+    if key in held:
+        return held[key]
+    ok, cmax = _own_empty_records(*key, progress)
+    if cmax == 0:
+        raise ErsError(f"arm.base_height: from no base of a {len(dx)} x {len(dx)} grid {spacing:g} m apart around "
+                       f"the target does the arm reach it (base {scene.base_height - scene.table.height:+.3g} m from "
+                       "the table top): nothing to estimate")
+    out = copy.copy(model)
+    if isinstance(model, DirectionalModel):
+        out.empty = DirectionalEmpty(dx, dy, ok, cmax)
+    else:
+        from .grid import ers_from_cdgt
+
+        cdgt = ok.sum(axis=0).astype(int)
+        x, y = np.asarray(dx) + scene.target.position[0], np.asarray(dy) + scene.target.position[1]
+        m = ErsMap(kind="exact", x=x, y=y, ers=ers_from_cdgt(cdgt, cmax), cdgt=cdgt, cdgt_max_empty=cmax)
+        out = Eq4Estimator(model.gaussian, EmptyMap(m, tuple(scene.target.position)))
+    out.own_empty_ = own_geometry(scene)
+    out.__dict__["_own_empties"] = {}
+    held[key] = out
+    return out
+
+
 def estimator(model=None, empty: EmptyMap | None = None, scene=None) -> Estimator:
     """The estimator ``model`` stands for, for ``scene``'s arm (None: the default arm): None, the arm's
     shipped default (per-direction); a bare :class:`BlockingModel`, Eq. 4 on ``empty`` (default: the
@@ -264,6 +376,8 @@ def estimator(model=None, empty: EmptyMap | None = None, scene=None) -> Estimato
         model = Eq4Estimator(model.gaussian, default_empty(arm))
     if scene is not None:
         check_model_arm(model, scene)
+        if empty is None:
+            model = with_own_empty(model, scene)
     return model
 
 

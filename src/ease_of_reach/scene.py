@@ -52,6 +52,9 @@ __all__ = [
 #: (an arm reaches about 1 m), and an exact map of the reachable ones would take hours.
 MAX_GRID_CELLS = 200
 
+#: The arm base counts as below the table top (the table is a slab) when it is more than this below (m).
+SLAB_TOL = 1e-3
+
 #: Two shapes overlap when they penetrate by more than this (m); touching is allowed.
 OVERLAP_TOL = 1e-9
 
@@ -76,7 +79,13 @@ class Footprint(BaseModel):
 
 
 class Table(BaseModel):
-    """The table: its top height above the floor and optional floor footprint."""
+    """The table: its top height above the floor, optional floor footprint and the top's thickness.
+
+    With the arm base on or above the table top the table is the paper's infinite plane (its footprint,
+    if given, only keeps the wheelchair out). With the arm base *below* the table top (a counter higher
+    than the armrest) it is a slab: the footprint's rectangle, ``thickness`` thick, which the arm must
+    reach over; the footprint is then required.
+    """
 
     model_config = _MODEL_CONFIG
 
@@ -84,6 +93,8 @@ class Table(BaseModel):
     footprint: Footprint | None = Field(
         default=None, description="floor rectangle occupied by the table (m, rad); None if unknown"
     )
+    thickness: _Positive = Field(default=0.04, description="thickness of the table top (m): the slab the arm "
+                                 "reaches over when its base is below the table top")
 
 
 class Target(BaseModel):
@@ -497,6 +508,14 @@ class Scene(BaseModel):
 
         h = self.table.height
         fp = self.table.footprint
+        if self.base_height < h - SLAB_TOL and fp is None:
+            raise PydanticCustomError("scene_overlap", "{field}: {detail}", {
+                "field": "arm.base_height", "detail": f"the arm base is {h - self.base_height:.3g} m below the table top: "
+                "give table.footprint (the table is then a slab the arm reaches over, docs/SCENES.md)"})
+        if self.table_is_slab and self.base_height <= h - self.table.thickness - 2.0:
+            raise PydanticCustomError("scene_overlap", "{field}: {detail}", {
+                "field": "arm.base_height", "detail": f"the arm base is {h - self.base_height:.3g} m below the table top: "
+                "no arm reaches 2 m up"})
         if fp is not None:  # the cup must stand on the table
             c, s = math.cos(fp.yaw), math.sin(fp.yaw)
             dx, dy = self.target.position[0] - fp.center[0], self.target.position[1] - fp.center[1]
@@ -547,6 +566,24 @@ class Scene(BaseModel):
         if all(isinstance(o, (BoxObstacle, CylinderObstacle)) for o in self.obstacles):
             return self
         return self.model_copy(update={"obstacles": self.primitive_obstacles})
+
+    @property
+    def table_is_slab(self) -> bool:
+        """Whether the table is a slab (footprint x thickness) rather than an infinite plane: the arm base
+        is more than :data:`SLAB_TOL` below the table top (and the footprint, then required, is given)."""
+        return self.table.footprint is not None and self.base_height < self.table.height - SLAB_TOL
+
+    def base_under_table(self, xy: np.ndarray) -> np.ndarray:
+        """(n,) which arm-base positions ``xy`` (n, 2), world, m, stand inside the table's footprint while
+        the table is a slab: no base there (the wheelchair stays outside the table); all False otherwise."""
+        p = np.asarray(xy, dtype=float).reshape(-1, 2)
+        if not self.table_is_slab:
+            return np.zeros(len(p), dtype=bool)
+        fp = self.table.footprint
+        c, s = math.cos(fp.yaw), math.sin(fp.yaw)
+        d = p - np.asarray(fp.center, dtype=float)
+        u, v = c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]
+        return (np.abs(u) < fp.size[0] / 2) & (np.abs(v) < fp.size[1] / 2)
 
     @property
     def base_height(self) -> float:

@@ -14,7 +14,9 @@ Choices, each for a reason:
   wheelchair, and it makes motions validated at a finite joint step also collision-free between the
   checks (a 0.01 rad step moves no point of the arm by more than about 1.4 cm).
 * The table top is a 10 m x 10 m x 1 m box whose upper face is the table plane: the paper's infinite
-  table, seen by the arm.
+  table, seen by the arm. When the arm base is below the table top (``Scene.table_is_slab``) it is the
+  table's footprint times its thickness instead, padded on every side, and the base link is checked
+  against it too.
 
 Lengths are metres, angles radians.
 """
@@ -73,13 +75,19 @@ def env_objects(scene, padding: float = 0.01) -> list[EnvObject]:
     """The table plane, the target cup and the obstacles of ``scene`` (world frame), inflated by ``padding`` m."""
     h = scene.table.height
     tx, ty = scene.target.position
-    objs = [
-        EnvObject(
-            "table", "table",
-            coal.Box(2 * TABLE_HALF_EXTENT, 2 * TABLE_HALF_EXTENT, TABLE_THICKNESS),
-            _yaw_se3(tx, ty, h - TABLE_THICKNESS / 2 + padding),
-        )
-    ]
+    if scene.table_is_slab:  # the arm base below the table top: the slab it reaches over, padded all round
+        fp, th = scene.table.footprint, scene.table.thickness
+        objs = [EnvObject("table_slab", "table", coal.Box(fp.size[0] + 2 * padding, fp.size[1] + 2 * padding,
+                                                          th + 2 * padding),
+                          _yaw_se3(fp.center[0], fp.center[1], h - th / 2, fp.yaw))]
+    else:
+        objs = [
+            EnvObject(
+                "table", "table",
+                coal.Box(2 * TABLE_HALF_EXTENT, 2 * TABLE_HALF_EXTENT, TABLE_THICKNESS),
+                _yaw_se3(tx, ty, h - TABLE_THICKNESS / 2 + padding),
+            )
+        ]
     objs.append(EnvObject("target", "target", *target_geometry(scene.target, h, padding)))
     for i, o in enumerate(scene.obstacles):
         name = f"obstacle_{i}"
@@ -149,8 +157,8 @@ class CollisionChecker:
         self._target_pairs = []
         for obj, k in zip(self.objects, self._env_ids):
             for i in range(n_arm):
-                if obj.kind == "table" and arm_joint[i] == 0:
-                    continue  # the base link stands on the table top
+                if obj.name == "table" and arm_joint[i] == 0:
+                    continue  # the base link stands on the table plane (not on a slab it is below)
                 if obj.kind == "target":
                     self._target_pairs.append(len(pairs))
                 pairs.append((i, k))

@@ -196,7 +196,8 @@ class SphereScene:
     def from_objects(cls, objects, world_T_base: pin.SE3, sphere_joint: np.ndarray) -> "SphereScene":
         """From :class:`~ease_of_reach.arm.collision.EnvObject` s (their inflated coal shapes).
 
-        As in the coal model, the base link (joint 0) is not tested against the table it stands on.
+        As in the coal model, the base link (joint 0) is not tested against the table plane it stands on
+        (it is against a table slab above it).
         """
         base_T_world = world_T_base.inverse()
         bR, bp, bh, cp, cr, ch, bm, cm = [], [], [], [], [], [], [], []
@@ -204,7 +205,7 @@ class SphereScene:
         for obj in objects:
             M = base_T_world * obj.world_T_obj
             g = obj.geometry
-            mask = (sphere_joint != 0) if obj.kind == "table" else np.ones(len(sphere_joint), dtype=bool)
+            mask = (sphere_joint != 0) if obj.name == "table" else np.ones(len(sphere_joint), dtype=bool)
             if getattr(obj, "planes", None) is not None:
                 R, p = M.rotation, M.translation
                 n = obj.planes[:, :3] @ R.T

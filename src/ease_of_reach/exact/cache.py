@@ -81,6 +81,10 @@ def empty_key(scene, options: ExactOptions, seed: int) -> str:
         "base_above_table": round(scene.base_height - scene.table.height, 9),
         "seed": int(seed),
     }
+    if scene.table_is_slab:  # the map is no longer target-relative alone: where the table's edges are
+        fp = scene.table.footprint
+        ident["table_slab"] = {"center_from_target": [round(fp.center[i] - scene.target.position[i], 9) for i in (0, 1)],
+                               "size": list(fp.size), "yaw": fp.yaw, "thickness": scene.table.thickness}
     return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:20]
 
 

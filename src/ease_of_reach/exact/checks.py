@@ -9,7 +9,7 @@ from typing import Iterable
 import numpy as np
 
 from .engine import empty_records, evaluator_for
-from .evaluator import CellEvaluator
+from .evaluator import CellEvaluator, under_table_records
 from .executor import Executor, Work
 from .records import OK, STATUSES, ExactOptions, GraspRecord
 
@@ -31,6 +31,8 @@ class BaseCheck:
 
 def _check_base(ev: CellEvaluator, task: tuple[float, float, int]) -> BaseCheck:
     x, y, seed = task
+    if ev.scene.base_under_table(np.array([x, y]))[0]:
+        return BaseCheck((x, y), None, under_table_records(0, 0))
     p = ev.base_world(x, y)
     home = ev.home(p)
     return BaseCheck((x, y), home, ev.evaluate(0, 0, p, seed, home=home))

@@ -17,7 +17,7 @@ from .cache import library_versions
 from ..grasps import N_DIRECTIONS, approach_directions
 from ..grid import ErsMap, ers_from_cdgt
 from .cache import default_cache_dir, empty_file_name, empty_key, find_empty, save_empty
-from .evaluator import CellEvaluator, CellTask, cell_tasks
+from .evaluator import CellEvaluator, CellTask, cell_tasks, under_table_records
 from .executor import Executor, Progress, Work
 from .records import ENGINE_VERSION, OK, STATUSES, UNREACHABLE, ExactOptions, GraspRecord
 
@@ -72,10 +72,18 @@ def run_cells(scene, options: ExactOptions, tasks: list[CellTask], executor: Exe
     return {(ix, iy): recs for _, (ix, iy, recs) in executor.imap(cell_work(scene, options), tasks, bar)}
 
 
-def _fill_unreachable(recs: dict, n: int) -> dict:
+def _fill_unreachable(recs: dict, n: int, scene=None) -> dict:
+    """``recs`` with every cell it lacks: ``in_collision`` under a table slab, else ``unreachable``."""
+    under = np.zeros((n, n), dtype=bool)
+    if scene is not None:
+        x, y = scene.grid_xy()
+        X, Y = np.meshgrid(x, y)
+        under = scene.base_under_table(np.column_stack([X.ravel(), Y.ravel()])).reshape(n, n)
     for iy in range(n):
         for ix in range(n):
-            recs.setdefault((ix, iy), [GraspRecord(ix, iy, k, UNREACHABLE) for k in range(N_DIRECTIONS)])
+            if (ix, iy) not in recs:
+                recs[(ix, iy)] = (under_table_records(ix, iy) if under[iy, ix]
+                                  else [GraspRecord(ix, iy, k, UNREACHABLE) for k in range(N_DIRECTIONS)])
     return recs
 
 
@@ -98,7 +106,7 @@ def empty_records(scene, options: ExactOptions, seed: int, workers: int = 1, pro
     x, y = empty.grid_xy()
     tasks = cell_tasks(empty, options, x, y, seed, None)
     with _own_or(executor, workers) as ex:
-        recs = _fill_unreachable(run_cells(empty, options, tasks, ex, progress, "empty scene"), scene.grid.cells)
+        recs = _fill_unreachable(run_cells(empty, options, tasks, ex, progress, "empty scene"), scene.grid.cells, empty)
     if use_cache:
         key = empty_key(scene, options, seed)
         save_empty(Path(cache_dir or default_cache_dir()) / empty_file_name(key), scene.grid.cells, recs, key,

@@ -308,6 +308,12 @@ def reach_bound(ik, standoff: float) -> float:
     return float(ik.reach_radius + standoff + 1e-3)
 
 
+def under_table_records(ix: int, iy: int) -> list[GraspRecord]:
+    """The records of a base inside the footprint of a table slab (:meth:`~ease_of_reach.scene.Scene.base_under_table`):
+    every direction ``in_collision``: the wheelchair, and so the arm base, stays outside the table."""
+    return [GraspRecord(ix, iy, k, IN_COLLISION) for k in range(N_DIRECTIONS)]
+
+
 def cell_tasks(scene, options: ExactOptions, x, y, seed: int, cached: dict | None) -> list[CellTask]:
     """One task per cell that might reach the cup (others are unreachable without IK); with the empty
     scene's records ``cached`` ({(ix, iy): records}), none for the cells where nothing was ``ok`` (Eq. 1)."""
@@ -315,8 +321,12 @@ def cell_tasks(scene, options: ExactOptions, x, y, seed: int, cached: dict | Non
     bound = reach_bound(ik, options.standoff)
     p_grasp = grasp_point(scene)
     tasks = []
+    X, Y = np.meshgrid(x, y)
+    under = scene.base_under_table(np.column_stack([X.ravel(), Y.ravel()])).reshape(X.shape)
     for iy, yy in enumerate(y):
         for ix, xx in enumerate(x):
+            if under[iy, ix]:
+                continue  # the base would stand under a table slab: in_collision (under_table_records)
             centre = np.array([xx, yy, scene.base_height]) + ik.reach_centre
             if np.linalg.norm(p_grasp - centre) > bound:
                 continue

@@ -1,0 +1,35 @@
+# val01 with the 'below10' target/mount (benchmarks/target_families.py); 0 obstacle(s) left out that the target would overlap
+table:
+  height: 0.75
+  footprint:
+    center:
+    - 0.6
+    - 0.0
+    size:
+    - 1.4
+    - 1.6
+    yaw: 0.0
+target:
+  position:
+  - 0.0
+  - 0.0
+  radius: 0.04
+  height: 0.12
+obstacles:
+- shape: cylinder
+  position:
+  - 0.193
+  - -0.388
+  radius: 0.098
+  height: 0.208
+- shape: box
+  position:
+  - 0.299
+  - 0.116
+  size:
+  - 0.298
+  - 0.298
+  - 0.125
+  yaw: 0.022
+arm:
+  base_height: 0.65

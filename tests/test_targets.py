@@ -1,0 +1,92 @@
+"""Targets and mounts other than the trained cup on the table plane: box targets, a table slab when the
+arm base is below the table top, and the estimate's own exact empty map for them."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from conftest import FAST, SEED
+from ease_of_reach.errors import ErsError, SceneError
+from ease_of_reach.exact import compute_exact
+from ease_of_reach.exact.records import IN_COLLISION, OK
+from ease_of_reach.scene import scene_from_dict
+
+FOOTPRINT = {"center": [0.3, 0.0], "size": [0.8, 1.2], "yaw": 0.0}  # x from -0.1 to 0.7: the cup 0.1 m from the edge
+
+
+def slab_scene(below: float, grid=None, **target):
+    return scene_from_dict({"table": {"height": 0.75, "footprint": FOOTPRINT},
+                            "target": {"position": [0.0, 0.0], **target},
+                            "arm": {"base_height": 0.75 - below},
+                            "grid": grid or {"cells": 4, "spacing": 0.2}})
+
+
+def test_base_below_the_table_needs_a_footprint():
+    with pytest.raises(SceneError, match=r"arm\.base_height: the arm base is 0\.1 m below the table top: give table\.footprint"):
+        scene_from_dict({"table": {"height": 0.75}, "target": {"position": [0, 0]}, "arm": {"base_height": 0.65}})
+    assert not slab_scene(0.0).table_is_slab and slab_scene(0.1).table_is_slab
+
+
+def test_slab_is_the_footprint_and_its_thickness():
+    from ease_of_reach.arm.collision import env_objects
+
+    table = env_objects(slab_scene(0.1), padding=0.01)[0]
+    assert table.name == "table_slab"
+    assert np.allclose(2 * np.asarray(table.geometry.halfSide), [0.82, 1.22, 0.06])
+    assert np.allclose(table.world_T_obj.translation, [0.3, 0.0, 0.73])
+    plane = env_objects(slab_scene(0.0), padding=0.01)[0]
+    assert plane.name == "table" and 2 * plane.geometry.halfSide[0] > 5  # the paper's infinite plane
+
+
+def test_bases_under_a_slab_are_in_collision_and_the_others_reach_over_it():
+    """Cells at x = 0.1 and 0.3 stand inside the footprint: every direction in_collision; the cells at
+    x = -0.3 reach over the table's edge. With the base on the table plane the same cells are free."""
+    below = compute_exact(slab_scene(0.1), FAST, seed=SEED, workers=1, use_cache=False)
+    plane = compute_exact(slab_scene(0.0), FAST, seed=SEED, workers=1, use_cache=False)
+    x = below.map.x
+    by_cell = {}
+    for r in below.records:
+        by_cell.setdefault((r.ix, r.iy), []).append(r.status)
+    for (ix, iy), st in by_cell.items():
+        if x[ix] > -0.1:
+            assert st == [IN_COLLISION] * 17, (ix, iy)
+    assert below.map.cdgt[:, x < -0.1].max() > 0
+    assert plane.map.cdgt[:, x > 0].max() > 0  # on the plane these bases would be fine
+
+
+def test_box_target_collides_as_a_box():
+    from ease_of_reach.arm.collision import env_objects
+
+    sc = scene_from_dict({"table": {"height": 0.75}, "target": {"shape": "box", "position": [0.1, 0.2],
+                                                                 "size": [0.06, 0.08, 0.15], "yaw": 0.4}})
+    t = [o for o in env_objects(sc, padding=0.01) if o.kind == "target"][0]
+    assert np.allclose(2 * np.asarray(t.geometry.halfSide), [0.08, 0.10, 0.17])
+    assert np.allclose(t.world_T_obj.translation, [0.1, 0.2, 0.825])
+    assert np.isclose(np.arctan2(t.world_T_obj.rotation[1, 0], t.world_T_obj.rotation[0, 0]), 0.4)
+
+
+def test_the_estimate_of_another_target_starts_from_its_own_exact_empty_map():
+    """With no obstacles the per-direction estimate of a bottle is the bottle's exact empty map, cell by
+    cell; not the cup's. The default cup keeps the model's own map (the same object)."""
+    from ease_of_reach.estimate import estimate, estimator, own_geometry
+
+    bottle = scene_from_dict({"table": {"height": 0.75}, "target": {"position": [0.0, 0.0], "radius": 0.03,
+                                                                     "height": 0.18}})
+    assert own_geometry(bottle) == ["target"]
+    est = estimate(bottle)
+    exact = compute_exact(bottle, workers=2, progress=False)  # the cache the estimate filled: the same records
+    np.testing.assert_allclose(est.ers, exact.map.ers, atol=1e-12)
+    cup = bottle.model_copy(update={"target": bottle.target.model_copy(update={"radius": 0.04, "height": 0.12})})
+    assert own_geometry(cup) == []
+    assert estimator(scene=cup) is estimator()
+    assert np.abs(estimate(cup).ers - est.ers).max() > 0.05  # the bottle's map is not the cup's
+
+
+def test_an_unreachable_mount_is_one_error():
+    from ease_of_reach.estimate import estimate
+
+    sc = scene_from_dict({"table": {"height": 1.5, "footprint": FOOTPRINT}, "target": {"position": [0.0, 0.0]},
+                          "arm": {"base_height": 0.2}})  # 1.36 m below the grasp point: beyond the JACO's reach
+    with pytest.raises(ErsError, match=r"arm\.base_height: from no base"):
+        estimate(sc)
