@@ -90,3 +90,37 @@ def test_an_unreachable_mount_is_one_error():
                           "arm": {"base_height": 0.2}})  # 1.36 m below the grasp point: beyond the JACO's reach
     with pytest.raises(ErsError, match=r"arm\.base_height: from no base"):
         estimate(sc)
+
+
+def test_hand_openings_are_the_gaps_between_the_finger_tips():
+    from ease_of_reach.arm.opening import hand_opening
+
+    assert hand_opening("jaco") == pytest.approx(0.122, abs=0.002)
+    assert hand_opening("panda") == pytest.approx(0.080, abs=0.002)  # fingers held 4 cm open each
+    assert hand_opening("ur5") == pytest.approx(0.055, abs=0.002)  # the plates at +-3 cm, 5 mm thick
+
+
+def test_target_width_across_the_fingers():
+    from ease_of_reach.arm.opening import target_width
+
+    box = scene_from_dict({"table": {"height": 0.75}, "target": {"shape": "box", "position": [0, 0],
+                                                                 "size": [0.06, 0.10, 0.15], "yaw": 0.0}}).target
+    assert target_width(box, [1.0, 0.0]) == pytest.approx(0.06)
+    assert target_width(box, [0.0, 1.0, 0.0]) == pytest.approx(0.10)
+    assert target_width(box, [1.0, 1.0]) == pytest.approx(0.16 / np.sqrt(2))
+    cup = scene_from_dict({"table": {"height": 0.75}, "target": {"position": [0, 0]}}).target
+    assert target_width(cup, [0.3, 0.4]) == pytest.approx(0.08)
+
+
+def test_a_target_wider_than_the_open_hand_is_one_error():
+    from ease_of_reach.arm.opening import check_target_fits
+
+    wide = scene_from_dict({"table": {"height": 0.75}, "target": {"position": [0, 0], "radius": 0.065}})
+    with pytest.raises(ErsError, match=r"^s\.yaml: target\.radius: the target is 0\.13 m across .* jaco arm's open hand \(0\.122 m"):
+        check_target_fits(wide, "s.yaml")
+    check_target_fits(scene_from_dict({"table": {"height": 0.75}, "target": {"position": [0, 0], "radius": 0.06}}))
+    box = scene_from_dict({"table": {"height": 0.75}, "target": {"shape": "box", "position": [0, 0],
+                                                                 "size": [0.20, 0.10, 0.1], "yaw": 0.0}})
+    check_target_fits(box)  # 0.10 m across one way: fits
+    with pytest.raises(ErsError, match=r"target\.size"):
+        check_target_fits(box.with_arm("ur5"))

@@ -35,9 +35,9 @@ TOP = N_DIRECTIONS - 1
 
 
 @functools.lru_cache(maxsize=4)
-def hand_points_ee(arm_name: str | None = None) -> np.ndarray:
-    """Hull vertices (n, 3) of the hand's links (every geometry on the grasp frame's joint, the last
-    one), grasp frame, m; ``arm_name``: a scene's ``arm.name`` (None: the default arm)."""
+def hand_geometries_ee(arm_name: str | None = None) -> tuple[np.ndarray, ...]:
+    """Hull vertices (n_i, 3) of each of the hand's geometries (every geometry on the grasp frame's
+    joint, the last one), grasp frame, m; ``arm_name``: a scene's ``arm.name`` (None: the default arm)."""
     from ..arm.model import load_arm
     from ..arm.spheres import hull_vertices
 
@@ -52,7 +52,12 @@ def hand_points_ee(arm_name: str | None = None) -> np.ndarray:
         ee_T_geom = joint_T_ee.inverse() * g.placement
         v = hull_vertices(g.geometry)
         pts.append(v @ ee_T_geom.rotation.T + ee_T_geom.translation)
-    return np.vstack(pts)
+    return tuple(pts)
+
+
+def hand_points_ee(arm_name: str | None = None) -> np.ndarray:
+    """Hull vertices (n, 3) of the hand's links (:func:`hand_geometries_ee`, stacked), grasp frame, m."""
+    return np.vstack(hand_geometries_ee(arm_name))
 
 
 def hand_sweeps(standoff: float = 0.10, approach_step: float = 0.01,

@@ -1,0 +1,76 @@
+"""Does the target fit between the open fingers? The hand's opening and the target's width across it.
+
+A grasp closes the fingers across the target along the grasp frame's closing axis (y,
+:mod:`ease_of_reach.grasps`). The target must enter between the open fingers' tips: its width along
+that axis must be less than the **opening**, the gap between the tips' inner faces. We read the
+opening from the same convex hulls the exact engine checks: the **tips** are the hand's geometries whose
+foremost point along the approach axis is within :data:`TIP_DEPTH` of the hand's foremost point; the
+opening is the gap between the innermost vertices of the tips on either side of the closing axis
+(JACO j2s6s200: 0.122 m; the UR5's plates: 0.055 m; the Panda's hand, fingers open: 0.080 m). Lengths
+are metres, angles radians.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+#: How far behind the hand's foremost point (m, along the approach axis) its tips are read.
+TIP_DEPTH = 0.005
+
+
+@functools.lru_cache(maxsize=8)
+def hand_opening(arm_name: str | None = None) -> float:
+    """The gap (m) between the open fingers' tips of arm ``arm_name`` (a scene's ``arm.name``; None:
+    the default arm), along the grasp frame's closing axis; 0 if the tips are not on both sides."""
+    from ..blocking.hand import hand_geometries_ee
+
+    parts = hand_geometries_ee(arm_name)  # each geometry's hull vertices, grasp frame: x approach, y closing
+    front = max(float(v[:, 0].max()) for v in parts)
+    tips = np.vstack([v for v in parts if v[:, 0].max() >= front - TIP_DEPTH])
+    left, right = tips[tips[:, 1] > 0, 1], tips[tips[:, 1] < 0, 1]
+    if len(left) == 0 or len(right) == 0:
+        return 0.0
+    return float(left.min() - right.max())
+
+
+def target_width(target, closing_axis: np.ndarray) -> float:
+    """The target's width (m) along the horizontal ``closing_axis`` (a unit (3,) or (2,) vector, world):
+    a cylinder's diameter; a box's extent projected on the axis (its yaw counted)."""
+    a = np.asarray(closing_axis, dtype=float)[:2]
+    n = float(np.hypot(a[0], a[1]))
+    if n < 1e-12:
+        return 0.0
+    a = a / n
+    if target.shape == "box":
+        c, s = np.cos(target.yaw), np.sin(target.yaw)
+        ux, uy = np.array([c, s]), np.array([-s, c])
+        return float(target.size[0] * abs(a @ ux) + target.size[1] * abs(a @ uy))
+    return 2.0 * float(target.radius)
+
+
+def side_closing_axes() -> np.ndarray:
+    """The closing axes (8, 2) of the horizontal and 45° directions of azimuth k·π/4 (both share one per
+    azimuth: horizontal, perpendicular to the azimuth, :func:`~ease_of_reach.grasps.grasp_frames`); the
+    top grasp's rolls are among them."""
+    a = np.arange(8) * np.pi / 4
+    return np.column_stack([-np.sin(a), np.cos(a)])
+
+
+def check_target_fits(scene, source: str = "<scene>") -> None:
+    """An :class:`~ease_of_reach.errors.ErsError` naming ``source`` and the target's field when the
+    target is at least as wide as the scene's arm's open hand (:func:`hand_opening`) along every
+    closing axis of the approach directions: no grasp can put the fingers round it."""
+    from ..errors import ErsError
+
+    t = scene.target
+    widths = [target_width(t, a) for a in side_closing_axes()]
+    opening = hand_opening(scene.arm.name)
+    if min(widths) >= opening:
+        from .catalog import describe_arm
+
+        field = "size" if t.shape == "box" else "radius"
+        raise ErsError(f"{source}: target.{field}: the target is {min(widths):.3g} m across at its narrowest, not "
+                       f"less than the {describe_arm(scene.arm.name).name} arm's open hand ({opening:.3g} m between "
+                       "the finger tips): no grasp fits round it")
