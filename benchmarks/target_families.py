@@ -2,6 +2,7 @@
 
     python benchmarks/target_families.py make              # writes benchmarks/scenes/targets/<family>/valNN.yaml
     python benchmarks/target_families.py table ROOT        # the Markdown table of ROOT/<family>{,-eq4}/summary.json
+    python benchmarks/target_families.py compare ROOT      # per-direction ARE on the family's own empty map vs the cup's
 
 Families (from the 12 validation scenes, ``benchmarks/scenes/validation``): ``cup`` (the scenes as they
 are), ``bottle`` (radius 3 cm, height 18 cm), ``mug`` (radius 5 cm, height 10 cm), ``box`` (6 x 6 x 15 cm),
@@ -85,10 +86,40 @@ def table(root: Path) -> None:
             print(f"| {fam} ({len(rows)}) | {kind} | {are.mean():.3f} | {are.max():.3f} | {t[0]}/{t[1]}/{t[2]} | {qs} |")
 
 
+def compare(root: Path) -> None:
+    """Mean per-direction ARE of each family with the estimate on its own exact empty map (what
+    ``ers estimate`` does) and on the trained cup's (the model's own map: the extrapolation before)."""
+    from ease_of_reach.estimate import load_model
+    from ease_of_reach.grid import ErsMap
+    from ease_of_reach.metrics import are
+    from ease_of_reach.scene import load_scene
+
+    print("| family | mean ARE, own empty map | mean ARE, the cup's empty map |")
+    print("|---|---|---|")
+    model = load_model()
+    for fam in FAMILIES:
+        own, cup = [], []
+        for src in sorted((OUT / fam).glob("val*.yaml")):
+            d = root / fam / src.stem
+            if not (d / "exact.json").exists():
+                continue
+            exact = ErsMap.load(d / "exact.json")
+            est = ErsMap.load(d / "estimate.json")
+            scene = load_scene(src)
+            X, Y = np.meshgrid(exact.x, exact.y)
+            trained = model.ers_at(scene, np.column_stack([X.ravel(), Y.ravel()])).reshape(X.shape)
+            own.append(are(np.asarray(est.ers), np.asarray(exact.ers)))
+            cup.append(are(trained, np.asarray(exact.ers)))
+        if own:
+            print(f"| {fam} ({len(own)}) | {np.mean(own):.3f} | {np.mean(cup):.3f} |")
+
+
 if __name__ == "__main__":
     if sys.argv[1:2] == ["make"]:
         make()
     elif sys.argv[1:2] == ["table"] and len(sys.argv) == 3:
         table(Path(sys.argv[2]))
+    elif sys.argv[1:2] == ["compare"] and len(sys.argv) == 3:
+        compare(Path(sys.argv[2]))
     else:
         sys.exit(__doc__)
