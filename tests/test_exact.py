@@ -25,7 +25,7 @@ from ease_of_reach.exact import (
     compute_exact,
     empty_key,
 )
-from ease_of_reach.grasps import N_DIRECTIONS, grasp_poses
+from ease_of_reach.grasps import N_DIRECTIONS
 from ease_of_reach.grid import ErsMap, ers_from_cdgt
 
 DENSE_STEP = 0.0025  # rad, re-check resolution of the paths (4x finer than the engine's)
@@ -87,11 +87,16 @@ def test_ok_records_are_valid_motions(which, request, small_empty, arm):
         assert homes[(r.ix, r.iy)] is not None
         np.testing.assert_allclose(r.path[0], homes[(r.ix, r.iy)], atol=1e-12)
         np.testing.assert_array_equal(r.path[-1], r.q)
-        # q is the pre-grasp pose of its direction.
-        T = grasp_poses(ev.p_grasp_world, ev.bearing_to_base(base), FAST.standoff)[r.direction, 0]
-        M = arm.base_T_ee(r.q)
-        np.testing.assert_allclose(M.translation + base, T[:3, 3], atol=1e-6)
-        np.testing.assert_allclose(M.rotation, T[:3, :3], atol=1e-6)
+        # q is the pre-grasp pose of its direction (of one of its rolls, for the top grasp), grasp_q
+        # its contact pose, the approach's last configuration.
+        P = ev.column_poses(base)[[c for c, (k, _) in enumerate(ev.columns) if k == r.direction]]
+        M, G = arm.base_T_ee(r.q), arm.base_T_ee(r.grasp_q)
+        err = [max(np.abs(M.translation + base - T[0, :3, 3]).max(), np.abs(M.rotation - T[0, :3, :3]).max(),
+                   np.abs(G.translation + base - T[-1, :3, 3]).max(), np.abs(G.rotation - T[-1, :3, :3]).max())
+               for T in P]
+        assert min(err) < 1e-6, (r.direction, err)
+        np.testing.assert_array_equal(r.approach[0], r.q)
+        np.testing.assert_array_equal(r.approach[-1], r.grasp_q)
         # Collision-free at q and densely along every segment, against the unpadded scene.
         if checker.in_collision(r.q) or checker.in_collision_pairwise(r.q):
             bad.append((r.ix, r.iy, r.direction, "q", checker.colliding_pairs(r.q)))
@@ -212,11 +217,13 @@ def test_empty_map_is_ring_shaped(tmp_path_factory):
     # Beyond reach: nothing.
     assert (R > 1.1).sum() >= 8 and np.all(m.ers[R > 1.1] == 0.0)
     r_best = R[m.ers == m.ers.max()]
-    assert np.all((r_best >= 0.25) & (r_best <= 0.65)), r_best
+    # (Since the grasp stops at the hand's contact, 1-4.5 cm before the cup's axis, the bases 0.2 m from
+    # the cup reach every direction too: 0.87 of the best before, 1.0 now.)
+    assert np.all((r_best >= 0.15) & (r_best <= 0.65)), r_best
     # A ring: the mean over each radius rises from the centre to its maximum, then falls off.
     i_max = int(np.argmax(prof))
-    assert 1 < i_max < len(radii) - 1  # not at the innermost ring of cells around the centre either
-    assert prof[1] < prof[i_max]
+    assert 0 < i_max < len(radii) - 1
+    assert prof[0] < prof[i_max]
     assert prof[radii > 0.85].max() < 0.5 * prof[i_max]
     # Symmetric under the grid's quarter turns about the cup (the engine is rotation-invariant; the
     # 17 directions are symmetric under multiples of pi/4, the grid under pi/2).

@@ -8,12 +8,21 @@ the table and not counted. Direction k is stored as the unit vector ``d`` along 
 Poses of the arm's grasp frame (its arm file's ``tcp``: its x axis is the approach axis, its y
 axis the axis along which the two fingers close):
 
-* grasp: the frame's origin (between the finger tips) at the cup's axis, half-way up the cup;
+* axis pose: the frame's origin (between the finger tips) at the cup's axis, half-way up the cup;
   x along ``d``; y horizontal and perpendicular to ``d`` so the fingers close across the cup's axis.
-  For the top grasp the roll about the vertical is free; we fix y perpendicular to the bearing from
-  the cup to the arm base, which keeps the map rotation-invariant about the cup.
-* pre-grasp: the grasp pose moved back along ``-d`` by the standoff (default 0.10 m: 6 cm between the
-  finger tips and a 4 cm-radius cup, room for the open hand).
+  For the top grasp the roll about the vertical is free; roll 0 puts y perpendicular to the bearing
+  from the cup to the arm base, which keeps the map rotation-invariant about the cup, and the exact
+  engine tries ``top_rolls`` rolls ``k·π/top_rolls`` (:func:`top_rolls`) on top of it.
+* grasp (contact) pose: the axis pose moved back along ``-d`` by the contact offset ``s*``, where the
+  open hand first touches the target (:mod:`ease_of_reach.arm.contact`; it depends on the arm and the
+  target, not on the base). The axis pose itself would put the JACO's palm 2.8 cm inside the cup.
+* pre-grasp: the grasp pose moved back along ``-d`` by the standoff (default 0.10 m), i.e. the axis
+  pose moved back by ``s* + standoff``: the same 10 cm of straight approach for every direction and
+  arm, room for the open hand whatever the hand's size (the standoff is measured from the contact,
+  not from the axis, so a longer hand does not start closer to the cup).
+
+The offsets below (``offsets``) are distances before the *axis* pose; the exact engine passes
+``s* + approach_offsets(standoff, approach_step)``.
 
 Lengths are metres, angles radians.
 """
@@ -47,10 +56,18 @@ def approach_directions() -> np.ndarray:
     return out
 
 
-def grasp_frames(p_grasp_world: np.ndarray, bearing_to_base: float) -> np.ndarray:
+def top_rolls(n: int) -> np.ndarray:
+    """The ``n`` rolls (rad) of the top grasp about the vertical, added to the base bearing:
+    ``k·π/n`` for k in 0..n-1. A two-finger hand rolled by π is the same hand (its fingers swap,
+    joint 6 turns by π), so the distinct rolls lie in [0, π): n = 4 tries every π/4."""
+    return np.arange(int(n)) * np.pi / int(n)
+
+
+def grasp_frames(p_grasp_world: np.ndarray, bearing_to_base: float, top_roll: float = 0.0) -> np.ndarray:
     """Rotation matrices ``world_R_ee`` (17, 3, 3) of the grasp for every approach direction.
 
-    ``bearing_to_base``: azimuth (rad) of the arm base seen from the cup, used for the top grasp's roll.
+    ``bearing_to_base``: azimuth (rad) of the arm base seen from the cup, used for the top grasp's roll;
+    ``top_roll`` (rad) is added to it (:func:`top_rolls`).
     """
     del p_grasp_world  # the rotation does not depend on where the cup is
     Rs = []
@@ -58,7 +75,8 @@ def grasp_frames(p_grasp_world: np.ndarray, bearing_to_base: float) -> np.ndarra
         x = d
         horiz = np.array([d[0], d[1], 0.0])
         if np.linalg.norm(horiz) < 1e-9:  # straight down: roll free, fingers across the base bearing
-            y = np.array([-np.sin(bearing_to_base), np.cos(bearing_to_base), 0.0])
+            a = bearing_to_base + top_roll
+            y = np.array([-np.sin(a), np.cos(a), 0.0])
         else:
             h = horiz / np.linalg.norm(horiz)
             y = np.array([-h[1], h[0], 0.0])
@@ -68,22 +86,26 @@ def grasp_frames(p_grasp_world: np.ndarray, bearing_to_base: float) -> np.ndarra
 
 
 def approach_offsets(standoff: float, approach_step: float) -> np.ndarray:
-    """Distances (m) before the grasp at which the straight approach is checked: from the pre-grasp
-    (``standoff``) down to 0, at most ``approach_step`` apart."""
+    """Distances (m) before the grasp (contact) pose at which the straight approach is solved by IK:
+    from the pre-grasp (``standoff``) down to 0, at most ``approach_step`` apart (the exact engine
+    also checks collisions between them, every ``max_joint_step`` of joint motion)."""
     n_steps = max(1, int(np.ceil(standoff / approach_step)))
     return np.linspace(standoff, 0.0, n_steps + 1)
 
 
-def grasp_poses(p_grasp_world: np.ndarray, bearing_to_base: float, standoff: float, offsets: np.ndarray | None = None) -> np.ndarray:
-    """``world_T_ee`` (17, n, 4, 4) along each approach, at distances ``offsets`` (m) before the grasp.
+def grasp_poses(p_grasp_world: np.ndarray, bearing_to_base: float, standoff: float, offsets: np.ndarray | None = None,
+                top_roll: float = 0.0) -> np.ndarray:
+    """``world_T_ee`` (17, n, 4, 4) along each approach, at distances ``offsets`` (m) before the axis pose.
 
-    ``offsets`` defaults to ``[standoff]`` (the pre-grasp); 0 is the grasp itself.
+    ``offsets``: (n,) for every direction, or (17, n) one row per direction; defaults to ``[standoff]``;
+    0 is the axis pose. ``top_roll``: see :func:`grasp_frames`.
     """
     offsets = np.array([standoff] if offsets is None else offsets, dtype=float)
-    Rs = grasp_frames(p_grasp_world, bearing_to_base)
+    offsets = np.broadcast_to(offsets, (N_DIRECTIONS, offsets.shape[-1]))
+    Rs = grasp_frames(p_grasp_world, bearing_to_base, top_roll)
     dirs = approach_directions()
-    T = np.zeros((N_DIRECTIONS, len(offsets), 4, 4))
+    T = np.zeros((N_DIRECTIONS, offsets.shape[1], 4, 4))
     T[..., :3, :3] = Rs[:, None]
-    T[..., :3, 3] = np.asarray(p_grasp_world, dtype=float)[None, None] - dirs[:, None, :] * offsets[None, :, None]
+    T[..., :3, 3] = np.asarray(p_grasp_world, dtype=float)[None, None] - dirs[:, None, :] * offsets[:, :, None]
     T[..., 3, 3] = 1.0
     return T

@@ -15,6 +15,12 @@ Choices, each for a reason:
   checks (a 0.01 rad step moves no point of the arm by more than about 1.4 cm).
 * The table top is a 10 m x 10 m x 1 m box whose upper face is the table plane: the paper's infinite
   table, seen by the arm.
+* The approach to the grasp (``in_collision(q, approach=True)``) has its own target rule: every link
+  but the fingers is checked against the padded target as everywhere else, and the fingers (the
+  ``contact`` geometries) against a second, unpadded copy of the target (kind ``"target_contact"``),
+  so that they may come to contact but not penetrate (the contact stop:
+  :mod:`ease_of_reach.arm.contact`). The copy's pairs are inactive in the other checks (the padded
+  target contains it).
 
 Lengths are metres, angles radians.
 """
@@ -123,8 +129,11 @@ def _points_object(name: str, o, table_height: float, padding: float) -> EnvObje
 class CollisionChecker:
     """Is a configuration of the arm, based at ``p_world``, free of self- and scene collisions?"""
 
-    def __init__(self, arm: ArmModel, objects: list[EnvObject], self_collision: bool = True):
-        """``self_collision=False`` checks the arm against ``objects`` only."""
+    def __init__(self, arm: ArmModel, objects: list[EnvObject], self_collision: bool = True,
+                 contact: tuple[EnvObject, list[int]] | None = None):
+        """``self_collision=False`` checks the arm against ``objects`` only. ``contact``: the unpadded
+        target and the arm geometries (indices in ``arm.collision_model``: the fingers) that the
+        approach checks against it instead of the padded target."""
         self.arm = arm
         self.model = arm.model
         self.data = arm.model.createData()
@@ -136,6 +145,13 @@ class CollisionChecker:
         for obj in self.objects:
             go = pin.GeometryObject(obj.name, 0, 0, obj.world_T_obj, obj.geometry)
             self._env_ids.append(gm.addGeometryObject(go))
+        fingers = set(contact[1]) if contact is not None else set()
+        self._placed = list(zip(self.objects, self._env_ids))  # every universe object, for set_base
+        contact_id = None
+        if contact is not None:
+            obj = contact[0]
+            contact_id = gm.addGeometryObject(pin.GeometryObject(obj.name, 0, 0, obj.world_T_obj, obj.geometry))
+            self._placed.append((obj, contact_id))
         # Index pairs only (never hold pair objects from gm.collisionPairs while editing the list).
         pairs = []
         for i in range(n_arm):
@@ -143,13 +159,21 @@ class CollisionChecker:
                 if self_collision and abs(arm_joint[i] - arm_joint[j]) > 1:
                     pairs.append((i, j))
         self._target_pairs = []
+        self._finger_target_pairs = []  # fingers vs the padded target: off during the approach
         for obj, k in zip(self.objects, self._env_ids):
             for i in range(n_arm):
                 if obj.kind == "table" and arm_joint[i] == 0:
                     continue  # the base link stands on the table top
                 if obj.kind == "target":
                     self._target_pairs.append(len(pairs))
+                    if i in fingers:
+                        self._finger_target_pairs.append(len(pairs))
                 pairs.append((i, k))
+        self._contact_pairs = []  # fingers vs the unpadded target: on during the approach only
+        if contact_id is not None:
+            for i in sorted(fingers):
+                self._contact_pairs.append(len(pairs))
+                pairs.append((i, contact_id))
         gm.removeAllCollisionPairs()
         for i, j in pairs:
             gm.addCollisionPair(pin.CollisionPair(i, j))
@@ -159,12 +183,18 @@ class CollisionChecker:
         # GeometryData only now, after the pair list is final (an earlier one segfaults).
         self.geom_data = pin.GeometryData(gm)
         self.geom_data_no_target = pin.GeometryData(gm)
-        for p in self._target_pairs:
+        self.geom_data_approach = pin.GeometryData(gm)
+        for p in self._target_pairs + self._contact_pairs:
             self.geom_data_no_target.deactivateCollisionPair(p)
+        for p in self._contact_pairs:
+            self.geom_data.deactivateCollisionPair(p)
+        for p in self._finger_target_pairs:
+            self.geom_data_approach.deactivateCollisionPair(p)
         # Broad phase (AABB culling, then GJK on the surviving registered pairs): ~5x faster than
         # checking every pair. It reads the object placements at each call, so set_base needs no update.
         self._manager = pin.BroadPhaseManager_NaiveCollisionManager(self.model, gm, self.geom_data)
         self._manager_no_target = pin.BroadPhaseManager_NaiveCollisionManager(self.model, gm, self.geom_data_no_target)
+        self._manager_approach = pin.BroadPhaseManager_NaiveCollisionManager(self.model, gm, self.geom_data_approach)
         self.world_T_base = pin.SE3.Identity()
         self.set_base(np.zeros(3))
 
@@ -172,17 +202,26 @@ class CollisionChecker:
         """Put the arm base at world position ``p_world`` (m); the base frame has the world's axes."""
         self.world_T_base = pin.SE3(np.eye(3), np.asarray(p_world, dtype=float))
         base_T_world = self.world_T_base.inverse()
-        for obj, k in zip(self.objects, self._env_ids):
+        for obj, k in self._placed:
             self.geom_model.geometryObjects[k].placement = base_T_world * obj.world_T_obj
 
-    def in_collision(self, q: np.ndarray, ignore_target: bool = False) -> bool:
-        """True if ``q`` (radians) collides; ``ignore_target`` lets the hand touch the cup (the approach)."""
-        manager = self._manager_no_target if ignore_target else self._manager
+    def _data_for(self, ignore_target: bool, approach: bool):
+        if ignore_target:
+            return self.geom_data_no_target, self._manager_no_target
+        if approach:
+            return self.geom_data_approach, self._manager_approach
+        return self.geom_data, self._manager
+
+    def in_collision(self, q: np.ndarray, ignore_target: bool = False, approach: bool = False) -> bool:
+        """True if ``q`` (radians) collides. ``ignore_target``: the target is ignored for every link;
+        ``approach``: the approach's rule (the ``contact`` fingers against the unpadded target, every
+        other link against the padded one; without ``contact`` the same as the default check)."""
+        manager = self._data_for(ignore_target, approach)[1]
         return bool(pin.computeCollisions(self.model, self.data, manager, np.asarray(q, dtype=float), True))
 
-    def in_collision_pairwise(self, q: np.ndarray, ignore_target: bool = False) -> bool:
+    def in_collision_pairwise(self, q: np.ndarray, ignore_target: bool = False, approach: bool = False) -> bool:
         """The same test, every registered pair checked in turn (no broad phase): the reference."""
-        gd = self.geom_data_no_target if ignore_target else self.geom_data
+        gd = self._data_for(ignore_target, approach)[0]
         return bool(pin.computeCollisions(self.model, self.data, self.geom_model, gd, np.asarray(q, dtype=float), True))
 
     def is_valid(self, q: np.ndarray) -> bool:
@@ -191,12 +230,12 @@ class CollisionChecker:
         ``not in_collision(q)``, about 1 µs less a call)."""
         return not _compute_collisions(self.model, self.data, self._manager, q, True)
 
-    def colliding_pairs(self, q: np.ndarray) -> list[tuple[str, str]]:
-        """Names of every colliding pair at ``q`` (diagnostics)."""
-        gd = self.geom_data
+    def colliding_pairs(self, q: np.ndarray, approach: bool = False) -> list[tuple[str, str]]:
+        """Names of every colliding pair at ``q`` (diagnostics; ``approach``: the approach's rule)."""
+        gd = self._data_for(False, approach)[0]
         pin.computeCollisions(self.model, self.data, self.geom_model, gd, np.asarray(q, dtype=float), False)
         out = []
         for k, (i, j) in enumerate(self.pairs):
-            if gd.collisionResults[k].isCollision():
+            if gd.activeCollisionPairs[k] and gd.collisionResults[k].isCollision():
                 out.append((self.geom_model.geometryObjects[i].name, self.geom_model.geometryObjects[j].name))
         return out

@@ -3,13 +3,19 @@
 The hand (every link on the grasp frame's joint: the JACO's link 6 and fingers) is rigidly attached to the
 end-effector frame, and the pre-grasp and grasp poses of a direction do not depend on where the arm
 base is (:mod:`ease_of_reach.grasps`). So the volume the hand sweeps along the straight approach of
-direction k, from the pre-grasp to the grasp, is the same for every base, and an obstacle that meets
+direction k, from the pre-grasp to the grasp (contact) pose, is the same for every base, and an obstacle that meets
 it removes direction k from the whole map. This is the "plateau" of blocking the paper's Gaussian
 blocking functions cannot represent (docs/BLOCKING.md): an obstacle 0.3 m beside the cup takes the
 one or two directions that come from its side at every base, near or far.
 
 Only the top grasp's roll depends on the base (its fingers close across the bearing from the cup to
-the base), so its sweep is tabulated for :data:`TOP_BINS` bearings.
+the base), so its sweep is tabulated for :data:`TOP_BINS` bearings. The sweep follows the exact
+engine's approach: from ``s* + standoff`` to ``s*`` before the axis pose, ``s*`` the contact stop of
+the open hand against the default scene's cup (:mod:`ease_of_reach.arm.contact`; the estimate's models
+are fitted on that cup). Approximation: the top column of bearing b stands for the engine's roll 0
+only (fingers across the bearing); the exact engine also tries ``top_rolls - 1`` other rolls and
+calls the top grasp blocked only when all are, so the estimate may call a top grasp hand-blocked that
+another roll saves (the estimate's sweep format and the shipped models are unchanged).
 
 The sweep is a cloud of points: the vertices of the links' convex hulls (the same hulls the exact
 engine checks) at every approach step (``approach_step``, 1 cm), thinned to the lowest point in each
@@ -25,13 +31,30 @@ import functools
 
 import numpy as np
 
-from ..grasps import N_DIRECTIONS, approach_offsets, grasp_point, grasp_poses
+from ..grasps import N_DIRECTIONS, approach_directions, approach_offsets, grasp_point, grasp_poses
 
 #: Bearings (from the cup to the base) at which the top grasp's sweep is tabulated, over 2π.
 TOP_BINS = 36
 #: Cell (m) of the plane in which the sweep keeps its lowest point.
 LATTICE = 0.01
 TOP = N_DIRECTIONS - 1
+
+
+@functools.lru_cache(maxsize=4)
+def contact_stops(arm_name: str | None = None, padding: float = 0.01) -> np.ndarray:
+    """The contact stop ``s*`` (m, (17,)) of every direction (the top grasp at roll 0) against the
+    default scene's cup, as the exact engine computes it (:class:`~ease_of_reach.arm.contact.HandContact`)."""
+    from ..arm.contact import HandContact, contact_target
+    from ..arm.model import load_arm
+    from ..scene import load_default_scene
+
+    arm = load_arm(arm_name, convex=True)
+    scene = load_default_scene()
+    hc = HandContact(arm, *contact_target(scene, padding))
+    p = grasp_point(scene)
+    T = grasp_poses(p, 0.0, 0.0, [0.0])
+    D = approach_directions()
+    return np.array([hc.contact_offset(T[k, 0], D[k]) for k in range(N_DIRECTIONS)])
 
 
 @functools.lru_cache(maxsize=4)
@@ -62,7 +85,7 @@ def hand_sweeps(standoff: float = 0.10, approach_step: float = 0.01,
     Directions 0–15 as they are; the top grasp (16) once per bearing bin ``b`` of :data:`TOP_BINS`,
     with direction index ``16 + b``. Points relative to the grasp point, world axes, m.
     """
-    offsets = approach_offsets(standoff, approach_step)  # the exact engine's approach steps
+    offsets = contact_stops(arm)[:, None] + approach_offsets(standoff, approach_step)[None, :]  # the engine's steps
     P = hand_points_ee(arm)
     out_p, out_d = [], []
 

@@ -24,6 +24,10 @@ from ..grasps import N_DIRECTIONS
 from .records import ENGINE_VERSION, OK, UNREACHABLE, ExactOptions, GraspRecord
 
 
+#: Version of the ``.npz`` layout (part of the key): 2 added ``grasp_q``.
+CACHE_FORMAT = 2
+
+
 def default_cache_dir() -> Path:
     """Where computed empty-scene maps are kept: ``$ERS_CACHE_DIR`` or ``~/.cache/ease_of_reach``."""
     env = os.environ.get("ERS_CACHE_DIR")
@@ -60,6 +64,7 @@ def empty_key(scene, options: ExactOptions, seed: int) -> str:
 
     ident = {
         "engine": ENGINE_VERSION,
+        "format": CACHE_FORMAT,
         "versions": library_versions(),
         "arm": describe_arm(scene.arm.name).identity(),
         "options": options.to_dict(),
@@ -78,10 +83,11 @@ def empty_file_name(key: str) -> str:
 
 def save_empty(path, n: int, recs: dict, key: str, dof: int) -> None:
     """Write the empty scene's records ({(ix, iy): records} of an n x n grid, configurations of ``dof``
-    joints) as ``.npz`` (no objects), atomically: statuses, configurations, ragged paths and the
-    approach configurations of every ``ok`` record."""
+    joints) as ``.npz`` (no objects), atomically: statuses, pre-grasp and grasp configurations, ragged
+    paths and the approach configurations of every ``ok`` record."""
     status = np.full((n, n, N_DIRECTIONS), UNREACHABLE, dtype=np.int8)
     q = np.full((n, n, N_DIRECTIONS, dof), np.nan)
+    grasp_q = np.full((n, n, N_DIRECTIONS, dof), np.nan)
     index = np.zeros((n, n, N_DIRECTIONS, 2), dtype=np.int64)
     aindex = np.zeros((n, n, N_DIRECTIONS, 2), dtype=np.int64)
     chunks, achunks, offset, aoffset = [], [], 0, 0
@@ -90,6 +96,7 @@ def save_empty(path, n: int, recs: dict, key: str, dof: int) -> None:
             status[iy, ix, r.direction] = r.status
             if r.status == OK:
                 q[iy, ix, r.direction] = r.q
+                grasp_q[iy, ix, r.direction] = r.grasp_q
                 index[iy, ix, r.direction] = (offset, len(r.path))
                 chunks.append(r.path)
                 offset += len(r.path)
@@ -100,7 +107,7 @@ def save_empty(path, n: int, recs: dict, key: str, dof: int) -> None:
     approach = np.concatenate(achunks) if achunks else np.zeros((0, dof))
     with atomic_paths(path) as (tmp,):
         np.savez_compressed(tmp, key=np.array(key), status=status, q=q, index=index, paths=paths,
-                            approach_index=aindex, approach=approach)
+                            approach_index=aindex, approach=approach, grasp_q=grasp_q)
 
 
 def load_empty(path, n: int, key: str) -> dict | None:
@@ -110,7 +117,7 @@ def load_empty(path, n: int, key: str) -> dict | None:
             if str(z["key"]) != key or z["status"].shape != (n, n, N_DIRECTIONS):
                 return None
             status, q, index, paths = z["status"], z["q"], z["index"], z["paths"]
-            aindex, approach = z["approach_index"], z["approach"]
+            aindex, approach, grasp_q = z["approach_index"], z["approach"], z["grasp_q"]
     except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile, zlib.error):
         return None  # a truncated, foreign or older-format file is a cache miss
     out = {}
@@ -123,7 +130,7 @@ def load_empty(path, n: int, key: str) -> dict | None:
                     a, m = index[iy, ix, k]
                     b, l = aindex[iy, ix, k]
                     rows.append(GraspRecord(ix, iy, k, s, q[iy, ix, k].copy(), paths[a:a + m].copy(),
-                                            approach[b:b + l].copy()))
+                                            approach[b:b + l].copy(), grasp_q[iy, ix, k].copy()))
                 else:
                     rows.append(GraspRecord(ix, iy, k, s))
             out[(ix, iy)] = rows

@@ -11,12 +11,14 @@ from __future__ import annotations
 import functools
 from typing import Iterable, NamedTuple
 
+import coal
 import numpy as np
 
-from ..arm.collision import CollisionChecker, env_objects
+from ..arm.collision import CollisionChecker, EnvObject, env_objects
+from ..arm.contact import HandContact, contact_target
 from ..arm.model import ArmModel, get_arm
 from ..arm.spheres import SphereCover, SphereScene, SweptSpheres, segments_clear, swept_aabb, sweep_bounds
-from ..grasps import N_DIRECTIONS, approach_offsets, grasp_point, grasp_poses
+from ..grasps import N_DIRECTIONS, approach_directions, approach_offsets, grasp_point, grasp_poses, top_rolls
 from ..planning import Planner
 from .records import APPROACH_BLOCKED, IN_COLLISION, NO_PATH, OK, UNREACHABLE, ExactOptions, GraspRecord
 
@@ -28,9 +30,10 @@ def shared_arm(name_or_path: str | None = None) -> ArmModel:
     return get_arm(name_or_path).load()
 
 
-def task_seed(seed: int, ix: int, iy: int, k: int, attempt: int) -> int:
-    """Seed of one planning query, independent of worker count and evaluation order."""
-    ss = np.random.SeedSequence([int(seed) & 0xFFFFFFFF, ix, iy, k, attempt])
+def task_seed(seed: int, ix: int, iy: int, k: int, attempt: int, roll: int = 0) -> int:
+    """Seed of one planning query, independent of worker count and evaluation order (``roll``: the
+    top grasp's roll index; roll 0 keeps the seeds of the single-roll engine)."""
+    ss = np.random.SeedSequence([int(seed) & 0xFFFFFFFF, ix, iy, k, attempt] + ([roll] if roll else []))
     return int(ss.generate_state(1)[0])
 
 
@@ -60,7 +63,12 @@ class CellEvaluator:
         self.ik = self.arm.arm.ik()
         self.home_q = self.arm.arm.home_q  # the IK's reference for joints that wrap (rad)
         objects = env_objects(scene, options.padding)
-        self.checker = CollisionChecker(self.arm, objects)
+        # The contact stop and the approach's target rule (:mod:`ease_of_reach.arm.contact`).
+        bare, padded, world_T_target = contact_target(scene, options.padding)
+        self.contact = HandContact(self.arm, bare, padded, world_T_target)
+        fingers = [g for g, f in zip(self.contact.geoms, self.contact.fingers) if f]
+        contact_obj = EnvObject("target_contact", "target_contact", bare, world_T_target)
+        self.checker = CollisionChecker(self.arm, objects, contact=(contact_obj, fingers))
         # For re-checking cached empty-scene motions: the obstacles alone (self, table and cup were
         # already checked in the empty scene), swept spheres first, coal only near contact.
         self.obstacle_objects = [o for o in objects if o.kind == "obstacle"]
@@ -73,6 +81,10 @@ class CellEvaluator:
         self._planner_home: np.ndarray | None = None
         self.p_grasp_world = grasp_point(scene)
         self.approach_offsets = approach_offsets(options.standoff, options.approach_step)
+        # The IK columns of a cell: directions 0..15, then the top grasp once per roll.
+        self.rolls = top_rolls(max(1, options.top_rolls))
+        self.columns = [(k, 0) for k in range(N_DIRECTIONS - 1)] + [(N_DIRECTIONS - 1, r) for r in range(len(self.rolls))]
+        self._stops: dict = {}
 
     # -- geometry ------------------------------------------------------------------------------------
     def set_base(self, p_base_world: np.ndarray) -> None:
@@ -87,6 +99,40 @@ class CellEvaluator:
     def base_world(self, x: float, y: float) -> np.ndarray:
         """World position (m) of the arm base at grid cell centre (x, y)."""
         return np.array([x, y, self.scene.base_height])
+
+    def contact_stop(self, k: int, bearing: float, roll: int = 0) -> float:
+        """The contact offset ``s*`` (m) of direction ``k`` (roll index ``roll`` for the top grasp) at a
+        base seen from the cup at ``bearing``: how far before the axis pose the open hand first
+        touches the target (:class:`~ease_of_reach.arm.contact.HandContact`). Computed once per
+        direction (the side directions and, for a cylinder target, the top's rolls do not depend on
+        the base)."""
+        top = k == N_DIRECTIONS - 1
+        symmetric = isinstance(self.contact.target, coal.Cylinder)
+        key = (k, roll, None if (not top or symmetric) else round(float(bearing), 12))
+        s = self._stops.get(key)
+        if s is None:
+            # From the key only (a cylinder about the grasp point's vertical: bearing 0 stands for
+            # every bearing), so that the stop does not depend on which base asked first.
+            b = 0.0 if key[2] is None else key[2]
+            T = grasp_poses(self.p_grasp_world, b, 0.0, [0.0], top_roll=self.rolls[roll])[k, 0]
+            s = self.contact.contact_offset(T, approach_directions()[k])
+            self._stops[key] = s
+        return s
+
+    def column_poses(self, p_base_world: np.ndarray) -> np.ndarray:
+        """``world_T_ee`` (n_columns, n_steps, 4, 4) of every IK column (:attr:`columns`) along its
+        approach: the pre-grasp (``standoff`` before the contact pose) first, the contact pose last."""
+        bearing = self.bearing_to_base(p_base_world)
+        out = np.zeros((len(self.columns), len(self.approach_offsets), 4, 4))
+        by_roll = {}
+        for c, (k, r) in enumerate(self.columns):
+            if r not in by_roll:
+                offs = np.array([self.contact_stop(kk, bearing, r) if (kk == N_DIRECTIONS - 1 or r == 0) else 0.0
+                                 for kk in range(N_DIRECTIONS)])
+                by_roll[r] = grasp_poses(self.p_grasp_world, bearing, self.options.standoff,
+                                         offs[:, None] + self.approach_offsets[None, :], top_roll=self.rolls[r])
+            out[c] = by_roll[r][k]
+        return out
 
     def bearing_to_base(self, p_base_world: np.ndarray) -> float:
         """Azimuth (rad) of the base seen from the cup."""
@@ -139,11 +185,18 @@ class CellEvaluator:
         return np.array(out)
 
     def approach_free(self, configs: np.ndarray) -> bool:
-        """The straight approach (all but the pre-grasp itself) touches nothing but the cup."""
-        return not any(self.checker.in_collision(q, ignore_target=True) for q in configs[1:])
+        """The straight approach (all but the pre-grasp itself), at its IK steps and every
+        ``max_joint_step`` between them, collides with nothing under the approach's rule: the
+        fingers may touch the unpadded target, every other link keeps out of the padded one
+        (:meth:`~ease_of_reach.arm.collision.CollisionChecker.in_collision` with ``approach``)."""
+        for a, b in zip(configs[:-1], configs[1:]):
+            if self.checker.in_collision(b, approach=True) or not self.segment_free(a, b, approach=True):
+                return False
+        return True
 
-    def segment_free(self, a: np.ndarray, b: np.ndarray) -> bool:
-        """The straight joint-space segment a → b (ends excluded) is collision-free every ``max_joint_step``.
+    def segment_free(self, a: np.ndarray, b: np.ndarray, approach: bool = False) -> bool:
+        """The straight joint-space segment a → b (ends excluded) is collision-free every ``max_joint_step``
+        (``approach``: under the approach's target rule).
 
         Single configurations go to coal directly: for one segment at a time the NumPy sphere test
         costs more than it saves (measured); it pays off when many motions are checked at once
@@ -151,20 +204,20 @@ class CellEvaluator:
         """
         n = max(1, int(np.ceil(np.linalg.norm(b - a) / self.options.max_joint_step)))
         for t in np.linspace(0.0, 1.0, n + 1)[1:-1]:
-            if self.checker.in_collision(a + t * (b - a)):
+            if self.checker.in_collision(a + t * (b - a), approach=approach):
                 return False
         return True
 
     def solve_cell(self, p_base_world: np.ndarray, home: np.ndarray | None = None):
-        """IK of the pre-grasp and every approach step of all 17 directions: (q, ok) arrays.
+        """IK of the pre-grasp and every approach step down to the contact pose of every column
+        (:attr:`columns`: directions 0..15, then the top grasp's rolls; column k is direction k for
+        k < 16, column 16 the top grasp's roll 0): (q, ok) arrays.
 
         Wide joints take the value nearest ``home`` (default: the arm's home reference)."""
-        T_world = grasp_poses(self.p_grasp_world, self.bearing_to_base(p_base_world), self.options.standoff,
-                              self.approach_offsets)
-        T_base = T_world.copy()
+        T_base = self.column_poses(p_base_world)
         T_base[..., :3, 3] -= p_base_world
         sol = self.ik.solve(T_base.reshape(-1, 4, 4), q_ref=self.home_q if home is None else home)
-        shape = (N_DIRECTIONS, len(self.approach_offsets))
+        shape = (len(self.columns), len(self.approach_offsets))
         return sol.q.reshape(*shape, -1, self.arm.model.nq), sol.ok.reshape(*shape, -1)
 
     def evaluate(self, ix: int, iy: int, p_base_world: np.ndarray, seed: int,
@@ -180,30 +233,45 @@ class CellEvaluator:
         return records
 
     def _evaluate_direction(self, ix, iy, k, sol_q, sol_ok, home, seed) -> GraspRecord:
-        branches = np.nonzero(sol_ok[k, 0])[0]
+        """Direction k: its columns (the top grasp's rolls in turn; ok at the first roll that is),
+        else the furthest status any roll reached. A base whose home collides (``home`` None) makes
+        every direction reachable by IK ``in_collision``."""
+        status = UNREACHABLE
+        for c, (kk, r) in enumerate(self.columns):
+            if kk != k:
+                continue
+            rec = self._evaluate_column(ix, iy, k, c, r, sol_q, sol_ok, home, seed)
+            if rec.status == OK:
+                return rec
+            status = rec.status if status == UNREACHABLE else max(status, rec.status)
+        return GraspRecord(ix, iy, k, status)
+
+    def _evaluate_column(self, ix, iy, k, c, roll, sol_q, sol_ok, home, seed) -> GraspRecord:
+        branches = np.nonzero(sol_ok[c, 0])[0]
         if len(branches) == 0:
             return GraspRecord(ix, iy, k, UNREACHABLE)
-        ref = home if home is not None else self.home_q
-        branches = sorted(branches, key=lambda b: float(np.linalg.norm(sol_q[k, 0, b] - ref)))
+        if home is None:
+            return GraspRecord(ix, iy, k, IN_COLLISION)  # nowhere to start a path from
+        branches = sorted(branches, key=lambda b: float(np.linalg.norm(sol_q[c, 0, b] - home)))
         status = IN_COLLISION
         attempts = 0
         for b in branches:
-            q_pre = sol_q[k, 0, b]
+            q_pre = sol_q[c, 0, b]
             if self.checker.in_collision(q_pre):
                 continue
             status = max(status, APPROACH_BLOCKED)
-            configs = self.approach_configs(sol_q, sol_ok, k, b)
+            configs = self.approach_configs(sol_q, sol_ok, c, b)
             if configs is None or not self.approach_free(configs):
                 continue
             status = NO_PATH
-            if home is None or attempts >= self.options.max_plan_attempts:
+            if attempts >= self.options.max_plan_attempts:
                 continue
             if self.options.straight_line_first and self.segment_free(home, q_pre):
-                return GraspRecord(ix, iy, k, OK, q_pre.copy(), np.array([home, q_pre]), configs)
-            path = self._planner_for(home).plan(home, q_pre, seed=task_seed(seed, ix, iy, k, attempts))
+                return GraspRecord(ix, iy, k, OK, q_pre.copy(), np.array([home, q_pre]), configs, configs[-1].copy())
+            path = self._planner_for(home).plan(home, q_pre, seed=task_seed(seed, ix, iy, k, attempts, roll))
             attempts += 1
             if path is not None:
-                return GraspRecord(ix, iy, k, OK, q_pre.copy(), path, configs)
+                return GraspRecord(ix, iy, k, OK, q_pre.copy(), path, configs, configs[-1].copy())
         return GraspRecord(ix, iy, k, status)
 
     def planning_bounds(self, home: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -228,8 +296,10 @@ class CellEvaluator:
     def recheck(self, ix: int, iy: int, p_base_world: np.ndarray, cached: list[GraspRecord], seed: int) -> list[GraspRecord]:
         """Evaluate a cell given its empty-scene records (Eq. 1): failures stay, surviving paths are reused.
 
-        A cached ``ok`` survives when its pre-grasp, its approach configurations and its path (at
-        ``max_joint_step`` resolution) stay clear of the obstacles; the rest is evaluated from scratch.
+        A cached ``ok`` survives when its pre-grasp, its whole approach up to ``grasp_q`` and its path
+        (both at ``max_joint_step`` resolution) stay clear of the obstacles; the rest is evaluated from
+        scratch. If the cached home collides with an obstacle and no other home branch is free, every
+        cached ``ok`` becomes ``in_collision`` (as :meth:`evaluate` says of a base without a home).
         The cached home (every path's first configuration) is the home here too unless an obstacle
         touches it: the branches :meth:`home` tried before it collided in the empty scene already.
         """
@@ -245,7 +315,7 @@ class CellEvaluator:
             if rec.status != OK:
                 out[i] = GraspRecord(ix, iy, rec.direction, rec.status)
             elif home_here is None:
-                out[i] = GraspRecord(ix, iy, rec.direction, NO_PATH)
+                out[i] = GraspRecord(ix, iy, rec.direction, IN_COLLISION)  # every home branch collides
             elif not np.array_equal(rec.path[0], home_here):
                 redo.append(i)  # another home here: evaluate afresh
             else:
@@ -256,12 +326,12 @@ class CellEvaluator:
             for i in todo:
                 rec = cached[i]
                 if not self._may_meet(rec, boxes):
-                    out[i] = GraspRecord(ix, iy, rec.direction, OK, rec.q, rec.path, rec.approach)
+                    out[i] = GraspRecord(ix, iy, rec.direction, OK, rec.q, rec.path, rec.approach, rec.grasp_q)
                     continue  # the motion's swept box misses every obstacle's box: clear
                 pts = np.vstack([rec.approach, rec.path])
-                seg_a += [pts, rec.path[:-1]]
-                seg_b += [pts, rec.path[1:]]
-                owner += [i] * (len(pts) + len(rec.path) - 1)
+                seg_a += [pts, rec.approach[:-1], rec.path[:-1]]
+                seg_b += [pts, rec.approach[1:], rec.path[1:]]
+                owner += [i] * (len(pts) + len(rec.approach) - 1 + len(rec.path) - 1)
             if owner:
                 clear = segments_clear(np.vstack(seg_a), np.vstack(seg_b), self.swept_obstacles.maybe_hit,
                                        self.options.max_joint_step, self.obstacle_checker.in_collision)
@@ -269,7 +339,7 @@ class CellEvaluator:
                 for i in sorted(set(owner.tolist())):
                     if clear[owner == i].all():
                         rec = cached[i]
-                        out[i] = GraspRecord(ix, iy, rec.direction, OK, rec.q, rec.path, rec.approach)
+                        out[i] = GraspRecord(ix, iy, rec.direction, OK, rec.q, rec.path, rec.approach, rec.grasp_q)
                     else:
                         redo.append(i)
         if redo:
@@ -287,7 +357,8 @@ class CellEvaluator:
         box = getattr(rec, "_swept_box", None)
         if box is None:
             pts = np.vstack([rec.approach, rec.path])
-            box = swept_aabb(self.cover, self.sweep_L, np.vstack([pts, rec.path[:-1]]), np.vstack([pts, rec.path[1:]]))
+            box = swept_aabb(self.cover, self.sweep_L, np.vstack([pts, rec.approach[:-1], rec.path[:-1]]),
+                             np.vstack([pts, rec.approach[1:], rec.path[1:]]))
             object.__setattr__(rec, "_swept_box", box)
         return bool(np.any(np.all((box[0] <= boxes[:, 1]) & (boxes[:, 0] <= box[1]), axis=1)))
 

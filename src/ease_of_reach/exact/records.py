@@ -16,7 +16,7 @@ import numpy as np
 STATUSES = ("ok", "unreachable", "in_collision", "approach_blocked", "no_path")
 OK, UNREACHABLE, IN_COLLISION, APPROACH_BLOCKED, NO_PATH = range(5)
 #: Bump when the engine's answer for the same inputs changes: it invalidates cached empty maps.
-ENGINE_VERSION = 3
+ENGINE_VERSION = 4
 
 
 @dataclass(frozen=True)
@@ -33,6 +33,7 @@ class ExactOptions:
     max_joint_step: float = 0.01  # rad, joint-space distance between two validity checks along a motion
     max_plan_attempts: int = 2  # IK branches planned for per direction
     straight_line_first: bool = True  # try the straight joint-space segment before RRT-Connect
+    top_rolls: int = 4  # rolls of the top grasp about the vertical, π/top_rolls apart (grasps.top_rolls)
     continuous_window: float = 2 * np.pi  # rad, planning range of the joints whose range exceeds it (the JACO's 1, 4, 6: ±2π), centred on home; 0 = full range
 
     def planner(self):
@@ -58,7 +59,9 @@ class ExactOptions:
 
 @dataclass
 class GraspRecord:
-    """The outcome of one (cell, direction): status, pre-grasp configuration and path (``ok`` only)."""
+    """The outcome of one (cell, direction): status; ``ok`` only: the pre-grasp configuration ``q``, the
+    path home → ``q``, the approach configurations ``q`` → ``grasp_q`` and ``grasp_q``, the
+    configuration at the grasp (the open hand in contact with the target)."""
 
     ix: int
     iy: int
@@ -66,7 +69,8 @@ class GraspRecord:
     status: int
     q: np.ndarray | None = None
     path: np.ndarray | None = None
-    approach: np.ndarray | None = None  # (ok only) configurations along the straight approach, pre-grasp first
+    approach: np.ndarray | None = None  # (ok only) configurations along the straight approach, pre-grasp first, grasp_q last
+    grasp_q: np.ndarray | None = None  # (ok only) the configuration at the contact (grasp) pose
 
     def to_json(self, base_world: Iterable[float]) -> dict:
         """The ``grasps.jsonl`` line."""
@@ -79,5 +83,6 @@ class GraspRecord:
         }
         if self.status == OK:
             out["q"] = [float(v) for v in self.q]
+            out["grasp_q"] = [float(v) for v in self.grasp_q]
             out["path"] = [[float(v) for v in row] for row in self.path]
         return out
