@@ -4,13 +4,17 @@ For a base position p and each of the 17 approach directions (:mod:`ease_of_reac
 direction counts toward CDGT(p) when, for some IK branch:
 
 1. the pre-grasp pose has an IK solution within the joint limits (else ``unreachable``);
-2. that configuration collides with nothing, the cup included (else ``in_collision``);
-3. the straight approach from pre-grasp to grasp (IK every ``approach_step`` m, same branch) collides
-   with nothing but the cup (else ``approach_blocked``);
+2. that configuration collides with nothing, the cup included (else ``in_collision``; also every
+   direction of a base whose home configuration collides in every IK branch);
+3. the straight approach from pre-grasp to the grasp (contact) pose, where the open hand first
+   touches the cup (:mod:`ease_of_reach.arm.contact`), IK every ``approach_step`` m on the same branch
+   and collision checks every ``max_joint_step`` between, collides with nothing: the fingers may touch
+   the unpadded cup, every other link keeps out of its padding (else ``approach_blocked``);
 4. RRT-Connect (OMPL) connects the home configuration to the pre-grasp configuration within the
    planning budget (else ``no_path``).
 
-A direction is counted once however many branches succeed: "distinct" grasps are the paper's
+The top grasp is tried at ``top_rolls`` rolls about the vertical, π/top_rolls apart, and counts if
+any roll does. A direction is counted once however many branches succeed: "distinct" grasps are the paper's
 approach directions π/4 apart, not IK branches. Branches are tried nearest-to-home first; at most
 ``max_plan_attempts`` of them are planned for, because a failed query costs its whole budget.
 
@@ -26,7 +30,8 @@ Speed, without changing the answer:
   path stay collision-free among the obstacles is ``ok`` with that path, with no new planning. Only the
   remaining (cell, direction) pairs are evaluated from scratch.
 
-Determinism: every (cell, direction, attempt) seeds OMPL from ``(seed, ix, iy, k, attempt)``, and a
+Determinism: every (cell, direction, attempt) seeds OMPL from ``(seed, ix, iy, k, attempt)`` (plus
+the roll index for the top grasp's rolls after the first), and a
 query's budget is a number of RRT-Connect iterations (``planning_iterations``; the wall-clock
 ``planning_time`` is only a safety net), so the map depends neither on the number of workers, nor on
 the order of evaluation, nor on how loaded the machine is.
