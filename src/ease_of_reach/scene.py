@@ -12,13 +12,14 @@ from __future__ import annotations
 import json
 import math
 import os
+from contextvars import ContextVar
 from importlib import resources
 from pathlib import Path
 from typing import Annotated, Any, Iterable, Literal, Sequence, Union
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
 from ease_of_reach.datafile import data_error, describe_validation_error, read_data_file, type_name
@@ -34,6 +35,7 @@ __all__ = [
     "PointsObstacle",
     "Footprint",
     "Grid",
+    "MAX_TARGETS",
     "Obstacle",
     "Scene",
     "Table",
@@ -51,6 +53,9 @@ __all__ = [
 #: The largest grid a scene may ask for, cells a side: 200 x 200 bases at the default 0.1 m cover 20 m
 #: (an arm reaches about 1 m), and an exact map of the reachable ones would take hours.
 MAX_GRID_CELLS = 200
+
+#: The most targets a scene may list (``target:`` a list): each is an estimate (and an exact map) of its own.
+MAX_TARGETS = 8
 
 #: Two shapes overlap when they penetrate by more than this (m); touching is allowed.
 OVERLAP_TOL = 1e-9
@@ -338,12 +343,15 @@ Obstacle = Annotated[Union[BoxObstacle, CylinderObstacle, MeshObstacle, PointsOb
 
 
 class Grid(BaseModel):
-    """Square grid of candidate arm-base positions, centred on the target."""
+    """Square grid of candidate arm-base positions, centred on the target (the first one when the scene
+    has several), or on ``center``."""
 
     model_config = _MODEL_CONFIG
 
     cells: int = Field(default=20, ge=1, strict=True, description="number of cells along x and along y (count)")
     spacing: _Positive = Field(default=0.1, description="distance between neighbouring cell centres (m)")
+    center: _XY | None = Field(default=None, description="world xy of the grid's centre (m); None: the (first) "
+                               "target's position")
 
     @field_validator("cells")
     @classmethod
@@ -479,17 +487,53 @@ def shapes_overlap(a: _Shape, b: _Shape, tol: float = OVERLAP_TOL) -> bool:
 # ---------------------------------------------------------------------------------------------
 
 
+#: The targets of the scene being validated (``target:`` a list), for :meth:`Scene._check_overlaps`:
+#: set by :meth:`Scene._target_list` around the rest of the validation.
+_PENDING_TARGETS: ContextVar[tuple | None] = ContextVar("_PENDING_TARGETS", default=None)
+
+
+def _error(field: str, detail: str) -> PydanticCustomError:
+    return PydanticCustomError("scene_overlap", "{field}: {detail}", {"field": field, "detail": detail})
+
+
+def _validate_targets(raw: Sequence) -> tuple[Target, ...]:
+    """Each entry of a ``target:`` list as a :class:`Target`; a bad one is one error naming
+    ``target[i].field``."""
+    if len(raw) == 0:
+        raise _error("target", f"an empty list (give one target, or a list of 1 to {MAX_TARGETS})")
+    if len(raw) > MAX_TARGETS:
+        raise _error("target", f"at most {MAX_TARGETS} targets, got {len(raw)}")
+    out = []
+    for i, t in enumerate(raw):
+        try:
+            out.append(Target.model_validate(t))
+        except ValidationError as exc:
+            errors = exc.errors(include_url=False)
+            field, message = describe_validation_error(errors[0]) if errors else ("<top level>", "invalid target")
+            raise _error(f"target[{i}]" + ("" if field == "<top level>" else f".{field}"), message) from None
+    return tuple(out)
+
+
 class Scene(BaseModel):
-    """A complete scene: table, target cup, obstacles on the table, base grid and arm mount."""
+    """A complete scene: table, target cup, obstacles on the table, base grid and arm mount.
+
+    ``target:`` may be a list of up to :data:`MAX_TARGETS` targets (a cup and a plate, each with a
+    ``weight``): then :attr:`target` is the first (the primary, on which the grid is centred unless
+    ``grid.center`` says otherwise) and :attr:`targets` all of them; :meth:`for_target` gives the
+    single-target scene of each, the others as obstacles.
+    """
 
     model_config = _MODEL_CONFIG
 
     table: Table = Field(description="the table (m)")
-    target: Target = Field(description="the cup to grasp (m)")
+    target: Target = Field(description="the cup to grasp (m); or a list of targets, the first the primary")
     obstacles: tuple[Obstacle, ...] = Field(default=(), description="obstacles standing on the table top (m, rad)")
     grid: Grid = Field(default_factory=Grid, description="candidate arm-base grid centred on the target (m)")
     arm: Arm = Field(default_factory=Arm, description="arm mount (m)")
     wheelchair: Wheelchair = Field(default_factory=Wheelchair, description="the wheelchair the arm is on (m)")
+
+    #: every target when ``target:`` is a list of more than one (see :attr:`targets`); () otherwise
+    _targets: tuple[Target, ...] = PrivateAttr(default=())
 
     @model_validator(mode="after")
     def _check_overlaps(self) -> "Scene":
@@ -497,31 +541,35 @@ class Scene(BaseModel):
 
         h = self.table.height
         fp = self.table.footprint
+        pending = _PENDING_TARGETS.get()
+        targets = pending if pending is not None and len(pending) > 1 else (self.target,)
+        names = [f"target[{k}]" for k in range(len(targets))] if len(targets) > 1 else ["target"]
         if fp is not None:  # the cup must stand on the table
             c, s = math.cos(fp.yaw), math.sin(fp.yaw)
-            dx, dy = self.target.position[0] - fp.center[0], self.target.position[1] - fp.center[1]
-            if abs(c * dx + s * dy) > fp.size[0] / 2 or abs(-s * dx + c * dy) > fp.size[1] / 2:
-                raise PydanticCustomError(
-                    "scene_overlap", "{field}: {detail}",
-                    {"field": "target.position", "detail": "stands off the table (outside table.footprint)"})
+            for name, t in zip(names, targets):
+                dx, dy = t.position[0] - fp.center[0], t.position[1] - fp.center[1]
+                if abs(c * dx + s * dy) > fp.size[0] / 2 or abs(-s * dx + c * dy) > fp.size[1] / 2:
+                    raise _error(f"{name}.position", "stands off the table (outside table.footprint)")
+        for k, t in enumerate(targets):  # two targets must not overlap
+            for j in range(k):
+                if shapes_overlap(t, targets[j]):
+                    raise _error(names[k], f"overlaps {names[j]}")
+        what = names if len(targets) > 1 else ["the target"]
         prims: list[tuple] = []
         for i, obstacle in enumerate(self.obstacles):
             try:
                 mine = _primitives(obstacle, h)
             except ShapeFileError as exc:
                 raise _file_error(f"obstacles[{i}].file", exc) from None
-            if isinstance(obstacle, PointsObstacle):
-                # the points themselves against the cup (a cluster's box may reach round it)
-                pts = obstacle.geometry(h).points
-                near = pts[self.target.contains_xy(pts[:, :2]) & (pts[:, 2] < h + self.target.height)]
-                if len(near):
-                    raise PydanticCustomError(
-                        "scene_overlap", "{field}: {detail}",
-                        {"field": f"obstacles[{i}]", "detail": f"{len(near)} of its points are inside the target"})
-            elif any(shapes_overlap(p, self.target) for p in mine):
-                raise PydanticCustomError(
-                    "scene_overlap", "{field}: {detail}", {"field": f"obstacles[{i}]", "detail": "overlaps the target"}
-                )
+            for name, t in zip(what, targets):
+                if isinstance(obstacle, PointsObstacle):
+                    # the points themselves against the cup (a cluster's box may reach round it)
+                    pts = obstacle.geometry(h).points
+                    near = pts[t.contains_xy(pts[:, :2]) & (pts[:, 2] < h + t.height)]
+                    if len(near):
+                        raise _error(f"obstacles[{i}]", f"{len(near)} of its points are inside {name}")
+                elif any(shapes_overlap(p, t) for p in mine):
+                    raise _error(f"obstacles[{i}]", f"overlaps {name}")
             if isinstance(obstacle, (BoxObstacle, CylinderObstacle)):
                 # two primitives must not overlap (a modelling error); meshes and clouds may touch
                 for j, other in prims:
@@ -533,6 +581,58 @@ class Scene(BaseModel):
                         )
             prims.append((i, obstacle))
         return self
+
+    @model_validator(mode="wrap")
+    @classmethod
+    def _target_list(cls, data: Any, handler) -> "Scene":
+        """``target:`` a list: each entry validated (errors name ``target[i]``), the first as
+        :attr:`target`, all of them (when more than one) as :attr:`targets`."""
+        if not (isinstance(data, dict) and isinstance(data.get("target"), (list, tuple))):
+            return handler(data)
+        targets = _validate_targets(data["target"])
+        token = _PENDING_TARGETS.set(targets)
+        try:
+            scene = handler({**data, "target": targets[0]})
+        finally:
+            _PENDING_TARGETS.reset(token)
+        if len(targets) > 1:
+            scene._targets = targets
+        return scene
+
+    @property
+    def targets(self) -> tuple[Target, ...]:
+        """Every target, the primary (:attr:`target`) first: one element unless ``target:`` is a list."""
+        return self._targets or (self.target,)
+
+    @property
+    def weights(self) -> np.ndarray:
+        """The targets' weights (:attr:`Target.weight`), normalised to sum 1 (no unit)."""
+        w = np.array([t.weight for t in self.targets], dtype=float)
+        return w / w.sum()
+
+    @property
+    def grid_center(self) -> tuple[float, float]:
+        """World xy of the grid's centre (m): ``grid.center``, else the (first) target's position."""
+        c = self.grid.center if self.grid.center is not None else self.target.position
+        return float(c[0]), float(c[1])
+
+    def for_target(self, i: int, shared_grid: bool = True) -> "Scene":
+        """The single-target scene of target ``i``: it the target, the other targets obstacles (their
+        :meth:`Target.as_obstacle`, after this scene's obstacles, in order). With ``shared_grid`` its grid
+        is this scene's cells in the world (``grid.center`` set when target ``i`` is not the grid's
+        centre), so that every target's map is on the same cells; else centred on target ``i``.
+        Itself when the scene has one target."""
+        targets = self.targets
+        if not 0 <= i < len(targets):
+            raise IndexError(f"target {i}: the scene has {len(targets)} target(s)")
+        if len(targets) == 1:
+            return self
+        t = targets[i]
+        others = tuple(o.as_obstacle() for k, o in enumerate(targets) if k != i)
+        centre = self.grid_center if shared_grid else t.position
+        grid = self.grid.model_copy(update={"center": None if tuple(centre) == tuple(t.position) else centre})
+        return type(self)(table=self.table, target=t, obstacles=(*self.obstacles, *others), grid=grid, arm=self.arm,
+                          wheelchair=self.wheelchair)
 
     @property
     def primitive_obstacles(self) -> tuple[BoxObstacle | CylinderObstacle, ...]:
@@ -556,8 +656,8 @@ class Scene(BaseModel):
     def with_obstacles(self, obstacles: Iterable[Obstacle | dict]) -> "Scene":
         """A validated copy of this scene with the given obstacles instead of its own."""
         return type(self)(
-            table=self.table, target=self.target, obstacles=tuple(obstacles), grid=self.grid, arm=self.arm,
-            wheelchair=self.wheelchair,
+            table=self.table, target=list(self.targets) if self._targets else self.target, obstacles=tuple(obstacles),
+            grid=self.grid, arm=self.arm, wheelchair=self.wheelchair,
         )
 
     def with_arm(self, name_or_path: str | os.PathLike[str] | None) -> "Scene":
@@ -584,16 +684,22 @@ class Scene(BaseModel):
         return self.with_obstacles(())
 
     def grid_xy(self) -> tuple[np.ndarray, np.ndarray]:
-        """Cell-centre coordinates (x, y) of the base grid in the world frame (m), centred on the target."""
+        """Cell-centre coordinates (x, y) of the base grid in the world frame (m), centred on the target
+        (the first one) or ``grid.center`` (:attr:`grid_center`)."""
         n, spacing = self.grid.cells, self.grid.spacing
         offsets = (np.arange(n, dtype=float) - (n - 1) / 2.0) * spacing
-        return self.target.position[0] + offsets, self.target.position[1] + offsets
+        cx, cy = self.grid_center
+        return cx + offsets, cy + offsets
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict (lists, floats, ints, None) that round-trips through :func:`scene_from_dict`; the
         target without its unset fields (a cup's entry is what it was before targets had shapes)."""
         d = self.model_dump(mode="json")
         d["target"] = self.target.model_dump(mode="json", exclude_defaults=True)
+        if self._targets:  # several: the list, the primary first
+            d["target"] = [t.model_dump(mode="json", exclude_defaults=True) for t in self._targets]
+        if d["grid"].get("center") is None:
+            d["grid"].pop("center", None)  # a grid on the target: its entry as before grids had a centre
         return d
 
 

@@ -65,9 +65,19 @@ def target_identity(target) -> dict:
     return out
 
 
+def grid_offset(scene) -> dict:
+    """The grid's centre relative to the target when it is not on the target (``grid.center``, e.g. a
+    scene of several targets' second one, :meth:`~ease_of_reach.scene.Scene.for_target`): ``{"offset":
+    [dx, dy]}`` (m), else nothing (the key of a grid on the target is what it was before grids had a centre)."""
+    (cx, cy), (tx, ty) = scene.grid_center, scene.target.position
+    d = [round(cx - tx, 9), round(cy - ty, 9)]
+    return {"offset": d} if d != [0.0, 0.0] else {}
+
+
 def empty_key(scene, options: ExactOptions, seed: int) -> str:
     """Identity of an empty-scene map: what it depends on, hashed (target-relative, so position-free):
-    the engine, the library versions, the arm (name, URDF hash, description), the options, the grid,
+    the engine, the library versions, the arm (name, URDF hash, description), the options, the grid
+    (and its centre's offset from the target, :func:`grid_offset`),
     the target's size, the base height above the table and the seed."""
     from ..arm.catalog import describe_arm
 
@@ -76,7 +86,7 @@ def empty_key(scene, options: ExactOptions, seed: int) -> str:
         "versions": library_versions(),
         "arm": describe_arm(scene.arm.name).identity(),
         "options": options.to_dict(),
-        "grid": {"cells": scene.grid.cells, "spacing": scene.grid.spacing},
+        "grid": {"cells": scene.grid.cells, "spacing": scene.grid.spacing, **grid_offset(scene)},
         "target": target_identity(scene.target),
         "base_above_table": round(scene.base_height - scene.table.height, 9),
         "seed": int(seed),
