@@ -292,16 +292,17 @@ def training_mismatch(scene) -> list[str]:
     elsewhere the estimate is an extrapolation (the exact engine is not: ``ers exact`` / ``--verify``).
     """
     out = []
-    t = scene.target
-    if t.shape == "box":
-        out.append(f"target: a box of {t.size[0]:g} x {t.size[1]:g} x {t.size[2]:g} m; the model was learned for a cup "
-                   f"of radius {TRAINED_CUP_RADIUS:g} m and height {TRAINED_CUP_HEIGHT:g} m, so the estimate extrapolates "
-                   "(check it with ers place --verify or ers exact)")
-    elif (abs(t.radius - TRAINED_CUP_RADIUS) > 1e-9 or abs(t.height - TRAINED_CUP_HEIGHT) > 1e-9
-          or abs(t.grasp_z - TRAINED_CUP_HEIGHT / 2) > 1e-9):
-        out.append(f"target: a cup of radius {t.radius:g} m and height {t.height:g} m; the model was learned for "
-                   f"{TRAINED_CUP_RADIUS:g} m and {TRAINED_CUP_HEIGHT:g} m, so the estimate extrapolates "
-                   "(check it with ers place --verify or ers exact)")
+    for k, t in enumerate(scene.targets):
+        name = f"target[{k}]" if len(scene.targets) > 1 else "target"
+        if t.shape == "box":
+            out.append(f"{name}: a box of {t.size[0]:g} x {t.size[1]:g} x {t.size[2]:g} m; the model was learned for a "
+                       f"cup of radius {TRAINED_CUP_RADIUS:g} m and height {TRAINED_CUP_HEIGHT:g} m, so the estimate "
+                       "extrapolates (check it with ers place --verify or ers exact)")
+        elif (abs(t.radius - TRAINED_CUP_RADIUS) > 1e-9 or abs(t.height - TRAINED_CUP_HEIGHT) > 1e-9
+              or abs(t.grasp_z - TRAINED_CUP_HEIGHT / 2) > 1e-9):
+            out.append(f"{name}: a cup of radius {t.radius:g} m and height {t.height:g} m; the model was learned for "
+                       f"{TRAINED_CUP_RADIUS:g} m and {TRAINED_CUP_HEIGHT:g} m, so the estimate extrapolates "
+                       "(check it with ers place --verify or ers exact)")
     above = scene.base_height - scene.table.height
     if abs(above - TRAINED_BASE_ABOVE_TABLE) > 1e-9:
         out.append(f"arm.base_height: the arm base is {above:+g} m from the table plane; the model was learned for "
@@ -323,7 +324,14 @@ def estimate(scene, model=None, empty: EmptyMap | None = None, provenance: bool 
     the arm's calibration ships (:mod:`~ease_of_reach.blocking.calibration`), ``meta["p_feasible"]``:
     each cell's calibrated chance of being feasible, ``[iy][ix]``; it costs more than the estimate
     itself, so a robot's loop leaves it off.
+
+    A scene of several targets gives their combined map (the weighted mean of each target's,
+    :func:`ease_of_reach.targets.estimate_targets`, which also gives each target's and the minimum).
     """
+    if len(scene.targets) > 1:
+        from .targets import estimate_targets
+
+        return estimate_targets(scene, model, empty, provenance).combined
     t0 = time.perf_counter()
     est = estimator(model, empty, scene)
     x, y = scene.grid_xy()

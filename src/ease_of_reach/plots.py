@@ -125,12 +125,12 @@ def _draw_scene(ax, scene, with_table: bool = True) -> None:
             pts = ob.geometry(scene.table.height).points
             pts = pts[:: max(1, len(pts) // 4000)]
             ax.scatter(pts[:, 0], pts[:, 1], s=1.0, color="0.35", linewidths=0, zorder=4)
-    t = scene.target
     cup = dict(facecolor="white", edgecolor="black", linewidth=1.2, zorder=5)
-    if t.shape == "box":
-        ax.add_patch(Polygon(_outline(t.position, t.size[:2], t.yaw), closed=True, **cup))
-    else:
-        ax.add_patch(Circle(tuple(t.position), t.radius, **cup))
+    for t in scene.targets:  # every target (a scene of several: each one's scene draws the others as obstacles)
+        if t.shape == "box":
+            ax.add_patch(Polygon(_outline(t.position, t.size[:2], t.yaw), closed=True, **cup))
+        else:
+            ax.add_patch(Circle(tuple(t.position), t.radius, **cup))
 
 
 def save_png(fig, path: Path) -> Path:

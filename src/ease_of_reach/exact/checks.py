@@ -8,6 +8,7 @@ from typing import Iterable
 
 import numpy as np
 
+from ..errors import ErsError
 from .engine import empty_records, evaluator_for
 from .evaluator import CellEvaluator
 from .executor import Executor, Work
@@ -40,6 +41,8 @@ def check_bases(scene, bases: Iterable, seed: int = 0, options: ExactOptions | N
                 executor: Executor | None = None) -> list[BaseCheck]:
     """The exact engine at each arm base (x, y) of ``bases``, in order; on ``executor`` (default: this
     process, one evaluator for all the bases). Needs no empty-scene map."""
+    if len(scene.targets) > 1:
+        raise ErsError(f"check_bases: the scene has {len(scene.targets)} targets: check scene.for_target(i)")
     options = options or ExactOptions()
     work = Work(evaluator_for, (scene.to_dict(), options.to_dict(), scene.file_hashes()), _check_base,
                 CellEvaluator.close)

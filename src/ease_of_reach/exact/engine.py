@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from ..arm.catalog import describe_arm
+from ..errors import ErsError
 from .cache import library_versions
 from ..grasps import N_DIRECTIONS, approach_directions
 from ..grid import ErsMap, ers_from_cdgt
@@ -126,6 +127,9 @@ def compute_exact(scene, options: ExactOptions = ExactOptions(), seed: int = 0, 
     :func:`~ease_of_reach.exact.cache.default_cache_dir`); ``use_cache=False`` neither reads nor writes
     a cache; ``packaged=False`` ignores the empty maps shipped with the package.
     """
+    if len(scene.targets) > 1:
+        raise ErsError(f"compute_exact: the scene has {len(scene.targets)} targets: use "
+                       "ease_of_reach.targets.compute_exact_targets (or scene.for_target(i))")
     t0 = time.perf_counter()
     workers = executor.workers if executor is not None else (workers or os.cpu_count() or 1)
     n = scene.grid.cells
