@@ -12,6 +12,13 @@ localisation error of ``localisation_sigma`` m (a 3 x 3 Gauss–Hermite rule per
 interior of the feasible region, where the paper found no Type 2/3 errors, over its boundary. The best
 pose is reported with ``runners_up`` more, each at least ``min_separation`` m from the ones before.
 
+A scene of several targets (``target:`` a list, :mod:`ease_of_reach.targets`): each target's ERS_est
+is that of its own scene (:meth:`~ease_of_reach.scene.Scene.for_target`, the other targets obstacles);
+the score is their weighted mean (``objective="weighted"``, the default) or their minimum
+(``objective="min"``: the base from which the hardest target is easiest), the robust score the same
+combination of each target's robust ERS, and the candidate bases those within ``search_radius`` of
+some target. Each reported pose gives every target's ERS_est (``Pose.per_target``).
+
 Lengths are metres, angles radians.
 """
 
@@ -58,13 +65,19 @@ class Pose:
     ers: float  # ERS_est at the arm base
     robust_ers: float  # expected ERS_est under the localisation error
     #: the calibrated chance that the arm base is feasible (:mod:`~ease_of_reach.blocking.calibration`;
-    #: None without a calibration for the estimator)
+    #: None without a calibration for the estimator; several targets: the objective's combination of theirs)
     p_feasible: float | None = None
+    #: several targets: ``{"objective", "ers_weighted", "ers_min", "targets": [{"index", "weight", "ers",
+    #: "robust_ers", "p_feasible"}, ...]}`` at this base (``ers``/``robust_ers`` above are the objective's); None for one
+    per_target: dict | None = field(default=None, compare=False)
 
     def to_dict(self) -> dict:
-        """Plain dict."""
+        """Plain dict (a scene of several targets: with ``per_target``'s entries)."""
         d = asdict(self)
         d["base_xy"] = list(self.base_xy)
+        extra = d.pop("per_target")
+        if extra is not None:
+            d.update(extra)
         return d
 
 
@@ -196,8 +209,12 @@ def robust_ers(scene, base_xy: np.ndarray, sigma: float, model=None, empty=None)
     return out
 
 
-def place(scene, options: PlacementOptions = PlacementOptions(), model=None, empty=None) -> Placement:
-    """Search wheelchair poses; ``best`` is None when no possible pose has ERS_est > 0 (infeasible)."""
+def place(scene, options: PlacementOptions = PlacementOptions(), model=None, empty=None,
+          objective: str = "weighted") -> Placement:
+    """Search wheelchair poses; ``best`` is None when no possible pose has ERS_est > 0 (infeasible).
+
+    ``objective`` (a scene of several targets only): ``"weighted"`` maximises the weighted mean of the
+    targets' robust ERS_est, ``"min"`` their minimum (see the module's docstring)."""
     import time
 
     from .estimate import ers_estimate_at, estimator
@@ -205,7 +222,11 @@ def place(scene, options: PlacementOptions = PlacementOptions(), model=None, emp
     t0 = time.perf_counter()
     if options.xy_step <= 0 or options.yaws < 1:
         raise ErsError("placement: xy_step must be > 0 and yaws >= 1")
+    if objective not in ("weighted", "min"):
+        raise ErsError(f"placement: objective must be 'weighted' or 'min' (got {objective!r})")
     est = estimator(model, empty, scene)
+    if len(scene.targets) > 1:
+        return _place_targets(scene, options, est, objective, t0)
     prepared = est.prepare(scene)  # the obstacles' features, once for the whole search
     from .blocking.calibration import MIN_FEASIBLE, calibration_for
 
@@ -241,8 +262,64 @@ def place(scene, options: PlacementOptions = PlacementOptions(), model=None, emp
                      time.perf_counter() - t0, free_at)
 
 
-def _search(scene, options: PlacementOptions, base, ers, robust, p_ok, order, yaws, free_at) -> list[Pose]:
-    """The best pose and its runners-up among the bases ``order`` (best robust score first)."""
+def _place_targets(scene, options: PlacementOptions, est, objective: str, t0: float) -> Placement:
+    """:func:`place` of a scene of several targets (estimator ``est``): each target's ERS_est and robust
+    ERS on its own scene, combined by ``objective``; candidates within ``search_radius`` of some target."""
+    import time
+
+    from .blocking.calibration import MIN_FEASIBLE, calibration_for
+    from .estimate import ers_estimate_at
+    from .targets import combine_values
+
+    targets = scene.targets
+    weights = scene.weights
+    cal = calibration_for(est)
+    c = np.asarray(scene.target.position, dtype=float)
+    n = int(np.ceil(options.search_radius / options.xy_step))
+    rel = np.round((np.array([t.position for t in targets], dtype=float) - c) / options.xy_step).astype(int)
+    bx = c[0] + np.arange(rel[:, 0].min() - n, rel[:, 0].max() + n + 1) * options.xy_step
+    by = c[1] + np.arange(rel[:, 1].min() - n, rel[:, 1].max() + n + 1) * options.xy_step
+    BX, BY = np.meshgrid(bx, by)
+    base = np.stack([BX.ravel(), BY.ravel()], -1)
+    inside = np.zeros(len(base), dtype=bool)
+    for t in targets:
+        inside |= np.hypot(base[:, 0] - t.position[0], base[:, 1] - t.position[1]) <= options.search_radius
+    ers_t = np.zeros((len(targets), len(base)))
+    robust_t = np.zeros((len(targets), len(base)))
+    for i in range(len(targets)):
+        prepared = est.prepare(scene.for_target(i))
+        ers_t[i, inside] = ers_estimate_at(prepared, base[inside])
+        robust_t[i, inside] = robust_ers(prepared, base[inside], options.localisation_sigma)
+    ers = combine_values(ers_t, weights, objective)
+    robust = combine_values(robust_t, weights, objective)
+    p_t = None if cal is None else np.stack([cal.p_feasible(e * est.cdgt_max_empty) for e in ers_t])
+    p_ok = None if p_t is None else combine_values(p_t, weights, objective)
+    yaws = options.yaw_grid()
+
+    def free_at(idx: np.ndarray) -> np.ndarray:
+        return free_yaws(scene, base[idx], options)
+
+    def info(i: int) -> dict:
+        return {"objective": objective, "ers_weighted": float(combine_values(ers_t[:, i], weights)),
+                "ers_min": float(ers_t[:, i].min()),
+                "targets": [{"index": k, "weight": float(t.weight), "ers": float(ers_t[k, i]),
+                             "robust_ers": float(robust_t[k, i]),
+                             "p_feasible": None if p_t is None else float(p_t[k, i])} for k, t in enumerate(targets)]}
+
+    cand = np.nonzero(inside & (robust > 0))[0]
+    order = cand[np.argsort(-robust[cand], kind="stable")]
+    sure = order[p_ok[order] >= MIN_FEASIBLE] if p_ok is not None else order
+    picks = _search(scene, options, base, ers, robust, p_ok, sure, yaws, free_at, info)
+    if not picks and len(sure) < len(order):
+        picks = _search(scene, options, base, ers, robust, p_ok, order, yaws, free_at, info)
+    return Placement(picks[0] if picks else None, picks[1:], bx, by, robust.reshape(BX.shape),
+                     time.perf_counter() - t0, free_at)
+
+
+def _search(scene, options: PlacementOptions, base, ers, robust, p_ok, order, yaws, free_at,
+            info: Callable[[int], dict] | None = None) -> list[Pose]:
+    """The best pose and its runners-up among the bases ``order`` (best robust score first); ``info(i)``
+    the :attr:`Pose.per_target` of base ``i`` (several targets)."""
     picks: list[Pose] = []
     start, batch = 0, 256
     while start < len(order) and len(picks) <= options.runners_up:
@@ -266,7 +343,8 @@ def _search(scene, options: PlacementOptions, base, ers, robust, p_ok, order, ya
                 best_yaw = ys[np.argmax(ok)]
             chair = chair_from_base(scene, base[i:i + 1], np.array([best_yaw]))[0]
             picks.append(Pose(float(chair[0]), float(chair[1]), float(best_yaw), (float(base[i, 0]), float(base[i, 1])),
-                              float(ers[i]), float(robust[i]), None if p_ok is None else float(p_ok[i])))
+                              float(ers[i]), float(robust[i]), None if p_ok is None else float(p_ok[i]),
+                              None if info is None else info(int(i))))
             if len(picks) > options.runners_up:
                 break
     return picks
@@ -285,6 +363,10 @@ class PlaceReport:
     verify: dict | None = None  # the exact check of placement.best (ease_of_reach.exact.verify_bases)
     reranked: list[dict] | None = None  # [{"pose", "verify"}] in the estimate's order
     directions_est: list[float] | None = None  # the estimate's chance of each approach direction at the best base
+    #: several targets: what the search maximised ("weighted" | "min"); None for one target. Then ``verify``
+    #: (and each ``reranked`` check) is :func:`ease_of_reach.targets.verify_targets`' (every target's exact
+    #: check), and each target's ``directions_est`` is in ``best``'s ``targets``
+    objective: str | None = None
 
     @property
     def feasible(self) -> bool:
@@ -298,6 +380,8 @@ class PlaceReport:
                "feasible": self.feasible, "seconds": pl.seconds,
                "best": pl.best.to_dict() if pl.best else None,
                "runners_up": [p.to_dict() for p in pl.runners_up]}
+        if self.objective is not None:
+            out["objective"] = self.objective
         if self.reranked is not None:
             out["reranked"] = self.reranked
         if self.verify is not None:
@@ -308,18 +392,28 @@ class PlaceReport:
 
 
 def place_report(scene, options: PlacementOptions = PlacementOptions(), model=None, verify: bool = False,
-                 rerank: bool = False, seed: int = 0) -> PlaceReport:
+                 rerank: bool = False, seed: int = 0, objective: str = "weighted") -> PlaceReport:
     """:func:`place`, then what ``ers place`` adds: with ``verify`` the exact engine at the chosen arm
     base; with ``rerank`` at every reported pose, keeping the one with the best exact ERS (ties: the
-    estimate's order); and the estimate's per-direction chances at the final best base."""
+    estimate's order); and the estimate's per-direction chances at the final best base.
+
+    A scene of several targets: ``objective`` as in :func:`place`; the exact check is every target's at
+    the base (:func:`ease_of_reach.targets.verify_targets`), its ``ers`` their combination by
+    ``objective`` (what ``rerank`` compares)."""
     from .estimate import estimator
     from .exact import verify_bases
 
     est = estimator(model, scene=scene)
-    result = place(scene, options, model=est)
-    report = PlaceReport(scene, options, est.kind, result)
+    result = place(scene, options, model=est, objective=objective)
+    multi = len(scene.targets) > 1
+    report = PlaceReport(scene, options, est.kind, result, objective=objective if multi else None)
     if result.best is None:
         return report
+    if multi:
+        from .targets import verify_targets
+
+        def verify_bases(scene, bases, seed=0):  # noqa: F811 - every target's check at each base
+            return verify_targets(scene, bases, seed, objective)
     if rerank:
         poses = [result.best, *result.runners_up]
         checks = verify_bases(scene, [p.base_xy for p in poses], seed=seed)
@@ -329,6 +423,12 @@ def place_report(scene, options: PlacementOptions = PlacementOptions(), model=No
         report.verify = checks[k]
     elif verify:
         report.verify = verify_bases(scene, [result.best.base_xy], seed=seed)[0]
+    if multi:
+        for i, entry in enumerate(result.best.per_target["targets"]):
+            surv = est.direction_survival(scene.for_target(i), np.array([result.best.base_xy]))
+            if surv is not None:
+                entry["directions_est"] = [round(float(v), 4) for v in surv[0]]
+        return report
     surv = est.direction_survival(scene, np.array([result.best.base_xy]))  # None: the estimator counts no directions
     if surv is not None:
         report.directions_est = [round(float(v), 4) for v in surv[0]]

@@ -26,7 +26,7 @@ from .errors import ErsError
 from .grid import ErsMap
 
 __all__ = ["OBJECTIVES", "TargetMaps", "combine", "combine_values", "estimate_targets", "compute_exact_targets",
-           "target_dir_name"]
+           "target_dir_name", "verify_targets"]
 
 #: What ``place`` may maximise over the targets: the weighted mean ERS, or the minimum over the targets.
 OBJECTIVES = ("weighted", "min")
@@ -129,3 +129,23 @@ def compute_exact_targets(scene, options=None, seed: int = 0, workers: int | Non
     combined, minimum = combine(scene, maps, time.perf_counter() - t0)
     combined.meta["combined"]["cdgt_max_empty"] = [int(m.cdgt_max_empty) for m in maps]  # each one's denominator
     return TargetMaps(scene, maps, combined, minimum, results)
+
+
+def verify_targets(scene, bases, seed: int = 0, objective: str = "weighted", options=None) -> list[dict]:
+    """The exact engine at each arm base of ``bases`` for every target of ``scene`` (each on
+    ``scene.for_target(i)``, :func:`~ease_of_reach.exact.verify_bases`: its CDGT, ERS over its own
+    empty scene's maximum on the scene's grid, and each direction's status). Per base: ``{"base_xy",
+    "objective", "ers"`` (the ``objective``'s combination), ``"ers_weighted", "ers_min", "targets": [...]}``."""
+    from .exact import verify_bases
+
+    bases = [tuple(map(float, b)) for b in bases]
+    per = [verify_bases(scene.for_target(i), bases, seed, options) for i in range(len(scene.targets))]
+    w = scene.weights
+    out = []
+    for j, b in enumerate(bases):
+        checks = [{"index": i, "weight": float(scene.targets[i].weight), **per[i][j]} for i in range(len(per))]
+        ers = np.array([c["ers"] for c in checks], dtype=float)
+        out.append({"base_xy": [b[0], b[1]], "objective": objective,
+                    "ers": float(combine_values(ers, w, objective)), "ers_weighted": float(combine_values(ers, w)),
+                    "ers_min": float(ers.min()), "targets": checks})
+    return out
