@@ -195,6 +195,9 @@ def _add_place(sub) -> None:
                     help="check the best pose and the runners-up with the exact engine (~1 s each) and choose "
                          "the one with the best exact ERS (implies --verify)")
     _seed(pl, "planner seed for --verify")
+    pl.add_argument("--objective", choices=("weighted", "min"), default="weighted",
+                    help="a scene of several targets: maximise the weighted mean of their ERS (default) or the "
+                         "minimum over them")
     pl.add_argument("--sigma", type=_positive_float, default=None, metavar="M",
                     help="localisation error std (m) of the robust score (default 0.03)")
     pl.set_defaults(func=_cmd_place)
@@ -456,6 +459,72 @@ def _write_outputs(out: Path, result, scene) -> dict[str, Path]:
     return final
 
 
+def _write_target_outputs(out: Path, tm, scene) -> dict:
+    """A scene of several targets (:class:`~ease_of_reach.targets.TargetMaps` ``tm``): ``out/map.json``
+    and ``out/heatmap.png`` of the combined map, and ``out/target-<i>/`` each target's ``map.json``,
+    ``heatmap.png`` (and ``grasps.jsonl`` for an exact map): all to temporary names first, then renamed;
+    on a failure nothing is left (nor the folders this made)."""
+    import json
+    import shutil
+
+    from .fileio import atomic_paths
+    from .plots import plot_heatmap
+    from .targets import target_dir_name
+
+    jobs: list[tuple[Path, Callable[[Path], object]]] = []
+
+    def text(obj) -> Callable[[Path], object]:
+        return lambda tmp: tmp.write_text(obj if isinstance(obj, str) else json.dumps(obj, indent=1) + "\n",
+                                          encoding="utf-8")
+
+    paths: dict = {"map": out / "map.json", "heatmap": out / "heatmap.png", "targets": []}
+    jobs.append((paths["map"], text(tm.combined.to_dict())))
+    jobs.append((paths["heatmap"], lambda tmp: plot_heatmap(tm.combined, scene, tmp,
+                                                              title=f"ERS ({tm.combined.kind}), weighted mean of "
+                                                              f"{len(tm.maps)} targets")))
+    for i, m in enumerate(tm.maps):
+        d = out / target_dir_name(i)
+        mine = {"map": d / "map.json", "heatmap": d / "heatmap.png"}
+        sc = scene.for_target(i)
+        jobs.append((mine["map"], text(m.to_dict())))
+        jobs.append((mine["heatmap"], lambda tmp, m=m, sc=sc, i=i: plot_heatmap(m, sc, tmp, title=f"ERS ({m.kind}), "
+                                                                                 f"target {i}")))
+        if tm.results is not None:
+            mine["grasps"] = d / "grasps.jsonl"
+            jobs.append((mine["grasps"], text(tm.results[i].grasps_jsonl())))
+        paths["targets"].append(mine)
+    made = [p for p in [out, *(out / target_dir_name(i) for i in range(len(tm.maps)))] if not p.exists()]
+    try:
+        with atomic_paths(*(p for p, _ in jobs)) as temps:
+            for (_, write), tmp in zip(jobs, temps):
+                write(tmp)
+    except BaseException as exc:
+        for d in reversed(made):  # the folders this made, empty again
+            shutil.rmtree(d, ignore_errors=True) if d.is_dir() and not any(d.iterdir()) else None
+        if isinstance(exc, OSError):
+            raise ErsError(f"{out}: cannot write output: {exc.strerror or exc}") from None
+        raise
+    return paths
+
+
+def _targets_summary(tm, paths: dict) -> str:
+    """What ``ers exact`` / ``ers estimate`` print of a scene of several targets."""
+    c = tm.combined
+    lines = []
+    for i, (m, mine) in enumerate(zip(tm.maps, paths["targets"])):
+        bx, by = m.argmax_xy()
+        cd = (f", max CDGT {int(m.cdgt.max())} (empty scene: {m.cdgt_max_empty})" if m.cdgt is not None else "")
+        lines.append(f"target {i} (weight {tm.scene.targets[i].weight:g}): best cell x = {bx:.3f} m, y = {by:.3f} m, "
+                     f"ERS = {float(m.ers.max()):.3f}{cd}; map: {mine['map']}")
+    bx, by = c.argmax_xy()
+    iy, ix = np.unravel_index(int(np.argmax(tm.minimum)), tm.minimum.shape)
+    lines.append(f"combined (weighted mean): best cell x = {bx:.3f} m, y = {by:.3f} m, ERS = {float(c.ers.max()):.3f}; "
+                 f"minimum over the targets: best x = {float(c.x[ix]):.3f} m, y = {float(c.y[iy]):.3f} m, "
+                 f"ERS = {float(tm.minimum[iy, ix]):.3f}")
+    lines.append(f"seconds: {c.seconds:.2f}; map: {paths['map']}; heatmap: {paths['heatmap']}")
+    return "\n".join(lines)
+
+
 def _summary(result, paths: dict[str, Path]) -> str:
     import numpy as np
 
@@ -491,6 +560,13 @@ def _cmd_exact(args: argparse.Namespace) -> int:
         options = replace(options, planning_time=args.planning_time)
     if args.planning_iterations is not None:
         options = replace(options, planning_iterations=args.planning_iterations)
+    if len(scene.targets) > 1:
+        from .targets import compute_exact_targets
+
+        tm = compute_exact_targets(scene, options, args.seed, args.workers, not args.no_progress, args.cache_dir)
+        paths = _write_target_outputs(args.out, tm, scene)
+        print(_targets_summary(tm, paths))
+        return 0
     result = compute_exact(
         scene,
         options=options,
@@ -567,6 +643,12 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
     _warn_training_mismatch(scene)
     _check_out_dir(args.out)
     model = _model_arg(args.model, scene)
+    if len(scene.targets) > 1:
+        from .targets import estimate_targets
+
+        tm = estimate_targets(scene, model, provenance=True)
+        print(_targets_summary(tm, _write_target_outputs(args.out, tm, scene)))
+        return 0
     m = estimate(scene, model, provenance=True)
     args.out.mkdir(parents=True, exist_ok=True)
     m.save(args.out / "map.json")
@@ -587,9 +669,17 @@ def _cmd_place(args: argparse.Namespace) -> int:
     _check_out_dir(args.out)
     model = _model_arg(args.model, scene)
     opts = PlacementOptions() if args.sigma is None else replace(PlacementOptions(), localisation_sigma=args.sigma)
-    report = place_report(scene, opts, model, verify=args.verify, rerank=args.rerank, seed=args.seed)
+    report = place_report(scene, opts, model, verify=args.verify, rerank=args.rerank, seed=args.seed,
+                          objective=args.objective)
     result = report.placement
-    est = estimate(scene, model)
+    multi = len(scene.targets) > 1
+    if multi:
+        from .targets import estimate_targets
+
+        tm = estimate_targets(scene, model)
+        est = tm.combined if args.objective == "weighted" else replace(tm.combined, ers=tm.minimum)
+    else:
+        est = estimate(scene, model)
     args.out.mkdir(parents=True, exist_ok=True)
     _write_json_atomic(args.out / "place.json", report.to_dict())
     plot_placement(est, scene, result, args.out / "placement.png")
@@ -602,7 +692,17 @@ def _cmd_place(args: argparse.Namespace) -> int:
           f"({np.degrees(b.yaw):.0f} deg); arm base at ({b.base_xy[0]:.3f}, {b.base_xy[1]:.3f}) m, "
           f"ERS_est {b.ers:.2f} (robust {b.robust_ers:.2f})"
           + (f", feasible with probability {b.p_feasible:.2f}" if b.p_feasible is not None else ""))
-    if report.verify is not None:
+    if multi:
+        for t in b.per_target["targets"]:
+            print(f"  target {t['index']} (weight {t['weight']:g}): ERS_est {t['ers']:.2f} (robust {t['robust_ers']:.2f})")
+        print(f"  objective {args.objective}: weighted ERS_est {b.per_target['ers_weighted']:.2f}, "
+              f"minimum {b.per_target['ers_min']:.2f}")
+    if report.verify is not None and multi:
+        v = report.verify
+        for t in v["targets"]:
+            print(f"verify: target {t['index']}: exact CDGT {t['cdgt']} of {t['cdgt_max_empty']} (ERS {t['ers']:.2f})")
+        print(f"verify: exact weighted ERS {v['ers_weighted']:.2f}, minimum {v['ers_min']:.2f} at the arm base")
+    elif report.verify is not None:
         v = report.verify
         print(f"verify: exact CDGT {v['cdgt']} of {v['cdgt_max_empty']} (ERS {v['ers']:.2f}) at the arm base")
     for i, p in enumerate(result.runners_up, start=2):
