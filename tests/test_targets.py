@@ -12,6 +12,7 @@ import yaml
 
 from ease_of_reach.cli import main
 from ease_of_reach.errors import ErsError
+from ease_of_reach.estimate import estimate
 from ease_of_reach.scene import load_default_scene, scene_from_dict
 
 CUP = {"position": [0.0, 0.0]}
@@ -123,3 +124,36 @@ def test_grid_center_moves_the_grid() -> None:
     np.testing.assert_allclose(x, [0.1, 0.2, 0.3])
     np.testing.assert_allclose(y, [-0.2, -0.1, 0.0])
     assert s.to_dict()["grid"]["center"] == [0.2, -0.1]
+
+
+# ------------------------------------------------------------------------------------------------
+# The viewer
+# ------------------------------------------------------------------------------------------------
+
+
+def test_viewer_map_per_target():
+    from test_viewer import free_port, wait_http  # noqa: E402
+
+    from ease_of_reach.viewer import serve
+
+    scene = two()
+    port = free_port()
+    server = serve(scene, host="127.0.0.1", port=port, block=False, exact_at_start=False)
+    try:
+        v = server.ers_viewer
+        wait_http(f"http://127.0.0.1:{port}/")
+        assert {"/cup", "/targets/1", "/heatmap"} <= v.node_names
+        assert v.map_dropdown.options == ("combined", "minimum", "target 0", "target 1")
+        assert set(v.target_maps) == set(v.map_dropdown.options)
+        assert "targets' ERS_est" in v.status_md.content
+        np.testing.assert_allclose(v.target_maps["target 1"].ers, estimate(scene.for_target(1)).ers)
+        v.map_dropdown.value = "target 1"
+        v._show_map()
+        assert v._selected_target() == 1
+        # the exact check is the shown target's (the cup as an obstacle)
+        assert v.arm_ready.wait(60)
+        recs = v.run_exact()
+        assert recs is not None and len(recs) == 17 and "of target 1" in v.exact_md.content
+    finally:
+        server.ers_viewer.close()
+        server.stop()

@@ -187,6 +187,8 @@ class Viewer:
         self.edits = 0  # how many obstacle changes were accepted
         self.placement = None
         self.ers_map = None
+        #: a scene of several targets: the maps the "Map" dropdown offers, by its labels (else None)
+        self.target_maps: dict | None = None
         self.base_world: np.ndarray | None = None
         self.records: list | None = None  # GraspRecords of the last exact run
         self.exact_scene = None  # the scene those records belong to
@@ -254,20 +256,23 @@ class Viewer:
         s.add_box(self._name("/table"), color=(196, 160, 120),
                   dimensions=(float(size[0]), float(size[1]), TABLE_THICKNESS),
                   position=(float(center[0]), float(center[1]), h - TABLE_THICKNESS / 2), wxyz=_wxyz_z(yaw))
-        t = sc.target
-        if t.shape == "box":
-            s.add_box(self._name("/cup"), color=(250, 250, 250), dimensions=tuple(float(v) for v in t.size),
-                      position=(float(t.position[0]), float(t.position[1]), h + t.height / 2), wxyz=_wxyz_z(t.yaw))
-        else:
-            s.add_cylinder(self._name("/cup"), radius=float(t.radius), height=float(t.height), color=(250, 250, 250),
-                           position=(float(t.position[0]), float(t.position[1]), h + t.height / 2))
+        for k, t in enumerate(sc.targets):  # the primary is /cup, the others /targets/<k>
+            name = self._name("/cup" if k == 0 else f"/targets/{k}")
+            if t.shape == "box":
+                s.add_box(name, color=(250, 250, 250), dimensions=tuple(float(v) for v in t.size),
+                          position=(float(t.position[0]), float(t.position[1]), h + t.height / 2), wxyz=_wxyz_z(t.yaw))
+            else:
+                s.add_cylinder(name, radius=float(t.radius), height=float(t.height), color=(250, 250, 250),
+                               position=(float(t.position[0]), float(t.position[1]), h + t.height / 2))
         self._draw_arrows(None)
 
-    def _draw_arrows(self, statuses: list[str] | None) -> None:
+    def _draw_arrows(self, statuses: list[str] | None, scene=None) -> None:
+        """The approach directions at ``scene``'s target (default: the primary), coloured by ``statuses``."""
         from .grasps import approach_directions, grasp_point
 
-        t = self.scene.target
-        p = grasp_point(self.scene)
+        scene = scene or self.scene
+        t = scene.target
+        p = grasp_point(scene)
         d = approach_directions()
         start = p - d * (t.footprint_radius + 0.02 + ARROW_LENGTH)
         end = p - d * (t.footprint_radius + 0.02)
@@ -325,6 +330,11 @@ class Viewer:
     def _build_gui(self) -> None:
         gui = self.server.gui
         self.status_md = gui.add_markdown("**ERS viewer** — computing the placement…")
+        self.map_dropdown = None
+        if len(self.scene.targets) > 1:  # which map the heat map shows; the exact check is that target's
+            labels = ("combined", "minimum", *(f"target {k}" for k in range(len(self.scene.targets))))
+            self.map_dropdown = gui.add_dropdown("Map", options=labels, initial_value="combined")
+            self.map_dropdown.on_update(lambda _e: self._show_map())
         with gui.add_folder("Arm pre-grasp"):
             self.dir_dropdown = gui.add_dropdown("Direction", options=("home",), initial_value="home")
             self.dir_dropdown.on_update(lambda _e: self._show_selected())
@@ -470,16 +480,26 @@ class Viewer:
         with self.lock:
             scene, edit = self.scene, self.edits
         t0 = time.perf_counter()
-        m = estimate(scene, self.model)
+        maps = None
+        if len(scene.targets) > 1:
+            from dataclasses import replace
+
+            from .targets import estimate_targets
+
+            tm = estimate_targets(scene, self.model)
+            m = tm.combined
+            maps = {"combined": m, "minimum": replace(m, ers=tm.minimum),
+                    **{f"target {k}": mk for k, mk in enumerate(tm.maps)}}
+        else:
+            m = estimate(scene, self.model)
         result = place(scene, model=self.model)
         seconds = time.perf_counter() - t0
         with self.lock:
             if edit != self.edits:
                 return  # outdated: the next round draws the newer scene
-            self.ers_map, self.placement = m, result
+            self.ers_map, self.placement, self.target_maps = m, result, maps
         s = self.server.scene
-        mesh = heatmap_mesh(m.x, m.y, m.ers, scene.table.height + HEATMAP_LIFT)
-        s.add_mesh_trimesh(self._name("/heatmap"), mesh)
+        self._show_map()
         b = result.best
         if b is None:
             for name in ("/wheelchair/footprint", "/wheelchair/outline", "/arm_base"):
@@ -513,8 +533,25 @@ class Viewer:
                 f"**Wheelchair** at x = {b.x:.3f} m, y = {b.y:.3f} m, yaw = {np.degrees(b.yaw):.0f}°  \n"
                 f"arm base ({b.base_xy[0]:.3f}, {b.base_xy[1]:.3f}) m, ERS_est {b.ers:.2f} "
                 f"(robust {b.robust_ers:.2f})  \n"
-                f"estimate + placement: {seconds * 1e3:.0f} ms (update #{self.updates})")
+                + _targets_line(b)
+                + f"estimate + placement: {seconds * 1e3:.0f} ms (update #{self.updates})")
             self._mark_shown(edit)
+
+    def _selected_target(self) -> int:
+        """The target the "Map" dropdown shows (0 for the combined and minimum maps, and for one target)."""
+        v = self.map_dropdown.value if self.map_dropdown is not None else ""
+        return int(v.split()[1]) if v.startswith("target ") else 0
+
+    def _show_map(self) -> None:
+        """Draw the heat map of the map picked in the "Map" dropdown (the only map for one target)."""
+        with self.lock:
+            m, maps, scene = self.ers_map, self.target_maps, self.scene
+            if maps is not None and self.map_dropdown is not None:
+                m = maps.get(self.map_dropdown.value, m)
+        if m is None:
+            return
+        mesh = heatmap_mesh(m.x, m.y, m.ers, scene.table.height + HEATMAP_LIFT)
+        self.server.scene.add_mesh_trimesh(self._name("/heatmap"), mesh)
 
     # -- arm -----------------------------------------------------------------------------------------
     def _load_arm_and_exact(self, run_exact: bool) -> None:
@@ -544,6 +581,8 @@ class Viewer:
 
         with self.lock:
             scene, base = self.scene, self.base_world
+        k = self._selected_target()
+        scene = scene.for_target(k)  # several targets: the one the map shows (the others as obstacles)
         if base is None:
             self.exact_md.content = "_no arm base (no feasible placement): nothing to check_"
             return None
@@ -563,10 +602,11 @@ class Viewer:
             self.records, self.exact_scene, self.exact_base, self.home_q = recs, scene, base, home
         n_ok = sum(st == "ok" for st in statuses)
         rows = "\n".join(f"| {r.direction} | {'**ok**' if st == 'ok' else st} |" for r, st in zip(recs, statuses))
-        self.exact_md.content = (f"**Exact check** at ({base[0]:.3f}, {base[1]:.3f}) m: "
+        which = f" of target {k}" if len(self.scene.targets) > 1 else ""
+        self.exact_md.content = (f"**Exact check**{which} at ({base[0]:.3f}, {base[1]:.3f}) m: "
                                  f"{n_ok} of {len(recs)} directions ok ({seconds:.1f} s)\n\n"
                                  f"| dir | status |\n|---|---|\n{rows}")
-        self._draw_arrows(statuses)
+        self._draw_arrows(statuses, scene)
         options = ["home"] + [f"direction {r.direction}" for r in recs if r.status == 0 and r.q is not None]
         current = self.dir_dropdown.value
         self.dir_dropdown.options = tuple(options)
@@ -608,6 +648,15 @@ class Viewer:
         with self._changed:
             self._closed = True
             self._changed.notify_all()
+
+
+def _targets_line(pose) -> str:
+    """The status line of a scene of several targets: each target's ERS_est at the base ('' for one)."""
+    if not pose.per_target:
+        return ""
+    each = ", ".join(f"{t['ers']:.2f}" for t in pose.per_target["targets"])
+    return (f"targets' ERS_est: {each} (weighted {pose.per_target['ers_weighted']:.2f}, "
+            f"min {pose.per_target['ers_min']:.2f})  \n")
 
 
 def page_url(server) -> str:
