@@ -157,3 +157,230 @@ def test_viewer_map_per_target():
     finally:
         server.ers_viewer.close()
         server.stop()
+
+
+# ------------------------------------------------------------------------------------------------
+# Maps: each target's is its own scene's, on the same cells; combined = weighted mean, and the minimum
+# ------------------------------------------------------------------------------------------------
+
+
+def test_estimate_targets_maps() -> None:
+    from ease_of_reach.targets import estimate_targets
+
+    s = two()
+    tm = estimate_targets(s, provenance=True)
+    assert len(tm.maps) == 2
+    for i, m in enumerate(tm.maps):
+        alone = estimate(s.for_target(i))
+        np.testing.assert_array_equal(m.x, tm.combined.x)
+        np.testing.assert_array_equal(m.y, tm.combined.y)
+        np.testing.assert_array_equal(m.ers, alone.ers)
+    # the plate is an obstacle of the cup's map: the cup's map is not the map without it
+    assert not np.array_equal(tm.maps[0].ers, estimate(scene_from_dict(scene_dict(CUP))).ers)
+    np.testing.assert_allclose(tm.combined.ers, (1.0 * tm.maps[0].ers + 0.5 * tm.maps[1].ers) / 1.5)
+    np.testing.assert_array_equal(tm.minimum, np.minimum(tm.maps[0].ers, tm.maps[1].ers))
+    d = tm.combined.to_dict()
+    assert d["kind"] == "estimate" and d["cdgt"] is None
+    assert d["combined"]["targets"] == 2 and d["combined"]["weights"] == [1.0, 0.5]
+    assert d["combined"]["maps"] == ["target-0/map.json", "target-1/map.json"]
+    np.testing.assert_array_equal(np.array(d["ers_min"]), tm.minimum)
+    assert isinstance(d["scene"]["target"], list)
+    np.testing.assert_array_equal(estimate(s).ers, tm.combined.ers)  # the API's estimate: the combined map
+
+
+def test_exact_targets_are_each_targets_scene(cache_root) -> None:
+    from conftest import FAST, SEED
+
+    from ease_of_reach.exact import compute_exact
+    from ease_of_reach.targets import compute_exact_targets
+
+    s = two(obstacles=[], grid={"cells": 3, "spacing": 0.3},
+            plate={"position": [0.3, -0.33], "radius": 0.04, "height": 0.12, "weight": 2.0})
+    with pytest.raises(ErsError, match="2 targets"):
+        compute_exact(s, FAST, SEED, workers=1, cache_dir=cache_root)
+    tm = compute_exact_targets(s, FAST, SEED, workers=1, cache_dir=cache_root)
+    for i in range(2):
+        alone = compute_exact(s.for_target(i), FAST, SEED, workers=1, cache_dir=cache_root)
+        np.testing.assert_array_equal(tm.maps[i].cdgt, alone.map.cdgt)
+        np.testing.assert_array_equal(tm.maps[i].x, tm.maps[0].x)
+        np.testing.assert_array_equal(tm.maps[i].y, tm.maps[0].y)
+    assert tm.maps[0].cdgt.max() > 0 and tm.maps[1].cdgt.max() > 0
+    np.testing.assert_allclose(tm.combined.ers, (tm.maps[0].ers + 2.0 * tm.maps[1].ers) / 3.0)
+    assert tm.combined.kind == "exact" and tm.combined.cdgt is None
+    assert tm.combined.meta["combined"]["cdgt_max_empty"] == [m.cdgt_max_empty for m in tm.maps]
+
+
+# ------------------------------------------------------------------------------------------------
+# Placement
+# ------------------------------------------------------------------------------------------------
+
+#: Two cups 1.3 m apart across the table, nothing else on it.
+FAR = ([{"position": [0.0, 0.65]}, {"position": [0.0, -0.65]}], [])
+
+
+def far(w0: float = 1.0, w1: float = 1.0):
+    (a, b), obstacles = FAR
+    return scene_from_dict(scene_dict([{**a, "weight": w0}, {**b, "weight": w1}], obstacles))
+
+
+def test_placement_between_two_far_targets() -> None:
+    from ease_of_reach.placement import place
+
+    both = place(far(), objective="min").best
+    assert both is not None
+    alone = [place(scene_from_dict(scene_dict(t, []))).best for t in FAR[0]]
+    # each target alone: its base on its side; both: the base between them, every target reachable
+    assert alone[0].base_xy[1] > 0.25 and alone[1].base_xy[1] < -0.25
+    assert abs(both.base_xy[1]) < 0.2
+    ers = [t["ers"] for t in both.per_target["targets"]]
+    assert min(ers) > 0.3 and both.ers == pytest.approx(min(ers))
+    # the robust score of the minimum is better than from either lone target's best base
+    s = far()
+    from ease_of_reach.estimate import ers_estimate_at
+
+    for a in alone:
+        at = [float(ers_estimate_at(s.for_target(i), np.array([a.base_xy]))[0]) for i in range(2)]
+        assert min(at) < min(ers)
+
+
+def test_weights_pull_and_min_objective_keeps_every_target() -> None:
+    from ease_of_reach.placement import place
+
+    light = far(1.0, 0.05)
+    w = place(light).best  # weighted: the heavy target's side, the light one unreachable
+    assert w.base_xy[1] > 0.2 and w.per_target["targets"][1]["ers"] == 0.0
+    assert w.per_target["objective"] == "weighted"
+    assert w.ers == pytest.approx((w.per_target["targets"][0]["ers"] + 0.05 * 0.0) / 1.05)
+    m = place(light, objective="min").best  # some base reaches both: min never picks a zero
+    assert all(t["ers"] > 0 for t in m.per_target["targets"])
+    assert m.per_target["ers_min"] == pytest.approx(m.ers)
+    heavy_other = place(far(0.05, 1.0)).best  # the weights swapped: the other side
+    assert heavy_other.base_xy[1] < -0.2
+    with pytest.raises(ErsError, match="objective"):
+        place(light, objective="max")
+
+
+def test_single_target_pose_has_no_per_target_fields() -> None:
+    from ease_of_reach.placement import place_report
+
+    d = place_report(scene_from_dict(scene_dict(CUP))).to_dict()
+    assert "objective" not in d and "targets" not in d["best"] and "ers_min" not in d["best"]
+    assert "directions_est" in d["best"]
+
+
+# ------------------------------------------------------------------------------------------------
+# The command line
+# ------------------------------------------------------------------------------------------------
+
+
+def write_scene(path: Path, targets, obstacles=None, grid=None) -> Path:
+    path.write_text(yaml.safe_dump(scene_dict(targets, obstacles, grid), sort_keys=False))
+    return path
+
+
+def test_cli_estimate_files(tmp_path: Path, capsys) -> None:
+    scene = write_scene(tmp_path / "two.yaml", [CUP, PLATE])
+    out = tmp_path / "out"
+    assert main(["estimate", str(scene), "--out", str(out)]) == 0
+    files = sorted(p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file())
+    assert files == ["heatmap.png", "map.json", "target-0/heatmap.png", "target-0/map.json",
+                     "target-1/heatmap.png", "target-1/map.json"]
+    combined = json.loads((out / "map.json").read_text())
+    assert combined["kind"] == "estimate" and combined["combined"]["targets"] == 2
+    t1 = json.loads((out / "target-1" / "map.json").read_text())
+    assert t1["x"] == combined["x"] and t1["y"] == combined["y"]
+    assert t1["scene"]["target"]["radius"] == 0.11  # the plate's own scene, the cup an obstacle
+    assert t1["scene"]["obstacles"][-1]["position"] == [0.0, 0.0]
+    text = capsys.readouterr()
+    assert "target 1 (weight 0.5)" in text.out and "target[1]: a cup of radius 0.11" in text.err
+
+
+def test_cli_exact_files(tmp_path: Path, capsys) -> None:
+    plate = {"position": [0.3, -0.33], "radius": 0.04, "height": 0.12}
+    scene = write_scene(tmp_path / "two.yaml", [CUP, plate], [], {"cells": 3, "spacing": 0.3})
+    out = tmp_path / "out"
+    assert main(["exact", str(scene), "--out", str(out), "--workers", "2", "--no-progress",
+                 "--cache-dir", str(tmp_path / "cache"), "--planning-time", "1"]) == 0
+    files = sorted(p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file())
+    assert files == ["heatmap.png", "map.json", *(f"target-{i}/{f}" for i in range(2)
+                                                  for f in ("grasps.jsonl", "heatmap.png", "map.json"))]
+    c = json.loads((out / "map.json").read_text())
+    maps = [json.loads((out / f"target-{i}" / "map.json").read_text()) for i in range(2)]
+    assert c["kind"] == "exact" and c["cdgt"] is None and c["combined"]["weights"] == [1.0, 1.0]
+    np.testing.assert_allclose(c["ers"], (np.array(maps[0]["ers"]) + np.array(maps[1]["ers"])) / 2)
+    assert all(m["kind"] == "exact" and m["cdgt"] is not None for m in maps)
+    assert "max CDGT" in capsys.readouterr().out
+
+
+def test_cli_place_json(tmp_path: Path, capsys) -> None:
+    (a, b), _ = FAR
+    scene = write_scene(tmp_path / "far.yaml", [a, {**b, "weight": 0.05}], [])
+    for objective in ("weighted", "min"):
+        out = tmp_path / objective
+        assert main(["place", str(scene), "--out", str(out), "--objective", objective]) == 0
+        d = json.loads((out / "place.json").read_text())
+        assert d["objective"] == objective and d["feasible"]
+        best = d["best"]
+        assert {"ers_weighted", "ers_min", "targets"} <= set(best)
+        assert [t["index"] for t in best["targets"]] == [0, 1]
+        assert all({"ers", "robust_ers", "weight", "directions_est"} <= set(t) for t in best["targets"])
+        assert (out / "placement.png").is_file()
+    assert json.loads((tmp_path / "min" / "place.json").read_text())["best"]["ers_min"] > 0
+    assert json.loads((tmp_path / "weighted" / "place.json").read_text())["best"]["ers_min"] == 0
+
+
+def test_cli_place_verify_each_target(tmp_path: Path, capsys) -> None:
+    second = {"position": [0.3, -0.33], "radius": 0.04, "height": 0.12}
+    scene = write_scene(tmp_path / "two.yaml", [CUP, second], [], {"cells": 4, "spacing": 0.3})
+    out = tmp_path / "out"
+    assert main(["place", str(scene), "--out", str(out), "--verify"]) == 0, capsys.readouterr()
+    v = json.loads((out / "place.json").read_text())["verify"]
+    assert v["objective"] == "weighted" and len(v["targets"]) == 2
+    for t in v["targets"]:
+        assert {"cdgt", "cdgt_max_empty", "ers", "statuses"} <= set(t) and len(t["statuses"]) == 17
+    ers = [t["ers"] for t in v["targets"]]
+    assert v["ers_weighted"] == pytest.approx(sum(ers) / 2) and v["ers_min"] == pytest.approx(min(ers))
+    assert "verify: target 1: exact CDGT" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("command", ["estimate", "exact", "place"])
+@pytest.mark.parametrize("targets, field", [
+    ([CUP, {**PLATE, "weight": 0}], "target[1].weight"),
+    ([CUP, {"position": [0.05, 0.0]}], "target[1]"),
+    ([CUP, {"position": [0.3, 0.12]}], "obstacles[0]"),
+    ([CUP, {"position": [-0.5, 0.0]}], "target[1].position"),
+    ([], "target"),
+])
+def test_cli_bad_targets_exit_2_nothing_written(tmp_path: Path, capsys, command: str, targets, field: str) -> None:
+    scene = write_scene(tmp_path / "bad.yaml", targets)
+    out = tmp_path / "out"
+    argv = [command, str(scene), "--out", str(out)] + (["--no-progress"] if command == "exact" else [])
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"ers: error: {scene}: {field}: ") and err.count("\n") == 1, err
+    assert "Traceback" not in err and not out.exists()
+
+
+def test_cli_bad_objective(tmp_path: Path, capsys) -> None:
+    assert main(["place", "default", "--out", str(tmp_path / "o"), "--objective", "max"]) == 2
+    assert "--objective" in capsys.readouterr().err and not (tmp_path / "o").exists()
+
+
+def test_cli_write_failure_leaves_nothing(tmp_path: Path, monkeypatch, capsys) -> None:
+    import ease_of_reach.plots as plots
+
+    calls = []
+    real = plots.plot_heatmap
+
+    def failing(*a, **k):
+        calls.append(1)
+        if len(calls) == 3:  # the second target's heat map
+            raise OSError(28, "No space left on device")
+        return real(*a, **k)
+
+    monkeypatch.setattr(plots, "plot_heatmap", failing)
+    scene = write_scene(tmp_path / "two.yaml", [CUP, PLATE])
+    out = tmp_path / "out"
+    assert main(["estimate", str(scene), "--out", str(out)]) == 2
+    assert "cannot write output: No space left on device" in capsys.readouterr().err
+    assert not out.exists()
