@@ -1,126 +1,386 @@
-"""Targets and mounts other than the trained cup on the table plane: box targets, a table slab when the
-arm base is below the table top, and the estimate's own exact empty map for them."""
+"""Scenes of several targets (``target:`` a list): validation, per-target scenes, combined maps,
+placement, the CLI's files and the viewer's map choice."""
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
+import yaml
 
-from conftest import FAST, SEED
-from ease_of_reach.errors import ErsError, SceneError
-from ease_of_reach.exact import compute_exact
-from ease_of_reach.exact.records import IN_COLLISION, OK
-from ease_of_reach.scene import scene_from_dict
+from ease_of_reach.cli import main
+from ease_of_reach.errors import ErsError
+from ease_of_reach.estimate import estimate
+from ease_of_reach.scene import load_default_scene, scene_from_dict
 
-FOOTPRINT = {"center": [0.3, 0.0], "size": [0.8, 1.2], "yaw": 0.0}  # x from -0.1 to 0.7: the cup 0.1 m from the edge
-
-
-def slab_scene(below: float, grid=None, **target):
-    return scene_from_dict({"table": {"height": 0.75, "footprint": FOOTPRINT},
-                            "target": {"position": [0.0, 0.0], **target},
-                            "arm": {"base_height": 0.75 - below},
-                            "grid": grid or {"cells": 4, "spacing": 0.2}})
+CUP = {"position": [0.0, 0.0]}
+PLATE = {"position": [0.3, -0.45], "radius": 0.11, "height": 0.02, "weight": 0.5}
 
 
-def test_base_below_the_table_needs_a_footprint():
-    with pytest.raises(SceneError, match=r"arm\.base_height: the arm base is 0\.1 m below the table top: give table\.footprint"):
-        scene_from_dict({"table": {"height": 0.75}, "target": {"position": [0, 0]}, "arm": {"base_height": 0.65}})
-    assert not slab_scene(0.0).table_is_slab and slab_scene(0.1).table_is_slab
+def scene_dict(targets, obstacles=None, grid=None) -> dict:
+    d = load_default_scene().to_dict()
+    d["target"] = targets
+    if obstacles is not None:
+        d["obstacles"] = obstacles
+    if grid is not None:
+        d["grid"] = grid
+    return d
 
 
-def test_slab_is_the_footprint_and_its_thickness():
-    from ease_of_reach.arm.collision import env_objects
-
-    table = env_objects(slab_scene(0.1), padding=0.01)[0]
-    assert table.name == "table_slab"
-    assert np.allclose(2 * np.asarray(table.geometry.halfSide), [0.82, 1.22, 0.06])
-    assert np.allclose(table.world_T_obj.translation, [0.3, 0.0, 0.73])
-    plane = env_objects(slab_scene(0.0), padding=0.01)[0]
-    assert plane.name == "table" and 2 * plane.geometry.halfSide[0] > 5  # the paper's infinite plane
+def two(obstacles=None, grid=None, plate=PLATE):
+    return scene_from_dict(scene_dict([CUP, plate], obstacles, grid))
 
 
-def test_bases_under_a_slab_are_in_collision_and_the_others_reach_over_it():
-    """Cells at x = 0.1 and 0.3 stand inside the footprint: every direction in_collision; the cells at
-    x = -0.3 reach over the table's edge. With the base on the table plane the same cells are free."""
-    below = compute_exact(slab_scene(0.1), FAST, seed=SEED, workers=1, use_cache=False)
-    plane = compute_exact(slab_scene(0.0), FAST, seed=SEED, workers=1, use_cache=False)
-    x = below.map.x
-    by_cell = {}
-    for r in below.records:
-        by_cell.setdefault((r.ix, r.iy), []).append(r.status)
-    for (ix, iy), st in by_cell.items():
-        if x[ix] > -0.1:
-            assert st == [IN_COLLISION] * 17, (ix, iy)
-    assert below.map.cdgt[:, x < -0.1].max() > 0
-    assert plane.map.cdgt[:, x > 0].max() > 0  # on the plane these bases would be fine
+# ------------------------------------------------------------------------------------------------
+# The scene
+# ------------------------------------------------------------------------------------------------
 
 
-def test_box_target_collides_as_a_box():
-    from ease_of_reach.arm.collision import env_objects
-
-    sc = scene_from_dict({"table": {"height": 0.75}, "target": {"shape": "box", "position": [0.1, 0.2],
-                                                                 "size": [0.06, 0.08, 0.15], "yaw": 0.4}})
-    t = [o for o in env_objects(sc, padding=0.01) if o.kind == "target"][0]
-    assert np.allclose(2 * np.asarray(t.geometry.halfSide), [0.08, 0.10, 0.17])
-    assert np.allclose(t.world_T_obj.translation, [0.1, 0.2, 0.825])
-    assert np.isclose(np.arctan2(t.world_T_obj.rotation[1, 0], t.world_T_obj.rotation[0, 0]), 0.4)
-
-
-def test_the_estimate_of_another_target_starts_from_its_own_exact_empty_map():
-    """With no obstacles the per-direction estimate of a bottle is the bottle's exact empty map, cell by
-    cell; not the cup's. The default cup keeps the model's own map (the same object)."""
-    from ease_of_reach.estimate import estimate, estimator, own_geometry
-
-    bottle = scene_from_dict({"table": {"height": 0.75}, "target": {"position": [0.0, 0.0], "radius": 0.03,
-                                                                     "height": 0.18}})
-    assert own_geometry(bottle) == ["target"]
-    est = estimate(bottle)
-    exact = compute_exact(bottle, workers=2, progress=False)  # the cache the estimate filled: the same records
-    np.testing.assert_allclose(est.ers, exact.map.ers, atol=1e-12)
-    cup = bottle.model_copy(update={"target": bottle.target.model_copy(update={"radius": 0.04, "height": 0.12})})
-    assert own_geometry(cup) == []
-    assert estimator(scene=cup) is estimator()
-    assert np.abs(estimate(cup).ers - est.ers).max() > 0.05  # the bottle's map is not the cup's
+def test_single_target_unchanged() -> None:
+    one = load_default_scene()
+    assert one.targets == (one.target,)
+    assert one.for_target(0) is one
+    d = one.to_dict()
+    assert isinstance(d["target"], dict) and "center" not in d["grid"]
+    listed = scene_from_dict({**d, "target": [d["target"]]})  # a list of one is the same scene
+    assert listed == one and listed.to_dict() == d
 
 
-def test_an_unreachable_mount_is_one_error():
-    from ease_of_reach.estimate import estimate
-
-    sc = scene_from_dict({"table": {"height": 1.5, "footprint": FOOTPRINT}, "target": {"position": [0.0, 0.0]},
-                          "arm": {"base_height": 0.2}})  # 1.36 m below the grasp point: beyond the JACO's reach
-    with pytest.raises(ErsError, match=r"arm\.base_height: from no base"):
-        estimate(sc)
-
-
-def test_hand_openings_are_the_gaps_between_the_finger_tips():
-    from ease_of_reach.arm.opening import hand_opening
-
-    assert hand_opening("jaco") == pytest.approx(0.122, abs=0.002)
-    assert hand_opening("panda") == pytest.approx(0.080, abs=0.002)  # fingers held 4 cm open each
-    assert hand_opening("ur5") == pytest.approx(0.055, abs=0.002)  # the plates at +-3 cm, 5 mm thick
+def test_targets_round_trip() -> None:
+    s = two()
+    assert len(s.targets) == 2 and s.target == s.targets[0]
+    assert s.targets[1].radius == 0.11 and s.targets[1].weight == 0.5
+    np.testing.assert_allclose(s.weights, [2 / 3, 1 / 3])
+    d = s.to_dict()
+    assert isinstance(d["target"], list) and len(d["target"]) == 2
+    assert scene_from_dict(d) == s
+    assert s.with_obstacles([]).targets == s.targets
+    assert s.empty().targets == s.targets and not s.empty().obstacles
 
 
-def test_target_width_across_the_fingers():
-    from ease_of_reach.arm.opening import target_width
+def test_for_target_other_targets_are_obstacles_on_the_same_cells() -> None:
+    s = two()
+    x, y = s.grid_xy()
+    for i in range(2):
+        si = s.for_target(i)
+        assert len(si.targets) == 1 and si.target == s.targets[i]
+        assert si.obstacles[:len(s.obstacles)] == s.obstacles
+        others = si.obstacles[len(s.obstacles):]
+        assert len(others) == 1 and others[0].position == s.targets[1 - i].position
+        xi, yi = si.grid_xy()
+        np.testing.assert_array_equal(xi, x)
+        np.testing.assert_array_equal(yi, y)
+    assert s.for_target(0).grid.center is None  # on its own target: the grid entry as before
+    assert s.for_target(1).grid.center == (0.0, 0.0)
+    own = s.for_target(1, shared_grid=False)
+    assert own.grid_xy()[0][0] == pytest.approx(0.3 - 0.95)
+    with pytest.raises(IndexError):
+        s.for_target(2)
 
-    box = scene_from_dict({"table": {"height": 0.75}, "target": {"shape": "box", "position": [0, 0],
-                                                                 "size": [0.06, 0.10, 0.15], "yaw": 0.0}}).target
-    assert target_width(box, [1.0, 0.0]) == pytest.approx(0.06)
-    assert target_width(box, [0.0, 1.0, 0.0]) == pytest.approx(0.10)
-    assert target_width(box, [1.0, 1.0]) == pytest.approx(0.16 / np.sqrt(2))
-    cup = scene_from_dict({"table": {"height": 0.75}, "target": {"position": [0, 0]}}).target
-    assert target_width(cup, [0.3, 0.4]) == pytest.approx(0.08)
+
+def test_empty_key_of_an_off_centre_grid() -> None:
+    from ease_of_reach.exact import ExactOptions, empty_key
+
+    s = two()
+    opts = ExactOptions()
+    one = load_default_scene()
+    assert empty_key(s.for_target(0), opts, 0) == empty_key(one, opts, 0)
+    # the plate's scene on the cup's grid is not the plate's scene on its own grid
+    assert empty_key(s.for_target(1), opts, 0) != empty_key(s.for_target(1, shared_grid=False), opts, 0)
 
 
-def test_a_target_wider_than_the_open_hand_is_one_error():
-    from ease_of_reach.arm.opening import check_target_fits
+@pytest.mark.parametrize("targets, field, words", [
+    ([], "target", "an empty list"),
+    ([CUP] * 9, "target", "at most 8 targets"),
+    ([CUP, {"position": [0.3, "a"]}], "target[1].position[1]", "must be a number"),
+    ([CUP, 3], "target[1]", "must be a mapping"),
+    ([CUP, {"position": [0.05, 0.0]}], "target[1]", "overlaps target[0]"),
+    ([CUP, {**PLATE, "weight": 0}], "target[1].weight", "must be > 0"),
+    ([CUP, {**PLATE, "weight": -1}], "target[1].weight", "must be > 0"),
+    ([CUP, {**PLATE, "weight": "heavy"}], "target[1].weight", "must be a number"),
+    ([CUP, {"position": [3.0, 0.0]}], "target[1].position", "stands off the table"),
+    ([CUP, {"shape": "box", "position": [0.3, -0.45]}], "target[1].size", "needs size"),
+    ([CUP, {**PLATE, "colour": "red"}], "target[1].colour", "unknown field"),
+    ([{"position": [0.3, 0.12]}, CUP], "obstacles[0]", "overlaps target[0]"),
+    ([CUP, {"position": [0.3, 0.12]}], "obstacles[0]", "overlaps target[1]"),
+])
+def test_bad_targets_one_line(targets, field: str, words: str) -> None:
+    with pytest.raises(ErsError) as e:
+        scene_from_dict(scene_dict(targets), source="s.yaml")
+    msg = str(e.value)
+    assert msg.startswith(f"s.yaml: {field}: ") and words in msg and "\n" not in msg, msg
 
-    wide = scene_from_dict({"table": {"height": 0.75}, "target": {"position": [0, 0], "radius": 0.065}})
-    with pytest.raises(ErsError, match=r"^s\.yaml: target\.radius: the target is 0\.13 m across .* jaco arm's open hand \(0\.122 m"):
-        check_target_fits(wide, "s.yaml")
-    check_target_fits(scene_from_dict({"table": {"height": 0.75}, "target": {"position": [0, 0], "radius": 0.06}}))
-    box = scene_from_dict({"table": {"height": 0.75}, "target": {"shape": "box", "position": [0, 0],
-                                                                 "size": [0.20, 0.10, 0.1], "yaw": 0.0}})
-    check_target_fits(box)  # 0.10 m across one way: fits
-    with pytest.raises(ErsError, match=r"target\.size"):
-        check_target_fits(box.with_arm("ur5"))
+
+def test_bad_grid_center() -> None:
+    with pytest.raises(ErsError, match=r"^s.yaml: grid.center\[0\]: must be a finite number"):
+        scene_from_dict(scene_dict(CUP, grid={"cells": 4, "center": [float("nan"), 0.0]}), source="s.yaml")
+
+
+def test_grid_center_moves_the_grid() -> None:
+    s = scene_from_dict(scene_dict(CUP, grid={"cells": 3, "spacing": 0.1, "center": [0.2, -0.1]}))
+    x, y = s.grid_xy()
+    np.testing.assert_allclose(x, [0.1, 0.2, 0.3])
+    np.testing.assert_allclose(y, [-0.2, -0.1, 0.0])
+    assert s.to_dict()["grid"]["center"] == [0.2, -0.1]
+
+
+# ------------------------------------------------------------------------------------------------
+# The viewer
+# ------------------------------------------------------------------------------------------------
+
+
+def test_viewer_map_per_target():
+    from test_viewer import free_port, wait_http  # noqa: E402
+
+    from ease_of_reach.viewer import serve
+
+    scene = two()
+    port = free_port()
+    server = serve(scene, host="127.0.0.1", port=port, block=False, exact_at_start=False)
+    try:
+        v = server.ers_viewer
+        wait_http(f"http://127.0.0.1:{port}/")
+        assert {"/cup", "/targets/1", "/heatmap"} <= v.node_names
+        assert v.map_dropdown.options == ("combined", "minimum", "target 0", "target 1")
+        assert set(v.target_maps) == set(v.map_dropdown.options)
+        assert "targets' ERS_est" in v.status_md.content
+        np.testing.assert_allclose(v.target_maps["target 1"].ers, estimate(scene.for_target(1)).ers)
+        v.map_dropdown.value = "target 1"
+        v._show_map()
+        assert v._selected_target() == 1
+        # the exact check is the shown target's (the cup as an obstacle)
+        assert v.arm_ready.wait(60)
+        recs = v.run_exact()
+        assert recs is not None and len(recs) == 17 and "of target 1" in v.exact_md.content
+    finally:
+        server.ers_viewer.close()
+        server.stop()
+
+
+# ------------------------------------------------------------------------------------------------
+# Maps: each target's is its own scene's, on the same cells; combined = weighted mean, and the minimum
+# ------------------------------------------------------------------------------------------------
+
+
+def test_estimate_targets_maps() -> None:
+    from ease_of_reach.targets import estimate_targets
+
+    s = two()
+    tm = estimate_targets(s, provenance=True)
+    assert len(tm.maps) == 2
+    for i, m in enumerate(tm.maps):
+        alone = estimate(s.for_target(i))
+        np.testing.assert_array_equal(m.x, tm.combined.x)
+        np.testing.assert_array_equal(m.y, tm.combined.y)
+        np.testing.assert_array_equal(m.ers, alone.ers)
+    # the plate is an obstacle of the cup's map: the cup's map is not the map without it
+    assert not np.array_equal(tm.maps[0].ers, estimate(scene_from_dict(scene_dict(CUP))).ers)
+    np.testing.assert_allclose(tm.combined.ers, (1.0 * tm.maps[0].ers + 0.5 * tm.maps[1].ers) / 1.5)
+    np.testing.assert_array_equal(tm.minimum, np.minimum(tm.maps[0].ers, tm.maps[1].ers))
+    d = tm.combined.to_dict()
+    assert d["kind"] == "estimate" and d["cdgt"] is None
+    assert d["combined"]["targets"] == 2 and d["combined"]["weights"] == [1.0, 0.5]
+    assert d["combined"]["maps"] == ["target-0/map.json", "target-1/map.json"]
+    np.testing.assert_array_equal(np.array(d["ers_min"]), tm.minimum)
+    assert isinstance(d["scene"]["target"], list)
+    np.testing.assert_array_equal(estimate(s).ers, tm.combined.ers)  # the API's estimate: the combined map
+
+
+def test_exact_targets_are_each_targets_scene(cache_root) -> None:
+    from conftest import FAST, SEED
+
+    from ease_of_reach.exact import compute_exact
+    from ease_of_reach.targets import compute_exact_targets
+
+    s = two(obstacles=[], grid={"cells": 3, "spacing": 0.3},
+            plate={"position": [0.3, -0.33], "radius": 0.04, "height": 0.12, "weight": 2.0})
+    with pytest.raises(ErsError, match="2 targets"):
+        compute_exact(s, FAST, SEED, workers=1, cache_dir=cache_root)
+    tm = compute_exact_targets(s, FAST, SEED, workers=1, cache_dir=cache_root)
+    for i in range(2):
+        alone = compute_exact(s.for_target(i), FAST, SEED, workers=1, cache_dir=cache_root)
+        np.testing.assert_array_equal(tm.maps[i].cdgt, alone.map.cdgt)
+        np.testing.assert_array_equal(tm.maps[i].x, tm.maps[0].x)
+        np.testing.assert_array_equal(tm.maps[i].y, tm.maps[0].y)
+    assert tm.maps[0].cdgt.max() > 0 and tm.maps[1].cdgt.max() > 0
+    np.testing.assert_allclose(tm.combined.ers, (tm.maps[0].ers + 2.0 * tm.maps[1].ers) / 3.0)
+    assert tm.combined.kind == "exact" and tm.combined.cdgt is None
+    assert tm.combined.meta["combined"]["cdgt_max_empty"] == [m.cdgt_max_empty for m in tm.maps]
+
+
+# ------------------------------------------------------------------------------------------------
+# Placement
+# ------------------------------------------------------------------------------------------------
+
+#: Two cups 1.3 m apart across the table, nothing else on it.
+FAR = ([{"position": [0.0, 0.65]}, {"position": [0.0, -0.65]}], [])
+
+
+def far(w0: float = 1.0, w1: float = 1.0):
+    (a, b), obstacles = FAR
+    return scene_from_dict(scene_dict([{**a, "weight": w0}, {**b, "weight": w1}], obstacles))
+
+
+def test_placement_between_two_far_targets() -> None:
+    from ease_of_reach.placement import place
+
+    both = place(far(), objective="min").best
+    assert both is not None
+    alone = [place(scene_from_dict(scene_dict(t, []))).best for t in FAR[0]]
+    # each target alone: its base on its side; both: the base between them, every target reachable
+    assert alone[0].base_xy[1] > 0.25 and alone[1].base_xy[1] < -0.25
+    assert abs(both.base_xy[1]) < 0.2
+    ers = [t["ers"] for t in both.per_target["targets"]]
+    assert min(ers) > 0.3 and both.ers == pytest.approx(min(ers))
+    # the robust score of the minimum is better than from either lone target's best base
+    s = far()
+    from ease_of_reach.estimate import ers_estimate_at
+
+    for a in alone:
+        at = [float(ers_estimate_at(s.for_target(i), np.array([a.base_xy]))[0]) for i in range(2)]
+        assert min(at) < min(ers)
+
+
+def test_weights_pull_and_min_objective_keeps_every_target() -> None:
+    from ease_of_reach.placement import place
+
+    light = far(1.0, 0.05)
+    w = place(light).best  # weighted: the heavy target's side, the light one unreachable
+    assert w.base_xy[1] > 0.2 and w.per_target["targets"][1]["ers"] == 0.0
+    assert w.per_target["objective"] == "weighted"
+    assert w.ers == pytest.approx((w.per_target["targets"][0]["ers"] + 0.05 * 0.0) / 1.05)
+    m = place(light, objective="min").best  # some base reaches both: min never picks a zero
+    assert all(t["ers"] > 0 for t in m.per_target["targets"])
+    assert m.per_target["ers_min"] == pytest.approx(m.ers)
+    heavy_other = place(far(0.05, 1.0)).best  # the weights swapped: the other side
+    assert heavy_other.base_xy[1] < -0.2
+    with pytest.raises(ErsError, match="objective"):
+        place(light, objective="max")
+
+
+def test_single_target_pose_has_no_per_target_fields() -> None:
+    from ease_of_reach.placement import place_report
+
+    d = place_report(scene_from_dict(scene_dict(CUP))).to_dict()
+    assert "objective" not in d and "targets" not in d["best"] and "ers_min" not in d["best"]
+    assert "directions_est" in d["best"]
+
+
+# ------------------------------------------------------------------------------------------------
+# The command line
+# ------------------------------------------------------------------------------------------------
+
+
+def write_scene(path: Path, targets, obstacles=None, grid=None) -> Path:
+    path.write_text(yaml.safe_dump(scene_dict(targets, obstacles, grid), sort_keys=False))
+    return path
+
+
+def test_cli_estimate_files(tmp_path: Path, capsys) -> None:
+    scene = write_scene(tmp_path / "two.yaml", [CUP, PLATE])
+    out = tmp_path / "out"
+    assert main(["estimate", str(scene), "--out", str(out)]) == 0
+    files = sorted(p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file())
+    assert files == ["heatmap.png", "map.json", "target-0/heatmap.png", "target-0/map.json",
+                     "target-1/heatmap.png", "target-1/map.json"]
+    combined = json.loads((out / "map.json").read_text())
+    assert combined["kind"] == "estimate" and combined["combined"]["targets"] == 2
+    t1 = json.loads((out / "target-1" / "map.json").read_text())
+    assert t1["x"] == combined["x"] and t1["y"] == combined["y"]
+    assert t1["scene"]["target"]["radius"] == 0.11  # the plate's own scene, the cup an obstacle
+    assert t1["scene"]["obstacles"][-1]["position"] == [0.0, 0.0]
+    text = capsys.readouterr()
+    assert "target 1 (weight 0.5)" in text.out and "target[1]: a cup of radius 0.11" in text.err
+
+
+def test_cli_exact_files(tmp_path: Path, capsys) -> None:
+    plate = {"position": [0.3, -0.33], "radius": 0.04, "height": 0.12}
+    scene = write_scene(tmp_path / "two.yaml", [CUP, plate], [], {"cells": 3, "spacing": 0.3})
+    out = tmp_path / "out"
+    assert main(["exact", str(scene), "--out", str(out), "--workers", "2", "--no-progress",
+                 "--cache-dir", str(tmp_path / "cache"), "--planning-time", "1"]) == 0
+    files = sorted(p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file())
+    assert files == ["heatmap.png", "map.json", *(f"target-{i}/{f}" for i in range(2)
+                                                  for f in ("grasps.jsonl", "heatmap.png", "map.json"))]
+    c = json.loads((out / "map.json").read_text())
+    maps = [json.loads((out / f"target-{i}" / "map.json").read_text()) for i in range(2)]
+    assert c["kind"] == "exact" and c["cdgt"] is None and c["combined"]["weights"] == [1.0, 1.0]
+    np.testing.assert_allclose(c["ers"], (np.array(maps[0]["ers"]) + np.array(maps[1]["ers"])) / 2)
+    assert all(m["kind"] == "exact" and m["cdgt"] is not None for m in maps)
+    assert "max CDGT" in capsys.readouterr().out
+
+
+def test_cli_place_json(tmp_path: Path, capsys) -> None:
+    (a, b), _ = FAR
+    scene = write_scene(tmp_path / "far.yaml", [a, {**b, "weight": 0.05}], [])
+    for objective in ("weighted", "min"):
+        out = tmp_path / objective
+        assert main(["place", str(scene), "--out", str(out), "--objective", objective]) == 0
+        d = json.loads((out / "place.json").read_text())
+        assert d["objective"] == objective and d["feasible"]
+        best = d["best"]
+        assert {"ers_weighted", "ers_min", "targets"} <= set(best)
+        assert [t["index"] for t in best["targets"]] == [0, 1]
+        assert all({"ers", "robust_ers", "weight", "directions_est"} <= set(t) for t in best["targets"])
+        assert (out / "placement.png").is_file()
+    assert json.loads((tmp_path / "min" / "place.json").read_text())["best"]["ers_min"] > 0
+    assert json.loads((tmp_path / "weighted" / "place.json").read_text())["best"]["ers_min"] == 0
+
+
+def test_cli_place_verify_each_target(tmp_path: Path, capsys) -> None:
+    second = {"position": [0.3, -0.33], "radius": 0.04, "height": 0.12}
+    scene = write_scene(tmp_path / "two.yaml", [CUP, second], [], {"cells": 4, "spacing": 0.3})
+    out = tmp_path / "out"
+    assert main(["place", str(scene), "--out", str(out), "--verify"]) == 0, capsys.readouterr()
+    v = json.loads((out / "place.json").read_text())["verify"]
+    assert v["objective"] == "weighted" and len(v["targets"]) == 2
+    for t in v["targets"]:
+        assert {"cdgt", "cdgt_max_empty", "ers", "statuses"} <= set(t) and len(t["statuses"]) == 17
+    ers = [t["ers"] for t in v["targets"]]
+    assert v["ers_weighted"] == pytest.approx(sum(ers) / 2) and v["ers_min"] == pytest.approx(min(ers))
+    assert "verify: target 1: exact CDGT" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("command", ["estimate", "exact", "place"])
+@pytest.mark.parametrize("targets, field", [
+    ([CUP, {**PLATE, "weight": 0}], "target[1].weight"),
+    ([CUP, {"position": [0.05, 0.0]}], "target[1]"),
+    ([CUP, {"position": [0.3, 0.12]}], "obstacles[0]"),
+    ([CUP, {"position": [-0.5, 0.0]}], "target[1].position"),
+    ([], "target"),
+])
+def test_cli_bad_targets_exit_2_nothing_written(tmp_path: Path, capsys, command: str, targets, field: str) -> None:
+    scene = write_scene(tmp_path / "bad.yaml", targets)
+    out = tmp_path / "out"
+    argv = [command, str(scene), "--out", str(out)] + (["--no-progress"] if command == "exact" else [])
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"ers: error: {scene}: {field}: ") and err.count("\n") == 1, err
+    assert "Traceback" not in err and not out.exists()
+
+
+def test_cli_bad_objective(tmp_path: Path, capsys) -> None:
+    assert main(["place", "default", "--out", str(tmp_path / "o"), "--objective", "max"]) == 2
+    assert "--objective" in capsys.readouterr().err and not (tmp_path / "o").exists()
+
+
+def test_cli_write_failure_leaves_nothing(tmp_path: Path, monkeypatch, capsys) -> None:
+    import ease_of_reach.plots as plots
+
+    calls = []
+    real = plots.plot_heatmap
+
+    def failing(*a, **k):
+        calls.append(1)
+        if len(calls) == 3:  # the second target's heat map
+            raise OSError(28, "No space left on device")
+        return real(*a, **k)
+
+    monkeypatch.setattr(plots, "plot_heatmap", failing)
+    scene = write_scene(tmp_path / "two.yaml", [CUP, PLATE])
+    out = tmp_path / "out"
+    assert main(["estimate", str(scene), "--out", str(out)]) == 2
+    assert "cannot write output: No space left on device" in capsys.readouterr().err
+    assert not out.exists()
