@@ -9,7 +9,9 @@ at the hand's first contact and tries four top rolls), both are recomputed here:
 the shipped empty-scene cache of the default grid (``data/empty``, computed by the current engine),
 the sweep from the arm's hulls (:func:`~ease_of_reach.blocking.hand.urdf_sweep`). The learned terms (the
 plateau, the Gaussians) stay as trained, and ``provenance.refreshed`` says so. Eq. 4's empty map
-(``<arm>-empty-map.json``, where one ships) is rewritten from the same records.
+(``<arm>-empty-map.json``, where one ships) is rewritten from the same records. Both models record the
+hand's opening (``provenance.arm.hand_opening``, m), so that an estimate refuses a target wider than
+the open hand without loading the arm.
 
 No model is retrained: retraining needs each arm's dataset recomputed with the current engine
 (``ers dataset``, 1-2 h an arm on 2 cores).
@@ -35,6 +37,15 @@ def refresh(arm: str) -> None:
 
     scene = load_default_scene().with_arm(arm).empty()
     options = ExactOptions()
+    from ease_of_reach.arm.opening import check_target_fits
+    from ease_of_reach.errors import ErsError
+
+    try:
+        check_target_fits(scene)
+    except ErsError as exc:  # the default cup does not fit this arm's hand: record the opening only
+        print(f"{arm}: {exc}; only the hand's opening is recorded")
+        _record_opening(arm)
+        return
     recs = find_empty(scene, options, 0)
     if recs is None:
         sys.exit(f"{arm}: no shipped empty map of the current engine (run `ers exact default --arm {arm}` and copy "
@@ -60,6 +71,7 @@ def refresh(arm: str) -> None:
                 "(benchmarks/refresh_models.py); the learned plateau and Gaussians are the dataset's "
                 f"(engine {d['provenance'].get('arm', {}).get('engine_version', '?')})"}
     atomic_write_text(path, json.dumps(d) + "\n")
+    _record_opening(arm)
     print(f"{path}: {int((old != ok).sum())} of {ok.size} empty-map entries changed; CDGT_max {cmax}")
     eq4 = shipped_model_path(arm, "empty")
     if eq4.is_file():
@@ -70,6 +82,20 @@ def refresh(arm: str) -> None:
                          "engine_version": ENGINE_VERSION})
         m.save(eq4)
         print(f"{eq4}: rewritten")
+
+
+def _record_opening(arm: str) -> None:
+    """Write the hand's opening into both models' provenance (``arm.hand_opening``, m)."""
+    from ease_of_reach.estimate import shipped_model_path
+    from ease_of_reach.fileio import atomic_write_text
+    from ease_of_reach.training import _hand_opening
+
+    for kind, indent in (("directional", None), ("eq4", 1)):
+        q = shipped_model_path(arm, kind)
+        if q.is_file():
+            e = json.loads(q.read_text())
+            e["provenance"].setdefault("arm", {})["hand_opening"] = _hand_opening(arm)
+            atomic_write_text(q, json.dumps(e, indent=indent) + "\n")
 
 
 if __name__ == "__main__":

@@ -24,7 +24,7 @@ description: Unitree Z1 (6-DOF) with its one-jaw gripper
 urdf: example-robot-data:robots/z1_description/urdf/z1.urdf
 joints: [joint1, joint2, joint3, joint4, joint5, joint6]
 fixed_joints: {jointGripper: -0.8}
-tcp: {frame: gripperStator, xyz: [0.12, 0.0, 0.0], approach_axis: +x, closing_axis: +z}
+tcp: {frame: gripperStator, xyz: [0.12, 0.0, 0.0], approach_axis: +x, closing_axis: +z, opening: 0.09}
 home:
   q: [0.0, 1.65, -1.56, 1.48, 0.0, -1.57]
   ee_xyz: [0.25, 0.0, 0.20]
@@ -33,6 +33,15 @@ home:
 
 def small(scene, cells=6, spacing=0.15):
     return scene.model_copy(update={"grid": scene.grid.model_copy(update={"cells": cells, "spacing": spacing})})
+
+
+def narrow(scene):
+    """``scene`` with a 5 cm bottle instead of the 8 cm cup: the UR5's plates open 5.5 cm."""
+    from ease_of_reach.scene import scene_from_dict
+
+    d = scene.to_dict()
+    d["target"] = {"position": d["target"]["position"], "radius": 0.025, "height": 0.15}
+    return scene_from_dict(d)
 
 
 def test_three_arms_ship_and_each_reaches_the_cup():
@@ -48,6 +57,8 @@ def test_three_arms_ship_and_each_reaches_the_cup():
 @pytest.mark.parametrize("name", ["ur5", "panda"])
 def test_other_arms_compute_an_exact_map(name, tmp_path):
     scene = small(load_default_scene().with_arm(name), cells=6, spacing=0.2)
+    if name == "ur5":
+        scene = narrow(scene)
     r = compute_exact(scene, workers=1, cache_dir=tmp_path, packaged=False)
     assert r.map.cdgt.max() > 0 and r.map.cdgt_max_empty > 0
     assert r.map.cdgt.shape == (6, 6)
@@ -172,9 +183,10 @@ def test_an_eq4_model_of_another_arm_subtracts_from_that_arms_empty_map(tmp_path
     from ease_of_reach.estimate import estimate, load_model
 
     model = load_model(_relabelled_eq4(tmp_path, "ur5"))
-    scene = load_default_scene().with_arm("ur5")
+    scene = narrow(load_default_scene().with_arm("ur5"))
     m = estimate(scene, model)
-    assert m.cdgt_max_empty == 17  # the UR5's empty map (shipped as the exact engine's records), not the JACO's 15
+    # the UR5's own empty map of this target (computed by the estimate, then cached), not the JACO's
+    assert m.cdgt_max_empty == compute_exact(scene.empty(), workers=2).map.cdgt_max_empty
     empty = estimate(scene.empty(), model)
     assert np.all(m.ers <= empty.ers + 1e-12) and m.ers.sum() < empty.ers.sum()
     with pytest.raises(ErsError, match="trained for the arm 'ur5'"):
@@ -185,22 +197,24 @@ def test_ers_view_of_another_arm_needs_its_model_and_takes_one(tmp_path, capsys)
     import socket
 
     # an arm no model ships for: the UR5's file under another name
-    copy = tmp_path / "ur5c.yaml"
-    copy.write_text(describe_arm("ur5").source.read_text().replace("name: ur5", "name: ur5c"))
+    copy = tmp_path / "pandac.yaml"
+    copy.write_text(describe_arm("panda").source.read_text().replace("name: panda", "name: pandac"))
     assert main(["view", "default", "--arm", str(copy), "--no-block", "--no-exact"]) == 2
-    assert "no trained model ships for the arm 'ur5c'" in capsys.readouterr().err
+    assert "no trained model ships for the arm 'pandac'" in capsys.readouterr().err
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     from ease_of_reach.estimate import load_model
     from ease_of_reach.viewer import serve
 
-    server = serve(load_default_scene().with_arm("ur5"), "127.0.0.1", port, block=False, exact_at_start=False,
+    scene = narrow(load_default_scene().with_arm("ur5"))
+    server = serve(scene, "127.0.0.1", port, block=False, exact_at_start=False,
                    model=load_model(_relabelled_eq4(tmp_path, "ur5")))
     try:
         v = server.ers_viewer
-        assert v.wait_idle(30)
-        assert v.model.kind == "eq4" and v.model.cdgt_max_empty == 17
+        assert v.wait_idle(60)
+        assert v.model.kind == "eq4"
+        assert v.model.cdgt_max_empty == compute_exact(scene.empty(), workers=2).map.cdgt_max_empty  # the UR5's own
         assert v.placement is not None and v.placement.best is not None
         assert v.arm_ready.wait(30) and len(v.arm.meshes) == get_arm("ur5").geometry("visual").ngeoms
     finally:
@@ -266,24 +280,43 @@ def test_a_continuous_joint_without_limits_gets_two_turns(tmp_path):
     arm.load()  # meshes found through package_dirs, home checked
 
 
+def test_the_ur5_cannot_grasp_the_cup_it_is_too_wide_for_its_plates(tmp_path, capsys):
+    """The 8 cm cup does not fit between the UR5's plates (5.5 cm): every direction the IK reaches is
+    approach_blocked, and the commands say so in one line."""
+    from ease_of_reach.exact.records import APPROACH_BLOCKED, UNREACHABLE
+
+    r = compute_exact(small(load_default_scene().with_arm("ur5"), cells=3, spacing=0.3), workers=1,
+                      cache_dir=tmp_path, packaged=False)
+    assert {rec.status for rec in r.records} <= {APPROACH_BLOCKED, UNREACHABLE} and r.map.cdgt.max() == 0
+    assert APPROACH_BLOCKED in {rec.status for rec in r.records}
+    for argv in (["exact", "default", "--arm", "ur5", "--out", str(tmp_path / "e")],
+                 ["dataset", "--arm", "ur5", "--samples", "2", "--out", str(tmp_path / "d")]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and "target.radius: the target is 0.08 m across" in err, err
+        assert "ur5 arm's open hand (0.055 m" in err
+    assert not (tmp_path / "e").exists() and not (tmp_path / "d").exists()
+
+
 def test_another_arm_end_to_end_dataset_train_estimate_place(tmp_path, capsys):
-    """The UR5 through the whole pipeline on a tiny dataset: its samples, a model that records the
+    """The Panda through the whole pipeline on a tiny dataset: its samples, a model that records the
     arm, the estimate and the placement with it, and the JACO refusing it."""
-    ds, model = tmp_path / "ds", tmp_path / "ur5.json"
-    assert main(["dataset", "--arm", "ur5", "--samples", "10", "--cells", "4", "--spacing", "0.25",
+    ds, model = tmp_path / "ds", tmp_path / "panda.json"
+    assert main(["dataset", "--arm", "panda", "--samples", "10", "--cells", "4", "--spacing", "0.25",
                  "--out", str(ds), "--workers", "1", "--no-progress"]) == 0
     manifest = json.loads((ds / "manifest.json").read_text())
-    assert manifest["config"]["arm"] == "ur5" and manifest["urdf_sha256"] == describe_arm("ur5").urdf_sha256
-    assert main(["train", str(ds), "--arm", "ur5", "--span", "1.0", "--out", str(model)]) == 0
-    assert json.loads(model.read_text())["provenance"]["arm"]["name"] == "ur5"
+    assert manifest["config"]["arm"] == "panda" and manifest["urdf_sha256"] == describe_arm("panda").urdf_sha256
+    assert main(["train", str(ds), "--arm", "panda", "--span", "1.0", "--out", str(model)]) == 0
+    assert json.loads(model.read_text())["provenance"]["arm"]["name"] == "panda"
+    assert json.loads(model.read_text())["provenance"]["arm"]["hand_opening"] == pytest.approx(0.08, abs=0.001)
     assert main(["train", str(ds), "--arm", "jaco", "--span", "1.0", "--out", str(tmp_path / "no.json")]) == 2
     capsys.readouterr()
     out = tmp_path / "est"
-    assert main(["estimate", "default", "--arm", "ur5", "--model", str(model), "--out", str(out)]) == 0
+    assert main(["estimate", "default", "--arm", "panda", "--model", str(model), "--out", str(out)]) == 0
     m = json.loads((out / "map.json").read_text())
     assert m["cdgt_max_empty"] == json.loads(model.read_text())["empty"]["cdgt_max_empty"]  # the UR5 model's map
     assert max(max(r) for r in m["ers"]) > 0.5
-    assert main(["place", "default", "--arm", "ur5", "--model", str(model), "--out", str(tmp_path / "p")]) == 0
+    assert main(["place", "default", "--arm", "panda", "--model", str(model), "--out", str(tmp_path / "p")]) == 0
     assert json.loads((tmp_path / "p" / "place.json").read_text())["feasible"] is True
     assert main(["estimate", "default", "--model", str(model), "--out", str(tmp_path / "j")]) == 2
-    assert "trained for the arm 'ur5'" in capsys.readouterr().err
+    assert "trained for the arm 'panda'" in capsys.readouterr().err

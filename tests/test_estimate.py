@@ -435,14 +435,14 @@ def test_training_geometry_matches_the_dataset_and_mismatches_are_reported(tmp_p
 
 
 def test_a_model_of_another_arm_or_no_model_for_the_arm_is_a_one_line_error(tmp_path, capsys):
-    # no model ships for an arm file of the user's (the UR5's file under another name): say so and how
+    # no model ships for an arm file of the user's (the Panda's file under another name): say so and how
     from ease_of_reach.arm.catalog import describe_arm
 
-    copy = tmp_path / "ur5c.yaml"
-    copy.write_text(describe_arm("ur5").source.read_text().replace("name: ur5", "name: ur5c"))
+    copy = tmp_path / "pandac.yaml"
+    copy.write_text(describe_arm("panda").source.read_text().replace("name: panda", "name: pandac"))
     assert main(["estimate", "default", "--arm", str(copy), "--out", str(tmp_path / "a")]) == 2
     err = capsys.readouterr().err.strip()
-    assert "no trained model ships for the arm 'ur5c'" in err and len(err.splitlines()) == 1
+    assert "no trained model ships for the arm 'pandac'" in err and len(err.splitlines()) == 1
     # the JACO's model for the Panda: refused, naming both arms
     from ease_of_reach.estimate import shipped_model_path
 

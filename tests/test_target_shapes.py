@@ -116,7 +116,7 @@ def test_a_target_wider_than_the_open_hand_is_one_error():
     from ease_of_reach.arm.opening import check_target_fits
 
     wide = scene_from_dict({"table": {"height": 0.75}, "target": {"position": [0, 0], "radius": 0.065}})
-    with pytest.raises(ErsError, match=r"^s\.yaml: target\.radius: the target is 0\.13 m across .* jaco arm's open hand \(0\.122 m"):
+    with pytest.raises(ErsError, match=r"^s\.yaml: target\.radius: the target is 0\.13 m across .* wider than the jaco arm's open hand \(0\.122 m"):
         check_target_fits(wide, "s.yaml")
     check_target_fits(scene_from_dict({"table": {"height": 0.75}, "target": {"position": [0, 0], "radius": 0.06}}))
     box = scene_from_dict({"table": {"height": 0.75}, "target": {"shape": "box", "position": [0, 0],

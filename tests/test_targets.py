@@ -16,7 +16,7 @@ from ease_of_reach.estimate import estimate
 from ease_of_reach.scene import load_default_scene, scene_from_dict
 
 CUP = {"position": [0.0, 0.0]}
-PLATE = {"position": [0.3, -0.45], "radius": 0.11, "height": 0.02, "weight": 0.5}
+PLATE = {"position": [0.3, -0.45], "radius": 0.03, "height": 0.18, "weight": 0.5}  # a bottle
 
 
 def scene_dict(targets, obstacles=None, grid=None) -> dict:
@@ -51,7 +51,7 @@ def test_single_target_unchanged() -> None:
 def test_targets_round_trip() -> None:
     s = two()
     assert len(s.targets) == 2 and s.target == s.targets[0]
-    assert s.targets[1].radius == 0.11 and s.targets[1].weight == 0.5
+    assert s.targets[1].radius == 0.03 and s.targets[1].weight == 0.5
     np.testing.assert_allclose(s.weights, [2 / 3, 1 / 3])
     d = s.to_dict()
     assert isinstance(d["target"], list) and len(d["target"]) == 2
@@ -289,10 +289,10 @@ def test_cli_estimate_files(tmp_path: Path, capsys) -> None:
     assert combined["kind"] == "estimate" and combined["combined"]["targets"] == 2
     t1 = json.loads((out / "target-1" / "map.json").read_text())
     assert t1["x"] == combined["x"] and t1["y"] == combined["y"]
-    assert t1["scene"]["target"]["radius"] == 0.11  # the plate's own scene, the cup an obstacle
+    assert t1["scene"]["target"]["radius"] == 0.03  # the bottle's own scene, the cup an obstacle
     assert t1["scene"]["obstacles"][-1]["position"] == [0.0, 0.0]
     text = capsys.readouterr()
-    assert "target 1 (weight 0.5)" in text.out and "target[1]: a cup of radius 0.11" in text.err
+    assert "target 1 (weight 0.5)" in text.out and "warning" not in text.err  # a bottle: within the measured targets
 
 
 def test_cli_exact_files(tmp_path: Path, capsys) -> None:

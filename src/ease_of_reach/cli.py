@@ -410,7 +410,11 @@ def _load_scene_arg(text: str, cells: int | None, spacing: float | None, arm: st
         if spacing is not None:
             grid["spacing"] = spacing
         scene = scene_from_dict({**data, "grid": grid}, source=source)
-    return scene.with_arm(arm)
+    scene = scene.with_arm(arm)
+    from .arm.opening import check_target_fits
+
+    check_target_fits(scene, source)
+    return scene
 
 
 def _check_arm(scene) -> None:
@@ -595,6 +599,12 @@ def _cmd_dataset(args: argparse.Namespace) -> int:
     except ErsError as exc:
         raise ErsError(f"--cells/--spacing: {exc}") from None
     _check_arm(base)
+    from .arm.opening import check_target_fits
+
+    try:
+        check_target_fits(base, "dataset")  # the dataset's cup must fit the arm's hand
+    except ErsError as exc:
+        raise ErsError(f"{exc}; the dataset's cup (blocking/training_scene.py) cannot be changed yet") from None
     cache_dir = os.fspath(args.cache_dir.resolve()) if args.cache_dir is not None else None
     result = run_dataset(args.out, config, workers=args.workers, scheduler=args.scheduler,
                          resume=args.resume, progress=not args.no_progress, cache_dir=cache_dir)
@@ -745,6 +755,10 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     from .estimate import estimator
 
     scenes = [load_scene(s).with_arm(args.arm) for s in args.scenes]  # every scene loads before the long work
+    from .arm.opening import check_target_fits
+
+    for s, sc in zip(args.scenes, scenes):
+        check_target_fits(sc, s)
     for s, sc in zip(args.scenes, scenes):
         for w in training_mismatch(sc):
             print(f"{PROG}: warning: {s}: {w}", file=sys.stderr)

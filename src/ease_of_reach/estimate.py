@@ -326,8 +326,13 @@ def with_own_empty(model, scene, progress: bool = True):
 
     if isinstance(model, DirectionalModel):
         dx, dy, opts = model.empty.dx, model.empty.dy, model.options
-    elif isinstance(model, Eq4Estimator) and model.empty is not None:
-        dx, dy = model.empty.dx, model.empty.dy
+    elif isinstance(model, Eq4Estimator):
+        if model.empty is not None:
+            dx, dy = model.empty.dx, model.empty.dy
+        else:  # no empty map of the training cup (e.g. it does not fit this arm's hand): the training grid
+            grid = (model.provenance_ or {}).get("grid") or {}
+            n, sp = int(grid.get("cells", 20)), float(grid.get("spacing", 0.1))
+            dx = dy = (np.arange(n, dtype=float) - (n - 1) / 2.0) * sp
         opts = {k: float(((model.provenance_ or {}).get("planner") or {}).get(k, getattr(ExactOptions, k)))
                 for k in ("padding", "standoff", "approach_step")}
     else:
@@ -372,10 +377,16 @@ def estimator(model=None, empty: EmptyMap | None = None, scene=None) -> Estimato
         model = load_model(arm=arm)
     elif isinstance(model, BlockingModel):
         model = Eq4Estimator(model, default_empty(arm) if empty is None else empty)
-    if isinstance(model, Eq4Estimator) and model.empty is None:
+    if isinstance(model, Eq4Estimator) and model.empty is None and not (scene is not None and empty is None
+                                                                        and own_geometry(scene)):
         model = Eq4Estimator(model.gaussian, default_empty(arm))
     if scene is not None:
         check_model_arm(model, scene)
+        opening = ((model.provenance_ or {}).get("arm") or {}).get("hand_opening")
+        if isinstance(opening, (int, float)):  # the target must fit the hand (no pinocchio needed)
+            from .arm.opening import check_widths
+
+            check_widths(scene, float(opening), "scene", model_arm(model)["name"])
         if empty is None:
             model = with_own_empty(model, scene)
     return model
@@ -399,29 +410,40 @@ TRAINED_CUP_HEIGHT = float(TARGET["height"])
 TRAINED_BASE_ABOVE_TABLE = BASE_ABOVE_TABLE
 
 
-def training_mismatch(scene) -> list[str]:
-    """What in ``scene`` differs from the geometry the models were learned for (one line each).
+#: The targets and mounts the estimate was measured on (docs/RESULTS.md, "Targets and mounts"): with its
+#: own exact empty map, its mean ARE there stays that of the trained cup. Outside, it warns. m.
+MEASURED_WIDTH = (0.06, 0.10)  # the target's widest horizontal extent (a box's: its footprint's diagonal)
+MEASURED_HEIGHT = (0.10, 0.18)
+MEASURED_BELOW = (0.0, 0.20)  # the arm base below the table top
 
-    The empty-scene map and the learned terms hold for that cup and an arm base on the table plane;
-    elsewhere the estimate is an extrapolation (the exact engine is not: ``ers exact`` / ``--verify``).
+
+def training_mismatch(scene) -> list[str]:
+    """Where ``scene`` leaves what the estimate was measured on (one line each): a target wider or
+    narrower, taller or lower than the measured ones, a grasp point not half-way up, an arm base above
+    the table plane or more than 0.20 m below it.
+
+    Within that range the estimate starts from the target's and mount's own exact empty map
+    (:func:`with_own_empty`) and its accuracy was measured to stay that of the trained cup; outside it
+    the learned terms extrapolate (the exact engine does not: ``ers exact`` / ``--verify``).
     """
     out = []
+    check = "check it with ers place --verify or ers exact"
     for k, t in enumerate(scene.targets):
         name = f"target[{k}]" if len(scene.targets) > 1 else "target"
-        if t.shape == "box":
-            out.append(f"{name}: a box of {t.size[0]:g} x {t.size[1]:g} x {t.size[2]:g} m; the model was learned for a "
-                       f"cup of radius {TRAINED_CUP_RADIUS:g} m and height {TRAINED_CUP_HEIGHT:g} m, so the estimate "
-                       "extrapolates (check it with ers place --verify or ers exact)")
-        elif (abs(t.radius - TRAINED_CUP_RADIUS) > 1e-9 or abs(t.height - TRAINED_CUP_HEIGHT) > 1e-9
-              or abs(t.grasp_z - TRAINED_CUP_HEIGHT / 2) > 1e-9):
-            out.append(f"{name}: a cup of radius {t.radius:g} m and height {t.height:g} m; the model was learned for "
-                       f"{TRAINED_CUP_RADIUS:g} m and {TRAINED_CUP_HEIGHT:g} m, so the estimate extrapolates "
-                       "(check it with ers place --verify or ers exact)")
-    above = scene.base_height - scene.table.height
-    if abs(above - TRAINED_BASE_ABOVE_TABLE) > 1e-9:
-        out.append(f"arm.base_height: the arm base is {above:+g} m from the table plane; the model was learned for "
-                   "a base on the table plane, so the estimate extrapolates "
-                   "(check it with ers place --verify or ers exact)")
+        width = 2 * t.radius if t.shape == "cylinder" else float(np.hypot(t.size[0], t.size[1]))
+        what = (f"a box of {t.size[0]:g} x {t.size[1]:g} x {t.size[2]:g} m" if t.shape == "box" else
+                f"a cup of radius {t.radius:g} m and height {t.height:g} m")
+        if not (MEASURED_WIDTH[0] - 1e-9 <= width <= MEASURED_WIDTH[1] + 1e-9
+                and MEASURED_HEIGHT[0] - 1e-9 <= t.height <= MEASURED_HEIGHT[1] + 1e-9):
+            out.append(f"{name}: {what}; the estimate was measured on targets {MEASURED_WIDTH[0]:g}-{MEASURED_WIDTH[1]:g} m "
+                       f"wide and {MEASURED_HEIGHT[0]:g}-{MEASURED_HEIGHT[1]:g} m tall, so it extrapolates ({check})")
+        elif abs(t.grasp_z - t.height / 2) > 1e-9:
+            out.append(f"{name}: grasp_height {t.grasp_z:g} m; the estimate was measured with the grasp half-way up, "
+                       f"so it extrapolates ({check})")
+    below = scene.table.height - scene.base_height
+    if not (MEASURED_BELOW[0] - 1e-9 <= below <= MEASURED_BELOW[1] + 1e-9):
+        out.append(f"arm.base_height: the arm base is {-below:+g} m from the table plane; the estimate was measured "
+                   f"with the base on it or up to {MEASURED_BELOW[1]:g} m below it, so it extrapolates ({check})")
     return out
 
 

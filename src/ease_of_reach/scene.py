@@ -528,7 +528,7 @@ def _validate_targets(raw: Sequence) -> tuple[Target, ...]:
 class Scene(BaseModel):
     """A complete scene: table, target cup, obstacles on the table, base grid and arm mount.
 
-    ``target:`` may be a list of up to :data:`MAX_TARGETS` targets (a cup and a plate, each with a
+    ``target:`` may be a list of up to :data:`MAX_TARGETS` targets (a cup and a bottle, each with a
     ``weight``): then :attr:`target` is the first (the primary, on which the grid is centred unless
     ``grid.center`` says otherwise) and :attr:`targets` all of them; :meth:`for_target` gives the
     single-target scene of each, the others as obstacles.

@@ -1,7 +1,7 @@
-"""Scenes of several targets (``target:`` a list, e.g. a cup and a plate, each with a ``weight``).
+"""Scenes of several targets (``target:`` a list, e.g. a cup and a bottle, each with a ``weight``).
 
 Each target's map is the single-target map of :meth:`~ease_of_reach.scene.Scene.for_target`: that
-target to grasp, the other targets obstacles (when the arm grasps the cup the plate is in its way), on
+target to grasp, the other targets obstacles (when the arm grasps the cup the bottle is in its way), on
 the scene's grid (the same cells in the world for every target: the grid is centred on the first
 target unless ``grid.center`` says otherwise). The maps are then combined:
 

@@ -32,6 +32,15 @@ def arm_base_ring(arm: str | None) -> dict:
     return base_ring_of(load_arm(arm))
 
 
+def _hand_opening(arm: str | None) -> float | None:
+    """The arm's open hand (:func:`~ease_of_reach.arm.opening.hand_opening`, m; None: not known) for a
+    model's provenance: an estimate refuses a target wider than it without loading the arm."""
+    from .arm.opening import hand_opening
+
+    o = hand_opening(arm)
+    return None if o is None else round(o, 6)
+
+
 def add_base_ring(model_path) -> dict:
     """Write the arm's base ring into an existing model file's provenance (``arm.base_ring``; the learned
     terms are untouched): for models trained before the rule existed. Returns the ring."""
@@ -150,7 +159,8 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
         "arm": {"name": config.arm_name(), "urdf_sha256": manifest.get("urdf_sha256"),
                 "identity_sha256": describe_arm(config.arm).identity_sha256,
                 "engine_version": manifest.get("engine_version"),
-                "base_ring": arm_base_ring(config.arm)},
+                "base_ring": arm_base_ring(config.arm),
+                "hand_opening": _hand_opening(config.arm)},
         "grid": {"cells": cfg["cells"], "spacing": cfg["spacing"]},
         "planner": cfg["options"],
         "seed": cfg["seed"],

@@ -61,6 +61,9 @@ class Tcp(BaseModel):
     xyz: tuple[_Real, _Real, _Real] = Field(default=(0.0, 0.0, 0.0), description="offset in that frame (m)")
     approach_axis: _Axis = Field(default="+x", description="the frame axis the hand moves along into the target")
     closing_axis: _Axis = Field(default="+y", description="the frame axis along which the fingers close")
+    opening: _Real | None = Field(default=None, gt=0, description="the gap between the open fingers along the "
+                                  "closing axis (m): the widest target the hand fits round; default: read from the "
+                                  "hand's hulls (ease_of_reach.arm.opening)")
 
     @model_validator(mode="after")
     def _perpendicular(self) -> "Tcp":

@@ -18,12 +18,29 @@ import numpy as np
 
 #: How far behind the hand's foremost point (m, along the approach axis) its tips are read.
 TIP_DEPTH = 0.005
+#: A target fits when it is at most this much wider than the opening (m): as wide as the open hand is
+#: a grasp (closing needs no travel), and the hulls round the finger meshes by a fraction of a
+#: millimetre (the Panda's 80 mm hand reads 79.96 mm).
+FIT_TOL = 0.001
+
+
+def fits(width: float, opening: float | None) -> bool:
+    """Whether a target ``width`` m across fits an open hand of ``opening`` m (:data:`FIT_TOL`; None:
+    an opening not known, every width fits)."""
+    return opening is None or width <= opening + FIT_TOL
 
 
 @functools.lru_cache(maxsize=8)
-def hand_opening(arm_name: str | None = None) -> float:
+def hand_opening(arm_name: str | None = None) -> float | None:
     """The gap (m) between the open fingers' tips of arm ``arm_name`` (a scene's ``arm.name``; None:
-    the default arm), along the grasp frame's closing axis; 0 if the tips are not on both sides."""
+    the default arm), along the grasp frame's closing axis: the arm file's ``tcp.opening`` if it gives
+    one, else read from the hulls; None when the hulls do not tell (no tip on one side of the closing
+    axis, e.g. a one-jaw gripper whose jaw closes onto its frame): then no width is refused."""
+    from .catalog import describe_arm
+
+    given = describe_arm(arm_name).spec.tcp.opening
+    if given is not None:
+        return float(given)
     from ..blocking.hand import hand_geometries_ee
 
     parts = hand_geometries_ee(arm_name)  # each geometry's hull vertices, grasp frame: x approach, y closing
@@ -31,7 +48,7 @@ def hand_opening(arm_name: str | None = None) -> float:
     tips = np.vstack([v for v in parts if v[:, 0].max() >= front - TIP_DEPTH])
     left, right = tips[tips[:, 1] > 0, 1], tips[tips[:, 1] < 0, 1]
     if len(left) == 0 or len(right) == 0:
-        return 0.0
+        return None
     return float(left.min() - right.max())
 
 
@@ -60,17 +77,30 @@ def side_closing_axes() -> np.ndarray:
 
 def check_target_fits(scene, source: str = "<scene>") -> None:
     """An :class:`~ease_of_reach.errors.ErsError` naming ``source`` and the target's field when the
-    target is at least as wide as the scene's arm's open hand (:func:`hand_opening`) along every
-    closing axis of the approach directions: no grasp can put the fingers round it."""
+    target (each of several) is wider than the scene's arm's open hand (:func:`hand_opening`) along
+    every closing axis of the approach directions: no grasp can put the fingers round it. (Where it is
+    too wide along some axes only, those directions are ``approach_blocked`` in the exact map.)"""
+    check_widths(scene, hand_opening(scene.arm.name), source)
+
+
+def check_widths(scene, opening: float | None, source: str = "<scene>", arm: str | None = None) -> None:
+    """:func:`check_target_fits` for a known ``opening`` (m; e.g. the one a model file records), NumPy
+    only; ``arm``: the arm's name for the message (default: the scene's)."""
     from ..errors import ErsError
 
-    t = scene.target
-    widths = [target_width(t, a) for a in side_closing_axes()]
-    opening = hand_opening(scene.arm.name)
-    if min(widths) >= opening:
-        from .catalog import describe_arm
+    targets = scene.targets
+    if opening is None:
+        return
+    for i, t in enumerate(targets):
+        widths = [target_width(t, a) for a in side_closing_axes()]
+        if not fits(min(widths), opening):
+            if arm is None:
+                from .catalog import describe_arm
 
-        field = "size" if t.shape == "box" else "radius"
-        raise ErsError(f"{source}: target.{field}: the target is {min(widths):.3g} m across at its narrowest, not "
-                       f"less than the {describe_arm(scene.arm.name).name} arm's open hand ({opening:.3g} m between "
-                       "the finger tips): no grasp fits round it")
+                arm = describe_arm(scene.arm.name).name
+            name = "target" if len(targets) == 1 else f"target[{i}]"
+            field = "size" if t.shape == "box" else "radius"
+            raise ErsError(f"{source}: {name}.{field}: the target is {min(widths):.3g} m across at its narrowest, "
+                           f"wider than the {arm} arm's open hand ({opening:.3g} m "
+                           "between the finger tips): no grasp fits round it (an arm file may state its hand's "
+                           "opening: tcp.opening, docs/ARMS.md)")

@@ -19,6 +19,7 @@ from ..arm.contact import HandContact, contact_target
 from ..arm.model import ArmModel, get_arm
 from ..arm.spheres import SphereCover, SphereScene, SweptSpheres, segments_clear, swept_aabb, sweep_bounds
 from ..grasps import N_DIRECTIONS, approach_directions, approach_offsets, grasp_point, grasp_poses, top_rolls
+from ..arm.opening import fits, hand_opening, target_width
 from ..planning import Planner
 from .records import APPROACH_BLOCKED, IN_COLLISION, NO_PATH, OK, UNREACHABLE, ExactOptions, GraspRecord
 
@@ -85,6 +86,8 @@ class CellEvaluator:
         self.rolls = top_rolls(max(1, options.top_rolls))
         self.columns = [(k, 0) for k in range(N_DIRECTIONS - 1)] + [(N_DIRECTIONS - 1, r) for r in range(len(self.rolls))]
         self._stops: dict = {}
+        self.opening = hand_opening(scene.arm.name)  # m, between the open finger tips
+        self._bearing = 0.0
 
     # -- geometry ------------------------------------------------------------------------------------
     def set_base(self, p_base_world: np.ndarray) -> None:
@@ -226,6 +229,7 @@ class CellEvaluator:
         self.set_base(p_base_world)
         ks = list(range(N_DIRECTIONS)) if directions is None else list(directions)
         home = self.home(p_base_world) if home is None else home
+        self._bearing = self.bearing_to_base(p_base_world)
         sol_q, sol_ok = self.solve_cell(p_base_world, home)
         records = []
         for k in ks:
@@ -246,10 +250,22 @@ class CellEvaluator:
             status = rec.status if status == UNREACHABLE else max(status, rec.status)
         return GraspRecord(ix, iy, k, status)
 
+    def target_fits(self, k: int, roll: int = 0, bearing: float | None = None) -> bool:
+        """Whether the target fits between the open fingers in direction ``k`` (the top grasp: at roll
+        index ``roll`` from the base's ``bearing``, rad): its width along the closing axis is at most the
+        hand's opening (:func:`ease_of_reach.arm.opening.fits`: touching both fingers at once is allowed)."""
+        if k < N_DIRECTIONS - 1:
+            a = (k % 8) * np.pi / 4
+        else:
+            a = (self._bearing if bearing is None else bearing) + self.rolls[roll]
+        return fits(target_width(self.scene.target, np.array([-np.sin(a), np.cos(a)])), self.opening)
+
     def _evaluate_column(self, ix, iy, k, c, roll, sol_q, sol_ok, home, seed) -> GraspRecord:
         branches = np.nonzero(sol_ok[c, 0])[0]
         if len(branches) == 0:
             return GraspRecord(ix, iy, k, UNREACHABLE)
+        if not self.target_fits(k, roll):
+            return GraspRecord(ix, iy, k, APPROACH_BLOCKED)  # the open fingers would land on the target
         if home is None:
             return GraspRecord(ix, iy, k, IN_COLLISION)  # nowhere to start a path from
         branches = sorted(branches, key=lambda b: float(np.linalg.norm(sol_q[c, 0, b] - home)))
