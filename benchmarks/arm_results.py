@@ -43,7 +43,8 @@ def main(argv: list[str]) -> None:
     for spec in argv:
         arm, root = spec.split("=", 1)
         root = Path(root)
-        for family, sub in (("Table 1", "eval"), ("validation", "eval-val"), ("around", "eval-around")):
+        for family, sub in (("Table 1", "eval"), ("validation", "eval-val"), ("around", "eval-around"),
+                            ("mixed", "eval-mixed")):
             for kind, suffix in (("per-direction", ""), ("Eq. 4", "-eq4")):
                 run = root / f"{sub}{suffix}"
                 if (run / "summary.json").exists():

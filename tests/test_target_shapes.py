@@ -124,3 +124,16 @@ def test_a_target_wider_than_the_open_hand_is_one_error():
     check_target_fits(box)  # 0.10 m across one way: fits
     with pytest.raises(ErsError, match=r"target\.size"):
         check_target_fits(box.with_arm("ur5"))
+
+
+def test_cli_names_the_scene_file_when_no_base_reaches_the_target(tmp_path, capsys):
+    from ease_of_reach.cli import main
+
+    f = tmp_path / "deep.yaml"
+    f.write_text("table: {height: 1.5, footprint: {center: [0.4, 0.0], size: [0.9, 1.4]}}\n"
+                 "target: {position: [0.0, 0.0]}\narm: {base_height: 0.2}\n")
+    assert main(["estimate", str(f), "--out", str(tmp_path / "e")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith(f"ers: error: {f}: arm.base_height: from no base") and not (tmp_path / "e").exists()
+    assert main(["exact", str(f), "--cells", "3", "--out", str(tmp_path / "x"), "--workers", "1", "--no-progress"]) == 0
+    assert "arm.base_height: from no base of the grid does the arm reach" in capsys.readouterr().err

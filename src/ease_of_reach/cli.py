@@ -394,6 +394,13 @@ def build_parser() -> argparse.ArgumentParser:
 # ---------------------------------------------------------------------------------------------
 
 
+def _source(text: str) -> str:
+    """The file a SCENE argument names (the embedded default scene's path for ``default``)."""
+    from .scene import default_scene_path
+
+    return os.fspath(default_scene_path()) if text == "default" else text
+
+
 def _load_scene_arg(text: str, cells: int | None, spacing: float | None, arm: str | None = None):
     """The scene of a SCENE argument, with the --cells/--spacing/--arm overrides applied and checked."""
     from .scene import default_scene_path, load_default_scene, load_scene, scene_from_dict
@@ -579,6 +586,9 @@ def _cmd_exact(args: argparse.Namespace) -> int:
         progress=not args.no_progress,
         cache_dir=args.cache_dir,
     )
+    if result.map.cdgt_max_empty == 0:
+        print(f"{PROG}: warning: {_source(args.scene)}: arm.base_height: from no base of the grid does the arm reach "
+              "the target, even with nothing on the table: every ERS is 0", file=sys.stderr)
     paths = _write_outputs(args.out, result, scene)
     print(_summary(result, paths))
     return 0
@@ -618,15 +628,24 @@ def _cmd_dataset(args: argparse.Namespace) -> int:
     return 0
 
 
-def _model_arg(path, scene=None):
+def _model_arg(path, scene=None, source: str | None = None):
     """The model of ``--model``: a file, or ``directional`` / ``eq4`` for one shipped for the scene's arm
-    (None: the arm's default)."""
-    from .estimate import load_model, shipped_model_path
+    (None: the arm's default). With ``source`` (the scene's file), the model is made ready for each of
+    the scene's targets now (its own empty map computed if needed), a problem named after that file."""
+    from .estimate import estimator, load_model, shipped_model_path
 
     arm = scene.arm.name if scene is not None else None
     if path is not None and str(path) in ("directional", "eq4") and not Path(path).exists():
         path = shipped_model_path(arm, str(path))
-    return load_model(path, arm=arm)
+    model = load_model(path, arm=arm)
+    if scene is not None and source is not None:
+        for sc in ([scene] if len(scene.targets) == 1 else [scene.for_target(i) for i in range(len(scene.targets))]):
+            try:
+                estimator(model, scene=sc)
+            except ErsError as exc:
+                msg = str(exc)
+                raise ErsError(msg if msg.startswith(("--model", "/")) else f"{source}: {msg}") from None
+    return model
 
 
 def _write_json_atomic(path: Path, obj) -> None:
@@ -652,7 +671,7 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
     scene = _load_scene_arg(args.scene, args.cells, args.spacing, args.arm)
     _warn_training_mismatch(scene)
     _check_out_dir(args.out)
-    model = _model_arg(args.model, scene)
+    model = _model_arg(args.model, scene, _source(args.scene))
     if len(scene.targets) > 1:
         from .targets import estimate_targets
 
@@ -677,7 +696,7 @@ def _cmd_place(args: argparse.Namespace) -> int:
     scene = _load_scene_arg(args.scene, None, None, args.arm)
     _warn_training_mismatch(scene)
     _check_out_dir(args.out)
-    model = _model_arg(args.model, scene)
+    model = _model_arg(args.model, scene, _source(args.scene))
     opts = PlacementOptions() if args.sigma is None else replace(PlacementOptions(), localisation_sigma=args.sigma)
     report = place_report(scene, opts, model, verify=args.verify, rerank=args.rerank, seed=args.seed,
                           objective=args.objective)
