@@ -178,7 +178,7 @@ def test_write_failure_leaves_nothing(tmp_path: Path, monkeypatch: pytest.Monkey
     n = 2
     fake = ExactResult(
         map=ErsMap(kind="exact", x=np.arange(n) * 0.1, y=np.arange(n) * 0.1, ers=np.zeros((n, n)),
-                   cdgt=np.zeros((n, n), dtype=int), cdgt_max_empty=0),
+                   cdgt=np.zeros((n, n), dtype=int), cdgt_max_empty=1),
         records=[], empty_cdgt=np.zeros((n, n), dtype=int), empty_from_cache=True, base_z=0.75,
     )
     monkeypatch.setattr("ease_of_reach.exact.compute_exact", lambda *a, **k: fake)
