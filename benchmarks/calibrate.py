@@ -4,7 +4,7 @@ and check it on the other families.
     python benchmarks/calibrate.py ARM RUNS_ROOT [--write]
 
 RUNS_ROOT holds `ers evaluate` runs as `benchmarks/arm_results.py` reads them: `eval-val` and
-`eval-val-eq4` (fitted on), `eval-around[-eq4]` and `eval[-eq4]` (Table 1; checked on, never fitted
+`eval-val-eq4` (fitted on), `eval-around[-eq4]`, `eval-mixed[-eq4]` and `eval[-eq4]` (Table 1; checked on, never fitted
 on). `--write` writes `src/ease_of_reach/data/models/ARM-calibration.json`. Prints, per estimator and
 family, each bin's predicted chance against the observed share of feasible cells, and the Brier score
 of the calibrated chance against the Brier score of "feasible iff the estimate is above 0".
@@ -60,7 +60,8 @@ def main(argv: list[str]) -> None:
         cal = Calibration.fit(e, f, EDGES)
         out[kind] = cal.to_dict()
         print(f"## {arm} {kind}")
-        for fam, sub in (("validation (fitted on)", "eval-val"), ("around", "eval-around"), ("Table 1", "eval")):
+        for fam, sub in (("validation (fitted on)", "eval-val"), ("around", "eval-around"), ("mixed", "eval-mixed"),
+                         ("Table 1", "eval")):
             run = root / f"{sub}{suffix}"
             if run.is_dir():
                 print(f"- {fam}: {report(cal, *cells(run))}")

@@ -30,10 +30,12 @@ def test_fit_is_monotone_and_matches_the_shares():
 
 
 def test_shipped_calibrations_load_for_their_arm_and_kind():
-    for arm in ("jaco", "ur5", "panda"):
+    for arm in ("jaco", "panda"):
         for kind in ("directional", "eq4"):
             cal = calibration_for(load_model(shipped_model_path(arm, kind)))
             assert cal is not None and all(a <= b for a, b in zip(cal.p, cal.p[1:])) and sum(cal.n) > 1000
+    # the UR5's was fitted on cup scenes its plates cannot grasp (engine 4 refuses them): none ships
+    assert calibration_for(load_model(shipped_model_path("ur5"))) is None
     assert calibration_for(load_model(shipped_model_path("jaco"))).p0 == 0.0  # never feasible at an estimate of 0
     with pytest.raises(ErsError, match="not a calibration table"):
         Calibration.from_dict({"edges": [0, 1], "p": [0.9, 0.1], "n": [1, 1]})
