@@ -378,3 +378,20 @@ def test_direction_survival_adds_up_to_the_estimate(plateau_model):
     H = hand_blocked(scene)[0]
     assert H[:TOP].any() and np.all(S[:, :TOP][:, H[:TOP]] == 0)  # a direction the hand cannot take: 0 everywhere
     np.testing.assert_allclose(plateau_model.direction_survival(cup_scene(), P), plateau_model.empty.at(P))
+
+
+def test_the_top_grasp_survives_when_one_of_its_rolls_clears():
+    """The engine tries four rolls of the top grasp (k·π/4 added to the base's bearing): the estimate's
+    top grasp is blocked at a bearing only if the roll-0 sweep is blocked at all four shifted bins."""
+    from ease_of_reach.blocking.hand import TOP_BINS, top_clear
+
+    H = np.zeros((2, TOP_BINS))
+    assert top_clear(H).min() == 1.0
+    H[0, 10] = 1.0  # one obstacle meets the sweep at bin 10 only: the other rolls at bin 10 are clear
+    assert top_clear(H)[10] == 1.0 and top_clear(H, rolls=1)[10] == 0.0
+    H[1, :] = 1.0  # another meets it at every bearing: no roll is clear
+    assert top_clear(H).max() == 0.0
+    H[1, [14, 19, 24]] = 0.0
+    H[0, :] = 0.0
+    # bins 10+4, 10+9, 10+14 are clear for both, so bin 10 is (its rolls 1-3), bin 11 is not
+    assert top_clear(H)[10] == 1.0 and top_clear(H)[11] == 0.0

@@ -61,7 +61,7 @@ from ..errors import ErsError
 from ..fileio import atomic_write_text, jsonable, read_json
 from ..grasps import N_DIRECTIONS
 from ..scene import scene_from_dict
-from .hand import TOP, TOP_BINS, HandSweep, hand_blocked, top_bin, urdf_sweep
+from .hand import TOP, TOP_BINS, HandSweep, hand_blocked, top_bin, top_clear, urdf_sweep
 from .estimator import CupGrid, PreparedScene, prepared
 from .footprint import base_regions, blocked
 from .files import (SECTION_CONFIG, Array1, Array2, Array3, Array4, Integer, ModelFile, Number, at_least,
@@ -336,7 +336,7 @@ class DirectionalModel:
         H = hand_blocked(seen, self.options["padding"], sweep=self.sweep_)
         h = self.plateau(dist, size, np.arctan2(orel[:, 1], orel[:, 0]))
         keep = ((1.0 - H[:, :TOP]) * (1.0 - h[:, :TOP])).prod(axis=0)  # (16,)
-        keep_top = ((1.0 - H[:, TOP:]) * (1.0 - h[:, TOP])[:, None]).prod(axis=0)  # (TOP_BINS,)
+        keep_top = top_clear(H[:, TOP:]) * (1.0 - h[:, TOP]).prod()  # (TOP_BINS,)
         params = self.gaussian.predict(np.column_stack([dist, size]))
         return DirectionalScene(self, scene, c, pos, params, keep, keep_top, regions)
 

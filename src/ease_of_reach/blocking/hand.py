@@ -199,6 +199,21 @@ def hand_blocked(scene, padding: float = 0.01, standoff: float = 0.10, approach_
     return out
 
 
+def top_clear(H_top: np.ndarray, rolls: int = 4) -> np.ndarray:
+    """(TOP_BINS,) 1.0 where the top grasp's hand clears every obstacle at some roll, from ``H_top``
+    (n_obstacles, TOP_BINS), which obstacle meets the roll-0 sweep at each bearing bin.
+
+    The exact engine tries ``rolls`` rolls (:func:`~ease_of_reach.grasps.top_rolls`), k·π/rolls added to
+    the base's bearing, and the top grasp's frame depends only on bearing + roll: roll k at bearing
+    bin b is roll 0 at bin b + k·TOP_BINS/(2·rolls), read at the nearest bin (within 5°)."""
+    clear = 1.0 - np.asarray(H_top, dtype=float).max(axis=0, initial=0.0)  # (TOP_BINS,): roll 0 clear of all
+    shifts = np.round(np.arange(int(rolls)) * TOP_BINS / (2 * int(rolls))).astype(int)
+    any_roll = np.zeros(TOP_BINS, dtype=bool)
+    for s in shifts:
+        any_roll |= np.roll(clear, -s) > 0.5
+    return any_roll.astype(float)
+
+
 def top_bin(bearing: np.ndarray) -> np.ndarray:
     """The :data:`TOP_BINS` bin (int array) of bearings (rad) from the cup to the base."""
     b = np.round(np.mod(np.asarray(bearing, dtype=float), 2 * np.pi) / (2 * np.pi / TOP_BINS)).astype(int)
