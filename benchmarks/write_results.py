@@ -5,6 +5,7 @@
         cp $d/exact.json runs/eval-eq4/$(basename $d)/; done     # the same exact maps, reused
     .venv/bin/ers evaluate benchmarks/scenes/*.yaml --out runs/eval-eq4 --model eq4
     .venv/bin/python benchmarks/write_results.py runs/eval runs/eval-eq4 [runs/eval-val runs/eval-val-eq4]
+        [--around runs/eval-around runs/eval-around-eq4] [--mixed runs/eval-mixed runs/eval-mixed-eq4]
 
 The optional third and fourth folders are `ers evaluate` runs of benchmarks/scenes/validation/*.yaml
 with each model (copy the exact maps of a first run, or of `ers exact`, to reuse them); they add a
@@ -19,6 +20,46 @@ import platform
 import sys
 from datetime import date
 from pathlib import Path
+
+
+def family_table(run: Path, run_eq4: Path) -> tuple[str, list, dict]:
+    """Markdown table of both models on a family's scenes (their `ers evaluate` runs); and the rows."""
+    import numpy as np
+
+    rows = json.loads((run / "summary.json").read_text())["scenes"]
+    rows4 = {r["scene"]: r for r in json.loads((run_eq4 / "summary.json").read_text())["scenes"]}
+    lines = ["| scene | obstacles | ARE, per-direction | Type 1/2/3 | placement quality | ARE, Eq. 4 | Type 1/2/3 | "
+             "placement quality |", "|---|---|---|---|---|---|---|---|"]
+
+    def q(r):
+        return f"{r['placement_quality']:.2f}" if r.get("placement_quality") is not None else "infeasible"
+
+    for r in rows:
+        r4 = rows4[r["scene"]]
+        lines.append(f"| {r['scene']} | {r['obstacles']} | {r['are']:.3f} | {r['type1']}/{r['type2']}/{r['type3']} | "
+                     f"{q(r)} | {r4['are']:.3f} | {r4['type1']}/{r4['type2']}/{r4['type3']} | {q(r4)} |")
+    lines.append(f"| mean | | {np.mean([r['are'] for r in rows]):.3f} | | | "
+                 f"{np.mean([r['are'] for r in rows4.values()]):.3f} | | |")
+    return "\n".join(lines), rows, rows4
+
+
+def family_section(title: str, intro: str, run: Path, run_eq4: Path) -> str:
+    """A ``## title`` section: ``intro``, the table of :func:`family_table`, and the placement summary."""
+    import numpy as np
+
+    table, rows, rows4 = family_table(run, run_eq4)
+    qs = [r["placement_quality"] for r in rows if r.get("placement_quality") is not None]
+    q4s = [r["placement_quality"] for r in rows4.values() if r.get("placement_quality") is not None]
+    rq = [r["reranked_quality"] for r in rows if r.get("reranked_quality") is not None]
+    infeasible = [r["scene"] for r in rows if r.get("placement_quality") is None]
+    are = [r["are"] for r in rows]
+    return (f"## {title}\n\n{intro}\n\n{table}\n\n"
+            f"Per-direction estimate: mean ARE {np.mean(are):.3f}, largest {max(are):.3f} "
+            f"({sum(a > 0.07 for a in are)} scene(s) above 0.07). Placement quality from the estimate alone: at least "
+            f"{min(qs):.2f} ({sum(v >= 0.95 for v in qs)} of {len(qs)} scenes at 0.95 or more), with Eq. 4 at least "
+            f"{min(q4s):.2f} ({sum(v >= 0.95 for v in q4s)} of {len(q4s)}); after `--rerank` at least {min(rq):.2f}"
+            + (f". Infeasible (no wheelchair pose reaches the target, the exact map agrees): {', '.join(infeasible)}"
+               if infeasible else "") + ".\n\n")
 
 
 def validation_table(run: Path, run_eq4: Path) -> str:
@@ -80,6 +121,14 @@ def main() -> int:
     from ease_of_reach.estimate import load_model
     from ease_of_reach.evaluate import PAPER_ARE, summary_markdown
 
+    argv = list(sys.argv)
+    extra = {}
+    for flag in ("--around", "--mixed"):
+        if flag in argv:
+            i = argv.index(flag)
+            extra[flag] = (Path(argv[i + 1]), Path(argv[i + 2]))
+            del argv[i:i + 3]
+    sys.argv = argv
     run = Path(sys.argv[1] if len(sys.argv) > 1 else "runs/eval")
     run_eq4 = Path(sys.argv[2] if len(sys.argv) > 2 else "runs/eval-eq4")
     summary = json.loads((run / "summary.json").read_text())
@@ -88,6 +137,24 @@ def main() -> int:
     rows4 = eq4["scenes"]
     q4 = [r["placement_quality"] for r in rows4 if r.get("placement_quality") is not None]
     val_text = validation_table(Path(sys.argv[3]), Path(sys.argv[4])) if len(sys.argv) > 4 else ""
+    if "--around" in extra:
+        val_text += family_section(
+            'The "around" family (a second validation family)',
+            "Twelve scenes drawn differently from every other family (`benchmarks/scenes/around/`, "
+            "`benchmarks/make_scenes.py`'s `make_around`, seeds 3001–3012): obstacles at every bearing around the "
+            "cup, 0.15–1.0 m from it (some between the cup and the wheelchair, some beyond 0.75 m), boxes of unequal "
+            "sides and cylinders 0.10–0.32 m across, 2 to 8 of them, on a table whose near edge is 0.25 m from the "
+            "cup. Nothing was chosen on them; the JACO, default engine settings, seed 0, `ers evaluate` with each model.",
+            *extra["--around"])
+    if "--mixed" in extra:
+        val_text += family_section(
+            'The "mixed" family (a third validation family: other targets and mounts)',
+            "Twelve scenes (`benchmarks/scenes/mixed/`, `make_scenes.py`'s `make_mixed`, seeds 4001–4012): the "
+            "\"around\" family's obstacles with a cup, a bottle (r 3 cm, 18 cm), a wide mug (r 5 cm, 10 cm) or a "
+            "6 x 6 x 15 cm box as the target, and the arm base on the table plane or 0.10 / 0.20 m below the table "
+            "top (the table a 4 cm slab); each scene's header says which. The estimate starts from each scene's own "
+            "exact empty map (docs/SCENES.md, \"Targets and mounts\"). Nothing was chosen on them; the JACO.",
+            *extra["--mixed"])
     model = load_model()
     prov = model.provenance_ or {}
     mean_are = summary["mean_are"]
@@ -122,8 +189,8 @@ Machine: {machine}; {date.today()}. Written by `benchmarks/write_results.py`.
 - **ARE**: mean {mean_are:.3f} with the per-direction estimate, {mean4:.3f} with Eq. 4, against the
   paper's {paper_mean:.3f} (target: no worse). The per-direction estimate was chosen, and its settings
   fixed, on the single-obstacle dataset (5-fold cross-validation) and on twelve validation scenes drawn
-  like these from other seeds (`benchmarks/scenes/validation/`), never on these seven: there its mean
-  ARE is 0.050 against 0.107 for Eq. 4 ([BLOCKING.md](BLOCKING.md#the-per-direction-estimate)). Unlike the
+  like these from other seeds (`benchmarks/scenes/validation/`), never on these seven (their results:
+  below; the choice: [BLOCKING.md](BLOCKING.md#the-per-direction-estimate)). Unlike the
   paper's, our error does not grow with the number of obstacles (their 8-obstacle scene: 0.206): our
   scenes keep every obstacle on the table, on one side of the cup, so more obstacles mostly block
   bases that are blocked anyway.
@@ -131,8 +198,8 @@ Machine: {machine}; {date.today()}. Written by `benchmarks/write_results.py`.
   paper, at the boundaries of the feasible region: Type 3 (an infeasible base believed feasible) on the
   outer rim of the reachable ring, where an obstacle removes the only directions left from every base
   on its side, and Type 2 (a feasible base overlooked) between the obstacles, where the sum of Gaussians
-  blanks gaps the exact engine finds. The per-direction estimate has no Type 2 error in any scene; its
-  errors are Type 3 on the rim (a product of survival chances is small there but rarely exactly 0) and
+  blanks gaps the exact engine finds. The per-direction estimate has {sum(r["type2"] for r in rows)} Type 2
+  cells in all (Eq. 4: {sum(r["type2"] for r in rows4)}); its errors are Type 3 on the rim (a product of survival chances is small there but rarely exactly 0) and
   Type 1 inside.
 - **Placement quality** (exact ERS at the arm base chosen from the estimate, over the best exact ERS of
   the grid cells where the wheelchair can put its arm base): with the per-direction estimate
@@ -157,6 +224,21 @@ running other jobs); `benchmarks/bench_exact.py` measures them on an idle machin
 
 ## What changed, and why
 
+- **2026-12-16, engine 4: grasps a robot can execute** (issue 12). Every exact map changed, on
+  purpose: the approach now stops at the open hand's first contact with the target instead of putting
+  the grasp frame on the cup's axis (where the palm was 2.8 cm inside the cup), the cup counts for every
+  link during the approach (before, any link could pass through it), the approach is checked every
+  0.01 rad of joint motion (before, only at its 1 cm IK steps), the top grasp tries four rolls, a base
+  whose home configuration collides is `in_collision` (not `no_path`), and a target wider than the open
+  hand cannot be grasped. On the JACO's Table 1 scenes the CDGT changed in 585 of 2,800 cells (310 up,
+  275 down; feasible cells 1,430 → 1,489), on the validation scenes in 864 of 4,800 (feasible 2,378 →
+  2,580), on the "around" family in 1,203 of 4,800 (2,450 → 2,593). The shipped models' empty maps and
+  hand sweeps were recomputed by engine 4 (`benchmarks/refresh_models.py`; the learned terms are the
+  engine-3 datasets'), and the estimate's top grasp survives when any of the four rolls clears. Mean ARE
+  of the per-direction estimate against the new exact maps: Table 1 0.040 (0.040 before), validation
+  0.041 (0.042), "around" {{around_are}}; the calibration was refitted on the new validation maps. The
+  UR5's plates open 5.5 cm: it cannot grasp the 8 cm cup of these scenes, so its rows are gone (Per arm).
+
 - **2026-12-16, the base link's rule** (issue 13): an estimate is now 0 at a base whose arm base
   link stands in a padded box or cylinder, as the exact map always is there (every configuration
   collides). The rule reads the base link's lowest 2 cm (its "ring", shipped in the model's
@@ -173,6 +255,8 @@ running other jobs); `benchmarks/bench_exact.py` measures them on an idle machin
   identical (to the last bit), so every figure above stands. Other arms (`ers arms`) have exact maps
   but no trained estimate yet: their rows come with their datasets (docs/ARMS.md).
 """
+    text = text.replace("{around_are}", f"{json.loads((extra['--around'][0] / 'summary.json').read_text())['mean_are']:.3f} (0.040)"
+                        if "--around" in extra else "(not run)")
     text = keep_other_sections(text, Path("docs/RESULTS.md"))
     Path("docs/RESULTS.md").write_text(text)
     print("wrote docs/RESULTS.md")

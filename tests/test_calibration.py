@@ -36,7 +36,7 @@ def test_shipped_calibrations_load_for_their_arm_and_kind():
             assert cal is not None and all(a <= b for a, b in zip(cal.p, cal.p[1:])) and sum(cal.n) > 1000
     # the UR5's was fitted on cup scenes its plates cannot grasp (engine 4 refuses them): none ships
     assert calibration_for(load_model(shipped_model_path("ur5"))) is None
-    assert calibration_for(load_model(shipped_model_path("jaco"))).p0 == 0.0  # never feasible at an estimate of 0
+    assert calibration_for(load_model(shipped_model_path("jaco"))).p0 <= 0.01  # at an estimate of 0: almost never feasible
     with pytest.raises(ErsError, match="not a calibration table"):
         Calibration.from_dict({"edges": [0, 1], "p": [0.9, 0.1], "n": [1, 1]})
 
