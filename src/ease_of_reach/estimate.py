@@ -311,7 +311,9 @@ def with_own_empty(model, scene, progress: bool = True):
     of the one it was trained with, when they differ (:func:`own_geometry`); itself otherwise.
 
     The empty map depends on the target and the mount, and the exact engine computes it in seconds: it
-    is computed on demand (on all cores, a bar on stderr with ``progress``), kept in the empty-map cache
+    is computed on demand (on all cores, in "spawn" worker processes: a script calling this must guard
+    its top level with ``if __name__ == "__main__":``; a bar on stderr with ``progress`` when stderr is
+    a terminal), kept in the empty-map cache
     (:mod:`ease_of_reach.exact.cache`, keyed by arm, target, mount, table, grid, engine settings and
     library versions), and the learned blocking terms apply on top of it. The model's grid
     (cup-relative cells) is kept. An :class:`ErsError` if no base of that grid reaches the target.
