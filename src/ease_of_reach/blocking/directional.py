@@ -49,6 +49,7 @@ Lengths are metres, angles radians.
 
 from __future__ import annotations
 
+import functools
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -115,6 +116,22 @@ class DirectionalEmpty(CupGrid):
         """The empty-scene ERS map [iy, ix] on its own cells."""
         return self.ok.sum(axis=0) / max(self.cdgt_max_empty, 1)
 
+    def weighted(self, w: np.ndarray) -> CupGrid:
+        """Σ_d w_d F_d of the first ``len(w)`` directions as one grid. Bilinear interpolation is linear,
+        so reading it is weighting the directions' read values (to rounding), one channel instead of 17."""
+        w = np.asarray(w, dtype=float)
+        return CupGrid(self.dx, self.dy, np.tensordot(w, self.ok[: len(w)], axes=1))
+
+    @functools.cached_property
+    def top(self) -> CupGrid:
+        """F of the top grasp alone."""
+        return CupGrid(self.dx, self.dy, self.ok[TOP])
+
+    @functools.cached_property
+    def total(self) -> CupGrid:
+        """Σ_d F_d: the empty-scene CDGT."""
+        return CupGrid(self.dx, self.dy, self.ok.sum(axis=0))
+
 
 @dataclass(frozen=True, eq=False)
 class DirectionalScene(PreparedScene):
@@ -132,6 +149,8 @@ class DirectionalScene(PreparedScene):
     keep_top: np.ndarray | None
     #: where the arm's base ring stands in an obstacle (:func:`~ease_of_reach.blocking.footprint.base_regions`)
     base_regions: list | None = None
+    #: Σ_{d<16} keep_d F_d as one grid (:meth:`DirectionalEmpty.weighted`): the count's side part at once
+    side: CupGrid | None = None
 
 
 def _wrap(a):
@@ -338,7 +357,7 @@ class DirectionalModel:
         keep = ((1.0 - H[:, :TOP]) * (1.0 - h[:, :TOP])).prod(axis=0)  # (16,)
         keep_top = top_clear(H[:, TOP:]) * (1.0 - h[:, TOP]).prod()  # (TOP_BINS,)
         params = self.gaussian.predict(np.column_stack([dist, size]))
-        return DirectionalScene(self, scene, c, pos, params, keep, keep_top, regions)
+        return DirectionalScene(self, scene, c, pos, params, keep, keep_top, regions, self.empty.weighted(keep))
 
     def ers_at(self, scene, p_xy: np.ndarray) -> np.ndarray:
         """ERS_est at world base positions ``p_xy`` (n, 2), m; ``scene`` plain or prepared (:meth:`prepare`)."""
@@ -354,21 +373,20 @@ class DirectionalModel:
     def _survival(self, s: DirectionalScene, p_xy: np.ndarray, per_direction: bool) -> np.ndarray:
         p = np.asarray(p_xy, dtype=float).reshape(-1, 2)
         rel = p - s.cup_xy
-        F = self.empty.at(rel)  # (n, 17)
         if s.positions is None:
-            return F if per_direction else F.sum(axis=1)
+            return self.empty.at(rel) if per_direction else self.empty.total.at(rel)
         w_top = s.keep_top[top_bin(np.arctan2(rel[:, 1], rel[:, 0]))]  # (n,)
         r2 = ((p[:, None, :] - s.positions[None, :, :]) ** 2).sum(axis=2)
         g = np.clip(s.params[:, 0] * np.exp(-r2 / (2.0 * s.params[:, 1] ** 2)), 0.0, 1.0)
         body = (1.0 - g).prod(axis=1)  # (n,)
         if s.base_regions is not None:
             body = body * ~blocked(s.base_regions, p)  # the base link stands in an obstacle
-        if per_direction:
-            out = F.copy()
-            out[:, :TOP] *= s.keep[None, :]
-            out[:, TOP] *= w_top
-            return out * body[:, None]
-        return (F[:, :TOP] @ s.keep + F[:, TOP] * w_top) * body
+        if not per_direction:  # the count alone: two interpolated channels (side, top), not seventeen
+            return (s.side.at(rel) + self.empty.top.at(rel) * w_top) * body
+        out = self.empty.at(rel)  # (n, 17)
+        out[:, :TOP] *= s.keep[None, :]
+        out[:, TOP] *= w_top
+        return out * body[:, None]
 
     # -- files ---------------------------------------------------------------------------------------
     centre = "obstacle"  # the Gaussian part's centre (for provenance printing)
