@@ -384,3 +384,12 @@ def test_cli_write_failure_leaves_nothing(tmp_path: Path, monkeypatch, capsys) -
     assert main(["estimate", str(scene), "--out", str(out)]) == 2
     assert "cannot write output: No space left on device" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_cli_evaluate_refuses_several_targets_up_front(tmp_path: Path, capsys) -> None:
+    scene = write_scene(tmp_path / "two.yaml", [CUP, PLATE])
+    out = tmp_path / "out"
+    assert main(["evaluate", str(scene), "--out", str(out), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and f"{scene}: target: ers evaluate compares one target's maps" in err
+    assert not out.exists()

@@ -777,6 +777,9 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     from .arm.opening import check_target_fits
 
     for s, sc in zip(args.scenes, scenes):
+        if len(sc.targets) > 1:
+            raise ErsError(f"{s}: target: ers evaluate compares one target's maps; this scene has "
+                           f"{len(sc.targets)} (evaluate each target's scene, Scene.for_target(i))")
         check_target_fits(sc, s)
     for s, sc in zip(args.scenes, scenes):
         for w in training_mismatch(sc):
