@@ -137,3 +137,25 @@ def test_cli_names_the_scene_file_when_no_base_reaches_the_target(tmp_path, caps
     assert err[-1].startswith(f"ers: error: {f}: arm.base_height: from no base") and not (tmp_path / "e").exists()
     assert main(["exact", str(f), "--cells", "3", "--out", str(tmp_path / "x"), "--workers", "1", "--no-progress"]) == 0
     assert "arm.base_height: from no base of the grid does the arm reach" in capsys.readouterr().err
+
+
+def test_a_box_the_top_grasp_can_hold_is_not_refused():
+    """A box 13 x 5 cm turned by π/8 is 9.6 cm across every side grasp's fingers, too wide for the
+    Panda's 8 cm, but the top grasp closes across the bearing + roll: across its 5 cm at some base."""
+    from ease_of_reach.arm.opening import check_widths
+
+    box = scene_from_dict({"table": {"height": 0.75}, "target": {"shape": "box", "position": [0, 0],
+                                                                 "size": [0.13, 0.05, 0.15], "yaw": np.pi / 8}})
+    check_widths(box, 0.080)
+    with pytest.raises(ErsError, match="target.size"):
+        check_widths(box, 0.045)
+
+
+def test_a_scan_of_a_box_target_samples_the_box():
+    from ease_of_reach.scan import sample_scan
+
+    sc = scene_from_dict({"table": {"height": 0.75, "footprint": FOOTPRINT},
+                          "target": {"shape": "box", "position": [0.0, 0.0], "size": [0.06, 0.06, 0.15], "yaw": 0.3}})
+    pts = sample_scan(sc, seed=3, floor=False)
+    on_box = pts[(np.hypot(pts[:, 0], pts[:, 1]) < 0.06) & (pts[:, 2] > 0.76)]
+    assert len(on_box) > 100 and on_box[:, 2].max() == pytest.approx(0.90, abs=0.01)

@@ -393,3 +393,22 @@ def test_cli_evaluate_refuses_several_targets_up_front(tmp_path: Path, capsys) -
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and f"{scene}: target: ers evaluate compares one target's maps" in err
     assert not out.exists()
+
+
+def test_each_target_is_estimated_on_its_own_empty_map_whichever_is_first() -> None:
+    """With a bottle first and the cup second, the cup's map is the cup's own estimate (the trained
+    cup's empty map), not one on the bottle's empty map; and the placement scores each on its own."""
+    from ease_of_reach.estimate import ers_estimate_at, estimator
+    from ease_of_reach.placement import place
+    from ease_of_reach.targets import estimate_targets
+
+    s = scene_from_dict(scene_dict([{**PLATE, "position": [0.0, 0.0]}, {**CUP, "position": [0.3, -0.45]}]))
+    tm = estimate_targets(s)
+    for i in range(2):
+        np.testing.assert_allclose(tm.maps[i].ers, estimate(s.for_target(i)).ers, atol=1e-12)
+    assert estimator(scene=s.for_target(1)) is estimator()  # the cup: the model's own map
+    assert estimator(scene=s.for_target(0)) is not estimator()  # the bottle: its own
+    best = place(s).best
+    for k, entry in enumerate(best.per_target["targets"]):
+        want = float(ers_estimate_at(s.for_target(k), np.array([best.base_xy]))[0])
+        assert entry["ers"] == pytest.approx(want, abs=1e-9)

@@ -272,6 +272,7 @@ def empty_scene_for(scene, cells: int, spacing: float):
     from .scene import scene_from_dict
 
     d = scene.to_dict()
+    d["target"] = scene.target.model_dump(mode="json", exclude_defaults=True)  # the primary alone
     d["obstacles"] = []
     d["grid"] = {"cells": int(cells), "spacing": float(spacing)}
     return scene_from_dict(d, source="<empty scene>")
@@ -321,6 +322,7 @@ def with_own_empty(model, scene, progress: bool = True):
     import copy
     import json
 
+    model = model.__dict__.get("_own_base", model)  # an estimator specialised for another scene: its base
     if not own_geometry(scene):
         return model
     from .blocking.directional import DirectionalEmpty, DirectionalModel
@@ -365,6 +367,7 @@ def with_own_empty(model, scene, progress: bool = True):
         out = Eq4Estimator(model.gaussian, EmptyMap(m, tuple(scene.target.position)))
     out.own_empty_ = own_geometry(scene)
     out.__dict__["_own_empties"] = {}
+    out.__dict__["_own_base"] = model
     held[key] = out
     return out
 

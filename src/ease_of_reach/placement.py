@@ -268,10 +268,12 @@ def _place_targets(scene, options: PlacementOptions, est, objective: str, t0: fl
     import time
 
     from .blocking.calibration import MIN_FEASIBLE, calibration_for
-    from .estimate import ers_estimate_at
+    from .estimate import ers_estimate_at, estimator
     from .targets import combine_values
 
     targets = scene.targets
+    scenes = [scene.for_target(i) for i in range(len(targets))]
+    ests = [estimator(est, scene=sc) for sc in scenes]  # each target on its own empty map
     weights = scene.weights
     cal = calibration_for(est)
     c = np.asarray(scene.target.position, dtype=float)
@@ -287,12 +289,12 @@ def _place_targets(scene, options: PlacementOptions, est, objective: str, t0: fl
     ers_t = np.zeros((len(targets), len(base)))
     robust_t = np.zeros((len(targets), len(base)))
     for i in range(len(targets)):
-        prepared = est.prepare(scene.for_target(i))
+        prepared = ests[i].prepare(scenes[i])
         ers_t[i, inside] = ers_estimate_at(prepared, base[inside])
         robust_t[i, inside] = robust_ers(prepared, base[inside], options.localisation_sigma)
     ers = combine_values(ers_t, weights, objective)
     robust = combine_values(robust_t, weights, objective)
-    p_t = None if cal is None else np.stack([cal.p_feasible(e * est.cdgt_max_empty) for e in ers_t])
+    p_t = None if cal is None else np.stack([cal.p_feasible(e * ests[i].cdgt_max_empty) for i, e in enumerate(ers_t)])
     p_ok = None if p_t is None else combine_values(p_t, weights, objective)
     yaws = options.yaw_grid()
 
@@ -425,7 +427,8 @@ def place_report(scene, options: PlacementOptions = PlacementOptions(), model=No
         report.verify = verify_bases(scene, [result.best.base_xy], seed=seed)[0]
     if multi:
         for i, entry in enumerate(result.best.per_target["targets"]):
-            surv = est.direction_survival(scene.for_target(i), np.array([result.best.base_xy]))
+            sc = scene.for_target(i)
+            surv = estimator(est, scene=sc).direction_survival(sc, np.array([result.best.base_xy]))
             if surv is not None:
                 entry["directions_est"] = [round(float(v), 4) for v in surv[0]]
         return report

@@ -343,16 +343,16 @@ def sample_scan(scene, spacing: float = 0.005, noise: float = 0.002, seed: int =
     c, s = math.cos(yaw), math.sin(yaw)
     top = np.column_stack([cx + c * u[:, 0] - s * u[:, 1], cy + s * u[:, 0] + c * u[:, 1], np.full(n_top, h)])
     keep = np.ones(len(top), dtype=bool)  # the objects' bases hide the table under them
-    for p in [scene.target, *scene.primitive_obstacles]:
+    solids = [t.as_obstacle() for t in scene.targets]  # every target, a cylinder or a box
+    for p in [*solids, *scene.primitive_obstacles]:
         keep &= ~_inside_xy(p, top[:, :2])
     parts.append(top[keep])
     if floor:
         n_floor = int((sx + 1.0) * (sy + 1.0) / (2 * spacing) ** 2)
         f = rng.uniform(-0.5, 0.5, (n_floor, 2)) * [sx + 1.0, sy + 1.0]
         parts.append(np.column_stack([cx + f[:, 0], cy + f[:, 1], np.zeros(n_floor)]))
-    shapes = [("target", scene.target)] + [("obstacle", o) for o in scene.obstacles]
-    for kind, o in shapes:
-        if kind == "target" or o.shape == "cylinder":
+    for o in [*solids, *scene.obstacles]:
+        if o.shape == "cylinder":
             m = trimesh.creation.cylinder(radius=o.radius, height=o.height, sections=48)
             m.apply_translation([o.position[0], o.position[1], h + o.height / 2])
         elif o.shape == "box":

@@ -78,7 +78,8 @@ def side_closing_axes() -> np.ndarray:
 def check_target_fits(scene, source: str = "<scene>") -> None:
     """An :class:`~ease_of_reach.errors.ErsError` naming ``source`` and the target's field when the
     target (each of several) is wider than the scene's arm's open hand (:func:`hand_opening`) along
-    every closing axis of the approach directions: no grasp can put the fingers round it. (Where it is
+    every closing axis of the approach directions (the side ones at k·π/4; the top grasp's, which
+    turns with the base's bearing, any horizontal axis): no grasp can put the fingers round it. (Where it is
     too wide along some axes only, those directions are ``approach_blocked`` in the exact map.)"""
     check_widths(scene, hand_opening(scene.arm.name), source)
 
@@ -93,6 +94,8 @@ def check_widths(scene, opening: float | None, source: str = "<scene>", arm: str
         return
     for i, t in enumerate(targets):
         widths = [target_width(t, a) for a in side_closing_axes()]
+        if t.shape == "box":  # the top grasp's fingers close across the bearing + roll: any axis, at some base
+            widths.append(float(min(t.size[0], t.size[1])))
         if not fits(min(widths), opening):
             if arm is None:
                 from .catalog import describe_arm

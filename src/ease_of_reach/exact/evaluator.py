@@ -264,10 +264,10 @@ class CellEvaluator:
         branches = np.nonzero(sol_ok[c, 0])[0]
         if len(branches) == 0:
             return GraspRecord(ix, iy, k, UNREACHABLE)
-        if not self.target_fits(k, roll):
-            return GraspRecord(ix, iy, k, APPROACH_BLOCKED)  # the open fingers would land on the target
         if home is None:
             return GraspRecord(ix, iy, k, IN_COLLISION)  # nowhere to start a path from
+        if not self.target_fits(k, roll):
+            return GraspRecord(ix, iy, k, APPROACH_BLOCKED)  # the open fingers would land on the target
         branches = sorted(branches, key=lambda b: float(np.linalg.norm(sol_q[c, 0, b] - home)))
         status = IN_COLLISION
         attempts = 0
