@@ -9,6 +9,7 @@ from typing import Iterable
 import numpy as np
 
 from ..errors import ErsError
+from .cache import empty_key
 from .engine import empty_records, evaluator_for
 from .evaluator import CellEvaluator, under_table_records
 from .executor import Executor, Work
@@ -52,6 +53,11 @@ def check_bases(scene, bases: Iterable, seed: int = 0, options: ExactOptions | N
     return (executor or Executor()).map(work, tasks)
 
 
+#: CDGT_max of the empty scene of each empty-map key read in this process (the key holds everything the
+#: map depends on, so the answer is the map's): a second check of the same scene reads no file.
+_CMAX: dict[str, int] = {}
+
+
 def verify_bases(scene, bases, seed: int = 0, options: ExactOptions | None = None,
                  executor: Executor | None = None) -> list[dict]:
     """Run the exact engine at each arm base of ``bases``: CDGT, ERS and each direction's status.
@@ -59,8 +65,11 @@ def verify_bases(scene, bases, seed: int = 0, options: ExactOptions | None = Non
     One read of the empty-scene map (for the ERS's denominator) serves all the bases.
     """
     options = options or ExactOptions()
-    empty, _ = empty_records(scene, options, seed, workers=1, progress=False, executor=executor)
-    cmax = max(sum(r.status == OK for r in rows) for rows in empty.values())
+    key = empty_key(scene, options, seed)
+    cmax = _CMAX.get(key)
+    if cmax is None:
+        empty, _ = empty_records(scene, options, seed, workers=1, progress=False, executor=executor)
+        cmax = _CMAX[key] = max(sum(r.status == OK for r in rows) for rows in empty.values())
     return [{"base_xy": [c.base_xy[0], c.base_xy[1]], "cdgt": int(c.cdgt), "cdgt_max_empty": int(cmax),
              "ers": c.cdgt / cmax if cmax else 0.0, "statuses": [STATUSES[r.status] for r in c.records]}
             for c in check_bases(scene, bases, seed, options, executor)]

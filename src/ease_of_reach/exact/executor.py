@@ -175,13 +175,12 @@ class Executor:
                 bar.close()
 
     def _here(self, work: Work, tasks: list) -> Iterator[tuple[int, Any]]:
-        state = work.setup(*work.args)
-        try:
-            for i, t in enumerate(tasks):
-                yield i, work.step(state, t)
-        finally:
-            if work.close is not None:
-                work.close(state)
+        # As a worker does (:func:`run_task`): the work's state is kept for the next call of the same
+        # work (the viewer's exact check, a placement's verify: no second evaluator to build), and closed
+        # when another work takes its place.
+        token = work.token()
+        for i, t in enumerate(tasks):
+            yield i, run_task(work, token, t)
 
     def _local(self, work: Work, tasks: list) -> Iterator[tuple[int, Any]]:
         import multiprocessing as mp
