@@ -283,11 +283,12 @@ def test_a_continuous_joint_without_limits_gets_two_turns(tmp_path):
 def test_the_ur5_cannot_grasp_the_cup_it_is_too_wide_for_its_plates(tmp_path, capsys):
     """The 8 cm cup does not fit between the UR5's plates (5.5 cm): every direction the IK reaches is
     approach_blocked, and the commands say so in one line."""
-    from ease_of_reach.exact.records import APPROACH_BLOCKED, UNREACHABLE
+    from ease_of_reach.exact.records import APPROACH_BLOCKED, IN_COLLISION, UNREACHABLE
 
     r = compute_exact(small(load_default_scene().with_arm("ur5"), cells=3, spacing=0.3), workers=1,
                       cache_dir=tmp_path, packaged=False)
-    assert {rec.status for rec in r.records} <= {APPROACH_BLOCKED, UNREACHABLE} and r.map.cdgt.max() == 0
+    # (in_collision where the home collides: no path could start)
+    assert {rec.status for rec in r.records} <= {APPROACH_BLOCKED, UNREACHABLE, IN_COLLISION} and r.map.cdgt.max() == 0
     assert APPROACH_BLOCKED in {rec.status for rec in r.records}
     for argv in (["exact", "default", "--arm", "ur5", "--out", str(tmp_path / "e")],
                  ["dataset", "--arm", "ur5", "--samples", "2", "--out", str(tmp_path / "d")]):

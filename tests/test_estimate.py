@@ -124,9 +124,13 @@ def test_map_layout_is_iy_ix_at_cell_centres(default_scene):
     # ers[iy, ix] is the estimate at (x[ix], y[iy]); the default scene is not symmetric in x <-> y.
     assert not np.allclose(m.ers, m.ers.T)
     rng = np.random.default_rng(0)
+    from ease_of_reach.estimate import estimator, rounded_count
+
+    est = estimator(scene=default_scene)
     for iy, ix in rng.integers(0, n, size=(25, 2)):
-        v = ers_estimate_at(default_scene, np.array([[m.x[ix], m.y[iy]]]))[0]
-        assert m.ers[iy, ix] == pytest.approx(v, abs=1e-12)
+        v = ers_estimate_at(default_scene, np.array([[m.x[ix], m.y[iy]]]))
+        assert m.ers[iy, ix] == pytest.approx(rounded_count(est, v)[0], abs=1e-12)  # the map: whole directions
+        assert abs(m.ers[iy, ix] - v[0]) <= 0.5 / est.cdgt_max_empty + 1e-12
     np.testing.assert_allclose(m.directions, approach_directions())
     assert m.seconds >= 0
 
@@ -266,6 +270,9 @@ def test_fine_grid_interpolates_the_coarse_map(default_scene, empty_map):
     fine = scene_from_dict({**default_scene.empty().to_dict(), "grid": {"cells": 200, "spacing": 0.01}})
     m = estimate(fine)
     assert m.ers.shape == (200, 200)
+    X, Y = np.meshgrid(m.x, m.y)  # the estimator's own values (the map rounds them to whole directions)
+    m = m.__class__(kind=m.kind, x=m.x, y=m.y, cdgt=None, cdgt_max_empty=m.cdgt_max_empty,
+                    ers=ers_estimate_at(fine, np.column_stack([X.ravel(), Y.ravel()])).reshape(X.shape))
     np.testing.assert_allclose(m.x, (np.arange(200) - 99.5) * 0.01, atol=1e-12)
     cx, cy = np.asarray(empty_map.map.x), np.asarray(empty_map.map.y)
     E = empty_map.ers

@@ -457,9 +457,26 @@ def model_kind(model) -> str:
     return estimator(model).kind
 
 
+def rounded_count(est, ers: np.ndarray) -> np.ndarray:
+    """``ers`` of the per-direction estimator ``est`` as its count of directions rounded to the nearest
+    whole number, over CDGT_max (Eq. 2); Eq. 4's as it is (the paper's estimate).
+
+    The per-direction estimate sums each direction's chance of surviving, an expected count; the exact
+    map counts whole directions. Chosen on the validation scenes (mean ARE 0.041 → 0.038) and checked
+    held out (Table 1 0.040 → 0.036, "around" 0.039 → 0.033, "mixed" 0.029 → 0.025; docs/RESULTS.md):
+    it trades a few Type 3 cells (a count under 0.5 becomes 0) for a few Type 2 ones."""
+    if getattr(est, "kind", None) != "directional" or not est.cdgt_max_empty:
+        return ers
+    c = est.cdgt_max_empty
+    return np.round(ers * c) / c
+
+
 def estimate(scene, model=None, empty: EmptyMap | None = None, provenance: bool = False) -> ErsMap:
     """The ERS_est map of ``scene`` over its grid (``kind="estimate"``; ``.ers[iy, ix]`` at ``.x``, ``.y``),
     by :func:`estimator` (``model``, ``empty``).
+
+    The per-direction estimate's map is its count of directions rounded to a whole number (CDGT is a
+    count; :func:`rounded_count`); placement and the calibration read the unrounded count.
 
     ``provenance=True`` records the scene and the model in ``.meta`` (for ``map.json``), and, where
     the arm's calibration ships (:mod:`~ease_of_reach.blocking.calibration`), ``meta["p_feasible"]``:
@@ -477,7 +494,8 @@ def estimate(scene, model=None, empty: EmptyMap | None = None, provenance: bool 
     est = estimator(model, empty, scene)
     x, y = scene.grid_xy()
     X, Y = np.meshgrid(x, y)
-    ers = est.ers_at(est.prepare(scene), np.column_stack([X.ravel(), Y.ravel()])).reshape(X.shape)
+    raw = est.ers_at(est.prepare(scene), np.column_stack([X.ravel(), Y.ravel()])).reshape(X.shape)
+    ers = rounded_count(est, raw)
     seconds = time.perf_counter() - t0
     meta = {}
     if provenance:
@@ -488,6 +506,6 @@ def estimate(scene, model=None, empty: EmptyMap | None = None, provenance: bool 
 
         cal = calibration_for(est)
         if cal is not None:
-            meta["p_feasible"] = np.round(cal.p_feasible(ers * est.cdgt_max_empty), 4).tolist()
+            meta["p_feasible"] = np.round(cal.p_feasible(raw * est.cdgt_max_empty), 4).tolist()
     return ErsMap(kind="estimate", x=x, y=y, ers=ers, cdgt=None, cdgt_max_empty=est.cdgt_max_empty,
                   directions=_directions(), seconds=seconds, meta=meta)
