@@ -224,6 +224,15 @@ running other jobs); `benchmarks/bench_exact.py` measures them on an idle machin
 
 ## What changed, and why
 
+- **2026-12-16, the per-direction map rounds its count** (issue 13): the map (`estimate()`,
+  `map.json`, `ers evaluate`) gives the estimated count of directions rounded to a whole number over
+  CDGT_max; placement and the calibration read the unrounded count, so no placement changed. Chosen on
+  the validation scenes (mean ARE 0.041 → 0.038) and checked on the other families (figures above).
+  Also measured and not kept: the JACO's models retrained on a dataset recomputed by engine 4 (1300
+  samples, 51 min on 2 cores). On the validation families they were no better than the shipped models
+  with engine 4's empty maps and sweeps: validation 0.0375 against 0.0378 but its worst scene 0.073
+  against 0.068, "around" 0.034 against 0.033. The shipped models stay.
+
 - **2026-12-16, engine 4: grasps a robot can execute** (issue 12). Every exact map changed, on
   purpose: the approach now stops at the open hand's first contact with the target instead of putting
   the grasp frame on the cup's axis (where the palm was 2.8 cm inside the cup), the cup counts for every
