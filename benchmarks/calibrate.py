@@ -31,7 +31,9 @@ def cells(run: Path) -> tuple[np.ndarray, np.ndarray]:
     for ex_path in sorted(glob.glob(str(run / "*" / "exact.json"))):
         ex = json.loads(Path(ex_path).read_text())
         es = json.loads(Path(ex_path).with_name("estimate.json").read_text())
-        E.append(np.asarray(es["ers"], dtype=float).ravel() * es["cdgt_max_empty"])
+        # the unrounded count (what placement reads); older runs have only the map (then unrounded too)
+        E.append(np.asarray(es["cdgt_est"], dtype=float).ravel() if "cdgt_est" in es
+                 else np.asarray(es["ers"], dtype=float).ravel() * es["cdgt_max_empty"])
         F.append(np.asarray(ex["cdgt"]).ravel() > 0)
     return np.concatenate(E), np.concatenate(F)
 

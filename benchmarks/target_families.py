@@ -89,7 +89,7 @@ def table(root: Path) -> None:
 def compare(root: Path) -> None:
     """Mean per-direction ARE of each family with the estimate on its own exact empty map (what
     ``ers estimate`` does) and on the trained cup's (the model's own map: the extrapolation before)."""
-    from ease_of_reach.estimate import load_model
+    from ease_of_reach.estimate import load_model, rounded_count
     from ease_of_reach.grid import ErsMap
     from ease_of_reach.metrics import are
     from ease_of_reach.scene import load_scene
@@ -107,7 +107,7 @@ def compare(root: Path) -> None:
             est = ErsMap.load(d / "estimate.json")
             scene = load_scene(src)
             X, Y = np.meshgrid(exact.x, exact.y)
-            trained = model.ers_at(scene, np.column_stack([X.ravel(), Y.ravel()])).reshape(X.shape)
+            trained = rounded_count(model, model.ers_at(scene, np.column_stack([X.ravel(), Y.ravel()])).reshape(X.shape))
             own.append(are(np.asarray(est.ers), np.asarray(exact.ers)))
             cup.append(are(trained, np.asarray(exact.ers)))
         if own:

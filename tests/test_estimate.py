@@ -458,3 +458,14 @@ def test_a_model_of_another_arm_or_no_model_for_the_arm_is_a_one_line_error(tmp_
     err = capsys.readouterr().err.strip()
     assert "trained for the arm 'jaco'" in err and "'panda'" in err and len(err.splitlines()) == 1
     assert not (tmp_path / "a").exists() and not (tmp_path / "b" / "place.json").exists()
+
+
+def test_map_json_keeps_the_unrounded_count(default_scene, tmp_path):
+    from ease_of_reach.grid import ErsMap
+
+    m = estimate(default_scene, provenance=True)
+    m.save(tmp_path / "map.json")
+    back = ErsMap.load(tmp_path / "map.json")
+    raw = np.asarray(back.meta["cdgt_est"])
+    np.testing.assert_allclose(np.round(raw) / m.cdgt_max_empty, m.ers, atol=1e-12)
+    assert np.abs(raw - np.round(raw)).max() > 0.01  # the map rounds; the count it came from does not

@@ -478,7 +478,8 @@ def estimate(scene, model=None, empty: EmptyMap | None = None, provenance: bool 
     The per-direction estimate's map is its count of directions rounded to a whole number (CDGT is a
     count; :func:`rounded_count`); placement and the calibration read the unrounded count.
 
-    ``provenance=True`` records the scene and the model in ``.meta`` (for ``map.json``), and, where
+    ``provenance=True`` records the scene and the model in ``.meta`` (for ``map.json``), the unrounded
+    count (``meta["cdgt_est"]``, ``[iy][ix]``), and, where
     the arm's calibration ships (:mod:`~ease_of_reach.blocking.calibration`), ``meta["p_feasible"]``:
     each cell's calibrated chance of being feasible, ``[iy][ix]``; it costs more than the estimate
     itself, so a robot's loop leaves it off.
@@ -504,6 +505,8 @@ def estimate(scene, model=None, empty: EmptyMap | None = None, provenance: bool 
                           "dataset_hash": (est.provenance_ or {}).get("dataset_hash")}}
         from .blocking.calibration import calibration_for
 
+        if ers is not raw:  # the unrounded count too: what placement and the calibration read
+            meta["cdgt_est"] = np.round(raw * est.cdgt_max_empty, 4).tolist()
         cal = calibration_for(est)
         if cal is not None:
             meta["p_feasible"] = np.round(cal.p_feasible(raw * est.cdgt_max_empty), 4).tolist()
