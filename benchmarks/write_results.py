@@ -64,32 +64,17 @@ def family_section(title: str, intro: str, run: Path, run_eq4: Path) -> str:
 
 def validation_table(run: Path, run_eq4: Path) -> str:
     """Markdown: both models on the validation scenes, from their `ers evaluate` runs."""
-    import numpy as np
-
-    rows = json.loads((run / "summary.json").read_text())["scenes"]
-    rows4 = {r["scene"]: r for r in json.loads((run_eq4 / "summary.json").read_text())["scenes"]}
     from ease_of_reach.estimate import default_empty
 
     cmax = default_empty().cdgt_max_empty
-    lines = ["| scene | obstacles | ARE, per-direction | Type 1/2/3 | placement quality | ARE, Eq. 4 | Type 1/2/3 | "
-             "placement quality |", "|---|---|---|---|---|---|---|---|"]
-
-    def q(r):
-        return f"{r['placement_quality']:.2f}" if r.get("placement_quality") is not None else "infeasible"
-
-    for r in rows:
-        r4 = rows4[r["scene"]]
-        lines.append(f"| {r['scene']} | {r['obstacles']} | {r['are']:.3f} | {r['type1']}/{r['type2']}/{r['type3']} | "
-                     f"{q(r)} | {r4['are']:.3f} | {r4['type1']}/{r4['type2']}/{r4['type3']} | {q(r4)} |")
-    lines.append(f"| mean | | {np.mean([r['are'] for r in rows]):.3f} | | | "
-                 f"{np.mean([r['are'] for r in rows4.values()]):.3f} | | |")
+    table, rows, rows4 = family_table(run, run_eq4)
     qs = [r["placement_quality"] for r in rows if r.get("placement_quality") is not None]
     q4s = [r["placement_quality"] for r in rows4.values() if r.get("placement_quality") is not None]
     rq = [r["reranked_quality"] for r in rows if r.get("reranked_quality") is not None]
     return ("## The validation scenes\n\nTwelve scenes drawn like Table 1's from other seeds "
             "(`benchmarks/scenes/validation/`), used to choose the estimator and its settings "
             "([BLOCKING.md](BLOCKING.md#the-per-direction-estimate)); same engine settings, `ers evaluate` with "
-            "each model.\n\n" + "\n".join(lines) + "\n\n"
+            "each model.\n\n" + table + "\n\n"
             f"Placement quality from the estimate alone: at least {min(qs):.2f} with the per-direction estimate "
             f"({sum(v >= 0.9 for v in qs)} of {len(qs)} scenes at 0.9 or more), at least {min(q4s):.2f} with Eq. 4 "
             f"({sum(v >= 0.9 for v in q4s)} of {len(q4s)}); after `--rerank` at least {min(rq):.2f}. The 0.9 target "
