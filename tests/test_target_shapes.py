@@ -159,3 +159,15 @@ def test_a_scan_of_a_box_target_samples_the_box():
     pts = sample_scan(sc, seed=3, floor=False)
     on_box = pts[(np.hypot(pts[:, 0], pts[:, 1]) < 0.06) & (pts[:, 2] > 0.76)]
     assert len(on_box) > 100 and on_box[:, 2].max() == pytest.approx(0.90, abs=0.01)
+
+
+def test_cli_estimate_refuses_a_target_wider_than_the_hand_in_one_line(tmp_path, capsys):
+    from ease_of_reach.cli import main
+
+    f = tmp_path / "wide.yaml"
+    f.write_text("table: {height: 0.75}\ntarget: {position: [0.0, 0.0], radius: 0.065}\n")
+    for cmd in ("estimate", "place", "exact"):
+        assert main([cmd, str(f), "--out", str(tmp_path / cmd)]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and err.startswith(f"ers: error: {f}: target.radius: the target is 0.13 m"), err
+        assert not (tmp_path / cmd).exists()

@@ -417,19 +417,20 @@ def _load_scene_arg(text: str, cells: int | None, spacing: float | None, arm: st
         if spacing is not None:
             grid["spacing"] = spacing
         scene = scene_from_dict({**data, "grid": grid}, source=source)
-    scene = scene.with_arm(arm)
+    return scene.with_arm(arm)
+
+
+def _check_arm(scene, source: str | None = None) -> None:
+    """Load the scene's arm now (models, hulls, IK, home), so that a bad arm file is one line here
+    rather than an error in a worker process; with ``source`` (the scene's file), check that its
+    targets fit the arm's open hand too. (The estimate checks that itself from its model's recorded
+    opening, without loading the arm: :func:`~ease_of_reach.estimate.estimator`.)"""
+    from .arm.model import load_arm
     from .arm.opening import check_target_fits
 
-    check_target_fits(scene, source)
-    return scene
-
-
-def _check_arm(scene) -> None:
-    """Load the scene's arm now (models, hulls, IK, home), so that a bad arm file is one line here
-    rather than an error in a worker process."""
-    from .arm.model import load_arm
-
     load_arm(scene.arm.name)
+    if source is not None:
+        check_target_fits(scene, source)
 
 
 def _check_out_dir(out: Path) -> None:
@@ -565,7 +566,7 @@ def _cmd_exact(args: argparse.Namespace) -> int:
 
     scene = _load_scene_arg(args.scene, args.cells, args.spacing, args.arm)
     _check_out_dir(args.out)
-    _check_arm(scene)
+    _check_arm(scene, _source(args.scene))
     options = ExactOptions()
     if args.planning_time is not None:
         options = replace(options, planning_time=args.planning_time)
@@ -669,9 +670,9 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
     from .plots import plot_heatmap
 
     scene = _load_scene_arg(args.scene, args.cells, args.spacing, args.arm)
-    _warn_training_mismatch(scene)
     _check_out_dir(args.out)
-    model = _model_arg(args.model, scene, _source(args.scene))
+    model = _model_arg(args.model, scene, _source(args.scene))  # a refusal first, alone
+    _warn_training_mismatch(scene)
     if len(scene.targets) > 1:
         from .targets import estimate_targets
 
@@ -694,9 +695,9 @@ def _cmd_place(args: argparse.Namespace) -> int:
     from .plots import plot_placement
 
     scene = _load_scene_arg(args.scene, None, None, args.arm)
-    _warn_training_mismatch(scene)
     _check_out_dir(args.out)
-    model = _model_arg(args.model, scene, _source(args.scene))
+    model = _model_arg(args.model, scene, _source(args.scene))  # a refusal first, alone
+    _warn_training_mismatch(scene)
     opts = PlacementOptions() if args.sigma is None else replace(PlacementOptions(), localisation_sigma=args.sigma)
     report = place_report(scene, opts, model, verify=args.verify, rerank=args.rerank, seed=args.seed,
                           objective=args.objective)
@@ -805,7 +806,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
     scene = _load_scene_arg(args.scene, None, None, args.arm)
     serve(scene, args.host, args.port, block=not args.no_block, allow_remote=args.allow_remote, seed=args.seed,
           exact_at_start=not args.no_exact, duration=args.duration, log=lambda msg: print(f"view: {msg}", flush=True),
-          model=_model_arg(args.model, scene))
+          model=_model_arg(args.model, scene, _source(args.scene)))
     return 0
 
 

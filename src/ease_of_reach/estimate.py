@@ -391,7 +391,7 @@ def estimator(model=None, empty: EmptyMap | None = None, scene=None) -> Estimato
         if isinstance(opening, (int, float)):  # the target must fit the hand (no pinocchio needed)
             from .arm.opening import check_widths
 
-            check_widths(scene, float(opening), "scene", model_arm(model)["name"])
+            check_widths(scene, float(opening), None, model_arm(model)["name"])
         if empty is None:
             model = with_own_empty(model, scene)
     return model

@@ -84,9 +84,10 @@ def check_target_fits(scene, source: str = "<scene>") -> None:
     check_widths(scene, hand_opening(scene.arm.name), source)
 
 
-def check_widths(scene, opening: float | None, source: str = "<scene>", arm: str | None = None) -> None:
+def check_widths(scene, opening: float | None, source: str | None = "<scene>", arm: str | None = None) -> None:
     """:func:`check_target_fits` for a known ``opening`` (m; e.g. the one a model file records), NumPy
-    only; ``arm``: the arm's name for the message (default: the scene's)."""
+    only; ``source``: the file the message starts with (None: none); ``arm``: the arm's name for the
+    message (default: the scene's)."""
     from ..errors import ErsError
 
     targets = scene.targets
@@ -103,7 +104,7 @@ def check_widths(scene, opening: float | None, source: str = "<scene>", arm: str
                 arm = describe_arm(scene.arm.name).name
             name = "target" if len(targets) == 1 else f"target[{i}]"
             field = "size" if t.shape == "box" else "radius"
-            raise ErsError(f"{source}: {name}.{field}: the target is {min(widths):.3g} m across at its narrowest, "
+            raise ErsError(("" if source is None else f"{source}: ") + f"{name}.{field}: the target is {min(widths):.3g} m across at its narrowest, "
                            f"wider than the {arm} arm's open hand ({opening:.3g} m "
                            "between the finger tips): no grasp fits round it (an arm file may state its hand's "
                            "opening: tcp.opening, docs/ARMS.md)")
