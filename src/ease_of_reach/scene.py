@@ -177,11 +177,6 @@ class Target(BaseModel):
         """Circumscribed radius of its footprint (m): a cylinder's radius, a box's half diagonal."""
         return self.radius if self.shape == "cylinder" else 0.5 * math.hypot(self.size[0], self.size[1])
 
-    @property
-    def height_z(self) -> float:
-        """Height of its top above the table top (m)."""
-        return self.height
-
     def contains_xy(self, xy: np.ndarray) -> np.ndarray:
         """Which of the points ``xy`` (n, 2), world, m, lie strictly inside its footprint."""
         d = np.asarray(xy, dtype=float) - np.asarray(self.position, dtype=float)
