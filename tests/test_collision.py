@@ -245,3 +245,57 @@ def test_ignore_target_ignores_cup_not_obstacles(hull_arm, scene):
     for q in qs:
         assert checker.in_collision(q, ignore_target=True)
         assert "table" in {b for _, b in checker.colliding_pairs(q)}
+
+
+def test_hull_cache_gives_the_same_geometry_and_answers(tmp_path, monkeypatch, scene):
+    """The hulls read back from the cache are the freshly built ones: the same points and faces, and
+    the same collision answer in 300 random configurations at random bases."""
+    from ease_of_reach.arm import hullcache
+    from ease_of_reach.arm.model import Arm
+
+    monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path))
+    arm = get_arm()
+    fresh = Arm(arm.spec, arm.source).load()  # a new Arm: nothing cached in the object
+    assert len(list((tmp_path / "hulls").glob("*.bin"))) == 1
+    cached = Arm(arm.spec, arm.source).load()
+    assert hullcache.load(hullcache.arm_key(arm)) is not None
+    for a, b in zip(fresh.collision_model.geometryObjects, cached.collision_model.geometryObjects):
+        assert a.name == b.name and a.parentJoint == b.parentJoint
+        assert np.array_equal(a.placement.homogeneous, b.placement.homogeneous)
+        if hasattr(a.geometry, "points"):
+            assert np.array_equal(np.asarray(a.geometry.points()), np.asarray(b.geometry.points()))
+            assert a.geometry.num_polygons == b.geometry.num_polygons
+    objs = env_objects(scene)
+    c1, c2 = CollisionChecker(fresh, objs), CollisionChecker(cached, objs)
+    rng = np.random.default_rng(5)
+    lo, hi = fresh.lower, fresh.upper
+    hits = 0
+    for p in random_bases(rng, scene, 30):
+        c1.set_base(p)
+        c2.set_base(p)
+        for q in rng.uniform(np.maximum(lo, -np.pi), np.minimum(hi, np.pi), (10, len(lo))):
+            assert c1.in_collision(q) == c2.in_collision(q)
+            hits += c1.in_collision(q)
+    assert 0 < hits < 300  # both verdicts were exercised
+
+
+def test_hull_cache_is_rebuilt_when_a_mesh_changes(tmp_path, monkeypatch):
+    """A cached geometry whose mesh file's size or time changed is not used; nor a corrupt one."""
+    import json
+
+    from ease_of_reach.arm import hullcache
+
+    monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path))
+    arm = get_arm()
+    key = hullcache.arm_key(arm)
+    hullcache.save(key, load_arm(convex=True).collision_model)
+    assert hullcache.load(key) is not None
+    meta_path = tmp_path / "hulls" / f"{key}.json"
+    meta = json.loads(meta_path.read_text())
+    path = next(iter(meta["meshes"]))
+    meta["meshes"][path][1] += 1  # as if the mesh had been touched since
+    meta_path.write_text(json.dumps(meta))
+    assert hullcache.load(key) is None
+    hullcache.save(key, load_arm(convex=True).collision_model)
+    (tmp_path / "hulls" / f"{key}.bin").write_bytes(b"not a geometry")
+    assert hullcache.load(key) is None

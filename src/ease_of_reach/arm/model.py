@@ -192,18 +192,32 @@ class Arm(ArmDescription):
         """The arm with its real meshes; ``convex`` replaces each link mesh by its convex hull.
 
         Convex hulls contain the meshes, so a hull check is never less conservative than a mesh check.
+        The hulls are kept on disk (:mod:`ease_of_reach.arm.hullcache`): reading the meshes and building
+        the hulls takes ~0.4 s (the JACO), reading them back ~15 ms, bit for bit the same geometry.
         """
         model = self.kinematic_model
-        geom = self.geometry("collision")
-        if convex:
-            for go in geom.geometryObjects:
-                mesh = go.geometry
-                if hasattr(mesh, "buildConvexHull"):  # a mesh (BVH); primitives (boxes) are convex already
-                    mesh.buildConvexHull(True, "Qt")
-                    go.geometry = mesh.convex
+        geom = self._convex_geometry() if convex else self.geometry("collision")
         out = ArmModel(model=model, collision_model=geom, ee_frame_id=_frame_id(model, self.ee_frame_name), arm=self)
         self._check_home(out)
         return out
+
+    def _convex_geometry(self) -> pin.GeometryModel:
+        """The collision geometry with each mesh replaced by its convex hull, from the hull cache when
+        it holds this arm's (same URDF, joints, libraries and mesh files), else built and cached."""
+        from . import hullcache
+
+        key = hullcache.arm_key(self)
+        geom = hullcache.load(key)
+        if geom is not None:
+            return geom
+        geom = self.geometry("collision")
+        for go in geom.geometryObjects:
+            mesh = go.geometry
+            if hasattr(mesh, "buildConvexHull"):  # a mesh (BVH); primitives (boxes) are convex already
+                mesh.buildConvexHull(True, "Qt")
+                go.geometry = mesh.convex
+        hullcache.save(key, geom)
+        return geom
 
     def _check_home(self, arm: ArmModel) -> None:
         """The home reference must be within the joint limits and free of self-collision."""
@@ -240,3 +254,11 @@ def get_arm(name_or_path: str | os.PathLike | None = None) -> Arm:
 def load_arm(name_or_path: str | os.PathLike | None = None, convex: bool = True) -> ArmModel:
     """:meth:`Arm.load` of :func:`get_arm` (``name_or_path``)."""
     return get_arm(name_or_path).load(convex=convex)
+
+
+@functools.lru_cache(maxsize=4)
+def shared_arm(name_or_path: str | None = None) -> ArmModel:
+    """One loaded arm (convex hulls) per name and process, for the readers that only read it (the exact
+    engine's checkers copy its geometry; the hand's hulls and opening); ``name_or_path``: a scene's
+    ``arm.name`` (None: the default arm)."""
+    return get_arm(name_or_path).load()

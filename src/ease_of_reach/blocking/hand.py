@@ -45,10 +45,10 @@ def contact_stops(arm_name: str | None = None, padding: float = 0.01) -> np.ndar
     """The contact stop ``s*`` (m, (17,)) of every direction (the top grasp at roll 0) against the
     default scene's cup, as the exact engine computes it (:class:`~ease_of_reach.arm.contact.HandContact`)."""
     from ..arm.contact import HandContact, contact_target
-    from ..arm.model import load_arm
+    from ..arm.model import shared_arm
     from ..scene import load_default_scene
 
-    arm = load_arm(arm_name, convex=True)
+    arm = shared_arm(arm_name)
     scene = load_default_scene()
     hc = HandContact(arm, *contact_target(scene, padding))
     p = grasp_point(scene)
@@ -61,10 +61,10 @@ def contact_stops(arm_name: str | None = None, padding: float = 0.01) -> np.ndar
 def hand_geometries_ee(arm_name: str | None = None) -> tuple[np.ndarray, ...]:
     """Hull vertices (n_i, 3) of each of the hand's geometries (every geometry on the grasp frame's
     joint, the last one), grasp frame, m; ``arm_name``: a scene's ``arm.name`` (None: the default arm)."""
-    from ..arm.model import load_arm
+    from ..arm.model import shared_arm
     from ..arm.spheres import hull_vertices
 
-    arm = load_arm(arm_name, convex=True)
+    arm = shared_arm(arm_name)
     ee = arm.model.frames[arm.ee_frame_id]
     last = ee.parentJoint
     joint_T_ee = ee.placement

@@ -16,19 +16,12 @@ import numpy as np
 
 from ..arm.collision import CollisionChecker, EnvObject, env_objects
 from ..arm.contact import HandContact, contact_target
-from ..arm.model import ArmModel, get_arm
+from ..arm.model import ArmModel, get_arm, shared_arm
 from ..arm.spheres import SphereCover, SphereScene, SweptSpheres, segments_clear, swept_aabb, sweep_bounds
 from ..grasps import N_DIRECTIONS, approach_directions, approach_offsets, grasp_point, grasp_poses, top_rolls
 from ..arm.opening import fits, hand_opening, target_width
 from ..planning import Planner
 from .records import APPROACH_BLOCKED, IN_COLLISION, NO_PATH, OK, UNREACHABLE, ExactOptions, GraspRecord
-
-
-@functools.lru_cache(maxsize=4)
-def shared_arm(name_or_path: str | None = None) -> ArmModel:
-    """One model per arm and process (building the convex hulls takes ~0.6 s); checkers copy its geometry.
-    ``name_or_path``: a scene's ``arm.name`` (None: the default arm)."""
-    return get_arm(name_or_path).load()
 
 
 def task_seed(seed: int, ix: int, iy: int, k: int, attempt: int, roll: int = 0) -> int:
