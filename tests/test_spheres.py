@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import pinocchio as pin
 
 from ease_of_reach.arm.collision import CollisionChecker, env_objects
@@ -14,6 +15,7 @@ from ease_of_reach.arm.spheres import (
     hull_vertices,
     segments_clear,
     swept_aabb,
+    swept_aabbs,
     sweep_bounds,
 )
 from ease_of_reach.scene import load_default_scene
@@ -71,6 +73,17 @@ def test_swept_aabb_contains_the_spheres_along_the_motion():
         assert (C + COVER.radius[:, None] <= box[1] + 1e-9).all()
 
 
+def test_swept_aabbs_is_swept_aabb_of_each_set():
+    """The batched boxes are each set's own box, bit for bit (sets of 1 to 40 segments)."""
+    rng = np.random.default_rng(4)
+    A = [rng.uniform(ARM.lower, ARM.upper, (n, 6)) for n in (1, 7, 40, 3)]
+    B = [a + rng.normal(0, 0.4, a.shape) for a in A]
+    boxes = swept_aabbs(COVER, L, A, B)
+    assert boxes.shape == (4, 2, 3)
+    for a, b, box in zip(A, B, boxes):
+        assert np.array_equal(box, swept_aabb(COVER, L, a, b))
+
+
 def test_segments_clear_never_misses_a_collision():
     """Random motions near the obstacles: whenever a dense coal check of the *unpadded* obstacles finds
     a collision on a segment, the re-check (padded obstacles, 0.01 rad pieces) reports it blocked: the
@@ -97,3 +110,27 @@ def test_segments_clear_never_misses_a_collision():
     dense_hit = np.array(dense_hit)
     assert not (clear & dense_hit).any()
     assert clear.any() and (~clear).any()  # the sample holds both kinds
+
+
+def test_compiled_kernels_match_their_numpy_twins():
+    """The compiled kernels compute what the NumPy twins compute: centres to 1e-12 m, and the same hit
+    verdicts for 2,000 configurations against the default scene's boxes, its cylinder and the table."""
+    from ease_of_reach.arm import kernels
+
+    if not kernels.COMPILED:
+        pytest.skip("the compiled kernels are not built: the NumPy twins are the only implementation")
+    rng = np.random.default_rng(6)
+    q = rng.uniform(np.maximum(ARM.lower, -np.pi), np.minimum(ARM.upper, np.pi), (2000, 6))
+    args = (COVER.axes, COVER.points, COVER.oMi0, COVER.joint, COVER.centre)
+    C = kernels.sphere_centres(q, *args)
+    assert np.allclose(C, kernels.sphere_centres_np(q, *args), rtol=0, atol=1e-12)
+    scene = load_default_scene()
+    ch = CollisionChecker(ARM, env_objects(scene))
+    ch.set_base(np.array([scene.target.position[0] - 0.45, scene.target.position[1], scene.base_height]))
+    sc = SphereScene.from_objects(ch.objects, ch.world_T_base, COVER.joint)
+    assert len(sc.boxes_p) >= 2 and len(sc.cyl_p) >= 1
+    r = COVER.radius[None, :] + rng.uniform(0, 0.05, (2000, len(COVER.radius)))
+    prim = (sc.boxes_R, sc.boxes_p, sc.boxes_half, sc.box_mask, sc.cyl_p, sc.cyl_radius, sc.cyl_half, sc.cyl_mask)
+    hit = kernels.spheres_hit_primitives(C, r, *prim)
+    assert np.array_equal(hit, kernels.spheres_hit_primitives_np(C, r, *prim))
+    assert 0 < hit.sum() < len(hit)

@@ -20,7 +20,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from .rotation import rotations
+from .kernels import joint_placements_np, sphere_centres, spheres_hit_primitives
 from .model import ArmModel
 
 
@@ -77,31 +77,11 @@ class SphereCover:
 
     def joint_placements(self, q: np.ndarray) -> np.ndarray:
         """``base_T_joint`` (N, dof + 1, 4, 4) for configurations ``q`` (N, dof): product of exponentials."""
-        q = np.atleast_2d(q)
-        n = q.shape[0]
-        dof = len(self.axes)
-        out = np.empty((n, dof + 1, 4, 4))
-        out[:, 0] = self.oMi0[0]
-        G = np.broadcast_to(np.eye(4), (n, 4, 4)).copy()
-        for j in range(dof):
-            R = rotations(self.axes[j], q[:, j])
-            r = self.points[j]
-            Gj = np.zeros((n, 4, 4))
-            Gj[:, :3, :3] = R
-            Gj[:, :3, 3] = r - R @ r
-            Gj[:, 3, 3] = 1.0
-            G = G @ Gj
-            out[:, j + 1] = G @ self.oMi0[j + 1]
-        return out
+        return joint_placements_np(q, self.axes, self.points, self.oMi0)
 
     def centres(self, q: np.ndarray) -> np.ndarray:
-        """Sphere centres (N, S, 3) in the base frame."""
-        M = self.joint_placements(q)
-        out = np.empty((M.shape[0], len(self.radius), 3))
-        for j in np.unique(self.joint):
-            idx = np.nonzero(self.joint == j)[0]
-            out[:, idx] = self.centre[idx] @ M[:, j, :3, :3].transpose(0, 2, 1) + M[:, j, None, :3, 3]
-        return out
+        """Sphere centres (N, S, 3) in the base frame (compiled: :mod:`ease_of_reach.arm.kernels`)."""
+        return sphere_centres(q, self.axes, self.points, self.oMi0, self.joint, self.centre)
 
 
 def hull_vertices(geom) -> np.ndarray:
@@ -252,16 +232,8 @@ class SphereScene:
     def maybe_hit(self, C: np.ndarray, r: np.ndarray) -> np.ndarray:
         """(N,) True where some sphere (centres C (N, S, 3), radii r (S,) or (N, S)) touches some object."""
         n = C.shape[0]
-        hit = np.zeros(n, dtype=bool)
-        for R, p, h, m in zip(self.boxes_R, self.boxes_p, self.boxes_half, self.box_mask):
-            L = (C - p) @ R  # box frame
-            d = np.linalg.norm(np.maximum(np.abs(L) - h, 0.0), axis=-1)
-            hit |= ((d < r) & m).any(axis=1)
-        for p, rad, hh, m in zip(self.cyl_p, self.cyl_radius, self.cyl_half, self.cyl_mask):
-            D = C - p
-            dr = np.maximum(np.hypot(D[..., 0], D[..., 1]) - rad, 0.0)
-            dz = np.maximum(np.abs(D[..., 2]) - hh, 0.0)
-            hit |= ((np.hypot(dr, dz) < r) & m).any(axis=1)
+        hit = spheres_hit_primitives(C, r, self.boxes_R, self.boxes_p, self.boxes_half, self.box_mask,
+                                     self.cyl_p, self.cyl_radius, self.cyl_half, self.cyl_mask)
         if self.polytopes or self.voxel_sets:
             rr = np.broadcast_to(r, C.shape[:2])
             for planes, _ in self.polytopes:
@@ -309,6 +281,18 @@ def swept_aabb(cover: SphereCover, L: np.ndarray, a: np.ndarray, b: np.ndarray, 
     C = cover.centres(mid)
     R = cover.radius[None, :] + (0.5 * np.abs(pb - pa)) @ L
     return np.array([(C - R[..., None]).min(axis=(0, 1)), (C + R[..., None]).max(axis=(0, 1))])
+
+
+def swept_aabbs(cover: SphereCover, L: np.ndarray, a_list: list, b_list: list, step: float = 0.08) -> np.ndarray:
+    """:func:`swept_aabb` of each set of segments ``a_list[i] → b_list[i]``, in one batch: (n, 2, 3)."""
+    counts = [len(a) for a in a_list]
+    pa, pb, ids = split_segments(np.vstack(a_list), np.vstack(b_list), step)
+    owner = np.repeat(np.arange(len(counts)), counts)[ids]  # the set each piece belongs to (contiguous)
+    C = cover.centres(0.5 * (pa + pb))
+    R = cover.radius[None, :] + (0.5 * np.abs(pb - pa)) @ L
+    lo, hi = (C - R[..., None]).min(axis=1), (C + R[..., None]).max(axis=1)  # (pieces, 3)
+    starts = np.flatnonzero(np.r_[True, owner[1:] != owner[:-1]])
+    return np.stack([np.minimum.reduceat(lo, starts, axis=0), np.maximum.reduceat(hi, starts, axis=0)], axis=1)
 
 
 def segments_clear(a: np.ndarray, b: np.ndarray, maybe_hit, max_joint_step: float, exact_collides,

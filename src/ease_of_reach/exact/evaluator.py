@@ -17,7 +17,7 @@ import numpy as np
 from ..arm.collision import CollisionChecker, EnvObject, env_objects
 from ..arm.contact import HandContact, contact_target
 from ..arm.model import ArmModel, get_arm, shared_arm
-from ..arm.spheres import SphereCover, SphereScene, SweptSpheres, segments_clear, swept_aabb, sweep_bounds
+from ..arm.spheres import SphereCover, SphereScene, SweptSpheres, segments_clear, swept_aabb, swept_aabbs, sweep_bounds
 from ..grasps import N_DIRECTIONS, approach_directions, approach_offsets, grasp_point, grasp_poses, top_rolls
 from ..arm.opening import fits, hand_opening, target_width
 from ..planning import Planner
@@ -115,13 +115,16 @@ class CellEvaluator:
             self._stops[key] = s
         return s
 
-    def column_poses(self, p_base_world: np.ndarray) -> np.ndarray:
+    def column_poses(self, p_base_world: np.ndarray, columns: Iterable[int] | None = None) -> np.ndarray:
         """``world_T_ee`` (n_columns, n_steps, 4, 4) of every IK column (:attr:`columns`) along its
-        approach: the pre-grasp (``standoff`` before the contact pose) first, the contact pose last."""
+        approach: the pre-grasp (``standoff`` before the contact pose) first, the contact pose last.
+        ``columns``: only these column indices are filled (the others stay zero)."""
         bearing = self.bearing_to_base(p_base_world)
         out = np.zeros((len(self.columns), len(self.approach_offsets), 4, 4))
         by_roll = {}
-        for c, (k, r) in enumerate(self.columns):
+        wanted = range(len(self.columns)) if columns is None else columns
+        for c in wanted:
+            k, r = self.columns[c]
             if r not in by_roll:
                 offs = np.array([self.contact_stop(kk, bearing, r) if (kk == N_DIRECTIONS - 1 or r == 0) else 0.0
                                  for kk in range(N_DIRECTIONS)])
@@ -204,17 +207,30 @@ class CellEvaluator:
                 return False
         return True
 
-    def solve_cell(self, p_base_world: np.ndarray, home: np.ndarray | None = None):
+    def solve_cell(self, p_base_world: np.ndarray, home: np.ndarray | None = None,
+                   directions: Iterable[int] | None = None):
         """IK of the pre-grasp and every approach step down to the contact pose of every column
         (:attr:`columns`: directions 0..15, then the top grasp's rolls; column k is direction k for
         k < 16, column 16 the top grasp's roll 0): (q, ok) arrays.
 
-        Wide joints take the value nearest ``home`` (default: the arm's home reference)."""
-        T_base = self.column_poses(p_base_world)
+        Wide joints take the value nearest ``home`` (default: the arm's home reference).
+        ``directions``: solve only their columns; the others are left unsolved (``ok`` False). Each
+        pose's IK is independent of the others in the batch, so a subset gives the same answers."""
+        shape = (len(self.columns), len(self.approach_offsets))
+        if directions is None:
+            cols = list(range(len(self.columns)))
+        else:
+            ks = set(directions)
+            cols = [c for c, (k, _) in enumerate(self.columns) if k in ks]
+        T_base = self.column_poses(p_base_world, cols)[cols]
         T_base[..., :3, 3] -= p_base_world
         sol = self.ik.solve(T_base.reshape(-1, 4, 4), q_ref=self.home_q if home is None else home)
-        shape = (len(self.columns), len(self.approach_offsets))
-        return sol.q.reshape(*shape, -1, self.arm.model.nq), sol.ok.reshape(*shape, -1)
+        nb = sol.ok.shape[-1]
+        q = np.zeros((*shape, nb, self.arm.model.nq))
+        ok = np.zeros((*shape, nb), dtype=bool)
+        q[cols] = sol.q.reshape(len(cols), shape[1], nb, -1)
+        ok[cols] = sol.ok.reshape(len(cols), shape[1], nb)
+        return q, ok
 
     def evaluate(self, ix: int, iy: int, p_base_world: np.ndarray, seed: int,
                  directions: Iterable[int] | None = None, home: np.ndarray | None = None) -> list[GraspRecord]:
@@ -223,7 +239,7 @@ class CellEvaluator:
         ks = list(range(N_DIRECTIONS)) if directions is None else list(directions)
         home = self.home(p_base_world) if home is None else home
         self._bearing = self.bearing_to_base(p_base_world)
-        sol_q, sol_ok = self.solve_cell(p_base_world, home)
+        sol_q, sol_ok = self.solve_cell(p_base_world, home, ks)
         records = []
         for k in ks:
             records.append(self._evaluate_direction(ix, iy, k, sol_q, sol_ok, home, seed))
@@ -332,6 +348,7 @@ class CellEvaluator:
         if todo:
             seg_a, seg_b, owner = [], [], []
             boxes = self.swept_obstacles.scene.aabbs()
+            self._swept_boxes([cached[i] for i in todo])
             for i in todo:
                 rec = cached[i]
                 if not self._may_meet(rec, boxes):
@@ -358,6 +375,25 @@ class CellEvaluator:
                 out[i] = rec
         return out  # type: ignore[return-value]
 
+    @staticmethod
+    def _motion_segments(rec: GraspRecord) -> tuple[np.ndarray, np.ndarray]:
+        """The segments (a, b) whose sweep covers the record's motions: each configuration of its
+        approach and path (as a segment of length 0), and each step of both."""
+        pts = np.vstack([rec.approach, rec.path])
+        return (np.vstack([pts, rec.approach[:-1], rec.path[:-1]]),
+                np.vstack([pts, rec.approach[1:], rec.path[1:]]))
+
+    def _swept_boxes(self, records: list[GraspRecord]) -> None:
+        """Compute the swept box (:meth:`_may_meet`) of every record that has none yet, in one batch
+        (one forward-kinematics call for all of them instead of one each: the same boxes)."""
+        new = [r for r in records if getattr(r, "_swept_box", None) is None]
+        if not new:
+            return
+        segs = [self._motion_segments(r) for r in new]
+        boxes = swept_aabbs(self.cover, self.sweep_L, [a for a, _ in segs], [b for _, b in segs])
+        for r, box in zip(new, boxes):
+            object.__setattr__(r, "_swept_box", box)
+
     def _may_meet(self, rec: GraspRecord, boxes: np.ndarray) -> bool:
         """Whether the box swept by the record's motions (approach and path) meets an obstacle's box.
 
@@ -365,9 +401,7 @@ class CellEvaluator:
         """
         box = getattr(rec, "_swept_box", None)
         if box is None:
-            pts = np.vstack([rec.approach, rec.path])
-            box = swept_aabb(self.cover, self.sweep_L, np.vstack([pts, rec.approach[:-1], rec.path[:-1]]),
-                             np.vstack([pts, rec.approach[1:], rec.path[1:]]))
+            box = swept_aabb(self.cover, self.sweep_L, *self._motion_segments(rec))
             object.__setattr__(rec, "_swept_box", box)
         return bool(np.any(np.all((box[0] <= boxes[:, 1]) & (boxes[:, 0] <= box[1]), axis=1)))
 

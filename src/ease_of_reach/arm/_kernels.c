@@ -1,0 +1,118 @@
+/* Compiled inner loops of the sphere tests; called through ctypes by ease_of_reach/arm/kernels.py,
+ * which documents them and holds their NumPy twins. Every array is C-contiguous float64 (masks:
+ * uint8, sphere joints: int64). Lengths are metres, angles radians.
+ *
+ * This file is also a (method-less) Python extension module, only so that setuptools builds it as
+ * one; nothing is called through the Python C API. */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <stdint.h>
+
+/* Sphere centres out (N, S, 3), base frame, of configurations q (N, dof): the product of
+ * exponentials of SphereCover.joint_placements (joint j turns about axes[j] through points[j];
+ * oMi0 (dof + 1, 4, 4) are the joint placements at q = 0), then each sphere's centre (scentre (S, 3),
+ * in its joint's frame) placed by its joint sjoint[s]. M holds (dof + 1) 3 x 4 placements. */
+void ers_sphere_centres(const double *q, int64_t N, int64_t dof, const double *axes, const double *points,
+                        const double *oMi0, const int64_t *sjoint, const double *scentre, int64_t S,
+                        double *out) {
+    double M[64][12];
+    double G[12], T[12], R[9];
+    if (dof + 1 > 64) return;
+    for (int64_t n = 0; n < N; n++) {
+        for (int a = 0; a < 3; a++)
+            for (int b = 0; b < 4; b++) {
+                M[0][a * 4 + b] = oMi0[a * 4 + b];
+                G[a * 4 + b] = (a == b) ? 1.0 : 0.0;
+            }
+        for (int64_t j = 0; j < dof; j++) {
+            const double wx = axes[3 * j], wy = axes[3 * j + 1], wz = axes[3 * j + 2];
+            const double th = q[n * dof + j];
+            const double s = sin(th), v = 1.0 - cos(th);
+            /* Rodrigues: I + s K + (1 - c) K^2, K the skew matrix of w (as rotation.rotations) */
+            R[0] = 1.0 + v * (-wz * wz - wy * wy);
+            R[1] = -s * wz + v * (wx * wy);
+            R[2] = s * wy + v * (wx * wz);
+            R[3] = s * wz + v * (wx * wy);
+            R[4] = 1.0 + v * (-wz * wz - wx * wx);
+            R[5] = -s * wx + v * (wy * wz);
+            R[6] = -s * wy + v * (wx * wz);
+            R[7] = s * wx + v * (wy * wz);
+            R[8] = 1.0 + v * (-wy * wy - wx * wx);
+            const double px = points[3 * j], py = points[3 * j + 1], pz = points[3 * j + 2];
+            const double t0 = px - (R[0] * px + R[1] * py + R[2] * pz);
+            const double t1 = py - (R[3] * px + R[4] * py + R[5] * pz);
+            const double t2 = pz - (R[6] * px + R[7] * py + R[8] * pz);
+            for (int a = 0; a < 3; a++) { /* G <- G [R t] */
+                const double g0 = G[a * 4], g1 = G[a * 4 + 1], g2 = G[a * 4 + 2];
+                T[a * 4 + 0] = g0 * R[0] + g1 * R[3] + g2 * R[6];
+                T[a * 4 + 1] = g0 * R[1] + g1 * R[4] + g2 * R[7];
+                T[a * 4 + 2] = g0 * R[2] + g1 * R[5] + g2 * R[8];
+                T[a * 4 + 3] = g0 * t0 + g1 * t1 + g2 * t2 + G[a * 4 + 3];
+            }
+            for (int i = 0; i < 12; i++) G[i] = T[i];
+            const double *P = oMi0 + 16 * (j + 1); /* M[j + 1] = G oMi0[j + 1] */
+            for (int a = 0; a < 3; a++)
+                for (int b = 0; b < 4; b++) {
+                    double acc = G[a * 4] * P[b] + G[a * 4 + 1] * P[4 + b] + G[a * 4 + 2] * P[8 + b];
+                    if (b == 3) acc += G[a * 4 + 3];
+                    M[j + 1][a * 4 + b] = acc;
+                }
+        }
+        for (int64_t k = 0; k < S; k++) {
+            const double *J = M[sjoint[k]];
+            const double cx = scentre[3 * k], cy = scentre[3 * k + 1], cz = scentre[3 * k + 2];
+            double *o = out + (n * S + k) * 3;
+            for (int a = 0; a < 3; a++) o[a] = J[a * 4] * cx + J[a * 4 + 1] * cy + J[a * 4 + 2] * cz + J[a * 4 + 3];
+        }
+    }
+}
+
+/* hit (N,): whether some sphere of configuration n (centres C (N, S, 3), radii r (N, S)) is strictly
+ * closer than its radius to some box (bR (B, 3, 3) base_R_box, bp (B, 3), half sizes bh (B, 3),
+ * spheres tested bmask (B, S)) or upright cylinder (cp (Cn, 3), radii crad, half heights chalf,
+ * cmask (Cn, S)); each configuration stops at its first hit. */
+void ers_spheres_hit_primitives(const double *C, const double *r, int64_t N, int64_t S, const double *bR,
+                                const double *bp, const double *bh, const uint8_t *bmask, int64_t B,
+                                const double *cp, const double *crad, const double *chalf,
+                                const uint8_t *cmask, int64_t Cn, uint8_t *hit) {
+    for (int64_t n = 0; n < N; n++) {
+        int found = 0;
+        for (int64_t b = 0; b < B && !found; b++) {
+            const double *Rb = bR + 9 * b;
+            for (int64_t k = 0; k < S; k++) {
+                if (!bmask[b * S + k]) continue;
+                const double *c = C + (n * S + k) * 3;
+                const double dx = c[0] - bp[3 * b], dy = c[1] - bp[3 * b + 1], dz = c[2] - bp[3 * b + 2];
+                double acc = 0.0;
+                for (int i = 0; i < 3; i++) {
+                    const double li = fabs(dx * Rb[i] + dy * Rb[3 + i] + dz * Rb[6 + i]) - bh[3 * b + i];
+                    if (li > 0.0) acc += li * li;
+                }
+                if (sqrt(acc) < r[n * S + k]) {
+                    found = 1;
+                    break;
+                }
+            }
+        }
+        for (int64_t e = 0; e < Cn && !found; e++) {
+            for (int64_t k = 0; k < S; k++) {
+                if (!cmask[e * S + k]) continue;
+                const double *c = C + (n * S + k) * 3;
+                double dr = hypot(c[0] - cp[3 * e], c[1] - cp[3 * e + 1]) - crad[e];
+                double dz = fabs(c[2] - cp[3 * e + 2]) - chalf[e];
+                if (dr < 0.0) dr = 0.0;
+                if (dz < 0.0) dz = 0.0;
+                if (hypot(dr, dz) < r[n * S + k]) {
+                    found = 1;
+                    break;
+                }
+            }
+        }
+        hit[n] = (uint8_t)found;
+    }
+}
+
+static struct PyModuleDef kernels_module = {PyModuleDef_HEAD_INIT, "_kernels", NULL, -1, NULL};
+
+PyMODINIT_FUNC PyInit__kernels(void) { return PyModule_Create(&kernels_module); }

@@ -1,0 +1,142 @@
+"""Compiled inner loops of the sphere tests (C, ``_kernels.c``, called through ctypes), each with its
+NumPy twin.
+
+The exact engine re-checks every cached empty-scene motion against a scene's obstacles with swept
+spheres (:mod:`ease_of_reach.arm.spheres`): forward kinematics of thousands of configurations, then a
+distance from each of the arm's ~44 spheres to each box and cylinder. In NumPy that is ~3 µs a
+configuration, most of it temporaries and call overhead; compiled, a fraction of a microsecond.
+
+* :func:`sphere_centres` — the spheres' centres (N, S, 3), base frame, m, for configurations (N, dof)
+  rad: the product of exponentials of :meth:`~ease_of_reach.arm.spheres.SphereCover.joint_placements`.
+* :func:`spheres_hit_primitives` — (N,) whether some sphere of a configuration touches some box or
+  cylinder (the test of :meth:`~ease_of_reach.arm.spheres.SphereScene.maybe_hit`), stopping at the
+  first hit.
+
+Both twins compute the same formulas; their results may differ in the last bits (the order of the
+floating-point operations differs). That changes no answer of the engine: these tests only decide
+which configurations go to coal, and a segment is blocked only when coal finds a collision at one of
+the fixed dyadic check points, which every conservative test sends to coal (the argument is in
+:func:`~ease_of_reach.arm.spheres.segments_clear`). ``tests/test_spheres.py`` checks the twins
+against each other.
+
+The C file is built by ``pip install`` (setuptools, the machine's C compiler: ``make`` does it). If the
+built library is missing, or ``ERS_NO_KERNELS=1`` is set, the NumPy twins run: slower, the same maps.
+Why C and not numba: numba and llvmlite are ~210 MB, and each process pays ~0.6 s to initialise
+numba's compiler even with its cache (measured), which the exact check of one base cannot afford.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+
+import numpy as np
+
+from .rotation import rotations
+
+
+def _load():
+    if os.environ.get("ERS_NO_KERNELS", "") not in ("", "0"):
+        return None
+    try:
+        from . import _kernels
+    except ImportError:
+        return None
+    lib = ctypes.CDLL(_kernels.__file__)
+    P, I = ctypes.c_void_p, ctypes.c_int64
+    lib.ers_sphere_centres.argtypes = [P, I, I, P, P, P, P, P, I, P]
+    lib.ers_sphere_centres.restype = None
+    lib.ers_spheres_hit_primitives.argtypes = [P, P, I, I, P, P, P, P, I, P, P, P, P, I, P]
+    lib.ers_spheres_hit_primitives.restype = None
+    return lib
+
+
+_LIB = _load()
+#: Whether the compiled kernels are in use.
+COMPILED = _LIB is not None
+
+
+def joint_placements_np(q, axes, points, oMi0) -> np.ndarray:
+    """``base_T_joint`` (N, dof + 1, 4, 4) for configurations ``q`` (N, dof) rad: product of exponentials."""
+    q = np.atleast_2d(q)
+    n = q.shape[0]
+    dof = len(axes)
+    out = np.empty((n, dof + 1, 4, 4))
+    out[:, 0] = oMi0[0]
+    G = np.broadcast_to(np.eye(4), (n, 4, 4)).copy()
+    for j in range(dof):
+        R = rotations(axes[j], q[:, j])
+        r = points[j]
+        Gj = np.zeros((n, 4, 4))
+        Gj[:, :3, :3] = R
+        Gj[:, :3, 3] = r - R @ r
+        Gj[:, 3, 3] = 1.0
+        G = G @ Gj
+        out[:, j + 1] = G @ oMi0[j + 1]
+    return out
+
+
+def sphere_centres_np(q, axes, points, oMi0, sjoint, scentre) -> np.ndarray:
+    """NumPy twin of :func:`sphere_centres`."""
+    M = joint_placements_np(q, axes, points, oMi0)
+    out = np.empty((M.shape[0], len(sjoint), 3))
+    for j in np.unique(sjoint):
+        idx = np.nonzero(sjoint == j)[0]
+        out[:, idx] = scentre[idx] @ M[:, j, :3, :3].transpose(0, 2, 1) + M[:, j, None, :3, 3]
+    return out
+
+
+def spheres_hit_primitives_np(C, r, bR, bp, bh, bmask, cp, crad, chalf, cmask) -> np.ndarray:
+    """NumPy twin of :func:`spheres_hit_primitives`."""
+    hit = np.zeros(C.shape[0], dtype=bool)
+    for R, p, h, m in zip(bR, bp, bh, bmask):
+        L = (C - p) @ R  # box frame
+        d = np.linalg.norm(np.maximum(np.abs(L) - h, 0.0), axis=-1)
+        hit |= ((d < r) & m).any(axis=1)
+    for p, rad, hh, m in zip(cp, crad, chalf, cmask):
+        D = C - p
+        dr = np.maximum(np.hypot(D[..., 0], D[..., 1]) - rad, 0.0)
+        dz = np.maximum(np.abs(D[..., 2]) - hh, 0.0)
+        hit |= ((np.hypot(dr, dz) < r) & m).any(axis=1)
+    return hit
+
+
+def _f(a) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=np.float64)
+
+
+def _ptr(a: np.ndarray) -> int:
+    return a.ctypes.data
+
+
+def sphere_centres(q, axes, points, oMi0, sjoint, scentre) -> np.ndarray:
+    """Sphere centres (N, S, 3), base frame, m, of configurations ``q`` (N, dof) rad."""
+    q = np.atleast_2d(q)
+    if _LIB is None or len(axes) + 1 > 64:
+        return sphere_centres_np(q, axes, points, oMi0, sjoint, scentre)
+    q, axes, points, oMi0, scentre = _f(q), _f(axes), _f(points), _f(oMi0), _f(scentre)
+    sjoint = np.ascontiguousarray(sjoint, dtype=np.int64)
+    out = np.empty((q.shape[0], len(sjoint), 3))
+    _LIB.ers_sphere_centres(_ptr(q), q.shape[0], q.shape[1], _ptr(axes), _ptr(points), _ptr(oMi0),
+                            _ptr(sjoint), _ptr(scentre), len(sjoint), _ptr(out))
+    return out
+
+
+def spheres_hit_primitives(C, r, bR, bp, bh, bmask, cp, crad, chalf, cmask) -> np.ndarray:
+    """(N,) whether some sphere (centres ``C`` (N, S, 3), radii ``r`` (S,) or (N, S), m) touches some
+    box (``bR`` (B, 3, 3) base_R_box, ``bp`` (B, 3), half sizes ``bh`` (B, 3), spheres tested ``bmask``
+    (B, S)) or upright cylinder (centres ``cp`` (C, 3), radii ``crad``, half heights ``chalf``, mask
+    ``cmask``): strictly closer than its radius."""
+    if _LIB is None:
+        return spheres_hit_primitives_np(C, r, bR, bp, bh, bmask, cp, crad, chalf, cmask)
+    C = _f(C)
+    N, S = C.shape[0], C.shape[1]
+    rr = _f(np.broadcast_to(r, (N, S)))
+    bR, bp, bh = _f(bR).reshape(-1, 3, 3), _f(bp).reshape(-1, 3), _f(bh).reshape(-1, 3)
+    cp, crad, chalf = _f(cp).reshape(-1, 3), _f(crad).reshape(-1), _f(chalf).reshape(-1)
+    bm = np.ascontiguousarray(bmask, dtype=np.uint8).reshape(len(bp), S)
+    cm = np.ascontiguousarray(cmask, dtype=np.uint8).reshape(len(cp), S)
+    hit = np.zeros(N, dtype=np.uint8)
+    _LIB.ers_spheres_hit_primitives(_ptr(C), _ptr(rr), N, S, _ptr(bR), _ptr(bp), _ptr(bh), _ptr(bm), len(bp),
+                                    _ptr(cp), _ptr(crad), _ptr(chalf), _ptr(cm), len(cp), _ptr(hit))
+    return hit.astype(bool)
