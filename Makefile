@@ -17,7 +17,8 @@ STAMP  := $(VENV)/.installed
 
 REQUIRES = $(VENV)/bin/python -c 'import importlib.metadata as m; print(*(r.split(";")[0] for r in m.requires("ease_of_reach")), sep="\n")'
 
-$(STAMP): pyproject.toml
+# The C kernels (src/ease_of_reach/arm/_kernels.c) are compiled by the editable install.
+$(STAMP): pyproject.toml src/ease_of_reach/arm/_kernels.c
 	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/python -m pip install --no-deps -e .
 	$(VENV)/bin/python -m pip install --no-deps $$($(REQUIRES) | grep '^eaik')
@@ -44,4 +45,4 @@ clean:
 
 # clean, and the environment too.
 distclean: clean
-	rm -rf $(VENV)
+	rm -rf $(VENV) src/ease_of_reach/arm/_kernels.*.so

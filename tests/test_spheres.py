@@ -134,3 +134,33 @@ def test_compiled_kernels_match_their_numpy_twins():
     hit = kernels.spheres_hit_primitives(C, r, *prim)
     assert np.array_equal(hit, kernels.spheres_hit_primitives_np(C, r, *prim))
     assert 0 < hit.sum() < len(hit)
+
+
+def test_config_spheres_never_clear_a_colliding_configuration():
+    """ConfigSpheres proves a configuration free only when coal finds it free (2,000 random
+    configurations at bases around the cup, table, cup and obstacles, self-collisions included), and
+    proves most of the free ones; the self-pair test's compiled and NumPy twins agree."""
+    from ease_of_reach.arm import kernels
+    from ease_of_reach.arm.spheres import ConfigSpheres
+
+    scene = load_default_scene()
+    ch = CollisionChecker(ARM, env_objects(scene))
+    cs = ConfigSpheres(COVER, ch)
+    assert len(cs.self_pairs) == sum(1 for i, j in ch.pairs if j < ARM.collision_model.ngeoms)
+    rng = np.random.default_rng(7)
+    cx, cy = scene.target.position
+    free = proven = 0
+    for k in range(20):
+        a = rng.uniform(-np.pi, np.pi)
+        ch.set_base(np.array([cx + 0.45 * np.cos(a), cy + 0.45 * np.sin(a), scene.base_height]))
+        cs.set_base()
+        Q = ARM.arm.home_q + rng.normal(0, 0.8, (100, 6))
+        maybe = cs.maybe_hit(Q)
+        coll = np.array([ch.in_collision(q) for q in Q])
+        assert not np.any(coll & ~maybe)  # never a colliding configuration proven free
+        free += (~coll).sum()
+        proven += (~maybe).sum()
+        C = COVER.centres(Q)
+        assert np.array_equal(kernels.self_spheres_hit(C, COVER.radius, cs.self_pairs),
+                              kernels.self_spheres_hit_np(C, COVER.radius, cs.self_pairs))
+    assert 0 < proven and proven > 0.3 * free

@@ -29,6 +29,8 @@ Lengths are metres, angles radians.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 #: Number of approach directions the paper counts (Figure 1).
@@ -44,6 +46,11 @@ def grasp_point(scene) -> np.ndarray:
 
 def approach_directions() -> np.ndarray:
     """The 17 unit approach vectors ``d`` (17, 3), world frame: the hand moves along ``d`` into the cup."""
+    return _approach_directions().copy()
+
+
+@functools.lru_cache(maxsize=1)
+def _approach_directions() -> np.ndarray:
     dirs = []
     for elevation in (0.0, np.pi / 4):
         for k in range(8):
@@ -54,6 +61,7 @@ def approach_directions() -> np.ndarray:
     dirs.append(np.array([0.0, 0.0, -1.0]))
     out = np.array(dirs)
     out[np.abs(out) < 1e-15] = 0.0
+    out.flags.writeable = False
     return out
 
 
@@ -71,19 +79,32 @@ def grasp_frames(p_grasp_world: np.ndarray, bearing_to_base: float, top_roll: fl
     ``top_roll`` (rad) is added to it (:func:`top_rolls`).
     """
     del p_grasp_world  # the rotation does not depend on where the cup is
-    Rs = []
-    for d in approach_directions():
-        x = d
-        horiz = np.array([d[0], d[1], 0.0])
-        if np.linalg.norm(horiz) < 1e-9:  # straight down: roll free, fingers across the base bearing
-            a = bearing_to_base + top_roll
-            y = np.array([-np.sin(a), np.cos(a), 0.0])
-        else:
-            h = horiz / np.linalg.norm(horiz)
-            y = np.array([-h[1], h[0], 0.0])
-        z = np.cross(x, y)
-        Rs.append(np.column_stack([x, y, z]))
-    return np.array(Rs)
+    Rs = np.empty((N_DIRECTIONS, 3, 3))
+    Rs[:-1] = _side_frames()  # the same for every base: computed once
+    Rs[-1] = _frame(_approach_directions()[-1], bearing_to_base, top_roll)
+    return Rs
+
+
+def _frame(d: np.ndarray, bearing_to_base: float, top_roll: float) -> np.ndarray:
+    """``world_R_ee`` (3, 3) of approach direction ``d`` (see :func:`grasp_frames`)."""
+    x = d
+    horiz = np.array([d[0], d[1], 0.0])
+    if np.linalg.norm(horiz) < 1e-9:  # straight down: roll free, fingers across the base bearing
+        a = bearing_to_base + top_roll
+        y = np.array([-np.sin(a), np.cos(a), 0.0])
+    else:
+        h = horiz / np.linalg.norm(horiz)
+        y = np.array([-h[1], h[0], 0.0])
+    z = np.cross(x, y)
+    return np.column_stack([x, y, z])
+
+
+@functools.lru_cache(maxsize=1)
+def _side_frames() -> np.ndarray:
+    """The frames (16, 3, 3) of the side and 45° directions (they do not depend on the base)."""
+    out = np.array([_frame(d, 0.0, 0.0) for d in _approach_directions()[:-1]])
+    out.flags.writeable = False
+    return out
 
 
 def approach_offsets(standoff: float, approach_step: float) -> np.ndarray:
@@ -104,7 +125,7 @@ def grasp_poses(p_grasp_world: np.ndarray, bearing_to_base: float, standoff: flo
     offsets = np.array([standoff] if offsets is None else offsets, dtype=float)
     offsets = np.broadcast_to(offsets, (N_DIRECTIONS, offsets.shape[-1]))
     Rs = grasp_frames(p_grasp_world, bearing_to_base, top_roll)
-    dirs = approach_directions()
+    dirs = _approach_directions()
     T = np.zeros((N_DIRECTIONS, offsets.shape[1], 4, 4))
     T[..., :3, :3] = Rs[:, None]
     T[..., :3, 3] = np.asarray(p_grasp_world, dtype=float)[None, None] - dirs[:, None, :] * offsets[:, :, None]

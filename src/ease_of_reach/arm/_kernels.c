@@ -113,6 +113,31 @@ void ers_spheres_hit_primitives(const double *C, const double *r, int64_t N, int
     }
 }
 
+/* hit (N,): whether some registered self-collision pair of geometries may touch in configuration n:
+ * pair p's spheres are the index ranges [pairs[4p], pairs[4p + 1]) and [pairs[4p + 2], pairs[4p + 3])
+ * of the centres C (N, S, 3) and radii r (S,); a pair may touch when two of its spheres, one of each
+ * range, are strictly closer than the sum of their radii. */
+void ers_self_spheres_hit(const double *C, const double *r, int64_t N, int64_t S, const int64_t *pairs,
+                          int64_t P, uint8_t *hit) {
+    for (int64_t n = 0; n < N; n++) {
+        int found = 0;
+        const double *c = C + n * S * 3;
+        for (int64_t p = 0; p < P && !found; p++) {
+            for (int64_t a = pairs[4 * p]; a < pairs[4 * p + 1] && !found; a++) {
+                for (int64_t b = pairs[4 * p + 2]; b < pairs[4 * p + 3]; b++) {
+                    const double dx = c[3 * a] - c[3 * b], dy = c[3 * a + 1] - c[3 * b + 1], dz = c[3 * a + 2] - c[3 * b + 2];
+                    const double rr = r[a] + r[b];
+                    if (dx * dx + dy * dy + dz * dz < rr * rr) {
+                        found = 1;
+                        break;
+                    }
+                }
+            }
+        }
+        hit[n] = (uint8_t)found;
+    }
+}
+
 static struct PyModuleDef kernels_module = {PyModuleDef_HEAD_INIT, "_kernels", NULL, -1, NULL};
 
 PyMODINIT_FUNC PyInit__kernels(void) { return PyModule_Create(&kernels_module); }

@@ -11,6 +11,8 @@ configuration, most of it temporaries and call overhead; compiled, a fraction of
 * :func:`spheres_hit_primitives` — (N,) whether some sphere of a configuration touches some box or
   cylinder (the test of :meth:`~ease_of_reach.arm.spheres.SphereScene.maybe_hit`), stopping at the
   first hit.
+* :func:`self_spheres_hit` — (N,) whether the spheres of some self-collision pair of geometries
+  overlap (:class:`~ease_of_reach.arm.spheres.ConfigSpheres`).
 
 Both twins compute the same formulas; their results may differ in the last bits (the order of the
 floating-point operations differs). That changes no answer of the engine: these tests only decide
@@ -48,6 +50,8 @@ def _load():
     lib.ers_sphere_centres.restype = None
     lib.ers_spheres_hit_primitives.argtypes = [P, P, I, I, P, P, P, P, I, P, P, P, P, I, P]
     lib.ers_spheres_hit_primitives.restype = None
+    lib.ers_self_spheres_hit.argtypes = [P, P, I, I, P, I, P]
+    lib.ers_self_spheres_hit.restype = None
     return lib
 
 
@@ -84,6 +88,16 @@ def sphere_centres_np(q, axes, points, oMi0, sjoint, scentre) -> np.ndarray:
         idx = np.nonzero(sjoint == j)[0]
         out[:, idx] = scentre[idx] @ M[:, j, :3, :3].transpose(0, 2, 1) + M[:, j, None, :3, 3]
     return out
+
+
+def self_spheres_hit_np(C, r, pairs) -> np.ndarray:
+    """NumPy twin of :func:`self_spheres_hit`."""
+    hit = np.zeros(C.shape[0], dtype=bool)
+    for a0, a1, b0, b1 in np.asarray(pairs, dtype=np.int64).reshape(-1, 4):
+        d2 = ((C[:, a0:a1, None, :] - C[:, None, b0:b1, :]) ** 2).sum(axis=-1)
+        rr = r[a0:a1, None] + r[None, b0:b1]
+        hit |= (d2 < rr * rr).any(axis=(1, 2))
+    return hit
 
 
 def spheres_hit_primitives_np(C, r, bR, bp, bh, bmask, cp, crad, chalf, cmask) -> np.ndarray:
@@ -139,4 +153,17 @@ def spheres_hit_primitives(C, r, bR, bp, bh, bmask, cp, crad, chalf, cmask) -> n
     hit = np.zeros(N, dtype=np.uint8)
     _LIB.ers_spheres_hit_primitives(_ptr(C), _ptr(rr), N, S, _ptr(bR), _ptr(bp), _ptr(bh), _ptr(bm), len(bp),
                                     _ptr(cp), _ptr(crad), _ptr(chalf), _ptr(cm), len(cp), _ptr(hit))
+    return hit.astype(bool)
+
+
+def self_spheres_hit(C, r, pairs) -> np.ndarray:
+    """(N,) whether, in some configuration, two spheres of some pair of geometries overlap: ``C``
+    (N, S, 3) centres, ``r`` (S,) radii, m; ``pairs`` (P, 4) the index ranges ``[a0, a1)`` and
+    ``[b0, b1)`` of each pair's spheres (strictly closer than the sum of the radii)."""
+    pairs = np.ascontiguousarray(pairs, dtype=np.int64).reshape(-1, 4)
+    if _LIB is None:
+        return self_spheres_hit_np(C, r, pairs)
+    C, r = _f(C), _f(r).reshape(-1)
+    hit = np.zeros(C.shape[0], dtype=np.uint8)
+    _LIB.ers_self_spheres_hit(_ptr(C), _ptr(r), C.shape[0], C.shape[1], _ptr(pairs), len(pairs), _ptr(hit))
     return hit.astype(bool)

@@ -20,7 +20,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from .kernels import joint_placements_np, sphere_centres, spheres_hit_primitives
+from .kernels import joint_placements_np, self_spheres_hit, sphere_centres, spheres_hit_primitives
 from .model import ArmModel
 
 
@@ -348,3 +348,41 @@ class SweptSpheres:
         """(N,) whether segments (midpoints ``mid``, half-extents ``h``, radians) may touch the scene."""
         C = self.cover.centres(mid)
         return self.scene.maybe_hit(C, self.cover.radius[None, :] + h @ self.L)
+
+
+class ConfigSpheres:
+    """The sphere cover as a prefilter of a :class:`~ease_of_reach.arm.collision.CollisionChecker`'s
+    test of single configurations: :meth:`maybe_hit` is False only where the spheres prove that the
+    configuration collides with nothing the checker checks (its environment objects, and its
+    self-collision pairs: a pair's spheres all apart), so only the others need coal.
+
+    The verdict of a set of configurations (any of them in collision) is therefore coal's, whatever
+    the filter lets through: the target is tested padded for every link (the approach's rule lets
+    the fingers nearer the unpadded target: padded is the conservative side).
+    Call :meth:`set_base` whenever the checker's base moves.
+    """
+
+    def __init__(self, cover: SphereCover, checker):
+        self.cover, self.checker = cover, checker
+        n_arm = checker.arm.collision_model.ngeoms
+        geom = np.asarray(cover.geom)
+        if np.any(np.diff(geom) < 0):
+            raise ValueError("the sphere cover must list each geometry's spheres together")
+        start = np.searchsorted(geom, np.arange(n_arm), side="left")
+        end = np.searchsorted(geom, np.arange(n_arm), side="right")
+        self.self_pairs = np.array([[start[i], end[i], start[j], end[j]] for i, j in checker.pairs if j < n_arm],
+                                   dtype=np.int64).reshape(-1, 4)
+        self.set_base()
+
+    def set_base(self) -> None:
+        """Place the environment's shapes for the checker's current base."""
+        self.scene = SphereScene.from_objects(self.checker.objects, self.checker.world_T_base, self.cover.joint)
+
+    def maybe_hit(self, Q: np.ndarray) -> np.ndarray:
+        """(N,) False where configuration ``Q[n]`` (rad) is proven collision-free by the spheres."""
+        C = self.cover.centres(Q)
+        hit = self.scene.maybe_hit(C, self.cover.radius[None, :])
+        rest = np.flatnonzero(~hit)
+        if len(rest) and len(self.self_pairs):
+            hit[rest] = self_spheres_hit(C[rest], self.cover.radius, self.self_pairs)
+        return hit

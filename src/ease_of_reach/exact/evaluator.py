@@ -17,7 +17,7 @@ import numpy as np
 from ..arm.collision import CollisionChecker, EnvObject, env_objects
 from ..arm.contact import HandContact, contact_target
 from ..arm.model import ArmModel, get_arm, shared_arm
-from ..arm.spheres import SphereCover, SphereScene, SweptSpheres, segments_clear, swept_aabb, swept_aabbs, sweep_bounds
+from ..arm.spheres import ConfigSpheres, SphereCover, SphereScene, SweptSpheres, segments_clear, swept_aabb, swept_aabbs, sweep_bounds
 from ..grasps import N_DIRECTIONS, approach_directions, approach_offsets, grasp_point, grasp_poses, top_rolls
 from ..arm.opening import fits, hand_opening, target_width
 from ..planning import Planner
@@ -70,6 +70,8 @@ class CellEvaluator:
         self.cover = SphereCover.from_arm(self.arm)
         self.sweep_L = sweep_bounds(self.cover, self.arm.model)
         self.objects = objects
+        # The spheres as a prefilter of the straight-segment checks (verdicts stay coal's).
+        self.config_spheres = ConfigSpheres(self.cover, self.checker)
         self.set_base(np.array([0.0, 0.0, scene.base_height]))
         self.planner = Planner(self.checker.is_valid, self.arm.lower, self.arm.upper, options.planner())
         self._planner_home: np.ndarray | None = None
@@ -91,6 +93,8 @@ class CellEvaluator:
         j = self.cover.joint
         self.swept_obstacles = SweptSpheres(self.cover, self.sweep_L,
                                             SphereScene.from_objects(self.obstacle_objects, W, j))
+        if hasattr(self, "config_spheres"):
+            self.config_spheres.set_base()
 
     def base_world(self, x: float, y: float) -> np.ndarray:
         """World position (m) of the arm base at grid cell centre (x, y)."""
@@ -188,8 +192,25 @@ class CellEvaluator:
         ``max_joint_step`` between them, collides with nothing under the approach's rule: the
         fingers may touch the unpadded target, every other link keeps out of the padded one
         (:meth:`~ease_of_reach.arm.collision.CollisionChecker.in_collision` with ``approach``)."""
+        pts = []
         for a, b in zip(configs[:-1], configs[1:]):
-            if self.checker.in_collision(b, approach=True) or not self.segment_free(a, b, approach=True):
+            pts += [b[None, :], self._segment_points(a, b)]
+        return self._all_free(np.vstack(pts), approach=True)
+
+    def _segment_points(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """The configurations (n, dof) at which the segment a → b is checked: every ``max_joint_step``,
+        ends excluded."""
+        n = max(1, int(np.ceil(np.linalg.norm(b - a) / self.options.max_joint_step)))
+        t = np.linspace(0.0, 1.0, n + 1)[1:-1]
+        return a + t[:, None] * (b - a)
+
+    def _all_free(self, Q: np.ndarray, approach: bool = False) -> bool:
+        """No configuration of ``Q`` collides: those the spheres cannot prove free go to coal (the
+        verdict is coal's: :class:`~ease_of_reach.arm.spheres.ConfigSpheres`)."""
+        if not len(Q):
+            return True
+        for q in Q[self.config_spheres.maybe_hit(Q)]:
+            if self.checker.in_collision(q, approach=approach):
                 return False
         return True
 
@@ -197,15 +218,10 @@ class CellEvaluator:
         """The straight joint-space segment a → b (ends excluded) is collision-free every ``max_joint_step``
         (``approach``: under the approach's target rule).
 
-        Single configurations go to coal directly: for one segment at a time the NumPy sphere test
-        costs more than it saves (measured); it pays off when many motions are checked at once
-        (:meth:`recheck`).
+        The spheres prove most of its configurations free at once (about 86 % of those of an empty
+        map's straight lines, measured); coal checks the rest.
         """
-        n = max(1, int(np.ceil(np.linalg.norm(b - a) / self.options.max_joint_step)))
-        for t in np.linspace(0.0, 1.0, n + 1)[1:-1]:
-            if self.checker.in_collision(a + t * (b - a), approach=approach):
-                return False
-        return True
+        return self._all_free(self._segment_points(a, b), approach)
 
     def solve_cell(self, p_base_world: np.ndarray, home: np.ndarray | None = None,
                    directions: Iterable[int] | None = None):
