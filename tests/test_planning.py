@@ -179,3 +179,48 @@ def test_bad_arguments_raise():
         plan(START[:5], GOAL, free, LOWER, UPPER)
     with pytest.raises(ValueError):
         Planner(free, UPPER, LOWER)
+
+
+def balls(Q: np.ndarray) -> bool:
+    """``ball`` of every row of Q, batched."""
+    d = np.atleast_2d(Q) - CENTRE
+    return bool(np.all(np.einsum("ij,ij->i", d, d) > 1.0))
+
+
+def test_batched_edge_checks_give_the_same_paths():
+    """With ``check_states`` the edges are checked in one batch each (the states OMPL's own validator
+    checks): the same path for every seed, with and without the ball; the batch is really used."""
+    calls = []
+
+    def counted(Q):
+        calls.append(len(Q))
+        return balls(Q)
+
+    for valid, batch in ((ball, counted), (free, lambda Q: True)):
+        for seed in range(1, 9):
+            with Planner(valid, LOWER, UPPER) as p1, Planner(valid, LOWER, UPPER, check_states=batch) as p2:
+                a, b = p1.plan(START, GOAL, seed=seed), p2.plan(START, GOAL, seed=seed)
+            assert a is not None and b is not None
+            np.testing.assert_array_equal(a, b)
+    assert len(calls) > 8 and max(calls) > 10
+
+
+def test_batched_edge_checks_print_nothing_at_exit():
+    """A planner with batched edge checks, in a fresh process: no nanobind leak report at exit."""
+    script = textwrap.dedent(
+        """
+        import sys, numpy as np
+        sys.path[:0] = [sys.argv[1]]
+        import test_planning as t
+        from ease_of_reach.planning import Planner
+        p = Planner(t.ball, t.LOWER, t.UPPER, check_states=t.balls)
+        assert p.plan(t.START, t.GOAL, seed=4) is not None
+        q = Planner(t.ball, t.LOWER, t.UPPER, check_states=t.balls)
+        q.plan(t.START, t.GOAL, seed=5)
+        q.close()
+        """
+    )
+    test_dir = __file__.rsplit("/", 1)[0]
+    out = subprocess.run([sys.executable, "-c", script, test_dir], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert out.stderr == ""

@@ -133,6 +133,7 @@ def test_compiled_kernels_match_their_numpy_twins():
     prim = (sc.boxes_R, sc.boxes_p, sc.boxes_half, sc.box_mask, sc.cyl_p, sc.cyl_radius, sc.cyl_half, sc.cyl_mask)
     hit = kernels.spheres_hit_primitives(C, r, *prim)
     assert np.array_equal(hit, kernels.spheres_hit_primitives_np(C, r, *prim))
+    assert np.array_equal(hit, kernels.spheres_hit_primitives(C, r, *prim, *COVER.groups))  # bounding spheres first
     assert 0 < hit.sum() < len(hit)
 
 
@@ -161,6 +162,7 @@ def test_config_spheres_never_clear_a_colliding_configuration():
         free += (~coll).sum()
         proven += (~maybe).sum()
         C = COVER.centres(Q)
-        assert np.array_equal(kernels.self_spheres_hit(C, COVER.radius, cs.self_pairs),
-                              kernels.self_spheres_hit_np(C, COVER.radius, cs.self_pairs))
+        g, d = COVER.groups
+        assert np.array_equal(kernels.self_spheres_hit(C, COVER.radius, g, d, cs.self_pairs),
+                              kernels.self_spheres_hit_np(C, COVER.radius, g, cs.self_pairs))
     assert 0 < proven and proven > 0.3 * free

@@ -101,6 +101,36 @@ class _Budget:
         return time.perf_counter() >= self.deadline
 
 
+class _BatchMotionValidator(ob.MotionValidator):
+    """OMPL's ``DiscreteMotionValidator::checkMotion(s1, s2)``, with its interior states checked in one
+    batch: the end state ``s2`` first (one call of ``is_valid``), then every state
+    ``s1 + (s2 - s1)·j/nd``, j = 1..nd-1 (``nd``: the space's ``validSegmentCount``, computed by OMPL
+    itself), by ``check_states`` (an (n, dof) array -> all valid?). Those are the states OMPL checks,
+    computed with OMPL's own formula, so the motion is valid exactly when OMPL's validator says so:
+    only the order of the checks (OMPL bisects) and their cost change. RRT-Connect calls only this
+    two-state form; the ``lastValid`` form raises."""
+
+    def __init__(self, si, space, dof: int, is_valid, check_states):
+        super().__init__(si)
+        self._space, self._valid, self._batch = space, is_valid, check_states
+        self._get = operator.itemgetter(*range(dof))
+        self._dof = dof
+
+    def checkMotion(self, s1, s2, *last_valid):  # noqa: N802 (OMPL's name)
+        if last_valid:
+            raise NotImplementedError("checkMotion with lastValid")
+        get = self._get
+        b = np.array(get(s2), dtype=float).reshape(self._dof)
+        if not self._valid(b):
+            return False
+        nd = int(self._space.validSegmentCount(s1, s2))
+        if nd < 2:
+            return True
+        a = np.array(get(s1), dtype=float).reshape(self._dof)
+        t = np.arange(1, nd, dtype=float) / float(nd)
+        return bool(self._batch(a + (b - a) * t[:, None]))
+
+
 class Planner:
     """A reusable RRT-Connect setup for one validity checker and one set of joint bounds.
 
@@ -117,7 +147,11 @@ class Planner:
         lower: np.ndarray,
         upper: np.ndarray,
         options: PlannerOptions = PlannerOptions(),
+        check_states: Callable[[np.ndarray], bool] | None = None,
     ) -> None:
+        """``check_states``: optional, whether every configuration of an (n, dof) array is valid (the
+        same test as ``is_valid``, batched): the edges are then checked through it
+        (:class:`_BatchMotionValidator`: the same states as OMPL's own validator, the same paths)."""
         lower = np.asarray(lower, dtype=float).reshape(-1)
         upper = np.asarray(upper, dtype=float).reshape(-1)
         if lower.shape != upper.shape or lower.size == 0:
@@ -147,6 +181,10 @@ class Planner:
         ss.setStateValidityChecker(checker)
         # consecutive checks along an edge are at most max_joint_step apart (Euclidean, joint space)
         si.setStateValidityCheckingResolution(min(1.0, options.max_joint_step / space.getMaximumExtent()))
+        self._motion_validator = None
+        if check_states is not None:
+            self._motion_validator = _BatchMotionValidator(si, space, dof, is_valid, check_states)
+            si.setMotionValidator(self._motion_validator)
 
         si.setup()
         self._space, self._ss, self._si = space, ss, si
@@ -198,6 +236,9 @@ class Planner:
             self._ss.clear()
         self._space = self._ss = self._si = self._start = self._goal = None
         self._is_valid = None
+        if self._motion_validator is not None:  # its callables reach the evaluator: let it go now
+            self._motion_validator._valid = self._motion_validator._batch = None
+            self._motion_validator = None
 
 
     def __enter__(self) -> Planner:

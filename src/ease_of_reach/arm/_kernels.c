@@ -68,44 +68,75 @@ void ers_sphere_centres(const double *q, int64_t N, int64_t dof, const double *a
     }
 }
 
+static inline double box_distance(const double *c, const double *Rb, const double *p, const double *h) {
+    const double dx = c[0] - p[0], dy = c[1] - p[1], dz = c[2] - p[2];
+    double acc = 0.0;
+    for (int i = 0; i < 3; i++) {
+        const double li = fabs(dx * Rb[i] + dy * Rb[3 + i] + dz * Rb[6 + i]) - h[i];
+        if (li > 0.0) acc += li * li;
+    }
+    return sqrt(acc);
+}
+
+static inline double cylinder_distance(const double *c, const double *p, double rad, double half) {
+    double dr = hypot(c[0] - p[0], c[1] - p[1]) - rad;
+    double dz = fabs(c[2] - p[2]) - half;
+    if (dr < 0.0) dr = 0.0;
+    if (dz < 0.0) dz = 0.0;
+    return hypot(dr, dz);
+}
+
+#define MAX_GROUPS 256
+
 /* hit (N,): whether some sphere of configuration n (centres C (N, S, 3), radii r (N, S)) is strictly
  * closer than its radius to some box (bR (B, 3, 3) base_R_box, bp (B, 3), half sizes bh (B, 3),
  * spheres tested bmask (B, S)) or upright cylinder (cp (Cn, 3), radii crad, half heights chalf,
- * cmask (Cn, S)); each configuration stops at its first hit. */
-void ers_spheres_hit_primitives(const double *C, const double *r, int64_t N, int64_t S, const double *bR,
-                                const double *bp, const double *bh, const uint8_t *bmask, int64_t B,
-                                const double *cp, const double *crad, const double *chalf,
-                                const uint8_t *cmask, int64_t Cn, uint8_t *hit) {
+ * cmask (Cn, S)); each configuration stops at its first hit.
+ * The spheres come in G groups (groups (G, 3): [start, end, ref), one rigid body each, masks alike
+ * within a group); dref (S,) is each sphere's distance from its group's reference sphere's centre.
+ * A group is tested first as one sphere about its reference centre of radius max(dref + r) (it holds
+ * every member): members are tested only when it may touch. */
+void ers_spheres_hit_primitives(const double *C, const double *r, int64_t N, int64_t S, const int64_t *groups,
+                                int64_t G, const double *dref, const double *bR, const double *bp,
+                                const double *bh, const uint8_t *bmask, int64_t B, const double *cp,
+                                const double *crad, const double *chalf, const uint8_t *cmask, int64_t Cn,
+                                uint8_t *hit) {
+    double Rg[MAX_GROUPS];
+    if (G > MAX_GROUPS) return;
     for (int64_t n = 0; n < N; n++) {
+        const double *c = C + n * S * 3;
+        const double *rn = r + n * S;
+        for (int64_t g = 0; g < G; g++) {
+            double m = 0.0;
+            for (int64_t k = groups[3 * g]; k < groups[3 * g + 1]; k++)
+                if (dref[k] + rn[k] > m) m = dref[k] + rn[k];
+            Rg[g] = m;
+        }
         int found = 0;
         for (int64_t b = 0; b < B && !found; b++) {
-            const double *Rb = bR + 9 * b;
-            for (int64_t k = 0; k < S; k++) {
-                if (!bmask[b * S + k]) continue;
-                const double *c = C + (n * S + k) * 3;
-                const double dx = c[0] - bp[3 * b], dy = c[1] - bp[3 * b + 1], dz = c[2] - bp[3 * b + 2];
-                double acc = 0.0;
-                for (int i = 0; i < 3; i++) {
-                    const double li = fabs(dx * Rb[i] + dy * Rb[3 + i] + dz * Rb[6 + i]) - bh[3 * b + i];
-                    if (li > 0.0) acc += li * li;
-                }
-                if (sqrt(acc) < r[n * S + k]) {
-                    found = 1;
-                    break;
+            const double *Rb = bR + 9 * b, *pb = bp + 3 * b, *hb = bh + 3 * b;
+            for (int64_t g = 0; g < G && !found; g++) {
+                const int64_t ref = groups[3 * g + 2];
+                if (!bmask[b * S + ref]) continue;
+                if (!(box_distance(c + 3 * ref, Rb, pb, hb) < Rg[g])) continue;
+                for (int64_t k = groups[3 * g]; k < groups[3 * g + 1]; k++) {
+                    if (bmask[b * S + k] && box_distance(c + 3 * k, Rb, pb, hb) < rn[k]) {
+                        found = 1;
+                        break;
+                    }
                 }
             }
         }
         for (int64_t e = 0; e < Cn && !found; e++) {
-            for (int64_t k = 0; k < S; k++) {
-                if (!cmask[e * S + k]) continue;
-                const double *c = C + (n * S + k) * 3;
-                double dr = hypot(c[0] - cp[3 * e], c[1] - cp[3 * e + 1]) - crad[e];
-                double dz = fabs(c[2] - cp[3 * e + 2]) - chalf[e];
-                if (dr < 0.0) dr = 0.0;
-                if (dz < 0.0) dz = 0.0;
-                if (hypot(dr, dz) < r[n * S + k]) {
-                    found = 1;
-                    break;
+            for (int64_t g = 0; g < G && !found; g++) {
+                const int64_t ref = groups[3 * g + 2];
+                if (!cmask[e * S + ref]) continue;
+                if (!(cylinder_distance(c + 3 * ref, cp + 3 * e, crad[e], chalf[e]) < Rg[g])) continue;
+                for (int64_t k = groups[3 * g]; k < groups[3 * g + 1]; k++) {
+                    if (cmask[e * S + k] && cylinder_distance(c + 3 * k, cp + 3 * e, crad[e], chalf[e]) < rn[k]) {
+                        found = 1;
+                        break;
+                    }
                 }
             }
         }
@@ -114,17 +145,30 @@ void ers_spheres_hit_primitives(const double *C, const double *r, int64_t N, int
 }
 
 /* hit (N,): whether some registered self-collision pair of geometries may touch in configuration n:
- * pair p's spheres are the index ranges [pairs[4p], pairs[4p + 1]) and [pairs[4p + 2], pairs[4p + 3])
- * of the centres C (N, S, 3) and radii r (S,); a pair may touch when two of its spheres, one of each
- * range, are strictly closer than the sum of their radii. */
-void ers_self_spheres_hit(const double *C, const double *r, int64_t N, int64_t S, const int64_t *pairs,
-                          int64_t P, uint8_t *hit) {
+ * pairs (P, 2) are group indices (groups and dref as above; radii r (S,)); a pair may touch when two
+ * of its spheres, one of each group, are strictly closer than the sum of their radii (the groups'
+ * bounding spheres are tested first). */
+void ers_self_spheres_hit(const double *C, const double *r, int64_t N, int64_t S, const int64_t *groups,
+                          int64_t G, const double *dref, const int64_t *pairs, int64_t P, uint8_t *hit) {
+    double Rg[MAX_GROUPS];
+    if (G > MAX_GROUPS) return;
+    for (int64_t g = 0; g < G; g++) {
+        double m = 0.0;
+        for (int64_t k = groups[3 * g]; k < groups[3 * g + 1]; k++)
+            if (dref[k] + r[k] > m) m = dref[k] + r[k];
+        Rg[g] = m;
+    }
     for (int64_t n = 0; n < N; n++) {
         int found = 0;
         const double *c = C + n * S * 3;
         for (int64_t p = 0; p < P && !found; p++) {
-            for (int64_t a = pairs[4 * p]; a < pairs[4 * p + 1] && !found; a++) {
-                for (int64_t b = pairs[4 * p + 2]; b < pairs[4 * p + 3]; b++) {
+            const int64_t gi = pairs[2 * p], gj = pairs[2 * p + 1];
+            const int64_t ri = groups[3 * gi + 2], rj = groups[3 * gj + 2];
+            const double ex = c[3 * ri] - c[3 * rj], ey = c[3 * ri + 1] - c[3 * rj + 1], ez = c[3 * ri + 2] - c[3 * rj + 2];
+            const double RR = Rg[gi] + Rg[gj];
+            if (!(ex * ex + ey * ey + ez * ez < RR * RR)) continue;
+            for (int64_t a = groups[3 * gi]; a < groups[3 * gi + 1] && !found; a++) {
+                for (int64_t b = groups[3 * gj]; b < groups[3 * gj + 1]; b++) {
                     const double dx = c[3 * a] - c[3 * b], dy = c[3 * a + 1] - c[3 * b + 1], dz = c[3 * a + 2] - c[3 * b + 2];
                     const double rr = r[a] + r[b];
                     if (dx * dx + dy * dy + dz * dz < rr * rr) {

@@ -48,9 +48,9 @@ def _load():
     P, I = ctypes.c_void_p, ctypes.c_int64
     lib.ers_sphere_centres.argtypes = [P, I, I, P, P, P, P, P, I, P]
     lib.ers_sphere_centres.restype = None
-    lib.ers_spheres_hit_primitives.argtypes = [P, P, I, I, P, P, P, P, I, P, P, P, P, I, P]
+    lib.ers_spheres_hit_primitives.argtypes = [P, P, I, I, P, I, P, P, P, P, P, I, P, P, P, P, I, P]
     lib.ers_spheres_hit_primitives.restype = None
-    lib.ers_self_spheres_hit.argtypes = [P, P, I, I, P, I, P]
+    lib.ers_self_spheres_hit.argtypes = [P, P, I, I, P, I, P, P, I, P]
     lib.ers_self_spheres_hit.restype = None
     return lib
 
@@ -90,14 +90,23 @@ def sphere_centres_np(q, axes, points, oMi0, sjoint, scentre) -> np.ndarray:
     return out
 
 
-def self_spheres_hit_np(C, r, pairs) -> np.ndarray:
+def self_spheres_hit_np(C, r, groups, pairs) -> np.ndarray:
     """NumPy twin of :func:`self_spheres_hit`."""
     hit = np.zeros(C.shape[0], dtype=bool)
-    for a0, a1, b0, b1 in np.asarray(pairs, dtype=np.int64).reshape(-1, 4):
+    groups = np.asarray(groups, dtype=np.int64).reshape(-1, 3)
+    for gi, gj in np.asarray(pairs, dtype=np.int64).reshape(-1, 2):
+        a0, a1, _ = groups[gi]
+        b0, b1, _ = groups[gj]
         d2 = ((C[:, a0:a1, None, :] - C[:, None, b0:b1, :]) ** 2).sum(axis=-1)
         rr = r[a0:a1, None] + r[None, b0:b1]
         hit |= (d2 < rr * rr).any(axis=(1, 2))
     return hit
+
+
+def single_groups(S: int) -> tuple[np.ndarray, np.ndarray]:
+    """Groups of one sphere each, for :func:`spheres_hit_primitives` (no hierarchy)."""
+    i = np.arange(S, dtype=np.int64)
+    return np.column_stack([i, i + 1, i]), np.zeros(S)
 
 
 def spheres_hit_primitives_np(C, r, bR, bp, bh, bmask, cp, crad, chalf, cmask) -> np.ndarray:
@@ -136,34 +145,45 @@ def sphere_centres(q, axes, points, oMi0, sjoint, scentre) -> np.ndarray:
     return out
 
 
-def spheres_hit_primitives(C, r, bR, bp, bh, bmask, cp, crad, chalf, cmask) -> np.ndarray:
+def spheres_hit_primitives(C, r, bR, bp, bh, bmask, cp, crad, chalf, cmask, groups=None, dref=None) -> np.ndarray:
     """(N,) whether some sphere (centres ``C`` (N, S, 3), radii ``r`` (S,) or (N, S), m) touches some
     box (``bR`` (B, 3, 3) base_R_box, ``bp`` (B, 3), half sizes ``bh`` (B, 3), spheres tested ``bmask``
     (B, S)) or upright cylinder (centres ``cp`` (C, 3), radii ``crad``, half heights ``chalf``, mask
-    ``cmask``): strictly closer than its radius."""
+    ``cmask``): strictly closer than its radius. ``groups`` (G, 3) ``[start, end, ref)`` and ``dref``
+    (S,) (:attr:`~ease_of_reach.arm.spheres.SphereCover.groups`): the spheres of one rigid body, tested
+    first as one bounding sphere (the same verdicts, fewer tests); default: no groups."""
     if _LIB is None:
         return spheres_hit_primitives_np(C, r, bR, bp, bh, bmask, cp, crad, chalf, cmask)
     C = _f(C)
     N, S = C.shape[0], C.shape[1]
+    if groups is None:
+        groups, dref = single_groups(S)
+    groups = np.ascontiguousarray(groups, dtype=np.int64).reshape(-1, 3)
+    if len(groups) > 256:
+        return spheres_hit_primitives_np(C, r, bR, bp, bh, bmask, cp, crad, chalf, cmask)
+    dref = _f(dref).reshape(-1)
     rr = _f(np.broadcast_to(r, (N, S)))
     bR, bp, bh = _f(bR).reshape(-1, 3, 3), _f(bp).reshape(-1, 3), _f(bh).reshape(-1, 3)
     cp, crad, chalf = _f(cp).reshape(-1, 3), _f(crad).reshape(-1), _f(chalf).reshape(-1)
     bm = np.ascontiguousarray(bmask, dtype=np.uint8).reshape(len(bp), S)
     cm = np.ascontiguousarray(cmask, dtype=np.uint8).reshape(len(cp), S)
     hit = np.zeros(N, dtype=np.uint8)
-    _LIB.ers_spheres_hit_primitives(_ptr(C), _ptr(rr), N, S, _ptr(bR), _ptr(bp), _ptr(bh), _ptr(bm), len(bp),
-                                    _ptr(cp), _ptr(crad), _ptr(chalf), _ptr(cm), len(cp), _ptr(hit))
+    _LIB.ers_spheres_hit_primitives(_ptr(C), _ptr(rr), N, S, _ptr(groups), len(groups), _ptr(dref), _ptr(bR),
+                                    _ptr(bp), _ptr(bh), _ptr(bm), len(bp), _ptr(cp), _ptr(crad), _ptr(chalf),
+                                    _ptr(cm), len(cp), _ptr(hit))
     return hit.astype(bool)
 
 
-def self_spheres_hit(C, r, pairs) -> np.ndarray:
-    """(N,) whether, in some configuration, two spheres of some pair of geometries overlap: ``C``
-    (N, S, 3) centres, ``r`` (S,) radii, m; ``pairs`` (P, 4) the index ranges ``[a0, a1)`` and
-    ``[b0, b1)`` of each pair's spheres (strictly closer than the sum of the radii)."""
-    pairs = np.ascontiguousarray(pairs, dtype=np.int64).reshape(-1, 4)
-    if _LIB is None:
-        return self_spheres_hit_np(C, r, pairs)
-    C, r = _f(C), _f(r).reshape(-1)
+def self_spheres_hit(C, r, groups, dref, pairs) -> np.ndarray:
+    """(N,) whether, in some configuration, two spheres of some pair of groups overlap: ``C``
+    (N, S, 3) centres, ``r`` (S,) radii, m; ``groups``, ``dref`` as :func:`spheres_hit_primitives`';
+    ``pairs`` (P, 2) group indices (strictly closer than the sum of the radii)."""
+    pairs = np.ascontiguousarray(pairs, dtype=np.int64).reshape(-1, 2)
+    groups = np.ascontiguousarray(groups, dtype=np.int64).reshape(-1, 3)
+    if _LIB is None or len(groups) > 256:
+        return self_spheres_hit_np(C, r, groups, pairs)
+    C, r, dref = _f(C), _f(r).reshape(-1), _f(dref).reshape(-1)
     hit = np.zeros(C.shape[0], dtype=np.uint8)
-    _LIB.ers_self_spheres_hit(_ptr(C), _ptr(r), C.shape[0], C.shape[1], _ptr(pairs), len(pairs), _ptr(hit))
+    _LIB.ers_self_spheres_hit(_ptr(C), _ptr(r), C.shape[0], C.shape[1], _ptr(groups), len(groups), _ptr(dref),
+                              _ptr(pairs), len(pairs), _ptr(hit))
     return hit.astype(bool)

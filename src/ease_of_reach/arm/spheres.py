@@ -13,6 +13,7 @@ Lengths are metres; configurations radians; positions in the arm base frame unle
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -74,6 +75,26 @@ class SphereCover:
                 radii.append(r)
                 geoms.append(g)
         return cls(np.array(joints), np.array(centres), np.array(radii), np.array(geoms), axes, points, oMi0)
+
+    @functools.cached_property
+    def groups(self) -> tuple[np.ndarray, np.ndarray]:
+        """The spheres of each geometry as a group: ``(groups (G, 3) [start, end, ref), dref (S,))``,
+        ``ref`` the group's middle sphere and ``dref`` each sphere's distance (m) from its group's
+        reference centre (one rigid body: constant). Requires each geometry's spheres together."""
+        geom = np.asarray(self.geom)
+        if np.any(np.diff(geom) < 0):
+            raise ValueError("the sphere cover must list each geometry's spheres together")
+        rows = []
+        for g in np.unique(geom):
+            idx = np.flatnonzero(geom == g)
+            rows.append([idx[0], idx[-1] + 1, idx[(len(idx) - 1) // 2]])
+        groups = np.array(rows, dtype=np.int64).reshape(-1, 3)
+        ref = np.repeat(groups[:, 2], groups[:, 1] - groups[:, 0])
+        return groups, np.linalg.norm(self.centre - self.centre[ref], axis=1)
+
+    def group_of_geometry(self, g: int) -> int:
+        """The index in :attr:`groups` of geometry ``g``'s spheres."""
+        return int(np.searchsorted(np.unique(self.geom), g))
 
     def joint_placements(self, q: np.ndarray) -> np.ndarray:
         """``base_T_joint`` (N, dof + 1, 4, 4) for configurations ``q`` (N, dof): product of exponentials."""
@@ -229,11 +250,13 @@ class SphereScene:
             out.append([W.min(axis=0), W.max(axis=0)])
         return np.array(out).reshape(-1, 2, 3)
 
-    def maybe_hit(self, C: np.ndarray, r: np.ndarray) -> np.ndarray:
-        """(N,) True where some sphere (centres C (N, S, 3), radii r (S,) or (N, S)) touches some object."""
+    def maybe_hit(self, C: np.ndarray, r: np.ndarray, groups: tuple | None = None) -> np.ndarray:
+        """(N,) True where some sphere (centres C (N, S, 3), radii r (S,) or (N, S)) touches some object;
+        ``groups``: the cover's :attr:`~SphereCover.groups` (fewer tests, the same verdicts)."""
         n = C.shape[0]
+        g, d = groups if groups is not None else (None, None)
         hit = spheres_hit_primitives(C, r, self.boxes_R, self.boxes_p, self.boxes_half, self.box_mask,
-                                     self.cyl_p, self.cyl_radius, self.cyl_half, self.cyl_mask)
+                                     self.cyl_p, self.cyl_radius, self.cyl_half, self.cyl_mask, g, d)
         if self.polytopes or self.voxel_sets:
             rr = np.broadcast_to(r, C.shape[:2])
             for planes, _ in self.polytopes:
@@ -347,7 +370,7 @@ class SweptSpheres:
     def maybe_hit(self, mid: np.ndarray, h: np.ndarray) -> np.ndarray:
         """(N,) whether segments (midpoints ``mid``, half-extents ``h``, radians) may touch the scene."""
         C = self.cover.centres(mid)
-        return self.scene.maybe_hit(C, self.cover.radius[None, :] + h @ self.L)
+        return self.scene.maybe_hit(C, self.cover.radius[None, :] + h @ self.L, self.cover.groups)
 
 
 class ConfigSpheres:
@@ -365,13 +388,8 @@ class ConfigSpheres:
     def __init__(self, cover: SphereCover, checker):
         self.cover, self.checker = cover, checker
         n_arm = checker.arm.collision_model.ngeoms
-        geom = np.asarray(cover.geom)
-        if np.any(np.diff(geom) < 0):
-            raise ValueError("the sphere cover must list each geometry's spheres together")
-        start = np.searchsorted(geom, np.arange(n_arm), side="left")
-        end = np.searchsorted(geom, np.arange(n_arm), side="right")
-        self.self_pairs = np.array([[start[i], end[i], start[j], end[j]] for i, j in checker.pairs if j < n_arm],
-                                   dtype=np.int64).reshape(-1, 4)
+        self.self_pairs = np.array([[cover.group_of_geometry(i), cover.group_of_geometry(j)]
+                                    for i, j in checker.pairs if j < n_arm], dtype=np.int64).reshape(-1, 2)
         self.set_base()
 
     def set_base(self) -> None:
@@ -381,8 +399,9 @@ class ConfigSpheres:
     def maybe_hit(self, Q: np.ndarray) -> np.ndarray:
         """(N,) False where configuration ``Q[n]`` (rad) is proven collision-free by the spheres."""
         C = self.cover.centres(Q)
-        hit = self.scene.maybe_hit(C, self.cover.radius[None, :])
+        groups, dref = self.cover.groups
+        hit = self.scene.maybe_hit(C, self.cover.radius[None, :], (groups, dref))
         rest = np.flatnonzero(~hit)
         if len(rest) and len(self.self_pairs):
-            hit[rest] = self_spheres_hit(C[rest], self.cover.radius, self.self_pairs)
+            hit[rest] = self_spheres_hit(C[rest], self.cover.radius, groups, dref, self.self_pairs)
         return hit

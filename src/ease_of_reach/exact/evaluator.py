@@ -73,7 +73,7 @@ class CellEvaluator:
         # The spheres as a prefilter of the straight-segment checks (verdicts stay coal's).
         self.config_spheres = ConfigSpheres(self.cover, self.checker)
         self.set_base(np.array([0.0, 0.0, scene.base_height]))
-        self.planner = Planner(self.checker.is_valid, self.arm.lower, self.arm.upper, options.planner())
+        self.planner = Planner(self.checker.is_valid, self.arm.lower, self.arm.upper, options.planner(), self._all_free)
         self._planner_home: np.ndarray | None = None
         self.p_grasp_world = grasp_point(scene)
         self.approach_offsets = approach_offsets(options.standoff, options.approach_step)
@@ -330,7 +330,7 @@ class CellEvaluator:
         if self._planner_home is None or not np.array_equal(self._planner_home, home):
             self.planner.close()
             lo, hi = self.planning_bounds(home)
-            self.planner = Planner(self.checker.is_valid, lo, hi, self.options.planner())
+            self.planner = Planner(self.checker.is_valid, lo, hi, self.options.planner(), self._all_free)
             self._planner_home = home.copy()
         return self.planner
 
