@@ -436,3 +436,21 @@ def test_a_dead_worker_process_is_a_worker_lost_error():
         with pytest.raises(WorkerLost, match="worker process died"):
             ex.map(Work(_no_state, (), _die), [0, 1, 2])
         assert ex._pool is None  # stopped at once, not left to the garbage collector
+
+
+def test_an_unclosed_evaluator_exits_silently():
+    """An evaluator left open (its planner checks edges through it) in a fresh process: nothing on
+    stderr at exit (no nanobind leak report from a reference cycle through OMPL)."""
+    import subprocess
+    import sys
+
+    script = (
+        "from ease_of_reach.exact.evaluator import CellEvaluator\n"
+        "from ease_of_reach.scene import load_default_scene\n"
+        "ev = CellEvaluator(load_default_scene())\n"
+        "recs = ev.evaluate(0, 0, ev.base_world(-0.3, 0.05), 0)\n"
+        "print(sum(r.status == 0 for r in recs))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert int(out.stdout) > 0 and out.stderr == ""

@@ -40,6 +40,7 @@ import operator
 import os
 import sys
 import time
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -101,6 +102,14 @@ class _Budget:
         return time.perf_counter() >= self.deadline
 
 
+def _weakly(f: Callable) -> Callable:
+    """``f``, holding its object weakly if it is a bound method."""
+    if getattr(f, "__self__", None) is not None and hasattr(f, "__func__"):
+        ref = weakref.WeakMethod(f)
+        return lambda *args: ref()(*args)
+    return f
+
+
 class _BatchMotionValidator(ob.MotionValidator):
     """OMPL's ``DiscreteMotionValidator::checkMotion(s1, s2)``, with its interior states checked in one
     batch: the end state ``s2`` first (one call of ``is_valid``), then every state
@@ -112,7 +121,10 @@ class _BatchMotionValidator(ob.MotionValidator):
 
     def __init__(self, si, space, dof: int, is_valid, check_states):
         super().__init__(si)
-        self._space, self._valid, self._batch = space, is_valid, check_states
+        # Weakly: OMPL (C++) keeps this object alive, so a strong reference back to the caller (a bound
+        # method of the object that owns the planner) would be a cycle no collector sees through, and
+        # nanobind would report it leaked at exit.
+        self._space, self._valid, self._batch = space, _weakly(is_valid), _weakly(check_states)
         self._get = operator.itemgetter(*range(dof))
         self._dof = dof
 
