@@ -36,6 +36,26 @@ def _rz(yaw: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
+@functools.lru_cache(maxsize=512)
+def bisection_rank(n: int) -> np.ndarray:
+    """The rank (n,) of each of n states along a motion in OMPL's bisection order (the middle of the
+    range first, then the middles of both halves, breadth first)."""
+    rank = np.empty(n, dtype=np.int64)
+    queue, k, head = [(0, n - 1)], 0, 0
+    while head < len(queue):
+        lo, hi = queue[head]
+        head += 1
+        mid = (lo + hi) // 2
+        rank[mid] = k
+        k += 1
+        if lo < mid:
+            queue.append((lo, mid - 1))
+        if hi > mid:
+            queue.append((mid + 1, hi))
+    rank.flags.writeable = False
+    return rank
+
+
 class CellTask(NamedTuple):
     """One cell to evaluate: grid indices, base position (m), seed, and its empty-scene records (or None)."""
 
@@ -205,12 +225,18 @@ class CellEvaluator:
         return a + t[:, None] * (b - a)
 
     def _all_free(self, Q: np.ndarray, approach: bool = False) -> bool:
-        """No configuration of ``Q`` collides: those the spheres cannot prove free go to coal (the
-        verdict is coal's: :class:`~ease_of_reach.arm.spheres.ConfigSpheres`)."""
+        """No configuration of ``Q`` (the states along a motion, in order) collides: those the spheres
+        cannot prove free go to coal (the verdict is coal's:
+        :class:`~ease_of_reach.arm.spheres.ConfigSpheres`), in bisection order (the middle first, as
+        OMPL's validator: a blocked motion is found blocked after fewer checks; the verdict does not
+        depend on the order)."""
         if not len(Q):
             return True
-        for q in Q[self.config_spheres.maybe_hit(Q)]:
-            if self.checker.in_collision(q, approach=approach):
+        idx = np.flatnonzero(self.config_spheres.maybe_hit(Q))
+        if len(idx) > 2:
+            idx = idx[np.argsort(bisection_rank(len(Q))[idx], kind="stable")]
+        for i in idx:
+            if self.checker.in_collision(Q[i], approach=approach):
                 return False
         return True
 
