@@ -159,7 +159,7 @@ def test_sphere_tests_never_miss_a_collision(files):
         base = np.array([-0.3, -0.35, TABLE])
         chk.set_base(base)
         ss = SphereScene.from_objects(objs, chk.world_T_base, cover.joint)
-        maybe = ss.maybe_hit(cover.centres(q), cover.radius)
+        maybe = ss.maybe_hit(cover.centres(q), cover.radius, cover)
         hits = np.array([chk.in_collision(qi) for qi in q])
         assert hits.any() and (~maybe).any(), "the sample must have both cases"
         assert not (hits & ~maybe).any()

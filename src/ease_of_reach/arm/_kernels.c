@@ -88,7 +88,8 @@ static inline double cylinder_distance(const double *c, const double *p, double 
 
 #define MAX_GROUPS 256
 
-/* hit (N,): whether some sphere of configuration n (centres C (N, S, 3), radii r (N, S)) is strictly
+/* hit (N,): whether some sphere of configuration n (centres C (N, S, 3), radii r: row n at
+ * r + n r_stride, r_stride S or 0 for the same radii everywhere) is strictly
  * closer than its radius to some box (bR (B, 3, 3) base_R_box, bp (B, 3), half sizes bh (B, 3),
  * spheres tested bmask (B, S)) or upright cylinder (cp (Cn, 3), radii crad, half heights chalf,
  * cmask (Cn, S)); each configuration stops at its first hit.
@@ -96,7 +97,7 @@ static inline double cylinder_distance(const double *c, const double *p, double 
  * within a group); dref (S,) is each sphere's distance from its group's reference sphere's centre.
  * A group is tested first as one sphere about its reference centre of radius max(dref + r) (it holds
  * every member): members are tested only when it may touch. */
-void ers_spheres_hit_primitives(const double *C, const double *r, int64_t N, int64_t S, const int64_t *groups,
+void ers_spheres_hit_primitives(const double *C, const double *r, int64_t r_stride, int64_t N, int64_t S, const int64_t *groups,
                                 int64_t G, const double *dref, const double *bR, const double *bp,
                                 const double *bh, const uint8_t *bmask, int64_t B, const double *cp,
                                 const double *crad, const double *chalf, const uint8_t *cmask, int64_t Cn,
@@ -105,7 +106,7 @@ void ers_spheres_hit_primitives(const double *C, const double *r, int64_t N, int
     if (G > MAX_GROUPS) return;
     for (int64_t n = 0; n < N; n++) {
         const double *c = C + n * S * 3;
-        const double *rn = r + n * S;
+        const double *rn = r + n * r_stride;
         for (int64_t g = 0; g < G; g++) {
             double m = 0.0;
             for (int64_t k = groups[3 * g]; k < groups[3 * g + 1]; k++)

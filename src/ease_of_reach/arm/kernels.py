@@ -48,7 +48,7 @@ def _load():
     P, I = ctypes.c_void_p, ctypes.c_int64
     lib.ers_sphere_centres.argtypes = [P, I, I, P, P, P, P, P, I, P]
     lib.ers_sphere_centres.restype = None
-    lib.ers_spheres_hit_primitives.argtypes = [P, P, I, I, P, I, P, P, P, P, P, I, P, P, P, P, I, P]
+    lib.ers_spheres_hit_primitives.argtypes = [P, P, I, I, I, P, I, P, P, P, P, P, I, P, P, P, P, I, P]
     lib.ers_spheres_hit_primitives.restype = None
     lib.ers_self_spheres_hit.argtypes = [P, P, I, I, P, I, P, P, I, P]
     lib.ers_self_spheres_hit.restype = None
@@ -132,17 +132,84 @@ def _ptr(a: np.ndarray) -> int:
     return a.ctypes.data
 
 
-def sphere_centres(q, axes, points, oMi0, sjoint, scentre) -> np.ndarray:
-    """Sphere centres (N, S, 3), base frame, m, of configurations ``q`` (N, dof) rad."""
+class Consts:
+    """Contiguous copies of arrays that do not change (a sphere cover's, a scene's) and their
+    addresses, made once: reading an array's address costs ~1.3 µs, as much as the kernel call."""
+
+    __slots__ = ("arrays", "ptrs")
+
+    def __init__(self, *pairs):
+        """``pairs``: (array, dtype) each."""
+        self.arrays = tuple(np.ascontiguousarray(a, dtype=t) for a, t in pairs)
+        self.ptrs = tuple(_ptr(a) for a in self.arrays)
+
+
+def cover_consts(axes, points, oMi0, sjoint, scentre, radius, groups, dref) -> Consts:
+    """The constants of a sphere cover, for :func:`cover_centres`, :func:`scene_hit`, :func:`pairs_hit`."""
+    f, i = np.float64, np.int64
+    return Consts((axes, f), (points, f), (oMi0, f), (sjoint, i), (scentre, f), (radius, f),
+                  (np.asarray(groups).reshape(-1, 3), i), (dref, f))
+
+
+def scene_consts(bR, bp, bh, bmask, cp, crad, chalf, cmask) -> Consts:
+    """The constants of a scene's boxes and cylinders, for :func:`scene_hit`."""
+    f, u = np.float64, np.uint8
+    return Consts((np.asarray(bR).reshape(-1, 3, 3), f), (np.asarray(bp).reshape(-1, 3), f),
+                  (np.asarray(bh).reshape(-1, 3), f), (bmask, u), (np.asarray(cp).reshape(-1, 3), f),
+                  (np.asarray(crad).reshape(-1), f), (np.asarray(chalf).reshape(-1), f), (cmask, u))
+
+
+def cover_centres(cover: Consts, q) -> np.ndarray:
+    """:func:`sphere_centres` with a cover's prepared constants."""
+    axes, points, oMi0, sjoint, scentre = cover.arrays[:5]
     q = np.atleast_2d(q)
     if _LIB is None or len(axes) + 1 > 64:
         return sphere_centres_np(q, axes, points, oMi0, sjoint, scentre)
-    q, axes, points, oMi0, scentre = _f(q), _f(axes), _f(points), _f(oMi0), _f(scentre)
-    sjoint = np.ascontiguousarray(sjoint, dtype=np.int64)
+    q = _f(q)
     out = np.empty((q.shape[0], len(sjoint), 3))
-    _LIB.ers_sphere_centres(_ptr(q), q.shape[0], q.shape[1], _ptr(axes), _ptr(points), _ptr(oMi0),
-                            _ptr(sjoint), _ptr(scentre), len(sjoint), _ptr(out))
+    pa, pp, po, pj, pc = cover.ptrs[:5]
+    _LIB.ers_sphere_centres(_ptr(q), q.shape[0], q.shape[1], pa, pp, po, pj, pc, len(sjoint), _ptr(out))
     return out
+
+
+def scene_hit(scene: Consts, cover: Consts, C: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """:func:`spheres_hit_primitives` with prepared constants, each geometry's bounding sphere first;
+    ``r`` (S,) (the same radii for every configuration) or (N, S)."""
+    bR, bp, bh, bm, cp, crad, chalf, cm = scene.arrays
+    groups = cover.arrays[6]
+    if _LIB is None or len(groups) > 256:
+        return spheres_hit_primitives_np(C, r, bR, bp, bh, bm.astype(bool), cp, crad, chalf, cm.astype(bool))
+    C = _f(C)
+    N, S = C.shape[0], C.shape[1]
+    r = _f(r)
+    stride = 0 if r.ndim == 1 else S
+    if r.shape[-1] != S or (r.ndim == 2 and r.shape[0] != N):
+        raise ValueError(f"radii of shape {r.shape} for centres of shape {C.shape}")
+    hit = np.zeros(N, dtype=np.uint8)
+    pR, pp, ph, pm, pc, pr, pz, pcm = scene.ptrs
+    _LIB.ers_spheres_hit_primitives(_ptr(C), _ptr(r), stride, N, S, cover.ptrs[6], len(groups), cover.ptrs[7],
+                                    pR, pp, ph, pm, len(bp), pc, pr, pz, pcm, len(cp), _ptr(hit))
+    return hit.view(bool)
+
+
+def pairs_hit(cover: Consts, pairs: Consts, C: np.ndarray) -> np.ndarray:
+    """:func:`self_spheres_hit` with prepared constants (``pairs``: a :class:`Consts` of the (P, 2)
+    group pairs), at the cover's own radii."""
+    groups, dref, radius = cover.arrays[6], cover.arrays[7], cover.arrays[5]
+    (P,) = pairs.arrays
+    if _LIB is None or len(groups) > 256:
+        return self_spheres_hit_np(C, radius, groups, P)
+    C = _f(C)
+    hit = np.zeros(C.shape[0], dtype=np.uint8)
+    _LIB.ers_self_spheres_hit(_ptr(C), cover.ptrs[5], C.shape[0], C.shape[1], cover.ptrs[6], len(groups),
+                              cover.ptrs[7], pairs.ptrs[0], len(P), _ptr(hit))
+    return hit.view(bool)
+
+
+def sphere_centres(q, axes, points, oMi0, sjoint, scentre) -> np.ndarray:
+    """Sphere centres (N, S, 3), base frame, m, of configurations ``q`` (N, dof) rad."""
+    n = len(sjoint)
+    return cover_centres(cover_consts(axes, points, oMi0, sjoint, scentre, np.zeros(n), *single_groups(n)), q)
 
 
 def spheres_hit_primitives(C, r, bR, bp, bh, bmask, cp, crad, chalf, cmask, groups=None, dref=None) -> np.ndarray:
@@ -152,38 +219,22 @@ def spheres_hit_primitives(C, r, bR, bp, bh, bmask, cp, crad, chalf, cmask, grou
     ``cmask``): strictly closer than its radius. ``groups`` (G, 3) ``[start, end, ref)`` and ``dref``
     (S,) (:attr:`~ease_of_reach.arm.spheres.SphereCover.groups`): the spheres of one rigid body, tested
     first as one bounding sphere (the same verdicts, fewer tests); default: no groups."""
-    if _LIB is None:
-        return spheres_hit_primitives_np(C, r, bR, bp, bh, bmask, cp, crad, chalf, cmask)
-    C = _f(C)
-    N, S = C.shape[0], C.shape[1]
+    S = np.shape(C)[1]
     if groups is None:
         groups, dref = single_groups(S)
-    groups = np.ascontiguousarray(groups, dtype=np.int64).reshape(-1, 3)
-    if len(groups) > 256:
-        return spheres_hit_primitives_np(C, r, bR, bp, bh, bmask, cp, crad, chalf, cmask)
-    dref = _f(dref).reshape(-1)
-    rr = _f(np.broadcast_to(r, (N, S)))
-    bR, bp, bh = _f(bR).reshape(-1, 3, 3), _f(bp).reshape(-1, 3), _f(bh).reshape(-1, 3)
-    cp, crad, chalf = _f(cp).reshape(-1, 3), _f(crad).reshape(-1), _f(chalf).reshape(-1)
-    bm = np.ascontiguousarray(bmask, dtype=np.uint8).reshape(len(bp), S)
-    cm = np.ascontiguousarray(cmask, dtype=np.uint8).reshape(len(cp), S)
-    hit = np.zeros(N, dtype=np.uint8)
-    _LIB.ers_spheres_hit_primitives(_ptr(C), _ptr(rr), N, S, _ptr(groups), len(groups), _ptr(dref), _ptr(bR),
-                                    _ptr(bp), _ptr(bh), _ptr(bm), len(bp), _ptr(cp), _ptr(crad), _ptr(chalf),
-                                    _ptr(cm), len(cp), _ptr(hit))
-    return hit.astype(bool)
+    z = np.zeros(S)
+    cover = cover_consts(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((1, 4, 4)), np.zeros(S), np.zeros((S, 3)), z,
+                         groups, dref)
+    bmask = np.asarray(bmask, dtype=bool).reshape(-1, S)
+    cmask = np.asarray(cmask, dtype=bool).reshape(-1, S)
+    return scene_hit(scene_consts(bR, bp, bh, bmask, cp, crad, chalf, cmask), cover, C, r).copy()
 
 
 def self_spheres_hit(C, r, groups, dref, pairs) -> np.ndarray:
     """(N,) whether, in some configuration, two spheres of some pair of groups overlap: ``C``
     (N, S, 3) centres, ``r`` (S,) radii, m; ``groups``, ``dref`` as :func:`spheres_hit_primitives`';
     ``pairs`` (P, 2) group indices (strictly closer than the sum of the radii)."""
-    pairs = np.ascontiguousarray(pairs, dtype=np.int64).reshape(-1, 2)
-    groups = np.ascontiguousarray(groups, dtype=np.int64).reshape(-1, 3)
-    if _LIB is None or len(groups) > 256:
-        return self_spheres_hit_np(C, r, groups, pairs)
-    C, r, dref = _f(C), _f(r).reshape(-1), _f(dref).reshape(-1)
-    hit = np.zeros(C.shape[0], dtype=np.uint8)
-    _LIB.ers_self_spheres_hit(_ptr(C), _ptr(r), C.shape[0], C.shape[1], _ptr(groups), len(groups), _ptr(dref),
-                              _ptr(pairs), len(pairs), _ptr(hit))
-    return hit.astype(bool)
+    S = np.shape(C)[1]
+    cover = cover_consts(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((1, 4, 4)), np.zeros(S), np.zeros((S, 3)), r,
+                         groups, dref)
+    return pairs_hit(cover, Consts((np.asarray(pairs).reshape(-1, 2), np.int64)), C).copy()

@@ -21,7 +21,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from .kernels import joint_placements_np, self_spheres_hit, sphere_centres, spheres_hit_primitives
+from .kernels import Consts, cover_centres, cover_consts, joint_placements_np, pairs_hit, scene_consts, scene_hit
 from .model import ArmModel
 
 
@@ -100,9 +100,14 @@ class SphereCover:
         """``base_T_joint`` (N, dof + 1, 4, 4) for configurations ``q`` (N, dof): product of exponentials."""
         return joint_placements_np(q, self.axes, self.points, self.oMi0)
 
+    @functools.cached_property
+    def consts(self) -> Consts:
+        """The cover's arrays, prepared for the compiled kernels (:mod:`ease_of_reach.arm.kernels`)."""
+        return cover_consts(self.axes, self.points, self.oMi0, self.joint, self.centre, self.radius, *self.groups)
+
     def centres(self, q: np.ndarray) -> np.ndarray:
         """Sphere centres (N, S, 3) in the base frame (compiled: :mod:`ease_of_reach.arm.kernels`)."""
-        return sphere_centres(q, self.axes, self.points, self.oMi0, self.joint, self.centre)
+        return cover_centres(self.consts, q)
 
 
 def hull_vertices(geom) -> np.ndarray:
@@ -250,13 +255,17 @@ class SphereScene:
             out.append([W.min(axis=0), W.max(axis=0)])
         return np.array(out).reshape(-1, 2, 3)
 
-    def maybe_hit(self, C: np.ndarray, r: np.ndarray, groups: tuple | None = None) -> np.ndarray:
-        """(N,) True where some sphere (centres C (N, S, 3), radii r (S,) or (N, S)) touches some object;
-        ``groups``: the cover's :attr:`~SphereCover.groups` (fewer tests, the same verdicts)."""
+    @functools.cached_property
+    def consts(self) -> Consts:
+        """The boxes and cylinders, prepared for the compiled kernels."""
+        return scene_consts(self.boxes_R, self.boxes_p, self.boxes_half, self.box_mask, self.cyl_p,
+                            self.cyl_radius, self.cyl_half, self.cyl_mask)
+
+    def maybe_hit(self, C: np.ndarray, r: np.ndarray, cover: "SphereCover") -> np.ndarray:
+        """(N,) True where some sphere of ``cover`` (centres C (N, S, 3), radii r (S,) or (N, S)) touches
+        some object (each geometry's bounding sphere tested first: the same verdicts, fewer tests)."""
         n = C.shape[0]
-        g, d = groups if groups is not None else (None, None)
-        hit = spheres_hit_primitives(C, r, self.boxes_R, self.boxes_p, self.boxes_half, self.box_mask,
-                                     self.cyl_p, self.cyl_radius, self.cyl_half, self.cyl_mask, g, d)
+        hit = scene_hit(self.consts, cover.consts, C, r)
         if self.polytopes or self.voxel_sets:
             rr = np.broadcast_to(r, C.shape[:2])
             for planes, _ in self.polytopes:
@@ -292,8 +301,9 @@ def split_segments(a: np.ndarray, b: np.ndarray, step: float):
     b = np.atleast_2d(np.asarray(b, dtype=float))
     n = np.maximum(1, np.ceil(np.linalg.norm(b - a, axis=1) / step).astype(int))
     ids = np.repeat(np.arange(a.shape[0]), n)
-    t0 = np.concatenate([np.arange(m) / m for m in n])
-    t1 = np.concatenate([np.arange(1, m + 1) / m for m in n])
+    j = np.arange(len(ids)) - np.repeat(np.cumsum(n) - n, n)  # the piece's index within its segment
+    m = n[ids]
+    t0, t1 = j / m, (j + 1) / m
     return a[ids] + t0[:, None] * (b[ids] - a[ids]), a[ids] + t1[:, None] * (b[ids] - a[ids]), ids
 
 
@@ -370,7 +380,7 @@ class SweptSpheres:
     def maybe_hit(self, mid: np.ndarray, h: np.ndarray) -> np.ndarray:
         """(N,) whether segments (midpoints ``mid``, half-extents ``h``, radians) may touch the scene."""
         C = self.cover.centres(mid)
-        return self.scene.maybe_hit(C, self.cover.radius[None, :] + h @ self.L, self.cover.groups)
+        return self.scene.maybe_hit(C, self.cover.radius[None, :] + h @ self.L, self.cover)
 
 
 class ConfigSpheres:
@@ -390,6 +400,7 @@ class ConfigSpheres:
         n_arm = checker.arm.collision_model.ngeoms
         self.self_pairs = np.array([[cover.group_of_geometry(i), cover.group_of_geometry(j)]
                                     for i, j in checker.pairs if j < n_arm], dtype=np.int64).reshape(-1, 2)
+        self._pairs = Consts((self.self_pairs, np.int64))
         self.set_base()
 
     def set_base(self) -> None:
@@ -399,9 +410,8 @@ class ConfigSpheres:
     def maybe_hit(self, Q: np.ndarray) -> np.ndarray:
         """(N,) False where configuration ``Q[n]`` (rad) is proven collision-free by the spheres."""
         C = self.cover.centres(Q)
-        groups, dref = self.cover.groups
-        hit = self.scene.maybe_hit(C, self.cover.radius[None, :], (groups, dref))
+        hit = self.scene.maybe_hit(C, self.cover.radius, self.cover)
         rest = np.flatnonzero(~hit)
         if len(rest) and len(self.self_pairs):
-            hit[rest] = self_spheres_hit(C[rest], self.cover.radius, groups, dref, self.self_pairs)
+            hit[rest] = pairs_hit(self.cover.consts, self._pairs, C[rest])
         return hit

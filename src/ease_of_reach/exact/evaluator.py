@@ -36,24 +36,24 @@ def _rz(yaw: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-@functools.lru_cache(maxsize=512)
-def bisection_rank(n: int) -> np.ndarray:
-    """The rank (n,) of each of n states along a motion in OMPL's bisection order (the middle of the
+@functools.lru_cache(maxsize=1024)
+def bisection_order(n: int) -> np.ndarray:
+    """The indices 0..n-1 of n states along a motion in OMPL's bisection order (the middle of the
     range first, then the middles of both halves, breadth first)."""
-    rank = np.empty(n, dtype=np.int64)
+    order = np.empty(n, dtype=np.int64)
     queue, k, head = [(0, n - 1)], 0, 0
     while head < len(queue):
         lo, hi = queue[head]
         head += 1
         mid = (lo + hi) // 2
-        rank[mid] = k
+        order[k] = mid
         k += 1
         if lo < mid:
             queue.append((lo, mid - 1))
         if hi > mid:
             queue.append((mid + 1, hi))
-    rank.flags.writeable = False
-    return rank
+    order.flags.writeable = False
+    return order
 
 
 class CellTask(NamedTuple):
@@ -230,14 +230,18 @@ class CellEvaluator:
         :class:`~ease_of_reach.arm.spheres.ConfigSpheres`), in bisection order (the middle first, as
         OMPL's validator: a blocked motion is found blocked after fewer checks; the verdict does not
         depend on the order)."""
-        if not len(Q):
+        n = len(Q)
+        if n == 0:
             return True
-        idx = np.flatnonzero(self.config_spheres.maybe_hit(Q))
-        if len(idx) > 2:
-            idx = idx[np.argsort(bisection_rank(len(Q))[idx], kind="stable")]
-        for i in idx:
-            if self.checker.in_collision(Q[i], approach=approach):
-                return False
+        order = bisection_order(n)
+        start, size = 0, 8
+        while start < n:  # in chunks of growing size: a blocked motion stops early, spheres included
+            chunk = order[start:start + size]
+            Qc = Q[chunk]
+            for q in Qc[self.config_spheres.maybe_hit(Qc)]:
+                if self.checker.in_collision(q, approach=approach):
+                    return False
+            start, size = start + size, size * 4
         return True
 
     def segment_free(self, a: np.ndarray, b: np.ndarray, approach: bool = False) -> bool:
