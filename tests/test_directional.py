@@ -395,3 +395,34 @@ def test_the_top_grasp_survives_when_one_of_its_rolls_clears():
     H[0, :] = 0.0
     # bins 10+4, 10+9, 10+14 are clear for both, so bin 10 is (its rolls 1-3), bin 11 is not
     assert top_clear(H)[10] == 1.0 and top_clear(H)[11] == 0.0
+
+
+def test_obstacle_cache_gives_the_fresh_estimate():
+    """A model that has seen other scenes (its per-obstacle cache full of their obstacles) estimates a
+    scene exactly as a freshly loaded model does: one obstacle moved at a time, a changed table
+    height, a new cylinder."""
+    from ease_of_reach.blocking.directional import DirectionalModel
+    from ease_of_reach.estimate import estimate, shipped_model_path
+    from ease_of_reach.scene import load_scene
+
+    path = shipped_model_path(None, "directional")
+    warm = DirectionalModel.load(path)
+    scene = load_scene("benchmarks/scenes/scene7.yaml")
+    d = scene.to_dict()
+    rng = np.random.default_rng(3)
+    scenes = []
+    for k in range(6):
+        obs = [dict(o) for o in d["obstacles"]]
+        i = k % len(obs)
+        obs[i]["position"] = [float(obs[i]["position"][0] + rng.normal(0, 0.03)),
+                              float(obs[i]["position"][1] + rng.normal(0, 0.03))]
+        d = {**d, "obstacles": obs}
+        scenes.append(scene_from_dict(d))
+    scenes.append(scene_from_dict({**d, "table": {**d["table"], "height": d["table"]["height"] + 0.05}}))
+    cyl = {"shape": "cylinder", "position": [0.45, -0.35], "radius": 0.05, "height": 0.2}
+    scenes.append(scene_from_dict({**d, "obstacles": d["obstacles"][:2] + [cyl]}))
+    for s in scenes:
+        a = estimate(s, warm).ers
+        b = estimate(s, DirectionalModel.load(path)).ers
+        assert np.array_equal(a, b)
+    assert len(warm._obstacle_cache) > len(scene.obstacles)

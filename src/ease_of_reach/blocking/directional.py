@@ -60,11 +60,11 @@ from pydantic import BaseModel, PrivateAttr, ValidationInfo, field_validator, mo
 
 from ..errors import ErsError
 from ..fileio import atomic_write_text, jsonable, read_json
-from ..grasps import N_DIRECTIONS
+from ..grasps import N_DIRECTIONS, grasp_point
 from ..scene import scene_from_dict
 from .hand import TOP, TOP_BINS, HandSweep, hand_blocked, top_bin, top_clear, urdf_sweep
 from .estimator import CupGrid, PreparedScene, prepared
-from .footprint import base_regions, blocked
+from .footprint import blocked, region_rows, stack_regions
 from .files import (SECTION_CONFIG, Array1, Array2, Array3, Array4, Integer, ModelFile, Number, at_least,
                     fractions, increasing, invalid, shaped, validate)
 from .model import DEFAULT_SPAN, BlockingFile, BlockingModel
@@ -346,18 +346,62 @@ class DirectionalModel:
         obs = seen.obstacles
         if not obs:
             return DirectionalScene(self, scene, c, None, None, None, None)
-        regions = base_regions(scene, ((self.provenance_ or {}).get("arm") or {}).get("base_ring"),
-                               self.options["padding"])
+        ring = ((self.provenance_ or {}).get("arm") or {}).get("base_ring")
+        regions = None
+        if ring:
+            # each obstacle's region depends on it, the ring, the padding and the two heights only
+            ctx = ("region", float(scene.base_height), float(scene.table.height))
+            regions = stack_regions(self._per_obstacle(scene.obstacles, ctx, lambda todo: region_rows(
+                scene, ring, self.options["padding"], todo)))
+        # each obstacle's hand sweep hits, plateau and Gaussian depend on it, the grasp point and the
+        # table's height only (the model's own settings aside)
+        ctx = ("rows", *map(float, grasp_point(scene)), float(scene.table.height))
+        rows = self._per_obstacle(obs, ctx, lambda todo: self._obstacle_rows(seen, todo, c))
+        H = np.array([r[0] for r in rows])
+        h = np.array([r[1] for r in rows])
+        params = np.array([r[2] for r in rows])
         pos = np.array([o.position for o in obs], dtype=float)
-        orel = pos - c
-        dist = np.hypot(orel[:, 0], orel[:, 1])
-        size = np.array([obstacle_size(o) for o in obs], dtype=float)
-        H = hand_blocked(seen, self.options["padding"], sweep=self.sweep_)
-        h = self.plateau(dist, size, np.arctan2(orel[:, 1], orel[:, 0]))
         keep = ((1.0 - H[:, :TOP]) * (1.0 - h[:, :TOP])).prod(axis=0)  # (16,)
         keep_top = top_clear(H[:, TOP:]) * (1.0 - h[:, TOP]).prod()  # (TOP_BINS,)
-        params = self.gaussian.predict(np.column_stack([dist, size]))
         return DirectionalScene(self, scene, c, pos, params, keep, keep_top, regions, self.empty.weighted(keep))
+
+    #: How many obstacles' terms a model keeps (:meth:`_per_obstacle`).
+    OBSTACLE_CACHE = 4096
+
+    def _per_obstacle(self, obstacles, ctx: tuple, compute) -> list:
+        """``compute(obstacles)`` (a list, one entry per obstacle) for the obstacles not seen before in
+        context ``ctx``, the others from this model's cache: a scene in which one obstacle moved (the
+        viewer, a robot's loop) recomputes only that one's. The entries are computed one obstacle at a
+        time either way (row by row), so cached and fresh ones are the same numbers."""
+        cache = self.__dict__.setdefault("_obstacle_cache", {})
+        keys = []
+        for o in obstacles:
+            try:
+                hash(o)
+                keys.append((o, ctx))
+            except TypeError:  # e.g. a point cloud's arrays: not kept
+                keys.append(None)
+        todo = [i for i, k in enumerate(keys) if k is None or k not in cache]
+        fresh = {}
+        if todo:
+            if len(cache) + len(todo) > self.OBSTACLE_CACHE:
+                cache.clear()
+            for i, row in zip(todo, compute([obstacles[i] for i in todo])):
+                fresh[i] = row
+                if keys[i] is not None:
+                    cache[keys[i]] = row
+        return [fresh[i] if i in fresh else cache[k] for i, k in enumerate(keys)]
+
+    def _obstacle_rows(self, seen, obstacles, c: np.ndarray) -> list:
+        """Per obstacle: (its hand sweep hits (16 + TOP_BINS,), plateau h (17,), Gaussian [A, σ])."""
+        pos = np.array([o.position for o in obstacles], dtype=float)
+        orel = pos - c
+        dist = np.hypot(orel[:, 0], orel[:, 1])
+        size = np.array([obstacle_size(o) for o in obstacles], dtype=float)
+        H = hand_blocked(seen, self.options["padding"], sweep=self.sweep_, obstacles=obstacles)
+        h = self.plateau(dist, size, np.arctan2(orel[:, 1], orel[:, 0]))
+        params = self.gaussian.predict(np.column_stack([dist, size]))
+        return [(H[i], h[i], params[i]) for i in range(len(obstacles))]
 
     def ers_at(self, scene, p_xy: np.ndarray) -> np.ndarray:
         """ERS_est at world base positions ``p_xy`` (n, 2), m; ``scene`` plain or prepared (:meth:`prepare`)."""
@@ -376,13 +420,16 @@ class DirectionalModel:
         if s.positions is None:
             return self.empty.at(rel) if per_direction else self.empty.total.at(rel)
         w_top = s.keep_top[top_bin(np.arctan2(rel[:, 1], rel[:, 0]))]  # (n,)
-        r2 = ((p[:, None, :] - s.positions[None, :, :]) ** 2).sum(axis=2)
+        dx = p[:, 0, None] - s.positions[None, :, 0]
+        dy = p[:, 1, None] - s.positions[None, :, 1]
+        r2 = dx * dx + dy * dy
         g = np.clip(s.params[:, 0] * np.exp(-r2 / (2.0 * s.params[:, 1] ** 2)), 0.0, 1.0)
         body = (1.0 - g).prod(axis=1)  # (n,)
         if s.base_regions is not None:
             body = body * ~blocked(s.base_regions, p)  # the base link stands in an obstacle
         if not per_direction:  # the count alone: two interpolated channels (side, top), not seventeen
-            return (s.side.at(rel) + self.empty.top.at(rel) * w_top) * body
+            where = s.side.locate(rel)  # the side and top grids share the empty map's cells
+            return (s.side.at(rel, where) + self.empty.top.at(rel, where) * w_top) * body
         out = self.empty.at(rel)  # (n, 17)
         out[:, :TOP] *= s.keep[None, :]
         out[:, TOP] *= w_top

@@ -35,18 +35,25 @@ class CupGrid:
         self._E = np.zeros((ny + 2, nx + 2) + v.shape[2:])
         self._E[1:-1, 1:-1] = v
 
-    def at(self, rel_xy: np.ndarray) -> np.ndarray:
-        """The values at cup-relative positions ``rel_xy`` (n, 2), m: (n, ...)."""
+    def at(self, rel_xy: np.ndarray, where: tuple | None = None) -> np.ndarray:
+        """The values at cup-relative positions ``rel_xy`` (n, 2), m: (n, ...). ``where``: those
+        positions' :meth:`locate` (grids on the same cells read the same positions with one)."""
+        i, j, t, u = self.locate(rel_xy) if where is None else where
+        E = self._E
+        if E.ndim > 2:
+            tail = (1,) * (E.ndim - 2)
+            t, u = t.reshape(-1, *tail), u.reshape(-1, *tail)
+        return (1 - u) * ((1 - t) * E[j, i] + t * E[j, i + 1]) + u * ((1 - t) * E[j + 1, i] + t * E[j + 1, i + 1])
+
+    def locate(self, rel_xy: np.ndarray) -> tuple:
+        """The cells and weights (i, j, t, u) of cup-relative positions ``rel_xy`` (n, 2), m, for :meth:`at`."""
         rel = np.asarray(rel_xy, dtype=float).reshape(-1, 2)
         nx, ny = len(self.dx), len(self.dy)
         fx = np.clip((rel[:, 0] - self.dx[0]) / self._sx + 1, 0, nx + 1)
         fy = np.clip((rel[:, 1] - self.dy[0]) / self._sy + 1, 0, ny + 1)
         i = np.minimum(np.floor(fx).astype(int), nx)
         j = np.minimum(np.floor(fy).astype(int), ny)
-        E = self._E
-        tail = (1,) * (E.ndim - 2)
-        t, u = (fx - i).reshape(-1, *tail), (fy - j).reshape(-1, *tail)
-        return (1 - u) * ((1 - t) * E[j, i] + t * E[j, i + 1]) + u * ((1 - t) * E[j + 1, i] + t * E[j + 1, i + 1])
+        return i, j, fx - i, fy - j
 
 
 @dataclass(frozen=True, eq=False)

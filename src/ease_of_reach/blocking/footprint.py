@@ -107,22 +107,36 @@ def base_regions(scene, ring: dict | None, padding: float) -> tuple[np.ndarray, 
     an obstacle. NumPy only (an estimate needs no SciPy)."""
     if not ring:
         return None
+    return stack_regions(region_rows(scene, ring, padding, scene.obstacles))
+
+
+def region_rows(scene, ring: dict, padding: float, obstacles) -> list:
+    """Each obstacle's region of :func:`base_regions` (None where it has none), one by one: an
+    obstacle's depends only on it, the ring, the padding and the scene's base and table heights."""
     xy, ring_axes, z_range = _ring(tuple(map(tuple, ring["xy"])), tuple(ring["z"]))
     z0, z1 = (scene.base_height + v for v in z_range)
     h = scene.table.height
     rows = []
-    for o in scene.obstacles:
+    for o in obstacles:
         got = _obstacle_polygon(o, padding)
         if got is None:
+            rows.append(None)
             continue
         top = h + (o.size[2] if o.shape == "box" else o.height) + padding
         if z0 < h - padding or z1 > top:
-            continue  # the obstacle does not cover the ring's whole height: its outline may be higher up
+            rows.append(None)  # the obstacle does not cover the ring's whole height: its outline may be higher up
+            continue
         poly, axes = got
         A = np.vstack([ring_axes, axes])
         r, q = xy @ A.T, poly @ A.T  # projections (k, m)
         rows.append((A, q.min(axis=0) - r.max(axis=0), q.max(axis=0) - r.min(axis=0),
                      poly.min(axis=0) - xy.max(axis=0), poly.max(axis=0) - xy.min(axis=0)))
+    return rows
+
+
+def stack_regions(rows: list):
+    """The arrays of :func:`base_regions` from :func:`region_rows` (None entries skipped); None if none."""
+    rows = [row for row in rows if row is not None]
     if not rows:
         return None
     M = max(len(row[0]) for row in rows)
@@ -142,11 +156,13 @@ def blocked(regions, p_xy: np.ndarray) -> np.ndarray:
         return np.zeros(len(p), dtype=bool)
     A, lo, hi, box = regions
     # the regions' bounding boxes first (a few bases are near an obstacle), then the exact test there
-    near = np.all((p[:, None, :] > box[None, :, 0]) & (p[:, None, :] < box[None, :, 1]), axis=2)  # (n, R)
+    px, py = p[:, 0, None], p[:, 1, None]
+    near = (px > box[:, 0, 0]) & (px < box[:, 1, 0]) & (py > box[:, 0, 1]) & (py < box[:, 1, 1])  # (n, R)
     i, r = np.nonzero(near)
     out = np.zeros(len(p), dtype=bool)
     if len(i):
-        t = np.einsum("nk,nmk->nm", p[i], A[r])
+        Ar = A[r]
+        t = p[i, 0, None] * Ar[:, :, 0] + p[i, 1, None] * Ar[:, :, 1]
         inside = np.all((t > lo[r] + 1e-6) & (t < hi[r] - 1e-6), axis=1)  # the ring is rounded to 1e-6 m
         out[i[inside]] = True
     return out

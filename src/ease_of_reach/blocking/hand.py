@@ -163,20 +163,23 @@ def urdf_sweep(standoff: float = 0.10, approach_step: float = 0.01, arm: str | N
 
 
 def hand_blocked(scene, padding: float = 0.01, standoff: float = 0.10, approach_step: float = 0.01,
-                 sweep: HandSweep | None = None) -> np.ndarray:
+                 sweep: HandSweep | None = None, obstacles=None) -> np.ndarray:
     """Which sweeps each obstacle of ``scene`` meets: bool ``(n_obstacles, 16 + TOP_BINS)``.
 
     Column k < 16 is direction k; column 16 + b the top grasp seen from bearing bin b
     (:func:`top_bin`). Obstacles are inflated by ``padding`` m, as in the exact engine. ``sweep``:
     the sweeps to use (default: :func:`urdf_sweep` of the scene's arm for ``standoff`` and ``approach_step``).
+    ``obstacles``: these instead of the scene's (each row depends only on its obstacle, the grasp
+    point and the table's height).
     """
     sw = urdf_sweep(float(standoff), float(approach_step), scene.arm.name) if sweep is None else sweep
     xy, z_low, col, lo, hi, zmin = sw.xy, sw.z, sw.column, sw.lo, sw.hi, sw.z_min
     n_cols = TOP + TOP_BINS
     g = grasp_point(scene)
     dz = g[2] - scene.table.height  # the grasp point's height above the table top
-    out = np.zeros((len(scene.obstacles), n_cols), dtype=bool)
-    for i, o in enumerate(scene.obstacles):
+    obstacles = scene.obstacles if obstacles is None else obstacles
+    out = np.zeros((len(obstacles), n_cols), dtype=bool)
+    for i, o in enumerate(obstacles):
         rx, ry = o.position[0] - g[0], o.position[1] - g[1]
         if o.shape == "box":
             hx, hy, top = o.size[0] / 2 + padding, o.size[1] / 2 + padding, o.size[2] + padding
