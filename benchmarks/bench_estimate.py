@@ -93,12 +93,34 @@ def main(argv=None) -> int:
     bases = bases[np.hypot(*(bases - c).T) <= opts.search_radius]
     prepared = model.prepare(default)
 
+    # Scenes whose obstacles the model has not seen (its per-obstacle terms are computed afresh): every
+    # obstacle moved by a millimetre or so each call; and one obstacle moved each call (the viewer's drag).
+    rng = np.random.default_rng(0)
+    d20 = scene20.to_dict()
+
+    def moved(which) -> list:
+        out = []
+        for k in range(args.repeat + 1):
+            obs = [dict(o) for o in d20["obstacles"]]
+            for i in which(k):
+                x, y = obs[i]["position"]
+                obs[i]["position"] = [float(x + rng.uniform(-1e-3, 1e-3)), float(y + rng.uniform(-1e-3, 1e-3))]
+            out.append(scene_from_dict({**d20, "obstacles": obs}))
+        return out
+
+    all_new = iter(moved(lambda k: range(n_obs)))
+    one_new = iter(moved(lambda k: [k % n_obs]))
+
     t = time.perf_counter()
     estimate(scene20, model)  # the first call: tables to arrays, NumPy warm-up
     first = time.perf_counter() - t
     cases = {
         f"estimate, 20 x 20 cells, {n_obs} obstacles, first call in the process": [first],
         f"estimate, 20 x 20 cells, {n_obs} obstacles": timed(lambda: estimate(scene20, model), args.repeat),
+        f"estimate, 20 x 20 cells, {n_obs} obstacles, all of them new each call":
+            timed(lambda: estimate(next(all_new), model), args.repeat),
+        f"estimate, 20 x 20 cells, {n_obs} obstacles, one of them moved each call":
+            timed(lambda: estimate(next(one_new), model), args.repeat),
         f"estimate, 200 x 200 cells, {n_obs} obstacles": timed(lambda: estimate(scene200, model),
                                                               args.fine_repeat),
         f"place(), default scene ({len(default.obstacles)} obstacles, default options)":
