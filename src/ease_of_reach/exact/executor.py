@@ -78,19 +78,52 @@ class Progress:
                     smoothing=self.smoothing)
 
 
-#: In a worker (per thread): (token, state, close) of the last work it ran.
+#: In a worker (per thread): {token: (state, close)} of the works it ran last, oldest first.
 _HELD = threading.local()
+#: How many works' states a worker keeps. More than one: a work's step may itself run another work in
+#: the same process (a dataset sample's context, then that sample's cell evaluator), and the outer
+#: state (the empty map's records, with the swept boxes computed on them) must survive the inner one.
+MAX_HELD = 3
+
+
+#: In a worker process: the BLAS thread limit (kept alive: it holds the limit).
+_BLAS_LIMIT: list = []
+
+
+def single_threaded_blas() -> None:
+    """In a worker process (a local one, or a Dask worker), once: one BLAS thread. Every worker is one
+    core's worth of work; OpenBLAS's own threads on top of it (two per process on a 2-core machine)
+    fight over the cores for the small matrix products of the sphere tests: measured, a dataset on 2
+    workers 13.1 -> 11.0 s for 16 samples, the default exact map 2.9 -> 2.6 s. The main process is
+    left as it is (a user's own process)."""
+    import multiprocessing as mp
+
+    if _BLAS_LIMIT or mp.parent_process() is None:
+        return
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - a dependency
+        return
+    _BLAS_LIMIT.append(threadpool_limits(limits=1, user_api="blas"))
 
 
 def run_task(work: Work, token: str, task) -> Any:
-    """One task in a worker process: build the work's state unless it holds it already, then step."""
-    held = getattr(_HELD, "held", None)
-    if held is None or held[0] != token:
-        _HELD.held = None
-        if held is not None and held[2] is not None:
-            held[2](held[1])
-        _HELD.held = held = (token, work.setup(*work.args), work.close)
-    return work.step(held[1], task)
+    """One task in a worker process: build the work's state unless it holds it already, then step.
+    The least recently used state beyond :data:`MAX_HELD` is closed."""
+    held = getattr(_HELD, "states", None)
+    if held is None:
+        single_threaded_blas()
+        held = _HELD.states = {}
+    entry = held.pop(token, None)
+    if entry is None:
+        entry = (work.setup(*work.args), work.close)
+    held[token] = entry  # most recent last
+    while len(held) > MAX_HELD:
+        old = next(iter(held))
+        state, close = held.pop(old)
+        if close is not None:
+            close(state)
+    return work.step(entry[0], task)
 
 
 def die_with_parent() -> None:
