@@ -166,3 +166,32 @@ def test_config_spheres_never_clear_a_colliding_configuration():
         assert np.array_equal(kernels.self_spheres_hit(C, COVER.radius, g, d, cs.self_pairs),
                               kernels.self_spheres_hit_np(C, COVER.radius, g, cs.self_pairs))
     assert 0 < proven and proven > 0.3 * free
+
+
+def test_the_numpy_twins_give_the_same_exact_checks():
+    """Without the compiled kernels (ERS_NO_KERNELS=1, a fresh process) the exact engine gives the same
+    statuses at a few bases of the default scene as with them."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    from ease_of_reach.exact import verify_bases
+
+    scene = load_default_scene()
+    cx, cy = scene.target.position
+    bases = [(cx - 0.45, cy + 0.1), (cx + 0.05, cy - 0.5), (cx - 0.3, cy - 0.35)]
+    here = [v["statuses"] for v in verify_bases(scene, bases)]
+    script = (
+        "import json, sys\n"
+        "from ease_of_reach.arm import kernels\n"
+        "from ease_of_reach.exact import verify_bases\n"
+        "from ease_of_reach.scene import load_default_scene\n"
+        "assert not kernels.COMPILED\n"
+        f"print(json.dumps([v['statuses'] for v in verify_bases(load_default_scene(), {bases!r})]))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300,
+                         env={**os.environ, "ERS_NO_KERNELS": "1"})
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout) == here
+    assert any("ok" in s for s in here)

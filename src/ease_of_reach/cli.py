@@ -192,7 +192,7 @@ def _add_place(sub) -> None:
     _model(pl)
     pl.add_argument("--verify", action="store_true", help="run the exact engine at the chosen arm base")
     pl.add_argument("--rerank", action="store_true",
-                    help="check the best pose and the runners-up with the exact engine (~1 s each) and choose "
+                    help="check the best pose and the runners-up with the exact engine (~25 ms each) and choose "
                          "the one with the best exact ERS (implies --verify)")
     _seed(pl, "planner seed for --verify")
     pl.add_argument("--objective", choices=("weighted", "min"), default="weighted",
