@@ -84,6 +84,16 @@ def check_target_fits(scene, source: str = "<scene>") -> None:
     check_widths(scene, hand_opening(scene.arm.name), source)
 
 
+@functools.lru_cache(maxsize=256)
+def _narrowest(target) -> float:
+    """The target's width (m) across the fingers of its best grasp: the side and 45° directions' closing
+    axes, and for a box the top grasp's (its fingers close across bearing + roll: any axis, at some base)."""
+    widths = [target_width(target, a) for a in side_closing_axes()]
+    if target.shape == "box":
+        widths.append(float(min(target.size[0], target.size[1])))
+    return min(widths)
+
+
 def check_widths(scene, opening: float | None, source: str | None = "<scene>", arm: str | None = None) -> None:
     """:func:`check_target_fits` for a known ``opening`` (m; e.g. the one a model file records), NumPy
     only; ``source``: the file the message starts with (None: none); ``arm``: the arm's name for the
@@ -94,17 +104,15 @@ def check_widths(scene, opening: float | None, source: str | None = "<scene>", a
     if opening is None:
         return
     for i, t in enumerate(targets):
-        widths = [target_width(t, a) for a in side_closing_axes()]
-        if t.shape == "box":  # the top grasp's fingers close across the bearing + roll: any axis, at some base
-            widths.append(float(min(t.size[0], t.size[1])))
-        if not fits(min(widths), opening):
+        narrowest = _narrowest(t)
+        if not fits(narrowest, opening):
             if arm is None:
                 from .catalog import describe_arm
 
                 arm = describe_arm(scene.arm.name).name
             name = "target" if len(targets) == 1 else f"target[{i}]"
             field = "size" if t.shape == "box" else "radius"
-            raise ErsError(("" if source is None else f"{source}: ") + f"{name}.{field}: the target is {min(widths):.3g} m across at its narrowest, "
+            raise ErsError(("" if source is None else f"{source}: ") + f"{name}.{field}: the target is {narrowest:.3g} m across at its narrowest, "
                            f"wider than the {arm} arm's open hand ({opening:.3g} m "
                            "between the finger tips): no grasp fits round it (an arm file may state its hand's "
                            "opening: tcp.opening, docs/ARMS.md)")

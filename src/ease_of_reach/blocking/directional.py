@@ -120,7 +120,14 @@ class DirectionalEmpty(CupGrid):
         """Σ_d w_d F_d of the first ``len(w)`` directions as one grid. Bilinear interpolation is linear,
         so reading it is weighting the directions' read values (to rounding), one channel instead of 17."""
         w = np.asarray(w, dtype=float)
-        return CupGrid(self.dx, self.dy, np.tensordot(w, self.ok[: len(w)], axes=1))
+        key = w.tobytes()
+        cache = self.__dict__.setdefault("_weighted", {})
+        grid = cache.get(key)
+        if grid is None:  # the same weights again (the obstacles' terms unchanged): the same grid
+            if len(cache) >= 256:
+                cache.clear()
+            grid = cache[key] = CupGrid(self.dx, self.dy, np.tensordot(w, self.ok[: len(w)], axes=1))
+        return grid
 
     @functools.cached_property
     def top(self) -> CupGrid:

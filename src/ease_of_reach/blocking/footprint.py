@@ -155,11 +155,17 @@ def blocked(regions, p_xy: np.ndarray) -> np.ndarray:
     if regions is None:
         return np.zeros(len(p), dtype=bool)
     A, lo, hi, box = regions
-    # the regions' bounding boxes first (a few bases are near an obstacle), then the exact test there
-    px, py = p[:, 0, None], p[:, 1, None]
-    near = (px > box[:, 0, 0]) & (px < box[:, 1, 0]) & (py > box[:, 0, 1]) & (py < box[:, 1, 1])  # (n, R)
-    i, r = np.nonzero(near)
     out = np.zeros(len(p), dtype=bool)
+    # the bases inside the regions' joint bounding box, then each region's box (a few bases are near an
+    # obstacle), then the exact test there
+    (x0, y0), (x1, y1) = box[:, 0].min(axis=0), box[:, 1].max(axis=0)
+    some = np.flatnonzero((p[:, 0] > x0) & (p[:, 0] < x1) & (p[:, 1] > y0) & (p[:, 1] < y1))
+    if not len(some):
+        return out
+    px, py = p[some, 0, None], p[some, 1, None]
+    near = (px > box[:, 0, 0]) & (px < box[:, 1, 0]) & (py > box[:, 0, 1]) & (py < box[:, 1, 1])  # (n', R)
+    i, r = np.nonzero(near)
+    i = some[i]
     if len(i):
         Ar = A[r]
         t = p[i, 0, None] * Ar[:, :, 0] + p[i, 1, None] * Ar[:, :, 1]

@@ -210,11 +210,16 @@ def top_clear(H_top: np.ndarray, rolls: int = 4) -> np.ndarray:
     the base's bearing, and the top grasp's frame depends only on bearing + roll: roll k at bearing
     bin b is roll 0 at bin b + k·TOP_BINS/(2·rolls), read at the nearest bin (within 5°)."""
     clear = 1.0 - np.asarray(H_top, dtype=float).max(axis=0, initial=0.0)  # (TOP_BINS,): roll 0 clear of all
-    shifts = np.round(np.arange(int(rolls)) * TOP_BINS / (2 * int(rolls))).astype(int)
-    any_roll = np.zeros(TOP_BINS, dtype=bool)
-    for s in shifts:
-        any_roll |= np.roll(clear, -s) > 0.5
-    return any_roll.astype(float)
+    return (clear[_roll_index(int(rolls))] > 0.5).any(axis=0).astype(float)
+
+
+@functools.lru_cache(maxsize=8)
+def _roll_index(rolls: int) -> np.ndarray:
+    """(rolls, TOP_BINS): row k reads bin b + shift_k (mod TOP_BINS), i.e. ``np.roll(clear, -shift_k)``."""
+    shifts = np.round(np.arange(rolls) * TOP_BINS / (2 * rolls)).astype(int)
+    idx = (np.arange(TOP_BINS)[None, :] + shifts[:, None]) % TOP_BINS
+    idx.flags.writeable = False
+    return idx
 
 
 def top_bin(bearing: np.ndarray) -> np.ndarray:
