@@ -14,7 +14,7 @@ hand's opening (``provenance.arm.hand_opening``, m), so that an estimate refuses
 the open hand without loading the arm.
 
 No model is retrained: retraining needs each arm's dataset recomputed with the current engine
-(``ers dataset``, 1-2 h an arm on 2 cores).
+(``ers dataset``: about 20 minutes an arm on 2 cores since 2026-12-17).
 """
 
 from __future__ import annotations
