@@ -454,3 +454,15 @@ def test_an_unclosed_evaluator_exits_silently():
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert int(out.stdout) > 0 and out.stderr == ""
+
+
+def test_bisection_order_is_ompls():
+    """bisection_order visits every state once, in OMPL's DiscreteMotionValidator order (its queue of
+    ranges, middle first): for 7 states (nd = 8 in OMPL's terms) mid 4, then 2 and 6, then 1, 3, 5, 7."""
+    from ease_of_reach.exact.evaluator import bisection_order
+
+    assert list(bisection_order(7) + 1) == [4, 2, 6, 1, 3, 5, 7]
+    for n in (1, 2, 3, 10, 301):
+        o = bisection_order(n)
+        assert sorted(o.tolist()) == list(range(n))
+        assert o[0] == (n - 1) // 2
