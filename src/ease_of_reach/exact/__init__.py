@@ -20,7 +20,7 @@ approach directions π/4 apart, not IK branches. Branches are tried nearest-to-h
 
 Speed, without changing the answer:
 
-* IK is closed-form and batched over all directions and approach steps of a cell.
+* IK is analytical (EAIK) and batched over all directions and approach steps of a cell.
 * Before calling RRT-Connect the straight joint-space segment home → pre-grasp is checked; when it is
   free it is the path (RRT-Connect's first connection attempt would return the same segment's
   endpoints).
@@ -28,7 +28,14 @@ Speed, without changing the answer:
   configuration and path, is computed once per arm/grid/settings and cached. In a scene with obstacles
   a direction that failed in the empty scene fails again, and one whose cached pre-grasp, approach and
   path stay collision-free among the obstacles is ``ok`` with that path, with no new planning. Only the
-  remaining (cell, direction) pairs are evaluated from scratch.
+  remaining (cell, direction) pairs are evaluated from scratch, and only their IK is solved.
+* A conservative sphere cover of the arm (:mod:`ease_of_reach.arm.spheres`; its loops in C,
+  :mod:`ease_of_reach.arm.kernels`) proves most configurations collision-free without coal: the
+  cached motions' re-check (swept spheres, bisection down to ``max_joint_step``), the straight
+  segments and approaches, and RRT-Connect's edges (the same states OMPL's own validator checks, in
+  one batch each: :class:`~ease_of_reach.planning.Planner`'s ``check_states``). Whatever the spheres
+  cannot prove goes to coal, so every verdict is coal's, and a blocked motion is checked in bisection
+  order so that it stops early.
 
 Determinism: every (cell, direction, attempt) seeds OMPL from ``(seed, ix, iy, k, attempt)`` (plus
 the roll index for the top grasp's rolls after the first), and a
