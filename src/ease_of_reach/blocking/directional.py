@@ -378,8 +378,9 @@ class DirectionalModel:
     def _per_obstacle(self, obstacles, ctx: tuple, compute) -> list:
         """``compute(obstacles)`` (a list, one entry per obstacle) for the obstacles not seen before in
         context ``ctx``, the others from this model's cache: a scene in which one obstacle moved (the
-        viewer, a robot's loop) recomputes only that one's. The entries are computed one obstacle at a
-        time either way (row by row), so cached and fresh ones are the same numbers."""
+        viewer, a robot's loop) recomputes only that one's. ``compute`` must give each obstacle's entry
+        from that obstacle alone (elementwise over the batch), so cached and fresh ones are the same
+        numbers whichever obstacles are computed together."""
         cache = self.__dict__.setdefault("_obstacle_cache", {})
         keys = []
         for o in obstacles:

@@ -17,7 +17,7 @@ import numpy as np
 from ..arm.collision import CollisionChecker, EnvObject, env_objects
 from ..arm.contact import HandContact, contact_target
 from ..arm.model import ArmModel, get_arm, shared_arm
-from ..arm.spheres import ConfigSpheres, SphereCover, SphereScene, SweptSpheres, segments_clear, swept_aabb, swept_aabbs, sweep_bounds
+from ..arm.spheres import ConfigSpheres, SphereCover, SphereScene, SweptSpheres, segments_clear, swept_aabbs, sweep_bounds
 from ..grasps import N_DIRECTIONS, approach_directions, approach_offsets, grasp_point, grasp_poses, top_rolls
 from ..arm.opening import fits, hand_opening, target_width
 from ..planning import Planner
@@ -400,10 +400,10 @@ class CellEvaluator:
                 if not self._may_meet(rec, boxes):
                     out[i] = GraspRecord(ix, iy, rec.direction, OK, rec.q, rec.path, rec.approach, rec.grasp_q)
                     continue  # the motion's swept box misses every obstacle's box: clear
-                pts = np.vstack([rec.approach, rec.path])
-                seg_a += [pts, rec.approach[:-1], rec.path[:-1]]
-                seg_b += [pts, rec.approach[1:], rec.path[1:]]
-                owner += [i] * (len(pts) + len(rec.approach) - 1 + len(rec.path) - 1)
+                a, b = self._motion_segments(rec)
+                seg_a.append(a)
+                seg_b.append(b)
+                owner += [i] * len(a)
             if owner:
                 clear = segments_clear(np.vstack(seg_a), np.vstack(seg_b), self.swept_obstacles.maybe_hit,
                                        self.options.max_joint_step, self.obstacle_checker.in_collision)
@@ -445,10 +445,8 @@ class CellEvaluator:
 
         The swept box depends only on the (cached) motion, so it is kept per record object.
         """
-        box = getattr(rec, "_swept_box", None)
-        if box is None:
-            box = swept_aabb(self.cover, self.sweep_L, *self._motion_segments(rec))
-            object.__setattr__(rec, "_swept_box", box)
+        self._swept_boxes([rec])
+        box = rec._swept_box
         return bool(np.any(np.all((box[0] <= boxes[:, 1]) & (boxes[:, 0] <= box[1]), axis=1)))
 
     def evaluate_task(self, task: CellTask) -> list[GraspRecord]:
