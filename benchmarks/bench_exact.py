@@ -5,8 +5,11 @@
 Measures, on this machine, in a fresh cache folder:
   1. the empty scene from scratch (what the shipped cache saves);
   2. the default three-obstacle scene given the cached empty map (the normal case);
-  3. the same scene with no cache at all (empty map + scene).
-Prints a Markdown table for docs/BENCHMARKS.md and writes the raw figures as JSON.
+  3. the same, the first map of the process: its worker processes started for it (``ers exact`` on
+     the command line; rows 1, 2 and 4 reuse the workers an earlier map of the process started);
+  4. the same scene with no cache at all (empty map + scene).
+The workers are started once before the first row (a map of the empty scene, not timed). Prints a
+Markdown table for docs/BENCHMARKS.md and writes the raw figures as JSON.
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ from datetime import date
 
 
 def main() -> int:
-    from ease_of_reach.exact import ExactOptions, compute_exact
+    from ease_of_reach.exact import ExactOptions, compute_exact, shutdown_workers
     from ease_of_reach.planning import silence_leak_warnings
     from ease_of_reach.scene import load_default_scene
 
@@ -37,8 +40,12 @@ def main() -> int:
 
     scene = load_default_scene().with_arm(args.arm)
     opts = ExactOptions()
-    rows = {"empty (from scratch)": [], "3 obstacles (empty map cached)": [], "3 obstacles (nothing cached)": []}
+    cold = "3 obstacles (empty map cached), workers started for it"
+    rows = {"empty (from scratch)": [], "3 obstacles (empty map cached)": [], cold: [],
+            "3 obstacles (nothing cached)": []}
     facts = {}
+    with tempfile.TemporaryDirectory() as cache:  # start the worker processes (not timed)
+        compute_exact(scene.empty(), opts, seed=0, workers=args.workers, cache_dir=cache, packaged=False)
     for _ in range(args.repeat):
         with tempfile.TemporaryDirectory() as cache:
             t = time.perf_counter()
@@ -47,6 +54,11 @@ def main() -> int:
             t = time.perf_counter()
             r = compute_exact(scene, opts, seed=0, workers=args.workers, cache_dir=cache, packaged=False)
             rows["3 obstacles (empty map cached)"].append(time.perf_counter() - t)
+            shutdown_workers()
+            t = time.perf_counter()
+            r2 = compute_exact(scene, opts, seed=0, workers=args.workers, cache_dir=cache, packaged=False)
+            rows[cold].append(time.perf_counter() - t)
+            assert (r2.map.cdgt == r.map.cdgt).all()
             facts = {"empty_cdgt_max": int(e.map.cdgt_max_empty), "empty_cdgt_sum": int(e.map.cdgt.sum()),
                      "scene_cdgt_sum": int(r.map.cdgt.sum())}
         with tempfile.TemporaryDirectory() as cache:
@@ -62,7 +74,7 @@ def main() -> int:
     print("|---|---|---|---|")
     for name, ts in rows.items():
         med = statistics.median(ts)
-        print(f"| {name} | {med:.1f} | {min(ts):.1f} | {paper / med:.0f}x |")
+        print(f"| {name} | {med:.2f} | {min(ts):.2f} | {paper / med:.0f}x |")
     print(json.dumps(facts))
     if args.out:
         with open(args.out, "w") as f:

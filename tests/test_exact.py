@@ -438,6 +438,73 @@ def test_a_dead_worker_process_is_a_worker_lost_error():
         assert ex._pool is None  # stopped at once, not left to the garbage collector
 
 
+def _counter():
+    return {"n": 0}
+
+
+def _count(state, task):
+    import os
+
+    state["n"] += 1
+    return os.getpid(), state["n"]
+
+
+def _runs(ex, n=6):
+    """{pid: the counts its tasks saw}: a count that starts above 1 is a state kept from before."""
+    from ease_of_reach.exact import Work
+
+    out: dict = {}
+    for pid, k in ex.map(Work(_counter, (), _count), list(range(n))):
+        out.setdefault(pid, []).append(k)
+    return out
+
+
+def test_kept_workers_serve_the_next_executor_with_fresh_states(monkeypatch):
+    """``keep_workers``: the next executor of the same size gets the same processes, not the states
+    they built for the last one (the same work's state rebuilt: every count starts at 1 again); a
+    pool in use is not shared; other ``ERS_*`` settings get other processes; shutdown_workers stops
+    them."""
+    import os
+
+    from ease_of_reach.exact import Executor, executor, shutdown_workers
+
+    shutdown_workers()
+    with Executor(2, keep_workers=True) as ex:
+        first = _runs(ex)
+        with Executor(2, keep_workers=True) as other:  # the kept pool is busy: a pool of its own
+            assert not set(_runs(other)) & set(first)
+    assert all(sorted(k) == list(range(1, len(k) + 1)) for k in first.values())
+    with Executor(2, keep_workers=True) as ex:
+        second = _runs(ex)
+    assert set(second) <= set(first)  # no new process
+    assert all(min(k) == 1 for k in second.values())  # no state from the first executor
+    with Executor(2) as ex:  # not kept: its own processes, gone after it
+        assert not set(_runs(ex)) & set(first)
+    monkeypatch.setenv("ERS_KEPT_TEST", "1")  # a spawned worker reads ERS_* settings when it starts
+    with Executor(2, keep_workers=True) as ex:
+        assert not set(_runs(ex)) & set(first)
+    assert len(executor._KEPT) == 2
+    shutdown_workers()
+    assert not executor._KEPT
+    for pid in first:
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)
+
+
+def test_a_kept_pool_that_lost_a_worker_is_not_kept():
+    from ease_of_reach.exact import Executor, Work, WorkerLost, executor, shutdown_workers
+
+    shutdown_workers()
+    with Executor(2, keep_workers=True) as ex:
+        before = _runs(ex)
+        with pytest.raises(WorkerLost, match="worker process died"):
+            ex.map(Work(_no_state, (), _die), [0, 1, 2])
+    assert not executor._KEPT
+    with Executor(2, keep_workers=True) as ex:
+        assert not set(_runs(ex)) & set(before)
+    shutdown_workers()
+
+
 def test_an_unclosed_evaluator_exits_silently():
     """An evaluator left open (its planner checks edges through it) in a fresh process: nothing on
     stderr at exit (no nanobind leak report from a reference cycle through OMPL)."""

@@ -121,7 +121,7 @@ def compute_exact_targets(scene, options=None, seed: int = 0, workers: int | Non
     t0 = time.perf_counter()
     n = workers or os.cpu_count() or 1
     results = []
-    with (Executor(n) if executor is None else contextlib.nullcontext(executor)) as ex:
+    with (Executor(n, keep_workers=True) if executor is None else contextlib.nullcontext(executor)) as ex:
         for i in range(len(scene.targets)):
             results.append(compute_exact(scene.for_target(i), options, seed, progress=progress, cache_dir=cache_dir,
                                          use_cache=use_cache, packaged=packaged, executor=ex))

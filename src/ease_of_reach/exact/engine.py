@@ -89,8 +89,10 @@ def _fill_unreachable(recs: dict, n: int, scene=None) -> dict:
 
 
 def _own_or(executor: Executor | None, workers: int):
-    """``executor`` as is, or a new one of ``workers`` local processes, closed after the ``with``."""
-    return Executor(workers) if executor is None else contextlib.nullcontext(executor)
+    """``executor`` as is, or a new one of ``workers`` local processes, closed after the ``with``; its
+    processes are kept for the next map of this process (``keep_workers``: no second start-up, ~0.4 s;
+    :func:`~ease_of_reach.exact.executor.shutdown_workers` stops them)."""
+    return Executor(workers, keep_workers=True) if executor is None else contextlib.nullcontext(executor)
 
 
 def empty_records(scene, options: ExactOptions, seed: int, workers: int = 1, progress: bool = False,

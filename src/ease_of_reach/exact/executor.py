@@ -9,7 +9,9 @@ tasks finish:
 * one worker, or a single task: in this process, one state for all the tasks, released at the end;
 * ``workers`` > 1: that many ``spawn`` processes that die with their parent (a ``kill -9`` of the
   main process takes them along), at most 2 x ``workers`` tasks in flight (what an interruption
-  loses), kept for the executor's lifetime so that consecutive runs start them once;
+  loses), kept for the executor's lifetime so that consecutive runs start them once; with
+  ``keep_workers`` (what :func:`~ease_of_reach.exact.compute_exact` asks for) kept after it too, for
+  the next executor of this process (see :func:`shutdown_workers`);
 * a Dask client: every task submitted at once (the scheduler hands them to whichever workers there
   are); a worker keeps the state of the last work it ran.
 
@@ -20,8 +22,10 @@ instead of waiting for their tasks.
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import hashlib
+import itertools
 import json
 import os
 import sys
@@ -107,13 +111,25 @@ def single_threaded_blas() -> None:
     _BLAS_LIMIT.append(threadpool_limits(limits=1, user_api="blas"))
 
 
-def run_task(work: Work, token: str, task) -> Any:
+def _close_held(held: dict) -> None:
+    while held:
+        state, close = held.pop(next(iter(held)))
+        if close is not None:
+            close(state)
+
+
+def run_task(work: Work, token: str, task, generation: int | None = None) -> Any:
     """One task in a worker process: build the work's state unless it holds it already, then step.
-    The least recently used state beyond :data:`MAX_HELD` is closed."""
+    The least recently used state beyond :data:`MAX_HELD` is closed. ``generation``: the local
+    executor that sent the task; a worker kept alive for a new executor first drops the states of the
+    last one (states live as long as their executor, as in a worker started for it)."""
     held = getattr(_HELD, "states", None)
     if held is None:
         single_threaded_blas()
         held = _HELD.states = {}
+    if generation is not None and getattr(_HELD, "generation", None) != generation:
+        _close_held(held)
+        _HELD.generation = generation
     entry = held.pop(token, None)
     if entry is None:
         entry = (work.setup(*work.args), work.close)
@@ -144,15 +160,56 @@ def die_with_parent() -> None:
         os._exit(1)
 
 
+#: Local worker pools kept alive between executors (``keep_workers``), by :func:`_kept_key`; the keys
+#: of those an executor is using now (a pool serves one executor at a time).
+_KEPT: dict[tuple, Any] = {}
+_KEPT_BUSY: set[tuple] = set()
+_KEPT_LOCK = threading.Lock()
+#: Numbers of the local executors (a worker's states belong to one, see :func:`run_task`).
+_GENERATIONS = itertools.count(1)
+
+
+def _kept_key(workers: int) -> tuple:
+    """What a kept pool must match to be reused: its size, and what a ``spawn`` worker takes from this
+    process when it starts (the ``ERS_*`` environment, e.g. ``ERS_NO_KERNELS`` or ``ERS_CACHE_DIR``,
+    and ``sys.path``): a pool started under other settings is not reused."""
+    env = tuple(sorted((k, v) for k, v in os.environ.items() if k.startswith("ERS_")))
+    return workers, env, tuple(sys.path)
+
+
+def shutdown_workers() -> None:
+    """Stop the local worker processes kept alive between maps (``keep_workers``; each holds the arm's
+    model and the states of its last map, ~135 MB after the default map). They stop by themselves when
+    this process exits; a pool in use is left to its executor."""
+    with _KEPT_LOCK:
+        idle = [k for k in _KEPT if k not in _KEPT_BUSY]
+        pools = [_KEPT.pop(k) for k in idle]
+    for pool in pools:
+        pool.shutdown(wait=True)
+
+
+atexit.register(shutdown_workers)  # before the interpreter tears its modules down (else a pool's
+# weak-reference callback fails noisily at exit)
+
+
 class Executor:
     """Runs a :class:`Work` over tasks: in this process (1 worker), on ``workers`` local processes, or
-    on the Dask ``client`` (``scheduler``: its address, for messages). Use it in a ``with`` block."""
+    on the Dask ``client`` (``scheduler``: its address, for messages). Use it in a ``with`` block.
 
-    def __init__(self, workers: int = 1, client=None, scheduler: str | None = None):
+    ``keep_workers``: the local processes outlive the executor, for the next one of the same size in
+    this process (no second start-up, ~0.4 s: Python and the robotics libraries imported in each);
+    the states they built for it are dropped when a new executor first uses them, so no result of
+    one executor depends on another's. A pool is shared by one executor at a time (another one meanwhile
+    starts its own, not kept), and a pool that was stopped (Ctrl-C, a lost worker) is not kept."""
+
+    def __init__(self, workers: int = 1, client=None, scheduler: str | None = None, keep_workers: bool = False):
         self.workers = max(1, int(workers))
         self.client = client
         self.scheduler = scheduler
+        self.keep_workers = keep_workers
         self._pool = None
+        self._kept_key: tuple | None = None  # the key of the kept pool this executor holds
+        self._generation = next(_GENERATIONS)
 
     def __enter__(self) -> "Executor":
         return self
@@ -161,8 +218,18 @@ class Executor:
         self.close(wait=exc_type is None)
 
     def close(self, wait: bool = True) -> None:
-        """Shut the local processes down: after their tasks (``wait``) or at once."""
+        """Shut the local processes down: after their tasks (``wait``) or at once. A kept pool
+        (``keep_workers``) is handed back for the next executor instead (``wait``), or stopped and
+        forgotten (not ``wait``: an interruption, a lost worker)."""
         pool, self._pool = self._pool, None
+        key, self._kept_key = self._kept_key, None
+        if key is not None:
+            with _KEPT_LOCK:
+                _KEPT_BUSY.discard(key)
+                if not wait and _KEPT.get(key) is pool:
+                    del _KEPT[key]
+            if wait:
+                return
         if pool is None:
             return
         if wait:
@@ -220,10 +287,24 @@ class Executor:
         from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
         from concurrent.futures.process import BrokenProcessPool
 
+        def start():
+            return ProcessPoolExecutor(max_workers=self.workers, mp_context=mp.get_context("spawn"),
+                                       initializer=die_with_parent)
+
+        if self._pool is None and self.keep_workers:
+            key = _kept_key(self.workers)
+            with _KEPT_LOCK:
+                if key not in _KEPT_BUSY:
+                    if getattr(_KEPT.get(key), "_broken", False):  # a worker died while it waited
+                        _KEPT.pop(key).shutdown(wait=False)
+                    if key not in _KEPT:
+                        _KEPT[key] = start()
+                    self._pool, self._kept_key = _KEPT[key], key
+                    _KEPT_BUSY.add(key)
         if self._pool is None:
-            self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=mp.get_context("spawn"),
-                                             initializer=die_with_parent)
+            self._pool = start()
         pool, token, index = self._pool, work.token(), {}
+        generation = self._generation if self._kept_key is not None else None
 
         def lost(e: Exception) -> WorkerLost:
             return WorkerLost(f"a worker process died ({e} Killed, or out of memory?)")
@@ -231,7 +312,7 @@ class Executor:
         def submit(i: int) -> None:
             # a worker found dead while submitting is the same error as one found dead on a result
             try:
-                f = pool.submit(run_task, work, token, tasks[i])
+                f = pool.submit(run_task, work, token, tasks[i], generation)
             except BrokenProcessPool as e:
                 raise lost(e) from None
             index[f] = i
