@@ -37,3 +37,24 @@ def blas_threads(state, task) -> int:
 
 def no_state() -> None:
     return None
+
+
+def counter() -> dict:
+    return {"n": 0}
+
+
+def count(state: dict, task) -> tuple:
+    """(this process, how many tasks its state has seen): a count that starts above 1 is a state
+    kept from before. Each takes 50 ms, so that both workers of a pool take some."""
+    import os
+    import time
+
+    time.sleep(0.05)
+    state["n"] += 1
+    return os.getpid(), state["n"]
+
+
+def die(state, task):
+    import os
+
+    os._exit(1)  # what the kernel's OOM killer does to a worker

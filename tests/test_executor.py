@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pytest
+
 import executor_works as W
 from ease_of_reach.exact.executor import Executor, Work
 
@@ -21,3 +23,65 @@ def test_worker_processes_use_one_blas_thread():
     with Executor(2) as ex:
         threads = ex.map(Work(W.no_state, (), W.blas_threads), list(range(4)))
     assert threads == [1, 1, 1, 1]
+
+
+def _runs(ex, n=6) -> dict:
+    """{pid: the counts its tasks saw}."""
+    out: dict = {}
+    for pid, k in ex.map(Work(W.counter, (), W.count), list(range(n))):
+        out.setdefault(pid, []).append(k)
+    return out
+
+
+def test_kept_workers_serve_the_next_executor_with_fresh_states(monkeypatch):
+    """``keep_workers``: the next executor of the same size gets the same processes, not the states
+    they built for the last one (the same work's state rebuilt: every count starts at 1 again); a
+    pool in use is not shared; other ``ERS_*`` settings get other processes; shutdown_workers stops
+    them."""
+    import os
+
+    from ease_of_reach.exact import executor, shutdown_workers
+
+    shutdown_workers()
+    with Executor(2, keep_workers=True) as ex:
+        first = _runs(ex)
+        pids = set(ex._pool._processes)
+        with Executor(2, keep_workers=True) as other:  # the kept pool is busy: a pool of its own
+            _runs(other)
+            assert not set(other._pool._processes) & pids
+    assert set(first) == pids  # both workers took tasks
+    assert all(sorted(k) == list(range(1, len(k) + 1)) for k in first.values())
+    with Executor(2, keep_workers=True) as ex:
+        second = _runs(ex)
+        assert set(ex._pool._processes) == pids  # no new process
+    assert set(second) == pids
+    assert all(min(k) == 1 for k in second.values())  # no state from the first executor
+    with Executor(2) as ex:  # not kept: its own processes, gone after it
+        _runs(ex)
+        assert not set(ex._pool._processes) & pids
+    monkeypatch.setenv("ERS_KEPT_TEST", "1")  # a spawned worker reads ERS_* settings when it starts
+    with Executor(2, keep_workers=True) as ex:
+        _runs(ex)
+        assert not set(ex._pool._processes) & pids
+    assert len(executor._KEPT) == 2
+    shutdown_workers()
+    assert not executor._KEPT
+    for pid in pids:
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)
+
+
+def test_a_kept_pool_that_lost_a_worker_is_not_kept():
+    from ease_of_reach.exact import WorkerLost, executor, shutdown_workers
+
+    shutdown_workers()
+    with Executor(2, keep_workers=True) as ex:
+        _runs(ex)
+        before = set(ex._pool._processes)
+        with pytest.raises(WorkerLost, match="worker process died"):
+            ex.map(Work(W.no_state, (), W.die), [0, 1, 2])
+    assert not executor._KEPT
+    with Executor(2, keep_workers=True) as ex:
+        _runs(ex)
+        assert not set(ex._pool._processes) & before
+    shutdown_workers()
