@@ -421,8 +421,43 @@ def test_obstacle_cache_gives_the_fresh_estimate():
     scenes.append(scene_from_dict({**d, "table": {**d["table"], "height": d["table"]["height"] + 0.05}}))
     cyl = {"shape": "cylinder", "position": [0.45, -0.35], "radius": 0.05, "height": 0.2}
     scenes.append(scene_from_dict({**d, "obstacles": d["obstacles"][:2] + [cyl]}))
-    for s in scenes:
+    for s in scenes + scenes[::-1]:  # the second time round, every prepared scene is a cached one
         a = estimate(s, warm).ers
         b = estimate(s, DirectionalModel.load(path)).ers
         assert np.array_equal(a, b)
     assert len(warm._obstacle_cache) > len(scene.obstacles)
+    assert len(warm.empty._prepared) == len(scenes)
+
+
+def test_compiled_count_is_its_numpy_twin():
+    """The compiled count (arm/kernels.directional_count) gives the NumPy code's numbers to 1e-12 at
+    bases everywhere: inside obstacles' base regions, near and far from the Gaussians, beyond the
+    reachable ring; and the same rounded map."""
+    from ease_of_reach.arm import kernels
+    from ease_of_reach.blocking.footprint import blocked
+    from ease_of_reach.estimate import estimate, estimator
+    from ease_of_reach.scene import load_scene
+
+    if not kernels.COMPILED:
+        pytest.skip("the compiled kernels are not built")
+    rng = np.random.default_rng(5)
+    for name in ("scene7", "validation/val03", "around/around02"):
+        scene = load_scene(f"benchmarks/scenes/{name}.yaml")
+        est = estimator(None, None, scene)
+        ps = est.prepare(scene)
+        assert ps.kernel is not None
+        c = np.asarray(scene.target.position[:2])
+        pos = ps.positions
+        P = np.vstack([c + rng.uniform(-1.3, 1.3, (3000, 2)),  # around the cup, and beyond the ring
+                       pos[rng.integers(len(pos), size=2000)] + rng.normal(0, 0.08, (2000, 2))])  # at the obstacles
+        fast = est.ers_at(ps, P)
+        est.__dict__["_no_kernel"] = True
+        try:
+            slow = est.ers_at(ps, P)
+            m_slow = estimate(scene, est).ers
+        finally:
+            del est.__dict__["_no_kernel"]
+        np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-12)
+        assert np.array_equal(estimate(scene, est).ers, m_slow)
+        assert (fast > 0).sum() > 500 and (fast == 0).sum() > 500
+        assert blocked(ps.base_regions, P).sum() > 20  # the regions' test is exercised

@@ -61,6 +61,8 @@ def test_estimators_are_zero_there_and_unchanged_elsewhere(ring):
         with_rule = model.ers_at(sc, p)
         s = model.prepare(sc)
         object.__setattr__(s, "base_regions", None)
+        if getattr(s, "kernel", None) is not None:  # the compiled count holds its own copy of the regions
+            object.__setattr__(s, "kernel", None)
         without = model.ers_at(s, p)
         inside = blocked(base_regions(sc, ring, 0.01), p)
         assert inside.sum() >= 4  # the 0.2 m box holds several 0.1 m cells

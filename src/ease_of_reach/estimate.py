@@ -471,6 +471,25 @@ def rounded_count(est, ers: np.ndarray) -> np.ndarray:
     return np.round(ers * c) / c
 
 
+#: The bases (n², 2) of recent grids, by their cell centres (:func:`_grid_points`).
+_GRID_POINTS: dict = {}
+
+
+def _grid_points(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """The grid's bases (len(y) * len(x), 2), m, row by row (``[iy * nx + ix]``), read-only; kept for
+    the next estimate of the same grid (a robot's loop: ~15 µs of the estimate's ~100)."""
+    key = (x.tobytes(), y.tobytes())
+    P = _GRID_POINTS.get(key)
+    if P is None:
+        X, Y = np.meshgrid(x, y)
+        P = np.column_stack([X.ravel(), Y.ravel()])
+        P.flags.writeable = False
+        if len(_GRID_POINTS) >= 16:
+            _GRID_POINTS.clear()
+        _GRID_POINTS[key] = P
+    return P
+
+
 def estimate(scene, model=None, empty: EmptyMap | None = None, provenance: bool = False) -> ErsMap:
     """The ERS_est map of ``scene`` over its grid (``kind="estimate"``; ``.ers[iy, ix]`` at ``.x``, ``.y``),
     by :func:`estimator` (``model``, ``empty``).
@@ -494,8 +513,7 @@ def estimate(scene, model=None, empty: EmptyMap | None = None, provenance: bool 
     t0 = time.perf_counter()
     est = estimator(model, empty, scene)
     x, y = scene.grid_xy()
-    X, Y = np.meshgrid(x, y)
-    raw = est.ers_at(est.prepare(scene), np.column_stack([X.ravel(), Y.ravel()])).reshape(X.shape)
+    raw = est.ers_at(est.prepare(scene), _grid_points(x, y)).reshape(len(y), len(x))
     ers = rounded_count(est, raw)
     seconds = time.perf_counter() - t0
     meta = {}

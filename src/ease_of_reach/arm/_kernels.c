@@ -186,3 +186,98 @@ void ers_self_spheres_hit(const double *C, const double *r, int64_t N, int64_t S
 static struct PyModuleDef kernels_module = {PyModuleDef_HEAD_INIT, "_kernels", NULL, -1, NULL};
 
 PyMODINIT_FUNC PyInit__kernels(void) { return PyModule_Create(&kernels_module); }
+
+/* The per-direction estimate's count at n bases p (n, 2), world frame (DirectionalModel._survival, the
+ * count alone; its NumPy code is the reference, and this follows it operation by operation):
+ *   rel = p - cup; w_top = keep_top[bin of the bearing atan2(rel)] (top_bins bins, half to even);
+ *   body = prod_k (1 - clip(A_k exp(-|p - pos_k|^2 / (2 sigma_k^2)), 0, 1)) (params (m, 2): A, sigma);
+ *   body = 0 where p lies strictly inside one of the R base regions (footprint.blocked: axes rA
+ *   (R, M, 2), bounds rlo, rhi (R, M), boxes rbox (R, 2, 2));
+ *   out = (side(rel) + top(rel) * w_top) * body, side and top (ny + 2, nx + 2) read bilinearly as
+ *   estimator.CupGrid does (first cell centre dx0, dy0, spacing sx, sy).
+ * Work whose result is known is skipped, with the same result: body where the count part is 0 (out
+ * is 0 x body = 0), the Gaussians of a base in a region (body 0), and a Gaussian whose value is below
+ * 2^-55 (A exp(x) < 2^-54, so 1 - g rounds to exactly 1), found by comparing the exponent with
+ * log(2^-55 / A) instead of computing exp. At most 16 obstacles' thresholds are kept on the stack;
+ * beyond, each is computed as needed. */
+static double cupgrid_at(const double *E, int64_t nx, int64_t ny, double fx, double fy) {
+    if (fx < 0.0) fx = 0.0;
+    if (fx > (double)(nx + 1)) fx = (double)(nx + 1);
+    if (fy < 0.0) fy = 0.0;
+    if (fy > (double)(ny + 1)) fy = (double)(ny + 1);
+    int64_t i = (int64_t)floor(fx), j = (int64_t)floor(fy);
+    if (i > nx) i = nx;
+    if (j > ny) j = ny;
+    double t = fx - (double)i, u = fy - (double)j;
+    int64_t w = nx + 2;
+    return (1 - u) * ((1 - t) * E[j * w + i] + t * E[j * w + i + 1])
+           + u * ((1 - t) * E[(j + 1) * w + i] + t * E[(j + 1) * w + i + 1]);
+}
+
+void ers_directional_count(const double *p, int64_t n, const double *cup, const double *keep_top, int64_t top_bins,
+                           const double *pos, const double *params, int64_t m, const double *rA, const double *rlo,
+                           const double *rhi, const double *rbox, int64_t R, int64_t M, const double *side,
+                           const double *top, int64_t nx, int64_t ny, double dx0, double dy0, double sx, double sy,
+                           double *out) {
+    const double two_pi = 2.0 * 3.141592653589793;
+    double bx0 = INFINITY, by0 = INFINITY, bx1 = -INFINITY, by1 = -INFINITY;
+    for (int64_t r = 0; r < R; ++r) {
+        const double *b = rbox + 4 * r;
+        if (b[0] < bx0) bx0 = b[0];
+        if (b[1] < by0) by0 = b[1];
+        if (b[2] > bx1) bx1 = b[2];
+        if (b[3] > by1) by1 = b[3];
+    }
+    double thr_buf[16];
+    for (int64_t o = 0; o < m && o < 16; ++o) thr_buf[o] = log(0x1p-55 / params[2 * o]);
+    for (int64_t k = 0; k < n; ++k) {
+        double px = p[2 * k], py = p[2 * k + 1];
+        double rx = px - cup[0], ry = py - cup[1];
+        double fx = (rx - dx0) / sx + 1, fy = (ry - dy0) / sy + 1;
+        double side_k = cupgrid_at(side, nx, ny, fx, fy), top_k = cupgrid_at(top, nx, ny, fx, fy);
+        if (side_k == 0.0 && top_k == 0.0) {
+            out[k] = 0.0; /* (0 + 0 w_top) body: body is finite and >= 0 */
+            continue;
+        }
+        /* numpy's mod (the divisor's sign), then round half to even */
+        double a = fmod(atan2(ry, rx), two_pi);
+        if (a != 0.0) {
+            if (a < 0.0) a += two_pi;
+        } else {
+            a = 0.0;
+        }
+        int64_t bin = (int64_t)nearbyint(a / (two_pi / (double)top_bins)) % top_bins;
+        double w_top = keep_top[bin];
+        int in_region = 0;
+        if (R > 0 && px > bx0 && px < bx1 && py > by0 && py < by1) {
+            for (int64_t r = 0; r < R && !in_region; ++r) {
+                const double *b = rbox + 4 * r;
+                if (!(px > b[0] && px < b[2] && py > b[1] && py < b[3])) continue;
+                int inside = 1;
+                for (int64_t j = 0; j < M && inside; ++j) {
+                    const double *A = rA + 2 * (r * M + j);
+                    double t = px * A[0] + py * A[1];
+                    inside = (t > rlo[r * M + j] + 1e-6) && (t < rhi[r * M + j] - 1e-6);
+                }
+                in_region = inside;
+            }
+        }
+        double body = 1.0;
+        if (in_region) {
+            body = 0.0;
+        } else {
+            for (int64_t o = 0; o < m; ++o) {
+                double dx = px - pos[2 * o], dy = py - pos[2 * o + 1];
+                double r2 = dx * dx + dy * dy, s = params[2 * o + 1];
+                double x = -r2 / (2.0 * (s * s));
+                double thr = o < 16 ? thr_buf[o] : log(0x1p-55 / params[2 * o]);
+                if (x < thr) continue; /* 1 - g is exactly 1 */
+                double g = params[2 * o] * exp(x);
+                if (g < 0.0) g = 0.0;
+                if (g > 1.0) g = 1.0;
+                body *= 1.0 - g;
+            }
+        }
+        out[k] = (side_k + top_k * w_top) * body;
+    }
+}

@@ -13,6 +13,10 @@ configuration, most of it temporaries and call overhead; compiled, a fraction of
   first hit.
 * :func:`self_spheres_hit` — (N,) whether the spheres of some self-collision pair of geometries
   overlap (:class:`~ease_of_reach.arm.spheres.ConfigSpheres`).
+* :func:`directional_count` — the per-direction estimate's count of directions at many bases
+  (:meth:`~ease_of_reach.blocking.directional.DirectionalModel.ers_at`; its NumPy code is the twin).
+  Unlike the sphere tests it is an answer: the two agree to ~1e-15 (the order of a product and the
+  last bit of ``exp`` may differ), which ``tests/test_directional.py`` checks.
 
 Both twins compute the same formulas; their results may differ in the last bits (the order of the
 floating-point operations differs). That changes no answer of the engine: these tests only decide
@@ -52,6 +56,9 @@ def _load():
     lib.ers_spheres_hit_primitives.restype = None
     lib.ers_self_spheres_hit.argtypes = [P, P, I, I, P, I, P, P, I, P]
     lib.ers_self_spheres_hit.restype = None
+    D = ctypes.c_double
+    lib.ers_directional_count.argtypes = [P, I, P, P, I, P, P, I, P, P, P, P, I, I, P, P, I, I, D, D, D, D, P]
+    lib.ers_directional_count.restype = None
     return lib
 
 
@@ -238,3 +245,22 @@ def self_spheres_hit(C, r, groups, dref, pairs) -> np.ndarray:
     cover = cover_consts(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((1, 4, 4)), np.zeros(S), np.zeros((S, 3)), r,
                          groups, dref)
     return pairs_hit(cover, Consts((np.asarray(pairs).reshape(-1, 2), np.int64)), C).copy()
+
+
+def directional_count(consts: Consts, p: np.ndarray, cup: np.ndarray, nx: int, ny: int, dx0: float, dy0: float,
+                      sx: float, sy: float) -> np.ndarray | None:
+    """The per-direction estimate's count (n,) at world bases ``p`` (n, 2), m, of a prepared scene (see
+    ``ers_directional_count`` in ``_kernels.c``); ``consts``: a :class:`Consts` of ``keep_top``
+    (TOP_BINS,), the obstacles' positions (m, 2) and Gaussians [A, σ] (m, 2), the base regions' axes
+    (R, M, 2), bounds (R, M) twice and boxes (R, 2, 2), and the side and top grids (ny + 2, nx + 2) of
+    :class:`~ease_of_reach.blocking.estimator.CupGrid`. None without the compiled kernels."""
+    if _LIB is None:
+        return None
+    p = _f(p)
+    cup = _f(cup)
+    keep_top, pos, params, A, lo, hi, box, side, top = consts.arrays
+    out = np.empty(p.shape[0])
+    pk, pp, pa, pA, plo, phi, pb, ps, pt = consts.ptrs
+    _LIB.ers_directional_count(_ptr(p), p.shape[0], _ptr(cup), pk, len(keep_top), pp, pa, len(pos), pA, plo, phi, pb,
+                               A.shape[0], A.shape[1], ps, pt, nx, ny, dx0, dy0, sx, sy, _ptr(out))
+    return out

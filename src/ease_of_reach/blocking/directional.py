@@ -58,6 +58,7 @@ from typing import ClassVar
 import numpy as np
 from pydantic import BaseModel, PrivateAttr, ValidationInfo, field_validator, model_validator
 
+from ..arm.kernels import Consts, directional_count
 from ..errors import ErsError
 from ..fileio import atomic_write_text, jsonable, read_json
 from ..grasps import N_DIRECTIONS, grasp_point
@@ -158,6 +159,9 @@ class DirectionalScene(PreparedScene):
     base_regions: list | None = None
     #: Σ_{d<16} keep_d F_d as one grid (:meth:`DirectionalEmpty.weighted`): the count's side part at once
     side: CupGrid | None = None
+    #: the arrays of the compiled count (:func:`~ease_of_reach.arm.kernels.directional_count`), prepared
+    #: once: copies of the fields above (None: the count is computed in NumPy from them)
+    kernel: Consts | None = None
 
 
 def _wrap(a):
@@ -354,23 +358,53 @@ class DirectionalModel:
         if not obs:
             return DirectionalScene(self, scene, c, None, None, None, None)
         ring = ((self.provenance_ or {}).get("arm") or {}).get("base_ring")
-        regions = None
-        if ring:
-            # each obstacle's region depends on it, the ring, the padding and the two heights only
-            ctx = ("region", float(scene.base_height), float(scene.table.height))
-            regions = stack_regions(self._per_obstacle(scene.obstacles, ctx, lambda todo: region_rows(
-                scene, ring, self.options["padding"], todo)))
+        # each obstacle's region depends on it, the ring, the padding and the two heights only
+        ctx_region = ("region", float(scene.base_height), float(scene.table.height))
         # each obstacle's hand sweep hits, plateau and Gaussian depend on it, the grasp point and the
         # table's height only (the model's own settings aside)
-        ctx = ("rows", *map(float, grasp_point(scene)), float(scene.table.height))
-        rows = self._per_obstacle(obs, ctx, lambda todo: self._obstacle_rows(seen, todo, c))
-        H = np.array([r[0] for r in rows])
-        h = np.array([r[1] for r in rows])
-        params = np.array([r[2] for r in rows])
-        pos = np.array([o.position for o in obs], dtype=float)
-        keep = ((1.0 - H[:, :TOP]) * (1.0 - h[:, :TOP])).prod(axis=0)  # (16,)
-        keep_top = top_clear(H[:, TOP:]) * (1.0 - h[:, TOP]).prod()  # (TOP_BINS,)
-        return DirectionalScene(self, scene, c, pos, params, keep, keep_top, regions, self.empty.weighted(keep))
+        ctx_rows = ("rows", *map(float, grasp_point(scene)), float(scene.table.height))
+        try:  # the same obstacles in the same context again (a robot's loop, the viewer): the same arrays
+            raw = tuple(scene.obstacles)
+            key = (raw, raw if obs is scene.obstacles else tuple(obs), ctx_region, ctx_rows, tuple(c), bool(ring))
+            hash(key)
+        except TypeError:  # e.g. a point cloud's arrays
+            key = None
+        # kept with the empty map, which the arrays depend on (a model specialised to another target's empty
+        # map, estimate.with_own_empty, is a copy with another one)
+        cache = self.empty.__dict__.setdefault("_prepared", {})
+        got = cache.get(key) if key is not None else None
+        if got is None:
+            regions = None
+            if ring:
+                regions = stack_regions(self._per_obstacle(scene.obstacles, ctx_region, lambda todo: region_rows(
+                    scene, ring, self.options["padding"], todo)))
+            rows = self._per_obstacle(obs, ctx_rows, lambda todo: self._obstacle_rows(seen, todo, c))
+            H = np.array([r[0] for r in rows])
+            h = np.array([r[1] for r in rows])
+            params = np.array([r[2] for r in rows])
+            pos = np.array([o.position for o in obs], dtype=float)
+            keep = ((1.0 - H[:, :TOP]) * (1.0 - h[:, :TOP])).prod(axis=0)  # (16,)
+            keep_top = top_clear(H[:, TOP:]) * (1.0 - h[:, TOP]).prod()  # (TOP_BINS,)
+            side = self.empty.weighted(keep)
+            got = (pos, params, keep, keep_top, regions, side, self._kernel_consts(pos, params, keep_top, regions, side))
+            if key is not None:
+                if len(cache) >= self.PREPARED_CACHE:
+                    cache.clear()
+                cache[key] = got
+        return DirectionalScene(self, scene, c, *got)
+
+    #: How many prepared scenes' arrays a model keeps (:meth:`prepare`).
+    PREPARED_CACHE = 64
+
+    def _kernel_consts(self, pos, params, keep_top, regions, side: CupGrid) -> Consts:
+        """The arrays of :func:`~ease_of_reach.arm.kernels.directional_count` for a prepared scene."""
+        f = np.float64
+        if regions is None:
+            A, lo, hi, box = np.zeros((0, 1, 2)), np.zeros((0, 1)), np.zeros((0, 1)), np.zeros((0, 2, 2))
+        else:
+            A, lo, hi, box = regions
+        return Consts((keep_top, f), (pos, f), (params, f), (A, f), (lo, f), (hi, f), (box, f), (side._E, f),
+                      (self.empty.top._E, f))
 
     #: How many obstacles' terms a model keeps (:meth:`_per_obstacle`).
     OBSTACLE_CACHE = 4096
@@ -427,6 +461,12 @@ class DirectionalModel:
         rel = p - s.cup_xy
         if s.positions is None:
             return self.empty.at(rel) if per_direction else self.empty.total.at(rel)
+        if not per_direction and s.kernel is not None and not self.__dict__.get("_no_kernel"):
+            g = s.side  # the count alone, compiled (the code below is its twin)
+            out = directional_count(s.kernel, p, s.cup_xy, len(g.dx), len(g.dy), float(g.dx[0]), float(g.dy[0]),
+                                    float(g._sx), float(g._sy))
+            if out is not None:
+                return out
         w_top = s.keep_top[top_bin(np.arctan2(rel[:, 1], rel[:, 0]))]  # (n,)
         dx = p[:, 0, None] - s.positions[None, :, 0]
         dy = p[:, 1, None] - s.positions[None, :, 1]
