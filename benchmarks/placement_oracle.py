@@ -1,0 +1,129 @@
+"""How good can a placement be? The placement search run on the exact map itself (issue 13).
+
+    .venv/bin/python benchmarks/placement_oracle.py RUNS [validation,around,mixed] [OUT.json]
+
+Issue 13 asks for a placement quality (the exact ERS at the chosen arm base over the best exact ERS of
+a grid cell the wheelchair can reach) of at least 0.95 in every scene, from the estimate alone. This
+script separates what the estimate's errors cost from what the search itself costs: for every scene
+of the families it runs ``place()`` three ways and checks each chosen base with the exact engine
+(``verify_bases``, at the chosen position itself, which lies between the grid's cells):
+
+* ``estimate``: the shipped estimate (what docs/RESULTS.md reports);
+* ``oracle``: an "estimate" that is the scene's exact map, read between cells by the same bilinear
+  interpolation (:class:`ExactMapEstimator`), with the default search (localisation σ 3 cm);
+* ``oracle σ=0``: the same without the localisation robustness.
+
+An oracle quality below 0.95 is what the search gives away with a perfect estimate: the chosen base
+is a point between cells, where the exact count is not the interpolation of the cells'. Exact maps
+are read from ``RUNS/<family>/<scene>/map.json`` (``ers exact``'s output) or computed and written
+there. Prints a row per scene and per family the minimum, the mean and the scenes below 0.95; writes
+every figure to OUT.json (default ``RUNS/oracle.json``). A few minutes on 2 cores.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+SCENES = Path(__file__).resolve().parent / "scenes"
+
+
+class ExactMapEstimator:
+    """An estimator (the protocol of :mod:`ease_of_reach.blocking.estimator`) whose ERS is the scene's
+    exact map, read between cells bilinearly (:class:`~ease_of_reach.blocking.estimator.CupGrid`, 0
+    one cell beyond the grid). ``provenance``: the shipped model's, so that the arm checks pass; it has
+    no calibration (every base counts as sure)."""
+
+    kind = "exact-map"
+    centre = "none"
+    n_samples_ = 0
+
+    def __init__(self, exact_map, cup_xy, provenance: dict):
+        from ease_of_reach.blocking.estimator import CupGrid
+
+        self.cup = np.asarray(cup_xy, dtype=float)[:2]
+        self.grid = CupGrid(np.asarray(exact_map.x) - self.cup[0], np.asarray(exact_map.y) - self.cup[1],
+                            exact_map.ers)
+        self.cdgt_max_empty = int(exact_map.cdgt_max_empty)
+        self.provenance_ = provenance
+
+    def prepare(self, scene):
+        from ease_of_reach.blocking.estimator import PreparedScene
+
+        return PreparedScene(self, scene, self.cup)
+
+    def ers_at(self, scene, p_xy):
+        return self.grid.at(np.asarray(p_xy, dtype=float).reshape(-1, 2) - self.cup)
+
+    def direction_survival(self, scene, p_xy):
+        return None
+
+
+def exact_map_of(scene, path: Path):
+    from ease_of_reach.exact import compute_exact
+    from ease_of_reach.grid import ErsMap
+
+    if path.is_file():
+        return ErsMap.load(path)
+    m = compute_exact(scene).map
+    path.parent.mkdir(parents=True, exist_ok=True)
+    m.save(path)
+    return m
+
+
+def main() -> int:
+    from ease_of_reach.estimate import estimator
+    from ease_of_reach.evaluate import feasible_cells
+    from ease_of_reach.exact import verify_bases
+    from ease_of_reach.placement import PlacementOptions, place
+    from ease_of_reach.planning import silence_leak_warnings
+    from ease_of_reach.scene import load_scene
+
+    silence_leak_warnings()
+    runs = Path(sys.argv[1])
+    fams = (sys.argv[2] if len(sys.argv) > 2 else "validation,around,mixed").split(",")
+    out = Path(sys.argv[3]) if len(sys.argv) > 3 else runs / "oracle.json"
+    ways = ("estimate", "oracle", "oracle σ=0")
+    res: dict = {}
+    for fam in fams:
+        for f in sorted((SCENES / fam).glob("*.yaml")):
+            scene = load_scene(f)
+            ex = exact_map_of(scene, runs / fam / f.stem / "map.json")
+            feas = feasible_cells(scene, ex)
+            best = float(np.max(np.where(feas, ex.ers, 0.0)))
+            shipped = estimator(None, None, scene)
+            oracle = ExactMapEstimator(ex, scene.target.position, shipped.provenance_)
+            row = {}
+            for way in ways:
+                if way == "estimate":
+                    pl = place(scene)
+                else:
+                    opts = PlacementOptions() if way == "oracle" else replace(PlacementOptions(), localisation_sigma=0.0)
+                    pl = place(scene, opts, model=oracle)
+                if pl.best is None or best <= 0:
+                    row[way] = None
+                    continue
+                v = verify_bases(scene, [pl.best.base_xy])[0]
+                row[way] = {"quality": v["ers"] / best, "base": list(pl.best.base_xy), "cdgt": v["cdgt"],
+                            "best_cdgt": int(round(best * ex.cdgt_max_empty))}
+            res[f"{fam}/{f.stem}"] = row
+            cells = " ".join(f"{w}={r['quality']:.2f} ({r['cdgt']}/{r['best_cdgt']})" if r else f"{w}=none"
+                             for w, r in row.items())
+            print(fam, f.stem, cells, flush=True)
+    out.write_text(json.dumps(res, indent=1, ensure_ascii=False) + "\n")
+    print()
+    print("| family | way | lowest quality | mean | scenes below 0.95 |")
+    print("|---|---|---|---|---|")
+    for fam in fams:
+        for way in ways:
+            q = [r[way]["quality"] for k, r in res.items() if k.startswith(fam + "/") and r[way] is not None]
+            print(f"| {fam} | {way} | {min(q):.2f} | {np.mean(q):.3f} | {sum(x < 0.95 for x in q)} of {len(q)} |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
