@@ -1,6 +1,7 @@
 """How good can a placement be? The placement search run on the exact map itself (issue 13).
 
-    .venv/bin/python benchmarks/placement_oracle.py RUNS [validation,around,mixed] [OUT.json]
+    .venv/bin/python benchmarks/placement_oracle.py RUNS [--families validation,around,mixed] [--arm NAME]
+                                                    [--out OUT.json]
 
 Issue 13 asks for a placement quality (the exact ERS at the chosen arm base over the best exact ERS of
 a grid cell the wheelchair can reach) of at least 0.95 in every scene, from the estimate alone. This
@@ -16,7 +17,8 @@ of the families it runs ``place()`` three ways and checks each chosen base with 
 An oracle quality below 0.95 is what the search gives away with a perfect estimate: the chosen base
 is a point between cells, where the exact count is not the interpolation of the cells'. Exact maps
 are read from ``RUNS/<family>/<scene>/map.json`` (``ers exact``'s output) or computed and written
-there. Prints a row per scene and per family the minimum, the mean and the scenes below 0.95; writes
+there (family ``table1``: the seven scenes of ``benchmarks/scenes/`` itself; ``--arm``: every scene
+with that arm instead of its own). Prints a row per scene and per family the minimum, the mean and the scenes below 0.95; writes
 every figure to OUT.json (default ``RUNS/oracle.json``). A few minutes on 2 cores.
 """
 
@@ -76,22 +78,41 @@ def exact_map_of(scene, path: Path):
 
 
 def main() -> int:
-    from ease_of_reach.estimate import estimator
+    from ease_of_reach.errors import ErsError
+    from ease_of_reach.estimate import estimator, load_model, shipped_model_path
     from ease_of_reach.evaluate import feasible_cells
     from ease_of_reach.exact import verify_bases
     from ease_of_reach.placement import PlacementOptions, place
     from ease_of_reach.planning import silence_leak_warnings
     from ease_of_reach.scene import load_scene
 
+    import argparse
+
     silence_leak_warnings()
-    runs = Path(sys.argv[1])
-    fams = (sys.argv[2] if len(sys.argv) > 2 else "validation,around,mixed").split(",")
-    out = Path(sys.argv[3]) if len(sys.argv) > 3 else runs / "oracle.json"
-    ways = ("estimate", "oracle", "oracle σ=0")
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("runs", type=Path)
+    ap.add_argument("--families", default="validation,around,mixed")
+    ap.add_argument("--arm", default=None)
+    ap.add_argument("--model", default=None, help="the estimate's model: 'eq4' for the arm's shipped Eq. 4 model "
+                    "(default: its per-direction model)")
+    ap.add_argument("--ways", default="estimate,oracle,oracle σ=0", help="which of the three to run")
+    ap.add_argument("--out", type=Path, default=None)
+    args = ap.parse_args()
+    runs, fams = args.runs, args.families.split(",")
+    out = args.out or runs / "oracle.json"
+    ways = tuple(args.ways.split(","))
     res: dict = {}
     for fam in fams:
-        for f in sorted((SCENES / fam).glob("*.yaml")):
+        for f in sorted((SCENES if fam == "table1" else SCENES / fam).glob("*.yaml")):  # e.g. targets/bottle
             scene = load_scene(f)
+            if args.arm:
+                scene = scene.with_arm(args.arm)
+            try:
+                model = (load_model(shipped_model_path(scene.arm.name, "eq4")) if args.model == "eq4" else None)
+                estimator(model, None, scene)
+            except ErsError as e:  # e.g. a target wider than this arm's open hand
+                print(fam, f.stem, f"skipped: {e}", flush=True)
+                continue
             ex = exact_map_of(scene, runs / fam / f.stem / "map.json")
             feas = feasible_cells(scene, ex)
             best = float(np.max(np.where(feas, ex.ers, 0.0)))
@@ -100,7 +121,7 @@ def main() -> int:
             row = {}
             for way in ways:
                 if way == "estimate":
-                    pl = place(scene)
+                    pl = place(scene, model=model)
                 else:
                     opts = PlacementOptions() if way == "oracle" else replace(PlacementOptions(), localisation_sigma=0.0)
                     pl = place(scene, opts, model=oracle)

@@ -458,6 +458,35 @@ def test_compiled_count_is_its_numpy_twin():
         finally:
             del est.__dict__["_no_kernel"]
         np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-12)
+        # at the grid's cell centres, a hair off (the rounding of p - cup), both read the cell alone
+        x, y = scene.grid_xy()
+        G = np.column_stack([a.ravel() for a in np.meshgrid(x, y)]) + 1e-15
+        est.__dict__["_no_kernel"] = True
+        try:
+            g_slow = est.ers_at(ps, G)
+        finally:
+            del est.__dict__["_no_kernel"]
+        g_fast = est.ers_at(ps, G)
+        np.testing.assert_allclose(g_fast, g_slow, rtol=0, atol=1e-12)
+        assert est.empty.ok.shape[1:] == (len(y), len(x))  # the model's cells are the scene's
+        zero = (est.empty.ok.sum(axis=0) == 0).ravel()  # cells the arm does not reach: exactly 0, not 1e-16
+        assert zero.sum() > 20 and not g_fast[zero].any() and not g_slow[zero].any()
         assert np.array_equal(estimate(scene, est).ers, m_slow)
         assert (fast > 0).sum() > 500 and (fast == 0).sum() > 500
         assert blocked(ps.base_regions, P).sum() > 20  # the regions' test is exercised
+
+
+def test_cup_grid_reads_a_cell_alone_at_its_centre():
+    """A position within 1e-9 cells of a cell centre reads that cell alone (not its neighbour by the
+    rounding of p − cup, which gave an ERS of 1e-16 next to a cell of 0); further off it interpolates."""
+    from ease_of_reach.blocking.estimator import CupGrid
+
+    d = np.arange(5) * 0.1 - 0.2
+    v = np.zeros((5, 5))
+    v[2, 3] = 1.0
+    g = CupGrid(d, d, v)
+    p = np.array([[0.1, 0.0], [0.0, 0.0], [0.2, 0.0]])
+    assert np.array_equal(g.at(p + 1e-15), [1.0, 0.0, 0.0])  # exactly the cells
+    assert np.array_equal(g.at(p - 1e-15), [1.0, 0.0, 0.0])
+    off = g.at(np.array([[0.1 - 1e-7, 0.0]]))[0]  # 1e-6 cells off: interpolated
+    assert 0.0 < 1.0 - off < 2e-6

@@ -205,6 +205,32 @@ def test_default_scene_placement(default_scene, default_placement):
     assert r.best.base_xy[0] < 0
 
 
+def test_the_search_lattice_passes_through_every_cell_centre(default_scene, default_placement):
+    """The candidate bases include every cell centre of the map within the search radius (the cells
+    are where the map knows the ERS; a lattice laid from the cup passes 1 cm from each), also for a
+    grid not centred on the cup and a step that does not divide the cells (then every cell still has a
+    candidate within half a step)."""
+    from ease_of_reach.placement import lattice_shift
+
+    r = default_placement
+    x, y = default_scene.grid_xy()
+    c = np.asarray(default_scene.target.position[:2])
+    near = lambda v, grid: np.min(np.abs(grid[None, :] - v[:, None]), axis=1)  # noqa: E731
+    inside_x = x[np.abs(x - c[0]) < PlacementOptions().search_radius - 0.02]
+    inside_y = y[np.abs(y - c[1]) < PlacementOptions().search_radius - 0.02]
+    assert near(inside_x, r.base_x).max() < 1e-9 and near(inside_y, r.base_y).max() < 1e-9
+    d = default_scene.to_dict()
+    moved = scene_from_dict({**d, "grid": {**d["grid"], "center": [c[0] + 0.033, c[1] - 0.071]}})
+    sx, sy = lattice_shift(moved, c, 0.02)
+    gx, gy = moved.grid_xy()
+    for g, s0, c0 in ((gx, sx, c[0]), (gy, sy, c[1])):
+        assert abs(s0) <= 0.01 + 1e-12
+        k = (g - c0 - s0) / 0.02
+        np.testing.assert_allclose(k, np.round(k), atol=1e-9)
+    sx, sy = lattice_shift(moved, c, 0.03)
+    assert abs(sx) <= 0.015 + 1e-12 and abs(sy) <= 0.015 + 1e-12
+
+
 @pytest.mark.parametrize("seed", [1, 2, 3, 4, 5, 6])
 def test_random_scene_placement(seed):
     scene = random_scene(seed)

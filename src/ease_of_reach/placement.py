@@ -6,8 +6,8 @@ so the arm base is at ``world_T_chair · arm_offset``. The arm's ERS does not de
 turns freely); whether the pose is *possible* does: the footprint, grown by ``clearance``, must not
 overlap the table's footprint or any obstacle.
 
-Search: arm-base positions on a fine square grid (``xy_step``) around the cup, each with ``yaws`` yaw
-angles; the score of a base position is its **robust ERS**, the ERS_est expected under a Gaussian
+Search: arm-base positions on a fine square grid (``xy_step``) around the cup, laid through the map's
+cell centres (:func:`lattice_shift`), each with ``yaws`` yaw angles; the score of a base position is its **robust ERS**, the ERS_est expected under a Gaussian
 localisation error of ``localisation_sigma`` m (a 3 x 3 Gauss–Hermite rule per axis). This prefers the
 interior of the feasible region, where the paper found no Type 2/3 errors, over its boundary. The best
 pose is reported with ``runners_up`` more, each at least ``min_separation`` m from the ones before.
@@ -209,6 +209,23 @@ def robust_ers(scene, base_xy: np.ndarray, sigma: float, model=None, empty=None)
     return out
 
 
+def lattice_shift(scene, c: np.ndarray, step: float) -> tuple[float, float]:
+    """(sx, sy), m, each in [-step/2, step/2]: the offset from the cup ``c`` at which the search's
+    lattice of candidate bases (``step`` apart) passes through the map's cell centres
+    (:meth:`~ease_of_reach.scene.Scene.grid_xy`; when ``step`` divides the cell spacing, through every
+    one of them). The map knows the ERS at its cells; between them an estimate interpolates, and a
+    direction's reach has its boundary somewhere in between. A lattice laid from the cup itself, with
+    the default 10 cm cells centred on the cup and a 2 cm step, passes 1 cm from every cell centre
+    (they sit at odd multiples of 5 cm), so the search could never return a cell: measured on the 36
+    scenes of the three validation families, laying it through the cells raised the lowest placement
+    quality from the estimate from 0.82 to 0.86 and the scenes at 0.95 or more from 29 to 32 (none went
+    down; docs/RESULTS.md, "How good a placement can be")."""
+    gx, gy = scene.grid_xy()
+    sx = (gx[0] - c[0]) - np.round((gx[0] - c[0]) / step) * step
+    sy = (gy[0] - c[1]) - np.round((gy[0] - c[1]) / step) * step
+    return float(np.round(sx, 12)), float(np.round(sy, 12))  # 0.01, not 0.010000000000000009
+
+
 def place(scene, options: PlacementOptions = PlacementOptions(), model=None, empty=None,
           objective: str = "weighted") -> Placement:
     """Search wheelchair poses; ``best`` is None when no possible pose has ERS_est > 0 (infeasible).
@@ -234,7 +251,8 @@ def place(scene, options: PlacementOptions = PlacementOptions(), model=None, emp
     c = np.asarray(scene.target.position, dtype=float)
     n = int(np.ceil(options.search_radius / options.xy_step))
     off = np.arange(-n, n + 1) * options.xy_step
-    bx, by = c[0] + off, c[1] + off
+    sx, sy = lattice_shift(scene, c, options.xy_step)
+    bx, by = c[0] + sx + off, c[1] + sy + off
     BX, BY = np.meshgrid(bx, by)
     base = np.stack([BX.ravel(), BY.ravel()], -1)
     inside = np.hypot(base[:, 0] - c[0], base[:, 1] - c[1]) <= options.search_radius
@@ -279,8 +297,9 @@ def _place_targets(scene, options: PlacementOptions, est, objective: str, t0: fl
     c = np.asarray(scene.target.position, dtype=float)
     n = int(np.ceil(options.search_radius / options.xy_step))
     rel = np.round((np.array([t.position for t in targets], dtype=float) - c) / options.xy_step).astype(int)
-    bx = c[0] + np.arange(rel[:, 0].min() - n, rel[:, 0].max() + n + 1) * options.xy_step
-    by = c[1] + np.arange(rel[:, 1].min() - n, rel[:, 1].max() + n + 1) * options.xy_step
+    sx, sy = lattice_shift(scene, c, options.xy_step)
+    bx = c[0] + sx + np.arange(rel[:, 0].min() - n, rel[:, 0].max() + n + 1) * options.xy_step
+    by = c[1] + sy + np.arange(rel[:, 1].min() - n, rel[:, 1].max() + n + 1) * options.xy_step
     BX, BY = np.meshgrid(bx, by)
     base = np.stack([BX.ravel(), BY.ravel()], -1)
     inside = np.zeros(len(base), dtype=bool)

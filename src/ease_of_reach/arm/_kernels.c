@@ -205,6 +205,9 @@ static double cupgrid_at(const double *E, int64_t nx, int64_t ny, double fx, dou
     if (fx > (double)(nx + 1)) fx = (double)(nx + 1);
     if (fy < 0.0) fy = 0.0;
     if (fy > (double)(ny + 1)) fy = (double)(ny + 1);
+    double rx = nearbyint(fx), ry = nearbyint(fy); /* CupGrid.locate's snap to a cell centre (SNAP) */
+    if (fabs(fx - rx) < 1e-9) fx = rx;
+    if (fabs(fy - ry) < 1e-9) fy = ry;
     int64_t i = (int64_t)floor(fx), j = (int64_t)floor(fy);
     if (i > nx) i = nx;
     if (j > ny) j = ny;

@@ -18,6 +18,10 @@ from typing import Any, Protocol
 import numpy as np
 
 
+#: How near a cell centre (in cells) a position reads that cell alone (:meth:`CupGrid.locate`).
+SNAP = 1e-9
+
+
 class CupGrid:
     """Values on evenly spaced cup-relative cells, read anywhere by bilinear interpolation, 0 beyond.
 
@@ -51,6 +55,11 @@ class CupGrid:
         nx, ny = len(self.dx), len(self.dy)
         fx = np.clip((rel[:, 0] - self.dx[0]) / self._sx + 1, 0, nx + 1)
         fy = np.clip((rel[:, 1] - self.dy[0]) / self._sy + 1, 0, ny + 1)
+        # a position within SNAP cells of a cell centre reads that cell alone: the rounding of p - cup
+        # would otherwise mix in a neighbour by ~1e-16 (an ERS of 1e-16 where the cell's is 0)
+        rx, ry = np.rint(fx), np.rint(fy)
+        fx = np.where(np.abs(fx - rx) < SNAP, rx, fx)
+        fy = np.where(np.abs(fy - ry) < SNAP, ry, fy)
         i = np.minimum(np.floor(fx).astype(int), nx)
         j = np.minimum(np.floor(fy).astype(int), ny)
         return i, j, fx - i, fy - j
