@@ -85,6 +85,30 @@ def validation_table(run: Path, run_eq4: Path) -> str:
             + ".\n\n")
 
 
+def keep_change_entries(text: str, old_path: Path) -> str:
+    """``text`` with the entries of the old file's "What changed" section (``- **...`` paragraphs) that
+    the template lacks (written by hand since, for the changes of other runs) put back first, in their
+    old order: regenerating the tables must not lose the record of why they changed."""
+    import re
+
+    head = "## What changed, and why\n"
+    if not old_path.exists() or head not in text:
+        return text
+    old = old_path.read_text()
+    if head not in old:
+        return text
+    sec = old.split(head, 1)[1]
+    sec = re.split(r"(?m)^## ", sec, maxsplit=1)[0]
+    entries = [e.strip("\n") for e in re.split(r"(?m)^(?=- \*\*)", sec) if e.startswith("- **")]
+    i = text.index(head) + len(head)
+    rest = text[i:]
+    body = re.split(r"(?m)^## ", rest, maxsplit=1)[0]
+    missing = [e for e in entries if e not in body]
+    if not missing:
+        return text
+    return text[:i] + "\n" + "\n\n".join(missing) + "\n" + rest
+
+
 def keep_other_sections(text: str, old_path: Path) -> str:
     """``text`` with the sections of the old file that this script does not write (``## ...`` headings
     it lacks: per-arm results, scans, other families, written by other runs) put back before the
@@ -251,7 +275,7 @@ running other jobs); `benchmarks/bench_exact.py` measures them on an idle machin
 """
     text = text.replace("{around_are}", f"{json.loads((extra['--around'][0] / 'summary.json').read_text())['mean_are']:.3f} (0.040)"
                         if "--around" in extra else "(not run)")
-    text = keep_other_sections(text, Path("docs/RESULTS.md"))
+    text = keep_change_entries(keep_other_sections(text, Path("docs/RESULTS.md")), Path("docs/RESULTS.md"))
     Path("docs/RESULTS.md").write_text(text)
     print("wrote docs/RESULTS.md")
     return 0
