@@ -165,6 +165,11 @@ def test_config_spheres_never_clear_a_colliding_configuration():
         g, d = COVER.groups
         assert np.array_equal(kernels.self_spheres_hit(C, COVER.radius, g, d, cs.self_pairs),
                               kernels.self_spheres_hit_np(C, COVER.radius, g, cs.self_pairs))
+        # the one-pass test (centres computed only where needed) says what the two passes say
+        two = cs.scene.maybe_hit(C, COVER.radius, COVER) | kernels.pairs_hit(COVER.consts, cs._pairs, C)
+        if kernels.COMPILED:
+            assert np.array_equal(kernels.config_spheres_hit(COVER.consts, cs.scene.consts, cs._pairs, Q), two)
+        assert np.array_equal(maybe, two)
     assert 0 < proven and proven > 0.3 * free
 
 

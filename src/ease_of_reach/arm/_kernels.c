@@ -13,58 +13,66 @@
  * exponentials of SphereCover.joint_placements (joint j turns about axes[j] through points[j];
  * oMi0 (dof + 1, 4, 4) are the joint placements at q = 0), then each sphere's centre (scentre (S, 3),
  * in its joint's frame) placed by its joint sjoint[s]. M holds (dof + 1) 3 x 4 placements. */
+/* The joint placements M (dof + 1 rows of 3 x 4) of one configuration qn (dof,). */
+static void joint_placements(const double *qn, int64_t dof, const double *axes, const double *points,
+                             const double *oMi0, double M[][12]) {
+    double G[12], T[12], R[9];
+    for (int a = 0; a < 3; a++)
+        for (int b = 0; b < 4; b++) {
+            M[0][a * 4 + b] = oMi0[a * 4 + b];
+            G[a * 4 + b] = (a == b) ? 1.0 : 0.0;
+        }
+    for (int64_t j = 0; j < dof; j++) {
+        const double wx = axes[3 * j], wy = axes[3 * j + 1], wz = axes[3 * j + 2];
+        const double th = qn[j];
+        const double s = sin(th), v = 1.0 - cos(th);
+        /* Rodrigues: I + s K + (1 - c) K^2, K the skew matrix of w (as rotation.rotations) */
+        R[0] = 1.0 + v * (-wz * wz - wy * wy);
+        R[1] = -s * wz + v * (wx * wy);
+        R[2] = s * wy + v * (wx * wz);
+        R[3] = s * wz + v * (wx * wy);
+        R[4] = 1.0 + v * (-wz * wz - wx * wx);
+        R[5] = -s * wx + v * (wy * wz);
+        R[6] = -s * wy + v * (wx * wz);
+        R[7] = s * wx + v * (wy * wz);
+        R[8] = 1.0 + v * (-wy * wy - wx * wx);
+        const double px = points[3 * j], py = points[3 * j + 1], pz = points[3 * j + 2];
+        const double t0 = px - (R[0] * px + R[1] * py + R[2] * pz);
+        const double t1 = py - (R[3] * px + R[4] * py + R[5] * pz);
+        const double t2 = pz - (R[6] * px + R[7] * py + R[8] * pz);
+        for (int a = 0; a < 3; a++) { /* G <- G [R t] */
+            const double g0 = G[a * 4], g1 = G[a * 4 + 1], g2 = G[a * 4 + 2];
+            T[a * 4 + 0] = g0 * R[0] + g1 * R[3] + g2 * R[6];
+            T[a * 4 + 1] = g0 * R[1] + g1 * R[4] + g2 * R[7];
+            T[a * 4 + 2] = g0 * R[2] + g1 * R[5] + g2 * R[8];
+            T[a * 4 + 3] = g0 * t0 + g1 * t1 + g2 * t2 + G[a * 4 + 3];
+        }
+        for (int i = 0; i < 12; i++) G[i] = T[i];
+        const double *P = oMi0 + 16 * (j + 1); /* M[j + 1] = G oMi0[j + 1] */
+        for (int a = 0; a < 3; a++)
+            for (int b = 0; b < 4; b++) {
+                double acc = G[a * 4] * P[b] + G[a * 4 + 1] * P[4 + b] + G[a * 4 + 2] * P[8 + b];
+                if (b == 3) acc += G[a * 4 + 3];
+                M[j + 1][a * 4 + b] = acc;
+            }
+    }
+}
+
+/* Sphere k's centre o (3,) from the joint placements M. */
+static inline void sphere_centre(double M[][12], const int64_t *sjoint, const double *scentre, int64_t k, double *o) {
+    const double *J = M[sjoint[k]];
+    const double cx = scentre[3 * k], cy = scentre[3 * k + 1], cz = scentre[3 * k + 2];
+    for (int a = 0; a < 3; a++) o[a] = J[a * 4] * cx + J[a * 4 + 1] * cy + J[a * 4 + 2] * cz + J[a * 4 + 3];
+}
+
 void ers_sphere_centres(const double *q, int64_t N, int64_t dof, const double *axes, const double *points,
                         const double *oMi0, const int64_t *sjoint, const double *scentre, int64_t S,
                         double *out) {
     double M[64][12];
-    double G[12], T[12], R[9];
     if (dof + 1 > 64) return;
     for (int64_t n = 0; n < N; n++) {
-        for (int a = 0; a < 3; a++)
-            for (int b = 0; b < 4; b++) {
-                M[0][a * 4 + b] = oMi0[a * 4 + b];
-                G[a * 4 + b] = (a == b) ? 1.0 : 0.0;
-            }
-        for (int64_t j = 0; j < dof; j++) {
-            const double wx = axes[3 * j], wy = axes[3 * j + 1], wz = axes[3 * j + 2];
-            const double th = q[n * dof + j];
-            const double s = sin(th), v = 1.0 - cos(th);
-            /* Rodrigues: I + s K + (1 - c) K^2, K the skew matrix of w (as rotation.rotations) */
-            R[0] = 1.0 + v * (-wz * wz - wy * wy);
-            R[1] = -s * wz + v * (wx * wy);
-            R[2] = s * wy + v * (wx * wz);
-            R[3] = s * wz + v * (wx * wy);
-            R[4] = 1.0 + v * (-wz * wz - wx * wx);
-            R[5] = -s * wx + v * (wy * wz);
-            R[6] = -s * wy + v * (wx * wz);
-            R[7] = s * wx + v * (wy * wz);
-            R[8] = 1.0 + v * (-wy * wy - wx * wx);
-            const double px = points[3 * j], py = points[3 * j + 1], pz = points[3 * j + 2];
-            const double t0 = px - (R[0] * px + R[1] * py + R[2] * pz);
-            const double t1 = py - (R[3] * px + R[4] * py + R[5] * pz);
-            const double t2 = pz - (R[6] * px + R[7] * py + R[8] * pz);
-            for (int a = 0; a < 3; a++) { /* G <- G [R t] */
-                const double g0 = G[a * 4], g1 = G[a * 4 + 1], g2 = G[a * 4 + 2];
-                T[a * 4 + 0] = g0 * R[0] + g1 * R[3] + g2 * R[6];
-                T[a * 4 + 1] = g0 * R[1] + g1 * R[4] + g2 * R[7];
-                T[a * 4 + 2] = g0 * R[2] + g1 * R[5] + g2 * R[8];
-                T[a * 4 + 3] = g0 * t0 + g1 * t1 + g2 * t2 + G[a * 4 + 3];
-            }
-            for (int i = 0; i < 12; i++) G[i] = T[i];
-            const double *P = oMi0 + 16 * (j + 1); /* M[j + 1] = G oMi0[j + 1] */
-            for (int a = 0; a < 3; a++)
-                for (int b = 0; b < 4; b++) {
-                    double acc = G[a * 4] * P[b] + G[a * 4 + 1] * P[4 + b] + G[a * 4 + 2] * P[8 + b];
-                    if (b == 3) acc += G[a * 4 + 3];
-                    M[j + 1][a * 4 + b] = acc;
-                }
-        }
-        for (int64_t k = 0; k < S; k++) {
-            const double *J = M[sjoint[k]];
-            const double cx = scentre[3 * k], cy = scentre[3 * k + 1], cz = scentre[3 * k + 2];
-            double *o = out + (n * S + k) * 3;
-            for (int a = 0; a < 3; a++) o[a] = J[a * 4] * cx + J[a * 4 + 1] * cy + J[a * 4 + 2] * cz + J[a * 4 + 3];
-        }
+        joint_placements(q + n * dof, dof, axes, points, oMi0, M);
+        for (int64_t k = 0; k < S; k++) sphere_centre(M, sjoint, scentre, k, out + (n * S + k) * 3);
     }
 }
 
@@ -181,6 +189,86 @@ void ers_self_spheres_hit(const double *C, const double *r, int64_t N, int64_t S
         }
         hit[n] = (uint8_t)found;
     }
+}
+
+#define MAX_SPHERES 1024
+
+/* hit (N,): ers_spheres_hit_primitives at radii r (S,) or ers_self_spheres_hit over pairs (P, 2), of the
+ * sphere centres of configurations q (N, dof) (ers_sphere_centres' arguments): the same tests with the
+ * same arithmetic, so the same verdicts, but a sphere's centre is computed only when a test needs it
+ * (a group's reference sphere first; its members only when the group's bounding sphere may touch). */
+void ers_config_spheres_hit(const double *q, int64_t N, int64_t dof, const double *axes, const double *points,
+                            const double *oMi0, const int64_t *sjoint, const double *scentre, int64_t S,
+                            const double *r, const int64_t *groups, int64_t G, const double *dref,
+                            const double *bR, const double *bp, const double *bh, const uint8_t *bmask, int64_t B,
+                            const double *cp, const double *crad, const double *chalf, const uint8_t *cmask,
+                            int64_t Cn, const int64_t *pairs, int64_t P, uint8_t *hit) {
+    double M[64][12];
+    double Rg[MAX_GROUPS];
+    double c[MAX_SPHERES * 3];
+    uint8_t have[MAX_SPHERES];
+    if (dof + 1 > 64 || G > MAX_GROUPS || S > MAX_SPHERES) return;
+    for (int64_t g = 0; g < G; g++) {
+        double m = 0.0;
+        for (int64_t k = groups[3 * g]; k < groups[3 * g + 1]; k++)
+            if (dref[k] + r[k] > m) m = dref[k] + r[k];
+        Rg[g] = m;
+    }
+#define CENTRE(k) (have[k] ? c + 3 * (k) : (sphere_centre(M, sjoint, scentre, (k), c + 3 * (k)), have[k] = 1, c + 3 * (k)))
+    for (int64_t n = 0; n < N; n++) {
+        joint_placements(q + n * dof, dof, axes, points, oMi0, M);
+        for (int64_t k = 0; k < S; k++) have[k] = 0;
+        int found = 0;
+        for (int64_t b = 0; b < B && !found; b++) {
+            const double *Rb = bR + 9 * b, *pb = bp + 3 * b, *hb = bh + 3 * b;
+            for (int64_t g = 0; g < G && !found; g++) {
+                const int64_t ref = groups[3 * g + 2];
+                if (!bmask[b * S + ref]) continue;
+                if (!(box_distance(CENTRE(ref), Rb, pb, hb) < Rg[g])) continue;
+                for (int64_t k = groups[3 * g]; k < groups[3 * g + 1]; k++) {
+                    if (bmask[b * S + k] && box_distance(CENTRE(k), Rb, pb, hb) < r[k]) {
+                        found = 1;
+                        break;
+                    }
+                }
+            }
+        }
+        for (int64_t e = 0; e < Cn && !found; e++) {
+            for (int64_t g = 0; g < G && !found; g++) {
+                const int64_t ref = groups[3 * g + 2];
+                if (!cmask[e * S + ref]) continue;
+                if (!(cylinder_distance(CENTRE(ref), cp + 3 * e, crad[e], chalf[e]) < Rg[g])) continue;
+                for (int64_t k = groups[3 * g]; k < groups[3 * g + 1]; k++) {
+                    if (cmask[e * S + k] && cylinder_distance(CENTRE(k), cp + 3 * e, crad[e], chalf[e]) < r[k]) {
+                        found = 1;
+                        break;
+                    }
+                }
+            }
+        }
+        for (int64_t p = 0; p < P && !found; p++) {
+            const int64_t gi = pairs[2 * p], gj = pairs[2 * p + 1];
+            const int64_t ri = groups[3 * gi + 2], rj = groups[3 * gj + 2];
+            const double *ci = CENTRE(ri), *cj = CENTRE(rj);
+            const double ex = ci[0] - cj[0], ey = ci[1] - cj[1], ez = ci[2] - cj[2];
+            const double RR = Rg[gi] + Rg[gj];
+            if (!(ex * ex + ey * ey + ez * ez < RR * RR)) continue;
+            for (int64_t a = groups[3 * gi]; a < groups[3 * gi + 1] && !found; a++) {
+                const double *ca = CENTRE(a);
+                for (int64_t bb = groups[3 * gj]; bb < groups[3 * gj + 1]; bb++) {
+                    const double *cb = CENTRE(bb);
+                    const double dx = ca[0] - cb[0], dy = ca[1] - cb[1], dz = ca[2] - cb[2];
+                    const double rr = r[a] + r[bb];
+                    if (dx * dx + dy * dy + dz * dz < rr * rr) {
+                        found = 1;
+                        break;
+                    }
+                }
+            }
+        }
+        hit[n] = (uint8_t)found;
+    }
+#undef CENTRE
 }
 
 static struct PyModuleDef kernels_module = {PyModuleDef_HEAD_INIT, "_kernels", NULL, -1, NULL};

@@ -13,6 +13,9 @@ configuration, most of it temporaries and call overhead; compiled, a fraction of
   first hit.
 * :func:`self_spheres_hit` — (N,) whether the spheres of some self-collision pair of geometries
   overlap (:class:`~ease_of_reach.arm.spheres.ConfigSpheres`).
+* :func:`config_spheres_hit` — :func:`scene_hit` or :func:`pairs_hit` of configurations (N, dof)
+  directly, computing a sphere's centre only when a test needs it (a group's bounding sphere first):
+  the same verdicts, about twice as fast (the prefilter of :class:`~ease_of_reach.arm.spheres.ConfigSpheres`).
 * :func:`directional_count` — the per-direction estimate's count of directions at many bases
   (:meth:`~ease_of_reach.blocking.directional.DirectionalModel.ers_at`; its NumPy code is the twin).
   Unlike the sphere tests it is an answer: the two agree to ~1e-15 (the order of a product and the
@@ -56,6 +59,9 @@ def _load():
     lib.ers_spheres_hit_primitives.restype = None
     lib.ers_self_spheres_hit.argtypes = [P, P, I, I, P, I, P, P, I, P]
     lib.ers_self_spheres_hit.restype = None
+    lib.ers_config_spheres_hit.argtypes = [P, I, I, P, P, P, P, P, I, P, P, I, P, P, P, P, P, I, P, P, P, P, I, P,
+                                           I, P]
+    lib.ers_config_spheres_hit.restype = None
     D = ctypes.c_double
     lib.ers_directional_count.argtypes = [P, I, P, P, I, P, P, I, P, P, P, P, I, I, P, P, I, I, D, D, D, D, P]
     lib.ers_directional_count.restype = None
@@ -210,6 +216,24 @@ def pairs_hit(cover: Consts, pairs: Consts, C: np.ndarray) -> np.ndarray:
     hit = np.zeros(C.shape[0], dtype=np.uint8)
     _LIB.ers_self_spheres_hit(_ptr(C), cover.ptrs[5], C.shape[0], C.shape[1], cover.ptrs[6], len(groups),
                               cover.ptrs[7], pairs.ptrs[0], len(P), _ptr(hit))
+    return hit.view(bool)
+
+
+def config_spheres_hit(cover: Consts, scene: Consts, pairs: Consts, q) -> np.ndarray | None:
+    """(N,) whether some sphere of configuration ``q[n]`` (rad) touches the scene's boxes and cylinders
+    or the spheres of some self-collision pair of groups overlap, at the cover's own radii: what
+    :func:`scene_hit` of :func:`cover_centres` or :func:`pairs_hit` says, in one pass (the same tests).
+    None without the compiled kernels or beyond their sizes (the caller then takes that way)."""
+    axes, _, _, sjoint, _, _, groups, _ = cover.arrays
+    if _LIB is None or len(axes) + 1 > 64 or len(groups) > 256 or len(sjoint) > 1024:
+        return None
+    q = _f(np.atleast_2d(q))
+    hit = np.zeros(q.shape[0], dtype=np.uint8)
+    pa, pp, po, pj, pc, pr, pg, pd = cover.ptrs
+    bR, bp, bh, bm, cp, crad, chalf, cm = scene.ptrs
+    _LIB.ers_config_spheres_hit(_ptr(q), q.shape[0], q.shape[1], pa, pp, po, pj, pc, len(sjoint), pr, pg, len(groups),
+                                pd, bR, bp, bh, bm, len(scene.arrays[1]), cp, crad, chalf, cm, len(scene.arrays[4]),
+                                pairs.ptrs[0], len(pairs.arrays[0]), _ptr(hit))
     return hit.view(bool)
 
 

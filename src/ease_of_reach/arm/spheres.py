@@ -21,7 +21,8 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from .kernels import Consts, cover_centres, cover_consts, joint_placements_np, pairs_hit, scene_consts, scene_hit
+from .kernels import (Consts, config_spheres_hit, cover_centres, cover_consts, joint_placements_np, pairs_hit,
+                      scene_consts, scene_hit)
 from .model import ArmModel
 
 
@@ -409,6 +410,10 @@ class ConfigSpheres:
 
     def maybe_hit(self, Q: np.ndarray) -> np.ndarray:
         """(N,) False where configuration ``Q[n]`` (rad) is proven collision-free by the spheres."""
+        if not (self.scene.polytopes or self.scene.voxel_sets):  # boxes and cylinders: in one compiled pass
+            hit = config_spheres_hit(self.cover.consts, self.scene.consts, self._pairs, Q)
+            if hit is not None:
+                return hit
         C = self.cover.centres(Q)
         hit = self.scene.maybe_hit(C, self.cover.radius, self.cover)
         rest = np.flatnonzero(~hit)
