@@ -95,6 +95,93 @@ static inline double cylinder_distance(const double *c, const double *p, double 
 }
 
 #define MAX_GROUPS 256
+#define MAX_SPHERES 1024
+
+/* The sphere centres of one configuration: given (C, (S, 3)), or computed on demand from its joint
+ * placements M (each once: have[k]). */
+typedef struct {
+    const double *C;
+    double (*M)[12];
+    const int64_t *sjoint;
+    const double *scentre;
+    double *buf;
+    uint8_t *have;
+} Centres;
+
+/* Inlined into each caller with ``lazy`` a constant, so that each gets its own loop (measured: a shared
+ * one with a run-time test cost the two-pass kernels 10-20 %). */
+#define ALWAYS_INLINE static inline __attribute__((always_inline))
+
+ALWAYS_INLINE const double *centre_of(Centres *cs, int64_t k, const int lazy) {
+    if (!lazy) return cs->C + 3 * k;
+    if (!cs->have[k]) {
+        sphere_centre(cs->M, cs->sjoint, cs->scentre, k, cs->buf + 3 * k);
+        cs->have[k] = 1;
+    }
+    return cs->buf + 3 * k;
+}
+
+/* Each group's bounding-sphere radius Rg (G,) about its reference centre, at radii r (S,). */
+static void group_radii(const double *r, const int64_t *groups, int64_t G, const double *dref, double *Rg) {
+    for (int64_t g = 0; g < G; g++) {
+        double m = 0.0;
+        for (int64_t k = groups[3 * g]; k < groups[3 * g + 1]; k++)
+            if (dref[k] + r[k] > m) m = dref[k] + r[k];
+        Rg[g] = m;
+    }
+}
+
+/* Whether some sphere (radii r (S,), group radii Rg) is strictly closer than its radius to some box or
+ * cylinder (arguments of ers_spheres_hit_primitives); stops at the first hit. */
+ALWAYS_INLINE int env_hit(Centres *cs, const double *r, const double *Rg, int64_t S, const int64_t *groups, int64_t G,
+                          const double *bR, const double *bp, const double *bh, const uint8_t *bmask, int64_t B,
+                          const double *cp, const double *crad, const double *chalf, const uint8_t *cmask, int64_t Cn,
+                          const int lazy) {
+    for (int64_t b = 0; b < B; b++) {
+        const double *Rb = bR + 9 * b, *pb = bp + 3 * b, *hb = bh + 3 * b;
+        for (int64_t g = 0; g < G; g++) {
+            const int64_t ref = groups[3 * g + 2];
+            if (!bmask[b * S + ref]) continue;
+            if (!(box_distance(centre_of(cs, ref, lazy), Rb, pb, hb) < Rg[g])) continue;
+            for (int64_t k = groups[3 * g]; k < groups[3 * g + 1]; k++)
+                if (bmask[b * S + k] && box_distance(centre_of(cs, k, lazy), Rb, pb, hb) < r[k]) return 1;
+        }
+    }
+    for (int64_t e = 0; e < Cn; e++) {
+        for (int64_t g = 0; g < G; g++) {
+            const int64_t ref = groups[3 * g + 2];
+            if (!cmask[e * S + ref]) continue;
+            if (!(cylinder_distance(centre_of(cs, ref, lazy), cp + 3 * e, crad[e], chalf[e]) < Rg[g])) continue;
+            for (int64_t k = groups[3 * g]; k < groups[3 * g + 1]; k++)
+                if (cmask[e * S + k] && cylinder_distance(centre_of(cs, k, lazy), cp + 3 * e, crad[e], chalf[e]) < r[k])
+                    return 1;
+        }
+    }
+    return 0;
+}
+
+/* Whether, of some pair (P, 2) of groups, two spheres (one of each) are strictly closer than the sum
+ * of their radii r (S,) (the groups' bounding spheres, radii Rg, first). */
+ALWAYS_INLINE int self_hit(Centres *cs, const double *r, const double *Rg, const int64_t *groups,
+                           const int64_t *pairs, int64_t P, const int lazy) {
+    for (int64_t p = 0; p < P; p++) {
+        const int64_t gi = pairs[2 * p], gj = pairs[2 * p + 1];
+        const double *ci = centre_of(cs, groups[3 * gi + 2], lazy), *cj = centre_of(cs, groups[3 * gj + 2], lazy);
+        const double ex = ci[0] - cj[0], ey = ci[1] - cj[1], ez = ci[2] - cj[2];
+        const double RR = Rg[gi] + Rg[gj];
+        if (!(ex * ex + ey * ey + ez * ez < RR * RR)) continue;
+        for (int64_t a = groups[3 * gi]; a < groups[3 * gi + 1]; a++) {
+            const double *ca = centre_of(cs, a, lazy);
+            for (int64_t b = groups[3 * gj]; b < groups[3 * gj + 1]; b++) {
+                const double *cb = centre_of(cs, b, lazy);
+                const double dx = ca[0] - cb[0], dy = ca[1] - cb[1], dz = ca[2] - cb[2];
+                const double rr = r[a] + r[b];
+                if (dx * dx + dy * dy + dz * dz < rr * rr) return 1;
+            }
+        }
+    }
+    return 0;
+}
 
 /* hit (N,): whether some sphere of configuration n (centres C (N, S, 3), radii r: row n at
  * r + n r_stride, r_stride S or 0 for the same radii everywhere) is strictly
@@ -112,44 +199,12 @@ void ers_spheres_hit_primitives(const double *C, const double *r, int64_t r_stri
                                 uint8_t *hit) {
     double Rg[MAX_GROUPS];
     if (G > MAX_GROUPS) return;
+    Centres cs = {0};
     for (int64_t n = 0; n < N; n++) {
-        const double *c = C + n * S * 3;
         const double *rn = r + n * r_stride;
-        for (int64_t g = 0; g < G; g++) {
-            double m = 0.0;
-            for (int64_t k = groups[3 * g]; k < groups[3 * g + 1]; k++)
-                if (dref[k] + rn[k] > m) m = dref[k] + rn[k];
-            Rg[g] = m;
-        }
-        int found = 0;
-        for (int64_t b = 0; b < B && !found; b++) {
-            const double *Rb = bR + 9 * b, *pb = bp + 3 * b, *hb = bh + 3 * b;
-            for (int64_t g = 0; g < G && !found; g++) {
-                const int64_t ref = groups[3 * g + 2];
-                if (!bmask[b * S + ref]) continue;
-                if (!(box_distance(c + 3 * ref, Rb, pb, hb) < Rg[g])) continue;
-                for (int64_t k = groups[3 * g]; k < groups[3 * g + 1]; k++) {
-                    if (bmask[b * S + k] && box_distance(c + 3 * k, Rb, pb, hb) < rn[k]) {
-                        found = 1;
-                        break;
-                    }
-                }
-            }
-        }
-        for (int64_t e = 0; e < Cn && !found; e++) {
-            for (int64_t g = 0; g < G && !found; g++) {
-                const int64_t ref = groups[3 * g + 2];
-                if (!cmask[e * S + ref]) continue;
-                if (!(cylinder_distance(c + 3 * ref, cp + 3 * e, crad[e], chalf[e]) < Rg[g])) continue;
-                for (int64_t k = groups[3 * g]; k < groups[3 * g + 1]; k++) {
-                    if (cmask[e * S + k] && cylinder_distance(c + 3 * k, cp + 3 * e, crad[e], chalf[e]) < rn[k]) {
-                        found = 1;
-                        break;
-                    }
-                }
-            }
-        }
-        hit[n] = (uint8_t)found;
+        if (n == 0 || r_stride) group_radii(rn, groups, G, dref, Rg);
+        cs.C = C + n * S * 3;
+        hit[n] = (uint8_t)env_hit(&cs, rn, Rg, S, groups, G, bR, bp, bh, bmask, B, cp, crad, chalf, cmask, Cn, 0);
     }
 }
 
@@ -161,37 +216,13 @@ void ers_self_spheres_hit(const double *C, const double *r, int64_t N, int64_t S
                           int64_t G, const double *dref, const int64_t *pairs, int64_t P, uint8_t *hit) {
     double Rg[MAX_GROUPS];
     if (G > MAX_GROUPS) return;
-    for (int64_t g = 0; g < G; g++) {
-        double m = 0.0;
-        for (int64_t k = groups[3 * g]; k < groups[3 * g + 1]; k++)
-            if (dref[k] + r[k] > m) m = dref[k] + r[k];
-        Rg[g] = m;
-    }
+    group_radii(r, groups, G, dref, Rg);
+    Centres cs = {0};
     for (int64_t n = 0; n < N; n++) {
-        int found = 0;
-        const double *c = C + n * S * 3;
-        for (int64_t p = 0; p < P && !found; p++) {
-            const int64_t gi = pairs[2 * p], gj = pairs[2 * p + 1];
-            const int64_t ri = groups[3 * gi + 2], rj = groups[3 * gj + 2];
-            const double ex = c[3 * ri] - c[3 * rj], ey = c[3 * ri + 1] - c[3 * rj + 1], ez = c[3 * ri + 2] - c[3 * rj + 2];
-            const double RR = Rg[gi] + Rg[gj];
-            if (!(ex * ex + ey * ey + ez * ez < RR * RR)) continue;
-            for (int64_t a = groups[3 * gi]; a < groups[3 * gi + 1] && !found; a++) {
-                for (int64_t b = groups[3 * gj]; b < groups[3 * gj + 1]; b++) {
-                    const double dx = c[3 * a] - c[3 * b], dy = c[3 * a + 1] - c[3 * b + 1], dz = c[3 * a + 2] - c[3 * b + 2];
-                    const double rr = r[a] + r[b];
-                    if (dx * dx + dy * dy + dz * dz < rr * rr) {
-                        found = 1;
-                        break;
-                    }
-                }
-            }
-        }
-        hit[n] = (uint8_t)found;
+        cs.C = C + n * S * 3;
+        hit[n] = (uint8_t)self_hit(&cs, r, Rg, groups, pairs, P, 0);
     }
 }
-
-#define MAX_SPHERES 1024
 
 /* hit (N,): ers_spheres_hit_primitives at radii r (S,) or ers_self_spheres_hit over pairs (P, 2), of the
  * sphere centres of configurations q (N, dof) (ers_sphere_centres' arguments): the same tests with the
@@ -205,70 +236,17 @@ void ers_config_spheres_hit(const double *q, int64_t N, int64_t dof, const doubl
                             int64_t Cn, const int64_t *pairs, int64_t P, uint8_t *hit) {
     double M[64][12];
     double Rg[MAX_GROUPS];
-    double c[MAX_SPHERES * 3];
+    double buf[MAX_SPHERES * 3];
     uint8_t have[MAX_SPHERES];
     if (dof + 1 > 64 || G > MAX_GROUPS || S > MAX_SPHERES) return;
-    for (int64_t g = 0; g < G; g++) {
-        double m = 0.0;
-        for (int64_t k = groups[3 * g]; k < groups[3 * g + 1]; k++)
-            if (dref[k] + r[k] > m) m = dref[k] + r[k];
-        Rg[g] = m;
-    }
-#define CENTRE(k) (have[k] ? c + 3 * (k) : (sphere_centre(M, sjoint, scentre, (k), c + 3 * (k)), have[k] = 1, c + 3 * (k)))
+    group_radii(r, groups, G, dref, Rg);
+    Centres cs = {NULL, M, sjoint, scentre, buf, have};
     for (int64_t n = 0; n < N; n++) {
         joint_placements(q + n * dof, dof, axes, points, oMi0, M);
         for (int64_t k = 0; k < S; k++) have[k] = 0;
-        int found = 0;
-        for (int64_t b = 0; b < B && !found; b++) {
-            const double *Rb = bR + 9 * b, *pb = bp + 3 * b, *hb = bh + 3 * b;
-            for (int64_t g = 0; g < G && !found; g++) {
-                const int64_t ref = groups[3 * g + 2];
-                if (!bmask[b * S + ref]) continue;
-                if (!(box_distance(CENTRE(ref), Rb, pb, hb) < Rg[g])) continue;
-                for (int64_t k = groups[3 * g]; k < groups[3 * g + 1]; k++) {
-                    if (bmask[b * S + k] && box_distance(CENTRE(k), Rb, pb, hb) < r[k]) {
-                        found = 1;
-                        break;
-                    }
-                }
-            }
-        }
-        for (int64_t e = 0; e < Cn && !found; e++) {
-            for (int64_t g = 0; g < G && !found; g++) {
-                const int64_t ref = groups[3 * g + 2];
-                if (!cmask[e * S + ref]) continue;
-                if (!(cylinder_distance(CENTRE(ref), cp + 3 * e, crad[e], chalf[e]) < Rg[g])) continue;
-                for (int64_t k = groups[3 * g]; k < groups[3 * g + 1]; k++) {
-                    if (cmask[e * S + k] && cylinder_distance(CENTRE(k), cp + 3 * e, crad[e], chalf[e]) < r[k]) {
-                        found = 1;
-                        break;
-                    }
-                }
-            }
-        }
-        for (int64_t p = 0; p < P && !found; p++) {
-            const int64_t gi = pairs[2 * p], gj = pairs[2 * p + 1];
-            const int64_t ri = groups[3 * gi + 2], rj = groups[3 * gj + 2];
-            const double *ci = CENTRE(ri), *cj = CENTRE(rj);
-            const double ex = ci[0] - cj[0], ey = ci[1] - cj[1], ez = ci[2] - cj[2];
-            const double RR = Rg[gi] + Rg[gj];
-            if (!(ex * ex + ey * ey + ez * ez < RR * RR)) continue;
-            for (int64_t a = groups[3 * gi]; a < groups[3 * gi + 1] && !found; a++) {
-                const double *ca = CENTRE(a);
-                for (int64_t bb = groups[3 * gj]; bb < groups[3 * gj + 1]; bb++) {
-                    const double *cb = CENTRE(bb);
-                    const double dx = ca[0] - cb[0], dy = ca[1] - cb[1], dz = ca[2] - cb[2];
-                    const double rr = r[a] + r[bb];
-                    if (dx * dx + dy * dy + dz * dz < rr * rr) {
-                        found = 1;
-                        break;
-                    }
-                }
-            }
-        }
-        hit[n] = (uint8_t)found;
+        hit[n] = (uint8_t)(env_hit(&cs, r, Rg, S, groups, G, bR, bp, bh, bmask, B, cp, crad, chalf, cmask, Cn, 1) ||
+                           self_hit(&cs, r, Rg, groups, pairs, P, 1));
     }
-#undef CENTRE
 }
 
 static struct PyModuleDef kernels_module = {PyModuleDef_HEAD_INIT, "_kernels", NULL, -1, NULL};
