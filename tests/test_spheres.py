@@ -200,3 +200,29 @@ def test_the_numpy_twins_give_the_same_exact_checks():
     assert out.returncode == 0, out.stderr
     assert json.loads(out.stdout) == here
     assert any("ok" in s for s in here)
+
+
+def test_swept_test_in_one_pass_is_the_two_pass_test():
+    """SweptSpheres' one compiled pass (centres computed where needed, radii per segment) says what
+    the centres-then-test kernels say, on segments all around the obstacles."""
+    from ease_of_reach.arm import kernels
+    from ease_of_reach.exact.evaluator import CellEvaluator
+
+    if not kernels.COMPILED:
+        pytest.skip("the compiled kernels are not built")
+    ev = CellEvaluator(load_default_scene())
+    try:
+        sw = ev.swept_obstacles
+        rng = np.random.default_rng(2)
+        cx, cy = load_default_scene().target.position
+        for a in rng.uniform(-np.pi, np.pi, 4):
+            ev.set_base(np.array([cx + 0.5 * np.cos(a), cy + 0.5 * np.sin(a), ev.checker.world_T_base.translation[2]]))
+            Q = ARM.arm.home_q + rng.normal(0, 0.8, (2000, ARM.model.nq))
+            H = np.abs(rng.normal(0, 0.03, Q.shape))
+            r = sw.cover.radius[None, :] + H @ sw.L
+            one = kernels.config_spheres_hit(sw.cover.consts, sw.scene.consts, None, Q, r)
+            two = sw.scene.maybe_hit(sw.cover.centres(Q), r, sw.cover)
+            assert np.array_equal(one, two) and np.array_equal(sw.maybe_hit(Q, H), two)
+            assert 0.05 < two.mean() < 0.95  # both verdicts occur
+    finally:
+        ev.close()

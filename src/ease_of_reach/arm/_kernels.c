@@ -224,13 +224,14 @@ void ers_self_spheres_hit(const double *C, const double *r, int64_t N, int64_t S
     }
 }
 
-/* hit (N,): ers_spheres_hit_primitives at radii r (S,) or ers_self_spheres_hit over pairs (P, 2), of the
- * sphere centres of configurations q (N, dof) (ers_sphere_centres' arguments): the same tests with the
- * same arithmetic, so the same verdicts, but a sphere's centre is computed only when a test needs it
- * (a group's reference sphere first; its members only when the group's bounding sphere may touch). */
+/* hit (N,): ers_spheres_hit_primitives at radii r (row n at r + n r_stride, r_stride S or 0) or
+ * ers_self_spheres_hit over pairs (P, 2) (P = 0 for none; with r_stride 0 only), of the sphere
+ * centres of configurations q (N, dof) (ers_sphere_centres' arguments): the same tests with the same
+ * arithmetic, so the same verdicts, but a sphere's centre is computed only when a test needs it (a
+ * group's reference sphere first; its members only when the group's bounding sphere may touch). */
 void ers_config_spheres_hit(const double *q, int64_t N, int64_t dof, const double *axes, const double *points,
                             const double *oMi0, const int64_t *sjoint, const double *scentre, int64_t S,
-                            const double *r, const int64_t *groups, int64_t G, const double *dref,
+                            const double *r, int64_t r_stride, const int64_t *groups, int64_t G, const double *dref,
                             const double *bR, const double *bp, const double *bh, const uint8_t *bmask, int64_t B,
                             const double *cp, const double *crad, const double *chalf, const uint8_t *cmask,
                             int64_t Cn, const int64_t *pairs, int64_t P, uint8_t *hit) {
@@ -238,14 +239,15 @@ void ers_config_spheres_hit(const double *q, int64_t N, int64_t dof, const doubl
     double Rg[MAX_GROUPS];
     double buf[MAX_SPHERES * 3];
     uint8_t have[MAX_SPHERES];
-    if (dof + 1 > 64 || G > MAX_GROUPS || S > MAX_SPHERES) return;
-    group_radii(r, groups, G, dref, Rg);
+    if (dof + 1 > 64 || G > MAX_GROUPS || S > MAX_SPHERES || (r_stride && P)) return;
     Centres cs = {NULL, M, sjoint, scentre, buf, have};
     for (int64_t n = 0; n < N; n++) {
+        const double *rn = r + n * r_stride;
+        if (n == 0 || r_stride) group_radii(rn, groups, G, dref, Rg);
         joint_placements(q + n * dof, dof, axes, points, oMi0, M);
         for (int64_t k = 0; k < S; k++) have[k] = 0;
-        hit[n] = (uint8_t)(env_hit(&cs, r, Rg, S, groups, G, bR, bp, bh, bmask, B, cp, crad, chalf, cmask, Cn, 1) ||
-                           self_hit(&cs, r, Rg, groups, pairs, P, 1));
+        hit[n] = (uint8_t)(env_hit(&cs, rn, Rg, S, groups, G, bR, bp, bh, bmask, B, cp, crad, chalf, cmask, Cn, 1) ||
+                           self_hit(&cs, rn, Rg, groups, pairs, P, 1));
     }
 }
 

@@ -59,8 +59,8 @@ def _load():
     lib.ers_spheres_hit_primitives.restype = None
     lib.ers_self_spheres_hit.argtypes = [P, P, I, I, P, I, P, P, I, P]
     lib.ers_self_spheres_hit.restype = None
-    lib.ers_config_spheres_hit.argtypes = [P, I, I, P, P, P, P, P, I, P, P, I, P, P, P, P, P, I, P, P, P, P, I, P,
-                                           I, P]
+    lib.ers_config_spheres_hit.argtypes = [P, I, I, P, P, P, P, P, I, P, I, P, I, P, P, P, P, P, I, P, P, P, P, I,
+                                           P, I, P]
     lib.ers_config_spheres_hit.restype = None
     D = ctypes.c_double
     lib.ers_directional_count.argtypes = [P, I, P, P, I, P, P, I, P, P, P, P, I, I, P, P, I, I, D, D, D, D, P]
@@ -219,21 +219,33 @@ def pairs_hit(cover: Consts, pairs: Consts, C: np.ndarray) -> np.ndarray:
     return hit.view(bool)
 
 
-def config_spheres_hit(cover: Consts, scene: Consts, pairs: Consts, q) -> np.ndarray | None:
+def config_spheres_hit(cover: Consts, scene: Consts, pairs: Consts | None, q, r: np.ndarray | None = None
+                       ) -> np.ndarray | None:
     """(N,) whether some sphere of configuration ``q[n]`` (rad) touches the scene's boxes and cylinders
-    or the spheres of some self-collision pair of groups overlap, at the cover's own radii: what
-    :func:`scene_hit` of :func:`cover_centres` or :func:`pairs_hit` says, in one pass (the same tests).
-    None without the compiled kernels or beyond their sizes (the caller then takes that way)."""
+    or (``pairs``) the spheres of some self-collision pair of groups overlap: what :func:`scene_hit` of
+    :func:`cover_centres` or :func:`pairs_hit` says, in one pass (the same tests). Radii: the cover's
+    own, or ``r`` (N, S), m, one row a configuration (then no ``pairs``: the swept test of
+    :class:`~ease_of_reach.arm.spheres.SweptSpheres`). None without the compiled kernels or beyond
+    their sizes (the caller then takes the two-pass way)."""
     axes, _, _, sjoint, _, _, groups, _ = cover.arrays
     if _LIB is None or len(axes) + 1 > 64 or len(groups) > 256 or len(sjoint) > 1024:
         return None
     q = _f(np.atleast_2d(q))
     hit = np.zeros(q.shape[0], dtype=np.uint8)
     pa, pp, po, pj, pc, pr, pg, pd = cover.ptrs
+    stride = 0
+    if r is not None:
+        if pairs is not None:
+            raise ValueError("per-configuration radii go without self-collision pairs")
+        r = _f(r)
+        if r.shape != (q.shape[0], len(sjoint)):
+            raise ValueError(f"radii of shape {r.shape} for {q.shape[0]} configurations of {len(sjoint)} spheres")
+        pr, stride = _ptr(r), len(sjoint)
+    pairs_ptr, n_pairs = (pairs.ptrs[0], len(pairs.arrays[0])) if pairs is not None else (None, 0)
     bR, bp, bh, bm, cp, crad, chalf, cm = scene.ptrs
-    _LIB.ers_config_spheres_hit(_ptr(q), q.shape[0], q.shape[1], pa, pp, po, pj, pc, len(sjoint), pr, pg, len(groups),
-                                pd, bR, bp, bh, bm, len(scene.arrays[1]), cp, crad, chalf, cm, len(scene.arrays[4]),
-                                pairs.ptrs[0], len(pairs.arrays[0]), _ptr(hit))
+    _LIB.ers_config_spheres_hit(_ptr(q), q.shape[0], q.shape[1], pa, pp, po, pj, pc, len(sjoint), pr, stride, pg,
+                                len(groups), pd, bR, bp, bh, bm, len(scene.arrays[1]), cp, crad, chalf, cm,
+                                len(scene.arrays[4]), pairs_ptr, n_pairs, _ptr(hit))
     return hit.view(bool)
 
 

@@ -380,8 +380,12 @@ class SweptSpheres:
 
     def maybe_hit(self, mid: np.ndarray, h: np.ndarray) -> np.ndarray:
         """(N,) whether segments (midpoints ``mid``, half-extents ``h``, radians) may touch the scene."""
-        C = self.cover.centres(mid)
-        return self.scene.maybe_hit(C, self.cover.radius[None, :] + h @ self.L, self.cover)
+        r = self.cover.radius[None, :] + h @ self.L
+        if not (self.scene.polytopes or self.scene.voxel_sets):  # boxes and cylinders: in one compiled pass
+            hit = config_spheres_hit(self.cover.consts, self.scene.consts, None, mid, r)
+            if hit is not None:
+                return hit
+        return self.scene.maybe_hit(self.cover.centres(mid), r, self.cover)
 
 
 class ConfigSpheres:
