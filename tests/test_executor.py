@@ -62,13 +62,77 @@ def test_kept_workers_serve_the_next_executor_with_fresh_states(monkeypatch):
     monkeypatch.setenv("ERS_KEPT_TEST", "1")  # a spawned worker reads ERS_* settings when it starts
     with Executor(2, keep_workers=True) as ex:
         _runs(ex)
-        assert not set(ex._pool._processes) & pids
-    assert len(executor._KEPT) == 2
+        new = set(ex._pool._processes)
+        assert not new & pids
+    assert len(executor._KEPT) == 1  # one idle pool at a time: the first one was stopped
+    for pid in pids:
+        _gone(pid)
     shutdown_workers()
     assert not executor._KEPT
-    for pid in pids:
-        with pytest.raises(ProcessLookupError):
+    for pid in new:
+        _gone(pid)
+
+
+def _gone(pid: int, wait: float = 10.0) -> None:
+    """Wait until process ``pid`` has exited (a stopped pool's workers exit within moments)."""
+    import os
+    import time
+
+    end = time.monotonic() + wait
+    while time.monotonic() < end:
+        try:
             os.kill(pid, 0)
+        except ProcessLookupError:
+            return
+        try:  # reap it if it is our child
+            os.waitpid(pid, os.WNOHANG)
+        except ChildProcessError:
+            pass
+        time.sleep(0.05)
+    raise AssertionError(f"process {pid} still runs")
+
+
+def test_only_the_main_thread_keeps_workers():
+    """A worker dies with the thread that started it (PR_SET_PDEATHSIG), so an executor in another
+    thread starts a pool of its own and stops it, and the next executor still works."""
+    import threading
+
+    from ease_of_reach.exact import executor, shutdown_workers
+
+    shutdown_workers()
+    out = {}
+
+    def run():
+        with Executor(2, keep_workers=True) as ex:
+            out["runs"] = _runs(ex)
+            out["kept"] = ex._kept_key is not None
+
+    t = threading.Thread(target=run)
+    t.start()
+    t.join()
+    assert out["runs"] and out["kept"] is False and not executor._KEPT
+    with Executor(2, keep_workers=True) as ex:
+        assert _runs(ex)
+    shutdown_workers()
+
+
+def test_a_forked_child_forgets_the_parents_pools():
+    """A child forked while a pool is kept starts its own instead of waiting on the parent's (whose
+    manager thread is not in the child)."""
+    import os
+
+    from ease_of_reach.exact import executor, shutdown_workers
+
+    shutdown_workers()
+    with Executor(2, keep_workers=True) as ex:
+        _runs(ex, 2)
+    assert executor._KEPT
+    pid = os.fork()
+    if pid == 0:  # the child: report whether it forgot, without running anything else
+        os._exit(0 if not executor._KEPT and not executor._KEPT_BUSY else 3)
+    _, status = os.waitpid(pid, 0)
+    assert os.waitstatus_to_exitcode(status) == 0
+    shutdown_workers()
 
 
 def test_a_kept_pool_that_lost_a_worker_is_not_kept():

@@ -226,3 +226,17 @@ def test_swept_test_in_one_pass_is_the_two_pass_test():
             assert 0.05 < two.mean() < 0.95  # both verdicts occur
     finally:
         ev.close()
+
+
+def test_prepared_constants_survive_a_copy():
+    """A copy of a kernel's prepared constants (pickle, deepcopy: e.g. a model sent to a Dask worker)
+    holds its own arrays at its own addresses, not the original's."""
+    import copy
+    import pickle
+
+    from ease_of_reach.arm.kernels import Consts
+
+    c = Consts((np.arange(6.0).reshape(2, 3), np.float64), (np.array([1, 2]), np.int64))
+    for d in (pickle.loads(pickle.dumps(c)), copy.deepcopy(c)):
+        assert all(np.array_equal(a, b) and a.dtype == b.dtype for a, b in zip(c.arrays, d.arrays))
+        assert d.ptrs == tuple(a.ctypes.data for a in d.arrays) and set(d.ptrs).isdisjoint(c.ptrs)

@@ -209,20 +209,27 @@ def robust_ers(scene, base_xy: np.ndarray, sigma: float, model=None, empty=None)
     return out
 
 
-def lattice_shift(scene, c: np.ndarray, step: float) -> tuple[float, float]:
+def lattice_shift(scene, c: np.ndarray, step: float, estimator=None) -> tuple[float, float]:
     """(sx, sy), m, each in [-step/2, step/2]: the offset from the cup ``c`` at which the search's
-    lattice of candidate bases (``step`` apart) passes through the map's cell centres
-    (:meth:`~ease_of_reach.scene.Scene.grid_xy`; when ``step`` divides the cell spacing, through every
-    one of them). The map knows the ERS at its cells; between them an estimate interpolates, and a
+    lattice of candidate bases (``step`` apart) passes through the cell centres of the estimate's map:
+    the ``estimator``'s own cells (its empty map's ``dx``, ``dy`` about the cup), else the scene's grid
+    (:meth:`~ease_of_reach.scene.Scene.grid_xy`); when ``step`` divides the cell spacing, through every
+    one of them. The map knows the ERS at its cells; between them an estimate interpolates, and a
     direction's reach has its boundary somewhere in between. A lattice laid from the cup itself, with
     the default 10 cm cells centred on the cup and a 2 cm step, passes 1 cm from every cell centre
     (they sit at odd multiples of 5 cm), so the search could never return a cell: measured on the 36
     scenes of the three validation families, laying it through the cells raised the lowest placement
     quality from the estimate from 0.82 to 0.86 and the scenes at 0.95 or more from 29 to 32 (none went
-    down; docs/RESULTS.md, "How good a placement can be")."""
-    gx, gy = scene.grid_xy()
-    sx = (gx[0] - c[0]) - np.round((gx[0] - c[0]) / step) * step
-    sy = (gy[0] - c[1]) - np.round((gy[0] - c[1]) / step) * step
+    down; docs/RESULTS.md, "How good a placement can be"). Several targets: the first one's cells."""
+    empty = getattr(estimator, "empty", None)
+    dx, dy = getattr(empty, "dx", None), getattr(empty, "dy", None)
+    if dx is not None and dy is not None and len(dx) and len(dy):
+        ox, oy = float(dx[0]), float(dy[0])  # cup-relative
+    else:
+        gx, gy = scene.grid_xy()
+        ox, oy = float(gx[0] - c[0]), float(gy[0] - c[1])
+    sx = ox - np.round(ox / step) * step
+    sy = oy - np.round(oy / step) * step
     return float(np.round(sx, 12)), float(np.round(sy, 12))  # 0.01, not 0.010000000000000009
 
 
@@ -251,7 +258,7 @@ def place(scene, options: PlacementOptions = PlacementOptions(), model=None, emp
     c = np.asarray(scene.target.position, dtype=float)
     n = int(np.ceil(options.search_radius / options.xy_step))
     off = np.arange(-n, n + 1) * options.xy_step
-    sx, sy = lattice_shift(scene, c, options.xy_step)
+    sx, sy = lattice_shift(scene, c, options.xy_step, est)
     bx, by = c[0] + sx + off, c[1] + sy + off
     BX, BY = np.meshgrid(bx, by)
     base = np.stack([BX.ravel(), BY.ravel()], -1)
@@ -297,7 +304,7 @@ def _place_targets(scene, options: PlacementOptions, est, objective: str, t0: fl
     c = np.asarray(scene.target.position, dtype=float)
     n = int(np.ceil(options.search_radius / options.xy_step))
     rel = np.round((np.array([t.position for t in targets], dtype=float) - c) / options.xy_step).astype(int)
-    sx, sy = lattice_shift(scene, c, options.xy_step)
+    sx, sy = lattice_shift(scene, c, options.xy_step, ests[0])
     bx = c[0] + sx + np.arange(rel[:, 0].min() - n, rel[:, 0].max() + n + 1) * options.xy_step
     by = c[1] + sy + np.arange(rel[:, 1].min() - n, rel[:, 1].max() + n + 1) * options.xy_step
     BX, BY = np.meshgrid(bx, by)

@@ -52,6 +52,13 @@ def _load():
     except ImportError:
         return None
     lib = ctypes.CDLL(_kernels.__file__)
+    try:
+        return _declare(lib)
+    except AttributeError:  # a library built from an older _kernels.c (a symbol missing): the twins run
+        return None
+
+
+def _declare(lib):
     P, I = ctypes.c_void_p, ctypes.c_int64
     lib.ers_sphere_centres.argtypes = [P, I, I, P, P, P, P, P, I, P]
     lib.ers_sphere_centres.restype = None
@@ -155,6 +162,10 @@ class Consts:
         """``pairs``: (array, dtype) each."""
         self.arrays = tuple(np.ascontiguousarray(a, dtype=t) for a, t in pairs)
         self.ptrs = tuple(_ptr(a) for a in self.arrays)
+
+    def __reduce__(self):
+        # a copy (pickle, deepcopy) takes the arrays, and its addresses are those of its own arrays
+        return (Consts, tuple((a, a.dtype) for a in self.arrays))
 
 
 def cover_consts(axes, points, oMi0, sjoint, scentre, radius, groups, dref) -> Consts:
@@ -293,6 +304,8 @@ def directional_count(consts: Consts, p: np.ndarray, cup: np.ndarray, nx: int, n
     if _LIB is None:
         return None
     p = _f(p)
+    if not np.isfinite(p).all():
+        return None  # the NumPy code says what it says of a NaN base
     cup = _f(cup)
     keep_top, pos, params, A, lo, hi, box, side, top = consts.arrays
     out = np.empty(p.shape[0])

@@ -188,8 +188,17 @@ def shutdown_workers() -> None:
         pool.shutdown(wait=True)
 
 
+def _forget_kept() -> None:
+    """In a forked child: the parent's pools are not this process's (their manager threads are not
+    here); forget them, so that an executor starts its own instead of waiting on them for ever."""
+    _KEPT.clear()
+    _KEPT_BUSY.clear()
+
+
 atexit.register(shutdown_workers)  # before the interpreter tears its modules down (else a pool's
 # weak-reference callback fails noisily at exit)
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_kept)
 
 
 class Executor:
@@ -200,7 +209,10 @@ class Executor:
     this process (no second start-up, ~0.4 s: Python and the robotics libraries imported in each);
     the states they built for it are dropped when a new executor first uses them, so no result of
     one executor depends on another's. A pool is shared by one executor at a time (another one meanwhile
-    starts its own, not kept), and a pool that was stopped (Ctrl-C, a lost worker) is not kept."""
+    starts its own, not kept), a pool that was stopped (Ctrl-C, a lost worker) is not kept, only the
+    main thread keeps pools (a worker dies with the thread that started it), one idle pool is kept at a
+    time (starting one under other settings stops the others), and a forked child forgets its
+    parent's."""
 
     def __init__(self, workers: int = 1, client=None, scheduler: str | None = None, keep_workers: bool = False):
         self.workers = max(1, int(workers))
@@ -291,16 +303,23 @@ class Executor:
             return ProcessPoolExecutor(max_workers=self.workers, mp_context=mp.get_context("spawn"),
                                        initializer=die_with_parent)
 
-        if self._pool is None and self.keep_workers:
+        # Kept only from the main thread: a worker dies with the *thread* that started it
+        # (PR_SET_PDEATHSIG), so a pool started by a thread that ends would be lost with it.
+        if self._pool is None and self.keep_workers and threading.current_thread() is threading.main_thread():
             key = _kept_key(self.workers)
+            stale = []
             with _KEPT_LOCK:
                 if key not in _KEPT_BUSY:
                     if getattr(_KEPT.get(key), "_broken", False):  # a worker died while it waited
-                        _KEPT.pop(key).shutdown(wait=False)
+                        stale.append(_KEPT.pop(key))
                     if key not in _KEPT:
+                        # one idle pool at a time: those of other settings (ERS_*, sizes) are stopped
+                        stale += [_KEPT.pop(k) for k in list(_KEPT) if k not in _KEPT_BUSY]
                         _KEPT[key] = start()
                     self._pool, self._kept_key = _KEPT[key], key
                     _KEPT_BUSY.add(key)
+            for old in stale:
+                old.shutdown(wait=False, cancel_futures=True)
         if self._pool is None:
             self._pool = start()
         pool, token, index = self._pool, work.token(), {}
