@@ -65,6 +65,16 @@ class ExactMapEstimator:
         return None
 
 
+def robust_exact(scene, base_xy, verify_bases, sigma: float = 0.03) -> float:
+    """The exact ERS expected at ``base_xy`` (m) under a localisation error N(0, σ² I): the placement's
+    3 x 3 Gauss–Hermite rule (``placement.robust_ers``) with every node checked by the exact engine."""
+    nodes = np.array([-np.sqrt(3.0), 0.0, np.sqrt(3.0)]) * sigma
+    w = np.array([1 / 6, 2 / 3, 1 / 6])
+    bases = [[base_xy[0] + dx, base_xy[1] + dy] for dx in nodes for dy in nodes]
+    ers = np.array([c["ers"] for c in verify_bases(scene, bases)])
+    return float((np.outer(w, w).ravel() * ers).sum())
+
+
 def exact_map_of(scene, path: Path):
     from ease_of_reach.exact import compute_exact
     from ease_of_reach.grid import ErsMap
@@ -96,6 +106,9 @@ def main() -> int:
     ap.add_argument("--model", default=None, help="the estimate's model: 'eq4' for the arm's shipped Eq. 4 model "
                     "(default: its per-direction model)")
     ap.add_argument("--ways", default="estimate,oracle,oracle σ=0", help="which of the three to run")
+    ap.add_argument("--robust", action="store_true",
+                    help="also the exact ERS expected under the localisation error at each chosen base (the "
+                         "search's own criterion: the same 3 x 3 Gauss-Hermite nodes, each base checked exactly)")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args()
     runs, fams = args.runs, args.families.split(",")
@@ -131,6 +144,8 @@ def main() -> int:
                 v = verify_bases(scene, [pl.best.base_xy])[0]
                 row[way] = {"quality": v["ers"] / best, "base": list(pl.best.base_xy), "cdgt": v["cdgt"],
                             "best_cdgt": int(round(best * ex.cdgt_max_empty))}
+                if args.robust:
+                    row[way]["robust_exact"] = robust_exact(scene, pl.best.base_xy, verify_bases)
             res[f"{fam}/{f.stem}"] = row
             cells = " ".join(f"{w}={r['quality']:.2f} ({r['cdgt']}/{r['best_cdgt']})" if r else f"{w}=none"
                              for w, r in row.items())
@@ -143,6 +158,17 @@ def main() -> int:
         for way in ways:
             q = [r[way]["quality"] for k, r in res.items() if k.startswith(fam + "/") and r[way] is not None]
             print(f"| {fam} | {way} | {min(q):.2f} | {np.mean(q):.3f} | {sum(x < 0.95 for x in q)} of {len(q)} |")
+    if args.robust and "oracle" in ways:
+        print()
+        print("The expected exact ERS at the chosen base over that at the search-on-the-exact-map's choice (σ 3 cm):")
+        print("| family | way | lowest | mean | scenes below 0.95 |")
+        print("|---|---|---|---|---|")
+        for fam in fams:
+            for way in ways:
+                q = [r[way]["robust_exact"] / r["oracle"]["robust_exact"] for k, r in res.items()
+                     if k.startswith(fam + "/") and r[way] is not None and r.get("oracle") and r["oracle"]["robust_exact"] > 0]
+                if q:
+                    print(f"| {fam} | {way} | {min(q):.2f} | {np.mean(q):.3f} | {sum(x < 0.95 for x in q)} of {len(q)} |")
     return 0
 
 
