@@ -6,6 +6,7 @@ hand's sweep is checked against coal on the real arm. No exact engine runs here.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -435,7 +436,7 @@ def test_compiled_count_is_its_numpy_twin():
     reachable ring; and the same rounded map."""
     from ease_of_reach.arm import kernels
     from ease_of_reach.blocking.footprint import blocked
-    from ease_of_reach.estimate import estimate, estimator
+    from ease_of_reach.estimate import estimate, estimator, rounded_count
     from ease_of_reach.scene import load_scene
 
     if not kernels.COMPILED:
@@ -450,24 +451,16 @@ def test_compiled_count_is_its_numpy_twin():
         pos = ps.positions
         P = np.vstack([c + rng.uniform(-1.3, 1.3, (3000, 2)),  # around the cup, and beyond the ring
                        pos[rng.integers(len(pos), size=2000)] + rng.normal(0, 0.08, (2000, 2))])  # at the obstacles
-        fast = est.ers_at(ps, P)
-        est.__dict__["_no_kernel"] = True
-        try:
-            slow = est.ers_at(ps, P)
-            m_slow = estimate(scene, est).ers
-        finally:
-            del est.__dict__["_no_kernel"]
+        numpy_ps = dataclasses.replace(ps, kernel=None)  # the same prepared scene, read by the NumPy code
+        fast, slow = est.ers_at(ps, P), est.ers_at(numpy_ps, P)
         np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-12)
         # at the grid's cell centres, a hair off (the rounding of p - cup), both read the cell alone
         x, y = scene.grid_xy()
-        G = np.column_stack([a.ravel() for a in np.meshgrid(x, y)]) + 1e-15
-        est.__dict__["_no_kernel"] = True
-        try:
-            g_slow = est.ers_at(ps, G)
-        finally:
-            del est.__dict__["_no_kernel"]
-        g_fast = est.ers_at(ps, G)
+        G0 = np.column_stack([a.ravel() for a in np.meshgrid(x, y)])  # the bases estimate() reads
+        G = G0 + 1e-15
+        g_fast, g_slow = est.ers_at(ps, G), est.ers_at(numpy_ps, G)
         np.testing.assert_allclose(g_fast, g_slow, rtol=0, atol=1e-12)
+        m_slow = rounded_count(est, est.ers_at(numpy_ps, G0).reshape(len(y), len(x)))
         assert est.empty.ok.shape[1:] == (len(y), len(x))  # the model's cells are the scene's
         zero = (est.empty.ok.sum(axis=0) == 0).ravel()  # cells the arm does not reach: exactly 0, not 1e-16
         assert zero.sum() > 20 and not g_fast[zero].any() and not g_slow[zero].any()

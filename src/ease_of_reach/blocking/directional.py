@@ -461,7 +461,7 @@ class DirectionalModel:
         rel = p - s.cup_xy
         if s.positions is None:
             return self.empty.at(rel) if per_direction else self.empty.total.at(rel)
-        if not per_direction and s.kernel is not None and not self.__dict__.get("_no_kernel"):
+        if not per_direction and s.kernel is not None:
             g = s.side  # the count alone, compiled (the code below is its twin)
             out = directional_count(s.kernel, p, s.cup_xy, len(g.dx), len(g.dy), float(g.dx[0]), float(g.dy[0]),
                                     float(g._sx), float(g._sy))
