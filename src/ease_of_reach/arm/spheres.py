@@ -262,6 +262,16 @@ class SphereScene:
         return scene_consts(self.boxes_R, self.boxes_p, self.boxes_half, self.box_mask, self.cyl_p,
                             self.cyl_radius, self.cyl_half, self.cyl_mask)
 
+    def maybe_hit_configs(self, cover: "SphereCover", q: np.ndarray, r: np.ndarray | None = None,
+                          pairs: Consts | None = None) -> np.ndarray | None:
+        """:meth:`maybe_hit` of configurations ``q`` (N, dof), rad, (or of ``pairs``' self-collision test)
+        in one compiled pass (:func:`~ease_of_reach.arm.kernels.config_spheres_hit`; radii: the cover's,
+        or ``r`` (N, S)); None where that pass does not apply (polytopes or voxels in the scene, no
+        compiled kernels): the caller then computes the centres and calls :meth:`maybe_hit`."""
+        if self.polytopes or self.voxel_sets:
+            return None
+        return config_spheres_hit(cover.consts, self.consts, pairs, q, r)
+
     def maybe_hit(self, C: np.ndarray, r: np.ndarray, cover: "SphereCover") -> np.ndarray:
         """(N,) True where some sphere of ``cover`` (centres C (N, S, 3), radii r (S,) or (N, S)) touches
         some object (each geometry's bounding sphere tested first: the same verdicts, fewer tests)."""
@@ -381,11 +391,8 @@ class SweptSpheres:
     def maybe_hit(self, mid: np.ndarray, h: np.ndarray) -> np.ndarray:
         """(N,) whether segments (midpoints ``mid``, half-extents ``h``, radians) may touch the scene."""
         r = self.cover.radius[None, :] + h @ self.L
-        if not (self.scene.polytopes or self.scene.voxel_sets):  # boxes and cylinders: in one compiled pass
-            hit = config_spheres_hit(self.cover.consts, self.scene.consts, None, mid, r)
-            if hit is not None:
-                return hit
-        return self.scene.maybe_hit(self.cover.centres(mid), r, self.cover)
+        hit = self.scene.maybe_hit_configs(self.cover, mid, r)
+        return hit if hit is not None else self.scene.maybe_hit(self.cover.centres(mid), r, self.cover)
 
 
 class ConfigSpheres:
@@ -414,10 +421,9 @@ class ConfigSpheres:
 
     def maybe_hit(self, Q: np.ndarray) -> np.ndarray:
         """(N,) False where configuration ``Q[n]`` (rad) is proven collision-free by the spheres."""
-        if not (self.scene.polytopes or self.scene.voxel_sets):  # boxes and cylinders: in one compiled pass
-            hit = config_spheres_hit(self.cover.consts, self.scene.consts, self._pairs, Q)
-            if hit is not None:
-                return hit
+        hit = self.scene.maybe_hit_configs(self.cover, Q, pairs=self._pairs)
+        if hit is not None:
+            return hit
         C = self.cover.centres(Q)
         hit = self.scene.maybe_hit(C, self.cover.radius, self.cover)
         rest = np.flatnonzero(~hit)
