@@ -112,16 +112,15 @@ def compute_exact_targets(scene, options=None, seed: int = 0, workers: int | Non
     """The exact map of every target of ``scene`` (:func:`~ease_of_reach.exact.compute_exact` of
     ``scene.for_target(i)``, one worker pool for all of them; arguments as there) and their combinations.
     Each target's ERS is its CDGT over the maximum of its own empty scene on this grid (Eq. 2)."""
-    import contextlib
     import os
 
-    from .exact import Executor, ExactOptions, compute_exact
+    from .exact import ExactOptions, compute_exact, own_executor
 
     options = options or ExactOptions()
     t0 = time.perf_counter()
     n = workers or os.cpu_count() or 1
     results = []
-    with (Executor(n, keep_workers=True) if executor is None else contextlib.nullcontext(executor)) as ex:
+    with own_executor(executor, n) as ex:
         for i in range(len(scene.targets)):
             results.append(compute_exact(scene.for_target(i), options, seed, progress=progress, cache_dir=cache_dir,
                                          use_cache=use_cache, packaged=packaged, executor=ex))

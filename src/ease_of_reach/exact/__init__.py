@@ -75,7 +75,7 @@ _EXPORTS = {
     **dict.fromkeys(("CellEvaluator", "CellTask", "cell_tasks", "reach_bound", "shared_arm", "task_seed"),
                     "evaluator"),
     **dict.fromkeys(("ExactResult", "compute_exact", "empty_records", "scene_records", "run_cells", "cell_work",
-                     "evaluator_for"), "engine"),
+                     "evaluator_for", "own_executor"), "engine"),
     **dict.fromkeys(("BaseCheck", "check_bases", "verify_bases", "verify"), "checks"),
 }
 __all__ = sorted(_EXPORTS)

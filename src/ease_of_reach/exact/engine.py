@@ -88,7 +88,7 @@ def _fill_unreachable(recs: dict, n: int, scene=None) -> dict:
     return recs
 
 
-def _own_or(executor: Executor | None, workers: int):
+def own_executor(executor: Executor | None, workers: int):
     """``executor`` as is, or a new one of ``workers`` local processes, closed after the ``with``; its
     processes are kept for the next map of this process (``keep_workers``: no second start-up, ~0.4 s;
     :func:`~ease_of_reach.exact.executor.shutdown_workers` stops them)."""
@@ -108,7 +108,7 @@ def empty_records(scene, options: ExactOptions, seed: int, workers: int = 1, pro
     empty = scene.empty()
     x, y = empty.grid_xy()
     tasks = cell_tasks(empty, options, x, y, seed, None)
-    with _own_or(executor, workers) as ex:
+    with own_executor(executor, workers) as ex:
         recs = _fill_unreachable(run_cells(empty, options, tasks, ex, progress, "empty scene"), scene.grid.cells, empty)
     if use_cache:
         key = empty_key(scene, options, seed)
@@ -144,7 +144,7 @@ def compute_exact(scene, options: ExactOptions = ExactOptions(), seed: int = 0, 
     workers = executor.workers if executor is not None else (workers or os.cpu_count() or 1)
     n = scene.grid.cells
     x, y = scene.grid_xy()
-    with _own_or(executor, workers) as ex:  # one pool for the empty scene and the scene
+    with own_executor(executor, workers) as ex:  # one pool for the empty scene and the scene
         empty, from_cache = empty_records(scene, options, seed, workers, progress, cache_dir, use_cache, packaged,
                                           executor=ex)
         recs = scene_records(scene, options, seed, empty, ex, progress) if scene.obstacles else empty

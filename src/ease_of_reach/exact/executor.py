@@ -111,11 +111,11 @@ def single_threaded_blas() -> None:
     _BLAS_LIMIT.append(threadpool_limits(limits=1, user_api="blas"))
 
 
-def _close_held(held: dict) -> None:
-    while held:
-        state, close = held.pop(next(iter(held)))
-        if close is not None:
-            close(state)
+def _close_oldest(held: dict) -> None:
+    """Close and drop the least recently used state of ``held`` (:func:`run_task`)."""
+    state, close = held.pop(next(iter(held)))
+    if close is not None:
+        close(state)
 
 
 def run_task(work: Work, token: str, task, generation: int | None = None) -> Any:
@@ -128,17 +128,15 @@ def run_task(work: Work, token: str, task, generation: int | None = None) -> Any
         single_threaded_blas()
         held = _HELD.states = {}
     if generation is not None and getattr(_HELD, "generation", None) != generation:
-        _close_held(held)
+        while held:
+            _close_oldest(held)
         _HELD.generation = generation
     entry = held.pop(token, None)
     if entry is None:
         entry = (work.setup(*work.args), work.close)
     held[token] = entry  # most recent last
     while len(held) > MAX_HELD:
-        old = next(iter(held))
-        state, close = held.pop(old)
-        if close is not None:
-            close(state)
+        _close_oldest(held)
     return work.step(entry[0], task)
 
 
