@@ -7,8 +7,9 @@ turns freely); whether the pose is *possible* does: the footprint, grown by ``cl
 overlap the table's footprint or any obstacle.
 
 Search: arm-base positions on a fine square grid (``xy_step``) around the cup, laid through the map's
-cell centres (:func:`lattice_shift`), each with ``yaws`` yaw angles; the score of a base position is its **robust ERS**, the ERS_est expected under a Gaussian
-localisation error of ``localisation_sigma`` m (a 3 x 3 Gauss–Hermite rule per axis). This prefers the
+cell centres (:func:`lattice_shift`), each with ``yaws`` yaw angles; the score of a base position is
+its **robust ERS**, the ERS_est expected under a Gaussian localisation error of
+``localisation_sigma`` m (a 3 x 3 Gauss–Hermite rule per axis). This prefers the
 interior of the feasible region, where the paper found no Type 2/3 errors, over its boundary. The best
 pose is reported with ``runners_up`` more, each at least ``min_separation`` m from the ones before.
 
