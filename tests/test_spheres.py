@@ -112,6 +112,35 @@ def test_segments_clear_never_misses_a_collision():
     assert clear.any() and (~clear).any()  # the sample holds both kinds
 
 
+def test_segments_clear_groups_fall_together_and_save_exact_checks():
+    """With ``groups``, a group is clear exactly when each of its segments is clear on its own, every
+    segment of a blocked group is reported blocked, and the exact test is called fewer times (the
+    segments of a group after its first collision are not tested)."""
+    scene = load_default_scene()
+    objects = [o for o in env_objects(scene, padding=0.01) if o.kind == "obstacle"]
+    checker = CollisionChecker(ARM, objects, self_collision=False)
+    checker.set_base(np.array([-0.3, 0.1, scene.base_height]))
+    swept = SweptSpheres(COVER, L, SphereScene.from_objects(objects, checker.world_T_base, COVER.joint))
+    rng = np.random.default_rng(5)
+    a = rng.uniform(ARM.lower, ARM.upper, (80, 6))
+    b = np.clip(a + rng.normal(0, 0.4, (80, 6)), ARM.lower, ARM.upper)
+    groups = rng.integers(0, 12, 80)
+    calls = {"alone": 0, "grouped": 0}
+
+    def counted(key):
+        def collides(q):
+            calls[key] += 1
+            return checker.in_collision(q)
+        return collides
+
+    alone = segments_clear(a, b, swept.maybe_hit, 0.02, counted("alone"))
+    grouped = segments_clear(a, b, swept.maybe_hit, 0.02, counted("grouped"), groups=groups)
+    for g in np.unique(groups):
+        assert (grouped[groups == g] == alone[groups == g].all()).all()
+    assert grouped.any() and (~grouped).any()  # both kinds of group
+    assert calls["grouped"] < calls["alone"]
+
+
 def test_compiled_kernels_match_their_numpy_twins():
     """The compiled kernels compute what the NumPy twins compute: centres to 1e-12 m, and the same hit
     verdicts for 2,000 configurations against the default scene's boxes, its cylinder and the table."""

@@ -340,7 +340,7 @@ def swept_aabbs(cover: SphereCover, L: np.ndarray, a_list: list, b_list: list, s
 
 
 def segments_clear(a: np.ndarray, b: np.ndarray, maybe_hit, max_joint_step: float, exact_collides,
-                   initial_step: float = 0.08) -> np.ndarray:
+                   initial_step: float = 0.08, groups: np.ndarray | None = None) -> np.ndarray:
     """Which joint-space segments ``a[k] → b[k]`` (K, dof) are collision-free: (K,) bool.
 
     Conservative bisection: ``maybe_hit(mid, h)`` says, for segments of midpoints ``mid`` and joint
@@ -350,14 +350,21 @@ def segments_clear(a: np.ndarray, b: np.ndarray, maybe_hit, max_joint_step: floa
     hulls). A segment is reported blocked only when the exact test finds a collision at one of those
     configurations: the planner's own discrete criterion, at a resolution at least as fine.
 
+    ``groups`` (K,) ints: segments that stand or fall together (the motions of one cached grasp). Once
+    one segment of a group is found blocked, the others of that group are not tested further, and
+    every segment of the group is reported blocked; a group is clear exactly when it would be without
+    ``groups`` (each of its segments clear), so only the work after its first collision is saved.
+
     Segments are first cut into pieces of at most ``initial_step`` rad (long pieces never pass the
     swept test: their bound grows with their length), which saves the first rounds of halving.
     """
     a = np.atleast_2d(np.asarray(a, dtype=float))
     b = np.atleast_2d(np.asarray(b, dtype=float))
     K = a.shape[0]
-    clear = np.ones(K, dtype=bool)
+    group = np.arange(K) if groups is None else np.asarray(groups, dtype=np.int64).reshape(K)
+    clear = np.ones(int(group.max()) + 1 if K else 0, dtype=bool)  # per group
     a, b, ids = split_segments(a, b, initial_step)
+    ids = group[ids]
     checked: dict[bytes, bool] = {}
     while len(ids):
         mid = 0.5 * (a + b)
@@ -379,7 +386,7 @@ def segments_clear(a: np.ndarray, b: np.ndarray, maybe_hit, max_joint_step: floa
         keep = ~leaf & clear[ids]
         a, b, ids, mid = a[keep], b[keep], ids[keep], mid[keep]
         a, b, ids = np.concatenate([a, mid]), np.concatenate([mid, b]), np.concatenate([ids, ids])
-    return clear
+    return clear[group]
 
 
 class SweptSpheres:

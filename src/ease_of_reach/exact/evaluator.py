@@ -406,7 +406,8 @@ class CellEvaluator:
                 owner += [i] * len(a)
             if owner:
                 clear = segments_clear(np.vstack(seg_a), np.vstack(seg_b), self.swept_obstacles.maybe_hit,
-                                       self.options.max_joint_step, self.obstacle_checker.in_collision)
+                                       self.options.max_joint_step, self.obstacle_checker.in_collision,
+                                       groups=np.array(owner))  # one blocked motion condemns its record
                 owner = np.array(owner)
                 for i in sorted(set(owner.tolist())):
                     if clear[owner == i].all():
