@@ -303,7 +303,7 @@ def test_another_arm_end_to_end_dataset_train_estimate_place(tmp_path, capsys):
     """The Panda through the whole pipeline on a tiny dataset: its samples, a model that records the
     arm, the estimate and the placement with it, and the JACO refusing it."""
     ds, model = tmp_path / "ds", tmp_path / "panda.json"
-    assert main(["dataset", "--arm", "panda", "--samples", "10", "--cells", "4", "--spacing", "0.25",
+    assert main(["dataset", "--arm", "panda", "--samples", "16", "--cells", "4", "--spacing", "0.25",
                  "--out", str(ds), "--workers", "1", "--no-progress"]) == 0
     manifest = json.loads((ds / "manifest.json").read_text())
     assert manifest["config"]["arm"] == "panda" and manifest["urdf_sha256"] == describe_arm("panda").urdf_sha256

@@ -15,7 +15,10 @@ import pytest
 from ease_of_reach.blocking.dataset import DatasetConfig, write_manifest, write_sample
 from ease_of_reach.blocking.directional import (
     AZIMUTH,
+    GAUSSIAN_A_MAX,
+    SIGMA_SEARCH,
     DirectionalModel,
+    _gaussian_fit,
     obstacle_size,
     sample_terms,
 )
@@ -220,9 +223,44 @@ def test_sample_terms_separate_the_plateau_from_the_body():
     want = [1.0 if abs(np.angle(np.exp(1j * (AZIMUTH[k] - bearing)))) < np.pi / 5 else 0.0 for k in range(8)]
     assert want[:2] == [1.0, 1.0] and sum(want) == 2
     np.testing.assert_allclose(t["h"][:8], want, atol=0.05)
-    assert 0.5 < t["A"] <= 1.0
+    assert 0.5 < t["A"] <= GAUSSIAN_A_MAX
     far = synthetic_sample(1, 0.7, 0.2, 0.0, plateau_rule)
     assert np.nanmax(sample_terms(far, OPTIONS)["h"]) < 0.05  # no plateau beyond 0.4 m
+
+
+def test_gaussian_fit_recovers_a_clipped_gaussian_and_ignores_masked_cells():
+    """ERS = E_h (1 - min(1, A exp(-r²/2σ²))) with A > 1 (blocked everywhere within a disc): the fit
+    finds A and σ on its grids; cells outside ``cells`` (here set to nonsense) do not move it; with
+    ``a_max`` 1 it cannot reach A."""
+    x = np.linspace(-1.0, 1.0, 21)
+    X, Y = np.meshgrid(x, x)
+    r2 = (X - 0.3) ** 2 + (Y + 0.1) ** 2
+    e_h = np.clip(1.0 - 0.2 * np.hypot(X, Y), 0.0, None)
+    sigma = float(SIGMA_SEARCH[50])
+    ers = e_h * (1.0 - np.minimum(1.0, 1.3 * np.exp(-r2 / (2 * sigma ** 2))))
+    A, s = _gaussian_fit(ers, e_h, r2, a_max=1.5)
+    assert abs(A - 1.3) < 1e-9 and s == sigma
+    hidden = r2 < 0.15 ** 2
+    garbage = np.where(hidden, e_h, ers)  # the hidden cells say "nothing blocked"
+    assert _gaussian_fit(garbage, e_h, r2, ~hidden, 1.5) == (A, s)
+    assert _gaussian_fit(garbage, e_h, r2, None, 1.5) != (A, s)
+    assert _gaussian_fit(ers, e_h, r2, a_max=1.0)[0] <= 1.0
+
+
+def test_sample_terms_leave_the_base_rings_footprint_out():
+    """The cells where the arm's base ring stands in the cube are 0 by geometry (the estimate zeroes
+    them too): with the ring, they are not fitted, and a narrow body rule gives a narrower Gaussian
+    than when the Gaussian has to cover the whole footprint."""
+    from ease_of_reach.training import arm_base_ring
+
+    def narrow(k, X, Y, pos, d, s, bearing):  # the footprint (half a side) and 5 cm beyond
+        return (np.abs(X - pos[0]) < s / 2 + 0.05) & (np.abs(Y - pos[1]) < s / 2 + 0.05)
+
+    sample = synthetic_sample(0, 0.6, 0.45, 0.0, narrow)
+    with_ring = sample_terms(sample, OPTIONS, ring=arm_base_ring(None))
+    without = sample_terms(sample, OPTIONS)
+    assert with_ring["sigma"] < without["sigma"]
+    assert with_ring["rmse"] < without["rmse"]
 
 
 def test_model_learns_the_plateau(plateau_model):

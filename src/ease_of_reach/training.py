@@ -133,13 +133,15 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
         raise ErsError(f"{dataset_dir}: done: {len(samples)} samples ({int(np.isfinite(sig).sum())} with a "
                        f"non-zero blocking map) are too few for LOESS with span {span}")
     t2 = time.perf_counter()
+    ring = arm_base_ring(config.arm)
     if kind == "directional":
         if any(s.get("status") is None for s in samples):
             raise ErsError(f"{manifest_path(dataset_dir)}: dataset_version: the directional model needs the "
                            "per-direction statuses of a version-2 dataset (recompute it with `ers dataset`, "
                            "or train --kind eq4)")
         try:
-            model = DirectionalModel(span=float(span)).fit(samples, config.options.to_dict(), arm=config.arm)
+            model = DirectionalModel(span=float(span)).fit(samples, config.options.to_dict(), arm=config.arm,
+                                                           ring=ring)
         except ValueError as e:
             raise ErsError(f"{dataset_dir}: cannot fit the directional model: {e}") from None
         gaussian = model.gaussian
@@ -159,7 +161,7 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
         "arm": {"name": config.arm_name(), "urdf_sha256": manifest.get("urdf_sha256"),
                 "identity_sha256": describe_arm(config.arm).identity_sha256,
                 "engine_version": manifest.get("engine_version"),
-                "base_ring": arm_base_ring(config.arm),
+                "base_ring": ring,
                 "hand_opening": _hand_opening(config.arm)},
         "grid": {"cells": cfg["cells"], "spacing": cfg["spacing"]},
         "planner": cfg["options"],

@@ -168,24 +168,51 @@ def _wrap(a):
     return np.angle(np.exp(1j * np.asarray(a, dtype=float)))
 
 
-def _gaussian_fit(ers: np.ndarray, e_h: np.ndarray, r2: np.ndarray) -> tuple[float, float]:
-    """Least squares of ERS ≈ E_h (1 − A exp(−r²/2σ²)) over σ in SIGMA_SEARCH, A in [0, 1]."""
-    w = np.exp(-r2.ravel()[None, :] / (2.0 * SIGMA_SEARCH[:, None] ** 2)) * e_h.ravel()[None, :]  # (S, n)
-    gap = (e_h - ers).ravel()
+def _gaussian_fit(ers: np.ndarray, e_h: np.ndarray, r2: np.ndarray, cells: np.ndarray | None = None,
+                  a_max: float = 1.0) -> tuple[float, float]:
+    """Least squares of ERS ≈ E_h (1 − min(1, A exp(−r²/2σ²))) over σ in SIGMA_SEARCH, A in [0, a_max],
+    over the ``cells`` (a mask; default every cell). With ``a_max`` 1 the min never binds and A has a
+    closed form for each σ; above 1, (A, σ) is searched on a grid (A every a_max / 60)."""
+    if cells is not None:
+        ers, e_h, r2 = ers[cells], e_h[cells], r2[cells]
+    w = np.exp(-r2.ravel()[None, :] / (2.0 * SIGMA_SEARCH[:, None] ** 2))  # (S, n)
+    e, gap = e_h.ravel(), (e_h - ers).ravel()
+    if a_max > 1.0:
+        A = np.linspace(0.0, a_max, 61)
+        cost = ((gap[None, None, :] - np.minimum(1.0, A[None, :, None] * w[:, None, :]) * e[None, None, :]) ** 2
+                ).sum(axis=2)  # (S, A)
+        i, j = np.unravel_index(int(np.argmin(cost)), cost.shape)
+        return float(A[j]), float(SIGMA_SEARCH[i])
+    w = w * e[None, :]
     den = (w * w).sum(axis=1)
-    A = np.clip(np.where(den > 0, (w @ gap) / np.where(den > 0, den, 1.0), 0.0), 0.0, 1.0)
+    A = np.clip(np.where(den > 0, (w @ gap) / np.where(den > 0, den, 1.0), 0.0), 0.0, a_max)
     cost = ((gap[None, :] - A[:, None] * w) ** 2).sum(axis=1)
     k = int(np.argmin(cost))
     return float(A[k]), float(SIGMA_SEARCH[k])
 
 
-def sample_terms(sample: dict, options: dict, rounds: int = 2, plateau: bool = True, arm: str | None = None) -> dict:
+#: The largest amplitude of a sample's Gaussian (:func:`_gaussian_fit`'s ``a_max``): the paper's bound of
+#: Eq. 9 (``blocking/fit.py``). The blocked fraction min(1, A exp(−r²/2σ²)) can then be 1 over a disc
+#: around the obstacle and fall off beyond it; with the cube's own footprint left out of the fit
+#: (``sample_terms``' ``ring``) a bound of 1 left only a Gaussian peaked at the hidden centre, and the
+#: fit took a lower, wider one. Chosen on the validation scenes (docs/BLOCKING.md, "Fitting the body term").
+GAUSSIAN_A_MAX = 1.5
+
+
+def sample_terms(sample: dict, options: dict, rounds: int = 2, plateau: bool = True, arm: str | None = None,
+                 ring: dict | None = None) -> dict:
     """One sample's learned terms given its hand sweeps: h (17,), their cell counts n (17,), A, σ, the
     hand's sweeps ``hand`` and ``rmse``, the RMSE of the sample's ERS map as these terms reproduce it.
 
     ``options``: padding, standoff, approach_step (m). h is NaN for a direction with no cell to
     estimate it from (never feasible, or always in the hand's way). ``plateau=False`` fixes h = 0 and
     fits A and σ alone (an ablation, benchmarks/ablate_directional.py).
+
+    ``ring``: the arm's base ring (:func:`~ease_of_reach.blocking.footprint.base_ring_of`). The cells
+    where it stands in the cube are 0 by geometry, in the estimate as in the exact map
+    (:func:`~ease_of_reach.blocking.footprint.base_regions`), so they are left out of h's and the
+    Gaussian's fits: without it the Gaussian is widened to cover the cube's own footprint, and the
+    estimate, which zeroes that footprint too, then blocks a ring of bases around the obstacle twice.
     """
     if sample.get("status") is None:
         raise ErsError(f"sample {sample['index']}: no per-direction statuses (a version-1 dataset: "
@@ -204,7 +231,12 @@ def sample_terms(sample: dict, options: dict, rounds: int = 2, plateau: bool = T
     H = np.zeros_like(F)
     H[:TOP] = Hcols[:TOP, None, None]
     H[TOP] = Hcols[TOP + top_bin(np.arctan2(Y, X))]
-    avail = F & ~H
+    inside = np.zeros(X.shape, dtype=bool)  # the base ring stands in the cube: 0 by geometry
+    if ring:
+        regions = stack_regions(region_rows(scene, ring, options["padding"], scene.obstacles))
+        if regions is not None:
+            inside = blocked(regions, np.column_stack([X.ravel(), Y.ravel()])).reshape(X.shape)
+    avail = F & ~H & ~inside[None]
     ers = G.sum(axis=0) / cmax
     n = avail.reshape(N_DIRECTIONS, -1).sum(axis=1).astype(float)
     far = r2 >= R_FAR ** 2
@@ -223,9 +255,9 @@ def sample_terms(sample: dict, options: dict, rounds: int = 2, plateau: bool = T
         e_h = (avail * (1.0 - np.nan_to_num(h, nan=0.0))[:, None, None]).sum(axis=0) / cmax
         if k == rounds:
             break
-        A, sigma = _gaussian_fit(ers, e_h, r2)
+        A, sigma = _gaussian_fit(ers, e_h, r2, ~inside, GAUSSIAN_A_MAX)
         g = A * np.exp(-r2 / (2.0 * sigma ** 2))
-    rmse = float(np.sqrt(np.mean((ers - e_h * (1.0 - g)) ** 2)))
+    rmse = float(np.sqrt(np.mean((ers - e_h * (1.0 - g) * ~inside) ** 2)))
     return {"h": h, "n": n, "A": A, "sigma": sigma, "hand": Hcols, "rmse": rmse}
 
 
@@ -256,12 +288,19 @@ class DirectionalModel:
 
     # -- fitting -------------------------------------------------------------------------------------
     def fit(self, samples: list[dict], options: dict, terms: list[dict] | None = None,
-            arm: str | None = None) -> "DirectionalModel":
+            arm: str | None = None, ring: dict | None = None) -> "DirectionalModel":
         """Learn from single-obstacle samples (with per-direction statuses); ``options``: the engine's
-        padding, standoff and approach_step (m). ``terms``: precomputed :func:`sample_terms`."""
+        padding, standoff and approach_step (m). ``terms``: precomputed :func:`sample_terms`. ``ring``:
+        the base ring the model will estimate with (its provenance's ``arm.base_ring``; default: the
+        arm's own, :func:`~ease_of_reach.training.arm_base_ring`)."""
         if not samples:
             raise ValueError("no samples")
-        terms = [sample_terms(s, options, arm=arm) for s in samples] if terms is None else terms
+        if terms is None:
+            if ring is None:
+                from ..training import arm_base_ring
+
+                ring = arm_base_ring(arm)
+            terms = [sample_terms(s, options, arm=arm, ring=ring) for s in samples]
         s0 = samples[0]
         self.options = {k: float(options[k]) for k in ("padding", "standoff", "approach_step")}
         self.sweep_ = urdf_sweep(self.options["standoff"], self.options["approach_step"], arm)  # as sample_terms
