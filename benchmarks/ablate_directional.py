@@ -41,10 +41,13 @@ def main() -> int:
     opts = config.options.to_dict()
     idx = np.array([s["index"] for s in samples])
     real_hand = D.hand_blocked
+    from ease_of_reach.training import arm_base_ring
+
+    ring = arm_base_ring(config.arm)  # as `ers train`: the footprint left out of the fits
     for name, plateau, hand in (("full", True, True), ("no plateau", False, True), ("no hand sweep", True, False),
                                 ("neither", False, False)):
         D.hand_blocked = real_hand if hand else no_hand
-        terms = [D.sample_terms(s, opts, plateau=plateau) for s in samples]
+        terms = [D.sample_terms(s, opts, plateau=plateau, arm=config.arm, ring=ring) for s in samples]
 
         def fit(mask):
             m = D.DirectionalModel().fit([s for s, k in zip(samples, mask) if k], opts,

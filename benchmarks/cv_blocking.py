@@ -46,7 +46,10 @@ def main(argv=None) -> int:
     config, samples = load_dataset(args.dataset)
     opts = config.options.to_dict()
     t0 = time.perf_counter()
-    terms = [sample_terms(s, opts) for s in samples]
+    from ease_of_reach.training import arm_base_ring
+
+    ring = arm_base_ring(config.arm)  # as `ers train`: the footprint left out of the fits
+    terms = [sample_terms(s, opts, arm=config.arm, ring=ring) for s in samples]
     print(f"{len(samples)} samples; per-sample terms in {time.perf_counter() - t0:.1f} s")
     table, _ = fit_dataset(samples)
     X = np.column_stack([table["distance"], table["size"]])
