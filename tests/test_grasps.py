@@ -214,3 +214,40 @@ def test_grasps_jsonl_has_grasp_q(small_empty, tmp_path):
                 np.testing.assert_array_equal(a.grasp_q, b.grasp_q)
                 np.testing.assert_array_equal(a.approach, b.approach)
     assert UNREACHABLE in {r.status for r in small_empty.records}
+
+
+def test_ik_answers_are_kept_and_are_the_computed_ones(arm):
+    """solve_cell keeps each column's IK with the arm: a second evaluator (another scene, the same
+    arm) asking for the same cell gets the same arrays, bit for bit, without solving again; a subset
+    of directions gets the full solve's columns; another reference (home) is solved afresh."""
+    ev = CellEvaluator(make_scene([]), FAST, arm=arm)
+    post = {"shape": "box", "position": [0.3, 0.3], "size": [0.06, 0.06, 0.2], "yaw": 0.0}
+    other = CellEvaluator(make_scene([post]), FAST, arm=arm)
+    try:
+        arm.__dict__.pop("_ik_memo", None)
+        p = ev.base_world(-0.35, 0.05)
+        calls = []
+        real = other.ik.solve
+
+        def counted(T, q_ref=None):
+            calls.append(len(T))
+            return real(T, q_ref=q_ref)
+
+        q, ok = ev.solve_cell(p)
+        other.ik.solve = counted
+        q2, ok2 = other.solve_cell(p)
+        assert calls == [] and np.array_equal(q, q2, equal_nan=True) and np.array_equal(ok, ok2)
+        qs, oks = other.solve_cell(p, directions=[3, 16])
+        cols = [c for c, (k, _) in enumerate(other.columns) if k in (3, 16)]
+        assert calls == [] and np.array_equal(qs[cols], q[cols], equal_nan=True) and np.array_equal(oks[cols], ok[cols])
+        assert not oks[[c for c in range(len(other.columns)) if c not in cols]].any()
+        home = ev.home_q + 0.3
+        qh, okh = other.solve_cell(p, home=home)
+        assert len(calls) == 1
+        arm.__dict__.pop("_ik_memo", None)
+        direct = ev.solve_cell(p, home=home)  # nothing kept: solved again, the same answer
+        assert np.array_equal(qh, direct[0], equal_nan=True) and np.array_equal(okh, direct[1])
+        assert ok.any()
+    finally:
+        ev.close()
+        other.close()

@@ -270,13 +270,45 @@ class CellEvaluator:
             cols = [c for c, (k, _) in enumerate(self.columns) if k in ks]
         T_base = self.column_poses(p_base_world, cols)[cols]
         T_base[..., :3, 3] -= p_base_world
-        sol = self.ik.solve(T_base.reshape(-1, 4, 4), q_ref=self.home_q if home is None else home)
-        nb = sol.ok.shape[-1]
+        q_cols, ok_cols = self._solve_columns(T_base, self.home_q if home is None else home)
+        nb = ok_cols.shape[-1]
         q = np.zeros((*shape, nb, self.arm.model.nq))
         ok = np.zeros((*shape, nb), dtype=bool)
-        q[cols] = sol.q.reshape(len(cols), shape[1], nb, -1)
-        ok[cols] = sol.ok.reshape(len(cols), shape[1], nb)
+        q[cols] = q_cols
+        ok[cols] = ok_cols
         return q, ok
+
+    #: bytes of IK answers a process keeps (:meth:`_solve_columns`), for all its evaluators together
+    IK_MEMO_BYTES = 96 * 2 ** 20
+
+    def _solve_columns(self, T_base: np.ndarray, q_ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """IK of columns of poses ``T_base`` (c, steps, 4, 4), base frame, with reference ``q_ref``
+        (rad): (q (c, steps, branches, dof), ok (c, steps, branches)).
+
+        A column's answer depends only on its poses and the reference (each pose is solved on its own,
+        so a batch's answers are those of its poses alone), not on the scene's obstacles, so it is kept
+        with the arm, for the process: every sample of a dataset asks again for the columns of the same
+        grid cells with the same home, and the re-planned directions of one map for their cells' (the
+        kept answer is the computed one, bit for bit). At most :attr:`IK_MEMO_BYTES`; when full it is
+        emptied."""
+        memo = self.arm.__dict__.setdefault("_ik_memo", {})
+        tail = np.ascontiguousarray(q_ref, dtype=float).tobytes() + np.float64(self.ik.tol).tobytes()
+        keys = [np.ascontiguousarray(T).tobytes() + tail for T in T_base]
+        miss = [i for i, k in enumerate(keys) if k not in memo]
+        if miss:
+            sol = self.ik.solve(T_base[miss].reshape(-1, 4, 4), q_ref=q_ref)
+            nb = sol.ok.shape[-1]
+            qm = sol.q.reshape(len(miss), T_base.shape[1], nb, -1)
+            okm = sol.ok.reshape(len(miss), T_base.shape[1], nb)
+            size = qm[0].nbytes + okm[0].nbytes + len(keys[0])
+            if (len(memo) + len(miss)) * size > self.IK_MEMO_BYTES:
+                memo.clear()
+            got = {keys[i]: (qm[j], okm[j]) for j, i in enumerate(miss)}
+            memo.update(got)
+        else:
+            got = {}
+        pairs = [got.get(k) or memo[k] for k in keys]
+        return np.stack([a for a, _ in pairs]), np.stack([b for _, b in pairs])
 
     def evaluate(self, ix: int, iy: int, p_base_world: np.ndarray, seed: int,
                  directions: Iterable[int] | None = None, home: np.ndarray | None = None) -> list[GraspRecord]:
