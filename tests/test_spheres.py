@@ -269,3 +269,31 @@ def test_prepared_constants_survive_a_copy():
     for d in (pickle.loads(pickle.dumps(c)), copy.deepcopy(c)):
         assert all(np.array_equal(a, b) and a.dtype == b.dtype for a, b in zip(c.arrays, d.arrays))
         assert d.ptrs == tuple(a.ctypes.data for a in d.arrays) and set(d.ptrs).isdisjoint(c.ptrs)
+
+
+def test_compiled_kernels_say_may_touch_beyond_their_buffers():
+    """Called past their stack buffers (more groups than they hold), the compiled tests report every
+    configuration as "may touch" (the exact test then decides), never a silent "free". The Python
+    wrappers never call them so (they take the NumPy path first); this calls the library directly."""
+    from ease_of_reach.arm import kernels
+
+    if not kernels.COMPILED:
+        pytest.skip("the compiled kernels are not built")
+    lib, N, S, G = kernels._LIB, 5, 4, 300
+    C = np.zeros((N, S, 3))
+    r = np.full(S, 0.01)
+    groups = np.zeros((G, 3), dtype=np.int64)
+    dref = np.zeros(S)
+    hit = np.zeros(N, dtype=np.uint8)
+    p = kernels._ptr
+    lib.ers_spheres_hit_primitives(p(C), p(r), 0, N, S, p(groups), G, p(dref), None, None, None, None, 0,
+                                   None, None, None, None, 0, p(hit))
+    assert hit.all()
+    hit[:] = 0
+    lib.ers_self_spheres_hit(p(C), p(r), N, S, p(groups), G, p(dref), None, 0, p(hit))
+    assert hit.all()
+    hit[:] = 0
+    q = np.zeros((N, 6))
+    lib.ers_config_spheres_hit(p(q), N, 6, None, None, None, None, None, S, p(r), 0, p(groups), G, p(dref),
+                               None, None, None, None, 0, None, None, None, None, 0, None, 0, p(hit))
+    assert hit.all()

@@ -198,7 +198,10 @@ void ers_spheres_hit_primitives(const double *C, const double *r, int64_t r_stri
                                 const double *crad, const double *chalf, const uint8_t *cmask, int64_t Cn,
                                 uint8_t *hit) {
     double Rg[MAX_GROUPS];
-    if (G > MAX_GROUPS) return;
+    if (G > MAX_GROUPS) { /* beyond the stack buffer: "may touch" (the caller's exact test decides) */
+        for (int64_t n = 0; n < N; n++) hit[n] = 1;
+        return;
+    }
     Centres cs = {0};
     for (int64_t n = 0; n < N; n++) {
         const double *rn = r + n * r_stride;
@@ -215,7 +218,10 @@ void ers_spheres_hit_primitives(const double *C, const double *r, int64_t r_stri
 void ers_self_spheres_hit(const double *C, const double *r, int64_t N, int64_t S, const int64_t *groups,
                           int64_t G, const double *dref, const int64_t *pairs, int64_t P, uint8_t *hit) {
     double Rg[MAX_GROUPS];
-    if (G > MAX_GROUPS) return;
+    if (G > MAX_GROUPS) { /* beyond the stack buffer: "may touch" (the caller's exact test decides) */
+        for (int64_t n = 0; n < N; n++) hit[n] = 1;
+        return;
+    }
     group_radii(r, groups, G, dref, Rg);
     Centres cs = {0};
     for (int64_t n = 0; n < N; n++) {
@@ -239,7 +245,10 @@ void ers_config_spheres_hit(const double *q, int64_t N, int64_t dof, const doubl
     double Rg[MAX_GROUPS];
     double buf[MAX_SPHERES * 3];
     uint8_t have[MAX_SPHERES];
-    if (dof + 1 > 64 || G > MAX_GROUPS || S > MAX_SPHERES || (r_stride && P)) return;
+    if (dof + 1 > 64 || G > MAX_GROUPS || S > MAX_SPHERES || (r_stride && P)) {
+        for (int64_t n = 0; n < N; n++) hit[n] = 1; /* "may touch": never a silent "free" */
+        return;
+    }
     Centres cs = {NULL, M, sjoint, scentre, buf, have};
     for (int64_t n = 0; n < N; n++) {
         const double *rn = r + n * r_stride;
