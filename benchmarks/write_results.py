@@ -184,7 +184,7 @@ settings, seed 0, with the two shipped estimators on the same exact maps:
 - the **per-direction estimate** (the default, `data/models/jaco.json`, {model.n_samples_} training
   samples, dataset hash `{str(prov.get('dataset_hash', ''))[:12]}`): the approach directions each
   obstacle leaves, counted like the exact map ([BLOCKING.md](BLOCKING.md#the-per-direction-estimate));
-- the **paper's Eq. 4** (`--model eq4`, `data/models/jaco-eq4.json`, the same samples): the empty map
+- the **paper's Eq. 4** (`--model eq4`, `data/models/jaco-eq4.json`, the same 1300 obstacles, their maps by engine 3): the empty map
   minus one Gaussian per obstacle.
 
 Machine: {machine}; {date.today()}. Written by `benchmarks/write_results.py`.
