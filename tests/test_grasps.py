@@ -248,6 +248,12 @@ def test_ik_answers_are_kept_and_are_the_computed_ones(arm):
         direct = ev.solve_cell(p, home=home)  # nothing kept: solved again, the same answer
         assert np.array_equal(qh, direct[0], equal_nan=True) and np.array_equal(okh, direct[1])
         assert ok.any()
+        # kept answers and new ones in one call while the memo overflows (it is emptied): all answered
+        arm.__dict__.pop("_ik_memo", None)
+        other.solve_cell(p, directions=[3])
+        other.IK_MEMO_BYTES = 1
+        qf, okf = other.solve_cell(p)
+        assert np.array_equal(qf, q, equal_nan=True) and np.array_equal(okf, ok)
     finally:
         ev.close()
         other.close()

@@ -65,7 +65,7 @@ from ..grasps import N_DIRECTIONS, grasp_point
 from ..scene import scene_from_dict
 from .hand import TOP, TOP_BINS, HandSweep, hand_blocked, top_bin, top_clear, urdf_sweep
 from .estimator import CupGrid, PreparedScene, prepared
-from .footprint import blocked, region_rows, stack_regions
+from .footprint import base_regions, base_ring_of, blocked, region_rows, stack_regions
 from .files import (SECTION_CONFIG, Array1, Array2, Array3, Array4, Integer, ModelFile, Number, at_least,
                     fractions, increasing, invalid, shaped, validate)
 from .model import DEFAULT_SPAN, BlockingFile, BlockingModel
@@ -232,11 +232,10 @@ def sample_terms(sample: dict, options: dict, rounds: int = 2, plateau: bool = T
     H[:TOP] = Hcols[:TOP, None, None]
     H[TOP] = Hcols[TOP + top_bin(np.arctan2(Y, X))]
     inside = np.zeros(X.shape, dtype=bool)  # the base ring stands in the cube: 0 by geometry
-    if ring:
-        regions = stack_regions(region_rows(scene, ring, options["padding"], scene.obstacles))
-        if regions is not None:
-            inside = blocked(regions, np.column_stack([X.ravel(), Y.ravel()])).reshape(X.shape)
-    avail = F & ~H & ~inside[None]
+    regions = base_regions(scene, ring, options["padding"])
+    if regions is not None:
+        inside = blocked(regions, np.column_stack([X.ravel(), Y.ravel()])).reshape(X.shape)
+    avail = F & ~H & ~inside[None]  # so E_h is 0 where the ring stands in the cube
     ers = G.sum(axis=0) / cmax
     n = avail.reshape(N_DIRECTIONS, -1).sum(axis=1).astype(float)
     far = r2 >= R_FAR ** 2
@@ -257,7 +256,7 @@ def sample_terms(sample: dict, options: dict, rounds: int = 2, plateau: bool = T
             break
         A, sigma = _gaussian_fit(ers, e_h, r2, ~inside, GAUSSIAN_A_MAX)
         g = A * np.exp(-r2 / (2.0 * sigma ** 2))
-    rmse = float(np.sqrt(np.mean((ers - e_h * (1.0 - g) * ~inside) ** 2)))
+    rmse = float(np.sqrt(np.mean((ers - e_h * (1.0 - g)) ** 2)))
     return {"h": h, "n": n, "A": A, "sigma": sigma, "hand": Hcols, "rmse": rmse}
 
 
@@ -292,14 +291,14 @@ class DirectionalModel:
         """Learn from single-obstacle samples (with per-direction statuses); ``options``: the engine's
         padding, standoff and approach_step (m). ``terms``: precomputed :func:`sample_terms`. ``ring``:
         the base ring the model will estimate with (its provenance's ``arm.base_ring``; default: the
-        arm's own, :func:`~ease_of_reach.training.arm_base_ring`)."""
+        arm's own, :func:`~ease_of_reach.blocking.footprint.base_ring_of`)."""
         if not samples:
             raise ValueError("no samples")
         if terms is None:
             if ring is None:
-                from ..training import arm_base_ring
+                from ..arm.model import load_arm
 
-                ring = arm_base_ring(arm)
+                ring = base_ring_of(load_arm(arm))
             terms = [sample_terms(s, options, arm=arm, ring=ring) for s in samples]
         s0 = samples[0]
         self.options = {k: float(options[k]) for k in ("padding", "standoff", "approach_step")}

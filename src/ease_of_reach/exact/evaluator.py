@@ -294,20 +294,17 @@ class CellEvaluator:
         memo = self.arm.__dict__.setdefault("_ik_memo", {})
         tail = np.ascontiguousarray(q_ref, dtype=float).tobytes() + np.float64(self.ik.tol).tobytes()
         keys = [np.ascontiguousarray(T).tobytes() + tail for T in T_base]
-        miss = [i for i, k in enumerate(keys) if k not in memo]
+        pairs = [memo.get(k) for k in keys]
+        miss = [i for i, got in enumerate(pairs) if got is None]
         if miss:
             sol = self.ik.solve(T_base[miss].reshape(-1, 4, 4), q_ref=q_ref)
             nb = sol.ok.shape[-1]
             qm = sol.q.reshape(len(miss), T_base.shape[1], nb, -1)
             okm = sol.ok.reshape(len(miss), T_base.shape[1], nb)
-            size = qm[0].nbytes + okm[0].nbytes + len(keys[0])
-            if (len(memo) + len(miss)) * size > self.IK_MEMO_BYTES:
+            if (len(memo) + len(miss)) * (qm[0].nbytes + okm[0].nbytes + len(keys[0])) > self.IK_MEMO_BYTES:
                 memo.clear()
-            got = {keys[i]: (qm[j], okm[j]) for j, i in enumerate(miss)}
-            memo.update(got)
-        else:
-            got = {}
-        pairs = [got.get(k) or memo[k] for k in keys]
+            for j, i in enumerate(miss):
+                pairs[i] = memo[keys[i]] = (qm[j], okm[j])
         return np.stack([a for a, _ in pairs]), np.stack([b for _, b in pairs])
 
     def evaluate(self, ix: int, iy: int, p_base_world: np.ndarray, seed: int,
@@ -437,10 +434,10 @@ class CellEvaluator:
                 seg_b.append(b)
                 owner += [i] * len(a)
             if owner:
+                owner = np.array(owner)
                 clear = segments_clear(np.vstack(seg_a), np.vstack(seg_b), self.swept_obstacles.maybe_hit,
                                        self.options.max_joint_step, self.obstacle_checker.in_collision,
-                                       groups=np.array(owner))  # one blocked motion condemns its record
-                owner = np.array(owner)
+                                       groups=owner)  # one blocked motion condemns its record
                 for i in sorted(set(owner.tolist())):
                     if clear[owner == i].all():
                         rec = cached[i]
