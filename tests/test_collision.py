@@ -105,11 +105,9 @@ def test_broadphase_agrees_with_pairwise(hull_arm, scene):
 
 
 def test_same_query_same_answer_whatever_the_history(hull_arm, scene):
-    """A checker's answer for q should not depend on what it checked before (reported, tolerant).
-
-    GJK's cached guesses make grazing contacts (|distance| < 1e-4 m) history-dependent; a real
-    penetration or clearance must not be.
-    """
+    """A checker's answer for q does not depend on what it checked before: the same 300
+    configurations checked forwards, backwards and by a fresh checker each, broad phase and pairwise,
+    get the same answers (before GJK's cached guesses were switched off, some did not)."""
     rng = np.random.default_rng(0)
     base = np.array([-0.4, 0.0, scene.base_height])
     objs = env_objects(scene, padding=0.0)
@@ -118,11 +116,42 @@ def test_same_query_same_answer_whatever_the_history(hull_arm, scene):
     a.set_base(base)
     first = [a.in_collision_pairwise(q) for q in Q] + [a.in_collision(q) for q in Q]
     again = [a.in_collision_pairwise(q) for q in Q[::-1]][::-1] + [a.in_collision(q) for q in Q[::-1]][::-1]
-    differ = [i for i in range(len(first)) if first[i] != again[i]]
-    print(f"history-dependent answers: {len(differ)}/{len(first)}")
-    for i in differ:
-        d = min_signed_distance(a, Q[i % len(Q)])
-        assert abs(d) < 1e-3, (i, d)
+    assert first == again
+    fresh = []
+    for q in Q[:40]:
+        b = CollisionChecker(hull_arm, objs)
+        b.set_base(base)
+        fresh.append(b.in_collision(q))
+    assert fresh == first[300:340]
+    assert 0 < sum(first[300:]) < 300
+
+
+def test_a_wrist_deep_in_a_box_collides():
+    """The case that showed GJK's tolerance too loose: in the benchmark scene ``scene6`` the JACO's
+    link 5 at this pre-grasp is 4.7 mm deep in a box (211 of its hull's vertices inside it), and coal
+    at its default 1e-6 called the pair apart; at :data:`GJK_TOLERANCE` it collides."""
+    from ease_of_reach.arm.collision import GJK_TOLERANCE
+    from ease_of_reach.arm.spheres import hull_vertices
+    from ease_of_reach.exact import ExactOptions
+    from ease_of_reach.scene import load_scene
+    from pathlib import Path
+
+    sc = load_scene(Path(__file__).parents[1] / "benchmarks" / "scenes" / "scene6.yaml")
+    arm = load_arm()
+    ch = CollisionChecker(arm, env_objects(sc, ExactOptions().padding))
+    ch.set_base(np.array([-0.15, -0.25, sc.base_height]))
+    q = np.array([1.1090599314190182, 1.6756901577708865, 4.2270722259479285, 5.743545730011808,
+                  1.049210527279019, -0.29001137025146817])
+    gm, gd = ch.geom_model, ch.geom_data
+    names = [g.name for g in gm.geometryObjects]
+    i, k = names.index("j2s6s200_link_5_0"), names.index("obstacle_0")
+    pin.updateGeometryPlacements(ch.model, ch.data, gm, gd, q)
+    V = hull_vertices(gm.geometryObjects[i].geometry) @ gd.oMg[i].rotation.T + gd.oMg[i].translation
+    local = (V - gd.oMg[k].translation) @ gd.oMg[k].rotation
+    assert (np.abs(local) < np.asarray(gm.geometryObjects[k].geometry.halfSide)).all(axis=1).sum() > 100
+    assert gd.collisionRequests[0].gjk_tolerance == GJK_TOLERANCE
+    assert ch.in_collision(q) and ch.in_collision_pairwise(q)
+    assert ("j2s6s200_link_5_0", "obstacle_0") in ch.colliding_pairs(q)
 
 
 # --------------------------------------------------------------------------------------------------

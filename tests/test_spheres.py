@@ -297,3 +297,65 @@ def test_compiled_kernels_say_may_touch_beyond_their_buffers():
     lib.ers_config_spheres_hit(p(q), N, 6, None, None, None, None, None, S, p(r), 0, p(groups), G, p(dref),
                                None, None, None, None, 0, None, None, None, None, 0, None, 0, p(hit))
     assert hit.all()
+    hit[:] = 0
+    count = np.zeros(N, dtype=np.int64)
+    ids = np.zeros((N, 1), dtype=np.int64)
+    lib.ers_config_spheres_pairs(p(q), N, 6, None, None, None, None, None, S, p(r), p(groups), G, p(dref),
+                                 None, None, None, None, 0, None, None, None, None, 0, None, 0, None, 1, p(hit),
+                                 p(count), p(ids))
+    assert hit.all() and (count == -1).all()  # every pair to be checked
+
+
+def test_coal_on_the_flagged_pairs_alone_gives_the_whole_tests_verdict():
+    """The prefilter's list of pairs the spheres cannot prove apart (``maybe_hit_pairs``), checked by
+    coal alone, gives what coal's whole test says, under both target rules (the default and the
+    approach's, where the fingers meet the unpadded target), at bases around the cup of the default
+    scene with its table, cup and obstacles; and the lists are short (under 10 of the ~60 pairs)."""
+    from ease_of_reach.arm import kernels
+    from ease_of_reach.exact import ExactOptions
+    from ease_of_reach.exact.engine import evaluator_for
+
+    if not kernels.COMPILED:
+        pytest.skip("the compiled kernels are not built")
+    scene = load_default_scene()
+    ev = evaluator_for(scene.to_dict(), ExactOptions().to_dict())
+    ch, cs = ev.checker, ev.config_spheres
+    rng = np.random.default_rng(11)
+    cx, cy = scene.target.position
+    collided = listed = flagged = 0
+    for k in range(12):
+        a = rng.uniform(-np.pi, np.pi)
+        ev.set_base(ev.base_world(cx + 0.45 * np.cos(a), cy + 0.45 * np.sin(a)))
+        Q = ARM.arm.home_q + rng.normal(0, 0.8, (60, 6))
+        for approach in (False, True):
+            hit, count, ids = cs.maybe_hit_pairs(Q, approach=approach)
+            assert np.array_equal(hit, cs.maybe_hit(Q))
+            assert (count[~hit] == 0).all() and (count >= 0).all()
+            for q, h, c, row in zip(Q, hit, count, ids):
+                whole = ch.in_collision(q, approach=approach)
+                assert (h and ch.pairs_collide(q, row[:c].tolist(), approach=approach)) == whole
+                collided += whole
+                listed += c
+                flagged += h
+    assert collided > 50 and flagged > collided
+    assert listed < 10 * flagged < len(ch.pairs) * flagged / 5
+
+
+def test_the_approach_rule_lists_the_fingers_with_the_unpadded_target():
+    """Under the approach's rule a finger's slot against the (padded) target names the pair with the
+    unpadded contact shape, under the default rule the padded one; no slot names an inactive pair."""
+    from ease_of_reach.exact import ExactOptions
+    from ease_of_reach.exact.engine import evaluator_for
+
+    ev = evaluator_for(load_default_scene().to_dict(), ExactOptions().to_dict())
+    ch, cs = ev.checker, ev.config_spheres
+    default = set(cs._slot_pairs[(False, False)].arrays[0].tolist()) - {-1}
+    approach = set(cs._slot_pairs[(False, True)].arrays[0].tolist()) - {-1}
+    contact = set(ch._contact_pairs)
+    assert contact and contact <= approach and not contact & default
+    assert set(ch._finger_target_pairs) <= default and not set(ch._finger_target_pairs) & approach
+    for (ig, ap), sp in cs._slot_pairs.items():
+        gd = ch._data_for(ig, ap)[0]
+        assert all(gd.activeCollisionPairs[p] for p in sp.arrays[0].tolist() if p >= 0)
+    no_target = set(cs._slot_pairs[(True, False)].arrays[0].tolist())
+    assert not no_target & (set(ch._target_pairs) | contact)

@@ -260,6 +260,97 @@ void ers_config_spheres_hit(const double *q, int64_t N, int64_t dof, const doubl
     }
 }
 
+/* The same test as ers_config_spheres_hit with self-collision pairs (cover radii; no r_stride), but a
+ * configuration is not left at its first hit: every "slot" that may touch is found, and each flagged
+ * slot's coal pair is listed, so that coal checks those pairs alone (every other pair is proven free
+ * by the spheres). Slots: box b and group g at b * G + g, cylinder e and group g at (B + e) * G + g,
+ * self pair p at (B + Cn) * G + p; slot_pair (K,) maps each to a coal pair index, or -1 for a pair
+ * coal does not check. Out: hit (N,) whether some slot may touch (as ers_config_spheres_hit says),
+ * count (N,) the number of pairs listed for configuration n in ids (N, Kmax), or -1 when the inputs
+ * exceed the stack buffers or Kmax (then every pair must be checked: never a silent "free"). */
+void ers_config_spheres_pairs(const double *q, int64_t N, int64_t dof, const double *axes, const double *points,
+                              const double *oMi0, const int64_t *sjoint, const double *scentre, int64_t S,
+                              const double *r, const int64_t *groups, int64_t G, const double *dref,
+                              const double *bR, const double *bp, const double *bh, const uint8_t *bmask, int64_t B,
+                              const double *cp, const double *crad, const double *chalf, const uint8_t *cmask,
+                              int64_t Cn, const int64_t *pairs, int64_t P, const int64_t *slot_pair, int64_t Kmax,
+                              uint8_t *hit, int64_t *count, int64_t *ids) {
+    double M[64][12];
+    double Rg[MAX_GROUPS];
+    double buf[MAX_SPHERES * 3];
+    uint8_t have[MAX_SPHERES];
+    const int64_t K = (B + Cn) * G + P;
+    if (dof + 1 > 64 || G > MAX_GROUPS || S > MAX_SPHERES || K > Kmax) {
+        for (int64_t n = 0; n < N; n++) {
+            hit[n] = 1;
+            count[n] = -1;
+        }
+        return;
+    }
+    group_radii(r, groups, G, dref, Rg);
+    Centres cs = {NULL, M, sjoint, scentre, buf, have};
+    for (int64_t n = 0; n < N; n++) {
+        joint_placements(q + n * dof, dof, axes, points, oMi0, M);
+        for (int64_t k = 0; k < S; k++) have[k] = 0;
+        int64_t *out = ids + n * Kmax, c = 0;
+        uint8_t any = 0;
+#define ERS_FLAG(slot)                                  \
+    do {                                                \
+        any = 1;                                        \
+        if (slot_pair[slot] >= 0) out[c++] = slot_pair[slot]; \
+    } while (0)
+        for (int64_t b = 0; b < B; b++) {
+            const double *Rb = bR + 9 * b, *pb = bp + 3 * b, *hb = bh + 3 * b;
+            for (int64_t g = 0; g < G; g++) {
+                const int64_t ref = groups[3 * g + 2];
+                if (!bmask[b * S + ref]) continue;
+                if (!(box_distance(centre_of(&cs, ref, 1), Rb, pb, hb) < Rg[g])) continue;
+                for (int64_t k = groups[3 * g]; k < groups[3 * g + 1]; k++)
+                    if (bmask[b * S + k] && box_distance(centre_of(&cs, k, 1), Rb, pb, hb) < r[k]) {
+                        ERS_FLAG(b * G + g);
+                        break;
+                    }
+            }
+        }
+        for (int64_t e = 0; e < Cn; e++) {
+            for (int64_t g = 0; g < G; g++) {
+                const int64_t ref = groups[3 * g + 2];
+                if (!cmask[e * S + ref]) continue;
+                if (!(cylinder_distance(centre_of(&cs, ref, 1), cp + 3 * e, crad[e], chalf[e]) < Rg[g])) continue;
+                for (int64_t k = groups[3 * g]; k < groups[3 * g + 1]; k++)
+                    if (cmask[e * S + k] && cylinder_distance(centre_of(&cs, k, 1), cp + 3 * e, crad[e], chalf[e]) < r[k]) {
+                        ERS_FLAG((B + e) * G + g);
+                        break;
+                    }
+            }
+        }
+        for (int64_t p = 0; p < P; p++) {
+            const int64_t gi = pairs[2 * p], gj = pairs[2 * p + 1];
+            const double *ci = centre_of(&cs, groups[3 * gi + 2], 1), *cj = centre_of(&cs, groups[3 * gj + 2], 1);
+            const double ex = ci[0] - cj[0], ey = ci[1] - cj[1], ez = ci[2] - cj[2];
+            const double RR = Rg[gi] + Rg[gj];
+            if (!(ex * ex + ey * ey + ez * ez < RR * RR)) continue;
+            int touch = 0;
+            for (int64_t a = groups[3 * gi]; a < groups[3 * gi + 1] && !touch; a++) {
+                const double *ca = centre_of(&cs, a, 1);
+                for (int64_t bb = groups[3 * gj]; bb < groups[3 * gj + 1]; bb++) {
+                    const double *cb = centre_of(&cs, bb, 1);
+                    const double dx = ca[0] - cb[0], dy = ca[1] - cb[1], dz = ca[2] - cb[2];
+                    const double rr = r[a] + r[bb];
+                    if (dx * dx + dy * dy + dz * dz < rr * rr) {
+                        touch = 1;
+                        break;
+                    }
+                }
+            }
+            if (touch) ERS_FLAG((B + Cn) * G + p);
+        }
+#undef ERS_FLAG
+        hit[n] = any;
+        count[n] = c;
+    }
+}
+
 static struct PyModuleDef kernels_module = {PyModuleDef_HEAD_INIT, "_kernels", NULL, -1, NULL};
 
 PyMODINIT_FUNC PyInit__kernels(void) { return PyModule_Create(&kernels_module); }

@@ -38,9 +38,34 @@ import pinocchio as pin
 from .model import ArmModel
 
 _compute_collisions = pin.computeCollisions
+_compute_collision = pin.computeCollision  # one pair's narrow phase
+_update_placements = pin.updateGeometryPlacements
 
 #: Half-extent of the table-top slab (m): "infinite" for a 1 m-reach arm.
 TABLE_HALF_EXTENT = 5.0
+
+#: GJK's tolerance (m) in every collision query. At coal's 1e-6 its collision test declared some
+#: pairs apart (a distance "lower bound" of ~1e-7 m) that penetrate by millimetres: a JACO wrist
+#: link 4.7 mm deep in a box in the benchmark scene ``scene6``, 211 of the hull's 1,066 vertices
+#: inside the box (measured 2026-12-18; ``tests/test_collision.py``). At 1e-9 that case and every
+#: recorded one are right, at the same cost a call (2.6-3.7 µs a pair, measured on 3,000 pairs).
+GJK_TOLERANCE = 1e-9
+
+
+def deterministic_requests(gd: pin.GeometryData) -> None:
+    """Make every collision query of ``gd`` a function of the two placements alone: GJK starts from
+    coal's default guess, not from the last query's answer on the same pair (pinocchio's default
+    keeps that answer, so a verdict depended on which configurations were checked before, and the
+    same configuration got different verdicts in different runs of the same map: a speed change
+    that only reorders checks changed maps), at :data:`GJK_TOLERANCE`."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)  # coal's old name of the same switch
+        for req in gd.collisionRequests:
+            req.enable_cached_gjk_guess = False
+            req.gjk_initial_guess = coal.GJKInitialGuess.DefaultGuess
+            req.gjk_tolerance = GJK_TOLERANCE
 TABLE_THICKNESS = 1.0
 
 
@@ -159,7 +184,7 @@ class CollisionChecker:
             self._env_ids.append(gm.addGeometryObject(go))
         fingers = set(contact[1]) if contact is not None else set()
         self._placed = list(zip(self.objects, self._env_ids))  # every universe object, for set_base
-        contact_id = None
+        contact_id = None  # the unpadded target the fingers may touch during the approach
         if contact is not None:
             obj = contact[0]
             contact_id = gm.addGeometryObject(pin.GeometryObject(obj.name, 0, 0, obj.world_T_obj, obj.geometry))
@@ -191,6 +216,7 @@ class CollisionChecker:
             gm.addCollisionPair(pin.CollisionPair(i, j))
         self.geom_model = gm
         self.pairs = pairs
+        self.contact_id = contact_id
         self.n_self_pairs = sum(1 for i, j in pairs if j < n_arm)
         # GeometryData only now, after the pair list is final (an earlier one segfaults).
         self.geom_data = pin.GeometryData(gm)
@@ -202,6 +228,8 @@ class CollisionChecker:
             self.geom_data.deactivateCollisionPair(p)
         for p in self._finger_target_pairs:
             self.geom_data_approach.deactivateCollisionPair(p)
+        for gd in (self.geom_data, self.geom_data_no_target, self.geom_data_approach):
+            deterministic_requests(gd)
         # Broad phase (AABB culling, then GJK on the surviving registered pairs): ~5x faster than
         # checking every pair. It reads the object placements at each call, so set_base needs no update.
         self._manager = pin.BroadPhaseManager_NaiveCollisionManager(self.model, gm, self.geom_data)
@@ -235,6 +263,19 @@ class CollisionChecker:
         """The same test, every registered pair checked in turn (no broad phase): the reference."""
         gd = self._data_for(ignore_target, approach)[0]
         return bool(pin.computeCollisions(self.model, self.data, self.geom_model, gd, np.asarray(q, dtype=float), True))
+
+    def pairs_collide(self, q: np.ndarray, pair_ids, ignore_target: bool = False, approach: bool = False) -> bool:
+        """True if one of the registered pairs ``pair_ids`` (indices into :attr:`pairs`) collides at ``q``
+        (radians), under the rule of :meth:`in_collision` with the same flags; coal's narrow phase on
+        those pairs alone, in order, stopping at the first collision. The same verdict as
+        :meth:`in_collision` wherever every other active pair is known to be apart (the sphere
+        prefilter's proof: :meth:`~ease_of_reach.arm.spheres.ConfigSpheres.maybe_hit_pairs`)."""
+        gm, gd = self.geom_model, self._data_for(ignore_target, approach)[0]
+        _update_placements(self.model, self.data, gm, gd, q)
+        for p in pair_ids:
+            if _compute_collision(gm, gd, p):
+                return True
+        return False
 
     def is_valid(self, q: np.ndarray) -> bool:
         """Collision-free: the planner's validity checker, called a few thousand times a query, so it

@@ -69,6 +69,9 @@ def _declare(lib):
     lib.ers_config_spheres_hit.argtypes = [P, I, I, P, P, P, P, P, I, P, I, P, I, P, P, P, P, P, I, P, P, P, P, I,
                                            P, I, P]
     lib.ers_config_spheres_hit.restype = None
+    lib.ers_config_spheres_pairs.argtypes = [P, I, I, P, P, P, P, P, I, P, P, I, P, P, P, P, P, I, P, P, P, P, I, P, I,
+                                             P, I, P, P, P]
+    lib.ers_config_spheres_pairs.restype = None
     D = ctypes.c_double
     lib.ers_directional_count.argtypes = [P, I, P, P, I, P, P, I, P, P, P, P, I, I, P, P, I, I, D, D, D, D, P]
     lib.ers_directional_count.restype = None
@@ -258,6 +261,33 @@ def config_spheres_hit(cover: Consts, scene: Consts, pairs: Consts | None, q, r:
                                 len(groups), pd, bR, bp, bh, bm, len(scene.arrays[1]), cp, crad, chalf, cm,
                                 len(scene.arrays[4]), pairs_ptr, n_pairs, _ptr(hit))
     return hit.view(bool)
+
+
+def config_spheres_pairs(cover: Consts, scene: Consts, pairs: Consts, q, slot_pair: Consts
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """The coal pairs that may touch in each configuration ``q[n]`` (rad), at the cover's own radii:
+    ``(hit (N,), count (N,), ids (N, K))``, ``hit`` as :func:`config_spheres_hit` with ``pairs`` says,
+    ``ids[n, :count[n]]`` the coal pair indices of the slots that may touch (``count[n]`` -1: the
+    compiled test declined, every pair must be checked). A slot is a (box, group), a (cylinder, group)
+    or a self-collision pair of groups: box ``b`` and group ``g`` at ``b·G + g``, cylinder ``e`` at
+    ``(B + e)·G + g``, self pair ``p`` at ``(B + C)·G + p``; ``slot_pair`` (K,) maps each to its coal
+    pair, -1 where coal checks none (it is then free). None without the compiled kernels."""
+    axes, _, _, sjoint, _, _, groups, _ = cover.arrays
+    if _LIB is None or len(axes) + 1 > 64 or len(groups) > 256 or len(sjoint) > 1024:
+        return None
+    q = _f(np.atleast_2d(q))
+    n = q.shape[0]
+    (sp,) = slot_pair.arrays
+    hit = np.zeros(n, dtype=np.uint8)
+    count = np.zeros(n, dtype=np.int64)
+    ids = np.empty((n, max(1, len(sp))), dtype=np.int64)
+    pa, pp, po, pj, pc, pr, pg, pd = cover.ptrs
+    bR, bp, bh, bm, cp, crad, chalf, cm = scene.ptrs
+    _LIB.ers_config_spheres_pairs(_ptr(q), n, q.shape[1], pa, pp, po, pj, pc, len(sjoint), pr, pg, len(groups), pd,
+                                  bR, bp, bh, bm, len(scene.arrays[1]), cp, crad, chalf, cm, len(scene.arrays[4]),
+                                  pairs.ptrs[0], len(pairs.arrays[0]), slot_pair.ptrs[0], ids.shape[1], _ptr(hit),
+                                  _ptr(count), _ptr(ids))
+    return hit.view(bool), count, ids
 
 
 def sphere_centres(q, axes, points, oMi0, sjoint, scentre) -> np.ndarray:

@@ -21,7 +21,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from .kernels import (Consts, config_spheres_hit, cover_centres, cover_consts, joint_placements_np, pairs_hit,
+from .kernels import (Consts, config_spheres_hit, config_spheres_pairs, cover_centres, cover_consts, joint_placements_np, pairs_hit,
                       scene_consts, scene_hit)
 from .model import ArmModel
 
@@ -179,6 +179,15 @@ class VoxelSet:
             d, _ = self.tree.query(flat[far], k=1, distance_upper_bound=float(bound[far].max()) + 1e-9)
             out[far] = d < bound[far]
         return out.reshape(r.shape)
+
+
+def _primitive(obj):
+    """The analytic kind of an environment object in a :class:`SphereScene` (coal.Box or coal.Cylinder;
+    None for a mesh's polytope or a point cloud's voxels): the same test as :meth:`SphereScene.from_objects`."""
+    if getattr(obj, "planes", None) is not None or getattr(obj, "voxels", None) is not None:
+        return None
+    g = obj.geometry
+    return coal.Box if isinstance(g, coal.Box) else coal.Cylinder if isinstance(g, coal.Cylinder) else None
 
 
 @dataclass(frozen=True)
@@ -420,11 +429,49 @@ class ConfigSpheres:
         self.self_pairs = np.array([[cover.group_of_geometry(i), cover.group_of_geometry(j)]
                                     for i, j in checker.pairs if j < n_arm], dtype=np.int64).reshape(-1, 2)
         self._pairs = Consts((self.self_pairs, np.int64))
+        self._slot_pairs = {mode: self._slot_pair_map(*mode) for mode in ((False, False), (False, True), (True, False))}
         self.set_base()
+
+    def _slot_pair_map(self, ignore_target: bool, approach: bool) -> Consts | None:
+        """Each slot's coal pair (:func:`~ease_of_reach.arm.kernels.config_spheres_pairs`) under the
+        checker's rule for these flags: the active pair of the slot's geometry and object (for the
+        padded target, the pair with the unpadded one the fingers may touch during the approach: the
+        padded shape the spheres test contains it), -1 where no pair is active. None if some slot
+        would need two pairs (then every flagged configuration goes to the whole test)."""
+        ch = self.checker
+        gd = ch._data_for(ignore_target, approach)[0]
+        active = {ch.pairs[k]: k for k in range(len(ch.pairs)) if gd.activeCollisionPairs[k]}
+        geoms = np.unique(self.cover.geom)
+        env = dict(zip([id(o) for o in ch.objects], ch._env_ids))
+        boxes = [o for o in ch.objects if _primitive(o) is coal.Box]
+        cyls = [o for o in ch.objects if _primitive(o) is coal.Cylinder]
+        slots = []
+        for obj in boxes + cyls:
+            ids = [env[id(obj)]] + ([ch.contact_id] if obj.kind == "target" and ch.contact_id is not None else [])
+            for g in geoms:
+                found = [active[(int(g), k)] for k in ids if (int(g), k) in active]
+                if len(found) > 1:
+                    return None
+                slots.append(found[0] if found else -1)
+        for i, j in (ch.pairs[k] for k in range(ch.n_self_pairs)):
+            slots.append(active.get((i, j), -1))
+        return Consts((np.array(slots, dtype=np.int64), np.int64))
 
     def set_base(self) -> None:
         """Place the environment's shapes for the checker's current base."""
         self.scene = SphereScene.from_objects(self.checker.objects, self.checker.world_T_base, self.cover.joint)
+
+    def maybe_hit_pairs(self, Q: np.ndarray, ignore_target: bool = False, approach: bool = False
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """:meth:`maybe_hit` of configurations ``Q`` (N, dof), rad, with, for each, the checker's pairs
+        the spheres cannot prove apart (under :meth:`~ease_of_reach.arm.collision.CollisionChecker.in_collision`'s
+        rule for these flags): ``(hit, count, ids)`` of :func:`~ease_of_reach.arm.kernels.config_spheres_pairs`;
+        coal need check ``ids[n, :count[n]]`` alone (``count[n]`` -1: every pair). None where the
+        compiled pass does not apply (polytopes or voxels in the scene, no compiled kernels)."""
+        slot_pair = self._slot_pairs.get((ignore_target, approach))
+        if slot_pair is None or self.scene.polytopes or self.scene.voxel_sets:
+            return None
+        return config_spheres_pairs(self.cover.consts, self.scene.consts, self._pairs, Q, slot_pair)
 
     def maybe_hit(self, Q: np.ndarray) -> np.ndarray:
         """(N,) False where configuration ``Q[n]`` (rad) is proven collision-free by the spheres."""

@@ -235,12 +235,26 @@ class CellEvaluator:
             return True
         order = bisection_order(n)
         start, size = 0, 8
+        checker = self.checker
         while start < n:  # in chunks of growing size: a blocked motion stops early, spheres included
             chunk = order[start:start + size]
             Qc = Q[chunk]
-            for q in Qc[self.config_spheres.maybe_hit(Qc)]:
-                if self.checker.in_collision(q, approach=approach):
-                    return False
+            flagged = self.config_spheres.maybe_hit_pairs(Qc, approach=approach)
+            if flagged is None:
+                for q in Qc[self.config_spheres.maybe_hit(Qc)]:
+                    if checker.in_collision(q, approach=approach):
+                        return False
+            else:
+                # coal checks only the pairs the spheres cannot prove apart (the same verdict: every
+                # other pair is apart), about 2.5 µs a configuration instead of ~7 for all of them
+                hit, count, ids = flagged
+                for k in np.flatnonzero(hit).tolist():
+                    c = int(count[k])
+                    if c < 0:
+                        if checker.in_collision(Qc[k], approach=approach):
+                            return False
+                    elif c and checker.pairs_collide(Qc[k], ids[k, :c].tolist(), approach=approach):
+                        return False
             start, size = start + size, size * 4
         return True
 

@@ -16,7 +16,7 @@ import numpy as np
 STATUSES = ("ok", "unreachable", "in_collision", "approach_blocked", "no_path")
 OK, UNREACHABLE, IN_COLLISION, APPROACH_BLOCKED, NO_PATH = range(5)
 #: Bump when the engine's answer for the same inputs changes: it invalidates cached empty maps.
-ENGINE_VERSION = 4
+ENGINE_VERSION = 5
 
 
 @dataclass(frozen=True)
