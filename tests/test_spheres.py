@@ -359,3 +359,23 @@ def test_the_approach_rule_lists_the_fingers_with_the_unpadded_target():
         assert all(gd.activeCollisionPairs[p] for p in sp.arrays[0].tolist() if p >= 0)
     no_target = set(cs._slot_pairs[(True, False)].arrays[0].tolist())
     assert not no_target & (set(ch._target_pairs) | contact)
+
+
+def test_the_approach_points_in_one_pass_are_the_step_by_step_points():
+    """``_approach_points`` (all steps at once) gives, bit for bit and in the same order, what the step
+    by step construction gives: each step's end, then ``_segment_points`` of the step; on 500 random
+    approaches of 2-13 configurations, some steps an exact multiple of ``max_joint_step``."""
+    from ease_of_reach.exact import ExactOptions
+    from ease_of_reach.exact.engine import evaluator_for
+
+    ev = evaluator_for(load_default_scene().to_dict(), ExactOptions().to_dict())
+    rng = np.random.default_rng(1)
+    for t in range(500):
+        m = int(rng.integers(2, 14))
+        C = np.cumsum(rng.normal(0, rng.choice([0.001, 0.01, 0.05, 0.2]), (m, 6)), axis=0) + rng.normal(0, 1, 6)
+        if t % 7 == 0:
+            C[1] = C[0] + 3 * ev.options.max_joint_step * np.eye(6)[t % 6]
+        pts = []
+        for a, b in zip(C[:-1], C[1:]):
+            pts += [b[None, :], ev._segment_points(a, b)]
+        assert np.array_equal(np.vstack(pts), ev._approach_points(C))

@@ -349,7 +349,7 @@ def swept_aabbs(cover: SphereCover, L: np.ndarray, a_list: list, b_list: list, s
 
 
 def segments_clear(a: np.ndarray, b: np.ndarray, maybe_hit, max_joint_step: float, exact_collides,
-                   initial_step: float = 0.08, groups: np.ndarray | None = None) -> np.ndarray:
+                   initial_step: float = 0.08, groups: np.ndarray | None = None, exact_batch=None) -> np.ndarray:
     """Which joint-space segments ``a[k] → b[k]`` (K, dof) are collision-free: (K,) bool.
 
     Conservative bisection: ``maybe_hit(mid, h)`` says, for segments of midpoints ``mid`` and joint
@@ -366,6 +366,10 @@ def segments_clear(a: np.ndarray, b: np.ndarray, maybe_hit, max_joint_step: floa
 
     Segments are first cut into pieces of at most ``initial_step`` rad (long pieces never pass the
     swept test: their bound grows with their length), which saves the first rounds of halving.
+
+    ``exact_batch(Q) -> f``: optional, the same test prepared for a round's configurations ``Q`` (n, dof)
+    at once, ``f(i)`` the verdict of ``Q[i]`` (e.g. one compiled pass listing the pairs coal must
+    check); the configurations are still tested one by one, in the same order, with the same skips.
     """
     a = np.atleast_2d(np.asarray(a, dtype=float))
     b = np.atleast_2d(np.asarray(b, dtype=float))
@@ -382,13 +386,25 @@ def segments_clear(a: np.ndarray, b: np.ndarray, maybe_hit, max_joint_step: floa
         if not len(ids):
             break
         leaf = np.linalg.norm(b - a, axis=1) <= max_joint_step
-        for k in np.nonzero(leaf)[0]:
+        leaves = np.nonzero(leaf)[0]
+        verdict, where = None, {}
+        if exact_batch is not None and len(leaves):
+            todo = []
+            for k in leaves:
+                for q in (a[k], b[k]):
+                    key = q.tobytes()
+                    if key not in checked and key not in where:
+                        where[key] = len(todo)
+                        todo.append(q)
+            if todo:
+                verdict = exact_batch(np.array(todo))
+        for k in leaves:
             if not clear[ids[k]]:
                 continue
             for q in (a[k], b[k]):
                 key = q.tobytes()
                 if key not in checked:
-                    checked[key] = bool(exact_collides(q))
+                    checked[key] = bool(verdict(where[key]) if verdict is not None else exact_collides(q))
                 if checked[key]:
                     clear[ids[k]] = False
                     break

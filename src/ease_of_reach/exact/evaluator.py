@@ -9,6 +9,7 @@ The method and its determinism: :mod:`ease_of_reach.exact`. Lengths are metres, 
 from __future__ import annotations
 
 import functools
+import math
 from typing import Iterable, NamedTuple
 
 import coal
@@ -92,6 +93,7 @@ class CellEvaluator:
         self.objects = objects
         # The spheres as a prefilter of the straight-segment checks (verdicts stay coal's).
         self.config_spheres = ConfigSpheres(self.cover, self.checker)
+        self.obstacle_spheres = ConfigSpheres(self.cover, self.obstacle_checker)  # the re-check's leaves
         self.set_base(np.array([0.0, 0.0, scene.base_height]))
         self.planner = Planner(self.checker.is_valid, self.arm.lower, self.arm.upper, options.planner(), self._all_free)
         self._planner_home: np.ndarray | None = None
@@ -115,6 +117,7 @@ class CellEvaluator:
                                             SphereScene.from_objects(self.obstacle_objects, W, j))
         if hasattr(self, "config_spheres"):
             self.config_spheres.set_base()
+            self.obstacle_spheres.set_base()
 
     def base_world(self, x: float, y: float) -> np.ndarray:
         """World position (m) of the arm base at grid cell centre (x, y)."""
@@ -212,10 +215,28 @@ class CellEvaluator:
         ``max_joint_step`` between them, collides with nothing under the approach's rule: the
         fingers may touch the unpadded target, every other link keeps out of the padded one
         (:meth:`~ease_of_reach.arm.collision.CollisionChecker.in_collision` with ``approach``)."""
-        pts = []
-        for a, b in zip(configs[:-1], configs[1:]):
-            pts += [b[None, :], self._segment_points(a, b)]
-        return self._all_free(np.vstack(pts), approach=True)
+        return self._all_free(self._approach_points(configs), approach=True)
+
+    def _approach_points(self, configs: np.ndarray) -> np.ndarray:
+        """The configurations :meth:`approach_free` checks, in its order: for each step a → b of
+        ``configs``, b, then :meth:`_segment_points` (a, b); computed for all steps at once with the
+        same arithmetic (the same norms, ``linspace``'s ``i·(1/n)``), so the same points bit for bit."""
+        A, B = configs[:-1], configs[1:]
+        D = B - A
+        step = self.options.max_joint_step
+        n = np.array([max(1, math.ceil(math.sqrt(d.dot(d)) / step)) for d in D], dtype=np.int64)
+        inner = n - 1  # interior points of each step
+        rows = 1 + inner
+        owner = np.repeat(np.arange(len(D)), rows)
+        first = np.cumsum(rows) - rows  # where each step's rows start
+        j = np.arange(len(owner)) - first[owner]  # 0: the step's end b, then 1..n-1 its interior
+        out = np.empty((len(owner), configs.shape[1]))
+        end = j == 0
+        out[end] = B
+        k = owner[~end]
+        t = j[~end].astype(float) * (1.0 / n[k])
+        out[~end] = A[k] + t[:, None] * D[k]
+        return out
 
     def _segment_points(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """The configurations (n, dof) at which the segment a → b is checked: every ``max_joint_step``,
@@ -451,7 +472,8 @@ class CellEvaluator:
                 owner = np.array(owner)
                 clear = segments_clear(np.vstack(seg_a), np.vstack(seg_b), self.swept_obstacles.maybe_hit,
                                        self.options.max_joint_step, self.obstacle_checker.in_collision,
-                                       groups=owner)  # one blocked motion condemns its record
+                                       groups=owner,  # one blocked motion condemns its record
+                                       exact_batch=self._obstacle_verdicts)
                 for i in sorted(set(owner.tolist())):
                     if clear[owner == i].all():
                         rec = cached[i]
@@ -464,6 +486,23 @@ class CellEvaluator:
             for i, rec in zip(redo, fresh):
                 out[i] = rec
         return out  # type: ignore[return-value]
+
+    def _obstacle_verdicts(self, Q: np.ndarray):
+        """``f(i)``: whether ``Q[i]`` collides with an obstacle (the re-check's exact test,
+        ``obstacle_checker.in_collision``), the pairs coal must check listed for all of ``Q`` in one
+        compiled pass (:meth:`~ease_of_reach.arm.spheres.ConfigSpheres.maybe_hit_pairs`)."""
+        checker = self.obstacle_checker
+        got = self.obstacle_spheres.maybe_hit_pairs(Q)
+        if got is None:
+            return lambda i: checker.in_collision(Q[i])
+        _, count, ids = got
+
+        def verdict(i: int) -> bool:
+            c = int(count[i])
+            if c < 0:
+                return checker.in_collision(Q[i])
+            return c > 0 and checker.pairs_collide(Q[i], ids[i, :c].tolist())
+        return verdict
 
     @staticmethod
     def _motion_segments(rec: GraspRecord) -> tuple[np.ndarray, np.ndarray]:
