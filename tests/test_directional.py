@@ -421,7 +421,8 @@ def test_direction_survival_adds_up_to_the_estimate(plateau_model):
 
 def test_the_top_grasp_survives_when_one_of_its_rolls_clears():
     """The engine tries four rolls of the top grasp (k·π/4 added to the base's bearing): the estimate's
-    top grasp is blocked at a bearing only if the roll-0 sweep is blocked at all four shifted bins."""
+    top grasp is blocked at a bearing only if the roll-0 sweep is blocked at all four shifted bins
+    (a roll 4.5 bins on needs both bins 4 and 5 clear)."""
     from ease_of_reach.blocking.hand import TOP_BINS, top_clear
 
     H = np.zeros((2, TOP_BINS))
@@ -430,10 +431,15 @@ def test_the_top_grasp_survives_when_one_of_its_rolls_clears():
     assert top_clear(H)[10] == 1.0 and top_clear(H, rolls=1)[10] == 0.0
     H[1, :] = 1.0  # another meets it at every bearing: no roll is clear
     assert top_clear(H).max() == 0.0
-    H[1, [14, 19, 24]] = 0.0
+    H[1, [14, 15, 19, 24]] = 0.0
     H[0, :] = 0.0
-    # bins 10+4, 10+9, 10+14 are clear for both, so bin 10 is (its rolls 1-3), bin 11 is not
-    assert top_clear(H)[10] == 1.0 and top_clear(H)[11] == 0.0
+    # bins 10+4 and 10+5 are clear for both, so bin 10 is (its roll 1), bin 11 is not (15 and 16;
+    # 20; 24 and 25), nor bin 9 (13 and 14; 18; 22 and 23), whose roll 1 has bin 14 clear alone
+    assert top_clear(H)[10] == 1.0 and top_clear(H)[11] == 0.0 and top_clear(H)[9] == 0.0
+    H[1, 19] = 1.0  # roll 2 of bin 10 (a whole 9 bins on) was not needed; roll 1's two bins still are
+    assert top_clear(H)[10] == 1.0
+    H[1, 15] = 1.0  # val06: the nearest bin (14) clear, the other one (15) blocked: roll 1 is blocked
+    assert top_clear(H)[10] == 0.0
 
 
 def test_obstacle_cache_gives_the_fresh_estimate():

@@ -208,18 +208,27 @@ def top_clear(H_top: np.ndarray, rolls: int = 4) -> np.ndarray:
 
     The exact engine tries ``rolls`` rolls (:func:`~ease_of_reach.grasps.top_rolls`), k·π/rolls added to
     the base's bearing, and the top grasp's frame depends only on bearing + roll: roll k at bearing
-    bin b is roll 0 at bin b + k·TOP_BINS/(2·rolls), read at the nearest bin (within 5°)."""
+    bin b is roll 0 at bin b + k·TOP_BINS/(2·rolls). Where that is a whole bin, the roll is read
+    there; where it falls between two bins (with 36 bins and 4 rolls, rolls 1 and 3: 4.5 and 13.5
+    bins), the roll is clear only if both are. Reading the nearest bin instead (4.5 rounded to 4)
+    put roll 1 5° short of its angle: in the validation scene val06 it read a clear bin beside an
+    obstacle the engine's roll meets (docs/RESULTS.md, 2026-12-18)."""
     clear = 1.0 - np.asarray(H_top, dtype=float).max(axis=0, initial=0.0)  # (TOP_BINS,): roll 0 clear of all
-    return (clear[_roll_index(int(rolls))] > 0.5).any(axis=0).astype(float)
+    lo, hi = _roll_index(int(rolls))
+    return ((clear[lo] > 0.5) & (clear[hi] > 0.5)).any(axis=0).astype(float)
 
 
 @functools.lru_cache(maxsize=8)
-def _roll_index(rolls: int) -> np.ndarray:
-    """(rolls, TOP_BINS): row k reads bin b + shift_k (mod TOP_BINS), i.e. ``np.roll(clear, -shift_k)``."""
-    shifts = np.round(np.arange(rolls) * TOP_BINS / (2 * rolls)).astype(int)
-    idx = (np.arange(TOP_BINS)[None, :] + shifts[:, None]) % TOP_BINS
-    idx.flags.writeable = False
-    return idx
+def _roll_index(rolls: int) -> tuple[np.ndarray, np.ndarray]:
+    """Two (rolls, TOP_BINS) index arrays: row k of each reads bin b + shift_k (mod TOP_BINS), shift_k
+    = k·TOP_BINS/(2·rolls) rounded down and up (the same bin where it is whole)."""
+    shifts = np.arange(rolls) * TOP_BINS / (2 * rolls)
+    out = []
+    for s in (np.floor(shifts + 1e-9), np.ceil(shifts - 1e-9)):
+        idx = (np.arange(TOP_BINS)[None, :] + s.astype(int)[:, None]) % TOP_BINS
+        idx.flags.writeable = False
+        out.append(idx)
+    return out[0], out[1]
 
 
 def top_bin(bearing: np.ndarray) -> np.ndarray:
