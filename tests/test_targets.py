@@ -412,3 +412,23 @@ def test_each_target_is_estimated_on_its_own_empty_map_whichever_is_first() -> N
     for k, entry in enumerate(best.per_target["targets"]):
         want = float(ers_estimate_at(s.for_target(k), np.array([best.base_xy]))[0])
         assert entry["ers"] == pytest.approx(want, abs=1e-9)
+
+
+def test_another_target_gets_the_hand_sweep_of_its_own_contact_stop() -> None:
+    """The hand's sweep stops where the open hand touches the scene's own target, as the engine's
+    approach does: a thinner, taller bottle lets the side directions' hand come nearer the axis pose
+    and stops the top grasp's higher than the trained cup does, and the estimator specialised for the
+    bottle carries that sweep (and its own obstacle rows), the cup's estimator the model file's."""
+    from ease_of_reach.blocking.hand import contact_stops, sweep_target_key, urdf_sweep
+    from ease_of_reach.estimate import estimator
+
+    bottle = scene_from_dict(scene_dict([{**PLATE, "position": [0.0, 0.0]}]))
+    key = sweep_target_key(bottle)
+    assert key is not None and sweep_target_key(load_default_scene()) is None
+    cup, mine = contact_stops(), contact_stops(target_json=key)
+    assert (mine[:16] < cup[:16] - 1e-3).all() and mine[16] > cup[16] + 1e-3
+    est = estimator(scene=bottle)
+    assert est is not estimator()
+    want = urdf_sweep(est.options["standoff"], est.options["approach_step"], bottle.arm.name, key)
+    assert est.sweep_ is want and estimator().sweep_ is not want
+    assert est.__dict__["_obstacle_cache"] is not estimator().__dict__.get("_obstacle_cache")

@@ -326,6 +326,7 @@ def with_own_empty(model, scene, progress: bool = True):
     if not own_geometry(scene):
         return model
     from .blocking.directional import DirectionalEmpty, DirectionalModel
+    from .blocking.hand import sweep_target_key, urdf_sweep
     from .exact.records import ExactOptions
 
     if isinstance(model, DirectionalModel):
@@ -358,6 +359,12 @@ def with_own_empty(model, scene, progress: bool = True):
     out = copy.copy(model)
     if isinstance(model, DirectionalModel):
         out.empty = DirectionalEmpty(dx, dy, ok, cmax)
+        target = sweep_target_key(scene)
+        if target is not None:
+            # the hand's sweep stops where the open hand touches this target, as the engine's approach
+            # does (the model file's sweep is the training cup's); its obstacle rows are its own
+            out.sweep_ = urdf_sweep(opts["standoff"], opts["approach_step"], scene.arm.name, target)
+            out.__dict__["_obstacle_cache"] = {}
     else:
         from .grid import ers_from_cdgt
 

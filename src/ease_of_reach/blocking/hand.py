@@ -41,15 +41,47 @@ TOP = N_DIRECTIONS - 1
 
 
 @functools.lru_cache(maxsize=4)
-def contact_stops(arm_name: str | None = None, padding: float = 0.01) -> np.ndarray:
-    """The contact stop ``s*`` (m, (17,)) of every direction (the top grasp at roll 0) against the
-    default scene's cup, as the exact engine computes it (:class:`~ease_of_reach.arm.contact.HandContact`)."""
-    from ..arm.contact import HandContact, contact_target
-    from ..arm.model import shared_arm
+def target_scene(target_json: str | None = None):
+    """The default scene, its target replaced by ``target_json`` (a target's fields as JSON, position
+    ignored: the target stands where the cup does) when given."""
+    import json
+
+    from ..scene import load_default_scene, scene_from_dict
+
+    scene = load_default_scene()
+    if target_json is None:
+        return scene
+    t = dict(json.loads(target_json))
+    t["position"] = list(scene.target.position)
+    return scene_from_dict({**scene.to_dict(), "target": t, "obstacles": []}, source="<target>")
+
+
+def sweep_target_key(scene) -> str | None:
+    """``target_json`` of :func:`urdf_sweep` for ``scene``'s target (its fields but its position and
+    weight), or None for the default scene's cup (the sweep a model file carries)."""
+    import json
+
     from ..scene import load_default_scene
 
+    def fields(t):  # its geometry: not where it stands, nor its weight among several targets
+        d = t.model_dump(mode="json", exclude_defaults=True)
+        d.pop("position", None)
+        d.pop("weight", None)
+        return d
+
+    mine = fields(scene.target)
+    return None if mine == fields(load_default_scene().target) else json.dumps(mine, sort_keys=True)
+
+
+def contact_stops(arm_name: str | None = None, padding: float = 0.01, target_json: str | None = None) -> np.ndarray:
+    """The contact stop ``s*`` (m, (17,)) of every direction (the top grasp at roll 0) against the
+    default scene's cup (or the target ``target_json``, :func:`target_scene`), as the exact engine
+    computes it (:class:`~ease_of_reach.arm.contact.HandContact`)."""
+    from ..arm.contact import HandContact, contact_target
+    from ..arm.model import shared_arm
+
     arm = shared_arm(arm_name)
-    scene = load_default_scene()
+    scene = target_scene(target_json)
     hc = HandContact(arm, *contact_target(scene, padding))
     p = grasp_point(scene)
     T = grasp_poses(p, 0.0, 0.0, [0.0])
@@ -84,13 +116,14 @@ def hand_points_ee(arm_name: str | None = None) -> np.ndarray:
 
 
 def hand_sweeps(standoff: float = 0.10, approach_step: float = 0.01,
-                arm: str | None = None) -> tuple[np.ndarray, np.ndarray]:
+                arm: str | None = None, target_json: str | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The sweeps of every direction, stacked: ``(points (n, 3), direction (n,))``.
 
     Directions 0–15 as they are; the top grasp (16) once per bearing bin ``b`` of :data:`TOP_BINS`,
-    with direction index ``16 + b``. Points relative to the grasp point, world axes, m.
+    with direction index ``16 + b``. Points relative to the grasp point, world axes, m. The approach
+    stops where the open hand touches the default cup, or the target ``target_json``.
     """
-    offsets = contact_stops(arm)[:, None] + approach_offsets(standoff, approach_step)[None, :]  # the engine's steps
+    offsets = contact_stops(arm, target_json=target_json)[:, None] + approach_offsets(standoff, approach_step)[None, :]
     P = hand_points_ee(arm)
     out_p, out_d = [], []
 
@@ -144,10 +177,10 @@ class HandSweep:
 
     @classmethod
     def from_urdf(cls, standoff: float = 0.10, approach_step: float = 0.01, decimals: int = 4,
-                  arm: str | None = None) -> "HandSweep":
-        """From the hulls of arm ``arm`` (a scene's ``arm.name``; :func:`hand_sweeps`); coordinates
-        rounded to ``decimals`` (0.1 mm)."""
-        pts, d = hand_sweeps(standoff, approach_step, arm)
+                  arm: str | None = None, target_json: str | None = None) -> "HandSweep":
+        """From the hulls of arm ``arm`` (a scene's ``arm.name``; :func:`hand_sweeps`, for the default
+        cup or the target ``target_json``); coordinates rounded to ``decimals`` (0.1 mm)."""
+        pts, d = hand_sweeps(standoff, approach_step, arm, target_json)
         key = np.column_stack([d, np.round(pts[:, :2] / LATTICE).astype(np.int64)])
         order = np.lexsort((pts[:, 2], key[:, 2], key[:, 1], key[:, 0]))
         key, pts = key[order], pts[order]
@@ -156,10 +189,12 @@ class HandSweep:
         return cls(np.round(pts[first, :2], decimals), np.round(pts[first, 2], decimals), key[first, 0])
 
 
-@functools.lru_cache(maxsize=4)
-def urdf_sweep(standoff: float = 0.10, approach_step: float = 0.01, arm: str | None = None) -> HandSweep:
-    """:meth:`HandSweep.from_urdf`, computed once per process, settings and arm (about a second)."""
-    return HandSweep.from_urdf(float(standoff), float(approach_step), arm=arm)
+@functools.lru_cache(maxsize=8)
+def urdf_sweep(standoff: float = 0.10, approach_step: float = 0.01, arm: str | None = None,
+               target_json: str | None = None) -> HandSweep:
+    """:meth:`HandSweep.from_urdf`, computed once per process, settings, arm and target (about a
+    second; ``target_json`` of :func:`sweep_target_key`, None for the default cup)."""
+    return HandSweep.from_urdf(float(standoff), float(approach_step), arm=arm, target_json=target_json)
 
 
 def hand_blocked(scene, padding: float = 0.01, standoff: float = 0.10, approach_step: float = 0.01,
