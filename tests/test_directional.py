@@ -128,11 +128,13 @@ def test_top_bins():
                                                                                        3 * TOP_BINS // 4]
     pts, d = hand_sweeps()
     assert set(np.unique(d)) == set(range(TOP + TOP_BINS))
-    # the thinned sweep keeps real points of the cloud (to 0.1 mm), one per 1 cm cell and column
-    from ease_of_reach.blocking.hand import urdf_sweep
+    # the thinned sweep keeps real points of the cloud (to 0.1 mm), one per LATTICE cell and column
+    from ease_of_reach.blocking.hand import LATTICE, urdf_sweep
 
     sw = urdf_sweep()
-    assert len(sw.z) < len(pts) / 50
+    assert len(sw.z) < len(pts) / 10
+    cells = np.column_stack([sw.column, np.round(sw.xy / LATTICE).astype(np.int64)])
+    assert len(np.unique(cells, axis=0)) == len(sw.z)
     k = 3
     mine = pts[d == k]
     for p_xy, p_z in zip(sw.xy[sw.index[k]][:50], sw.z[sw.index[k]][:50]):

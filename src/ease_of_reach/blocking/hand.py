@@ -19,7 +19,7 @@ another roll saves (the estimate's sweep format and the shipped models are uncha
 
 The sweep is a cloud of points: the vertices of the links' convex hulls (the same hulls the exact
 engine checks) at every approach step (``approach_step``, 1 cm), thinned to the lowest point in each
-1 cm cell of the plane (:class:`HandSweep`). An obstacle blocks a direction when one of its
+:data:`LATTICE` (2.5 mm) cell of the plane (:class:`HandSweep`). An obstacle blocks a direction when one of its
 points lies inside the obstacle inflated by the engine's padding. It is a test for an estimate, not a
 safety check (a box edge could slip between two points; obstacles are 10 cm or more). Points are
 relative to the grasp point (the cup's axis, half-way up the cup), world axes, metres.
@@ -35,8 +35,13 @@ from ..grasps import N_DIRECTIONS, approach_directions, approach_offsets, grasp_
 
 #: Bearings (from the cup to the base) at which the top grasp's sweep is tabulated, over 2π.
 TOP_BINS = 36
-#: Cell (m) of the plane in which the sweep keeps its lowest point.
-LATTICE = 0.01
+#: Cell (m) of the plane in which the sweep keeps its lowest point. 2.5 mm since 2026-12-18: at 1 cm
+#: the thinning dropped a finger's outermost vertices (in the scene mixed06 a finger tip 1.1 mm deep
+#: in a padded cylinder, whose nearest kept point was 2 mm outside), and the estimate's mean ARE was
+#: 0.034 on Table 1 against 0.027 at 5 mm and 2.5 mm (chosen on the validation families: "around"
+#: 0.0255 / 0.0243 / 0.0220 at 10 / 5 / 2.5 mm; docs/RESULTS.md). 66,000 points instead of 8,700: an
+#: estimate with nothing cached 1.7 ms instead of 0.85.
+LATTICE = 0.0025
 TOP = N_DIRECTIONS - 1
 
 
@@ -144,12 +149,13 @@ def hand_sweeps(standoff: float = 0.10, approach_step: float = 0.01,
 
 
 class HandSweep:
-    """The sweeps seen from above: per (column, 1 cm cell of the plane) the lowest point.
+    """The sweeps seen from above: per (column, :data:`LATTICE` cell of the plane) the lowest point.
 
     Obstacles are vertical prisms standing on the table, so the lowest point above an (x, y) is the
-    one that meets an obstacle first. Keeping one real point per 1 cm cell (not the cell's centre)
+    one that meets an obstacle first. Keeping one real point per cell (not the cell's centre)
     never marks a direction blocked that the hull's vertices do not reach; on the 1300 dataset
-    samples no direction it marks had a surviving base (rounding to the cells' centres: 58 of 2936).
+    samples no direction it marks had a surviving base (at 1 cm; rounding to the cells' centres: 58
+    of 2936).
 
     ``xy`` (m, 2), ``z`` (m,): the points (m, relative to the grasp point), sorted by ``column``
     (m,) int: direction k < 16, or 16 + b for the top grasp seen from bearing bin b. A model file
