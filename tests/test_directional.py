@@ -529,3 +529,11 @@ def test_cup_grid_reads_a_cell_alone_at_its_centre():
     assert np.array_equal(g.at(p - 1e-15), [1.0, 0.0, 0.0])
     off = g.at(np.array([[0.1 - 1e-7, 0.0]]))[0]  # 1e-6 cells off: interpolated
     assert 0.0 < 1.0 - off < 2e-6
+
+
+def test_urdf_sweep_is_one_object_however_it_is_asked_for():
+    """Defaults, positional and keyword arguments name the same cached sweep (one computation)."""
+    from ease_of_reach.blocking.hand import urdf_sweep
+
+    a = urdf_sweep()
+    assert a is urdf_sweep(0.1, 0.01, None) is urdf_sweep(0.1, 0.01, None, None) is urdf_sweep(arm=None)

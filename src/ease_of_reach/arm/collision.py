@@ -66,6 +66,8 @@ def deterministic_requests(gd: pin.GeometryData) -> None:
             req.enable_cached_gjk_guess = False
             req.gjk_initial_guess = coal.GJKInitialGuess.DefaultGuess
             req.gjk_tolerance = GJK_TOLERANCE
+
+
 TABLE_THICKNESS = 1.0
 
 

@@ -23,7 +23,10 @@ configuration, most of it temporaries and call overhead; compiled, a fraction of
 
 Both twins compute the same formulas; their results may differ in the last bits (the order of the
 floating-point operations differs). That changes no answer of the engine: these tests only decide
-which configurations go to coal, and a segment is blocked only when coal finds a collision at one of
+which configurations go to coal (and, :func:`config_spheres_pairs`, which of their pairs: the others
+are proven apart, so this too relies on the cover containing every hull, as the sphere proof of a
+free configuration always has; it has no NumPy twin, and without the compiled kernels every flagged
+configuration gets coal's whole test), and a segment is blocked only when coal finds a collision at one of
 the fixed dyadic check points, which every conservative test sends to coal (the argument is in
 :func:`~ease_of_reach.arm.spheres.segments_clear`). ``tests/test_spheres.py`` checks the twins
 against each other.

@@ -45,7 +45,6 @@ LATTICE = 0.0025
 TOP = N_DIRECTIONS - 1
 
 
-@functools.lru_cache(maxsize=4)
 def target_scene(target_json: str | None = None):
     """The default scene, its target replaced by ``target_json`` (a target's fields as JSON, position
     ignored: the target stands where the cup does) when given."""
@@ -78,6 +77,7 @@ def sweep_target_key(scene) -> str | None:
     return None if mine == fields(load_default_scene().target) else json.dumps(mine, sort_keys=True)
 
 
+@functools.lru_cache(maxsize=8)
 def contact_stops(arm_name: str | None = None, padding: float = 0.01, target_json: str | None = None) -> np.ndarray:
     """The contact stop ``s*`` (m, (17,)) of every direction (the top grasp at roll 0) against the
     default scene's cup (or the target ``target_json``, :func:`target_scene`), as the exact engine
@@ -195,12 +195,17 @@ class HandSweep:
         return cls(np.round(pts[first, :2], decimals), np.round(pts[first, 2], decimals), key[first, 0])
 
 
-@functools.lru_cache(maxsize=8)
 def urdf_sweep(standoff: float = 0.10, approach_step: float = 0.01, arm: str | None = None,
                target_json: str | None = None) -> HandSweep:
     """:meth:`HandSweep.from_urdf`, computed once per process, settings, arm and target (about a
-    second; ``target_json`` of :func:`sweep_target_key`, None for the default cup)."""
-    return HandSweep.from_urdf(float(standoff), float(approach_step), arm=arm, target_json=target_json)
+    second; ``target_json`` of :func:`sweep_target_key`, None for the default cup): the same object for
+    the same arguments however they are passed."""
+    return _urdf_sweep(float(standoff), float(approach_step), arm, target_json)
+
+
+@functools.lru_cache(maxsize=8)
+def _urdf_sweep(standoff: float, approach_step: float, arm: str | None, target_json: str | None) -> HandSweep:
+    return HandSweep.from_urdf(standoff, approach_step, arm=arm, target_json=target_json)
 
 
 def hand_blocked(scene, padding: float = 0.01, standoff: float = 0.10, approach_step: float = 0.01,
@@ -209,7 +214,9 @@ def hand_blocked(scene, padding: float = 0.01, standoff: float = 0.10, approach_
 
     Column k < 16 is direction k; column 16 + b the top grasp seen from bearing bin b
     (:func:`top_bin`). Obstacles are inflated by ``padding`` m, as in the exact engine. ``sweep``:
-    the sweeps to use (default: :func:`urdf_sweep` of the scene's arm for ``standoff`` and ``approach_step``).
+    the sweeps to use (default: :func:`urdf_sweep` of the scene's arm for ``standoff`` and
+    ``approach_step``, stopping at the default cup whatever the scene's target: pass
+    ``urdf_sweep(..., sweep_target_key(scene))`` for another target, as the estimate does).
     ``obstacles``: these instead of the scene's (each row depends only on its obstacle, the grasp
     point and the table's height).
     """
