@@ -537,3 +537,26 @@ def test_urdf_sweep_is_one_object_however_it_is_asked_for():
 
     a = urdf_sweep()
     assert a is urdf_sweep(0.1, 0.01, None) is urdf_sweep(0.1, 0.01, None, None) is urdf_sweep(arm=None)
+
+
+def test_the_top_grasps_stop_of_a_box_target_is_taken_per_bearing():
+    """The top grasp's contact stop: one value for a cylinder (the same from every bearing); per
+    bearing bin for a box, each the engine's own (HandContact at that bearing's pose)."""
+    import json
+
+    from ease_of_reach.arm.contact import HandContact, contact_target
+    from ease_of_reach.arm.model import shared_arm
+    from ease_of_reach.blocking.hand import TOP_BINS, contact_stops, target_scene, top_contact_stops
+    from ease_of_reach.grasps import approach_directions, grasp_point, grasp_poses
+
+    cup = top_contact_stops()
+    assert cup.shape == (TOP_BINS,) and (cup == contact_stops()[TOP]).all()
+    key = json.dumps({"shape": "box", "size": [0.2, 0.05, 0.15]}, sort_keys=True)  # a long, low bar
+    got = top_contact_stops(None, 0.01, key)
+    scene = target_scene(key)
+    hc = HandContact(shared_arm(None), *contact_target(scene, 0.01))
+    for b in (0, 9):
+        T = grasp_poses(grasp_point(scene), 2 * np.pi * b / TOP_BINS, 0.0, [0.0])
+        assert got[b] == hc.contact_offset(T[TOP, 0], approach_directions()[TOP])
+    assert got[0] == contact_stops(None, 0.01, key)[TOP]
+    assert got[9] > got[0] + 0.02  # across the bar the fingers land on its top 3 cm sooner

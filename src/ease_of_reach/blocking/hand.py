@@ -94,6 +94,29 @@ def contact_stops(arm_name: str | None = None, padding: float = 0.01, target_jso
     return np.array([hc.contact_offset(T[k, 0], D[k]) for k in range(N_DIRECTIONS)])
 
 
+@functools.lru_cache(maxsize=8)
+def top_contact_stops(arm_name: str | None = None, padding: float = 0.01, target_json: str | None = None) -> np.ndarray:
+    """The top grasp's contact stop ``s*`` (m, (TOP_BINS,)) at roll 0 from each bearing bin of
+    :data:`TOP_BINS` (as :func:`contact_stops`' last entry, which is bearing 0): the same for a
+    cylinder, which looks the same from every bearing; a box target's, per bin, as the engine computes
+    it per bearing (its fingers close across the box at another angle)."""
+    stops = contact_stops(arm_name, padding, target_json)
+    scene = target_scene(target_json)
+    if scene.target.shape == "cylinder":
+        return np.full(TOP_BINS, stops[TOP])
+    from ..arm.contact import HandContact, contact_target
+    from ..arm.model import shared_arm
+
+    hc = HandContact(shared_arm(arm_name), *contact_target(scene, padding))
+    p = grasp_point(scene)
+    D = approach_directions()
+    out = np.empty(TOP_BINS)
+    for b in range(TOP_BINS):
+        T = grasp_poses(p, 2 * np.pi * b / TOP_BINS, 0.0, [0.0])
+        out[b] = hc.contact_offset(T[TOP, 0], D[TOP])
+    return out
+
+
 @functools.lru_cache(maxsize=4)
 def hand_geometries_ee(arm_name: str | None = None) -> tuple[np.ndarray, ...]:
     """Hull vertices (n_i, 3) of each of the hand's geometries (every geometry on the grasp frame's
@@ -126,7 +149,8 @@ def hand_sweeps(standoff: float = 0.10, approach_step: float = 0.01,
 
     Directions 0–15 as they are; the top grasp (16) once per bearing bin ``b`` of :data:`TOP_BINS`,
     with direction index ``16 + b``. Points relative to the grasp point, world axes, m. The approach
-    stops where the open hand touches the default cup, or the target ``target_json``.
+    stops where the open hand touches the default cup, or the target ``target_json`` (the top grasp
+    at each bin's own stop: :func:`top_contact_stops`).
     """
     offsets = contact_stops(arm, target_json=target_json)[:, None] + approach_offsets(standoff, approach_step)[None, :]
     P = hand_points_ee(arm)
@@ -140,8 +164,10 @@ def hand_sweeps(standoff: float = 0.10, approach_step: float = 0.01,
         s = sweep(T[k])
         out_p.append(s)
         out_d.append(np.full(len(s), k))
+    top = top_contact_stops(arm, target_json=target_json)[:, None] + approach_offsets(standoff, approach_step)[None, :]
     for b in range(TOP_BINS):
         beta = 2 * np.pi * b / TOP_BINS
+        offsets[TOP] = top[b]  # the top grasp's stop from this bearing (a box target's differs)
         s = sweep(grasp_poses(np.zeros(3), beta, standoff, offsets)[TOP])
         out_p.append(s)
         out_d.append(np.full(len(s), TOP + b))
