@@ -43,6 +43,7 @@ _update_placements = pin.updateGeometryPlacements
 
 #: Half-extent of the table-top slab (m): "infinite" for a 1 m-reach arm.
 TABLE_HALF_EXTENT = 5.0
+TABLE_THICKNESS = 1.0
 
 #: GJK's tolerance (m) in every collision query. At coal's 1e-6 its collision test declared some
 #: pairs apart (a distance "lower bound" of ~1e-7 m) that penetrate by millimetres: a JACO wrist
@@ -66,9 +67,6 @@ def deterministic_requests(gd: pin.GeometryData) -> None:
             req.enable_cached_gjk_guess = False
             req.gjk_initial_guess = coal.GJKInitialGuess.DefaultGuess
             req.gjk_tolerance = GJK_TOLERANCE
-
-
-TABLE_THICKNESS = 1.0
 
 
 @dataclass(frozen=True)

@@ -183,7 +183,8 @@ class VoxelSet:
 
 def _primitive(obj):
     """The analytic kind of an environment object in a :class:`SphereScene` (coal.Box or coal.Cylinder;
-    None for a mesh's polytope or a point cloud's voxels): the same test as :meth:`SphereScene.from_objects`."""
+    None for a mesh's polytope or a point cloud's voxels): how :meth:`SphereScene.from_objects` files it,
+    so that :class:`ConfigSpheres`' slots follow the same order."""
     if getattr(obj, "planes", None) is not None or getattr(obj, "voxels", None) is not None:
         return None
     g = obj.geometry
@@ -221,6 +222,7 @@ class SphereScene:
         for obj in objects:
             M = base_T_world * obj.world_T_obj
             g = obj.geometry
+            kind = _primitive(obj)
             mask = (sphere_joint != 0) if obj.name == "table" else np.ones(len(sphere_joint), dtype=bool)
             if getattr(obj, "planes", None) is not None:
                 R, p = M.rotation, M.translation
@@ -228,12 +230,12 @@ class SphereScene:
                 polys.append((np.column_stack([n, obj.planes[:, 3] - n @ p]), obj.vertices @ R.T + p))
             elif getattr(obj, "voxels", None) is not None:
                 voxels.append((obj.voxels, M.rotation.copy(), M.translation.copy()))
-            elif isinstance(g, coal.Box):
+            elif kind is coal.Box:
                 bR.append(M.rotation)
                 bp.append(M.translation)
                 bh.append(np.asarray(g.halfSide))
                 bm.append(mask)
-            elif isinstance(g, coal.Cylinder):
+            elif kind is coal.Cylinder:
                 cp.append(M.translation)
                 cr.append(g.radius)
                 ch.append(g.halfLength)

@@ -78,17 +78,22 @@ def sweep_target_key(scene) -> str | None:
 
 
 @functools.lru_cache(maxsize=8)
+def _hand_contact(arm_name: str | None, padding: float, target_json: str | None):
+    """(the engine's :class:`~ease_of_reach.arm.contact.HandContact` of the open hand against the
+    target of :func:`target_scene`, that scene's grasp point (m, world))."""
+    from ..arm.contact import HandContact, contact_target
+    from ..arm.model import shared_arm
+
+    scene = target_scene(target_json)
+    return HandContact(shared_arm(arm_name), *contact_target(scene, padding)), grasp_point(scene)
+
+
+@functools.lru_cache(maxsize=8)
 def contact_stops(arm_name: str | None = None, padding: float = 0.01, target_json: str | None = None) -> np.ndarray:
     """The contact stop ``s*`` (m, (17,)) of every direction (the top grasp at roll 0) against the
     default scene's cup (or the target ``target_json``, :func:`target_scene`), as the exact engine
     computes it (:class:`~ease_of_reach.arm.contact.HandContact`)."""
-    from ..arm.contact import HandContact, contact_target
-    from ..arm.model import shared_arm
-
-    arm = shared_arm(arm_name)
-    scene = target_scene(target_json)
-    hc = HandContact(arm, *contact_target(scene, padding))
-    p = grasp_point(scene)
+    hc, p = _hand_contact(arm_name, padding, target_json)
     T = grasp_poses(p, 0.0, 0.0, [0.0])
     D = approach_directions()
     return np.array([hc.contact_offset(T[k, 0], D[k]) for k in range(N_DIRECTIONS)])
@@ -100,15 +105,9 @@ def top_contact_stops(arm_name: str | None = None, padding: float = 0.01, target
     :data:`TOP_BINS` (as :func:`contact_stops`' last entry, which is bearing 0): the same for a
     cylinder, which looks the same from every bearing; a box target's, per bin, as the engine computes
     it per bearing (its fingers close across the box at another angle)."""
-    stops = contact_stops(arm_name, padding, target_json)
-    scene = target_scene(target_json)
-    if scene.target.shape == "cylinder":
-        return np.full(TOP_BINS, stops[TOP])
-    from ..arm.contact import HandContact, contact_target
-    from ..arm.model import shared_arm
-
-    hc = HandContact(shared_arm(arm_name), *contact_target(scene, padding))
-    p = grasp_point(scene)
+    if target_scene(target_json).target.shape == "cylinder":
+        return np.full(TOP_BINS, contact_stops(arm_name, padding, target_json)[TOP])
+    hc, p = _hand_contact(arm_name, padding, target_json)
     D = approach_directions()
     out = np.empty(TOP_BINS)
     for b in range(TOP_BINS):

@@ -68,6 +68,16 @@ class CellTask(NamedTuple):
     cached: list[GraspRecord] | None
 
 
+def _listed_collide(checker: CollisionChecker, q: np.ndarray, count: int, ids: np.ndarray,
+                    approach: bool = False) -> bool:
+    """Coal's verdict on ``q`` given the sphere prefilter's list for it
+    (:meth:`~ease_of_reach.arm.spheres.ConfigSpheres.maybe_hit_pairs`): ``count`` -1, the whole test;
+    0, free (every pair proven apart); else the narrow phase on ``ids[:count]`` alone."""
+    if count < 0:
+        return checker.in_collision(q, approach=approach)
+    return count > 0 and checker.pairs_collide(q, ids[:count].tolist(), approach=approach)
+
+
 class CellEvaluator:
     """Evaluates the 17 directions at any base position of one scene (one per worker process)."""
 
@@ -225,10 +235,8 @@ class CellEvaluator:
         D = B - A
         step = self.options.max_joint_step
         n = np.array([max(1, math.ceil(math.sqrt(d.dot(d)) / step)) for d in D], dtype=np.int64)
-        inner = n - 1  # interior points of each step
-        rows = 1 + inner
-        owner = np.repeat(np.arange(len(D)), rows)
-        first = np.cumsum(rows) - rows  # where each step's rows start
+        owner = np.repeat(np.arange(len(D)), n)  # n rows a step: its end and its n - 1 interior points
+        first = np.cumsum(n) - n  # where each step's rows start
         j = np.arange(len(owner)) - first[owner]  # 0: the step's end b, then 1..n-1 its interior
         out = np.empty((len(owner), configs.shape[1]))
         end = j == 0
@@ -270,11 +278,7 @@ class CellEvaluator:
                 # other pair is apart), about 2.5 µs a configuration instead of ~7 for all of them
                 hit, count, ids = flagged
                 for k in np.flatnonzero(hit).tolist():
-                    c = int(count[k])
-                    if c < 0:
-                        if checker.in_collision(Qc[k], approach=approach):
-                            return False
-                    elif c and checker.pairs_collide(Qc[k], ids[k, :c].tolist(), approach=approach):
+                    if _listed_collide(checker, Qc[k], int(count[k]), ids[k], approach):
                         return False
             start, size = start + size, size * 4
         return True
@@ -496,13 +500,7 @@ class CellEvaluator:
         if got is None:
             return lambda i: checker.in_collision(Q[i])
         _, count, ids = got
-
-        def verdict(i: int) -> bool:
-            c = int(count[i])
-            if c < 0:
-                return checker.in_collision(Q[i])
-            return c > 0 and checker.pairs_collide(Q[i], ids[i, :c].tolist())
-        return verdict
+        return lambda i: _listed_collide(checker, Q[i], int(count[i]), ids[i])
 
     @staticmethod
     def _motion_segments(rec: GraspRecord) -> tuple[np.ndarray, np.ndarray]:
