@@ -42,20 +42,23 @@ def test_shipped_calibrations_load_for_their_arm_and_kind():
 
 
 def test_placement_asks_for_a_base_the_estimate_is_sure_of(monkeypatch):
-    from ease_of_reach.placement import place
+    from ease_of_reach.placement import PlacementOptions, place
     from ease_of_reach.scene import load_default_scene
 
     scene = load_default_scene()
-    usual = place(scene).best
+    # a wide localisation error, so that the robust choice is not the base of the largest count (with the
+    # default 3 cm it is, in this scene, since the arm's body at the cached grasps is checked)
+    opts = PlacementOptions(localisation_sigma=0.2)
+    usual = place(scene, opts).best
     assert usual.p_feasible is not None and usual.p_feasible >= C.MIN_FEASIBLE
     cmax = load_model().cdgt_max_empty
     est = usual.ers * cmax
     # a calibration that doubts every base estimated at or below the usual choice's count
     doubt = Calibration((0.0, est + 1e-6), (0.5, 0.99), (1, 1))
     monkeypatch.setattr(C, "calibration_for", lambda e: doubt)
-    sure = place(scene).best
+    sure = place(scene, opts).best
     assert sure.ers * cmax > est and sure.p_feasible == 0.99 and tuple(sure.base_xy) != tuple(usual.base_xy)
     # no base is sure: the best one anyway, its doubt reported
     monkeypatch.setattr(C, "calibration_for", lambda e: Calibration((0.0,), (0.5,), (1,)))
-    anyway = place(scene).best
+    anyway = place(scene, opts).best
     assert tuple(anyway.base_xy) == tuple(usual.base_xy) and anyway.p_feasible == 0.5

@@ -279,15 +279,18 @@ def empty_scene_for(scene, cells: int, spacing: float):
 
 
 @functools.lru_cache(maxsize=16)
-def _own_empty_records(scene_json: str, options_json: str, progress: bool) -> tuple[np.ndarray, int]:
-    """ok (17, n, n) and CDGT_max of an empty scene's exact map (from the cache, or computed and cached)."""
+def empty_scene_records(scene_json: str, options_json: str, progress: bool) -> dict:
+    """The exact engine's records per cell of an empty scene (a scene's JSON; the engine's options as JSON,
+    e.g. ``{"padding": 0.01}``, the others default): from the cache, or computed once (on all cores) and
+    cached. They hold the cached grasps the per-direction estimate checks the arm's body at
+    (:mod:`~ease_of_reach.blocking.body`)."""
     import json
     import os
     import sys
 
     from .exact.cache import default_cache_dir, find_empty
     from .exact.engine import empty_records
-    from .exact.records import OK, ExactOptions
+    from .exact.records import ExactOptions
     from .scene import scene_from_dict
 
     scene = scene_from_dict(json.loads(scene_json), source="<empty scene>")
@@ -299,6 +302,19 @@ def _own_empty_records(scene_json: str, options_json: str, progress: bool) -> tu
                   f"({scene.grid.cells} x {scene.grid.cells} bases): computing it once (seconds), then cached in "
                   f"{default_cache_dir()}", file=sys.stderr)
         recs, _ = empty_records(scene, options, 0, workers=os.cpu_count() or 1, progress=progress and sys.stderr.isatty())
+    return recs
+
+
+@functools.lru_cache(maxsize=16)
+def _own_empty_records(scene_json: str, options_json: str, progress: bool) -> tuple[np.ndarray, int]:
+    """ok (17, n, n) and CDGT_max of an empty scene's exact map (from the cache, or computed and cached)."""
+    import json
+
+    from .exact.records import OK
+    from .scene import scene_from_dict
+
+    recs = empty_scene_records(scene_json, options_json, progress)
+    scene = scene_from_dict(json.loads(scene_json), source="<empty scene>")
     n = scene.grid.cells
     ok = np.zeros((17, n, n))
     for (ix, iy), rows in recs.items():
@@ -359,6 +375,9 @@ def with_own_empty(model, scene, progress: bool = True):
     out = copy.copy(model)
     if isinstance(model, DirectionalModel):
         out.empty = DirectionalEmpty(dx, dy, ok, cmax)
+        # the arm's body is checked at this empty scene's own cached grasps (built when first needed)
+        out.__dict__.pop("_bodies", None)
+        out.__dict__["_empty_scene_key"] = key
         target = sweep_target_key(scene)
         if target is not None:
             # the hand's sweep stops where the open hand touches this target, as the engine's approach

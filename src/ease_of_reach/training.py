@@ -141,7 +141,7 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
                            "or train --kind eq4)")
         try:
             model = DirectionalModel(span=float(span)).fit(samples, config.options.to_dict(), arm=config.arm,
-                                                           ring=ring)
+                                                           ring=ring, body=True)
         except ValueError as e:
             raise ErsError(f"{dataset_dir}: cannot fit the directional model: {e}") from None
         gaussian = model.gaussian

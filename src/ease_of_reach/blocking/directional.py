@@ -63,6 +63,7 @@ from ..errors import ErsError
 from ..fileio import atomic_write_text, jsonable, read_json
 from ..grasps import N_DIRECTIONS, grasp_point
 from ..scene import scene_from_dict
+from .body import rescue_rates
 from .hand import TOP, TOP_BINS, HandSweep, hand_blocked, top_bin, top_clear, urdf_sweep
 from .estimator import CupGrid, PreparedScene, prepared
 from .footprint import base_regions, base_ring_of, blocked, region_rows, stack_regions
@@ -162,6 +163,11 @@ class DirectionalScene(PreparedScene):
     #: the arrays of the compiled count (:func:`~ease_of_reach.arm.kernels.directional_count`), prepared
     #: once: copies of the fields above (None: the count is computed in NumPy from them)
     kernel: Consts | None = None
+    #: F_d where the arm's body at the cached grasps is checked (:mod:`~ease_of_reach.blocking.body`):
+    #: the empty map per direction with each blocked grasp weighted by its rescue chance, (ny, nx, 17) as
+    #: one grid, and its top grasp alone (None: the model's empty map, nothing blocked)
+    grasps: CupGrid | None = None
+    top: CupGrid | None = None
 
 
 def _wrap(a):
@@ -200,7 +206,7 @@ GAUSSIAN_A_MAX = 1.5
 
 
 def sample_terms(sample: dict, options: dict, rounds: int = 2, plateau: bool = True, arm: str | None = None,
-                 ring: dict | None = None) -> dict:
+                 ring: dict | None = None, bodies=None, rescue: np.ndarray | None = None) -> dict:
     """One sample's learned terms given its hand sweeps: h (17,), their cell counts n (17,), A, σ, the
     hand's sweeps ``hand`` and ``rmse``, the RMSE of the sample's ERS map as these terms reproduce it.
 
@@ -213,6 +219,12 @@ def sample_terms(sample: dict, options: dict, rounds: int = 2, plateau: bool = T
     (:func:`~ease_of_reach.blocking.footprint.base_regions`), so they are left out of h's and the
     Gaussian's fits: without it the Gaussian is widened to cover the cube's own footprint, and the
     estimate, which zeroes that footprint too, then blocks a ring of bases around the obstacle twice.
+
+    ``bodies``: the arm's body at the empty scene's cached grasps (:class:`~ease_of_reach.blocking.body.GraspBodies`).
+    The (cell, direction) pairs whose cached grasp the cube meets are the estimate's too, each kept with its
+    direction's chance ``rescue`` (17,; None: 0): h is fitted on the others, and they count with that
+    chance in the map the Gaussian is fitted to. ``body`` in the result: (blocked, rescued) counts per
+    direction of those pairs (:func:`~ease_of_reach.blocking.body.rescue_rates`), None without ``bodies``.
     """
     if sample.get("status") is None:
         raise ErsError(f"sample {sample['index']}: no per-direction statuses (a version-1 dataset: "
@@ -236,6 +248,12 @@ def sample_terms(sample: dict, options: dict, rounds: int = 2, plateau: bool = T
     if regions is not None:
         inside = blocked(regions, np.column_stack([X.ravel(), Y.ravel()])).reshape(X.shape)
     avail = F & ~H & ~inside[None]  # so E_h is 0 where the ring stands in the cube
+    extra, counts = 0.0, None
+    if bodies is not None:  # the cached grasps the cube meets: the estimate's own geometry, not learned
+        hit = avail & bodies.mask(bodies.blocked(scene.obstacles[0]))
+        counts = (hit.reshape(N_DIRECTIONS, -1).sum(axis=1), (hit & G).reshape(N_DIRECTIONS, -1).sum(axis=1))
+        avail = avail & ~hit
+        extra = hit * (np.zeros(N_DIRECTIONS) if rescue is None else np.asarray(rescue))[:, None, None]
     ers = G.sum(axis=0) / cmax
     n = avail.reshape(N_DIRECTIONS, -1).sum(axis=1).astype(float)
     far = r2 >= R_FAR ** 2
@@ -251,13 +269,13 @@ def sample_terms(sample: dict, options: dict, rounds: int = 2, plateau: bool = T
         h = np.where(den > 0.5, np.clip(1.0 - got / np.where(den > 0.5, den, 1.0), 0.0, 1.0), np.nan)
         if not plateau:
             h = np.where(np.isnan(h), np.nan, 0.0)
-        e_h = (avail * (1.0 - np.nan_to_num(h, nan=0.0))[:, None, None]).sum(axis=0) / cmax
+        e_h = ((avail + extra) * (1.0 - np.nan_to_num(h, nan=0.0))[:, None, None]).sum(axis=0) / cmax
         if k == rounds:
             break
         A, sigma = _gaussian_fit(ers, e_h, r2, ~inside, GAUSSIAN_A_MAX)
         g = A * np.exp(-r2 / (2.0 * sigma ** 2))
     rmse = float(np.sqrt(np.mean((ers - e_h * (1.0 - g)) ** 2)))
-    return {"h": h, "n": n, "A": A, "sigma": sigma, "hand": Hcols, "rmse": rmse}
+    return {"h": h, "n": n, "A": A, "sigma": sigma, "hand": Hcols, "rmse": rmse, "body": counts}
 
 
 def _kernel_table(points: np.ndarray, values: np.ndarray, weights: np.ndarray, grids: list[np.ndarray],
@@ -287,24 +305,39 @@ class DirectionalModel:
 
     # -- fitting -------------------------------------------------------------------------------------
     def fit(self, samples: list[dict], options: dict, terms: list[dict] | None = None,
-            arm: str | None = None, ring: dict | None = None) -> "DirectionalModel":
+            arm: str | None = None, ring: dict | None = None, body: bool = False) -> "DirectionalModel":
         """Learn from single-obstacle samples (with per-direction statuses); ``options``: the engine's
         padding, standoff and approach_step (m). ``terms``: precomputed :func:`sample_terms`. ``ring``:
         the base ring the model will estimate with (its provenance's ``arm.base_ring``; default: the
-        arm's own, :func:`~ease_of_reach.blocking.footprint.base_ring_of`)."""
+        arm's own, :func:`~ease_of_reach.blocking.footprint.base_ring_of`). ``body``: check the arm's
+        body at the empty scene's cached grasps (:mod:`~ease_of_reach.blocking.body`) and learn the rescue
+        chances (:attr:`rescue_`; with ``terms`` given, none are learned): the samples must be the exact
+        engine's on the default scene's geometry, whose empty-scene records it reads (or computes once),
+        as `ers train` does; False (a synthetic dataset; the model of before 2026-12-18): not checked."""
         if not samples:
             raise ValueError("no samples")
-        if terms is None:
-            if ring is None:
-                from ..arm.model import load_arm
-
-                ring = base_ring_of(load_arm(arm))
-            terms = [sample_terms(s, options, arm=arm, ring=ring) for s in samples]
         s0 = samples[0]
         self.options = {k: float(options[k]) for k in ("padding", "standoff", "approach_step")}
         self.sweep_ = urdf_sweep(self.options["standoff"], self.options["approach_step"], arm)  # as sample_terms
         self.empty = DirectionalEmpty(s0["x"], s0["y"], np.moveaxis(s0["empty_status"] == 0, -1, 0),
                                       int(s0["cdgt_max_empty"]))
+        self.provenance_ = {"arm": {"name": arm}}
+        self.rescue_, self.body_summary_ = None, None
+        if terms is None:
+            if ring is None:
+                from ..arm.model import load_arm
+
+                ring = base_ring_of(load_arm(arm))
+            bodies = body_of(self) if body else None
+            if bodies is not None:  # the rescue chances first (they weigh the blocked grasps in each fit)
+                first = [sample_terms(s, options, arm=arm, ring=ring, bodies=bodies) for s in samples]
+                blocked = np.sum([t["body"][0] for t in first], axis=0)
+                rescued = np.sum([t["body"][1] for t in first], axis=0)
+                self.rescue_ = rescue_rates(blocked, rescued)
+                self.body_summary_ = {"blocked_grasps": int(blocked.sum()), "rescued": int(rescued.sum()),
+                                      "rescue": [round(float(v), 4) for v in self.rescue_]}
+                self.__dict__["_bodies"] = bodies
+            terms = [sample_terms(s, options, arm=arm, ring=ring, bodies=bodies, rescue=self.rescue_) for s in samples]
         r = np.array([s["distance"] for s in samples])
         sz = np.array([s["size"] for s in samples])
         bearing = np.array([s["bearing"] for s in samples])
@@ -336,7 +369,8 @@ class DirectionalModel:
         self.n_samples_ = len(samples)
         self.fit_summary_ = {"per_sample_ers_rmse_mean": float(np.mean([t["rmse"] for t in terms])),
                              "samples_for_sigma": int(np.isfinite(sig).sum()),
-                             "hand_blocked_directions": int(sum(int(t["hand"][:TOP].sum()) for t in terms))}
+                             "hand_blocked_directions": int(sum(int(t["hand"][:TOP].sum()) for t in terms)),
+                             **({"body": self.body_summary_} if self.body_summary_ else {})}
         self.provenance_ = {}
         return self
 
@@ -403,7 +437,8 @@ class DirectionalModel:
         ctx_rows = ("rows", *map(float, grasp_point(scene)), float(scene.table.height))
         try:  # the same obstacles in the same context again (a robot's loop, the viewer): the same arrays
             raw = tuple(scene.obstacles)
-            key = (raw, raw if obs is scene.obstacles else tuple(obs), ctx_region, ctx_rows, tuple(c), bool(ring))
+            key = (raw, raw if obs is scene.obstacles else tuple(obs), ctx_region, ctx_rows, tuple(c), bool(ring),
+                   None if self.rescue_ is None else self.rescue_.tobytes())
             hash(key)
         except TypeError:  # e.g. a point cloud's arrays
             key = None
@@ -423,8 +458,15 @@ class DirectionalModel:
             pos = np.array([o.position for o in obs], dtype=float)
             keep = ((1.0 - H[:, :TOP]) * (1.0 - h[:, :TOP])).prod(axis=0)  # (16,)
             keep_top = top_clear(H[:, TOP:]) * (1.0 - h[:, TOP]).prod()  # (TOP_BINS,)
-            side = self.empty.weighted(keep)
-            got = (pos, params, keep, keep_top, regions, side, self._kernel_consts(pos, params, keep_top, regions, side))
+            grasps = self._grasps(seen, c)
+            if grasps is None:
+                side, top, per = self.empty.weighted(keep), self.empty.top, None
+            else:  # the arm's body blocks some cached grasps: this scene's own grids
+                side = CupGrid(self.empty.dx, self.empty.dy, np.tensordot(keep, grasps[:TOP], axes=1))
+                top = CupGrid(self.empty.dx, self.empty.dy, grasps[TOP])
+                per = CupGrid(self.empty.dx, self.empty.dy, np.moveaxis(grasps, 0, -1))
+            got = (pos, params, keep, keep_top, regions, side,
+                   self._kernel_consts(pos, params, keep_top, regions, side, top), per, None if per is None else top)
             if key is not None:
                 if len(cache) >= self.PREPARED_CACHE:
                     cache.clear()
@@ -434,7 +476,38 @@ class DirectionalModel:
     #: How many prepared scenes' arrays a model keeps (:meth:`prepare`).
     PREPARED_CACHE = 64
 
-    def _kernel_consts(self, pos, params, keep_top, regions, side: CupGrid) -> Consts:
+    def _grasps(self, seen, c: np.ndarray) -> np.ndarray | None:
+        """(17, ny, nx): the empty map per direction, each cached grasp the arm's body meets at some
+        obstacle of ``seen`` (:meth:`~ease_of_reach.blocking.body.GraspBodies.blocked`) weighted by its
+        direction's rescue chance (:attr:`rescue_`); None when the model has no rescue chances (a model
+        file from before 2026-12-18), no cached grasps for its empty map, or nothing is blocked."""
+        bodies = self.bodies()
+        if bodies is None:
+            return None
+        E = np.zeros(len(bodies.group), dtype=bool)
+        for o in seen.obstacles:
+            E |= bodies.blocked(o, (float(c[0]), float(c[1])))
+        B = bodies.mask(E)
+        if not B.any():
+            return None
+        return self.empty.ok * (1.0 - B * (1.0 - self.rescue_[:, None, None]))
+
+    #: The per-direction chance (17,) that the exact engine still reaches a direction whose cached grasp an
+    #: obstacle blocks (:func:`~ease_of_reach.blocking.body.rescue_rates`), learned; None: the arm's body at
+    #: the cached grasps is not checked (a model file without a ``body`` section).
+    rescue_: np.ndarray | None = None
+
+    def bodies(self):
+        """The arm's spheres at this model's empty-scene grasps (:class:`~ease_of_reach.blocking.body.GraspBodies`),
+        built once; None without rescue chances or where the empty scene's records cannot be had."""
+        if self.rescue_ is None:
+            return None
+        got = self.__dict__.get("_bodies", False)
+        if got is False:
+            got = self.__dict__["_bodies"] = body_of(self)
+        return got
+
+    def _kernel_consts(self, pos, params, keep_top, regions, side: CupGrid, top: CupGrid) -> Consts:
         """The arrays of :func:`~ease_of_reach.arm.kernels.directional_count` for a prepared scene."""
         f = np.float64
         if regions is None:
@@ -442,7 +515,7 @@ class DirectionalModel:
         else:
             A, lo, hi, box = regions
         return Consts((keep_top, f), (pos, f), (params, f), (A, f), (lo, f), (hi, f), (box, f), (side._E, f),
-                      (self.empty.top._E, f))
+                      (top._E, f))
 
     #: How many obstacles' terms a model keeps (:meth:`_per_obstacle`).
     OBSTACLE_CACHE = 4096
@@ -515,8 +588,9 @@ class DirectionalModel:
             body = body * ~blocked(s.base_regions, p)  # the base link stands in an obstacle
         if not per_direction:  # the count alone: two interpolated channels (side, top), not seventeen
             where = s.side.locate(rel)  # the side and top grids share the empty map's cells
-            return (s.side.at(rel, where) + self.empty.top.at(rel, where) * w_top) * body
-        out = self.empty.at(rel)  # (n, 17)
+            top = self.empty.top if s.top is None else s.top
+            return (s.side.at(rel, where) + top.at(rel, where) * w_top) * body
+        out = (self.empty if s.grasps is None else s.grasps).at(rel)  # (n, 17)
         out[:, :TOP] *= s.keep[None, :]
         out[:, TOP] *= w_top
         return out * body[:, None]
@@ -538,6 +612,7 @@ class DirectionalModel:
             "hand": {"xy": self.sweep_.xy.tolist(), "z": self.sweep_.z.tolist(),
                      "column": self.sweep_.column.tolist()},
             "gaussian": self.gaussian.to_dict(provenance={}),
+            **({} if self.rescue_ is None else {"body": {"rescue": [float(v) for v in self.rescue_]}}),
             "provenance": jsonable(dict(prov or {})),
         }
 
@@ -563,12 +638,50 @@ class DirectionalModel:
         m.ring_, m.top_ = f.plateau.ring, f.plateau.top
         m.n_samples_ = f.n_samples
         m.provenance_ = dict(f.provenance)
+        m.rescue_ = None if f.body is None else f.body.rescue
         return m
 
     @classmethod
     def load(cls, path) -> "DirectionalModel":
         """Read a model file written by :meth:`save`."""
         return cls.from_dict(read_json(path), source=str(Path(path)))
+
+
+def body_of(model: "DirectionalModel"):
+    """The :class:`~ease_of_reach.blocking.body.GraspBodies` of ``model``'s empty map: the exact engine's
+    records of the empty scene the map is of (a model specialised to a scene's own target or mount,
+    :func:`~ease_of_reach.estimate.with_own_empty`: that scene's; else the default scene's, whose records
+    ship with the package for the shipped arms), read from the empty-map cache or computed once. None
+    where that scene's grid is not the model's (a model trained on another grid)."""
+    import json
+
+    from ..estimate import empty_scene_records, empty_scene_for
+    from ..scene import load_default_scene, scene_from_dict
+    from .body import GraspBodies
+
+    key = model.__dict__.get("_empty_scene_key")
+    dx, dy = model.empty.dx, model.empty.dy
+    if key is None:
+        arm = ((model.provenance_ or {}).get("arm") or {}).get("name")
+        scene = empty_scene_for(load_default_scene().with_arm(arm), len(dx), round(float(dx[1] - dx[0]), 9))
+        key = (json.dumps(scene.to_dict(), sort_keys=True),
+               json.dumps({k: float(v) for k, v in model.options.items()}, sort_keys=True))
+    scene = scene_from_dict(json.loads(key[0]), source="<empty scene>")
+    x, y = scene.grid_xy()
+    cup = tuple(float(v) for v in scene.target.position)
+    if len(x) != len(dx) or len(y) != len(dy) or not (np.allclose(x - cup[0], dx, atol=1e-9)
+                                                      and np.allclose(y - cup[1], dy, atol=1e-9)):
+        return None
+    recs = empty_scene_records(key[0], key[1], True)
+    from ..exact.evaluator import CellEvaluator
+    from ..exact.records import ExactOptions
+
+    evaluator = CellEvaluator(scene, ExactOptions(**json.loads(key[1])))
+    try:
+        return GraspBodies(scene.arm.name, recs, x, y, cup, scene.base_height, scene.table.height,
+                           model.options["padding"], evaluator)
+    finally:
+        evaluator.close()
 
 
 # -- the model file ----------------------------------------------------------------------------------
@@ -709,6 +822,23 @@ class HandSection(BaseModel):
         return self._sweep
 
 
+class BodySection(BaseModel):
+    """``body``: the arm's body at the cached grasps (:mod:`~ease_of_reach.blocking.body`): ``rescue``, per
+    direction, the chance that the exact engine still reaches a direction whose cached grasp an obstacle
+    blocks (fractions, 17)."""
+
+    model_config = SECTION_CONFIG
+
+    rescue: Array1
+
+    @field_validator("rescue")
+    @classmethod
+    def _rescue(cls, v):
+        if v.shape != (N_DIRECTIONS,):
+            raise invalid(f"must hold {N_DIRECTIONS} numbers, one per approach direction")
+        return fractions(v)
+
+
 class ObstacleCentredGaussians(BlockingFile):
     """``gaussian``: the Gaussian part, a blocking model's file whose Gaussians are centred on the obstacle."""
 
@@ -732,3 +862,4 @@ class DirectionalFile(ModelFile):
     plateau: PlateauSection
     hand: HandSection
     gaussian: ObstacleCentredGaussians
+    body: BodySection | None = None

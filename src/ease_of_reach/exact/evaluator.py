@@ -413,6 +413,33 @@ class CellEvaluator:
                 return GraspRecord(ix, iy, k, OK, q_pre.copy(), path, configs, configs[-1].copy())
         return GraspRecord(ix, iy, k, status)
 
+    def free_approaches(self, p_base_world: np.ndarray, k: int) -> list[np.ndarray]:
+        """Direction ``k``'s grasps at this base that pass the engine's first three checks (IK, a
+        collision-free pre-grasp, a free straight approach; not the path): for each of its columns (the
+        top grasp: each roll), the approach configurations (pre-grasp first, contact last, rad) of the
+        branch :meth:`_evaluate_column` would plan for first; columns with none are left out. Empty where
+        the home collides. The grasps a re-evaluation could fall back on where the cached one is blocked
+        (:mod:`~ease_of_reach.blocking.body`)."""
+        self.set_base(p_base_world)
+        home = self.home(p_base_world)
+        if home is None:
+            return []
+        self._bearing = self.bearing_to_base(p_base_world)
+        sol_q, sol_ok = self.solve_cell(p_base_world, home, [k])
+        out = []
+        for c, (kk, roll) in enumerate(self.columns):
+            if kk != k or not self.target_fits(k, roll):
+                continue
+            branches = sorted(np.nonzero(sol_ok[c, 0])[0], key=lambda b: float(np.linalg.norm(sol_q[c, 0, b] - home)))
+            for b in branches:
+                if self.checker.in_collision(sol_q[c, 0, b]):
+                    continue
+                configs = self.approach_configs(sol_q, sol_ok, c, b)
+                if configs is not None and self.approach_free(configs):
+                    out.append(configs)
+                    break
+        return out
+
     def planning_bounds(self, home: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Joint bounds (rad) of the planning space: the URDF limits, with the wide joints (range > 2π)
         narrowed to ``continuous_window`` around ``home`` (IK returns their values nearest home)."""

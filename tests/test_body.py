@@ -1,0 +1,154 @@
+"""The arm's body at the empty scene's cached grasps (blocking/body.py) and the estimate that reads it."""
+
+from __future__ import annotations
+
+import copy
+import json
+
+import numpy as np
+import pytest
+
+from ease_of_reach.blocking.body import GraspBodies, _bound, _obstacle_distance, rescue_rates
+from ease_of_reach.errors import ErsError
+from ease_of_reach.scene import scene_from_dict
+
+from conftest import SMALL_OBSTACLES, make_scene
+
+
+def obstacle(d):
+    return make_scene([d]).obstacles[0]
+
+
+def test_distance_to_a_padded_box_and_cylinder():
+    box = obstacle({"shape": "box", "position": [0.3, 0.1], "size": [0.2, 0.1, 0.3], "yaw": np.pi / 2})
+    # yawed by 90°: 0.1 m along x, 0.2 m along y; padded by 1 cm all round, from the table top up
+    P = np.array([[0.3, 0.1, 0.15],  # the centre
+                  [0.3 + 0.06, 0.1, 0.15],  # 1 cm beyond the box's side, inside its padding
+                  [0.3 + 0.07, 0.1, 0.15],  # 2 cm beyond it: 1 cm from the padded box
+                  [0.3, 0.1 + 0.13, 0.35],  # beyond the end and above the top: (2 cm, 4 cm) off the padded corner
+                  [0.3, 0.1, -0.02]])  # below the table top, 1 cm under the padding
+    d = _obstacle_distance(P, box, 0.01)
+    np.testing.assert_allclose(d, [0.0, 0.0, 0.01, np.hypot(0.02, 0.04), 0.01], atol=1e-12)
+    cyl = obstacle({"shape": "cylinder", "position": [-0.2, 0.0], "radius": 0.05, "height": 0.2})
+    d = _obstacle_distance(np.array([[-0.2, 0.0, 0.1], [-0.2 + 0.1, 0.0, 0.1], [-0.2, 0.0, 0.25]]), cyl, 0.01)
+    np.testing.assert_allclose(d, [0.0, 0.04, 0.04], atol=1e-12)
+    lo, hi = _bound(box, 0.01)
+    np.testing.assert_allclose(lo, [0.3 - 0.06, 0.1 - 0.11, -0.01], atol=1e-12)
+    np.testing.assert_allclose(hi, [0.3 + 0.06, 0.1 + 0.11, 0.31], atol=1e-12)
+
+
+def test_rescue_rates_shrink_toward_zero():
+    r = rescue_rates(np.array([0, 9, 99] + [0] * 14), np.array([0, 1, 10] + [0] * 14))
+    assert r[0] == 0.0 and r[1] == pytest.approx(0.1) and r[2] == pytest.approx(0.1)
+
+
+def _records(result) -> dict:
+    out = {}
+    for r in result.records:
+        out.setdefault((r.ix, r.iy), []).append(r)
+    return out
+
+
+@pytest.fixture(scope="module")
+def small_bodies(small_empty, small_empty_scene):
+    x, y = small_empty.map.x, small_empty.map.y
+    sc = small_empty_scene
+    return GraspBodies(sc.arm.name, _records(small_empty), x, y, tuple(sc.target.position), sc.base_height,
+                       sc.table.height, 0.01)
+
+
+def test_blocked_grasps_are_coals_verdict_on_every_configuration(small_bodies, small_obstacle_scene):
+    """Each obstacle's blocked grasps are those with a configuration coal finds in collision with it."""
+    from ease_of_reach.arm.collision import CollisionChecker, env_objects
+
+    b = small_bodies
+    assert len(b) > 0 and len(b.group) == len(b)  # one grasp a (cell, direction) without an evaluator
+    sc = small_obstacle_scene
+    cup = tuple(sc.target.position)
+    seen = 0
+    for i, o in enumerate(sc.obstacles):
+        objs = [obj for obj in env_objects(sc, 0.01) if obj.name == f"obstacle_{i}"]
+        cc = CollisionChecker(b.arm, objs, self_collision=False)
+        want = np.zeros(len(b.group), dtype=bool)
+        for e in range(len(b.group)):
+            cc.set_base(np.array([b.base[e, 0] + cup[0], b.base[e, 1] + cup[1], sc.base_height]))
+            want[e] = any(cc.in_collision(q) for q in b.q[b.owner == e])
+        got = b.blocked(o, cup)
+        np.testing.assert_array_equal(got, want)
+        seen += int(want.sum())
+        assert b.blocked(o, cup) is got  # kept per obstacle
+    assert 0 < seen < len(SMALL_OBSTACLES) * len(b.group)  # both verdicts occur
+    # the same obstacles around a cup elsewhere: the same grasps (everything is cup-relative)
+    moved = [o.model_copy(update={"position": (o.position[0] + 1.0, o.position[1] - 2.0)}) for o in sc.obstacles]
+    for o, m in zip(sc.obstacles, moved):
+        np.testing.assert_array_equal(b.blocked(m, (cup[0] + 1.0, cup[1] - 2.0)), b.blocked(o, cup))
+    # far from the arm: nothing
+    far = obstacle({"shape": "box", "position": [5.0, 5.0], "size": [0.1, 0.1, 0.1]})
+    assert not b.blocked(far).any()
+
+
+def test_a_pair_is_blocked_only_when_all_its_grasps_are(small_bodies):
+    b = copy.copy(small_bodies)
+    # give the first (cell, direction) a second grasp (its own configurations again)
+    e0 = np.flatnonzero(b.group == 0)[0]
+    b.group = np.append(b.group, 0)
+    b.n_grasps = np.bincount(b.group, minlength=len(b.pairs))
+    blocked = np.zeros(len(b.group), dtype=bool)
+    blocked[e0] = True
+    k, iy, ix = b.pairs[0]
+    assert not b.mask(blocked)[k, iy, ix]  # the other grasp is clear
+    blocked[-1] = True
+    m = b.mask(blocked)
+    assert m[k, iy, ix] and m.sum() == 1
+
+
+@pytest.fixture(scope="module")
+def shipped():
+    from ease_of_reach.estimate import load_model
+
+    m = load_model()
+    if m.rescue_ is None:
+        pytest.skip("the shipped model has no body section")
+    return m
+
+
+def test_the_estimate_weighs_each_blocked_grasp_by_its_rescue_chance(shipped):
+    """Where the arm's body at a cached grasp meets an obstacle the direction's survival is the rest of
+    the estimate's times its rescue chance; elsewhere the estimate is the one without the body check."""
+    scene = make_scene([{"shape": "box", "position": [-0.25, 0.05], "size": [0.08, 0.08, 0.3], "yaw": 0.2}],
+                       grid={"cells": 20, "spacing": 0.1})
+    plain = copy.copy(shipped)
+    plain.rescue_ = None
+    plain.__dict__.pop("_bodies", None)
+    plain.__dict__.pop("_obstacle_cache", None)
+    x, y = scene.grid_xy()
+    X, Y = np.meshgrid(x, y)
+    P = np.column_stack([X.ravel(), Y.ravel()])
+    got = shipped.direction_survival(scene, P).reshape(len(y), len(x), 17)
+    ref = plain.direction_survival(scene, P).reshape(len(y), len(x), 17)
+    bodies = shipped.bodies()
+    B = bodies.mask(bodies.blocked(scene.obstacles[0], tuple(scene.target.position)))  # (17, ny, nx)
+    Bt = np.moveaxis(B, 0, -1)
+    assert (Bt & (ref > 0)).sum() > 20  # the box is in the arm's way at many grasps the rest keeps
+    np.testing.assert_allclose(got[Bt], (ref * shipped.rescue_[None, None, :])[Bt], atol=1e-12)
+    np.testing.assert_allclose(got[~Bt], ref[~Bt], atol=1e-12)
+    # the compiled count reads the same grids
+    ers = shipped.ers_at(scene, P) * shipped.cdgt_max_empty
+    np.testing.assert_allclose(ers, got.reshape(-1, 17).sum(axis=1), atol=1e-9)
+
+
+def test_body_section_round_trip_and_bad_values(shipped, tmp_path):
+    from ease_of_reach.blocking.directional import DirectionalModel
+
+    p = shipped.save(tmp_path / "m.json")
+    back = DirectionalModel.load(p)
+    np.testing.assert_array_equal(back.rescue_, shipped.rescue_)
+    d = json.loads(p.read_text())
+    d["body"]["rescue"] = d["body"]["rescue"][:5]
+    (tmp_path / "bad.json").write_text(json.dumps(d))
+    with pytest.raises(ErsError, match=r"bad\.json.*body.*rescue.*17"):
+        DirectionalModel.load(tmp_path / "bad.json")
+    d = json.loads(p.read_text())
+    d.pop("body")
+    (tmp_path / "old.json").write_text(json.dumps(d))
+    assert DirectionalModel.load(tmp_path / "old.json").rescue_ is None  # a model file of before: no check
