@@ -152,3 +152,49 @@ def test_body_section_round_trip_and_bad_values(shipped, tmp_path):
     d.pop("body")
     (tmp_path / "old.json").write_text(json.dumps(d))
     assert DirectionalModel.load(tmp_path / "old.json").rescue_ is None  # a model file of before: no check
+
+
+def test_free_approaches_are_the_grasps_the_engine_would_plan_for(small_empty_scene):
+    """Each returned grasp starts at a collision-free pre-grasp and its approach is free; the top grasp
+    has one per roll at most, a side direction one; the first is the cached record's when planning took
+    the first branch."""
+    from conftest import FAST
+    from ease_of_reach.exact import CellEvaluator
+
+    ev = CellEvaluator(small_empty_scene, FAST)
+    try:
+        x, y = small_empty_scene.grid_xy()
+        p = ev.base_world(x[0], y[1])  # 0.3 m from the cup
+        top = ev.free_approaches(p, 16)
+        side = ev.free_approaches(p, 0)
+        assert 1 <= len(top) <= len(ev.rolls) and len(side) <= 1
+        for configs in top + side:
+            assert not ev.checker.in_collision(configs[0]) and ev.approach_free(configs)
+        rec = {r.direction: r for r in ev.evaluate(0, 1, p, 0)}[16]
+        assert rec.status == 0 and any(np.array_equal(rec.approach, c) for c in top)
+    finally:
+        ev.close()
+
+
+@pytest.mark.parametrize("arm", ["jaco", "panda"])
+def test_shipped_rolls_are_the_current_engines(arm):
+    """The package ships the top grasp's rolls of each shipped model's default grid under the current
+    empty-map key (a stale file would never be read), and they are what the engine computes now."""
+    from pathlib import Path
+
+    from ease_of_reach.blocking.body import compute_top_rolls, rolls_file_name, top_roll_grasps
+    from ease_of_reach.exact import ExactOptions, empty_key, find_empty, packaged_empty_dir
+    from ease_of_reach.scene import load_default_scene
+
+    sc = load_default_scene().with_arm(arm).empty()
+    opts = ExactOptions()
+    assert (Path(str(packaged_empty_dir())) / rolls_file_name(empty_key(sc, opts, 0))).is_file()
+    recs = find_empty(sc, opts, 0)
+    shipped = top_roll_grasps(sc, opts, recs)
+    cells = sorted({(iy, ix) for (_, iy, ix) in shipped})[::25]  # a few cells, computed afresh
+    fresh, _ = compute_top_rolls(sc, opts, cells)
+    for (iy, ix) in cells:
+        got = [c for cell, c in fresh if cell == (iy, ix)]
+        assert len(got) == len(shipped[(16, iy, ix)])
+        for a, b in zip(got, shipped[(16, iy, ix)]):
+            np.testing.assert_array_equal(a, b)

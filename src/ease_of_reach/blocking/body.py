@@ -76,16 +76,16 @@ class GraspBodies:
     contact last) are placed; their spheres are kept cup-relative (x, y) and above the table top (z), so
     that they stand for any scene of the same geometry wherever its cup is.
 
-    ``evaluator``: the exact engine's :class:`~ease_of_reach.exact.evaluator.CellEvaluator` of that empty
-    scene, to add the top grasp's other rolls (:meth:`~ease_of_reach.exact.evaluator.CellEvaluator.free_approaches`):
-    the engine tries every roll of the top grasp, so that an obstacle in the cached roll's way leaves
-    the others. Measured on three scenes (docs/RESULTS.md): every grasp the engine still reached where
-    the cached one was blocked was a top grasp at another roll. A (cell, direction) is blocked when every
-    one of its grasps is.
+    ``extra``: more grasps, ``{(direction, iy, ix): [approach configurations, ...]}``: the top grasp's
+    other rolls (:func:`top_roll_grasps`). The engine tries every roll of the top grasp, so that an
+    obstacle in the cached roll's way leaves the others; measured on three scenes (docs/RESULTS.md),
+    every grasp the engine still reached where the cached one was blocked was a top grasp at another
+    roll. A (cell, direction) is blocked when every one of its grasps is.
     """
 
     def __init__(self, arm_name: str | None, records: dict, x: np.ndarray, y: np.ndarray,
-                 cup_xy: tuple[float, float], base_z: float, table_z: float, padding: float, evaluator=None):
+                 cup_xy: tuple[float, float], base_z: float, table_z: float, padding: float,
+                 extra: dict | None = None):
         from ..arm.model import shared_arm
         from ..arm.spheres import SphereCover
         from ..exact.records import OK
@@ -112,9 +112,8 @@ class GraspBodies:
                 if r.status != OK or r.approach is None or len(r.approach) == 0:
                     continue
                 add((r.direction, iy, ix), r.approach, xy)
-                if evaluator is not None and r.direction == N_DIRECTIONS - 1:
-                    for configs in evaluator.free_approaches(np.array([x[ix], y[iy], base_z]), r.direction):
-                        add((r.direction, iy, ix), configs, xy)
+                for configs in (extra or {}).get((r.direction, iy, ix), ()):
+                    add((r.direction, iy, ix), configs, xy)
         #: (G, 3) direction, iy, ix of every (cell, direction) with a cached grasp
         self.pairs = np.array(sorted(groups, key=groups.get), dtype=np.int64).reshape(-1, 3)
         #: (E,) the (cell, direction) of each grasp (a group holds one grasp, or a top grasp's rolls)
@@ -196,6 +195,75 @@ class GraspBodies:
                 blocked.append(e)
                 done = e
         return np.array(blocked, dtype=np.int64)
+
+
+#: Version of the rolls' ``.npz`` layout (:func:`top_roll_grasps`).
+ROLLS_FORMAT = 1
+
+
+def rolls_file_name(key: str) -> str:
+    """The cache file of the top grasp's rolls of the empty map of ``key`` (:func:`~ease_of_reach.exact.cache.empty_key`)."""
+    return f"rolls-{key}-v{ROLLS_FORMAT}.npz"
+
+
+def top_roll_grasps(scene, options, records: dict) -> dict:
+    """``{(16, iy, ix): [configurations (steps, dof), ...]}``: at every cell of ``scene`` (an empty scene)
+    where the top grasp is ``ok`` in ``records``, the approach of each roll that passes the engine's first
+    three checks (:meth:`~ease_of_reach.exact.evaluator.CellEvaluator.free_approaches`; rad). Computed
+    once (about a second for the JACO's 20 x 20 grid) and kept as ``.npz`` (no objects) next to the empty
+    map: in the package's folder for the shipped arms' default grid, else in the user cache."""
+    from pathlib import Path
+
+    from ..exact.cache import default_cache_dir, empty_key, packaged_empty_dir
+    from ..exact.records import OK
+    from ..fileio import atomic_paths
+
+    key = empty_key(scene, options, 0)
+    name = rolls_file_name(key)
+    top = N_DIRECTIONS - 1
+    cells = sorted((iy, ix) for (ix, iy), rows in records.items() for r in rows if r.direction == top and r.status == OK)
+    for folder in (Path(str(packaged_empty_dir())), default_cache_dir()):
+        try:
+            with np.load(folder / name, allow_pickle=False) as z:
+                if str(z["key"]) != key:
+                    continue
+                cell, q, index = z["cell"], z["q"], z["index"]
+        except (OSError, KeyError, ValueError):
+            continue
+        out: dict = {}
+        for (iy, ix), (a, n) in zip(cell.tolist(), index.tolist()):
+            out.setdefault((top, iy, ix), []).append(q[a:a + n])
+        return out
+    rows, dof = compute_top_rolls(scene, options, cells)
+    out: dict = {}
+    for (iy, ix), configs in rows:
+        out.setdefault((top, iy, ix), []).append(configs)
+    q = np.vstack([c for _, c in rows]) if rows else np.zeros((0, dof))
+    index = np.cumsum([0] + [len(c) for _, c in rows])[:-1]
+    folder = default_cache_dir()
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with atomic_paths(folder / name) as (tmp,):
+            np.savez_compressed(tmp, key=np.array(key), cell=np.array([c for c, _ in rows], dtype=np.int64).reshape(-1, 2),
+                                q=q, index=np.column_stack([index, [len(c) for _, c in rows]]).astype(np.int64).reshape(-1, 2))
+    except OSError:  # a read-only cache: computed again next time
+        pass
+    return out
+
+
+def compute_top_rolls(scene, options, cells) -> tuple[list, int]:
+    """The top grasp's free approaches (:meth:`~ease_of_reach.exact.evaluator.CellEvaluator.free_approaches`)
+    at ``cells`` ((iy, ix) of ``scene``'s grid): ``([((iy, ix), configurations), ...], dof)``."""
+    from ..exact.evaluator import CellEvaluator
+
+    ev = CellEvaluator(scene, options)
+    try:
+        x, y = scene.grid_xy()
+        rows = [((iy, ix), configs) for iy, ix in cells
+                for configs in ev.free_approaches(np.array([x[ix], y[iy], scene.base_height]), N_DIRECTIONS - 1)]
+    finally:
+        ev.close()
+    return rows, ev.arm.model.nq
 
 
 def rescue_rates(blocked: np.ndarray, rescued: np.ndarray, prior: float = 1.0) -> np.ndarray:

@@ -11,10 +11,14 @@ exact maps show that a sum of Gaussians cannot (docs/BLOCKING.md, "The plateau")
 So this model keeps the exact map's structure, ERS = CDGT / CDGT_max with CDGT a count over the 17
 directions, and estimates each direction's chance of surviving every obstacle::
 
-    ERS_est(p) = Σ_d F_d(p) · Π_i (1 − H_id(p)) (1 − h_id) · Π_i (1 − g_i(p))  /  CDGT_max(∅)
+    ERS_est(p) = Σ_d [F_d R_d](p) · Π_i (1 − H_id(p)) (1 − h_id) · Π_i (1 − g_i(p))  /  CDGT_max(∅)
 
 * ``F_d(p)``: direction d is feasible at base p in the empty scene (the exact empty map, per
   direction, bilinearly interpolated in cup-relative coordinates, 0 beyond the map);
+* ``R_d``: the arm's body at the empty scene's cached grasps (:mod:`~ease_of_reach.blocking.body`), per
+  cell, interpolated with F: 1 where some grasp of the cell's direction d is clear of every obstacle,
+  else ``rescue_[d]``, the learned chance that the exact engine still finds another way in (a model
+  file without a ``body`` section: 1 everywhere, as before 2026-12-18);
 * ``H_id(p)`` ∈ {0, 1}: obstacle i meets the hand's sweep along approach d
   (:mod:`~ease_of_reach.blocking.hand`: geometry, the obstacle's real shape, height and yaw; it
   depends on p only for the top grasp, whose roll follows the base's bearing);
@@ -42,7 +46,8 @@ On disk: JSON (no pickle)::
      "plateau": {"distance_grid": [...], "size_grid": [...], "phi_grid": [...],
                  "ring": [[[[...]]]] (2, nr, ns, nφ), "top": [[...]] (nr, ns), "bandwidth": [...]},
      "hand": {"xy": [[...]], "z": [...], "column": [...]},   # the hand's sweeps (HandSweep), m
-     "gaussian": {... a BlockingModel's JSON ...}, "provenance": {...}}
+     "gaussian": {... a BlockingModel's JSON ...},
+     "body": {"rescue": [...]} (17 fractions; optional), "provenance": {...}}
 
 Lengths are metres, angles radians.
 """
@@ -657,7 +662,7 @@ def body_of(model: "DirectionalModel"):
 
     from ..estimate import empty_scene_records, empty_scene_for
     from ..scene import load_default_scene, scene_from_dict
-    from .body import GraspBodies
+    from .body import GraspBodies, top_roll_grasps
 
     key = model.__dict__.get("_empty_scene_key")
     dx, dy = model.empty.dx, model.empty.dy
@@ -673,15 +678,11 @@ def body_of(model: "DirectionalModel"):
                                                       and np.allclose(y - cup[1], dy, atol=1e-9)):
         return None
     recs = empty_scene_records(key[0], key[1], True)
-    from ..exact.evaluator import CellEvaluator
     from ..exact.records import ExactOptions
 
-    evaluator = CellEvaluator(scene, ExactOptions(**json.loads(key[1])))
-    try:
-        return GraspBodies(scene.arm.name, recs, x, y, cup, scene.base_height, scene.table.height,
-                           model.options["padding"], evaluator)
-    finally:
-        evaluator.close()
+    rolls = top_roll_grasps(scene, ExactOptions(**json.loads(key[1])), recs)
+    return GraspBodies(scene.arm.name, recs, x, y, cup, scene.base_height, scene.table.height,
+                       model.options["padding"], rolls)
 
 
 # -- the model file ----------------------------------------------------------------------------------
