@@ -76,13 +76,12 @@ def validation_table(run: Path, run_eq4: Path) -> str:
             "([BLOCKING.md](BLOCKING.md#the-per-direction-estimate)); same engine settings, `ers evaluate` with "
             "each model.\n\n" + table + "\n\n"
             f"Placement quality from the estimate alone: at least {min(qs):.2f} with the per-direction estimate "
-            f"({sum(v >= 0.9 for v in qs)} of {len(qs)} scenes at 0.9 or more), at least {min(q4s):.2f} with Eq. 4 "
-            f"({sum(v >= 0.9 for v in q4s)} of {len(q4s)}); after `--rerank` at least {min(rq):.2f}. The 0.9 target "
-            "of the issue holds on the Table 1 scenes, not on every validation scene; "
-            + "; ".join(f"in {r['scene']} the chosen base has {round(r['chosen_ers_exact'] * cmax)} of {cmax} "
-                        f"directions where the best has {round(r['best_feasible_exact'] * cmax)}"
-                        for r in rows if (r.get("placement_quality") or 1.0) < 0.9)
-            + ".\n\n")
+            f"({sum(v >= 0.95 for v in qs)} of {len(qs)} scenes at 0.95 or more), at least {min(q4s):.2f} with Eq. 4 "
+            f"({sum(v >= 0.95 for v in q4s)} of {len(q4s)}); after `--rerank` at least {min(rq):.2f}."
+            + "".join(f" In {r['scene']} the chosen base has {round(r['chosen_ers_exact'] * cmax)} of {cmax} "
+                      f"directions where the best has {round(r['best_feasible_exact'] * cmax)}."
+                      for r in rows if (r.get("placement_quality") or 1.0) < 0.95)
+            + "\n\n")
 
 
 def keep_change_entries(text: str, old_path: Path) -> str:
@@ -208,8 +207,10 @@ Machine: {machine}; {date.today()}. Written by `benchmarks/write_results.py`.
   outer rim of the reachable ring, where an obstacle removes the only directions left from every base
   on its side, and Type 2 (a feasible base overlooked) between the obstacles, where the sum of Gaussians
   blanks gaps the exact engine finds. The per-direction estimate has {sum(r["type2"] for r in rows)} Type 2
-  cells in all (Eq. 4: {sum(r["type2"] for r in rows4)}); its errors are Type 3 on the rim (a product of survival chances is small there but rarely exactly 0) and
-  Type 1 inside.
+  and {sum(r["type3"] for r in rows)} Type 3 cells in all (Eq. 4: {sum(r["type2"] for r in rows4)} and
+  {sum(r["type3"] for r in rows4)}); since it checks the arm's body at the cached grasps (2026-12-18) most
+  of its error is Type 1, a count off by a fraction of a direction: a blocked grasp kept with its
+  learned rescue chance, or a rescue it does not foresee.
 - **Placement quality** (exact ERS at the arm base chosen from the estimate, over the best exact ERS of
   the grid cells where the wheelchair can put its arm base): with the per-direction estimate
   {min(q):.2f} at worst (target ≥ 0.9), and the chosen base's exact ERS is > 0 in every scene (lowest
