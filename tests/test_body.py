@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from ease_of_reach.blocking.body import GraspBodies, _bound, _obstacle_distance, rescue_rates
+from ease_of_reach.blocking.body import GraspBodies, _bound, rescue_rates
 from ease_of_reach.errors import ErsError
 from ease_of_reach.scene import scene_from_dict
 
@@ -19,19 +19,9 @@ def obstacle(d):
     return make_scene([d]).obstacles[0]
 
 
-def test_distance_to_a_padded_box_and_cylinder():
+def test_bound_of_a_padded_yawed_box():
     box = obstacle({"shape": "box", "position": [0.3, 0.1], "size": [0.2, 0.1, 0.3], "yaw": np.pi / 2})
     # yawed by 90°: 0.1 m along x, 0.2 m along y; padded by 1 cm all round, from the table top up
-    P = np.array([[0.3, 0.1, 0.15],  # the centre
-                  [0.3 + 0.06, 0.1, 0.15],  # 1 cm beyond the box's side, inside its padding
-                  [0.3 + 0.07, 0.1, 0.15],  # 2 cm beyond it: 1 cm from the padded box
-                  [0.3, 0.1 + 0.13, 0.35],  # beyond the end and above the top: (2 cm, 4 cm) off the padded corner
-                  [0.3, 0.1, -0.02]])  # below the table top, 1 cm under the padding
-    d = _obstacle_distance(P, box, 0.01)
-    np.testing.assert_allclose(d, [0.0, 0.0, 0.01, np.hypot(0.02, 0.04), 0.01], atol=1e-12)
-    cyl = obstacle({"shape": "cylinder", "position": [-0.2, 0.0], "radius": 0.05, "height": 0.2})
-    d = _obstacle_distance(np.array([[-0.2, 0.0, 0.1], [-0.2 + 0.1, 0.0, 0.1], [-0.2, 0.0, 0.25]]), cyl, 0.01)
-    np.testing.assert_allclose(d, [0.0, 0.04, 0.04], atol=1e-12)
     lo, hi = _bound(box, 0.01)
     np.testing.assert_allclose(lo, [0.3 - 0.06, 0.1 - 0.11, -0.01], atol=1e-12)
     np.testing.assert_allclose(hi, [0.3 + 0.06, 0.1 + 0.11, 0.31], atol=1e-12)

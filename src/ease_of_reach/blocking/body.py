@@ -34,25 +34,6 @@ from ..grasps import N_DIRECTIONS
 OBSTACLE_CACHE = 1024
 
 
-def _obstacle_distance(C: np.ndarray, o, padding: float) -> np.ndarray:
-    """Distance (n,), m, from points ``C`` (n, 3) (x, y relative to the cup, z above the table top) to
-    obstacle ``o`` (a box or a cylinder standing on the table top, position relative to the cup) inflated
-    as the exact engine inflates it (:func:`~ease_of_reach.arm.collision.env_objects`: a box's half sides
-    and a cylinder's radius and half height grow by ``padding``); 0 inside."""
-    dx, dy = C[:, 0] - o.position[0], C[:, 1] - o.position[1]
-    if o.shape == "box":
-        c, s = np.cos(o.yaw), np.sin(o.yaw)
-        u = np.abs(c * dx + s * dy) - (o.size[0] / 2 + padding)
-        v = np.abs(-s * dx + c * dy) - (o.size[1] / 2 + padding)
-        side = np.hypot(np.maximum(u, 0.0), np.maximum(v, 0.0))
-        height = o.size[2]
-    else:
-        side = np.maximum(np.hypot(dx, dy) - (o.radius + padding), 0.0)
-        height = o.height
-    w = np.maximum(np.abs(C[:, 2] - height / 2) - (height / 2 + padding), 0.0)
-    return np.hypot(side, w)
-
-
 def _bound(o, padding: float) -> tuple[np.ndarray, np.ndarray]:
     """Axis-aligned box (lo (3,), hi (3,)) of obstacle ``o`` inflated by ``padding`` (cup-relative xy)."""
     if o.shape == "box":
@@ -164,37 +145,37 @@ class GraspBodies:
         near = np.flatnonzero(np.all(self.lo <= hi, axis=1) & np.all(self.hi >= lo, axis=1))
         if len(near) == 0:
             return out
-        S = self.centres.shape[1]
-        d = _obstacle_distance(self.centres[near].reshape(-1, 3), o, self.padding).reshape(len(near), S)
-        flagged = near[(d <= self.cover.radius[None, :]).any(axis=1)]
-        if len(flagged):
-            out[self._coal_blocked(o, flagged)] = True
-        return out
+        import pinocchio as pin
 
-    def _coal_blocked(self, o, flagged: np.ndarray) -> np.ndarray:
-        """The grasps (indices) of which some configuration of ``flagged`` collides with ``o`` (coal)."""
         from ..arm.collision import CollisionChecker, env_objects
+        from ..arm.spheres import SphereScene
         from ..scene import scene_from_dict
         from .training_scene import training_scene_dict
 
+        # the obstacle in a scene whose cup is at the origin (``o`` is cup-relative), padded as the engine pads it
         scene = scene_from_dict(training_scene_dict([o.model_dump(mode="json")], arm=self.arm_name))
         objects = [obj for obj in env_objects(scene, self.padding) if obj.kind == "obstacle"]
+        table_z = scene.table.height
+        # the spheres first (the engine's compiled prefilter; the frame of the centres: cup-relative x, y,
+        # z above the table top), then coal on the configurations they cannot prove apart
+        spheres = SphereScene.from_objects(objects, pin.SE3(np.eye(3), np.array([0.0, 0.0, table_z])), self.cover.joint)
+        flagged = near[spheres.maybe_hit(self.centres[near], self.cover.radius, self.cover)]
+        if len(flagged) == 0:
+            return out
         checker = CollisionChecker(self.arm, objects, self_collision=False)
-        z = scene.table.height + self.base_above_table
-        cx, cy = scene.target.position
-        blocked = []
+        z = table_z + self.base_above_table
         current, done = -1, -1
         for i, e in zip(flagged.tolist(), self.owner[flagged].tolist()):  # a grasp's configurations are consecutive
             if e == done:
                 continue
             if e != current:
                 b = self.base[e]
-                checker.set_base(np.array([b[0] + cx, b[1] + cy, z]))
+                checker.set_base(np.array([b[0], b[1], z]))
                 current = e
             if checker.in_collision(self.q[i]):
-                blocked.append(e)
+                out[e] = True
                 done = e
-        return np.array(blocked, dtype=np.int64)
+        return out
 
 
 #: Version of the rolls' ``.npz`` layout (:func:`top_roll_grasps`).
