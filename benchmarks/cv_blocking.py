@@ -70,9 +70,14 @@ def main(argv=None) -> int:
     res = {"eq4": []} | {f"directional {b} prior {p}": [] for b, p in variants}
     if args.body:
         from ease_of_reach.blocking.body import rescue_rates
-        from ease_of_reach.blocking.directional import body_of
+        from ease_of_reach.blocking.directional import DirectionalEmpty, body_of
 
-        probe = DirectionalModel().fit(samples[:1], opts, terms[:1], arm=config.arm)
+        probe = DirectionalModel()  # the dataset's grid, options and arm: what body_of reads
+        probe.options = {k: float(opts[k]) for k in ("padding", "standoff", "approach_step")}
+        s0 = samples[0]
+        probe.empty = DirectionalEmpty(s0["x"], s0["y"], np.moveaxis(s0["empty_status"] == 0, -1, 0),
+                                       int(s0["cdgt_max_empty"]))
+        probe.provenance_ = {"arm": {"name": config.arm}}
         bodies = body_of(probe)
         first = [sample_terms(s, opts, arm=config.arm, ring=ring, bodies=bodies) for s in samples]
         rescue = rescue_rates(np.sum([t["body"][0] for t in first], axis=0), np.sum([t["body"][1] for t in first], axis=0))
