@@ -4,7 +4,8 @@
 
 Serves the scene headless on a free loopback port (no browser: the time is the viewer's own work,
 estimate + placement + the scene's handles updated), waits for the first drawing, then moves the
-first obstacle N times by 1 cm and times each move until the page shows it (``Viewer.wait_idle``).
+first obstacle N times (1 cm steps, each position new) and times each move until the page shows it
+(``Viewer.wait_idle``).
 Prints the median and the minimum, with the machine and the date.
 """
 
@@ -42,7 +43,9 @@ def main() -> int:
         times = []
         for i in range(args.moves):
             t = time.perf_counter()
-            if not v.set_obstacle(0, position=[x, y + 0.01 * ((i % 5) + 1)]):
+            # a new position every move (1 cm steps, then 1 mm off the earlier ones): none of them known
+            # to the estimate's per-obstacle caches, so each move pays the obstacle's own terms
+            if not v.set_obstacle(0, position=[x, y + 0.01 * ((i % 5) + 1) + 0.001 * (i // 5 + 1)]):
                 raise SystemExit(f"move {i} was rejected")
             assert v.wait_idle(60)
             times.append(time.perf_counter() - t)
