@@ -162,9 +162,9 @@ def test_blocking_maps(reference):
 # ---------------------------------------------------------------------------------------------
 
 
-def start_run(out: Path, cache: Path, log: Path, *extra: str) -> subprocess.Popen:
+def start_run(out: Path, cache: Path, log: Path, *extra: str, samples: int = N) -> subprocess.Popen:
     with open(log, "w") as f:
-        return subprocess.Popen(ers_cmd(*dataset_args(out, cache, N, "--workers", "2", *extra)),
+        return subprocess.Popen(ers_cmd(*dataset_args(out, cache, samples, "--workers", "2", *extra)),
                                 stdout=f, stderr=subprocess.STDOUT, start_new_session=True)
 
 
@@ -197,10 +197,10 @@ def worker_pids(pid: int) -> list[int]:
     return out
 
 
-def check_killed_folder(out: Path) -> int:
+def check_killed_folder(out: Path, samples: int = N) -> int:
     """What a killed run leaves: complete sample files only (temporaries never look like samples)."""
     files = sample_files(out)
-    assert 1 <= len(files) < N, "the run ended before the kill: make it longer"
+    assert 1 <= len(files) < samples, "the run ended before the kill: make it longer"
     for p in files:
         s = read_sample(p)  # every file that looks like a sample is complete
         assert p == sample_path(out, s["index"])
@@ -261,7 +261,9 @@ def test_lost_worker_is_a_clear_error_then_resume(tmp_path, cache, reference):
 
 def test_ctrl_c_keeps_finished_samples(tmp_path, cache):
     out, log = tmp_path / "ds", tmp_path / "log"
-    proc = start_run(out, cache, log)
+    # more samples than the other kills' runs: interrupted early, it costs no more, and on a loaded
+    # machine (CI once) a run of 10 could end between its first sample and the Ctrl-C (rc 0)
+    proc = start_run(out, cache, log, samples=4 * N)
     wait_for_first_samples(proc, out, log)
     t0 = time.monotonic()
     os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C in a terminal does
@@ -274,7 +276,7 @@ def test_ctrl_c_keeps_finished_samples(tmp_path, cache):
     assert time.monotonic() - t0 < 15  # does not wait for the samples in flight
     text = log.read_text()
     assert "ers: interrupted" in text and "Traceback" not in text
-    check_killed_folder(out)
+    check_killed_folder(out, 4 * N)
 
 
 # ---------------------------------------------------------------------------------------------
