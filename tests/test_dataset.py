@@ -162,10 +162,18 @@ def test_blocking_maps(reference):
 # ---------------------------------------------------------------------------------------------
 
 
-def start_run(out: Path, cache: Path, log: Path, *extra: str, samples: int = N) -> subprocess.Popen:
+def _terminal_signals() -> None:
+    """In the child: Ctrl-C's default action, as in a terminal. A suite started in the background by a
+    non-interactive shell (``cmd &``, ``nohup``) inherits SIGINT ignored, and Python then never raises
+    KeyboardInterrupt: the Ctrl-C test would see the run finish (rc 0)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def start_run(out: Path, cache: Path, log: Path, *extra: str) -> subprocess.Popen:
     with open(log, "w") as f:
-        return subprocess.Popen(ers_cmd(*dataset_args(out, cache, samples, "--workers", "2", *extra)),
-                                stdout=f, stderr=subprocess.STDOUT, start_new_session=True)
+        return subprocess.Popen(ers_cmd(*dataset_args(out, cache, N, "--workers", "2", *extra)),
+                                stdout=f, stderr=subprocess.STDOUT, start_new_session=True,
+                                preexec_fn=_terminal_signals)
 
 
 def wait_for_first_samples(proc: subprocess.Popen, out: Path, log: Path, timeout: float = 180) -> None:
@@ -197,10 +205,10 @@ def worker_pids(pid: int) -> list[int]:
     return out
 
 
-def check_killed_folder(out: Path, samples: int = N) -> int:
+def check_killed_folder(out: Path) -> int:
     """What a killed run leaves: complete sample files only (temporaries never look like samples)."""
     files = sample_files(out)
-    assert 1 <= len(files) < samples, "the run ended before the kill: make it longer"
+    assert 1 <= len(files) < N, "the run ended before the kill: make it longer"
     for p in files:
         s = read_sample(p)  # every file that looks like a sample is complete
         assert p == sample_path(out, s["index"])
@@ -261,9 +269,7 @@ def test_lost_worker_is_a_clear_error_then_resume(tmp_path, cache, reference):
 
 def test_ctrl_c_keeps_finished_samples(tmp_path, cache):
     out, log = tmp_path / "ds", tmp_path / "log"
-    # more samples than the other kills' runs: interrupted early, it costs no more, and on a loaded
-    # machine (CI once) a run of 10 could end between its first sample and the Ctrl-C (rc 0)
-    proc = start_run(out, cache, log, samples=4 * N)
+    proc = start_run(out, cache, log)
     wait_for_first_samples(proc, out, log)
     t0 = time.monotonic()
     os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C in a terminal does
@@ -276,7 +282,7 @@ def test_ctrl_c_keeps_finished_samples(tmp_path, cache):
     assert time.monotonic() - t0 < 15  # does not wait for the samples in flight
     text = log.read_text()
     assert "ers: interrupted" in text and "Traceback" not in text
-    check_killed_folder(out, 4 * N)
+    check_killed_folder(out)
 
 
 # ---------------------------------------------------------------------------------------------
