@@ -178,17 +178,27 @@ def check_placement(scene, result: Placement, opts: PlacementOptions):
         for j in range(i):
             dist = math.hypot(ps[i].base_xy[0] - ps[j].base_xy[0], ps[i].base_xy[1] - ps[j].base_xy[1])
             assert dist >= opts.min_separation - 1e-9, (i, j, dist)
-    rs = [p.robust_ers for p in ps]
+    # ranked by the robust score, a base at one of the estimate's cells raised by cell_preference
+    from ease_of_reach.estimate import estimator
+    from ease_of_reach.placement import at_cells
+
+    c = np.asarray(scene.target.position, dtype=float)
+    est = estimator(None, scene=scene)
+    weight = lambda xy: 1.0 + opts.cell_preference * at_cells(scene, c, xy, est)  # noqa: E731
+    rs = [p.robust_ers * weight(np.array([p.base_xy]))[0] for p in ps]
     assert rs == sorted(rs, reverse=True)
     # the best is the best candidate that is possible and reaches the cup
     BX, BY = np.meshgrid(result.base_x, result.base_y)
-    e = ers_estimate_at(scene, np.stack([BX.ravel(), BY.ravel()], -1)).reshape(BX.shape)
+    grid = np.stack([BX.ravel(), BY.ravel()], -1)
+    e = ers_estimate_at(scene, grid).reshape(BX.shape)
     inside = np.hypot(BX - scene.target.position[0], BY - scene.target.position[1]) <= opts.search_radius
     good = result.feasible & (e > 0) & inside
     if result.best is None:
         assert not good.any(), "reported infeasible although a possible pose has ERS_est > 0"
     else:
-        assert result.best.robust_ers == pytest.approx(float(result.robust[good].max()), abs=1e-12)
+        rank = result.robust * weight(grid).reshape(BX.shape)
+        assert result.best.robust_ers * weight(np.array([result.best.base_xy]))[0] == pytest.approx(
+            float(rank[good].max()), abs=1e-12)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -374,3 +384,25 @@ def test_place_report_rerank_keeps_the_best_exact_pose_and_matches_place_json(de
     j = json.loads((tmp_path / "p" / "place.json").read_text())
     d.pop("seconds"), j.pop("seconds")
     assert j == json.loads(json.dumps(d))
+
+
+def test_a_cell_centre_is_preferred_within_the_cell_preference():
+    """The search prefers a base at one of the estimate's cells (where it is measured) over a base between
+    cells whose robust score is less than ``cell_preference`` higher; with no preference the best robust
+    score wins. In the default scene the two differ: the exact count between two cells of 12 directions
+    is 11 there (docs/RESULTS.md, 2026-12-18)."""
+    from ease_of_reach.estimate import estimator
+    from ease_of_reach.placement import PlacementOptions, at_cells, place
+    from ease_of_reach.scene import load_default_scene
+
+    scene = load_default_scene()
+    c = np.asarray(scene.target.position, dtype=float)
+    est = estimator(None, scene=scene)
+    free = place(scene, PlacementOptions(cell_preference=0.0)).best
+    pref = place(scene).best
+    on = lambda p: bool(at_cells(scene, c, np.array([p.base_xy]), est)[0])  # noqa: E731
+    assert not on(free) and on(pref)
+    assert free.robust_ers / (1 + PlacementOptions().cell_preference) <= pref.robust_ers < free.robust_ers
+    # the cells are the estimate's map's: 10 cm apart, at odd multiples of 5 cm from the cup
+    pts = c + np.array([[-0.45, -0.05], [-0.45, -0.01], [0.05, 0.95], [0.05, 1.05]])
+    assert at_cells(scene, c, pts, est).tolist() == [True, False, True, False]

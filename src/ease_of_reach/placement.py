@@ -45,6 +45,12 @@ class PlacementOptions:
     clearance: float = 0.03  # m, the footprint is grown by this much before the overlap test
     runners_up: int = 3
     min_separation: float = 0.15  # m, between the arm bases of reported poses
+    #: a base at one of the estimate's cell centres (:func:`at_cells`) is ranked as if its robust score
+    #: were this fraction higher (no unit): the estimate is measured at its cells, between them it
+    #: interpolates, and the exact count between two cells of 12 directions can be 11 (the default
+    #: scene). Chosen on the validation families, 0.01 of 0 / 0.01 / 0.02 / 0.05 (docs/RESULTS.md,
+    #: "What changed"); it gives away at most 1 % of the robust score
+    cell_preference: float = 0.01
 
     def yaw_grid(self) -> np.ndarray:
         """The ``yaws`` headings tried (rad), from -π, 2π/yaws apart."""
@@ -234,6 +240,23 @@ def lattice_shift(scene, c: np.ndarray, step: float, estimator=None) -> tuple[fl
     return float(np.round(sx, 12)), float(np.round(sy, 12))  # 0.01, not 0.010000000000000009
 
 
+def at_cells(scene, c: np.ndarray, base: np.ndarray, estimator=None, tol: float = 1e-6) -> np.ndarray:
+    """(n,) which candidate bases ``base`` (n, 2), m, stand at a cell centre of the estimate's map (the
+    cells of :func:`lattice_shift`: the ``estimator``'s own, else the scene's grid), within ``tol`` m."""
+    empty = getattr(estimator, "empty", None)
+    dx, dy = getattr(empty, "dx", None), getattr(empty, "dy", None)
+    if dx is None or dy is None or len(dx) < 2 or len(dy) < 2:
+        gx, gy = scene.grid_xy()
+        dx, dy = np.asarray(gx) - c[0], np.asarray(gy) - c[1]
+    dx, dy = np.asarray(dx, dtype=float), np.asarray(dy, dtype=float)
+    out = np.ones(len(base), dtype=bool)
+    for k, g in ((0, dx), (1, dy)):
+        f = (base[:, k] - c[k] - g[0]) / (g[1] - g[0])
+        i = np.rint(f)
+        out &= (np.abs(f - i) * abs(g[1] - g[0]) <= tol) & (i >= 0) & (i <= len(g) - 1)
+    return out
+
+
 def place(scene, options: PlacementOptions = PlacementOptions(), model=None, empty=None,
           objective: str = "weighted") -> Placement:
     """Search wheelchair poses; ``best`` is None when no possible pose has ERS_est > 0 (infeasible).
@@ -276,7 +299,8 @@ def place(scene, options: PlacementOptions = PlacementOptions(), model=None, emp
     # Best robust score first (ties: grid order); the footprint is tested in growing batches along
     # that order, only until the best pose and its runners-up are found.
     cand = np.nonzero(inside & (robust > 0))[0]
-    order = cand[np.argsort(-robust[cand], kind="stable")]
+    rank = robust * np.where(at_cells(scene, c, base, est), 1.0 + options.cell_preference, 1.0)
+    order = cand[np.argsort(-rank[cand], kind="stable")]
     p_ok = (np.ones(len(base)) if cal is None
             else cal.p_feasible(ers * est.cdgt_max_empty))  # the chance each base is feasible
     # A base the calibration is sure of (>= MIN_FEASIBLE) first; only if none is free, any base.
@@ -336,7 +360,8 @@ def _place_targets(scene, options: PlacementOptions, est, objective: str, t0: fl
                              "p_feasible": None if p_t is None else float(p_t[k, i])} for k, t in enumerate(targets)]}
 
     cand = np.nonzero(inside & (robust > 0))[0]
-    order = cand[np.argsort(-robust[cand], kind="stable")]
+    rank = robust * np.where(at_cells(scene, c, base, ests[0]), 1.0 + options.cell_preference, 1.0)
+    order = cand[np.argsort(-rank[cand], kind="stable")]
     sure = order[p_ok[order] >= MIN_FEASIBLE] if p_ok is not None else order
     picks = _search(scene, options, base, ers, robust, p_ok, sure, yaws, free_at, info)
     if not picks and len(sure) < len(order):
