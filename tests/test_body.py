@@ -188,3 +188,13 @@ def test_shipped_rolls_are_the_current_engines(arm):
         assert len(got) == len(shipped[(16, iy, ix)])
         for a, b in zip(got, shipped[(16, iy, ix)]):
             np.testing.assert_array_equal(a, b)
+
+
+def test_an_obstacle_over_the_training_cups_place_is_checked_not_refused(small_bodies):
+    """The check places each obstacle around a cup at the origin; a valid scene's obstacle may stand where
+    the training cup would (beside a thinner target, a point cloud's box around the cup): checked, not
+    refused as a scene that overlaps its target."""
+    from ease_of_reach.scene import BoxObstacle
+
+    o = BoxObstacle(shape="box", position=(0.03, 0.0), size=(0.04, 0.04, 0.1))
+    assert small_bodies.blocked(o).dtype == bool

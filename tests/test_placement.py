@@ -18,7 +18,7 @@ from ease_of_reach.placement import (Placement, PlacementOptions, Pose, chair_fr
                                      place, pose_is_free, robust_ers)
 from ease_of_reach.exact import verify
 from ease_of_reach.scene import load_default_scene, scene_from_dict
-from ease_of_reach.errors import SceneError
+from ease_of_reach.errors import ErsError, SceneError
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 COARSE = PlacementOptions(xy_step=0.04, yaws=12)
@@ -406,3 +406,11 @@ def test_a_cell_centre_is_preferred_within_the_cell_preference():
     # the cells are the estimate's map's: 10 cm apart, at odd multiples of 5 cm from the cup
     pts = c + np.array([[-0.45, -0.05], [-0.45, -0.01], [0.05, 0.95], [0.05, 1.05]])
     assert at_cells(scene, c, pts, est).tolist() == [True, False, True, False]
+
+
+def test_cell_preference_must_be_a_non_negative_number():
+    from ease_of_reach.placement import place
+
+    for bad in (-0.01, float("nan")):
+        with pytest.raises(ErsError, match="cell_preference"):
+            place(load_default_scene(), PlacementOptions(cell_preference=bad))

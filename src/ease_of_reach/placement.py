@@ -270,6 +270,8 @@ def place(scene, options: PlacementOptions = PlacementOptions(), model=None, emp
     t0 = time.perf_counter()
     if options.xy_step <= 0 or options.yaws < 1:
         raise ErsError("placement: xy_step must be > 0 and yaws >= 1")
+    if not (np.isfinite(options.cell_preference) and options.cell_preference >= 0):
+        raise ErsError(f"placement: cell_preference must be a number >= 0 (got {options.cell_preference})")
     if objective not in ("weighted", "min"):
         raise ErsError(f"placement: objective must be 'weighted' or 'min' (got {objective!r})")
     est = estimator(model, empty, scene)
@@ -372,7 +374,9 @@ def _place_targets(scene, options: PlacementOptions, est, objective: str, t0: fl
 
 def _search(scene, options: PlacementOptions, base, ers, robust, p_ok, order, yaws, free_at,
             info: Callable[[int], dict] | None = None) -> list[Pose]:
-    """The best pose and its runners-up among the bases ``order`` (best robust score first); ``info(i)``
+    """The best pose and its runners-up among the bases ``order`` (best rank first: the robust score, a
+    cell centre's raised by ``cell_preference``, so a runner-up's ``robust_ers`` may exceed the best's
+    by up to that fraction); ``info(i)``
     the :attr:`Pose.per_target` of base ``i`` (several targets)."""
     picks: list[Pose] = []
     start, batch = 0, 256

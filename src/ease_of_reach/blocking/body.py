@@ -152,8 +152,10 @@ class GraspBodies:
         from ..scene import scene_from_dict
         from .training_scene import training_scene_dict
 
-        # the obstacle in a scene whose cup is at the origin (``o`` is cup-relative), padded as the engine pads it
-        scene = scene_from_dict(training_scene_dict([o.model_dump(mode="json")], arm=self.arm_name))
+        # the obstacle in a scene whose cup is at the origin (``o`` is cup-relative), padded as the engine pads
+        # it; not validated again (that scene's cup is the training one: a valid scene's obstacle may overlap
+        # it, e.g. next to a thinner target, or a point cloud's box around the cup)
+        scene = scene_from_dict(training_scene_dict(arm=self.arm_name)).model_copy(update={"obstacles": [o]})
         objects = [obj for obj in env_objects(scene, self.padding) if obj.kind == "obstacle"]
         table_z = scene.table.height
         # the spheres first (the engine's compiled prefilter; the frame of the centres: cup-relative x, y,
@@ -251,7 +253,7 @@ def rescue_rates(blocked: np.ndarray, rescued: np.ndarray, prior: float = 1.0) -
     """(17,) per direction, the chance that the exact engine still reaches a direction whose cached grasp
     an obstacle blocks: ``rescued`` / (``blocked`` + ``prior``), counts (17,) summed over a dataset's cells
     (``blocked``: feasible in the empty scene, not already removed by the hand's sweep or the base's
-    footprint, and the cached grasp blocked; ``rescued``: of those, feasible with the obstacle). The
-    ``prior`` pseudo-cells of 0 keep a direction seldom blocked from a chance it has not shown."""
+    footprint, and the cached grasp blocked; ``rescued``: of those, feasible with the obstacle). The ``prior`` pseudo-cells of 0 keep a direction seldom blocked from a chance it has not
+    shown."""
     blocked = np.asarray(blocked, dtype=float)
     return np.asarray(rescued, dtype=float) / (blocked + float(prior))
