@@ -22,7 +22,9 @@ CHROMIUM_FLAGS = _BASE_FLAGS
 
 def screenshot(url: str, out: Path, timeout: float = 60.0) -> None:
     exe = chromium()
-    with tempfile.TemporaryDirectory(prefix="ers-chromium-") as profile:
+    # Chromium's helper processes can still be writing into the profile when the browser has exited:
+    # a profile left in /tmp is no failure of the page (a fresh-clone CI run once failed on that cleanup)
+    with tempfile.TemporaryDirectory(prefix="ers-chromium-", ignore_cleanup_errors=True) as profile:
         cmd = [exe, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", f"--screenshot={out}", url]
         subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, timeout=timeout, check=False)
     assert out.is_file() and out.stat().st_size > 0, f"chromium wrote no screenshot of {url}"

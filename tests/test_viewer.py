@@ -47,7 +47,9 @@ def screenshot(url: str, out: Path, min_colours: int = 20, timeout: float = 90.0
     from websockets.sync.client import connect
 
     exe = chromium()
-    with tempfile.TemporaryDirectory(prefix="ers-chromium-") as profile:
+    # Chromium's helper processes can still be writing into the profile when the browser has exited:
+    # a profile left in /tmp is no failure of the page (a fresh-clone CI run once failed on that cleanup)
+    with tempfile.TemporaryDirectory(prefix="ers-chromium-", ignore_cleanup_errors=True) as profile:
         proc = subprocess.Popen([exe, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", "--remote-debugging-port=0",
                                  "--remote-debugging-address=127.0.0.1", "about:blank"],
                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
