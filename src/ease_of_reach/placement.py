@@ -216,6 +216,17 @@ def robust_ers(scene, base_xy: np.ndarray, sigma: float, model=None, empty=None)
     return out
 
 
+def map_cells(scene, c: np.ndarray, estimator=None) -> tuple[np.ndarray, np.ndarray]:
+    """The cell centres (dx (nx,), dy (ny,), m, relative to the cup ``c``) of the estimate's map: the
+    ``estimator``'s own (its empty map's), else the scene's grid (:meth:`~ease_of_reach.scene.Scene.grid_xy`)."""
+    empty = getattr(estimator, "empty", None)
+    dx, dy = getattr(empty, "dx", None), getattr(empty, "dy", None)
+    if dx is not None and dy is not None and len(dx) >= 2 and len(dy) >= 2:
+        return np.asarray(dx, dtype=float), np.asarray(dy, dtype=float)
+    gx, gy = scene.grid_xy()
+    return np.asarray(gx, dtype=float) - c[0], np.asarray(gy, dtype=float) - c[1]
+
+
 def lattice_shift(scene, c: np.ndarray, step: float, estimator=None) -> tuple[float, float]:
     """(sx, sy), m, each in [-step/2, step/2]: the offset from the cup ``c`` at which the search's
     lattice of candidate bases (``step`` apart) passes through the cell centres of the estimate's map:
@@ -228,13 +239,8 @@ def lattice_shift(scene, c: np.ndarray, step: float, estimator=None) -> tuple[fl
     scenes of the three validation families, laying it through the cells raised the lowest placement
     quality from the estimate from 0.82 to 0.86 and the scenes at 0.95 or more from 29 to 32 (none went
     down; docs/RESULTS.md, "How good a placement can be"). Several targets: the first one's cells."""
-    empty = getattr(estimator, "empty", None)
-    dx, dy = getattr(empty, "dx", None), getattr(empty, "dy", None)
-    if dx is not None and dy is not None and len(dx) and len(dy):
-        ox, oy = float(dx[0]), float(dy[0])  # cup-relative
-    else:
-        gx, gy = scene.grid_xy()
-        ox, oy = float(gx[0] - c[0]), float(gy[0] - c[1])
+    dx, dy = map_cells(scene, c, estimator)
+    ox, oy = float(dx[0]), float(dy[0])  # cup-relative
     sx = ox - np.round(ox / step) * step
     sy = oy - np.round(oy / step) * step
     return float(np.round(sx, 12)), float(np.round(sy, 12))  # 0.01, not 0.010000000000000009
@@ -242,13 +248,8 @@ def lattice_shift(scene, c: np.ndarray, step: float, estimator=None) -> tuple[fl
 
 def at_cells(scene, c: np.ndarray, base: np.ndarray, estimator=None, tol: float = 1e-6) -> np.ndarray:
     """(n,) which candidate bases ``base`` (n, 2), m, stand at a cell centre of the estimate's map (the
-    cells of :func:`lattice_shift`: the ``estimator``'s own, else the scene's grid), within ``tol`` m."""
-    empty = getattr(estimator, "empty", None)
-    dx, dy = getattr(empty, "dx", None), getattr(empty, "dy", None)
-    if dx is None or dy is None or len(dx) < 2 or len(dy) < 2:
-        gx, gy = scene.grid_xy()
-        dx, dy = np.asarray(gx) - c[0], np.asarray(gy) - c[1]
-    dx, dy = np.asarray(dx, dtype=float), np.asarray(dy, dtype=float)
+    cells of :func:`map_cells`), within ``tol`` m."""
+    dx, dy = map_cells(scene, c, estimator)
     out = np.ones(len(base), dtype=bool)
     for k, g in ((0, dx), (1, dy)):
         f = (base[:, k] - c[k] - g[0]) / (g[1] - g[0])
@@ -298,11 +299,9 @@ def place(scene, options: PlacementOptions = PlacementOptions(), model=None, emp
     def free_at(idx: np.ndarray) -> np.ndarray:
         return free_yaws(scene, base[idx], options)
 
-    # Best robust score first (ties: grid order); the footprint is tested in growing batches along
+    # Best rank first (_ranked); the footprint is tested in growing batches along
     # that order, only until the best pose and its runners-up are found.
-    cand = np.nonzero(inside & (robust > 0))[0]
-    rank = robust * np.where(at_cells(scene, c, base, est), 1.0 + options.cell_preference, 1.0)
-    order = cand[np.argsort(-rank[cand], kind="stable")]
+    order = _ranked(scene, c, base, inside, robust, est, options)
     p_ok = (np.ones(len(base)) if cal is None
             else cal.p_feasible(ers * est.cdgt_max_empty))  # the chance each base is feasible
     # A base the calibration is sure of (>= MIN_FEASIBLE) first; only if none is free, any base.
@@ -361,15 +360,23 @@ def _place_targets(scene, options: PlacementOptions, est, objective: str, t0: fl
                              "robust_ers": float(robust_t[k, i]),
                              "p_feasible": None if p_t is None else float(p_t[k, i])} for k, t in enumerate(targets)]}
 
-    cand = np.nonzero(inside & (robust > 0))[0]
-    rank = robust * np.where(at_cells(scene, c, base, ests[0]), 1.0 + options.cell_preference, 1.0)
-    order = cand[np.argsort(-rank[cand], kind="stable")]
+    order = _ranked(scene, c, base, inside, robust, ests[0], options)
     sure = order[p_ok[order] >= MIN_FEASIBLE] if p_ok is not None else order
     picks = _search(scene, options, base, ers, robust, p_ok, sure, yaws, free_at, info)
     if not picks and len(sure) < len(order):
         picks = _search(scene, options, base, ers, robust, p_ok, order, yaws, free_at, info)
     return Placement(picks[0] if picks else None, picks[1:], bx, by, robust.reshape(BX.shape),
                      time.perf_counter() - t0, free_at)
+
+
+def _ranked(scene, c: np.ndarray, base: np.ndarray, inside: np.ndarray, robust: np.ndarray, est,
+            options: PlacementOptions) -> np.ndarray:
+    """The candidate bases (inside the search, robust score > 0), best first: by the robust score, a base
+    at one of the estimate's cells (:func:`at_cells`) raised by ``options.cell_preference``; ties in grid
+    order."""
+    cand = np.nonzero(inside & (robust > 0))[0]
+    rank = robust * np.where(at_cells(scene, c, base, est), 1.0 + options.cell_preference, 1.0)
+    return cand[np.argsort(-rank[cand], kind="stable")]
 
 
 def _search(scene, options: PlacementOptions, base, ers, robust, p_ok, order, yaws, free_at,

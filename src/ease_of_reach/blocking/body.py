@@ -4,9 +4,9 @@ For every cell and direction the empty scene reaches, the exact engine keeps the
 grasp (Eq. 1; :mod:`ease_of_reach.exact.cache`): the pre-grasp, every step of the straight approach,
 the contact. In a scene with obstacles it re-checks them, and only where they collide does it look for
 another way in (the other IK branches, a new plan). Measured on three validation scenes of the JACO
-(docs/RESULTS.md, "The arm's body at the cached grasps", 2026-12-18): where the cached configurations
-collide with an obstacle the engine found another way in 46 times of 2,354 (2 %); where they do not,
-the direction was ``ok`` in all 2,158 cases. The hand's sweep (:mod:`.hand`) sees only the hand, and the
+(docs/BLOCKING.md, "The arm's body at the cached grasps", 2026-12-18): where the cached configurations
+collide with an obstacle the engine found another way in 57 times of 3,138 (1.8 %, every one a top
+grasp at another roll); where they do not, the direction was ``ok`` in all 3,630 cases. The hand's sweep (:mod:`.hand`) sees only the hand, and the
 learned terms see the rest of the arm only on average; this sees the wrist, the forearm and the upper
 arm where they are at that base.
 
@@ -25,6 +25,8 @@ measurement above: no direction whose grasp was clear failed). Lengths are metre
 """
 
 from __future__ import annotations
+
+import functools
 
 import numpy as np
 
@@ -116,6 +118,14 @@ class GraspBodies:
     def __len__(self) -> int:
         return len(self.pairs)
 
+    @functools.cached_property
+    def _table_scene(self):
+        """The training geometry with no obstacle (the cup at the origin), for :meth:`_blocked`."""
+        from ..scene import scene_from_dict
+        from .training_scene import training_scene_dict
+
+        return scene_from_dict(training_scene_dict(arm=self.arm_name))
+
     def blocked(self, o, cup_xy=(0.0, 0.0)) -> np.ndarray:
         """(E,) bool: the grasps that obstacle ``o`` (a box or a cylinder standing on the table top;
         ``cup_xy``: the scene's cup, m) collides with at some configuration of the approach, coal's verdict
@@ -149,13 +159,11 @@ class GraspBodies:
 
         from ..arm.collision import CollisionChecker, env_objects
         from ..arm.spheres import SphereScene
-        from ..scene import scene_from_dict
-        from .training_scene import training_scene_dict
 
         # the obstacle in a scene whose cup is at the origin (``o`` is cup-relative), padded as the engine pads
         # it; not validated again (that scene's cup is the training one: a valid scene's obstacle may overlap
         # it, e.g. next to a thinner target, or a point cloud's box around the cup)
-        scene = scene_from_dict(training_scene_dict(arm=self.arm_name)).model_copy(update={"obstacles": [o]})
+        scene = self._table_scene.model_copy(update={"obstacles": [o]})
         objects = [obj for obj in env_objects(scene, self.padding) if obj.kind == "obstacle"]
         table_z = scene.table.height
         # the spheres first (the engine's compiled prefilter; the frame of the centres: cup-relative x, y,
@@ -204,7 +212,6 @@ def top_roll_grasps(scene, options, records: dict) -> dict:
     key = empty_key(scene, options, 0)
     name = rolls_file_name(key)
     top = N_DIRECTIONS - 1
-    cells = sorted((iy, ix) for (ix, iy), rows in records.items() for r in rows if r.direction == top and r.status == OK)
     for folder in (Path(str(packaged_empty_dir())), default_cache_dir()):
         try:
             with np.load(folder / name, allow_pickle=False) as z:
@@ -217,6 +224,7 @@ def top_roll_grasps(scene, options, records: dict) -> dict:
         for (iy, ix), (a, n) in zip(cell.tolist(), index.tolist()):
             out.setdefault((top, iy, ix), []).append(q[a:a + n])
         return out
+    cells = sorted((iy, ix) for (ix, iy), rows in records.items() for r in rows if r.direction == top and r.status == OK)
     rows, dof = compute_top_rolls(scene, options, cells)
     out: dict = {}
     for (iy, ix), configs in rows:
@@ -253,7 +261,7 @@ def rescue_rates(blocked: np.ndarray, rescued: np.ndarray, prior: float = 1.0) -
     """(17,) per direction, the chance that the exact engine still reaches a direction whose cached grasp
     an obstacle blocks: ``rescued`` / (``blocked`` + ``prior``), counts (17,) summed over a dataset's cells
     (``blocked``: feasible in the empty scene, not already removed by the hand's sweep or the base's
-    footprint, and the cached grasp blocked; ``rescued``: of those, feasible with the obstacle). The ``prior`` pseudo-cells of 0 keep a direction seldom blocked from a chance it has not
-    shown."""
+    footprint, and the cached grasp blocked; ``rescued``: of those, feasible with the obstacle). The
+    ``prior`` pseudo-cells of 0 keep a direction seldom blocked from a chance it has not shown."""
     blocked = np.asarray(blocked, dtype=float)
     return np.asarray(rescued, dtype=float) / (blocked + float(prior))

@@ -228,10 +228,8 @@ def sample_terms(sample: dict, options: dict, rounds: int = 2, plateau: bool = T
     ``bodies``: the arm's body at the empty scene's cached grasps (:class:`~ease_of_reach.blocking.body.GraspBodies`).
     The (cell, direction) pairs whose cached grasp the cube meets are the estimate's too, each kept with its
     direction's chance ``rescue`` (17,; None: 0): h is fitted on the others, and they count with that
-    chance in the map the Gaussian is fitted to. ``body`` in the result, per direction: the blocked
-    pairs, those of them feasible with the cube (:func:`~ease_of_reach.blocking.body.rescue_rates`), and
-    the blocked pairs weighted by (1 − h)(1 − g), what the estimate keeps of them besides the rescue
-    chance (a measured alternative denominator, :meth:`DirectionalModel.fit`); None without ``bodies``.
+    chance in the map the Gaussian is fitted to. ``body`` in the result: (blocked, rescued) counts per
+    direction of those pairs (:func:`~ease_of_reach.blocking.body.rescue_rates`), None without ``bodies``.
     """
     if sample.get("status") is None:
         raise ErsError(f"sample {sample['index']}: no per-direction statuses (a version-1 dataset: "
@@ -258,6 +256,7 @@ def sample_terms(sample: dict, options: dict, rounds: int = 2, plateau: bool = T
     extra, counts = 0.0, None
     if bodies is not None:  # the cached grasps the cube meets: the estimate's own geometry, not learned
         hit = avail & bodies.mask(bodies.blocked(scene.obstacles[0]))
+        counts = (hit.reshape(N_DIRECTIONS, -1).sum(axis=1), (hit & G).reshape(N_DIRECTIONS, -1).sum(axis=1))
         avail = avail & ~hit
         extra = hit * (np.zeros(N_DIRECTIONS) if rescue is None else np.asarray(rescue))[:, None, None]
     ers = G.sum(axis=0) / cmax
@@ -281,13 +280,6 @@ def sample_terms(sample: dict, options: dict, rounds: int = 2, plateau: bool = T
         A, sigma = _gaussian_fit(ers, e_h, r2, ~inside, GAUSSIAN_A_MAX)
         g = A * np.exp(-r2 / (2.0 * sigma ** 2))
     rmse = float(np.sqrt(np.mean((ers - e_h * (1.0 - g)) ** 2)))
-    if bodies is not None:
-        # per direction: the blocked pairs, those feasible with the cube, and the blocked pairs weighted by
-        # what the rest of the estimate keeps of them ((1 - h)(1 - g)): the estimate multiplies the rescue
-        # chance by that too, so the chance is learned against the weighted count (rescue_rates)
-        flat = (N_DIRECTIONS, -1)
-        kept = hit * (1.0 - np.nan_to_num(h, nan=0.0))[:, None, None] * (1.0 - np.minimum(g, 1.0))[None]
-        counts = (hit.reshape(flat).sum(axis=1), (hit & G).reshape(flat).sum(axis=1), kept.reshape(flat).sum(axis=1))
     return {"h": h, "n": n, "A": A, "sigma": sigma, "hand": Hcols, "rmse": rmse, "body": counts}
 
 
@@ -348,8 +340,8 @@ class DirectionalModel:
                 rescued = np.sum([t["body"][1] for t in first], axis=0)
                 # the observed share of the blocked pairs feasible with the cube. The estimate multiplies it by
                 # (1 - h)(1 - g) as well, which that share already contains; learning it against the blocked
-                # pairs weighted by those (the third count) was measured and not taken: the JACO's validation
-                # ARE 0.0050 -> 0.0052, "around" 0.0047 both, "mixed" 0.0067 both (docs/BLOCKING.md)
+                # pairs weighted by those was measured and not taken: the JACO's validation ARE 0.0050 ->
+                # 0.0052, "around" 0.0047 both, "mixed" 0.0067 both (docs/BLOCKING.md)
                 self.rescue_ = rescue_rates(blocked, rescued)
                 self.body_summary_ = {"blocked_grasps": int(blocked.sum()), "rescued": int(rescued.sum()),
                                       "rescue": [round(float(v), 4) for v in self.rescue_]}
