@@ -9,7 +9,8 @@ index (i mod folds), so the split is the same on every run.
 
 ``--body`` adds the per-direction model with the arm's body checked at the empty scene's cached grasps
 (`ers train`'s default since 2026-12-18, docs/BLOCKING.md): its 17 rescue chances are learned once on
-all the samples (a small leak, 17 numbers of 1300 samples), its plateau and Gaussians per fold.
+all the samples (a small leak, 17 numbers of 1300 samples), its plateau and Gaussians per fold; and the
+same without the Gaussian part (`ers train`'s default since 2026-12-20: its plateau alone per fold).
 """
 
 from __future__ import annotations
@@ -82,7 +83,10 @@ def main(argv=None) -> int:
         first = [sample_terms(s, opts, arm=config.arm, ring=ring, bodies=bodies) for s in samples]
         rescue = rescue_rates(np.sum([t["body"][0] for t in first], axis=0), np.sum([t["body"][1] for t in first], axis=0))
         body_terms = [sample_terms(s, opts, arm=config.arm, ring=ring, bodies=bodies, rescue=rescue) for s in samples]
+        nog_terms = [sample_terms(s, opts, arm=config.arm, ring=ring, bodies=bodies, rescue=rescue, gaussian=False)
+                     for s in samples]
         res["directional, the arm's body checked"] = []
+        res["... and no Gaussian (the default)"] = []
         print(f"the arm's body: {len(bodies)} cached grasps; rescue {np.round(rescue, 3).tolist()}")
     for f in range(args.folds):
         tr, te = idx % args.folds != f, idx % args.folds == f
@@ -91,9 +95,14 @@ def main(argv=None) -> int:
             [s for s, k in zip(samples, tr) if k], opts, [t for t, k in zip(terms, tr) if k]) for b, p in variants}
         if args.body:
             mb = DirectionalModel(span=args.span).fit([s for s, k in zip(samples, tr) if k], opts,
-                                                      [t for t, k in zip(body_terms, tr) if k], arm=config.arm)
-            mb.rescue_ = rescue
-            mb.__dict__["_bodies"] = bodies
+                                                      [t for t, k in zip(body_terms, tr) if k], arm=config.arm,
+                                                      gaussian=True)
+            mn = DirectionalModel(span=args.span).fit([s for s, k in zip(samples, tr) if k], opts,
+                                                      [t for t, k in zip(nog_terms, tr) if k], arm=config.arm,
+                                                      gaussian=False)
+            for m in (mb, mn):
+                m.rescue_ = rescue
+                m.__dict__["_bodies"] = bodies
         for s in (s for s, k in zip(samples, te) if k):
             act = s["cdgt"] / s["cdgt_max_empty"]
             empty = s["empty_cdgt"] / s["cdgt_max_empty"]
@@ -109,6 +118,8 @@ def main(argv=None) -> int:
             if args.body:
                 est = mb.ers_at(sc, P).reshape(act.shape)
                 res["directional, the arm's body checked"].append((are(est, act), float(np.sqrt(np.mean((est - act) ** 2)))))
+                est = mn.ers_at(sc, P).reshape(act.shape)
+                res["... and no Gaussian (the default)"].append((are(est, act), float(np.sqrt(np.mean((est - act) ** 2)))))
     for k, v in res.items():
         v = np.array(v)
         print(f"{k:40s} ARE {v[:, 0].mean():.4f}  RMSE {v[:, 1].mean():.4f}  (n={len(v)})")

@@ -309,6 +309,8 @@ def test_another_arm_end_to_end_dataset_train_estimate_place(tmp_path, capsys):
     assert manifest["config"]["arm"] == "panda" and manifest["urdf_sha256"] == describe_arm("panda").urdf_sha256
     assert main(["train", str(ds), "--arm", "panda", "--span", "1.0", "--out", str(model)]) == 0
     assert json.loads(model.read_text())["provenance"]["arm"]["name"] == "panda"
+    # the arm's body checked at this grid's own cached grasps, so no Gaussian part
+    assert "body" in json.loads(model.read_text()) and "gaussian" not in json.loads(model.read_text())
     assert json.loads(model.read_text())["provenance"]["arm"]["hand_opening"] == pytest.approx(0.08, abs=0.001)
     assert main(["train", str(ds), "--arm", "jaco", "--span", "1.0", "--out", str(tmp_path / "no.json")]) == 2
     capsys.readouterr()

@@ -560,3 +560,38 @@ def test_the_top_grasps_stop_of_a_box_target_is_taken_per_bearing():
         assert got[b] == hc.contact_offset(T[TOP, 0], approach_directions()[TOP])
     assert got[0] == contact_stops(None, 0.01, key)[TOP]
     assert got[9] > got[0] + 0.02  # across the bar the fingers land on its top 3 cm sooner
+
+
+def test_a_model_without_its_gaussian_part_keeps_the_hand_and_the_plateau_alone(tmp_path):
+    """``gaussian=False`` (`ers train`'s choice with the arm's body checked): every sample's A is 0 and its h
+    the share of all its available cells lost; the model has no Gaussian, its file no ``gaussian`` section,
+    and its estimate of every direction is the empty map times (1 - H)(1 - h) of each obstacle, no
+    base-dependent term. Without the body check a model keeps its Gaussian (the paper's)."""
+    samples = synthetic(60, plateau_rule, seed=3)
+    s = samples[0]
+    t = sample_terms(s, OPTIONS, gaussian=False)
+    assert t["A"] == 0.0 and sample_terms(s, OPTIONS)["A"] > 0  # the synthetic body rule is a Gaussian's to take
+    F = np.moveaxis(s["empty_status"] == 0, -1, 0)
+    G = np.moveaxis(s["status"] == 0, -1, 0)
+    k = int(np.nanargmax(t["h"][:TOP]))
+    avail = F[k] & ~bool(t["hand"][k])
+    assert t["h"][k] == pytest.approx(1.0 - (G[k] & avail).sum() / avail.sum())
+    m = DirectionalModel(span=0.5, bandwidth=(0.08, 0.08, 0.3)).fit(samples, OPTIONS, gaussian=False)
+    assert m.gaussian is None and m.fit_summary_["samples_for_sigma"] == 0
+    path = m.save(tmp_path / "m.json")
+    assert "gaussian" not in json.loads(path.read_text())
+    back = DirectionalModel.load(path)
+    scene = cup_scene([cube(0.3, 1.0, 0.2), cube(0.45, -2.0, 0.25)])
+    rng = np.random.default_rng(2)
+    P = rng.uniform(-0.8, 0.8, size=(60, 2))
+    S = back.direction_survival(scene, P)
+    H = hand_blocked(scene)  # (obstacles, columns)
+    obs = scene.obstacles
+    pos = np.array([o.position for o in obs]) - np.asarray(scene.target.position)[:2]
+    h = back.plateau(np.hypot(pos[:, 0], pos[:, 1]), [obstacle_size(o) for o in obs], np.arctan2(pos[:, 1], pos[:, 0]))
+    keep = ((1.0 - H[:, :TOP]) * (1.0 - h[:, :TOP])).prod(axis=0)
+    want = back.empty.at(P)[:, :TOP] * keep
+    np.testing.assert_allclose(S[:, :TOP], want, atol=1e-12)
+    assert (want > 0).sum() > 100 and (keep < 1).any()
+    np.testing.assert_allclose(back.ers_at(scene, P) * back.cdgt_max_empty, S.sum(axis=1), atol=1e-9)  # compiled
+    assert DirectionalModel(span=0.5, bandwidth=(0.08, 0.08, 0.3)).fit(samples, OPTIONS).gaussian is not None

@@ -172,10 +172,13 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
         "centre": centre,
         "centre_comparison": comparison,
         "fit_errors": {"gaussian_rmse_mean": comparison["mean_rmse_obstacle" if centre == "obstacle" else "mean_rmse_cup"],
-                       "loess_rmse_A": gaussian.train_rmse_[0], "loess_rmse_sigma": gaussian.train_rmse_[1]},
-        "loess": {"package": f"{LOESS_PACKAGE} {_loess_version()}", "span": float(span), "degree": gaussian.degree,
-                  "samples_for_sigma": (model.fit_summary_["samples_for_sigma"] if kind == "directional"
-                                        else int(np.isfinite(sig).sum()))},
+                       **({} if gaussian is None else {"loess_rmse_A": gaussian.train_rmse_[0],
+                                                      "loess_rmse_sigma": gaussian.train_rmse_[1]})},
+        # a per-direction model with the arm's body checked has no Gaussian part, so no LOESS
+        "loess": None if gaussian is None else {
+            "package": f"{LOESS_PACKAGE} {_loess_version()}", "span": float(span), "degree": gaussian.degree,
+            "samples_for_sigma": (model.fit_summary_["samples_for_sigma"] if kind == "directional"
+                                  else int(np.isfinite(sig).sum()))},
         # "fit_errors.gaussian_rmse_mean" is the paper's per-sample Eq. 9 fits (the CSV); "loess_rmse_*"
         # and "loess" describe the saved model's Gaussian part; "directional" the rest of a directional model
         **({"directional": {**model.fit_summary_, "bandwidth": list(model.bandwidth),
@@ -187,7 +190,8 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
     model.save(out_path, provenance=provenance)
     csv_path = write_samples_csv(samples_csv_path(out_path), table)
     return {"model": str(out_path), "samples_csv": str(csv_path), "samples": len(samples),
-            "kind": kind, "centre": centre, "comparison": comparison, "train_rmse": list(gaussian.train_rmse_),
+            "kind": kind, "centre": centre, "comparison": comparison,
+            "train_rmse": None if gaussian is None else list(gaussian.train_rmse_),
             "seconds": {**provenance["seconds"], "total": time.perf_counter() - t0}}
 
 
@@ -212,7 +216,11 @@ def plot_model(model_path, out_dir, dataset_dir=None, notes: list | None = None)
     if dataset_dir is not None:
         _, samples = load_dataset(dataset_dir)
         points = np.array([[s["distance"], s["size"]] for s in samples])
-    written.append(figure5(model, out_dir / "figure5.png", points=points))
+    if model is not None:
+        written.append(figure5(model, out_dir / "figure5.png", points=points))
+    elif notes is not None:
+        notes.append("figure5.png: skipped (this per-direction model has no Gaussian part: the arm's body is "
+                     "checked at the cached grasps instead)")
     if samples is not None:
         written.append(figure4(nearest_sample(samples), out_dir / "figure4.png", centre=model.centre))
     elif notes is not None:

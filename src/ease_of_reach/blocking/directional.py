@@ -29,7 +29,10 @@ directions, and estimates each direction's chance of surviving every obstacle::
   azimuth and the obstacle's bearing from the cup;
 * ``g_i(p) = A_i exp(−|p − o_i|² / 2σ_i²)``: the base-dependent blocking of the arm's body (the
   paper's Gaussian blocking function, centred on the obstacle, as a fraction of the directions that
-  are left), A and σ by the paper's 2-D LOESS over (r, s) (:class:`BlockingModel`).
+  are left), A and σ by the paper's 2-D LOESS over (r, s) (:class:`BlockingModel`); a model with the arm's body
+  checked at the cached grasps, ``ers train``'s since 2026-12-20, has none, g = 0: the body check
+  already says where the arm meets an obstacle, and a Gaussian fitted to what it leaves took
+  directions from the grasps it had found clear, DirectionalModel.fit).
 
 (The "sizes" here are the dataset cubes' sides at training time, :func:`obstacle_size` at
 prediction time.)
@@ -46,7 +49,7 @@ On disk: JSON (no pickle)::
      "plateau": {"distance_grid": [...], "size_grid": [...], "phi_grid": [...],
                  "ring": [[[[...]]]] (2, nr, ns, nφ), "top": [[...]] (nr, ns), "bandwidth": [...]},
      "hand": {"xy": [[...]], "z": [...], "column": [...]},   # the hand's sweeps (HandSweep), m
-     "gaussian": {... a BlockingModel's JSON ...},
+     "gaussian": {... a BlockingModel's JSON ...} (optional: none with the arm's body checked),
      "body": {"rescue": [...]} (17 fractions; optional), "provenance": {...}}
 
 Lengths are metres, angles radians.
@@ -211,7 +214,8 @@ GAUSSIAN_A_MAX = 1.5
 
 
 def sample_terms(sample: dict, options: dict, rounds: int = 2, plateau: bool = True, arm: str | None = None,
-                 ring: dict | None = None, bodies=None, rescue: np.ndarray | None = None) -> dict:
+                 ring: dict | None = None, bodies=None, rescue: np.ndarray | None = None,
+                 gaussian: bool = True) -> dict:
     """One sample's learned terms given its hand sweeps: h (17,), their cell counts n (17,), A, σ, the
     hand's sweeps ``hand`` and ``rmse``, the RMSE of the sample's ERS map as these terms reproduce it.
 
@@ -230,6 +234,9 @@ def sample_terms(sample: dict, options: dict, rounds: int = 2, plateau: bool = T
     direction's chance ``rescue`` (17,; None: 0): h is fitted on the others, and they count with that
     chance in the map the Gaussian is fitted to. ``body`` in the result: (blocked, rescued) counts per
     direction of those pairs (:func:`~ease_of_reach.blocking.body.rescue_rates`), None without ``bodies``.
+
+    ``gaussian=False``: no Gaussian (A = 0), h fitted on every available cell at once: the model with the
+    arm's body checked (:meth:`DirectionalModel.fit`).
     """
     if sample.get("status") is None:
         raise ErsError(f"sample {sample['index']}: no per-direction statuses (a version-1 dataset: "
@@ -268,14 +275,14 @@ def sample_terms(sample: dict, options: dict, rounds: int = 2, plateau: bool = T
     flat = (N_DIRECTIONS, -1)
     for k in range(rounds + 1):
         # first guess: only the cells far from the obstacle, where g ≈ 0; then every cell, given g
-        cells = avail & far[None] if k == 0 else avail
+        cells = avail & far[None] if k == 0 and gaussian else avail
         den = (cells * (1.0 - g)[None]).reshape(flat).sum(axis=1)
         got = (G & cells).reshape(flat).sum(axis=1)
         h = np.where(den > 0.5, np.clip(1.0 - got / np.where(den > 0.5, den, 1.0), 0.0, 1.0), np.nan)
         if not plateau:
             h = np.where(np.isnan(h), np.nan, 0.0)
         e_h = ((avail + extra) * (1.0 - np.nan_to_num(h, nan=0.0))[:, None, None]).sum(axis=0) / cmax
-        if k == rounds:
+        if k == rounds or not gaussian:
             break
         A, sigma = _gaussian_fit(ers, e_h, r2, ~inside, GAUSSIAN_A_MAX)
         g = A * np.exp(-r2 / (2.0 * sigma ** 2))
@@ -310,7 +317,8 @@ class DirectionalModel:
 
     # -- fitting -------------------------------------------------------------------------------------
     def fit(self, samples: list[dict], options: dict, terms: list[dict] | None = None,
-            arm: str | None = None, ring: dict | None = None, body: bool = False) -> "DirectionalModel":
+            arm: str | None = None, ring: dict | None = None, body: bool = False,
+            gaussian: bool | None = None) -> "DirectionalModel":
         """Learn from single-obstacle samples (with per-direction statuses); ``options``: the engine's
         padding, standoff and approach_step (m). ``terms``: precomputed :func:`sample_terms`. ``ring``:
         the base ring the model will estimate with (its provenance's ``arm.base_ring``; default: the
@@ -318,7 +326,13 @@ class DirectionalModel:
         body at the empty scene's cached grasps (:mod:`~ease_of_reach.blocking.body`) and learn the rescue
         chances (:attr:`rescue_`; with ``terms`` given, none are learned): the samples must be the exact
         engine's on the default scene's geometry, whose empty-scene records it reads (or computes once),
-        as `ers train` does; False (a synthetic dataset; the model of before 2026-12-18): not checked."""
+        as `ers train` does; False (a synthetic dataset; the model of before 2026-12-18): not checked.
+        ``gaussian``: learn the Gaussian part g (None: only where the arm's body is not checked: without
+        ``body``, where :func:`body_of` finds no cached grasps, or with ``terms`` given). With the body checked
+        the model has none (:attr:`gaussian` None, A = 0): where an obstacle meets no cached grasp the
+        engine reached the direction in every case measured, and a Gaussian fitted to what is left (the
+        rescues' scatter near the obstacle) took directions from those grasps too; without it the JACO's
+        validation ARE fell from 0.0050 to ... (docs/BLOCKING.md, 2026-12-20)."""
         if not samples:
             raise ValueError("no samples")
         s0 = samples[0]
@@ -334,6 +348,7 @@ class DirectionalModel:
 
                 ring = base_ring_of(load_arm(arm))
             bodies = body_of(self) if body else None
+            gaussian = (bodies is None) if gaussian is None else bool(gaussian)
             if bodies is not None:  # the rescue chances first (they weigh the blocked grasps in each fit)
                 first = [sample_terms(s, options, arm=arm, ring=ring, bodies=bodies) for s in samples]
                 blocked = np.sum([t["body"][0] for t in first], axis=0)
@@ -346,7 +361,10 @@ class DirectionalModel:
                 self.body_summary_ = {"blocked_grasps": int(blocked.sum()), "rescued": int(rescued.sum()),
                                       "rescue": [round(float(v), 4) for v in self.rescue_]}
                 self.__dict__["_bodies"] = bodies
-            terms = [sample_terms(s, options, arm=arm, ring=ring, bodies=bodies, rescue=self.rescue_) for s in samples]
+            terms = [sample_terms(s, options, arm=arm, ring=ring, bodies=bodies, rescue=self.rescue_,
+                                  gaussian=gaussian) for s in samples]
+        elif gaussian is None:
+            gaussian = True
         r = np.array([s["distance"] for s in samples])
         sz = np.array([s["size"] for s in samples])
         bearing = np.array([s["bearing"] for s in samples])
@@ -374,10 +392,11 @@ class DirectionalModel:
         A = np.array([t["A"] for t in terms])
         sig = np.array([t["sigma"] for t in terms])
         sig[A <= 0.0] = np.nan
-        self.gaussian = BlockingModel(span=self.span).fit(np.column_stack([r, sz]), np.column_stack([A, sig]))
+        self.gaussian = (BlockingModel(span=self.span).fit(np.column_stack([r, sz]), np.column_stack([A, sig]))
+                         if gaussian else None)
         self.n_samples_ = len(samples)
         self.fit_summary_ = {"per_sample_ers_rmse_mean": float(np.mean([t["rmse"] for t in terms])),
-                             "samples_for_sigma": int(np.isfinite(sig).sum()),
+                             "samples_for_sigma": int(np.isfinite(sig).sum()) if gaussian else 0,
                              "hand_blocked_directions": int(sum(int(t["hand"][:TOP].sum()) for t in terms)),
                              **({"body": self.body_summary_} if self.body_summary_ else {})}
         self.provenance_ = {}
@@ -562,7 +581,10 @@ class DirectionalModel:
         size = np.array([obstacle_size(o) for o in obstacles], dtype=float)
         H = hand_blocked(seen, self.options["padding"], sweep=self.sweep_, obstacles=obstacles)
         h = self.plateau(dist, size, np.arctan2(orel[:, 1], orel[:, 0]))
-        params = self.gaussian.predict(np.column_stack([dist, size]))
+        if self.gaussian is None:  # no Gaussian part (the arm's body checked): A = 0
+            params = np.column_stack([np.zeros(len(obstacles)), np.ones(len(obstacles))])
+        else:
+            params = self.gaussian.predict(np.column_stack([dist, size]))
         return [(H[i], h[i], params[i]) for i in range(len(obstacles))]
 
     def ers_at(self, scene, p_xy: np.ndarray) -> np.ndarray:
@@ -620,7 +642,7 @@ class DirectionalModel:
                         "ring": self.ring_.tolist(), "top": self.top_.tolist()},
             "hand": {"xy": self.sweep_.xy.tolist(), "z": self.sweep_.z.tolist(),
                      "column": self.sweep_.column.tolist()},
-            "gaussian": self.gaussian.to_dict(provenance={}),
+            **({} if self.gaussian is None else {"gaussian": self.gaussian.to_dict(provenance={})}),
             **({} if self.rescue_ is None else {"body": {"rescue": [float(v) for v in self.rescue_]}}),
             "provenance": jsonable(dict(prov or {})),
         }
@@ -637,8 +659,8 @@ class DirectionalModel:
         """Validate and load the JSON form (:class:`DirectionalFile`); errors are one-line
         :class:`ErsError` naming source and field."""
         f = validate(DirectionalFile, d, source)
-        gaussian = BlockingModel._from_file(f.gaussian)
-        m = cls(span=gaussian.span, bandwidth=tuple(f.plateau.bandwidth), prior_samples=f.plateau.prior_samples)
+        gaussian = None if f.gaussian is None else BlockingModel._from_file(f.gaussian)
+        m = cls(span=DEFAULT_SPAN if gaussian is None else gaussian.span, bandwidth=tuple(f.plateau.bandwidth), prior_samples=f.plateau.prior_samples)
         m.gaussian = gaussian
         m.options = f.options.model_dump()
         m.sweep_ = f.hand.sweep
@@ -866,5 +888,5 @@ class DirectionalFile(ModelFile):
     empty: EmptySection
     plateau: PlateauSection
     hand: HandSection
-    gaussian: ObstacleCentredGaussians
+    gaussian: ObstacleCentredGaussians | None = None  # none: the model with the arm's body checked
     body: BodySection | None = None
