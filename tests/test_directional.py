@@ -581,6 +581,11 @@ def test_a_model_without_its_gaussian_part_keeps_the_hand_and_the_plateau_alone(
     path = m.save(tmp_path / "m.json")
     assert "gaussian" not in json.loads(path.read_text())
     back = DirectionalModel.load(path)
+    from ease_of_reach.training import plot_model
+
+    notes: list = []
+    assert [p.name for p in plot_model(path, tmp_path / "figs", notes=notes)] == ["plateau.png"]
+    assert any("figure5.png: skipped" in n and "no Gaussian part" in n for n in notes)
     scene = cup_scene([cube(0.3, 1.0, 0.2), cube(0.45, -2.0, 0.25)])
     rng = np.random.default_rng(2)
     P = rng.uniform(-0.8, 0.8, size=(60, 2))
