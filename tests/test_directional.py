@@ -586,6 +586,14 @@ def test_a_model_without_its_gaussian_part_keeps_the_hand_and_the_plateau_alone(
     notes: list = []
     assert [p.name for p in plot_model(path, tmp_path / "figs", notes=notes)] == ["plateau.png"]
     assert any("figure5.png: skipped" in n and "no Gaussian part" in n for n in notes)
+    from ease_of_reach.blocking.dataset import DatasetConfig, write_manifest, write_sample
+
+    data = tmp_path / "data"  # with the dataset: Figure 4 (a sample's B and its own Gaussian fit) still drawn
+    for smp in samples:
+        write_sample(data, smp)
+    write_manifest(data, DatasetConfig(samples=len(samples), cells=len(s["x"]), spacing=float(s["x"][1] - s["x"][0])),
+                   set(range(len(samples))))
+    assert sorted(p.name for p in plot_model(path, tmp_path / "figs", dataset_dir=data)) == ["figure4.png", "plateau.png"]
     scene = cup_scene([cube(0.3, 1.0, 0.2), cube(0.45, -2.0, 0.25)])
     rng = np.random.default_rng(2)
     P = rng.uniform(-0.8, 0.8, size=(60, 2))

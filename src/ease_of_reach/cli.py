@@ -228,7 +228,9 @@ def _add_plot_model(sub) -> None:
     """The ``plot-model`` command's arguments."""
     pm = sub.add_parser("plot-model", help="the paper's Figures 4 and 5 for a model",
                         description="Write figure5.png (sigma and A over distance x size, Gaussian shapes) and, "
-                        "with --dataset, figure4.png (one sample's brute-force B beside its fitted Gaussian).")
+                        "with --dataset, figure4.png (one sample's brute-force B beside its fitted Gaussian); for a per-direction "
+                        "model also plateau.png. A per-direction model without a Gaussian part has no figure 5 (a "
+                        "note says so).")
     pm.add_argument("model", metavar="MODEL.json", type=Path, help="model file")
     _out(pm, "output folder")
     pm.add_argument("--dataset", type=Path, default=None, metavar="DATASET", help="dataset folder (for Figure 4)")

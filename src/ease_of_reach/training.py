@@ -129,7 +129,10 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
     sig[a <= 0.0] = np.nan  # undetermined width
     X = np.column_stack([table["distance"], table["size"]])
     min_points = 3 * 3  # LOESS degree 2 needs a few points per local fit
-    if len(samples) * float(span) < min_points or np.isfinite(sig).sum() * float(span) < min_points:
+    # (a per-direction model fits a LOESS only for its Gaussian part, which it has only where the arm's
+    # body is not checked: DirectionalModel.fit says so itself, as a ValueError, when it needs one)
+    if kind != "directional" and (len(samples) * float(span) < min_points
+                                  or np.isfinite(sig).sum() * float(span) < min_points):
         raise ErsError(f"{dataset_dir}: done: {len(samples)} samples ({int(np.isfinite(sig).sum())} with a "
                        f"non-zero blocking map) are too few for LOESS with span {span}")
     t2 = time.perf_counter()
@@ -197,7 +200,8 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
 
 def plot_model(model_path, out_dir, dataset_dir=None, notes: list | None = None) -> list[Path]:
     """Write ``figure5.png`` (and ``figure4.png`` when ``dataset_dir`` is given; ``plateau.png`` for a
-    per-direction model) into ``out_dir``.
+    per-direction model) into ``out_dir``. A per-direction model without a Gaussian part (the arm's body
+    checked at the cached grasps, `ers train`'s default) has no figure 5: a line in ``notes`` says so.
 
     Returns the written paths. Figure 4 needs the dataset's brute-force maps: without ``dataset_dir``
     it is skipped and, if ``notes`` is a list, a line saying so is appended to it.
@@ -222,7 +226,7 @@ def plot_model(model_path, out_dir, dataset_dir=None, notes: list | None = None)
         notes.append("figure5.png: skipped (this per-direction model has no Gaussian part: the arm's body is "
                      "checked at the cached grasps instead)")
     if samples is not None:
-        written.append(figure4(nearest_sample(samples), out_dir / "figure4.png", centre=model.centre))
+        written.append(figure4(nearest_sample(samples), out_dir / "figure4.png", centre=estimator.centre))
     elif notes is not None:
         notes.append("figure4.png: skipped (it needs the dataset's brute-force maps: pass the dataset folder)")
     return written

@@ -363,8 +363,8 @@ class DirectionalModel:
                 self.__dict__["_bodies"] = bodies
             terms = [sample_terms(s, options, arm=arm, ring=ring, bodies=bodies, rescue=self.rescue_,
                                   gaussian=gaussian) for s in samples]
-        elif gaussian is None:
-            gaussian = True
+        elif gaussian is None:  # terms of sample_terms(gaussian=False) have A = 0 throughout: no Gaussian
+            gaussian = any(float(t["A"]) > 0.0 for t in terms)
         r = np.array([s["distance"] for s in samples])
         sz = np.array([s["size"] for s in samples])
         bearing = np.array([s["bearing"] for s in samples])

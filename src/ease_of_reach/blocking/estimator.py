@@ -91,7 +91,8 @@ class Estimator(Protocol):
     #: Its empty-scene map's largest count of directions, CDGT_max(∅) (the ERS's denominator).
     cdgt_max_empty: int
     #: The learned Gaussians' :class:`~ease_of_reach.blocking.model.BlockingModel` (the whole Eq. 4
-    #: model, the per-direction model's base-dependent part): its tables are Figure 5.
+    #: model, the per-direction model's base-dependent part): its tables are Figure 5. None for a
+    #: per-direction model that has no Gaussian part (the arm's body checked at the cached grasps instead).
     gaussian: Any
     #: Where the Gaussians are centred (``"obstacle"`` or ``"cup"``), the training samples' number and
     #: what the model file says it was trained on.
