@@ -9,7 +9,7 @@ folder of the validation scenes' exact maps (runs/val, see compare_estimators.py
 them of the variant trained on every sample.
 
 The variants are of the model without the arm's body check (h, and the Gaussian part g): `ers train`'s
-default since 2026-12-18 checks the body at the cached grasps and, since 2026-12-20, has no Gaussian
+default since 2026-12-18 checks the body at the cached grasps and, since 2026-12-21, has no Gaussian
 part; `cv_blocking.py DATASET --body` cross-validates that model against these.
 """
 

@@ -10,7 +10,7 @@ index (i mod folds), so the split is the same on every run.
 ``--body`` adds the per-direction model with the arm's body checked at the empty scene's cached grasps
 (`ers train`'s default since 2026-12-18, docs/BLOCKING.md): its 17 rescue chances are learned once on
 all the samples (a small leak, 17 numbers of 1300 samples), its plateau and Gaussians per fold; and the
-same without the Gaussian part (`ers train`'s default since 2026-12-20: its plateau alone per fold).
+same without the Gaussian part (`ers train`'s default since 2026-12-21: its plateau alone per fold).
 """
 
 from __future__ import annotations

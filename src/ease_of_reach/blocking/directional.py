@@ -30,7 +30,7 @@ directions, and estimates each direction's chance of surviving every obstacle::
 * ``g_i(p) = A_i exp(−|p − o_i|² / 2σ_i²)``: the base-dependent blocking of the arm's body (the
   paper's Gaussian blocking function, centred on the obstacle, as a fraction of the directions that
   are left), A and σ by the paper's 2-D LOESS over (r, s) (:class:`BlockingModel`); a model with the arm's body
-  checked at the cached grasps, ``ers train``'s since 2026-12-20, has none, g = 0: the body check
+  checked at the cached grasps, ``ers train``'s since 2026-12-21, has none, g = 0: the body check
   already says where the arm meets an obstacle, and a Gaussian fitted to what it leaves took
   directions from the grasps it had found clear, DirectionalModel.fit).
 
@@ -332,7 +332,8 @@ class DirectionalModel:
         the model has none (:attr:`gaussian` None, A = 0): where an obstacle meets no cached grasp the
         engine reached the direction in every case measured, and a Gaussian fitted to what is left (the
         rescues' scatter near the obstacle) took directions from those grasps too; without it the JACO's
-        validation ARE fell from 0.0050 to ... (docs/BLOCKING.md, 2026-12-20)."""
+        validation ARE fell from 0.0050 to 0.0032 (retrained, 2026-12-21;
+        docs/BLOCKING.md, "Without the Gaussian where the body is checked")."""
         if not samples:
             raise ValueError("no samples")
         s0 = samples[0]
