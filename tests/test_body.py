@@ -186,8 +186,9 @@ def test_shipped_rolls_are_the_current_engines(arm):
     for (iy, ix) in cells:
         got = [c for cell, c in fresh if cell == (iy, ix)]
         assert len(got) == len(shipped[(16, iy, ix)])
-        for a, b in zip(got, shipped[(16, iy, ix)]):
-            np.testing.assert_array_equal(a, b)
+        for a, b in zip(got, shipped[(16, iy, ix)]):  # the same configurations, to rounding (the Panda's IK
+            # arithmetic differs by ~4e-15 rad from one machine to another, the same pinned packages)
+            np.testing.assert_allclose(a, b, rtol=0.0, atol=1e-9)
 
 
 def test_an_obstacle_over_the_training_cups_place_is_checked_not_refused(small_bodies):
