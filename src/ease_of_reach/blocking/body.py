@@ -32,8 +32,10 @@ import numpy as np
 
 from ..grasps import N_DIRECTIONS
 
-#: Largest number of obstacles' masks a :class:`GraspBodies` keeps (:meth:`GraspBodies.blocked`).
-OBSTACLE_CACHE = 1024
+#: Largest number of obstacles' masks a :class:`GraspBodies` keeps (:meth:`GraspBodies.blocked`; a few kB
+#: each). More than a dataset's samples: training checks every sample's cube twice (the rescue chances,
+#: then the plateau's fit), and at 1024 the second pass over 1300 samples found none of them kept.
+OBSTACLE_CACHE = 4096
 
 
 def _bound(o, padding: float) -> tuple[np.ndarray, np.ndarray]:
