@@ -332,7 +332,7 @@ class DirectionalModel:
         the model has none (:attr:`gaussian` None, A = 0): where an obstacle meets no cached grasp the
         engine reached the direction in every case measured, and a Gaussian fitted to what is left (the
         rescues' scatter near the obstacle) took directions from those grasps too; without it the JACO's
-        validation ARE fell from 0.0050 to 0.0032 (retrained, 2026-12-21;
+        validation ARE fell from 0.0050 to 0.0032 and the Panda's from 0.021 to 0.010 (retrained, 2026-12-21;
         docs/BLOCKING.md, "Without the Gaussian where the body is checked")."""
         if not samples:
             raise ValueError("no samples")
