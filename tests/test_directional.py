@@ -578,6 +578,9 @@ def test_a_model_without_its_gaussian_part_keeps_the_hand_and_the_plateau_alone(
     assert t["h"][k] == pytest.approx(1.0 - (G[k] & avail).sum() / avail.sum())
     m = DirectionalModel(span=0.5, bandwidth=(0.08, 0.08, 0.3)).fit(samples, OPTIONS, gaussian=False)
     assert m.gaussian is None and m.fit_summary_["samples_for_sigma"] == 0
+    # given such terms (A = 0 throughout), fit infers that there is no Gaussian part to learn
+    terms = [sample_terms(smp, OPTIONS, gaussian=False) for smp in samples]
+    assert DirectionalModel(span=0.5, bandwidth=(0.08, 0.08, 0.3)).fit(samples, OPTIONS, terms).gaussian is None
     path = m.save(tmp_path / "m.json")
     assert "gaussian" not in json.loads(path.read_text())
     back = DirectionalModel.load(path)

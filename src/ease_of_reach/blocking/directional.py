@@ -39,7 +39,8 @@ prediction time.)
 
 Independent causes multiply; with no obstacle the estimate is the exact empty map; it never exceeds
 it. The learned parts are fitted per sample: h from the cells where g is small, then A and σ by
-least squares on the ERS map given h, then h again given g and A, σ again given h, then h a last time.
+least squares on the ERS map given h, then h again given g and A, σ again given h, then h a last time
+(without a Gaussian part: h once, on every available cell).
 
 On disk: JSON (no pickle)::
 
