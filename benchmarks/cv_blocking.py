@@ -10,7 +10,9 @@ index (i mod folds), so the split is the same on every run.
 ``--body`` adds the per-direction model with the arm's body checked at the empty scene's cached grasps
 (`ers train`'s default since 2026-12-18, docs/BLOCKING.md): its 17 rescue chances are learned once on
 all the samples (a small leak, 17 numbers of 1300 samples), its plateau and Gaussians per fold; and the
-same without the Gaussian part (`ers train`'s default since 2026-12-21: its plateau alone per fold).
+same without the Gaussian part (`ers train`'s default since 2026-12-21: its plateau alone per fold); and
+that with the other IK branches checked where the first-tier grasps are blocked (`ers train`'s default
+since 2026-12-22: two chances per direction, learned like the rescue chances).
 """
 
 from __future__ import annotations
@@ -86,8 +88,17 @@ def main(argv=None) -> int:
         nog_terms = [sample_terms(s, opts, arm=config.arm, ring=ring, bodies=bodies, rescue=rescue, gaussian=False)
                      for s in samples]
         res["directional, the arm's body checked"] = []
-        res["... and no Gaussian (the default)"] = []
+        res["... and no Gaussian"] = []
+        alt_bodies = body_of(probe, True)
+        first = [sample_terms(s, opts, arm=config.arm, ring=ring, bodies=alt_bodies) for s in samples]
+        c = [np.sum([t["body"][i] for t in first], axis=0) for i in range(4)]
+        rescue2, alternative = rescue_rates(c[0], c[1]), rescue_rates(c[2], c[3])
+        alt_terms = [sample_terms(s, opts, arm=config.arm, ring=ring, bodies=alt_bodies, rescue=rescue2,
+                                  alternative=alternative, gaussian=False) for s in samples]
+        res["... and the other IK branches (the default)"] = []
         print(f"the arm's body: {len(bodies)} cached grasps; rescue {np.round(rescue, 3).tolist()}")
+        print(f"with {len(alt_bodies.alternatives.group)} other branches: rescue {np.round(rescue2, 3).tolist()}, "
+              f"alternative {np.round(alternative, 3).tolist()}")
     for f in range(args.folds):
         tr, te = idx % args.folds != f, idx % args.folds == f
         eq4 = BlockingModel(span=args.span).fit(X[tr], Y[tr])
@@ -103,6 +114,11 @@ def main(argv=None) -> int:
             for m in (mb, mn):
                 m.rescue_ = rescue
                 m.__dict__["_bodies"] = bodies
+            ma = DirectionalModel(span=args.span).fit([s for s, k in zip(samples, tr) if k], opts,
+                                                      [t for t, k in zip(alt_terms, tr) if k], arm=config.arm,
+                                                      gaussian=False)
+            ma.rescue_, ma.alternative_ = rescue2, alternative
+            ma.__dict__["_bodies"] = alt_bodies
         for s in (s for s, k in zip(samples, te) if k):
             act = s["cdgt"] / s["cdgt_max_empty"]
             empty = s["empty_cdgt"] / s["cdgt_max_empty"]
@@ -119,7 +135,9 @@ def main(argv=None) -> int:
                 est = mb.ers_at(sc, P).reshape(act.shape)
                 res["directional, the arm's body checked"].append((are(est, act), float(np.sqrt(np.mean((est - act) ** 2)))))
                 est = mn.ers_at(sc, P).reshape(act.shape)
-                res["... and no Gaussian (the default)"].append((are(est, act), float(np.sqrt(np.mean((est - act) ** 2)))))
+                res["... and no Gaussian"].append((are(est, act), float(np.sqrt(np.mean((est - act) ** 2)))))
+                est = ma.ers_at(sc, P).reshape(act.shape)
+                res["... and the other IK branches (the default)"].append((are(est, act), float(np.sqrt(np.mean((est - act) ** 2)))))
     for k, v in res.items():
         v = np.array(v)
         print(f"{k:40s} ARE {v[:, 0].mean():.4f}  RMSE {v[:, 1].mean():.4f}  (n={len(v)})")

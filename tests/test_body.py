@@ -142,6 +142,18 @@ def test_body_section_round_trip_and_bad_values(shipped, tmp_path):
     d.pop("body")
     (tmp_path / "old.json").write_text(json.dumps(d))
     assert DirectionalModel.load(tmp_path / "old.json").rescue_ is None  # a model file of before: no check
+    # the alternatives' chance: kept, validated, and optional (the files before 2026-12-22 have none)
+    m = copy.copy(shipped)
+    m.alternative_ = np.linspace(0.2, 0.9, 17)
+    d = json.loads(m.save(tmp_path / "alt.json").read_text())
+    np.testing.assert_array_equal(DirectionalModel.load(tmp_path / "alt.json").alternative_, m.alternative_)
+    d["body"]["alternative"] = [0.5] * 16 + [1.5]
+    (tmp_path / "bad-alt.json").write_text(json.dumps(d))
+    with pytest.raises(ErsError, match=r"bad-alt\.json.*body.*alternative"):
+        DirectionalModel.load(tmp_path / "bad-alt.json")
+    d["body"].pop("alternative")
+    (tmp_path / "no-alt.json").write_text(json.dumps(d))
+    assert DirectionalModel.load(tmp_path / "no-alt.json").alternative_ is None
 
 
 def test_free_approaches_are_the_grasps_the_engine_would_plan_for(small_empty_scene):
@@ -199,3 +211,120 @@ def test_an_obstacle_over_the_training_cups_place_is_checked_not_refused(small_b
 
     o = BoxObstacle(shape="box", position=(0.03, 0.0), size=(0.04, 0.04, 0.1))
     assert small_bodies.blocked(o).dtype == bool
+
+
+@pytest.fixture(scope="module")
+def small_alternatives(small_empty, small_empty_scene):
+    from conftest import FAST
+    from ease_of_reach.blocking.body import compute_alternatives
+
+    rows, _ = compute_alternatives(small_empty_scene, FAST, _records(small_empty))
+    out: dict = {}
+    for key, configs in rows:
+        out.setdefault(key, []).append(configs)
+    return out
+
+
+def test_all_branches_hold_the_first_and_pass_the_engines_checks(small_empty_scene):
+    from conftest import FAST
+    from ease_of_reach.exact import CellEvaluator
+
+    ev = CellEvaluator(small_empty_scene, FAST)
+    try:
+        x, y = small_empty_scene.grid_xy()
+        p = ev.base_world(x[0], y[1])
+        more = 0
+        for k in (0, 3, 5, 16):
+            first = ev.free_approaches(p, k)
+            every = ev.free_approaches(p, k, all_branches=True)
+            assert len(every) >= len(first)
+            for c in first:  # the first branch of each column is among them
+                assert any(np.array_equal(c, e) for e in every)
+            for c in every:
+                assert not ev.checker.in_collision(c[0]) and ev.approach_free(c)
+            more += len(every) - len(first)
+        assert more > 0  # the arm has other branches there
+    finally:
+        ev.close()
+
+
+def test_masks_check_the_alternatives_of_the_blocked_pairs_with_coal(small_empty, small_empty_scene,
+                                                                    small_obstacle_scene, small_alternatives):
+    """``first`` is the first tier's mask; a pair of it is in ``every`` exactly when coal finds each of its
+    alternatives in collision with some obstacle; the answer does not depend on the obstacles' order."""
+    from ease_of_reach.arm.collision import CollisionChecker, env_objects
+
+    sc = small_empty_scene
+    x, y = small_empty.map.x, small_empty.map.y
+    recs = _records(small_empty)
+    b = GraspBodies(sc.arm.name, recs, x, y, tuple(sc.target.position), sc.base_height, sc.table.height, 0.01,
+                    alternatives=small_alternatives)
+    assert b.alternatives is not None and len(b.alternatives.group) == sum(map(len, small_alternatives.values()))
+    obs = small_obstacle_scene
+    cup = tuple(obs.target.position)
+    first, every = b.masks(obs.obstacles, cup)
+    E = np.zeros(len(b.group), dtype=bool)
+    for o in obs.obstacles:
+        E |= b.blocked(o, cup)
+    np.testing.assert_array_equal(first, b.mask(E))
+    assert not (every & ~first).any()
+    objs = [o for o in env_objects(obs, 0.01) if o.kind == "obstacle"]
+    cc = CollisionChecker(b.arm, objs, self_collision=False)
+    checked = 0
+    for k, iy, ix in zip(*np.nonzero(first)):
+        alts = small_alternatives.get((int(k), int(iy), int(ix)), [])
+        cc.set_base(np.array([x[ix], y[iy], sc.base_height]))
+        want = all(any(cc.in_collision(q) for q in configs) for configs in alts)
+        assert every[k, iy, ix] == want
+        checked += len(alts)
+    assert checked > 0
+    f2, e2 = b.masks(list(reversed(obs.obstacles)), cup)
+    np.testing.assert_array_equal(f2, first)
+    np.testing.assert_array_equal(e2, every)
+    # without alternatives the two masks are one
+    f3, e3 = small_bodies_of(small_empty, sc).masks(obs.obstacles, cup)
+    np.testing.assert_array_equal(f3, first)
+    np.testing.assert_array_equal(e3, first)
+
+
+def small_bodies_of(small_empty, sc):
+    return GraspBodies(sc.arm.name, _records(small_empty), small_empty.map.x, small_empty.map.y,
+                       tuple(sc.target.position), sc.base_height, sc.table.height, 0.01)
+
+
+def test_alternatives_are_computed_once_and_read_back(small_empty, small_empty_scene, tmp_path, monkeypatch):
+    from conftest import FAST
+    from ease_of_reach.blocking import body
+    from ease_of_reach.exact import empty_key
+
+    monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path))
+    recs = _records(small_empty)
+    got = body.alternative_grasps(small_empty_scene, FAST, recs)
+    f = tmp_path / body.branches_file_name(empty_key(small_empty_scene, FAST, 0))
+    assert f.is_file() and got
+    with np.load(f, allow_pickle=False) as z:  # no objects
+        assert z["pair"].shape[1] == 3 and z["q"].dtype == np.float64
+    calls = []
+    monkeypatch.setattr(body, "compute_alternatives", lambda *a, **k: calls.append(1))
+    back = body.alternative_grasps(small_empty_scene, FAST, recs)
+    assert not calls and back.keys() == got.keys()
+    for key in got:
+        assert len(back[key]) == len(got[key])
+        for a, c in zip(back[key], got[key]):
+            np.testing.assert_array_equal(a, c)
+
+
+def test_body_weights_three_classes():
+    from ease_of_reach.blocking.directional import body_weights
+
+    first = np.zeros((17, 1, 3), dtype=bool)
+    every = np.zeros_like(first)
+    first[2, 0, 1] = first[2, 0, 2] = True
+    every[2, 0, 2] = True
+    rescue, alt = np.full(17, 0.1), np.full(17, 0.8)
+    w = body_weights(first, every, rescue, alt)
+    assert w[2, 0, 0] == 1.0 and w[2, 0, 1] == pytest.approx(0.8) and w[2, 0, 2] == pytest.approx(0.1)
+    assert (np.delete(w, 2, axis=0) == 1.0).all()
+    # a model without the alternatives' chance: every blocked pair has the rescue chance
+    w = body_weights(first, first, rescue, None)
+    assert w[2, 0, 1] == pytest.approx(0.1) and w[2, 0, 2] == pytest.approx(0.1)

@@ -66,11 +66,15 @@ class GraspBodies:
     obstacle in the cached roll's way leaves the others; measured on three scenes (docs/RESULTS.md),
     every grasp the engine still reached where the cached one was blocked was a top grasp at another
     roll. A (cell, direction) is blocked when every one of its grasps is.
+
+    ``alternatives``: the second tier, ``{(direction, iy, ix): [approach configurations, ...]}``: the
+    other IK branches the engine would fall back on (:func:`alternative_grasps`). Their spheres are placed
+    only where they are needed, for the pairs whose first-tier grasps are all blocked (:meth:`masks`).
     """
 
     def __init__(self, arm_name: str | None, records: dict, x: np.ndarray, y: np.ndarray,
                  cup_xy: tuple[float, float], base_z: float, table_z: float, padding: float,
-                 extra: dict | None = None):
+                 extra: dict | None = None, alternatives: dict | None = None):
         from ..arm.model import shared_arm
         from ..arm.spheres import SphereCover
         from ..exact.records import OK
@@ -112,10 +116,16 @@ class GraspBodies:
         C = cover.centres(self.q) if len(self.q) else np.zeros((0, len(cover.radius), 3))
         C = C + np.column_stack([self.base[self.owner], np.full(len(self.q), self.base_above_table)])[:, None, :]
         self.centres = C  # (N, S, 3): x, y cup-relative, z above the table top (m)
-        r = cover.radius
-        self.lo = (C - r[None, :, None]).min(axis=1)  # (N, 3) each configuration's box
-        self.hi = (C + r[None, :, None]).max(axis=1)
+        self.lo, self.hi = _boxes(C, cover.radius)  # (N, 3) each configuration's box
         self._cache: dict = {}
+        #: the second tier (:class:`_Alternatives`), None without ``alternatives``
+        self.alternatives = None
+        if alternatives:
+            index = {tuple(int(v) for v in p): i for i, p in enumerate(self.pairs)}
+            items = [(index[key], np.asarray(c, dtype=float)) for key, configs in sorted(alternatives.items())
+                     if key in index for c in configs if len(c)]
+            if items:
+                self.alternatives = _Alternatives(self, items)
 
     def __len__(self) -> int:
         return len(self.pairs)
@@ -133,70 +143,253 @@ class GraspBodies:
         ``cup_xy``: the scene's cup, m) collides with at some configuration of the approach, coal's verdict
         on the configurations the spheres cannot prove apart. :meth:`mask` of the OR over a scene's
         obstacles is what they leave."""
-        rel = o.model_copy(update={"position": (o.position[0] - cup_xy[0], o.position[1] - cup_xy[1])})
+        return self._entry(o, cup_xy)[0]
+
+    def mask(self, blocked: np.ndarray) -> np.ndarray:
+        """(17, ny, nx) bool: the (cell, direction) pairs every grasp of which is ``blocked`` (E,)."""
+        return self._grid(np.bincount(self.group[blocked], minlength=len(self.pairs)) == self.n_grasps)
+
+    def _grid(self, full: np.ndarray) -> np.ndarray:
+        """(17, ny, nx) bool: True at the pairs where ``full`` (one per pair) is."""
+        out = np.zeros(self.shape, dtype=bool)
+        p = self.pairs[full]
+        out[p[:, 0], p[:, 1], p[:, 2]] = True
+        return out
+
+    def masks(self, obstacles, cup_xy=(0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
+        """``(first, every)``, (17, ny, nx) bool each: ``first`` the (cell, direction) pairs every
+        first-tier grasp of which (the cached grasp, the top grasp's rolls) some obstacle of
+        ``obstacles`` meets (:meth:`mask` of the OR of :meth:`blocked`); ``every`` ⊆ ``first`` those whose
+        alternatives (:attr:`alternatives`: the other IK branches) some obstacle meets as well, each
+        alternative checked only for the pairs in ``first`` (``every`` is ``first`` without
+        alternatives). ``cup_xy``: the scene's cup (m)."""
+        E = np.zeros(len(self.group), dtype=bool)
+        for o in obstacles:
+            E |= self.blocked(o, cup_xy)
+        full = np.bincount(self.group[E], minlength=len(self.pairs)) == self.n_grasps
+        first = self._grid(full)
+        alt = self.alternatives
+        if alt is None or not full.any():
+            return first, first
+        cand = np.flatnonzero(full[alt.group])  # the alternatives of the blocked pairs
+        hit = np.zeros(len(alt.group), dtype=bool)
+        for o in obstacles:
+            if not len(cand):
+                break
+            entry = self._entry(o, cup_xy)
+            need = cand[~entry[1][cand]]
+            if len(need):
+                entry[2][need] = alt.hits(self._relative(o, cup_xy), need)
+                entry[1][need] = True
+            hit[cand] |= entry[2][cand]
+            cand = cand[~hit[cand]]  # an alternative one obstacle meets needs no other's verdict
+        every = full & (np.bincount(alt.group[hit], minlength=len(self.pairs)) == alt.n_grasps)
+        return first, self._grid(every)
+
+    @staticmethod
+    def _relative(o, cup_xy):
+        return o.model_copy(update={"position": (o.position[0] - cup_xy[0], o.position[1] - cup_xy[1])})
+
+    def _entry(self, o, cup_xy) -> list:
+        """Obstacle ``o``'s cache entry: [first-tier verdicts (E,), which alternatives are checked (A,),
+        their verdicts (A,)], the first tier computed here."""
+        rel = self._relative(o, cup_xy)
         key = rel.model_dump_json()
         got = self._cache.get(key)
         if got is None:
-            got = self._blocked(rel)
+            n = 0 if self.alternatives is None else len(self.alternatives.group)
+            got = [self._blocked(rel), np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)]
             if len(self._cache) >= OBSTACLE_CACHE:
                 self._cache.clear()
             self._cache[key] = got
         return got
 
-    def mask(self, blocked: np.ndarray) -> np.ndarray:
-        """(17, ny, nx) bool: the (cell, direction) pairs every grasp of which is ``blocked`` (E,)."""
-        out = np.zeros(self.shape, dtype=bool)
-        full = np.bincount(self.group[blocked], minlength=len(self.pairs)) == self.n_grasps
-        p = self.pairs[full]
-        out[p[:, 0], p[:, 1], p[:, 2]] = True
-        return out
-
     def _blocked(self, o) -> np.ndarray:
-        out = np.zeros(len(self.group), dtype=bool)
-        lo, hi = _bound(o, self.padding)
-        near = np.flatnonzero(np.all(self.lo <= hi, axis=1) & np.all(self.hi >= lo, axis=1))
-        if len(near) == 0:
-            return out
-        import pinocchio as pin
+        return _hits(self, o, self.q, lambda rows, out: np.take(self.centres, rows, axis=0, out=out[:len(rows)]),
+                     self.lo, self.hi, self.owner, self.base, np.arange(len(self.q)), len(self.group))
 
-        from ..arm.collision import CollisionChecker, env_objects
-        from ..arm.spheres import SphereScene
+    #: configurations whose spheres are tested at once (:func:`_hits`), in one buffer kept with the bodies: a
+    #: fresh array as large as every configuration near an obstacle cost more in page faults than the test
+    CHUNK = 4096
 
-        # the obstacle in a scene whose cup is at the origin (``o`` is cup-relative), padded as the engine pads
-        # it; not validated again (that scene's cup is the training one: a valid scene's obstacle may overlap
-        # it, e.g. next to a thinner target, or a point cloud's box around the cup)
-        scene = self._table_scene.model_copy(update={"obstacles": [o]})
-        objects = [obj for obj in env_objects(scene, self.padding) if obj.kind == "obstacle"]
-        table_z = scene.table.height
-        # the spheres first (the engine's compiled prefilter; the frame of the centres: cup-relative x, y,
-        # z above the table top), then coal on the configurations they cannot prove apart
-        spheres = SphereScene.from_objects(objects, pin.SE3(np.eye(3), np.array([0.0, 0.0, table_z])), self.cover.joint)
-        flagged = near[spheres.maybe_hit(self.centres[near], self.cover.radius, self.cover)]
-        if len(flagged) == 0:
-            return out
-        checker = CollisionChecker(self.arm, objects, self_collision=False)
-        z = table_z + self.base_above_table
-        current, done = -1, -1
-        for i, e in zip(flagged.tolist(), self.owner[flagged].tolist()):  # a grasp's configurations are consecutive
-            if e == done:
-                continue
-            if e != current:
-                b = self.base[e]
-                checker.set_base(np.array([b[0], b[1], z]))
-                current = e
-            if checker.in_collision(self.q[i]):
-                out[e] = True
-                done = e
+    @functools.cached_property
+    def _buffer(self) -> np.ndarray:
+        return np.empty((self.CHUNK, len(self.cover.radius), 3))
+
+
+class _Alternatives:
+    """The second tier of :class:`GraspBodies`: grasps ``items`` [(pair index, configurations (steps, dof),
+    rad), ...], each configuration's spheres placed the first time one of its grasps is checked (most
+    are never needed: only the pairs whose first-tier grasps are all blocked are)."""
+
+    def __init__(self, bodies: GraspBodies, items: list):
+        self.bodies = bodies
+        self.group = np.array([g for g, _ in items], dtype=np.int64)  # (A,) each grasp's pair
+        self.n_grasps = np.bincount(self.group, minlength=len(bodies.pairs))
+        pair_base = np.zeros((len(bodies.pairs), 2))
+        pair_base[bodies.group] = bodies.base
+        self.base = pair_base[self.group]  # (A, 2) the pair's base, cup-relative (m)
+        self.q = np.vstack([c for _, c in items])  # (M, dof) rad
+        n = np.array([len(c) for _, c in items], dtype=np.int64)
+        self.start = np.concatenate([[0], np.cumsum(n)[:-1]])  # (A,) each grasp's first configuration
+        self.count = n
+        self.owner = np.repeat(np.arange(len(items)), n)
+        self.lo = np.zeros((len(self.q), 3))  # each placed configuration's box
+        self.hi = np.zeros((len(self.q), 3))
+        self.placed = np.zeros(len(items), dtype=bool)
+        # the placed configurations' spheres, in the batches they were placed in (not copied into one array)
+        self._batches: list[np.ndarray] = []
+        self._batch = np.full(len(self.q), -1, dtype=np.int64)
+        self._offset = np.zeros(len(self.q), dtype=np.int64)
+
+    def centres(self, rows: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """``out[:len(rows)]`` (len(rows), S, 3) set to the sphere centres of placed configurations ``rows``
+        (cup-relative, m), rows ordered by batch (:meth:`hits` orders them so)."""
+        b = self._batch[rows]
+        out = out[:len(rows)]
+        cuts = np.flatnonzero(np.diff(b)) + 1
+        for a, z in zip(np.concatenate([[0], cuts]).tolist(), np.concatenate([cuts, [len(rows)]]).tolist()):
+            np.take(self._batches[int(b[a])], self._offset[rows[a:z]], axis=0, out=out[a:z])
         return out
+
+    def rows(self, grasps: np.ndarray) -> np.ndarray:
+        """The configurations' indices of ``grasps`` (in order)."""
+        n = self.count[grasps]
+        return np.repeat(self.start[grasps] - np.concatenate([[0], np.cumsum(n)[:-1]]), n) + np.arange(n.sum())
+
+    def hits(self, o, grasps: np.ndarray) -> np.ndarray:
+        """(len(grasps),) bool: which of ``grasps`` cup-relative obstacle ``o`` meets (as :meth:`GraspBodies.blocked`)."""
+        b = self.bodies
+        todo = grasps[~self.placed[grasps]]
+        if len(todo):
+            rows = self.rows(todo)
+            C = b.cover.centres(self.q[rows])
+            C += np.column_stack([self.base[self.owner[rows]], np.full(len(rows), b.base_above_table)])[:, None, :]
+            self.lo[rows], self.hi[rows] = _boxes(C, b.cover.radius)
+            self._batch[rows] = len(self._batches)
+            self._offset[rows] = np.arange(len(rows))
+            self._batches.append(C)
+            self.placed[todo] = True
+        rows = self.rows(grasps)
+        rows = rows[np.argsort(self._batch[rows], kind="stable")]  # a grasp's configurations stay consecutive
+        out = _hits(b, o, self.q, self.centres, self.lo, self.hi, self.owner, self.base, rows, len(self.group))
+        return out[grasps]
+
+
+def _boxes(C: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi), (N, 3) each: the boxes of configurations' spheres (centres C (N, S, 3), radii r (S,), m);
+    one sphere at a time (a reduction over the middle axis is 7x slower, the same numbers)."""
+    lo = np.full((len(C), 3), np.inf)
+    hi = np.full((len(C), 3), -np.inf)
+    for s, rs in enumerate(r.tolist()):
+        np.minimum(lo, C[:, s] - rs, out=lo)
+        np.maximum(hi, C[:, s] + rs, out=hi)
+    return lo, hi
+
+
+def _hits(b: GraspBodies, o, q, centres, lo_, hi_, owner, base, rows: np.ndarray, n: int) -> np.ndarray:
+    """(n,) bool: the grasps (``owner`` of each configuration) among configurations ``rows`` that
+    cup-relative obstacle ``o`` meets at some configuration: coal's verdict on those the spheres
+    cannot prove apart. ``q``, ``centres`` ((rows, out) -> out[:len(rows)] set to their sphere centres), ``lo_``/``hi_`` (each
+    configuration's box), ``base`` (each grasp's, cup-relative): one tier's (:class:`GraspBodies`,
+    :class:`_Alternatives`)."""
+    out = np.zeros(n, dtype=bool)
+    lo, hi = _bound(o, b.padding)
+    near = rows[np.all(lo_[rows] <= hi, axis=1) & np.all(hi_[rows] >= lo, axis=1)]
+    if len(near) == 0:
+        return out
+    import pinocchio as pin
+
+    from ..arm.collision import CollisionChecker, env_objects
+    from ..arm.spheres import SphereScene
+
+    # the obstacle in a scene whose cup is at the origin (``o`` is cup-relative), padded as the engine pads
+    # it; not validated again (that scene's cup is the training one: a valid scene's obstacle may overlap
+    # it, e.g. next to a thinner target, or a point cloud's box around the cup)
+    scene = b._table_scene.model_copy(update={"obstacles": [o]})
+    objects = [obj for obj in env_objects(scene, b.padding) if obj.kind == "obstacle"]
+    table_z = scene.table.height
+    # the spheres first (the engine's compiled prefilter; the frame of the centres: cup-relative x, y,
+    # z above the table top), then coal on the configurations they cannot prove apart
+    spheres = SphereScene.from_objects(objects, pin.SE3(np.eye(3), np.array([0.0, 0.0, table_z])), b.cover.joint)
+    flagged = np.concatenate([part[spheres.maybe_hit(centres(part, b._buffer), b.cover.radius, b.cover)]
+                              for part in np.array_split(near, -(-len(near) // b.CHUNK))])
+    if len(flagged) == 0:
+        return out
+    checker = CollisionChecker(b.arm, objects, self_collision=False)
+    z = table_z + b.base_above_table
+    current, done = None, -1
+    for i, e in zip(flagged.tolist(), owner[flagged].tolist()):  # a grasp's configurations are consecutive
+        if e == done:
+            continue
+        xy = (float(base[e, 0]), float(base[e, 1]))
+        if xy != current:  # the grasps of one cell are consecutive too: one move of the base for them all
+            checker.set_base(np.array([xy[0], xy[1], z]))
+            current = xy
+        if checker.in_collision(q[i]):
+            out[e] = True
+            done = e
+    return out
 
 
 #: Version of the rolls' ``.npz`` layout (:func:`top_roll_grasps`).
 ROLLS_FORMAT = 1
 
+#: Version of the alternatives' ``.npz`` layout (:func:`alternative_grasps`).
+BRANCHES_FORMAT = 1
+
 
 def rolls_file_name(key: str) -> str:
     """The cache file of the top grasp's rolls of the empty map of ``key`` (:func:`~ease_of_reach.exact.cache.empty_key`)."""
     return f"rolls-{key}-v{ROLLS_FORMAT}.npz"
+
+
+def branches_file_name(key: str) -> str:
+    """The cache file of the other IK branches (:func:`alternative_grasps`) of the empty map of ``key``."""
+    return f"branches-{key}-v{BRANCHES_FORMAT}.npz"
+
+
+def _read_grasps(name: str, key: str, field: str) -> dict | None:
+    """``{key: [configurations, ...]}`` from grasp file ``name`` of empty map ``key`` (``field``: "cell"
+    (iy, ix) rows, the top grasp's; "pair" (direction, iy, ix) rows): the package's copy, else the user
+    cache's; None where neither holds it."""
+    from pathlib import Path
+
+    from ..exact.cache import default_cache_dir, packaged_empty_dir
+
+    for folder in (Path(str(packaged_empty_dir())), default_cache_dir()):
+        try:
+            with np.load(folder / name, allow_pickle=False) as z:
+                if str(z["key"]) != key:
+                    continue
+                keys, q, index = z[field], z["q"], z["index"]
+        except (OSError, KeyError, ValueError):
+            continue
+        out: dict = {}
+        for k, (a, n) in zip(keys.tolist(), index.tolist()):
+            out.setdefault((N_DIRECTIONS - 1, *k) if field == "cell" else tuple(k), []).append(q[a:a + n])
+        return out
+    return None
+
+
+def _write_grasps(name: str, key: str, field: str, rows: list, dof: int) -> None:
+    """Keep ``rows`` [(key tuple, configurations), ...] in the user cache as ``name`` (atomically; a
+    read-only cache: computed again next time)."""
+    from ..exact.cache import default_cache_dir
+    from ..fileio import atomic_paths
+
+    q = np.vstack([c for _, c in rows]) if rows else np.zeros((0, dof))
+    n = [len(c) for _, c in rows]
+    index = np.column_stack([np.cumsum([0] + n)[:-1], n]).astype(np.int64).reshape(-1, 2)
+    width = 2 if field == "cell" else 3
+    folder = default_cache_dir()
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with atomic_paths(folder / name) as (tmp,):
+            np.savez_compressed(tmp, key=np.array(key), **{field: np.array([k for k, _ in rows], dtype=np.int64).reshape(-1, width)},
+                                q=q, index=index)
+    except OSError:
+        pass
 
 
 def top_roll_grasps(scene, options, records: dict) -> dict:
@@ -205,42 +398,20 @@ def top_roll_grasps(scene, options, records: dict) -> dict:
     three checks (:meth:`~ease_of_reach.exact.evaluator.CellEvaluator.free_approaches`; rad). Computed
     once (about a second for the JACO's 20 x 20 grid) and kept as ``.npz`` (no objects) next to the empty
     map: in the package's folder for the shipped arms' default grid, else in the user cache."""
-    from pathlib import Path
-
-    from ..exact.cache import default_cache_dir, empty_key, packaged_empty_dir
+    from ..exact.cache import empty_key
     from ..exact.records import OK
-    from ..fileio import atomic_paths
 
     key = empty_key(scene, options, 0)
-    name = rolls_file_name(key)
+    got = _read_grasps(rolls_file_name(key), key, "cell")
+    if got is not None:
+        return got
     top = N_DIRECTIONS - 1
-    for folder in (Path(str(packaged_empty_dir())), default_cache_dir()):
-        try:
-            with np.load(folder / name, allow_pickle=False) as z:
-                if str(z["key"]) != key:
-                    continue
-                cell, q, index = z["cell"], z["q"], z["index"]
-        except (OSError, KeyError, ValueError):
-            continue
-        out: dict = {}
-        for (iy, ix), (a, n) in zip(cell.tolist(), index.tolist()):
-            out.setdefault((top, iy, ix), []).append(q[a:a + n])
-        return out
     cells = sorted((iy, ix) for (ix, iy), rows in records.items() for r in rows if r.direction == top and r.status == OK)
     rows, dof = compute_top_rolls(scene, options, cells)
+    _write_grasps(rolls_file_name(key), key, "cell", rows, dof)
     out: dict = {}
     for (iy, ix), configs in rows:
         out.setdefault((top, iy, ix), []).append(configs)
-    q = np.vstack([c for _, c in rows]) if rows else np.zeros((0, dof))
-    index = np.cumsum([0] + [len(c) for _, c in rows])[:-1]
-    folder = default_cache_dir()
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        with atomic_paths(folder / name) as (tmp,):
-            np.savez_compressed(tmp, key=np.array(key), cell=np.array([c for c, _ in rows], dtype=np.int64).reshape(-1, 2),
-                                q=q, index=np.column_stack([index, [len(c) for _, c in rows]]).astype(np.int64).reshape(-1, 2))
-    except OSError:  # a read-only cache: computed again next time
-        pass
     return out
 
 
@@ -254,6 +425,65 @@ def compute_top_rolls(scene, options, cells) -> tuple[list, int]:
         x, y = scene.grid_xy()
         rows = [((iy, ix), configs) for iy, ix in cells
                 for configs in ev.free_approaches(np.array([x[ix], y[iy], scene.base_height]), N_DIRECTIONS - 1)]
+    finally:
+        ev.close()
+    return rows, ev.arm.model.nq
+
+
+def alternative_grasps(scene, options, records: dict, first: dict | None = None, progress: bool = False) -> dict:
+    """``{(direction, iy, ix): [configurations (steps, dof), ...]}``: at every (cell, direction) of
+    ``scene`` (an empty scene) that is ``ok`` in ``records``, every other grasp that passes the engine's
+    first three checks: each IK branch of each column (:meth:`~ease_of_reach.exact.evaluator.CellEvaluator.free_approaches`
+    with ``all_branches``), in the order the engine tries them, without the first tier's (the cached grasp,
+    ``first``: the top grasp's rolls, :func:`top_roll_grasps`). Where an obstacle blocks the cached grasp
+    the engine re-evaluates the direction and plans for the first free branches; measured on two scenes
+    of each shipped arm (docs/BLOCKING.md, "The other IK branches"), every direction it still reached
+    there had one of these clear. Computed once per empty map (15–30 s on one core for a 20 x 20 grid;
+    ``progress``: say so on stderr) and kept as ``.npz`` (no objects) like the rolls."""
+    import sys
+
+    from ..exact.cache import empty_key
+
+    key = empty_key(scene, options, 0)
+    got = _read_grasps(branches_file_name(key), key, "pair")
+    if got is not None:
+        return got
+    if progress:
+        print(f"ers: the estimate checks the arm's other IK branches at the empty map's grasps: computing "
+              f"them once ({scene.grid.cells} x {scene.grid.cells} bases, about half a minute), then cached",
+              file=sys.stderr)
+    rows, dof = compute_alternatives(scene, options, records, first)
+    _write_grasps(branches_file_name(key), key, "pair", rows, dof)
+    out: dict = {}
+    for k, configs in rows:
+        out.setdefault(k, []).append(configs)
+    return out
+
+
+def compute_alternatives(scene, options, records: dict, first: dict | None = None,
+                         cells=None) -> tuple[list, int]:
+    """The rows of :func:`alternative_grasps` (at ``cells``, (iy, ix); default every cell of ``records``):
+    ``([((direction, iy, ix), configurations), ...], dof)``."""
+    from ..exact.evaluator import CellEvaluator
+    from ..exact.records import OK
+
+    ev = CellEvaluator(scene, options)
+    rows = []
+    try:
+        x, y = scene.grid_xy()
+        want = None if cells is None else set(cells)
+        for (ix, iy), recs in sorted(records.items(), key=lambda kv: (kv[0][1], kv[0][0])):
+            if want is not None and (iy, ix) not in want:
+                continue
+            p = np.array([x[ix], y[iy], scene.base_height])
+            for r in recs:
+                if r.status != OK or r.approach is None or len(r.approach) == 0:
+                    continue
+                key = (r.direction, iy, ix)
+                known = [r.approach] + list((first or {}).get(key, ()))
+                for configs in ev.free_approaches(p, r.direction, all_branches=True):
+                    if not any(len(c) == len(configs) and np.allclose(c, configs, rtol=0.0, atol=1e-9) for c in known):
+                        rows.append((key, configs))
     finally:
         ev.close()
     return rows, ev.arm.model.nq

@@ -216,7 +216,7 @@ GAUSSIAN_A_MAX = 1.5
 
 def sample_terms(sample: dict, options: dict, rounds: int = 2, plateau: bool = True, arm: str | None = None,
                  ring: dict | None = None, bodies=None, rescue: np.ndarray | None = None,
-                 gaussian: bool = True) -> dict:
+                 gaussian: bool = True, alternative: np.ndarray | None = None) -> dict:
     """One sample's learned terms given its hand sweeps: h (17,), their cell counts n (17,), A, σ, the
     hand's sweeps ``hand`` and ``rmse``, the RMSE of the sample's ERS map as these terms reproduce it.
 
@@ -232,9 +232,11 @@ def sample_terms(sample: dict, options: dict, rounds: int = 2, plateau: bool = T
 
     ``bodies``: the arm's body at the empty scene's cached grasps (:class:`~ease_of_reach.blocking.body.GraspBodies`).
     The (cell, direction) pairs whose cached grasp the cube meets are the estimate's too, each kept with its
-    direction's chance ``rescue`` (17,; None: 0): h is fitted on the others, and they count with that
-    chance in the map the Gaussian is fitted to. ``body`` in the result: (blocked, rescued) counts per
-    direction of those pairs (:func:`~ease_of_reach.blocking.body.rescue_rates`), None without ``bodies``.
+    direction's chance ``rescue`` (17,; None: 0), or, where ``bodies`` has alternatives and one of them is
+    clear, ``alternative`` (17,; None: 0): h is fitted on the others, and they count with that chance in
+    the map the Gaussian is fitted to. ``body`` in the result: (blocked, rescued, only an alternative clear,
+    of those feasible) counts per direction of those pairs (:func:`~ease_of_reach.blocking.body.rescue_rates`),
+    None without ``bodies``.
 
     ``gaussian=False``: no Gaussian (A = 0), h fitted on every available cell at once: the model with the
     arm's body checked (:meth:`DirectionalModel.fit`).
@@ -263,10 +265,17 @@ def sample_terms(sample: dict, options: dict, rounds: int = 2, plateau: bool = T
     avail = F & ~H & ~inside[None]  # so E_h is 0 where the ring stands in the cube
     extra, counts = 0.0, None
     if bodies is not None:  # the cached grasps the cube meets: the estimate's own geometry, not learned
-        hit = avail & bodies.mask(bodies.blocked(scene.obstacles[0]))
-        counts = (hit.reshape(N_DIRECTIONS, -1).sum(axis=1), (hit & G).reshape(N_DIRECTIONS, -1).sum(axis=1))
-        avail = avail & ~hit
-        extra = hit * (np.zeros(N_DIRECTIONS) if rescue is None else np.asarray(rescue))[:, None, None]
+        first, every = bodies.masks(scene.obstacles)
+        hit, only = avail & every, avail & first & ~every
+
+        def per(m):
+            return m.reshape(N_DIRECTIONS, -1).sum(axis=1)
+
+        counts = (per(hit), per(hit & G), per(only), per(only & G))
+        avail = avail & ~first
+        zero = np.zeros(N_DIRECTIONS)
+        extra = (hit * (zero if rescue is None else np.asarray(rescue))[:, None, None]
+                 + only * (zero if alternative is None else np.asarray(alternative))[:, None, None])
     ers = G.sum(axis=0) / cmax
     n = avail.reshape(N_DIRECTIONS, -1).sum(axis=1).astype(float)
     far = r2 >= R_FAR ** 2
@@ -319,7 +328,7 @@ class DirectionalModel:
     # -- fitting -------------------------------------------------------------------------------------
     def fit(self, samples: list[dict], options: dict, terms: list[dict] | None = None,
             arm: str | None = None, ring: dict | None = None, body: bool = False,
-            gaussian: bool | None = None) -> "DirectionalModel":
+            gaussian: bool | None = None, alternatives: bool = True) -> "DirectionalModel":
         """Learn from single-obstacle samples (with per-direction statuses); ``options``: the engine's
         padding, standoff and approach_step (m). ``terms``: precomputed :func:`sample_terms`. ``ring``:
         the base ring the model will estimate with (its provenance's ``arm.base_ring``; default: the
@@ -334,7 +343,9 @@ class DirectionalModel:
         engine reached the direction in every case measured, and a Gaussian fitted to what is left (the
         rescues' scatter near the obstacle) took directions from those grasps too; without it the JACO's
         validation ARE fell from 0.0050 to 0.0032 and the Panda's from 0.021 to 0.010 (retrained, 2026-12-21;
-        docs/BLOCKING.md, "Without the Gaussian where the body is checked")."""
+        docs/BLOCKING.md, "Without the Gaussian where the body is checked"). ``alternatives`` (with ``body``):
+        check the other IK branches where the first-tier grasps are blocked and learn their chance
+        (:attr:`alternative_`; False: the model of before 2026-12-22, one chance for every blocked pair)."""
         if not samples:
             raise ValueError("no samples")
         s0 = samples[0]
@@ -343,18 +354,17 @@ class DirectionalModel:
         self.empty = DirectionalEmpty(s0["x"], s0["y"], np.moveaxis(s0["empty_status"] == 0, -1, 0),
                                       int(s0["cdgt_max_empty"]))
         self.provenance_ = {"arm": {"name": arm}}
-        self.rescue_, self.body_summary_ = None, None
+        self.rescue_, self.alternative_, self.body_summary_ = None, None, None
         if terms is None:
             if ring is None:
                 from ..arm.model import load_arm
 
                 ring = base_ring_of(load_arm(arm))
-            bodies = body_of(self) if body else None
+            bodies = body_of(self, alternatives) if body else None
             gaussian = (bodies is None) if gaussian is None else bool(gaussian)
             if bodies is not None:  # the rescue chances first (they weigh the blocked grasps in each fit)
                 first = [sample_terms(s, options, arm=arm, ring=ring, bodies=bodies) for s in samples]
-                blocked = np.sum([t["body"][0] for t in first], axis=0)
-                rescued = np.sum([t["body"][1] for t in first], axis=0)
+                blocked, rescued, only, reached = (np.sum([t["body"][i] for t in first], axis=0) for i in range(4))
                 # the observed share of the blocked pairs feasible with the cube. The estimate multiplies it by
                 # (1 - h)(1 - g) as well, which that share already contains; learning it against the blocked
                 # pairs weighted by those was measured and not taken: the JACO's validation ARE 0.0050 ->
@@ -362,9 +372,13 @@ class DirectionalModel:
                 self.rescue_ = rescue_rates(blocked, rescued)
                 self.body_summary_ = {"blocked_grasps": int(blocked.sum()), "rescued": int(rescued.sum()),
                                       "rescue": [round(float(v), 4) for v in self.rescue_]}
+                if bodies.alternatives is not None:
+                    self.alternative_ = rescue_rates(only, reached)
+                    self.body_summary_.update({"alternative_only": int(only.sum()), "alternative_reached": int(reached.sum()),
+                                               "alternative": [round(float(v), 4) for v in self.alternative_]})
                 self.__dict__["_bodies"] = bodies
             terms = [sample_terms(s, options, arm=arm, ring=ring, bodies=bodies, rescue=self.rescue_,
-                                  gaussian=gaussian) for s in samples]
+                                  gaussian=gaussian, alternative=self.alternative_) for s in samples]
         elif gaussian is None:  # terms of sample_terms(gaussian=False) have A = 0 throughout: no Gaussian
             gaussian = any(float(t["A"]) > 0.0 for t in terms)
         r = np.array([s["distance"] for s in samples])
@@ -468,7 +482,8 @@ class DirectionalModel:
         try:  # the same obstacles in the same context again (a robot's loop, the viewer): the same arrays
             raw = tuple(scene.obstacles)
             key = (raw, raw if obs is scene.obstacles else tuple(obs), ctx_region, ctx_rows, tuple(c), bool(ring),
-                   None if self.rescue_ is None else self.rescue_.tobytes())
+                   None if self.rescue_ is None else self.rescue_.tobytes(),
+                   None if self.alternative_ is None else self.alternative_.tobytes())
             hash(key)
         except TypeError:  # e.g. a point cloud's arrays
             key = None
@@ -514,18 +529,20 @@ class DirectionalModel:
         bodies = self.bodies()
         if bodies is None:
             return None
-        E = np.zeros(len(bodies.group), dtype=bool)
-        for o in seen.obstacles:
-            E |= bodies.blocked(o, (float(c[0]), float(c[1])))
-        B = bodies.mask(E)
-        if not B.any():
+        first, every = bodies.masks(seen.obstacles, (float(c[0]), float(c[1])))
+        if not first.any():
             return None
-        return self.empty.ok * (1.0 - B * (1.0 - self.rescue_[:, None, None]))
+        return self.empty.ok * body_weights(first, every, self.rescue_, self.alternative_)
 
     #: The per-direction chance (17,) that the exact engine still reaches a direction whose cached grasp an
     #: obstacle blocks (:func:`~ease_of_reach.blocking.body.rescue_rates`), learned; None: the arm's body at
-    #: the cached grasps is not checked (a model file without a ``body`` section).
+    #: the cached grasps is not checked (a model file without a ``body`` section). With :attr:`alternative_`:
+    #: where every other IK branch is blocked too.
     rescue_: np.ndarray | None = None
+    #: The per-direction chance (17,) that the engine reaches a direction whose first-tier grasps are
+    #: blocked and some other IK branch is clear (:func:`~ease_of_reach.blocking.body.alternative_grasps`);
+    #: None: the other branches are not checked (a model file from before 2026-12-22).
+    alternative_: np.ndarray | None = None
 
     def bodies(self):
         """The arm's spheres at this model's empty-scene grasps (:class:`~ease_of_reach.blocking.body.GraspBodies`),
@@ -645,7 +662,9 @@ class DirectionalModel:
             "hand": {"xy": self.sweep_.xy.tolist(), "z": self.sweep_.z.tolist(),
                      "column": self.sweep_.column.tolist()},
             **({} if self.gaussian is None else {"gaussian": self.gaussian.to_dict(provenance={})}),
-            **({} if self.rescue_ is None else {"body": {"rescue": [float(v) for v in self.rescue_]}}),
+            **({} if self.rescue_ is None else {"body": {
+                "rescue": [float(v) for v in self.rescue_],
+                **({} if self.alternative_ is None else {"alternative": [float(v) for v in self.alternative_]})}}),
             "provenance": jsonable(dict(prov or {})),
         }
 
@@ -672,6 +691,7 @@ class DirectionalModel:
         m.n_samples_ = f.n_samples
         m.provenance_ = dict(f.provenance)
         m.rescue_ = None if f.body is None else f.body.rescue
+        m.alternative_ = None if f.body is None else f.body.alternative
         return m
 
     @classmethod
@@ -680,17 +700,30 @@ class DirectionalModel:
         return cls.from_dict(read_json(path), source=str(Path(path)))
 
 
-def body_of(model: "DirectionalModel"):
+def body_weights(first: np.ndarray, every: np.ndarray, rescue: np.ndarray, alternative: np.ndarray | None) -> np.ndarray:
+    """(17, ny, nx): each (cell, direction)'s chance given the arm's body at the cached grasps
+    (:meth:`~ease_of_reach.blocking.body.GraspBodies.masks`): 1 where a first-tier grasp is clear,
+    ``alternative`` (17,) where only another IK branch is (``every`` False), ``rescue`` (17,) where all
+    are blocked (without ``alternative``, ``every`` is ``first``)."""
+    out = 1.0 - every * (1.0 - rescue[:, None, None])
+    if alternative is not None:
+        out = out - (first & ~every) * (1.0 - alternative[:, None, None])
+    return out
+
+
+def body_of(model: "DirectionalModel", alternatives: bool | None = None):
     """The :class:`~ease_of_reach.blocking.body.GraspBodies` of ``model``'s empty map: the exact engine's
     records of the empty scene the map is of (a model specialised to a scene's own target or mount,
     :func:`~ease_of_reach.estimate.with_own_empty`: that scene's; else the default scene's, whose records
     ship with the package for the shipped arms), read from the empty-map cache or computed once. None
-    where that scene's grid is not the model's (a model trained on another grid)."""
+    where that scene's grid is not the model's (a model trained on another grid). ``alternatives``: with
+    the other IK branches as the second tier (:func:`~ease_of_reach.blocking.body.alternative_grasps`;
+    None: where the model has learned their chance, :attr:`DirectionalModel.alternative_`)."""
     import json
 
     from ..estimate import empty_scene_records, empty_scene_for
     from ..scene import load_default_scene, scene_from_dict
-    from .body import GraspBodies, top_roll_grasps
+    from .body import GraspBodies, alternative_grasps, top_roll_grasps
 
     key = model.__dict__.get("_empty_scene_key")
     dx, dy = model.empty.dx, model.empty.dy
@@ -708,9 +741,13 @@ def body_of(model: "DirectionalModel"):
     recs = empty_scene_records(key[0], key[1], True)
     from ..exact.records import ExactOptions
 
-    rolls = top_roll_grasps(scene, ExactOptions(**json.loads(key[1])), recs)
+    options = ExactOptions(**json.loads(key[1]))
+    rolls = top_roll_grasps(scene, options, recs)
+    if alternatives is None:
+        alternatives = getattr(model, "alternative_", None) is not None
+    others = alternative_grasps(scene, options, recs, rolls, progress=True) if alternatives else None
     return GraspBodies(scene.arm.name, recs, x, y, cup, scene.base_height, scene.table.height,
-                       model.options["padding"], rolls)
+                       model.options["padding"], rolls, others)
 
 
 # -- the model file ----------------------------------------------------------------------------------
@@ -854,15 +891,20 @@ class HandSection(BaseModel):
 class BodySection(BaseModel):
     """``body``: the arm's body at the cached grasps (:mod:`~ease_of_reach.blocking.body`): ``rescue``, per
     direction, the chance that the exact engine still reaches a direction whose cached grasp an obstacle
-    blocks (fractions, 17)."""
+    blocks (fractions, 17): since 2026-12-22, where every one of its IK branches is blocked too;
+    ``alternative`` (optional; absent in the model files before it): the chance where some other branch
+    is clear (:func:`~ease_of_reach.blocking.body.alternative_grasps`)."""
 
     model_config = SECTION_CONFIG
 
     rescue: Array1
+    alternative: Array1 | None = None
 
-    @field_validator("rescue")
+    @field_validator("rescue", "alternative")
     @classmethod
     def _rescue(cls, v):
+        if v is None:
+            return v
         if v.shape != (N_DIRECTIONS,):
             raise invalid(f"must hold {N_DIRECTIONS} numbers, one per approach direction")
         return fractions(v)

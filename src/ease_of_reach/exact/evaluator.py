@@ -413,13 +413,14 @@ class CellEvaluator:
                 return GraspRecord(ix, iy, k, OK, q_pre.copy(), path, configs, configs[-1].copy())
         return GraspRecord(ix, iy, k, status)
 
-    def free_approaches(self, p_base_world: np.ndarray, k: int) -> list[np.ndarray]:
+    def free_approaches(self, p_base_world: np.ndarray, k: int, all_branches: bool = False) -> list[np.ndarray]:
         """Direction ``k``'s grasps at this base that pass the engine's first three checks (IK, a
         collision-free pre-grasp, a free straight approach; not the path): for each of its columns (the
         top grasp: each roll), the approach configurations (pre-grasp first, contact last, rad) of the
         branch :meth:`_evaluate_column` would plan for first; columns with none are left out. Empty where
-        the home collides. The grasps a re-evaluation could fall back on where the cached one is blocked
-        (:mod:`~ease_of_reach.blocking.body`)."""
+        the home collides. ``all_branches``: every such branch of every column, in the order
+        :meth:`_evaluate_column` tries them (column by column). The grasps a re-evaluation could fall
+        back on where the cached one is blocked (:mod:`~ease_of_reach.blocking.body`)."""
         self.set_base(p_base_world)
         home = self.home(p_base_world)
         if home is None:
@@ -437,7 +438,8 @@ class CellEvaluator:
                 configs = self.approach_configs(sol_q, sol_ok, c, b)
                 if configs is not None and self.approach_free(configs):
                     out.append(configs)
-                    break
+                    if not all_branches:
+                        break
         return out
 
     def planning_bounds(self, home: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
