@@ -328,3 +328,30 @@ def test_body_weights_three_classes():
     # a model without the alternatives' chance: every blocked pair has the rescue chance
     w = body_weights(first, first, rescue, None)
     assert w[2, 0, 1] == pytest.approx(0.1) and w[2, 0, 2] == pytest.approx(0.1)
+
+
+@pytest.mark.parametrize("arm", ["jaco", "panda"])
+def test_shipped_branches_are_the_current_engines(arm):
+    """The package ships the other IK branches of each shipped model's default grid under the current
+    empty-map key, and they are what the engine computes now (a few cells afresh)."""
+    from pathlib import Path
+
+    from ease_of_reach.blocking.body import alternative_grasps, branches_file_name, compute_alternatives, top_roll_grasps
+    from ease_of_reach.exact import ExactOptions, empty_key, find_empty, packaged_empty_dir
+    from ease_of_reach.scene import load_default_scene
+
+    sc = load_default_scene().with_arm(arm).empty()
+    opts = ExactOptions()
+    assert (Path(str(packaged_empty_dir())) / branches_file_name(empty_key(sc, opts, 0))).is_file()
+    recs = find_empty(sc, opts, 0)
+    shipped = alternative_grasps(sc, opts, recs)
+    cells = sorted({(iy, ix) for (_, iy, ix) in shipped})[::40]
+    fresh, _ = compute_alternatives(sc, opts, recs, top_roll_grasps(sc, opts, recs), cells=cells)
+    got: dict = {}
+    for key, configs in fresh:
+        got.setdefault(key, []).append(configs)
+    assert got and set(got) == {k for k in shipped if (k[1], k[2]) in set(cells)}
+    for key, configs in got.items():
+        assert len(configs) == len(shipped[key])
+        for a, b in zip(configs, shipped[key]):
+            np.testing.assert_allclose(a, b, rtol=0.0, atol=1e-9)
