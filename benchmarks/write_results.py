@@ -208,9 +208,9 @@ Machine: {machine}; {date.today()}. Written by `benchmarks/write_results.py`.
   on its side, and Type 2 (a feasible base overlooked) between the obstacles, where the sum of Gaussians
   blanks gaps the exact engine finds. The per-direction estimate has {sum(r["type2"] for r in rows)} Type 2
   and {sum(r["type3"] for r in rows)} Type 3 cells in all (Eq. 4: {sum(r["type2"] for r in rows4)} and
-  {sum(r["type3"] for r in rows4)}); since it checks the arm's body at the cached grasps (2026-12-18) most
-  of its error is Type 1, a count off by a fraction of a direction: a blocked grasp kept with its
-  learned rescue chance, or a rescue it does not foresee.
+  {sum(r["type3"] for r in rows4)}); since it checks the arm's body at the cached grasps (2026-12-18) and
+  at the other IK branches (2026-12-21) most of its error is Type 1, a count off by a fraction of a
+  direction: a direction whose only clear grasp is another branch, kept with that case's learned chance.
 - **Placement quality** (exact ERS at the arm base chosen from the estimate, over the best exact ERS of
   the grid cells where the wheelchair can put its arm base): with the per-direction estimate
   {min(q):.2f} at worst (target ≥ 0.9), and the chosen base's exact ERS is > 0 in every scene (lowest

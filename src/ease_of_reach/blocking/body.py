@@ -15,9 +15,15 @@ conservative sphere cover (:class:`~ease_of_reach.arm.spheres.SphereCover`) agai
 obstacle first, then coal on the configurations the spheres cannot prove apart (the verdict is coal's:
 the spheres alone called 15 % more grasps blocked than coal on the same scenes). :class:`GraspBodies`
 holds the configurations' spheres; :meth:`GraspBodies.blocked` gives one obstacle's mask, kept per
-obstacle so that a scene in which one obstacle moved recomputes that one's only. The chance that the
-engine finds another way in where the cached grasp is blocked is learned per direction
-(``rescue``, :func:`rescue_rates`).
+obstacle so that a scene in which one obstacle moved recomputes that one's only.
+
+Where the cached grasp is blocked the engine re-evaluates the direction and plans for the next free IK
+branches. Those are the second tier (:func:`alternative_grasps`, since 2026-12-22): checked the same
+way, only for the pairs whose first-tier grasps are all blocked (:meth:`GraspBodies.masks`). Measured
+on two scenes of each shipped arm (docs/BLOCKING.md, "The other IK branches"), every direction the
+engine still reached there had one of them clear, and none where all were blocked. The chance that the
+engine reaches a direction is learned per direction for each case (``rescue``: every grasp blocked;
+``alternative``: only another branch clear; :func:`rescue_rates`).
 
 Obstacles are read as the estimate reads them (boxes and cylinders on the table top:
 :meth:`~ease_of_reach.scene.Scene.for_estimate`). The cached path home → pre-grasp is not checked (the

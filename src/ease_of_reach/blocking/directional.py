@@ -16,9 +16,11 @@ directions, and estimates each direction's chance of surviving every obstacle::
 * ``F_d(p)``: direction d is feasible at base p in the empty scene (the exact empty map, per
   direction, bilinearly interpolated in cup-relative coordinates, 0 beyond the map);
 * ``R_d``: the arm's body at the empty scene's cached grasps (:mod:`~ease_of_reach.blocking.body`), per
-  cell, interpolated with F: 1 where some grasp of the cell's direction d is clear of every obstacle,
-  else ``rescue_[d]``, the learned chance that the exact engine still finds another way in (a model
-  file without a ``body`` section: 1 everywhere, as before 2026-12-18);
+  cell, interpolated with F: 1 where the cached grasp (or, the top grasp, another roll) of the cell's
+  direction d is clear of every obstacle; else ``alternative_[d]`` where another IK branch is clear
+  (since 2026-12-22); else ``rescue_[d]``: the learned chances that the exact engine still reaches the
+  direction (:func:`body_weights`; a model file without ``body.alternative``: ``rescue_[d]`` wherever the
+  first grasps are blocked, as before; without a ``body`` section: 1 everywhere, as before 2026-12-18);
 * ``H_id(p)`` ∈ {0, 1}: obstacle i meets the hand's sweep along approach d
   (:mod:`~ease_of_reach.blocking.hand`: geometry, the obstacle's real shape, height and yaw; it
   depends on p only for the top grasp, whose roll follows the base's bearing);
@@ -51,7 +53,8 @@ On disk: JSON (no pickle)::
                  "ring": [[[[...]]]] (2, nr, ns, nφ), "top": [[...]] (nr, ns), "bandwidth": [...]},
      "hand": {"xy": [[...]], "z": [...], "column": [...]},   # the hand's sweeps (HandSweep), m
      "gaussian": {... a BlockingModel's JSON ...} (optional: none with the arm's body checked),
-     "body": {"rescue": [...]} (17 fractions; optional), "provenance": {...}}
+     "body": {"rescue": [...], "alternative": [...]} (17 fractions each; optional, "alternative" too),
+     "provenance": {...}}
 
 Lengths are metres, angles radians.
 """
