@@ -102,13 +102,16 @@ def shipped():
     return m
 
 
-def test_the_estimate_weighs_each_blocked_grasp_by_its_rescue_chance(shipped):
+def test_the_estimate_weighs_each_blocked_grasp_by_its_chance(shipped):
     """Where the arm's body at a cached grasp meets an obstacle the direction's survival is the rest of
-    the estimate's times its rescue chance; elsewhere the estimate is the one without the body check."""
+    the estimate's times its chance (another IK branch clear: ``alternative``; none: ``rescue``);
+    elsewhere the estimate is the one without the body check."""
+    from ease_of_reach.blocking.directional import body_weights
+
     scene = make_scene([{"shape": "box", "position": [-0.25, 0.05], "size": [0.08, 0.08, 0.3], "yaw": 0.2}],
                        grid={"cells": 20, "spacing": 0.1})
     plain = copy.copy(shipped)
-    plain.rescue_ = None
+    plain.rescue_ = plain.alternative_ = None
     plain.__dict__.pop("_bodies", None)
     plain.__dict__.pop("_obstacle_cache", None)
     x, y = scene.grid_xy()
@@ -117,10 +120,14 @@ def test_the_estimate_weighs_each_blocked_grasp_by_its_rescue_chance(shipped):
     got = shipped.direction_survival(scene, P).reshape(len(y), len(x), 17)
     ref = plain.direction_survival(scene, P).reshape(len(y), len(x), 17)
     bodies = shipped.bodies()
-    B = bodies.mask(bodies.blocked(scene.obstacles[0], tuple(scene.target.position)))  # (17, ny, nx)
-    Bt = np.moveaxis(B, 0, -1)
+    first, every = bodies.masks(scene.obstacles, tuple(scene.target.position))  # (17, ny, nx) each
+    Bt = np.moveaxis(first, 0, -1)
     assert (Bt & (ref > 0)).sum() > 20  # the box is in the arm's way at many grasps the rest keeps
-    np.testing.assert_allclose(got[Bt], (ref * shipped.rescue_[None, None, :])[Bt], atol=1e-12)
+    w = np.moveaxis(body_weights(first, every, shipped.rescue_, shipped.alternative_), 0, -1)
+    alt = shipped.rescue_ if shipped.alternative_ is None else shipped.alternative_
+    want = np.where(np.moveaxis(every, 0, -1), shipped.rescue_[None, None, :], alt[None, None, :])
+    np.testing.assert_allclose(w[Bt], want[Bt], atol=1e-12)
+    np.testing.assert_allclose(got[Bt], (ref * w)[Bt], atol=1e-12)
     np.testing.assert_allclose(got[~Bt], ref[~Bt], atol=1e-12)
     # the compiled count reads the same grids
     ers = shipped.ers_at(scene, P) * shipped.cdgt_max_empty

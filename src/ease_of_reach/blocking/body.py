@@ -179,10 +179,14 @@ class GraspBodies:
             return first, first
         cand = np.flatnonzero(full[alt.group])  # the alternatives of the blocked pairs
         hit = np.zeros(len(alt.group), dtype=bool)
-        for o in obstacles:
+        entries = [self._entry(o, cup_xy) for o in obstacles]
+        # the obstacles whose verdicts are known for most of them first: what they already meet needs no
+        # other obstacle's verdict (in the viewer, the obstacle just moved is checked last, on what is left)
+        order = sorted(range(len(entries)), key=lambda i: -int(entries[i][1][cand].sum()))
+        for i in order:
             if not len(cand):
                 break
-            entry = self._entry(o, cup_xy)
+            o, entry = obstacles[i], entries[i]
             need = cand[~entry[1][cand]]
             if len(need):
                 entry[2][need] = alt.hits(self._relative(o, cup_xy), need)
