@@ -123,12 +123,13 @@ def test_the_estimate_weighs_each_blocked_grasp_by_its_chance(shipped):
     first, every = bodies.masks(scene.obstacles, tuple(scene.target.position))  # (17, ny, nx) each
     Bt = np.moveaxis(first, 0, -1)
     assert (Bt & (ref > 0)).sum() > 20  # the box is in the arm's way at many grasps the rest keeps
-    w = np.moveaxis(body_weights(first, every, shipped.rescue_, shipped.alternative_), 0, -1)
+    dead = bodies.homeless(scene.obstacles, tuple(scene.target.position))  # (ny, nx): no free home: 0
+    w = np.moveaxis(body_weights(first, every, shipped.rescue_, shipped.alternative_), 0, -1) * ~dead[..., None]
     alt = shipped.rescue_ if shipped.alternative_ is None else shipped.alternative_
-    want = np.where(np.moveaxis(every, 0, -1), shipped.rescue_[None, None, :], alt[None, None, :])
+    want = np.where(np.moveaxis(every, 0, -1), shipped.rescue_[None, None, :], alt[None, None, :]) * ~dead[..., None]
     np.testing.assert_allclose(w[Bt], want[Bt], atol=1e-12)
     np.testing.assert_allclose(got[Bt], (ref * w)[Bt], atol=1e-12)
-    np.testing.assert_allclose(got[~Bt], ref[~Bt], atol=1e-12)
+    np.testing.assert_allclose(got[~Bt], (ref * ~dead[..., None])[~Bt], atol=1e-12)
     # the compiled count reads the same grids
     ers = shipped.ers_at(scene, P) * shipped.cdgt_max_empty
     np.testing.assert_allclose(ers, got.reshape(-1, 17).sum(axis=1), atol=1e-9)
@@ -361,4 +362,76 @@ def test_shipped_branches_are_the_current_engines(arm):
     for key, configs in got.items():
         assert len(configs) == len(shipped[key])
         for a, b in zip(configs, shipped[key]):
+            np.testing.assert_allclose(a, b, rtol=0.0, atol=1e-9)
+
+
+def test_a_cell_is_0_where_the_obstacles_meet_every_home_branch(small_empty, small_empty_scene):
+    """``homeless`` is the cells whose every free home branch some obstacle collides with (coal's verdict),
+    and the engine makes every direction there ``in_collision`` (it has nowhere to start a path from)."""
+    from conftest import FAST
+    from ease_of_reach.arm.collision import CollisionChecker, env_objects
+    from ease_of_reach.blocking.body import compute_homes
+    from ease_of_reach.exact import CellEvaluator
+    from ease_of_reach.exact.records import OK
+
+    sc = small_empty_scene
+    recs = _records(small_empty)
+    rows, _ = compute_homes(sc, FAST, recs)
+    homes: dict = {}
+    for k, q in rows:
+        homes.setdefault(k, []).append(q)
+    assert homes and all(len(v) >= 1 for v in homes.values())
+    x, y = small_empty.map.x, small_empty.map.y
+    b = GraspBodies(sc.arm.name, recs, x, y, tuple(sc.target.position), sc.base_height, sc.table.height, 0.01,
+                    homes=homes)
+    # a box around the home's hand (every branch puts the hand there) meets every home branch of its cell
+    h = b.homes
+    (iy, ix) = map(int, h.cells[0])
+    hand = h.centres[0][b.cover.joint == b.cover.joint.max()].mean(axis=0) + np.array(tuple(sc.target.position) + (0.0,))
+    o = obstacle({"shape": "box", "position": [float(hand[0]), float(hand[1])], "size": [0.06, 0.06, float(hand[2]) + 0.05]})
+    scene = make_scene([o.model_dump()])
+    cup = tuple(scene.target.position)
+    dead = b.homeless(scene.obstacles, cup)
+    objs = [obj for obj in env_objects(scene, 0.01) if obj.kind == "obstacle"]
+    cc = CollisionChecker(b.arm, objs, self_collision=False)
+    for (jy, jx), qs in homes.items():
+        cc.set_base(np.array([x[jx], y[jy], sc.base_height]))
+        assert dead[jy, jx] == all(cc.in_collision(q[0]) for q in qs)
+    far = obstacle({"shape": "box", "position": [5.0, 5.0], "size": [0.1, 0.1, 0.1]})
+    assert not b.homeless([far], cup).any()
+    assert dead[iy, ix]
+    ev = CellEvaluator(scene, FAST)  # the engine agrees: no home there, nothing ok
+    try:
+        p = np.array([x[ix], y[iy], sc.base_height])
+        assert ev.home(p) is None
+        assert not any(r.status == OK for r in ev.evaluate(ix, iy, p, 0))
+    finally:
+        ev.close()
+
+
+@pytest.mark.parametrize("arm", ["jaco", "panda"])
+def test_shipped_homes_are_the_current_engines(arm):
+    """The package ships the home branches of each shipped model's default grid under the current
+    empty-map key, and they are what the engine computes now."""
+    from pathlib import Path
+
+    from ease_of_reach.blocking.body import compute_homes, home_grasps, homes_file_name
+    from ease_of_reach.exact import ExactOptions, empty_key, find_empty, packaged_empty_dir
+
+    from ease_of_reach.scene import load_default_scene
+
+    sc = load_default_scene().with_arm(arm).empty()
+    opts = ExactOptions()
+    assert (Path(str(packaged_empty_dir())) / homes_file_name(empty_key(sc, opts, 0))).is_file()
+    recs = find_empty(sc, opts, 0)
+    shipped = home_grasps(sc, opts, recs)
+    cells = sorted(shipped)[::30]
+    fresh, _ = compute_homes(sc, opts, {(ix, iy): recs[(ix, iy)] for iy, ix in cells})
+    got: dict = {}
+    for key, q in fresh:
+        got.setdefault(key, []).append(q)
+    assert set(got) == set(cells)
+    for key, qs in got.items():
+        assert len(qs) == len(shipped[key])
+        for a, b in zip(qs, shipped[key]):
             np.testing.assert_allclose(a, b, rtol=0.0, atol=1e-9)

@@ -66,7 +66,10 @@ def test_estimators_are_zero_there_and_unchanged_elsewhere(ring):
         without = model.ers_at(s, p)
         inside = blocked(base_regions(sc, ring, 0.01), p)
         assert inside.sum() >= 4  # the 0.2 m box holds several 0.1 m cells
-        assert (with_rule[inside] == 0).all() and (without[inside] > 0).any()
+        assert (with_rule[inside] == 0).all()
+        # without the rule Eq. 4 is above 0 there; the per-direction estimate is 0 there anyway since it checks
+        # the arm's home (2026-12-21: the box on the base meets every home branch, as in the exact map)
+        assert (without[inside] > 0).any() if kind == "eq4" else (without[inside] == 0).all()
         assert np.array_equal(with_rule[~inside], without[~inside])
 
 

@@ -171,3 +171,71 @@ def test_cli_estimate_refuses_a_target_wider_than_the_hand_in_one_line(tmp_path,
         err = capsys.readouterr().err.strip()
         assert len(err.splitlines()) == 1 and err.startswith(f"ers: error: {f}: target.radius: the target is 0.13 m"), err
         assert not (tmp_path / cmd).exists()
+
+
+def test_the_void_beside_a_slab_is_where_the_home_meets_it():
+    """``slab_void``: the cells under the slab and those near it where every home branch collides; its
+    clearance, found by bisection with the engine's home test, has the home colliding just inside it and
+    free just outside, on every live-dead segment; no live cell is ever in the void."""
+    from ease_of_reach.blocking.slab import slab_void
+    from ease_of_reach.exact import CellEvaluator
+    from ease_of_reach.exact.records import ExactOptions
+
+    sc = slab_scene(0.2, grid={"cells": 6, "spacing": 0.1}).empty()
+    x, y = sc.grid_xy()
+    X, Y = np.meshgrid(x, y)
+    P = np.column_stack([X.ravel(), Y.ravel()])
+    under = sc.base_under_table(P).reshape(X.shape)
+    fp = sc.table.footprint
+    edge = fp.center[0] - fp.size[0] / 2  # the slab's near edge (x), m
+    # a made-up empty map: every cell more than 8 cm from the edge live, the others nothing reached
+    ok = np.zeros((17, *X.shape))
+    ok[:, X < edge - 0.08] = 1.0
+    void, cells = slab_void(sc, ok, x, y, {"padding": 0.01, "standoff": 0.1, "approach_step": 0.01})
+    assert void is not None and (cells & under).sum() == under.sum()
+    assert 0.0 < void.clearance <= edge - X[X < edge - 0.08].max()  # short of the nearest live cell
+    assert not void.near(P[(ok.sum(axis=0) > 0).ravel()]).any()  # no live cell is void
+    ev = CellEvaluator(sc, ExactOptions())
+    try:
+        z = sc.base_height
+        for yy in y:
+            assert ev.home(np.array([edge - void.clearance + 0.002, yy, z])) is None  # just inside: dead
+            assert ev.home(np.array([edge - void.clearance - 0.002, yy, z])) is not None  # just outside: free
+    finally:
+        ev.close()
+    # without a slab: no void
+    flat = slab_scene(0.0, grid={"cells": 6, "spacing": 0.1}).empty()
+    none, cells = slab_void(flat, ok, x, y, {"padding": 0.01, "standoff": 0.1, "approach_step": 0.01})
+    assert none is None and not cells.any()
+
+
+def test_cells_no_base_can_stand_on_read_as_their_nearest_neighbour():
+    from ease_of_reach.blocking.estimator import CupGrid, fill_from_nearest
+
+    void = np.zeros((3, 4), dtype=bool)
+    void[:, 3] = True  # the last column: under a slab, say
+    fill = fill_from_nearest(void)
+    assert fill.reshape(3, 4)[1, 3] == 1 * 4 + 2 and fill.reshape(3, 4)[0, 0] == 0  # its row's last live cell; itself
+    assert fill_from_nearest(np.zeros((2, 2), dtype=bool)) is None and fill_from_nearest(np.ones((2, 2), dtype=bool)) is None
+    values = np.arange(12, dtype=float).reshape(3, 4)
+    values[:, 3] = 0.0
+    g, plain = CupGrid(np.arange(4) * 0.1, np.arange(3) * 0.1, values, fill), CupGrid(np.arange(4) * 0.1, np.arange(3) * 0.1, values)
+    p = np.array([[0.25, 0.1]])  # halfway between the live cell (x 0.2) and the void one (x 0.3)
+    assert g.at(p)[0] == pytest.approx(values[1, 2]) and plain.at(p)[0] == pytest.approx(values[1, 2] / 2)
+
+
+def test_the_estimate_is_0_where_the_home_meets_the_slab_and_reads_the_live_side_beside_it():
+    from ease_of_reach.estimate import ers_estimate_at, estimator
+
+    sc = scene_from_dict({"table": {"height": 0.75, "footprint": FOOTPRINT}, "target": {"position": [0.0, 0.0]},
+                          "arm": {"base_height": 0.55}})  # the default 20 x 20 grid, the base 0.2 m below
+    est = estimator(scene=sc)
+    v = est.void_
+    assert v is not None and 0.0 < v.clearance < 0.1
+    edge = FOOTPRINT["center"][0] - FOOTPRINT["size"][0] / 2
+    live = np.array([[edge - 0.15, 0.05]])  # a cell centre 15 cm from the edge
+    inside = np.array([[edge - v.clearance + 0.003, 0.05]])
+    beside = np.array([[edge - v.clearance - 0.01, 0.05]])  # between the live cell and the void
+    e_live = ers_estimate_at(sc, live, est)[0]
+    assert e_live > 0 and ers_estimate_at(sc, inside, est)[0] == 0.0
+    assert ers_estimate_at(sc, beside, est)[0] == pytest.approx(e_live)  # its live neighbour's, not half of a 0

@@ -138,15 +138,16 @@ def _directions() -> np.ndarray:
 class EmptyMap(CupGrid):
     """ERS of the empty scene at any base position: bilinear interpolation of an exact empty map."""
 
-    def __init__(self, ers_map: ErsMap, cup_xy: tuple[float, float] = (0.0, 0.0)):
-        """``ers_map``: an exact empty-scene map whose cup was at ``cup_xy`` (m)."""
+    def __init__(self, ers_map: ErsMap, cup_xy: tuple[float, float] = (0.0, 0.0), fill: np.ndarray | None = None):
+        """``ers_map``: an exact empty-scene map whose cup was at ``cup_xy`` (m); ``fill``: as
+        :class:`~ease_of_reach.blocking.estimator.CupGrid`'s (the cells under a table slab)."""
         self.map = ers_map
         self.ers = np.asarray(ers_map.ers, dtype=float)
         self.cdgt_max_empty = ers_map.cdgt_max_empty
         if len(ers_map.x) < 2 or len(ers_map.y) < 2:
             raise ErsError("empty map: needs at least 2 x 2 cells to interpolate")
         super().__init__(np.asarray(ers_map.x, dtype=float) - cup_xy[0], np.asarray(ers_map.y, dtype=float) - cup_xy[1],
-                         self.ers)  # at(rel_xy): ERS(p, ∅) at cup-relative positions (n, 2), m; 0 outside the map
+                         self.ers, fill)  # at(rel_xy): ERS(p, ∅) at cup-relative positions (n, 2), m; 0 outside the map
 
     @classmethod
     def load(cls, path: str | Path | None = None) -> "EmptyMap":
@@ -207,6 +208,9 @@ class Eq4Estimator:
     """The paper's Eq. 4 as an estimator: ERS(p, ∅) − Σ_i B(p, c, o_i), clipped at 0, with its empty map."""
 
     kind = "eq4"
+    #: where the arm's home meets a table slab's edge (:class:`~ease_of_reach.blocking.slab.SlabVoid`; set
+    #: by :func:`with_own_empty`)
+    void_ = None
 
     def __init__(self, gaussian: BlockingModel, empty: EmptyMap | None):
         """``gaussian``: the learned Gaussians (a model file of format ``blocking_model``);
@@ -243,6 +247,8 @@ class Eq4Estimator:
             e = e - self.gaussian.blocking_at(p, s.centres, s.params)
         if s.base_regions is not None:
             e = e * ~blocked(s.base_regions, p)  # the base link stands in an obstacle
+        if s.scene.table_is_slab:  # no base under a table slab or where the home meets it, as in the exact map
+            e = e * ~(s.scene.base_under_table(p) | (self.void_.near(p) if self.void_ is not None else False))
         return np.maximum(e, 0.0)
 
     def direction_survival(self, scene, p_xy: np.ndarray) -> None:
@@ -373,8 +379,17 @@ def with_own_empty(model, scene, progress: bool = True):
                        f"the target does the arm reach it (base {scene.base_height - scene.table.height:+.3g} m from "
                        "the table top): nothing to estimate")
     out = copy.copy(model)
+    # beside a table slab: the cells under it and those where the arm's home meets its edge (all 0) read
+    # as their nearest live neighbours' between the cells, and the estimate is 0 on their side of the
+    # boundary the engine's home test finds (blocking/slab.py; docs/BLOCKING.md, "Beside a table slab")
+    from .blocking.estimator import fill_from_nearest
+    from .blocking.slab import slab_void
+
+    void, cells = slab_void(empty_scene, ok, np.asarray(dx) + scene.target.position[0],
+                            np.asarray(dy) + scene.target.position[1], opts)
+    fill = fill_from_nearest(cells)
     if isinstance(model, DirectionalModel):
-        out.empty = DirectionalEmpty(dx, dy, ok, cmax)
+        out.empty = DirectionalEmpty(dx, dy, ok, cmax, fill)
         # the arm's body is checked at this empty scene's own cached grasps (built when first needed)
         out.__dict__.pop("_bodies", None)
         out.__dict__["_empty_scene_key"] = key
@@ -390,8 +405,9 @@ def with_own_empty(model, scene, progress: bool = True):
         cdgt = ok.sum(axis=0).astype(int)
         x, y = np.asarray(dx) + scene.target.position[0], np.asarray(dy) + scene.target.position[1]
         m = ErsMap(kind="exact", x=x, y=y, ers=ers_from_cdgt(cdgt, cmax), cdgt=cdgt, cdgt_max_empty=cmax)
-        out = Eq4Estimator(model.gaussian, EmptyMap(m, tuple(scene.target.position)))
+        out = Eq4Estimator(model.gaussian, EmptyMap(m, tuple(scene.target.position), fill))
     out.own_empty_ = own_geometry(scene)
+    out.void_ = void if void is not None and void.clearance > 0 else None
     out.__dict__["_own_empties"] = {}
     out.__dict__["_own_base"] = model
     held[key] = out

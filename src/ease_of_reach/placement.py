@@ -49,8 +49,10 @@ class PlacementOptions:
     #: were this fraction higher (no unit): the estimate is measured at its cells, between them it
     #: interpolates, and the exact count between two cells of 12 directions can be 11 (the default
     #: scene). Chosen on the validation families, 0.01 of 0 / 0.01 / 0.02 / 0.05 (docs/RESULTS.md,
-    #: "What changed"); it gives away at most 1 % of the robust score
-    cell_preference: float = 0.01
+    #: "What changed"), then 0.03 of 0.01 / 0.03 / 0.05 once the estimate was exact at nearly every cell
+    #: (2026-12-21: 0.01 left the JACO's below10 val03 at 0.75, 0.03 and 0.05 took it to 1.00, nothing
+    #: else moved on those families); it gives away at most 3 % of the robust score
+    cell_preference: float = 0.03
 
     def yaw_grid(self) -> np.ndarray:
         """The ``yaws`` headings tried (rad), from -π, 2π/yaws apart."""

@@ -23,7 +23,9 @@ way, only for the pairs whose first-tier grasps are all blocked (:meth:`GraspBod
 on two scenes of each shipped arm (docs/BLOCKING.md, "The other IK branches"), every direction the
 engine still reached there had one of them clear, and none where all were blocked. The chance that the
 engine reaches a direction is learned per direction for each case (``rescue``: every grasp blocked;
-``alternative``: only another branch clear; :func:`rescue_rates`).
+``alternative``: only another branch clear; :func:`rescue_rates`). And where the obstacles meet every IK
+branch of a cell's home configuration (:func:`home_grasps`, :meth:`GraspBodies.homeless`) the engine has
+nowhere to start a path from: the cell is 0, in the estimate as in the exact map.
 
 Obstacles are read as the estimate reads them (boxes and cylinders on the table top:
 :meth:`~ease_of_reach.scene.Scene.for_estimate`). The cached path home → pre-grasp is not checked (the
@@ -76,11 +78,15 @@ class GraspBodies:
     ``alternatives``: the second tier, ``{(direction, iy, ix): [approach configurations, ...]}``: the
     other IK branches the engine would fall back on (:func:`alternative_grasps`). Their spheres are placed
     only where they are needed, for the pairs whose first-tier grasps are all blocked (:meth:`masks`).
+
+    ``homes``: ``{(iy, ix): [home configuration (1, dof), ...]}``, every collision-free IK branch of each
+    cell's home (:func:`home_grasps`): where obstacles meet every one the engine has nowhere to start a
+    path from and the cell is 0 (:meth:`homeless`).
     """
 
     def __init__(self, arm_name: str | None, records: dict, x: np.ndarray, y: np.ndarray,
                  cup_xy: tuple[float, float], base_z: float, table_z: float, padding: float,
-                 extra: dict | None = None, alternatives: dict | None = None):
+                 extra: dict | None = None, alternatives: dict | None = None, homes: dict | None = None):
         from ..arm.model import shared_arm
         from ..arm.spheres import SphereCover
         from ..exact.records import OK
@@ -124,6 +130,8 @@ class GraspBodies:
         self.centres = C  # (N, S, 3): x, y cup-relative, z above the table top (m)
         self.lo, self.hi = _boxes(C, cover.radius)  # (N, 3) each configuration's box
         self._cache: dict = {}
+        #: the cells' home branches (:class:`_Homes`), None without ``homes``
+        self.homes = _Homes(self, homes, x, y, cup_xy) if homes else None
         #: the second tier (:class:`_Alternatives`), None without ``alternatives``
         self.alternatives = None
         if alternatives:
@@ -196,19 +204,38 @@ class GraspBodies:
         every = full & (np.bincount(alt.group[hit], minlength=len(self.pairs)) == alt.n_grasps)
         return first, self._grid(every)
 
+    def homeless(self, obstacles, cup_xy=(0.0, 0.0)) -> np.ndarray:
+        """(ny, nx) bool: the cells where ``obstacles`` meet every home branch (:attr:`homes`; all False
+        without them). The exact engine makes every direction there ``in_collision``."""
+        out = np.zeros(self.shape[1:], dtype=bool)
+        h = self.homes
+        if h is None or not len(obstacles):
+            return out
+        hit = np.zeros(len(h.q), dtype=bool)
+        for o in obstacles:
+            hit |= self._entry(o, cup_xy)[3]
+        dead = np.bincount(h.cell[hit], minlength=len(h.cells)) == h.n_homes
+        c = h.cells[dead]
+        out[c[:, 0], c[:, 1]] = True
+        return out
+
     @staticmethod
     def _relative(o, cup_xy):
         return o.model_copy(update={"position": (o.position[0] - cup_xy[0], o.position[1] - cup_xy[1])})
 
     def _entry(self, o, cup_xy) -> list:
         """Obstacle ``o``'s cache entry: [first-tier verdicts (E,), which alternatives are checked (A,),
-        their verdicts (A,)], the first tier computed here."""
+        their verdicts (A,), the home branches' verdicts (H,) or None], the first tier and the homes
+        computed here."""
         rel = self._relative(o, cup_xy)
         key = rel.model_dump_json()
         got = self._cache.get(key)
         if got is None:
             n = 0 if self.alternatives is None else len(self.alternatives.group)
-            got = [self._blocked(rel), np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)]
+            h = self.homes
+            got = [self._blocked(rel), np.zeros(n, dtype=bool), np.zeros(n, dtype=bool),
+                   None if h is None else _hits(self, rel, h.q, lambda rows, out: np.take(h.centres, rows, axis=0, out=out[:len(rows)]),
+                                                h.lo, h.hi, np.arange(len(h.q)), h.base, np.arange(len(h.q)), len(h.q))]
             if len(self._cache) >= OBSTACLE_CACHE:
                 self._cache.clear()
             self._cache[key] = got
@@ -225,6 +252,27 @@ class GraspBodies:
     @functools.cached_property
     def _buffer(self) -> np.ndarray:
         return np.empty((self.CHUNK, len(self.cover.radius), 3))
+
+
+class _Homes:
+    """The home branches of :class:`GraspBodies`' cells (``homes``: ``{(iy, ix): [configurations (1, dof)]}``),
+    their spheres placed once, cup-relative like the grasps'."""
+
+    def __init__(self, bodies: GraspBodies, homes: dict, x, y, cup_xy):
+        cells = sorted(homes)
+        #: (C, 2) iy, ix of each cell with a home branch
+        self.cells = np.array(cells, dtype=np.int64).reshape(-1, 2)
+        rows = [(k, np.asarray(c, dtype=float).reshape(-1, bodies.arm.model.nq)) for k, key in enumerate(cells)
+                for c in homes[key]]
+        self.q = np.vstack([c for _, c in rows]) if rows else np.zeros((0, bodies.arm.model.nq))
+        self.cell = np.concatenate([[k] * len(c) for k, c in rows]).astype(np.int64) if rows else np.zeros(0, np.int64)
+        self.n_homes = np.bincount(self.cell, minlength=len(cells))
+        xy = np.column_stack([np.asarray(x)[self.cells[:, 1]] - cup_xy[0], np.asarray(y)[self.cells[:, 0]] - cup_xy[1]])
+        self.base = xy[self.cell]  # (H, 2) each branch's base, cup-relative (m)
+        C = bodies.cover.centres(self.q) if len(self.q) else np.zeros((0, len(bodies.cover.radius), 3))
+        C += np.column_stack([self.base, np.full(len(self.q), bodies.base_above_table)])[:, None, :]
+        self.centres = C
+        self.lo, self.hi = _boxes(C, bodies.cover.radius)
 
 
 class _Alternatives:
@@ -361,8 +409,8 @@ def branches_file_name(key: str) -> str:
 
 def _read_grasps(name: str, key: str, field: str) -> dict | None:
     """``{key: [configurations, ...]}`` from grasp file ``name`` of empty map ``key`` (``field``: "cell"
-    (iy, ix) rows, the top grasp's; "pair" (direction, iy, ix) rows): the package's copy, else the user
-    cache's; None where neither holds it."""
+    (iy, ix) rows, the top grasp's, keyed (16, iy, ix); "pair" (direction, iy, ix) rows; "home" (iy, ix)
+    rows): the package's copy, else the user cache's; None where neither holds it."""
     from pathlib import Path
 
     from ..exact.cache import default_cache_dir, packaged_empty_dir
@@ -391,7 +439,7 @@ def _write_grasps(name: str, key: str, field: str, rows: list, dof: int) -> None
     q = np.vstack([c for _, c in rows]) if rows else np.zeros((0, dof))
     n = [len(c) for _, c in rows]
     index = np.column_stack([np.cumsum([0] + n)[:-1], n]).astype(np.int64).reshape(-1, 2)
-    width = 2 if field == "cell" else 3
+    width = 3 if field == "pair" else 2
     folder = default_cache_dir()
     try:
         folder.mkdir(parents=True, exist_ok=True)
@@ -494,6 +542,51 @@ def compute_alternatives(scene, options, records: dict, first: dict | None = Non
                 for configs in ev.free_approaches(p, r.direction, all_branches=True):
                     if not any(len(c) == len(configs) and np.allclose(c, configs, rtol=0.0, atol=1e-9) for c in known):
                         rows.append((key, configs))
+    finally:
+        ev.close()
+    return rows, ev.arm.model.nq
+
+
+#: Version of the home branches' ``.npz`` layout (:func:`home_grasps`).
+HOMES_FORMAT = 1
+
+
+def homes_file_name(key: str) -> str:
+    """The cache file of the cells' home branches (:func:`home_grasps`) of the empty map of ``key``."""
+    return f"homes-{key}-v{HOMES_FORMAT}.npz"
+
+
+def home_grasps(scene, options, records: dict) -> dict:
+    """``{(iy, ix): [configuration (1, dof), ...]}``: at every cell of ``scene`` (an empty scene) with an
+    ``ok`` record, every collision-free IK branch of its home
+    (:meth:`~ease_of_reach.exact.evaluator.CellEvaluator.home_branches`; rad). Computed once per empty
+    map (about a second for 20 x 20) and kept as ``.npz`` (no objects) like the rolls."""
+    from ..exact.cache import empty_key
+
+    key = empty_key(scene, options, 0)
+    got = _read_grasps(homes_file_name(key), key, "home")
+    if got is not None:
+        return got
+    rows, dof = compute_homes(scene, options, records)
+    _write_grasps(homes_file_name(key), key, "home", rows, dof)
+    out: dict = {}
+    for k, q in rows:
+        out.setdefault(k, []).append(q)
+    return out
+
+
+def compute_homes(scene, options, records: dict) -> tuple[list, int]:
+    """The rows of :func:`home_grasps`: ``([((iy, ix), configuration (1, dof)), ...], dof)``."""
+    from ..exact.evaluator import CellEvaluator
+    from ..exact.records import OK
+
+    ev = CellEvaluator(scene, options)
+    rows = []
+    try:
+        x, y = scene.grid_xy()
+        for (ix, iy), recs in sorted(records.items(), key=lambda kv: (kv[0][1], kv[0][0])):
+            if any(r.status == OK for r in recs):
+                rows += [((iy, ix), q[None, :]) for q in ev.home_branches(np.array([x[ix], y[iy], scene.base_height]))]
     finally:
         ev.close()
     return rows, ev.arm.model.nq

@@ -21,6 +21,8 @@ directions, and estimates each direction's chance of surviving every obstacle::
   (since 2026-12-22); else ``rescue_[d]``: the learned chances that the exact engine still reaches the
   direction (:func:`body_weights`; a model file without ``body.alternative``: ``rescue_[d]`` wherever the
   first grasps are blocked, as before; without a ``body`` section: 1 everywhere, as before 2026-12-18);
+  0 at a cell where the obstacles meet every IK branch of the arm's home (geometry: the engine has
+  nowhere to start a path from; :meth:`~ease_of_reach.blocking.body.GraspBodies.homeless`);
 * ``H_id(p)`` ∈ {0, 1}: obstacle i meets the hand's sweep along approach d
   (:mod:`~ease_of_reach.blocking.hand`: geometry, the obstacle's real shape, height and yaw; it
   depends on p only for the top grasp, whose roll follows the base's bearing);
@@ -120,11 +122,16 @@ def obstacle_size(o) -> float:
 class DirectionalEmpty(CupGrid):
     """The exact empty map per direction: F_d at any cup-relative base position (bilinear, 0 beyond)."""
 
-    def __init__(self, dx: np.ndarray, dy: np.ndarray, ok: np.ndarray, cdgt_max_empty: int):
-        """``dx``, ``dy``: cup-relative cell centres (m, evenly spaced); ``ok``: (17, ny, nx) 0/1."""
+    def __init__(self, dx: np.ndarray, dy: np.ndarray, ok: np.ndarray, cdgt_max_empty: int,
+                 fill: np.ndarray | None = None):
+        """``dx``, ``dy``: cup-relative cell centres (m, evenly spaced); ``ok``: (17, ny, nx) 0/1.
+        ``fill``: the cells no base can stand on take their nearest neighbour's values when read
+        (:func:`~ease_of_reach.blocking.estimator.fill_from_nearest`: under a table slab); every grid
+        read from this map's cells does the same, and the estimate is 0 at those bases."""
         self.ok = np.asarray(ok, dtype=float)
         self.cdgt_max_empty = int(cdgt_max_empty)
-        super().__init__(dx, dy, np.moveaxis(self.ok, 0, -1))  # at(rel_xy): (n, 17) in [0, 1]
+        self.fill = fill
+        super().__init__(dx, dy, np.moveaxis(self.ok, 0, -1), fill)  # at(rel_xy): (n, 17) in [0, 1]
 
     def ers(self) -> np.ndarray:
         """The empty-scene ERS map [iy, ix] on its own cells."""
@@ -140,18 +147,18 @@ class DirectionalEmpty(CupGrid):
         if grid is None:  # the same weights again (the obstacles' terms unchanged): the same grid
             if len(cache) >= 256:
                 cache.clear()
-            grid = cache[key] = CupGrid(self.dx, self.dy, np.tensordot(w, self.ok[: len(w)], axes=1))
+            grid = cache[key] = CupGrid(self.dx, self.dy, np.tensordot(w, self.ok[: len(w)], axes=1), self.fill)
         return grid
 
     @functools.cached_property
     def top(self) -> CupGrid:
         """F of the top grasp alone."""
-        return CupGrid(self.dx, self.dy, self.ok[TOP])
+        return CupGrid(self.dx, self.dy, self.ok[TOP], self.fill)
 
     @functools.cached_property
     def total(self) -> CupGrid:
         """Σ_d F_d: the empty-scene CDGT."""
-        return CupGrid(self.dx, self.dy, self.ok.sum(axis=0))
+        return CupGrid(self.dx, self.dy, self.ok.sum(axis=0), self.fill)
 
 
 @dataclass(frozen=True, eq=False)
@@ -268,6 +275,9 @@ def sample_terms(sample: dict, options: dict, rounds: int = 2, plateau: bool = T
     avail = F & ~H & ~inside[None]  # so E_h is 0 where the ring stands in the cube
     extra, counts = 0.0, None
     if bodies is not None:  # the cached grasps the cube meets: the estimate's own geometry, not learned
+        # the cells whose every home branch the cube meets are 0 by geometry (the engine has nowhere to
+        # start from), in the estimate as in the exact map: left out like the ring's cells
+        avail = avail & ~bodies.homeless(scene.obstacles)[None]
         first, every = bodies.masks(scene.obstacles)
         hit, only = avail & every, avail & first & ~every
 
@@ -510,9 +520,10 @@ class DirectionalModel:
             if grasps is None:
                 side, top, per = self.empty.weighted(keep), self.empty.top, None
             else:  # the arm's body blocks some cached grasps: this scene's own grids
-                side = CupGrid(self.empty.dx, self.empty.dy, np.tensordot(keep, grasps[:TOP], axes=1))
-                top = CupGrid(self.empty.dx, self.empty.dy, grasps[TOP])
-                per = CupGrid(self.empty.dx, self.empty.dy, np.moveaxis(grasps, 0, -1))
+                fill = self.empty.fill
+                side = CupGrid(self.empty.dx, self.empty.dy, np.tensordot(keep, grasps[:TOP], axes=1), fill)
+                top = CupGrid(self.empty.dx, self.empty.dy, grasps[TOP], fill)
+                per = CupGrid(self.empty.dx, self.empty.dy, np.moveaxis(grasps, 0, -1), fill)
             got = (pos, params, keep, keep_top, regions, side,
                    self._kernel_consts(pos, params, keep_top, regions, side, top), per, None if per is None else top)
             if key is not None:
@@ -532,10 +543,12 @@ class DirectionalModel:
         bodies = self.bodies()
         if bodies is None:
             return None
-        first, every = bodies.masks(seen.obstacles, (float(c[0]), float(c[1])))
-        if not first.any():
+        cup = (float(c[0]), float(c[1]))
+        first, every = bodies.masks(seen.obstacles, cup)
+        dead = bodies.homeless(seen.obstacles, cup)  # the obstacles meet every home branch: 0, as in the engine
+        if not first.any() and not dead.any():
             return None
-        return self.empty.ok * body_weights(first, every, self.rescue_, self.alternative_)
+        return self.empty.ok * body_weights(first, every, self.rescue_, self.alternative_) * ~dead[None]
 
     #: The per-direction chance (17,) that the exact engine still reaches a direction whose cached grasp an
     #: obstacle blocks (:func:`~ease_of_reach.blocking.body.rescue_rates`), learned; None: the arm's body at
@@ -622,6 +635,19 @@ class DirectionalModel:
 
     def _survival(self, s: DirectionalScene, p_xy: np.ndarray, per_direction: bool) -> np.ndarray:
         p = np.asarray(p_xy, dtype=float).reshape(-1, 2)
+        out = self._survival_of(s, p, per_direction)
+        if s.scene.table_is_slab:  # no base under a table slab or where the home meets it, as in the exact map
+            void = s.scene.base_under_table(p)
+            if self.void_ is not None:
+                void = void | self.void_.near(p)
+            out = out * ~void.reshape((-1,) + (1,) * (out.ndim - 1))
+        return out
+
+    #: where the arm's home meets a table slab's edge (:class:`~ease_of_reach.blocking.slab.SlabVoid`), set
+    #: on a model specialised to a scene's own empty map (:func:`~ease_of_reach.estimate.with_own_empty`)
+    void_ = None
+
+    def _survival_of(self, s: DirectionalScene, p: np.ndarray, per_direction: bool) -> np.ndarray:
         rel = p - s.cup_xy
         if s.positions is None:
             return self.empty.at(rel) if per_direction else self.empty.total.at(rel)
@@ -726,7 +752,7 @@ def body_of(model: "DirectionalModel", alternatives: bool | None = None):
 
     from ..estimate import empty_scene_records, empty_scene_for
     from ..scene import load_default_scene, scene_from_dict
-    from .body import GraspBodies, alternative_grasps, top_roll_grasps
+    from .body import GraspBodies, alternative_grasps, home_grasps, top_roll_grasps
 
     key = model.__dict__.get("_empty_scene_key")
     dx, dy = model.empty.dx, model.empty.dy
@@ -750,7 +776,7 @@ def body_of(model: "DirectionalModel", alternatives: bool | None = None):
         alternatives = getattr(model, "alternative_", None) is not None
     others = alternative_grasps(scene, options, recs, rolls, progress=True) if alternatives else None
     return GraspBodies(scene.arm.name, recs, x, y, cup, scene.base_height, scene.table.height,
-                       model.options["padding"], rolls, others)
+                       model.options["padding"], rolls, others, home_grasps(scene, options, recs))
 
 
 # -- the model file ----------------------------------------------------------------------------------

@@ -29,13 +29,17 @@ class CupGrid:
     the arm cannot reach).
     """
 
-    def __init__(self, dx: np.ndarray, dy: np.ndarray, values: np.ndarray):
+    def __init__(self, dx: np.ndarray, dy: np.ndarray, values: np.ndarray, fill: np.ndarray | None = None):
         """``dx`` (nx,), ``dy`` (ny,): cell centres relative to the cup (m, evenly spaced, at least 2
-        each); ``values`` (ny, nx, ...): one value (or vector) per cell."""
+        each); ``values`` (ny, nx, ...): one value (or vector) per cell. ``fill`` (ny * nx,): each cell's
+        source cell (flat index; :func:`fill_from_nearest`): the cells where no base can stand take a
+        neighbour's values, so that a base beside them reads its side's."""
         self.dx, self.dy = np.asarray(dx, dtype=float), np.asarray(dy, dtype=float)
         self._sx, self._sy = self.dx[1] - self.dx[0], self.dy[1] - self.dy[0]
         v = np.asarray(values, dtype=float)
         ny, nx = len(self.dy), len(self.dx)
+        if fill is not None:
+            v = v.reshape(ny * nx, *v.shape[2:])[fill].reshape(v.shape)
         self._E = np.zeros((ny + 2, nx + 2) + v.shape[2:])
         self._E[1:-1, 1:-1] = v
 
@@ -63,6 +67,19 @@ class CupGrid:
         i = np.minimum(np.floor(fx).astype(int), nx)
         j = np.minimum(np.floor(fy).astype(int), ny)
         return i, j, fx - i, fy - j
+
+
+def fill_from_nearest(void: np.ndarray) -> np.ndarray | None:
+    """(ny * nx,) for :class:`CupGrid`'s ``fill``: each cell's own index, or where ``void`` (ny, nx) is
+    True (no base can stand there: e.g. under a table slab) the nearest cell's that is not (Euclidean in
+    cells; scipy's distance transform); None where nothing is void or everything is."""
+    void = np.asarray(void, dtype=bool)
+    if not void.any() or void.all():
+        return None
+    from scipy.ndimage import distance_transform_edt
+
+    _, (iy, ix) = distance_transform_edt(void, return_indices=True)
+    return (iy * void.shape[1] + ix).ravel()
 
 
 @dataclass(frozen=True, eq=False)

@@ -175,12 +175,13 @@ class CellEvaluator:
         d = p_base_world[:2] - self.p_grasp_world[:2]
         return float(np.arctan2(d[1], d[0]))
 
-    def home(self, p_base_world: np.ndarray) -> np.ndarray | None:
+    def home(self, p_base_world: np.ndarray, every: bool = False):
         """The home configuration at this base: the hand pointing down at the arm's ``home.ee_xyz``
         (default: the options' ``home_ee_xyz``) in the base frame turned toward the cup (rolled by the arm's ``home.ee_roll``), so that the map is invariant
         under rotations about the cup; of its IK branches, the collision-free one nearest the arm's
         ``home.prefer_q`` (the JACO: the upper arm nearest vertical). None if every branch collides
-        (e.g. an obstacle on the base).
+        (e.g. an obstacle on the base). ``every``: the list of every collision-free branch in that order
+        (:meth:`home_branches`).
         """
         if not np.array_equal(self.checker.world_T_base.translation, p_base_world):
             self.set_base(p_base_world)
@@ -198,10 +199,18 @@ class CellEvaluator:
         sol = self.ik.solve(T, q_ref=self.home_q)
         prefer, weights = self.arm.arm.home_preference
         order = np.argsort((weights * np.abs(sol.q[0] - prefer)).sum(axis=1))
+        if every:
+            return [sol.q[0, b].copy() for b in order if sol.ok[0, b] and not self.checker.in_collision(sol.q[0, b])]
         for b in order:
             if sol.ok[0, b] and not self.checker.in_collision(sol.q[0, b]):
                 return sol.q[0, b].copy()
         return None
+
+    def home_branches(self, p_base_world: np.ndarray) -> list[np.ndarray]:
+        """Every collision-free IK branch of the home pose at this base (rad), in the order :meth:`home`
+        tries them (the first is its answer; none: it returns None). Where an obstacle meets every one
+        the engine has nowhere to start a path from and the base is 0 (:mod:`~ease_of_reach.blocking.body`)."""
+        return self.home(p_base_world, every=True)
 
     # -- the four checks -------------------------------------------------------------------------------
     def approach_configs(self, sol_q: np.ndarray, sol_ok: np.ndarray, k: int, b: int) -> np.ndarray | None:
