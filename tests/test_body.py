@@ -435,3 +435,35 @@ def test_shipped_homes_are_the_current_engines(arm):
         assert len(qs) == len(shipped[key])
         for a, b in zip(qs, shipped[key]):
             np.testing.assert_allclose(a, b, rtol=0.0, atol=1e-9)
+
+
+def test_two_threads_on_one_model_get_the_verdicts_of_one():
+    """The viewer's thread and the caller's may share a model: the obstacles' cache entries, the
+    alternatives' placement and the sphere buffer are shared, so the checks are serialised (a review found
+    thousands of wrong verdicts without it)."""
+    import threading
+
+    from ease_of_reach.blocking.directional import body_of
+    from ease_of_reach.estimate import load_model
+
+    model = load_model()
+    rng = np.random.default_rng(3)
+    boxes = [obstacle({"shape": "box", "position": [float(a), float(b)], "size": [0.1, 0.1, 0.25]})
+             for a, b in rng.uniform(-0.5, 0.5, size=(24, 2)) if np.hypot(a, b) > 0.12]
+    shared = body_of(model, True)
+    got: dict = {}
+
+    def run(k):
+        got[k] = [shared.masks([o]) for o in boxes[k::2]]
+
+    threads = [threading.Thread(target=run, args=(k,)) for k in (0, 1)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    alone = body_of(model, True)  # a fresh one, one obstacle after the other
+    for k in (0, 1):
+        for o, (first, every) in zip(boxes[k::2], got[k]):
+            f, e = alone.masks([o])
+            np.testing.assert_array_equal(first, f)
+            np.testing.assert_array_equal(every, e)

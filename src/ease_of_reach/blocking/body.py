@@ -35,14 +35,16 @@ measurement above: no direction whose grasp was clear failed). Lengths are metre
 from __future__ import annotations
 
 import functools
+import threading
 
 import numpy as np
 
 from ..grasps import N_DIRECTIONS
 
-#: Largest number of obstacles' masks a :class:`GraspBodies` keeps (:meth:`GraspBodies.blocked`; a few kB
-#: each). More than a dataset's samples: training checks every sample's cube twice (the rescue chances,
-#: then the plateau's fit), and at 1024 the second pass over 1300 samples found none of them kept.
+#: Largest number of obstacles' masks a :class:`GraspBodies` keeps (:meth:`GraspBodies.blocked`; with the
+#: alternatives and the homes about 23 kB each for the JACO, so at most about 96 MB). More than a
+#: dataset's samples: training checks every sample's cube twice (the rescue chances, then the plateau's
+#: fit), and at 1024 the second pass over 1300 samples found none of them kept.
 OBSTACLE_CACHE = 4096
 
 
@@ -130,6 +132,9 @@ class GraspBodies:
         self.centres = C  # (N, S, 3): x, y cup-relative, z above the table top (m)
         self.lo, self.hi = _boxes(C, cover.radius)  # (N, 3) each configuration's box
         self._cache: dict = {}
+        # one check at a time per bodies (the viewer's thread and the caller's may share a model): the
+        # obstacles' cache entries, the alternatives' placement and the sphere buffer are shared state
+        self._lock = threading.RLock()
         #: the cells' home branches (:class:`_Homes`), None without ``homes``
         self.homes = _Homes(self, homes, x, y, cup_xy) if homes else None
         #: the second tier (:class:`_Alternatives`), None without ``alternatives``
@@ -157,7 +162,8 @@ class GraspBodies:
         ``cup_xy``: the scene's cup, m) collides with at some configuration of the approach, coal's verdict
         on the configurations the spheres cannot prove apart. :meth:`mask` of the OR over a scene's
         obstacles is what they leave."""
-        return self._entry(o, cup_xy)[0]
+        with self._lock:
+            return self._entry(o, cup_xy)[0]
 
     def mask(self, blocked: np.ndarray) -> np.ndarray:
         """(17, ny, nx) bool: the (cell, direction) pairs every grasp of which is ``blocked`` (E,)."""
@@ -177,6 +183,10 @@ class GraspBodies:
         alternatives (:attr:`alternatives`: the other IK branches) some obstacle meets as well, each
         alternative checked only for the pairs in ``first`` (``every`` is ``first`` without
         alternatives). ``cup_xy``: the scene's cup (m)."""
+        with self._lock:
+            return self._masks(obstacles, cup_xy)
+
+    def _masks(self, obstacles, cup_xy) -> tuple[np.ndarray, np.ndarray]:
         E = np.zeros(len(self.group), dtype=bool)
         for o in obstacles:
             E |= self.blocked(o, cup_xy)
@@ -207,6 +217,10 @@ class GraspBodies:
     def homeless(self, obstacles, cup_xy=(0.0, 0.0)) -> np.ndarray:
         """(ny, nx) bool: the cells where ``obstacles`` meet every home branch (:attr:`homes`; all False
         without them). The exact engine makes every direction there ``in_collision``."""
+        with self._lock:
+            return self._homeless(obstacles, cup_xy)
+
+    def _homeless(self, obstacles, cup_xy) -> np.ndarray:
         out = np.zeros(self.shape[1:], dtype=bool)
         h = self.homes
         if h is None or not len(obstacles):

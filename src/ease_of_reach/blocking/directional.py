@@ -22,7 +22,8 @@ directions, and estimates each direction's chance of surviving every obstacle::
   direction (:func:`body_weights`; a model file without ``body.alternative``: ``rescue_[d]`` wherever the
   first grasps are blocked, as before; without a ``body`` section: 1 everywhere, as before 2026-12-18);
   0 at a cell where the obstacles meet every IK branch of the arm's home (geometry: the engine has
-  nowhere to start a path from; :meth:`~ease_of_reach.blocking.body.GraspBodies.homeless`);
+  nowhere to start a path from; :meth:`~ease_of_reach.blocking.body.GraspBodies.homeless`; since
+  2026-12-21, for every model file with a ``body`` section, those of before included);
 * ``H_id(p)`` ∈ {0, 1}: obstacle i meets the hand's sweep along approach d
   (:mod:`~ease_of_reach.blocking.hand`: geometry, the obstacle's real shape, height and yaw; it
   depends on p only for the top grasp, whose roll follows the base's bearing);

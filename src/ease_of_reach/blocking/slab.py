@@ -54,8 +54,8 @@ class SlabVoid:
 
 def slab_void(scene, ok: np.ndarray, x: np.ndarray, y: np.ndarray, options: dict) -> tuple[SlabVoid | None, np.ndarray]:
     """``(void, cells)`` of an empty ``scene`` whose exact map is ``ok`` (17, ny, nx) on the world cells
-    ``x`` (nx,), ``y`` (ny,) (m): ``cells`` (ny, nx) the cells under the slab or where the arm's home
-    meets it; ``void`` their :class:`SlabVoid` (None without a slab). The boundary is searched with the
+    ``x`` (nx,), ``y`` (ny,) (m): ``cells`` (ny, nx) the cells under the slab or, within the clearance,
+    where the arm's home meets it; ``void`` their :class:`SlabVoid` (None without a slab). The boundary is searched with the
     exact engine's home test (:meth:`~ease_of_reach.exact.evaluator.CellEvaluator.home`, ``options``: the
     engine's, as a dict) on each segment from a live cell to a neighbouring dead one, by bisection; the
     clearance is the largest distance from the footprint of a segment's live end after the search (the
@@ -107,4 +107,6 @@ def slab_void(scene, ok: np.ndarray, x: np.ndarray, y: np.ndarray, options: dict
     if not homeless.any():
         return void, under
     clearance = min(found, float(dist[live].min()) if live.any() else found)
-    return SlabVoid(void.center, void.size, void.yaw, clearance), under | homeless
+    # a homeless cell beyond the clearance (where the boundary is nearer the slab elsewhere along the edge,
+    # or the cap on the live cells binds) keeps its own 0 rather than its live neighbour's values
+    return SlabVoid(void.center, void.size, void.yaw, clearance), under | (homeless & (dist < clearance))
