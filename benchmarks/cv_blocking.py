@@ -12,7 +12,7 @@ index (i mod folds), so the split is the same on every run.
 all the samples (a small leak, 17 numbers of 1300 samples), its plateau and Gaussians per fold; and the
 same without the Gaussian part (`ers train`'s default since 2026-12-21: its plateau alone per fold); and
 that with the other IK branches checked where the first-tier grasps are blocked (`ers train`'s default
-since 2026-12-22: two chances per direction, learned like the rescue chances).
+since the evening of 2026-12-21: two chances per direction, learned like the rescue chances).
 """
 
 from __future__ import annotations

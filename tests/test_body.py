@@ -150,7 +150,7 @@ def test_body_section_round_trip_and_bad_values(shipped, tmp_path):
     d.pop("body")
     (tmp_path / "old.json").write_text(json.dumps(d))
     assert DirectionalModel.load(tmp_path / "old.json").rescue_ is None  # a model file of before: no check
-    # the alternatives' chance: kept, validated, and optional (the files before 2026-12-22 have none)
+    # the alternatives' chance: kept, validated, and optional (the files before the evening of 2026-12-21 have none)
     m = copy.copy(shipped)
     m.alternative_ = np.linspace(0.2, 0.9, 17)
     d = json.loads(m.save(tmp_path / "alt.json").read_text())

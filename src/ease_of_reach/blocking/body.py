@@ -18,7 +18,7 @@ holds the configurations' spheres; :meth:`GraspBodies.blocked` gives one obstacl
 obstacle so that a scene in which one obstacle moved recomputes that one's only.
 
 Where the cached grasp is blocked the engine re-evaluates the direction and plans for the next free IK
-branches. Those are the second tier (:func:`alternative_grasps`, since 2026-12-22): checked the same
+branches. Those are the second tier (:func:`alternative_grasps`, since the evening of 2026-12-21): checked the same
 way, only for the pairs whose first-tier grasps are all blocked (:meth:`GraspBodies.masks`). Measured
 on two scenes of each shipped arm (docs/BLOCKING.md, "The other IK branches"), every direction the
 engine still reached there had one of them clear, and none where all were blocked. The chance that the

@@ -18,7 +18,7 @@ directions, and estimates each direction's chance of surviving every obstacle::
 * ``R_d``: the arm's body at the empty scene's cached grasps (:mod:`~ease_of_reach.blocking.body`), per
   cell, interpolated with F: 1 where the cached grasp (or, the top grasp, another roll) of the cell's
   direction d is clear of every obstacle; else ``alternative_[d]`` where another IK branch is clear
-  (since 2026-12-22); else ``rescue_[d]``: the learned chances that the exact engine still reaches the
+  (since the evening of 2026-12-21); else ``rescue_[d]``: the learned chances that the exact engine still reaches the
   direction (:func:`body_weights`; a model file without ``body.alternative``: ``rescue_[d]`` wherever the
   first grasps are blocked, as before; without a ``body`` section: 1 everywhere, as before 2026-12-18);
   0 at a cell where the obstacles meet every IK branch of the arm's home (geometry: the engine has
@@ -359,7 +359,7 @@ class DirectionalModel:
         validation ARE fell from 0.0050 to 0.0032 and the Panda's from 0.021 to 0.010 (retrained, 2026-12-21;
         docs/BLOCKING.md, "Without the Gaussian where the body is checked"). ``alternatives`` (with ``body``):
         check the other IK branches where the first-tier grasps are blocked and learn their chance
-        (:attr:`alternative_`; False: the model of before 2026-12-22, one chance for every blocked pair)."""
+        (:attr:`alternative_`; False: the model of before the evening of 2026-12-21, one chance for every blocked pair)."""
         if not samples:
             raise ValueError("no samples")
         s0 = samples[0]
@@ -558,7 +558,7 @@ class DirectionalModel:
     rescue_: np.ndarray | None = None
     #: The per-direction chance (17,) that the engine reaches a direction whose first-tier grasps are
     #: blocked and some other IK branch is clear (:func:`~ease_of_reach.blocking.body.alternative_grasps`);
-    #: None: the other branches are not checked (a model file from before 2026-12-22).
+    #: None: the other branches are not checked (a model file from before the evening of 2026-12-21).
     alternative_: np.ndarray | None = None
 
     def bodies(self):
@@ -921,7 +921,7 @@ class HandSection(BaseModel):
 class BodySection(BaseModel):
     """``body``: the arm's body at the cached grasps (:mod:`~ease_of_reach.blocking.body`): ``rescue``, per
     direction, the chance that the exact engine still reaches a direction whose cached grasp an obstacle
-    blocks (fractions, 17): since 2026-12-22, where every one of its IK branches is blocked too;
+    blocks (fractions, 17): since the evening of 2026-12-21, where every one of its IK branches is blocked too;
     ``alternative`` (optional; absent in the model files before it): the chance where some other branch
     is clear (:func:`~ease_of_reach.blocking.body.alternative_grasps`)."""
 
