@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from .blocking.footprint import base_regions, blocked
+from .blocking.slab import no_base
 from .blocking.estimator import CupGrid, Estimator, PreparedScene, prepared
 from .blocking.model import BlockingModel
 from .blocking.training_scene import BASE_ABOVE_TABLE, TARGET
@@ -247,8 +248,9 @@ class Eq4Estimator:
             e = e - self.gaussian.blocking_at(p, s.centres, s.params)
         if s.base_regions is not None:
             e = e * ~blocked(s.base_regions, p)  # the base link stands in an obstacle
-        if s.scene.table_is_slab:  # no base under a table slab or where the home meets it, as in the exact map
-            e = e * ~(s.scene.base_under_table(p) | (self.void_.near(p) if self.void_ is not None else False))
+        void = no_base(s.scene, self.void_, p)  # under a table slab or where the home meets it, as in the exact map
+        if void is not None:
+            e = e * ~void
         return np.maximum(e, 0.0)
 
     def direction_survival(self, scene, p_xy: np.ndarray) -> None:

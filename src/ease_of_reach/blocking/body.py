@@ -127,10 +127,8 @@ class GraspBodies:
         dof = self.arm.model.nq
         self.q = np.vstack(Q) if Q else np.zeros((0, dof))  # (N, dof) rad
         self.owner = np.array(owner, dtype=np.int64)  # (N,) the grasp of each configuration
-        C = cover.centres(self.q) if len(self.q) else np.zeros((0, len(cover.radius), 3))
-        C = C + np.column_stack([self.base[self.owner], np.full(len(self.q), self.base_above_table)])[:, None, :]
-        self.centres = C  # (N, S, 3): x, y cup-relative, z above the table top (m)
-        self.lo, self.hi = _boxes(C, cover.radius)  # (N, 3) each configuration's box
+        # (N, S, 3): x, y cup-relative, z above the table top (m); (N, 3) each configuration's box
+        self.centres, self.lo, self.hi = _place(cover, self.q, self.base[self.owner], self.base_above_table)
         self._cache: dict = {}
         # one check at a time per bodies (the viewer's thread and the caller's may share a model): the
         # obstacles' cache entries, the alternatives' placement and the sphere buffer are shared state
@@ -187,9 +185,10 @@ class GraspBodies:
             return self._masks(obstacles, cup_xy)
 
     def _masks(self, obstacles, cup_xy) -> tuple[np.ndarray, np.ndarray]:
+        entries = [self._entry(o, cup_xy) for o in obstacles]
         E = np.zeros(len(self.group), dtype=bool)
-        for o in obstacles:
-            E |= self.blocked(o, cup_xy)
+        for entry in entries:
+            E |= entry[0]
         full = np.bincount(self.group[E], minlength=len(self.pairs)) == self.n_grasps
         first = self._grid(full)
         alt = self.alternatives
@@ -197,7 +196,6 @@ class GraspBodies:
             return first, first
         cand = np.flatnonzero(full[alt.group])  # the alternatives of the blocked pairs
         hit = np.zeros(len(alt.group), dtype=bool)
-        entries = [self._entry(o, cup_xy) for o in obstacles]
         # the obstacles whose verdicts are known for most of them first: what they already meet needs no
         # other obstacle's verdict (in the viewer, the obstacle just moved is checked last, on what is left)
         order = sorted(range(len(entries)), key=lambda i: -int(entries[i][1][cand].sum()))
@@ -248,16 +246,16 @@ class GraspBodies:
             n = 0 if self.alternatives is None else len(self.alternatives.group)
             h = self.homes
             got = [self._blocked(rel), np.zeros(n, dtype=bool), np.zeros(n, dtype=bool),
-                   None if h is None else _hits(self, rel, h.q, lambda rows, out: np.take(h.centres, rows, axis=0, out=out[:len(rows)]),
-                                                h.lo, h.hi, np.arange(len(h.q)), h.base, np.arange(len(h.q)), len(h.q))]
+                   None if h is None else _hits(self, rel, h.q, _taker(h.centres), h.lo, h.hi, np.arange(len(h.q)),
+                                                h.base, np.arange(len(h.q)), len(h.q))]
             if len(self._cache) >= OBSTACLE_CACHE:
                 self._cache.clear()
             self._cache[key] = got
         return got
 
     def _blocked(self, o) -> np.ndarray:
-        return _hits(self, o, self.q, lambda rows, out: np.take(self.centres, rows, axis=0, out=out[:len(rows)]),
-                     self.lo, self.hi, self.owner, self.base, np.arange(len(self.q)), len(self.group))
+        return _hits(self, o, self.q, _taker(self.centres), self.lo, self.hi, self.owner, self.base,
+                     np.arange(len(self.q)), len(self.group))
 
     #: configurations whose spheres are tested at once (:func:`_hits`), in one buffer kept with the bodies: a
     #: fresh array as large as every configuration near an obstacle cost more in page faults than the test
@@ -283,10 +281,7 @@ class _Homes:
         self.n_homes = np.bincount(self.cell, minlength=len(cells))
         xy = np.column_stack([np.asarray(x)[self.cells[:, 1]] - cup_xy[0], np.asarray(y)[self.cells[:, 0]] - cup_xy[1]])
         self.base = xy[self.cell]  # (H, 2) each branch's base, cup-relative (m)
-        C = bodies.cover.centres(self.q) if len(self.q) else np.zeros((0, len(bodies.cover.radius), 3))
-        C += np.column_stack([self.base, np.full(len(self.q), bodies.base_above_table)])[:, None, :]
-        self.centres = C
-        self.lo, self.hi = _boxes(C, bodies.cover.radius)
+        self.centres, self.lo, self.hi = _place(bodies.cover, self.q, self.base, bodies.base_above_table)
 
 
 class _Alternatives:
@@ -335,9 +330,7 @@ class _Alternatives:
         todo = grasps[~self.placed[grasps]]
         if len(todo):
             rows = self.rows(todo)
-            C = b.cover.centres(self.q[rows])
-            C += np.column_stack([self.base[self.owner[rows]], np.full(len(rows), b.base_above_table)])[:, None, :]
-            self.lo[rows], self.hi[rows] = _boxes(C, b.cover.radius)
+            C, self.lo[rows], self.hi[rows] = _place(b.cover, self.q[rows], self.base[self.owner[rows]], b.base_above_table)
             self._batch[rows] = len(self._batches)
             self._offset[rows] = np.arange(len(rows))
             self._batches.append(C)
@@ -346,6 +339,21 @@ class _Alternatives:
         rows = rows[np.argsort(self._batch[rows], kind="stable")]  # a grasp's configurations stay consecutive
         out = _hits(b, o, self.q, self.centres, self.lo, self.hi, self.owner, self.base, rows, len(self.group))
         return out[grasps]
+
+
+def _taker(C: np.ndarray):
+    """``centres`` for :func:`_hits` of one array of sphere centres ``C`` (N, S, 3): ``(rows, out)`` ->
+    ``out[:len(rows)]`` set to ``C[rows]``."""
+    return lambda rows, out: np.take(C, rows, axis=0, out=out[:len(rows)])
+
+
+def _place(cover, q: np.ndarray, base_xy: np.ndarray, z: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(centres (N, S, 3), lo (N, 3), hi (N, 3))``: the sphere centres of configurations ``q`` (N, dof),
+    rad, each with its arm base at ``base_xy`` (N, 2; cup-relative, m) ``z`` above the table top (m), and
+    each configuration's box (:func:`_boxes`)."""
+    C = cover.centres(q) if len(q) else np.zeros((0, len(cover.radius), 3))
+    C += np.column_stack([base_xy, np.full(len(q), z)])[:, None, :]
+    return (C, *_boxes(C, cover.radius))
 
 
 def _boxes(C: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

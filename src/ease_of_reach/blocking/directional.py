@@ -82,6 +82,7 @@ from .body import rescue_rates
 from .hand import TOP, TOP_BINS, HandSweep, hand_blocked, top_bin, top_clear, urdf_sweep
 from .estimator import CupGrid, PreparedScene, prepared
 from .footprint import base_regions, base_ring_of, blocked, region_rows, stack_regions
+from .slab import no_base
 from .files import (SECTION_CONFIG, Array1, Array2, Array3, Array4, Integer, ModelFile, Number, at_least,
                     fractions, increasing, invalid, shaped, validate)
 from .model import DEFAULT_SPAN, BlockingFile, BlockingModel
@@ -637,10 +638,8 @@ class DirectionalModel:
     def _survival(self, s: DirectionalScene, p_xy: np.ndarray, per_direction: bool) -> np.ndarray:
         p = np.asarray(p_xy, dtype=float).reshape(-1, 2)
         out = self._survival_of(s, p, per_direction)
-        if s.scene.table_is_slab:  # no base under a table slab or where the home meets it, as in the exact map
-            void = s.scene.base_under_table(p)
-            if self.void_ is not None:
-                void = void | self.void_.near(p)
+        void = no_base(s.scene, self.void_, p)  # under a table slab or where the home meets it, as in the exact map
+        if void is not None:
             out = out * ~void.reshape((-1,) + (1,) * (out.ndim - 1))
         return out
 

@@ -52,6 +52,16 @@ class SlabVoid:
         return self.distance(p_xy) < self.clearance
 
 
+def no_base(scene, void: SlabVoid | None, p_xy: np.ndarray) -> np.ndarray | None:
+    """(n,) bool: the world positions ``p_xy`` (n, 2) at which no arm base can stand beside ``scene``'s
+    slab: under it, or within ``void``'s clearance (None: under it only); None without a slab (every
+    base can stand). What both estimators zero, as the exact map does."""
+    if not scene.table_is_slab:
+        return None
+    out = scene.base_under_table(p_xy)
+    return out | void.near(p_xy) if void is not None else out
+
+
 def slab_void(scene, ok: np.ndarray, x: np.ndarray, y: np.ndarray, options: dict) -> tuple[SlabVoid | None, np.ndarray]:
     """``(void, cells)`` of an empty ``scene`` whose exact map is ``ok`` (17, ny, nx) on the world cells
     ``x`` (nx,), ``y`` (ny,) (m): ``cells`` (ny, nx) the cells under the slab or, within the clearance,
