@@ -452,3 +452,140 @@ void ers_directional_count(const double *p, int64_t n, const double *cup, const 
         out[k] = (side_k + top_k * w_top) * body;
     }
 }
+
+/* The body check's verdicts (blocking/body.py) of configurations q (N, dof) against one padded box or
+ * upright cylinder, each configuration's arm base moved by off (N, 3) (arm base frame axes), from
+ * bounds of the arm's hulls (arm/spheres.py, HullBounds; every hull in its geometry frame):
+ *   L hulls, each on joint ljoint[l] at lplace[l] (3 x 4, joint_T_geom);
+ *   an outer polytope per hull, {x : D[k] . x <= hk[l, k]}, hk (L, K) the hull's support along the K
+ *   directions D (K, 3), and the polytope's vertices vert[voff[l]:voff[l + 1]] (3 each), its bounding
+ *   sphere bsph[l] (centre, radius);
+ *   inner spheres inner[ioff[l]:ioff[l + 1]] (centre, radius, 4 each), inside the hull.
+ * The obstacle: kind 0 a box (Ro base_R_box, po its centre, half its half sizes), 1 a cylinder about
+ * the base's z (po, half = (radius, half height)).
+ * out[n]: 2 where some inner sphere is strictly closer than its radius to the obstacle (the hull
+ * overlaps it: coal finds the collision), 1 where every hull is proven apart by more than eps (a
+ * separating axis: a polytope direction, an obstacle face normal, or for a cylinder the horizontal
+ * direction from its axis to the hull; the polytope contains the hull), 0 undecided (coal decides);
+ * with group (N,) (or NULL), 3 for a configuration not tested because one before it of the same group
+ * (consecutive configurations of one grasp) collides. */
+void ers_hull_verdicts(const double *q, int64_t N, int64_t dof, const double *axes, const double *points,
+                       const double *oMi0, const double *off, const int64_t *group, int64_t L, const int64_t *ljoint, const double *lplace,
+                       int64_t K, const double *D, const double *hk, const double *vert, const int64_t *voff,
+                       const double *bsph, const double *inner, const int64_t *ioff, int64_t kind,
+                       const double *Ro, const double *po, const double *half, double eps, uint8_t *out) {
+    double M[64][12], T[64][12];
+    if (dof + 1 > 64 || L > 64) return;
+    const double rad = half[0], hh = half[1];
+    int64_t hit_group = -1; /* the group of the last sure collision (-1: none yet) */
+    for (int64_t n = 0; n < N; n++) {
+        if (group != NULL && hit_group >= 0 && group[n] == hit_group && group[n - 1] == hit_group) {
+            out[n] = 3;
+            continue;
+        }
+        joint_placements(q + n * dof, dof, axes, points, oMi0, M);
+        const double *o = off + 3 * n;
+        for (int64_t l = 0; l < L; l++) { /* T[l] = M[joint] lplace[l], then moved by off */
+            const double *J = M[ljoint[l]], *P = lplace + 12 * l;
+            for (int a = 0; a < 3; a++)
+                for (int b = 0; b < 4; b++) {
+                    double acc = J[a * 4] * P[b] + J[a * 4 + 1] * P[4 + b] + J[a * 4 + 2] * P[8 + b];
+                    if (b == 3) acc += J[a * 4 + 3] + o[a];
+                    T[l][a * 4 + b] = acc;
+                }
+        }
+        /* a hull whose polytope's bounding sphere is apart is apart (and so are its inner spheres) */
+        int64_t nearl[64], nn = 0;
+        for (int64_t l = 0; l < L; l++) {
+            const double *R = T[l], *bs = bsph + 4 * l;
+            double c[3];
+            for (int a = 0; a < 3; a++) c[a] = R[a * 4] * bs[0] + R[a * 4 + 1] * bs[1] + R[a * 4 + 2] * bs[2] + R[a * 4 + 3];
+            const double d = kind == 0 ? box_distance(c, Ro, po, half) : cylinder_distance(c, po, rad, hh);
+            if (!(d > bs[3] + eps)) nearl[nn++] = l;
+        }
+        uint8_t verdict = 1;
+        for (int64_t m = 0; m < nn && verdict != 2; m++) { /* inner spheres: a sure collision */
+            const int64_t l = nearl[m];
+            const double *R = T[l];
+            for (int64_t i = ioff[l]; i < ioff[l + 1]; i++) {
+                const double *s = inner + 4 * i;
+                double c[3];
+                for (int a = 0; a < 3; a++) c[a] = R[a * 4] * s[0] + R[a * 4 + 1] * s[1] + R[a * 4 + 2] * s[2] + R[a * 4 + 3];
+                const double d = kind == 0 ? box_distance(c, Ro, po, half) : cylinder_distance(c, po, rad, hh);
+                if (d < s[3]) {
+                    verdict = 2;
+                    break;
+                }
+            }
+        }
+        if (verdict == 2) {
+            out[n] = 2;
+            if (group != NULL) hit_group = group[n];
+            continue;
+        }
+        for (int64_t m = 0; m < nn; m++) { /* outer polytopes: proven apart, hull by hull */
+            const int64_t l = nearl[m];
+            const double *R = T[l];
+            const double *bs = bsph + 4 * l;
+            /* the obstacle in the geometry frame: centre pc = R^T (po - t), axes A[:, k] = R^T Ro[:, k] */
+            double pc[3], A[9];
+            const double e0 = po[0] - R[3], e1 = po[1] - R[7], e2 = po[2] - R[11];
+            for (int a = 0; a < 3; a++) {
+                pc[a] = R[a] * e0 + R[4 + a] * e1 + R[8 + a] * e2;
+                for (int k = 0; k < 3; k++) A[a * 3 + k] = R[a] * Ro[k] + R[4 + a] * Ro[3 + k] + R[8 + a] * Ro[6 + k];
+            }
+            int apart = 0;
+            const double *h = hk + K * l;
+            for (int64_t k = 0; k < K && !apart; k++) { /* the polytope's directions: both supports analytic */
+                const double *u = D + 3 * k;
+                const double uc = u[0] * pc[0] + u[1] * pc[1] + u[2] * pc[2];
+                double ho;
+                if (kind == 0) {
+                    ho = 0.0;
+                    for (int j = 0; j < 3; j++) ho += fabs(u[0] * A[j] + u[1] * A[3 + j] + u[2] * A[6 + j]) * half[j];
+                } else {
+                    const double uz = u[0] * A[2] + u[1] * A[5] + u[2] * A[8];
+                    const double s2 = 1.0 - uz * uz;
+                    ho = hh * fabs(uz) + rad * (s2 > 0.0 ? sqrt(s2) : 0.0);
+                }
+                if (uc - ho > h[k] + eps) apart = 1;
+            }
+            const double *V = vert + 3 * voff[l];
+            const int64_t nv = voff[l + 1] - voff[l];
+            for (int j = (kind == 0 ? 0 : 2); j < 3 && !apart; j++) { /* the obstacle's face normals */
+                const double ax = A[j], ay = A[3 + j], az = A[6 + j];
+                const double c0 = ax * pc[0] + ay * pc[1] + az * pc[2], hj = kind == 0 ? half[j] : hh;
+                double lo = INFINITY, hi = -INFINITY;
+                for (int64_t v = 0; v < nv; v++) {
+                    const double t = ax * V[3 * v] + ay * V[3 * v + 1] + az * V[3 * v + 2];
+                    if (t < lo) lo = t;
+                    if (t > hi) hi = t;
+                }
+                if (lo > c0 + hj + eps || hi < c0 - hj - eps) apart = 1;
+            }
+            if (!apart && kind == 1) { /* the cylinder's side: the horizontal direction from its axis to the hull */
+                const double ax = A[2], ay = A[5], az = A[8];
+                double w[3] = {bs[0] - pc[0], bs[1] - pc[1], bs[2] - pc[2]};
+                const double wa = w[0] * ax + w[1] * ay + w[2] * az;
+                w[0] -= wa * ax;
+                w[1] -= wa * ay;
+                w[2] -= wa * az;
+                const double wn = sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
+                if (wn > 1e-12) {
+                    double lo = INFINITY;
+                    for (int64_t v = 0; v < nv; v++) {
+                        const double t = ((V[3 * v] - pc[0]) * w[0] + (V[3 * v + 1] - pc[1]) * w[1] +
+                                          (V[3 * v + 2] - pc[2]) * w[2]) / wn;
+                        if (t < lo) lo = t;
+                    }
+                    if (lo > rad + eps) apart = 1;
+                }
+            }
+            if (!apart) {
+                verdict = 0;
+                break;
+            }
+        }
+        out[n] = verdict;
+    }
+}

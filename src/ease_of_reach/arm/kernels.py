@@ -16,6 +16,11 @@ configuration, most of it temporaries and call overhead; compiled, a fraction of
 * :func:`config_spheres_hit` — :func:`scene_hit` or :func:`pairs_hit` of configurations (N, dof)
   directly, computing a sphere's centre only when a test needs it (a group's bounding sphere first):
   the same verdicts, about twice as fast (the prefilter of :class:`~ease_of_reach.arm.spheres.ConfigSpheres`).
+* :func:`hull_verdicts` — the body check's verdicts (:class:`~ease_of_reach.arm.spheres.HullBounds`) of
+  configurations against one box or cylinder: a sure collision (a sphere inside a hull meets it), proven
+  apart (a separating axis of a polytope that contains each hull), or undecided (coal decides). Like
+  the sphere tests it only spares coal calls: the twins agree but for the last bits, and a verdict it
+  gives is coal's (``tests/test_hull_bounds.py`` checks both).
 * :func:`directional_count` — the per-direction estimate's count of directions at many bases
   (:meth:`~ease_of_reach.blocking.directional.DirectionalModel.ers_at`; its NumPy code is the twin).
   Unlike the sphere tests it is an answer: the two agree to ~1e-15 (the order of a product and the
@@ -78,6 +83,8 @@ def _declare(lib):
     D = ctypes.c_double
     lib.ers_directional_count.argtypes = [P, I, P, P, I, P, P, I, P, P, P, P, I, I, P, P, I, I, D, D, D, D, P]
     lib.ers_directional_count.restype = None
+    lib.ers_hull_verdicts.argtypes = [P, I, I, P, P, P, P, P, I, P, P, I, P, P, P, P, P, P, P, I, P, P, P, D, P]
+    lib.ers_hull_verdicts.restype = None
     return lib
 
 
@@ -345,4 +352,103 @@ def directional_count(consts: Consts, p: np.ndarray, cup: np.ndarray, nx: int, n
     pk, pp, pa, pA, plo, phi, pb, ps, pt = consts.ptrs
     _LIB.ers_directional_count(_ptr(p), p.shape[0], _ptr(cup), pk, len(keep_top), pp, pa, len(pos), pA, plo, phi, pb,
                                A.shape[0], A.shape[1], ps, pt, nx, ny, dx0, dy0, sx, sy, _ptr(out))
+    return out
+
+
+#: :func:`hull_verdicts`' codes: undecided (coal decides), every hull proven apart, a sure collision, not
+#: tested (a configuration of the same group before it collides).
+UNDECIDED, APART, COLLIDES, SKIPPED = 0, 1, 2, 3
+
+
+def _skip_after_hits(codes: np.ndarray, group: np.ndarray | None) -> np.ndarray:
+    """``codes`` with :data:`SKIPPED` for every configuration after a :data:`COLLIDES` in its run of
+    consecutive configurations of one ``group``."""
+    if group is None or not len(codes):
+        return codes
+    group = np.asarray(group)
+    start = np.r_[True, group[1:] != group[:-1]]
+    run = np.cumsum(start) - 1
+    first = np.full(run[-1] + 1, len(codes))
+    hits = np.flatnonzero(codes == COLLIDES)
+    np.minimum.at(first, run[hits], hits)
+    out = codes.copy()
+    out[np.arange(len(codes)) > first[run]] = SKIPPED
+    return out
+
+
+def hull_verdicts_np(q, axes, points, oMi0, off, ljoint, lplace, D, hk, vert, voff, bsph, inner, ioff, kind, Ro, po,
+                     half, eps) -> np.ndarray:
+    """NumPy twin of :func:`hull_verdicts` (the same tests, every hull at once per configuration batch)."""
+    q = np.atleast_2d(q)
+    M = joint_placements_np(q, axes, points, oMi0)  # (N, dof + 1, 4, 4)
+    n = len(q)
+    Ro, po, half = np.asarray(Ro, float).reshape(3, 3), np.asarray(po, float), np.asarray(half, float)
+
+    def dist(c):  # (..., 3) -> distance to the obstacle
+        if kind == 0:
+            return np.linalg.norm(np.maximum(np.abs((c - po) @ Ro) - half, 0.0), axis=-1)
+        dr = np.maximum(np.hypot(c[..., 0] - po[0], c[..., 1] - po[1]) - half[0], 0.0)
+        return np.hypot(dr, np.maximum(np.abs(c[..., 2] - po[2]) - half[1], 0.0))
+
+    collides = np.zeros(n, dtype=bool)
+    apart = np.ones(n, dtype=bool)
+    for l, j in enumerate(np.asarray(ljoint).tolist()):
+        P = np.vstack([np.asarray(lplace[l], float).reshape(3, 4), [0, 0, 0, 1]])
+        T = M[:, j] @ P
+        R, t = T[:, :3, :3], T[:, :3, 3] + off
+        S = inner[ioff[l]:ioff[l + 1]]
+        if len(S):
+            c = np.einsum("nij,sj->nsi", R, S[:, :3]) + t[:, None, :]
+            collides |= (dist(c) < S[:, 3]).any(axis=1)
+        bs = bsph[l]
+        far = dist(np.einsum("nij,j->ni", R, bs[:3]) + t) > bs[3] + eps
+        pc = np.einsum("nji,nj->ni", R, po - t)  # R^T (po - t)
+        A = np.einsum("nji,jk->nik", R, Ro)  # R^T Ro: the obstacle's axes (columns), geometry frame
+        uA = np.einsum("kd,ndj->nkj", D, A)  # (N, K, 3)
+        ho = (np.abs(uA) @ half if kind == 0 else
+              half[1] * np.abs(uA[..., 2]) + half[0] * np.sqrt(np.maximum(1.0 - uA[..., 2] ** 2, 0.0)))
+        sep = ((pc @ D.T - ho) > hk[l] + eps).any(axis=1)
+        V = vert[voff[l]:voff[l + 1]]
+        for k in (range(3) if kind == 0 else (2,)):
+            a = A[:, :, k]
+            tv = a @ V.T  # (N, v)
+            c0 = np.einsum("ni,ni->n", a, pc)
+            hj = half[k] if kind == 0 else half[1]
+            sep |= (tv.min(axis=1) > c0 + hj + eps) | (tv.max(axis=1) < c0 - hj - eps)
+        if kind == 1:
+            a = A[:, :, 2]
+            w = bs[:3] - pc
+            w = w - np.einsum("ni,ni->n", w, a)[:, None] * a
+            wn = np.linalg.norm(w, axis=1)
+            ok = wn > 1e-12
+            u = w / np.where(ok, wn, 1.0)[:, None]
+            lo = np.einsum("nvi,ni->nv", V[None] - pc[:, None, :], u).min(axis=1)
+            sep |= ok & (lo > half[0] + eps)
+        apart &= far | sep
+    return np.where(collides, COLLIDES, np.where(apart, APART, UNDECIDED)).astype(np.uint8)
+
+
+def hull_verdicts(cover: Consts, bounds: Consts, q, off, kind: int, Ro, po, half, eps: float,
+                  group: np.ndarray | None = None) -> np.ndarray:
+    """(N,) :data:`COLLIDES`, :data:`APART` or :data:`UNDECIDED` for configurations ``q`` (N, dof), rad,
+    each with its arm base moved by ``off`` (N, 3), m, against one box (``kind`` 0: ``Ro`` base_R_box,
+    ``po`` its centre, ``half`` its half sizes) or upright cylinder (1: ``half`` = (radius, half height)),
+    in the arm base frame, m: see ``ers_hull_verdicts`` in ``_kernels.c``. ``cover``: a sphere cover's
+    constants (its joints); ``bounds``: :attr:`~ease_of_reach.arm.spheres.HullBounds.consts`; ``group``
+    (N,): the configurations of one grasp are consecutive and share a value, and those after a sure
+    collision in their run are :data:`SKIPPED`."""
+    axes, points, oMi0 = cover.arrays[:3]
+    ljoint, lplace, D, hk, vert, voff, bsph, inner, ioff = bounds.arrays
+    q = _f(np.atleast_2d(q))
+    off = _f(np.broadcast_to(off, (q.shape[0], 3)))
+    Ro, po, half = _f(Ro).reshape(3, 3), _f(po).reshape(3), _f(np.resize(np.asarray(half, float), 3))
+    if _LIB is None or len(axes) + 1 > 64 or len(ljoint) > 64:
+        return _skip_after_hits(hull_verdicts_np(q, axes, points, oMi0, off, ljoint, lplace, D, hk, vert, voff, bsph,
+                                                 inner, ioff, kind, Ro, po, half, eps), group)
+    out = np.zeros(q.shape[0], dtype=np.uint8)
+    g = None if group is None else np.ascontiguousarray(group, dtype=np.int64)
+    pa, pp, po_ = cover.ptrs[:3]
+    pj, pl, pD, ph, pv, pvo, pb, pi, pio = bounds.ptrs
+    _LIB.ers_hull_verdicts(_ptr(q), q.shape[0], q.shape[1], pa, pp, po_, _ptr(off), None if g is None else _ptr(g), len(ljoint), pj, pl, len(D), pD, ph,
+                           pv, pvo, pb, pi, pio, int(kind), _ptr(Ro), _ptr(po), _ptr(half), float(eps), _ptr(out))
     return out

@@ -13,6 +13,7 @@ Lengths are metres; configurations radians; positions in the arm base frame unle
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from dataclasses import dataclass
@@ -21,8 +22,8 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from .kernels import (Consts, config_spheres_hit, config_spheres_pairs, cover_centres, cover_consts, joint_placements_np, pairs_hit,
-                      scene_consts, scene_hit)
+from .kernels import (Consts, config_spheres_hit, config_spheres_pairs, cover_centres, cover_consts, hull_verdicts,
+                      joint_placements_np, pairs_hit, scene_consts, scene_hit)
 from .model import ArmModel
 
 
@@ -109,6 +110,182 @@ class SphereCover:
     def centres(self, q: np.ndarray) -> np.ndarray:
         """Sphere centres (N, S, 3) in the base frame (compiled: :mod:`ease_of_reach.arm.kernels`)."""
         return cover_centres(self.consts, q)
+
+
+def _directions(k: int) -> np.ndarray:
+    """``k`` unit vectors (k, 3) spread evenly over the sphere (a Fibonacci lattice)."""
+    i = np.arange(k) + 0.5
+    phi = np.arccos(1.0 - 2.0 * i / k)
+    th = np.pi * (1.0 + 5.0 ** 0.5) * i
+    return np.column_stack([np.cos(th) * np.sin(phi), np.sin(th) * np.sin(phi), np.cos(phi)])
+
+
+def _spread(V: np.ndarray, k: int) -> np.ndarray:
+    """``k`` of the points ``V`` (n, 3) spread over them (farthest-point sampling from the first)."""
+    if len(V) <= k:
+        return V
+    pick = [0]
+    d = np.linalg.norm(V - V[0], axis=1)
+    for _ in range(k - 1):
+        i = int(np.argmax(d))
+        pick.append(i)
+        d = np.minimum(d, np.linalg.norm(V - V[i], axis=1))
+    return V[pick]
+
+
+def _inner_spheres(V: np.ndarray, n: int, margin: float) -> np.ndarray:
+    """Up to ``n`` spheres (m, 4: centre, radius; m) inside the convex hull of points ``V`` (k, 3): on a
+    grid of points inside it, greedily the deepest point not yet inside a chosen sphere, its radius the
+    distance to the nearest face plane less ``margin``. The depth is measured in the hull of 200 of the
+    points (:func:`_spread`): it lies inside the whole hull, so a sphere inside it is inside the hull, and
+    a smooth link's hull of ~1,500 points has ~3,000 faces (the depth of every grid point from all of
+    them took a second for the JACO)."""
+    from scipy.spatial import ConvexHull
+
+    eq = ConvexHull(_spread(V, 200)).equations  # n.x + d <= 0 inside, |n| = 1
+    lo, hi = V.min(axis=0), V.max(axis=0)
+    step = float(np.clip((hi - lo).max() / 24.0, 1e-3, 2e-2))
+    G = np.stack(np.meshgrid(*[np.arange(a, b + step, step) for a, b in zip(lo, hi)], indexing="ij"), -1).reshape(-1, 3)
+    depth = (-(G @ eq[:, :3].T + eq[:, 3])).min(axis=1) - margin
+    keep = depth > 0
+    G, depth = G[keep], depth[keep]
+    out = []
+    free = np.ones(len(G), dtype=bool)
+    for _ in range(n):
+        if not free.any():
+            break
+        i = int(np.flatnonzero(free)[np.argmax(depth[free])])
+        out.append([*G[i], depth[i]])
+        free &= np.linalg.norm(G - G[i], axis=1) >= depth[i]
+    return np.array(out, dtype=float).reshape(-1, 4)
+
+
+@dataclass(frozen=True)
+class HullBounds:
+    """Two bounds of each of the arm's collision geometries, for the body check's verdicts against one
+    box or cylinder (:func:`~ease_of_reach.arm.kernels.hull_verdicts`), in its geometry frame (m):
+
+    * outside: the polytope ``{x : D·x <= support}`` of the hull's support along ``K`` directions ``D``
+      (a k-DOP; it contains the hull), its vertices and bounding sphere. A separating axis of the
+      polytope and the obstacle (one of ``D``, one of the obstacle's face normals, for a cylinder the
+      horizontal direction from its axis to the hull) proves the hull apart;
+    * inside: a few spheres inside the hull (convex hulls only: coal tests them as solids). One of them
+      strictly meeting the obstacle proves a collision.
+
+    Neither is a verdict of its own: a configuration both leave undecided goes to coal, and the others
+    get the verdict coal would give (the margins ``eps`` and :data:`INNER_MARGIN` keep GJK's tolerance
+    out of it). Measured 2026-12-23 (docs/BENCHMARKS.md, "The hulls' bounds"): the body check of the
+    JACO's default scene, scene7 and around06, every obstacle new, called coal 60,252 times before and
+    5,857 times with them, and its masks were the same in all 103 benchmark scenes of the JACO and the
+    31 of the Panda it was run on. Only the body check (:mod:`ease_of_reach.blocking.body`) uses them.
+    """
+
+    joint: np.ndarray  # (L,) parent joint of each geometry
+    placement: np.ndarray  # (L, 12) joint_T_geom, 3 x 4 row-major
+    directions: np.ndarray  # (K, 3) unit vectors
+    support: np.ndarray  # (L, K) the hull's support along each direction
+    vertices: np.ndarray  # (V, 3) the polytopes' vertices, geometry by geometry
+    vertex_offset: np.ndarray  # (L + 1,)
+    bounding: np.ndarray  # (L, 4) each polytope's bounding sphere: centre, radius
+    inner: np.ndarray  # (I, 4) spheres inside the hulls: centre, radius
+    inner_offset: np.ndarray  # (L + 1,)
+
+    #: the inner spheres' radius is the depth of their centre in the hull less this (m)
+    INNER_MARGIN = 1e-5
+
+    @classmethod
+    def from_arm(cls, arm: ArmModel, directions: int = 100, inner: int = 12) -> "HullBounds":
+        """From the arm's collision geometries (0.3–0.4 s for the JACO's eleven; :meth:`for_arm` keeps it)."""
+        from scipy.spatial import ConvexHull, HalfspaceIntersection
+
+        D = _directions(directions)
+        joint, place, support, verts, vo, bound, ins, io = [], [], [], [], [0], [], [], [0]
+        for go in arm.collision_model.geometryObjects:
+            V = hull_vertices(go.geometry)
+            c0 = V.mean(axis=0)
+            h = (V - c0) @ D.T
+            W = HalfspaceIntersection(np.column_stack([D, -h.max(axis=0)]), np.zeros(3)).intersections + c0
+            W = W[ConvexHull(W).vertices]
+            P = go.placement
+            joint.append(go.parentJoint)
+            place.append(np.column_stack([P.rotation, P.translation]).ravel())
+            support.append((V @ D.T).max(axis=0))
+            verts.append(W)
+            vo.append(vo[-1] + len(W))
+            bc = 0.5 * (W.min(axis=0) + W.max(axis=0))
+            bound.append([*bc, np.linalg.norm(W - bc, axis=1).max()])
+            # only a convex hull is a solid whose inside is the hull of its points
+            S = (_inner_spheres(V, inner, cls.INNER_MARGIN) if isinstance(go.geometry, coal.ConvexBase)
+                 else np.zeros((0, 4)))
+            ins.append(S)
+            io.append(io[-1] + len(S))
+        return cls(np.array(joint, dtype=np.int64), np.array(place), D, np.array(support), np.vstack(verts),
+                   np.array(vo, dtype=np.int64), np.array(bound), np.vstack(ins).reshape(-1, 4),
+                   np.array(io, dtype=np.int64))
+
+    #: Version of :meth:`for_arm`'s file (part of its name).
+    FORMAT = 1
+
+    @classmethod
+    def for_arm(cls, arm: ArmModel, directions: int = 100, inner: int = 12) -> "HullBounds":
+        """:meth:`from_arm`, kept in ``<cache>/hulls/bounds-<digest>-v1.npz`` (no objects; ``<cache>`` as
+        the hulls': :mod:`~ease_of_reach.arm.hullcache`) under a digest of every geometry's joint,
+        placement and vertices and of the settings, so that a process reads it in milliseconds instead
+        of building it (0.3–0.4 s, and SciPy's qhull to import). A file that is missing, unreadable or
+        of other geometry is built again (atomically; a read-only cache: built every time)."""
+        import hashlib
+
+        from ..fileio import atomic_paths
+        from .hullcache import cache_dir
+
+        h = hashlib.sha256(repr((cls.FORMAT, directions, inner, cls.INNER_MARGIN)).encode())
+        for go in arm.collision_model.geometryObjects:
+            h.update(np.array([go.parentJoint, isinstance(go.geometry, coal.ConvexBase)], dtype=np.int64).tobytes())
+            h.update(np.ascontiguousarray(go.placement.homogeneous, dtype=np.float64).tobytes())
+            h.update(np.ascontiguousarray(hull_vertices(go.geometry), dtype=np.float64).tobytes())
+        path = cache_dir() / f"bounds-{h.hexdigest()[:32]}-v{cls.FORMAT}.npz"
+        names = [f.name for f in dataclasses.fields(cls)]
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                got = cls(**{k: np.array(z[k]) for k in names})
+            if len(got.joint) == arm.collision_model.ngeoms and got.support.shape == (len(got.joint), directions):
+                return got
+        except (OSError, KeyError, ValueError, TypeError):
+            pass
+        got = cls.from_arm(arm, directions, inner)
+        try:
+            with atomic_paths(path) as (tmp,):
+                np.savez(tmp, **{k: getattr(got, k) for k in names})
+        except OSError:
+            pass
+        return got
+
+    @functools.cached_property
+    def consts(self) -> Consts:
+        """The arrays, prepared for :func:`~ease_of_reach.arm.kernels.hull_verdicts`."""
+        f, i = np.float64, np.int64
+        return Consts((self.joint, i), (self.placement, f), (self.directions, f), (self.support, f),
+                      (self.vertices, f), (self.vertex_offset, i), (self.bounding, f), (self.inner, f),
+                      (self.inner_offset, i))
+
+    def verdicts(self, cover: "SphereCover", q: np.ndarray, off: np.ndarray, obj, base_T_obj: pin.SE3,
+                 eps: float = 1e-6, group: np.ndarray | None = None) -> np.ndarray | None:
+        """(N,) :data:`~ease_of_reach.arm.kernels.COLLIDES` / ``APART`` / ``UNDECIDED`` of configurations
+        ``q`` (N, dof), rad, each with its arm base moved by ``off`` (N, 3), m, against the padded box or
+        cylinder of :class:`~ease_of_reach.arm.collision.EnvObject` ``obj`` at ``base_T_obj``; None for
+        another kind of object (a mesh's polytope, a point cloud). ``group``: as
+        :func:`~ease_of_reach.arm.kernels.hull_verdicts`' (``SKIPPED`` after a sure collision)."""
+        kind = _primitive(obj)
+        if kind is coal.Box:
+            k, half = 0, np.asarray(obj.geometry.halfSide, dtype=float)
+        elif kind is coal.Cylinder:
+            if not np.allclose(base_T_obj.rotation[:, 2], [0.0, 0.0, 1.0]):
+                return None  # the kernel's cylinders stand upright
+            k, half = 1, np.array([obj.geometry.radius, obj.geometry.halfLength, 0.0])
+        else:
+            return None
+        return hull_verdicts(cover.consts, self.consts, q, off, k, base_T_obj.rotation, base_T_obj.translation,
+                             half, eps, group)
 
 
 def hull_vertices(geom) -> np.ndarray:

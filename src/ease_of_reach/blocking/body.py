@@ -13,7 +13,11 @@ arm where they are at that base.
 So the estimate checks those configurations against each obstacle as the engine does: the arm's
 conservative sphere cover (:class:`~ease_of_reach.arm.spheres.SphereCover`) against the padded
 obstacle first, then coal on the configurations the spheres cannot prove apart (the verdict is coal's:
-the spheres alone called 15 % more grasps blocked than coal on the same scenes). :class:`GraspBodies`
+the spheres alone called 15 % more grasps blocked than coal on the same scenes). Between the two, since
+2026-12-23, two bounds of each hull (:class:`~ease_of_reach.arm.spheres.HullBounds`, compiled): a
+sphere inside a hull meeting the obstacle is coal's collision, a separating axis of a polytope around
+the hull is coal's "apart"; coal decides the rest, about a tenth of the configurations it used to (the
+same masks on every benchmark scene). :class:`GraspBodies`
 holds the configurations' spheres; :meth:`GraspBodies.blocked` gives one obstacle's mask, kept per
 obstacle so that a scene in which one obstacle moved recomputes that one's only.
 
@@ -262,6 +266,13 @@ class GraspBodies:
     CHUNK = 4096
 
     @functools.cached_property
+    def hull_bounds(self):
+        """The arm's hulls' bounds (:class:`~ease_of_reach.arm.spheres.HullBounds`), built once."""
+        from ..arm.spheres import HullBounds
+
+        return HullBounds.for_arm(self.arm)
+
+    @functools.cached_property
     def _buffer(self) -> np.ndarray:
         return np.empty((self.CHUNK, len(self.cover.radius), 3))
 
@@ -381,6 +392,7 @@ def _hits(b: GraspBodies, o, q, centres, lo_, hi_, owner, base, rows: np.ndarray
     import pinocchio as pin
 
     from ..arm.collision import CollisionChecker, env_objects
+    from ..arm.kernels import COLLIDES, UNDECIDED
     from ..arm.spheres import SphereScene
 
     # the obstacle in a scene whose cup is at the origin (``o`` is cup-relative), padded as the engine pads
@@ -396,6 +408,19 @@ def _hits(b: GraspBodies, o, q, centres, lo_, hi_, owner, base, rows: np.ndarray
                               for part in np.array_split(near, -(-len(near) // b.CHUNK))])
     if len(flagged) == 0:
         return out
+    # then the hulls' bounds: a sure collision blocks its grasp, a configuration proven apart needs no
+    # coal call (the verdicts are coal's: :class:`~ease_of_reach.arm.spheres.HullBounds`)
+    codes = None
+    if len(objects) == 1:
+        off = np.column_stack([base[owner[flagged]], np.full(len(flagged), b.base_above_table)])
+        codes = b.hull_bounds.verdicts(b.cover, q[flagged], off, objects[0],
+                                       pin.SE3(np.eye(3), np.array([0.0, 0.0, -table_z])) * objects[0].world_T_obj,
+                                       group=owner[flagged])
+    if codes is not None:
+        out[owner[flagged[codes == COLLIDES]]] = True
+        flagged = flagged[(codes == UNDECIDED) & ~out[owner[flagged]]]
+        if len(flagged) == 0:
+            return out
     checker = CollisionChecker(b.arm, objects, self_collision=False)
     z = table_z + b.base_above_table
     current, done = None, -1

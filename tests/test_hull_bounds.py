@@ -1,0 +1,137 @@
+"""The hulls' bounds (arm/spheres.py, HullBounds): a verdict they give is coal's, in C as in NumPy."""
+
+from __future__ import annotations
+
+import functools
+
+import coal
+import numpy as np
+import pinocchio as pin
+import pytest
+from scipy.spatial import ConvexHull
+
+from ease_of_reach.arm import kernels
+from ease_of_reach.arm.collision import CollisionChecker, EnvObject
+from ease_of_reach.arm.model import shared_arm
+from ease_of_reach.arm.spheres import HullBounds, SphereCover, hull_vertices
+
+ARMS = ["jaco", "panda"]
+
+
+@functools.lru_cache(maxsize=None)
+def _setup(name):
+    arm = shared_arm(name)
+    return arm, SphereCover.from_arm(arm), HullBounds.from_arm(arm)
+
+
+def _se3(x, y, z, yaw=0.0):
+    c, s = np.cos(yaw), np.sin(yaw)
+    return pin.SE3(np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]), np.array([x, y, z]))
+
+
+@pytest.mark.parametrize("name", ARMS)
+def test_polytopes_contain_and_spheres_lie_inside_each_hull(name):
+    arm, _, b = _setup(name)
+    rng = np.random.default_rng(0)
+    n_inner = 0
+    for l, go in enumerate(arm.collision_model.geometryObjects):
+        V = hull_vertices(go.geometry)
+        W = b.vertices[b.vertex_offset[l]:b.vertex_offset[l + 1]]
+        eq = ConvexHull(W).equations
+        assert (V @ eq[:, :3].T + eq[:, 3] <= 1e-9).all(), go.name  # the hull inside its polytope
+        assert np.linalg.norm(W - b.bounding[l, :3], axis=1).max() <= b.bounding[l, 3] + 1e-12
+        S = b.inner[b.inner_offset[l]:b.inner_offset[l + 1]]
+        n_inner += len(S)
+        hull = ConvexHull(V).equations
+        for c, r in zip(S[:, :3], S[:, 3]):
+            u = rng.normal(size=(200, 3))
+            P = c + r * u / np.linalg.norm(u, axis=1, keepdims=True)  # points on the sphere
+            assert (P @ hull[:, :3].T + hull[:, 3] < 0).all(), go.name
+    assert n_inner >= len(arm.collision_model.geometryObjects)
+
+
+def _obstacle(kind, rng, near):
+    """A box or an upright cylinder about 5 cm from point ``near`` (m): the arm near contact."""
+    p = near + rng.normal(0.0, 0.05, 3)
+    if kind == "box":
+        h = rng.uniform(0.02, 0.15, 3)
+        return EnvObject("obstacle_0", "obstacle", coal.Box(*(2 * h)), _se3(*p, rng.uniform(-np.pi, np.pi)))
+    return EnvObject("obstacle_0", "obstacle", coal.Cylinder(rng.uniform(0.02, 0.12), rng.uniform(0.05, 0.4)), _se3(*p))
+
+
+@pytest.mark.parametrize("name", ARMS)
+@pytest.mark.parametrize("kind", ["box", "cylinder"])
+def test_verdicts_are_coals(name, kind):
+    """Random configurations near random obstacles: a sure collision is one coal finds, proven apart is
+    free for coal; both verdicts occur often, and the C kernel and its NumPy twin give the same codes."""
+    arm, cover, b = _setup(name)
+    rng = np.random.default_rng(1 if kind == "box" else 2)
+    counts = np.zeros(3, dtype=int)
+    for _ in range(6):
+        q = rng.uniform(arm.lower, arm.upper, (150, arm.model.nq))
+        C = cover.centres(q[:1])[0]
+        obj = _obstacle(kind, rng, C[rng.integers(len(C))])
+        checker = CollisionChecker(arm, [obj], self_collision=False)
+        q = q[:1] + rng.normal(0.0, 1.0, q.shape) * rng.uniform(0.0, 0.3, (len(q), 1))  # around the first
+        off = np.zeros((len(q), 3))
+        off[:, :2] = rng.uniform(-0.05, 0.05, (len(q), 2))
+        codes = b.verdicts(cover, q, off, obj, obj.world_T_obj)
+        twin = kernels.hull_verdicts_np(q, cover.axes, cover.points, cover.oMi0, off, *b.consts.arrays,
+                                        0 if kind == "box" else 1, obj.world_T_obj.rotation,
+                                        obj.world_T_obj.translation,
+                                        np.resize(np.asarray(obj.geometry.halfSide if kind == "box" else
+                                                             [obj.geometry.radius, obj.geometry.halfLength]), 3), 1e-6)
+        assert np.array_equal(codes, twin)
+        for qi, o, c in zip(q, off, codes):
+            checker.set_base(o)
+            hit = checker.in_collision(qi)
+            if c == kernels.COLLIDES:
+                assert hit
+            elif c == kernels.APART:
+                assert not hit
+        counts += np.bincount(codes, minlength=3)
+    assert counts[kernels.APART] >= 50 and counts[kernels.COLLIDES] >= 50 and counts[kernels.UNDECIDED] >= 10, counts
+
+
+def test_a_grasp_stops_at_its_first_sure_collision():
+    """With groups (one grasp's configurations consecutive), the configurations after a sure collision
+    in their run are not tested, in C as in NumPy; the others keep their codes."""
+    arm, cover, b = _setup("jaco")
+    rng = np.random.default_rng(3)
+    q0 = rng.uniform(arm.lower, arm.upper, (1, arm.model.nq))
+    C = cover.centres(q0)[0]
+    obj = _obstacle("box", rng, C[len(C) // 2])
+    q = q0 + rng.normal(0.0, 1.0, (300, arm.model.nq)) * rng.uniform(0.0, 0.3, (300, 1))
+    group = np.repeat(np.arange(30), 10)
+    group[150:] = np.repeat(np.arange(30, 45), 10)[::-1]  # runs, not sorted
+    off = np.zeros((len(q), 3))
+    plain = b.verdicts(cover, q, off, obj, obj.world_T_obj)
+    codes = b.verdicts(cover, q, off, obj, obj.world_T_obj, group=group)
+    expect = kernels._skip_after_hits(plain, group)
+    assert np.array_equal(codes, expect)
+    skipped = codes == kernels.SKIPPED
+    assert skipped.sum() >= 20 and np.array_equal(codes[~skipped], plain[~skipped])
+    for g in np.unique(group):  # a group's verdict (some collision) is the same either way
+        assert (plain[group == g] == kernels.COLLIDES).any() == (codes[group == g] == kernels.COLLIDES).any()
+
+
+def test_other_objects_get_no_verdict():
+    arm, cover, b = _setup("jaco")
+    obj = EnvObject("obstacle_0", "obstacle", coal.Sphere(0.1), _se3(0.3, 0.0, 0.2))
+    assert b.verdicts(cover, np.zeros((2, arm.model.nq)), np.zeros((2, 3)), obj, obj.world_T_obj) is None
+
+
+def test_bounds_are_kept_and_a_bad_file_is_built_again(tmp_path, monkeypatch):
+    import dataclasses
+
+    monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path))
+    arm, _, built = _setup("jaco")
+    got = HullBounds.for_arm(arm)
+    (path,) = (tmp_path / "hulls").glob("bounds-*.npz")
+    for f in dataclasses.fields(HullBounds):
+        assert np.array_equal(getattr(got, f.name), getattr(built, f.name)), f.name
+    path.write_bytes(b"not an npz")
+    again = HullBounds.for_arm(arm)
+    assert np.array_equal(again.support, built.support)
+    with np.load(path, allow_pickle=False) as z:  # written again, whole
+        assert np.array_equal(z["inner"], built.inner)
