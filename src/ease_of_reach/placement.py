@@ -116,11 +116,16 @@ class Placement:
 
 def rect_corners(cx, cy, yaw, hx, hy) -> np.ndarray:
     """Corners (n, 4, 2) of rectangles centred at (cx, cy) (n,) m, turned by yaw (n,) rad, of half sizes
-    (hx, hy) m; counter-clockwise from the (+hx, +hy) corner."""
+    (hx, hy) m (numbers, or (n,) each); counter-clockwise from the (+hx, +hy) corner."""
     c, s = np.cos(yaw), np.sin(yaw)
-    loc = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]])
     R = np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)  # (n, 2, 2)
-    return np.einsum("nij,kj->nki", R, loc) + np.stack([cx, cy], -1)[:, None, :]
+    if np.ndim(hx) == 0 and np.ndim(hy) == 0:
+        loc = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]])
+        return np.einsum("nij,kj->nki", R, loc) + np.stack([cx, cy], -1)[:, None, :]
+    hx, hy = np.broadcast_arrays(np.asarray(hx, float), np.asarray(hy, float))
+    loc = np.stack([np.stack([hx, hy], -1), np.stack([-hx, hy], -1), np.stack([-hx, -hy], -1),
+                    np.stack([hx, -hy], -1)], -2)  # (n, 4, 2)
+    return np.einsum("nij,nkj->nki", R, loc) + np.stack([cx, cy], -1)[:, None, :]
 
 
 def _rects_overlap(A: np.ndarray, B: np.ndarray) -> np.ndarray:
@@ -157,15 +162,21 @@ def _rect_circle_overlap(A: np.ndarray, yaw: np.ndarray, centre: np.ndarray, r: 
     return (lx - qx) ** 2 + (ly - qy) ** 2 < r * r
 
 
-def footprint_corners(scene, x, y, yaw, grow: float = 0.0) -> np.ndarray:
-    """Corners (n, 4, 2) of the wheelchair footprint at poses (x, y, yaw), grown by ``grow`` m."""
+def footprint_corners(scene, x, y, yaw, grow=0.0) -> np.ndarray:
+    """Corners (n, 4, 2) of the wheelchair footprint at poses (x, y, yaw), grown by ``grow`` m (a number,
+    or one per pose)."""
     L, W = scene.wheelchair.size
-    x, y, yaw = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float), np.asarray(yaw, float))
-    return rect_corners(x.ravel(), y.ravel(), yaw.ravel(), L / 2 + grow, W / 2 + grow)
+    if np.ndim(grow) == 0:
+        x, y, yaw = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float), np.asarray(yaw, float))
+        return rect_corners(x.ravel(), y.ravel(), yaw.ravel(), L / 2 + grow, W / 2 + grow)
+    x, y, yaw, g = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float), np.asarray(yaw, float),
+                                       np.asarray(grow, float))
+    return rect_corners(x.ravel(), y.ravel(), yaw.ravel(), L / 2 + g.ravel(), W / 2 + g.ravel())
 
 
-def pose_is_free(scene, x, y, yaw, grow: float = 0.0) -> np.ndarray:
-    """Whether the footprint at poses (x, y, yaw) overlaps neither the table footprint nor an obstacle."""
+def pose_is_free(scene, x, y, yaw, grow=0.0) -> np.ndarray:
+    """Whether the footprint at poses (x, y, yaw), grown by ``grow`` m (a number, or one per pose),
+    overlaps neither the table footprint nor an obstacle."""
     A = footprint_corners(scene, x, y, yaw, grow)
     yaw_flat = np.broadcast_to(np.asarray(yaw, float), np.broadcast(np.asarray(x), np.asarray(yaw)).shape).ravel()
     free = np.ones(A.shape[0], dtype=bool)
@@ -399,12 +410,15 @@ def _search(scene, options: PlacementOptions, base, ers, robust, p_ok, order, ya
                 continue  # positive only thanks to its neighbours: not a place to stop
             if any(np.hypot(base[i, 0] - p.base_xy[0], base[i, 1] - p.base_xy[1]) < options.min_separation for p in picks):
                 continue
-            # Of the possible yaws, the one with the most clearance (largest growth still free).
+            # Of the possible yaws, the one with the most clearance (largest growth still free; the
+            # growths tested in one call)
             ys = yaws[free]
             best_yaw = ys[0]
-            for g in (0.05, 0.10, 0.20, 0.30):
-                ch = chair_from_base(scene, np.repeat(base[i:i + 1], len(ys), 0), ys)
-                ok = pose_is_free(scene, ch[:, 0], ch[:, 1], ys, options.clearance + g)
+            grows = np.array([0.05, 0.10, 0.20, 0.30])
+            ch = chair_from_base(scene, np.repeat(base[i:i + 1], len(ys), 0), ys)
+            ok_all = pose_is_free(scene, np.tile(ch[:, 0], len(grows)), np.tile(ch[:, 1], len(grows)),
+                                  np.tile(ys, len(grows)), np.repeat(options.clearance + grows, len(ys)))
+            for ok in ok_all.reshape(len(grows), len(ys)):
                 if not ok.any():
                     break
                 best_yaw = ys[np.argmax(ok)]
