@@ -49,12 +49,14 @@ def test_kept_workers_serve_the_next_executor_with_fresh_states(monkeypatch):
         with Executor(2, keep_workers=True) as other:  # the kept pool is busy: a pool of its own
             _runs(other)
             assert not set(other._pool._processes) & pids
-    assert set(first) == pids  # both workers took tasks
+    # the pool's workers took the tasks (both, unless a loaded machine started one late: which worker takes
+    # a task is the scheduler's, not what this test checks)
+    assert len(pids) == 2 and set(first) <= pids
     assert all(sorted(k) == list(range(1, len(k) + 1)) for k in first.values())
     with Executor(2, keep_workers=True) as ex:
         second = _runs(ex)
         assert set(ex._pool._processes) == pids  # no new process
-    assert set(second) == pids
+    assert set(second) <= pids
     assert all(min(k) == 1 for k in second.values())  # no state from the first executor
     with Executor(2) as ex:  # not kept: its own processes, gone after it
         _runs(ex)
