@@ -338,10 +338,11 @@ def test_body_weights_three_classes():
     assert w[2, 0, 1] == pytest.approx(0.1) and w[2, 0, 2] == pytest.approx(0.1)
 
 
-@pytest.mark.parametrize("arm", ["jaco", "panda"])
-def test_shipped_branches_are_the_current_engines(arm):
+@pytest.mark.parametrize("arm,workers", [("jaco", 1), ("panda", 2)])
+def test_shipped_branches_are_the_current_engines(arm, workers):
     """The package ships the other IK branches of each shipped model's default grid under the current
-    empty-map key, and they are what the engine computes now (a few cells afresh)."""
+    empty-map key, and they are what the engine computes now (a few cells afresh; in this process, or
+    on two worker processes: the same rows in the same order)."""
     from pathlib import Path
 
     from ease_of_reach.blocking.body import alternative_grasps, branches_file_name, compute_alternatives, top_roll_grasps
@@ -354,7 +355,8 @@ def test_shipped_branches_are_the_current_engines(arm):
     recs = find_empty(sc, opts, 0)
     shipped = alternative_grasps(sc, opts, recs)
     cells = sorted({(iy, ix) for (_, iy, ix) in shipped})[::40]
-    fresh, _ = compute_alternatives(sc, opts, recs, top_roll_grasps(sc, opts, recs), cells=cells)
+    fresh, _ = compute_alternatives(sc, opts, recs, top_roll_grasps(sc, opts, recs), cells=cells, workers=workers)
+    assert [(k[1], k[2]) for k, _ in fresh] == sorted((k[1], k[2]) for k, _ in fresh)  # (iy, ix) order
     got: dict = {}
     for key, configs in fresh:
         got.setdefault(key, []).append(configs)

@@ -535,7 +535,8 @@ def compute_top_rolls(scene, options, cells) -> tuple[list, int]:
     return rows, ev.arm.model.nq
 
 
-def alternative_grasps(scene, options, records: dict, first: dict | None = None, progress: bool = False) -> dict:
+def alternative_grasps(scene, options, records: dict, first: dict | None = None, progress: bool = False,
+                       workers: int = 1) -> dict:
     """``{(direction, iy, ix): [configurations (steps, dof), ...]}``: at every (cell, direction) of
     ``scene`` (an empty scene) that is ``ok`` in ``records``, every other grasp that passes the engine's
     first three checks: each IK branch of each column (:meth:`~ease_of_reach.exact.evaluator.CellEvaluator.free_approaches`
@@ -543,8 +544,9 @@ def alternative_grasps(scene, options, records: dict, first: dict | None = None,
     ``first``: the top grasp's rolls, :func:`top_roll_grasps`). Where an obstacle blocks the cached grasp
     the engine re-evaluates the direction and plans for the first free branches; measured on two scenes
     of each shipped arm (docs/BLOCKING.md, "The other IK branches"), every direction it still reached
-    there had one of these clear. Computed once per empty map (15–30 s on one core for a 20 x 20 grid;
-    ``progress``: say so on stderr) and kept as ``.npz`` (no objects) like the rolls."""
+    there had one of these clear. Computed once per empty map (15–30 s of one core for a 20 x 20 grid,
+    spread over ``workers`` processes; ``progress``: say so on stderr) and kept as ``.npz`` (no objects)
+    like the rolls."""
     import sys
 
     from ..exact.cache import empty_key
@@ -555,9 +557,9 @@ def alternative_grasps(scene, options, records: dict, first: dict | None = None,
         return got
     if progress:
         print(f"ers: the estimate checks the arm's other IK branches at the empty map's grasps: computing "
-              f"them once ({scene.grid.cells} x {scene.grid.cells} bases, about half a minute), then cached",
-              file=sys.stderr)
-    rows, dof = compute_alternatives(scene, options, records, first)
+              f"them once ({scene.grid.cells} x {scene.grid.cells} bases, about {30 // max(1, min(workers, 4))} s), "
+              f"then cached", file=sys.stderr)
+    rows, dof = compute_alternatives(scene, options, records, first, workers=workers)
     _write_grasps(branches_file_name(key), key, "pair", rows, dof)
     out: dict = {}
     for k, configs in rows:
@@ -565,33 +567,60 @@ def alternative_grasps(scene, options, records: dict, first: dict | None = None,
     return out
 
 
-def compute_alternatives(scene, options, records: dict, first: dict | None = None,
-                         cells=None) -> tuple[list, int]:
-    """The rows of :func:`alternative_grasps` (at ``cells``, (iy, ix); default every cell of ``records``):
-    ``([((direction, iy, ix), configurations), ...], dof)``."""
-    from ..exact.evaluator import CellEvaluator
+def _alternatives_tasks(scene, records: dict, first: dict | None, cells=None) -> list:
+    """One task a cell with an ``ok`` record, in (iy, ix) order: ``(iy, ix, base (3,), [(direction,
+    [known configurations, ...]), ...])``, the known ones the first tier's (the cached grasp, ``first``)."""
     from ..exact.records import OK
 
-    ev = CellEvaluator(scene, options)
+    x, y = scene.grid_xy()
+    want = None if cells is None else set(cells)
+    tasks = []
+    for (ix, iy), recs in sorted(records.items(), key=lambda kv: (kv[0][1], kv[0][0])):
+        if want is not None and (iy, ix) not in want:
+            continue
+        pairs = [(r.direction, [np.asarray(r.approach, dtype=float)] + [np.asarray(c, dtype=float)
+                                                                         for c in (first or {}).get((r.direction, iy, ix), ())])
+                 for r in recs if r.status == OK and r.approach is not None and len(r.approach) > 0]
+        if pairs:
+            tasks.append((iy, ix, [float(x[ix]), float(y[iy]), float(scene.base_height)], pairs))
+    return tasks
+
+
+def _alternatives_of_cell(ev, task) -> list:
+    """The rows of :func:`compute_alternatives` at one cell (a task of :func:`_alternatives_tasks`), from
+    evaluator ``ev``: every free approach of every IK branch but the known ones."""
+    iy, ix, p, pairs = task
     rows = []
+    for direction, known in pairs:
+        for configs in ev.free_approaches(np.asarray(p, dtype=float), direction, all_branches=True):
+            if not any(len(c) == len(configs) and np.allclose(c, configs, rtol=0.0, atol=1e-9) for c in known):
+                rows.append(((direction, iy, ix), configs))
+    return rows
+
+
+def compute_alternatives(scene, options, records: dict, first: dict | None = None,
+                         cells=None, workers: int = 1) -> tuple[list, int]:
+    """The rows of :func:`alternative_grasps` (at ``cells``, (iy, ix); default every cell of ``records``):
+    ``([((direction, iy, ix), configurations), ...], dof)``, in (iy, ix) order whatever ``workers``
+    (processes; a cell's rows depend on the cell alone, so the rows are the same)."""
+    from ..arm.model import shared_arm
+    from ..exact.engine import evaluator_for
+    from ..exact.evaluator import CellEvaluator
+    from ..exact.executor import Executor, Work
+
+    tasks = _alternatives_tasks(scene, records, first, cells)
+    dof = shared_arm(scene.arm.name).model.nq
+    if workers > 1 and len(tasks) > 1:
+        work = Work(evaluator_for, (scene.to_dict(), options.to_dict(), scene.file_hashes()), _alternatives_of_cell,
+                    CellEvaluator.close)
+        with Executor(workers, keep_workers=True) as ex:
+            per_cell = ex.map(work, tasks)
+        return [row for rows in per_cell for row in rows], dof
+    ev = CellEvaluator(scene, options)
     try:
-        x, y = scene.grid_xy()
-        want = None if cells is None else set(cells)
-        for (ix, iy), recs in sorted(records.items(), key=lambda kv: (kv[0][1], kv[0][0])):
-            if want is not None and (iy, ix) not in want:
-                continue
-            p = np.array([x[ix], y[iy], scene.base_height])
-            for r in recs:
-                if r.status != OK or r.approach is None or len(r.approach) == 0:
-                    continue
-                key = (r.direction, iy, ix)
-                known = [r.approach] + list((first or {}).get(key, ()))
-                for configs in ev.free_approaches(p, r.direction, all_branches=True):
-                    if not any(len(c) == len(configs) and np.allclose(c, configs, rtol=0.0, atol=1e-9) for c in known):
-                        rows.append((key, configs))
+        return [row for task in tasks for row in _alternatives_of_cell(ev, task)], dof
     finally:
         ev.close()
-    return rows, ev.arm.model.nq
 
 
 #: Version of the home branches' ``.npz`` layout (:func:`home_grasps`).

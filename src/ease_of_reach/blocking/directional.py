@@ -749,6 +749,7 @@ def body_of(model: "DirectionalModel", alternatives: bool | None = None):
     the other IK branches as the second tier (:func:`~ease_of_reach.blocking.body.alternative_grasps`;
     None: where the model has learned their chance, :attr:`DirectionalModel.alternative_`)."""
     import json
+    import os
 
     from ..estimate import empty_scene_records, empty_scene_for
     from ..scene import load_default_scene, scene_from_dict
@@ -774,7 +775,8 @@ def body_of(model: "DirectionalModel", alternatives: bool | None = None):
     rolls = top_roll_grasps(scene, options, recs)
     if alternatives is None:
         alternatives = getattr(model, "alternative_", None) is not None
-    others = alternative_grasps(scene, options, recs, rolls, progress=True) if alternatives else None
+    others = (alternative_grasps(scene, options, recs, rolls, progress=True, workers=os.cpu_count() or 1)
+              if alternatives else None)
     return GraspBodies(scene.arm.name, recs, x, y, cup, scene.base_height, scene.table.height,
                        model.options["padding"], rolls, others, home_grasps(scene, options, recs))
 
