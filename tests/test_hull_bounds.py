@@ -32,7 +32,6 @@ def _se3(x, y, z, yaw=0.0):
 @pytest.mark.parametrize("name", ARMS)
 def test_polytopes_contain_and_spheres_lie_inside_each_hull(name):
     arm, _, b = _setup(name)
-    rng = np.random.default_rng(0)
     n_inner = 0
     for l, go in enumerate(arm.collision_model.geometryObjects):
         V = hull_vertices(go.geometry)
@@ -42,11 +41,10 @@ def test_polytopes_contain_and_spheres_lie_inside_each_hull(name):
         assert np.linalg.norm(W - b.bounding[l, :3], axis=1).max() <= b.bounding[l, 3] + 1e-12
         S = b.inner[b.inner_offset[l]:b.inner_offset[l + 1]]
         n_inner += len(S)
-        hull = ConvexHull(V).equations
-        for c, r in zip(S[:, :3], S[:, 3]):
-            u = rng.normal(size=(200, 3))
-            P = c + r * u / np.linalg.norm(u, axis=1, keepdims=True)  # points on the sphere
-            assert (P @ hull[:, :3].T + hull[:, 3] < 0).all(), go.name
+        hull = ConvexHull(V).equations  # n.x + d <= 0 inside, |n| = 1: every face at least r from the centre
+        if len(S):
+            depth = (-(S[:, :3] @ hull[:, :3].T + hull[:, 3])).min(axis=1)
+            assert (depth >= S[:, 3] + 0.9 * HullBounds.INNER_MARGIN).all(), go.name
     assert n_inner >= len(arm.collision_model.geometryObjects)
 
 
@@ -104,6 +102,8 @@ def test_a_grasp_stops_at_its_first_sure_collision():
     q = q0 + rng.normal(0.0, 1.0, (300, arm.model.nq)) * rng.uniform(0.0, 0.3, (300, 1))
     group = np.repeat(np.arange(30), 10)
     group[150:] = np.repeat(np.arange(30, 45), 10)[::-1]  # runs, not sorted
+    group[10:20] = group[0]  # a group in two runs: only a run's own collision skips the rest of it
+    group[20:30] = -1
     off = np.zeros((len(q), 3))
     plain = b.verdicts(cover, q, off, obj, obj.world_T_obj)
     codes = b.verdicts(cover, q, off, obj, obj.world_T_obj, group=group)
@@ -130,8 +130,14 @@ def test_bounds_are_kept_and_a_bad_file_is_built_again(tmp_path, monkeypatch):
     (path,) = (tmp_path / "hulls").glob("bounds-*.npz")
     for f in dataclasses.fields(HullBounds):
         assert np.array_equal(getattr(got, f.name), getattr(built, f.name)), f.name
-    path.write_bytes(b"not an npz")
-    again = HullBounds.for_arm(arm)
-    assert np.array_equal(again.support, built.support)
-    with np.load(path, allow_pickle=False) as z:  # written again, whole
-        assert np.array_equal(z["inner"], built.inner)
+    whole = path.read_bytes()
+    for bad in (b"not an npz", whole[:len(whole) // 2], whole[:-10]):
+        path.write_bytes(bad)
+        again = HullBounds.for_arm(arm)
+        assert np.array_equal(again.support, built.support)
+        with np.load(path, allow_pickle=False) as z:  # written again, whole
+            assert np.array_equal(z["inner"], built.inner)
+    # a readable file whose offsets do not fit its arrays is not used
+    arrays = {f.name: getattr(built, f.name) for f in dataclasses.fields(HullBounds)}
+    np.savez(path, **{**arrays, "inner_offset": arrays["inner_offset"] + 1})
+    assert np.array_equal(HullBounds.for_arm(arm).inner_offset, built.inner_offset)

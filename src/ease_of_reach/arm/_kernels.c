@@ -477,9 +477,10 @@ void ers_hull_verdicts(const double *q, int64_t N, int64_t dof, const double *ax
     double M[64][12], T[64][12];
     if (dof + 1 > 64 || L > 64) return;
     const double rad = half[0], hh = half[1];
-    int64_t hit_group = -1; /* the group of the last sure collision (-1: none yet) */
+    int run_hit = 0; /* a sure collision in the current run of one group */
     for (int64_t n = 0; n < N; n++) {
-        if (group != NULL && hit_group >= 0 && group[n] == hit_group && group[n - 1] == hit_group) {
+        if (group != NULL && n > 0 && group[n] != group[n - 1]) run_hit = 0;
+        if (run_hit) {
             out[n] = 3;
             continue;
         }
@@ -520,7 +521,7 @@ void ers_hull_verdicts(const double *q, int64_t N, int64_t dof, const double *ax
         }
         if (verdict == 2) {
             out[n] = 2;
-            if (group != NULL) hit_group = group[n];
+            if (group != NULL) run_hit = 1;
             continue;
         }
         for (int64_t m = 0; m < nn; m++) { /* outer polytopes: proven apart, hull by hull */

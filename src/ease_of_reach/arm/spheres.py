@@ -16,6 +16,8 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import zipfile
+import zlib
 from dataclasses import dataclass
 
 import coal
@@ -133,6 +135,11 @@ def _spread(V: np.ndarray, k: int) -> np.ndarray:
     return V[pick]
 
 
+#: How :func:`_inner_spheres` works (part of :meth:`HullBounds.for_arm`'s key): the points whose hull
+#: measures the depth, the grid's cells along the longest side, its cell's least and largest size (m).
+_INNER_SETTINGS = (200, 24.0, 1e-3, 2e-2)
+
+
 def _inner_spheres(V: np.ndarray, n: int, margin: float) -> np.ndarray:
     """Up to ``n`` spheres (m, 4: centre, radius; m) inside the convex hull of points ``V`` (k, 3): on a
     grid of points inside it, greedily the deepest point not yet inside a chosen sphere, its radius the
@@ -142,9 +149,10 @@ def _inner_spheres(V: np.ndarray, n: int, margin: float) -> np.ndarray:
     them took a second for the JACO)."""
     from scipy.spatial import ConvexHull
 
-    eq = ConvexHull(_spread(V, 200)).equations  # n.x + d <= 0 inside, |n| = 1
+    k, cells, smallest, largest = _INNER_SETTINGS
+    eq = ConvexHull(_spread(V, k)).equations  # n.x + d <= 0 inside, |n| = 1
     lo, hi = V.min(axis=0), V.max(axis=0)
-    step = float(np.clip((hi - lo).max() / 24.0, 1e-3, 2e-2))
+    step = float(np.clip((hi - lo).max() / cells, smallest, largest))
     G = np.stack(np.meshgrid(*[np.arange(a, b + step, step) for a, b in zip(lo, hi)], indexing="ij"), -1).reshape(-1, 3)
     depth = (-(G @ eq[:, :3].T + eq[:, 3])).min(axis=1) - margin
     keep = depth > 0
@@ -196,7 +204,7 @@ class HullBounds:
     @classmethod
     def from_arm(cls, arm: ArmModel, directions: int = 100, inner: int = 12) -> "HullBounds":
         """From the arm's collision geometries (0.3–0.4 s for the JACO's eleven; :meth:`for_arm` keeps it)."""
-        from scipy.spatial import ConvexHull, HalfspaceIntersection
+        from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
 
         D = _directions(directions)
         joint, place, support, verts, vo, bound, ins, io = [], [], [], [], [0], [], [], [0]
@@ -204,8 +212,12 @@ class HullBounds:
             V = hull_vertices(go.geometry)
             c0 = V.mean(axis=0)
             h = (V - c0) @ D.T
-            W = HalfspaceIntersection(np.column_stack([D, -h.max(axis=0)]), np.zeros(3)).intersections + c0
-            W = W[ConvexHull(W).vertices]
+            try:
+                W = HalfspaceIntersection(np.column_stack([D, -h.max(axis=0)]), np.zeros(3)).intersections + c0
+                W = W[ConvexHull(W).vertices]
+            except QhullError:  # a flat geometry: its bounding box's corners (they contain it too)
+                lo_, hi_ = V.min(axis=0), V.max(axis=0)
+                W = np.array([[a[0], b[1], c[2]] for a in (lo_, hi_) for b in (lo_, hi_) for c in (lo_, hi_)])
             P = go.placement
             joint.append(go.parentJoint)
             place.append(np.column_stack([P.rotation, P.translation]).ravel())
@@ -215,8 +227,12 @@ class HullBounds:
             bc = 0.5 * (W.min(axis=0) + W.max(axis=0))
             bound.append([*bc, np.linalg.norm(W - bc, axis=1).max()])
             # only a convex hull is a solid whose inside is the hull of its points
-            S = (_inner_spheres(V, inner, cls.INNER_MARGIN) if isinstance(go.geometry, coal.ConvexBase)
-                 else np.zeros((0, 4)))
+            S = np.zeros((0, 4))
+            if isinstance(go.geometry, coal.ConvexBase):
+                try:
+                    S = _inner_spheres(V, inner, cls.INNER_MARGIN)
+                except QhullError:  # flat: no inside
+                    pass
             ins.append(S)
             io.append(io[-1] + len(S))
         return cls(np.array(joint, dtype=np.int64), np.array(place), D, np.array(support), np.vstack(verts),
@@ -238,7 +254,7 @@ class HullBounds:
         from ..fileio import atomic_paths
         from .hullcache import cache_dir
 
-        h = hashlib.sha256(repr((cls.FORMAT, directions, inner, cls.INNER_MARGIN)).encode())
+        h = hashlib.sha256(repr((cls.FORMAT, directions, inner, cls.INNER_MARGIN, _INNER_SETTINGS)).encode())
         for go in arm.collision_model.geometryObjects:
             h.update(np.array([go.parentJoint, isinstance(go.geometry, coal.ConvexBase)], dtype=np.int64).tobytes())
             h.update(np.ascontiguousarray(go.placement.homogeneous, dtype=np.float64).tobytes())
@@ -248,9 +264,9 @@ class HullBounds:
         try:
             with np.load(path, allow_pickle=False) as z:
                 got = cls(**{k: np.array(z[k]) for k in names})
-            if len(got.joint) == arm.collision_model.ngeoms and got.support.shape == (len(got.joint), directions):
+            if got._consistent(arm.collision_model.ngeoms, directions):
                 return got
-        except (OSError, KeyError, ValueError, TypeError):
+        except (OSError, EOFError, KeyError, ValueError, TypeError, zipfile.BadZipFile, zlib.error):
             pass
         got = cls.from_arm(arm, directions, inner)
         try:
@@ -259,6 +275,17 @@ class HullBounds:
         except OSError:
             pass
         return got
+
+    def _consistent(self, n_geoms: int, directions: int) -> bool:
+        """Whether the arrays fit together (a file read back: the kernel trusts the offsets)."""
+        L = len(self.joint)
+        return (L == n_geoms and self.placement.shape == (L, 12) and self.directions.shape == (directions, 3)
+                and self.support.shape == (L, directions) and self.bounding.shape == (L, 4)
+                and self.vertices.ndim == 2 and self.vertices.shape[1] == 3 and self.inner.ndim == 2
+                and self.inner.shape[1] == 4 and self.vertex_offset.shape == (L + 1,)
+                and self.inner_offset.shape == (L + 1,)
+                and all(o[0] == 0 and o[-1] == len(a) and bool(np.all(np.diff(o) >= 0))
+                        for o, a in ((self.vertex_offset, self.vertices), (self.inner_offset, self.inner))))
 
     @functools.cached_property
     def consts(self) -> Consts:
