@@ -185,7 +185,7 @@ class HullBounds:
     out of it). Measured 2026-12-23 (docs/BENCHMARKS.md, "The hulls' bounds"): the body check of the
     JACO's default scene, scene7 and around06, every obstacle new, called coal 60,252 times before and
     5,857 times with them, and its masks were the same in all 103 benchmark scenes of the JACO and the
-    31 of the Panda it was run on. Only the body check (:mod:`ease_of_reach.blocking.body`) uses them.
+    41 of the Panda it was run on. Only the body check (:mod:`ease_of_reach.blocking.body`) uses them.
     """
 
     joint: np.ndarray  # (L,) parent joint of each geometry
