@@ -300,7 +300,7 @@ def test_train_writes_a_model_and_the_samples_csv(trained):
     assert prov["n_samples"] == 30 and len(prov["dataset_hash"]) == 64
     assert prov["grid"] == {"cells": 10, "spacing": 0.16}
     assert prov["centre_comparison"]["fraction_obstacle_better"] == 1.0
-    assert "planner" in prov and "seconds" in prov and "loess" in prov
+    assert "planner" in prov and "loess" in prov and {"load", "gaussian_fits", "loess", "total"} == set(prov["seconds"])
     assert summary["samples"] == 30 and summary["comparison"]["samples"] == 30
     csv_path = samples_csv_path(root / "model.json")
     assert csv_path.name == "model-samples.csv" and str(csv_path) == summary["samples_csv"]

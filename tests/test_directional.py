@@ -390,6 +390,8 @@ def test_train_directional_needs_per_direction_statuses(tmp_path):
     assert r["kind"] == "directional"
     m = load_model(tmp_path / "m.json")
     assert isinstance(m, DirectionalModel) and m.n_samples_ == 40
+    # the fit's time is the whole model's, not a LOESS's (it has none where the body is checked)
+    assert {"load", "gaussian_fits", "model_fit", "total"} == set(r["seconds"])
     # a version-1 sample (no statuses) is refused with the reason, for the directional kind only
     s = synthetic(1, plateau_rule, seed=6)[0]
     del s["status"], s["empty_status"]

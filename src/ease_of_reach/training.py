@@ -187,7 +187,10 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
         **({"directional": {**model.fit_summary_, "bandwidth": list(model.bandwidth),
                             "prior_samples": model.prior_samples}}
            if kind == "directional" else {}),
-        "seconds": {"load": t_load, "gaussian_fits": t_fit, "loess": t_loess},
+        # the fit's time: Eq. 4's is its LOESS; the per-direction model's the whole model (its hand's sweeps,
+        # body check and plateau; it has no LOESS where the body is checked). Model files written before
+        # 2026-12-23 call both "loess"
+        "seconds": {"load": t_load, "gaussian_fits": t_fit, ("loess" if kind == "eq4" else "model_fit"): t_loess},
     }
     provenance["seconds"]["total"] = time.perf_counter() - t0
     model.save(out_path, provenance=provenance)
