@@ -151,3 +151,25 @@ def test_a_kept_pool_that_lost_a_worker_is_not_kept():
         _runs(ex)
         assert not set(ex._pool._processes) & before
     shutdown_workers()
+
+
+def test_a_script_without_a_main_guard_is_told_why_its_workers_died(tmp_path):
+    """A script that starts workers from its top level loses them (a spawn worker runs the script again
+    and may not start processes of its own): the error says so, and the same code under the guard runs."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    tests = Path(__file__).parent
+    body = ("import sys\nsys.path.insert(0, {tests!r})\nfrom ease_of_reach.exact.executor import Executor, Work\n"
+            "import executor_works as W\n").format(tests=str(tests))
+    call = "print(sorted(k for _, k in Executor(2).map(Work(W.counter, (), W.count), list(range(4)))) != [])\n"
+    bare, guarded = tmp_path / "bare.py", tmp_path / "guarded.py"
+    bare.write_text(body + call)
+    guarded.write_text(body + 'if __name__ == "__main__":\n    ' + call)
+    r = subprocess.run([sys.executable, str(bare)], capture_output=True, text=True, timeout=120)
+    assert r.returncode != 0
+    assert "WorkerLost" in r.stderr and f"{bare} runs its code at the top level" in r.stderr
+    assert 'if __name__ == "__main__":' in r.stderr
+    r = subprocess.run([sys.executable, str(guarded)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and r.stdout.strip() == "True", r.stderr

@@ -111,6 +111,25 @@ def single_threaded_blas() -> None:
     _BLAS_LIMIT.append(threadpool_limits(limits=1, user_api="blas"))
 
 
+def _unguarded_main_hint() -> str:
+    """A hint for a lost worker when the main module is a script without ``if __name__ == "__main__":``:
+    a ``spawn`` worker imports the script again, runs its top-level code, and dies when that code starts
+    workers of its own (Python refuses to start a process while one is bootstrapping). Empty otherwise."""
+    main = sys.modules.get("__main__")
+    path = getattr(main, "__file__", None)
+    if not path or os.path.basename(path) == "__main__.py":
+        return ""
+    try:
+        with open(path, encoding="utf-8", errors="replace") as f:
+            text = f.read()
+    except OSError:
+        return ""
+    if "__name__" in text and "__main__" in text:
+        return ""
+    return (f"; {path} runs its code at the top level: worker processes start with spawn and run it again "
+            f"when they import it, so put it under `if __name__ == \"__main__\":`")
+
+
 def _close_oldest(held: dict) -> None:
     """Close and drop the least recently used state of ``held`` (:func:`run_task`)."""
     state, close = held.pop(next(iter(held)))
@@ -324,7 +343,7 @@ class Executor:
         generation = self._generation if self._kept_key is not None else None
 
         def lost(e: Exception) -> WorkerLost:
-            return WorkerLost(f"a worker process died ({e} Killed, or out of memory?)")
+            return WorkerLost(f"a worker process died ({e} Killed, or out of memory?){_unguarded_main_hint()}")
 
         def submit(i: int) -> None:
             # a worker found dead while submitting is the same error as one found dead on a result
