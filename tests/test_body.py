@@ -469,3 +469,46 @@ def test_two_threads_on_one_model_get_the_verdicts_of_one():
             f, e = alone.masks([o])
             np.testing.assert_array_equal(first, f)
             np.testing.assert_array_equal(every, e)
+
+
+def test_sphere_boxes_compiled_and_numpy_agree(monkeypatch):
+    """The configurations' boxes: the compiled kernel gives the NumPy loop's numbers exactly."""
+    from ease_of_reach.arm import kernels
+    from ease_of_reach.blocking import body
+
+    rng = np.random.default_rng(4)
+    C, r = rng.normal(size=(500, 44, 3)), rng.uniform(0.01, 0.1, 44)
+    got = body._boxes(C, r)
+    monkeypatch.setattr(kernels, "sphere_boxes", lambda C, r: None)
+    want = body._boxes(C, r)
+    assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
+    assert (want[0] <= C.min(axis=1)).all() and (want[1] >= C.max(axis=1)).all()
+    assert body._boxes(C[:0], r)[0].shape == (0, 3)
+
+
+def test_spheres_tested_in_place_are_those_tested_gathered():
+    """The body check's sphere test reads the rows' centres where they are (kernels.scene_hit_rows): the
+    same verdicts as the test of the gathered copy, for rows in any order and repeated; a row outside the
+    array is an error, not a read beyond it."""
+    import pinocchio as pin
+
+    from ease_of_reach.arm import kernels
+    from ease_of_reach.arm.collision import env_objects
+    from ease_of_reach.arm.model import shared_arm
+    from ease_of_reach.arm.spheres import SphereCover, SphereScene
+    from ease_of_reach.scene import load_default_scene
+
+    arm = shared_arm(None)
+    cover = SphereCover.from_arm(arm)
+    scene = load_default_scene()
+    objects = env_objects(scene, 0.01)
+    spheres = SphereScene.from_objects(objects, pin.SE3(np.eye(3), np.array([0.3, -0.4, scene.table.height])),
+                                       cover.joint)
+    rng = np.random.default_rng(5)
+    C = cover.centres(rng.uniform(arm.lower, arm.upper, (400, arm.model.nq)))
+    rows = rng.integers(0, len(C), 600)
+    got = kernels.scene_hit_rows(spheres.consts, cover.consts, C, rows, cover.radius)
+    want = kernels.scene_hit(spheres.consts, cover.consts, C[rows], cover.radius)
+    assert np.array_equal(got, want) and 0 < want.sum() < len(rows)
+    with pytest.raises(IndexError):
+        kernels.scene_hit_rows(spheres.consts, cover.consts, C, np.array([len(C)]), cover.radius)

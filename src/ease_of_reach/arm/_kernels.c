@@ -192,6 +192,25 @@ ALWAYS_INLINE int self_hit(Centres *cs, const double *r, const double *Rg, const
  * within a group); dref (S,) is each sphere's distance from its group's reference sphere's centre.
  * A group is tested first as one sphere about its reference centre of radius max(dref + r) (it holds
  * every member): members are tested only when it may touch. */
+/* ers_spheres_hit_primitives of the configurations rows[0 .. N) of C (their centres read in place, not
+ * gathered), at the same radii r (S,) for all. */
+void ers_spheres_hit_rows(const double *C, const int64_t *rows, const double *r, int64_t N, int64_t S,
+                          const int64_t *groups, int64_t G, const double *dref, const double *bR, const double *bp,
+                          const double *bh, const uint8_t *bmask, int64_t B, const double *cp, const double *crad,
+                          const double *chalf, const uint8_t *cmask, int64_t Cn, uint8_t *hit) {
+    double Rg[MAX_GROUPS];
+    if (G > MAX_GROUPS) {
+        for (int64_t n = 0; n < N; n++) hit[n] = 1;
+        return;
+    }
+    group_radii(r, groups, G, dref, Rg);
+    Centres cs = {0};
+    for (int64_t n = 0; n < N; n++) {
+        cs.C = C + rows[n] * S * 3;
+        hit[n] = (uint8_t)env_hit(&cs, r, Rg, S, groups, G, bR, bp, bh, bmask, B, cp, crad, chalf, cmask, Cn, 0);
+    }
+}
+
 void ers_spheres_hit_primitives(const double *C, const double *r, int64_t r_stride, int64_t N, int64_t S, const int64_t *groups,
                                 int64_t G, const double *dref, const double *bR, const double *bp,
                                 const double *bh, const uint8_t *bmask, int64_t B, const double *cp,
@@ -588,5 +607,25 @@ void ers_hull_verdicts(const double *q, int64_t N, int64_t dof, const double *ax
             }
         }
         out[n] = verdict;
+    }
+}
+
+/* The boxes lo, hi (N, 3) of configurations' spheres: centres C (N, S, 3), radii r (S,) (the body
+ * check's per-configuration boxes, blocking/body.py; its NumPy twin is body._boxes). */
+void ers_sphere_boxes(const double *C, int64_t N, int64_t S, const double *r, double *lo, double *hi) {
+    for (int64_t n = 0; n < N; n++) {
+        double l0 = INFINITY, l1 = INFINITY, l2 = INFINITY, h0 = -INFINITY, h1 = -INFINITY, h2 = -INFINITY;
+        const double *c = C + n * S * 3;
+        for (int64_t s = 0; s < S; s++) {
+            const double rs = r[s], x = c[3 * s], y = c[3 * s + 1], z = c[3 * s + 2];
+            if (x - rs < l0) l0 = x - rs;
+            if (y - rs < l1) l1 = y - rs;
+            if (z - rs < l2) l2 = z - rs;
+            if (x + rs > h0) h0 = x + rs;
+            if (y + rs > h1) h1 = y + rs;
+            if (z + rs > h2) h2 = z + rs;
+        }
+        lo[3 * n] = l0, lo[3 * n + 1] = l1, lo[3 * n + 2] = l2;
+        hi[3 * n] = h0, hi[3 * n + 1] = h1, hi[3 * n + 2] = h2;
     }
 }

@@ -85,6 +85,10 @@ def _declare(lib):
     lib.ers_directional_count.restype = None
     lib.ers_hull_verdicts.argtypes = [P, I, I, P, P, P, P, P, I, P, P, I, P, P, P, P, P, P, P, I, P, P, P, D, P]
     lib.ers_hull_verdicts.restype = None
+    lib.ers_spheres_hit_rows.argtypes = [P, P, P, I, I, P, I, P, P, P, P, P, I, P, P, P, P, I, P]
+    lib.ers_spheres_hit_rows.restype = None
+    lib.ers_sphere_boxes.argtypes = [P, I, I, P, P, P]
+    lib.ers_sphere_boxes.restype = None
     return lib
 
 
@@ -226,6 +230,24 @@ def scene_hit(scene: Consts, cover: Consts, C: np.ndarray, r: np.ndarray) -> np.
     pR, pp, ph, pm, pc, pr, pz, pcm = scene.ptrs
     _LIB.ers_spheres_hit_primitives(_ptr(C), _ptr(r), stride, N, S, cover.ptrs[6], len(groups), cover.ptrs[7],
                                     pR, pp, ph, pm, len(bp), pc, pr, pz, pcm, len(cp), _ptr(hit))
+    return hit.view(bool)
+
+
+def scene_hit_rows(scene: Consts, cover: Consts, C: np.ndarray, rows: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """:func:`scene_hit` of the configurations ``rows`` of ``C`` (N, S, 3), their centres read where
+    they are (no gathered copy), at radii ``r`` (S,)."""
+    groups = cover.arrays[6]
+    rows = np.ascontiguousarray(rows, dtype=np.int64)
+    if _LIB is None or len(groups) > 256 or not C.flags.c_contiguous or C.dtype != np.float64:
+        return scene_hit(scene, cover, C[rows], r)
+    r = _f(r)
+    if rows.size and (rows.min() < 0 or rows.max() >= C.shape[0]):
+        raise IndexError(f"rows outside the {C.shape[0]} configurations")
+    hit = np.zeros(len(rows), dtype=np.uint8)
+    pR, pp, ph, pm, pc, pr, pz, pcm = scene.ptrs
+    _LIB.ers_spheres_hit_rows(_ptr(C), _ptr(rows), _ptr(r), len(rows), C.shape[1], cover.ptrs[6], len(groups),
+                              cover.ptrs[7], pR, pp, ph, pm, len(scene.arrays[1]), pc, pr, pz, pcm,
+                              len(scene.arrays[4]), _ptr(hit))
     return hit.view(bool)
 
 
@@ -452,3 +474,15 @@ def hull_verdicts(cover: Consts, bounds: Consts, q, off, kind: int, Ro, po, half
     _LIB.ers_hull_verdicts(_ptr(q), q.shape[0], q.shape[1], pa, pp, po_, _ptr(off), None if g is None else _ptr(g), len(ljoint), pj, pl, len(D), pD, ph,
                            pv, pvo, pb, pi, pio, int(kind), _ptr(Ro), _ptr(po), _ptr(half), float(eps), _ptr(out))
     return out
+
+
+def sphere_boxes(C: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(lo, hi)``, (N, 3) each: the boxes of configurations' spheres (centres ``C`` (N, S, 3), radii
+    ``r`` (S,), m); None without the compiled kernels (the caller's NumPy code then runs: the same
+    numbers, min and max being exact)."""
+    if _LIB is None:
+        return None
+    C, r = _f(C), _f(r)
+    lo, hi = np.empty((C.shape[0], 3)), np.empty((C.shape[0], 3))
+    _LIB.ers_sphere_boxes(_ptr(C), C.shape[0], C.shape[1], _ptr(r), _ptr(lo), _ptr(hi))
+    return lo, hi

@@ -261,20 +261,12 @@ class GraspBodies:
         return _hits(self, o, self.q, _taker(self.centres), self.lo, self.hi, self.owner, self.base,
                      np.arange(len(self.q)), len(self.group))
 
-    #: configurations whose spheres are tested at once (:func:`_hits`), in one buffer kept with the bodies: a
-    #: fresh array as large as every configuration near an obstacle cost more in page faults than the test
-    CHUNK = 4096
-
     @functools.cached_property
     def hull_bounds(self):
         """The arm's hulls' bounds (:class:`~ease_of_reach.arm.spheres.HullBounds`), built once."""
         from ..arm.spheres import HullBounds
 
         return HullBounds.for_arm(self.arm)
-
-    @functools.cached_property
-    def _buffer(self) -> np.ndarray:
-        return np.empty((self.CHUNK, len(self.cover.radius), 3))
 
 
 class _Homes:
@@ -320,15 +312,15 @@ class _Alternatives:
         self._batch = np.full(len(self.q), -1, dtype=np.int64)
         self._offset = np.zeros(len(self.q), dtype=np.int64)
 
-    def centres(self, rows: np.ndarray, out: np.ndarray) -> np.ndarray:
-        """``out[:len(rows)]`` (len(rows), S, 3) set to the sphere centres of placed configurations ``rows``
-        (cup-relative, m), rows ordered by batch (:meth:`hits` orders them so)."""
+    def maybe_hit(self, rows: np.ndarray, spheres, cover) -> np.ndarray:
+        """(len(rows),) whether the spheres of placed configurations ``rows`` (ordered by batch: :meth:`hits`
+        orders them so) may touch ``spheres``' obstacle (:func:`_spheres_hit`, batch by batch)."""
         b = self._batch[rows]
-        out = out[:len(rows)]
         cuts = np.flatnonzero(np.diff(b)) + 1
-        for a, z in zip(np.concatenate([[0], cuts]).tolist(), np.concatenate([cuts, [len(rows)]]).tolist()):
-            np.take(self._batches[int(b[a])], self._offset[rows[a:z]], axis=0, out=out[a:z])
-        return out
+        return np.concatenate([np.zeros(0, dtype=bool)] + [
+            _spheres_hit(self._batches[int(b[a])], self._offset[rows[a:z]], spheres, cover)
+            for a, z in zip(np.concatenate([[0], cuts]).tolist(), np.concatenate([cuts, [len(rows)]]).tolist())
+            if z > a])
 
     def rows(self, grasps: np.ndarray) -> np.ndarray:
         """The configurations' indices of ``grasps`` (in order)."""
@@ -348,14 +340,25 @@ class _Alternatives:
             self.placed[todo] = True
         rows = self.rows(grasps)
         rows = rows[np.argsort(self._batch[rows], kind="stable")]  # a grasp's configurations stay consecutive
-        out = _hits(b, o, self.q, self.centres, self.lo, self.hi, self.owner, self.base, rows, len(self.group))
+        out = _hits(b, o, self.q, self.maybe_hit, self.lo, self.hi, self.owner, self.base, rows, len(self.group))
         return out[grasps]
 
 
+def _spheres_hit(C: np.ndarray, rows: np.ndarray, spheres, cover) -> np.ndarray:
+    """(len(rows),) whether the spheres (centres ``C[rows]``, of ``C`` (N, S, 3); ``cover``'s radii) may
+    touch the objects of ``spheres`` (a :class:`~ease_of_reach.arm.spheres.SphereScene`): the compiled
+    test reads the centres where they are (gathering them first cost as much as the test)."""
+    from ..arm.kernels import scene_hit_rows
+
+    if spheres.polytopes or spheres.voxel_sets:
+        return spheres.maybe_hit(C[rows], cover.radius, cover)
+    return scene_hit_rows(spheres.consts, cover.consts, C, rows, cover.radius)
+
+
 def _taker(C: np.ndarray):
-    """``centres`` for :func:`_hits` of one array of sphere centres ``C`` (N, S, 3): ``(rows, out)`` ->
-    ``out[:len(rows)]`` set to ``C[rows]``."""
-    return lambda rows, out: np.take(C, rows, axis=0, out=out[:len(rows)])
+    """``maybe_hit`` for :func:`_hits` of one array of sphere centres ``C`` (N, S, 3): ``(rows, spheres)``
+    -> whether the spheres of ``C[rows]`` may touch ``spheres``' objects (:func:`_spheres_hit`)."""
+    return lambda rows, spheres, cover: _spheres_hit(C, rows, spheres, cover)
 
 
 def _place(cover, q: np.ndarray, base_xy: np.ndarray, z: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -368,8 +371,15 @@ def _place(cover, q: np.ndarray, base_xy: np.ndarray, z: float) -> tuple[np.ndar
 
 
 def _boxes(C: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(lo, hi), (N, 3) each: the boxes of configurations' spheres (centres C (N, S, 3), radii r (S,), m);
-    one sphere at a time (a reduction over the middle axis is 7x slower, the same numbers)."""
+    """(lo, hi), (N, 3) each: the boxes of configurations' spheres (centres C (N, S, 3), radii r (S,), m):
+    compiled (:func:`~ease_of_reach.arm.kernels.sphere_boxes`), else one sphere at a time (a reduction
+    over the middle axis is 7x slower; the same numbers either way: x ± r rounds the same, min and max
+    are exact)."""
+    from ..arm.kernels import sphere_boxes
+
+    got = sphere_boxes(C, r) if len(C) else None
+    if got is not None:
+        return got
     lo = np.full((len(C), 3), np.inf)
     hi = np.full((len(C), 3), -np.inf)
     for s, rs in enumerate(r.tolist()):
@@ -378,10 +388,11 @@ def _boxes(C: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
-def _hits(b: GraspBodies, o, q, centres, lo_, hi_, owner, base, rows: np.ndarray, n: int) -> np.ndarray:
+def _hits(b: GraspBodies, o, q, maybe_hit, lo_, hi_, owner, base, rows: np.ndarray, n: int) -> np.ndarray:
     """(n,) bool: the grasps (``owner`` of each configuration) among configurations ``rows`` that
     cup-relative obstacle ``o`` meets at some configuration: coal's verdict on those the spheres
-    cannot prove apart. ``q``, ``centres`` ((rows, out) -> out[:len(rows)] set to their sphere centres), ``lo_``/``hi_`` (each
+    cannot prove apart. ``q``, ``maybe_hit`` ((rows, spheres, cover) -> whether their spheres may touch
+    the obstacle: :func:`_spheres_hit`), ``lo_``/``hi_`` (each
     configuration's box), ``base`` (each grasp's, cup-relative): one tier's (:class:`GraspBodies`,
     :class:`_Alternatives`)."""
     out = np.zeros(n, dtype=bool)
@@ -404,8 +415,7 @@ def _hits(b: GraspBodies, o, q, centres, lo_, hi_, owner, base, rows: np.ndarray
     # the spheres first (the engine's compiled prefilter; the frame of the centres: cup-relative x, y,
     # z above the table top), then coal on the configurations they cannot prove apart
     spheres = SphereScene.from_objects(objects, pin.SE3(np.eye(3), np.array([0.0, 0.0, table_z])), b.cover.joint)
-    flagged = np.concatenate([part[spheres.maybe_hit(centres(part, b._buffer), b.cover.radius, b.cover)]
-                              for part in np.array_split(near, -(-len(near) // b.CHUNK))])
+    flagged = near[maybe_hit(near, spheres, b.cover)]
     if len(flagged) == 0:
         return out
     # then the hulls' bounds: a sure collision blocks its grasp, a configuration proven apart needs no
