@@ -16,6 +16,9 @@ configuration, most of it temporaries and call overhead; compiled, a fraction of
 * :func:`config_spheres_hit` — :func:`scene_hit` or :func:`pairs_hit` of configurations (N, dof)
   directly, computing a sphere's centre only when a test needs it (a group's bounding sphere first):
   the same verdicts, about twice as fast (the prefilter of :class:`~ease_of_reach.arm.spheres.ConfigSpheres`).
+* :func:`scene_hit_rows` — :func:`scene_hit` of some rows of an array of centres, read in place (the
+  body check's test of thousands of cached configurations near an obstacle), and :func:`sphere_boxes`,
+  each configuration's box of spheres.
 * :func:`hull_verdicts` — the body check's verdicts (:class:`~ease_of_reach.arm.spheres.HullBounds`) of
   configurations against one box or cylinder: a sure collision (a sphere inside a hull meets it), proven
   apart (a separating axis of a polytope that contains each hull), or undecided (coal decides). Like
