@@ -472,6 +472,11 @@ void ers_directional_count(const double *p, int64_t n, const double *cup, const 
     }
 }
 
+/* Point p (3,) of a geometry frame placed by T (3 x 4, row-major) into o (3,). */
+static inline void place_point(const double *T, const double *p, double *o) {
+    for (int a = 0; a < 3; a++) o[a] = T[a * 4] * p[0] + T[a * 4 + 1] * p[1] + T[a * 4 + 2] * p[2] + T[a * 4 + 3];
+}
+
 /* The body check's verdicts (blocking/body.py) of configurations q (N, dof) against one padded box or
  * upright cylinder, each configuration's arm base moved by off (N, 3) (arm base frame axes), from
  * bounds of the arm's hulls (arm/spheres.py, HullBounds; every hull in its geometry frame):
@@ -489,7 +494,8 @@ void ers_directional_count(const double *p, int64_t n, const double *cup, const 
  * with group (N,) (or NULL), 3 for a configuration not tested because one before it of the same group
  * (consecutive configurations of one grasp) collides. */
 void ers_hull_verdicts(const double *q, int64_t N, int64_t dof, const double *axes, const double *points,
-                       const double *oMi0, const double *off, const int64_t *group, int64_t L, const int64_t *ljoint, const double *lplace,
+                       const double *oMi0, const double *off, const int64_t *group, int64_t L,
+                       const int64_t *ljoint, const double *lplace,
                        int64_t K, const double *D, const double *hk, const double *vert, const int64_t *voff,
                        const double *bsph, const double *inner, const int64_t *ioff, int64_t kind,
                        const double *Ro, const double *po, const double *half, double eps, uint8_t *out) {
@@ -519,7 +525,7 @@ void ers_hull_verdicts(const double *q, int64_t N, int64_t dof, const double *ax
         for (int64_t l = 0; l < L; l++) {
             const double *R = T[l], *bs = bsph + 4 * l;
             double c[3];
-            for (int a = 0; a < 3; a++) c[a] = R[a * 4] * bs[0] + R[a * 4 + 1] * bs[1] + R[a * 4 + 2] * bs[2] + R[a * 4 + 3];
+            place_point(R, bs, c);
             const double d = kind == 0 ? box_distance(c, Ro, po, half) : cylinder_distance(c, po, rad, hh);
             if (!(d > bs[3] + eps)) nearl[nn++] = l;
         }
@@ -530,7 +536,7 @@ void ers_hull_verdicts(const double *q, int64_t N, int64_t dof, const double *ax
             for (int64_t i = ioff[l]; i < ioff[l + 1]; i++) {
                 const double *s = inner + 4 * i;
                 double c[3];
-                for (int a = 0; a < 3; a++) c[a] = R[a * 4] * s[0] + R[a * 4 + 1] * s[1] + R[a * 4 + 2] * s[2] + R[a * 4 + 3];
+                place_point(R, s, c);
                 const double d = kind == 0 ? box_distance(c, Ro, po, half) : cylinder_distance(c, po, rad, hh);
                 if (d < s[3]) {
                     verdict = 2;

@@ -474,8 +474,9 @@ def hull_verdicts(cover: Consts, bounds: Consts, q, off, kind: int, Ro, po, half
     g = None if group is None else np.ascontiguousarray(group, dtype=np.int64)
     pa, pp, po_ = cover.ptrs[:3]
     pj, pl, pD, ph, pv, pvo, pb, pi, pio = bounds.ptrs
-    _LIB.ers_hull_verdicts(_ptr(q), q.shape[0], q.shape[1], pa, pp, po_, _ptr(off), None if g is None else _ptr(g), len(ljoint), pj, pl, len(D), pD, ph,
-                           pv, pvo, pb, pi, pio, int(kind), _ptr(Ro), _ptr(po), _ptr(half), float(eps), _ptr(out))
+    _LIB.ers_hull_verdicts(_ptr(q), q.shape[0], q.shape[1], pa, pp, po_, _ptr(off), None if g is None else _ptr(g),
+                           len(ljoint), pj, pl, len(D), pD, ph, pv, pvo, pb, pi, pio, int(kind), _ptr(Ro), _ptr(po),
+                           _ptr(half), float(eps), _ptr(out))
     return out
 
 

@@ -203,7 +203,8 @@ class HullBounds:
 
     @classmethod
     def from_arm(cls, arm: ArmModel, directions: int = 100, inner: int = 12) -> "HullBounds":
-        """From the arm's collision geometries (0.3–0.4 s for the JACO's eleven; :meth:`for_arm` keeps it)."""
+        """From the arm's collision geometries (0.2 s for the Panda, 0.8 s for the JACO, measured 2026-12-23;
+        :meth:`for_arm` keeps it)."""
         from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
 
         D = _directions(directions)
@@ -247,7 +248,7 @@ class HullBounds:
         """:meth:`from_arm`, kept in ``<cache>/hulls/bounds-<digest>-v1.npz`` (no objects; ``<cache>`` as
         the hulls': :mod:`~ease_of_reach.arm.hullcache`) under a digest of every geometry's joint,
         placement and vertices and of the settings, so that a process reads it in milliseconds instead
-        of building it (0.3–0.4 s, and SciPy's qhull to import). A file that is missing, unreadable or
+        of building it (0.2–0.8 s, and SciPy's qhull to import). A file that is missing, unreadable or
         of other geometry is built again (atomically; a read-only cache: built every time)."""
         import hashlib
 

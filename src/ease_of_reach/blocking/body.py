@@ -356,9 +356,9 @@ def _spheres_hit(C: np.ndarray, rows: np.ndarray, spheres, cover) -> np.ndarray:
 
 
 def _taker(C: np.ndarray):
-    """``maybe_hit`` for :func:`_hits` of one array of sphere centres ``C`` (N, S, 3): ``(rows, spheres)``
-    -> whether the spheres of ``C[rows]`` may touch ``spheres``' objects (:func:`_spheres_hit`)."""
-    return lambda rows, spheres, cover: _spheres_hit(C, rows, spheres, cover)
+    """``maybe_hit`` for :func:`_hits` of one array of sphere centres ``C`` (N, S, 3): ``(rows, spheres,
+    cover)`` -> whether the spheres of ``C[rows]`` may touch ``spheres``' objects (:func:`_spheres_hit`)."""
+    return functools.partial(_spheres_hit, C)
 
 
 def _place(cover, q: np.ndarray, base_xy: np.ndarray, z: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -588,8 +588,8 @@ def _alternatives_tasks(scene, records: dict, first: dict | None, cells=None) ->
     for (ix, iy), recs in sorted(records.items(), key=lambda kv: (kv[0][1], kv[0][0])):
         if want is not None and (iy, ix) not in want:
             continue
-        pairs = [(r.direction, [np.asarray(r.approach, dtype=float)] + [np.asarray(c, dtype=float)
-                                                                         for c in (first or {}).get((r.direction, iy, ix), ())])
+        pairs = [(r.direction, [np.asarray(c, dtype=float)
+                                for c in [r.approach, *(first or {}).get((r.direction, iy, ix), ())]])
                  for r in recs if r.status == OK and r.approach is not None and len(r.approach) > 0]
         if pairs:
             tasks.append((iy, ix, [float(x[ix]), float(y[iy]), float(scene.base_height)], pairs))
