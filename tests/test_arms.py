@@ -15,6 +15,7 @@ from ease_of_reach.arm.catalog import describe_arm, shipped_arm_names
 from ease_of_reach.arm.model import get_arm, load_arm
 from ease_of_reach.cli import main
 from ease_of_reach.errors import ErsError
+from ease_of_reach.estimate import load_model
 from ease_of_reach.exact import compute_exact
 from ease_of_reach.scene import load_default_scene, load_scene
 
@@ -312,6 +313,10 @@ def test_another_arm_end_to_end_dataset_train_estimate_place(tmp_path, capsys):
     # the arm's body checked at this grid's own cached grasps, so no Gaussian part
     assert "body" in json.loads(model.read_text()) and "gaussian" not in json.loads(model.read_text())
     assert json.loads(model.read_text())["provenance"]["arm"]["hand_opening"] == pytest.approx(0.08, abs=0.001)
+    # read between its 0.25 m cells from the engine's map on 0.05 m cells, which agrees with it at them
+    fine = load_model(model).empty
+    assert fine.fine is not None and fine.fine.shape == (17, 20, 20)
+    np.testing.assert_array_equal(fine.fine[:, 2::5, 2::5], fine.ok)
     assert main(["train", str(ds), "--arm", "jaco", "--span", "1.0", "--out", str(tmp_path / "no.json")]) == 2
     capsys.readouterr()
     out = tmp_path / "est"

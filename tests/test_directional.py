@@ -386,7 +386,7 @@ def test_train_directional_needs_per_direction_statuses(tmp_path):
     for s in synthetic(40, plateau_rule, seed=5):
         write_sample(tmp_path / "ds", s)
     write_manifest(tmp_path / "ds", config, set(range(40)))
-    r = train(tmp_path / "ds", tmp_path / "m.json", span=0.8)
+    r = train(tmp_path / "ds", tmp_path / "m.json", span=0.8, fine=False)  # synthetic: no engine's fine map
     assert r["kind"] == "directional"
     m = load_model(tmp_path / "m.json")
     assert isinstance(m, DirectionalModel) and m.n_samples_ == 40
@@ -397,7 +397,7 @@ def test_train_directional_needs_per_direction_statuses(tmp_path):
     del s["status"], s["empty_status"]
     write_sample(tmp_path / "ds", s)
     with pytest.raises(ErsError, match="per-direction statuses"):
-        train(tmp_path / "ds", tmp_path / "m2.json", span=0.8)
+        train(tmp_path / "ds", tmp_path / "m2.json", span=0.8, fine=False)
     assert train(tmp_path / "ds", tmp_path / "m3.json", span=0.8, kind="eq4")["kind"] == "eq4"
 
 

@@ -221,6 +221,10 @@ def _add_train(sub) -> None:
                     "(docs/BLOCKING.md); eq4: the paper's sum of Gaussians")
     tr.add_argument("--centre", choices=("obstacle", "cup"), default="obstacle",
                     help="where each Gaussian is centred (default: obstacle; 'cup' is Eq. 5 as written)")
+    tr.add_argument("--no-fine-map", dest="fine", action="store_false",
+                    help="do not compute the empty scene's exact map on cells 5 times finer, which a per-direction "
+                    "model is read with between its cells (a minute or two on two cores; without it the model is "
+                    "read bilinearly between them)")
     tr.set_defaults(func=_cmd_train)
 
 
@@ -749,7 +753,10 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
     if args.out.exists() and args.out.is_dir():
         raise ErsError(f"{args.out}: --out: is a directory (give the model file's path)")
-    r = train(args.dataset, args.out, span=args.span, centre=args.centre, kind=args.kind, arm=args.arm)
+    r = train(args.dataset, args.out, span=args.span, centre=args.centre, kind=args.kind, arm=args.arm,
+              fine=args.fine)
+    for note in r.get("notes", []):
+        print(f"train: {note}", file=sys.stderr)
     c = r["comparison"]
     print(f"train: {r['samples']} samples -> {r['model']} ({r['kind']}, {r['seconds']['total']:.1f} s); "
           f"per-sample table {r['samples_csv']}")

@@ -292,6 +292,11 @@ def empty_scene_records(scene_json: str, options_json: str, progress: bool) -> d
     e.g. ``{"padding": 0.01}``, the others default): from the cache, or computed once (on all cores) and
     cached. They hold the cached grasps the per-direction estimate checks the arm's body at
     (:mod:`~ease_of_reach.blocking.body`)."""
+    return _empty_scene_records(scene_json, options_json, progress)
+
+
+def _empty_scene_records(scene_json: str, options_json: str, progress: bool) -> dict:
+    """:func:`empty_scene_records`, not kept in memory."""
     import json
     import os
     import sys
@@ -307,7 +312,8 @@ def empty_scene_records(scene_json: str, options_json: str, progress: bool) -> d
     if recs is None:
         if progress:
             print(f"ers: the estimate starts from the exact empty-scene map of this target and mount "
-                  f"({scene.grid.cells} x {scene.grid.cells} bases): computing it once (seconds), then cached in "
+                  f"({scene.grid.cells} x {scene.grid.cells} bases): computing it once "
+                  f"({'a minute or two on two cores' if scene.grid.cells > 40 else 'seconds'}), then cached in "
                   f"{default_cache_dir()}", file=sys.stderr)
         recs, _ = empty_records(scene, options, 0, workers=os.cpu_count() or 1, progress=progress and sys.stderr.isatty())
     return recs
@@ -318,17 +324,76 @@ def _own_empty_records(scene_json: str, options_json: str, progress: bool) -> tu
     """ok (17, n, n) and CDGT_max of an empty scene's exact map (from the cache, or computed and cached)."""
     import json
 
-    from .exact.records import OK
     from .scene import scene_from_dict
 
     recs = empty_scene_records(scene_json, options_json, progress)
     scene = scene_from_dict(json.loads(scene_json), source="<empty scene>")
-    n = scene.grid.cells
+    ok = _ok_of(recs, scene.grid.cells)
+    return ok, int(ok.sum(axis=0).max())
+
+
+def _ok_of(recs: dict, n: int) -> np.ndarray:
+    """(17, n, n) 0/1: which directions the engine's records per cell (``{(ix, iy): rows}``) reach."""
+    from .exact.records import OK
+
     ok = np.zeros((17, n, n))
     for (ix, iy), rows in recs.items():
         for r in rows:
             ok[r.direction, iy, ix] = r.status == OK
-    return ok, int(ok.sum(axis=0).max())
+    return ok
+
+
+def own_fine_empty(empty_scene, ok: np.ndarray, options_json: str, void=None, progress: bool = True,
+                   strict: bool = False) -> tuple[np.ndarray, np.ndarray | None]:
+    """``(fine, fill)``: the exact map of ``empty_scene`` (an empty scene, its grid centred on its target;
+    its map ``ok`` (17, n, n)) on cells :data:`~ease_of_reach.blocking.directional.FINE_RATIO` times
+    finer, (17, n * ratio, n * ratio) 0/1 (from the empty-map cache, or computed and kept there: about
+    1-2 minutes for the JACO on two cores), and its cells' ``fill`` beside a table slab (the bases of
+    :func:`~ease_of_reach.blocking.slab.no_base` with ``void``, the slab's :class:`~ease_of_reach.blocking.slab.SlabVoid`).
+    At the map's own cells it is ``ok`` (the same engine at the same bases: checked on the JACO's mixed
+    scenes, where they agree everywhere; should the planner's time budget ever make them differ, the map's
+    cells win; with ``strict`` a ValueError)."""
+    import json
+
+    from .blocking.directional import FINE_RATIO, fine_cells
+    from .blocking.estimator import fill_from_nearest
+    from .blocking.slab import no_base
+
+    n, spacing = empty_scene.grid.cells, empty_scene.grid.spacing
+    # rounded: the map's spacing is often read back from its cells (0.09999999999999998), and the cache is
+    # keyed by the scene's numbers
+    fine_scene = empty_scene_for(empty_scene, n * FINE_RATIO, round(spacing / FINE_RATIO, 12))
+    # not kept in memory as records: a 100 x 100 map's are tens of MB, and only the 0/1 map is read
+    fine = _ok_of(_empty_scene_records(json.dumps(fine_scene.to_dict(), sort_keys=True), options_json, progress),
+                  fine_scene.grid.cells)
+    at = FINE_RATIO * np.arange(n) + FINE_RATIO // 2
+    differ = int((fine[:, at[:, None], at[None, :]] != ok).sum())
+    if differ and strict:
+        raise ValueError(f"the fine map differs from the map at {differ} (direction, cell) pairs of its cells")
+    fine[:, at[:, None], at[None, :]] = ok
+    d = fine_cells((np.arange(n, dtype=float) - (n - 1) / 2.0) * spacing)
+    cx, cy = empty_scene.target.position
+    X, Y = np.meshgrid(d + cx, d + cy)
+    dead = no_base(empty_scene, void, np.column_stack([X.ravel(), Y.ravel()]))
+    return fine, None if dead is None else fill_from_nearest(dead.reshape(X.shape))
+
+
+def add_fine_empty(model, scene, progress: bool = True) -> None:
+    """Give a per-direction ``model`` whose empty map is that of ``scene``'s geometry (its training
+    geometry: ``ers train``, ``benchmarks/refresh_models.py``) the fine map it is read with between its
+    cells (:class:`~ease_of_reach.blocking.directional.DirectionalEmpty`), computed by the exact engine (or
+    read from the empty-map cache); a ValueError if the engine's map of ``scene`` is not the model's on
+    its cells."""
+    import json
+
+    from .blocking.directional import DirectionalEmpty
+
+    e = model.empty
+    spacing = float(e.dx[1] - e.dx[0])
+    empty_scene = empty_scene_for(scene, len(e.dx), round(spacing, 12))
+    options = json.dumps({k: float(v) for k, v in model.options.items()}, sort_keys=True)
+    fine, fill = own_fine_empty(empty_scene, e.ok, options, None, progress, strict=True)
+    model.empty = DirectionalEmpty(e.dx, e.dy, e.ok, e.cdgt_max_empty, e.fill, fine, fill, e.ratio)
 
 
 def with_own_empty(model, scene, progress: bool = True):
@@ -391,7 +456,11 @@ def with_own_empty(model, scene, progress: bool = True):
                             np.asarray(dy) + scene.target.position[1], opts)
     fill = fill_from_nearest(cells)
     if isinstance(model, DirectionalModel):
-        out.empty = DirectionalEmpty(dx, dy, ok, cmax, fill)
+        # read between its cells from the same scene's exact map on finer cells, computed (and cached) on
+        # the first reading between cells: a placement's, not an estimate on the map's cells
+        live_void = void if void is not None and void.clearance > 0 else None
+        fine = functools.partial(own_fine_empty, empty_scene, ok, key[1], live_void, progress)
+        out.empty = DirectionalEmpty(dx, dy, ok, cmax, fill, fine)
         # the arm's body is checked at this empty scene's own cached grasps (built when first needed)
         out.__dict__.pop("_bodies", None)
         out.__dict__["_empty_scene_key"] = key

@@ -16,6 +16,7 @@ import numpy as np
 
 from .blocking.dataset import manifest_path, dataset_hash, load_dataset, read_manifest
 from .blocking.directional import DirectionalModel
+from .blocking.training_scene import training_scene_dict
 from .blocking.fit import TABLE_COLUMNS, fit_dataset
 from .blocking.loess import LOESS_PACKAGE
 from .blocking.model import CENTRES, DEFAULT_SPAN, BlockingModel
@@ -89,7 +90,7 @@ KINDS = ("directional", "eq4")
 
 
 def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obstacle", grid_points: int = 24,
-          kind: str = "directional", arm: str | None = None) -> dict:
+          kind: str = "directional", arm: str | None = None, fine: bool = True) -> dict:
     """Fit every sample of the dataset, learn the blocking model and save it (JSON) with provenance.
 
     ``kind="directional"`` (default): the per-direction model of
@@ -102,6 +103,11 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
     written); samples with an all-zero map (A = 0) have no defined σ and are left out of the σ surface.
     Returns a summary dict (paths, counts, the centre comparison, timings). ``arm`` (a name or arm
     file): an :class:`ErsError` unless the dataset was computed for it; the model is for the dataset's arm.
+    ``fine`` (a per-direction model): also compute the training geometry's exact empty map on cells
+    :data:`~ease_of_reach.blocking.directional.FINE_RATIO` times finer, which the model is read with
+    between its cells (:func:`~ease_of_reach.estimate.add_fine_empty`; a minute or two on two cores,
+    then cached); where the engine's map is not the dataset's on its cells (another seed or planner
+    budget), the model is saved without it and the summary's ``notes`` say so.
     """
     if kind not in KINDS:
         raise ErsError(f"--kind: {kind!r} is not one of {', '.join(KINDS)}")
@@ -157,6 +163,18 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
         gaussian = model
     t_loess = time.perf_counter() - t2
     cfg = config.to_dict()
+    notes, t_fine = [], 0.0
+    if kind == "directional" and fine:
+        from .estimate import add_fine_empty
+        from .scene import scene_from_dict
+
+        t3 = time.perf_counter()
+        geometry = scene_from_dict(training_scene_dict(cells=cfg["cells"], spacing=cfg["spacing"], arm=config.arm))
+        try:
+            add_fine_empty(model, geometry)
+        except ValueError as e:
+            notes.append(f"no fine map ({e}): the model is read bilinearly between its cells")
+        t_fine = time.perf_counter() - t3
     provenance = {
         "dataset": str(Path(dataset_dir)),
         "n_samples": len(samples),
@@ -190,14 +208,15 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
         # the fit's time: Eq. 4's is its LOESS; the per-direction model's the whole model (its hand's sweeps,
         # body check and plateau; it has no LOESS where the body is checked). Model files written before
         # 2026-12-23 call both "loess"
-        "seconds": {"load": t_load, "gaussian_fits": t_fit, ("loess" if kind == "eq4" else "model_fit"): t_loess},
+        "seconds": {"load": t_load, "gaussian_fits": t_fit, ("loess" if kind == "eq4" else "model_fit"): t_loess,
+                    **({"fine_map": t_fine} if kind == "directional" and fine else {})},
     }
     provenance["seconds"]["total"] = time.perf_counter() - t0
     model.save(out_path, provenance=provenance)
     csv_path = write_samples_csv(samples_csv_path(out_path), table)
     return {"model": str(out_path), "samples_csv": str(csv_path), "samples": len(samples),
             "kind": kind, "centre": centre, "comparison": comparison,
-            "train_rmse": None if gaussian is None else list(gaussian.train_rmse_),
+            "train_rmse": None if gaussian is None else list(gaussian.train_rmse_), "notes": notes,
             "seconds": {**provenance["seconds"], "total": time.perf_counter() - t0}}
 
 

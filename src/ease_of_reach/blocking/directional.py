@@ -14,7 +14,9 @@ directions, and estimates each direction's chance of surviving every obstacle::
     ERS_est(p) = Σ_d [F_d R_d](p) · Π_i (1 − H_id(p)) (1 − h_id) · Π_i (1 − g_i(p))  /  CDGT_max(∅)
 
 * ``F_d(p)``: direction d is feasible at base p in the empty scene (the exact empty map, per
-  direction, bilinearly interpolated in cup-relative coordinates, 0 beyond the map);
+  direction, in cup-relative coordinates, 0 beyond the map; between its cells read from the same
+  scene's exact map on cells :data:`FINE_RATIO` times finer, bilinearly between those, since
+  2026-12-23: :class:`DirectionalEmpty`);
 * ``R_d``: the arm's body at the empty scene's cached grasps (:mod:`~ease_of_reach.blocking.body`), per
   cell, interpolated with F: 1 where the cached grasp (or, the top grasp, another roll) of the cell's
   direction d is clear of every obstacle; else ``alternative_[d]`` where another IK branch is clear
@@ -51,7 +53,8 @@ On disk: JSON (no pickle)::
 
     {"format": "ease_of_reach.directional_model", "version": 1,
      "options": {"padding": 0.01, "standoff": 0.1, "approach_step": 0.01},   # m, the engine's
-     "empty": {"dx": [...], "dy": [...], "ok": [[[0/1 ...]]] (17, ny, nx), "cdgt_max_empty": 14},
+     "empty": {"dx": [...], "dy": [...], "ok": [[[0/1 ...]]] (17, ny, nx), "cdgt_max_empty": 14,
+               "fine": {"ratio": 5, "bits": "<base64 of the packed bits of (17, 5 ny, 5 nx) 0/1>"}},  # optional
      "plateau": {"distance_grid": [...], "size_grid": [...], "phi_grid": [...],
                  "ring": [[[[...]]]] (2, nr, ns, nφ), "top": [[...]] (nr, ns), "bandwidth": [...]},
      "hand": {"xy": [[...]], "z": [...], "column": [...]},   # the hand's sweeps (HandSweep), m
@@ -66,6 +69,7 @@ from __future__ import annotations
 
 import functools
 import json
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 from typing import ClassVar
@@ -80,7 +84,7 @@ from ..grasps import N_DIRECTIONS, grasp_point
 from ..scene import scene_from_dict
 from .body import rescue_rates
 from .hand import TOP, TOP_BINS, HandSweep, hand_blocked, top_bin, top_clear, urdf_sweep
-from .estimator import CupGrid, PreparedScene, prepared
+from .estimator import SNAP, CupGrid, PreparedScene, prepared
 from .footprint import base_regions, base_ring_of, blocked, region_rows, stack_regions
 from .slab import no_base
 from .files import (SECTION_CONFIG, Array1, Array2, Array3, Array4, Integer, ModelFile, Number, at_least,
@@ -121,46 +125,165 @@ def obstacle_size(o) -> float:
     return float(np.sqrt(o.size_m * height))
 
 
+#: The fine reading of the empty map (:class:`DirectionalEmpty`): its cells are the map's own divided by
+#: this (odd: every cell centre of the map is one of the fine grid's). 5 puts the fine cells 2 cm apart
+#: on the default 10 cm grid, the placement's lattice step (:class:`~ease_of_reach.placement.PlacementOptions`).
+FINE_RATIO = 5
+
+
+def fine_cells(d: np.ndarray, ratio: int = FINE_RATIO) -> np.ndarray:
+    """The fine cell centres (m) of evenly spaced cell centres ``d`` (m) divided by ``ratio`` (odd): from
+    ``ratio // 2`` fine cells before the first to as many after the last, so that every cell of ``d`` is
+    one of them (at index ``ratio * k + ratio // 2``)."""
+    d = np.asarray(d, dtype=float)
+    step = (d[1] - d[0]) / ratio
+    return d[0] + (np.arange(len(d) * ratio) - ratio // 2) * step
+
+
 class DirectionalEmpty(CupGrid):
-    """The exact empty map per direction: F_d at any cup-relative base position (bilinear, 0 beyond)."""
+    """The exact empty map per direction: F_d at any cup-relative base position (bilinear, 0 beyond).
+
+    With a fine map (since 2026-12-23) it is read between its cells from the same empty scene's exact
+    map on cells :data:`FINE_RATIO` times finer (:func:`fine_cells`): a direction's reach ends
+    somewhere between two cells, and a bilinear reading of two 0/1 cells puts a fraction of that
+    direction at every base between them, where the engine finds all of it or none (the JACO's mixed06:
+    direction 8 is reached at (-0.35, -0.25) m and not 2 cm further out, where the 10 cm cells read
+    0.8 of it; the placement chose that base for it). At the map's own cells (``dx``, ``dy``, ``ok``)
+    the fine map agrees with it, and there the map is read from its own cells (:meth:`at_cells`), so
+    the estimate on the map's cells does not depend on the fine map, nor does it need one computed
+    (``fine`` may be a function that gives it, called on the first reading between cells).
+    """
 
     def __init__(self, dx: np.ndarray, dy: np.ndarray, ok: np.ndarray, cdgt_max_empty: int,
-                 fill: np.ndarray | None = None):
+                 fill: np.ndarray | None = None, fine=None, fine_fill: np.ndarray | None = None,
+                 ratio: int = FINE_RATIO):
         """``dx``, ``dy``: cup-relative cell centres (m, evenly spaced); ``ok``: (17, ny, nx) 0/1.
         ``fill``: the cells no base can stand on take their nearest neighbour's values when read
         (:func:`~ease_of_reach.blocking.estimator.fill_from_nearest`: under a table slab); every grid
-        read from this map's cells does the same, and the estimate is 0 at those bases."""
+        read from this map's cells does the same, and the estimate is 0 at those bases. ``fine``:
+        (17, ny * ratio, nx * ratio) 0/1, the same empty scene's exact map on :func:`fine_cells`, with
+        its own ``fine_fill``; or a function of no arguments that returns ``(fine, fine_fill)``; None:
+        read bilinearly between these cells, as before 2026-12-23."""
         self.ok = np.asarray(ok, dtype=float)
         self.cdgt_max_empty = int(cdgt_max_empty)
         self.fill = fill
         super().__init__(dx, dy, np.moveaxis(self.ok, 0, -1), fill)  # at(rel_xy): (n, 17) in [0, 1]
+        self.ratio = int(ratio)
+        self.fdx, self.fdy = fine_cells(self.dx, self.ratio), fine_cells(self.dy, self.ratio)
+        self._fine_source = fine if callable(fine) else None
+        self._fine = None if fine is None or callable(fine) else self._checked(fine, fine_fill)
+
+    def _checked(self, fine, fill) -> tuple:
+        fine = np.asarray(fine, dtype=float)
+        want = (self.ok.shape[0], len(self.fdy), len(self.fdx))
+        if fine.shape != want:
+            raise ValueError(f"a fine map of shape {fine.shape}, not {want}")
+        return fine, fill
+
+    @property
+    def has_fine(self) -> bool:
+        """Whether the map is read between its cells from a fine map (one given, or to be computed)."""
+        return self._fine is not None or self._fine_source is not None
+
+    @property
+    def fine(self) -> np.ndarray | None:
+        """The fine map (17, ny * ratio, nx * ratio), computed on first use if it was given as a function."""
+        if self._fine is None and self._fine_source is not None:
+            with _FINE_LOCK:
+                if self._fine is None:
+                    self._fine = self._checked(*self._fine_source())
+                    self._fine_source = None
+        return None if self._fine is None else self._fine[0]
+
+    def on_cells(self) -> "DirectionalEmpty":
+        """This map without its fine map (read bilinearly between its own cells, as before 2026-12-23)."""
+        return DirectionalEmpty(self.dx, self.dy, self.ok, self.cdgt_max_empty, self.fill, ratio=self.ratio)
+
+    def at_cells(self, rel_xy: np.ndarray) -> bool:
+        """Whether every cup-relative position of ``rel_xy`` (n, 2), m, is at one of the map's own cells
+        (within :data:`~ease_of_reach.blocking.estimator.SNAP` cells; beyond the map counts as not)."""
+        rel = np.asarray(rel_xy, dtype=float).reshape(-1, 2)
+        fx = (rel[:, 0] - self.dx[0]) / self._sx
+        fy = (rel[:, 1] - self.dy[0]) / self._sy
+        return bool(np.all(np.abs(fx - np.rint(fx)) < SNAP) and np.all(np.abs(fy - np.rint(fy)) < SNAP))
+
+    def grid(self, values: np.ndarray, fine: bool = True) -> CupGrid:
+        """A grid of ``values`` on the fine cells ((nfy, nfx, ...), their fill) or on the map's own."""
+        if fine:
+            self.fine  # noqa: B018 - computed now if it is to be, for its fill
+            return CupGrid(self.fdx, self.fdy, values, self._fine[1])
+        return CupGrid(self.dx, self.dy, values, self.fill)
+
+    @functools.cached_property
+    def read(self) -> CupGrid:
+        """F_d per direction as read between the cells, ``.at(rel_xy)`` (n, 17): the fine map's (the map's
+        own without one)."""
+        return self.grid(np.moveaxis(self.fine, 0, -1)) if self.has_fine else self
+
+    def sharpen(self, values: np.ndarray) -> np.ndarray:
+        """(17, nfy, nfx): ``values`` (17, ny, nx) on this map's cells, each at most ``ok`` (the empty map
+        with the arm's body at its cached grasps weighed in, :meth:`DirectionalModel._grasps`), on the
+        fine cells: the fine map, each direction times the fraction of it that ``values`` keep there
+        (bilinear ``values`` over bilinear ``ok``, from the map's cells; 1 where no cell around reaches
+        that direction: no cached grasp there to check the body at). At the map's own cells it is
+        ``values`` itself."""
+        values = np.asarray(values, dtype=float)
+        rel, where = self._fine_points
+        kept = CupGrid(self.dx, self.dy, np.moveaxis(values, 0, -1), self.fill).at(rel, where)  # (m, 17)
+        reach = self.at(rel, where)
+        frac = np.where(reach > 0, kept / np.where(reach > 0, reach, 1.0), 1.0)
+        frac = np.moveaxis(np.clip(frac, 0.0, 1.0).reshape(len(self.fdy), len(self.fdx), -1), -1, 0)
+        return self.fine * frac
+
+    @functools.cached_property
+    def _fine_points(self) -> tuple:
+        """The fine cells as cup-relative points (nfy * nfx, 2) and their :meth:`locate` on the map's cells."""
+        X, Y = np.meshgrid(self.fdx, self.fdy)
+        rel = np.column_stack([X.ravel(), Y.ravel()])
+        return rel, self.locate(rel)
 
     def ers(self) -> np.ndarray:
         """The empty-scene ERS map [iy, ix] on its own cells."""
         return self.ok.sum(axis=0) / max(self.cdgt_max_empty, 1)
 
-    def weighted(self, w: np.ndarray) -> CupGrid:
-        """Σ_d w_d F_d of the first ``len(w)`` directions as one grid. Bilinear interpolation is linear,
-        so reading it is weighting the directions' read values (to rounding), one channel instead of 17."""
+    def weighted(self, w: np.ndarray, fine: bool = False) -> CupGrid:
+        """Σ_d w_d F_d of the first ``len(w)`` directions as one grid (on the fine cells with ``fine``).
+        Bilinear interpolation is linear, so reading it is weighting the directions' read values (to
+        rounding), one channel instead of 17."""
         w = np.asarray(w, dtype=float)
-        key = w.tobytes()
+        key = (w.tobytes(), bool(fine))
         cache = self.__dict__.setdefault("_weighted", {})
         grid = cache.get(key)
         if grid is None:  # the same weights again (the obstacles' terms unchanged): the same grid
             if len(cache) >= 256:
                 cache.clear()
-            grid = cache[key] = CupGrid(self.dx, self.dy, np.tensordot(w, self.ok[: len(w)], axes=1), self.fill)
+            src = self.fine if fine else self.ok
+            grid = cache[key] = self.grid(np.tensordot(w, src[: len(w)], axes=1), fine)
         return grid
 
     @functools.cached_property
     def top(self) -> CupGrid:
         """F of the top grasp alone."""
-        return CupGrid(self.dx, self.dy, self.ok[TOP], self.fill)
+        return self.grid(self.ok[TOP], fine=False)
 
     @functools.cached_property
     def total(self) -> CupGrid:
         """Σ_d F_d: the empty-scene CDGT."""
-        return CupGrid(self.dx, self.dy, self.ok.sum(axis=0), self.fill)
+        return self.grid(self.ok.sum(axis=0), fine=False)
+
+    @functools.cached_property
+    def fine_top(self) -> CupGrid:
+        """:attr:`top` on the fine cells."""
+        return self.grid(self.fine[TOP])
+
+    @functools.cached_property
+    def fine_total(self) -> CupGrid:
+        """:attr:`total` on the fine cells."""
+        return self.grid(self.fine.sum(axis=0))
+
+
+#: Held while a fine map given as a function is computed (:attr:`DirectionalEmpty.fine`).
+_FINE_LOCK = threading.Lock()
 
 
 @dataclass(frozen=True, eq=False)
@@ -185,10 +308,72 @@ class DirectionalScene(PreparedScene):
     #: once: copies of the fields above (None: the count is computed in NumPy from them)
     kernel: Consts | None = None
     #: F_d where the arm's body at the cached grasps is checked (:mod:`~ease_of_reach.blocking.body`):
-    #: the empty map per direction with each blocked grasp weighted by its rescue chance, (ny, nx, 17) as
-    #: one grid, and its top grasp alone (None: the model's empty map, nothing blocked)
-    grasps: CupGrid | None = None
+    #: the empty map per direction with each blocked grasp weighted by its rescue chance, (17, ny, nx) on
+    #: the map's cells, and its top grasp alone as a grid (None: the model's empty map, nothing blocked)
+    body_grasps: np.ndarray | None = None
     top: CupGrid | None = None
+    #: what is built on first use, shared by every prepared scene of the same obstacles (:meth:`fine` and
+    #: :meth:`grasps`)
+    lazy: dict | None = None
+
+    def fine(self) -> tuple[CupGrid, CupGrid, Consts]:
+        """``(side, top, kernel)`` on the empty map's fine cells (:meth:`DirectionalEmpty.sharpen`),
+        built on first use; for a scene with obstacles whose model's map has a fine map."""
+        got = self.lazy.get("fine")
+        if got is None:
+            empty = self.estimator.empty
+            if self.body_grasps is None:
+                side, top = empty.weighted(self.keep, fine=True), empty.fine_top
+            else:
+                sharp = empty.sharpen(self.body_grasps)
+                side, top = empty.grid(np.tensordot(self.keep, sharp[:TOP], axes=1)), empty.grid(sharp[TOP])
+            kernel = self.estimator._kernel_consts(self.positions, self.params, self.keep_top, self.base_regions,
+                                                   side, top)
+            got = self.lazy["fine"] = (side, top, kernel)
+        return got
+
+    def grasps(self, fine: bool) -> CupGrid | None:
+        """:attr:`body_grasps` per direction as one grid (n, 17 when read), on the fine cells or the
+        map's own; None when nothing is blocked."""
+        if self.body_grasps is None:
+            return None
+        key = ("grasps", bool(fine))
+        got = self.lazy.get(key)
+        if got is None:
+            empty = self.estimator.empty
+            values = empty.sharpen(self.body_grasps) if fine else self.body_grasps
+            got = self.lazy[key] = empty.grid(np.moveaxis(values, 0, -1), fine)
+        return got
+
+
+def pack_fine(fine: np.ndarray) -> str:
+    """A fine map (0/1 array) as the model file's ``empty.fine.bits``: base64 of its packed bits, C order."""
+    import base64
+
+    return base64.b64encode(np.packbits(np.asarray(fine) > 0.5).tobytes()).decode("ascii")
+
+
+def unpack_fine(bits, shape: tuple, ok: np.ndarray, ratio: int) -> np.ndarray:
+    """:func:`pack_fine`'s inverse, checked: ``shape`` (17, ny * ratio, nx * ratio), and at the map's own
+    cells the map ``ok`` (17, ny, nx); a pydantic error naming what is wrong otherwise."""
+    import base64
+    import binascii
+
+    if not isinstance(bits, str):
+        raise invalid("bits must be a base64 string")
+    try:
+        raw = np.frombuffer(base64.b64decode(bits, validate=True), dtype=np.uint8)
+    except (binascii.Error, ValueError):
+        raise invalid("bits is not valid base64") from None
+    n = int(np.prod(shape))
+    if raw.size != (n + 7) // 8:
+        raise invalid(f"bits holds {raw.size} bytes, not the {(n + 7) // 8} of a {' x '.join(map(str, shape))} map")
+    fine = np.unpackbits(raw)[:n].reshape(shape).astype(float)
+    at = ratio * np.arange(ok.shape[1]) + ratio // 2, ratio * np.arange(ok.shape[2]) + ratio // 2
+    differ = int((fine[:, at[0]][:, :, at[1]] != ok).sum())
+    if differ:
+        raise invalid(f"differs from ok at {differ} (direction, cell) pairs of the map's own cells")
+    return fine
 
 
 def _wrap(a):
@@ -522,12 +707,12 @@ class DirectionalModel:
             if grasps is None:
                 side, top, per = self.empty.weighted(keep), self.empty.top, None
             else:  # the arm's body blocks some cached grasps: this scene's own grids
-                fill = self.empty.fill
-                side = CupGrid(self.empty.dx, self.empty.dy, np.tensordot(keep, grasps[:TOP], axes=1), fill)
-                top = CupGrid(self.empty.dx, self.empty.dy, grasps[TOP], fill)
-                per = CupGrid(self.empty.dx, self.empty.dy, np.moveaxis(grasps, 0, -1), fill)
+                side = self.empty.grid(np.tensordot(keep, grasps[:TOP], axes=1), fine=False)
+                top = self.empty.grid(grasps[TOP], fine=False)
+                per = grasps
             got = (pos, params, keep, keep_top, regions, side,
-                   self._kernel_consts(pos, params, keep_top, regions, side, top), per, None if per is None else top)
+                   self._kernel_consts(pos, params, keep_top, regions, side, top), per, None if per is None else top,
+                   {})  # the fine cells' grids, built on first use (DirectionalScene.fine)
             if key is not None:
                 if len(cache) >= self.PREPARED_CACHE:
                     cache.clear()
@@ -649,11 +834,16 @@ class DirectionalModel:
 
     def _survival_of(self, s: DirectionalScene, p: np.ndarray, per_direction: bool) -> np.ndarray:
         rel = p - s.cup_xy
+        # between the map's cells, the fine map's reading (DirectionalEmpty); at them, the map's own (the same)
+        fine = self.empty.has_fine and not self.empty.at_cells(rel)
         if s.positions is None:
-            return self.empty.at(rel) if per_direction else self.empty.total.at(rel)
-        if not per_direction and s.kernel is not None:
-            g = s.side  # the count alone, compiled (the code below is its twin)
-            out = directional_count(s.kernel, p, s.cup_xy, len(g.dx), len(g.dy), float(g.dx[0]), float(g.dy[0]),
+            if per_direction:
+                return (self.empty.read if fine else self.empty).at(rel)
+            return (self.empty.fine_total if fine else self.empty.total).at(rel)
+        side, top, kernel = s.fine() if fine else (s.side, self.empty.top if s.top is None else s.top, s.kernel)
+        if not per_direction and kernel is not None:
+            g = side  # the count alone, compiled (the code below is its twin)
+            out = directional_count(kernel, p, s.cup_xy, len(g.dx), len(g.dy), float(g.dx[0]), float(g.dy[0]),
                                     float(g._sx), float(g._sy))
             if out is not None:
                 return out
@@ -666,10 +856,10 @@ class DirectionalModel:
         if s.base_regions is not None:
             body = body * ~blocked(s.base_regions, p)  # the base link stands in an obstacle
         if not per_direction:  # the count alone: two interpolated channels (side, top), not seventeen
-            where = s.side.locate(rel)  # the side and top grids share the empty map's cells
-            top = self.empty.top if s.top is None else s.top
-            return (s.side.at(rel, where) + top.at(rel, where) * w_top) * body
-        out = (self.empty if s.grasps is None else s.grasps).at(rel)  # (n, 17)
+            where = side.locate(rel)  # the side and top grids share the same cells
+            return (side.at(rel, where) + top.at(rel, where) * w_top) * body
+        per = s.grasps(fine)
+        out = (per if per is not None else self.empty.read if fine else self.empty).at(rel)  # (n, 17)
         out[:, :TOP] *= s.keep[None, :]
         out[:, TOP] *= w_top
         return out * body[:, None]
@@ -683,7 +873,9 @@ class DirectionalModel:
             "format": FORMAT, "version": VERSION, "n_samples": int(self.n_samples_),
             "options": dict(self.options),
             "empty": {"dx": self.empty.dx.tolist(), "dy": self.empty.dy.tolist(),
-                      "ok": self.empty.ok.astype(int).tolist(), "cdgt_max_empty": self.empty.cdgt_max_empty},
+                      "ok": self.empty.ok.astype(int).tolist(), "cdgt_max_empty": self.empty.cdgt_max_empty,
+                      **({} if self.empty.fine is None else
+                         {"fine": {"ratio": self.empty.ratio, "bits": pack_fine(self.empty.fine)}})},
             "plateau": {"distance_grid": self.distance_grid_.tolist(), "size_grid": self.size_grid_.tolist(),
                         "phi_grid": self.phi_grid_.tolist(), "bandwidth": list(self.bandwidth),
                         "prior_samples": self.prior_samples,
@@ -714,7 +906,9 @@ class DirectionalModel:
         m.gaussian = gaussian
         m.options = f.options.model_dump()
         m.sweep_ = f.hand.sweep
-        m.empty = DirectionalEmpty(f.empty.dx, f.empty.dy, f.empty.ok, f.empty.cdgt_max_empty)
+        fine = f.empty.fine or {}
+        m.empty = DirectionalEmpty(f.empty.dx, f.empty.dy, f.empty.ok, f.empty.cdgt_max_empty,
+                                   fine=fine.get("ok"), ratio=fine.get("ratio", FINE_RATIO))
         m.distance_grid_, m.size_grid_, m.phi_grid_ = f.plateau.distance_grid, f.plateau.size_grid, f.plateau.phi_grid
         m.ring_, m.top_ = f.plateau.ring, f.plateau.top
         m.n_samples_ = f.n_samples
@@ -835,6 +1029,27 @@ class EmptySection(BaseModel):
         if ok is not None and v != int(ok.sum(axis=0).max()):
             raise invalid(f"is {v}, not the empty map's largest count, {int(ok.sum(axis=0).max())}")
         return v
+
+    #: the same empty scene's exact map on cells ``ratio`` times finer (:func:`fine_cells`), read between
+    #: the cells (:class:`DirectionalEmpty`): ``{"ratio": 5, "bits": base64 of numpy's packbits of the
+    #: (17, ny * ratio, nx * ratio) 0/1 array, C order}``; optional (without it the map is read
+    #: bilinearly between its cells, as before 2026-12-23)
+    fine: dict | None = None
+
+    @field_validator("fine")
+    @classmethod
+    def _fine(cls, v, info: ValidationInfo):
+        if v is None:
+            return None
+        if set(v) != {"ratio", "bits"}:
+            raise invalid(f"must have the keys ratio and bits (got {sorted(v)})")
+        ratio = v["ratio"]
+        if not isinstance(ratio, int) or isinstance(ratio, bool) or ratio < 3 or ratio % 2 == 0:
+            raise invalid(f"ratio must be an odd whole number of at least 3 (got {ratio!r})")
+        ok, dx, dy = info.data.get("ok"), info.data.get("dx"), info.data.get("dy")
+        if ok is None or dx is None or dy is None:
+            return None
+        return {"ratio": ratio, "ok": unpack_fine(v["bits"], (N_DIRECTIONS, dy.size * ratio, dx.size * ratio), ok, ratio)}
 
 
 class PlateauSection(BaseModel):

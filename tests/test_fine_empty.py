@@ -1,0 +1,148 @@
+"""The empty map read between its cells from the same scene's exact map on finer cells (DirectionalEmpty's fine map)."""
+
+from __future__ import annotations
+
+import copy
+import json
+
+import numpy as np
+import pytest
+
+from ease_of_reach.blocking.directional import (FINE_RATIO, DirectionalEmpty, DirectionalModel, fine_cells,
+                                                pack_fine)
+from ease_of_reach.blocking.hand import TOP
+from ease_of_reach.errors import ErsError
+from ease_of_reach.estimate import ers_estimate_at, estimator, load_model, shipped_model_path
+from ease_of_reach.scene import load_default_scene
+
+N_DIR = 17
+
+
+def synthetic(fine_given: bool = True, calls: list | None = None):
+    """A 4 x 4 map 0.1 m apart whose direction 0 reaches up to x = -0.07 m (the fine map knows; the cells
+    at x = -0.15 and -0.05 say 1 and 0), every other direction everywhere."""
+    dx = np.array([-0.15, -0.05, 0.05, 0.15])
+    fdx = fine_cells(dx)
+    ok = np.ones((N_DIR, 4, 4))
+    ok[0, :, 1:] = 0
+    fine = np.ones((N_DIR, 20, 20))
+    fine[0] = (fdx[None, :] <= -0.07 + 1e-9).astype(float)
+
+    def source():
+        if calls is not None:
+            calls.append(1)
+        return fine, None
+
+    return DirectionalEmpty(dx, dx, ok, 17, fine=fine if fine_given else source), fine
+
+
+def test_fine_cells_hold_every_cell_of_the_map():
+    dx = (np.arange(20) - 9.5) * 0.1
+    f = fine_cells(dx)
+    assert len(f) == 100 and np.allclose(np.diff(f), 0.02)
+    np.testing.assert_allclose(f[FINE_RATIO * np.arange(20) + FINE_RATIO // 2], dx, atol=1e-12)
+    np.testing.assert_allclose(f, (np.arange(100) - 49.5) * 0.02, atol=1e-12)  # the 2 cm grid on the cup
+
+
+def test_between_cells_the_fine_map_is_read_and_at_them_the_map():
+    e, fine = synthetic()
+    at_fine = np.array([[-0.09, 0.05], [-0.07, 0.05], [-0.05 - 0.02 * 0.5, 0.05]])
+    got = e.read.at(at_fine)[:, 0]
+    np.testing.assert_allclose(got[:2], [1.0, 1.0])  # reached up to -0.07 m: the bilinear reading said 0.4 and 0.2
+    assert got[2] == pytest.approx(0.5)  # half way between a fine cell that reaches and one that does not
+    np.testing.assert_allclose(e.at(at_fine[:2])[:, 0], [0.4, 0.2])  # the map's own cells, bilinearly
+    assert e.at_cells(np.array([[-0.15, 0.05], [0.05, -0.05]]))
+    assert not e.at_cells(np.array([[-0.15, 0.05], [0.06, -0.05]]))
+    np.testing.assert_allclose(e.fine_total.at(at_fine[:1]), [17.0])
+    np.testing.assert_allclose(e.weighted(np.ones(TOP), fine=True).at(at_fine[1:2]), [16.0])
+
+
+def test_sharpen_keeps_the_blocked_fraction_and_is_the_values_at_the_cells():
+    e, fine = synthetic()
+    values = e.ok.copy()
+    values[3] *= 0.25  # a direction the body check gives a quarter chance everywhere
+    sharp = e.sharpen(values)
+    at = FINE_RATIO * np.arange(4) + FINE_RATIO // 2
+    np.testing.assert_allclose(sharp[:, at[:, None], at[None, :]], values)
+    np.testing.assert_allclose(sharp[3], 0.25 * fine[3])
+    np.testing.assert_allclose(sharp[0], fine[0])  # nothing blocked: the fine map itself
+
+
+def test_a_fine_map_given_as_a_function_is_computed_on_the_first_reading_between_cells_only():
+    calls: list = []
+    e, fine = synthetic(fine_given=False, calls=calls)
+    assert e.has_fine and not calls
+    assert e.at_cells(np.array([[-0.15, -0.15]]))  # a reading at the cells needs no fine map
+    np.testing.assert_allclose(e.read.at(np.array([[-0.09, 0.05]]))[:, 0], [1.0])
+    e.read.at(np.array([[-0.07, 0.05]]))
+    assert len(calls) == 1
+
+
+def test_the_model_file_round_trips_its_fine_map_and_rejects_a_bad_one():
+    m = load_model()
+    assert m.empty.fine is not None and m.empty.fine.shape == (N_DIR, 100, 100)
+    d = m.to_dict()
+    back = DirectionalModel.from_dict(json.loads(json.dumps(d)))
+    np.testing.assert_array_equal(back.empty.fine, m.empty.fine)
+    bad = copy.deepcopy(d)
+    bad["empty"]["fine"]["bits"] = d["empty"]["fine"]["bits"][:-8]
+    with pytest.raises(ErsError, match=r"empty\.fine.*bytes"):
+        DirectionalModel.from_dict(bad, source="m.json")
+    bad["empty"]["fine"]["bits"] = "not base64!"
+    with pytest.raises(ErsError, match=r"empty\.fine.*base64"):
+        DirectionalModel.from_dict(bad, source="m.json")
+    other = m.empty.fine.copy()
+    other[:, 2, 2] = 1 - other[:, 2, 2]  # a cell of the map's own (index 5 k + 2)
+    bad["empty"]["fine"]["bits"] = pack_fine(other)
+    with pytest.raises(ErsError, match=r"m\.json.*empty\.fine.*differs from ok at 17"):
+        DirectionalModel.from_dict(bad, source="m.json")
+    bad["empty"]["fine"] = {"ratio": 4, "bits": d["empty"]["fine"]["bits"]}
+    with pytest.raises(ErsError, match=r"empty\.fine.*odd"):
+        DirectionalModel.from_dict(bad, source="m.json")
+    del bad["empty"]["fine"]  # optional: a model from before reads between its cells as before
+    assert DirectionalModel.from_dict(bad).empty.fine is None
+
+
+def test_the_shipped_model_is_read_at_the_placement_lattice_from_its_fine_map():
+    """With no obstacles the estimate at a base of the 2 cm lattice (through the cells) is the fine map's
+    count there, a whole number of directions; on the map's cells, with obstacles, it is what the map
+    alone gives (the fine map changes nothing there)."""
+    m = load_model()
+    scene = load_default_scene()
+    cup = np.asarray(scene.target.position)
+    e = m.empty
+    rng = np.random.default_rng(3)
+    iy, ix = rng.integers(20, 80, 40), rng.integers(20, 80, 40)
+    rel = np.column_stack([e.fdx[ix], e.fdy[iy]])
+    empty = scene.model_copy(update={"obstacles": ()})
+    cdgt = ers_estimate_at(empty, cup + rel, m) * m.cdgt_max_empty
+    np.testing.assert_allclose(cdgt, e.fine.sum(axis=0)[iy, ix], atol=1e-9)
+    coarse = copy.copy(m)
+    coarse.empty = e.on_cells()
+    coarse.__dict__.pop("_bodies", None)
+    gx, gy = scene.grid_xy()
+    cells = np.stack(np.meshgrid(gx, gy), -1).reshape(-1, 2)
+    np.testing.assert_array_equal(ers_estimate_at(scene, cells, m), ers_estimate_at(scene, cells, coarse))
+    np.testing.assert_array_equal(m.direction_survival(scene, cells), coarse.direction_survival(scene, cells))
+    between = cells + [0.02, -0.04]
+    assert np.abs(ers_estimate_at(scene, between, m) - ers_estimate_at(scene, between, coarse)).max() > 0.05
+
+
+def test_the_count_is_the_sum_of_the_directions_between_cells_too():
+    m = load_model()
+    scene = load_default_scene()
+    rng = np.random.default_rng(5)
+    p = np.asarray(scene.target.position) + rng.uniform(-0.7, 0.7, (300, 2))
+    ps = estimator(m, scene=scene).prepare(scene)
+    np.testing.assert_allclose(m.direction_survival(ps, p).sum(axis=1) / m.cdgt_max_empty,
+                               ers_estimate_at(ps, p), atol=1e-9)
+
+
+def test_the_shipped_per_direction_models_carry_their_fine_maps():
+    """The JACO's and the Panda's. The UR5's has none: its empty map is engine 4's, of the trained cup,
+    which is wider than its hand (today's engine reaches it from no base, and the estimate refuses it)."""
+    for arm in ("jaco", "panda"):
+        d = json.loads(shipped_model_path(arm).read_text())
+        assert d["empty"]["fine"]["ratio"] == FINE_RATIO, arm
+        m = load_model(arm=arm)
+        np.testing.assert_array_equal(m.empty.fine[:, 2::5, 2::5], m.empty.ok)
