@@ -77,6 +77,9 @@ def test_the_estimate_of_another_target_starts_from_its_own_exact_empty_map():
     est = estimate(bottle)
     exact = compute_exact(bottle, workers=2, progress=False)  # the cache the estimate filled: the same records
     np.testing.assert_allclose(est.ers, exact.map.ers, atol=1e-12)
+    # its fine map (for readings between the cells) is to be computed on the first of those, not for a map on the cells
+    own = estimator(scene=bottle).empty
+    assert own.has_fine and own._fine is None
     cup = bottle.model_copy(update={"target": bottle.target.model_copy(update={"radius": 0.04, "height": 0.12})})
     assert own_geometry(cup) == []
     assert estimator(scene=cup) is estimator()

@@ -210,7 +210,8 @@ class DirectionalEmpty(CupGrid):
     def grid(self, values: np.ndarray, fine: bool = True) -> CupGrid:
         """A grid of ``values`` on the fine cells ((nfy, nfx, ...), their fill) or on the map's own."""
         if fine:
-            self.fine  # noqa: B018 - computed now if it is to be, for its fill
+            if self.fine is None:  # computed now if it is to be (for its fill)
+                raise ValueError("this empty map has no fine map")
             return CupGrid(self.fdx, self.fdy, values, self._fine[1])
         return CupGrid(self.dx, self.dy, values, self.fill)
 
@@ -228,19 +229,28 @@ class DirectionalEmpty(CupGrid):
         that direction: no cached grasp there to check the body at). At the map's own cells it is
         ``values`` itself."""
         values = np.asarray(values, dtype=float)
-        rel, where = self._fine_points
-        kept = CupGrid(self.dx, self.dy, np.moveaxis(values, 0, -1), self.fill).at(rel, where)  # (m, 17)
-        reach = self.at(rel, where)
-        frac = np.where(reach > 0, kept / np.where(reach > 0, reach, 1.0), 1.0)
-        frac = np.moveaxis(np.clip(frac, 0.0, 1.0).reshape(len(self.fdy), len(self.fdx), -1), -1, 0)
-        return self.fine * frac
+        rel, (i, j, t, u), reach = self._fine_points
+        kept_grid = CupGrid(self.dx, self.dy, np.moveaxis(values, 0, -1), self.fill)
+        # only the fine cells beside a cell where ``values`` keep less than the map reaches differ from it
+        less = (self._E - kept_grid._E > 0).any(axis=-1)  # (ny + 2, nx + 2), the grids' ring of zeros included
+        near = np.nonzero(less[j, i] | less[j, i + 1] | less[j + 1, i] | less[j + 1, i + 1])[0]
+        out = self.fine.copy()
+        if len(near):
+            kept = kept_grid.at(rel[near], (i[near], j[near], t[near], u[near]))  # (k, 17)
+            r = reach[near]
+            frac = np.clip(np.where(r > 0, kept / np.where(r > 0, r, 1.0), 1.0), 0.0, 1.0)
+            iy, ix = np.divmod(near, len(self.fdx))
+            out[:, iy, ix] *= frac.T
+        return out
 
     @functools.cached_property
     def _fine_points(self) -> tuple:
-        """The fine cells as cup-relative points (nfy * nfx, 2) and their :meth:`locate` on the map's cells."""
+        """The fine cells as cup-relative points (nfy * nfx, 2), their :meth:`locate` on the map's cells
+        and the map read there (nfy * nfx, 17)."""
         X, Y = np.meshgrid(self.fdx, self.fdy)
         rel = np.column_stack([X.ravel(), Y.ravel()])
-        return rel, self.locate(rel)
+        where = self.locate(rel)
+        return rel, where, self.at(rel, where)
 
     def ers(self) -> np.ndarray:
         """The empty-scene ERS map [iy, ix] on its own cells."""
