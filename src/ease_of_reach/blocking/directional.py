@@ -329,7 +329,8 @@ class DirectionalScene(PreparedScene):
     def fine(self) -> tuple[CupGrid, CupGrid, Consts]:
         """``(side, top, kernel)`` on the empty map's fine cells (:meth:`DirectionalEmpty.sharpen`),
         built on first use; for a scene with obstacles whose model's map has a fine map."""
-        got = self.lazy.get("fine")
+        lazy = {} if self.lazy is None else self.lazy
+        got = lazy.get("fine")
         if got is None:
             empty = self.estimator.empty
             if self.body_grasps is None:
@@ -339,7 +340,7 @@ class DirectionalScene(PreparedScene):
                 side, top = empty.grid(np.tensordot(self.keep, sharp[:TOP], axes=1)), empty.grid(sharp[TOP])
             kernel = self.estimator._kernel_consts(self.positions, self.params, self.keep_top, self.base_regions,
                                                    side, top)
-            got = self.lazy["fine"] = (side, top, kernel)
+            got = lazy["fine"] = (side, top, kernel)
         return got
 
     def grasps(self, fine: bool) -> CupGrid | None:
@@ -348,11 +349,12 @@ class DirectionalScene(PreparedScene):
         if self.body_grasps is None:
             return None
         key = ("grasps", bool(fine))
-        got = self.lazy.get(key)
+        lazy = {} if self.lazy is None else self.lazy
+        got = lazy.get(key)
         if got is None:
             empty = self.estimator.empty
             values = empty.sharpen(self.body_grasps) if fine else self.body_grasps
-            got = self.lazy[key] = empty.grid(np.moveaxis(values, 0, -1), fine)
+            got = lazy[key] = empty.grid(np.moveaxis(values, 0, -1), fine)
         return got
 
 
@@ -884,8 +886,10 @@ class DirectionalModel:
             "options": dict(self.options),
             "empty": {"dx": self.empty.dx.tolist(), "dy": self.empty.dy.tolist(),
                       "ok": self.empty.ok.astype(int).tolist(), "cdgt_max_empty": self.empty.cdgt_max_empty,
-                      **({} if self.empty.fine is None else
-                         {"fine": {"ratio": self.empty.ratio, "bits": pack_fine(self.empty.fine)}})},
+                      # a fine map still to be computed (another target's, estimate.with_own_empty) is not
+                      # computed to be written
+                      **({} if self.empty._fine is None else
+                         {"fine": {"ratio": self.empty.ratio, "bits": pack_fine(self.empty._fine[0])}})},
             "plateau": {"distance_grid": self.distance_grid_.tolist(), "size_grid": self.size_grid_.tolist(),
                         "phi_grid": self.phi_grid_.tolist(), "bandwidth": list(self.bandwidth),
                         "prior_samples": self.prior_samples,
