@@ -264,37 +264,50 @@ def test_explicit_model_and_empty_arguments(default_scene, model, eq4_model, emp
 # A finer grid.
 # ---------------------------------------------------------------------------------------------
 
-def test_fine_grid_interpolates_the_coarse_map(default_scene, empty_map):
+def test_fine_grid_interpolates_the_empty_maps(default_scene, empty_map, model):
+    """With no obstacle the estimate on a 1 cm grid is the bilinear interpolation of the empty map's fine
+    map (2 cm cells, the same engine: DirectionalEmpty); a model without one, of the coarse map."""
+    import copy
+
     from scipy.interpolate import RegularGridInterpolator
 
     fine = scene_from_dict({**default_scene.empty().to_dict(), "grid": {"cells": 200, "spacing": 0.01}})
     m = estimate(fine)
     assert m.ers.shape == (200, 200)
-    X, Y = np.meshgrid(m.x, m.y)  # the estimator's own values (the map rounds them to whole directions)
-    m = m.__class__(kind=m.kind, x=m.x, y=m.y, cdgt=None, cdgt_max_empty=m.cdgt_max_empty,
-                    ers=ers_estimate_at(fine, np.column_stack([X.ravel(), Y.ravel()])).reshape(X.shape))
     np.testing.assert_allclose(m.x, (np.arange(200) - 99.5) * 0.01, atol=1e-12)
+    X, Y = np.meshgrid(m.x, m.y)
+    P = np.column_stack([X.ravel(), Y.ravel()])
+    coarse_model = copy.copy(model)
+    coarse_model.empty = model.empty.on_cells()
+    coarse_model.__dict__.pop("_bodies", None)
     cx, cy = np.asarray(empty_map.map.x), np.asarray(empty_map.map.y)
     E = empty_map.ers
-    inside_x = (m.x >= cx[0]) & (m.x <= cx[-1])
-    inside_y = (m.y >= cy[0]) & (m.y <= cy[-1])
-    # Inside the coarse map: exactly the bilinear interpolation of the coarse values...
-    interp = RegularGridInterpolator((cy, cx), E, method="linear")
-    Yi, Xi = np.meshgrid(m.y[inside_y], m.x[inside_x], indexing="ij")
-    ref = interp(np.stack([Yi.ravel(), Xi.ravel()], -1)).reshape(Yi.shape)
-    np.testing.assert_allclose(m.ers[np.ix_(inside_y, inside_x)], ref, atol=1e-12)
-    # ... so between the four surrounding coarse values.
-    for iy in np.nonzero(inside_y)[0][::7]:
-        for ix in np.nonzero(inside_x)[0][::7]:
-            j = min(np.searchsorted(cy, m.y[iy]) , len(cy) - 1)
-            i = min(np.searchsorted(cx, m.x[ix]), len(cx) - 1)
-            block = E[max(j - 1, 0):j + 1, max(i - 1, 0):i + 1]
-            assert block.min() - 1e-12 <= m.ers[iy, ix] <= block.max() + 1e-12
-    # Beyond the coarse map's edge (the outer 4.5 cm of the fine grid) it fades towards 0, never above the edge value.
-    outside = ~inside_x
-    edge = np.maximum(E[:, 0].max(), E[:, -1].max())
-    assert (m.ers[:, outside] <= edge + 1e-12).all()
-    assert (m.ers >= 0).all()
+    e = model.empty
+    cup = np.asarray(default_scene.target.position)
+    F = e.fine.sum(axis=0) / e.cdgt_max_empty
+    for est, gx, gy, G in ((model, e.fdx + cup[0], e.fdy + cup[1], F), (coarse_model, cx, cy, E)):
+        ers = ers_estimate_at(fine, P, est).reshape(X.shape)  # the estimator's own values (the map rounds them)
+        inside_x = (m.x >= gx[0]) & (m.x <= gx[-1])
+        inside_y = (m.y >= gy[0]) & (m.y <= gy[-1])
+        # Inside the map: exactly the bilinear interpolation of its values...
+        interp = RegularGridInterpolator((gy, gx), G, method="linear")
+        Yi, Xi = np.meshgrid(m.y[inside_y], m.x[inside_x], indexing="ij")
+        ref = interp(np.stack([Yi.ravel(), Xi.ravel()], -1)).reshape(Yi.shape)
+        np.testing.assert_allclose(ers[np.ix_(inside_y, inside_x)], ref, atol=1e-12)
+        # ... so between the four surrounding values.
+        for iy in np.nonzero(inside_y)[0][::7]:
+            for ix in np.nonzero(inside_x)[0][::7]:
+                j = min(np.searchsorted(gy, m.y[iy]), len(gy) - 1)
+                i = min(np.searchsorted(gx, m.x[ix]), len(gx) - 1)
+                block = G[max(j - 1, 0):j + 1, max(i - 1, 0):i + 1]
+                assert block.min() - 1e-12 <= ers[iy, ix] <= block.max() + 1e-12
+        # Beyond the map's edge it fades towards 0, never above the edge value.
+        outside = ~inside_x
+        edge = np.maximum(G[:, 0].max(), G[:, -1].max())
+        assert (ers[:, outside] <= edge + 1e-12).all()
+        assert (ers >= 0).all()
+    # The coarse map is the fine one's at its cells.
+    np.testing.assert_array_equal(F[2::5, 2::5], E)
 
 
 def test_fine_grid_with_obstacles_agrees_with_coarse_at_shared_points(default_scene):
