@@ -7,7 +7,9 @@ than the dataset teaches: the **empty map per direction** (F_d) and the **hand's
 the engine checks). When the engine's answer changes (``ENGINE_VERSION``: engine 4 stops the approach
 at the hand's first contact and tries four top rolls), both are recomputed here: the empty map from
 the shipped empty-scene cache of the default grid (``data/empty``, computed by the current engine),
-the sweep from the arm's hulls (:func:`~ease_of_reach.blocking.hand.urdf_sweep`). The learned terms (the
+the sweep from the arm's hulls (:func:`~ease_of_reach.blocking.hand.urdf_sweep`), and the empty map's
+fine map (``empty.fine``, the same scene on cells five times finer: :func:`~ease_of_reach.estimate.add_fine_empty`;
+how the shipped JACO and Panda models got theirs on 2026-12-23). The learned terms (the
 plateau, the Gaussians) stay as trained, and ``provenance.refreshed`` says so. Eq. 4's empty map
 (``<arm>-empty-map.json``, where one ships) is rewritten from the same records. Both models record the
 hand's opening (``provenance.arm.hand_opening``, m), so that an estimate refuses a target wider than
@@ -26,8 +28,9 @@ import numpy as np
 
 
 def refresh(arm: str) -> None:
+    from ease_of_reach.blocking.directional import DirectionalModel
     from ease_of_reach.blocking.hand import urdf_sweep
-    from ease_of_reach.estimate import shipped_model_path
+    from ease_of_reach.estimate import add_fine_empty, shipped_model_path
     from ease_of_reach.exact.cache import find_empty
     from ease_of_reach.exact.records import ENGINE_VERSION, OK, ExactOptions
     from ease_of_reach.fileio import atomic_write_text
@@ -71,8 +74,13 @@ def refresh(arm: str) -> None:
                 "(benchmarks/refresh_models.py); the learned plateau and Gaussians are the dataset's "
                 f"(engine {d['provenance'].get('arm', {}).get('engine_version', '?')})"}
     atomic_write_text(path, json.dumps(d) + "\n")
+    # the same empty scene's map on cells five times finer, which the model is read with between its cells
+    # (DirectionalEmpty; from the empty-map cache or computed: a minute or two for the JACO, more for the Panda)
+    model = DirectionalModel.load(path)
+    add_fine_empty(model, scene)
+    model.save(path)
     _record_opening(arm)
-    print(f"{path}: {int((old != ok).sum())} of {ok.size} empty-map entries changed; CDGT_max {cmax}")
+    print(f"{path}: {int((old != ok).sum())} of {ok.size} empty-map entries changed; CDGT_max {cmax}; fine map added")
     eq4 = shipped_model_path(arm, "empty")
     if eq4.is_file():
         cdgt = ok.sum(axis=0)
