@@ -399,6 +399,16 @@ def test_train_directional_needs_per_direction_statuses(tmp_path):
     with pytest.raises(ErsError, match="per-direction statuses"):
         train(tmp_path / "ds", tmp_path / "m2.json", span=0.8, fine=False)
     assert train(tmp_path / "ds", tmp_path / "m3.json", span=0.8, kind="eq4")["kind"] == "eq4"
+    # the command line's --no-fine-map: no fine map computed nor written (the synthetic maps are no engine's)
+    from ease_of_reach.cli import main
+
+    ds2 = tmp_path / "ds2"
+    for s in synthetic(40, plateau_rule, seed=5):
+        write_sample(ds2, s)
+    write_manifest(ds2, config, set(range(40)))
+    assert main(["train", str(ds2), "--span", "0.8", "--out", str(tmp_path / "m4.json"), "--no-fine-map"]) == 0
+    written = json.loads((tmp_path / "m4.json").read_text())
+    assert "fine" not in written["empty"] and "fine_map" not in written["provenance"]["seconds"]
 
 
 def test_plot_model_draws_the_plateau_of_a_directional_model(plateau_model, tmp_path):
