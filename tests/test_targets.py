@@ -432,3 +432,28 @@ def test_another_target_gets_the_hand_sweep_of_its_own_contact_stop() -> None:
     want = urdf_sweep(est.options["standoff"], est.options["approach_step"], bottle.arm.name, key)
     assert est.sweep_ is want and estimator().sweep_ is not want
     assert est.__dict__["_obstacle_cache"] is not estimator().__dict__.get("_obstacle_cache")
+
+
+def test_a_model_asked_about_another_target_reads_that_targets_empty_map() -> None:
+    """The README's Python API (``load_model().ers_at(scene, p)``, ``direction_survival``, ``prepare``)
+    gives for a scene with another target what ``estimate(scene)`` gives: the model prepares the scene
+    on that target's own empty map (it read the trained cup's before, 0.28 off at a mug's cells), and a
+    scene it prepared so is read by that estimator, whichever of the two it is handed to."""
+    from ease_of_reach.estimate import OWN_EMPTIES, estimator, load_model
+
+    bottle = scene_from_dict(scene_dict([{**PLATE, "position": [0.0, 0.0]}]))
+    model = load_model()
+    own = estimator(scene=bottle)
+    assert own is not model
+    m = estimate(bottle)
+    X, Y = np.meshgrid(m.x, m.y)
+    p = np.column_stack([X.ravel(), Y.ravel()])
+    np.testing.assert_allclose(model.ers_at(bottle, p), own.ers_at(bottle, p), atol=1e-12)
+    np.testing.assert_allclose(model.direction_survival(bottle, p), own.direction_survival(bottle, p), atol=1e-12)
+    assert np.abs(model.ers_at(bottle, p) - model.ers_at(load_default_scene(), p)).max() > 0.05  # not the cup's
+    s = model.prepare(bottle)
+    assert s.estimator is own
+    np.testing.assert_allclose(model.ers_at(s, p), own.ers_at(s, p), atol=1e-12)
+    np.testing.assert_allclose(own.ers_at(model.prepare(load_default_scene()), p),
+                               model.ers_at(load_default_scene(), p), atol=1e-12)  # and back to the cup's
+    assert 1 <= len(model.__dict__["_own_empties"]) <= OWN_EMPTIES

@@ -36,7 +36,8 @@ import numpy as np
 
 from .blocking.footprint import base_regions, blocked
 from .blocking.slab import no_base
-from .blocking.estimator import CupGrid, Estimator, PreparedScene, prepared
+from .blocking.estimator import (CupGrid, Estimator, PreparedScene, for_scene, own_geometry, prepared,
+                                 register_specialiser)
 from .blocking.model import BlockingModel
 from .blocking.training_scene import BASE_ABOVE_TABLE, TARGET
 from .errors import ErsError
@@ -229,7 +230,11 @@ class Eq4Estimator:
 
     def prepare(self, scene) -> Eq4Scene:
         """``scene`` read once: each obstacle's Gaussian (centre, A, σ); a mesh or a point cloud is read
-        as its boxes (:meth:`~ease_of_reach.scene.Scene.for_estimate`)."""
+        as its boxes (:meth:`~ease_of_reach.scene.Scene.for_estimate`); by the estimator on ``scene``'s
+        own empty map where its target, mount or table is not this one's (:func:`~ease_of_reach.blocking.estimator.for_scene`)."""
+        own = for_scene(self, scene)
+        if own is not self:
+            return own.prepare(scene)
         c = np.asarray(scene.target.position, dtype=float)
         feats = obstacle_features(scene.for_estimate())
         if not feats:
@@ -242,6 +247,8 @@ class Eq4Estimator:
     def ers_at(self, scene, p_xy: np.ndarray) -> np.ndarray:
         """ERS_est at world base positions ``p_xy`` (n, 2), m; ``scene`` plain or prepared (:meth:`prepare`)."""
         s = prepared(self, scene)
+        if s.estimator is not self:  # prepared on the scene's own empty map
+            return s.estimator.ers_at(s, p_xy)
         p = np.asarray(p_xy, dtype=float).reshape(-1, 2)
         e = self.empty.at(p - s.cup_xy)
         if s.centres is not None:
@@ -256,22 +263,6 @@ class Eq4Estimator:
     def direction_survival(self, scene, p_xy: np.ndarray) -> None:
         """None: Eq. 4 has no per-direction terms."""
         return None
-
-
-def own_geometry(scene) -> list[str]:
-    """What of ``scene``'s empty scene differs from the geometry the models' empty maps were computed
-    for (the dataset's cup, an arm base on the table plane): ``target``, ``arm.base_height``,
-    ``table`` (a slab). Empty: the model's own empty map holds."""
-    out = []
-    t = scene.target
-    if (t.shape != "cylinder" or abs(t.radius - TRAINED_CUP_RADIUS) > 1e-9 or abs(t.height - TRAINED_CUP_HEIGHT) > 1e-9
-            or abs(t.grasp_z - TRAINED_CUP_HEIGHT / 2) > 1e-9):
-        out.append("target")
-    if abs(scene.base_height - scene.table.height - TRAINED_BASE_ABOVE_TABLE) > 1e-9:
-        out.append("arm.base_height")
-    if scene.table_is_slab:
-        out.append("table")
-    return out
 
 
 def empty_scene_for(scene, cells: int, spacing: float):
@@ -439,6 +430,7 @@ def with_own_empty(model, scene, progress: bool = True):
                                                                          sort_keys=True))
     held = model.__dict__.setdefault("_own_empties", {})  # one estimator per geometry (prepared scenes know theirs)
     if key in held:
+        held[key] = held.pop(key)  # the most recently used last
         return held[key]
     ok, cmax = _own_empty_records(*key, progress)
     if cmax == 0:
@@ -481,8 +473,19 @@ def with_own_empty(model, scene, progress: bool = True):
     out.void_ = void if void is not None and void.clearance > 0 else None
     out.__dict__["_own_empties"] = {}
     out.__dict__["_own_base"] = model
+    while len(held) >= OWN_EMPTIES:  # a long-running process (the viewer, a robot's loop) stays bounded
+        held.pop(next(iter(held)))
     held[key] = out
     return out
+
+
+#: How many other geometries' estimators a model keeps (:func:`with_own_empty`; the least recently used
+#: goes first). Each holds its empty map and, once the arm's body is checked, its cached grasps' spheres
+#: (tens of MB for the JACO's 20 x 20 grid); the maps stay in the disk cache.
+OWN_EMPTIES = 4
+
+
+register_specialiser(lambda model, scene: with_own_empty(model, scene, progress=True))
 
 
 def estimator(model=None, empty: EmptyMap | None = None, scene=None) -> Estimator:

@@ -84,7 +84,7 @@ from ..grasps import N_DIRECTIONS, grasp_point
 from ..scene import scene_from_dict
 from .body import rescue_rates
 from .hand import TOP, TOP_BINS, HandSweep, hand_blocked, top_bin, top_clear, urdf_sweep
-from .estimator import SNAP, CupGrid, PreparedScene, prepared
+from .estimator import SNAP, CupGrid, PreparedScene, for_scene, prepared
 from .footprint import base_regions, base_ring_of, blocked, region_rows, stack_regions
 from .slab import no_base
 from .files import (SECTION_CONFIG, Array1, Array2, Array3, Array4, Integer, ModelFile, Number, at_least,
@@ -679,7 +679,12 @@ class DirectionalModel:
 
     def prepare(self, scene) -> DirectionalScene:
         """``scene`` read once: the hand's sweep hits, the plateau and the Gaussians of its obstacles; a
-        mesh or a point cloud is read as its boxes (:meth:`~ease_of_reach.scene.Scene.for_estimate`)."""
+        mesh or a point cloud is read as its boxes (:meth:`~ease_of_reach.scene.Scene.for_estimate`); by
+        the model on ``scene``'s own empty map where its target, mount or table is not this one's
+        (:func:`~ease_of_reach.blocking.estimator.for_scene`)."""
+        own = for_scene(self, scene)
+        if own is not self:
+            return own.prepare(scene)
         c = np.asarray(scene.target.position, dtype=float)
         seen = scene.for_estimate()
         obs = seen.obstacles
@@ -823,14 +828,20 @@ class DirectionalModel:
 
     def ers_at(self, scene, p_xy: np.ndarray) -> np.ndarray:
         """ERS_est at world base positions ``p_xy`` (n, 2), m; ``scene`` plain or prepared (:meth:`prepare`)."""
-        return self._survival(prepared(self, scene), p_xy, per_direction=False) / self.empty.cdgt_max_empty
+        s = prepared(self, scene)
+        if s.estimator is not self:  # prepared on the scene's own empty map
+            return s.estimator.ers_at(s, p_xy)
+        return self._survival(s, p_xy, per_direction=False) / self.empty.cdgt_max_empty
 
     def direction_survival(self, scene, p_xy: np.ndarray) -> np.ndarray:
         """(n, 17): the estimated chance that each approach direction is feasible at each base ``p_xy``
         (m), in :func:`~ease_of_reach.grasps.approach_directions` order; their sum over the directions
         is the estimated CDGT (``ers_at`` × CDGT_max). Which grasp to try first, from the estimate alone.
         ``scene`` plain or prepared (:meth:`prepare`)."""
-        return self._survival(prepared(self, scene), p_xy, per_direction=True)
+        s = prepared(self, scene)
+        if s.estimator is not self:  # prepared on the scene's own empty map
+            return s.estimator.direction_survival(s, p_xy)
+        return self._survival(s, p_xy, per_direction=True)
 
     def _survival(self, s: DirectionalScene, p_xy: np.ndarray, per_direction: bool) -> np.ndarray:
         p = np.asarray(p_xy, dtype=float).reshape(-1, 2)

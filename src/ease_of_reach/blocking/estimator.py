@@ -92,12 +92,63 @@ class PreparedScene:
 
 
 def prepared(estimator, scene) -> PreparedScene:
-    """``scene`` as ``estimator`` reads it: itself if it is already prepared for it, else prepared now."""
+    """``scene`` as ``estimator`` reads it: itself if it is already prepared for it (or for the estimator
+    ``estimator`` stands for with that scene's own empty map, :func:`for_scene`), else prepared now. The
+    reader is the prepared scene's ``estimator``."""
     if isinstance(scene, PreparedScene):
-        if scene.estimator is not estimator:
+        if scene.estimator is not estimator and base_of(scene.estimator) is not base_of(estimator):
             raise ValueError("this scene was prepared for another estimator")
         return scene
     return estimator.prepare(scene)
+
+
+def base_of(estimator):
+    """The estimator that ``estimator`` specialises to a scene's own empty map (:func:`for_scene`), or itself."""
+    return estimator.__dict__.get("_own_base", estimator)
+
+
+#: ``(estimator, scene) -> estimator``: the estimator on ``scene``'s own exact empty map
+#: (:func:`ease_of_reach.estimate.with_own_empty`), registered by :mod:`ease_of_reach.estimate` (which
+#: can compute one); None before that module is imported.
+_specialiser = None
+
+
+def register_specialiser(fn) -> None:
+    """Make ``fn`` the :func:`for_scene` specialiser (``ease_of_reach.estimate`` registers its own)."""
+    global _specialiser
+    _specialiser = fn
+
+
+def for_scene(estimator, scene):
+    """The estimator that reads ``scene``: ``estimator`` itself where its empty map is of ``scene``'s
+    geometry, else the one on ``scene``'s own empty map (another target, mount or table: :func:`own_geometry`;
+    computed on first use and kept by the registered specialiser). So a model asked about a scene it was
+    not made for never reads another geometry's empty map: a ValueError where no specialiser is registered."""
+    if not own_geometry(scene) and "_own_base" not in estimator.__dict__:
+        return estimator  # the model's own geometry: nothing to look up
+    if _specialiser is None:
+        raise ValueError(f"this estimator's empty map is not of this scene's geometry ({', '.join(own_geometry(scene))}): "
+                         "import ease_of_reach.estimate to have it computed")
+    return _specialiser(estimator, scene)
+
+
+def own_geometry(scene) -> list[str]:
+    """What of ``scene``'s empty scene differs from the geometry the models' empty maps were computed
+    for (the dataset's cup, an arm base on the table plane): ``target``, ``arm.base_height``,
+    ``table`` (a slab). Empty: the model's own empty map holds."""
+    from .training_scene import BASE_ABOVE_TABLE, TARGET
+
+    out = []
+    t = scene.target
+    radius, height = float(TARGET["radius"]), float(TARGET["height"])
+    if (t.shape != "cylinder" or abs(t.radius - radius) > 1e-9 or abs(t.height - height) > 1e-9
+            or abs(t.grasp_z - height / 2) > 1e-9):
+        out.append("target")
+    if abs(scene.base_height - scene.table.height - BASE_ABOVE_TABLE) > 1e-9:
+        out.append("arm.base_height")
+    if scene.table_is_slab:
+        out.append("table")
+    return out
 
 
 class Estimator(Protocol):
