@@ -19,7 +19,9 @@ sphere inside a hull meeting the obstacle is coal's collision, a separating axis
 the hull is coal's "apart"; coal decides the rest, about a tenth of the configurations it used to (the
 same masks on every benchmark scene). :class:`GraspBodies`
 holds the configurations' spheres; :meth:`GraspBodies.blocked` gives one obstacle's mask, kept per
-obstacle so that a scene in which one obstacle moved recomputes that one's only.
+obstacle so that a scene in which one obstacle moved recomputes that one's only. In a scene's masks
+(:meth:`GraspBodies.masks`) an obstacle is checked only at the grasps no other obstacle blocks (the
+nearest the cup first): the OR is the same, the work about a third less for 8 new obstacles.
 
 Where the cached grasp is blocked the engine re-evaluates the direction and plans for the next free IK
 branches. Those are the second tier (:func:`alternative_grasps`, since the evening of 2026-12-21): checked the same
@@ -153,7 +155,7 @@ class GraspBodies:
 
     @functools.cached_property
     def _table_scene(self):
-        """The training geometry with no obstacle (the cup at the origin), for :meth:`_blocked`."""
+        """The training geometry with no obstacle (the cup at the origin), for :func:`_hits`."""
         from ..scene import scene_from_dict
         from .training_scene import training_scene_dict
 
@@ -165,7 +167,9 @@ class GraspBodies:
         on the configurations the spheres cannot prove apart. :meth:`mask` of the OR over a scene's
         obstacles is what they leave."""
         with self._lock:
-            return self._entry(o, cup_xy)[0]
+            entry = self._entry(o, cup_xy)
+            self._check_first(entry, self._relative(o, cup_xy), np.ones(len(self.group), dtype=bool))
+            return entry[0]
 
     def mask(self, blocked: np.ndarray) -> np.ndarray:
         """(17, ny, nx) bool: the (cell, direction) pairs every grasp of which is ``blocked`` (E,)."""
@@ -192,7 +196,14 @@ class GraspBodies:
         entries = [self._entry(o, cup_xy) for o in obstacles]
         E = np.zeros(len(self.group), dtype=bool)
         for entry in entries:
-            E |= entry[0]
+            E |= entry[0]  # what each obstacle is known to block
+        # a grasp one obstacle blocks needs no other's verdict: each obstacle checks only the grasps no
+        # obstacle before it blocks, the nearest the cup first (they block the most)
+        for i in _nearest_first(obstacles, cup_xy):
+            need = ~E & ~entries[i][4]
+            if need.any():
+                self._check_first(entries[i], self._relative(obstacles[i], cup_xy), need)
+                E |= entries[i][0]
         full = np.bincount(self.group[E], minlength=len(self.pairs)) == self.n_grasps
         first = self._grid(full)
         alt = self.alternatives
@@ -227,9 +238,19 @@ class GraspBodies:
         h = self.homes
         if h is None or not len(obstacles):
             return out
+        entries = [self._entry(o, cup_xy) for o in obstacles]
         hit = np.zeros(len(h.q), dtype=bool)
-        for o in obstacles:
-            hit |= self._entry(o, cup_xy)[3]
+        for entry in entries:
+            hit |= entry[3]
+        for i in _nearest_first(obstacles, cup_xy):  # as the grasps (:meth:`_masks`)
+            e = entries[i]
+            need = np.flatnonzero(~hit & ~e[5])
+            if len(need):
+                rel = self._relative(obstacles[i], cup_xy)
+                e[3][need] = _hits(self, rel, h.q, _taker(h.centres), h.lo, h.hi, np.arange(len(h.q)), h.base, need,
+                                   len(h.q))[need]
+                e[5][need] = True
+                hit |= e[3]
         dead = np.bincount(h.cell[hit], minlength=len(h.cells)) == h.n_homes
         c = h.cells[dead]
         out[c[:, 0], c[:, 1]] = True
@@ -240,26 +261,34 @@ class GraspBodies:
         return o.model_copy(update={"position": (o.position[0] - cup_xy[0], o.position[1] - cup_xy[1])})
 
     def _entry(self, o, cup_xy) -> list:
-        """Obstacle ``o``'s cache entry: [first-tier verdicts (E,), which alternatives are checked (A,),
-        their verdicts (A,), the home branches' verdicts (H,) or None], the first tier and the homes
-        computed here."""
+        """Obstacle ``o``'s cache entry, filled as verdicts are needed: [first-tier verdicts (E,), which
+        alternatives are checked (A,), their verdicts (A,), the home branches' verdicts (H,) or None, which
+        first-tier grasps are checked (E,), which home branches are checked (H,) or None]. A verdict is
+        True only where checked: a grasp that another obstacle of the scene blocks is not checked against
+        this one until a scene without that obstacle needs it (the same masks, less work)."""
         rel = self._relative(o, cup_xy)
         key = rel.model_dump_json()
         got = self._cache.get(key)
         if got is None:
             n = 0 if self.alternatives is None else len(self.alternatives.group)
-            h = self.homes
-            got = [self._blocked(rel), np.zeros(n, dtype=bool), np.zeros(n, dtype=bool),
-                   None if h is None else _hits(self, rel, h.q, _taker(h.centres), h.lo, h.hi, np.arange(len(h.q)),
-                                                h.base, np.arange(len(h.q)), len(h.q))]
+            E, h = len(self.group), self.homes
+            got = [np.zeros(E, dtype=bool), np.zeros(n, dtype=bool), np.zeros(n, dtype=bool),
+                   None if h is None else np.zeros(len(h.q), dtype=bool), np.zeros(E, dtype=bool),
+                   None if h is None else np.zeros(len(h.q), dtype=bool)]
             if len(self._cache) >= OBSTACLE_CACHE:
                 self._cache.clear()
             self._cache[key] = got
         return got
 
-    def _blocked(self, o) -> np.ndarray:
-        return _hits(self, o, self.q, _taker(self.centres), self.lo, self.hi, self.owner, self.base,
-                     np.arange(len(self.q)), len(self.group))
+    def _check_first(self, entry: list, rel, need: np.ndarray) -> None:
+        """Fill ``entry``'s first-tier verdicts (:meth:`_entry`) of the grasps ``need`` (E,) bool, against
+        cup-relative obstacle ``rel``, where not yet checked."""
+        need = need & ~entry[4]
+        if need.any():
+            rows = np.flatnonzero(need[self.owner])
+            entry[0][need] = _hits(self, rel, self.q, _taker(self.centres), self.lo, self.hi, self.owner, self.base,
+                                   rows, len(self.group))[need]
+            entry[4][need] = True
 
     @functools.cached_property
     def hull_bounds(self):
@@ -353,6 +382,12 @@ def _spheres_hit(C: np.ndarray, rows: np.ndarray, spheres, cover) -> np.ndarray:
     if spheres.polytopes or spheres.voxel_sets:
         return spheres.maybe_hit(C[rows], cover.radius, cover)
     return scene_hit_rows(spheres.consts, cover.consts, C, rows, cover.radius)
+
+
+def _nearest_first(obstacles, cup_xy) -> list[int]:
+    """The indices of ``obstacles`` by the horizontal distance of their centres from the cup ``cup_xy`` (m)."""
+    return sorted(range(len(obstacles)), key=lambda i: float(np.hypot(obstacles[i].position[0] - cup_xy[0],
+                                                                       obstacles[i].position[1] - cup_xy[1])))
 
 
 def _taker(C: np.ndarray):
