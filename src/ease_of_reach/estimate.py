@@ -42,7 +42,9 @@ from .blocking.model import BlockingModel
 from .blocking.training_scene import BASE_ABOVE_TABLE, TARGET
 from .errors import ErsError
 from .fileio import read_json
+from .exact.empty import empty_scene_for, empty_scene_records, _empty_scene_records  # noqa: F401
 from .grid import ErsMap
+from .target_maps import TargetMaps, combine
 
 #: The files an arm's trained models ship as, in ``data/models``: ``{arm}.json`` (per-direction, the
 #: default), ``{arm}-eq4.json`` (the paper's Eq. 4) and ``{arm}-empty-map.json`` (Eq. 4's empty map).
@@ -263,51 +265,6 @@ class Eq4Estimator:
     def direction_survival(self, scene, p_xy: np.ndarray) -> None:
         """None: Eq. 4 has no per-direction terms."""
         return None
-
-
-def empty_scene_for(scene, cells: int, spacing: float):
-    """``scene`` with no obstacles on a ``cells`` x ``spacing`` m grid centred on its target: the scene
-    whose exact map an estimate of ``scene`` starts from."""
-    from .scene import scene_from_dict
-
-    d = scene.to_dict()
-    d["target"] = scene.target.model_dump(mode="json", exclude_defaults=True)  # the primary alone
-    d["obstacles"] = []
-    d["grid"] = {"cells": int(cells), "spacing": float(spacing)}
-    return scene_from_dict(d, source="<empty scene>")
-
-
-@functools.lru_cache(maxsize=16)
-def empty_scene_records(scene_json: str, options_json: str, progress: bool) -> dict:
-    """The exact engine's records per cell of an empty scene (a scene's JSON; the engine's options as JSON,
-    e.g. ``{"padding": 0.01}``, the others default): from the cache, or computed once (on all cores) and
-    cached. They hold the cached grasps the per-direction estimate checks the arm's body at
-    (:mod:`~ease_of_reach.blocking.body`)."""
-    return _empty_scene_records(scene_json, options_json, progress)
-
-
-def _empty_scene_records(scene_json: str, options_json: str, progress: bool) -> dict:
-    """:func:`empty_scene_records`, not kept in memory."""
-    import json
-    import os
-    import sys
-
-    from .exact.cache import default_cache_dir, find_empty
-    from .exact.engine import empty_records
-    from .exact.records import ExactOptions
-    from .scene import scene_from_dict
-
-    scene = scene_from_dict(json.loads(scene_json), source="<empty scene>")
-    options = ExactOptions(**json.loads(options_json))
-    recs = find_empty(scene, options, 0)
-    if recs is None:
-        if progress:
-            print(f"ers: the estimate starts from the exact empty-scene map of this target and mount "
-                  f"({scene.grid.cells} x {scene.grid.cells} bases): computing it once "
-                  f"({'a minute or two on two cores' if scene.grid.cells > 40 else 'seconds'}), then cached in "
-                  f"{default_cache_dir()}", file=sys.stderr)
-        recs, _ = empty_records(scene, options, 0, workers=os.cpu_count() or 1, progress=progress and sys.stderr.isatty())
-    return recs
 
 
 @functools.lru_cache(maxsize=16)
@@ -620,11 +577,9 @@ def estimate(scene, model=None, empty: EmptyMap | None = None, provenance: bool 
     itself, so a robot's loop leaves it off.
 
     A scene of several targets gives their combined map (the weighted mean of each target's,
-    :func:`ease_of_reach.targets.estimate_targets`, which also gives each target's and the minimum).
+    :func:`estimate_targets`, which also gives each target's and the minimum).
     """
     if len(scene.targets) > 1:
-        from .targets import estimate_targets
-
         return estimate_targets(scene, model, empty, provenance).combined
     t0 = time.perf_counter()
     est = estimator(model, empty, scene)
@@ -646,3 +601,14 @@ def estimate(scene, model=None, empty: EmptyMap | None = None, provenance: bool 
             meta["p_feasible"] = np.round(cal.p_feasible(raw * est.cdgt_max_empty), 4).tolist()
     return ErsMap(kind="estimate", x=x, y=y, ers=ers, cdgt=None, cdgt_max_empty=est.cdgt_max_empty,
                   directions=_directions(), seconds=seconds, meta=meta)
+
+
+def estimate_targets(scene, model=None, empty=None, provenance: bool = False) -> TargetMaps:
+    """The ERS estimate of every target of ``scene`` (each on ``scene.for_target(i)``, by
+    :func:`estimate` with ``model``, ``empty``, ``provenance``) and their combinations
+    (:class:`~ease_of_reach.target_maps.TargetMaps`), all on the scene's grid (m)."""
+    t0 = time.perf_counter()
+    est = estimator(model, empty, scene)  # one model (and its arm check) for every target
+    maps = [estimate(scene.for_target(i), est, provenance=provenance) for i in range(len(scene.targets))]
+    combined, minimum = combine(scene, maps, time.perf_counter() - t0)
+    return TargetMaps(scene, maps, combined, minimum)

@@ -970,7 +970,7 @@ def body_of(model: "DirectionalModel", alternatives: bool | None = None):
     import json
     import os
 
-    from ..estimate import empty_scene_records, empty_scene_for
+    from ..exact.empty import empty_scene_for, empty_scene_records
     from ..scene import load_default_scene, scene_from_dict
     from .body import GraspBodies, alternative_grasps, home_grasps, top_roll_grasps
 

@@ -1,0 +1,56 @@
+"""The exact engine's map of a scene's empty scene: the scene every estimate starts from.
+
+An estimate of a scene starts from the exact map of the same table, target and mount with no obstacle
+(Eq. 2's denominator, and the cached grasps the per-direction estimate re-checks against the obstacles).
+:func:`empty_scene_for` makes that scene, :func:`empty_scene_records` gives its records per cell: from
+the empty-map cache (:mod:`.cache`) or computed once on all cores and cached. Lengths are metres.
+"""
+
+from __future__ import annotations
+
+import functools
+
+
+def empty_scene_for(scene, cells: int, spacing: float):
+    """``scene`` with no obstacles on a ``cells`` x ``spacing`` m grid centred on its target: the scene
+    whose exact map an estimate of ``scene`` starts from."""
+    from ..scene import scene_from_dict
+
+    d = scene.to_dict()
+    d["target"] = scene.target.model_dump(mode="json", exclude_defaults=True)  # the primary alone
+    d["obstacles"] = []
+    d["grid"] = {"cells": int(cells), "spacing": float(spacing)}
+    return scene_from_dict(d, source="<empty scene>")
+
+
+@functools.lru_cache(maxsize=16)
+def empty_scene_records(scene_json: str, options_json: str, progress: bool) -> dict:
+    """The exact engine's records per cell of an empty scene (a scene's JSON; the engine's options as JSON,
+    e.g. ``{"padding": 0.01}``, the others default): from the cache, or computed once (on all cores) and
+    cached. They hold the cached grasps the per-direction estimate checks the arm's body at
+    (:mod:`~ease_of_reach.blocking.body`)."""
+    return _empty_scene_records(scene_json, options_json, progress)
+
+
+def _empty_scene_records(scene_json: str, options_json: str, progress: bool) -> dict:
+    """:func:`empty_scene_records`, not kept in memory."""
+    import json
+    import os
+    import sys
+
+    from .cache import default_cache_dir, find_empty
+    from .engine import empty_records
+    from .records import ExactOptions
+    from ..scene import scene_from_dict
+
+    scene = scene_from_dict(json.loads(scene_json), source="<empty scene>")
+    options = ExactOptions(**json.loads(options_json))
+    recs = find_empty(scene, options, 0)
+    if recs is None:
+        if progress:
+            print(f"ers: the estimate starts from the exact empty-scene map of this target and mount "
+                  f"({scene.grid.cells} x {scene.grid.cells} bases): computing it once "
+                  f"({'a minute or two on two cores' if scene.grid.cells > 40 else 'seconds'}), then cached in "
+                  f"{default_cache_dir()}", file=sys.stderr)
+        recs, _ = empty_records(scene, options, 0, workers=os.cpu_count() or 1, progress=progress and sys.stderr.isatty())
+    return recs
