@@ -1,0 +1,79 @@
+"""Accuracy guards: each shipped estimator against the exact map of one small real scene.
+
+The scene is the embedded default one (its three obstacles within 0.4 m of the cup) on 8 x 8 cells
+0.1 m apart around the cup, which are cells of the shipped models' own 20 x 20 grid (so both maps
+divide by the same maximum CDGT of the empty scene, 15). The exact map is computed with the engine's
+default settings (those the models were trained and evaluated with) on one process: about 2.5 s on
+the lead's 2-core machine, its empty map included. Nothing here is a timing; the thresholds are on the
+paper's ARE (Eq. 11) and on Type 3 cells (an infeasible base believed feasible, the error a user pays
+for most).
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from ease_of_reach.exact import ExactOptions, compute_exact
+from ease_of_reach.metrics import accuracy
+from ease_of_reach.scene import load_default_scene
+
+from conftest import make_scene
+
+GRID = {"cells": 8, "spacing": 0.1}
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return make_scene(load_default_scene().to_dict()["obstacles"], GRID)
+
+
+@pytest.fixture(scope="module")
+def exact(scene, cache_root):
+    """The exact map (default settings, seed 0, one process; its empty map in the session cache)."""
+    return compute_exact(scene, ExactOptions(), seed=0, workers=1, progress=False, cache_dir=cache_root).map
+
+
+def test_the_scene_is_a_real_test(exact):
+    """Enough relevant cells, some of them partly blocked: a map an estimate can get wrong."""
+    assert exact.cdgt_max_empty == 15
+    live = exact.ers > 0
+    assert live.sum() >= 30
+    assert ((exact.ers > 0) & (exact.ers < 1)).sum() >= 10
+
+
+def test_default_estimate_accuracy(scene, exact):
+    """The default (per-direction) estimate: ARE at most 0.01 and no Type 3 cell.
+
+    Measured when the test was written (main at 5fc27d6): ARE 0.0015 over 44 relevant cells (one cell
+    one direction off), Type 1 1, Type 2 0, Type 3 0. The threshold, 0.01, is about 6.6 times that:
+    it allows some six (cell, direction) disagreements on this map and fails on a seventh, where the
+    regressions worth catching (a blocking check that lets obstacles through, or blocks too much) move
+    tens of cells by several directions. Checked: seven partly blocked cells one direction higher give
+    ARE 0.012 (fails), one zero cell at 1/15 gives a Type 3 (fails), and either estimator ignoring the
+    obstacles gives ARE 0.462 with 16 Type 3 cells.
+    """
+    from ease_of_reach.estimate import estimate
+
+    est = estimate(scene)
+    acc = accuracy(est.ers, exact.ers)
+    assert acc.type3 == 0, acc
+    assert acc.are <= 0.01, acc
+
+
+def test_eq4_estimate_accuracy(scene, exact):
+    """The paper's Eq. 4 (`--model eq4`, the shipped learned Gaussians): ARE at most 0.25 and no Type 3
+    cell.
+
+    Measured when the test was written (main at 5fc27d6): ARE 0.222 over 44 relevant cells (Type 1 43,
+    Type 2 1, Type 3 0; above the exact ERS at 29 cells, below at 15). The threshold, 0.25, leaves 0.028
+    of margin: raising every positive estimate by 0.1 fails it (ARE 0.254). Eq. 4 is deterministic
+    given its model file, so only a change of the exact map, of the model or of Eq. 4's code moves it.
+    On the 20 x 20 maps of Table 1 its ARE is 0.07-0.13 (docs/RESULTS.md): these 64 cells are the
+    nearest to the obstacles, where it errs most.
+    """
+    from ease_of_reach.estimate import estimate, load_model, shipped_model_path
+
+    est = estimate(scene, load_model(shipped_model_path(kind="eq4")))
+    acc = accuracy(est.ers, exact.ers)
+    assert acc.type3 == 0, acc
+    assert acc.are <= 0.25, acc
