@@ -167,7 +167,11 @@ def main() -> int:
     prov = model.provenance_ or {}
     mean_are = summary["mean_are"]
     paper_mean = sum(PAPER_ARE) / len(PAPER_ARE)
-    est_ms = [r["estimate_seconds"] * 1e3 for r in rows]
+
+    def med(rs, key):
+        v = sorted(r[key] for r in rs if r.get(key) is not None)
+        return f"{v[len(v) // 2] * 1e3:.2f} ms" if v else "not timed"
+
     ex_s = [r["exact_seconds"] for r in rows]
     q = [r["placement_quality"] for r in rows if r.get("placement_quality") is not None]
     chosen = [r.get("chosen_ers_exact") for r in rows]
@@ -222,15 +226,19 @@ Machine: {machine}; {date.today()}. Written by `benchmarks/write_results.py`.
 
 {val_text}## Timings, next to the paper's
 
-| | this machine | the paper |
+| one 20 x 20 map (median over the seven scenes, this run) | this machine | the paper |
 |---|---|---|
-| ERS_est, one 20 x 20 map (median over scenes), per-direction | {sorted(est_ms)[len(est_ms) // 2]:.2f} ms | 0.82 s |
-| ERS_est, one 20 x 20 map (median over scenes), Eq. 4 | {sorted(r["estimate_seconds"] * 1e3 for r in rows4)[len(rows4) // 2]:.2f} ms | 0.82 s |
-| ERS_act, one 20 x 20 x 17 map (median over scenes, as computed for this run) | {sorted(ex_s)[len(ex_s) // 2]:.1f} s | 26 minutes |
+| ERS_est, per-direction (default), a new scene | {med(rows, "estimate_seconds")} | 0.82 s |
+| ERS_est, per-direction (default), the same scene again | {med(rows, "estimate_seconds_same")} | |
+| ERS_est, Eq. 4, a new scene | {med(rows4, "estimate_seconds")} | 0.82 s |
+| ERS_est, Eq. 4, the same scene again | {med(rows4, "estimate_seconds_same")} | |
+| ERS_act, one 20 x 20 x 17 map (as computed for this run) | {sorted(ex_s)[len(ex_s) // 2]:.1f} s | 26 minutes |
 
-The estimate times include building the map object; `benchmarks/bench_estimate.py` times it alone
-(see [BENCHMARKS.md](BENCHMARKS.md)). The exact times are those of this run (the machine was also
-running other jobs); `benchmarks/bench_exact.py` measures them on an idle machine.
+"A new scene" is a scene no memo of the estimate has seen (every obstacle moved by 0.1 µm,
+`evaluate.estimate_timings`), in a process that has estimated once (model loaded, grasp checker
+built); "the same scene again" is every memo warm. One obstacle moved, the first call of a process and
+`ers estimate`'s wall time are in [BENCHMARKS.md](BENCHMARKS.md) (`benchmarks/bench_user_cost.py`).
+The exact times are those of this run; `benchmarks/bench_exact.py` measures them on an idle machine.
 
 ## What changed, and why
 

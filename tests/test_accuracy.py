@@ -77,3 +77,19 @@ def test_eq4_estimate_accuracy(scene, exact):
     acc = accuracy(est.ers, exact.ers)
     assert acc.type3 == 0, acc
     assert acc.are <= 0.25, acc
+
+
+def test_a_shifted_scene_is_new_to_the_memos_and_gives_the_same_map(scene):
+    """evaluate.shifted (what the estimate's "new scene" timing estimates): every obstacle at a position
+    no earlier call used, by far less than any verdict notices, so the same map."""
+    import numpy as np
+
+    from ease_of_reach.estimate import estimate
+    from ease_of_reach.evaluate import shifted
+
+    a, b = shifted(scene), shifted(scene)
+    xs = {o.position[0] for sc in (scene, a, b) for o in sc.obstacles}
+    assert len(xs) == 3 * len(scene.obstacles)
+    one = shifted(scene, which={0})
+    assert one.obstacles[0].position != scene.obstacles[0].position and list(one.obstacles[1:]) == list(scene.obstacles[1:])
+    np.testing.assert_array_equal(estimate(a).ers, estimate(scene).ers)

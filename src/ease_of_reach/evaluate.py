@@ -24,6 +24,56 @@ from .fileio import atomic_write_text
 #: The paper's Table 1: ARE per scene (obstacle counts 3, 3, 2, 2, 4, 4, 8).
 PAPER_ARE = (0.086, 0.091, 0.085, 0.039, 0.128, 0.106, 0.206)
 
+#: How far (m) :func:`shifted` moves an obstacle per call: far below any effect on a verdict, enough
+#: to make it a new obstacle to every memo of the estimate (they key on the obstacle's exact numbers).
+SHIFT = 1e-7
+_shifts = [0]
+
+
+def shifted(scene, which=None):
+    """``scene`` with the obstacles ``which`` (indices; None: all) moved along x by a distance no earlier
+    call used (a multiple of :data:`SHIFT`, m): a scene no memo of the estimate has seen, with the same
+    work. Obstacles without a ``position`` (point clouds, which no memo keeps) stay."""
+    _shifts[0] += 1
+    dx = _shifts[0] * SHIFT
+    obs = [o.model_copy(update={"position": (o.position[0] + dx, o.position[1])})
+           if hasattr(o, "position") and (which is None or i in which) else o
+           for i, o in enumerate(scene.obstacles)]
+    return scene.model_copy(update={"obstacles": type(scene.obstacles)(obs)})
+
+
+def estimate_timings(scene, model=None, repeat: int = 5) -> dict:
+    """What one estimate of ``scene`` costs a user whose process has already estimated once (the model
+    loaded, the arm's grasp checker built), in seconds, the median of ``repeat`` timed calls each:
+
+    * ``new_scene``: a scene no memo has seen (every obstacle moved by :func:`shifted`);
+    * ``same_scene``: the same scene again (every memo of it warm);
+    * ``one_moved``: the previous scene with one obstacle moved (the others memoised; None without
+      obstacles), what a viewer or a robot's loop pays.
+    """
+    from .estimate import estimate
+
+    estimate(shifted(scene), model)  # the process's first call: loading and building, not timed here
+
+    def median(scenes):
+        out = []
+        for sc in scenes:
+            t = time.perf_counter()
+            estimate(sc, model)
+            out.append(time.perf_counter() - t)
+        return float(np.median(out))
+
+    new = median(shifted(scene) for _ in range(repeat))
+    estimate(scene, model)
+    same = median(scene for _ in range(repeat))
+    moved = None
+    if scene.obstacles:
+        base = shifted(scene)
+        estimate(base, model)
+
+        moved = median(shifted(base, which={0}) for _ in range(repeat))
+    return {"new_scene": new, "same_scene": same, "one_moved": moved}
+
 
 def feasible_cells(scene, exact_map, placement_options=None) -> np.ndarray:
     """(ny, nx) whether the wheelchair can put its arm base at each cell centre (some yaw)."""
@@ -76,17 +126,13 @@ def evaluate_scene(scene, name: str, out: Path, options=None, seed: int = 0, wor
         d.mkdir(parents=True, exist_ok=True)
         exact_map.save(d / "exact.json")  # written first: a rerun after an interruption reuses it
     est = estimate(scene, model)
-    # The estimate's own time, without the one-off loading of the model: repeat it.
-    reps = 50
-    t = time.perf_counter()
-    for _ in range(reps):
-        est = estimate(scene, model)
-    est_seconds = (time.perf_counter() - t) / reps
+    times = estimate_timings(scene, model)
     acc = accuracy(est.ers, exact_map.ers)
     placement = place(scene, model=model)
     row = {"scene": name, "obstacles": len(scene.obstacles),
            "estimator": estimator(model, scene=scene).kind, **acc.to_dict(),
-           "exact_seconds": exact_map.seconds, "estimate_seconds": est_seconds}
+           "exact_seconds": exact_map.seconds, "estimate_seconds": times["new_scene"],
+           "estimate_seconds_same": times["same_scene"], "estimate_seconds_moved": times["one_moved"]}
     if placement.best is not None:
         # The chosen base checked exactly, and the runners-up too (`ers place --rerank` keeps the best).
         checks = verify_bases(scene, [p.base_xy for p in [placement.best, *placement.runners_up]], seed, options)
@@ -118,9 +164,10 @@ def paper_are(scene_name: str) -> float | None:
 
 
 def summary_markdown(rows: list[dict]) -> str:
-    """Table 1 beside the paper's figures, as Markdown."""
-    lines = ["| scene | obstacles | ARE | paper's ARE | #P | Type 1 | Type 2 | Type 3 | placement quality | after exact re-rank | exact s | estimate ms |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    """Table 1 beside the paper's figures, as Markdown; the estimate's times are those of a new scene and
+    of the same scene again (:func:`estimate_timings`), in ms."""
+    lines = ["| scene | obstacles | ARE | paper's ARE | #P | Type 1 | Type 2 | Type 3 | placement quality | after exact re-rank | exact s | estimate ms, new scene | same scene again |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     papers = []
     for r in rows:
         p = paper_are(r["scene"])
@@ -128,12 +175,13 @@ def summary_markdown(rows: list[dict]) -> str:
         paper = f"{p:.3f}" if p is not None else ""
         q = f"{r['placement_quality']:.2f}" if r.get("placement_quality") is not None else "infeasible"
         rq = f"{r['reranked_quality']:.2f}" if r.get("reranked_quality") is not None else ""
+        same = f"{r['estimate_seconds_same'] * 1e3:.2f}" if r.get("estimate_seconds_same") is not None else ""
         lines.append(f"| {r['scene']} | {r['obstacles']} | {r['are']:.3f} | {paper} | {r['relevant']} | {r['type1']} | "
-                     f"{r['type2']} | {r['type3']} | {q} | {rq} | {r['exact_seconds']:.1f} | {r['estimate_seconds'] * 1e3:.3f} |")
+                     f"{r['type2']} | {r['type3']} | {q} | {rq} | {r['exact_seconds']:.1f} | {r['estimate_seconds'] * 1e3:.1f} | {same} |")
     mean = float(np.mean([r["are"] for r in rows])) if rows else float("nan")
     # the paper's mean only over the same scenes as ours: every row must be one of its scenes
     paper_mean = f"{np.mean(papers):.3f}" if papers and all(p is not None for p in papers) else ""
-    lines.append(f"| mean | | {mean:.3f} | {paper_mean} | | | | | | | | |")
+    lines.append(f"| mean | | {mean:.3f} | {paper_mean} | | | | | | | | | |")
     return "\n".join(lines) + "\n"
 
 
