@@ -110,7 +110,9 @@ def _reusable_exact(path: Path, scene, options, seed: int):
 
 def evaluate_scene(scene, name: str, out: Path, options=None, seed: int = 0, workers: int | None = None,
                    model=None, progress: bool = False) -> dict:
-    """Evaluate one scene; returns its summary row."""
+    """Evaluate one scene; returns its summary row. A scene of several targets is scored on their
+    combined maps (the weighted mean of each target's ERS, :mod:`~ease_of_reach.targets`), exact and
+    estimated, and its placement on the exact weighted mean at the chosen base."""
     from .estimate import estimate, estimator
     from .exact import ExactOptions, compute_exact
     from .metrics import accuracy
@@ -120,8 +122,21 @@ def evaluate_scene(scene, name: str, out: Path, options=None, seed: int = 0, wor
 
     options = options or ExactOptions()
     d = out / name
+    several = len(scene.targets) > 1
     exact_map = _reusable_exact(d / "exact.json", scene, options, seed)
-    if exact_map is None:
+    if exact_map is None and several:  # the targets' combined map (the weighted mean), as the estimate's
+        from .arm.catalog import describe_arm
+        from .exact import ENGINE_VERSION, library_versions
+        from .targets import compute_exact_targets
+
+        exact_map = compute_exact_targets(scene, options, seed=seed, workers=workers, progress=progress).combined
+        exact_map.meta.update({"seed": int(seed), "options": options.to_dict(), "scene": scene.to_dict(),
+                               **({"obstacle_files": files} if (files := scene.file_hashes()) else {}),
+                               "engine_version": ENGINE_VERSION, "arm": describe_arm(scene.arm.name).identity(),
+                               "versions": library_versions()})
+        d.mkdir(parents=True, exist_ok=True)
+        exact_map.save(d / "exact.json")
+    elif exact_map is None:
         exact_map = compute_exact(scene, options, seed=seed, workers=workers, progress=progress).map
         d.mkdir(parents=True, exist_ok=True)
         exact_map.save(d / "exact.json")  # written first: a rerun after an interruption reuses it
@@ -135,7 +150,13 @@ def evaluate_scene(scene, name: str, out: Path, options=None, seed: int = 0, wor
            "estimate_seconds_same": times["same_scene"], "estimate_seconds_moved": times["one_moved"]}
     if placement.best is not None:
         # The chosen base checked exactly, and the runners-up too (`ers place --rerank` keeps the best).
-        checks = verify_bases(scene, [p.base_xy for p in [placement.best, *placement.runners_up]], seed, options)
+        bases = [p.base_xy for p in [placement.best, *placement.runners_up]]
+        if several:  # the placement's objective (the weighted mean) at each base, checked exactly
+            from .targets import verify_targets
+
+            checks = verify_targets(scene, bases, seed, options=options)
+        else:
+            checks = verify_bases(scene, bases, seed, options)
         v = checks[0]
         cand = [c["ers"] for c in checks]
         feas = feasible_cells(scene, exact_map)
