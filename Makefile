@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV   := .venv
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test bench clean distclean
+.PHONY: demo test test-all bench clean distclean
 
 # The environment, from nothing: a venv with the package (editable) and its extras (test; scan, for
 # `ers scene-from-points`).
@@ -30,7 +30,12 @@ demo: .venv
 	$(VENV)/bin/ers place default --out runs/demo --verify
 	@echo "picture: runs/demo/placement.png"
 
+# The suite without the slow end-to-end tests (`@pytest.mark.slow`: a fine map computed from nothing,
+# a browser, a whole dataset-to-placement run, a scheduler's connect timeout); test-all runs them too.
 test: .venv
+	$(VENV)/bin/python -m pytest -q -m "not slow"
+
+test-all: .venv
 	$(VENV)/bin/python -m pytest -q
 
 bench: .venv

@@ -300,6 +300,7 @@ def test_the_ur5_cannot_grasp_the_cup_it_is_too_wide_for_its_plates(tmp_path, ca
     assert not (tmp_path / "e").exists() and not (tmp_path / "d").exists()
 
 
+@pytest.mark.slow  # 12 s: dataset, train, estimate, place
 def test_another_arm_end_to_end_dataset_train_estimate_place(tmp_path, capsys):
     """The Panda through the whole pipeline on a tiny dataset: its samples, a model that records the
     arm, the estimate and the placement with it, and the JACO refusing it."""

@@ -333,6 +333,7 @@ def test_missing_required_options(capsys):
     assert "--out" in capsys.readouterr().err
 
 
+@pytest.mark.slow  # 10 s: Dask's connect timeout
 def test_unreachable_scheduler(tmp_path, capsys, cache):
     pytest.importorskip("distributed")
     out = tmp_path / "ds"

@@ -227,6 +227,7 @@ def test_cells_no_base_can_stand_on_read_as_their_nearest_neighbour():
     assert g.at(p)[0] == pytest.approx(values[1, 2]) and plain.at(p)[0] == pytest.approx(values[1, 2] / 2)
 
 
+@pytest.mark.slow  # 65 s: the slab mount's fine map from nothing
 def test_the_estimate_is_0_where_the_home_meets_the_slab_and_reads_the_live_side_beside_it():
     from ease_of_reach.estimate import ers_estimate_at, estimator
 

@@ -131,6 +131,7 @@ def test_grid_center_moves_the_grid() -> None:
 # ------------------------------------------------------------------------------------------------
 
 
+@pytest.mark.slow  # 260 s: the bottle's fine map (100 x 100 bases) from nothing
 def test_viewer_map_per_target():
     from test_viewer import free_port, wait_http  # noqa: E402
 
@@ -395,6 +396,7 @@ def test_cli_evaluate_refuses_several_targets_up_front(tmp_path: Path, capsys) -
     assert not out.exists()
 
 
+@pytest.mark.slow  # the same bottle's fine map, which the viewer test computes otherwise
 def test_each_target_is_estimated_on_its_own_empty_map_whichever_is_first() -> None:
     """With a bottle first and the cup second, the cup's map is the cup's own estimate (the trained
     cup's empty map), not one on the bottle's empty map; and the placement scores each on its own."""

@@ -194,6 +194,7 @@ def test_serve_in_process_scene_gui_and_live_update():
     assert start_s < 30
 
 
+@pytest.mark.slow  # 23 s: `ers view` in headless Chromium
 def test_view_page_renders_in_chromium(tmp_path):
     chromium()
     port = free_port()
