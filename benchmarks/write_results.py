@@ -208,9 +208,9 @@ family's are.
 
 `ers evaluate benchmarks/scenes/scene?.yaml --out runs/eval` on the seven scenes of
 `benchmarks/scenes/` (made by `benchmarks/make_scenes.py`: the paper's obstacle counts 3, 3, 2, 2,
-4, 4, 8; boxes and cylinders 0.10–0.30 m, 0.2–0.75 m from the cup, all on the table). "estimate ms,
-new scene": one estimate of a scene no memo has seen (`evaluate.estimate_timings`); "same scene
-again": every memo warm.
+4, 4, 8; boxes and cylinders 0.10–0.30 m, 0.2–0.75 m from the cup, all on the table). "estimate ms":
+one estimate of a scene no memo has seen ("new scene"), of the previous scene with one obstacle moved,
+and of the same scene again, every memo warm (`evaluate.estimate_timings`, medians of five).
 
 {summary_markdown(rows)}
 ## Table 1, the paper's Eq. 4 (`--model eq4`)
