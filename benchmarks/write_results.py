@@ -238,15 +238,18 @@ The same exact maps (copied into `runs/eval-eq4`, then `ers evaluate ... --model
 | one 20 x 20 map (median over the seven scenes, this run) | this machine | the paper |
 |---|---|---|
 | ERS_est, geometric re-check (default), a new scene | {med(rows, "estimate_seconds")} | 0.82 s |
+| ERS_est, geometric re-check (default), one obstacle moved | {med(rows, "estimate_seconds_moved")} | |
 | ERS_est, geometric re-check (default), the same scene again | {med(rows, "estimate_seconds_same")} | |
 | ERS_est, Eq. 4, a new scene | {med(rows4, "estimate_seconds")} | 0.82 s |
+| ERS_est, Eq. 4, one obstacle moved | {med(rows4, "estimate_seconds_moved")} | |
 | ERS_est, Eq. 4, the same scene again | {med(rows4, "estimate_seconds_same")} | |
 | ERS_act, one 20 x 20 x 17 map (as computed for this run) | {sorted(ex_s)[len(ex_s) // 2]:.1f} s | 26 minutes |
 
 "A new scene" is a scene no memo of the estimate has seen (every obstacle moved by 0.1 µm,
 `evaluate.estimate_timings`), in a process that has estimated once (model loaded, grasp checker
-built); "the same scene again" is every memo warm. One obstacle moved, the first call of a process and
-`ers estimate`'s wall time are in [BENCHMARKS.md](BENCHMARKS.md) (`benchmarks/bench_user_cost.py`).
+built); "one obstacle moved" the previous scene with one obstacle moved; "the same scene again" every
+memo warm. The first call of a process and `ers estimate`'s wall time are in
+[BENCHMARKS.md](BENCHMARKS.md) (`benchmarks/bench_user_cost.py`).
 The exact times are those of this run; `benchmarks/bench_exact.py` measures them alone.
 """
     text = keep_other_sections(text, Path("docs/RESULTS.md"))
