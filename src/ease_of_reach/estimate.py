@@ -292,7 +292,7 @@ def _ok_of(recs: dict, n: int) -> np.ndarray:
 
 
 def own_fine_empty(empty_scene, ok: np.ndarray, options_json: str, void=None, progress: bool = True,
-                   strict: bool = False) -> tuple[np.ndarray, np.ndarray | None]:
+                   strict: bool = False, quarter: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
     """``(fine, fill)``: the exact map of ``empty_scene`` (an empty scene, its grid centred on its target;
     its map ``ok`` (17, n, n)) on cells :data:`~ease_of_reach.blocking.directional.FINE_RATIO` times
     finer, (17, n * ratio, n * ratio) 0/1 (from the empty-map cache, or computed and kept there: about
@@ -300,7 +300,8 @@ def own_fine_empty(empty_scene, ok: np.ndarray, options_json: str, void=None, pr
     :func:`~ease_of_reach.blocking.slab.no_base` with ``void``, the slab's :class:`~ease_of_reach.blocking.slab.SlabVoid`).
     At the map's own cells it is ``ok`` (the same engine at the same bases: checked on the JACO's mixed
     scenes, where they agree everywhere; should the planner's time budget ever make them differ, the map's
-    cells win; with ``strict`` a ValueError)."""
+    cells win; with ``strict`` a ValueError). With ``quarter``, a scene that :func:`turns_alike` is
+    computed on one quadrant and turned for the others (:func:`_quarter_fine`: a quarter of the time)."""
     import json
 
     from .blocking.directional import FINE_RATIO, fine_cells
@@ -311,9 +312,11 @@ def own_fine_empty(empty_scene, ok: np.ndarray, options_json: str, void=None, pr
     # rounded: the map's spacing is often read back from its cells (0.09999999999999998), and the cache is
     # keyed by the scene's numbers
     fine_scene = empty_scene_for(empty_scene, n * FINE_RATIO, round(spacing / FINE_RATIO, 12))
-    # not kept in memory as records: a 100 x 100 map's are tens of MB, and only the 0/1 map is read
-    fine = _ok_of(_empty_scene_records(json.dumps(fine_scene.to_dict(), sort_keys=True), options_json, progress),
-                  fine_scene.grid.cells)
+    if quarter and turns_alike(empty_scene, ok) and fine_scene.grid.cells % 2 == 0:
+        fine = _quarter_fine(fine_scene, options_json, progress)
+    else:  # not kept in memory as records: a 100 x 100 map's are tens of MB, and only the 0/1 map is read
+        fine = _ok_of(_empty_scene_records(json.dumps(fine_scene.to_dict(), sort_keys=True), options_json, progress),
+                      fine_scene.grid.cells)
     at = FINE_RATIO * np.arange(n) + FINE_RATIO // 2
     differ = int((fine[:, at[:, None], at[None, :]] != ok).sum())
     if differ and strict:
@@ -326,12 +329,55 @@ def own_fine_empty(empty_scene, ok: np.ndarray, options_json: str, void=None, pr
     return fine, None if dead is None else fill_from_nearest(dead.reshape(X.shape))
 
 
-def add_fine_empty(model, scene, progress: bool = True) -> None:
+def turns_alike(empty_scene, ok: np.ndarray) -> bool:
+    """Whether the empty scene ``empty_scene`` (its grid centred on its target) looks the same from every
+    quarter turn about its target, so that one quadrant of a map of it gives the others
+    (:func:`~ease_of_reach.grasps.quarter_turn`): an upright cylinder on the table plane (no slab, whose
+    edges turn with it), and its exact map ``ok`` (17, n, n) equal to its own quarter turn in every
+    (cell, direction) (the arm's part: true of an arm whose first joint turns all the way round and whose
+    home faces the target, e.g. the JACO; not of the Panda, whose first joint stops short)."""
+    from .grasps import quarter_turn
+
+    g = empty_scene.grid
+    centred = g.center is None or np.allclose(g.center, empty_scene.target.position, atol=1e-12)
+    return (empty_scene.target.shape == "cylinder" and not empty_scene.table_is_slab and centred
+            and np.array_equal(quarter_turn(ok), ok))
+
+
+def _quarter_fine(fine_scene, options_json: str, progress: bool) -> np.ndarray:
+    """(17, m, m) 0/1: the exact map of ``fine_scene`` (an empty scene that :func:`turns_alike`, m x m
+    cells centred on its target, m even) from the engine's map of its quadrant x > 0, y > 0 alone (its
+    own m/2 x m/2 grid, from the empty-map cache or computed and kept there), turned a quarter turn three
+    times for the other three: a quarter of the engine's work. Measured on the JACO's shipped fine map,
+    computed whole: its quarter turns differ from it at 60 of 170,000 (cell, direction) pairs."""
+    import json
+
+    from .grasps import quarter_turn
+    from .scene import scene_from_dict
+
+    m, s = fine_scene.grid.cells, fine_scene.grid.spacing
+    h = m // 2
+    cx, cy = fine_scene.target.position
+    d = fine_scene.to_dict()
+    d["grid"] = {"cells": h, "spacing": s, "center": [cx + h * s / 2, cy + h * s / 2]}
+    quarter = scene_from_dict(d, source="<empty scene>")
+    fine = np.zeros((17, m, m))
+    fine[:, h:, h:] = _ok_of(_empty_scene_records(json.dumps(quarter.to_dict(), sort_keys=True), options_json,
+                                                  progress), h)
+    out, turned = fine.copy(), fine
+    for _ in range(3):
+        turned = quarter_turn(turned)
+        out = np.maximum(out, turned)
+    return out
+
+
+def add_fine_empty(model, scene, progress: bool = True, quarter: bool = True) -> None:
     """Give a per-direction ``model`` whose empty map is that of ``scene``'s geometry (its training
     geometry: ``ers train``, ``benchmarks/refresh_models.py``) the fine map it is read with between its
     cells (:class:`~ease_of_reach.blocking.directional.DirectionalEmpty`), computed by the exact engine (or
     read from the empty-map cache); a ValueError if the engine's map of ``scene`` is not the model's on
-    its cells."""
+    its cells. ``quarter``: as :func:`own_fine_empty`'s (``benchmarks/refresh_models.py`` computes the
+    shipped models' whole, as they were made)."""
     import json
 
     from .blocking.directional import DirectionalEmpty
@@ -340,7 +386,7 @@ def add_fine_empty(model, scene, progress: bool = True) -> None:
     spacing = float(e.dx[1] - e.dx[0])
     empty_scene = empty_scene_for(scene, len(e.dx), round(spacing, 12))
     options = json.dumps({k: float(v) for k, v in model.options.items()}, sort_keys=True)
-    fine, fill = own_fine_empty(empty_scene, e.ok, options, None, progress, strict=True)
+    fine, fill = own_fine_empty(empty_scene, e.ok, options, None, progress, strict=True, quarter=quarter)
     model.empty = DirectionalEmpty(e.dx, e.dy, e.ok, e.cdgt_max_empty, e.fill, fine, fill, e.ratio)
 
 

@@ -65,6 +65,30 @@ def _approach_directions() -> np.ndarray:
     return out
 
 
+def quarter_turn_permutation() -> np.ndarray:
+    """(17,) ``perm``: the direction each approach direction becomes when the scene turns a quarter turn
+    (+π/2) about the vertical through the grasp point: ``R·d[k] = d[perm[k]]`` (the top one stays)."""
+    d = _approach_directions()
+    turned = d @ np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # rows R d, R = Rz(+π/2)
+    perm = np.array([int(np.argmin(np.linalg.norm(d - t, axis=1))) for t in turned])
+    assert np.allclose(d[perm], turned, atol=1e-12)
+    return perm
+
+
+def quarter_turn(ok: np.ndarray) -> np.ndarray:
+    """A per-direction map ``ok`` (17, n, n) of bases on a square grid centred on the grasp point (rows
+    y, columns x) turned a quarter turn (+π/2) about it: the map of the turned scene, where the base at
+    (x, y) is moved to (−y, x) and each direction to its turned one (:func:`quarter_turn_permutation`).
+    A scene that the turn leaves as it is (an upright cylinder on an unbounded table, an arm whose first
+    joint turns all the way round) has a map equal to its turn."""
+    ok = np.asarray(ok)
+    n = ok.shape[1]
+    out = np.empty_like(ok)
+    iy, ix = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+    out[quarter_turn_permutation()[:, None, None], ix[None], n - 1 - iy[None]] = ok
+    return out
+
+
 def top_rolls(n: int) -> np.ndarray:
     """The ``n`` rolls (rad) of the top grasp about the vertical, added to the base bearing:
     ``k·π/n`` for k in 0..n-1. A two-finger hand rolled by π is the same hand (its fingers swap,

@@ -1,0 +1,71 @@
+"""One quadrant of an empty scene's map and its quarter turns: the fine map of a scene that looks the
+same from every quarter turn about its target costs a quarter of the engine's work."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from ease_of_reach.grasps import approach_directions, quarter_turn, quarter_turn_permutation
+from ease_of_reach.scene import load_default_scene, scene_from_dict
+
+
+def test_quarter_turn_moves_bases_and_directions_together() -> None:
+    """The permutation turns each approach vector by +π/2 (the top one stays); four turns are none; a
+    base's values move to the base turned about the centre, direction by direction."""
+    d, perm = approach_directions(), quarter_turn_permutation()
+    np.testing.assert_allclose(d[perm][:, :2], np.column_stack([-d[:, 1], d[:, 0]]), atol=1e-12)
+    assert perm[16] == 16 and sorted(perm) == list(range(17))
+    rng = np.random.default_rng(0)
+    ok = rng.integers(0, 2, (17, 6, 6)).astype(float)
+    t = ok
+    for _ in range(4):
+        t = quarter_turn(t)
+    np.testing.assert_array_equal(t, ok)
+    x = (np.arange(6) - 2.5)  # cell centres (any spacing)
+    turned = quarter_turn(ok)
+    for k, iy, ix in [(0, 1, 4), (9, 5, 0), (16, 2, 2)]:
+        jx, jy = int(np.argmin(np.abs(x + x[iy]))), int(np.argmin(np.abs(x - x[ix])))  # (x, y) -> (-y, x)
+        assert turned[perm[k], jy, jx] == ok[k, iy, ix]
+
+
+def test_which_scenes_turn_alike() -> None:
+    """The JACO's shipped map of the default cup equals its quarter turn, cell by cell (a fact of the
+    engine the shortcut checks each time); a slab, a box target or a map that does not turn are refused."""
+    from ease_of_reach.estimate import empty_scene_for, load_model, turns_alike
+
+    ok = load_model().empty.ok
+    cup = empty_scene_for(load_default_scene(), 20, 0.1)
+    assert turns_alike(cup, ok)
+    bad = ok.copy()
+    bad[3, 4, 5] = 1 - bad[3, 4, 5]
+    assert not turns_alike(cup, bad)
+    d = cup.to_dict()
+    box = scene_from_dict({**d, "target": {"shape": "box", "position": d["target"]["position"], "size": [0.06, 0.06, 0.12]}})
+    assert not turns_alike(box, ok)
+    slab = load_default_scene().to_dict()
+    slab["arm"]["base_height"] = slab["table"]["height"] - 0.1
+    slab["table"]["footprint"] = {"center": [0.0, 0.3], "size": [1.0, 0.6], "yaw": 0.0}
+    assert not turns_alike(empty_scene_for(scene_from_dict(slab), 20, 0.1), ok)
+
+
+def test_a_quadrant_turned_is_the_whole_map(tmp_path, monkeypatch) -> None:
+    """The fine map from one quadrant (:func:`~ease_of_reach.estimate._quarter_fine`): the engine's map
+    of the whole grid in the quadrant computed (x > 0, y > 0), its quarter turns in the three others."""
+    from ease_of_reach.estimate import _empty_scene_records, _ok_of, _quarter_fine, empty_scene_for
+
+    monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path))
+    scene = empty_scene_for(load_default_scene(), 8, 0.14)  # 8 x 8 bases, out to 0.49 m from the cup
+    opts = json.dumps({"padding": 0.01, "standoff": 0.1, "approach_step": 0.01}, sort_keys=True)
+    q = _quarter_fine(scene, opts, False)
+    whole = _ok_of(_empty_scene_records(json.dumps(scene.to_dict(), sort_keys=True), opts, False), 8)
+    assert whole.sum() > 20
+    np.testing.assert_array_equal(q[:, 4:, 4:], whole[:, 4:, 4:])
+    # each other quadrant is the computed one turned: it differs from the whole map exactly where the
+    # whole map differs from its own turn (bases near the cup, where the base link's shape shows)
+    turned, quadrants = whole, [(slice(4, 8), slice(0, 4)), (slice(0, 4), slice(0, 4)), (slice(0, 4), slice(4, 8))]
+    for iy, ix in quadrants:
+        turned = quarter_turn(turned)
+        np.testing.assert_array_equal(q[:, iy, ix], turned[:, iy, ix])
+    assert (q != whole).sum() <= 0.02 * whole.size
