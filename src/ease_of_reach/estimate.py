@@ -346,28 +346,32 @@ def turns_alike(empty_scene, ok: np.ndarray) -> bool:
 
 def _quarter_fine(fine_scene, options_json: str, progress: bool) -> np.ndarray:
     """(17, m, m) 0/1: the exact map of ``fine_scene`` (an empty scene that :func:`turns_alike`, m x m
-    cells centred on its target, m even) from the engine's map of its quadrant x > 0, y > 0 alone (its
-    own m/2 x m/2 grid, from the empty-map cache or computed and kept there), turned a quarter turn three
-    times for the other three: a quarter of the engine's work. Measured on the JACO's shipped fine map,
-    computed whole: its quarter turns differ from it at 60 of 170,000 (cell, direction) pairs."""
+    cells centred on its target, m even) from the engine's map of its quadrant x > 0, y > 0 alone
+    (:func:`~ease_of_reach.exact.empty.quarter_scene`, from the empty-map cache or computed and kept
+    there), turned for the other three (:func:`turned_quadrant`): a quarter of the engine's work. Measured
+    on the JACO's shipped fine map, computed whole: its quarter turns differ from it at 60 of 170,000
+    (cell, direction) pairs."""
     import json
 
-    from .grasps import quarter_turn
-    from .scene import scene_from_dict
+    from .exact.empty import quarter_scene
 
-    m, s = fine_scene.grid.cells, fine_scene.grid.spacing
-    h = m // 2
-    cx, cy = fine_scene.target.position
-    d = fine_scene.to_dict()
-    d["grid"] = {"cells": h, "spacing": s, "center": [cx + h * s / 2, cy + h * s / 2]}
-    quarter = scene_from_dict(d, source="<empty scene>")
-    fine = np.zeros((17, m, m))
-    fine[:, h:, h:] = _ok_of(_empty_scene_records(json.dumps(quarter.to_dict(), sort_keys=True), options_json,
-                                                  progress), h)
-    out, turned = fine.copy(), fine
+    m = fine_scene.grid.cells
+    recs = _empty_scene_records(json.dumps(quarter_scene(fine_scene).to_dict(), sort_keys=True), options_json, progress)
+    return turned_quadrant(_ok_of(recs, m // 2))
+
+
+def turned_quadrant(q: np.ndarray) -> np.ndarray:
+    """(17, 2h, 2h): the map of a scene that turns alike from the map ``q`` (17, h, h) of its quadrant
+    x > 0, y > 0 (the upper right one, rows y, columns x): ``q`` there, its quarter turns in the others."""
+    from .grasps import quarter_turn
+
+    h = q.shape[1]
+    part = np.zeros((q.shape[0], 2 * h, 2 * h), dtype=q.dtype)
+    part[:, h:, h:] = q
+    out = part.copy()
     for _ in range(3):
-        turned = quarter_turn(turned)
-        out = np.maximum(out, turned)
+        part = quarter_turn(part)
+        out = np.maximum(out, part)
     return out
 
 
@@ -435,7 +439,19 @@ def with_own_empty(model, scene, progress: bool = True):
     if key in held:
         held[key] = held.pop(key)  # the most recently used last
         return held[key]
-    ok, cmax = _own_empty_records(*key, progress)
+    # an arm whose map of the trained cup turns alike, and a scene that does (an upright cylinder on the
+    # table plane): the engine computes the quadrant x > 0, y > 0 alone, its quarter turns give the rest,
+    # and the arm's body is checked there with the obstacles turned (blocking/body.TurnedBodies)
+    own_key = key
+    if len(dx) % 2 == 0 and model.empty is not None and turns_alike(empty_scene, np.asarray(model.empty.ok)):
+        from .exact.empty import quarter_scene
+
+        own_key = (json.dumps(quarter_scene(empty_scene).to_dict(), sort_keys=True), key[1])
+        q, _ = _own_empty_records(*own_key, progress)
+        ok = turned_quadrant(q)
+        cmax = int(ok.sum(axis=0).max())
+    else:
+        ok, cmax = _own_empty_records(*key, progress)
     if cmax == 0:
         raise ErsError(f"arm.base_height: from no base of a {len(dx)} x {len(dx)} grid {spacing:g} m apart around "
                        f"the target does the arm reach it (base {scene.base_height - scene.table.height:+.3g} m from "
@@ -458,7 +474,7 @@ def with_own_empty(model, scene, progress: bool = True):
         out.empty = DirectionalEmpty(dx, dy, ok, cmax, fill, fine)
         # the arm's body is checked at this empty scene's own cached grasps (built when first needed)
         out.__dict__.pop("_bodies", None)
-        out.__dict__["_empty_scene_key"] = key
+        out.__dict__["_empty_scene_key"] = own_key  # the quadrant's, where the arm's body is checked there
         target = sweep_target_key(scene)
         if target is not None:
             # the hand's sweep stops where the open hand touches this target, as the engine's approach

@@ -23,6 +23,21 @@ def empty_scene_for(scene, cells: int, spacing: float):
     return scene_from_dict(d, source="<empty scene>")
 
 
+def quarter_scene(scene):
+    """The quadrant x > 0, y > 0 about its target of ``scene`` (an empty scene whose n x n grid, n even, is
+    centred on its target) as a scene of its own: the same cells there, on an n/2 x n/2 grid."""
+    from ..scene import scene_from_dict
+
+    n, s = scene.grid.cells, scene.grid.spacing
+    if n % 2:
+        raise ValueError(f"a grid of {n} cells has no quadrant of whole cells")
+    h = n // 2
+    cx, cy = scene.target.position
+    d = scene.to_dict()
+    d["grid"] = {"cells": h, "spacing": s, "center": [cx + h * s / 2, cy + h * s / 2]}
+    return scene_from_dict(d, source="<empty scene>")
+
+
 @functools.lru_cache(maxsize=16)
 def empty_scene_records(scene_json: str, options_json: str, progress: bool) -> dict:
     """The exact engine's records per cell of an empty scene (a scene's JSON; the engine's options as JSON,
