@@ -194,17 +194,18 @@ def _decomposed(stamp: tuple[str, int, int], scale: float) -> tuple[np.ndarray, 
     from importlib.metadata import version
 
     from .exact.cache import default_cache_dir
-    from .fileio import atomic_paths
+    from .fileio import load_checked_npz, save_checked_npz
 
     path = stamp[0]
     g = _mesh_geometry(stamp, scale)
     key = hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
     key = hashlib.sha256(f"{key}|{scale!r}|{DECOMPOSITION_THRESHOLD!r}|{version('coacd')}".encode()).hexdigest()[:20]
     cached = default_cache_dir() / f"mesh-{key}.npz"
-    if cached.is_file():
-        with np.load(cached, allow_pickle=False) as z:
-            V, counts = z["vertices"], z["counts"]
-        return tuple(np.split(V, np.cumsum(counts)[:-1]))
+    z = load_checked_npz(cached)  # checksummed; a damaged file: decomposed again
+    if z is not None and {"vertices", "counts"} <= set(z):
+        V, counts = z["vertices"], z["counts"]
+        if V.ndim == 2 and V.shape[1:] == (3,) and counts.ndim == 1 and np.all(counts >= 4) and counts.sum() == len(V):
+            return tuple(np.split(V, np.cumsum(counts)[:-1]))
     import coacd
 
     coacd.set_log_level("error")
@@ -217,8 +218,7 @@ def _decomposed(stamp: tuple[str, int, int], scale: float) -> tuple[np.ndarray, 
         return (g.hull,)
     try:
         cached.parent.mkdir(parents=True, exist_ok=True)
-        with atomic_paths(cached) as (tmp,):
-            np.savez(tmp, vertices=np.vstack(pieces), counts=np.array([len(p) for p in pieces]))
+        save_checked_npz(cached, False, vertices=np.vstack(pieces), counts=np.array([len(p) for p in pieces]))
     except OSError:
         pass  # a read-only cache: decompose again next time
     return pieces

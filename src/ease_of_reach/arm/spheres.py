@@ -16,8 +16,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-import zipfile
-import zlib
 from dataclasses import dataclass
 
 import coal
@@ -249,10 +247,10 @@ class HullBounds:
         the hulls': :mod:`~ease_of_reach.arm.hullcache`) under a digest of every geometry's joint,
         placement and vertices and of the settings, so that a process reads it in milliseconds instead
         of building it (0.2–0.8 s, and SciPy's qhull to import). A file that is missing, unreadable or
-        of other geometry is built again (atomically; a read-only cache: built every time)."""
+        of other geometry is built again (atomically; a read-only cache: built every time; a damaged one, with one line of warning)."""
         import hashlib
 
-        from ..fileio import atomic_paths
+        from ..fileio import load_checked_npz, save_checked_npz
         from .hullcache import cache_dir
 
         h = hashlib.sha256(repr((cls.FORMAT, directions, inner, cls.INNER_MARGIN, _INNER_SETTINGS)).encode())
@@ -262,17 +260,17 @@ class HullBounds:
             h.update(np.ascontiguousarray(hull_vertices(go.geometry), dtype=np.float64).tobytes())
         path = cache_dir() / f"bounds-{h.hexdigest()[:32]}-v{cls.FORMAT}.npz"
         names = [f.name for f in dataclasses.fields(cls)]
+        z = load_checked_npz(path, legacy_ok=False)  # checksummed: the kernel trusts the offsets
         try:
-            with np.load(path, allow_pickle=False) as z:
-                got = cls(**{k: np.array(z[k]) for k in names})
-            if got._consistent(arm.collision_model.ngeoms, directions):
-                return got
-        except (OSError, EOFError, KeyError, ValueError, TypeError, zipfile.BadZipFile, zlib.error):
+            if z is not None:
+                got = cls(**{k: z[k] for k in names})
+                if got._consistent(arm.collision_model.ngeoms, directions):
+                    return got
+        except (KeyError, ValueError, TypeError):
             pass
         got = cls.from_arm(arm, directions, inner)
         try:
-            with atomic_paths(path) as (tmp,):
-                np.savez(tmp, **{k: getattr(got, k) for k in names})
+            save_checked_npz(path, False, **{k: getattr(got, k) for k in names})
         except OSError:
             pass
         return got

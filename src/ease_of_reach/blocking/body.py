@@ -472,13 +472,17 @@ def _read_grasps(name: str, key: str, field: str) -> dict | None:
 
     from ..exact.cache import default_cache_dir, packaged_empty_dir
 
+    from ..fileio import load_checked_npz
+
     for folder in (Path(str(packaged_empty_dir())), default_cache_dir()):
+        z = load_checked_npz(folder / name)  # checksummed; a damaged file: computed again
         try:
-            with np.load(folder / name, allow_pickle=False) as z:
-                if str(z["key"]) != key:
-                    continue
-                keys, q, index = z[field], z["q"], z["index"]
-        except (OSError, KeyError, ValueError):
+            if z is None or str(z["key"]) != key:
+                continue
+            keys, q, index = z[field], z["q"], z["index"]
+            if not _grasps_consistent(keys, q, index):
+                continue
+        except (KeyError, ValueError, TypeError):
             continue
         out: dict = {}
         for k, (a, n) in zip(keys.tolist(), index.tolist()):
@@ -488,23 +492,23 @@ def _read_grasps(name: str, key: str, field: str) -> dict | None:
 
 
 def _write_grasps(name: str, key: str, field: str, rows: list, dof: int) -> None:
-    """Keep ``rows`` [(key tuple, configurations), ...] in the user cache as ``name`` (atomically; a
-    read-only cache: computed again next time)."""
-    from ..exact.cache import default_cache_dir
-    from ..fileio import atomic_paths
+    """Keep ``rows`` [(key tuple, configurations), ...] in the user cache as ``name`` (atomically, with
+    its checksum; a read-only cache: one line of warning, computed again next time)."""
+    from ..exact.cache import default_cache_dir, write_cache_npz
 
     q = np.vstack([c for _, c in rows]) if rows else np.zeros((0, dof))
     n = [len(c) for _, c in rows]
     index = np.column_stack([np.cumsum([0] + n)[:-1], n]).astype(np.int64).reshape(-1, 2)
     width = 3 if field == "pair" else 2
-    folder = default_cache_dir()
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        with atomic_paths(folder / name) as (tmp,):
-            np.savez_compressed(tmp, key=np.array(key), **{field: np.array([k for k, _ in rows], dtype=np.int64).reshape(-1, width)},
-                                q=q, index=index)
-    except OSError:
-        pass
+    write_cache_npz(default_cache_dir() / name, key=np.array(key),
+                    **{field: np.array([k for k, _ in rows], dtype=np.int64).reshape(-1, width)}, q=q, index=index)
+
+
+def _grasps_consistent(keys: np.ndarray, q: np.ndarray, index: np.ndarray) -> bool:
+    """Whether a grasp file's rows fit together (each row's slice inside ``q``)."""
+    if keys.ndim != 2 or q.ndim != 2 or index.shape != (len(keys), 2):
+        return False
+    return bool(np.all(index >= 0) and np.all(index.sum(axis=1) <= len(q))) if len(index) else True
 
 
 def top_roll_grasps(scene, options, records: dict) -> dict:

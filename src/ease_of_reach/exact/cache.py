@@ -2,8 +2,11 @@
 
 The exact engine computes the empty scene's map once per arm, grid, settings and seed (Eq. 1 makes
 every scene with obstacles start from it) and keeps it as ``empty-<key>.npz`` (arrays only, no
-objects) in the user cache, next to the ones shipped with the package. A file that is truncated,
-foreign, of another key or of an older format is a cache miss, never an error. Needs neither OMPL nor
+objects) in the user cache, next to the ones shipped with the package. Each file carries a checksum of
+its content (:func:`~ease_of_reach.fileio.save_checked_npz`), checked on read: a file that is garbled
+(one line of warning), truncated, foreign, of another key or of an older format is a cache miss, never
+an error, and is computed again. A cache folder that cannot be written costs the next run the
+computation, never this run its result (one line of warning). Needs neither OMPL nor
 coal nor pinocchio (the arm's identity comes from its file, :mod:`~ease_of_reach.arm.catalog`).
 Lengths are metres, angles radians.
 """
@@ -13,13 +16,11 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import zipfile
-import zlib
 from pathlib import Path
 
 import numpy as np
 
-from ..fileio import atomic_paths
+from ..fileio import cache_warning, load_checked_npz, remove_stale_temps, save_checked_npz
 from ..grasps import N_DIRECTIONS
 from .records import ENGINE_VERSION, OK, UNREACHABLE, ExactOptions, GraspRecord
 
@@ -108,10 +109,11 @@ def empty_file_name(key: str) -> str:
     return f"empty-{key}.npz"
 
 
-def save_empty(path, n: int, recs: dict, key: str, dof: int) -> None:
+def save_empty(path, n: int, recs: dict, key: str, dof: int) -> bool:
     """Write the empty scene's records ({(ix, iy): records} of an n x n grid, configurations of ``dof``
-    joints) as ``.npz`` (no objects), atomically: statuses, pre-grasp and grasp configurations, ragged
-    paths and the approach configurations of every ``ok`` record."""
+    joints) as ``.npz`` (no objects, with its checksum), atomically: statuses, pre-grasp and grasp
+    configurations, ragged paths and the approach configurations of every ``ok`` record. Returns whether
+    it was written: a folder that cannot be written is one line of warning, not an error."""
     status = np.full((n, n, N_DIRECTIONS), UNREACHABLE, dtype=np.int8)
     q = np.full((n, n, N_DIRECTIONS, dof), np.nan)
     grasp_q = np.full((n, n, N_DIRECTIONS, dof), np.nan)
@@ -132,21 +134,37 @@ def save_empty(path, n: int, recs: dict, key: str, dof: int) -> None:
                 aoffset += len(r.approach)
     paths = np.concatenate(chunks) if chunks else np.zeros((0, dof))
     approach = np.concatenate(achunks) if achunks else np.zeros((0, dof))
-    with atomic_paths(path) as (tmp,):
-        np.savez_compressed(tmp, key=np.array(key), status=status, q=q, index=index, paths=paths,
-                            approach_index=aindex, approach=approach, grasp_q=grasp_q)
+    return write_cache_npz(path, key=np.array(key), status=status, q=q, index=index, paths=paths,
+                           approach_index=aindex, approach=approach, grasp_q=grasp_q)
+
+
+def write_cache_npz(path, compressed: bool = True, **arrays) -> bool:
+    """:func:`~ease_of_reach.fileio.save_checked_npz` into a cache folder, cleaning the folder of
+    temporaries a killed process left; False (and one line of warning) if the folder cannot be written."""
+    path = Path(path)
+    try:
+        if path.parent.is_dir():
+            remove_stale_temps(path.parent)
+        save_checked_npz(path, compressed, **arrays)
+        return True
+    except OSError as exc:
+        cache_warning(f"{path.parent}: cannot write the cache ({exc.strerror or type(exc).__name__}); "
+                      f"{path.name} is not kept, the next run computes it again")
+        return False
 
 
 def load_empty(path, n: int, key: str) -> dict | None:
     """The records written by :func:`save_empty`, or None if the file is not a valid cache for ``key``."""
+    z = load_checked_npz(path)
     try:
-        with np.load(path, allow_pickle=False) as z:
-            if str(z["key"]) != key or z["status"].shape != (n, n, N_DIRECTIONS):
-                return None
-            status, q, index, paths = z["status"], z["q"], z["index"], z["paths"]
-            aindex, approach, grasp_q = z["approach_index"], z["approach"], z["grasp_q"]
-    except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile, zlib.error):
-        return None  # a truncated, foreign or older-format file is a cache miss
+        if z is None or str(z["key"]) != key or z["status"].shape != (n, n, N_DIRECTIONS):
+            return None
+        status, q, index, paths = z["status"], z["q"], z["index"], z["paths"]
+        aindex, approach, grasp_q = z["approach_index"], z["approach"], z["grasp_q"]
+        if not _consistent(n, status, q, index, paths, aindex, approach, grasp_q):
+            return None
+    except (KeyError, ValueError, TypeError):
+        return None  # a foreign or older-format file is a cache miss
     out = {}
     for iy in range(n):
         for ix in range(n):
@@ -162,6 +180,20 @@ def load_empty(path, n: int, key: str) -> dict | None:
                     rows.append(GraspRecord(ix, iy, k, s))
             out[(ix, iy)] = rows
     return out
+
+
+def _consistent(n, status, q, index, paths, aindex, approach, grasp_q) -> bool:
+    """Whether the arrays fit together (every ``ok`` record's slices inside the ragged arrays)."""
+    shape = (n, n, N_DIRECTIONS)
+    if q.shape[:3] != shape or grasp_q.shape != q.shape or index.shape != (*shape, 2) or aindex.shape != (*shape, 2):
+        return False
+    if paths.ndim != 2 or approach.ndim != 2 or paths.shape[1] != q.shape[3] or approach.shape[1] != q.shape[3]:
+        return False
+    ok = status == OK
+    a, m = index[ok].T if ok.any() else (np.zeros(0), np.zeros(0))
+    b, l = aindex[ok].T if ok.any() else (np.zeros(0), np.zeros(0))
+    return bool(np.all(a >= 0) and np.all(m >= 0) and np.all(a + m <= len(paths))
+                and np.all(b >= 0) and np.all(l >= 0) and np.all(b + l <= len(approach)))
 
 
 def find_empty(scene, options: ExactOptions, seed: int, cache_dir=None, packaged: bool = True) -> dict | None:

@@ -1,0 +1,184 @@
+"""Faults a user meets: damaged or unwritable caches, extreme numbers, interruptions, the viewer's
+handshake, hostile files (issue 30; docs/RELIABILITY.md lists them and what each gets)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ease_of_reach.exact.records import OK, UNREACHABLE, GraspRecord
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _ers(*args, env=None, cwd=None, timeout=300):
+    """``ers ARGS`` in a fresh interpreter: (exit code, stdout, stderr)."""
+    e = {**os.environ, "PYTHONPATH": str(ROOT / "src"), **(env or {})}
+    p = subprocess.run([sys.executable, "-m", "ease_of_reach", *args], capture_output=True, text=True,
+                       env=e, cwd=cwd, timeout=timeout)
+    return p.returncode, p.stdout, p.stderr
+
+
+def _garble(path: Path, n: int = 300) -> None:
+    """Overwrite ``n`` bytes in the middle of ``path`` with others."""
+    data = bytearray(path.read_bytes())
+    mid = max(0, len(data) // 2 - n // 2)
+    for i in range(mid, min(len(data), mid + n)):
+        data[i] ^= 0x5A
+    path.write_bytes(bytes(data))
+
+
+def _retamper(path: Path, field: str, change) -> None:
+    """Rewrite a cache ``.npz`` with ``field`` changed and every other member (its checksum too) kept:
+    a valid archive whose content no longer matches its checksum."""
+    with np.load(path, allow_pickle=False) as z:
+        arrays = {k: np.array(z[k]) for k in z.files}
+    arrays[field] = change(arrays[field])
+    np.savez(path, **arrays)
+
+
+def _toy_records(n: int = 2, dof: int = 6) -> dict:
+    rng = np.random.default_rng(0)
+    out = {}
+    for iy in range(n):
+        for ix in range(n):
+            rows = []
+            for k in range(17):
+                if (ix + iy + k) % 3 == 0:
+                    rows.append(GraspRecord(ix, iy, k, OK, rng.normal(size=dof), rng.normal(size=(4, dof)),
+                                            rng.normal(size=(2, dof)), rng.normal(size=dof)))
+                else:
+                    rows.append(GraspRecord(ix, iy, k, UNREACHABLE))
+            out[(ix, iy)] = rows
+    return out
+
+
+# 1. every cache file carries a checksum of its content, checked on read ---------------------------
+
+@pytest.mark.parametrize("damage", ["garble", "retamper"])
+def test_a_damaged_empty_map_is_a_miss_with_a_warning(tmp_path, capsys, damage):
+    """An empty map garbled on disk, or rewritten with other statuses (a valid archive), is never
+    read as a map: None (computed again) and one line of warning naming the file."""
+    from ease_of_reach.exact.cache import load_empty, save_empty
+
+    path = tmp_path / "empty-k.npz"
+    recs = _toy_records()
+    assert save_empty(path, 2, recs, "k", 6)
+    back = load_empty(path, 2, "k")
+    assert [r.status for r in back[(1, 0)]] == [r.status for r in recs[(1, 0)]]
+    capsys.readouterr()
+    if damage == "garble":
+        _garble(path, 200)
+    else:
+        _retamper(path, "status", lambda s: np.full_like(s, OK))
+    assert load_empty(path, 2, "k") is None
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and str(path) in err[0] and "damaged cache file" in err[0] and "rebuilding" in err[0]
+
+
+def test_an_empty_map_with_offsets_outside_its_arrays_is_a_miss(tmp_path):
+    """Checksum aside, a file whose path slices leave its arrays is not read (the arrays must fit)."""
+    from ease_of_reach.exact.cache import load_empty, save_empty
+    from ease_of_reach.fileio import CHECKSUM_FIELD, array_digest
+
+    path = tmp_path / "empty-k.npz"
+    save_empty(path, 2, _toy_records(), "k", 6)
+    with np.load(path) as z:
+        arrays = {k: np.array(z[k]) for k in z.files}
+    arrays["index"][..., 1] += 1000
+    arrays[CHECKSUM_FIELD] = np.array(array_digest(arrays))
+    np.savez(path, **arrays)
+    assert load_empty(path, 2, "k") is None
+
+
+@pytest.mark.parametrize("kind", ["rolls", "branches", "homes"])
+def test_a_damaged_grasp_file_is_computed_again(tmp_path, monkeypatch, capsys, kind):
+    """The rolls / branches / homes files of the body check: a tampered or garbled one is a miss."""
+    from ease_of_reach.blocking import body
+
+    monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path))
+    field, width = {"rolls": ("cell", 2), "branches": ("pair", 3), "homes": ("home", 2)}[kind]
+    name = getattr(body, f"{kind}_file_name")("k")
+    rows = [((0, 1, 2)[:width], np.ones((2, 6))), ((1, 0, 0)[:width], np.zeros((1, 6)))]
+    body._write_grasps(name, "k", field, rows, 6)
+    assert body._read_grasps(name, "k", field) is not None
+    _retamper(tmp_path / name, "q", lambda q: q + 1.0)
+    capsys.readouterr()
+    assert body._read_grasps(name, "k", field) is None
+    assert "damaged cache file" in capsys.readouterr().err
+    body._write_grasps(name, "k", field, rows, 6)
+    _garble(tmp_path / name, 40)
+    assert body._read_grasps(name, "k", field) is None
+
+
+def test_a_damaged_hull_cache_is_rebuilt_never_loaded(tmp_path, monkeypatch, capsys):
+    """300 bytes garbled in the middle of ``hulls/*.bin`` (which gave wrong maps or a segfault): the
+    bytes never reach ``loadFromBinary``; the arm is built from its meshes again, the same geometry."""
+    from ease_of_reach.arm import hullcache
+    from ease_of_reach.arm.model import Arm, get_arm
+
+    monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path))
+    arm = get_arm()
+    fresh = Arm(arm.spec, arm.source).load()
+    key = hullcache.arm_key(arm)
+    (bin_path,) = (tmp_path / "hulls").glob("*.bin")
+    assert hullcache.load(key) is not None
+    _garble(bin_path)
+    capsys.readouterr()
+    assert hullcache.load(key) is None
+    err = capsys.readouterr().err
+    assert str(bin_path) in err and "damaged cache file" in err
+    again = Arm(arm.spec, arm.source).load()  # rebuilt and written again
+    assert hullcache.load(key) is not None
+    for a, b in zip(fresh.collision_model.geometryObjects, again.collision_model.geometryObjects):
+        if hasattr(a.geometry, "points"):
+            assert np.array_equal(np.asarray(a.geometry.points()), np.asarray(b.geometry.points()))
+    meta = bin_path.with_suffix(".json")
+    doc = json.loads(meta.read_text())
+    doc["ngeoms"] += 0  # the same value: still its own checksum
+    doc["names"] = doc["names"][::-1]
+    meta.write_text(json.dumps(doc))  # a sidecar edited by hand: its checksum fails
+    capsys.readouterr()
+    assert hullcache.load(key) is None and "damaged cache file" in capsys.readouterr().err
+
+
+def test_damaged_hull_bounds_are_built_again(tmp_path, monkeypatch, capsys):
+    """``hulls/bounds-*.npz`` (offsets the C kernel trusts): a tampered file is built again."""
+    from ease_of_reach.arm.model import load_arm
+    from ease_of_reach.arm.spheres import HullBounds
+
+    monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path))
+    arm = load_arm()
+    built = HullBounds.for_arm(arm)
+    (path,) = (tmp_path / "hulls").glob("bounds-*.npz")
+    _retamper(path, "vertices", lambda v: v * 2.0)
+    capsys.readouterr()
+    again = HullBounds.for_arm(arm)
+    assert "damaged cache file" in capsys.readouterr().err
+    assert np.array_equal(again.vertices, built.vertices)
+
+
+def test_any_checked_npz_detects_any_changed_byte(tmp_path, capsys):
+    """The generic reader (also the meshes' decompositions, ``mesh-*.npz``): every byte changed in a
+    stored array is caught, a missing file is a silent miss."""
+    from ease_of_reach.fileio import load_checked_npz, save_checked_npz
+
+    path = tmp_path / "mesh-k.npz"
+    assert load_checked_npz(path) is None and capsys.readouterr().err == ""
+    save_checked_npz(path, False, vertices=np.arange(30.0).reshape(10, 3), counts=np.array([4, 6]))
+    got = load_checked_npz(path)
+    assert set(got) == {"vertices", "counts"}
+    whole = path.read_bytes()
+    start = whole.index(np.arange(30.0).tobytes()[:8])
+    for off in (start, start + 100, start + 239):
+        bad = bytearray(whole)
+        bad[off] ^= 1
+        path.write_bytes(bytes(bad))
+        assert load_checked_npz(path) is None
+    assert "damaged cache file" in capsys.readouterr().err
