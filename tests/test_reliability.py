@@ -182,3 +182,24 @@ def test_any_checked_npz_detects_any_changed_byte(tmp_path, capsys):
         path.write_bytes(bytes(bad))
         assert load_checked_npz(path) is None
     assert "damaged cache file" in capsys.readouterr().err
+
+
+# 2. an unwritable cache never loses finished work ------------------------------------------------
+
+@pytest.mark.parametrize("how", ["cache-dir-is-a-file", "env-under-a-file"])
+def test_an_unwritable_cache_still_writes_the_map(tmp_path, how):
+    """``--cache-dir`` naming a file, or ``$ERS_CACHE_DIR`` below one (as a read-only folder: root
+    writes those): the map is written to --out, one line says the cache was not, exit 0."""
+    blocker = tmp_path / "afile"
+    blocker.write_text("x")
+    args = ["exact", "default", "--cells", "2", "--spacing", "0.3", "--workers", "1", "--no-progress",
+            "--out", str(tmp_path / "out")]
+    if how == "cache-dir-is-a-file":
+        rc, out, err = _ers(*args, "--cache-dir", str(blocker))
+    else:
+        rc, out, err = _ers(*args, env={"ERS_CACHE_DIR": str(blocker / "cache")})
+    assert rc == 0, err
+    assert "Traceback" not in err
+    assert len(json.loads((tmp_path / "out" / "map.json").read_text())["x"]) == 2
+    warnings = [line for line in err.splitlines() if "cannot write the cache" in line]
+    assert len(warnings) == 1 and "not a folder" in warnings[0]

@@ -148,7 +148,8 @@ def write_cache_npz(path, compressed: bool = True, **arrays) -> bool:
         save_checked_npz(path, compressed, **arrays)
         return True
     except OSError as exc:
-        cache_warning(f"{path.parent}: cannot write the cache ({exc.strerror or type(exc).__name__}); "
+        why = "not a folder" if isinstance(exc, (FileExistsError, NotADirectoryError)) else exc.strerror or type(exc).__name__
+        cache_warning(f"{path.parent}: cannot write the cache ({why}); "
                       f"{path.name} is not kept, the next run computes it again")
         return False
 
