@@ -203,3 +203,62 @@ def test_an_unwritable_cache_still_writes_the_map(tmp_path, how):
     assert len(json.loads((tmp_path / "out" / "map.json").read_text())["x"]) == 2
     warnings = [line for line in err.splitlines() if "cannot write the cache" in line]
     assert len(warnings) == 1 and "not a folder" in warnings[0]
+
+
+# 3. bounds on every physical quantity ------------------------------------------------------------
+
+def _default_dict():
+    from ease_of_reach.scene import load_default_scene
+
+    return load_default_scene().to_dict()
+
+
+def _set(d, path, value):
+    keys = path.split(".")
+    for k in keys[:-1]:
+        d = d[int(k)] if isinstance(d, list) else d.setdefault(k, {})
+    d[keys[-1]] = value
+
+
+@pytest.mark.parametrize("path, value, field, words", [
+    ("table.height", 1e30, "table.height", "at most 3 m"),
+    ("table.thickness", 5.0, "table.thickness", "at most 1 m"),
+    ("grid.spacing", 1e-9, "grid.spacing", "at least 0.001 m"),
+    ("grid.spacing", 50.0, "grid.spacing", "at most 2 m"),
+    ("grid.center", [1e30, 0.0], "grid.center[0]", "within +-100 m"),
+    ("target.position", [0.0, -1e30], "target.position[1]", "within +-100 m"),
+    ("target.radius", 1e30, "target.radius", "at most 1 m"),
+    ("arm.base_height", 1e30, "arm.base_height", "at most 3 m"),
+    ("wheelchair.arm_offset", [0.2, 1e9], "wheelchair.arm_offset[1]", "within +-5 m"),
+    ("obstacles.0.position", [1e30, 0.0], "obstacles[0].position[0]", "within +-100 m"),
+    ("obstacles.0.size", [0.1, 0.1, 1e30], "obstacles[0].size[2]", "at most 10 m"),
+    ("obstacles.0.size", [1e-9, 0.1, 0.1], "obstacles[0].size[0]", "at least 0.0001 m"),
+    ("obstacles.0.yaw", 1e30, "obstacles[0].yaw", "within +-100 rad"),
+])
+def test_extreme_numbers_are_refused_with_their_bound(path, value, field, words):
+    """A number beyond what a table, a target, an obstacle, a grid or an arm mount can be is one line
+    naming the field and the bound (these gave wrong maps with exit 0)."""
+    from ease_of_reach.errors import SceneError
+    from ease_of_reach.scene import scene_from_dict
+
+    d = _default_dict()
+    d["obstacles"] = [{"shape": "box", "position": [0.3, 0.3], "size": [0.1, 0.1, 0.1]}]
+    _set(d, path, value)
+    with pytest.raises(SceneError) as e:
+        scene_from_dict(d, source="s.yaml")
+    msg = str(e.value)
+    assert msg.startswith(f"s.yaml: {field}: ") and words in msg, msg
+    assert "\n" not in msg
+
+
+def test_yaml_exponent_without_a_dot_is_a_number(tmp_path):
+    """PyYAML reads ``1e-2`` (no dot, YAML 1.2's float) as a string; a scene file's is a number."""
+    import yaml
+
+    from ease_of_reach.scene import load_scene
+
+    d = _default_dict()
+    text = yaml.safe_dump(d).replace("spacing: 0.1", "spacing: 5e-2")
+    assert "spacing: 5e-2" in text
+    (tmp_path / "s.yaml").write_text(text)
+    assert load_scene(tmp_path / "s.yaml").grid.spacing == 0.05

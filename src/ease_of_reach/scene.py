@@ -19,7 +19,7 @@ from typing import Annotated, Any, Iterable, Literal, Sequence, Union
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
 from ease_of_reach.datafile import data_error, describe_validation_error, read_data_file, type_name
@@ -68,6 +68,52 @@ _Real = Annotated[float, Field(strict=True, allow_inf_nan=False)]
 _Positive = Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0)]
 _XY = tuple[_Real, _Real]
 
+#: Bounds of the physical quantities (m unless said): what a room, a table, a target, an obstacle, a
+#: grid and an arm mount can be. Beyond them the numbers still pass through the engine but mean nothing
+#: (a table 1e30 m high gave a map that ignored its obstacle, a 1e-9 m grid an all-zero map), so they
+#: are refused, the bound in the error.
+MAX_COORD = 100.0  #: any world or wheelchair xy coordinate (|x|, |y|)
+MAX_YAW = 100.0  #: any rotation about z (|yaw|, rad)
+MIN_LENGTH = 1e-4  #: any size of a target or an obstacle
+MAX_TABLE_HEIGHT = 3.0  #: table.height and arm.base_height above the floor
+MAX_TABLE_SIZE = 50.0  #: table.footprint.size, each side
+MAX_THICKNESS = 1.0  #: table.thickness
+MAX_TARGET_SIZE = 1.0  #: a target's radius, box sides; its height and grasp height: 2 m
+MAX_OBSTACLE_SIZE = 10.0  #: an obstacle's size, radius and height
+MIN_SPACING, MAX_SPACING = 1e-3, 2.0  #: grid.spacing
+MAX_WHEELCHAIR = 5.0  #: wheelchair.size, each side; |arm_offset| each coordinate
+MIN_SCALE, MAX_SCALE = 1e-6, 1e3  #: a mesh's scale (no unit)
+MAX_WEIGHT = 1e6  #: a target's weight (no unit)
+
+
+def _within(hi: float, what: str, lo: float | None = None, unit: str = "m", signed: bool = False):
+    """A check of a number already finite (and > 0 unless ``signed``): ``lo <= v <= hi`` (``|v| <= hi``
+    when ``signed``), the bound and ``what`` it bounds said in the error."""
+    u = f" {unit}" if unit else ""
+
+    def check(v: float) -> float:
+        if lo is not None and v < lo:
+            raise ValueError(f"must be at least {lo:g}{u} ({what}) (got {v:g})")
+        if (abs(v) if signed else v) > hi:
+            raise ValueError(f"must be {'within +-' if signed else 'at most '}{hi:g}{u} ({what}) (got {v:g})")
+        return v
+
+    return AfterValidator(check)
+
+
+def _bounded(hi: float, what: str, lo: float | None = None, unit: str = "m"):
+    """A number > 0, finite, at most ``hi`` (and at least ``lo``)."""
+    return Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0), _within(hi, what, lo, unit)]
+
+
+_Coord = Annotated[float, Field(strict=True, allow_inf_nan=False), _within(MAX_COORD, "a position in a room", signed=True)]
+_Yaw = Annotated[float, Field(strict=True, allow_inf_nan=False), _within(MAX_YAW, "a rotation", unit="rad", signed=True)]
+_XYpos = tuple[_Coord, _Coord]
+_TargetSize = _bounded(MAX_TARGET_SIZE, "a target to grasp", MIN_LENGTH)
+_TargetHeight = _bounded(2 * MAX_TARGET_SIZE, "a target to grasp", MIN_LENGTH)
+_ObstacleSize = _bounded(MAX_OBSTACLE_SIZE, "an obstacle on a table", MIN_LENGTH)
+_OnWheelchair = Annotated[float, Field(strict=True, allow_inf_nan=False), _within(MAX_WHEELCHAIR, "on a wheelchair", signed=True)]
+
 _MODEL_CONFIG = ConfigDict(extra="forbid", frozen=True)
 
 
@@ -76,11 +122,11 @@ class Footprint(BaseModel):
 
     model_config = _MODEL_CONFIG
 
-    center: _XY = Field(description="centre of the rectangle in the world xy plane (m)")
-    size: tuple[_Positive, _Positive] = Field(
+    center: _XYpos = Field(description="centre of the rectangle in the world xy plane (m)")
+    size: tuple[_bounded(MAX_TABLE_SIZE, "a table"), _bounded(MAX_TABLE_SIZE, "a table")] = Field(
         description="full edge lengths along the rectangle's own x and y axes (m)"
     )
-    yaw: _Real = Field(default=0.0, description="rotation of the rectangle about world z (rad)")
+    yaw: _Yaw = Field(default=0.0, description="rotation of the rectangle about world z (rad)")
 
 
 class Table(BaseModel):
@@ -94,11 +140,11 @@ class Table(BaseModel):
 
     model_config = _MODEL_CONFIG
 
-    height: _Positive = Field(description="height of the table top above the floor (m)")
+    height: _bounded(MAX_TABLE_HEIGHT, "a table") = Field(description="height of the table top above the floor (m)")
     footprint: Footprint | None = Field(
         default=None, description="floor rectangle occupied by the table (m, rad); None if unknown"
     )
-    thickness: _Positive = Field(default=0.04, description="thickness of the table top (m): the slab the arm "
+    thickness: _bounded(MAX_THICKNESS, "a table top") = Field(default=0.04, description="thickness of the table top (m): the slab the arm "
                                  "reaches over when its base is below the table top")
 
 
@@ -114,16 +160,16 @@ class Target(BaseModel):
     model_config = _MODEL_CONFIG
 
     shape: Literal["cylinder", "box"] = Field(default="cylinder", description="'cylinder' or 'box' (no unit)")
-    position: _XY = Field(description="centre of the target's base in the world xy plane (m)")
-    radius: _Positive | None = Field(default=None, description="radius of a cylinder (m); default 0.04")
-    height: _Positive | None = Field(default=None, description="height above the table top (m); a cylinder's "
+    position: _XYpos = Field(description="centre of the target's base in the world xy plane (m)")
+    radius: _TargetSize | None = Field(default=None, description="radius of a cylinder (m); default 0.04")
+    height: _TargetHeight | None = Field(default=None, description="height above the table top (m); a cylinder's "
                                      "default 0.12, a box's is size[2]")
-    size: tuple[_Positive, _Positive, _Positive] | None = Field(
+    size: tuple[_TargetSize, _TargetSize, _TargetHeight] | None = Field(
         default=None, description="a box's full edge lengths along its own x, y and z axes (m)")
-    yaw: _Real = Field(default=0.0, description="a box's rotation about world z (rad)")
-    grasp_height: _Positive | None = Field(
+    yaw: _Yaw = Field(default=0.0, description="a box's rotation about world z (rad)")
+    grasp_height: _TargetHeight | None = Field(
         default=None, description="height of the grasp point above the table top (m); default half the height")
-    weight: _Positive = Field(default=1.0, description="its weight among several targets (no unit)")
+    weight: _bounded(MAX_WEIGHT, "a weight", unit="") = Field(default=1.0, description="its weight among several targets (no unit)")
 
     @model_validator(mode="before")
     @classmethod
@@ -199,11 +245,11 @@ class BoxObstacle(BaseModel):
     model_config = _MODEL_CONFIG
 
     shape: Literal["box"] = Field(description="shape tag, always 'box' (no unit)")
-    position: _XY = Field(description="centre of the box's base in the world xy plane (m)")
-    size: tuple[_Positive, _Positive, _Positive] = Field(
+    position: _XYpos = Field(description="centre of the box's base in the world xy plane (m)")
+    size: tuple[_ObstacleSize, _ObstacleSize, _ObstacleSize] = Field(
         description="full edge lengths along the box's own x, y and z axes (m)"
     )
-    yaw: _Real = Field(default=0.0, description="rotation of the box about world z (rad)")
+    yaw: _Yaw = Field(default=0.0, description="rotation of the box about world z (rad)")
 
     @property
     def footprint_radius(self) -> float:
@@ -227,9 +273,9 @@ class CylinderObstacle(BaseModel):
     model_config = _MODEL_CONFIG
 
     shape: Literal["cylinder"] = Field(description="shape tag, always 'cylinder' (no unit)")
-    position: _XY = Field(description="centre of the cylinder's base in the world xy plane (m)")
-    radius: _Positive = Field(description="radius of the cylinder (m)")
-    height: _Positive = Field(description="height of the cylinder above the table top (m)")
+    position: _XYpos = Field(description="centre of the cylinder's base in the world xy plane (m)")
+    radius: _ObstacleSize = Field(description="radius of the cylinder (m)")
+    height: _ObstacleSize = Field(description="height of the cylinder above the table top (m)")
 
     @property
     def footprint_radius(self) -> float:
@@ -261,9 +307,9 @@ class MeshObstacle(BaseModel):
 
     shape: Literal["mesh"] = Field(description="shape tag, always 'mesh' (no unit)")
     file: str = Field(min_length=1, description="the mesh file (STL/OBJ/PLY); relative to the scene file's folder")
-    position: _XY = Field(description="where the mesh frame's origin stands, world xy (m)")
-    yaw: _Real = Field(default=0.0, description="rotation of the mesh about world z (rad)")
-    scale: _Positive = Field(default=1.0, description="factor from the file's units to metres (e.g. 0.001 for mm)")
+    position: _XYpos = Field(description="where the mesh frame's origin stands, world xy (m)")
+    yaw: _Yaw = Field(default=0.0, description="rotation of the mesh about world z (rad)")
+    scale: _bounded(MAX_SCALE, "a unit factor", MIN_SCALE, unit="") = Field(default=1.0, description="factor from the file's units to metres (e.g. 0.001 for mm)")
     collision: Literal["hull", "decomposed"] = Field(
         default="hull", description="what the exact engine checks: its convex hull (conservative) or CoACD's "
         "convex decomposition (follows a concave mesh; approximate)")
@@ -355,8 +401,9 @@ class Grid(BaseModel):
     model_config = _MODEL_CONFIG
 
     cells: int = Field(default=20, ge=1, strict=True, description="number of cells along x and along y (count)")
-    spacing: _Positive = Field(default=0.1, description="distance between neighbouring cell centres (m)")
-    center: _XY | None = Field(default=None, description="world xy of the grid's centre (m); None: the (first) "
+    spacing: _bounded(MAX_SPACING, "a grid of arm bases", MIN_SPACING) = Field(
+        default=0.1, description="distance between neighbouring cell centres (m)")
+    center: _XYpos | None = Field(default=None, description="world xy of the grid's centre (m); None: the (first) "
                                "target's position")
 
     @field_validator("cells")
@@ -373,7 +420,7 @@ class Arm(BaseModel):
 
     model_config = _MODEL_CONFIG
 
-    base_height: _Positive | None = Field(
+    base_height: _bounded(MAX_TABLE_HEIGHT, "an arm mount") | None = Field(
         default=None, description="height of the arm base above the floor (m); None means the table height"
     )
     name: str | None = Field(
@@ -400,10 +447,10 @@ class Wheelchair(BaseModel):
 
     model_config = _MODEL_CONFIG
 
-    size: tuple[_Positive, _Positive] = Field(
+    size: tuple[_bounded(MAX_WHEELCHAIR, "a wheelchair"), _bounded(MAX_WHEELCHAIR, "a wheelchair")] = Field(
         default=(1.10, 0.66), description="footprint length (along x) and width (along y) (m)"
     )
-    arm_offset: _XY = Field(
+    arm_offset: tuple[_OnWheelchair, _OnWheelchair] = Field(
         default=(0.20, -0.30),
         description="arm base position in the wheelchair frame (m); the default is a JACO on the right armrest",
     )
