@@ -262,3 +262,108 @@ def test_yaml_exponent_without_a_dot_is_a_number(tmp_path):
     assert "spacing: 5e-2" in text
     (tmp_path / "s.yaml").write_text(text)
     assert load_scene(tmp_path / "s.yaml").grid.spacing == 0.05
+
+
+# 4. the viewer takes only its own page's websocket -----------------------------------------------
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _upgrade(port: int, host: str | None = None, origin: str | None = None, path: str = "/",
+             cookie: str | None = None) -> tuple[int, str]:
+    """A raw websocket upgrade request to 127.0.0.1:``port``: (status code, the response's head)."""
+    import socket
+
+    import viser
+
+    lines = [f"GET {path} HTTP/1.1", f"Host: {host or f'127.0.0.1:{port}'}", "Upgrade: websocket",
+             "Connection: Upgrade", "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==", "Sec-WebSocket-Version: 13",
+             f"Sec-WebSocket-Protocol: viser-v{viser.__version__}"]
+    if origin is not None:
+        lines.append(f"Origin: {origin}")
+    if cookie is not None:
+        lines.append(f"Cookie: {cookie}")
+    with socket.create_connection(("127.0.0.1", port), timeout=10) as s:
+        s.sendall(("\r\n".join(lines) + "\r\n\r\n").encode())
+        head = b""
+        while b"\r\n\r\n" not in head:
+            chunk = s.recv(4096)
+            if not chunk:
+                break
+            head += chunk
+    text = head.decode("latin-1")
+    return int(text.split()[1]), text
+
+
+def _get(port: int, path: str = "/", host: str | None = None) -> tuple[int, dict]:
+    import http.client
+
+    c = http.client.HTTPConnection("127.0.0.1", port, timeout=10)
+    c.request("GET", path, headers={"Host": host or f"127.0.0.1:{port}"})
+    r = c.getresponse()
+    r.read()
+    return r.status, dict(r.getheaders())
+
+
+@pytest.fixture(scope="module")
+def viewer_server():
+    from ease_of_reach.scene import load_default_scene
+    from ease_of_reach.viewer import serve
+
+    port = _free_port()
+    server = serve(load_default_scene(), host="127.0.0.1", port=port, block=False, exact_at_start=False)
+    yield port
+    server.ers_viewer.close()
+    server.stop()
+
+
+def test_viewer_refuses_another_pages_websocket(viewer_server):
+    """``Origin: http://evil.example`` got 101 (any web page could drive the viewer): now 403. The
+    viewer's own page (its Origin), or a client sending none, still connects."""
+    port = viewer_server
+    code, head = _upgrade(port, origin="http://evil.example")
+    assert code == 403 and "Origin" in head
+    assert _upgrade(port, origin=f"http://localhost:{port + 1}")[0] == 403  # another local server
+    assert _upgrade(port, origin="null")[0] == 403
+    assert _upgrade(port, origin=f"http://127.0.0.1:{port}")[0] == 101
+    assert _upgrade(port, host=f"localhost:{port}", origin=f"http://localhost:{port}")[0] == 101
+    assert _upgrade(port)[0] == 101
+
+
+def test_viewer_refuses_another_host_name(viewer_server):
+    """DNS rebinding: a page of evil.example resolved to 127.0.0.1 sends ``Host: evil.example``."""
+    port = viewer_server
+    assert _upgrade(port, host=f"evil.example:{port}", origin=f"http://evil.example:{port}")[0] == 403
+    assert _get(port, host=f"evil.example:{port}")[0] == 403
+    assert _get(port)[0] == 200
+
+
+def test_remote_viewer_needs_the_printed_token():
+    """``--allow-remote``: a token printed at start; without it the websocket is refused, with it (in
+    the address, or as the cookie the page gets) accepted."""
+    from ease_of_reach.scene import load_default_scene
+    from ease_of_reach.viewer import serve
+
+    port = _free_port()
+    lines = []
+    server = serve(load_default_scene(), host="127.0.0.1", port=port, block=False, exact_at_start=False,
+                   allow_remote=True, log=lines.append)
+    try:
+        token = server.ers_token
+        assert token and len(token) >= 24 and f"?token={token}" in lines[-1]
+        assert _upgrade(port)[0] == 403
+        assert _upgrade(port, path="/?token=wrong")[0] == 403
+        assert _upgrade(port, origin="http://evil.example", path=f"/?token={token}")[0] == 403
+        assert _upgrade(port, path=f"/?token={token}")[0] == 101
+        status, headers = _get(port, f"/?token={token}")
+        assert status == 200 and f"ers_view_token_{port}={token}" in headers.get("Set-Cookie", "")
+        assert "Set-Cookie" not in _get(port, "/?token=wrong")[1]
+        assert _upgrade(port, origin=f"http://127.0.0.1:{port}", cookie=f"ers_view_token_{port}={token}")[0] == 101
+    finally:
+        server.ers_viewer.close()
+        server.stop()

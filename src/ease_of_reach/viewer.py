@@ -19,7 +19,11 @@ on a change the estimate and the placement are recomputed (about a millisecond a
 milliseconds) and the heat map and the wheelchair are updated live. The "Exact check" button runs the
 exact engine at the current arm base and lists each direction's status.
 
-:func:`serve` refuses to listen beyond loopback unless ``allow_remote=True``.
+:func:`serve` refuses to listen beyond loopback unless ``allow_remote=True``, and checks every request's
+handshake (:class:`_Gate`): on loopback the ``Host`` must name the loopback address and port it serves
+(no DNS rebinding), and a websocket's ``Origin``, when the browser sends one, must be that same address
+(no other web page the user opens can drive the viewer); with ``allow_remote`` the websocket must also
+carry the token printed at start (``?token=`` in the page's address, kept as a cookie by the page).
 """
 
 from __future__ import annotations
@@ -659,6 +663,122 @@ def _targets_line(pose) -> str:
             f"min {pose.per_target['ers_min']:.2f})  \n")
 
 
+class _Gate:
+    """The check of every HTTP request and websocket handshake of the viewer's port (see the module
+    docstring): ``process_request`` answers 403 to a refused one, ``process_response`` gives the page
+    opened with the right ``?token=`` its cookie."""
+
+    LOOPBACK_NAMES = ("127.0.0.1", "localhost", "[::1]")
+
+    def __init__(self, host: str, allow_remote: bool, token: str | None) -> None:
+        self.host = f"[{host}]" if ":" in host and not host.startswith("[") else host
+        self.allow_remote = allow_remote
+        self.token = token
+        self.installed = False
+
+    def cookie_name(self, port: int) -> str:
+        return f"ers_view_token_{port}"
+
+    def _token_ok(self, request, port: int) -> bool:
+        import hmac
+        from http.cookies import SimpleCookie
+        from urllib.parse import parse_qs, urlsplit
+
+        given = parse_qs(urlsplit(request.path).query).get("token", [])
+        cookie = SimpleCookie()
+        try:
+            cookie.load(request.headers.get("Cookie", ""))
+        except Exception:  # a malformed Cookie header: no token from it
+            cookie = SimpleCookie()
+        if self.cookie_name(port) in cookie:
+            given.append(cookie[self.cookie_name(port)].value)
+        return any(hmac.compare_digest(g.encode(), self.token.encode()) for g in given)
+
+    def refusal(self, connection, request) -> str | None:
+        """Why ``request`` is refused, or None."""
+        from urllib.parse import urlsplit
+
+        port = connection.local_address[1]
+        host = request.headers.get("Host", "").strip().lower()
+        if not self.allow_remote:
+            allowed = {f"{h}:{port}" for h in (*self.LOOPBACK_NAMES, self.host.lower())}
+            if host not in allowed:
+                return f"Host {host or '(none)'!r} is not this viewer's address"
+        if request.headers.get("Upgrade", "").lower() != "websocket":
+            return None  # the page's static files
+        origin = request.headers.get("Origin")
+        if origin is not None:
+            o = urlsplit(origin.strip())
+            if o.scheme not in ("http", "https") or o.netloc.lower() != host:
+                return f"Origin {origin!r} is not this viewer's page"
+        if self.allow_remote and not self._token_ok(request, port):
+            return "no valid token (open the address printed at start, with its ?token=)"
+        return None
+
+    def process_request(self, connection, request):
+        import http
+
+        why = self.refusal(connection, request)
+        if why is not None:
+            return connection.respond(http.HTTPStatus.FORBIDDEN, f"ers view: refused: {why}\n")
+        return None
+
+    def process_response(self, connection, request, response):
+        port = connection.local_address[1]
+        if self.allow_remote and response is not None and response.status_code == 200 \
+                and "token=" in request.path and self._token_ok(request, port):
+            response.headers["Set-Cookie"] = (f"{self.cookie_name(port)}={self.token}; Path=/; HttpOnly; "
+                                              "SameSite=Strict")
+        return response
+
+    def serve_with_gate(self, serve):
+        """``websockets.asyncio.server.serve`` with this gate before (and after) its own hooks."""
+
+        def gated(handler, *args, process_request=None, process_response=None, **kw):
+            def request_hook(connection, request):
+                refused = self.process_request(connection, request)
+                if refused is not None:
+                    return refused
+                return process_request(connection, request) if process_request is not None else None
+
+            def response_hook(connection, request, response):
+                if process_response is not None:
+                    response = process_response(connection, request, response) or response
+                return self.process_response(connection, request, response)
+
+            self.installed = True
+            return serve(handler, *args, process_request=request_hook, process_response=response_hook, **kw)
+
+        return gated
+
+
+_GATE_LOCK = threading.Lock()
+
+
+def _gated_server(host: str, port: int, gate: _Gate):
+    """A ``viser.ViserServer`` on ``host:port`` whose websocket server has ``gate`` in its handshake.
+
+    viser (1.x) offers no hook into it: it calls ``websockets.asyncio.server.serve`` once, in its own
+    thread, before its constructor returns, so that function is wrapped for the constructor's duration.
+    If this viser no longer calls it so, the server is stopped and an :class:`ErsError` raised (never
+    a viewer without the check)."""
+    import viser
+    import websockets.asyncio.server as ws_server
+
+    with _GATE_LOCK:
+        original = ws_server.serve
+        ws_server.serve = gate.serve_with_gate(original)
+        try:
+            server = viser.ViserServer(host=host, port=port, verbose=False)
+        finally:
+            ws_server.serve = original
+    if not gate.installed:
+        server.stop()
+        raise ErsError(f"viser {viser.__version__}: cannot install the viewer's origin check (viser no longer "
+                       "calls websockets.asyncio.server.serve); not serving")
+    return server
+
+
 def page_url(server) -> str:
     """The page's address, ``http://host:port/`` (an IPv6 host in brackets)."""
     host = server.get_host()
@@ -675,21 +795,24 @@ def serve(scene, host: str = "127.0.0.1", port: int = 8080, block: bool = True, 
     ``server.stop()``). The :class:`Viewer` is ``server.ers_viewer``. ``log`` receives one line per
     event, the first ``serving http://host:port/ (Ctrl-C to stop)``. A non-loopback ``host`` raises
     :class:`ErsError` unless ``allow_remote``, and so does a ``model`` (default: the one shipped for
-    the scene's arm) that is missing or of another arm, before anything listens.
+    the scene's arm) that is missing or of another arm, before anything listens. Every handshake is
+    checked (:class:`_Gate`); with ``allow_remote`` the websocket needs the token in ``server.ers_token``,
+    printed in the first log line's address.
     """
     from .estimate import estimator
 
     model = estimator(model, scene=scene)
     import logging
 
-    import viser
-
     if not allow_remote and not is_loopback_host(host):
         raise ErsError(f"--host {host}: not a loopback address; the viewer listens on loopback only "
                        f"(give --allow-remote to listen on {host})")
     logging.getLogger("websockets").setLevel(logging.ERROR)
+    import secrets
+
+    gate = _Gate(host, allow_remote, secrets.token_urlsafe(24) if allow_remote else None)
     try:
-        server = viser.ViserServer(host=host, port=port, verbose=False)
+        server = _gated_server(host, port, gate)
     except OSError as exc:
         raise ErsError(f"--port {port}: cannot listen on {host}: {exc.strerror or exc}") from None
     actual = server.get_port()
@@ -698,8 +821,10 @@ def serve(scene, host: str = "127.0.0.1", port: int = 8080, block: bool = True, 
         raise ErsError(f"--port {port}: already in use on {host}")
     viewer = Viewer(server, scene, seed=seed, exact_at_start=exact_at_start, log=log, model=model)
     server.ers_viewer = viewer  # type: ignore[attr-defined]
+    server.ers_token = gate.token  # type: ignore[attr-defined]
     if log is not None:
-        log(f"serving {page_url(server)} (Ctrl-C to stop)")
+        url = page_url(server) + (f"?token={gate.token}" if gate.token else "")
+        log(f"serving {url} (Ctrl-C to stop)" + (" (the token is required: share this address only)" if gate.token else ""))
     if block:
         try:
             if duration is None:
