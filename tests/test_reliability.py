@@ -367,3 +367,116 @@ def test_remote_viewer_needs_the_printed_token():
     finally:
         server.ers_viewer.close()
         server.stop()
+
+
+# 5. SIGTERM handled as Ctrl-C; a later run removes a killed run's temporaries --------------------
+
+EXACT_TINY = ["exact", "default", "--cells", "2", "--spacing", "0.3", "--workers", "1", "--no-progress"]
+
+
+def test_sigterm_in_the_write_step_leaves_no_temporaries(tmp_path, monkeypatch, capsys):
+    """SIGTERM arriving while the three outputs are written (it used to leave ``.map.json.*.tmp.json``
+    and two more): exit 143, one line, no output and no temporary in --out."""
+    import signal
+
+    from ease_of_reach import plots
+    from ease_of_reach.cli import main
+
+    def killed_while_plotting(*a, **k):
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    monkeypatch.setattr(plots, "plot_heatmap", killed_while_plotting)
+    out = tmp_path / "out"
+    rc = main([*EXACT_TINY, "--out", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 143 and err[-1] == "ers: terminated (SIGTERM); no output written"
+    assert sorted(p.name for p in out.iterdir()) == []
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # main() put the handler back
+
+
+def test_sigterm_during_the_computation_exits_143(tmp_path):
+    """``timeout`` / systemd / a scheduler stopping a long run: one line, exit 143, no traceback."""
+    import signal
+    import time
+
+    out = tmp_path / "out"
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "src"), "ERS_CACHE_DIR": str(tmp_path / "cache")}
+    p = subprocess.Popen([sys.executable, "-m", "ease_of_reach", "exact", "default", "--cells", "8", "--workers", "1",
+                          "--out", str(out)], stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env)
+    time.sleep(6)  # inside the empty map's 64 cells (tens of seconds)
+    assert p.poll() is None, "finished before the signal"
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 143, err
+    assert "Traceback" not in err and err.strip().splitlines()[-1] == "ers: terminated (SIGTERM); no output written"
+    assert not out.exists() or not any(out.iterdir())
+
+
+def _dead_pid() -> int:
+    p = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    return int(p.stdout)
+
+
+def test_a_later_run_removes_a_killed_runs_temporaries(tmp_path, capsys):
+    """Temporaries of a run killed with -9 (its process gone) are removed by the next run writing the
+    same folder; a live process's, and anything else, are kept."""
+    import time
+
+    from ease_of_reach.cli import main
+
+    out = tmp_path / "out"
+    out.mkdir()
+    dead, old = _dead_pid(), time.time() - 3600
+    stale = [out / f".map.json.{dead}-ab12cd34.tmp.json", out / f".heatmap.png.{dead}-x_9.tmp.png",
+             out / ".grasps.jsonl.oldstyle1.tmp.jsonl"]  # an older version's name, without its pid
+    live = out / f".map.json.{os.getpid()}-zz.tmp.json"
+    other = out / "notes.tmp.txt"
+    for p in (*stale, live, other):
+        p.write_text("half")
+        os.utime(p, (old, old))
+    assert main([*EXACT_TINY, "--out", str(out)]) == 0
+    names = {p.name for p in out.iterdir()}
+    assert names == {"map.json", "grasps.jsonl", "heatmap.png", live.name, other.name}
+
+
+def test_the_cache_is_cleaned_of_a_killed_runs_temporaries(tmp_path):
+    import time
+
+    from ease_of_reach.exact.cache import save_empty
+
+    dead, old = _dead_pid(), time.time() - 3600
+    stale = tmp_path / f".empty-k.npz.{dead}-abcdefgh.tmp.npz"
+    stale.write_bytes(b"half")
+    os.utime(stale, (old, old))
+    save_empty(tmp_path / "empty-k.npz", 2, _toy_records(), "k", 6)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["empty-k.npz"]
+
+
+# 6. --out "" ------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("argv", [
+    ["exact", "default"], ["estimate", "default"], ["place", "default"], ["dataset", "--samples", "1"],
+    ["train", "somewhere"], ["scene-from-points", "x.ply", "--target", "0,0"],
+])
+def test_empty_out_is_refused(tmp_path, monkeypatch, capsys, argv):
+    """``--out ""`` wrote map.json, grasps.jsonl and heatmap.png into the current folder: refused."""
+    from ease_of_reach.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    assert main([*argv, "--out", ""]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].endswith("argument --out: must not be empty (give a folder or file name; '.' for the current folder)")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_an_out_folder_root_cannot_write_is_found_before_the_computation(monkeypatch, capsys):
+    """Under /proc even root cannot create a folder; it was found only after the whole map."""
+    from ease_of_reach import exact
+    from ease_of_reach.cli import main
+
+    if not Path("/proc/self").is_dir():
+        pytest.skip("no /proc")
+    monkeypatch.setattr(exact, "compute_exact", lambda *a, **k: pytest.fail("computed before the check"))
+    assert main([*EXACT_TINY, "--out", "/proc/ers-out"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("ers: error: /proc/ers-out: --out: /proc is not writable") and "\n" not in err

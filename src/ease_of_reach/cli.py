@@ -11,7 +11,9 @@ docs/CLUSTER.md).
 place only after everything succeeded, so a failed or interrupted run leaves no output files.
 
 Exit codes: 0 success, 2 a user-fixable error (bad arguments, bad scene, unwritable output; one
-line ``ers: error: ...`` on stderr, no traceback), 130 interrupted (Ctrl-C).
+line ``ers: error: ...`` on stderr, no traceback), 130 interrupted (Ctrl-C), 143 terminated (SIGTERM,
+as ``timeout``, systemd and batch schedulers send: handled as Ctrl-C, temporary files removed). A run
+also removes the temporaries a killed run (``kill -9``) left in its output folder.
 """
 
 from __future__ import annotations
@@ -92,8 +94,15 @@ def _scene(p, what: str = "scene file (.yaml/.yml/.json), or the word 'default' 
     p.add_argument("scene", metavar="SCENE", help=what)
 
 
+def _out_path(text: str) -> Path:
+    """A non-empty path (``--out ""`` was the current folder, its files replaced)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("must not be empty (give a folder or file name; '.' for the current folder)")
+    return Path(text)
+
+
 def _out(p, what: str = "output folder (created if missing)", metavar: str = "DIR", required: bool = True):
-    p.add_argument("--out", required=required, metavar=metavar, type=Path, default=None, help=what)
+    p.add_argument("--out", required=required, metavar=metavar, type=_out_path, default=None, help=what)
 
 
 def _model(p):
@@ -453,6 +462,17 @@ def _check_out_dir(out: Path) -> None:
         raise ErsError(f"{out}: --out: {probe} is not a directory")
     if probe.exists() and not os.access(probe, os.W_OK | os.X_OK):
         raise ErsError(f"{out}: --out: {probe} is not writable")
+    import tempfile
+
+    from .fileio import remove_stale_temps
+
+    try:  # what root may not write either (/proc, a read-only mount): found now, not after the computation
+        with tempfile.NamedTemporaryFile(dir=probe, prefix=".ers-probe-"):
+            pass
+    except OSError as exc:
+        raise ErsError(f"{out}: --out: {probe} is not writable ({exc.strerror or type(exc).__name__})") from None
+    if out.is_dir():
+        remove_stale_temps(out)  # left by a run killed while writing (kill -9)
 
 
 def _write_outputs(out: Path, result, scene) -> dict[str, Path]:
@@ -864,6 +884,32 @@ def _one_line(text: str) -> str:
     return " ".join(str(text).split())
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread as Ctrl-C is: every ``finally`` runs (temporary files are
+    removed, worker processes stopped), and ``except Exception`` does not swallow it."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
+
+
+def _catch_sigterm():
+    """Handle SIGTERM as :class:`Terminated` (main thread only); returns the previous handler."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    return signal.signal(signal.SIGTERM, _on_sigterm)
+
+
+def _restore_sigterm(previous) -> None:
+    import signal
+
+    if previous is not None:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``ers`` console script; returns the exit code."""
     parser = build_parser()
@@ -876,6 +922,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     def _one_line_warning(message, category, filename, lineno, file=None, line=None):
         print(f"{PROG}: warning: {_one_line(message)}", file=sys.stderr)
 
+    previous = _catch_sigterm()
     try:
         with warnings.catch_warnings():
             warnings.showwarning = _one_line_warning  # e.g. a large point cloud downsampled
@@ -883,9 +930,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ErsError as exc:
         print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
         return 2
+    except Terminated:
+        print(f"{PROG}: terminated (SIGTERM); no output written", file=sys.stderr)
+        return 143
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted", file=sys.stderr)
         return 130
+    finally:
+        _restore_sigterm(previous)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -207,9 +207,9 @@ def _pid_alive(pid: int) -> bool:
 
 def remove_stale_temps(folder: str | os.PathLike, names: tuple[str, ...] = (), grace_s: float = 60.0) -> int:
     """Remove this module's temporaries (``.<name>.<pid>-<random>.tmp<suffix>``) in ``folder`` that a
-    killed process left (``kill -9``, a power cut): those whose process is gone and that are older than
-    ``grace_s`` seconds (a shared folder's other host may still be writing its own), and any older than a
-    day. ``names``: only the temporaries of these final file names. Returns how many were removed."""
+    killed process left (``kill -9``, a power cut): those whose process is gone (or unnamed: an older
+    version's) and that are older than ``grace_s`` seconds (a shared folder's other host may still be
+    writing its own), and any older than a day. ``names``: only the temporaries of these final file names. Returns how many were removed."""
     import re
     import time
 
@@ -223,12 +223,13 @@ def remove_stale_temps(folder: str | os.PathLike, names: tuple[str, ...] = (), g
         name = p.name
         if not (name.startswith(".") and TMP_MARK in name):
             continue
-        m = re.match(r"^\.(.+)\.(\d+)-[^.]*\.tmp", name)
+        m = re.match(r"^\.(.+)\.(?:(\d+)-)?[A-Za-z0-9_]+\.tmp", name)
         if m is None or (names and m.group(1) not in names):
             continue
         try:
             age = now - p.stat().st_mtime
-            if p.is_file() and ((age > grace_s and not _pid_alive(int(m.group(2)))) or age > 86400.0):
+            gone = m.group(2) is None or not _pid_alive(int(m.group(2)))  # no pid: an older version's
+            if p.is_file() and ((age > grace_s and gone) or age > 86400.0):
                 p.unlink()
                 n += 1
         except OSError:
