@@ -480,3 +480,81 @@ def test_an_out_folder_root_cannot_write_is_found_before_the_computation(monkeyp
     assert main([*EXACT_TINY, "--out", "/proc/ers-out"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("ers: error: /proc/ers-out: --out: /proc is not writable") and "\n" not in err
+
+
+# 7. huge and deep files -------------------------------------------------------------------------
+
+def _grid_of_boxes(n: int, pitch: float = 0.05) -> list[dict]:
+    """``n`` boxes 2 cm wide on a square lattice of ``pitch`` (none overlapping), away from the cup."""
+    side = int(np.ceil(np.sqrt(n)))
+    return [{"shape": "box", "position": [0.5 + pitch * (k % side), 0.5 + pitch * (k // side)],
+             "size": [0.02, 0.02, 0.05]} for k in range(n)]
+
+
+def test_the_overlap_check_is_not_pairwise(monkeypatch):
+    """1,000 obstacles: the exact overlap test runs on the near pairs only (about 4 a box here, not
+    the 499,500 of every pair), and an overlap is still the first one in order."""
+    from ease_of_reach import scene as scene_mod
+    from ease_of_reach.errors import SceneError
+
+    calls = []
+    real = scene_mod.shapes_overlap
+    monkeypatch.setattr(scene_mod, "shapes_overlap", lambda a, b, *r: calls.append(1) or real(a, b, *r))
+    d = _default_dict()
+    d["obstacles"] = _grid_of_boxes(1000, pitch=0.021)
+    scene_mod.scene_from_dict(d)
+    assert len(calls) < 6 * 1000
+    d["obstacles"][700]["position"] = list(d["obstacles"][300]["position"])
+    d["obstacles"][900]["position"] = list(d["obstacles"][10]["position"])
+    with pytest.raises(SceneError, match=r"obstacles\[700\]: overlaps obstacles\[300\]$"):
+        scene_mod.scene_from_dict(d)
+
+
+def test_the_pairs_are_every_overlapping_pair():
+    from ease_of_reach.scene import near_pairs
+
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        n = int(rng.integers(2, 60))
+        c, r = rng.uniform(-1, 1, (n, 2)), np.exp(rng.uniform(np.log(1e-3), np.log(0.6), n))
+        want = [(i, j) for i in range(n) for j in range(i) if np.hypot(*(c[i] - c[j])) < r[i] + r[j] + 1e-9]
+        assert near_pairs(c, r) == want
+
+
+def test_too_many_obstacles_is_one_line_with_the_limit():
+    from ease_of_reach.errors import SceneError
+    from ease_of_reach.scene import MAX_OBSTACLES, scene_from_dict
+
+    d = _default_dict()
+    d["obstacles"] = _grid_of_boxes(MAX_OBSTACLES + 1)
+    with pytest.raises(SceneError, match=r"^s: obstacles: at most 1,000 obstacles \(got 1,001\)$"):
+        scene_from_dict(d, source="s")
+
+
+def test_a_huge_scene_file_is_refused_unread(tmp_path):
+    """A 5 MB scene (71k obstacles hung in validation): refused by its size, the limit said."""
+    from ease_of_reach.errors import SceneError
+    from ease_of_reach.scene import load_scene
+
+    p = tmp_path / "big.yaml"
+    p.write_text("obstacles:\n" + "  - {shape: box, position: [1, 1], size: [0.1, 0.1, 0.1]}\n" * 90000)
+    assert p.stat().st_size > 5e6
+    with pytest.raises(SceneError, match=r"big.yaml: <file>: .* bytes: larger than the 2,097,152 bytes"):
+        load_scene(p)
+
+
+@pytest.mark.parametrize("suffix, text", [
+    (".yaml", "a: " + "[" * 600 + "]" * 600 + "\n"),
+    (".yaml", "".join("  " * k + "k:\n" for k in range(600)) + "  " * 600 + "v: 1\n"),
+    (".json", "[" * 100000 + "]" * 100000),
+    (".json", '{"a": ' * 40 + "1" + "}" * 40),
+])
+def test_deep_nesting_is_one_line(tmp_path, suffix, text):
+    """Nesting 600 levels (YAML) or 100k (JSON) ended in a 3,000-line RecursionError traceback."""
+    from ease_of_reach.cli import main
+
+    p = tmp_path / f"deep{suffix}"
+    p.write_text(text)
+    rc, _, err = _ers("estimate", str(p), "--out", str(tmp_path / "out"))
+    assert rc == 2 and len(err.strip().splitlines()) == 1, err[-500:]
+    assert f"deep{suffix}: <file>: nested" in err

@@ -125,7 +125,35 @@ _UniqueKeyLoader.add_implicit_resolver(
 )
 
 
+#: The largest data file read (bytes): a scene of :data:`~ease_of_reach.scene.MAX_OBSTACLES` boxes is
+#: about 100 kB; a 5 MB file (71k obstacles) hung in validation.
+MAX_FILE_BYTES = 2 * 1024 * 1024
+
+#: The deepest nesting of lists and mappings a data file may have (a scene needs 4).
+MAX_DEPTH = 32
+
+
+def _depth_error(data: Any, source: str) -> None:
+    """Raise if ``data`` nests deeper than :data:`MAX_DEPTH` (walked without recursion)."""
+    stack = [(data, 1)]
+    while stack:
+        v, d = stack.pop()
+        if isinstance(v, (dict, list)):
+            if d > MAX_DEPTH:
+                raise data_error(source, "<file>", f"nested deeper than {MAX_DEPTH} levels")
+            stack.extend((x, d + 1) for x in (v.values() if isinstance(v, dict) else v))
+
+
 def _parse_text(text: str, source: str, as_json: bool) -> Any:
+    try:
+        data = _parse(text, source, as_json)
+    except RecursionError:
+        raise data_error(source, "<file>", f"nested too deeply (more than {MAX_DEPTH} levels are refused)") from None
+    _depth_error(data, source)
+    return data
+
+
+def _parse(text: str, source: str, as_json: bool) -> Any:
     if as_json:
         try:
             return json.loads(text)
@@ -144,11 +172,19 @@ def _parse_text(text: str, source: str, as_json: bool) -> Any:
 
 def read_data_file(path: str | os.PathLike[str]) -> Any:
     """The parsed content of a .yaml/.yml/.json file (other suffixes are parsed as YAML, duplicate keys
-    rejected); an unreadable or malformed file is a :class:`SceneError` naming it."""
+    rejected); an unreadable, malformed, too large (:data:`MAX_FILE_BYTES`) or too deeply nested
+    (:data:`MAX_DEPTH`) file is a :class:`SceneError` naming it."""
     source = os.fspath(path)
     p = Path(source)
     try:
-        text = p.read_text(encoding="utf-8")
+        if p.is_file() and p.stat().st_size > MAX_FILE_BYTES:
+            raise data_error(source, "<file>", f"{p.stat().st_size:,} bytes: larger than the {MAX_FILE_BYTES:,} "
+                             "bytes a data file may have")
+        with p.open("rb") as f:  # at most the limit (a pipe or device has no size)
+            raw = f.read(MAX_FILE_BYTES + 1)
+        if len(raw) > MAX_FILE_BYTES:
+            raise data_error(source, "<file>", f"larger than the {MAX_FILE_BYTES:,} bytes a data file may have")
+        text = raw.decode("utf-8")
     except FileNotFoundError:
         raise data_error(source, "cannot read file", "No such file") from None
     except IsADirectoryError:

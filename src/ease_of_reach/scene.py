@@ -36,6 +36,7 @@ __all__ = [
     "Footprint",
     "Grid",
     "MAX_TARGETS",
+    "MAX_OBSTACLES",
     "Obstacle",
     "Scene",
     "Table",
@@ -59,6 +60,10 @@ SLAB_TOL = 1e-3
 
 #: The most targets a scene may list (``target:`` a list): each is an estimate (and an exact map) of its own.
 MAX_TARGETS = 8
+
+#: The most obstacles a scene may have: each is a collision object of every check of the exact engine
+#: (a 71k-obstacle file hung for minutes).
+MAX_OBSTACLES = 1000
 
 #: Two shapes overlap when they penetrate by more than this (m); touching is allowed.
 OVERLAP_TOL = 1e-9
@@ -530,6 +535,42 @@ def penetration(a: _Shape, b: _Shape) -> float:
     return _rect_circle_penetration(cb, gb, yb, ca, ga)
 
 
+def near_pairs(centers: np.ndarray, radii: np.ndarray, tol: float = OVERLAP_TOL) -> list[tuple[int, int]]:
+    """Every pair (i, j), j < i, of circles (``centers`` (n, 2), ``radii`` (n,), m) that may overlap
+    (centre distance < r_i + r_j + tol), sorted: the candidates of the pairwise overlap check, found in
+    about n log(size range) steps instead of n^2 (a hierarchical grid: a circle is hashed at the level
+    whose cell holds its diameter; each circle looks in the 3 x 3 cells around it at its level and
+    every coarser one, which finds each pair once, from its smaller circle)."""
+    n = len(radii)
+    if n < 2:
+        return []
+    d = np.maximum(2.0 * np.asarray(radii, dtype=float) + tol, 1e-9)
+    base = float(d.min())
+    level = np.ceil(np.log2(d / base)).astype(int).clip(0)
+    grids: dict[int, dict[tuple[int, int], list[int]]] = {}
+    for i in range(n):
+        size = base * 2.0 ** level[i]
+        key = (int(math.floor(centers[i, 0] / size)), int(math.floor(centers[i, 1] / size)))
+        grids.setdefault(int(level[i]), {}).setdefault(key, []).append(i)
+    levels = sorted(grids)
+    out = set()
+    for i in range(n):
+        for k in levels:
+            if k < level[i]:
+                continue
+            size = base * 2.0 ** k
+            cx, cy = int(math.floor(centers[i, 0] / size)), int(math.floor(centers[i, 1] / size))
+            g = grids[k]
+            for gx in (cx - 1, cx, cx + 1):
+                for gy in (cy - 1, cy, cy + 1):
+                    for j in g.get((gx, gy), ()):
+                        if j == i:
+                            continue
+                        if math.hypot(*(centers[i] - centers[j])) < radii[i] + radii[j] + tol:
+                            out.add((max(i, j), min(i, j)))
+    return sorted(out)
+
+
 def shapes_overlap(a: _Shape, b: _Shape, tol: float = OVERLAP_TOL) -> bool:
     """True if the xy footprints of two shapes (obstacles or the target) penetrate by more than tol (m)."""
     return penetration(a, b) > tol
@@ -616,7 +657,17 @@ class Scene(BaseModel):
                 if shapes_overlap(t, targets[j]):
                     raise _error(names[k], f"overlaps {names[j]}")
         what = names if len(targets) > 1 else ["the target"]
-        prims: list[tuple] = []
+        # two primitives must not overlap (a modelling error; meshes and clouds may touch): the first
+        # obstacle (in order) that overlaps an earlier one, and the first of those, as a pairwise check
+        prim = [i for i, o in enumerate(self.obstacles) if isinstance(o, (BoxObstacle, CylinderObstacle))]
+        first_overlap: dict[int, int] = {}
+        if len(prim) > 1:
+            centers = np.array([self.obstacles[i].position for i in prim], dtype=float)
+            radii = np.array([self.obstacles[i].footprint_radius for i in prim])
+            for a, b in near_pairs(centers, radii):
+                i, j = prim[a], prim[b]
+                if j < first_overlap.get(i, i) and shapes_overlap(self.obstacles[i], self.obstacles[j]):
+                    first_overlap[i] = j
         for i, obstacle in enumerate(self.obstacles):
             try:
                 mine = _primitives(obstacle, h)
@@ -631,17 +682,20 @@ class Scene(BaseModel):
                         raise _error(f"obstacles[{i}]", f"{len(near)} of its points are inside {name}")
                 elif any(shapes_overlap(p, t) for p in mine):
                     raise _error(f"obstacles[{i}]", f"overlaps {name}")
-            if isinstance(obstacle, (BoxObstacle, CylinderObstacle)):
-                # two primitives must not overlap (a modelling error); meshes and clouds may touch
-                for j, other in prims:
-                    if isinstance(other, (BoxObstacle, CylinderObstacle)) and shapes_overlap(obstacle, other):
-                        raise PydanticCustomError(
-                            "scene_overlap",
-                            "{field}: {detail}",
-                            {"field": f"obstacles[{i}]", "detail": f"overlaps obstacles[{j}]"},
-                        )
-            prims.append((i, obstacle))
+            if i in first_overlap:
+                raise PydanticCustomError(
+                    "scene_overlap",
+                    "{field}: {detail}",
+                    {"field": f"obstacles[{i}]", "detail": f"overlaps obstacles[{first_overlap[i]}]"},
+                )
         return self
+
+    @field_validator("obstacles", mode="before")
+    @classmethod
+    def _not_too_many(cls, v: Any) -> Any:
+        if isinstance(v, (list, tuple)) and len(v) > MAX_OBSTACLES:
+            raise ValueError(f"at most {MAX_OBSTACLES:,} obstacles (got {len(v):,})")
+        return v
 
     @model_validator(mode="wrap")
     @classmethod
