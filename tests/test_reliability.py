@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from ease_of_reach.errors import ErsError
 from ease_of_reach.exact.records import OK, UNREACHABLE, GraspRecord
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -558,3 +559,78 @@ def test_deep_nesting_is_one_line(tmp_path, suffix, text):
     rc, _, err = _ers("estimate", str(p), "--out", str(tmp_path / "out"))
     assert rc == 2 and len(err.strip().splitlines()) == 1, err[-500:]
     assert f"deep{suffix}: <file>: nested" in err
+
+
+# 8. point clouds, URDFs ------------------------------------------------------------------------
+
+def _pcd(path: Path, n: int = 10, binary: bool = True) -> bytes:
+    from pypcd4 import Encoding, PointCloud
+
+    pts = np.random.default_rng(0).uniform(0.3, 0.5, (n, 3)).astype(np.float32)
+    PointCloud.from_xyz_points(pts).save(path, encoding=Encoding.BINARY if binary else Encoding.ASCII)
+    return path.read_bytes()
+
+
+@pytest.mark.parametrize("damage, words", [
+    ("binary cut short", "cut short: its header counts 10 points (POINTS), its data holds 5"),
+    ("binary cut at a point", "cut short: its header counts 10 points (POINTS), its data holds 8"),
+    ("header counts more (binary)", "cut short: its header counts 20 points (POINTS), its data holds 10"),
+    ("header counts more (ascii)", "its header counts 20 points (POINTS), its data holds 10: cut short or damaged"),
+    ("ascii cut short", "its header counts 10 points (POINTS), its data holds 7: cut short or damaged"),
+    ("garbage header", "not a valid PCD header (POINTS, WIDTH, HEIGHT, SIZE or DATA missing or not a number)"),
+    ("no header", "not a PCD file (no DATA line in its header)"),
+])
+def test_a_damaged_pcd_is_one_whole_line(tmp_path, damage, words):
+    """A PCD that holds fewer points than its header counts was accepted (a cut-short binary one as
+    "nothing stands on the table"); a garbage header's message was cut off mid-sentence."""
+    from ease_of_reach.shapes import ShapeFileError, read_points
+
+    p = tmp_path / "cloud.pcd"
+    data = _pcd(p, binary="ascii" not in damage)
+    assert read_points(p).shape == (10, 3)
+    if damage == "binary cut short":
+        p.write_bytes(data[:-50])
+    elif damage == "binary cut at a point":
+        p.write_bytes(data[:-24])
+    elif damage.startswith("header counts more"):
+        p.write_bytes(data.replace(b"POINTS 10", b"POINTS 20").replace(b"WIDTH 10", b"WIDTH 20"))
+    elif damage == "ascii cut short":
+        p.write_bytes(b"\n".join(data.split(b"\n")[:-4]) + b"\n")
+    elif damage == "garbage header":
+        p.write_bytes(b"VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F Q\nCOUNT 1 1\nWIDTH ten\nPOINTS many\nDATA ascii\n")
+    else:
+        p.write_bytes(b"\x00\xff garbage\nnot a header\n" * 10)
+    with pytest.raises(ShapeFileError) as e:
+        read_points(p)
+    assert str(e.value) == f"{p}: {words}"
+
+
+def _arm_with_urdf(tmp_path: Path, urdf: str) -> Path:
+    text = (ROOT / "src/ease_of_reach/data/arms/jaco.yaml").read_text()
+    import re
+
+    text = re.sub(r"(?m)^urdf: .*$", f"urdf: {urdf}", text)
+    p = tmp_path / "arm.yaml"
+    p.write_text(text)
+    return p
+
+
+@pytest.mark.parametrize("urdf, words", [
+    ("/dev/zero", "/dev/zero: not a regular file"),
+    ("example-robot-data:../..", "example-robot-data:../..: resolves outside example-robot-data"),
+    ("example-robot-data:robots/../../../../etc/hostname", "resolves outside example-robot-data"),
+])
+def test_a_urdf_that_is_no_file_of_its_package_is_one_line(tmp_path, urdf, words):
+    """``/dev/zero`` was "no such file"; ``example-robot-data:../..`` resolved outside that package."""
+    from ease_of_reach.arm.model import get_arm
+
+    with pytest.raises(ErsError) as e:
+        get_arm(_arm_with_urdf(tmp_path, urdf)).urdf_path
+    assert words in str(e.value) and "urdf" in str(e.value)
+
+
+def test_an_arm_file_that_is_a_device_is_not_no_such_file(capsys):
+    from ease_of_reach.cli import main
+
+    assert main(["exact", "default", "--arm", "/dev/zero", "--out", "/tmp/never"]) == 2
+    assert "/dev/zero: cannot read file: not a regular file" in capsys.readouterr().err

@@ -287,6 +287,46 @@ def box_proxy(xy: np.ndarray, height: float) -> dict:
 # ---------------------------------------------------------------------------------------------
 
 
+def _pcd_header(path: str) -> tuple[dict[str, list[str]], int]:
+    """The PCD header's fields ({"POINTS": ["1000"], ...}) and the byte offset of its data."""
+    with open(path, "rb") as f:
+        head = f.read(65536)
+    fields: dict[str, list[str]] = {}
+    offset = 0
+    for raw in head.split(b"\n"):
+        offset += len(raw) + 1
+        line = raw.decode("ascii", "replace").strip()
+        if not line or line.startswith("#"):
+            continue
+        key, *values = line.split()
+        fields[key.upper()] = values
+        if key.upper() == "DATA":
+            return fields, offset
+    raise ShapeFileError(f"{path}: not a PCD file (no DATA line in its header)")
+
+
+def _pcd_points(path: str) -> int:
+    """How many points the PCD header counts (``POINTS``, else ``WIDTH`` x ``HEIGHT``); a binary file must
+    hold all their bytes (a cut-short file gave fewer points, or none, silently)."""
+    fields, offset = _pcd_header(path)
+    try:
+        n = int(fields["POINTS"][0]) if "POINTS" in fields else int(fields["WIDTH"][0]) * int(fields["HEIGHT"][0])
+        data = fields["DATA"][0].lower()
+        held = n
+        if data == "binary":
+            counts = fields.get("COUNT", ["1"] * len(fields["SIZE"]))
+            step = sum(int(a) * int(c) for a, c in zip(fields["SIZE"], counts))
+            held = (os.path.getsize(path) - offset) // step if step > 0 else n
+    except (KeyError, IndexError, TypeError, ValueError):
+        raise ShapeFileError(f"{path}: not a valid PCD header (POINTS, WIDTH, HEIGHT, SIZE or DATA missing or "
+                             "not a number)") from None
+    if n < 0:
+        raise ShapeFileError(f"{path}: not a valid PCD header (POINTS {n})")
+    if held < n:
+        raise ShapeFileError(f"{path}: cut short: its header counts {n:,} points (POINTS), its data holds {held:,}")
+    return n
+
+
 def read_points(path: str | os.PathLike[str]) -> np.ndarray:
     """The points (n, 3), float64, m, of a PLY (trimesh: a cloud, or a mesh's vertices) or PCD
     (pypcd4: its x, y, z fields) file. Raises :class:`ShapeFileError`."""
@@ -297,6 +337,7 @@ def read_points(path: str | os.PathLike[str]) -> np.ndarray:
         try:
             from pypcd4 import PointCloud
 
+            n_header = _pcd_points(path)
             pc = PointCloud.from_path(path)
             fields = tuple(pc.fields)
             if not {"x", "y", "z"} <= set(fields):
@@ -305,7 +346,10 @@ def read_points(path: str | os.PathLike[str]) -> np.ndarray:
         except ShapeFileError:
             raise
         except Exception as exc:
-            raise ShapeFileError(f"cannot read {path} as a PCD file ({type(exc).__name__}: {exc})".splitlines()[0]) from None
+            raise ShapeFileError(" ".join(f"cannot read {path} as a PCD file ({type(exc).__name__}: {exc})".split())) from None
+        if len(arr.reshape(-1, 3)) != n_header:
+            raise ShapeFileError(f"{path}: its header counts {n_header:,} points (POINTS), its data holds "
+                                 f"{len(arr.reshape(-1, 3)):,}: cut short or damaged")
     elif suffix == ".ply":
         import trimesh
 

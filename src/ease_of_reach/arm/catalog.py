@@ -153,7 +153,8 @@ def arm_file(name_or_path: str | os.PathLike | None) -> Path:
         return shipped
     path = Path(text)
     if not path.is_file():
-        raise ErsError(f"{path}: cannot read file: No such file (an arm file)")
+        why = "not a regular file" if path.exists() else "No such file"
+        raise ErsError(f"{path}: cannot read file: {why} (an arm file)")
     return path
 
 
@@ -192,11 +193,14 @@ class ArmDescription:
         """The URDF file."""
         u = self.spec.urdf
         if u.startswith(ROBOT_DATA + ":"):
-            p = robot_data_share() / ROBOT_DATA / u.split(":", 1)[1]
+            root = robot_data_share() / ROBOT_DATA
+            p = root / u.split(":", 1)[1]
+            if not p.resolve().is_relative_to(root.resolve()):
+                raise self._fail("urdf", f"{u}: resolves outside {ROBOT_DATA} ({p.resolve()})")
         else:
             p = Path(u) if Path(u).is_absolute() else self.source.parent / u
         if not p.is_file():
-            raise self._fail("urdf", f"{p}: no such file")
+            raise self._fail("urdf", f"{p}: {'not a regular file' if p.exists() else 'no such file'}")
         return p
 
     @functools.cached_property
