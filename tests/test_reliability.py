@@ -634,3 +634,20 @@ def test_an_arm_file_that_is_a_device_is_not_no_such_file(capsys):
 
     assert main(["exact", "default", "--arm", "/dev/zero", "--out", "/tmp/never"]) == 2
     assert "/dev/zero: cannot read file: not a regular file" in capsys.readouterr().err
+
+
+def test_a_read_only_cache_is_one_warning(tmp_path, monkeypatch, capsys):
+    """A read-only cache folder (a shared or container install; root writes anyway, so the refusal is
+    made here): the map is returned, one line says it was not kept, and the next read is a miss."""
+    from ease_of_reach.exact import cache
+
+    def read_only(*a, **k):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(cache, "save_checked_npz", read_only)
+    assert not cache.save_empty(tmp_path / "empty-k.npz", 2, _toy_records(), "k", 6)
+    assert not cache.save_empty(tmp_path / "empty-k.npz", 2, _toy_records(), "k", 6)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"ers: warning: {tmp_path}: cannot write the cache (Permission denied); empty-k.npz is not kept, "
+                   "the next run computes it again"]  # once a process
+    assert cache.load_empty(tmp_path / "empty-k.npz", 2, "k") is None

@@ -313,7 +313,9 @@ def _add_view(sub) -> None:
     _model(vw)
     vw.add_argument("--host", default="127.0.0.1", help="address to listen on (default: 127.0.0.1)")
     vw.add_argument("--port", type=_int_at_least(1), default=8080, metavar="PORT", help="port (default: 8080)")
-    vw.add_argument("--allow-remote", action="store_true", help="allow a --host that is not a loopback address")
+    vw.add_argument("--allow-remote", action="store_true",
+                    help="allow a --host that is not a loopback address (the page then needs the token in the "
+                         "address printed at start)")
     _seed(vw)
     vw.add_argument("--no-exact", action="store_true", help="do not run the exact engine at start-up")
     vw.add_argument("--duration", type=_positive_float, default=None, metavar="SECONDS",

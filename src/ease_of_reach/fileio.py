@@ -190,7 +190,8 @@ def load_checked_npz(path: str | os.PathLike, legacy_ok: bool = True) -> dict | 
         else:
             reason = "it has no checksum"
     except (OSError, KeyError, ValueError, TypeError, EOFError, zipfile.BadZipFile, zlib.error, UnicodeError) as exc:
-        reason = f"unreadable ({type(exc).__name__}: {exc})"
+        kind = "zlib.error" if isinstance(exc, zlib.error) else type(exc).__name__
+        reason = f"unreadable ({kind}: {exc})"
     cache_warning(f"{path}: damaged cache file ({reason}); rebuilding it")
     return None
 

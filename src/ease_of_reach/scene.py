@@ -98,9 +98,9 @@ def _within(hi: float, what: str, lo: float | None = None, unit: str = "m", sign
 
     def check(v: float) -> float:
         if lo is not None and v < lo:
-            raise ValueError(f"must be at least {lo:g}{u} ({what}) (got {v:g})")
+            raise ValueError(f"must be at least {lo:g}{u} for {what} (got {v:g})")
         if (abs(v) if signed else v) > hi:
-            raise ValueError(f"must be {'within +-' if signed else 'at most '}{hi:g}{u} ({what}) (got {v:g})")
+            raise ValueError(f"must be {'within +-' if signed else 'at most '}{hi:g}{u} for {what} (got {v:g})")
         return v
 
     return AfterValidator(check)
