@@ -402,11 +402,15 @@ def test_sigterm_during_the_computation_exits_143(tmp_path):
 
     out = tmp_path / "out"
     env = {**os.environ, "PYTHONPATH": str(ROOT / "src"), "ERS_CACHE_DIR": str(tmp_path / "cache")}
-    p = subprocess.Popen([sys.executable, "-m", "ease_of_reach", "exact", "default", "--cells", "8", "--workers", "1",
-                          "--out", str(out)], stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env)
-    time.sleep(6)  # inside the empty map's 64 cells (tens of seconds)
+    p = subprocess.Popen([sys.executable, "-m", "ease_of_reach", "exact", "default", "--cells", "14", "--workers", "2",
+                          "--no-progress", "--out", str(out)], stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+                         env=env, start_new_session=True)
+    deadline = time.monotonic() + 120
+    while not list((tmp_path / "cache" / "hulls").glob("*.json")) and time.monotonic() < deadline:
+        time.sleep(0.2)  # until the arm is loaded: the empty map's 196 cells take a minute from there
+    time.sleep(1.0)
     assert p.poll() is None, "finished before the signal"
-    p.send_signal(signal.SIGTERM)
+    os.killpg(p.pid, signal.SIGTERM)  # the whole group, as timeout(1) and systemd do: its workers too
     _, err = p.communicate(timeout=120)
     assert p.returncode == 143, err
     assert "Traceback" not in err and err.strip().splitlines()[-1] == "ers: terminated (SIGTERM); no output written"
