@@ -165,6 +165,31 @@ def test_damaged_hull_bounds_are_built_again(tmp_path, monkeypatch, capsys):
     assert np.array_equal(again.vertices, built.vertices)
 
 
+def test_a_damaged_mesh_decomposition_is_decomposed_again(tmp_path, monkeypatch, capsys):
+    """``mesh-*.npz`` (CoACD's pieces of a mesh): a tampered one is not read; the mesh is decomposed
+    again, into the same pieces."""
+    pytest.importorskip("coacd")
+    import trimesh
+
+    from ease_of_reach import shapes
+
+    monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path / "cache"))
+    xy = np.array([[-0.15, -0.15], [0.15, -0.15], [0.15, -0.07], [-0.07, -0.07], [-0.07, 0.15], [-0.15, 0.15]])
+    V = np.vstack([np.column_stack([xy, np.zeros(6)]), np.column_stack([xy, np.full(6, 0.15)])])
+    cap = [(0, 1, 2), (0, 2, 3), (0, 3, 5), (3, 4, 5)]
+    F = [tuple(reversed(t)) for t in cap] + [tuple(i + 6 for i in t) for t in cap]
+    F += [f for i in range(6) for f in ((i, (i + 1) % 6, (i + 1) % 6 + 6), (i, (i + 1) % 6 + 6, i + 6))]
+    trimesh.Trimesh(V, F, process=True).export(tmp_path / "L.stl")
+    first = shapes.mesh_pieces(tmp_path / "L.stl", collision="decomposed")
+    (path,) = (tmp_path / "cache").glob("mesh-*.npz")
+    _retamper(path, "vertices", lambda v: v * 3.0)
+    shapes._decomposed.cache_clear()
+    capsys.readouterr()
+    again = shapes.mesh_pieces(tmp_path / "L.stl", collision="decomposed")
+    assert "damaged cache file" in capsys.readouterr().err
+    assert len(again) == len(first) and all(np.allclose(a, b) for a, b in zip(first, again))
+
+
 def test_any_checked_npz_detects_any_changed_byte(tmp_path, capsys):
     """The generic reader (also the meshes' decompositions, ``mesh-*.npz``): every byte changed in a
     stored array is caught, a missing file is a silent miss."""

@@ -247,7 +247,8 @@ class HullBounds:
         the hulls': :mod:`~ease_of_reach.arm.hullcache`) under a digest of every geometry's joint,
         placement and vertices and of the settings, so that a process reads it in milliseconds instead
         of building it (0.2–0.8 s, and SciPy's qhull to import). A file that is missing, unreadable or
-        of other geometry is built again (atomically; a read-only cache: built every time; a damaged one, with one line of warning)."""
+        of other geometry is built again (atomically; a read-only cache: built every time; a damaged
+        one, checksummed, with one line of warning)."""
         import hashlib
 
         from ..fileio import load_checked_npz, save_checked_npz

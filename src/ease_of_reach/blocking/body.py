@@ -471,7 +471,6 @@ def _read_grasps(name: str, key: str, field: str) -> dict | None:
     from pathlib import Path
 
     from ..exact.cache import default_cache_dir, packaged_empty_dir
-
     from ..fileio import load_checked_npz
 
     for folder in (Path(str(packaged_empty_dir())), default_cache_dir()):
