@@ -680,3 +680,20 @@ def test_a_read_only_cache_is_one_warning(tmp_path, monkeypatch, capsys):
     assert err == [f"ers: warning: {tmp_path}: cannot write the cache (Permission denied); empty-k.npz is not kept, "
                    "the next run computes it again"]  # once a process
     assert cache.load_empty(tmp_path / "empty-k.npz", 2, "k") is None
+
+
+def test_a_later_train_removes_its_model_files_temporaries(tmp_path, capsys):
+    """A file output (``ers train --out model.json``): the killed run's temporaries of that file go,
+    other files' stay."""
+    import time
+
+    from ease_of_reach.cli import main
+
+    dead, old = _dead_pid(), time.time() - 3600
+    mine = tmp_path / f".model.json.{dead}-abcdefgh.tmp.json"
+    other = tmp_path / f".other.json.{dead}-abcdefgh.tmp.json"
+    for p in (mine, other):
+        p.write_text("half")
+        os.utime(p, (old, old))
+    assert main(["train", str(tmp_path / "no-dataset"), "--out", str(tmp_path / "model.json")]) == 2
+    assert not mine.exists() and other.exists()

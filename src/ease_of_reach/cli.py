@@ -466,15 +466,24 @@ def _check_out_dir(out: Path) -> None:
         raise ErsError(f"{out}: --out: {probe} is not writable")
     import tempfile
 
-    from .fileio import remove_stale_temps
-
     try:  # what root may not write either (/proc, a read-only mount): found now, not after the computation
         with tempfile.NamedTemporaryFile(dir=probe, prefix=".ers-probe-"):
             pass
     except OSError as exc:
         raise ErsError(f"{out}: --out: {probe} is not writable ({exc.strerror or type(exc).__name__})") from None
+
+
+def _remove_stale_out_temps(out: Path | None) -> None:
+    """The temporaries a run killed while writing (``kill -9``) left: in the ``--out`` folder, or those
+    of the ``--out`` file beside it (:func:`~ease_of_reach.fileio.remove_stale_temps`)."""
+    from .fileio import remove_stale_temps
+
+    if out is None:
+        return
     if out.is_dir():
-        remove_stale_temps(out)  # left by a run killed while writing (kill -9)
+        remove_stale_temps(out)
+    elif out.parent.is_dir():
+        remove_stale_temps(out.parent, names=(out.name,))
 
 
 def _write_outputs(out: Path, result, scene) -> dict[str, Path]:
@@ -926,6 +935,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     previous = _catch_sigterm()
     try:
+        _remove_stale_out_temps(getattr(args, "out", None))
         with warnings.catch_warnings():
             warnings.showwarning = _one_line_warning  # e.g. a large point cloud downsampled
             return args.func(args)
