@@ -415,7 +415,7 @@ def test_sigterm_in_the_write_step_leaves_no_temporaries(tmp_path, monkeypatch, 
     out = tmp_path / "out"
     rc = main([*EXACT_TINY, "--out", str(out)])
     err = capsys.readouterr().err.strip().splitlines()
-    assert rc == 143 and err[-1] == "ers: terminated (SIGTERM); no output written"
+    assert rc == 143 and err[-1] == "ers: terminated (SIGTERM)"
     assert sorted(p.name for p in out.iterdir()) == []
     assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # main() put the handler back
 
@@ -438,7 +438,7 @@ def test_sigterm_during_the_computation_exits_143(tmp_path):
     os.killpg(p.pid, signal.SIGTERM)  # the whole group, as timeout(1) and systemd do: its workers too
     _, err = p.communicate(timeout=120)
     assert p.returncode == 143, err
-    assert "Traceback" not in err and err.strip().splitlines()[-1] == "ers: terminated (SIGTERM); no output written"
+    assert "Traceback" not in err and err.strip().splitlines()[-1] == "ers: terminated (SIGTERM)"
     assert not out.exists() or not any(out.iterdir())
 
 

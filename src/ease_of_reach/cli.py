@@ -943,7 +943,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
         return 2
     except Terminated:
-        print(f"{PROG}: terminated (SIGTERM); no output written", file=sys.stderr)
+        print(f"{PROG}: terminated (SIGTERM)", file=sys.stderr)
         return 143
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted", file=sys.stderr)
