@@ -142,7 +142,6 @@ def test_a_damaged_hull_cache_is_rebuilt_never_loaded(tmp_path, monkeypatch, cap
             assert np.array_equal(np.asarray(a.geometry.points()), np.asarray(b.geometry.points()))
     meta = bin_path.with_suffix(".json")
     doc = json.loads(meta.read_text())
-    doc["ngeoms"] += 0  # the same value: still its own checksum
     doc["names"] = doc["names"][::-1]
     meta.write_text(json.dumps(doc))  # a sidecar edited by hand: its checksum fails
     capsys.readouterr()
@@ -581,8 +580,6 @@ def test_a_huge_scene_file_is_refused_unread(tmp_path):
 ])
 def test_deep_nesting_is_one_line(tmp_path, suffix, text):
     """Nesting 600 levels (YAML) or 100k (JSON) ended in a 3,000-line RecursionError traceback."""
-    from ease_of_reach.cli import main
-
     p = tmp_path / f"deep{suffix}"
     p.write_text(text)
     rc, _, err = _ers("estimate", str(p), "--out", str(tmp_path / "out"))
