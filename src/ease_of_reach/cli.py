@@ -95,7 +95,7 @@ def _scene(p, what: str = "scene file (.yaml/.yml/.json), or the word 'default' 
 
 
 def _out_path(text: str) -> Path:
-    """A non-empty path (``--out ""`` was the current folder, its files replaced)."""
+    """A non-empty path (``--out ""`` would be the current folder, its files replaced)."""
     if not text.strip():
         raise argparse.ArgumentTypeError("must not be empty (give a folder or file name; '.' for the current folder)")
     return Path(text)

@@ -126,7 +126,7 @@ _UniqueKeyLoader.add_implicit_resolver(
 
 
 #: The largest data file read (bytes): a scene of :data:`~ease_of_reach.scene.MAX_OBSTACLES` boxes is
-#: about 100 kB; a 5 MB file (71k obstacles) hung in validation.
+#: about 100 kB.
 MAX_FILE_BYTES = 2 * 1024 * 1024
 
 #: The deepest nesting of lists and mappings a data file may have (a scene needs 4).

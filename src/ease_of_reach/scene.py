@@ -62,7 +62,7 @@ SLAB_TOL = 1e-3
 MAX_TARGETS = 8
 
 #: The most obstacles a scene may have: each is a collision object of every check of the exact engine
-#: (a 71k-obstacle file hung for minutes).
+#: (a scene of that many is validated in well under a second).
 MAX_OBSTACLES = 1000
 
 #: Two shapes overlap when they penetrate by more than this (m); touching is allowed.
@@ -75,7 +75,7 @@ _XY = tuple[_Real, _Real]
 
 #: Bounds of the physical quantities (m unless said): what a room, a table, a target, an obstacle, a
 #: grid and an arm mount can be. Beyond them the numbers still pass through the engine but mean nothing
-#: (a table 1e30 m high gave a map that ignored its obstacle, a 1e-9 m grid an all-zero map), so they
+#: (a table 1e30 m high makes a map that ignores its obstacle, a 1e-9 m grid an all-zero map), so they
 #: are refused, the bound in the error.
 MAX_COORD = 100.0  #: any world or wheelchair xy coordinate (|x|, |y|)
 MAX_YAW = 100.0  #: any rotation about z (|yaw|, rad)

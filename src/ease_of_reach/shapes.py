@@ -307,7 +307,7 @@ def _pcd_header(path: str) -> tuple[dict[str, list[str]], int]:
 
 def _pcd_points(path: str) -> int:
     """How many points the PCD header counts (``POINTS``, else ``WIDTH`` x ``HEIGHT``); a binary file must
-    hold all their bytes (a cut-short file gave fewer points, or none, silently)."""
+    hold all their bytes (the PCD reader takes fewer points from a cut-short file, or none, silently)."""
     fields, offset = _pcd_header(path)
     try:
         n = int(fields["POINTS"][0]) if "POINTS" in fields else int(fields["WIDTH"][0]) * int(fields["HEIGHT"][0])

@@ -11,7 +11,7 @@ same points, faces and neighbour lists, so every collision answer is the same bi
 Python's pickle, and it is read only from the cache folder this package wrote. It is used only when
 its sidecar JSON (itself checksummed) names the same key (the URDF text, the joints kept and locked, the
 libraries' versions), the SHA-256 of the binary's bytes matches the one the sidecar recorded (the
-bytes reach ``loadFromBinary`` only then: garbled bytes there gave wrong hulls or a segfault), and
+bytes reach ``loadFromBinary`` only then: garbled bytes there give wrong hulls or a segfault), and
 every mesh file it was built from still has the size and modification time recorded. A missing or stale
 file is rebuilt from the meshes silently, a damaged one with one line of warning. Writes are atomic; a
 folder that cannot be written is skipped (the hulls are built again next time).
