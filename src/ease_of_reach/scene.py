@@ -19,7 +19,7 @@ from typing import Annotated, Any, Iterable, Literal, Sequence, Union
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
 from ease_of_reach.datafile import data_error, describe_validation_error, read_data_file, type_name
@@ -36,6 +36,7 @@ __all__ = [
     "Footprint",
     "Grid",
     "MAX_TARGETS",
+    "MAX_OBSTACLES",
     "Obstacle",
     "Scene",
     "Table",
@@ -60,6 +61,10 @@ SLAB_TOL = 1e-3
 #: The most targets a scene may list (``target:`` a list): each is an estimate (and an exact map) of its own.
 MAX_TARGETS = 8
 
+#: The most obstacles a scene may have: each is a collision object of every check of the exact engine
+#: (a scene of that many is validated in well under a second).
+MAX_OBSTACLES = 1000
+
 #: Two shapes overlap when they penetrate by more than this (m); touching is allowed.
 OVERLAP_TOL = 1e-9
 
@@ -67,6 +72,52 @@ OVERLAP_TOL = 1e-9
 _Real = Annotated[float, Field(strict=True, allow_inf_nan=False)]
 _Positive = Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0)]
 _XY = tuple[_Real, _Real]
+
+#: Bounds of the physical quantities (m unless said): what a room, a table, a target, an obstacle, a
+#: grid and an arm mount can be. Beyond them the numbers still pass through the engine but mean nothing
+#: (a table 1e30 m high makes a map that ignores its obstacle, a 1e-9 m grid an all-zero map), so they
+#: are refused, the bound in the error.
+MAX_COORD = 100.0  #: any world or wheelchair xy coordinate (|x|, |y|)
+MAX_YAW = 100.0  #: any rotation about z (|yaw|, rad)
+MIN_LENGTH = 1e-4  #: any size of a target or an obstacle
+MAX_TABLE_HEIGHT = 3.0  #: table.height and arm.base_height above the floor
+MAX_TABLE_SIZE = 50.0  #: table.footprint.size, each side
+MAX_THICKNESS = 1.0  #: table.thickness
+MAX_TARGET_SIZE = 1.0  #: a target's radius, box sides; its height and grasp height: 2 m
+MAX_OBSTACLE_SIZE = 10.0  #: an obstacle's size, radius and height
+MIN_SPACING, MAX_SPACING = 1e-3, 2.0  #: grid.spacing
+MAX_WHEELCHAIR = 5.0  #: wheelchair.size, each side; |arm_offset| each coordinate
+MIN_SCALE, MAX_SCALE = 1e-6, 1e3  #: a mesh's scale (no unit)
+MAX_WEIGHT = 1e6  #: a target's weight (no unit)
+
+
+def _within(hi: float, what: str, lo: float | None = None, unit: str = "m", signed: bool = False):
+    """A check of a number already finite (and > 0 unless ``signed``): ``lo <= v <= hi`` (``|v| <= hi``
+    when ``signed``), the bound and ``what`` it bounds said in the error."""
+    u = f" {unit}" if unit else ""
+
+    def check(v: float) -> float:
+        if lo is not None and v < lo:
+            raise ValueError(f"must be at least {lo:g}{u} for {what} (got {v:g})")
+        if (abs(v) if signed else v) > hi:
+            raise ValueError(f"must be {'within +-' if signed else 'at most '}{hi:g}{u} for {what} (got {v:g})")
+        return v
+
+    return AfterValidator(check)
+
+
+def _bounded(hi: float, what: str, lo: float | None = None, unit: str = "m"):
+    """A number > 0, finite, at most ``hi`` (and at least ``lo``)."""
+    return Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0), _within(hi, what, lo, unit)]
+
+
+_Coord = Annotated[float, Field(strict=True, allow_inf_nan=False), _within(MAX_COORD, "a position in a room", signed=True)]
+_Yaw = Annotated[float, Field(strict=True, allow_inf_nan=False), _within(MAX_YAW, "a rotation", unit="rad", signed=True)]
+_XYpos = tuple[_Coord, _Coord]
+_TargetSize = _bounded(MAX_TARGET_SIZE, "a target to grasp", MIN_LENGTH)
+_TargetHeight = _bounded(2 * MAX_TARGET_SIZE, "a target to grasp", MIN_LENGTH)
+_ObstacleSize = _bounded(MAX_OBSTACLE_SIZE, "an obstacle on a table", MIN_LENGTH)
+_OnWheelchair = Annotated[float, Field(strict=True, allow_inf_nan=False), _within(MAX_WHEELCHAIR, "on a wheelchair", signed=True)]
 
 _MODEL_CONFIG = ConfigDict(extra="forbid", frozen=True)
 
@@ -76,11 +127,11 @@ class Footprint(BaseModel):
 
     model_config = _MODEL_CONFIG
 
-    center: _XY = Field(description="centre of the rectangle in the world xy plane (m)")
-    size: tuple[_Positive, _Positive] = Field(
+    center: _XYpos = Field(description="centre of the rectangle in the world xy plane (m)")
+    size: tuple[_bounded(MAX_TABLE_SIZE, "a table"), _bounded(MAX_TABLE_SIZE, "a table")] = Field(
         description="full edge lengths along the rectangle's own x and y axes (m)"
     )
-    yaw: _Real = Field(default=0.0, description="rotation of the rectangle about world z (rad)")
+    yaw: _Yaw = Field(default=0.0, description="rotation of the rectangle about world z (rad)")
 
 
 class Table(BaseModel):
@@ -94,11 +145,11 @@ class Table(BaseModel):
 
     model_config = _MODEL_CONFIG
 
-    height: _Positive = Field(description="height of the table top above the floor (m)")
+    height: _bounded(MAX_TABLE_HEIGHT, "a table") = Field(description="height of the table top above the floor (m)")
     footprint: Footprint | None = Field(
         default=None, description="floor rectangle occupied by the table (m, rad); None if unknown"
     )
-    thickness: _Positive = Field(default=0.04, description="thickness of the table top (m): the slab the arm "
+    thickness: _bounded(MAX_THICKNESS, "a table top") = Field(default=0.04, description="thickness of the table top (m): the slab the arm "
                                  "reaches over when its base is below the table top")
 
 
@@ -114,16 +165,16 @@ class Target(BaseModel):
     model_config = _MODEL_CONFIG
 
     shape: Literal["cylinder", "box"] = Field(default="cylinder", description="'cylinder' or 'box' (no unit)")
-    position: _XY = Field(description="centre of the target's base in the world xy plane (m)")
-    radius: _Positive | None = Field(default=None, description="radius of a cylinder (m); default 0.04")
-    height: _Positive | None = Field(default=None, description="height above the table top (m); a cylinder's "
+    position: _XYpos = Field(description="centre of the target's base in the world xy plane (m)")
+    radius: _TargetSize | None = Field(default=None, description="radius of a cylinder (m); default 0.04")
+    height: _TargetHeight | None = Field(default=None, description="height above the table top (m); a cylinder's "
                                      "default 0.12, a box's is size[2]")
-    size: tuple[_Positive, _Positive, _Positive] | None = Field(
+    size: tuple[_TargetSize, _TargetSize, _TargetHeight] | None = Field(
         default=None, description="a box's full edge lengths along its own x, y and z axes (m)")
-    yaw: _Real = Field(default=0.0, description="a box's rotation about world z (rad)")
-    grasp_height: _Positive | None = Field(
+    yaw: _Yaw = Field(default=0.0, description="a box's rotation about world z (rad)")
+    grasp_height: _TargetHeight | None = Field(
         default=None, description="height of the grasp point above the table top (m); default half the height")
-    weight: _Positive = Field(default=1.0, description="its weight among several targets (no unit)")
+    weight: _bounded(MAX_WEIGHT, "a weight", unit="") = Field(default=1.0, description="its weight among several targets (no unit)")
 
     @model_validator(mode="before")
     @classmethod
@@ -199,11 +250,11 @@ class BoxObstacle(BaseModel):
     model_config = _MODEL_CONFIG
 
     shape: Literal["box"] = Field(description="shape tag, always 'box' (no unit)")
-    position: _XY = Field(description="centre of the box's base in the world xy plane (m)")
-    size: tuple[_Positive, _Positive, _Positive] = Field(
+    position: _XYpos = Field(description="centre of the box's base in the world xy plane (m)")
+    size: tuple[_ObstacleSize, _ObstacleSize, _ObstacleSize] = Field(
         description="full edge lengths along the box's own x, y and z axes (m)"
     )
-    yaw: _Real = Field(default=0.0, description="rotation of the box about world z (rad)")
+    yaw: _Yaw = Field(default=0.0, description="rotation of the box about world z (rad)")
 
     @property
     def footprint_radius(self) -> float:
@@ -227,9 +278,9 @@ class CylinderObstacle(BaseModel):
     model_config = _MODEL_CONFIG
 
     shape: Literal["cylinder"] = Field(description="shape tag, always 'cylinder' (no unit)")
-    position: _XY = Field(description="centre of the cylinder's base in the world xy plane (m)")
-    radius: _Positive = Field(description="radius of the cylinder (m)")
-    height: _Positive = Field(description="height of the cylinder above the table top (m)")
+    position: _XYpos = Field(description="centre of the cylinder's base in the world xy plane (m)")
+    radius: _ObstacleSize = Field(description="radius of the cylinder (m)")
+    height: _ObstacleSize = Field(description="height of the cylinder above the table top (m)")
 
     @property
     def footprint_radius(self) -> float:
@@ -261,9 +312,9 @@ class MeshObstacle(BaseModel):
 
     shape: Literal["mesh"] = Field(description="shape tag, always 'mesh' (no unit)")
     file: str = Field(min_length=1, description="the mesh file (STL/OBJ/PLY); relative to the scene file's folder")
-    position: _XY = Field(description="where the mesh frame's origin stands, world xy (m)")
-    yaw: _Real = Field(default=0.0, description="rotation of the mesh about world z (rad)")
-    scale: _Positive = Field(default=1.0, description="factor from the file's units to metres (e.g. 0.001 for mm)")
+    position: _XYpos = Field(description="where the mesh frame's origin stands, world xy (m)")
+    yaw: _Yaw = Field(default=0.0, description="rotation of the mesh about world z (rad)")
+    scale: _bounded(MAX_SCALE, "a unit factor", MIN_SCALE, unit="") = Field(default=1.0, description="factor from the file's units to metres (e.g. 0.001 for mm)")
     collision: Literal["hull", "decomposed"] = Field(
         default="hull", description="what the exact engine checks: its convex hull (conservative) or CoACD's "
         "convex decomposition (follows a concave mesh; approximate)")
@@ -355,8 +406,9 @@ class Grid(BaseModel):
     model_config = _MODEL_CONFIG
 
     cells: int = Field(default=20, ge=1, strict=True, description="number of cells along x and along y (count)")
-    spacing: _Positive = Field(default=0.1, description="distance between neighbouring cell centres (m)")
-    center: _XY | None = Field(default=None, description="world xy of the grid's centre (m); None: the (first) "
+    spacing: _bounded(MAX_SPACING, "a grid of arm bases", MIN_SPACING) = Field(
+        default=0.1, description="distance between neighbouring cell centres (m)")
+    center: _XYpos | None = Field(default=None, description="world xy of the grid's centre (m); None: the (first) "
                                "target's position")
 
     @field_validator("cells")
@@ -373,7 +425,7 @@ class Arm(BaseModel):
 
     model_config = _MODEL_CONFIG
 
-    base_height: _Positive | None = Field(
+    base_height: _bounded(MAX_TABLE_HEIGHT, "an arm mount") | None = Field(
         default=None, description="height of the arm base above the floor (m); None means the table height"
     )
     name: str | None = Field(
@@ -400,10 +452,10 @@ class Wheelchair(BaseModel):
 
     model_config = _MODEL_CONFIG
 
-    size: tuple[_Positive, _Positive] = Field(
+    size: tuple[_bounded(MAX_WHEELCHAIR, "a wheelchair"), _bounded(MAX_WHEELCHAIR, "a wheelchair")] = Field(
         default=(1.10, 0.66), description="footprint length (along x) and width (along y) (m)"
     )
-    arm_offset: _XY = Field(
+    arm_offset: tuple[_OnWheelchair, _OnWheelchair] = Field(
         default=(0.20, -0.30),
         description="arm base position in the wheelchair frame (m); the default is a JACO on the right armrest",
     )
@@ -481,6 +533,42 @@ def penetration(a: _Shape, b: _Shape) -> float:
     if ka == "rect":
         return _rect_circle_penetration(ca, ga, ya, cb, gb)
     return _rect_circle_penetration(cb, gb, yb, ca, ga)
+
+
+def near_pairs(centers: np.ndarray, radii: np.ndarray, tol: float = OVERLAP_TOL) -> list[tuple[int, int]]:
+    """Every pair (i, j), j < i, of circles (``centers`` (n, 2), ``radii`` (n,), m) that may overlap
+    (centre distance < r_i + r_j + tol), sorted: the candidates of the pairwise overlap check, found in
+    about n log(size range) steps instead of n^2 (a hierarchical grid: a circle is hashed at the level
+    whose cell holds its diameter; each circle looks in the 3 x 3 cells around it at its level and
+    every coarser one, which finds each pair once, from its smaller circle)."""
+    n = len(radii)
+    if n < 2:
+        return []
+    d = np.maximum(2.0 * np.asarray(radii, dtype=float) + tol, 1e-9)
+    base = float(d.min())
+    level = np.ceil(np.log2(d / base)).astype(int).clip(0)
+    grids: dict[int, dict[tuple[int, int], list[int]]] = {}
+    for i in range(n):
+        size = base * 2.0 ** level[i]
+        key = (int(math.floor(centers[i, 0] / size)), int(math.floor(centers[i, 1] / size)))
+        grids.setdefault(int(level[i]), {}).setdefault(key, []).append(i)
+    levels = sorted(grids)
+    out = set()
+    for i in range(n):
+        for k in levels:
+            if k < level[i]:
+                continue
+            size = base * 2.0 ** k
+            cx, cy = int(math.floor(centers[i, 0] / size)), int(math.floor(centers[i, 1] / size))
+            g = grids[k]
+            for gx in (cx - 1, cx, cx + 1):
+                for gy in (cy - 1, cy, cy + 1):
+                    for j in g.get((gx, gy), ()):
+                        if j == i:
+                            continue
+                        if math.hypot(*(centers[i] - centers[j])) < radii[i] + radii[j] + tol:
+                            out.add((max(i, j), min(i, j)))
+    return sorted(out)
 
 
 def shapes_overlap(a: _Shape, b: _Shape, tol: float = OVERLAP_TOL) -> bool:
@@ -569,7 +657,17 @@ class Scene(BaseModel):
                 if shapes_overlap(t, targets[j]):
                     raise _error(names[k], f"overlaps {names[j]}")
         what = names if len(targets) > 1 else ["the target"]
-        prims: list[tuple] = []
+        # two primitives must not overlap (a modelling error; meshes and clouds may touch): the first
+        # obstacle (in order) that overlaps an earlier one, and the first of those, as a pairwise check
+        prim = [i for i, o in enumerate(self.obstacles) if isinstance(o, (BoxObstacle, CylinderObstacle))]
+        first_overlap: dict[int, int] = {}
+        if len(prim) > 1:
+            centers = np.array([self.obstacles[i].position for i in prim], dtype=float)
+            radii = np.array([self.obstacles[i].footprint_radius for i in prim])
+            for a, b in near_pairs(centers, radii):
+                i, j = prim[a], prim[b]
+                if j < first_overlap.get(i, i) and shapes_overlap(self.obstacles[i], self.obstacles[j]):
+                    first_overlap[i] = j
         for i, obstacle in enumerate(self.obstacles):
             try:
                 mine = _primitives(obstacle, h)
@@ -584,17 +682,20 @@ class Scene(BaseModel):
                         raise _error(f"obstacles[{i}]", f"{len(near)} of its points are inside {name}")
                 elif any(shapes_overlap(p, t) for p in mine):
                     raise _error(f"obstacles[{i}]", f"overlaps {name}")
-            if isinstance(obstacle, (BoxObstacle, CylinderObstacle)):
-                # two primitives must not overlap (a modelling error); meshes and clouds may touch
-                for j, other in prims:
-                    if isinstance(other, (BoxObstacle, CylinderObstacle)) and shapes_overlap(obstacle, other):
-                        raise PydanticCustomError(
-                            "scene_overlap",
-                            "{field}: {detail}",
-                            {"field": f"obstacles[{i}]", "detail": f"overlaps obstacles[{j}]"},
-                        )
-            prims.append((i, obstacle))
+            if i in first_overlap:
+                raise PydanticCustomError(
+                    "scene_overlap",
+                    "{field}: {detail}",
+                    {"field": f"obstacles[{i}]", "detail": f"overlaps obstacles[{first_overlap[i]}]"},
+                )
         return self
+
+    @field_validator("obstacles", mode="before")
+    @classmethod
+    def _not_too_many(cls, v: Any) -> Any:
+        if isinstance(v, (list, tuple)) and len(v) > MAX_OBSTACLES:
+            raise ValueError(f"at most {MAX_OBSTACLES:,} obstacles (got {len(v):,})")
+        return v
 
     @model_validator(mode="wrap")
     @classmethod
