@@ -142,15 +142,48 @@ def robot_data_share() -> Path:
     raise ErsError(f"{ROBOT_DATA}: not found; install the package (pip install example-robot-data) or set ERS_ROBOT_DATA")
 
 
+#: The environment variable that carries :func:`read_arm_files` to ``spawn`` worker processes (JSON
+#: ``{name: absolute path}``).
+ARM_FILES_ENV = "ERS_ARM_FILES"
+
+
+def read_arm_files() -> dict[str, str]:
+    """The arm files (not shipped) this process has read, by their ``name``: ``{name: absolute path}``,
+    the last one read for each name. A model records its arm by name and URDF hash, not by path; this
+    is how the name of an arm given as a file (``--arm FILE``, ``arm: {name: FILE}``) is found again,
+    also in the worker processes started after the file was read (they inherit the environment)."""
+    import json
+
+    try:
+        d = json.loads(os.environ.get(ARM_FILES_ENV) or "{}")
+    except ValueError:
+        return {}
+    return {k: v for k, v in d.items() if isinstance(k, str) and isinstance(v, str)} if isinstance(d, dict) else {}
+
+
+def _remember_arm_file(name: str, path: Path) -> None:
+    import json
+
+    d = read_arm_files()
+    if d.get(name) != os.fspath(path):
+        d[name] = os.fspath(path)
+        os.environ[ARM_FILES_ENV] = json.dumps(d, sort_keys=True)
+
+
 def arm_file(name_or_path: str | os.PathLike | None) -> Path:
-    """The arm file a name (a shipped arm) or path stands for; None is :data:`DEFAULT_ARM`."""
+    """The arm file a name or path stands for; None is :data:`DEFAULT_ARM`. A name is a shipped arm's
+    or the ``name`` of an arm file this process has read (:func:`read_arm_files`)."""
     text = os.fspath(name_or_path) if name_or_path is not None else DEFAULT_ARM
     if is_arm_name(text):
         shipped = shipped_arms_dir() / f"{text}.yaml"
-        if not shipped.is_file():
-            raise ErsError(f"arm: {text!r}: no such shipped arm (known: {', '.join(shipped_arm_names())}) "
-                           "and not an arm file path")
-        return shipped
+        if shipped.is_file():
+            return shipped
+        known = read_arm_files().get(text)
+        if known is not None and Path(known).is_file():
+            return Path(known)
+        raise ErsError(f"arm: {text!r}: no such shipped arm (known: {', '.join(shipped_arm_names())}); "
+                       f"for your own arm give its arm file's path (e.g. --arm {text}.yaml, or "
+                       f"arm: {{name: {text}.yaml}} in the scene, relative to the scene file)")
     path = Path(text)
     if not path.is_file():
         raise ErsError(f"{path}: cannot read file: No such file (an arm file)")
@@ -271,7 +304,13 @@ class ArmDescription:
 
 @functools.lru_cache(maxsize=16)
 def _description_at(path: str) -> ArmDescription:
-    return ArmDescription(read_arm_spec(Path(path)), Path(path))
+    spec = read_arm_spec(Path(path))
+    if Path(path).parent != shipped_arms_dir().resolve():
+        if (shipped_arms_dir() / f"{spec.name}.yaml").is_file():
+            raise ErsError(f"{path}: name: {spec.name!r} is a shipped arm's name; give your arm another name "
+                           "(models and cached maps know an arm by its name and URDF hash)")
+        _remember_arm_file(spec.name, Path(path))
+    return ArmDescription(spec, Path(path))
 
 
 @functools.lru_cache(maxsize=32)

@@ -1,0 +1,115 @@
+"""An arm that is only a file outside the package: its file and its model found from any path (the
+command line, a scene file's folder), also with the package installed read-only.
+
+One tiny dataset and model (4 samples on 4 x 4 cells, a few seconds) serve every test here.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from ease_of_reach.arm.catalog import ARM_FILES_ENV, arm_file, describe_arm
+from ease_of_reach.cli import main
+from ease_of_reach.errors import ErsError
+
+
+@pytest.fixture(scope="module")
+def user_arm(tmp_path_factory):
+    """``(folder, arm file, model)``: the JACO's file under another name in a folder of its own
+    (``arms/myjaco.yaml``), a 4-sample dataset of it and the model trained on it (``models/myjaco.json``)."""
+    root = tmp_path_factory.mktemp("userarms")
+    (root / "arms").mkdir()
+    f = root / "arms" / "myjaco.yaml"
+    f.write_text(describe_arm("jaco").source.read_text().replace("name: jaco", "name: myjaco"))
+    os.environ["ERS_CACHE_DIR"] = str(root / "cache")  # this module's maps, never ~/.cache
+    try:
+        assert main(["dataset", "--arm", str(f), "--samples", "4", "--cells", "4", "--out", str(root / "ds"),
+                     "--workers", "1", "--no-progress"]) == 0
+        assert main(["train", str(root / "ds"), "--out", str(root / "models" / "myjaco.json"), "--no-fine-map"]) == 0
+    finally:
+        del os.environ["ERS_CACHE_DIR"]
+    return root, f, root / "models" / "myjaco.json"
+
+
+@pytest.fixture
+def cache(user_arm, monkeypatch):
+    monkeypatch.setenv("ERS_CACHE_DIR", str(user_arm[0] / "cache"))
+
+
+def test_a_model_of_an_arm_file_places_with_that_file_from_the_command_line(user_arm, cache, tmp_path, capsys):
+    root, f, model = user_arm
+    assert json.loads(model.read_text())["provenance"]["arm"]["name"] == "myjaco"
+    out = tmp_path / "p"
+    code = main(["place", "default", "--arm", os.path.relpath(f), "--model", os.path.relpath(model), "--out", str(out)])
+    assert code == 0, capsys.readouterr().err
+    assert json.loads((out / "place.json").read_text())["feasible"] is True
+
+
+def test_a_scene_names_the_arm_file_relative_to_its_folder(user_arm, cache, tmp_path, capsys, monkeypatch):
+    root, f, model = user_arm
+    scenes = root / "scenes"
+    scenes.mkdir(exist_ok=True)
+    scene = scenes / "s.yaml"
+    scene.write_text("table: {height: 0.75, footprint: {center: [0.4, 0.0], size: [0.9, 1.4]}}\n"
+                     "target: {position: [0.0, 0.0], radius: 0.04, height: 0.12}\n"
+                     "obstacles: [{shape: box, position: [0.2, 0.1], size: [0.1, 0.1, 0.2]}]\n"
+                     "grid: {cells: 4, spacing: 0.1}\narm: {name: ../arms/myjaco.yaml}\n")
+    monkeypatch.chdir(tmp_path)  # neither the scene's nor the arm file's folder
+    assert main(["estimate", str(scene), "--model", str(model), "--out", "e"]) == 0, capsys.readouterr().err
+    assert main(["place", str(scene), "--model", str(model), "--out", "p"]) == 0, capsys.readouterr().err
+    assert (tmp_path / "p" / "place.json").is_file()
+
+
+def test_an_arm_files_name_is_found_again_also_in_a_worker_process(user_arm):
+    _, f, _ = user_arm
+    assert describe_arm(f).name == "myjaco"
+    assert arm_file("myjaco") == f.resolve()  # the name a model records stands for the file read
+    # a spawn worker inherits it through the environment
+    code = "from ease_of_reach.arm.catalog import arm_file; print(arm_file('myjaco'))"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=os.environ.copy())
+    assert r.returncode == 0 and r.stdout.strip() == str(f.resolve()), r.stderr
+    assert f.resolve().as_posix() in json.loads(os.environ[ARM_FILES_ENV]).values()
+
+
+def test_an_unknown_name_says_how_to_name_an_arm_file():
+    with pytest.raises(ErsError, match=r"'ur3': no such shipped arm .* give its arm file's path \(e\.g\. --arm ur3\.yaml"):
+        arm_file("ur3")
+
+
+def test_an_arm_file_may_not_take_a_shipped_arms_name(tmp_path, capsys):
+    f = tmp_path / "ur5.yaml"
+    f.write_text(describe_arm("ur5").source.read_text().replace("xyz: [0.0, 0.0, 0.05]", "xyz: [0.0, 0.0, 0.06]"))
+    assert main(["arms", str(f)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and f"{f}: name: 'ur5' is a shipped arm's name" in err
+
+
+@pytest.mark.slow
+def test_a_read_only_installed_package_places_with_a_user_arm(user_arm, tmp_path):
+    """The package copied to a read-only folder and run from there: nothing is written into it."""
+    import ease_of_reach
+
+    root, f, model = user_arm
+    pkg = tmp_path / "site" / "ease_of_reach"
+    shutil.copytree(Path(ease_of_reach.__file__).parent, pkg, ignore=shutil.ignore_patterns("__pycache__"))
+    for p in [pkg, *pkg.rglob("*")]:
+        p.chmod(p.stat().st_mode & ~0o222)
+    try:
+        env = {**os.environ, "PYTHONPATH": str(tmp_path / "site"), "ERS_CACHE_DIR": str(root / "cache"),
+               "PYTHONDONTWRITEBYTECODE": "1"}
+        env.pop(ARM_FILES_ENV, None)
+        r = subprocess.run([sys.executable, "-m", "ease_of_reach", "place", "default", "--arm", str(f), "--model",
+                            str(model), "--out", str(tmp_path / "p")], capture_output=True, text=True, env=env,
+                           cwd=tmp_path)
+        assert r.returncode == 0, r.stderr
+        assert (tmp_path / "p" / "place.json").is_file()
+    finally:
+        for p in [pkg, *pkg.rglob("*")]:
+            p.chmod(p.stat().st_mode | 0o200)
