@@ -113,3 +113,49 @@ def test_a_read_only_installed_package_places_with_a_user_arm(user_arm, tmp_path
     finally:
         for p in [pkg, *pkg.rglob("*")]:
             p.chmod(p.stat().st_mode | 0o200)
+
+
+UR10 = """\
+name: ur10
+description: Universal Robots UR10, its bare flange
+urdf: example-robot-data:robots/ur_description/urdf/ur10_robot.urdf
+joints: [shoulder_pan_joint, shoulder_lift_joint, elbow_joint, wrist_1_joint, wrist_2_joint, wrist_3_joint]
+tcp: {frame: tool0, xyz: [0.0, 0.0, 0.05], approach_axis: +z, closing_axis: +x}
+home:
+  q: [0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0]
+"""
+
+
+def test_ers_arms_shows_the_hands_opening_and_how_it_was_found(tmp_path, capsys):
+    flange = tmp_path / "ur10.yaml"
+    flange.write_text(UR10)
+    given = tmp_path / "ur10o.yaml"
+    given.write_text(UR10.replace("name: ur10", "name: ur10o").replace("closing_axis: +x}",
+                                                                        "closing_axis: +x, opening: 0.07}"))
+    assert main(["arms", str(flange), str(given)]) == 0
+    rows = {r.split(":")[0]: r for r in capsys.readouterr().out.splitlines()}
+    assert "hand opening 0.055 m (read from the hand's hulls)" in rows["ur5"]
+    assert "hand opening 0.122 m (read from the hand's hulls)" in rows["jaco"]
+    assert "hand opening 0.070 m (the arm file's tcp.opening)" in rows["ur10o"]
+    # a flange has no gap between fingers: the hulls read none (not the 2 mm between its discs' edges)
+    assert "hand opening not read: the hand's foremost geometry spans the closing axis" in rows["ur10"]
+
+
+def test_a_flange_without_fingers_refuses_no_target_and_an_opening_refuses_wider_ones(tmp_path, capsys):
+    from ease_of_reach.arm.opening import hand_opening
+
+    flange = tmp_path / "ur10.yaml"
+    flange.write_text(UR10)
+    assert hand_opening(str(flange.resolve())) is None
+    out = tmp_path / "e"
+    code = main(["exact", "default", "--arm", str(flange), "--cells", "2", "--spacing", "0.5", "--out", str(out),
+                 "--workers", "1", "--no-progress", "--cache-dir", str(tmp_path / "cache")])
+    assert code == 0, capsys.readouterr().err
+    narrow = tmp_path / "ur10n.yaml"
+    narrow.write_text(UR10.replace("name: ur10", "name: ur10n").replace("closing_axis: +x}",
+                                                                         "closing_axis: +x, opening: 0.05}"))
+    assert main(["exact", "default", "--arm", str(narrow), "--out", str(tmp_path / "n")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "target.radius: the target is 0.08 m across" in err
+    assert "the ur10n arm's open hand (0.05 m between the finger tips, `ers arms` shows it)" in err
+    assert "tcp.opening" in err and not (tmp_path / "n").exists()

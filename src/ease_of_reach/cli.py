@@ -822,6 +822,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
 def _cmd_arms(args: argparse.Namespace) -> int:
     from .arm.catalog import shipped_arm_names
     from .arm.model import get_arm
+    from .arm.opening import opening_reading
     from .estimate import shipped_models
 
     rows = []
@@ -830,8 +831,10 @@ def _cmd_arms(args: argparse.Namespace) -> int:
         arm.load()  # the hulls, and the home's limits and self-collision: a bad file is one line here
         ik = arm.ik()
         models = ", ".join(shipped_models(name)) or "none (train one: docs/ARMS.md)"
+        opening, how = opening_reading(name)
+        hand = f"hand opening {opening:.3f} m ({how})" if opening is not None else f"hand opening {how}"
         rows.append(f"{arm.name}: {arm.dof} joints ({len(arm.locked)} locked for IK), reach <= {ik.reach_radius:.2f} m, "
-                    f"models: {models}; {arm.spec.description or arm.source}")
+                    f"{hand}, models: {models}; {arm.spec.description or arm.source}")
     print("\n".join(rows))
     return 0
 

@@ -30,26 +30,47 @@ def fits(width: float, opening: float | None) -> bool:
     return opening is None or width <= opening + FIT_TOL
 
 
+#: A tip geometry reaching more than this (m) across the closing axis on both sides spans it: the hand
+#: has no gap there to read (a flange or a palm, no fingers).
+SPAN_TOL = 0.001
+
+
 @functools.lru_cache(maxsize=8)
 def hand_opening(arm_name: str | None = None) -> float | None:
     """The gap (m) between the open fingers' tips of arm ``arm_name`` (a scene's ``arm.name``; None:
     the default arm), along the grasp frame's closing axis: the arm file's ``tcp.opening`` if it gives
-    one, else read from the hulls; None when the hulls do not tell (no tip on one side of the closing
-    axis, e.g. a one-jaw gripper whose jaw closes onto its frame): then no width is refused."""
+    one, else read from the hulls; None when the hulls do not tell (:func:`opening_reading`): then no
+    width is refused."""
+    return opening_reading(arm_name)[0]
+
+
+@functools.lru_cache(maxsize=8)
+def opening_reading(arm_name: str | None = None) -> tuple[float | None, str]:
+    """``(opening, how)``: :func:`hand_opening` (m, or None) and how it was found, in words (what
+    ``ers arms`` shows). The hulls do not tell when a tip has no geometry on one side of the closing
+    axis (a one-jaw gripper whose jaw closes onto its frame) or a tip geometry spans the axis (a
+    flange without fingers, e.g. a UR's ``tool0``): then no target is refused for its width."""
     from .catalog import describe_arm
 
     given = describe_arm(arm_name).spec.tcp.opening
     if given is not None:
-        return float(given)
+        return float(given), "the arm file's tcp.opening"
     from ..blocking.hand import hand_geometries_ee
 
     parts = hand_geometries_ee(arm_name)  # each geometry's hull vertices, grasp frame: x approach, y closing
+    if not parts:
+        return None, "not read: no geometry on the grasp frame's link; no target refused (tcp.opening states it)"
     front = max(float(v[:, 0].max()) for v in parts)
-    tips = np.vstack([v for v in parts if v[:, 0].max() >= front - TIP_DEPTH])
+    tips = [v for v in parts if v[:, 0].max() >= front - TIP_DEPTH]
+    if any(v[:, 1].min() < -SPAN_TOL and v[:, 1].max() > SPAN_TOL for v in tips):
+        return None, ("not read: the hand's foremost geometry spans the closing axis (a flange without fingers?); "
+                      "no target refused (tcp.opening states it)")
+    tips = np.vstack(tips)
     left, right = tips[tips[:, 1] > 0, 1], tips[tips[:, 1] < 0, 1]
     if len(left) == 0 or len(right) == 0:
-        return None
-    return float(left.min() - right.max())
+        return None, ("not read: the hand's tips are on one side of the closing axis (a one-jaw gripper?); "
+                      "no target refused (tcp.opening states it)")
+    return float(left.min() - right.max()), "read from the hand's hulls"
 
 
 def target_width(target, closing_axis: np.ndarray) -> float:
@@ -112,7 +133,8 @@ def check_widths(scene, opening: float | None, source: str | None = "<scene>", a
                 arm = describe_arm(scene.arm.name).name
             name = "target" if len(targets) == 1 else f"target[{i}]"
             field = "size" if t.shape == "box" else "radius"
-            raise ErsError(("" if source is None else f"{source}: ") + f"{name}.{field}: the target is {narrowest:.3g} m across at its narrowest, "
-                           f"wider than the {arm} arm's open hand ({opening:.3g} m "
-                           "between the finger tips): no grasp fits round it (an arm file may state its hand's "
-                           "opening: tcp.opening, docs/ARMS.md)")
+            raise ErsError(("" if source is None else f"{source}: ") + f"{name}.{field}: the target is "
+                           f"{narrowest:.3g} m across at its narrowest, wider than the {arm} arm's open hand "
+                           f"({opening:.3g} m between the finger tips, `ers arms` shows it): no grasp fits round it; "
+                           "grasp a narrower target or use an arm whose hand fits it (an arm file states its "
+                           "hand's opening as tcp.opening, docs/ARMS.md)")
