@@ -13,6 +13,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from ease_of_reach.arm.catalog import ARM_FILES_ENV, arm_file, describe_arm
@@ -159,3 +160,44 @@ def test_a_flange_without_fingers_refuses_no_target_and_an_opening_refuses_wider
     assert len(err.splitlines()) == 1 and "target.radius: the target is 0.08 m across" in err
     assert "the ur10n arm's open hand (0.05 m between the finger tips, `ers arms` shows it)" in err
     assert "tcp.opening" in err and not (tmp_path / "n").exists()
+
+
+SO100 = """\
+name: so100
+description: SO-100 (5-DOF) with its jaw
+urdf: example-robot-data:robots/so_arm_description/urdf/so100.urdf
+joints: [shoulder_pan, shoulder_lift, elbow_flex, wrist_flex, wrist_roll]
+fixed_joints: {gripper: 0.5}
+tcp: {frame: gripper, xyz: [0.0, -0.1, 0.0], approach_axis: -y, closing_axis: +x}
+home:
+  q: [0.55, 0.94, -3.01, -2.44, 1.97]
+"""
+
+
+def test_a_urdf_whose_link_and_joint_share_a_name_loads(tmp_path, capsys):
+    """The SO-100's link and joint are both ``gripper`` (pinocchio: "Several frames match the filter"):
+    the joint is renamed in the URDF pinocchio reads, the arm file keeps the URDF's names."""
+    import pinocchio as pin
+
+    from ease_of_reach.arm.model import get_arm
+
+    f = tmp_path / "so100.yaml"
+    f.write_text(SO100)
+    arm = get_arm(str(f))
+    assert arm.urdf_joint_names == {"gripper": "gripper__joint"}
+    m = arm.kinematic_model
+    assert m.nq == 5 and [m.names[i] for i in range(1, m.njoints)] == list(arm.spec.joints)
+    tcp_parent = m.frames[m.getFrameId(arm.ee_frame_name)].parentFrame
+    assert m.frames[tcp_parent].name == "gripper" and m.frames[tcp_parent].type == pin.FrameType.BODY
+    # the jaw held at fixed_joints.gripper: 0.5 rad, not at 0
+    other = tmp_path / "so100b.yaml"
+    other.write_text(SO100.replace("name: so100", "name: so100b").replace("gripper: 0.5", "gripper: 0.0"))
+    jaw = [g.placement.rotation for g in arm.geometry("visual").geometryObjects if g.name.startswith("jaw")]
+    jaw0 = [g.placement.rotation for g in get_arm(str(other)).geometry("visual").geometryObjects
+            if g.name.startswith("jaw")]  # (the URDF gives the jaw no collision mesh)
+    assert jaw and not np.allclose(jaw[0], jaw0[0])
+    # what is left is that it has five joints: one line, naming the file and the field
+    assert main(["arms", str(f)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+    assert err.startswith(f"ers: error: {f}: joints: ") and "the analytical IK needs exactly 6" in err

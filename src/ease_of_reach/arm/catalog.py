@@ -25,6 +25,10 @@ from ..errors import ErsError
 #: A ``continuous`` joint's type attribute, whatever the attribute order or quotes.
 _CONTINUOUS = re.compile(r"""(<joint\b[^>]*?\btype\s*=\s*)(["'])continuous\2""")
 
+#: Appended to the name of a joint that has a link's name, in the URDF pinocchio reads
+#: (:attr:`ArmDescription.urdf_joint_names`).
+JOINT_SUFFIX = "__joint"
+
 #: The arm used when a scene names none.
 DEFAULT_ARM = "jaco"
 
@@ -254,18 +258,51 @@ class ArmDescription:
             raise self._fail("urdf", f"{self.urdf_path}: not valid XML: {e}") from None
 
     @functools.cached_property
+    def urdf_joint_names(self) -> dict[str, str]:
+        """``{name in the arm file: name in urdf_text}`` of the joints renamed because a link
+        has their name (the SO-100's link and joint ``gripper``): pinocchio cannot reduce a model where
+        two frames share a name. Empty for most URDFs (then the text keeps its names)."""
+        root = self._urdf_tree.getroot()
+        links = {lk.get("name") for lk in root.findall("link")}
+        joints = {j.get("name") for j in root.findall("joint")}
+        out = {}
+        for name in sorted(n for n in joints if n in links):
+            new = f"{name}{JOINT_SUFFIX}"
+            while new in links or new in joints:
+                new += "_"
+            out[name] = new
+        return out
+
+    def urdf_joint(self, name: str) -> str:
+        """The name a joint of the arm file has in :attr:`urdf_text` (:attr:`urdf_joint_names`)."""
+        return self.urdf_joint_names.get(name, name)
+
+    def file_joint(self, name: str) -> str:
+        """The inverse of :meth:`urdf_joint`: a joint of :attr:`urdf_text` by its URDF file's name."""
+        back = {v: k for k, v in self.urdf_joint_names.items()}
+        return back.get(name, name)
+
+    @functools.cached_property
     def urdf_text(self) -> str:
         """The URDF with continuous joints rewritten as revolute: their URDF limits kept, ±2π rad where
-        it gives none (then the file is rewritten by the XML library)."""
+        it gives none; joints that share a link's name renamed (:attr:`urdf_joint_names`). In either of
+        these last two cases the file is rewritten by the XML library."""
         import xml.etree.ElementTree as ET
 
         raw = self.urdf_path.read_text()
         missing = [j for j in self._urdf_tree.getroot().iter("joint") if j.get("type") == "continuous"
                    and (j.find("limit") is None or j.find("limit").get("lower") is None
                         or j.find("limit").get("upper") is None)]
-        if not missing:  # the text as it is, joint types swapped (its hash stays that of earlier versions)
+        renamed = self.urdf_joint_names
+        if not missing and not renamed:  # the text as it is, joint types swapped (its hash stays that of earlier versions)
             return _CONTINUOUS.sub(r"\1\2revolute\2", raw)
         root = ET.fromstring(raw)
+        for j in root.findall("joint"):
+            if j.get("name") in renamed:
+                j.set("name", renamed[j.get("name")])
+            for m in j.findall("mimic"):
+                if m.get("joint") in renamed:
+                    m.set("joint", renamed[m.get("joint")])
         for j in root.iter("joint"):
             if j.get("type") != "continuous":
                 continue

@@ -95,7 +95,7 @@ class Arm(ArmDescription):
             full = pin.buildModelFromXML(self.urdf_text)
         except (RuntimeError, ValueError) as e:
             raise self._fail("urdf", f"pinocchio cannot read it: {' '.join(str(e).split())}") from None
-        names = [full.names[i] for i in range(1, full.njoints)]
+        names = [self.file_joint(full.names[i]) for i in range(1, full.njoints)]
         for j in self.spec.joints:
             if j not in names:
                 raise self._fail("joints", f"{j!r}: no such movable joint in the URDF")
@@ -104,15 +104,15 @@ class Arm(ArmDescription):
                 raise self._fail(f"fixed_joints.{j}", "no such movable joint in the URDF")
         for i in range(1, full.njoints):
             if full.nqs[i] != 1:
-                raise self._fail("joints", f"{full.names[i]!r}: only one-angle (revolute, prismatic, "
+                raise self._fail("joints", f"{self.file_joint(full.names[i])!r}: only one-angle (revolute, prismatic, "
                                            "continuous) joints are supported")
-        lock = [i for i in range(1, full.njoints) if full.names[i] not in self.spec.joints]
+        lock = [i for i in range(1, full.njoints) if self.file_joint(full.names[i]) not in self.spec.joints]
         return full, lock
 
     def _q_locked(self, full: pin.Model) -> np.ndarray:
         q = pin.neutral(full)
         for j, v in self.spec.fixed_joints.items():
-            q[full.idx_qs[full.getJointId(j)]] = v
+            q[full.idx_qs[full.getJointId(self.urdf_joint(j))]] = v
         return q
 
     def _reduce(self, geometry: pin.GeometryModel | None = None):
@@ -129,7 +129,7 @@ class Arm(ArmDescription):
     def kinematic_model(self) -> pin.Model:
         """The model of :attr:`ArmSpec.joints` (nq = nv = dof, in that order), with the grasp frame."""
         model = self._reduce()
-        names = tuple(model.names[i] for i in range(1, model.njoints))
+        names = tuple(self.file_joint(model.names[i]) for i in range(1, model.njoints))
         if names != self.spec.joints:
             raise self._fail("joints", f"must be listed in the URDF's order {list(names)}")
         self._add_tcp(model)
