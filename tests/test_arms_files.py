@@ -201,3 +201,64 @@ def test_a_urdf_whose_link_and_joint_share_a_name_loads(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "Traceback" not in err
     assert err.startswith(f"ers: error: {f}: joints: ") and "the analytical IK needs exactly 6" in err
+
+
+def test_the_missing_model_hint_runs_as_written_for_an_arm_file(user_arm, cache, tmp_path, capsys, monkeypatch):
+    import re
+    import shlex
+
+    from ease_of_reach.arm.catalog import shipped_arms_dir
+
+    _, f, _ = user_arm
+    monkeypatch.chdir(f.parent)
+    assert main(["estimate", "default", "--arm", f.name, "--out", str(tmp_path / "e")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "no trained model ships for the arm 'myjaco'" in err
+    for kind in ("eq4", "directional"):  # a kind of shipped model the arm has none of: the same hint
+        assert main(["estimate", "default", "--arm", f.name, "--model", kind, "--out", str(tmp_path / "e")]) == 2
+        e = capsys.readouterr().err
+        assert "--model: no" in e and f"--arm {f.name} " in e and "No such file" not in e
+        assert str(shipped_arms_dir().parent) not in e  # no path inside the package the user never named
+    commands = re.search(r"train one: `([^`]*)`", err).group(1).split(" && ")
+    assert commands[0].startswith(f"ers dataset --arm {f.name} --samples 100")
+    monkeypatch.chdir(tmp_path)
+    shutil.copy(f, tmp_path / f.name)  # the hint's relative path, from a folder of the user's
+    small = {"dataset": ["--cells", "4", "--workers", "1", "--no-progress"], "train": ["--no-fine-map"]}
+    for c in commands:
+        argv = shlex.split(c)[1:]
+        argv = [("3" if a == "100" and argv[i - 1] == "--samples" else a) for i, a in enumerate(argv)]
+        assert main(argv + small[argv[0]]) == 0, capsys.readouterr().err
+    out = re.search(r"give it with --model (\S+) ", err).group(1)
+    assert main(["estimate", "default", "--arm", f.name, "--model", out, "--cells", "4", "--out", "e"]) == 0
+
+
+def test_the_minimum_sample_count_is_checked_where_it_is_chosen_and_by_train(user_arm, cache, tmp_path, capsys):
+    from ease_of_reach.blocking.dataset import DatasetConfig, run_dataset
+    from ease_of_reach.training import min_samples
+
+    assert min_samples("directional") == 2 and min_samples("eq4") == 90 and min_samples("eq4", 0.5) == 18
+    _, f, _ = user_arm
+    assert main(["dataset", "--arm", str(f), "--samples", "1", "--out", str(tmp_path / "d")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--samples: 1: a dataset needs at least 2 samples" in err
+    assert not (tmp_path / "d").exists()
+    one = tmp_path / "one"  # a 1-sample dataset made another way (the API)
+    run_dataset(one, DatasetConfig(samples=1, cells=4, arm=str(f.resolve())), workers=1, progress=False)
+    assert main(["train", str(one), "--out", str(tmp_path / "m.json")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "samples: 1 sample(s); a per-direction model needs at least 2" in err
+    assert main(["train", str(user_arm[0] / "ds"), "--kind", "eq4", "--out", str(tmp_path / "m.json")]) == 2
+    assert "an Eq. 4 model needs at least 90 at span 0.1" in capsys.readouterr().err
+    assert not (tmp_path / "m.json").exists()
+
+
+@pytest.mark.slow
+def test_train_computes_the_fine_map_on_its_workers_and_says_so(user_arm, cache, tmp_path, capsys):
+    root, _, _ = user_arm
+    model = tmp_path / "fine.json"
+    assert main(["train", str(root / "ds"), "--out", str(model), "--workers", "1"]) == 0
+    err = capsys.readouterr().err
+    assert "train: the fine map: the exact map of the empty training scene on 20 x 20 bases, on 1 worker(s)" in err
+    assert json.loads(model.read_text())["empty"].get("fine") is not None
+    assert main(["train", str(root / "ds"), "--out", str(model), "--workers", "1"]) == 0  # cached: no step
+    assert "the fine map" not in capsys.readouterr().err

@@ -223,8 +223,10 @@ def _add_train(sub) -> None:
                     help="where each Gaussian is centred (default: obstacle; 'cup' is Eq. 5 as written)")
     tr.add_argument("--no-fine-map", dest="fine", action="store_false",
                     help="do not compute the empty scene's exact map on cells 5 times finer, which a per-direction "
-                    "model is read with between its cells (a minute or two on two cores; without it the model is "
+                    "model is read with between its cells (1.5 to 21 minutes on two cores for a 20 x 20 dataset, then cached; without it the model is "
                     "read bilinearly between them)")
+    _workers(tr, "worker processes of the fine map (default: all cores)")
+    _no_progress(tr)
     tr.set_defaults(func=_cmd_train)
 
 
@@ -270,7 +272,8 @@ def _add_dataset(sub, exact_defaults) -> None:
         "same for any --workers, --scheduler or interruption. Ctrl-C or a kill keeps the finished "
         "samples; rerun with --resume to compute the rest.",
     )
-    d.add_argument("--samples", type=positive_int, required=True, metavar="N", help="number of samples")
+    d.add_argument("--samples", type=positive_int, required=True, metavar="N",
+                   help="number of samples (at least 2; 90 for the paper's Eq. 4, ers train --kind eq4)")
     _arm(d)
     _out(d, "dataset folder (created if missing; written by this process, also with --scheduler)")
     _workers(d, "local worker processes, or the workers of --scheduler local (default: all cores)", metavar="W")
@@ -605,6 +608,11 @@ def _cmd_dataset(args: argparse.Namespace) -> int:
     from .blocking.dataset import DatasetConfig, run_dataset
     from .exact import ExactOptions
 
+    from .training import min_samples
+
+    if args.samples < min_samples():  # the fewest `ers train` learns from: checked here, where N is chosen
+        raise ErsError(f"--samples: {args.samples}: a dataset needs at least {min_samples()} samples to train a "
+                       f"model on ({min_samples('eq4')} for the paper's Eq. 4, ers train --kind eq4)")
     _check_out_dir(args.out)
     options = ExactOptions()
     if args.planning_time is not None:
@@ -622,6 +630,9 @@ def _cmd_dataset(args: argparse.Namespace) -> int:
         check_target_fits(base, "dataset")  # the dataset's cup must fit the arm's hand
     except ErsError as exc:
         raise ErsError(f"{exc}; the dataset's cup (blocking/training_scene.py) cannot be changed yet") from None
+    if args.samples < min_samples("eq4"):
+        print(f"{PROG}: note: {args.samples} samples train the per-direction model (ers train); the paper's "
+              f"Eq. 4 (--kind eq4) needs at least {min_samples('eq4')}", file=sys.stderr)
     cache_dir = os.fspath(args.cache_dir.resolve()) if args.cache_dir is not None else None
     result = run_dataset(args.out, config, workers=args.workers, scheduler=args.scheduler,
                          resume=args.resume, progress=not args.no_progress, cache_dir=cache_dir)
@@ -639,12 +650,10 @@ def _model_arg(path, scene=None, source: str | None = None):
     """The model of ``--model``: a file, or ``directional`` / ``eq4`` for one shipped for the scene's arm
     (None: the arm's default). With ``source`` (the scene's file), the model is made ready for each of
     the scene's targets now (its own empty map computed if needed), a problem named after that file."""
-    from .estimate import estimator, load_model, shipped_model_path
+    from .estimate import estimator, load_model
 
     arm = scene.arm.name if scene is not None else None
-    if path is not None and str(path) in ("directional", "eq4") and not Path(path).exists():
-        path = shipped_model_path(arm, str(path))
-    model = load_model(path, arm=arm)
+    model = load_model(path, arm=arm)  # also 'directional' / 'eq4': the arm's shipped one
     if scene is not None and source is not None:
         for sc in ([scene] if len(scene.targets) == 1 else [scene.for_target(i) for i in range(len(scene.targets))]):
             try:
@@ -754,7 +763,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
     if args.out.exists() and args.out.is_dir():
         raise ErsError(f"{args.out}: --out: is a directory (give the model file's path)")
     r = train(args.dataset, args.out, span=args.span, centre=args.centre, kind=args.kind, arm=args.arm,
-              fine=args.fine)
+              fine=args.fine, workers=args.workers, progress=not args.no_progress,
+              log=None if args.no_progress else (lambda line: print(f"train: {line}", file=sys.stderr, flush=True)))
     for note in r.get("notes", []):
         print(f"train: {note}", file=sys.stderr)
     c = r["comparison"]

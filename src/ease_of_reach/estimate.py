@@ -85,19 +85,39 @@ def _load_model(path: str) -> Estimator:
 
 def load_model(path: str | Path | None = None, arm: str | None = None) -> Estimator:
     """The estimator of the model file at ``path`` (default: the shipped per-direction model of arm
-    ``arm``, a name or arm file, None: the default arm), cached per path: a
+    ``arm``, a name or arm file, None: the default arm; ``directional`` or ``eq4``, where no such file
+    is, the shipped model of that kind), cached per path: a
     :class:`~ease_of_reach.blocking.directional.DirectionalModel`, or an :class:`Eq4Estimator` on its
-    arm's shipped empty map."""
+    arm's shipped empty map. No model shipped for the arm: an :class:`ErsError` that says how to train one."""
+    kind = "directional"
+    if path is not None and str(path) in ("directional", "eq4") and not Path(path).exists():
+        kind, path = str(path), None
     if path is None:
-        p = shipped_model_path(arm)
+        p = shipped_model_path(arm, kind)
         if not p.is_file():
-            from .arm.catalog import describe_arm
-
-            name = describe_arm(arm).name
-            raise ErsError(f"{p}: cannot read file: no trained model ships for the arm {name!r} (train one: "
-                           f"ers dataset --arm {name} ... && ers train ..., docs/ARMS.md; then --model FILE)")
+            raise no_model_error(arm, kind)
         path = p
     return _load_model(str(Path(path)))
+
+
+def no_model_error(arm: str | None, kind: str = "directional") -> ErsError:
+    """The error of an arm (a name or arm file) no ``kind`` model ships for: the commands that train
+    one, written for this arm (its file's path where it is not a shipped arm)."""
+    import os
+
+    from .arm.catalog import describe_arm, shipped_arms_dir
+
+    d = describe_arm(arm)
+    if d.source.resolve().parent == shipped_arms_dir().resolve():
+        given, where = d.name, ""
+    else:
+        rel = os.path.relpath(d.source)
+        given, where = (rel if not rel.startswith("..") else os.fspath(d.source)), f" ({d.source})"
+    out = f"{d.name}-eq4.json" if kind == "eq4" else f"{d.name}.json"
+    how = " --kind eq4" if kind == "eq4" else ""
+    return ErsError(f"--model: no {'Eq. 4' if kind == 'eq4' else 'trained'} model ships for the arm {d.name!r}{where}; "
+                    f"train one: `ers dataset --arm {given} --samples 100 --out {d.name}-data && ers train "
+                    f"{d.name}-data{how} --out {out}`, then give it with --model {out} (docs/ARMS.md)")
 
 
 def model_arm(model) -> dict:

@@ -88,9 +88,40 @@ def _loess_version() -> str:
 #: What ``ers train --kind`` can learn: the per-direction estimate (default) or the paper's Eq. 4.
 KINDS = ("directional", "eq4")
 
+#: Points each local fit of Eq. 4's LOESS (degree 2) needs: a dataset needs this many / span samples.
+LOESS_MIN_POINTS = 3 * 3
+
+
+def min_samples(kind: str = "directional", span: float = DEFAULT_SPAN) -> int:
+    """The fewest samples a ``kind`` model is trained on: the per-direction model 2 (its tables span the
+    samples' distances and sizes); Eq. 4 as many as its LOESS with ``span`` needs
+    (:data:`LOESS_MIN_POINTS` / span: 90 at the default span 0.1)."""
+    if kind != "eq4":
+        return 2
+    n = max(1, int(LOESS_MIN_POINTS / float(span)) - 1)
+    while n * float(span) < LOESS_MIN_POINTS:
+        n += 1
+    return n
+
+
+def fine_map_scene(model, geometry):
+    """The empty scene whose exact map is a per-direction ``model``'s fine map, for its training
+    ``geometry`` (:func:`~ease_of_reach.estimate.own_fine_empty`'s, so that computing it here fills the
+    cache that function reads), and the engine options it is computed with."""
+    from .blocking.directional import FINE_RATIO
+    from .estimate import empty_scene_for
+    from .exact.records import ExactOptions
+
+    e = model.empty
+    empty_scene = empty_scene_for(geometry, len(e.dx), round(float(e.dx[1] - e.dx[0]), 12))
+    n, spacing = empty_scene.grid.cells, empty_scene.grid.spacing
+    fine = empty_scene_for(empty_scene, n * FINE_RATIO, round(spacing / FINE_RATIO, 12))
+    return fine, ExactOptions(**{k: float(v) for k, v in model.options.items()})
+
 
 def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obstacle", grid_points: int = 24,
-          kind: str = "directional", arm: str | None = None, fine: bool = True) -> dict:
+          kind: str = "directional", arm: str | None = None, fine: bool = True, workers: int | None = None,
+          progress: bool = False, log=None) -> dict:
     """Fit every sample of the dataset, learn the blocking model and save it (JSON) with provenance.
 
     ``kind="directional"`` (default): the per-direction model of
@@ -105,10 +136,15 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
     file): an :class:`ErsError` unless the dataset was computed for it; the model is for the dataset's arm.
     ``fine`` (a per-direction model): also compute the training geometry's exact empty map on cells
     :data:`~ease_of_reach.blocking.directional.FINE_RATIO` times finer, which the model is read with
-    between its cells (:func:`~ease_of_reach.estimate.add_fine_empty`; a minute or two on two cores,
-    then cached); where the engine's map is not the dataset's on its cells (another seed or planner
-    budget), the model is saved without it and the summary's ``notes`` say so.
+    between its cells (:func:`~ease_of_reach.estimate.add_fine_empty`; computed on ``workers`` local
+    processes, default all cores: 1.5 to 21 minutes on two cores for the default 20 x 20 dataset grid,
+    the longer for an arm that reaches the cup from more bases, then cached); where the engine's map is
+    not the dataset's on its cells (another seed or planner budget), the model is saved without it and
+    the summary's ``notes`` say so. ``log``: called with one line (str) as each step longer than a few
+    seconds starts; ``progress``: a bar on stderr for the fine map. A dataset of fewer than
+    :func:`min_samples` samples is an :class:`ErsError` that says the minimum.
     """
+    say = log if log is not None else (lambda line: None)
     if kind not in KINDS:
         raise ErsError(f"--kind: {kind!r} is not one of {', '.join(KINDS)}")
     if centre not in CENTRES:
@@ -122,6 +158,16 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
     out_path = Path(out_path)
     manifest = read_manifest(Path(dataset_dir))
     config, samples = load_dataset(dataset_dir)
+    need = min_samples(kind, span)
+    if len(samples) < need:
+        what = "an Eq. 4" if kind == "eq4" else "a per-direction"
+        raise ErsError(f"{dataset_dir}: samples: {len(samples)} sample(s); {what} model needs at least {need}"
+                       + (f" at span {float(span):g}" if kind == "eq4" else "")
+                       + f" (compute them: ers dataset --samples {need} or more)")
+    if kind == "directional" and (np.ptp([sm["distance"] for sm in samples]) <= 0
+                                  or np.ptp([sm["size"] for sm in samples]) <= 0):
+        raise ErsError(f"{dataset_dir}: samples: every sample has one obstacle distance or size; the model's "
+                       "tables need two (compute more samples)")
     if arm is not None:
         if describe_arm(arm).name != config.arm_name():
             raise ErsError(f"--arm: {describe_arm(arm).name!r}, but the dataset {dataset_dir} was computed for "
@@ -143,6 +189,10 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
                        f"non-zero blocking map) are too few for LOESS with span {span}")
     t2 = time.perf_counter()
     ring = arm_base_ring(config.arm)
+    if len(samples) >= 50:
+        say(f"fitting the {kind} model to {len(samples)} samples" + (
+            " (the arm's body checked at each sample's cached grasps: about 0.1 s a sample on 2 cores)"
+            if kind == "directional" else " (its LOESS)"))
     if kind == "directional":
         if any(s.get("status") is None for s in samples):
             raise ErsError(f"{manifest_path(dataset_dir)}: dataset_version: the directional model needs the "
@@ -170,8 +220,9 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
 
         t3 = time.perf_counter()
         geometry = scene_from_dict(training_scene_dict(cells=cfg["cells"], spacing=cfg["spacing"], arm=config.arm))
+        _compute_fine_map(model, geometry, workers, progress, say)
         try:
-            add_fine_empty(model, geometry)
+            add_fine_empty(model, geometry, progress=False)
         except ValueError as e:
             notes.append(f"no fine map ({e}): the model is read bilinearly between its cells")
         t_fine = time.perf_counter() - t3
@@ -218,6 +269,38 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
             "kind": kind, "centre": centre, "comparison": comparison,
             "train_rmse": None if gaussian is None else list(gaussian.train_rmse_), "notes": notes,
             "seconds": {**provenance["seconds"], "total": time.perf_counter() - t0}}
+
+
+#: What a fine map of :data:`FINE_MAP_CELLS` bases (100 x 100, the default 20 x 20 dataset grid's) took
+#: on 2 cores (s): the JACO about 1.5 minutes, a UR10 21 minutes (docs/BENCHMARKS.md, docs/ARMS.md).
+FINE_MAP_CELLS = 100 * 100
+FINE_MAP_SECONDS = (90.0, 1260.0)
+
+
+def _duration(seconds: float) -> str:
+    return f"{seconds:.0f} s" if seconds < 90 else f"{seconds / 60:.0f} min"
+
+
+def _compute_fine_map(model, geometry, workers: int | None, progress: bool, say) -> None:
+    """The fine map's exact records, computed now on ``workers`` processes (default: all cores) with a
+    bar and kept in the empty-map cache, where :func:`~ease_of_reach.estimate.add_fine_empty` reads
+    them (nothing to do when the cache holds them)."""
+    import os
+    import sys
+
+    from .exact.cache import default_cache_dir, find_empty
+    from .exact.engine import empty_records
+
+    scene, options = fine_map_scene(model, geometry)
+    if find_empty(scene, options, 0) is not None:
+        return
+    n, w = scene.grid.cells, workers or os.cpu_count() or 1
+    share = n * n / FINE_MAP_CELLS
+    say(f"the fine map: the exact map of the empty training scene on {n} x {n} bases, on {w} worker(s), once "
+        f"(then cached in {default_cache_dir()}): about {_duration(share * FINE_MAP_SECONDS[0])} to "
+        f"{_duration(share * FINE_MAP_SECONDS[1])} on 2 cores, the longer the more bases reach the cup; "
+        "--no-fine-map skips it (the model is then read bilinearly between its cells)")
+    empty_records(scene, options, 0, workers=w, progress=progress and sys.stderr.isatty())
 
 
 def plot_model(model_path, out_dir, dataset_dir=None, notes: list | None = None) -> list[Path]:
