@@ -262,3 +262,28 @@ def test_train_computes_the_fine_map_on_its_workers_and_says_so(user_arm, cache,
     assert json.loads(model.read_text())["empty"].get("fine") is not None
     assert main(["train", str(root / "ds"), "--out", str(model), "--workers", "1"]) == 0  # cached: no step
     assert "the fine map" not in capsys.readouterr().err
+
+
+def test_a_grid_that_cuts_the_arms_ring_off_is_a_warning_naming_its_fields(tmp_path, capsys):
+    from ease_of_reach.arm.model import get_arm
+    from ease_of_reach.cli import _warn_ring_cut
+    from ease_of_reach.scene import load_default_scene
+
+    scene = load_default_scene()  # 20 x 20 cells 0.1 m apart: 0.95 m each way from the cup
+    reach = get_arm("jaco").horizontal_reach(scene.table.height + 0.06 - scene.base_height)
+    assert 0.7 < reach < get_arm("jaco").ik().reach_radius + 1e-9
+    ring = np.zeros((20, 20), dtype=int)
+    ring[5:15, 5:15] = 15
+    ring[0, 0] = 1  # a corner just reached: not a ring cut off
+    _warn_ring_cut("s.yaml", scene, ring)
+    assert capsys.readouterr().err == ""
+    ring[:, 0] = 12  # the arm reaches well from the grid's edge
+    _warn_ring_cut("s.yaml", scene, ring)
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("ers: warning: s.yaml: grid.cells, grid.spacing: the arm 'jaco' reaches the target from "
+                          "the grid's edge (empty-scene CDGT up to 12 there, of 15)")
+    assert f"the arm up to {reach:.2f} m" in err and "grid.cells" in err and len(err.splitlines()) == 1
+    # the command: a 3 x 3 grid 0.3 m apart is all edge
+    assert main(["exact", "default", "--cells", "3", "--spacing", "0.3", "--out", str(tmp_path / "e"), "--workers",
+                 "1", "--no-progress", "--cache-dir", str(tmp_path / "cache")]) == 0
+    assert "grid.cells, grid.spacing: the arm 'jaco' reaches the target from the grid's edge" in capsys.readouterr().err

@@ -599,9 +599,38 @@ def _cmd_exact(args: argparse.Namespace) -> int:
     if result.map.cdgt_max_empty == 0:
         print(f"{PROG}: warning: {_source(args.scene)}: arm.base_height: from no base of the grid does the arm reach "
               "the target, even with nothing on the table: every ERS is 0", file=sys.stderr)
+    _warn_ring_cut(_source(args.scene), scene, result.empty_cdgt)
     paths = _write_outputs(args.out, result, scene)
     print(_summary(result, paths))
     return 0
+
+
+#: ``ers exact`` warns that the grid cuts the arm's ring off when a cell on its edge has at least this share
+#: of the empty scene's largest CDGT.
+RING_CUT_SHARE = 0.5
+
+
+def _warn_ring_cut(source: str, scene, empty_cdgt) -> None:
+    """A ``warning:`` line when the arm reaches the target well (:data:`RING_CUT_SHARE`) from a cell on the
+    grid's edge in the empty scene (``empty_cdgt`` (ny, nx)): its ring of bases goes on beyond the grid,
+    and so may the best base."""
+    from .arm.model import get_arm
+    from .grasps import grasp_point
+
+    c = np.asarray(empty_cdgt)
+    if c.size == 0:
+        return
+    edge = np.concatenate([c[0], c[-1], c[:, 0], c[:, -1]])
+    if edge.max() <= 0 or edge.max() < RING_CUT_SHARE * c.max():  # (the JACO's default grid: 1 of 15 at a corner)
+        return
+    arm = get_arm(scene.arm.name)
+    reach = arm.horizontal_reach(float(grasp_point(scene)[2]) - scene.base_height)
+    sp, n = scene.grid.spacing, scene.grid.cells
+    need = int(np.ceil(2 * reach / sp - 1e-9)) + 1
+    print(f"{PROG}: warning: {source}: grid.cells, grid.spacing: the arm {arm.name!r} reaches the target from the "
+          f"grid's edge (empty-scene CDGT up to {int(edge.max())} there, of {int(c.max())}): the {n} x {n} cells "
+          f"{sp:g} m apart reach {(n - 1) * sp / 2:.2f} m from the target, the arm up to {reach:.2f} m; its ring of "
+          f"bases is cut off (grid.cells {need} at this spacing covers it)", file=sys.stderr)
 
 
 def _cmd_dataset(args: argparse.Namespace) -> int:

@@ -231,6 +231,15 @@ class Arm(ArmDescription):
         if pairs:
             raise self._fail("home.q", f"the arm collides with itself there ({pairs[0][0]} with {pairs[0][1]})")
 
+    def horizontal_reach(self, dz: float) -> float:
+        """An upper bound (m) on the horizontal distance from the base's vertical axis at which the grasp
+        frame can be ``dz`` m above the base: the IK's reach ball (:attr:`~ease_of_reach.arm.ik.ArmIK.reach_radius`
+        round its centre on the first joint's axis) cut at that height."""
+        ik = self.ik()
+        c = np.asarray(ik.reach_centre, dtype=float)
+        h2 = ik.reach_radius ** 2 - (float(dz) - float(c[2])) ** 2
+        return float(np.hypot(c[0], c[1])) + (float(np.sqrt(h2)) if h2 > 0 else 0.0)
+
     def ik(self, tol: float = 1e-6):
         """The analytical IK of the grasp frame (:class:`~ease_of_reach.arm.ik.ArmIK`)."""
         from .ik import ArmIK, IkError
