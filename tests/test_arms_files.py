@@ -29,13 +29,17 @@ def user_arm(tmp_path_factory):
     (root / "arms").mkdir()
     f = root / "arms" / "myjaco.yaml"
     f.write_text(describe_arm("jaco").source.read_text().replace("name: jaco", "name: myjaco"))
+    old = os.environ.get("ERS_CACHE_DIR")
     os.environ["ERS_CACHE_DIR"] = str(root / "cache")  # this module's maps, never ~/.cache
     try:
         assert main(["dataset", "--arm", str(f), "--samples", "4", "--cells", "4", "--out", str(root / "ds"),
                      "--workers", "1", "--no-progress"]) == 0
         assert main(["train", str(root / "ds"), "--out", str(root / "models" / "myjaco.json"), "--no-fine-map"]) == 0
     finally:
-        del os.environ["ERS_CACHE_DIR"]
+        if old is None:
+            os.environ.pop("ERS_CACHE_DIR", None)
+        else:
+            os.environ["ERS_CACHE_DIR"] = old
     return root, f, root / "models" / "myjaco.json"
 
 
@@ -151,7 +155,8 @@ def test_a_flange_without_fingers_refuses_no_target_and_an_opening_refuses_wider
     out = tmp_path / "e"
     code = main(["exact", "default", "--arm", str(flange), "--cells", "2", "--spacing", "0.5", "--out", str(out),
                  "--workers", "1", "--no-progress", "--cache-dir", str(tmp_path / "cache")])
-    assert code == 0, capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert code == 0 and "error" not in err, err
     narrow = tmp_path / "ur10n.yaml"
     narrow.write_text(UR10.replace("name: ur10", "name: ur10n").replace("closing_axis: +x}",
                                                                          "closing_axis: +x, opening: 0.05}"))
