@@ -272,7 +272,8 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
 
 
 #: What a fine map of :data:`FINE_MAP_CELLS` bases (100 x 100, the default 20 x 20 dataset grid's) took
-#: on 2 cores (s): the JACO about 1.5 minutes, a UR10 21 minutes (docs/BENCHMARKS.md, docs/ARMS.md).
+#: on 2 cores (s): the JACO about 1.5 minutes, a long-reaching arm about 21 minutes (docs/BENCHMARKS.md,
+#: docs/ARMS.md).
 FINE_MAP_CELLS = 100 * 100
 FINE_MAP_SECONDS = (90.0, 1260.0)
 
