@@ -174,6 +174,8 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
                            f"the arm {config.arm_name()!r}")
     t_load = time.perf_counter() - t0
     t1 = time.perf_counter()
+    if len(samples) >= 200:  # about 8 ms a sample
+        say(f"fitting the paper's Gaussian (Eq. 9) to each of {len(samples)} samples")
     table, comparison = fit_dataset(samples)
     t_fit = time.perf_counter() - t1
     suffix = "" if centre == "obstacle" else "_cup"
