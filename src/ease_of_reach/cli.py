@@ -659,9 +659,6 @@ def _cmd_dataset(args: argparse.Namespace) -> int:
         check_target_fits(base, "dataset")  # the dataset's cup must fit the arm's hand
     except ErsError as exc:
         raise ErsError(f"{exc}; the dataset's cup (blocking/training_scene.py) cannot be changed yet") from None
-    if args.samples < min_samples("eq4"):
-        print(f"{PROG}: note: {args.samples} samples train the per-direction model (ers train); the paper's "
-              f"Eq. 4 (--kind eq4) needs at least {min_samples('eq4')}", file=sys.stderr)
     cache_dir = os.fspath(args.cache_dir.resolve()) if args.cache_dir is not None else None
     result = run_dataset(args.out, config, workers=args.workers, scheduler=args.scheduler,
                          resume=args.resume, progress=not args.no_progress, cache_dir=cache_dir)
