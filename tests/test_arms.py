@@ -291,11 +291,13 @@ def test_the_ur5_cannot_grasp_the_cup_it_is_too_wide_for_its_plates(tmp_path, ca
     # (in_collision where the home collides: no path could start)
     assert {rec.status for rec in r.records} <= {APPROACH_BLOCKED, UNREACHABLE, IN_COLLISION} and r.map.cdgt.max() == 0
     assert APPROACH_BLOCKED in {rec.status for rec in r.records}
-    for argv in (["exact", "default", "--arm", "ur5", "--out", str(tmp_path / "e")],
-                 ["dataset", "--arm", "ur5", "--samples", "2", "--out", str(tmp_path / "d")]):
+    for argv, what in ((["exact", "default", "--arm", "ur5", "--out", str(tmp_path / "e")],
+                        "target.radius: the target is 0.08 m across"),
+                       (["dataset", "--arm", "ur5", "--samples", "2", "--out", str(tmp_path / "d")],
+                        "--arm: the dataset's cup is 0.08 m across")):
         assert main(argv) == 2
         err = capsys.readouterr().err.strip()
-        assert len(err.splitlines()) == 1 and "target.radius: the target is 0.08 m across" in err, err
+        assert len(err.splitlines()) == 1 and what in err, err
         assert "ur5 arm's open hand (0.055 m" in err
     assert not (tmp_path / "e").exists() and not (tmp_path / "d").exists()
 

@@ -653,12 +653,16 @@ def _cmd_dataset(args: argparse.Namespace) -> int:
     except ErsError as exc:
         raise ErsError(f"--cells/--spacing: {exc}") from None
     _check_arm(base)
-    from .arm.opening import check_target_fits
+    from .arm.catalog import describe_arm
+    from .arm.opening import check_target_fits, hand_opening
 
     try:
         check_target_fits(base, "dataset")  # the dataset's cup must fit the arm's hand
-    except ErsError as exc:
-        raise ErsError(f"{exc}; the dataset's cup (blocking/training_scene.py) cannot be changed yet") from None
+    except ErsError:
+        raise ErsError(f"--arm: the dataset's cup is {2 * base.target.radius:.3g} m across, wider than the "
+                       f"{describe_arm(base.arm.name).name} arm's open hand ({hand_opening(base.arm.name):.3g} m, "
+                       "`ers arms` shows it): no dataset, so no model, can be made for this arm yet (the "
+                       "training cup cannot be changed); ers exact maps targets it fits (docs/ARMS.md)") from None
     cache_dir = os.fspath(args.cache_dir.resolve()) if args.cache_dir is not None else None
     result = run_dataset(args.out, config, workers=args.workers, scheduler=args.scheduler,
                          resume=args.resume, progress=not args.no_progress, cache_dir=cache_dir)
