@@ -232,8 +232,10 @@ def _add_train(sub) -> None:
                     help="where each Gaussian is centred (default: obstacle; 'cup' is Eq. 5 as written)")
     tr.add_argument("--no-fine-map", dest="fine", action="store_false",
                     help="do not compute the empty scene's exact map on cells 5 times finer, which a per-direction "
-                    "model is read with between its cells (a minute or two on two cores; without it the model is "
+                    "model is read with between its cells (1.5 to 21 minutes on two cores for a 20 x 20 dataset, then cached; without it the model is "
                     "read bilinearly between them)")
+    _workers(tr, "worker processes of the fine map (default: all cores)")
+    _no_progress(tr)
     tr.set_defaults(func=_cmd_train)
 
 
@@ -279,7 +281,8 @@ def _add_dataset(sub, exact_defaults) -> None:
         "same for any --workers, --scheduler or interruption. Ctrl-C or a kill keeps the finished "
         "samples; rerun with --resume to compute the rest.",
     )
-    d.add_argument("--samples", type=positive_int, required=True, metavar="N", help="number of samples")
+    d.add_argument("--samples", type=positive_int, required=True, metavar="N",
+                   help="number of samples (at least 2; 90 for the paper's Eq. 4, ers train --kind eq4)")
     _arm(d)
     _out(d, "dataset folder (created if missing; written by this process, also with --scheduler)")
     _workers(d, "local worker processes, or the workers of --scheduler local (default: all cores)", metavar="W")
@@ -627,15 +630,49 @@ def _cmd_exact(args: argparse.Namespace) -> int:
     if result.map.cdgt_max_empty == 0:
         print(f"{PROG}: warning: {_source(args.scene)}: arm.base_height: from no base of the grid does the arm reach "
               "the target, even with nothing on the table: every ERS is 0", file=sys.stderr)
+    _warn_ring_cut(_source(args.scene), scene, result.empty_cdgt)
     paths = _write_outputs(args.out, result, scene)
     print(_summary(result, paths))
     return 0
+
+
+#: ``ers exact`` warns that the grid cuts the arm's ring off when a cell on its edge has at least this share
+#: of the empty scene's largest CDGT.
+RING_CUT_SHARE = 0.5
+
+
+def _warn_ring_cut(source: str, scene, empty_cdgt) -> None:
+    """A ``warning:`` line when the arm reaches the target well (:data:`RING_CUT_SHARE`) from a cell on the
+    grid's edge in the empty scene (``empty_cdgt`` (ny, nx)): its ring of bases goes on beyond the grid,
+    and so may the best base."""
+    from .arm.model import get_arm
+    from .grasps import grasp_point
+
+    c = np.asarray(empty_cdgt)
+    if c.size == 0:
+        return
+    edge = np.concatenate([c[0], c[-1], c[:, 0], c[:, -1]])
+    if edge.max() <= 0 or edge.max() < RING_CUT_SHARE * c.max():  # (the JACO's default grid: 1 of 15 at a corner)
+        return
+    arm = get_arm(scene.arm.name)
+    reach = arm.horizontal_reach(float(grasp_point(scene)[2]) - scene.base_height)
+    sp, n = scene.grid.spacing, scene.grid.cells
+    need = int(np.ceil(2 * reach / sp - 1e-9)) + 1
+    print(f"{PROG}: warning: {source}: grid.cells, grid.spacing: the arm {arm.name!r} reaches the target from the "
+          f"grid's edge (empty-scene CDGT up to {int(edge.max())} there, of {int(c.max())}): the {n} x {n} cells "
+          f"{sp:g} m apart reach {(n - 1) * sp / 2:.2f} m from the target, the arm up to {reach:.2f} m; its ring of "
+          f"bases is cut off (grid.cells {need} at this spacing covers it)", file=sys.stderr)
 
 
 def _cmd_dataset(args: argparse.Namespace) -> int:
     from .blocking.dataset import DatasetConfig, run_dataset
     from .exact import ExactOptions
 
+    from .training import min_samples
+
+    if args.samples < min_samples():  # the fewest `ers train` learns from: checked here, where N is chosen
+        raise ErsError(f"--samples: {args.samples}: a dataset needs at least {min_samples()} samples to train a "
+                       f"model on ({min_samples('eq4')} for the paper's Eq. 4, ers train --kind eq4)")
     _check_out_dir(args.out)
     options = ExactOptions()
     if args.planning_time is not None:
@@ -647,12 +684,16 @@ def _cmd_dataset(args: argparse.Namespace) -> int:
     except ErsError as exc:
         raise ErsError(f"--cells/--spacing: {exc}") from None
     _check_arm(base)
-    from .arm.opening import check_target_fits
+    from .arm.catalog import describe_arm
+    from .arm.opening import check_target_fits, hand_opening
 
     try:
         check_target_fits(base, "dataset")  # the dataset's cup must fit the arm's hand
-    except ErsError as exc:
-        raise ErsError(f"{exc}; the dataset's cup (blocking/training_scene.py) cannot be changed yet") from None
+    except ErsError:
+        raise ErsError(f"--arm: the dataset's cup is {2 * base.target.radius:.3g} m across, wider than the "
+                       f"{describe_arm(base.arm.name).name} arm's open hand ({hand_opening(base.arm.name):.3g} m, "
+                       "`ers arms` shows it): no dataset, so no model, can be made for this arm yet (the "
+                       "training cup cannot be changed); ers exact maps targets it fits (docs/ARMS.md)") from None
     cache_dir = os.fspath(args.cache_dir.resolve()) if args.cache_dir is not None else None
     result = run_dataset(args.out, config, workers=args.workers, scheduler=args.scheduler,
                          resume=args.resume, progress=not args.no_progress, cache_dir=cache_dir)
@@ -670,12 +711,10 @@ def _model_arg(path, scene=None, source: str | None = None):
     """The model of ``--model``: a file, or ``directional`` / ``eq4`` for one shipped for the scene's arm
     (None: the arm's default). With ``source`` (the scene's file), the model is made ready for each of
     the scene's targets now (its own empty map computed if needed), a problem named after that file."""
-    from .estimate import estimator, load_model, shipped_model_path
+    from .estimate import estimator, load_model
 
     arm = scene.arm.name if scene is not None else None
-    if path is not None and str(path) in ("directional", "eq4") and not Path(path).exists():
-        path = shipped_model_path(arm, str(path))
-    model = load_model(path, arm=arm)
+    model = load_model(path, arm=arm)  # also 'directional' / 'eq4': the arm's shipped one
     if scene is not None and source is not None:
         for sc in ([scene] if len(scene.targets) == 1 else [scene.for_target(i) for i in range(len(scene.targets))]):
             try:
@@ -785,7 +824,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
     if args.out.exists() and args.out.is_dir():
         raise ErsError(f"{args.out}: --out: is a directory (give the model file's path)")
     r = train(args.dataset, args.out, span=args.span, centre=args.centre, kind=args.kind, arm=args.arm,
-              fine=args.fine)
+              fine=args.fine, workers=args.workers, progress=not args.no_progress,
+              log=None if args.no_progress else (lambda line: print(f"train: {line}", file=sys.stderr, flush=True)))
     for note in r.get("notes", []):
         print(f"train: {note}", file=sys.stderr)
     c = r["comparison"]
@@ -853,6 +893,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
 def _cmd_arms(args: argparse.Namespace) -> int:
     from .arm.catalog import shipped_arm_names
     from .arm.model import get_arm
+    from .arm.opening import opening_reading
     from .estimate import shipped_models
 
     rows = []
@@ -861,8 +902,10 @@ def _cmd_arms(args: argparse.Namespace) -> int:
         arm.load()  # the hulls, and the home's limits and self-collision: a bad file is one line here
         ik = arm.ik()
         models = ", ".join(shipped_models(name)) or "none (train one: docs/ARMS.md)"
+        opening, how = opening_reading(name)
+        hand = f"hand opening {opening:.3f} m ({how})" if opening is not None else f"hand opening {how}"
         rows.append(f"{arm.name}: {arm.dof} joints ({len(arm.locked)} locked for IK), reach <= {ik.reach_radius:.2f} m, "
-                    f"models: {models}; {arm.spec.description or arm.source}")
+                    f"{hand}, models: {models}; {arm.spec.description or arm.source}")
     print("\n".join(rows))
     return 0
 

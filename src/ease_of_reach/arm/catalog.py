@@ -25,6 +25,10 @@ from ..errors import ErsError
 #: A ``continuous`` joint's type attribute, whatever the attribute order or quotes.
 _CONTINUOUS = re.compile(r"""(<joint\b[^>]*?\btype\s*=\s*)(["'])continuous\2""")
 
+#: Appended to the name of a joint that has a link's name, in the URDF pinocchio reads
+#: (:attr:`ArmDescription.urdf_joint_names`).
+JOINT_SUFFIX = "__joint"
+
 #: The arm used when a scene names none.
 DEFAULT_ARM = "jaco"
 
@@ -142,15 +146,48 @@ def robot_data_share() -> Path:
     raise ErsError(f"{ROBOT_DATA}: not found; install the package (pip install example-robot-data) or set ERS_ROBOT_DATA")
 
 
+#: The environment variable that carries :func:`read_arm_files` to ``spawn`` worker processes (JSON
+#: ``{name: absolute path}``).
+ARM_FILES_ENV = "ERS_ARM_FILES"
+
+
+def read_arm_files() -> dict[str, str]:
+    """The arm files (not shipped) this process has read, by their ``name``: ``{name: absolute path}``,
+    the last one read for each name. A model records its arm by name and URDF hash, not by path; this
+    is how the name of an arm given as a file (``--arm FILE``, ``arm: {name: FILE}``) is found again,
+    also in the worker processes started after the file was read (they inherit the environment)."""
+    import json
+
+    try:
+        d = json.loads(os.environ.get(ARM_FILES_ENV) or "{}")
+    except ValueError:
+        return {}
+    return {k: v for k, v in d.items() if isinstance(k, str) and isinstance(v, str)} if isinstance(d, dict) else {}
+
+
+def _remember_arm_file(name: str, path: Path) -> None:
+    import json
+
+    d = read_arm_files()
+    if d.get(name) != os.fspath(path):
+        d[name] = os.fspath(path)
+        os.environ[ARM_FILES_ENV] = json.dumps(d, sort_keys=True)
+
+
 def arm_file(name_or_path: str | os.PathLike | None) -> Path:
-    """The arm file a name (a shipped arm) or path stands for; None is :data:`DEFAULT_ARM`."""
+    """The arm file a name or path stands for; None is :data:`DEFAULT_ARM`. A name is a shipped arm's
+    or the ``name`` of an arm file this process has read (:func:`read_arm_files`)."""
     text = os.fspath(name_or_path) if name_or_path is not None else DEFAULT_ARM
     if is_arm_name(text):
         shipped = shipped_arms_dir() / f"{text}.yaml"
-        if not shipped.is_file():
-            raise ErsError(f"arm: {text!r}: no such shipped arm (known: {', '.join(shipped_arm_names())}) "
-                           "and not an arm file path")
-        return shipped
+        if shipped.is_file():
+            return shipped
+        known = read_arm_files().get(text)
+        if known is not None and Path(known).is_file():
+            return Path(known)
+        raise ErsError(f"arm: {text!r}: no such shipped arm (known: {', '.join(shipped_arm_names())}); "
+                       f"for your own arm give its arm file's path (e.g. --arm {text}.yaml, or "
+                       f"arm: {{name: {text}.yaml}} in the scene, relative to the scene file)")
     path = Path(text)
     if not path.is_file():
         why = "not a regular file" if path.exists() else "No such file"
@@ -225,18 +262,51 @@ class ArmDescription:
             raise self._fail("urdf", f"{self.urdf_path}: not valid XML: {e}") from None
 
     @functools.cached_property
+    def urdf_joint_names(self) -> dict[str, str]:
+        """``{name in the arm file: name in urdf_text}`` of the joints renamed because a link
+        has their name (the SO-100's link and joint ``gripper``): pinocchio cannot reduce a model where
+        two frames share a name. Empty for most URDFs (then the text keeps its names)."""
+        root = self._urdf_tree.getroot()
+        links = {lk.get("name") for lk in root.findall("link")}
+        joints = {j.get("name") for j in root.findall("joint")}
+        out = {}
+        for name in sorted(n for n in joints if n in links):
+            new = f"{name}{JOINT_SUFFIX}"
+            while new in links or new in joints:
+                new += "_"
+            out[name] = new
+        return out
+
+    def urdf_joint(self, name: str) -> str:
+        """The name a joint of the arm file has in :attr:`urdf_text` (:attr:`urdf_joint_names`)."""
+        return self.urdf_joint_names.get(name, name)
+
+    def file_joint(self, name: str) -> str:
+        """The inverse of :meth:`urdf_joint`: a joint of :attr:`urdf_text` by its URDF file's name."""
+        back = {v: k for k, v in self.urdf_joint_names.items()}
+        return back.get(name, name)
+
+    @functools.cached_property
     def urdf_text(self) -> str:
         """The URDF with continuous joints rewritten as revolute: their URDF limits kept, ±2π rad where
-        it gives none (then the file is rewritten by the XML library)."""
+        it gives none; joints that share a link's name renamed (:attr:`urdf_joint_names`). In either of
+        these last two cases the file is rewritten by the XML library."""
         import xml.etree.ElementTree as ET
 
         raw = self.urdf_path.read_text()
         missing = [j for j in self._urdf_tree.getroot().iter("joint") if j.get("type") == "continuous"
                    and (j.find("limit") is None or j.find("limit").get("lower") is None
                         or j.find("limit").get("upper") is None)]
-        if not missing:  # the text as it is, joint types swapped (its hash stays that of earlier versions)
+        renamed = self.urdf_joint_names
+        if not missing and not renamed:  # the text as it is, joint types swapped (its hash stays that of earlier versions)
             return _CONTINUOUS.sub(r"\1\2revolute\2", raw)
         root = ET.fromstring(raw)
+        for j in root.findall("joint"):
+            if j.get("name") in renamed:
+                j.set("name", renamed[j.get("name")])
+            for m in j.findall("mimic"):
+                if m.get("joint") in renamed:
+                    m.set("joint", renamed[m.get("joint")])
         for j in root.iter("joint"):
             if j.get("type") != "continuous":
                 continue
@@ -275,7 +345,13 @@ class ArmDescription:
 
 @functools.lru_cache(maxsize=16)
 def _description_at(path: str) -> ArmDescription:
-    return ArmDescription(read_arm_spec(Path(path)), Path(path))
+    spec = read_arm_spec(Path(path))
+    if Path(path).parent != shipped_arms_dir().resolve():
+        if (shipped_arms_dir() / f"{spec.name}.yaml").is_file():
+            raise ErsError(f"{path}: name: {spec.name!r} is a shipped arm's name; give your arm another name "
+                           "(models and cached maps know an arm by its name and URDF hash)")
+        _remember_arm_file(spec.name, Path(path))
+    return ArmDescription(spec, Path(path))
 
 
 @functools.lru_cache(maxsize=32)

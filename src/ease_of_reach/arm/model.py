@@ -95,7 +95,7 @@ class Arm(ArmDescription):
             full = pin.buildModelFromXML(self.urdf_text)
         except (RuntimeError, ValueError) as e:
             raise self._fail("urdf", f"pinocchio cannot read it: {' '.join(str(e).split())}") from None
-        names = [full.names[i] for i in range(1, full.njoints)]
+        names = [self.file_joint(full.names[i]) for i in range(1, full.njoints)]
         for j in self.spec.joints:
             if j not in names:
                 raise self._fail("joints", f"{j!r}: no such movable joint in the URDF")
@@ -104,15 +104,15 @@ class Arm(ArmDescription):
                 raise self._fail(f"fixed_joints.{j}", "no such movable joint in the URDF")
         for i in range(1, full.njoints):
             if full.nqs[i] != 1:
-                raise self._fail("joints", f"{full.names[i]!r}: only one-angle (revolute, prismatic, "
+                raise self._fail("joints", f"{self.file_joint(full.names[i])!r}: only one-angle (revolute, prismatic, "
                                            "continuous) joints are supported")
-        lock = [i for i in range(1, full.njoints) if full.names[i] not in self.spec.joints]
+        lock = [i for i in range(1, full.njoints) if self.file_joint(full.names[i]) not in self.spec.joints]
         return full, lock
 
     def _q_locked(self, full: pin.Model) -> np.ndarray:
         q = pin.neutral(full)
         for j, v in self.spec.fixed_joints.items():
-            q[full.idx_qs[full.getJointId(j)]] = v
+            q[full.idx_qs[full.getJointId(self.urdf_joint(j))]] = v
         return q
 
     def _reduce(self, geometry: pin.GeometryModel | None = None):
@@ -129,7 +129,7 @@ class Arm(ArmDescription):
     def kinematic_model(self) -> pin.Model:
         """The model of :attr:`ArmSpec.joints` (nq = nv = dof, in that order), with the grasp frame."""
         model = self._reduce()
-        names = tuple(model.names[i] for i in range(1, model.njoints))
+        names = tuple(self.file_joint(model.names[i]) for i in range(1, model.njoints))
         if names != self.spec.joints:
             raise self._fail("joints", f"must be listed in the URDF's order {list(names)}")
         self._add_tcp(model)
@@ -230,6 +230,15 @@ class Arm(ArmDescription):
         pairs = CollisionChecker(arm, []).colliding_pairs(q)
         if pairs:
             raise self._fail("home.q", f"the arm collides with itself there ({pairs[0][0]} with {pairs[0][1]})")
+
+    def horizontal_reach(self, dz: float) -> float:
+        """An upper bound (m) on the horizontal distance from the base's vertical axis at which the grasp
+        frame can be ``dz`` m above the base: the IK's reach ball (:attr:`~ease_of_reach.arm.ik.ArmIK.reach_radius`
+        round its centre on the first joint's axis) cut at that height."""
+        ik = self.ik()
+        c = np.asarray(ik.reach_centre, dtype=float)
+        h2 = ik.reach_radius ** 2 - (float(dz) - float(c[2])) ** 2
+        return float(np.hypot(c[0], c[1])) + (float(np.sqrt(h2)) if h2 > 0 else 0.0)
 
     def ik(self, tol: float = 1e-6):
         """The analytical IK of the grasp frame (:class:`~ease_of_reach.arm.ik.ArmIK`)."""

@@ -1,0 +1,294 @@
+"""An arm that is only a file outside the package: its file and its model found from any path (the
+command line, a scene file's folder), also with the package installed read-only.
+
+One tiny dataset and model (4 samples on 4 x 4 cells, a few seconds) serve every test here.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ease_of_reach.arm.catalog import ARM_FILES_ENV, arm_file, describe_arm
+from ease_of_reach.cli import main
+from ease_of_reach.errors import ErsError
+
+
+@pytest.fixture(scope="module")
+def user_arm(tmp_path_factory):
+    """``(folder, arm file, model)``: the JACO's file under another name in a folder of its own
+    (``arms/myjaco.yaml``), a 4-sample dataset of it and the model trained on it (``models/myjaco.json``)."""
+    root = tmp_path_factory.mktemp("userarms")
+    (root / "arms").mkdir()
+    f = root / "arms" / "myjaco.yaml"
+    f.write_text(describe_arm("jaco").source.read_text().replace("name: jaco", "name: myjaco"))
+    old = os.environ.get("ERS_CACHE_DIR")
+    os.environ["ERS_CACHE_DIR"] = str(root / "cache")  # this module's maps, never ~/.cache
+    try:
+        assert main(["dataset", "--arm", str(f), "--samples", "4", "--cells", "4", "--out", str(root / "ds"),
+                     "--workers", "1", "--no-progress"]) == 0
+        assert main(["train", str(root / "ds"), "--out", str(root / "models" / "myjaco.json"), "--no-fine-map"]) == 0
+    finally:
+        if old is None:
+            os.environ.pop("ERS_CACHE_DIR", None)
+        else:
+            os.environ["ERS_CACHE_DIR"] = old
+    return root, f, root / "models" / "myjaco.json"
+
+
+@pytest.fixture
+def cache(user_arm, monkeypatch):
+    monkeypatch.setenv("ERS_CACHE_DIR", str(user_arm[0] / "cache"))
+
+
+def test_a_model_of_an_arm_file_places_with_that_file_from_the_command_line(user_arm, cache, tmp_path, capsys):
+    root, f, model = user_arm
+    assert json.loads(model.read_text())["provenance"]["arm"]["name"] == "myjaco"
+    out = tmp_path / "p"
+    code = main(["place", "default", "--arm", os.path.relpath(f), "--model", os.path.relpath(model), "--out", str(out)])
+    assert code == 0, capsys.readouterr().err
+    assert json.loads((out / "place.json").read_text())["feasible"] is True
+
+
+def test_a_scene_names_the_arm_file_relative_to_its_folder(user_arm, cache, tmp_path, capsys, monkeypatch):
+    root, f, model = user_arm
+    scenes = root / "scenes"
+    scenes.mkdir(exist_ok=True)
+    scene = scenes / "s.yaml"
+    scene.write_text("table: {height: 0.75, footprint: {center: [0.4, 0.0], size: [0.9, 1.4]}}\n"
+                     "target: {position: [0.0, 0.0], radius: 0.04, height: 0.12}\n"
+                     "obstacles: [{shape: box, position: [0.2, 0.1], size: [0.1, 0.1, 0.2]}]\n"
+                     "grid: {cells: 4, spacing: 0.1}\narm: {name: ../arms/myjaco.yaml}\n")
+    monkeypatch.chdir(tmp_path)  # neither the scene's nor the arm file's folder
+    assert main(["estimate", str(scene), "--model", str(model), "--out", "e"]) == 0, capsys.readouterr().err
+    assert main(["place", str(scene), "--model", str(model), "--out", "p"]) == 0, capsys.readouterr().err
+    assert (tmp_path / "p" / "place.json").is_file()
+
+
+def test_an_arm_files_name_is_found_again_also_in_a_worker_process(user_arm):
+    _, f, _ = user_arm
+    assert describe_arm(f).name == "myjaco"
+    assert arm_file("myjaco") == f.resolve()  # the name a model records stands for the file read
+    # a spawn worker inherits it through the environment
+    code = "from ease_of_reach.arm.catalog import arm_file; print(arm_file('myjaco'))"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=os.environ.copy())
+    assert r.returncode == 0 and r.stdout.strip() == str(f.resolve()), r.stderr
+    assert f.resolve().as_posix() in json.loads(os.environ[ARM_FILES_ENV]).values()
+
+
+def test_an_unknown_name_says_how_to_name_an_arm_file():
+    with pytest.raises(ErsError, match=r"'ur3': no such shipped arm .* give its arm file's path \(e\.g\. --arm ur3\.yaml"):
+        arm_file("ur3")
+
+
+def test_an_arm_file_may_not_take_a_shipped_arms_name(tmp_path, capsys):
+    f = tmp_path / "ur5.yaml"
+    f.write_text(describe_arm("ur5").source.read_text().replace("xyz: [0.0, 0.0, 0.05]", "xyz: [0.0, 0.0, 0.06]"))
+    assert main(["arms", str(f)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and f"{f}: name: 'ur5' is a shipped arm's name" in err
+
+
+@pytest.mark.slow
+def test_a_read_only_installed_package_places_with_a_user_arm(user_arm, tmp_path):
+    """The package copied to a read-only folder and run from there: nothing is written into it."""
+    import ease_of_reach
+
+    root, f, model = user_arm
+    pkg = tmp_path / "site" / "ease_of_reach"
+    shutil.copytree(Path(ease_of_reach.__file__).parent, pkg, ignore=shutil.ignore_patterns("__pycache__"))
+    for p in [pkg, *pkg.rglob("*")]:
+        p.chmod(p.stat().st_mode & ~0o222)
+    try:
+        env = {**os.environ, "PYTHONPATH": str(tmp_path / "site"), "ERS_CACHE_DIR": str(root / "cache"),
+               "PYTHONDONTWRITEBYTECODE": "1"}
+        env.pop(ARM_FILES_ENV, None)
+        r = subprocess.run([sys.executable, "-m", "ease_of_reach", "place", "default", "--arm", str(f), "--model",
+                            str(model), "--out", str(tmp_path / "p")], capture_output=True, text=True, env=env,
+                           cwd=tmp_path)
+        assert r.returncode == 0, r.stderr
+        assert (tmp_path / "p" / "place.json").is_file()
+    finally:
+        for p in [pkg, *pkg.rglob("*")]:
+            p.chmod(p.stat().st_mode | 0o200)
+
+
+UR10 = """\
+name: ur10
+description: Universal Robots UR10, its bare flange
+urdf: example-robot-data:robots/ur_description/urdf/ur10_robot.urdf
+joints: [shoulder_pan_joint, shoulder_lift_joint, elbow_joint, wrist_1_joint, wrist_2_joint, wrist_3_joint]
+tcp: {frame: tool0, xyz: [0.0, 0.0, 0.05], approach_axis: +z, closing_axis: +x}
+home:
+  q: [0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0]
+"""
+
+
+def test_ers_arms_shows_the_hands_opening_and_how_it_was_found(tmp_path, capsys):
+    flange = tmp_path / "ur10.yaml"
+    flange.write_text(UR10)
+    given = tmp_path / "ur10o.yaml"
+    given.write_text(UR10.replace("name: ur10", "name: ur10o").replace("closing_axis: +x}",
+                                                                        "closing_axis: +x, opening: 0.07}"))
+    assert main(["arms", str(flange), str(given)]) == 0
+    rows = {r.split(":")[0]: r for r in capsys.readouterr().out.splitlines()}
+    assert "hand opening 0.055 m (read from the hand's hulls)" in rows["ur5"]
+    assert "hand opening 0.122 m (read from the hand's hulls)" in rows["jaco"]
+    assert "hand opening 0.070 m (the arm file's tcp.opening)" in rows["ur10o"]
+    # a flange has no gap between fingers: the hulls read none (not the 2 mm between its discs' edges)
+    assert "hand opening not read: the hand's foremost geometry spans the closing axis" in rows["ur10"]
+
+
+def test_a_flange_without_fingers_refuses_no_target_and_an_opening_refuses_wider_ones(tmp_path, capsys):
+    from ease_of_reach.arm.opening import hand_opening
+
+    flange = tmp_path / "ur10.yaml"
+    flange.write_text(UR10)
+    assert hand_opening(str(flange.resolve())) is None
+    out = tmp_path / "e"
+    code = main(["exact", "default", "--arm", str(flange), "--cells", "2", "--spacing", "0.5", "--out", str(out),
+                 "--workers", "1", "--no-progress", "--cache-dir", str(tmp_path / "cache")])
+    err = capsys.readouterr().err
+    assert code == 0 and "error" not in err, err
+    narrow = tmp_path / "ur10n.yaml"
+    narrow.write_text(UR10.replace("name: ur10", "name: ur10n").replace("closing_axis: +x}",
+                                                                         "closing_axis: +x, opening: 0.05}"))
+    assert main(["exact", "default", "--arm", str(narrow), "--out", str(tmp_path / "n")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "target.radius: the target is 0.08 m across" in err
+    assert "the ur10n arm's open hand (0.05 m between the finger tips, `ers arms` shows it)" in err
+    assert "tcp.opening" in err and not (tmp_path / "n").exists()
+
+
+SO100 = """\
+name: so100
+description: SO-100 (5-DOF) with its jaw
+urdf: example-robot-data:robots/so_arm_description/urdf/so100.urdf
+joints: [shoulder_pan, shoulder_lift, elbow_flex, wrist_flex, wrist_roll]
+fixed_joints: {gripper: 0.5}
+tcp: {frame: gripper, xyz: [0.0, -0.1, 0.0], approach_axis: -y, closing_axis: +x}
+home:
+  q: [0.55, 0.94, -3.01, -2.44, 1.97]
+"""
+
+
+def test_a_urdf_whose_link_and_joint_share_a_name_loads(tmp_path, capsys):
+    """The SO-100's link and joint are both ``gripper`` (pinocchio: "Several frames match the filter"):
+    the joint is renamed in the URDF pinocchio reads, the arm file keeps the URDF's names."""
+    import pinocchio as pin
+
+    from ease_of_reach.arm.model import get_arm
+
+    f = tmp_path / "so100.yaml"
+    f.write_text(SO100)
+    arm = get_arm(str(f))
+    assert arm.urdf_joint_names == {"gripper": "gripper__joint"}
+    m = arm.kinematic_model
+    assert m.nq == 5 and [m.names[i] for i in range(1, m.njoints)] == list(arm.spec.joints)
+    tcp_parent = m.frames[m.getFrameId(arm.ee_frame_name)].parentFrame
+    assert m.frames[tcp_parent].name == "gripper" and m.frames[tcp_parent].type == pin.FrameType.BODY
+    # the jaw held at fixed_joints.gripper: 0.5 rad, not at 0
+    other = tmp_path / "so100b.yaml"
+    other.write_text(SO100.replace("name: so100", "name: so100b").replace("gripper: 0.5", "gripper: 0.0"))
+    jaw = [g.placement.rotation for g in arm.geometry("visual").geometryObjects if g.name.startswith("jaw")]
+    jaw0 = [g.placement.rotation for g in get_arm(str(other)).geometry("visual").geometryObjects
+            if g.name.startswith("jaw")]  # (the URDF gives the jaw no collision mesh)
+    assert jaw and not np.allclose(jaw[0], jaw0[0])
+    # what is left is that it has five joints: one line, naming the file and the field
+    assert main(["arms", str(f)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+    assert err.startswith(f"ers: error: {f}: joints: ") and "the analytical IK needs exactly 6" in err
+
+
+def test_the_missing_model_hint_runs_as_written_for_an_arm_file(user_arm, cache, tmp_path, capsys, monkeypatch):
+    import re
+    import shlex
+
+    from ease_of_reach.arm.catalog import shipped_arms_dir
+
+    _, f, _ = user_arm
+    monkeypatch.chdir(f.parent)
+    assert main(["estimate", "default", "--arm", f.name, "--out", str(tmp_path / "e")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "no trained model ships for the arm 'myjaco'" in err
+    for kind in ("eq4", "directional"):  # a kind of shipped model the arm has none of: the same hint
+        assert main(["estimate", "default", "--arm", f.name, "--model", kind, "--out", str(tmp_path / "e")]) == 2
+        e = capsys.readouterr().err
+        assert "--model: no" in e and f"--arm {f.name} " in e and "No such file" not in e
+        assert str(shipped_arms_dir().parent) not in e  # no path inside the package the user never named
+    commands = re.search(r"train one: `([^`]*)`", err).group(1).split(" && ")
+    assert commands[0].startswith(f"ers dataset --arm {f.name} --samples 100")
+    monkeypatch.chdir(tmp_path)
+    shutil.copy(f, tmp_path / f.name)  # the hint's relative path, from a folder of the user's
+    small = {"dataset": ["--cells", "4", "--workers", "1", "--no-progress"], "train": ["--no-fine-map"]}
+    for c in commands:
+        argv = shlex.split(c)[1:]
+        argv = [("3" if a == "100" and argv[i - 1] == "--samples" else a) for i, a in enumerate(argv)]
+        assert main(argv + small[argv[0]]) == 0, capsys.readouterr().err
+    out = re.search(r"give it with --model (\S+) ", err).group(1)
+    assert main(["estimate", "default", "--arm", f.name, "--model", out, "--cells", "4", "--out", "e"]) == 0
+
+
+def test_the_minimum_sample_count_is_checked_where_it_is_chosen_and_by_train(user_arm, cache, tmp_path, capsys):
+    from ease_of_reach.blocking.dataset import DatasetConfig, run_dataset
+    from ease_of_reach.training import min_samples
+
+    assert min_samples("directional") == 2 and min_samples("eq4") == 90 and min_samples("eq4", 0.5) == 18
+    _, f, _ = user_arm
+    assert main(["dataset", "--arm", str(f), "--samples", "1", "--out", str(tmp_path / "d")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--samples: 1: a dataset needs at least 2 samples" in err
+    assert not (tmp_path / "d").exists()
+    one = tmp_path / "one"  # a 1-sample dataset made another way (the API)
+    run_dataset(one, DatasetConfig(samples=1, cells=4, arm=str(f.resolve())), workers=1, progress=False)
+    assert main(["train", str(one), "--out", str(tmp_path / "m.json")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "samples: 1 sample(s); a per-direction model needs at least 2" in err
+    assert main(["train", str(user_arm[0] / "ds"), "--kind", "eq4", "--out", str(tmp_path / "m.json")]) == 2
+    assert "an Eq. 4 model needs at least 90 at span 0.1" in capsys.readouterr().err
+    assert not (tmp_path / "m.json").exists()
+
+
+@pytest.mark.slow
+def test_train_computes_the_fine_map_on_its_workers_and_says_so(user_arm, cache, tmp_path, capsys):
+    root, _, _ = user_arm
+    model = tmp_path / "fine.json"
+    assert main(["train", str(root / "ds"), "--out", str(model), "--workers", "1"]) == 0
+    err = capsys.readouterr().err
+    assert "train: the fine map: the exact map of the empty training scene on 20 x 20 bases, on 1 worker(s)" in err
+    assert json.loads(model.read_text())["empty"].get("fine") is not None
+    assert main(["train", str(root / "ds"), "--out", str(model), "--workers", "1"]) == 0  # cached: no step
+    assert "the fine map" not in capsys.readouterr().err
+
+
+def test_a_grid_that_cuts_the_arms_ring_off_is_a_warning_naming_its_fields(tmp_path, capsys):
+    from ease_of_reach.arm.model import get_arm
+    from ease_of_reach.cli import _warn_ring_cut
+    from ease_of_reach.scene import load_default_scene
+
+    scene = load_default_scene()  # 20 x 20 cells 0.1 m apart: 0.95 m each way from the cup
+    reach = get_arm("jaco").horizontal_reach(scene.table.height + 0.06 - scene.base_height)
+    assert 0.7 < reach < get_arm("jaco").ik().reach_radius + 1e-9
+    ring = np.zeros((20, 20), dtype=int)
+    ring[5:15, 5:15] = 15
+    ring[0, 0] = 1  # a corner just reached: not a ring cut off
+    _warn_ring_cut("s.yaml", scene, ring)
+    assert capsys.readouterr().err == ""
+    ring[:, 0] = 12  # the arm reaches well from the grid's edge
+    _warn_ring_cut("s.yaml", scene, ring)
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("ers: warning: s.yaml: grid.cells, grid.spacing: the arm 'jaco' reaches the target from "
+                          "the grid's edge (empty-scene CDGT up to 12 there, of 15)")
+    assert f"the arm up to {reach:.2f} m" in err and "grid.cells" in err and len(err.splitlines()) == 1
+    # the command: a 3 x 3 grid 0.3 m apart is all edge
+    assert main(["exact", "default", "--cells", "3", "--spacing", "0.3", "--out", str(tmp_path / "e"), "--workers",
+                 "1", "--no-progress", "--cache-dir", str(tmp_path / "cache")]) == 0
+    assert "grid.cells, grid.spacing: the arm 'jaco' reaches the target from the grid's edge" in capsys.readouterr().err
