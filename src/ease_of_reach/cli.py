@@ -53,6 +53,16 @@ def _int_at_least(minimum: int) -> Callable[[str], int]:
     return parse
 
 
+def _nonnegative_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number (got {text!r})") from None
+    if not math.isfinite(value) or value < 0:
+        raise argparse.ArgumentTypeError(f"must be a finite number >= 0 (got {text!r})")
+    return value
+
+
 def _positive_float(text: str) -> float:
     try:
         value = float(text)
@@ -200,6 +210,9 @@ def _add_place(sub) -> None:
                          "minimum over them")
     pl.add_argument("--sigma", type=_positive_float, default=None, metavar="M",
                     help="localisation error std (m) of the robust score (default 0.03)")
+    pl.add_argument("--distance-weight", type=_nonnegative_float, default=None, metavar="ERS_PER_M",
+                    help="a scene with wheelchair.start: trade ERS against the drive (ERS per metre of drive cost, "
+                         "turns included); default: the best ERS among reachable poses, the shortest drive among equals")
     pl.set_defaults(func=_cmd_place)
 
 
@@ -705,6 +718,10 @@ def _cmd_place(args: argparse.Namespace) -> int:
     model = _model_arg(args.model, scene, _source(args.scene))  # a refusal first, alone
     _warn_training_mismatch(scene)
     opts = PlacementOptions() if args.sigma is None else replace(PlacementOptions(), localisation_sigma=args.sigma)
+    if args.distance_weight is not None:
+        if scene.wheelchair.start is None:
+            raise ErsError("place: --distance-weight: the scene has no wheelchair.start (nothing to drive from)")
+        opts = replace(opts, distance_weight=args.distance_weight)
     report = place_report(scene, opts, model, verify=args.verify, rerank=args.rerank, seed=args.seed,
                           objective=args.objective)
     result = report.placement
@@ -719,6 +736,14 @@ def _cmd_place(args: argparse.Namespace) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     _write_json_atomic(args.out / "place.json", report.to_dict())
     plot_placement(est, scene, result, args.out / "placement.png")
+    if result.best is None and result.drive is not None:
+        u = result.best_without_drive
+        what = ("no pose reaches the cup at all" if u is None else
+                f"the best pose, x = {u.x:.3f} m, y = {u.y:.3f} m, yaw = {u.yaw:.3f} rad (ERS_est {u.ers:.2f}), "
+                "is not reachable")
+        print(f"place: no pose the wheelchair can drive to from wheelchair.start reaches the cup ({what}); "
+              f"see {args.out / 'placement.png'}")
+        return 1
     if result.best is None:
         print(f"place: no wheelchair pose can reach the cup in this scene (infeasible); "
               f"see {args.out / 'placement.png'}")
@@ -741,6 +766,9 @@ def _cmd_place(args: argparse.Namespace) -> int:
     elif report.verify is not None:
         v = report.verify
         print(f"verify: exact CDGT {v['cdgt']} of {v['cdgt_max_empty']} (ERS {v['ers']:.2f}) at the arm base")
+    if result.path is not None:
+        print(f"drive: {result.path_length:.2f} m and {np.degrees(result.path_turn):.0f} deg of turning from the start "
+              f"({len(result.path)} poses in place.json)")
     for i, p in enumerate(result.runners_up, start=2):
         print(f"  #{i}: x = {p.x:.3f}, y = {p.y:.3f}, yaw = {p.yaw:.3f}; base ({p.base_xy[0]:.3f}, {p.base_xy[1]:.3f}), "
               f"ERS_est {p.ers:.2f}")

@@ -20,6 +20,15 @@ the score is their weighted mean (``objective="weighted"``, the default) or thei
 combination of each target's robust ERS, and the candidate bases those within ``search_radius`` of
 some target. Each reported pose gives every target's ERS_est (``Pose.per_target``).
 
+A scene with ``wheelchair.start`` (and, usually, ``room.map``): a pose counts only when the wheelchair
+can drive to it from the start (:mod:`ease_of_reach.room`: the drive search, once per placement, then
+one exact join per chosen pose). By default the ranking is the one above, ties (equal robust scores)
+broken by the drive's cost; with ``distance_weight`` w (ERS per metre) a base's rank is its robust
+score less w times its drive cost (m, turns included at :data:`ease_of_reach.room.TURN_COST`). At the
+chosen base the heading is the reachable one with the cheapest drive. :attr:`Placement.path` is the
+path to the best pose; when no reachable pose scores, :attr:`Placement.best_without_drive` is the best
+pose the search would have chosen without the drive.
+
 Lengths are metres, angles radians.
 """
 
@@ -53,6 +62,9 @@ class PlacementOptions:
     #: (2026-12-21: 0.01 left the JACO's below10 val03 at 0.75, 0.03 and 0.05 took it to 1.00, nothing
     #: else moved on those families); it gives away at most 3 % of the robust score
     cell_preference: float = 0.03
+    #: with a start pose: ERS per metre of drive cost traded in the ranking (None: the best ERS among
+    #: reachable poses, the cheapest drive among equals)
+    distance_weight: float | None = None
 
     def yaw_grid(self) -> np.ndarray:
         """The ``yaws`` headings tried (rad), from -π, 2π/yaws apart."""
@@ -101,6 +113,21 @@ class Placement:
     robust: np.ndarray  # (ny, nx) robust ERS of each candidate base
     seconds: float
     _free_yaws: Callable[[np.ndarray], np.ndarray] = field(repr=False)  # flat base indices -> (n, yaws) free
+    #: the drive search (:class:`ease_of_reach.room.DriveSpace`) of a scene with a start pose, else None
+    drive: object | None = field(default=None, repr=False)
+    path: np.ndarray | None = None  # (n, 3) world x, y, yaw from the start to ``best`` (m, rad)
+    path_length: float | None = None  # m driven along ``path``
+    path_turn: float | None = None  # rad turned along ``path``
+    #: with a drive search: the pose the search chooses when it ignores the drive (the best reachable or
+    #: not; :attr:`best` when that one is reachable)
+    best_without_drive: Pose | None = None
+
+    def set_path(self) -> None:
+        """Compute :attr:`path` (and its length and turn) to :attr:`best` (a scene with a drive search)."""
+        if self.drive is None or self.best is None:
+            self.path = self.path_length = self.path_turn = None
+            return
+        self.path, self.path_length, self.path_turn = self.drive.path(self.best.x, self.best.y, self.best.yaw)
 
     @functools.cached_property
     def feasible(self) -> np.ndarray:
@@ -308,22 +335,72 @@ def place(scene, options: PlacementOptions = PlacementOptions(), model=None, emp
     ers[inside] = ers_estimate_at(prepared, base[inside])
     robust[inside] = robust_ers(prepared, base[inside], options.localisation_sigma)
     yaws = options.yaw_grid()
+    drive = _drive(scene, options)
 
     def free_at(idx: np.ndarray) -> np.ndarray:
         return free_yaws(scene, base[idx], options)
 
     # Best rank first (_ranked); the footprint is tested in growing batches along
     # that order, only until the best pose and its runners-up are found.
-    order = _ranked(scene, c, base, inside, robust, est, options)
     p_ok = (np.ones(len(base)) if cal is None
             else cal.p_feasible(ers * est.cdgt_max_empty))  # the chance each base is feasible
-    # A base the calibration is sure of (>= MIN_FEASIBLE) first; only if none is free, any base.
-    sure = order[p_ok[order] >= MIN_FEASIBLE] if cal is not None else order
-    picks = _search(scene, options, base, ers, robust, p_ok if cal is not None else None, sure, yaws, free_at)
-    if not picks and len(sure) < len(order):
-        picks = _search(scene, options, base, ers, robust, p_ok, order, yaws, free_at)
-    return Placement(picks[0] if picks else None, picks[1:], bx, by, robust.reshape(BX.shape),
-                     time.perf_counter() - t0, free_at)
+
+    def search(drive_) -> list[Pose]:
+        order = _ranked(scene, c, base, inside, robust, est, options, drive_)
+        # A base the calibration is sure of (>= MIN_FEASIBLE) first; only if none is free, any base.
+        sure = order[p_ok[order] >= MIN_FEASIBLE] if cal is not None else order
+        fa = free_at if drive_ is None else _reachable_free_at(scene, base, options, free_at, drive_)
+        picks = _search(scene, options, base, ers, robust, p_ok if cal is not None else None, sure, yaws, fa,
+                        drive=drive_)
+        if not picks and len(sure) < len(order):
+            picks = _search(scene, options, base, ers, robust, p_ok, order, yaws, fa, drive=drive_)
+        return picks
+
+    picks = search(drive)
+    return _finish(picks, bx, by, robust.reshape(BX.shape), t0, free_at, drive,
+                   (lambda: search(None)) if drive is not None else None)
+
+
+def _drive(scene, options: PlacementOptions):
+    """The drive search of a scene with a start pose (:func:`ease_of_reach.room.drive_space`), else None."""
+    if options.distance_weight is not None and not (np.isfinite(options.distance_weight) and options.distance_weight >= 0):
+        raise ErsError(f"placement: distance_weight must be a number >= 0 (got {options.distance_weight})")
+    if scene.wheelchair.start is None:
+        return None
+    from .room import drive_space
+
+    return drive_space(scene, options.clearance, options.search_radius)
+
+
+def _reachable_free_at(scene, base: np.ndarray, options: PlacementOptions, free_at, drive):
+    """``free_at`` (flat base indices -> (n, yaws) free) narrowed to the poses the drive search may reach
+    (a reachable lattice pose of their heading nearby, :meth:`~ease_of_reach.room.DriveSpace.approx_cost`)."""
+    yaws = options.yaw_grid()
+
+    def fa(idx: np.ndarray) -> np.ndarray:
+        P = np.repeat(base[idx], len(yaws), axis=0)
+        Y = np.tile(yaws, len(idx))
+        ch = chair_from_base(scene, P, Y)
+        free = np.isfinite(drive.approx_cost(ch[:, 0], ch[:, 1], Y))
+        sel = np.nonzero(free)[0]
+        if len(sel):
+            free[sel] = pose_is_free(scene, ch[sel, 0], ch[sel, 1], Y[sel], options.clearance)
+        return free.reshape(len(idx), len(yaws))
+    return fa
+
+
+def _finish(picks: list[Pose], bx, by, robust, t0: float, free_at, drive, without_drive) -> Placement:
+    """The :class:`Placement` of ``picks`` (with the path to the best, or, when a drive search found no
+    reachable pose, the best pose ``without_drive()`` would give)."""
+    import time
+
+    out = Placement(picks[0] if picks else None, picks[1:], bx, by, robust, 0.0, free_at, drive)
+    if drive is not None:
+        others = without_drive()
+        out.best_without_drive = others[0] if others else None
+    out.set_path()
+    out.seconds = time.perf_counter() - t0
+    return out
 
 
 def _place_targets(scene, options: PlacementOptions, est, objective: str, t0: float) -> Placement:
@@ -362,6 +439,7 @@ def _place_targets(scene, options: PlacementOptions, est, objective: str, t0: fl
     p_t = None if cal is None else np.stack([cal.p_feasible(e * ests[i].cdgt_max_empty) for i, e in enumerate(ers_t)])
     p_ok = None if p_t is None else combine_values(p_t, weights, objective)
     yaws = options.yaw_grid()
+    drive = _drive(scene, options)
 
     def free_at(idx: np.ndarray) -> np.ndarray:
         return free_yaws(scene, base[idx], options)
@@ -373,31 +451,56 @@ def _place_targets(scene, options: PlacementOptions, est, objective: str, t0: fl
                              "robust_ers": float(robust_t[k, i]),
                              "p_feasible": None if p_t is None else float(p_t[k, i])} for k, t in enumerate(targets)]}
 
-    order = _ranked(scene, c, base, inside, robust, ests[0], options)
-    sure = order[p_ok[order] >= MIN_FEASIBLE] if p_ok is not None else order
-    picks = _search(scene, options, base, ers, robust, p_ok, sure, yaws, free_at, info)
-    if not picks and len(sure) < len(order):
-        picks = _search(scene, options, base, ers, robust, p_ok, order, yaws, free_at, info)
-    return Placement(picks[0] if picks else None, picks[1:], bx, by, robust.reshape(BX.shape),
-                     time.perf_counter() - t0, free_at)
+    def search(drive_) -> list[Pose]:
+        order = _ranked(scene, c, base, inside, robust, ests[0], options, drive_)
+        sure = order[p_ok[order] >= MIN_FEASIBLE] if p_ok is not None else order
+        fa = free_at if drive_ is None else _reachable_free_at(scene, base, options, free_at, drive_)
+        picks = _search(scene, options, base, ers, robust, p_ok, sure, yaws, fa, info, drive=drive_)
+        if not picks and len(sure) < len(order):
+            picks = _search(scene, options, base, ers, robust, p_ok, order, yaws, fa, info, drive=drive_)
+        return picks
+
+    picks = search(drive)
+    return _finish(picks, bx, by, robust.reshape(BX.shape), t0, free_at, drive,
+                   (lambda: search(None)) if drive is not None else None)
 
 
 def _ranked(scene, c: np.ndarray, base: np.ndarray, inside: np.ndarray, robust: np.ndarray, est,
-            options: PlacementOptions) -> np.ndarray:
+            options: PlacementOptions, drive=None) -> np.ndarray:
     """The candidate bases (inside the search, robust score > 0), best first: by the robust score, a base
     at one of the estimate's cells (:func:`at_cells`) raised by ``options.cell_preference``; ties in grid
-    order."""
+    order. With a drive search: ties by the drive's cost (a lower bound, its cheapest heading's), or, with
+    ``options.distance_weight``, the rank less the weight times that cost."""
     cand = np.nonzero(inside & (robust > 0))[0]
     rank = robust * np.where(at_cells(scene, c, base, est), 1.0 + options.cell_preference, 1.0)
-    return cand[np.argsort(-rank[cand], kind="stable")]
+    if drive is None:
+        return cand[np.argsort(-rank[cand], kind="stable")]
+    cost = _drive_cost(scene, base[cand], options, drive)
+    reach = np.isfinite(cost)  # inf: no heading is reachable by the drive search (cost is a lower bound)
+    cand, cost = cand[reach], cost[reach]
+    if options.distance_weight is None:
+        return cand[np.lexsort((cost, -rank[cand]))]
+    key = rank[cand] - options.distance_weight * cost
+    return cand[np.lexsort((cost, -key))]
+
+
+def _drive_cost(scene, base: np.ndarray, options: PlacementOptions, drive) -> np.ndarray:
+    """(n,) the lowest drive cost (m, a lower bound) over the headings of arm bases ``base`` (n, 2)."""
+    yaws = options.yaw_grid()
+    P = np.repeat(base, len(yaws), axis=0)
+    Y = np.tile(yaws, len(base))
+    ch = chair_from_base(scene, P, Y)
+    return drive.approx_cost(ch[:, 0], ch[:, 1], Y).reshape(len(base), len(yaws)).min(axis=1)
 
 
 def _search(scene, options: PlacementOptions, base, ers, robust, p_ok, order, yaws, free_at,
-            info: Callable[[int], dict] | None = None) -> list[Pose]:
+            info: Callable[[int], dict] | None = None, drive=None) -> list[Pose]:
     """The best pose and its runners-up among the bases ``order`` (best rank first: the robust score, a
     cell centre's raised by ``cell_preference``, so a runner-up's ``robust_ers`` may exceed the best's
     by up to that fraction); ``info(i)``
-    the :attr:`Pose.per_target` of base ``i`` (several targets)."""
+    the :attr:`Pose.per_target` of base ``i`` (several targets). With a drive search ``drive``: a base
+    counts only with a heading the drive reaches exactly (:meth:`~ease_of_reach.room.DriveSpace.join`),
+    the cheapest such heading chosen."""
     picks: list[Pose] = []
     start, batch = 0, 256
     while start < len(order) and len(picks) <= options.runners_up:
@@ -410,9 +513,20 @@ def _search(scene, options: PlacementOptions, base, ers, robust, p_ok, order, ya
                 continue  # positive only thanks to its neighbours: not a place to stop
             if any(np.hypot(base[i, 0] - p.base_xy[0], base[i, 1] - p.base_xy[1]) < options.min_separation for p in picks):
                 continue
+            ys = yaws[free]
+            if drive is not None:
+                best_yaw = _reachable_yaw(scene, base[i], ys, drive)
+                if best_yaw is None:
+                    continue
+                chair = chair_from_base(scene, base[i:i + 1], np.array([best_yaw]))[0]
+                picks.append(Pose(float(chair[0]), float(chair[1]), float(best_yaw),
+                                  (float(base[i, 0]), float(base[i, 1])), float(ers[i]), float(robust[i]),
+                                  None if p_ok is None else float(p_ok[i]), None if info is None else info(int(i))))
+                if len(picks) > options.runners_up:
+                    break
+                continue
             # Of the possible yaws, the one with the most clearance (largest growth still free; the
             # growths tested in one call)
-            ys = yaws[free]
             best_yaw = ys[0]
             grows = np.array([0.05, 0.10, 0.20, 0.30])
             ch = chair_from_base(scene, np.repeat(base[i:i + 1], len(ys), 0), ys)
@@ -429,6 +543,26 @@ def _search(scene, options: PlacementOptions, base, ers, robust, p_ok, order, ya
             if len(picks) > options.runners_up:
                 break
     return picks
+
+
+def drive_reaches(placement: Placement, pose: Pose) -> bool:
+    """Whether the placement's drive search reaches ``pose`` (exactly joined, :meth:`~ease_of_reach.room.DriveSpace.join`)."""
+    return placement.drive is not None and placement.drive.join(pose.x, pose.y, pose.yaw) is not None
+
+
+def _reachable_yaw(scene, base_xy: np.ndarray, ys: np.ndarray, drive) -> float | None:
+    """Of the headings ``ys`` (rad) at arm base ``base_xy`` (m), the one the drive search joins exactly
+    at the lowest cost; None when it joins none."""
+    ch = chair_from_base(scene, np.repeat(base_xy[None], len(ys), 0), ys)
+    approx = drive.approx_cost(ch[:, 0], ch[:, 1], ys)
+    best = None
+    for q in np.argsort(approx, kind="stable"):
+        if not np.isfinite(approx[q]) or (best is not None and approx[q] >= best[0]):
+            break
+        j = drive.join(float(ch[q, 0]), float(ch[q, 1]), float(ys[q]))
+        if j is not None and (best is None or j.cost < best[0]):
+            best = (j.cost, float(ys[q]))
+    return None if best is None else best[1]
 
 
 @dataclass
@@ -469,6 +603,15 @@ class PlaceReport:
             out["verify"] = self.verify
         if self.directions_est is not None:
             out["best"]["directions_est"] = self.directions_est
+        if pl.drive is not None:
+            out["start"] = list(self.scene.wheelchair.start)
+            out["path"] = None if pl.path is None else [[round(float(v), 6) for v in p] for p in pl.path]
+            out["path_length"] = pl.path_length
+            out["path_turn"] = pl.path_turn
+            out["drive_seconds"] = pl.drive.seconds
+            u = pl.best_without_drive
+            out["best_without_drive"] = None if u is None else u.to_dict()
+            out["best_without_drive_reachable"] = None if u is None else drive_reaches(pl, u)
         return out
 
 
@@ -501,6 +644,7 @@ def place_report(scene, options: PlacementOptions = PlacementOptions(), model=No
         k = max(range(len(checks)), key=lambda i: (checks[i]["ers"], -i))
         report.reranked = [{"pose": p.to_dict(), "verify": c} for p, c in zip(poses, checks)]
         result.best, result.runners_up = poses[k], poses[:k] + poses[k + 1:]
+        result.set_path()
         report.verify = checks[k]
     elif verify:
         report.verify = verify_bases(scene, [result.best.base_xy], seed=seed)[0]

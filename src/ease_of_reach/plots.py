@@ -153,10 +153,42 @@ def _ers_image(ax, m, spacing):
     return mesh
 
 
+def draw_room(ax, room, zorder: float = 1.0, max_cells: int = 800) -> None:
+    """The occupied cells of a :class:`~ease_of_reach.room.RoomMap` in dark grey, in the world frame (a
+    map larger than ``max_cells`` a side drawn in blocks, a block occupied if any of its cells is)."""
+    occ = np.asarray(room.occupied, dtype=bool)
+    f = max(1, int(np.ceil(max(occ.shape) / max_cells)))
+    if f > 1:
+        H, W = occ.shape
+        pad = np.pad(occ, ((0, (-H) % f), (0, (-W) % f)), constant_values=True)
+        occ = pad.reshape(pad.shape[0] // f, f, pad.shape[1] // f, f).any(axis=(1, 3))
+    r = room.resolution * f
+    jj, ii = np.meshgrid(np.arange(occ.shape[1] + 1) * r, np.arange(occ.shape[0] + 1) * r)
+    X, Y = room.to_world(jj, ii)
+    ax.pcolormesh(X, Y, np.ma.masked_where(~occ, occ.astype(float)), cmap="Greys", vmin=0.0, vmax=1.6,
+                  shading="flat", zorder=zorder, rasterized=True)
+
+
+def draw_path(ax, scene, path, zorder: float = 6.5) -> None:
+    """A drive path (n, 3) (world x, y, yaw) as a line, the wheelchair's footprint at its start (dotted)."""
+    from matplotlib.patches import Polygon
+
+    from .placement import footprint_corners
+
+    P = np.asarray(path, dtype=float)
+    ax.plot(P[:, 0], P[:, 1], color="tab:orange", linewidth=1.8, zorder=zorder, label="drive path")
+    start = footprint_corners(scene, P[0, 0], P[0, 1], P[0, 2])[0]
+    ax.add_patch(Polygon(start, closed=True, fill=False, edgecolor="tab:orange", linestyle=":", linewidth=1.5,
+                         zorder=zorder))
+
+
 def plot_placement(ers_map, scene, placement, path) -> Path:
-    """Figure 2: the ERS_est heatmap, table, obstacles and the wheelchair drawn at its chosen pose."""
+    """Figure 2: the ERS_est heatmap, table, obstacles and the wheelchair drawn at its chosen pose; with a
+    drive search (a scene with ``wheelchair.start``), the room's map, the path from the start and the
+    start's footprint too, the view widened to hold them."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
     from matplotlib.patches import Polygon
 
     from .placement import footprint_corners
@@ -179,15 +211,48 @@ def plot_placement(ers_map, scene, placement, path) -> Path:
                     arrowprops=dict(arrowstyle="->", color="white" if best else "0.85"), zorder=7)
         ax.plot([pose.base_xy[0]], [pose.base_xy[1]], marker="*" if best else "o", markersize=14 if best else 6,
                 color="white", markeredgecolor="black", zorder=8, linestyle="none")
+    drive = getattr(placement, "drive", None)
+    handles = []
     if placement.best:
         b = placement.best
-        ax.set_title(f"Wheelchair placement: arm base ({b.base_xy[0]:.2f}, {b.base_xy[1]:.2f}) m, ERS_est {b.ers:.2f}")
+        title = f"Wheelchair placement: arm base ({b.base_xy[0]:.2f}, {b.base_xy[1]:.2f}) m, ERS_est {b.ers:.2f}"
+        if getattr(placement, "path_length", None) is not None:
+            title += f"\ndriven {placement.path_length:.2f} m from the start"
+        ax.set_title(title)
+    elif drive is not None:
+        ax.set_title("Wheelchair placement: no reachable pose reaches the cup")
     else:
         ax.set_title("Wheelchair placement: no possible pose reaches the cup")
     lim = max(abs(np.asarray(ers_map.x)).max(), abs(np.asarray(ers_map.y)).max()) + 0.6
     cx, cy = scene.target.position
-    ax.set_xlim(cx - lim, cx + lim)
-    ax.set_ylim(cy - lim, cy + lim)
+    lo, hi = np.array([cx - lim, cy - lim]), np.array([cx + lim, cy + lim])
+    if drive is not None:
+        draw_room(ax, drive.room)
+        pts = [np.asarray(drive.start[:2])[None]]
+        if getattr(placement, "path", None) is not None:
+            draw_path(ax, scene, placement.path)
+            pts.append(np.asarray(placement.path)[:, :2])
+        else:
+            draw_path(ax, scene, np.array([drive.start]))
+        u = placement.best_without_drive
+        if u is not None and (placement.best is None or (u.x, u.y, u.yaw) != (placement.best.x, placement.best.y,
+                                                                              placement.best.yaw)):
+            corners = footprint_corners(scene, u.x, u.y, u.yaw)[0]
+            ax.add_patch(Polygon(corners, closed=True, fill=False, edgecolor="red", linestyle="--", linewidth=1.5,
+                                 zorder=6))
+            pts.append(corners)
+            handles.append(Line2D([], [], color="red", linestyle="--",
+                                  label=f"best without the room (ERS_est {u.ers:.2f}), unreachable"))
+        handles[:0] = [Line2D([], [], color="tab:orange", label="drive path"),
+                       Line2D([], [], color="tab:orange", linestyle=":", label="start")]
+        ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=3, fontsize="small",
+                  frameon=False)
+        P = np.concatenate(pts)
+        lo, hi = np.minimum(lo, P.min(0) - 0.8), np.maximum(hi, P.max(0) + 0.8)
+    side = float(max(hi - lo))
+    mid = (lo + hi) / 2
+    ax.set_xlim(mid[0] - side / 2, mid[0] + side / 2)
+    ax.set_ylim(mid[1] - side / 2, mid[1] + side / 2)
     fig.tight_layout()
     return save_png(fig, path)
 

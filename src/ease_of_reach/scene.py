@@ -33,6 +33,7 @@ __all__ = [
     "CylinderObstacle",
     "MeshObstacle",
     "PointsObstacle",
+    "Room",
     "Footprint",
     "Grid",
     "MAX_TARGETS",
@@ -407,6 +408,29 @@ class Wheelchair(BaseModel):
         default=(0.20, -0.30),
         description="arm base position in the wheelchair frame (m); the default is a JACO on the right armrest",
     )
+    start: tuple[_Real, _Real, _Real] | None = Field(
+        default=None, description="where the wheelchair stands now, world [x, y, yaw] (m, m, rad): `ers place` "
+        "then chooses only poses it can drive to from here (with `room`, in the room; docs/SCENES.md)")
+
+
+class Room(BaseModel):
+    """The room around the table: an occupancy map in the ROS map_server / Nav2 format, in the world frame
+    (:mod:`ease_of_reach.room`)."""
+
+    model_config = _MODEL_CONFIG
+
+    map: str = Field(min_length=1, description="the map's YAML (image, resolution, origin, negate, occupied_thresh, "
+                     "free_thresh); relative to the scene file's folder")
+
+    @model_validator(mode="after")
+    def _readable(self) -> "Room":
+        from .room import RoomMapError, load_room_map
+
+        try:
+            load_room_map(self.map)
+        except RoomMapError as exc:
+            raise _file_error("map", exc) from None
+        return self
 
 
 def _primitives(o, table_height: float) -> tuple:
@@ -537,6 +561,8 @@ class Scene(BaseModel):
     grid: Grid = Field(default_factory=Grid, description="candidate arm-base grid centred on the target (m)")
     arm: Arm = Field(default_factory=Arm, description="arm mount (m)")
     wheelchair: Wheelchair = Field(default_factory=Wheelchair, description="the wheelchair the arm is on (m)")
+    room: Room | None = Field(default=None, description="the room's occupancy map (Nav2 format): `ers place` then "
+                              "drives the wheelchair from wheelchair.start to the pose it chooses")
 
     #: every target when ``target:`` is a list of more than one (see :attr:`targets`); () otherwise
     _targets: tuple[Target, ...] = PrivateAttr(default=())
@@ -555,6 +581,8 @@ class Scene(BaseModel):
             raise PydanticCustomError("scene_overlap", "{field}: {detail}", {
                 "field": "arm.base_height", "detail": f"the arm base is {h - self.base_height:.3g} m below the table top: "
                 "no arm reaches 2 m up"})
+        if self.room is not None and self.wheelchair.start is None:
+            raise _error("wheelchair.start", "required with room (where the wheelchair stands: [x, y, yaw], m, m, rad)")
         pending = _PENDING_TARGETS.get()
         targets = pending if pending is not None and len(pending) > 1 else (self.target,)
         names = [f"target[{k}]" for k in range(len(targets))] if len(targets) > 1 else ["target"]
@@ -646,7 +674,7 @@ class Scene(BaseModel):
         centre = self.grid_center if shared_grid else t.position
         grid = self.grid.model_copy(update={"center": None if tuple(centre) == tuple(t.position) else centre})
         return type(self)(table=self.table, target=t, obstacles=(*self.obstacles, *others), grid=grid, arm=self.arm,
-                          wheelchair=self.wheelchair)
+                          wheelchair=self.wheelchair, room=self.room)
 
     @property
     def primitive_obstacles(self) -> tuple[BoxObstacle | CylinderObstacle, ...]:
@@ -689,7 +717,7 @@ class Scene(BaseModel):
         """A validated copy of this scene with the given obstacles instead of its own."""
         return type(self)(
             table=self.table, target=list(self.targets) if self._targets else self.target, obstacles=tuple(obstacles),
-            grid=self.grid, arm=self.arm, wheelchair=self.wheelchair,
+            grid=self.grid, arm=self.arm, wheelchair=self.wheelchair, room=self.room,
         )
 
     def with_arm(self, name_or_path: str | os.PathLike[str] | None) -> "Scene":
@@ -732,6 +760,10 @@ class Scene(BaseModel):
             d["target"] = [t.model_dump(mode="json", exclude_defaults=True) for t in self._targets]
         if d["grid"].get("center") is None:
             d["grid"].pop("center", None)  # a grid on the target: its entry as before grids had a centre
+        if d.get("room") is None:
+            d.pop("room", None)  # no room: the entries as before scenes had rooms
+        if d["wheelchair"].get("start") is None:
+            d["wheelchair"].pop("start", None)
         return d
 
 
@@ -761,6 +793,7 @@ def load_scene(path: str | os.PathLike[str]) -> Scene:
 
     data = read_data_file(path)
     data = _resolve_obstacle_files(data, Path(path).parent)
+    data = _resolve_room_file(data, Path(path).parent)
     arm = data.get("arm") if isinstance(data, dict) else None
     name = arm.get("name") if isinstance(arm, dict) else None
     if isinstance(name, str) and name and not is_arm_name(name) and not os.path.isabs(name):
@@ -779,6 +812,15 @@ def _resolve_obstacle_files(data: Any, folder: Path) -> Any:
             o = {**o, "file": os.fspath((folder / f).resolve())}
         obstacles.append(o)
     return {**data, "obstacles": obstacles}
+
+
+def _resolve_room_file(data: Any, folder: Path) -> Any:
+    """``data`` with a relative ``room.map`` made absolute from the scene file's ``folder``."""
+    room = data.get("room") if isinstance(data, dict) else None
+    f = room.get("map") if isinstance(room, dict) else None
+    if isinstance(f, str) and f and not os.path.isabs(f):
+        data = {**data, "room": {**room, "map": os.fspath((folder / f).resolve())}}
+    return data
 
 
 def save_scene(scene: Scene, path: str | os.PathLike[str]) -> None:
