@@ -184,6 +184,18 @@ def _section_place(run_dir: Path) -> tuple[str, str]:
         rows += [("exact CDGT at the base", v.get("cdgt")), ("max CDGT, empty scene", v.get("cdgt_max_empty")),
                  ("exact ERS at the base", v.get("ers"))]
     body = ["<h2>Key numbers</h2>", _table(rows)]
+    if "path" in d:  # a scene with wheelchair.start: the drive from it
+        path = d.get("path") or []
+        u = d.get("best_without_drive")
+        drive = [("start x, y (m), yaw (rad)", ", ".join(f"{v:.3f}" for v in d.get("start") or [])),
+                 ("path length (m)", d.get("path_length")),
+                 ("turned (deg)", None if d.get("path_turn") is None else float(np.degrees(d["path_turn"]))),
+                 ("path poses", len(path)), ("drive search (s)", d.get("drive_seconds"))]
+        if u:
+            drive += [("best without the room: x, y (m), yaw (rad)", f"{u['x']:.3f}, {u['y']:.3f}, {u['yaw']:.3f}"),
+                      ("best without the room: ERS_est", u["ers"]),
+                      ("best without the room: reachable", bool(d.get("best_without_drive_reachable")))]
+        body += ["<h2>Drive from the start</h2>", _table(drive)]
     ru = d.get("runners_up") or []
     if ru:
         body += ["<h2>Runners-up</h2>", _grid_table(

@@ -72,6 +72,11 @@ PATH_STEP = 0.05
 PATH_TURN = math.radians(5.0)
 #: How far (cells) from a start or parking pose the lattice poses it may be joined to lie.
 CONNECT_CELLS = 4
+#: A join may also drive this far (m) along the pose's heading, forward or backward, before it turns.
+JOIN_LEGS = (0.1, 0.2, 0.3, 0.45)
+#: The lattice cells within this many of a pose may start one of its joins (the window of
+#: :meth:`DriveSpace.approx_cost`, a lower bound of the join's cost).
+JOIN_REACH = max(CONNECT_CELLS, int(math.ceil(max(JOIN_LEGS) / LATTICE_STEP)) + 3)
 #: A free floor around the scene when ``wheelchair.start`` is given without a room map: this far (m)
 #: beyond the start and the placement's search radius.
 FREE_FLOOR_MARGIN = 1.5
@@ -475,7 +480,7 @@ class DriveSpace:
 
     def approx_cost(self, x, y, yaw) -> np.ndarray:
         """(n,) a lower bound of the drive cost (m) to world poses (x, y, yaw) (their headings lattice
-        headings): the cheapest lattice pose of that heading within :data:`CONNECT_CELLS` cells; inf when
+        headings): the cheapest lattice pose of that heading within :data:`JOIN_REACH` cells; inf when
         none is reachable (the pose is then certainly not, by this search)."""
         from scipy.ndimage import minimum_filter
 
@@ -489,7 +494,7 @@ class DriveSpace:
         out = np.full(len(mx), np.inf)
         for kk in np.unique(k[inside]):
             if kk not in self._window_min:
-                self._window_min[kk] = minimum_filter(self.goal_cost(int(kk)), size=2 * CONNECT_CELLS + 1,
+                self._window_min[kk] = minimum_filter(self.goal_cost(int(kk)), size=2 * JOIN_REACH + 1,
                                                       mode="constant", cval=np.inf)
             sel = inside & (k == kk)
             out[sel] = self._window_min[kk][i[sel], j[sel]]
@@ -513,22 +518,33 @@ class DriveSpace:
         return np.logical_and.reduceat(ok, bounds[:-1])
 
     def _candidate_joins(self, mx: float, my: float, myaw: float, k: int, cost: np.ndarray | None):
-        """The joins of map-frame pose (mx, my, myaw) to lattice cells within CONNECT_CELLS at heading k,
-        cheapest first: (cell i, j, corner poses from the lattice pose, drive m, turn rad, lattice cost)."""
+        """The joins of map-frame pose (mx, my, myaw) to lattice poses (cell, heading k), cheapest first:
+        (total cost, cell (i, j), corner poses from the lattice pose out to the pose). A join turns at the
+        lattice cell, drives straight to a point q, turns to the pose's heading and drives along it to the
+        pose: q the pose itself (cells within CONNECT_CELLS), or :data:`JOIN_LEGS` m before or behind it
+        along its heading (cells within 2 of q), which backs out of a spot too tight to turn in."""
         H, W = self.free.shape[1:]
-        ci, cj = int(math.floor(my / LATTICE_STEP)), int(math.floor(mx / LATTICE_STEP))
-        cands = []
         tk = float(self.lattice_yaw(k))
-        for i in range(ci - CONNECT_CELLS, ci + CONNECT_CELLS + 1):
-            for j in range(cj - CONNECT_CELLS, cj + CONNECT_CELLS + 1):
-                if not (0 <= i < H and 0 <= j < W) or not self.free[k, i, j]:
-                    continue
-                base = 0.0 if cost is None else float(cost[i, j])
-                if not np.isfinite(base):
-                    continue
-                px, py = self.cell_xy(i, j)
-                P, d, turn = _turn_drive_turn(float(px), float(py), tk, mx, my, myaw)
-                cands.append((base + d + TURN_COST * turn, (i, j), P, d, turn))
+        c, s = math.cos(myaw), math.sin(myaw)
+        cands = []
+        seen = set()
+        for leg in (0.0, *JOIN_LEGS, *(-v for v in JOIN_LEGS)):
+            qx, qy = mx - leg * c, my - leg * s  # leg > 0: q behind the pose (the chair drives forward into it)
+            reach = CONNECT_CELLS if leg == 0.0 else 2
+            ci, cj = int(math.floor(qy / LATTICE_STEP)), int(math.floor(qx / LATTICE_STEP))
+            for i in range(ci - reach, ci + reach + 1):
+                for j in range(cj - reach, cj + reach + 1):
+                    if (i, j, leg) in seen or not (0 <= i < H and 0 <= j < W) or not self.free[k, i, j]:
+                        continue
+                    seen.add((i, j, leg))
+                    base = 0.0 if cost is None else float(cost[i, j])
+                    if not np.isfinite(base):
+                        continue
+                    px, py = self.cell_xy(i, j)
+                    P, d, turn = _turn_drive_turn(float(px), float(py), tk, qx, qy, myaw)
+                    if leg != 0.0:
+                        P = np.concatenate([P, [[mx, my, P[-1, 2]]]])
+                    cands.append((base + d + abs(leg) + TURN_COST * turn, (i, j), P))
         cands.sort(key=lambda c: c[0])
         return cands
 
@@ -544,10 +560,10 @@ class DriveSpace:
         if bool(self.pose_free_world(np.array([x]), np.array([y]), np.array([yaw]))[0]):
             cands = self._candidate_joins(mx, my, myaw, k, self.goal_cost(k))
             for a in range(0, len(cands), 16):  # the cheapest first, checked 16 at a time
-                ok = self._check_many([P for _t, _c, P, _d, _u in cands[a:a + 16]])
+                ok = self._check_many([P for _t, _c, P in cands[a:a + 16]])
                 hit = np.nonzero(ok)[0]
                 if len(hit):
-                    total, cell, P, _d, _u = cands[a + int(hit[0])]
+                    total, cell, P = cands[a + int(hit[0])]
                     out = Join(k, cell, P, total)  # layer: here the heading index of the lattice pose
                     break
         self._joins[key] = out
@@ -771,9 +787,9 @@ def drive_space(scene, clearance: float, search_radius: float = 1.0) -> DriveSpa
     cands = ds._candidate_joins(mx, my, myaw, ks, None)
     # check them in one batch
     if cands:
-        okc = ds._check_many([P for _c, _cell, P, _d, _t in cands])
+        okc = ds._check_many([P for _c, _cell, P in cands])
         lo = ks // per
-        for n_, (total, (ci, cj), P, _d, _t) in enumerate(cands):
+        for n_, (total, (ci, cj), P) in enumerate(cands):
             if not okc[n_]:
                 continue
             for a, krange in ((lo, range(lo * per, ks + 1)), ((lo + 1) % 8, range(ks, (lo + 1) * per + 1))):
