@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import time
 from pathlib import Path
@@ -75,17 +76,21 @@ def main() -> None:
     bare = scene.model_copy(update={"room": None, "wheelchair": scene.wheelchair.model_copy(update={"start": None})})
     out = {}
     for name, sc in (("without room", bare), ("with room", scene)):
-        times = []
+        times, cpu = [], []
+        place(sc)  # the estimate's model and the map read once, outside the timing
         for _ in range(args.runs):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             res = place(sc)
             times.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
         b = res.best
-        out[name] = {"median_s": statistics.median(times), "min_s": min(times),
+        out[name] = {"median_s": round(statistics.median(times), 4), "min_s": round(min(times), 4),
+                     "cpu_median_s": round(statistics.median(cpu), 4),
                      "best": None if b is None else [round(b.x, 3), round(b.y, 3), round(b.yaw, 3), round(b.ers, 3)],
                      "path_length": getattr(res, "path_length", None),
                      "drive_s": None if getattr(res, "drive", None) is None else res.drive.seconds}
         print(name, json.dumps(out[name]))
+    print("load average:", " ".join(f"{v:.2f}" for v in os.getloadavg()))
 
 
 if __name__ == "__main__":

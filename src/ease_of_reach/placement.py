@@ -383,8 +383,8 @@ def _reachable_free_at(scene, base: np.ndarray, options: PlacementOptions, free_
         ch = chair_from_base(scene, P, Y)
         free = np.isfinite(drive.approx_cost(ch[:, 0], ch[:, 1], Y))
         sel = np.nonzero(free)[0]
-        if len(sel):
-            free[sel] = pose_is_free(scene, ch[sel, 0], ch[sel, 1], Y[sel], options.clearance)
+        if len(sel):  # the footprint against the table, the obstacles and the room's cells
+            free[sel] = drive.pose_free_world(ch[sel, 0], ch[sel, 1], Y[sel])
         return free.reshape(len(idx), len(yaws))
     return fa
 

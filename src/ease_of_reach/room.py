@@ -72,6 +72,10 @@ PATH_STEP = 0.05
 PATH_TURN = math.radians(5.0)
 #: How far (cells) from a start or parking pose the lattice poses it may be joined to lie.
 CONNECT_CELLS = 4
+#: The start is joined to the lattice by its this many cheapest joins that pass the exact check.
+START_JOINS = 24
+#: At most this many joins of a parking pose are checked, the cheapest first.
+MAX_JOINS = 64
 #: A join may also drive this far (m) along the pose's heading, forward or backward, before it turns.
 JOIN_LEGS = (0.1, 0.2, 0.3, 0.45)
 #: The lattice cells within this many of a pose may start one of its joins (the window of
@@ -311,9 +315,10 @@ def rect_square_overlap(cx, cy, yaw, hx, hy, sx, sy, h) -> np.ndarray:
 class CellChecker:
     """The exact test of one rectangle (half sizes hx, hy m) against the occupied cells of ``occupied``
     (row 0 at y = 0, cells of ``resolution`` m; every cell outside the grid counts as occupied), at
-    many map-frame poses. A pose whose centre is farther from every occupied cell than the rectangle's
-    circumradius (the cells' distance transform) is free without looking at its cells; the others test
-    every occupied cell within that radius (:func:`rect_square_overlap`)."""
+    many map-frame poses. A pose whose centre is in an occupied cell hits; one whose centre is farther
+    from every occupied cell than the rectangle's circumradius (the cells' distance transform) is free
+    without looking at its cells; the others test every occupied cell next to a free one within that
+    radius (:func:`rect_square_overlap`)."""
 
     def __init__(self, occupied: np.ndarray, resolution: float, hx: float, hy: float) -> None:
         from scipy.ndimage import distance_transform_edt
@@ -323,9 +328,15 @@ class CellChecker:
         rho = math.hypot(hx, hy)
         self.m = m = int(math.ceil(rho / self.r)) + 1  # cells each side of the centre's cell
         self.H, self.W = occupied.shape
+        from scipy.ndimage import binary_dilation
+
         self.pad = np.pad(np.asarray(occupied, dtype=bool), m + 1, constant_values=True)
         # distance (m) from each cell centre of the padded grid to the nearest occupied cell centre
         self.clear = distance_transform_edt(~self.pad) * self.r
+        # the occupied cells next to a free one (8 neighbours): a rectangle whose centre is in a free cell
+        # and which overlaps an occupied cell overlaps one of these (the first occupied cell on the segment
+        # from its centre to a point of the overlap)
+        self.edge = self.pad & binary_dilation(~self.pad, structure=np.ones((3, 3), dtype=bool))
         self.safe = rho + self.r * math.sqrt(2)  # a centre this far from every occupied centre is free
         off = np.arange(-m, m + 1)
         DI, DJ = np.meshgrid(off, off, indexing="ij")
@@ -334,18 +345,18 @@ class CellChecker:
     def hits(self, mx, my, myaw, chunk: int = 2048) -> np.ndarray:
         """(n,) whether the rectangle at map-frame poses (mx, my, myaw) (n,) overlaps an occupied cell."""
         mx, my, myaw = (np.atleast_1d(np.asarray(a, float)).ravel() for a in np.broadcast_arrays(mx, my, myaw))
-        out = np.zeros(len(mx), dtype=bool)
         if len(mx) == 0:
-            return out
+            return np.zeros(0, dtype=bool)
         r, m = self.r, self.m
         ci = np.clip(np.floor(my / r).astype(np.int64), -1, self.H)
         cj = np.clip(np.floor(mx / r).astype(np.int64), -1, self.W)
-        near = np.nonzero(self.clear[ci + m + 1, cj + m + 1] <= self.safe)[0]
+        out = self.pad[ci + m + 1, cj + m + 1]  # the centre in an occupied cell (or off the grid)
+        near = np.nonzero(~out & (self.clear[ci + m + 1, cj + m + 1] <= self.safe))[0]
         for a in range(0, len(near), chunk):
             sel = near[a:a + chunk]
             I = ci[sel, None] + self.DI[None, :]
             J = cj[sel, None] + self.DJ[None, :]
-            k, q = np.nonzero(self.pad[I + m + 1, J + m + 1])
+            k, q = np.nonzero(self.edge[I + m + 1, J + m + 1])
             if len(k) == 0:
                 continue
             s = sel[k]
@@ -559,7 +570,7 @@ class DriveSpace:
         out = None
         if bool(self.pose_free_world(np.array([x]), np.array([y]), np.array([yaw]))[0]):
             cands = self._candidate_joins(mx, my, myaw, k, self.goal_cost(k))
-            for a in range(0, len(cands), 16):  # the cheapest first, checked 16 at a time
+            for a in range(0, min(len(cands), MAX_JOINS), 16):  # the cheapest first, checked 16 at a time
                 ok = self._check_many([P for _t, _c, P in cands[a:a + 16]])
                 hit = np.nonzero(ok)[0]
                 if len(hit):
@@ -784,20 +795,22 @@ def drive_space(scene, clearance: float, search_radius: float = 1.0) -> DriveSpa
     mx, my, myaw = (float(v) for v in room.to_map(sx, sy, syaw))
     ks = int(ds.yaw_index(myaw))
     joins: list[Join] = []
-    cands = ds._candidate_joins(mx, my, myaw, ks, None)
-    # check them in one batch
-    if cands:
-        okc = ds._check_many([P for _c, _cell, P in cands])
-        lo = ks // per
-        for n_, (total, (ci, cj), P) in enumerate(cands):
-            if not okc[n_]:
-                continue
-            for a, krange in ((lo, range(lo * per, ks + 1)), ((lo + 1) % 8, range(ks, (lo + 1) * per + 1))):
-                if all(free[kk % YAWS, ci, cj] for kk in krange):
-                    turn = abs(float(wrap(ds.lattice_yaw(ks) - ds.lattice_yaw(a * per))))
-                    Pa = np.concatenate([np.array([[*ds.cell_xy(ci, cj), float(ds.lattice_yaw(a * per))]],
-                                                  dtype=float), P])
-                    joins.append(Join(a, (ci, cj), Pa, total + TURN_COST * turn))
+    lo = ks // per
+    layered = []  # (cost, cell, corner poses from the driving layer's pose, layer): the lattice's part free
+    for total, (ci, cj), P in ds._candidate_joins(mx, my, myaw, ks, None):
+        for a, krange in ((lo, range(lo * per, ks + 1)), ((lo + 1) % 8, range(ks, (lo + 1) * per + 1))):
+            if all(free[kk % YAWS, ci, cj] for kk in krange):
+                turn = abs(float(wrap(ds.lattice_yaw(ks) - ds.lattice_yaw(a * per))))
+                Pa = np.concatenate([[[*ds.cell_xy(ci, cj), float(ds.lattice_yaw(a * per))]], P])
+                layered.append((total + TURN_COST * turn, (ci, cj), Pa, a))
+    layered.sort(key=lambda c: c[0])
+    # the cheapest START_JOINS that pass the exact check (checked 32 at a time)
+    for b in range(0, len(layered), 32):
+        chunk = layered[b:b + 32]
+        ok = ds._check_many([c[2] for c in chunk])
+        joins += [Join(a, cell, Pa, cost) for (cost, cell, Pa, a), o in zip(chunk, ok) if o]
+        if len(joins) >= START_JOINS:
+            break
     for jn in joins:
         rows.append(np.array([N]))
         cols.append(np.array([(jn.layer * H + jn.cell[0]) * W + jn.cell[1]]))
