@@ -370,3 +370,23 @@ def test_no_reachable_scoring_pose_is_exit_1_naming_the_best_unreachable(tmp_pat
 def test_distance_weight_needs_a_start(tmp_path, capsys):
     assert main(["place", "default", "--out", str(tmp_path / "o"), "--distance-weight", "0.1"]) == 2
     assert "wheelchair.start" in capsys.readouterr().err
+
+
+def test_viewer_draws_the_room_and_the_path(nook):
+    import socket
+
+    from ease_of_reach.viewer import serve
+
+    _, scene, res = nook
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    server = serve(scene, host="127.0.0.1", port=port, block=False, exact_at_start=False)
+    try:
+        v = server.ers_viewer
+        assert v.wait_idle(60)
+        assert {"/room/walls", "/room/start", "/room/path"} <= v.node_names
+        assert v.placement.path is not None and np.allclose(v.placement.path[-1], res.path[-1])
+    finally:
+        server.ers_viewer.close()
+        server.stop()

@@ -265,6 +265,45 @@ class Viewer:
                 s.add_cylinder(name, radius=float(t.radius), height=float(t.height), color=(250, 250, 250),
                                position=(float(t.position[0]), float(t.position[1]), h + t.height / 2))
         self._draw_arrows(None)
+        self._draw_room()
+
+    def _draw_room(self, max_points: int = 20000) -> None:
+        """The room map's walls (its occupied cells next to a free one, as points on the floor, every n-th
+        of a large map) and the start's footprint, for a scene with a room or a start pose."""
+        sc = self.scene
+        if sc.room is not None:
+            from scipy.ndimage import binary_dilation
+
+            from .room import load_room_map
+
+            room = load_room_map(sc.room.map)
+            occ = np.asarray(room.occupied, dtype=bool)
+            edge = occ & binary_dilation(~occ, structure=np.ones((3, 3), dtype=bool))
+            i, j = np.nonzero(edge)
+            step = max(1, int(np.ceil(len(i) / max_points)))
+            x, y = room.to_world((j[::step] + 0.5) * room.resolution, (i[::step] + 0.5) * room.resolution)
+            pts = np.column_stack([x, y, np.full(len(x), 0.02)]).astype(np.float32)
+            self.server.scene.add_point_cloud(self._name("/room/walls"), points=pts, colors=(90, 90, 90),
+                                              point_size=float(room.resolution))
+        if sc.wheelchair.start is not None:
+            from .placement import footprint_corners
+
+            c = footprint_corners(sc, *sc.wheelchair.start)[0]
+            loop = np.array([[[*c[k], 0.02], [*c[(k + 1) % 4], 0.02]] for k in range(4)], np.float32)
+            self.server.scene.add_line_segments(self._name("/room/start"), loop, colors=(255, 140, 0), thickness=0.01)
+
+    def _draw_path(self, path) -> None:
+        """The drive path (n, 3) from the start to the chosen pose on the floor, or none."""
+        s = self.server.scene
+        if path is None or len(path) < 2:
+            try:
+                s.remove_by_name(self._name("/room/path"))
+            except Exception:  # noqa: BLE001 - nothing drawn yet
+                pass
+            return
+        P = np.column_stack([np.asarray(path)[:, :2], np.full(len(path), 0.03)]).astype(np.float32)
+        s.add_line_segments(self._name("/room/path"), np.stack([P[:-1], P[1:]], 1), colors=(255, 140, 0),
+                            thickness=0.02)
 
     def _draw_arrows(self, statuses: list[str] | None, scene=None) -> None:
         """The approach directions at ``scene``'s target (default: the primary), coloured by ``statuses``."""
@@ -500,6 +539,7 @@ class Viewer:
             self.ers_map, self.placement, self.target_maps = m, result, maps
         s = self.server.scene
         self._show_map()
+        self._draw_path(result.path)
         b = result.best
         if b is None:
             for name in ("/wheelchair/footprint", "/wheelchair/outline", "/arm_base"):
@@ -534,6 +574,7 @@ class Viewer:
                 f"arm base ({b.base_xy[0]:.3f}, {b.base_xy[1]:.3f}) m, ERS_est {b.ers:.2f} "
                 f"(robust {b.robust_ers:.2f})  \n"
                 + _targets_line(b)
+                + (f"drive from the start: {result.path_length:.2f} m  \n" if result.path_length is not None else "")
                 + f"estimate + placement: {seconds * 1e3:.0f} ms (update #{self.updates})")
             self._mark_shown(edit)
 
