@@ -257,17 +257,25 @@ def test_lattice_free_poses_are_the_grown_footprints_free_cells(nook):
     assert not (ds.free & ~free).any()
 
 
-def test_cell_checker_distance_shortcut_changes_no_verdict(nook):
+def test_cell_checker_shortcuts_change_no_verdict(nook):
+    """The distance transform's and the outline points' shortcuts against every occupied cell tested."""
     _, _, res = nook
     room = res.drive.room
     rng = np.random.default_rng(1)
-    n = 3000
-    mx, my = rng.uniform(-0.5, 5.0, n), rng.uniform(-0.5, 4.5, n)
+    n = 1500
+    mx, my = rng.uniform(-0.3, 5.8, n), rng.uniform(-0.3, 4.8, n)
     th = rng.uniform(-np.pi, np.pi, n)
-    fast = CellChecker(room.occupied, room.resolution, 0.58, 0.36).hits(mx, my, th)
-    c = CellChecker(room.occupied, room.resolution, 0.58, 0.36)
-    c.safe = np.inf  # every pose through the cell test
-    assert np.array_equal(fast, c.hits(mx, my, th))
+    hx, hy = 0.58, 0.36
+    got = CellChecker(room.occupied, room.resolution, hx, hy).hits(mx, my, th)
+    pad = 20
+    occ = np.pad(room.occupied, pad, constant_values=True)  # outside the map: occupied
+    i, j = np.nonzero(occ)
+    sx, sy = (j - pad + 0.5) * room.resolution, (i - pad + 0.5) * room.resolution
+    brute = np.array([rect_square_overlap(mx[k], my[k], th[k], hx, hy, sx, sy, room.resolution / 2).any()
+                      for k in range(n)])
+    inside = (mx > 0.7) & (mx < 4.8) & (my > 0.7) & (my < 3.8)  # far enough from the map's edge for the padding
+    assert np.array_equal(got[inside], brute[inside])
+    assert got[inside].any() and (~got[inside]).any()
 
 
 # ---------------------------------------------------------------------------------------------

@@ -352,6 +352,8 @@ class CellChecker:
         cj = np.clip(np.floor(mx / r).astype(np.int64), -1, self.W)
         out = self.pad[ci + m + 1, cj + m + 1]  # the centre in an occupied cell (or off the grid)
         near = np.nonzero(~out & (self.clear[ci + m + 1, cj + m + 1] <= self.safe))[0]
+        if len(near):
+            near = self._screen(near, mx, my, myaw, out)
         for a in range(0, len(near), chunk):
             sel = near[a:a + chunk]
             I = ci[sel, None] + self.DI[None, :]
@@ -364,6 +366,37 @@ class CellChecker:
                                       (I[k, q] + 0.5) * r, r / 2)
             out[s[hit]] = True
         return out
+
+
+    def _cell_of(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Padded-grid indices of the cells holding map-frame points (clipped into the padding)."""
+        m = self.m
+        i = np.clip(np.floor(y / self.r).astype(np.int64), -m - 1, self.H + m) + m + 1
+        j = np.clip(np.floor(x / self.r).astype(np.int64), -m - 1, self.W + m) + m + 1
+        return i, j
+
+    def _screen(self, near: np.ndarray, mx, my, myaw, out: np.ndarray) -> np.ndarray:
+        """Of the poses ``near``, set ``out`` for those with a point of the rectangle's outline strictly
+        inside an occupied cell (a hit for sure), and return those still undecided after three discs
+        covering the rectangle are found clear by the distance transform (then free for sure)."""
+        x, y, t = mx[near], my[near], myaw[near]
+        c, s = np.cos(t), np.sin(t)
+        hx, hy, r = self.hx, self.hy, self.r
+        hit = np.zeros(len(near), dtype=bool)
+        for u, v in ((hx, hy), (-hx, hy), (-hx, -hy), (hx, -hy), (hx, 0), (-hx, 0), (0, hy), (0, -hy)):
+            px, py = x + c * u - s * v, y + s * u + c * v
+            fx, fy = px / r, py / r
+            strict = (fx != np.floor(fx)) & (fy != np.floor(fy))  # not on a cell's edge
+            i, j = self._cell_of(px, py)
+            hit |= strict & self.pad[i, j]
+        out[near[hit]] = True
+        rest = ~hit
+        rad = math.hypot(hx / 3, hy)
+        clear = np.ones(len(near), dtype=bool)
+        for u in (-2 * hx / 3, 0.0, 2 * hx / 3):
+            i, j = self._cell_of(x + c * u, y + s * u)
+            clear &= self.clear[i, j] > rad + r * math.sqrt(2)
+        return near[rest & ~clear]
 
 
 def footprint_hits_cells(occupied: np.ndarray, resolution: float, mx, my, myaw, hx: float, hy: float) -> np.ndarray:
@@ -733,9 +766,14 @@ def drive_space(scene, clearance: float, search_radius: float = 1.0) -> DriveSpa
         return ok
 
     if not pose_free_world(np.array([sx]), np.array([sy]), np.array([syaw]))[0]:
-        where = "room.map's occupied cells (or outside the map)" if scene.room is not None else "the floor's edge"
-        raise ErsError(f"wheelchair.start: the wheelchair at ({sx:g}, {sy:g}, {syaw:g}) (grown by the clearance "
-                       f"{clearance:g} m) overlaps the table, an obstacle or {where}")
+        if not pose_is_free(scene, np.array([sx]), np.array([sy]), np.array([syaw]), clearance)[0]:
+            where = "the table or an obstacle"
+        elif scene.room is not None:
+            where = f"occupied or unknown cells of room.map {room.source} (or leaves the map)"
+        else:
+            where = "the edge of the free floor around the scene"
+        raise ErsError(f"wheelchair.start: the wheelchair at ({sx:g}, {sy:g}, {syaw:g}) (its footprint grown by "
+                       f"the clearance {clearance:g} m) overlaps {where}")
     occ = _coarse_occupancy(room, step)
     H, W = occ.shape
     if H < 1 or W < 1:
