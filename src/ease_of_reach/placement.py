@@ -369,7 +369,7 @@ def _drive(scene, options: PlacementOptions):
         return None
     from .room import drive_space
 
-    return drive_space(scene, options.clearance, options.search_radius)
+    return drive_space(scene, options.clearance, options.search_radius, pose_is_free)
 
 
 def _reachable_free_at(scene, base: np.ndarray, options: PlacementOptions, free_at, drive):

@@ -14,7 +14,8 @@ count as occupied, and so does everything outside the image. The image's first r
 backward along its heading, never sideways. Its footprint (the scene's rectangle, grown by the placement's
 clearance) is free at a pose when it overlaps no occupied cell of the map (a cell is a closed square; only
 touching is allowed) and, exactly, neither the table's footprint nor an obstacle
-(:func:`ease_of_reach.placement.pose_is_free`).
+(the caller's test, :func:`ease_of_reach.placement.pose_is_free`, passed in: this module imports
+nothing of the placement).
 
 **The drive search** (:class:`DriveSpace`), once per placement from the start pose, then one exact path:
 
@@ -724,9 +725,11 @@ def _room_free(occ: np.ndarray, kernels: np.ndarray) -> np.ndarray:
     return out
 
 
-def drive_space(scene, clearance: float, search_radius: float = 1.0) -> DriveSpace:
+def drive_space(scene, clearance: float, search_radius: float = 1.0, pose_is_free=None) -> DriveSpace:
     """The drive search of ``scene`` (its ``room.map``, or a free floor around the scene when it has only
-    ``wheelchair.start``) from ``wheelchair.start``, for the footprint grown by ``clearance`` m.
+    ``wheelchair.start``) from ``wheelchair.start``, for the footprint grown by ``clearance`` m;
+    ``pose_is_free(scene, x, y, yaw, grow)`` the exact test of the footprint against the table and the
+    obstacles (:func:`ease_of_reach.placement.pose_is_free`); ``search_radius`` (m) sizes the free floor.
 
     :class:`ErsError` (one line) when the start pose's footprint is not free."""
     import time
@@ -734,7 +737,8 @@ def drive_space(scene, clearance: float, search_radius: float = 1.0) -> DriveSpa
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import dijkstra
 
-    from .placement import pose_is_free
+    if pose_is_free is None:
+        raise TypeError("drive_space: pose_is_free (scene, x, y, yaw, grow) -> (n,) bool is required")
 
     t0 = time.perf_counter()
     start = scene.wheelchair.start
