@@ -398,3 +398,42 @@ def test_viewer_draws_the_room_and_the_path(nook):
     finally:
         server.ers_viewer.close()
         server.stop()
+
+
+def test_a_map_with_a_turned_origin_gives_the_same_answer(nook, tmp_path):
+    """The nook's room drawn in a map frame turned by 90° (origin yaw π/2): the same lattice in the world,
+    so the same pose and a path about as long (equal-cost joins may be taken in another order)."""
+    _, scene, res = nook
+    nx, ny = int(round(SIZE[1] / RES)), int(round(SIZE[0] / RES))  # the map's x is the world's y
+    ox, oy = ORIGIN[0] + SIZE[0], ORIGIN[1]  # world = (ox - my, oy + mx)
+    MX, MY = np.meshgrid((np.arange(nx) + 0.5) * RES, (np.arange(ny) + 0.5) * RES)
+    X, Y = ox - MY, oy + MX
+    occ = np.zeros((ny, nx), dtype=bool)
+    for x0, x1, y0, y1 in (NORTH_WALL, SOFA):
+        occ |= (X > x0) & (X < x1) & (Y > y0) & (Y < y1)
+    write_pgm(tmp_path / "turned.pgm", np.where(occ, 0, 254)[::-1])
+    (tmp_path / "turned.yaml").write_text(f"image: turned.pgm\nresolution: {RES}\norigin: [{ox}, {oy}, {math.pi / 2}]\n"
+                                          "negate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.25\n")
+    d = scene.to_dict()
+    d["room"] = {"map": str(tmp_path / "turned.yaml")}
+    turned = place(scene_from_dict(d))
+    b, t = res.best, turned.best
+    assert t is not None and [*t.base_xy, t.yaw] == pytest.approx([*b.base_xy, b.yaw])
+    assert turned.path_length == pytest.approx(res.path_length, abs=0.1)
+    Q = dense(turned.path)
+    assert all(not touches(scene, res.drive.room, *q, PlacementOptions().clearance) for q in Q[::3])
+
+
+def test_several_targets_and_rerank_keep_the_path_to_the_final_best(nook):
+    from ease_of_reach.placement import place_report
+
+    _, scene, res = nook
+    d = scene.to_dict()
+    d["target"] = [d["target"], {"position": [0.3, -0.45], "radius": 0.03, "height": 0.15, "weight": 0.5}]
+    multi = scene_from_dict(d)
+    r = place(multi)
+    assert r.best is not None and np.allclose(r.path[-1], [r.best.x, r.best.y, r.best.yaw])
+    rep = place_report(scene, rerank=True)
+    best = rep.placement.best
+    assert rep.reranked is not None and np.allclose(rep.placement.path[-1], [best.x, best.y, best.yaw])
+    assert rep.to_dict()["path"][-1] == pytest.approx([best.x, best.y, best.yaw])
