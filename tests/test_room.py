@@ -429,7 +429,7 @@ def test_several_targets_and_rerank_keep_the_path_to_the_final_best(nook):
 
     _, scene, res = nook
     d = scene.to_dict()
-    d["target"] = [d["target"], {"position": [0.3, -0.45], "radius": 0.03, "height": 0.15, "weight": 0.5}]
+    d["target"] = [d["target"], {"position": [0.3, -0.45], "weight": 0.5}]  # a second cup: the same empty map
     multi = scene_from_dict(d)
     r = place(multi)
     assert r.best is not None and np.allclose(r.path[-1], [r.best.x, r.best.y, r.best.yaw])
