@@ -195,7 +195,9 @@ def _add_place(sub) -> None:
     pl = sub.add_parser("place", help="where to park the wheelchair (the main job)",
                         description="Search wheelchair poses (x, y, yaw) whose footprint is free, maximising the "
                         "ERS expected at the arm base under a localisation error; writes DIR/place.json and "
-                        "DIR/placement.png. Exit code 1 when no pose can reach the cup.")
+                        "DIR/placement.png. A scene with wheelchair.start (and room.map, a Nav2 occupancy map) "
+                        "keeps only poses the wheelchair can drive to and writes the path (docs/SCENES.md). "
+                        "Exit code 1 when no (reachable) pose can reach the cup.")
     _scene(pl, "scene file, or 'default'")
     _out(pl)
     _arm(pl)

@@ -71,8 +71,11 @@ class PlacementOptions:
         return -np.pi + 2 * np.pi * np.arange(self.yaws) / self.yaws
 
     def to_dict(self) -> dict:
-        """Plain dict (``place.json``'s ``options``)."""
-        return asdict(self)
+        """Plain dict (``place.json``'s ``options``; ``distance_weight`` only when set)."""
+        d = asdict(self)
+        if d["distance_weight"] is None:
+            d.pop("distance_weight")
+        return d
 
 
 @dataclass(frozen=True)
