@@ -633,7 +633,7 @@ class DriveSpace:
                 if np.isfinite(c) and (best is None or c < best[0]):
                     best = (c, a)
         if best is None:
-            raise ErsError("room: internal: a joined lattice pose has no reachable layer")
+            raise RuntimeError("room: a joined lattice pose has no reachable layer")
         a_end = best[1]
         # walk the predecessors back to the virtual start node
         nodes = []
@@ -643,14 +643,14 @@ class DriveSpace:
             nodes.append(node)
             node = int(self.pred[node])
             if node < 0:
-                raise ErsError("room: internal: broken predecessor chain")
+                raise RuntimeError("room: broken predecessor chain")
         nodes.reverse()
         lay, rem = np.divmod(np.array(nodes), H * W)
         ii, jj = np.divmod(rem, W)
         # the start's join (the start -> its lattice pose), the lattice path, the goal's join
         first = next((s for s in self.start_joins if s.layer == lay[0] and s.cell == (ii[0], jj[0])), None)
         if first is None:
-            raise ErsError("room: internal: the lattice path does not begin at a start join")
+            raise RuntimeError("room: the lattice path does not begin at a start join")
         corners = [first.poses[::-1]]
         px, py = self.cell_xy(ii, jj)
         heading = self.lattice_yaw(lay * per)
@@ -669,7 +669,7 @@ class DriveSpace:
                    (np.abs(wrap(np.diff(out[:, 2]))) > 1e-12)
         out = out[keep]
         if not self._check(out):
-            raise ErsError("room: internal: the drive path failed its exact check")
+            raise RuntimeError("room: the drive path failed its exact check")
         wx, wy, wt = self.room.to_world(out[:, 0], out[:, 1], out[:, 2])
         world = np.stack([wx, wy, wt], -1)
         world[0] = self.start
