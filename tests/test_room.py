@@ -15,9 +15,8 @@ import pytest
 
 from ease_of_reach.cli import main
 from ease_of_reach.errors import ErsError, SceneError
-from ease_of_reach.placement import PlacementOptions, footprint_corners, place
-from ease_of_reach.room import (LATTICE_STEP, YAWS, CellChecker, _coarse_occupancy, _kernels, _room_free, drive_space,
-                                footprint_hits_cells, load_room_map, rect_square_overlap, wrap)
+from ease_of_reach.placement import PlacementOptions, place
+from ease_of_reach.room import (LATTICE_STEP, YAWS, CellChecker, _coarse_occupancy, _kernels, _room_free, footprint_hits_cells, load_room_map, rect_square_overlap, wrap)
 from ease_of_reach.scene import load_default_scene, load_scene, scene_from_dict
 
 RES = 0.05

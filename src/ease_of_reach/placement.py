@@ -409,8 +409,6 @@ def _finish(picks: list[Pose], bx, by, robust, t0: float, free_at, drive, withou
 def _place_targets(scene, options: PlacementOptions, est, objective: str, t0: float) -> Placement:
     """:func:`place` of a scene of several targets (estimator ``est``): each target's ERS_est and robust
     ERS on its own scene, combined by ``objective``; candidates within ``search_radius`` of some target."""
-    import time
-
     from .blocking.calibration import MIN_FEASIBLE, calibration_for
     from .estimate import ers_estimate_at, estimator
     from .targets import combine_values

@@ -357,14 +357,14 @@ class CellChecker:
             near = self._screen(near, mx, my, myaw, out)
         for a in range(0, len(near), chunk):
             sel = near[a:a + chunk]
-            I = ci[sel, None] + self.DI[None, :]
-            J = cj[sel, None] + self.DJ[None, :]
-            k, q = np.nonzero(self.edge[I + m + 1, J + m + 1])
+            Ii = ci[sel, None] + self.DI[None, :]
+            Jj = cj[sel, None] + self.DJ[None, :]
+            k, q = np.nonzero(self.edge[Ii + m + 1, Jj + m + 1])
             if len(k) == 0:
                 continue
             s = sel[k]
-            hit = rect_square_overlap(mx[s], my[s], myaw[s], self.hx, self.hy, (J[k, q] + 0.5) * r,
-                                      (I[k, q] + 0.5) * r, r / 2)
+            hit = rect_square_overlap(mx[s], my[s], myaw[s], self.hx, self.hy, (Jj[k, q] + 0.5) * r,
+                                      (Ii[k, q] + 0.5) * r, r / 2)
             out[s[hit]] = True
         return out
 
@@ -455,9 +455,10 @@ _DRIVE_DIRS = [(-1, 0), (-1, -1), (0, -1), (1, -1), (1, 0), (1, 1), (0, 1), (-1,
 
 @dataclass
 class Join:
-    """A join between a lattice pose and a start or parking pose: the lattice layer (driving heading
-    index 0..7), cell (i, j), the corner poses (map frame) from the lattice pose out to the pose, and the
-    cost (m) of the join alone."""
+    """A join between a lattice pose and a start or parking pose: ``layer`` (a start's join: the driving
+    layer 0..7 it leaves from; a parking pose's: the lattice heading index 0..YAWS-1 it leaves from),
+    the cell (i, j), the corner poses (map frame) from the lattice pose out to the pose, and the cost
+    (m; a parking pose's: from the start)."""
 
     layer: int
     cell: tuple[int, int]
@@ -485,10 +486,6 @@ class DriveSpace:
     seconds: float = 0.0
     _goal_cost: dict = field(default_factory=dict, repr=False)
     _joins: dict = field(default_factory=dict, repr=False)
-
-    @property
-    def step(self) -> float:
-        return LATTICE_STEP
 
     def lattice_yaw(self, k) -> np.ndarray:
         """Map-frame heading of lattice heading index k (rad)."""
@@ -751,11 +748,9 @@ def drive_space(scene, clearance: float, search_radius: float = 1.0, pose_is_fre
     if scene.room is not None:
         room = load_room_map(scene.room.map)
     else:
-        c = np.asarray(scene.target.position, dtype=float)
         pts = np.array([[sx, sy], *[t.position for t in scene.targets]])
         m = search_radius + rho + FREE_FLOOR_MARGIN
         room = free_room_map((pts[:, 0].min() - m, pts[:, 0].max() + m), (pts[:, 1].min() - m, pts[:, 1].max() + m))
-        del c
     step = LATTICE_STEP
     delta = max(step * math.sqrt(2) / 2, rho * math.sin(math.pi / YAWS)) + 1e-6
 
