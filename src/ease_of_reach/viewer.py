@@ -549,7 +549,9 @@ class Viewer:
                     pass
             with self._changed:
                 self.updates += 1
-                self.status_md.content = (f"**No wheelchair pose can reach the cup** (estimate + placement "
+                what = ("No pose the wheelchair can drive to reaches the cup" if result.drive is not None
+                        else "No wheelchair pose can reach the cup")
+                self.status_md.content = (f"**{what}** (estimate + placement "
                                           f"{seconds * 1e3:.0f} ms). Max ERS_est {float(m.ers.max()):.2f}.")
                 self._mark_shown(edit)
             return
