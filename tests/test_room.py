@@ -239,21 +239,35 @@ def test_rect_square_overlap_agrees_with_point_sampling():
             assert ((np.abs(P[:, 0]) < 0.0505) & (np.abs(P[:, 1]) < 0.0505)).any()
 
 
-def test_lattice_free_poses_are_the_grown_footprints_free_cells(nook):
-    """The FFT correlation says what the exact test of the grown footprint says at the cell centres."""
+def test_lattice_turns_and_drives_are_the_exact_tests_at_their_poses(nook):
+    """The FFT correlations say what the exact test says: a turn by 5° is free when the footprint is at
+    every 5/3° of it, a drive by one cell when the footprint lengthened by the step and centred half-way is."""
+    from ease_of_reach.room import _DRIVE_DIRS, _drive_kernels
+
     _, scene, res = nook
     ds = res.drive
     occ = _coarse_occupancy(ds.room, LATTICE_STEP)
-    free = _room_free(occ, _kernels(ds.hx + ds.delta, ds.hy + ds.delta, LATTICE_STEP))
+    turn = _room_free(occ, _kernels(ds.hx, ds.hy, LATTICE_STEP, 3))
+    drive = _room_free(occ, _drive_kernels(ds.hx, ds.hy, LATTICE_STEP))
     rng = np.random.default_rng(0)
-    k = rng.integers(0, YAWS, 3000)
-    i, j = rng.integers(0, occ.shape[0], 3000), rng.integers(0, occ.shape[1], 3000)
-    direct = ~footprint_hits_cells(occ, LATTICE_STEP, (j + 0.5) * LATTICE_STEP, (i + 0.5) * LATTICE_STEP,
-                                   -np.pi + 2 * np.pi * k / YAWS, ds.hx + ds.delta, ds.hy + ds.delta)
-    assert np.array_equal(free[k, i, j], direct)
+    n = 3000
+    k = rng.integers(0, YAWS, n)
+    i, j = rng.integers(0, occ.shape[0], n), rng.integers(0, occ.shape[1], n)
+    x, y = (j + 0.5) * LATTICE_STEP, (i + 0.5) * LATTICE_STEP
+    direct = np.ones(n, dtype=bool)
+    for f in (0, 1 / 3, 2 / 3, 1):
+        direct &= ~footprint_hits_cells(occ, LATTICE_STEP, x, y, -np.pi + 2 * np.pi * (k + f) / YAWS, ds.hx, ds.hy)
+    assert np.array_equal(turn[k, i, j], direct)
     assert direct.any() and (~direct).any()
+    a = rng.integers(0, 8, n)
+    dj, di = np.array(_DRIVE_DIRS)[a].T
+    length = LATTICE_STEP * np.hypot(dj, di)
+    swept = np.array([not footprint_hits_cells(occ, LATTICE_STEP, x[q] + dj[q] * LATTICE_STEP / 2,
+                                               y[q] + di[q] * LATTICE_STEP / 2, -np.pi + 2 * np.pi * a[q] / 8,
+                                               ds.hx + length[q] / 2, ds.hy)[0] for q in range(n)])
+    assert np.array_equal(drive[a, i, j], swept)
     # the drive space's lattice has the table and obstacles too: never free where the room alone is not
-    assert not (ds.free & ~free).any()
+    assert not (ds.turn & ~turn).any()
 
 
 def test_cell_checker_shortcuts_change_no_verdict(nook):

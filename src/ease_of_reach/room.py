@@ -477,7 +477,8 @@ class DriveSpace:
     hx: float  # the footprint's half sizes, grown by the clearance (m)
     hy: float
     delta: float  # the lattice's extra margin (m)
-    free: np.ndarray  # (YAWS, H, W) lattice poses free
+    free: np.ndarray  # (YAWS, H, W) lattice poses free (a turn or a drive from or to them is)
+    turn: np.ndarray  # (YAWS, H, W) the turn on the spot from heading k to k + 1 free
     dist: np.ndarray  # (8, H, W) cost from the start (m), inf where unreachable
     pred: np.ndarray  # (8 * H * W,) Dijkstra's predecessors (-9999: none; the virtual start node = 8 H W)
     start: tuple[float, float, float]  # world
@@ -507,14 +508,21 @@ class DriveSpace:
         per = YAWS // 8
         lo = k // per
         out = np.full(self.free.shape[1:], np.inf)
-        for a, ks in ((lo, range(lo * per, k + 1)), ((lo + 1) % 8, range(k, (lo + 1) * per + 1))):
-            ok = np.ones(out.shape, dtype=bool)
-            for kk in ks:
-                ok &= self.free[kk % YAWS]
+        for a, (k0, k1) in ((lo, (lo * per, k)), ((lo + 1) % 8, (k, (lo + 1) * per))):
             turn = abs(float(wrap(self.lattice_yaw(k) - self.lattice_yaw(a * per))))
-            out = np.minimum(out, np.where(ok, self.dist[a] + TURN_COST * turn, np.inf))
+            out = np.minimum(out, np.where(self.chain(k0, k1), self.dist[a] + TURN_COST * turn, np.inf))
         self._goal_cost[k] = out
         return out
+
+    def chain(self, k0: int, k1: int) -> np.ndarray:
+        """(H, W) every turn on the spot from heading index k0 up to k1 (k0 <= k1, taken mod YAWS) free;
+        k0 == k1: the lattice pose free."""
+        if k0 == k1:
+            return self.free[k0 % YAWS]
+        ok = np.ones(self.free.shape[1:], dtype=bool)
+        for kk in range(k0, k1):
+            ok &= self.turn[kk % YAWS]
+        return ok
 
     @functools.cached_property
     def _window_min(self) -> dict:
@@ -624,8 +632,8 @@ class DriveSpace:
         # the lattice pose (cell, heading k): which driving layer it came from
         lo = k // per
         best = None
-        for a, ks in ((lo, list(range(lo * per, k + 1))), ((lo + 1) % 8, list(range(k, (lo + 1) * per + 1)))):
-            if all(self.free[kk % YAWS, i0, j0] for kk in ks):
+        for a, (k0, k1) in ((lo, (lo * per, k)), ((lo + 1) % 8, (k, (lo + 1) * per))):
+            if self.chain(k0, k1)[i0, j0]:
                 c = self.dist[a, i0, j0] + TURN_COST * abs(float(wrap(self.lattice_yaw(k) - self.lattice_yaw(a * per))))
                 if np.isfinite(c) and (best is None or c < best[0]):
                     best = (c, a)
@@ -693,14 +701,34 @@ def _coarse_occupancy(room: RoomMap, step: float) -> np.ndarray:
     return tot > 0
 
 
-def _kernels(hx: float, hy: float, step: float) -> np.ndarray:
+def _kernels(hx: float, hy: float, step: float, sub: int = 0) -> np.ndarray:
     """(YAWS, m, m) the lattice cells (offsets -h..h, h = (m - 1) / 2) a rectangle of half sizes (hx, hy)
-    centred on a cell centre overlaps, at each lattice heading."""
+    centred on a cell centre overlaps, at each lattice heading; with ``sub`` > 0, the cells it overlaps
+    at any of the ``sub`` + 1 headings from there to the next lattice heading (equal steps): a turn's."""
     h = int(math.ceil(math.hypot(hx, hy) / step)) + 1
     off = np.arange(-h, h + 1) * step
     SX, SY = np.meshgrid(off, off)  # [a, b] = offset (di = a - h, dj = b - h): x = dj, y = di
     yaws = -np.pi + 2 * np.pi * np.arange(YAWS) / YAWS
-    return rect_square_overlap(0.0, 0.0, yaws[:, None, None], hx, hy, SX[None], SY[None], step / 2)
+    out = np.zeros((YAWS, 2 * h + 1, 2 * h + 1), dtype=bool)
+    for f in np.arange(sub + 1) / max(sub, 1):
+        out |= rect_square_overlap(0.0, 0.0, yaws[:, None, None] + f * 2 * np.pi / YAWS, hx, hy, SX[None], SY[None],
+                                   step / 2)
+    return out
+
+
+def _drive_kernels(hx: float, hy: float, step: float) -> np.ndarray:
+    """(8, m, m) the lattice cells the rectangle sweeps over while it drives one step from a cell centre
+    to the neighbouring cell of driving layer a (heading index a YAWS / 8, direction ``_DRIVE_DIRS[a]``):
+    the rectangle lengthened by the step, centred half-way."""
+    h = int(math.ceil((math.hypot(hx, hy) + step * math.sqrt(2)) / step)) + 1
+    off = np.arange(-h, h + 1) * step
+    SX, SY = np.meshgrid(off, off)
+    out = np.zeros((8, 2 * h + 1, 2 * h + 1), dtype=bool)
+    for a, (dj, di) in enumerate(_DRIVE_DIRS):
+        yaw = -np.pi + 2 * np.pi * a / 8
+        length = step * math.hypot(di, dj)
+        out[a] = rect_square_overlap(dj * step / 2, di * step / 2, yaw, hx + length / 2, hy, SX, SY, step / 2)
+    return out
 
 
 def _room_free(occ: np.ndarray, kernels: np.ndarray) -> np.ndarray:
@@ -777,8 +805,14 @@ def drive_space(scene, clearance: float, search_radius: float = 1.0, pose_is_fre
     H, W = occ.shape
     if H < 1 or W < 1:
         raise ErsError(f"{room.source}: the map is smaller than one {step:g} m cell")
-    free = _room_free(occ, _kernels(hx + delta, hy + delta, step))
-    # the table and the obstacles, exactly, at the lattice poses near them
+    per = YAWS // 8
+    # the map's part, exact at the lattice poses (the footprint grown by the clearance only): a turn by one
+    # heading step (the footprint at CHECK_TURN or finer steps of it) and a drive by one cell (its sweep)
+    nsub = int(math.ceil((2 * math.pi / YAWS) / CHECK_TURN - 1e-9))
+    turn = _room_free(occ, _kernels(hx, hy, step, nsub))
+    drive = _room_free(occ, _drive_kernels(hx, hy, step))
+    # the table and the obstacles, exactly, at the lattice poses near them, for the footprint grown by
+    # delta besides (every pose of a turn or a drive between two such poses is then free of them)
     shapes = []
     fp = scene.table.footprint
     if fp is not None:
@@ -790,27 +824,42 @@ def drive_space(scene, clearance: float, search_radius: float = 1.0, pose_is_fre
         cx, cy = room.to_world((jj + 0.5) * step, (ii + 0.5) * step)
         near = np.zeros((H, W), dtype=bool)
         for (px, py), rad in shapes:
-            near |= np.hypot(cx - px, cy - py) < rad + rho + delta + step
+            near |= np.hypot(cx - px, cy - py) < rad + rho + delta + 2 * step
         ni, nj = np.nonzero(near)
         yaws = -np.pi + 2 * np.pi * np.arange(YAWS) / YAWS
+        table_ok = np.ones((YAWS, H, W), dtype=bool)
         for k in range(YAWS):
-            sel = free[k, ni, nj]
+            sel = turn[k, ni, nj] | turn[k - 1, ni, nj]
+            if k % per == 0:
+                sel |= drive[k // per, ni, nj]
             if not sel.any():
                 continue
             a, b = ni[sel], nj[sel]
-            wx, wy = cx[a, b], cy[a, b]
-            wt = np.full(len(a), yaws[k] + room.origin[2])
-            free[k, a, b] = pose_is_free(scene, wx, wy, wt, clearance + delta)
+            table_ok[k, a, b] = pose_is_free(scene, cx[a, b], cy[a, b], np.full(len(a), yaws[k] + room.origin[2]),
+                                             clearance + delta)
+            table_ok[k, ni[~sel], nj[~sel]] = False
+        turn &= table_ok & np.roll(table_ok, -1, axis=0)
+    else:
+        table_ok = None
+    for a, (dj, di) in enumerate(_DRIVE_DIRS):  # a drive ends in the lattice, at a pose free of the table
+        end = np.zeros((H, W), dtype=bool)
+        i0, i1 = max(0, -di), H - max(0, di)
+        j0, j1 = max(0, -dj), W - max(0, dj)
+        end[i0:i1, j0:j1] = True if table_ok is None else (
+            table_ok[a * per, i0:i1, j0:j1] & table_ok[a * per, i0 + di:i1 + di, j0 + dj:j1 + dj])
+        drive[a] &= end
+    # lattice poses free (a filter of the joins' lattice ends): a turn or a drive from or to them is
+    free = turn | np.roll(turn, 1, axis=0)
+    for a, (dj, di) in enumerate(_DRIVE_DIRS):
+        free[a * per] |= drive[a] | np.roll(drive[a], (di, dj), axis=(0, 1))
     # the graph: 8 driving layers (heading index 9 a), drives within a layer, turns between layers
-    per = YAWS // 8
     N = 8 * H * W
     idx = np.arange(H * W).reshape(H, W)
     rows, cols, wts = [], [], []
     for a, (dj, di) in enumerate(_DRIVE_DIRS):
-        F = free[a * per]
         i0, i1 = max(0, -di), H - max(0, di)
         j0, j1 = max(0, -dj), W - max(0, dj)
-        ok = F[i0:i1, j0:j1] & F[i0 + di:i1 + di, j0 + dj:j1 + dj]
+        ok = drive[a, i0:i1, j0:j1]
         u = idx[i0:i1, j0:j1][ok] + a * H * W
         v = idx[i0 + di:i1 + di, j0 + dj:j1 + dj][ok] + a * H * W
         w = step * math.hypot(di, dj)
@@ -818,8 +867,8 @@ def drive_space(scene, clearance: float, search_radius: float = 1.0, pose_is_fre
         cols += [v, u]
         wts += [np.full(len(u), w), np.full(len(u), w)]
         sector = np.ones((H, W), dtype=bool)
-        for kk in range(a * per, (a + 1) * per + 1):
-            sector &= free[kk % YAWS]
+        for kk in range(a * per, (a + 1) * per):
+            sector &= turn[kk % YAWS]
         u = idx[sector] + a * H * W
         v = idx[sector] + ((a + 1) % 8) * H * W
         w = TURN_COST * 2 * math.pi / 8
@@ -827,7 +876,7 @@ def drive_space(scene, clearance: float, search_radius: float = 1.0, pose_is_fre
         cols += [v, u]
         wts += [np.full(len(u), w), np.full(len(u), w)]
     # the start's joins, from a virtual node N
-    ds = DriveSpace(room, occ, hx, hy, delta, free, np.empty(0), np.empty(0), (sx, sy, float(wrap(syaw))), [],
+    ds = DriveSpace(room, occ, hx, hy, delta, free, turn, np.empty(0), np.empty(0), (sx, sy, float(wrap(syaw))), [],
                     pose_free_world)
     mx, my, myaw = (float(v) for v in room.to_map(sx, sy, syaw))
     ks = int(ds.yaw_index(myaw))
@@ -835,8 +884,8 @@ def drive_space(scene, clearance: float, search_radius: float = 1.0, pose_is_fre
     lo = ks // per
     layered = []  # (cost, cell, corner poses from the driving layer's pose, layer): the lattice's part free
     for total, (ci, cj), P in ds._candidate_joins(mx, my, myaw, ks, None):
-        for a, krange in ((lo, range(lo * per, ks + 1)), ((lo + 1) % 8, range(ks, (lo + 1) * per + 1))):
-            if all(free[kk % YAWS, ci, cj] for kk in krange):
+        for a, (k0, k1) in ((lo, (lo * per, ks)), ((lo + 1) % 8, (ks, (lo + 1) * per))):
+            if ds.chain(k0, k1)[ci, cj]:
                 turn = abs(float(wrap(ds.lattice_yaw(ks) - ds.lattice_yaw(a * per))))
                 Pa = np.concatenate([[[*ds.cell_xy(ci, cj), float(ds.lattice_yaw(a * per))]], P])
                 layered.append((total + TURN_COST * turn, (ci, cj), Pa, a))
