@@ -19,27 +19,32 @@ nothing of the placement).
 
 **The drive search** (:class:`DriveSpace`), once per placement from the start pose, then one exact path:
 
-1. A lattice over (x, y, yaw): cells of :data:`LATTICE_STEP` m in the map's frame, :data:`YAWS` headings.
-   A lattice pose counts as free when the footprint grown by a further margin ``delta`` (half a diagonal
-   cell, or the corners' travel over half a heading step, whichever is larger) is free; the margin makes
-   every pose *between* two free neighbouring lattice poses free too, so the lattice's moves need no
-   check of their own. The map's part is one FFT correlation per heading of the occupancy with the
-   rasterised footprint; the table's and the obstacles' part is the exact rectangle test near them.
+1. A lattice over (x, y, yaw): cells of :data:`LATTICE_STEP` m in the map's frame (a lattice cell
+   occupied when any map cell under it is), :data:`YAWS` headings.
 2. Moves: turn on the spot by one heading step (5°), or drive one cell forward or backward along the
    heading, at the eight headings that point at a neighbouring cell (0°, 45°, ...): every lattice path
-   is one the chair can drive. Its cost is the distance driven plus :data:`TURN_COST` m per radian
-   turned. Dijkstra (SciPy's csgraph) from the start over the eight driving headings, the turns between
-   two of them at a cell allowed when every heading between them is free there.
+   is one the chair can drive. A turn is free when the footprint is free at every ``CHECK_TURN`` or
+   finer step of it, a drive when the footprint lengthened by the step and centred half-way is (it
+   holds every pose of the drive): against the map, one FFT correlation per heading and per driving
+   direction of the occupancy with the rasterised footprints. Against the table and the obstacles,
+   the exact rectangle test at the lattice poses near them, for the footprint grown by a further
+   margin ``delta`` (half a diagonal cell, or the corners' travel over half a heading step, whichever
+   is larger), which makes every pose between two such lattice poses free of them too. The cost is
+   the distance driven plus :data:`TURN_COST` m per radian turned. Dijkstra (SciPy's csgraph) from the
+   start over the eight driving headings, a 45° turn between two of them at a cell allowed when each
+   of its 5° turns is.
 3. The ends: the start (any pose) and a parking pose (the placement's poses, at headings of the lattice)
-   are joined to lattice poses up to :data:`CONNECT_CELLS` cells away by a turn, a straight drive and a
-   turn, checked exactly at steps of at most :data:`CHECK_STEP` m and :data:`CHECK_TURN` rad.
+   are joined to lattice poses nearby by a drive along the pose's heading (:data:`JOIN_LEGS`, or none),
+   a turn, a straight drive and a turn, checked exactly at steps of at most :data:`CHECK_STEP` m and
+   :data:`CHECK_TURN` rad.
 
 The path (:meth:`DriveSpace.path`) is the start's join, the lattice path and the goal's join, as poses at
 most :data:`PATH_STEP` m and :data:`PATH_TURN` rad apart, every segment a turn on the spot or a straight
 drive along the heading; it is checked once more, whole, at the exact test's steps before it is returned.
-The lattice's conservative margin and its eight driving directions can call a pose unreachable that a
-finer search would reach (a doorway narrower than the footprint plus twice ``clearance + delta``, a
-parking spot that needs a sideways shuffle): never the other way round.
+The lattice's cells, its eight driving directions and the margin near the table can call a pose
+unreachable that a finer search would reach (a doorway where the footprint fits only off the cells'
+centres, a spot the chair leaves only by shuffling, a parking spot that needs a sideways shuffle):
+never the other way round.
 
 Lengths are metres, angles radians; the map's frame is its origin's (x along its image's rows).
 """
