@@ -36,12 +36,15 @@ import numpy as np
 
 from .blocking.footprint import base_regions, blocked
 from .blocking.slab import no_base
-from .blocking.estimator import CupGrid, Estimator, PreparedScene, prepared
+from .blocking.estimator import (CupGrid, Estimator, PreparedScene, for_scene, own_geometry, prepared,
+                                 register_specialiser)
 from .blocking.model import BlockingModel
 from .blocking.training_scene import BASE_ABOVE_TABLE, TARGET
 from .errors import ErsError
 from .fileio import read_json
+from .exact.empty import empty_scene_for, empty_scene_records, _empty_scene_records  # noqa: F401
 from .grid import ErsMap
+from .target_maps import TargetMaps, combine
 
 #: The files an arm's trained models ship as, in ``data/models``: ``{arm}.json`` (per-direction, the
 #: default), ``{arm}-eq4.json`` (the paper's Eq. 4) and ``{arm}-empty-map.json`` (Eq. 4's empty map).
@@ -229,7 +232,11 @@ class Eq4Estimator:
 
     def prepare(self, scene) -> Eq4Scene:
         """``scene`` read once: each obstacle's Gaussian (centre, A, σ); a mesh or a point cloud is read
-        as its boxes (:meth:`~ease_of_reach.scene.Scene.for_estimate`)."""
+        as its boxes (:meth:`~ease_of_reach.scene.Scene.for_estimate`); by the estimator on ``scene``'s
+        own empty map where its target, mount or table is not this one's (:func:`~ease_of_reach.blocking.estimator.for_scene`)."""
+        own = for_scene(self, scene)
+        if own is not self:
+            return own.prepare(scene)
         c = np.asarray(scene.target.position, dtype=float)
         feats = obstacle_features(scene.for_estimate())
         if not feats:
@@ -242,6 +249,8 @@ class Eq4Estimator:
     def ers_at(self, scene, p_xy: np.ndarray) -> np.ndarray:
         """ERS_est at world base positions ``p_xy`` (n, 2), m; ``scene`` plain or prepared (:meth:`prepare`)."""
         s = prepared(self, scene)
+        if s.estimator is not self:  # prepared on the scene's own empty map
+            return s.estimator.ers_at(s, p_xy)
         p = np.asarray(p_xy, dtype=float).reshape(-1, 2)
         e = self.empty.at(p - s.cup_xy)
         if s.centres is not None:
@@ -256,67 +265,6 @@ class Eq4Estimator:
     def direction_survival(self, scene, p_xy: np.ndarray) -> None:
         """None: Eq. 4 has no per-direction terms."""
         return None
-
-
-def own_geometry(scene) -> list[str]:
-    """What of ``scene``'s empty scene differs from the geometry the models' empty maps were computed
-    for (the dataset's cup, an arm base on the table plane): ``target``, ``arm.base_height``,
-    ``table`` (a slab). Empty: the model's own empty map holds."""
-    out = []
-    t = scene.target
-    if (t.shape != "cylinder" or abs(t.radius - TRAINED_CUP_RADIUS) > 1e-9 or abs(t.height - TRAINED_CUP_HEIGHT) > 1e-9
-            or abs(t.grasp_z - TRAINED_CUP_HEIGHT / 2) > 1e-9):
-        out.append("target")
-    if abs(scene.base_height - scene.table.height - TRAINED_BASE_ABOVE_TABLE) > 1e-9:
-        out.append("arm.base_height")
-    if scene.table_is_slab:
-        out.append("table")
-    return out
-
-
-def empty_scene_for(scene, cells: int, spacing: float):
-    """``scene`` with no obstacles on a ``cells`` x ``spacing`` m grid centred on its target: the scene
-    whose exact map an estimate of ``scene`` starts from."""
-    from .scene import scene_from_dict
-
-    d = scene.to_dict()
-    d["target"] = scene.target.model_dump(mode="json", exclude_defaults=True)  # the primary alone
-    d["obstacles"] = []
-    d["grid"] = {"cells": int(cells), "spacing": float(spacing)}
-    return scene_from_dict(d, source="<empty scene>")
-
-
-@functools.lru_cache(maxsize=16)
-def empty_scene_records(scene_json: str, options_json: str, progress: bool) -> dict:
-    """The exact engine's records per cell of an empty scene (a scene's JSON; the engine's options as JSON,
-    e.g. ``{"padding": 0.01}``, the others default): from the cache, or computed once (on all cores) and
-    cached. They hold the cached grasps the per-direction estimate checks the arm's body at
-    (:mod:`~ease_of_reach.blocking.body`)."""
-    return _empty_scene_records(scene_json, options_json, progress)
-
-
-def _empty_scene_records(scene_json: str, options_json: str, progress: bool) -> dict:
-    """:func:`empty_scene_records`, not kept in memory."""
-    import json
-    import os
-    import sys
-
-    from .exact.cache import default_cache_dir, find_empty
-    from .exact.engine import empty_records
-    from .exact.records import ExactOptions
-    from .scene import scene_from_dict
-
-    scene = scene_from_dict(json.loads(scene_json), source="<empty scene>")
-    options = ExactOptions(**json.loads(options_json))
-    recs = find_empty(scene, options, 0)
-    if recs is None:
-        if progress:
-            print(f"ers: the estimate starts from the exact empty-scene map of this target and mount "
-                  f"({scene.grid.cells} x {scene.grid.cells} bases): computing it once "
-                  f"({'a minute or two on two cores' if scene.grid.cells > 40 else 'seconds'}), then cached in "
-                  f"{default_cache_dir()}", file=sys.stderr)
-        recs, _ = empty_records(scene, options, 0, workers=os.cpu_count() or 1, progress=progress and sys.stderr.isatty())
-    return recs
 
 
 @functools.lru_cache(maxsize=16)
@@ -344,7 +292,7 @@ def _ok_of(recs: dict, n: int) -> np.ndarray:
 
 
 def own_fine_empty(empty_scene, ok: np.ndarray, options_json: str, void=None, progress: bool = True,
-                   strict: bool = False) -> tuple[np.ndarray, np.ndarray | None]:
+                   strict: bool = False, quarter: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
     """``(fine, fill)``: the exact map of ``empty_scene`` (an empty scene, its grid centred on its target;
     its map ``ok`` (17, n, n)) on cells :data:`~ease_of_reach.blocking.directional.FINE_RATIO` times
     finer, (17, n * ratio, n * ratio) 0/1 (from the empty-map cache, or computed and kept there: about
@@ -352,7 +300,8 @@ def own_fine_empty(empty_scene, ok: np.ndarray, options_json: str, void=None, pr
     :func:`~ease_of_reach.blocking.slab.no_base` with ``void``, the slab's :class:`~ease_of_reach.blocking.slab.SlabVoid`).
     At the map's own cells it is ``ok`` (the same engine at the same bases: checked on the JACO's mixed
     scenes, where they agree everywhere; should the planner's time budget ever make them differ, the map's
-    cells win; with ``strict`` a ValueError)."""
+    cells win; with ``strict`` a ValueError). With ``quarter``, a scene that :func:`turns_alike` is
+    computed on one quadrant and turned for the others (:func:`_quarter_fine`: a quarter of the time)."""
     import json
 
     from .blocking.directional import FINE_RATIO, fine_cells
@@ -363,9 +312,11 @@ def own_fine_empty(empty_scene, ok: np.ndarray, options_json: str, void=None, pr
     # rounded: the map's spacing is often read back from its cells (0.09999999999999998), and the cache is
     # keyed by the scene's numbers
     fine_scene = empty_scene_for(empty_scene, n * FINE_RATIO, round(spacing / FINE_RATIO, 12))
-    # not kept in memory as records: a 100 x 100 map's are tens of MB, and only the 0/1 map is read
-    fine = _ok_of(_empty_scene_records(json.dumps(fine_scene.to_dict(), sort_keys=True), options_json, progress),
-                  fine_scene.grid.cells)
+    if quarter and turns_alike(empty_scene, ok) and fine_scene.grid.cells % 2 == 0:
+        fine = _quarter_fine(fine_scene, options_json, progress)
+    else:  # not kept in memory as records: a 100 x 100 map's are tens of MB, and only the 0/1 map is read
+        fine = _ok_of(_empty_scene_records(json.dumps(fine_scene.to_dict(), sort_keys=True), options_json, progress),
+                      fine_scene.grid.cells)
     at = FINE_RATIO * np.arange(n) + FINE_RATIO // 2
     differ = int((fine[:, at[:, None], at[None, :]] != ok).sum())
     if differ and strict:
@@ -378,12 +329,59 @@ def own_fine_empty(empty_scene, ok: np.ndarray, options_json: str, void=None, pr
     return fine, None if dead is None else fill_from_nearest(dead.reshape(X.shape))
 
 
-def add_fine_empty(model, scene, progress: bool = True) -> None:
+def turns_alike(empty_scene, ok: np.ndarray) -> bool:
+    """Whether the empty scene ``empty_scene`` (its grid centred on its target) looks the same from every
+    quarter turn about its target, so that one quadrant of a map of it gives the others
+    (:func:`~ease_of_reach.grasps.quarter_turn`): an upright cylinder on the table plane (no slab, whose
+    edges turn with it), and its exact map ``ok`` (17, n, n) equal to its own quarter turn in every
+    (cell, direction) (the arm's part: true of an arm whose first joint turns all the way round and whose
+    home faces the target, e.g. the JACO; not of the Panda, whose first joint stops short)."""
+    from .grasps import quarter_turn
+
+    g = empty_scene.grid
+    centred = g.center is None or np.allclose(g.center, empty_scene.target.position, atol=1e-12)
+    return (empty_scene.target.shape == "cylinder" and not empty_scene.table_is_slab and centred
+            and np.array_equal(quarter_turn(ok), ok))
+
+
+def _quarter_fine(fine_scene, options_json: str, progress: bool) -> np.ndarray:
+    """(17, m, m) 0/1: the exact map of ``fine_scene`` (an empty scene that :func:`turns_alike`, m x m
+    cells centred on its target, m even) from the engine's map of its quadrant x > 0, y > 0 alone
+    (:func:`~ease_of_reach.exact.empty.quarter_scene`, from the empty-map cache or computed and kept
+    there), turned for the other three (:func:`turned_quadrant`): a quarter of the engine's work. Measured
+    on the JACO's shipped fine map, computed whole: its quarter turns differ from it at 60 of 170,000
+    (cell, direction) pairs."""
+    import json
+
+    from .exact.empty import quarter_scene
+
+    m = fine_scene.grid.cells
+    recs = _empty_scene_records(json.dumps(quarter_scene(fine_scene).to_dict(), sort_keys=True), options_json, progress)
+    return turned_quadrant(_ok_of(recs, m // 2))
+
+
+def turned_quadrant(q: np.ndarray) -> np.ndarray:
+    """(17, 2h, 2h): the map of a scene that turns alike from the map ``q`` (17, h, h) of its quadrant
+    x > 0, y > 0 (the upper right one, rows y, columns x): ``q`` there, its quarter turns in the others."""
+    from .grasps import quarter_turn
+
+    h = q.shape[1]
+    part = np.zeros((q.shape[0], 2 * h, 2 * h), dtype=q.dtype)
+    part[:, h:, h:] = q
+    out = part.copy()
+    for _ in range(3):
+        part = quarter_turn(part)
+        out = np.maximum(out, part)
+    return out
+
+
+def add_fine_empty(model, scene, progress: bool = True, quarter: bool = True) -> None:
     """Give a per-direction ``model`` whose empty map is that of ``scene``'s geometry (its training
     geometry: ``ers train``, ``benchmarks/refresh_models.py``) the fine map it is read with between its
     cells (:class:`~ease_of_reach.blocking.directional.DirectionalEmpty`), computed by the exact engine (or
     read from the empty-map cache); a ValueError if the engine's map of ``scene`` is not the model's on
-    its cells."""
+    its cells. ``quarter``: as :func:`own_fine_empty`'s (``benchmarks/refresh_models.py`` computes the
+    shipped models' whole, as they were made)."""
     import json
 
     from .blocking.directional import DirectionalEmpty
@@ -392,7 +390,7 @@ def add_fine_empty(model, scene, progress: bool = True) -> None:
     spacing = float(e.dx[1] - e.dx[0])
     empty_scene = empty_scene_for(scene, len(e.dx), round(spacing, 12))
     options = json.dumps({k: float(v) for k, v in model.options.items()}, sort_keys=True)
-    fine, fill = own_fine_empty(empty_scene, e.ok, options, None, progress, strict=True)
+    fine, fill = own_fine_empty(empty_scene, e.ok, options, None, progress, strict=True, quarter=quarter)
     model.empty = DirectionalEmpty(e.dx, e.dy, e.ok, e.cdgt_max_empty, e.fill, fine, fill, e.ratio)
 
 
@@ -439,8 +437,21 @@ def with_own_empty(model, scene, progress: bool = True):
                                                                          sort_keys=True))
     held = model.__dict__.setdefault("_own_empties", {})  # one estimator per geometry (prepared scenes know theirs)
     if key in held:
+        held[key] = held.pop(key)  # the most recently used last
         return held[key]
-    ok, cmax = _own_empty_records(*key, progress)
+    # an arm whose map of the trained cup turns alike, and a scene that does (an upright cylinder on the
+    # table plane): the engine computes the quadrant x > 0, y > 0 alone, its quarter turns give the rest,
+    # and the arm's body is checked there with the obstacles turned (blocking/body.TurnedBodies)
+    own_key = key
+    if len(dx) % 2 == 0 and model.empty is not None and turns_alike(empty_scene, np.asarray(model.empty.ok)):
+        from .exact.empty import quarter_scene
+
+        own_key = (json.dumps(quarter_scene(empty_scene).to_dict(), sort_keys=True), key[1])
+        q, _ = _own_empty_records(*own_key, progress)
+        ok = turned_quadrant(q)
+        cmax = int(ok.sum(axis=0).max())
+    else:
+        ok, cmax = _own_empty_records(*key, progress)
     if cmax == 0:
         raise ErsError(f"arm.base_height: from no base of a {len(dx)} x {len(dx)} grid {spacing:g} m apart around "
                        f"the target does the arm reach it (base {scene.base_height - scene.table.height:+.3g} m from "
@@ -463,7 +474,7 @@ def with_own_empty(model, scene, progress: bool = True):
         out.empty = DirectionalEmpty(dx, dy, ok, cmax, fill, fine)
         # the arm's body is checked at this empty scene's own cached grasps (built when first needed)
         out.__dict__.pop("_bodies", None)
-        out.__dict__["_empty_scene_key"] = key
+        out.__dict__["_empty_scene_key"] = own_key  # the quadrant's, where the arm's body is checked there
         target = sweep_target_key(scene)
         if target is not None:
             # the hand's sweep stops where the open hand touches this target, as the engine's approach
@@ -481,8 +492,19 @@ def with_own_empty(model, scene, progress: bool = True):
     out.void_ = void if void is not None and void.clearance > 0 else None
     out.__dict__["_own_empties"] = {}
     out.__dict__["_own_base"] = model
+    while len(held) >= OWN_EMPTIES:  # a long-running process (the viewer, a robot's loop) stays bounded
+        held.pop(next(iter(held)))
     held[key] = out
     return out
+
+
+#: How many other geometries' estimators a model keeps (:func:`with_own_empty`; the least recently used
+#: goes first). Each holds its empty map and, once the arm's body is checked, its cached grasps' spheres
+#: (tens of MB for the JACO's 20 x 20 grid); the maps stay in the disk cache.
+OWN_EMPTIES = 4
+
+
+register_specialiser(lambda model, scene: with_own_empty(model, scene, progress=True))
 
 
 def estimator(model=None, empty: EmptyMap | None = None, scene=None) -> Estimator:
@@ -617,11 +639,9 @@ def estimate(scene, model=None, empty: EmptyMap | None = None, provenance: bool 
     itself, so a robot's loop leaves it off.
 
     A scene of several targets gives their combined map (the weighted mean of each target's,
-    :func:`ease_of_reach.targets.estimate_targets`, which also gives each target's and the minimum).
+    :func:`estimate_targets`, which also gives each target's and the minimum).
     """
     if len(scene.targets) > 1:
-        from .targets import estimate_targets
-
         return estimate_targets(scene, model, empty, provenance).combined
     t0 = time.perf_counter()
     est = estimator(model, empty, scene)
@@ -643,3 +663,14 @@ def estimate(scene, model=None, empty: EmptyMap | None = None, provenance: bool 
             meta["p_feasible"] = np.round(cal.p_feasible(raw * est.cdgt_max_empty), 4).tolist()
     return ErsMap(kind="estimate", x=x, y=y, ers=ers, cdgt=None, cdgt_max_empty=est.cdgt_max_empty,
                   directions=_directions(), seconds=seconds, meta=meta)
+
+
+def estimate_targets(scene, model=None, empty=None, provenance: bool = False) -> TargetMaps:
+    """The ERS estimate of every target of ``scene`` (each on ``scene.for_target(i)``, by
+    :func:`estimate` with ``model``, ``empty``, ``provenance``) and their combinations
+    (:class:`~ease_of_reach.target_maps.TargetMaps`), all on the scene's grid (m)."""
+    t0 = time.perf_counter()
+    est = estimator(model, empty, scene)  # one model (and its arm check) for every target
+    maps = [estimate(scene.for_target(i), est, provenance=provenance) for i in range(len(scene.targets))]
+    combined, minimum = combine(scene, maps, time.perf_counter() - t0)
+    return TargetMaps(scene, maps, combined, minimum)

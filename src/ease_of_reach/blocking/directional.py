@@ -84,7 +84,7 @@ from ..grasps import N_DIRECTIONS, grasp_point
 from ..scene import scene_from_dict
 from .body import rescue_rates
 from .hand import TOP, TOP_BINS, HandSweep, hand_blocked, top_bin, top_clear, urdf_sweep
-from .estimator import SNAP, CupGrid, PreparedScene, prepared
+from .estimator import SNAP, CupGrid, PreparedScene, for_scene, prepared
 from .footprint import base_regions, base_ring_of, blocked, region_rows, stack_regions
 from .slab import no_base
 from .files import (SECTION_CONFIG, Array1, Array2, Array3, Array4, Integer, ModelFile, Number, at_least,
@@ -679,7 +679,12 @@ class DirectionalModel:
 
     def prepare(self, scene) -> DirectionalScene:
         """``scene`` read once: the hand's sweep hits, the plateau and the Gaussians of its obstacles; a
-        mesh or a point cloud is read as its boxes (:meth:`~ease_of_reach.scene.Scene.for_estimate`)."""
+        mesh or a point cloud is read as its boxes (:meth:`~ease_of_reach.scene.Scene.for_estimate`); by
+        the model on ``scene``'s own empty map where its target, mount or table is not this one's
+        (:func:`~ease_of_reach.blocking.estimator.for_scene`)."""
+        own = for_scene(self, scene)
+        if own is not self:
+            return own.prepare(scene)
         c = np.asarray(scene.target.position, dtype=float)
         seen = scene.for_estimate()
         obs = seen.obstacles
@@ -823,14 +828,20 @@ class DirectionalModel:
 
     def ers_at(self, scene, p_xy: np.ndarray) -> np.ndarray:
         """ERS_est at world base positions ``p_xy`` (n, 2), m; ``scene`` plain or prepared (:meth:`prepare`)."""
-        return self._survival(prepared(self, scene), p_xy, per_direction=False) / self.empty.cdgt_max_empty
+        s = prepared(self, scene)
+        if s.estimator is not self:  # prepared on the scene's own empty map
+            return s.estimator.ers_at(s, p_xy)
+        return self._survival(s, p_xy, per_direction=False) / self.empty.cdgt_max_empty
 
     def direction_survival(self, scene, p_xy: np.ndarray) -> np.ndarray:
         """(n, 17): the estimated chance that each approach direction is feasible at each base ``p_xy``
         (m), in :func:`~ease_of_reach.grasps.approach_directions` order; their sum over the directions
         is the estimated CDGT (``ers_at`` × CDGT_max). Which grasp to try first, from the estimate alone.
         ``scene`` plain or prepared (:meth:`prepare`)."""
-        return self._survival(prepared(self, scene), p_xy, per_direction=True)
+        s = prepared(self, scene)
+        if s.estimator is not self:  # prepared on the scene's own empty map
+            return s.estimator.direction_survival(s, p_xy)
+        return self._survival(s, p_xy, per_direction=True)
 
     def _survival(self, s: DirectionalScene, p_xy: np.ndarray, per_direction: bool) -> np.ndarray:
         p = np.asarray(p_xy, dtype=float).reshape(-1, 2)
@@ -952,16 +963,18 @@ def body_of(model: "DirectionalModel", alternatives: bool | None = None):
     """The :class:`~ease_of_reach.blocking.body.GraspBodies` of ``model``'s empty map: the exact engine's
     records of the empty scene the map is of (a model specialised to a scene's own target or mount,
     :func:`~ease_of_reach.estimate.with_own_empty`: that scene's; else the default scene's, whose records
-    ship with the package for the shipped arms), read from the empty-map cache or computed once. None
-    where that scene's grid is not the model's (a model trained on another grid). ``alternatives``: with
+    ship with the package for the shipped arms), read from the empty-map cache or computed once; where
+    that scene is the quadrant of the model's grid (a scene that turns alike), the quadrant's checked with
+    the obstacles turned for the rest (:class:`~ease_of_reach.blocking.body.TurnedBodies`). None where
+    that scene's grid is not the model's (a model trained on another grid). ``alternatives``: with
     the other IK branches as the second tier (:func:`~ease_of_reach.blocking.body.alternative_grasps`;
     None: where the model has learned their chance, :attr:`DirectionalModel.alternative_`)."""
     import json
     import os
 
-    from ..estimate import empty_scene_records, empty_scene_for
+    from ..exact.empty import empty_scene_for, empty_scene_records
     from ..scene import load_default_scene, scene_from_dict
-    from .body import GraspBodies, alternative_grasps, home_grasps, top_roll_grasps
+    from .body import GraspBodies, TurnedBodies, alternative_grasps, home_grasps, top_roll_grasps
 
     key = model.__dict__.get("_empty_scene_key")
     dx, dy = model.empty.dx, model.empty.dy
@@ -973,8 +986,12 @@ def body_of(model: "DirectionalModel", alternatives: bool | None = None):
     scene = scene_from_dict(json.loads(key[0]), source="<empty scene>")
     x, y = scene.grid_xy()
     cup = tuple(float(v) for v in scene.target.position)
-    if len(x) != len(dx) or len(y) != len(dy) or not (np.allclose(x - cup[0], dx, atol=1e-9)
-                                                      and np.allclose(y - cup[1], dy, atol=1e-9)):
+    h = len(dx) // 2
+    # the quadrant x > 0, y > 0 of the model's grid (a scene that turns alike: estimate.with_own_empty)
+    quadrant = (len(dx) % 2 == 0 and len(x) == len(y) == h and np.allclose(x - cup[0], dx[h:], atol=1e-9)
+                and np.allclose(y - cup[1], dy[h:], atol=1e-9))
+    if not quadrant and (len(x) != len(dx) or len(y) != len(dy) or not (np.allclose(x - cup[0], dx, atol=1e-9)
+                                                                        and np.allclose(y - cup[1], dy, atol=1e-9))):
         return None
     recs = empty_scene_records(key[0], key[1], True)
     from ..exact.records import ExactOptions
@@ -985,8 +1002,9 @@ def body_of(model: "DirectionalModel", alternatives: bool | None = None):
         alternatives = getattr(model, "alternative_", None) is not None
     others = (alternative_grasps(scene, options, recs, rolls, progress=True, workers=os.cpu_count() or 1)
               if alternatives else None)
-    return GraspBodies(scene.arm.name, recs, x, y, cup, scene.base_height, scene.table.height,
-                       model.options["padding"], rolls, others, home_grasps(scene, options, recs))
+    bodies = GraspBodies(scene.arm.name, recs, x, y, cup, scene.base_height, scene.table.height,
+                         model.options["padding"], rolls, others, home_grasps(scene, options, recs))
+    return TurnedBodies(bodies) if quadrant else bodies
 
 
 # -- the model file ----------------------------------------------------------------------------------
