@@ -291,6 +291,28 @@ def test_cell_checker_shortcuts_change_no_verdict(nook):
     assert got[inside].any() and (~got[inside]).any()
 
 
+def test_a_fine_map_is_tested_on_its_blocks_then_its_cells(tmp_path):
+    """A 1 cm map: the two-level test (5 cm blocks, then cells) says what every cell tested says."""
+    from ease_of_reach.room import room_checker
+
+    rng = np.random.default_rng(4)
+    occ = np.zeros((300, 300), dtype=bool)  # 3 x 3 m at 1 cm: a few thin walls and specks
+    occ[100, 20:280] = True
+    occ[150:290, 200] = True
+    occ[rng.integers(0, 300, 6), rng.integers(0, 300, 6)] = True
+    write_pgm(tmp_path / "f.pgm", np.where(occ, 0, 254)[::-1])
+    (tmp_path / "f.yaml").write_text("image: f.pgm\nresolution: 0.01\norigin: [0, 0, 0]\nnegate: 0\n"
+                                     "occupied_thresh: 0.65\nfree_thresh: 0.25\n")
+    room = load_room_map(tmp_path / "f.yaml")
+    n = 800
+    mx, my, th = rng.uniform(0.7, 2.3, n), rng.uniform(0.7, 2.3, n), rng.uniform(-np.pi, np.pi, n)
+    got = room_checker(room, 0.58, 0.36).hits(mx, my, th)
+    i, j = np.nonzero(room.occupied)
+    brute = np.array([rect_square_overlap(mx[k], my[k], th[k], 0.58, 0.36, (j + 0.5) * 0.01, (i + 0.5) * 0.01,
+                                          0.005).any() for k in range(n)])
+    assert np.array_equal(got, brute) and got.any() and (~got).any()
+
+
 # ---------------------------------------------------------------------------------------------
 # Placement with the room
 # ---------------------------------------------------------------------------------------------

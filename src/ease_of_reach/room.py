@@ -405,6 +405,32 @@ class CellChecker:
         return near[rest & ~clear]
 
 
+class _TwoLevelChecker:
+    """:class:`CellChecker` of a fine map, asked first of its 5 cm blocks (occupied when any of their
+    cells is): a pose free of the blocks is free of the cells; the others are tested on the cells."""
+
+    def __init__(self, room: "RoomMap", hx: float, hy: float) -> None:
+        self.fine = CellChecker(room.occupied, room.resolution, hx, hy)
+        self.coarse = CellChecker(_coarse_occupancy(room, LATTICE_STEP), LATTICE_STEP, hx, hy)
+
+    def hits(self, mx, my, myaw) -> np.ndarray:
+        mx, my, myaw = (np.atleast_1d(np.asarray(a, float)).ravel() for a in np.broadcast_arrays(mx, my, myaw))
+        out = self.coarse.hits(mx, my, myaw)
+        sel = np.nonzero(out)[0]
+        if len(sel):
+            out[sel] = self.fine.hits(mx[sel], my[sel], myaw[sel])
+        return out
+
+
+def room_checker(room: "RoomMap", hx: float, hy: float):
+    """The exact test of the rectangle (half sizes hx, hy m) against ``room``'s occupied cells at
+    map-frame poses (``.hits(mx, my, myaw)``): a :class:`CellChecker`, on a map finer than 2.5 cm
+    asked of its 5 cm blocks first."""
+    if room.resolution < LATTICE_STEP / 2:
+        return _TwoLevelChecker(room, hx, hy)
+    return CellChecker(room.occupied, room.resolution, hx, hy)
+
+
 def footprint_hits_cells(occupied: np.ndarray, resolution: float, mx, my, myaw, hx: float, hy: float) -> np.ndarray:
     """(n,) whether the rectangle of half sizes (hx, hy) m at map-frame poses (mx, my, myaw) (n,) overlaps
     an occupied cell of ``occupied`` (row 0 at y = 0; every cell outside the grid counts as occupied)."""
@@ -787,7 +813,7 @@ def drive_space(scene, clearance: float, search_radius: float = 1.0, pose_is_fre
     step = LATTICE_STEP
     delta = max(step * math.sqrt(2) / 2, rho * math.sin(math.pi / YAWS)) + 1e-6
 
-    cells = CellChecker(room.occupied, room.resolution, hx, hy)
+    cells = room_checker(room, hx, hy)
 
     def pose_free_world(x, y, t) -> np.ndarray:
         mx, my, mt = room.to_map(x, y, t)
