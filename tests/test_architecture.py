@@ -1,5 +1,6 @@
 """The import graph of ``src/ease_of_reach`` keeps docs/ARCHITECTURE.md's rules: no circle, and no
-module imports a layer above its own (imports inside functions count: they are edges all the same)."""
+module imports a layer above its own (imports inside functions count: they are edges all the same;
+those under ``if TYPE_CHECKING:``, for annotations, never run and do not)."""
 
 from __future__ import annotations
 
@@ -52,7 +53,11 @@ def imports(module: str, path: Path, known: set[str]) -> set[str]:
     if module == "__init__":
         package = []
     out = set()
-    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+    tree = ast.parse(path.read_text(), str(path))
+    for node in ast.walk(tree):  # ``if TYPE_CHECKING:`` imports never run: not edges
+        if isinstance(node, ast.If) and getattr(node.test, "id", getattr(node.test, "attr", None)) == "TYPE_CHECKING":
+            node.body = []
+    for node in ast.walk(tree):
         if isinstance(node, ast.ImportFrom):
             if node.level:
                 base = package[:len(package) - (node.level - 1)] if node.level > 1 else package
@@ -78,8 +83,8 @@ def graph() -> dict[str, set[str]]:
 
 #: Edges that break the rules today, each to be removed with its fix (the test fails if one is fixed
 #: and still listed, or if another appears).
-KNOWN_UP = {"arm.hullcache -> exact.cache", "arm.opening -> blocking.hand", "shapes -> exact.cache"}
-KNOWN_CIRCLES = {"arm.collision -> arm.model -> arm.collision"}
+KNOWN_UP: set[str] = set()
+KNOWN_CIRCLES: set[str] = set()
 
 
 def test_no_module_imports_a_layer_above_its_own() -> None:

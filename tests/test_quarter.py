@@ -34,7 +34,8 @@ def test_quarter_turn_moves_bases_and_directions_together() -> None:
 def test_which_scenes_turn_alike() -> None:
     """The JACO's shipped map of the default cup equals its quarter turn, cell by cell (a fact of the
     engine the shortcut checks each time); a slab, a box target or a map that does not turn are refused."""
-    from ease_of_reach.estimate import empty_scene_for, load_model, turns_alike
+    from ease_of_reach.estimate import load_model, turns_alike
+    from ease_of_reach.exact.empty import empty_scene_for
 
     ok = load_model().empty.ok
     cup = empty_scene_for(load_default_scene(), 20, 0.1)
@@ -54,7 +55,8 @@ def test_which_scenes_turn_alike() -> None:
 def test_a_quadrant_turned_is_the_whole_map(tmp_path, monkeypatch) -> None:
     """The fine map from one quadrant (:func:`~ease_of_reach.estimate._quarter_fine`): the engine's map
     of the whole grid in the quadrant computed (x > 0, y > 0), its quarter turns in the three others."""
-    from ease_of_reach.estimate import _empty_scene_records, _ok_of, _quarter_fine, empty_scene_for
+    from ease_of_reach.estimate import _ok_of, _quarter_fine
+    from ease_of_reach.exact.empty import _empty_scene_records, empty_scene_for
 
     monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path))
     scene = empty_scene_for(load_default_scene(), 8, 0.14)  # 8 x 8 bases, out to 0.49 m from the cup
@@ -94,8 +96,7 @@ def test_the_quadrants_body_check_is_the_whole_grids(tmp_path, monkeypatch) -> N
     quadrant, and on the others wherever the engine's records turn alike (measured: all 32 benchmark
     scenes of the default cup give the same estimate)."""
     from ease_of_reach.blocking.body import GraspBodies, TurnedBodies, alternative_grasps, home_grasps, top_roll_grasps
-    from ease_of_reach.estimate import _empty_scene_records, empty_scene_for
-    from ease_of_reach.exact.empty import quarter_scene
+    from ease_of_reach.exact.empty import _empty_scene_records, empty_scene_for, quarter_scene
     from ease_of_reach.exact.records import ExactOptions
     from ease_of_reach.scene import BoxObstacle, CylinderObstacle
 

@@ -636,6 +636,7 @@ def _arm_with_urdf(tmp_path: Path, urdf: str) -> Path:
     import re
 
     text = re.sub(r"(?m)^urdf: .*$", f"urdf: {urdf}", text)
+    text = re.sub(r"(?m)^name: .*$", "name: my_jaco", text)  # an arm file may not take a shipped arm's name
     p = tmp_path / "arm.yaml"
     p.write_text(text)
     return p

@@ -34,15 +34,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .blocking.footprint import base_regions, blocked
-from .blocking.slab import no_base
 from .blocking.estimator import (CupGrid, Estimator, PreparedScene, for_scene, own_geometry, prepared,
                                  register_specialiser)
+from .blocking.footprint import base_regions, blocked
 from .blocking.model import BlockingModel
+from .blocking.slab import no_base
 from .blocking.training_scene import BASE_ABOVE_TABLE, TARGET
 from .errors import ErsError
 from .fileio import read_json
-from .exact.empty import empty_scene_for, empty_scene_records, _empty_scene_records  # noqa: F401
 from .grid import ErsMap
 from .target_maps import TargetMaps, combine
 
@@ -292,6 +291,7 @@ def _own_empty_records(scene_json: str, options_json: str, progress: bool) -> tu
     """ok (17, n, n) and CDGT_max of an empty scene's exact map (from the cache, or computed and cached)."""
     import json
 
+    from .exact.empty import empty_scene_records
     from .scene import scene_from_dict
 
     recs = empty_scene_records(scene_json, options_json, progress)
@@ -327,6 +327,7 @@ def own_fine_empty(empty_scene, ok: np.ndarray, options_json: str, void=None, pr
     from .blocking.directional import FINE_RATIO, fine_cells
     from .blocking.estimator import fill_from_nearest
     from .blocking.slab import no_base
+    from .exact.empty import _empty_scene_records, empty_scene_for
 
     n, spacing = empty_scene.grid.cells, empty_scene.grid.spacing
     # rounded: the map's spacing is often read back from its cells (0.09999999999999998), and the cache is
@@ -373,7 +374,7 @@ def _quarter_fine(fine_scene, options_json: str, progress: bool) -> np.ndarray:
     (cell, direction) pairs."""
     import json
 
-    from .exact.empty import quarter_scene
+    from .exact.empty import _empty_scene_records, quarter_scene
 
     m = fine_scene.grid.cells
     recs = _empty_scene_records(json.dumps(quarter_scene(fine_scene).to_dict(), sort_keys=True), options_json, progress)
@@ -405,6 +406,7 @@ def add_fine_empty(model, scene, progress: bool = True, quarter: bool = True) ->
     import json
 
     from .blocking.directional import DirectionalEmpty
+    from .exact.empty import empty_scene_for
 
     e = model.empty
     spacing = float(e.dx[1] - e.dx[0])
@@ -434,6 +436,7 @@ def with_own_empty(model, scene, progress: bool = True):
         return model
     from .blocking.directional import DirectionalEmpty, DirectionalModel
     from .blocking.hand import sweep_target_key, urdf_sweep
+    from .exact.empty import empty_scene_for
     from .exact.records import ExactOptions
 
     if isinstance(model, DirectionalModel):

@@ -32,7 +32,7 @@ import numpy as np
 
 from .errors import ErsError
 
-__all__ = ["file_mode", "atomic_paths", "atomic_write_text", "jsonable", "read_json", "array_digest",
+__all__ = ["file_mode", "atomic_paths", "atomic_write_text", "jsonable", "read_json", "default_cache_dir", "array_digest",
            "save_checked_npz", "load_checked_npz", "cache_warning", "CHECKSUM_FIELD", "remove_stale_temps"]
 
 #: Suffix of every temporary file this module makes (``.<name>.<pid>-<random>.tmp<suffix>``): a folder
@@ -123,6 +123,13 @@ def read_json(path: str | os.PathLike) -> Any:
         raise ErsError(f"{path}: not valid JSON: {' '.join(str(e).split())}") from None
     except RecursionError:
         raise ErsError(f"{path}: not valid JSON: nested too deeply") from None
+
+
+def default_cache_dir() -> Path:
+    """Where the package keeps what it computes once (empty-scene maps, hulls, meshes' pieces):
+    ``$ERS_CACHE_DIR`` or ``~/.cache/ease_of_reach``."""
+    env = os.environ.get("ERS_CACHE_DIR")
+    return Path(env) if env else Path.home() / ".cache" / "ease_of_reach"
 
 
 #: The member of a cache ``.npz`` that holds :func:`array_digest` of all the others.

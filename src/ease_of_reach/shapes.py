@@ -193,7 +193,7 @@ def _decomposed(stamp: tuple[str, int, int], scale: float) -> tuple[np.ndarray, 
     import hashlib
     from importlib.metadata import version
 
-    from .exact.cache import default_cache_dir
+    from .fileio import default_cache_dir
     from .fileio import load_checked_npz, save_checked_npz
 
     path = stamp[0]

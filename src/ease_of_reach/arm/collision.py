@@ -30,12 +30,14 @@ Lengths are metres, angles radians.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import coal
 import numpy as np
 import pinocchio as pin
 
-from .model import ArmModel
+if TYPE_CHECKING:  # annotations only: the arm model builds its checker (arm/model.py imports this module)
+    from .model import ArmModel
 
 _compute_collisions = pin.computeCollisions
 _compute_collision = pin.computeCollision  # one pair's narrow phase

@@ -32,7 +32,7 @@ FORMAT = 2
 
 def cache_dir() -> Path:
     """``<cache>/hulls`` (see the module docstring)."""
-    from ..exact.cache import default_cache_dir
+    from ..fileio import default_cache_dir
 
     return default_cache_dir() / "hulls"
 

@@ -35,6 +35,27 @@ def fits(width: float, opening: float | None) -> bool:
 SPAN_TOL = 0.001
 
 
+@functools.lru_cache(maxsize=4)
+def hand_geometries_ee(arm_name: str | None = None) -> tuple[np.ndarray, ...]:
+    """Hull vertices (n_i, 3) of each of the hand's geometries (every geometry on the grasp frame's
+    joint, the last one), grasp frame, m; ``arm_name``: a scene's ``arm.name`` (None: the default arm)."""
+    from .model import shared_arm
+    from .spheres import hull_vertices
+
+    arm = shared_arm(arm_name)
+    ee = arm.model.frames[arm.ee_frame_id]
+    last = ee.parentJoint
+    joint_T_ee = ee.placement
+    pts = []
+    for g in arm.collision_model.geometryObjects:
+        if g.parentJoint != last:
+            continue
+        ee_T_geom = joint_T_ee.inverse() * g.placement
+        v = hull_vertices(g.geometry)
+        pts.append(v @ ee_T_geom.rotation.T + ee_T_geom.translation)
+    return tuple(pts)
+
+
 @functools.lru_cache(maxsize=8)
 def hand_opening(arm_name: str | None = None) -> float | None:
     """The gap (m) between the open fingers' tips of arm ``arm_name`` (a scene's ``arm.name``; None:
@@ -55,8 +76,6 @@ def opening_reading(arm_name: str | None = None) -> tuple[float | None, str]:
     given = describe_arm(arm_name).spec.tcp.opening
     if given is not None:
         return float(given), "the arm file's tcp.opening"
-    from ..blocking.hand import hand_geometries_ee
-
     parts = hand_geometries_ee(arm_name)  # each geometry's hull vertices, grasp frame: x approach, y closing
     if not parts:
         return None, "not read: no geometry on the grasp frame's link; no target refused (tcp.opening states it)"

@@ -17,6 +17,7 @@ import dataclasses
 import functools
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import coal
 import numpy as np
@@ -24,7 +25,9 @@ import pinocchio as pin
 
 from .kernels import (Consts, config_spheres_hit, config_spheres_pairs, cover_centres, cover_consts, hull_verdicts,
                       joint_placements_np, pairs_hit, scene_consts, scene_hit)
-from .model import ArmModel
+
+if TYPE_CHECKING:  # annotations only (arm/model.py builds the checkers that use this module)
+    from .model import ArmModel
 
 
 @dataclass(frozen=True)

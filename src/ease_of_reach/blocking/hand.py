@@ -116,29 +116,11 @@ def top_contact_stops(arm_name: str | None = None, padding: float = 0.01, target
     return out
 
 
-@functools.lru_cache(maxsize=4)
-def hand_geometries_ee(arm_name: str | None = None) -> tuple[np.ndarray, ...]:
-    """Hull vertices (n_i, 3) of each of the hand's geometries (every geometry on the grasp frame's
-    joint, the last one), grasp frame, m; ``arm_name``: a scene's ``arm.name`` (None: the default arm)."""
-    from ..arm.model import shared_arm
-    from ..arm.spheres import hull_vertices
-
-    arm = shared_arm(arm_name)
-    ee = arm.model.frames[arm.ee_frame_id]
-    last = ee.parentJoint
-    joint_T_ee = ee.placement
-    pts = []
-    for g in arm.collision_model.geometryObjects:
-        if g.parentJoint != last:
-            continue
-        ee_T_geom = joint_T_ee.inverse() * g.placement
-        v = hull_vertices(g.geometry)
-        pts.append(v @ ee_T_geom.rotation.T + ee_T_geom.translation)
-    return tuple(pts)
-
-
 def hand_points_ee(arm_name: str | None = None) -> np.ndarray:
-    """Hull vertices (n, 3) of the hand's links (:func:`hand_geometries_ee`, stacked), grasp frame, m."""
+    """Hull vertices (n, 3) of the hand's links
+    (:func:`~ease_of_reach.arm.opening.hand_geometries_ee`, stacked), grasp frame, m."""
+    from ..arm.opening import hand_geometries_ee
+
     return np.vstack(hand_geometries_ee(arm_name))
 
 

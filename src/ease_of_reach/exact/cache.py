@@ -15,24 +15,17 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 from pathlib import Path
 
 import numpy as np
 
-from ..fileio import cache_warning, load_checked_npz, remove_stale_temps, save_checked_npz
+from ..fileio import cache_warning, default_cache_dir, load_checked_npz, remove_stale_temps, save_checked_npz  # noqa: F401
 from ..grasps import N_DIRECTIONS
 from .records import ENGINE_VERSION, OK, UNREACHABLE, ExactOptions, GraspRecord
 
 
 #: Version of the ``.npz`` layout (part of the key): 2 added ``grasp_q``.
 CACHE_FORMAT = 2
-
-
-def default_cache_dir() -> Path:
-    """Where computed empty-scene maps are kept: ``$ERS_CACHE_DIR`` or ``~/.cache/ease_of_reach``."""
-    env = os.environ.get("ERS_CACHE_DIR")
-    return Path(env) if env else Path.home() / ".cache" / "ease_of_reach"
 
 
 def packaged_empty_dir():
