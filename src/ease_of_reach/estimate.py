@@ -462,19 +462,7 @@ def with_own_empty(model, scene, progress: bool = True):
     if key in held:
         held[key] = held.pop(key)  # the most recently used last
         return held[key]
-    # an arm whose map of the trained cup turns alike, and a scene that does (an upright cylinder on the
-    # table plane): the engine computes the quadrant x > 0, y > 0 alone, its quarter turns give the rest,
-    # and the arm's body is checked there with the obstacles turned (blocking/body.TurnedBodies)
-    own_key = key
-    if len(dx) % 2 == 0 and model.empty is not None and turns_alike(empty_scene, np.asarray(model.empty.ok)):
-        from .exact.empty import quarter_scene
-
-        own_key = (json.dumps(quarter_scene(empty_scene).to_dict(), sort_keys=True), key[1])
-        q, _ = _own_empty_records(*own_key, progress)
-        ok = turned_quadrant(q)
-        cmax = int(ok.sum(axis=0).max())
-    else:
-        ok, cmax = _own_empty_records(*key, progress)
+    ok, cmax = _own_empty_records(*key, progress)
     if cmax == 0:
         raise ErsError(f"arm.base_height: from no base of a {len(dx)} x {len(dx)} grid {spacing:g} m apart around "
                        f"the target does the arm reach it (base {scene.base_height - scene.table.height:+.3g} m from "
@@ -497,7 +485,7 @@ def with_own_empty(model, scene, progress: bool = True):
         out.empty = DirectionalEmpty(dx, dy, ok, cmax, fill, fine)
         # the arm's body is checked at this empty scene's own cached grasps (built when first needed)
         out.__dict__.pop("_bodies", None)
-        out.__dict__["_empty_scene_key"] = own_key  # the quadrant's, where the arm's body is checked there
+        out.__dict__["_empty_scene_key"] = key
         target = sweep_target_key(scene)
         if target is not None:
             # the hand's sweep stops where the open hand touches this target, as the engine's approach

@@ -298,63 +298,6 @@ class GraspBodies:
         return HullBounds.for_arm(self.arm)
 
 
-class TurnedBodies:
-    """The body check of a square grid centred on the cup, in a scene that looks the same from every
-    quarter turn about the cup, from the :class:`GraspBodies` of its quadrant x > 0, y > 0 (``quadrant``,
-    on h x h of the 2h x 2h cells): the cells of the quadrant turned t quarter turns are the quadrant's
-    with the obstacles turned back t quarter turns, their directions turned with them
-    (:func:`~ease_of_reach.grasps.quarter_turn`). The same masks as a :class:`GraspBodies` of the whole
-    grid wherever the engine's own map turns alike (a quarter of the empty scene's grasps to compute and
-    keep; four checks of each obstacle, each against a quarter of the grasps)."""
-
-    def __init__(self, quadrant: GraspBodies):
-        self.quadrant = quadrant
-        h = quadrant.shape[1]
-        self.shape = (quadrant.shape[0], 2 * h, 2 * h)
-
-    def __len__(self) -> int:
-        return 4 * len(self.quadrant)
-
-    @staticmethod
-    def _turned(obstacles, cup_xy, t: int) -> list:
-        """``obstacles`` turned ``t`` quarter turns (+π/2 each) about the cup ``cup_xy`` (m)."""
-        c, s = [(1.0, 0.0), (0.0, 1.0), (-1.0, 0.0), (0.0, -1.0)][t % 4]
-        out = []
-        for o in obstacles:
-            x, y = o.position[0] - cup_xy[0], o.position[1] - cup_xy[1]
-            update = {"position": (cup_xy[0] + c * x - s * y, cup_xy[1] + s * x + c * y)}
-            if hasattr(o, "yaw"):
-                update["yaw"] = o.yaw + t * np.pi / 2
-            out.append(o.model_copy(update=update))
-        return out
-
-    def _whole(self, parts: list[np.ndarray]) -> np.ndarray:
-        """The whole grid's (17, 2h, 2h) from the quadrant's ``parts[t]`` (17, h, h), each of the scene turned
-        back ``t`` quarter turns."""
-        from ..grasps import quarter_turn
-
-        h = self.shape[1] // 2
-        out = np.zeros(self.shape, dtype=bool)
-        for t, part in enumerate(parts):
-            a = np.zeros(self.shape, dtype=bool)
-            a[:, h:, h:] = part
-            for _ in range(t):
-                a = quarter_turn(a)
-            out |= a
-        return out
-
-    def masks(self, obstacles, cup_xy=(0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`GraspBodies.masks` of the whole grid."""
-        got = [self.quadrant.masks(self._turned(obstacles, cup_xy, -t), cup_xy) for t in range(4)]
-        return self._whole([f for f, _ in got]), self._whole([e for _, e in got])
-
-    def homeless(self, obstacles, cup_xy=(0.0, 0.0)) -> np.ndarray:
-        """:meth:`GraspBodies.homeless` of the whole grid."""
-        parts = [np.broadcast_to(self.quadrant.homeless(self._turned(obstacles, cup_xy, -t), cup_xy),
-                                 (self.shape[0], *self.quadrant.shape[1:])) for t in range(4)]
-        return self._whole(parts)[0]
-
-
 class _Homes:
     """The home branches of :class:`GraspBodies`' cells (``homes``: ``{(iy, ix): [configurations (1, dof)]}``),
     their spheres placed once, cup-relative like the grasps'."""

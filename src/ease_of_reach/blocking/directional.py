@@ -963,10 +963,8 @@ def body_of(model: "DirectionalModel", alternatives: bool | None = None):
     """The :class:`~ease_of_reach.blocking.body.GraspBodies` of ``model``'s empty map: the exact engine's
     records of the empty scene the map is of (a model specialised to a scene's own target or mount,
     :func:`~ease_of_reach.estimate.with_own_empty`: that scene's; else the default scene's, whose records
-    ship with the package for the shipped arms), read from the empty-map cache or computed once; where
-    that scene is the quadrant of the model's grid (a scene that turns alike), the quadrant's checked with
-    the obstacles turned for the rest (:class:`~ease_of_reach.blocking.body.TurnedBodies`). None where
-    that scene's grid is not the model's (a model trained on another grid). ``alternatives``: with
+    ship with the package for the shipped arms), read from the empty-map cache or computed once. None
+    where that scene's grid is not the model's (a model trained on another grid). ``alternatives``: with
     the other IK branches as the second tier (:func:`~ease_of_reach.blocking.body.alternative_grasps`;
     None: where the model has learned their chance, :attr:`DirectionalModel.alternative_`)."""
     import json
@@ -974,7 +972,7 @@ def body_of(model: "DirectionalModel", alternatives: bool | None = None):
 
     from ..exact.empty import empty_scene_for, empty_scene_records
     from ..scene import load_default_scene, scene_from_dict
-    from .body import GraspBodies, TurnedBodies, alternative_grasps, home_grasps, top_roll_grasps
+    from .body import GraspBodies, alternative_grasps, home_grasps, top_roll_grasps
 
     key = model.__dict__.get("_empty_scene_key")
     dx, dy = model.empty.dx, model.empty.dy
@@ -986,12 +984,8 @@ def body_of(model: "DirectionalModel", alternatives: bool | None = None):
     scene = scene_from_dict(json.loads(key[0]), source="<empty scene>")
     x, y = scene.grid_xy()
     cup = tuple(float(v) for v in scene.target.position)
-    h = len(dx) // 2
-    # the quadrant x > 0, y > 0 of the model's grid (a scene that turns alike: estimate.with_own_empty)
-    quadrant = (len(dx) % 2 == 0 and len(x) == len(y) == h and np.allclose(x - cup[0], dx[h:], atol=1e-9)
-                and np.allclose(y - cup[1], dy[h:], atol=1e-9))
-    if not quadrant and (len(x) != len(dx) or len(y) != len(dy) or not (np.allclose(x - cup[0], dx, atol=1e-9)
-                                                                        and np.allclose(y - cup[1], dy, atol=1e-9))):
+    if len(x) != len(dx) or len(y) != len(dy) or not (np.allclose(x - cup[0], dx, atol=1e-9)
+                                                      and np.allclose(y - cup[1], dy, atol=1e-9)):
         return None
     recs = empty_scene_records(key[0], key[1], True)
     from ..exact.records import ExactOptions
@@ -1002,9 +996,8 @@ def body_of(model: "DirectionalModel", alternatives: bool | None = None):
         alternatives = getattr(model, "alternative_", None) is not None
     others = (alternative_grasps(scene, options, recs, rolls, progress=True, workers=os.cpu_count() or 1)
               if alternatives else None)
-    bodies = GraspBodies(scene.arm.name, recs, x, y, cup, scene.base_height, scene.table.height,
-                         model.options["padding"], rolls, others, home_grasps(scene, options, recs))
-    return TurnedBodies(bodies) if quadrant else bodies
+    return GraspBodies(scene.arm.name, recs, x, y, cup, scene.base_height, scene.table.height,
+                       model.options["padding"], rolls, others, home_grasps(scene, options, recs))
 
 
 # -- the model file ----------------------------------------------------------------------------------
