@@ -4,7 +4,7 @@ For every cell and direction the empty scene reaches, the exact engine keeps the
 grasp (Eq. 1; :mod:`ease_of_reach.exact.cache`): the pre-grasp, every step of the straight approach,
 the contact. In a scene with obstacles it re-checks them, and only where they collide does it look for
 another way in (the other IK branches, a new plan). Measured on three validation scenes of the JACO
-(docs/BLOCKING.md, "The arm's body at the cached grasps", 2026-12-18): where the cached configurations
+(docs/BLOCKING.md, "The arm's body at the cached grasps"): where the cached configurations
 collide with an obstacle the engine found another way in 57 times of 3,138 (1.8 %, every one a top
 grasp at another roll); where they do not, the direction was ``ok`` in all 3,630 cases. The hand's sweep (:mod:`.hand`) sees only the hand, and the
 learned terms see the rest of the arm only on average; this sees the wrist, the forearm and the upper
@@ -13,18 +13,18 @@ arm where they are at that base.
 So the estimate checks those configurations against each obstacle as the engine does: the arm's
 conservative sphere cover (:class:`~ease_of_reach.arm.spheres.SphereCover`) against the padded
 obstacle first, then coal on the configurations the spheres cannot prove apart (the verdict is coal's:
-the spheres alone called 15 % more grasps blocked than coal on the same scenes). Between the two, since
-2026-12-23, two bounds of each hull (:class:`~ease_of_reach.arm.spheres.HullBounds`, compiled): a
+the spheres alone called 15 % more grasps blocked than coal on the same scenes). Between the two,
+two bounds of each hull (:class:`~ease_of_reach.arm.spheres.HullBounds`, compiled): a
 sphere inside a hull meeting the obstacle is coal's collision, a separating axis of a polytope around
-the hull is coal's "apart"; coal decides the rest, about a tenth of the configurations it used to (the
-same masks on every benchmark scene). :class:`GraspBodies`
+the hull is coal's "apart"; coal decides the rest, about a tenth of the configurations the spheres flag (the
+masks are coal's alone on every benchmark scene). :class:`GraspBodies`
 holds the configurations' spheres; :meth:`GraspBodies.blocked` gives one obstacle's mask, kept per
 obstacle so that a scene in which one obstacle moved recomputes that one's only. In a scene's masks
 (:meth:`GraspBodies.masks`) an obstacle is checked only at the grasps no other obstacle blocks (the
 nearest the cup first): the OR is the same, the work about a third less for 8 new obstacles.
 
 Where the cached grasp is blocked the engine re-evaluates the direction and plans for the next free IK
-branches. Those are the second tier (:func:`alternative_grasps`, since the evening of 2026-12-21): checked the same
+branches. Those are the second tier (:func:`alternative_grasps`): checked the same
 way, only for the pairs whose first-tier grasps are all blocked (:meth:`GraspBodies.masks`). Measured
 on two scenes of each shipped arm (docs/BLOCKING.md, "The other IK branches"), every direction the
 engine still reached there had one of them clear, and none where all were blocked. The chance that the
@@ -79,7 +79,7 @@ class GraspBodies:
 
     ``extra``: more grasps, ``{(direction, iy, ix): [approach configurations, ...]}``: the top grasp's
     other rolls (:func:`top_roll_grasps`). The engine tries every roll of the top grasp, so that an
-    obstacle in the cached roll's way leaves the others; measured on three scenes (docs/RESULTS.md),
+    obstacle in the cached roll's way leaves the others; measured on three scenes (docs/BLOCKING.md),
     every grasp the engine still reached where the cached one was blocked was a top grasp at another
     roll. A (cell, direction) is blocked when every one of its grasps is.
 

@@ -15,17 +15,17 @@ directions, and estimates each direction's chance of surviving every obstacle::
 
 * ``F_d(p)``: direction d is feasible at base p in the empty scene (the exact empty map, per
   direction, in cup-relative coordinates, 0 beyond the map; between its cells read from the same
-  scene's exact map on cells :data:`FINE_RATIO` times finer, bilinearly between those, since
-  2026-12-23: :class:`DirectionalEmpty`);
+  scene's exact map on cells :data:`FINE_RATIO` times finer, bilinearly between those
+  (:class:`DirectionalEmpty`; a model file without ``empty.fine``: bilinearly between its own cells);
 * ``R_d``: the arm's body at the empty scene's cached grasps (:mod:`~ease_of_reach.blocking.body`), per
   cell, interpolated with F: 1 where the cached grasp (or, the top grasp, another roll) of the cell's
-  direction d is clear of every obstacle; else ``alternative_[d]`` where another IK branch is clear
-  (since the evening of 2026-12-21); else ``rescue_[d]``: the learned chances that the exact engine still reaches the
+  direction d is clear of every obstacle; else ``alternative_[d]`` where another IK branch is clear;
+  else ``rescue_[d]``: the learned chances that the exact engine still reaches the
   direction (:func:`body_weights`; a model file without ``body.alternative``: ``rescue_[d]`` wherever the
-  first grasps are blocked, as before; without a ``body`` section: 1 everywhere, as before 2026-12-18);
+  first grasps are blocked; without a ``body`` section: 1 everywhere);
   0 at a cell where the obstacles meet every IK branch of the arm's home (geometry: the engine has
-  nowhere to start a path from; :meth:`~ease_of_reach.blocking.body.GraspBodies.homeless`; since
-  2026-12-21, for every model file with a ``body`` section, those of before included);
+  nowhere to start a path from; :meth:`~ease_of_reach.blocking.body.GraspBodies.homeless`; for every
+  model file with a ``body`` section, with or without ``body.alternative``);
 * ``H_id(p)`` ∈ {0, 1}: obstacle i meets the hand's sweep along approach d
   (:mod:`~ease_of_reach.blocking.hand`: geometry, the obstacle's real shape, height and yaw; it
   depends on p only for the top grasp, whose roll follows the base's bearing);
@@ -37,9 +37,9 @@ directions, and estimates each direction's chance of surviving every obstacle::
 * ``g_i(p) = A_i exp(−|p − o_i|² / 2σ_i²)``: the base-dependent blocking of the arm's body (the
   paper's Gaussian blocking function, centred on the obstacle, as a fraction of the directions that
   are left), A and σ by the paper's 2-D LOESS over (r, s) (:class:`BlockingModel`); a model with the arm's body
-  checked at the cached grasps, ``ers train``'s since 2026-12-21, has none, g = 0: the body check
-  already says where the arm meets an obstacle, and a Gaussian fitted to what it leaves took
-  directions from the grasps it had found clear, DirectionalModel.fit).
+  checked at the cached grasps, as ``ers train`` makes it, has none, g = 0: the body check
+  already says where the arm meets an obstacle, and a Gaussian fitted to what it leaves takes
+  directions from the grasps it finds clear, DirectionalModel.fit).
 
 (The "sizes" here are the dataset cubes' sides at training time, :func:`obstacle_size` at
 prediction time.)
@@ -143,7 +143,7 @@ def fine_cells(d: np.ndarray, ratio: int = FINE_RATIO) -> np.ndarray:
 class DirectionalEmpty(CupGrid):
     """The exact empty map per direction: F_d at any cup-relative base position (bilinear, 0 beyond).
 
-    With a fine map (since 2026-12-23) it is read between its cells from the same empty scene's exact
+    With a fine map it is read between its cells from the same empty scene's exact
     map on cells :data:`FINE_RATIO` times finer (:func:`fine_cells`): a direction's reach ends
     somewhere between two cells, and a bilinear reading of two 0/1 cells puts a fraction of that
     direction at every base between them, where the engine finds all of it or none (the JACO's mixed06:
@@ -163,7 +163,7 @@ class DirectionalEmpty(CupGrid):
         read from this map's cells does the same, and the estimate is 0 at those bases. ``fine``:
         (17, ny * ratio, nx * ratio) 0/1, the same empty scene's exact map on :func:`fine_cells`, with
         its own ``fine_fill``; or a function of no arguments that returns ``(fine, fine_fill)``; None:
-        read bilinearly between these cells, as before 2026-12-23."""
+        read bilinearly between these cells."""
         self.ok = np.asarray(ok, dtype=float)
         self.cdgt_max_empty = int(cdgt_max_empty)
         self.fill = fill
@@ -196,7 +196,7 @@ class DirectionalEmpty(CupGrid):
         return None if self._fine is None else self._fine[0]
 
     def on_cells(self) -> "DirectionalEmpty":
-        """This map without its fine map (read bilinearly between its own cells, as before 2026-12-23)."""
+        """This map without its fine map (read bilinearly between its own cells)."""
         return DirectionalEmpty(self.dx, self.dy, self.ok, self.cdgt_max_empty, self.fill, ratio=self.ratio)
 
     def at_cells(self, rel_xy: np.ndarray) -> bool:
@@ -548,16 +548,17 @@ class DirectionalModel:
         body at the empty scene's cached grasps (:mod:`~ease_of_reach.blocking.body`) and learn the rescue
         chances (:attr:`rescue_`; with ``terms`` given, none are learned): the samples must be the exact
         engine's on the default scene's geometry, whose empty-scene records it reads (or computes once),
-        as `ers train` does; False (a synthetic dataset; the model of before 2026-12-18): not checked.
+        as `ers train` does; False (a synthetic dataset; a model without a ``body`` section): not checked.
         ``gaussian``: learn the Gaussian part g (None: only where the arm's body is not checked: without
         ``body``, where :func:`body_of` finds no cached grasps, or with ``terms`` given). With the body checked
         the model has none (:attr:`gaussian` None, A = 0): where an obstacle meets no cached grasp the
         engine reached the direction in every case measured, and a Gaussian fitted to what is left (the
-        rescues' scatter near the obstacle) took directions from those grasps too; without it the JACO's
-        validation ARE fell from 0.0050 to 0.0032 and the Panda's from 0.021 to 0.010 (retrained, 2026-12-21;
-        docs/BLOCKING.md, "Without the Gaussian where the body is checked"). ``alternatives`` (with ``body``):
+        rescues' scatter near the obstacle) takes directions from those grasps too; the JACO's validation
+        ARE is 0.0032 without it against 0.0050 with it, the Panda's 0.010 against 0.021
+        (docs/BLOCKING.md, "Without the Gaussian where the body is checked"). ``alternatives`` (with ``body``):
         check the other IK branches where the first-tier grasps are blocked and learn their chance
-        (:attr:`alternative_`; False: the model of before the evening of 2026-12-21, one chance for every blocked pair)."""
+        (:attr:`alternative_`; False: one chance for every blocked pair, as in a model file without
+        ``body.alternative``)."""
         if not samples:
             raise ValueError("no samples")
         s0 = samples[0]
@@ -743,7 +744,7 @@ class DirectionalModel:
         """(17, ny, nx): the empty map per direction, each cached grasp the arm's body meets at some
         obstacle of ``seen`` (:meth:`~ease_of_reach.blocking.body.GraspBodies.blocked`) weighted by its
         direction's rescue chance (:attr:`rescue_`); None when the model has no rescue chances (a model
-        file from before 2026-12-18), no cached grasps for its empty map, or nothing is blocked."""
+        file without a ``body`` section), no cached grasps for its empty map, or nothing is blocked."""
         bodies = self.bodies()
         if bodies is None:
             return None
@@ -761,7 +762,7 @@ class DirectionalModel:
     rescue_: np.ndarray | None = None
     #: The per-direction chance (17,) that the engine reaches a direction whose first-tier grasps are
     #: blocked and some other IK branch is clear (:func:`~ease_of_reach.blocking.body.alternative_grasps`);
-    #: None: the other branches are not checked (a model file from before the evening of 2026-12-21).
+    #: None: the other branches are not checked (a model file without ``body.alternative``).
     alternative_: np.ndarray | None = None
 
     def bodies(self):
@@ -1065,7 +1066,7 @@ class EmptySection(BaseModel):
     #: the same empty scene's exact map on cells ``ratio`` times finer (:func:`fine_cells`), read between
     #: the cells (:class:`DirectionalEmpty`): ``{"ratio": 5, "bits": base64 of numpy's packbits of the
     #: (17, ny * ratio, nx * ratio) 0/1 array, C order}``; optional (without it the map is read
-    #: bilinearly between its cells, as before 2026-12-23)
+    #: bilinearly between its cells)
     fine: dict | None = None
 
     @field_validator("fine")
@@ -1169,9 +1170,9 @@ class HandSection(BaseModel):
 class BodySection(BaseModel):
     """``body``: the arm's body at the cached grasps (:mod:`~ease_of_reach.blocking.body`): ``rescue``, per
     direction, the chance that the exact engine still reaches a direction whose cached grasp an obstacle
-    blocks (fractions, 17): since the evening of 2026-12-21, where every one of its IK branches is blocked too;
-    ``alternative`` (optional; absent in the model files before it): the chance where some other branch
-    is clear (:func:`~ease_of_reach.blocking.body.alternative_grasps`)."""
+    blocks (fractions, 17); with ``alternative``, where every one of its IK branches is blocked too;
+    ``alternative`` (optional; without it ``rescue`` holds for every blocked pair): the chance where some
+    other branch is clear (:func:`~ease_of_reach.blocking.body.alternative_grasps`)."""
 
     model_config = SECTION_CONFIG
 

@@ -35,12 +35,12 @@ from ..grasps import N_DIRECTIONS, approach_directions, approach_offsets, grasp_
 
 #: Bearings (from the cup to the base) at which the top grasp's sweep is tabulated, over 2π.
 TOP_BINS = 36
-#: Cell (m) of the plane in which the sweep keeps its lowest point. 2.5 mm since 2026-12-18: at 1 cm
-#: the thinning dropped a finger's outermost vertices (in the scene mixed06 a finger tip 1.1 mm deep
-#: in a padded cylinder, whose nearest kept point was 2 mm outside), and the estimate's mean ARE was
-#: 0.034 on Table 1 against 0.027 at 5 mm and 2.5 mm (chosen on the validation families: "around"
-#: 0.0255 / 0.0243 / 0.0220 at 10 / 5 / 2.5 mm; docs/RESULTS.md). 66,000 points instead of 8,700: an
-#: estimate with nothing cached 1.7 ms instead of 0.85.
+#: Cell (m) of the plane in which the sweep keeps its lowest point, 2.5 mm: at 1 cm the thinning
+#: drops a finger's outermost vertices (in the scene mixed06 a finger tip 1.1 mm deep in a padded
+#: cylinder, whose nearest kept point was 2 mm outside), and the estimate's mean ARE was 0.034 on
+#: Table 1 against 0.027 at 5 mm and 2.5 mm (chosen on the validation families: "around" 0.0255 /
+#: 0.0243 / 0.0220 at 10 / 5 / 2.5 mm; CHANGELOG.md, "the hand's sweep on a 2.5 mm lattice"). 66,000
+#: points against 8,700 at 1 cm: an estimate with nothing cached 1.7 ms against 0.85.
 LATTICE = 0.0025
 TOP = N_DIRECTIONS - 1
 
@@ -267,7 +267,7 @@ def top_clear(H_top: np.ndarray, rolls: int = 4) -> np.ndarray:
     there; where it falls between two bins (with 36 bins and 4 rolls, rolls 1 and 3: 4.5 and 13.5
     bins), the roll is clear only if both are. Reading the nearest bin instead (4.5 rounded to 4)
     put roll 1 5° short of its angle: in the validation scene val06 it read a clear bin beside an
-    obstacle the engine's roll meets (docs/RESULTS.md, 2026-12-18)."""
+    obstacle the engine's roll meets (CHANGELOG.md, "the top grasp's rolls read between the sweep's bins")."""
     clear = 1.0 - np.asarray(H_top, dtype=float).max(axis=0, initial=0.0)  # (TOP_BINS,): roll 0 clear of all
     lo, hi = _roll_index(int(rolls))
     return ((clear[lo] > 0.5) & (clear[hi] > 0.5)).any(axis=0).astype(float)
