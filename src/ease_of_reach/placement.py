@@ -57,10 +57,10 @@ class PlacementOptions:
     #: a base at one of the estimate's cell centres (:func:`at_cells`) is ranked as if its robust score
     #: were this fraction higher (no unit): the estimate is measured at its cells, between them it
     #: interpolates, and the exact count between two cells of 12 directions can be 11 (the default
-    #: scene). Chosen on the validation families, 0.01 of 0 / 0.01 / 0.02 / 0.05 (docs/RESULTS.md,
-    #: "What changed"), then 0.03 of 0.01 / 0.03 / 0.05 once the estimate was exact at nearly every cell
-    #: (2026-12-21: 0.01 left the JACO's below10 val03 at 0.75, 0.03 and 0.05 took it to 1.00, nothing
-    #: else moved on those families); it gives away at most 3 % of the robust score
+    #: scene). Chosen on the validation families (docs/RESULTS.md, "Which scenes were used to choose
+    #: what"), 0.03 of 0.01 / 0.03 / 0.05: 0.01 leaves the JACO's below10 val03 at 0.75, 0.03 and 0.05
+    #: take it to 1.00 and move nothing else on those families, 0.05 takes the Panda's Table 1 scene1
+    #: from 1.00 to 0.91; it gives away at most 3 % of the robust score
     cell_preference: float = 0.03
     #: with a start pose: ERS per metre of drive cost traded in the ranking (None: the best ERS among
     #: reachable poses, the cheapest drive among equals)

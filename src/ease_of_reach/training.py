@@ -259,8 +259,8 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
                             "prior_samples": model.prior_samples}}
            if kind == "directional" else {}),
         # the fit's time: Eq. 4's is its LOESS; the per-direction model's the whole model (its hand's sweeps,
-        # body check and plateau; it has no LOESS where the body is checked). Model files written before
-        # 2026-12-23 call both "loess"
+        # body check and plateau; it has no LOESS where the body is checked). A per-direction model file
+        # with "loess" and no "model_fit" (the shipped ones) counts its whole fit under "loess"
         "seconds": {"load": t_load, "gaussian_fits": t_fit, ("loess" if kind == "eq4" else "model_fit"): t_loess,
                     **({"fine_map": t_fine} if kind == "directional" and fine else {})},
     }

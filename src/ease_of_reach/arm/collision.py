@@ -50,7 +50,7 @@ TABLE_THICKNESS = 1.0
 #: GJK's tolerance (m) in every collision query. At coal's 1e-6 its collision test declared some
 #: pairs apart (a distance "lower bound" of ~1e-7 m) that penetrate by millimetres: a JACO wrist
 #: link 4.7 mm deep in a box in the benchmark scene ``scene6``, 211 of the hull's 1,066 vertices
-#: inside the box (measured 2026-12-18; ``tests/test_collision.py``). At 1e-9 that case and every
+#: inside the box (``tests/test_collision.py``). At 1e-9 that case and every
 #: recorded one are right, at the same cost a call (2.6-3.7 µs a pair, measured on 3,000 pairs).
 GJK_TOLERANCE = 1e-9
 
@@ -58,9 +58,9 @@ GJK_TOLERANCE = 1e-9
 def deterministic_requests(gd: pin.GeometryData) -> None:
     """Make every collision query of ``gd`` a function of the two placements alone: GJK starts from
     coal's default guess, not from the last query's answer on the same pair (pinocchio's default
-    keeps that answer, so a verdict depended on which configurations were checked before, and the
-    same configuration got different verdicts in different runs of the same map: a speed change
-    that only reorders checks changed maps), at :data:`GJK_TOLERANCE`."""
+    keeps that answer, so a verdict would depend on which configurations were checked before, and the
+    same configuration could get different verdicts in different runs of the same map: a speed change
+    that only reorders checks would change maps), at :data:`GJK_TOLERANCE`."""
     import warnings
 
     with warnings.catch_warnings():

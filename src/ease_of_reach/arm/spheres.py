@@ -183,8 +183,8 @@ class HullBounds:
 
     Neither is a verdict of its own: a configuration both leave undecided goes to coal, and the others
     get the verdict coal would give (the margins ``eps`` and :data:`INNER_MARGIN` keep GJK's tolerance
-    out of it). Measured 2026-12-23 (docs/BENCHMARKS.md, "The hulls' bounds"): the body check of the
-    JACO's default scene, scene7 and around06, every obstacle new, called coal 60,252 times before and
+    out of it). Measured (docs/BLOCKING.md, "The arm's body at the cached grasps"): the body check of the
+    JACO's default scene, scene7 and around06, every obstacle new, called coal 60,252 times without them and
     5,857 times with them, and its masks were the same in all 103 benchmark scenes of the JACO and the
     41 of the Panda it was run on. Only the body check (:mod:`ease_of_reach.blocking.body`) uses them.
     """
@@ -204,7 +204,7 @@ class HullBounds:
 
     @classmethod
     def from_arm(cls, arm: ArmModel, directions: int = 100, inner: int = 12) -> "HullBounds":
-        """From the arm's collision geometries (0.2 s for the Panda, 0.8 s for the JACO, measured 2026-12-23;
+        """From the arm's collision geometries (0.2 s for the Panda, 0.8 s for the JACO: docs/BLOCKING.md;
         :meth:`for_arm` keeps it)."""
         from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
 
