@@ -124,7 +124,7 @@ def no_model_error(arm: str | None, kind: str = "directional") -> ErsError:
 
 def model_arm(model) -> dict:
     """The arm (``{"name", "urdf_sha256"}``) a model was trained for, from its provenance; a model file
-    written before arms were data (no ``arm`` in its provenance) is the JACO's, the only arm then."""
+    with no ``arm`` in its provenance is the JACO's (the default arm, the only one such files were trained for)."""
     from .arm.catalog import DEFAULT_ARM
 
     arm = (model.provenance_ or {}).get("arm")

@@ -172,7 +172,7 @@ def save_checked_npz(path: str | os.PathLike, compressed: bool = True, **arrays)
 def load_checked_npz(path: str | os.PathLike, legacy_ok: bool = True) -> dict | None:
     """The arrays of a cache ``.npz`` written by :func:`save_checked_npz`, or None: missing (silently),
     unreadable or failing its checksum (a one-line warning: the caller rebuilds it). A file without the
-    checksum (written before there was one) is accepted only when ``legacy_ok`` and its zip CRC-32s hold."""
+    checksum (an earlier cache format) is accepted only when ``legacy_ok`` and its zip CRC-32s hold."""
     import zipfile
     import zlib
 

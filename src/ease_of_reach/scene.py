@@ -854,15 +854,16 @@ class Scene(BaseModel):
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict (lists, floats, ints, None) that round-trips through :func:`scene_from_dict`; the
-        target without its unset fields (a cup's entry is what it was before targets had shapes)."""
+        target without its unset fields (a cup's entry names no shape), so that an optional field left
+        unset does not change the dict."""
         d = self.model_dump(mode="json")
         d["target"] = self.target.model_dump(mode="json", exclude_defaults=True)
         if self._targets:  # several: the list, the primary first
             d["target"] = [t.model_dump(mode="json", exclude_defaults=True) for t in self._targets]
         if d["grid"].get("center") is None:
-            d["grid"].pop("center", None)  # a grid on the target: its entry as before grids had a centre
+            d["grid"].pop("center", None)  # a grid on the target: no ``center`` entry
         if d.get("room") is None:
-            d.pop("room", None)  # no room: the entries as before scenes had rooms
+            d.pop("room", None)  # no room: no ``room`` entry
         if d["wheelchair"].get("start") is None:
             d["wheelchair"].pop("start", None)
         return d

@@ -298,7 +298,7 @@ class ArmDescription:
                    and (j.find("limit") is None or j.find("limit").get("lower") is None
                         or j.find("limit").get("upper") is None)]
         renamed = self.urdf_joint_names
-        if not missing and not renamed:  # the text as it is, joint types swapped (its hash stays that of earlier versions)
+        if not missing and not renamed:  # the text as it is, joint types swapped (the shipped models' urdf_sha256)
             return _CONTINUOUS.sub(r"\1\2revolute\2", raw)
         root = ET.fromstring(raw)
         for j in root.findall("joint"):
@@ -338,7 +338,7 @@ class ArmDescription:
 
     def identity(self) -> dict:
         """What a map or model of this arm depends on, for cache keys: its name, URDF and the fields of
-        its file that differ from their defaults (so that a new optional field keeps old keys)."""
+        its file that differ from their defaults (so that an optional field at its default leaves the keys alone)."""
         return {"name": self.name, "urdf_sha256": self.urdf_sha256,
                 "spec": self.spec.model_dump(mode="json", exclude={"description"}, exclude_defaults=True)}
 

@@ -29,9 +29,9 @@ _TWO_PI = 2.0 * np.pi
 #: Branches per EAIK robot: at most 8 solutions a pose for a decomposable 6R arm.
 _PER_ROBOT = 8
 #: Row order of EAIK's 8 solutions per kinematic family, when it returns all 8: branch b is EAIK's
-#: row ORDER[b]. For the JACO's family this is the order of the package's former closed-form solver
-#: (elbow, shoulder, wrist signs), measured on every generic reachable pose (docs/research/EAIK.md),
-#: so that branch indices, and the ties they break, are unchanged.
+#: row ORDER[b]. For the JACO's family this is the order of a closed-form JACO solver (elbow,
+#: shoulder, wrist signs), measured on every generic reachable pose (docs/research/EAIK.md): the branch
+#: indices, and the ties they break, of the shipped empty maps and models.
 _ROW_ORDER = {"6R-SPHERICAL_SECOND_TWO_PARALLEL": (5, 4, 1, 0, 7, 6, 3, 2)}
 _REVOLUTE = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned")
 

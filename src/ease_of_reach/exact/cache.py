@@ -66,7 +66,7 @@ def target_identity(target) -> dict:
 def grid_offset(scene) -> dict:
     """The grid's centre relative to the target when it is not on the target (``grid.center``, e.g. a
     scene of several targets' second one, :meth:`~ease_of_reach.scene.Scene.for_target`): ``{"offset":
-    [dx, dy]}`` (m), else nothing (the key of a grid on the target is what it was before grids had a centre)."""
+    [dx, dy]}`` (m), else nothing (a grid on the target keys as a scene without ``grid.center``)."""
     (cx, cy), (tx, ty) = scene.grid_center, scene.target.position
     d = [round(cx - tx, 9), round(cy - ty, 9)]
     return {"offset": d} if d != [0.0, 0.0] else {}
