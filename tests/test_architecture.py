@@ -125,3 +125,14 @@ def test_the_graph_sees_local_imports() -> None:
     assert "blocking.body" in g["blocking.directional"]  # imported at the top
     assert "exact.cache" in g["blocking.body"]  # imported only inside functions
     assert g["errors"] == set()
+
+
+def test_no_dates_in_the_code() -> None:
+    """History lives in git and CHANGELOG.md, not in src/: no docstring or comment carries a date (a
+    docstring states the contract; a figure that chose a value points to the doc that holds it)."""
+    import re
+
+    date = re.compile(r"\b20\d\d-[01]\d-[0-3]\d\b")
+    hits = [f"{path.relative_to(ROOT)}:{i}" for path in sorted(ROOT.rglob("*.py"))
+            for i, line in enumerate(path.read_text().splitlines(), start=1) if date.search(line)]
+    assert not hits, "dates in src/ (history belongs in CHANGELOG.md): " + ", ".join(hits)
