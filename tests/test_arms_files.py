@@ -292,3 +292,38 @@ def test_a_grid_that_cuts_the_arms_ring_off_is_a_warning_naming_its_fields(tmp_p
     assert main(["exact", "default", "--cells", "3", "--spacing", "0.3", "--out", str(tmp_path / "e"), "--workers",
                  "1", "--no-progress", "--cache-dir", str(tmp_path / "cache")]) == 0
     assert "grid.cells, grid.spacing: the arm 'jaco' reaches the target from the grid's edge" in capsys.readouterr().err
+
+
+def test_an_arm_with_no_model_is_trained_for_once_on_first_use(user_arm, cache, tmp_path, capsys, monkeypatch):
+    """``ers place`` of an arm file with no ``--model`` and no model shipped: the first run trains one
+    (a dataset of ``training.AUTO_SAMPLES`` samples, then ``train``; said on stderr) and keeps it under the
+    arm's identity in the cache; the next runs read it and train nothing. (The dataset and training are
+    stood in for by the fixture's model here; they have tests of their own.)"""
+    import shutil
+
+    from ease_of_reach import training
+    from ease_of_reach.blocking import dataset
+
+    root, f, model = user_arm
+    kept = training.arm_model_path(str(f))
+    assert kept.parent.parent == Path(os.environ["ERS_CACHE_DIR"]) / "models"
+    assert kept != training.arm_model_path("jaco") and "myjaco" in kept.parent.name
+    if kept.exists():
+        kept.unlink()
+    calls = []
+    monkeypatch.setattr(dataset, "run_dataset", lambda out, config, **kw: calls.append(("dataset", config.samples)))
+
+    def train(data, out, **kw):
+        calls.append(("train", kw.get("fine")))
+        Path(out).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(model, out)
+
+    monkeypatch.setattr(training, "train", train)
+    for k in range(2):
+        code = main(["place", "default", "--arm", str(f), "--out", str(tmp_path / f"p{k}")])
+        err = capsys.readouterr().err
+        assert code == 0, err
+        assert ("training one once" in err) == (k == 0)
+        assert json.loads((tmp_path / f"p{k}" / "place.json").read_text())["feasible"] is True
+    assert calls == [("dataset", training.AUTO_SAMPLES), ("train", True)]
+    assert kept.is_file()

@@ -726,9 +726,13 @@ def _model_arg(path, scene=None, source: str | None = None):
     """The model of ``--model``: a file, or ``directional`` / ``eq4`` for one shipped for the scene's arm
     (None: the arm's default). With ``source`` (the scene's file), the model is made ready for each of
     the scene's targets now (its own empty map computed if needed), a problem named after that file."""
-    from .estimate import estimator, load_model
+    from .estimate import estimator, load_model, shipped_model_path
 
     arm = scene.arm.name if scene is not None else None
+    if path is None and arm is not None and not shipped_model_path(arm).is_file():
+        from .training import model_for_arm
+
+        path = model_for_arm(arm)  # an arm with no model: trained once on first use, then cached
     model = load_model(path, arm=arm)  # also 'directional' / 'eq4': the arm's shipped one
     if scene is not None and source is not None:
         for sc in ([scene] if len(scene.targets) == 1 else [scene.for_target(i) for i in range(len(scene.targets))]):

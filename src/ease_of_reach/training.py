@@ -338,3 +338,45 @@ def plot_model(model_path, out_dir, dataset_dir=None, notes: list | None = None)
     elif notes is not None:
         notes.append("figure4.png: skipped (it needs the dataset's brute-force maps: pass the dataset folder)")
     return written
+
+
+#: Single-obstacle samples a new arm's model is trained on when none ships and none was given
+#: (:func:`model_for_arm`): the grasp re-check's accuracy comes from its geometry, not from what it learns
+#: (docs/BLOCKING.md, the ablation; docs/ARMS.md: 8 samples gave the UR10 the accuracy of 1,300).
+AUTO_SAMPLES = 8
+
+
+def arm_model_path(arm: str | None) -> Path:
+    """Where :func:`model_for_arm` keeps the model of arm ``arm`` (a name or arm file): the cache's
+    ``models/<name>-<identity>/model.json``, keyed by the arm's identity (its URDF and arm file)."""
+    from .arm.catalog import describe_arm
+    from .fileio import default_cache_dir
+
+    d = describe_arm(arm)
+    return default_cache_dir() / "models" / f"{d.name}-{d.identity_sha256[:16]}" / "model.json"
+
+
+def model_for_arm(arm: str | None, workers: int | None = None, progress: bool = True) -> Path:
+    """The per-direction (grasp re-check) model file of arm ``arm`` (a name or arm file) for which no
+    model ships: from the cache (:func:`arm_model_path`), else trained once on first use (a dataset of
+    :data:`AUTO_SAMPLES` samples on ``workers`` local processes, default all cores, then :func:`train`
+    with its fine map), saying so on stderr. Interrupted, it resumes from the samples already done. An
+    :class:`ErsError` where the arm cannot be trained on the dataset's cup (e.g. its hand is narrower)."""
+    import os
+    import sys
+
+    from .arm.catalog import describe_arm
+    from .blocking.dataset import DatasetConfig, manifest_path, run_dataset
+
+    path = arm_model_path(arm)
+    if path.is_file():
+        return path
+    d = describe_arm(arm)
+    data = path.parent / "dataset"
+    if progress:
+        print(f"ers: no model ships for the arm {d.name!r}: training one once ({AUTO_SAMPLES} single-obstacle "
+              f"samples, then its fine map: minutes on two cores), kept in {path.parent}", file=sys.stderr)
+    config = DatasetConfig(samples=AUTO_SAMPLES, arm=os.fspath(d.source))
+    run_dataset(data, config, workers=workers, resume=manifest_path(data).exists(), progress=progress)
+    train(data, path, arm=os.fspath(d.source), fine=True, workers=workers, progress=progress)
+    return path
