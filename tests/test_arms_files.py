@@ -216,7 +216,8 @@ def test_the_missing_model_hint_runs_as_written_for_an_arm_file(user_arm, cache,
 
     _, f, _ = user_arm
     monkeypatch.chdir(f.parent)
-    assert main(["estimate", "default", "--arm", f.name, "--out", str(tmp_path / "e")]) == 2
+    # (with no --model at all the command line trains one on first use: test_an_arm_with_no_model_...)
+    assert main(["estimate", "default", "--arm", f.name, "--model", "directional", "--out", str(tmp_path / "e")]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "no trained model ships for the arm 'myjaco'" in err
     for kind in ("eq4", "directional"):  # a kind of shipped model the arm has none of: the same hint
@@ -263,7 +264,8 @@ def test_train_computes_the_fine_map_on_its_workers_and_says_so(user_arm, cache,
     model = tmp_path / "fine.json"
     assert main(["train", str(root / "ds"), "--out", str(model), "--workers", "1"]) == 0
     err = capsys.readouterr().err
-    assert "train: the fine map: the exact map of the empty training scene on 20 x 20 bases, on 1 worker(s)" in err
+    assert ("train: the fine map: the exact map of the empty training scene on the quadrant x > 0, y > 0 of its "
+            "20 x 20 bases (10 x 10; its quarter turns give the rest), on 1 worker(s)") in err
     assert json.loads(model.read_text())["empty"].get("fine") is not None
     assert main(["train", str(root / "ds"), "--out", str(model), "--workers", "1"]) == 0  # cached: no step
     assert "the fine map" not in capsys.readouterr().err

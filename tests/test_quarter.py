@@ -52,15 +52,17 @@ def test_which_scenes_turn_alike() -> None:
 
 
 def test_a_quadrant_turned_is_the_whole_map(tmp_path, monkeypatch) -> None:
-    """The fine map from one quadrant (:func:`~ease_of_reach.estimate._quarter_fine`): the engine's map
-    of the whole grid in the quadrant computed (x > 0, y > 0), its quarter turns in the three others."""
-    from ease_of_reach.estimate import _ok_of, _quarter_fine
-    from ease_of_reach.exact.empty import _empty_scene_records, empty_scene_for
+    """A map from one quadrant (:func:`~ease_of_reach.exact.empty.quarter_scene`, turned by
+    :func:`~ease_of_reach.estimate.turned_quadrant`, as the fine map is made): the engine's map of the
+    whole grid in the quadrant computed (x > 0, y > 0), its quarter turns in the three others."""
+    from ease_of_reach.estimate import _ok_of, turned_quadrant
+    from ease_of_reach.exact.empty import _empty_scene_records, empty_scene_for, quarter_scene
 
     monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path))
     scene = empty_scene_for(load_default_scene(), 8, 0.14)  # 8 x 8 bases, out to 0.49 m from the cup
     opts = json.dumps({"padding": 0.01, "standoff": 0.1, "approach_step": 0.01}, sort_keys=True)
-    q = _quarter_fine(scene, opts, False)
+    q = turned_quadrant(_ok_of(_empty_scene_records(json.dumps(quarter_scene(scene).to_dict(), sort_keys=True), opts,
+                                                    False), 4))
     whole = _ok_of(_empty_scene_records(json.dumps(scene.to_dict(), sort_keys=True), opts, False), 8)
     assert whole.sum() > 20
     np.testing.assert_array_equal(q[:, 4:, 4:], whole[:, 4:, 4:])
@@ -72,3 +74,25 @@ def test_a_quadrant_turned_is_the_whole_map(tmp_path, monkeypatch) -> None:
         np.testing.assert_array_equal(q[:, iy, ix], turned[:, iy, ix])
     assert (q != whole).sum() <= 0.02 * whole.size
 
+
+
+def test_the_fine_map_is_computed_on_the_quadrant_where_the_scene_turns_alike() -> None:
+    """The estimate and ``ers train`` compute the same scene for a fine map
+    (:func:`~ease_of_reach.estimate.fine_map_scene_for`): the default cup's 100 x 100 grid's quadrant,
+    50 x 50 cells from 0.01 m beside the cup; a box target's whole grid; the whole grid when asked."""
+    from ease_of_reach.estimate import fine_map_scene_for, load_model
+    from ease_of_reach.exact.empty import empty_scene_for
+    from ease_of_reach.training import fine_map_scene
+
+    model = load_model()
+    cup = empty_scene_for(load_default_scene(), 20, 0.1)
+    q, turned = fine_map_scene_for(cup, model.empty.ok)
+    assert turned and q.grid.cells == 50
+    x, y = q.grid_xy()
+    assert np.isclose(x.min() - cup.target.position[0], 0.01) and np.isclose(y.min() - cup.target.position[1], 0.01)
+    assert fine_map_scene(model, load_default_scene())[0].to_dict() == q.to_dict()  # what train computes
+    whole, turned = fine_map_scene_for(cup, model.empty.ok, quarter=False)
+    assert not turned and whole.grid.cells == 100
+    d = cup.to_dict()
+    box = scene_from_dict({**d, "target": {"shape": "box", "position": d["target"]["position"], "size": [0.06, 0.06, 0.12]}})
+    assert fine_map_scene_for(box, model.empty.ok)[0].grid.cells == 100

@@ -321,23 +321,22 @@ def own_fine_empty(empty_scene, ok: np.ndarray, options_json: str, void=None, pr
     At the map's own cells it is ``ok`` (the same engine at the same bases: checked on the JACO's mixed
     scenes, where they agree everywhere; should the planner's time budget ever make them differ, the map's
     cells win; with ``strict`` a ValueError). With ``quarter``, a scene that :func:`turns_alike` is
-    computed on one quadrant and turned for the others (:func:`_quarter_fine`: a quarter of the time)."""
+    computed on one quadrant and turned for the others (:func:`fine_map_scene_for`: a quarter of the
+    time)."""
     import json
 
     from .blocking.directional import FINE_RATIO, fine_cells
     from .blocking.estimator import fill_from_nearest
     from .blocking.slab import no_base
-    from .exact.empty import _empty_scene_records, empty_scene_for
+    from .exact.empty import _empty_scene_records
 
     n, spacing = empty_scene.grid.cells, empty_scene.grid.spacing
-    # rounded: the map's spacing is often read back from its cells (0.09999999999999998), and the cache is
-    # keyed by the scene's numbers
-    fine_scene = empty_scene_for(empty_scene, n * FINE_RATIO, round(spacing / FINE_RATIO, 12))
-    if quarter and turns_alike(empty_scene, ok) and fine_scene.grid.cells % 2 == 0:
-        fine = _quarter_fine(fine_scene, options_json, progress)
-    else:  # not kept in memory as records: a 100 x 100 map's are tens of MB, and only the 0/1 map is read
-        fine = _ok_of(_empty_scene_records(json.dumps(fine_scene.to_dict(), sort_keys=True), options_json, progress),
-                      fine_scene.grid.cells)
+    computed, turned = fine_map_scene_for(empty_scene, ok, quarter)
+    # not kept in memory as records: a 100 x 100 map's are tens of MB, and only the 0/1 map is read
+    fine = _ok_of(_empty_scene_records(json.dumps(computed.to_dict(), sort_keys=True), options_json, progress),
+                  computed.grid.cells)
+    if turned:
+        fine = turned_quadrant(fine)
     at = FINE_RATIO * np.arange(n) + FINE_RATIO // 2
     differ = int((fine[:, at[:, None], at[None, :]] != ok).sum())
     if differ and strict:
@@ -365,20 +364,26 @@ def turns_alike(empty_scene, ok: np.ndarray) -> bool:
             and np.array_equal(quarter_turn(ok), ok))
 
 
-def _quarter_fine(fine_scene, options_json: str, progress: bool) -> np.ndarray:
-    """(17, m, m) 0/1: the exact map of ``fine_scene`` (an empty scene that :func:`turns_alike`, m x m
-    cells centred on its target, m even) from the engine's map of its quadrant x > 0, y > 0 alone
-    (:func:`~ease_of_reach.exact.empty.quarter_scene`, from the empty-map cache or computed and kept
-    there), turned for the other three (:func:`turned_quadrant`): a quarter of the engine's work. Measured
-    on the JACO's shipped fine map, computed whole: its quarter turns differ from it at 60 of 170,000
-    (cell, direction) pairs."""
-    import json
+def fine_map_scene_for(empty_scene, ok: np.ndarray, quarter: bool = True):
+    """``(scene, turned)``: the empty scene whose exact map the engine computes for the fine map of
+    ``empty_scene`` (its grid centred on its target, its map ``ok`` (17, n, n)): its grid's cells
+    :data:`~ease_of_reach.blocking.directional.FINE_RATIO` times finer, or, with ``quarter``, where the
+    scene :func:`turns_alike` and the fine grid's cells are even, that grid's quadrant x > 0, y > 0
+    alone (:func:`~ease_of_reach.exact.empty.quarter_scene`; ``turned``: :func:`turned_quadrant` gives the
+    rest): a quarter of the engine's work. Measured on the JACO's shipped fine map, computed whole: its
+    quarter turns differ from it at 60 of 170,000 (cell, direction) pairs, at bases 0.10-0.42 m from the
+    cup. The one place that decides it: the estimate (:func:`own_fine_empty`) and ``ers train``
+    (:func:`ease_of_reach.training.fine_map_scene`) compute the same scene."""
+    from .blocking.directional import FINE_RATIO
+    from .exact.empty import empty_scene_for, quarter_scene
 
-    from .exact.empty import _empty_scene_records, quarter_scene
-
-    m = fine_scene.grid.cells
-    recs = _empty_scene_records(json.dumps(quarter_scene(fine_scene).to_dict(), sort_keys=True), options_json, progress)
-    return turned_quadrant(_ok_of(recs, m // 2))
+    # rounded: the map's spacing is often read back from its cells (0.09999999999999998), and the cache is
+    # keyed by the scene's numbers
+    n, spacing = empty_scene.grid.cells, empty_scene.grid.spacing
+    fine_scene = empty_scene_for(empty_scene, n * FINE_RATIO, round(spacing / FINE_RATIO, 12))
+    if quarter and fine_scene.grid.cells % 2 == 0 and turns_alike(empty_scene, ok):
+        return quarter_scene(fine_scene), True
+    return fine_scene, False
 
 
 def turned_quadrant(q: np.ndarray) -> np.ndarray:

@@ -107,16 +107,16 @@ def min_samples(kind: str = "directional", span: float = DEFAULT_SPAN) -> int:
 def fine_map_scene(model, geometry):
     """The empty scene whose exact map is a per-direction ``model``'s fine map, for its training
     ``geometry`` (:func:`~ease_of_reach.estimate.own_fine_empty`'s, so that computing it here fills the
-    cache that function reads), and the engine options it is computed with."""
-    from .blocking.directional import FINE_RATIO
-    from .estimate import empty_scene_for
+    cache that function reads: the fine grid's quadrant where the scene turns alike), the engine options
+    it is computed with, and whether it is the quadrant."""
+    from .estimate import fine_map_scene_for
+    from .exact.empty import empty_scene_for
     from .exact.records import ExactOptions
 
     e = model.empty
     empty_scene = empty_scene_for(geometry, len(e.dx), round(float(e.dx[1] - e.dx[0]), 12))
-    n, spacing = empty_scene.grid.cells, empty_scene.grid.spacing
-    fine = empty_scene_for(empty_scene, n * FINE_RATIO, round(spacing / FINE_RATIO, 12))
-    return fine, ExactOptions(**{k: float(v) for k, v in model.options.items()})
+    fine, turned = fine_map_scene_for(empty_scene, np.asarray(e.ok))  # its quadrant where the scene turns alike
+    return fine, ExactOptions(**{k: float(v) for k, v in model.options.items()}), turned
 
 
 def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obstacle", grid_points: int = 24,
@@ -294,12 +294,14 @@ def _compute_fine_map(model, geometry, workers: int | None, progress: bool, say)
     from .exact.cache import default_cache_dir, find_empty
     from .exact.engine import empty_records
 
-    scene, options = fine_map_scene(model, geometry)
+    scene, options, turned = fine_map_scene(model, geometry)
     if find_empty(scene, options, 0) is not None:
         return
     n, w = scene.grid.cells, workers or os.cpu_count() or 1
     share = n * n / FINE_MAP_CELLS
-    say(f"the fine map: the exact map of the empty training scene on {n} x {n} bases, on {w} worker(s), once "
+    bases = (f"the quadrant x > 0, y > 0 of its {2 * n} x {2 * n} bases ({n} x {n}; its quarter turns give the rest)"
+             if turned else f"{n} x {n} bases")
+    say(f"the fine map: the exact map of the empty training scene on {bases}, on {w} worker(s), once "
         f"(then cached in {default_cache_dir()}): about {_duration(share * FINE_MAP_SECONDS[0])} to "
         f"{_duration(share * FINE_MAP_SECONDS[1])} on 2 cores, the longer the more bases reach the cup; "
         "--no-fine-map skips it (the model is then read bilinearly between its cells)")
