@@ -57,7 +57,7 @@ def main(argv: list[str]) -> None:
     arm, root = argv[0], Path(argv[1])
     out = {"arm": arm, "fitted_on": "validation scenes (benchmarks/scenes/validation)",
            "date": time.strftime("%Y-%m-%d"), "edges_are": "estimated count of directions (ERS_est x CDGT_max)"}
-    for kind, suffix in (("directional", ""), ("eq4", "-eq4")):
+    for kind, suffix in (("recheck", ""), ("eq4", "-eq4")):
         e, f = cells(root / f"eval-val{suffix}")
         cal = Calibration.fit(e, f, EDGES)
         out[kind] = cal.to_dict()

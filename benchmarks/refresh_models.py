@@ -98,7 +98,7 @@ def _record_opening(arm: str) -> None:
     from ease_of_reach.fileio import atomic_write_text
     from ease_of_reach.training import _hand_opening
 
-    for kind, indent in (("directional", None), ("eq4", 1)):
+    for kind, indent in (("recheck", None), ("eq4", 1)):
         q = shipped_model_path(arm, kind)
         if q.is_file():
             e = json.loads(q.read_text())

@@ -219,7 +219,7 @@ def test_the_missing_model_hint_runs_as_written_for_an_arm_file(user_arm, cache,
     assert main(["estimate", "default", "--arm", f.name, "--out", str(tmp_path / "e")]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "no trained model ships for the arm 'myjaco'" in err
-    for kind in ("eq4", "directional"):  # a kind of shipped model the arm has none of: the same hint
+    for kind in ("eq4", "recheck"):  # a kind of shipped model the arm has none of: the same hint
         assert main(["estimate", "default", "--arm", f.name, "--model", kind, "--out", str(tmp_path / "e")]) == 2
         e = capsys.readouterr().err
         assert "--model: no" in e and f"--arm {f.name} " in e and "No such file" not in e
@@ -241,7 +241,7 @@ def test_the_minimum_sample_count_is_checked_where_it_is_chosen_and_by_train(use
     from ease_of_reach.blocking.dataset import DatasetConfig, run_dataset
     from ease_of_reach.training import min_samples
 
-    assert min_samples("directional") == 2 and min_samples("eq4") == 90 and min_samples("eq4", 0.5) == 18
+    assert min_samples("recheck") == 2 and min_samples("eq4") == 90 and min_samples("eq4", 0.5) == 18
     _, f, _ = user_arm
     assert main(["dataset", "--arm", str(f), "--samples", "1", "--out", str(tmp_path / "d")]) == 2
     err = capsys.readouterr().err.strip()

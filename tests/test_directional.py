@@ -387,7 +387,7 @@ def test_train_directional_needs_per_direction_statuses(tmp_path):
         write_sample(tmp_path / "ds", s)
     write_manifest(tmp_path / "ds", config, set(range(40)))
     r = train(tmp_path / "ds", tmp_path / "m.json", span=0.8, fine=False)  # synthetic: no engine's fine map
-    assert r["kind"] == "directional"
+    assert r["kind"] == "recheck"
     m = load_model(tmp_path / "m.json")
     assert isinstance(m, DirectionalModel) and m.n_samples_ == 40
     # the fit's time is the whole model's, not a LOESS's (it has none where the body is checked)
@@ -464,7 +464,7 @@ def test_obstacle_cache_gives_the_fresh_estimate():
     from ease_of_reach.estimate import estimate, shipped_model_path
     from ease_of_reach.scene import load_scene
 
-    path = shipped_model_path(None, "directional")
+    path = shipped_model_path(None, "recheck")
     warm = DirectionalModel.load(path)
     scene = load_scene("benchmarks/scenes/scene7.yaml")
     d = scene.to_dict()

@@ -250,7 +250,9 @@ def test_explicit_model_and_empty_arguments(default_scene, model, eq4_model, emp
     from ease_of_reach.estimate import Eq4Estimator
 
     assert isinstance(model, DirectionalModel) and isinstance(eq4_model, Eq4Estimator)
-    assert isinstance(eq4_model.gaussian, BlockingModel) and eq4_model.kind == "eq4" and model.kind == "directional"
+    assert isinstance(eq4_model.gaussian, BlockingModel) and eq4_model.kind == "eq4" and model.kind == "recheck"
+    # a map shows the re-check's count rounded to whole directions, Eq. 4's estimate as it is
+    assert model.counts_directions and not eq4_model.counts_directions
     a = estimate(default_scene)
     b = estimate(default_scene, model=model, empty=empty_map)
     np.testing.assert_array_equal(a.ers, b.ers)
@@ -377,7 +379,7 @@ def test_cli_estimate_grid_override(tmp_path):
 def test_cli_estimate_with_explicit_good_model(tmp_path):
     from ease_of_reach.estimate import shipped_model_path
 
-    for name in ("directional", "eq4"):
+    for name in ("recheck", "eq4"):
         out = tmp_path / name
         assert main(["estimate", "default", "--out", str(out), "--model", str(shipped_model_path(None, name))]) == 0
         kind = json.loads((out / "map.json").read_text())["model"]["kind"]
@@ -385,7 +387,8 @@ def test_cli_estimate_with_explicit_good_model(tmp_path):
 
 
 def test_cli_model_words_name_the_shipped_models(tmp_path):
-    for word, kind in (("eq4", "eq4"), ("directional", "directional")):
+    # each estimator's name, and the re-check's former name (scripts written before keep working)
+    for word, kind in (("eq4", "eq4"), ("recheck", "recheck"), ("directional", "recheck")):
         out = tmp_path / word
         assert main(["estimate", "default", "--out", str(out), "--model", word]) == 0
         assert json.loads((out / "map.json").read_text())["model"]["kind"] == kind

@@ -56,7 +56,7 @@ def test_estimators_are_zero_there_and_unchanged_elsewhere(ring):
     p = np.column_stack([a.ravel() for a in np.meshgrid(x, y)])
     from ease_of_reach.estimate import shipped_model_path
 
-    for kind in ("directional", "eq4"):
+    for kind in ("recheck", "eq4"):
         model = load_model(shipped_model_path(None, kind))
         with_rule = model.ers_at(sc, p)
         s = model.prepare(sc)

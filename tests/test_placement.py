@@ -349,7 +349,7 @@ def test_cli_place_default_with_verify(tmp_path, capsys):
     out = tmp_path / "place"
     assert main(["place", "default", "--out", str(out), "--verify"]) == 0
     j = json.loads((out / "place.json").read_text())
-    assert j["feasible"] is True and j["estimator"] == "directional"
+    assert j["feasible"] is True and j["estimator"] == "recheck"
     d = j["best"]["directions_est"]  # the estimate's chance for each approach direction at the arm base
     assert len(d) == 17 and all(0 <= v <= 1 for v in d)
     assert sum(d) == pytest.approx(j["best"]["ers"] * j["verify"]["cdgt_max_empty"], abs=1e-3)

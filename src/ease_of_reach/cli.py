@@ -95,7 +95,10 @@ def _scheduler_address(text: str) -> str:
 
 
 #: ``--model`` of estimate, place and evaluate (see :func:`_model_arg`).
-MODEL_HELP = "blocking model file, or a shipped one: 'directional' (the default) or 'eq4' (the paper's Eq. 4)"
+MODEL_HELP = ("the estimator: a model file, or a shipped one: 'recheck' (the default, the grasp re-check: the exact "
+              "engine's cached empty-scene grasps re-checked against each obstacle geometrically, no motion planning; "
+              "'directional' is its former name) or 'eq4' (the paper's Eq. 4: the empty map minus learned Gaussian "
+              "blocking functions)")
 CACHE_HELP = "cache of empty-scene maps (default: $ERS_CACHE_DIR or ~/.cache/ease_of_reach)"
 
 
@@ -116,7 +119,7 @@ def _out(p, what: str = "output folder (created if missing)", metavar: str = "DI
 
 
 def _model(p):
-    p.add_argument("--model", type=Path, default=None, metavar="MODEL.json", help=MODEL_HELP)
+    p.add_argument("--model", type=Path, default=None, metavar="recheck|eq4|FILE", help=MODEL_HELP)
 
 
 def _arm_value(text: str | None) -> str | None:
@@ -187,10 +190,12 @@ def _add_exact(sub, exact_defaults) -> None:
 def _add_estimate(sub) -> None:
     """The ``estimate`` command's arguments."""
     e = sub.add_parser("estimate", help="real-time ERS estimate of a scene",
-                       description="The approach directions each obstacle leaves at each base, estimated from "
-                       "the hand's sweep, a learned per-direction plateau and the obstacles' blocking functions "
-                       "(--model eq4: the paper's Eq. 4, ERS_empty minus the sum of the blocking functions); "
-                       "writes DIR/map.json (kind 'estimate') and DIR/heatmap.png.")
+                       description="The approach directions each obstacle leaves at each base, by default by the "
+                       "grasp re-check (--model recheck): the exact engine's cached empty-scene grasps (pre-grasp, "
+                       "approach steps, other IK branches, home) and the hand's sweep re-checked against each obstacle "
+                       "with the engine's collision geometry, no motion planning; --model eq4: the paper's Eq. 4, "
+                       "the empty map minus learned Gaussian blocking functions. Writes DIR/map.json (kind "
+                       "'estimate'; its model.kind names the estimator) and DIR/heatmap.png.")
     _scene(e, "scene file, or 'default'")
     _out(e)
     _arm(e)
@@ -203,7 +208,8 @@ def _add_place(sub) -> None:
     """The ``place`` command's arguments."""
     pl = sub.add_parser("place", help="where to park the wheelchair (the main job)",
                         description="Search wheelchair poses (x, y, yaw) whose footprint is free, maximising the "
-                        "ERS expected at the arm base under a localisation error; writes DIR/place.json and "
+                        "ERS expected at the arm base under a localisation error (estimated by the grasp re-check, or "
+                        "--model eq4: the paper's Eq. 4; see --model); writes DIR/place.json and "
                         "DIR/placement.png. A scene with wheelchair.start (and room.map, a Nav2 occupancy map) "
                         "keeps only poses the wheelchair can drive to and writes the path (docs/SCENES.md). "
                         "Exit code 1 when no (reachable) pose can reach the cup.")
@@ -240,9 +246,10 @@ def _add_train(sub) -> None:
     _out(tr, "model file to write", metavar="MODEL.json")
     tr.add_argument("--span", type=_positive_float, default=DEFAULT_SPAN, metavar="F",
                     help=f"LOESS span (default {DEFAULT_SPAN:g}, chosen by cross-validation)")
-    tr.add_argument("--kind", choices=("directional", "eq4"), default="directional",
-                    help="directional (default): count the approach directions each obstacle leaves "
-                    "(docs/BLOCKING.md); eq4: the paper's sum of Gaussians")
+    tr.add_argument("--kind", choices=("recheck", "eq4", "directional"), default="recheck",
+                    help="recheck (default): the grasp re-check's model (the empty map per direction, the hand's "
+                    "sweep and the cached grasps' checks; docs/BLOCKING.md; 'directional' is its former name); "
+                    "eq4: the paper's sum of Gaussians")
     tr.add_argument("--centre", choices=("obstacle", "cup"), default="obstacle",
                     help="where each Gaussian is centred (default: obstacle; 'cup' is Eq. 5 as written)")
     tr.add_argument("--no-fine-map", dest="fine", action="store_false",
@@ -723,13 +730,13 @@ def _cmd_dataset(args: argparse.Namespace) -> int:
 
 
 def _model_arg(path, scene=None, source: str | None = None):
-    """The model of ``--model``: a file, or ``directional`` / ``eq4`` for one shipped for the scene's arm
+    """The model of ``--model``: a file, or ``recheck`` / ``eq4`` for one shipped for the scene's arm
     (None: the arm's default). With ``source`` (the scene's file), the model is made ready for each of
     the scene's targets now (its own empty map computed if needed), a problem named after that file."""
     from .estimate import estimator, load_model
 
     arm = scene.arm.name if scene is not None else None
-    model = load_model(path, arm=arm)  # also 'directional' / 'eq4': the arm's shipped one
+    model = load_model(path, arm=arm)  # also 'recheck' / 'eq4' (estimate.MODEL_WORDS): the arm's shipped one
     if scene is not None and source is not None:
         for sc in ([scene] if len(scene.targets) == 1 else [scene.for_target(i) for i in range(len(scene.targets))]):
             try:

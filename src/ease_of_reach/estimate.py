@@ -3,11 +3,11 @@
 Two estimators behind one interface (:class:`~ease_of_reach.blocking.estimator.Estimator`), chosen by
 the model file (:func:`load_model` tells them apart by their ``format``):
 
-* **per-direction** (:class:`~ease_of_reach.blocking.directional.DirectionalModel`, the shipped
-  default, ``data/models/<arm>.json``): counts, like the exact map, the approach directions each
-  obstacle leaves at each base: the hand's sweep near the cup (geometry), a learned per-direction
-  plateau and the paper's Gaussian, multiplied per direction (docs/BLOCKING.md). On the validation
-  scenes its mean ARE is about half the paper's estimator's.
+* **the grasp re-check** (kind ``recheck``; :class:`~ease_of_reach.blocking.directional.DirectionalModel`,
+  the shipped default, ``data/models/<arm>.json``): counts, like the exact map, the approach directions
+  each obstacle leaves at each base, by re-checking the exact engine's cached empty-scene grasps (their
+  pre-grasp, approach steps, other IK branches and home) and the hand's sweep against each obstacle
+  with the engine's own collision geometry; no motion planning (docs/BLOCKING.md).
 * **the paper's Eq. 4** (:class:`Eq4Estimator`: a :class:`~ease_of_reach.blocking.model.BlockingModel`,
   ``data/models/<arm>-eq4.json``, with its empty map): ERS_est(p) = max(0, ERS(p, ∅) − Σ_i B(p, c, o_i)), ``ERS(p, ∅)``
   the exact empty-scene map shipped with the package (or one given), read at any base position by
@@ -45,9 +45,12 @@ from .fileio import read_json
 from .grid import ErsMap
 from .target_maps import TargetMaps, combine
 
-#: The files an arm's trained models ship as, in ``data/models``: ``{arm}.json`` (per-direction, the
+#: The files an arm's trained models ship as, in ``data/models``: ``{arm}.json`` (the grasp re-check, the
 #: default), ``{arm}-eq4.json`` (the paper's Eq. 4) and ``{arm}-empty-map.json`` (Eq. 4's empty map).
-MODEL_KINDS = {"directional": "{arm}.json", "eq4": "{arm}-eq4.json", "empty": "{arm}-empty-map.json"}
+MODEL_KINDS = {"recheck": "{arm}.json", "eq4": "{arm}-eq4.json", "empty": "{arm}-empty-map.json"}
+#: The words ``--model`` takes for a shipped model: each estimator's kind, and ``directional``, the grasp
+#: re-check's former name (scripts written before keep working).
+MODEL_WORDS = {"recheck": "recheck", "directional": "recheck", "eq4": "eq4"}
 
 
 def data_path(name: str) -> Path:
@@ -55,17 +58,17 @@ def data_path(name: str) -> Path:
     return Path(str(files("ease_of_reach") / "data" / "models" / name))
 
 
-def shipped_model_path(arm: str | None = None, kind: str = "directional") -> Path:
-    """Where the shipped ``kind`` (``directional``, ``eq4`` or ``empty``) model of arm ``arm`` (a name or
-    arm file; None: the default arm) is, whether or not it exists."""
+def shipped_model_path(arm: str | None = None, kind: str = "recheck") -> Path:
+    """Where the shipped ``kind`` (``recheck``, ``eq4`` or ``empty``; or a word of :data:`MODEL_WORDS`)
+    model of arm ``arm`` (a name or arm file; None: the default arm) is, whether or not it exists."""
     from .arm.catalog import describe_arm
 
-    return data_path(MODEL_KINDS[kind].format(arm=describe_arm(arm).name))
+    return data_path(MODEL_KINDS[MODEL_WORDS.get(kind, kind)].format(arm=describe_arm(arm).name))
 
 
 def shipped_models(arm: str | None = None) -> list[str]:
-    """The kinds of model that ship for arm ``arm`` (``directional``, ``eq4``)."""
-    return [k for k in ("directional", "eq4") if shipped_model_path(arm, k).is_file()]
+    """The kinds of model that ship for arm ``arm`` (``recheck``, ``eq4``)."""
+    return [k for k in ("recheck", "eq4") if shipped_model_path(arm, k).is_file()]
 
 
 @functools.lru_cache(maxsize=8)
@@ -86,14 +89,14 @@ def _load_model(path: str) -> Estimator:
 
 
 def load_model(path: str | Path | None = None, arm: str | None = None) -> Estimator:
-    """The estimator of the model file at ``path`` (default: the shipped per-direction model of arm
-    ``arm``, a name or arm file, None: the default arm; ``directional`` or ``eq4``, where no such file
-    is, the shipped model of that kind), cached per path: a
+    """The estimator of the model file at ``path`` (default: the shipped grasp re-check of arm
+    ``arm``, a name or arm file, None: the default arm; ``recheck`` or ``eq4`` (:data:`MODEL_WORDS`), where
+    no such file is, the shipped model of that kind), cached per path: a
     :class:`~ease_of_reach.blocking.directional.DirectionalModel`, or an :class:`Eq4Estimator` on its
     arm's shipped empty map. No model shipped for the arm: an :class:`ErsError` that says how to train one."""
-    kind = "directional"
-    if path is not None and str(path) in ("directional", "eq4") and not Path(path).exists():
-        kind, path = str(path), None
+    kind = "recheck"
+    if path is not None and str(path) in MODEL_WORDS and not Path(path).exists():
+        kind, path = MODEL_WORDS[str(path)], None
     if path is None:
         p = shipped_model_path(arm, kind)
         if not p.is_file():
@@ -102,7 +105,7 @@ def load_model(path: str | Path | None = None, arm: str | None = None) -> Estima
     return _load_model(str(Path(path)))
 
 
-def no_model_error(arm: str | None, kind: str = "directional") -> ErsError:
+def no_model_error(arm: str | None, kind: str = "recheck") -> ErsError:
     """The error of an arm (a name or arm file) no ``kind`` model ships for: the commands that train
     one, written for this arm (its file's path where it is not a shipped arm)."""
     import os
@@ -231,6 +234,7 @@ class Eq4Estimator:
     """The paper's Eq. 4 as an estimator: ERS(p, ∅) − Σ_i B(p, c, o_i), clipped at 0, with its empty map."""
 
     kind = "eq4"
+    counts_directions = False
     #: where the arm's home meets a table slab's edge (:class:`~ease_of_reach.blocking.slab.SlabVoid`; set
     #: by :func:`with_own_empty`)
     void_ = None
@@ -532,7 +536,7 @@ register_specialiser(lambda model, scene: with_own_empty(model, scene, progress=
 
 def estimator(model=None, empty: EmptyMap | None = None, scene=None) -> Estimator:
     """The estimator ``model`` stands for, for ``scene``'s arm (None: the default arm): None, the arm's
-    shipped default (per-direction); a bare :class:`BlockingModel`, Eq. 4 on ``empty`` (default: the
+    shipped default (the grasp re-check); a bare :class:`BlockingModel`, Eq. 4 on ``empty`` (default: the
     arm's shipped empty map); an estimator (what :func:`load_model` returns), itself (it carries its
     own empty map). With a scene, a model trained for another arm is an :class:`ErsError`."""
     arm = scene.arm.name if scene is not None else None
@@ -611,19 +615,19 @@ def training_mismatch(scene) -> list[str]:
 
 
 def model_kind(model) -> str:
-    """The :attr:`Estimator.kind` of :func:`estimator` (``model``): ``"directional"`` or ``"eq4"``."""
+    """The :attr:`Estimator.kind` of :func:`estimator` (``model``): ``"recheck"`` or ``"eq4"``."""
     return estimator(model).kind
 
 
 def rounded_count(est, ers: np.ndarray) -> np.ndarray:
-    """``ers`` of the per-direction estimator ``est`` as its count of directions rounded to the nearest
-    whole number, over CDGT_max (Eq. 2); Eq. 4's as it is (the paper's estimate).
+    """``ers`` of an estimator ``est`` that counts directions (:attr:`Estimator.counts_directions`) as its
+    count rounded to the nearest whole number, over CDGT_max (Eq. 2); any other's (Eq. 4's) as it is.
 
     The per-direction estimate sums each direction's chance of surviving, an expected count; the exact
     map counts whole directions. Chosen on the validation scenes (mean ARE 0.041 → 0.038) and checked
     held out (Table 1 0.040 → 0.036, "around" 0.039 → 0.033, "mixed" 0.029 → 0.025; docs/RESULTS.md):
     it trades a few Type 3 cells (a count under 0.5 becomes 0) for a few Type 2 ones."""
-    if getattr(est, "kind", None) != "directional" or not est.cdgt_max_empty:
+    if not getattr(est, "counts_directions", False) or not est.cdgt_max_empty:
         return ers
     c = est.cdgt_max_empty
     return np.round(ers * c) / c

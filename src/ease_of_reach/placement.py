@@ -574,7 +574,7 @@ class PlaceReport:
 
     scene: object
     options: PlacementOptions
-    estimator: str  # the estimator's kind: "directional" | "eq4"
+    estimator: str  # the estimator's kind: "recheck" | "eq4"
     placement: Placement
     verify: dict | None = None  # the exact check of placement.best (ease_of_reach.exact.verify_bases)
     reranked: list[dict] | None = None  # [{"pose", "verify"}] in the estimate's order

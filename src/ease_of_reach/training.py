@@ -85,14 +85,16 @@ def _loess_version() -> str:
         return "unknown"
 
 
-#: What ``ers train --kind`` can learn: the per-direction estimate (default) or the paper's Eq. 4.
-KINDS = ("directional", "eq4")
+#: What ``ers train --kind`` can learn: the grasp re-check's model (default) or the paper's Eq. 4.
+KINDS = ("recheck", "eq4")
+#: ``--kind`` words that name a kind by its former name.
+KIND_ALIASES = {"directional": "recheck"}
 
 #: Points each local fit of Eq. 4's LOESS (degree 2) needs: a dataset needs this many / span samples.
 LOESS_MIN_POINTS = 3 * 3
 
 
-def min_samples(kind: str = "directional", span: float = DEFAULT_SPAN) -> int:
+def min_samples(kind: str = "recheck", span: float = DEFAULT_SPAN) -> int:
     """The fewest samples a ``kind`` model is trained on: the per-direction model 2 (its tables span the
     samples' distances and sizes); Eq. 4 as many as its LOESS with ``span`` needs
     (:data:`LOESS_MIN_POINTS` / span: 90 at the default span 0.1)."""
@@ -120,11 +122,11 @@ def fine_map_scene(model, geometry):
 
 
 def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obstacle", grid_points: int = 24,
-          kind: str = "directional", arm: str | None = None, fine: bool = True, workers: int | None = None,
+          kind: str = "recheck", arm: str | None = None, fine: bool = True, workers: int | None = None,
           progress: bool = False, log=None) -> dict:
     """Fit every sample of the dataset, learn the blocking model and save it (JSON) with provenance.
 
-    ``kind="directional"`` (default): the per-direction model of
+    ``kind="recheck"`` (default; ``"directional"``, its former name, too): the grasp re-check's model of
     :mod:`~ease_of_reach.blocking.directional` (needs a dataset with per-direction statuses, version
     2); ``"eq4"``: the paper's sum of Gaussians (:class:`BlockingModel`). Both write the same
     per-sample CSV of the paper's Gaussian fits.
@@ -145,12 +147,13 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
     :func:`min_samples` samples is an :class:`ErsError` that says the minimum.
     """
     say = log if log is not None else (lambda line: None)
+    kind = KIND_ALIASES.get(kind, kind)
     if kind not in KINDS:
         raise ErsError(f"--kind: {kind!r} is not one of {', '.join(KINDS)}")
     if centre not in CENTRES:
         raise ErsError(f"--centre: {centre!r} is not one of {', '.join(CENTRES)}")
-    if kind == "directional" and centre != "obstacle":
-        raise ErsError("--centre: the directional model centres its Gaussians on the obstacle (drop --centre cup "
+    if kind == "recheck" and centre != "obstacle":
+        raise ErsError("--centre: the grasp re-check's model centres its Gaussians on the obstacle (drop --centre cup "
                        "or use --kind eq4)")
     if not (0.0 < float(span) <= 1.0):
         raise ErsError(f"--span: {span} must be in (0, 1]")
@@ -164,7 +167,7 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
         raise ErsError(f"{dataset_dir}: samples: {len(samples)} sample(s); {what} model needs at least {need}"
                        + (f" at span {float(span):g}" if kind == "eq4" else "")
                        + f" (compute them: ers dataset --samples {need} or more)")
-    if kind == "directional" and (np.ptp([sm["distance"] for sm in samples]) <= 0
+    if kind == "recheck" and (np.ptp([sm["distance"] for sm in samples]) <= 0
                                   or np.ptp([sm["size"] for sm in samples]) <= 0):
         raise ErsError(f"{dataset_dir}: samples: every sample has one obstacle distance or size; the model's "
                        "tables need two (compute more samples)")
@@ -185,7 +188,7 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
     min_points = 3 * 3  # LOESS degree 2 needs a few points per local fit
     # (a per-direction model fits a LOESS only for its Gaussian part, which it has only where the arm's
     # body is not checked: DirectionalModel.fit says so itself, as a ValueError, when it needs one)
-    if kind != "directional" and (len(samples) * float(span) < min_points
+    if kind != "recheck" and (len(samples) * float(span) < min_points
                                   or np.isfinite(sig).sum() * float(span) < min_points):
         raise ErsError(f"{dataset_dir}: done: {len(samples)} samples ({int(np.isfinite(sig).sum())} with a "
                        f"non-zero blocking map) are too few for LOESS with span {span}")
@@ -194,8 +197,8 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
     if len(samples) >= 50:
         say(f"fitting the {kind} model to {len(samples)} samples" + (
             " (the arm's body checked at each sample's cached grasps: about 0.1 s a sample on 2 cores)"
-            if kind == "directional" else " (its LOESS)"))
-    if kind == "directional":
+            if kind == "recheck" else " (its LOESS)"))
+    if kind == "recheck":
         if any(s.get("status") is None for s in samples):
             raise ErsError(f"{manifest_path(dataset_dir)}: dataset_version: the directional model needs the "
                            "per-direction statuses of a version-2 dataset (recompute it with `ers dataset`, "
@@ -216,7 +219,7 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
     t_loess = time.perf_counter() - t2
     cfg = config.to_dict()
     notes, t_fine = [], 0.0
-    if kind == "directional" and fine:
+    if kind == "recheck" and fine:
         from .estimate import add_fine_empty
         from .scene import scene_from_dict
 
@@ -251,18 +254,18 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
         # a per-direction model with the arm's body checked has no Gaussian part, so no LOESS
         "loess": None if gaussian is None else {
             "package": f"{LOESS_PACKAGE} {_loess_version()}", "span": float(span), "degree": gaussian.degree,
-            "samples_for_sigma": (model.fit_summary_["samples_for_sigma"] if kind == "directional"
+            "samples_for_sigma": (model.fit_summary_["samples_for_sigma"] if kind == "recheck"
                                   else int(np.isfinite(sig).sum()))},
         # "fit_errors.gaussian_rmse_mean" is the paper's per-sample Eq. 9 fits (the CSV); "loess_rmse_*"
         # and "loess" describe the saved model's Gaussian part; "directional" the rest of a directional model
         **({"directional": {**model.fit_summary_, "bandwidth": list(model.bandwidth),
                             "prior_samples": model.prior_samples}}
-           if kind == "directional" else {}),
+           if kind == "recheck" else {}),
         # the fit's time: Eq. 4's is its LOESS; the per-direction model's the whole model (its hand's sweeps,
         # body check and plateau; it has no LOESS where the body is checked). Model files written before
         # 2026-12-23 call both "loess"
         "seconds": {"load": t_load, "gaussian_fits": t_fit, ("loess" if kind == "eq4" else "model_fit"): t_loess,
-                    **({"fine_map": t_fine} if kind == "directional" and fine else {})},
+                    **({"fine_map": t_fine} if kind == "recheck" and fine else {})},
     }
     provenance["seconds"]["total"] = time.perf_counter() - t0
     model.save(out_path, provenance=provenance)
@@ -321,7 +324,7 @@ def plot_model(model_path, out_dir, dataset_dir=None, notes: list | None = None)
     model = estimator.gaussian  # Eq. 4's model, or a per-direction model's Gaussian part
     out_dir = Path(out_dir)
     written = []
-    if estimator.kind == "directional":
+    if isinstance(estimator, DirectionalModel):  # the grasp re-check's model: its plateau tables
         written.append(figure_plateau(estimator, out_dir / "plateau.png"))
     points = None
     samples = None

@@ -8,7 +8,7 @@ the validation scenes' exact maps (never on Table 1's), monotone (pool-adjacent-
 on the other families (docs/RESULTS.md). An estimate of 0 is 0: it is 0 only where the geometry or
 every direction's survival says so, and no exact map had a feasible base there.
 
-Files: ``data/models/<arm>-calibration.json``, one table per estimator kind (``directional``,
+Files: ``data/models/<arm>-calibration.json``, one table per estimator kind (``recheck``,
 ``eq4``), written by ``benchmarks/calibrate.py``.
 """
 
@@ -117,5 +117,7 @@ def calibration_for(estimator) -> Calibration | None:
     path = calibration_path(arm)
     if not path.is_file():
         return None
-    d = _load(str(path)).get(getattr(estimator, "kind", ""))
+    tables = _load(str(path))
+    kind = getattr(estimator, "kind", "")
+    d = tables.get(kind, tables.get("directional") if kind == "recheck" else None)  # the re-check's former name
     return Calibration.from_dict(d, str(path)) if isinstance(d, dict) else None

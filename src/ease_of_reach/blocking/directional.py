@@ -670,7 +670,8 @@ class DirectionalModel:
         fade = np.clip((self.distance_grid_[-1] + PLATEAU_FADE - r) / PLATEAU_FADE, 0.0, 1.0)
         return out * fade[:, None]
 
-    kind = "directional"
+    kind = "recheck"
+    counts_directions = True
 
     @property
     def cdgt_max_empty(self) -> int:

@@ -154,8 +154,13 @@ def own_geometry(scene) -> list[str]:
 class Estimator(Protocol):
     """The interface of an ERS estimator."""
 
-    #: ``"directional"``, ``"eq4"``, ...: what ``place.json``, ``map.json`` and evaluate's rows call it.
+    #: ``"recheck"`` (the grasp re-check), ``"eq4"`` (the paper's Eq. 4), ...: what ``place.json``,
+    #: ``map.json`` and evaluate's rows call it.
     kind: str
+    #: True: its ERS × CDGT_max is an expected count of approach directions, which a map shows rounded to
+    #: whole directions (:func:`~ease_of_reach.estimate.rounded_count`) as the exact map counts them;
+    #: False: a continuous estimate, shown as it is (Eq. 4).
+    counts_directions: bool
     #: Its empty-scene map's largest count of directions, CDGT_max(∅) (the ERS's denominator).
     cdgt_max_empty: int
     #: The learned Gaussians' :class:`~ease_of_reach.blocking.model.BlockingModel` (the whole Eq. 4
