@@ -26,14 +26,33 @@ def test_fit_is_monotone_and_matches_the_shares():
     assert cal.p_feasible(np.array([0.0]))[0] == 0.0 and cal.p_feasible(np.array([11.0]))[0] > 0.95
     # a violation pooled away: a lower share after a higher one
     bad = Calibration.fit(np.r_[np.full(100, 0.3), np.full(100, 0.7)], np.r_[np.ones(100, bool), np.zeros(100, bool)])
-    assert bad.p[1] == bad.p[2] == pytest.approx(0.5)
+    assert bad.p[0] == bad.p[1] == pytest.approx(0.5) and bad.edges == (0.0, 0.5)  # the empty bins merged
+
+
+def test_a_bin_of_no_cells_carries_no_chance():
+    # counts 0.3 (never feasible) and 2.5 (always): the bins 0–0.25, 0.5–1, 1–2 and 3 up see no cell
+    e = np.r_[np.full(40, 0.3), np.full(60, 2.5)]
+    f = np.r_[np.zeros(40, bool), np.ones(60, bool)]
+    cal = Calibration.fit(e, f)
+    assert cal.n == (40, 60) and cal.p == (0.0, 1.0)  # only bins some cell fell in
+    assert cal.edges == (0.0, 2.0)  # 0–0.25 and 0.25–0.5 .. 1–2 are one bin; 2–3 and up another
+    got = cal.p_feasible(np.array([0.1, 0.3, 0.9, 1.9, 2.5, 9.0]))
+    assert got.tolist() == [0.0, 0.0, 0.0, 0.0, 1.0, 1.0]  # 0.9 and 1.9 read the bin below them, not a guess
+    # a table written with a placeholder in a bin of no cells loads without it
+    old = Calibration.from_dict({"edges": [0.0, 0.25, 0.5, 1.0], "p": [0.0, 0.5, 0.9, 1.0], "n": [66, 0, 112, 5]})
+    assert old.edges == (0.0, 0.5, 1.0) and old.p == (0.0, 0.9, 1.0) and old.n == (66, 112, 5)
+    assert 0.5 not in old.p_feasible(np.linspace(0.01, 3, 300))
+    assert Calibration.from_dict({"edges": [0.0, 1.0], "p": [0.2, 0.9], "n": [0, 7]}).edges == (0.0,)
+    with pytest.raises(ValueError, match="nothing to calibrate"):
+        Calibration.fit(np.zeros(5), np.zeros(5, bool))
 
 
 def test_shipped_calibrations_load_for_their_arm_and_kind():
     for arm in ("jaco", "panda"):
-        for kind in ("directional", "eq4"):
+        for kind in ("recheck", "eq4"):
             cal = calibration_for(load_model(shipped_model_path(arm, kind)))
             assert cal is not None and all(a <= b for a, b in zip(cal.p, cal.p[1:])) and sum(cal.n) > 1000
+            assert min(cal.n) > 0  # every bin's chance was measured on some cells
     # the UR5's was fitted on cup scenes its plates cannot grasp (engine 4 refuses them): none ships
     assert calibration_for(load_model(shipped_model_path("ur5"))) is None
     assert calibration_for(load_model(shipped_model_path("jaco"))).p0 <= 0.01  # at an estimate of 0: almost never feasible

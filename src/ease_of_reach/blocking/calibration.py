@@ -6,10 +6,12 @@ how much depends on the arm and the estimator (the JACO's per-direction estimate
 directions, 0.99 from 3 up; the UR5's: 0.4 and 0.7). A :class:`Calibration` is that table, fitted on
 the validation scenes' exact maps (never on Table 1's), monotone (pool-adjacent-violators), and checked
 on the other families (docs/RESULTS.md). An estimate of 0 is 0: it is 0 only where the geometry or
-every direction's survival says so, and no exact map had a feasible base there.
+every direction's survival says so, and no exact map had a feasible base there. Every bin's chance
+is measured: a bin of :data:`EDGES` that no fitted cell fell in is merged into the bin below it (the
+lowest such bins into the first bin with cells), so a table never carries a value no case gave.
 
-Files: ``data/models/<arm>-calibration.json``, one table per estimator kind (``recheck``,
-``eq4``), written by ``benchmarks/calibrate.py``.
+Files: ``data/models/<arm>-calibration.json``, one table per estimator kind (``recheck``, ``eq4``),
+written by ``benchmarks/calibrate.py``.
 """
 
 from __future__ import annotations
@@ -46,27 +48,45 @@ class Calibration:
 
     edges: tuple[float, ...]
     p: tuple[float, ...]  # one per bin (len(edges)), non-decreasing
-    n: tuple[int, ...]  # the cells each bin was fitted on
+    n: tuple[int, ...]  # the cells each bin was fitted on, each at least 1 (:meth:`merged`)
     p0: float = 0.0  # the chance at an estimate of 0 (the per-direction estimate: 0; Eq. 4 misses a few)
 
     @classmethod
     def fit(cls, est_cdgt: np.ndarray, feasible: np.ndarray, edges=EDGES) -> "Calibration":
         """From estimated counts and exact feasibility (bools) of many cells; the cells estimated 0
-        give :attr:`p0` (at most the first bin's chance)."""
+        give :attr:`p0` (at most the first bin's chance). The bins of ``edges`` no cell falls in are
+        merged (:meth:`merged`); a ValueError where no cell is estimated above 0."""
         e = np.asarray(est_cdgt, dtype=float).ravel()
         f = np.asarray(feasible, dtype=bool).ravel()
         keep = e > 1e-9
+        if not keep.any():
+            raise ValueError("no cell is estimated above 0: nothing to calibrate")
         p0 = float(f[~keep].mean()) if (~keep).any() else 0.0
         e, f = e[keep], f[keep]
-        k = np.searchsorted(np.asarray(edges), e, side="right") - 1
+        edges = np.asarray(edges, dtype=float)
+        k = np.clip(np.searchsorted(edges, e, side="right") - 1, 0, len(edges) - 1)
         n = np.bincount(k, minlength=len(edges))
         hits = np.bincount(k, weights=f.astype(float), minlength=len(edges))
-        raw = np.where(n > 0, hits / np.maximum(n, 1), np.nan)
-        # empty bins take their neighbours' values before pooling (weight 0)
-        filled = np.interp(np.arange(len(raw)), np.flatnonzero(n > 0), raw[n > 0]) if (n > 0).any() else np.ones(len(raw))
-        p = _pav(filled, n.astype(float))
-        return cls(tuple(float(v) for v in edges), tuple(float(v) for v in p), tuple(int(v) for v in n),
-                   min(p0, float(p[0])))
+        live = np.flatnonzero(n > 0)
+        p = _pav(hits[live] / n[live], n[live].astype(float))
+        return cls(tuple(float(v) for v in edges), tuple(float(v) for v in np.zeros(len(edges))),
+                   tuple(int(v) for v in n))._with(live, p, min(p0, float(p[0])))
+
+    def _with(self, live: np.ndarray, p: np.ndarray, p0: float) -> "Calibration":
+        """This table's bins ``live`` alone with chances ``p``: each other bin's range joins the live bin
+        below it (those below the first live bin join it)."""
+        edges = [self.edges[0]] + [self.edges[int(i)] for i in live[1:]]
+        return Calibration(tuple(float(v) for v in edges), tuple(float(v) for v in p),
+                           tuple(int(self.n[int(i)]) for i in live), float(p0))
+
+    def merged(self) -> "Calibration":
+        """The same table with every bin of no cells (``n`` 0) merged into the bin below it (the lowest
+        ones into the first bin with cells), so that no chance is one no case gave; itself if none is
+        empty or every one is."""
+        live = np.flatnonzero(np.asarray(self.n) > 0)
+        if len(live) in (0, len(self.n)):
+            return self
+        return self._with(live, np.asarray(self.p)[live], self.p0)
 
     def p_feasible(self, est_cdgt: np.ndarray) -> np.ndarray:
         """The chance (same shape as ``est_cdgt``) that a base with that estimated count is feasible."""
@@ -92,7 +112,8 @@ class Calibration:
             ok = False
         if not ok:
             raise ErsError(f"{source}: not a calibration table (edges increasing, p in [0, 1] non-decreasing, n)")
-        return cls(tuple(float(v) for v in edges), tuple(float(v) for v in p), tuple(int(v) for v in n), p0)
+        # a table written with bins of no cells (their chance a placeholder): those bins merged
+        return cls(tuple(float(v) for v in edges), tuple(float(v) for v in p), tuple(int(v) for v in n), p0).merged()
 
 
 def calibration_path(arm_name: str) -> Path:
