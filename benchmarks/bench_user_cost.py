@@ -42,7 +42,7 @@ from ease_of_reach.estimate import estimate, load_model, shipped_model_path
 from ease_of_reach.scene import load_scene
 scene = load_scene(sys.argv[1])
 t = time.perf_counter()
-model = None if sys.argv[2] == "directional" else load_model(shipped_model_path(kind="eq4"))
+model = None if sys.argv[2] == "recheck" else load_model(shipped_model_path(kind="eq4"))
 estimate(scene, model)
 print(time.perf_counter() - t)
 """
@@ -77,11 +77,11 @@ def main(argv=None) -> int:
 
     env = dict(os.environ)
     results = {}
-    for kind in ("directional", "eq4"):
+    for kind in ("recheck", "eq4"):
         first = [float(subprocess.run([sys.executable, "-c", FIRST_CALL, str(args.scene), kind], check=True,
                                       capture_output=True, text=True, env=env).stdout.split()[-1])
                  for _ in range(3)]
-        model = None if kind == "directional" else load_model(shipped_model_path(kind="eq4"))
+        model = None if kind == "recheck" else load_model(shipped_model_path(kind="eq4"))
         t = estimate_timings(scene, model, repeat=args.repeat)
         cli = []
         for _ in range(args.cli_repeat):
@@ -102,9 +102,9 @@ def main(argv=None) -> int:
           f"cells); {machine['platform']}, {machine['processor']}, {machine['cores']} cores, Python "
           f"{machine['python']}; {date.today()}; load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
     print()
-    print("| one estimate | per-direction (default) | Eq. 4 (`--model eq4`) |")
+    print("| one estimate | grasp re-check (default) | Eq. 4 (`--model eq4`) |")
     print("|---|---|---|")
-    d, e = results["directional"], results["eq4"]
+    d, e = results["recheck"], results["eq4"]
     rows = [("first call of a process (model loaded, checker built)", "first_call", f"median of 3 processes"),
             ("a new scene (no memo of it or its obstacles)", "new_scene", f"median of {args.repeat}"),
             ("one obstacle moved (the others memoised)", "one_moved", f"median of {args.repeat}"),

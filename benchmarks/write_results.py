@@ -180,7 +180,7 @@ default engine settings (`ExactOptions()`), seed 0. Tables 1 and the held-out fa
 
 ## The two estimators
 
-- **The default: a geometric re-check** (`--model directional`, `data/models/jaco.json`, {model.n_samples_}
+- **The default: the grasp re-check** (`--model recheck`, kind `recheck`, `data/models/jaco.json`, {model.n_samples_}
   training samples, dataset hash `{str(prov.get('dataset_hash', ''))[:12]}`): the exact engine's cached
   empty-scene grasps (pre-grasp, approach steps, the other IK branches, the home) checked against each
   obstacle with the engine's own collision test, and the hand's sweep near the target; no motion
