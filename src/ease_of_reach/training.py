@@ -111,7 +111,7 @@ def fine_map_scene(model, geometry):
     ``geometry`` (:func:`~ease_of_reach.estimate.own_fine_empty`'s, so that computing it here fills the
     cache that function reads), and the engine options it is computed with."""
     from .blocking.directional import FINE_RATIO
-    from .estimate import empty_scene_for
+    from .exact.empty import empty_scene_for
     from .exact.records import ExactOptions
 
     e = model.empty
