@@ -185,7 +185,7 @@ default engine settings (`ExactOptions()`), seed 0. Tables 1 and the held-out fa
   empty-scene grasps (pre-grasp, approach steps, the other IK branches, the home) checked against each
   obstacle with the engine's own collision test, and the hand's sweep near the target; no motion
   planning. Its learned numbers (a per-direction plateau, "rescue" and "alternative" chances) change
-  nothing measurable (issue 31's ablation; [BLOCKING.md](BLOCKING.md#the-per-direction-estimate)).
+  nothing measurable (not one map cell of 55 scenes; [BLOCKING.md](BLOCKING.md#what-each-part-of-the-grasp-re-check-is-worth-ablation)).
 - **The paper's Eq. 4** (`--model eq4`, `data/models/jaco-eq4.json`, the same 1300 obstacles, their
   maps by engine 3): learned Gaussians, the empty map minus one Gaussian per obstacle.
 

@@ -1,0 +1,147 @@
+"""What each learned part of the shipped default estimate (the grasp re-check) is worth, on whole scenes.
+
+    nice -n 10 .venv/bin/python benchmarks/ablate_recheck.py SCENE_DIR EXACT_DIR [--out FILE.json] [--workers N]
+
+SCENE_DIR: a family's scene files (``*.yaml``, e.g. benchmarks/scenes/validation); EXACT_DIR: one
+folder per scene holding its exact map as ``<scene>/exact.json`` (``ers evaluate``'s layout; a scene
+without one, or with one of other settings, is computed there first, resumably). Each variant is the
+shipped JACO model (``data/models/jaco.json``) loaded afresh (no memo shared between variants) with
+some learned part removed:
+
+* ``no plateau``: the learned per-direction plateau h = 0 (its tables zeroed);
+* ``alternative = 1``: every direction whose first-tier grasp the arm's body meets but another IK
+  branch is clear counts whole (the learned chance ``alternative_`` set to 1);
+* ``rescue = 0``: a direction whose every IK branch is blocked counts 0 (``rescue_`` set to 0);
+* ``nothing learned``: the three together;
+* ``nothing learned, no hand sweep``: and the hand's swept volume (geometry) not checked either;
+* ``no hand sweep``: the full model without the hand's sweep.
+
+Prints and writes (``--out``) each variant's ARE and Type 1/2/3 per scene and their mean / sums, and
+how many cells of its maps differ from the full model's (``changed_cells``, of ``cells``) and the
+largest change of the unrounded count of directions at any cell of any target (``max_count_change``:
+what placement and the calibration read).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+VARIANTS = (("full", {}),
+            ("no plateau", {"plateau": False}),
+            ("alternative = 1", {"alternative": 1.0}),
+            ("rescue = 0", {"rescue": 0.0}),
+            ("nothing learned", {"plateau": False, "alternative": 1.0, "rescue": 0.0}),
+            ("nothing learned, no hand sweep", {"plateau": False, "alternative": 1.0, "rescue": 0.0, "hand": False}),
+            ("no hand sweep", {"hand": False}))
+
+
+def exact_map(scene, d: Path, workers):
+    """The exact map of ``scene`` in ``d/exact.json`` (computed there first where missing or stale)."""
+    from ease_of_reach.evaluate import _reusable_exact
+    from ease_of_reach.exact import ENGINE_VERSION, ExactOptions, compute_exact, library_versions
+
+    options = ExactOptions()
+    m = _reusable_exact(d / "exact.json", scene, options, 0)
+    if m is not None:
+        return m
+    if len(scene.targets) > 1:
+        from ease_of_reach.arm.catalog import describe_arm
+        from ease_of_reach.targets import compute_exact_targets
+
+        m = compute_exact_targets(scene, options, seed=0, workers=workers, progress=True).combined
+        m.meta.update({"seed": 0, "options": options.to_dict(), "scene": scene.to_dict(),
+                       **({"obstacle_files": files} if (files := scene.file_hashes()) else {}),
+                       "engine_version": ENGINE_VERSION, "arm": describe_arm(scene.arm.name).identity(),
+                       "versions": library_versions()})
+    else:
+        m = compute_exact(scene, options, seed=0, workers=workers, progress=True).map
+    d.mkdir(parents=True, exist_ok=True)
+    m.save(d / "exact.json")
+    return m
+
+
+def variant_model(plateau: bool = True, alternative: float | None = None, rescue: float | None = None):
+    """The shipped default model, a fresh object, with the given learned parts replaced."""
+    from ease_of_reach.blocking.directional import DirectionalModel
+    from ease_of_reach.estimate import shipped_model_path
+
+    m = DirectionalModel.load(shipped_model_path())
+    if not plateau:
+        m.ring_, m.top_ = np.zeros_like(m.ring_), np.zeros_like(m.top_)
+    if alternative is not None:
+        m.alternative_ = np.full_like(m.alternative_, alternative)
+    if rescue is not None:
+        m.rescue_ = np.full_like(m.rescue_, rescue)
+    return m
+
+
+def unrounded(scene, model) -> list:
+    """Each target's unrounded estimated count of directions on the scene's grid (ny, nx)."""
+    from ease_of_reach.estimate import estimator
+
+    x, y = scene.grid_xy()
+    P = np.column_stack([a.ravel() for a in np.meshgrid(x, y)])
+    out = []
+    for i in range(len(scene.targets)):
+        sc = scene.for_target(i)
+        est = estimator(model, scene=sc)
+        out.append(est.ers_at(est.prepare(sc), P).reshape(len(y), len(x)) * est.cdgt_max_empty)
+    return out
+
+
+def main(argv=None) -> int:
+    from ease_of_reach.blocking import directional as D
+    from ease_of_reach.blocking.hand import TOP, TOP_BINS
+    from ease_of_reach.estimate import estimate
+    from ease_of_reach.metrics import accuracy
+    from ease_of_reach.scene import load_scene
+
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("scenes", type=Path)
+    ap.add_argument("exact", type=Path)
+    ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--workers", type=int, default=None)
+    args = ap.parse_args(argv)
+    names = sorted(p.stem for p in args.scenes.glob("*.yaml"))
+    scenes = {n: load_scene(args.scenes / f"{n}.yaml") for n in names}
+    exact = {n: exact_map(scenes[n], args.exact / n, args.workers) for n in names}
+    real_hand = D.hand_blocked
+
+    def no_hand(scene, *a, obstacles=None, **kw):
+        return np.zeros((len(scene.obstacles if obstacles is None else obstacles), TOP + TOP_BINS), dtype=bool)
+
+    out, full, full_counts = {}, {}, {}
+    for name, v in VARIANTS:
+        D.hand_blocked = real_hand if v.get("hand", True) else no_hand
+        try:
+            m = variant_model(v.get("plateau", True), v.get("alternative"), v.get("rescue"))
+            maps = {n: estimate(scenes[n], m).ers for n in names}
+            counts = {n: unrounded(scenes[n], m) for n in names}
+        finally:
+            D.hand_blocked = real_hand
+        rows = {n: accuracy(maps[n], exact[n].ers).to_dict() for n in names}
+        full = full or maps
+        full_counts = full_counts or counts
+        moved = max(float(np.max(np.abs(a - b))) for n in names for a, b in zip(counts[n], full_counts[n]))
+        changed = sum(int((np.abs(maps[n] - full[n]) > 1e-9).sum()) for n in names)
+        cells = sum(int(maps[n].size) for n in names)
+        mean = float(np.mean([r["are"] for r in rows.values()]))
+        t = [sum(r[k] for r in rows.values()) for k in ("type1", "type2", "type3")]
+        out[name] = {"mean_are": mean, "type1": t[0], "type2": t[1], "type3": t[2], "changed_cells": changed, "max_count_change": moved,
+                     "cells": cells, "scenes": rows}
+        print(f"{name:32s} mean ARE {mean:.4f}  Type 1/2/3 {t[0]}/{t[1]}/{t[2]}  changed {changed}/{cells}  count ±{moved:.3f}  "
+              + " ".join(f"{r['are']:.3f}" for r in rows.values()), flush=True)
+    if args.out is not None:
+        from ease_of_reach.fileio import atomic_write_text
+
+        atomic_write_text(args.out, json.dumps(out, indent=1) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
