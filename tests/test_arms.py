@@ -98,7 +98,7 @@ def test_ers_arms_lists_the_arms_with_their_models(capsys, tmp_path):
     f.write_text(Z1)
     assert main(["arms", str(f)]) == 0
     out = capsys.readouterr().out
-    assert "jaco: 6 joints" in out and "models: directional, eq4" in out
+    assert "jaco: 6 joints" in out and "models: recheck, eq4" in out
     assert "panda: 7 joints (1 locked for IK)" in out and "ur5: 6 joints" in out
     assert "z1: 6 joints (0 locked for IK)" in out and "Unitree Z1" in out
 
