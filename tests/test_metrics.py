@@ -163,8 +163,9 @@ def test_summary_table_quotes_the_paper_only_for_its_scenes():
     assert paper_are("val01") is None and paper_are("scene8") is None and paper_are("scene10") is None
     row = {"obstacles": 3, "are": 0.05, "relevant": 10, "type1": 1, "type2": 0, "type3": 2,
            "placement_quality": 1.0, "reranked_quality": 1.0, "exact_seconds": 9.0, "estimate_seconds": 5e-4}
-    text = summary_markdown([dict(row, scene="scene2"), dict(row, scene="val01")])
+    text = summary_markdown([dict(row, scene="scene2", estimator="recheck"), dict(row, scene="val01", estimator="eq4")])
     lines = text.strip().splitlines()
+    assert [ln.split("|")[-2].strip() for ln in lines[2:4]] == ["recheck", "eq4"]  # each row names its estimator
     assert lines[2].split("|")[4].strip() == "0.091"  # scene2: the paper's value
     assert lines[3].split("|")[4].strip() == ""  # not a Table 1 scene: none
     assert lines[4].split("|")[4].strip() == ""  # no mean of the paper's over other scenes than ours

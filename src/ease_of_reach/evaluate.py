@@ -186,9 +186,10 @@ def paper_are(scene_name: str) -> float | None:
 
 def summary_markdown(rows: list[dict]) -> str:
     """Table 1 beside the paper's figures, as Markdown; the estimate's times are those of a new scene, of
-    one obstacle moved and of the same scene again (:func:`estimate_timings`), in ms."""
-    lines = ["| scene | obstacles | ARE | paper's ARE | #P | Type 1 | Type 2 | Type 3 | placement quality | after exact re-rank | exact s | estimate ms: new scene | one obstacle moved | same scene again |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    one obstacle moved and of the same scene again (:func:`estimate_timings`), in ms, and the estimator's
+    kind (``recheck``: the grasp re-check; ``eq4``: the paper's Eq. 4)."""
+    lines = ["| scene | obstacles | ARE | paper's ARE | #P | Type 1 | Type 2 | Type 3 | placement quality | after exact re-rank | exact s | estimate ms: new scene | one obstacle moved | same scene again | estimator |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     papers = []
     for r in rows:
         p = paper_are(r["scene"])
@@ -199,11 +200,12 @@ def summary_markdown(rows: list[dict]) -> str:
         same = f"{r['estimate_seconds_same'] * 1e3:.2f}" if r.get("estimate_seconds_same") is not None else ""
         moved = f"{r['estimate_seconds_moved'] * 1e3:.1f}" if r.get("estimate_seconds_moved") is not None else ""
         lines.append(f"| {r['scene']} | {r['obstacles']} | {r['are']:.3f} | {paper} | {r['relevant']} | {r['type1']} | "
-                     f"{r['type2']} | {r['type3']} | {q} | {rq} | {r['exact_seconds']:.1f} | {r['estimate_seconds'] * 1e3:.1f} | {moved} | {same} |")
+                     f"{r['type2']} | {r['type3']} | {q} | {rq} | {r['exact_seconds']:.1f} | {r['estimate_seconds'] * 1e3:.1f} | {moved} | {same} | "
+                     f"{r.get('estimator', '')} |")
     mean = float(np.mean([r["are"] for r in rows])) if rows else float("nan")
     # the paper's mean only over the same scenes as ours: every row must be one of its scenes
     paper_mean = f"{np.mean(papers):.3f}" if papers and all(p is not None for p in papers) else ""
-    lines.append(f"| mean | | {mean:.3f} | {paper_mean} | | | | | | | | | | |")
+    lines.append(f"| mean | | {mean:.3f} | {paper_mean} | | | | | | | | | | | |")
     return "\n".join(lines) + "\n"
 
 
