@@ -389,7 +389,10 @@ def test_train_directional_needs_per_direction_statuses(tmp_path):
     r = train(tmp_path / "ds", tmp_path / "m.json", span=0.8, fine=False)  # synthetic: no engine's fine map
     assert r["kind"] == "recheck"
     m = load_model(tmp_path / "m.json")
-    assert isinstance(m, DirectionalModel) and m.n_samples_ == 40
+    assert isinstance(m, DirectionalModel) and m.n_samples_ == 40 and m.kind == "recheck"
+    # the former name of the kind trains the same model
+    old = train(tmp_path / "ds", tmp_path / "m2.json", span=0.8, fine=False, kind="directional")
+    assert old["kind"] == "recheck" and isinstance(load_model(tmp_path / "m2.json"), DirectionalModel)
     # the fit's time is the whole model's, not a LOESS's (it has none where the body is checked)
     assert {"load", "gaussian_fits", "model_fit", "total"} == set(r["seconds"])
     # a version-1 sample (no statuses) is refused with the reason, for the directional kind only
