@@ -736,15 +736,11 @@ def _model_arg(path, scene=None, source: str | None = None):
     from .estimate import estimator, load_model, shipped_model_path
 
     arm = scene.arm.name if scene is not None else None
-<<<<<<< HEAD
     if path is None and arm is not None and not shipped_model_path(arm).is_file():
         from .training import model_for_arm
 
         path = model_for_arm(arm)  # an arm with no model: trained once on first use, then cached
-    model = load_model(path, arm=arm)  # also 'directional' / 'eq4': the arm's shipped one
-=======
     model = load_model(path, arm=arm)  # also 'recheck' / 'eq4' (estimate.MODEL_WORDS): the arm's shipped one
->>>>>>> naming
     if scene is not None and source is not None:
         for sc in ([scene] if len(scene.targets) == 1 else [scene.for_target(i) for i in range(len(scene.targets))]):
             try:
