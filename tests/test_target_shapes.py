@@ -10,7 +10,7 @@ from conftest import FAST, SEED
 from ease_of_reach.errors import ErsError, SceneError
 from ease_of_reach.exact import compute_exact
 from ease_of_reach.exact.records import IN_COLLISION, OK
-from ease_of_reach.scene import scene_from_dict
+from ease_of_reach.scene import load_default_scene, scene_from_dict
 
 FOOTPRINT = {"center": [0.3, 0.0], "size": [0.8, 1.2], "yaw": 0.0}  # x from -0.1 to 0.7: the cup 0.1 m from the edge
 
@@ -243,3 +243,20 @@ def test_the_estimate_is_0_where_the_home_meets_the_slab_and_reads_the_live_side
     e_live = ers_estimate_at(sc, live, est)[0]
     assert e_live > 0 and ers_estimate_at(sc, inside, est)[0] == 0.0
     assert ers_estimate_at(sc, beside, est)[0] == pytest.approx(e_live)  # its live neighbour's, not half of a 0
+
+
+def test_a_cup_a_few_millimetres_off_the_trained_one_reads_its_map():
+    """A scan reads a cup's radius and height to a few millimetres: within TARGET_TOLERANCE of the
+    trained cup the estimate is the trained cup's (no empty map of its own computed); beyond it, its own."""
+    from ease_of_reach.blocking.estimator import TARGET_TOLERANCE, own_geometry
+    from ease_of_reach.blocking.training_scene import TARGET
+    from ease_of_reach.estimate import estimator
+
+    d = load_default_scene().to_dict()
+    r, h = float(TARGET["radius"]), float(TARGET["height"])
+    near = scene_from_dict({**d, "target": {**d["target"], "radius": r + TARGET_TOLERANCE["radius"],
+                                            "height": h - TARGET_TOLERANCE["height"]}})
+    assert own_geometry(near) == [] and estimator(scene=near) is estimator()
+    for t in ({"radius": r + TARGET_TOLERANCE["radius"] + 0.001}, {"height": h + TARGET_TOLERANCE["height"] + 0.001},
+              {"grasp_height": h / 2 + TARGET_TOLERANCE["height"]}):
+        assert own_geometry(scene_from_dict({**d, "target": {**d["target"], **t}})) == ["target"], t

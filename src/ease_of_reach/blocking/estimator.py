@@ -132,17 +132,27 @@ def for_scene(estimator, scene):
     return _specialiser(estimator, scene)
 
 
+#: How near the trained cup a target is read as that cup (m): a depth camera reads a cup's radius and
+#: height to a few millimetres each view (``ers scene-from-points``), and a cup this near gave the
+#: trained cup's estimate at every cell (radius 0.038-0.042 m, height 0.118-0.125 m on the default
+#: scene and Table 1's scenes 3 and 7: no cell differs, docs/RESULTS.md). The exact engine always
+#: checks the scene's own target.
+TARGET_TOLERANCE = {"radius": 0.002, "height": 0.005}
+
+
 def own_geometry(scene) -> list[str]:
     """What of ``scene``'s empty scene differs from the geometry the models' empty maps were computed
-    for (the dataset's cup, an arm base on the table plane): ``target``, ``arm.base_height``,
+    for (the dataset's cup, an arm base on the table plane): ``target`` (another shape, or a cylinder
+    more than :data:`TARGET_TOLERANCE` from the cup, or grasped off half-way up), ``arm.base_height``,
     ``table`` (a slab). Empty: the model's own empty map holds."""
     from .training_scene import BASE_ABOVE_TABLE, TARGET
 
     out = []
     t = scene.target
     radius, height = float(TARGET["radius"]), float(TARGET["height"])
-    if (t.shape != "cylinder" or abs(t.radius - radius) > 1e-9 or abs(t.height - height) > 1e-9
-            or abs(t.grasp_z - height / 2) > 1e-9):
+    if (t.shape != "cylinder" or abs(t.radius - radius) > TARGET_TOLERANCE["radius"] + 1e-12
+            or abs(t.height - height) > TARGET_TOLERANCE["height"] + 1e-12
+            or abs(t.grasp_z - height / 2) > TARGET_TOLERANCE["height"] / 2 + 1e-12):
         out.append("target")
     if abs(scene.base_height - scene.table.height - BASE_ABOVE_TABLE) > 1e-9:
         out.append("arm.base_height")
