@@ -329,3 +329,16 @@ def test_an_arm_with_no_model_is_trained_for_once_on_first_use(user_arm, cache, 
         assert json.loads((tmp_path / f"p{k}" / "place.json").read_text())["feasible"] is True
     assert calls == [("dataset", training.AUTO_SAMPLES), ("train", True)]
     assert kept.is_file()
+
+
+def test_an_arm_with_no_model_and_a_cache_it_cannot_write_is_one_line(user_arm, tmp_path, capsys, monkeypatch):
+    """Before the minutes of training: a cache folder that cannot be written (here below a file) ends in
+    one line naming the folder and what to do, exit 2, nothing written."""
+    _, f, _ = user_arm
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    monkeypatch.setenv("ERS_CACHE_DIR", str(blocker))
+    assert main(["place", "default", "--arm", str(f), "--out", str(tmp_path / "p")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "cannot keep a trained model for the arm 'myjaco'" in err and "ERS_CACHE_DIR" in err
+    assert not (tmp_path / "p").exists()

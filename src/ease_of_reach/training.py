@@ -369,6 +369,7 @@ def model_for_arm(arm: str | None, workers: int | None = None, progress: bool = 
     :class:`ErsError` where the arm cannot be trained on the dataset's cup (e.g. its hand is narrower)."""
     import os
     import sys
+    import tempfile
 
     from .arm.catalog import describe_arm
     from .blocking.dataset import DatasetConfig, manifest_path, run_dataset
@@ -378,6 +379,14 @@ def model_for_arm(arm: str | None, workers: int | None = None, progress: bool = 
         return path
     d = describe_arm(arm)
     data = path.parent / "dataset"
+    try:  # where the samples and the model go, before minutes of work
+        data.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=data):
+            pass
+    except OSError as exc:
+        raise ErsError(f"{data}: cannot keep a trained model for the arm {d.name!r} there ({exc.strerror or exc}): set "
+                       f"ERS_CACHE_DIR to a folder you can write, or train one yourself (docs/ARMS.md) and give it "
+                       "with --model") from None
     if progress:
         print(f"ers: no model ships for the arm {d.name!r}: training one once ({AUTO_SAMPLES} single-obstacle "
               f"samples, then its fine map: minutes on two cores), kept in {path.parent}", file=sys.stderr)
