@@ -395,7 +395,7 @@ def test_start_in_collision_is_one_line_exit_2(tmp_path, capsys):
     path = room_scene(tmp_path, start=[-1.0, -1.4, 0.0])  # on the sofa
     assert main(["place", str(path), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "wheelchair.start" in err and "overlaps" in err
+    assert len(err.splitlines()) == 1 and f"{path}: wheelchair.start" in err and "overlaps" in err  # the file named
     assert not (tmp_path / "out").exists()
 
 

@@ -805,8 +805,12 @@ def _cmd_place(args: argparse.Namespace) -> int:
         if scene.wheelchair.start is None:
             raise ErsError("place: --distance-weight: the scene has no wheelchair.start (nothing to drive from)")
         opts = replace(opts, distance_weight=args.distance_weight)
-    report = place_report(scene, opts, model, verify=args.verify, rerank=args.rerank, seed=args.seed,
-                          objective=args.objective)
+    try:
+        report = place_report(scene, opts, model, verify=args.verify, rerank=args.rerank, seed=args.seed,
+                              objective=args.objective)
+    except ErsError as exc:  # a problem of the scene's start pose or room: named after the scene's file
+        msg = str(exc)
+        raise ErsError(f"{_source(args.scene)}: {msg}" if msg.startswith(("wheelchair.", "room.")) else msg) from None
     result = report.placement
     multi = len(scene.targets) > 1
     if multi:

@@ -392,5 +392,6 @@ def model_for_arm(arm: str | None, workers: int | None = None, progress: bool = 
               f"samples, then its fine map: minutes on two cores), kept in {path.parent}", file=sys.stderr)
     config = DatasetConfig(samples=AUTO_SAMPLES, arm=os.fspath(d.source))
     run_dataset(data, config, workers=workers, resume=manifest_path(data).exists(), progress=progress)
-    train(data, path, arm=os.fspath(d.source), fine=True, workers=workers, progress=progress)
+    train(data, path, arm=os.fspath(d.source), fine=True, workers=workers, progress=progress,
+          log=(lambda line: print(f"ers: train: {line}", file=sys.stderr, flush=True)) if progress else None)
     return path
