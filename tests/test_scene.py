@@ -571,3 +571,20 @@ def test_grasp_height_moves_the_grasp_point():
     d["target"]["grasp_height"] = 0.03
     assert grasp_point(scene_from_dict(d))[2] == pytest.approx(0.78)
     assert grasp_point(scene_from_dict(base()))[2] == pytest.approx(0.81)
+
+
+def test_a_misspelt_required_field_is_named_beside_the_missing_one(tmp_path):
+    """``table: {heigth: 0.75}``: the missing ``table.height`` is reported with the unknown field beside
+    it (a misspelling, not an omission), in one line."""
+    from ease_of_reach.errors import SceneError
+    from ease_of_reach.scene import load_scene
+
+    p = tmp_path / "typo.yaml"
+    p.write_text("table: {heigth: 0.75}\ntarget: {position: [0, 0]}\n")
+    with pytest.raises(SceneError) as e:
+        load_scene(p)
+    assert str(e.value) == f"{p}: table.height: field required (table.heigth is there, an unknown field: a misspelling?)"
+    p.write_text("table: {}\ntarget: {position: [0, 0]}\n")  # nothing beside it: the plain words
+    with pytest.raises(SceneError) as e:
+        load_scene(p)
+    assert str(e.value) == f"{p}: table.height: field required"

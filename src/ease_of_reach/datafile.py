@@ -16,7 +16,7 @@ import yaml
 
 from .errors import SceneError
 
-__all__ = ["describe_validation_error", "read_data_file", "data_error", "type_name"]
+__all__ = ["describe_validation_error", "describe_errors", "read_data_file", "data_error", "type_name"]
 
 #: The tags of the tagged unions in the package's files (a scene's obstacle ``shape``): pydantic puts
 #: the tag in an error's location after the list index (``obstacles.0.box.size``), the message leaves it out.
@@ -88,6 +88,21 @@ def describe_validation_error(err: dict[str, Any]) -> tuple[str, str]:
         return _format_loc(loc), str(ctx["error"])
     msg = str(err.get("msg", kind))
     return _format_loc(loc), (msg[:1].lower() + msg[1:]) if msg else kind
+
+
+def describe_errors(errors: Sequence[dict[str, Any]], default: str) -> tuple[str, str]:
+    """(field path, message) for a validation's errors: the first one's (:func:`describe_validation_error`;
+    ``default`` where there is none), and for a required field that is missing, an unknown field beside it
+    named too (``table.height`` missing and ``table.heigth`` given is a typo, not an omission)."""
+    if not errors:
+        return "<top level>", default
+    field, message = describe_validation_error(errors[0])
+    if errors[0]["type"] == "missing":
+        parent = list(errors[0].get("loc", ()))[:-1]
+        beside = [e for e in errors[1:] if e["type"] == "extra_forbidden" and list(e.get("loc", ()))[:-1] == parent]
+        if beside:
+            message += f" ({_format_loc(beside[0]['loc'])} is there, an unknown field: a misspelling?)"
+    return field, message
 
 
 def data_error(source: str, field: str, message: str) -> SceneError:

@@ -22,7 +22,7 @@ import yaml
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
-from ease_of_reach.datafile import data_error, describe_validation_error, read_data_file, type_name
+from ease_of_reach.datafile import data_error, describe_errors, read_data_file, type_name
 from ease_of_reach.errors import ErsError
 from ease_of_reach.fileio import atomic_write_text
 
@@ -627,7 +627,7 @@ def _validate_targets(raw: Sequence) -> tuple[Target, ...]:
             out.append(Target.model_validate(t))
         except ValidationError as exc:
             errors = exc.errors(include_url=False)
-            field, message = describe_validation_error(errors[0]) if errors else ("<top level>", "invalid target")
+            field, message = describe_errors(errors, "invalid target")
             raise _error(f"target[{i}]" + ("" if field == "<top level>" else f".{field}"), message) from None
     return tuple(out)
 
@@ -882,7 +882,7 @@ def scene_from_dict(data: Any, source: str = "<scene>") -> Scene:
         return Scene.model_validate(data)
     except ValidationError as exc:
         errors = exc.errors(include_url=False)
-        field, message = describe_validation_error(errors[0]) if errors else ("<top level>", "invalid scene")
+        field, message = describe_errors(errors, "invalid scene")
         raise data_error(source, field, message) from None
 
 

@@ -197,7 +197,7 @@ def arm_file(name_or_path: str | os.PathLike | None) -> Path:
 
 def read_arm_spec(path: Path) -> ArmSpec:
     """Read and validate an arm file; a bad field is one :class:`ErsError` line naming file and field."""
-    from ..datafile import describe_validation_error, read_data_file
+    from ..datafile import describe_errors, read_data_file
 
     data = read_data_file(path)
     if not isinstance(data, dict):
@@ -206,7 +206,7 @@ def read_arm_spec(path: Path) -> ArmSpec:
         return ArmSpec.model_validate(data)
     except ValidationError as exc:
         errors = exc.errors(include_url=False)
-        field, message = describe_validation_error(errors[0]) if errors else ("<top level>", "invalid arm file")
+        field, message = describe_errors(errors, "invalid arm file")
         if field == "<top level>" and ": " in message:  # a cross-field check names its own field
             field, message = message.split(": ", 1)
         raise ErsError(f"{path}: {field}: {message}") from None

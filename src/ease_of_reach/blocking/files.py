@@ -17,7 +17,7 @@ from pydantic import BaseModel, ConfigDict, Field, PlainValidator, ValidationErr
 from pydantic_core import PydanticCustomError
 
 from ..errors import ErsError
-from ..datafile import describe_validation_error
+from ..datafile import describe_errors
 
 #: Every section: unknown fields are errors, values are not reassigned.
 SECTION_CONFIG = ConfigDict(extra="forbid", frozen=True)
@@ -37,7 +37,7 @@ def validate(schema: type[_M], data: Any, source: str) -> _M:
         return schema.model_validate(data)
     except ValidationError as e:
         errors = e.errors(include_url=False)
-        field, message = describe_validation_error(errors[0]) if errors else ("<top level>", "invalid model file")
+        field, message = describe_errors(errors, "invalid model file")
         raise ErsError(f"{source}: {field}: {' '.join(message.split())}") from None
 
 
