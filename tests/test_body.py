@@ -512,3 +512,41 @@ def test_spheres_tested_in_place_are_those_tested_gathered():
     assert np.array_equal(got, want) and 0 < want.sum() < len(rows)
     with pytest.raises(IndexError):
         kernels.scene_hit_rows(spheres.consts, cover.consts, C, np.array([len(C)]), cover.radius)
+
+
+def test_the_one_pass_kernel_gives_the_three_tests_verdicts(monkeypatch):
+    """The compiled pass (kernels.body_codes: boxes, spheres and hulls' bounds in one loop, a grasp left
+    at its first sure collision) gives every tier the verdicts of the three tests run one after the
+    other: the same masks and homeless cells, one obstacle at a time and a scene's worth at once."""
+    from ease_of_reach.arm import kernels
+    from ease_of_reach.blocking.directional import body_of
+    from ease_of_reach.estimate import load_model
+
+    if not kernels.COMPILED:
+        pytest.skip("no compiled kernels")
+    model = load_model()
+    rng = np.random.default_rng(11)
+    obs = []
+    for k in range(10):
+        a, d = rng.uniform(0, 2 * np.pi), rng.uniform(0.12, 0.6)
+        pos = [float(d * np.cos(a)), float(d * np.sin(a))]
+        if k % 2:
+            obs.append(obstacle({"shape": "cylinder", "position": pos, "radius": float(rng.uniform(0.02, 0.06)),
+                                 "height": float(rng.uniform(0.08, 0.3))}))
+        else:
+            obs.append(obstacle({"shape": "box", "position": pos, "yaw": float(rng.uniform(0, np.pi)),
+                                 "size": [float(v) for v in rng.uniform([0.04, 0.04, 0.08], [0.2, 0.2, 0.35])]}))
+
+    def answers(bodies):
+        return ([bodies.masks([o]) + (bodies.homeless([o]),) for o in obs]
+                + [bodies.masks(obs) + (bodies.homeless(obs),)])
+
+    fast = answers(body_of(model, True))
+    monkeypatch.setattr(kernels, "body_codes", lambda *a, **k: None)
+    slow = answers(body_of(model, True))
+    blocked = 0
+    for f, s in zip(fast, slow):
+        for a, b in zip(f, s):
+            np.testing.assert_array_equal(a, b)
+        blocked += int(f[0].sum())
+    assert blocked > 0 and fast[-1][1].sum() < fast[-1][0].sum()  # obstacles block, alternatives rescue some

@@ -106,6 +106,7 @@ typedef struct {
     const double *scentre;
     double *buf;
     uint8_t *have;
+    const double *off; /* added to a computed centre (NULL: none) */
 } Centres;
 
 /* Inlined into each caller with ``lazy`` a constant, so that each gets its own loop (measured: a shared
@@ -115,7 +116,13 @@ typedef struct {
 ALWAYS_INLINE const double *centre_of(Centres *cs, int64_t k, const int lazy) {
     if (!lazy) return cs->C + 3 * k;
     if (!cs->have[k]) {
-        sphere_centre(cs->M, cs->sjoint, cs->scentre, k, cs->buf + 3 * k);
+        double *o = cs->buf + 3 * k;
+        sphere_centre(cs->M, cs->sjoint, cs->scentre, k, o);
+        if (cs->off) {
+            o[0] += cs->off[0];
+            o[1] += cs->off[1];
+            o[2] += cs->off[2];
+        }
         cs->have[k] = 1;
     }
     return cs->buf + 3 * k;
@@ -158,6 +165,36 @@ ALWAYS_INLINE int env_hit(Centres *cs, const double *r, const double *Rg, int64_
         }
     }
     return 0;
+}
+
+/* Which groups touched[g] (G,) have a sphere strictly closer than its radius to some box or cylinder
+ * (the tests of env_hit, every group tested); returns how many. */
+ALWAYS_INLINE int64_t env_groups(Centres *cs, const double *r, const double *Rg, int64_t S, const int64_t *groups,
+                                 int64_t G, const double *bR, const double *bp, const double *bh, const uint8_t *bmask,
+                                 int64_t B, const double *cp, const double *crad, const double *chalf,
+                                 const uint8_t *cmask, int64_t Cn, const int lazy, uint8_t *touched) {
+    int64_t count = 0;
+    for (int64_t g = 0; g < G; g++) {
+        const int64_t ref = groups[3 * g + 2];
+        int t = 0;
+        for (int64_t b = 0; b < B && !t; b++) {
+            const double *Rb = bR + 9 * b, *pb = bp + 3 * b, *hb = bh + 3 * b;
+            if (!bmask[b * S + ref]) continue;
+            if (!(box_distance(centre_of(cs, ref, lazy), Rb, pb, hb) < Rg[g])) continue;
+            for (int64_t k = groups[3 * g]; k < groups[3 * g + 1] && !t; k++)
+                if (bmask[b * S + k] && box_distance(centre_of(cs, k, lazy), Rb, pb, hb) < r[k]) t = 1;
+        }
+        for (int64_t e = 0; e < Cn && !t; e++) {
+            if (!cmask[e * S + ref]) continue;
+            if (!(cylinder_distance(centre_of(cs, ref, lazy), cp + 3 * e, crad[e], chalf[e]) < Rg[g])) continue;
+            for (int64_t k = groups[3 * g]; k < groups[3 * g + 1] && !t; k++)
+                if (cmask[e * S + k] && cylinder_distance(centre_of(cs, k, lazy), cp + 3 * e, crad[e], chalf[e]) < r[k])
+                    t = 1;
+        }
+        touched[g] = (uint8_t)t;
+        count += t;
+    }
+    return count;
 }
 
 /* Whether, of some pair (P, 2) of groups, two spheres (one of each) are strictly closer than the sum
@@ -493,15 +530,146 @@ static inline void place_point(const double *T, const double *p, double *o) {
  * direction from its axis to the hull; the polytope contains the hull), 0 undecided (coal decides);
  * with group (N,) (or NULL), 3 for a configuration not tested because one before it of the same group
  * (consecutive configurations of one grasp) collides. */
+/* One hull against the obstacle, in the hull's geometry frame (hull_code): the obstacle's centre pc and
+ * axes A (columns), the hull's supports h (K,) along the polytope directions, its polytope's vertices
+ * V (nv, 3) and bounding sphere bs. */
+typedef struct {
+    double pc[3], A[9];
+    const double *h, *V, *bs;
+    int64_t nv;
+} Apart;
+
+/* Whether separating test t proves the hull apart from the obstacle by more than eps: t < K the
+ * polytope's direction D[t] (both supports analytic); K .. K + 2 the obstacle's face normal t - K (a
+ * box's three; a cylinder's axis only, K + 2); K + 3 a cylinder's side (the horizontal direction from
+ * its axis to the hull). */
+static int separates(const Apart *ap, int64_t t, int64_t K, const double *D, int64_t kind, const double *half,
+                     double eps) {
+    const double *pc = ap->pc, *A = ap->A, *V = ap->V;
+    const double rad = half[0], hh = half[1];
+    if (t < K) {
+        const double *u = D + 3 * t;
+        const double uc = u[0] * pc[0] + u[1] * pc[1] + u[2] * pc[2];
+        double ho;
+        if (kind == 0) {
+            ho = 0.0;
+            for (int j = 0; j < 3; j++) ho += fabs(u[0] * A[j] + u[1] * A[3 + j] + u[2] * A[6 + j]) * half[j];
+        } else {
+            const double uz = u[0] * A[2] + u[1] * A[5] + u[2] * A[8];
+            const double s2 = 1.0 - uz * uz;
+            ho = hh * fabs(uz) + rad * (s2 > 0.0 ? sqrt(s2) : 0.0);
+        }
+        return uc - ho > ap->h[t] + eps;
+    }
+    if (t < K + 3) {
+        const int64_t j = t - K;
+        if (kind != 0 && j != 2) return 0;
+        const double ax = A[j], ay = A[3 + j], az = A[6 + j];
+        const double c0 = ax * pc[0] + ay * pc[1] + az * pc[2], hj = kind == 0 ? half[j] : hh;
+        double lo = INFINITY, hi = -INFINITY;
+        for (int64_t v = 0; v < ap->nv; v++) {
+            const double d = ax * V[3 * v] + ay * V[3 * v + 1] + az * V[3 * v + 2];
+            if (d < lo) lo = d;
+            if (d > hi) hi = d;
+        }
+        return lo > c0 + hj + eps || hi < c0 - hj - eps;
+    }
+    if (kind != 1) return 0;
+    const double *bs = ap->bs;
+    const double ax = A[2], ay = A[5], az = A[8];
+    double w[3] = {bs[0] - pc[0], bs[1] - pc[1], bs[2] - pc[2]};
+    const double wa = w[0] * ax + w[1] * ay + w[2] * az;
+    w[0] -= wa * ax;
+    w[1] -= wa * ay;
+    w[2] -= wa * az;
+    const double wn = sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
+    if (!(wn > 1e-12)) return 0;
+    double lo = INFINITY;
+    for (int64_t v = 0; v < ap->nv; v++) {
+        const double d = ((V[3 * v] - pc[0]) * w[0] + (V[3 * v + 1] - pc[1]) * w[1] + (V[3 * v + 2] - pc[2]) * w[2]) / wn;
+        if (d < lo) lo = d;
+    }
+    return lo > rad + eps;
+}
+
+/* The verdict (2, 1 or 0, as ers_hull_verdicts') of one configuration whose joint placements are M,
+ * its arm base moved by o (3,). hint (L,) or NULL: each hull's last separating test (separates), tried
+ * first and updated (the verdict is the same whatever it holds). lnear (L,) or NULL: the hulls that may
+ * touch (the others are known apart: their sphere cover is). */
+static uint8_t hull_code(double M[][12], const double *o, int64_t L, const int64_t *ljoint, const double *lplace,
+                         int64_t K, const double *D, const double *hk, const double *vert, const int64_t *voff,
+                         const double *bsph, const double *inner, const int64_t *ioff, int64_t kind,
+                         const double *Ro, const double *po, const double *half, double eps, int64_t *hint,
+                         const uint8_t *lnear) {
+    double T[64][12];
+    const double rad = half[0], hh = half[1];
+    for (int64_t l = 0; l < L; l++) { /* T[l] = M[joint] lplace[l], then moved by off */
+        const double *J = M[ljoint[l]], *P = lplace + 12 * l;
+        for (int a = 0; a < 3; a++)
+            for (int b = 0; b < 4; b++) {
+                double acc = J[a * 4] * P[b] + J[a * 4 + 1] * P[4 + b] + J[a * 4 + 2] * P[8 + b];
+                if (b == 3) acc += J[a * 4 + 3] + o[a];
+                T[l][a * 4 + b] = acc;
+            }
+    }
+    /* a hull whose polytope's bounding sphere is apart is apart (and so are its inner spheres) */
+    int64_t nearl[64], nn = 0;
+    for (int64_t l = 0; l < L; l++) {
+        if (lnear != NULL && !lnear[l]) continue; /* its spheres, which hold it, are apart */
+        const double *R = T[l], *bs = bsph + 4 * l;
+        double c[3];
+        place_point(R, bs, c);
+        const double d = kind == 0 ? box_distance(c, Ro, po, half) : cylinder_distance(c, po, rad, hh);
+        if (!(d > bs[3] + eps)) nearl[nn++] = l;
+    }
+    for (int64_t m = 0; m < nn; m++) { /* inner spheres: a sure collision */
+        const int64_t l = nearl[m];
+        const double *R = T[l];
+        for (int64_t i = ioff[l]; i < ioff[l + 1]; i++) {
+            const double *s = inner + 4 * i;
+            double c[3];
+            place_point(R, s, c);
+            const double d = kind == 0 ? box_distance(c, Ro, po, half) : cylinder_distance(c, po, rad, hh);
+            if (d < s[3]) return 2;
+        }
+    }
+    for (int64_t m = 0; m < nn; m++) { /* outer polytopes: proven apart, hull by hull */
+        const int64_t l = nearl[m];
+        const double *R = T[l];
+        Apart ap;
+        ap.bs = bsph + 4 * l;
+        /* the obstacle in the geometry frame: centre pc = R^T (po - t), axes A[:, k] = R^T Ro[:, k] */
+        const double e0 = po[0] - R[3], e1 = po[1] - R[7], e2 = po[2] - R[11];
+        for (int a = 0; a < 3; a++) {
+            ap.pc[a] = R[a] * e0 + R[4 + a] * e1 + R[8 + a] * e2;
+            for (int k = 0; k < 3; k++) ap.A[a * 3 + k] = R[a] * Ro[k] + R[4 + a] * Ro[3 + k] + R[8 + a] * Ro[6 + k];
+        }
+        ap.h = hk + K * l;
+        ap.V = vert + 3 * voff[l];
+        ap.nv = voff[l + 1] - voff[l];
+        /* any separating test proves the hull apart, whichever is tried first: the one that separated this
+         * hull last (consecutive configurations of a grasp are close) first, then all in order */
+        const int64_t n_tests = K + 4;
+        int64_t first = hint != NULL ? hint[l] : -1, found = -1;
+        if (first >= 0 && first < n_tests && separates(&ap, first, K, D, kind, half, eps)) found = first;
+        for (int64_t t = 0; t < n_tests && found < 0; t++)
+            if (t != first && separates(&ap, t, K, D, kind, half, eps)) found = t;
+        if (found < 0) return 0;
+        if (hint != NULL) hint[l] = found;
+    }
+    return 1;
+}
+
 void ers_hull_verdicts(const double *q, int64_t N, int64_t dof, const double *axes, const double *points,
                        const double *oMi0, const double *off, const int64_t *group, int64_t L,
                        const int64_t *ljoint, const double *lplace,
                        int64_t K, const double *D, const double *hk, const double *vert, const int64_t *voff,
                        const double *bsph, const double *inner, const int64_t *ioff, int64_t kind,
                        const double *Ro, const double *po, const double *half, double eps, uint8_t *out) {
-    double M[64][12], T[64][12];
+    double M[64][12];
     if (dof + 1 > 64 || L > 64) return;
-    const double rad = half[0], hh = half[1];
+    int64_t hint[64];
+    for (int64_t l = 0; l < L; l++) hint[l] = -1;
     int run_hit = 0; /* a sure collision in the current run of one group */
     for (int64_t n = 0; n < N; n++) {
         if (group != NULL && n > 0 && group[n] != group[n - 1]) run_hit = 0;
@@ -510,110 +678,88 @@ void ers_hull_verdicts(const double *q, int64_t N, int64_t dof, const double *ax
             continue;
         }
         joint_placements(q + n * dof, dof, axes, points, oMi0, M);
-        const double *o = off + 3 * n;
-        for (int64_t l = 0; l < L; l++) { /* T[l] = M[joint] lplace[l], then moved by off */
-            const double *J = M[ljoint[l]], *P = lplace + 12 * l;
-            for (int a = 0; a < 3; a++)
-                for (int b = 0; b < 4; b++) {
-                    double acc = J[a * 4] * P[b] + J[a * 4 + 1] * P[4 + b] + J[a * 4 + 2] * P[8 + b];
-                    if (b == 3) acc += J[a * 4 + 3] + o[a];
-                    T[l][a * 4 + b] = acc;
-                }
-        }
-        /* a hull whose polytope's bounding sphere is apart is apart (and so are its inner spheres) */
-        int64_t nearl[64], nn = 0;
-        for (int64_t l = 0; l < L; l++) {
-            const double *R = T[l], *bs = bsph + 4 * l;
-            double c[3];
-            place_point(R, bs, c);
-            const double d = kind == 0 ? box_distance(c, Ro, po, half) : cylinder_distance(c, po, rad, hh);
-            if (!(d > bs[3] + eps)) nearl[nn++] = l;
-        }
-        uint8_t verdict = 1;
-        for (int64_t m = 0; m < nn && verdict != 2; m++) { /* inner spheres: a sure collision */
-            const int64_t l = nearl[m];
-            const double *R = T[l];
-            for (int64_t i = ioff[l]; i < ioff[l + 1]; i++) {
-                const double *s = inner + 4 * i;
-                double c[3];
-                place_point(R, s, c);
-                const double d = kind == 0 ? box_distance(c, Ro, po, half) : cylinder_distance(c, po, rad, hh);
-                if (d < s[3]) {
-                    verdict = 2;
-                    break;
-                }
-            }
-        }
-        if (verdict == 2) {
-            out[n] = 2;
-            if (group != NULL) run_hit = 1;
-            continue;
-        }
-        for (int64_t m = 0; m < nn; m++) { /* outer polytopes: proven apart, hull by hull */
-            const int64_t l = nearl[m];
-            const double *R = T[l];
-            const double *bs = bsph + 4 * l;
-            /* the obstacle in the geometry frame: centre pc = R^T (po - t), axes A[:, k] = R^T Ro[:, k] */
-            double pc[3], A[9];
-            const double e0 = po[0] - R[3], e1 = po[1] - R[7], e2 = po[2] - R[11];
-            for (int a = 0; a < 3; a++) {
-                pc[a] = R[a] * e0 + R[4 + a] * e1 + R[8 + a] * e2;
-                for (int k = 0; k < 3; k++) A[a * 3 + k] = R[a] * Ro[k] + R[4 + a] * Ro[3 + k] + R[8 + a] * Ro[6 + k];
-            }
-            int apart = 0;
-            const double *h = hk + K * l;
-            for (int64_t k = 0; k < K && !apart; k++) { /* the polytope's directions: both supports analytic */
-                const double *u = D + 3 * k;
-                const double uc = u[0] * pc[0] + u[1] * pc[1] + u[2] * pc[2];
-                double ho;
-                if (kind == 0) {
-                    ho = 0.0;
-                    for (int j = 0; j < 3; j++) ho += fabs(u[0] * A[j] + u[1] * A[3 + j] + u[2] * A[6 + j]) * half[j];
-                } else {
-                    const double uz = u[0] * A[2] + u[1] * A[5] + u[2] * A[8];
-                    const double s2 = 1.0 - uz * uz;
-                    ho = hh * fabs(uz) + rad * (s2 > 0.0 ? sqrt(s2) : 0.0);
-                }
-                if (uc - ho > h[k] + eps) apart = 1;
-            }
-            const double *V = vert + 3 * voff[l];
-            const int64_t nv = voff[l + 1] - voff[l];
-            for (int j = (kind == 0 ? 0 : 2); j < 3 && !apart; j++) { /* the obstacle's face normals */
-                const double ax = A[j], ay = A[3 + j], az = A[6 + j];
-                const double c0 = ax * pc[0] + ay * pc[1] + az * pc[2], hj = kind == 0 ? half[j] : hh;
-                double lo = INFINITY, hi = -INFINITY;
-                for (int64_t v = 0; v < nv; v++) {
-                    const double t = ax * V[3 * v] + ay * V[3 * v + 1] + az * V[3 * v + 2];
-                    if (t < lo) lo = t;
-                    if (t > hi) hi = t;
-                }
-                if (lo > c0 + hj + eps || hi < c0 - hj - eps) apart = 1;
-            }
-            if (!apart && kind == 1) { /* the cylinder's side: the horizontal direction from its axis to the hull */
-                const double ax = A[2], ay = A[5], az = A[8];
-                double w[3] = {bs[0] - pc[0], bs[1] - pc[1], bs[2] - pc[2]};
-                const double wa = w[0] * ax + w[1] * ay + w[2] * az;
-                w[0] -= wa * ax;
-                w[1] -= wa * ay;
-                w[2] -= wa * az;
-                const double wn = sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
-                if (wn > 1e-12) {
-                    double lo = INFINITY;
-                    for (int64_t v = 0; v < nv; v++) {
-                        const double t = ((V[3 * v] - pc[0]) * w[0] + (V[3 * v + 1] - pc[1]) * w[1] +
-                                          (V[3 * v + 2] - pc[2]) * w[2]) / wn;
-                        if (t < lo) lo = t;
-                    }
-                    if (lo > rad + eps) apart = 1;
-                }
-            }
-            if (!apart) {
-                verdict = 0;
-                break;
-            }
-        }
-        out[n] = verdict;
+        out[n] = hull_code(M, off + 3 * n, L, ljoint, lplace, K, D, hk, vert, voff, bsph, inner, ioff, kind, Ro, po,
+                           half, eps, hint, NULL);
+        if (out[n] == 2 && group != NULL) run_hit = 1;
     }
+}
+
+/* The body check of one obstacle (blocking/body.py, _hits) in one pass: configurations rows[0 .. N) of q
+ * (.., dof), in runs of one grasp each (owner[rows[n]], consecutive), each with its arm base at
+ * (base[owner] (E, 2), z) in the frame of the cup (x, y) and the table top (z), m. A configuration is
+ *   apart where its box (lo, hi (.., 3) per configuration, or NULL) misses the obstacle's bound (blo,
+ *     bhi) or none of its spheres (centres C (.., S, 3) in that frame, or NULL: computed) touches the
+ *     padded obstacle (bR .. cmask: a one-obstacle sphere scene, as ers_spheres_hit_rows');
+ *   else as its hulls' verdict says (hull_code): a sure collision, apart, or undecided; a hull whose
+ *     spheres (group lgroup[l] (L,), -1 for none; or NULL) all miss the obstacle is apart.
+ * Out: blocked[e] = 1 for every grasp with a sure collision (the rest of its run is not tested);
+ * undecided[0 .. *n_undecided) the undecided rows (indices into q) of the other grasps, in order: coal
+ * decides them. The verdicts are those of the box test, ers_spheres_hit_rows and ers_hull_verdicts one
+ * after the other (the same arithmetic); work whose result is known is skipped. */
+void ers_body_codes(const int64_t *rows, int64_t N, const int64_t *owner, const double *q, int64_t dof,
+                    const double *base, double z, const double *lo, const double *hi, const double *blo,
+                    const double *bhi, const double *C, const double *axes, const double *points,
+                    const double *oMi0, const int64_t *sjoint, const double *scentre, int64_t S, const double *r,
+                    const int64_t *groups, int64_t G, const double *dref, const double *bR, const double *bp,
+                    const double *bh, const uint8_t *bmask, int64_t B, const double *cp, const double *crad,
+                    const double *chalf, const uint8_t *cmask, int64_t Cn, int64_t L, const int64_t *ljoint,
+                    const double *lplace, int64_t K, const double *D, const double *hk, const double *vert,
+                    const int64_t *voff, const double *bsph, const double *inner, const int64_t *ioff, int64_t kind,
+                    const double *Ro, const double *po, const double *half, double eps, const int64_t *lgroup,
+                    uint8_t *blocked, int64_t *undecided, int64_t *n_undecided) {
+    double M[64][12];
+    double Rg[MAX_GROUPS];
+    double buf[MAX_SPHERES * 3];
+    uint8_t have[MAX_SPHERES];
+    uint8_t touched[MAX_GROUPS], lnear[64];
+    int64_t c = 0;
+    if (dof + 1 > 64 || L > 64 || G > MAX_GROUPS || S > MAX_SPHERES) { /* coal decides all: never a silent "free" */
+        for (int64_t n = 0; n < N; n++) undecided[c++] = rows[n];
+        *n_undecided = c;
+        return;
+    }
+    group_radii(r, groups, G, dref, Rg);
+    int64_t hint[64];
+    for (int64_t l = 0; l < L; l++) hint[l] = -1;
+    int64_t current = -1, run_start = 0; /* the grasp of the run, its first undecided row's slot */
+    for (int64_t n = 0; n < N; n++) {
+        const int64_t i = rows[n], e = owner[i];
+        if (e != current) {
+            current = e;
+            run_start = c;
+        }
+        if (blocked[e]) continue;
+        if (lo != NULL) {
+            const double *l = lo + 3 * i, *h = hi + 3 * i;
+            if (!(l[0] <= bhi[0] && l[1] <= bhi[1] && l[2] <= bhi[2] && h[0] >= blo[0] && h[1] >= blo[1] &&
+                  h[2] >= blo[2]))
+                continue;
+        }
+        const double o[3] = {base[2 * e], base[2 * e + 1], z};
+        int computed = 0, hit;
+        if (C != NULL) {
+            Centres cs = {C + i * S * 3, NULL, NULL, NULL, NULL, NULL, NULL};
+            hit = env_groups(&cs, r, Rg, S, groups, G, bR, bp, bh, bmask, B, cp, crad, chalf, cmask, Cn, 0, touched) > 0;
+        } else {
+            joint_placements(q + i * dof, dof, axes, points, oMi0, M);
+            computed = 1;
+            for (int64_t k = 0; k < S; k++) have[k] = 0;
+            Centres cs = {NULL, M, sjoint, scentre, buf, have, o};
+            hit = env_groups(&cs, r, Rg, S, groups, G, bR, bp, bh, bmask, B, cp, crad, chalf, cmask, Cn, 1, touched) > 0;
+        }
+        if (!hit) continue;
+        if (!computed) joint_placements(q + i * dof, dof, axes, points, oMi0, M);
+        for (int64_t l = 0; l < L; l++) lnear[l] = lgroup == NULL || lgroup[l] < 0 || touched[lgroup[l]];
+        const uint8_t v = hull_code(M, o, L, ljoint, lplace, K, D, hk, vert, voff, bsph, inner, ioff, kind, Ro, po,
+                                    half, eps, hint, lnear);
+        if (v == 2) {
+            blocked[e] = 1;
+            c = run_start; /* its undecided rows need no coal call */
+        } else if (v == 0) {
+            undecided[c++] = i;
+        }
+    }
+    *n_undecided = c;
 }
 
 /* The boxes lo, hi (N, 3) of configurations' spheres: centres C (N, S, 3), radii r (S,) (the body

@@ -24,6 +24,10 @@ configuration, most of it temporaries and call overhead; compiled, a fraction of
   apart (a separating axis of a polytope that contains each hull), or undecided (coal decides). Like
   the sphere tests it only spares coal calls: the twins agree but for the last bits, and a verdict it
   gives is coal's (``tests/test_hull_bounds.py`` checks both).
+* :func:`body_codes` — the body check of one obstacle in one pass: each configuration's box, its
+  spheres (only the groups that may touch) and its hulls' bounds, a grasp left at its first sure
+  collision; the configurations it leaves undecided go to coal. The verdicts of the three tests above
+  one after the other, without the work whose result is known (``tests/test_body.py`` checks both).
 * :func:`directional_count` — the per-direction estimate's count of directions at many bases
   (:meth:`~ease_of_reach.blocking.directional.DirectionalModel.ers_at`; its NumPy code is the twin).
   Unlike the sphere tests it is an answer: the two agree to ~1e-15 (the order of a product and the
@@ -92,6 +96,9 @@ def _declare(lib):
     lib.ers_spheres_hit_rows.restype = None
     lib.ers_sphere_boxes.argtypes = [P, I, I, P, P, P]
     lib.ers_sphere_boxes.restype = None
+    lib.ers_body_codes.argtypes = [P, I, P, P, I, P, D, P, P, P, P, P, P, P, P, P, P, I, P, P, I, P, P, P, P, P, I,
+                                   P, P, P, P, I, I, P, P, I, P, P, P, P, P, P, P, I, P, P, P, D, P, P, P, P]
+    lib.ers_body_codes.restype = None
     return lib
 
 
@@ -478,6 +485,62 @@ def hull_verdicts(cover: Consts, bounds: Consts, q, off, kind: int, Ro, po, half
                            len(ljoint), pj, pl, len(D), pD, ph, pv, pvo, pb, pi, pio, int(kind), _ptr(Ro), _ptr(po),
                            _ptr(half), float(eps), _ptr(out))
     return out
+
+
+def body_codes(cover: Consts, bounds: Consts, scene: Consts, q: np.ndarray, rows: np.ndarray, owner: np.ndarray,
+               base: np.ndarray, z: float, box: tuple[np.ndarray, np.ndarray], obstacle, n: int,
+               C: np.ndarray | None = None, lo: np.ndarray | None = None, hi: np.ndarray | None = None,
+               hull_group: np.ndarray | None = None, eps: float = 1e-6) -> tuple[np.ndarray, np.ndarray] | None:
+    """The body check of configurations ``q[rows]`` (rad) against one padded box or upright cylinder, in
+    one pass: ``(blocked, undecided)``, ``blocked`` (n,) bool the grasps (``owner``) with a sure
+    collision, ``undecided`` the rows of the other grasps that coal must decide, in order.
+
+    A configuration is apart where its box (``lo``, ``hi`` (N, 3), or None) misses the obstacle's
+    ``box`` (lo (3,), hi (3,)) or no sphere touches it (:func:`scene_hit_rows` of ``scene``, a
+    one-obstacle sphere scene; centres ``C`` (N, S, 3) read in place, or computed), else its hulls'
+    verdict decides (:func:`hull_verdicts`), where a hull whose spheres all miss the obstacle is apart
+    (``hull_group`` (L,): each hull's group of the cover, -1 for none; None: every hull is tested).
+    ``rows`` come in runs of one grasp each (``owner[rows]``),
+    each grasp's arm base at (``base[owner]`` (E, 2), ``z``), m, in the frame of the cup (x, y) and the
+    table top (z); ``obstacle``: ``(kind, Ro, po, half)`` as :func:`hull_verdicts` takes them, in that
+    frame. The verdicts of those three tests one after the other, without the work whose result is
+    known. None without the compiled kernels (the caller runs the three)."""
+    axes, points, oMi0, sjoint, scentre, radius, groups, dref = cover.arrays
+    if _LIB is None or len(axes) + 1 > 64 or len(groups) > 256 or len(sjoint) > 1024 or len(bounds.arrays[0]) > 64:
+        return None
+    rows = np.ascontiguousarray(rows, dtype=np.int64)
+    owner = np.ascontiguousarray(owner, dtype=np.int64)
+    if rows.size and (rows.min() < 0 or rows.max() >= len(owner) or rows.max() >= len(q)
+                      or owner[rows].max() >= min(n, len(base))):
+        raise IndexError(f"rows outside the {min(len(owner), len(q))} configurations or grasps outside the {n}")
+    if C is not None and (not C.flags.c_contiguous or C.dtype != np.float64 or C.shape[1:] != (len(sjoint), 3)):
+        return None
+    for a in (lo, hi):
+        if a is not None and (not a.flags.c_contiguous or a.dtype != np.float64):
+            return None
+    if hull_group is not None:
+        hull_group = np.ascontiguousarray(hull_group, dtype=np.int64)
+        if hull_group.shape != (len(bounds.arrays[0]),) or hull_group.max(initial=-1) >= len(groups):
+            raise ValueError(f"hull groups of shape {hull_group.shape} for {len(bounds.arrays[0])} hulls")
+    q, base = _f(q), _f(base)
+    blo, bhi = _f(box[0]).reshape(3), _f(box[1]).reshape(3)
+    kind, Ro, po, half = obstacle
+    Ro, po, half = _f(Ro).reshape(3, 3), _f(po).reshape(3), _f(np.resize(np.asarray(half, float), 3))
+    blocked = np.zeros(n, dtype=np.uint8)
+    undecided = np.empty(len(rows), dtype=np.int64)
+    count = np.zeros(1, dtype=np.int64)
+    pa, pp, po_, pj, pc, pr, pg, pd = cover.ptrs
+    bR, bp, bh, bm, cp, crad, chalf, cm = scene.ptrs
+    ljoint, lplace, D, hk, vert, voff, bsph, inner, ioff = bounds.arrays
+    qj, ql, qD, qh, qv, qvo, qb, qi, qio = bounds.ptrs
+    _LIB.ers_body_codes(_ptr(rows), len(rows), _ptr(owner), _ptr(q), q.shape[1], _ptr(base), float(z),
+                        None if lo is None else _ptr(lo), None if hi is None else _ptr(hi), _ptr(blo), _ptr(bhi),
+                        None if C is None else _ptr(C), pa, pp, po_, pj, pc, len(sjoint), pr, pg, len(groups), pd,
+                        bR, bp, bh, bm, len(scene.arrays[1]), cp, crad, chalf, cm, len(scene.arrays[4]),
+                        len(ljoint), qj, ql, len(D), qD, qh, qv, qvo, qb, qi, qio, int(kind), _ptr(Ro), _ptr(po),
+                        _ptr(half), float(eps), None if hull_group is None else _ptr(hull_group), _ptr(blocked),
+                        _ptr(undecided), _ptr(count))
+    return blocked.view(bool), undecided[:int(count[0])]
 
 
 def sphere_boxes(C: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:

@@ -203,7 +203,7 @@ class HullBounds:
     INNER_MARGIN = 1e-5
 
     @classmethod
-    def from_arm(cls, arm: ArmModel, directions: int = 100, inner: int = 12) -> "HullBounds":
+    def from_arm(cls, arm: ArmModel, directions: int = 100, inner: int = 40) -> "HullBounds":
         """From the arm's collision geometries (0.2 s for the Panda, 0.8 s for the JACO: docs/BLOCKING.md;
         :meth:`for_arm` keeps it)."""
         from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
@@ -245,7 +245,7 @@ class HullBounds:
     FORMAT = 1
 
     @classmethod
-    def for_arm(cls, arm: ArmModel, directions: int = 100, inner: int = 12) -> "HullBounds":
+    def for_arm(cls, arm: ArmModel, directions: int = 100, inner: int = 40) -> "HullBounds":
         """:meth:`from_arm`, kept in ``<cache>/hulls/bounds-<digest>-v1.npz`` (no objects; ``<cache>`` as
         the hulls': :mod:`~ease_of_reach.arm.hullcache`) under a digest of every geometry's joint,
         placement and vertices and of the settings, so that a process reads it in milliseconds instead
@@ -298,13 +298,12 @@ class HullBounds:
                       (self.vertices, f), (self.vertex_offset, i), (self.bounding, f), (self.inner, f),
                       (self.inner_offset, i))
 
-    def verdicts(self, cover: "SphereCover", q: np.ndarray, off: np.ndarray, obj, base_T_obj: pin.SE3,
-                 eps: float = 1e-6, group: np.ndarray | None = None) -> np.ndarray | None:
-        """(N,) :data:`~ease_of_reach.arm.kernels.COLLIDES` / ``APART`` / ``UNDECIDED`` of configurations
-        ``q`` (N, dof), rad, each with its arm base moved by ``off`` (N, 3), m, against the padded box or
-        cylinder of :class:`~ease_of_reach.arm.collision.EnvObject` ``obj`` at ``base_T_obj``; None for
-        another kind of object (a mesh's polytope, a point cloud). ``group``: as
-        :func:`~ease_of_reach.arm.kernels.hull_verdicts`' (``SKIPPED`` after a sure collision)."""
+    @staticmethod
+    def primitive(obj, base_T_obj: pin.SE3) -> tuple | None:
+        """``(kind, Ro, po, half)`` of :class:`~ease_of_reach.arm.collision.EnvObject` ``obj`` at
+        ``base_T_obj``, as :func:`~ease_of_reach.arm.kernels.hull_verdicts` takes it (0: a box, half its
+        half sizes; 1: an upright cylinder, half = (radius, half height)), m; None for another kind of
+        object (a mesh's polytope, a point cloud, a tilted cylinder)."""
         kind = _primitive(obj)
         if kind is coal.Box:
             k, half = 0, np.asarray(obj.geometry.halfSide, dtype=float)
@@ -314,8 +313,20 @@ class HullBounds:
             k, half = 1, np.array([obj.geometry.radius, obj.geometry.halfLength, 0.0])
         else:
             return None
-        return hull_verdicts(cover.consts, self.consts, q, off, k, base_T_obj.rotation, base_T_obj.translation,
-                             half, eps, group)
+        return k, base_T_obj.rotation, base_T_obj.translation, half
+
+    def verdicts(self, cover: "SphereCover", q: np.ndarray, off: np.ndarray, obj, base_T_obj: pin.SE3,
+                 eps: float = 1e-6, group: np.ndarray | None = None) -> np.ndarray | None:
+        """(N,) :data:`~ease_of_reach.arm.kernels.COLLIDES` / ``APART`` / ``UNDECIDED`` of configurations
+        ``q`` (N, dof), rad, each with its arm base moved by ``off`` (N, 3), m, against the padded box or
+        cylinder of :class:`~ease_of_reach.arm.collision.EnvObject` ``obj`` at ``base_T_obj``; None for
+        another kind of object (:meth:`primitive`). ``group``: as
+        :func:`~ease_of_reach.arm.kernels.hull_verdicts`' (``SKIPPED`` after a sure collision)."""
+        got = self.primitive(obj, base_T_obj)
+        if got is None:
+            return None
+        k, Ro, po, half = got
+        return hull_verdicts(cover.consts, self.consts, q, off, k, Ro, po, half, eps, group)
 
 
 def hull_vertices(geom) -> np.ndarray:

@@ -17,7 +17,8 @@ the spheres alone called 15 % more grasps blocked than coal on the same scenes).
 two bounds of each hull (:class:`~ease_of_reach.arm.spheres.HullBounds`, compiled): a
 sphere inside a hull meeting the obstacle is coal's collision, a separating axis of a polytope around
 the hull is coal's "apart"; coal decides the rest, about a tenth of the configurations the spheres flag (the
-masks are coal's alone on every benchmark scene). :class:`GraspBodies`
+masks are coal's alone on every benchmark scene). The three run as one compiled pass per obstacle
+(:func:`~ease_of_reach.arm.kernels.body_codes`), which leaves a grasp at its first sure collision. :class:`GraspBodies`
 holds the configurations' spheres; :meth:`GraspBodies.blocked` gives one obstacle's mask, kept per
 obstacle so that a scene in which one obstacle moved recomputes that one's only. In a scene's masks
 (:meth:`GraspBodies.masks`) an obstacle is checked only at the grasps no other obstacle blocks (the
@@ -136,6 +137,7 @@ class GraspBodies:
         # (N, S, 3): x, y cup-relative, z above the table top (m); (N, 3) each configuration's box
         self.centres, self.lo, self.hi = _place(cover, self.q, self.base[self.owner], self.base_above_table)
         self._cache: dict = {}
+        self._probes: dict = {}  # obstacle key -> _Probe, least recently used first
         # one check at a time per bodies (the viewer's thread and the caller's may share a model): the
         # obstacles' cache entries, the alternatives' placement and the sphere buffer are shared state
         self._lock = threading.RLock()
@@ -247,8 +249,8 @@ class GraspBodies:
             need = np.flatnonzero(~hit & ~e[5])
             if len(need):
                 rel = self._relative(obstacles[i], cup_xy)
-                e[3][need] = _hits(self, rel, h.q, _taker(h.centres), h.lo, h.hi, np.arange(len(h.q)), h.base, need,
-                                   len(h.q))[need]
+                e[3][need] = _hits(self, rel, h.q, h.owner, h.base, need, len(h.q), h.centres, h.lo, h.hi,
+                                   h.placed)[need]
                 e[5][need] = True
                 hit |= e[3]
         dead = np.bincount(h.cell[hit], minlength=len(h.cells)) == h.n_homes
@@ -286,9 +288,32 @@ class GraspBodies:
         need = need & ~entry[4]
         if need.any():
             rows = np.flatnonzero(need[self.owner])
-            entry[0][need] = _hits(self, rel, self.q, _taker(self.centres), self.lo, self.hi, self.owner, self.base,
-                                   rows, len(self.group))[need]
+            entry[0][need] = _hits(self, rel, self.q, self.owner, self.base, rows, len(self.group), self.centres,
+                                   self.lo, self.hi, self._placed)[need]
             entry[4][need] = True
+
+    @functools.cached_property
+    def hull_group(self) -> np.ndarray:
+        """(L,) each hull's (:attr:`hull_bounds`: the arm's collision geometries in order) group of
+        spheres in :attr:`cover`, -1 where it has none."""
+        present = np.unique(self.cover.geom)
+        return np.array([int(np.searchsorted(present, g)) if g in present else -1
+                         for g in range(len(self.hull_bounds.joint))], dtype=np.int64)
+
+    def _probe(self, o) -> "_Probe":
+        """Cup-relative obstacle ``o``'s :class:`_Probe` (the last :data:`PROBES` are kept)."""
+        key = o.model_dump_json()
+        got = self._probes.pop(key, None)
+        if got is None:
+            got = _Probe(self, o)
+            while len(self._probes) >= PROBES:
+                self._probes.pop(next(iter(self._probes)))
+        self._probes[key] = got
+        return got
+
+    def _placed(self):
+        """``(maybe_hit, lo, hi)`` of the first tier, for the three tests of :func:`_hits`."""
+        return _taker(self.centres), self.lo, self.hi
 
     @functools.cached_property
     def hull_bounds(self):
@@ -314,12 +339,19 @@ class _Homes:
         xy = np.column_stack([np.asarray(x)[self.cells[:, 1]] - cup_xy[0], np.asarray(y)[self.cells[:, 0]] - cup_xy[1]])
         self.base = xy[self.cell]  # (H, 2) each branch's base, cup-relative (m)
         self.centres, self.lo, self.hi = _place(bodies.cover, self.q, self.base, bodies.base_above_table)
+        self.owner = np.arange(len(self.q))  # one configuration a branch
+
+    def placed(self):
+        """``(maybe_hit, lo, hi)`` of the home branches, for the three tests of :func:`_hits`."""
+        return _taker(self.centres), self.lo, self.hi
 
 
 class _Alternatives:
     """The second tier of :class:`GraspBodies`: grasps ``items`` [(pair index, configurations (steps, dof),
     rad), ...], each configuration's spheres placed the first time one of its grasps is checked (most
-    are never needed: only the pairs whose first-tier grasps are all blocked are)."""
+    are never needed: only the pairs whose first-tier grasps are all blocked are). The placed spheres
+    are held in one array whose memory is taken only as rows are placed (8 bytes x 3 a sphere: at most
+    about 113 MB for the JACO's 106,689 configurations of 44 spheres, if every one is placed)."""
 
     def __init__(self, bodies: GraspBodies, items: list):
         self.bodies = bodies
@@ -336,40 +368,32 @@ class _Alternatives:
         self.lo = np.zeros((len(self.q), 3))  # each placed configuration's box
         self.hi = np.zeros((len(self.q), 3))
         self.placed = np.zeros(len(items), dtype=bool)
-        # the placed configurations' spheres, in the batches they were placed in (not copied into one array)
-        self._batches: list[np.ndarray] = []
-        self._batch = np.full(len(self.q), -1, dtype=np.int64)
-        self._offset = np.zeros(len(self.q), dtype=np.int64)
-
-    def maybe_hit(self, rows: np.ndarray, spheres, cover) -> np.ndarray:
-        """(len(rows),) whether the spheres of placed configurations ``rows`` (ordered by batch: :meth:`hits`
-        orders them so) may touch ``spheres``' obstacle (:func:`_spheres_hit`, batch by batch)."""
-        b = self._batch[rows]
-        cuts = np.flatnonzero(np.diff(b)) + 1
-        return np.concatenate([np.zeros(0, dtype=bool)] + [
-            _spheres_hit(self._batches[int(b[a])], self._offset[rows[a:z]], spheres, cover)
-            for a, z in zip(np.concatenate([[0], cuts]).tolist(), np.concatenate([cuts, [len(rows)]]).tolist())
-            if z > a])
+        self._centres: np.ndarray | None = None  # (M, S, 3), rows written as they are placed
 
     def rows(self, grasps: np.ndarray) -> np.ndarray:
         """The configurations' indices of ``grasps`` (in order)."""
         n = self.count[grasps]
         return np.repeat(self.start[grasps] - np.concatenate([[0], np.cumsum(n)[:-1]]), n) + np.arange(n.sum())
 
-    def hits(self, o, grasps: np.ndarray) -> np.ndarray:
-        """(len(grasps),) bool: which of ``grasps`` cup-relative obstacle ``o`` meets (as :meth:`GraspBodies.blocked`)."""
+    def centres(self, grasps: np.ndarray) -> np.ndarray:
+        """(M, S, 3) the configurations' sphere centres (cup-relative x, y, z above the table top, m),
+        placed for every configuration of ``grasps`` (the other rows are not read)."""
         b = self.bodies
+        if self._centres is None:
+            self._centres = np.empty((len(self.q), len(b.cover.radius), 3))
         todo = grasps[~self.placed[grasps]]
         if len(todo):
             rows = self.rows(todo)
-            C, self.lo[rows], self.hi[rows] = _place(b.cover, self.q[rows], self.base[self.owner[rows]], b.base_above_table)
-            self._batch[rows] = len(self._batches)
-            self._offset[rows] = np.arange(len(rows))
-            self._batches.append(C)
+            self._centres[rows], self.lo[rows], self.hi[rows] = _place(b.cover, self.q[rows],
+                                                                        self.base[self.owner[rows]], b.base_above_table)
             self.placed[todo] = True
-        rows = self.rows(grasps)
-        rows = rows[np.argsort(self._batch[rows], kind="stable")]  # a grasp's configurations stay consecutive
-        out = _hits(b, o, self.q, self.maybe_hit, self.lo, self.hi, self.owner, self.base, rows, len(self.group))
+        return self._centres
+
+    def hits(self, o, grasps: np.ndarray) -> np.ndarray:
+        """(len(grasps),) bool: which of ``grasps`` cup-relative obstacle ``o`` meets (as :meth:`GraspBodies.blocked`)."""
+        C = self.centres(grasps)
+        out = _hits(self.bodies, o, self.q, self.owner, self.base, self.rows(grasps), len(self.group), C, self.lo,
+                    self.hi, lambda: (_taker(C), self.lo, self.hi))
         return out[grasps]
 
 
@@ -423,51 +447,88 @@ def _boxes(C: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
-def _hits(b: GraspBodies, o, q, maybe_hit, lo_, hi_, owner, base, rows: np.ndarray, n: int) -> np.ndarray:
-    """(n,) bool: the grasps (``owner`` of each configuration) among configurations ``rows`` that
-    cup-relative obstacle ``o`` meets at some configuration: coal's verdict on those the spheres
-    cannot prove apart. ``q``, ``maybe_hit`` ((rows, spheres, cover) -> whether their spheres may touch
-    the obstacle: :func:`_spheres_hit`), ``lo_``/``hi_`` (each
-    configuration's box), ``base`` (each grasp's, cup-relative): one tier's (:class:`GraspBodies`,
-    :class:`_Alternatives`)."""
-    out = np.zeros(n, dtype=bool)
-    lo, hi = _bound(o, b.padding)
-    near = rows[np.all(lo_[rows] <= hi, axis=1) & np.all(hi_[rows] >= lo, axis=1)]
-    if len(near) == 0:
-        return out
-    import pinocchio as pin
+class _Probe:
+    """One cup-relative obstacle ``o`` as the body check of :class:`GraspBodies` ``b`` tests it: its padded
+    bound (:attr:`lo`, :attr:`hi`, m), its objects in a scene whose cup is at the origin (padded as the
+    engine pads them), their sphere scene (the frame: cup-relative x, y, z above the table top), the
+    primitive the hulls' bounds take (None for another kind of object) and, made when first needed,
+    coal's checker of the arm against them. Kept for the last few obstacles (:data:`PROBES`): a scene's
+    obstacle is checked by each tier in turn."""
 
-    from ..arm.collision import CollisionChecker, env_objects
-    from ..arm.kernels import COLLIDES, UNDECIDED
-    from ..arm.spheres import SphereScene
+    def __init__(self, b: "GraspBodies", o):
+        import pinocchio as pin
 
-    # the obstacle in a scene whose cup is at the origin (``o`` is cup-relative), padded as the engine pads
-    # it; not validated again (that scene's cup is the training one: a valid scene's obstacle may overlap
-    # it, e.g. next to a thinner target, or a point cloud's box around the cup)
-    scene = b._table_scene.model_copy(update={"obstacles": [o]})
-    objects = [obj for obj in env_objects(scene, b.padding) if obj.kind == "obstacle"]
-    table_z = scene.table.height
-    # the spheres first (the engine's compiled prefilter; the frame of the centres: cup-relative x, y,
-    # z above the table top), then coal on the configurations they cannot prove apart
-    spheres = SphereScene.from_objects(objects, pin.SE3(np.eye(3), np.array([0.0, 0.0, table_z])), b.cover.joint)
-    flagged = near[maybe_hit(near, spheres, b.cover)]
+        from ..arm.collision import env_objects
+        from ..arm.spheres import SphereScene
+
+        self.lo, self.hi = _bound(o, b.padding)
+        # not validated again (that scene's cup is the training one: a valid scene's obstacle may overlap
+        # it, e.g. next to a thinner target, or a point cloud's box around the cup)
+        scene = b._table_scene.model_copy(update={"obstacles": [o]})
+        self.objects = [obj for obj in env_objects(scene, b.padding) if obj.kind == "obstacle"]
+        self.table_z = table_z = scene.table.height
+        self.spheres = SphereScene.from_objects(self.objects, pin.SE3(np.eye(3), np.array([0.0, 0.0, table_z])),
+                                                b.cover.joint)
+        self.prim = None
+        if len(self.objects) == 1 and not (self.spheres.polytopes or self.spheres.voxel_sets):
+            self.prim = b.hull_bounds.primitive(self.objects[0], self.table_T_obj(0))
+        self._arm = b.arm
+        self._checker = None
+
+    def table_T_obj(self, i: int):
+        """Object ``i``'s placement in the frame of the cup (x, y) and the table top (z)."""
+        import pinocchio as pin
+
+        return pin.SE3(np.eye(3), np.array([0.0, 0.0, -self.table_z])) * self.objects[i].world_T_obj
+
+    @property
+    def checker(self):
+        """Coal's test of the arm (no self-collision) against the objects."""
+        if self._checker is None:
+            from ..arm.collision import CollisionChecker
+
+            self._checker = CollisionChecker(self._arm, self.objects, self_collision=False)
+        return self._checker
+
+
+#: How many obstacles' :class:`_Probe` a :class:`GraspBodies` keeps (the last used).
+PROBES = 32
+
+
+def _hits(b: GraspBodies, o, q, owner, base, rows: np.ndarray, n: int, C: np.ndarray | None = None,
+          lo_: np.ndarray | None = None, hi_: np.ndarray | None = None, placed=None) -> np.ndarray:
+    """(n,) bool: the grasps (``owner`` of each configuration) among configurations ``rows`` (in runs
+    of one grasp each) that cup-relative obstacle ``o`` meets at some configuration: coal's verdict on
+    those the spheres and the hulls' bounds cannot decide. ``q`` (rad), ``base`` (each grasp's,
+    cup-relative, m), ``C`` (each configuration's sphere centres, or None: computed as needed),
+    ``lo_``/``hi_`` (each configuration's box, or None): one tier's (:class:`GraspBodies`,
+    :class:`_Alternatives`). The compiled pass (:func:`~ease_of_reach.arm.kernels.body_codes`) decides
+    what it can; without it (or for an obstacle that is not one box or cylinder) the three tests run
+    one after the other, ``placed()`` giving ``(maybe_hit, lo_, hi_)`` for it (:func:`_spheres_hit`)."""
+    from ..arm.kernels import COLLIDES, UNDECIDED, body_codes
+
+    probe = b._probe(o)
+    got = None
+    if probe.prim is not None:
+        got = body_codes(b.cover.consts, b.hull_bounds.consts, probe.spheres.consts, q, rows, owner, base,
+                         b.base_above_table, (probe.lo, probe.hi), probe.prim, n, C=C, lo=lo_, hi=hi_, hull_group=b.hull_group)
+    if got is not None:
+        out, flagged = got
+    else:  # the spheres, then the hulls' bounds (a sure collision blocks its grasp, apart needs no coal)
+        out = np.zeros(n, dtype=bool)
+        maybe_hit, lo_, hi_ = placed()
+        near = rows[np.all(lo_[rows] <= probe.hi, axis=1) & np.all(hi_[rows] >= probe.lo, axis=1)]
+        flagged = near[maybe_hit(near, probe.spheres, b.cover)]
+        if len(flagged) and probe.prim is not None:
+            off = np.column_stack([base[owner[flagged]], np.full(len(flagged), b.base_above_table)])
+            codes = b.hull_bounds.verdicts(b.cover, q[flagged], off, probe.objects[0], probe.table_T_obj(0),
+                                           group=owner[flagged])
+            out[owner[flagged[codes == COLLIDES]]] = True
+            flagged = flagged[(codes == UNDECIDED) & ~out[owner[flagged]]]
     if len(flagged) == 0:
         return out
-    # then the hulls' bounds: a sure collision blocks its grasp, a configuration proven apart needs no
-    # coal call (the verdicts are coal's: :class:`~ease_of_reach.arm.spheres.HullBounds`)
-    codes = None
-    if len(objects) == 1:
-        off = np.column_stack([base[owner[flagged]], np.full(len(flagged), b.base_above_table)])
-        codes = b.hull_bounds.verdicts(b.cover, q[flagged], off, objects[0],
-                                       pin.SE3(np.eye(3), np.array([0.0, 0.0, -table_z])) * objects[0].world_T_obj,
-                                       group=owner[flagged])
-    if codes is not None:
-        out[owner[flagged[codes == COLLIDES]]] = True
-        flagged = flagged[(codes == UNDECIDED) & ~out[owner[flagged]]]
-        if len(flagged) == 0:
-            return out
-    checker = CollisionChecker(b.arm, objects, self_collision=False)
-    z = table_z + b.base_above_table
+    checker = probe.checker
+    z = probe.table_z + b.base_above_table
     current, done = None, -1
     for i, e in zip(flagged.tolist(), owner[flagged].tolist()):  # a grasp's configurations are consecutive
         if e == done:
