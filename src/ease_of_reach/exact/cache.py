@@ -13,6 +13,7 @@ Lengths are metres, angles radians.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 from pathlib import Path
@@ -38,7 +39,13 @@ def packaged_empty_dir():
 def library_versions() -> dict[str, str]:
     """Versions of the libraries whose numbers an exact map depends on (IK, collision, planner, arrays,
     and the package the shipped arms' URDFs and meshes come from; a user arm's own mesh files are not
-    hashed: after editing them, clear the cache)."""
+    hashed: after editing them, clear the cache). Read once a process (each read of the installed
+    packages' metadata costs about 30 ms): a copy each call."""
+    return dict(_library_versions())
+
+
+@functools.lru_cache(maxsize=1)
+def _library_versions() -> dict[str, str]:
     from importlib.metadata import PackageNotFoundError, version
 
     out = {}
