@@ -1,4 +1,4 @@
-"""What each learned part of the shipped default estimate (the grasp re-check) is worth, on whole scenes.
+"""What each part of the shipped default estimate (the grasp re-check) is worth, on whole scenes.
 
     nice -n 10 .venv/bin/python benchmarks/ablate_recheck.py SCENE_DIR EXACT_DIR [--out FILE.json] [--workers N]
 
@@ -6,20 +6,18 @@ SCENE_DIR: a family's scene files (``*.yaml``, e.g. benchmarks/scenes/validation
 folder per scene holding its exact map as ``<scene>/exact.json`` (``ers evaluate``'s layout; a scene
 without one, or with one of other settings, is computed there first, resumably). Each variant is the
 shipped JACO model (``data/models/jaco.json``) loaded afresh (no memo shared between variants) with
-some learned part removed:
+one part of its geometry left out (it has nothing learned left to remove: the learned plateau and
+chances of the model-file version 1 were removed after this script showed they changed no cell):
 
-* ``no plateau``: the learned per-direction plateau h = 0 (its tables zeroed);
-* ``alternative = 1``: every direction whose first-tier grasp the arm's body meets but another IK
-  branch is clear counts whole (the learned chance ``alternative_`` set to 1);
-* ``rescue = 0``: a direction whose every IK branch is blocked counts 0 (``rescue_`` set to 0);
-* ``nothing learned``: the three together;
-* ``nothing learned, no hand sweep``: and the hand's swept volume (geometry) not checked either;
-* ``no hand sweep``: the full model without the hand's sweep.
+* ``no other IK branches``: only the cached grasp and the top grasp's rolls count, not the other IK
+  branches of the arm (``alternatives`` False);
+* ``no hand sweep``: the hand's swept volume not checked.
 
-Prints and writes (``--out``) each variant's ARE and Type 1/2/3 per scene and their mean / sums, and
-how many cells of its maps differ from the full model's (``changed_cells``, of ``cells``) and the
-largest change of the unrounded count of directions at any cell of any target (``max_count_change``:
-what placement and the calibration read).
+Prints and writes (``--out``) each variant's ARE and Type 1/2/3 per scene and their mean / sums, how
+many cells of its maps differ from the full model's (``changed_cells``, of ``cells``), the largest
+change of the unrounded count of directions at any cell of any target (``max_count_change``: what
+placement and the calibration read), and the scenes whose chosen base (``ers place``) moved
+(``moved_placements``; their exact ERS is not checked here).
 """
 
 from __future__ import annotations
@@ -32,11 +30,7 @@ from pathlib import Path
 import numpy as np
 
 VARIANTS = (("full", {}),
-            ("no plateau", {"plateau": False}),
-            ("alternative = 1", {"alternative": 1.0}),
-            ("rescue = 0", {"rescue": 0.0}),
-            ("nothing learned", {"plateau": False, "alternative": 1.0, "rescue": 0.0}),
-            ("nothing learned, no hand sweep", {"plateau": False, "alternative": 1.0, "rescue": 0.0, "hand": False}),
+            ("no other IK branches", {"alternatives": False}),
             ("no hand sweep", {"hand": False}))
 
 
@@ -65,18 +59,13 @@ def exact_map(scene, d: Path, workers):
     return m
 
 
-def variant_model(plateau: bool = True, alternative: float | None = None, rescue: float | None = None):
-    """The shipped default model, a fresh object, with the given learned parts replaced."""
+def variant_model(alternatives: bool = True):
+    """The shipped default model, a fresh object; without the other IK branches where ``alternatives`` is False."""
     from ease_of_reach.blocking.directional import DirectionalModel
     from ease_of_reach.estimate import shipped_model_path
 
     m = DirectionalModel.load(shipped_model_path())
-    if not plateau:
-        m.ring_, m.top_ = np.zeros_like(m.ring_), np.zeros_like(m.top_)
-    if alternative is not None:
-        m.alternative_ = np.full_like(m.alternative_, alternative)
-    if rescue is not None:
-        m.rescue_ = np.full_like(m.rescue_, rescue)
+    m.alternatives = m.alternatives and alternatives
     return m
 
 
@@ -99,6 +88,7 @@ def main(argv=None) -> int:
     from ease_of_reach.blocking.hand import TOP, TOP_BINS
     from ease_of_reach.estimate import estimate
     from ease_of_reach.metrics import accuracy
+    from ease_of_reach.placement import place
     from ease_of_reach.scene import load_scene
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -115,26 +105,32 @@ def main(argv=None) -> int:
     def no_hand(scene, *a, obstacles=None, **kw):
         return np.zeros((len(scene.obstacles if obstacles is None else obstacles), TOP + TOP_BINS), dtype=bool)
 
-    out, full, full_counts = {}, {}, {}
+    out, full, full_counts, full_bases = {}, {}, {}, {}
     for name, v in VARIANTS:
         D.hand_blocked = real_hand if v.get("hand", True) else no_hand
         try:
-            m = variant_model(v.get("plateau", True), v.get("alternative"), v.get("rescue"))
+            m = variant_model(v.get("alternatives", True))
             maps = {n: estimate(scenes[n], m).ers for n in names}
             counts = {n: unrounded(scenes[n], m) for n in names}
+            bases = {n: (None if (b := place(scenes[n], model=m).best) is None else [round(float(c), 9) for c in b.base_xy])
+                     for n in names}
         finally:
             D.hand_blocked = real_hand
         rows = {n: accuracy(maps[n], exact[n].ers).to_dict() for n in names}
         full = full or maps
         full_counts = full_counts or counts
+        full_bases = full_bases or bases
+        moved_at = [n for n in names if bases[n] != full_bases[n]]
         moved = max(float(np.max(np.abs(a - b))) for n in names for a, b in zip(counts[n], full_counts[n]))
         changed = sum(int((np.abs(maps[n] - full[n]) > 1e-9).sum()) for n in names)
         cells = sum(int(maps[n].size) for n in names)
         mean = float(np.mean([r["are"] for r in rows.values()]))
         t = [sum(r[k] for r in rows.values()) for k in ("type1", "type2", "type3")]
         out[name] = {"mean_are": mean, "type1": t[0], "type2": t[1], "type3": t[2], "changed_cells": changed, "max_count_change": moved,
+                     "moved_placements": moved_at,
                      "cells": cells, "scenes": rows}
-        print(f"{name:32s} mean ARE {mean:.4f}  Type 1/2/3 {t[0]}/{t[1]}/{t[2]}  changed {changed}/{cells}  count ±{moved:.3f}  "
+        print(f"{name:22s} mean ARE {mean:.4f}  Type 1/2/3 {t[0]}/{t[1]}/{t[2]}  changed {changed}/{cells}  count ±{moved:.3f}  "
+              f"placements moved {len(moved_at)} {' '.join(moved_at)}  "
               + " ".join(f"{r['are']:.3f}" for r in rows.values()), flush=True)
     if args.out is not None:
         from ease_of_reach.fileio import atomic_write_text

@@ -10,7 +10,6 @@ import pytest
 
 from ease_of_reach.blocking.body import GraspBodies, _bound, rescue_rates
 from ease_of_reach.errors import ErsError
-from ease_of_reach.scene import scene_from_dict
 
 from conftest import SMALL_OBSTACLES, make_scene
 
@@ -97,23 +96,32 @@ def shipped():
     from ease_of_reach.estimate import load_model
 
     m = load_model()
-    if m.rescue_ is None:
+    if not m.body_check:
         pytest.skip("the shipped model has no body section")
     return m
 
 
-def test_the_estimate_weighs_each_blocked_grasp_by_its_chance(shipped):
-    """Where the arm's body at a cached grasp meets an obstacle the direction's survival is the rest of
-    the estimate's times its chance (another IK branch clear: ``alternative``; none: ``rescue``);
-    elsewhere the estimate is the one without the body check."""
-    from ease_of_reach.blocking.directional import body_weights
+def learned_twin(model):
+    """``model`` (a grasp re-check) as a model file without the body check and with a zero plateau: the same
+    hand's sweep and empty map, R_d = 1 everywhere (built through the file format, no private state)."""
+    from ease_of_reach.blocking.directional import DirectionalModel
 
+    d = model.to_dict()
+    d.pop("body")
+    gd, gs, gp = [0.2, 0.75], [0.1, 0.5], np.linspace(-np.pi, np.pi, 4, endpoint=False).tolist()
+    d["plateau"] = {"distance_grid": gd, "size_grid": gs, "phi_grid": gp, "bandwidth": [0.1, 0.1, 0.1],
+                    "ring": np.zeros((2, 2, 2, 4)).tolist(), "top": np.zeros((2, 2)).tolist()}
+    return DirectionalModel.from_dict(d)
+
+
+def test_the_estimate_drops_each_direction_whose_every_grasp_is_blocked(shipped):
+    """Where the arm's body meets an obstacle at every grasp of a (cell, direction) (the cached one, the top
+    grasp's rolls, the other IK branches), or at every home branch of a cell, that direction counts 0 there;
+    elsewhere the estimate is the one without the body check: nothing learned, 0 or 1."""
     scene = make_scene([{"shape": "box", "position": [-0.25, 0.05], "size": [0.08, 0.08, 0.3], "yaw": 0.2}],
                        grid={"cells": 20, "spacing": 0.1})
-    plain = copy.copy(shipped)
-    plain.rescue_ = plain.alternative_ = None
-    plain.__dict__.pop("_bodies", None)
-    plain.__dict__.pop("_obstacle_cache", None)
+    plain = learned_twin(shipped)
+    assert not plain.body_check and plain.bodies() is None
     x, y = scene.grid_xy()
     X, Y = np.meshgrid(x, y)
     P = np.column_stack([X.ravel(), Y.ravel()])
@@ -121,15 +129,12 @@ def test_the_estimate_weighs_each_blocked_grasp_by_its_chance(shipped):
     ref = plain.direction_survival(scene, P).reshape(len(y), len(x), 17)
     bodies = shipped.bodies()
     first, every = bodies.masks(scene.obstacles, tuple(scene.target.position))  # (17, ny, nx) each
-    Bt = np.moveaxis(first, 0, -1)
+    assert shipped.alternatives and (first & ~every).any()  # another IK branch clear: the direction stays
+    Bt = np.moveaxis(every, 0, -1)
     assert (Bt & (ref > 0)).sum() > 20  # the box is in the arm's way at many grasps the rest keeps
     dead = bodies.homeless(scene.obstacles, tuple(scene.target.position))  # (ny, nx): no free home: 0
-    w = np.moveaxis(body_weights(first, every, shipped.rescue_, shipped.alternative_), 0, -1) * ~dead[..., None]
-    alt = shipped.rescue_ if shipped.alternative_ is None else shipped.alternative_
-    want = np.where(np.moveaxis(every, 0, -1), shipped.rescue_[None, None, :], alt[None, None, :]) * ~dead[..., None]
-    np.testing.assert_allclose(w[Bt], want[Bt], atol=1e-12)
-    np.testing.assert_allclose(got[Bt], (ref * w)[Bt], atol=1e-12)
-    np.testing.assert_allclose(got[~Bt], (ref * ~dead[..., None])[~Bt], atol=1e-12)
+    keep = ~Bt & ~dead[..., None]
+    np.testing.assert_allclose(got, ref * keep, atol=1e-12)
     # the compiled count reads the same grids
     ers = shipped.ers_at(scene, P) * shipped.cdgt_max_empty
     np.testing.assert_allclose(ers, got.reshape(-1, 17).sum(axis=1), atol=1e-9)
@@ -139,29 +144,50 @@ def test_body_section_round_trip_and_bad_values(shipped, tmp_path):
     from ease_of_reach.blocking.directional import DirectionalModel
 
     p = shipped.save(tmp_path / "m.json")
+    d = json.loads(p.read_text())
+    assert d["version"] == 2 and d["body"] == {"alternatives": True} and "plateau" not in d
     back = DirectionalModel.load(p)
-    np.testing.assert_array_equal(back.rescue_, shipped.rescue_)
-    d = json.loads(p.read_text())
-    d["body"]["rescue"] = d["body"]["rescue"][:5]
-    (tmp_path / "bad.json").write_text(json.dumps(d))
-    with pytest.raises(ErsError, match=r"bad\.json.*body.*rescue.*17"):
-        DirectionalModel.load(tmp_path / "bad.json")
-    d = json.loads(p.read_text())
-    d.pop("body")
-    (tmp_path / "old.json").write_text(json.dumps(d))
-    assert DirectionalModel.load(tmp_path / "old.json").rescue_ is None  # a model file of before: no check
-    # the alternatives' chance: kept, validated, and optional (the files before the evening of 2026-12-21 have none)
-    m = copy.copy(shipped)
-    m.alternative_ = np.linspace(0.2, 0.9, 17)
-    d = json.loads(m.save(tmp_path / "alt.json").read_text())
-    np.testing.assert_array_equal(DirectionalModel.load(tmp_path / "alt.json").alternative_, m.alternative_)
-    d["body"]["alternative"] = [0.5] * 16 + [1.5]
-    (tmp_path / "bad-alt.json").write_text(json.dumps(d))
-    with pytest.raises(ErsError, match=r"bad-alt\.json.*body.*alternative"):
-        DirectionalModel.load(tmp_path / "bad-alt.json")
-    d["body"].pop("alternative")
-    (tmp_path / "no-alt.json").write_text(json.dumps(d))
-    assert DirectionalModel.load(tmp_path / "no-alt.json").alternative_ is None
+    assert back.body_check and back.alternatives and back.ring_ is None
+
+    def write(name, d):
+        (tmp_path / name).write_text(json.dumps(d))
+        return tmp_path / name
+
+    bad = copy.deepcopy(d)
+    bad["body"]["alternatives"] = "yes"
+    with pytest.raises(ErsError, match=r"bad\.json.*body\.alternatives"):
+        DirectionalModel.load(write("bad.json", bad))
+    bad["body"] = {}
+    with pytest.raises(ErsError, match=r"bad\.json.*body.*alternatives"):
+        DirectionalModel.load(write("bad.json", bad))
+    # a grasp re-check carries nothing learned
+    bad = copy.deepcopy(d)
+    bad["plateau"] = learned_twin(shipped).to_dict()["plateau"]
+    with pytest.raises(ErsError, match=r"bad\.json.*no learned plateau"):
+        DirectionalModel.load(write("bad.json", bad))
+    # without a body section, the learned plateau is required
+    bad = copy.deepcopy(d)
+    bad.pop("body")
+    with pytest.raises(ErsError, match=r"bad\.json.*plateau.*required"):
+        DirectionalModel.load(write("bad.json", bad))
+    # a version-1 file (its learned chances and plateau): loads as the grasp re-check, the chances validated
+    # and not read; without "alternative" the other IK branches are not checked
+    old = copy.deepcopy(d)
+    old.update(version=1, plateau=learned_twin(shipped).to_dict()["plateau"],
+               body={"rescue": [0.1] * 17, "alternative": [0.9] * 17})
+    m = DirectionalModel.load(write("old.json", old))
+    assert m.body_check and m.alternatives and m.ring_ is None
+    old["body"] = {"rescue": [0.1] * 17}
+    m = DirectionalModel.load(write("old.json", old))
+    assert m.body_check and not m.alternatives
+    old["body"]["rescue"] = [0.1] * 5
+    with pytest.raises(ErsError, match=r"old\.json.*body.*rescue.*17"):
+        DirectionalModel.load(write("old.json", old))
+    old["body"] = {"rescue": [0.1] * 17, "alternative": [0.5] * 16 + [1.5]}
+    with pytest.raises(ErsError, match=r"old\.json.*body.*alternative"):
+        DirectionalModel.load(write("old.json", old))
+    old.pop("body")  # a version-1 file without the body check: its learned parts
+    assert not DirectionalModel.load(write("old.json", old)).body_check
 
 
 def test_free_approaches_are_the_grasps_the_engine_would_plan_for(small_empty_scene):
@@ -320,22 +346,6 @@ def test_alternatives_are_computed_once_and_read_back(small_empty, small_empty_s
         assert len(back[key]) == len(got[key])
         for a, c in zip(back[key], got[key]):
             np.testing.assert_array_equal(a, c)
-
-
-def test_body_weights_three_classes():
-    from ease_of_reach.blocking.directional import body_weights
-
-    first = np.zeros((17, 1, 3), dtype=bool)
-    every = np.zeros_like(first)
-    first[2, 0, 1] = first[2, 0, 2] = True
-    every[2, 0, 2] = True
-    rescue, alt = np.full(17, 0.1), np.full(17, 0.8)
-    w = body_weights(first, every, rescue, alt)
-    assert w[2, 0, 0] == 1.0 and w[2, 0, 1] == pytest.approx(0.8) and w[2, 0, 2] == pytest.approx(0.1)
-    assert (np.delete(w, 2, axis=0) == 1.0).all()
-    # a model without the alternatives' chance: every blocked pair has the rescue chance
-    w = body_weights(first, first, rescue, None)
-    assert w[2, 0, 1] == pytest.approx(0.1) and w[2, 0, 2] == pytest.approx(0.1)
 
 
 @pytest.mark.parametrize("arm,workers", [("jaco", 1), ("panda", 2)])

@@ -72,11 +72,13 @@ def test_placement_asks_for_a_base_the_estimate_is_sure_of(monkeypatch):
     assert usual.p_feasible is not None and usual.p_feasible >= C.MIN_FEASIBLE
     cmax = load_model().cdgt_max_empty
     est = usual.ers * cmax
-    # a calibration that doubts every base estimated at or below the usual choice's count
-    doubt = Calibration((0.0, est + 1e-6), (0.5, 0.99), (1, 1))
+    # a calibration that doubts every base estimated within half a direction of the usual choice's count
+    # or above it (the re-check counts whole directions at its cells: no base there beats that count by a
+    # fraction) and trusts the others
+    doubt = Calibration((0.0, est - 0.5), (0.99, 0.5), (1, 1))
     monkeypatch.setattr(C, "calibration_for", lambda e: doubt)
     sure = place(scene, opts).best
-    assert sure.ers * cmax > est and sure.p_feasible == 0.99 and tuple(sure.base_xy) != tuple(usual.base_xy)
+    assert sure.ers * cmax < est - 0.5 and sure.p_feasible == 0.99 and tuple(sure.base_xy) != tuple(usual.base_xy)
     # no base is sure: the best one anyway, its doubt reported
     monkeypatch.setattr(C, "calibration_for", lambda e: Calibration((0.0,), (0.5,), (1,)))
     anyway = place(scene, opts).best

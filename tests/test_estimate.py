@@ -485,4 +485,6 @@ def test_map_json_keeps_the_unrounded_count(default_scene, tmp_path):
     back = ErsMap.load(tmp_path / "map.json")
     raw = np.asarray(back.meta["cdgt_est"])
     np.testing.assert_allclose(np.round(raw) / m.cdgt_max_empty, m.ers, atol=1e-12)
-    assert np.abs(raw - np.round(raw)).max() > 0.01  # the map rounds; the count it came from does not
+    assert raw.max() > 3  # a count, not an ERS
+    # the grasp re-check learns nothing: at its own cells every direction is 0 or 1, so is the count
+    np.testing.assert_allclose(raw, np.round(raw), atol=1e-9)

@@ -137,11 +137,17 @@ def figure_plateau(model, path, size: float = 0.2) -> Path:
     """The per-direction model's base-independent blocking for a cube of side ``size`` m facing the cup.
 
     Rows: the horizontal and the 45° directions; columns: (a) the hand's sweep (geometry: 1 where
-    the hand meets the cube on its way in) and (b) the learned plateau h (what else blocks the
-    direction at every base), over the cube's distance to the cup and the angle between the
-    direction's azimuth and the cube's bearing.
+    the hand meets the cube on its way in) and, for a model without the body check, (b) the learned
+    plateau h (what else blocks the direction at every base; the grasp re-check has none), over the
+    cube's distance to the cup (the training range) and the angle between the direction's azimuth and
+    the cube's bearing.
     """
-    gd = np.linspace(model.distance_grid_[0], model.distance_grid_[-1], 23)
+    learns = model.distance_grid_ is not None
+    if learns:
+        lo, hi = float(model.distance_grid_[0]), float(model.distance_grid_[-1])
+    else:
+        lo, hi = ((model.provenance_ or {}).get("distance_range") or (0.2, 0.75))[:2]
+    gd = np.linspace(float(lo), float(hi), 23)
     phis = np.linspace(-np.pi, np.pi, 73)
     hand = np.zeros((2, gd.size, phis.size))
     learned = np.zeros((2, gd.size, phis.size))
@@ -158,14 +164,15 @@ def figure_plateau(model, path, size: float = 0.2) -> Path:
                 continue
             H = hand_blocked(scene, model.options["padding"], sweep=model.sweep_)[0]
             hand[:, i, j] = H[0], H[8]
-            h = model.plateau(np.array([d]), np.array([size]), np.array([b]))[0]
-            learned[:, i, j] = h[0], h[8]
-    fig = _new_figure(11.0, 7.5)
-    axes = fig.subplots(2, 2)
+            if learns:
+                h = model.plateau(np.array([d]), np.array([size]), np.array([b]))[0]
+                learned[:, i, j] = h[0], h[8]
+    panels = [(hand, "(a) the hand's sweep meets the cube")] + ([(learned, "(b) learned plateau h")] if learns else [])
+    fig = _new_figure(5.5 * len(panels), 7.5)
+    axes = np.asarray(fig.subplots(2, len(panels))).reshape(2, len(panels))
     ext = (-180.0, 180.0, gd[0], gd[-1])
     for r, ring in enumerate(("horizontal", "45° from above")):
-        for c, (tab, title) in enumerate(((hand, "(a) the hand's sweep meets the cube"),
-                                          (learned, "(b) learned plateau h"))):
+        for c, (tab, title) in enumerate(panels):
             ax = axes[r, c]
             im = ax.imshow(tab[r], origin="lower", extent=ext, aspect="auto", cmap="magma", vmin=0, vmax=1,
                            interpolation="nearest")

@@ -195,9 +195,8 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
     t2 = time.perf_counter()
     ring = arm_base_ring(config.arm)
     if len(samples) >= 50:
-        say(f"fitting the {kind} model to {len(samples)} samples" + (
-            " (the arm's body checked at each sample's cached grasps: about 0.1 s a sample on 2 cores)"
-            if kind == "recheck" else " (its LOESS)"))
+        say("building the grasp re-check from the samples' empty map (the arm's cached grasps: seconds)"
+            if kind == "recheck" else f"fitting the {kind} model to {len(samples)} samples (its LOESS)")
     if kind == "recheck":
         if any(s.get("status") is None for s in samples):
             raise ErsError(f"{manifest_path(dataset_dir)}: dataset_version: the directional model needs the "
@@ -258,11 +257,11 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
                                   else int(np.isfinite(sig).sum()))},
         # "fit_errors.gaussian_rmse_mean" is the paper's per-sample Eq. 9 fits (the CSV); "loess_rmse_*"
         # and "loess" describe the saved model's Gaussian part; "directional" the rest of a directional model
-        **({"directional": {**model.fit_summary_, "bandwidth": list(model.bandwidth),
-                            "prior_samples": model.prior_samples}}
+        **({"directional": {**model.fit_summary_, **({} if model.body_check else {
+            "bandwidth": list(model.bandwidth), "prior_samples": model.prior_samples})}}
            if kind == "recheck" else {}),
-        # the fit's time: Eq. 4's is its LOESS; the per-direction model's the whole model (its hand's sweeps,
-        # body check and plateau; it has no LOESS where the body is checked). A per-direction model file
+        # the fit's time: Eq. 4's is its LOESS; the per-direction model's the whole model (its hand's sweeps
+        # and cached grasps; without the body check its plateau and LOESS). A per-direction model file
         # with "loess" and no "model_fit" (the shipped ones) counts its whole fit under "loess"
         "seconds": {"load": t_load, "gaussian_fits": t_fit, ("loess" if kind == "eq4" else "model_fit"): t_loess,
                     **({"fine_map": t_fine} if kind == "recheck" and fine else {})},
@@ -326,7 +325,7 @@ def plot_model(model_path, out_dir, dataset_dir=None, notes: list | None = None)
     model = estimator.gaussian  # Eq. 4's model, or a per-direction model's Gaussian part
     out_dir = Path(out_dir)
     written = []
-    if isinstance(estimator, DirectionalModel):  # the grasp re-check's model: its plateau tables
+    if isinstance(estimator, DirectionalModel):  # the hand's sweep (and a learned plateau's tables)
         written.append(figure_plateau(estimator, out_dir / "plateau.png"))
     points = None
     samples = None

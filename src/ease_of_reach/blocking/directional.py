@@ -13,54 +13,61 @@ directions, and estimates each direction's chance of surviving every obstacle::
 
     ERS_est(p) = Σ_d [F_d R_d](p) · Π_i (1 − H_id(p)) (1 − h_id) · Π_i (1 − g_i(p))  /  CDGT_max(∅)
 
+Two forms of it. **The grasp re-check** (a model file with a ``body`` section, as ``ers train`` makes
+it; kind ``recheck``) is geometry alone: R_d from the arm's body at the empty scene's cached grasps, H
+from the hand's sweep, and nothing learned (h = 0, g = 0): an ablation on five families showed that
+the learned plateau and the learned chances it had changed no cell of any map (docs/BLOCKING.md, "What
+each part of the grasp re-check is worth"). **Without the body check** (no ``body`` section: a
+synthetic dataset, an arm whose empty-scene records are not at hand) R_d = 1 and h and g are learned:
+
 * ``F_d(p)``: direction d is feasible at base p in the empty scene (the exact empty map, per
   direction, in cup-relative coordinates, 0 beyond the map; between its cells read from the same
   scene's exact map on cells :data:`FINE_RATIO` times finer, bilinearly between those
   (:class:`DirectionalEmpty`; a model file without ``empty.fine``: bilinearly between its own cells);
-* ``R_d``: the arm's body at the empty scene's cached grasps (:mod:`~ease_of_reach.blocking.body`), per
-  cell, interpolated with F: 1 where the cached grasp (or, the top grasp, another roll) of the cell's
-  direction d is clear of every obstacle; else ``alternative_[d]`` where another IK branch is clear;
-  else ``rescue_[d]``: the learned chances that the exact engine still reaches the
-  direction (:func:`body_weights`; a model file without ``body.alternative``: ``rescue_[d]`` wherever the
-  first grasps are blocked; without a ``body`` section: 1 everywhere);
-  0 at a cell where the obstacles meet every IK branch of the arm's home (geometry: the engine has
-  nowhere to start a path from; :meth:`~ease_of_reach.blocking.body.GraspBodies.homeless`; for every
-  model file with a ``body`` section, with or without ``body.alternative``);
+* ``R_d`` ∈ {0, 1}: the arm's body at the empty scene's cached grasps (:mod:`~ease_of_reach.blocking.body`),
+  per cell, interpolated with F: 1 where some grasp of the cell's direction d (the cached one, the top
+  grasp's other rolls and, with ``body.alternatives``, the other IK branches) is clear of every
+  obstacle, else 0; 0 too at a cell where the obstacles meet every IK branch of the arm's home (the
+  engine has nowhere to start a path from; :meth:`~ease_of_reach.blocking.body.GraspBodies.homeless`);
+  without a ``body`` section: 1 everywhere;
 * ``H_id(p)`` ∈ {0, 1}: obstacle i meets the hand's sweep along approach d
   (:mod:`~ease_of_reach.blocking.hand`: geometry, the obstacle's real shape, height and yaw; it
   depends on p only for the top grasp, whose roll follows the base's bearing);
-* ``h_id``: the rest of the base-independent blocking of direction d (the wrist and forearm near
-  the cup), learned: a kernel (Nadaraya–Watson) average over the dataset of the per-sample
+* ``h_id`` (without the body check only): the rest of the base-independent blocking of direction d
+  (the wrist and forearm near the cup), learned: a kernel (Nadaraya–Watson) average over the dataset of the per-sample
   estimates (shrunk toward 0 where few samples are near), a function of the obstacle's distance r and size s (the paper's two features; s read
   as ``sqrt(size × height)``, :func:`obstacle_size`) and of the angle φ between direction d's
   azimuth and the obstacle's bearing from the cup;
-* ``g_i(p) = A_i exp(−|p − o_i|² / 2σ_i²)``: the base-dependent blocking of the arm's body (the
-  paper's Gaussian blocking function, centred on the obstacle, as a fraction of the directions that
-  are left), A and σ by the paper's 2-D LOESS over (r, s) (:class:`BlockingModel`); a model with the arm's body
-  checked at the cached grasps, as ``ers train`` makes it, has none, g = 0: the body check
-  already says where the arm meets an obstacle, and a Gaussian fitted to what it leaves takes
-  directions from the grasps it finds clear, DirectionalModel.fit).
+* ``g_i(p) = A_i exp(−|p − o_i|² / 2σ_i²)`` (without the body check only): the base-dependent
+  blocking of the arm's body (the paper's Gaussian blocking function, centred on the obstacle, as a
+  fraction of the directions that are left), A and σ by the paper's 2-D LOESS over (r, s)
+  (:class:`BlockingModel`).
 
 (The "sizes" here are the dataset cubes' sides at training time, :func:`obstacle_size` at
 prediction time.)
 
 Independent causes multiply; with no obstacle the estimate is the exact empty map; it never exceeds
-it. The learned parts are fitted per sample: h from the cells where g is small, then A and σ by
+it. Without the body check the learned parts are fitted per sample: h from the cells where g is small, then A and σ by
 least squares on the ERS map given h, then h again given g and A, σ again given h, then h a last time
 (without a Gaussian part: h once, on every available cell).
 
 On disk: JSON (no pickle)::
 
-    {"format": "ease_of_reach.directional_model", "version": 1,
+    {"format": "ease_of_reach.directional_model", "version": 2,
      "options": {"padding": 0.01, "standoff": 0.1, "approach_step": 0.01},   # m, the engine's
      "empty": {"dx": [...], "dy": [...], "ok": [[[0/1 ...]]] (17, ny, nx), "cdgt_max_empty": 14,
                "fine": {"ratio": 5, "bits": "<base64 of the packed bits of (17, 5 ny, 5 nx) 0/1>"}},  # optional
+     "hand": {"xy": [[...]], "z": [...], "column": [...]},   # the hand's sweeps (HandSweep), m
+     "body": {"alternatives": true},   # the grasp re-check: the other IK branches checked too, or false
+     # without "body" (no body check), the learned parts:
      "plateau": {"distance_grid": [...], "size_grid": [...], "phi_grid": [...],
                  "ring": [[[[...]]]] (2, nr, ns, nφ), "top": [[...]] (nr, ns), "bandwidth": [...]},
-     "hand": {"xy": [[...]], "z": [...], "column": [...]},   # the hand's sweeps (HandSweep), m
-     "gaussian": {... a BlockingModel's JSON ...} (optional: none with the arm's body checked),
-     "body": {"rescue": [...], "alternative": [...]} (17 fractions each; optional, "alternative" too),
+     "gaussian": {... a BlockingModel's JSON ...} (optional),
      "provenance": {...}}
+
+A version-1 file (before the learned parts of the re-check were removed) still loads: its ``body``
+section's learned chances (``rescue``, ``alternative``) and, with a ``body`` section, its plateau
+tables are not read (``alternative`` present: the other IK branches are checked).
 
 Lengths are metres, angles radians.
 """
@@ -75,25 +82,26 @@ from pathlib import Path
 from typing import ClassVar
 
 import numpy as np
-from pydantic import BaseModel, PrivateAttr, ValidationInfo, field_validator, model_validator
+from pydantic import BaseModel, Field, PrivateAttr, StrictBool, ValidationInfo, field_validator, model_validator
 
 from ..arm.kernels import Consts, directional_count
 from ..errors import ErsError
 from ..fileio import atomic_write_text, jsonable, read_json
 from ..grasps import N_DIRECTIONS, grasp_point
 from ..scene import scene_from_dict
-from .body import rescue_rates
 from .hand import TOP, TOP_BINS, HandSweep, hand_blocked, top_bin, top_clear, urdf_sweep
 from .estimator import SNAP, CupGrid, PreparedScene, for_scene, prepared
 from .footprint import base_regions, base_ring_of, blocked, region_rows, stack_regions
 from .slab import no_base
 from .files import (SECTION_CONFIG, Array1, Array2, Array3, Array4, Integer, ModelFile, Number, at_least,
-                    fractions, increasing, invalid, shaped, validate)
+                    fractions, increasing, invalid, shaped, validate, version_field)
 from .model import DEFAULT_SPAN, BlockingFile, BlockingModel
 from .training_scene import training_scene_dict
 
 FORMAT = "ease_of_reach.directional_model"
-VERSION = 1
+#: The version written; :data:`VERSIONS` the versions read.
+VERSION = 2
+VERSIONS = (1, 2)
 #: Azimuth (rad) each approach direction comes from (the top grasp: 0, unused).
 AZIMUTH = np.r_[np.arange(8) * np.pi / 4, np.arange(8) * np.pi / 4, 0.0]
 #: Cells at least this far (m) from the obstacle give a sample's first estimate of h.
@@ -318,7 +326,7 @@ class DirectionalScene(PreparedScene):
     #: once: copies of the fields above (None: the count is computed in NumPy from them)
     kernel: Consts | None = None
     #: F_d where the arm's body at the cached grasps is checked (:mod:`~ease_of_reach.blocking.body`):
-    #: the empty map per direction with each blocked grasp weighted by its rescue chance, (17, ny, nx) on
+    #: the empty map per direction without the pairs whose every grasp is blocked, (17, ny, nx) 0/1 on
     #: the map's cells, and its top grasp alone as a grid (None: the model's empty map, nothing blocked)
     body_grasps: np.ndarray | None = None
     top: CupGrid | None = None
@@ -424,8 +432,7 @@ GAUSSIAN_A_MAX = 1.5
 
 
 def sample_terms(sample: dict, options: dict, rounds: int = 2, plateau: bool = True, arm: str | None = None,
-                 ring: dict | None = None, bodies=None, rescue: np.ndarray | None = None,
-                 gaussian: bool = True, alternative: np.ndarray | None = None) -> dict:
+                 ring: dict | None = None, gaussian: bool = True) -> dict:
     """One sample's learned terms given its hand sweeps: h (17,), their cell counts n (17,), A, σ, the
     hand's sweeps ``hand`` and ``rmse``, the RMSE of the sample's ERS map as these terms reproduce it.
 
@@ -439,16 +446,7 @@ def sample_terms(sample: dict, options: dict, rounds: int = 2, plateau: bool = T
     Gaussian's fits: without it the Gaussian is widened to cover the cube's own footprint, and the
     estimate, which zeroes that footprint too, then blocks a ring of bases around the obstacle twice.
 
-    ``bodies``: the arm's body at the empty scene's cached grasps (:class:`~ease_of_reach.blocking.body.GraspBodies`).
-    The (cell, direction) pairs whose cached grasp the cube meets are the estimate's too, each kept with its
-    direction's chance ``rescue`` (17,; None: 0), or, where ``bodies`` has alternatives and one of them is
-    clear, ``alternative`` (17,; None: 0): h is fitted on the others, and they count with that chance in
-    the map the Gaussian is fitted to. ``body`` in the result: (blocked, rescued, only an alternative clear,
-    of those feasible) counts per direction of those pairs (:func:`~ease_of_reach.blocking.body.rescue_rates`),
-    None without ``bodies``.
-
-    ``gaussian=False``: no Gaussian (A = 0), h fitted on every available cell at once: the model with the
-    arm's body checked (:meth:`DirectionalModel.fit`).
+    ``gaussian=False``: no Gaussian (A = 0), h fitted on every available cell at once.
     """
     if sample.get("status") is None:
         raise ErsError(f"sample {sample['index']}: no per-direction statuses (a version-1 dataset: "
@@ -472,22 +470,6 @@ def sample_terms(sample: dict, options: dict, rounds: int = 2, plateau: bool = T
     if regions is not None:
         inside = blocked(regions, np.column_stack([X.ravel(), Y.ravel()])).reshape(X.shape)
     avail = F & ~H & ~inside[None]  # so E_h is 0 where the ring stands in the cube
-    extra, counts = 0.0, None
-    if bodies is not None:  # the cached grasps the cube meets: the estimate's own geometry, not learned
-        # the cells whose every home branch the cube meets are 0 by geometry (the engine has nowhere to
-        # start from), in the estimate as in the exact map: left out like the ring's cells
-        avail = avail & ~bodies.homeless(scene.obstacles)[None]
-        first, every = bodies.masks(scene.obstacles)
-        hit, only = avail & every, avail & first & ~every
-
-        def per(m):
-            return m.reshape(N_DIRECTIONS, -1).sum(axis=1)
-
-        counts = (per(hit), per(hit & G), per(only), per(only & G))
-        avail = avail & ~first
-        zero = np.zeros(N_DIRECTIONS)
-        extra = (hit * (zero if rescue is None else np.asarray(rescue))[:, None, None]
-                 + only * (zero if alternative is None else np.asarray(alternative))[:, None, None])
     ers = G.sum(axis=0) / cmax
     n = avail.reshape(N_DIRECTIONS, -1).sum(axis=1).astype(float)
     far = r2 >= R_FAR ** 2
@@ -503,13 +485,13 @@ def sample_terms(sample: dict, options: dict, rounds: int = 2, plateau: bool = T
         h = np.where(den > 0.5, np.clip(1.0 - got / np.where(den > 0.5, den, 1.0), 0.0, 1.0), np.nan)
         if not plateau:
             h = np.where(np.isnan(h), np.nan, 0.0)
-        e_h = ((avail + extra) * (1.0 - np.nan_to_num(h, nan=0.0))[:, None, None]).sum(axis=0) / cmax
+        e_h = (avail * (1.0 - np.nan_to_num(h, nan=0.0))[:, None, None]).sum(axis=0) / cmax
         if k == rounds or not gaussian:
             break
         A, sigma = _gaussian_fit(ers, e_h, r2, ~inside, GAUSSIAN_A_MAX)
         g = A * np.exp(-r2 / (2.0 * sigma ** 2))
     rmse = float(np.sqrt(np.mean((ers - e_h * (1.0 - g)) ** 2)))
-    return {"h": h, "n": n, "A": A, "sigma": sigma, "hand": Hcols, "rmse": rmse, "body": counts}
+    return {"h": h, "n": n, "A": A, "sigma": sigma, "hand": Hcols, "rmse": rmse}
 
 
 def _kernel_table(points: np.ndarray, values: np.ndarray, weights: np.ndarray, grids: list[np.ndarray],
@@ -541,24 +523,19 @@ class DirectionalModel:
     def fit(self, samples: list[dict], options: dict, terms: list[dict] | None = None,
             arm: str | None = None, ring: dict | None = None, body: bool = False,
             gaussian: bool | None = None, alternatives: bool = True) -> "DirectionalModel":
-        """Learn from single-obstacle samples (with per-direction statuses); ``options``: the engine's
-        padding, standoff and approach_step (m). ``terms``: precomputed :func:`sample_terms`. ``ring``:
-        the base ring the model will estimate with (its provenance's ``arm.base_ring``; default: the
-        arm's own, :func:`~ease_of_reach.blocking.footprint.base_ring_of`). ``body``: check the arm's
-        body at the empty scene's cached grasps (:mod:`~ease_of_reach.blocking.body`) and learn the rescue
-        chances (:attr:`rescue_`; with ``terms`` given, none are learned): the samples must be the exact
-        engine's on the default scene's geometry, whose empty-scene records it reads (or computes once),
-        as `ers train` does; False (a synthetic dataset; a model without a ``body`` section): not checked.
-        ``gaussian``: learn the Gaussian part g (None: only where the arm's body is not checked: without
-        ``body``, where :func:`body_of` finds no cached grasps, or with ``terms`` given). With the body checked
-        the model has none (:attr:`gaussian` None, A = 0): where an obstacle meets no cached grasp the
-        engine reached the direction in every case measured, and a Gaussian fitted to what is left (the
-        rescues' scatter near the obstacle) takes directions from those grasps too; the JACO's validation
-        ARE is 0.0032 without it against 0.0050 with it, the Panda's 0.010 against 0.021
-        (docs/BLOCKING.md, "Without the Gaussian where the body is checked"). ``alternatives`` (with ``body``):
-        check the other IK branches where the first-tier grasps are blocked and learn their chance
-        (:attr:`alternative_`; False: one chance for every blocked pair, as in a model file without
-        ``body.alternative``)."""
+        """Build the model from single-obstacle samples (with per-direction statuses); ``options``: the
+        engine's padding, standoff and approach_step (m).
+
+        ``body``: the grasp re-check (``ers train``): the arm's body checked at the empty scene's cached
+        grasps (:mod:`~ease_of_reach.blocking.body`) and the hand's sweep, nothing learned: the samples give
+        the empty map and its grid, which must be the default scene's (whose empty-scene records it reads,
+        or computes once); ``alternatives``: the other IK branches checked too where the first-tier grasps
+        are blocked (:func:`~ease_of_reach.blocking.body.alternative_grasps`). Where those records do not
+        fit the samples' grid (:func:`body_of` is None), or with ``body`` False (a synthetic dataset), the
+        model without the body check: the plateau h and (``gaussian``, default True there) the Gaussian
+        part g learned from the samples. ``terms``: precomputed :func:`sample_terms` (that model only).
+        ``ring``: the base ring the learned terms are fitted with (default: the arm's own,
+        :func:`~ease_of_reach.blocking.footprint.base_ring_of`)."""
         if not samples:
             raise ValueError("no samples")
         s0 = samples[0]
@@ -567,31 +544,26 @@ class DirectionalModel:
         self.empty = DirectionalEmpty(s0["x"], s0["y"], np.moveaxis(s0["empty_status"] == 0, -1, 0),
                                       int(s0["cdgt_max_empty"]))
         self.provenance_ = {"arm": {"name": arm}}
-        self.rescue_, self.alternative_, self.body_summary_ = None, None, None
+        self.body_check, self.alternatives = False, False
+        self.n_samples_ = len(samples)
+        if body and terms is None:
+            bodies = body_of(self, alternatives)
+            if bodies is not None:  # the grasp re-check: geometry alone
+                self.body_check, self.alternatives = True, bodies.alternatives is not None
+                self.distance_grid_ = self.size_grid_ = self.phi_grid_ = self.ring_ = self.top_ = None
+                self.gaussian = None
+                self.__dict__["_bodies"] = bodies
+                self.fit_summary_ = {"cached_grasps": len(bodies),
+                                     "other_branches": 0 if bodies.alternatives is None else len(bodies.alternatives.group)}
+                self.provenance_ = {}
+                return self
         if terms is None:
             if ring is None:
                 from ..arm.model import load_arm
 
                 ring = base_ring_of(load_arm(arm))
-            bodies = body_of(self, alternatives) if body else None
-            gaussian = (bodies is None) if gaussian is None else bool(gaussian)
-            if bodies is not None:  # the rescue chances first (they weigh the blocked grasps in each fit)
-                first = [sample_terms(s, options, arm=arm, ring=ring, bodies=bodies) for s in samples]
-                blocked, rescued, only, reached = (np.sum([t["body"][i] for t in first], axis=0) for i in range(4))
-                # the observed share of the blocked pairs feasible with the cube. The estimate multiplies it by
-                # (1 - h)(1 - g) as well, which that share already contains; learning it against the blocked
-                # pairs weighted by those was measured and not taken: the JACO's validation ARE 0.0050 ->
-                # 0.0052, "around" 0.0047 both, "mixed" 0.0067 both (docs/BLOCKING.md)
-                self.rescue_ = rescue_rates(blocked, rescued)
-                self.body_summary_ = {"blocked_grasps": int(blocked.sum()), "rescued": int(rescued.sum()),
-                                      "rescue": [round(float(v), 4) for v in self.rescue_]}
-                if bodies.alternatives is not None:
-                    self.alternative_ = rescue_rates(only, reached)
-                    self.body_summary_.update({"alternative_only": int(only.sum()), "alternative_reached": int(reached.sum()),
-                                               "alternative": [round(float(v), 4) for v in self.alternative_]})
-                self.__dict__["_bodies"] = bodies
-            terms = [sample_terms(s, options, arm=arm, ring=ring, bodies=bodies, rescue=self.rescue_,
-                                  gaussian=gaussian, alternative=self.alternative_) for s in samples]
+            gaussian = True if gaussian is None else bool(gaussian)
+            terms = [sample_terms(s, options, arm=arm, ring=ring, gaussian=gaussian) for s in samples]
         elif gaussian is None:  # terms of sample_terms(gaussian=False) have A = 0 throughout: no Gaussian
             gaussian = any(float(t["A"]) > 0.0 for t in terms)
         r = np.array([s["distance"] for s in samples])
@@ -623,11 +595,9 @@ class DirectionalModel:
         sig[A <= 0.0] = np.nan
         self.gaussian = (BlockingModel(span=self.span).fit(np.column_stack([r, sz]), np.column_stack([A, sig]))
                          if gaussian else None)
-        self.n_samples_ = len(samples)
         self.fit_summary_ = {"per_sample_ers_rmse_mean": float(np.mean([t["rmse"] for t in terms])),
                              "samples_for_sigma": int(np.isfinite(sig).sum()) if gaussian else 0,
-                             "hand_blocked_directions": int(sum(int(t["hand"][:TOP].sum()) for t in terms)),
-                             **({"body": self.body_summary_} if self.body_summary_ else {})}
+                             "hand_blocked_directions": int(sum(int(t["hand"][:TOP].sum()) for t in terms))}
         self.provenance_ = {}
         return self
 
@@ -642,14 +612,15 @@ class DirectionalModel:
         return i, j, fd - i, fs - j
 
     def plateau(self, distance: np.ndarray, size: np.ndarray, bearing: np.ndarray) -> np.ndarray:
-        """h (n_obstacles, 17): the learned base-independent blocking of each direction.
+        """h (n_obstacles, 17): the learned base-independent blocking of each direction (0 for the grasp
+        re-check, which has none).
 
         Multilinear lookup of the tables: clamped in size, periodic in the angle, clamped in distance
         up to the training range and fading to 0 over :data:`PLATEAU_FADE` beyond it.
         """
         r, s, b = (np.asarray(a, dtype=float).reshape(-1) for a in (distance, size, bearing))
         out = np.zeros((r.size, N_DIRECTIONS))
-        if r.size == 0:
+        if r.size == 0 or self.ring_ is None:  # the grasp re-check: nothing learned
             return out
         i, j, t, u = (a[:, None] for a in self._cell(r, s))  # (k, 1)
         npg = self.phi_grid_.size
@@ -701,8 +672,7 @@ class DirectionalModel:
         try:  # the same obstacles in the same context again (a robot's loop, the viewer): the same arrays
             raw = tuple(scene.obstacles)
             key = (raw, raw if obs is scene.obstacles else tuple(obs), ctx_region, ctx_rows, tuple(c), bool(ring),
-                   None if self.rescue_ is None else self.rescue_.tobytes(),
-                   None if self.alternative_ is None else self.alternative_.tobytes())
+                   self.body_check, self.alternatives)
             hash(key)
         except TypeError:  # e.g. a point cloud's arrays
             key = None
@@ -742,10 +712,11 @@ class DirectionalModel:
     PREPARED_CACHE = 64
 
     def _grasps(self, seen, c: np.ndarray) -> np.ndarray | None:
-        """(17, ny, nx): the empty map per direction, each cached grasp the arm's body meets at some
-        obstacle of ``seen`` (:meth:`~ease_of_reach.blocking.body.GraspBodies.blocked`) weighted by its
-        direction's rescue chance (:attr:`rescue_`); None when the model has no rescue chances (a model
-        file without a ``body`` section), no cached grasps for its empty map, or nothing is blocked."""
+        """(17, ny, nx) 0/1: the empty map per direction without the (cell, direction) pairs whose every
+        grasp the arm's body meets at some obstacle of ``seen``, and without the cells whose every home
+        branch it meets (:meth:`~ease_of_reach.blocking.body.GraspBodies.masks`, ``homeless``); None
+        without the body check (:attr:`body_check`), without cached grasps for its empty map, or when
+        nothing is blocked."""
         bodies = self.bodies()
         if bodies is None:
             return None
@@ -754,22 +725,19 @@ class DirectionalModel:
         dead = bodies.homeless(seen.obstacles, cup)  # the obstacles meet every home branch: 0, as in the engine
         if not first.any() and not dead.any():
             return None
-        return self.empty.ok * body_weights(first, every, self.rescue_, self.alternative_) * ~dead[None]
+        return self.empty.ok * ~every * ~dead[None]
 
-    #: The per-direction chance (17,) that the exact engine still reaches a direction whose cached grasp an
-    #: obstacle blocks (:func:`~ease_of_reach.blocking.body.rescue_rates`), learned; None: the arm's body at
-    #: the cached grasps is not checked (a model file without a ``body`` section). With :attr:`alternative_`:
-    #: where every other IK branch is blocked too.
-    rescue_: np.ndarray | None = None
-    #: The per-direction chance (17,) that the engine reaches a direction whose first-tier grasps are
-    #: blocked and some other IK branch is clear (:func:`~ease_of_reach.blocking.body.alternative_grasps`);
-    #: None: the other branches are not checked (a model file without ``body.alternative``).
-    alternative_: np.ndarray | None = None
+    #: Whether the arm's body is checked at the empty scene's cached grasps (the grasp re-check; a model
+    #: file with a ``body`` section); False: the model without it (its learned plateau and Gaussians).
+    body_check: bool = False
+    #: With :attr:`body_check`: whether the other IK branches count where the first-tier grasps are
+    #: blocked (:func:`~ease_of_reach.blocking.body.alternative_grasps`; ``body.alternatives``).
+    alternatives: bool = False
 
     def bodies(self):
         """The arm's spheres at this model's empty-scene grasps (:class:`~ease_of_reach.blocking.body.GraspBodies`),
-        built once; None without rescue chances or where the empty scene's records cannot be had."""
-        if self.rescue_ is None:
+        built once; None without the body check or where the empty scene's records cannot be had."""
+        if not self.body_check:
             return None
         got = self.__dict__.get("_bodies", False)
         if got is False:
@@ -903,16 +871,14 @@ class DirectionalModel:
                       # computed to be written
                       **({} if self.empty._fine is None else
                          {"fine": {"ratio": self.empty.ratio, "bits": pack_fine(self.empty._fine[0])}})},
-            "plateau": {"distance_grid": self.distance_grid_.tolist(), "size_grid": self.size_grid_.tolist(),
-                        "phi_grid": self.phi_grid_.tolist(), "bandwidth": list(self.bandwidth),
-                        "prior_samples": self.prior_samples,
-                        "ring": self.ring_.tolist(), "top": self.top_.tolist()},
+            **({} if self.ring_ is None else {"plateau": {
+                "distance_grid": self.distance_grid_.tolist(), "size_grid": self.size_grid_.tolist(),
+                "phi_grid": self.phi_grid_.tolist(), "bandwidth": list(self.bandwidth),
+                "prior_samples": self.prior_samples, "ring": self.ring_.tolist(), "top": self.top_.tolist()}}),
             "hand": {"xy": self.sweep_.xy.tolist(), "z": self.sweep_.z.tolist(),
                      "column": self.sweep_.column.tolist()},
             **({} if self.gaussian is None else {"gaussian": self.gaussian.to_dict(provenance={})}),
-            **({} if self.rescue_ is None else {"body": {
-                "rescue": [float(v) for v in self.rescue_],
-                **({} if self.alternative_ is None else {"alternative": [float(v) for v in self.alternative_]})}}),
+            **({"body": {"alternatives": bool(self.alternatives)}} if self.body_check else {}),
             "provenance": jsonable(dict(prov or {})),
         }
 
@@ -929,36 +895,29 @@ class DirectionalModel:
         :class:`ErsError` naming source and field."""
         f = validate(DirectionalFile, d, source)
         gaussian = None if f.gaussian is None else BlockingModel._from_file(f.gaussian)
-        m = cls(span=DEFAULT_SPAN if gaussian is None else gaussian.span, bandwidth=tuple(f.plateau.bandwidth), prior_samples=f.plateau.prior_samples)
+        m = cls(span=DEFAULT_SPAN if gaussian is None else gaussian.span)
         m.gaussian = gaussian
         m.options = f.options.model_dump()
         m.sweep_ = f.hand.sweep
         fine = f.empty.fine or {}
         m.empty = DirectionalEmpty(f.empty.dx, f.empty.dy, f.empty.ok, f.empty.cdgt_max_empty,
                                    fine=fine.get("ok"), ratio=fine.get("ratio", FINE_RATIO))
-        m.distance_grid_, m.size_grid_, m.phi_grid_ = f.plateau.distance_grid, f.plateau.size_grid, f.plateau.phi_grid
-        m.ring_, m.top_ = f.plateau.ring, f.plateau.top
+        m.body_check = f.body is not None
+        m.alternatives = bool(f.body is not None and f.body.checks_alternatives)
+        if m.body_check:  # the grasp re-check: nothing learned (a version-1 file's plateau is not read)
+            m.distance_grid_ = m.size_grid_ = m.phi_grid_ = m.ring_ = m.top_ = None
+        else:
+            m.bandwidth, m.prior_samples = tuple(float(b) for b in f.plateau.bandwidth), float(f.plateau.prior_samples)
+            m.distance_grid_, m.size_grid_, m.phi_grid_ = f.plateau.distance_grid, f.plateau.size_grid, f.plateau.phi_grid
+            m.ring_, m.top_ = f.plateau.ring, f.plateau.top
         m.n_samples_ = f.n_samples
         m.provenance_ = dict(f.provenance)
-        m.rescue_ = None if f.body is None else f.body.rescue
-        m.alternative_ = None if f.body is None else f.body.alternative
         return m
 
     @classmethod
     def load(cls, path) -> "DirectionalModel":
         """Read a model file written by :meth:`save`."""
         return cls.from_dict(read_json(path), source=str(Path(path)))
-
-
-def body_weights(first: np.ndarray, every: np.ndarray, rescue: np.ndarray, alternative: np.ndarray | None) -> np.ndarray:
-    """(17, ny, nx): each (cell, direction)'s chance given the arm's body at the cached grasps
-    (:meth:`~ease_of_reach.blocking.body.GraspBodies.masks`): 1 where a first-tier grasp is clear,
-    ``alternative`` (17,) where only another IK branch is (``every`` False), ``rescue`` (17,) where all
-    are blocked (without ``alternative``, ``every`` is ``first``)."""
-    out = 1.0 - every * (1.0 - rescue[:, None, None])
-    if alternative is not None:
-        out = out - (first & ~every) * (1.0 - alternative[:, None, None])
-    return out
 
 
 def body_of(model: "DirectionalModel", alternatives: bool | None = None):
@@ -968,7 +927,7 @@ def body_of(model: "DirectionalModel", alternatives: bool | None = None):
     ship with the package for the shipped arms), read from the empty-map cache or computed once. None
     where that scene's grid is not the model's (a model trained on another grid). ``alternatives``: with
     the other IK branches as the second tier (:func:`~ease_of_reach.blocking.body.alternative_grasps`;
-    None: where the model has learned their chance, :attr:`DirectionalModel.alternative_`)."""
+    None: as the model says, :attr:`DirectionalModel.alternatives`)."""
     import json
     import os
 
@@ -995,7 +954,7 @@ def body_of(model: "DirectionalModel", alternatives: bool | None = None):
     options = ExactOptions(**json.loads(key[1]))
     rolls = top_roll_grasps(scene, options, recs)
     if alternatives is None:
-        alternatives = getattr(model, "alternative_", None) is not None
+        alternatives = bool(model.alternatives)
     others = (alternative_grasps(scene, options, recs, rolls, progress=True, workers=os.cpu_count() or 1)
               if alternatives else None)
     return GraspBodies(scene.arm.name, recs, x, y, cup, scene.base_height, scene.table.height,
@@ -1162,25 +1121,39 @@ class HandSection(BaseModel):
 
 
 class BodySection(BaseModel):
-    """``body``: the arm's body at the cached grasps (:mod:`~ease_of_reach.blocking.body`): ``rescue``, per
-    direction, the chance that the exact engine still reaches a direction whose cached grasp an obstacle
-    blocks (fractions, 17); with ``alternative``, where every one of its IK branches is blocked too;
-    ``alternative`` (optional; without it ``rescue`` holds for every blocked pair): the chance where some
-    other branch is clear (:func:`~ease_of_reach.blocking.body.alternative_grasps`)."""
+    """``body``: the arm's body checked at the empty scene's cached grasps (:mod:`~ease_of_reach.blocking.body`):
+    ``alternatives``, whether the other IK branches are checked too where the first-tier grasps are
+    blocked (:func:`~ease_of_reach.blocking.body.alternative_grasps`). A version-1 file has instead the
+    learned chances ``rescue`` and (optional) ``alternative``, 17 fractions each: validated, not read
+    (``alternative`` present: the other branches are checked)."""
 
     model_config = SECTION_CONFIG
 
-    rescue: Array1
+    alternatives: StrictBool | None = None
+    rescue: Array1 | None = None
     alternative: Array1 | None = None
 
     @field_validator("rescue", "alternative")
     @classmethod
-    def _rescue(cls, v):
+    def _chances(cls, v):
         if v is None:
             return v
         if v.shape != (N_DIRECTIONS,):
             raise invalid(f"must hold {N_DIRECTIONS} numbers, one per approach direction")
         return fractions(v)
+
+    @model_validator(mode="after")
+    def _one_form(self):
+        if self.alternatives is None and self.rescue is None:
+            raise invalid("needs alternatives (true or false)")
+        if self.alternatives is not None and (self.rescue is not None or self.alternative is not None):
+            raise invalid("has alternatives and a version-1 file's learned chances (rescue, alternative): keep alternatives")
+        return self
+
+    @property
+    def checks_alternatives(self) -> bool:
+        """Whether the other IK branches are checked."""
+        return bool(self.alternatives) if self.alternatives is not None else self.alternative is not None
 
 
 class ObstacleCentredGaussians(BlockingFile):
@@ -1203,7 +1176,24 @@ class DirectionalFile(ModelFile):
 
     options: EngineOptions
     empty: EmptySection
-    plateau: PlateauSection
     hand: HandSection
-    gaussian: ObstacleCentredGaussians | None = None  # none: the model with the arm's body checked
-    body: BodySection | None = None
+    body: BodySection | None = None  # none: the model without the body check, whose learned parts follow
+    plateau: PlateauSection | None = Field(default=None, validate_default=True)
+    gaussian: ObstacleCentredGaussians | None = None
+
+    @field_validator("version")
+    @classmethod
+    def _version(cls, v):
+        return version_field(v, VERSIONS)
+
+    @field_validator("plateau", "gaussian")
+    @classmethod
+    def _learned_parts(cls, v, info: ValidationInfo):
+        if "body" not in info.data:  # the body section is wrong itself: its error is the one to say
+            return v
+        body = info.data["body"]
+        if v is None and body is None and info.field_name == "plateau":
+            raise invalid("field required (a model without a body section needs its learned plateau)")
+        if v is not None and body is not None and info.data.get("version") == 2:
+            raise invalid(f"a grasp re-check (a body section) has no learned {info.field_name}")
+        return v

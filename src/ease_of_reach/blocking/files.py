@@ -140,12 +140,15 @@ def format_field(v: Any, expected: str, what: str) -> str:
     return v
 
 
-def version_field(v: Any, supported: int) -> int:
-    """A file's ``version`` (``None``: absent) if it is the integer ``supported`` (not 1.0, not True)."""
+def version_field(v: Any, supported: int | tuple[int, ...]) -> int:
+    """A file's ``version`` (``None``: absent) if it is the integer ``supported`` or one of them (not 1.0,
+    not True)."""
     if v is None:
         raise invalid("field required")
-    if type(v) is not int or v != supported:
-        raise invalid(f"must be {supported} (the version this package reads), not {v!r}")
+    ok = supported if isinstance(supported, tuple) else (supported,)
+    if type(v) is not int or v not in ok:
+        what = " or ".join(map(str, ok)) + (" (the versions this package reads)" if len(ok) > 1 else " (the version this package reads)")
+        raise invalid(f"must be {what}, not {v!r}")
     return v
 
 
