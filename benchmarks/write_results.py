@@ -184,8 +184,11 @@ default engine settings (`ExactOptions()`), seed 0. Tables 1 and the held-out fa
   training samples, dataset hash `{str(prov.get('dataset_hash', ''))[:12]}`): the exact engine's cached
   empty-scene grasps (pre-grasp, approach steps, the other IK branches, the home) checked against each
   obstacle with the engine's own collision test, and the hand's sweep near the target; no motion
-  planning. Its learned numbers (a per-direction plateau, "rescue" and "alternative" chances) change
-  nothing measurable (not one map cell of 55 scenes; [BLOCKING.md](BLOCKING.md#what-each-part-of-the-grasp-re-check-is-worth-ablation)).
+  planning. Nothing in it is learned: the learned plateau and "rescue" and "alternative" chances it
+  carried until model-file version 2 changed not one map cell of 55 scenes and were removed
+  ([BLOCKING.md](BLOCKING.md#what-each-part-of-the-grasp-re-check-is-worth-ablation)); every map,
+  ARE, error count and placement quality below is the same without them (two placements moved to
+  the mirror-image base of equal exact ERS: mixed01, mixed12; CHANGELOG.md).
 - **The paper's Eq. 4** (`--model eq4`, `data/models/jaco-eq4.json`, the same 1300 obstacles, their
   maps by engine 3): learned Gaussians, the empty map minus one Gaussian per obstacle.
 
@@ -193,7 +196,7 @@ default engine settings (`ExactOptions()`), seed 0. Tables 1 and the held-out fa
 
 | scenes | what was chosen or fitted on them |
 |---|---|
-| the 1300 single-obstacle samples (`ers dataset`) | both models' learned terms; Eq. 4's LOESS span (5-fold cross-validation) |
+| the 1300 single-obstacle samples (`ers dataset`) | Eq. 4's learned terms and LOESS span (5-fold cross-validation); the re-check's empty map and grid (nothing learned) |
 | validation (`benchmarks/scenes/validation/`) | the estimator and its settings; the calibration (fitted on it alone) |
 | "around" (`benchmarks/scenes/around/`) | the hand sweep's 2.5 mm lattice; the placement's `cell_preference` |
 | "mixed" (`benchmarks/scenes/mixed/`) | `cell_preference`; the fine map (accepted on mixed06); placement variants (rejected on mixed04/05) |
