@@ -77,7 +77,7 @@ def refresh(arm: str) -> None:
     # the same empty scene's map on cells five times finer, which the model is read with between its cells
     # (DirectionalEmpty; from the empty-map cache or computed: a minute or two for the JACO, more for the Panda)
     model = DirectionalModel.load(path)
-    add_fine_empty(model, scene, quarter=False)  # whole, as the shipped fine maps were computed
+    model = add_fine_empty(model, scene, quarter=False)  # whole, as the shipped fine maps were computed
     model.save(path)
     _record_opening(arm)
     print(f"{path}: {int((old != ok).sum())} of {ok.size} empty-map entries changed; CDGT_max {cmax}; fine map added")

@@ -487,8 +487,8 @@ def test_obstacle_cache_gives_the_fresh_estimate():
         a = estimate(s, warm).ers
         b = estimate(s, DirectionalModel.load(path)).ers
         assert np.array_equal(a, b)
-    assert len(warm._obstacle_cache) > len(scene.obstacles)
-    assert len(warm.empty._prepared) == len(scenes)
+    assert warm.memo.size("obstacle") > len(scene.obstacles)
+    assert warm.memo.size("prepared") == len(scenes)
 
 
 def test_compiled_count_is_its_numpy_twin():

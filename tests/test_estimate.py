@@ -269,7 +269,6 @@ def test_explicit_model_and_empty_arguments(default_scene, model, eq4_model, emp
 def test_fine_grid_interpolates_the_empty_maps(default_scene, empty_map, model):
     """With no obstacle the estimate on a 1 cm grid is the bilinear interpolation of the empty map's fine
     map (2 cm cells, the same engine: DirectionalEmpty); a model without one, of the coarse map."""
-    import copy
 
     from scipy.interpolate import RegularGridInterpolator
 
@@ -279,9 +278,7 @@ def test_fine_grid_interpolates_the_empty_maps(default_scene, empty_map, model):
     np.testing.assert_allclose(m.x, (np.arange(200) - 99.5) * 0.01, atol=1e-12)
     X, Y = np.meshgrid(m.x, m.y)
     P = np.column_stack([X.ravel(), Y.ravel()])
-    coarse_model = copy.copy(model)
-    coarse_model.empty = model.empty.on_cells()
-    coarse_model.__dict__.pop("_bodies", None)
+    coarse_model = model.with_empty(model.empty.on_cells())
     cx, cy = np.asarray(empty_map.map.x), np.asarray(empty_map.map.y)
     E = empty_map.ers
     e = model.empty
@@ -488,3 +485,50 @@ def test_map_json_keeps_the_unrounded_count(default_scene, tmp_path):
     assert raw.max() > 3  # a count, not an ERS
     # the grasp re-check learns nothing: at its own cells every direction is 0 or 1, so is the count
     np.testing.assert_allclose(raw, np.round(raw), atol=1e-9)
+
+
+def test_memo_keeps_each_kind_within_its_bound_least_recently_used_out():
+    from ease_of_reach.blocking.estimator import Memo
+
+    m = Memo({"a": 2, "b": 1})
+    calls = []
+    for k in (1, 2, 1, 3):  # 1 is used again before 3 comes: 2 goes
+        m.get("a", k, lambda k=k: calls.append(k) or k * 10)
+    assert calls == [1, 2, 3] and m.size("a") == 2
+    assert m.peek("a", 2) is None and m.peek("a", 1) == 10 and m.peek("a", 3) == 30
+    m.put("b", "x", None)  # None is a value like any other
+    assert m.peek("b", "x", "missing") is None and m.size("b") == 1
+    m.put("b", "y", 1)
+    assert m.peek("b", "x", "missing") == "missing"  # its own kind's bound only
+    assert m.get("a", [1, 2], lambda: "fresh") == "fresh" and m.size("a") == 2  # unhashable: computed, not kept
+    m.clear()
+    assert m.size("a") == m.size("b") == 0
+
+
+def protocol_members() -> set:
+    """Every name the estimator protocol declares, attributes and methods alike."""
+    from ease_of_reach.blocking.estimator import Estimator
+
+    return set(Estimator.__annotations__) | {n for n in vars(Estimator) if not n.startswith("_")}
+
+
+def test_every_estimator_has_what_the_protocol_declares():
+    """Callers read an estimator through the protocol alone: both shipped kinds have every declared
+    member, and so has the Eq. 4 estimator built for a scene of another target (the re-check's:
+    test_targets.py), a new object (its own memo) that knows which estimator it was built from."""
+    from ease_of_reach.estimate import estimator
+
+    members = protocol_members()
+    assert {"cell_centres", "engine_options", "specialised_from", "memo", "on_own_empty", "prepare"} <= members
+    # test_targets.py's bottle: its empty map is computed once per test run
+    bottle = scene_from_dict({**load_default_scene().to_dict(), "target": {
+        "shape": "cylinder", "position": [0.0, 0.0], "radius": 0.03, "height": 0.18}})
+    eq4 = load_model("eq4")
+    own = estimator(eq4, scene=bottle)
+    assert own is not eq4 and own.specialised_from is eq4 and own.memo is not eq4.memo
+    assert estimator(eq4, scene=bottle) is own  # kept in the model's memo
+    for est in (load_model(), eq4, own):
+        assert est is own or est.specialised_from is None
+        missing = sorted(n for n in members if not hasattr(est, n))
+        assert not missing, (type(est).__name__, missing)
+    np.testing.assert_allclose(own.cell_centres[0], eq4.cell_centres[0])  # the model's grid, the scene's map

@@ -117,9 +117,7 @@ def test_the_shipped_model_is_read_at_the_placement_lattice_from_its_fine_map():
     empty = scene.model_copy(update={"obstacles": ()})
     cdgt = ers_estimate_at(empty, cup + rel, m) * m.cdgt_max_empty
     np.testing.assert_allclose(cdgt, e.fine.sum(axis=0)[iy, ix], atol=1e-9)
-    coarse = copy.copy(m)
-    coarse.empty = e.on_cells()
-    coarse.__dict__.pop("_bodies", None)
+    coarse = m.with_empty(e.on_cells())
     gx, gy = scene.grid_xy()
     cells = np.stack(np.meshgrid(gx, gy), -1).reshape(-1, 2)
     np.testing.assert_array_equal(ers_estimate_at(scene, cells, m), ers_estimate_at(scene, cells, coarse))

@@ -433,7 +433,10 @@ def test_another_target_gets_the_hand_sweep_of_its_own_contact_stop() -> None:
     assert est is not estimator()
     want = urdf_sweep(est.options["standoff"], est.options["approach_step"], bottle.arm.name, key)
     assert est.sweep_ is want and estimator().sweep_ is not want
-    assert est.__dict__["_obstacle_cache"] is not estimator().__dict__.get("_obstacle_cache")
+    assert est.memo is not estimator().memo and est.specialised_from is estimator()
+    from test_estimate import protocol_members
+
+    assert not [n for n in protocol_members() if not hasattr(est, n)]  # a whole estimator, built anew
 
 
 def test_a_model_asked_about_another_target_reads_that_targets_empty_map() -> None:
@@ -458,4 +461,4 @@ def test_a_model_asked_about_another_target_reads_that_targets_empty_map() -> No
     np.testing.assert_allclose(model.ers_at(s, p), own.ers_at(s, p), atol=1e-12)
     np.testing.assert_allclose(own.ers_at(model.prepare(load_default_scene()), p),
                                model.ers_at(load_default_scene(), p), atol=1e-12)  # and back to the cup's
-    assert 1 <= len(model.__dict__["_own_empties"]) <= OWN_EMPTIES
+    assert 1 <= model.memo.size("own") <= OWN_EMPTIES

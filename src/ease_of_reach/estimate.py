@@ -34,8 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .blocking.estimator import (CupGrid, Estimator, PreparedScene, for_scene, own_geometry, prepared,
-                                 register_specialiser)
+from .blocking.estimator import (OWN_EMPTIES, CupGrid, Estimator, Memo, OwnEmpty, PreparedScene, base_of,
+                                 for_scene, own_geometry, prepared, register_specialiser)
 from .blocking.footprint import base_regions, blocked
 from .blocking.model import BlockingModel
 from .blocking.slab import no_base
@@ -235,20 +235,50 @@ class Eq4Estimator:
 
     kind = "eq4"
     counts_directions = False
-    #: where the arm's home meets a table slab's edge (:class:`~ease_of_reach.blocking.slab.SlabVoid`; set
-    #: by :func:`with_own_empty`)
-    void_ = None
 
-    def __init__(self, gaussian: BlockingModel, empty: EmptyMap | None):
+    def __init__(self, gaussian: BlockingModel, empty: EmptyMap | None, void=None, specialised_from=None):
         """``gaussian``: the learned Gaussians (a model file of format ``blocking_model``);
         ``empty``: the exact empty-scene map the Gaussians are subtracted from (None: not known yet,
-        :func:`estimator` gives it the scene's arm's)."""
+        :func:`estimator` gives it the scene's arm's). ``void``, ``specialised_from``: an estimator on a
+        scene's own empty map (:meth:`on_own_empty`): where the arm's home meets a table slab's edge
+        (:class:`~ease_of_reach.blocking.slab.SlabVoid`), and the estimator it was built from."""
         self.gaussian = gaussian
         self.empty = empty
         self.cdgt_max_empty = empty.cdgt_max_empty if empty is not None else None
         self.centre = gaussian.centre
         self.n_samples_ = gaussian.n_samples_
         self.provenance_ = gaussian.provenance_
+        self.void_ = void
+        self.specialised_from = specialised_from
+        self.memo = Memo({"own": OWN_EMPTIES})
+
+    @property
+    def cell_centres(self) -> tuple[np.ndarray, np.ndarray]:
+        """The empty map's cup-relative cell centres (m); without one, the training grid's (provenance)."""
+        if self.empty is not None:
+            return self.empty.dx, self.empty.dy
+        grid = (self.provenance_ or {}).get("grid") or {}  # e.g. the training cup does not fit this arm's hand
+        n, sp = int(grid.get("cells", 20)), float(grid.get("spacing", 0.1))
+        d = (np.arange(n, dtype=float) - (n - 1) / 2.0) * sp
+        return d, d
+
+    @property
+    def engine_options(self) -> dict:
+        """The engine's padding, standoff and approach_step (m) the training samples were computed with."""
+        from .exact.records import ExactOptions
+
+        planner = (self.provenance_ or {}).get("planner") or {}
+        return {k: float(planner.get(k, getattr(ExactOptions, k))) for k in ("padding", "standoff", "approach_step")}
+
+    def on_own_empty(self, own: OwnEmpty) -> "Eq4Estimator":
+        """Eq. 4 with the same Gaussians on a scene's own exact empty map ``own``."""
+        from .grid import ers_from_cdgt
+
+        cdgt = own.ok.sum(axis=0).astype(int)
+        x, y = np.asarray(own.dx) + own.cup_xy[0], np.asarray(own.dy) + own.cup_xy[1]
+        m = ErsMap(kind="exact", x=x, y=y, ers=ers_from_cdgt(cdgt, own.cdgt_max_empty), cdgt=cdgt,
+                   cdgt_max_empty=own.cdgt_max_empty)
+        return Eq4Estimator(self.gaussian, EmptyMap(m, own.cup_xy, own.fill), void=own.void, specialised_from=self)
 
     def __repr__(self) -> str:
         return f"Eq4Estimator({self.gaussian!r})"
@@ -405,13 +435,13 @@ def turned_quadrant(q: np.ndarray) -> np.ndarray:
     return out
 
 
-def add_fine_empty(model, scene, progress: bool = True, quarter: bool = True) -> None:
-    """Give a per-direction ``model`` whose empty map is that of ``scene``'s geometry (its training
-    geometry: ``ers train``, ``benchmarks/refresh_models.py``) the fine map it is read with between its
-    cells (:class:`~ease_of_reach.blocking.directional.DirectionalEmpty`), computed by the exact engine (or
-    read from the empty-map cache); a ValueError if the engine's map of ``scene`` is not the model's on
-    its cells. ``quarter``: as :func:`own_fine_empty`'s (``benchmarks/refresh_models.py`` computes the
-    shipped models' whole, as they were made)."""
+def add_fine_empty(model, scene, progress: bool = True, quarter: bool = True):
+    """A per-direction ``model`` whose empty map is that of ``scene``'s geometry (its training geometry:
+    ``ers train``, ``benchmarks/refresh_models.py``) with the fine map it is read with between its cells
+    (:class:`~ease_of_reach.blocking.directional.DirectionalEmpty`), computed by the exact engine (or
+    read from the empty-map cache): a new model; a ValueError if the engine's map of ``scene`` is not
+    the model's on its cells. ``quarter``: as :func:`own_fine_empty`'s (``benchmarks/refresh_models.py``
+    computes the shipped models' whole, as they were made)."""
     import json
 
     from .blocking.directional import DirectionalEmpty
@@ -422,7 +452,7 @@ def add_fine_empty(model, scene, progress: bool = True, quarter: bool = True) ->
     empty_scene = empty_scene_for(scene, len(e.dx), round(spacing, 12))
     options = json.dumps({k: float(v) for k, v in model.options.items()}, sort_keys=True)
     fine, fill = own_fine_empty(empty_scene, e.ok, options, None, progress, strict=True, quarter=quarter)
-    model.empty = DirectionalEmpty(e.dx, e.dy, e.ok, e.cdgt_max_empty, e.fill, fine, fill, e.ratio)
+    return model.with_empty(DirectionalEmpty(e.dx, e.dy, e.ok, e.cdgt_max_empty, e.fill, fine, fill, e.ratio))
 
 
 def with_own_empty(model, scene, progress: bool = True):
@@ -434,94 +464,55 @@ def with_own_empty(model, scene, progress: bool = True):
     its top level with ``if __name__ == "__main__":``; a bar on stderr with ``progress`` when stderr is
     a terminal), kept in the empty-map cache
     (:mod:`ease_of_reach.exact.cache`, keyed by arm, target, mount, table, grid, engine settings and
-    library versions), and the learned blocking terms apply on top of it. The model's grid
-    (cup-relative cells) is kept. An :class:`ErsError` if no base of that grid reaches the target.
+    library versions), and the estimator builds a new estimator on it
+    (:meth:`~ease_of_reach.blocking.estimator.Estimator.on_own_empty`), kept in ``model``'s memo (at most
+    :data:`OWN_EMPTIES`). The model's grid (cup-relative cells) is kept. An :class:`ErsError` if no base
+    of that grid reaches the target.
     """
-    import copy
     import json
 
-    model = model.__dict__.get("_own_base", model)  # an estimator specialised for another scene: its base
+    model = base_of(model)  # an estimator specialised for another scene: its base
     if not own_geometry(scene):
         return model
-    from .blocking.directional import DirectionalEmpty, DirectionalModel
-    from .blocking.hand import sweep_target_key, urdf_sweep
+    from .blocking.estimator import fill_from_nearest
+    from .blocking.hand import sweep_target_key
+    from .blocking.slab import slab_void
     from .exact.empty import empty_scene_for
-    from .exact.records import ExactOptions
 
-    if isinstance(model, DirectionalModel):
-        dx, dy, opts = model.empty.dx, model.empty.dy, model.options
-    elif isinstance(model, Eq4Estimator):
-        if model.empty is not None:
-            dx, dy = model.empty.dx, model.empty.dy
-        else:  # no empty map of the training cup (e.g. it does not fit this arm's hand): the training grid
-            grid = (model.provenance_ or {}).get("grid") or {}
-            n, sp = int(grid.get("cells", 20)), float(grid.get("spacing", 0.1))
-            dx = dy = (np.arange(n, dtype=float) - (n - 1) / 2.0) * sp
-        opts = {k: float(((model.provenance_ or {}).get("planner") or {}).get(k, getattr(ExactOptions, k)))
-                for k in ("padding", "standoff", "approach_step")}
-    else:
+    cells = model.cell_centres
+    if cells is None:
         return model
+    dx, dy = (np.asarray(d, dtype=float) for d in cells)
+    opts = model.engine_options
     spacing = float(dx[1] - dx[0])
     if len(dx) != len(dy) or abs(dx[0] + dx[-1]) > 1e-6 or abs(dy[0] + dy[-1]) > 1e-6:
         return model  # not a grid centred on the cup: keep the model's own map
     empty_scene = empty_scene_for(scene, len(dx), spacing)
     key = (json.dumps(empty_scene.to_dict(), sort_keys=True), json.dumps({k: float(v) for k, v in opts.items()},
                                                                          sort_keys=True))
-    held = model.__dict__.setdefault("_own_empties", {})  # one estimator per geometry (prepared scenes know theirs)
-    if key in held:
-        held[key] = held.pop(key)  # the most recently used last
-        return held[key]
+    held = model.memo.peek("own", key)  # one estimator per geometry (prepared scenes know theirs)
+    if held is not None:
+        return held
     ok, cmax = _own_empty_records(*key, progress)
     if cmax == 0:
         raise ErsError(f"arm.base_height: from no base of a {len(dx)} x {len(dx)} grid {spacing:g} m apart around "
                        f"the target does the arm reach it (base {scene.base_height - scene.table.height:+.3g} m from "
                        "the table top): nothing to estimate")
-    out = copy.copy(model)
     # beside a table slab: the cells under it and those where the arm's home meets its edge (all 0) read
     # as their nearest live neighbours' between the cells, and the estimate is 0 on their side of the
     # boundary the engine's home test finds (blocking/slab.py; docs/BLOCKING.md, "Beside a table slab")
-    from .blocking.estimator import fill_from_nearest
-    from .blocking.slab import slab_void
-
-    void, cells = slab_void(empty_scene, ok, np.asarray(dx) + scene.target.position[0],
-                            np.asarray(dy) + scene.target.position[1], opts)
-    fill = fill_from_nearest(cells)
-    if isinstance(model, DirectionalModel):
-        # read between its cells from the same scene's exact map on finer cells, computed (and cached) on
-        # the first reading between cells: a placement's, not an estimate on the map's cells
-        live_void = void if void is not None and void.clearance > 0 else None
-        fine = functools.partial(own_fine_empty, empty_scene, ok, key[1], live_void, progress)
-        out.empty = DirectionalEmpty(dx, dy, ok, cmax, fill, fine)
-        # the arm's body is checked at this empty scene's own cached grasps (built when first needed)
-        out.__dict__.pop("_bodies", None)
-        out.__dict__["_empty_scene_key"] = key
-        target = sweep_target_key(scene)
-        if target is not None:
-            # the hand's sweep stops where the open hand touches this target, as the engine's approach
-            # does (the model file's sweep is the training cup's); its obstacle rows are its own
-            out.sweep_ = urdf_sweep(opts["standoff"], opts["approach_step"], scene.arm.name, target)
-            out.__dict__["_obstacle_cache"] = {}
-    else:
-        from .grid import ers_from_cdgt
-
-        cdgt = ok.sum(axis=0).astype(int)
-        x, y = np.asarray(dx) + scene.target.position[0], np.asarray(dy) + scene.target.position[1]
-        m = ErsMap(kind="exact", x=x, y=y, ers=ers_from_cdgt(cdgt, cmax), cdgt=cdgt, cdgt_max_empty=cmax)
-        out = Eq4Estimator(model.gaussian, EmptyMap(m, tuple(scene.target.position), fill))
-    out.own_empty_ = own_geometry(scene)
-    out.void_ = void if void is not None and void.clearance > 0 else None
-    out.__dict__["_own_empties"] = {}
-    out.__dict__["_own_base"] = model
-    while len(held) >= OWN_EMPTIES:  # a long-running process (the viewer, a robot's loop) stays bounded
-        held.pop(next(iter(held)))
-    held[key] = out
+    cup = tuple(float(v) for v in scene.target.position[:2])
+    void, dead = slab_void(empty_scene, ok, dx + cup[0], dy + cup[1], opts)
+    live_void = void if void is not None and void.clearance > 0 else None
+    # read between its cells from the same scene's exact map on finer cells, computed (and cached) on the
+    # first reading between cells: a placement's, not an estimate on the map's cells
+    fine = functools.partial(own_fine_empty, empty_scene, ok, key[1], live_void, progress)
+    own = OwnEmpty(key=key, geometry=tuple(own_geometry(scene)), ok=ok, cdgt_max_empty=cmax, dx=dx, dy=dy,
+                   cup_xy=cup, fill=fill_from_nearest(dead), void=live_void, fine=fine, arm=scene.arm.name,
+                   sweep_target=sweep_target_key(scene))
+    out = model.on_own_empty(own)
+    model.memo.put("own", key, out)
     return out
-
-
-#: How many other geometries' estimators a model keeps (:func:`with_own_empty`; the least recently used
-#: goes first). Each holds its empty map and, once the arm's body is checked, its cached grasps' spheres
-#: (tens of MB for the JACO's 20 x 20 grid); the maps stay in the disk cache.
-OWN_EMPTIES = 4
 
 
 register_specialiser(lambda model, scene: with_own_empty(model, scene, progress=True))
@@ -620,7 +611,7 @@ def rounded_count(est, ers: np.ndarray) -> np.ndarray:
     map counts whole directions. Chosen on the validation scenes (mean ARE 0.041 → 0.038) and checked
     held out (Table 1 0.040 → 0.036, "around" 0.039 → 0.033, "mixed" 0.029 → 0.025; docs/RESULTS.md):
     it trades a few Type 3 cells (a count under 0.5 becomes 0) for a few Type 2 ones."""
-    if not getattr(est, "counts_directions", False) or not est.cdgt_max_empty:
+    if not est.counts_directions or not est.cdgt_max_empty:
         return ers
     c = est.cdgt_max_empty
     return np.round(ers * c) / c

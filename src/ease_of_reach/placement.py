@@ -261,11 +261,11 @@ def robust_ers(scene, base_xy: np.ndarray, sigma: float, model=None, empty=None)
 
 def map_cells(scene, c: np.ndarray, estimator=None) -> tuple[np.ndarray, np.ndarray]:
     """The cell centres (dx (nx,), dy (ny,), m, relative to the cup ``c``) of the estimate's map: the
-    ``estimator``'s own (its empty map's), else the scene's grid (:meth:`~ease_of_reach.scene.Scene.grid_xy`)."""
-    empty = getattr(estimator, "empty", None)
-    dx, dy = getattr(empty, "dx", None), getattr(empty, "dy", None)
-    if dx is not None and dy is not None and len(dx) >= 2 and len(dy) >= 2:
-        return np.asarray(dx, dtype=float), np.asarray(dy, dtype=float)
+    ``estimator``'s own (:attr:`~ease_of_reach.blocking.estimator.Estimator.cell_centres`), else the
+    scene's grid (:meth:`~ease_of_reach.scene.Scene.grid_xy`)."""
+    cells = None if estimator is None else estimator.cell_centres
+    if cells is not None and len(cells[0]) >= 2 and len(cells[1]) >= 2:
+        return np.asarray(cells[0], dtype=float), np.asarray(cells[1], dtype=float)
     gx, gy = scene.grid_xy()
     return np.asarray(gx, dtype=float) - c[0], np.asarray(gy, dtype=float) - c[1]
 

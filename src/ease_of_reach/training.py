@@ -226,7 +226,7 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
         geometry = scene_from_dict(training_scene_dict(cells=cfg["cells"], spacing=cfg["spacing"], arm=config.arm))
         _compute_fine_map(model, geometry, workers, progress, say)
         try:
-            add_fine_empty(model, geometry, progress=False)
+            model = add_fine_empty(model, geometry, progress=False)
         except ValueError as e:
             notes.append(f"no fine map ({e}): the model is read bilinearly between its cells")
         t_fine = time.perf_counter() - t3

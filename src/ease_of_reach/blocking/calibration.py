@@ -134,11 +134,11 @@ def calibration_for(estimator) -> Calibration | None:
     """The shipped calibration of ``estimator``'s arm and kind, or None (no file, or not that kind)."""
     from ..arm.catalog import describe_arm
 
-    arm = ((getattr(estimator, "provenance_", None) or {}).get("arm") or {}).get("name") or describe_arm(None).name
+    arm = ((estimator.provenance_ or {}).get("arm") or {}).get("name") or describe_arm(None).name
     path = calibration_path(arm)
     if not path.is_file():
         return None
     tables = _load(str(path))
-    kind = getattr(estimator, "kind", "")
+    kind = estimator.kind
     d = tables.get(kind, tables.get("directional") if kind == "recheck" else None)  # the re-check's former name
     return Calibration.from_dict(d, str(path)) if isinstance(d, dict) else None

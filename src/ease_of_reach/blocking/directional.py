@@ -90,7 +90,7 @@ from ..fileio import atomic_write_text, jsonable, read_json
 from ..grasps import N_DIRECTIONS, grasp_point
 from ..scene import scene_from_dict
 from .hand import TOP, TOP_BINS, HandSweep, hand_blocked, top_bin, top_clear, urdf_sweep
-from .estimator import SNAP, CupGrid, PreparedScene, for_scene, prepared
+from .estimator import OWN_EMPTIES, SNAP, CupGrid, Memo, OwnEmpty, PreparedScene, for_scene, prepared
 from .footprint import base_regions, base_ring_of, blocked, region_rows, stack_regions
 from .slab import no_base
 from .files import (SECTION_CONFIG, Array1, Array2, Array3, Array4, Integer, ModelFile, Number, at_least,
@@ -264,20 +264,18 @@ class DirectionalEmpty(CupGrid):
         """The empty-scene ERS map [iy, ix] on its own cells."""
         return self.ok.sum(axis=0) / max(self.cdgt_max_empty, 1)
 
-    def weighted(self, w: np.ndarray, fine: bool = False) -> CupGrid:
+    def weighted(self, w: np.ndarray, fine: bool = False, memo: Memo | None = None) -> CupGrid:
         """Σ_d w_d F_d of the first ``len(w)`` directions as one grid (on the fine cells with ``fine``).
         Bilinear interpolation is linear, so reading it is weighting the directions' read values (to
-        rounding), one channel instead of 17."""
+        rounding), one channel instead of 17. ``memo``: the reading model's (kind ``"weighted"``): the
+        same weights again (the obstacles' terms unchanged) give the same grid."""
         w = np.asarray(w, dtype=float)
-        key = (w.tobytes(), bool(fine))
-        cache = self.__dict__.setdefault("_weighted", {})
-        grid = cache.get(key)
-        if grid is None:  # the same weights again (the obstacles' terms unchanged): the same grid
-            if len(cache) >= 256:
-                cache.clear()
+
+        def build():
             src = self.fine if fine else self.ok
-            grid = cache[key] = self.grid(np.tensordot(w, src[: len(w)], axes=1), fine)
-        return grid
+            return self.grid(np.tensordot(w, src[: len(w)], axes=1), fine)
+
+        return build() if memo is None else memo.get("weighted", (w.tobytes(), bool(fine)), build)
 
     @functools.cached_property
     def top(self) -> CupGrid:
@@ -342,7 +340,7 @@ class DirectionalScene(PreparedScene):
         if got is None:
             empty = self.estimator.empty
             if self.body_grasps is None:
-                side, top = empty.weighted(self.keep, fine=True), empty.fine_top
+                side, top = empty.weighted(self.keep, fine=True, memo=self.estimator.memo), empty.fine_top
             else:
                 sharp = empty.sharpen(self.body_grasps)
                 side, top = empty.grid(np.tensordot(self.keep, sharp[:TOP], axes=1)), empty.grid(sharp[TOP])
@@ -513,11 +511,28 @@ def _kernel_table(points: np.ndarray, values: np.ndarray, weights: np.ndarray, g
 class DirectionalModel:
     """The per-direction estimate (module docstring): fit from a dataset, save, load, evaluate."""
 
+    #: The most entries each kind of :attr:`memo` keeps: prepared scenes (:meth:`prepare`), the terms of
+    #: one obstacle in one context (:meth:`_per_obstacle`), weighted empty-map grids
+    #: (:meth:`DirectionalEmpty.weighted`), the arm's body at the cached grasps (:meth:`bodies`: tens of
+    #: MB for the JACO) and the estimators on other geometries' empty maps
+    #: (:func:`~ease_of_reach.estimate.with_own_empty`).
+    MEMO_BOUNDS = {"prepared": 64, "obstacle": 4096, "weighted": 256, "bodies": 1, "own": OWN_EMPTIES}
+
     def __init__(self, span: float = DEFAULT_SPAN, bandwidth: tuple[float, float, float] = DEFAULT_BANDWIDTH,
                  prior_samples: float = DEFAULT_PRIOR_SAMPLES):
+        """The hyperparameters of :meth:`fit` (the learned parts' LOESS span, kernel bandwidths (m, m,
+        rad) and prior weight); :meth:`fit`, :meth:`from_dict` or :meth:`assemble` give the rest."""
         self.span = float(span)
         self.bandwidth = tuple(float(b) for b in bandwidth)
         self.prior_samples = float(prior_samples)
+        self.memo = Memo(self.MEMO_BOUNDS)
+        #: the exact engine's empty-map cache key (scene JSON, settings JSON) of :attr:`empty` where it is a
+        #: scene's own (:meth:`on_own_empty`); None: the default scene's of the model's arm and grid
+        self.empty_scene_key = None
+        self.specialised_from = None
+        #: where the arm's home meets a table slab's edge (:class:`~ease_of_reach.blocking.slab.SlabVoid`) on
+        #: the scene an estimator of :meth:`on_own_empty` is for; None: nowhere
+        self.void_ = None
 
     # -- fitting -------------------------------------------------------------------------------------
     def fit(self, samples: list[dict], options: dict, terms: list[dict] | None = None,
@@ -552,7 +567,7 @@ class DirectionalModel:
                 self.body_check, self.alternatives = True, bodies.alternatives is not None
                 self.distance_grid_ = self.size_grid_ = self.phi_grid_ = self.ring_ = self.top_ = None
                 self.gaussian = None
-                self.__dict__["_bodies"] = bodies
+                self.memo.put("bodies", "grasps", bodies)
                 self.fit_summary_ = {"cached_grasps": len(bodies),
                                      "other_branches": 0 if bodies.alternatives is None else len(bodies.alternatives.group)}
                 self.provenance_ = {}
@@ -676,10 +691,7 @@ class DirectionalModel:
             hash(key)
         except TypeError:  # e.g. a point cloud's arrays
             key = None
-        # kept with the empty map, which the arrays depend on (a model specialised to another target's empty
-        # map, estimate.with_own_empty, is a copy with another one)
-        cache = self.empty.__dict__.setdefault("_prepared", {})
-        got = cache.get(key) if key is not None else None
+        got = None if key is None else self.memo.peek("prepared", key)
         if got is None:
             regions = None
             if ring:
@@ -694,7 +706,7 @@ class DirectionalModel:
             keep_top = top_clear(H[:, TOP:]) * (1.0 - h[:, TOP]).prod()  # (TOP_BINS,)
             grasps = self._grasps(seen, c)
             if grasps is None:
-                side, top, per = self.empty.weighted(keep), self.empty.top, None
+                side, top, per = self.empty.weighted(keep, memo=self.memo), self.empty.top, None
             else:  # the arm's body blocks some cached grasps: this scene's own grids
                 side = self.empty.grid(np.tensordot(keep, grasps[:TOP], axes=1), fine=False)
                 top = self.empty.grid(grasps[TOP], fine=False)
@@ -703,13 +715,8 @@ class DirectionalModel:
                    self._kernel_consts(pos, params, keep_top, regions, side, top), per, None if per is None else top,
                    {})  # the fine cells' grids, built on first use (DirectionalScene.fine)
             if key is not None:
-                if len(cache) >= self.PREPARED_CACHE:
-                    cache.clear()
-                cache[key] = got
+                self.memo.put("prepared", key, got)
         return DirectionalScene(self, scene, c, *got)
-
-    #: How many prepared scenes' arrays a model keeps (:meth:`prepare`).
-    PREPARED_CACHE = 64
 
     def _grasps(self, seen, c: np.ndarray) -> np.ndarray | None:
         """(17, ny, nx) 0/1: the empty map per direction without the (cell, direction) pairs whose every
@@ -739,10 +746,7 @@ class DirectionalModel:
         built once; None without the body check or where the empty scene's records cannot be had."""
         if not self.body_check:
             return None
-        got = self.__dict__.get("_bodies", False)
-        if got is False:
-            got = self.__dict__["_bodies"] = body_of(self)
-        return got
+        return self.memo.get("bodies", "grasps", lambda: body_of(self))
 
     def _kernel_consts(self, pos, params, keep_top, regions, side: CupGrid, top: CupGrid) -> Consts:
         """The arrays of :func:`~ease_of_reach.arm.kernels.directional_count` for a prepared scene."""
@@ -754,33 +758,19 @@ class DirectionalModel:
         return Consts((keep_top, f), (pos, f), (params, f), (A, f), (lo, f), (hi, f), (box, f), (side._E, f),
                       (top._E, f))
 
-    #: How many obstacles' terms a model keeps (:meth:`_per_obstacle`).
-    OBSTACLE_CACHE = 4096
-
     def _per_obstacle(self, obstacles, ctx: tuple, compute) -> list:
         """``compute(obstacles)`` (a list, one entry per obstacle) for the obstacles not seen before in
         context ``ctx``, the others from this model's cache: a scene in which one obstacle moved (the
         viewer, a robot's loop) recomputes only that one's. ``compute`` must give each obstacle's entry
         from that obstacle alone (elementwise over the batch), so cached and fresh ones are the same
         numbers whichever obstacles are computed together."""
-        cache = self.__dict__.setdefault("_obstacle_cache", {})
-        keys = []
-        for o in obstacles:
-            try:
-                hash(o)
-                keys.append((o, ctx))
-            except TypeError:  # e.g. a point cloud's arrays: not kept
-                keys.append(None)
-        todo = [i for i, k in enumerate(keys) if k is None or k not in cache]
-        fresh = {}
+        rows = [self.memo.peek("obstacle", (o, ctx)) for o in obstacles]  # None: not kept (or a point cloud's arrays)
+        todo = [i for i, r in enumerate(rows) if r is None]
         if todo:
-            if len(cache) + len(todo) > self.OBSTACLE_CACHE:
-                cache.clear()
             for i, row in zip(todo, compute([obstacles[i] for i in todo])):
-                fresh[i] = row
-                if keys[i] is not None:
-                    cache[keys[i]] = row
-        return [fresh[i] if i in fresh else cache[k] for i, k in enumerate(keys)]
+                rows[i] = row
+                self.memo.put("obstacle", (obstacles[i], ctx), row)
+        return rows
 
     def _obstacle_rows(self, seen, obstacles, c: np.ndarray) -> list:
         """Per obstacle: (its hand sweep hits (16 + TOP_BINS,), plateau h (17,), Gaussian [A, σ])."""
@@ -821,10 +811,6 @@ class DirectionalModel:
             out = out * ~void.reshape((-1,) + (1,) * (out.ndim - 1))
         return out
 
-    #: where the arm's home meets a table slab's edge (:class:`~ease_of_reach.blocking.slab.SlabVoid`), set
-    #: on a model specialised to a scene's own empty map (:func:`~ease_of_reach.estimate.with_own_empty`)
-    void_ = None
-
     def _survival_of(self, s: DirectionalScene, p: np.ndarray, per_direction: bool) -> np.ndarray:
         rel = p - s.cup_xy
         # between the map's cells, the fine map's reading (DirectionalEmpty); at them, the map's own (the same)
@@ -856,6 +842,66 @@ class DirectionalModel:
         out[:, :TOP] *= s.keep[None, :]
         out[:, TOP] *= w_top
         return out * body[:, None]
+
+    # -- other empty maps ------------------------------------------------------------------------------
+    @property
+    def cell_centres(self) -> tuple[np.ndarray, np.ndarray]:
+        """The empty map's cup-relative cell centres (dx, dy), m."""
+        return self.empty.dx, self.empty.dy
+
+    @property
+    def engine_options(self) -> dict:
+        """The exact engine's padding, standoff and approach_step (m) the model was built with."""
+        return dict(self.options)
+
+    @classmethod
+    def assemble(cls, *, options: dict, empty: DirectionalEmpty, sweep: HandSweep, n_samples: int, provenance: dict,
+                 body_check: bool, alternatives: bool = False, plateau: dict | None = None,
+                 gaussian: BlockingModel | None = None, span: float = DEFAULT_SPAN,
+                 bandwidth: tuple = DEFAULT_BANDWIDTH, prior_samples: float = DEFAULT_PRIOR_SAMPLES,
+                 empty_scene_key: tuple | None = None, void=None, specialised_from=None) -> "DirectionalModel":
+        """A model from its parts, a new object with an empty :attr:`memo`: ``options`` (m), the empty map,
+        the hand's sweeps, the training sample count and provenance, whether the arm's body is checked
+        (and the other IK branches); without the body check its learned ``plateau`` (``{"distance_grid",
+        "size_grid", "phi_grid", "ring", "top"}``) and ``gaussian`` part; ``empty_scene_key``, ``void``,
+        ``specialised_from``: as :meth:`on_own_empty` sets them."""
+        m = cls(span=span, bandwidth=bandwidth, prior_samples=prior_samples)
+        m.options = {k: float(options[k]) for k in ("padding", "standoff", "approach_step")}
+        m.empty, m.sweep_, m.gaussian = empty, sweep, gaussian
+        m.n_samples_, m.provenance_ = int(n_samples), dict(provenance)
+        m.body_check, m.alternatives = bool(body_check), bool(body_check and alternatives)
+        if plateau is None or m.body_check:
+            m.distance_grid_ = m.size_grid_ = m.phi_grid_ = m.ring_ = m.top_ = None
+        else:
+            m.distance_grid_, m.size_grid_, m.phi_grid_ = plateau["distance_grid"], plateau["size_grid"], plateau["phi_grid"]
+            m.ring_, m.top_ = plateau["ring"], plateau["top"]
+        m.empty_scene_key, m.void_, m.specialised_from = empty_scene_key, void, specialised_from
+        return m
+
+    def _parts(self) -> dict:
+        """What :meth:`assemble` takes to build this model again."""
+        plateau = None if self.ring_ is None else {"distance_grid": self.distance_grid_, "size_grid": self.size_grid_,
+                                                   "phi_grid": self.phi_grid_, "ring": self.ring_, "top": self.top_}
+        return {"options": self.options, "empty": self.empty, "sweep": self.sweep_, "n_samples": self.n_samples_,
+                "provenance": self.provenance_, "body_check": self.body_check, "alternatives": self.alternatives,
+                "plateau": plateau, "gaussian": self.gaussian, "span": self.span, "bandwidth": self.bandwidth,
+                "prior_samples": self.prior_samples, "empty_scene_key": self.empty_scene_key, "void": self.void_,
+                "specialised_from": self.specialised_from}
+
+    def with_empty(self, empty: DirectionalEmpty) -> "DirectionalModel":
+        """A new model: this one with the empty map ``empty`` of the same geometry (e.g. with or without its
+        fine map, :meth:`DirectionalEmpty.on_cells`)."""
+        return type(self).assemble(**{**self._parts(), "empty": empty})
+
+    def on_own_empty(self, own: OwnEmpty) -> "DirectionalModel":
+        """A new model on a scene's own exact empty map ``own``: its map, read between its cells from the
+        fine map ``own.fine`` computes; the arm's body checked at that empty scene's own cached grasps; and
+        for another target the hand's sweep to that target's own contact stop, as the engine's approach."""
+        empty = DirectionalEmpty(own.dx, own.dy, own.ok, own.cdgt_max_empty, own.fill, own.fine)
+        sweep = self.sweep_ if own.sweep_target is None else urdf_sweep(
+            self.options["standoff"], self.options["approach_step"], own.arm, own.sweep_target)
+        return type(self).assemble(**{**self._parts(), "empty": empty, "sweep": sweep, "empty_scene_key": own.key,
+                                      "void": own.void, "specialised_from": self})
 
     # -- files ---------------------------------------------------------------------------------------
     centre = "obstacle"  # the Gaussian part's centre (for provenance printing)
@@ -895,24 +941,17 @@ class DirectionalModel:
         :class:`ErsError` naming source and field."""
         f = validate(DirectionalFile, d, source)
         gaussian = None if f.gaussian is None else BlockingModel._from_file(f.gaussian)
-        m = cls(span=DEFAULT_SPAN if gaussian is None else gaussian.span)
-        m.gaussian = gaussian
-        m.options = f.options.model_dump()
-        m.sweep_ = f.hand.sweep
         fine = f.empty.fine or {}
-        m.empty = DirectionalEmpty(f.empty.dx, f.empty.dy, f.empty.ok, f.empty.cdgt_max_empty,
-                                   fine=fine.get("ok"), ratio=fine.get("ratio", FINE_RATIO))
-        m.body_check = f.body is not None
-        m.alternatives = bool(f.body is not None and f.body.checks_alternatives)
-        if m.body_check:  # the grasp re-check: nothing learned (a version-1 file's plateau is not read)
-            m.distance_grid_ = m.size_grid_ = m.phi_grid_ = m.ring_ = m.top_ = None
-        else:
-            m.bandwidth, m.prior_samples = tuple(float(b) for b in f.plateau.bandwidth), float(f.plateau.prior_samples)
-            m.distance_grid_, m.size_grid_, m.phi_grid_ = f.plateau.distance_grid, f.plateau.size_grid, f.plateau.phi_grid
-            m.ring_, m.top_ = f.plateau.ring, f.plateau.top
-        m.n_samples_ = f.n_samples
-        m.provenance_ = dict(f.provenance)
-        return m
+        empty = DirectionalEmpty(f.empty.dx, f.empty.dy, f.empty.ok, f.empty.cdgt_max_empty,
+                                 fine=fine.get("ok"), ratio=fine.get("ratio", FINE_RATIO))
+        body = f.body is not None  # the grasp re-check: nothing learned (a version-1 file's plateau is not read)
+        learned = {} if body else {
+            "plateau": {k: getattr(f.plateau, k) for k in ("distance_grid", "size_grid", "phi_grid", "ring", "top")},
+            "bandwidth": tuple(float(b) for b in f.plateau.bandwidth), "prior_samples": float(f.plateau.prior_samples)}
+        return cls.assemble(options=f.options.model_dump(), empty=empty, sweep=f.hand.sweep, n_samples=f.n_samples,
+                            provenance=dict(f.provenance), body_check=body,
+                            alternatives=body and f.body.checks_alternatives, gaussian=gaussian,
+                            span=DEFAULT_SPAN if gaussian is None else gaussian.span, **learned)
 
     @classmethod
     def load(cls, path) -> "DirectionalModel":
@@ -935,7 +974,7 @@ def body_of(model: "DirectionalModel", alternatives: bool | None = None):
     from ..scene import load_default_scene, scene_from_dict
     from .body import GraspBodies, alternative_grasps, home_grasps, top_roll_grasps
 
-    key = model.__dict__.get("_empty_scene_key")
+    key = model.empty_scene_key
     dx, dy = model.empty.dx, model.empty.dy
     if key is None:
         arm = ((model.provenance_ or {}).get("arm") or {}).get("name")

@@ -5,15 +5,20 @@ paper's Eq. 4 :class:`~ease_of_reach.estimate.Eq4Estimator`, or a third one: one
 members) reads a scene once, :meth:`Estimator.prepare`, into what its obstacles do wherever the base
 is (their features, the hand's sweep hits, the learned terms), and then evaluates any number of base
 positions from that: :meth:`Estimator.ers_at` and :meth:`Estimator.direction_survival` take a scene
-or a prepared one. :class:`CupGrid` is the interpolation both empty-scene maps use.
+or a prepared one. :class:`CupGrid` is the interpolation both empty-scene maps use. :class:`Memo` is
+each estimator's one cache (what is kept, under which key, how many, evicted how), and
+:class:`OwnEmpty` a scene's own empty map, from which an estimator builds a new estimator for that
+scene (:meth:`Estimator.on_own_empty`).
 
 Lengths are metres, angles radians.
 """
 
 from __future__ import annotations
 
+import threading
+from collections import OrderedDict
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any, Callable, Protocol
 
 import numpy as np
 
@@ -104,7 +109,7 @@ def prepared(estimator, scene) -> PreparedScene:
 
 def base_of(estimator):
     """The estimator that ``estimator`` specialises to a scene's own empty map (:func:`for_scene`), or itself."""
-    return estimator.__dict__.get("_own_base", estimator)
+    return estimator.specialised_from or estimator
 
 
 #: ``(estimator, scene) -> estimator``: the estimator on ``scene``'s own exact empty map
@@ -124,7 +129,7 @@ def for_scene(estimator, scene):
     geometry, else the one on ``scene``'s own empty map (another target, mount or table: :func:`own_geometry`;
     computed on first use and kept by the registered specialiser). So a model asked about a scene it was
     not made for never reads another geometry's empty map: a ValueError where no specialiser is registered."""
-    if not own_geometry(scene) and "_own_base" not in estimator.__dict__:
+    if not own_geometry(scene) and estimator.specialised_from is None:
         return estimator  # the model's own geometry: nothing to look up
     if _specialiser is None:
         raise ValueError(f"this estimator's empty map is not of this scene's geometry ({', '.join(own_geometry(scene))}): "
@@ -161,8 +166,99 @@ def own_geometry(scene) -> list[str]:
     return out
 
 
+#: How many other geometries' estimators an estimator keeps (:meth:`Memo` kind ``"own"``; the least
+#: recently used goes first). Each holds its empty map and, once the arm's body is checked, its cached
+#: grasps' spheres (tens of MB for the JACO's 20 x 20 grid); the maps stay in the disk cache.
+OWN_EMPTIES = 4
+
+_MISSING = object()
+
+
+class Memo:
+    """One estimator's cache: what it computed once and reads again, in named kinds, each bounded.
+
+    ``bounds``: the most entries each kind keeps (``{"prepared": 64, ...}``); a new entry beyond that
+    evicts the least recently used one of its kind. A key must be hashable (an entry whose key is not,
+    e.g. a point cloud's arrays, is computed and not kept). The values are the estimator's own (arrays,
+    prepared scenes, other estimators): a kind's bound times its entries' size is its memory. One lock
+    guards the tables (the viewer's threads); a value is computed outside it, so two threads may both
+    compute one, and either result is kept (they are the same numbers).
+    """
+
+    def __init__(self, bounds: dict[str, int]):
+        self.bounds = {k: int(v) for k, v in bounds.items()}
+        self._tables = {k: OrderedDict() for k in self.bounds}
+        self._lock = threading.Lock()
+
+    def peek(self, kind: str, key, default=None):
+        """The entry of ``key`` in ``kind`` (now the most recently used), else ``default``."""
+        try:
+            hash(key)
+        except TypeError:
+            return default
+        with self._lock:
+            table = self._tables[kind]
+            got = table.get(key, _MISSING)
+            if got is _MISSING:
+                return default
+            table.move_to_end(key)
+            return got
+
+    def put(self, kind: str, key, value) -> None:
+        """Keep ``value`` under ``key`` in ``kind`` (nothing for an unhashable key), evicting beyond the bound."""
+        try:
+            hash(key)
+        except TypeError:
+            return
+        with self._lock:
+            table = self._tables[kind]
+            table[key] = value
+            table.move_to_end(key)
+            while len(table) > self.bounds[kind]:
+                table.popitem(last=False)
+
+    def get(self, kind: str, key, compute: Callable[[], Any]):
+        """The entry of ``key`` in ``kind``, computed by ``compute()`` and kept when missing."""
+        got = self.peek(kind, key, _MISSING)
+        if got is _MISSING:
+            got = compute()
+            self.put(kind, key, got)
+        return got
+
+    def size(self, kind: str) -> int:
+        """How many entries ``kind`` holds."""
+        with self._lock:
+            return len(self._tables[kind])
+
+    def clear(self) -> None:
+        """Forget everything."""
+        with self._lock:
+            for table in self._tables.values():
+                table.clear()
+
+
+@dataclass(frozen=True, eq=False)
+class OwnEmpty:
+    """A scene's own exact empty map on an estimator's cells (another target, mount or table than the one
+    it was trained for: :func:`own_geometry`), computed by the estimate layer
+    (:func:`ease_of_reach.estimate.with_own_empty`) for :meth:`Estimator.on_own_empty`."""
+
+    key: tuple  # (the empty scene's JSON, the engine settings' JSON): the exact engine's empty-map cache key
+    geometry: tuple  # what differs from the trained geometry (:func:`own_geometry`)
+    ok: np.ndarray  # (17, ny, nx) 0/1: the directions the engine reaches at each cell
+    cdgt_max_empty: int
+    dx: np.ndarray  # (nx,) cup-relative cell centres, m
+    dy: np.ndarray  # (ny,)
+    cup_xy: tuple  # the scene's target (world, m)
+    fill: np.ndarray | None  # the cells no base can stand on: their nearest live cell's (:func:`fill_from_nearest`)
+    void: Any  # where the arm's home meets a table slab's edge (:class:`~ease_of_reach.blocking.slab.SlabVoid`), or None
+    fine: Callable[[], tuple] | None  # () -> (fine, fine_fill): the map on cells five times finer, computed on call
+    arm: str | None  # the scene's arm
+    sweep_target: Any  # :func:`~ease_of_reach.blocking.hand.sweep_target_key` of the scene (None: the trained cup)
+
+
 class Estimator(Protocol):
-    """The interface of an ERS estimator."""
+    """The interface of an ERS estimator: everything its callers read."""
 
     #: ``"recheck"`` (the grasp re-check), ``"eq4"`` (the paper's Eq. 4), ...: what ``place.json``,
     #: ``map.json`` and evaluate's rows call it.
@@ -182,6 +278,21 @@ class Estimator(Protocol):
     centre: str
     n_samples_: int
     provenance_: dict
+    #: The cup-relative cell centres (dx (nx,), dy (ny,), m) of the empty map it reads, which placement's
+    #: lattice passes through; None: it has none (the scene's grid is used).
+    cell_centres: tuple | None
+    #: The exact engine's ``padding``, ``standoff`` and ``approach_step`` (m) its empty maps are computed with.
+    engine_options: dict
+    #: The estimator this one was built from for a scene of another geometry (:meth:`on_own_empty`), else None.
+    specialised_from: Any
+    #: Where the arm's home meets a table slab's edge on the scene it was built for (None: nowhere).
+    void_: Any
+    #: Its cache (:class:`Memo`): prepared scenes, per-obstacle terms, other geometries' estimators.
+    memo: Memo
+
+    def on_own_empty(self, own: OwnEmpty) -> "Estimator":
+        """A new estimator: this one on a scene's own empty map ``own`` (its own memo; nothing shared but
+        what it was trained with)."""
 
     def prepare(self, scene) -> PreparedScene:
         """The scene read once: everything that does not depend on the base position."""
