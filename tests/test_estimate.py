@@ -501,6 +501,11 @@ def test_memo_keeps_each_kind_within_its_bound_least_recently_used_out():
     m.put("b", "y", 1)
     assert m.peek("b", "x", "missing") == "missing"  # its own kind's bound only
     assert m.get("a", [1, 2], lambda: "fresh") == "fresh" and m.size("a") == 2  # unhashable: computed, not kept
+    import copy
+    import pickle
+
+    for c in (copy.deepcopy(m), pickle.loads(pickle.dumps(m))):  # a copy starts empty, its bounds kept
+        assert c.bounds == m.bounds and c.size("a") == 0 and c.get("a", 1, lambda: 5) == 5
     m.clear()
     assert m.size("a") == m.size("b") == 0
 

@@ -236,6 +236,12 @@ class Memo:
             for table in self._tables.values():
                 table.clear()
 
+    def __getstate__(self) -> dict:
+        return {"bounds": self.bounds}  # a copy (pickle, deepcopy) starts empty, with its own lock
+
+    def __setstate__(self, state: dict) -> None:
+        self.__init__(state["bounds"])
+
 
 @dataclass(frozen=True, eq=False)
 class OwnEmpty:
