@@ -734,6 +734,8 @@ class DirectionalModel:
             return None
         return self.empty.ok * ~every * ~dead[None]
 
+    #: What :meth:`fit` reports about the fit (``ers train`` writes it into the provenance); None: loaded.
+    fit_summary_: dict | None = None
     #: Whether the arm's body is checked at the empty scene's cached grasps (the grasp re-check; a model
     #: file with a ``body`` section); False: the model without it (its learned plateau and Gaussians).
     body_check: bool = False
@@ -859,12 +861,14 @@ class DirectionalModel:
                  body_check: bool, alternatives: bool = False, plateau: dict | None = None,
                  gaussian: BlockingModel | None = None, span: float = DEFAULT_SPAN,
                  bandwidth: tuple = DEFAULT_BANDWIDTH, prior_samples: float = DEFAULT_PRIOR_SAMPLES,
-                 empty_scene_key: tuple | None = None, void=None, specialised_from=None) -> "DirectionalModel":
+                 empty_scene_key: tuple | None = None, void=None, specialised_from=None,
+                 fit_summary: dict | None = None) -> "DirectionalModel":
         """A model from its parts, a new object with an empty :attr:`memo`: ``options`` (m), the empty map,
         the hand's sweeps, the training sample count and provenance, whether the arm's body is checked
         (and the other IK branches); without the body check its learned ``plateau`` (``{"distance_grid",
         "size_grid", "phi_grid", "ring", "top"}``) and ``gaussian`` part; ``empty_scene_key``, ``void``,
-        ``specialised_from``: as :meth:`on_own_empty` sets them."""
+        ``specialised_from``: as :meth:`on_own_empty` sets them; ``fit_summary``: what :meth:`fit` reports
+        (``ers train``'s provenance)."""
         m = cls(span=span, bandwidth=bandwidth, prior_samples=prior_samples)
         m.options = {k: float(options[k]) for k in ("padding", "standoff", "approach_step")}
         m.empty, m.sweep_, m.gaussian = empty, sweep, gaussian
@@ -876,6 +880,7 @@ class DirectionalModel:
             m.distance_grid_, m.size_grid_, m.phi_grid_ = plateau["distance_grid"], plateau["size_grid"], plateau["phi_grid"]
             m.ring_, m.top_ = plateau["ring"], plateau["top"]
         m.empty_scene_key, m.void_, m.specialised_from = empty_scene_key, void, specialised_from
+        m.fit_summary_ = fit_summary
         return m
 
     def _parts(self) -> dict:
@@ -886,7 +891,7 @@ class DirectionalModel:
                 "provenance": self.provenance_, "body_check": self.body_check, "alternatives": self.alternatives,
                 "plateau": plateau, "gaussian": self.gaussian, "span": self.span, "bandwidth": self.bandwidth,
                 "prior_samples": self.prior_samples, "empty_scene_key": self.empty_scene_key, "void": self.void_,
-                "specialised_from": self.specialised_from}
+                "specialised_from": self.specialised_from, "fit_summary": self.fit_summary_}
 
     def with_empty(self, empty: DirectionalEmpty) -> "DirectionalModel":
         """A new model: this one with the empty map ``empty`` of the same geometry (e.g. with or without its
