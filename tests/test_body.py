@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from ease_of_reach.blocking.body import GraspBodies, _bound, rescue_rates
+from ease_of_reach.blocking.body import GraspBodies, _bound
 from ease_of_reach.errors import ErsError
 
 from conftest import SMALL_OBSTACLES, make_scene
@@ -24,11 +24,6 @@ def test_bound_of_a_padded_yawed_box():
     lo, hi = _bound(box, 0.01)
     np.testing.assert_allclose(lo, [0.3 - 0.06, 0.1 - 0.11, -0.01], atol=1e-12)
     np.testing.assert_allclose(hi, [0.3 + 0.06, 0.1 + 0.11, 0.31], atol=1e-12)
-
-
-def test_rescue_rates_shrink_toward_zero():
-    r = rescue_rates(np.array([0, 9, 99] + [0] * 14), np.array([0, 1, 10] + [0] * 14))
-    assert r[0] == 0.0 and r[1] == pytest.approx(0.1) and r[2] == pytest.approx(0.1)
 
 
 def _records(result) -> dict:

@@ -28,9 +28,8 @@ Where the cached grasp is blocked the engine re-evaluates the direction and plan
 branches. Those are the second tier (:func:`alternative_grasps`): checked the same
 way, only for the pairs whose first-tier grasps are all blocked (:meth:`GraspBodies.masks`). Measured
 on two scenes of each shipped arm (docs/BLOCKING.md, "The other IK branches"), every direction the
-engine still reached there had one of them clear, and none where all were blocked. The chance that the
-engine reaches a direction is learned per direction for each case (``rescue``: every grasp blocked;
-``alternative``: only another branch clear; :func:`rescue_rates`). And where the obstacles meet every IK
+engine still reached there had one of them clear, and none where all were blocked: a direction counts
+where one of its grasps is clear, nothing is learned. And where the obstacles meet every IK
 branch of a cell's home configuration (:func:`home_grasps`, :meth:`GraspBodies.homeless`) the engine has
 nowhere to start a path from: the cell is 0, in the estimate as in the exact map.
 
@@ -50,8 +49,7 @@ from ..grasps import N_DIRECTIONS
 
 #: Largest number of obstacles' masks a :class:`GraspBodies` keeps (:meth:`GraspBodies.blocked`; with the
 #: alternatives and the homes about 23 kB each for the JACO, so at most about 96 MB). More than a
-#: dataset's samples: training checks every sample's cube twice (the rescue chances, then the plateau's
-#: fit), and at 1024 the second pass over 1300 samples found none of them kept.
+#: dataset's samples (1300 for the JACO), so that a pass over a dataset finds every sample's kept.
 OBSTACLE_CACHE = 4096
 
 
@@ -775,13 +773,3 @@ def compute_homes(scene, options, records: dict) -> tuple[list, int]:
     finally:
         ev.close()
     return rows, ev.arm.model.nq
-
-
-def rescue_rates(blocked: np.ndarray, rescued: np.ndarray, prior: float = 1.0) -> np.ndarray:
-    """(17,) per direction, the chance that the exact engine still reaches a direction whose cached grasp
-    an obstacle blocks: ``rescued`` / (``blocked`` + ``prior``), counts (17,) summed over a dataset's cells
-    (``blocked``: feasible in the empty scene, not already removed by the hand's sweep or the base's
-    footprint, and the cached grasp blocked; ``rescued``: of those, feasible with the obstacle). The
-    ``prior`` pseudo-cells of 0 keep a direction seldom blocked from a chance it has not shown."""
-    blocked = np.asarray(blocked, dtype=float)
-    return np.asarray(rescued, dtype=float) / (blocked + float(prior))
