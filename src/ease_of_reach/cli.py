@@ -949,7 +949,14 @@ def _cmd_arms(args: argparse.Namespace) -> int:
         models = ", ".join(shipped_models(name)) or "none (train one: docs/ARMS.md)"
         opening, how = opening_reading(name)
         hand = f"hand opening {opening:.3f} m ({how})" if opening is not None else f"hand opening {how}"
-        rows.append(f"{arm.name}: {arm.dof} joints ({len(arm.locked)} locked for IK), reach <= {ik.reach_radius:.2f} m, "
+        kind, why = arm.ik_choice
+        if kind == "analytical":
+            solver = "IK analytical (EAIK)"
+        else:
+            s = arm.spec.ik
+            solver = (f"IK numerical ({s.restarts} restarts, seed {s.seed}, up to {s.branches} branches"
+                      f"{'; auto: ' + why if why else ''})")
+        rows.append(f"{arm.name}: {arm.dof} joints ({len(arm.locked)} locked for IK), {solver}, reach <= {ik.reach_radius:.2f} m, "
                     f"{hand}, models: {models}; {arm.spec.description or arm.source}")
     print("\n".join(rows))
     return 0

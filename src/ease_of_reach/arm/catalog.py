@@ -94,6 +94,28 @@ class Home(BaseModel):
                                                     "vertical from the fingers closing along the base's y (rad)")
 
 
+class IkSpec(BaseModel):
+    """Which IK the arm uses (``ik: numeric`` is short for ``ik: {solver: numeric}``) and the numerical
+    IK's settings (:class:`~ease_of_reach.arm.numeric_ik.NumericIK`)."""
+
+    model_config = _CONFIG
+
+    solver: Literal["auto", "analytical", "numeric"] = Field(
+        default="auto", description="analytical: EAIK's closed form; numeric: multi-start damped least squares on "
+        "every joint; auto: analytical where EAIK has a decomposition, else numeric (a 7-DOF arm with nothing "
+        "locked, or a 6-joint one EAIK cannot split)")
+    restarts: int = Field(default=64, ge=1, le=1000, strict=True,
+                          description="the numerical IK's random starts a pose, besides the home reference")
+    seed: int = Field(default=0, ge=0, strict=True, description="the numerical IK's seed of those starts")
+    branches: int = Field(default=16, ge=1, le=64, strict=True,
+                          description="the most distinct solutions the numerical IK returns a pose")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _short(cls, data):
+        return {"solver": data} if isinstance(data, str) else data
+
+
 class ArmSpec(BaseModel):
     """An arm description file."""
 
@@ -112,6 +134,8 @@ class ArmSpec(BaseModel):
                                                  "each of these values (a 7-DOF arm: one joint, 6 left)")
     tcp: Tcp
     home: Home
+    ik: IkSpec = Field(default_factory=IkSpec, description="which IK (auto, analytical, numeric) and the "
+                       "numerical IK's settings")
 
     @model_validator(mode="after")
     def _consistent(self) -> "ArmSpec":
@@ -127,6 +151,8 @@ class ArmSpec(BaseModel):
                 raise ValueError(f"locked.{j}: not one of joints")
             if not values:
                 raise ValueError(f"locked.{j}: at least one value")
+        if self.locked and self.ik.solver == "numeric":
+            raise ValueError("locked: the numerical IK (ik: numeric) solves every joint; remove locked")
         for j in self.fixed_joints:
             if j in self.joints:
                 raise ValueError(f"fixed_joints.{j}: is one of joints (actuated)")

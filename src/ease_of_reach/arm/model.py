@@ -37,6 +37,10 @@ from .catalog import ArmDescription, describe_arm
 #: The name of the grasp frame added to the model when ``tcp`` is not a URDF frame as it is.
 TCP_FRAME = "ers_tcp"
 
+#: The environment variable listing the arms (identity hashes) whose ``ik: auto`` choice of the
+#: numerical IK has been said (:meth:`Arm._note_auto_ik`).
+_IK_NOTED_ENV = "ERS_IK_NOTED"
+
 
 def _frame_id(model: pin.Model, name: str) -> int:
     """The id of frame ``name``: a link's (body) frame before a joint's or an operational one of that name."""
@@ -241,14 +245,66 @@ class Arm(ArmDescription):
         return float(np.hypot(c[0], c[1])) + (float(np.sqrt(h2)) if h2 > 0 else 0.0)
 
     def ik(self, tol: float = 1e-6):
-        """The analytical IK of the grasp frame (:class:`~ease_of_reach.arm.ik.ArmIK`)."""
+        """The IK of the grasp frame the arm file's ``ik`` chooses: analytical
+        (:class:`~ease_of_reach.arm.ik.ArmIK`) or numerical (:class:`~ease_of_reach.arm.numeric_ik.NumericIK`;
+        ``auto``: where EAIK has no decomposition, see :attr:`ik_choice`); ``tol``: m and rad, the
+        largest FK residual of a returned solution. One solver per ``tol`` and arm."""
+        cache = self.__dict__.setdefault("_ik_solvers", {})
+        if tol not in cache:
+            cache[tol] = self._build_ik(tol)
+        return cache[tol]
+
+    @property
+    def ik_choice(self) -> tuple[str, str]:
+        """(``"analytical"`` or ``"numerical"``, why: empty, or what made ``ik: auto`` choose the
+        numerical IK)."""
+        self.ik()
+        return self.__dict__["_ik_kind"]
+
+    def _build_ik(self, tol: float):
         from .ik import ArmIK, IkError
 
         model = self.kinematic_model
+        ee = _frame_id(model, self.ee_frame_name)
+        solver = self.spec.ik.solver
+        free = self.dof - len(self.locked)
+        why = ""
+        if solver == "auto" and self.dof > 6 and not self.locked:
+            solver, why = "numeric", f"{self.dof} joints, none locked"
+        if solver != "numeric":
+            try:
+                ik = ArmIK(model, ee, locked=self.locked, tol=tol)
+                self.__dict__["_ik_kind"] = ("analytical", "")
+                return ik
+            except IkError as e:
+                # auto: only an arm EAIK cannot split falls back, not a wrong count or type of joints
+                if solver != "auto" or free != 6 or "decomposition" not in str(e) and "EAIK rejects" not in str(e):
+                    hint = "" if solver != "auto" else "; or write ik: numeric (without locked): every joint solved numerically"
+                    raise self._fail("locked" if self.locked else "joints", f"{e}{hint}") from None
+                solver, why = "numeric", "EAIK knows no decomposition" + (" (locked ignored)" if self.locked else "")
+        from .numeric_ik import NumericIK
+
+        s = self.spec.ik
         try:
-            return ArmIK(model, _frame_id(model, self.ee_frame_name), locked=self.locked, tol=tol)
+            ik = NumericIK(model, ee, restarts=s.restarts, seed=s.seed, branches=s.branches, tol=tol)
         except IkError as e:
-            raise self._fail("locked" if self.locked else "joints", str(e)) from None
+            raise self._fail("ik", str(e)) from None
+        self.__dict__["_ik_kind"] = ("numerical", why)
+        if why:
+            self._note_auto_ik(why)
+        return ik
+
+    def _note_auto_ik(self, why: str) -> None:
+        """One stderr line a process tree (the environment carries it to worker processes) saying
+        that ``ik: auto`` chose the numerical IK."""
+        import sys
+
+        noted = os.environ.get(_IK_NOTED_ENV, "").split(os.pathsep)
+        if self.identity_sha256 in noted:
+            return
+        os.environ[_IK_NOTED_ENV] = os.pathsep.join([*filter(None, noted), self.identity_sha256])
+        print(f"ers: note: {self.source}: ik: the arm {self.name!r} uses the numerical IK ({why}; slower than "
+              "the analytical one, docs/ARMS.md; write ik: numeric to choose it)", file=sys.stderr)
 
 
 @functools.lru_cache(maxsize=16)

@@ -1,0 +1,240 @@
+"""Numerical inverse kinematics for arms without an analytical decomposition (the xArm7, any 7-DOF arm
+solved on all its joints, a 6R arm EAIK cannot split), behind the same seam as
+:class:`~ease_of_reach.arm.ik.ArmIK`.
+
+Damped least squares (Levenberg–Marquardt on the pose error, joint limits enforced by projection
+after each step) from several starts, TRAC-IK style: the IK reference ``q_ref`` first, then
+``restarts`` configurations drawn once, uniformly within the limits, from the arm file's seed. Every
+pose is solved from the same starts, on its own (a pose's answer does not depend on the others in its
+batch), so a map is the same on every run and however its cells are split among processes. The
+converged configurations are verified by forward kinematics with the analytical IK's tolerance, the
+joints whose range is at least 2π shifted to the value nearest ``q_ref`` (as :class:`ArmIK` does),
+and deduplicated: two solutions closer than :data:`SAME_BRANCH` rad (Euclidean, joint space) are one
+branch. The distinct ones, in the order of the start that found each first, fill a fixed number of
+branches, padded with NaN (not ``ok``). A pose whose solutions all lie outside every start's basin is
+missed: docs/ARMS.md measures the share of the JACO's and the UR5's analytical branches recovered and
+of their exact maps' CDGT.
+
+Forward kinematics and the geometric Jacobian are a product of exponentials of pinocchio's screw axes
+at q = 0, vectorised over every (pose, start) pair; checked against pinocchio when the solver is built.
+Lengths are metres, angles radians; poses are ``base_T_ee`` (the grasp frame in the arm base frame).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .ik import IkError, IkSolutions, _axis_chain
+from .rotation import rotations
+
+_TWO_PI = 2.0 * np.pi
+_REVOLUTE = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned")
+#: rad: two solutions of one pose closer than this (joint-space Euclidean distance) are one branch.
+SAME_BRANCH = 1e-3
+#: Damped-least-squares iterations from each start (most converge in 10-20; the rest are abandoned).
+MAX_ITERATIONS = 60
+#: m and rad: the pose error at which a start has converged (then verified at the IK's ``tol``).
+CONVERGED = 1e-10
+#: After this many iterations a start whose pose error still exceeds :data:`ABANDON_ERROR` (m and rad)
+#: is abandoned: measured on the UR5, almost every start that converges at all is within it by then.
+ABANDON_AFTER = 20
+ABANDON_ERROR = 1e-3
+#: rad: the largest change of any joint in one step (a longer step is scaled down).
+MAX_STEP = 0.5
+#: the damping λ² of a step is this times the squared pose error (at most 1): none near the solution
+DAMPING = 1e-3
+
+
+class NumericIK:
+    """Multi-start damped-least-squares IK of an arm's pinocchio model; the interface of
+    :class:`~ease_of_reach.arm.ik.ArmIK` (``solve``, ``fk``, ``n_branches``, ``reach_centre``,
+    ``reach_radius``, ``tol``, ``lower``, ``upper``, ``dof``)."""
+
+    #: what ``ers arms`` and the docs call this IK
+    kind = "numerical"
+
+    def __init__(self, model, ee_frame_id: int, restarts: int = 64, seed: int = 0, branches: int = 16,
+                 tol: float = 1e-6):
+        """``model``: the arm's actuated joints only (revolute, nq = nv, a serial chain to the grasp frame);
+        ``restarts``: random starts besides ``q_ref``; ``seed``: of those starts; ``branches``: the
+        fixed number of branches a pose returns (its distinct solutions, at most this many); ``tol``:
+        metres (position) and ten times it (the rotation matrix's Frobenius norm), the largest FK
+        residual a returned solution may have, as :class:`ArmIK`."""
+        import pinocchio as pin
+
+        self.model = model
+        self.ee_frame_id = ee_frame_id
+        self.tol = float(tol)
+        self.dof = model.nv
+        self.restarts = int(restarts)
+        self.seed = int(seed)
+        self.n_branches = int(branches)
+        where = f"numerical IK of {model.name!r}"
+        for i in range(1, model.njoints):
+            if model.joints[i].shortname() not in _REVOLUTE:
+                raise IkError(f"{where}: joint {model.names[i]!r} is {model.joints[i].shortname()}, only revolute "
+                              "joints can be solved (load continuous joints as revolute)")
+        self.lower = np.array(model.lowerPositionLimit, dtype=float)
+        self.upper = np.array(model.upperPositionLimit, dtype=float)
+        data = model.createData()
+        q0 = np.zeros(model.nq)
+        pin.computeJointJacobians(model, data, q0)
+        pin.framesForwardKinematics(model, data, q0)
+        H = data.J[3:, [model.idx_vs[i] for i in range(1, model.njoints)]]
+        #: (dof, 3) unit joint axes and (dof, 3) joint origins at q = 0, base frame.
+        self.axes = (H / np.linalg.norm(H, axis=0)).T.copy()
+        self.points = np.array([data.oMi[i].translation for i in range(1, model.njoints)])
+        #: base_T_ee at q = 0.
+        self.base_T_ee0 = data.oMf[ee_frame_id].homogeneous.copy()
+        c = _axis_chain(self.points, self.axes, self.base_T_ee0[:3, 3])
+        #: A point of axis 1 (base frame, m): no joint moves it.
+        self.reach_centre = c[0]
+        #: An upper bound (m) on |EE origin - reach_centre| over all q (:func:`~ease_of_reach.arm.ik._axis_chain`).
+        self.reach_radius = float(np.linalg.norm(np.diff(np.vstack([c, self.base_T_ee0[:3, 3]]), axis=0), axis=1).sum())
+        rng = np.random.default_rng(self.seed)
+        #: (restarts, dof) rad: the random starts, the same for every pose.
+        self.starts = rng.uniform(self.lower, self.upper, size=(self.restarts, self.dof))
+        # The product of exponentials must be the model's kinematics (a serial chain to the grasp frame).
+        for q in rng.uniform(self.lower, self.upper, size=(3, self.dof)):
+            pin.framesForwardKinematics(model, data, q)
+            if not np.allclose(self.fk(q)[0], data.oMf[ee_frame_id].homogeneous, atol=1e-9):
+                raise IkError(f"{where}: the grasp frame is not at the end of the chain of its joints")
+
+    # -- kinematics ---------------------------------------------------------------------------------
+    def _chain(self, q: np.ndarray, jacobian: bool):
+        """(R (n, 3, 3), p (n, 3)) of ``base_T_ee`` at ``q`` (n, dof), and the geometric Jacobian
+        (n, 6, dof) of the grasp frame's origin (linear rows first, base frame) if ``jacobian``."""
+        n = q.shape[0]
+        R = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
+        t = np.zeros((n, 3))
+        w = np.empty((self.dof, n, 3))
+        o = np.empty((self.dof, n, 3))
+        for j in range(self.dof):
+            r = self.points[j]
+            if jacobian:
+                w[j] = R @ self.axes[j]
+                o[j] = R @ r + t
+            G = rotations(self.axes[j], q[:, j])
+            t = np.einsum("nij,nj->ni", R, r - G @ r) + t
+            R = R @ G
+        R_ee = R @ self.base_T_ee0[:3, :3]
+        p_ee = R @ self.base_T_ee0[:3, 3] + t
+        if not jacobian:
+            return R_ee, p_ee, None
+        J = np.empty((n, 6, self.dof))
+        J[:, :3, :] = np.cross(w, p_ee[None] - o).transpose(1, 2, 0)
+        J[:, 3:, :] = w.transpose(1, 2, 0)
+        return R_ee, p_ee, J
+
+    def fk(self, q: np.ndarray) -> np.ndarray:
+        """``base_T_ee`` for configurations ``q`` (n, dof) -> (n, 4, 4)."""
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        R, p, _ = self._chain(q, False)
+        T = np.zeros((len(q), 4, 4))
+        T[:, :3, :3] = R
+        T[:, :3, 3] = p
+        T[:, 3, 3] = 1.0
+        return T
+
+    @staticmethod
+    def _log3(R: np.ndarray) -> np.ndarray:
+        """The rotation vectors (n, 3) (axis × angle, rad) of rotations ``R`` (n, 3, 3)."""
+        cos = np.clip((np.trace(R, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
+        theta = np.arccos(cos)
+        v = 0.5 * np.stack([R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]], axis=1)
+        s = np.sin(theta)
+        scale = np.where(s > 1e-9, theta / np.where(s > 1e-9, s, 1.0), 1.0)
+        out = v * scale[:, None]
+        near_pi = theta > 2.5  # sin θ loses the axis: read it from the symmetric part
+        if near_pi.any():
+            # (R + Rᵀ)/2 = cos θ I + (1 - cos θ) a aᵀ: a from its column of largest diagonal
+            c = cos[near_pi][:, None, None]
+            A = (0.5 * (R[near_pi] + R[near_pi].transpose(0, 2, 1)) - c * np.eye(3)) / (1.0 - c)
+            col = np.argmax(np.diagonal(A, axis1=1, axis2=2), axis=1)
+            axis = A[np.arange(len(A)), :, col]
+            axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+            sign = np.where((axis * v[near_pi]).sum(axis=1) < 0, -1.0, 1.0)
+            out[near_pi] = axis * (sign * theta[near_pi])[:, None]
+        return out
+
+    # -- inverse kinematics -------------------------------------------------------------------------
+    def _descend(self, R_t: np.ndarray, p_t: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Damped least squares from ``q`` (m, dof) toward the poses (``R_t`` (m, 3, 3), ``p_t`` (m, 3)):
+        (q after the iterations, converged (m,))."""
+        lo, hi = self.lower, self.upper
+        active = np.arange(len(q))
+        done = np.zeros(len(q), dtype=bool)
+        eye6 = np.eye(6)
+        for it in range(MAX_ITERATIONS):
+            if not len(active):
+                break
+            qa = q[active]
+            R, p, J = self._chain(qa, True)
+            e = np.concatenate([p_t[active] - p, self._log3(R_t[active] @ R.transpose(0, 2, 1))], axis=1)
+            e2 = (e * e).sum(axis=1)
+            conv = e2 < CONVERGED ** 2
+            done[active[conv]] = True
+            keep = ~conv
+            if it == ABANDON_AFTER:  # a start still far by now is in another minimum's basin: give it up
+                keep &= e2 < ABANDON_ERROR ** 2
+            active, qa, J, e, e2 = active[keep], qa[keep], J[keep], e[keep], e2[keep]
+            if not len(active):
+                break
+            lam2 = DAMPING * np.minimum(e2, 1.0) + 1e-12  # Levenberg–Marquardt: no damping near the solution
+            A = J @ J.transpose(0, 2, 1) + lam2[:, None, None] * eye6
+            dq = (J.transpose(0, 2, 1) @ np.linalg.solve(A, e[:, :, None]))[:, :, 0]
+            big = np.abs(dq).max(axis=1)
+            dq *= np.minimum(1.0, MAX_STEP / np.maximum(big, 1e-300))[:, None]
+            q[active] = np.clip(qa + dq, lo, hi)
+        return q, done
+
+    def solve(self, base_T_ee: np.ndarray, q_ref: np.ndarray | None = None) -> IkSolutions:
+        """The distinct solutions of poses ``base_T_ee`` ((4, 4) or (n, 4, 4)) as branches: ``q`` (n,
+        :attr:`n_branches`, dof) rad, ``ok`` (n, :attr:`n_branches`).
+
+        Joints whose range is at least 2π are shifted by multiples of 2π to the value nearest ``q_ref``
+        ((dof,) rad; default: the middle of the limits), as :meth:`ArmIK.solve`; ``q_ref`` is also the
+        first start."""
+        T = np.ascontiguousarray(base_T_ee, dtype=float)
+        if T.ndim == 2:
+            T = T[None]
+        n = T.shape[0]
+        lo, hi = self.lower, self.upper
+        ref = 0.5 * (lo + hi) if q_ref is None else np.asarray(q_ref, dtype=float)
+        starts = np.vstack([np.clip(ref, lo, hi)[None], self.starts])
+        S = len(starts)
+        q_out = np.full((n, self.n_branches, self.dof), np.nan)
+        ok_out = np.zeros((n, self.n_branches), dtype=bool)
+        # Poses beyond the reach ball have no solution: not searched.
+        near = np.linalg.norm(T[:, :3, 3] - self.reach_centre, axis=1) <= self.reach_radius + 1e-9
+        idx = np.flatnonzero(near)
+        if not len(idx):
+            return IkSolutions(q=q_out, ok=ok_out)
+        m = len(idx)
+        R_t = np.repeat(T[idx, :3, :3], S, axis=0)
+        p_t = np.repeat(T[idx, :3, 3], S, axis=0)
+        q, done = self._descend(R_t, p_t, np.tile(starts, (m, 1)))
+        # Joints of range ≥ 2π: the 2π-shift nearest the reference, within the limits (ArmIK's rule).
+        wide = (hi - lo) >= _TWO_PI - 1e-9
+        q_wide = q + _TWO_PI * np.round((ref - q) / _TWO_PI)
+        q_wide = np.where(q_wide < lo, q_wide + _TWO_PI, q_wide)
+        q_wide = np.where(q_wide > hi, q_wide - _TWO_PI, q_wide)
+        q = np.where(wide, q_wide, q)
+        T_fk = self.fk(q)
+        err_p = np.linalg.norm(T_fk[:, :3, 3] - p_t, axis=1)
+        err_R = np.linalg.norm(T_fk[:, :3, :3] - R_t, axis=(1, 2))
+        good = done & (err_p < self.tol) & (err_R < self.tol * 10)
+        good &= np.all((q >= lo - 1e-12) & (q <= hi + 1e-12), axis=1)
+        q = q.reshape(m, S, self.dof)
+        good = good.reshape(m, S)
+        for a, i in enumerate(idx):
+            kept: list[np.ndarray] = []
+            for s in np.flatnonzero(good[a]):
+                if all(np.linalg.norm(q[a, s] - k) >= SAME_BRANCH for k in kept):
+                    kept.append(q[a, s])
+                    if len(kept) == self.n_branches:
+                        break
+            if kept:
+                q_out[i, :len(kept)] = kept
+                ok_out[i, :len(kept)] = True
+        return IkSolutions(q=q_out, ok=ok_out)
