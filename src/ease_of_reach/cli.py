@@ -956,7 +956,8 @@ def _cmd_arms(args: argparse.Namespace) -> int:
             s = arm.spec.ik
             solver = (f"IK numerical ({s.restarts} restarts, seed {s.seed}, up to {s.branches} branches"
                       f"{'; auto: ' + why if why else ''})")
-        rows.append(f"{arm.name}: {arm.dof} joints ({len(arm.locked)} locked for IK), {solver}, reach <= {ik.reach_radius:.2f} m, "
+        locked = len(arm.locked) if kind == "analytical" else 0
+        rows.append(f"{arm.name}: {arm.dof} joints ({locked} locked for IK), {solver}, reach <= {ik.reach_radius:.2f} m, "
                     f"{hand}, models: {models}; {arm.spec.description or arm.source}")
     print("\n".join(rows))
     return 0
