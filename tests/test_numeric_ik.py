@@ -1,0 +1,164 @@
+"""The numerical IK (arm/numeric_ik.py) against the analytical one where EAIK is complete (the UR5), its
+determinism, the xArm7 it exists for, and the arm file's ``ik`` field. Seconds in all."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ease_of_reach.arm.catalog import shipped_arms_dir
+from ease_of_reach.arm.ik import ArmIK
+from ease_of_reach.arm.model import _frame_id, get_arm
+from ease_of_reach.arm.numeric_ik import NumericIK
+from ease_of_reach.cli import main
+
+
+def numeric_of(name: str, **kw) -> NumericIK:
+    arm = get_arm(name)
+    model = arm.kinematic_model
+    return NumericIK(model, _frame_id(model, arm.ee_frame_name), **kw)
+
+
+def wrapped(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """|a - b| per joint, modulo 2π."""
+    return np.abs((a - b + np.pi) % (2 * np.pi) - np.pi)
+
+
+@pytest.fixture(scope="module")
+def ur5_case():
+    arm = get_arm("ur5")
+    model = arm.load()
+    rng = np.random.default_rng(3)
+    Q = rng.uniform(model.lower, model.upper, size=(12, arm.dof))
+    ana = arm.ik()
+    return arm, model, Q, ana.fk(Q), ana
+
+
+def test_numeric_ik_finds_the_ur5s_analytical_solutions_and_only_true_ones(ur5_case):
+    """On FK poses of random configurations: every numerical branch reproduces the pose by pinocchio's
+    FK (1e-6), is within the limits and is one of EAIK's branches; most of EAIK's branches and most of
+    the sampled configurations themselves are found."""
+    arm, model, Q, T, ana = ur5_case
+    num = numeric_of("ur5")
+    a, b = ana.solve(T, q_ref=arm.home_q), num.solve(T, q_ref=arm.home_q)
+    assert b.q.shape == (len(T), num.n_branches, arm.dof)
+    total = recovered = sampled = 0
+    for i in range(len(T)):
+        A, B = a.q[i][a.ok[i]], b.q[i][b.ok[i]]
+        assert len(B) > 0
+        for q in B:
+            assert np.allclose(model.base_T_ee(q).homogeneous, T[i], atol=1e-6)
+            assert np.all(q >= model.lower) and np.all(q <= model.upper)
+            assert np.linalg.norm(A - q, axis=1).min() < 1e-6  # a true branch, the same value (2π-shift)
+        total += len(A)
+        recovered += sum(np.linalg.norm(B - q, axis=1).min() < 1e-6 for q in A)
+        sampled += wrapped(B, Q[i]).max(axis=1).min() < 1e-6
+    assert recovered >= 0.75 * total, (recovered, total)
+    assert sampled >= 9, sampled
+
+
+def test_numeric_ik_respects_narrow_joint_limits():
+    """The JACO's joints 2, 3 and 5 have limits narrower than a turn: no branch leaves them, and
+    joints wider than 2π take the value nearest the reference, as ArmIK's."""
+    arm = get_arm("jaco")
+    model = arm.load()
+    rng = np.random.default_rng(5)
+    Q = rng.uniform(model.lower, model.upper, size=(8, arm.dof))
+    num = numeric_of("jaco", restarts=16)
+    sol = num.solve(num.fk(Q), q_ref=arm.home_q)
+    q = sol.q[sol.ok]
+    assert len(q) >= 8
+    assert np.all(q >= model.lower) and np.all(q <= model.upper)
+    wide = (model.upper - model.lower) >= 2 * np.pi
+    assert np.all(np.abs(q[:, wide] - arm.home_q[wide]) <= np.pi + 1e-9)
+
+
+def test_numeric_ik_is_deterministic_and_each_pose_is_solved_on_its_own(ur5_case):
+    """The same seed gives the same branches bit for bit, in a batch or one pose at a time; another
+    seed draws other starts."""
+    arm, _, _, T, _ = ur5_case
+    one, two = numeric_of("ur5", restarts=16, seed=4), numeric_of("ur5", restarts=16, seed=4)
+    a, b = one.solve(T, q_ref=arm.home_q), two.solve(T, q_ref=arm.home_q)
+    np.testing.assert_array_equal(a.ok, b.ok)
+    np.testing.assert_array_equal(a.q, b.q)
+    for i in (0, 5):
+        alone = one.solve(T[i], q_ref=arm.home_q)
+        np.testing.assert_array_equal(alone.ok[0], a.ok[i])
+        np.testing.assert_array_equal(alone.q[0], a.q[i])
+    assert not np.array_equal(numeric_of("ur5", restarts=16, seed=5).starts, one.starts)
+
+
+def test_numeric_ik_fk_and_reach_match_the_analytical_ik(ur5_case):
+    """Its product of exponentials is the analytical IK's (and pinocchio's) kinematics; the reach ball too;
+    a pose beyond it has no branch."""
+    arm, _, Q, T, ana = ur5_case
+    num = numeric_of("ur5")
+    np.testing.assert_allclose(num.fk(Q), T, atol=1e-12)
+    assert num.reach_radius == pytest.approx(ana.reach_radius)
+    far = T[0].copy()
+    far[:3, 3] = num.reach_centre + [num.reach_radius + 0.05, 0.0, 0.0]
+    assert not num.solve(far).ok.any()
+
+
+def test_the_xarm7_uses_the_numerical_ik_on_its_seven_joints():
+    """The shipped xArm7: EAIK cannot solve it; its numerical branches reproduce FK poses of random
+    configurations and are distinct."""
+    arm = get_arm("xarm7")
+    model = arm.load()
+    ik = arm.ik()
+    assert isinstance(ik, NumericIK) and arm.ik_choice[0] == "numerical"
+    rng = np.random.default_rng(2)
+    Q = rng.uniform(model.lower, model.upper, size=(4, 7))
+    sol = ik.solve(ik.fk(Q), q_ref=arm.home_q)
+    for i in range(len(Q)):
+        B = sol.q[i][sol.ok[i]]
+        assert len(B) >= 2
+        for q in B:
+            assert np.allclose(model.base_T_ee(q).homogeneous, ik.fk(Q[i])[0], atol=1e-6)
+        d = np.linalg.norm(B[:, None] - B[None], axis=-1)
+        assert d[~np.eye(len(B), dtype=bool)].min() >= 1e-3
+
+
+def xarm_file(tmp_path: Path, extra: str = "", name: str = "myxarm") -> Path:
+    text = (shipped_arms_dir() / "xarm7.yaml").read_text().replace("name: xarm7\n", f"name: {name}\n")
+    text = "\n".join(line for line in text.splitlines() if not line.startswith("ik:"))
+    f = tmp_path / f"{name}.yaml"
+    f.write_text(text + "\n" + extra)
+    return f
+
+
+def test_ik_auto_chooses_the_numerical_ik_where_eaik_cannot_and_says_so(tmp_path, capsys):
+    """Without ``ik`` (auto): the xArm7 with nothing locked, or with a joint locked (EAIK has no
+    decomposition), gets the numerical IK with one note; the shipped arms keep EAIK."""
+    f = xarm_file(tmp_path, "locked: {joint3: [0.0]}\n", name="xarm_locked")
+    assert main(["arms", str(xarm_file(tmp_path)), str(f)]) == 0
+    cap = capsys.readouterr()
+    rows = {line.split(":")[0]: line for line in cap.out.splitlines()}
+    assert "IK analytical (EAIK)" in rows["jaco"] and "IK analytical (EAIK)" in rows["panda"]
+    assert "IK numerical (64 restarts, seed 0" in rows["xarm7"]
+    assert "auto: 7 joints, none locked" in rows["myxarm"]
+    assert "auto: EAIK knows no decomposition (locked ignored)" in rows["xarm_locked"]
+    assert "ers: note:" in cap.err and "myxarm" in cap.err
+    assert isinstance(get_arm("jaco").ik(), ArmIK)
+
+
+BAD_IK = [
+    ("ik: numerc\n", "ik.solver"),
+    ("ik: {solver: numeric, restarts: 0}\n", "ik.restarts"),
+    ("ik: {solver: numeric, seed: -1}\n", "ik.seed"),
+    ("ik: {solver: numeric, branches: 1.5}\n", "ik.branches"),
+    ("ik: {solvr: numeric}\n", "ik.solvr"),
+    ("ik: numeric\nlocked: {joint3: [0.0]}\n", "locked"),
+    ("ik: analytical\n", "joints"),  # seven joints, none locked: EAIK needs six
+]
+
+
+@pytest.mark.parametrize("extra, field", BAD_IK)
+def test_a_bad_ik_field_is_one_line_naming_file_and_field(extra, field, tmp_path, capsys):
+    f = xarm_file(tmp_path, extra)
+    assert main(["arms", str(f)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+    assert f"{f}: {field}" in err, err
