@@ -7,8 +7,8 @@ For each arm (JACO, UR5), the shipped arm file and a copy of it with ``ik: numer
 of :mod:`ease_of_reach.arm.numeric_ik`, ``--restarts`` random starts, seed 0):
 
 1. Branches: on ``--poses`` FK poses of random configurations within the limits, and on the grasp
-   poses (pre-grasp and approach steps of the 17 directions, the top grasp's 4 rolls) of the map's
-   cells, the share of the analytical IK's branches the numerical one finds (the same configuration
+   poses (pre-grasp and approach steps of the 17 directions, the top grasp's 4 rolls) of
+   ``--branch-cells`` x ``--branch-cells`` cells over the map's extent, the share of the analytical IK's branches the numerical one finds (the same configuration
    within 1e-4 rad, each joint's 2π-shift as ArmIK takes it), the share of poses with an analytical
    solution where it finds none, the numerical solutions no analytical branch matches, and the time a
    pose (``solve`` on one cell's 220 poses at a time, the engine's batch).
@@ -110,7 +110,7 @@ def exact_map(scene, workers: int):
 
     t0 = time.perf_counter()
     r = compute_exact(scene, ExactOptions(), seed=0, workers=workers, use_cache=False, packaged=False)
-    return np.asarray(r.cdgt), time.perf_counter() - t0
+    return np.asarray(r.map.cdgt), time.perf_counter() - t0
 
 
 def main(argv=None) -> int:
@@ -119,6 +119,8 @@ def main(argv=None) -> int:
     ap.add_argument("--poses", type=int, default=200)
     ap.add_argument("--cells", type=int, default=8)
     ap.add_argument("--spacing", type=float, default=0.2)
+    ap.add_argument("--branch-cells", type=int, default=4, help="the grid of the grasp poses of part 1 (the "
+                    "map's extent)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--restarts", type=int, default=64)
     ap.add_argument("--no-map", action="store_true", help="branches only")
@@ -136,7 +138,8 @@ def main(argv=None) -> int:
         T_fk = ana.fk(Q)
         sets = {"random configurations": [T_fk[i:i + 220] for i in range(0, len(T_fk), 220)]}
         scene = empty_scene(name, args.cells, args.spacing)
-        sets[f"grasp poses, {args.cells}x{args.cells} cells"] = cell_poses(scene)
+        bc = args.branch_cells
+        sets[f"grasp poses, {bc}x{bc} cells"] = cell_poses(empty_scene(name, bc, args.spacing * args.cells / bc))
         for label, batches in sets.items():
             top = 16 * 11 if label.startswith("grasp") else None  # columns 16.. are the top grasp's rolls
             tot, rec, poses, lost, extra, extra_top, nsol, spp = compare_branches(ana, num, batches, arm.home_q, top)

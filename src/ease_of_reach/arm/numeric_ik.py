@@ -25,7 +25,6 @@ from __future__ import annotations
 import numpy as np
 
 from .ik import IkError, IkSolutions, _axis_chain
-from .rotation import rotations
 
 _TWO_PI = 2.0 * np.pi
 _REVOLUTE = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned")
@@ -43,6 +42,21 @@ ABANDON_ERROR = 1e-3
 MAX_STEP = 0.5
 #: the damping λ² of a step is this times the squared pose error (at most 1): none near the solution
 DAMPING = 1e-3
+
+
+def _rv(R: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """R @ v for rotations (n, 3, 3) and one vector (3,), element by element."""
+    return R[:, :, 0] * v[0] + R[:, :, 1] * v[1] + R[:, :, 2] * v[2]
+
+
+def _rm(R: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """R @ M for matrices (n, 3, 3) and one matrix (3, 3), element by element."""
+    return R[:, :, 0, None] * M[0] + R[:, :, 1, None] * M[1] + R[:, :, 2, None] * M[2]
+
+
+def _mm(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """A @ B for matrices (n, 3, 3) each, element by element."""
+    return A[:, :, 0, None] * B[:, None, 0] + A[:, :, 1, None] * B[:, None, 1] + A[:, :, 2, None] * B[:, None, 2]
 
 
 class NumericIK:
@@ -86,6 +100,10 @@ class NumericIK:
         self.points = np.array([data.oMi[i].translation for i in range(1, model.njoints)])
         #: base_T_ee at q = 0.
         self.base_T_ee0 = data.oMf[ee_frame_id].homogeneous.copy()
+        self._screw = []  # per joint: K = [a]x, K², K r, K² r (r: the joint's origin at q = 0)
+        for a, r in zip(self.axes, self.points):
+            K = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+            self._screw.append((K, K @ K, K @ r, K @ K @ r))
         c = _axis_chain(self.points, self.axes, self.base_T_ee0[:3, 3])
         #: A point of axis 1 (base frame, m): no joint moves it.
         self.reach_centre = c[0]
@@ -103,26 +121,33 @@ class NumericIK:
     # -- kinematics ---------------------------------------------------------------------------------
     def _chain(self, q: np.ndarray, jacobian: bool):
         """(R (n, 3, 3), p (n, 3)) of ``base_T_ee`` at ``q`` (n, dof), and the geometric Jacobian
-        (n, 6, dof) of the grasp frame's origin (linear rows first, base frame) if ``jacobian``."""
+        (n, 6, dof) of the grasp frame's origin (linear rows first, base frame) if ``jacobian``.
+
+        Products are written out element by element (no BLAS), so a configuration's result does not
+        depend on the others in ``q``: R_j = R_{j-1} exp([a_j] q_j) = R_{j-1} (I + sin q_j K_j + (1 - cos q_j) K_j²)."""
         n = q.shape[0]
         R = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
         t = np.zeros((n, 3))
         w = np.empty((self.dof, n, 3))
         o = np.empty((self.dof, n, 3))
+        S, C = np.sin(q), 1.0 - np.cos(q)
         for j in range(self.dof):
-            r = self.points[j]
+            K, K2, Kr, K2r = self._screw[j]
             if jacobian:
-                w[j] = R @ self.axes[j]
-                o[j] = R @ r + t
-            G = rotations(self.axes[j], q[:, j])
-            t = np.einsum("nij,nj->ni", R, r - G @ r) + t
-            R = R @ G
-        R_ee = R @ self.base_T_ee0[:3, :3]
-        p_ee = R @ self.base_T_ee0[:3, 3] + t
+                w[j] = _rv(R, self.axes[j])
+                o[j] = _rv(R, self.points[j]) + t
+            s, c = S[:, j], C[:, j]
+            t = t - s[:, None] * _rv(R, Kr) - c[:, None] * _rv(R, K2r)  # + R (r - exp(.) r)
+            R = R + s[:, None, None] * _rm(R, K) + c[:, None, None] * _rm(R, K2)
+        R_ee = _rm(R, self.base_T_ee0[:3, :3])
+        p_ee = _rv(R, self.base_T_ee0[:3, 3]) + t
         if not jacobian:
             return R_ee, p_ee, None
         J = np.empty((n, 6, self.dof))
-        J[:, :3, :] = np.cross(w, p_ee[None] - o).transpose(1, 2, 0)
+        d = p_ee[None] - o
+        J[:, 0, :] = (w[..., 1] * d[..., 2] - w[..., 2] * d[..., 1]).T
+        J[:, 1, :] = (w[..., 2] * d[..., 0] - w[..., 0] * d[..., 2]).T
+        J[:, 2, :] = (w[..., 0] * d[..., 1] - w[..., 1] * d[..., 0]).T
         J[:, 3:, :] = w.transpose(1, 2, 0)
         return R_ee, p_ee, J
 
@@ -170,7 +195,7 @@ class NumericIK:
                 break
             qa = q[active]
             R, p, J = self._chain(qa, True)
-            e = np.concatenate([p_t[active] - p, self._log3(R_t[active] @ R.transpose(0, 2, 1))], axis=1)
+            e = np.concatenate([p_t[active] - p, self._log3(_mm(R_t[active], R.transpose(0, 2, 1)))], axis=1)
             e2 = (e * e).sum(axis=1)
             conv = e2 < CONVERGED ** 2
             done[active[conv]] = True
@@ -181,8 +206,13 @@ class NumericIK:
             if not len(active):
                 break
             lam2 = DAMPING * np.minimum(e2, 1.0) + 1e-12  # Levenberg–Marquardt: no damping near the solution
-            A = J @ J.transpose(0, 2, 1) + lam2[:, None, None] * eye6
-            dq = (J.transpose(0, 2, 1) @ np.linalg.solve(A, e[:, :, None]))[:, :, 0]
+            A = lam2[:, None, None] * eye6
+            for j in range(self.dof):  # J Jᵀ, element by element
+                A = A + J[:, :, j, None] * J[:, None, :, j]
+            y = np.linalg.solve(A, e[:, :, None])[:, :, 0]
+            dq = J[:, 0, :] * y[:, 0, None]
+            for i in range(1, 6):
+                dq = dq + J[:, i, :] * y[:, i, None]
             big = np.abs(dq).max(axis=1)
             dq *= np.minimum(1.0, MAX_STEP / np.maximum(big, 1e-300))[:, None]
             q[active] = np.clip(qa + dq, lo, hi)
@@ -228,13 +258,18 @@ class NumericIK:
         q = q.reshape(m, S, self.dof)
         good = good.reshape(m, S)
         for a, i in enumerate(idx):
-            kept: list[np.ndarray] = []
-            for s in np.flatnonzero(good[a]):
-                if all(np.linalg.norm(q[a, s] - k) >= SAME_BRANCH for k in kept):
-                    kept.append(q[a, s])
+            cand = q[a, good[a]]  # in start order
+            if not len(cand):
+                continue
+            near = np.sqrt(((cand[:, None] - cand[None]) ** 2).sum(axis=-1)) < SAME_BRANCH
+            kept = []
+            taken = np.zeros(len(cand), dtype=bool)
+            for s in range(len(cand)):
+                if not taken[s]:
+                    kept.append(s)
+                    taken |= near[s]
                     if len(kept) == self.n_branches:
                         break
-            if kept:
-                q_out[i, :len(kept)] = kept
-                ok_out[i, :len(kept)] = True
+            q_out[i, :len(kept)] = cand[kept]
+            ok_out[i, :len(kept)] = True
         return IkSolutions(q=q_out, ok=ok_out)
