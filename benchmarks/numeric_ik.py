@@ -8,8 +8,9 @@ of :mod:`ease_of_reach.arm.numeric_ik`, ``--restarts`` random starts, seed 0):
 
 1. Branches: on ``--poses`` FK poses of random configurations within the limits, and on the grasp
    poses (pre-grasp and approach steps of the 17 directions, the top grasp's 4 rolls) of
-   ``--branch-cells`` x ``--branch-cells`` cells over the map's extent, the share of the analytical IK's branches the numerical one finds (the same configuration
-   within 1e-4 rad, each joint's 2π-shift as ArmIK takes it), the share of poses with an analytical
+   ``--branch-cells`` x ``--branch-cells`` cells over the map's extent, the share of the analytical
+   IK's branches the numerical one finds (the same configuration within 1e-4 rad; a joint of range
+   ≥ 2π modulo 2π, see :func:`same`), the share of poses with an analytical
    solution where it finds none, the numerical solutions no analytical branch matches, and the time a
    pose (``solve`` on one cell's 220 poses at a time, the engine's batch).
 2. The map: the exact map of an empty scene (the JACO: the default cup; the UR5: a 5 cm bottle its
@@ -77,12 +78,21 @@ def cell_poses(scene) -> list[np.ndarray]:
     return out
 
 
+def same(A: np.ndarray, q: np.ndarray, wide: np.ndarray) -> np.ndarray:
+    """Which rows of ``A`` are configuration ``q`` (within 1e-4 rad), a joint of range ≥ 2π modulo 2π
+    (where ``q_ref`` is π from both values, either 2π-shift is nearest: a tie the IKs may break apart)."""
+    d = np.abs(A - q)
+    d = np.where(wide, np.minimum(d, np.abs(d - 2 * np.pi)), d)
+    return np.sqrt((d ** 2).sum(axis=-1)) < 1e-4
+
+
 def compare_branches(ana, num, T_batches, q_ref, top_from=None):
     """(analytical branches, recovered, poses with some analytical solution, of them none numerical,
     numerical solutions matching no analytical branch, of them at the top grasp's poses (index in the
     batch ≥ ``top_from``), numerical solutions, s a pose)."""
     tot = rec = poses = lost = extra = extra_top = nsol = 0
     seconds = 0.0
+    wide = (ana.upper - ana.lower) >= 2 * np.pi - 1e-9
     for T in T_batches:
         a = ana.solve(T, q_ref=q_ref)
         t0 = time.perf_counter()
@@ -96,9 +106,9 @@ def compare_branches(ana, num, T_batches, q_ref, top_from=None):
                 poses += 1
                 lost += not len(B)
             for qa in A:
-                rec += bool(len(B)) and np.linalg.norm(B - qa, axis=1).min() < 1e-4
+                rec += bool(len(B)) and same(B, qa, wide).any()
             for qb in B:
-                new = not (len(A) and np.linalg.norm(A - qb, axis=1).min() < 1e-4)
+                new = not (len(A) and same(A, qb, wide).any())
                 extra += new
                 extra_top += new and top_from is not None and i >= top_from
     n = sum(len(T) for T in T_batches)
@@ -110,7 +120,18 @@ def exact_map(scene, workers: int):
 
     t0 = time.perf_counter()
     r = compute_exact(scene, ExactOptions(), seed=0, workers=workers, use_cache=False, packaged=False)
-    return np.asarray(r.map.cdgt), time.perf_counter() - t0
+    status = {(rec.ix, rec.iy, rec.direction): rec.status for rec in r.records}
+    return np.asarray(r.map.cdgt), time.perf_counter() - t0, status
+
+
+def transitions(a: dict, b: dict) -> str:
+    """The records whose status differs between two maps' records, as 'from → to: count'."""
+    from collections import Counter
+
+    from ease_of_reach.exact.records import STATUSES
+
+    n = Counter((STATUSES[a[k]], STATUSES[b[k]]) for k in a if a[k] != b.get(k))
+    return ", ".join(f"{x} → {y} {c}" for (x, y), c in sorted(n.items(), key=lambda kv: -kv[1])) or "none"
 
 
 def main(argv=None) -> int:
@@ -128,7 +149,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     os.environ.setdefault("ERS_CACHE_DIR", tempfile.mkdtemp(prefix="ers-numik-"))
     folder = Path(tempfile.mkdtemp(prefix="numeric-arms-"))
-    rows_b, rows_m = [], []
+    rows_b, rows_m, moves = [], [], []
     for name in args.arms:
         arm, num_arm = get_arm(name), get_arm(numeric_copy(name, folder, args.restarts))
         model = arm.load()
@@ -149,9 +170,12 @@ def main(argv=None) -> int:
             print(rows_b[-1], flush=True)
         if args.no_map:
             continue
-        c_a, s_a = exact_map(scene, args.workers)
-        c_n, s_n = exact_map(empty_scene(str(folder / f"{name}_numeric.yaml"), args.cells, args.spacing), args.workers)
+        c_a, s_a, st_a = exact_map(scene, args.workers)
+        c_n, s_n, st_n = exact_map(empty_scene(str(folder / f"{name}_numeric.yaml"), args.cells, args.spacing),
+                                   args.workers)
         d = c_n - c_a
+        moves.append(f"{name}: records whose status differs (analytical → numerical): {transitions(st_a, st_n)}")
+        print(moves[-1], flush=True)
         rows_m.append(f"| {name} | {int(c_a.sum())} | {int(c_n.sum())} | {c_n.sum() / max(c_a.sum(), 1):.1%} | "
                       f"{int((d < 0).sum())} down ({int(-d[d < 0].sum())}), {int((d > 0).sum())} up ({int(d[d > 0].sum())}) "
                       f"of {d.size} | {int(c_a.max())} / {int(c_n.max())} | {s_a:.1f} s | {s_n:.1f} s |")
@@ -164,8 +188,9 @@ def main(argv=None) -> int:
         print(f"\n| arm | CDGT sum, analytical | numerical | recovered | cells that differ | CDGT max | "
               f"time, analytical | numerical |\n|---|---|---|---|---|---|---|---|")
         print("\n".join(rows_m))
+        print("\n".join(moves))
     if args.xarm7:
-        c, s = exact_map(empty_scene("xarm7", args.cells, args.spacing), args.workers)
+        c, s, st = exact_map(empty_scene("xarm7", args.cells, args.spacing), args.workers)
         print(f"\nxarm7: empty map {args.cells}x{args.cells} cells {args.spacing} m apart, {s:.1f} s, CDGT max "
               f"{int(c.max())}, sum {int(c.sum())}:")
         print(np.array2string(c[::-1]))  # y up
