@@ -1,7 +1,7 @@
 """How much of the analytical answer the numerical IK recovers, on the arms where EAIK is complete.
 
     nice -n 10 .venv/bin/python benchmarks/numeric_ik.py [--arms jaco ur5] [--poses 200] [--cells 8]
-        [--spacing 0.2] [--workers 2] [--restarts 64] [--xarm7]
+        [--spacing 0.2] [--workers 1] [--restarts 64] [--xarm7] [--no-map]
 
 For each arm (JACO, UR5), the shipped arm file and a copy of it with ``ik: numeric`` (the numerical IK
 of :mod:`ease_of_reach.arm.numeric_ik`, ``--restarts`` random starts, seed 0):
@@ -15,7 +15,8 @@ of :mod:`ease_of_reach.arm.numeric_ik`, ``--restarts`` random starts, seed 0):
    pose (``solve`` on one cell's 220 poses at a time, the engine's batch).
 2. The map: the exact map of an empty scene (the JACO: the default cup; the UR5: a 5 cm bottle its
    plates fit) on ``--cells`` x ``--cells`` cells ``--spacing`` m apart, by both IKs: the CDGT sum, the
-   share of it the numerical map recovers, the cells where they differ, and each map's time (no cache).
+   share of it the numerical map recovers, the cells where they differ, the records whose status
+   differs, and each map's time (no cache, ``--workers`` processes; in this one by default).
 
 ``--xarm7``: the same empty map for the shipped xArm7 (numerical only), printed as a CDGT grid.
 Prints Markdown tables (docs/BENCHMARKS.md, "The numerical IK").
@@ -41,7 +42,14 @@ BOTTLE = {"radius": 0.025, "height": 0.15}
 
 
 def numeric_copy(name: str, folder: Path, restarts: int) -> Path:
-    """A copy of the shipped arm file ``name`` named ``<name>_numeric`` with ``ik: numeric``."""
+    """A copy of the shipped arm file ``name`` named ``<name>_numeric`` with ``ik: numeric``; in this
+    process its hand's fingers are the shipped arm's (``contact.FINGER_NAMES`` is keyed by the arm's
+    name: without this the UR5's plates would stop at the padded target, another contact stop). So the
+    maps run in this process (``--workers 1``): spawned workers would not see it."""
+    from ease_of_reach.arm import contact
+
+    if name in contact.FINGER_NAMES:
+        contact.FINGER_NAMES[f"{name}_numeric"] = contact.FINGER_NAMES[name]
     text = (shipped_arms_dir() / f"{name}.yaml").read_text()
     text = text.replace(f"name: {name}\n", f"name: {name}_numeric\n", 1)
     path = folder / f"{name}_numeric.yaml"
@@ -142,7 +150,8 @@ def main(argv=None) -> int:
     ap.add_argument("--spacing", type=float, default=0.2)
     ap.add_argument("--branch-cells", type=int, default=4, help="the grid of the grasp poses of part 1 (the "
                     "map's extent)")
-    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--workers", type=int, default=1, help="more than 1 only for arms whose fingers are "
+                    "found by the default name rule (the JACO; see numeric_copy)")
     ap.add_argument("--restarts", type=int, default=64)
     ap.add_argument("--no-map", action="store_true", help="branches only")
     ap.add_argument("--xarm7", action="store_true")
