@@ -261,13 +261,13 @@ class NumericIK:
             cand = q[a, good[a]]  # in start order
             if not len(cand):
                 continue
-            near = np.sqrt(((cand[:, None] - cand[None]) ** 2).sum(axis=-1)) < SAME_BRANCH
+            close = np.sqrt(((cand[:, None] - cand[None]) ** 2).sum(axis=-1)) < SAME_BRANCH
             kept = []
             taken = np.zeros(len(cand), dtype=bool)
             for s in range(len(cand)):
                 if not taken[s]:
                     kept.append(s)
-                    taken |= near[s]
+                    taken |= close[s]
                     if len(kept) == self.n_branches:
                         break
             q_out[i, :len(kept)] = cand[kept]
