@@ -162,3 +162,39 @@ def test_a_bad_ik_field_is_one_line_naming_file_and_field(extra, field, tmp_path
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "Traceback" not in err
     assert f"{f}: {field}" in err, err
+
+
+SO100_NUMERIC = """\
+name: so100n
+description: SO-100 (5-DOF) with its jaw
+urdf: example-robot-data:robots/so_arm_description/urdf/so100.urdf
+joints: [shoulder_pan, shoulder_lift, elbow_flex, wrist_flex, wrist_roll]
+fixed_joints: {gripper: 0.5}
+tcp: {frame: gripper, xyz: [0.0, -0.1, 0.0], approach_axis: -y, closing_axis: +x}
+ik: numeric
+home:
+  q: [0.55, 0.94, -3.01, -2.44, 1.97]
+  ee_xyz: [0.2, 0.0, 0.1]
+"""
+
+
+def test_a_five_joint_arm_is_solved_numerically_with_ik_numeric(tmp_path):
+    """The SO-100's five joints: refused by the analytical IK, solved by ``ik: numeric`` (its own FK
+    poses round-trip); its grasp frame's joint carries no geometry, so the contact stop is 0 (the
+    engine evaluates its cells instead of failing)."""
+    from ease_of_reach.exact import ExactOptions
+    from ease_of_reach.exact.evaluator import CellEvaluator
+    from ease_of_reach.scene import load_default_scene, scene_from_dict
+
+    f = tmp_path / "so100n.yaml"
+    f.write_text(SO100_NUMERIC)
+    arm = get_arm(str(f))
+    ik = arm.ik()
+    assert isinstance(ik, NumericIK) and ik.dof == 5
+    q = np.array([[0.3, 1.2, -1.5, -1.0, 0.5]])
+    sol = ik.solve(ik.fk(q), q_ref=arm.home_q)
+    assert sol.ok[0].any() and wrapped(sol.q[0][sol.ok[0]], q[0]).max(axis=1).min() < 1e-6
+    d = load_default_scene().to_dict()
+    d.update(obstacles=[], grid={"cells": 2, "spacing": 0.3}, arm={**d["arm"], "name": str(f)})
+    ev = CellEvaluator(scene_from_dict(d), ExactOptions())
+    assert ev.contact.geoms == [] and ev.contact_stop(0, 0.0) == 0.0

@@ -83,8 +83,10 @@ class HandContact:
     def contact_offset(self, world_T_ee_axis: np.ndarray, d: np.ndarray, s_max: float = S_MAX) -> float:
         """The stop ``s*`` (m): the largest ``s`` in [0, ``s_max``] at which the hand, at
         ``world_T_ee_axis`` moved back by ``s·d``, is within ``tol`` of its target; 0 if it meets
-        nothing before the axis pose. Always on the free side (distance > 0) unless the hand meets the
-        target even at ``s_max``."""
+        nothing before the axis pose (also when no geometry is on the grasp frame's joint). Always on the
+        free side (distance > 0) unless the hand meets the target even at ``s_max``."""
+        if not self.geoms:
+            return 0.0
         s = float(s_max)
         T = np.array(world_T_ee_axis, dtype=float)
         d = np.asarray(d, dtype=float)
