@@ -42,14 +42,8 @@ BOTTLE = {"radius": 0.025, "height": 0.15}
 
 
 def numeric_copy(name: str, folder: Path, restarts: int) -> Path:
-    """A copy of the shipped arm file ``name`` named ``<name>_numeric`` with ``ik: numeric``; in this
-    process its hand's fingers are the shipped arm's (``contact.FINGER_NAMES`` is keyed by the arm's
-    name: without this the UR5's plates would stop at the padded target, another contact stop). So the
-    maps run in this process (``--workers 1``): spawned workers would not see it."""
-    from ease_of_reach.arm import contact
-
-    if name in contact.FINGER_NAMES:
-        contact.FINGER_NAMES[f"{name}_numeric"] = contact.FINGER_NAMES[name]
+    """A copy of the shipped arm file ``name`` named ``<name>_numeric`` with ``ik: numeric`` (its hand's
+    fingers are read from its geometries, as the shipped arm's: the same contact stops)."""
     text = (shipped_arms_dir() / f"{name}.yaml").read_text()
     text = text.replace(f"name: {name}\n", f"name: {name}_numeric\n", 1)
     path = folder / f"{name}_numeric.yaml"
@@ -150,8 +144,7 @@ def main(argv=None) -> int:
     ap.add_argument("--spacing", type=float, default=0.2)
     ap.add_argument("--branch-cells", type=int, default=4, help="the grid of the grasp poses of part 1 (the "
                     "map's extent)")
-    ap.add_argument("--workers", type=int, default=1, help="more than 1 only for arms whose fingers are "
-                    "found by the default name rule (the JACO; see numeric_copy)")
+    ap.add_argument("--workers", type=int, default=1, help="worker processes of the exact maps")
     ap.add_argument("--restarts", type=int, default=64)
     ap.add_argument("--no-map", action="store_true", help="branches only")
     ap.add_argument("--xarm7", action="store_true")
@@ -194,8 +187,8 @@ def main(argv=None) -> int:
           "numerical solutions no analytical branch has | time a pose |\n|---|---|---|---|---|---|---|---|")
     print("\n".join(rows_b))
     if rows_m:
-        print(f"\n| arm | CDGT sum, analytical | numerical | recovered | cells that differ | CDGT max | "
-              f"time, analytical | numerical |\n|---|---|---|---|---|---|---|---|")
+        print("\n| arm | CDGT sum, analytical | numerical | recovered | cells that differ | CDGT max | "
+              "time, analytical | numerical |\n|---|---|---|---|---|---|---|---|")
         print("\n".join(rows_m))
         print("\n".join(moves))
     if args.xarm7:

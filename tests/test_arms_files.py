@@ -342,3 +342,23 @@ def test_an_arm_with_no_model_and_a_cache_it_cannot_write_is_one_line(user_arm, 
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "cannot keep a trained model for the arm 'myjaco'" in err and "ERS_CACHE_DIR" in err
     assert not (tmp_path / "p").exists()
+
+
+def test_a_copy_of_an_arm_file_gets_the_same_fingers(tmp_path):
+    """Which of the hand's geometries are fingers (they may touch the unpadded target) is read from the
+    hand, not from the arm's name: a copy of ur5.yaml under another name has the UR5's two plates as
+    fingers (no geometry of that hand is named a finger: its jaws are), and the JACO's are its named ones."""
+    from ease_of_reach.arm.catalog import shipped_arms_dir
+    from ease_of_reach.arm.contact import finger_mask, hand_geometries
+    from ease_of_reach.arm.model import shared_arm
+
+    f = tmp_path / "myur5.yaml"
+    f.write_text((shipped_arms_dir() / "ur5.yaml").read_text().replace("name: ur5\n", "name: myur5\n"))
+
+    def fingers(arm):
+        g = hand_geometries(arm)
+        return [arm.collision_model.geometryObjects[i].name for i, m in zip(g, finger_mask(arm, g)) if m]
+
+    assert fingers(shared_arm(str(f))) == fingers(shared_arm("ur5")) == ["tool0_0", "tool0_1"]
+    jaco = fingers(shared_arm("jaco"))
+    assert len(jaco) == 4 and all("finger" in n for n in jaco)

@@ -32,7 +32,6 @@ import pinocchio as pin
 #: Where (m before the axis pose) the contact search starts: beyond any hand. The stop depends on it
 #: within ``tol``, so every caller (engine and estimate) uses this one.
 S_MAX = 0.6
-FINGER_NAMES = {"ur5": ("tool0_0", "tool0_1")}  # its two plates (tool0_2: the bar between them)
 
 
 def hand_geometries(arm) -> list[int]:
@@ -42,10 +41,21 @@ def hand_geometries(arm) -> list[int]:
 
 
 def finger_mask(arm, geoms: list[int]) -> np.ndarray:
-    """Which of the geometries ``geoms`` are fingers (bool array), by name (:data:`FINGER_NAMES`)."""
-    keys = FINGER_NAMES.get(arm.arm.name, ("finger",))
+    """Which of the hand's geometries ``geoms`` (:func:`hand_geometries`) are fingers (bool array): those
+    whose name says "finger"; in a hand with none so named (the UR5's plates, ``tool0_0`` and
+    ``tool0_1``), its jaws, the tips on either side of the closing axis that its opening is read between
+    (:func:`~ease_of_reach.arm.opening.jaws`). The rule reads the URDF's geometries, not the arm's name,
+    so an arm file of another name for the same hand gets the same fingers."""
+    from .opening import hand_vertices, jaws
+
     names = [arm.collision_model.geometryObjects[i].name.lower() for i in geoms]
-    return np.array([any(k in n for k in keys) for n in names], dtype=bool)
+    named = np.array(["finger" in n for n in names], dtype=bool)
+    if named.any() or not len(geoms):
+        return named
+    parts = hand_vertices(arm)
+    if len(parts) != len(geoms):
+        return named
+    return jaws(parts)
 
 
 class HandContact:

@@ -40,9 +40,15 @@ def hand_geometries_ee(arm_name: str | None = None) -> tuple[np.ndarray, ...]:
     """Hull vertices (n_i, 3) of each of the hand's geometries (every geometry on the grasp frame's
     joint, the last one), grasp frame, m; ``arm_name``: a scene's ``arm.name`` (None: the default arm)."""
     from .model import shared_arm
+
+    return hand_vertices(shared_arm(arm_name))
+
+
+def hand_vertices(arm) -> tuple[np.ndarray, ...]:
+    """:func:`hand_geometries_ee` of a loaded arm (an :class:`~ease_of_reach.arm.model.ArmModel`), in the
+    order of its collision model."""
     from .spheres import hull_vertices
 
-    arm = shared_arm(arm_name)
     ee = arm.model.frames[arm.ee_frame_id]
     last = ee.parentJoint
     joint_T_ee = ee.placement
@@ -79,8 +85,7 @@ def opening_reading(arm_name: str | None = None) -> tuple[float | None, str]:
     parts = hand_geometries_ee(arm_name)  # each geometry's hull vertices, grasp frame: x approach, y closing
     if not parts:
         return None, "not read: no geometry on the grasp frame's link; no target refused (tcp.opening states it)"
-    front = max(float(v[:, 0].max()) for v in parts)
-    tips = [v for v in parts if v[:, 0].max() >= front - TIP_DEPTH]
+    tips = [v for v, t in zip(parts, tip_mask(parts)) if t]
     if any(v[:, 1].min() < -SPAN_TOL and v[:, 1].max() > SPAN_TOL for v in tips):
         return None, ("not read: the hand's foremost geometry spans the closing axis (a flange without fingers?); "
                       "no target refused (tcp.opening states it)")
@@ -90,6 +95,32 @@ def opening_reading(arm_name: str | None = None) -> tuple[float | None, str]:
         return None, ("not read: the hand's tips are on one side of the closing axis (a one-jaw gripper?); "
                       "no target refused (tcp.opening states it)")
     return float(left.min() - right.max()), "read from the hand's hulls"
+
+
+def tip_mask(parts) -> np.ndarray:
+    """Which of the hand's geometries (hull vertices (n_i, 3) each, grasp frame: x approach, y closing, m)
+    are its tips: their foremost point within :data:`TIP_DEPTH` of the hand's."""
+    if not len(parts):
+        return np.zeros(0, dtype=bool)
+    front = max(float(v[:, 0].max()) for v in parts)
+    return np.array([float(v[:, 0].max()) >= front - TIP_DEPTH for v in parts], dtype=bool)
+
+
+def jaws(parts) -> np.ndarray:
+    """Which of the hand's geometries (as :func:`tip_mask` takes them) are the jaws the opening is read
+    between: the tips, when each lies on one side of the closing axis and both sides have one; none
+    otherwise (a flange, a palm, a one-jaw gripper)."""
+    tips = tip_mask(parts)
+    out = np.zeros(len(tips), dtype=bool)
+    sides = set()
+    for i in np.flatnonzero(tips):
+        v = parts[i]
+        if v[:, 1].min() < -SPAN_TOL and v[:, 1].max() > SPAN_TOL:
+            return out  # spans the axis: no gap to close
+        sides.add(bool(v[:, 1].mean() > 0))
+    if sides == {True, False}:
+        out[tips] = True
+    return out
 
 
 def target_width(target, closing_axis: np.ndarray) -> float:
