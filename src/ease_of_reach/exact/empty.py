@@ -13,13 +13,16 @@ import functools
 
 def empty_scene_for(scene, cells: int, spacing: float):
     """``scene`` with no obstacles on a ``cells`` x ``spacing`` m grid centred on its target: the scene
-    whose exact map an estimate of ``scene`` starts from."""
+    whose exact map an estimate of ``scene`` starts from. ``spacing`` is rounded to 12 decimals: it is
+    often read back from a map's cells (0.09999999999999998), the empty-map cache is keyed by the
+    scene's numbers, and the exact check of a base (:func:`~ease_of_reach.exact.checks.verify_bases`)
+    reads the map of the scene's own grid (0.1): one map for both, not two."""
     from ..scene import scene_from_dict
 
     d = scene.to_dict()
     d["target"] = scene.target.model_dump(mode="json", exclude_defaults=True)  # the primary alone
     d["obstacles"] = []
-    d["grid"] = {"cells": int(cells), "spacing": float(spacing)}
+    d["grid"] = {"cells": int(cells), "spacing": round(float(spacing), 12)}
     return scene_from_dict(d, source="<empty scene>")
 
 
