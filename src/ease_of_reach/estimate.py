@@ -28,13 +28,14 @@ from __future__ import annotations
 
 import functools
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 from importlib.resources import files
 from pathlib import Path
 
 import numpy as np
 
-from .blocking.estimator import (CupGrid, Estimator, PreparedScene, for_scene, own_geometry, prepared,
+from .blocking.estimator import (SNAP, CupGrid, Estimator, PreparedScene, for_scene, own_geometry, prepared,
                                  register_specialiser)
 from .blocking.footprint import base_regions, blocked
 from .blocking.model import BlockingModel
@@ -353,6 +354,237 @@ def own_fine_empty(empty_scene, ok: np.ndarray, options_json: str, void=None, pr
     return fine, None if dead is None else fill_from_nearest(dead.reshape(X.shape))
 
 
+def fine_bound(ok: np.ndarray, ratio: int) -> np.ndarray:
+    """(17, n * ratio, n * ratio): an upper bound of the fine map of a map ``ok`` (17, n, n) on its fine
+    cells (:func:`~ease_of_reach.blocking.directional.fine_cells`): each direction's largest value over the
+    2 x 2 cells of the map around each fine cell (0 beyond the map), then over the 5 x 5 fine cells about
+    it (two fine cells, 4 cm on the default grid, each way), and ``ok`` itself at the map's own cells.
+    Measured on the shipped fine maps of the JACO and the Panda (computed whole): no fine cell reaches a
+    direction its bound does not; without the 5 x 5 fine cells the Panda's missed 8 (cell, direction)
+    pairs 0.23-0.25 m from the cup, with 3 x 3 of them 2."""
+    from scipy.ndimage import maximum_filter
+
+    ok = np.asarray(ok, dtype=float)
+    n = ok.shape[1]
+    P = np.zeros((ok.shape[0], n + 2, n + 2))
+    P[:, 1:-1, 1:-1] = ok
+    f = np.arange(n * ratio)
+    lo = np.floor((f - ratio // 2) / ratio).astype(int) + 1  # the map's cell at or below each fine cell
+    out = np.zeros((ok.shape[0], n * ratio, n * ratio))
+    for a in (0, 1):
+        for b in (0, 1):
+            np.maximum(out, P[:, (lo + a)[:, None], (lo + b)[None, :]], out=out)
+    out = maximum_filter(out, size=(1, 5, 5), mode="constant", cval=0.0)
+    at = ratio * np.arange(n) + ratio // 2
+    out[:, at[:, None], at[None, :]] = ok
+    return out
+
+
+class LazyFineMap:
+    """The fine map of an empty scene (:func:`own_fine_empty`'s) computed by the exact engine only at the
+    fine cells where it is read, and cached (the empty-map cache folder, ``fine-part-<key>.npz``).
+
+    ``values`` (17, n * ratio, n * ratio) holds the engine's 0/1 at the cells computed (:attr:`known`, the
+    map's own cells among them) and an upper bound elsewhere (:func:`fine_bound`): every estimate read
+    from it is monotone in it, so a reading at uncomputed cells is an upper bound of the one the whole
+    fine map gives. :meth:`cover` computes the cells a reading needs (what
+    :class:`~ease_of_reach.blocking.directional.DirectionalEmpty` asks before each reading between its
+    cells); inside :meth:`bounds` it computes nothing (the placement's first pass: it then computes the
+    cells of the bases it chooses until their scores are the engine's, :func:`ease_of_reach.placement.place`).
+    Where the scene :func:`turns_alike`, a cell is computed on its quadrant x > 0, y > 0 and gives its
+    three quarter turns. Called (no arguments) it is the ``fine`` source of a ``DirectionalEmpty``:
+    ``(values, fill)``. Lengths are metres."""
+
+    def __init__(self, empty_scene, ok: np.ndarray, options_json: str, void=None, progress: bool = True,
+                 quarter: bool = True, source=None):
+        """``empty_scene``, ``ok`` (17, n, n), ``options_json``, ``void``, ``progress``, ``quarter``: as
+        :func:`own_fine_empty`'s. ``source`` (tests): a function of the computed scene's cells (k, 2) (ix,
+        iy) that gives their 0/1 (17, k) instead of the engine (nothing is then cached). Nothing is read
+        or computed until the map is first read."""
+        self._args = (empty_scene, ok, options_json, void, progress, quarter, source)
+        self._ready = False
+        self._bounds = 0
+        self.computed_cells = 0  # fine cells (of the computed scene) this process computed
+
+    def _setup(self) -> None:
+        if self._ready:
+            return
+        self._ready = True
+        empty_scene, ok, options_json, void, progress, quarter, source = self._args
+        import json
+
+        from .blocking.directional import FINE_RATIO, fine_cells
+        from .blocking.estimator import fill_from_nearest
+        from .blocking.slab import no_base
+
+        self.ratio = FINE_RATIO
+        n, spacing = empty_scene.grid.cells, empty_scene.grid.spacing
+        self.nf = n * self.ratio
+        self.ok = np.asarray(ok, dtype=float)
+        self.computed, self.turned = fine_map_scene_for(empty_scene, ok, quarter)
+        self.options_json, self.progress, self.source = options_json, progress, source
+        self.d = fine_cells((np.arange(n, dtype=float) - (n - 1) / 2.0) * spacing)  # cup-relative, both axes
+        self.values = fine_bound(ok, self.ratio)
+        at = self.ratio * np.arange(n) + self.ratio // 2
+        self.coarse = np.zeros((self.nf, self.nf), dtype=bool)
+        self.coarse[at[:, None], at[None, :]] = True
+        m = self.computed.grid.cells
+        self.part = np.zeros((17, m, m))
+        self.part_known = np.zeros((m, m), dtype=bool)
+        self.known = self.coarse.copy()
+        cx, cy = empty_scene.target.position
+        X, Y = np.meshgrid(self.d + cx, self.d + cy)
+        dead = no_base(empty_scene, void, np.column_stack([X.ravel(), Y.ravel()]))
+        self.fill = None if dead is None else fill_from_nearest(dead.reshape(X.shape))
+        self._key = None
+        if source is None:
+            from .exact.cache import empty_key, find_empty
+            from .exact.records import ExactOptions
+
+            options = ExactOptions(**json.loads(options_json))
+            self._key = empty_key(self.computed, options, 0)
+            whole = find_empty(self.computed, options, 0)  # computed whole before (ers train, an older run)
+            if whole is not None:
+                self.part, self.part_known[:] = _ok_of(whole, m), True
+            else:
+                self._load()
+            self._spread()
+
+    def __call__(self) -> tuple[np.ndarray, np.ndarray | None]:
+        self._setup()
+        return self.values, self.fill
+
+    @property
+    def complete(self) -> bool:
+        """Whether every fine cell is computed."""
+        self._setup()
+        return bool(self.known.all())
+
+    def _path(self):
+        from .fileio import default_cache_dir
+
+        return default_cache_dir() / f"fine-part-{self._key}.npz"
+
+    def _load(self) -> None:
+        from .fileio import load_checked_npz
+
+        z = load_checked_npz(self._path())
+        try:
+            if z is not None and str(z["key"]) == self._key and z["ok"].shape == self.part.shape:
+                known = np.asarray(z["known"], dtype=bool)
+                self.part[:, known] = np.asarray(z["ok"], dtype=float)[:, known]
+                self.part_known |= known
+        except (KeyError, ValueError, TypeError):
+            pass  # a foreign or damaged file: a cache miss
+
+    def _save(self) -> None:
+        from .exact.cache import write_cache_npz
+
+        self._load()  # another process's cells too
+        write_cache_npz(self._path(), key=np.array(self._key), ok=self.part.astype(np.uint8),
+                        known=self.part_known)
+
+    def _spread(self) -> None:
+        """:attr:`values` and :attr:`known` from the computed scene's cells (turned where it turns alike);
+        the map's own cells keep ``ok`` (the map's cells win, as in :func:`own_fine_empty`)."""
+        if self.turned:
+            full = turned_quadrant(self.part)
+            known = turned_quadrant(np.broadcast_to(self.part_known, self.part.shape).astype(float))[0] > 0.5
+        else:
+            full, known = self.part, self.part_known
+        new = known & ~self.coarse
+        self.values[:, new] = full[:, new]
+        self.known |= new
+
+    def cells(self, rel_xy: np.ndarray) -> np.ndarray:
+        """The flat indices of the fine cells a bilinear reading at cup-relative ``rel_xy`` (n, 2), m, reads
+        (the four around each position, the cells a table slab's fill takes values from included)."""
+        self._setup()
+        rel = np.asarray(rel_xy, dtype=float).reshape(-1, 2)
+        step = self.d[1] - self.d[0]
+        idx = []
+        for k in (0, 1):
+            f = (rel[:, k] - self.d[0]) / step
+            r = np.rint(f)
+            f = np.floor(np.where(np.abs(f - r) < SNAP, r, f)).astype(int)  # as CupGrid.locate reads them
+            idx.append(np.clip(np.stack([f, f + 1]), 0, self.nf - 1))  # (2, n)
+        ix, iy = idx
+        flat = (iy[:, None, :] * self.nf + ix[None, :, :]).ravel()
+        if self.fill is not None:
+            flat = np.concatenate([flat, self.fill[flat]])
+        return np.unique(flat)
+
+    def covered(self, rel_xy: np.ndarray) -> bool:
+        """Whether every fine cell a reading at ``rel_xy`` (n, 2), m, needs is computed."""
+        return bool(self.known.ravel()[self.cells(rel_xy)].all())
+
+    @contextmanager
+    def bounds(self):
+        """Within: :meth:`cover` computes nothing, readings at uncomputed cells are upper bounds."""
+        self._bounds += 1
+        try:
+            yield self
+        finally:
+            self._bounds -= 1
+
+    def cover(self, rel_xy: np.ndarray) -> bool:
+        """Compute the fine cells a reading at cup-relative ``rel_xy`` (n, 2), m, needs that are not yet
+        (none inside :meth:`bounds`); whether any was."""
+        if self._bounds:
+            return False
+        flat = self.cells(rel_xy)
+        flat = flat[~self.known.ravel()[flat]]
+        if not len(flat):
+            return False
+        iy, ix = np.divmod(flat, self.nf)
+        if self.turned:  # each to its quarter turn in the quadrant x > 0, y > 0
+            h = self.nf // 2
+            for _ in range(3):
+                out = (iy < h) | (ix < h)
+                iy, ix = np.where(out, ix, iy), np.where(out, self.nf - 1 - iy, ix)
+            iy, ix = iy - h, ix - h
+        todo = np.unique(np.column_stack([ix, iy]), axis=0)
+        todo = todo[~self.part_known[todo[:, 1], todo[:, 0]]]
+        if len(todo):
+            self._compute(todo)
+        self._spread()
+        return True
+
+    def _compute(self, cells: np.ndarray) -> None:
+        """The computed scene's cells ``cells`` (k, 2) (ix, iy) by the engine (or :attr:`source`)."""
+        if self.source is not None:
+            self.part[:, cells[:, 1], cells[:, 0]] = self.source(cells)
+        else:
+            import json
+            import os
+            import sys
+
+            from .exact.engine import own_executor, run_cells
+            from .exact.evaluator import cell_tasks
+            from .exact.records import OK, ExactOptions
+
+            options = ExactOptions(**json.loads(self.options_json))
+            x, y = self.computed.grid_xy()
+            want = {(int(a), int(b)) for a, b in cells}
+            tasks = [t for t in cell_tasks(self.computed, options, x, y, 0, None)
+                     if (t.ix, t.iy) in want]
+            if self.progress and len(tasks) > 50:
+                print(f"ers: the fine map between the cells: computing {len(tasks)} of its bases (then cached)",
+                      file=sys.stderr)
+            self.part[:, cells[:, 1], cells[:, 0]] = 0.0  # no task: out of reach or under a table slab
+            if tasks:
+                with own_executor(None, os.cpu_count() or 1) as ex:
+                    recs = run_cells(self.computed, options, tasks, ex, self.progress and sys.stderr.isatty()
+                                     and len(tasks) > 200, "fine map")
+                for (ix, iy), rows in recs.items():
+                    for r in rows:
+                        self.part[r.direction, iy, ix] = r.status == OK
+        self.part_known[cells[:, 1], cells[:, 0]] = True
+        self.computed_cells += len(cells)
+        if self._key is not None:
+            self._save()
+
+
 def turns_alike(empty_scene, ok: np.ndarray) -> bool:
     """Whether the empty scene ``empty_scene`` (its grid centred on its target) looks the same from every
     quarter turn about its target, so that one quadrant of a map of it gives the others
@@ -487,10 +719,10 @@ def with_own_empty(model, scene, progress: bool = True):
                             np.asarray(dy) + scene.target.position[1], opts)
     fill = fill_from_nearest(cells)
     if isinstance(model, DirectionalModel):
-        # read between its cells from the same scene's exact map on finer cells, computed (and cached) on
-        # the first reading between cells: a placement's, not an estimate on the map's cells
+        # read between its cells from the same scene's exact map on finer cells, computed (and cached) cell
+        # by cell where it is read between the cells: a placement's chosen bases, not an estimate on the cells
         live_void = void if void is not None and void.clearance > 0 else None
-        fine = functools.partial(own_fine_empty, empty_scene, ok, key[1], live_void, progress)
+        fine = LazyFineMap(empty_scene, ok, key[1], live_void, progress)
         out.empty = DirectionalEmpty(dx, dy, ok, cmax, fill, fine)
         # the arm's body is checked at this empty scene's own cached grasps (built when first needed)
         out.__dict__.pop("_bodies", None)

@@ -34,6 +34,7 @@ Lengths are metres, angles radians.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 from dataclasses import asdict, dataclass, field
 from typing import Callable
@@ -335,8 +336,17 @@ def place(scene, options: PlacementOptions = PlacementOptions(), model=None, emp
     inside = np.hypot(base[:, 0] - c[0], base[:, 1] - c[1]) <= options.search_radius
     ers = np.zeros(len(base))
     robust = np.zeros(len(base))
-    ers[inside] = ers_estimate_at(prepared, base[inside])
-    robust[inside] = robust_ers(prepared, base[inside], options.localisation_sigma)
+    p_ok = np.ones(len(base))
+    lazy = lazy_fine(prepared)
+
+    def score() -> None:  # with a fine map computed where it is read: its bounds where it is not yet
+        with lazy.bounds() if lazy is not None else contextlib.nullcontext():
+            ers[inside] = ers_estimate_at(prepared, base[inside])
+            robust[inside] = robust_ers(prepared, base[inside], options.localisation_sigma)
+        if cal is not None:
+            p_ok[:] = cal.p_feasible(ers * est.cdgt_max_empty)  # the chance each base is feasible
+
+    score()
     yaws = options.yaw_grid()
     drive = _drive(scene, options)
 
@@ -345,8 +355,6 @@ def place(scene, options: PlacementOptions = PlacementOptions(), model=None, emp
 
     # Best rank first (_ranked); the footprint is tested in growing batches along
     # that order, only until the best pose and its runners-up are found.
-    p_ok = (np.ones(len(base)) if cal is None
-            else cal.p_feasible(ers * est.cdgt_max_empty))  # the chance each base is feasible
 
     def search(drive_) -> list[Pose]:
         order = _ranked(scene, c, base, inside, robust, est, options, drive_)
@@ -360,8 +368,32 @@ def place(scene, options: PlacementOptions = PlacementOptions(), model=None, emp
         return picks
 
     picks = search(drive)
+    while lazy is not None:
+        # the picks' scores are bounds until the fine cells they read are computed; once they are the
+        # engine's, every other base's bound is at least its score, so the full fine map gives these picks
+        pts = reading_points(np.array([p.base_xy for p in picks]).reshape(-1, 2), options.localisation_sigma) - c
+        if lazy.covered(pts):
+            break
+        prepared.estimator.empty.cover(pts)
+        score()
+        picks = search(drive)
     return _finish(picks, bx, by, robust.reshape(BX.shape), t0, free_at, drive,
                    (lambda: search(None)) if drive is not None else None)
+
+
+def lazy_fine(prepared):
+    """The fine map computed where it is read (:class:`~ease_of_reach.estimate.LazyFineMap`) of the
+    estimator that prepared ``prepared``, None if it has none or it is computed everywhere already."""
+    lazy = getattr(getattr(prepared.estimator, "empty", None), "lazy", None)
+    return None if lazy is None or lazy.complete else lazy
+
+
+def reading_points(base_xy: np.ndarray, sigma: float) -> np.ndarray:
+    """(n * 10, 2): where the placement reads the estimate for arm bases ``base_xy`` (n, 2), m: each base
+    and the nine nodes of its robust score (:func:`robust_ers`, ``sigma`` m)."""
+    nodes = np.array([-np.sqrt(3.0), 0.0, np.sqrt(3.0)]) * sigma if sigma > 0 else np.zeros(1)
+    off = np.array([[0.0, 0.0]] + [[dx, dy] for dx in nodes for dy in nodes])
+    return (np.asarray(base_xy, dtype=float)[:, None, :] + off[None]).reshape(-1, 2)
 
 
 def _drive(scene, options: PlacementOptions):
@@ -462,8 +494,32 @@ def _place_targets(scene, options: PlacementOptions, est, objective: str, t0: fl
         return picks
 
     picks = search(drive)
+    while lazy is not None:
+        # the picks' scores are bounds until the fine cells they read are computed; once they are the
+        # engine's, every other base's bound is at least its score, so the full fine map gives these picks
+        pts = reading_points(np.array([p.base_xy for p in picks]).reshape(-1, 2), options.localisation_sigma) - c
+        if lazy.covered(pts):
+            break
+        prepared.estimator.empty.cover(pts)
+        score()
+        picks = search(drive)
     return _finish(picks, bx, by, robust.reshape(BX.shape), t0, free_at, drive,
                    (lambda: search(None)) if drive is not None else None)
+
+
+def lazy_fine(prepared):
+    """The fine map computed where it is read (:class:`~ease_of_reach.estimate.LazyFineMap`) of the
+    estimator that prepared ``prepared``, None if it has none or it is computed everywhere already."""
+    lazy = getattr(getattr(prepared.estimator, "empty", None), "lazy", None)
+    return None if lazy is None or lazy.complete else lazy
+
+
+def reading_points(base_xy: np.ndarray, sigma: float) -> np.ndarray:
+    """(n * 10, 2): where the placement reads the estimate for arm bases ``base_xy`` (n, 2), m: each base
+    and the nine nodes of its robust score (:func:`robust_ers`, ``sigma`` m)."""
+    nodes = np.array([-np.sqrt(3.0), 0.0, np.sqrt(3.0)]) * sigma if sigma > 0 else np.zeros(1)
+    off = np.array([[0.0, 0.0]] + [[dx, dy] for dx in nodes for dy in nodes])
+    return (np.asarray(base_xy, dtype=float)[:, None, :] + off[None]).reshape(-1, 2)
 
 
 def _ranked(scene, c: np.ndarray, base: np.ndarray, inside: np.ndarray, robust: np.ndarray, est,

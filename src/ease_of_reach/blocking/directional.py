@@ -172,6 +172,10 @@ class DirectionalEmpty(CupGrid):
         self.fdx, self.fdy = fine_cells(self.dx, self.ratio), fine_cells(self.dy, self.ratio)
         self._fine_source = fine if callable(fine) else None
         self._fine = None if fine is None or callable(fine) else self._checked(fine, fine_fill)
+        #: a source that computes the fine map where it is read (``cover``, e.g.
+        #: :class:`~ease_of_reach.estimate.LazyFineMap`), else None
+        self.lazy = fine if hasattr(fine, "cover") else None
+        self.fine_version = 0  # how often the lazy source's cells changed (the grids read from them)
 
     def _checked(self, fine, fill) -> tuple:
         fine = np.asarray(fine, dtype=float)
@@ -194,6 +198,21 @@ class DirectionalEmpty(CupGrid):
                     self._fine = self._checked(*self._fine_source())
                     self._fine_source = None
         return None if self._fine is None else self._fine[0]
+
+    def cover(self, rel_xy: np.ndarray) -> None:
+        """Before a reading between the cells at cup-relative ``rel_xy`` (n, 2), m: where the fine map is
+        computed where it is read (:attr:`lazy`), the cells that reading needs computed, and the grids read
+        from the fine map rebuilt if any was."""
+        if self.lazy is None:
+            return
+        with _FINE_LOCK:
+            if not self.lazy.cover(rel_xy):
+                return
+            self._fine = self._checked(*self.lazy())
+            self._fine_source = None
+            for k in ("read", "fine_total", "fine_top", "_weighted"):
+                self.__dict__.pop(k, None)
+            self.fine_version += 1
 
     def on_cells(self) -> "DirectionalEmpty":
         """This map without its fine map (read bilinearly between its own cells)."""
@@ -330,9 +349,9 @@ class DirectionalScene(PreparedScene):
         """``(side, top, kernel)`` on the empty map's fine cells (:meth:`DirectionalEmpty.sharpen`),
         built on first use; for a scene with obstacles whose model's map has a fine map."""
         lazy = {} if self.lazy is None else self.lazy
-        got = lazy.get("fine")
+        empty = self.estimator.empty
+        got = lazy.get(("fine", empty.fine_version))
         if got is None:
-            empty = self.estimator.empty
             if self.body_grasps is None:
                 side, top = empty.weighted(self.keep, fine=True), empty.fine_top
             else:
@@ -340,7 +359,9 @@ class DirectionalScene(PreparedScene):
                 side, top = empty.grid(np.tensordot(self.keep, sharp[:TOP], axes=1)), empty.grid(sharp[TOP])
             kernel = self.estimator._kernel_consts(self.positions, self.params, self.keep_top, self.base_regions,
                                                    side, top)
-            got = lazy["fine"] = (side, top, kernel)
+            for k in [k for k in lazy if k[0] in ("fine", "grasps") and k[-1] != empty.fine_version]:
+                del lazy[k]  # built from a fine map that has since gained cells
+            got = lazy[("fine", empty.fine_version)] = (side, top, kernel)
         return got
 
     def grasps(self, fine: bool) -> CupGrid | None:
@@ -348,11 +369,11 @@ class DirectionalScene(PreparedScene):
         map's own; None when nothing is blocked."""
         if self.body_grasps is None:
             return None
-        key = ("grasps", bool(fine))
+        empty = self.estimator.empty
+        key = ("grasps", bool(fine), empty.fine_version)
         lazy = {} if self.lazy is None else self.lazy
         got = lazy.get(key)
         if got is None:
-            empty = self.estimator.empty
             values = empty.sharpen(self.body_grasps) if fine else self.body_grasps
             got = lazy[key] = empty.grid(np.moveaxis(values, 0, -1), fine)
         return got
@@ -861,6 +882,8 @@ class DirectionalModel:
         rel = p - s.cup_xy
         # between the map's cells, the fine map's reading (DirectionalEmpty); at them, the map's own (the same)
         fine = self.empty.has_fine and not self.empty.at_cells(rel)
+        if fine:
+            self.empty.cover(rel)  # a fine map computed where it is read: these cells now
         if s.positions is None:
             if per_direction:
                 return (self.empty.read if fine else self.empty).at(rel)
@@ -901,7 +924,7 @@ class DirectionalModel:
                       "ok": self.empty.ok.astype(int).tolist(), "cdgt_max_empty": self.empty.cdgt_max_empty,
                       # a fine map still to be computed (another target's, estimate.with_own_empty) is not
                       # computed to be written
-                      **({} if self.empty._fine is None else
+                      **({} if self.empty._fine is None or self.empty.lazy is not None else
                          {"fine": {"ratio": self.empty.ratio, "bits": pack_fine(self.empty._fine[0])}})},
             "plateau": {"distance_grid": self.distance_grid_.tolist(), "size_grid": self.size_grid_.tolist(),
                         "phi_grid": self.phi_grid_.tolist(), "bandwidth": list(self.bandwidth),
