@@ -146,3 +146,73 @@ def test_the_shipped_per_direction_models_carry_their_fine_maps():
         assert d["empty"]["fine"]["ratio"] == FINE_RATIO, arm
         m = load_model(arm=arm)
         np.testing.assert_array_equal(m.empty.fine[:, 2::5, 2::5], m.empty.ok)
+
+
+def lazy_copy(m, scene, source=None):
+    """``m`` (the shipped JACO model) with its empty map's fine map computed where it is read: from the
+    shipped whole fine map (``source`` None) or from the exact engine (``source`` "engine")."""
+    from ease_of_reach.estimate import LazyFineMap
+    from ease_of_reach.exact.empty import empty_scene_for
+
+    e = m.empty
+    full = e.fine
+    options = json.dumps({k: float(v) for k, v in m.options.items()}, sort_keys=True)
+    src = None if source == "engine" else (lambda cells: full[:, cells[:, 1], cells[:, 0]])
+    lazy = LazyFineMap(empty_scene_for(scene, len(e.dx), 0.1), e.ok, options, None, False, quarter=False,
+                       source=src)
+    out = copy.copy(m)
+    out.empty = DirectionalEmpty(e.dx, e.dy, e.ok, e.cdgt_max_empty, e.fill, lazy)
+    return out, lazy
+
+
+def test_the_fine_bound_holds_the_shipped_fine_maps():
+    from ease_of_reach.estimate import fine_bound
+
+    for arm in ("jaco", "panda"):
+        m = load_model(arm=arm)
+        bound = fine_bound(m.empty.ok, FINE_RATIO)
+        assert not ((m.empty.fine > 0.5) & (bound < 0.5)).any(), arm  # no fine cell reaches beyond its bound
+        np.testing.assert_array_equal(bound[:, 2::5, 2::5], m.empty.ok)
+        assert bound.sum() < 0.9 * bound.size  # a bound, not everything
+
+
+def test_a_fine_map_computed_where_it_is_read_gives_the_same_estimates_and_placement():
+    """Read between the cells, the lazily computed fine map is the whole one; the placement, which scores
+    every base on its bounds and computes only its picks' cells, chooses what the whole map chooses."""
+    from ease_of_reach.placement import place
+
+    m = load_model()
+    scene = load_default_scene()
+    lazy_m, lazy = lazy_copy(m, scene)
+    rng = np.random.default_rng(11)
+    p = np.asarray(scene.target.position) + rng.uniform(-0.6, 0.6, (40, 2))
+    np.testing.assert_allclose(ers_estimate_at(scene, p, lazy_m), ers_estimate_at(scene, p, m), atol=1e-12)
+    np.testing.assert_allclose(lazy_m.direction_survival(scene, p), m.direction_survival(scene, p), atol=1e-12)
+    assert (lazy.known & ~lazy.coarse).sum() <= 4 * len(p)  # the four fine cells around each base read
+
+    lazy_m, lazy = lazy_copy(m, scene)
+    a, b = place(scene, model=m), place(scene, model=lazy_m)
+    assert a.best == b.best and a.runners_up == b.runners_up
+    assert (lazy.known & ~lazy.coarse).sum() < 0.15 * lazy.known.size
+    with lazy.bounds():  # inside, nothing is computed: the bound reads at least the whole map's estimate
+        q = np.asarray(scene.target.position) + rng.uniform(-0.6, 0.6, (200, 2))
+        before = lazy.known.sum()
+        assert (ers_estimate_at(scene, q, lazy_m) >= ers_estimate_at(scene, q, m) - 1e-12).all()
+        assert lazy.known.sum() == before
+
+
+def test_the_engine_computes_a_fine_cell_as_the_whole_fine_map_has_it(tmp_path, monkeypatch):
+    """A few fine cells of the default cup computed by the exact engine on their own are the shipped whole
+    fine map's there (the engine's seeds are per cell), and they are cached for the next process."""
+    monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path))
+    m = load_model()
+    scene = load_default_scene()
+    lazy_m, lazy = lazy_copy(m, scene, "engine")
+    rel = np.array([[-0.33, -0.11], [-0.29, 0.17]])  # 2 cm lattice points between cells, 0.3-0.4 m out
+    lazy_m.empty.cover(rel)
+    got = lazy.known & ~lazy.coarse
+    assert 4 <= got.sum() <= 8
+    np.testing.assert_array_equal(lazy.values[:, got], m.empty.fine[:, got])
+    assert list(tmp_path.glob("fine-part-*.npz"))
+    _, again = lazy_copy(m, scene, "engine")
+    assert again.covered(rel) and again.computed_cells == 0

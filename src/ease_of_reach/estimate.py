@@ -382,7 +382,7 @@ def fine_bound(ok: np.ndarray, ratio: int) -> np.ndarray:
 
 class LazyFineMap:
     """The fine map of an empty scene (:func:`own_fine_empty`'s) computed by the exact engine only at the
-    fine cells where it is read, and cached (the empty-map cache folder, ``fine-part-<key>.npz``).
+    fine cells where it is read, and cached (the empty-map cache folder, ``fine-part-<key>-v1.npz``).
 
     ``values`` (17, n * ratio, n * ratio) holds the engine's 0/1 at the cells computed (:attr:`known`, the
     map's own cells among them) and an upper bound elsewhere (:func:`fine_bound`): every estimate read
@@ -391,8 +391,9 @@ class LazyFineMap:
     :class:`~ease_of_reach.blocking.directional.DirectionalEmpty` asks before each reading between its
     cells); inside :meth:`bounds` it computes nothing (the placement's first pass: it then computes the
     cells of the bases it chooses until their scores are the engine's, :func:`ease_of_reach.placement.place`).
-    Where the scene :func:`turns_alike`, a cell is computed on its quadrant x > 0, y > 0 and gives its
-    three quarter turns. Called (no arguments) it is the ``fine`` source of a ``DirectionalEmpty``:
+    At a cell the engine evaluates only the directions the bound allows (the others are 0: 9.9 of 17 a
+    cell on average for the default cup, a quarter of the engine's time). Where the scene
+    :func:`turns_alike`, a cell is computed on its quadrant x > 0, y > 0 and gives its three quarter turns. Called (no arguments) it is the ``fine`` source of a ``DirectionalEmpty``:
     ``(values, fill)``. Lengths are metres."""
 
     def __init__(self, empty_scene, ok: np.ndarray, options_json: str, void=None, progress: bool = True,
@@ -425,6 +426,9 @@ class LazyFineMap:
         self.options_json, self.progress, self.source = options_json, progress, source
         self.d = fine_cells((np.arange(n, dtype=float) - (n - 1) / 2.0) * spacing)  # cup-relative, both axes
         self.values = fine_bound(ok, self.ratio)
+        h = self.nf // 2
+        # the computed scene's bound: which directions the engine evaluates at a cell (the others are 0)
+        self.part_bound = (self.values[:, h:, h:] if self.turned else self.values).copy()
         at = self.ratio * np.arange(n) + self.ratio // 2
         self.coarse = np.zeros((self.nf, self.nf), dtype=bool)
         self.coarse[at[:, None], at[None, :]] = True
@@ -463,7 +467,7 @@ class LazyFineMap:
     def _path(self):
         from .fileio import default_cache_dir
 
-        return default_cache_dir() / f"fine-part-{self._key}.npz"
+        return default_cache_dir() / f"fine-part-{self._key}-v1.npz"
 
     def _load(self) -> None:
         from .fileio import load_checked_npz
@@ -516,7 +520,8 @@ class LazyFineMap:
 
     def covered(self, rel_xy: np.ndarray) -> bool:
         """Whether every fine cell a reading at ``rel_xy`` (n, 2), m, needs is computed."""
-        return bool(self.known.ravel()[self.cells(rel_xy)].all())
+        flat = self.cells(rel_xy)
+        return bool(self.known.ravel()[flat].all())
 
     @contextmanager
     def bounds(self):
@@ -532,7 +537,7 @@ class LazyFineMap:
         (none inside :meth:`bounds`); whether any was."""
         if self._bounds:
             return False
-        flat = self.cells(rel_xy)
+        flat = self.cells(rel_xy)  # (set up on first use)
         flat = flat[~self.known.ravel()[flat]]
         if not len(flat):
             return False
@@ -559,26 +564,32 @@ class LazyFineMap:
             import os
             import sys
 
-            from .exact.engine import own_executor, run_cells
+            from .exact.empty import direction_work
+            from .exact.engine import own_executor
+            from .exact.executor import Progress
             from .exact.evaluator import cell_tasks
             from .exact.records import OK, ExactOptions
 
             options = ExactOptions(**json.loads(self.options_json))
             x, y = self.computed.grid_xy()
             want = {(int(a), int(b)) for a, b in cells}
-            tasks = [t for t in cell_tasks(self.computed, options, x, y, 0, None)
-                     if (t.ix, t.iy) in want]
+            # the cells the engine might reach the target from, each with the directions its bound allows
+            tasks = []
+            for t in cell_tasks(self.computed, options, x, y, 0, None):
+                if (t.ix, t.iy) in want:
+                    ks = [int(k) for k in np.nonzero(self.part_bound[:, t.iy, t.ix] > 0.5)[0]]
+                    if ks:
+                        tasks.append((t.ix, t.iy, t.x, t.y, t.seed, ks))
             if self.progress and len(tasks) > 50:
                 print(f"ers: the fine map between the cells: computing {len(tasks)} of its bases (then cached)",
                       file=sys.stderr)
-            self.part[:, cells[:, 1], cells[:, 0]] = 0.0  # no task: out of reach or under a table slab
+            self.part[:, cells[:, 1], cells[:, 0]] = 0.0  # no task: out of reach, under a table slab, bound 0
             if tasks:
+                bar = Progress("fine map", unit="cell") if self.progress and sys.stderr.isatty() and len(tasks) > 200 else None
                 with own_executor(None, os.cpu_count() or 1) as ex:
-                    recs = run_cells(self.computed, options, tasks, ex, self.progress and sys.stderr.isatty()
-                                     and len(tasks) > 200, "fine map")
-                for (ix, iy), rows in recs.items():
-                    for r in rows:
-                        self.part[r.direction, iy, ix] = r.status == OK
+                    for _, (ix, iy, rows) in ex.imap(direction_work(self.computed, options), tasks, bar):
+                        for r in rows:
+                            self.part[r.direction, iy, ix] = r.status == OK
         self.part_known[cells[:, 1], cells[:, 0]] = True
         self.computed_cells += len(cells)
         if self._key is not None:

@@ -72,3 +72,22 @@ def _empty_scene_records(scene_json: str, options_json: str, progress: bool) -> 
                   f"{default_cache_dir()}", file=sys.stderr)
         recs, _ = empty_records(scene, options, 0, workers=os.cpu_count() or 1, progress=progress and sys.stderr.isatty())
     return recs
+
+
+def direction_work(scene, options):
+    """The work of evaluating some directions at some cells of ``scene`` (an empty scene) from scratch:
+    tasks ``(ix, iy, x, y, seed, directions)`` (x, y the base, m), results ``(ix, iy, records)``. The same
+    worker state as the engine's cells (:func:`~ease_of_reach.exact.engine.cell_work`), and each
+    direction's record is the one the whole cell's evaluation gives (its planner seeds are per cell and
+    direction, :func:`~ease_of_reach.exact.evaluator.task_seed`)."""
+    from .engine import evaluator_for
+    from .evaluator import CellEvaluator
+    from .executor import Work
+
+    return Work(evaluator_for, (scene.to_dict(), options.to_dict(), scene.file_hashes()), _evaluate_directions,
+                CellEvaluator.close)
+
+
+def _evaluate_directions(ev, task) -> tuple:
+    ix, iy, x, y, seed, directions = task
+    return ix, iy, ev.evaluate(ix, iy, ev.base_world(x, y), seed, list(directions))
