@@ -337,10 +337,9 @@ def place(scene, options: PlacementOptions = PlacementOptions(), model=None, emp
     ers = np.zeros(len(base))
     robust = np.zeros(len(base))
     p_ok = np.ones(len(base))
-    lazy = lazy_fine(prepared)
 
     def score() -> None:  # with a fine map computed where it is read: its bounds where it is not yet
-        with lazy.bounds() if lazy is not None else contextlib.nullcontext():
+        with fine_bounds([prepared]):
             ers[inside] = ers_estimate_at(prepared, base[inside])
             robust[inside] = robust_ers(prepared, base[inside], options.localisation_sigma)
         if cal is not None:
@@ -367,33 +366,9 @@ def place(scene, options: PlacementOptions = PlacementOptions(), model=None, emp
             picks = _search(scene, options, base, ers, robust, p_ok, order, yaws, fa, drive=drive_)
         return picks
 
-    picks = search(drive)
-    while lazy is not None:
-        # the picks' scores are bounds until the fine cells they read are computed; once they are the
-        # engine's, every other base's bound is at least its score, so the full fine map gives these picks
-        pts = reading_points(np.array([p.base_xy for p in picks]).reshape(-1, 2), options.localisation_sigma) - c
-        if lazy.covered(pts):
-            break
-        prepared.estimator.empty.cover(pts)
-        score()
-        picks = search(drive)
+    picks = exact_picks([prepared], options, score, lambda: search(drive))
     return _finish(picks, bx, by, robust.reshape(BX.shape), t0, free_at, drive,
                    (lambda: search(None)) if drive is not None else None)
-
-
-def lazy_fine(prepared):
-    """The fine map computed where it is read (:class:`~ease_of_reach.estimate.LazyFineMap`) of the
-    estimator that prepared ``prepared``, None if it has none or it is computed everywhere already."""
-    lazy = getattr(getattr(prepared.estimator, "empty", None), "lazy", None)
-    return None if lazy is None or lazy.complete else lazy
-
-
-def reading_points(base_xy: np.ndarray, sigma: float) -> np.ndarray:
-    """(n * 10, 2): where the placement reads the estimate for arm bases ``base_xy`` (n, 2), m: each base
-    and the nine nodes of its robust score (:func:`robust_ers`, ``sigma`` m)."""
-    nodes = np.array([-np.sqrt(3.0), 0.0, np.sqrt(3.0)]) * sigma if sigma > 0 else np.zeros(1)
-    off = np.array([[0.0, 0.0]] + [[dx, dy] for dx in nodes for dy in nodes])
-    return (np.asarray(base_xy, dtype=float)[:, None, :] + off[None]).reshape(-1, 2)
 
 
 def _drive(scene, options: PlacementOptions):
@@ -463,14 +438,23 @@ def _place_targets(scene, options: PlacementOptions, est, objective: str, t0: fl
         inside |= np.hypot(base[:, 0] - t.position[0], base[:, 1] - t.position[1]) <= options.search_radius
     ers_t = np.zeros((len(targets), len(base)))
     robust_t = np.zeros((len(targets), len(base)))
-    for i in range(len(targets)):
-        prepared = ests[i].prepare(scenes[i])
-        ers_t[i, inside] = ers_estimate_at(prepared, base[inside])
-        robust_t[i, inside] = robust_ers(prepared, base[inside], options.localisation_sigma)
-    ers = combine_values(ers_t, weights, objective)
-    robust = combine_values(robust_t, weights, objective)
-    p_t = None if cal is None else np.stack([cal.p_feasible(e * ests[i].cdgt_max_empty) for i, e in enumerate(ers_t)])
-    p_ok = None if p_t is None else combine_values(p_t, weights, objective)
+    prepareds = [ests[i].prepare(scenes[i]) for i in range(len(targets))]
+    ers, robust = np.zeros(len(base)), np.zeros(len(base))
+    p_t = None if cal is None else np.zeros((len(targets), len(base)))
+    p_ok = None if cal is None else np.zeros(len(base))
+
+    def score() -> None:  # with fine maps computed where they are read: their bounds where they are not yet
+        with fine_bounds(prepareds):
+            for i, prepared in enumerate(prepareds):
+                ers_t[i, inside] = ers_estimate_at(prepared, base[inside])
+                robust_t[i, inside] = robust_ers(prepared, base[inside], options.localisation_sigma)
+        ers[:] = combine_values(ers_t, weights, objective)
+        robust[:] = combine_values(robust_t, weights, objective)
+        if cal is not None:
+            p_t[:] = np.stack([cal.p_feasible(e * ests[i].cdgt_max_empty) for i, e in enumerate(ers_t)])
+            p_ok[:] = combine_values(p_t, weights, objective)
+
+    score()
     yaws = options.yaw_grid()
     drive = _drive(scene, options)
 
@@ -493,16 +477,7 @@ def _place_targets(scene, options: PlacementOptions, est, objective: str, t0: fl
             picks = _search(scene, options, base, ers, robust, p_ok, order, yaws, fa, info, drive=drive_)
         return picks
 
-    picks = search(drive)
-    while lazy is not None:
-        # the picks' scores are bounds until the fine cells they read are computed; once they are the
-        # engine's, every other base's bound is at least its score, so the full fine map gives these picks
-        pts = reading_points(np.array([p.base_xy for p in picks]).reshape(-1, 2), options.localisation_sigma) - c
-        if lazy.covered(pts):
-            break
-        prepared.estimator.empty.cover(pts)
-        score()
-        picks = search(drive)
+    picks = exact_picks(prepareds, options, score, lambda: search(drive))
     return _finish(picks, bx, by, robust.reshape(BX.shape), t0, free_at, drive,
                    (lambda: search(None)) if drive is not None else None)
 
@@ -512,6 +487,39 @@ def lazy_fine(prepared):
     estimator that prepared ``prepared``, None if it has none or it is computed everywhere already."""
     lazy = getattr(getattr(prepared.estimator, "empty", None), "lazy", None)
     return None if lazy is None or lazy.complete else lazy
+
+
+def fine_bounds(prepareds) -> contextlib.ExitStack:
+    """Within: the fine maps the prepared scenes ``prepareds`` are read with compute nothing, and a
+    reading at their uncomputed cells is an upper bound (:meth:`~ease_of_reach.estimate.LazyFineMap.bounds`)."""
+    stack = contextlib.ExitStack()
+    for p in prepareds:
+        lazy = lazy_fine(p)
+        if lazy is not None:
+            stack.enter_context(lazy.bounds())
+    return stack
+
+
+def exact_picks(prepareds, options: PlacementOptions, score: Callable[[], None],
+                search: Callable[[], list]) -> list:
+    """``search()``'s picks once every fine cell they read is computed: the scores (``score()``, read
+    within :func:`fine_bounds`) are upper bounds where the fine maps are not yet computed, so the picks'
+    cells are computed and the search run again until the picks' scores are the engine's. Every
+    estimate is monotone in the fine map, so every other base's bound is then at least its score, and
+    the search on the whole fine map makes the same picks (their order, the footprint tests and the
+    runners-up's separation included)."""
+    picks = search()
+    lazies = [p for p in prepareds if lazy_fine(p) is not None]
+    while lazies:
+        at = reading_points(np.array([p.base_xy for p in picks]).reshape(-1, 2), options.localisation_sigma)
+        todo = [p for p in lazies if (lazy := lazy_fine(p)) is not None and not lazy.covered(at - p.cup_xy)]
+        if not todo:
+            break
+        for p in todo:
+            p.estimator.empty.cover(at - p.cup_xy)
+        score()
+        picks = search()
+    return picks
 
 
 def reading_points(base_xy: np.ndarray, sigma: float) -> np.ndarray:
