@@ -502,7 +502,8 @@ class LazyFineMap:
 
     def cells(self, rel_xy: np.ndarray) -> np.ndarray:
         """The flat indices of the fine cells a bilinear reading at cup-relative ``rel_xy`` (n, 2), m, reads
-        (the four around each position, the cells a table slab's fill takes values from included)."""
+        with a weight (the four around each position, one or two on a fine cell's row or column; the
+        cells a table slab's fill takes values from included)."""
         self._setup()
         rel = np.asarray(rel_xy, dtype=float).reshape(-1, 2)
         step = self.d[1] - self.d[0]
@@ -510,8 +511,11 @@ class LazyFineMap:
         for k in (0, 1):
             f = (rel[:, k] - self.d[0]) / step
             r = np.rint(f)
-            f = np.floor(np.where(np.abs(f - r) < SNAP, r, f)).astype(int)  # as CupGrid.locate reads them
-            idx.append(np.clip(np.stack([f, f + 1]), 0, self.nf - 1))  # (2, n)
+            f = np.where(np.abs(f - r) < SNAP, r, f)  # as CupGrid.locate reads them
+            lo = np.floor(f)
+            # at a fine cell's centre the reading takes that cell alone (its neighbour's weight is 0)
+            hi = np.where(f > lo, lo + 1, lo)
+            idx.append(np.clip(np.stack([lo, hi]).astype(int), 0, self.nf - 1))  # (2, n)
         ix, iy = idx
         flat = (iy[:, None, :] * self.nf + ix[None, :, :]).ravel()
         if self.fill is not None:
