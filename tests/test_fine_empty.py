@@ -208,10 +208,11 @@ def test_the_engine_computes_a_fine_cell_as_the_whole_fine_map_has_it(tmp_path, 
     m = load_model()
     scene = load_default_scene()
     lazy_m, lazy = lazy_copy(m, scene, "engine")
-    rel = np.array([[-0.33, -0.11], [-0.29, 0.17]])  # 2 cm lattice points between cells, 0.3-0.4 m out
+    # a fine cell's centre (it alone is read) and a point half way between two fine cells, 0.3-0.4 m out
+    rel = np.array([[-0.33, -0.11], [-0.30, 0.17]])
     lazy_m.empty.cover(rel)
     got = lazy.known & ~lazy.coarse
-    assert 4 <= got.sum() <= 8
+    assert got.sum() == 3
     np.testing.assert_array_equal(lazy.values[:, got], m.empty.fine[:, got])
     assert list(tmp_path.glob("fine-part-*.npz"))
     _, again = lazy_copy(m, scene, "engine")

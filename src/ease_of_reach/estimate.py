@@ -539,9 +539,9 @@ class LazyFineMap:
     def cover(self, rel_xy: np.ndarray) -> bool:
         """Compute the fine cells a reading at cup-relative ``rel_xy`` (n, 2), m, needs that are not yet
         (none inside :meth:`bounds`); whether any was."""
-        if self._bounds:
+        if self._bounds or self.complete:  # (set up on first use)
             return False
-        flat = self.cells(rel_xy)  # (set up on first use)
+        flat = self.cells(rel_xy)
         flat = flat[~self.known.ravel()[flat]]
         if not len(flat):
             return False
