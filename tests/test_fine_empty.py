@@ -217,3 +217,17 @@ def test_the_engine_computes_a_fine_cell_as_the_whole_fine_map_has_it(tmp_path, 
     assert list(tmp_path.glob("fine-part-*.npz"))
     _, again = lazy_copy(m, scene, "engine")
     assert again.covered(rel) and again.computed_cells == 0
+
+
+def test_a_placement_of_two_targets_computes_their_picks_cells_and_chooses_the_same():
+    from ease_of_reach.placement import place
+    from ease_of_reach.scene import scene_from_dict
+
+    m = load_model()
+    d = load_default_scene().to_dict()
+    d["target"] = [{"position": [0.0, 0.0]}, {"position": [0.25, -0.45], "weight": 0.5}]
+    scene = scene_from_dict(d)
+    lazy_m, lazy = lazy_copy(m, load_default_scene())  # both cups read the one cup-relative fine map
+    a, b = place(scene, model=m), place(scene, model=lazy_m)
+    assert a.best == b.best and a.runners_up == b.runners_up
+    assert 0 < (lazy.known & ~lazy.coarse).sum() < 0.3 * lazy.known.size
