@@ -393,8 +393,9 @@ class LazyFineMap:
     cells of the bases it chooses until their scores are the engine's, :func:`ease_of_reach.placement.place`).
     At a cell the engine evaluates only the directions the bound allows (the others are 0: 9.9 of 17 a
     cell on average for the default cup, a quarter of the engine's time). Where the scene
-    :func:`turns_alike`, a cell is computed on its quadrant x > 0, y > 0 and gives its three quarter turns. Called (no arguments) it is the ``fine`` source of a ``DirectionalEmpty``:
-    ``(values, fill)``. Lengths are metres."""
+    :func:`turns_alike`, a cell is computed on its quadrant x > 0, y > 0 and gives its three quarter
+    turns. Called (no arguments) it is the ``fine`` source of a ``DirectionalEmpty``: ``(values, fill)``.
+    Lengths are metres."""
 
     def __init__(self, empty_scene, ok: np.ndarray, options_json: str, void=None, progress: bool = True,
                  quarter: bool = True, source=None):
@@ -589,7 +590,8 @@ class LazyFineMap:
                       file=sys.stderr)
             self.part[:, cells[:, 1], cells[:, 0]] = 0.0  # no task: out of reach, under a table slab, bound 0
             if tasks:
-                bar = Progress("fine map", unit="cell") if self.progress and sys.stderr.isatty() and len(tasks) > 200 else None
+                bar = (Progress("fine map", unit="cell")
+                       if self.progress and sys.stderr.isatty() and len(tasks) > 200 else None)
                 with own_executor(None, os.cpu_count() or 1) as ex:
                     for _, (ix, iy, rows) in ex.imap(direction_work(self.computed, options), tasks, bar):
                         for r in rows:
