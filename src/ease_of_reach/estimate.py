@@ -403,9 +403,11 @@ class LazyFineMap:
         :func:`own_fine_empty`'s. ``source`` (tests): a function of the computed scene's cells (k, 2) (ix,
         iy) that gives their 0/1 (17, k) instead of the engine (nothing is then cached). Nothing is read
         or computed until the map is first read."""
+        import threading
+
         self._args = (empty_scene, ok, options_json, void, progress, quarter, source)
         self._ready = False
-        self._bounds = 0
+        self._bounds = threading.local()  # per thread: the viewer's reading is not a placement's bounds
         self.computed_cells = 0  # fine cells (of the computed scene) this process computed
 
     def _setup(self) -> None:
@@ -530,17 +532,18 @@ class LazyFineMap:
 
     @contextmanager
     def bounds(self):
-        """Within: :meth:`cover` computes nothing, readings at uncomputed cells are upper bounds."""
-        self._bounds += 1
+        """Within (in this thread): :meth:`cover` computes nothing, readings at uncomputed cells are upper
+        bounds."""
+        self._bounds.depth = getattr(self._bounds, "depth", 0) + 1
         try:
             yield self
         finally:
-            self._bounds -= 1
+            self._bounds.depth -= 1
 
     def cover(self, rel_xy: np.ndarray) -> bool:
         """Compute the fine cells a reading at cup-relative ``rel_xy`` (n, 2), m, needs that are not yet
         (none inside :meth:`bounds`); whether any was."""
-        if self._bounds or self.complete:  # (set up on first use)
+        if getattr(self._bounds, "depth", 0) or self.complete:  # (set up on first use)
             return False
         flat = self.cells(rel_xy)
         flat = flat[~self.known.ravel()[flat]]
