@@ -114,7 +114,9 @@ class Placement:
     runners_up: list[Pose]
     base_x: np.ndarray
     base_y: np.ndarray
-    robust: np.ndarray  # (ny, nx) robust ERS of each candidate base
+    #: (ny, nx) robust ERS of each candidate base; where the estimate's fine map is computed where it is
+    #: read (a new target's, :func:`exact_picks`), an upper bound of it at the bases the search did not pick
+    robust: np.ndarray
     seconds: float
     _free_yaws: Callable[[np.ndarray], np.ndarray] = field(repr=False)  # flat base indices -> (n, yaws) free
     #: the drive search (:class:`ease_of_reach.room.DriveSpace`) of a scene with a start pose, else None
