@@ -28,13 +28,14 @@ from __future__ import annotations
 
 import functools
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 from importlib.resources import files
 from pathlib import Path
 
 import numpy as np
 
-from .blocking.estimator import (OWN_EMPTIES, CupGrid, Estimator, Memo, OwnEmpty, PreparedScene, base_of,
+from .blocking.estimator import (OWN_EMPTIES, SNAP, CupGrid, Estimator, Memo, OwnEmpty, PreparedScene, base_of,
                                  for_scene, own_geometry, prepared, register_specialiser)
 from .blocking.footprint import base_regions, blocked
 from .blocking.model import BlockingModel
@@ -383,6 +384,257 @@ def own_fine_empty(empty_scene, ok: np.ndarray, options_json: str, void=None, pr
     return fine, None if dead is None else fill_from_nearest(dead.reshape(X.shape))
 
 
+def fine_bound(ok: np.ndarray, ratio: int) -> np.ndarray:
+    """(17, n * ratio, n * ratio): an upper bound of the fine map of a map ``ok`` (17, n, n) on its fine
+    cells (:func:`~ease_of_reach.blocking.directional.fine_cells`): each direction's largest value over the
+    2 x 2 cells of the map around each fine cell (0 beyond the map), then over the 5 x 5 fine cells about
+    it (two fine cells, 4 cm on the default grid, each way), and ``ok`` itself at the map's own cells.
+    Measured on the shipped fine maps of the JACO and the Panda (computed whole): no fine cell reaches a
+    direction its bound does not; without the 5 x 5 fine cells the Panda's missed 8 (cell, direction)
+    pairs 0.23-0.25 m from the cup, with 3 x 3 of them 2."""
+    from scipy.ndimage import maximum_filter
+
+    ok = np.asarray(ok, dtype=float)
+    n = ok.shape[1]
+    P = np.zeros((ok.shape[0], n + 2, n + 2))
+    P[:, 1:-1, 1:-1] = ok
+    f = np.arange(n * ratio)
+    lo = np.floor((f - ratio // 2) / ratio).astype(int) + 1  # the map's cell at or below each fine cell
+    out = np.zeros((ok.shape[0], n * ratio, n * ratio))
+    for a in (0, 1):
+        for b in (0, 1):
+            np.maximum(out, P[:, (lo + a)[:, None], (lo + b)[None, :]], out=out)
+    out = maximum_filter(out, size=(1, 5, 5), mode="constant", cval=0.0)
+    at = ratio * np.arange(n) + ratio // 2
+    out[:, at[:, None], at[None, :]] = ok
+    return out
+
+
+class LazyFineMap:
+    """The fine map of an empty scene (:func:`own_fine_empty`'s) computed by the exact engine only at the
+    fine cells where it is read, and cached (the empty-map cache folder, ``fine-part-<key>-v1.npz``).
+
+    ``values`` (17, n * ratio, n * ratio) holds the engine's 0/1 at the cells computed (:attr:`known`, the
+    map's own cells among them) and an upper bound elsewhere (:func:`fine_bound`): every estimate read
+    from it is monotone in it, so a reading at uncomputed cells is an upper bound of the one the whole
+    fine map gives. :meth:`cover` computes the cells a reading needs (what
+    :class:`~ease_of_reach.blocking.directional.DirectionalEmpty` asks before each reading between its
+    cells); inside :meth:`bounds` it computes nothing (the placement's first pass: it then computes the
+    cells of the bases it chooses until their scores are the engine's, :func:`ease_of_reach.placement.place`).
+    At a cell the engine evaluates only the directions the bound allows (the others are 0: 9.9 of 17 a
+    cell on average for the default cup, a quarter of the engine's time). Where the scene
+    :func:`turns_alike`, a cell is computed on its quadrant x > 0, y > 0 and gives its three quarter
+    turns. Called (no arguments) it is the ``fine`` source of a ``DirectionalEmpty``: ``(values, fill)``.
+    Lengths are metres."""
+
+    def __init__(self, empty_scene, ok: np.ndarray, options_json: str, void=None, progress: bool = True,
+                 quarter: bool = True, source=None):
+        """``empty_scene``, ``ok`` (17, n, n), ``options_json``, ``void``, ``progress``, ``quarter``: as
+        :func:`own_fine_empty`'s. ``source`` (tests): a function of the computed scene's cells (k, 2) (ix,
+        iy) that gives their 0/1 (17, k) instead of the engine (nothing is then cached). Nothing is read
+        or computed until the map is first read."""
+        import threading
+
+        self._args = (empty_scene, ok, options_json, void, progress, quarter, source)
+        self._ready = False
+        self._bounds = threading.local()  # per thread: the viewer's reading is not a placement's bounds
+        self.computed_cells = 0  # fine cells (of the computed scene) this process computed
+
+    def _setup(self) -> None:
+        if self._ready:
+            return
+        self._ready = True
+        empty_scene, ok, options_json, void, progress, quarter, source = self._args
+        import json
+
+        from .blocking.directional import FINE_RATIO, fine_cells
+        from .blocking.estimator import fill_from_nearest
+        from .blocking.slab import no_base
+
+        self.ratio = FINE_RATIO
+        n, spacing = empty_scene.grid.cells, empty_scene.grid.spacing
+        self.nf = n * self.ratio
+        self.ok = np.asarray(ok, dtype=float)
+        self.computed, self.turned = fine_map_scene_for(empty_scene, ok, quarter)
+        self.options_json, self.progress, self.source = options_json, progress, source
+        self.d = fine_cells((np.arange(n, dtype=float) - (n - 1) / 2.0) * spacing)  # cup-relative, both axes
+        self.values = fine_bound(ok, self.ratio)
+        h = self.nf // 2
+        # the computed scene's bound: which directions the engine evaluates at a cell (the others are 0)
+        self.part_bound = (self.values[:, h:, h:] if self.turned else self.values).copy()
+        at = self.ratio * np.arange(n) + self.ratio // 2
+        self.coarse = np.zeros((self.nf, self.nf), dtype=bool)
+        self.coarse[at[:, None], at[None, :]] = True
+        m = self.computed.grid.cells
+        self.part = np.zeros((17, m, m))
+        self.part_known = np.zeros((m, m), dtype=bool)
+        self.known = self.coarse.copy()
+        cx, cy = empty_scene.target.position
+        X, Y = np.meshgrid(self.d + cx, self.d + cy)
+        dead = no_base(empty_scene, void, np.column_stack([X.ravel(), Y.ravel()]))
+        self.fill = None if dead is None else fill_from_nearest(dead.reshape(X.shape))
+        self._key = None
+        if source is None:
+            from .exact.cache import empty_key, find_empty
+            from .exact.records import ExactOptions
+
+            options = ExactOptions(**json.loads(options_json))
+            self._key = empty_key(self.computed, options, 0)
+            whole = find_empty(self.computed, options, 0)  # computed whole before (ers train, an older run)
+            if whole is not None:
+                self.part, self.part_known[:] = _ok_of(whole, m), True
+            else:
+                self._load()
+            self._spread()
+
+    def __call__(self) -> tuple[np.ndarray, np.ndarray | None]:
+        self._setup()
+        return self.values, self.fill
+
+    @property
+    def complete(self) -> bool:
+        """Whether every fine cell is computed."""
+        self._setup()
+        return bool(self.known.all())
+
+    def _path(self):
+        from .fileio import default_cache_dir
+
+        return default_cache_dir() / f"fine-part-{self._key}-v1.npz"
+
+    def _load(self) -> None:
+        from .fileio import load_checked_npz
+
+        z = load_checked_npz(self._path())
+        try:
+            if z is not None and str(z["key"]) == self._key and z["ok"].shape == self.part.shape:
+                known = np.asarray(z["known"], dtype=bool)
+                self.part[:, known] = np.asarray(z["ok"], dtype=float)[:, known]
+                self.part_known |= known
+        except (KeyError, ValueError, TypeError):
+            pass  # a foreign or damaged file: a cache miss
+
+    def _save(self) -> None:
+        from .exact.cache import write_cache_npz
+
+        self._load()  # another process's cells too
+        write_cache_npz(self._path(), key=np.array(self._key), ok=self.part.astype(np.uint8),
+                        known=self.part_known)
+
+    def _spread(self) -> None:
+        """:attr:`values` and :attr:`known` from the computed scene's cells (turned where it turns alike);
+        the map's own cells keep ``ok`` (the map's cells win, as in :func:`own_fine_empty`)."""
+        if self.turned:
+            full = turned_quadrant(self.part)
+            known = turned_quadrant(np.broadcast_to(self.part_known, self.part.shape).astype(float))[0] > 0.5
+        else:
+            full, known = self.part, self.part_known
+        new = known & ~self.coarse
+        self.values[:, new] = full[:, new]
+        self.known |= new
+
+    def cells(self, rel_xy: np.ndarray) -> np.ndarray:
+        """The flat indices of the fine cells a bilinear reading at cup-relative ``rel_xy`` (n, 2), m, reads
+        with a weight (the four around each position, one or two on a fine cell's row or column; the
+        cells a table slab's fill takes values from included)."""
+        self._setup()
+        rel = np.asarray(rel_xy, dtype=float).reshape(-1, 2)
+        step = self.d[1] - self.d[0]
+        idx = []
+        for k in (0, 1):
+            f = (rel[:, k] - self.d[0]) / step
+            r = np.rint(f)
+            f = np.where(np.abs(f - r) < SNAP, r, f)  # as CupGrid.locate reads them
+            lo = np.floor(f)
+            # at a fine cell's centre the reading takes that cell alone (its neighbour's weight is 0)
+            hi = np.where(f > lo, lo + 1, lo)
+            idx.append(np.clip(np.stack([lo, hi]).astype(int), 0, self.nf - 1))  # (2, n)
+        ix, iy = idx
+        flat = (iy[:, None, :] * self.nf + ix[None, :, :]).ravel()
+        if self.fill is not None:
+            flat = np.concatenate([flat, self.fill[flat]])
+        return np.unique(flat)
+
+    def covered(self, rel_xy: np.ndarray) -> bool:
+        """Whether every fine cell a reading at ``rel_xy`` (n, 2), m, needs is computed."""
+        flat = self.cells(rel_xy)
+        return bool(self.known.ravel()[flat].all())
+
+    @contextmanager
+    def bounds(self):
+        """Within (in this thread): :meth:`cover` computes nothing, readings at uncomputed cells are upper
+        bounds."""
+        self._bounds.depth = getattr(self._bounds, "depth", 0) + 1
+        try:
+            yield self
+        finally:
+            self._bounds.depth -= 1
+
+    def cover(self, rel_xy: np.ndarray) -> bool:
+        """Compute the fine cells a reading at cup-relative ``rel_xy`` (n, 2), m, needs that are not yet
+        (none inside :meth:`bounds`); whether any was."""
+        if getattr(self._bounds, "depth", 0) or self.complete:  # (set up on first use)
+            return False
+        flat = self.cells(rel_xy)
+        flat = flat[~self.known.ravel()[flat]]
+        if not len(flat):
+            return False
+        iy, ix = np.divmod(flat, self.nf)
+        if self.turned:  # each to its quarter turn in the quadrant x > 0, y > 0
+            h = self.nf // 2
+            for _ in range(3):
+                out = (iy < h) | (ix < h)
+                iy, ix = np.where(out, ix, iy), np.where(out, self.nf - 1 - iy, ix)
+            iy, ix = iy - h, ix - h
+        todo = np.unique(np.column_stack([ix, iy]), axis=0)
+        todo = todo[~self.part_known[todo[:, 1], todo[:, 0]]]
+        if len(todo):
+            self._compute(todo)
+        self._spread()
+        return True
+
+    def _compute(self, cells: np.ndarray) -> None:
+        """The computed scene's cells ``cells`` (k, 2) (ix, iy) by the engine (or :attr:`source`)."""
+        if self.source is not None:
+            self.part[:, cells[:, 1], cells[:, 0]] = self.source(cells)
+        else:
+            import json
+            import os
+            import sys
+
+            from .exact.empty import direction_work
+            from .exact.engine import own_executor
+            from .exact.executor import Progress
+            from .exact.evaluator import cell_tasks
+            from .exact.records import OK, ExactOptions
+
+            options = ExactOptions(**json.loads(self.options_json))
+            x, y = self.computed.grid_xy()
+            want = {(int(a), int(b)) for a, b in cells}
+            # the cells the engine might reach the target from, each with the directions its bound allows
+            tasks = []
+            for t in cell_tasks(self.computed, options, x, y, 0, None):
+                if (t.ix, t.iy) in want:
+                    ks = [int(k) for k in np.nonzero(self.part_bound[:, t.iy, t.ix] > 0.5)[0]]
+                    if ks:
+                        tasks.append((t.ix, t.iy, t.x, t.y, t.seed, ks))
+            if self.progress and len(tasks) > 50:
+                print(f"ers: the fine map between the cells: computing {len(tasks)} of its bases (then cached)",
+                      file=sys.stderr)
+            self.part[:, cells[:, 1], cells[:, 0]] = 0.0  # no task: out of reach, under a table slab, bound 0
+            if tasks:
+                bar = (Progress("fine map", unit="cell")
+                       if self.progress and sys.stderr.isatty() and len(tasks) > 200 else None)
+                with own_executor(None, os.cpu_count() or 1) as ex:
+                    for _, (ix, iy, rows) in ex.imap(direction_work(self.computed, options), tasks, bar):
+                        for r in rows:
+                            self.part[r.direction, iy, ix] = r.status == OK
+        self.part_known[cells[:, 1], cells[:, 0]] = True
+        self.computed_cells += len(cells)
+        if self._key is not None:
+            self._save()
+
+
 def turns_alike(empty_scene, ok: np.ndarray) -> bool:
     """Whether the empty scene ``empty_scene`` (its grid centred on its target) looks the same from every
     quarter turn about its target, so that one quadrant of a map of it gives the others
@@ -504,9 +756,9 @@ def with_own_empty(model, scene, progress: bool = True):
     cup = tuple(float(v) for v in scene.target.position[:2])
     void, dead = slab_void(empty_scene, ok, dx + cup[0], dy + cup[1], opts)
     live_void = void if void is not None and void.clearance > 0 else None
-    # read between its cells from the same scene's exact map on finer cells, computed (and cached) on the
-    # first reading between cells: a placement's, not an estimate on the map's cells
-    fine = functools.partial(own_fine_empty, empty_scene, ok, key[1], live_void, progress)
+    # read between its cells from the same scene's exact map on finer cells, computed (and cached) cell by
+    # cell where it is read between the cells: a placement's chosen bases, not an estimate on the cells
+    fine = LazyFineMap(empty_scene, ok, key[1], live_void, progress)
     own = OwnEmpty(key=key, geometry=tuple(own_geometry(scene)), ok=ok, cdgt_max_empty=cmax, dx=dx, dy=dy,
                    cup_xy=cup, fill=fill_from_nearest(dead), void=live_void, fine=fine, arm=scene.arm.name,
                    sweep_target=sweep_target_key(scene))

@@ -34,6 +34,7 @@ Lengths are metres, angles radians.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 from dataclasses import asdict, dataclass, field
 from typing import Callable
@@ -113,7 +114,9 @@ class Placement:
     runners_up: list[Pose]
     base_x: np.ndarray
     base_y: np.ndarray
-    robust: np.ndarray  # (ny, nx) robust ERS of each candidate base
+    #: (ny, nx) robust ERS of each candidate base; where the estimate's fine map is computed where it is
+    #: read (a new target's, :func:`exact_picks`), an upper bound of it at the bases the search did not pick
+    robust: np.ndarray
     seconds: float
     _free_yaws: Callable[[np.ndarray], np.ndarray] = field(repr=False)  # flat base indices -> (n, yaws) free
     #: the drive search (:class:`ease_of_reach.room.DriveSpace`) of a scene with a start pose, else None
@@ -335,8 +338,16 @@ def place(scene, options: PlacementOptions = PlacementOptions(), model=None, emp
     inside = np.hypot(base[:, 0] - c[0], base[:, 1] - c[1]) <= options.search_radius
     ers = np.zeros(len(base))
     robust = np.zeros(len(base))
-    ers[inside] = ers_estimate_at(prepared, base[inside])
-    robust[inside] = robust_ers(prepared, base[inside], options.localisation_sigma)
+    p_ok = np.ones(len(base))
+
+    def score() -> None:  # with a fine map computed where it is read: its bounds where it is not yet
+        with fine_bounds([prepared]):
+            ers[inside] = ers_estimate_at(prepared, base[inside])
+            robust[inside] = robust_ers(prepared, base[inside], options.localisation_sigma)
+        if cal is not None:
+            p_ok[:] = cal.p_feasible(ers * est.cdgt_max_empty)  # the chance each base is feasible
+
+    score()
     yaws = options.yaw_grid()
     drive = _drive(scene, options)
 
@@ -345,8 +356,6 @@ def place(scene, options: PlacementOptions = PlacementOptions(), model=None, emp
 
     # Best rank first (_ranked); the footprint is tested in growing batches along
     # that order, only until the best pose and its runners-up are found.
-    p_ok = (np.ones(len(base)) if cal is None
-            else cal.p_feasible(ers * est.cdgt_max_empty))  # the chance each base is feasible
 
     def search(drive_) -> list[Pose]:
         order = _ranked(scene, c, base, inside, robust, est, options, drive_)
@@ -359,7 +368,7 @@ def place(scene, options: PlacementOptions = PlacementOptions(), model=None, emp
             picks = _search(scene, options, base, ers, robust, p_ok, order, yaws, fa, drive=drive_)
         return picks
 
-    picks = search(drive)
+    picks = exact_picks([prepared], options, score, lambda: search(drive))
     return _finish(picks, bx, by, robust.reshape(BX.shape), t0, free_at, drive,
                    (lambda: search(None)) if drive is not None else None)
 
@@ -431,14 +440,23 @@ def _place_targets(scene, options: PlacementOptions, est, objective: str, t0: fl
         inside |= np.hypot(base[:, 0] - t.position[0], base[:, 1] - t.position[1]) <= options.search_radius
     ers_t = np.zeros((len(targets), len(base)))
     robust_t = np.zeros((len(targets), len(base)))
-    for i in range(len(targets)):
-        prepared = ests[i].prepare(scenes[i])
-        ers_t[i, inside] = ers_estimate_at(prepared, base[inside])
-        robust_t[i, inside] = robust_ers(prepared, base[inside], options.localisation_sigma)
-    ers = combine_values(ers_t, weights, objective)
-    robust = combine_values(robust_t, weights, objective)
-    p_t = None if cal is None else np.stack([cal.p_feasible(e * ests[i].cdgt_max_empty) for i, e in enumerate(ers_t)])
-    p_ok = None if p_t is None else combine_values(p_t, weights, objective)
+    prepareds = [ests[i].prepare(scenes[i]) for i in range(len(targets))]
+    ers, robust = np.zeros(len(base)), np.zeros(len(base))
+    p_t = None if cal is None else np.zeros((len(targets), len(base)))
+    p_ok = None if cal is None else np.zeros(len(base))
+
+    def score() -> None:  # with fine maps computed where they are read: their bounds where they are not yet
+        with fine_bounds(prepareds):
+            for i, prepared in enumerate(prepareds):
+                ers_t[i, inside] = ers_estimate_at(prepared, base[inside])
+                robust_t[i, inside] = robust_ers(prepared, base[inside], options.localisation_sigma)
+        ers[:] = combine_values(ers_t, weights, objective)
+        robust[:] = combine_values(robust_t, weights, objective)
+        if cal is not None:
+            p_t[:] = np.stack([cal.p_feasible(e * ests[i].cdgt_max_empty) for i, e in enumerate(ers_t)])
+            p_ok[:] = combine_values(p_t, weights, objective)
+
+    score()
     yaws = options.yaw_grid()
     drive = _drive(scene, options)
 
@@ -461,9 +479,57 @@ def _place_targets(scene, options: PlacementOptions, est, objective: str, t0: fl
             picks = _search(scene, options, base, ers, robust, p_ok, order, yaws, fa, info, drive=drive_)
         return picks
 
-    picks = search(drive)
+    picks = exact_picks(prepareds, options, score, lambda: search(drive))
     return _finish(picks, bx, by, robust.reshape(BX.shape), t0, free_at, drive,
                    (lambda: search(None)) if drive is not None else None)
+
+
+def lazy_fine(prepared):
+    """The fine map computed where it is read (:class:`~ease_of_reach.estimate.LazyFineMap`) of the
+    estimator that prepared ``prepared``, None if it has none or it is computed everywhere already."""
+    lazy = getattr(getattr(prepared.estimator, "empty", None), "lazy", None)
+    return None if lazy is None or lazy.complete else lazy
+
+
+def fine_bounds(prepareds) -> contextlib.ExitStack:
+    """Within: the fine maps the prepared scenes ``prepareds`` are read with compute nothing, and a
+    reading at their uncomputed cells is an upper bound (:meth:`~ease_of_reach.estimate.LazyFineMap.bounds`)."""
+    stack = contextlib.ExitStack()
+    for p in prepareds:
+        lazy = lazy_fine(p)
+        if lazy is not None:
+            stack.enter_context(lazy.bounds())
+    return stack
+
+
+def exact_picks(prepareds, options: PlacementOptions, score: Callable[[], None],
+                search: Callable[[], list]) -> list:
+    """``search()``'s picks once every fine cell they read is computed: the scores (``score()``, read
+    within :func:`fine_bounds`) are upper bounds where the fine maps are not yet computed, so the picks'
+    cells are computed and the search run again until the picks' scores are the engine's. Every
+    estimate is monotone in the fine map, so every other base's bound is then at least its score, and
+    the search on the whole fine map makes the same picks (their order, the footprint tests and the
+    runners-up's separation included)."""
+    picks = search()
+    lazies = [p for p in prepareds if lazy_fine(p) is not None]
+    while lazies:
+        at = reading_points(np.array([p.base_xy for p in picks]).reshape(-1, 2), options.localisation_sigma)
+        todo = [p for p in lazies if (lazy := lazy_fine(p)) is not None and not lazy.covered(at - p.cup_xy)]
+        if not todo:
+            break
+        for p in todo:
+            p.estimator.empty.cover(at - p.cup_xy)
+        score()
+        picks = search()
+    return picks
+
+
+def reading_points(base_xy: np.ndarray, sigma: float) -> np.ndarray:
+    """(n * 10, 2): where the placement reads the estimate for arm bases ``base_xy`` (n, 2), m: each base
+    and the nine nodes of its robust score (:func:`robust_ers`, ``sigma`` m)."""
+    nodes = np.array([-np.sqrt(3.0), 0.0, np.sqrt(3.0)]) * sigma if sigma > 0 else np.zeros(1)
+    off = np.array([[0.0, 0.0]] + [[dx, dy] for dx in nodes for dy in nodes])
+    return (np.asarray(base_xy, dtype=float)[:, None, :] + off[None]).reshape(-1, 2)
 
 
 def _ranked(scene, c: np.ndarray, base: np.ndarray, inside: np.ndarray, robust: np.ndarray, est,

@@ -13,13 +13,16 @@ import functools
 
 def empty_scene_for(scene, cells: int, spacing: float):
     """``scene`` with no obstacles on a ``cells`` x ``spacing`` m grid centred on its target: the scene
-    whose exact map an estimate of ``scene`` starts from."""
+    whose exact map an estimate of ``scene`` starts from. ``spacing`` is rounded to 12 decimals: it is
+    often read back from a map's cells (0.09999999999999998), the empty-map cache is keyed by the
+    scene's numbers, and the exact check of a base (:func:`~ease_of_reach.exact.checks.verify_bases`)
+    reads the map of the scene's own grid (0.1): one map for both, not two."""
     from ..scene import scene_from_dict
 
     d = scene.to_dict()
     d["target"] = scene.target.model_dump(mode="json", exclude_defaults=True)  # the primary alone
     d["obstacles"] = []
-    d["grid"] = {"cells": int(cells), "spacing": float(spacing)}
+    d["grid"] = {"cells": int(cells), "spacing": round(float(spacing), 12)}
     return scene_from_dict(d, source="<empty scene>")
 
 
@@ -69,3 +72,22 @@ def _empty_scene_records(scene_json: str, options_json: str, progress: bool) -> 
                   f"{default_cache_dir()}", file=sys.stderr)
         recs, _ = empty_records(scene, options, 0, workers=os.cpu_count() or 1, progress=progress and sys.stderr.isatty())
     return recs
+
+
+def direction_work(scene, options):
+    """The work of evaluating some directions at some cells of ``scene`` (an empty scene) from scratch:
+    tasks ``(ix, iy, x, y, seed, directions)`` (x, y the base, m), results ``(ix, iy, records)``. The same
+    worker state as the engine's cells (:func:`~ease_of_reach.exact.engine.cell_work`), and each
+    direction's record is the one the whole cell's evaluation gives (its planner seeds are per cell and
+    direction, :func:`~ease_of_reach.exact.evaluator.task_seed`)."""
+    from .engine import evaluator_for
+    from .evaluator import CellEvaluator
+    from .executor import Work
+
+    return Work(evaluator_for, (scene.to_dict(), options.to_dict(), scene.file_hashes()), _evaluate_directions,
+                CellEvaluator.close)
+
+
+def _evaluate_directions(ev, task) -> tuple:
+    ix, iy, x, y, seed, directions = task
+    return ix, iy, ev.evaluate(ix, iy, ev.base_world(x, y), seed, list(directions))
