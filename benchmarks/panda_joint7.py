@@ -1,13 +1,21 @@
-"""How many grasps the Panda's exact map misses by locking joint 7 at four values (docs/MODEL.md).
+"""How complete the Panda's exact map is in joint 7 (its redundancy): the old lock at four values, the
+search of the arm file's ``redundancy`` at a few steps, and a dense reference (docs/MODEL.md, "The
+Panda's joint 7").
 
-The shipped Panda arm file under other names, joint 7 locked at n values evenly spread over its range
-(the ends left out), and the exact engine's map of the empty default scene on a small grid for each:
-the CDGT sum per n, the cells that rise against the shipped four values, and none that fall.
+The shipped Panda arm file under other names, each with one joint-7 rule (``locked`` at the old four
+values, at n evenly spread values, or ``redundancy`` with a step and refine), and the exact engine's
+map of the empty default scene on a small grid for each, computed in this process (one worker, so
+that ``time.process_time`` is the map's CPU time). The reference locks joint 7 at values
+``--reference-step`` apart over its whole range (0.5° by default: 665 values, 5,320 branches a pose).
+For each map: its CDGT sum, the grasps ((cell, direction) pairs ``ok``) the reference has and it
+misses (the miss rate: of the reference's grasps), those it has and the reference misses, the cells
+below the reference, and its CPU time.
 
-    PYTHONPATH=src python benchmarks/panda_joint7.py [--cells 10] [--spacing 0.15] [--values 12 26 52]
+    PYTHONPATH=src python benchmarks/panda_joint7.py [--cells 8] [--spacing 0.18]
+        [--search 0.4:0.0125 0.2:0.0125 0.1:0.0125] [--locked 26] [--reference-step 0.00873]
 
-Writes nothing but a temporary folder (its arm files, and the empty-map cache when ``ERS_CACHE_DIR``
-is not set). Lengths in metres, angles in radians.
+Writes nothing but a temporary folder (its arm files and the empty-map cache). Lengths in metres,
+angles in radians.
 """
 
 from __future__ import annotations
@@ -21,20 +29,32 @@ from pathlib import Path
 
 import numpy as np
 
+OLD_FOUR = "[-0.7853981633974483, 0.0, 0.7853981633974483, 1.5707963267948966]"
+
+
+def arm_text(src: str, name: str, rule: str) -> str:
+    """The shipped Panda file renamed ``name`` with joint 7's rule line replaced by ``rule``."""
+    text = re.sub(r"^(locked|redundancy): .*$", rule, src, flags=re.M)
+    assert rule in text, "the shipped panda.yaml has no locked/redundancy line to replace"
+    return re.sub(r"^name: panda$", f"name: {name}", text, flags=re.M)
+
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--cells", type=int, default=10)
-    ap.add_argument("--spacing", type=float, default=0.15)
-    ap.add_argument("--values", type=int, nargs="+", default=[12, 26, 52])
-    ap.add_argument("--workers", type=int, default=None)
+    ap.add_argument("--cells", type=int, default=8)
+    ap.add_argument("--spacing", type=float, default=0.18)
+    ap.add_argument("--search", nargs="*", default=["0.4:0.0125", "0.2:0.0125", "0.1:0.0125"],
+                    help="redundancy step:refine pairs (rad)")
+    ap.add_argument("--locked", type=int, nargs="*", default=[26], help="evenly spread locked value counts")
+    ap.add_argument("--reference-step", type=float, default=np.deg2rad(0.5), help="rad; 0: no reference")
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="panda-joint7-"))
-    os.environ.setdefault("ERS_CACHE_DIR", str(tmp / "cache"))
+    os.environ["ERS_CACHE_DIR"] = str(tmp / "cache")
 
     from ease_of_reach.arm.catalog import describe_arm
     from ease_of_reach.arm.model import get_arm
     from ease_of_reach.exact import compute_exact
+    from ease_of_reach.exact.records import OK
     from ease_of_reach.scene import load_default_scene, scene_from_dict
 
     src = describe_arm("panda").source.read_text()
@@ -43,27 +63,45 @@ def main() -> None:
     lo, hi = float(m.lowerPositionLimit[i]), float(m.upperPositionLimit[i])
     d = load_default_scene().empty().to_dict()
     d["grid"] = {"cells": args.cells, "spacing": args.spacing}
-    arms = [("panda", "panda")]
-    for n in args.values:
-        vals = np.linspace(lo, hi, n + 2)[1:-1]
-        text = re.sub(r"locked: \{panda_joint7: \[.*\]\}",
-                      "locked: {panda_joint7: [" + ", ".join(repr(round(float(v), 6)) for v in vals) + "]}",
-                      src.replace("name: panda", f"name: panda{n}"))
-        f = tmp / f"panda{n}.yaml"
-        f.write_text(text)
-        arms.append((f"panda{n}", str(f)))
-    base = None
+
+    def values(v) -> str:
+        return "[" + ", ".join(repr(round(float(x), 6)) for x in v) + "]"
+
+    rules = [("lock4", "old four values", f"locked: {{panda_joint7: {OLD_FOUR}}}")]
+    for n in args.locked:
+        rules.append((f"lock{n}", f"{n} locked values", f"locked: {{panda_joint7: {values(np.linspace(lo, hi, n + 2)[1:-1])}}}"))
+    for sr in args.search:
+        step, refine = (float(x) for x in sr.split(":"))
+        rules.append((f"search{step:g}-{refine:g}".replace(".", "p"), f"search step {step:g} refine {refine:g}",
+                      f"redundancy: {{joint: panda_joint7, step: {step!r}, refine: {refine!r}}}"))
+    if args.reference_step > 0:
+        n = int(np.ceil((hi - lo) / args.reference_step))
+        rules.append(("reference", f"reference: {n + 1} values {np.rad2deg((hi - lo) / n):.2f} deg apart",
+                      f"locked: {{panda_joint7: {values(np.linspace(lo, hi, n + 1))}}}"))
     print(f"empty default scene, {args.cells} x {args.cells} cells {args.spacing} m apart; joint 7 in "
-          f"[{lo:.4f}, {hi:.4f}] rad")
-    for name, path in arms:
-        scene = scene_from_dict({**d, "arm": {"name": path}})
-        t0 = time.perf_counter()
-        c = compute_exact(scene, workers=args.workers, progress=False).map.cdgt
-        dt = time.perf_counter() - t0
-        base = c if base is None else base
-        print(f"{name:8s} CDGT sum {int(c.sum()):5d} ({100 * (c.sum() / base.sum() - 1):+.1f} %), max {int(c.max())}, "
-              f"cells up {int((c > base).sum())}, down {int((c < base).sum())}, largest rise {int((c - base).max())}; "
-              f"{dt:.1f} s")
+          f"[{lo:.4f}, {hi:.4f}] rad; load average {os.getloadavg()[0]:.1f} at the start")
+    maps = {}
+    for name, label, rule in rules:
+        f = tmp / f"{name}.yaml"
+        f.write_text(arm_text(src, name, rule))
+        scene = scene_from_dict({**d, "arm": {"name": str(f)}})
+        t0, w0 = time.process_time(), time.perf_counter()
+        res = compute_exact(scene, workers=1, progress=False)
+        cpu, wall = time.process_time() - t0, time.perf_counter() - w0
+        ok = np.zeros((17, args.cells, args.cells), dtype=bool)
+        for r in res.records:
+            ok[r.direction, r.iy, r.ix] |= r.status == OK
+        maps[name] = (label, ok, cpu, wall)
+        print(f"  {label}: CDGT sum {int(ok.sum())}, max {int(ok.sum(axis=0).max())}; {cpu:.1f} s CPU "
+              f"({wall:.1f} s wall, load {os.getloadavg()[0]:.1f})", flush=True)
+    ref = maps.get("reference", maps[rules[-1][0]])[1]
+    print(f"\nagainst the {rules[-1][1]} ({int(ref.sum())} grasps):")
+    print("| joint-7 rule | CDGT sum | missed (of the reference's) | found beyond it | cells below | CPU s |")
+    print("|---|---|---|---|---|---|")
+    for name, (label, ok, cpu, _) in maps.items():
+        miss, extra = int((ref & ~ok).sum()), int((ok & ~ref).sum())
+        below = int((ok.sum(axis=0) < ref.sum(axis=0)).sum())
+        print(f"| {label} | {int(ok.sum())} | {miss} ({100 * miss / max(1, ref.sum()):.1f} %) | {extra} | {below} | {cpu:.1f} |")
 
 
 if __name__ == "__main__":

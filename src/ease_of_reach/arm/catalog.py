@@ -94,6 +94,26 @@ class Home(BaseModel):
                                                     "vertical from the fingers closing along the base's y (rad)")
 
 
+#: The default sweep step and bisection tolerance (rad) of a searched redundant joint (:class:`Redundancy`;
+#: docs/MODEL.md, "The Panda's joint 7", measures them).
+REDUNDANCY_STEP = 0.1
+REDUNDANCY_REFINE = 0.0125
+
+
+class Redundancy(BaseModel):
+    """The search over a 7-DOF arm's redundant joint (:class:`ease_of_reach.arm.ik.Redundancy`): swept
+    over its limits at most ``step`` rad apart, bisected down to ``refine`` rad where the solution set
+    changes between two sweep values."""
+
+    model_config = _CONFIG
+
+    joint: str = Field(min_length=1, description="the joint searched (one of joints, not locked)")
+    step: _Real = Field(default=REDUNDANCY_STEP, gt=0, description="largest spacing of the sweep over its "
+                        "limits (rad)")
+    refine: _Real = Field(default=REDUNDANCY_REFINE, gt=0, description="the bisection stops at intervals "
+                          "this narrow (rad); at most step")
+
+
 class ArmSpec(BaseModel):
     """An arm description file."""
 
@@ -110,6 +130,8 @@ class ArmSpec(BaseModel):
                                            "held at these values (rad or m); unnamed ones at 0")
     locked: dict[str, tuple[_Real, ...]] = Field(default_factory=dict, description="joints the IK holds at "
                                                  "each of these values (a 7-DOF arm: one joint, 6 left)")
+    redundancy: Redundancy | None = Field(default=None, description="the joint a 7-DOF arm's IK searches "
+                                          "instead of locking it (joint, step, refine)")
     tcp: Tcp
     home: Home
 
@@ -130,6 +152,14 @@ class ArmSpec(BaseModel):
         for j in self.fixed_joints:
             if j in self.joints:
                 raise ValueError(f"fixed_joints.{j}: is one of joints (actuated)")
+        r = self.redundancy
+        if r is not None:
+            if r.joint not in self.joints:
+                raise ValueError(f"redundancy.joint: {r.joint!r} is not one of joints")
+            if r.joint in self.locked:
+                raise ValueError(f"redundancy.joint: {r.joint!r} is also locked (search it or lock it)")
+            if r.refine > r.step:
+                raise ValueError(f"redundancy.refine: {r.refine} rad is more than redundancy.step ({r.step} rad)")
         return self
 
 

@@ -10,6 +10,17 @@ those its own forward kinematics verifies (EAIK's least-squares flag is not used
 boundary a flagged solution can be exact, elsewhere it is off by centimetres) and pads them to a fixed
 number of branches. Lengths are metres, angles radians; poses are ``base_T_ee`` (end-effector in the
 arm base frame).
+
+A 7-DOF arm has one joint more than the closed form solves. Either it is locked at a few values (each
+its own 8 branches; a grasp whose only free values of that joint lie between them is missed) or it is
+searched (:class:`Redundancy`): the six others are solved at a sweep of the redundant joint over its
+whole range, ``step`` apart, and between two adjacent sweep values where the solution set changes
+(a solution appears or vanishes, or enters or leaves a joint's limits) the interval is bisected down to
+``refine``, and every bisection value with a solution within the limits there is kept as well. A
+window of the redundant joint where some branch is within its limits is then found when it is wider
+than ``step`` or lies between sweep values whose solution sets differ (the narrow windows at a joint
+limit or at the edge of the reach); docs/MODEL.md measures what the search still misses against a
+dense sweep. The search is deterministic: the values depend only on the pose.
 """
 
 from __future__ import annotations
@@ -72,14 +83,28 @@ class IkSolutions:
     ok: np.ndarray
 
 
+@dataclass(frozen=True)
+class Redundancy:
+    """The search over a 7-DOF arm's redundant joint (module docstring): ``joint`` (index from 0) swept over
+    its limits at most ``step`` rad apart (both limits included), and intervals where the solution set
+    changes bisected down to ``refine`` rad; at most ``max_refined`` bisection values kept a pose chain
+    (default: as many as the sweep has values)."""
+
+    joint: int
+    step: float
+    refine: float
+    max_refined: int | None = None
+
+
 class ArmIK:
     """Analytical IK (EAIK) of an arm's pinocchio model, every solution verified by forward kinematics."""
 
     def __init__(self, model: pin.Model, ee_frame_id: int, locked: Sequence[tuple[int, Sequence[float]]] = (),
-                 tol: float = 1e-6):
+                 tol: float = 1e-6, redundancy: Redundancy | None = None):
         """``model``: the arm's actuated joints only (revolute, nq = nv); ``locked``: (joint index from 0,
         values in rad) of the joints a 7-DOF arm keeps fixed, each combination of values its own set of
-        8 branches; ``tol``: metres and radians, the largest FK residual a returned solution may have."""
+        8 branches; ``tol``: metres and radians, the largest FK residual a returned solution may have;
+        ``redundancy``: the joint searched instead of locked (:class:`Redundancy`)."""
         self.model = model
         self.ee_frame_id = ee_frame_id
         self.tol = tol
@@ -102,10 +127,22 @@ class ArmIK:
                               f"[{self.lower[j]:.4f}, {self.upper[j]:.4f}]")
         if len({j for j, _ in locked}) != len(locked):
             raise IkError(f"{where}: a joint is locked twice (give all its values in one entry)")
-        if self.dof - len(locked) != 6:
-            raise IkError(f"{where}: {self.dof} joints with {len(locked)} locked leave "
-                          f"{self.dof - len(locked)} to solve; the analytical IK needs exactly 6 (lock joints of a "
-                          "7-DOF arm)")
+        self.redundancy = redundancy
+        searched = []
+        if redundancy is not None:
+            r = redundancy
+            if not 0 <= r.joint < self.dof:
+                raise IkError(f"{where}: redundant joint index {r.joint} is not one of its {self.dof} joints")
+            if r.joint in {j for j, _ in locked}:
+                raise IkError(f"{where}: joint {names[r.joint]!r} is both locked and searched")
+            if not (r.step > 0 and 0 < r.refine <= r.step):
+                raise IkError(f"{where}: the redundant joint's step ({r.step}) and refine ({r.refine}) must be "
+                              "positive, refine at most step")
+            searched = [r.joint]
+        if self.dof - len(locked) - len(searched) != 6:
+            raise IkError(f"{where}: {self.dof} joints with {len(locked)} locked and {len(searched)} searched leave "
+                          f"{self.dof - len(locked) - len(searched)} to solve; the analytical IK needs exactly 6 "
+                          "(lock or search one joint of a 7-DOF arm)")
         data = model.createData()
         q0 = np.zeros(model.nq)
         pin.computeJointJacobians(model, data, q0)
@@ -119,9 +156,13 @@ class ArmIK:
         ee0 = self.base_T_ee0[:3, 3]
         P = np.column_stack([self.points[0], *np.diff(self.points, axis=0), ee0 - self.points[-1]])
         combos = list(itertools.product(*[[(j, v) for v in values] for j, values in locked]))
+        self._P = P
         self._robots = []
         for fixed in combos:
             lock = ", ".join(f"{names[j]}={v:g}" for j, v in fixed) or "none"
+            if redundancy is not None:  # the searched joint at 0 (its value enters the pose: _poses_at)
+                fixed = tuple(sorted([*fixed, (redundancy.joint, 0.0)]))
+                lock += f", {names[redundancy.joint]} searched"
             try:
                 robot = eaik.Robot(self.axes.T.copy(), P, self.base_T_ee0[:3, :3].copy(), list(fixed), True)
             except RuntimeError as e:
@@ -133,7 +174,19 @@ class ArmIK:
             self._robots.append(robot)
         self._fixed = combos
         self._row_branch = [self._branch_of_row(r.get_kinematic_family()) for r in self._robots]
-        self.n_branches = _PER_ROBOT * len(combos)
+        if redundancy is not None:
+            j = redundancy.joint
+            lo_j, hi_j = float(self.lower[j]), float(self.upper[j])
+            n = max(1, int(np.ceil((hi_j - lo_j) / redundancy.step - 1e-9)))
+            #: The sweep of the redundant joint (rad): both limits and n - 1 values evenly between.
+            self.sweep = np.linspace(lo_j, hi_j, n + 1)
+            self.max_refined = len(self.sweep) if redundancy.max_refined is None else int(redundancy.max_refined)
+            self._slots = len(self.sweep) + self.max_refined
+            self._value_robots: dict[tuple[int, float], object] = {}
+        else:
+            self.sweep = None
+            self._slots = 1
+        self.n_branches = _PER_ROBOT * len(combos) * self._slots
         c = _axis_chain(self.points, self.axes, ee0)
         #: A point of axis 1 (base frame, m): no joint moves it.
         self.reach_centre = c[0]
@@ -163,16 +216,21 @@ class ArmIK:
         return T @ self.base_T_ee0
 
     # -- inverse kinematics -------------------------------------------------------------------------
-    def solve(self, base_T_ee: np.ndarray, q_ref: np.ndarray | None = None) -> IkSolutions:
+    def solve(self, base_T_ee: np.ndarray, q_ref: np.ndarray | None = None, chain: int = 1) -> IkSolutions:
         """All branches for poses ``base_T_ee`` ((4, 4) or (n, 4, 4)).
 
         Joints whose range is at least 2π are shifted by multiples of 2π to the value nearest ``q_ref``
         ((dof,) rad; default: the middle of the limits); the others are wrapped into their limits or
-        marked not ``ok``.
+        marked not ``ok``. ``chain``: with a searched redundant joint, the poses come in runs of
+        ``chain`` (an approach, its pre-grasp first) and each run is solved at the values its first pose's
+        search chose, so that a branch follows the run at one value of that joint; without one it is
+        ignored.
         """
         T = np.ascontiguousarray(base_T_ee, dtype=float)
         if T.ndim == 2:
             T = T[None]
+        if self.redundancy is not None:
+            return self._solve_searched(T, q_ref, chain)
         n = T.shape[0]
         q_all = np.full((n, self.n_branches, self.dof), np.nan)
         for c, (robot, fixed, row_branch) in enumerate(zip(self._robots, self._fixed, self._row_branch)):
@@ -198,6 +256,161 @@ class ArmIK:
         err_R = np.linalg.norm(T_fk[..., :3, :3] - T[:, None, :3, :3], axis=(-2, -1))
         ok &= (err_p < self.tol) & (err_R < self.tol * 10)
         return IkSolutions(q=q_all, ok=ok)
+
+    # -- the searched redundant joint --------------------------------------------------------------
+    def _twist(self, j: int, v: np.ndarray) -> np.ndarray:
+        """exp(ξ_j v) (m, 4, 4) of joint j at values ``v`` (m,) rad, base frame at q = 0."""
+        R = rotations(self.axes[j], np.asarray(v, dtype=float))
+        r = self.points[j]
+        G = np.zeros((len(R), 4, 4))
+        G[:, :3, :3] = R
+        G[:, :3, 3] = r - R @ r
+        G[:, 3, 3] = 1.0
+        return G
+
+    def _raw_at(self, c: int, T: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """EAIK's solutions (m, 8, dof) of poses ``T`` (m, 4, 4) with the redundant joint at ``v`` (m,) rad
+        and the locked joints at combination ``c`` (NaN where fewer than 8; not verified, not wrapped).
+        The last or first joint enters the pose (one EAIK robot with it at 0); another joint needs one
+        robot a value."""
+        j, m = self.redundancy.joint, len(T)
+        out = np.full((m, _PER_ROBOT, self.dof), np.nan)
+        if m == 0:
+            return out
+        if j in (self.dof - 1, 0):
+            G_inv = self._twist(j, -v)
+            if j == self.dof - 1:  # T = G_1..G_6 G_7(v) M  =>  G_1..G_6 M = T M^-1 G_7(-v) M
+                M = self.base_T_ee0
+                Tq = T @ np.linalg.inv(M) @ G_inv @ M
+            else:  # T = G_1(v) G_2..G_7 M  =>  G_2..G_7 M = G_1(-v) T
+                Tq = G_inv @ T
+            self._fill(out, self._robots[c], self._row_branch[c], np.ascontiguousarray(Tq), np.arange(m))
+        else:
+            for val in np.unique(v):
+                idx = np.flatnonzero(v == val)
+                key = (c, float(val))
+                robot = self._value_robots.get(key)
+                if robot is None:
+                    fixed = sorted([*self._fixed[c], (j, float(val))])
+                    robot = eaik.Robot(self.axes.T.copy(), self._P, self.base_T_ee0[:3, :3].copy(), fixed, True)
+                    if len(self._value_robots) > 4096:
+                        self._value_robots.clear()
+                    self._value_robots[key] = robot
+                self._fill(out, robot, self._row_branch[c], np.ascontiguousarray(T[idx]), idx)
+        out[:, :, j] = v[:, None]
+        return out
+
+    @staticmethod
+    def _fill(out: np.ndarray, robot, row_branch: np.ndarray, T: np.ndarray, idx: np.ndarray) -> None:
+        rows = [s.Q for s in robot.calculate_IK_batched(T, 1)]
+        counts = np.fromiter(map(len, rows), dtype=int, count=len(rows))
+        if counts.max(initial=0) > _PER_ROBOT:
+            raise RuntimeError(f"EAIK returned {counts.max()} solutions for one pose (at most {_PER_ROBOT} expected)")
+        if not counts.any():
+            return
+        pose = np.repeat(np.arange(len(rows)), counts)
+        row = np.arange(len(pose)) - np.repeat(np.cumsum(counts) - counts, counts)
+        branch = np.where(counts[pose] == _PER_ROBOT, row_branch[row], row)
+        out[idx[pose], branch] = np.concatenate(rows)
+
+    def _verified(self, c: int, T: np.ndarray, v: np.ndarray, q_ref) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q, ok, mask) (m, 8, ...) of poses ``T`` (m, 4, 4) at redundant values ``v`` (m,): q wrapped as
+        :meth:`solve` does, ok within the limits and verified, mask the solution's state as a number (-1: no
+        verified solution; else a bit per joint limit it is beyond, 0 within all)."""
+        q = self._raw_at(c, T, v)
+        for j, val in self._fixed[c]:
+            q[:, :, j] = val
+        finite = np.isfinite(q).all(axis=-1)
+        q, _ = self._into_limits(q, q_ref)
+        j = self.redundancy.joint
+        q[:, :, j] = v[:, None]  # exactly the searched value
+        for jj, val in self._fixed[c]:
+            q[:, :, jj] = val
+        good = finite.copy()
+        if finite.any():
+            T_fk = self.fk(q[finite])
+            Tm = np.broadcast_to(T[:, None], (*finite.shape, 4, 4))[finite]
+            err_p = np.linalg.norm(T_fk[:, :3, 3] - Tm[:, :3, 3], axis=-1)
+            err_R = np.linalg.norm(T_fk[:, :3, :3] - Tm[:, :3, :3], axis=(-2, -1))
+            good[finite] = (err_p < self.tol) & (err_R < self.tol * 10)
+        below = q < self.lower - 1e-12
+        above = q > self.upper + 1e-12
+        bits = (1 << np.arange(2 * self.dof)).reshape(2, self.dof)
+        mask = (below * bits[0]).sum(axis=-1) + (above * bits[1]).sum(axis=-1)
+        mask = np.where(good, mask, -1)
+        return q, good & (mask == 0), mask
+
+    @staticmethod
+    def _signature(mask: np.ndarray) -> np.ndarray:
+        """The solution set at a value as a sorted row of states (m, 8): two values whose rows differ have
+        different solution sets (a solution appeared, vanished, or crossed a limit)."""
+        return np.sort(mask, axis=-1)
+
+    def _search(self, c: int, T: np.ndarray, q_ref) -> list[list[float]]:
+        """The bisection values kept for each pose of ``T`` (k, 4, 4) at locked combination ``c``
+        (:class:`Redundancy`): for every pair of adjacent sweep values whose solution sets differ, the
+        midpoint, then the halves whose ends differ, breadth first, down to ``refine``; a value is kept
+        when it has more solutions within the limits than the poorer end of its interval. At most
+        ``max_refined`` a pose, the coarser levels first, each level in increasing value."""
+        k, s = len(T), self.sweep
+        ns = len(s)
+        v = np.tile(s, k)
+        _, ok, mask = self._verified(c, np.repeat(T, ns, axis=0), v, q_ref)
+        sig = self._signature(mask).reshape(k, ns, _PER_ROBOT)
+        n_ok = ok.sum(axis=-1).reshape(k, ns)
+        differ = (sig[:, 1:] != sig[:, :-1]).any(axis=-1)
+        pi, li = np.nonzero(differ)
+        # pending intervals: pose, a, b, signature and ok count at a and b
+        a, b = s[li], s[li + 1]
+        sa, sb = sig[pi, li], sig[pi, li + 1]
+        na, nb = n_ok[pi, li], n_ok[pi, li + 1]
+        kept: list[list[float]] = [[] for _ in range(k)]
+        while len(pi) and (b[0] - a[0]) > self.redundancy.refine * (1 + 1e-9):
+            m = 0.5 * (a + b)
+            _, okm, maskm = self._verified(c, T[pi], m, q_ref)
+            sm = self._signature(maskm)
+            nm = okm.sum(axis=-1)
+            for i in np.flatnonzero(nm > np.minimum(na, nb)):
+                if len(kept[pi[i]]) < self.max_refined:
+                    kept[pi[i]].append(float(m[i]))
+            left = (sa != sm).any(axis=-1)
+            right = (sm != sb).any(axis=-1)
+            pi = np.concatenate([pi[left], pi[right]])
+            a, b = np.concatenate([a[left], m[right]]), np.concatenate([m[left], b[right]])
+            sa, sb = np.concatenate([sa[left], sm[right]]), np.concatenate([sm[left], sb[right]])
+            na, nb = np.concatenate([na[left], nm[right]]), np.concatenate([nm[left], nb[right]])
+            order = np.lexsort((a, pi))
+            pi, a, b, sa, sb, na, nb = pi[order], a[order], b[order], sa[order], sb[order], na[order], nb[order]
+        for lst in kept:
+            lst.sort()
+        return kept
+
+    def _solve_searched(self, T: np.ndarray, q_ref, chain: int) -> IkSolutions:
+        """:meth:`solve` with the redundant joint searched: branch (combination c, slot s, row r) is
+        ``(c * slots + s) * 8 + r``; slots 0.. are the sweep values, the next ones a chain's kept bisection
+        values (its first pose's :meth:`_search`; unused slots are not ``ok``)."""
+        n = len(T)
+        chain = max(1, int(chain))
+        if n % chain:
+            raise ValueError(f"{n} poses are not runs of {chain}")
+        ns, slots = len(self.sweep), self._slots
+        q_all = np.full((n, len(self._robots), slots, _PER_ROBOT, self.dof), np.nan)
+        ok_all = np.zeros((n, len(self._robots), slots, _PER_ROBOT), dtype=bool)
+        for c in range(len(self._robots)):
+            q, ok, _ = self._verified(c, np.repeat(T, ns, axis=0), np.tile(self.sweep, n), q_ref)
+            q_all[:, c, :ns] = q.reshape(n, ns, _PER_ROBOT, self.dof)
+            ok_all[:, c, :ns] = ok.reshape(n, ns, _PER_ROBOT)
+            kept = self._search(c, T[::chain], q_ref)
+            pose = [i * chain + t for i, vals in enumerate(kept) for _ in vals for t in range(chain)]
+            if not pose:
+                continue
+            slot = [ns + r for vals in kept for r in range(len(vals)) for _ in range(chain)]
+            val = [x for vals in kept for x in vals for _ in range(chain)]
+            pose, slot = np.array(pose), np.array(slot)
+            q, ok, _ = self._verified(c, T[pose], np.array(val), q_ref)
+            q_all[pose, c, slot] = q
+            ok_all[pose, c, slot] = ok
+        return IkSolutions(q=q_all.reshape(n, self.n_branches, self.dof), ok=ok_all.reshape(n, self.n_branches))
 
     def _into_limits(self, q: np.ndarray, q_ref: np.ndarray | None):
         lo, hi = self.lower, self.upper

@@ -240,15 +240,25 @@ class Arm(ArmDescription):
         h2 = ik.reach_radius ** 2 - (float(dz) - float(c[2])) ** 2
         return float(np.hypot(c[0], c[1])) + (float(np.sqrt(h2)) if h2 > 0 else 0.0)
 
+    @property
+    def redundancy(self):
+        """The searched redundant joint (:class:`~ease_of_reach.arm.ik.Redundancy`), or None."""
+        from .ik import Redundancy
+
+        r = self.spec.redundancy
+        return None if r is None else Redundancy(self.spec.joints.index(r.joint), float(r.step), float(r.refine))
+
     def ik(self, tol: float = 1e-6):
         """The analytical IK of the grasp frame (:class:`~ease_of_reach.arm.ik.ArmIK`)."""
         from .ik import ArmIK, IkError
 
         model = self.kinematic_model
         try:
-            return ArmIK(model, _frame_id(model, self.ee_frame_name), locked=self.locked, tol=tol)
+            return ArmIK(model, _frame_id(model, self.ee_frame_name), locked=self.locked, tol=tol,
+                         redundancy=self.redundancy)
         except IkError as e:
-            raise self._fail("locked" if self.locked else "joints", str(e)) from None
+            field = "redundancy" if self.spec.redundancy is not None else "locked" if self.locked else "joints"
+            raise self._fail(field, str(e)) from None
 
 
 @functools.lru_cache(maxsize=16)
