@@ -949,7 +949,9 @@ def _cmd_arms(args: argparse.Namespace) -> int:
         models = ", ".join(shipped_models(name)) or "none (train one: docs/ARMS.md)"
         opening, how = opening_reading(name)
         hand = f"hand opening {opening:.3f} m ({how})" if opening is not None else f"hand opening {how}"
-        rows.append(f"{arm.name}: {arm.dof} joints ({len(arm.locked)} locked for IK), reach <= {ik.reach_radius:.2f} m, "
+        r = arm.spec.redundancy
+        searched = f", {r.joint} searched every {r.step:g} rad, refined to {r.refine:g}" if r is not None else ""
+        rows.append(f"{arm.name}: {arm.dof} joints ({len(arm.locked)} locked for IK{searched}), reach <= {ik.reach_radius:.2f} m, "
                     f"{hand}, models: {models}; {arm.spec.description or arm.source}")
     print("\n".join(rows))
     return 0

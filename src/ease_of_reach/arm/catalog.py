@@ -369,8 +369,10 @@ class ArmDescription:
     def identity(self) -> dict:
         """What a map or model of this arm depends on, for cache keys: its name, URDF and the fields of
         its file that differ from their defaults (so that an optional field at its default leaves the keys alone)."""
-        return {"name": self.name, "urdf_sha256": self.urdf_sha256,
-                "spec": self.spec.model_dump(mode="json", exclude={"description"}, exclude_defaults=True)}
+        spec = self.spec.model_dump(mode="json", exclude={"description"}, exclude_defaults=True)
+        if self.spec.redundancy is not None:  # the search's step and refine, also where they are the defaults
+            spec["redundancy"] = self.spec.redundancy.model_dump(mode="json")
+        return {"name": self.name, "urdf_sha256": self.urdf_sha256, "spec": spec}
 
 
 @functools.lru_cache(maxsize=16)

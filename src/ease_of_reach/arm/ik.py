@@ -140,9 +140,10 @@ class ArmIK:
                               "positive, refine at most step")
             searched = [r.joint]
         if self.dof - len(locked) - len(searched) != 6:
-            raise IkError(f"{where}: {self.dof} joints with {len(locked)} locked and {len(searched)} searched leave "
+            also = f" and {len(searched)} searched" if searched else ""
+            raise IkError(f"{where}: {self.dof} joints with {len(locked)} locked{also} leave "
                           f"{self.dof - len(locked) - len(searched)} to solve; the analytical IK needs exactly 6 "
-                          "(lock or search one joint of a 7-DOF arm)")
+                          "(lock joints of a 7-DOF arm, or search one: redundancy)")
         data = model.createData()
         q0 = np.zeros(model.nq)
         pin.computeJointJacobians(model, data, q0)

@@ -1,0 +1,89 @@
+"""The search over a 7-DOF arm's redundant joint (``redundancy`` in the arm file; ease_of_reach.arm.ik.Redundancy):
+it finds a pose whose only solutions lie in a joint-7 window narrower than its sweep step, which the
+old lock at four values and the sweep alone miss; its arm-file field is validated with one line."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ease_of_reach.arm.catalog import describe_arm
+from ease_of_reach.arm.ik import ArmIK, IkError, Redundancy
+from ease_of_reach.arm.model import get_arm
+from ease_of_reach.cli import main
+
+#: A Panda configuration (rad) whose hand pose the six other joints reach, within their limits, only
+#: with joint 7 in about [-0.685, -0.612] rad (measured by a sweep 0.001 rad apart): between the old
+#: locked values -π/4 and 0, and between two values of a 0.2-rad sweep (-0.699 and -0.499).
+Q_NARROW = np.array([1.779639, -1.753254, 2.508703, -0.431014, 2.509421, 2.880382, -0.673586])
+OLD_FOUR = (-np.pi / 4, 0.0, np.pi / 4, np.pi / 2)
+
+
+@pytest.fixture(scope="module")
+def panda():
+    """(model, grasp frame id, the pose of :data:`Q_NARROW` (4, 4), joint 7's limits)."""
+    ik = get_arm("panda").ik()
+    return ik.model, ik.ee_frame_id, ik.fk(Q_NARROW)[0], (float(ik.lower[6]), float(ik.upper[6]))
+
+
+def test_the_pose_has_solutions_in_a_narrow_window_of_joint_7_only(panda):
+    model, fid, T, (lo, hi) = panda
+    dense = ArmIK(model, fid, locked=[(6, np.arange(lo, hi, 0.002))]).solve(T)
+    q7 = dense.q[0][dense.ok[0]][:, 6]
+    assert len(q7) and q7.min() > -0.70 and q7.max() < -0.60  # a window of < 0.1 rad, the step's half
+
+
+def test_the_refined_search_finds_the_window_the_lock_and_the_sweep_alone_miss(panda):
+    model, fid, T, _ = panda
+    assert not ArmIK(model, fid, locked=[(6, OLD_FOUR)]).solve(T).ok.any()
+    sweep_only = ArmIK(model, fid, redundancy=Redundancy(6, 0.2, 0.2))  # refine = step: no bisection
+    assert not sweep_only.solve(T).ok.any()
+    ik = ArmIK(model, fid, redundancy=Redundancy(6, 0.2, 0.0125))
+    sol = ik.solve(T)
+    q = sol.q[0][sol.ok[0]]
+    assert len(q) and np.all((q[:, 6] > -0.70) & (q[:, 6] < -0.60))
+    assert np.all((q >= ik.lower) & (q <= ik.upper))
+    assert np.abs(ik.fk(q) - T).max() < 1e-9
+    # deterministic, and a run of poses keeps its first pose's values for all of them
+    again = ik.solve(np.stack([T, T]), chain=2)
+    assert np.array_equal(again.ok[0], sol.ok[0]) and np.array_equal(again.ok[1], sol.ok[0])
+    assert np.array_equal(again.q[0][again.ok[0]], q)
+
+
+def test_the_sweep_covers_the_limits_at_most_step_apart(panda):
+    model, fid, _, (lo, hi) = panda
+    ik = ArmIK(model, fid, redundancy=Redundancy(6, 0.2, 0.0125))
+    assert ik.sweep[0] == lo and ik.sweep[-1] == hi and np.diff(ik.sweep).max() <= 0.2
+    assert ik.n_branches == 8 * 2 * len(ik.sweep)  # the sweep's values and as many kept bisection values
+
+
+@pytest.mark.parametrize("redundancy,field,says", [
+    ("{joint: panda_joint9}", "redundancy.joint", "not one of joints"),
+    ("{joint: panda_joint7, step: 0}", "redundancy.step", "must be > 0"),
+    ("{joint: panda_joint7, step: 0.1, refine: 0.2}", "redundancy.refine", "more than redundancy.step"),
+    ("{joint: panda_joint7, stpe: 0.1}", "redundancy.stpe", "unknown field"),
+])
+def test_a_bad_redundancy_field_is_one_line_naming_it(tmp_path, capsys, redundancy, field, says):
+    text = describe_arm("panda").source.read_text().replace("name: panda", "name: pandar")
+    lines = [ln for ln in text.splitlines() if not ln.startswith(("locked:", "redundancy:"))]
+    f = tmp_path / "pandar.yaml"
+    f.write_text("\n".join(lines) + f"\nredundancy: {redundancy}\n")
+    assert main(["arms", str(f)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and f"{f}: {field}:" in err and says in err
+
+
+def test_a_joint_both_locked_and_searched_is_refused(tmp_path, capsys):
+    text = describe_arm("panda").source.read_text().replace("name: panda", "name: pandal")
+    lines = [ln for ln in text.splitlines() if not ln.startswith(("locked:", "redundancy:"))]
+    f = tmp_path / "pandal.yaml"
+    f.write_text("\n".join(lines) + "\nlocked: {panda_joint7: [0.0]}\nredundancy: {joint: panda_joint7}\n")
+    assert main(["arms", str(f)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and f"{f}: redundancy.joint:" in err and "also locked" in err
+
+
+def test_the_ik_refuses_a_search_that_leaves_five_joints(panda):
+    model, fid, _, _ = panda
+    with pytest.raises(IkError, match="1 locked and 1 searched leave 5 to solve"):
+        ArmIK(model, fid, locked=[(0, (0.0,))], redundancy=Redundancy(6, 0.2, 0.0125))
