@@ -92,10 +92,12 @@ def main() -> None:
         for r in res.records:
             ok[r.direction, r.iy, r.ix] |= r.status == OK
         maps[name] = (label, ok, cpu, wall)
+        np.save(tmp / f"{name}-ok.npy", ok)  # (17, ny, nx): which (direction, cell) is ok
         print(f"  {label}: CDGT sum {int(ok.sum())}, max {int(ok.sum(axis=0).max())}; {cpu:.1f} s CPU "
               f"({wall:.1f} s wall, load {os.getloadavg()[0]:.1f})", flush=True)
     ref = maps.get("reference", maps[rules[-1][0]])[1]
-    print(f"\nagainst the {rules[-1][1]} ({int(ref.sum())} grasps):")
+    print(f"\n(the ok arrays: {tmp}/*-ok.npy)")
+    print(f"against the {rules[-1][1]} ({int(ref.sum())} grasps):")
     print("| joint-7 rule | CDGT sum | missed (of the reference's) | found beyond it | cells below | CPU s |")
     print("|---|---|---|---|---|---|")
     for name, (label, ok, cpu, _) in maps.items():

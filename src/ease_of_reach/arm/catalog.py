@@ -96,7 +96,7 @@ class Home(BaseModel):
 
 #: The default sweep step and bisection tolerance (rad) of a searched redundant joint (:class:`Redundancy`;
 #: docs/MODEL.md, "The Panda's joint 7", measures them).
-REDUNDANCY_STEP = 0.1
+REDUNDANCY_STEP = 0.2
 REDUNDANCY_REFINE = 0.0125
 
 

@@ -316,30 +316,29 @@ class ArmIK:
 
     def _verified(self, c: int, T: np.ndarray, v: np.ndarray, q_ref) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(q, ok, mask) (m, 8, ...) of poses ``T`` (m, 4, 4) at redundant values ``v`` (m,): q wrapped as
-        :meth:`solve` does, ok within the limits and verified, mask the solution's state as a number (-1: no
-        verified solution; else a bit per joint limit it is beyond, 0 within all)."""
+        :meth:`solve` does, ok within the limits and verified by forward kinematics, mask the solution's
+        state as a number (-1: none, or within the limits but not verified; else a bit per joint limit
+        it is beyond, 0 within all). Only the solutions within the limits are verified (the others are
+        never ``ok``; their state only tells where the solution set changes)."""
         q = self._raw_at(c, T, v)
-        for j, val in self._fixed[c]:
-            q[:, :, j] = val
         finite = np.isfinite(q).all(axis=-1)
         q, _ = self._into_limits(q, q_ref)
-        j = self.redundancy.joint
-        q[:, :, j] = v[:, None]  # exactly the searched value
+        q[:, :, self.redundancy.joint] = v[:, None]  # exactly the searched value
         for jj, val in self._fixed[c]:
             q[:, :, jj] = val
-        good = finite.copy()
-        if finite.any():
-            T_fk = self.fk(q[finite])
-            Tm = np.broadcast_to(T[:, None], (*finite.shape, 4, 4))[finite]
-            err_p = np.linalg.norm(T_fk[:, :3, 3] - Tm[:, :3, 3], axis=-1)
-            err_R = np.linalg.norm(T_fk[:, :3, :3] - Tm[:, :3, :3], axis=(-2, -1))
-            good[finite] = (err_p < self.tol) & (err_R < self.tol * 10)
         below = q < self.lower - 1e-12
         above = q > self.upper + 1e-12
         bits = (1 << np.arange(2 * self.dof)).reshape(2, self.dof)
-        mask = (below * bits[0]).sum(axis=-1) + (above * bits[1]).sum(axis=-1)
-        mask = np.where(good, mask, -1)
-        return q, good & (mask == 0), mask
+        mask = np.where(finite, (below * bits[0]).sum(axis=-1) + (above * bits[1]).sum(axis=-1), -1)
+        ok = mask == 0
+        if ok.any():
+            T_fk = self.fk(q[ok])
+            Tm = np.broadcast_to(T[:, None], (*ok.shape, 4, 4))[ok]
+            err_p = np.linalg.norm(T_fk[:, :3, 3] - Tm[:, :3, 3], axis=-1)
+            err_R = np.linalg.norm(T_fk[:, :3, :3] - Tm[:, :3, :3], axis=(-2, -1))
+            ok[ok] = (err_p < self.tol) & (err_R < self.tol * 10)
+        mask = np.where((mask == 0) & ~ok, -1, mask)
+        return q, ok, mask
 
     @staticmethod
     def _signature(mask: np.ndarray) -> np.ndarray:
@@ -347,18 +346,16 @@ class ArmIK:
         different solution sets (a solution appeared, vanished, or crossed a limit)."""
         return np.sort(mask, axis=-1)
 
-    def _search(self, c: int, T: np.ndarray, q_ref) -> list[list[float]]:
+    def _search(self, c: int, T: np.ndarray, q_ref, mask: np.ndarray, ok: np.ndarray) -> list[list[float]]:
         """The bisection values kept for each pose of ``T`` (k, 4, 4) at locked combination ``c``
-        (:class:`Redundancy`): for every pair of adjacent sweep values whose solution sets differ, the
+        (:class:`Redundancy`), given the states ``mask`` and ``ok`` (k, sweep, 8) of its sweep
+        (:meth:`_verified`): for every pair of adjacent sweep values whose solution sets differ, the
         midpoint, then the halves whose ends differ, breadth first, down to ``refine``; a value is kept
         when it has more solutions within the limits than the poorer end of its interval. At most
         ``max_refined`` a pose, the coarser levels first, each level in increasing value."""
         k, s = len(T), self.sweep
-        ns = len(s)
-        v = np.tile(s, k)
-        _, ok, mask = self._verified(c, np.repeat(T, ns, axis=0), v, q_ref)
-        sig = self._signature(mask).reshape(k, ns, _PER_ROBOT)
-        n_ok = ok.sum(axis=-1).reshape(k, ns)
+        sig = self._signature(mask)
+        n_ok = ok.sum(axis=-1)
         differ = (sig[:, 1:] != sig[:, :-1]).any(axis=-1)
         pi, li = np.nonzero(differ)
         # pending intervals: pose, a, b, signature and ok count at a and b
@@ -389,28 +386,40 @@ class ArmIK:
     def _solve_searched(self, T: np.ndarray, q_ref, chain: int) -> IkSolutions:
         """:meth:`solve` with the redundant joint searched: branch (combination c, slot s, row r) is
         ``(c * slots + s) * 8 + r``; slots 0.. are the sweep values, the next ones a chain's kept bisection
-        values (its first pose's :meth:`_search`; unused slots are not ``ok``)."""
+        values (its first pose's :meth:`_search`; unused slots are not ``ok``). A chain's other poses are
+        solved at its kept values and at the sweep values where its first pose has a solution (a branch
+        starts at the first pose: the approach's pre-grasp)."""
         n = len(T)
         chain = max(1, int(chain))
         if n % chain:
             raise ValueError(f"{n} poses are not runs of {chain}")
+        k, firsts = n // chain, T[::chain]
         ns, slots = len(self.sweep), self._slots
         q_all = np.full((n, len(self._robots), slots, _PER_ROBOT, self.dof), np.nan)
         ok_all = np.zeros((n, len(self._robots), slots, _PER_ROBOT), dtype=bool)
         for c in range(len(self._robots)):
-            q, ok, _ = self._verified(c, np.repeat(T, ns, axis=0), np.tile(self.sweep, n), q_ref)
-            q_all[:, c, :ns] = q.reshape(n, ns, _PER_ROBOT, self.dof)
-            ok_all[:, c, :ns] = ok.reshape(n, ns, _PER_ROBOT)
-            kept = self._search(c, T[::chain], q_ref)
-            pose = [i * chain + t for i, vals in enumerate(kept) for _ in vals for t in range(chain)]
-            if not pose:
+            q0, ok0, mask0 = self._verified(c, np.repeat(firsts, ns, axis=0), np.tile(self.sweep, k), q_ref)
+            ok0 = ok0.reshape(k, ns, _PER_ROBOT)
+            q_all[::chain, c, :ns] = q0.reshape(k, ns, _PER_ROBOT, self.dof)
+            ok_all[::chain, c, :ns] = ok0
+            kept = self._search(c, firsts, q_ref, mask0.reshape(k, ns, _PER_ROBOT), ok0)
+            kc = np.array([i for i, vals in enumerate(kept) for _ in vals], dtype=int)
+            ks = np.array([ns + r for vals in kept for r in range(len(vals))], dtype=int)
+            kv = np.array([x for vals in kept for x in vals], dtype=float)
+            if len(kc):
+                q, ok, _ = self._verified(c, firsts[kc], kv, q_ref)
+                q_all[kc * chain, c, ks], ok_all[kc * chain, c, ks] = q, ok
+            if chain == 1:
                 continue
-            slot = [ns + r for vals in kept for r in range(len(vals)) for _ in range(chain)]
-            val = [x for vals in kept for x in vals for _ in range(chain)]
-            pose, slot = np.array(pose), np.array(slot)
-            q, ok, _ = self._verified(c, T[pose], np.array(val), q_ref)
-            q_all[pose, c, slot] = q
-            ok_all[pose, c, slot] = ok
+            ci, si = np.nonzero(ok0.any(axis=-1))
+            cc, ss = np.concatenate([ci, kc]), np.concatenate([si, ks])
+            vv = np.concatenate([self.sweep[si], kv])
+            if not len(cc):
+                continue
+            pose = (cc[:, None] * chain + np.arange(1, chain)[None]).ravel()
+            slot, val = np.repeat(ss, chain - 1), np.repeat(vv, chain - 1)
+            q, ok, _ = self._verified(c, T[pose], val, q_ref)
+            q_all[pose, c, slot], ok_all[pose, c, slot] = q, ok
         return IkSolutions(q=q_all.reshape(n, self.n_branches, self.dof), ok=ok_all.reshape(n, self.n_branches))
 
     def _into_limits(self, q: np.ndarray, q_ref: np.ndarray | None):
