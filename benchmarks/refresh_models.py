@@ -73,6 +73,7 @@ def refresh(arm: str) -> None:
         "what": "the empty map per direction and the hand's sweep recomputed by this engine version "
                 "(benchmarks/refresh_models.py); the learned plateau and Gaussians are the dataset's "
                 f"(engine {d['provenance'].get('arm', {}).get('engine_version', '?')})"}
+    _record_identity(d, arm)
     atomic_write_text(path, json.dumps(d) + "\n")
     # the same empty scene's map on cells five times finer, which the model is read with between its cells
     # (DirectionalEmpty; from the empty-map cache or computed: a minute or two for the JACO, more for the Panda)
@@ -92,6 +93,23 @@ def refresh(arm: str) -> None:
         print(f"{eq4}: rewritten")
 
 
+def _record_identity(d: dict, arm: str) -> None:
+    """Where the arm file changed what the exact engine computes but not what the dataset taught (the
+    Panda's joint 7 searched instead of locked at four values, issue 29), record the arm file's identity
+    now, and the one the model was trained with, in its provenance (``arm.identity_sha256``,
+    ``refreshed.trained_identity_sha256``)."""
+    from ease_of_reach.arm.catalog import describe_arm
+
+    a = d["provenance"].setdefault("arm", {})
+    now = describe_arm(arm).identity_sha256
+    if a.get("identity_sha256") not in (None, now):
+        r = d["provenance"].setdefault("refreshed", {})
+        r.setdefault("trained_identity_sha256", a["identity_sha256"])
+        r["arm_file"] = ("the arm file's IK changed since training (docs/MODEL.md); the engine-dependent parts "
+                         "above are this arm file's, the learned terms the trained one's")
+    a["identity_sha256"] = now
+
+
 def _record_opening(arm: str) -> None:
     """Write the hand's opening into both models' provenance (``arm.hand_opening``, m)."""
     from ease_of_reach.estimate import shipped_model_path
@@ -103,6 +121,7 @@ def _record_opening(arm: str) -> None:
         if q.is_file():
             e = json.loads(q.read_text())
             e["provenance"].setdefault("arm", {})["hand_opening"] = _hand_opening(arm)
+            _record_identity(e, arm)
             atomic_write_text(q, json.dumps(e, indent=indent) + "\n")
 
 
