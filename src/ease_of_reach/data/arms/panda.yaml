@@ -5,10 +5,15 @@ description: Franka Emika Panda (7-DOF, joint 7 locked for IK) with its hand, fi
 urdf: example-robot-data:robots/panda_description/urdf/panda.urdf
 joints: [panda_joint1, panda_joint2, panda_joint3, panda_joint4, panda_joint5, panda_joint6, panda_joint7]
 fixed_joints: {panda_finger_joint1: 0.04, panda_finger_joint2: 0.04}
-# The IK solves joints 1-6 with joint 7 at each of these values (each adds 8 branches). Grasps whose
-# only collision-free joint-7 values lie between them are missed: on the empty default scene's
-# 10 x 10 cells 0.15 m apart these four find 92 % of the grasps 52 values spread over the range find
-# (docs/MODEL.md, "The Panda's joint 7").
+# The IK solves joints 1-6 with joint 7 (the redundancy) at each of these four values (8 branches
+# each). That misses grasps: against joint 7 at 665 values 0.5 degrees apart, on the empty default
+# scene's 8 x 8 cells 0.18 m apart, the four values miss LOCKMISS of the grasps; the search that
+# replaces this line,
+#   redundancy: {joint: panda_joint7, step: 0.2, refine: 0.0125}
+# (docs/ARMS.md), misses SEARCHMISS at about twice the exact map's time. It is not switched on here yet:
+# it changes the arm's identity, so the shipped Panda models (data/models/panda*.json, trained with
+# these four values) would be refused until they are refreshed with it (docs/MODEL.md, "The Panda's
+# joint 7", says how).
 locked: {panda_joint7: [-0.7853981633974483, 0.0, 0.7853981633974483, 1.5707963267948966]}
 # panda_hand_tcp: between the finger tips; the hand moves along +z, the fingers close along y.
 tcp: {frame: panda_hand_tcp, approach_axis: +z, closing_axis: +y}
