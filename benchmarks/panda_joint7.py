@@ -11,8 +11,14 @@ For each map: its CDGT sum, the grasps ((cell, direction) pairs ``ok``) the refe
 misses (the miss rate: of the reference's grasps), those it has and the reference misses, the cells
 below the reference, and its CPU time.
 
+The whole reference map is slow (about 40 CPU-minutes on 8 x 8 cells); ``--reference missed``
+evaluates the reference only at the records none of the other maps found ``ok`` (the same evaluator,
+those directions alone) and takes as the reference's grasps the union of the other maps' and those
+it finds (about 80 CPU-seconds): it cannot show a grasp the reference misses and another map finds.
+
     PYTHONPATH=src python benchmarks/panda_joint7.py [--cells 8] [--spacing 0.18]
-        [--search 0.4:0.0125 0.2:0.0125 0.1:0.0125] [--locked 26] [--reference-step 0.00873]
+        [--search 0.4:0.0125 0.2:0.0125 0.2:0.2 0.1:0.0125] [--locked 26] [--reference-step 0.00873]
+        [--reference whole|missed]
 
 Writes nothing but a temporary folder (its arm files and the empty-map cache). Lengths in metres,
 angles in radians.
@@ -39,6 +45,31 @@ def arm_text(src: str, name: str, rule: str) -> str:
     return re.sub(r"^name: panda$", f"name: {name}", text, flags=re.M)
 
 
+def reference_at_missed(scene, maps: dict) -> tuple[np.ndarray, float, float]:
+    """(ok (17, ny, nx), CPU s, wall s) of the reference arm's ``scene``: the union of ``maps``' grasps
+    and those the exact engine's evaluator finds at every other record of a cell within reach."""
+    from ease_of_reach.exact.evaluator import CellEvaluator, reach_bound
+    from ease_of_reach.exact.records import ExactOptions, OK
+    from ease_of_reach.grasps import grasp_point
+
+    union = np.zeros_like(next(iter(maps.values()))[1])
+    for _, ok, *_ in maps.values():
+        union |= ok
+    t0, w0 = time.process_time(), time.perf_counter()
+    ev = CellEvaluator(scene)
+    bound, p_grasp = reach_bound(ev.ik, ExactOptions().standoff), grasp_point(scene)
+    x, y = scene.grid_xy()
+    out = union.copy()
+    for iy in range(len(y)):
+        for ix in range(len(x)):
+            ks = [k for k in range(union.shape[0]) if not union[k, iy, ix]]
+            p = ev.base_world(x[ix], y[iy])
+            if ks and np.linalg.norm(p_grasp - (p + ev.ik.reach_centre)) <= bound:
+                for r in ev.evaluate(ix, iy, p, 0, ks):  # seed 0, as compute_exact's
+                    out[r.direction, iy, ix] |= r.status == OK
+    return out, time.process_time() - t0, time.perf_counter() - w0
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cells", type=int, default=8)
@@ -47,6 +78,8 @@ def main() -> None:
                     help="redundancy step:refine pairs (rad)")
     ap.add_argument("--locked", type=int, nargs="*", default=[26], help="evenly spread locked value counts")
     ap.add_argument("--reference-step", type=float, default=np.deg2rad(0.5), help="rad; 0: no reference")
+    ap.add_argument("--reference", choices=["whole", "missed"], default="missed",
+                    help="the reference's whole map, or only the records no other map found")
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="panda-joint7-"))
     os.environ["ERS_CACHE_DIR"] = str(tmp / "cache")
@@ -85,6 +118,10 @@ def main() -> None:
         f = tmp / f"{name}.yaml"
         f.write_text(arm_text(src, name, rule))
         scene = scene_from_dict({**d, "arm": {"name": str(f)}})
+        if name == "reference" and args.reference == "missed":
+            maps[name] = (label + " (at the records no other map found)", *reference_at_missed(scene, maps))
+            print(f"  {maps[name][0]}: {int(maps[name][1].sum())} grasps; {maps[name][2]:.1f} s CPU", flush=True)
+            continue
         t0, w0 = time.process_time(), time.perf_counter()
         res = compute_exact(scene, workers=1, progress=False)
         cpu, wall = time.process_time() - t0, time.perf_counter() - w0
