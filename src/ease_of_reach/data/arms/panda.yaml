@@ -7,10 +7,10 @@ joints: [panda_joint1, panda_joint2, panda_joint3, panda_joint4, panda_joint5, p
 fixed_joints: {panda_finger_joint1: 0.04, panda_finger_joint2: 0.04}
 # The IK solves joints 1-6 with joint 7 (the redundancy) at each of these four values (8 branches
 # each). That misses grasps: against joint 7 at 665 values 0.5 degrees apart, on the empty default
-# scene's 8 x 8 cells 0.18 m apart, the four values miss LOCKMISS of the grasps; the search that
+# scene's 8 x 8 cells 0.18 m apart, the four values miss 8.4 % of the grasps; the search that
 # replaces this line,
 #   redundancy: {joint: panda_joint7, step: 0.2, refine: 0.0125}
-# (docs/ARMS.md), misses SEARCHMISS at about twice the exact map's time. It is not switched on here yet:
+# (docs/ARMS.md), misses 0.3 % at about twice the exact map's time. It is not switched on here yet:
 # it changes the arm's identity, so the shipped Panda models (data/models/panda*.json, trained with
 # these four values) would be refused until they are refreshed with it (docs/MODEL.md, "The Panda's
 # joint 7", says how).
