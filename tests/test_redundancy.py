@@ -87,3 +87,23 @@ def test_the_ik_refuses_a_search_that_leaves_five_joints(panda):
     model, fid, _, _ = panda
     with pytest.raises(IkError, match="1 locked and 1 searched leave 5 to solve"):
         ArmIK(model, fid, locked=[(0, (0.0,))], redundancy=Redundancy(6, 0.2, 0.0125))
+
+
+def test_an_arm_file_with_the_search_lists_and_maps_at_least_what_the_lock_reaches(tmp_path, capsys, monkeypatch):
+    """The exact engine on the search (each approach at its pre-grasp's values) reaches every grasp of
+    the four locked values on a few cells of the empty default scene, and more."""
+    from ease_of_reach.exact import compute_exact
+    from ease_of_reach.scene import load_default_scene, scene_from_dict
+
+    monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path / "cache"))
+    text = describe_arm("panda").source.read_text()
+    lines = [ln for ln in text.replace("name: panda", "name: pandas").splitlines() if not ln.startswith("locked:")]
+    f = tmp_path / "pandas.yaml"
+    f.write_text("\n".join(lines) + "\nredundancy: {joint: panda_joint7}\n")
+    assert main(["arms", str(f)]) == 0
+    assert "pandas: 7 joints (0 locked for IK, panda_joint7 searched every 0.2 rad, refined to 0.0125)" in capsys.readouterr().out
+    d = load_default_scene().empty().to_dict()
+    d["grid"] = {"cells": 2, "spacing": 1.26}  # the corners of the 8 x 8 benchmark: the lock reaches 0 there, the search 4
+    lock = compute_exact(scene_from_dict({**d, "arm": {"name": "panda"}}), workers=1).map.cdgt
+    search = compute_exact(scene_from_dict({**d, "arm": {"name": str(f)}}), workers=1).map.cdgt
+    assert (search >= lock).all() and search.sum() > lock.sum()
