@@ -6,12 +6,13 @@ The shipped Panda arm file under other names, each with one joint-7 rule (``lock
 values, at n evenly spread values, or ``redundancy`` with a step and refine), and the exact engine's
 map of the empty default scene on a small grid for each, computed in this process (one worker, so
 that ``time.process_time`` is the map's CPU time). The reference locks joint 7 at values
-``--reference-step`` apart over its whole range (0.5° by default: 665 values, 5,320 branches a pose).
+``--reference-step`` apart over its whole range (0.5° by default: 666 values, 5,328 branches a pose).
 For each map: its CDGT sum, the grasps ((cell, direction) pairs ``ok``) the reference has and it
 misses (the miss rate: of the reference's grasps), those it has and the reference misses, the cells
 below the reference, and its CPU time.
 
-The whole reference map is slow (about 40 CPU-minutes on 8 x 8 cells); ``--reference missed``
+The whole reference map is slow (``--reference whole``: 306 CPU-s on 8 x 8 cells, 27 minutes wall at load
+11-22); ``--reference missed``
 evaluates the reference only at the records none of the other maps found ``ok`` (the same evaluator,
 those directions alone) and takes as the reference's grasps the union of the other maps' and those
 it finds (about 80 CPU-seconds): it cannot show a grasp the reference misses and another map finds.

@@ -6,7 +6,7 @@ urdf: example-robot-data:robots/panda_description/urdf/panda.urdf
 joints: [panda_joint1, panda_joint2, panda_joint3, panda_joint4, panda_joint5, panda_joint6, panda_joint7]
 fixed_joints: {panda_finger_joint1: 0.04, panda_finger_joint2: 0.04}
 # The IK solves joints 1-6 with joint 7 (the redundancy) at each of these four values (8 branches
-# each). That misses grasps: against joint 7 at 665 values 0.5 degrees apart, on the empty default
+# each). That misses grasps: against joint 7 at 666 values 0.5 degrees apart, on the empty default
 # scene's 8 x 8 cells 0.18 m apart, the four values miss 8.4 % of the grasps; the search that
 # replaces this line,
 #   redundancy: {joint: panda_joint7, step: 0.2, refine: 0.0125}
