@@ -107,3 +107,23 @@ def test_an_arm_file_with_the_search_lists_and_maps_at_least_what_the_lock_reach
     lock = compute_exact(scene_from_dict({**d, "arm": {"name": "panda"}}), workers=1).map.cdgt
     search = compute_exact(scene_from_dict({**d, "arm": {"name": str(f)}}), workers=1).map.cdgt
     assert (search >= lock).all() and search.sum() > lock.sum()
+
+
+def test_the_searched_last_joint_in_the_pose_gives_eaiks_solutions_at_that_value(panda):
+    """Joint 7 folded into the pose (one EAIK robot with it at 0) gives what a robot with joint 7
+    locked at each value gives."""
+    import eaik.pybindings.EAIK as eaik
+
+    model, fid, _, _ = panda
+    ik = ArmIK(model, fid, redundancy=Redundancy(6, 0.2, 0.0125))
+    rng = np.random.default_rng(1)
+    T = ik.fk(rng.uniform(ik.lower, ik.upper, size=(20, 7)))
+    v = rng.uniform(-2.8, 2.8, 20)
+    got = ik._raw_at(0, T, v)
+    for i in range(20):
+        robot = eaik.Robot(ik.axes.T.copy(), ik._P, ik.base_T_ee0[:3, :3].copy(), [(6, float(v[i]))], True)
+        want = robot.calculate_IK_batched(T[i:i + 1], 1)[0].Q
+        mine = got[i][np.isfinite(got[i]).all(axis=1)]
+        assert len(mine) == len(want)
+        for q in want:
+            assert np.abs((mine - q + np.pi) % (2 * np.pi) - np.pi).max(axis=1).min() < 1e-9
