@@ -950,6 +950,8 @@ def _cmd_arms(args: argparse.Namespace) -> int:
         opening, how = opening_reading(name)
         hand = f"hand opening {opening:.3f} m ({how})" if opening is not None else f"hand opening {how}"
         kind, why = arm.ik_choice
+        r = arm.spec.redundancy
+        searched = f", {r.joint} searched every {r.step:g} rad, refined to {r.refine:g}" if r is not None else ""
         if kind == "analytical":
             solver = "IK analytical (EAIK)"
         else:
@@ -957,7 +959,7 @@ def _cmd_arms(args: argparse.Namespace) -> int:
             solver = (f"IK numerical ({s.restarts} restarts, seed {s.seed}, up to {s.branches} branches"
                       f"{'; auto: ' + why if why else ''})")
         locked = len(arm.locked) if kind == "analytical" else 0
-        rows.append(f"{arm.name}: {arm.dof} joints ({locked} locked for IK), {solver}, reach <= {ik.reach_radius:.2f} m, "
+        rows.append(f"{arm.name}: {arm.dof} joints ({locked} locked for IK{searched}), {solver}, reach <= {ik.reach_radius:.2f} m, "
                     f"{hand}, models: {models}; {arm.spec.description or arm.source}")
     print("\n".join(rows))
     return 0

@@ -116,6 +116,26 @@ class IkSpec(BaseModel):
         return {"solver": data} if isinstance(data, str) else data
 
 
+#: The default sweep step and bisection tolerance (rad) of a searched redundant joint (:class:`Redundancy`;
+#: docs/MODEL.md, "The Panda's joint 7", measures them).
+REDUNDANCY_STEP = 0.2
+REDUNDANCY_REFINE = 0.0125
+
+
+class Redundancy(BaseModel):
+    """The search over a 7-DOF arm's redundant joint (:class:`ease_of_reach.arm.ik.Redundancy`): swept
+    over its limits at most ``step`` rad apart, bisected down to ``refine`` rad where the solution set
+    changes between two sweep values."""
+
+    model_config = _CONFIG
+
+    joint: str = Field(min_length=1, description="the joint searched (one of joints, not locked)")
+    step: _Real = Field(default=REDUNDANCY_STEP, gt=0, description="largest spacing of the sweep over its "
+                        "limits (rad)")
+    refine: _Real = Field(default=REDUNDANCY_REFINE, gt=0, description="the bisection stops at intervals "
+                          "this narrow (rad); at most step")
+
+
 class ArmSpec(BaseModel):
     """An arm description file."""
 
@@ -132,6 +152,8 @@ class ArmSpec(BaseModel):
                                            "held at these values (rad or m); unnamed ones at 0")
     locked: dict[str, tuple[_Real, ...]] = Field(default_factory=dict, description="joints the IK holds at "
                                                  "each of these values (a 7-DOF arm: one joint, 6 left)")
+    redundancy: Redundancy | None = Field(default=None, description="the joint a 7-DOF arm's IK searches "
+                                          "instead of locking it (joint, step, refine)")
     tcp: Tcp
     home: Home
     ik: IkSpec = Field(default_factory=IkSpec, description="which IK (auto, analytical, numeric) and the "
@@ -156,6 +178,16 @@ class ArmSpec(BaseModel):
         for j in self.fixed_joints:
             if j in self.joints:
                 raise ValueError(f"fixed_joints.{j}: is one of joints (actuated)")
+        r = self.redundancy
+        if r is not None:
+            if r.joint not in self.joints:
+                raise ValueError(f"redundancy.joint: {r.joint!r} is not one of joints")
+            if r.joint in self.locked:
+                raise ValueError(f"redundancy.joint: {r.joint!r} is also locked (search it or lock it)")
+            if r.refine > r.step:
+                raise ValueError(f"redundancy.refine: {r.refine} rad is more than redundancy.step ({r.step} rad)")
+            if self.ik.solver == "numeric":
+                raise ValueError("redundancy: the numerical IK (ik: numeric) solves every joint; remove redundancy")
         return self
 
 
@@ -365,8 +397,10 @@ class ArmDescription:
     def identity(self) -> dict:
         """What a map or model of this arm depends on, for cache keys: its name, URDF and the fields of
         its file that differ from their defaults (so that an optional field at its default leaves the keys alone)."""
-        return {"name": self.name, "urdf_sha256": self.urdf_sha256,
-                "spec": self.spec.model_dump(mode="json", exclude={"description"}, exclude_defaults=True)}
+        spec = self.spec.model_dump(mode="json", exclude={"description"}, exclude_defaults=True)
+        if self.spec.redundancy is not None:  # the search's step and refine, also where they are the defaults
+            spec["redundancy"] = self.spec.redundancy.model_dump(mode="json")
+        return {"name": self.name, "urdf_sha256": self.urdf_sha256, "spec": spec}
 
 
 @functools.lru_cache(maxsize=16)

@@ -244,6 +244,14 @@ class Arm(ArmDescription):
         h2 = ik.reach_radius ** 2 - (float(dz) - float(c[2])) ** 2
         return float(np.hypot(c[0], c[1])) + (float(np.sqrt(h2)) if h2 > 0 else 0.0)
 
+    @property
+    def redundancy(self):
+        """The searched redundant joint (:class:`~ease_of_reach.arm.ik.Redundancy`), or None."""
+        from .ik import Redundancy
+
+        r = self.spec.redundancy
+        return None if r is None else Redundancy(self.spec.joints.index(r.joint), float(r.step), float(r.refine))
+
     def ik(self, tol: float = 1e-6):
         """The IK of the grasp frame the arm file's ``ik`` chooses: analytical
         (:class:`~ease_of_reach.arm.ik.ArmIK`) or numerical (:class:`~ease_of_reach.arm.numeric_ik.NumericIK`;
@@ -267,20 +275,22 @@ class Arm(ArmDescription):
         model = self.kinematic_model
         ee = _frame_id(model, self.ee_frame_name)
         solver = self.spec.ik.solver
-        free = self.dof - len(self.locked)
+        searched = self.spec.redundancy is not None
+        free = self.dof - len(self.locked) - int(searched)
         why = ""
-        if solver == "auto" and self.dof > 6 and not self.locked:
+        if solver == "auto" and self.dof > 6 and not self.locked and not searched:
             solver, why = "numeric", f"{self.dof} joints, none locked"
         if solver != "numeric":
             try:
-                ik = ArmIK(model, ee, locked=self.locked, tol=tol)
+                ik = ArmIK(model, ee, locked=self.locked, tol=tol, redundancy=self.redundancy)
                 self.__dict__["_ik_kind"] = ("analytical", "")
                 return ik
             except IkError as e:
                 # auto: only an arm EAIK cannot split falls back, not a wrong count or type of joints
+                field = "redundancy" if searched else "locked" if self.locked else "joints"
                 if solver != "auto" or free != 6 or "decomposition" not in str(e) and "EAIK rejects" not in str(e):
                     hint = "" if solver != "auto" else "; or write ik: numeric (without locked): every joint solved numerically"
-                    raise self._fail("locked" if self.locked else "joints", f"{e}{hint}") from None
+                    raise self._fail(field, f"{e}{hint}") from None
                 solver, why = "numeric", "EAIK knows no decomposition" + (" (locked ignored)" if self.locked else "")
         from .numeric_ik import NumericIK
 
