@@ -151,6 +151,7 @@ BAD_IK = [
     ("ik: {solver: numeric, branches: 1.5}\n", "ik.branches"),
     ("ik: {solvr: numeric}\n", "ik.solvr"),
     ("ik: numeric\nlocked: {joint3: [0.0]}\n", "locked"),
+    ("ik: numeric\nredundancy: {joint: joint7}\n", "redundancy"),  # the numerical IK solves every joint
     ("ik: analytical\n", "joints"),  # seven joints, none locked: EAIK needs six
 ]
 
