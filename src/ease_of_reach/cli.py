@@ -708,14 +708,17 @@ def _cmd_dataset(args: argparse.Namespace) -> int:
     _check_arm(base)
     from .arm.catalog import describe_arm
     from .arm.opening import check_target_fits, hand_opening
+    from .training import training_target
 
-    try:
-        check_target_fits(base, "dataset")  # the dataset's cup must fit the arm's hand
-    except ErsError:
-        raise ErsError(f"--arm: the dataset's cup is {2 * base.target.radius:.3g} m across, wider than the "
-                       f"{describe_arm(base.arm.name).name} arm's open hand ({hand_opening(base.arm.name):.3g} m, "
-                       "`ers arms` shows it): no dataset, so no model, can be made for this arm yet (the "
-                       "training cup cannot be changed); ers exact maps targets it fits (docs/ARMS.md)") from None
+    target = training_target(base.arm.name)  # a hand the training cup does not fit: a narrower cup
+    if target is not None:
+        config = replace(config, target=target)
+        base = config.base_scene()
+        if not args.no_progress:
+            print(f"ers: the training cup (0.08 m across) does not fit the {describe_arm(base.arm.name).name} arm's "
+                  f"open hand ({hand_opening(base.arm.name):.3g} m): the samples stand around a cup of radius "
+                  f"{float(target['radius']):g} m", file=sys.stderr)
+    check_target_fits(base, "dataset")  # the dataset's cup fits the arm's hand
     cache_dir = os.fspath(args.cache_dir.resolve()) if args.cache_dir is not None else None
     result = run_dataset(args.out, config, workers=args.workers, scheduler=args.scheduler,
                          resume=args.resume, progress=not args.no_progress, cache_dir=cache_dir)

@@ -205,7 +205,7 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
                            "or train --kind eq4)")
         try:
             model = DirectionalModel(span=float(span)).fit(samples, config.options.to_dict(), arm=config.arm,
-                                                           ring=ring, body=True)
+                                                           ring=ring, body=True, target=config.target)
         except ValueError as e:
             raise ErsError(f"{dataset_dir}: cannot fit the directional model: {e}") from None
         gaussian = model.gaussian
@@ -224,7 +224,8 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
         from .scene import scene_from_dict
 
         t3 = time.perf_counter()
-        geometry = scene_from_dict(training_scene_dict(cells=cfg["cells"], spacing=cfg["spacing"], arm=config.arm))
+        geometry = scene_from_dict(training_scene_dict(cells=cfg["cells"], spacing=cfg["spacing"], arm=config.arm,
+                                                       target=config.target))
         _compute_fine_map(model, geometry, workers, progress, say)
         try:
             add_fine_empty(model, geometry, progress=False)
@@ -241,6 +242,8 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
                 "base_ring": ring,
                 "hand_opening": _hand_opening(config.arm)},
         "grid": {"cells": cfg["cells"], "spacing": cfg["spacing"]},
+        # the dataset's own cup where the training cup does not fit the arm's hand (absent: that cup)
+        **({} if config.target is None else {"target": dict(config.target)}),
         "planner": cfg["options"],
         "seed": cfg["seed"],
         "distance_range": cfg["distance_range"],
@@ -353,12 +356,33 @@ AUTO_SAMPLES = 8
 
 def arm_model_path(arm: str | None) -> Path:
     """Where :func:`model_for_arm` keeps the model of arm ``arm`` (a name or arm file): the cache's
-    ``models/<name>-<identity>/model.json``, keyed by the arm's identity (its URDF and arm file)."""
+    ``models/<name>-<identity>/model.json``, keyed by the arm's identity (its URDF and arm file); for a
+    hand the training cup does not fit (:func:`training_target`), ``<name>-<identity>-r<radius in mm>``."""
     from .arm.catalog import describe_arm
     from .fileio import default_cache_dir
 
     d = describe_arm(arm)
-    return default_cache_dir() / "models" / f"{d.name}-{d.identity_sha256[:16]}" / "model.json"
+    target = training_target(arm)
+    cup = "" if target is None else f"-r{1000 * float(target['radius']):g}"
+    return default_cache_dir() / "models" / f"{d.name}-{d.identity_sha256[:16]}{cup}" / "model.json"
+
+
+def training_target(arm: str | None) -> dict | None:
+    """The cup a dataset of arm ``arm`` (a name or arm file) is drawn around: None, the training cup
+    (:data:`~ease_of_reach.blocking.training_scene.TARGET`, 8 cm across), where it fits the arm's open
+    hand; else a cup of its height a little narrower than the hand
+    (:func:`~ease_of_reach.blocking.training_scene.narrower_cup`: the UR3's and UR5's 5.5 cm plates, a cup
+    of radius 0.025 m). An :class:`ErsError` where the hand is too narrow for any cup. m."""
+    from .blocking.training_scene import TARGET, narrower_cup
+
+    opening = _hand_opening(arm)
+    target = narrower_cup(opening)
+    if target is None and opening is not None and 2.0 * float(TARGET["radius"]) > opening:
+        from .arm.catalog import describe_arm
+
+        raise ErsError(f"--arm: the {describe_arm(arm).name} arm's open hand ({opening:.3g} m, `ers arms` shows it) "
+                       "is too narrow for a dataset's cup: no model can be made for it (tcp.opening, docs/ARMS.md)")
+    return target
 
 
 def model_for_arm(arm: str | None, workers: int | None = None, progress: bool = True) -> Path:
@@ -366,7 +390,8 @@ def model_for_arm(arm: str | None, workers: int | None = None, progress: bool = 
     model ships: from the cache (:func:`arm_model_path`), else trained once on first use (a dataset of
     :data:`AUTO_SAMPLES` samples on ``workers`` local processes, default all cores, then :func:`train`
     with its fine map), saying so on stderr. Interrupted, it resumes from the samples already done. An
-    :class:`ErsError` where the arm cannot be trained on the dataset's cup (e.g. its hand is narrower)."""
+    :class:`ErsError` where the arm's hand fits no dataset's cup (:func:`training_target`: a hand the
+    training cup does not fit is trained around a narrower one)."""
     import os
     import sys
     import tempfile
@@ -387,10 +412,13 @@ def model_for_arm(arm: str | None, workers: int | None = None, progress: bool = 
         raise ErsError(f"{data}: cannot keep a trained model for the arm {d.name!r} there ({exc.strerror or exc}): set "
                        f"ERS_CACHE_DIR to a folder you can write, or train one yourself (docs/ARMS.md) and give it "
                        "with --model") from None
+    target = training_target(arm)
     if progress:
+        cup = "" if target is None else (f" around a cup of radius {float(target['radius']):g} m, which its "
+                                         f"{_hand_opening(arm):.3g} m hand fits")
         print(f"ers: no model ships for the arm {d.name!r}: training one once ({AUTO_SAMPLES} single-obstacle "
-              f"samples, then its fine map: minutes on two cores), kept in {path.parent}", file=sys.stderr)
-    config = DatasetConfig(samples=AUTO_SAMPLES, arm=os.fspath(d.source))
+              f"samples{cup}, then its fine map: minutes on two cores), kept in {path.parent}", file=sys.stderr)
+    config = DatasetConfig(samples=AUTO_SAMPLES, arm=os.fspath(d.source), target=target)
     run_dataset(data, config, workers=workers, resume=manifest_path(data).exists(), progress=progress)
     train(data, path, arm=os.fspath(d.source), fine=True, workers=workers, progress=progress,
           log=(lambda line: print(f"ers: train: {line}", file=sys.stderr, flush=True)) if progress else None)

@@ -60,12 +60,16 @@ class DatasetConfig:
     distance_range: tuple[float, float] = (0.20, 0.75)  # m, cube centre to cup centre
     options: ExactOptions = field(default_factory=ExactOptions)
     arm: str | None = None  # a shipped arm's name or an arm file (absolute path); None: the default arm
+    # the cup the samples stand around, a scene's ``target`` entry (m): None, the training cup
+    # (training_scene.TARGET); a narrower one for a hand that cup does not fit (training_scene.narrower_cup)
+    target: dict | None = None
 
     def to_dict(self) -> dict:
-        """JSON-able form (the manifest's ``config``; ``arm`` only when set)."""
+        """JSON-able form (the manifest's ``config``; ``arm`` and ``target`` only when set)."""
         d = asdict(self)
-        if d["arm"] is None:
-            del d["arm"]
+        for k in ("arm", "target"):
+            if d[k] is None:
+                del d[k]
         d["options"] = self.options.to_dict()
         d["size_range"] = list(self.size_range)
         d["distance_range"] = list(self.distance_range)
@@ -82,7 +86,8 @@ class DatasetConfig:
         """The empty scene every sample adds its obstacle to (:mod:`~ease_of_reach.blocking.training_scene`)."""
         from ..scene import scene_from_dict
 
-        return scene_from_dict(training_scene_dict(cells=self.cells, spacing=self.spacing, arm=self.arm))
+        return scene_from_dict(training_scene_dict(cells=self.cells, spacing=self.spacing, arm=self.arm,
+                                                   target=self.target))
 
     def arm_name(self) -> str:
         """The name of the dataset's arm (from its arm file)."""

@@ -425,7 +425,7 @@ GAUSSIAN_A_MAX = 1.5
 
 def sample_terms(sample: dict, options: dict, rounds: int = 2, plateau: bool = True, arm: str | None = None,
                  ring: dict | None = None, bodies=None, rescue: np.ndarray | None = None,
-                 gaussian: bool = True, alternative: np.ndarray | None = None) -> dict:
+                 gaussian: bool = True, alternative: np.ndarray | None = None, target: dict | None = None) -> dict:
     """One sample's learned terms given its hand sweeps: h (17,), their cell counts n (17,), A, σ, the
     hand's sweeps ``hand`` and ``rmse``, the RMSE of the sample's ERS map as these terms reproduce it.
 
@@ -448,7 +448,8 @@ def sample_terms(sample: dict, options: dict, rounds: int = 2, plateau: bool = T
     None without ``bodies``.
 
     ``gaussian=False``: no Gaussian (A = 0), h fitted on every available cell at once: the model with the
-    arm's body checked (:meth:`DirectionalModel.fit`).
+    arm's body checked (:meth:`DirectionalModel.fit`). ``target``: the dataset's cup (its config's
+    ``target``; None: the training cup), which the hand's sweep stops at.
     """
     if sample.get("status") is None:
         raise ErsError(f"sample {sample['index']}: no per-direction statuses (a version-1 dataset: "
@@ -462,8 +463,9 @@ def sample_terms(sample: dict, options: dict, rounds: int = 2, plateau: bool = T
     r2 = (X - o[0]) ** 2 + (Y - o[1]) ** 2
     scene = scene_from_dict(training_scene_dict([{"shape": "box", "position": [float(o[0]), float(o[1])],
                                                   "size": [float(sample["size"])] * 3,
-                                                  "yaw": float(sample["bearing"])}], arm=arm))
-    Hcols = hand_blocked(scene, options["padding"], options["standoff"], options["approach_step"])[0]
+                                                  "yaw": float(sample["bearing"])}], arm=arm, target=target))
+    Hcols = hand_blocked(scene, options["padding"], options["standoff"], options["approach_step"],
+                         sweep=_training_sweep(options, arm, target))[0]
     H = np.zeros_like(F)
     H[:TOP] = Hcols[:TOP, None, None]
     H[TOP] = Hcols[TOP + top_bin(np.arctan2(Y, X))]
@@ -540,7 +542,7 @@ class DirectionalModel:
     # -- fitting -------------------------------------------------------------------------------------
     def fit(self, samples: list[dict], options: dict, terms: list[dict] | None = None,
             arm: str | None = None, ring: dict | None = None, body: bool = False,
-            gaussian: bool | None = None, alternatives: bool = True) -> "DirectionalModel":
+            gaussian: bool | None = None, alternatives: bool = True, target: dict | None = None) -> "DirectionalModel":
         """Learn from single-obstacle samples (with per-direction statuses); ``options``: the engine's
         padding, standoff and approach_step (m). ``terms``: precomputed :func:`sample_terms`. ``ring``:
         the base ring the model will estimate with (its provenance's ``arm.base_ring``; default: the
@@ -558,15 +560,16 @@ class DirectionalModel:
         (docs/BLOCKING.md, "Without the Gaussian where the body is checked"). ``alternatives`` (with ``body``):
         check the other IK branches where the first-tier grasps are blocked and learn their chance
         (:attr:`alternative_`; False: one chance for every blocked pair, as in a model file without
-        ``body.alternative``)."""
+        ``body.alternative``). ``target``: the dataset's cup (its config's ``target``, a scene's target
+        entry; None: the training cup), recorded as ``provenance_["target"]``."""
         if not samples:
             raise ValueError("no samples")
         s0 = samples[0]
         self.options = {k: float(options[k]) for k in ("padding", "standoff", "approach_step")}
-        self.sweep_ = urdf_sweep(self.options["standoff"], self.options["approach_step"], arm)  # as sample_terms
+        self.sweep_ = _training_sweep(self.options, arm, target)  # as sample_terms
         self.empty = DirectionalEmpty(s0["x"], s0["y"], np.moveaxis(s0["empty_status"] == 0, -1, 0),
                                       int(s0["cdgt_max_empty"]))
-        self.provenance_ = {"arm": {"name": arm}}
+        self.provenance_ = {"arm": {"name": arm}, **({} if target is None else {"target": dict(target)})}
         self.rescue_, self.alternative_, self.body_summary_ = None, None, None
         if terms is None:
             if ring is None:
@@ -576,7 +579,7 @@ class DirectionalModel:
             bodies = body_of(self, alternatives) if body else None
             gaussian = (bodies is None) if gaussian is None else bool(gaussian)
             if bodies is not None:  # the rescue chances first (they weigh the blocked grasps in each fit)
-                first = [sample_terms(s, options, arm=arm, ring=ring, bodies=bodies) for s in samples]
+                first = [sample_terms(s, options, arm=arm, ring=ring, bodies=bodies, target=target) for s in samples]
                 blocked, rescued, only, reached = (np.sum([t["body"][i] for t in first], axis=0) for i in range(4))
                 # the observed share of the blocked pairs feasible with the cube. The estimate multiplies it by
                 # (1 - h)(1 - g) as well, which that share already contains; learning it against the blocked
@@ -591,7 +594,7 @@ class DirectionalModel:
                                                "alternative": [round(float(v), 4) for v in self.alternative_]})
                 self.__dict__["_bodies"] = bodies
             terms = [sample_terms(s, options, arm=arm, ring=ring, bodies=bodies, rescue=self.rescue_,
-                                  gaussian=gaussian, alternative=self.alternative_) for s in samples]
+                                  gaussian=gaussian, alternative=self.alternative_, target=target) for s in samples]
         elif gaussian is None:  # terms of sample_terms(gaussian=False) have A = 0 throughout: no Gaussian
             gaussian = any(float(t["A"]) > 0.0 for t in terms)
         r = np.array([s["distance"] for s in samples])
@@ -961,6 +964,17 @@ def body_weights(first: np.ndarray, every: np.ndarray, rescue: np.ndarray, alter
     return out
 
 
+def _training_sweep(options: dict, arm: str | None, target: dict | None) -> HandSweep:
+    """The hand's sweep of arm ``arm`` for the engine ``options`` (standoff, approach_step, m), stopping at
+    a dataset's cup ``target`` (None: the training cup, the sweep a model file carries)."""
+    from .hand import sweep_target_key
+
+    key = None
+    if target is not None:
+        key = sweep_target_key(scene_from_dict(training_scene_dict(arm=arm, target=target)))
+    return urdf_sweep(float(options["standoff"]), float(options["approach_step"]), arm, key)
+
+
 def body_of(model: "DirectionalModel", alternatives: bool | None = None):
     """The :class:`~ease_of_reach.blocking.body.GraspBodies` of ``model``'s empty map: the exact engine's
     records of the empty scene the map is of (a model specialised to a scene's own target or mount,
@@ -980,7 +994,11 @@ def body_of(model: "DirectionalModel", alternatives: bool | None = None):
     dx, dy = model.empty.dx, model.empty.dy
     if key is None:
         arm = ((model.provenance_ or {}).get("arm") or {}).get("name")
-        scene = empty_scene_for(load_default_scene().with_arm(arm), len(dx), round(float(dx[1] - dx[0]), 9))
+        base = load_default_scene().with_arm(arm)
+        target = (model.provenance_ or {}).get("target")  # a dataset's own, narrower cup
+        if target is not None:
+            base = scene_from_dict({**base.to_dict(), "target": dict(target)})
+        scene = empty_scene_for(base, len(dx), round(float(dx[1] - dx[0]), 9))
         key = (json.dumps(scene.to_dict(), sort_keys=True),
                json.dumps({k: float(v) for k, v in model.options.items()}, sort_keys=True))
     scene = scene_from_dict(json.loads(key[0]), source="<empty scene>")

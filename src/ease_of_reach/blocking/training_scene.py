@@ -19,11 +19,13 @@ BASE_ABOVE_TABLE = 0.0
 
 
 def training_scene_dict(obstacles=(), cells: int | None = None, spacing: float | None = None,
-                        arm: str | None = None) -> dict:
+                        arm: str | None = None, target: dict | None = None) -> dict:
     """A scene dict (for :func:`ease_of_reach.scene.scene_from_dict`) of the training geometry with
     ``obstacles`` (scene entries), on a grid of ``cells`` cells ``spacing`` m apart (scene defaults),
-    for the arm ``arm`` (a shipped name or an arm file; None: the default)."""
-    d: dict = {"table": {"height": TABLE_HEIGHT}, "target": dict(TARGET, position=list(TARGET["position"])),
+    for the arm ``arm`` (a shipped name or an arm file; None: the default), around ``target`` (a
+    dataset's own cup, :func:`narrower_cup`; None: :data:`TARGET`)."""
+    t = TARGET if target is None else target
+    d: dict = {"table": {"height": TABLE_HEIGHT}, "target": dict(t, position=list(TARGET["position"])),
                "obstacles": [dict(o) for o in obstacles]}
     if arm is not None:
         d["arm"] = {"name": arm}
@@ -31,3 +33,22 @@ def training_scene_dict(obstacles=(), cells: int | None = None, spacing: float |
     if grid:
         d["grid"] = grid
     return d
+
+
+#: How much narrower than the open hand (m, across) :func:`narrower_cup` makes a dataset's cup.
+CUP_MARGIN = 0.005
+
+
+def narrower_cup(opening: float | None) -> dict | None:
+    """The cup a dataset is drawn around for a hand that opens ``opening`` m (None: not known): None (the
+    training cup, :data:`TARGET`) where that cup fits the hand, else a cup of the same height and position
+    :data:`CUP_MARGIN` narrower than the opening, its radius rounded down to the millimetre (the UR3's and
+    UR5's 0.055 m plates: radius 0.025 m), so that an arm whose hand the cup does not fit still gets a
+    dataset and a model. m."""
+    width = 2.0 * float(TARGET["radius"])
+    if opening is None or width <= float(opening):
+        return None
+    radius = int(round((float(opening) - CUP_MARGIN) / 2.0 * 1000.0, 6)) / 1000.0
+    if radius < 0.005:
+        return None  # no cup worth the name fits: the caller's check of the training cup says so
+    return dict(TARGET, position=list(TARGET["position"]), radius=radius)
