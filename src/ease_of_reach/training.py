@@ -373,11 +373,14 @@ def training_target(arm: str | None) -> dict | None:
     hand; else a cup of its height a little narrower than the hand
     (:func:`~ease_of_reach.blocking.training_scene.narrower_cup`: the UR3's and UR5's 5.5 cm plates, a cup
     of radius 0.025 m). An :class:`ErsError` where the hand is too narrow for any cup. m."""
+    from .arm.opening import fits
     from .blocking.training_scene import TARGET, narrower_cup
 
     opening = _hand_opening(arm)
+    if fits(2.0 * float(TARGET["radius"]), opening):
+        return None
     target = narrower_cup(opening)
-    if target is None and opening is not None and 2.0 * float(TARGET["radius"]) > opening:
+    if target is None:
         from .arm.catalog import describe_arm
 
         raise ErsError(f"--arm: the {describe_arm(arm).name} arm's open hand ({opening:.3g} m, `ers arms` shows it) "

@@ -39,16 +39,12 @@ def training_scene_dict(obstacles=(), cells: int | None = None, spacing: float |
 CUP_MARGIN = 0.005
 
 
-def narrower_cup(opening: float | None) -> dict | None:
-    """The cup a dataset is drawn around for a hand that opens ``opening`` m (None: not known): None (the
-    training cup, :data:`TARGET`) where that cup fits the hand, else a cup of the same height and position
-    :data:`CUP_MARGIN` narrower than the opening, its radius rounded down to the millimetre (the UR3's and
-    UR5's 0.055 m plates: radius 0.025 m), so that an arm whose hand the cup does not fit still gets a
-    dataset and a model. m."""
-    width = 2.0 * float(TARGET["radius"])
-    if opening is None or width <= float(opening):
-        return None
+def narrower_cup(opening: float) -> dict | None:
+    """The cup a dataset is drawn around for a hand that opens ``opening`` m, which the training cup
+    (:data:`TARGET`) does not fit: of the same height and position, :data:`CUP_MARGIN` narrower than the
+    opening, its radius rounded down to the millimetre (the UR3's and UR5's 0.055 m plates: radius
+    0.025 m), so that such an arm still gets a dataset and a model; None where no cup of 1 cm fits. m."""
     radius = int(round((float(opening) - CUP_MARGIN) / 2.0 * 1000.0, 6)) / 1000.0
     if radius < 0.005:
-        return None  # no cup worth the name fits: the caller's check of the training cup says so
+        return None
     return dict(TARGET, position=list(TARGET["position"]), radius=radius)
