@@ -284,7 +284,8 @@ def test_a_continuous_joint_without_limits_gets_two_turns(tmp_path):
 
 def test_the_ur5_cannot_grasp_the_cup_it_is_too_wide_for_its_plates(tmp_path, capsys):
     """The 8 cm cup does not fit between the UR5's plates (5.5 cm): every direction the IK reaches is
-    approach_blocked, and the commands say so in one line."""
+    approach_blocked, and ers exact says so in one line; ers dataset draws its samples around a cup the
+    plates fit instead (:func:`ease_of_reach.training.training_target`)."""
     from ease_of_reach.exact.records import APPROACH_BLOCKED, IN_COLLISION, UNREACHABLE
 
     r = compute_exact(small(load_default_scene().with_arm("ur5"), cells=3, spacing=0.3), workers=1,
@@ -292,15 +293,29 @@ def test_the_ur5_cannot_grasp_the_cup_it_is_too_wide_for_its_plates(tmp_path, ca
     # (in_collision where the home collides: no path could start)
     assert {rec.status for rec in r.records} <= {APPROACH_BLOCKED, UNREACHABLE, IN_COLLISION} and r.map.cdgt.max() == 0
     assert APPROACH_BLOCKED in {rec.status for rec in r.records}
-    for argv, what in ((["exact", "default", "--arm", "ur5", "--out", str(tmp_path / "e")],
-                        "target.radius: the target is 0.08 m across"),
-                       (["dataset", "--arm", "ur5", "--samples", "2", "--out", str(tmp_path / "d")],
-                        "--arm: the dataset's cup is 0.08 m across")):
-        assert main(argv) == 2
-        err = capsys.readouterr().err.strip()
-        assert len(err.splitlines()) == 1 and what in err, err
-        assert "ur5 arm's open hand (0.055 m" in err
-    assert not (tmp_path / "e").exists() and not (tmp_path / "d").exists()
+    assert main(["exact", "default", "--arm", "ur5", "--out", str(tmp_path / "e")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "target.radius: the target is 0.08 m across" in err, err
+    assert "ur5 arm's open hand (0.055 m" in err
+    assert not (tmp_path / "e").exists()
+
+
+def test_a_hand_the_training_cup_does_not_fit_gets_a_narrower_cup():
+    """The dataset's cup for each shipped arm: the training cup (8 cm) where the hand fits it (the JACO's
+    12.2 cm, the Panda's 8.0 cm within the fit tolerance), a cup 5 mm narrower than the UR5's 5.5 cm
+    plates otherwise, which the engine's width check then accepts."""
+    from ease_of_reach.arm.opening import check_target_fits
+    from ease_of_reach.blocking.dataset import DatasetConfig
+    from ease_of_reach.blocking.training_scene import TARGET, narrower_cup
+    from ease_of_reach.training import training_target
+
+    assert training_target("jaco") is None and training_target("panda") is None
+    cup = training_target("ur5")
+    assert cup == dict(TARGET, radius=0.025)
+    check_target_fits(DatasetConfig(arm="ur5", target=cup).base_scene())  # raises if it did not fit
+    assert narrower_cup(0.0509)["radius"] == 0.022 and narrower_cup(0.014) is None
+    assert "target" not in DatasetConfig(arm="ur5").to_dict()  # a training-cup dataset's manifest as before
+    assert DatasetConfig.from_dict(DatasetConfig(arm="ur5", target=cup).to_dict()).target == cup
 
 
 @pytest.mark.slow  # 12 s: dataset, train, estimate, place

@@ -683,7 +683,7 @@ def _warn_ring_cut(source: str, scene, empty_cdgt) -> None:
     print(f"{PROG}: warning: {source}: grid.cells, grid.spacing: the arm {arm.name!r} reaches the target from the "
           f"grid's edge (empty-scene CDGT up to {int(edge.max())} there, of {int(c.max())}): the {n} x {n} cells "
           f"{sp:g} m apart reach {(n - 1) * sp / 2:.2f} m from the target, the arm up to {reach:.2f} m; its ring of "
-          f"bases is cut off (grid.cells {need} at this spacing covers it)", file=sys.stderr)
+          f"bases is cut off (grid.cells {need} at this spacing covers it: --cells {need})", file=sys.stderr)
 
 
 def _cmd_dataset(args: argparse.Namespace) -> int:
@@ -949,7 +949,12 @@ def _cmd_arms(args: argparse.Namespace) -> int:
         arm = get_arm(name)
         arm.load()  # the hulls, and the home's limits and self-collision: a bad file is one line here
         ik = arm.ik()
-        models = ", ".join(shipped_models(name)) or "none (train one: docs/ARMS.md)"
+        models = ", ".join(shipped_models(name))
+        if not models:
+            from .training import arm_model_path
+
+            models = ("recheck (trained on first use, cached)" if arm_model_path(name).is_file() else
+                      "none shipped (ers estimate and ers place train one on first use: docs/ARMS.md)")
         opening, how = opening_reading(name)
         hand = f"hand opening {opening:.3f} m ({how})" if opening is not None else f"hand opening {how}"
         rows.append(f"{arm.name}: {arm.dof} joints ({len(arm.locked)} locked for IK), reach <= {ik.reach_radius:.2f} m, "
