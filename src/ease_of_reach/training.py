@@ -141,8 +141,9 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
     between its cells (:func:`~ease_of_reach.estimate.add_fine_empty`; computed on ``workers`` local
     processes, default all cores: 1.5 to 21 minutes on two cores for the default 20 x 20 dataset grid,
     the longer for an arm that reaches the cup from more bases, then cached); where the engine's map is
-    not the dataset's on its cells (another seed or planner budget), the model is saved without it and
-    the summary's ``notes`` say so. ``log``: called with one line (str) as each step longer than a few
+    not the dataset's on its cells (another seed or planner budget), or where the dataset's cup is not the
+    training cup (its config's ``target``: no estimate reads that fine map), the model is saved without
+    it and the summary's ``notes`` say so. ``log``: called with one line (str) as each step longer than a few
     seconds starts; ``progress``: a bar on stderr for the fine map. A dataset of fewer than
     :func:`min_samples` samples is an :class:`ErsError` that says the minimum.
     """
@@ -219,6 +220,12 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
     t_loess = time.perf_counter() - t2
     cfg = config.to_dict()
     notes, t_fine = [], 0.0
+    if kind == "recheck" and fine and config.target is not None:
+        # every scene such an arm can grasp has another target than the training cup (estimator.own_geometry),
+        # so its estimate starts from that target's own empty map and fine map: this one would never be read
+        fine = False
+        notes.append("no fine map: the dataset's cup is a narrower one than the training cup, so every estimate "
+                     "reads its own target's empty map and fine map instead")
     if kind == "recheck" and fine:
         from .estimate import add_fine_empty
         from .scene import scene_from_dict
@@ -417,10 +424,11 @@ def model_for_arm(arm: str | None, workers: int | None = None, progress: bool = 
                        "with --model") from None
     target = training_target(arm)
     if progress:
-        cup = "" if target is None else (f" around a cup of radius {float(target['radius']):g} m, which its "
-                                         f"{_hand_opening(arm):.3g} m hand fits")
+        cup = ("then its fine map: minutes on two cores" if target is None else
+               f"around a cup of radius {float(target['radius']):g} m, which its {_hand_opening(arm):.3g} m hand fits: "
+               "a minute or two on two cores")
         print(f"ers: no model ships for the arm {d.name!r}: training one once ({AUTO_SAMPLES} single-obstacle "
-              f"samples{cup}, then its fine map: minutes on two cores), kept in {path.parent}", file=sys.stderr)
+              f"samples, {cup}), kept in {path.parent}", file=sys.stderr)
     config = DatasetConfig(samples=AUTO_SAMPLES, arm=os.fspath(d.source), target=target)
     run_dataset(data, config, workers=workers, resume=manifest_path(data).exists(), progress=progress)
     train(data, path, arm=os.fspath(d.source), fine=True, workers=workers, progress=progress,
