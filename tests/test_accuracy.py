@@ -93,3 +93,31 @@ def test_a_shifted_scene_is_new_to_the_memos_and_gives_the_same_map(scene):
     one = shifted(scene, which={0})
     assert one.obstacles[0].position != scene.obstacles[0].position and list(one.obstacles[1:]) == list(scene.obstacles[1:])
     np.testing.assert_array_equal(estimate(a).ers, estimate(scene).ers)
+
+
+@pytest.mark.slow  # about a minute on 2 cores: the UR5's own empty map of the bottle and its other IK branches
+def test_ur5_estimate_accuracy_on_a_bottle_its_plates_fit(cache_root):
+    """The shipped UR5 estimate against its exact map on a scene its 5.5 cm plates can grasp: a bottle
+    5 cm across and three obstacles around it (``benchmarks/ur5_bottle_are.py``'s ``bottle2``) on 8 x 8
+    cells 0.1 m apart: ARE at most 0.01 and no Type 3 cell.
+
+    The UR5's former model (1300 samples on the 8 cm cup its plates cannot grasp, trained before the
+    arm's body was checked at the cached grasps) gave ARE 0.083 with 16 Type 3 cells on this scene's
+    12 x 12 cells; the model trained around a 5 cm cup (25 samples, 2026-12-24) 0.0062 with none.
+    """
+    from ease_of_reach.estimate import estimate
+    from ease_of_reach.scene import scene_from_dict
+
+    scene = scene_from_dict({
+        "table": {"height": 0.75, "footprint": {"center": [0.4, 0.0], "size": [0.9, 1.4], "yaw": 0.0}},
+        "target": {"position": [0.0, 0.0], "radius": 0.025, "height": 0.15},
+        "obstacles": [{"shape": "box", "position": [0.20, -0.05], "size": [0.12, 0.20, 0.30], "yaw": 0.0},
+                      {"shape": "cylinder", "position": [-0.02, -0.20], "radius": 0.05, "height": 0.22},
+                      {"shape": "box", "position": [0.05, 0.22], "size": [0.14, 0.14, 0.14], "yaw": 0.6}],
+        "grid": GRID, "arm": {"name": "ur5"}})
+    exact = compute_exact(scene, ExactOptions(), seed=0, workers=1, progress=False, cache_dir=cache_root).map
+    assert exact.cdgt_max_empty == 17 and (exact.ers > 0).sum() >= 30
+    est = estimate(scene)
+    acc = accuracy(est.ers, exact.ers)
+    assert acc.type3 == 0, acc
+    assert acc.are <= 0.01, acc
