@@ -144,6 +144,9 @@ def test_ers_arms_shows_the_hands_opening_and_how_it_was_found(tmp_path, capsys)
     assert "hand opening 0.070 m (the arm file's tcp.opening)" in rows["ur10o"]
     # a flange has no gap between fingers: the hulls read none (not the 2 mm between its discs' edges)
     assert "hand opening not read: the hand's foremost geometry spans the closing axis" in rows["ur10"]
+    # no model ships for an arm file: the first ers place / estimate trains one, and ers arms says so
+    assert "models: none shipped (ers estimate and ers place train one on first use" in rows["ur10"]
+    assert "models: recheck, eq4" in rows["ur5"]
 
 
 def test_a_flange_without_fingers_refuses_no_target_and_an_opening_refuses_wider_ones(tmp_path, capsys):
