@@ -452,7 +452,7 @@ def test_training_geometry_matches_the_dataset_and_mismatches_are_reported(tmp_p
     out = tmp_path / "est"
     assert main(["estimate", str(scene_file), "--out", str(out)]) == 0
     err = capsys.readouterr().err.strip().splitlines()
-    assert sum(line.startswith("ers: warning: ") for line in err) == 2
+    assert sum(line.startswith(f"ers: warning: {scene_file}: ") for line in err) == 2  # naming the file
     assert any("exact empty-scene map of this target and mount" in line for line in err)  # computed once, said
     assert json.loads((out / "map.json").read_text())["warnings"] == msgs
 

@@ -762,12 +762,13 @@ def _write_json_atomic(path: Path, obj) -> None:
     atomic_write_text(path, json.dumps(obj, indent=1) + "\n")
 
 
-def _warn_training_mismatch(scene) -> None:
-    """One ``warning:`` line on stderr per way the scene leaves the models' training geometry."""
+def _warn_training_mismatch(scene, source: str | None = None) -> None:
+    """One ``warning:`` line on stderr per way the scene leaves the models' training geometry, after the
+    scene's file ``source`` (None: none), as every other warning about a scene's field."""
     from .estimate import training_mismatch
 
     for w in training_mismatch(scene):
-        print(f"{PROG}: warning: {w}", file=sys.stderr)
+        print(f"{PROG}: warning: " + ("" if source is None else f"{source}: ") + w, file=sys.stderr)
 
 
 def _cmd_estimate(args: argparse.Namespace) -> int:
@@ -777,7 +778,7 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
     scene = _load_scene_arg(args.scene, args.cells, args.spacing, args.arm)
     _check_out_dir(args.out)
     model = _model_arg(args.model, scene, _source(args.scene))  # a refusal first, alone
-    _warn_training_mismatch(scene)
+    _warn_training_mismatch(scene, _source(args.scene))
     if len(scene.targets) > 1:
         from .targets import estimate_targets
 
@@ -802,7 +803,7 @@ def _cmd_place(args: argparse.Namespace) -> int:
     scene = _load_scene_arg(args.scene, None, None, args.arm)
     _check_out_dir(args.out)
     model = _model_arg(args.model, scene, _source(args.scene))  # a refusal first, alone
-    _warn_training_mismatch(scene)
+    _warn_training_mismatch(scene, _source(args.scene))
     opts = PlacementOptions() if args.sigma is None else replace(PlacementOptions(), localisation_sigma=args.sigma)
     if args.distance_weight is not None:
         if scene.wheelchair.start is None:
