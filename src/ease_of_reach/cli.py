@@ -683,7 +683,7 @@ def _warn_ring_cut(source: str, scene, empty_cdgt) -> None:
     print(f"{PROG}: warning: {source}: grid.cells, grid.spacing: the arm {arm.name!r} reaches the target from the "
           f"grid's edge (empty-scene CDGT up to {int(edge.max())} there, of {int(c.max())}): the {n} x {n} cells "
           f"{sp:g} m apart reach {(n - 1) * sp / 2:.2f} m from the target, the arm up to {reach:.2f} m; its ring of "
-          f"bases is cut off (grid.cells {need} at this spacing covers it)", file=sys.stderr)
+          f"bases is cut off (grid.cells {need} at this spacing covers it: --cells {need})", file=sys.stderr)
 
 
 def _cmd_dataset(args: argparse.Namespace) -> int:
@@ -708,14 +708,17 @@ def _cmd_dataset(args: argparse.Namespace) -> int:
     _check_arm(base)
     from .arm.catalog import describe_arm
     from .arm.opening import check_target_fits, hand_opening
+    from .training import training_target
 
-    try:
-        check_target_fits(base, "dataset")  # the dataset's cup must fit the arm's hand
-    except ErsError:
-        raise ErsError(f"--arm: the dataset's cup is {2 * base.target.radius:.3g} m across, wider than the "
-                       f"{describe_arm(base.arm.name).name} arm's open hand ({hand_opening(base.arm.name):.3g} m, "
-                       "`ers arms` shows it): no dataset, so no model, can be made for this arm yet (the "
-                       "training cup cannot be changed); ers exact maps targets it fits (docs/ARMS.md)") from None
+    target = training_target(base.arm.name)  # a hand the training cup does not fit: a narrower cup
+    if target is not None:
+        config = replace(config, target=target)
+        base = config.base_scene()
+        if not args.no_progress:
+            print(f"ers: the training cup (0.08 m across) does not fit the {describe_arm(base.arm.name).name} arm's "
+                  f"open hand ({hand_opening(base.arm.name):.3g} m): the samples stand around a cup of radius "
+                  f"{float(target['radius']):g} m", file=sys.stderr)
+    check_target_fits(base, "dataset")  # the dataset's cup fits the arm's hand
     cache_dir = os.fspath(args.cache_dir.resolve()) if args.cache_dir is not None else None
     result = run_dataset(args.out, config, workers=args.workers, scheduler=args.scheduler,
                          resume=args.resume, progress=not args.no_progress, cache_dir=cache_dir)
@@ -759,12 +762,13 @@ def _write_json_atomic(path: Path, obj) -> None:
     atomic_write_text(path, json.dumps(obj, indent=1) + "\n")
 
 
-def _warn_training_mismatch(scene) -> None:
-    """One ``warning:`` line on stderr per way the scene leaves the models' training geometry."""
+def _warn_training_mismatch(scene, source: str | None = None) -> None:
+    """One ``warning:`` line on stderr per way the scene leaves the models' training geometry, after the
+    scene's file ``source`` (None: none), as every other warning about a scene's field."""
     from .estimate import training_mismatch
 
     for w in training_mismatch(scene):
-        print(f"{PROG}: warning: {w}", file=sys.stderr)
+        print(f"{PROG}: warning: " + ("" if source is None else f"{source}: ") + w, file=sys.stderr)
 
 
 def _cmd_estimate(args: argparse.Namespace) -> int:
@@ -774,7 +778,7 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
     scene = _load_scene_arg(args.scene, args.cells, args.spacing, args.arm)
     _check_out_dir(args.out)
     model = _model_arg(args.model, scene, _source(args.scene))  # a refusal first, alone
-    _warn_training_mismatch(scene)
+    _warn_training_mismatch(scene, _source(args.scene))
     if len(scene.targets) > 1:
         from .targets import estimate_targets
 
@@ -799,7 +803,7 @@ def _cmd_place(args: argparse.Namespace) -> int:
     scene = _load_scene_arg(args.scene, None, None, args.arm)
     _check_out_dir(args.out)
     model = _model_arg(args.model, scene, _source(args.scene))  # a refusal first, alone
-    _warn_training_mismatch(scene)
+    _warn_training_mismatch(scene, _source(args.scene))
     opts = PlacementOptions() if args.sigma is None else replace(PlacementOptions(), localisation_sigma=args.sigma)
     if args.distance_weight is not None:
         if scene.wheelchair.start is None:
@@ -946,7 +950,12 @@ def _cmd_arms(args: argparse.Namespace) -> int:
         arm = get_arm(name)
         arm.load()  # the hulls, and the home's limits and self-collision: a bad file is one line here
         ik = arm.ik()
-        models = ", ".join(shipped_models(name)) or "none (train one: docs/ARMS.md)"
+        models = ", ".join(shipped_models(name))
+        if not models:
+            from .training import arm_model_path
+
+            models = ("recheck (trained on first use, cached)" if arm_model_path(name).is_file() else
+                      "none shipped (ers estimate and ers place train one on first use: docs/ARMS.md)")
         opening, how = opening_reading(name)
         hand = f"hand opening {opening:.3f} m ({how})" if opening is not None else f"hand opening {how}"
         kind, why = arm.ik_choice

@@ -141,8 +141,9 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
     between its cells (:func:`~ease_of_reach.estimate.add_fine_empty`; computed on ``workers`` local
     processes, default all cores: 1.5 to 21 minutes on two cores for the default 20 x 20 dataset grid,
     the longer for an arm that reaches the cup from more bases, then cached); where the engine's map is
-    not the dataset's on its cells (another seed or planner budget), the model is saved without it and
-    the summary's ``notes`` say so. ``log``: called with one line (str) as each step longer than a few
+    not the dataset's on its cells (another seed or planner budget), or where the dataset's cup is not the
+    training cup (its config's ``target``: no estimate reads that fine map), the model is saved without
+    it and the summary's ``notes`` say so. ``log``: called with one line (str) as each step longer than a few
     seconds starts; ``progress``: a bar on stderr for the fine map. A dataset of fewer than
     :func:`min_samples` samples is an :class:`ErsError` that says the minimum.
     """
@@ -204,7 +205,7 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
                            "or train --kind eq4)")
         try:
             model = DirectionalModel(span=float(span)).fit(samples, config.options.to_dict(), arm=config.arm,
-                                                           ring=ring, body=True)
+                                                           ring=ring, body=True, target=config.target)
         except ValueError as e:
             raise ErsError(f"{dataset_dir}: cannot fit the directional model: {e}") from None
         gaussian = model.gaussian
@@ -218,12 +219,19 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
     t_loess = time.perf_counter() - t2
     cfg = config.to_dict()
     notes, t_fine = [], 0.0
+    if kind == "recheck" and fine and config.target is not None:
+        # every scene such an arm can grasp has another target than the training cup (estimator.own_geometry),
+        # so its estimate starts from that target's own empty map and fine map: this one would never be read
+        fine = False
+        notes.append("no fine map: the dataset's cup is a narrower one than the training cup, so every estimate "
+                     "reads its own target's empty map and fine map instead")
     if kind == "recheck" and fine:
         from .estimate import add_fine_empty
         from .scene import scene_from_dict
 
         t3 = time.perf_counter()
-        geometry = scene_from_dict(training_scene_dict(cells=cfg["cells"], spacing=cfg["spacing"], arm=config.arm))
+        geometry = scene_from_dict(training_scene_dict(cells=cfg["cells"], spacing=cfg["spacing"], arm=config.arm,
+                                                       target=config.target))
         _compute_fine_map(model, geometry, workers, progress, say)
         try:
             model = add_fine_empty(model, geometry, progress=False)
@@ -240,6 +248,8 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
                 "base_ring": ring,
                 "hand_opening": _hand_opening(config.arm)},
         "grid": {"cells": cfg["cells"], "spacing": cfg["spacing"]},
+        # the dataset's own cup where the training cup does not fit the arm's hand (absent: that cup)
+        **({} if config.target is None else {"target": dict(config.target)}),
         "planner": cfg["options"],
         "seed": cfg["seed"],
         "distance_range": cfg["distance_range"],
@@ -352,12 +362,36 @@ AUTO_SAMPLES = 8
 
 def arm_model_path(arm: str | None) -> Path:
     """Where :func:`model_for_arm` keeps the model of arm ``arm`` (a name or arm file): the cache's
-    ``models/<name>-<identity>/model.json``, keyed by the arm's identity (its URDF and arm file)."""
+    ``models/<name>-<identity>/model.json``, keyed by the arm's identity (its URDF and arm file); for a
+    hand the training cup does not fit (:func:`training_target`), ``<name>-<identity>-r<radius in mm>``."""
     from .arm.catalog import describe_arm
     from .fileio import default_cache_dir
 
     d = describe_arm(arm)
-    return default_cache_dir() / "models" / f"{d.name}-{d.identity_sha256[:16]}" / "model.json"
+    target = training_target(arm)
+    cup = "" if target is None else f"-r{1000 * float(target['radius']):g}"
+    return default_cache_dir() / "models" / f"{d.name}-{d.identity_sha256[:16]}{cup}" / "model.json"
+
+
+def training_target(arm: str | None) -> dict | None:
+    """The cup a dataset of arm ``arm`` (a name or arm file) is drawn around: None, the training cup
+    (:data:`~ease_of_reach.blocking.training_scene.TARGET`, 8 cm across), where it fits the arm's open
+    hand; else a cup of its height a little narrower than the hand
+    (:func:`~ease_of_reach.blocking.training_scene.narrower_cup`: the UR3's and UR5's 5.5 cm plates, a cup
+    of radius 0.025 m). An :class:`ErsError` where the hand is too narrow for any cup. m."""
+    from .arm.opening import fits
+    from .blocking.training_scene import TARGET, narrower_cup
+
+    opening = _hand_opening(arm)
+    if fits(2.0 * float(TARGET["radius"]), opening):
+        return None
+    target = narrower_cup(opening)
+    if target is None:
+        from .arm.catalog import describe_arm
+
+        raise ErsError(f"--arm: the {describe_arm(arm).name} arm's open hand ({opening:.3g} m, `ers arms` shows it) "
+                       "is too narrow for a dataset's cup: no model can be made for it (tcp.opening, docs/ARMS.md)")
+    return target
 
 
 def model_for_arm(arm: str | None, workers: int | None = None, progress: bool = True) -> Path:
@@ -365,7 +399,8 @@ def model_for_arm(arm: str | None, workers: int | None = None, progress: bool = 
     model ships: from the cache (:func:`arm_model_path`), else trained once on first use (a dataset of
     :data:`AUTO_SAMPLES` samples on ``workers`` local processes, default all cores, then :func:`train`
     with its fine map), saying so on stderr. Interrupted, it resumes from the samples already done. An
-    :class:`ErsError` where the arm cannot be trained on the dataset's cup (e.g. its hand is narrower)."""
+    :class:`ErsError` where the arm's hand fits no dataset's cup (:func:`training_target`: a hand the
+    training cup does not fit is trained around a narrower one)."""
     import os
     import sys
     import tempfile
@@ -386,10 +421,14 @@ def model_for_arm(arm: str | None, workers: int | None = None, progress: bool = 
         raise ErsError(f"{data}: cannot keep a trained model for the arm {d.name!r} there ({exc.strerror or exc}): set "
                        f"ERS_CACHE_DIR to a folder you can write, or train one yourself (docs/ARMS.md) and give it "
                        "with --model") from None
+    target = training_target(arm)
     if progress:
+        cup = ("then its fine map: minutes on two cores" if target is None else
+               f"around a cup of radius {float(target['radius']):g} m, which its {_hand_opening(arm):.3g} m hand fits: "
+               "a minute or two on two cores")
         print(f"ers: no model ships for the arm {d.name!r}: training one once ({AUTO_SAMPLES} single-obstacle "
-              f"samples, then its fine map: minutes on two cores), kept in {path.parent}", file=sys.stderr)
-    config = DatasetConfig(samples=AUTO_SAMPLES, arm=os.fspath(d.source))
+              f"samples, {cup}), kept in {path.parent}", file=sys.stderr)
+    config = DatasetConfig(samples=AUTO_SAMPLES, arm=os.fspath(d.source), target=target)
     run_dataset(data, config, workers=workers, resume=manifest_path(data).exists(), progress=progress)
     train(data, path, arm=os.fspath(d.source), fine=True, workers=workers, progress=progress,
           log=(lambda line: print(f"ers: train: {line}", file=sys.stderr, flush=True)) if progress else None)

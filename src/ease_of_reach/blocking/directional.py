@@ -451,7 +451,7 @@ GAUSSIAN_A_MAX = 1.5
 
 
 def sample_terms(sample: dict, options: dict, rounds: int = 2, plateau: bool = True, arm: str | None = None,
-                 ring: dict | None = None, gaussian: bool = True) -> dict:
+                 ring: dict | None = None, gaussian: bool = True, target: dict | None = None) -> dict:
     """One sample's learned terms given its hand sweeps: h (17,), their cell counts n (17,), A, σ, the
     hand's sweeps ``hand`` and ``rmse``, the RMSE of the sample's ERS map as these terms reproduce it.
 
@@ -465,7 +465,8 @@ def sample_terms(sample: dict, options: dict, rounds: int = 2, plateau: bool = T
     Gaussian's fits: without it the Gaussian is widened to cover the cube's own footprint, and the
     estimate, which zeroes that footprint too, then blocks a ring of bases around the obstacle twice.
 
-    ``gaussian=False``: no Gaussian (A = 0), h fitted on every available cell at once.
+    ``gaussian=False``: no Gaussian (A = 0), h fitted on every available cell at once. ``target``: the
+    dataset's cup (its config's ``target``; None: the training cup), which the hand's sweep stops at.
     """
     if sample.get("status") is None:
         raise ErsError(f"sample {sample['index']}: no per-direction statuses (a version-1 dataset: "
@@ -479,8 +480,9 @@ def sample_terms(sample: dict, options: dict, rounds: int = 2, plateau: bool = T
     r2 = (X - o[0]) ** 2 + (Y - o[1]) ** 2
     scene = scene_from_dict(training_scene_dict([{"shape": "box", "position": [float(o[0]), float(o[1])],
                                                   "size": [float(sample["size"])] * 3,
-                                                  "yaw": float(sample["bearing"])}], arm=arm))
-    Hcols = hand_blocked(scene, options["padding"], options["standoff"], options["approach_step"])[0]
+                                                  "yaw": float(sample["bearing"])}], arm=arm, target=target))
+    Hcols = hand_blocked(scene, options["padding"], options["standoff"], options["approach_step"],
+                         sweep=_training_sweep(options, arm, target))[0]
     H = np.zeros_like(F)
     H[:TOP] = Hcols[:TOP, None, None]
     H[TOP] = Hcols[TOP + top_bin(np.arctan2(Y, X))]
@@ -558,7 +560,8 @@ class DirectionalModel:
     # -- fitting -------------------------------------------------------------------------------------
     def fit(self, samples: list[dict], options: dict, terms: list[dict] | None = None,
             arm: str | None = None, ring: dict | None = None, body: bool = False,
-            gaussian: bool | None = None, alternatives: bool = True) -> "DirectionalModel":
+            gaussian: bool | None = None, alternatives: bool = True, target: dict | None = None
+            ) -> "DirectionalModel":
         """Build the model from single-obstacle samples (with per-direction statuses); ``options``: the
         engine's padding, standoff and approach_step (m).
 
@@ -571,15 +574,17 @@ class DirectionalModel:
         model without the body check: the plateau h and (``gaussian``, default True there) the Gaussian
         part g learned from the samples. ``terms``: precomputed :func:`sample_terms` (that model only).
         ``ring``: the base ring the learned terms are fitted with (default: the arm's own,
-        :func:`~ease_of_reach.blocking.footprint.base_ring_of`)."""
+        :func:`~ease_of_reach.blocking.footprint.base_ring_of`). ``target``: the dataset's cup (its config's
+        ``target``, a scene's target entry; None: the training cup), recorded as ``provenance_["target"]``
+        (the cached grasps and the hand's sweep are that cup's)."""
         if not samples:
             raise ValueError("no samples")
         s0 = samples[0]
         self.options = {k: float(options[k]) for k in ("padding", "standoff", "approach_step")}
-        self.sweep_ = urdf_sweep(self.options["standoff"], self.options["approach_step"], arm)  # as sample_terms
+        self.sweep_ = _training_sweep(self.options, arm, target)  # as sample_terms
         self.empty = DirectionalEmpty(s0["x"], s0["y"], np.moveaxis(s0["empty_status"] == 0, -1, 0),
                                       int(s0["cdgt_max_empty"]))
-        self.provenance_ = {"arm": {"name": arm}}
+        self.provenance_ = {"arm": {"name": arm}, **({} if target is None else {"target": dict(target)})}
         self.body_check, self.alternatives = False, False
         self.n_samples_ = len(samples)
         if body and terms is None:
@@ -591,7 +596,7 @@ class DirectionalModel:
                 self.memo.put("bodies", "grasps", bodies)
                 self.fit_summary_ = {"cached_grasps": len(bodies),
                                      "other_branches": 0 if bodies.alternatives is None else len(bodies.alternatives.group)}
-                self.provenance_ = {}
+                self.provenance_ = {} if target is None else {"target": dict(target)}
                 return self
         if terms is None:
             if ring is None:
@@ -599,7 +604,7 @@ class DirectionalModel:
 
                 ring = base_ring_of(load_arm(arm))
             gaussian = True if gaussian is None else bool(gaussian)
-            terms = [sample_terms(s, options, arm=arm, ring=ring, gaussian=gaussian) for s in samples]
+            terms = [sample_terms(s, options, arm=arm, ring=ring, gaussian=gaussian, target=target) for s in samples]
         elif gaussian is None:  # terms of sample_terms(gaussian=False) have A = 0 throughout: no Gaussian
             gaussian = any(float(t["A"]) > 0.0 for t in terms)
         r = np.array([s["distance"] for s in samples])
@@ -987,6 +992,17 @@ class DirectionalModel:
         return cls.from_dict(read_json(path), source=str(Path(path)))
 
 
+def _training_sweep(options: dict, arm: str | None, target: dict | None) -> HandSweep:
+    """The hand's sweep of arm ``arm`` for the engine ``options`` (standoff, approach_step, m), stopping at
+    a dataset's cup ``target`` (None: the training cup, the sweep a model file carries)."""
+    from .hand import sweep_target_key
+
+    key = None
+    if target is not None:
+        key = sweep_target_key(scene_from_dict(training_scene_dict(arm=arm, target=target)))
+    return urdf_sweep(float(options["standoff"]), float(options["approach_step"]), arm, key)
+
+
 def body_of(model: "DirectionalModel", alternatives: bool | None = None):
     """The :class:`~ease_of_reach.blocking.body.GraspBodies` of ``model``'s empty map: the exact engine's
     records of the empty scene the map is of (a model specialised to a scene's own target or mount,
@@ -1006,7 +1022,11 @@ def body_of(model: "DirectionalModel", alternatives: bool | None = None):
     dx, dy = model.empty.dx, model.empty.dy
     if key is None:
         arm = ((model.provenance_ or {}).get("arm") or {}).get("name")
-        scene = empty_scene_for(load_default_scene().with_arm(arm), len(dx), round(float(dx[1] - dx[0]), 9))
+        base = load_default_scene().with_arm(arm)
+        target = (model.provenance_ or {}).get("target")  # a dataset's own, narrower cup
+        if target is not None:
+            base = scene_from_dict({**base.to_dict(), "target": dict(target)})
+        scene = empty_scene_for(base, len(dx), round(float(dx[1] - dx[0]), 9))
         key = (json.dumps(scene.to_dict(), sort_keys=True),
                json.dumps({k: float(v) for k, v in model.options.items()}, sort_keys=True))
     scene = scene_from_dict(json.loads(key[0]), source="<empty scene>")
