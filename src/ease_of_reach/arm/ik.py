@@ -96,6 +96,20 @@ class Redundancy:
     max_refined: int | None = None
 
 
+def zero_pose_screws(model: pin.Model, ee_frame_id: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(axes, points, base_T_ee0)`` of a chain of revolute joints at q = 0, base frame: (dof, 3) unit
+    joint axes, (dof, 3) points on them (the joints' origins, m), and the end-effector frame's pose
+    (4, 4): the screws both IKs (:class:`ArmIK`, :class:`~ease_of_reach.arm.numeric_ik.NumericIK`) build on."""
+    data = model.createData()
+    q0 = np.zeros(model.nq)
+    pin.computeJointJacobians(model, data, q0)
+    pin.framesForwardKinematics(model, data, q0)
+    H = data.J[3:, [model.idx_vs[i] for i in range(1, model.njoints)]]
+    axes = (H / np.linalg.norm(H, axis=0)).T.copy()
+    points = np.array([data.oMi[i].translation for i in range(1, model.njoints)])
+    return axes, points, data.oMf[ee_frame_id].homogeneous.copy()
+
+
 class ArmIK:
     """Analytical IK (EAIK) of an arm's pinocchio model, every solution verified by forward kinematics."""
 
@@ -144,16 +158,8 @@ class ArmIK:
             raise IkError(f"{where}: {self.dof} joints with {len(locked)} locked{also} leave "
                           f"{self.dof - len(locked) - len(searched)} to solve; the analytical IK needs exactly 6 "
                           "(lock joints of a 7-DOF arm, or search one: redundancy)")
-        data = model.createData()
-        q0 = np.zeros(model.nq)
-        pin.computeJointJacobians(model, data, q0)
-        pin.framesForwardKinematics(model, data, q0)
-        H = data.J[3:, [model.idx_vs[i] for i in range(1, model.njoints)]]
-        #: (dof, 3) unit joint axes and (dof, 3) joint origins at q = 0, base frame.
-        self.axes = (H / np.linalg.norm(H, axis=0)).T.copy()
-        self.points = np.array([data.oMi[i].translation for i in range(1, model.njoints)])
-        #: base_T_ee at q = 0.
-        self.base_T_ee0 = data.oMf[ee_frame_id].homogeneous.copy()
+        #: (dof, 3) unit joint axes and (dof, 3) joint origins at q = 0, base frame; base_T_ee at q = 0.
+        self.axes, self.points, self.base_T_ee0 = zero_pose_screws(model, ee_frame_id)
         ee0 = self.base_T_ee0[:3, 3]
         P = np.column_stack([self.points[0], *np.diff(self.points, axis=0), ee0 - self.points[-1]])
         combos = list(itertools.product(*[[(j, v) for v in values] for j, values in locked]))

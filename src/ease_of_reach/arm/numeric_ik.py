@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .ik import IkError, IkSolutions, _axis_chain
+from .ik import IkError, IkSolutions, _axis_chain, zero_pose_screws
 
 _TWO_PI = 2.0 * np.pi
 _REVOLUTE = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned")
@@ -90,16 +90,8 @@ class NumericIK:
                               "joints can be solved (load continuous joints as revolute)")
         self.lower = np.array(model.lowerPositionLimit, dtype=float)
         self.upper = np.array(model.upperPositionLimit, dtype=float)
-        data = model.createData()
-        q0 = np.zeros(model.nq)
-        pin.computeJointJacobians(model, data, q0)
-        pin.framesForwardKinematics(model, data, q0)
-        H = data.J[3:, [model.idx_vs[i] for i in range(1, model.njoints)]]
-        #: (dof, 3) unit joint axes and (dof, 3) joint origins at q = 0, base frame.
-        self.axes = (H / np.linalg.norm(H, axis=0)).T.copy()
-        self.points = np.array([data.oMi[i].translation for i in range(1, model.njoints)])
-        #: base_T_ee at q = 0.
-        self.base_T_ee0 = data.oMf[ee_frame_id].homogeneous.copy()
+        #: (dof, 3) unit joint axes and (dof, 3) joint origins at q = 0, base frame; base_T_ee at q = 0.
+        self.axes, self.points, self.base_T_ee0 = zero_pose_screws(model, ee_frame_id)
         self._screw = []  # per joint: K = [a]x, K², K r, K² r (r: the joint's origin at q = 0)
         for a, r in zip(self.axes, self.points):
             K = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
@@ -113,6 +105,7 @@ class NumericIK:
         #: (restarts, dof) rad: the random starts, the same for every pose.
         self.starts = rng.uniform(self.lower, self.upper, size=(self.restarts, self.dof))
         # The product of exponentials must be the model's kinematics (a serial chain to the grasp frame).
+        data = model.createData()
         for q in rng.uniform(self.lower, self.upper, size=(3, self.dof)):
             pin.framesForwardKinematics(model, data, q)
             if not np.allclose(self.fk(q)[0], data.oMf[ee_frame_id].homogeneous, atol=1e-9):
