@@ -199,3 +199,20 @@ def test_a_five_joint_arm_is_solved_numerically_with_ik_numeric(tmp_path):
     d.update(obstacles=[], grid={"cells": 2, "spacing": 0.3}, arm={**d["arm"], "name": str(f)})
     ev = CellEvaluator(scene_from_dict(d), ExactOptions())
     assert ev.contact.geoms == [] and ev.contact_stop(0, 0.0) == 0.0
+
+
+def test_first_use_training_of_a_numerical_ik_arm_says_hours(tmp_path, monkeypatch, capsys):
+    """The first use of an arm with no model trains one and says how long: hours for an arm whose IK
+    is numerical (the xArm7), not the minutes of an analytical one. (The dataset and the training are
+    stood in for: they have tests of their own.)"""
+    from ease_of_reach import training
+    from ease_of_reach.blocking import dataset
+
+    monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path))
+    calls = []
+    monkeypatch.setattr(dataset, "run_dataset", lambda out, config, **kw: calls.append("dataset"))
+    monkeypatch.setattr(training, "train", lambda *a, **kw: calls.append("train"))
+    training.model_for_arm("xarm7", progress=True)
+    err = capsys.readouterr().err
+    assert "training one once" in err and "hours on two cores, its IK being numerical" in err, err
+    assert calls == ["dataset", "train"]

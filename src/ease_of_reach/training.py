@@ -423,9 +423,14 @@ def model_for_arm(arm: str | None, workers: int | None = None, progress: bool = 
                        "with --model") from None
     target = training_target(arm)
     if progress:
-        cup = ("then its fine map: minutes on two cores" if target is None else
-               f"around a cup of radius {float(target['radius']):g} m, which its {_hand_opening(arm):.3g} m hand fits: "
-               "a minute or two on two cores")
+        from .arm.model import get_arm
+
+        # the numerical IK (docs/ARMS.md) costs about 10 ms a pose against the analytical one's 20 µs
+        numeric = get_arm(os.fspath(d.source)).ik_choice[0] == "numerical"
+        cup = ("then its fine map" if target is None else
+               f"around a cup of radius {float(target['radius']):g} m, which its {_hand_opening(arm):.3g} m hand fits")
+        cup += (": hours on two cores, its IK being numerical" if numeric else
+                ": minutes on two cores" if target is None else ": a minute or two on two cores")
         print(f"ers: no model ships for the arm {d.name!r}: training one once ({AUTO_SAMPLES} single-obstacle "
               f"samples, {cup}), kept in {path.parent}", file=sys.stderr)
     config = DatasetConfig(samples=AUTO_SAMPLES, arm=os.fspath(d.source), target=target)
