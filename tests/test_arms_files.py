@@ -297,6 +297,13 @@ def test_a_grid_that_cuts_the_arms_ring_off_is_a_warning_naming_its_fields(tmp_p
     assert main(["exact", "default", "--cells", "3", "--spacing", "0.3", "--out", str(tmp_path / "e"), "--workers",
                  "1", "--no-progress", "--cache-dir", str(tmp_path / "cache")]) == 0
     assert "grid.cells, grid.spacing: the arm 'jaco' reaches the target from the grid's edge" in capsys.readouterr().err
+    # ers estimate and ers place say it from the estimate: 8 x 8 cells 0.1 m apart (0.35 m each way) hold the
+    # best cell on their edge; the default grid does not warn
+    assert main(["estimate", "default", "--cells", "8", "--spacing", "0.1", "--out", str(tmp_path / "s")]) == 0
+    err = capsys.readouterr().err
+    assert "reaches the target from the grid's edge (ERS_est up to 0.80 there, of 0.80)" in err, err
+    assert main(["estimate", "default", "--out", str(tmp_path / "d")]) == 0
+    assert "grid's edge" not in capsys.readouterr().err
 
 
 def test_an_arm_with_no_model_is_trained_for_once_on_first_use(user_arm, cache, tmp_path, capsys, monkeypatch):

@@ -663,14 +663,16 @@ def _cmd_exact(args: argparse.Namespace) -> int:
 RING_CUT_SHARE = 0.5
 
 
-def _warn_ring_cut(source: str, scene, empty_cdgt) -> None:
+def _warn_ring_cut(source: str, scene, empty_cdgt, what: str = "empty-scene CDGT", fmt: str = "{:.0f}",
+                   option: bool = True) -> None:
     """A ``warning:`` line when the arm reaches the target well (:data:`RING_CUT_SHARE`) from a cell on the
-    grid's edge in the empty scene (``empty_cdgt`` (ny, nx)): its ring of bases goes on beyond the grid,
-    and so may the best base."""
+    grid's edge (``empty_cdgt`` (ny, nx): the empty scene's CDGT, or another map whose values say so, e.g.
+    an estimate's ERS, ``what`` naming it, ``fmt`` its numbers): its ring of bases goes on beyond the
+    grid, and so may the best base. ``option``: the command has ``--cells`` (named too)."""
     from .arm.model import get_arm
     from .grasps import grasp_point
 
-    c = np.asarray(empty_cdgt)
+    c = np.asarray(empty_cdgt, dtype=float)
     if c.size == 0:
         return
     edge = np.concatenate([c[0], c[-1], c[:, 0], c[:, -1]])
@@ -681,9 +683,10 @@ def _warn_ring_cut(source: str, scene, empty_cdgt) -> None:
     sp, n = scene.grid.spacing, scene.grid.cells
     need = int(np.ceil(2 * reach / sp - 1e-9)) + 1
     print(f"{PROG}: warning: {source}: grid.cells, grid.spacing: the arm {arm.name!r} reaches the target from the "
-          f"grid's edge (empty-scene CDGT up to {int(edge.max())} there, of {int(c.max())}): the {n} x {n} cells "
+          f"grid's edge ({what} up to {fmt.format(edge.max())} there, of {fmt.format(c.max())}): the {n} x {n} cells "
           f"{sp:g} m apart reach {(n - 1) * sp / 2:.2f} m from the target, the arm up to {reach:.2f} m; its ring of "
-          f"bases is cut off (grid.cells {need} at this spacing covers it: --cells {need})", file=sys.stderr)
+          f"bases is cut off (grid.cells {need} at this spacing covers it{f': --cells {need}' if option else ''})",
+          file=sys.stderr)
 
 
 def _cmd_dataset(args: argparse.Namespace) -> int:
@@ -786,6 +789,7 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
         print(_targets_summary(tm, _write_target_outputs(args.out, tm, scene)))
         return 0
     m = estimate(scene, model, provenance=True)
+    _warn_ring_cut(_source(args.scene), scene, m.ers, "ERS_est", "{:.2f}")
     args.out.mkdir(parents=True, exist_ok=True)
     m.save(args.out / "map.json")
     plot_heatmap(m, scene, args.out / "heatmap.png")
@@ -824,6 +828,7 @@ def _cmd_place(args: argparse.Namespace) -> int:
         est = tm.combined if args.objective == "weighted" else replace(tm.combined, ers=tm.minimum)
     else:
         est = estimate(scene, model)
+        _warn_ring_cut(_source(args.scene), scene, est.ers, "ERS_est", "{:.2f}", option=False)
     args.out.mkdir(parents=True, exist_ok=True)
     _write_json_atomic(args.out / "place.json", report.to_dict())
     plot_placement(est, scene, result, args.out / "placement.png")
