@@ -13,7 +13,7 @@ ROOT = Path(ease_of_reach.__file__).resolve().parent
 
 #: docs/ARCHITECTURE.md's layers, bottom up: a module imports only modules of its own layer or below.
 LAYERS = [
-    ["errors", "fileio", "datafile", "grasps", "blocking.training_scene"],
+    ["errors", "memo", "fileio", "datafile", "grasps", "blocking.training_scene"],
     ["shapes", "scene", "grid", "metrics", "target_maps", "arm.catalog", "room"],
     ["arm", "planning"],
     ["exact"],

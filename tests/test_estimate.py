@@ -488,7 +488,7 @@ def test_map_json_keeps_the_unrounded_count(default_scene, tmp_path):
 
 
 def test_memo_keeps_each_kind_within_its_bound_least_recently_used_out():
-    from ease_of_reach.blocking.estimator import Memo
+    from ease_of_reach.memo import Memo
 
     m = Memo({"a": 2, "b": 1})
     calls = []

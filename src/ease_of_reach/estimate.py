@@ -26,7 +26,6 @@ import names from the module with ``from ease_of_reach.estimate import ...``. Le
 
 from __future__ import annotations
 
-import functools
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -45,6 +44,7 @@ from .errors import ErsError
 from .fileio import read_json
 from .grid import ErsMap
 from .target_maps import TargetMaps, combine
+from .memo import cached
 
 #: The files an arm's trained models ship as, in ``data/models``: ``{arm}.json`` (the grasp re-check, the
 #: default), ``{arm}-eq4.json`` (the paper's Eq. 4) and ``{arm}-empty-map.json`` (Eq. 4's empty map).
@@ -72,7 +72,7 @@ def shipped_models(arm: str | None = None) -> list[str]:
     return [k for k in ("recheck", "eq4") if shipped_model_path(arm, k).is_file()]
 
 
-@functools.lru_cache(maxsize=8)
+@cached("estimate._load_model", 8, "an estimator per model file path (its empty map, fine map and memo: MBs)")
 def _load_model(path: str) -> Estimator:
     """The estimator of a model file of either kind, told apart by its ``format``; Eq. 4 on the shipped
     empty map of the arm the model was trained for."""
@@ -153,7 +153,7 @@ def check_model_arm(model, scene) -> None:
                        f"{arm.name!r} ({arm.source}); use a model trained for it (docs/ARMS.md)")
 
 
-@functools.lru_cache(maxsize=1)
+@cached("estimate._directions", 1, "the approach directions' unit vectors for Eq. 4 (17, 3)")
 def _directions() -> np.ndarray:
     from .grasps import approach_directions
 
@@ -185,7 +185,7 @@ class EmptyMap(CupGrid):
         return cls(m, cup)
 
 
-@functools.lru_cache(maxsize=4)
+@cached("estimate.default_empty", 4, "Eq. 4's empty-scene map per arm (20 x 20 cells)")
 def default_empty(arm: str | None = None) -> EmptyMap:
     """The empty-scene map Eq. 4 subtracts from, for arm ``arm`` (a name or arm file; None: the
     default arm): the shipped ``<arm>-empty-map.json``, else the exact engine's empty-scene records of
@@ -251,7 +251,7 @@ class Eq4Estimator:
         self.provenance_ = gaussian.provenance_
         self.void_ = void
         self.specialised_from = specialised_from
-        self.memo = Memo({"own": OWN_EMPTIES})
+        self.memo = Memo({"own": OWN_EMPTIES}, name="eq4 estimator")
 
     @property
     def cell_centres(self) -> tuple[np.ndarray, np.ndarray]:
@@ -321,7 +321,7 @@ class Eq4Estimator:
         return None
 
 
-@functools.lru_cache(maxsize=16)
+@cached("estimate._own_empty_records", 16, "a scene's own exact empty map (17, n, n) per scene and engine options")
 def _own_empty_records(scene_json: str, options_json: str, progress: bool) -> tuple[np.ndarray, int]:
     """ok (17, n, n) and CDGT_max of an empty scene's exact map (from the cache, or computed and cached)."""
     import json

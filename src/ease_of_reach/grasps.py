@@ -29,9 +29,9 @@ Lengths are metres, angles radians.
 
 from __future__ import annotations
 
-import functools
 
 import numpy as np
+from .memo import cached
 
 #: Number of approach directions the paper counts (Figure 1).
 N_DIRECTIONS = 17
@@ -49,7 +49,7 @@ def approach_directions() -> np.ndarray:
     return _approach_directions().copy()
 
 
-@functools.lru_cache(maxsize=1)
+@cached("grasps._approach_directions", 1, "the 17 approach directions (17, 3), a few hundred bytes")
 def _approach_directions() -> np.ndarray:
     dirs = []
     for elevation in (0.0, np.pi / 4):
@@ -123,7 +123,7 @@ def _frame(d: np.ndarray, bearing_to_base: float, top_roll: float) -> np.ndarray
     return np.column_stack([x, y, z])
 
 
-@functools.lru_cache(maxsize=1)
+@cached("grasps._side_frames", 1, "the side and 45 degree directions' grasp frames (16, 3, 3)")
 def _side_frames() -> np.ndarray:
     """The frames (16, 3, 3) of the side and 45° directions (they do not depend on the base)."""
     out = np.array([_frame(d, 0.0, 0.0) for d in _approach_directions()[:-1]])

@@ -60,6 +60,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ErsError
+from .memo import cached
 
 __all__ = ["RoomMap", "DriveSpace", "load_room_map", "interpolate_path", "footprint_hits_cells",
            "free_room_map", "LATTICE_STEP", "YAWS", "TURN_COST"]
@@ -219,7 +220,7 @@ def _number(meta: dict, key: str, source: str, default=None) -> float:
     return float(v)
 
 
-@functools.lru_cache(maxsize=8)
+@cached("room._load_cached", 8, "a room map (its occupancy grid) per file, mtime and size")
 def _load_cached(path: str, mtime_ns: int, size: int) -> RoomMap:
     import yaml
 

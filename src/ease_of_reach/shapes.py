@@ -25,13 +25,13 @@ lowest point rests on the table top.
 
 from __future__ import annotations
 
-import functools
 import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from .memo import cached
 
 __all__ = [
     "MAX_FILE_BYTES",
@@ -82,7 +82,7 @@ def _stamp(path: str) -> tuple[str, int, int]:
     return os.path.abspath(path), st.st_mtime_ns, st.st_size
 
 
-@functools.lru_cache(maxsize=64)
+@cached("shapes._sha256", 64, "a file's SHA-256 per (path, size, mtime)")
 def _sha256(stamp: tuple[str, int, int]) -> str:
     import hashlib
 
@@ -137,7 +137,7 @@ def _load_trimesh(path: str):
     return loaded
 
 
-@functools.lru_cache(maxsize=64)
+@cached("shapes._mesh_geometry", 64, "a mesh file's geometry (hull, faces) per file stamp and scale")
 def _mesh_geometry(stamp: tuple[str, int, int], scale: float) -> MeshGeometry:
     from scipy.spatial import ConvexHull, QhullError
 
@@ -188,7 +188,7 @@ def mesh_pieces(path: str | os.PathLike[str], scale: float = 1.0, collision: str
     return list(_decomposed(_stamp(os.fspath(path)), float(scale)))
 
 
-@functools.lru_cache(maxsize=32)
+@cached("shapes._decomposed", 32, "a mesh's convex pieces per file stamp and scale")
 def _decomposed(stamp: tuple[str, int, int], scale: float) -> tuple[np.ndarray, ...]:
     import hashlib
     from importlib.metadata import version
@@ -443,7 +443,7 @@ class PointsGeometry:
         return [dict(b) for b in self.__dict__["_proxies"]]
 
 
-@functools.lru_cache(maxsize=32)
+@cached("shapes._points_geometry", 32, "a point-cloud file's voxels and clusters per file stamp, resolution and table")
 def _points_geometry(stamp: tuple[str, int, int], resolution: float, table_height: float) -> PointsGeometry:
     import warnings
 

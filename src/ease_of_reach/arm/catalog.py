@@ -21,6 +21,7 @@ from typing import Annotated, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from ..errors import ErsError
+from ..memo import cached
 
 #: A ``continuous`` joint's type attribute, whatever the attribute order or quotes.
 _CONTINUOUS = re.compile(r"""(<joint\b[^>]*?\btype\s*=\s*)(["'])continuous\2""")
@@ -403,7 +404,7 @@ class ArmDescription:
         return {"name": self.name, "urdf_sha256": self.urdf_sha256, "spec": spec}
 
 
-@functools.lru_cache(maxsize=16)
+@cached("arm.catalog._description_at", 16, "an arm file, read and validated, per resolved path")
 def _description_at(path: str) -> ArmDescription:
     spec = read_arm_spec(Path(path))
     if Path(path).parent != shipped_arms_dir().resolve():
@@ -414,7 +415,7 @@ def _description_at(path: str) -> ArmDescription:
     return ArmDescription(spec, Path(path))
 
 
-@functools.lru_cache(maxsize=32)
+@cached("arm.catalog.describe_arm", 32, "an arm file, read and validated, per name or path")
 def describe_arm(name_or_path: str | os.PathLike | None = None) -> ArmDescription:
     """The arm file a shipped name or path stands for (None: the default), read and validated; one
     object per file and process (files are read once: a process sees an arm file as it first was)."""

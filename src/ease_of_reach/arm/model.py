@@ -33,6 +33,7 @@ import numpy as np
 import pinocchio as pin
 
 from .catalog import ArmDescription, describe_arm
+from ..memo import cached
 
 #: The name of the grasp frame added to the model when ``tcp`` is not a URDF frame as it is.
 TCP_FRAME = "ers_tcp"
@@ -317,7 +318,7 @@ class Arm(ArmDescription):
               "the analytical one, docs/ARMS.md; write ik: numeric to choose it)", file=sys.stderr)
 
 
-@functools.lru_cache(maxsize=16)
+@cached("arm.model.get_arm", 16, "one Arm per shipped name or arm file (the URDF's models: MBs)")
 def get_arm(name_or_path: str | os.PathLike | None = None) -> Arm:
     """The arm a shipped name (``ers arms``) or an arm file path stands for (None: the default JACO);
     one object per name or path and process, from the spec :func:`~ease_of_reach.arm.catalog.describe_arm`
@@ -331,7 +332,7 @@ def load_arm(name_or_path: str | os.PathLike | None = None, convex: bool = True)
     return get_arm(name_or_path).load(convex=convex)
 
 
-@functools.lru_cache(maxsize=4)
+@cached("arm.model.shared_arm", 4, "one loaded arm (convex hulls) per name or arm file")
 def shared_arm(name_or_path: str | None = None) -> ArmModel:
     """One loaded arm (convex hulls) per name and process, for the readers that only read it (the exact
     engine's checkers copy its geometry; the hand's hulls and opening); ``name_or_path``: a scene's

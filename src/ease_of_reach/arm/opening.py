@@ -12,9 +12,9 @@ are metres, angles radians.
 
 from __future__ import annotations
 
-import functools
 
 import numpy as np
+from ..memo import cached
 
 #: How far behind the hand's foremost point (m, along the approach axis) its tips are read.
 TIP_DEPTH = 0.005
@@ -35,7 +35,7 @@ def fits(width: float, opening: float | None) -> bool:
 SPAN_TOL = 0.001
 
 
-@functools.lru_cache(maxsize=4)
+@cached("arm.opening.hand_geometries_ee", 4, "the hand's hull vertices in the grasp frame per arm")
 def hand_geometries_ee(arm_name: str | None = None) -> tuple[np.ndarray, ...]:
     """Hull vertices (n_i, 3) of each of the hand's geometries (every geometry on the grasp frame's
     joint, the last one), grasp frame, m; ``arm_name``: a scene's ``arm.name`` (None: the default arm)."""
@@ -62,7 +62,7 @@ def hand_vertices(arm) -> tuple[np.ndarray, ...]:
     return tuple(pts)
 
 
-@functools.lru_cache(maxsize=8)
+@cached("arm.opening.hand_opening", 8, "the open hand's gap (m) per arm")
 def hand_opening(arm_name: str | None = None) -> float | None:
     """The gap (m) between the open fingers' tips of arm ``arm_name`` (a scene's ``arm.name``; None:
     the default arm), along the grasp frame's closing axis: the arm file's ``tcp.opening`` if it gives
@@ -71,7 +71,7 @@ def hand_opening(arm_name: str | None = None) -> float | None:
     return opening_reading(arm_name)[0]
 
 
-@functools.lru_cache(maxsize=8)
+@cached("arm.opening.opening_reading", 8, "the open hand's gap and how it was read, per arm")
 def opening_reading(arm_name: str | None = None) -> tuple[float | None, str]:
     """``(opening, how)``: :func:`hand_opening` (m, or None) and how it was found, in words (what
     ``ers arms`` shows). The hulls do not tell when a tip has no geometry on one side of the closing
@@ -155,7 +155,7 @@ def check_target_fits(scene, source: str = "<scene>") -> None:
     check_widths(scene, hand_opening(scene.arm.name), source)
 
 
-@functools.lru_cache(maxsize=256)
+@cached("arm.opening._narrowest", 256, "a target's narrowest width across the fingers (m) per target")
 def _narrowest(target) -> float:
     """The target's width (m) across the fingers of its best grasp: the side and 45° directions' closing
     axes, and for a box the top grasp's (its fingers close across bearing + roll: any axis, at some base)."""

@@ -16,11 +16,11 @@ written by ``benchmarks/calibrate.py``.
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from ..memo import cached
 
 #: Bin edges on the estimated count of directions (the last bin is open).
 EDGES = (0.0, 0.25, 0.5, 1.0, 2.0, 3.0, 5.0, 8.0)
@@ -123,7 +123,7 @@ def calibration_path(arm_name: str) -> Path:
     return Path(str(files("ease_of_reach") / "data" / "models" / f"{arm_name}-calibration.json"))
 
 
-@functools.lru_cache(maxsize=16)
+@cached("blocking.calibration._load", 16, "a calibration file's JSON per path")
 def _load(path: str) -> dict:
     from ..fileio import read_json
 

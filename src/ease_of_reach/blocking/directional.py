@@ -548,7 +548,7 @@ class DirectionalModel:
         self.span = float(span)
         self.bandwidth = tuple(float(b) for b in bandwidth)
         self.prior_samples = float(prior_samples)
-        self.memo = Memo(self.MEMO_BOUNDS)
+        self.memo = Memo(self.MEMO_BOUNDS, name="directional estimator")
         #: the exact engine's empty-map cache key (scene JSON, settings JSON) of :attr:`empty` where it is a
         #: scene's own (:meth:`on_own_empty`); None: the default scene's of the model's arm and grid
         self.empty_scene_key = None

@@ -5,7 +5,7 @@ paper's Eq. 4 :class:`~ease_of_reach.estimate.Eq4Estimator`, or a third one: one
 members) reads a scene once, :meth:`Estimator.prepare`, into what its obstacles do wherever the base
 is (their features, the hand's sweep hits, the learned terms), and then evaluates any number of base
 positions from that: :meth:`Estimator.ers_at` and :meth:`Estimator.direction_survival` take a scene
-or a prepared one. :class:`CupGrid` is the interpolation both empty-scene maps use. :class:`Memo` is
+or a prepared one. :class:`CupGrid` is the interpolation both empty-scene maps use. :class:`~ease_of_reach.memo.Memo` is
 each estimator's one cache (what is kept, under which key, how many, evicted how), and
 :class:`OwnEmpty` a scene's own empty map, from which an estimator builds a new estimator for that
 scene (:meth:`Estimator.on_own_empty`).
@@ -15,12 +15,12 @@ Lengths are metres, angles radians.
 
 from __future__ import annotations
 
-import threading
-from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any, Callable, Protocol
 
 import numpy as np
+
+from ..memo import Memo
 
 
 #: How near a cell centre (in cells) a position reads that cell alone (:meth:`CupGrid.locate`).
@@ -170,78 +170,6 @@ def own_geometry(scene) -> list[str]:
 #: recently used goes first). Each holds its empty map and, once the arm's body is checked, its cached
 #: grasps' spheres (tens of MB for the JACO's 20 x 20 grid); the maps stay in the disk cache.
 OWN_EMPTIES = 4
-
-_MISSING = object()
-
-
-class Memo:
-    """One estimator's cache: what it computed once and reads again, in named kinds, each bounded.
-
-    ``bounds``: the most entries each kind keeps (``{"prepared": 64, ...}``); a new entry beyond that
-    evicts the least recently used one of its kind. A key must be hashable (an entry whose key is not,
-    e.g. a point cloud's arrays, is computed and not kept). The values are the estimator's own (arrays,
-    prepared scenes, other estimators): a kind's bound times its entries' size is its memory. One lock
-    guards the tables (the viewer's threads); a value is computed outside it, so two threads may both
-    compute one, and either result is kept (they are the same numbers).
-    """
-
-    def __init__(self, bounds: dict[str, int]):
-        self.bounds = {k: int(v) for k, v in bounds.items()}
-        self._tables = {k: OrderedDict() for k in self.bounds}
-        self._lock = threading.Lock()
-
-    def peek(self, kind: str, key, default=None):
-        """The entry of ``key`` in ``kind`` (now the most recently used), else ``default``."""
-        try:
-            hash(key)
-        except TypeError:
-            return default
-        with self._lock:
-            table = self._tables[kind]
-            got = table.get(key, _MISSING)
-            if got is _MISSING:
-                return default
-            table.move_to_end(key)
-            return got
-
-    def put(self, kind: str, key, value) -> None:
-        """Keep ``value`` under ``key`` in ``kind`` (nothing for an unhashable key), evicting beyond the bound."""
-        try:
-            hash(key)
-        except TypeError:
-            return
-        with self._lock:
-            table = self._tables[kind]
-            table[key] = value
-            table.move_to_end(key)
-            while len(table) > self.bounds[kind]:
-                table.popitem(last=False)
-
-    def get(self, kind: str, key, compute: Callable[[], Any]):
-        """The entry of ``key`` in ``kind``, computed by ``compute()`` and kept when missing."""
-        got = self.peek(kind, key, _MISSING)
-        if got is _MISSING:
-            got = compute()
-            self.put(kind, key, got)
-        return got
-
-    def size(self, kind: str) -> int:
-        """How many entries ``kind`` holds."""
-        with self._lock:
-            return len(self._tables[kind])
-
-    def clear(self) -> None:
-        """Forget everything."""
-        with self._lock:
-            for table in self._tables.values():
-                table.clear()
-
-    def __getstate__(self) -> dict:
-        return {"bounds": self.bounds}  # a copy (pickle, deepcopy) starts empty, with its own lock
-
-    def __setstate__(self, state: dict) -> None:
-        self.__init__(state["bounds"])
-
 
 @dataclass(frozen=True, eq=False)
 class OwnEmpty:

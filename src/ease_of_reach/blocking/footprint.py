@@ -20,9 +20,9 @@ Lengths are metres.
 
 from __future__ import annotations
 
-import functools
 
 import numpy as np
+from ..memo import cached
 
 #: Height (m) of the base link's ring read from its lowest point.
 RING_HEIGHT = 0.02
@@ -88,7 +88,7 @@ def _obstacle_polygon(o, padding: float) -> tuple[np.ndarray, np.ndarray] | None
     return None
 
 
-@functools.lru_cache(maxsize=8)
+@cached("blocking.footprint._ring", 8, "an obstacle ring's vertices, normals and z range per ring")
 def _ring(xy: tuple, z: tuple) -> tuple[np.ndarray, np.ndarray, tuple[float, float]]:
     """A ring's vertices (at most :data:`RING_VERTICES`, evenly picked), edge normals and z range."""
     v = np.asarray(xy, dtype=float)

@@ -27,11 +27,11 @@ relative to the grasp point (the cup's axis, half-way up the cup), world axes, m
 
 from __future__ import annotations
 
-import functools
 
 import numpy as np
 
 from ..grasps import N_DIRECTIONS, approach_directions, approach_offsets, grasp_point, grasp_poses
+from ..memo import cached
 
 #: Bearings (from the cup to the base) at which the top grasp's sweep is tabulated, over 2π.
 TOP_BINS = 36
@@ -77,7 +77,7 @@ def sweep_target_key(scene) -> str | None:
     return None if mine == fields(load_default_scene().target) else json.dumps(mine, sort_keys=True)
 
 
-@functools.lru_cache(maxsize=8)
+@cached("blocking.hand._hand_contact", 8, "the open hand's contact test against a target per arm, padding and target")
 def _hand_contact(arm_name: str | None, padding: float, target_json: str | None):
     """(the engine's :class:`~ease_of_reach.arm.contact.HandContact` of the open hand against the
     target of :func:`target_scene`, that scene's grasp point (m, world))."""
@@ -88,7 +88,7 @@ def _hand_contact(arm_name: str | None, padding: float, target_json: str | None)
     return HandContact(shared_arm(arm_name), *contact_target(scene, padding)), grasp_point(scene)
 
 
-@functools.lru_cache(maxsize=8)
+@cached("blocking.hand.contact_stops", 8, "the contact stop of each direction (17,) per arm, padding and target")
 def contact_stops(arm_name: str | None = None, padding: float = 0.01, target_json: str | None = None) -> np.ndarray:
     """The contact stop ``s*`` (m, (17,)) of every direction (the top grasp at roll 0) against the
     default scene's cup (or the target ``target_json``, :func:`target_scene`), as the exact engine
@@ -99,7 +99,7 @@ def contact_stops(arm_name: str | None = None, padding: float = 0.01, target_jso
     return np.array([hc.contact_offset(T[k, 0], D[k]) for k in range(N_DIRECTIONS)])
 
 
-@functools.lru_cache(maxsize=8)
+@cached("blocking.hand.top_contact_stops", 8, "the top grasp's contact stop per bearing bin per arm, padding and target")
 def top_contact_stops(arm_name: str | None = None, padding: float = 0.01, target_json: str | None = None) -> np.ndarray:
     """The top grasp's contact stop ``s*`` (m, (TOP_BINS,)) at roll 0 from each bearing bin of
     :data:`TOP_BINS` (as :func:`contact_stops`' last entry, which is bearing 0): the same for a
@@ -210,7 +210,7 @@ def urdf_sweep(standoff: float = 0.10, approach_step: float = 0.01, arm: str | N
     return _urdf_sweep(float(standoff), float(approach_step), arm, target_json)
 
 
-@functools.lru_cache(maxsize=8)
+@cached("blocking.hand._urdf_sweep", 8, "the hand's sweep (its hulls along the approach) per arm, standoff, step and target")
 def _urdf_sweep(standoff: float, approach_step: float, arm: str | None, target_json: str | None) -> HandSweep:
     return HandSweep.from_urdf(standoff, approach_step, arm=arm, target_json=target_json)
 
@@ -273,7 +273,7 @@ def top_clear(H_top: np.ndarray, rolls: int = 4) -> np.ndarray:
     return ((clear[lo] > 0.5) & (clear[hi] > 0.5)).any(axis=0).astype(float)
 
 
-@functools.lru_cache(maxsize=8)
+@cached("blocking.hand._roll_index", 8, "the top grasp's roll index arrays per roll count")
 def _roll_index(rolls: int) -> tuple[np.ndarray, np.ndarray]:
     """Two (rolls, TOP_BINS) index arrays: row k of each reads bin b + shift_k (mod TOP_BINS), shift_k
     = k·TOP_BINS/(2·rolls) rounded down and up (the same bin where it is whole)."""

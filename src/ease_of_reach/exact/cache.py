@@ -13,7 +13,6 @@ Lengths are metres, angles radians.
 
 from __future__ import annotations
 
-import functools
 import hashlib
 import json
 from pathlib import Path
@@ -23,6 +22,7 @@ import numpy as np
 from ..fileio import cache_warning, default_cache_dir, load_checked_npz, remove_stale_temps, save_checked_npz  # noqa: F401
 from ..grasps import N_DIRECTIONS
 from .records import ENGINE_VERSION, OK, UNREACHABLE, ExactOptions, GraspRecord
+from ..memo import cached
 
 
 #: Version of the ``.npz`` layout (part of the key): 2 added ``grasp_q``.
@@ -44,7 +44,7 @@ def library_versions() -> dict[str, str]:
     return dict(_library_versions())
 
 
-@functools.lru_cache(maxsize=1)
+@cached("exact.cache._library_versions", 1, "the versions of the libraries an empty map's key names")
 def _library_versions() -> dict[str, str]:
     from importlib.metadata import PackageNotFoundError, version
 

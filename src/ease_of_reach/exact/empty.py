@@ -8,7 +8,7 @@ the empty-map cache (:mod:`.cache`) or computed once on all cores and cached. Le
 
 from __future__ import annotations
 
-import functools
+from ..memo import cached
 
 
 def empty_scene_for(scene, cells: int, spacing: float):
@@ -41,7 +41,7 @@ def quarter_scene(scene):
     return scene_from_dict(d, source="<empty scene>")
 
 
-@functools.lru_cache(maxsize=16)
+@cached("exact.empty.empty_scene_records", 16, "an empty scene's exact records per cell, per scene and options (MBs)")
 def empty_scene_records(scene_json: str, options_json: str, progress: bool) -> dict:
     """The exact engine's records per cell of an empty scene (a scene's JSON; the engine's options as JSON,
     e.g. ``{"padding": 0.01}``, the others default): from the cache, or computed once (on all cores) and

@@ -8,7 +8,6 @@ The method and its determinism: :mod:`ease_of_reach.exact`. Lengths are metres, 
 
 from __future__ import annotations
 
-import functools
 import math
 from typing import Iterable, NamedTuple
 
@@ -23,6 +22,7 @@ from ..grasps import N_DIRECTIONS, approach_directions, approach_offsets, grasp_
 from ..arm.opening import fits, hand_opening, target_width
 from ..planning import Planner
 from .records import APPROACH_BLOCKED, IN_COLLISION, NO_PATH, OK, UNREACHABLE, ExactOptions, GraspRecord
+from ..memo import cached
 
 
 def task_seed(seed: int, ix: int, iy: int, k: int, attempt: int, roll: int = 0) -> int:
@@ -37,7 +37,7 @@ def _rz(yaw: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-@functools.lru_cache(maxsize=1024)
+@cached("exact.evaluator.bisection_order", 1024, "OMPL's bisection order of n states per n")
 def bisection_order(n: int) -> np.ndarray:
     """The indices 0..n-1 of n states along a motion in OMPL's bisection order (the middle of the
     range first, then the middles of both halves, breadth first)."""
