@@ -5,24 +5,32 @@ STAMP  := $(VENV)/.installed
 
 .PHONY: demo test test-all bench clean distclean
 
-# The environment, from nothing: a venv with the package (editable) and its extras (test; scan, for
-# `ers scene-from-points`).
-# Rebuilt only when pyproject.toml changes (the stamp file records the last install).
+# The environment, from nothing: a venv with the package (editable) and its requirements; `make test`
+# adds the extras (test; scan: `ers scene-from-points`; cluster: Dask; view: `ers view`), which
+# `make demo` does not need.
+# Rebuilt only when pyproject.toml changes (the stamp files record the last install).
 # eaik (the analytical IK) declares urchin, its URDF loader, and with it lxml, networkx, pyribbit,
 # pyglet, PyOpenGL, freetype-py and six (~77 MB) that the package never imports: it builds EAIK's
 # robot from pinocchio's screw axes and needs only numpy. pip cannot drop a dependency's dependency,
 # so the package goes in without dependencies, then eaik alone with --no-deps, then every other
-# requirement pyproject.toml pins (with the extras); `pip check` still names the missing urchin.
+# requirement pyproject.toml pins; `pip check` still names the missing urchin.
+STAMP_EXTRAS := $(VENV)/.installed-extras
+
 .venv: $(STAMP)
 
-REQUIRES = $(VENV)/bin/python -c 'import importlib.metadata as m; print(*(r.split(";")[0] for r in m.requires("ease_of_reach")), sep="\n")'
+# The requirements pyproject.toml pins: CORE=1 those without an extra, else the extras' alone.
+REQUIRES = $(VENV)/bin/python -c 'import importlib.metadata as m, sys; core = sys.argv[1] == "1"; print(*(r.split(";")[0] for r in m.requires("ease_of_reach") if ("extra ==" not in r) == core), sep="\n")'
 
 # The C kernels (src/ease_of_reach/arm/_kernels.c) are compiled by the editable install.
 $(STAMP): pyproject.toml src/ease_of_reach/arm/_kernels.c
 	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/python -m pip install --no-deps -e .
-	$(VENV)/bin/python -m pip install --no-deps $$($(REQUIRES) | grep '^eaik')
-	$(VENV)/bin/python -m pip install --no-warn-conflicts $$($(REQUIRES) | grep -v '^eaik')
+	$(VENV)/bin/python -m pip install --no-deps $$($(REQUIRES) 1 | grep '^eaik')
+	$(VENV)/bin/python -m pip install --no-warn-conflicts $$($(REQUIRES) 1 | grep -v '^eaik')
+	touch $@
+
+$(STAMP_EXTRAS): $(STAMP)
+	$(VENV)/bin/python -m pip install --no-warn-conflicts $$($(REQUIRES) 0)
 	touch $@
 
 # The main job on the embedded default scene: where to park the wheelchair, checked exactly.
@@ -32,13 +40,13 @@ demo: .venv
 
 # The suite without the slow end-to-end tests (`@pytest.mark.slow`: a fine map computed from nothing,
 # a browser, a whole dataset-to-placement run, a scheduler's connect timeout); test-all runs them too.
-test: .venv
+test: $(STAMP_EXTRAS)
 	$(VENV)/bin/python -m pytest -q -m "not slow"
 
-test-all: .venv
+test-all: $(STAMP_EXTRAS)
 	$(VENV)/bin/python -m pytest -q
 
-bench: .venv
+bench: $(STAMP_EXTRAS)
 	$(VENV)/bin/python benchmarks/bench_estimate.py
 	$(VENV)/bin/python benchmarks/bench_exact.py
 	$(VENV)/bin/python benchmarks/bench_viewer.py

@@ -76,8 +76,8 @@ def _sklearn():
     try:
         from sklearn.cluster import DBSCAN
         from sklearn.linear_model import LinearRegression, RANSACRegressor
-    except ImportError:  # pragma: no cover - the extra is installed by make and CI
-        raise ScanError("ers scene-from-points needs scikit-learn: pip install 'ease_of_reach[scan]'") from None
+    except ImportError:  # pragma: no cover - the extra is installed by make test and CI
+        raise ScanError("ers scene-from-points needs scikit-learn: pip install 'ease_of_reach[scan]' (make test installs it)") from None
     return DBSCAN, LinearRegression, RANSACRegressor
 
 
