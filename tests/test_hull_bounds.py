@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 
 import coal
@@ -141,3 +142,51 @@ def test_bounds_are_kept_and_a_bad_file_is_built_again(tmp_path, monkeypatch):
     arrays = {f.name: getattr(built, f.name) for f in dataclasses.fields(HullBounds)}
     np.savez(path, **{**arrays, "inner_offset": arrays["inner_offset"] + 1})
     assert np.array_equal(HullBounds.for_arm(arm).inner_offset, built.inner_offset)
+
+
+@pytest.mark.parametrize("name", ARMS)
+def test_gjk_on_the_solid_hulls_is_coal_where_it_decides(name):
+    """GJK on a solid hull's own vertices (the body check's last test before coal) never contradicts
+    coal, against boxes and cylinders placed anywhere around the hull, and decides nearly every pair."""
+    if not kernels.COMPILED:
+        pytest.skip("no compiled kernels")
+    arm, _, hb = _setup(name)
+    rng = np.random.default_rng(5)
+    req = coal.CollisionRequest()
+    decided = contradicted = n = 0
+    solids = [l for l in range(len(hb.joint)) if hb.solid_offset[l + 1] > hb.solid_offset[l]]
+    assert solids
+    for trial in range(600):
+        l = solids[trial % len(solids)]
+        go = arm.collision_model.geometryObjects[l]
+        a, b = hb.solid_offset[l], hb.solid_offset[l + 1]
+        V = hb.solid_points[a:b]
+        no = hb.neighbour_offset[a:b + 1] - hb.neighbour_offset[a]
+        nb = hb.neighbours[hb.neighbour_offset[a]:hb.neighbour_offset[b]]
+        c0, r = V.mean(axis=0), np.linalg.norm(V - V.mean(axis=0), axis=1).max()
+        R = pin.exp3(rng.normal(size=3))
+        pc = c0 + rng.normal(size=3) * (r + 0.05) * 0.6
+        kind = trial % 2
+        if kind == 0:
+            half = rng.uniform(0.01, 0.1, 3)
+            shape = coal.Box(*(2 * half))
+        else:
+            half = np.array([rng.uniform(0.01, 0.06), rng.uniform(0.02, 0.1), 0.0])
+            shape = coal.Cylinder(half[0], 2 * half[1])
+        code = kernels.gjk_code(V, no, nb, pc, R, half, kind)
+        hit = coal.collide(go.geometry, coal.Transform3s(), shape, coal.Transform3s(R, pc), req,
+                           coal.CollisionResult()) > 0
+        n += 1
+        decided += code != kernels.UNDECIDED
+        contradicted += (code == kernels.COLLIDES and not hit) or (code == kernels.APART and hit)
+    assert contradicted == 0
+    assert decided >= 0.98 * n
+
+
+def test_the_vertex_graph_is_checked_when_read_back(tmp_path, monkeypatch):
+    """A bounds file whose vertex graph points outside its hull is built again (the kernel follows it)."""
+    monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path))
+    arm, _, built = _setup("jaco")
+    bad = dataclasses.replace(built, neighbours=built.neighbours + 10_000)
+    assert not bad._consistent(arm.collision_model.ngeoms, len(built.directions))
+    assert built._consistent(arm.collision_model.ngeoms, len(built.directions))

@@ -592,6 +592,234 @@ static int separates(const Apart *ap, int64_t t, int64_t K, const double *D, int
     return lo > rad + eps;
 }
 
+/* GJK between one solid hull and the obstacle, in the hull's geometry frame (hull_code's last test):
+ * the hull's points V (nv, 3), their vertex graph (noff (nv + 1,) into nbr, local indices) for a hill
+ * climbing support from *start (updated: consecutive configurations are close), the obstacle as in
+ * Apart (pc, A, half; kind 0 a box, 1 a cylinder about A's third column). Returns 2 where a ball of
+ * radius hit_margin about the origin lies inside a tetrahedron of the Minkowski difference's support
+ * points (the hull overlaps the obstacle by more than that: coal finds the collision), 1 where a support
+ * plane separates them by more than eps, 0 where neither is proven (coal decides). */
+typedef struct {
+    const double *V, *pc, *A, *half;
+    const int64_t *noff, *nbr;
+    int64_t start, kind;
+} GjkPair;
+
+static inline double dot3(const double *a, const double *b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+static inline void sub3(const double *a, const double *b, double *o) {
+    o[0] = a[0] - b[0];
+    o[1] = a[1] - b[1];
+    o[2] = a[2] - b[2];
+}
+static inline void cross3(const double *a, const double *b, double *o) {
+    o[0] = a[1] * b[2] - a[2] * b[1];
+    o[1] = a[2] * b[0] - a[0] * b[2];
+    o[2] = a[0] * b[1] - a[1] * b[0];
+}
+static inline void copy3(const double *a, double *o) {
+    o[0] = a[0];
+    o[1] = a[1];
+    o[2] = a[2];
+}
+/* (a x b) x a: the direction perpendicular to a, towards b's side */
+static inline void triple3(const double *a, const double *b, double *o) {
+    double t[3];
+    cross3(a, b, t);
+    cross3(t, a, o);
+}
+
+/* The Minkowski difference's support point along d: the hull's (hill climbing on a convex polytope's
+ * vertex graph: a local maximum is the maximum) less the obstacle's along -d. */
+static void gjk_support(GjkPair *p, const double *d, double *out) {
+    const double *V = p->V;
+    int64_t bi = p->start;
+    double best = dot3(V + 3 * bi, d);
+    for (;;) {
+        int64_t next = -1;
+        for (int64_t k = p->noff[bi]; k < p->noff[bi + 1]; k++) {
+            const int64_t v = p->nbr[k];
+            const double s = dot3(V + 3 * v, d);
+            if (s > best) {
+                best = s;
+                next = v;
+            }
+        }
+        if (next < 0) break;
+        bi = next;
+    }
+    p->start = bi;
+    double o[3];
+    copy3(p->pc, o);
+    const double *A = p->A;
+    if (p->kind == 0) {
+        for (int j = 0; j < 3; j++) {
+            const double aj[3] = {A[j], A[3 + j], A[6 + j]};
+            const double s = dot3(d, aj) <= 0.0 ? p->half[j] : -p->half[j]; /* along -d */
+            o[0] += s * aj[0];
+            o[1] += s * aj[1];
+            o[2] += s * aj[2];
+        }
+    } else {
+        const double a[3] = {A[2], A[5], A[8]};
+        const double ua = -dot3(d, a);
+        const double s = ua >= 0.0 ? p->half[1] : -p->half[1];
+        const double w[3] = {-d[0] - ua * a[0], -d[1] - ua * a[1], -d[2] - ua * a[2]};
+        const double wn = sqrt(dot3(w, w));
+        o[0] += s * a[0];
+        o[1] += s * a[1];
+        o[2] += s * a[2];
+        if (wn > 0.0) {
+            const double k = p->half[0] / wn;
+            o[0] += k * w[0];
+            o[1] += k * w[1];
+            o[2] += k * w[2];
+        }
+    }
+    sub3(V + 3 * bi, o, out);
+}
+
+/* Whether a ball of radius margin about the origin lies inside tetrahedron S (4 points). */
+static int gjk_encloses(double S[4][3], double margin) {
+    static const int F[4][4] = {{0, 1, 2, 3}, {0, 1, 3, 2}, {0, 2, 3, 1}, {1, 2, 3, 0}};
+    for (int f = 0; f < 4; f++) {
+        const double *p0 = S[F[f][0]], *p1 = S[F[f][1]], *p2 = S[F[f][2]], *p3 = S[F[f][3]];
+        double e1[3], e2[3], nrm[3], w[3];
+        sub3(p1, p0, e1);
+        sub3(p2, p0, e2);
+        cross3(e1, e2, nrm);
+        const double nn = sqrt(dot3(nrm, nrm));
+        if (!(nn > 1e-15)) return 0;
+        sub3(p3, p0, w);
+        const double side = dot3(nrm, w) > 0.0 ? 1.0 : -1.0;
+        if (!(side * -dot3(nrm, p0) / nn > margin)) return 0; /* the origin's distance inside this face */
+    }
+    return 1;
+}
+
+/* The triangle S[0] (newest), S[1], S[2]: keep the feature nearest the origin, d towards it. */
+static void gjk_triangle(double S[4][3], int *n, double *d) {
+    const double ao[3] = {-S[0][0], -S[0][1], -S[0][2]};
+    double ab[3], ac[3], abc[3], out_ac[3], out_ab[3];
+    sub3(S[1], S[0], ab);
+    sub3(S[2], S[0], ac);
+    cross3(ab, ac, abc);
+    cross3(abc, ac, out_ac);
+    cross3(ab, abc, out_ab);
+    if (dot3(out_ac, ao) > 0.0 && dot3(ac, ao) > 0.0) { /* the edge AC */
+        copy3(S[2], S[1]);
+        *n = 2;
+        triple3(ac, ao, d);
+        return;
+    }
+    if (dot3(out_ac, ao) > 0.0 || dot3(out_ab, ao) > 0.0) {
+        if (dot3(ab, ao) > 0.0) { /* the edge AB */
+            *n = 2;
+            triple3(ab, ao, d);
+        } else { /* the point A */
+            *n = 1;
+            copy3(ao, d);
+        }
+        return;
+    }
+    if (dot3(abc, ao) > 0.0) { /* above the triangle */
+        copy3(abc, d);
+    } else { /* below: the winding flipped, so that the origin is above */
+        double t[3];
+        copy3(S[1], t);
+        copy3(S[2], S[1]);
+        copy3(t, S[2]);
+        d[0] = -abc[0], d[1] = -abc[1], d[2] = -abc[2];
+    }
+}
+
+static int gjk(GjkPair *p, double eps, double hit_margin) {
+    double S[4][3], d[3];
+    sub3(p->V + 3 * p->start, p->pc, d);
+    if (!(dot3(d, d) > 1e-24)) d[0] = 1.0, d[1] = 0.0, d[2] = 0.0;
+    gjk_support(p, d, S[0]);
+    int n = 1;
+    d[0] = -S[0][0], d[1] = -S[0][1], d[2] = -S[0][2];
+    for (int it = 0; it < 64; it++) {
+        const double dn = sqrt(dot3(d, d));
+        if (!(dn > 1e-14)) return 0;
+        double a[3];
+        gjk_support(p, d, a);
+        const double ad = dot3(a, d);
+        if (ad < -eps * dn) return 1; /* every point x of the difference: x . d / |d| < -eps */
+        double best = -INFINITY;
+        for (int k = 0; k < n; k++) {
+            const double s = dot3(S[k], d);
+            if (s > best) best = s;
+        }
+        if (ad - best <= 1e-12 * dn) return 0; /* no progress: the origin is near the boundary */
+        for (int k = n; k > 0; k--) copy3(S[k - 1], S[k]);
+        copy3(a, S[0]);
+        n++;
+        if (n == 2) {
+            const double ao[3] = {-S[0][0], -S[0][1], -S[0][2]};
+            double ab[3];
+            sub3(S[1], S[0], ab);
+            if (dot3(ab, ao) > 0.0) {
+                triple3(ab, ao, d);
+            } else {
+                n = 1;
+                copy3(ao, d);
+            }
+        } else if (n == 3) {
+            gjk_triangle(S, &n, d);
+        } else {
+            if (gjk_encloses(S, hit_margin)) return 2;
+            /* the face of A (ABC, ACD, ADB) the origin is farthest outside of; none: inside, too near a face */
+            const double ao[3] = {-S[0][0], -S[0][1], -S[0][2]};
+            double ab[3], ac[3], ad3[3], n1[3], n2[3], n3[3];
+            sub3(S[1], S[0], ab);
+            sub3(S[2], S[0], ac);
+            sub3(S[3], S[0], ad3);
+            cross3(ab, ac, n1);
+            cross3(ac, ad3, n2);
+            cross3(ad3, ab, n3);
+            if (dot3(n1, ad3) > 0.0) n1[0] = -n1[0], n1[1] = -n1[1], n1[2] = -n1[2];
+            if (dot3(n2, ab) > 0.0) n2[0] = -n2[0], n2[1] = -n2[1], n2[2] = -n2[2];
+            if (dot3(n3, ac) > 0.0) n3[0] = -n3[0], n3[1] = -n3[1], n3[2] = -n3[2];
+            const double s1 = dot3(n1, ao), s2 = dot3(n2, ao), s3 = dot3(n3, ao);
+            if (s1 > 0.0 && s1 >= s2 && s1 >= s3) {
+                /* ABC: S[0..2] already */
+            } else if (s2 > 0.0 && s2 >= s3) { /* ACD */
+                copy3(S[2], S[1]);
+                copy3(S[3], S[2]);
+            } else if (s3 > 0.0) { /* ADB */
+                double b[3];
+                copy3(S[1], b);
+                copy3(S[3], S[1]);
+                copy3(b, S[2]);
+            } else {
+                return 0;
+            }
+            n = 3;
+            gjk_triangle(S, &n, d);
+        }
+    }
+    return 0;
+}
+
+/* gjk() of one solid hull (points V (nv, 3) and its vertex graph noff, nbr, local indices; geometry
+ * frame) against a box or cylinder (pc, A, half, kind: as Apart's), for tests: 2 overlap, 1 apart, 0. */
+int64_t ers_gjk_code(const double *V, const int64_t *noff, const int64_t *nbr, const double *pc, const double *A,
+                     const double *half, int64_t kind, double eps, double hit_margin) {
+    GjkPair p = {V, pc, A, half, noff, nbr, 0, kind};
+    return gjk(&p, eps, hit_margin);
+}
+
+/* The solid hulls' points for GJK (hull_code's last test), or NULL: points[off[l] .. off[l + 1]) (3 each)
+ * of hull l (none: not a solid, coal decides), their vertex graph noff (per point, into nbr; local
+ * indices), each hull's hill climbing start (updated), the overlap GJK must prove (m). */
+typedef struct {
+    const double *points;
+    const int64_t *off, *noff, *nbr;
+    int64_t *start;
+    double hit_margin;
+} Solid;
+
 /* The verdict (2, 1 or 0, as ers_hull_verdicts') of one configuration whose joint placements are M,
  * its arm base moved by o (3,). hint (L,) or NULL: each hull's last separating test (separates), tried
  * first and updated (the verdict is the same whatever it holds). lnear (L,) or NULL: the hulls that may
@@ -600,7 +828,7 @@ static uint8_t hull_code(double M[][12], const double *o, int64_t L, const int64
                          int64_t K, const double *D, const double *hk, const double *vert, const int64_t *voff,
                          const double *bsph, const double *inner, const int64_t *ioff, int64_t kind,
                          const double *Ro, const double *po, const double *half, double eps, int64_t *hint,
-                         const uint8_t *lnear) {
+                         const uint8_t *lnear, Solid *solid) {
     double T[64][12];
     const double rad = half[0], hh = half[1];
     for (int64_t l = 0; l < L; l++) { /* T[l] = M[joint] lplace[l], then moved by off */
@@ -654,7 +882,17 @@ static uint8_t hull_code(double M[][12], const double *o, int64_t L, const int64
         if (first >= 0 && first < n_tests && separates(&ap, first, K, D, kind, half, eps)) found = first;
         for (int64_t t = 0; t < n_tests && found < 0; t++)
             if (t != first && separates(&ap, t, K, D, kind, half, eps)) found = t;
-        if (found < 0) return 0;
+        if (found < 0) {
+            /* no separating axis of the polytope: GJK on the hull itself, where it is a solid */
+            if (solid == NULL || solid->off[l + 1] == solid->off[l]) return 0;
+            GjkPair gp = {solid->points + 3 * solid->off[l], ap.pc, ap.A, half, solid->noff + solid->off[l],
+                          solid->nbr, solid->start[l], kind};
+            const int g = gjk(&gp, eps, solid->hit_margin);
+            solid->start[l] = gp.start;
+            if (g == 2) return 2;
+            if (g == 0) return 0;
+            continue;
+        }
         if (hint != NULL) hint[l] = found;
     }
     return 1;
@@ -679,7 +917,7 @@ void ers_hull_verdicts(const double *q, int64_t N, int64_t dof, const double *ax
         }
         joint_placements(q + n * dof, dof, axes, points, oMi0, M);
         out[n] = hull_code(M, off + 3 * n, L, ljoint, lplace, K, D, hk, vert, voff, bsph, inner, ioff, kind, Ro, po,
-                           half, eps, hint, NULL);
+                           half, eps, hint, NULL, NULL);
         if (out[n] == 2 && group != NULL) run_hit = 1;
     }
 }
@@ -694,7 +932,9 @@ void ers_hull_verdicts(const double *q, int64_t N, int64_t dof, const double *ax
  *     spheres (group lgroup[l] (L,), -1 for none; or NULL) all miss the obstacle is apart.
  * Out: blocked[e] = 1 for every grasp with a sure collision (the rest of its run is not tested);
  * undecided[0 .. *n_undecided) the undecided rows (indices into q) of the other grasps, in order: coal
- * decides them. The verdicts are those of the box test, ers_spheres_hit_rows and ers_hull_verdicts one
+ * decides them. With spoints (or NULL: none), the solid hulls' points and vertex graph (Solid), a hull
+ * that no separating axis of its polytope proves apart goes to GJK on the hull itself (gjk), which
+ * decides most of what coal would. The verdicts are those of the box test, ers_spheres_hit_rows and ers_hull_verdicts one
  * after the other (the same arithmetic); work whose result is known is skipped. */
 void ers_body_codes(const int64_t *rows, int64_t N, const int64_t *owner, const double *q, int64_t dof,
                     const double *base, double z, const double *lo, const double *hi, const double *blo,
@@ -706,9 +946,12 @@ void ers_body_codes(const int64_t *rows, int64_t N, const int64_t *owner, const 
                     const double *lplace, int64_t K, const double *D, const double *hk, const double *vert,
                     const int64_t *voff, const double *bsph, const double *inner, const int64_t *ioff, int64_t kind,
                     const double *Ro, const double *po, const double *half, double eps, const int64_t *lgroup,
-                    uint8_t *blocked, int64_t *undecided, int64_t *n_undecided) {
+                    uint8_t *blocked, int64_t *undecided, int64_t *n_undecided, const double *spoints,
+                    const int64_t *soff, const int64_t *snoff, const int64_t *snbr, double hit_margin) {
     double M[64][12];
     double Rg[MAX_GROUPS];
+    int64_t sstart[64] = {0};
+    Solid solid = {spoints, soff, snoff, snbr, sstart, hit_margin};
     double buf[MAX_SPHERES * 3];
     uint8_t have[MAX_SPHERES];
     uint8_t touched[MAX_GROUPS], lnear[64];
@@ -751,7 +994,7 @@ void ers_body_codes(const int64_t *rows, int64_t N, const int64_t *owner, const 
         if (!computed) joint_placements(q + i * dof, dof, axes, points, oMi0, M);
         for (int64_t l = 0; l < L; l++) lnear[l] = lgroup == NULL || lgroup[l] < 0 || touched[lgroup[l]];
         const uint8_t v = hull_code(M, o, L, ljoint, lplace, K, D, hk, vert, voff, bsph, inner, ioff, kind, Ro, po,
-                                    half, eps, hint, lnear);
+                                    half, eps, hint, lnear, spoints != NULL ? &solid : NULL);
         if (v == 2) {
             blocked[e] = 1;
             c = run_start; /* its undecided rows need no coal call */

@@ -97,8 +97,11 @@ def _declare(lib):
     lib.ers_sphere_boxes.argtypes = [P, I, I, P, P, P]
     lib.ers_sphere_boxes.restype = None
     lib.ers_body_codes.argtypes = [P, I, P, P, I, P, D, P, P, P, P, P, P, P, P, P, P, I, P, P, I, P, P, P, P, P, I,
-                                   P, P, P, P, I, I, P, P, I, P, P, P, P, P, P, P, I, P, P, P, D, P, P, P, P]
+                                   P, P, P, P, I, I, P, P, I, P, P, P, P, P, P, P, I, P, P, P, D, P, P, P, P,
+                                   P, P, P, P, D]
     lib.ers_body_codes.restype = None
+    lib.ers_gjk_code.argtypes = [P, P, P, P, P, P, I, D, D]
+    lib.ers_gjk_code.restype = ctypes.c_int64
     return lib
 
 
@@ -490,7 +493,8 @@ def hull_verdicts(cover: Consts, bounds: Consts, q, off, kind: int, Ro, po, half
 def body_codes(cover: Consts, bounds: Consts, scene: Consts, q: np.ndarray, rows: np.ndarray, owner: np.ndarray,
                base: np.ndarray, z: float, box: tuple[np.ndarray, np.ndarray], obstacle, n: int,
                C: np.ndarray | None = None, lo: np.ndarray | None = None, hi: np.ndarray | None = None,
-               hull_group: np.ndarray | None = None, eps: float = 1e-6) -> tuple[np.ndarray, np.ndarray] | None:
+               hull_group: np.ndarray | None = None, eps: float = 1e-6, solid: Consts | None = None,
+               hit_margin: float = 1e-5) -> tuple[np.ndarray, np.ndarray] | None:
     """The body check of configurations ``q[rows]`` (rad) against one padded box or upright cylinder, in
     one pass: ``(blocked, undecided)``, ``blocked`` (n,) bool the grasps (``owner``) with a sure
     collision, ``undecided`` the rows of the other grasps that coal must decide, in order.
@@ -504,7 +508,11 @@ def body_codes(cover: Consts, bounds: Consts, scene: Consts, q: np.ndarray, rows
     each grasp's arm base at (``base[owner]`` (E, 2), ``z``), m, in the frame of the cup (x, y) and the
     table top (z); ``obstacle``: ``(kind, Ro, po, half)`` as :func:`hull_verdicts` takes them, in that
     frame. The verdicts of those three tests one after the other, without the work whose result is
-    known. None without the compiled kernels (the caller runs the three)."""
+    known. ``solid``: :attr:`~ease_of_reach.arm.spheres.HullBounds.solid_consts` (or None): a solid hull
+    that no separating axis of its polytope proves apart goes to GJK on the hull's own vertices, which
+    proves it apart by more than ``eps`` or overlapping by more than ``hit_margin`` (m), or leaves it to
+    coal: coal's verdict either way, far fewer rows left to it. None without the compiled kernels (the
+    caller runs the three)."""
     axes, points, oMi0, sjoint, scentre, radius, groups, dref = cover.arrays
     if _LIB is None or len(axes) + 1 > 64 or len(groups) > 256 or len(sjoint) > 1024 or len(bounds.arrays[0]) > 64:
         return None
@@ -539,8 +547,27 @@ def body_codes(cover: Consts, bounds: Consts, scene: Consts, q: np.ndarray, rows
                         bR, bp, bh, bm, len(scene.arrays[1]), cp, crad, chalf, cm, len(scene.arrays[4]),
                         len(ljoint), qj, ql, len(D), qD, qh, qv, qvo, qb, qi, qio, int(kind), _ptr(Ro), _ptr(po),
                         _ptr(half), float(eps), None if hull_group is None else _ptr(hull_group), _ptr(blocked),
-                        _ptr(undecided), _ptr(count))
+                        _ptr(undecided), _ptr(count), *(solid.ptrs if solid is not None else (None,) * 4),
+                        float(hit_margin))
     return blocked.view(bool), undecided[:int(count[0])]
+
+
+def gjk_code(points: np.ndarray, neighbour_offset: np.ndarray, neighbours: np.ndarray, pc, A, half, kind: int,
+             eps: float = 1e-6, hit_margin: float = 1e-5) -> int | None:
+    """The body check's GJK (``gjk`` in ``_kernels.c``) of one solid hull, its vertices ``points`` (P, 3)
+    and vertex graph (``neighbour_offset`` (P + 1,), ``neighbours``, local indices) in its geometry
+    frame, against a box (``kind`` 0: centre ``pc``, axes the columns of ``A`` (3, 3), ``half`` its half
+    sizes) or a cylinder about ``A``'s third column (1: ``half`` = (radius, half height)), m:
+    :data:`COLLIDES` (overlapping by more than ``hit_margin``), :data:`APART` (by more than ``eps``) or
+    :data:`UNDECIDED`; None without the compiled kernels."""
+    if _LIB is None:
+        return None
+    V, no, nb = _f(points), np.ascontiguousarray(neighbour_offset, np.int64), np.ascontiguousarray(neighbours, np.int64)
+    if len(V) == 0 or no.shape != (len(V) + 1,) or (len(nb) and (nb.min() < 0 or nb.max() >= len(V))):
+        raise ValueError("gjk_code: a hull of no points or a vertex graph outside them")
+    pc, A, half = _f(pc).reshape(3), _f(A).reshape(3, 3), _f(np.resize(np.asarray(half, float), 3))
+    return int(_LIB.ers_gjk_code(_ptr(V), _ptr(no), _ptr(nb), _ptr(pc), _ptr(A), _ptr(half), int(kind), float(eps),
+                                 float(hit_margin)))
 
 
 def sphere_boxes(C: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:

@@ -169,6 +169,25 @@ def _inner_spheres(V: np.ndarray, n: int, margin: float) -> np.ndarray:
     return np.array(out, dtype=float).reshape(-1, 4)
 
 
+def _vertex_graph(V: np.ndarray) -> tuple[np.ndarray, list]:
+    """The vertices (P, 3) of the convex hull of points ``V`` (m) and each one's neighbours along the
+    hull's edges (local indices): a support function climbs this graph (a local maximum of a linear
+    function on a convex polytope's vertices is its maximum). A flat hull: no vertices (coal decides)."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        h = ConvexHull(V)
+    except QhullError:
+        return np.zeros((0, 3)), []
+    index = np.full(len(V), -1, dtype=np.int64)
+    index[h.vertices] = np.arange(len(h.vertices))
+    adj = [set() for _ in h.vertices]
+    for s in index[h.simplices]:
+        for a in range(3):
+            adj[s[a]].update((int(s[(a + 1) % 3]), int(s[(a + 2) % 3])))
+    return np.asarray(V[h.vertices], dtype=float), [sorted(a) for a in adj]
+
+
 @dataclass(frozen=True)
 class HullBounds:
     """Two bounds of each of the arm's collision geometries, for the body check's verdicts against one
@@ -198,6 +217,10 @@ class HullBounds:
     bounding: np.ndarray  # (L, 4) each polytope's bounding sphere: centre, radius
     inner: np.ndarray  # (I, 4) spheres inside the hulls: centre, radius
     inner_offset: np.ndarray  # (L + 1,)
+    solid_points: np.ndarray  # (P, 3) the vertices of each solid hull (coal's convex ones), for GJK
+    solid_offset: np.ndarray  # (L + 1,) hull l's are solid_points[solid_offset[l]:solid_offset[l + 1]]
+    neighbour_offset: np.ndarray  # (P + 1,) vertex p's neighbours are neighbours[neighbour_offset[p]:...]
+    neighbours: np.ndarray  # (Q,) the hull's edges, as indices local to its hull
 
     #: the inner spheres' radius is the depth of their centre in the hull less this (m)
     INNER_MARGIN = 1e-5
@@ -210,6 +233,7 @@ class HullBounds:
 
         D = _directions(directions)
         joint, place, support, verts, vo, bound, ins, io = [], [], [], [], [0], [], [], [0]
+        sp, so, no, nb = [], [0], [0], []
         for go in arm.collision_model.geometryObjects:
             V = hull_vertices(go.geometry)
             c0 = V.mean(axis=0)
@@ -237,16 +261,23 @@ class HullBounds:
                     pass
             ins.append(S)
             io.append(io[-1] + len(S))
+            P_, adj = _vertex_graph(V) if isinstance(go.geometry, coal.ConvexBase) else (np.zeros((0, 3)), [])
+            sp.append(P_)
+            so.append(so[-1] + len(P_))
+            for a in adj:
+                nb.extend(a)
+                no.append(no[-1] + len(a))
         return cls(np.array(joint, dtype=np.int64), np.array(place), D, np.array(support), np.vstack(verts),
                    np.array(vo, dtype=np.int64), np.array(bound), np.vstack(ins).reshape(-1, 4),
-                   np.array(io, dtype=np.int64))
+                   np.array(io, dtype=np.int64), np.vstack(sp).reshape(-1, 3), np.array(so, dtype=np.int64),
+                   np.array(no, dtype=np.int64), np.array(nb, dtype=np.int64))
 
     #: Version of :meth:`for_arm`'s file (part of its name).
-    FORMAT = 1
+    FORMAT = 2
 
     @classmethod
     def for_arm(cls, arm: ArmModel, directions: int = 100, inner: int = 40) -> "HullBounds":
-        """:meth:`from_arm`, kept in ``<cache>/hulls/bounds-<digest>-v1.npz`` (no objects; ``<cache>`` as
+        """:meth:`from_arm`, kept in ``<cache>/hulls/bounds-<digest>-v2.npz`` (no objects; ``<cache>`` as
         the hulls': :mod:`~ease_of_reach.arm.hullcache`) under a digest of every geometry's joint,
         placement and vertices and of the settings, so that a process reads it in milliseconds instead
         of building it (0.2–0.8 s, and SciPy's qhull to import). A file that is missing, unreadable or
@@ -286,9 +317,23 @@ class HullBounds:
                 and self.support.shape == (L, directions) and self.bounding.shape == (L, 4)
                 and self.vertices.ndim == 2 and self.vertices.shape[1] == 3 and self.inner.ndim == 2
                 and self.inner.shape[1] == 4 and self.vertex_offset.shape == (L + 1,)
-                and self.inner_offset.shape == (L + 1,)
+                and self.inner_offset.shape == (L + 1,) and self.solid_offset.shape == (L + 1,)
+                and self.solid_points.ndim == 2 and self.solid_points.shape[1] == 3
+                and self.neighbour_offset.shape == (len(self.solid_points) + 1,)
                 and all(o[0] == 0 and o[-1] == len(a) and bool(np.all(np.diff(o) >= 0))
-                        for o, a in ((self.vertex_offset, self.vertices), (self.inner_offset, self.inner))))
+                        for o, a in ((self.vertex_offset, self.vertices), (self.inner_offset, self.inner),
+                                     (self.solid_offset, self.solid_points), (self.neighbour_offset, self.neighbours)))
+                and self._graph_consistent())
+
+    def _graph_consistent(self) -> bool:
+        """Every hull's neighbours are vertices of that hull (the kernel follows them unchecked)."""
+        for l in range(len(self.joint)):
+            a, b = int(self.solid_offset[l]), int(self.solid_offset[l + 1])
+            e0, e1 = int(self.neighbour_offset[a]), int(self.neighbour_offset[b])
+            nb = self.neighbours[e0:e1]
+            if len(nb) and (nb.min() < 0 or nb.max() >= b - a):
+                return False
+        return True
 
     @functools.cached_property
     def consts(self) -> Consts:
@@ -297,6 +342,13 @@ class HullBounds:
         return Consts((self.joint, i), (self.placement, f), (self.directions, f), (self.support, f),
                       (self.vertices, f), (self.vertex_offset, i), (self.bounding, f), (self.inner, f),
                       (self.inner_offset, i))
+
+    @functools.cached_property
+    def solid_consts(self) -> Consts:
+        """The solid hulls' points and vertex graph, prepared for :func:`~ease_of_reach.arm.kernels.body_codes`'
+        GJK."""
+        f, i = np.float64, np.int64
+        return Consts((self.solid_points, f), (self.solid_offset, i), (self.neighbour_offset, i), (self.neighbours, i))
 
     @staticmethod
     def primitive(obj, base_T_obj: pin.SE3) -> tuple | None:

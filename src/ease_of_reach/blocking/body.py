@@ -16,8 +16,9 @@ obstacle first, then coal on the configurations the spheres cannot prove apart (
 the spheres alone called 15 % more grasps blocked than coal on the same scenes). Between the two,
 two bounds of each hull (:class:`~ease_of_reach.arm.spheres.HullBounds`, compiled): a
 sphere inside a hull meeting the obstacle is coal's collision, a separating axis of a polytope around
-the hull is coal's "apart"; coal decides the rest, about a tenth of the configurations the spheres flag (the
-masks are coal's alone on every benchmark scene). The three run as one compiled pass per obstacle
+the hull is coal's "apart", and GJK on a solid hull's own vertices decides nearly all the rest; coal
+decides what is left (2 configurations of a new scene 7; the masks are coal's alone on every benchmark
+scene). The three run as one compiled pass per obstacle
 (:func:`~ease_of_reach.arm.kernels.body_codes`), which leaves a grasp at its first sure collision. :class:`GraspBodies`
 holds the configurations' spheres; :meth:`GraspBodies.blocked` gives one obstacle's mask, kept per
 obstacle so that a scene in which one obstacle moved recomputes that one's only. In a scene's masks
@@ -509,7 +510,8 @@ def _hits(b: GraspBodies, o, q, owner, base, rows: np.ndarray, n: int, C: np.nda
     got = None
     if probe.prim is not None:
         got = body_codes(b.cover.consts, b.hull_bounds.consts, probe.spheres.consts, q, rows, owner, base,
-                         b.base_above_table, (probe.lo, probe.hi), probe.prim, n, C=C, lo=lo_, hi=hi_, hull_group=b.hull_group)
+                         b.base_above_table, (probe.lo, probe.hi), probe.prim, n, C=C, lo=lo_, hi=hi_, hull_group=b.hull_group,
+                         solid=b.hull_bounds.solid_consts)
     if got is not None:
         out, flagged = got
     else:  # the spheres, then the hulls' bounds (a sure collision blocks its grasp, apart needs no coal)
