@@ -555,3 +555,43 @@ def test_the_one_pass_kernel_gives_the_three_tests_verdicts(monkeypatch):
             np.testing.assert_array_equal(a, b)
         blocked += int(f[0].sum())
     assert blocked > 0 and fast[-1][1].sum() < fast[-1][0].sum()  # obstacles block, alternatives rescue some
+
+
+def test_the_alternatives_read_from_the_hand_are_the_checked_ones(monkeypatch):
+    """Alternatives whose hand takes a blocked first-tier grasp's poses inherit the obstacle that a hand
+    hull surely meets (GraspBodies._hand_verdicts): the masks are those of checking every alternative,
+    and the hand decides some of them."""
+    from ease_of_reach.arm import kernels
+    from ease_of_reach.blocking.body import GraspBodies
+    from ease_of_reach.blocking.directional import body_of
+    from ease_of_reach.estimate import load_model
+
+    if not kernels.COMPILED:
+        pytest.skip("no compiled kernels")
+    model = load_model()
+    rng = np.random.default_rng(3)
+    scenes = []
+    for _ in range(3):
+        obs = []
+        for k in range(6):
+            a, d = rng.uniform(0, 2 * np.pi), rng.uniform(0.1, 0.35)
+            pos = [float(d * np.cos(a)), float(d * np.sin(a))]
+            obs.append(obstacle({"shape": "box", "position": pos, "yaw": float(rng.uniform(0, np.pi)),
+                                 "size": [float(v) for v in rng.uniform([0.04, 0.04, 0.08], [0.15, 0.15, 0.3])]}))
+        scenes.append(obs)
+    read = []
+    original = GraspBodies._hand_verdicts
+
+    def counting(self, entries, cand):
+        before = sum(int(e[1][cand].sum()) for e in entries)
+        original(self, entries, cand)
+        read.append(sum(int(e[1][cand].sum()) for e in entries) - before)
+
+    monkeypatch.setattr(GraspBodies, "_hand_verdicts", counting)
+    fast = [body_of(model, True).masks(obs) for obs in scenes]
+    monkeypatch.setattr(GraspBodies, "_hand_verdicts", lambda self, entries, cand: None)
+    slow = [body_of(model, True).masks(obs) for obs in scenes]
+    for f, s in zip(fast, slow):
+        for a, b in zip(f, s):
+            np.testing.assert_array_equal(a, b)
+    assert sum(read) > 0 and any(f[0].sum() > f[1].sum() for f in fast)

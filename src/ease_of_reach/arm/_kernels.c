@@ -821,14 +821,15 @@ typedef struct {
 } Solid;
 
 /* The verdict (2, 1 or 0, as ers_hull_verdicts') of one configuration whose joint placements are M,
- * its arm base moved by o (3,). hint (L,) or NULL: each hull's last separating test (separates), tried
+ * its arm base moved by o (3,), the hulls tried from the last (the hand's) to the first; with a sure
+ * collision, *which (or NULL) is the hull that showed it. hint (L,) or NULL: each hull's last separating test (separates), tried
  * first and updated (the verdict is the same whatever it holds). lnear (L,) or NULL: the hulls that may
  * touch (the others are known apart: their sphere cover is). */
 static uint8_t hull_code(double M[][12], const double *o, int64_t L, const int64_t *ljoint, const double *lplace,
                          int64_t K, const double *D, const double *hk, const double *vert, const int64_t *voff,
                          const double *bsph, const double *inner, const int64_t *ioff, int64_t kind,
                          const double *Ro, const double *po, const double *half, double eps, int64_t *hint,
-                         const uint8_t *lnear, Solid *solid) {
+                         const uint8_t *lnear, Solid *solid, int64_t *which) {
     double T[64][12];
     const double rad = half[0], hh = half[1];
     for (int64_t l = 0; l < L; l++) { /* T[l] = M[joint] lplace[l], then moved by off */
@@ -850,7 +851,7 @@ static uint8_t hull_code(double M[][12], const double *o, int64_t L, const int64
         const double d = kind == 0 ? box_distance(c, Ro, po, half) : cylinder_distance(c, po, rad, hh);
         if (!(d > bs[3] + eps)) nearl[nn++] = l;
     }
-    for (int64_t m = 0; m < nn; m++) { /* inner spheres: a sure collision */
+    for (int64_t m = nn - 1; m >= 0; m--) { /* inner spheres: a sure collision (the hand first: see which) */
         const int64_t l = nearl[m];
         const double *R = T[l];
         for (int64_t i = ioff[l]; i < ioff[l + 1]; i++) {
@@ -858,10 +859,13 @@ static uint8_t hull_code(double M[][12], const double *o, int64_t L, const int64
             double c[3];
             place_point(R, s, c);
             const double d = kind == 0 ? box_distance(c, Ro, po, half) : cylinder_distance(c, po, rad, hh);
-            if (d < s[3]) return 2;
+            if (d < s[3]) {
+                if (which != NULL) *which = l;
+                return 2;
+            }
         }
     }
-    for (int64_t m = 0; m < nn; m++) { /* outer polytopes: proven apart, hull by hull */
+    for (int64_t m = nn - 1; m >= 0; m--) { /* outer polytopes: proven apart, hull by hull */
         const int64_t l = nearl[m];
         const double *R = T[l];
         Apart ap;
@@ -889,7 +893,10 @@ static uint8_t hull_code(double M[][12], const double *o, int64_t L, const int64
                           solid->nbr, solid->start[l], kind};
             const int g = gjk(&gp, eps, solid->hit_margin);
             solid->start[l] = gp.start;
-            if (g == 2) return 2;
+            if (g == 2) {
+                if (which != NULL) *which = l;
+                return 2;
+            }
             if (g == 0) return 0;
             continue;
         }
@@ -917,7 +924,7 @@ void ers_hull_verdicts(const double *q, int64_t N, int64_t dof, const double *ax
         }
         joint_placements(q + n * dof, dof, axes, points, oMi0, M);
         out[n] = hull_code(M, off + 3 * n, L, ljoint, lplace, K, D, hk, vert, voff, bsph, inner, ioff, kind, Ro, po,
-                           half, eps, hint, NULL, NULL);
+                           half, eps, hint, NULL, NULL, NULL);
         if (out[n] == 2 && group != NULL) run_hit = 1;
     }
 }
@@ -932,7 +939,8 @@ void ers_hull_verdicts(const double *q, int64_t N, int64_t dof, const double *ax
  *     spheres (group lgroup[l] (L,), -1 for none; or NULL) all miss the obstacle is apart.
  * Out: blocked[e] = 1 for every grasp with a sure collision (the rest of its run is not tested);
  * undecided[0 .. *n_undecided) the undecided rows (indices into q) of the other grasps, in order: coal
- * decides them. With spoints (or NULL: none), the solid hulls' points and vertex graph (Solid), a hull
+ * decides them; hit_row[e], hit_hull[e] (or NULL) the row and hull of grasp e's sure collision (the hulls
+ * are tried from the hand back: a hand hull is named where its inner spheres meet the obstacle). With spoints (or NULL: none), the solid hulls' points and vertex graph (Solid), a hull
  * that no separating axis of its polytope proves apart goes to GJK on the hull itself (gjk), which
  * decides most of what coal would. The verdicts are those of the box test, ers_spheres_hit_rows and ers_hull_verdicts one
  * after the other (the same arithmetic); work whose result is known is skipped. */
@@ -947,7 +955,9 @@ void ers_body_codes(const int64_t *rows, int64_t N, const int64_t *owner, const 
                     const int64_t *voff, const double *bsph, const double *inner, const int64_t *ioff, int64_t kind,
                     const double *Ro, const double *po, const double *half, double eps, const int64_t *lgroup,
                     uint8_t *blocked, int64_t *undecided, int64_t *n_undecided, const double *spoints,
-                    const int64_t *soff, const int64_t *snoff, const int64_t *snbr, double hit_margin) {
+                    const int64_t *soff, const int64_t *snoff, const int64_t *snbr, double hit_margin,
+                    int64_t *hit_row, int64_t *hit_hull) {
+    int64_t which = -1;
     double M[64][12];
     double Rg[MAX_GROUPS];
     int64_t sstart[64] = {0};
@@ -994,9 +1004,13 @@ void ers_body_codes(const int64_t *rows, int64_t N, const int64_t *owner, const 
         if (!computed) joint_placements(q + i * dof, dof, axes, points, oMi0, M);
         for (int64_t l = 0; l < L; l++) lnear[l] = lgroup == NULL || lgroup[l] < 0 || touched[lgroup[l]];
         const uint8_t v = hull_code(M, o, L, ljoint, lplace, K, D, hk, vert, voff, bsph, inner, ioff, kind, Ro, po,
-                                    half, eps, hint, lnear, spoints != NULL ? &solid : NULL);
+                                    half, eps, hint, lnear, spoints != NULL ? &solid : NULL, &which);
         if (v == 2) {
             blocked[e] = 1;
+            if (hit_row != NULL) {
+                hit_row[e] = i;
+                hit_hull[e] = which;
+            }
             c = run_start; /* its undecided rows need no coal call */
         } else if (v == 0) {
             undecided[c++] = i;

@@ -211,6 +211,7 @@ class GraspBodies:
         if alt is None or not full.any():
             return first, first
         cand = np.flatnonzero(full[alt.group])  # the alternatives of the blocked pairs
+        self._hand_verdicts(entries, cand)
         hit = np.zeros(len(alt.group), dtype=bool)
         # the obstacles whose verdicts are known for most of them first: what they already meet needs no
         # other obstacle's verdict (in the viewer, the obstacle just moved is checked last, on what is left)
@@ -227,6 +228,44 @@ class GraspBodies:
             cand = cand[~hit[cand]]  # an alternative one obstacle meets needs no other's verdict
         every = full & (np.bincount(alt.group[hit], minlength=len(self.pairs)) == alt.n_grasps)
         return first, self._grid(every)
+
+    def _hand_verdicts(self, entries: list, cand: np.ndarray) -> None:
+        """Fill the obstacles' verdicts (``entries``, :meth:`_entry`) of the alternatives ``cand`` that the
+        hand decides: the hand (every geometry on the arm's last joint) is where the grasp's pose puts it,
+        whichever IK branch reaches that pose, so an alternative whose hand takes the poses of a
+        first-tier grasp of its pair, step for step (:meth:`_Alternatives.twins`), is blocked by an
+        obstacle that a hand hull of that grasp surely meets at one of them (an inner sphere, or GJK:
+        an overlap of more than 1e-5 m, which a difference of 1e-9 m in the hand's place keeps). The
+        verdicts are those the check would give; most alternatives of a blocked pair need no check."""
+        alt = self.alternatives
+        if not len(cand) or not self._hand_hull.any() or not len(self._hand_spheres):
+            return
+        twin = alt.twins(cand)
+        for entry in entries:
+            todo = ~entry[1][cand] & (twin >= 0)
+            if not todo.any():
+                continue
+            e = twin[todo]
+            hull = entry[7][e]
+            sure = (entry[6][e] >= 0) & self._hand_hull[np.maximum(hull, 0)] & (hull >= 0)
+            a = cand[todo][sure]
+            entry[2][a] = True
+            entry[1][a] = True
+
+    @functools.cached_property
+    def _hand_spheres(self) -> np.ndarray:
+        """The cover's spheres on the arm's last joint, if three of them are not on one line (their places
+        then fix the hand's pose), else none (no alternative is read from the hand)."""
+        hand = np.flatnonzero(np.asarray(self.cover.joint) == self.arm.model.njoints - 1)
+        c = np.asarray(self.cover.centre)[hand]
+        if len(hand) < 3 or np.linalg.matrix_rank(c - c.mean(axis=0), tol=1e-4) < 2:
+            return np.zeros(0, dtype=np.int64)
+        return hand
+
+    @functools.cached_property
+    def _hand_hull(self) -> np.ndarray:
+        """(L,) bool: the hulls on the arm's last joint (the hand: placed by the grasp pose alone)."""
+        return np.asarray(self.hull_bounds.joint) == self.arm.model.njoints - 1
 
     def homeless(self, obstacles, cup_xy=(0.0, 0.0)) -> np.ndarray:
         """(ny, nx) bool: the cells where ``obstacles`` meet every home branch (:attr:`homes`; all False
@@ -264,7 +303,8 @@ class GraspBodies:
     def _entry(self, o, cup_xy) -> list:
         """Obstacle ``o``'s cache entry, filled as verdicts are needed: [first-tier verdicts (E,), which
         alternatives are checked (A,), their verdicts (A,), the home branches' verdicts (H,) or None, which
-        first-tier grasps are checked (E,), which home branches are checked (H,) or None]. A verdict is
+        first-tier grasps are checked (E,), which home branches are checked (H,) or None, the row of each
+        first-tier grasp's sure collision (E,) and the hull that showed it (E,), -1 where none is known]. A verdict is
         True only where checked: a grasp that another obstacle of the scene blocks is not checked against
         this one until a scene without that obstacle needs it (the same masks, less work)."""
         rel = self._relative(o, cup_xy)
@@ -275,7 +315,8 @@ class GraspBodies:
             E, h = len(self.group), self.homes
             got = [np.zeros(E, dtype=bool), np.zeros(n, dtype=bool), np.zeros(n, dtype=bool),
                    None if h is None else np.zeros(len(h.q), dtype=bool), np.zeros(E, dtype=bool),
-                   None if h is None else np.zeros(len(h.q), dtype=bool)]
+                   None if h is None else np.zeros(len(h.q), dtype=bool), np.full(E, -1, dtype=np.int64),
+                   np.full(E, -1, dtype=np.int64)]
             if len(self._cache) >= OBSTACLE_CACHE:
                 self._cache.clear()
             self._cache[key] = got
@@ -288,7 +329,7 @@ class GraspBodies:
         if need.any():
             rows = np.flatnonzero(need[self.owner])
             entry[0][need] = _hits(self, rel, self.q, self.owner, self.base, rows, len(self.group), self.centres,
-                                   self.lo, self.hi, self._placed)[need]
+                                   self.lo, self.hi, self._placed, hit_rows=(entry[6], entry[7]))[need]
             entry[4][need] = True
 
     @functools.cached_property
@@ -368,6 +409,7 @@ class _Alternatives:
         self.hi = np.zeros((len(self.q), 3))
         self.placed = np.zeros(len(items), dtype=bool)
         self._centres: np.ndarray | None = None  # (M, S, 3), rows written as they are placed
+        self._twin: np.ndarray | None = None  # (A,) :meth:`twins`, -2 where not looked for yet
 
     def rows(self, grasps: np.ndarray) -> np.ndarray:
         """The configurations' indices of ``grasps`` (in order)."""
@@ -387,6 +429,31 @@ class _Alternatives:
                                                                         self.base[self.owner[rows]], b.base_above_table)
             self.placed[todo] = True
         return self._centres
+
+    def twins(self, grasps: np.ndarray) -> np.ndarray:
+        """(len(grasps),) each alternative's first-tier grasp of its pair whose hand poses it takes step
+        for step (the same number of steps, the hand's spheres within 1e-9 m at each), else -1; found
+        once per alternative (placing it, which its check does anyway) and kept."""
+        b = self.bodies
+        if self._twin is None:
+            self._twin = np.full(len(self.group), -2, dtype=np.int64)  # -2: not looked for yet
+            self._first = {}
+            starts = np.concatenate([[0], np.cumsum(np.bincount(b.owner, minlength=len(b.group)))[:-1]])
+            counts = np.bincount(b.owner, minlength=len(b.group))
+            for e in range(len(b.group)):
+                self._first.setdefault(int(b.group[e]), []).append((e, int(starts[e]), int(counts[e])))
+        todo = grasps[self._twin[grasps] == -2]
+        if len(todo):
+            C = self.centres(todo)
+            hand = b._hand_spheres
+            for a in todo.tolist():
+                self._twin[a] = -1
+                mine = C[self.start[a]:self.start[a] + self.count[a]][:, hand]
+                for e, s, n in self._first.get(int(self.group[a]), ()):
+                    if n == self.count[a] and np.abs(b.centres[s:s + n][:, hand] - mine).max(initial=0.0) < 1e-9:
+                        self._twin[a] = e
+                        break
+        return self._twin[grasps]
 
     def hits(self, o, grasps: np.ndarray) -> np.ndarray:
         """(len(grasps),) bool: which of ``grasps`` cup-relative obstacle ``o`` meets (as :meth:`GraspBodies.blocked`)."""
@@ -495,7 +562,8 @@ PROBES = 32
 
 
 def _hits(b: GraspBodies, o, q, owner, base, rows: np.ndarray, n: int, C: np.ndarray | None = None,
-          lo_: np.ndarray | None = None, hi_: np.ndarray | None = None, placed=None) -> np.ndarray:
+          lo_: np.ndarray | None = None, hi_: np.ndarray | None = None, placed=None,
+          hit_rows: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """(n,) bool: the grasps (``owner`` of each configuration) among configurations ``rows`` (in runs
     of one grasp each) that cup-relative obstacle ``o`` meets at some configuration: coal's verdict on
     those the spheres and the hulls' bounds cannot decide. ``q`` (rad), ``base`` (each grasp's,
@@ -503,7 +571,9 @@ def _hits(b: GraspBodies, o, q, owner, base, rows: np.ndarray, n: int, C: np.nda
     ``lo_``/``hi_`` (each configuration's box, or None): one tier's (:class:`GraspBodies`,
     :class:`_Alternatives`). The compiled pass (:func:`~ease_of_reach.arm.kernels.body_codes`) decides
     what it can; without it (or for an obstacle that is not one box or cylinder) the three tests run
-    one after the other, ``placed()`` giving ``(maybe_hit, lo_, hi_)`` for it (:func:`_spheres_hit`)."""
+    one after the other, ``placed()`` giving ``(maybe_hit, lo_, hi_)`` for it (:func:`_spheres_hit`).
+    ``hit_rows``: where the compiled pass proves a grasp blocked, the row and hull of that proof are
+    written there (:func:`~ease_of_reach.arm.kernels.body_codes`)."""
     from ..arm.kernels import COLLIDES, UNDECIDED, body_codes
 
     probe = b._probe(o)
@@ -511,7 +581,7 @@ def _hits(b: GraspBodies, o, q, owner, base, rows: np.ndarray, n: int, C: np.nda
     if probe.prim is not None:
         got = body_codes(b.cover.consts, b.hull_bounds.consts, probe.spheres.consts, q, rows, owner, base,
                          b.base_above_table, (probe.lo, probe.hi), probe.prim, n, C=C, lo=lo_, hi=hi_, hull_group=b.hull_group,
-                         solid=b.hull_bounds.solid_consts)
+                         solid=b.hull_bounds.solid_consts, hit_rows=hit_rows)
     if got is not None:
         out, flagged = got
     else:  # the spheres, then the hulls' bounds (a sure collision blocks its grasp, apart needs no coal)
