@@ -90,6 +90,67 @@ def test_numeric_ik_is_deterministic_and_each_pose_is_solved_on_its_own(ur5_case
     assert not np.array_equal(numeric_of("ur5", restarts=16, seed=5).starts, one.starts)
 
 
+def test_the_starts_in_blocks_give_the_branches_of_all_starts_at_once(ur5_case, monkeypatch):
+    """A pose stops after the block of starts that fills its branches: the same branches, bit for bit,
+    as descending every start (one block), also where few branches fill."""
+    from ease_of_reach.arm import numeric_ik
+
+    arm, _, _, T, _ = ur5_case
+    for branches in (2, 16):
+        num = numeric_of("ur5", restarts=40, branches=branches)
+        blocks = num.solve(T, q_ref=arm.home_q)
+        monkeypatch.setattr(numeric_ik, "START_BLOCK", 1000)
+        whole = num.solve(T, q_ref=arm.home_q)
+        monkeypatch.undo()
+        np.testing.assert_array_equal(blocks.ok, whole.ok)
+        np.testing.assert_array_equal(blocks.q, whole.q)
+        assert blocks.ok.any(axis=1).all()
+
+
+def approach_runs(num: NumericIK, T0: np.ndarray, steps: int = 11, step: float = 0.01) -> np.ndarray:
+    """Runs of ``steps`` poses (n * steps, 4, 4): each pose of ``T0`` (n, 4, 4) moved ``step`` m at a time
+    along its own z axis, as an approach (its pre-grasp first)."""
+    out = np.repeat(T0, steps, axis=0).copy()
+    out[:, :3, 3] += (np.tile(np.arange(steps), len(T0)) * step)[:, None] * out[:, :3, 2]
+    return out
+
+
+def test_a_chain_follows_each_branch_of_its_first_pose(ur5_case):
+    """With ``chain``, a run's first pose is solved as alone and each later pose from the branch before
+    it: every solution reproduces its pose and lies within the limits, a branch moves little from
+    step to step (it follows its own branch, not another), where one is lost, solving each pose on its own finds nothing near it either, and a run's
+    answer is the same solved alone or beside other runs."""
+    arm, model, _, T, _ = ur5_case
+    num = numeric_of("ur5", restarts=16)
+    steps = 6
+    R = approach_runs(num, T[:4], steps)
+    sol = num.solve(R, q_ref=arm.home_q, chain=steps)
+    first = num.solve(R[::steps], q_ref=arm.home_q)
+    np.testing.assert_array_equal(sol.q[::steps], first.q)
+    q = sol.q.reshape(4, steps, num.n_branches, -1)
+    ok = sol.ok.reshape(4, steps, num.n_branches)
+    assert not (ok[:, 1:] & ~ok[:, :-1]).any()  # a branch is only followed where the step before had it
+    for i in range(len(R)):
+        for b in np.flatnonzero(sol.ok[i]):
+            assert np.allclose(model.base_T_ee(sol.q[i, b]).homogeneous, R[i], atol=1e-6)
+    assert np.all(q[ok] >= model.lower) and np.all(q[ok] <= model.upper)
+    both = ok[:, 1:] & ok[:, :-1]
+    jump = np.abs(q[:, 1:] - q[:, :-1]).max(axis=-1)[both]
+    assert np.median(jump) < 0.05 and jump.max() < 0.5, jump  # near a singularity a cm can take 0.3 rad
+    # where a branch is lost, the pose solved on its own has no solution near it either
+    each = num.solve(R, q_ref=arm.home_q)
+    qe, oke = each.q.reshape(q.shape), each.ok.reshape(ok.shape)
+    lost = np.argwhere(ok[:, :-1] & ~ok[:, 1:])
+    for r, s, b in lost:
+        near = qe[r, s + 1][oke[r, s + 1]]
+        assert not len(near) or np.abs(near - q[r, s, b]).max(axis=1).min() > 0.05
+    assert ok[:, -1].sum() >= 0.5 * ok[:, 0].sum()
+    alone = num.solve(R[steps:2 * steps], q_ref=arm.home_q, chain=steps)
+    np.testing.assert_array_equal(alone.q, sol.q[steps:2 * steps])
+    with pytest.raises(ValueError):
+        num.solve(R[:5], chain=steps)
+
+
 def test_numeric_ik_fk_and_reach_match_the_analytical_ik(ur5_case):
     """Its product of exponentials is the analytical IK's (and pinocchio's) kinematics; the reach ball too;
     a pose beyond it has no branch."""

@@ -42,6 +42,8 @@ ABANDON_ERROR = 1e-3
 MAX_STEP = 0.5
 #: the damping λ² of a step is this times the squared pose error (at most 1): none near the solution
 DAMPING = 1e-3
+#: Starts descended together; a pose stops after the block that fills its branches.
+START_BLOCK = 16
 
 
 def _rv(R: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -66,6 +68,8 @@ class NumericIK:
 
     #: what ``ers arms`` and the docs call this IK
     kind = "numerical"
+    #: :meth:`solve` follows runs of poses (``chain``): the exact engine passes each column's approach as one
+    chains = True
 
     def __init__(self, model, ee_frame_id: int, restarts: int = 64, seed: int = 0, branches: int = 16,
                  tol: float = 1e-6):
@@ -211,58 +215,100 @@ class NumericIK:
             q[active] = np.clip(qa + dq, lo, hi)
         return q, done
 
-    def solve(self, base_T_ee: np.ndarray, q_ref: np.ndarray | None = None) -> IkSolutions:
-        """The distinct solutions of poses ``base_T_ee`` ((4, 4) or (n, 4, 4)) as branches: ``q`` (n,
-        :attr:`n_branches`, dof) rad, ``ok`` (n, :attr:`n_branches`).
-
-        Joints whose range is at least 2π are shifted by multiples of 2π to the value nearest ``q_ref``
-        ((dof,) rad; default: the middle of the limits), as :meth:`ArmIK.solve`; ``q_ref`` is also the
-        first start."""
-        T = np.ascontiguousarray(base_T_ee, dtype=float)
-        if T.ndim == 2:
-            T = T[None]
-        n = T.shape[0]
+    def _finish(self, q: np.ndarray, done: np.ndarray, R_t: np.ndarray, p_t: np.ndarray,
+                ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Descents' results ``q`` (m, dof) toward poses (``R_t``, ``p_t``): (q with the joints of range
+        ≥ 2π at the 2π-shift nearest ``ref`` within the limits (ArmIK's rule), good (m,): converged,
+        verified by forward kinematics at :attr:`tol` and within the limits)."""
         lo, hi = self.lower, self.upper
-        ref = 0.5 * (lo + hi) if q_ref is None else np.asarray(q_ref, dtype=float)
-        starts = np.vstack([np.clip(ref, lo, hi)[None], self.starts])
-        S = len(starts)
-        q_out = np.full((n, self.n_branches, self.dof), np.nan)
-        ok_out = np.zeros((n, self.n_branches), dtype=bool)
-        # Poses beyond the reach ball have no solution: not searched.
-        near = np.linalg.norm(T[:, :3, 3] - self.reach_centre, axis=1) <= self.reach_radius + 1e-9
-        idx = np.flatnonzero(near)
-        if not len(idx):
-            return IkSolutions(q=q_out, ok=ok_out)
-        m = len(idx)
-        R_t = np.repeat(T[idx, :3, :3], S, axis=0)
-        p_t = np.repeat(T[idx, :3, 3], S, axis=0)
-        q, done = self._descend(R_t, p_t, np.tile(starts, (m, 1)))
-        # Joints of range ≥ 2π: the 2π-shift nearest the reference, within the limits (ArmIK's rule).
         wide = (hi - lo) >= _TWO_PI - 1e-9
         q_wide = q + _TWO_PI * np.round((ref - q) / _TWO_PI)
         q_wide = np.where(q_wide < lo, q_wide + _TWO_PI, q_wide)
         q_wide = np.where(q_wide > hi, q_wide - _TWO_PI, q_wide)
         q = np.where(wide, q_wide, q)
-        T_fk = self.fk(q)
-        err_p = np.linalg.norm(T_fk[:, :3, 3] - p_t, axis=1)
-        err_R = np.linalg.norm(T_fk[:, :3, :3] - R_t, axis=(1, 2))
+        R, p, _ = self._chain(q, False)
+        err_p = np.linalg.norm(p - p_t, axis=1)
+        err_R = np.linalg.norm(R - R_t, axis=(1, 2))
         good = done & (err_p < self.tol) & (err_R < self.tol * 10)
         good &= np.all((q >= lo - 1e-12) & (q <= hi + 1e-12), axis=1)
-        q = q.reshape(m, S, self.dof)
-        good = good.reshape(m, S)
-        for a, i in enumerate(idx):
-            cand = q[a, good[a]]  # in start order
-            if not len(cand):
-                continue
-            close = np.sqrt(((cand[:, None] - cand[None]) ** 2).sum(axis=-1)) < SAME_BRANCH
-            kept = []
-            taken = np.zeros(len(cand), dtype=bool)
-            for s in range(len(cand)):
-                if not taken[s]:
-                    kept.append(s)
-                    taken |= close[s]
-                    if len(kept) == self.n_branches:
-                        break
-            q_out[i, :len(kept)] = cand[kept]
-            ok_out[i, :len(kept)] = True
+        return q, good
+
+    def _multistart(self, T: np.ndarray, ref: np.ndarray, q_out: np.ndarray, ok_out: np.ndarray) -> None:
+        """Fill ``q_out``/``ok_out`` (n, branches, ...) with the distinct solutions of poses ``T`` (n, 4, 4)
+        from the starts (``ref`` first, then :attr:`starts`), the first :attr:`n_branches` in start order.
+
+        The starts are descended in blocks of :data:`START_BLOCK`, and a pose whose branches are full
+        stops: its branches are those of all the starts (a start's descent depends on it and the pose
+        alone, and a later start can only add a branch after the full ones)."""
+        lo, hi = self.lower, self.upper
+        starts = np.vstack([np.clip(ref, lo, hi)[None], self.starts])
+        # Poses beyond the reach ball have no solution: not searched.
+        near = np.linalg.norm(T[:, :3, 3] - self.reach_centre, axis=1) <= self.reach_radius + 1e-9
+        pending = np.flatnonzero(near)
+        kept: dict[int, list[np.ndarray]] = {int(i): [] for i in pending}
+        for b0 in range(0, len(starts), START_BLOCK):
+            if not len(pending):
+                break
+            block = starts[b0:b0 + START_BLOCK]
+            S, m = len(block), len(pending)
+            R_t = np.repeat(T[pending, :3, :3], S, axis=0)
+            p_t = np.repeat(T[pending, :3, 3], S, axis=0)
+            q, done = self._descend(R_t, p_t, np.tile(block, (m, 1)))
+            q, good = self._finish(q, done, R_t, p_t, ref)
+            q, good = q.reshape(m, S, self.dof), good.reshape(m, S)
+            still = []
+            for a, i in enumerate(pending):
+                got = kept[int(i)]
+                for cand in q[a, good[a]]:  # in start order; a branch is one unless SAME_BRANCH apart
+                    if all(np.sqrt(((cand - g) ** 2).sum()) >= SAME_BRANCH for g in got):
+                        got.append(cand)
+                        if len(got) == self.n_branches:
+                            break
+                if len(got) < self.n_branches:
+                    still.append(i)
+            pending = np.array(still, dtype=int)
+        for i, got in kept.items():
+            if got:
+                q_out[i, :len(got)] = got
+                ok_out[i, :len(got)] = True
+
+    def solve(self, base_T_ee: np.ndarray, q_ref: np.ndarray | None = None, chain: int = 1) -> IkSolutions:
+        """The distinct solutions of poses ``base_T_ee`` ((4, 4) or (n, 4, 4)) as branches: ``q`` (n,
+        :attr:`n_branches`, dof) rad, ``ok`` (n, :attr:`n_branches`).
+
+        Joints whose range is at least 2π are shifted by multiples of 2π to the value nearest ``q_ref``
+        ((dof,) rad; default: the middle of the limits), as :meth:`ArmIK.solve`; ``q_ref`` is also the
+        first start.
+
+        ``chain``: the poses come in runs of ``chain`` (an approach, its pre-grasp first, poses a
+        centimetre or so apart), as :meth:`ArmIK.solve`'s. A run's first pose is solved from every
+        start; each later pose from its predecessor's branches, branch ``b`` from branch ``b`` (a few
+        iterations: the nearby solution the engine follows along the approach), not ``ok`` where that
+        descent fails. A run's answer depends on its poses alone."""
+        T = np.ascontiguousarray(base_T_ee, dtype=float)
+        if T.ndim == 2:
+            T = T[None]
+        n = T.shape[0]
+        chain = max(1, int(chain))
+        if n % chain:
+            raise ValueError(f"{n} poses are not runs of {chain}")
+        lo, hi = self.lower, self.upper
+        ref = 0.5 * (lo + hi) if q_ref is None else np.asarray(q_ref, dtype=float)
+        q_out = np.full((n, self.n_branches, self.dof), np.nan)
+        ok_out = np.zeros((n, self.n_branches), dtype=bool)
+        firsts = np.arange(0, n, chain)
+        q0 = np.full((len(firsts), self.n_branches, self.dof), np.nan)
+        ok0 = np.zeros((len(firsts), self.n_branches), dtype=bool)
+        self._multistart(T[firsts], ref, q0, ok0)
+        q_out[firsts], ok_out[firsts] = q0, ok0
+        for s in range(1, chain):
+            prev, here = firsts + s - 1, firsts + s
+            r, b = np.nonzero(ok_out[prev])
+            if not len(r):
+                break
+            R_t, p_t = T[here[r], :3, :3], T[here[r], :3, 3]
+            q, done = self._descend(R_t, p_t, q_out[prev[r], b].copy())
+            q, good = self._finish(q, done, R_t, p_t, ref)
+            q_out[here[r[good]], b[good]] = q[good]
+            ok_out[here[r[good]], b[good]] = True
         return IkSolutions(q=q_out, ok=ok_out)

@@ -345,8 +345,10 @@ class CellEvaluator:
         pairs = [memo.get(k) for k in keys]
         miss = [i for i, got in enumerate(pairs) if got is None]
         if miss:
-            # a searched redundant joint: each column's approach at the values its pre-grasp's search chose
-            chain = {"chain": T_base.shape[1]} if getattr(self.ik, "redundancy", None) is not None else {}
+            # a searched redundant joint: each column's approach at the values its pre-grasp's search chose;
+            # the numerical IK: each approach step from the step before it (NumericIK.solve)
+            chained = getattr(self.ik, "redundancy", None) is not None or getattr(self.ik, "chains", False)
+            chain = {"chain": T_base.shape[1]} if chained else {}
             sol = self.ik.solve(T_base[miss].reshape(-1, 4, 4), q_ref=q_ref, **chain)
             nb = sol.ok.shape[-1]
             qm = sol.q.reshape(len(miss), T_base.shape[1], nb, -1)
