@@ -32,6 +32,9 @@ _REVOLUTE = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevolute
 SAME_BRANCH = 1e-3
 #: Damped-least-squares iterations from each start (most converge in 10-20; the rest are abandoned).
 MAX_ITERATIONS = 60
+#: Iterations of a step of a run (``chain``) from the step before: almost all converge in 3-5; one that has
+#: not in this many is near a joint limit or a singularity, where the engine would see a branch switch.
+FOLLOW_ITERATIONS = 12
 #: m and rad: the pose error at which a start has converged (then verified at the IK's ``tol``).
 CONVERGED = 1e-10
 #: After this many iterations a start whose pose error still exceeds :data:`ABANDON_ERROR` (m and rad)
@@ -180,14 +183,15 @@ class NumericIK:
         return out
 
     # -- inverse kinematics -------------------------------------------------------------------------
-    def _descend(self, R_t: np.ndarray, p_t: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Damped least squares from ``q`` (m, dof) toward the poses (``R_t`` (m, 3, 3), ``p_t`` (m, 3)):
-        (q after the iterations, converged (m,))."""
+    def _descend(self, R_t: np.ndarray, p_t: np.ndarray, q: np.ndarray,
+                 iterations: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Damped least squares from ``q`` (m, dof) toward the poses (``R_t`` (m, 3, 3), ``p_t`` (m, 3)), at
+        most ``iterations`` (default :data:`MAX_ITERATIONS`): (q after the iterations, converged (m,))."""
         lo, hi = self.lower, self.upper
         active = np.arange(len(q))
         done = np.zeros(len(q), dtype=bool)
         eye6 = np.eye(6)
-        for it in range(MAX_ITERATIONS):
+        for it in range(MAX_ITERATIONS if iterations is None else iterations):
             if not len(active):
                 break
             qa = q[active]
@@ -307,7 +311,11 @@ class NumericIK:
             if not len(r):
                 break
             R_t, p_t = T[here[r], :3, :3], T[here[r], :3, 3]
-            q, done = self._descend(R_t, p_t, q_out[prev[r], b].copy())
+            q = q_out[prev[r], b].copy()
+            if s > 1:  # the step before's move again (a straight approach): nearer the solution
+                two = ok_out[prev[r] - 1, b]
+                q[two] = np.clip(2.0 * q[two] - q_out[prev[r][two] - 1, b[two]], lo, hi)
+            q, done = self._descend(R_t, p_t, q, FOLLOW_ITERATIONS)
             q, good = self._finish(q, done, R_t, p_t, ref)
             q_out[here[r[good]], b[good]] = q[good]
             ok_out[here[r[good]], b[good]] = True
