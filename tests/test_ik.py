@@ -388,3 +388,30 @@ def test_locked_value_outside_limits_is_an_error():
     model = urdf_model(rel)
     with pytest.raises(IkError, match="outside its limits"):
         ArmIK(model, model.getFrameId(ee), locked=[(6, [4.0])])
+
+
+def test_a_solution_a_hair_beyond_a_limit_is_clamped_onto_it():
+    """The UR5's wrist 3 stops at ±3.14159265, 3.6e-9 rad short of ±π, where EAIK puts its solution of a
+    pose at that limit: within LIMIT_TOLERANCE it is a branch, clamped onto the limit, and verified
+    (FK within tol); further beyond a limit a solution is still dropped."""
+    from ease_of_reach.arm.ik import LIMIT_TOLERANCE
+    from ease_of_reach.arm.model import get_arm
+
+    ik = get_arm("ur5").ik()
+    assert 0.0 < np.pi - ik.upper[5] < LIMIT_TOLERANCE
+    rng = np.random.default_rng(2)
+    q = rng.uniform(ik.lower / 2, ik.upper / 2, size=(6, 6))
+    q[:, 5] = np.where(np.arange(6) % 2, np.pi, -np.pi)  # 3.6e-9 rad beyond the limits
+    sol = ik.solve(ik.fk(q), q_ref=np.zeros(6))
+    for i in range(len(q)):
+        found = sol.q[i][sol.ok[i]]
+        d = np.abs((found - q[i] + np.pi) % (2 * np.pi) - np.pi).max(axis=1)
+        assert d.min() < 1e-8, d  # the sampled configuration, on the limit, is a branch
+        assert np.all(found >= ik.lower) and np.all(found <= ik.upper)
+    assert np.any(np.isin(sol.q[sol.ok][:, 5], [ik.lower[5], ik.upper[5]]))  # clamped exactly onto a limit
+    jaco = get_arm("jaco").ik()  # its joint 2 spans less than a turn
+    q = np.tile(0.5 * (jaco.lower + jaco.upper), (3, 1))
+    q[:, 1] = jaco.upper[1] + np.array([1e-7, 1e-5, -1e-3])
+    out, in_limits = jaco._into_limits(q, q[0])
+    assert in_limits.tolist() == [True, False, True]
+    assert out[0, 1] == jaco.upper[1] and out[2, 1] == q[2, 1]

@@ -37,6 +37,10 @@ from ..errors import ErsError
 from .rotation import rotations
 
 _TWO_PI = 2.0 * np.pi
+#: rad: a solution this close beyond a joint limit is taken, clamped onto the limit (the UR5's wrist 3 at
+#: EAIK's ±π, 3.6e-9 rad beyond the URDF's ±3.14159265); the clamp moves the hand by at most about 1e-6 m,
+#: and every solution is verified by forward kinematics after it.
+LIMIT_TOLERANCE = 1e-6
 #: Branches per EAIK robot: at most 8 solutions a pose for a decomposable 6R arm.
 _PER_ROBOT = 8
 #: Row order of EAIK's 8 solutions per kinematic family, when it returns all 8: branch b is EAIK's
@@ -429,6 +433,10 @@ class ArmIK:
         return IkSolutions(q=q_all.reshape(n, self.n_branches, self.dof), ok=ok_all.reshape(n, self.n_branches))
 
     def _into_limits(self, q: np.ndarray, q_ref: np.ndarray | None):
+        """(q shifted by multiples of 2π into the limits, in_limits): wide joints (range ≥ 2π) at the shift
+        nearest ``q_ref``, the others into [lo, lo + 2π) (or the shift below, if that one is within
+        :data:`LIMIT_TOLERANCE` of ``lo``); a value within :data:`LIMIT_TOLERANCE` beyond a limit is
+        clamped onto it (EAIK's ±π where a URDF writes ±3.14159265, a few nanoradians short). rad."""
         lo, hi = self.lower, self.upper
         ref = 0.5 * (lo + hi) if q_ref is None else np.asarray(q_ref, dtype=float)
         wide = (hi - lo) >= _TWO_PI - 1e-9
@@ -437,6 +445,10 @@ class ArmIK:
         q_wide = np.where(q_wide < lo, q_wide + _TWO_PI, q_wide)
         q_wide = np.where(q_wide > hi, q_wide - _TWO_PI, q_wide)
         q_narrow = lo + np.mod(q - lo, _TWO_PI)
+        q_narrow = np.where((q_narrow > hi + LIMIT_TOLERANCE) & (q_narrow - _TWO_PI >= lo - LIMIT_TOLERANCE),
+                            q_narrow - _TWO_PI, q_narrow)
         out = np.where(wide, q_wide, q_narrow)
-        in_limits = np.all((out >= lo - 1e-12) & (out <= hi + 1e-12), axis=-1)
+        near = (out >= lo - LIMIT_TOLERANCE) & (out <= hi + LIMIT_TOLERANCE)
+        out = np.where(near, np.clip(out, lo, hi), out)
+        in_limits = np.all(near, axis=-1)
         return out, in_limits
