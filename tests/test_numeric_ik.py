@@ -262,18 +262,30 @@ def test_a_five_joint_arm_is_solved_numerically_with_ik_numeric(tmp_path):
     assert ev.contact.geoms == [] and ev.contact_stop(0, 0.0) == 0.0
 
 
-def test_first_use_training_of_a_numerical_ik_arm_says_hours(tmp_path, monkeypatch, capsys):
-    """The first use of an arm with no model trains one and says how long: hours for an arm whose IK
-    is numerical (the xArm7), not the minutes of an analytical one. (The dataset and the training are
-    stood in for: they have tests of their own.)"""
+def test_first_use_training_of_a_numerical_ik_arm_leaves_the_fine_map_out(tmp_path, monkeypatch, capsys):
+    """The first use of an arm with no model trains one and says how long it takes: for an arm whose IK
+    is numerical (the xArm7) without the fine map (hours of numerical IK on 100 x 100 bases), for an
+    analytical one (the UR10 of an arm file) with it. (The dataset and the training are stood in for:
+    they have tests of their own.)"""
     from ease_of_reach import training
     from ease_of_reach.blocking import dataset
 
     monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path))
     calls = []
     monkeypatch.setattr(dataset, "run_dataset", lambda out, config, **kw: calls.append("dataset"))
-    monkeypatch.setattr(training, "train", lambda *a, **kw: calls.append("train"))
+    monkeypatch.setattr(training, "train", lambda *a, **kw: calls.append(("train", kw["fine"])))
     training.model_for_arm("xarm7", progress=True)
     err = capsys.readouterr().err
-    assert "training one once" in err and "hours on two cores, its IK being numerical" in err, err
-    assert calls == ["dataset", "train"]
+    assert "training one once" in err and "no fine map, its IK being numerical" in err, err
+    assert f"about {training.FIRST_USE_MINUTES['numerical']} minutes on two cores" in err, err
+    assert calls == ["dataset", ("train", False)]
+    ur10 = tmp_path / "ur10.yaml"
+    ur10.write_text("name: myur10\nurdf: example-robot-data:robots/ur_description/urdf/ur10_robot.urdf\n"
+                    "joints: [shoulder_pan_joint, shoulder_lift_joint, elbow_joint, wrist_1_joint, wrist_2_joint, "
+                    "wrist_3_joint]\ntcp: {frame: tool0, xyz: [0.0, 0.0, 0.05], approach_axis: +z, closing_axis: +x}\n"
+                    "home:\n  q: [0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0]\n")
+    calls.clear()
+    training.model_for_arm(str(ur10), progress=True)
+    err = capsys.readouterr().err
+    assert "then its fine map" in err and f"about {training.FIRST_USE_MINUTES['analytical']} minutes" in err, err
+    assert calls == ["dataset", ("train", True)]

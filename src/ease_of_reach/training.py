@@ -394,18 +394,27 @@ def training_target(arm: str | None) -> dict | None:
     return target
 
 
+#: What the first use of an arm takes on 2 cores, its whole ``ers place SCENE --verify`` (docs/ARMS.md,
+#: measured on 2 cores shared with other jobs): an analytical IK's (the UR3 about 1 minute, the UR10 about
+#: 6 with its fine map) and a numerical one's (the xArm7, its fine map left out), in minutes.
+FIRST_USE_MINUTES = {"analytical": "1-6", "numerical": "5-10"}
+
+
 def model_for_arm(arm: str | None, workers: int | None = None, progress: bool = True) -> Path:
     """The per-direction (grasp re-check) model file of arm ``arm`` (a name or arm file) for which no
     model ships: from the cache (:func:`arm_model_path`), else trained once on first use (a dataset of
     :data:`AUTO_SAMPLES` samples on ``workers`` local processes, default all cores, then :func:`train`
-    with its fine map), saying so on stderr. Interrupted, it resumes from the samples already done. An
-    :class:`ErsError` where the arm's hand fits no dataset's cup (:func:`training_target`: a hand the
-    training cup does not fit is trained around a narrower one)."""
+    with its fine map, without it for an arm whose IK is numerical: its 100 x 100 bases would take
+    hours there, and the model is read bilinearly between its cells instead), saying so on stderr.
+    Interrupted, it resumes from the samples already done. An :class:`ErsError` where the arm's hand
+    fits no dataset's cup (:func:`training_target`: a hand the training cup does not fit is trained
+    around a narrower one)."""
     import os
     import sys
     import tempfile
 
     from .arm.catalog import describe_arm
+    from .arm.model import get_arm
     from .blocking.dataset import DatasetConfig, manifest_path, run_dataset
 
     path = arm_model_path(arm)
@@ -422,19 +431,18 @@ def model_for_arm(arm: str | None, workers: int | None = None, progress: bool = 
                        f"ERS_CACHE_DIR to a folder you can write, or train one yourself (docs/ARMS.md) and give it "
                        "with --model") from None
     target = training_target(arm)
+    # the numerical IK (docs/ARMS.md) costs about 2 ms a pose against the analytical one's 20 µs
+    numeric = get_arm(os.fspath(d.source)).ik_choice[0] == "numerical"
+    fine = not numeric
     if progress:
-        from .arm.model import get_arm
-
-        # the numerical IK (docs/ARMS.md) costs about 10 ms a pose against the analytical one's 20 µs
-        numeric = get_arm(os.fspath(d.source)).ik_choice[0] == "numerical"
-        cup = ("then its fine map" if target is None else
+        cup = ("no fine map, its IK being numerical" if numeric else "then its fine map" if target is None else
                f"around a cup of radius {float(target['radius']):g} m, which its {_hand_opening(arm):.3g} m hand fits")
-        cup += (": hours on two cores, its IK being numerical" if numeric else
-                ": minutes on two cores" if target is None else ": a minute or two on two cores")
+        minutes = FIRST_USE_MINUTES["numerical" if numeric else "analytical"]
         print(f"ers: no model ships for the arm {d.name!r}: training one once ({AUTO_SAMPLES} single-obstacle "
-              f"samples, {cup}), kept in {path.parent}", file=sys.stderr)
+              f"samples, {cup}; this first run takes about {minutes} minutes on two cores, later ones seconds), "
+              f"kept in {path.parent}", file=sys.stderr)
     config = DatasetConfig(samples=AUTO_SAMPLES, arm=os.fspath(d.source), target=target)
     run_dataset(data, config, workers=workers, resume=manifest_path(data).exists(), progress=progress)
-    train(data, path, arm=os.fspath(d.source), fine=True, workers=workers, progress=progress,
+    train(data, path, arm=os.fspath(d.source), fine=fine, workers=workers, progress=progress,
           log=(lambda line: print(f"ers: train: {line}", file=sys.stderr, flush=True)) if progress else None)
     return path

@@ -664,9 +664,9 @@ def alternative_grasps(scene, options, records: dict, first: dict | None = None,
         return got
     if progress:
         print(f"ers: the estimate checks the arm's other IK branches at the empty map's grasps: computing "
-              f"them once ({scene.grid.cells} x {scene.grid.cells} bases, about {30 // max(1, min(workers, 4))} s), "
-              f"then cached", file=sys.stderr)
-    rows, dof = compute_alternatives(scene, options, records, first, workers=workers)
+              f"them once ({scene.grid.cells} x {scene.grid.cells} bases, about {30 // max(1, min(workers, 4))} s; "
+              f"a numerical IK's minutes), then cached", file=sys.stderr)
+    rows, dof = compute_alternatives(scene, options, records, first, workers=workers, progress=progress)
     _write_grasps(branches_file_name(key), key, "pair", rows, dof)
     out: dict = {}
     for k, configs in rows:
@@ -706,14 +706,15 @@ def _alternatives_of_cell(ev, task) -> list:
 
 
 def compute_alternatives(scene, options, records: dict, first: dict | None = None,
-                         cells=None, workers: int = 1) -> tuple[list, int]:
+                         cells=None, workers: int = 1, progress: bool = False) -> tuple[list, int]:
     """The rows of :func:`alternative_grasps` (at ``cells``, (iy, ix); default every cell of ``records``):
     ``([((direction, iy, ix), configurations), ...], dof)``, in (iy, ix) order whatever ``workers``
-    (processes; a cell's rows depend on the cell alone, so the rows are the same)."""
+    (processes; a cell's rows depend on the cell alone, so the rows are the same); ``progress``: a bar
+    on stderr."""
     from ..arm.model import shared_arm
     from ..exact.engine import evaluator_for
     from ..exact.evaluator import CellEvaluator
-    from ..exact.executor import Executor, Work
+    from ..exact.executor import Executor, Progress, Work
 
     tasks = _alternatives_tasks(scene, records, first, cells)
     dof = shared_arm(scene.arm.name).model.nq
@@ -721,11 +722,19 @@ def compute_alternatives(scene, options, records: dict, first: dict | None = Non
         work = Work(evaluator_for, (scene.to_dict(), options.to_dict(), scene.file_hashes()), _alternatives_of_cell,
                     CellEvaluator.close)
         with Executor(workers, keep_workers=True) as ex:
-            per_cell = ex.map(work, tasks)
+            per_cell = ex.map(work, tasks, Progress("other IK branches", unit="cell") if progress else None)
         return [row for rows in per_cell for row in rows], dof
     ev = CellEvaluator(scene, options)
     try:
-        return [row for task in tasks for row in _alternatives_of_cell(ev, task)], dof
+        bar = Progress("other IK branches", unit="cell").bar(len(tasks)) if progress else None
+        rows = []
+        for task in tasks:
+            rows += _alternatives_of_cell(ev, task)
+            if bar is not None:
+                bar.update(1)
+        if bar is not None:
+            bar.close()
+        return rows, dof
     finally:
         ev.close()
 
