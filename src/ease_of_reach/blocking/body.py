@@ -698,6 +698,9 @@ def _alternatives_of_cell(ev, task) -> list:
     evaluator ``ev``: every free approach of every IK branch but the known ones."""
     iy, ix, p, pairs = task
     rows = []
+    home = ev.home(np.asarray(p, dtype=float))
+    if home is not None:  # the IK of the cell's directions in one batch, kept for free_approaches (the same answers)
+        ev.solve_cell(np.asarray(p, dtype=float), home, [direction for direction, _ in pairs])
     for direction, known in pairs:
         for configs in ev.free_approaches(np.asarray(p, dtype=float), direction, all_branches=True):
             if not any(len(c) == len(configs) and np.allclose(c, configs, rtol=0.0, atol=1e-9) for c in known):

@@ -196,14 +196,15 @@ class CellEvaluator:
         T[:3, :3] = Rz @ R_down
         xyz = self.arm.arm.spec.home.ee_xyz
         T[:3, 3] = Rz @ np.asarray(self.options.home_ee_xyz if xyz is None else xyz)
-        sol = self.ik.solve(T, q_ref=self.home_q)
+        q_h, ok_h = self._solve_columns(T[None, None], self.home_q)  # kept with the IK's other answers
+        q_h, ok_h = q_h[0, 0], ok_h[0, 0]
         prefer, weights = self.arm.arm.home_preference
-        order = np.argsort((weights * np.abs(sol.q[0] - prefer)).sum(axis=1))
+        order = np.argsort((weights * np.abs(q_h - prefer)).sum(axis=1))
         if every:
-            return [sol.q[0, b].copy() for b in order if sol.ok[0, b] and not self.checker.in_collision(sol.q[0, b])]
+            return [q_h[b].copy() for b in order if ok_h[b] and not self.checker.in_collision(q_h[b])]
         for b in order:
-            if sol.ok[0, b] and not self.checker.in_collision(sol.q[0, b]):
-                return sol.q[0, b].copy()
+            if ok_h[b] and not self.checker.in_collision(q_h[b]):
+                return q_h[b].copy()
         return None
 
     def home_branches(self, p_base_world: np.ndarray) -> list[np.ndarray]:
