@@ -98,12 +98,15 @@ def test_the_starts_in_blocks_give_the_branches_of_all_starts_at_once(ur5_case, 
     arm, _, _, T, _ = ur5_case
     for branches in (2, 16):
         num = numeric_of("ur5", restarts=40, branches=branches)
+        default = num.solve(T, q_ref=arm.home_q)  # blocks sized by the poses pending
+        monkeypatch.setattr(numeric_ik, "BLOCK_ROWS", 0)  # blocks of START_BLOCK starts
         blocks = num.solve(T, q_ref=arm.home_q)
-        monkeypatch.setattr(numeric_ik, "START_BLOCK", 1000)
+        monkeypatch.setattr(numeric_ik, "START_BLOCK", 1000)  # every start at once
         whole = num.solve(T, q_ref=arm.home_q)
         monkeypatch.undo()
-        np.testing.assert_array_equal(blocks.ok, whole.ok)
-        np.testing.assert_array_equal(blocks.q, whole.q)
+        for got in (default, blocks):
+            np.testing.assert_array_equal(got.ok, whole.ok)
+            np.testing.assert_array_equal(got.q, whole.q)
         assert blocks.ok.any(axis=1).all()
 
 

@@ -45,8 +45,10 @@ ABANDON_ERROR = 1e-3
 MAX_STEP = 0.5
 #: the damping λ² of a step is this times the squared pose error (at most 1): none near the solution
 DAMPING = 1e-3
-#: Starts descended together; a pose stops after the block that fills its branches.
+#: Starts descended together; a pose stops after the block that fills its branches. With few poses
+#: pending a block is larger, up to about :data:`BLOCK_ROWS` (pose, start) pairs (the same branches).
 START_BLOCK = 16
+BLOCK_ROWS = 1024
 
 
 def _rv(R: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -241,8 +243,8 @@ class NumericIK:
         """Fill ``q_out``/``ok_out`` (n, branches, ...) with the distinct solutions of poses ``T`` (n, 4, 4)
         from the starts (``ref`` first, then :attr:`starts`), the first :attr:`n_branches` in start order.
 
-        The starts are descended in blocks of :data:`START_BLOCK`, and a pose whose branches are full
-        stops: its branches are those of all the starts (a start's descent depends on it and the pose
+        The starts are descended in blocks of :data:`START_BLOCK` (or a multiple, where few poses
+        are pending), and a pose whose branches are full stops: its branches are those of all the starts (a start's descent depends on it and the pose
         alone, and a later start can only add a branch after the full ones)."""
         lo, hi = self.lower, self.upper
         starts = np.vstack([np.clip(ref, lo, hi)[None], self.starts])
@@ -250,10 +252,12 @@ class NumericIK:
         near = np.linalg.norm(T[:, :3, 3] - self.reach_centre, axis=1) <= self.reach_radius + 1e-9
         pending = np.flatnonzero(near)
         kept: dict[int, list[np.ndarray]] = {int(i): [] for i in pending}
-        for b0 in range(0, len(starts), START_BLOCK):
-            if not len(pending):
-                break
-            block = starts[b0:b0 + START_BLOCK]
+        b0 = 0
+        while b0 < len(starts) and len(pending):
+            # few poses left: more starts a block (a descent's cost is mostly per iteration, not per row)
+            size = START_BLOCK * max(1, BLOCK_ROWS // (START_BLOCK * len(pending)))
+            block = starts[b0:b0 + size]
+            b0 += size
             S, m = len(block), len(pending)
             R_t = np.repeat(T[pending, :3, :3], S, axis=0)
             p_t = np.repeat(T[pending, :3, 3], S, axis=0)
