@@ -4,9 +4,13 @@ solved on all its joints, a 6R arm EAIK cannot split), behind the same seam as
 
 Damped least squares (Levenberg–Marquardt on the pose error, joint limits enforced by projection
 after each step) from several starts, TRAC-IK style: the IK reference ``q_ref`` first, then
-``restarts`` configurations drawn once, uniformly within the limits, from the arm file's seed. Every
-pose is solved from the same starts, on its own (a pose's answer does not depend on the others in its
-batch), so a map is the same on every run and however its cells are split among processes. The
+``restarts`` configurations drawn once, uniformly within the limits, from the arm file's seed, in
+blocks (a pose stops once its branches are full). Every pose is solved from the same starts, on its
+own (a pose's answer does not depend on the others in its batch), so a map is the same on every run
+and however its cells are split among processes. The exact engine asks for a grasp's approach as a
+run of poses (``chain``): its first pose is solved so, each later one from the branches of the pose
+before it (a few iterations each, against a few hundred from every start), so that a branch is
+followed along the approach; a run's answer depends on its poses alone. The
 converged configurations are verified by forward kinematics with the analytical IK's tolerance, the
 joints whose range is at least 2π shifted to the value nearest ``q_ref`` (as :class:`ArmIK` does),
 and deduplicated: two solutions closer than :data:`SAME_BRANCH` rad (Euclidean, joint space) are one
