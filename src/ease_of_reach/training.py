@@ -397,7 +397,7 @@ def training_target(arm: str | None) -> dict | None:
 #: What the first use of an arm takes on 2 cores, its whole ``ers place SCENE --verify`` (docs/ARMS.md,
 #: measured on 2 cores shared with other jobs): an analytical IK's (the UR3 about 1 minute, the UR10 about
 #: 6 with its fine map) and a numerical one's (the xArm7, its fine map left out), in minutes.
-FIRST_USE_MINUTES = {"analytical": "1-6", "numerical": "5-10"}
+FIRST_USE_MINUTES = {"analytical": "1-6", "numerical": "3-10"}
 
 
 def model_for_arm(arm: str | None, workers: int | None = None, progress: bool = True) -> Path:

@@ -604,12 +604,13 @@ def _grasps_consistent(keys: np.ndarray, q: np.ndarray, index: np.ndarray) -> bo
     return bool(np.all(index >= 0) and np.all(index.sum(axis=1) <= len(q))) if len(index) else True
 
 
-def top_roll_grasps(scene, options, records: dict) -> dict:
+def top_roll_grasps(scene, options, records: dict, progress: bool = False) -> dict:
     """``{(16, iy, ix): [configurations (steps, dof), ...]}``: at every cell of ``scene`` (an empty scene)
     where the top grasp is ``ok`` in ``records``, the approach of each roll that passes the engine's first
     three checks (:meth:`~ease_of_reach.exact.evaluator.CellEvaluator.free_approaches`; rad). Computed
-    once (about a second for the JACO's 20 x 20 grid) and kept as ``.npz`` (no objects) next to the empty
-    map: in the package's folder for the shipped arms' default grid, else in the user cache."""
+    once (about a second for the JACO's 20 x 20 grid, 20 s for the xArm7's numerical IK; ``progress``: a
+    bar on stderr) and kept as ``.npz`` (no objects) next to the empty map: in the package's folder for
+    the shipped arms' default grid, else in the user cache."""
     from ..exact.cache import empty_key
     from ..exact.records import OK
 
@@ -619,7 +620,7 @@ def top_roll_grasps(scene, options, records: dict) -> dict:
         return got
     top = N_DIRECTIONS - 1
     cells = sorted((iy, ix) for (ix, iy), rows in records.items() for r in rows if r.direction == top and r.status == OK)
-    rows, dof = compute_top_rolls(scene, options, cells)
+    rows, dof = compute_top_rolls(scene, options, cells, progress)
     _write_grasps(rolls_file_name(key), key, "cell", rows, dof)
     out: dict = {}
     for (iy, ix), configs in rows:
@@ -627,18 +628,27 @@ def top_roll_grasps(scene, options, records: dict) -> dict:
     return out
 
 
-def compute_top_rolls(scene, options, cells) -> tuple[list, int]:
+def compute_top_rolls(scene, options, cells, progress: bool = False) -> tuple[list, int]:
     """The top grasp's free approaches (:meth:`~ease_of_reach.exact.evaluator.CellEvaluator.free_approaches`)
-    at ``cells`` ((iy, ix) of ``scene``'s grid): ``([((iy, ix), configurations), ...], dof)``."""
+    at ``cells`` ((iy, ix) of ``scene``'s grid): ``([((iy, ix), configurations), ...], dof)``;
+    ``progress``: a bar on stderr."""
     from ..exact.evaluator import CellEvaluator
+    from ..exact.executor import Progress
 
     ev = CellEvaluator(scene, options)
+    bar = Progress("the top grasp's rolls", unit="cell").bar(len(cells)) if progress else None
     try:
         x, y = scene.grid_xy()
-        rows = [((iy, ix), configs) for iy, ix in cells
-                for configs in ev.free_approaches(np.array([x[ix], y[iy], scene.base_height]), N_DIRECTIONS - 1)]
+        rows = []
+        for iy, ix in cells:
+            rows += [((iy, ix), configs)
+                     for configs in ev.free_approaches(np.array([x[ix], y[iy], scene.base_height]), N_DIRECTIONS - 1)]
+            if bar is not None:
+                bar.update(1)
     finally:
         ev.close()
+        if bar is not None:
+            bar.close()
     return rows, ev.arm.model.nq
 
 

@@ -1039,7 +1039,7 @@ def body_of(model: "DirectionalModel", alternatives: bool | None = None):
     from ..exact.records import ExactOptions
 
     options = ExactOptions(**json.loads(key[1]))
-    rolls = top_roll_grasps(scene, options, recs)
+    rolls = top_roll_grasps(scene, options, recs, progress=True)
     if alternatives is None:
         alternatives = bool(model.alternatives)
     others = (alternative_grasps(scene, options, recs, rolls, progress=True, workers=os.cpu_count() or 1)
