@@ -405,7 +405,8 @@ def model_for_arm(arm: str | None, workers: int | None = None, progress: bool = 
     model ships: from the cache (:func:`arm_model_path`), else trained once on first use (a dataset of
     :data:`AUTO_SAMPLES` samples on ``workers`` local processes, default all cores, then :func:`train`
     with its fine map, without it for an arm whose IK is numerical: its 100 x 100 bases would take
-    hours there, and the model is read bilinearly between its cells instead), saying so on stderr.
+    longer than all the rest, about 20 CPU-minutes for the xArm7, and the model is read bilinearly
+    between its cells instead), saying so on stderr.
     Interrupted, it resumes from the samples already done. An :class:`ErsError` where the arm's hand
     fits no dataset's cup (:func:`training_target`: a hand the training cup does not fit is trained
     around a narrower one)."""
@@ -431,7 +432,7 @@ def model_for_arm(arm: str | None, workers: int | None = None, progress: bool = 
                        f"ERS_CACHE_DIR to a folder you can write, or train one yourself (docs/ARMS.md) and give it "
                        "with --model") from None
     target = training_target(arm)
-    # the numerical IK (docs/ARMS.md) costs about 2 ms a pose against the analytical one's 20 µs
+    # the numerical IK (docs/ARMS.md) costs about 0.6 ms a pose in the engine's approach runs, EAIK 20 µs
     numeric = get_arm(os.fspath(d.source)).ik_choice[0] == "numerical"
     fine = not numeric
     if progress:
