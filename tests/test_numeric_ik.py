@@ -121,8 +121,9 @@ def approach_runs(num: NumericIK, T0: np.ndarray, steps: int = 11, step: float =
 def test_a_chain_follows_each_branch_of_its_first_pose(ur5_case):
     """With ``chain``, a run's first pose is solved as alone and each later pose from the branch before
     it: every solution reproduces its pose and lies within the limits, a branch moves little from
-    step to step (it follows its own branch, not another), where one is lost, solving each pose on its own finds nothing near it either, and a run's
-    answer is the same solved alone or beside other runs."""
+    step to step (it follows its own branch, not another), where one is lost, solving each pose on its
+    own finds nothing near it either, and a run's answer is the same solved alone or beside other
+    runs."""
     arm, model, _, T, _ = ur5_case
     num = numeric_of("ur5", restarts=16)
     steps = 6
@@ -139,7 +140,8 @@ def test_a_chain_follows_each_branch_of_its_first_pose(ur5_case):
     assert np.all(q[ok] >= model.lower) and np.all(q[ok] <= model.upper)
     both = ok[:, 1:] & ok[:, :-1]
     jump = np.abs(q[:, 1:] - q[:, :-1]).max(axis=-1)[both]
-    assert np.median(jump) < 0.05 and jump.max() < 0.5, jump  # near a singularity a cm can take 0.3 rad
+    # near a singularity a centimetre can take 0.3 rad
+    assert np.median(jump) < 0.05 and jump.max() < 0.5, jump
     # where a branch is lost, the pose solved on its own has no solution near it either
     each = num.solve(R, q_ref=arm.home_q)
     qe, oke = each.q.reshape(q.shape), each.ok.reshape(ok.shape)

@@ -248,8 +248,9 @@ class NumericIK:
         from the starts (``ref`` first, then :attr:`starts`), the first :attr:`n_branches` in start order.
 
         The starts are descended in blocks of :data:`START_BLOCK` (or a multiple, where few poses
-        are pending), and a pose whose branches are full stops: its branches are those of all the starts (a start's descent depends on it and the pose
-        alone, and a later start can only add a branch after the full ones)."""
+        are pending), and a pose whose branches are full stops: its branches are those of all the
+        starts (a start's descent depends on it and the pose alone, and a later start can only add a
+        branch after the full ones)."""
         lo, hi = self.lower, self.upper
         starts = np.vstack([np.clip(ref, lo, hi)[None], self.starts])
         # Poses beyond the reach ball have no solution: not searched.
