@@ -294,3 +294,30 @@ def test_first_use_training_of_a_numerical_ik_arm_leaves_the_fine_map_out(tmp_pa
     err = capsys.readouterr().err
     assert "then its fine map" in err and f"about {training.FIRST_USE_MINUTES['analytical']} minutes" in err, err
     assert calls == ["dataset", ("train", True)]
+
+
+def test_the_xarm7s_map_is_the_same_on_one_process_and_on_two(tmp_path, monkeypatch):
+    """The engine solves a grasp's approach as one run (``chain``) of the numerical IK: a cell's records
+    depend on the cell alone, so the empty map is the same record for record whether one process or two
+    workers compute it; the approach of every ``ok`` grasp moves the joints at most the engine's
+    ``max_approach_joint_step`` a step (joint-space distance)."""
+    from ease_of_reach.blocking.training_scene import training_scene_dict
+    from ease_of_reach.exact.engine import empty_records
+    from ease_of_reach.exact.records import OK, ExactOptions
+    from ease_of_reach.scene import scene_from_dict
+
+    monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path))
+    scene = scene_from_dict(training_scene_dict(cells=3, spacing=0.3, arm="xarm7"))
+    one, _ = empty_records(scene, ExactOptions(), 0, workers=1, use_cache=False)
+    two, _ = empty_records(scene, ExactOptions(), 0, workers=2, use_cache=False)
+    assert one.keys() == two.keys()
+    oks = 0
+    for key in one:
+        assert [r.status for r in one[key]] == [r.status for r in two[key]]
+        for a, b in zip(one[key], two[key]):
+            if a.status == OK:
+                oks += 1
+                np.testing.assert_array_equal(a.approach, b.approach)
+                step = np.linalg.norm(np.diff(a.approach, axis=0), axis=1).max()
+                assert step <= ExactOptions().max_approach_joint_step
+    assert oks > 0
