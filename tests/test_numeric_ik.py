@@ -90,6 +90,72 @@ def test_numeric_ik_is_deterministic_and_each_pose_is_solved_on_its_own(ur5_case
     assert not np.array_equal(numeric_of("ur5", restarts=16, seed=5).starts, one.starts)
 
 
+def test_the_starts_in_blocks_give_the_branches_of_all_starts_at_once(ur5_case, monkeypatch):
+    """A pose stops after the block of starts that fills its branches: the same branches, bit for bit,
+    as descending every start (one block), also where few branches fill."""
+    from ease_of_reach.arm import numeric_ik
+
+    arm, _, _, T, _ = ur5_case
+    for branches in (2, 16):
+        num = numeric_of("ur5", restarts=40, branches=branches)
+        default = num.solve(T, q_ref=arm.home_q)  # blocks sized by the poses pending
+        monkeypatch.setattr(numeric_ik, "BLOCK_ROWS", 0)  # blocks of START_BLOCK starts
+        blocks = num.solve(T, q_ref=arm.home_q)
+        monkeypatch.setattr(numeric_ik, "START_BLOCK", 1000)  # every start at once
+        whole = num.solve(T, q_ref=arm.home_q)
+        monkeypatch.undo()
+        for got in (default, blocks):
+            np.testing.assert_array_equal(got.ok, whole.ok)
+            np.testing.assert_array_equal(got.q, whole.q)
+        assert blocks.ok.any(axis=1).all()
+
+
+def approach_runs(num: NumericIK, T0: np.ndarray, steps: int = 11, step: float = 0.01) -> np.ndarray:
+    """Runs of ``steps`` poses (n * steps, 4, 4): each pose of ``T0`` (n, 4, 4) moved ``step`` m at a time
+    along its own z axis, as an approach (its pre-grasp first)."""
+    out = np.repeat(T0, steps, axis=0).copy()
+    out[:, :3, 3] += (np.tile(np.arange(steps), len(T0)) * step)[:, None] * out[:, :3, 2]
+    return out
+
+
+def test_a_chain_follows_each_branch_of_its_first_pose(ur5_case):
+    """With ``chain``, a run's first pose is solved as alone and each later pose from the branch before
+    it: every solution reproduces its pose and lies within the limits, a branch moves little from
+    step to step (it follows its own branch, not another), where one is lost, solving each pose on its
+    own finds nothing near it either, and a run's answer is the same solved alone or beside other
+    runs."""
+    arm, model, _, T, _ = ur5_case
+    num = numeric_of("ur5", restarts=16)
+    steps = 6
+    R = approach_runs(num, T[:4], steps)
+    sol = num.solve(R, q_ref=arm.home_q, chain=steps)
+    first = num.solve(R[::steps], q_ref=arm.home_q)
+    np.testing.assert_array_equal(sol.q[::steps], first.q)
+    q = sol.q.reshape(4, steps, num.n_branches, -1)
+    ok = sol.ok.reshape(4, steps, num.n_branches)
+    assert not (ok[:, 1:] & ~ok[:, :-1]).any()  # a branch is only followed where the step before had it
+    for i in range(len(R)):
+        for b in np.flatnonzero(sol.ok[i]):
+            assert np.allclose(model.base_T_ee(sol.q[i, b]).homogeneous, R[i], atol=1e-6)
+    assert np.all(q[ok] >= model.lower) and np.all(q[ok] <= model.upper)
+    both = ok[:, 1:] & ok[:, :-1]
+    jump = np.abs(q[:, 1:] - q[:, :-1]).max(axis=-1)[both]
+    # near a singularity a centimetre can take 0.3 rad
+    assert np.median(jump) < 0.05 and jump.max() < 0.5, jump
+    # where a branch is lost, the pose solved on its own has no solution near it either
+    each = num.solve(R, q_ref=arm.home_q)
+    qe, oke = each.q.reshape(q.shape), each.ok.reshape(ok.shape)
+    lost = np.argwhere(ok[:, :-1] & ~ok[:, 1:])
+    for r, s, b in lost:
+        near = qe[r, s + 1][oke[r, s + 1]]
+        assert not len(near) or np.abs(near - q[r, s, b]).max(axis=1).min() > 0.05
+    assert ok[:, -1].sum() >= 0.5 * ok[:, 0].sum()
+    alone = num.solve(R[steps:2 * steps], q_ref=arm.home_q, chain=steps)
+    np.testing.assert_array_equal(alone.q, sol.q[steps:2 * steps])
+    with pytest.raises(ValueError):
+        num.solve(R[:5], chain=steps)
+
+
 def test_numeric_ik_fk_and_reach_match_the_analytical_ik(ur5_case):
     """Its product of exponentials is the analytical IK's (and pinocchio's) kinematics; the reach ball too;
     a pose beyond it has no branch."""
@@ -201,18 +267,57 @@ def test_a_five_joint_arm_is_solved_numerically_with_ik_numeric(tmp_path):
     assert ev.contact.geoms == [] and ev.contact_stop(0, 0.0) == 0.0
 
 
-def test_first_use_training_of_a_numerical_ik_arm_says_hours(tmp_path, monkeypatch, capsys):
-    """The first use of an arm with no model trains one and says how long: hours for an arm whose IK
-    is numerical (the xArm7), not the minutes of an analytical one. (The dataset and the training are
-    stood in for: they have tests of their own.)"""
+def test_first_use_training_of_a_numerical_ik_arm_leaves_the_fine_map_out(tmp_path, monkeypatch, capsys):
+    """The first use of an arm with no model trains one and says how long it takes: for an arm whose IK
+    is numerical (the xArm7) without the fine map (hours of numerical IK on 100 x 100 bases), for an
+    analytical one (the UR10 of an arm file) with it. (The dataset and the training are stood in for:
+    they have tests of their own.)"""
     from ease_of_reach import training
     from ease_of_reach.blocking import dataset
 
     monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path))
     calls = []
     monkeypatch.setattr(dataset, "run_dataset", lambda out, config, **kw: calls.append("dataset"))
-    monkeypatch.setattr(training, "train", lambda *a, **kw: calls.append("train"))
+    monkeypatch.setattr(training, "train", lambda *a, **kw: calls.append(("train", kw["fine"])))
     training.model_for_arm("xarm7", progress=True)
     err = capsys.readouterr().err
-    assert "training one once" in err and "hours on two cores, its IK being numerical" in err, err
-    assert calls == ["dataset", "train"]
+    assert "training one once" in err and "no fine map, its IK being numerical" in err, err
+    assert f"about {training.FIRST_USE_MINUTES['numerical']} minutes on two cores" in err, err
+    assert calls == ["dataset", ("train", False)]
+    ur10 = tmp_path / "ur10.yaml"
+    ur10.write_text("name: myur10\nurdf: example-robot-data:robots/ur_description/urdf/ur10_robot.urdf\n"
+                    "joints: [shoulder_pan_joint, shoulder_lift_joint, elbow_joint, wrist_1_joint, wrist_2_joint, "
+                    "wrist_3_joint]\ntcp: {frame: tool0, xyz: [0.0, 0.0, 0.05], approach_axis: +z, closing_axis: +x}\n"
+                    "home:\n  q: [0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0]\n")
+    calls.clear()
+    training.model_for_arm(str(ur10), progress=True)
+    err = capsys.readouterr().err
+    assert "then its fine map" in err and f"about {training.FIRST_USE_MINUTES['analytical']} minutes" in err, err
+    assert calls == ["dataset", ("train", True)]
+
+
+def test_the_xarm7s_map_is_the_same_on_one_process_and_on_two(tmp_path, monkeypatch):
+    """The engine solves a grasp's approach as one run (``chain``) of the numerical IK: a cell's records
+    depend on the cell alone, so the empty map is the same record for record whether one process or two
+    workers compute it; the approach of every ``ok`` grasp moves the joints at most the engine's
+    ``max_approach_joint_step`` a step (joint-space distance)."""
+    from ease_of_reach.blocking.training_scene import training_scene_dict
+    from ease_of_reach.exact.engine import empty_records
+    from ease_of_reach.exact.records import OK, ExactOptions
+    from ease_of_reach.scene import scene_from_dict
+
+    monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path))
+    scene = scene_from_dict(training_scene_dict(cells=3, spacing=0.3, arm="xarm7"))
+    one, _ = empty_records(scene, ExactOptions(), 0, workers=1, use_cache=False)
+    two, _ = empty_records(scene, ExactOptions(), 0, workers=2, use_cache=False)
+    assert one.keys() == two.keys()
+    oks = 0
+    for key in one:
+        assert [r.status for r in one[key]] == [r.status for r in two[key]]
+        for a, b in zip(one[key], two[key]):
+            if a.status == OK:
+                oks += 1
+                np.testing.assert_array_equal(a.approach, b.approach)
+                step = np.linalg.norm(np.diff(a.approach, axis=0), axis=1).max()
+                assert step <= ExactOptions().max_approach_joint_step
+    assert oks > 0

@@ -676,12 +676,13 @@ def _grasps_consistent(keys: np.ndarray, q: np.ndarray, index: np.ndarray) -> bo
     return bool(np.all(index >= 0) and np.all(index.sum(axis=1) <= len(q))) if len(index) else True
 
 
-def top_roll_grasps(scene, options, records: dict) -> dict:
+def top_roll_grasps(scene, options, records: dict, progress: bool = False) -> dict:
     """``{(16, iy, ix): [configurations (steps, dof), ...]}``: at every cell of ``scene`` (an empty scene)
     where the top grasp is ``ok`` in ``records``, the approach of each roll that passes the engine's first
     three checks (:meth:`~ease_of_reach.exact.evaluator.CellEvaluator.free_approaches`; rad). Computed
-    once (about a second for the JACO's 20 x 20 grid) and kept as ``.npz`` (no objects) next to the empty
-    map: in the package's folder for the shipped arms' default grid, else in the user cache."""
+    once (about a second for the JACO's 20 x 20 grid, 20 s for the xArm7's numerical IK; ``progress``: a
+    bar on stderr) and kept as ``.npz`` (no objects) next to the empty map: in the package's folder for
+    the shipped arms' default grid, else in the user cache."""
     from ..exact.cache import empty_key
     from ..exact.records import OK
 
@@ -691,7 +692,7 @@ def top_roll_grasps(scene, options, records: dict) -> dict:
         return got
     top = N_DIRECTIONS - 1
     cells = sorted((iy, ix) for (ix, iy), rows in records.items() for r in rows if r.direction == top and r.status == OK)
-    rows, dof = compute_top_rolls(scene, options, cells)
+    rows, dof = compute_top_rolls(scene, options, cells, progress)
     _write_grasps(rolls_file_name(key), key, "cell", rows, dof)
     out: dict = {}
     for (iy, ix), configs in rows:
@@ -699,18 +700,27 @@ def top_roll_grasps(scene, options, records: dict) -> dict:
     return out
 
 
-def compute_top_rolls(scene, options, cells) -> tuple[list, int]:
+def compute_top_rolls(scene, options, cells, progress: bool = False) -> tuple[list, int]:
     """The top grasp's free approaches (:meth:`~ease_of_reach.exact.evaluator.CellEvaluator.free_approaches`)
-    at ``cells`` ((iy, ix) of ``scene``'s grid): ``([((iy, ix), configurations), ...], dof)``."""
+    at ``cells`` ((iy, ix) of ``scene``'s grid): ``([((iy, ix), configurations), ...], dof)``;
+    ``progress``: a bar on stderr."""
     from ..exact.evaluator import CellEvaluator
+    from ..exact.executor import Progress
 
     ev = CellEvaluator(scene, options)
+    bar = Progress("the top grasp's rolls", unit="cell").bar(len(cells)) if progress else None
     try:
         x, y = scene.grid_xy()
-        rows = [((iy, ix), configs) for iy, ix in cells
-                for configs in ev.free_approaches(np.array([x[ix], y[iy], scene.base_height]), N_DIRECTIONS - 1)]
+        rows = []
+        for iy, ix in cells:
+            rows += [((iy, ix), configs)
+                     for configs in ev.free_approaches(np.array([x[ix], y[iy], scene.base_height]), N_DIRECTIONS - 1)]
+            if bar is not None:
+                bar.update(1)
     finally:
         ev.close()
+        if bar is not None:
+            bar.close()
     return rows, ev.arm.model.nq
 
 
@@ -736,9 +746,9 @@ def alternative_grasps(scene, options, records: dict, first: dict | None = None,
         return got
     if progress:
         print(f"ers: the estimate checks the arm's other IK branches at the empty map's grasps: computing "
-              f"them once ({scene.grid.cells} x {scene.grid.cells} bases, about {30 // max(1, min(workers, 4))} s), "
-              f"then cached", file=sys.stderr)
-    rows, dof = compute_alternatives(scene, options, records, first, workers=workers)
+              f"them once ({scene.grid.cells} x {scene.grid.cells} bases, about {30 // max(1, min(workers, 4))} s; "
+              f"a numerical IK's minutes), then cached", file=sys.stderr)
+    rows, dof = compute_alternatives(scene, options, records, first, workers=workers, progress=progress)
     _write_grasps(branches_file_name(key), key, "pair", rows, dof)
     out: dict = {}
     for k, configs in rows:
@@ -770,6 +780,9 @@ def _alternatives_of_cell(ev, task) -> list:
     evaluator ``ev``: every free approach of every IK branch but the known ones."""
     iy, ix, p, pairs = task
     rows = []
+    home = ev.home(np.asarray(p, dtype=float))
+    if home is not None:  # the IK of the cell's directions in one batch, kept for free_approaches (the same answers)
+        ev.solve_cell(np.asarray(p, dtype=float), home, [direction for direction, _ in pairs])
     for direction, known in pairs:
         for configs in ev.free_approaches(np.asarray(p, dtype=float), direction, all_branches=True):
             if not any(len(c) == len(configs) and np.allclose(c, configs, rtol=0.0, atol=1e-9) for c in known):
@@ -778,14 +791,15 @@ def _alternatives_of_cell(ev, task) -> list:
 
 
 def compute_alternatives(scene, options, records: dict, first: dict | None = None,
-                         cells=None, workers: int = 1) -> tuple[list, int]:
+                         cells=None, workers: int = 1, progress: bool = False) -> tuple[list, int]:
     """The rows of :func:`alternative_grasps` (at ``cells``, (iy, ix); default every cell of ``records``):
     ``([((direction, iy, ix), configurations), ...], dof)``, in (iy, ix) order whatever ``workers``
-    (processes; a cell's rows depend on the cell alone, so the rows are the same)."""
+    (processes; a cell's rows depend on the cell alone, so the rows are the same); ``progress``: a bar
+    on stderr."""
     from ..arm.model import shared_arm
     from ..exact.engine import evaluator_for
     from ..exact.evaluator import CellEvaluator
-    from ..exact.executor import Executor, Work
+    from ..exact.executor import Executor, Progress, Work
 
     tasks = _alternatives_tasks(scene, records, first, cells)
     dof = shared_arm(scene.arm.name).model.nq
@@ -793,11 +807,19 @@ def compute_alternatives(scene, options, records: dict, first: dict | None = Non
         work = Work(evaluator_for, (scene.to_dict(), options.to_dict(), scene.file_hashes()), _alternatives_of_cell,
                     CellEvaluator.close)
         with Executor(workers, keep_workers=True) as ex:
-            per_cell = ex.map(work, tasks)
+            per_cell = ex.map(work, tasks, Progress("other IK branches", unit="cell") if progress else None)
         return [row for rows in per_cell for row in rows], dof
     ev = CellEvaluator(scene, options)
     try:
-        return [row for task in tasks for row in _alternatives_of_cell(ev, task)], dof
+        bar = Progress("other IK branches", unit="cell").bar(len(tasks)) if progress else None
+        rows = []
+        for task in tasks:
+            rows += _alternatives_of_cell(ev, task)
+            if bar is not None:
+                bar.update(1)
+        if bar is not None:
+            bar.close()
+        return rows, dof
     finally:
         ev.close()
 

@@ -196,14 +196,15 @@ class CellEvaluator:
         T[:3, :3] = Rz @ R_down
         xyz = self.arm.arm.spec.home.ee_xyz
         T[:3, 3] = Rz @ np.asarray(self.options.home_ee_xyz if xyz is None else xyz)
-        sol = self.ik.solve(T, q_ref=self.home_q)
+        q_h, ok_h = self._solve_columns(T[None, None], self.home_q)  # kept with the IK's other answers
+        q_h, ok_h = q_h[0, 0], ok_h[0, 0]
         prefer, weights = self.arm.arm.home_preference
-        order = np.argsort((weights * np.abs(sol.q[0] - prefer)).sum(axis=1))
+        order = np.argsort((weights * np.abs(q_h - prefer)).sum(axis=1))
         if every:
-            return [sol.q[0, b].copy() for b in order if sol.ok[0, b] and not self.checker.in_collision(sol.q[0, b])]
+            return [q_h[b].copy() for b in order if ok_h[b] and not self.checker.in_collision(q_h[b])]
         for b in order:
-            if sol.ok[0, b] and not self.checker.in_collision(sol.q[0, b]):
-                return sol.q[0, b].copy()
+            if ok_h[b] and not self.checker.in_collision(q_h[b]):
+                return q_h[b].copy()
         return None
 
     def home_branches(self, p_base_world: np.ndarray) -> list[np.ndarray]:
@@ -345,8 +346,10 @@ class CellEvaluator:
         pairs = [memo.get(k) for k in keys]
         miss = [i for i, got in enumerate(pairs) if got is None]
         if miss:
-            # a searched redundant joint: each column's approach at the values its pre-grasp's search chose
-            chain = {"chain": T_base.shape[1]} if getattr(self.ik, "redundancy", None) is not None else {}
+            # a searched redundant joint: each column's approach at the values its pre-grasp's search chose;
+            # the numerical IK: each approach step from the step before it (NumericIK.solve)
+            chained = getattr(self.ik, "redundancy", None) is not None or getattr(self.ik, "chains", False)
+            chain = {"chain": T_base.shape[1]} if chained else {}
             sol = self.ik.solve(T_base[miss].reshape(-1, 4, 4), q_ref=q_ref, **chain)
             nb = sol.ok.shape[-1]
             qm = sol.q.reshape(len(miss), T_base.shape[1], nb, -1)
