@@ -321,3 +321,11 @@ def test_the_xarm7s_map_is_the_same_on_one_process_and_on_two(tmp_path, monkeypa
                 step = np.linalg.norm(np.diff(a.approach, axis=0), axis=1).max()
                 assert step <= ExactOptions().max_approach_joint_step
     assert oks > 0
+
+
+def test_a_numeric_arms_identity_names_the_numerical_ik_version():
+    """Maps cached with another version of the numerical IK are not read as today's (the key changes)."""
+    from ease_of_reach.arm.catalog import NUMERIC_IK_VERSION, describe_arm
+
+    assert describe_arm("xarm7").identity()["numeric_ik"] == NUMERIC_IK_VERSION
+    assert "numeric_ik" not in describe_arm("jaco").identity()

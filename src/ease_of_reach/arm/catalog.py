@@ -95,6 +95,12 @@ class Home(BaseModel):
                                                     "vertical from the fingers closing along the base's y (rad)")
 
 
+#: Version of the numerical IK's search (:mod:`~ease_of_reach.arm.numeric_ik`), part of the identity of
+#: an arm whose file says ``ik: numeric``: a map cached with another version is computed again. (An
+#: ``auto`` arm that falls back to it keeps its key: the fallback is known only once the arm is loaded.)
+NUMERIC_IK_VERSION = 2
+
+
 class IkSpec(BaseModel):
     """Which IK the arm uses (``ik: numeric`` is short for ``ik: {solver: numeric}``) and the numerical
     IK's settings (:class:`~ease_of_reach.arm.numeric_ik.NumericIK`)."""
@@ -401,7 +407,10 @@ class ArmDescription:
         spec = self.spec.model_dump(mode="json", exclude={"description"}, exclude_defaults=True)
         if self.spec.redundancy is not None:  # the search's step and refine, also where they are the defaults
             spec["redundancy"] = self.spec.redundancy.model_dump(mode="json")
-        return {"name": self.name, "urdf_sha256": self.urdf_sha256, "spec": spec}
+        out = {"name": self.name, "urdf_sha256": self.urdf_sha256, "spec": spec}
+        if self.spec.ik.solver == "numeric":  # what the numerical IK finds changes with its code
+            out["numeric_ik"] = NUMERIC_IK_VERSION
+        return out
 
 
 @cached("arm.catalog._description_at", 16, "an arm file, read and validated, per resolved path")
