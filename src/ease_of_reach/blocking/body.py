@@ -700,7 +700,8 @@ def _alternatives_of_cell(ev, task) -> list:
     rows = []
     for direction, known in pairs:
         for configs in ev.free_approaches(np.asarray(p, dtype=float), direction, all_branches=True):
-            if not any(len(c) == len(configs) and np.allclose(c, configs, rtol=0.0, atol=1e-9) for c in known):
+            # np.allclose(c, configs, rtol=0, atol=1e-9), without its overhead (the same test)
+            if not any(c.shape == configs.shape and bool((np.abs(c - configs) <= 1e-9).all()) for c in known):
                 rows.append(((direction, iy, ix), configs))
     return rows
 

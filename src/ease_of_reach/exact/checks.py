@@ -3,6 +3,7 @@ on an :class:`~ease_of_reach.exact.executor.Executor`. Lengths are metres, angle
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from typing import Iterable
 
@@ -68,7 +69,9 @@ def verify_bases(scene, bases, seed: int = 0, options: ExactOptions | None = Non
     key = empty_key(scene, options, seed)
     cmax = _CMAX.get(key)
     if cmax is None:
-        empty, _ = empty_records(scene, options, seed, workers=1, progress=False, executor=executor)
+        # on every core (a new target's map is seconds of work; the processes are kept for the next map)
+        empty, _ = empty_records(scene, options, seed, workers=os.cpu_count() or 1, progress=False,
+                                 executor=executor)
         cmax = _CMAX[key] = max(sum(r.status == OK for r in rows) for rows in empty.values())
     return [{"base_xy": [c.base_xy[0], c.base_xy[1]], "cdgt": int(c.cdgt), "cdgt_max_empty": int(cmax),
              "ers": c.cdgt / cmax if cmax else 0.0, "statuses": [STATUSES[r.status] for r in c.records]}

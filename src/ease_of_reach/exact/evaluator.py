@@ -113,6 +113,7 @@ class CellEvaluator:
         self.rolls = top_rolls(max(1, options.top_rolls))
         self.columns = [(k, 0) for k in range(N_DIRECTIONS - 1)] + [(N_DIRECTIONS - 1, r) for r in range(len(self.rolls))]
         self._stops: dict = {}
+        self._homes: dict = {}  # base bytes -> (home IK, branch order, verdicts), :meth:`home`
         self.opening = hand_opening(scene.arm.name)  # m, between the open finger tips
         self._bearing = 0.0
 
@@ -185,6 +186,31 @@ class CellEvaluator:
         """
         if not np.array_equal(self.checker.world_T_base.translation, p_base_world):
             self.set_base(p_base_world)
+        key = np.asarray(p_base_world, dtype=float).tobytes()
+        held = self._homes.pop(key, None)
+        if held is None:
+            held = self._home_solutions(p_base_world)
+            while len(self._homes) >= self.HOMES_KEPT:
+                self._homes.pop(next(iter(self._homes)))
+        self._homes[key] = held  # the most recently used last
+        sol, order, free = held
+        for b in order:  # the branches in order, each verdict computed once and kept
+            if sol.ok[0, b] and b not in free:
+                free[b] = not self.checker.in_collision(sol.q[0, b])
+            if not every and sol.ok[0, b] and free[b]:
+                return sol.q[0, b].copy()
+        if every:
+            return [sol.q[0, b].copy() for b in order if sol.ok[0, b] and free[b]]
+        return None
+
+    #: bases whose home IK and branch verdicts an evaluator keeps (:meth:`home`)
+    HOMES_KEPT = 64
+
+    def _home_solutions(self, p_base_world: np.ndarray) -> tuple:
+        """``(sol, order, {})``: the IK of the home pose at this base and its branches in the order
+        :meth:`home` tries them (the dict: each branch's collision verdict, filled as asked). A
+        function of the base alone (the scene's checkers are fixed), so kept per base: the body
+        check's preparation asks for a cell's home once per direction."""
         d = self.p_grasp_world[:2] - p_base_world[:2]
         yaw = float(np.arctan2(d[1], d[0]))
         Rz = _rz(yaw)
@@ -199,12 +225,7 @@ class CellEvaluator:
         sol = self.ik.solve(T, q_ref=self.home_q)
         prefer, weights = self.arm.arm.home_preference
         order = np.argsort((weights * np.abs(sol.q[0] - prefer)).sum(axis=1))
-        if every:
-            return [sol.q[0, b].copy() for b in order if sol.ok[0, b] and not self.checker.in_collision(sol.q[0, b])]
-        for b in order:
-            if sol.ok[0, b] and not self.checker.in_collision(sol.q[0, b]):
-                return sol.q[0, b].copy()
-        return None
+        return sol, [int(b) for b in order], {}
 
     def home_branches(self, p_base_world: np.ndarray) -> list[np.ndarray]:
         """Every collision-free IK branch of the home pose at this base (rad), in the order :meth:`home`
@@ -228,6 +249,31 @@ class CellEvaluator:
             q_prev = sol_q[k, s, j]
             out.append(q_prev)
         return np.array(out)
+
+    def approach_configs_of(self, sol_q: np.ndarray, sol_ok: np.ndarray, k: int, branches) -> list:
+        """:meth:`approach_configs` of each branch of ``branches`` (column k), all followed at once: the
+        same configurations (the same distances, each row's norm computed as NumPy's ``norm`` computes
+        it, and the same choices), or None where a branch's approach breaks."""
+        b = np.asarray(branches, dtype=np.int64)
+        if len(b) == 0:
+            return []
+        q_prev = sol_q[k, 0, b]  # (B, dof)
+        out = [q_prev]
+        alive = np.ones(len(b), dtype=bool)
+        limit = self.options.max_approach_joint_step
+        rows = np.arange(len(b))
+        for s in range(1, sol_q.shape[1]):
+            cand = sol_ok[k, s]
+            if not cand.any():
+                return [None] * len(b)
+            d = sol_q[k, s][None, :, :] - q_prev[:, None, :]  # (B, nb, dof)
+            dist = np.where(cand[None, :], np.sqrt(np.add.reduce(d * d, axis=-1)), np.inf)
+            j = np.argmin(dist, axis=1)
+            alive &= ~(dist[rows, j] > limit)
+            q_prev = sol_q[k, s, j]
+            out.append(q_prev)
+        Q = np.stack(out, axis=1)  # (B, steps, dof)
+        return [Q[i] if alive[i] else None for i in range(len(b))]
 
     def approach_free(self, configs: np.ndarray) -> bool:
         """The straight approach (all but the pre-grasp itself), at its IK steps and every
@@ -443,10 +489,16 @@ class CellEvaluator:
             if kk != k or not self.target_fits(k, roll):
                 continue
             branches = sorted(np.nonzero(sol_ok[c, 0])[0], key=lambda b: float(np.linalg.norm(sol_q[c, 0, b] - home)))
-            for b in branches:
-                if self.checker.in_collision(sol_q[c, 0, b]):
+            if all_branches:  # every branch's approach is needed: followed together
+                branches = [b for b in branches if not self.checker.in_collision(sol_q[c, 0, b])]
+                approaches = self.approach_configs_of(sol_q, sol_ok, c, branches)
+            for i, b in enumerate(branches):
+                if all_branches:
+                    configs = approaches[i]
+                elif self.checker.in_collision(sol_q[c, 0, b]):
                     continue
-                configs = self.approach_configs(sol_q, sol_ok, c, b)
+                else:
+                    configs = self.approach_configs(sol_q, sol_ok, c, b)
                 if configs is not None and self.approach_free(configs):
                     out.append(configs)
                     if not all_branches:
