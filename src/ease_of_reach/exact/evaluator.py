@@ -351,7 +351,8 @@ class CellEvaluator:
                    directions: Iterable[int] | None = None):
         """IK of the pre-grasp and every approach step down to the contact pose of every column
         (:attr:`columns`: directions 0..15, then the top grasp's rolls; column k is direction k for
-        k < 16, column 16 the top grasp's roll 0): (q, ok) arrays.
+        k < 16, column 16 the top grasp's roll 0): (q, ok) arrays. A column whose pre-grasp no branch
+        reaches has its approach steps unsolved (not ``ok``; the direction is unreachable there).
 
         Wide joints take the value nearest ``home`` (default: the arm's home reference).
         ``directions``: solve only their columns; the others are left unsolved (``ok`` False). Each
@@ -391,12 +392,28 @@ class CellEvaluator:
         pairs = [memo.get(k) for k in keys]
         miss = [i for i, got in enumerate(pairs) if got is None]
         if miss:
-            # a searched redundant joint: each column's approach at the values its pre-grasp's search chose
-            chain = {"chain": T_base.shape[1]} if getattr(self.ik, "redundancy", None) is not None else {}
-            sol = self.ik.solve(T_base[miss].reshape(-1, 4, 4), q_ref=q_ref, **chain)
-            nb = sol.ok.shape[-1]
-            qm = sol.q.reshape(len(miss), T_base.shape[1], nb, -1)
-            okm = sol.ok.reshape(len(miss), T_base.shape[1], nb)
+            steps = T_base.shape[1]
+            if getattr(self.ik, "redundancy", None) is not None or steps == 1:
+                # a searched redundant joint: each column's approach at the values its pre-grasp's search chose
+                chain = {"chain": steps} if getattr(self.ik, "redundancy", None) is not None else {}
+                sol = self.ik.solve(T_base[miss].reshape(-1, 4, 4), q_ref=q_ref, **chain)
+                nb = sol.ok.shape[-1]
+                qm = sol.q.reshape(len(miss), steps, nb, -1)
+                okm = sol.ok.reshape(len(miss), steps, nb)
+            else:
+                # the pre-grasps first: a column no branch reaches there is unreachable whatever its
+                # approach (nothing reads its steps; they are left NaN, not ok), so its steps are not
+                # solved (in an empty map more than half the columns; each pose is solved on its own)
+                pre = self.ik.solve(T_base[miss, 0], q_ref=q_ref)
+                nb = pre.ok.shape[-1]
+                qm = np.full((len(miss), steps, nb, pre.q.shape[-1]), np.nan)
+                okm = np.zeros((len(miss), steps, nb), dtype=bool)
+                qm[:, 0], okm[:, 0] = pre.q, pre.ok
+                reach = np.flatnonzero(pre.ok.any(axis=-1))
+                if len(reach):
+                    rest = self.ik.solve(T_base[np.asarray(miss)[reach], 1:].reshape(-1, 4, 4), q_ref=q_ref)
+                    qm[reach, 1:] = rest.q.reshape(len(reach), steps - 1, nb, -1)
+                    okm[reach, 1:] = rest.ok.reshape(len(reach), steps - 1, nb)
             if (len(memo) + len(miss)) * (qm[0].nbytes + okm[0].nbytes + len(keys[0])) > self.IK_MEMO_BYTES:
                 memo.clear()
             for j, i in enumerate(miss):
