@@ -619,27 +619,81 @@ def top_roll_grasps(scene, options, records: dict) -> dict:
         return got
     top = N_DIRECTIONS - 1
     cells = sorted((iy, ix) for (ix, iy), rows in records.items() for r in rows if r.direction == top and r.status == OK)
-    rows, dof = compute_top_rolls(scene, options, cells)
+    # the cells' home branches (home_grasps) in the same pass where they are not kept yet: both start from
+    # each cell's home, and the pass runs on every core (the main process did both, one after the other)
+    homes = None if _read_grasps(homes_file_name(key), key, "home") is not None else _home_cells(records)
+    rows, home_rows, dof = _rolls_and_homes(scene, options, cells, homes or [], _all_cores())
     _write_grasps(rolls_file_name(key), key, "cell", rows, dof)
+    if homes is not None:
+        _write_grasps(homes_file_name(key), key, "home", home_rows, dof)
     out: dict = {}
     for (iy, ix), configs in rows:
         out.setdefault((top, iy, ix), []).append(configs)
     return out
 
 
-def compute_top_rolls(scene, options, cells) -> tuple[list, int]:
+def compute_top_rolls(scene, options, cells, workers: int = 1) -> tuple[list, int]:
     """The top grasp's free approaches (:meth:`~ease_of_reach.exact.evaluator.CellEvaluator.free_approaches`)
-    at ``cells`` ((iy, ix) of ``scene``'s grid): ``([((iy, ix), configurations), ...], dof)``."""
-    from ..exact.evaluator import CellEvaluator
+    at ``cells`` ((iy, ix) of ``scene``'s grid): ``([((iy, ix), configurations), ...], dof)``, the same
+    whatever ``workers`` (processes)."""
+    rows, _, dof = _rolls_and_homes(scene, options, cells, [], workers)
+    return rows, dof
 
-    ev = CellEvaluator(scene, options)
-    try:
-        x, y = scene.grid_xy()
-        rows = [((iy, ix), configs) for iy, ix in cells
-                for configs in ev.free_approaches(np.array([x[ix], y[iy], scene.base_height]), N_DIRECTIONS - 1)]
-    finally:
-        ev.close()
-    return rows, ev.arm.model.nq
+
+def _all_cores() -> int:
+    """This machine's cores (the worker processes of a new empty map's grasp files)."""
+    import os
+
+    return os.cpu_count() or 1
+
+
+#: Fewest cells worth the worker processes in :func:`_rolls_and_homes` (a small grid's are done here).
+PARALLEL_CELLS = 64
+
+
+def _home_cells(records: dict) -> list:
+    """The (iy, ix) of the cells with an ``ok`` record, in (iy, ix) order (:func:`compute_homes`)."""
+    from ..exact.records import OK
+
+    return sorted((iy, ix) for (ix, iy), recs in records.items() if any(r.status == OK for r in recs))
+
+
+def _rolls_and_homes(scene, options, roll_cells, home_cells, workers: int = 1) -> tuple[list, list, int]:
+    """``(rolls, homes, dof)``: the rows of :func:`compute_top_rolls` at ``roll_cells`` and of
+    :func:`compute_homes` at ``home_cells`` ((iy, ix) each), in one pass over their cells (on ``workers``
+    processes where there are :data:`PARALLEL_CELLS` or more; a cell's rows depend on the cell alone, so
+    they are the same, in the same order)."""
+    from ..arm.model import shared_arm
+    from ..exact.engine import evaluator_for
+    from ..exact.evaluator import CellEvaluator
+    from ..exact.executor import Executor, Work
+
+    x, y = scene.grid_xy()
+    want_roll, want_home = set(roll_cells), set(home_cells)
+    tasks = [(iy, ix, [float(x[ix]), float(y[iy]), float(scene.base_height)], (iy, ix) in want_roll,
+              (iy, ix) in want_home) for iy, ix in sorted(want_roll | want_home)]
+    dof = shared_arm(scene.arm.name).model.nq
+    if workers > 1 and len(tasks) >= PARALLEL_CELLS:
+        work = Work(evaluator_for, (scene.to_dict(), options.to_dict(), scene.file_hashes()), _rolls_homes_of_cell,
+                    CellEvaluator.close)
+        with Executor(workers, keep_workers=True) as ex:
+            per_cell = ex.map(work, tasks)
+    else:
+        ev = CellEvaluator(scene, options)
+        try:
+            per_cell = [_rolls_homes_of_cell(ev, t) for t in tasks]
+        finally:
+            ev.close()
+    rolls = [((iy, ix), c) for (iy, ix, *_), (r, _) in zip(tasks, per_cell) for c in r]
+    homes = [((iy, ix), q[None, :]) for (iy, ix, *_), (_, h) in zip(tasks, per_cell) for q in h]
+    return rolls, homes, dof
+
+
+def _rolls_homes_of_cell(ev, task) -> tuple[list, list]:
+    """One cell of :func:`_rolls_and_homes`: its top grasp's free approaches and its free home branches."""
+    iy, ix, p, roll, home = task
+    p = np.asarray(p, dtype=float)
+    return (ev.free_approaches(p, N_DIRECTIONS - 1) if roll else [], ev.home_branches(p) if home else [])
 
 
 def alternative_grasps(scene, options, records: dict, first: dict | None = None, progress: bool = False,
@@ -751,7 +805,7 @@ def home_grasps(scene, options, records: dict) -> dict:
     got = _read_grasps(homes_file_name(key), key, "home")
     if got is not None:
         return got
-    rows, dof = compute_homes(scene, options, records)
+    rows, dof = compute_homes(scene, options, records, _all_cores())
     _write_grasps(homes_file_name(key), key, "home", rows, dof)
     out: dict = {}
     for k, q in rows:
@@ -759,18 +813,8 @@ def home_grasps(scene, options, records: dict) -> dict:
     return out
 
 
-def compute_homes(scene, options, records: dict) -> tuple[list, int]:
-    """The rows of :func:`home_grasps`: ``([((iy, ix), configuration (1, dof)), ...], dof)``."""
-    from ..exact.evaluator import CellEvaluator
-    from ..exact.records import OK
-
-    ev = CellEvaluator(scene, options)
-    rows = []
-    try:
-        x, y = scene.grid_xy()
-        for (ix, iy), recs in sorted(records.items(), key=lambda kv: (kv[0][1], kv[0][0])):
-            if any(r.status == OK for r in recs):
-                rows += [((iy, ix), q[None, :]) for q in ev.home_branches(np.array([x[ix], y[iy], scene.base_height]))]
-    finally:
-        ev.close()
-    return rows, ev.arm.model.nq
+def compute_homes(scene, options, records: dict, workers: int = 1) -> tuple[list, int]:
+    """The rows of :func:`home_grasps`: ``([((iy, ix), configuration (1, dof)), ...], dof)``, the same
+    whatever ``workers`` (processes)."""
+    _, rows, dof = _rolls_and_homes(scene, options, [], _home_cells(records), workers)
+    return rows, dof
