@@ -429,6 +429,31 @@ def test_check_bases_same_in_this_process_and_on_two_processes(small_obstacle_sc
     assert all(c["cdgt_max_empty"] == small_empty.map.cdgt_max_empty for c in checks)
 
 
+def test_the_empty_maps_maximum_without_the_whole_map(small_empty_scene, small_empty, tmp_path, monkeypatch):
+    """``empty_cdgt_max`` (the exact check's denominator) is the whole empty map's CDGT_max, found from
+    the cells' IK bounds without evaluating every cell, and kept: asked again it evaluates nothing."""
+    from ease_of_reach.exact.engine import empty_cdgt_max
+
+    ev = CellEvaluator(small_empty_scene, FAST)
+    try:  # the bound holds: no cell's CDGT is above the directions its IK reaches at the pre-grasp
+        for (ix, iy), rows in _cells(small_empty).items():
+            n = ev.reach_count(ev.base_world(small_empty.map.x[ix], small_empty.map.y[iy]))
+            assert sum(r.status == OK for r in rows) <= n
+    finally:
+        ev.close()
+    got = empty_cdgt_max(small_empty_scene, FAST, SEED, workers=1, cache_dir=tmp_path, packaged=False)
+    assert got == small_empty.map.cdgt_max_empty > 0
+    monkeypatch.setattr(CellEvaluator, "reach_count", lambda *a: pytest.fail("computed again"))
+    assert empty_cdgt_max(small_empty_scene, FAST, SEED, workers=1, cache_dir=tmp_path, packaged=False) == got
+
+
+def _cells(result) -> dict:
+    out: dict = {}
+    for r in result.records:
+        out.setdefault((r.ix, r.iy), []).append(r)
+    return out
+
+
 def test_a_dead_worker_process_is_a_worker_lost_error():
     from ease_of_reach.exact import Executor, Work, WorkerLost
 

@@ -219,7 +219,8 @@ def test_grasps_jsonl_has_grasp_q(small_empty, tmp_path):
 def test_ik_answers_are_kept_and_are_the_computed_ones(arm):
     """solve_cell keeps each column's IK with the arm: a second evaluator (another scene, the same
     arm) asking for the same cell gets the same arrays, bit for bit, without solving again; a subset
-    of directions gets the full solve's columns; another reference (home) is solved afresh."""
+    of directions gets the full solve's columns; another reference (home) is solved afresh, the approach
+    steps only of the columns whose pre-grasp a branch reaches."""
     ev = CellEvaluator(make_scene([]), FAST, arm=arm)
     post = {"shape": "box", "position": [0.3, 0.3], "size": [0.06, 0.06, 0.2], "yaw": 0.0}
     other = CellEvaluator(make_scene([post]), FAST, arm=arm)
@@ -243,7 +244,11 @@ def test_ik_answers_are_kept_and_are_the_computed_ones(arm):
         assert not oks[[c for c in range(len(other.columns)) if c not in cols]].any()
         home = ev.home_q + 0.3
         qh, okh = other.solve_cell(p, home=home)
-        assert len(calls) == 1
+        # solved afresh: the pre-grasps first (one pose a column), then the steps of the columns reached
+        assert calls[0] == len(other.columns) and len(calls) == 2
+        reached = okh[:, 0].any(axis=-1)
+        assert calls[1] == reached.sum() * (okh.shape[1] - 1)
+        assert not okh[~reached].any()  # a column no branch reaches at its pre-grasp: no step solved
         arm.__dict__.pop("_ik_memo", None)
         direct = ev.solve_cell(p, home=home)  # nothing kept: solved again, the same answer
         assert np.array_equal(qh, direct[0], equal_nan=True) and np.array_equal(okh, direct[1])

@@ -11,7 +11,7 @@ import numpy as np
 
 from ..errors import ErsError
 from .cache import empty_key
-from .engine import empty_records, evaluator_for
+from .engine import empty_cdgt_max, evaluator_for
 from .evaluator import CellEvaluator, under_table_records
 from .executor import Executor, Work
 from .records import OK, STATUSES, ExactOptions, GraspRecord
@@ -69,10 +69,9 @@ def verify_bases(scene, bases, seed: int = 0, options: ExactOptions | None = Non
     key = empty_key(scene, options, seed)
     cmax = _CMAX.get(key)
     if cmax is None:
-        # on every core (a new target's map is seconds of work; the processes are kept for the next map)
-        empty, _ = empty_records(scene, options, seed, workers=os.cpu_count() or 1, progress=False,
-                                 executor=executor)
-        cmax = _CMAX[key] = max(sum(r.status == OK for r in rows) for rows in empty.values())
+        # the cached map's, or found without the whole map (a scan's new cup: a tenth of the work), on
+        # every core (the processes are kept for the next map)
+        cmax = _CMAX[key] = empty_cdgt_max(scene, options, seed, workers=os.cpu_count() or 1, executor=executor)
     return [{"base_xy": [c.base_xy[0], c.base_xy[1]], "cdgt": int(c.cdgt), "cdgt_max_empty": int(cmax),
              "ers": c.cdgt / cmax if cmax else 0.0, "statuses": [STATUSES[r.status] for r in c.records]}
             for c in check_bases(scene, bases, seed, options, executor)]

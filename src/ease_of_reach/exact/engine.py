@@ -117,6 +117,51 @@ def empty_records(scene, options: ExactOptions, seed: int, workers: int = 1, pro
     return recs, False
 
 
+def _reach_count(ev: CellEvaluator, task: CellTask) -> tuple[int, int, int]:
+    return task.ix, task.iy, ev.reach_count(ev.base_world(task.x, task.y))
+
+
+def empty_cdgt_max(scene, options: ExactOptions, seed: int, workers: int = 1, cache_dir=None,
+                   packaged: bool = True, executor: Executor | None = None) -> int:
+    """CDGT_max of ``scene``'s empty scene (Eq. 2's denominator): from its cached empty map, else found
+    without computing the whole map. Each cell's CDGT is at most the directions its IK reaches at the
+    pre-grasp (:meth:`~ease_of_reach.exact.evaluator.CellEvaluator.reach_count`, a tenth of a cell's
+    IK); the cells are evaluated, as the map evaluates them, in the order of that bound until no cell
+    left could beat the best: the map's maximum (for a new cup, about 40 of the 344 cells the map
+    evaluates). ``workers``, ``executor``: as :func:`empty_records`'s."""
+    from ..fileio import load_checked_npz
+    from .cache import write_cache_npz
+
+    recs = find_empty(scene, options, seed, cache_dir, packaged)
+    if recs is not None:
+        return max((sum(r.status == OK for r in rows) for rows in recs.values()), default=0)
+    key = empty_key(scene, options, seed)
+    path = Path(cache_dir or default_cache_dir()) / f"cmax-{key}-v1.npz"  # found before, kept beside the maps
+    z = load_checked_npz(path)
+    try:
+        if z is not None and str(z["key"]) == key:
+            return int(z["cmax"])
+    except (KeyError, ValueError, TypeError):
+        pass  # a foreign or damaged file: found again
+    empty = scene.empty()
+    x, y = empty.grid_xy()
+    tasks = cell_tasks(empty, options, x, y, seed, None)
+    best = 0
+    with own_executor(executor, workers) as ex:
+        work = Work(evaluator_for, (empty.to_dict(), options.to_dict(), empty.file_hashes()), _reach_count,
+                    CellEvaluator.close)
+        bound = {(ix, iy): n for _, (ix, iy, n) in ex.imap(work, tasks)}
+        todo = sorted(tasks, key=lambda t: (-bound[(t.ix, t.iy)], t.iy, t.ix))
+        chunk = 4 * max(1, ex.workers)
+        while todo and bound[(todo[0].ix, todo[0].iy)] > best:
+            batch, todo = todo[:chunk], todo[chunk:]
+            for recs in run_cells(empty, options, batch, ex).values():
+                best = max(best, sum(r.status == OK for r in recs))
+            todo = [t for t in todo if bound[(t.ix, t.iy)] > best]
+    write_cache_npz(path, key=np.array(key), cmax=np.array(best, dtype=np.int64))
+    return best
+
+
 def scene_records(scene, options: ExactOptions, seed: int, empty: dict, executor: Executor,
                   progress: bool = False) -> dict:
     """Every cell's records in ``scene`` given the empty scene's (Eq. 1): the cells where something

@@ -373,6 +373,26 @@ class CellEvaluator:
         ok[cols] = ok_cols
         return q, ok
 
+    def reach_count(self, p_base_world: np.ndarray) -> int:
+        """An upper bound on this base's CDGT: how many directions some IK branch of some column reaches
+        at the pre-grasp (with the home as :meth:`evaluate` takes it; 0 where the home collides). A
+        direction no branch reaches there is ``unreachable`` in :meth:`evaluate`, and one at a base
+        without a home ``in_collision``: neither is ``ok``. The pre-grasps' IK alone (a tenth of the
+        cell's poses), from the same poses as :meth:`solve_cell`."""
+        self.set_base(p_base_world)
+        home = self.home(p_base_world)
+        if home is None:
+            return 0
+        cols = list(range(len(self.columns)))
+        T_base = self.column_poses(p_base_world, cols)[:, :1]
+        T_base[..., :3, 3] -= p_base_world
+        if getattr(self.ik, "redundancy", None) is not None:  # the whole chain, as solve_cell solves it
+            _, ok = self.solve_cell(p_base_world, home)
+        else:
+            ok = self.ik.solve(T_base[:, 0], q_ref=home).ok[:, None]
+        reached = ok[:, 0].any(axis=-1)
+        return len({k for c, (k, _) in enumerate(self.columns) if reached[c]})
+
     #: bytes of IK answers a process keeps (:meth:`_solve_columns`), for all its evaluators together
     IK_MEMO_BYTES = 96 * 2 ** 20
 
