@@ -439,6 +439,7 @@ class LazyFineMap:
         self._ready = False
         self._bounds = threading.local()  # per thread: the viewer's reading is not a placement's bounds
         self.computed_cells = 0  # fine cells (of the computed scene) this process computed
+        self._cell_tasks = None  # the computed scene's cells worth evaluating (:meth:`_compute`)
 
     def _setup(self) -> None:
         if self._ready:
@@ -609,11 +610,13 @@ class LazyFineMap:
             from .exact.records import OK, ExactOptions
 
             options = ExactOptions(**json.loads(self.options_json))
-            x, y = self.computed.grid_xy()
+            if self._cell_tasks is None:  # the grid's, listed once (not every round)
+                x, y = self.computed.grid_xy()
+                self._cell_tasks = cell_tasks(self.computed, options, x, y, 0, None)
             want = {(int(a), int(b)) for a, b in cells}
             # the cells the engine might reach the target from, each with the directions its bound allows
             tasks = []
-            for t in cell_tasks(self.computed, options, x, y, 0, None):
+            for t in self._cell_tasks:
                 if (t.ix, t.iy) in want:
                     ks = [int(k) for k in np.nonzero(self.part_bound[:, t.iy, t.ix] > 0.5)[0]]
                     if ks:
