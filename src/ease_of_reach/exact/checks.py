@@ -3,7 +3,6 @@ on an :class:`~ease_of_reach.exact.executor.Executor`. Lengths are metres, angle
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from typing import Iterable
 
@@ -69,9 +68,9 @@ def verify_bases(scene, bases, seed: int = 0, options: ExactOptions | None = Non
     key = empty_key(scene, options, seed)
     cmax = _CMAX.get(key)
     if cmax is None:
-        # the cached map's, or found without the whole map (a scan's new cup: a tenth of the work), on
-        # every core (the processes are kept for the next map)
-        cmax = _CMAX[key] = empty_cdgt_max(scene, options, seed, workers=os.cpu_count() or 1, executor=executor)
+        # the cached map's, or found without the whole map (a scan's new cup: about a second in this
+        # process, less than starting the worker processes would take)
+        cmax = _CMAX[key] = empty_cdgt_max(scene, options, seed, workers=1, executor=executor)
     return [{"base_xy": [c.base_xy[0], c.base_xy[1]], "cdgt": int(c.cdgt), "cdgt_max_empty": int(cmax),
              "ers": c.cdgt / cmax if cmax else 0.0, "statuses": [STATUSES[r.status] for r in c.records]}
             for c in check_bases(scene, bases, seed, options, executor)]
