@@ -515,12 +515,21 @@ class CellEvaluator:
         the home collides. ``all_branches``: every such branch of every column, in the order
         :meth:`_evaluate_column` tries them (column by column). The grasps a re-evaluation could fall
         back on where the cached one is blocked (:mod:`~ease_of_reach.blocking.body`)."""
+        return self.free_approaches_of(p_base_world, [k], all_branches)[0]
+
+    def free_approaches_of(self, p_base_world: np.ndarray, directions, all_branches: bool = False) -> list[list]:
+        """:meth:`free_approaches` of each direction of ``directions`` at this base, in that order, from one
+        IK solve of their columns (each pose is solved on its own: the same grasps)."""
+        ks = [int(k) for k in directions]
         self.set_base(p_base_world)
         home = self.home(p_base_world)
-        if home is None:
-            return []
+        if home is None or not ks:
+            return [[] for _ in ks]
         self._bearing = self.bearing_to_base(p_base_world)
-        sol_q, sol_ok = self.solve_cell(p_base_world, home, [k])
+        sol_q, sol_ok = self.solve_cell(p_base_world, home, ks)
+        return [self._free_of(k, sol_q, sol_ok, home, all_branches) for k in ks]
+
+    def _free_of(self, k: int, sol_q, sol_ok, home, all_branches: bool) -> list[np.ndarray]:
         out = []
         for c, (kk, roll) in enumerate(self.columns):
             if kk != k or not self.target_fits(k, roll):
