@@ -127,8 +127,9 @@ def empty_cdgt_max(scene, options: ExactOptions, seed: int, workers: int = 1, ca
     without computing the whole map. Each cell's CDGT is at most the directions its IK reaches at the
     pre-grasp (:meth:`~ease_of_reach.exact.evaluator.CellEvaluator.reach_count`, a tenth of a cell's
     IK); the cells are evaluated, as the map evaluates them, in the order of that bound until no cell
-    left could beat the best: the map's maximum (for a new cup, about 40 of the 344 cells the map
-    evaluates). ``workers``, ``executor``: as :func:`empty_records`'s."""
+    left could beat the best: the map's maximum (for the JACO and three new cups, 28-56 of the 344
+    cells the map evaluates, about 1 s of one core). Kept beside the maps (``cmax-<key>-v1.npz``).
+    ``workers``, ``executor``: as :func:`empty_records`'s."""
     from ..fileio import load_checked_npz
     from .cache import write_cache_npz
 
