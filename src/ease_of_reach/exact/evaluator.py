@@ -383,14 +383,12 @@ class CellEvaluator:
         home = self.home(p_base_world)
         if home is None:
             return 0
-        cols = list(range(len(self.columns)))
-        T_base = self.column_poses(p_base_world, cols)[:, :1]
-        T_base[..., :3, 3] -= p_base_world
         if getattr(self.ik, "redundancy", None) is not None:  # the whole chain, as solve_cell solves it
-            _, ok = self.solve_cell(p_base_world, home)
+            reached = self.solve_cell(p_base_world, home)[1][:, 0].any(axis=-1)
         else:
-            ok = self.ik.solve(T_base[:, 0], q_ref=home).ok[:, None]
-        reached = ok[:, 0].any(axis=-1)
+            T_base = self.column_poses(p_base_world)[:, 0]
+            T_base[..., :3, 3] -= p_base_world
+            reached = self.ik.solve(T_base, q_ref=home).ok.any(axis=-1)
         return len({k for c, (k, _) in enumerate(self.columns) if reached[c]})
 
     #: bytes of IK answers a process keeps (:meth:`_solve_columns`), for all its evaluators together
