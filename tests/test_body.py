@@ -372,6 +372,30 @@ def test_shipped_branches_are_the_current_engines(arm, workers):
             np.testing.assert_allclose(a, b, rtol=0.0, atol=1e-9)
 
 
+def test_rolls_and_homes_in_one_pass_on_two_processes_are_the_same(monkeypatch):
+    """The rolls and the home branches computed together on two worker processes (as a new empty map's
+    are) are the rows of the two computed apart in this process, in the same order, bit for bit."""
+    from ease_of_reach.blocking import body
+    from ease_of_reach.exact import ExactOptions, find_empty
+    from ease_of_reach.exact.records import OK
+    from ease_of_reach.scene import load_default_scene
+
+    sc = load_default_scene().empty()
+    opts = ExactOptions()
+    recs = find_empty(sc, opts, 0)
+    top = [(iy, ix) for (ix, iy), rows in sorted(recs.items()) if rows[16].status == OK][::60]
+    homes = body._home_cells(recs)[::70]
+    monkeypatch.setattr(body, "PARALLEL_CELLS", 1)  # a few cells, on the processes all the same
+    rolls2, homes2, _ = body._rolls_and_homes(sc, opts, top, homes, workers=2)
+    rolls1, _ = body.compute_top_rolls(sc, opts, top)
+    homes1, _ = body.compute_homes(sc, opts, {(ix, iy): recs[(ix, iy)] for iy, ix in homes})
+    assert rolls1 and homes1
+    for one, two in ((rolls1, rolls2), (homes1, homes2)):
+        assert [k for k, _ in one] == [k for k, _ in two]
+        for (_, a), (_, b) in zip(one, two):
+            np.testing.assert_array_equal(a, b)
+
+
 def test_a_cell_is_0_where_the_obstacles_meet_every_home_branch(small_empty, small_empty_scene):
     """``homeless`` is the cells whose every free home branch some obstacle collides with (coal's verdict),
     and the engine makes every direction there ``in_collision`` (it has nowhere to start a path from)."""
