@@ -262,3 +262,29 @@ def test_ik_answers_are_kept_and_are_the_computed_ones(arm):
     finally:
         ev.close()
         other.close()
+
+
+def test_every_branchs_approach_followed_at_once_is_each_followed_alone(arm):
+    """``approach_configs_of`` (a column's branches followed together, for the body check's other
+    branches) gives what ``approach_configs`` gives each branch, bit for bit, breaks included."""
+    ev = CellEvaluator(make_scene([]), FAST, arm=arm)
+    try:
+        broke = followed = 0
+        for xy in [(-0.35, 0.05), (0.2, -0.5), (-0.6, 0.0)]:
+            p = ev.base_world(*xy)
+            q, ok = ev.solve_cell(p, ev.home(p))
+            for c in range(len(ev.columns)):
+                branches = np.nonzero(ok[c, 0])[0]
+                together = ev.approach_configs_of(q, ok, c, branches)
+                assert len(together) == len(branches)
+                for b, got in zip(branches, together):
+                    alone = ev.approach_configs(q, ok, c, b)
+                    if alone is None:
+                        broke += 1
+                        assert got is None
+                    else:
+                        followed += 1
+                        np.testing.assert_array_equal(got, alone)
+        assert followed > 0 and broke > 0  # both kinds met (at these bases: 216 and 32)
+    finally:
+        ev.close()
