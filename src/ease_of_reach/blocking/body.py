@@ -752,13 +752,12 @@ def _alternatives_of_cell(ev, task) -> list:
     evaluator ``ev``: every free approach of every IK branch but the known ones."""
     iy, ix, p, pairs = task
     rows = []
-    # the cell's directions from one IK solve (the same grasps as one free_approaches call each)
-    every = ev.free_approaches_of(np.asarray(p, dtype=float), [d for d, _ in pairs], all_branches=True)
-    for (direction, known), found in zip(pairs, every):
-        for configs in found:
-            # np.allclose(c, configs, rtol=0, atol=1e-9), without its overhead (the same test)
-            if not any(c.shape == configs.shape and bool((np.abs(c - configs) <= 1e-9).all()) for c in known):
-                rows.append(((direction, iy, ix), configs))
+    # the cell's directions from one IK solve (the same grasps as one free_approaches call each), the
+    # known grasps left out before their approach is checked again (they passed it in the empty map)
+    every = ev.free_approaches_of(np.asarray(p, dtype=float), [d for d, _ in pairs], all_branches=True,
+                                  known=[known for _, known in pairs])
+    for (direction, _), found in zip(pairs, every):
+        rows += [((direction, iy, ix), configs) for configs in found]
     return rows
 
 

@@ -515,9 +515,12 @@ class CellEvaluator:
         back on where the cached one is blocked (:mod:`~ease_of_reach.blocking.body`)."""
         return self.free_approaches_of(p_base_world, [k], all_branches)[0]
 
-    def free_approaches_of(self, p_base_world: np.ndarray, directions, all_branches: bool = False) -> list[list]:
+    def free_approaches_of(self, p_base_world: np.ndarray, directions, all_branches: bool = False,
+                           known: list | None = None) -> list[list]:
         """:meth:`free_approaches` of each direction of ``directions`` at this base, in that order, from one
-        IK solve of their columns (each pose is solved on its own: the same grasps)."""
+        IK solve of their columns (each pose is solved on its own: the same grasps). ``known`` (with
+        ``all_branches``): for each direction, approaches (steps, dof) to leave out, not checked again (a
+        branch whose configurations are one of them within 1e-9 rad: the empty map's grasps)."""
         ks = [int(k) for k in directions]
         self.set_base(p_base_world)
         home = self.home(p_base_world)
@@ -525,9 +528,15 @@ class CellEvaluator:
             return [[] for _ in ks]
         self._bearing = self.bearing_to_base(p_base_world)
         sol_q, sol_ok = self.solve_cell(p_base_world, home, ks)
-        return [self._free_of(k, sol_q, sol_ok, home, all_branches) for k in ks]
+        known = known or [()] * len(ks)
+        return [self._free_of(k, sol_q, sol_ok, home, all_branches, kn) for k, kn in zip(ks, known)]
 
-    def _free_of(self, k: int, sol_q, sol_ok, home, all_branches: bool) -> list[np.ndarray]:
+    @staticmethod
+    def _is_known(configs: np.ndarray, known) -> bool:
+        """Whether ``configs`` is one of ``known`` within 1e-9 rad (``np.allclose`` with ``rtol=0``)."""
+        return any(c.shape == configs.shape and bool((np.abs(c - configs) <= 1e-9).all()) for c in known)
+
+    def _free_of(self, k: int, sol_q, sol_ok, home, all_branches: bool, known=()) -> list[np.ndarray]:
         out = []
         for c, (kk, roll) in enumerate(self.columns):
             if kk != k or not self.target_fits(k, roll):
@@ -539,6 +548,8 @@ class CellEvaluator:
             for i, b in enumerate(branches):
                 if all_branches:
                     configs = approaches[i]
+                    if configs is not None and len(known) and self._is_known(configs, known):
+                        continue  # left out, and its approach checked already
                 elif self.checker.in_collision(sol_q[c, 0, b]):
                     continue
                 else:
