@@ -692,36 +692,90 @@ def top_roll_grasps(scene, options, records: dict, progress: bool = False) -> di
         return got
     top = N_DIRECTIONS - 1
     cells = sorted((iy, ix) for (ix, iy), rows in records.items() for r in rows if r.direction == top and r.status == OK)
-    rows, dof = compute_top_rolls(scene, options, cells, progress)
+    # the cells' home branches (home_grasps) in the same pass where they are not kept yet: both start from
+    # each cell's home, and the pass runs on every core (the main process did both, one after the other)
+    homes = None if _read_grasps(homes_file_name(key), key, "home") is not None else _home_cells(records)
+    rows, home_rows, dof = _rolls_and_homes(scene, options, cells, homes or [], _all_cores(), progress)
     _write_grasps(rolls_file_name(key), key, "cell", rows, dof)
+    if homes is not None:
+        _write_grasps(homes_file_name(key), key, "home", home_rows, dof)
     out: dict = {}
     for (iy, ix), configs in rows:
         out.setdefault((top, iy, ix), []).append(configs)
     return out
 
 
-def compute_top_rolls(scene, options, cells, progress: bool = False) -> tuple[list, int]:
+def compute_top_rolls(scene, options, cells, workers: int = 1, progress: bool = False) -> tuple[list, int]:
     """The top grasp's free approaches (:meth:`~ease_of_reach.exact.evaluator.CellEvaluator.free_approaches`)
-    at ``cells`` ((iy, ix) of ``scene``'s grid): ``([((iy, ix), configurations), ...], dof)``;
-    ``progress``: a bar on stderr."""
-    from ..exact.evaluator import CellEvaluator
-    from ..exact.executor import Progress
+    at ``cells`` ((iy, ix) of ``scene``'s grid): ``([((iy, ix), configurations), ...], dof)``, the same
+    whatever ``workers`` (processes); ``progress``: a bar on stderr."""
+    rows, _, dof = _rolls_and_homes(scene, options, cells, [], workers, progress)
+    return rows, dof
 
-    ev = CellEvaluator(scene, options)
-    bar = Progress("the top grasp's rolls", unit="cell").bar(len(cells)) if progress else None
-    try:
-        x, y = scene.grid_xy()
-        rows = []
-        for iy, ix in cells:
-            rows += [((iy, ix), configs)
-                     for configs in ev.free_approaches(np.array([x[ix], y[iy], scene.base_height]), N_DIRECTIONS - 1)]
-            if bar is not None:
-                bar.update(1)
-    finally:
-        ev.close()
-        if bar is not None:
-            bar.close()
-    return rows, ev.arm.model.nq
+
+def _all_cores() -> int:
+    """This machine's cores (the worker processes of a new empty map's grasp files)."""
+    import os
+
+    return os.cpu_count() or 1
+
+
+#: Fewest cells worth the worker processes in :func:`_rolls_and_homes` (a small grid's are done here).
+PARALLEL_CELLS = 64
+
+
+def _home_cells(records: dict) -> list:
+    """The (iy, ix) of the cells with an ``ok`` record, in (iy, ix) order (:func:`compute_homes`)."""
+    from ..exact.records import OK
+
+    return sorted((iy, ix) for (ix, iy), recs in records.items() if any(r.status == OK for r in recs))
+
+
+def _rolls_and_homes(scene, options, roll_cells, home_cells, workers: int = 1,
+                     progress: bool = False) -> tuple[list, list, int]:
+    """``(rolls, homes, dof)``: the rows of :func:`compute_top_rolls` at ``roll_cells`` and of
+    :func:`compute_homes` at ``home_cells`` ((iy, ix) each), in one pass over their cells (on ``workers``
+    processes where there are :data:`PARALLEL_CELLS` or more; a cell's rows depend on the cell alone, so
+    they are the same, in the same order); ``progress``: a bar on stderr."""
+    from ..arm.model import shared_arm
+    from ..exact.engine import evaluator_for
+    from ..exact.evaluator import CellEvaluator
+    from ..exact.executor import Executor, Progress, Work
+
+    x, y = scene.grid_xy()
+    want_roll, want_home = set(roll_cells), set(home_cells)
+    tasks = [(iy, ix, [float(x[ix]), float(y[iy]), float(scene.base_height)], (iy, ix) in want_roll,
+              (iy, ix) in want_home) for iy, ix in sorted(want_roll | want_home)]
+    dof = shared_arm(scene.arm.name).model.nq
+    bar = Progress("the top grasp's rolls, the homes", unit="cell") if progress else None
+    if workers > 1 and len(tasks) >= PARALLEL_CELLS:
+        work = Work(evaluator_for, (scene.to_dict(), options.to_dict(), scene.file_hashes()), _rolls_homes_of_cell,
+                    CellEvaluator.close)
+        with Executor(workers, keep_workers=True) as ex:
+            per_cell = ex.map(work, tasks, bar)
+    else:
+        ev = CellEvaluator(scene, options)
+        shown = bar.bar(len(tasks)) if bar is not None else None
+        try:
+            per_cell = []
+            for t_ in tasks:
+                per_cell.append(_rolls_homes_of_cell(ev, t_))
+                if shown is not None:
+                    shown.update(1)
+        finally:
+            ev.close()
+            if shown is not None:
+                shown.close()
+    rolls = [((iy, ix), c) for (iy, ix, *_), (r, _) in zip(tasks, per_cell) for c in r]
+    homes = [((iy, ix), q[None, :]) for (iy, ix, *_), (_, h) in zip(tasks, per_cell) for q in h]
+    return rolls, homes, dof
+
+
+def _rolls_homes_of_cell(ev, task) -> tuple[list, list]:
+    """One cell of :func:`_rolls_and_homes`: its top grasp's free approaches and its free home branches."""
+    iy, ix, p, roll, home = task
+    p = np.asarray(p, dtype=float)
+    return (ev.free_approaches(p, N_DIRECTIONS - 1) if roll else [], ev.home_branches(p) if home else [])
 
 
 def alternative_grasps(scene, options, records: dict, first: dict | None = None, progress: bool = False,
@@ -780,13 +834,12 @@ def _alternatives_of_cell(ev, task) -> list:
     evaluator ``ev``: every free approach of every IK branch but the known ones."""
     iy, ix, p, pairs = task
     rows = []
-    home = ev.home(np.asarray(p, dtype=float))
-    if home is not None:  # the IK of the cell's directions in one batch, kept for free_approaches (the same answers)
-        ev.solve_cell(np.asarray(p, dtype=float), home, [direction for direction, _ in pairs])
-    for direction, known in pairs:
-        for configs in ev.free_approaches(np.asarray(p, dtype=float), direction, all_branches=True):
-            if not any(len(c) == len(configs) and np.allclose(c, configs, rtol=0.0, atol=1e-9) for c in known):
-                rows.append(((direction, iy, ix), configs))
+    # the cell's directions from one IK solve (the same grasps as one free_approaches call each), the
+    # known grasps left out before their approach is checked again (they passed it in the empty map)
+    every = ev.free_approaches_of(np.asarray(p, dtype=float), [d for d, _ in pairs], all_branches=True,
+                                  known=[known for _, known in pairs])
+    for (direction, _), found in zip(pairs, every):
+        rows += [((direction, iy, ix), configs) for configs in found]
     return rows
 
 
@@ -844,7 +897,7 @@ def home_grasps(scene, options, records: dict) -> dict:
     got = _read_grasps(homes_file_name(key), key, "home")
     if got is not None:
         return got
-    rows, dof = compute_homes(scene, options, records)
+    rows, dof = compute_homes(scene, options, records, _all_cores())
     _write_grasps(homes_file_name(key), key, "home", rows, dof)
     out: dict = {}
     for k, q in rows:
@@ -852,18 +905,8 @@ def home_grasps(scene, options, records: dict) -> dict:
     return out
 
 
-def compute_homes(scene, options, records: dict) -> tuple[list, int]:
-    """The rows of :func:`home_grasps`: ``([((iy, ix), configuration (1, dof)), ...], dof)``."""
-    from ..exact.evaluator import CellEvaluator
-    from ..exact.records import OK
-
-    ev = CellEvaluator(scene, options)
-    rows = []
-    try:
-        x, y = scene.grid_xy()
-        for (ix, iy), recs in sorted(records.items(), key=lambda kv: (kv[0][1], kv[0][0])):
-            if any(r.status == OK for r in recs):
-                rows += [((iy, ix), q[None, :]) for q in ev.home_branches(np.array([x[ix], y[iy], scene.base_height]))]
-    finally:
-        ev.close()
-    return rows, ev.arm.model.nq
+def compute_homes(scene, options, records: dict, workers: int = 1) -> tuple[list, int]:
+    """The rows of :func:`home_grasps`: ``([((iy, ix), configuration (1, dof)), ...], dof)``, the same
+    whatever ``workers`` (processes)."""
+    _, rows, dof = _rolls_and_homes(scene, options, [], _home_cells(records), workers)
+    return rows, dof

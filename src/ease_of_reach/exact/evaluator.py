@@ -113,6 +113,7 @@ class CellEvaluator:
         self.rolls = top_rolls(max(1, options.top_rolls))
         self.columns = [(k, 0) for k in range(N_DIRECTIONS - 1)] + [(N_DIRECTIONS - 1, r) for r in range(len(self.rolls))]
         self._stops: dict = {}
+        self._homes: dict = {}  # base bytes -> (home IK, branch order, verdicts), :meth:`home`
         self.opening = hand_opening(scene.arm.name)  # m, between the open finger tips
         self._bearing = 0.0
 
@@ -185,6 +186,32 @@ class CellEvaluator:
         """
         if not np.array_equal(self.checker.world_T_base.translation, p_base_world):
             self.set_base(p_base_world)
+        key = np.asarray(p_base_world, dtype=float).tobytes()
+        held = self._homes.pop(key, None)
+        if held is None:
+            held = self._home_solutions(p_base_world)
+            while len(self._homes) >= self.HOMES_KEPT:
+                self._homes.pop(next(iter(self._homes)))
+        self._homes[key] = held  # the most recently used last
+        q_h, ok_h, order, free = held
+        for b in order:  # the branches in order, each verdict computed once and kept
+            if ok_h[b] and b not in free:
+                free[b] = not self.checker.in_collision(q_h[b])
+            if not every and ok_h[b] and free[b]:
+                return q_h[b].copy()
+        if every:
+            return [q_h[b].copy() for b in order if ok_h[b] and free[b]]
+        return None
+
+    #: bases whose home IK and branch verdicts an evaluator keeps (:meth:`home`)
+    HOMES_KEPT = 64
+
+    def _home_solutions(self, p_base_world: np.ndarray) -> tuple:
+        """``(q (branches, dof), ok (branches,), order, {})``: the IK of the home pose at this base (kept
+        with the IK's other answers, :meth:`_solve_columns`) and its branches in the order :meth:`home`
+        tries them (the dict: each branch's collision verdict, filled as asked). A
+        function of the base alone (the scene's checkers are fixed), so kept per base: the body
+        check's preparation asks for a cell's home once per direction."""
         d = self.p_grasp_world[:2] - p_base_world[:2]
         yaw = float(np.arctan2(d[1], d[0]))
         Rz = _rz(yaw)
@@ -200,12 +227,7 @@ class CellEvaluator:
         q_h, ok_h = q_h[0, 0], ok_h[0, 0]
         prefer, weights = self.arm.arm.home_preference
         order = np.argsort((weights * np.abs(q_h - prefer)).sum(axis=1))
-        if every:
-            return [q_h[b].copy() for b in order if ok_h[b] and not self.checker.in_collision(q_h[b])]
-        for b in order:
-            if ok_h[b] and not self.checker.in_collision(q_h[b]):
-                return q_h[b].copy()
-        return None
+        return q_h, ok_h, [int(b) for b in order], {}
 
     def home_branches(self, p_base_world: np.ndarray) -> list[np.ndarray]:
         """Every collision-free IK branch of the home pose at this base (rad), in the order :meth:`home`
@@ -229,6 +251,31 @@ class CellEvaluator:
             q_prev = sol_q[k, s, j]
             out.append(q_prev)
         return np.array(out)
+
+    def approach_configs_of(self, sol_q: np.ndarray, sol_ok: np.ndarray, k: int, branches) -> list:
+        """:meth:`approach_configs` of each branch of ``branches`` (column k), all followed at once: the
+        same configurations (the same distances, each row's norm computed as NumPy's ``norm`` computes
+        it, and the same choices), or None where a branch's approach breaks."""
+        b = np.asarray(branches, dtype=np.int64)
+        if len(b) == 0:
+            return []
+        q_prev = sol_q[k, 0, b]  # (B, dof)
+        out = [q_prev]
+        alive = np.ones(len(b), dtype=bool)
+        limit = self.options.max_approach_joint_step
+        rows = np.arange(len(b))
+        for s in range(1, sol_q.shape[1]):
+            cand = sol_ok[k, s]
+            if not cand.any():
+                return [None] * len(b)
+            d = sol_q[k, s][None, :, :] - q_prev[:, None, :]  # (B, nb, dof)
+            dist = np.where(cand[None, :], np.sqrt(np.add.reduce(d * d, axis=-1)), np.inf)
+            j = np.argmin(dist, axis=1)
+            alive &= ~(dist[rows, j] > limit)
+            q_prev = sol_q[k, s, j]
+            out.append(q_prev)
+        Q = np.stack(out, axis=1)  # (B, steps, dof)
+        return [Q[i] if alive[i] else None for i in range(len(b))]
 
     def approach_free(self, configs: np.ndarray) -> bool:
         """The straight approach (all but the pre-grasp itself), at its IK steps and every
@@ -306,7 +353,8 @@ class CellEvaluator:
                    directions: Iterable[int] | None = None):
         """IK of the pre-grasp and every approach step down to the contact pose of every column
         (:attr:`columns`: directions 0..15, then the top grasp's rolls; column k is direction k for
-        k < 16, column 16 the top grasp's roll 0): (q, ok) arrays.
+        k < 16, column 16 the top grasp's roll 0): (q, ok) arrays. A column whose pre-grasp no branch
+        reaches has its approach steps unsolved (not ``ok``; the direction is unreachable there).
 
         Wide joints take the value nearest ``home`` (default: the arm's home reference).
         ``directions``: solve only their columns; the others are left unsolved (``ok`` False). Each
@@ -327,6 +375,24 @@ class CellEvaluator:
         ok[cols] = ok_cols
         return q, ok
 
+    def reach_count(self, p_base_world: np.ndarray) -> int:
+        """An upper bound on this base's CDGT: how many directions some IK branch of some column reaches
+        at the pre-grasp (with the home as :meth:`evaluate` takes it; 0 where the home collides). A
+        direction no branch reaches there is ``unreachable`` in :meth:`evaluate`, and one at a base
+        without a home ``in_collision``: neither is ``ok``. The pre-grasps' IK alone (a tenth of the
+        cell's poses), from the same poses as :meth:`solve_cell`."""
+        self.set_base(p_base_world)
+        home = self.home(p_base_world)
+        if home is None:
+            return 0
+        if getattr(self.ik, "redundancy", None) is not None:  # the whole chain, as solve_cell solves it
+            reached = self.solve_cell(p_base_world, home)[1][:, 0].any(axis=-1)
+        else:
+            T_base = self.column_poses(p_base_world)[:, 0]
+            T_base[..., :3, 3] -= p_base_world
+            reached = self.ik.solve(T_base, q_ref=home).ok.any(axis=-1)
+        return len({k for c, (k, _) in enumerate(self.columns) if reached[c]})
+
     #: bytes of IK answers a process keeps (:meth:`_solve_columns`), for all its evaluators together
     IK_MEMO_BYTES = 96 * 2 ** 20
 
@@ -346,14 +412,30 @@ class CellEvaluator:
         pairs = [memo.get(k) for k in keys]
         miss = [i for i, got in enumerate(pairs) if got is None]
         if miss:
+            steps = T_base.shape[1]
             # a searched redundant joint: each column's approach at the values its pre-grasp's search chose;
             # the numerical IK: each approach step from the step before it (NumericIK.solve)
             chained = getattr(self.ik, "redundancy", None) is not None or getattr(self.ik, "chains", False)
-            chain = {"chain": T_base.shape[1]} if chained else {}
-            sol = self.ik.solve(T_base[miss].reshape(-1, 4, 4), q_ref=q_ref, **chain)
-            nb = sol.ok.shape[-1]
-            qm = sol.q.reshape(len(miss), T_base.shape[1], nb, -1)
-            okm = sol.ok.reshape(len(miss), T_base.shape[1], nb)
+            if chained or steps == 1:
+                chain = {"chain": steps} if chained else {}
+                sol = self.ik.solve(T_base[miss].reshape(-1, 4, 4), q_ref=q_ref, **chain)
+                nb = sol.ok.shape[-1]
+                qm = sol.q.reshape(len(miss), steps, nb, -1)
+                okm = sol.ok.reshape(len(miss), steps, nb)
+            else:
+                # the pre-grasps first: a column no branch reaches there is unreachable whatever its
+                # approach (nothing reads its steps; they are left NaN, not ok), so its steps are not
+                # solved (in an empty map more than half the columns; each pose is solved on its own)
+                pre = self.ik.solve(T_base[miss, 0], q_ref=q_ref)
+                nb = pre.ok.shape[-1]
+                qm = np.full((len(miss), steps, nb, pre.q.shape[-1]), np.nan)
+                okm = np.zeros((len(miss), steps, nb), dtype=bool)
+                qm[:, 0], okm[:, 0] = pre.q, pre.ok
+                reach = np.flatnonzero(pre.ok.any(axis=-1))
+                if len(reach):
+                    rest = self.ik.solve(T_base[np.asarray(miss)[reach], 1:].reshape(-1, 4, 4), q_ref=q_ref)
+                    qm[reach, 1:] = rest.q.reshape(len(reach), steps - 1, nb, -1)
+                    okm[reach, 1:] = rest.ok.reshape(len(reach), steps - 1, nb)
             if (len(memo) + len(miss)) * (qm[0].nbytes + okm[0].nbytes + len(keys[0])) > self.IK_MEMO_BYTES:
                 memo.clear()
             for j, i in enumerate(miss):
@@ -435,21 +517,47 @@ class CellEvaluator:
         the home collides. ``all_branches``: every such branch of every column, in the order
         :meth:`_evaluate_column` tries them (column by column). The grasps a re-evaluation could fall
         back on where the cached one is blocked (:mod:`~ease_of_reach.blocking.body`)."""
+        return self.free_approaches_of(p_base_world, [k], all_branches)[0]
+
+    def free_approaches_of(self, p_base_world: np.ndarray, directions, all_branches: bool = False,
+                           known: list | None = None) -> list[list]:
+        """:meth:`free_approaches` of each direction of ``directions`` at this base, in that order, from one
+        IK solve of their columns (each pose is solved on its own: the same grasps). ``known`` (with
+        ``all_branches``): for each direction, approaches (steps, dof) to leave out, not checked again (a
+        branch whose configurations are one of them within 1e-9 rad: the empty map's grasps)."""
+        ks = [int(k) for k in directions]
         self.set_base(p_base_world)
         home = self.home(p_base_world)
-        if home is None:
-            return []
+        if home is None or not ks:
+            return [[] for _ in ks]
         self._bearing = self.bearing_to_base(p_base_world)
-        sol_q, sol_ok = self.solve_cell(p_base_world, home, [k])
+        sol_q, sol_ok = self.solve_cell(p_base_world, home, ks)
+        known = known or [()] * len(ks)
+        return [self._free_of(k, sol_q, sol_ok, home, all_branches, kn) for k, kn in zip(ks, known)]
+
+    @staticmethod
+    def _is_known(configs: np.ndarray, known) -> bool:
+        """Whether ``configs`` is one of ``known`` within 1e-9 rad (``np.allclose`` with ``rtol=0``)."""
+        return any(c.shape == configs.shape and bool((np.abs(c - configs) <= 1e-9).all()) for c in known)
+
+    def _free_of(self, k: int, sol_q, sol_ok, home, all_branches: bool, known=()) -> list[np.ndarray]:
         out = []
         for c, (kk, roll) in enumerate(self.columns):
             if kk != k or not self.target_fits(k, roll):
                 continue
             branches = sorted(np.nonzero(sol_ok[c, 0])[0], key=lambda b: float(np.linalg.norm(sol_q[c, 0, b] - home)))
-            for b in branches:
-                if self.checker.in_collision(sol_q[c, 0, b]):
+            if all_branches:  # every branch's approach is needed: followed together
+                branches = [b for b in branches if not self.checker.in_collision(sol_q[c, 0, b])]
+                approaches = self.approach_configs_of(sol_q, sol_ok, c, branches)
+            for i, b in enumerate(branches):
+                if all_branches:
+                    configs = approaches[i]
+                    if configs is not None and len(known) and self._is_known(configs, known):
+                        continue  # left out, and its approach checked already
+                elif self.checker.in_collision(sol_q[c, 0, b]):
                     continue
-                configs = self.approach_configs(sol_q, sol_ok, c, b)
+                else:
+                    configs = self.approach_configs(sol_q, sol_ok, c, b)
                 if configs is not None and self.approach_free(configs):
                     out.append(configs)
                     if not all_branches:
