@@ -99,7 +99,8 @@ def test_ers_arms_lists_the_arms_with_their_models(capsys, tmp_path):
     assert main(["arms", str(f)]) == 0
     out = capsys.readouterr().out
     assert "jaco: 6 joints" in out and "models: recheck, eq4" in out
-    assert "panda: 7 joints (1 locked for IK)" in out and "ur5: 6 joints" in out
+    assert "panda: 7 joints (0 locked for IK, panda_joint7 searched every 0.2 rad, refined to 0.0125)" in out
+    assert "ur5: 6 joints" in out
     assert "z1: 6 joints (0 locked for IK)" in out and "Unitree Z1" in out
 
 
@@ -234,8 +235,9 @@ def test_ers_arms_checks_the_home_of_an_arm_file(tmp_path, capsys):
 
 @pytest.mark.parametrize("name", ["jaco", "ur5", "panda"])
 def test_each_shipped_arms_ik_recovers_sampled_configurations(name):
-    """The IK the engine uses (the arm file's grasp frame and locked values) finds every sampled
-    configuration again among its branches, and every branch it returns reproduces the pose."""
+    """The IK the engine uses (the arm file's grasp frame, locked values and searched joint) finds every
+    sampled configuration again among its branches, and every branch it returns reproduces the pose (a
+    searched joint sampled at its sweep's values, which the search solves at every pose)."""
     arm = get_arm(name)
     model = arm.load()
     ik = arm.ik()
@@ -246,6 +248,8 @@ def test_each_shipped_arms_ik_recovers_sampled_configurations(name):
         q = rng.uniform(lo, hi)
         for j, values in arm.locked:
             q[j] = values[rng.integers(len(values))]
+        if getattr(ik, "redundancy", None) is not None:
+            q[ik.redundancy.joint] = ik.sweep[rng.integers(len(ik.sweep))]
         T = model.base_T_ee(q).homogeneous
         sol = ik.solve(T, q_ref=q)
         ok = sol.q[0][sol.ok[0]]

@@ -343,6 +343,48 @@ def test_alternatives_are_computed_once_and_read_back(small_empty, small_empty_s
             np.testing.assert_array_equal(a, c)
 
 
+def test_the_second_tier_keeps_one_of_near_copies_in_the_engines_order():
+    """Of a cell's free approaches, those within ``BRANCH_TOLERANCE`` (rad, the largest |dq| over joints and
+    steps) of a known grasp or of one kept before are dropped (a searched joint's neighbouring values),
+    the others kept in the engine's order; approaches of another length are never compared."""
+    from ease_of_reach.blocking.body import BRANCH_TOLERANCE, _alternatives_of_cell
+
+    tol = BRANCH_TOLERANCE
+    known = np.zeros((3, 7))
+    a = np.full((3, 7), 2.0)
+    offered = [known + 0.9 * tol,  # a near copy of the known grasp
+               a, a + 0.5 * tol,  # a distinct one, then its near copy
+               a + np.eye(3, 7) * 1.5 * tol,  # one joint at one step beyond the tolerance: distinct
+               np.zeros((2, 7))]  # a shorter approach: kept
+
+    class Ev:
+        def free_approaches(self, p, direction, all_branches=False):
+            assert all_branches
+            return offered
+
+    rows = _alternatives_of_cell(Ev(), (4, 5, [0.0, 0.0, 0.0], [(3, [known])]))
+    assert [k for k, _ in rows] == [(3, 4, 5)] * 3
+    for (_, got), want in zip(rows, (offered[1], offered[3], offered[4])):
+        assert got is want
+
+
+@pytest.mark.parametrize("arm", ["jaco", "panda"])
+def test_shipped_branches_hold_no_near_copies(arm):
+    """No two of one (cell, direction)'s shipped alternatives lie within ``BRANCH_TOLERANCE`` of each other;
+    the JACO's distinct branches are all kept (its file has the count it had before the tolerance)."""
+    from ease_of_reach.blocking.body import BRANCH_TOLERANCE, alternative_grasps
+    from ease_of_reach.exact import ExactOptions, find_empty
+    from ease_of_reach.scene import load_default_scene
+
+    sc = load_default_scene().with_arm(arm).empty()
+    got = alternative_grasps(sc, ExactOptions(), find_empty(sc, ExactOptions(), 0))
+    for configs in list(got.values())[::7]:
+        for i, c in enumerate(configs):
+            assert all(len(d) != len(c) or np.abs(d - c).max() > BRANCH_TOLERANCE for d in configs[:i])
+    if arm == "jaco":
+        assert sum(len(v) for v in got.values()) == 9699
+
+
 @pytest.mark.parametrize("arm,workers", [("jaco", 1), ("panda", 2)])
 def test_shipped_branches_are_the_current_engines(arm, workers):
     """The package ships the other IK branches of each shipped model's default grid under the current

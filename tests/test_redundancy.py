@@ -89,23 +89,28 @@ def test_the_ik_refuses_a_search_that_leaves_five_joints(panda):
         ArmIK(model, fid, locked=[(0, (0.0,))], redundancy=Redundancy(6, 0.2, 0.0125))
 
 
-def test_an_arm_file_with_the_search_lists_and_maps_at_least_what_the_lock_reaches(tmp_path, capsys, monkeypatch):
-    """The exact engine on the search (each approach at its pre-grasp's values) reaches every grasp of
-    the four locked values on a few cells of the empty default scene, and more."""
+def test_the_shipped_panda_searches_joint_7_and_maps_at_least_what_the_lock_reaches(tmp_path, capsys, monkeypatch):
+    """The shipped Panda searches joint 7 (its arm file's ``redundancy``, the defaults); the exact engine
+    on the search (each approach at its pre-grasp's values) reaches every grasp of the four values it
+    replaced (an arm file of its own with them locked) on a few cells of the empty default scene, and more."""
+    from ease_of_reach.arm.catalog import describe_arm as describe
     from ease_of_reach.exact import compute_exact
     from ease_of_reach.scene import load_default_scene, scene_from_dict
 
     monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path / "cache"))
+    spec = describe("panda").spec
+    assert spec.redundancy is not None and not spec.locked
+    assert (spec.redundancy.step, spec.redundancy.refine) == (0.2, 0.0125)
     text = describe_arm("panda").source.read_text()
-    lines = [ln for ln in text.replace("name: panda", "name: pandas").splitlines() if not ln.startswith("locked:")]
-    f = tmp_path / "pandas.yaml"
-    f.write_text("\n".join(lines) + "\nredundancy: {joint: panda_joint7}\n")
+    lines = [ln for ln in text.replace("name: panda", "name: pandal").splitlines() if not ln.startswith("redundancy:")]
+    f = tmp_path / "pandal.yaml"
+    f.write_text("\n".join(lines) + f"\nlocked: {{panda_joint7: {list(OLD_FOUR)}}}\n")
     assert main(["arms", str(f)]) == 0
-    assert "pandas: 7 joints (0 locked for IK, panda_joint7 searched every 0.2 rad, refined to 0.0125)" in capsys.readouterr().out
+    assert "pandal: 7 joints (1 locked for IK)" in capsys.readouterr().out
     d = load_default_scene().empty().to_dict()
     d["grid"] = {"cells": 2, "spacing": 1.26}  # the corners of the 8 x 8 benchmark: the lock reaches 0 there, the search 4
-    lock = compute_exact(scene_from_dict({**d, "arm": {"name": "panda"}}), workers=1).map.cdgt
-    search = compute_exact(scene_from_dict({**d, "arm": {"name": str(f)}}), workers=1).map.cdgt
+    lock = compute_exact(scene_from_dict({**d, "arm": {"name": str(f)}}), workers=1).map.cdgt
+    search = compute_exact(scene_from_dict({**d, "arm": {"name": "panda"}}), workers=1).map.cdgt
     assert (search >= lock).all() and search.sum() > lock.sum()
 
 

@@ -545,7 +545,7 @@ def _hits(b: GraspBodies, o, q, owner, base, rows: np.ndarray, n: int, C: np.nda
 ROLLS_FORMAT = 1
 
 #: Version of the alternatives' ``.npz`` layout (:func:`alternative_grasps`).
-BRANCHES_FORMAT = 1
+BRANCHES_FORMAT = 2
 
 
 def rolls_file_name(key: str) -> str:
@@ -693,15 +693,27 @@ def _alternatives_tasks(scene, records: dict, first: dict | None, cells=None) ->
     return tasks
 
 
+#: Two grasps of one (cell, direction) closer than this in joint space (the largest |Δq| over the joints
+#: and the approach's configurations, rad) are one for the second tier: of such near copies only the first
+#: the engine tries is kept (:func:`_alternatives_of_cell`). A searched redundant joint (the Panda's joint 7,
+#: ``redundancy`` in the arm file) gives each IK branch again at neighbouring values of that joint, 35 a
+#: grasp where the four locked values gave 2.6; distinct branches of a 6-joint arm are further apart (none
+#: of the JACO's is dropped). Measured: docs/BLOCKING.md, "The other IK branches".
+BRANCH_TOLERANCE = 0.5
+
+
 def _alternatives_of_cell(ev, task) -> list:
     """The rows of :func:`compute_alternatives` at one cell (a task of :func:`_alternatives_tasks`), from
-    evaluator ``ev``: every free approach of every IK branch but the known ones."""
+    evaluator ``ev``: every free approach of every IK branch, in the engine's order, but the known ones and
+    those within :data:`BRANCH_TOLERANCE` of a known or kept one."""
     iy, ix, p, pairs = task
     rows = []
     for direction, known in pairs:
+        kept = list(known)
         for configs in ev.free_approaches(np.asarray(p, dtype=float), direction, all_branches=True):
-            if not any(len(c) == len(configs) and np.allclose(c, configs, rtol=0.0, atol=1e-9) for c in known):
+            if not any(len(c) == len(configs) and np.abs(c - configs).max() <= BRANCH_TOLERANCE for c in kept):
                 rows.append(((direction, iy, ix), configs))
+                kept.append(configs)
     return rows
 
 

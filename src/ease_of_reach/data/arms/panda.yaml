@@ -1,20 +1,16 @@
-# Franka Emika Panda (7-DOF) with its hand, fingers held open; joint 7 locked for the analytical IK.
+# Franka Emika Panda (7-DOF) with its hand, fingers held open; joint 7 searched for the analytical IK.
 # Lengths in metres, angles in radians. See docs/ARMS.md for every field.
 name: panda
-description: Franka Emika Panda (7-DOF, joint 7 locked for IK) with its hand, fingers open
+description: Franka Emika Panda (7-DOF, joint 7 searched for IK) with its hand, fingers open
 urdf: example-robot-data:robots/panda_description/urdf/panda.urdf
 joints: [panda_joint1, panda_joint2, panda_joint3, panda_joint4, panda_joint5, panda_joint6, panda_joint7]
 fixed_joints: {panda_finger_joint1: 0.04, panda_finger_joint2: 0.04}
-# The IK solves joints 1-6 with joint 7 (the redundancy) at each of these four values (8 branches
-# each). That misses grasps: against joint 7 at 666 values 0.5 degrees apart, on the empty default
-# scene's 8 x 8 cells 0.18 m apart, the four values miss 8.4 % of the grasps; the search that
-# replaces this line,
-#   redundancy: {joint: panda_joint7, step: 0.2, refine: 0.0125}
-# (docs/ARMS.md), misses 0.3 % at about twice the exact map's time. It is not switched on here yet:
-# it changes the arm's identity, so the shipped Panda models (data/models/panda*.json, trained with
-# these four values) would be refused until they are refreshed with it (docs/MODEL.md, "The Panda's
-# joint 7", says how).
-locked: {panda_joint7: [-0.7853981633974483, 0.0, 0.7853981633974483, 1.5707963267948966]}
+# The IK solves joints 1-6 in closed form with joint 7 (the redundancy) searched: a sweep over its whole
+# range at most 0.2 rad apart, bisected down to 0.0125 rad where the solution set changes (docs/ARMS.md,
+# `redundancy`). Against joint 7 at 666 values 0.5 degrees apart, on the empty default scene's 8 x 8
+# cells 0.18 m apart, it misses 0.3 % of the grasps; the four locked values it replaces
+# (-pi/4, 0, pi/4, pi/2) missed 8.4 % (docs/MODEL.md, "The Panda's joint 7").
+redundancy: {joint: panda_joint7, step: 0.2, refine: 0.0125}
 # panda_hand_tcp: between the finger tips; the hand moves along +z, the fingers close along y.
 tcp: {frame: panda_hand_tcp, approach_axis: +z, closing_axis: +y}
 home:
