@@ -697,8 +697,8 @@ def _alternatives_tasks(scene, records: dict, first: dict | None, cells=None) ->
 #: and the approach's configurations, rad) are one for the second tier: of such near copies only the first
 #: the engine tries is kept (:func:`_alternatives_of_cell`). A searched redundant joint (the Panda's joint 7,
 #: ``redundancy`` in the arm file) gives each IK branch again at neighbouring values of that joint, 35 a
-#: grasp where the four locked values gave 2.6; distinct branches of a 6-joint arm are further apart (none
-#: of the JACO's is dropped). Measured: docs/BLOCKING.md, "The other IK branches".
+#: grasp on the default grid where joint 7 locked at four values gives 2.6; distinct branches of a 6-joint arm are further apart (none
+#: of the JACO's is dropped). Measured: docs/MODEL.md, "The Panda's joint 7".
 BRANCH_TOLERANCE = 0.5
 
 
