@@ -93,12 +93,11 @@ def test_the_shipped_panda_searches_joint_7_and_maps_at_least_what_the_lock_reac
     """The shipped Panda searches joint 7 (its arm file's ``redundancy``, the defaults); the exact engine
     on the search (each approach at its pre-grasp's values) reaches every grasp of the four values it
     replaced (an arm file of its own with them locked) on a few cells of the empty default scene, and more."""
-    from ease_of_reach.arm.catalog import describe_arm as describe
     from ease_of_reach.exact import compute_exact
     from ease_of_reach.scene import load_default_scene, scene_from_dict
 
     monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path / "cache"))
-    spec = describe("panda").spec
+    spec = describe_arm("panda").spec
     assert spec.redundancy is not None and not spec.locked
     assert (spec.redundancy.step, spec.redundancy.refine) == (0.2, 0.0125)
     text = describe_arm("panda").source.read_text()

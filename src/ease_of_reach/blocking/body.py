@@ -544,7 +544,8 @@ def _hits(b: GraspBodies, o, q, owner, base, rows: np.ndarray, n: int, C: np.nda
 #: Version of the rolls' ``.npz`` layout (:func:`top_roll_grasps`).
 ROLLS_FORMAT = 1
 
-#: Version of the alternatives' ``.npz`` layout (:func:`alternative_grasps`).
+#: Version of the alternatives' ``.npz`` (:func:`alternative_grasps`): its layout and which branches it
+#: keeps (:data:`BRANCH_TOLERANCE`).
 BRANCHES_FORMAT = 2
 
 
@@ -696,9 +697,9 @@ def _alternatives_tasks(scene, records: dict, first: dict | None, cells=None) ->
 #: Two grasps of one (cell, direction) closer than this in joint space (the largest |Δq| over the joints
 #: and the approach's configurations, rad) are one for the second tier: of such near copies only the first
 #: the engine tries is kept (:func:`_alternatives_of_cell`). A searched redundant joint (the Panda's joint 7,
-#: ``redundancy`` in the arm file) gives each IK branch again at neighbouring values of that joint, 35 a
-#: grasp on the default grid where joint 7 locked at four values gives 2.6; distinct branches of a 6-joint arm are further apart (none
-#: of the JACO's is dropped). Measured: docs/MODEL.md, "The Panda's joint 7".
+#: ``redundancy`` in the arm file) gives each IK branch again at neighbouring values of that joint: 35 a
+#: grasp on the Panda's default grid, where joint 7 locked at four values gives 2.6; distinct branches
+#: are further apart (none of the JACO's is dropped). Measured: docs/MODEL.md, "The Panda's joint 7".
 BRANCH_TOLERANCE = 0.5
 
 
