@@ -616,8 +616,9 @@ def _hits(b: GraspBodies, o, q, owner, base, rows: np.ndarray, n: int, C: np.nda
 #: Version of the rolls' ``.npz`` layout (:func:`top_roll_grasps`).
 ROLLS_FORMAT = 1
 
-#: Version of the alternatives' ``.npz`` layout (:func:`alternative_grasps`).
-BRANCHES_FORMAT = 1
+#: Version of the alternatives' ``.npz`` (:func:`alternative_grasps`): its layout and which branches it
+#: keeps (:data:`BRANCH_TOLERANCE`).
+BRANCHES_FORMAT = 2
 
 
 def rolls_file_name(key: str) -> str:
@@ -829,17 +830,31 @@ def _alternatives_tasks(scene, records: dict, first: dict | None, cells=None) ->
     return tasks
 
 
+#: Two grasps of one (cell, direction) closer than this in joint space (the largest |Δq| over the joints
+#: and the approach's configurations, rad) are one for the second tier: of such near copies only the first
+#: the engine tries is kept (:func:`_alternatives_of_cell`). A searched redundant joint (the Panda's joint 7,
+#: ``redundancy`` in the arm file) gives each IK branch again at neighbouring values of that joint: 35 a
+#: grasp on the Panda's default grid, where joint 7 locked at four values gives 2.6; distinct branches
+#: are further apart (none of the JACO's is dropped). Measured: docs/MODEL.md, "The Panda's joint 7".
+BRANCH_TOLERANCE = 0.5
+
+
 def _alternatives_of_cell(ev, task) -> list:
     """The rows of :func:`compute_alternatives` at one cell (a task of :func:`_alternatives_tasks`), from
-    evaluator ``ev``: every free approach of every IK branch but the known ones."""
+    evaluator ``ev``: every free approach of every IK branch, in the engine's order, but the known ones and
+    those within :data:`BRANCH_TOLERANCE` of a known or kept one."""
     iy, ix, p, pairs = task
     rows = []
     # the cell's directions from one IK solve (the same grasps as one free_approaches call each), the
     # known grasps left out before their approach is checked again (they passed it in the empty map)
     every = ev.free_approaches_of(np.asarray(p, dtype=float), [d for d, _ in pairs], all_branches=True,
                                   known=[known for _, known in pairs])
-    for (direction, _), found in zip(pairs, every):
-        rows += [((direction, iy, ix), configs) for configs in found]
+    for (direction, known), found in zip(pairs, every):
+        kept = list(known)
+        for configs in found:
+            if not any(len(c) == len(configs) and np.abs(c - configs).max() <= BRANCH_TOLERANCE for c in kept):
+                rows.append(((direction, iy, ix), configs))
+                kept.append(configs)
     return rows
 
 
