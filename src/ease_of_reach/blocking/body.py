@@ -45,6 +45,8 @@ import threading
 
 import numpy as np
 
+from ..arm.recheck import CONFIGURATIONS, Motions
+from ..arm.recheck import place as _place
 from ..grasps import N_DIRECTIONS
 
 #: Largest number of obstacles' masks a :class:`GraspBodies` keeps (:meth:`GraspBodies.blocked`; with the
@@ -135,7 +137,7 @@ class GraspBodies:
         # (N, S, 3): x, y cup-relative, z above the table top (m); (N, 3) each configuration's box
         self.centres, self.lo, self.hi = _place(cover, self.q, self.base[self.owner], self.base_above_table)
         self._cache: dict = {}
-        self._probes: dict = {}  # obstacle key -> _Probe, least recently used first
+        self._probes: dict = {}  # obstacle key -> its probe (:func:`_probe_of`), least recently used first
         # one check at a time per bodies (the viewer's thread and the caller's may share a model): the
         # obstacles' cache entries, the alternatives' placement and the sphere buffer are shared state
         self._lock = threading.RLock()
@@ -155,7 +157,7 @@ class GraspBodies:
 
     @functools.cached_property
     def _table_scene(self):
-        """The training geometry with no obstacle (the cup at the origin), for :func:`_hits`."""
+        """The training geometry with no obstacle (the cup at the origin), for :func:`_probe_of`."""
         from ..scene import scene_from_dict
         from .training_scene import training_scene_dict
 
@@ -246,9 +248,10 @@ class GraspBodies:
             e = entries[i]
             need = np.flatnonzero(~hit & ~e[5])
             if len(need):
-                rel = self._relative(obstacles[i], cup_xy)
-                e[3][need] = _hits(self, rel, h.q, h.owner, h.base, need, len(h.q), h.centres, h.lo, h.hi,
-                                   h.placed)[need]
+                want = np.zeros(len(h.q), dtype=bool)
+                want[need] = True
+                probe = self._probe(self._relative(obstacles[i], cup_xy))
+                e[3][need] = self.recheck.blocked([probe], h.motions, CONFIGURATIONS, want)[need]
                 e[5][need] = True
                 hit |= e[3]
         dead = np.bincount(h.cell[hit], minlength=len(h.cells)) == h.n_homes
@@ -285,40 +288,36 @@ class GraspBodies:
         cup-relative obstacle ``rel``, where not yet checked."""
         need = need & ~entry[4]
         if need.any():
-            rows = np.flatnonzero(need[self.owner])
-            entry[0][need] = _hits(self, rel, self.q, self.owner, self.base, rows, len(self.group), self.centres,
-                                   self.lo, self.hi, self._placed)[need]
+            entry[0][need] = self.recheck.blocked([self._probe(rel)], self.motions, CONFIGURATIONS, need)[need]
             entry[4][need] = True
 
     @functools.cached_property
-    def hull_group(self) -> np.ndarray:
-        """(L,) each hull's (:attr:`hull_bounds`: the arm's collision geometries in order) group of
-        spheres in :attr:`cover`, -1 where it has none."""
-        present = np.unique(self.cover.geom)
-        return np.array([int(np.searchsorted(present, g)) if g in present else -1
-                         for g in range(len(self.hull_bounds.joint))], dtype=np.int64)
+    def recheck(self):
+        """The arm's re-check of cached motions (:class:`~ease_of_reach.arm.recheck.Recheck`), on this
+        cover; its hulls' bounds built once."""
+        from ..arm.recheck import Recheck
 
-    def _probe(self, o) -> "_Probe":
-        """Cup-relative obstacle ``o``'s :class:`_Probe` (the last :data:`PROBES` are kept)."""
+        return Recheck(self.arm, self.cover)
+
+    @functools.cached_property
+    def motions(self):
+        """The first tier's grasps as :class:`~ease_of_reach.arm.recheck.Motions` (each grasp a motion of
+        its approach configurations, cup-relative, their spheres placed)."""
+        from ..arm.recheck import Motions
+
+        return Motions(self.q, self.owner, self.base, self.base_above_table, C=self.centres, lo=self.lo, hi=self.hi)
+
+    def _probe(self, o):
+        """Cup-relative obstacle ``o``'s :class:`~ease_of_reach.arm.recheck.Probe` (:func:`_probe_of`; the
+        last :data:`PROBES` are kept)."""
         key = o.model_dump_json()
         got = self._probes.pop(key, None)
         if got is None:
-            got = _Probe(self, o)
+            got = _probe_of(self, o)
             while len(self._probes) >= PROBES:
                 self._probes.pop(next(iter(self._probes)))
         self._probes[key] = got
         return got
-
-    def _placed(self):
-        """``(maybe_hit, lo, hi)`` of the first tier, for the three tests of :func:`_hits`."""
-        return _taker(self.centres), self.lo, self.hi
-
-    @functools.cached_property
-    def hull_bounds(self):
-        """The arm's hulls' bounds (:class:`~ease_of_reach.arm.spheres.HullBounds`), built once."""
-        from ..arm.spheres import HullBounds
-
-        return HullBounds.for_arm(self.arm)
 
 
 class _Homes:
@@ -338,10 +337,8 @@ class _Homes:
         self.base = xy[self.cell]  # (H, 2) each branch's base, cup-relative (m)
         self.centres, self.lo, self.hi = _place(bodies.cover, self.q, self.base, bodies.base_above_table)
         self.owner = np.arange(len(self.q))  # one configuration a branch
-
-    def placed(self):
-        """``(maybe_hit, lo, hi)`` of the home branches, for the three tests of :func:`_hits`."""
-        return _taker(self.centres), self.lo, self.hi
+        self.motions = Motions(self.q, self.owner, self.base, bodies.base_above_table, C=self.centres, lo=self.lo,
+                               hi=self.hi)  # each branch a motion of one configuration
 
 
 class _Alternatives:
@@ -389,21 +386,12 @@ class _Alternatives:
 
     def hits(self, o, grasps: np.ndarray) -> np.ndarray:
         """(len(grasps),) bool: which of ``grasps`` cup-relative obstacle ``o`` meets (as :meth:`GraspBodies.blocked`)."""
+        b = self.bodies
         C = self.centres(grasps)
-        out = _hits(self.bodies, o, self.q, self.owner, self.base, self.rows(grasps), len(self.group), C, self.lo,
-                    self.hi, lambda: (_taker(C), self.lo, self.hi))
-        return out[grasps]
-
-
-def _spheres_hit(C: np.ndarray, rows: np.ndarray, spheres, cover) -> np.ndarray:
-    """(len(rows),) whether the spheres (centres ``C[rows]``, of ``C`` (N, S, 3); ``cover``'s radii) may
-    touch the objects of ``spheres`` (a :class:`~ease_of_reach.arm.spheres.SphereScene`): the compiled
-    test reads the centres where they are (gathering them first cost as much as the test)."""
-    from ..arm.kernels import scene_hit_rows
-
-    if spheres.polytopes or spheres.voxel_sets:
-        return spheres.maybe_hit(C[rows], cover.radius, cover)
-    return scene_hit_rows(spheres.consts, cover.consts, C, rows, cover.radius)
+        want = np.zeros(len(self.group), dtype=bool)
+        want[grasps] = True
+        motions = Motions(self.q, self.owner, self.base, b.base_above_table, C=C, lo=self.lo, hi=self.hi)
+        return b.recheck.blocked([b._probe(o)], motions, CONFIGURATIONS, want)[grasps]
 
 
 def _nearest_first(obstacles, cup_xy) -> list[int]:
@@ -412,133 +400,22 @@ def _nearest_first(obstacles, cup_xy) -> list[int]:
                                                                        obstacles[i].position[1] - cup_xy[1])))
 
 
-def _taker(C: np.ndarray):
-    """``maybe_hit`` for :func:`_hits` of one array of sphere centres ``C`` (N, S, 3): ``(rows, spheres,
-    cover)`` -> whether the spheres of ``C[rows]`` may touch ``spheres``' objects (:func:`_spheres_hit`)."""
-    return functools.partial(_spheres_hit, C)
+def _probe_of(b: GraspBodies, o):
+    """Cup-relative obstacle ``o`` as the re-check tests it (:class:`~ease_of_reach.arm.recheck.Probe`):
+    its objects in a scene whose cup is at the origin (padded as the engine pads them), in the frame of
+    the cup (x, y) and the table top (z), bounded by its padded box (:func:`_bound`)."""
+    from ..arm.collision import env_objects
+
+    # not validated again (that scene's cup is the training one: a valid scene's obstacle may overlap
+    # it, e.g. next to a thinner target, or a point cloud's box around the cup)
+    scene = b._table_scene.model_copy(update={"obstacles": [o]})
+    objects = [obj for obj in env_objects(scene, b.padding) if obj.kind == "obstacle"]
+    return b.recheck.probe(objects, (0.0, 0.0, scene.table.height), _bound(o, b.padding))
 
 
-def _place(cover, q: np.ndarray, base_xy: np.ndarray, z: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(centres (N, S, 3), lo (N, 3), hi (N, 3))``: the sphere centres of configurations ``q`` (N, dof),
-    rad, each with its arm base at ``base_xy`` (N, 2; cup-relative, m) ``z`` above the table top (m), and
-    each configuration's box (:func:`_boxes`)."""
-    C = cover.centres(q) if len(q) else np.zeros((0, len(cover.radius), 3))
-    C += np.column_stack([base_xy, np.full(len(q), z)])[:, None, :]
-    return (C, *_boxes(C, cover.radius))
-
-
-def _boxes(C: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(lo, hi), (N, 3) each: the boxes of configurations' spheres (centres C (N, S, 3), radii r (S,), m):
-    compiled (:func:`~ease_of_reach.arm.kernels.sphere_boxes`), else one sphere at a time (a reduction
-    over the middle axis is 7x slower; the same numbers either way: x ± r rounds the same, min and max
-    are exact)."""
-    from ..arm.kernels import sphere_boxes
-
-    got = sphere_boxes(C, r) if len(C) else None
-    if got is not None:
-        return got
-    lo = np.full((len(C), 3), np.inf)
-    hi = np.full((len(C), 3), -np.inf)
-    for s, rs in enumerate(r.tolist()):
-        np.minimum(lo, C[:, s] - rs, out=lo)
-        np.maximum(hi, C[:, s] + rs, out=hi)
-    return lo, hi
-
-
-class _Probe:
-    """One cup-relative obstacle ``o`` as the body check of :class:`GraspBodies` ``b`` tests it: its padded
-    bound (:attr:`lo`, :attr:`hi`, m), its objects in a scene whose cup is at the origin (padded as the
-    engine pads them), their sphere scene (the frame: cup-relative x, y, z above the table top), the
-    primitive the hulls' bounds take (None for another kind of object) and, made when first needed,
-    coal's checker of the arm against them. Kept for the last few obstacles (:data:`PROBES`): a scene's
-    obstacle is checked by each tier in turn."""
-
-    def __init__(self, b: "GraspBodies", o):
-        import pinocchio as pin
-
-        from ..arm.collision import env_objects
-        from ..arm.spheres import SphereScene
-
-        self.lo, self.hi = _bound(o, b.padding)
-        # not validated again (that scene's cup is the training one: a valid scene's obstacle may overlap
-        # it, e.g. next to a thinner target, or a point cloud's box around the cup)
-        scene = b._table_scene.model_copy(update={"obstacles": [o]})
-        self.objects = [obj for obj in env_objects(scene, b.padding) if obj.kind == "obstacle"]
-        self.table_z = table_z = scene.table.height
-        self.spheres = SphereScene.from_objects(self.objects, pin.SE3(np.eye(3), np.array([0.0, 0.0, table_z])),
-                                                b.cover.joint)
-        self.prim = None
-        if len(self.objects) == 1 and not (self.spheres.polytopes or self.spheres.voxel_sets):
-            self.prim = b.hull_bounds.primitive(self.objects[0], self.table_T_obj(0))
-        self._arm = b.arm
-        self._checker = None
-
-    def table_T_obj(self, i: int):
-        """Object ``i``'s placement in the frame of the cup (x, y) and the table top (z)."""
-        import pinocchio as pin
-
-        return pin.SE3(np.eye(3), np.array([0.0, 0.0, -self.table_z])) * self.objects[i].world_T_obj
-
-    @property
-    def checker(self):
-        """Coal's test of the arm (no self-collision) against the objects."""
-        if self._checker is None:
-            from ..arm.collision import CollisionChecker
-
-            self._checker = CollisionChecker(self._arm, self.objects, self_collision=False)
-        return self._checker
-
-
-#: How many obstacles' :class:`_Probe` a :class:`GraspBodies` keeps (the last used).
+#: How many obstacles' probes a :class:`GraspBodies` keeps (the last used): a scene's obstacle is
+#: checked by each tier in turn.
 PROBES = 32
-
-
-def _hits(b: GraspBodies, o, q, owner, base, rows: np.ndarray, n: int, C: np.ndarray | None = None,
-          lo_: np.ndarray | None = None, hi_: np.ndarray | None = None, placed=None) -> np.ndarray:
-    """(n,) bool: the grasps (``owner`` of each configuration) among configurations ``rows`` (in runs
-    of one grasp each) that cup-relative obstacle ``o`` meets at some configuration: coal's verdict on
-    those the spheres and the hulls' bounds cannot decide. ``q`` (rad), ``base`` (each grasp's,
-    cup-relative, m), ``C`` (each configuration's sphere centres, or None: computed as needed),
-    ``lo_``/``hi_`` (each configuration's box, or None): one tier's (:class:`GraspBodies`,
-    :class:`_Alternatives`). The compiled pass (:func:`~ease_of_reach.arm.kernels.body_codes`) decides
-    what it can; without it (or for an obstacle that is not one box or cylinder) the three tests run
-    one after the other, ``placed()`` giving ``(maybe_hit, lo_, hi_)`` for it (:func:`_spheres_hit`)."""
-    from ..arm.kernels import COLLIDES, UNDECIDED, body_codes
-
-    probe = b._probe(o)
-    got = None
-    if probe.prim is not None:
-        got = body_codes(b.cover.consts, b.hull_bounds.consts, probe.spheres.consts, q, rows, owner, base,
-                         b.base_above_table, (probe.lo, probe.hi), probe.prim, n, C=C, lo=lo_, hi=hi_, hull_group=b.hull_group)
-    if got is not None:
-        out, flagged = got
-    else:  # the spheres, then the hulls' bounds (a sure collision blocks its grasp, apart needs no coal)
-        out = np.zeros(n, dtype=bool)
-        maybe_hit, lo_, hi_ = placed()
-        near = rows[np.all(lo_[rows] <= probe.hi, axis=1) & np.all(hi_[rows] >= probe.lo, axis=1)]
-        flagged = near[maybe_hit(near, probe.spheres, b.cover)]
-        if len(flagged) and probe.prim is not None:
-            off = np.column_stack([base[owner[flagged]], np.full(len(flagged), b.base_above_table)])
-            codes = b.hull_bounds.verdicts(b.cover, q[flagged], off, probe.objects[0], probe.table_T_obj(0),
-                                           group=owner[flagged])
-            out[owner[flagged[codes == COLLIDES]]] = True
-            flagged = flagged[(codes == UNDECIDED) & ~out[owner[flagged]]]
-    if len(flagged) == 0:
-        return out
-    checker = probe.checker
-    z = probe.table_z + b.base_above_table
-    current, done = None, -1
-    for i, e in zip(flagged.tolist(), owner[flagged].tolist()):  # a grasp's configurations are consecutive
-        if e == done:
-            continue
-        xy = (float(base[e, 0]), float(base[e, 1]))
-        if xy != current:  # the grasps of one cell are consecutive too: one move of the base for them all
-            checker.set_base(np.array([xy[0], xy[1], z]))
-            current = xy
-        if checker.in_collision(q[i]):
-            out[e] = True
-            done = e
-    return out
 
 
 #: Version of the rolls' ``.npz`` layout (:func:`top_roll_grasps`).

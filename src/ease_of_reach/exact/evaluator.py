@@ -18,7 +18,8 @@ import numpy as np
 from ..arm.collision import CollisionChecker, EnvObject, env_objects
 from ..arm.contact import HandContact, contact_target
 from ..arm.model import ArmModel, get_arm, shared_arm
-from ..arm.spheres import ConfigSpheres, SphereCover, SphereScene, SweptSpheres, segments_clear, swept_aabbs, sweep_bounds
+from ..arm.recheck import Motions, Recheck, RecheckOptions
+from ..arm.spheres import ConfigSpheres, SphereCover, SphereScene, swept_aabbs, sweep_bounds
 from ..grasps import N_DIRECTIONS, approach_directions, approach_offsets, grasp_point, grasp_poses, top_rolls
 from ..arm.opening import fits, hand_opening, target_width
 from ..planning import Planner
@@ -82,6 +83,8 @@ class CellEvaluator:
     """Evaluates the 17 directions at any base position of one scene (one per worker process)."""
 
     def __init__(self, scene, options: ExactOptions = ExactOptions(), arm: ArmModel | None = None):
+        import pinocchio as pin
+
         self.scene = scene
         self.options = options
         self.arm = arm if arm is not None else shared_arm(scene.arm.name)
@@ -95,15 +98,18 @@ class CellEvaluator:
         contact_obj = EnvObject("target_contact", "target_contact", bare, world_T_target)
         self.checker = CollisionChecker(self.arm, objects, contact=(contact_obj, fingers))
         # For re-checking cached empty-scene motions: the obstacles alone (self, table and cup were
-        # already checked in the empty scene), swept spheres first, coal only near contact.
+        # already checked in the empty scene), one probe each, in the world frame (:mod:`..arm.recheck`).
         self.obstacle_objects = [o for o in objects if o.kind == "obstacle"]
         self.obstacle_checker = CollisionChecker(self.arm, self.obstacle_objects, self_collision=False)
         self.cover = SphereCover.from_arm(self.arm)
         self.sweep_L = sweep_bounds(self.cover, self.arm.model)
         self.objects = objects
+        self.rechecker = Recheck(self.arm, self.cover)
+        self.recheck_options = RecheckOptions(max_joint_step=options.max_joint_step, path=True)
+        self.obstacle_probes = [self.rechecker.probe([o]) for o in self.obstacle_objects]
+        self.obstacle_sweep = SphereScene.from_objects(self.obstacle_objects, pin.SE3.Identity(), self.cover.joint)
         # The spheres as a prefilter of the straight-segment checks (verdicts stay coal's).
         self.config_spheres = ConfigSpheres(self.cover, self.checker)
-        self.obstacle_spheres = ConfigSpheres(self.cover, self.obstacle_checker)  # the re-check's leaves
         self.set_base(np.array([0.0, 0.0, scene.base_height]))
         self.planner = Planner(self.checker.is_valid, self.arm.lower, self.arm.upper, options.planner(), self._all_free)
         self._planner_home: np.ndarray | None = None
@@ -121,13 +127,8 @@ class CellEvaluator:
         """Put the arm base at ``p_base_world`` (m) for every checker of this evaluator."""
         self.checker.set_base(p_base_world)
         self.obstacle_checker.set_base(p_base_world)
-        W = self.checker.world_T_base
-        j = self.cover.joint
-        self.swept_obstacles = SweptSpheres(self.cover, self.sweep_L,
-                                            SphereScene.from_objects(self.obstacle_objects, W, j))
         if hasattr(self, "config_spheres"):
             self.config_spheres.set_base()
-            self.obstacle_spheres.set_base()
 
     def base_world(self, x: float, y: float) -> np.ndarray:
         """World position (m) of the arm base at grid cell centre (x, y)."""
@@ -500,47 +501,24 @@ class CellEvaluator:
             else:
                 todo.append(i)
         if todo:
-            seg_a, seg_b, owner = [], [], []
-            boxes = self.swept_obstacles.scene.aabbs()
-            self._swept_boxes([cached[i] for i in todo])
-            for i in todo:
+            records = [cached[i] for i in todo]
+            self._swept_boxes(records)
+            p = np.asarray(p_base_world, dtype=float)
+            boxes = np.array([r._swept_box for r in records]) + p  # base frame -> world
+            motions = Motions.of_records(records, self.recheck_options, p[:2], p[2], boxes)
+            hit = self.rechecker.blocked(self.obstacle_probes, motions, self.recheck_options, swept=self.obstacle_sweep)
+            for i, blocked in zip(todo, hit.tolist()):
                 rec = cached[i]
-                if not self._may_meet(rec, boxes):
+                if blocked:
+                    redo.append(i)
+                else:
                     out[i] = GraspRecord(ix, iy, rec.direction, OK, rec.q, rec.path, rec.approach, rec.grasp_q)
-                    continue  # the motion's swept box misses every obstacle's box: clear
-                a, b = self._motion_segments(rec)
-                seg_a.append(a)
-                seg_b.append(b)
-                owner += [i] * len(a)
-            if owner:
-                owner = np.array(owner)
-                clear = segments_clear(np.vstack(seg_a), np.vstack(seg_b), self.swept_obstacles.maybe_hit,
-                                       self.options.max_joint_step, self.obstacle_checker.in_collision,
-                                       groups=owner,  # one blocked motion condemns its record
-                                       exact_batch=self._obstacle_verdicts)
-                for i in sorted(set(owner.tolist())):
-                    if clear[owner == i].all():
-                        rec = cached[i]
-                        out[i] = GraspRecord(ix, iy, rec.direction, OK, rec.q, rec.path, rec.approach, rec.grasp_q)
-                    else:
-                        redo.append(i)
         if redo:
             redo.sort()
             fresh = self.evaluate(ix, iy, p_base_world, seed, [cached[i].direction for i in redo], home=home_here)
             for i, rec in zip(redo, fresh):
                 out[i] = rec
         return out  # type: ignore[return-value]
-
-    def _obstacle_verdicts(self, Q: np.ndarray):
-        """``f(i)``: whether ``Q[i]`` collides with an obstacle (the re-check's exact test,
-        ``obstacle_checker.in_collision``), the pairs coal must check listed for all of ``Q`` in one
-        compiled pass (:meth:`~ease_of_reach.arm.spheres.ConfigSpheres.maybe_hit_pairs`)."""
-        checker = self.obstacle_checker
-        got = self.obstacle_spheres.maybe_hit_pairs(Q)
-        if got is None:
-            return lambda i: checker.in_collision(Q[i])
-        _, count, ids = got
-        return lambda i: _listed_collide(checker, Q[i], int(count[i]), ids[i])
 
     @staticmethod
     def _motion_segments(rec: GraspRecord) -> tuple[np.ndarray, np.ndarray]:
@@ -551,8 +529,10 @@ class CellEvaluator:
                 np.vstack([pts, rec.approach[1:], rec.path[1:]]))
 
     def _swept_boxes(self, records: list[GraspRecord]) -> None:
-        """Compute the swept box (:meth:`_may_meet`) of every record that has none yet, in one batch
-        (one forward-kinematics call for all of them instead of one each: the same boxes)."""
+        """Compute the swept box of every record that has none yet (its approach and path, base frame,
+        m: :attr:`~ease_of_reach.arm.recheck.Motions.box` less the base), in one batch (one
+        forward-kinematics call for all of them instead of one each: the same boxes). The box depends
+        only on the (cached) motion, so it is kept per record object."""
         new = [r for r in records if getattr(r, "_swept_box", None) is None]
         if not new:
             return
@@ -560,15 +540,6 @@ class CellEvaluator:
         boxes = swept_aabbs(self.cover, self.sweep_L, [a for a, _ in segs], [b for _, b in segs])
         for r, box in zip(new, boxes):
             object.__setattr__(r, "_swept_box", box)
-
-    def _may_meet(self, rec: GraspRecord, boxes: np.ndarray) -> bool:
-        """Whether the box swept by the record's motions (approach and path) meets an obstacle's box.
-
-        The swept box depends only on the (cached) motion, so it is kept per record object.
-        """
-        self._swept_boxes([rec])
-        box = rec._swept_box
-        return bool(np.any(np.all((box[0] <= boxes[:, 1]) & (boxes[:, 0] <= box[1]), axis=1)))
 
     def evaluate_task(self, task: CellTask) -> list[GraspRecord]:
         """The records of one task: from scratch, or re-checked from its cached empty-scene records."""
