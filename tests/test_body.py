@@ -479,16 +479,16 @@ def test_two_threads_on_one_model_get_the_verdicts_of_one():
 def test_sphere_boxes_compiled_and_numpy_agree(monkeypatch):
     """The configurations' boxes: the compiled kernel gives the NumPy loop's numbers exactly."""
     from ease_of_reach.arm import kernels
-    from ease_of_reach.blocking import body
+    from ease_of_reach.arm.recheck import boxes
 
     rng = np.random.default_rng(4)
     C, r = rng.normal(size=(500, 44, 3)), rng.uniform(0.01, 0.1, 44)
-    got = body._boxes(C, r)
+    got = boxes(C, r)
     monkeypatch.setattr(kernels, "sphere_boxes", lambda C, r: None)
-    want = body._boxes(C, r)
+    want = boxes(C, r)
     assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
     assert (want[0] <= C.min(axis=1)).all() and (want[1] >= C.max(axis=1)).all()
-    assert body._boxes(C[:0], r)[0].shape == (0, 3)
+    assert boxes(C[:0], r)[0].shape == (0, 3)
 
 
 def test_spheres_tested_in_place_are_those_tested_gathered():

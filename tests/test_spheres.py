@@ -1,4 +1,5 @@
-"""The swept-sphere re-check (arm/spheres.py) is conservative: it never calls a colliding motion clear."""
+"""The sphere cover and its tests (arm/spheres.py, arm/kernels.py) are conservative: they never call a
+colliding configuration or motion clear (the re-check itself: tests/test_recheck.py)."""
 
 from __future__ import annotations
 
@@ -13,7 +14,6 @@ from ease_of_reach.arm.spheres import (
     SphereScene,
     SweptSpheres,
     hull_vertices,
-    segments_clear,
     swept_aabb,
     swept_aabbs,
     sweep_bounds,
@@ -82,63 +82,6 @@ def test_swept_aabbs_is_swept_aabb_of_each_set():
     assert boxes.shape == (4, 2, 3)
     for a, b, box in zip(A, B, boxes):
         assert np.array_equal(box, swept_aabb(COVER, L, a, b))
-
-
-def test_segments_clear_never_misses_a_collision():
-    """Random motions near the obstacles: whenever a dense coal check of the *unpadded* obstacles finds
-    a collision on a segment, the re-check (padded obstacles, 0.01 rad pieces) reports it blocked: the
-    1 cm padding covers what moves between two checked configurations (docs/MODEL.md)."""
-    scene = load_default_scene()
-    objects = [o for o in env_objects(scene, padding=0.01) if o.kind == "obstacle"]
-    checker = CollisionChecker(ARM, objects, self_collision=False)
-    base = np.array([-0.3, 0.1, scene.base_height])
-    checker.set_base(base)
-    swept = SweptSpheres(COVER, L, SphereScene.from_objects(objects, checker.world_T_base, COVER.joint))
-    rng = np.random.default_rng(4)
-    a = rng.uniform(ARM.lower, ARM.upper, (60, 6))
-    b = a + rng.normal(0, 0.4, (60, 6))
-    b = np.clip(b, ARM.lower, ARM.upper)
-    step = 0.01
-    clear = segments_clear(a, b, swept.maybe_hit, step, checker.in_collision)
-    bare = CollisionChecker(ARM, [o for o in env_objects(scene, padding=0.0) if o.kind == "obstacle"],
-                            self_collision=False)
-    bare.set_base(base)
-    dense_hit = []
-    for k in range(len(a)):
-        n = int(np.ceil(np.linalg.norm(b[k] - a[k]) / (step / 4))) + 1
-        dense_hit.append(any(bare.in_collision(a[k] + t * (b[k] - a[k])) for t in np.linspace(0, 1, n)))
-    dense_hit = np.array(dense_hit)
-    assert not (clear & dense_hit).any()
-    assert clear.any() and (~clear).any()  # the sample holds both kinds
-
-
-def test_segments_clear_groups_fall_together_and_save_exact_checks():
-    """With ``groups``, a group is clear exactly when each of its segments is clear on its own, every
-    segment of a blocked group is reported blocked, and the exact test is called fewer times (the
-    segments of a group after its first collision are not tested)."""
-    scene = load_default_scene()
-    objects = [o for o in env_objects(scene, padding=0.01) if o.kind == "obstacle"]
-    checker = CollisionChecker(ARM, objects, self_collision=False)
-    checker.set_base(np.array([-0.3, 0.1, scene.base_height]))
-    swept = SweptSpheres(COVER, L, SphereScene.from_objects(objects, checker.world_T_base, COVER.joint))
-    rng = np.random.default_rng(5)
-    a = rng.uniform(ARM.lower, ARM.upper, (80, 6))
-    b = np.clip(a + rng.normal(0, 0.4, (80, 6)), ARM.lower, ARM.upper)
-    groups = rng.integers(0, 12, 80)
-    calls = {"alone": 0, "grouped": 0}
-
-    def counted(key):
-        def collides(q):
-            calls[key] += 1
-            return checker.in_collision(q)
-        return collides
-
-    alone = segments_clear(a, b, swept.maybe_hit, 0.02, counted("alone"))
-    grouped = segments_clear(a, b, swept.maybe_hit, 0.02, counted("grouped"), groups=groups)
-    for g in np.unique(groups):
-        assert (grouped[groups == g] == alone[groups == g].all()).all()
-    assert grouped.any() and (~grouped).any()  # both kinds of group
-    assert calls["grouped"] < calls["alone"]
 
 
 def test_compiled_kernels_match_their_numpy_twins():
@@ -241,11 +184,12 @@ def test_swept_test_in_one_pass_is_the_two_pass_test():
         pytest.skip("the compiled kernels are not built")
     ev = CellEvaluator(load_default_scene())
     try:
-        sw = ev.swept_obstacles
         rng = np.random.default_rng(2)
         cx, cy = load_default_scene().target.position
         for a in rng.uniform(-np.pi, np.pi, 4):
             ev.set_base(np.array([cx + 0.5 * np.cos(a), cy + 0.5 * np.sin(a), ev.checker.world_T_base.translation[2]]))
+            sw = SweptSpheres(ev.cover, ev.sweep_L,
+                              SphereScene.from_objects(ev.obstacle_objects, ev.checker.world_T_base, ev.cover.joint))
             Q = ARM.arm.home_q + rng.normal(0, 0.8, (2000, ARM.model.nq))
             H = np.abs(rng.normal(0, 0.03, Q.shape))
             r = sw.cover.radius[None, :] + H @ sw.L

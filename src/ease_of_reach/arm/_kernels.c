@@ -684,7 +684,7 @@ void ers_hull_verdicts(const double *q, int64_t N, int64_t dof, const double *ax
     }
 }
 
-/* The body check of one obstacle (blocking/body.py, _hits) in one pass: configurations rows[0 .. N) of q
+/* The body check of one obstacle (arm/recheck.py, Recheck.configurations_hit) in one pass: configurations rows[0 .. N) of q
  * (.., dof), in runs of one grasp each (owner[rows[n]], consecutive), each with its arm base at
  * (base[owner] (E, 2), z) in the frame of the cup (x, y) and the table top (z), m. A configuration is
  *   apart where its box (lo, hi (.., 3) per configuration, or NULL) misses the obstacle's bound (blo,

@@ -40,7 +40,7 @@ are proven apart, so this too relies on the cover containing every hull, as the 
 free configuration always has; it has no NumPy twin, and without the compiled kernels every flagged
 configuration gets coal's whole test), and a segment is blocked only when coal finds a collision at one of
 the fixed dyadic check points, which every conservative test sends to coal (the argument is in
-:func:`~ease_of_reach.arm.spheres.segments_clear`). ``tests/test_spheres.py`` checks the twins
+:meth:`~ease_of_reach.arm.recheck.Recheck._segments_hit`). ``tests/test_spheres.py`` checks the twins
 against each other.
 
 The C file is built by ``pip install`` (setuptools, the machine's C compiler: ``make`` does it). If the
