@@ -33,6 +33,7 @@ angles radians.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from dataclasses import dataclass
 
@@ -204,17 +205,19 @@ class Recheck:
         read only with ``options.max_joint_step``."""
         M = len(motions)
         out = np.zeros(M, dtype=bool)
-        live = np.ones(M, dtype=bool) if need is None else np.asarray(need, dtype=bool).copy()
+        live = np.ones(M, dtype=bool) if need is None else np.asarray(need, dtype=bool)
         if motions.box is not None:
             near = np.zeros(M, dtype=bool)
             for p in probes:
                 near |= p.meets(motions.box)
-            live &= near  # a motion whose swept box misses every obstacle's box: clear
+            live = live & near  # a motion whose swept box misses every obstacle's box: clear
         if not live.any():
             return out
         owner = motions.owner
-        for p in probes:
-            rows = np.flatnonzero(live[owner] & ~out[owner])
+        if len(probes) > 1 and motions.C is None:
+            motions = self._with_spheres(motions, np.flatnonzero(live[owner]))  # placed once for every probe
+        for k, p in enumerate(probes):
+            rows = np.flatnonzero(live[owner] if k == 0 else live[owner] & ~out[owner])
             if not len(rows):
                 break
             out |= self.configurations_hit(p, motions, rows)
@@ -279,14 +282,22 @@ class Recheck:
 
     def _placed(self, motions: Motions, rows: np.ndarray):
         """``(C, lo, hi)`` of ``motions`` with at least ``rows`` filled: its own where it has them."""
-        if motions.C is not None and motions.lo is not None:
-            return motions.C, motions.lo, motions.hi
+        if motions.C is None or motions.lo is None:
+            motions = self._with_spheres(motions, rows)
+        return motions.C, motions.lo, motions.hi
+
+    def _with_spheres(self, motions: Motions, rows: np.ndarray) -> Motions:
+        """``motions`` with its spheres' centres and boxes placed (:func:`place`) at ``rows`` at least
+        (all of them when ``rows`` are most of them; the other rows' are not read)."""
         n, S = len(motions.q), len(self.cover.radius)
-        C, lo, hi = np.zeros((n, S, 3)), np.zeros((n, 3)), np.zeros((n, 3))
-        if len(rows):
-            C[rows], lo[rows], hi[rows] = place(self.cover, motions.q[rows], motions.base[motions.owner[rows]],
-                                                motions.z)
-        return C, lo, hi
+        if len(rows) * 4 >= n * 3:
+            C, lo, hi = place(self.cover, motions.q, motions.base[motions.owner], motions.z)
+        else:
+            C, lo, hi = np.zeros((n, S, 3)), np.zeros((n, 3)), np.zeros((n, 3))
+            if len(rows):
+                C[rows], lo[rows], hi[rows] = place(self.cover, motions.q[rows], motions.base[motions.owner[rows]],
+                                                    motions.z)
+        return dataclasses.replace(motions, C=C, lo=lo, hi=hi)
 
     def _segments_hit(self, probes, swept, motions: Motions, seg: np.ndarray, options: RecheckOptions) -> np.ndarray:
         """(M,) bool: the motions one of whose segments ``q[seg[k]] → q[seg[k] + 1]`` meets a probe at a
@@ -326,6 +337,8 @@ class Recheck:
                 if Q:
                     leaf_motions = Motions(np.array(Q), np.array(own, dtype=np.int64), motions.base, motions.z)
                     rows = np.arange(len(Q))
+                    if len(probes) > 1:
+                        leaf_motions = self._with_spheres(leaf_motions, rows)
                     hit_now = np.zeros(M, dtype=bool)
                     for p in probes:
                         live = rows[~hit_now[leaf_motions.owner]]

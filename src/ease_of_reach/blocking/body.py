@@ -45,9 +45,13 @@ import threading
 
 import numpy as np
 
-from ..arm.recheck import CONFIGURATIONS, Motions
+from ..arm.recheck import CONFIGURATIONS, Motions, RecheckOptions
 from ..arm.recheck import place as _place
 from ..grasps import N_DIRECTIONS
+
+#: What the body check re-checks of the cached grasps (:class:`~ease_of_reach.arm.recheck.RecheckOptions`):
+#: the approach configurations alone, not the path home -> pre-grasp (measured: docs/BLOCKING.md).
+RECHECK = CONFIGURATIONS
 
 #: Largest number of obstacles' masks a :class:`GraspBodies` keeps (:meth:`GraspBodies.blocked`; with the
 #: alternatives and the homes about 23 kB each for the JACO, so at most about 96 MB). More than a
@@ -95,7 +99,8 @@ class GraspBodies:
 
     def __init__(self, arm_name: str | None, records: dict, x: np.ndarray, y: np.ndarray,
                  cup_xy: tuple[float, float], base_z: float, table_z: float, padding: float,
-                 extra: dict | None = None, alternatives: dict | None = None, homes: dict | None = None):
+                 extra: dict | None = None, alternatives: dict | None = None, homes: dict | None = None,
+                 recheck: RecheckOptions | None = None):
         from ..arm.model import shared_arm
         from ..arm.spheres import SphereCover
         from ..exact.records import OK
@@ -108,6 +113,7 @@ class GraspBodies:
         self.cover = cover = SphereCover.from_arm(self.arm)
         groups: dict = {}  # (direction, iy, ix) -> its group's index
         group, base, Q, owner = [], [], [], []
+        self._paths: list = []  # (grasp, the cached path home -> pre-grasp (k, dof)) of each cached grasp
 
         def add(key, configs, xy):
             g = groups.setdefault(key, len(groups))
@@ -122,6 +128,7 @@ class GraspBodies:
                 if r.status != OK or r.approach is None or len(r.approach) == 0:
                     continue
                 add((r.direction, iy, ix), r.approach, xy)
+                self._paths.append((len(group) - 1, r.path))
                 for configs in (extra or {}).get((r.direction, iy, ix), ()):
                     add((r.direction, iy, ix), configs, xy)
         #: (G, 3) direction, iy, ix of every (cell, direction) with a cached grasp
@@ -136,6 +143,8 @@ class GraspBodies:
         self.owner = np.array(owner, dtype=np.int64)  # (N,) the grasp of each configuration
         # (N, S, 3): x, y cup-relative, z above the table top (m); (N, 3) each configuration's box
         self.centres, self.lo, self.hi = _place(cover, self.q, self.base[self.owner], self.base_above_table)
+        #: what of the cached grasps the re-check checks (:data:`RECHECK`: the approach configurations alone)
+        self.recheck_options = RECHECK if recheck is None else recheck
         self._cache: dict = {}
         self._probes: dict = {}  # obstacle key -> its probe (:func:`_probe_of`), least recently used first
         # one check at a time per bodies (the viewer's thread and the caller's may share a model): the
@@ -288,7 +297,7 @@ class GraspBodies:
         cup-relative obstacle ``rel``, where not yet checked."""
         need = need & ~entry[4]
         if need.any():
-            entry[0][need] = self.recheck.blocked([self._probe(rel)], self.motions, CONFIGURATIONS, need)[need]
+            entry[0][need] = self.recheck.blocked([self._probe(rel)], self.motions, self.recheck_options, need)[need]
             entry[4][need] = True
 
     @functools.cached_property
@@ -302,10 +311,26 @@ class GraspBodies:
     @functools.cached_property
     def motions(self):
         """The first tier's grasps as :class:`~ease_of_reach.arm.recheck.Motions` (each grasp a motion of
-        its approach configurations, cup-relative, their spheres placed)."""
-        from ..arm.recheck import Motions
-
-        return Motions(self.q, self.owner, self.base, self.base_above_table, C=self.centres, lo=self.lo, hi=self.hi)
+        its approach configurations, cup-relative, their spheres placed); with the options' ``path``,
+        each cached grasp's path home -> pre-grasp follows its approach (its segments checked every
+        ``max_joint_step``; the rolls have no cached path)."""
+        z = self.base_above_table
+        if not (self.recheck_options.path and self._paths):
+            return Motions(self.q, self.owner, self.base, z, C=self.centres, lo=self.lo, hi=self.hi)
+        starts = np.searchsorted(self.owner, np.arange(len(self.group) + 1))  # each grasp's rows
+        path = dict((e, np.asarray(p, dtype=float)) for e, p in self._paths if p is not None and len(p))
+        q, own, steps, C, lo, hi = [], [], [], [], [], []
+        for e in range(len(self.group)):
+            a, b = starts[e], starts[e + 1]
+            q.append(self.q[a:b]), own.append(self.owner[a:b]), steps.append(np.zeros(b - a, dtype=bool))
+            C.append(self.centres[a:b]), lo.append(self.lo[a:b]), hi.append(self.hi[a:b])
+            p = path.get(e)
+            if p is not None:
+                c, l, h = _place(self.cover, p, np.tile(self.base[e], (len(p), 1)), z)
+                q.append(p), own.append(np.full(len(p), e, dtype=np.int64)), C.append(c), lo.append(l), hi.append(h)
+                steps.append(np.r_[np.ones(len(p) - 1, dtype=bool), False])
+        return Motions(np.vstack(q), np.concatenate(own), self.base, z, np.concatenate(steps), np.concatenate(C),
+                       np.vstack(lo), np.vstack(hi))
 
     def _probe(self, o):
         """Cup-relative obstacle ``o``'s :class:`~ease_of_reach.arm.recheck.Probe` (:func:`_probe_of`; the
