@@ -555,3 +555,29 @@ def test_the_one_pass_kernel_gives_the_three_tests_verdicts(monkeypatch):
             np.testing.assert_array_equal(a, b)
         blocked += int(f[0].sum())
     assert blocked > 0 and fast[-1][1].sum() < fast[-1][0].sum()  # obstacles block, alternatives rescue some
+
+
+def test_the_path_option_blocks_what_the_approach_does_and_more(small_empty, small_empty_scene, small_obstacle_scene):
+    """With the re-check's ``path`` option (measured, not the default: docs/BLOCKING.md) a cached grasp is
+    blocked where its approach is, and also where its path home -> pre-grasp meets the obstacle: the
+    exact engine's test of that path (the same motions through arm/recheck, every 0.01 rad)."""
+    from ease_of_reach.arm.recheck import Motions, RecheckOptions
+
+    x, y = small_empty.map.x, small_empty.map.y
+    sc = small_empty_scene
+    opts = RecheckOptions(max_joint_step=0.01, path=True)
+    args = (sc.arm.name, _records(small_empty), x, y, tuple(sc.target.position), sc.base_height, sc.table.height, 0.01)
+    plain, path = GraspBodies(*args), GraspBodies(*args, recheck=opts)
+    cup = tuple(small_obstacle_scene.target.position)
+    more = 0
+    for o in small_obstacle_scene.obstacles:
+        a, b = plain.blocked(o, cup), path.blocked(o, cup)
+        assert not (a & ~b).any()
+        probe = path._probe(path._relative(o, cup))
+        for e in np.flatnonzero(b & ~a).tolist():
+            p = dict(path._paths)[e]
+            alone = Motions(p, np.zeros(len(p), dtype=np.int64), path.base[e:e + 1], path.base_above_table,
+                            np.r_[np.ones(len(p) - 1, dtype=bool), False])
+            assert path.recheck.blocked([probe], alone, opts)[0]
+            more += 1
+    assert more > 0
