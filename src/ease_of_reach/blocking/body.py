@@ -18,7 +18,9 @@ two bounds of each hull (:class:`~ease_of_reach.arm.spheres.HullBounds`, compile
 sphere inside a hull meeting the obstacle is coal's collision, a separating axis of a polytope around
 the hull is coal's "apart"; coal decides the rest, about a tenth of the configurations the spheres flag (the
 masks are coal's alone on every benchmark scene). The three run as one compiled pass per obstacle
-(:func:`~ease_of_reach.arm.kernels.body_codes`), which leaves a grasp at its first sure collision. :class:`GraspBodies`
+(:func:`~ease_of_reach.arm.kernels.body_codes`), which leaves a grasp at its first sure collision: the
+exact engine's own re-check of its cached motions (:mod:`ease_of_reach.arm.recheck`), with the
+options of the estimate (:data:`RECHECK`: the approach configurations alone, no path). :class:`GraspBodies`
 holds the configurations' spheres; :meth:`GraspBodies.blocked` gives one obstacle's mask, kept per
 obstacle so that a scene in which one obstacle moved recomputes that one's only. In a scene's masks
 (:meth:`GraspBodies.masks`) an obstacle is checked only at the grasps no other obstacle blocks (the
@@ -35,7 +37,8 @@ nowhere to start a path from: the cell is 0, in the estimate as in the exact map
 
 Obstacles are read as the estimate reads them (boxes and cylinders on the table top:
 :meth:`~ease_of_reach.scene.Scene.for_estimate`). The cached path home → pre-grasp is not checked (the
-measurement above: no direction whose grasp was clear failed). Lengths are metres, angles radians.
+measurement above: no direction whose grasp was clear failed; the re-check's ``path`` option, measured
+in docs/BLOCKING.md, checks it). Lengths are metres, angles radians.
 """
 
 from __future__ import annotations
