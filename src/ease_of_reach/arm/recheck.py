@@ -226,15 +226,19 @@ class Recheck:
         seg = np.flatnonzero(motions.steps & live[owner] & ~out[owner])
         if len(seg):
             if swept is None:
-                from .spheres import SphereScene
-
-                import pinocchio as pin
-
-                objs = [o for p in probes for o in p.objects]
-                origin = probes[0].origin if probes else np.zeros(3)
-                swept = SphereScene.from_objects(objs, pin.SE3(np.eye(3), origin), self.cover.joint)
+                swept = self.sweep_scene(probes)
             out |= self._segments_hit(probes, swept, motions, seg, options)
         return out
+
+    def sweep_scene(self, probes):
+        """The sphere scene of every object of ``probes`` (which share one frame), for the swept test."""
+        import pinocchio as pin
+
+        from .spheres import SphereScene
+
+        origin = probes[0].origin if probes else np.zeros(3)
+        return SphereScene.from_objects([o for p in probes for o in p.objects], pin.SE3(np.eye(3), origin),
+                                        self.cover.joint)
 
     def configurations_hit(self, probe: Probe, motions: Motions, rows: np.ndarray) -> np.ndarray:
         """(M,) bool: the motions whose configurations ``rows`` (indices into ``motions.q``, in runs of
@@ -303,8 +307,10 @@ class Recheck:
         """(M,) bool: the motions one of whose segments ``q[seg[k]] → q[seg[k] + 1]`` meets a probe at a
         configuration every ``max_joint_step``: conservative bisection (swept spheres against ``swept``:
         a piece they prove apart is clear), pieces of at most ``max_joint_step`` rad checked at their
-        ends (:meth:`configurations_hit`). A motion is blocked exactly when one of those configurations
-        collides; once it is, its other pieces are not tested further."""
+        ends (:meth:`configurations_hit`). A motion is blocked exactly when coal finds a collision at one
+        of those configurations (the planner's own discrete criterion, at a resolution at least as
+        fine): every test before coal is conservative, so whatever it lets through, the verdict is that
+        of the fixed dyadic check points. Once a motion is blocked its other pieces are not tested."""
         from .spheres import split_segments
 
         M = len(motions)

@@ -321,19 +321,19 @@ class GraspBodies:
         if not (self.recheck_options.path and self._paths):
             return Motions(self.q, self.owner, self.base, z, C=self.centres, lo=self.lo, hi=self.hi)
         starts = np.searchsorted(self.owner, np.arange(len(self.group) + 1))  # each grasp's rows
-        path = dict((e, np.asarray(p, dtype=float)) for e, p in self._paths if p is not None and len(p))
-        q, own, steps, C, lo, hi = [], [], [], [], [], []
+        path = {e: np.asarray(p, dtype=float) for e, p in self._paths if p is not None and len(p)}
+        parts = []  # (q, owner, steps, centres, lo, hi) of each run: a grasp's approach, then its path
         for e in range(len(self.group)):
             a, b = starts[e], starts[e + 1]
-            q.append(self.q[a:b]), own.append(self.owner[a:b]), steps.append(np.zeros(b - a, dtype=bool))
-            C.append(self.centres[a:b]), lo.append(self.lo[a:b]), hi.append(self.hi[a:b])
-            p = path.get(e)
-            if p is not None:
-                c, l, h = _place(self.cover, p, np.tile(self.base[e], (len(p), 1)), z)
-                q.append(p), own.append(np.full(len(p), e, dtype=np.int64)), C.append(c), lo.append(l), hi.append(h)
-                steps.append(np.r_[np.ones(len(p) - 1, dtype=bool), False])
-        return Motions(np.vstack(q), np.concatenate(own), self.base, z, np.concatenate(steps), np.concatenate(C),
-                       np.vstack(lo), np.vstack(hi))
+            parts.append((self.q[a:b], self.owner[a:b], np.zeros(b - a, dtype=bool), self.centres[a:b], self.lo[a:b],
+                          self.hi[a:b]))
+            if e in path:
+                p = path[e]
+                placed = _place(self.cover, p, np.tile(self.base[e], (len(p), 1)), z)
+                parts.append((p, np.full(len(p), e, dtype=np.int64), np.r_[np.ones(len(p) - 1, dtype=bool), False],
+                              *placed))
+        q, own, steps, C, lo, hi = (np.concatenate(col) for col in zip(*parts))
+        return Motions(q, own, self.base, z, steps, C, lo, hi)
 
     def _probe(self, o):
         """Cup-relative obstacle ``o``'s :class:`~ease_of_reach.arm.recheck.Probe` (:func:`_probe_of`; the

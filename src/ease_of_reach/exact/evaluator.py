@@ -19,7 +19,7 @@ from ..arm.collision import CollisionChecker, EnvObject, env_objects
 from ..arm.contact import HandContact, contact_target
 from ..arm.model import ArmModel, get_arm, shared_arm
 from ..arm.recheck import Motions, Recheck, RecheckOptions
-from ..arm.spheres import ConfigSpheres, SphereCover, SphereScene, swept_aabbs, sweep_bounds
+from ..arm.spheres import ConfigSpheres, SphereCover, swept_aabbs, sweep_bounds
 from ..grasps import N_DIRECTIONS, approach_directions, approach_offsets, grasp_point, grasp_poses, top_rolls
 from ..arm.opening import fits, hand_opening, target_width
 from ..planning import Planner
@@ -83,8 +83,6 @@ class CellEvaluator:
     """Evaluates the 17 directions at any base position of one scene (one per worker process)."""
 
     def __init__(self, scene, options: ExactOptions = ExactOptions(), arm: ArmModel | None = None):
-        import pinocchio as pin
-
         self.scene = scene
         self.options = options
         self.arm = arm if arm is not None else shared_arm(scene.arm.name)
@@ -107,7 +105,7 @@ class CellEvaluator:
         self.rechecker = Recheck(self.arm, self.cover)
         self.recheck_options = RecheckOptions(max_joint_step=options.max_joint_step, path=True)
         self.obstacle_probes = [self.rechecker.probe([o]) for o in self.obstacle_objects]
-        self.obstacle_sweep = SphereScene.from_objects(self.obstacle_objects, pin.SE3.Identity(), self.cover.joint)
+        self.obstacle_sweep = self.rechecker.sweep_scene(self.obstacle_probes)
         # The spheres as a prefilter of the straight-segment checks (verdicts stay coal's).
         self.config_spheres = ConfigSpheres(self.cover, self.checker)
         self.set_base(np.array([0.0, 0.0, scene.base_height]))
