@@ -98,7 +98,6 @@ class CellEvaluator:
         # For re-checking cached empty-scene motions: the obstacles alone (self, table and cup were
         # already checked in the empty scene), one probe each, in the world frame (:mod:`..arm.recheck`).
         self.obstacle_objects = [o for o in objects if o.kind == "obstacle"]
-        self.obstacle_checker = CollisionChecker(self.arm, self.obstacle_objects, self_collision=False)
         self.cover = SphereCover.from_arm(self.arm)
         self.sweep_L = sweep_bounds(self.cover, self.arm.model)
         self.objects = objects
@@ -124,7 +123,6 @@ class CellEvaluator:
     def set_base(self, p_base_world: np.ndarray) -> None:
         """Put the arm base at ``p_base_world`` (m) for every checker of this evaluator."""
         self.checker.set_base(p_base_world)
-        self.obstacle_checker.set_base(p_base_world)
         if hasattr(self, "config_spheres"):
             self.config_spheres.set_base()
 
@@ -482,11 +480,14 @@ class CellEvaluator:
         touches it: the branches :meth:`home` tried before it collided in the empty scene already.
         """
         self.set_base(p_base_world)
+        p = np.asarray(p_base_world, dtype=float)
         oks = [r for r in cached if r.status == OK]
         home_here = None
         if oks:
             cached_home = oks[0].path[0]
-            home_here = cached_home if not self.obstacle_checker.in_collision(cached_home) else self.home(p_base_world)
+            at_home = Motions(cached_home[None, :], np.zeros(1, dtype=np.int64), p[None, :2], p[2])
+            touched = self.rechecker.blocked(self.obstacle_probes, at_home)[0]  # an obstacle meets the cached home
+            home_here = self.home(p_base_world) if touched else cached_home
         out: list[GraspRecord | None] = [None] * len(cached)
         todo, redo = [], []
         for i, rec in enumerate(cached):
@@ -501,7 +502,6 @@ class CellEvaluator:
         if todo:
             records = [cached[i] for i in todo]
             self._swept_boxes(records)
-            p = np.asarray(p_base_world, dtype=float)
             boxes = np.array([r._swept_box for r in records]) + p  # base frame -> world
             motions = Motions.of_records(records, self.recheck_options, p[:2], p[2], boxes)
             hit = self.rechecker.blocked(self.obstacle_probes, motions, self.recheck_options, swept=self.obstacle_sweep)
