@@ -114,3 +114,26 @@ def test_options_say_what_is_wrong():
         RecheckOptions(max_joint_step=0.0)
     with pytest.raises(ValueError, match="initial_step"):
         RecheckOptions(initial_step=-1.0)
+
+
+def test_swept_boxes_are_those_of_each_motions_segments():
+    """A motion's swept box is swept_aabbs' box of its configurations and steps (the same numbers), moved
+    to its base, and holds the spheres of every configuration."""
+    from types import SimpleNamespace
+
+    from ease_of_reach.arm.spheres import swept_aabbs
+
+    rng = np.random.default_rng(8)
+    recs = [SimpleNamespace(approach=ARM.arm.home_q + rng.normal(0, 0.5, (8, ARM.model.nq)),
+                            path=ARM.arm.home_q + rng.normal(0, 0.5, (int(rng.integers(2, 6)), ARM.model.nq)))
+            for _ in range(9)]
+    motions = Motions.of_records(recs, RecheckOptions(path=True), BASE[:2], BASE[2])
+    got = RECHECK.swept_boxes(motions)
+    segs = [(np.vstack([r.approach, r.path, r.approach[:-1], r.path[:-1]]),
+             np.vstack([r.approach, r.path, r.approach[1:], r.path[1:]])) for r in recs]
+    want = swept_aabbs(RECHECK.cover, RECHECK.sweep_L, [a for a, _ in segs], [b for _, b in segs])
+    np.testing.assert_array_equal(got, want + BASE)
+    for r, box in zip(recs, got):  # every configuration's spheres inside its motion's box
+        C = RECHECK.cover.centres(np.vstack([r.approach, r.path])) + BASE
+        rad = RECHECK.cover.radius[None, :, None]
+        assert ((C - rad).min(axis=(0, 1)) >= box[0]).all() and ((C + rad).max(axis=(0, 1)) <= box[1]).all()

@@ -15,7 +15,8 @@ Both go through :meth:`Recheck.blocked`, the differences being :class:`RecheckOp
 caller passes (one obstacle's :class:`Probe` or all of them, the motions it wants checked). The tests,
 each deciding only what reaches the next, the verdict being coal's:
 
-1. a motion's swept box (:attr:`Motions.box`, when given) against each obstacle's box;
+1. a motion's swept box (:attr:`Motions.box`, when given: :meth:`Recheck.swept_boxes`, which the
+   exact engine keeps per cached record) against each obstacle's box;
 2. each configuration, in one compiled pass per obstacle (:func:`~ease_of_reach.arm.kernels.body_codes`):
    its box, its spheres (:class:`~ease_of_reach.arm.spheres.SphereCover`), the hulls' bounds
    (:class:`~ease_of_reach.arm.spheres.HullBounds`: a sphere inside a hull meeting the obstacle is a
@@ -191,6 +192,28 @@ class Recheck:
         from .spheres import sweep_bounds
 
         return sweep_bounds(self.cover, self.arm.model)
+
+    def swept_boxes(self, motions: Motions, step: float = 0.08) -> np.ndarray:
+        """(M, 2, 3) each motion's swept box in the probes' frame, m: a box containing the arm's hulls at
+        every configuration and along every step (:attr:`Motions.steps`) of the motion: the spheres at
+        the middle of pieces of at most ``step`` rad grown by the sweep bound (as
+        :func:`~ease_of_reach.arm.spheres.swept_aabbs`: the same boxes, min and max being exact), in the
+        arm base's frame, then moved to the motion's base; for :attr:`Motions.box`. Every motion needs
+        a configuration."""
+        from .spheres import split_segments
+
+        q, owner = motions.q, motions.owner
+        s = np.flatnonzero(motions.steps) if motions.steps is not None else np.zeros(0, dtype=np.int64)
+        pa, pb, ids = split_segments(np.vstack([q, q[s]]), np.vstack([q, q[s + 1]]), step)
+        own = np.concatenate([owner, owner[s]])[ids]
+        C = self.cover.centres(0.5 * (pa + pb))
+        R = self.cover.radius[None, :] + (0.5 * np.abs(pb - pa)) @ self.sweep_L
+        lo, hi = (C - R[..., None]).min(axis=1), (C + R[..., None]).max(axis=1)  # (pieces, 3)
+        order = np.argsort(own, kind="stable")
+        starts = np.searchsorted(own[order], np.arange(len(motions)))
+        boxes = np.stack([np.minimum.reduceat(lo[order], starts, axis=0), np.maximum.reduceat(hi[order], starts, axis=0)],
+                         axis=1)
+        return boxes + np.column_stack([motions.base, np.full(len(motions), motions.z)])[:, None, :]
 
     def probe(self, objects, origin=(0.0, 0.0, 0.0), box=None) -> Probe:
         """A :class:`Probe` of ``objects`` for this arm."""

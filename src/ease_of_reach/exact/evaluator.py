@@ -8,6 +8,7 @@ The method and its determinism: :mod:`ease_of_reach.exact`. Lengths are metres, 
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from typing import Iterable, NamedTuple
@@ -19,7 +20,7 @@ from ..arm.collision import CollisionChecker, EnvObject, env_objects
 from ..arm.contact import HandContact, contact_target
 from ..arm.model import ArmModel, get_arm, shared_arm
 from ..arm.recheck import Motions, Recheck, RecheckOptions
-from ..arm.spheres import ConfigSpheres, SphereCover, swept_aabbs, sweep_bounds
+from ..arm.spheres import ConfigSpheres, SphereCover
 from ..grasps import N_DIRECTIONS, approach_directions, approach_offsets, grasp_point, grasp_poses, top_rolls
 from ..arm.opening import fits, hand_opening, target_width
 from ..planning import Planner
@@ -99,12 +100,12 @@ class CellEvaluator:
         # already checked in the empty scene), one probe each, in the world frame (:mod:`..arm.recheck`).
         self.obstacle_objects = [o for o in objects if o.kind == "obstacle"]
         self.cover = SphereCover.from_arm(self.arm)
-        self.sweep_L = sweep_bounds(self.cover, self.arm.model)
         self.objects = objects
         self.rechecker = Recheck(self.arm, self.cover)
+        self.sweep_L = self.rechecker.sweep_L
         self.recheck_options = RecheckOptions(max_joint_step=options.max_joint_step, path=True)
         self.obstacle_probes = [self.rechecker.probe([o]) for o in self.obstacle_objects]
-        self.obstacle_sweep = self.rechecker.sweep_scene(self.obstacle_probes)
+        self.obstacles_probe = self.rechecker.probe(self.obstacle_objects)  # all of them: the home, the sweeps
         # The spheres as a prefilter of the straight-segment checks (verdicts stay coal's).
         self.config_spheres = ConfigSpheres(self.cover, self.checker)
         self.set_base(np.array([0.0, 0.0, scene.base_height]))
@@ -482,35 +483,28 @@ class CellEvaluator:
         self.set_base(p_base_world)
         p = np.asarray(p_base_world, dtype=float)
         oks = [r for r in cached if r.status == OK]
-        home_here = None
+        home_here, verdict = None, {}
         if oks:
             cached_home = oks[0].path[0]
-            at_home = Motions(cached_home[None, :], np.zeros(1, dtype=np.int64), p[None, :2], p[2])
-            touched = self.rechecker.blocked(self.obstacle_probes, at_home)[0]  # an obstacle meets the cached home
-            home_here = self.home(p_base_world) if touched else cached_home
+            home_test = self.obstacles_probe.checker  # coal against every obstacle: one configuration
+            home_test.set_base(p)
+            if not home_test.in_collision(cached_home):
+                home_here = cached_home
+                same = [i for i, r in enumerate(cached) if r.status == OK and np.array_equal(r.path[0], cached_home)]
+                verdict = dict(zip(same, self._recheck_motions([cached[i] for i in same], p).tolist()))
+            else:
+                home_here = self.home(p_base_world)  # an obstacle meets the cached home
         out: list[GraspRecord | None] = [None] * len(cached)
-        todo, redo = [], []
+        redo = []
         for i, rec in enumerate(cached):
             if rec.status != OK:
                 out[i] = GraspRecord(ix, iy, rec.direction, rec.status)
             elif home_here is None:
                 out[i] = GraspRecord(ix, iy, rec.direction, IN_COLLISION)  # every home branch collides
-            elif not np.array_equal(rec.path[0], home_here):
-                redo.append(i)  # another home here: evaluate afresh
+            elif verdict.get(i, True):
+                redo.append(i)  # another home here, or an obstacle meets the motions: evaluate afresh
             else:
-                todo.append(i)
-        if todo:
-            records = [cached[i] for i in todo]
-            self._swept_boxes(records)
-            boxes = np.array([r._swept_box for r in records]) + p  # base frame -> world
-            motions = Motions.of_records(records, self.recheck_options, p[:2], p[2], boxes)
-            hit = self.rechecker.blocked(self.obstacle_probes, motions, self.recheck_options, swept=self.obstacle_sweep)
-            for i, blocked in zip(todo, hit.tolist()):
-                rec = cached[i]
-                if blocked:
-                    redo.append(i)
-                else:
-                    out[i] = GraspRecord(ix, iy, rec.direction, OK, rec.q, rec.path, rec.approach, rec.grasp_q)
+                out[i] = GraspRecord(ix, iy, rec.direction, OK, rec.q, rec.path, rec.approach, rec.grasp_q)
         if redo:
             redo.sort()
             fresh = self.evaluate(ix, iy, p_base_world, seed, [cached[i].direction for i in redo], home=home_here)
@@ -518,25 +512,25 @@ class CellEvaluator:
                 out[i] = rec
         return out  # type: ignore[return-value]
 
-    @staticmethod
-    def _motion_segments(rec: GraspRecord) -> tuple[np.ndarray, np.ndarray]:
-        """The segments (a, b) whose sweep covers the record's motions: each configuration of its
-        approach and path (as a segment of length 0), and each step of both."""
-        pts = np.vstack([rec.approach, rec.path])
-        return (np.vstack([pts, rec.approach[:-1], rec.path[:-1]]),
-                np.vstack([pts, rec.approach[1:], rec.path[1:]]))
+    def _recheck_motions(self, records: list[GraspRecord], p: np.ndarray) -> np.ndarray:
+        """(len(records),) bool: whether an obstacle meets each record's motions (its approach and path,
+        every ``max_joint_step``), the arm base at ``p`` (world, m):
+        :meth:`~ease_of_reach.arm.recheck.Recheck.blocked` with one probe an obstacle."""
+        motions = Motions.of_records(records, self.recheck_options, p[:2], p[2])
+        self._swept_boxes(records, motions)
+        motions.box = np.array([r._swept_box for r in records]).reshape(len(records), 2, 3) + p  # base frame -> world
+        return self.rechecker.blocked(self.obstacle_probes, motions, self.recheck_options,
+                                      swept=self.obstacles_probe.spheres)
 
-    def _swept_boxes(self, records: list[GraspRecord]) -> None:
-        """Compute the swept box of every record that has none yet (its approach and path, base frame,
-        m: :attr:`~ease_of_reach.arm.recheck.Motions.box` less the base), in one batch (one
-        forward-kinematics call for all of them instead of one each: the same boxes). The box depends
-        only on the (cached) motion, so it is kept per record object."""
-        new = [r for r in records if getattr(r, "_swept_box", None) is None]
-        if not new:
+    def _swept_boxes(self, records: list[GraspRecord], motions: Motions) -> None:
+        """Keep on each record the swept box of its approach and path (base frame, m:
+        :meth:`~ease_of_reach.arm.recheck.Recheck.swept_boxes` of ``motions``, the records' motions),
+        computed in one batch where one has none yet. The box depends only on the (cached) motion, so
+        it is kept per record object (a dataset re-checks the same records against many obstacles)."""
+        if all(getattr(r, "_swept_box", None) is not None for r in records):
             return
-        segs = [self._motion_segments(r) for r in new]
-        boxes = swept_aabbs(self.cover, self.sweep_L, [a for a, _ in segs], [b for _, b in segs])
-        for r, box in zip(new, boxes):
+        at_base = dataclasses.replace(motions, base=np.zeros_like(motions.base), z=0.0)
+        for r, box in zip(records, self.rechecker.swept_boxes(at_base)):
             object.__setattr__(r, "_swept_box", box)
 
     def evaluate_task(self, task: CellTask) -> list[GraspRecord]:
