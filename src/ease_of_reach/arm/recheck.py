@@ -47,7 +47,7 @@ class RecheckOptions:
 
     ``max_joint_step``: rad; the motion between consecutive configurations (:attr:`Motions.steps`) is
     checked every ``max_joint_step`` (the exact engine's resolution); None: the configurations alone
-    (the estimate's shortcut: the approach's IK steps are about a centimetre apart).
+    (the estimate's shortcut: the approach's IK steps are ``approach_step``, 1 cm, apart).
     ``initial_step``: rad; the segments are first cut into pieces of at most this before halving (long
     pieces never pass the swept test: their bound grows with their length).
     ``path``: the path home → pre-grasp is part of the motion (the exact engine; the estimate: only the
@@ -72,8 +72,8 @@ CONFIGURATIONS = RecheckOptions()
 
 @dataclass
 class Motions:
-    """Cached motions to re-check: configurations ``q`` (N, dof), rad, in runs of one motion each
-    (``owner`` (N,), the motion of each, non-decreasing within a run); motion ``m``'s arm base at
+    """Cached motions to re-check: configurations ``q`` (N, dof), rad, each motion's consecutive
+    (``owner`` (N,): the motion of each, 0..M-1); motion ``m``'s arm base at
     ``(base[m, 0], base[m, 1], z)`` in the probes' frame (m); ``steps`` (N,) bool or None: ``q[i] →
     q[i + 1]`` is a straight joint-space segment of the motion (checked with ``max_joint_step``).
     Optional, computed where needed when None: ``C`` (N, S, 3) the sphere centres in the probes' frame,
