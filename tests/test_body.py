@@ -546,16 +546,16 @@ def test_two_threads_on_one_model_get_the_verdicts_of_one():
 def test_sphere_boxes_compiled_and_numpy_agree(monkeypatch):
     """The configurations' boxes: the compiled kernel gives the NumPy loop's numbers exactly."""
     from ease_of_reach.arm import kernels
-    from ease_of_reach.blocking import body
+    from ease_of_reach.arm.recheck import boxes
 
     rng = np.random.default_rng(4)
     C, r = rng.normal(size=(500, 44, 3)), rng.uniform(0.01, 0.1, 44)
-    got = body._boxes(C, r)
+    got = boxes(C, r)
     monkeypatch.setattr(kernels, "sphere_boxes", lambda C, r: None)
-    want = body._boxes(C, r)
+    want = boxes(C, r)
     assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
     assert (want[0] <= C.min(axis=1)).all() and (want[1] >= C.max(axis=1)).all()
-    assert body._boxes(C[:0], r)[0].shape == (0, 3)
+    assert boxes(C[:0], r)[0].shape == (0, 3)
 
 
 def test_spheres_tested_in_place_are_those_tested_gathered():
@@ -662,3 +662,28 @@ def test_the_alternatives_read_from_the_hand_are_the_checked_ones(monkeypatch):
         for a, b in zip(f, s):
             np.testing.assert_array_equal(a, b)
     assert sum(read) > 0 and any(f[0].sum() > f[1].sum() for f in fast)
+
+def test_the_path_option_blocks_what_the_approach_does_and_more(small_empty, small_empty_scene, small_obstacle_scene):
+    """With the re-check's ``path`` option (measured, not the default: docs/BLOCKING.md) a cached grasp is
+    blocked where its approach is, and also where its path home -> pre-grasp meets the obstacle: the
+    exact engine's test of that path (the same motions through arm/recheck, every 0.01 rad)."""
+    from ease_of_reach.arm.recheck import Motions, RecheckOptions
+
+    x, y = small_empty.map.x, small_empty.map.y
+    sc = small_empty_scene
+    opts = RecheckOptions(max_joint_step=0.01, path=True)
+    args = (sc.arm.name, _records(small_empty), x, y, tuple(sc.target.position), sc.base_height, sc.table.height, 0.01)
+    plain, path = GraspBodies(*args), GraspBodies(*args, recheck=opts)
+    cup = tuple(small_obstacle_scene.target.position)
+    more = 0
+    for o in small_obstacle_scene.obstacles:
+        a, b = plain.blocked(o, cup), path.blocked(o, cup)
+        assert not (a & ~b).any()
+        probe = path._probe(path._relative(o, cup))
+        for e in np.flatnonzero(b & ~a).tolist():
+            p = dict(path._paths)[e]
+            alone = Motions(p, np.zeros(len(p), dtype=np.int64), path.base[e:e + 1], path.base_above_table,
+                            np.r_[np.ones(len(p) - 1, dtype=bool), False])
+            assert path.recheck.blocked([probe], alone, opts)[0]
+            more += 1
+    assert more > 0

@@ -19,7 +19,9 @@ sphere inside a hull meeting the obstacle is coal's collision, a separating axis
 the hull is coal's "apart", and GJK on a solid hull's own vertices decides nearly all the rest; coal
 decides what is left (2 configurations of a new scene 7; the masks are coal's alone on every benchmark
 scene). The three run as one compiled pass per obstacle
-(:func:`~ease_of_reach.arm.kernels.body_codes`), which leaves a grasp at its first sure collision. :class:`GraspBodies`
+(:func:`~ease_of_reach.arm.kernels.body_codes`), which leaves a grasp at its first sure collision: the
+exact engine's own re-check of its cached motions (:mod:`ease_of_reach.arm.recheck`), with the
+options of the estimate (:data:`RECHECK`: the approach configurations alone, no path). :class:`GraspBodies`
 holds the configurations' spheres; :meth:`GraspBodies.blocked` gives one obstacle's mask, kept per
 obstacle so that a scene in which one obstacle moved recomputes that one's only. In a scene's masks
 (:meth:`GraspBodies.masks`) an obstacle is checked only at the grasps no other obstacle blocks (the
@@ -36,7 +38,8 @@ nowhere to start a path from: the cell is 0, in the estimate as in the exact map
 
 Obstacles are read as the estimate reads them (boxes and cylinders on the table top:
 :meth:`~ease_of_reach.scene.Scene.for_estimate`). The cached path home → pre-grasp is not checked (the
-measurement above: no direction whose grasp was clear failed). Lengths are metres, angles radians.
+measurement above: no direction whose grasp was clear failed; the re-check's ``path`` option, measured
+in docs/BLOCKING.md, checks it). Lengths are metres, angles radians.
 """
 
 from __future__ import annotations
@@ -46,7 +49,13 @@ import threading
 
 import numpy as np
 
+from ..arm.recheck import CONFIGURATIONS, Motions, RecheckOptions
+from ..arm.recheck import place as _place
 from ..grasps import N_DIRECTIONS
+
+#: What the body check re-checks of the cached grasps (:class:`~ease_of_reach.arm.recheck.RecheckOptions`):
+#: the approach configurations alone, not the path home -> pre-grasp (measured: docs/BLOCKING.md).
+RECHECK = CONFIGURATIONS
 
 #: Largest number of obstacles' masks a :class:`GraspBodies` keeps (:meth:`GraspBodies.blocked`; with the
 #: alternatives and the homes about 23 kB each for the JACO, so at most about 96 MB). More than a
@@ -94,7 +103,8 @@ class GraspBodies:
 
     def __init__(self, arm_name: str | None, records: dict, x: np.ndarray, y: np.ndarray,
                  cup_xy: tuple[float, float], base_z: float, table_z: float, padding: float,
-                 extra: dict | None = None, alternatives: dict | None = None, homes: dict | None = None):
+                 extra: dict | None = None, alternatives: dict | None = None, homes: dict | None = None,
+                 recheck: RecheckOptions | None = None):
         from ..arm.model import shared_arm
         from ..arm.spheres import SphereCover
         from ..exact.records import OK
@@ -107,6 +117,7 @@ class GraspBodies:
         self.cover = cover = SphereCover.from_arm(self.arm)
         groups: dict = {}  # (direction, iy, ix) -> its group's index
         group, base, Q, owner = [], [], [], []
+        self._paths: list = []  # (grasp, the cached path home -> pre-grasp (k, dof)) of each cached grasp
 
         def add(key, configs, xy):
             g = groups.setdefault(key, len(groups))
@@ -121,6 +132,7 @@ class GraspBodies:
                 if r.status != OK or r.approach is None or len(r.approach) == 0:
                     continue
                 add((r.direction, iy, ix), r.approach, xy)
+                self._paths.append((len(group) - 1, r.path))
                 for configs in (extra or {}).get((r.direction, iy, ix), ()):
                     add((r.direction, iy, ix), configs, xy)
         #: (G, 3) direction, iy, ix of every (cell, direction) with a cached grasp
@@ -135,8 +147,10 @@ class GraspBodies:
         self.owner = np.array(owner, dtype=np.int64)  # (N,) the grasp of each configuration
         # (N, S, 3): x, y cup-relative, z above the table top (m); (N, 3) each configuration's box
         self.centres, self.lo, self.hi = _place(cover, self.q, self.base[self.owner], self.base_above_table)
+        #: what of the cached grasps the re-check checks (:data:`RECHECK`: the approach configurations alone)
+        self.recheck_options = RECHECK if recheck is None else recheck
         self._cache: dict = {}
-        self._probes: dict = {}  # obstacle key -> _Probe, least recently used first
+        self._probes: dict = {}  # obstacle key -> its probe (:func:`_probe_of`), least recently used first
         # one check at a time per bodies (the viewer's thread and the caller's may share a model): the
         # obstacles' cache entries, the alternatives' placement and the sphere buffer are shared state
         self._lock = threading.RLock()
@@ -156,7 +170,7 @@ class GraspBodies:
 
     @functools.cached_property
     def _table_scene(self):
-        """The training geometry with no obstacle (the cup at the origin), for :func:`_hits`."""
+        """The training geometry with no obstacle (the cup at the origin), for :func:`_probe_of`."""
         from ..scene import scene_from_dict
         from .training_scene import training_scene_dict
 
@@ -238,8 +252,8 @@ class GraspBodies:
         an overlap of more than 1e-5 m, which a difference of 1e-9 m in the hand's place keeps). The
         verdicts are those the check would give; most alternatives of a blocked pair need no check."""
         alt = self.alternatives
-        if not len(cand) or not self._hand_hull.any() or not len(self._hand_spheres):
-            return
+        if not len(cand) or not self._hand_hull.any() or not len(self._hand_spheres) or self.recheck_options.path:
+            return  # (with the path re-checked, a first-tier collision may lie on its path, not at a grasp pose)
         twin = alt.twins(cand)
         for entry in entries:
             todo = ~entry[1][cand] & (twin >= 0)
@@ -265,7 +279,7 @@ class GraspBodies:
     @functools.cached_property
     def _hand_hull(self) -> np.ndarray:
         """(L,) bool: the hulls on the arm's last joint (the hand: placed by the grasp pose alone)."""
-        return np.asarray(self.hull_bounds.joint) == self.arm.model.njoints - 1
+        return np.asarray(self.recheck.hull_bounds.joint) == self.arm.model.njoints - 1
 
     def homeless(self, obstacles, cup_xy=(0.0, 0.0)) -> np.ndarray:
         """(ny, nx) bool: the cells where ``obstacles`` meet every home branch (:attr:`homes`; all False
@@ -286,9 +300,10 @@ class GraspBodies:
             e = entries[i]
             need = np.flatnonzero(~hit & ~e[5])
             if len(need):
-                rel = self._relative(obstacles[i], cup_xy)
-                e[3][need] = _hits(self, rel, h.q, h.owner, h.base, need, len(h.q), h.centres, h.lo, h.hi,
-                                   h.placed)[need]
+                want = np.zeros(len(h.q), dtype=bool)
+                want[need] = True
+                probe = self._probe(self._relative(obstacles[i], cup_xy))
+                e[3][need] = self.recheck.blocked([probe], h.motions, CONFIGURATIONS, want)[need]
                 e[5][need] = True
                 hit |= e[3]
         dead = np.bincount(h.cell[hit], minlength=len(h.cells)) == h.n_homes
@@ -327,40 +342,53 @@ class GraspBodies:
         cup-relative obstacle ``rel``, where not yet checked."""
         need = need & ~entry[4]
         if need.any():
-            rows = np.flatnonzero(need[self.owner])
-            entry[0][need] = _hits(self, rel, self.q, self.owner, self.base, rows, len(self.group), self.centres,
-                                   self.lo, self.hi, self._placed, hit_rows=(entry[6], entry[7]))[need]
+            entry[0][need] = self.recheck.blocked([self._probe(rel)], self.motions, self.recheck_options, need,
+                                                  hit_rows=(entry[6], entry[7]))[need]
             entry[4][need] = True
 
     @functools.cached_property
-    def hull_group(self) -> np.ndarray:
-        """(L,) each hull's (:attr:`hull_bounds`: the arm's collision geometries in order) group of
-        spheres in :attr:`cover`, -1 where it has none."""
-        present = np.unique(self.cover.geom)
-        return np.array([int(np.searchsorted(present, g)) if g in present else -1
-                         for g in range(len(self.hull_bounds.joint))], dtype=np.int64)
+    def recheck(self):
+        """The arm's re-check of cached motions (:class:`~ease_of_reach.arm.recheck.Recheck`), on this
+        cover; its hulls' bounds built once."""
+        from ..arm.recheck import Recheck
 
-    def _probe(self, o) -> "_Probe":
-        """Cup-relative obstacle ``o``'s :class:`_Probe` (the last :data:`PROBES` are kept)."""
+        return Recheck(self.arm, self.cover)
+
+    @functools.cached_property
+    def motions(self):
+        """The first tier's grasps as :class:`~ease_of_reach.arm.recheck.Motions` (each grasp a motion of
+        its approach configurations, cup-relative, their spheres placed); with the options' ``path``,
+        each cached grasp's path home -> pre-grasp follows its approach (its segments checked every
+        ``max_joint_step``; the rolls have no cached path)."""
+        z = self.base_above_table
+        if not (self.recheck_options.path and self._paths):
+            return Motions(self.q, self.owner, self.base, z, C=self.centres, lo=self.lo, hi=self.hi)
+        starts = np.searchsorted(self.owner, np.arange(len(self.group) + 1))  # each grasp's rows
+        path = {e: np.asarray(p, dtype=float) for e, p in self._paths if p is not None and len(p)}
+        parts = []  # (q, owner, steps, centres, lo, hi) of each run: a grasp's approach, then its path
+        for e in range(len(self.group)):
+            a, b = starts[e], starts[e + 1]
+            parts.append((self.q[a:b], self.owner[a:b], np.zeros(b - a, dtype=bool), self.centres[a:b], self.lo[a:b],
+                          self.hi[a:b]))
+            if e in path:
+                p = path[e]
+                placed = _place(self.cover, p, np.tile(self.base[e], (len(p), 1)), z)
+                parts.append((p, np.full(len(p), e, dtype=np.int64), np.r_[np.ones(len(p) - 1, dtype=bool), False],
+                              *placed))
+        q, own, steps, C, lo, hi = (np.concatenate(col) for col in zip(*parts))
+        return Motions(q, own, self.base, z, steps, C, lo, hi)
+
+    def _probe(self, o):
+        """Cup-relative obstacle ``o``'s :class:`~ease_of_reach.arm.recheck.Probe` (:func:`_probe_of`; the
+        last :data:`PROBES` are kept)."""
         key = o.model_dump_json()
         got = self._probes.pop(key, None)
         if got is None:
-            got = _Probe(self, o)
+            got = _probe_of(self, o)
             while len(self._probes) >= PROBES:
                 self._probes.pop(next(iter(self._probes)))
         self._probes[key] = got
         return got
-
-    def _placed(self):
-        """``(maybe_hit, lo, hi)`` of the first tier, for the three tests of :func:`_hits`."""
-        return _taker(self.centres), self.lo, self.hi
-
-    @functools.cached_property
-    def hull_bounds(self):
-        """The arm's hulls' bounds (:class:`~ease_of_reach.arm.spheres.HullBounds`), built once."""
-        from ..arm.spheres import HullBounds
-
-        return HullBounds.for_arm(self.arm)
 
 
 class _Homes:
@@ -380,10 +408,8 @@ class _Homes:
         self.base = xy[self.cell]  # (H, 2) each branch's base, cup-relative (m)
         self.centres, self.lo, self.hi = _place(bodies.cover, self.q, self.base, bodies.base_above_table)
         self.owner = np.arange(len(self.q))  # one configuration a branch
-
-    def placed(self):
-        """``(maybe_hit, lo, hi)`` of the home branches, for the three tests of :func:`_hits`."""
-        return _taker(self.centres), self.lo, self.hi
+        self.motions = Motions(self.q, self.owner, self.base, bodies.base_above_table, C=self.centres, lo=self.lo,
+                               hi=self.hi)  # each branch a motion of one configuration
 
 
 class _Alternatives:
@@ -457,21 +483,12 @@ class _Alternatives:
 
     def hits(self, o, grasps: np.ndarray) -> np.ndarray:
         """(len(grasps),) bool: which of ``grasps`` cup-relative obstacle ``o`` meets (as :meth:`GraspBodies.blocked`)."""
+        b = self.bodies
         C = self.centres(grasps)
-        out = _hits(self.bodies, o, self.q, self.owner, self.base, self.rows(grasps), len(self.group), C, self.lo,
-                    self.hi, lambda: (_taker(C), self.lo, self.hi))
-        return out[grasps]
-
-
-def _spheres_hit(C: np.ndarray, rows: np.ndarray, spheres, cover) -> np.ndarray:
-    """(len(rows),) whether the spheres (centres ``C[rows]``, of ``C`` (N, S, 3); ``cover``'s radii) may
-    touch the objects of ``spheres`` (a :class:`~ease_of_reach.arm.spheres.SphereScene`): the compiled
-    test reads the centres where they are (gathering them first cost as much as the test)."""
-    from ..arm.kernels import scene_hit_rows
-
-    if spheres.polytopes or spheres.voxel_sets:
-        return spheres.maybe_hit(C[rows], cover.radius, cover)
-    return scene_hit_rows(spheres.consts, cover.consts, C, rows, cover.radius)
+        want = np.zeros(len(self.group), dtype=bool)
+        want[grasps] = True
+        motions = Motions(self.q, self.owner, self.base, b.base_above_table, C=C, lo=self.lo, hi=self.hi)
+        return b.recheck.blocked([b._probe(o)], motions, CONFIGURATIONS, want)[grasps]
 
 
 def _nearest_first(obstacles, cup_xy) -> list[int]:
@@ -480,137 +497,22 @@ def _nearest_first(obstacles, cup_xy) -> list[int]:
                                                                        obstacles[i].position[1] - cup_xy[1])))
 
 
-def _taker(C: np.ndarray):
-    """``maybe_hit`` for :func:`_hits` of one array of sphere centres ``C`` (N, S, 3): ``(rows, spheres,
-    cover)`` -> whether the spheres of ``C[rows]`` may touch ``spheres``' objects (:func:`_spheres_hit`)."""
-    return functools.partial(_spheres_hit, C)
+def _probe_of(b: GraspBodies, o):
+    """Cup-relative obstacle ``o`` as the re-check tests it (:class:`~ease_of_reach.arm.recheck.Probe`):
+    its objects in a scene whose cup is at the origin (padded as the engine pads them), in the frame of
+    the cup (x, y) and the table top (z), bounded by its padded box (:func:`_bound`)."""
+    from ..arm.collision import env_objects
+
+    # not validated again (that scene's cup is the training one: a valid scene's obstacle may overlap
+    # it, e.g. next to a thinner target, or a point cloud's box around the cup)
+    scene = b._table_scene.model_copy(update={"obstacles": [o]})
+    objects = [obj for obj in env_objects(scene, b.padding) if obj.kind == "obstacle"]
+    return b.recheck.probe(objects, (0.0, 0.0, scene.table.height), _bound(o, b.padding))
 
 
-def _place(cover, q: np.ndarray, base_xy: np.ndarray, z: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(centres (N, S, 3), lo (N, 3), hi (N, 3))``: the sphere centres of configurations ``q`` (N, dof),
-    rad, each with its arm base at ``base_xy`` (N, 2; cup-relative, m) ``z`` above the table top (m), and
-    each configuration's box (:func:`_boxes`)."""
-    C = cover.centres(q) if len(q) else np.zeros((0, len(cover.radius), 3))
-    C += np.column_stack([base_xy, np.full(len(q), z)])[:, None, :]
-    return (C, *_boxes(C, cover.radius))
-
-
-def _boxes(C: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(lo, hi), (N, 3) each: the boxes of configurations' spheres (centres C (N, S, 3), radii r (S,), m):
-    compiled (:func:`~ease_of_reach.arm.kernels.sphere_boxes`), else one sphere at a time (a reduction
-    over the middle axis is 7x slower; the same numbers either way: x ± r rounds the same, min and max
-    are exact)."""
-    from ..arm.kernels import sphere_boxes
-
-    got = sphere_boxes(C, r) if len(C) else None
-    if got is not None:
-        return got
-    lo = np.full((len(C), 3), np.inf)
-    hi = np.full((len(C), 3), -np.inf)
-    for s, rs in enumerate(r.tolist()):
-        np.minimum(lo, C[:, s] - rs, out=lo)
-        np.maximum(hi, C[:, s] + rs, out=hi)
-    return lo, hi
-
-
-class _Probe:
-    """One cup-relative obstacle ``o`` as the body check of :class:`GraspBodies` ``b`` tests it: its padded
-    bound (:attr:`lo`, :attr:`hi`, m), its objects in a scene whose cup is at the origin (padded as the
-    engine pads them), their sphere scene (the frame: cup-relative x, y, z above the table top), the
-    primitive the hulls' bounds take (None for another kind of object) and, made when first needed,
-    coal's checker of the arm against them. Kept for the last few obstacles (:data:`PROBES`): a scene's
-    obstacle is checked by each tier in turn."""
-
-    def __init__(self, b: "GraspBodies", o):
-        import pinocchio as pin
-
-        from ..arm.collision import env_objects
-        from ..arm.spheres import SphereScene
-
-        self.lo, self.hi = _bound(o, b.padding)
-        # not validated again (that scene's cup is the training one: a valid scene's obstacle may overlap
-        # it, e.g. next to a thinner target, or a point cloud's box around the cup)
-        scene = b._table_scene.model_copy(update={"obstacles": [o]})
-        self.objects = [obj for obj in env_objects(scene, b.padding) if obj.kind == "obstacle"]
-        self.table_z = table_z = scene.table.height
-        self.spheres = SphereScene.from_objects(self.objects, pin.SE3(np.eye(3), np.array([0.0, 0.0, table_z])),
-                                                b.cover.joint)
-        self.prim = None
-        if len(self.objects) == 1 and not (self.spheres.polytopes or self.spheres.voxel_sets):
-            self.prim = b.hull_bounds.primitive(self.objects[0], self.table_T_obj(0))
-        self._arm = b.arm
-        self._checker = None
-
-    def table_T_obj(self, i: int):
-        """Object ``i``'s placement in the frame of the cup (x, y) and the table top (z)."""
-        import pinocchio as pin
-
-        return pin.SE3(np.eye(3), np.array([0.0, 0.0, -self.table_z])) * self.objects[i].world_T_obj
-
-    @property
-    def checker(self):
-        """Coal's test of the arm (no self-collision) against the objects."""
-        if self._checker is None:
-            from ..arm.collision import CollisionChecker
-
-            self._checker = CollisionChecker(self._arm, self.objects, self_collision=False)
-        return self._checker
-
-
-#: How many obstacles' :class:`_Probe` a :class:`GraspBodies` keeps (the last used).
+#: How many obstacles' probes a :class:`GraspBodies` keeps (the last used): a scene's obstacle is
+#: checked by each tier in turn.
 PROBES = 32
-
-
-def _hits(b: GraspBodies, o, q, owner, base, rows: np.ndarray, n: int, C: np.ndarray | None = None,
-          lo_: np.ndarray | None = None, hi_: np.ndarray | None = None, placed=None,
-          hit_rows: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
-    """(n,) bool: the grasps (``owner`` of each configuration) among configurations ``rows`` (in runs
-    of one grasp each) that cup-relative obstacle ``o`` meets at some configuration: coal's verdict on
-    those the spheres and the hulls' bounds cannot decide. ``q`` (rad), ``base`` (each grasp's,
-    cup-relative, m), ``C`` (each configuration's sphere centres, or None: computed as needed),
-    ``lo_``/``hi_`` (each configuration's box, or None): one tier's (:class:`GraspBodies`,
-    :class:`_Alternatives`). The compiled pass (:func:`~ease_of_reach.arm.kernels.body_codes`) decides
-    what it can; without it (or for an obstacle that is not one box or cylinder) the three tests run
-    one after the other, ``placed()`` giving ``(maybe_hit, lo_, hi_)`` for it (:func:`_spheres_hit`).
-    ``hit_rows``: where the compiled pass proves a grasp blocked, the row and hull of that proof are
-    written there (:func:`~ease_of_reach.arm.kernels.body_codes`)."""
-    from ..arm.kernels import COLLIDES, UNDECIDED, body_codes
-
-    probe = b._probe(o)
-    got = None
-    if probe.prim is not None:
-        got = body_codes(b.cover.consts, b.hull_bounds.consts, probe.spheres.consts, q, rows, owner, base,
-                         b.base_above_table, (probe.lo, probe.hi), probe.prim, n, C=C, lo=lo_, hi=hi_, hull_group=b.hull_group,
-                         solid=b.hull_bounds.solid_consts, hit_rows=hit_rows)
-    if got is not None:
-        out, flagged = got
-    else:  # the spheres, then the hulls' bounds (a sure collision blocks its grasp, apart needs no coal)
-        out = np.zeros(n, dtype=bool)
-        maybe_hit, lo_, hi_ = placed()
-        near = rows[np.all(lo_[rows] <= probe.hi, axis=1) & np.all(hi_[rows] >= probe.lo, axis=1)]
-        flagged = near[maybe_hit(near, probe.spheres, b.cover)]
-        if len(flagged) and probe.prim is not None:
-            off = np.column_stack([base[owner[flagged]], np.full(len(flagged), b.base_above_table)])
-            codes = b.hull_bounds.verdicts(b.cover, q[flagged], off, probe.objects[0], probe.table_T_obj(0),
-                                           group=owner[flagged])
-            out[owner[flagged[codes == COLLIDES]]] = True
-            flagged = flagged[(codes == UNDECIDED) & ~out[owner[flagged]]]
-    if len(flagged) == 0:
-        return out
-    checker = probe.checker
-    z = probe.table_z + b.base_above_table
-    current, done = None, -1
-    for i, e in zip(flagged.tolist(), owner[flagged].tolist()):  # a grasp's configurations are consecutive
-        if e == done:
-            continue
-        xy = (float(base[e, 0]), float(base[e, 1]))
-        if xy != current:  # the grasps of one cell are consecutive too: one move of the base for them all
-            checker.set_base(np.array([xy[0], xy[1], z]))
-            current = xy
-        if checker.in_collision(q[i]):
-            out[e] = True
-            done = e
-    return out
 
 
 #: Version of the rolls' ``.npz`` layout (:func:`top_roll_grasps`).

@@ -8,6 +8,7 @@ The method and its determinism: :mod:`ease_of_reach.exact`. Lengths are metres, 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Iterable, NamedTuple
 
@@ -17,7 +18,8 @@ import numpy as np
 from ..arm.collision import CollisionChecker, EnvObject, env_objects
 from ..arm.contact import HandContact, contact_target
 from ..arm.model import ArmModel, get_arm, shared_arm
-from ..arm.spheres import ConfigSpheres, SphereCover, SphereScene, SweptSpheres, segments_clear, swept_aabbs, sweep_bounds
+from ..arm.recheck import Motions, Recheck, RecheckOptions
+from ..arm.spheres import ConfigSpheres, SphereCover
 from ..grasps import N_DIRECTIONS, approach_directions, approach_offsets, grasp_point, grasp_poses, top_rolls
 from ..arm.opening import fits, hand_opening, target_width
 from ..planning import Planner
@@ -95,15 +97,17 @@ class CellEvaluator:
         contact_obj = EnvObject("target_contact", "target_contact", bare, world_T_target)
         self.checker = CollisionChecker(self.arm, objects, contact=(contact_obj, fingers))
         # For re-checking cached empty-scene motions: the obstacles alone (self, table and cup were
-        # already checked in the empty scene), swept spheres first, coal only near contact.
+        # already checked in the empty scene), one probe each, in the world frame (:mod:`..arm.recheck`).
         self.obstacle_objects = [o for o in objects if o.kind == "obstacle"]
-        self.obstacle_checker = CollisionChecker(self.arm, self.obstacle_objects, self_collision=False)
         self.cover = SphereCover.from_arm(self.arm)
-        self.sweep_L = sweep_bounds(self.cover, self.arm.model)
         self.objects = objects
+        self.rechecker = Recheck(self.arm, self.cover)
+        self.sweep_L = self.rechecker.sweep_L
+        self.recheck_options = RecheckOptions(max_joint_step=options.max_joint_step, path=True)
+        self.obstacle_probes = [self.rechecker.probe([o]) for o in self.obstacle_objects]
+        self.obstacles_probe = self.rechecker.probe(self.obstacle_objects)  # all of them: the home, the sweeps
         # The spheres as a prefilter of the straight-segment checks (verdicts stay coal's).
         self.config_spheres = ConfigSpheres(self.cover, self.checker)
-        self.obstacle_spheres = ConfigSpheres(self.cover, self.obstacle_checker)  # the re-check's leaves
         self.set_base(np.array([0.0, 0.0, scene.base_height]))
         self.planner = Planner(self.checker.is_valid, self.arm.lower, self.arm.upper, options.planner(), self._all_free)
         self._planner_home: np.ndarray | None = None
@@ -121,14 +125,8 @@ class CellEvaluator:
     def set_base(self, p_base_world: np.ndarray) -> None:
         """Put the arm base at ``p_base_world`` (m) for every checker of this evaluator."""
         self.checker.set_base(p_base_world)
-        self.obstacle_checker.set_base(p_base_world)
-        W = self.checker.world_T_base
-        j = self.cover.joint
-        self.swept_obstacles = SweptSpheres(self.cover, self.sweep_L,
-                                            SphereScene.from_objects(self.obstacle_objects, W, j))
         if hasattr(self, "config_spheres"):
             self.config_spheres.set_base()
-            self.obstacle_spheres.set_base()
 
     def base_world(self, x: float, y: float) -> np.ndarray:
         """World position (m) of the arm base at grid cell centre (x, y)."""
@@ -594,47 +592,30 @@ class CellEvaluator:
         touches it: the branches :meth:`home` tried before it collided in the empty scene already.
         """
         self.set_base(p_base_world)
+        p = np.asarray(p_base_world, dtype=float)
         oks = [r for r in cached if r.status == OK]
-        home_here = None
+        home_here, verdict = None, {}
         if oks:
             cached_home = oks[0].path[0]
-            home_here = cached_home if not self.obstacle_checker.in_collision(cached_home) else self.home(p_base_world)
+            home_test = self.obstacles_probe.checker  # coal against every obstacle: one configuration
+            home_test.set_base(p)
+            if not home_test.in_collision(cached_home):
+                home_here = cached_home
+                same = [i for i, r in enumerate(cached) if r.status == OK and np.array_equal(r.path[0], cached_home)]
+                verdict = dict(zip(same, self._recheck_motions([cached[i] for i in same], p).tolist()))
+            else:
+                home_here = self.home(p_base_world)  # an obstacle meets the cached home
         out: list[GraspRecord | None] = [None] * len(cached)
-        todo, redo = [], []
+        redo = []
         for i, rec in enumerate(cached):
             if rec.status != OK:
                 out[i] = GraspRecord(ix, iy, rec.direction, rec.status)
             elif home_here is None:
                 out[i] = GraspRecord(ix, iy, rec.direction, IN_COLLISION)  # every home branch collides
-            elif not np.array_equal(rec.path[0], home_here):
-                redo.append(i)  # another home here: evaluate afresh
+            elif verdict.get(i, True):
+                redo.append(i)  # another home here, or an obstacle meets the motions: evaluate afresh
             else:
-                todo.append(i)
-        if todo:
-            seg_a, seg_b, owner = [], [], []
-            boxes = self.swept_obstacles.scene.aabbs()
-            self._swept_boxes([cached[i] for i in todo])
-            for i in todo:
-                rec = cached[i]
-                if not self._may_meet(rec, boxes):
-                    out[i] = GraspRecord(ix, iy, rec.direction, OK, rec.q, rec.path, rec.approach, rec.grasp_q)
-                    continue  # the motion's swept box misses every obstacle's box: clear
-                a, b = self._motion_segments(rec)
-                seg_a.append(a)
-                seg_b.append(b)
-                owner += [i] * len(a)
-            if owner:
-                owner = np.array(owner)
-                clear = segments_clear(np.vstack(seg_a), np.vstack(seg_b), self.swept_obstacles.maybe_hit,
-                                       self.options.max_joint_step, self.obstacle_checker.in_collision,
-                                       groups=owner,  # one blocked motion condemns its record
-                                       exact_batch=self._obstacle_verdicts)
-                for i in sorted(set(owner.tolist())):
-                    if clear[owner == i].all():
-                        rec = cached[i]
-                        out[i] = GraspRecord(ix, iy, rec.direction, OK, rec.q, rec.path, rec.approach, rec.grasp_q)
-                    else:
-                        redo.append(i)
+                out[i] = GraspRecord(ix, iy, rec.direction, OK, rec.q, rec.path, rec.approach, rec.grasp_q)
         if redo:
             redo.sort()
             fresh = self.evaluate(ix, iy, p_base_world, seed, [cached[i].direction for i in redo], home=home_here)
@@ -642,44 +623,26 @@ class CellEvaluator:
                 out[i] = rec
         return out  # type: ignore[return-value]
 
-    def _obstacle_verdicts(self, Q: np.ndarray):
-        """``f(i)``: whether ``Q[i]`` collides with an obstacle (the re-check's exact test,
-        ``obstacle_checker.in_collision``), the pairs coal must check listed for all of ``Q`` in one
-        compiled pass (:meth:`~ease_of_reach.arm.spheres.ConfigSpheres.maybe_hit_pairs`)."""
-        checker = self.obstacle_checker
-        got = self.obstacle_spheres.maybe_hit_pairs(Q)
-        if got is None:
-            return lambda i: checker.in_collision(Q[i])
-        _, count, ids = got
-        return lambda i: _listed_collide(checker, Q[i], int(count[i]), ids[i])
+    def _recheck_motions(self, records: list[GraspRecord], p: np.ndarray) -> np.ndarray:
+        """(len(records),) bool: whether an obstacle meets each record's motions (its approach and path,
+        every ``max_joint_step``), the arm base at ``p`` (world, m):
+        :meth:`~ease_of_reach.arm.recheck.Recheck.blocked` with one probe an obstacle."""
+        motions = Motions.of_records(records, self.recheck_options, p[:2], p[2])
+        self._swept_boxes(records, motions)
+        motions.box = np.array([r._swept_box for r in records]).reshape(len(records), 2, 3) + p  # base frame -> world
+        return self.rechecker.blocked(self.obstacle_probes, motions, self.recheck_options,
+                                      swept=self.obstacles_probe.spheres)
 
-    @staticmethod
-    def _motion_segments(rec: GraspRecord) -> tuple[np.ndarray, np.ndarray]:
-        """The segments (a, b) whose sweep covers the record's motions: each configuration of its
-        approach and path (as a segment of length 0), and each step of both."""
-        pts = np.vstack([rec.approach, rec.path])
-        return (np.vstack([pts, rec.approach[:-1], rec.path[:-1]]),
-                np.vstack([pts, rec.approach[1:], rec.path[1:]]))
-
-    def _swept_boxes(self, records: list[GraspRecord]) -> None:
-        """Compute the swept box (:meth:`_may_meet`) of every record that has none yet, in one batch
-        (one forward-kinematics call for all of them instead of one each: the same boxes)."""
-        new = [r for r in records if getattr(r, "_swept_box", None) is None]
-        if not new:
+    def _swept_boxes(self, records: list[GraspRecord], motions: Motions) -> None:
+        """Keep on each record the swept box of its approach and path (base frame, m:
+        :meth:`~ease_of_reach.arm.recheck.Recheck.swept_boxes` of ``motions``, the records' motions),
+        computed in one batch where one has none yet. The box depends only on the (cached) motion, so
+        it is kept per record object (a dataset re-checks the same records against many obstacles)."""
+        if all(getattr(r, "_swept_box", None) is not None for r in records):
             return
-        segs = [self._motion_segments(r) for r in new]
-        boxes = swept_aabbs(self.cover, self.sweep_L, [a for a, _ in segs], [b for _, b in segs])
-        for r, box in zip(new, boxes):
+        at_base = dataclasses.replace(motions, base=np.zeros_like(motions.base), z=0.0)
+        for r, box in zip(records, self.rechecker.swept_boxes(at_base)):
             object.__setattr__(r, "_swept_box", box)
-
-    def _may_meet(self, rec: GraspRecord, boxes: np.ndarray) -> bool:
-        """Whether the box swept by the record's motions (approach and path) meets an obstacle's box.
-
-        The swept box depends only on the (cached) motion, so it is kept per record object.
-        """
-        self._swept_boxes([rec])
-        box = rec._swept_box
-        return bool(np.any(np.all((box[0] <= boxes[:, 1]) & (boxes[:, 0] <= box[1]), axis=1)))
 
     def evaluate_task(self, task: CellTask) -> list[GraspRecord]:
         """The records of one task: from scratch, or re-checked from its cached empty-scene records."""
