@@ -221,11 +221,13 @@ def test_ik_answers_are_kept_and_are_the_computed_ones(arm):
     arm) asking for the same cell gets the same arrays, bit for bit, without solving again; a subset
     of directions gets the full solve's columns; another reference (home) is solved afresh, the approach
     steps only of the columns whose pre-grasp a branch reaches."""
+    from ease_of_reach.exact.evaluator import forget_ik
+
     ev = CellEvaluator(make_scene([]), FAST, arm=arm)
     post = {"shape": "box", "position": [0.3, 0.3], "size": [0.06, 0.06, 0.2], "yaw": 0.0}
     other = CellEvaluator(make_scene([post]), FAST, arm=arm)
     try:
-        arm.__dict__.pop("_ik_memo", None)
+        forget_ik(arm)
         p = ev.base_world(-0.35, 0.05)
         calls = []
         real = other.ik.solve
@@ -249,12 +251,12 @@ def test_ik_answers_are_kept_and_are_the_computed_ones(arm):
         reached = okh[:, 0].any(axis=-1)
         assert calls[1] == reached.sum() * (okh.shape[1] - 1)
         assert not okh[~reached].any()  # a column no branch reaches at its pre-grasp: no step solved
-        arm.__dict__.pop("_ik_memo", None)
+        forget_ik(arm)
         direct = ev.solve_cell(p, home=home)  # nothing kept: solved again, the same answer
         assert np.array_equal(qh, direct[0], equal_nan=True) and np.array_equal(okh, direct[1])
         assert ok.any()
         # kept answers and new ones in one call while the memo overflows (it is emptied): all answered
-        arm.__dict__.pop("_ik_memo", None)
+        forget_ik(arm)
         other.solve_cell(p, directions=[3])
         other.IK_MEMO_BYTES = 1
         qf, okf = other.solve_cell(p)

@@ -32,6 +32,12 @@ def test_no_cache_outside_the_registry():
         for node in ast.walk(tree):
             if isinstance(node, ast.Attribute) and node.attr in ("lru_cache",):
                 found.append(f"{path.relative_to(SRC)}: {ast.unparse(node)}")
+            # a cache written into another object's __dict__ (the old IK memo's way; an object's own derived
+            # values in its own __dict__ live and die with it)
+            if (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) and node.func.attr == "setdefault"
+                    and isinstance(node.func.value, ast.Attribute) and node.func.value.attr == "__dict__"
+                    and not (isinstance(node.func.value.value, ast.Name) and node.func.value.value.id == "self")):
+                found.append(f"{path.relative_to(SRC)}: {ast.unparse(node)}")
     assert not found, "caches outside ease_of_reach.memo: " + ", ".join(found)
 
 
@@ -76,3 +82,22 @@ def test_memo_bounds_entries_and_bytes_least_recently_used_first():
     assert m.size("a") == 0 and m.bytes_held("big") == 0
     with pytest.raises(ValueError, match="without a bound"):
         memo.Memo({"a": 1}, max_bytes={"b": 1})
+
+
+def test_the_engine_and_body_caches_are_listed():
+    """The exact engine's IK answers, an evaluator's homes and the body check's obstacles are Memo kinds."""
+    from ease_of_reach.exact import ExactOptions
+    from ease_of_reach.exact.evaluator import CellEvaluator
+    from ease_of_reach.scene import load_default_scene
+
+    scene = load_default_scene()
+    ev = CellEvaluator(scene, ExactOptions())
+    try:
+        ev.solve_cell(ev.base_world(-0.35, 0.05))
+        ev.home(ev.base_world(-0.35, 0.05))
+        rows = [(r["name"], r["kind"]) for r in memo.describe()]
+        assert ("exact evaluator", "home") in rows and ("exact engine IK (jaco)", "columns") in rows
+        ik = next(r for r in memo.describe() if r["kind"] == "columns")
+        assert ik["entries"] > 0 and 0 < ik["bytes"] <= ik["max_bytes"]
+    finally:
+        ev.close()

@@ -52,6 +52,7 @@ import numpy as np
 from ..arm.recheck import CONFIGURATIONS, Motions, RecheckOptions
 from ..arm.recheck import place as _place
 from ..grasps import N_DIRECTIONS
+from ..memo import Memo
 
 #: What the body check re-checks of the cached grasps (:class:`~ease_of_reach.arm.recheck.RecheckOptions`):
 #: the approach configurations alone, not the path home -> pre-grasp (measured: docs/BLOCKING.md).
@@ -149,8 +150,9 @@ class GraspBodies:
         self.centres, self.lo, self.hi = _place(cover, self.q, self.base[self.owner], self.base_above_table)
         #: what of the cached grasps the re-check checks (:data:`RECHECK`: the approach configurations alone)
         self.recheck_options = RECHECK if recheck is None else recheck
-        self._cache: dict = {}
-        self._probes: dict = {}  # obstacle key -> its probe (:func:`_probe_of`), least recently used first
+        #: its cache (:class:`~ease_of_reach.memo.Memo`): each obstacle's verdicts (:meth:`_entry`) and probe
+        #: (:meth:`_probe`), by the obstacle's JSON, the least recently used evicted first
+        self.memo = Memo({"obstacle": OBSTACLE_CACHE, "probe": PROBES}, name="body check")
         # one check at a time per bodies (the viewer's thread and the caller's may share a model): the
         # obstacles' cache entries, the alternatives' placement and the sphere buffer are shared state
         self._lock = threading.RLock()
@@ -324,7 +326,7 @@ class GraspBodies:
         this one until a scene without that obstacle needs it (the same masks, less work)."""
         rel = self._relative(o, cup_xy)
         key = rel.model_dump_json()
-        got = self._cache.get(key)
+        got = self.memo.peek("obstacle", key)
         if got is None:
             n = 0 if self.alternatives is None else len(self.alternatives.group)
             E, h = len(self.group), self.homes
@@ -332,9 +334,7 @@ class GraspBodies:
                    None if h is None else np.zeros(len(h.q), dtype=bool), np.zeros(E, dtype=bool),
                    None if h is None else np.zeros(len(h.q), dtype=bool), np.full(E, -1, dtype=np.int64),
                    np.full(E, -1, dtype=np.int64)]
-            if len(self._cache) >= OBSTACLE_CACHE:
-                self._cache.clear()
-            self._cache[key] = got
+            self.memo.put("obstacle", key, got)
         return got
 
     def _check_first(self, entry: list, rel, need: np.ndarray) -> None:
@@ -381,14 +381,7 @@ class GraspBodies:
     def _probe(self, o):
         """Cup-relative obstacle ``o``'s :class:`~ease_of_reach.arm.recheck.Probe` (:func:`_probe_of`; the
         last :data:`PROBES` are kept)."""
-        key = o.model_dump_json()
-        got = self._probes.pop(key, None)
-        if got is None:
-            got = _probe_of(self, o)
-            while len(self._probes) >= PROBES:
-                self._probes.pop(next(iter(self._probes)))
-        self._probes[key] = got
-        return got
+        return self.memo.get("probe", o.model_dump_json(), lambda: _probe_of(self, o))
 
 
 class _Homes:

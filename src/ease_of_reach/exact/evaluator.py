@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import weakref
 from typing import Iterable, NamedTuple
 
 import coal
@@ -24,7 +25,7 @@ from ..grasps import N_DIRECTIONS, approach_directions, approach_offsets, grasp_
 from ..arm.opening import fits, hand_opening, target_width
 from ..planning import Planner
 from .records import APPROACH_BLOCKED, IN_COLLISION, NO_PATH, OK, UNREACHABLE, ExactOptions, GraspRecord
-from ..memo import cached
+from ..memo import Memo, cached
 
 
 def task_seed(seed: int, ix: int, iy: int, k: int, attempt: int, roll: int = 0) -> int:
@@ -117,7 +118,9 @@ class CellEvaluator:
         self.rolls = top_rolls(max(1, options.top_rolls))
         self.columns = [(k, 0) for k in range(N_DIRECTIONS - 1)] + [(N_DIRECTIONS - 1, r) for r in range(len(self.rolls))]
         self._stops: dict = {}
-        self._homes: dict = {}  # base bytes -> (home IK, branch order, verdicts), :meth:`home`
+        #: its cache (:class:`~ease_of_reach.memo.Memo`): each base's home IK, branch order and verdicts
+        #: (:meth:`home`), by the base's bytes
+        self.memo = Memo({"home": self.HOMES_KEPT}, name="exact evaluator")
         self.opening = hand_opening(scene.arm.name)  # m, between the open finger tips
         self._bearing = 0.0
 
@@ -185,12 +188,7 @@ class CellEvaluator:
         if not np.array_equal(self.checker.world_T_base.translation, p_base_world):
             self.set_base(p_base_world)
         key = np.asarray(p_base_world, dtype=float).tobytes()
-        held = self._homes.pop(key, None)
-        if held is None:
-            held = self._home_solutions(p_base_world)
-            while len(self._homes) >= self.HOMES_KEPT:
-                self._homes.pop(next(iter(self._homes)))
-        self._homes[key] = held  # the most recently used last
+        held = self.memo.get("home", key, lambda: self._home_solutions(p_base_world))
         q_h, ok_h, order, free = held
         for b in order:  # the branches in order, each verdict computed once and kept
             if ok_h[b] and b not in free:
@@ -402,12 +400,12 @@ class CellEvaluator:
         so a batch's answers are those of its poses alone), not on the scene's obstacles, so it is kept
         with the arm, for the process: every sample of a dataset asks again for the columns of the same
         grid cells with the same home, and the re-planned directions of one map for their cells' (the
-        kept answer is the computed one, bit for bit). At most :attr:`IK_MEMO_BYTES`; when full it is
-        emptied."""
-        memo = self.arm.__dict__.setdefault("_ik_memo", {})
+        kept answer is the computed one, bit for bit). At most :attr:`IK_MEMO_BYTES` of answers an arm
+        (:func:`_ik_memo`), the least recently used evicted first."""
+        memo = _ik_memo(self.arm, self.IK_MEMO_BYTES)
         tail = np.ascontiguousarray(q_ref, dtype=float).tobytes() + np.float64(self.ik.tol).tobytes()
         keys = [np.ascontiguousarray(T).tobytes() + tail for T in T_base]
-        pairs = [memo.get(k) for k in keys]
+        pairs = [memo.peek("columns", k) for k in keys]
         miss = [i for i, got in enumerate(pairs) if got is None]
         if miss:
             steps = T_base.shape[1]
@@ -434,10 +432,9 @@ class CellEvaluator:
                     rest = self.ik.solve(T_base[np.asarray(miss)[reach], 1:].reshape(-1, 4, 4), q_ref=q_ref)
                     qm[reach, 1:] = rest.q.reshape(len(reach), steps - 1, nb, -1)
                     okm[reach, 1:] = rest.ok.reshape(len(reach), steps - 1, nb)
-            if (len(memo) + len(miss)) * (qm[0].nbytes + okm[0].nbytes + len(keys[0])) > self.IK_MEMO_BYTES:
-                memo.clear()
             for j, i in enumerate(miss):
-                pairs[i] = memo[keys[i]] = (qm[j], okm[j])
+                pairs[i] = (qm[j], okm[j])
+                memo.put("columns", keys[i], pairs[i])
         return np.stack([a for a, _ in pairs]), np.stack([b for _, b in pairs])
 
     def evaluate(self, ix: int, iy: int, p_base_world: np.ndarray, seed: int,
@@ -654,6 +651,30 @@ class CellEvaluator:
     def close(self) -> None:
         """Release OMPL objects."""
         self.planner.close()
+
+
+#: Each loaded arm's IK answers (:meth:`CellEvaluator._solve_columns`) by the arm's id, for the process:
+#: dropped with the arm (before its id can be another's).
+_IK_MEMOS: dict[int, Memo] = {}
+
+
+def _ik_memo(arm, max_bytes: int) -> Memo:
+    """The :class:`~ease_of_reach.memo.Memo` of ``arm``'s (a loaded arm's) IK answers, kind ``"columns"``:
+    at most ``max_bytes`` of arrays (the key's bytes are not counted)."""
+    got = _IK_MEMOS.get(id(arm))
+    if got is None:
+        got = _IK_MEMOS[id(arm)] = Memo({"columns": 10 ** 9}, max_bytes={"columns": max_bytes},
+                                        name=f"exact engine IK ({arm.arm.name})")
+        weakref.finalize(arm, _IK_MEMOS.pop, id(arm), None)
+    got.max_bytes["columns"] = int(max_bytes)  # the caller's bound, read at the next entry kept
+    return got
+
+
+def forget_ik(arm) -> None:
+    """Drop ``arm``'s kept IK answers (:func:`_ik_memo`): the next evaluator solves again."""
+    got = _IK_MEMOS.get(id(arm))
+    if got is not None:
+        got.clear()
 
 
 def reach_bound(ik, standoff: float) -> float:
