@@ -456,22 +456,35 @@ class _Alternatives:
         b = self.bodies
         if self._twin is None:
             self._twin = np.full(len(self.group), -2, dtype=np.int64)  # -2: not looked for yet
-            self._first = {}
-            starts = np.concatenate([[0], np.cumsum(np.bincount(b.owner, minlength=len(b.group)))[:-1]])
-            counts = np.bincount(b.owner, minlength=len(b.group))
-            for e in range(len(b.group)):
-                self._first.setdefault(int(b.group[e]), []).append((e, int(starts[e]), int(counts[e])))
+            self._fstart = np.searchsorted(b.owner, np.arange(len(b.group)))  # each first-tier grasp's first row
+            self._fcount = np.bincount(b.owner, minlength=len(b.group))
+            # kth[k][p]: pair p's k-th first-tier grasp, -1 where it has fewer
+            order = np.argsort(b.group, kind="stable")
+            rank = np.arange(len(order)) - np.searchsorted(b.group[order], b.group[order])
+            self._kth = np.full((int(rank.max(initial=-1)) + 1, len(b.pairs)), -1, dtype=np.int64)
+            self._kth[rank, b.group[order]] = order
         todo = grasps[self._twin[grasps] == -2]
         if len(todo):
             C = self.centres(todo)
             hand = b._hand_spheres
-            for a in todo.tolist():
-                self._twin[a] = -1
-                mine = C[self.start[a]:self.start[a] + self.count[a]][:, hand]
-                for e, s, n in self._first.get(int(self.group[a]), ()):
-                    if n == self.count[a] and np.abs(b.centres[s:s + n][:, hand] - mine).max(initial=0.0) < 1e-9:
-                        self._twin[a] = e
-                        break
+            self._twin[todo] = -1
+            left = todo
+            for k in range(len(self._kth)):  # each pair's k-th first-tier grasp, all at once
+                e = self._kth[k][self.group[left]]
+                ok = e >= 0
+                ok[ok] = self._fcount[e[ok]] == self.count[left[ok]]
+                if ok.any():
+                    a, e_ok = left[ok], e[ok]
+                    n = self.count[a]
+                    step = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)
+                    mine = C[(np.repeat(self.start[a], n) + step)[:, None], hand]  # the hand's spheres alone
+                    theirs = b.centres[(np.repeat(self._fstart[e_ok], n) + step)[:, None], hand]
+                    diff = np.abs(mine - theirs).reshape(len(step), -1).max(axis=1)
+                    same = np.maximum.reduceat(diff, np.cumsum(n) - n) < 1e-9 if len(step) else np.zeros(0, bool)
+                    self._twin[a[same]] = e_ok[same]
+                left = left[self._twin[left] < 0]
+                if not len(left):
+                    break
         return self._twin[grasps]
 
     def hits(self, o, grasps: np.ndarray) -> np.ndarray:
