@@ -97,7 +97,8 @@ def test_the_engine_and_body_caches_are_listed():
         ev.home(ev.base_world(-0.35, 0.05))
         rows = [(r["name"], r["kind"]) for r in memo.describe()]
         assert ("exact evaluator", "home") in rows and ("exact engine IK (jaco)", "columns") in rows
-        ik = next(r for r in memo.describe() if r["kind"] == "columns")
-        assert ik["entries"] > 0 and 0 < ik["bytes"] <= ik["max_bytes"]
+        mine = [r for r in memo.describe() if r["kind"] == "columns"
+                and r["name"] == f"exact engine IK ({ev.arm.arm.name})" and r["entries"] > 0]
+        assert mine and all(0 < r["bytes"] <= r["max_bytes"] for r in mine)
     finally:
         ev.close()
