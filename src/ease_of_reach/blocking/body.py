@@ -709,14 +709,27 @@ def alternative_grasps(scene, options, records: dict, first: dict | None = None,
         return got
     if progress:
         print(f"ers: the estimate checks the arm's other IK branches at the empty map's grasps: computing "
-              f"them once ({scene.grid.cells} x {scene.grid.cells} bases, about {30 // max(1, min(workers, 4))} s; "
-              f"a numerical IK's minutes), then cached", file=sys.stderr)
+              f"them once ({scene.grid.cells} x {scene.grid.cells} bases, {_branches_time(scene, workers)}), "
+              f"then cached", file=sys.stderr)
     rows, dof = compute_alternatives(scene, options, records, first, workers=workers, progress=progress)
     _write_grasps(branches_file_name(key), key, "pair", rows, dof)
     out: dict = {}
     for k, configs in rows:
         out.setdefault(k, []).append(configs)
     return out
+
+
+def _branches_time(scene, workers: int) -> str:
+    """How long :func:`compute_alternatives` takes on ``scene``'s grid, in words: measured on 2 cores for
+    a 20 x 20 grid, about 30 CPU-s for an analytical arm (the JACO), 80 for a searched redundant joint
+    (the Panda), minutes for a numerical IK (the xArm7); scaled by the cells and ``workers``."""
+    from ..arm.catalog import describe_arm
+
+    spec = describe_arm(scene.arm.name).spec
+    if spec.ik.solver == "numeric":
+        return "minutes with a numerical IK"
+    cpu = (80.0 if spec.redundancy is not None else 30.0) * scene.grid.cells ** 2 / 400
+    return f"about {max(1, round(cpu / max(1, min(workers, 4))))} s"
 
 
 def _alternatives_tasks(scene, records: dict, first: dict | None, cells=None) -> list:
