@@ -586,6 +586,22 @@ def test_spheres_tested_in_place_are_those_tested_gathered():
         kernels.scene_hit_rows(spheres.consts, cover.consts, C, np.array([len(C)]), cover.radius)
 
 
+def _random_obstacles(rng, n: int, distance: tuple, size_hi: tuple, cylinders: bool = False) -> list:
+    """``n`` obstacles around the cup at ``distance`` (lo, hi) m: boxes of sizes up to ``size_hi`` (m), every
+    other one a cylinder with ``cylinders``."""
+    out = []
+    for k in range(n):
+        a, d = rng.uniform(0, 2 * np.pi), rng.uniform(*distance)
+        pos = [float(d * np.cos(a)), float(d * np.sin(a))]
+        if cylinders and k % 2:
+            out.append(obstacle({"shape": "cylinder", "position": pos, "radius": float(rng.uniform(0.02, 0.06)),
+                                 "height": float(rng.uniform(0.08, 0.3))}))
+        else:
+            out.append(obstacle({"shape": "box", "position": pos, "yaw": float(rng.uniform(0, np.pi)),
+                                 "size": [float(v) for v in rng.uniform([0.04, 0.04, 0.08], size_hi)]}))
+    return out
+
+
 def test_the_one_pass_kernel_gives_the_three_tests_verdicts(monkeypatch):
     """The compiled pass (kernels.body_codes: boxes, spheres and hulls' bounds in one loop, a grasp left
     at its first sure collision) gives every tier the verdicts of the three tests run one after the
@@ -597,17 +613,7 @@ def test_the_one_pass_kernel_gives_the_three_tests_verdicts(monkeypatch):
     if not kernels.COMPILED:
         pytest.skip("no compiled kernels")
     model = load_model()
-    rng = np.random.default_rng(11)
-    obs = []
-    for k in range(10):
-        a, d = rng.uniform(0, 2 * np.pi), rng.uniform(0.12, 0.6)
-        pos = [float(d * np.cos(a)), float(d * np.sin(a))]
-        if k % 2:
-            obs.append(obstacle({"shape": "cylinder", "position": pos, "radius": float(rng.uniform(0.02, 0.06)),
-                                 "height": float(rng.uniform(0.08, 0.3))}))
-        else:
-            obs.append(obstacle({"shape": "box", "position": pos, "yaw": float(rng.uniform(0, np.pi)),
-                                 "size": [float(v) for v in rng.uniform([0.04, 0.04, 0.08], [0.2, 0.2, 0.35])]}))
+    obs = _random_obstacles(np.random.default_rng(11), 10, (0.12, 0.6), (0.2, 0.2, 0.35), cylinders=True)
 
     def answers(bodies):
         return ([bodies.masks([o]) + (bodies.homeless([o]),) for o in obs]
@@ -637,15 +643,7 @@ def test_the_alternatives_read_from_the_hand_are_the_checked_ones(monkeypatch):
         pytest.skip("no compiled kernels")
     model = load_model()
     rng = np.random.default_rng(3)
-    scenes = []
-    for _ in range(3):
-        obs = []
-        for k in range(6):
-            a, d = rng.uniform(0, 2 * np.pi), rng.uniform(0.1, 0.35)
-            pos = [float(d * np.cos(a)), float(d * np.sin(a))]
-            obs.append(obstacle({"shape": "box", "position": pos, "yaw": float(rng.uniform(0, np.pi)),
-                                 "size": [float(v) for v in rng.uniform([0.04, 0.04, 0.08], [0.15, 0.15, 0.3])]}))
-        scenes.append(obs)
+    scenes = [_random_obstacles(rng, 6, (0.1, 0.35), (0.15, 0.15, 0.3)) for _ in range(3)]
     read = []
     original = GraspBodies._hand_verdicts
 
