@@ -939,7 +939,7 @@ void ers_hull_verdicts(const double *q, int64_t N, int64_t dof, const double *ax
  *     spheres (group lgroup[l] (L,), -1 for none; or NULL) all miss the obstacle is apart.
  * Out: blocked[e] = 1 for every grasp with a sure collision (the rest of its run is not tested);
  * undecided[0 .. *n_undecided) the undecided rows (indices into q) of the other grasps, in order: coal
- * decides them; hit_row[e], hit_hull[e] (or NULL) the row and hull of grasp e's sure collision (the hulls
+ * decides them; hit_hull[e] (or NULL) the hull that showed grasp e's sure collision (the hulls
  * are tried from the hand back: a hand hull is named where its inner spheres meet the obstacle). With spoints (or NULL: none), the solid hulls' points and vertex graph (Solid), a hull
  * that no separating axis of its polytope proves apart goes to GJK on the hull itself (gjk), which
  * decides most of what coal would. The verdicts are those of the box test, ers_spheres_hit_rows and ers_hull_verdicts one
@@ -956,7 +956,7 @@ void ers_body_codes(const int64_t *rows, int64_t N, const int64_t *owner, const 
                     const double *Ro, const double *po, const double *half, double eps, const int64_t *lgroup,
                     uint8_t *blocked, int64_t *undecided, int64_t *n_undecided, const double *spoints,
                     const int64_t *soff, const int64_t *snoff, const int64_t *snbr, double hit_margin,
-                    int64_t *hit_row, int64_t *hit_hull) {
+                    int64_t *hit_hull) {
     int64_t which = -1;
     double M[64][12];
     double Rg[MAX_GROUPS];
@@ -1007,10 +1007,7 @@ void ers_body_codes(const int64_t *rows, int64_t N, const int64_t *owner, const 
                                     half, eps, hint, lnear, spoints != NULL ? &solid : NULL, &which);
         if (v == 2) {
             blocked[e] = 1;
-            if (hit_row != NULL) {
-                hit_row[e] = i;
-                hit_hull[e] = which;
-            }
+            if (hit_hull != NULL) hit_hull[e] = which;
             c = run_start; /* its undecided rows need no coal call */
         } else if (v == 0) {
             undecided[c++] = i;

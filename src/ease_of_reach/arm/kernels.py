@@ -98,7 +98,7 @@ def _declare(lib):
     lib.ers_sphere_boxes.restype = None
     lib.ers_body_codes.argtypes = [P, I, P, P, I, P, D, P, P, P, P, P, P, P, P, P, P, I, P, P, I, P, P, P, P, P, I,
                                    P, P, P, P, I, I, P, P, I, P, P, P, P, P, P, P, I, P, P, P, D, P, P, P, P,
-                                   P, P, P, P, D, P, P]
+                                   P, P, P, P, D, P]
     lib.ers_body_codes.restype = None
     lib.ers_gjk_code.argtypes = [P, P, P, P, P, P, I, D, D]
     lib.ers_gjk_code.restype = ctypes.c_int64
@@ -494,7 +494,7 @@ def body_codes(cover: Consts, bounds: Consts, scene: Consts, q: np.ndarray, rows
                base: np.ndarray, z: float, box: tuple[np.ndarray, np.ndarray], obstacle, n: int,
                C: np.ndarray | None = None, lo: np.ndarray | None = None, hi: np.ndarray | None = None,
                hull_group: np.ndarray | None = None, eps: float = 1e-6, solid: Consts | None = None,
-               hit_margin: float = 1e-5, hit_rows: tuple[np.ndarray, np.ndarray] | None = None,
+               hit_margin: float = 1e-5, hit_hulls: np.ndarray | None = None,
                ) -> tuple[np.ndarray, np.ndarray] | None:
     """The body check of configurations ``q[rows]`` (rad) against one padded box or upright cylinder, in
     one pass: ``(blocked, undecided)``, ``blocked`` (n,) bool the grasps (``owner``) with a sure
@@ -512,9 +512,9 @@ def body_codes(cover: Consts, bounds: Consts, scene: Consts, q: np.ndarray, rows
     known. ``solid``: :attr:`~ease_of_reach.arm.spheres.HullBounds.solid_consts` (or None): a solid hull
     that no separating axis of its polytope proves apart goes to GJK on the hull's own vertices, which
     proves it apart by more than ``eps`` or overlapping by more than ``hit_margin`` (m), or leaves it to
-    coal: coal's verdict either way, far fewer rows left to it. ``hit_rows``: two (n,) int64 arrays (or
-    None), written for each grasp blocked here: the row of its sure collision and the hull that showed
-    it (tried from the hand back). None without the compiled kernels (the caller runs the three)."""
+    coal: coal's verdict either way, far fewer rows left to it. ``hit_hulls``: an (n,) int64 array (or
+    None), written for each grasp blocked here: the hull that showed its sure collision (tried from the
+    hand back). None without the compiled kernels (the caller runs the three)."""
     axes, points, oMi0, sjoint, scentre, radius, groups, dref = cover.arrays
     if _LIB is None or len(axes) + 1 > 64 or len(groups) > 256 or len(sjoint) > 1024 or len(bounds.arrays[0]) > 64:
         return None
@@ -550,17 +550,16 @@ def body_codes(cover: Consts, bounds: Consts, scene: Consts, q: np.ndarray, rows
                         len(ljoint), qj, ql, len(D), qD, qh, qv, qvo, qb, qi, qio, int(kind), _ptr(Ro), _ptr(po),
                         _ptr(half), float(eps), None if hull_group is None else _ptr(hull_group), _ptr(blocked),
                         _ptr(undecided), _ptr(count), *(solid.ptrs if solid is not None else (None,) * 4),
-                        float(hit_margin), *(_hit_ptrs(hit_rows, n) if hit_rows is not None else (None, None)))
+                        float(hit_margin), None if hit_hulls is None else _hit_ptr(hit_hulls, n))
     return blocked.view(bool), undecided[:int(count[0])]
 
 
-def _hit_ptrs(hit_rows, n: int):
-    """The addresses of :func:`body_codes`' ``hit_rows`` (two writable (n,) int64 arrays)."""
-    for a in hit_rows:
-        if not (isinstance(a, np.ndarray) and a.dtype == np.int64 and a.flags.c_contiguous and a.flags.writeable
-                and a.shape == (n,)):
-            raise ValueError(f"hit_rows: two writable contiguous int64 arrays of shape ({n},)")
-    return tuple(_ptr(a) for a in hit_rows)
+def _hit_ptr(a, n: int):
+    """The address of :func:`body_codes`' ``hit_hulls`` (a writable (n,) int64 array)."""
+    if not (isinstance(a, np.ndarray) and a.dtype == np.int64 and a.flags.c_contiguous and a.flags.writeable
+            and a.shape == (n,)):
+        raise ValueError(f"hit_hulls: a writable contiguous int64 array of shape ({n},)")
+    return _ptr(a)
 
 
 def gjk_code(points: np.ndarray, neighbour_offset: np.ndarray, neighbours: np.ndarray, pc, A, half, kind: int,

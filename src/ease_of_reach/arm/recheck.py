@@ -222,15 +222,14 @@ class Recheck:
 
     def blocked(self, probes, motions: Motions, options: RecheckOptions = CONFIGURATIONS,
                 need: np.ndarray | None = None, swept=None,
-                hit_rows: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+                hit_hulls: np.ndarray | None = None) -> np.ndarray:
         """(M,) bool: the motions some probe of ``probes`` meets (coal's verdict), among ``need`` (M,)
         bool (default all; the others are False). Probes are tried in order, each only on the motions
         no probe before it blocks. ``swept``: the sphere scene of every probe's objects for the swept
         test (:class:`~ease_of_reach.arm.spheres.SphereScene` in the probes' frame; default built here),
-        read only with ``options.max_joint_step``. ``hit_rows``: two (M,) int64 arrays (or None) where
-        the compiled pass writes, for each motion it proves blocked, the row of that configuration and
-        the hull that showed it (:func:`~ease_of_reach.arm.kernels.body_codes`; the estimate reads the
-        hand's from them, :meth:`~ease_of_reach.blocking.body.GraspBodies._hand_verdicts`)."""
+        read only with ``options.max_joint_step``. ``hit_hulls``: an (M,) int64 array (or None) where
+        the compiled pass writes, for each motion it proves blocked, the hull that showed it
+        (:func:`~ease_of_reach.arm.kernels.body_codes`; the estimate reads the hand's from it, :meth:`~ease_of_reach.blocking.body.GraspBodies._hand_verdicts`)."""
         M = len(motions)
         out = np.zeros(M, dtype=bool)
         live = np.ones(M, dtype=bool) if need is None else np.asarray(need, dtype=bool)
@@ -248,7 +247,7 @@ class Recheck:
             rows = np.flatnonzero(live[owner] if k == 0 else live[owner] & ~out[owner])
             if not len(rows):
                 break
-            out |= self.configurations_hit(p, motions, rows, hit_rows)
+            out |= self.configurations_hit(p, motions, rows, hit_hulls)
         if options.max_joint_step is None or motions.steps is None:
             return out
         seg = np.flatnonzero(motions.steps & live[owner] & ~out[owner])
@@ -269,12 +268,12 @@ class Recheck:
                                         self.cover.joint)
 
     def configurations_hit(self, probe: Probe, motions: Motions, rows: np.ndarray,
-                           hit_rows: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+                           hit_hulls: np.ndarray | None = None) -> np.ndarray:
         """(M,) bool: the motions whose configurations ``rows`` (indices into ``motions.q``, in runs of
         one motion each) ``probe`` meets at some configuration: coal's verdict on those the spheres and
         the hulls' bounds cannot decide. The compiled pass (:func:`~ease_of_reach.arm.kernels.body_codes`)
         decides what it can (GJK on the solid hulls included); without it (or for a probe that is not one
-        box or cylinder) the three tests run one after the other. ``hit_rows``: as :meth:`blocked`'s."""
+        box or cylinder) the three tests run one after the other. ``hit_hulls``: as :meth:`blocked`'s."""
         from . import kernels
 
         M = len(motions)
@@ -284,7 +283,7 @@ class Recheck:
             got = kernels.body_codes(self.cover.consts, self.hull_bounds.consts, probe.spheres.consts, q, rows, owner,
                                      base, z, (probe.lo, probe.hi), probe.prim, M, C=motions.C, lo=motions.lo,
                                      hi=motions.hi, hull_group=self.hull_group, solid=self.hull_bounds.solid_consts,
-                                     hit_rows=hit_rows)
+                                     hit_hulls=hit_hulls)
         if got is not None:
             out, flagged = got
         else:  # the boxes, the spheres, then the hulls' bounds (a sure collision blocks its motion)

@@ -59,7 +59,7 @@ from ..memo import Memo
 RECHECK = CONFIGURATIONS
 
 #: Largest number of obstacles' masks a :class:`GraspBodies` keeps (:meth:`GraspBodies.blocked`; with the
-#: alternatives and the homes about 23 kB each for the JACO, so at most about 96 MB). More than a
+#: alternatives, the homes and the hand's verdicts about 26 kB each for the JACO, so at most about 106 MB). More than a
 #: dataset's samples (1300 for the JACO), so that a pass over a dataset finds every sample's kept.
 OBSTACLE_CACHE = 4096
 
@@ -261,10 +261,7 @@ class GraspBodies:
             todo = ~entry[1][cand] & (twin >= 0)
             if not todo.any():
                 continue
-            e = twin[todo]
-            hull = entry[7][e]
-            sure = (entry[6][e] >= 0) & self._hand_hull[np.maximum(hull, 0)] & (hull >= 0)
-            a = cand[todo][sure]
+            a = cand[todo][entry[6][twin[todo]]]
             entry[2][a] = True
             entry[1][a] = True
 
@@ -320,8 +317,8 @@ class GraspBodies:
     def _entry(self, o, cup_xy) -> list:
         """Obstacle ``o``'s cache entry, filled as verdicts are needed: [first-tier verdicts (E,), which
         alternatives are checked (A,), their verdicts (A,), the home branches' verdicts (H,) or None, which
-        first-tier grasps are checked (E,), which home branches are checked (H,) or None, the row of each
-        first-tier grasp's sure collision (E,) and the hull that showed it (E,), -1 where none is known]. A verdict is
+        first-tier grasps are checked (E,), which home branches are checked (H,) or None, the first-tier
+        grasps a hand hull surely meets (E,; :meth:`_hand_verdicts`)]. A verdict is
         True only where checked: a grasp that another obstacle of the scene blocks is not checked against
         this one until a scene without that obstacle needs it (the same masks, less work)."""
         rel = self._relative(o, cup_xy)
@@ -332,8 +329,7 @@ class GraspBodies:
             E, h = len(self.group), self.homes
             got = [np.zeros(E, dtype=bool), np.zeros(n, dtype=bool), np.zeros(n, dtype=bool),
                    None if h is None else np.zeros(len(h.q), dtype=bool), np.zeros(E, dtype=bool),
-                   None if h is None else np.zeros(len(h.q), dtype=bool), np.full(E, -1, dtype=np.int64),
-                   np.full(E, -1, dtype=np.int64)]
+                   None if h is None else np.zeros(len(h.q), dtype=bool), np.zeros(E, dtype=bool)]
             self.memo.put("obstacle", key, got)
         return got
 
@@ -342,8 +338,10 @@ class GraspBodies:
         cup-relative obstacle ``rel``, where not yet checked."""
         need = need & ~entry[4]
         if need.any():
+            hull = np.full(len(self.group), -1, dtype=np.int64)  # the hull of each sure collision found now
             entry[0][need] = self.recheck.blocked([self._probe(rel)], self.motions, self.recheck_options, need,
-                                                  hit_rows=(entry[6], entry[7]))[need]
+                                                  hit_hulls=hull)[need]
+            entry[6] |= (hull >= 0) & self._hand_hull[np.maximum(hull, 0)]
             entry[4][need] = True
 
     @functools.cached_property
