@@ -389,7 +389,7 @@ class CellEvaluator:
             reached = self.ik.solve(T_base, q_ref=home).ok.any(axis=-1)
         return len({k for c, (k, _) in enumerate(self.columns) if reached[c]})
 
-    #: bytes of IK answers a process keeps (:meth:`_solve_columns`), for all its evaluators together
+    #: bytes of IK answers a process keeps for one loaded arm (:meth:`_solve_columns`), all its evaluators together
     IK_MEMO_BYTES = 96 * 2 ** 20
 
     def _solve_columns(self, T_base: np.ndarray, q_ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
