@@ -388,3 +388,40 @@ def test_a_changed_file_is_not_taken_for_the_old_one(files, tmp_path):
     sc2 = make_scene([{**mesh_ob(files), "file": str(path)}], GRID)
     assert sc2.to_dict() == sc.to_dict()  # the same fields ...
     assert sc2.file_hashes() != h1 and cell_work(sc2, ExactOptions()).token() != t1  # ... not the same scene
+
+
+# -- the voxels' arithmetic ------------------------------------------------------------------------
+
+
+def test_unique_rows_is_numpys_unique_along_rows():
+    rng = np.random.default_rng(3)
+    for n, d, r in [(1, 3, 5), (50, 3, 2), (4000, 3, 40), (3000, 2, 1000), (200, 1, 7), (500, 4, 3)]:
+        x = rng.integers(-r, r, (n, d))
+        want, want_inv = np.unique(x, axis=0, return_inverse=True)
+        got, got_inv = shapes.unique_rows(x, return_inverse=True)
+        assert got.dtype == np.int64 and np.array_equal(got, want) and np.array_equal(got_inv, want_inv.reshape(-1))
+        assert np.array_equal(shapes.unique_rows(x), want)
+    huge = np.array([[2**62, 0], [-(2**62), 1], [2**62, 0]])  # a span beyond one int64: NumPy's own
+    assert np.array_equal(shapes.unique_rows(huge), np.unique(huge, axis=0))
+
+
+def _inflate_point_by_point(points, resolution, padding):
+    """Every point against every cube within ceil(padding / resolution) voxels of its own: the definition."""
+    k = int(np.ceil(padding / resolution - 1e-9))
+    r = np.arange(-k, k + 1)
+    offs = np.stack(np.meshgrid(r, r, r, indexing="ij"), axis=-1).reshape(-1, 3)
+    cand = np.floor(points / resolution).astype(np.int64)[:, None, :] + offs[None, :, :]
+    lo = cand * resolution
+    gap = np.maximum(np.maximum(lo - points[:, None, :], points[:, None, :] - (lo + resolution)), 0.0)
+    return np.unique(cand[(gap * gap).sum(axis=2) <= padding * padding], axis=0)
+
+
+def test_inflate_keeps_exactly_the_voxels_within_the_padding_of_a_point():
+    rng = np.random.default_rng(4)
+    clouds = [rng.uniform(-0.1, 0.1, (800, 3)), (rng.integers(-8, 8, (300, 3)) + 0.5) * 0.01,  # voxel centres
+              rng.integers(-8, 8, (300, 3)) * 0.01]  # voxel corners: on the cubes' faces
+    for pts in clouds:
+        for res, pad in [(0.01, 0.01), (0.01, 0.02), (0.01, 0.0123), (0.01, 0.005 * np.sqrt(3)), (0.02, 0.01),
+                         (0.005, 0.013)]:
+            got = shapes.inflate(pts, shapes.voxel_keys(pts, res), res, pad)
+            assert np.array_equal(got, _inflate_point_by_point(pts, res, pad)), (res, pad)

@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ErsError
-from .shapes import ShapeFileError, _oriented_rect, box_proxy, read_points
+from .shapes import ShapeFileError, _oriented_rect, box_proxy, read_points, unique_rows
 
 __all__ = ["ScanOptions", "ScanResult", "sample_scan", "scene_from_points", "write_scan_scene"]
 
@@ -160,8 +160,7 @@ def scene_from_points(points: np.ndarray, target_xy=None, obstacles: str = "poin
     # keep what stands over the table's seen extent (plus the gap): not the wall behind it
     lo, hi = table_xy.min(axis=0) - o.cluster_gap, table_xy.max(axis=0) + o.cluster_gap
     above = above[np.all((above[:, :2] >= lo) & (above[:, :2] <= hi), axis=1)]
-    keys, own = np.unique(np.floor(above / o.resolution).astype(np.int64), axis=0, return_inverse=True)
-    own = own.reshape(-1)  # each point's voxel
+    keys, own = unique_rows(np.floor(above / o.resolution).astype(np.int64), return_inverse=True)  # own: each point's voxel
     vox = (keys + 0.5) * o.resolution
     if len(vox) < o.min_cluster_points:
         raise ScanError(f"{source}: nothing stands on the table (only {len(vox)} voxels above it)")

@@ -44,6 +44,7 @@ __all__ = [
     "mesh_geometry",
     "points_geometry",
     "read_points",
+    "unique_rows",
 ]
 
 #: Files larger than this are refused before they are read (m of memory would follow): 512 MB, about
@@ -372,9 +373,46 @@ def read_points(path: str | os.PathLike[str]) -> np.ndarray:
     return arr[finite]  # a depth camera's invalid returns (NaN) are dropped
 
 
+def unique_rows(rows: np.ndarray, return_inverse: bool = False):
+    """``np.unique(rows, axis=0)`` (and its ``return_inverse``) of integer rows (n, d): the same sorted
+    rows, each row packed into one int64 and sorted as such (tens of times faster than NumPy's
+    ``unique`` along an axis, or its hash table for many distinct values); NumPy's own where the rows'
+    span does not fit an int64."""
+    a = np.asarray(rows)
+    if a.ndim != 2 or a.dtype.kind != "i" or len(a) == 0 or a.shape[1] == 0:
+        return np.unique(a, axis=0, return_inverse=return_inverse)
+    a = a.astype(np.int64, copy=False)
+    lo, hi = a.min(axis=0), a.max(axis=0)
+    if float(np.prod(hi.astype(float) - lo.astype(float) + 1.0)) >= 2.0**62:
+        return np.unique(a, axis=0, return_inverse=return_inverse)
+    span = hi - lo + 1
+    key = a[:, 0] - lo[0]
+    for j in range(1, a.shape[1]):
+        key = key * span[j] + (a[:, j] - lo[j])
+    if return_inverse:
+        order = np.argsort(key, kind="stable")
+        key = key[order]
+    else:
+        key = np.sort(key)
+    first = np.empty(len(key), dtype=bool)
+    first[0] = True
+    np.not_equal(key[1:], key[:-1], out=first[1:])
+    u = key[first]
+    out = np.empty((len(u), a.shape[1]), dtype=np.int64)
+    for j in range(a.shape[1] - 1, 0, -1):
+        u, out[:, j] = np.divmod(u, span[j])
+        out[:, j] += lo[j]
+    out[:, 0] = u + lo[0]
+    if not return_inverse:
+        return out
+    inverse = np.empty(len(a), dtype=np.intp)
+    inverse[order] = np.cumsum(first) - 1
+    return out, inverse
+
+
 def voxel_keys(points: np.ndarray, resolution: float) -> np.ndarray:
     """The distinct voxels (k, 3) int64 of size ``resolution`` m holding ``points`` (n, 3)."""
-    return np.unique(np.floor(points / resolution).astype(np.int64), axis=0)
+    return unique_rows(np.floor(points / resolution).astype(np.int64))
 
 
 def dilate(keys: np.ndarray, k: int) -> np.ndarray:
@@ -383,7 +421,7 @@ def dilate(keys: np.ndarray, k: int) -> np.ndarray:
         return keys
     r = np.arange(-k, k + 1)
     offs = np.stack(np.meshgrid(r, r, r, indexing="ij"), axis=-1).reshape(-1, 3)
-    return np.unique((keys[:, None, :] + offs[None, :, :]).reshape(-1, 3), axis=0)
+    return unique_rows((keys[:, None, :] + offs[None, :, :]).reshape(-1, 3))
 
 
 def inflate(points: np.ndarray, keys: np.ndarray, resolution: float, padding: float) -> np.ndarray:
@@ -393,25 +431,38 @@ def inflate(points: np.ndarray, keys: np.ndarray, resolution: float, padding: fl
     A voxel is kept when its cube's distance to some point is at most ``padding``: the union of the
     points' padding balls is inside the kept voxels, and a kept voxel reaches at most one voxel
     diagonal beyond it (against two voxels along each axis for a plain dilation of the voxels).
+    An offset from a point's own voxel whose cube is within the padding of every place in that voxel
+    is taken for each occupied voxel at once; one beyond the padding from every place is never taken;
+    only those between are tested point by point.
     """
     if padding <= 0:
         return keys
     k = int(math.ceil(padding / resolution - 1e-9))
     r = np.arange(-k, k + 1)
     offs = np.stack(np.meshgrid(r, r, r, indexing="ij"), axis=-1).reshape(-1, 3)
-    out = [keys]
-    # each point's own voxel, then its neighbours whose cube is within padding of it (in chunks of
-    # about 4 million candidates: bounded memory at any resolution)
+    # per axis, a point of its own voxel is 0 .. |o| voxels from the cube at offset o (|o| - 1 .. |o|
+    # for o != 0); the margin keeps the two sure classes clear of the test's rounding
+    far = (np.abs(offs) * resolution) ** 2
+    near_ = (np.maximum(np.abs(offs) - 1, 0) * resolution) ** 2
+    pad2 = padding * padding
+    sure = far.sum(axis=1) <= pad2 * (1.0 - 1e-9)
+    test = ~sure & (near_.sum(axis=1) <= pad2 * (1.0 + 1e-9))
     pk = np.floor(points / resolution).astype(np.int64)
-    chunk = max(1, 4_000_000 // len(offs))
-    for a in range(0, len(points), chunk):
-        p, base = points[a:a + chunk], pk[a:a + chunk]
-        cand = base[:, None, :] + offs[None, :, :]  # (n, m, 3)
-        lo = cand * resolution
-        gap = np.maximum(np.maximum(lo - p[:, None, :], p[:, None, :] - (lo + resolution)), 0.0)
-        near = (gap * gap).sum(axis=2) <= padding * padding
-        out.append(np.unique(cand[near], axis=0))
-    return np.unique(np.concatenate(out), axis=0)
+    own = unique_rows(pk)
+    out = [keys, (own[:, None, :] + offs[sure][None, :, :]).reshape(-1, 3)]
+    # the offsets between: each point against each of their cubes (in chunks of about 4 million
+    # candidates: bounded memory at any resolution)
+    offs = offs[test]
+    if len(offs):
+        chunk = max(1, 4_000_000 // len(offs))
+        for a in range(0, len(points), chunk):
+            p, base = points[a:a + chunk], pk[a:a + chunk]
+            cand = base[:, None, :] + offs[None, :, :]  # (n, m, 3)
+            lo = cand * resolution
+            gap = np.maximum(np.maximum(lo - p[:, None, :], p[:, None, :] - (lo + resolution)), 0.0)
+            near = (gap * gap).sum(axis=2) <= pad2
+            out.append(cand[near])
+    return unique_rows(np.concatenate(out))
 
 
 @dataclass(frozen=True, eq=False)
