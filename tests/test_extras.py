@@ -44,6 +44,21 @@ def test_the_demo_runs_without_any_extra(tmp_path):
     assert (tmp_path / "out" / "place.json").is_file()
 
 
+def test_a_scan_becomes_a_scene_without_scikit_learn(tmp_path):
+    """`ers scene-from-points` with sklearn unimportable (its RANSAC and DBSCAN are the package's own)."""
+    import trimesh
+
+    from ease_of_reach.scan import sample_scan
+    from ease_of_reach.scene import load_default_scene
+
+    trimesh.PointCloud(sample_scan(load_default_scene(), spacing=0.01, seed=1)).export(tmp_path / "scan.ply")
+    code = BLOCK + "from ease_of_reach.cli import main; sys.exit(main(sys.argv[1:]))"
+    r = subprocess.run([sys.executable, "-c", code, "scene-from-points", str(tmp_path / "scan.ply"), "--target", "0,0",
+                        "--out", str(tmp_path / "scene.yaml")], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert "target: radius 0.04" in r.stdout and (tmp_path / "scene.yaml").is_file()
+
+
 @pytest.mark.parametrize("argv, extra", [
     (["view", "default", "--no-block", "--duration", "0.1"], "view"),
     (["dataset", "--samples", "2", "--cells", "2", "--scheduler", "local", "--out", "{out}"], "cluster"),

@@ -95,7 +95,6 @@ def _run(argv: list[str], workdir: Path, monkeypatch, capsys) -> None:
 
 
 def test_the_readmes_fast_commands_run(workdir, monkeypatch, capsys, tmp_path):
-    pytest.importorskip("sklearn")  # scene-from-points: the scan extra
     ran = []
     for argv in readme_commands():
         if argv[0] in SLOW:

@@ -11,12 +11,12 @@ import yaml
 
 from ease_of_reach.cli import main
 from ease_of_reach.exact import compute_exact
+from ease_of_reach import scan
 from ease_of_reach.scan import ScanError, sample_scan, scene_from_points
+from ease_of_reach.shapes import unique_rows
 from ease_of_reach.scene import load_default_scene, load_scene, scene_from_dict
 
 from conftest import FAST, SEED
-
-pytest.importorskip("sklearn")  # the scan extra (installed by make and CI)
 
 
 @pytest.fixture(scope="module")
@@ -132,3 +132,37 @@ def test_collinear_cluster_is_a_thin_box_not_a_traceback():
 
     centre, size, yaw = _oriented_rect(np.array([[0.005, 0.005], [0.005, 0.005], [0.015, 0.015]]))
     assert np.allclose(centre, [0.01, 0.01]) and size[0] == pytest.approx(np.sqrt(2) * 0.01) and size[1] == 1e-3
+
+
+def test_ransac_and_dbscan_are_scikit_learns(default_scan):
+    """The NumPy RANSAC and DBSCAN give scikit-learn's plane, inliers and labels bit for bit (on the
+    scan, and on small random sets that reach its other ways of drawing samples)."""
+    sk = pytest.importorskip("sklearn")  # only this comparison needs it
+    from sklearn.cluster import DBSCAN
+    from sklearn.linear_model import LinearRegression, RANSACRegressor
+
+    assert sk.__version__
+    _, pts = default_scan
+    rng = np.random.default_rng(SEED)
+    sets = [(np.ascontiguousarray(pts[:, :2]), pts[:, 2])]
+    for n in (12, 40, 299, 2000):  # reservoir sampling, a permutation, then tracking selection
+        xy = rng.uniform(-1, 1, (n, 2))
+        z = 0.1 * xy[:, 0] + rng.normal(0, 0.005, n)
+        out = rng.random(n) < 0.4
+        z[out] += rng.uniform(-0.5, 0.5, int(out.sum()))
+        sets.append((xy, z))
+    for xy, z in sets:
+        for seed in (0, 3):
+            want = RANSACRegressor(LinearRegression(), residual_threshold=0.01, random_state=seed,
+                                   max_trials=200).fit(xy, z)
+            coef, c, mask = scan._ransac_plane(xy, z, 0.01, seed)
+            assert np.array_equal(coef, want.estimator_.coef_) and c == want.estimator_.intercept_
+            assert np.array_equal(mask, want.inlier_mask_)
+    above = pts[pts[:, 2] > 0.76]
+    for res, eps in [(0.01, 0.025), (0.02, 0.036), (0.0125, 0.025), (0.01, 0.02)]:  # the last two: ties at eps
+        keys = unique_rows(np.floor(above / res).astype(np.int64))
+        want = DBSCAN(eps=eps, min_samples=3).fit((keys + 0.5) * res).labels_
+        assert np.array_equal(scan._dbscan_voxels(keys, res, eps, 3), want)
+    keys = unique_rows(rng.integers(0, 12, (300, 3)))  # dense and sparse parts, border points
+    want = DBSCAN(eps=0.025, min_samples=3).fit((keys + 0.5) * 0.01).labels_
+    assert np.array_equal(scan._dbscan_voxels(keys, 0.01, 0.025, 3), want)

@@ -391,8 +391,7 @@ def _add_scene_from_points(sub) -> None:
         description="Fit the table plane (RANSAC), cluster what stands on it (DBSCAN), take the target (the "
         "object nearest --target, else the tallest cylinder-like one) and turn the rest into obstacles: the "
         "cloud itself (a points obstacle, its points written to OUT's stem + '-obstacles.ply') or one box per "
-        "object. Points in the world frame (z up, metres). Check the result with `ers view OUT`. Needs the "
-        "scan extra (scikit-learn).")
+        "object. Points in the world frame (z up, metres). Check the result with `ers view OUT`.")
     sp.add_argument("scan", metavar="SCAN", type=Path, help="the point cloud (.ply or .pcd)")
     _out(sp, "the scene file to write (.yaml, or .json)", metavar="SCENE.yaml")
     sp.add_argument("--target", type=_xy, default=None, metavar="X,Y",

@@ -1,14 +1,17 @@
 """A point cloud of a table with things on it, turned into a scene (``ers scene-from-points``).
 
-The steps, each with the field's tool (scikit-learn, the optional ``scan`` extra):
+The steps, each the field's algorithm as scikit-learn implements it, written here in NumPy (the same
+random draws, the same results; importing scikit-learn took about a second, most of a scan's time):
 
 1. **The table**: the highest horizontal plane of the cloud, found by RANSAC (scikit-learn's
-   ``RANSACRegressor`` fitting z = a·x + b·y + c, inliers within ``plane_tolerance``). Up to three planes
+   ``RANSACRegressor`` of a ``LinearRegression`` z = a·x + b·y + c, inliers within ``plane_tolerance``:
+   :func:`_ransac_plane`). Up to three planes
    are fitted in turn (a floor, a seat, the table), each with at least ``min_plane_fraction`` of the
    points and tilted less than ``max_tilt``; the highest is the table. Its height is the inliers'
    median z, its footprint the smallest rectangle around the inliers (what the camera saw of it).
 2. **The objects**: the points above the table top (by more than ``above``) are clustered by DBSCAN
-   (scikit-learn; neighbours within ``cluster_gap``), after a voxel downsample to ``resolution``.
+   (scikit-learn's ``DBSCAN``: :func:`_dbscan_voxels`; neighbours within ``cluster_gap``), after a
+   voxel downsample to ``resolution``.
 3. **The target**: the cluster nearest ``target_xy`` if given (within ``target_reach``), else the tallest
    cylinder-like one (a circle fits its side wall's points: RMS residual under 8 % of the radius, where
    a square's is 10 % and a 4 cm cup's under 2 mm of noise 5 %; footprint
@@ -72,18 +75,90 @@ class ScanResult:
     obstacle_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  #: (n, 3) m
 
 
-def _sklearn():
-    try:
-        from sklearn.cluster import DBSCAN
-        from sklearn.linear_model import LinearRegression, RANSACRegressor
-    except ImportError:  # pragma: no cover - the extra is installed by make test and CI
-        raise ScanError("ers scene-from-points needs scikit-learn: pip install 'ease_of_reach[scan]' (make test installs it)") from None
-    return DBSCAN, LinearRegression, RANSACRegressor
+def _sample3(rng: np.random.RandomState, n: int) -> np.ndarray:
+    """Three distinct indices of ``range(n)`` drawn as scikit-learn's ``sample_without_replacement``
+    (method ``auto``) draws them from ``rng``: the same random stream, so the same RANSAC trials."""
+    ratio = 3.0 / n
+    if 0.01 < ratio < 0.99:
+        return rng.permutation(n)[:3]
+    if ratio < 0.2:  # tracking selection
+        out, seen = [], set()
+        for _ in range(3):
+            j = rng.randint(n)
+            while j in seen:
+                j = rng.randint(n)
+            seen.add(j)
+            out.append(j)
+        return np.asarray(out)
+    out = np.arange(3)  # reservoir sampling
+    for i in range(3, n):
+        j = rng.randint(0, i + 1)
+        if j < 3:
+            out[j] = i
+    return out
+
+
+def _plane_fit(xy: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, float]:
+    """Least squares z = a·x + b·y + c: ((a, b), c), computed as scikit-learn's ``LinearRegression``
+    computes it (centred, LAPACK's ``gelsd`` with its cut-off 1e-6)."""
+    xy_mean, z_mean = xy.mean(axis=0), z.mean()
+    coef = np.linalg.lstsq(xy - xy_mean, z - z_mean, rcond=1e-6)[0]
+    return coef, float(z_mean - xy_mean @ coef)
+
+
+def _r2(z: np.ndarray, pred: np.ndarray) -> float:
+    """The coefficient of determination (scikit-learn's ``r2_score``: 1 where both sums are 0, 0 where
+    only the total is, NaN for fewer than two points)."""
+    if len(z) < 2:
+        return float("nan")
+    num = float(((z - pred) ** 2).sum())
+    den = float(((z - z.mean()) ** 2).sum())
+    if den != 0.0:
+        return 1.0 - num / den
+    return 1.0 if num == 0.0 else 0.0
+
+
+def _ransac_plane(xy: np.ndarray, z: np.ndarray, threshold: float, seed: int,
+                  max_trials: int = 200, stop_probability: float = 0.99) -> tuple[np.ndarray, float, np.ndarray]:
+    """RANSAC of the plane z = a·x + b·y + c through ``xy`` (n, 2), ``z`` (n,) (m): ((a, b), c) fitted to
+    the largest consensus set (residual <= ``threshold`` m; ties to the better R²), and that set's mask.
+
+    The algorithm of scikit-learn's ``RANSACRegressor(LinearRegression(), residual_threshold=threshold,
+    random_state=seed, max_trials=max_trials)`` step by step (its random draws, its dynamic number of
+    trials, its tie rule), so a scan gives the plane it gave there, without importing scikit-learn (a
+    second of a scan's time). Raises ``ValueError`` when no trial has a consensus set.
+    """
+    rng = np.random.RandomState(seed)
+    n = len(z)
+    if n < 3:
+        raise ValueError("RANSAC needs 3 points")
+    best_n, best_score, best_mask = 1, -np.inf, None
+    trials, limit = 0, max_trials
+    eps = np.spacing(1)
+    while trials < limit:
+        trials += 1
+        idx = _sample3(rng, n)
+        coef, c = _plane_fit(xy[idx], z[idx])
+        mask = np.abs(z - (xy @ coef + c)) <= threshold
+        k = int(mask.sum())
+        if k < best_n:
+            continue
+        score = _r2(z[mask], xy[mask] @ coef + c)
+        if k == best_n and score < best_score:
+            continue
+        best_n, best_score, best_mask = k, score, mask
+        nom = max(eps, 1 - stop_probability)
+        denom = max(eps, 1 - (k / float(n)) ** 3)
+        limit = min(limit, 0 if nom == 1 else (float("inf") if denom == 1 else
+                                               abs(float(np.ceil(np.log(nom) / np.log(denom))))))
+    if best_mask is None:
+        raise ValueError("RANSAC found no consensus set")
+    coef, c = _plane_fit(xy[best_mask], z[best_mask])
+    return coef, c, best_mask
 
 
 def _table_plane(points: np.ndarray, o: ScanOptions, source: str) -> tuple[float, np.ndarray]:
     """The table top's height (m) and its inliers' mask."""
-    _, LinearRegression, RANSACRegressor = _sklearn()
     n = len(points)
     remaining = np.ones(n, dtype=bool)
     planes = []
@@ -92,14 +167,12 @@ def _table_plane(points: np.ndarray, o: ScanOptions, source: str) -> tuple[float
         if len(idx) < max(10, o.min_plane_fraction * n):
             break
         sample = idx[:: max(1, len(idx) // 200_000)]
-        ransac = RANSACRegressor(LinearRegression(), residual_threshold=o.plane_tolerance,
-                                 random_state=o.seed, max_trials=200)
         try:
-            ransac.fit(points[sample, :2], points[sample, 2])
+            (a, b), c, _ = _ransac_plane(np.ascontiguousarray(points[sample, :2]), points[sample, 2],
+                                         o.plane_tolerance, o.seed)
         except ValueError:
             break
-        a, b = ransac.estimator_.coef_
-        resid = np.abs(ransac.predict(points[idx, :2]) - points[idx, 2])
+        resid = np.abs((points[idx, :2] @ np.array([a, b]) + c) - points[idx, 2])
         inl = idx[resid <= o.plane_tolerance]
         if len(inl) < o.min_plane_fraction * n:
             break
@@ -115,6 +188,65 @@ def _table_plane(points: np.ndarray, o: ScanOptions, source: str) -> tuple[float
     mask = np.zeros(n, dtype=bool)
     mask[inl] = True
     return h, mask
+
+
+def _dbscan_voxels(keys: np.ndarray, resolution: float, eps: float, min_samples: int) -> np.ndarray:
+    """DBSCAN's labels (-1 noise, else 0, 1, ... in the order of each cluster's first core point) of the
+    voxel centres ``(keys + 0.5) * resolution`` (m; ``keys`` (k, 3) int64, sorted and distinct as
+    :func:`~ease_of_reach.shapes.unique_rows` gives them): neighbours within ``eps`` m (the squared
+    distance summed over x, y, z as scikit-learn's KD-tree sums it), a core point has ``min_samples``
+    of them (itself included), a cluster is the core points joined through neighbours and the other
+    points next to them, a point next to two clusters in the first. scikit-learn's ``DBSCAN``
+    result, found through the voxels' integer offsets instead of a tree."""
+    k = len(keys)
+    if k == 0:
+        return np.zeros(0, dtype=np.intp)
+    centres = (keys + 0.5) * resolution
+    lo = keys.min(axis=0)
+    span = keys.max(axis=0) - lo + 1
+    m = int(math.ceil(eps / resolution))
+    span = span + 2 * m  # room for the offsets: a neighbour's key never wraps into another row
+    packed = (((keys[:, 0] - lo[0] + m) * span[1] + (keys[:, 1] - lo[1] + m)) * span[2] + (keys[:, 2] - lo[2] + m))
+    r = np.arange(-m, m + 1)
+    offs = np.stack(np.meshgrid(r, r, r, indexing="ij"), axis=-1).reshape(-1, 3)
+    step = np.abs(offs) * resolution  # the centres' distance along each axis
+    offs = offs[((step * step).sum(axis=1) <= eps * eps * (1 + 1e-9)) & np.any(offs != 0, axis=1)]
+    src, dst = [], []
+    for d in offs:
+        want = packed + (d[0] * span[1] + d[1]) * span[2] + d[2]
+        j = np.minimum(np.searchsorted(packed, want), k - 1)
+        hit = np.flatnonzero(packed[j] == want)
+        src.append(hit)
+        dst.append(j[hit])
+    src = np.concatenate(src)
+    dst = np.concatenate(dst)
+    diff = centres[src] - centres[dst]
+    rd = diff[:, 0] * diff[:, 0] + diff[:, 1] * diff[:, 1] + diff[:, 2] * diff[:, 2]
+    near = rd <= eps * eps
+    src, dst = src[near], dst[near]
+    core = np.bincount(src, minlength=k) + 1 >= min_samples
+    # the core points' components, each labelled by its smallest index (label propagation, halving)
+    both = core[src] & core[dst]
+    a, b = src[both], dst[both]
+    comp = np.arange(k)
+    while True:
+        low = comp.copy()
+        np.minimum.at(low, a, comp[b])
+        low = low[low]
+        if np.array_equal(low, comp):
+            break
+        comp = low
+    labels = np.full(k, -1, dtype=np.intp)
+    roots = np.unique(comp[core])  # ascending: a cluster's number is the order of its first core point
+    labels[core] = np.searchsorted(roots, comp[core])
+    # a border point (not core, next to a core point) joins the first cluster next to it
+    edge = core[dst] & ~core[src]
+    if edge.any():
+        border = np.full(k, np.iinfo(np.intp).max, dtype=np.intp)
+        np.minimum.at(border, src[edge], labels[dst[edge]])
+        hit = border < np.iinfo(np.intp).max
+        labels[hit] = border[hit]
+    return labels
 
 
 def _wall(points: np.ndarray, h: float) -> np.ndarray:
@@ -147,7 +279,6 @@ def scene_from_points(points: np.ndarray, target_xy=None, obstacles: str = "poin
 
     if obstacles not in ("points", "boxes"):
         raise ValueError(f"obstacles must be 'points' or 'boxes', not {obstacles!r}")
-    DBSCAN, _, _ = _sklearn()
     o = options
     pts = np.asarray(points, dtype=float).reshape(-1, 3)
     if len(pts) < 10:
@@ -165,7 +296,7 @@ def scene_from_points(points: np.ndarray, target_xy=None, obstacles: str = "poin
     if len(vox) < o.min_cluster_points:
         raise ScanError(f"{source}: nothing stands on the table (only {len(vox)} voxels above it)")
     # neighbours within the gap, and at least a voxel's diagonal (coarse voxels must still touch)
-    labels = DBSCAN(eps=max(o.cluster_gap, 1.8 * o.resolution), min_samples=3).fit(vox).labels_
+    labels = _dbscan_voxels(keys, o.resolution, max(o.cluster_gap, 1.8 * o.resolution), 3)
     clusters = [np.flatnonzero(labels == k) for k in range(labels.max() + 1)]
     clusters = [c for c in clusters if len(c) >= o.min_cluster_points]
     if not clusters:
