@@ -425,3 +425,43 @@ def test_inflate_keeps_exactly_the_voxels_within_the_padding_of_a_point():
                          (0.005, 0.013)]:
             got = shapes.inflate(pts, shapes.voxel_keys(pts, res), res, pad)
             assert np.array_equal(got, _inflate_point_by_point(pts, res, pad)), (res, pad)
+
+
+def test_binary_ply_read_directly_as_trimesh_reads_it(tmp_path):
+    rng = np.random.default_rng(5)
+    pts = rng.normal(size=(700, 3))
+    trimesh.PointCloud(pts).export(tmp_path / "cloud.ply")
+    trimesh.PointCloud(pts, colors=rng.integers(0, 255, (700, 4)).astype(np.uint8)).export(tmp_path / "colours.ply")
+    trimesh.creation.icosphere().export(tmp_path / "mesh.ply")  # vertices, then faces
+    v = np.zeros(300, dtype=[("i", ">f4"), ("x", ">f8"), ("y", ">f8"), ("z", ">f8"), ("ring", ">u2")])
+    v["x"], v["y"], v["z"] = rng.normal(size=(3, 300))
+    (tmp_path / "big.ply").write_bytes(b"ply\nformat binary_big_endian 1.0\nelement vertex 300\nproperty float i\n"
+                                       b"property double x\nproperty double y\nproperty double z\n"
+                                       b"property ushort ring\nend_header\n" + v.tobytes())
+    for name in ("cloud", "colours", "mesh", "big"):
+        path = tmp_path / f"{name}.ply"
+        assert shapes._binary_ply_vertices(str(path)) is not None, name  # the direct reader took it
+        want = np.asarray(trimesh.load(path, process=False).vertices, dtype=float)
+        assert np.array_equal(shapes.read_points(path), want), name
+    trimesh.PointCloud(pts).export(tmp_path / "ascii.ply", encoding="ascii")  # trimesh reads the rest
+    assert shapes._binary_ply_vertices(str(tmp_path / "ascii.ply")) is None
+    assert np.allclose(shapes.read_points(tmp_path / "ascii.ply"), pts)
+    shapes.write_ply_points(tmp_path / "ours.ply", pts)  # trimesh's layout, float32
+    assert np.array_equal(shapes.read_points(tmp_path / "ours.ply"), pts.astype(np.float32).astype(float))
+    assert np.array_equal(np.asarray(trimesh.load(tmp_path / "ours.ply").vertices), pts.astype(np.float32))
+    (tmp_path / "cut.ply").write_bytes((tmp_path / "cloud.ply").read_bytes()[:-10])
+    with pytest.raises(shapes.ShapeFileError, match="cannot read .*cut.ply as a PLY file"):
+        shapes.read_points(tmp_path / "cut.ply")
+
+
+def test_oriented_rectangle_is_trimeshs():
+    rng = np.random.default_rng(6)
+    for t in range(60):
+        n = int(rng.integers(3, 1500))
+        xy = ((rng.integers(0, 20, (n, 2)) + 0.5) * 0.01 if t % 3 == 0 else  # voxel centres: equal areas
+              rng.normal(size=(n, 2)) * rng.uniform(0.01, 1, 2) + rng.uniform(-1, 1, 2))
+        if np.ptp(xy, axis=0).min() < 1e-9:
+            continue
+        T, extents = trimesh.bounds.oriented_bounds_2D(xy)
+        mine_T, mine_extents = shapes._oriented_bounds_2d(xy)
+        assert np.array_equal(mine_T, T) and np.array_equal(mine_extents, extents)

@@ -419,16 +419,16 @@ def _write(result: ScanResult, out: Path, side: Path, paths: list[Path]) -> None
     """The scene (and its cloud) to temporary names, renamed once the scene validates."""
     import json
 
-    import trimesh
     import yaml
 
     from .fileio import atomic_paths
     from .scene import scene_from_dict
+    from .shapes import write_ply_points
 
     with atomic_paths(*paths) as tmps:
         data = result.scene
         if len(result.obstacle_points):
-            trimesh.PointCloud(result.obstacle_points).export(tmps[1], file_type="ply")
+            write_ply_points(tmps[1], result.obstacle_points)
             k = next(i for i, ob in enumerate(data["obstacles"]) if ob["shape"] == "points")
             checked = {**data, "obstacles": [*data["obstacles"][:k], {**data["obstacles"][k], "file": os.fspath(tmps[1])},
                                              *data["obstacles"][k + 1:]]}

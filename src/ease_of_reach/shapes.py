@@ -1,7 +1,8 @@
 """Obstacles read from files: triangle meshes and point clouds, and what each layer needs of them.
 
 A scene's ``mesh`` obstacle is a triangle mesh (STL, OBJ or PLY, read by trimesh) placed on the table
-top; a ``points`` obstacle is a point cloud (PLY by trimesh, PCD by pypcd4) given in the world frame,
+top; a ``points`` obstacle is a point cloud (PLY: a binary one read directly, any other by trimesh;
+PCD by pypcd4) given in the world frame,
 as a depth camera sees it. Each layer reads them as follows (docs/SCENES.md):
 
 * **The exact engine** checks a mesh as its **convex hull** (coal's ``Convex``), inflated by the
@@ -13,7 +14,7 @@ as a depth camera sees it. Each layer reads them as follows (docs/SCENES.md):
   never above the one of the surface the points were sampled from (where the samples are denser than
   the voxels), lower by at most the voxels' rounding (one voxel diagonal).
 * **The estimate** reads every obstacle as boxes: a mesh as the smallest rectangle around its
-  footprint (trimesh's ``oriented_bounds_2D``) times its height, a point cloud as one such box per
+  footprint (trimesh's ``oriented_bounds_2D``, written out here on scipy's qhull) times its height, a point cloud as one such box per
   cluster (26-connected components of its dilated voxels, scipy's ``ndimage.label``): what the learned
   terms were trained on (boxes), with their real size, height and yaw.
 * **Overlap checks and the wheelchair's footprint** use the same boxes, and for a point cloud against
@@ -45,6 +46,7 @@ __all__ = [
     "points_geometry",
     "read_points",
     "unique_rows",
+    "write_ply_points",
 ]
 
 #: Files larger than this are refused before they are read (m of memory would follow): 512 MB, about
@@ -243,15 +245,16 @@ def inflated_hull(vertices: np.ndarray, padding: float) -> tuple[np.ndarray, np.
 
 
 def _oriented_rect(xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-    """The smallest-area rectangle around points ``xy`` (n, 2): centre (2,), full sizes (2,), yaw (rad)."""
-    import trimesh
+    """The smallest-area rectangle around points ``xy`` (n, 2): centre (2,), full sizes (2,), yaw (rad).
 
+    trimesh's ``bounds.oriented_bounds_2D`` (its steps and arithmetic, on the same qhull hull), written
+    here so that a scan's commands need not import trimesh."""
     xy = np.asarray(xy, dtype=float)
     if len(xy) < 3 or np.ptp(xy, axis=0).min() < 1e-9:
         lo, hi = xy.min(axis=0), xy.max(axis=0)
         return 0.5 * (lo + hi), np.maximum(hi - lo, 1e-3), 0.0
     try:
-        T, extents = trimesh.bounds.oriented_bounds_2D(xy)
+        T, extents = _oriented_bounds_2d(xy)
     except Exception:  # collinear points (qhull cannot hull them): a thin rectangle along their line
         c = xy.mean(axis=0)
         _, _, vt = np.linalg.svd(xy - c, full_matrices=False)
@@ -264,6 +267,46 @@ def _oriented_rect(xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     centre = inv[:2, 2]
     yaw = float(math.atan2(inv[1, 0], inv[0, 0]))
     return _quarter(centre, np.maximum(np.asarray(extents, dtype=float), 1e-3), yaw)
+
+
+def _planar_matrix(offset=(0.0, 0.0), theta: float = 0.0) -> np.ndarray:
+    """trimesh's ``transformations.planar_matrix``: the 3 x 3 transform rotating by ``theta`` (rad) and
+    then moving by ``offset`` (m)."""
+    T = np.eye(3, dtype=np.float64)
+    s, c = np.sin(float(theta)), np.cos(float(theta))
+    T[0, :2] = [c, s]
+    T[1, :2] = [-s, c]
+    T[:2, 2] = np.asarray(offset, dtype=np.float64)
+    return T
+
+
+def _oriented_bounds_2d(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """trimesh 5.2's ``bounds.oriented_bounds_2D(points)`` (qhull options ``QbB``): the transform that
+    centres the smallest-area rectangle around ``points`` (n, 2) on the origin, and its sides."""
+    from scipy.spatial import ConvexHull
+
+    convex = ConvexHull(points, qhull_options="QbB")
+    hull_edges = convex.points[convex.simplices]
+    hull_points = convex.points[convex.vertices]
+    edge_vectors = hull_edges[:, 1] - hull_edges[:, 0]
+    edge_norm = np.sqrt(np.dot(edge_vectors**2, [1, 1]))
+    edge_nonzero = edge_norm > 1e-10
+    edge_vectors = edge_vectors[edge_nonzero] / edge_norm[edge_nonzero].reshape((-1, 1))
+    perp_vectors = np.fliplr(edge_vectors) * [-1.0, 1.0]
+    x = np.dot(edge_vectors, hull_points.T)
+    y = np.dot(perp_vectors, hull_points.T)
+    bounds = np.column_stack((x.min(axis=1), y.min(axis=1), x.max(axis=1), y.max(axis=1)))
+    extents = np.diff(bounds.reshape((-1, 2, 2)), axis=1).reshape((-1, 2))
+    area = np.prod(extents, axis=1)
+    area_min = area.argmin()
+    rectangle = extents[area_min]
+    offset = -bounds[area_min][:2] - (rectangle * 0.5)
+    theta = np.arctan2(*edge_vectors[area_min][::-1])
+    transform = _planar_matrix(offset, theta)
+    if rectangle[1] > rectangle[0]:
+        transform = np.dot(_planar_matrix(theta=np.pi / 2), transform)
+        rectangle = rectangle[::-1]
+    return transform, rectangle
 
 
 def _quarter(centre: np.ndarray, size: np.ndarray, yaw: float) -> tuple[np.ndarray, np.ndarray, float]:
@@ -352,16 +395,18 @@ def read_points(path: str | os.PathLike[str]) -> np.ndarray:
             raise ShapeFileError(f"{path}: its header counts {n_header:,} points (POINTS), its data holds "
                                  f"{len(arr.reshape(-1, 3)):,}: cut short or damaged")
     elif suffix == ".ply":
-        import trimesh
+        arr = _binary_ply_vertices(path)
+        if arr is None:  # ASCII, or a layout the direct reader does not take: trimesh
+            import trimesh
 
-        try:
-            loaded = trimesh.load(path, process=False)
-        except Exception as exc:
-            raise ShapeFileError(f"cannot read {path} as a PLY file ({type(exc).__name__}: {exc})".splitlines()[0]) from None
-        verts = getattr(loaded, "vertices", None)
-        if verts is None:
-            raise ShapeFileError(f"{path} has no vertices")
-        arr = np.asarray(verts, dtype=float)
+            try:
+                loaded = trimesh.load(path, process=False)
+            except Exception as exc:
+                raise ShapeFileError(f"cannot read {path} as a PLY file ({type(exc).__name__}: {exc})".splitlines()[0]) from None
+            verts = getattr(loaded, "vertices", None)
+            if verts is None:
+                raise ShapeFileError(f"{path} has no vertices")
+            arr = np.asarray(verts, dtype=float)
     else:
         raise ShapeFileError(f"{path}: a point cloud must be a .ply or .pcd file (got {suffix or 'no suffix'!r})")
     arr = arr.reshape(-1, 3)
@@ -408,6 +453,69 @@ def unique_rows(rows: np.ndarray, return_inverse: bool = False):
     inverse = np.empty(len(a), dtype=np.intp)
     inverse[order] = np.cumsum(first) - 1
     return out, inverse
+
+
+#: PLY's scalar types, as NumPy's (without the byte order).
+_PLY_TYPES = {"char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short": "i2", "int16": "i2",
+              "ushort": "u2", "uint16": "u2", "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
+              "float": "f4", "float32": "f4", "double": "f8", "float64": "f8"}
+
+
+def _binary_ply_vertices(path: str) -> np.ndarray | None:
+    """The x, y, z (n, 3) float64 of a binary PLY whose first element is its vertices with scalar
+    properties only (a depth camera's cloud, or what :func:`write_ply_points` writes), read directly
+    (trimesh's import costs a process a tenth of a second); None for any other file, which trimesh
+    reads (and names what is wrong with it)."""
+    with open(path, "rb") as f:
+        head = f.read(65536)
+        end = head.find(b"end_header")
+        if not head.startswith(b"ply") or end < 0:
+            return None
+        nl = head.find(b"\n", end)
+        if nl < 0:
+            return None
+        lines = head[:end].decode("ascii", "replace").splitlines()
+        order, fields, count, element = None, [], None, None
+        for line in lines[1:]:
+            words = line.split()
+            if not words or words[0] in ("comment", "obj_info"):
+                continue
+            if words[0] == "format" and len(words) >= 2:
+                order = {"binary_little_endian": "<", "binary_big_endian": ">"}.get(words[1])
+            elif words[0] == "element" and len(words) == 3:
+                if element is not None:
+                    break  # the vertices come first; what follows them (faces) is not read
+                element = words[1]
+                try:
+                    count = int(words[2])
+                except ValueError:
+                    return None
+            elif words[0] == "property" and element == "vertex":
+                if len(words) != 3 or words[1] not in _PLY_TYPES:
+                    return None  # a list property, or a type this reader does not know
+                fields.append((words[2], order + _PLY_TYPES[words[1]] if order else ""))
+        names = [n for n, _ in fields]
+        if (order is None or element != "vertex" or not count or count < 0 or len(set(names)) != len(names)
+                or not {"x", "y", "z"} <= set(names)):
+            return None
+        dtype = np.dtype(fields)
+        f.seek(nl + 1)
+        data = f.read(count * dtype.itemsize)
+    if len(data) < count * dtype.itemsize:
+        return None  # cut short: trimesh says so
+    v = np.frombuffer(data, dtype=dtype, count=count)
+    return np.column_stack([v["x"], v["y"], v["z"]]).astype(float)
+
+
+def write_ply_points(path: str | os.PathLike[str], points: np.ndarray) -> None:
+    """Write ``points`` (n, 3), m, to ``path`` as a binary little-endian PLY of float32 x, y, z (the
+    layout trimesh writes for a cloud, read back by :func:`read_points`). The caller makes it atomic."""
+    pts = np.ascontiguousarray(np.asarray(points, dtype=float).reshape(-1, 3), dtype="<f4")
+    header = (f"ply\nformat binary_little_endian 1.0\ncomment ease_of_reach\nelement vertex {len(pts)}\n"
+              "property float x\nproperty float y\nproperty float z\nend_header\n")
+    with open(path, "wb") as f:
+        f.write(header.encode("ascii"))
+        f.write(pts.tobytes())
 
 
 def voxel_keys(points: np.ndarray, resolution: float) -> np.ndarray:
