@@ -166,3 +166,31 @@ def test_ransac_and_dbscan_are_scikit_learns(default_scan):
     keys = unique_rows(rng.integers(0, 12, (300, 3)))  # dense and sparse parts, border points
     want = DBSCAN(eps=0.025, min_samples=3).fit((keys + 0.5) * 0.01).labels_
     assert np.array_equal(scan._dbscan_voxels(keys, 0.01, 0.025, 3), want)
+
+
+def test_views_in_one_process_each_placed_on_its_own_cloud(tmp_path):
+    """A robot's loop (docs/SCENES.md): each view written over the last scene file, loaded and placed in
+    one process, gives the placement of that view alone (the rewritten cloud is read again)."""
+    from ease_of_reach.placement import place_report
+    from ease_of_reach.scan import write_scan_scene
+
+    views = []
+    for seed in (1, 2):
+        ply = tmp_path / f"view{seed}.ply"
+        trimesh.PointCloud(sample_scan(load_default_scene(), spacing=0.008, seed=seed)).export(ply)
+        views.append(ply)
+    def poses(scene):
+        r = place_report(scene).placement
+        return [p.to_dict() for p in [r.best, *r.runners_up]]
+
+    looped = []
+    for ply in views:  # the same scene file each time
+        write_scan_scene(ply, tmp_path / "table.yaml", target_xy=(0.0, 0.0))
+        scene = load_scene(tmp_path / "table.yaml")
+        cloud = scene.obstacles[0].geometry(scene.table.height).points
+        looped.append((poses(scene), cloud))
+    write_scan_scene(views[1], tmp_path / "alone.yaml", target_xy=(0.0, 0.0))
+    alone = load_scene(tmp_path / "alone.yaml")
+    assert np.array_equal(looped[1][1], alone.obstacles[0].geometry(alone.table.height).points)
+    assert not np.array_equal(looped[0][1], looped[1][1])
+    assert looped[1][0] == poses(alone)
