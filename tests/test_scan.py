@@ -137,11 +137,10 @@ def test_collinear_cluster_is_a_thin_box_not_a_traceback():
 def test_ransac_and_dbscan_are_scikit_learns(default_scan):
     """The NumPy RANSAC and DBSCAN give scikit-learn's plane, inliers and labels bit for bit (on the
     scan, and on small random sets that reach its other ways of drawing samples)."""
-    sk = pytest.importorskip("sklearn")  # only this comparison needs it
+    pytest.importorskip("sklearn")  # only this comparison needs it (the scan extra)
     from sklearn.cluster import DBSCAN
     from sklearn.linear_model import LinearRegression, RANSACRegressor
 
-    assert sk.__version__
     _, pts = default_scan
     rng = np.random.default_rng(SEED)
     sets = [(np.ascontiguousarray(pts[:, :2]), pts[:, 2])]
