@@ -192,7 +192,9 @@ class HandIndex:
         cells = np.round(C[:, hand[0]].reshape(len(C), -1) * (10.0 / HAND_TOL)).astype(np.int64)
         if not len(cells):
             return np.zeros(0, dtype=np.int64)
-        unique, inverse = np.unique(cells, axis=0, return_inverse=True)
+        # each row as one opaque value: NumPy's unique along an axis is about 6 times slower here
+        rows = np.ascontiguousarray(cells).view(np.dtype((np.void, cells.shape[1] * 8))).reshape(-1)
+        unique, inverse = np.unique(rows, return_inverse=True)
         ids = np.array([self._ids.setdefault(row.tobytes(), len(self._ids)) for row in unique], dtype=np.int64)
         return ids[inverse.reshape(-1)]
 
