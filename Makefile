@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed
 .PHONY: demo test test-all bench clean distclean
 
 # The environment, from nothing: a venv with the package (editable) and its requirements; `make test`
-# adds the extras (test; scan: `ers scene-from-points`; cluster: Dask; view: `ers view`), which
+# adds the extras (test; scan: scikit-learn, the scan tests' reference; cluster: Dask; view: `ers view`), which
 # `make demo` does not need.
 # Rebuilt only when pyproject.toml changes (the stamp files record the last install).
 # eaik (the analytical IK) declares urchin, its URDF loader, and with it lxml, networkx, pyribbit,
