@@ -29,7 +29,9 @@ synthetic dataset, an arm whose empty-scene records are not at hand) R_d = 1 and
   grasp's other rolls and, with ``body.alternatives``, the other IK branches) is clear of every
   obstacle, else 0; 0 too at a cell where the obstacles meet every IK branch of the arm's home (the
   engine has nowhere to start a path from; :meth:`~ease_of_reach.blocking.body.GraspBodies.homeless`);
-  without a ``body`` section: 1 everywhere;
+  with ``body.paths``, 0 too where the exact engine's own re-check of the cell finds no path to any
+  of its grasps (:mod:`~ease_of_reach.blocking.paths`: it plans, seconds a new scene); without a
+  ``body`` section: 1 everywhere;
 * ``H_id(p)`` ∈ {0, 1}: obstacle i meets the hand's sweep along approach d
   (:mod:`~ease_of_reach.blocking.hand`: geometry, the obstacle's real shape, height and yaw; it
   depends on p only for the top grasp, whose roll follows the base's bearing);
@@ -58,7 +60,8 @@ On disk: JSON (no pickle)::
      "empty": {"dx": [...], "dy": [...], "ok": [[[0/1 ...]]] (17, ny, nx), "cdgt_max_empty": 14,
                "fine": {"ratio": 5, "bits": "<base64 of the packed bits of (17, 5 ny, 5 nx) 0/1>"}},  # optional
      "hand": {"xy": [[...]], "z": [...], "column": [...]},   # the hand's sweeps (HandSweep), m
-     "body": {"alternatives": true},   # the grasp re-check: the other IK branches checked too, or false
+     "body": {"alternatives": true,    # the grasp re-check: the other IK branches checked too, or false
+              "paths": {"iterations": 1500, "seed": 0}},   # optional: the engine's re-plan where counted (.paths)
      # without "body" (no body check), the learned parts:
      "plateau": {"distance_grid": [...], "size_grid": [...], "phi_grid": [...],
                  "ring": [[[[...]]]] (2, nr, ns, nφ), "top": [[...]] (nr, ns), "bandwidth": [...]},
@@ -713,7 +716,7 @@ class DirectionalModel:
         try:  # the same obstacles in the same context again (a robot's loop, the viewer): the same arrays
             raw = tuple(scene.obstacles)
             key = (raw, raw if obs is scene.obstacles else tuple(obs), ctx_region, ctx_rows, tuple(c), bool(ring),
-                   self.body_check, self.alternatives)
+                   self.body_check, self.alternatives, self.paths)
             hash(key)
         except TypeError:  # e.g. a point cloud's arrays
             key = None
@@ -756,9 +759,16 @@ class DirectionalModel:
         cup = (float(c[0]), float(c[1]))
         first, every = bodies.masks(seen.obstacles, cup)
         dead = bodies.homeless(seen.obstacles, cup)  # the obstacles meet every home branch: 0, as in the engine
-        if not first.any() and not dead.any():
+        lost = None
+        if self.paths is not None:  # where the engine finds no path to a grasp the body check leaves
+            from .paths import lost_pairs
+
+            lost = lost_pairs(empty_key_of(self), seen.obstacles, cup,
+                              self.empty.ok.astype(bool) & ~every & ~dead[None], self.paths)
+        if not first.any() and not dead.any() and (lost is None or not lost.any()):
             return None
-        return self.empty.ok * ~every * ~dead[None]
+        out = self.empty.ok * ~every * ~dead[None]
+        return out if lost is None else out * ~lost
 
     #: What :meth:`fit` reports about the fit (``ers train`` writes it into the provenance); None: loaded.
     fit_summary_: dict | None = None
@@ -768,6 +778,9 @@ class DirectionalModel:
     #: With :attr:`body_check`: whether the other IK branches count where the first-tier grasps are
     #: blocked (:func:`~ease_of_reach.blocking.body.alternative_grasps`; ``body.alternatives``).
     alternatives: bool = False
+    #: With :attr:`body_check`: the exact engine's re-plan at the pairs the body check counts
+    #: (:class:`~ease_of_reach.blocking.paths.PathCheck`; ``body.paths``), or None (the default: no plan).
+    paths = None
 
     def bodies(self):
         """The arm's spheres at this model's empty-scene grasps (:class:`~ease_of_reach.blocking.body.GraspBodies`),
@@ -890,10 +903,11 @@ class DirectionalModel:
                  gaussian: BlockingModel | None = None, span: float = DEFAULT_SPAN,
                  bandwidth: tuple = DEFAULT_BANDWIDTH, prior_samples: float = DEFAULT_PRIOR_SAMPLES,
                  empty_scene_key: tuple | None = None, void=None, specialised_from=None,
-                 fit_summary: dict | None = None) -> "DirectionalModel":
+                 fit_summary: dict | None = None, paths=None) -> "DirectionalModel":
         """A model from its parts, a new object with an empty :attr:`memo`: ``options`` (m), the empty map,
         the hand's sweeps, the training sample count and provenance, whether the arm's body is checked
-        (and the other IK branches); without the body check its learned ``plateau`` (``{"distance_grid",
+        (and the other IK branches, and ``paths``: the engine's re-plan,
+        :class:`~ease_of_reach.blocking.paths.PathCheck` or None); without the body check its learned ``plateau`` (``{"distance_grid",
         "size_grid", "phi_grid", "ring", "top"}``) and ``gaussian`` part; ``empty_scene_key``, ``void``,
         ``specialised_from``: as :meth:`on_own_empty` sets them; ``fit_summary``: what :meth:`fit` reports
         (``ers train``'s provenance)."""
@@ -902,6 +916,7 @@ class DirectionalModel:
         m.empty, m.sweep_, m.gaussian = empty, sweep, gaussian
         m.n_samples_, m.provenance_ = int(n_samples), dict(provenance)
         m.body_check, m.alternatives = bool(body_check), bool(body_check and alternatives)
+        m.paths = paths if m.body_check else None
         if plateau is None or m.body_check:
             m.distance_grid_ = m.size_grid_ = m.phi_grid_ = m.ring_ = m.top_ = None
         else:
@@ -919,7 +934,7 @@ class DirectionalModel:
                 "provenance": self.provenance_, "body_check": self.body_check, "alternatives": self.alternatives,
                 "plateau": plateau, "gaussian": self.gaussian, "span": self.span, "bandwidth": self.bandwidth,
                 "prior_samples": self.prior_samples, "empty_scene_key": self.empty_scene_key, "void": self.void_,
-                "specialised_from": self.specialised_from, "fit_summary": self.fit_summary_}
+                "specialised_from": self.specialised_from, "fit_summary": self.fit_summary_, "paths": self.paths}
 
     def with_empty(self, empty: DirectionalEmpty) -> "DirectionalModel":
         """A new model: this one with the empty map ``empty`` of the same geometry (e.g. with or without its
@@ -957,7 +972,8 @@ class DirectionalModel:
             "hand": {"xy": self.sweep_.xy.tolist(), "z": self.sweep_.z.tolist(),
                      "column": self.sweep_.column.tolist()},
             **({} if self.gaussian is None else {"gaussian": self.gaussian.to_dict(provenance={})}),
-            **({"body": {"alternatives": bool(self.alternatives)}} if self.body_check else {}),
+            **({"body": {"alternatives": bool(self.alternatives),
+                         **({} if self.paths is None else {"paths": self.paths.to_dict()})}} if self.body_check else {}),
             "provenance": jsonable(dict(prov or {})),
         }
 
@@ -984,6 +1000,7 @@ class DirectionalModel:
         return cls.assemble(options=f.options.model_dump(), empty=empty, sweep=f.hand.sweep, n_samples=f.n_samples,
                             provenance=dict(f.provenance), body_check=body,
                             alternatives=body and f.body.checks_alternatives, gaussian=gaussian,
+                            paths=f.body.path_check if body else None,
                             span=DEFAULT_SPAN if gaussian is None else gaussian.span, **learned)
 
     @classmethod
@@ -1003,6 +1020,26 @@ def _training_sweep(options: dict, arm: str | None, target: dict | None) -> Hand
     return urdf_sweep(float(options["standoff"]), float(options["approach_step"]), arm, key)
 
 
+def empty_key_of(model: "DirectionalModel") -> tuple:
+    """The exact engine's empty-map key (the empty scene's JSON, the engine settings' JSON) of the scene
+    ``model``'s empty map is of: its own (:attr:`DirectionalModel.empty_scene_key`, a scene's own target
+    or mount), else the default scene's of its arm, grid and dataset cup."""
+    from ..exact.empty import empty_scene_for
+    from ..scene import load_default_scene
+
+    if model.empty_scene_key is not None:
+        return model.empty_scene_key
+    dx = model.empty.dx
+    arm = ((model.provenance_ or {}).get("arm") or {}).get("name")
+    base = load_default_scene().with_arm(arm)
+    target = (model.provenance_ or {}).get("target")  # a dataset's own, narrower cup
+    if target is not None:
+        base = scene_from_dict({**base.to_dict(), "target": dict(target)})
+    scene = empty_scene_for(base, len(dx), round(float(dx[1] - dx[0]), 9))
+    return (json.dumps(scene.to_dict(), sort_keys=True),
+            json.dumps({k: float(v) for k, v in model.options.items()}, sort_keys=True))
+
+
 def body_of(model: "DirectionalModel", alternatives: bool | None = None):
     """The :class:`~ease_of_reach.blocking.body.GraspBodies` of ``model``'s empty map: the exact engine's
     records of the empty scene the map is of (a model specialised to a scene's own target or mount,
@@ -1011,24 +1048,13 @@ def body_of(model: "DirectionalModel", alternatives: bool | None = None):
     where that scene's grid is not the model's (a model trained on another grid). ``alternatives``: with
     the other IK branches as the second tier (:func:`~ease_of_reach.blocking.body.alternative_grasps`;
     None: as the model says, :attr:`DirectionalModel.alternatives`)."""
-    import json
     import os
 
-    from ..exact.empty import empty_scene_for, empty_scene_records
-    from ..scene import load_default_scene, scene_from_dict
+    from ..exact.empty import empty_scene_records
     from .body import GraspBodies, alternative_grasps, home_grasps, top_roll_grasps
 
-    key = model.empty_scene_key
+    key = empty_key_of(model)
     dx, dy = model.empty.dx, model.empty.dy
-    if key is None:
-        arm = ((model.provenance_ or {}).get("arm") or {}).get("name")
-        base = load_default_scene().with_arm(arm)
-        target = (model.provenance_ or {}).get("target")  # a dataset's own, narrower cup
-        if target is not None:
-            base = scene_from_dict({**base.to_dict(), "target": dict(target)})
-        scene = empty_scene_for(base, len(dx), round(float(dx[1] - dx[0]), 9))
-        key = (json.dumps(scene.to_dict(), sort_keys=True),
-               json.dumps({k: float(v) for k, v in model.options.items()}, sort_keys=True))
     scene = scene_from_dict(json.loads(key[0]), source="<empty scene>")
     x, y = scene.grid_xy()
     cup = tuple(float(v) for v in scene.target.position)
@@ -1207,18 +1233,41 @@ class HandSection(BaseModel):
         return self._sweep
 
 
+class PathsSection(BaseModel):
+    """``body.paths``: the exact engine's re-plan where the body check counts a direction
+    (:class:`~ease_of_reach.blocking.paths.PathCheck`): ``iterations``, RRT-Connect's budget of one
+    query (at least 1), ``seed``, the engine's seed (at least 0)."""
+
+    model_config = SECTION_CONFIG
+
+    iterations: Integer = 1500
+    seed: Integer = 0
+
+    @field_validator("iterations")
+    @classmethod
+    def _budget(cls, v):
+        return at_least(v, 1)
+
+    @field_validator("seed")
+    @classmethod
+    def _seed(cls, v):
+        return at_least(v, 0)
+
+
 class BodySection(BaseModel):
     """``body``: the arm's body checked at the empty scene's cached grasps (:mod:`~ease_of_reach.blocking.body`):
     ``alternatives``, whether the other IK branches are checked too where the first-tier grasps are
     blocked (:func:`~ease_of_reach.blocking.body.alternative_grasps`). A version-1 file has instead the
     learned chances ``rescue`` and (optional) ``alternative``, 17 fractions each: validated, not read
-    (``alternative`` present: the other branches are checked)."""
+    (``alternative`` present: the other branches are checked). ``paths`` (optional): the exact engine's
+    re-plan at the pairs the body check counts (:class:`PathsSection`, :mod:`~ease_of_reach.blocking.paths`)."""
 
     model_config = SECTION_CONFIG
 
     alternatives: StrictBool | None = None
     rescue: Array1 | None = None
     alternative: Array1 | None = None
+    paths: PathsSection | None = None
 
     @field_validator("rescue", "alternative")
     @classmethod
@@ -1241,6 +1290,13 @@ class BodySection(BaseModel):
     def checks_alternatives(self) -> bool:
         """Whether the other IK branches are checked."""
         return bool(self.alternatives) if self.alternatives is not None else self.alternative is not None
+
+    @property
+    def path_check(self):
+        """``paths`` as a :class:`~ease_of_reach.blocking.paths.PathCheck`, or None."""
+        from .paths import PathCheck
+
+        return None if self.paths is None else PathCheck(self.paths.iterations, self.paths.seed)
 
 
 class ObstacleCentredGaussians(BlockingFile):

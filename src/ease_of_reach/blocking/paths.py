@@ -1,0 +1,85 @@
+"""A path round the obstacles: the exact engine's own re-check at the directions the body check counts.
+
+The body check (:mod:`.body`) counts a (cell, direction) where one of its grasps (the cached one, the
+top grasp's other rolls, the other IK branches) is clear of every obstacle; it plans nothing. The exact
+engine, where an obstacle meets the cached path home → pre-grasp (or the cached grasp), plans a new one
+(RRT-Connect) and calls the direction ``no_path`` where it finds none. Re-checking the cached paths
+alone calls too many lost (the engine re-plans most of them: docs/BLOCKING.md, "The cached path
+re-checked too"), so where a model asks for it (its file's ``body.paths``) the estimate runs the
+engine's own re-check (:meth:`~ease_of_reach.exact.evaluator.CellEvaluator.recheck`, the same seed,
+planner and straight line first) on the pairs it would count, cell by cell of its empty map, and
+drops those the engine does not reach. Where the cached path and grasp are clear that is the compiled
+re-check alone; the planner runs only where an obstacle meets them. Measured on the UR5's bottle scenes
+(docs/BLOCKING.md, "A path round the obstacles"): every over-estimated direction there is ``no_path``.
+
+It is the engine at those pairs, so its cost is the engine's there: seconds of CPU for a new scene,
+against a tenth of a second for the body check alone. Off by default; the shipped UR5 model turns it
+on. Lengths are metres, angles radians.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class PathCheck:
+    """How the estimate re-plans (:func:`lost_pairs`): ``iterations``, RRT-Connect's budget of one query
+    (the engine's ``planning_iterations``; its default 1500); ``seed``: the engine's seed (its default 0)."""
+
+    iterations: int = 1500
+    seed: int = 0
+
+    def __post_init__(self):
+        if int(self.iterations) < 1:
+            raise ValueError(f"iterations must be at least 1, not {self.iterations}")
+
+    def to_dict(self) -> dict:
+        """The model file's ``body.paths``."""
+        return {"iterations": int(self.iterations), "seed": int(self.seed)}
+
+
+def lost_pairs(empty_key: tuple, obstacles, cup_xy, counted: np.ndarray, check: PathCheck,
+               x: np.ndarray | None = None, y: np.ndarray | None = None) -> np.ndarray:
+    """(17, ny, nx) bool: the pairs of ``counted`` (17, ny, nx) bool, on the cells of the empty scene of
+    ``empty_key`` (the exact engine's empty-map key: that scene's JSON, the engine settings' JSON), that
+    the exact engine's re-check of the cell does not find ``ok`` with ``obstacles`` (boxes and cylinders,
+    world positions, in a scene whose target is at ``cup_xy``, m: moved with the target onto the empty
+    scene's). Only the cached ``ok`` records of counted pairs are re-checked; a cell with none is not
+    visited. ``check``: the planner's budget and seed."""
+    from ..exact.empty import empty_scene_records
+    from ..exact.evaluator import CellEvaluator
+    from ..exact.records import OK, ExactOptions
+    from ..planning import silence_leak_warnings
+    from ..scene import scene_from_dict
+
+    counted = np.asarray(counted, dtype=bool)
+    lost = np.zeros(counted.shape, dtype=bool)
+    if not counted.any() or not len(obstacles):
+        return lost
+    silence_leak_warnings()
+    empty = scene_from_dict(json.loads(empty_key[0]), source="<empty scene>")
+    shift = np.asarray(empty.target.position, dtype=float) - np.asarray(cup_xy, dtype=float)
+    moved = [o.model_copy(update={"position": (float(o.position[0] + shift[0]), float(o.position[1] + shift[1]))})
+             for o in obstacles]
+    d = empty.to_dict()
+    d["obstacles"] = [o.model_dump(mode="json") for o in moved]
+    scene = scene_from_dict(d, source="<estimate's path check>")
+    options = ExactOptions(**{**json.loads(empty_key[1]), "planning_iterations": int(check.iterations)})
+    records = empty_scene_records(empty_key[0], empty_key[1], False)
+    gx, gy = scene.grid_xy()
+    ev = CellEvaluator(scene, options)
+    try:
+        for (ix, iy), rows in sorted(records.items(), key=lambda kv: (kv[0][1], kv[0][0])):
+            cached = [r for r in rows if r.status == OK and counted[r.direction, iy, ix]]
+            if not cached:
+                continue
+            for r, got in zip(cached, ev.recheck(ix, iy, ev.base_world(gx[ix], gy[iy]), cached, check.seed)):
+                if got.status != OK:
+                    lost[r.direction, iy, ix] = True
+    finally:
+        ev.close()
+    return lost
