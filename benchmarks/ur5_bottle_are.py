@@ -3,9 +3,15 @@
 Three small scenes: the default table, a bottle (radius 0.025 m, height 0.15 m: 5 cm across, inside the
 UR5's 5.5 cm plates) at the origin and three obstacles around it, on 12 x 12 cells 0.1 m apart (cells of
 the models' own 20 x 20 grid). For each: the exact map (default engine settings, seed 0) and the
-estimate of a model (default: the shipped UR5 model), their ARE (Eq. 11) and Type 1/2/3 counts.
+estimate of a model (default: the shipped UR5 model), their ARE (Eq. 11) and Type 1/2/3 counts, and the
+estimate's wall and CPU time (``time.process_time``: the first scene's includes the bottle's own empty
+map's grasp files where they are not cached yet). ``--paths N``: the estimate re-plans where the body
+check counts a direction, with RRT-Connect's budget N (``body.paths.iterations``, docs/BLOCKING.md "A
+path round the obstacles"); ``--paths 0``: it does not; default: as the model file says (the shipped
+UR5 model: 1500).
 
     ERS_CACHE_DIR=/tmp/ers-cache-x python benchmarks/ur5_bottle_are.py [--model FILE] [--arm ur5] [--workers 2]
+        [--paths N]
 """
 
 from __future__ import annotations
@@ -40,6 +46,8 @@ def main() -> None:
     ap.add_argument("--model", default=None, help="a model file (default: the arm's shipped model)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--cells", type=int, default=12)
+    ap.add_argument("--paths", type=int, default=None,
+                    help="the re-plan's RRT-Connect budget (0: no re-plan; default: the model file's)")
     args = ap.parse_args()
 
     from ease_of_reach.estimate import estimate, load_model, shipped_model_path
@@ -48,17 +56,21 @@ def main() -> None:
     from ease_of_reach.scene import scene_from_dict
 
     model = load_model(args.model or shipped_model_path(arm=args.arm))
+    if args.paths is not None:
+        from ease_of_reach.blocking.paths import PathCheck
+
+        model = model.with_paths(PathCheck(args.paths) if args.paths > 0 else None)
     for name in SCENES:
         scene = scene_from_dict(scene_dict(name, args.arm, args.cells))
         t0 = time.perf_counter()
         exact = compute_exact(scene, ExactOptions(), seed=0, workers=args.workers, progress=False).map
-        t1 = time.perf_counter()
+        t1, c1 = time.perf_counter(), time.process_time()
         est = estimate(scene, model)
-        t2 = time.perf_counter()
+        t2, c2 = time.perf_counter(), time.process_time()
         acc = accuracy(est.ers, exact.ers)
         print(f"{name}: ARE {acc.are:.4f} over {acc.relevant} cells, Type 1/2/3 {acc.type1}/{acc.type2}/{acc.type3}; "
               f"CDGT_max(empty) exact {exact.cdgt_max_empty}, estimate {est.cdgt_max_empty}; "
-              f"exact {t1 - t0:.1f} s, estimate {t2 - t1:.1f} s", flush=True)
+              f"exact {t1 - t0:.1f} s, estimate {t2 - t1:.1f} s ({c2 - c1:.1f} s CPU)", flush=True)
 
 
 if __name__ == "__main__":

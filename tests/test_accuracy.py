@@ -95,6 +95,25 @@ def test_a_shifted_scene_is_new_to_the_memos_and_gives_the_same_map(scene):
     np.testing.assert_array_equal(estimate(a).ers, estimate(scene).ers)
 
 
+#: The UR5's bottle scenes (``benchmarks/ur5_bottle_are.py``): the default table, a bottle 5 cm across
+#: (inside the UR5's 5.5 cm plates) at the origin, and three obstacles around it.
+UR5_TABLE = {"height": 0.75, "footprint": {"center": [0.4, 0.0], "size": [0.9, 1.4], "yaw": 0.0}}
+UR5_BOTTLE = {"position": [0.0, 0.0], "radius": 0.025, "height": 0.15}
+BOTTLE1 = [{"shape": "box", "position": [0.25, 0.10], "size": [0.15, 0.15, 0.20], "yaw": 0.0},
+           {"shape": "cylinder", "position": [0.10, -0.22], "radius": 0.04, "height": 0.18},
+           {"shape": "box", "position": [-0.05, 0.28], "size": [0.10, 0.10, 0.25], "yaw": 0.3}]
+BOTTLE2 = [{"shape": "box", "position": [0.20, -0.05], "size": [0.12, 0.20, 0.30], "yaw": 0.0},
+           {"shape": "cylinder", "position": [-0.02, -0.20], "radius": 0.05, "height": 0.22},
+           {"shape": "box", "position": [0.05, 0.22], "size": [0.14, 0.14, 0.14], "yaw": 0.6}]
+
+
+def _ur5_bottle_scene(obstacles, grid):
+    from ease_of_reach.scene import scene_from_dict
+
+    return scene_from_dict({"table": UR5_TABLE, "target": UR5_BOTTLE, "obstacles": obstacles, "grid": grid,
+                            "arm": {"name": "ur5"}})
+
+
 @pytest.mark.slow  # about a minute on 2 cores: the UR5's own empty map of the bottle and its other IK branches
 def test_ur5_estimate_accuracy_on_a_bottle_its_plates_fit(cache_root):
     """The shipped UR5 estimate against its exact map on a scene its 5.5 cm plates can grasp: a bottle
@@ -103,21 +122,41 @@ def test_ur5_estimate_accuracy_on_a_bottle_its_plates_fit(cache_root):
 
     The UR5's former model (1300 samples on the 8 cm cup its plates cannot grasp, trained before the
     arm's body was checked at the cached grasps) gave ARE 0.083 with 16 Type 3 cells on this scene's
-    12 x 12 cells; the model trained around a 5 cm cup (25 samples, 2026-12-24) 0.0062 with none.
+    12 x 12 cells; the model trained around a 5 cm cup (25 samples, 2026-12-24) 0.0062 with none, and
+    with the engine's re-plan where the body check counts (``body.paths``) 0.
     """
     from ease_of_reach.estimate import estimate
-    from ease_of_reach.scene import scene_from_dict
 
-    scene = scene_from_dict({
-        "table": {"height": 0.75, "footprint": {"center": [0.4, 0.0], "size": [0.9, 1.4], "yaw": 0.0}},
-        "target": {"position": [0.0, 0.0], "radius": 0.025, "height": 0.15},
-        "obstacles": [{"shape": "box", "position": [0.20, -0.05], "size": [0.12, 0.20, 0.30], "yaw": 0.0},
-                      {"shape": "cylinder", "position": [-0.02, -0.20], "radius": 0.05, "height": 0.22},
-                      {"shape": "box", "position": [0.05, 0.22], "size": [0.14, 0.14, 0.14], "yaw": 0.6}],
-        "grid": GRID, "arm": {"name": "ur5"}})
+    scene = _ur5_bottle_scene(BOTTLE2, GRID)
     exact = compute_exact(scene, ExactOptions(), seed=0, workers=1, progress=False, cache_dir=cache_root).map
     assert exact.cdgt_max_empty == 17 and (exact.ers > 0).sum() >= 30
     est = estimate(scene)
     acc = accuracy(est.ers, exact.ers)
     assert acc.type3 == 0, acc
     assert acc.are <= 0.01, acc
+
+
+@pytest.mark.slow  # about a minute on 2 cores: a 10 x 10 exact map, and the estimate's re-plan (~15 s of CPU)
+def test_ur5_estimate_accuracy_where_the_engine_finds_no_path(cache_root):
+    """The shipped UR5 estimate on ``benchmarks/ur5_bottle_are.py``'s ``bottle1`` (a 15 cm cube 0.27 m
+    from the bottle), 10 x 10 cells 0.1 m apart: ARE at most 0.01 and no Type 3 cell, where the body
+    check alone is off (every cell it gets wrong an over-estimate: directions whose cached grasp is
+    clear but to which RRT-Connect finds no path round the cube, ``no_path``).
+
+    Measured when the test was written (2026-12-24): with the re-plan (``body.paths``, the shipped
+    model's setting) ARE 0 on these cells (0 on the scene's 12 x 12 too); without it 0.022 with 12
+    cells over, one of them Type 3 (0.0141 on the 12 x 12). Both are asserted: the guard fails if the
+    re-plan stops dropping those directions or the body check stops needing it.
+    """
+    from ease_of_reach.estimate import estimate, load_model, shipped_model_path
+
+    scene = _ur5_bottle_scene(BOTTLE1, {"cells": 10, "spacing": 0.1})
+    exact = compute_exact(scene, ExactOptions(), seed=0, workers=1, progress=False, cache_dir=cache_root).map
+    assert exact.cdgt_max_empty == 17 and (exact.ers > 0).sum() >= 50
+    model = load_model(shipped_model_path(arm="ur5"))
+    assert model.paths is not None
+    acc = accuracy(estimate(scene, model).ers, exact.ers)
+    assert acc.type3 == 0, acc
+    assert acc.are <= 0.01, acc
+    without = accuracy(estimate(scene, model.with_paths(None)).ers, exact.ers)
+    assert without.are > 0.01 and without.type1 >= 5, without  # the scene needs the re-plan

@@ -941,6 +941,12 @@ class DirectionalModel:
         fine map, :meth:`DirectionalEmpty.on_cells`)."""
         return type(self).assemble(**{**self._parts(), "empty": empty})
 
+    def with_paths(self, paths) -> "DirectionalModel":
+        """A new model: this one with the engine's re-plan ``paths`` (a
+        :class:`~ease_of_reach.blocking.paths.PathCheck`, or None: none); a model without the body check
+        has none."""
+        return type(self).assemble(**{**self._parts(), "paths": paths})
+
     def on_own_empty(self, own: OwnEmpty) -> "DirectionalModel":
         """A new model on a scene's own exact empty map ``own``: its map, read between its cells from the
         fine map ``own.fine`` computes; the arm's body checked at that empty scene's own cached grasps; and

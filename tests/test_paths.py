@@ -1,0 +1,82 @@
+"""The estimate's re-plan (``body.paths``, :mod:`ease_of_reach.blocking.paths`): the exact engine's own
+re-check at the pairs the body check counts, and its model-file section."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from ease_of_reach.blocking.directional import DirectionalModel
+from ease_of_reach.blocking.paths import PathCheck, lost_pairs
+from ease_of_reach.errors import ErsError
+from ease_of_reach.exact import ExactOptions, compute_exact
+from ease_of_reach.exact.records import OK
+
+
+def test_the_re_plan_loses_what_the_engine_does_not_reach(small_obstacle_scene):
+    """On the small scene (3 x 3 cells, three obstacles) the pairs :func:`lost_pairs` drops of every pair
+    the empty map reaches are exactly those the exact map (default settings, seed 0) does not find
+    ``ok``: the same re-check, planner and seeds, whichever other pairs are asked at the cell."""
+    from ease_of_reach.exact.empty import empty_scene_for, empty_scene_records
+
+    scene = small_obstacle_scene
+    exact = compute_exact(scene, ExactOptions(), seed=0, workers=1, progress=False)
+    status = np.full((17, 3, 3), -1)
+    for r in exact.records:
+        status[r.direction, r.iy, r.ix] = r.status
+    empty = empty_scene_for(scene, scene.grid.cells, scene.grid.spacing)
+    key = (json.dumps(empty.to_dict(), sort_keys=True),
+           json.dumps({"padding": 0.01, "standoff": 0.1, "approach_step": 0.01}, sort_keys=True))
+    reached = np.zeros((17, 3, 3), dtype=bool)
+    for (ix, iy), rows in empty_scene_records(*key, False).items():
+        for r in rows:
+            reached[r.direction, iy, ix] = r.status == OK
+    want = reached & (status != OK)
+    assert want.any() and (reached & (status == OK)).any()  # some pairs lost, some kept: a real test
+    lost = lost_pairs(key, scene.obstacles, tuple(scene.target.position), reached, PathCheck())
+    np.testing.assert_array_equal(lost, want)
+    # asked about one pair alone, the same verdict for it (another seed of a pair is its own)
+    d, iy, ix = map(int, np.argwhere(want)[0])
+    one = np.zeros_like(reached)
+    one[d, iy, ix] = True
+    assert lost_pairs(key, scene.obstacles, tuple(scene.target.position), one, PathCheck())[d, iy, ix]
+    # nothing asked, or no obstacle: nothing lost, nothing planned
+    assert not lost_pairs(key, scene.obstacles, (0.0, 0.0), np.zeros_like(reached), PathCheck()).any()
+    assert not lost_pairs(key, [], (0.0, 0.0), reached, PathCheck()).any()
+
+
+def test_the_shipped_models_say_whether_they_re_plan():
+    """The UR5's model re-plans (its bottle scenes' misses are ``no_path``: docs/BLOCKING.md), with the
+    engine's budget; the JACO's and the Panda's do not (the same maps as before); the setting survives
+    the file's round trip and a specialised model's rebuild."""
+    from ease_of_reach.estimate import load_model, shipped_model_path
+
+    ur5 = load_model(shipped_model_path(arm="ur5"))
+    assert ur5.paths == PathCheck(iterations=1500, seed=0)
+    assert DirectionalModel.from_dict(json.loads(json.dumps(ur5.to_dict()))).paths == ur5.paths
+    assert ur5.with_paths(None).paths is None and ur5.with_paths(None).to_dict()["body"] == {"alternatives": True}
+    for arm in ("jaco", "panda"):
+        assert load_model(shipped_model_path(arm=arm)).paths is None
+
+
+@pytest.mark.parametrize("paths, field", [({"iterations": 0}, "body.paths.iterations"),
+                                          ({"iterations": 1.5}, "body.paths.iterations"),
+                                          ({"seed": -1}, "body.paths.seed"),
+                                          ({"budget": 10}, "body.paths.budget")])
+def test_a_bad_paths_section_is_one_line_naming_the_field(tmp_path, paths, field):
+    from ease_of_reach.estimate import shipped_model_path
+
+    d = json.loads(shipped_model_path(arm="ur5").read_text())
+    d["body"]["paths"] = paths
+    p = tmp_path / "m.json"
+    p.write_text(json.dumps(d))
+    with pytest.raises(ErsError) as e:
+        DirectionalModel.load(p)
+    assert str(e.value).startswith(f"{p}: {field}: ") and "\n" not in str(e.value), str(e.value)
+
+
+def test_path_check_refuses_no_budget():
+    with pytest.raises(ValueError, match="iterations"):
+        PathCheck(iterations=0)
