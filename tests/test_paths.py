@@ -15,7 +15,7 @@ from ease_of_reach.exact import ExactOptions, compute_exact
 from ease_of_reach.exact.records import OK
 
 
-def test_the_re_plan_loses_what_the_engine_does_not_reach(small_obstacle_scene):
+def test_the_re_plan_loses_what_the_engine_does_not_reach(small_obstacle_scene, monkeypatch):
     """On the small scene (3 x 3 cells, three obstacles) the pairs :func:`lost_pairs` drops of every pair
     the empty map reaches are exactly those the exact map (default settings, seed 0) does not find
     ``ok``: the same re-check, planner and seeds, whichever other pairs are asked at the cell."""
@@ -42,6 +42,17 @@ def test_the_re_plan_loses_what_the_engine_does_not_reach(small_obstacle_scene):
     one = np.zeros_like(reached)
     one[d, iy, ix] = True
     assert lost_pairs(key, scene.obstacles, tuple(scene.target.position), one, PathCheck())[d, iy, ix]
+    # kept in the user cache: a later process plans nothing (here: no evaluator can be made)
+    import ease_of_reach.exact.evaluator as evaluator
+
+    def no_engine(*a, **k):
+        raise AssertionError("planned again")
+
+    monkeypatch.setattr(evaluator, "CellEvaluator", no_engine)
+    np.testing.assert_array_equal(lost_pairs(key, scene.obstacles, tuple(scene.target.position), reached, PathCheck()),
+                                  want)
+    with pytest.raises(AssertionError, match="planned again"):  # another budget is another answer
+        lost_pairs(key, scene.obstacles, tuple(scene.target.position), reached, PathCheck(iterations=10))
     # nothing asked, or no obstacle: nothing lost, nothing planned
     assert not lost_pairs(key, scene.obstacles, (0.0, 0.0), np.zeros_like(reached), PathCheck()).any()
     assert not lost_pairs(key, [], (0.0, 0.0), reached, PathCheck()).any()

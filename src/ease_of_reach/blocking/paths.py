@@ -13,8 +13,10 @@ re-check alone; the planner runs only where an obstacle meets them. Measured on 
 (docs/BLOCKING.md, "A path round the obstacles"): every over-estimated direction there is ``no_path``.
 
 It is the engine at those pairs, so its cost is the engine's there: seconds of CPU for a new scene,
-against a tenth of a second for the body check alone. Off by default; the shipped UR5 model turns it
-on. Lengths are metres, angles radians.
+against a tenth of a second for the body check alone. Each scene's answer is kept in the user cache
+(``paths-<hash>.npz``: the dropped pairs, under the empty map's identity, the obstacles, the pairs
+asked and the budget), so a later process estimating the same scene plans nothing. Off by default;
+the shipped UR5 model turns it on. Lengths are metres, angles radians.
 """
 
 from __future__ import annotations
@@ -42,17 +44,27 @@ class PathCheck:
         return {"iterations": int(self.iterations), "seed": int(self.seed)}
 
 
+#: Version of the ``paths-<hash>.npz`` files (:func:`lost_pairs`).
+PATHS_FORMAT = 1
+
+
 def lost_pairs(empty_key: tuple, obstacles, cup_xy, counted: np.ndarray, check: PathCheck,
-               x: np.ndarray | None = None, y: np.ndarray | None = None) -> np.ndarray:
+               keep: bool = True) -> np.ndarray:
     """(17, ny, nx) bool: the pairs of ``counted`` (17, ny, nx) bool, on the cells of the empty scene of
     ``empty_key`` (the exact engine's empty-map key: that scene's JSON, the engine settings' JSON), that
     the exact engine's re-check of the cell does not find ``ok`` with ``obstacles`` (boxes and cylinders,
     world positions, in a scene whose target is at ``cup_xy``, m: moved with the target onto the empty
     scene's). Only the cached ``ok`` records of counted pairs are re-checked; a cell with none is not
-    visited. ``check``: the planner's budget and seed."""
+    visited. ``check``: the planner's budget and seed. ``keep``: read the answer from the user cache, or
+    compute it and keep it there (a read-only cache: one line of warning, computed again next time)."""
+    import hashlib
+
+    from ..exact.cache import default_cache_dir, write_cache_npz
+    from ..exact.cache import empty_key as map_key
     from ..exact.empty import empty_scene_records
     from ..exact.evaluator import CellEvaluator
     from ..exact.records import OK, ExactOptions
+    from ..fileio import load_checked_npz
     from ..planning import silence_leak_warnings
     from ..scene import scene_from_dict
 
@@ -69,6 +81,16 @@ def lost_pairs(empty_key: tuple, obstacles, cup_xy, counted: np.ndarray, check: 
     d["obstacles"] = [o.model_dump(mode="json") for o in moved]
     scene = scene_from_dict(d, source="<estimate's path check>")
     options = ExactOptions(**{**json.loads(empty_key[1]), "planning_iterations": int(check.iterations)})
+    ident = json.dumps({"format": PATHS_FORMAT, "empty": map_key(empty, ExactOptions(**json.loads(empty_key[1])), 0),
+                        "scene": hashlib.sha256(empty_key[0].encode()).hexdigest(), "obstacles": d["obstacles"],
+                        "check": check.to_dict(),
+                        "counted": hashlib.sha256(np.packbits(counted).tobytes()).hexdigest(),
+                        "shape": list(counted.shape)}, sort_keys=True)
+    path = default_cache_dir() / f"paths-{hashlib.sha256(ident.encode()).hexdigest()[:24]}.npz"
+    if keep:
+        z = load_checked_npz(path)
+        if z is not None and str(z.get("key")) == ident and z.get("lost") is not None and z["lost"].shape == lost.shape:
+            return z["lost"].astype(bool) & counted
     records = empty_scene_records(empty_key[0], empty_key[1], False)
     gx, gy = scene.grid_xy()
     ev = CellEvaluator(scene, options)
@@ -82,4 +104,6 @@ def lost_pairs(empty_key: tuple, obstacles, cup_xy, counted: np.ndarray, check: 
                     lost[r.direction, iy, ix] = True
     finally:
         ev.close()
+    if keep:
+        write_cache_npz(path, key=np.array(ident), lost=lost)
     return lost
