@@ -55,6 +55,34 @@ def test_the_sweep_covers_the_limits_at_most_step_apart(panda):
     ik = ArmIK(model, fid, redundancy=Redundancy(6, 0.2, 0.0125))
     assert ik.sweep[0] == lo and ik.sweep[-1] == hi and np.diff(ik.sweep).max() <= 0.2
     assert ik.n_branches == 8 * 2 * len(ik.sweep)  # the sweep's values and as many kept bisection values
+    assert not np.isin(OLD_FOUR, ik.sweep).any()  # 29 intervals: 0 is not a sweep value by itself
+
+
+def test_the_included_values_are_in_the_sweep_and_it_finds_every_solution_the_lock_finds(panda):
+    """``include``: the sweep holds each value exactly (a sweep value within 1e-9 rad of one replaced),
+    still at most ``step`` apart; at random poses every solution of joint 7 locked at those values is one
+    of the search's (the same configuration to 1e-9 rad), at the pre-grasp and along a chain."""
+    model, fid, _, (lo, hi) = panda
+    ik = ArmIK(model, fid, redundancy=Redundancy(6, 0.2, 0.0125, include=OLD_FOUR + (lo,)))
+    assert np.isin(OLD_FOUR, ik.sweep).all() and ik.sweep[0] == lo and ik.sweep[-1] == hi
+    assert np.all(np.diff(ik.sweep) > 1e-9) and np.diff(ik.sweep).max() <= 0.2
+    assert len(ik.sweep) == 30 + 4
+    lock = ArmIK(model, fid, locked=[(6, OLD_FOUR)])
+    rng = np.random.default_rng(7)
+    T = ik.fk(rng.uniform(ik.lower, ik.upper, size=(40, 7)))
+    T[1::2] = T[::2] @ np.array([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, -0.01], [0, 0, 0, 1.0]])  # pairs: a chain
+    want, got = lock.solve(T), ik.solve(T, chain=2)
+    found = 0
+    for i in range(len(T)):
+        mine = got.q[i][got.ok[i]]
+        for q in want.q[i][want.ok[i]]:
+            if i % 2 and not (want.q[i - 1][want.ok[i - 1]][:, 6] == q[6]).any():
+                continue  # a chain's later pose is solved at the values its first pose has a solution at
+            assert len(mine) and np.abs(mine - q).max(axis=1).min() < 1e-9
+            found += 1
+    assert found > 20
+    with pytest.raises(IkError, match="included value 3.0 rad of the redundant joint 'panda_joint7' is outside"):
+        ArmIK(model, fid, redundancy=Redundancy(6, 0.2, 0.0125, include=(0.0, 3.0)))
 
 
 @pytest.mark.parametrize("redundancy,field,says", [
@@ -100,6 +128,7 @@ def test_the_shipped_panda_searches_joint_7_and_maps_at_least_what_the_lock_reac
     spec = describe_arm("panda").spec
     assert spec.redundancy is not None and not spec.locked
     assert (spec.redundancy.step, spec.redundancy.refine) == (0.2, 0.0125)
+    assert spec.redundancy.include == OLD_FOUR  # every value the old arm file locked is in the sweep
     text = describe_arm("panda").source.read_text()
     lines = [ln for ln in text.replace("name: panda", "name: pandal").splitlines() if not ln.startswith("redundancy:")]
     f = tmp_path / "pandal.yaml"
@@ -111,6 +140,27 @@ def test_the_shipped_panda_searches_joint_7_and_maps_at_least_what_the_lock_reac
     lock = compute_exact(scene_from_dict({**d, "arm": {"name": str(f)}}), workers=1).map.cdgt
     search = compute_exact(scene_from_dict({**d, "arm": {"name": "panda"}}), workers=1).map.cdgt
     assert (search >= lock).all() and search.sum() > lock.sum()
+
+
+@pytest.mark.slow
+def test_the_search_maps_at_least_what_the_lock_reaches_cell_by_cell_round_the_cup(tmp_path, monkeypatch):
+    """On the empty default scene's 6 x 6 cells 0.1 m apart round the cup (the default grid's ix, iy
+    7-12; about 30 s on 2 cores), every cell's CDGT with joint 7 searched is at least the four locked
+    values': eight of these cells have their top grasp with joint 7 at 0 alone, which the sweep missed
+    before it included the locked values (docs/MODEL.md, "The Panda's joint 7")."""
+    from ease_of_reach.exact import compute_exact
+    from ease_of_reach.scene import load_default_scene, scene_from_dict
+
+    monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path / "cache"))
+    text = describe_arm("panda").source.read_text()
+    lines = [ln for ln in text.replace("name: panda", "name: pandal").splitlines() if not ln.startswith("redundancy:")]
+    f = tmp_path / "pandal.yaml"
+    f.write_text("\n".join(lines) + f"\nlocked: {{panda_joint7: {list(OLD_FOUR)}}}\n")
+    d = load_default_scene().empty().to_dict()
+    d["grid"] = {"cells": 6, "spacing": 0.1}
+    lock = compute_exact(scene_from_dict({**d, "arm": {"name": str(f)}}), workers=1).map.cdgt
+    search = compute_exact(scene_from_dict({**d, "arm": {"name": "panda"}}), workers=1).map.cdgt
+    assert lock.sum() > 0 and (search >= lock).all(), np.argwhere(search < lock)
 
 
 def test_the_searched_last_joint_in_the_pose_gives_eaiks_solutions_at_that_value(panda):

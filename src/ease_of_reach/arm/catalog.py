@@ -131,8 +131,8 @@ REDUNDANCY_REFINE = 0.0125
 
 class Redundancy(BaseModel):
     """The search over a 7-DOF arm's redundant joint (:class:`ease_of_reach.arm.ik.Redundancy`): swept
-    over its limits at most ``step`` rad apart, bisected down to ``refine`` rad where the solution set
-    changes between two sweep values."""
+    over its limits at most ``step`` rad apart and at the values of ``include``, bisected down to
+    ``refine`` rad where the solution set changes between two sweep values."""
 
     model_config = _CONFIG
 
@@ -141,6 +141,9 @@ class Redundancy(BaseModel):
                         "limits (rad)")
     refine: _Real = Field(default=REDUNDANCY_REFINE, gt=0, description="the bisection stops at intervals "
                           "this narrow (rad); at most step")
+    include: tuple[_Real, ...] = Field(default=(), description="values (rad) the sweep always includes, "
+                                       "within the joint's limits: e.g. those an older arm file locked, so "
+                                       "that the search finds every grasp they found")
 
 
 class ArmSpec(BaseModel):
@@ -405,8 +408,9 @@ class ArmDescription:
         """What a map or model of this arm depends on, for cache keys: its name, URDF and the fields of
         its file that differ from their defaults (so that an optional field at its default leaves the keys alone)."""
         spec = self.spec.model_dump(mode="json", exclude={"description"}, exclude_defaults=True)
-        if self.spec.redundancy is not None:  # the search's step and refine, also where they are the defaults
-            spec["redundancy"] = self.spec.redundancy.model_dump(mode="json")
+        r = self.spec.redundancy
+        if r is not None:  # the search's step and refine, also where they are the defaults; include if any
+            spec["redundancy"] = r.model_dump(mode="json", exclude=None if r.include else {"include"})
         out = {"name": self.name, "urdf_sha256": self.urdf_sha256, "spec": spec}
         if self.spec.ik.solver == "numeric":  # what the numerical IK finds changes with its code
             out["numeric_ik"] = NUMERIC_IK_VERSION

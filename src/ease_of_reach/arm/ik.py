@@ -19,8 +19,10 @@ whole range, ``step`` apart, and between two adjacent sweep values where the sol
 ``refine``, and every bisection value with a solution within the limits there is kept as well. A
 window of the redundant joint where some branch is within its limits is then found when it is wider
 than ``step`` or lies between sweep values whose solution sets differ (the narrow windows at a joint
-limit or at the edge of the reach); docs/MODEL.md measures what the search still misses against a
-dense sweep. The search is deterministic: the values depend only on the pose.
+limit or at the edge of the reach). The values of its ``include`` are in the sweep too (the
+Panda's: the four it once locked), so the search finds every branch a lock at them found; docs/MODEL.md
+measures what the search still misses against a dense sweep. The search is deterministic: the values
+depend only on the pose.
 """
 
 from __future__ import annotations
@@ -90,14 +92,27 @@ class IkSolutions:
 @dataclass(frozen=True)
 class Redundancy:
     """The search over a 7-DOF arm's redundant joint (module docstring): ``joint`` (index from 0) swept over
-    its limits at most ``step`` rad apart (both limits included), and intervals where the solution set
-    changes bisected down to ``refine`` rad; at most ``max_refined`` bisection values kept a pose chain
-    (default: as many as the sweep has values)."""
+    its limits at most ``step`` rad apart (both limits included) and at every value of ``include`` (rad,
+    within the limits: e.g. the values an older arm file locked, so that the search finds at least the
+    grasps they found), and intervals where the solution set changes bisected down to ``refine`` rad; at
+    most ``max_refined`` bisection values kept a pose chain (default: as many as the sweep has values)."""
 
     joint: int
     step: float
     refine: float
     max_refined: int | None = None
+    include: tuple[float, ...] = ()
+
+
+def sweep_values(lo: float, hi: float, n: int, include: Sequence[float] = ()) -> np.ndarray:
+    """The sweep of a searched redundant joint (rad, increasing): ``n + 1`` values evenly from ``lo`` to
+    ``hi`` and the values of ``include`` (within the limits), each exactly; an even value within 1e-9 rad
+    of an included one is replaced by it (no two values closer than that)."""
+    even = np.linspace(lo, hi, n + 1)
+    inc = np.unique(np.asarray(include, dtype=float))
+    if len(inc):
+        even = even[np.abs(even[:, None] - inc[None]).min(axis=1) > 1e-9]
+    return np.sort(np.concatenate([even, inc]))
 
 
 def zero_pose_screws(model: pin.Model, ee_frame_id: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -156,6 +171,10 @@ class ArmIK:
             if not (r.step > 0 and 0 < r.refine <= r.step):
                 raise IkError(f"{where}: the redundant joint's step ({r.step}) and refine ({r.refine}) must be "
                               "positive, refine at most step")
+            bad = [v for v in r.include if not self.lower[r.joint] <= v <= self.upper[r.joint]]
+            if bad:
+                raise IkError(f"{where}: included value {bad[0]} rad of the redundant joint {names[r.joint]!r} is "
+                              f"outside its limits [{self.lower[r.joint]:.4f}, {self.upper[r.joint]:.4f}]")
             searched = [r.joint]
         if self.dof - len(locked) - len(searched) != 6:
             also = f" and {len(searched)} searched" if searched else ""
@@ -189,8 +208,9 @@ class ArmIK:
             j = redundancy.joint
             lo_j, hi_j = float(self.lower[j]), float(self.upper[j])
             n = max(1, int(np.ceil((hi_j - lo_j) / redundancy.step - 1e-9)))
-            #: The sweep of the redundant joint (rad): both limits and n - 1 values evenly between.
-            self.sweep = np.linspace(lo_j, hi_j, n + 1)
+            #: The sweep of the redundant joint (rad), increasing: both limits and n - 1 values evenly
+            #: between, and the values of ``include`` (one within 1e-9 rad of a sweep value replaces it).
+            self.sweep = sweep_values(lo_j, hi_j, n, redundancy.include)
             self.max_refined = len(self.sweep) if redundancy.max_refined is None else int(redundancy.max_refined)
             self._slots = len(self.sweep) + self.max_refined
             self._value_robots: dict[tuple[int, float], object] = {}
@@ -373,7 +393,11 @@ class ArmIK:
         sa, sb = sig[pi, li], sig[pi, li + 1]
         na, nb = n_ok[pi, li], n_ok[pi, li + 1]
         kept: list[list[float]] = [[] for _ in range(k)]
-        while len(pi) and (b[0] - a[0]) > self.redundancy.refine * (1 + 1e-9):
+        while True:
+            wide = (b - a) > self.redundancy.refine * (1 + 1e-9)  # the sweep's intervals may differ (include)
+            pi, a, b, sa, sb, na, nb = pi[wide], a[wide], b[wide], sa[wide], sb[wide], na[wide], nb[wide]
+            if not len(pi):
+                break
             m = 0.5 * (a + b)
             _, okm, maskm = self._verified(c, T[pi], m, q_ref)
             sm = self._signature(maskm)

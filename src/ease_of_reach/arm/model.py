@@ -251,7 +251,8 @@ class Arm(ArmDescription):
         from .ik import Redundancy
 
         r = self.spec.redundancy
-        return None if r is None else Redundancy(self.spec.joints.index(r.joint), float(r.step), float(r.refine))
+        return None if r is None else Redundancy(self.spec.joints.index(r.joint), float(r.step), float(r.refine),
+                                                 include=tuple(float(v) for v in r.include))
 
     def ik(self, tol: float = 1e-6):
         """The IK of the grasp frame the arm file's ``ik`` chooses: analytical
