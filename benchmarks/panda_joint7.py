@@ -3,7 +3,8 @@ search of the arm file's ``redundancy`` at a few steps, and a dense reference (d
 Panda's joint 7").
 
 The shipped Panda arm file under other names, each with one joint-7 rule (``locked`` at the old four
-values, at n evenly spread values, or ``redundancy`` with a step and refine), and the exact engine's
+values, at n evenly spread values, ``redundancy`` with a step and refine, or the shipped file's own
+``redundancy`` line, its ``include`` of the old four values and all: ``--shipped``), and the exact engine's
 map of the empty default scene on a small grid for each, computed in this process (one worker, so
 that ``time.process_time`` is the map's CPU time). The reference locks joint 7 at values
 ``--reference-step`` apart over its whole range (0.5° by default: 666 values, 5,328 branches a pose).
@@ -18,8 +19,8 @@ those directions alone) and takes as the reference's grasps the union of the oth
 it finds (about 80 CPU-seconds): it cannot show a grasp the reference misses and another map finds.
 
     PYTHONPATH=src python benchmarks/panda_joint7.py [--cells 8] [--spacing 0.18]
-        [--search 0.4:0.0125 0.2:0.0125 0.2:0.2 0.1:0.0125] [--locked 26] [--reference-step 0.00873]
-        [--reference whole|missed]
+        [--search 0.4:0.0125 0.2:0.0125 0.2:0.2 0.1:0.0125] [--locked 26] [--no-shipped]
+        [--reference-step 0.00873] [--reference whole|missed]
 
 Writes nothing but a temporary folder (its arm files and the empty-map cache). Lengths in metres,
 angles in radians.
@@ -78,6 +79,8 @@ def main() -> None:
     ap.add_argument("--search", nargs="*", default=["0.4:0.0125", "0.2:0.0125", "0.1:0.0125"],
                     help="redundancy step:refine pairs (rad)")
     ap.add_argument("--locked", type=int, nargs="*", default=[26], help="evenly spread locked value counts")
+    ap.add_argument("--shipped", action=argparse.BooleanOptionalAction, default=True,
+                    help="also the shipped arm file's own rule (its redundancy line as it is, include and all)")
     ap.add_argument("--reference-step", type=float, default=np.deg2rad(0.5), help="rad; 0: no reference")
     ap.add_argument("--reference", choices=["whole", "missed"], default="missed",
                     help="the reference's whole map, or only the records no other map found")
@@ -108,6 +111,12 @@ def main() -> None:
         step, refine = (float(x) for x in sr.split(":"))
         rules.append((f"search{step:g}-{refine:g}".replace(".", "p"), f"search step {step:g} refine {refine:g}",
                       f"redundancy: {{joint: panda_joint7, step: {step!r}, refine: {refine!r}}}"))
+    if args.shipped:
+        line = re.search(r"^redundancy: .*$", src, flags=re.M)
+        assert line, "the shipped panda.yaml searches no joint (no redundancy line)"
+        r = describe_arm("panda").spec.redundancy
+        rules.append(("shipped", f"shipped: search step {r.step:g} refine {r.refine:g}, "
+                      f"{len(r.include)} values included", line.group(0)))
     if args.reference_step > 0:
         n = int(np.ceil((hi - lo) / args.reference_step))
         rules.append(("reference", f"reference: {n + 1} values {np.rad2deg((hi - lo) / n):.2f} deg apart",
@@ -136,12 +145,20 @@ def main() -> None:
     ref = maps.get("reference", maps[rules[-1][0]])[1]
     print(f"\n(the ok arrays: {tmp}/*-ok.npy)")
     print(f"against the {rules[-1][1]} ({int(ref.sum())} grasps):")
-    print("| joint-7 rule | CDGT sum | missed (of the reference's) | found beyond it | cells below | CPU s |")
-    print("|---|---|---|---|---|---|")
+    four = maps["lock4"][1]
+    print("| joint-7 rule | CDGT sum | missed (of the reference's) | found beyond it | cells below | "
+          "the four values' grasps missed | cells below the four values | CPU s |")
+    print("|---|---|---|---|---|---|---|---|")
     for name, (label, ok, cpu, _) in maps.items():
         miss, extra = int((ref & ~ok).sum()), int((ok & ~ref).sum())
         below = int((ok.sum(axis=0) < ref.sum(axis=0)).sum())
-        print(f"| {label} | {int(ok.sum())} | {miss} ({100 * miss / max(1, ref.sum()):.1f} %) | {extra} | {below} | {cpu:.1f} |")
+        lost, below4 = int((four & ~ok).sum()), int((ok.sum(axis=0) < four.sum(axis=0)).sum())
+        print(f"| {label} | {int(ok.sum())} | {miss} ({100 * miss / max(1, ref.sum()):.1f} %) | {extra} | {below} | "
+              f"{lost} | {below4} | {cpu:.1f} |")
+    for name, (label, ok, *_) in maps.items():
+        gone = [(int(k), int(ix), int(iy)) for k, iy, ix in zip(*np.nonzero(ref & ~ok))]
+        if name != "reference" and gone:
+            print(f"{label}: missed (direction, ix, iy) {gone}")
 
 
 if __name__ == "__main__":

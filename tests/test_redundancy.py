@@ -90,6 +90,8 @@ def test_the_included_values_are_in_the_sweep_and_it_finds_every_solution_the_lo
     ("{joint: panda_joint7, step: 0}", "redundancy.step", "must be > 0"),
     ("{joint: panda_joint7, step: 0.1, refine: 0.2}", "redundancy.refine", "more than redundancy.step"),
     ("{joint: panda_joint7, stpe: 0.1}", "redundancy.stpe", "unknown field"),
+    ("{joint: panda_joint7, include: [0.0, 3.0]}", "redundancy",
+     "included value 3.0 rad of the redundant joint 'panda_joint7' is outside its limits [-2.8973, 2.8973]"),
 ])
 def test_a_bad_redundancy_field_is_one_line_naming_it(tmp_path, capsys, redundancy, field, says):
     text = describe_arm("panda").source.read_text().replace("name: panda", "name: pandar")
@@ -98,7 +100,7 @@ def test_a_bad_redundancy_field_is_one_line_naming_it(tmp_path, capsys, redundan
     f.write_text("\n".join(lines) + f"\nredundancy: {redundancy}\n")
     assert main(["arms", str(f)]) == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and f"{f}: {field}:" in err and says in err
+    assert len(err.splitlines()) == 1 and f"{f}: {field}:" in err and says in err and "ik: numeric" not in err
 
 
 def test_a_joint_both_locked_and_searched_is_refused(tmp_path, capsys):

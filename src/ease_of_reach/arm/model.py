@@ -291,7 +291,8 @@ class Arm(ArmDescription):
                 # auto: only an arm EAIK cannot split falls back, not a wrong count or type of joints
                 field = "redundancy" if searched else "locked" if self.locked else "joints"
                 if solver != "auto" or free != 6 or "decomposition" not in str(e) and "EAIK rejects" not in str(e):
-                    hint = "" if solver != "auto" else "; or write ik: numeric (without locked): every joint solved numerically"
+                    hint = ("" if solver != "auto" or "outside its limits" in str(e)
+                            else "; or write ik: numeric (without locked): every joint solved numerically")
                     raise self._fail(field, f"{e}{hint}") from None
                 solver, why = "numeric", "EAIK knows no decomposition" + (" (locked ignored)" if self.locked else "")
         from .numeric_ik import NumericIK
