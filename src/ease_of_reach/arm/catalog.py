@@ -163,7 +163,7 @@ class ArmSpec(BaseModel):
     locked: dict[str, tuple[_Real, ...]] = Field(default_factory=dict, description="joints the IK holds at "
                                                  "each of these values (a 7-DOF arm: one joint, 6 left)")
     redundancy: Redundancy | None = Field(default=None, description="the joint a 7-DOF arm's IK searches "
-                                          "instead of locking it (joint, step, refine)")
+                                          "instead of locking it (joint, step, refine, include)")
     tcp: Tcp
     home: Home
     ik: IkSpec = Field(default_factory=IkSpec, description="which IK (auto, analytical, numeric) and the "

@@ -93,8 +93,8 @@ class IkSolutions:
 class Redundancy:
     """The search over a 7-DOF arm's redundant joint (module docstring): ``joint`` (index from 0) swept over
     its limits at most ``step`` rad apart (both limits included) and at every value of ``include`` (rad,
-    within the limits: e.g. the values an older arm file locked, so that the search finds at least the
-    grasps they found), and intervals where the solution set changes bisected down to ``refine`` rad; at
+    within the limits: e.g. the values an older arm file locked, so that the search finds every IK branch
+    they found), and intervals where the solution set changes bisected down to ``refine`` rad; at
     most ``max_refined`` bisection values kept a pose chain (default: as many as the sweep has values)."""
 
     joint: int
