@@ -7,10 +7,10 @@ joints: [panda_joint1, panda_joint2, panda_joint3, panda_joint4, panda_joint5, p
 fixed_joints: {panda_finger_joint1: 0.04, panda_finger_joint2: 0.04}
 # The IK solves joints 1-6 in closed form with joint 7 (the redundancy) searched: a sweep over its whole
 # range at most 0.2 rad apart and at the four values it was once locked at (-pi/4, 0, pi/4, pi/2), so
-# that it finds every grasp they found, bisected down to 0.0125 rad where the solution set changes
-# (docs/ARMS.md, `redundancy`). The four values alone missed 8.4 % of the grasps of a dense reference
-# (joint 7 at 666 values 0.5 degrees apart, the empty default scene's 8 x 8 cells 0.18 m apart); the
-# search misses what docs/MODEL.md, "The Panda's joint 7", measures.
+# that it finds every IK branch they found, bisected down to 0.0125 rad where the solution set changes
+# (docs/ARMS.md, `redundancy`). Against a dense reference (joint 7 at 666 values 0.5 degrees apart, the
+# empty default scene's 8 x 8 cells 0.18 m apart) the four values alone missed 8.4 % of the grasps,
+# the search misses 0.3 % (docs/MODEL.md, "The Panda's joint 7").
 redundancy: {joint: panda_joint7, step: 0.2, refine: 0.0125, include: [-0.7853981633974483, 0.0, 0.7853981633974483, 1.5707963267948966]}
 # panda_hand_tcp: between the finger tips; the hand moves along +z, the fingers close along y.
 tcp: {frame: panda_hand_tcp, approach_axis: +z, closing_axis: +y}
