@@ -251,7 +251,8 @@ class Arm(ArmDescription):
         from .ik import Redundancy
 
         r = self.spec.redundancy
-        return None if r is None else Redundancy(self.spec.joints.index(r.joint), float(r.step), float(r.refine))
+        return None if r is None else Redundancy(self.spec.joints.index(r.joint), float(r.step), float(r.refine),
+                                                 include=tuple(float(v) for v in r.include))
 
     def ik(self, tol: float = 1e-6):
         """The IK of the grasp frame the arm file's ``ik`` chooses: analytical
@@ -290,7 +291,8 @@ class Arm(ArmDescription):
                 # auto: only an arm EAIK cannot split falls back, not a wrong count or type of joints
                 field = "redundancy" if searched else "locked" if self.locked else "joints"
                 if solver != "auto" or free != 6 or "decomposition" not in str(e) and "EAIK rejects" not in str(e):
-                    hint = "" if solver != "auto" else "; or write ik: numeric (without locked): every joint solved numerically"
+                    hint = ("" if solver != "auto" or "outside its limits" in str(e)
+                            else "; or write ik: numeric (without locked): every joint solved numerically")
                     raise self._fail(field, f"{e}{hint}") from None
                 solver, why = "numeric", "EAIK knows no decomposition" + (" (locked ignored)" if self.locked else "")
         from .numeric_ik import NumericIK
