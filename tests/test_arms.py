@@ -99,7 +99,8 @@ def test_ers_arms_lists_the_arms_with_their_models(capsys, tmp_path):
     assert main(["arms", str(f)]) == 0
     out = capsys.readouterr().out
     assert "jaco: 6 joints" in out and "models: recheck, eq4" in out
-    assert "panda: 7 joints (0 locked for IK, panda_joint7 searched every 0.2 rad, refined to 0.0125)" in out
+    assert ("panda: 7 joints (0 locked for IK, panda_joint7 searched every 0.2 rad, with -0.7854, 0, 0.7854, 1.571 rad, "
+            "refined to 0.0125)") in out
     assert "ur5: 6 joints" in out
     assert "z1: 6 joints (0 locked for IK)" in out and "Unitree Z1" in out
 

@@ -964,7 +964,10 @@ def _cmd_arms(args: argparse.Namespace) -> int:
         hand = f"hand opening {opening:.3f} m ({how})" if opening is not None else f"hand opening {how}"
         kind, why = arm.ik_choice
         r = arm.spec.redundancy
-        searched = f", {r.joint} searched every {r.step:g} rad, refined to {r.refine:g}" if r is not None else ""
+        searched = ""
+        if r is not None:
+            also = (", with " + ", ".join(f"{v:.4g}" for v in r.include) + " rad") if r.include else ""
+            searched = f", {r.joint} searched every {r.step:g} rad{also}, refined to {r.refine:g}"
         if kind == "analytical":
             solver = "IK analytical (EAIK)"
         else:
