@@ -415,6 +415,28 @@ def test_shipped_branches_are_the_current_engines(arm, workers):
             np.testing.assert_allclose(a, b, rtol=0.0, atol=1e-9)
 
 
+def test_the_grasp_files_bars_are_drawn_on_a_terminal_only(small_empty, small_empty_scene, capsys, monkeypatch):
+    """The rolls' and the other IK branches' bars (``progress``) go to a terminal, not to a pipe or a log
+    file (docs/ARMS.md: on a pipe the line said before the work only); on a terminal they are drawn."""
+    import sys
+
+    from conftest import FAST
+    from ease_of_reach.blocking import body
+    from ease_of_reach.exact.records import OK
+
+    recs = _records(small_empty)
+    top = [(iy, ix) for (ix, iy), rows in sorted(recs.items()) if rows[16].status == OK][:2]
+    cells = sorted({(iy, ix) for (ix, iy) in recs})[:2]
+    assert top and cells
+    body.compute_top_rolls(small_empty_scene, FAST, top, progress=True)
+    body.compute_alternatives(small_empty_scene, FAST, recs, cells=cells, progress=True)
+    err = capsys.readouterr().err
+    assert "rolls, the homes" not in err and "other IK branches" not in err, err
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True, raising=False)
+    body.compute_alternatives(small_empty_scene, FAST, recs, cells=cells, progress=True)
+    assert "other IK branches" in capsys.readouterr().err
+
+
 def test_rolls_and_homes_in_one_pass_on_two_processes_are_the_same(monkeypatch):
     """The rolls and the home branches computed together on two worker processes (as a new empty map's
     are) are the rows of the two computed apart in this process, in the same order, bit for bit."""

@@ -15,7 +15,7 @@ from ease_of_reach.exact import ExactOptions, compute_exact
 from ease_of_reach.exact.records import OK
 
 
-def test_the_re_plan_loses_what_the_engine_does_not_reach(small_obstacle_scene, monkeypatch):
+def test_the_re_plan_loses_what_the_engine_does_not_reach(small_obstacle_scene, monkeypatch, capsys):
     """On the small scene (3 x 3 cells, three obstacles) the pairs :func:`lost_pairs` drops of every pair
     the empty map reaches are exactly those the exact map (default settings, seed 0) does not find
     ``ok``: the same re-check, planner and seeds, whichever other pairs are asked at the cell."""
@@ -35,8 +35,11 @@ def test_the_re_plan_loses_what_the_engine_does_not_reach(small_obstacle_scene, 
             reached[r.direction, iy, ix] = r.status == OK
     want = reached & (status != OK)
     assert want.any() and (reached & (status == OK)).any()  # some pairs lost, some kept: a real test
+    capsys.readouterr()
     lost = lost_pairs(key, scene.obstacles, tuple(scene.target.position), reached, PathCheck())
     np.testing.assert_array_equal(lost, want)
+    said = capsys.readouterr().err  # the wait is said in one line before the planner runs
+    assert said.count("\n") == 1 and "re-plans" in said and f"{int(reached.sum())} grasps at {int(reached.any(axis=0).sum())} bases" in said, said
     # asked about one pair alone, the same verdict for it (another seed of a pair is its own)
     d, iy, ix = map(int, np.argwhere(want)[0])
     one = np.zeros_like(reached)
@@ -49,8 +52,10 @@ def test_the_re_plan_loses_what_the_engine_does_not_reach(small_obstacle_scene, 
         raise AssertionError("planned again")
 
     monkeypatch.setattr(evaluator, "CellEvaluator", no_engine)
+    capsys.readouterr()
     np.testing.assert_array_equal(lost_pairs(key, scene.obstacles, tuple(scene.target.position), reached, PathCheck()),
                                   want)
+    assert "re-plans" not in capsys.readouterr().err  # read back: nothing planned, nothing said
     with pytest.raises(AssertionError, match="planned again"):  # another budget is another answer
         lost_pairs(key, scene.obstacles, tuple(scene.target.position), reached, PathCheck(iterations=10))
     # nothing asked, or no obstacle: nothing lost, nothing planned

@@ -650,6 +650,14 @@ def compute_top_rolls(scene, options, cells, workers: int = 1, progress: bool = 
     return rows, dof
 
 
+def _on_terminal(progress: bool) -> bool:
+    """Whether to draw a progress bar: asked for (``progress``) and stderr a terminal (on a pipe or a log
+    file the line said before the work is enough; a bar there is thousands of carriage returns)."""
+    import sys
+
+    return bool(progress) and sys.stderr.isatty()
+
+
 def _all_cores() -> int:
     """This machine's cores (the worker processes of a new empty map's grasp files)."""
     import os
@@ -684,7 +692,7 @@ def _rolls_and_homes(scene, options, roll_cells, home_cells, workers: int = 1,
     tasks = [(iy, ix, [float(x[ix]), float(y[iy]), float(scene.base_height)], (iy, ix) in want_roll,
               (iy, ix) in want_home) for iy, ix in sorted(want_roll | want_home)]
     dof = shared_arm(scene.arm.name).model.nq
-    bar = Progress("the top grasp's rolls, the homes", unit="cell") if progress else None
+    bar = Progress("the top grasp's rolls, the homes", unit="cell") if _on_terminal(progress) else None
     if workers > 1 and len(tasks) >= PARALLEL_CELLS:
         work = Work(evaluator_for, (scene.to_dict(), options.to_dict(), scene.file_hashes()), _rolls_homes_of_cell,
                     CellEvaluator.close)
@@ -824,11 +832,11 @@ def compute_alternatives(scene, options, records: dict, first: dict | None = Non
         work = Work(evaluator_for, (scene.to_dict(), options.to_dict(), scene.file_hashes()), _alternatives_of_cell,
                     CellEvaluator.close)
         with Executor(workers, keep_workers=True) as ex:
-            per_cell = ex.map(work, tasks, Progress("other IK branches", unit="cell") if progress else None)
+            per_cell = ex.map(work, tasks, Progress("other IK branches", unit="cell") if _on_terminal(progress) else None)
         return [row for rows in per_cell for row in rows], dof
     ev = CellEvaluator(scene, options)
     try:
-        bar = Progress("other IK branches", unit="cell").bar(len(tasks)) if progress else None
+        bar = Progress("other IK branches", unit="cell").bar(len(tasks)) if _on_terminal(progress) else None
         rows = []
         for task in tasks:
             rows += _alternatives_of_cell(ev, task)

@@ -49,14 +49,15 @@ PATHS_FORMAT = 1
 
 
 def lost_pairs(empty_key: tuple, obstacles, cup_xy, counted: np.ndarray, check: PathCheck,
-               keep: bool = True) -> np.ndarray:
+               keep: bool = True, progress: bool = True) -> np.ndarray:
     """(17, ny, nx) bool: the pairs of ``counted`` (17, ny, nx) bool, on the cells of the empty scene of
     ``empty_key`` (the exact engine's empty-map key: that scene's JSON, the engine settings' JSON), that
     the exact engine's re-check of the cell does not find ``ok`` with ``obstacles`` (boxes and cylinders,
     world positions, in a scene whose target is at ``cup_xy``, m: moved with the target onto the empty
     scene's). Only the cached ``ok`` records of counted pairs are re-checked; a cell with none is not
     visited. ``check``: the planner's budget and seed. ``keep``: read the answer from the user cache, or
-    compute it and keep it there (a read-only cache: one line of warning, computed again next time)."""
+    compute it and keep it there (a read-only cache: one line of warning, computed again next time).
+    ``progress``: one line on stderr before it plans (seconds to a minute a new scene: the wait is said)."""
     import hashlib
 
     from ..exact.cache import default_cache_dir, write_cache_npz
@@ -92,13 +93,19 @@ def lost_pairs(empty_key: tuple, obstacles, cup_xy, counted: np.ndarray, check: 
         if z is not None and str(z.get("key")) == ident and z.get("lost") is not None and z["lost"].shape == lost.shape:
             return z["lost"].astype(bool) & counted
     records = empty_scene_records(empty_key[0], empty_key[1], False)
+    todo = [((ix, iy), cached) for (ix, iy), rows in sorted(records.items(), key=lambda kv: (kv[0][1], kv[0][0]))
+            if (cached := [r for r in rows if r.status == OK and counted[r.direction, iy, ix]])]
+    if progress and todo:
+        import sys
+
+        print(f"ers: the estimate re-plans where its body check counts a direction (the model's body.paths): "
+              f"the exact engine's re-check of {sum(len(c) for _, c in todo)} grasps at {len(todo)} bases, "
+              f"in this process, once for this scene (seconds to a minute on 2 cores), then cached",
+              file=sys.stderr, flush=True)
     gx, gy = scene.grid_xy()
     ev = CellEvaluator(scene, options)
     try:
-        for (ix, iy), rows in sorted(records.items(), key=lambda kv: (kv[0][1], kv[0][0])):
-            cached = [r for r in rows if r.status == OK and counted[r.direction, iy, ix]]
-            if not cached:
-                continue
+        for (ix, iy), cached in todo:
             for r, got in zip(cached, ev.recheck(ix, iy, ev.base_world(gx[ix], gy[iy]), cached, check.seed)):
                 if got.status != OK:
                     lost[r.direction, iy, ix] = True
