@@ -296,6 +296,25 @@ def test_first_use_training_of_a_numerical_ik_arm_leaves_the_fine_map_out(tmp_pa
     assert calls == ["dataset", ("train", True)]
 
 
+def test_first_use_training_draws_the_datasets_bars_on_a_terminal_only(tmp_path, monkeypatch):
+    """The first use's dataset bars (its empty map, its samples) go to a terminal only: on a pipe or a log
+    file the line before the work is what shows (docs/ARMS.md); the line is said either way."""
+    import sys
+
+    from ease_of_reach import training
+    from ease_of_reach.blocking import dataset
+
+    monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path))
+    asked = []
+    monkeypatch.setattr(dataset, "run_dataset", lambda out, config, **kw: asked.append(kw["progress"]))
+    monkeypatch.setattr(training, "train", lambda *a, **kw: None)
+    for tty in (False, True):
+        monkeypatch.setattr(sys.stderr, "isatty", lambda: tty, raising=False)
+        training.model_for_arm("xarm7", progress=True)
+    training.model_for_arm("xarm7", progress=False)
+    assert asked == [False, True, False]
+
+
 def test_the_xarm7s_map_is_the_same_on_one_process_and_on_two(tmp_path, monkeypatch):
     """The engine solves a grasp's approach as one run (``chain``) of the numerical IK: a cell's records
     depend on the cell alone, so the empty map is the same record for record whether one process or two

@@ -443,7 +443,9 @@ def model_for_arm(arm: str | None, workers: int | None = None, progress: bool = 
               f"samples, {cup}; this first run takes about {minutes} minutes on two cores, later ones seconds), "
               f"kept in {path.parent}", file=sys.stderr)
     config = DatasetConfig(samples=AUTO_SAMPLES, arm=os.fspath(d.source), target=target)
-    run_dataset(data, config, workers=workers, resume=manifest_path(data).exists(), progress=progress)
+    # the dataset's bars on a terminal only (on a pipe or a log file the line above says what runs)
+    run_dataset(data, config, workers=workers, resume=manifest_path(data).exists(),
+                progress=progress and sys.stderr.isatty())
     train(data, path, arm=os.fspath(d.source), fine=fine, workers=workers, progress=progress,
           log=(lambda line: print(f"ers: train: {line}", file=sys.stderr, flush=True)) if progress else None)
     return path
