@@ -77,6 +77,20 @@ def test_no_shipped_model_re_plans_and_the_setting_round_trips():
     assert ur5.with_paths(None).paths is None and ur5.with_paths(None).to_dict()["body"] == {"alternatives": True}
 
 
+def test_the_map_says_whether_the_estimate_re_planned():
+    """``map.json``'s ``model`` gives the re-plan's setting where the model has it (the kind is
+    ``recheck`` either way), and has no ``paths`` where it has none."""
+    from ease_of_reach.estimate import estimate, load_model
+    from ease_of_reach.scene import load_default_scene
+
+    scene = load_default_scene().empty()  # no obstacle: nothing to re-plan, the setting is recorded all the same
+    on = estimate(scene, load_model().with_paths(PathCheck(iterations=300, seed=2)), provenance=True)
+    off = estimate(scene, load_model(), provenance=True)
+    assert on.meta["model"]["paths"] == {"iterations": 300, "seed": 2} and on.meta["model"]["kind"] == "recheck"
+    assert "paths" not in off.meta["model"]
+    np.testing.assert_array_equal(on.ers, off.ers)
+
+
 @pytest.mark.parametrize("paths, field", [({"iterations": 0}, "body.paths.iterations"),
                                           ({"iterations": 1.5}, "body.paths.iterations"),
                                           ({"seed": -1}, "body.paths.seed"),

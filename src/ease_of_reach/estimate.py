@@ -919,7 +919,9 @@ def estimate(scene, model=None, empty: EmptyMap | None = None, provenance: bool 
     if provenance:
         meta = {"scene": scene.to_dict(), "warnings": training_mismatch(scene),
                 "model": {"kind": est.kind, "n_samples": int(est.n_samples_), "centre": est.centre,
-                          "dataset_hash": (est.provenance_ or {}).get("dataset_hash")}}
+                          "dataset_hash": (est.provenance_ or {}).get("dataset_hash"),
+                          # the engine's re-plan (a model file's body.paths), where the model has it on
+                          **({} if getattr(est, "paths", None) is None else {"paths": est.paths.to_dict()})}}
         from .blocking.calibration import calibration_for
 
         if ers is not raw:  # the unrounded count too: what placement and the calibration read
