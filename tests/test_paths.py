@@ -15,7 +15,7 @@ from ease_of_reach.exact import ExactOptions, compute_exact
 from ease_of_reach.exact.records import OK
 
 
-def test_the_re_plan_loses_what_the_engine_does_not_reach(small_obstacle_scene, monkeypatch):
+def test_the_re_plan_loses_what_the_engine_does_not_reach(small_obstacle_scene, monkeypatch, capsys):
     """On the small scene (3 x 3 cells, three obstacles) the pairs :func:`lost_pairs` drops of every pair
     the empty map reaches are exactly those the exact map (default settings, seed 0) does not find
     ``ok``: the same re-check, planner and seeds, whichever other pairs are asked at the cell."""
@@ -35,8 +35,11 @@ def test_the_re_plan_loses_what_the_engine_does_not_reach(small_obstacle_scene, 
             reached[r.direction, iy, ix] = r.status == OK
     want = reached & (status != OK)
     assert want.any() and (reached & (status == OK)).any()  # some pairs lost, some kept: a real test
+    capsys.readouterr()
     lost = lost_pairs(key, scene.obstacles, tuple(scene.target.position), reached, PathCheck())
     np.testing.assert_array_equal(lost, want)
+    said = capsys.readouterr().err  # the wait is said in one line before the planner runs
+    assert said.count("\n") == 1 and "re-plans" in said and f"{int(reached.sum())} grasps at {int(reached.any(axis=0).sum())} bases" in said, said
     # asked about one pair alone, the same verdict for it (another seed of a pair is its own)
     d, iy, ix = map(int, np.argwhere(want)[0])
     one = np.zeros_like(reached)
@@ -49,8 +52,10 @@ def test_the_re_plan_loses_what_the_engine_does_not_reach(small_obstacle_scene, 
         raise AssertionError("planned again")
 
     monkeypatch.setattr(evaluator, "CellEvaluator", no_engine)
+    capsys.readouterr()
     np.testing.assert_array_equal(lost_pairs(key, scene.obstacles, tuple(scene.target.position), reached, PathCheck()),
                                   want)
+    assert "re-plans" not in capsys.readouterr().err  # read back: nothing planned, nothing said
     with pytest.raises(AssertionError, match="planned again"):  # another budget is another answer
         lost_pairs(key, scene.obstacles, tuple(scene.target.position), reached, PathCheck(iterations=10))
     # nothing asked, or no obstacle: nothing lost, nothing planned
@@ -70,6 +75,20 @@ def test_no_shipped_model_re_plans_and_the_setting_round_trips():
     assert DirectionalModel.from_dict(json.loads(json.dumps(ur5.to_dict()))).paths == ur5.paths
     assert ur5.to_dict()["body"]["paths"] == {"iterations": 1500, "seed": 0}
     assert ur5.with_paths(None).paths is None and ur5.with_paths(None).to_dict()["body"] == {"alternatives": True}
+
+
+def test_the_map_says_whether_the_estimate_re_planned():
+    """``map.json``'s ``model`` gives the re-plan's setting where the model has it (the kind is
+    ``recheck`` either way), and has no ``paths`` where it has none."""
+    from ease_of_reach.estimate import estimate, load_model
+    from ease_of_reach.scene import load_default_scene
+
+    scene = load_default_scene().empty()  # no obstacle: nothing to re-plan, the setting is recorded all the same
+    on = estimate(scene, load_model().with_paths(PathCheck(iterations=300, seed=2)), provenance=True)
+    off = estimate(scene, load_model(), provenance=True)
+    assert on.meta["model"]["paths"] == {"iterations": 300, "seed": 2} and on.meta["model"]["kind"] == "recheck"
+    assert "paths" not in off.meta["model"]
+    np.testing.assert_array_equal(on.ers, off.ers)
 
 
 @pytest.mark.parametrize("paths, field", [({"iterations": 0}, "body.paths.iterations"),
