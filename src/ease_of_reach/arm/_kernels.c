@@ -994,6 +994,9 @@ void ers_hull_verdicts(const double *q, int64_t N, int64_t dof, const double *ax
  * overlapping by more than tol (an inner sphere) or hit_margin + tol (GJK), so that its verdict holds
  * at every configuration of the key; the rest of the arm is tested at each configuration. A
  * configuration is undecided where either part is. */
+/* The version of this file's functions and their arguments (kernels.KERNELS_VERSION must match). */
+int64_t ers_kernels_version(void) { return 2; }
+
 void ers_body_codes(const int64_t *rows, int64_t N, const int64_t *owner, const double *q, int64_t dof,
                     const double *base, double z, const double *lo, const double *hi, const double *blo,
                     const double *bhi, const double *C, const double *axes, const double *points,

@@ -59,6 +59,11 @@ import numpy as np
 from .rotation import rotations
 
 
+#: The version of ``_kernels.c`` this module calls (``ers_kernels_version``); raised with any change of
+#: a function's arguments, so that a library built from an older source is never called with new ones.
+KERNELS_VERSION = 2
+
+
 def _load():
     if os.environ.get("ERS_NO_KERNELS", "") not in ("", "0"):
         return None
@@ -68,8 +73,20 @@ def _load():
         return None
     lib = ctypes.CDLL(_kernels.__file__)
     try:
+        lib.ers_kernels_version.restype = ctypes.c_int64
+        built = int(lib.ers_kernels_version())
+    except AttributeError:  # a library built from an older _kernels.c
+        built = None
+    if built != KERNELS_VERSION:  # its functions may take other arguments: never called, the twins run
+        import warnings
+
+        warnings.warn(f"{_kernels.__file__}: built from another _kernels.c (version {built}, this code "
+                      f"needs {KERNELS_VERSION}); the NumPy twins run instead, slower. Rebuild it: "
+                      "`pip install --no-deps -e .` in the checkout (make test does).", RuntimeWarning, stacklevel=2)
+        return None
+    try:
         return _declare(lib)
-    except AttributeError:  # a library built from an older _kernels.c (a symbol missing): the twins run
+    except AttributeError:  # a symbol missing: the twins run
         return None
 
 
