@@ -683,35 +683,6 @@ def test_the_alternatives_read_from_the_hand_are_the_checked_ones(monkeypatch):
             np.testing.assert_array_equal(a, b)
     assert sum(read) > 0 and any(f[0].sum() > f[1].sum() for f in fast)
 
-def test_the_hand_tested_once_a_pose_gives_the_verdicts_of_each_configuration(monkeypatch):
-    """The compiled pass reads the hand's verdict by its pose (Recheck.hand, HandIndex): the masks of
-    both tiers are those of testing the hand at every configuration, and an obstacle's verdicts are
-    kept for far fewer poses than the configurations they serve."""
-    from ease_of_reach.arm import kernels
-    from ease_of_reach.arm.recheck import Recheck
-    from ease_of_reach.blocking.directional import body_of
-    from ease_of_reach.estimate import load_model
-
-    if not kernels.COMPILED:
-        pytest.skip("no compiled kernels")
-    model = load_model()
-    rng = np.random.default_rng(5)
-    scenes = [_random_obstacles(rng, 5, (0.1, 0.45), (0.2, 0.2, 0.3), cylinders=True) for _ in range(3)]
-    bodies = body_of(model, True)
-    fast = [bodies.masks(obs) for obs in scenes]
-    keys = bodies._hand_key
-    assert keys is not None and keys.max() + 1 < len(keys) // 4  # poses shared by many configurations
-    states = [bodies._entry(o, (0.0, 0.0))[7] for obs in scenes for o in obs]
-    assert all(s is not None for s in states) and sum(int((s > 0).sum()) for s in states) > 0
-    assert any(int((s >= 3).sum()) > 0 for s in states)  # the hand surely meets some obstacle
-    monkeypatch.setattr(Recheck, "hand", None)
-    slow = [body_of(model, True).masks(obs) for obs in scenes]
-    for f, s in zip(fast, slow):
-        for a, b in zip(f, s):
-            np.testing.assert_array_equal(a, b)
-    assert any(f[0].sum() > 0 for f in fast)
-
-
 def test_the_path_option_blocks_what_the_approach_does_and_more(small_empty, small_empty_scene, small_obstacle_scene):
     """With the re-check's ``path`` option (measured, not the default: docs/BLOCKING.md) a cached grasp is
     blocked where its approach is, and also where its path home -> pre-grasp meets the obstacle: the

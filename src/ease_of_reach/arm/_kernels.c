@@ -168,21 +168,15 @@ ALWAYS_INLINE int env_hit(Centres *cs, const double *r, const double *Rg, int64_
 }
 
 /* Which groups touched[g] (G,) have a sphere strictly closer than its radius to some box or cylinder
- * (the tests of env_hit, every group tested); returns how many. With sel (G,) (or NULL: every group),
- * only the groups with (sel[g] != 0) == want are tested; the others' touched[g] are 0. */
-ALWAYS_INLINE int64_t env_groups_of(Centres *cs, const double *r, const double *Rg, int64_t S, const int64_t *groups,
-                                    int64_t G, const double *bR, const double *bp, const double *bh, const uint8_t *bmask,
-                                    int64_t B, const double *cp, const double *crad, const double *chalf,
-                                    const uint8_t *cmask, int64_t Cn, const int lazy, const uint8_t *sel, int want,
-                                    uint8_t *touched) {
+ * (the tests of env_hit, every group tested); returns how many. */
+ALWAYS_INLINE int64_t env_groups(Centres *cs, const double *r, const double *Rg, int64_t S, const int64_t *groups,
+                                 int64_t G, const double *bR, const double *bp, const double *bh, const uint8_t *bmask,
+                                 int64_t B, const double *cp, const double *crad, const double *chalf,
+                                 const uint8_t *cmask, int64_t Cn, const int lazy, uint8_t *touched) {
     int64_t count = 0;
     for (int64_t g = 0; g < G; g++) {
         const int64_t ref = groups[3 * g + 2];
         int t = 0;
-        if (sel != NULL && (sel[g] != 0) != want) {
-            touched[g] = 0;
-            continue;
-        }
         for (int64_t b = 0; b < B && !t; b++) {
             const double *Rb = bR + 9 * b, *pb = bp + 3 * b, *hb = bh + 3 * b;
             if (!bmask[b * S + ref]) continue;
@@ -201,15 +195,6 @@ ALWAYS_INLINE int64_t env_groups_of(Centres *cs, const double *r, const double *
         count += t;
     }
     return count;
-}
-
-/* env_groups_of every group. */
-ALWAYS_INLINE int64_t env_groups(Centres *cs, const double *r, const double *Rg, int64_t S, const int64_t *groups,
-                                 int64_t G, const double *bR, const double *bp, const double *bh, const uint8_t *bmask,
-                                 int64_t B, const double *cp, const double *crad, const double *chalf,
-                                 const uint8_t *cmask, int64_t Cn, const int lazy, uint8_t *touched) {
-    return env_groups_of(cs, r, Rg, S, groups, G, bR, bp, bh, bmask, B, cp, crad, chalf, cmask, Cn, lazy, NULL, 0,
-                         touched);
 }
 
 /* Whether, of some pair (P, 2) of groups, two spheres (one of each) are strictly closer than the sum
@@ -839,13 +824,12 @@ typedef struct {
  * its arm base moved by o (3,), the hulls tried from the last (the hand's) to the first; with a sure
  * collision, *which (or NULL) is the hull that showed it. hint (L,) or NULL: each hull's last separating test (separates), tried
  * first and updated (the verdict is the same whatever it holds). lnear (L,) or NULL: the hulls that may
- * touch (the others are known apart: their sphere cover is). inner_margin (m, >= 0): an inner sphere shows
- * a sure collision only where it overlaps the obstacle by more than that. */
+ * touch (the others are known apart: their sphere cover is). */
 static uint8_t hull_code(double M[][12], const double *o, int64_t L, const int64_t *ljoint, const double *lplace,
                          int64_t K, const double *D, const double *hk, const double *vert, const int64_t *voff,
                          const double *bsph, const double *inner, const int64_t *ioff, int64_t kind,
                          const double *Ro, const double *po, const double *half, double eps, int64_t *hint,
-                         const uint8_t *lnear, Solid *solid, int64_t *which, double inner_margin) {
+                         const uint8_t *lnear, Solid *solid, int64_t *which) {
     double T[64][12];
     const double rad = half[0], hh = half[1];
     for (int64_t l = 0; l < L; l++) { /* T[l] = M[joint] lplace[l], then moved by off (the hulls that may touch) */
@@ -868,9 +852,10 @@ static uint8_t hull_code(double M[][12], const double *o, int64_t L, const int64
         const double d = kind == 0 ? box_distance(c, Ro, po, half) : cylinder_distance(c, po, rad, hh);
         if (!(d > bs[3] + eps)) nearl[nn++] = l;
     }
-    /* each near hull in its geometry frame; the separating test that proved it apart last (hint: consecutive
-     * configurations of a grasp are close) first: a hull it proves apart has no inner sphere meeting the
-     * obstacle either, so only the others' inner spheres are tested (the same verdict, far fewer tests) */
+    /* each near hull in its geometry frame, and the separating test that proved it apart last (hint:
+     * consecutive configurations of a grasp are close) tried first: a hull it proves apart has no inner
+     * sphere meeting the obstacle either, so only the others' inner spheres are tested (the same
+     * verdict, about a quarter of the inner spheres' tests) */
     Apart aps[64];
     int64_t left[64], nl = 0;
     const int64_t n_tests = K + 4;
@@ -890,7 +875,7 @@ static uint8_t hull_code(double M[][12], const double *o, int64_t L, const int64
         ap->nv = voff[l + 1] - voff[l];
         const int64_t first = hint != NULL ? hint[l] : -1;
         if (first >= 0 && first < n_tests && separates(ap, first, K, D, kind, half, eps)) continue;
-        left[nl++] = l; /* the hand's first, as nearl's last */
+        left[nl++] = l; /* the hand's first, as in nearl from the last */
     }
     for (int64_t m = 0; m < nl; m++) { /* inner spheres: a sure collision (the hand first: see which) */
         const int64_t l = left[m];
@@ -900,7 +885,7 @@ static uint8_t hull_code(double M[][12], const double *o, int64_t L, const int64
             double c[3];
             place_point(R, s, c);
             const double d = kind == 0 ? box_distance(c, Ro, po, half) : cylinder_distance(c, po, rad, hh);
-            if (d < s[3] - inner_margin) {
+            if (d < s[3]) {
                 if (which != NULL) *which = l;
                 return 2;
             }
@@ -909,25 +894,15 @@ static uint8_t hull_code(double M[][12], const double *o, int64_t L, const int64
     for (int64_t m = 0; m < nl; m++) { /* outer polytopes: proven apart, hull by hull */
         const int64_t l = left[m];
         Apart *ap = aps + l;
-        /* any separating test proves the hull apart, whichever is tried first, and GJK on a solid hull decides
-         * what they would (it proves apart what they prove apart, and finds an overlap only where none can):
-         * the hint failed, so the obstacle's own axes and the polytope's direction nearest the obstacle's
-         * centre, then GJK, then (GJK undecided, or no solid) every other test in order */
+        /* any separating test proves the hull apart, whichever is tried first: the hint failed, so all the
+         * others in order */
         const int64_t first = hint != NULL ? hint[l] : -1;
-        int64_t found = -1, best = 0;
-        {
-            const double w0 = ap->pc[0] - ap->bs[0], w1 = ap->pc[1] - ap->bs[1], w2 = ap->pc[2] - ap->bs[2];
-            double top = -INFINITY;
-            for (int64_t t = 0; t < K; t++) {
-                const double d = D[3 * t] * w0 + D[3 * t + 1] * w1 + D[3 * t + 2] * w2;
-                if (d > top) top = d, best = t;
-            }
-        }
-        for (int64_t t = K; t < n_tests && found < 0; t++)
+        int64_t found = -1;
+        for (int64_t t = 0; t < n_tests && found < 0; t++)
             if (t != first && separates(ap, t, K, D, kind, half, eps)) found = t;
-        if (found < 0 && best != first && K > 0 && separates(ap, best, K, D, kind, half, eps)) found = best;
-        const int has_solid = solid != NULL && solid->off[l + 1] > solid->off[l];
-        if (found < 0 && has_solid) { /* GJK on the hull itself */
+        if (found < 0) {
+            /* no separating axis of the polytope: GJK on the hull itself, where it is a solid */
+            if (solid == NULL || solid->off[l + 1] == solid->off[l]) return 0;
             GjkPair gp = {solid->points + 3 * solid->off[l], ap->pc, ap->A, half, solid->noff + solid->off[l],
                           solid->nbr, solid->start[l], kind};
             const int g = gjk(&gp, eps, solid->hit_margin);
@@ -936,11 +911,9 @@ static uint8_t hull_code(double M[][12], const double *o, int64_t L, const int64
                 if (which != NULL) *which = l;
                 return 2;
             }
-            if (g == 1) continue;
+            if (g == 0) return 0;
+            continue;
         }
-        for (int64_t t = 0; t < K && found < 0; t++)
-            if (t != first && t != best && separates(ap, t, K, D, kind, half, eps)) found = t;
-        if (found < 0) return 0; /* no separating axis, and GJK (if any) undecided: coal decides */
         if (hint != NULL) hint[l] = found;
     }
     return 1;
@@ -965,7 +938,7 @@ void ers_hull_verdicts(const double *q, int64_t N, int64_t dof, const double *ax
         }
         joint_placements(q + n * dof, dof, axes, points, oMi0, M);
         out[n] = hull_code(M, off + 3 * n, L, ljoint, lplace, K, D, hk, vert, voff, bsph, inner, ioff, kind, Ro, po,
-                           half, eps, hint, NULL, NULL, NULL, 0.0);
+                           half, eps, hint, NULL, NULL, NULL);
         if (out[n] == 2 && group != NULL) run_hit = 1;
     }
 }
@@ -984,16 +957,7 @@ void ers_hull_verdicts(const double *q, int64_t N, int64_t dof, const double *ax
  * are tried from the hand back: a hand hull is named where its inner spheres meet the obstacle). With spoints (or NULL: none), the solid hulls' points and vertex graph (Solid), a hull
  * that no separating axis of its polytope proves apart goes to GJK on the hull itself (gjk), which
  * decides most of what coal would. The verdicts are those of the box test, ers_spheres_hit_rows and ers_hull_verdicts one
- * after the other (the same arithmetic); work whose result is known is skipped.
- * The hand's verdicts by its pose (all four or none, and C given): hand_key[i] (per row of q, -1 for
- * none) names the hand's pose (configurations with one key place every hand sphere within tol / 10 of
- * each other), hand_state (one byte a key, 0 before the first; kept by the caller for this obstacle)
- * the hand's verdict there (1 apart, 2 undecided, 3 + l a sure collision of hull l); hand_group (G,)
- * and hand_hull (L,) the groups and hulls of the hand (every hull of the hand in a hand group). The
- * hand is tested once a pose, its spheres grown by tol and its hulls proven apart by eps + tol or
- * overlapping by more than tol (an inner sphere) or hit_margin + tol (GJK), so that its verdict holds
- * at every configuration of the key; the rest of the arm is tested at each configuration. A
- * configuration is undecided where either part is. */
+ * after the other (the same arithmetic); work whose result is known is skipped. */
 /* The version of this file's functions and their arguments (kernels.KERNELS_VERSION must match). */
 int64_t ers_kernels_version(void) { return 2; }
 
@@ -1009,8 +973,7 @@ void ers_body_codes(const int64_t *rows, int64_t N, const int64_t *owner, const 
                     const double *Ro, const double *po, const double *half, double eps, const int64_t *lgroup,
                     uint8_t *blocked, int64_t *undecided, int64_t *n_undecided, const double *spoints,
                     const int64_t *soff, const int64_t *snoff, const int64_t *snbr, double hit_margin,
-                    int64_t *hit_hull, const int64_t *hand_key, uint8_t *hand_state, const uint8_t *hand_group,
-                    const uint8_t *hand_hull, double tol) {
+                    int64_t *hit_hull) {
     int64_t which = -1;
     double M[64][12];
     double Rg[MAX_GROUPS];
@@ -1028,15 +991,6 @@ void ers_body_codes(const int64_t *rows, int64_t N, const int64_t *owner, const 
     group_radii(r, groups, G, dref, Rg);
     int64_t hint[64];
     for (int64_t l = 0; l < L; l++) hint[l] = -1;
-    /* the hand's verdicts by its pose (hand_key): its spheres grown and its hulls' margins widened by tol */
-    const int memo = hand_key != NULL && hand_state != NULL && hand_group != NULL && hand_hull != NULL && C != NULL;
-    double rH[MAX_SPHERES], RgH[MAX_GROUPS];
-    Solid solidH = solid;
-    solidH.hit_margin = hit_margin + tol;
-    if (memo) {
-        for (int64_t k = 0; k < S; k++) rH[k] = r[k] + tol;
-        for (int64_t g = 0; g < G; g++) RgH[g] = Rg[g] + tol;
-    }
     int64_t current = -1, run_start = 0; /* the grasp of the run, its first undecided row's slot */
     for (int64_t n = 0; n < N; n++) {
         const int64_t i = rows[n], e = owner[i];
@@ -1053,50 +1007,6 @@ void ers_body_codes(const int64_t *rows, int64_t N, const int64_t *owner, const 
         }
         const double o[3] = {base[2 * e], base[2 * e + 1], z};
         int computed = 0, hit;
-        if (memo && hand_key[i] >= 0) {
-            Centres cs = {C + i * S * 3, NULL, NULL, NULL, NULL, NULL, NULL};
-            uint8_t st = hand_state[hand_key[i]];
-            if (st == 0) { /* the hand at this pose, not seen yet against this obstacle */
-                if (env_groups_of(&cs, rH, RgH, S, groups, G, bR, bp, bh, bmask, B, cp, crad, chalf, cmask, Cn, 0,
-                                  hand_group, 1, touched) == 0) {
-                    st = 1;
-                } else {
-                    joint_placements(q + i * dof, dof, axes, points, oMi0, M);
-                    computed = 1;
-                    for (int64_t l = 0; l < L; l++)
-                        lnear[l] = hand_hull[l] && (lgroup == NULL || lgroup[l] < 0 || touched[lgroup[l]]);
-                    int64_t w = -1;
-                    const uint8_t v = hull_code(M, o, L, ljoint, lplace, K, D, hk, vert, voff, bsph, inner, ioff, kind,
-                                                Ro, po, half, eps + tol, hint, lnear, spoints != NULL ? &solidH : NULL,
-                                                &w, tol);
-                    st = v == 2 ? (uint8_t)(3 + w) : v == 1 ? 1 : 2;
-                }
-                hand_state[hand_key[i]] = st;
-            }
-            if (st >= 3) { /* the hand surely meets the obstacle */
-                blocked[e] = 1;
-                if (hit_hull != NULL) hit_hull[e] = st - 3;
-                c = run_start;
-                continue;
-            }
-            uint8_t v = 1; /* the rest of the arm */
-            if (env_groups_of(&cs, r, Rg, S, groups, G, bR, bp, bh, bmask, B, cp, crad, chalf, cmask, Cn, 0, hand_group,
-                              0, touched) > 0) {
-                if (!computed) joint_placements(q + i * dof, dof, axes, points, oMi0, M);
-                for (int64_t l = 0; l < L; l++)
-                    lnear[l] = !hand_hull[l] && (lgroup == NULL || lgroup[l] < 0 || touched[lgroup[l]]);
-                v = hull_code(M, o, L, ljoint, lplace, K, D, hk, vert, voff, bsph, inner, ioff, kind, Ro, po, half, eps,
-                              hint, lnear, spoints != NULL ? &solid : NULL, &which, 0.0);
-            }
-            if (v == 2) {
-                blocked[e] = 1;
-                if (hit_hull != NULL) hit_hull[e] = which;
-                c = run_start;
-            } else if (v == 0 || st == 2) {
-                undecided[c++] = i;
-            }
-            continue;
-        }
         if (C != NULL) {
             Centres cs = {C + i * S * 3, NULL, NULL, NULL, NULL, NULL, NULL};
             hit = env_groups(&cs, r, Rg, S, groups, G, bR, bp, bh, bmask, B, cp, crad, chalf, cmask, Cn, 0, touched) > 0;
@@ -1111,7 +1021,7 @@ void ers_body_codes(const int64_t *rows, int64_t N, const int64_t *owner, const 
         if (!computed) joint_placements(q + i * dof, dof, axes, points, oMi0, M);
         for (int64_t l = 0; l < L; l++) lnear[l] = lgroup == NULL || lgroup[l] < 0 || touched[lgroup[l]];
         const uint8_t v = hull_code(M, o, L, ljoint, lplace, K, D, hk, vert, voff, bsph, inner, ioff, kind, Ro, po,
-                                    half, eps, hint, lnear, spoints != NULL ? &solid : NULL, &which, 0.0);
+                                    half, eps, hint, lnear, spoints != NULL ? &solid : NULL, &which);
         if (v == 2) {
             blocked[e] = 1;
             if (hit_hull != NULL) hit_hull[e] = which;

@@ -115,7 +115,7 @@ def _declare(lib):
     lib.ers_sphere_boxes.restype = None
     lib.ers_body_codes.argtypes = [P, I, P, P, I, P, D, P, P, P, P, P, P, P, P, P, P, I, P, P, I, P, P, P, P, P, I,
                                    P, P, P, P, I, I, P, P, I, P, P, P, P, P, P, P, I, P, P, P, D, P, P, P, P,
-                                   P, P, P, P, D, P, P, P, P, P, D]
+                                   P, P, P, P, D, P]
     lib.ers_body_codes.restype = None
     lib.ers_gjk_code.argtypes = [P, P, P, P, P, P, I, D, D]
     lib.ers_gjk_code.restype = ctypes.c_int64
@@ -511,7 +511,7 @@ def body_codes(cover: Consts, bounds: Consts, scene: Consts, q: np.ndarray, rows
                base: np.ndarray, z: float, box: tuple[np.ndarray, np.ndarray], obstacle, n: int,
                C: np.ndarray | None = None, lo: np.ndarray | None = None, hi: np.ndarray | None = None,
                hull_group: np.ndarray | None = None, eps: float = 1e-6, solid: Consts | None = None,
-               hit_margin: float = 1e-5, hit_hulls: np.ndarray | None = None, hand: tuple | None = None,
+               hit_margin: float = 1e-5, hit_hulls: np.ndarray | None = None,
                ) -> tuple[np.ndarray, np.ndarray] | None:
     """The body check of configurations ``q[rows]`` (rad) against one padded box or upright cylinder, in
     one pass: ``(blocked, undecided)``, ``blocked`` (n,) bool the grasps (``owner``) with a sure
@@ -526,13 +526,7 @@ def body_codes(cover: Consts, bounds: Consts, scene: Consts, q: np.ndarray, rows
     each grasp's arm base at (``base[owner]`` (E, 2), ``z``), m, in the frame of the cup (x, y) and the
     table top (z); ``obstacle``: ``(kind, Ro, po, half)`` as :func:`hull_verdicts` takes them, in that
     frame. The verdicts of those three tests one after the other, without the work whose result is
-    known. ``hand``: ``(key, state, groups, hulls, tol)`` (or None; read only with ``C``): the hand's
-    verdict once a pose of it, ``key`` (N,) int64 each configuration's hand pose (-1: none; one key places
-    every hand sphere within ``tol`` / 10, m), ``state`` a writable uint8 array of one byte a key, zero
-    before this obstacle's first pass and kept for its later ones, ``groups`` (G,) and ``hulls`` (L,) bool
-    the cover's groups and the hulls on the hand (each hand hull in a hand group); the hand's verdicts are
-    proven with margins widened by ``tol`` so that they hold at every configuration of their key, the rest
-    of the arm is tested at each. ``solid``: :attr:`~ease_of_reach.arm.spheres.HullBounds.solid_consts` (or None): a solid hull
+    known. ``solid``: :attr:`~ease_of_reach.arm.spheres.HullBounds.solid_consts` (or None): a solid hull
     that no separating axis of its polytope proves apart goes to GJK on the hull's own vertices, which
     proves it apart by more than ``eps`` or overlapping by more than ``hit_margin`` (m), or leaves it to
     coal: coal's verdict either way, far fewer rows left to it. ``hit_hulls``: an (n,) int64 array (or
@@ -555,18 +549,6 @@ def body_codes(cover: Consts, bounds: Consts, scene: Consts, q: np.ndarray, rows
         hull_group = np.ascontiguousarray(hull_group, dtype=np.int64)
         if hull_group.shape != (len(bounds.arrays[0]),) or hull_group.max(initial=-1) >= len(groups):
             raise ValueError(f"hull groups of shape {hull_group.shape} for {len(bounds.arrays[0])} hulls")
-    hand_args = (None, None, None, None, 0.0)
-    if hand is not None and C is not None:
-        key, state, hgroups, hhulls, tol = hand
-        key = np.ascontiguousarray(key, dtype=np.int64)
-        hgroups = np.ascontiguousarray(hgroups, dtype=np.uint8)
-        hhulls = np.ascontiguousarray(hhulls, dtype=np.uint8)
-        if (key.shape != (len(q),) or not (isinstance(state, np.ndarray) and state.dtype == np.uint8
-                                           and state.flags.c_contiguous and state.flags.writeable)
-                or key.max(initial=-1) >= len(state) or hgroups.shape != (len(groups),)
-                or hhulls.shape != (len(bounds.arrays[0]),) or not tol >= 0.0):
-            raise ValueError("hand: a key per configuration, a writable uint8 state per key, a flag per group and hull")
-        hand_args = (_ptr(key), _ptr(state), _ptr(hgroups), _ptr(hhulls), float(tol))
     q, base = _f(q), _f(base)
     blo, bhi = _f(box[0]).reshape(3), _f(box[1]).reshape(3)
     kind, Ro, po, half = obstacle
@@ -585,7 +567,7 @@ def body_codes(cover: Consts, bounds: Consts, scene: Consts, q: np.ndarray, rows
                         len(ljoint), qj, ql, len(D), qD, qh, qv, qvo, qb, qi, qio, int(kind), _ptr(Ro), _ptr(po),
                         _ptr(half), float(eps), None if hull_group is None else _ptr(hull_group), _ptr(blocked),
                         _ptr(undecided), _ptr(count), *(solid.ptrs if solid is not None else (None,) * 4),
-                        float(hit_margin), None if hit_hulls is None else _hit_ptr(hit_hulls, n), *hand_args)
+                        float(hit_margin), None if hit_hulls is None else _hit_ptr(hit_hulls, n))
     return blocked.view(bool), undecided[:int(count[0])]
 
 

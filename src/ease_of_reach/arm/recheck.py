@@ -70,11 +70,6 @@ class RecheckOptions:
 #: The estimate's body check: the cached approach configurations alone.
 CONFIGURATIONS = RecheckOptions()
 
-#: m: the hand's verdict at one pose is read at every configuration whose hand spheres lie within a tenth
-#: of this of that pose's (:class:`HandIndex`), its margins widened by this (the poses a grasp
-#: pose gives through different IK branches or base cells agree to about 1e-9 m).
-HAND_TOL = 1e-6
-
 
 @dataclass
 class Motions:
@@ -84,8 +79,7 @@ class Motions:
     q[i + 1]`` is a straight joint-space segment of the motion (checked with ``max_joint_step``).
     Optional, computed where needed when None: ``C`` (N, S, 3) the sphere centres in the probes' frame,
     ``lo``, ``hi`` (N, 3) each configuration's box; ``box`` (M, 2, 3) each motion's swept box (the
-    whole motion's hulls inside it) in the probes' frame; ``hand_key`` (N,) int64 each configuration's
-    hand pose (:class:`HandIndex`; read with ``C`` and a probe's hand state), or None."""
+    whole motion's hulls inside it) in the probes' frame."""
 
     q: np.ndarray
     owner: np.ndarray
@@ -96,7 +90,6 @@ class Motions:
     lo: np.ndarray | None = None
     hi: np.ndarray | None = None
     box: np.ndarray | None = None
-    hand_key: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.base)
@@ -170,46 +163,6 @@ class Probe:
         return np.all((box[:, 0] <= self.hi) & (self.lo <= box[:, 1]), axis=1)
 
 
-class HandIndex:
-    """Numbers the hand's poses (:attr:`Recheck.hand`) of the configurations it is shown, the same pose
-    the same number across calls: configurations whose hand spheres fall in the same cells of
-    :data:`HAND_TOL` / 10 m (so lie within that of each other) share a key, and a probe's verdict of the
-    hand at one of them holds at all (:func:`~ease_of_reach.arm.kernels.body_codes`' ``hand``)."""
-
-    def __init__(self, recheck: "Recheck"):
-        self.recheck = recheck
-        self._ids: dict[bytes, int] = {}
-
-    def __len__(self) -> int:
-        return len(self._ids)
-
-    def keys(self, C: np.ndarray) -> np.ndarray | None:
-        """(N,) int64 the keys of configurations with sphere centres ``C`` (N, S, 3) in the probes' frame
-        (m); None where :attr:`Recheck.hand` is."""
-        hand = self.recheck.hand
-        if hand is None:
-            return None
-        cells = np.round(C[:, hand[0]].reshape(len(C), -1) * (10.0 / HAND_TOL)).astype(np.int64)
-        if not len(cells):
-            return np.zeros(0, dtype=np.int64)
-        # each row as one opaque value: NumPy's unique along an axis is about 6 times slower here
-        rows = np.ascontiguousarray(cells).view(np.dtype((np.void, cells.shape[1] * 8))).reshape(-1)
-        unique, inverse = np.unique(rows, return_inverse=True)
-        ids = np.array([self._ids.setdefault(row.tobytes(), len(self._ids)) for row in unique], dtype=np.int64)
-        return ids[inverse.reshape(-1)]
-
-    def state(self, held: np.ndarray | None) -> np.ndarray:
-        """A probe's hand state (one byte a key, :meth:`Recheck.blocked`'s ``hand_states``): ``held``
-        grown with zeros to every key numbered so far (``held`` itself when it has them all)."""
-        n = len(self._ids)
-        if held is not None and len(held) >= n:
-            return held
-        grown = np.zeros(max(n, 2 * len(held) if held is not None else n), dtype=np.uint8)
-        if held is not None:
-            grown[:len(held)] = held
-        return grown
-
-
 class Recheck:
     """The re-check of one arm's cached motions (:meth:`blocked`): its sphere cover, the hulls' bounds
     and the sweep bounds, built once."""
@@ -233,27 +186,6 @@ class Recheck:
         present = np.unique(self.cover.geom)
         return np.array([int(np.searchsorted(present, g)) if g in present else -1
                          for g in range(len(self.hull_bounds.joint))], dtype=np.int64)
-
-    @functools.cached_property
-    def hand(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-        """``(spheres, groups, hulls)``: the cover's spheres (indices), groups (G,) bool and the hulls (L,)
-        bool on the arm's last joint (the hand: placed by the grasp pose alone, whichever IK branch
-        reaches it), or None where the hand's verdicts cannot be read by its pose (fewer than three
-        hand spheres off one line, which would not fix its pose; a hull without spheres)."""
-        last = self.arm.model.njoints - 1
-        joint = np.asarray(self.cover.joint)
-        spheres = np.flatnonzero(joint == last)
-        c = np.asarray(self.cover.centre)[spheres]
-        if len(spheres) < 3 or np.linalg.matrix_rank(c - c.mean(axis=0), tol=1e-4) < 2:
-            return None
-        group_of = self.hull_group
-        hulls = np.asarray(self.hull_bounds.joint) == last
-        groups = self.cover.groups[0]
-        hand_groups = np.array([bool(np.all(joint[a:b] == last)) for a, b, _ in groups.tolist()], dtype=bool)
-        mixed = np.array([len(np.unique(joint[a:b] == last)) > 1 for a, b, _ in groups.tolist()], dtype=bool)
-        if (group_of < 0).any() or mixed.any() or np.any(hand_groups[group_of] != hulls):
-            return None
-        return spheres, hand_groups, hulls
 
     @functools.cached_property
     def sweep_L(self) -> np.ndarray:
@@ -290,18 +222,14 @@ class Recheck:
 
     def blocked(self, probes, motions: Motions, options: RecheckOptions = CONFIGURATIONS,
                 need: np.ndarray | None = None, swept=None,
-                hit_hulls: np.ndarray | None = None, hand_states: list | None = None) -> np.ndarray:
+                hit_hulls: np.ndarray | None = None) -> np.ndarray:
         """(M,) bool: the motions some probe of ``probes`` meets (coal's verdict), among ``need`` (M,)
         bool (default all; the others are False). Probes are tried in order, each only on the motions
         no probe before it blocks. ``swept``: the sphere scene of every probe's objects for the swept
         test (:class:`~ease_of_reach.arm.spheres.SphereScene` in the probes' frame; default built here),
         read only with ``options.max_joint_step``. ``hit_hulls``: an (M,) int64 array (or None) where
         the compiled pass writes, for each motion it proves blocked, the hull that showed it
-        (:func:`~ease_of_reach.arm.kernels.body_codes`; the estimate reads the hand's from it, :meth:`~ease_of_reach.blocking.body.GraspBodies._hand_verdicts`).
-        ``hand_states``: one per probe, a uint8 array of one byte per hand key of ``motions.hand_key``
-        (:class:`HandIndex`), zero at first and kept by the caller for that probe's later calls (or
-        None): the hand tested once per pose (:func:`~ease_of_reach.arm.kernels.body_codes`' ``hand``),
-        the same verdicts."""
+        (:func:`~ease_of_reach.arm.kernels.body_codes`; the estimate reads the hand's from it, :meth:`~ease_of_reach.blocking.body.GraspBodies._hand_verdicts`)."""
         M = len(motions)
         out = np.zeros(M, dtype=bool)
         live = np.ones(M, dtype=bool) if need is None else np.asarray(need, dtype=bool)
@@ -319,8 +247,7 @@ class Recheck:
             rows = np.flatnonzero(live[owner] if k == 0 else live[owner] & ~out[owner])
             if not len(rows):
                 break
-            out |= self.configurations_hit(p, motions, rows, hit_hulls,
-                                           None if hand_states is None else hand_states[k])
+            out |= self.configurations_hit(p, motions, rows, hit_hulls)
         if options.max_joint_step is None or motions.steps is None:
             return out
         seg = np.flatnonzero(motions.steps & live[owner] & ~out[owner])
@@ -341,26 +268,22 @@ class Recheck:
                                         self.cover.joint)
 
     def configurations_hit(self, probe: Probe, motions: Motions, rows: np.ndarray,
-                           hit_hulls: np.ndarray | None = None, hand_state: np.ndarray | None = None) -> np.ndarray:
+                           hit_hulls: np.ndarray | None = None) -> np.ndarray:
         """(M,) bool: the motions whose configurations ``rows`` (indices into ``motions.q``, in runs of
         one motion each) ``probe`` meets at some configuration: coal's verdict on those the spheres and
         the hulls' bounds cannot decide. The compiled pass (:func:`~ease_of_reach.arm.kernels.body_codes`)
         decides what it can (GJK on the solid hulls included); without it (or for a probe that is not one
-        box or cylinder) the three tests run one after the other. ``hit_hulls``: as :meth:`blocked`'s;
-        ``hand_state``: this probe's, as :meth:`blocked`'s ``hand_states``."""
+        box or cylinder) the three tests run one after the other. ``hit_hulls``: as :meth:`blocked`'s."""
         from . import kernels
 
         M = len(motions)
         q, owner, base, z = motions.q, motions.owner, motions.base, motions.z
         got = None
         if probe.prim is not None:
-            hand = None
-            if hand_state is not None and motions.hand_key is not None and self.hand is not None:
-                hand = (motions.hand_key, hand_state, self.hand[1], self.hand[2], HAND_TOL)
             got = kernels.body_codes(self.cover.consts, self.hull_bounds.consts, probe.spheres.consts, q, rows, owner,
                                      base, z, (probe.lo, probe.hi), probe.prim, M, C=motions.C, lo=motions.lo,
                                      hi=motions.hi, hull_group=self.hull_group, solid=self.hull_bounds.solid_consts,
-                                     hit_hulls=hit_hulls, hand=hand)
+                                     hit_hulls=hit_hulls)
         if got is not None:
             out, flagged = got
         else:  # the boxes, the spheres, then the hulls' bounds (a sure collision blocks its motion)

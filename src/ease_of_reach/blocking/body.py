@@ -238,7 +238,7 @@ class GraspBodies:
             o, entry = obstacles[i], entries[i]
             need = cand[~entry[1][cand]]
             if len(need):
-                entry[2][need] = alt.hits(self._relative(o, cup_xy), need, entry)
+                entry[2][need] = alt.hits(self._relative(o, cup_xy), need)
                 entry[1][need] = True
             hit[cand] |= entry[2][cand]
             cand = cand[~hit[cand]]  # an alternative one obstacle meets needs no other's verdict
@@ -318,8 +318,7 @@ class GraspBodies:
         """Obstacle ``o``'s cache entry, filled as verdicts are needed: [first-tier verdicts (E,), which
         alternatives are checked (A,), their verdicts (A,), the home branches' verdicts (H,) or None, which
         first-tier grasps are checked (E,), which home branches are checked (H,) or None, the first-tier
-        grasps a hand hull surely meets (E,; :meth:`_hand_verdicts`), the first tier's hand verdicts by
-        pose (:meth:`~ease_of_reach.arm.recheck.Recheck.blocked`'s ``hand_states``) or None]. A verdict is
+        grasps a hand hull surely meets (E,; :meth:`_hand_verdicts`)]. A verdict is
         True only where checked: a grasp that another obstacle of the scene blocks is not checked against
         this one until a scene without that obstacle needs it (the same masks, less work)."""
         rel = self._relative(o, cup_xy)
@@ -330,7 +329,7 @@ class GraspBodies:
             E, h = len(self.group), self.homes
             got = [np.zeros(E, dtype=bool), np.zeros(n, dtype=bool), np.zeros(n, dtype=bool),
                    None if h is None else np.zeros(len(h.q), dtype=bool), np.zeros(E, dtype=bool),
-                   None if h is None else np.zeros(len(h.q), dtype=bool), np.zeros(E, dtype=bool), None]
+                   None if h is None else np.zeros(len(h.q), dtype=bool), np.zeros(E, dtype=bool)]
             self.memo.put("obstacle", key, got)
         return got
 
@@ -340,10 +339,8 @@ class GraspBodies:
         need = need & ~entry[4]
         if need.any():
             hull = np.full(len(self.group), -1, dtype=np.int64)  # the hull of each sure collision found now
-            if self.motions.hand_key is not None:
-                entry[7] = self.hand_index.state(entry[7])
             entry[0][need] = self.recheck.blocked([self._probe(rel)], self.motions, self.recheck_options, need,
-                                                  hit_hulls=hull, hand_states=[entry[7]])[need]
+                                                  hit_hulls=hull)[need]
             entry[6] |= (hull >= 0) & self._hand_hull[np.maximum(hull, 0)]
             entry[4][need] = True
 
@@ -363,8 +360,7 @@ class GraspBodies:
         ``max_joint_step``; the rolls have no cached path)."""
         z = self.base_above_table
         if not (self.recheck_options.path and self._paths):
-            return Motions(self.q, self.owner, self.base, z, C=self.centres, lo=self.lo, hi=self.hi,
-                           hand_key=self._hand_key)
+            return Motions(self.q, self.owner, self.base, z, C=self.centres, lo=self.lo, hi=self.hi)
         starts = np.searchsorted(self.owner, np.arange(len(self.group) + 1))  # each grasp's rows
         path = {e: np.asarray(p, dtype=float) for e, p in self._paths if p is not None and len(p)}
         parts = []  # (q, owner, steps, centres, lo, hi) of each run: a grasp's approach, then its path
@@ -379,20 +375,6 @@ class GraspBodies:
                               *placed))
         q, own, steps, C, lo, hi = (np.concatenate(col) for col in zip(*parts))
         return Motions(q, own, self.base, z, steps, C, lo, hi)
-
-    @functools.cached_property
-    def hand_index(self):
-        """The hand poses of every tier (:class:`~ease_of_reach.arm.recheck.HandIndex`): an obstacle's
-        verdict of the hand at one pose serves every configuration that puts it there (of the JACO's
-        31,504 first-tier configurations on the default grid, 3,080 poses)."""
-        from ..arm.recheck import HandIndex
-
-        return HandIndex(self.recheck)
-
-    @functools.cached_property
-    def _hand_key(self) -> np.ndarray | None:
-        """(N,) the first tier's hand poses (:attr:`hand_index`)."""
-        return self.hand_index.keys(self.centres)
 
     def _probe(self, o):
         """Cup-relative obstacle ``o``'s :class:`~ease_of_reach.arm.recheck.Probe` (:func:`_probe_of`; the
@@ -445,9 +427,6 @@ class _Alternatives:
         self.placed = np.zeros(len(items), dtype=bool)
         self._centres: np.ndarray | None = None  # (M, S, 3), rows written as they are placed
         self._twin: np.ndarray | None = None  # (A,) :meth:`twins`, -2 where not looked for yet
-        #: (M,) each placed configuration's hand pose (:attr:`GraspBodies.hand_index`), -1 before; None
-        #: where the hand's verdicts are not read by its pose
-        self.hand_key = np.full(len(self.q), -1, dtype=np.int64) if bodies._hand_key is not None else None
 
     def rows(self, grasps: np.ndarray) -> np.ndarray:
         """The configurations' indices of ``grasps`` (in order)."""
@@ -465,8 +444,6 @@ class _Alternatives:
             rows = self.rows(todo)
             self._centres[rows], self.lo[rows], self.hi[rows] = _place(b.cover, self.q[rows],
                                                                         self.base[self.owner[rows]], b.base_above_table)
-            if self.hand_key is not None:
-                self.hand_key[rows] = b.hand_index.keys(self._centres[rows])
             self.placed[todo] = True
         return self._centres
 
@@ -508,21 +485,14 @@ class _Alternatives:
                     break
         return self._twin[grasps]
 
-    def hits(self, o, grasps: np.ndarray, entry: list | None = None) -> np.ndarray:
-        """(len(grasps),) bool: which of ``grasps`` cup-relative obstacle ``o`` meets (as
-        :meth:`GraspBodies.blocked`); ``entry``: ``o``'s cache entry (:meth:`GraspBodies._entry`), whose
-        hand verdicts by pose it reads and fills, or None."""
+    def hits(self, o, grasps: np.ndarray) -> np.ndarray:
+        """(len(grasps),) bool: which of ``grasps`` cup-relative obstacle ``o`` meets (as :meth:`GraspBodies.blocked`)."""
         b = self.bodies
         C = self.centres(grasps)
         want = np.zeros(len(self.group), dtype=bool)
         want[grasps] = True
-        motions = Motions(self.q, self.owner, self.base, b.base_above_table, C=C, lo=self.lo, hi=self.hi,
-                          hand_key=self.hand_key)
-        states = None
-        if entry is not None and self.hand_key is not None:
-            entry[7] = b.hand_index.state(entry[7])
-            states = [entry[7]]
-        return b.recheck.blocked([b._probe(o)], motions, CONFIGURATIONS, want, hand_states=states)[grasps]
+        motions = Motions(self.q, self.owner, self.base, b.base_above_table, C=C, lo=self.lo, hi=self.hi)
+        return b.recheck.blocked([b._probe(o)], motions, CONFIGURATIONS, want)[grasps]
 
 
 def _nearest_first(obstacles, cup_xy) -> list[int]:
