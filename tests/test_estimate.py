@@ -440,6 +440,11 @@ def test_training_geometry_matches_the_dataset_and_mismatches_are_reported(tmp_p
     assert (TARGET["radius"], TARGET["height"]) == (TRAINED_CUP_RADIUS, TRAINED_CUP_HEIGHT)
     assert training_mismatch(load_default_scene()) == []
     d = load_default_scene().to_dict()
+    d["target"]["radius"] = 0.025  # a 5 cm bottle: measured (benchmarks/ur5_bottle_are.py)
+    assert training_mismatch(scene_from_dict(d)) == []
+    d["target"]["radius"] = 0.02
+    assert [m.split(";")[0] for m in training_mismatch(scene_from_dict(d))] == [
+        "target: a cylinder of radius 0.02 m and height 0.12 m"]
     d["target"]["radius"] = 0.06
     d["arm"] = {"base_height": d["table"]["height"] + 0.1}
     scene_file = tmp_path / "odd.json"

@@ -818,7 +818,9 @@ TRAINED_BASE_ABOVE_TABLE = BASE_ABOVE_TABLE
 
 #: The targets and mounts the estimate was measured on (docs/RESULTS.md, "Targets and mounts"): with its
 #: own exact empty map, its mean ARE there stays that of the trained cup. Outside, it warns. m.
-MEASURED_WIDTH = (0.06, 0.10)  # the target's widest horizontal extent (a box's: its footprint's diagonal)
+# the target's widest horizontal extent (a box's: its footprint's diagonal); 5 cm: the three bottle scenes of
+# benchmarks/ur5_bottle_are.py (the JACO's ARE 0.0016, 0, 0; docs/RESULTS.md, "Per arm")
+MEASURED_WIDTH = (0.05, 0.10)
 MEASURED_HEIGHT = (0.10, 0.18)
 MEASURED_BELOW = (0.0, 0.20)  # the arm base below the table top
 
@@ -838,7 +840,7 @@ def training_mismatch(scene) -> list[str]:
         name = f"target[{k}]" if len(scene.targets) > 1 else "target"
         width = 2 * t.radius if t.shape == "cylinder" else float(np.hypot(t.size[0], t.size[1]))
         what = (f"a box of {t.size[0]:g} x {t.size[1]:g} x {t.size[2]:g} m" if t.shape == "box" else
-                f"a cup of radius {t.radius:g} m and height {t.height:g} m")
+                f"a cylinder of radius {t.radius:g} m and height {t.height:g} m")
         if not (MEASURED_WIDTH[0] - 1e-9 <= width <= MEASURED_WIDTH[1] + 1e-9
                 and MEASURED_HEIGHT[0] - 1e-9 <= t.height <= MEASURED_HEIGHT[1] + 1e-9):
             out.append(f"{name}: {what}; the estimate was measured on targets {MEASURED_WIDTH[0]:g}-{MEASURED_WIDTH[1]:g} m "
