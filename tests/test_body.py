@@ -277,6 +277,37 @@ def test_all_branches_hold_the_first_and_pass_the_engines_checks(small_empty_sce
         ev.close()
 
 
+@pytest.mark.parametrize("within", [0.5, 2.0])
+def test_near_copies_left_out_before_their_approach_is_checked(small_empty_scene, within):
+    """``free_approaches_of(..., within=w)``, which skips a near copy's approach check, gives what checking
+    every branch and then dropping the near copies of the known grasps and of those kept before gives
+    (``_alternatives_of_cell``'s rule), in the same order; a wide ``w`` makes near copies of the JACO's
+    distinct branches, so that some are skipped."""
+    from conftest import FAST
+    from ease_of_reach.exact import CellEvaluator
+
+    ev = CellEvaluator(small_empty_scene, FAST)
+    try:
+        x, y = small_empty_scene.grid_xy()
+        p = ev.base_world(x[0], y[1])
+        ks = [0, 3, 5, 16]
+        known = [ev.free_approaches(p, k)[:1] for k in ks]
+        every = ev.free_approaches_of(p, ks, all_branches=True, known=known)
+        skipped = ev.free_approaches_of(p, ks, all_branches=True, known=known, within=within)
+        dropped = 0
+        for found, kn, got in zip(every, known, skipped):
+            kept, want = list(kn), []
+            for c in found:
+                if not any(len(k) == len(c) and np.abs(k - c).max() <= within for k in kept):
+                    want.append(c)
+                    kept.append(c)
+            dropped += len(found) - len(want)
+            assert len(got) == len(want) and all(np.array_equal(a, b) for a, b in zip(got, want))
+        assert dropped > 0 or within < 1.0
+    finally:
+        ev.close()
+
+
 def test_masks_check_the_alternatives_of_the_blocked_pairs_with_coal(small_empty, small_empty_scene,
                                                                     small_obstacle_scene, small_alternatives):
     """``first`` is the first tier's mask; a pair of it is in ``every`` exactly when coal finds each of its
@@ -358,8 +389,8 @@ def test_the_second_tier_keeps_one_of_near_copies_in_the_engines_order():
                np.zeros((2, 7))]  # a shorter approach: kept
 
     class Ev:
-        def free_approaches_of(self, p, directions, all_branches=False, known=None):
-            assert all_branches and directions == [3]
+        def free_approaches_of(self, p, directions, all_branches=False, known=None, within=None):
+            assert all_branches and directions == [3] and within == tol
             # the engine leaves out only the known grasps themselves
             return [[c for c in offered if not any(c.shape == k.shape and np.array_equal(c, k) for k in known[0])]]
 

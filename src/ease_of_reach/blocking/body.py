@@ -765,9 +765,10 @@ def _alternatives_of_cell(ev, task) -> list:
     iy, ix, p, pairs = task
     rows = []
     # the cell's directions from one IK solve (the same grasps as one free_approaches call each), the
-    # known grasps left out before their approach is checked again (they passed it in the empty map)
+    # known grasps left out before their approach is checked again (they passed it in the empty map), and
+    # the near copies too (``within``: they would be dropped below whatever their approach)
     every = ev.free_approaches_of(np.asarray(p, dtype=float), [d for d, _ in pairs], all_branches=True,
-                                  known=[known for _, known in pairs])
+                                  known=[known for _, known in pairs], within=BRANCH_TOLERANCE)
     for (direction, known), found in zip(pairs, every):
         kept = list(known)
         for configs in found:

@@ -81,6 +81,19 @@ def _listed_collide(checker: CollisionChecker, q: np.ndarray, count: int, ids: n
     return count > 0 and checker.pairs_collide(q, ids[:count].tolist(), approach=approach)
 
 
+def _nearest_home(q: np.ndarray, branches, home: np.ndarray) -> list:
+    """``branches`` (indices into ``q`` (branches, dof), rad) by their joint-space distance from ``home``,
+    nearest first, ties in their order: the order the engine tries them in. Each distance is
+    ``np.linalg.norm``'s of a vector (``sqrt(d.dot(d))``), without its wrapper."""
+    sqrt = math.sqrt
+    keyed = []
+    for b in branches:
+        d = q[b] - home
+        keyed.append((sqrt(d.dot(d)), b))
+    keyed.sort(key=lambda kb: kb[0])  # stable: ties keep the branches' order
+    return [b for _, b in keyed]
+
+
 class CellEvaluator:
     """Evaluates the 17 directions at any base position of one scene (one per worker process)."""
 
@@ -234,17 +247,23 @@ class CellEvaluator:
     # -- the four checks -------------------------------------------------------------------------------
     def approach_configs(self, sol_q: np.ndarray, sol_ok: np.ndarray, k: int, b: int) -> np.ndarray | None:
         """Configurations along the approach of direction k, following branch b (None if it breaks)."""
-        q_prev = sol_q[k, 0, b]
+        # NumPy's row norm as ``np.linalg.norm(axis=-1)`` computes it (``sqrt(add.reduce(d * d))``), without
+        # its wrapper: the same distances and choices in less time
+        Qk, OKk = sol_q[k], sol_ok[k]
+        q_prev = Qk[0, b]
         out = [q_prev]
-        for s in range(1, sol_q.shape[1]):
-            cand = sol_ok[k, s]
+        limit = self.options.max_approach_joint_step
+        sqrt, reduce, inf = np.sqrt, np.add.reduce, np.inf
+        for s in range(1, Qk.shape[0]):
+            cand = OKk[s]
             if not cand.any():
                 return None
-            dist = np.where(cand, np.linalg.norm(sol_q[k, s] - q_prev, axis=-1), np.inf)
-            j = int(np.argmin(dist))
-            if dist[j] > self.options.max_approach_joint_step:
+            d = Qk[s] - q_prev
+            dist = np.where(cand, sqrt(reduce(d * d, axis=-1)), inf)
+            j = int(dist.argmin())
+            if dist[j] > limit:
                 return None
-            q_prev = sol_q[k, s, j]
+            q_prev = Qk[s, j]
             out.append(q_prev)
         return np.array(out)
 
@@ -302,9 +321,12 @@ class CellEvaluator:
     def _segment_points(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """The configurations (n, dof) at which the segment a → b is checked: every ``max_joint_step``,
         ends excluded."""
-        n = max(1, int(np.ceil(np.linalg.norm(b - a) / self.options.max_joint_step)))
-        t = np.linspace(0.0, 1.0, n + 1)[1:-1]
-        return a + t[:, None] * (b - a)
+        d = b - a
+        # ``np.linalg.norm`` of a vector is ``sqrt(d.dot(d))`` and ``np.linspace(0, 1, n + 1)[1:-1]`` is
+        # ``i·(1/n)``: the same points bit for bit, without the wrappers
+        n = max(1, math.ceil(math.sqrt(d.dot(d)) / self.options.max_joint_step))
+        t = np.arange(1, n, dtype=float) * (1.0 / n)
+        return a + t[:, None] * d
 
     def _all_free(self, Q: np.ndarray, approach: bool = False) -> bool:
         """No configuration of ``Q`` (the states along a motion, in order) collides: those the spheres
@@ -482,7 +504,7 @@ class CellEvaluator:
             return GraspRecord(ix, iy, k, IN_COLLISION)  # nowhere to start a path from
         if not self.target_fits(k, roll):
             return GraspRecord(ix, iy, k, APPROACH_BLOCKED)  # the open fingers would land on the target
-        branches = sorted(branches, key=lambda b: float(np.linalg.norm(sol_q[c, 0, b] - home)))
+        branches = _nearest_home(sol_q[c, 0], branches, home)
         status = IN_COLLISION
         attempts = 0
         for b in branches:
@@ -515,11 +537,15 @@ class CellEvaluator:
         return self.free_approaches_of(p_base_world, [k], all_branches)[0]
 
     def free_approaches_of(self, p_base_world: np.ndarray, directions, all_branches: bool = False,
-                           known: list | None = None) -> list[list]:
+                           known: list | None = None, within: float | None = None) -> list[list]:
         """:meth:`free_approaches` of each direction of ``directions`` at this base, in that order, from one
         IK solve of their columns (each pose is solved on its own: the same grasps). ``known`` (with
         ``all_branches``): for each direction, approaches (steps, dof) to leave out, not checked again (a
-        branch whose configurations are one of them within 1e-9 rad: the empty map's grasps)."""
+        branch whose configurations are one of them within 1e-9 rad: the empty map's grasps). ``within``
+        (rad, with ``all_branches``): leave out, before its approach is checked, a branch within that of
+        a known approach or of one kept before it (the largest |Δq| over the joints and the steps, the
+        same length): of near copies only the first the engine tries that passes is kept, as if every
+        branch were checked and the near copies dropped afterwards."""
         ks = [int(k) for k in directions]
         self.set_base(p_base_world)
         home = self.home(p_base_world)
@@ -528,19 +554,26 @@ class CellEvaluator:
         self._bearing = self.bearing_to_base(p_base_world)
         sol_q, sol_ok = self.solve_cell(p_base_world, home, ks)
         known = known or [()] * len(ks)
-        return [self._free_of(k, sol_q, sol_ok, home, all_branches, kn) for k, kn in zip(ks, known)]
+        return [self._free_of(k, sol_q, sol_ok, home, all_branches, kn, within) for k, kn in zip(ks, known)]
 
     @staticmethod
     def _is_known(configs: np.ndarray, known) -> bool:
         """Whether ``configs`` is one of ``known`` within 1e-9 rad (``np.allclose`` with ``rtol=0``)."""
         return any(c.shape == configs.shape and bool((np.abs(c - configs) <= 1e-9).all()) for c in known)
 
-    def _free_of(self, k: int, sol_q, sol_ok, home, all_branches: bool, known=()) -> list[np.ndarray]:
+    @staticmethod
+    def _is_near(configs: np.ndarray, kept, within: float) -> bool:
+        """Whether ``configs`` is within ``within`` rad of one of ``kept`` (of the same length: the largest
+        |Δq| over the joints and the steps)."""
+        return any(len(c) == len(configs) and np.abs(c - configs).max() <= within for c in kept)
+
+    def _free_of(self, k: int, sol_q, sol_ok, home, all_branches: bool, known=(),
+                 within: float | None = None) -> list[np.ndarray]:
         out = []
         for c, (kk, roll) in enumerate(self.columns):
             if kk != k or not self.target_fits(k, roll):
                 continue
-            branches = sorted(np.nonzero(sol_ok[c, 0])[0], key=lambda b: float(np.linalg.norm(sol_q[c, 0, b] - home)))
+            branches = _nearest_home(sol_q[c, 0], np.nonzero(sol_ok[c, 0])[0], home)
             if all_branches:  # every branch's approach is needed: followed together
                 branches = [b for b in branches if not self.checker.in_collision(sol_q[c, 0, b])]
                 approaches = self.approach_configs_of(sol_q, sol_ok, c, branches)
@@ -549,6 +582,9 @@ class CellEvaluator:
                     configs = approaches[i]
                     if configs is not None and len(known) and self._is_known(configs, known):
                         continue  # left out, and its approach checked already
+                    if configs is not None and within is not None and (
+                            self._is_near(configs, known, within) or self._is_near(configs, out, within)):
+                        continue  # a near copy: dropped whatever its approach, so not checked
                 elif self.checker.in_collision(sol_q[c, 0, b]):
                     continue
                 else:
