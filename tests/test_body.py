@@ -716,3 +716,49 @@ def test_the_path_option_blocks_what_the_approach_does_and_more(small_empty, sma
             assert path.recheck.blocked([probe], alone, opts)[0]
             more += 1
     assert more > 0
+
+
+def test_the_empty_map_and_its_grasp_files_in_one_pass(tmp_path, monkeypatch):
+    """``empty_map_with_grasps`` keeps the records the engine's map has and the rows the rolls', homes' and
+    other branches' passes of their own give (each cell's grasp files from the worker that evaluated it),
+    and computes nothing where the map is cached (four bases 0.35 m from the cup)."""
+    from conftest import FAST, make_scene
+    from ease_of_reach.blocking.body import (alternative_grasps, compute_alternatives, compute_homes,
+                                             compute_top_rolls, empty_map_with_grasps, home_grasps, top_roll_grasps)
+    from ease_of_reach.exact import find_empty
+    from ease_of_reach.exact.engine import empty_records
+    from ease_of_reach.exact.records import OK
+
+    sc = make_scene(grid={"cells": 2, "spacing": 0.5})
+    monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path))
+    want, _ = empty_records(sc, FAST, 0, workers=1, use_cache=False)
+    top = sorted((iy, ix) for (ix, iy), rows in want.items() for r in rows if r.direction == 16 and r.status == OK)
+    rolls, _ = compute_top_rolls(sc, FAST, top)
+    first: dict = {}
+    for (iy, ix), c in rolls:
+        first.setdefault((16, iy, ix), []).append(c)
+    homes, _ = compute_homes(sc, FAST, want)
+    others, _ = compute_alternatives(sc, FAST, want, first)
+    assert rolls and homes and others
+
+    assert empty_map_with_grasps(sc, FAST, alternatives=True, workers=1)
+    got = find_empty(sc, FAST, 0)
+    assert sorted(got) == sorted(want)
+    for cell, rows in want.items():
+        for a, b in zip(rows, got[cell]):
+            assert (a.direction, a.status) == (b.direction, b.status)
+            for u, v in ((a.q, b.q), (a.path, b.path), (a.approach, b.approach)):
+                assert (u is None) == (v is None) and (u is None or np.array_equal(u, v))
+
+    def same(rows, read):  # a pass's rows against the file read back, key by key, in order
+        out: dict = {}
+        for k, c in rows:
+            out.setdefault(k, []).append(c)
+        assert sorted(out) == sorted(read)
+        for k in out:
+            assert len(out[k]) == len(read[k]) and all(np.array_equal(a, b) for a, b in zip(out[k], read[k]))
+
+    same([((16, *k), c) for k, c in rolls], top_roll_grasps(sc, FAST, got))
+    same(homes, home_grasps(sc, FAST, got))
+    same(others, alternative_grasps(sc, FAST, got, first))
+    assert not empty_map_with_grasps(sc, FAST, alternatives=True, workers=1)  # cached: nothing computed

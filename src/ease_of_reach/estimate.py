@@ -748,6 +748,16 @@ def with_own_empty(model, scene, progress: bool = True):
     held = model.memo.peek("own", key)  # one estimator per geometry (prepared scenes know theirs)
     if held is not None:
         return held
+    if getattr(model, "body_check", False):
+        # the body check reads the map's grasp files next: computed with the map, in one pass (the same
+        # records and rows; a cell's IK is solved once)
+        from .blocking.body import empty_map_with_grasps
+        from .exact.records import ExactOptions
+        from .scene import scene_from_dict
+
+        empty_map_with_grasps(scene_from_dict(json.loads(key[0]), source="<empty scene>"),
+                              ExactOptions(**json.loads(key[1])), bool(getattr(model, "alternatives", False)),
+                              progress=progress)
     ok, cmax = _own_empty_records(*key, progress)
     if cmax == 0:
         raise ErsError(f"arm.base_height: from no base of a {len(dx)} x {len(dx)} grid {spacing:g} m apart around "

@@ -812,6 +812,85 @@ def compute_alternatives(scene, options, records: dict, first: dict | None = Non
         ev.close()
 
 
+def empty_map_with_grasps(scene, options, alternatives: bool = True, workers: int | None = None,
+                          progress: bool = False) -> bool:
+    """Compute the exact empty map of ``scene`` (an empty scene) and its grasp files (the top grasp's
+    rolls, :func:`top_roll_grasps`; the cells' home branches, :func:`home_grasps`; with ``alternatives``
+    the other IK branches, :func:`alternative_grasps`) in one pass over its cells and keep them in the
+    user cache, where neither the package nor the cache holds the map: whether it computed them.
+
+    Each worker does a cell's grasp files right after the cell's map, from the same IK answers and home
+    (kept in the process, :meth:`~ease_of_reach.exact.evaluator.CellEvaluator._solve_columns`): in passes
+    of their own a cell's IK was solved again wherever the other worker had evaluated it for the map (on
+    two workers, half the cells). The same records and rows as the map
+    (:func:`~ease_of_reach.exact.engine.empty_records`) and the three functions compute one after the
+    other: a cell's rows depend on the cell alone. ``workers``: local processes (default: every core);
+    ``progress``: say so on stderr (a bar where it is a terminal)."""
+    import os
+    import sys
+    from pathlib import Path
+
+    from ..arm.catalog import describe_arm
+    from ..exact.cache import default_cache_dir, empty_file_name, empty_key, packaged_empty_dir, save_empty
+    from ..exact.engine import _fill_unreachable, evaluator_for, own_executor
+    from ..exact.evaluator import CellEvaluator, cell_tasks
+    from ..exact.executor import Progress, Work
+
+    key = empty_key(scene, options, 0)
+    name = empty_file_name(key)
+    if any((Path(str(d)) / name).is_file() for d in (packaged_empty_dir(), default_cache_dir())):
+        return False  # the map is cached: its grasp files are read or computed as before
+    if progress:
+        print(f"ers: the estimate starts from the exact empty-scene map of this target and mount "
+              f"({scene.grid.cells} x {scene.grid.cells} bases) and the arm's grasps there: computing them "
+              f"once (seconds), then cached in {default_cache_dir()}", file=sys.stderr)
+    x, y = scene.grid_xy()
+    tasks = [(t, bool(alternatives)) for t in cell_tasks(scene, options, x, y, 0, None)]
+    work = Work(evaluator_for, (scene.to_dict(), options.to_dict(), scene.file_hashes()), _cell_and_grasps,
+                CellEvaluator.close)
+    bar = Progress("empty scene", unit="cell") if progress and sys.stderr.isatty() else None
+    recs, per_cell = {}, {}
+    with own_executor(None, workers or os.cpu_count() or 1) as ex:
+        for _, (ix, iy, rows, got) in ex.imap(work, tasks, bar):
+            recs[(ix, iy)] = rows
+            per_cell[(iy, ix)] = got
+    recs = _fill_unreachable(recs, scene.grid.cells, scene)
+    dof = describe_arm(scene.arm.name).dof
+    save_empty(default_cache_dir() / name, scene.grid.cells, recs, key, dof)
+    cells = sorted(per_cell)  # (iy, ix): the rows' order of the passes of their own
+    _write_grasps(rolls_file_name(key), key, "cell", [(c, q) for c in cells for q in per_cell[c][0]], dof)
+    _write_grasps(homes_file_name(key), key, "home", [(c, q[None, :]) for c in cells for q in per_cell[c][1]], dof)
+    if alternatives:
+        _write_grasps(branches_file_name(key), key, "pair", [row for c in cells for row in per_cell[c][2]], dof)
+    return True
+
+
+def _cell_and_grasps(ev, task) -> tuple:
+    """One cell of :func:`empty_map_with_grasps`: ``(ix, iy, records, (rolls, homes, alternatives))``, the
+    engine's records of the cell (:meth:`~ease_of_reach.exact.evaluator.CellEvaluator.evaluate_task`), then
+    where one is ``ok`` its rows of :func:`_rolls_homes_of_cell` and (with ``alternatives``)
+    :func:`_alternatives_of_cell`, from the same inputs as their own passes give them."""
+    from ..exact.records import OK
+
+    cell, alternatives = task
+    rows = ev.evaluate_task(cell)
+    if not any(r.status == OK for r in rows):
+        return cell.ix, cell.iy, rows, ([], [], [])
+    iy, ix = cell.iy, cell.ix
+    p = [float(cell.x), float(cell.y), float(ev.scene.base_height)]
+    top_ok = any(r.direction == N_DIRECTIONS - 1 and r.status == OK for r in rows)
+    rolls, homes = _rolls_homes_of_cell(ev, (iy, ix, p, top_ok, True))
+    alts = []
+    if alternatives:
+        first = {(N_DIRECTIONS - 1, iy, ix): rolls} if rolls else {}
+        pairs = [(r.direction, [np.asarray(c, dtype=float)
+                                for c in [r.approach, *first.get((r.direction, iy, ix), ())]])
+                 for r in rows if r.status == OK and r.approach is not None and len(r.approach) > 0]
+        if pairs:
+            alts = _alternatives_of_cell(ev, (iy, ix, p, pairs))
+    return cell.ix, cell.iy, rows, (rolls, homes, alts)
+
+
 #: Version of the home branches' ``.npz`` layout (:func:`home_grasps`).
 HOMES_FORMAT = 1
 
