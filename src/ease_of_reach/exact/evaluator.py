@@ -368,7 +368,7 @@ class CellEvaluator:
         return self._all_free(self._segment_points(a, b), approach)
 
     def solve_cell(self, p_base_world: np.ndarray, home: np.ndarray | None = None,
-                   directions: Iterable[int] | None = None):
+                   directions: Iterable[int] | None = None, first_roll: bool = False):
         """IK of the pre-grasp and every approach step down to the contact pose of every column
         (:attr:`columns`: directions 0..15, then the top grasp's rolls; column k is direction k for
         k < 16, column 16 the top grasp's roll 0): (q, ok) arrays. A column whose pre-grasp no branch
@@ -376,22 +376,38 @@ class CellEvaluator:
 
         Wide joints take the value nearest ``home`` (default: the arm's home reference).
         ``directions``: solve only their columns; the others are left unsolved (``ok`` False). Each
-        pose's IK is independent of the others in the batch, so a subset gives the same answers."""
+        pose's IK is independent of the others in the batch, so a subset gives the same answers.
+        ``first_roll``: the top grasp's other rolls are left unsolved too (:meth:`solve_column` solves
+        one when it is needed: where the first roll is ``ok``, never)."""
         shape = (len(self.columns), len(self.approach_offsets))
         if directions is None:
             cols = list(range(len(self.columns)))
         else:
             ks = set(directions)
             cols = [c for c, (k, _) in enumerate(self.columns) if k in ks]
-        T_base = self.column_poses(p_base_world, cols)[cols]
-        T_base[..., :3, 3] -= p_base_world
-        q_cols, ok_cols = self._solve_columns(T_base, self.home_q if home is None else home)
+        if first_roll:
+            cols = [c for c in cols if self.columns[c][1] == 0]
+        q_cols, ok_cols = self._solve_columns(self._base_poses(p_base_world, cols), self.home_q if home is None else home)
         nb = ok_cols.shape[-1]
         q = np.zeros((*shape, nb, self.arm.model.nq))
         ok = np.zeros((*shape, nb), dtype=bool)
         q[cols] = q_cols
         ok[cols] = ok_cols
         return q, ok
+
+    def _base_poses(self, p_base_world: np.ndarray, cols: list) -> np.ndarray:
+        """``base_T_ee`` (len(cols), steps, 4, 4) of columns ``cols`` along their approach, the arm base at
+        ``p_base_world`` (m): :meth:`column_poses`, moved to the base frame."""
+        T_base = self.column_poses(p_base_world, cols)[cols]
+        T_base[..., :3, 3] -= p_base_world
+        return T_base
+
+    def solve_column(self, sol_q: np.ndarray, sol_ok: np.ndarray, c: int, p_base_world: np.ndarray,
+                     home: np.ndarray | None = None) -> None:
+        """Solve column ``c`` of a :meth:`solve_cell` answer ``(sol_q, sol_ok)`` left unsolved there, in
+        place: the same answer as solving it with the others (each pose is solved on its own)."""
+        q, ok = self._solve_columns(self._base_poses(p_base_world, [c]), self.home_q if home is None else home)
+        sol_q[c], sol_ok[c] = q[0], ok[0]
 
     def reach_count(self, p_base_world: np.ndarray) -> int:
         """An upper bound on this base's CDGT: how many directions some IK branch of some column reaches
@@ -466,20 +482,26 @@ class CellEvaluator:
         ks = list(range(N_DIRECTIONS)) if directions is None else list(directions)
         home = self.home(p_base_world) if home is None else home
         self._bearing = self.bearing_to_base(p_base_world)
-        sol_q, sol_ok = self.solve_cell(p_base_world, home, ks)
+        # the top grasp's other rolls are solved only if the first is not ok (in the fine map's cells, most
+        # often it is: three rolls' IK saved)
+        sol_q, sol_ok = self.solve_cell(p_base_world, home, ks, first_roll=True)
         records = []
         for k in ks:
-            records.append(self._evaluate_direction(ix, iy, k, sol_q, sol_ok, home, seed))
+            records.append(self._evaluate_direction(ix, iy, k, sol_q, sol_ok, home, seed, p_base_world))
         return records
 
-    def _evaluate_direction(self, ix, iy, k, sol_q, sol_ok, home, seed) -> GraspRecord:
+    def _evaluate_direction(self, ix, iy, k, sol_q, sol_ok, home, seed, p_base_world=None) -> GraspRecord:
         """Direction k: its columns (the top grasp's rolls in turn; ok at the first roll that is),
         else the furthest status any roll reached. A base whose home collides (``home`` None) makes
-        every direction reachable by IK ``in_collision``."""
+        every direction reachable by IK ``in_collision``. ``p_base_world`` (m): the base, where the rolls
+        after the first are left unsolved in ``sol_q``, ``sol_ok`` (:meth:`solve_cell`'s ``first_roll``):
+        each is solved before it is tried."""
         status = UNREACHABLE
         for c, (kk, r) in enumerate(self.columns):
             if kk != k:
                 continue
+            if r > 0 and p_base_world is not None:
+                self.solve_column(sol_q, sol_ok, c, p_base_world, home)
             rec = self._evaluate_column(ix, iy, k, c, r, sol_q, sol_ok, home, seed)
             if rec.status == OK:
                 return rec
