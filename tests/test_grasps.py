@@ -216,6 +216,40 @@ def test_grasps_jsonl_has_grasp_q(small_empty, tmp_path):
     assert UNREACHABLE in {r.status for r in small_empty.records}
 
 
+def test_the_other_rolls_solved_one_by_one_are_the_whole_solves(arm):
+    """solve_cell's ``first_roll`` leaves the top grasp's other rolls unsolved (not ok) and solve_column
+    fills each with the answer of the whole solve, bit for bit; evaluate, which solves them only when
+    the roll before is not ok, gives the records of evaluating with all of them solved first."""
+    from ease_of_reach.exact.evaluator import forget_ik
+
+    ev = CellEvaluator(make_scene([]), FAST, arm=arm)
+    try:
+        p = ev.base_world(-0.35, 0.05)
+        ev.set_base(p)
+        home = ev.home(p)  # the reference evaluate solves with (wide joints nearest it)
+        forget_ik(arm)
+        q, ok = ev.solve_cell(p, home)
+        forget_ik(arm)
+        q1, ok1 = ev.solve_cell(p, home, first_roll=True)
+        later = [c for c, (_, r) in enumerate(ev.columns) if r > 0]
+        assert later and not ok1[later].any()
+        first = [c for c in range(len(ev.columns)) if c not in later]
+        assert np.array_equal(q1[first], q[first], equal_nan=True) and np.array_equal(ok1[first], ok[first])
+        for c in later:
+            ev.solve_column(q1, ok1, c, p, home)
+        assert np.array_equal(q1, q, equal_nan=True) and np.array_equal(ok1, ok) and ok[later].any()
+        ix, iy, seed = 0, 0, SEED
+        ev._bearing = ev.bearing_to_base(p)
+        want = [ev._evaluate_direction(ix, iy, k, q, ok, home, seed) for k in range(17)]
+        forget_ik(arm)
+        got = ev.evaluate(ix, iy, p, seed)
+        for a, b in zip(want, got):
+            assert (a.direction, a.status) == (b.direction, b.status)
+            assert (a.path is None) == (b.path is None) and (a.path is None or np.array_equal(a.path, b.path))
+    finally:
+        ev.close()
+
+
 def test_ik_answers_are_kept_and_are_the_computed_ones(arm):
     """solve_cell keeps each column's IK with the arm: a second evaluator (another scene, the same
     arm) asking for the same cell gets the same arrays, bit for bit, without solving again; a subset
