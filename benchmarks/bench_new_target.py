@@ -3,10 +3,12 @@
     .venv/bin/python benchmarks/bench_new_target.py [SCENE] [--arm NAME|FILE] [--cache DIR]
 
 What `ers place SCENE --verify` does with an empty cache, stage by stage, in one process: the
-estimator for the scene (its own 20 x 20 exact empty map and the hand's sweep to its target), the
-scene prepared (the arm's body at the cached grasps: the top grasp's rolls, the home branches, the
-other IK branches), the placement (the fine map between the cells, computed where the placement reads
-it), and the exact check of the chosen base. ``SCENE`` defaults to the default scene with a bottle
+estimator for the scene (its own 20 x 20 exact empty map, and with it, in the same pass over its cells,
+the grasps the body check reads: the top grasp's rolls, the home branches, the other IK branches;
+the hand's sweep to its target), the scene prepared (the arm's body at those grasps against the
+scene's obstacles), the placement (the fine map between the cells, computed where the placement reads
+it), and the exact check of the chosen base. (Before the one pass, the grasps were computed in the
+second stage, after the map.) ``SCENE`` defaults to the default scene with a bottle
 (radius 3.2 cm, height 16 cm) as its target. ``--cache``: the empty-map cache folder (default: a new
 temporary folder, removed afterwards: the cache empty). The exact engine's worker processes are
 stopped after each stage so that their CPU time is counted in it (``RUSAGE_CHILDREN``); a stage's
@@ -75,8 +77,9 @@ def main() -> int:
     from ease_of_reach.exact import verify_bases
     from ease_of_reach.placement import place
 
-    est = stage("the scene's own 20 x 20 exact empty map, the hand's sweep", lambda: estimator(model, scene=scene))
-    prepared = stage("the arm's body at its grasps: rolls, home branches, other IK branches", lambda: est.prepare(scene))
+    est = stage("the scene's own 20 x 20 exact empty map and its grasps (rolls, homes, other IK branches), "
+                "the hand's sweep", lambda: estimator(model, scene=scene))
+    prepared = stage("the arm's body at its grasps, the scene's obstacles checked", lambda: est.prepare(scene))
     result = stage("the placement (its fine map where it reads it)", lambda: place(scene, model=est))
     lazy = getattr(getattr(prepared.estimator, "empty", None), "lazy", None)
     fine_cells = None if lazy is None else lazy.computed_cells
