@@ -840,6 +840,11 @@ def empty_map_with_grasps(scene, options, alternatives: bool = True, workers: in
     name = empty_file_name(key)
     if any((Path(str(d)) / name).is_file() for d in (packaged_empty_dir(), default_cache_dir())):
         return False  # the map is cached: its grasp files are read or computed as before
+    folder = default_cache_dir()
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    if not os.access(folder, os.W_OK):
+        return False  # nothing could be kept for the passes after it to read: they compute as before
     if progress:
         print(f"ers: the estimate starts from the exact empty-scene map of this target and mount "
               f"({scene.grid.cells} x {scene.grid.cells} bases) and the arm's grasps there: computing them "
