@@ -277,6 +277,37 @@ def test_all_branches_hold_the_first_and_pass_the_engines_checks(small_empty_sce
         ev.close()
 
 
+@pytest.mark.parametrize("within", [0.5, 2.0])
+def test_near_copies_left_out_before_their_approach_is_checked(small_empty_scene, within):
+    """``free_approaches_of(..., within=w)``, which skips a near copy's approach check, gives what checking
+    every branch and then dropping the near copies of the known grasps and of those kept before gives
+    (``_alternatives_of_cell``'s rule), in the same order; a wide ``w`` makes near copies of the JACO's
+    distinct branches, so that some are skipped."""
+    from conftest import FAST
+    from ease_of_reach.exact import CellEvaluator
+
+    ev = CellEvaluator(small_empty_scene, FAST)
+    try:
+        x, y = small_empty_scene.grid_xy()
+        p = ev.base_world(x[0], y[1])
+        ks = [0, 3, 5, 16]
+        known = [ev.free_approaches(p, k)[:1] for k in ks]
+        every = ev.free_approaches_of(p, ks, all_branches=True, known=known)
+        skipped = ev.free_approaches_of(p, ks, all_branches=True, known=known, within=within)
+        dropped = 0
+        for found, kn, got in zip(every, known, skipped):
+            kept, want = list(kn), []
+            for c in found:
+                if not any(len(k) == len(c) and np.abs(k - c).max() <= within for k in kept):
+                    want.append(c)
+                    kept.append(c)
+            dropped += len(found) - len(want)
+            assert len(got) == len(want) and all(np.array_equal(a, b) for a, b in zip(got, want))
+        assert dropped > 0 or within < 1.0
+    finally:
+        ev.close()
+
+
 def test_masks_check_the_alternatives_of_the_blocked_pairs_with_coal(small_empty, small_empty_scene,
                                                                     small_obstacle_scene, small_alternatives):
     """``first`` is the first tier's mask; a pair of it is in ``every`` exactly when coal finds each of its
@@ -358,8 +389,8 @@ def test_the_second_tier_keeps_one_of_near_copies_in_the_engines_order():
                np.zeros((2, 7))]  # a shorter approach: kept
 
     class Ev:
-        def free_approaches_of(self, p, directions, all_branches=False, known=None):
-            assert all_branches and directions == [3]
+        def free_approaches_of(self, p, directions, all_branches=False, known=None, within=None):
+            assert all_branches and directions == [3] and within == tol
             # the engine leaves out only the known grasps themselves
             return [[c for c in offered if not any(c.shape == k.shape and np.array_equal(c, k) for k in known[0])]]
 
@@ -707,3 +738,49 @@ def test_the_path_option_blocks_what_the_approach_does_and_more(small_empty, sma
             assert path.recheck.blocked([probe], alone, opts)[0]
             more += 1
     assert more > 0
+
+
+def test_the_empty_map_and_its_grasp_files_in_one_pass(tmp_path, monkeypatch):
+    """``empty_map_with_grasps`` keeps the records the engine's map has and the rows the rolls', homes' and
+    other branches' passes of their own give (each cell's grasp files from the worker that evaluated it),
+    and computes nothing where the map is cached (four bases 0.35 m from the cup)."""
+    from conftest import FAST, make_scene
+    from ease_of_reach.blocking.body import (alternative_grasps, compute_alternatives, compute_homes,
+                                             compute_top_rolls, empty_map_with_grasps, home_grasps, top_roll_grasps)
+    from ease_of_reach.exact import find_empty
+    from ease_of_reach.exact.engine import empty_records
+    from ease_of_reach.exact.records import OK
+
+    sc = make_scene(grid={"cells": 2, "spacing": 0.5})
+    monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path))
+    want, _ = empty_records(sc, FAST, 0, workers=1, use_cache=False)
+    top = sorted((iy, ix) for (ix, iy), rows in want.items() for r in rows if r.direction == 16 and r.status == OK)
+    rolls, _ = compute_top_rolls(sc, FAST, top)
+    first: dict = {}
+    for (iy, ix), c in rolls:
+        first.setdefault((16, iy, ix), []).append(c)
+    homes, _ = compute_homes(sc, FAST, want)
+    others, _ = compute_alternatives(sc, FAST, want, first)
+    assert rolls and homes and others
+
+    assert empty_map_with_grasps(sc, FAST, alternatives=True, workers=1)
+    got = find_empty(sc, FAST, 0)
+    assert sorted(got) == sorted(want)
+    for cell, rows in want.items():
+        for a, b in zip(rows, got[cell]):
+            assert (a.direction, a.status) == (b.direction, b.status)
+            for u, v in ((a.q, b.q), (a.path, b.path), (a.approach, b.approach)):
+                assert (u is None) == (v is None) and (u is None or np.array_equal(u, v))
+
+    def same(rows, read):  # a pass's rows against the file read back, key by key, in order
+        out: dict = {}
+        for k, c in rows:
+            out.setdefault(k, []).append(c)
+        assert sorted(out) == sorted(read)
+        for k in out:
+            assert len(out[k]) == len(read[k]) and all(np.array_equal(a, b) for a, b in zip(out[k], read[k]))
+
+    same([((16, *k), c) for k, c in rolls], top_roll_grasps(sc, FAST, got))
+    same(homes, home_grasps(sc, FAST, got))
+    same(others, alternative_grasps(sc, FAST, got, first))
+    assert not empty_map_with_grasps(sc, FAST, alternatives=True, workers=1)  # cached: nothing computed

@@ -81,6 +81,19 @@ def _listed_collide(checker: CollisionChecker, q: np.ndarray, count: int, ids: n
     return count > 0 and checker.pairs_collide(q, ids[:count].tolist(), approach=approach)
 
 
+def _nearest_home(q: np.ndarray, branches, home: np.ndarray) -> list:
+    """``branches`` (indices into ``q`` (branches, dof), rad) by their joint-space distance from ``home``,
+    nearest first, ties in their order: the order the engine tries them in. Each distance is
+    ``np.linalg.norm``'s of a vector (``sqrt(d.dot(d))``), without its wrapper."""
+    sqrt = math.sqrt
+    keyed = []
+    for b in branches:
+        d = q[b] - home
+        keyed.append((sqrt(d.dot(d)), b))
+    keyed.sort(key=lambda kb: kb[0])  # stable: ties keep the branches' order
+    return [b for _, b in keyed]
+
+
 class CellEvaluator:
     """Evaluates the 17 directions at any base position of one scene (one per worker process)."""
 
@@ -234,17 +247,23 @@ class CellEvaluator:
     # -- the four checks -------------------------------------------------------------------------------
     def approach_configs(self, sol_q: np.ndarray, sol_ok: np.ndarray, k: int, b: int) -> np.ndarray | None:
         """Configurations along the approach of direction k, following branch b (None if it breaks)."""
-        q_prev = sol_q[k, 0, b]
+        # NumPy's row norm as ``np.linalg.norm(axis=-1)`` computes it (``sqrt(add.reduce(d * d))``), without
+        # its wrapper: the same distances and choices in less time
+        Qk, OKk = sol_q[k], sol_ok[k]
+        q_prev = Qk[0, b]
         out = [q_prev]
-        for s in range(1, sol_q.shape[1]):
-            cand = sol_ok[k, s]
+        limit = self.options.max_approach_joint_step
+        sqrt, reduce, inf = np.sqrt, np.add.reduce, np.inf
+        for s in range(1, Qk.shape[0]):
+            cand = OKk[s]
             if not cand.any():
                 return None
-            dist = np.where(cand, np.linalg.norm(sol_q[k, s] - q_prev, axis=-1), np.inf)
-            j = int(np.argmin(dist))
-            if dist[j] > self.options.max_approach_joint_step:
+            d = Qk[s] - q_prev
+            dist = np.where(cand, sqrt(reduce(d * d, axis=-1)), inf)
+            j = int(dist.argmin())
+            if dist[j] > limit:
                 return None
-            q_prev = sol_q[k, s, j]
+            q_prev = Qk[s, j]
             out.append(q_prev)
         return np.array(out)
 
@@ -302,9 +321,12 @@ class CellEvaluator:
     def _segment_points(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """The configurations (n, dof) at which the segment a → b is checked: every ``max_joint_step``,
         ends excluded."""
-        n = max(1, int(np.ceil(np.linalg.norm(b - a) / self.options.max_joint_step)))
-        t = np.linspace(0.0, 1.0, n + 1)[1:-1]
-        return a + t[:, None] * (b - a)
+        d = b - a
+        # ``np.linalg.norm`` of a vector is ``sqrt(d.dot(d))`` and ``np.linspace(0, 1, n + 1)[1:-1]`` is
+        # ``i·(1/n)``: the same points bit for bit, without the wrappers
+        n = max(1, math.ceil(math.sqrt(d.dot(d)) / self.options.max_joint_step))
+        t = np.arange(1, n, dtype=float) * (1.0 / n)
+        return a + t[:, None] * d
 
     def _all_free(self, Q: np.ndarray, approach: bool = False) -> bool:
         """No configuration of ``Q`` (the states along a motion, in order) collides: those the spheres
@@ -346,7 +368,7 @@ class CellEvaluator:
         return self._all_free(self._segment_points(a, b), approach)
 
     def solve_cell(self, p_base_world: np.ndarray, home: np.ndarray | None = None,
-                   directions: Iterable[int] | None = None):
+                   directions: Iterable[int] | None = None, first_roll: bool = False):
         """IK of the pre-grasp and every approach step down to the contact pose of every column
         (:attr:`columns`: directions 0..15, then the top grasp's rolls; column k is direction k for
         k < 16, column 16 the top grasp's roll 0): (q, ok) arrays. A column whose pre-grasp no branch
@@ -354,22 +376,38 @@ class CellEvaluator:
 
         Wide joints take the value nearest ``home`` (default: the arm's home reference).
         ``directions``: solve only their columns; the others are left unsolved (``ok`` False). Each
-        pose's IK is independent of the others in the batch, so a subset gives the same answers."""
+        pose's IK is independent of the others in the batch, so a subset gives the same answers.
+        ``first_roll``: the top grasp's other rolls are left unsolved too (:meth:`solve_column` solves
+        one when it is needed: where the first roll is ``ok``, never)."""
         shape = (len(self.columns), len(self.approach_offsets))
         if directions is None:
             cols = list(range(len(self.columns)))
         else:
             ks = set(directions)
             cols = [c for c, (k, _) in enumerate(self.columns) if k in ks]
-        T_base = self.column_poses(p_base_world, cols)[cols]
-        T_base[..., :3, 3] -= p_base_world
-        q_cols, ok_cols = self._solve_columns(T_base, self.home_q if home is None else home)
+        if first_roll:
+            cols = [c for c in cols if self.columns[c][1] == 0]
+        q_cols, ok_cols = self._solve_columns(self._base_poses(p_base_world, cols), self.home_q if home is None else home)
         nb = ok_cols.shape[-1]
         q = np.zeros((*shape, nb, self.arm.model.nq))
         ok = np.zeros((*shape, nb), dtype=bool)
         q[cols] = q_cols
         ok[cols] = ok_cols
         return q, ok
+
+    def _base_poses(self, p_base_world: np.ndarray, cols: list) -> np.ndarray:
+        """``base_T_ee`` (len(cols), steps, 4, 4) of columns ``cols`` along their approach, the arm base at
+        ``p_base_world`` (m): :meth:`column_poses`, moved to the base frame."""
+        T_base = self.column_poses(p_base_world, cols)[cols]
+        T_base[..., :3, 3] -= p_base_world
+        return T_base
+
+    def solve_column(self, sol_q: np.ndarray, sol_ok: np.ndarray, c: int, p_base_world: np.ndarray,
+                     home: np.ndarray | None = None) -> None:
+        """Solve column ``c`` of a :meth:`solve_cell` answer ``(sol_q, sol_ok)`` left unsolved there, in
+        place: the same answer as solving it with the others (each pose is solved on its own)."""
+        q, ok = self._solve_columns(self._base_poses(p_base_world, [c]), self.home_q if home is None else home)
+        sol_q[c], sol_ok[c] = q[0], ok[0]
 
     def reach_count(self, p_base_world: np.ndarray) -> int:
         """An upper bound on this base's CDGT: how many directions some IK branch of some column reaches
@@ -444,20 +482,26 @@ class CellEvaluator:
         ks = list(range(N_DIRECTIONS)) if directions is None else list(directions)
         home = self.home(p_base_world) if home is None else home
         self._bearing = self.bearing_to_base(p_base_world)
-        sol_q, sol_ok = self.solve_cell(p_base_world, home, ks)
+        # the top grasp's other rolls are solved only if the first is not ok (in the fine map's cells, most
+        # often it is: three rolls' IK saved)
+        sol_q, sol_ok = self.solve_cell(p_base_world, home, ks, first_roll=True)
         records = []
         for k in ks:
-            records.append(self._evaluate_direction(ix, iy, k, sol_q, sol_ok, home, seed))
+            records.append(self._evaluate_direction(ix, iy, k, sol_q, sol_ok, home, seed, p_base_world))
         return records
 
-    def _evaluate_direction(self, ix, iy, k, sol_q, sol_ok, home, seed) -> GraspRecord:
+    def _evaluate_direction(self, ix, iy, k, sol_q, sol_ok, home, seed, p_base_world=None) -> GraspRecord:
         """Direction k: its columns (the top grasp's rolls in turn; ok at the first roll that is),
         else the furthest status any roll reached. A base whose home collides (``home`` None) makes
-        every direction reachable by IK ``in_collision``."""
+        every direction reachable by IK ``in_collision``. ``p_base_world`` (m): the base, where the rolls
+        after the first are left unsolved in ``sol_q``, ``sol_ok`` (:meth:`solve_cell`'s ``first_roll``):
+        each is solved before it is tried."""
         status = UNREACHABLE
         for c, (kk, r) in enumerate(self.columns):
             if kk != k:
                 continue
+            if r > 0 and p_base_world is not None:
+                self.solve_column(sol_q, sol_ok, c, p_base_world, home)
             rec = self._evaluate_column(ix, iy, k, c, r, sol_q, sol_ok, home, seed)
             if rec.status == OK:
                 return rec
@@ -482,7 +526,7 @@ class CellEvaluator:
             return GraspRecord(ix, iy, k, IN_COLLISION)  # nowhere to start a path from
         if not self.target_fits(k, roll):
             return GraspRecord(ix, iy, k, APPROACH_BLOCKED)  # the open fingers would land on the target
-        branches = sorted(branches, key=lambda b: float(np.linalg.norm(sol_q[c, 0, b] - home)))
+        branches = _nearest_home(sol_q[c, 0], branches, home)
         status = IN_COLLISION
         attempts = 0
         for b in branches:
@@ -515,11 +559,15 @@ class CellEvaluator:
         return self.free_approaches_of(p_base_world, [k], all_branches)[0]
 
     def free_approaches_of(self, p_base_world: np.ndarray, directions, all_branches: bool = False,
-                           known: list | None = None) -> list[list]:
+                           known: list | None = None, within: float | None = None) -> list[list]:
         """:meth:`free_approaches` of each direction of ``directions`` at this base, in that order, from one
         IK solve of their columns (each pose is solved on its own: the same grasps). ``known`` (with
         ``all_branches``): for each direction, approaches (steps, dof) to leave out, not checked again (a
-        branch whose configurations are one of them within 1e-9 rad: the empty map's grasps)."""
+        branch whose configurations are one of them within 1e-9 rad: the empty map's grasps). ``within``
+        (rad, with ``all_branches``): leave out, before its approach is checked, a branch within that of
+        a known approach or of one kept before it (the largest |Δq| over the joints and the steps, the
+        same length): of near copies only the first the engine tries that passes is kept, as if every
+        branch were checked and the near copies dropped afterwards."""
         ks = [int(k) for k in directions]
         self.set_base(p_base_world)
         home = self.home(p_base_world)
@@ -528,19 +576,26 @@ class CellEvaluator:
         self._bearing = self.bearing_to_base(p_base_world)
         sol_q, sol_ok = self.solve_cell(p_base_world, home, ks)
         known = known or [()] * len(ks)
-        return [self._free_of(k, sol_q, sol_ok, home, all_branches, kn) for k, kn in zip(ks, known)]
+        return [self._free_of(k, sol_q, sol_ok, home, all_branches, kn, within) for k, kn in zip(ks, known)]
 
     @staticmethod
     def _is_known(configs: np.ndarray, known) -> bool:
         """Whether ``configs`` is one of ``known`` within 1e-9 rad (``np.allclose`` with ``rtol=0``)."""
         return any(c.shape == configs.shape and bool((np.abs(c - configs) <= 1e-9).all()) for c in known)
 
-    def _free_of(self, k: int, sol_q, sol_ok, home, all_branches: bool, known=()) -> list[np.ndarray]:
+    @staticmethod
+    def _is_near(configs: np.ndarray, kept, within: float) -> bool:
+        """Whether ``configs`` is within ``within`` rad of one of ``kept`` (of the same length: the largest
+        |Δq| over the joints and the steps)."""
+        return any(len(c) == len(configs) and np.abs(c - configs).max() <= within for c in kept)
+
+    def _free_of(self, k: int, sol_q, sol_ok, home, all_branches: bool, known=(),
+                 within: float | None = None) -> list[np.ndarray]:
         out = []
         for c, (kk, roll) in enumerate(self.columns):
             if kk != k or not self.target_fits(k, roll):
                 continue
-            branches = sorted(np.nonzero(sol_ok[c, 0])[0], key=lambda b: float(np.linalg.norm(sol_q[c, 0, b] - home)))
+            branches = _nearest_home(sol_q[c, 0], np.nonzero(sol_ok[c, 0])[0], home)
             if all_branches:  # every branch's approach is needed: followed together
                 branches = [b for b in branches if not self.checker.in_collision(sol_q[c, 0, b])]
                 approaches = self.approach_configs_of(sol_q, sol_ok, c, branches)
@@ -549,6 +604,9 @@ class CellEvaluator:
                     configs = approaches[i]
                     if configs is not None and len(known) and self._is_known(configs, known):
                         continue  # left out, and its approach checked already
+                    if configs is not None and within is not None and (
+                            self._is_near(configs, known, within) or self._is_near(configs, out, within)):
+                        continue  # a near copy: dropped whatever its approach, so not checked
                 elif self.checker.in_collision(sol_q[c, 0, b]):
                     continue
                 else:
