@@ -71,7 +71,6 @@ def test_eq4_estimate_accuracy(scene, exact):
     On the 20 x 20 maps of Table 1 its ARE is 0.07-0.13 (docs/RESULTS.md): these 64 cells are the
     nearest to the obstacles, where it errs most.
     """
-    from ease_of_reach.blocking.paths import PathCheck
     from ease_of_reach.estimate import estimate, load_model, shipped_model_path
 
     est = estimate(scene, load_model(shipped_model_path(kind="eq4")))
@@ -145,10 +144,12 @@ def test_ur5_estimate_accuracy_where_the_engine_finds_no_path(cache_root):
     check alone is off (every cell it gets wrong an over-estimate: directions whose cached grasp is
     clear but to which RRT-Connect finds no path round the cube, ``no_path``).
 
-    Measured when the test was written (2026-12-24): with the re-plan ARE 0 on these cells (0 on the scene's 12 x 12 too); without it 0.022 with 12
-    cells over, one of them Type 3 (0.0141 on the 12 x 12). Both are asserted: the guard fails if the
-    re-plan stops dropping those directions or the body check stops needing it.
+    Measured when the test was written (2026-12-24): with the re-plan ARE 0 on these cells (0 on the
+    scene's 12 x 12 too); without it 0.022 with 12 cells over, one of them Type 3 (0.0141 on the 12 x
+    12). Both are asserted: the guard fails if the re-plan stops dropping those directions or the body
+    check stops needing it.
     """
+    from ease_of_reach.blocking.paths import PathCheck
     from ease_of_reach.estimate import estimate, load_model, shipped_model_path
 
     scene = _ur5_bottle_scene(BOTTLE1, {"cells": 10, "spacing": 0.1})
