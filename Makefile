@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV   := .venv
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-all bench clean distclean
+.PHONY: demo extras test test-all bench clean distclean
 
 # The environment, from nothing: a venv with the package (editable) and its requirements; `make test`
 # adds the extras (test; scan: scikit-learn, the scan tests' reference; cluster: Dask; view: `ers view`), which
@@ -40,6 +40,9 @@ demo: .venv
 
 # The suite without the slow end-to-end tests (`@pytest.mark.slow`: a fine map computed from nothing,
 # a browser, a whole dataset-to-placement run, a scheduler's connect timeout); test-all runs them too.
+# The optional extras alone (what `make test` adds), without running the tests.
+extras: $(STAMP_EXTRAS)
+
 test: $(STAMP_EXTRAS)
 	$(VENV)/bin/python -m pytest -q -m "not slow"
 

@@ -847,7 +847,7 @@ def serve(scene, host: str = "127.0.0.1", port: int = 8080, block: bool = True, 
     try:
         import viser  # noqa: F401
     except ImportError:  # pragma: no cover - the extra is installed by make test and CI
-        raise ErsError("ers view needs viser: pip install 'ease_of_reach[view]' (make test installs it)") from None
+        raise ErsError("ers view needs viser: pip install 'ease_of_reach[view]' (in a checkout: make extras)") from None
     model = estimator(model, scene=scene)
     import logging
 

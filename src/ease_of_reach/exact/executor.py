@@ -407,7 +407,7 @@ def open_executor(scheduler: str | None, workers: int) -> Iterator[Executor]:
     try:
         from distributed import Client, LocalCluster
     except ImportError:
-        raise ErsError("--scheduler needs Dask: pip install 'ease_of_reach[cluster]' (make test installs it)") from None
+        raise ErsError("--scheduler needs Dask: pip install 'ease_of_reach[cluster]' (in a checkout: make extras)") from None
     cluster = None
     try:
         if scheduler == "local":
