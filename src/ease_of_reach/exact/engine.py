@@ -124,11 +124,12 @@ def _reach_count(ev: CellEvaluator, task: CellTask) -> tuple[int, int, int]:
 def empty_cdgt_max(scene, options: ExactOptions, seed: int, workers: int = 1, cache_dir=None,
                    packaged: bool = True, executor: Executor | None = None) -> int:
     """CDGT_max of ``scene``'s empty scene (Eq. 2's denominator): from its cached empty map, else found
-    without computing the whole map. Each cell's CDGT is at most the directions its IK reaches at the
-    pre-grasp (:meth:`~ease_of_reach.exact.evaluator.CellEvaluator.reach_count`, a tenth of a cell's
-    IK); the cells are evaluated, as the map evaluates them, in the order of that bound until no cell
-    left could beat the best: the map's maximum (for the JACO and three new cups, 28-56 of the 344
-    cells the map evaluates, about 1 s of one core). Kept beside the maps (``cmax-<key>-v1.npz``).
+    without computing the whole map. Each cell's CDGT is at most the directions whose target fits the
+    open hand and whose pre-grasp an IK branch reaches collision-free
+    (:meth:`~ease_of_reach.exact.evaluator.CellEvaluator.reach_count`: a tenth of a cell's IK and a
+    collision test a reached pre-grasp); the cells are evaluated, as the map evaluates them, in the
+    order of that bound until no cell left could beat the best: the map's maximum (for the JACO and
+    three new cups, 4-20 of the 344 cells the map evaluates, under 1 s of one core). Kept beside the maps (``cmax-<key>-v1.npz``).
     ``workers``, ``executor``: as :func:`empty_records`'s."""
     from ..fileio import load_checked_npz
     from .cache import write_cache_npz

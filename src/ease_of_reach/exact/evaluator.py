@@ -410,22 +410,32 @@ class CellEvaluator:
         sol_q[c], sol_ok[c] = q[0], ok[0]
 
     def reach_count(self, p_base_world: np.ndarray) -> int:
-        """An upper bound on this base's CDGT: how many directions some IK branch of some column reaches
-        at the pre-grasp (with the home as :meth:`evaluate` takes it; 0 where the home collides). A
-        direction no branch reaches there is ``unreachable`` in :meth:`evaluate`, and one at a base
-        without a home ``in_collision``: neither is ``ok``. The pre-grasps' IK alone (a tenth of the
-        cell's poses), from the same poses as :meth:`solve_cell`."""
+        """An upper bound on this base's CDGT: how many directions have a column (the top grasp: a roll)
+        whose target fits the open hand and some IK branch of which reaches the pre-grasp collision-free
+        (with the home as :meth:`evaluate` takes it; 0 where the home collides). :meth:`evaluate` calls
+        a direction ``ok`` only through such a column and branch (else ``unreachable``,
+        ``approach_blocked`` or ``in_collision``). The pre-grasps' IK (a tenth of the cell's poses, from
+        the same poses as :meth:`solve_cell`) and a collision test of each reached pre-grasp: the
+        tighter the bound, the fewer cells :func:`~ease_of_reach.exact.engine.empty_cdgt_max` evaluates."""
         self.set_base(p_base_world)
         home = self.home(p_base_world)
         if home is None:
             return 0
         if getattr(self.ik, "redundancy", None) is not None:  # the whole chain, as solve_cell solves it
-            reached = self.solve_cell(p_base_world, home)[1][:, 0].any(axis=-1)
+            sol_q, sol_ok = self.solve_cell(p_base_world, home)
+            q0, ok0 = sol_q[:, 0], sol_ok[:, 0]
         else:
             T_base = self.column_poses(p_base_world)[:, 0]
             T_base[..., :3, 3] -= p_base_world
-            reached = self.ik.solve(T_base, q_ref=home).ok.any(axis=-1)
-        return len({k for c, (k, _) in enumerate(self.columns) if reached[c]})
+            sol = self.ik.solve(T_base, q_ref=home)
+            q0, ok0 = sol.q, sol.ok
+        counted: set[int] = set()
+        for c, (k, roll) in enumerate(self.columns):
+            if k in counted or not ok0[c].any() or not self.target_fits(k, roll):
+                continue
+            if any(not self.checker.in_collision(q0[c, b]) for b in np.flatnonzero(ok0[c]).tolist()):
+                counted.add(k)
+        return len(counted)
 
     #: bytes of IK answers a process keeps for one loaded arm (:meth:`_solve_columns`), all its evaluators together
     IK_MEMO_BYTES = 96 * 2 ** 20
