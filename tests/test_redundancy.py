@@ -183,3 +183,35 @@ def test_the_searched_last_joint_in_the_pose_gives_eaiks_solutions_at_that_value
         assert len(mine) == len(want)
         for q in want:
             assert np.abs((mine - q + np.pi) % (2 * np.pi) - np.pi).max(axis=1).min() < 1e-9
+
+
+def test_the_pre_grasps_alone_give_the_chains_pre_grasp_branches():
+    """With joint 7 searched, the branches at a pre-grasp are chosen there (the approach follows them):
+    solving the pre-grasps alone gives every pre-grasp branch of the whole chain's solve, so the exact
+    check's denominator may bound a cell from them (``CellEvaluator.reach_count``)."""
+    from ease_of_reach.exact import ExactOptions
+    from ease_of_reach.exact.evaluator import CellEvaluator
+    from ease_of_reach.scene import load_default_scene, scene_from_dict
+
+    d = load_default_scene().to_dict()
+    d["arm"] = {"name": "panda"}
+    ev = CellEvaluator(scene_from_dict(d).empty(), ExactOptions())
+    try:
+        checked = 0
+        for xy in ((-0.45, -0.15), (-0.35, 0.25), (0.15, -0.45)):
+            p = ev.base_world(*xy)
+            ev.set_base(p)
+            home = ev.home(p)
+            if home is None:
+                continue
+            q, ok = ev.solve_cell(p, home)
+            T = ev.column_poses(p)[:, 0]
+            T[..., :3, 3] -= p
+            alone = ev.ik.solve(T, q_ref=home)
+            for c in range(len(ok)):
+                mine = {tuple(np.round(v, 9)) for v in alone.q[c][alone.ok[c]]}
+                assert {tuple(np.round(v, 9)) for v in q[c, 0][ok[c, 0]]} <= mine
+                checked += int(ok[c, 0].sum())
+        assert checked > 0
+    finally:
+        ev.close()

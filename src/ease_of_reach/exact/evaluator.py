@@ -421,14 +421,12 @@ class CellEvaluator:
         home = self.home(p_base_world)
         if home is None:
             return 0
-        if getattr(self.ik, "redundancy", None) is not None:  # the whole chain, as solve_cell solves it
-            sol_q, sol_ok = self.solve_cell(p_base_world, home)
-            q0, ok0 = sol_q[:, 0], sol_ok[:, 0]
-        else:
-            T_base = self.column_poses(p_base_world)[:, 0]
-            T_base[..., :3, 3] -= p_base_world
-            sol = self.ik.solve(T_base, q_ref=home)
-            q0, ok0 = sol.q, sol.ok
+        # the pre-grasps alone: a searched redundant joint's values are chosen at the pre-grasp, so its
+        # branches there are those of the whole chain (the same sets on the Panda's default grid)
+        T_base = self.column_poses(p_base_world)[:, 0]
+        T_base[..., :3, 3] -= p_base_world
+        sol = self.ik.solve(T_base, q_ref=home)
+        q0, ok0 = sol.q, sol.ok
         counted: set[int] = set()
         for c, (k, roll) in enumerate(self.columns):
             if k in counted or not ok0[c].any() or not self.target_fits(k, roll):
