@@ -36,7 +36,7 @@ def test_the_re_plan_loses_what_the_engine_does_not_reach(small_obstacle_scene, 
     want = reached & (status != OK)
     assert want.any() and (reached & (status == OK)).any()  # some pairs lost, some kept: a real test
     capsys.readouterr()
-    lost = lost_pairs(key, scene.obstacles, tuple(scene.target.position), reached, PathCheck())
+    lost = lost_pairs(key, scene.obstacles, tuple(scene.target.position), reached, PathCheck(), workers=1)
     np.testing.assert_array_equal(lost, want)
     said = capsys.readouterr().err  # the wait is said in one line before the planner runs
     assert said.count("\n") == 1 and "re-plans" in said and f"{int(reached.sum())} grasps at {int(reached.any(axis=0).sum())} bases" in said, said
@@ -45,13 +45,16 @@ def test_the_re_plan_loses_what_the_engine_does_not_reach(small_obstacle_scene, 
     one = np.zeros_like(reached)
     one[d, iy, ix] = True
     assert lost_pairs(key, scene.obstacles, tuple(scene.target.position), one, PathCheck())[d, iy, ix]
-    # kept in the user cache: a later process plans nothing (here: no evaluator can be made)
-    import ease_of_reach.exact.evaluator as evaluator
+    # the cells shared among two processes: the same answer (the engine's seeds are per cell and direction)
+    np.testing.assert_array_equal(lost_pairs(key, scene.obstacles, tuple(scene.target.position), reached, PathCheck(),
+                                             keep=False, progress=False, workers=2), want)
+    # kept in the user cache: a later process plans nothing (here: the engine cannot be run)
+    import ease_of_reach.exact.engine as engine
 
     def no_engine(*a, **k):
         raise AssertionError("planned again")
 
-    monkeypatch.setattr(evaluator, "CellEvaluator", no_engine)
+    monkeypatch.setattr(engine, "run_cells", no_engine)
     capsys.readouterr()
     np.testing.assert_array_equal(lost_pairs(key, scene.obstacles, tuple(scene.target.position), reached, PathCheck()),
                                   want)

@@ -22,6 +22,7 @@ asked and the budget), so a later process estimating the same scene plans nothin
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -49,7 +50,7 @@ PATHS_FORMAT = 1
 
 
 def lost_pairs(empty_key: tuple, obstacles, cup_xy, counted: np.ndarray, check: PathCheck,
-               keep: bool = True, progress: bool = True) -> np.ndarray:
+               keep: bool = True, progress: bool = True, workers: int | None = None) -> np.ndarray:
     """(17, ny, nx) bool: the pairs of ``counted`` (17, ny, nx) bool, on the cells of the empty scene of
     ``empty_key`` (the exact engine's empty-map key: that scene's JSON, the engine settings' JSON), that
     the exact engine's re-check of the cell does not find ``ok`` with ``obstacles`` (boxes and cylinders,
@@ -57,13 +58,16 @@ def lost_pairs(empty_key: tuple, obstacles, cup_xy, counted: np.ndarray, check: 
     scene's). Only the cached ``ok`` records of counted pairs are re-checked; a cell with none is not
     visited. ``check``: the planner's budget and seed. ``keep``: read the answer from the user cache, or
     compute it and keep it there (a read-only cache: one line of warning, computed again next time).
-    ``progress``: one line on stderr before it plans (seconds to a minute a new scene: the wait is said)."""
+    ``progress``: one line on stderr before it plans (seconds to a minute a new scene: the wait is said).
+    ``workers``: the engine's local processes the cells are shared among (default: every core; the
+    answer does not depend on them, the engine's seeds being per cell and direction)."""
     import hashlib
 
     from ..exact.cache import default_cache_dir, write_cache_npz
     from ..exact.cache import empty_key as map_key
     from ..exact.empty import empty_scene_records
-    from ..exact.evaluator import CellEvaluator
+    from ..exact.engine import own_executor, run_cells
+    from ..exact.evaluator import CellTask
     from ..exact.records import OK, ExactOptions
     from ..fileio import load_checked_npz
     from ..planning import silence_leak_warnings
@@ -95,22 +99,23 @@ def lost_pairs(empty_key: tuple, obstacles, cup_xy, counted: np.ndarray, check: 
     records = empty_scene_records(empty_key[0], empty_key[1], False)
     todo = [((ix, iy), cached) for (ix, iy), rows in sorted(records.items(), key=lambda kv: (kv[0][1], kv[0][0]))
             if (cached := [r for r in rows if r.status == OK and counted[r.direction, iy, ix]])]
+    workers = max(1, int(workers or os.cpu_count() or 1))
     if progress and todo:
         import sys
 
         print(f"ers: the estimate re-plans where its body check counts a direction (the model's body.paths): "
               f"the exact engine's re-check of {sum(len(c) for _, c in todo)} grasps at {len(todo)} bases, "
-              f"in this process, once for this scene (seconds to a minute on 2 cores), then cached",
+              f"on {workers} processes, once for this scene (seconds to a minute on 2 cores), then cached",
               file=sys.stderr, flush=True)
     gx, gy = scene.grid_xy()
-    ev = CellEvaluator(scene, options)
-    try:
-        for (ix, iy), cached in todo:
-            for r, got in zip(cached, ev.recheck(ix, iy, ev.base_world(gx[ix], gy[iy]), cached, check.seed)):
-                if got.status != OK:
-                    lost[r.direction, iy, ix] = True
-    finally:
-        ev.close()
+    # each cell's re-check (CellEvaluator.recheck of its cached records, what evaluate_task does with them)
+    tasks = [CellTask(ix, iy, float(gx[ix]), float(gy[iy]), int(check.seed), cached) for (ix, iy), cached in todo]
+    with own_executor(None, workers) as ex:
+        got = run_cells(scene, options, tasks, ex)
+    for (ix, iy), cached in todo:
+        for r, g in zip(cached, got[(ix, iy)]):
+            if g.status != OK:
+                lost[r.direction, iy, ix] = True
     if keep:
         write_cache_npz(path, key=np.array(ident), lost=lost)
     return lost
