@@ -861,7 +861,7 @@ def empty_map_with_grasps(scene, options, alternatives: bool = True, workers: in
     tasks = [(t, bool(alternatives)) for t in cell_tasks(scene, options, x, y, 0, None)]
     work = Work(evaluator_for, (scene.to_dict(), options.to_dict(), scene.file_hashes()), _cell_and_grasps,
                 CellEvaluator.close)
-    bar = Progress("empty scene", unit="cell") if progress and sys.stderr.isatty() else None
+    bar = Progress("empty scene", unit="cell") if _on_terminal(progress) else None
     recs, per_cell = {}, {}
     with own_executor(None, workers or os.cpu_count() or 1) as ex:
         for _, (ix, iy, rows, got) in ex.imap(work, tasks, bar):

@@ -129,8 +129,8 @@ def empty_cdgt_max(scene, options: ExactOptions, seed: int, workers: int = 1, ca
     (:meth:`~ease_of_reach.exact.evaluator.CellEvaluator.reach_count`: a tenth of a cell's IK and a
     collision test a reached pre-grasp); the cells are evaluated, as the map evaluates them, in the
     order of that bound until no cell left could beat the best: the map's maximum (for the JACO and
-    three new cups, 4-20 of the 344 cells the map evaluates, under 1 s of one core). Kept beside the maps (``cmax-<key>-v1.npz``).
-    ``workers``, ``executor``: as :func:`empty_records`'s."""
+    three new cups, 4-20 of the 344 cells the map evaluates, under 1 s of one core). Kept beside the
+    maps (``cmax-<key>-v1.npz``). ``workers``, ``executor``: as :func:`empty_records`'s."""
     from ..fileio import load_checked_npz
     from .cache import write_cache_npz
 

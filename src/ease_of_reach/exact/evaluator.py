@@ -423,15 +423,12 @@ class CellEvaluator:
             return 0
         # the pre-grasps alone: a searched redundant joint's values are chosen at the pre-grasp, so its
         # branches there are those of the whole chain (the same sets on the Panda's default grid)
-        T_base = self.column_poses(p_base_world)[:, 0]
-        T_base[..., :3, 3] -= p_base_world
-        sol = self.ik.solve(T_base, q_ref=home)
-        q0, ok0 = sol.q, sol.ok
+        sol = self.ik.solve(self._base_poses(p_base_world, list(range(len(self.columns))))[:, 0], q_ref=home)
         counted: set[int] = set()
         for c, (k, roll) in enumerate(self.columns):
-            if k in counted or not ok0[c].any() or not self.target_fits(k, roll):
+            if k in counted or not sol.ok[c].any() or not self.target_fits(k, roll):
                 continue
-            if any(not self.checker.in_collision(q0[c, b]) for b in np.flatnonzero(ok0[c]).tolist()):
+            if any(not self.checker.in_collision(sol.q[c, b]) for b in np.flatnonzero(sol.ok[c]).tolist()):
                 counted.add(k)
         return len(counted)
 
