@@ -58,3 +58,15 @@ def die(state, task):
     import os
 
     os._exit(1)  # what the kernel's OOM killer does to a worker
+
+
+def ctrl_c_self(state, task) -> int:
+    """Sends SIGINT to its own process (what Ctrl-C in a terminal does to every process of the group),
+    then works on: the worker's pid."""
+    import os
+    import signal
+    import time
+
+    os.kill(os.getpid(), signal.SIGINT)
+    time.sleep(0.05)  # a handler would have run by now
+    return os.getpid()

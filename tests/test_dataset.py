@@ -278,9 +278,9 @@ def test_ctrl_c_keeps_finished_samples(tmp_path, cache):
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
-    assert rc == 130
-    assert time.monotonic() - t0 < 15  # does not wait for the samples in flight
     text = log.read_text()
+    assert rc == 130, text
+    assert time.monotonic() - t0 < 15  # does not wait for the samples in flight
     assert "ers: interrupted" in text and "Traceback" not in text
     check_killed_folder(out)
 

@@ -137,6 +137,15 @@ def test_a_forked_child_forgets_the_parents_pools():
     shutdown_workers()
 
 
+def test_workers_leave_ctrl_c_to_the_main_process():
+    """A worker ignores SIGINT: Ctrl-C signals the whole process group, and a worker killed by it before
+    the main process's own KeyboardInterrupt was taken for a lost worker ("killed, or out of memory?",
+    exit 2 instead of 130). The main process stops its workers itself."""
+    with Executor(2) as ex:
+        pids = ex.map(Work(W.no_state, (), W.ctrl_c_self), list(range(4)))
+    assert len(pids) == 4 and all(isinstance(p, int) for p in pids)
+
+
 def test_a_kept_pool_that_lost_a_worker_is_not_kept():
     from ease_of_reach.exact import WorkerLost, executor, shutdown_workers
 

@@ -71,7 +71,7 @@ _EXPORTS = {
     **dict.fromkeys(("default_cache_dir", "packaged_empty_dir", "empty_key", "empty_file_name", "save_empty", "library_versions",
                      "load_empty", "find_empty"), "cache"),
     **dict.fromkeys(("Executor", "Work", "Progress", "WorkerLost", "open_executor", "run_task",
-                     "die_with_parent", "shutdown_workers", "SCHEDULER_TIMEOUT"), "executor"),
+                     "die_with_parent", "worker_start", "shutdown_workers", "SCHEDULER_TIMEOUT"), "executor"),
     **dict.fromkeys(("CellEvaluator", "CellTask", "cell_tasks", "reach_bound", "shared_arm", "task_seed"),
                     "evaluator"),
     **dict.fromkeys(("ExactResult", "compute_exact", "empty_records", "scene_records", "run_cells", "cell_work",

@@ -177,6 +177,18 @@ def die_with_parent() -> None:
         os._exit(1)
 
 
+def worker_start() -> None:
+    """A local worker process's initializer: it dies with its parent (:func:`die_with_parent`) and
+    ignores SIGINT. Ctrl-C in a terminal signals the whole process group; the main process alone
+    decides (it stops its workers at once, :meth:`Executor.close`), so a worker that the signal kills
+    first is never taken for a worker lost (killed, or out of memory), and no worker's traceback is
+    printed."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    die_with_parent()
+
+
 #: Local worker pools kept alive between executors (``keep_workers``), by :func:`_kept_key`; the keys
 #: of those an executor is using now (a pool serves one executor at a time).
 _KEPT: dict[tuple, Any] = {}
@@ -318,7 +330,7 @@ class Executor:
 
         def start():
             return ProcessPoolExecutor(max_workers=self.workers, mp_context=mp.get_context("spawn"),
-                                       initializer=die_with_parent)
+                                       initializer=worker_start)
 
         # Kept only from the main thread: a worker dies with the *thread* that started it
         # (PR_SET_PDEATHSIG), so a pool started by a thread that ends would be lost with it.
