@@ -125,7 +125,10 @@ def test_other_objects_get_no_verdict():
 def test_bounds_are_kept_and_a_bad_file_is_built_again(tmp_path, monkeypatch):
     import dataclasses
 
+    from ease_of_reach.arm import spheres
+
     monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(spheres, "packaged_bounds_dir", lambda: tmp_path / "none shipped")
     arm, _, built = _setup("jaco")
     got = HullBounds.for_arm(arm)
     (path,) = (tmp_path / "hulls").glob("bounds-*.npz")
@@ -142,6 +145,24 @@ def test_bounds_are_kept_and_a_bad_file_is_built_again(tmp_path, monkeypatch):
     arrays = {f.name: getattr(built, f.name) for f in dataclasses.fields(HullBounds)}
     np.savez(path, **{**arrays, "inner_offset": arrays["inner_offset"] + 1})
     assert np.array_equal(HullBounds.for_arm(arm).inner_offset, built.inner_offset)
+
+
+@pytest.mark.parametrize("name", ["jaco", "panda", "ur5", "xarm7"])
+def test_the_shipped_arms_bounds_are_read_from_the_package(tmp_path, monkeypatch, name):
+    """Every shipped arm's bounds are in the package (``benchmarks/ship_hull_bounds.py``), equal to what
+    the arm's hulls give, so a new user's first command builds none: nothing is written to the cache."""
+    import dataclasses
+
+    from ease_of_reach.arm.catalog import shipped_arm_names
+    from ease_of_reach.arm.model import shared_arm
+
+    assert name in shipped_arm_names()
+    monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path))
+    arm = shared_arm(name)
+    got, built = HullBounds.for_arm(arm), HullBounds.from_arm(arm)
+    assert not list(tmp_path.glob("hulls/bounds-*.npz"))
+    for f in dataclasses.fields(HullBounds):
+        assert np.array_equal(getattr(got, f.name), getattr(built, f.name)), (name, f.name)
 
 
 @pytest.mark.parametrize("name", ARMS)

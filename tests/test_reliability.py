@@ -153,7 +153,10 @@ def test_damaged_hull_bounds_are_built_again(tmp_path, monkeypatch, capsys):
     from ease_of_reach.arm.model import load_arm
     from ease_of_reach.arm.spheres import HullBounds
 
+    from ease_of_reach.arm import spheres
+
     monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(spheres, "packaged_bounds_dir", lambda: tmp_path / "none shipped")
     arm = load_arm()
     built = HullBounds.for_arm(arm)
     (path,) = (tmp_path / "hulls").glob("bounds-*.npz")

@@ -17,6 +17,7 @@ import dataclasses
 import functools
 import math
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import coal
@@ -188,6 +189,14 @@ def _vertex_graph(V: np.ndarray) -> tuple[np.ndarray, list]:
     return np.asarray(V[h.vertices], dtype=float), [sorted(a) for a in adj]
 
 
+def packaged_bounds_dir() -> Path:
+    """The folder of the shipped arms' :class:`HullBounds` files (``data/hulls`` in the package; written
+    by ``benchmarks/ship_hull_bounds.py``)."""
+    from importlib.resources import files
+
+    return Path(str(files("ease_of_reach") / "data" / "hulls"))
+
+
 @dataclass(frozen=True)
 class HullBounds:
     """Two bounds of each of the arm's collision geometries, for the body check's verdicts against one
@@ -280,9 +289,11 @@ class HullBounds:
         """:meth:`from_arm`, kept in ``<cache>/hulls/bounds-<digest>-v2.npz`` (no objects; ``<cache>`` as
         the hulls': :mod:`~ease_of_reach.arm.hullcache`) under a digest of every geometry's joint,
         placement and vertices and of the settings, so that a process reads it in milliseconds instead
-        of building it (0.2–0.8 s, and SciPy's qhull to import). A file that is missing, unreadable or
-        of other geometry is built again (atomically; a read-only cache: built every time; a damaged
-        one, checksummed, with one line of warning)."""
+        of building it (0.3–1.0 s, and SciPy's qhull to import). The shipped arms' files are in the
+        package (:func:`packaged_bounds_dir`, read first, never written: a new user's first command
+        does not build them). A file that is missing, unreadable or of other geometry is built again
+        (atomically; a read-only cache: built every time; a damaged one, checksummed, with one line of
+        warning)."""
         import hashlib
 
         from ..fileio import load_checked_npz, save_checked_npz
@@ -293,16 +304,18 @@ class HullBounds:
             h.update(np.array([go.parentJoint, isinstance(go.geometry, coal.ConvexBase)], dtype=np.int64).tobytes())
             h.update(np.ascontiguousarray(go.placement.homogeneous, dtype=np.float64).tobytes())
             h.update(np.ascontiguousarray(hull_vertices(go.geometry), dtype=np.float64).tobytes())
-        path = cache_dir() / f"bounds-{h.hexdigest()[:32]}-v{cls.FORMAT}.npz"
+        name = f"bounds-{h.hexdigest()[:32]}-v{cls.FORMAT}.npz"
+        path = cache_dir() / name
         names = [f.name for f in dataclasses.fields(cls)]
-        z = load_checked_npz(path, legacy_ok=False)  # checksummed: the kernel trusts the offsets
-        try:
-            if z is not None:
-                got = cls(**{k: z[k] for k in names})
-                if got._consistent(arm.collision_model.ngeoms, directions):
-                    return got
-        except (KeyError, ValueError, TypeError):
-            pass
+        for folder in (packaged_bounds_dir(), cache_dir()):
+            z = load_checked_npz(folder / name, legacy_ok=False)  # checksummed: the kernel trusts the offsets
+            try:
+                if z is not None:
+                    got = cls(**{k: z[k] for k in names})
+                    if got._consistent(arm.collision_model.ngeoms, directions):
+                        return got
+            except (KeyError, ValueError, TypeError):
+                pass
         got = cls.from_arm(arm, directions, inner)
         try:
             save_checked_npz(path, False, **{k: getattr(got, k) for k in names})
