@@ -194,12 +194,21 @@ class HandSweep:
         """From the hulls of arm ``arm`` (a scene's ``arm.name``; :func:`hand_sweeps`, for the default
         cup or the target ``target_json``); coordinates rounded to ``decimals`` (0.1 mm)."""
         pts, d = hand_sweeps(standoff, approach_step, arm, target_json)
-        key = np.column_stack([d, np.round(pts[:, :2] / LATTICE).astype(np.int64)])
-        order = np.lexsort((pts[:, 2], key[:, 2], key[:, 1], key[:, 0]))
-        key, pts = key[order], pts[order]
-        first = np.ones(len(key), dtype=bool)
-        first[1:] = np.any(key[1:] != key[:-1], axis=1)  # the lowest point of each (column, x, y)
-        return cls(np.round(pts[first, :2], decimals), np.round(pts[first, 2], decimals), key[first, 0])
+        d = np.asarray(d, dtype=np.int64)
+        # the lowest point of each (column, lattice x, lattice y), the first of equal ones: one int key,
+        # ordered as the triple is, sorted stably (a radix sort), then each run's minimum (a tenth of
+        # the time of sorting the 1.4 million points by the triple and the height)
+        ij = np.round(pts[:, :2] / LATTICE).astype(np.int64)
+        lo = ij.min(axis=0)
+        span = ij.max(axis=0) - lo + 1
+        key = (d * span[0] + (ij[:, 0] - lo[0])) * span[1] + (ij[:, 1] - lo[1])
+        order = np.argsort(key, kind="stable")
+        ks, zs = key[order], pts[order, 2]
+        starts = np.flatnonzero(np.r_[True, ks[1:] != ks[:-1]])
+        lowest = np.flatnonzero(zs == np.repeat(np.minimum.reduceat(zs, starts), np.diff(np.r_[starts, len(ks)])))
+        run = np.searchsorted(starts, lowest, side="right") - 1
+        pick = order[lowest[np.r_[True, run[1:] != run[:-1]]]]  # sorted by key: by column, x, y
+        return cls(np.round(pts[pick, :2], decimals), np.round(pts[pick, 2], decimals), d[pick])
 
 
 def urdf_sweep(standoff: float = 0.10, approach_step: float = 0.01, arm: str | None = None,
