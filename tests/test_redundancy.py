@@ -215,3 +215,33 @@ def test_the_pre_grasps_alone_give_the_chains_pre_grasp_branches():
         assert checked > 0
     finally:
         ev.close()
+
+
+def test_poses_beyond_the_last_axis_bound_are_not_swept_and_lose_nothing(panda, monkeypatch):
+    """The search skips a run whose first pose puts the last axis's point beyond its bound from axis 1
+    (no q reaches it): every pose an arm configuration within the limits reaches passes the test, the
+    test does reject poses (those 2 m away), and the solutions of a mixed batch (reachable and not,
+    approach runs of 3) are the same with the test and without it."""
+    model, fid, _, _ = panda
+    ik = ArmIK(model, fid, redundancy=Redundancy(6, 0.4, 0.05))
+    rng = np.random.default_rng(5)
+    Q = rng.uniform(ik.lower, ik.upper, size=(400, ik.dof))
+    T = ik.fk(Q)
+    assert ik._reachable(T).all()
+    far = T.copy()
+    far[:, :3, 3] += [2.0, 0.0, 0.0]
+    assert not ik._reachable(far).any()
+    # runs of 3: a reachable pose, then the same pose 3 and 6 mm along its approach, or all shifted by
+    # 0.05-1 m (some still reachable, most not)
+    base = np.concatenate([T[:12], far[:6]])
+    shift = np.concatenate([np.zeros(12), rng.uniform(0.05, 1.0, 6)])
+    base[12:, :3, 3] = T[12:18, :3, 3] + shift[12:, None] * np.array([0.0, 1.0, 0.0])
+    runs = np.repeat(base, 3, axis=0)
+    runs[1::3, :3, 3] += 0.003 * runs[1::3, :3, 2]
+    runs[2::3, :3, 3] += 0.006 * runs[2::3, :3, 2]
+    assert 0 < (~ik._reachable(runs[::3])).sum() < 18
+    got = ik.solve(runs, chain=3)
+    monkeypatch.setattr(ArmIK, "_reachable", lambda self, T: np.ones(len(T), dtype=bool))
+    want = ik.solve(runs, chain=3)
+    assert np.array_equal(got.ok, want.ok) and want.ok[:36].any()
+    assert np.array_equal(got.q[got.ok], want.q[want.ok])

@@ -57,26 +57,29 @@ class IkError(ErsError):
     """The arm cannot be solved analytically: wrong joint count or type, or no known decomposition."""
 
 
-def _axis_chain(points: np.ndarray, axes: np.ndarray, ee0: np.ndarray, iters: int = 200) -> np.ndarray:
-    """One point c_j on each joint axis j (at q = 0, (dof, 3) m) making |c_1 c_2| + ... + |c_dof ee0| short.
+def _axis_chain(points: np.ndarray, axes: np.ndarray, ee0: np.ndarray | None, iters: int = 200) -> np.ndarray:
+    """One point c_j on each joint axis j (at q = 0, (dof, 3) m) making |c_1 c_2| + ... + |c_dof ee0| short
+    (``ee0`` None: the sum ends at c_dof, a point of the last axis).
 
     Joint j turns every later axis and the end effector about axis j, so each of these distances is the
-    same at every q, and by the triangle inequality their sum bounds |EE origin - c_1|. Any points give a
-    bound; the sum is convex in their positions along the axes and is reduced by iteratively
-    reweighted least squares from the joint origins.
+    same at every q, and by the triangle inequality their sum bounds |EE origin - c_1| (or |c_dof - c_1|:
+    c_dof moves with the end effector, and the last joint does not move it). Any points give a bound;
+    the sum is convex in their positions along the axes and is reduced by iteratively reweighted least
+    squares from the joint origins.
     """
     n = len(points)
     # Segment k = c_{k+1} - c_k (k < n - 1) and ee0 - c_{n-1}: b + A t, t_j the shift of c_j along axis j.
-    b = np.vstack([np.diff(points, axis=0), ee0 - points[-1]])
-    A = np.zeros((n, 3, n))
-    for k in range(n):
+    m = n if ee0 is not None else n - 1
+    b = np.diff(points, axis=0) if ee0 is None else np.vstack([np.diff(points, axis=0), ee0 - points[-1]])
+    A = np.zeros((m, 3, n))
+    for k in range(m):
         A[k, :, k] = -axes[k]
         if k + 1 < n:
             A[k, :, k + 1] = axes[k + 1]
     t = np.zeros(n)
     for _ in range(iters):
         w = 1.0 / np.sqrt(np.maximum(np.linalg.norm(b + A @ t, axis=1), 1e-9))[:, None]
-        t = np.linalg.lstsq((w[:, :, None] * A).reshape(3 * n, n), -(w * b).ravel(), rcond=None)[0]
+        t = np.linalg.lstsq((w[:, :, None] * A).reshape(3 * m, n), -(w * b).ravel(), rcond=None)[0]
     return points + t[:, None] * axes
 
 
@@ -223,6 +226,13 @@ class ArmIK:
         self.reach_centre = c[0]
         #: An upper bound (m) on |EE origin - reach_centre| over all q (see :func:`_axis_chain`).
         self.reach_radius = float(np.linalg.norm(np.diff(np.vstack([c, ee0]), axis=0), axis=1).sum())
+        # A point of the last axis, in the end effector's frame (no joint moves it there), its bound from
+        # a point of axis 1 and that point (m): a pose that puts it farther has no solution at any q,
+        # so a searched last joint need not be swept there (:meth:`_reachable`).
+        c_last = _axis_chain(self.points, self.axes, None)
+        self._last_point_ee = np.linalg.solve(self.base_T_ee0, np.r_[c_last[-1], 1.0])
+        self._last_centre = c_last[0]
+        self._last_reach = float(np.linalg.norm(np.diff(c_last, axis=0), axis=1).sum()) + 1e-6
 
     @staticmethod
     def _branch_of_row(family: str) -> np.ndarray:
@@ -417,6 +427,12 @@ class ArmIK:
             lst.sort()
         return kept
 
+    def _reachable(self, T: np.ndarray) -> np.ndarray:
+        """(n,) bool: whether poses ``T`` (n, 4, 4) may have a solution: False only where the last axis's
+        point (:attr:`_last_point_ee`) is beyond its bound from axis 1, where no q reaches the pose."""
+        p = T[:, :3, :] @ self._last_point_ee
+        return np.linalg.norm(p - self._last_centre, axis=1) <= self._last_reach
+
     def _solve_searched(self, T: np.ndarray, q_ref, chain: int) -> IkSolutions:
         """:meth:`solve` with the redundant joint searched: branch (combination c, slot s, row r) is
         ``(c * slots + s) * 8 + r``; slots 0.. are the sweep values, the next ones a chain's kept bisection
@@ -427,25 +443,30 @@ class ArmIK:
         chain = max(1, int(chain))
         if n % chain:
             raise ValueError(f"{n} poses are not runs of {chain}")
-        k, firsts = n // chain, T[::chain]
+        firsts = T[::chain]
+        # a run whose first pose no q reaches is not swept (about a third of the pre-grasps of a map's
+        # cells: its answer, no branch, is the same)
+        near = np.flatnonzero(self._reachable(firsts))
+        k, firsts = len(near), firsts[near]
         ns, slots = len(self.sweep), self._slots
         q_all = np.full((n, len(self._robots), slots, _PER_ROBOT, self.dof), np.nan)
         ok_all = np.zeros((n, len(self._robots), slots, _PER_ROBOT), dtype=bool)
-        for c in range(len(self._robots)):
+        for c in range(len(self._robots) if k else 0):
             q0, ok0, mask0 = self._verified(c, np.repeat(firsts, ns, axis=0), np.tile(self.sweep, k), q_ref)
             ok0 = ok0.reshape(k, ns, _PER_ROBOT)
-            q_all[::chain, c, :ns] = q0.reshape(k, ns, _PER_ROBOT, self.dof)
-            ok_all[::chain, c, :ns] = ok0
+            q_all[near * chain, c, :ns] = q0.reshape(k, ns, _PER_ROBOT, self.dof)
+            ok_all[near * chain, c, :ns] = ok0
             kept = self._search(c, firsts, q_ref, mask0.reshape(k, ns, _PER_ROBOT), ok0)
             kc = np.array([i for i, vals in enumerate(kept) for _ in vals], dtype=int)
             ks = np.array([ns + r for vals in kept for r in range(len(vals))], dtype=int)
             kv = np.array([x for vals in kept for x in vals], dtype=float)
             if len(kc):
                 q, ok, _ = self._verified(c, firsts[kc], kv, q_ref)
-                q_all[kc * chain, c, ks], ok_all[kc * chain, c, ks] = q, ok
+                q_all[near[kc] * chain, c, ks], ok_all[near[kc] * chain, c, ks] = q, ok
             if chain == 1:
                 continue
             ci, si = np.nonzero(ok0.any(axis=-1))
+            kc, ci = near[kc], near[ci]
             cc, ss = np.concatenate([ci, kc]), np.concatenate([si, ks])
             vv = np.concatenate([self.sweep[si], kv])
             if not len(cc):
