@@ -4,8 +4,9 @@ Three small scenes: the default table, a bottle (radius 0.025 m, height 0.15 m: 
 UR5's 5.5 cm plates) at the origin and three obstacles around it, on 12 x 12 cells 0.1 m apart (cells of
 the models' own 20 x 20 grid). For each: the exact map (default engine settings, seed 0) and the
 estimate of a model (default: the shipped UR5 model), their ARE (Eq. 11) and Type 1/2/3 counts, and the
-estimate's wall and CPU time (``time.process_time``: the first scene's includes the bottle's own empty
-map's grasp files where they are not cached yet). ``--paths N``: the estimate re-plans where the body
+estimate's wall and CPU time (this process's and its worker processes' together, from ``/proc``: the re-plan
+runs on the engine's workers, which ``time.process_time`` does not see; the first scene's includes the
+bottle's own empty map's grasp files where they are not cached yet, and the workers' start). ``--paths N``: the estimate re-plans where the body
 check counts a direction, with RRT-Connect's budget N (``body.paths.iterations``, docs/BLOCKING.md "A
 path round the obstacles"); ``--paths 0``: it does not; default: as the model file says (the shipped
 UR5 model: 1500).
@@ -40,6 +41,24 @@ def scene_dict(name: str, arm: str, cells: int = 12, spacing: float = 0.1) -> di
             "grid": {"cells": cells, "spacing": spacing}, "arm": {"name": arm}}
 
 
+def cpu_with_workers() -> float:
+    """CPU seconds (user + system) of this process and of its live child processes (the engine's
+    workers), read from ``/proc`` (Linux)."""
+    import os
+
+    total = sum(os.times()[:2])
+    tick, me = os.sysconf("SC_CLK_TCK"), str(os.getpid())
+    for pid in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            with open(f"/proc/{pid}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+        except OSError:
+            continue  # gone meanwhile
+        if fields[1] == me:  # its parent: fields 4 (ppid), 14 and 15 (utime, stime) of proc(5)
+            total += (int(fields[11]) + int(fields[12])) / tick
+    return total
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--arm", default="ur5")
@@ -64,13 +83,13 @@ def main() -> None:
         scene = scene_from_dict(scene_dict(name, args.arm, args.cells))
         t0 = time.perf_counter()
         exact = compute_exact(scene, ExactOptions(), seed=0, workers=args.workers, progress=False).map
-        t1, c1 = time.perf_counter(), time.process_time()
+        t1, c1 = time.perf_counter(), cpu_with_workers()
         est = estimate(scene, model)
-        t2, c2 = time.perf_counter(), time.process_time()
+        t2, c2 = time.perf_counter(), cpu_with_workers()
         acc = accuracy(est.ers, exact.ers)
         print(f"{name}: ARE {acc.are:.4f} over {acc.relevant} cells, Type 1/2/3 {acc.type1}/{acc.type2}/{acc.type3}; "
               f"CDGT_max(empty) exact {exact.cdgt_max_empty}, estimate {est.cdgt_max_empty}; "
-              f"exact {t1 - t0:.1f} s, estimate {t2 - t1:.1f} s ({c2 - c1:.1f} s CPU)", flush=True)
+              f"exact {t1 - t0:.1f} s, estimate {t2 - t1:.1f} s ({c2 - c1:.1f} s CPU with the workers)", flush=True)
 
 
 if __name__ == "__main__":
