@@ -5,8 +5,9 @@
 
 A process estimates SCENE (default: Table 1's scene 7) once and three new scenes (warm-up), then
 ``--repeat`` times: a new scene (every obstacle moved by a distance no call used: ``evaluate.shifted``,
-so no memo knows it) and the previous scene with one obstacle moved, each timed by
-``time.process_time`` (the CPU time of this process: on a shared machine it moves far less with the
+so no memo knows it) and the previous scene with one obstacle moved, each timed in CPU time (this
+process's and its live worker processes', :func:`cpu_time.cpu_with_workers`: a model that re-plans,
+``body.paths``, plans on the engine's workers; on a shared machine CPU time moves far less with the
 other jobs than the wall time does). Prints the medians and minima in milliseconds. Run two versions
 alternately (A, B, A, B) to compare them; ``bench_user_cost.py`` gives the same rows in wall time.
 """
@@ -14,8 +15,9 @@ alternately (A, B, A, B) to compare them; ``bench_user_cost.py`` gives the same 
 from __future__ import annotations
 
 import argparse
-import time
 from pathlib import Path
+
+from cpu_time import cpu_with_workers
 
 DEFAULT_SCENE = Path(__file__).resolve().parent / "scenes" / "scene7.yaml"
 
@@ -36,13 +38,13 @@ def main() -> None:
     new, moved = [], []
     for _ in range(args.repeat):
         s = shifted(scene)
-        t = time.process_time()
+        t = cpu_with_workers()
         estimate(s, None)
-        new.append(time.process_time() - t)
+        new.append(cpu_with_workers() - t)
         s = shifted(scene, [0])
-        t = time.process_time()
+        t = cpu_with_workers()
         estimate(s, None)
-        moved.append(time.process_time() - t)
+        moved.append(cpu_with_workers() - t)
     new.sort()
     moved.sort()
     print(f"new scene {new[len(new) // 2] * 1e3:.1f} ms (min {new[0] * 1e3:.1f}); "

@@ -20,6 +20,8 @@ from __future__ import annotations
 import argparse
 import time
 
+from cpu_time import cpu_with_workers
+
 BOTTLE = {"position": [0.0, 0.0], "radius": 0.025, "height": 0.15}
 TABLE = {"height": 0.75, "footprint": {"center": [0.4, 0.0], "size": [0.9, 1.4], "yaw": 0.0}}
 SCENES = {
@@ -39,24 +41,6 @@ def scene_dict(name: str, arm: str, cells: int = 12, spacing: float = 0.1) -> di
     """The scene ``name`` of :data:`SCENES` for ``arm`` on ``cells`` x ``cells`` cells ``spacing`` m apart."""
     return {"table": TABLE, "target": dict(BOTTLE), "obstacles": SCENES[name],
             "grid": {"cells": cells, "spacing": spacing}, "arm": {"name": arm}}
-
-
-def cpu_with_workers() -> float:
-    """CPU seconds (user + system) of this process and of its live child processes (the engine's
-    workers), read from ``/proc`` (Linux)."""
-    import os
-
-    total = sum(os.times()[:2])
-    tick, me = os.sysconf("SC_CLK_TCK"), str(os.getpid())
-    for pid in filter(str.isdigit, os.listdir("/proc")):
-        try:
-            with open(f"/proc/{pid}/stat") as f:
-                fields = f.read().rsplit(")", 1)[1].split()
-        except OSError:
-            continue  # gone meanwhile
-        if fields[1] == me:  # its parent: fields 4 (ppid), 14 and 15 (utime, stime) of proc(5)
-            total += (int(fields[11]) + int(fields[12])) / tick
-    return total
 
 
 def main() -> None:
