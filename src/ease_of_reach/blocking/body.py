@@ -229,6 +229,22 @@ class GraspBodies:
         cand = np.flatnonzero(full[alt.group])  # the alternatives of the blocked pairs
         self._hand_verdicts(entries, cand)
         hit = np.zeros(len(alt.group), dtype=bool)
+        for entry in entries:  # what the obstacles are known to meet needs no other obstacle's verdict
+            hit[cand] |= entry[2][cand]
+        cand = cand[~hit[cand]]
+        # each alternative first against the obstacles that block its pair's first-tier grasps (another IK
+        # branch to the same grasp pose: nearly always blocked by the same obstacle), then against the rest
+        for i, entry in enumerate(entries):
+            if not len(cand):
+                break
+            blocks = np.zeros(len(self.pairs), dtype=bool)
+            blocks[self.group[entry[0]]] = True
+            need = cand[blocks[alt.group[cand]] & ~entry[1][cand]]
+            if len(need):
+                entry[2][need] = alt.hits(self._relative(obstacles[i], cup_xy), need)
+                entry[1][need] = True
+                hit[need] |= entry[2][need]
+                cand = cand[~hit[cand]]
         # the obstacles whose verdicts are known for most of them first: what they already meet needs no
         # other obstacle's verdict (in the viewer, the obstacle just moved is checked last, on what is left)
         order = sorted(range(len(entries)), key=lambda i: -int(entries[i][1][cand].sum()))
