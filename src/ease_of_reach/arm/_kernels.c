@@ -732,7 +732,7 @@ static void gjk_triangle(double S[4][3], int *n, double *d) {
     }
 }
 
-static int gjk(GjkPair *p, double eps, double hit_margin) {
+static int gjk(GjkPair *p, double eps, double hit_margin, double *sep) {
     double S[4][3], d[3];
     sub3(p->V + 3 * p->start, p->pc, d);
     if (!(dot3(d, d) > 1e-24)) d[0] = 1.0, d[1] = 0.0, d[2] = 0.0;
@@ -745,7 +745,10 @@ static int gjk(GjkPair *p, double eps, double hit_margin) {
         double a[3];
         gjk_support(p, d, a);
         const double ad = dot3(a, d);
-        if (ad < -eps * dn) return 1; /* every point x of the difference: x . d / |d| < -eps */
+        if (ad < -eps * dn) { /* every point x of the difference: x . d / |d| < -eps */
+            if (sep != NULL) copy3(d, sep);
+            return 1;
+        }
         double best = -INFINITY;
         for (int k = 0; k < n; k++) {
             const double s = dot3(S[k], d);
@@ -807,7 +810,7 @@ static int gjk(GjkPair *p, double eps, double hit_margin) {
 int64_t ers_gjk_code(const double *V, const int64_t *noff, const int64_t *nbr, const double *pc, const double *A,
                      const double *half, int64_t kind, double eps, double hit_margin) {
     GjkPair p = {V, pc, A, half, noff, nbr, 0, kind};
-    return gjk(&p, eps, hit_margin);
+    return gjk(&p, eps, hit_margin, NULL);
 }
 
 /* The solid hulls' points for GJK (hull_code's last test), or NULL: points[off[l] .. off[l + 1]) (3 each)
@@ -818,12 +821,26 @@ typedef struct {
     const int64_t *off, *noff, *nbr;
     int64_t *start;
     double hit_margin;
+    double (*dir)[3]; /* each hull's direction that proved it apart last by GJK (hint K + 4), or NULL */
 } Solid;
+
+/* Whether direction d (3,), in the hull's geometry frame, separates the solid hull gp from the obstacle
+ * by more than eps: GJK's own test (the Minkowski difference's support along d, the hull's found by
+ * hill climbing from gp->start, updated), for the direction that proved the hull apart at the last
+ * configuration (hull_code's hint K + 4). */
+static int gjk_direction_separates(GjkPair *gp, const double *d, double eps) {
+    const double dn = sqrt(dot3(d, d));
+    if (!(dn > 1e-14)) return 0;
+    double a[3];
+    gjk_support(gp, d, a);
+    return dot3(a, d) < -eps * dn;
+}
 
 /* The verdict (2, 1 or 0, as ers_hull_verdicts') of one configuration whose joint placements are M,
  * its arm base moved by o (3,), the hulls tried from the last (the hand's) to the first; with a sure
- * collision, *which (or NULL) is the hull that showed it. hint (L,) or NULL: each hull's last separating test (separates), tried
- * first and updated (the verdict is the same whatever it holds). lnear (L,) or NULL: the hulls that may
+ * collision, *which (or NULL) is the hull that showed it. hint (L,) or NULL: each hull's last separating test (separates; K + 4:
+ * the direction with which GJK proved it apart, kept in solid->dir), tried first and updated (the verdict
+ * is the same whatever it holds: each is a proof of "apart" by more than eps). lnear (L,) or NULL: the hulls that may
  * touch (the others are known apart: their sphere cover is). */
 static uint8_t hull_code(double M[][12], const double *o, int64_t L, const int64_t *ljoint, const double *lplace,
                          int64_t K, const double *D, const double *hk, const double *vert, const int64_t *voff,
@@ -875,6 +892,14 @@ static uint8_t hull_code(double M[][12], const double *o, int64_t L, const int64
         ap->nv = voff[l + 1] - voff[l];
         const int64_t first = hint != NULL ? hint[l] : -1;
         if (first >= 0 && first < n_tests && separates(ap, first, K, D, kind, half, eps)) continue;
+        if (first == n_tests && solid != NULL && solid->dir != NULL && solid->off[l + 1] > solid->off[l]) {
+            /* GJK proved it apart last: its direction first (a support plane, GJK's own test) */
+            GjkPair gp = {solid->points + 3 * solid->off[l], ap->pc, ap->A, half, solid->noff + solid->off[l],
+                          solid->nbr, solid->start[l], kind};
+            const int apart = gjk_direction_separates(&gp, solid->dir[l], eps);
+            solid->start[l] = gp.start;
+            if (apart) continue;
+        }
         left[nl++] = l; /* the hand's first, as in nearl from the last */
     }
     for (int64_t m = 0; m < nl; m++) { /* inner spheres: a sure collision (the hand first: see which) */
@@ -905,13 +930,14 @@ static uint8_t hull_code(double M[][12], const double *o, int64_t L, const int64
             if (solid == NULL || solid->off[l + 1] == solid->off[l]) return 0;
             GjkPair gp = {solid->points + 3 * solid->off[l], ap->pc, ap->A, half, solid->noff + solid->off[l],
                           solid->nbr, solid->start[l], kind};
-            const int g = gjk(&gp, eps, solid->hit_margin);
+            const int g = gjk(&gp, eps, solid->hit_margin, solid->dir != NULL ? solid->dir[l] : NULL);
             solid->start[l] = gp.start;
             if (g == 2) {
                 if (which != NULL) *which = l;
                 return 2;
             }
             if (g == 0) return 0;
+            if (hint != NULL && solid->dir != NULL) hint[l] = n_tests; /* its direction first next time */
             continue;
         }
         if (hint != NULL) hint[l] = found;
@@ -978,7 +1004,8 @@ void ers_body_codes(const int64_t *rows, int64_t N, const int64_t *owner, const 
     double M[64][12];
     double Rg[MAX_GROUPS];
     int64_t sstart[64] = {0};
-    Solid solid = {spoints, soff, snoff, snbr, sstart, hit_margin};
+    double sdir[64][3];
+    Solid solid = {spoints, soff, snoff, snbr, sstart, hit_margin, sdir};
     double buf[MAX_SPHERES * 3];
     uint8_t have[MAX_SPHERES];
     uint8_t touched[MAX_GROUPS], lnear[64];
