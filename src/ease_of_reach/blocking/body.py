@@ -315,10 +315,8 @@ class GraspBodies:
             e = entries[i]
             need = np.flatnonzero(~hit & ~e[5])
             if len(need):
-                want = np.zeros(len(h.q), dtype=bool)
-                want[need] = True
                 probe = self._probe(self._relative(obstacles[i], cup_xy))
-                e[3][need] = self.recheck.blocked([probe], h.motions, CONFIGURATIONS, want)[need]
+                e[3][need] = _motions_hit(self.recheck, probe, h.motions, need, need)
                 e[5][need] = True
                 hit |= e[3]
         dead = np.bincount(h.cell[hit], minlength=len(h.cells)) == h.n_homes
@@ -355,10 +353,26 @@ class GraspBodies:
         need = need & ~entry[4]
         if need.any():
             hull = np.full(len(self.group), -1, dtype=np.int64)  # the hull of each sure collision found now
-            entry[0][need] = self.recheck.blocked([self._probe(rel)], self.motions, self.recheck_options, need,
-                                                  hit_hulls=hull)[need]
+            probe = self._probe(rel)
+            if self.recheck_options == CONFIGURATIONS:
+                grasps = np.flatnonzero(need)
+                entry[0][need] = _motions_hit(self.recheck, probe, self.motions, grasps,
+                                              _runs(self._first_start[grasps], self._first_count[grasps]), hull)
+            else:  # the path too: the re-check's own motions and segments
+                entry[0][need] = self.recheck.blocked([probe], self.motions, self.recheck_options, need,
+                                                      hit_hulls=hull)[need]
             entry[6] |= (hull >= 0) & self._hand_hull[np.maximum(hull, 0)]
             entry[4][need] = True
+
+    @functools.cached_property
+    def _first_start(self) -> np.ndarray:
+        """(E,) each first-tier grasp's first configuration (its configurations are consecutive)."""
+        return np.searchsorted(self.owner, np.arange(len(self.group)))
+
+    @functools.cached_property
+    def _first_count(self) -> np.ndarray:
+        """(E,) each first-tier grasp's number of configurations."""
+        return np.bincount(self.owner, minlength=len(self.group))
 
     @functools.cached_property
     def recheck(self):
@@ -505,10 +519,26 @@ class _Alternatives:
         """(len(grasps),) bool: which of ``grasps`` cup-relative obstacle ``o`` meets (as :meth:`GraspBodies.blocked`)."""
         b = self.bodies
         C = self.centres(grasps)
-        want = np.zeros(len(self.group), dtype=bool)
-        want[grasps] = True
         motions = Motions(self.q, self.owner, self.base, b.base_above_table, C=C, lo=self.lo, hi=self.hi)
-        return b.recheck.blocked([b._probe(o)], motions, CONFIGURATIONS, want)[grasps]
+        return _motions_hit(b.recheck, b._probe(o), motions, grasps, self.rows(grasps))
+
+
+def _runs(start: np.ndarray, count: np.ndarray) -> np.ndarray:
+    """The indices ``start[k] .. start[k] + count[k]`` of every k, in order (the rows of some motions)."""
+    n = np.asarray(count, dtype=np.int64)
+    return np.repeat(np.asarray(start, dtype=np.int64) - (np.cumsum(n) - n), n) + np.arange(int(n.sum()))
+
+
+def _motions_hit(recheck, probe, motions: Motions, grasps: np.ndarray, rows: np.ndarray,
+                 hit_hulls: np.ndarray | None = None) -> np.ndarray:
+    """(len(grasps),) bool: which of the motions ``grasps`` (sorted indices) ``probe`` meets at one of their
+    configurations ``rows`` (all of theirs, in runs of one motion each): the re-check's test of the
+    configurations (:meth:`~ease_of_reach.arm.recheck.Recheck.configurations_hit`, what
+    :meth:`~ease_of_reach.arm.recheck.Recheck.blocked` does with :data:`CONFIGURATIONS` and one probe),
+    without a pass over every motion's configurations to find those rows."""
+    if not len(grasps):
+        return np.zeros(0, dtype=bool)
+    return recheck.configurations_hit(probe, motions, rows, hit_hulls)[grasps]
 
 
 def _nearest_first(obstacles, cup_xy) -> list[int]:
