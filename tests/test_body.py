@@ -683,6 +683,62 @@ def test_the_one_pass_kernel_gives_the_three_tests_verdicts(monkeypatch):
     assert blocked > 0 and fast[-1][1].sum() < fast[-1][0].sum()  # obstacles block, alternatives rescue some
 
 
+def test_the_masks_are_those_of_every_grasp_against_every_obstacle():
+    """Whatever order the tiers check the obstacles in (the nearest first; each alternative first against
+    the obstacles that block its pair's first-tier grasps) and whatever each pass carries from one
+    configuration to the next (the hulls' separating hints, GJK's last direction, the joint placements
+    computed once), a scene's masks are those of every grasp checked against every obstacle alone: a
+    pair is blocked where every one of its grasps is, by some obstacle."""
+    from ease_of_reach.arm import kernels
+    from ease_of_reach.blocking.directional import body_of
+    from ease_of_reach.estimate import load_model
+
+    if not kernels.COMPILED:
+        pytest.skip("no compiled kernels")
+    model = load_model()
+    obs = _random_obstacles(np.random.default_rng(5), 7, (0.1, 0.45), (0.2, 0.2, 0.3), cylinders=True)
+    first, every = body_of(model, True).masks(obs)
+    fresh = body_of(model, True)
+    alt = fresh.alternatives
+    E = np.zeros(len(fresh.group), dtype=bool)
+    A = np.zeros(len(alt.group), dtype=bool)
+    for o in obs:
+        E |= fresh.blocked(o)
+        A |= alt.hits(fresh._relative(o, (0.0, 0.0)), np.arange(len(alt.group)))
+    full = np.bincount(fresh.group[E], minlength=len(fresh.pairs)) == fresh.n_grasps
+    np.testing.assert_array_equal(first, fresh._grid(full))
+    lost = full & (np.bincount(alt.group[A], minlength=len(fresh.pairs)) == alt.n_grasps)
+    np.testing.assert_array_equal(every, fresh._grid(lost))
+    assert every.sum() < first.sum()  # the alternatives rescue some
+
+
+def test_the_cached_joint_placements_give_the_computed_ones_verdicts():
+    """The compiled pass reading each configuration's joint placements (``Motions.placements``, computed
+    once per grasp file) gives the verdicts, and the hulls that showed them, of computing them."""
+    import dataclasses
+
+    from ease_of_reach.arm import kernels
+    from ease_of_reach.blocking.directional import body_of
+    from ease_of_reach.estimate import load_model
+
+    if not kernels.COMPILED:
+        pytest.skip("no compiled kernels")
+    b = body_of(load_model(), True)
+    m = b.motions
+    assert m.placements is not None
+    rows = np.arange(len(m.q))
+    hits = 0
+    for o in _random_obstacles(np.random.default_rng(9), 6, (0.15, 0.5), (0.2, 0.2, 0.3), cylinders=True):
+        p = b._probe(b._relative(o, (0.0, 0.0)))
+        h1, h2 = (np.full(len(b.group), -1, dtype=np.int64) for _ in range(2))
+        got = b.recheck.configurations_hit(p, m, rows, h1)
+        want = b.recheck.configurations_hit(p, dataclasses.replace(m, placements=None), rows, h2)
+        np.testing.assert_array_equal(got, want)
+        np.testing.assert_array_equal(h1, h2)
+        hits += int(got.sum())
+    assert hits > 0
+
+
 def test_the_alternatives_read_from_the_hand_are_the_checked_ones(monkeypatch):
     """Alternatives whose hand takes a blocked first-tier grasp's poses inherit the obstacle that a hand
     hull surely meets (GraspBodies._hand_verdicts): the masks are those of checking every alternative,

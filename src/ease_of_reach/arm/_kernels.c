@@ -982,10 +982,12 @@ void ers_hull_verdicts(const double *q, int64_t N, int64_t dof, const double *ax
  * decides them; hit_hull[e] (or NULL) the hull that showed grasp e's sure collision (the hulls
  * are tried from the hand back: a hand hull is named where its inner spheres meet the obstacle). With spoints (or NULL: none), the solid hulls' points and vertex graph (Solid), a hull
  * that no separating axis of its polytope proves apart goes to GJK on the hull itself (gjk), which
- * decides most of what coal would. The verdicts are those of the box test, ers_spheres_hit_rows and ers_hull_verdicts one
- * after the other (the same arithmetic); work whose result is known is skipped. */
+ * decides most of what coal would. placements (.., dof + 1, 12), or NULL: each configuration's joint
+ * placements (ers_joint_placements: the same numbers), read instead of computed. The verdicts are those of
+ * the box test, ers_spheres_hit_rows and ers_hull_verdicts one after the other (the same arithmetic); work
+ * whose result is known is skipped. */
 /* The version of this file's functions and their arguments (kernels.KERNELS_VERSION must match). */
-int64_t ers_kernels_version(void) { return 2; }
+int64_t ers_kernels_version(void) { return 3; }
 
 void ers_body_codes(const int64_t *rows, int64_t N, const int64_t *owner, const double *q, int64_t dof,
                     const double *base, double z, const double *lo, const double *hi, const double *blo,
@@ -999,7 +1001,7 @@ void ers_body_codes(const int64_t *rows, int64_t N, const int64_t *owner, const 
                     const double *Ro, const double *po, const double *half, double eps, const int64_t *lgroup,
                     uint8_t *blocked, int64_t *undecided, int64_t *n_undecided, const double *spoints,
                     const int64_t *soff, const int64_t *snoff, const int64_t *snbr, double hit_margin,
-                    int64_t *hit_hull) {
+                    int64_t *hit_hull, const double *placements) {
     int64_t which = -1;
     double M[64][12];
     double Rg[MAX_GROUPS];
@@ -1045,9 +1047,13 @@ void ers_body_codes(const int64_t *rows, int64_t N, const int64_t *owner, const 
             hit = env_groups(&cs, r, Rg, S, groups, G, bR, bp, bh, bmask, B, cp, crad, chalf, cmask, Cn, 1, touched) > 0;
         }
         if (!hit) continue;
-        if (!computed) joint_placements(q + i * dof, dof, axes, points, oMi0, M);
+        double (*Mi)[12] = M;
+        if (placements != NULL) /* the configuration's joint placements, computed once (ers_joint_placements) */
+            Mi = (double (*)[12])(placements + i * (dof + 1) * 12);
+        else if (!computed)
+            joint_placements(q + i * dof, dof, axes, points, oMi0, M);
         for (int64_t l = 0; l < L; l++) lnear[l] = lgroup == NULL || lgroup[l] < 0 || touched[lgroup[l]];
-        const uint8_t v = hull_code(M, o, L, ljoint, lplace, K, D, hk, vert, voff, bsph, inner, ioff, kind, Ro, po,
+        const uint8_t v = hull_code(Mi, o, L, ljoint, lplace, K, D, hk, vert, voff, bsph, inner, ioff, kind, Ro, po,
                                     half, eps, hint, lnear, spoints != NULL ? &solid : NULL, &which);
         if (v == 2) {
             blocked[e] = 1;
@@ -1078,4 +1084,14 @@ void ers_sphere_boxes(const double *C, int64_t N, int64_t S, const double *r, do
         lo[3 * n] = l0, lo[3 * n + 1] = l1, lo[3 * n + 2] = l2;
         hi[3 * n] = h0, hi[3 * n + 1] = h1, hi[3 * n + 2] = h2;
     }
+}
+
+/* The joint placements out (N, dof + 1, 12: 3 x 4 each, row-major) of configurations q (N, dof), as the
+ * body pass computes them (joint_placements; the same numbers), for its placements argument: the
+ * cached grasps' configurations do not change, so their placements are computed once. */
+void ers_joint_placements(const double *q, int64_t N, int64_t dof, const double *axes, const double *points,
+                          const double *oMi0, double *out) {
+    if (dof + 1 > 64) return;
+    for (int64_t n = 0; n < N; n++)
+        joint_placements(q + n * dof, dof, axes, points, oMi0, (double (*)[12])(out + n * (dof + 1) * 12));
 }

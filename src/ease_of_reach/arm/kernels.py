@@ -61,7 +61,7 @@ from .rotation import rotations
 
 #: The version of ``_kernels.c`` this module calls (``ers_kernels_version``); raised with any change of
 #: a function's arguments, so that a library built from an older source is never called with new ones.
-KERNELS_VERSION = 2
+KERNELS_VERSION = 3
 
 
 def _load():
@@ -115,8 +115,10 @@ def _declare(lib):
     lib.ers_sphere_boxes.restype = None
     lib.ers_body_codes.argtypes = [P, I, P, P, I, P, D, P, P, P, P, P, P, P, P, P, P, I, P, P, I, P, P, P, P, P, I,
                                    P, P, P, P, I, I, P, P, I, P, P, P, P, P, P, P, I, P, P, P, D, P, P, P, P,
-                                   P, P, P, P, D, P]
+                                   P, P, P, P, D, P, P]
     lib.ers_body_codes.restype = None
+    lib.ers_joint_placements.argtypes = [P, I, I, P, P, P, P]
+    lib.ers_joint_placements.restype = None
     lib.ers_gjk_code.argtypes = [P, P, P, P, P, P, I, D, D]
     lib.ers_gjk_code.restype = ctypes.c_int64
     return lib
@@ -512,7 +514,7 @@ def body_codes(cover: Consts, bounds: Consts, scene: Consts, q: np.ndarray, rows
                C: np.ndarray | None = None, lo: np.ndarray | None = None, hi: np.ndarray | None = None,
                hull_group: np.ndarray | None = None, eps: float = 1e-6, solid: Consts | None = None,
                hit_margin: float = 1e-5, hit_hulls: np.ndarray | None = None,
-               ) -> tuple[np.ndarray, np.ndarray] | None:
+               placements: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray] | None:
     """The body check of configurations ``q[rows]`` (rad) against one padded box or upright cylinder, in
     one pass: ``(blocked, undecided)``, ``blocked`` (n,) bool the grasps (``owner``) with a sure
     collision, ``undecided`` the rows of the other grasps that coal must decide, in order.
@@ -531,7 +533,9 @@ def body_codes(cover: Consts, bounds: Consts, scene: Consts, q: np.ndarray, rows
     proves it apart by more than ``eps`` or overlapping by more than ``hit_margin`` (m), or leaves it to
     coal: coal's verdict either way, far fewer rows left to it. ``hit_hulls``: an (n,) int64 array (or
     None), written for each grasp blocked here: the hull that showed its sure collision (tried from the
-    hand back). None without the compiled kernels (the caller runs the three)."""
+    hand back). ``placements``: each configuration's joint placements (:func:`joint_placements`, (N, dof +
+    1, 3, 4)) or None: read instead of computed (the same numbers). None without the compiled kernels (the
+    caller runs the three)."""
     axes, points, oMi0, sjoint, scentre, radius, groups, dref = cover.arrays
     if _LIB is None or len(axes) + 1 > 64 or len(groups) > 256 or len(sjoint) > 1024 or len(bounds.arrays[0]) > 64:
         return None
@@ -545,6 +549,9 @@ def body_codes(cover: Consts, bounds: Consts, scene: Consts, q: np.ndarray, rows
     for a in (lo, hi):
         if a is not None and (not a.flags.c_contiguous or a.dtype != np.float64):
             return None
+    if placements is not None and (not placements.flags.c_contiguous or placements.dtype != np.float64
+                                   or placements.shape != (len(q), len(axes) + 1, 3, 4)):
+        raise ValueError(f"placements of shape {placements.shape} for {len(q)} configurations of {len(axes)} joints")
     if hull_group is not None:
         hull_group = np.ascontiguousarray(hull_group, dtype=np.int64)
         if hull_group.shape != (len(bounds.arrays[0]),) or hull_group.max(initial=-1) >= len(groups):
@@ -567,8 +574,23 @@ def body_codes(cover: Consts, bounds: Consts, scene: Consts, q: np.ndarray, rows
                         len(ljoint), qj, ql, len(D), qD, qh, qv, qvo, qb, qi, qio, int(kind), _ptr(Ro), _ptr(po),
                         _ptr(half), float(eps), None if hull_group is None else _ptr(hull_group), _ptr(blocked),
                         _ptr(undecided), _ptr(count), *(solid.ptrs if solid is not None else (None,) * 4),
-                        float(hit_margin), None if hit_hulls is None else _hit_ptr(hit_hulls, n))
+                        float(hit_margin), None if hit_hulls is None else _hit_ptr(hit_hulls, n),
+                        None if placements is None else _ptr(placements))
     return blocked.view(bool), undecided[:int(count[0])]
+
+
+def joint_placements(cover: Consts, q: np.ndarray) -> np.ndarray | None:
+    """(N, dof + 1, 3, 4): ``base_T_joint`` (the last row of each dropped) of configurations ``q`` (N, dof),
+    rad, as :func:`body_codes` computes them (the same numbers: its ``placements``); 8 (dof + 1) x 12 bytes
+    a configuration. None without the compiled kernels."""
+    axes, points, oMi0 = cover.arrays[:3]
+    if _LIB is None or len(axes) + 1 > 64:
+        return None
+    q = _f(np.atleast_2d(q))
+    out = np.empty((q.shape[0], len(axes) + 1, 3, 4))
+    pa, pp, po = cover.ptrs[:3]
+    _LIB.ers_joint_placements(_ptr(q), q.shape[0], q.shape[1], pa, pp, po, _ptr(out))
+    return out
 
 
 def _hit_ptr(a, n: int):

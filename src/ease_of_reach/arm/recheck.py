@@ -79,7 +79,9 @@ class Motions:
     q[i + 1]`` is a straight joint-space segment of the motion (checked with ``max_joint_step``).
     Optional, computed where needed when None: ``C`` (N, S, 3) the sphere centres in the probes' frame,
     ``lo``, ``hi`` (N, 3) each configuration's box; ``box`` (M, 2, 3) each motion's swept box (the
-    whole motion's hulls inside it) in the probes' frame."""
+    whole motion's hulls inside it) in the probes' frame; ``placements`` (N, dof + 1, 3, 4) each
+    configuration's joint placements in its arm base's frame
+    (:func:`~ease_of_reach.arm.kernels.joint_placements`), read by the compiled pass instead of computed."""
 
     q: np.ndarray
     owner: np.ndarray
@@ -90,6 +92,7 @@ class Motions:
     lo: np.ndarray | None = None
     hi: np.ndarray | None = None
     box: np.ndarray | None = None
+    placements: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.base)
@@ -283,7 +286,7 @@ class Recheck:
             got = kernels.body_codes(self.cover.consts, self.hull_bounds.consts, probe.spheres.consts, q, rows, owner,
                                      base, z, (probe.lo, probe.hi), probe.prim, M, C=motions.C, lo=motions.lo,
                                      hi=motions.hi, hull_group=self.hull_group, solid=self.hull_bounds.solid_consts,
-                                     hit_hulls=hit_hulls)
+                                     hit_hulls=hit_hulls, placements=motions.placements)
         if got is not None:
             out, flagged = got
         else:  # the boxes, the spheres, then the hulls' bounds (a sure collision blocks its motion)

@@ -388,9 +388,12 @@ class GraspBodies:
         its approach configurations, cup-relative, their spheres placed); with the options' ``path``,
         each cached grasp's path home -> pre-grasp follows its approach (its segments checked every
         ``max_joint_step``; the rolls have no cached path)."""
+        from ..arm.kernels import joint_placements
+
         z = self.base_above_table
         if not (self.recheck_options.path and self._paths):
-            return Motions(self.q, self.owner, self.base, z, C=self.centres, lo=self.lo, hi=self.hi)
+            return Motions(self.q, self.owner, self.base, z, C=self.centres, lo=self.lo, hi=self.hi,
+                           placements=joint_placements(self.cover.consts, self.q))
         starts = np.searchsorted(self.owner, np.arange(len(self.group) + 1))  # each grasp's rows
         path = {e: np.asarray(p, dtype=float) for e, p in self._paths if p is not None and len(p)}
         parts = []  # (q, owner, steps, centres, lo, hi) of each run: a grasp's approach, then its path
@@ -417,6 +420,8 @@ class _Homes:
     their spheres placed once, cup-relative like the grasps'."""
 
     def __init__(self, bodies: GraspBodies, homes: dict, x, y, cup_xy):
+        from ..arm.kernels import joint_placements
+
         cells = sorted(homes)
         #: (C, 2) iy, ix of each cell with a home branch
         self.cells = np.array(cells, dtype=np.int64).reshape(-1, 2)
@@ -430,7 +435,8 @@ class _Homes:
         self.centres, self.lo, self.hi = _place(bodies.cover, self.q, self.base, bodies.base_above_table)
         self.owner = np.arange(len(self.q))  # one configuration a branch
         self.motions = Motions(self.q, self.owner, self.base, bodies.base_above_table, C=self.centres, lo=self.lo,
-                               hi=self.hi)  # each branch a motion of one configuration
+                               hi=self.hi, placements=joint_placements(bodies.cover.consts, self.q))  # each branch a
+        # motion of one configuration
 
 
 class _Alternatives:
