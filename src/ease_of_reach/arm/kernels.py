@@ -201,6 +201,25 @@ def _ptr(a: np.ndarray) -> int:
     return a.ctypes.data
 
 
+#: The addresses of arrays passed to the kernels again and again (the cached grasps' configurations,
+#: centres, boxes, placements): ``{id(array): (weak reference, address)}``, an entry dropped when its
+#: array is freed (reading an address costs 1-4 µs, a dozen of them as much as a small pass).
+_ADDRESSES: dict = {}
+
+
+def _kept_ptr(a: np.ndarray) -> int:
+    """:func:`_ptr` of an array that outlives the call, its address kept while it lives."""
+    import weakref
+
+    k = id(a)
+    got = _ADDRESSES.get(k)
+    if got is not None and got[0]() is a:
+        return got[1]
+    p = a.ctypes.data
+    _ADDRESSES[k] = (weakref.ref(a, lambda _, k=k: _ADDRESSES.pop(k, None)), p)
+    return p
+
+
 class Consts:
     """Contiguous copies of arrays that do not change (a sphere cover's, a scene's) and their
     addresses, made once: reading an array's address costs ~1.3 µs, as much as the kernel call."""
@@ -567,15 +586,16 @@ def body_codes(cover: Consts, bounds: Consts, scene: Consts, q: np.ndarray, rows
     bR, bp, bh, bm, cp, crad, chalf, cm = scene.ptrs
     ljoint, lplace, D, hk, vert, voff, bsph, inner, ioff = bounds.arrays
     qj, ql, qD, qh, qv, qvo, qb, qi, qio = bounds.ptrs
-    _LIB.ers_body_codes(_ptr(rows), len(rows), _ptr(owner), _ptr(q), q.shape[1], _ptr(base), float(z),
-                        None if lo is None else _ptr(lo), None if hi is None else _ptr(hi), _ptr(blo), _ptr(bhi),
-                        None if C is None else _ptr(C), pa, pp, po_, pj, pc, len(sjoint), pr, pg, len(groups), pd,
+    _LIB.ers_body_codes(_ptr(rows), len(rows), _kept_ptr(owner), _kept_ptr(q), q.shape[1], _kept_ptr(base),
+                        float(z), None if lo is None else _kept_ptr(lo), None if hi is None else _kept_ptr(hi),
+                        _ptr(blo), _ptr(bhi), None if C is None else _kept_ptr(C), pa, pp, po_, pj, pc, len(sjoint), pr,
+                        pg, len(groups), pd,
                         bR, bp, bh, bm, len(scene.arrays[1]), cp, crad, chalf, cm, len(scene.arrays[4]),
                         len(ljoint), qj, ql, len(D), qD, qh, qv, qvo, qb, qi, qio, int(kind), _ptr(Ro), _ptr(po),
-                        _ptr(half), float(eps), None if hull_group is None else _ptr(hull_group), _ptr(blocked),
+                        _ptr(half), float(eps), None if hull_group is None else _kept_ptr(hull_group), _ptr(blocked),
                         _ptr(undecided), _ptr(count), *(solid.ptrs if solid is not None else (None,) * 4),
                         float(hit_margin), None if hit_hulls is None else _hit_ptr(hit_hulls, n),
-                        None if placements is None else _ptr(placements))
+                        None if placements is None else _kept_ptr(placements))
     return blocked.view(bool), undecided[:int(count[0])]
 
 
