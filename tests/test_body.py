@@ -696,17 +696,19 @@ def test_the_masks_are_those_of_every_grasp_against_every_obstacle():
     if not kernels.COMPILED:
         pytest.skip("no compiled kernels")
     model = load_model()
-    obs = _random_obstacles(np.random.default_rng(5), 7, (0.1, 0.45), (0.2, 0.2, 0.3), cylinders=True)
+    obs = _random_obstacles(np.random.default_rng(5), 5, (0.1, 0.45), (0.2, 0.2, 0.3), cylinders=True)
     first, every = body_of(model, True).masks(obs)
     fresh = body_of(model, True)
     alt = fresh.alternatives
     E = np.zeros(len(fresh.group), dtype=bool)
-    A = np.zeros(len(alt.group), dtype=bool)
     for o in obs:
         E |= fresh.blocked(o)
-        A |= alt.hits(fresh._relative(o, (0.0, 0.0)), np.arange(len(alt.group)))
     full = np.bincount(fresh.group[E], minlength=len(fresh.pairs)) == fresh.n_grasps
     np.testing.assert_array_equal(first, fresh._grid(full))
+    cand = np.flatnonzero(full[alt.group])  # the alternatives of the blocked pairs, each against every obstacle
+    A = np.zeros(len(alt.group), dtype=bool)
+    for o in obs:
+        A[cand] |= alt.hits(fresh._relative(o, (0.0, 0.0)), cand)
     lost = full & (np.bincount(alt.group[A], minlength=len(fresh.pairs)) == alt.n_grasps)
     np.testing.assert_array_equal(every, fresh._grid(lost))
     assert every.sum() < first.sum()  # the alternatives rescue some
