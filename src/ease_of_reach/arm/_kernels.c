@@ -732,7 +732,7 @@ static void gjk_triangle(double S[4][3], int *n, double *d) {
     }
 }
 
-static int gjk(GjkPair *p, double eps, double hit_margin) {
+static int gjk(GjkPair *p, double eps, double hit_margin, double *sep) {
     double S[4][3], d[3];
     sub3(p->V + 3 * p->start, p->pc, d);
     if (!(dot3(d, d) > 1e-24)) d[0] = 1.0, d[1] = 0.0, d[2] = 0.0;
@@ -745,7 +745,10 @@ static int gjk(GjkPair *p, double eps, double hit_margin) {
         double a[3];
         gjk_support(p, d, a);
         const double ad = dot3(a, d);
-        if (ad < -eps * dn) return 1; /* every point x of the difference: x . d / |d| < -eps */
+        if (ad < -eps * dn) { /* every point x of the difference: x . d / |d| < -eps */
+            if (sep != NULL) copy3(d, sep);
+            return 1;
+        }
         double best = -INFINITY;
         for (int k = 0; k < n; k++) {
             const double s = dot3(S[k], d);
@@ -807,7 +810,7 @@ static int gjk(GjkPair *p, double eps, double hit_margin) {
 int64_t ers_gjk_code(const double *V, const int64_t *noff, const int64_t *nbr, const double *pc, const double *A,
                      const double *half, int64_t kind, double eps, double hit_margin) {
     GjkPair p = {V, pc, A, half, noff, nbr, 0, kind};
-    return gjk(&p, eps, hit_margin);
+    return gjk(&p, eps, hit_margin, NULL);
 }
 
 /* The solid hulls' points for GJK (hull_code's last test), or NULL: points[off[l] .. off[l + 1]) (3 each)
@@ -818,12 +821,26 @@ typedef struct {
     const int64_t *off, *noff, *nbr;
     int64_t *start;
     double hit_margin;
+    double (*dir)[3]; /* each hull's direction that proved it apart last by GJK (hint K + 4), or NULL */
 } Solid;
+
+/* Whether direction d (3,), in the hull's geometry frame, separates the solid hull gp from the obstacle
+ * by more than eps: GJK's own test (the Minkowski difference's support along d, the hull's found by
+ * hill climbing from gp->start, updated), for the direction that proved the hull apart at the last
+ * configuration (hull_code's hint K + 4). */
+static int gjk_direction_separates(GjkPair *gp, const double *d, double eps) {
+    const double dn = sqrt(dot3(d, d));
+    if (!(dn > 1e-14)) return 0;
+    double a[3];
+    gjk_support(gp, d, a);
+    return dot3(a, d) < -eps * dn;
+}
 
 /* The verdict (2, 1 or 0, as ers_hull_verdicts') of one configuration whose joint placements are M,
  * its arm base moved by o (3,), the hulls tried from the last (the hand's) to the first; with a sure
- * collision, *which (or NULL) is the hull that showed it. hint (L,) or NULL: each hull's last separating test (separates), tried
- * first and updated (the verdict is the same whatever it holds). lnear (L,) or NULL: the hulls that may
+ * collision, *which (or NULL) is the hull that showed it. hint (L,) or NULL: each hull's last separating test (separates; K + 4:
+ * the direction with which GJK proved it apart, kept in solid->dir), tried first and updated (the verdict
+ * is the same whatever it holds: each is a proof of "apart" by more than eps). lnear (L,) or NULL: the hulls that may
  * touch (the others are known apart: their sphere cover is). */
 static uint8_t hull_code(double M[][12], const double *o, int64_t L, const int64_t *ljoint, const double *lplace,
                          int64_t K, const double *D, const double *hk, const double *vert, const int64_t *voff,
@@ -875,6 +892,14 @@ static uint8_t hull_code(double M[][12], const double *o, int64_t L, const int64
         ap->nv = voff[l + 1] - voff[l];
         const int64_t first = hint != NULL ? hint[l] : -1;
         if (first >= 0 && first < n_tests && separates(ap, first, K, D, kind, half, eps)) continue;
+        if (first == n_tests && solid != NULL && solid->dir != NULL && solid->off[l + 1] > solid->off[l]) {
+            /* GJK proved it apart last: its direction first (a support plane, GJK's own test) */
+            GjkPair gp = {solid->points + 3 * solid->off[l], ap->pc, ap->A, half, solid->noff + solid->off[l],
+                          solid->nbr, solid->start[l], kind};
+            const int apart = gjk_direction_separates(&gp, solid->dir[l], eps);
+            solid->start[l] = gp.start;
+            if (apart) continue;
+        }
         left[nl++] = l; /* the hand's first, as in nearl from the last */
     }
     for (int64_t m = 0; m < nl; m++) { /* inner spheres: a sure collision (the hand first: see which) */
@@ -905,13 +930,14 @@ static uint8_t hull_code(double M[][12], const double *o, int64_t L, const int64
             if (solid == NULL || solid->off[l + 1] == solid->off[l]) return 0;
             GjkPair gp = {solid->points + 3 * solid->off[l], ap->pc, ap->A, half, solid->noff + solid->off[l],
                           solid->nbr, solid->start[l], kind};
-            const int g = gjk(&gp, eps, solid->hit_margin);
+            const int g = gjk(&gp, eps, solid->hit_margin, solid->dir != NULL ? solid->dir[l] : NULL);
             solid->start[l] = gp.start;
             if (g == 2) {
                 if (which != NULL) *which = l;
                 return 2;
             }
             if (g == 0) return 0;
+            if (hint != NULL && solid->dir != NULL) hint[l] = n_tests; /* its direction first next time */
             continue;
         }
         if (hint != NULL) hint[l] = found;
@@ -956,10 +982,12 @@ void ers_hull_verdicts(const double *q, int64_t N, int64_t dof, const double *ax
  * decides them; hit_hull[e] (or NULL) the hull that showed grasp e's sure collision (the hulls
  * are tried from the hand back: a hand hull is named where its inner spheres meet the obstacle). With spoints (or NULL: none), the solid hulls' points and vertex graph (Solid), a hull
  * that no separating axis of its polytope proves apart goes to GJK on the hull itself (gjk), which
- * decides most of what coal would. The verdicts are those of the box test, ers_spheres_hit_rows and ers_hull_verdicts one
- * after the other (the same arithmetic); work whose result is known is skipped. */
+ * decides most of what coal would. placements (.., dof + 1, 12), or NULL: each configuration's joint
+ * placements (ers_joint_placements: the same numbers), read instead of computed. The verdicts are those of
+ * the box test, ers_spheres_hit_rows and ers_hull_verdicts one after the other (the same arithmetic); work
+ * whose result is known is skipped. */
 /* The version of this file's functions and their arguments (kernels.KERNELS_VERSION must match). */
-int64_t ers_kernels_version(void) { return 2; }
+int64_t ers_kernels_version(void) { return 3; }
 
 void ers_body_codes(const int64_t *rows, int64_t N, const int64_t *owner, const double *q, int64_t dof,
                     const double *base, double z, const double *lo, const double *hi, const double *blo,
@@ -973,12 +1001,13 @@ void ers_body_codes(const int64_t *rows, int64_t N, const int64_t *owner, const 
                     const double *Ro, const double *po, const double *half, double eps, const int64_t *lgroup,
                     uint8_t *blocked, int64_t *undecided, int64_t *n_undecided, const double *spoints,
                     const int64_t *soff, const int64_t *snoff, const int64_t *snbr, double hit_margin,
-                    int64_t *hit_hull) {
+                    int64_t *hit_hull, const double *placements) {
     int64_t which = -1;
     double M[64][12];
     double Rg[MAX_GROUPS];
     int64_t sstart[64] = {0};
-    Solid solid = {spoints, soff, snoff, snbr, sstart, hit_margin};
+    double sdir[64][3];
+    Solid solid = {spoints, soff, snoff, snbr, sstart, hit_margin, sdir};
     double buf[MAX_SPHERES * 3];
     uint8_t have[MAX_SPHERES];
     uint8_t touched[MAX_GROUPS], lnear[64];
@@ -1018,9 +1047,13 @@ void ers_body_codes(const int64_t *rows, int64_t N, const int64_t *owner, const 
             hit = env_groups(&cs, r, Rg, S, groups, G, bR, bp, bh, bmask, B, cp, crad, chalf, cmask, Cn, 1, touched) > 0;
         }
         if (!hit) continue;
-        if (!computed) joint_placements(q + i * dof, dof, axes, points, oMi0, M);
+        double (*Mi)[12] = M;
+        if (placements != NULL) /* the configuration's joint placements, computed once (ers_joint_placements) */
+            Mi = (double (*)[12])(placements + i * (dof + 1) * 12);
+        else if (!computed)
+            joint_placements(q + i * dof, dof, axes, points, oMi0, M);
         for (int64_t l = 0; l < L; l++) lnear[l] = lgroup == NULL || lgroup[l] < 0 || touched[lgroup[l]];
-        const uint8_t v = hull_code(M, o, L, ljoint, lplace, K, D, hk, vert, voff, bsph, inner, ioff, kind, Ro, po,
+        const uint8_t v = hull_code(Mi, o, L, ljoint, lplace, K, D, hk, vert, voff, bsph, inner, ioff, kind, Ro, po,
                                     half, eps, hint, lnear, spoints != NULL ? &solid : NULL, &which);
         if (v == 2) {
             blocked[e] = 1;
@@ -1051,4 +1084,14 @@ void ers_sphere_boxes(const double *C, int64_t N, int64_t S, const double *r, do
         lo[3 * n] = l0, lo[3 * n + 1] = l1, lo[3 * n + 2] = l2;
         hi[3 * n] = h0, hi[3 * n + 1] = h1, hi[3 * n + 2] = h2;
     }
+}
+
+/* The joint placements out (N, dof + 1, 12: 3 x 4 each, row-major) of configurations q (N, dof), as the
+ * body pass computes them (joint_placements; the same numbers), for its placements argument: the
+ * cached grasps' configurations do not change, so their placements are computed once. */
+void ers_joint_placements(const double *q, int64_t N, int64_t dof, const double *axes, const double *points,
+                          const double *oMi0, double *out) {
+    if (dof + 1 > 64) return;
+    for (int64_t n = 0; n < N; n++)
+        joint_placements(q + n * dof, dof, axes, points, oMi0, (double (*)[12])(out + n * (dof + 1) * 12));
 }

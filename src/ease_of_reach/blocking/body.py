@@ -229,6 +229,22 @@ class GraspBodies:
         cand = np.flatnonzero(full[alt.group])  # the alternatives of the blocked pairs
         self._hand_verdicts(entries, cand)
         hit = np.zeros(len(alt.group), dtype=bool)
+        for entry in entries:  # what the obstacles are known to meet needs no other obstacle's verdict
+            hit[cand] |= entry[2][cand]
+        cand = cand[~hit[cand]]
+        # each alternative first against the obstacles that block its pair's first-tier grasps (another IK
+        # branch to the same grasp pose: nearly always blocked by the same obstacle), then against the rest
+        for i, entry in enumerate(entries):
+            if not len(cand):
+                break
+            blocks = np.zeros(len(self.pairs), dtype=bool)
+            blocks[self.group[entry[0]]] = True
+            need = cand[blocks[alt.group[cand]] & ~entry[1][cand]]
+            if len(need):
+                entry[2][need] = alt.hits(self._relative(obstacles[i], cup_xy), need)
+                entry[1][need] = True
+                hit[need] |= entry[2][need]
+                cand = cand[~hit[cand]]
         # the obstacles whose verdicts are known for most of them first: what they already meet needs no
         # other obstacle's verdict (in the viewer, the obstacle just moved is checked last, on what is left)
         order = sorted(range(len(entries)), key=lambda i: -int(entries[i][1][cand].sum()))
@@ -299,10 +315,8 @@ class GraspBodies:
             e = entries[i]
             need = np.flatnonzero(~hit & ~e[5])
             if len(need):
-                want = np.zeros(len(h.q), dtype=bool)
-                want[need] = True
                 probe = self._probe(self._relative(obstacles[i], cup_xy))
-                e[3][need] = self.recheck.blocked([probe], h.motions, CONFIGURATIONS, want)[need]
+                e[3][need] = _motions_hit(self.recheck, probe, h.motions, need, need)
                 e[5][need] = True
                 hit |= e[3]
         dead = np.bincount(h.cell[hit], minlength=len(h.cells)) == h.n_homes
@@ -339,10 +353,26 @@ class GraspBodies:
         need = need & ~entry[4]
         if need.any():
             hull = np.full(len(self.group), -1, dtype=np.int64)  # the hull of each sure collision found now
-            entry[0][need] = self.recheck.blocked([self._probe(rel)], self.motions, self.recheck_options, need,
-                                                  hit_hulls=hull)[need]
+            probe = self._probe(rel)
+            if self.recheck_options == CONFIGURATIONS:
+                grasps = np.flatnonzero(need)
+                entry[0][need] = _motions_hit(self.recheck, probe, self.motions, grasps,
+                                              _runs(self._first_start[grasps], self._first_count[grasps]), hull)
+            else:  # the path too: the re-check's own motions and segments
+                entry[0][need] = self.recheck.blocked([probe], self.motions, self.recheck_options, need,
+                                                      hit_hulls=hull)[need]
             entry[6] |= (hull >= 0) & self._hand_hull[np.maximum(hull, 0)]
             entry[4][need] = True
+
+    @functools.cached_property
+    def _first_start(self) -> np.ndarray:
+        """(E,) each first-tier grasp's first configuration (its configurations are consecutive)."""
+        return np.searchsorted(self.owner, np.arange(len(self.group)))
+
+    @functools.cached_property
+    def _first_count(self) -> np.ndarray:
+        """(E,) each first-tier grasp's number of configurations."""
+        return np.bincount(self.owner, minlength=len(self.group))
 
     @functools.cached_property
     def recheck(self):
@@ -358,9 +388,12 @@ class GraspBodies:
         its approach configurations, cup-relative, their spheres placed); with the options' ``path``,
         each cached grasp's path home -> pre-grasp follows its approach (its segments checked every
         ``max_joint_step``; the rolls have no cached path)."""
+        from ..arm.kernels import joint_placements
+
         z = self.base_above_table
         if not (self.recheck_options.path and self._paths):
-            return Motions(self.q, self.owner, self.base, z, C=self.centres, lo=self.lo, hi=self.hi)
+            return Motions(self.q, self.owner, self.base, z, C=self.centres, lo=self.lo, hi=self.hi,
+                           placements=joint_placements(self.cover.consts, self.q))
         starts = np.searchsorted(self.owner, np.arange(len(self.group) + 1))  # each grasp's rows
         path = {e: np.asarray(p, dtype=float) for e, p in self._paths if p is not None and len(p)}
         parts = []  # (q, owner, steps, centres, lo, hi) of each run: a grasp's approach, then its path
@@ -387,6 +420,8 @@ class _Homes:
     their spheres placed once, cup-relative like the grasps'."""
 
     def __init__(self, bodies: GraspBodies, homes: dict, x, y, cup_xy):
+        from ..arm.kernels import joint_placements
+
         cells = sorted(homes)
         #: (C, 2) iy, ix of each cell with a home branch
         self.cells = np.array(cells, dtype=np.int64).reshape(-1, 2)
@@ -400,7 +435,8 @@ class _Homes:
         self.centres, self.lo, self.hi = _place(bodies.cover, self.q, self.base, bodies.base_above_table)
         self.owner = np.arange(len(self.q))  # one configuration a branch
         self.motions = Motions(self.q, self.owner, self.base, bodies.base_above_table, C=self.centres, lo=self.lo,
-                               hi=self.hi)  # each branch a motion of one configuration
+                               hi=self.hi, placements=joint_placements(bodies.cover.consts, self.q))  # each branch a
+        # motion of one configuration
 
 
 class _Alternatives:
@@ -489,10 +525,26 @@ class _Alternatives:
         """(len(grasps),) bool: which of ``grasps`` cup-relative obstacle ``o`` meets (as :meth:`GraspBodies.blocked`)."""
         b = self.bodies
         C = self.centres(grasps)
-        want = np.zeros(len(self.group), dtype=bool)
-        want[grasps] = True
         motions = Motions(self.q, self.owner, self.base, b.base_above_table, C=C, lo=self.lo, hi=self.hi)
-        return b.recheck.blocked([b._probe(o)], motions, CONFIGURATIONS, want)[grasps]
+        return _motions_hit(b.recheck, b._probe(o), motions, grasps, self.rows(grasps))
+
+
+def _runs(start: np.ndarray, count: np.ndarray) -> np.ndarray:
+    """The indices ``start[k] .. start[k] + count[k]`` of every k, in order (the rows of some motions)."""
+    n = np.asarray(count, dtype=np.int64)
+    return np.repeat(np.asarray(start, dtype=np.int64) - (np.cumsum(n) - n), n) + np.arange(int(n.sum()))
+
+
+def _motions_hit(recheck, probe, motions: Motions, grasps: np.ndarray, rows: np.ndarray,
+                 hit_hulls: np.ndarray | None = None) -> np.ndarray:
+    """(len(grasps),) bool: which of the motions ``grasps`` (sorted indices) ``probe`` meets at one of their
+    configurations ``rows`` (all of theirs, in runs of one motion each): the re-check's test of the
+    configurations (:meth:`~ease_of_reach.arm.recheck.Recheck.configurations_hit`, what
+    :meth:`~ease_of_reach.arm.recheck.Recheck.blocked` does with :data:`CONFIGURATIONS` and one probe),
+    without a pass over every motion's configurations to find those rows."""
+    if not len(grasps):
+        return np.zeros(0, dtype=bool)
+    return recheck.configurations_hit(probe, motions, rows, hit_hulls)[grasps]
 
 
 def _nearest_first(obstacles, cup_xy) -> list[int]:
