@@ -274,6 +274,29 @@ def test_train_computes_the_fine_map_on_its_workers_and_says_so(user_arm, cache,
     assert "the fine map" not in capsys.readouterr().err
 
 
+def test_a_verified_cdgt_above_the_grids_empty_max_is_a_warning_naming_the_grid(capsys):
+    """`ers place --verify` on a scene whose grid is too small for the arm (a 3 x 3 grid 5 cm apart, where no base
+    reaches the cup) printed `exact CDGT 13 of 0 (ERS 0.00)` and nothing else: the placement searches bases off the
+    grid, the ERS's denominator is the grid's. One warning line names the grid's fields."""
+    from ease_of_reach.cli import _warn_grid_below_verify
+    from ease_of_reach.scene import load_default_scene
+
+    scene = load_default_scene().model_copy(update={"grid": load_default_scene().grid.model_copy(
+        update={"cells": 3, "spacing": 0.05})})
+    _warn_grid_below_verify("s.yaml", scene, [{"cdgt": 12, "cdgt_max_empty": 15}])  # within the grid's ring
+    _warn_grid_below_verify("s.yaml", scene, [{"cdgt": 13, "cdgt_max_empty": 13}])
+    assert capsys.readouterr().err == ""
+    _warn_grid_below_verify("s.yaml", scene, [{"cdgt": 13, "cdgt_max_empty": 0}])
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("ers: warning: s.yaml: grid.cells, grid.spacing: the exact check finds CDGT 13 at the "
+                          "chosen base, more than the 0 of the empty scene on the grid")
+    assert "the 3 x 3 cells 0.05 m apart, 0.05 m from the target" in err and len(err.splitlines()) == 1
+    _warn_grid_below_verify("s.yaml", scene, [{"index": 0, "cdgt": 3, "cdgt_max_empty": 4},
+                                              {"index": 1, "cdgt": 9, "cdgt_max_empty": 7}])  # several targets
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "grid.spacing: target 1: the exact check finds CDGT 9" in err[0]
+
+
 def test_a_grid_that_cuts_the_arms_ring_off_is_a_warning_naming_its_fields(tmp_path, capsys):
     from ease_of_reach.arm.model import get_arm
     from ease_of_reach.cli import _warn_ring_cut

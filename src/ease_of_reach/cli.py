@@ -649,8 +649,11 @@ def _cmd_exact(args: argparse.Namespace) -> int:
         cache_dir=args.cache_dir,
     )
     if result.map.cdgt_max_empty == 0:
+        n, sp = scene.grid.cells, scene.grid.spacing
         print(f"{PROG}: warning: {_source(args.scene)}: arm.base_height: from no base of the grid does the arm reach "
-              "the target, even with nothing on the table: every ERS is 0", file=sys.stderr)
+              f"the target, even with nothing on the table: every ERS is 0 (grid.cells, grid.spacing: the {n} x {n} "
+              f"cells {sp:g} m apart reach {(n - 1) * sp / 2:.2f} m from the target; a wider grid, or another "
+              "arm.base_height)", file=sys.stderr)
     _warn_ring_cut(_source(args.scene), scene, result.empty_cdgt)
     paths = _write_outputs(args.out, result, scene)
     print(_summary(result, paths))
@@ -686,6 +689,22 @@ def _warn_ring_cut(source: str, scene, empty_cdgt, what: str = "empty-scene CDGT
           f"{sp:g} m apart reach {(n - 1) * sp / 2:.2f} m from the target, the arm up to {reach:.2f} m; its ring of "
           f"bases is cut off (grid.cells {need} at this spacing covers it{f': --cells {need}' if option else ''})",
           file=sys.stderr)
+
+
+def _warn_grid_below_verify(source: str, scene, checks: list[dict]) -> None:
+    """A ``warning:`` line for each exact check (``verify``'s dicts, one per target) whose CDGT at the chosen
+    base exceeds the largest CDGT of the scene grid's empty map, the ERS's denominator: the placement
+    searched bases the grid does not cover (the arm grasps better from outside it), so that ERS is not
+    the paper's (it would be above 1, or 0 where no base of the grid reaches)."""
+    sp, n = scene.grid.spacing, scene.grid.cells
+    for c in checks:
+        if c["cdgt"] > c["cdgt_max_empty"]:
+            what = "" if c.get("index") is None else f"target {c['index']}: "
+            print(f"{PROG}: warning: {source}: grid.cells, grid.spacing: {what}the exact check finds CDGT {c['cdgt']} "
+                  f"at the chosen base, more than the {c['cdgt_max_empty']} of the empty scene on the grid (the ERS's "
+                  f"denominator): the {n} x {n} cells {sp:g} m apart, {(n - 1) * sp / 2:.2f} m from the target, do not "
+                  "cover the bases the arm reaches it from, so the ERS printed is not the paper's; widen the grid "
+                  "(grid.cells, grid.spacing)", file=sys.stderr)
 
 
 def _cmd_dataset(args: argparse.Namespace) -> int:
@@ -853,6 +872,9 @@ def _cmd_place(args: argparse.Namespace) -> int:
             print(f"  target {t['index']} (weight {t['weight']:g}): ERS_est {t['ers']:.2f} (robust {t['robust_ers']:.2f})")
         print(f"  objective {args.objective}: weighted ERS_est {b.per_target['ers_weighted']:.2f}, "
               f"minimum {b.per_target['ers_min']:.2f}")
+    if report.verify is not None:
+        _warn_grid_below_verify(_source(args.scene), scene,
+                                report.verify["targets"] if multi else [report.verify])
     if report.verify is not None and multi:
         v = report.verify
         for t in v["targets"]:
