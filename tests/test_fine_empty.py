@@ -229,3 +229,15 @@ def test_a_placement_of_two_targets_computes_their_picks_cells_and_chooses_the_s
     a, b = place(scene, model=m), place(scene, model=lazy_m)
     assert a.best == b.best and a.runners_up == b.runners_up
     assert 0 < (lazy.known & ~lazy.coarse).sum() < 0.3 * lazy.known.size
+
+
+def test_every_announced_round_of_the_lazy_fine_map_has_a_bar_on_a_terminal():
+    """The UR3's first placement of a bottle computed five rounds of 54-100 bases (30-40 s each on 2
+    loaded cores) with a line each and no bar: a bar was drawn from 200 bases only."""
+    from ease_of_reach.estimate import FINE_ROUND_SAID, fine_round_bar
+
+    bar = fine_round_bar(54, True, True)
+    assert bar is not None and bar.desc == "fine map" and bar.unit == "cell"
+    assert fine_round_bar(FINE_ROUND_SAID, True, True) is None  # a round too small to be announced
+    assert fine_round_bar(500, True, False) is None  # on a pipe or a log file: the line alone
+    assert fine_round_bar(500, False, True) is None  # --no-progress

@@ -605,7 +605,6 @@ class LazyFineMap:
 
             from .exact.empty import direction_work
             from .exact.engine import own_executor
-            from .exact.executor import Progress
             from .exact.evaluator import cell_tasks
             from .exact.records import OK, ExactOptions
 
@@ -621,13 +620,12 @@ class LazyFineMap:
                     ks = [int(k) for k in np.nonzero(self.part_bound[:, t.iy, t.ix] > 0.5)[0]]
                     if ks:
                         tasks.append((t.ix, t.iy, t.x, t.y, t.seed, ks))
-            if self.progress and len(tasks) > 50:
+            if self.progress and len(tasks) > FINE_ROUND_SAID:
                 print(f"ers: the fine map between the cells: computing {len(tasks)} of its bases (then cached)",
                       file=sys.stderr)
             self.part[:, cells[:, 1], cells[:, 0]] = 0.0  # no task: out of reach, under a table slab, bound 0
             if tasks:
-                bar = (Progress("fine map", unit="cell")
-                       if self.progress and sys.stderr.isatty() and len(tasks) > 200 else None)
+                bar = fine_round_bar(len(tasks), self.progress, sys.stderr.isatty())
                 with own_executor(None, os.cpu_count() or 1) as ex:
                     for _, (ix, iy, rows) in ex.imap(direction_work(self.computed, options), tasks, bar):
                         for r in rows:
@@ -636,6 +634,20 @@ class LazyFineMap:
         self.computed_cells += len(cells)
         if self._key is not None:
             self._save()
+
+
+#: A round of the lazy fine map with more bases than this is announced on stderr, with a bar on a terminal:
+#: the UR3's first placement of a bottle computed rounds of 54-100 bases, 30-40 s each on 2 loaded cores.
+FINE_ROUND_SAID = 50
+
+
+def fine_round_bar(n_tasks: int, progress: bool, tty: bool):
+    """The progress bar (:class:`~ease_of_reach.exact.executor.Progress`) of a round of ``n_tasks`` bases of
+    the lazy fine map, or None: drawn with ``progress`` on a terminal (``tty``) for a round that is
+    announced (:data:`FINE_ROUND_SAID`), whose bases take about 0.2-0.7 s each on 2 cores."""
+    from .exact.executor import Progress
+
+    return Progress("fine map", unit="cell") if progress and tty and n_tasks > FINE_ROUND_SAID else None
 
 
 def turns_alike(empty_scene, ok: np.ndarray) -> bool:
