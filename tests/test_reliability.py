@@ -672,11 +672,14 @@ def test_a_read_only_cache_is_one_warning(tmp_path, monkeypatch, capsys):
         raise PermissionError(13, "Permission denied")
 
     monkeypatch.setattr(cache, "save_checked_npz", read_only)
+    monkeypatch.setattr(cache, "_UNWRITABLE", set())
     assert not cache.save_empty(tmp_path / "empty-k.npz", 2, _toy_records(), "k", 6)
     assert not cache.save_empty(tmp_path / "empty-k.npz", 2, _toy_records(), "k", 6)
+    assert not cache.save_empty(tmp_path / "empty-j.npz", 2, _toy_records(), "j", 6)  # another file, same folder
     err = capsys.readouterr().err.strip().splitlines()
-    assert err == [f"ers: warning: {tmp_path}: cannot write the cache (Permission denied); empty-k.npz is not kept, "
-                   "the next run computes it again"]  # once a process
+    assert err == [f"ers: warning: {tmp_path}: cannot write the cache (Permission denied); empty-k.npz (and what "
+                   "else this run computes) is not kept, the next run computes it again (set ERS_CACHE_DIR to a "
+                   "folder you can write)"]  # once a process and folder
     assert cache.load_empty(tmp_path / "empty-k.npz", 2, "k") is None
 
 

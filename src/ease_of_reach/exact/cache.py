@@ -138,9 +138,14 @@ def save_empty(path, n: int, recs: dict, key: str, dof: int) -> bool:
                            approach_index=aindex, approach=approach, grasp_q=grasp_q)
 
 
+#: The cache folders this process found it cannot write (their warning said once).
+_UNWRITABLE: set[str] = set()
+
+
 def write_cache_npz(path, compressed: bool = True, **arrays) -> bool:
     """:func:`~ease_of_reach.fileio.save_checked_npz` into a cache folder, cleaning the folder of
-    temporaries a killed process left; False (and one line of warning) if the folder cannot be written."""
+    temporaries a killed process left; False if the folder cannot be written, with one line of warning
+    per folder and process (a new target's first estimate writes four files: one line, not four)."""
     path = Path(path)
     try:
         if path.parent.is_dir():
@@ -149,8 +154,11 @@ def write_cache_npz(path, compressed: bool = True, **arrays) -> bool:
         return True
     except OSError as exc:
         why = "not a folder" if isinstance(exc, (FileExistsError, NotADirectoryError)) else exc.strerror or type(exc).__name__
-        cache_warning(f"{path.parent}: cannot write the cache ({why}); "
-                      f"{path.name} is not kept, the next run computes it again")
+        if str(path.parent) not in _UNWRITABLE:
+            _UNWRITABLE.add(str(path.parent))
+            cache_warning(f"{path.parent}: cannot write the cache ({why}); {path.name} (and what else this run "
+                          "computes) is not kept, the next run computes it again (set ERS_CACHE_DIR to a folder "
+                          "you can write)")
         return False
 
 
