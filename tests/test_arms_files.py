@@ -297,6 +297,21 @@ def test_a_verified_cdgt_above_the_grids_empty_max_is_a_warning_naming_the_grid(
     assert len(err) == 1 and "grid.spacing: target 1: the exact check finds CDGT 9" in err[0]
 
 
+def test_an_estimate_on_a_grid_no_base_of_which_reaches_is_a_warning_naming_the_grid(tmp_path, capsys):
+    """`ers estimate` of a 3 x 3 grid 2 cm apart (every base within 2 cm of the cup: the arm reaches it from
+    none) wrote a map of zeros and said nothing; obstacles that block every base are an answer, not this."""
+    from ease_of_reach.cli import main
+
+    assert main(["estimate", "default", "--cells", "3", "--spacing", "0.02", "--out", str(tmp_path / "e")]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].endswith(
+        "default.yaml: grid.cells, grid.spacing: from no base of the 3 x 3 cells 0.02 m apart (0.02 m from the "
+        "target) does the arm reach the target, even with nothing on the table: every ERS_est is 0; a wider grid, "
+        "or another arm.base_height")
+    assert main(["estimate", "default", "--cells", "4", "--out", str(tmp_path / "f")]) == 0
+    assert "from no base" not in capsys.readouterr().err
+
+
 def test_a_grid_that_cuts_the_arms_ring_off_is_a_warning_naming_its_fields(tmp_path, capsys):
     from ease_of_reach.arm.model import get_arm
     from ease_of_reach.cli import _warn_ring_cut

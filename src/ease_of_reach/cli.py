@@ -808,6 +808,12 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
         return 0
     m = estimate(scene, model, provenance=True)
     _warn_ring_cut(_source(args.scene), scene, m.ers, "ERS_est", "{:.2f}")
+    # every ERS_est 0, and not for the obstacles (the empty scene's too): no base of the grid reaches the target
+    if float(m.ers.max()) == 0.0 and (not scene.obstacles or float(estimate(scene.empty(), model).ers.max()) == 0.0):
+        n, sp = scene.grid.cells, scene.grid.spacing
+        print(f"{PROG}: warning: {_source(args.scene)}: grid.cells, grid.spacing: from no base of the {n} x {n} cells "
+              f"{sp:g} m apart ({(n - 1) * sp / 2:.2f} m from the target) does the arm reach the target, even with "
+              "nothing on the table: every ERS_est is 0; a wider grid, or another arm.base_height", file=sys.stderr)
     args.out.mkdir(parents=True, exist_ok=True)
     m.save(args.out / "map.json")
     plot_heatmap(m, scene, args.out / "heatmap.png")
