@@ -412,6 +412,12 @@ def test_train_directional_needs_per_direction_statuses(tmp_path):
     assert main(["train", str(ds2), "--span", "0.8", "--out", str(tmp_path / "m4.json"), "--no-fine-map"]) == 0
     written = json.loads((tmp_path / "m4.json").read_text())
     assert "fine" not in written["empty"] and "fine_map" not in written["provenance"]["seconds"]
+    assert "fine_map" not in written["provenance"]
+    # fine="lazy" (a model trained on first use): none computed, and the model says its estimates compute
+    # the training geometry's fine cells where they are read
+    train(ds2, tmp_path / "m5.json", span=0.8, fine="lazy")
+    lazy = json.loads((tmp_path / "m5.json").read_text())
+    assert "fine" not in lazy["empty"] and lazy["provenance"]["fine_map"] == "lazy"
 
 
 def test_plot_model_draws_the_plateau_of_a_directional_model(plateau_model, tmp_path):

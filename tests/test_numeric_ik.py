@@ -270,8 +270,8 @@ def test_a_five_joint_arm_is_solved_numerically_with_ik_numeric(tmp_path):
 def test_first_use_training_of_a_numerical_ik_arm_leaves_the_fine_map_out(tmp_path, monkeypatch, capsys):
     """The first use of an arm with no model trains one and says how long it takes: for an arm whose IK
     is numerical (the xArm7) without the fine map (hours of numerical IK on 100 x 100 bases), for an
-    analytical one (the UR10 of an arm file) with it. (The dataset and the training are stood in for:
-    they have tests of their own.)"""
+    analytical one (the UR10 of an arm file) with its fine map computed where it is read ("lazy").
+    (The dataset and the training are stood in for: they have tests of their own.)"""
     from ease_of_reach import training
     from ease_of_reach.blocking import dataset
 
@@ -292,8 +292,8 @@ def test_first_use_training_of_a_numerical_ik_arm_leaves_the_fine_map_out(tmp_pa
     calls.clear()
     training.model_for_arm(str(ur10), progress=True)
     err = capsys.readouterr().err
-    assert "then its fine map" in err and f"about {training.FIRST_USE_MINUTES['analytical']} minutes" in err, err
-    assert calls == ["dataset", ("train", True)]
+    assert "its fine map where it is read" in err and f"about {training.FIRST_USE_MINUTES['analytical']} minutes" in err, err
+    assert calls == ["dataset", ("train", "lazy")]
 
 
 def test_first_use_training_draws_the_datasets_bars_on_a_terminal_only(tmp_path, monkeypatch):

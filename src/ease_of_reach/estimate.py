@@ -724,7 +724,9 @@ def add_fine_empty(model, scene, progress: bool = True, quarter: bool = True):
 
 def with_own_empty(model, scene, progress: bool = True):
     """``model`` (an estimator) on the exact empty map of ``scene``'s own target, mount and table instead
-    of the one it was trained with, when they differ (:func:`own_geometry`); itself otherwise.
+    of the one it was trained with, when they differ (:func:`own_geometry`), or when the model's fine map
+    is to be computed where it is read (its provenance's ``"fine_map": "lazy"``: a model trained on first
+    use, :func:`~ease_of_reach.training.model_for_arm`); itself otherwise.
 
     The empty map depends on the target and the mount, and the exact engine computes it in seconds: it
     is computed on demand (on all cores, in "spawn" worker processes: a script calling this must guard
@@ -739,7 +741,10 @@ def with_own_empty(model, scene, progress: bool = True):
     import json
 
     model = base_of(model)  # an estimator specialised for another scene: its base
-    if not own_geometry(scene):
+    # a model trained on first use (training.model_for_arm) has no fine map of its own training geometry:
+    # that geometry too is read through a lazy fine map, computed where a placement reads it
+    lazy = ((getattr(model, "provenance_", None) or {}).get("fine_map") == "lazy")
+    if not own_geometry(scene) and not lazy:
         return model
     from .blocking.estimator import fill_from_nearest
     from .blocking.hand import sweep_target_key

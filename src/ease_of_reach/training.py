@@ -122,7 +122,7 @@ def fine_map_scene(model, geometry):
 
 
 def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obstacle", grid_points: int = 24,
-          kind: str = "recheck", arm: str | None = None, fine: bool = True, workers: int | None = None,
+          kind: str = "recheck", arm: str | None = None, fine: bool | str = True, workers: int | None = None,
           progress: bool = False, log=None) -> dict:
     """Fit every sample of the dataset, learn the blocking model and save it (JSON) with provenance.
 
@@ -143,7 +143,9 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
     the longer for an arm that reaches the cup from more bases, then cached); where the engine's map is
     not the dataset's on its cells (another seed or planner budget), or where the dataset's cup is not the
     training cup (its config's ``target``: no estimate reads that fine map), the model is saved without
-    it and the summary's ``notes`` say so. ``log``: called with one line (str) as each step longer than a few
+    it and the summary's ``notes`` say so. ``fine="lazy"``: none computed now; the model's provenance says
+    ``"fine_map": "lazy"``, and its estimates compute the training geometry's fine cells where a placement
+    reads them (as for any other target: :func:`~ease_of_reach.estimate.with_own_empty`). ``log``: called with one line (str) as each step longer than a few
     seconds starts; ``progress``: a bar on stderr for the fine map. A dataset of fewer than
     :func:`min_samples` samples is an :class:`ErsError` that says the minimum.
     """
@@ -219,6 +221,8 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
     t_loess = time.perf_counter() - t2
     cfg = config.to_dict()
     notes, t_fine = [], 0.0
+    lazy = fine == "lazy" and kind == "recheck"
+    fine = bool(fine) and not lazy
     if kind == "recheck" and fine and config.target is not None:
         # every scene such an arm can grasp has another target than the training cup (estimator.own_geometry),
         # so its estimate starts from that target's own empty map and fine map: this one would never be read
@@ -255,6 +259,8 @@ def train(dataset_dir, out_path, span: float = DEFAULT_SPAN, centre: str = "obst
         "distance_range": cfg["distance_range"],
         "size_range": cfg["size_range"],
         "kind": kind,
+        # the training geometry's fine map computed where a placement reads it (with_own_empty)
+        **({"fine_map": "lazy"} if lazy else {}),
         "centre": centre,
         "centre_comparison": comparison,
         "fit_errors": {"gaussian_rmse_mean": comparison["mean_rmse_obstacle" if centre == "obstacle" else "mean_rmse_cup"],
@@ -404,9 +410,10 @@ def model_for_arm(arm: str | None, workers: int | None = None, progress: bool = 
     """The per-direction (grasp re-check) model file of arm ``arm`` (a name or arm file) for which no
     model ships: from the cache (:func:`arm_model_path`), else trained once on first use (a dataset of
     :data:`AUTO_SAMPLES` samples on ``workers`` local processes, default all cores, then :func:`train`
-    with its fine map, without it for an arm whose IK is numerical: its 100 x 100 bases would take
-    longer than all the rest, about 20 CPU-minutes for the xArm7, and the model is read bilinearly
-    between its cells instead), saying so on stderr.
+    with ``fine="lazy"``: its estimates compute the training geometry's fine map where a placement reads
+    it, a few hundred of its 100 x 100 bases; for an arm whose IK is numerical with no fine map: those
+    bases cost about 0.18 CPU-s each, and the model is read bilinearly between its cells instead),
+    saying so on stderr.
     Interrupted, it resumes from the samples already done. An :class:`ErsError` where the arm's hand
     fits no dataset's cup (:func:`training_target`: a hand the training cup does not fit is trained
     around a narrower one)."""
@@ -434,9 +441,12 @@ def model_for_arm(arm: str | None, workers: int | None = None, progress: bool = 
     target = training_target(arm)
     # the numerical IK (docs/ARMS.md) costs about 0.6 ms a pose in the engine's approach runs, EAIK 20 µs
     numeric = get_arm(os.fspath(d.source)).ik_choice[0] == "numerical"
-    fine = not numeric
+    # no fine map now: an analytical IK's is computed where a placement reads it (a few hundred of its
+    # 10,000 bases; the whole map was 5.5 of the UR10's 8.6 minutes, unread by a scene with another
+    # target); a numerical IK's is not computed (0.18 CPU-s a base): read bilinearly between the cells
+    fine = False if numeric else "lazy"
     if progress:
-        cup = ("no fine map, its IK being numerical" if numeric else "then its fine map" if target is None else
+        cup = ("no fine map, its IK being numerical" if numeric else "its fine map where it is read" if target is None else
                f"around a cup of radius {float(target['radius']):g} m, which its {_hand_opening(arm):.3g} m hand fits")
         minutes = FIRST_USE_MINUTES["numerical" if numeric else "analytical"]
         print(f"ers: no model ships for the arm {d.name!r}: training one once ({AUTO_SAMPLES} single-obstacle "
