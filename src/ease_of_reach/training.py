@@ -402,7 +402,8 @@ def training_target(arm: str | None) -> dict | None:
 
 #: What the first use of an arm takes on 2 cores, its whole ``ers place SCENE --verify`` (docs/ARMS.md,
 #: measured on 2 cores shared with other jobs): an analytical IK's (the UR3 1 minute idle to 5 at a load of
-#: 11, the UR10 6 to 9 with its fine map) and a numerical one's (the xArm7, its fine map left out), in minutes.
+#: 11, the UR10 3 on the default scene at a load of 4-5, 6 to 9 when its training fine map was computed
+#: whole) and a numerical one's (the xArm7, its fine map left out), in minutes.
 FIRST_USE_MINUTES = {"analytical": "1-9", "numerical": "3-10"}
 
 
