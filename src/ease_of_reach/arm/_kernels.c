@@ -1052,3 +1052,210 @@ void ers_sphere_boxes(const double *C, int64_t N, int64_t S, const double *r, do
         hi[3 * n] = h0, hi[3 * n + 1] = h1, hi[3 * n + 2] = h2;
     }
 }
+
+/* The swept test of a chain of configurations (ers_swept_unresolved): one run's state. Its centre
+ * configuration's joint placements M, each sphere's centre there (computed once: have) and its growth
+ * over the run (grow, once: hg), the run's half-extents h (dof,). */
+typedef struct {
+    double (*M)[12];
+    const int64_t *sjoint;
+    const double *scentre;
+    const double *aloc; /* (dof, 3) each joint's axis in its own frame */
+    const double *h;
+    int64_t dof;
+    double *buf;
+    uint8_t *have;
+    double *grow;
+    uint8_t *hg;
+} Swept;
+
+static inline const double *swept_centre(Swept *sw, int64_t k) {
+    if (!sw->have[k]) {
+        sphere_centre(sw->M, sw->sjoint, sw->scentre, k, sw->buf + 3 * k);
+        sw->have[k] = 1;
+    }
+    return sw->buf + 3 * k;
+}
+
+/* How far sphere k's centre moves at most over the run's box, turning the joints of rows from .. its
+ * joint: sum_j h[j] l_j, l_j the distance from joint j's axis to the centre at the run's centre
+ * configuration. (Move the joints one after the other, in order, from the centre configuration to any
+ * configuration of the box: while joint j turns, the joints after it are at their centre values, so
+ * the centre's distance from its axis is l_j (the joints before it move both rigidly), and a turn by
+ * at most h[j] moves the centre by at most h[j] l_j.) */
+static double swept_grow(Swept *sw, int64_t k, int64_t from) {
+    const double *c = swept_centre(sw, k);
+    double g = 0.0;
+    const int64_t sj = sw->sjoint[k] < sw->dof ? sw->sjoint[k] : sw->dof;
+    for (int64_t j = from; j < sj; j++) {
+        const double hj = sw->h[j];
+        if (hj == 0.0) continue;
+        const double *J = sw->M[j + 1], *a = sw->aloc + 3 * j;
+        const double w0 = J[0] * a[0] + J[1] * a[1] + J[2] * a[2];
+        const double w1 = J[4] * a[0] + J[5] * a[1] + J[6] * a[2];
+        const double w2 = J[8] * a[0] + J[9] * a[1] + J[10] * a[2];
+        const double d0 = c[0] - J[3], d1 = c[1] - J[7], d2 = c[2] - J[11];
+        const double t = d0 * w0 + d1 * w1 + d2 * w2;
+        double l2 = d0 * d0 + d1 * d1 + d2 * d2 - t * t;
+        g += hj * sqrt(l2 > 0.0 ? l2 : 0.0);
+    }
+    return g;
+}
+
+static inline double swept_grow_full(Swept *sw, int64_t k) {
+    if (!sw->hg[k]) {
+        sw->grow[k] = swept_grow(sw, k, 0);
+        sw->hg[k] = 1;
+    }
+    return sw->grow[k];
+}
+
+/* The swept test of a chain of configurations Q (n, dof), in motion order (a straight segment's check
+ * points, an approach's steps and the points between them): which of them the spheres cannot prove
+ * collision-free, testing whole runs of them at once. A run Q[lo .. hi] lies in the joint-space box
+ * of its per-joint minima and maxima (centre m, half-extents h); sphere k at every configuration of
+ * the box lies inside the sphere about its centre at m grown by swept_grow (+ margin, m, for the
+ * rounding). Where those grown spheres are apart from every box and cylinder (the tests and masks of
+ * ers_config_spheres_hit; a group's bound: its reference sphere's growth plus, per member, the sum of
+ * h times the member's distance from the reference) and every self pair (pairs (P, 2) of groups; of a
+ * pair, only the group on the later joint grows, by the joints after the other group's: the distance
+ * between two bodies does not change with the joints before both), every configuration of the run is
+ * proven free by its own spheres, as ers_config_spheres_hit would prove it. Else the run is halved,
+ * down to runs of at most leaf configurations, or of at most hit_leaf where a sphere at m itself (not
+ * grown) may touch, whose configurations are marked unresolved[i] = 1 (the caller tests them one by
+ * one). aloc (dof, 3): each joint's axis in its own frame (oMi0's rotation transposed times axes).
+ * stats[0] += the runs tested, stats[1] += the configurations marked. Beyond the stack buffers every
+ * configuration is marked (never a silent "free"). */
+void ers_swept_unresolved(const double *Q, int64_t n, int64_t dof, const double *axes, const double *points,
+                          const double *oMi0, const int64_t *sjoint, const double *scentre, int64_t S,
+                          const double *r, const int64_t *groups, int64_t G, const double *dref, const double *aloc,
+                          const double *bR, const double *bp, const double *bh, const uint8_t *bmask, int64_t B,
+                          const double *cp, const double *crad, const double *chalf, const uint8_t *cmask,
+                          int64_t Cn, const int64_t *pairs, int64_t P, int64_t leaf, int64_t hit_leaf, double margin,
+                          uint8_t *unresolved, int64_t *stats) {
+    double M[64][12];
+    double Rg0[MAX_GROUPS], Rg[MAX_GROUPS];
+    double buf[MAX_SPHERES * 3], grow[MAX_SPHERES], rel[MAX_SPHERES];
+    uint8_t have[MAX_SPHERES], hg[MAX_SPHERES];
+    double mid[64], h[64], Hc[65];
+    int64_t stack[2 * 128];
+    if (dof + 1 > 64 || G > MAX_GROUPS || S > MAX_SPHERES) {
+        for (int64_t i = 0; i < n; i++) unresolved[i] = 1;
+        stats[1] += n;
+        return;
+    }
+    if (leaf < 1) leaf = 1;
+    group_radii(r, groups, G, dref, Rg0);
+    Swept sw = {M, sjoint, scentre, aloc, h, dof, buf, have, grow, hg};
+    int64_t top = 0;
+    if (n > 0) {
+        stack[0] = 0;
+        stack[1] = n - 1;
+        top = 1;
+    }
+    while (top > 0) {
+        top--;
+        const int64_t lo = stack[2 * top], hi = stack[2 * top + 1];
+        Hc[0] = 0.0;
+        for (int64_t j = 0; j < dof; j++) {
+            double mn = Q[lo * dof + j], mx = mn;
+            for (int64_t i = lo + 1; i <= hi; i++) {
+                const double v = Q[i * dof + j];
+                if (v < mn) mn = v;
+                if (v > mx) mx = v;
+            }
+            mid[j] = 0.5 * (mn + mx);
+            h[j] = 0.5 * (mx - mn);
+            Hc[j + 1] = Hc[j] + h[j]; /* prefix sums of h */
+        }
+        stats[0] += 1;
+        joint_placements(mid, dof, axes, points, oMi0, M);
+        for (int64_t k = 0; k < S; k++) have[k] = hg[k] = 0;
+        /* each group's bound: the reference's growth, and a member's at most that plus H dref */
+        for (int64_t g = 0; g < G; g++) {
+            const int64_t ref = groups[3 * g + 2];
+            const int64_t sj = sjoint[ref] < dof ? sjoint[ref] : dof;
+            const double H = Hc[sj];
+            double m = 0.0;
+            for (int64_t k = groups[3 * g]; k < groups[3 * g + 1]; k++)
+                if (dref[k] * (1.0 + H) + r[k] > m) m = dref[k] * (1.0 + H) + r[k];
+            Rg[g] = m + (H > 0.0 ? swept_grow_full(&sw, ref) : 0.0) + margin;
+        }
+        int code = 0; /* 0 apart, 1 a grown sphere may touch, 2 a sphere at m itself may */
+        for (int64_t b = 0; b < B && !code; b++) {
+            const double *Rb = bR + 9 * b, *pb = bp + 3 * b, *hb = bh + 3 * b;
+            for (int64_t g = 0; g < G && !code; g++) {
+                const int64_t ref = groups[3 * g + 2];
+                if (!bmask[b * S + ref]) continue;
+                if (!(box_distance(swept_centre(&sw, ref), Rb, pb, hb) < Rg[g])) continue;
+                for (int64_t k = groups[3 * g]; k < groups[3 * g + 1]; k++) {
+                    if (!bmask[b * S + k]) continue;
+                    const double d = box_distance(swept_centre(&sw, k), Rb, pb, hb);
+                    if (d < r[k] + swept_grow_full(&sw, k) + margin) {
+                        code = d < r[k] ? 2 : 1;
+                        break;
+                    }
+                }
+            }
+        }
+        for (int64_t e = 0; e < Cn && !code; e++) {
+            for (int64_t g = 0; g < G && !code; g++) {
+                const int64_t ref = groups[3 * g + 2];
+                if (!cmask[e * S + ref]) continue;
+                if (!(cylinder_distance(swept_centre(&sw, ref), cp + 3 * e, crad[e], chalf[e]) < Rg[g])) continue;
+                for (int64_t k = groups[3 * g]; k < groups[3 * g + 1]; k++) {
+                    if (!cmask[e * S + k]) continue;
+                    const double d = cylinder_distance(swept_centre(&sw, k), cp + 3 * e, crad[e], chalf[e]);
+                    if (d < r[k] + swept_grow_full(&sw, k) + margin) {
+                        code = d < r[k] ? 2 : 1;
+                        break;
+                    }
+                }
+            }
+        }
+        for (int64_t p = 0; p < P && !code; p++) {
+            const int64_t gi = pairs[2 * p], gj = pairs[2 * p + 1];
+            const int64_t ji = sjoint[groups[3 * gi + 2]], jj = sjoint[groups[3 * gj + 2]];
+            const int64_t gm = ji < jj ? gj : gi, gf = ji < jj ? gi : gj; /* the grown group, the other */
+            const int64_t j0 = ji < jj ? ji : jj;
+            const int64_t refm = groups[3 * gm + 2];
+            const int64_t sjm = sjoint[refm] < dof ? sjoint[refm] : dof;
+            const double H = (ji != jj && j0 < sjm) ? Hc[sjm] - Hc[j0] : 0.0;
+            double Rm = 0.0;
+            for (int64_t k = groups[3 * gm]; k < groups[3 * gm + 1]; k++)
+                if (dref[k] * (1.0 + H) + r[k] > Rm) Rm = dref[k] * (1.0 + H) + r[k];
+            if (H > 0.0) Rm += swept_grow(&sw, refm, j0);
+            const double *ci = swept_centre(&sw, refm), *cj = swept_centre(&sw, groups[3 * gf + 2]);
+            const double ex = ci[0] - cj[0], ey = ci[1] - cj[1], ez = ci[2] - cj[2];
+            const double RR = Rm + margin + Rg0[gf];
+            if (!(ex * ex + ey * ey + ez * ez < RR * RR)) continue;
+            for (int64_t k = groups[3 * gm]; k < groups[3 * gm + 1]; k++)
+                rel[k] = (H > 0.0 ? swept_grow(&sw, k, j0) : 0.0) + margin;
+            for (int64_t a = groups[3 * gm]; a < groups[3 * gm + 1] && !code; a++) {
+                const double *ca = swept_centre(&sw, a);
+                for (int64_t bb = groups[3 * gf]; bb < groups[3 * gf + 1]; bb++) {
+                    const double *cb = swept_centre(&sw, bb);
+                    const double dx = ca[0] - cb[0], dy = ca[1] - cb[1], dz = ca[2] - cb[2];
+                    const double d2 = dx * dx + dy * dy + dz * dz, rr = r[a] + r[bb] + rel[a];
+                    if (d2 < rr * rr) {
+                        code = d2 < (r[a] + r[bb]) * (r[a] + r[bb]) ? 2 : 1;
+                        break;
+                    }
+                }
+            }
+        }
+        if (!code) continue;
+        const int64_t size = hi - lo + 1;
+        if (size <= leaf || (code == 2 && size <= hit_leaf) || top + 2 > 128) {
+            for (int64_t i = lo; i <= hi; i++) unresolved[i] = 1;
+            stats[1] += size;
+            continue;
+        }
+        const int64_t m = lo + (hi - lo) / 2; /* the first half on top: tested first */
+        stack[2 * top] = m + 1;
+        stack[2 * top + 1] = hi;
+        stack[2 * top + 2] = lo;
+        stack[2 * top + 3] = m;
+        top += 2;
+    }
+}

@@ -607,3 +607,58 @@ def sphere_boxes(C: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray] 
     lo, hi = np.empty((C.shape[0], 3)), np.empty((C.shape[0], 3))
     _LIB.ers_sphere_boxes(_ptr(C), C.shape[0], C.shape[1], _ptr(r), _ptr(lo), _ptr(hi))
     return lo, hi
+
+
+
+def _swept_symbol():
+    """The compiled ``ers_swept_unresolved``, its arguments declared, or None (no kernels, or a library
+    built before it: then :func:`swept_unresolved` declines and the callers test every configuration)."""
+    f = getattr(_LIB, "ers_swept_unresolved", None) if _LIB is not None else None
+    if f is not None and f.argtypes is None:
+        P, I, D = ctypes.c_void_p, ctypes.c_int64, ctypes.c_double
+        f.argtypes = [P, I, I, P, P, P, P, P, I, P, P, I, P, P, P, P, P, P, I, P, P, P, P, I, P, I, I, I, D, P, P]
+        f.restype = None
+    return f
+
+
+def joint_axes_local(axes, oMi0) -> np.ndarray:
+    """(dof, 3) each joint's axis in its own frame: ``axes`` (dof, 3), in the base frame at q = 0,
+    turned by the joint's placement there (``oMi0[j + 1]``'s rotation transposed), for
+    :func:`swept_unresolved`."""
+    axes, oMi0 = np.asarray(axes, dtype=float), np.asarray(oMi0, dtype=float)
+    return np.einsum("jba,jb->ja", oMi0[1:len(axes) + 1, :3, :3], axes)
+
+
+def swept_unresolved(cover: Consts, scene: Consts, pairs: Consts, aloc: Consts, q, leaf: int = 1,
+                     hit_leaf: int = 1, margin: float = 1e-9, stats: np.ndarray | None = None) -> np.ndarray | None:
+    """(N,) bool: the configurations of the chain ``q`` (N, dof), rad, in motion order, that the swept
+    spheres leave unresolved: runs of consecutive configurations tested at once, each sphere grown by
+    how far its centre can move over the run's joint-space box (the sum over the joints of the box's
+    half-extent times the centre's distance from the joint's axis at the box's centre: exact for the
+    joints moved one after the other; of the self pairs, only the later body's spheres, by the joints
+    after the earlier body's), halved where they may touch, down to runs of ``leaf`` (``hit_leaf``
+    where a sphere at the box's centre itself may touch). A configuration left False is proven
+    collision-free by its own spheres against the scene's boxes and cylinders and every pair of
+    ``pairs`` (:func:`config_spheres_hit` with ``pairs`` would say False of it); the True ones need
+    that test. ``aloc``: a :class:`Consts` of :func:`joint_axes_local`. ``margin`` (m): added to every
+    grown radius, for the rounding. ``stats`` (2,) int64: adds the runs tested and the configurations
+    marked. None without the compiled function (then every configuration needs the test)."""
+    f = _swept_symbol()
+    axes, _, _, sjoint, _, _, groups, _ = cover.arrays
+    if f is None or len(axes) + 1 > 64 or len(groups) > 256 or len(sjoint) > 1024:
+        return None
+    q = _f(np.atleast_2d(q))
+    n = q.shape[0]
+    (al,) = aloc.arrays
+    if al.shape != (q.shape[1], 3):
+        raise ValueError(f"local axes of shape {al.shape} for {q.shape[1]} joints")
+    out = np.zeros(n, dtype=np.uint8)
+    st = np.zeros(2, dtype=np.int64)
+    pa, pp, po, pj, pc, pr, pg, pd = cover.ptrs
+    bR, bp, bh, bm, cp, crad, chalf, cm = scene.ptrs
+    f(_ptr(q), n, q.shape[1], pa, pp, po, pj, pc, len(sjoint), pr, pg, len(groups), pd, aloc.ptrs[0],
+      bR, bp, bh, bm, len(scene.arrays[1]), cp, crad, chalf, cm, len(scene.arrays[4]),
+      pairs.ptrs[0], len(pairs.arrays[0]), int(leaf), int(hit_leaf), float(margin), _ptr(out), _ptr(st))
+    if stats is not None:
+        stats += st
+    return out.view(bool)

@@ -24,7 +24,8 @@ import numpy as np
 import pinocchio as pin
 
 from .kernels import (Consts, config_spheres_hit, config_spheres_pairs, cover_centres, cover_consts, hull_verdicts,
-                      joint_placements_np, pairs_hit, scene_consts, scene_hit)
+                      joint_placements_np, joint_axes_local, pairs_hit, scene_consts, scene_hit,
+                      swept_unresolved)
 
 if TYPE_CHECKING:  # annotations only (arm/model.py builds the checkers that use this module)
     from .model import ArmModel
@@ -706,3 +707,29 @@ class ConfigSpheres:
         if len(rest) and len(self.self_pairs):
             hit[rest] = pairs_hit(self.cover.consts, self._pairs, C[rest])
         return hit
+
+    #: :meth:`unresolved`'s longest runs of configurations it halves no further (it marks them for the
+    #: test one by one): in general, and where a sphere at the run's centre itself may touch
+    SWEPT_LEAF, SWEPT_HIT_LEAF = 2, 16
+
+    @functools.cached_property
+    def _axes_local(self) -> Consts:
+        """Each joint's axis in its own frame (dof, 3), for the compiled swept test."""
+        return Consts((joint_axes_local(self.cover.axes, self.cover.oMi0), np.float64))
+
+    def unresolved(self, Q: np.ndarray, stats: np.ndarray | None = None) -> np.ndarray | None:
+        """(N,) bool: the configurations of the chain ``Q`` (N, dof), rad, in motion order (the check
+        points of a segment, an approach's steps and the points between them), that the swept spheres
+        do not prove collision-free, runs of them at once
+        (:func:`~ease_of_reach.arm.kernels.swept_unresolved`: a run's spheres grown by the sweep bound
+        over its joint-space box). Every configuration left False would be proven free by
+        :meth:`maybe_hit` too (the grown spheres contain its own, under every flag of the checker's
+        rule: the target padded for every link), so its verdict is "free" either way; the True ones
+        need the one-by-one test. None where the compiled pass does not apply (polytopes or voxels
+        in the scene, no compiled kernels). ``stats`` (2,) int64: adds the runs tested and the
+        configurations marked."""
+        if self.scene.polytopes or self.scene.voxel_sets:
+            return None
+        return swept_unresolved(self.cover.consts, self.scene.consts, self._pairs, self._axes_local, Q,
+                                leaf=self.SWEPT_LEAF, hit_leaf=self.SWEPT_HIT_LEAF, stats=stats)
+

@@ -329,14 +329,27 @@ class CellEvaluator:
         return a + t[:, None] * d
 
     def _all_free(self, Q: np.ndarray, approach: bool = False) -> bool:
-        """No configuration of ``Q`` (the states along a motion, in order) collides: those the spheres
-        cannot prove free go to coal (the verdict is coal's:
-        :class:`~ease_of_reach.arm.spheres.ConfigSpheres`), in bisection order (the middle first, as
-        OMPL's validator: a blocked motion is found blocked after fewer checks; the verdict does not
-        depend on the order)."""
+        """No configuration of ``Q`` (the states along a motion, in order) collides: first the swept
+        spheres prove runs of consecutive configurations free at once
+        (:meth:`~ease_of_reach.arm.spheres.ConfigSpheres.unresolved`; each configuration they prove
+        free its own spheres prove free too); those left, one by one, the spheres and then coal on what
+        they cannot prove (the verdict is coal's: :class:`~ease_of_reach.arm.spheres.ConfigSpheres`), in
+        bisection order (the middle first, as OMPL's validator: a blocked motion is found blocked after
+        fewer checks; the verdict does not depend on the order). The swept test is left out under the
+        approach's rule: an approach ends at the target, where the padded target the spheres test meets
+        the fingers, so most runs are halved down to single configurations (measured: it cost the
+        approaches more than it saved)."""
         n = len(Q)
         if n == 0:
             return True
+        if n >= self.SWEPT_MIN and not approach:
+            # runs of them proven free at once by swept spheres: the rest tested one by one as before
+            rest = self.config_spheres.unresolved(Q)
+            if rest is not None:
+                Q = Q[rest]
+                n = len(Q)
+                if n == 0:
+                    return True
         order = bisection_order(n)
         start, size = 0, 8
         checker = self.checker
@@ -357,6 +370,10 @@ class CellEvaluator:
                         return False
             start, size = start + size, size * 4
         return True
+
+    #: the fewest configurations :meth:`_all_free` gives the swept test
+    #: (:meth:`~ease_of_reach.arm.spheres.ConfigSpheres.unresolved`) before testing them one by one
+    SWEPT_MIN = 4
 
     def segment_free(self, a: np.ndarray, b: np.ndarray, approach: bool = False) -> bool:
         """The straight joint-space segment a → b (ends excluded) is collision-free every ``max_joint_step``
