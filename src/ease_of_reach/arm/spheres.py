@@ -710,7 +710,7 @@ class ConfigSpheres:
 
     #: :meth:`unresolved`'s longest runs of configurations it halves no further (it marks them for the
     #: test one by one): in general, and where a sphere at the run's centre itself may touch
-    SWEPT_LEAF, SWEPT_HIT_LEAF = 2, 16
+    SWEPT_LEAF, SWEPT_HIT_LEAF = 4, 64
 
     @functools.cached_property
     def _axes_local(self) -> Consts:
