@@ -42,20 +42,23 @@ def test_local_axes_turn_into_pinocchios_axes():
             assert np.allclose(M[j + 1][:3, 3], data.oMi[j + 1].translation, atol=1e-12)
 
 
-def test_the_growth_bound_holds_in_a_joint_space_box():
+@pytest.mark.parametrize("arm_name", [None, "panda"])
+def test_the_growth_bound_holds_in_a_joint_space_box(arm_name):
     """The bound the swept test grows a sphere by: over a box of half-extents h about m, a centre moves
     at most sum_j h_j l_j(m), l_j its distance from joint j's axis at m; of two bodies, the later one
     relative to the earlier by the joints after the earlier's. Checked at 2,000 random configurations
-    of 20 random boxes (the corners included)."""
+    of 20 random boxes (the corners included), for the JACO and the Panda (7 joints)."""
+    arm = ARM if arm_name is None else load_arm(arm_name)
+    cover = COVER if arm_name is None else SphereCover.from_arm(arm)
     rng = np.random.default_rng(5)
-    al = kernels.joint_axes_local(COVER.axes, COVER.oMi0)
-    dof = ARM.model.nq
-    sj = COVER.joint
+    al = kernels.joint_axes_local(cover.axes, cover.oMi0)
+    dof = arm.model.nq
+    sj = cover.joint
     for _ in range(20):
         m = rng.uniform(-2.5, 2.5, dof)
         h = rng.uniform(0.0, 0.3, dof) * (rng.random(dof) < 0.8)
-        M = COVER.joint_placements(m[None])[0]
-        c = COVER.centres(m[None])[0]  # (S, 3)
+        M = cover.joint_placements(m[None])[0]
+        c = cover.centres(m[None])[0]  # (S, 3)
         lever = np.zeros((dof, len(sj)))
         for j in range(dof):
             w, o = M[j + 1][:3, :3] @ al[j], M[j + 1][:3, 3]
@@ -64,7 +67,7 @@ def test_the_growth_bound_holds_in_a_joint_space_box():
         grow = h @ lever
         corners = m + h * rng.choice([-1.0, 1.0], (50, dof))
         Q = np.vstack([m + h * rng.uniform(-1, 1, (50, dof)), corners])
-        C = COVER.centres(Q)
+        C = cover.centres(Q)
         assert (np.linalg.norm(C - c, axis=2) <= grow + 1e-12).all()
         # relative: the bodies on joints a < b; in joint a's frame the later one moves by joints after a
         for a, b in ((1, 4), (2, 6), (3, 5)):
