@@ -155,3 +155,27 @@ def test_the_swept_test_refuses_chains_of_another_arm():
     assert got is not None and got.shape == (5,) and len(set(got.tolist())) == 1
     with pytest.raises(ValueError, match="local axes"):
         kernels.swept_unresolved(COVER.consts, cs.scene.consts, cs._pairs, cs._axes_local, np.zeros((3, 7)))
+
+
+def test_the_motion_checks_stop_asking_a_swept_test_that_proves_nothing(monkeypatch):
+    """Once the swept test has seen ``SWEPT_TRIAL`` configurations and proven under ``SWEPT_FLOOR`` of them
+    free, ``_all_free`` tests its chains one by one (the same verdicts); before that, and where it
+    proves enough, it asks it."""
+    ev = _evaluator()
+    p = ev.base_world(*(np.array(load_default_scene().target.position) + [-0.45, 0.0]))
+    ev.set_base(p)
+    home = ev.home(p)
+    Q = ev._segment_points(home, home + 0.3)
+    asked = []
+    real = type(ev.config_spheres).unresolved
+    monkeypatch.setattr(type(ev.config_spheres), "unresolved",
+                        lambda self, Q, stats=None: asked.append(len(Q)) or real(self, Q, stats))
+    saved = list(ev._swept_tally)
+    try:
+        ev._swept_tally[:] = [ev.SWEPT_TRIAL, 0]
+        verdict = ev._all_free(Q)
+        assert not asked
+        ev._swept_tally[:] = [ev.SWEPT_TRIAL, ev.SWEPT_TRIAL]
+        assert ev._all_free(Q) == verdict and asked == [len(Q)]
+    finally:
+        ev._swept_tally[:] = saved

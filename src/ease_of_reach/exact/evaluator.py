@@ -136,6 +136,7 @@ class CellEvaluator:
         self.memo = Memo({"home": self.HOMES_KEPT}, name="exact evaluator")
         self.opening = hand_opening(scene.arm.name)  # m, between the open finger tips
         self._bearing = 0.0
+        self._swept_tally = [0, 0]  # configurations given to the swept test, proven free by it
 
     # -- geometry ------------------------------------------------------------------------------------
     def set_base(self, p_base_world: np.ndarray) -> None:
@@ -342,11 +343,13 @@ class CellEvaluator:
         n = len(Q)
         if n == 0:
             return True
-        if n >= self.SWEPT_MIN and not approach:
+        if n >= self.SWEPT_MIN and not approach and self._swept_useful():
             # runs of them proven free at once by swept spheres: the rest tested one by one as before
             rest = self.config_spheres.unresolved(Q)
             if rest is not None:
                 Q = Q[rest]
+                self._swept_tally[0] += n
+                self._swept_tally[1] += n - len(Q)
                 n = len(Q)
                 if n == 0:
                     return True
@@ -370,6 +373,19 @@ class CellEvaluator:
                         return False
             start, size = start + size, size * 4
         return True
+
+    def _swept_useful(self) -> bool:
+        """Whether :meth:`_all_free` still gives chains to the swept test: not once it has seen
+        :attr:`SWEPT_TRIAL` configurations and proven fewer than :attr:`SWEPT_FLOOR` of them free (an arm
+        whose spheres flag every configuration, as the Panda's self pairs link 2–4, 3–5 and 5–7 do: the
+        swept runs would be work for nothing). Which configurations are tested one by one never
+        changes a verdict."""
+        seen, proven = self._swept_tally
+        return seen < self.SWEPT_TRIAL or proven >= self.SWEPT_FLOOR * seen
+
+    #: configurations the swept test is tried on before :meth:`_swept_useful` judges it, and the share
+    #: of them it must prove free to be kept
+    SWEPT_TRIAL, SWEPT_FLOOR = 20000, 0.05
 
     #: the fewest configurations :meth:`_all_free` gives the swept test
     #: (:meth:`~ease_of_reach.arm.spheres.ConfigSpheres.unresolved`) before testing them one by one
