@@ -24,7 +24,7 @@ import numpy as np
 import pinocchio as pin
 
 from .kernels import (Consts, config_spheres_hit, config_spheres_pairs, cover_centres, cover_consts, hull_verdicts,
-                      joint_placements_np, joint_axes_local, pairs_hit, scene_consts, scene_hit,
+                      joint_axes_local, joint_placements_np, pairs_hit, scene_consts, scene_hit,
                       swept_unresolved)
 
 if TYPE_CHECKING:  # annotations only (arm/model.py builds the checkers that use this module)
@@ -721,8 +721,8 @@ class ConfigSpheres:
         """(N,) bool: the configurations of the chain ``Q`` (N, dof), rad, in motion order (the check
         points of a segment, an approach's steps and the points between them), that the swept spheres
         do not prove collision-free, runs of them at once
-        (:func:`~ease_of_reach.arm.kernels.swept_unresolved`: a run's spheres grown by the sweep bound
-        over its joint-space box). Every configuration left False would be proven free by
+        (:func:`~ease_of_reach.arm.kernels.swept_unresolved`: a run's spheres grown by how far their
+        centres can move over its joint-space box). Every configuration left False would be proven free by
         :meth:`maybe_hit` too (the grown spheres contain its own, under every flag of the checker's
         rule: the target padded for every link), so its verdict is "free" either way; the True ones
         need the one-by-one test. None where the compiled pass does not apply (polytopes or voxels

@@ -338,8 +338,8 @@ class CellEvaluator:
         bisection order (the middle first, as OMPL's validator: a blocked motion is found blocked after
         fewer checks; the verdict does not depend on the order). The swept test is left out under the
         approach's rule: an approach ends at the target, where the padded target the spheres test meets
-        the fingers, so most runs are halved down to single configurations (measured: it cost the
-        approaches more than it saved)."""
+        the fingers, so most runs are halved down to the smallest (measured: it cost the approaches
+        more than it saved)."""
         n = len(Q)
         if n == 0:
             return True
