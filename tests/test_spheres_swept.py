@@ -179,3 +179,49 @@ def test_the_motion_checks_stop_asking_a_swept_test_that_proves_nothing(monkeypa
         assert ev._all_free(Q) == verdict and asked == [len(Q)]
     finally:
         ev._swept_tally[:] = saved
+
+
+def test_the_self_pairs_distance_tables_keep_coals_verdicts():
+    """The Panda's self pairs two joints apart, taken off the spheres' lists where their distance table
+    proves them apart (every table built at once here), leave coal's verdict on the rest of each list
+    what coal's verdict on the whole list is, under both target rules, on segments from the homes of
+    bases round the bottle; and they take most of the Panda's listed pairs off (its links 2–4 and 3–5
+    are listed in every configuration)."""
+    from ease_of_reach.exact import ExactOptions
+    from ease_of_reach.exact.empty import empty_scene_for
+    from ease_of_reach.exact.engine import evaluator_for
+
+    d = load_default_scene().to_dict()
+    d["arm"] = {"name": "panda"}
+    from ease_of_reach.scene import scene_from_dict
+
+    scene = empty_scene_for(scene_from_dict(d), 4, 0.1)
+    ev = evaluator_for(scene.to_dict(), ExactOptions().to_dict())
+    cs, ch = ev.config_spheres, ev.checker
+    cs.PAIR_TABLE_TRIAL, cs.PAIR_TABLE_SHARE = 0, 0.0
+    names = [g.name for g in ch.geom_model.geometryObjects]
+    tabled = {(names[ch.pairs[k][0]], names[ch.pairs[k][1]]) for k in cs._table_pairs}
+    assert {("panda_link2_0", "panda_link4_0"), ("panda_link3_0", "panda_link5_0")} <= tabled
+    rng = np.random.default_rng(4)
+    cx, cy = scene.target.position
+    before = after = 0
+    for t in range(4):
+        a = rng.uniform(-np.pi, np.pi)
+        p = ev.base_world(cx + 0.45 * np.cos(a), cy + 0.45 * np.sin(a))
+        ev.set_base(p)
+        home = ev.home(p)
+        if home is None:
+            continue
+        for _ in range(3):
+            Q = ev._segment_points(home, home + rng.normal(0, 0.7, len(home)))[::3]
+            for approach in (False, True):
+                h0, c0, i0 = cs.maybe_hit_pairs(Q, approach=approach)
+                h1, c1, i1 = cs.listed_pairs(Q, approach=approach)
+                assert np.array_equal(h0, h1) and (c1 <= c0).all()
+                for q, a0, a1, r0, r1 in zip(Q, c0, c1, i0, i1):
+                    assert set(r1[:a1].tolist()) <= set(r0[:a0].tolist())
+                    whole = a0 > 0 and ch.pairs_collide(q, r0[:a0].tolist(), approach=approach)
+                    assert (a1 > 0 and ch.pairs_collide(q, r1[:a1].tolist(), approach=approach)) == whole
+                before += int(c0.sum())
+                after += int(c1.sum())
+    assert before > 1000 and after < 0.6 * before

@@ -733,3 +733,126 @@ class ConfigSpheres:
         return swept_unresolved(self.cover.consts, self.scene.consts, self._pairs, self._axes_local, Q,
                                 leaf=self.SWEPT_LEAF, hit_leaf=self.SWEPT_HIT_LEAF, stats=stats)
 
+
+    #: the self pairs' distance tables (:meth:`listed_pairs`): the grid's cells on a turn of each of the
+    #: two joints and the margin (m) kept above the distance's bound; the flagged configurations seen
+    #: before the tables are chosen, and the share of them a pair must be listed in to get one (a
+    #: table costs ~0.06 s to build and pays only where it takes a pair off most lists: the Panda's
+    #: links 2–4, 3–5 and 5–7, listed in every configuration; not the JACO's, whose lists are the table's)
+    PAIR_TABLE_CELLS, PAIR_TABLE_MARGIN = 126, 1e-4
+    PAIR_TABLE_TRIAL, PAIR_TABLE_SHARE = 2000, 0.5
+
+    @functools.cached_property
+    def _table_pairs(self) -> dict:
+        """The self pairs a distance table can prove apart: ``{coal pair index: [q index a, bound (m),
+        listings seen, table or None]}``, for each self pair of the checker whose bodies hang on joints
+        two apart in a serial chain of revolute joints (their relative pose is then a function of the two
+        joints between them alone, q[a] and q[a + 1]); ``bound`` is how much their distance can change
+        between a configuration and its nearest grid point (half a cell times each joint's lever over
+        the later body's hull: its farthest vertex from the joint's origin)."""
+        ch = self.checker
+        model = ch.model
+        n_arm = ch.arm.collision_model.ngeoms
+        serial = model.nq == model.nv == model.njoints - 1 and all(
+            int(model.parents[k]) == k - 1 for k in range(1, model.njoints))
+        out: dict = {}
+        if not serial:
+            return out
+        half = math.pi / self.PAIR_TABLE_CELLS  # half a cell, rad
+        objs = ch.geom_model.geometryObjects
+        for k in range(ch.n_self_pairs):
+            i, j = ch.pairs[k]
+            if j >= n_arm:
+                continue
+            ja, jb = int(objs[i].parentJoint), int(objs[j].parentJoint)
+            if ja > jb:
+                ja, jb, j = jb, ja, i
+            if jb - ja != 2:
+                continue
+            P = objs[j].placement
+            V = hull_vertices(objs[j].geometry) @ P.rotation.T + P.translation
+            reach = float(np.linalg.norm(V, axis=1).max())  # from joint jb's origin
+            link = float(np.linalg.norm(model.jointPlacements[jb].translation))  # joint ja+1's origin to jb's
+            out[k] = [ja, half * (reach + link + reach) + 1e-9, 0, None]
+        self._table_seen = [0, False]  # flagged configurations seen, whether the tables are chosen
+        return out
+
+    def _pair_table(self, k: int) -> np.ndarray:
+        """(cells, cells) bool: where coal's distance of self pair ``k`` at the grid point (the two joints
+        at -π + i·2π/cells, the others at 0) exceeds its bound and :attr:`PAIR_TABLE_MARGIN`: there
+        every configuration whose two joints are nearest that point has the pair apart. ~4 µs a point."""
+        a, bound = self._table_pairs[k][:2]
+        ch = self.checker
+        gm = ch.geom_model
+        gd = pin.GeometryData(gm)
+        n = self.PAIR_TABLE_CELLS
+        grid = -math.pi + (2.0 * math.pi / n) * np.arange(n)
+        q = np.zeros(ch.model.nq)
+        data = ch.model.createData()
+        D = np.empty((n, n))
+        for u, qa in enumerate(grid):
+            for v, qb in enumerate(grid):
+                q[a], q[a + 1] = qa, qb
+                pin.updateGeometryPlacements(ch.model, data, gm, gd, q)
+                pin.computeDistance(gm, gd, k)
+                D[u, v] = gd.distanceResults[k].min_distance
+        return D > bound + self.PAIR_TABLE_MARGIN
+
+    def listed_pairs(self, Q: np.ndarray, ignore_target: bool = False, approach: bool = False
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """:meth:`maybe_hit_pairs`, with the self pairs a distance table proves apart taken off each
+        configuration's list (``count`` lowered; 0: nothing for coal to check, the configuration is
+        free). A self pair whose bodies hang on joints two apart has a relative pose that depends on
+        those two joints alone: coal's distance on a grid over them (:meth:`_pair_table`, built once the
+        spheres have flagged :attr:`PAIR_TABLE_TRIAL` configurations, for the pairs listed in
+        :attr:`PAIR_TABLE_SHARE` of them) less how much it can change to the nearest grid point proves
+        the pair apart wherever it stays positive, so coal would find it apart too: the verdicts stay
+        coal's. (The Panda's links 2–4 and 3–5, listed by the spheres in every configuration, are
+        4.7 cm or more apart.)"""
+        got = self.maybe_hit_pairs(Q, ignore_target, approach)
+        tables = self._table_pairs
+        if got is None or not tables:
+            return got
+        hit, count, ids = got
+        rows = np.flatnonzero(count > 0)
+        if not len(rows):
+            return got
+        sub = ids[rows]
+        valid = np.arange(ids.shape[1])[None, :] < count[rows, None]
+        seen = self._table_seen
+        if not seen[1]:  # still choosing: count each pair's listings
+            seen[0] += len(rows)
+            for k, entry in tables.items():
+                entry[2] += int(((sub == k) & valid).any(axis=1).sum())
+            if seen[0] < self.PAIR_TABLE_TRIAL:
+                return got
+            seen[1] = True
+            for k in [k for k, e in tables.items() if e[2] < self.PAIR_TABLE_SHARE * seen[0]]:
+                del tables[k]
+            for k, entry in tables.items():
+                entry[3] = self._pair_table(k)
+            if not tables:
+                return got
+        drop = np.zeros_like(valid)
+        n = self.PAIR_TABLE_CELLS
+        scale = n / (2.0 * math.pi)
+        for k, entry in tables.items():
+            m = (sub == k) & valid
+            rr = np.flatnonzero(m.any(axis=1))
+            if not len(rr):
+                continue
+            a = entry[0]
+            q = Q[rows[rr]]
+            u = np.rint((q[:, a] + math.pi) * scale).astype(np.int64) % n
+            v = np.rint((q[:, a + 1] + math.pi) * scale).astype(np.int64) % n
+            apart = entry[3][u, v]
+            drop[rr[apart]] |= m[rr[apart]]
+        if not drop.any():
+            return got
+        keep = valid & ~drop
+        order = np.argsort(~keep, axis=1, kind="stable")
+        ids = ids.copy()
+        count = count.copy()
+        ids[rows] = np.take_along_axis(sub, order, axis=1)
+        count[rows] = keep.sum(axis=1)
+        return hit, count, ids
