@@ -359,7 +359,7 @@ class CellEvaluator:
         while start < n:  # in chunks of growing size: a blocked motion stops early, spheres included
             chunk = order[start:start + size]
             Qc = Q[chunk]
-            flagged = self.config_spheres.listed_pairs(Qc, approach=approach)
+            flagged = self.config_spheres.maybe_hit_pairs(Qc, approach=approach)
             if flagged is None:
                 for q in Qc[self.config_spheres.maybe_hit(Qc)]:
                     if checker.in_collision(q, approach=approach):
