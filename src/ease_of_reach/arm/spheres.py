@@ -732,4 +732,3 @@ class ConfigSpheres:
             return None
         return swept_unresolved(self.cover.consts, self.scene.consts, self._pairs, self._axes_local, Q,
                                 leaf=self.SWEPT_LEAF, hit_leaf=self.SWEPT_HIT_LEAF, stats=stats)
-
