@@ -136,6 +136,7 @@ class CellEvaluator:
         self.memo = Memo({"home": self.HOMES_KEPT}, name="exact evaluator")
         self.opening = hand_opening(scene.arm.name)  # m, between the open finger tips
         self._bearing = 0.0
+        self._swept_tally = [0, 0]  # configurations given to the swept test, proven free by it
 
     # -- geometry ------------------------------------------------------------------------------------
     def set_base(self, p_base_world: np.ndarray) -> None:
@@ -329,14 +330,29 @@ class CellEvaluator:
         return a + t[:, None] * d
 
     def _all_free(self, Q: np.ndarray, approach: bool = False) -> bool:
-        """No configuration of ``Q`` (the states along a motion, in order) collides: those the spheres
-        cannot prove free go to coal (the verdict is coal's:
-        :class:`~ease_of_reach.arm.spheres.ConfigSpheres`), in bisection order (the middle first, as
-        OMPL's validator: a blocked motion is found blocked after fewer checks; the verdict does not
-        depend on the order)."""
+        """No configuration of ``Q`` (the states along a motion, in order) collides: first the swept
+        spheres prove runs of consecutive configurations free at once
+        (:meth:`~ease_of_reach.arm.spheres.ConfigSpheres.unresolved`; each configuration they prove
+        free its own spheres prove free too); those left, one by one, the spheres and then coal on what
+        they cannot prove (the verdict is coal's: :class:`~ease_of_reach.arm.spheres.ConfigSpheres`), in
+        bisection order (the middle first, as OMPL's validator: a blocked motion is found blocked after
+        fewer checks; the verdict does not depend on the order). The swept test is left out under the
+        approach's rule: an approach ends at the target, where the padded target the spheres test meets
+        the fingers, so most runs are halved down to the smallest (measured: it cost the approaches
+        more than it saved)."""
         n = len(Q)
         if n == 0:
             return True
+        if n >= self.SWEPT_MIN and not approach and self._swept_useful():
+            # runs of them proven free at once by swept spheres: the rest tested one by one as before
+            rest = self.config_spheres.unresolved(Q)
+            if rest is not None:
+                Q = Q[rest]
+                self._swept_tally[0] += n
+                self._swept_tally[1] += n - len(Q)
+                n = len(Q)
+                if n == 0:
+                    return True
         order = bisection_order(n)
         start, size = 0, 8
         checker = self.checker
@@ -357,6 +373,23 @@ class CellEvaluator:
                         return False
             start, size = start + size, size * 4
         return True
+
+    def _swept_useful(self) -> bool:
+        """Whether :meth:`_all_free` still gives chains to the swept test: not once it has seen
+        :attr:`SWEPT_TRIAL` configurations and proven fewer than :attr:`SWEPT_FLOOR` of them free (an arm
+        whose spheres flag every configuration, as the Panda's self pairs link 2–4, 3–5 and 5–7 do: the
+        swept runs would be work for nothing). Which configurations are tested one by one never
+        changes a verdict."""
+        seen, proven = self._swept_tally
+        return seen < self.SWEPT_TRIAL or proven >= self.SWEPT_FLOOR * seen
+
+    #: configurations the swept test is tried on before :meth:`_swept_useful` judges it, and the share
+    #: of them it must prove free to be kept
+    SWEPT_TRIAL, SWEPT_FLOOR = 20000, 0.05
+
+    #: the fewest configurations :meth:`_all_free` gives the swept test
+    #: (:meth:`~ease_of_reach.arm.spheres.ConfigSpheres.unresolved`) before testing them one by one
+    SWEPT_MIN = 4
 
     def segment_free(self, a: np.ndarray, b: np.ndarray, approach: bool = False) -> bool:
         """The straight joint-space segment a → b (ends excluded) is collision-free every ``max_joint_step``
