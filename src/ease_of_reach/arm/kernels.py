@@ -28,6 +28,13 @@ configuration, most of it temporaries and call overhead; compiled, a fraction of
   spheres (only the groups that may touch) and its hulls' bounds, a grasp left at its first sure
   collision; the configurations it leaves undecided go to coal. The verdicts of the three tests above
   one after the other, without the work whose result is known (``tests/test_body.py`` checks both).
+* :func:`joint_placements` — the joint placements of configurations, as the body pass computes them,
+  for the cached grasps (computed once, read by :func:`body_codes`).
+* :func:`swept_unresolved` — the swept test of a chain of check points along a motion (the straight
+  segments and the planner's edges, :meth:`~ease_of_reach.arm.spheres.ConfigSpheres.unresolved`): runs
+  of consecutive points whose grown spheres (each by the joints' half-widths times its distance from
+  their axes) prove them free, so only the others are tested one by one; an older library without the
+  symbol skips it (the same verdicts).
 * :func:`directional_count` — the per-direction estimate's count of directions at many bases
   (:meth:`~ease_of_reach.blocking.directional.DirectionalModel.ers_at`; its NumPy code is the twin).
   Unlike the sphere tests it is an answer: the two agree to ~1e-15 (the order of a product and the
