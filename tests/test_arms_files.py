@@ -375,7 +375,7 @@ def test_an_arm_with_no_model_is_trained_for_once_on_first_use(user_arm, cache, 
         assert code == 0, err
         assert ("training one once" in err) == (k == 0)
         assert json.loads((tmp_path / f"p{k}" / "place.json").read_text())["feasible"] is True
-    assert calls == [("dataset", training.AUTO_SAMPLES), ("train", True)]
+    assert calls == [("dataset", training.AUTO_SAMPLES), ("train", "lazy")]
     assert kept.is_file()
 
 
