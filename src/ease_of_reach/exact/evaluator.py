@@ -71,6 +71,11 @@ class CellTask(NamedTuple):
     cached: list[GraspRecord] | None
 
 
+#: Per arm identity: [configurations given to the swept test, proven free by it] in this process
+#: (:meth:`CellEvaluator._swept_useful`; one entry an arm loaded, two ints each).
+_SWEPT_TALLIES: dict[str, list[int]] = {}
+
+
 def _listed_collide(checker: CollisionChecker, q: np.ndarray, count: int, ids: np.ndarray,
                     approach: bool = False) -> bool:
     """Coal's verdict on ``q`` given the sphere prefilter's list for it
@@ -136,7 +141,10 @@ class CellEvaluator:
         self.memo = Memo({"home": self.HOMES_KEPT}, name="exact evaluator")
         self.opening = hand_opening(scene.arm.name)  # m, between the open finger tips
         self._bearing = 0.0
-        self._swept_tally = [0, 0]  # configurations given to the swept test, proven free by it
+        # configurations given to the swept test and proven free by it, per arm and process: an evaluator
+        # of the next stage or fine-map round (a new one on the same worker) does not try it again
+        self._swept_tally = _SWEPT_TALLIES.setdefault(getattr(getattr(self.arm, "arm", None), "identity_sha256", None)
+                                                      or str(id(self.arm)), [0, 0])
 
     # -- geometry ------------------------------------------------------------------------------------
     def set_base(self, p_base_world: np.ndarray) -> None:
@@ -375,8 +383,8 @@ class CellEvaluator:
         return True
 
     def _swept_useful(self) -> bool:
-        """Whether :meth:`_all_free` still gives chains to the swept test: not once it has seen
-        :attr:`SWEPT_TRIAL` configurations and proven fewer than :attr:`SWEPT_FLOOR` of them free (an arm
+        """Whether :meth:`_all_free` still gives chains to the swept test: not once this process has seen
+        :attr:`SWEPT_TRIAL` configurations of the arm and proven fewer than :attr:`SWEPT_FLOOR` of them free (an arm
         whose spheres flag every configuration, as the Panda's self pairs link 2–4, 3–5 and 5–7 do: the
         swept runs would be work for nothing). Which configurations are tested one by one never
         changes a verdict."""
