@@ -182,3 +182,27 @@ def test_a_script_without_a_main_guard_is_told_why_its_workers_died(tmp_path):
     assert 'if __name__ == "__main__":' in r.stderr
     r = subprocess.run([sys.executable, str(guarded)], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0 and r.stdout.strip() == "True", r.stderr
+
+
+def test_no_progress_turns_every_bar_off_for_the_command(monkeypatch, tmp_path):
+    """``--no-progress`` of ``ers place`` and ``ers estimate`` (and of every command that has it): no
+    :class:`Progress` bar of the process is drawn while the command runs (a first use's training, a new
+    target's maps, the fine map's rounds), and the switch is back on after it."""
+    from ease_of_reach import cli
+    from ease_of_reach.exact import executor
+    from ease_of_reach.exact.executor import Progress, bars_drawn
+
+    with bars_drawn(False):
+        bar = Progress("x").bar(3)
+        assert bar.disable
+        bar.close()
+    bar = Progress("x").bar(3)
+    assert not bar.disable
+    bar.close()
+    seen = []
+    for name in ("_cmd_place", "_cmd_estimate"):
+        monkeypatch.setattr(cli, name, lambda args: seen.append(executor._BARS[0]) or 0)
+    for cmd in ("place", "estimate"):
+        assert cli.main([cmd, "default", "--out", str(tmp_path / cmd), "--no-progress"]) == 0
+        assert cli.main([cmd, "default", "--out", str(tmp_path / cmd)]) == 0
+    assert seen == [False, True, False, True] and executor._BARS[0] is True

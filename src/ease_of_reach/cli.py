@@ -201,6 +201,7 @@ def _add_estimate(sub) -> None:
     _arm(e)
     _model(e)
     _grid_overrides(e)
+    _no_progress(e)
     e.set_defaults(func=_cmd_estimate)
 
 
@@ -230,6 +231,7 @@ def _add_place(sub) -> None:
     pl.add_argument("--distance-weight", type=_nonnegative_float, default=None, metavar="ERS_PER_M",
                     help="a scene with wheelchair.start: trade ERS against the drive (ERS per metre of drive cost, "
                          "turns included); default: the best ERS among reachable poses, the shortest drive among equals")
+    _no_progress(pl)
     pl.set_defaults(func=_cmd_place)
 
 
@@ -1078,7 +1080,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     previous = _catch_sigterm()
     try:
         _remove_stale_out_temps(getattr(args, "out", None))
-        with warnings.catch_warnings():
+        from .exact.executor import bars_drawn
+
+        # --no-progress: no bar anywhere in the command (a first use's training, a new target's maps)
+        with warnings.catch_warnings(), bars_drawn(not getattr(args, "no_progress", False)):
             warnings.showwarning = _one_line_warning  # e.g. a large point cloud downsampled
             return args.func(args)
     except ErsError as exc:

@@ -62,6 +62,21 @@ class Work:
         return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:20]
 
 
+#: Whether :meth:`Progress.bar` draws (``--no-progress`` of ``ers place`` and ``ers estimate`` turns it
+#: off for the command: :func:`bars_drawn`); the lines saying what runs stay.
+_BARS = [True]
+
+
+@contextlib.contextmanager
+def bars_drawn(on: bool) -> Iterator[None]:
+    """Within the block, every :class:`Progress` bar of this process is drawn (``on``) or not."""
+    before, _BARS[0] = _BARS[0], bool(on)
+    try:
+        yield
+    finally:
+        _BARS[0] = before
+
+
 @dataclass(frozen=True)
 class Progress:
     """A progress bar on stderr: label, unit, total (default: the number of tasks) and first count."""
@@ -79,7 +94,7 @@ class Progress:
 
         return tqdm(total=n_tasks if self.total is None else self.total, initial=self.initial, desc=self.desc,
                     unit=self.unit, file=sys.stderr, dynamic_ncols=True, leave=self.leave,
-                    smoothing=self.smoothing)
+                    smoothing=self.smoothing, disable=not _BARS[0])
 
 
 #: In a worker (per thread): {token: (state, close)} of the works it ran last, oldest first.
