@@ -16,7 +16,7 @@ from ease_of_reach.scene import load_default_scene
 ARM = load_arm()
 COVER = SphereCover.from_arm(ARM)
 
-needs_kernels = pytest.mark.skipif(kernels._swept_symbol() is None, reason="the compiled swept test is not built")
+needs_kernels = pytest.mark.skipif(not kernels.COMPILED, reason="the compiled kernels are not built")
 
 
 def _evaluator():

@@ -33,8 +33,7 @@ configuration, most of it temporaries and call overhead; compiled, a fraction of
 * :func:`swept_unresolved` — the swept test of a chain of check points along a motion (the straight
   segments and the planner's edges, :meth:`~ease_of_reach.arm.spheres.ConfigSpheres.unresolved`): runs
   of consecutive points whose grown spheres (each by the joints' half-widths times its distance from
-  their axes) prove them free, so only the others are tested one by one; an older library without the
-  symbol skips it (the same verdicts).
+  their axes) prove them free, so only the others are tested one by one.
 * :func:`directional_count` — the per-direction estimate's count of directions at many bases
   (:meth:`~ease_of_reach.blocking.directional.DirectionalModel.ers_at`; its NumPy code is the twin).
   Unlike the sphere tests it is an answer: the two agree to ~1e-15 (the order of a product and the
@@ -128,6 +127,9 @@ def _declare(lib):
     lib.ers_joint_placements.restype = None
     lib.ers_gjk_code.argtypes = [P, P, P, P, P, P, I, D, D]
     lib.ers_gjk_code.restype = ctypes.c_int64
+    lib.ers_swept_unresolved.argtypes = [P, I, I, P, P, P, P, P, I, P, P, I, P, P, P, P, P, P, I, P, P, P, P, I, P,
+                                         I, I, I, D, P, P]
+    lib.ers_swept_unresolved.restype = None
     return lib
 
 
@@ -202,6 +204,13 @@ def spheres_hit_primitives_np(C, r, bR, bp, bh, bmask, cp, crad, chalf, cmask) -
 
 def _f(a) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.float64)
+
+
+def _fits(cover: "Consts") -> bool:
+    """Whether the compiled kernels take sphere cover ``cover``: loaded, and within their fixed sizes (at
+    most 63 joints, 256 sphere groups, 1024 spheres)."""
+    axes, _, _, sjoint, _, _, groups, _ = cover.arrays
+    return _LIB is not None and len(axes) + 1 <= 64 and len(groups) <= 256 and len(sjoint) <= 1024
 
 
 def _ptr(a: np.ndarray) -> int:
@@ -332,7 +341,7 @@ def config_spheres_hit(cover: Consts, scene: Consts, pairs: Consts | None, q, r:
     :class:`~ease_of_reach.arm.spheres.SweptSpheres`). None without the compiled kernels or beyond
     their sizes (the caller then takes the two-pass way)."""
     axes, _, _, sjoint, _, _, groups, _ = cover.arrays
-    if _LIB is None or len(axes) + 1 > 64 or len(groups) > 256 or len(sjoint) > 1024:
+    if not _fits(cover):
         return None
     q = _f(np.atleast_2d(q))
     hit = np.zeros(q.shape[0], dtype=np.uint8)
@@ -363,7 +372,7 @@ def config_spheres_pairs(cover: Consts, scene: Consts, pairs: Consts, q, slot_pa
     ``(B + e)·G + g``, self pair ``p`` at ``(B + C)·G + p``; ``slot_pair`` (K,) maps each to its coal
     pair, -1 where coal checks none (it is then free). None without the compiled kernels."""
     axes, _, _, sjoint, _, _, groups, _ = cover.arrays
-    if _LIB is None or len(axes) + 1 > 64 or len(groups) > 256 or len(sjoint) > 1024:
+    if not _fits(cover):
         return None
     q = _f(np.atleast_2d(q))
     n = q.shape[0]
@@ -563,7 +572,7 @@ def body_codes(cover: Consts, bounds: Consts, scene: Consts, q: np.ndarray, rows
     1, 3, 4)) or None: read instead of computed (the same numbers). None without the compiled kernels (the
     caller runs the three)."""
     axes, points, oMi0, sjoint, scentre, radius, groups, dref = cover.arrays
-    if _LIB is None or len(axes) + 1 > 64 or len(groups) > 256 or len(sjoint) > 1024 or len(bounds.arrays[0]) > 64:
+    if not _fits(cover) or len(bounds.arrays[0]) > 64:
         return None
     rows = np.ascontiguousarray(rows, dtype=np.int64)
     owner = np.ascontiguousarray(owner, dtype=np.int64)
@@ -659,17 +668,6 @@ def sphere_boxes(C: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray] 
 
 
 
-def _swept_symbol():
-    """The compiled ``ers_swept_unresolved``, its arguments declared, or None (no kernels, or a library
-    built before it: then :func:`swept_unresolved` declines and the callers test every configuration)."""
-    f = getattr(_LIB, "ers_swept_unresolved", None) if _LIB is not None else None
-    if f is not None and f.argtypes is None:
-        P, I, D = ctypes.c_void_p, ctypes.c_int64, ctypes.c_double
-        f.argtypes = [P, I, I, P, P, P, P, P, I, P, P, I, P, P, P, P, P, P, I, P, P, P, P, I, P, I, I, I, D, P, P]
-        f.restype = None
-    return f
-
-
 def joint_axes_local(axes, oMi0) -> np.ndarray:
     """(dof, 3) each joint's axis in its own frame: ``axes`` (dof, 3), in the base frame at q = 0,
     turned by the joint's placement there (``oMi0[j + 1]``'s rotation transposed), for
@@ -691,11 +689,10 @@ def swept_unresolved(cover: Consts, scene: Consts, pairs: Consts, aloc: Consts, 
     ``pairs`` (:func:`config_spheres_hit` with ``pairs`` would say False of it); the True ones need
     that test. ``aloc``: a :class:`Consts` of :func:`joint_axes_local`. ``margin`` (m): added to every
     grown radius, for the rounding. ``stats`` (2,) int64: adds the runs tested and the configurations
-    marked. None without the compiled function (then every configuration needs the test)."""
-    f = _swept_symbol()
-    axes, _, _, sjoint, _, _, groups, _ = cover.arrays
-    if f is None or len(axes) + 1 > 64 or len(groups) > 256 or len(sjoint) > 1024:
+    marked. None without the compiled kernels (then every configuration needs the test)."""
+    if not _fits(cover):
         return None
+    sjoint, groups = cover.arrays[3], cover.arrays[6]
     q = _f(np.atleast_2d(q))
     n = q.shape[0]
     (al,) = aloc.arrays
@@ -705,9 +702,10 @@ def swept_unresolved(cover: Consts, scene: Consts, pairs: Consts, aloc: Consts, 
     st = np.zeros(2, dtype=np.int64)
     pa, pp, po, pj, pc, pr, pg, pd = cover.ptrs
     bR, bp, bh, bm, cp, crad, chalf, cm = scene.ptrs
-    f(_ptr(q), n, q.shape[1], pa, pp, po, pj, pc, len(sjoint), pr, pg, len(groups), pd, aloc.ptrs[0],
-      bR, bp, bh, bm, len(scene.arrays[1]), cp, crad, chalf, cm, len(scene.arrays[4]),
-      pairs.ptrs[0], len(pairs.arrays[0]), int(leaf), int(hit_leaf), float(margin), _ptr(out), _ptr(st))
+    _LIB.ers_swept_unresolved(_ptr(q), n, q.shape[1], pa, pp, po, pj, pc, len(sjoint), pr, pg, len(groups), pd,
+                              aloc.ptrs[0], bR, bp, bh, bm, len(scene.arrays[1]), cp, crad, chalf, cm,
+                              len(scene.arrays[4]), pairs.ptrs[0], len(pairs.arrays[0]), int(leaf), int(hit_leaf),
+                              float(margin), _ptr(out), _ptr(st))
     if stats is not None:
         stats += st
     return out.view(bool)
