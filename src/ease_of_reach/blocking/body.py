@@ -466,8 +466,7 @@ class _Alternatives:
 
     def rows(self, grasps: np.ndarray) -> np.ndarray:
         """The configurations' indices of ``grasps`` (in order)."""
-        n = self.count[grasps]
-        return np.repeat(self.start[grasps] - np.concatenate([[0], np.cumsum(n)[:-1]]), n) + np.arange(n.sum())
+        return _runs(self.start[grasps], self.count[grasps])
 
     def centres(self, grasps: np.ndarray) -> np.ndarray:
         """(M, S, 3) the configurations' sphere centres (cup-relative x, y, z above the table top, m),
