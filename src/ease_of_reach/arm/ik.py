@@ -226,13 +226,14 @@ class ArmIK:
         self.reach_centre = c[0]
         #: An upper bound (m) on |EE origin - reach_centre| over all q (see :func:`_axis_chain`).
         self.reach_radius = float(np.linalg.norm(np.diff(np.vstack([c, ee0]), axis=0), axis=1).sum())
-        # A point of the last axis, in the end effector's frame (no joint moves it there), its bound from
-        # a point of axis 1 and that point (m): a pose that puts it farther has no solution at any q,
-        # so a searched last joint need not be swept there (:meth:`_reachable`).
-        c_last = _axis_chain(self.points, self.axes, None)
-        self._last_point_ee = np.linalg.solve(self.base_T_ee0, np.r_[c_last[-1], 1.0])
-        self._last_centre = c_last[0]
-        self._last_reach = float(np.linalg.norm(np.diff(c_last, axis=0), axis=1).sum()) + 1e-6
+        if redundancy is not None:
+            # A point of the last axis, in the end effector's frame (no joint moves it there), its bound
+            # from a point of axis 1 and that point (m): a pose that puts it farther has no solution at
+            # any q, so the searched joint need not be swept there (:meth:`_reachable`).
+            c_last = _axis_chain(self.points, self.axes, None)
+            self._last_point_ee = np.linalg.solve(self.base_T_ee0, np.r_[c_last[-1], 1.0])
+            self._last_centre = c_last[0]
+            self._last_reach = float(np.linalg.norm(np.diff(c_last, axis=0), axis=1).sum()) + 1e-6
 
     @staticmethod
     def _branch_of_row(family: str) -> np.ndarray:
@@ -429,7 +430,8 @@ class ArmIK:
 
     def _reachable(self, T: np.ndarray) -> np.ndarray:
         """(n,) bool: whether poses ``T`` (n, 4, 4) may have a solution: False only where the last axis's
-        point (:attr:`_last_point_ee`) is beyond its bound from axis 1, where no q reaches the pose."""
+        point (:attr:`_last_point_ee`) is beyond its bound from axis 1, where no q reaches the pose (an IK
+        with a searched joint only)."""
         p = T[:, :3, :] @ self._last_point_ee
         return np.linalg.norm(p - self._last_centre, axis=1) <= self._last_reach
 
