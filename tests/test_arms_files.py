@@ -290,7 +290,7 @@ def test_a_verified_cdgt_above_the_grids_empty_max_is_a_warning_naming_the_grid(
     err = capsys.readouterr().err.strip()
     assert err.startswith("ers: warning: s.yaml: grid.cells, grid.spacing: the exact check finds CDGT 13 at the "
                           "chosen base, more than the 0 of the empty scene on the grid")
-    assert "the 3 x 3 cells 0.05 m apart, 0.05 m from the target" in err and len(err.splitlines()) == 1
+    assert "the 3 x 3 cells 0.05 m apart reach 0.05 m from the target, not every base" in err and len(err.splitlines()) == 1
     _warn_grid_below_verify("s.yaml", scene, [{"index": 0, "cdgt": 3, "cdgt_max_empty": 4},
                                               {"index": 1, "cdgt": 9, "cdgt_max_empty": 7}])  # several targets
     err = capsys.readouterr().err.strip().splitlines()
@@ -305,9 +305,9 @@ def test_an_estimate_on_a_grid_no_base_of_which_reaches_is_a_warning_naming_the_
     assert main(["estimate", "default", "--cells", "3", "--spacing", "0.02", "--out", str(tmp_path / "e")]) == 0
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].endswith(
-        "default.yaml: grid.cells, grid.spacing: from no base of the 3 x 3 cells 0.02 m apart (0.02 m from the "
-        "target) does the arm reach the target, even with nothing on the table: every ERS_est is 0; a wider grid, "
-        "or another arm.base_height")
+        "default.yaml: grid.cells, grid.spacing, arm.base_height: from no base of the grid does the arm reach the "
+        "target, even with nothing on the table: every ERS_est is 0 (the 3 x 3 cells 0.02 m apart reach 0.02 m "
+        "from the target); a wider grid, or another arm.base_height")
     assert main(["estimate", "default", "--cells", "4", "--out", str(tmp_path / "f")]) == 0
     assert "from no base" not in capsys.readouterr().err
 

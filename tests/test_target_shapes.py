@@ -140,8 +140,8 @@ def test_cli_names_the_scene_file_when_no_base_reaches_the_target(tmp_path, caps
     assert err[-1].startswith(f"ers: error: {f}: arm.base_height: from no base") and not (tmp_path / "e").exists()
     assert main(["exact", str(f), "--cells", "3", "--out", str(tmp_path / "x"), "--workers", "1", "--no-progress"]) == 0
     err = capsys.readouterr().err
-    assert "arm.base_height: from no base of the grid does the arm reach" in err
-    assert "(grid.cells, grid.spacing: the 3 x 3 cells 0.1 m apart reach 0.10 m from the target;" in err
+    assert "grid.cells, grid.spacing, arm.base_height: from no base of the grid does the arm reach" in err
+    assert "every ERS is 0 (the 3 x 3 cells 0.1 m apart reach 0.10 m from the target); a wider grid" in err
 
 
 def test_a_box_the_top_grasp_can_hold_is_not_refused():

@@ -651,11 +651,7 @@ def _cmd_exact(args: argparse.Namespace) -> int:
         cache_dir=args.cache_dir,
     )
     if result.map.cdgt_max_empty == 0:
-        n, sp = scene.grid.cells, scene.grid.spacing
-        print(f"{PROG}: warning: {_source(args.scene)}: arm.base_height: from no base of the grid does the arm reach "
-              f"the target, even with nothing on the table: every ERS is 0 (grid.cells, grid.spacing: the {n} x {n} "
-              f"cells {sp:g} m apart reach {(n - 1) * sp / 2:.2f} m from the target; a wider grid, or another "
-              "arm.base_height)", file=sys.stderr)
+        _warn_no_base(_source(args.scene), scene, "ERS")
     _warn_ring_cut(_source(args.scene), scene, result.empty_cdgt)
     paths = _write_outputs(args.out, result, scene)
     print(_summary(result, paths))
@@ -684,13 +680,26 @@ def _warn_ring_cut(source: str, scene, empty_cdgt, what: str = "empty-scene CDGT
         return
     arm = get_arm(scene.arm.name)
     reach = arm.horizontal_reach(float(grasp_point(scene)[2]) - scene.base_height)
-    sp, n = scene.grid.spacing, scene.grid.cells
-    need = int(np.ceil(2 * reach / sp - 1e-9)) + 1
+    need = int(np.ceil(2 * reach / scene.grid.spacing - 1e-9)) + 1
     print(f"{PROG}: warning: {source}: grid.cells, grid.spacing: the arm {arm.name!r} reaches the target from the "
-          f"grid's edge ({what} up to {fmt.format(edge.max())} there, of {fmt.format(c.max())}): the {n} x {n} cells "
-          f"{sp:g} m apart reach {(n - 1) * sp / 2:.2f} m from the target, the arm up to {reach:.2f} m; its ring of "
-          f"bases is cut off (grid.cells {need} at this spacing covers it{f': --cells {need}' if option else ''})",
-          file=sys.stderr)
+          f"grid's edge ({what} up to {fmt.format(edge.max())} there, of {fmt.format(c.max())}): {_grid_reach(scene)}, "
+          f"the arm up to {reach:.2f} m; its ring of bases is cut off (grid.cells {need} at this spacing covers "
+          f"it{f': --cells {need}' if option else ''})", file=sys.stderr)
+
+
+def _grid_reach(scene) -> str:
+    """How far the scene's grid of bases reaches, in the words every grid warning uses: "the N x N cells S m
+    apart reach R m from the target" (R: the centre-to-edge-cell distance along x or y, m)."""
+    n, sp = scene.grid.cells, scene.grid.spacing
+    return f"the {n} x {n} cells {sp:g} m apart reach {(n - 1) * sp / 2:.2f} m from the target"
+
+
+def _warn_no_base(source: str, scene, what: str) -> None:
+    """The ``warning:`` line of a map (``what``: "ERS" or "ERS_est") that is 0 everywhere because no base of
+    the grid reaches the target, even with nothing on the table."""
+    print(f"{PROG}: warning: {source}: grid.cells, grid.spacing, arm.base_height: from no base of the grid does the "
+          f"arm reach the target, even with nothing on the table: every {what} is 0 ({_grid_reach(scene)}); a wider "
+          "grid, or another arm.base_height", file=sys.stderr)
 
 
 def _warn_grid_below_verify(source: str, scene, checks: list[dict]) -> None:
@@ -698,15 +707,13 @@ def _warn_grid_below_verify(source: str, scene, checks: list[dict]) -> None:
     base exceeds the largest CDGT of the scene grid's empty map, the ERS's denominator: the placement
     searched bases the grid does not cover (the arm grasps better from outside it), so that ERS is not
     the paper's (it would be above 1, or 0 where no base of the grid reaches)."""
-    sp, n = scene.grid.spacing, scene.grid.cells
     for c in checks:
         if c["cdgt"] > c["cdgt_max_empty"]:
             what = "" if c.get("index") is None else f"target {c['index']}: "
             print(f"{PROG}: warning: {source}: grid.cells, grid.spacing: {what}the exact check finds CDGT {c['cdgt']} "
                   f"at the chosen base, more than the {c['cdgt_max_empty']} of the empty scene on the grid (the ERS's "
-                  f"denominator): the {n} x {n} cells {sp:g} m apart, {(n - 1) * sp / 2:.2f} m from the target, do not "
-                  "cover the bases the arm reaches it from, so the ERS printed is not the paper's; widen the grid "
-                  "(grid.cells, grid.spacing)", file=sys.stderr)
+                  f"denominator): {_grid_reach(scene)}, not every base the arm reaches it from, so the ERS printed "
+                  "is not the paper's; widen the grid", file=sys.stderr)
 
 
 def _cmd_dataset(args: argparse.Namespace) -> int:
@@ -812,10 +819,7 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
     _warn_ring_cut(_source(args.scene), scene, m.ers, "ERS_est", "{:.2f}")
     # every ERS_est 0, and not for the obstacles (the empty scene's too): no base of the grid reaches the target
     if float(m.ers.max()) == 0.0 and (not scene.obstacles or float(estimate(scene.empty(), model).ers.max()) == 0.0):
-        n, sp = scene.grid.cells, scene.grid.spacing
-        print(f"{PROG}: warning: {_source(args.scene)}: grid.cells, grid.spacing: from no base of the {n} x {n} cells "
-              f"{sp:g} m apart ({(n - 1) * sp / 2:.2f} m from the target) does the arm reach the target, even with "
-              "nothing on the table: every ERS_est is 0; a wider grid, or another arm.base_height", file=sys.stderr)
+        _warn_no_base(_source(args.scene), scene, "ERS_est")
     args.out.mkdir(parents=True, exist_ok=True)
     m.save(args.out / "map.json")
     plot_heatmap(m, scene, args.out / "heatmap.png")
