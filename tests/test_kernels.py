@@ -33,3 +33,29 @@ def test_joint_placements_are_those_of_the_product_of_exponentials():
     got = kernels.joint_placements(cover.consts, q)
     assert got.shape == (25, len(cover.axes) + 1, 3, 4)
     np.testing.assert_allclose(got, cover.joint_placements(q)[:, :, :3, :], atol=1e-12)
+
+
+def test_the_compiled_fk_is_the_numpy_product_of_exponentials(monkeypatch):
+    """``ArmIK.fk`` through the kernels (``kernels.chain_ends``) gives the NumPy product's end poses, to
+    rounding, for each shipped analytical arm; and pinocchio's, so neither drifted from the model."""
+    import numpy as np
+    import pinocchio as pin
+
+    from ease_of_reach.arm import kernels
+    from ease_of_reach.arm.model import shared_arm
+
+    if not kernels.COMPILED:
+        pytest.skip("no compiled kernels")
+    for name in ("jaco", "panda", "ur5"):
+        ik = shared_arm(name).arm.ik()
+        q = np.random.default_rng(1).uniform(-3.0, 3.0, (200, ik.dof))
+        fast = ik.fk(q)
+        with monkeypatch.context() as m:
+            m.setattr(kernels, "_LIB", None)
+            slow = ik.fk(q)
+        assert fast.shape == slow.shape == (200, 4, 4)
+        assert np.abs(fast - slow).max() < 1e-12, name
+        data = ik.model.createData()
+        for k in (0, 57, 199):
+            pin.framesForwardKinematics(ik.model, data, q[k])
+            assert np.allclose(fast[k], data.oMf[ik.ee_frame_id].homogeneous, atol=1e-9), name

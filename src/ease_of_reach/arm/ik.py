@@ -243,8 +243,18 @@ class ArmIK:
 
     # -- forward kinematics (vectorised product of exponentials), for verification ------------------
     def fk(self, q: np.ndarray) -> np.ndarray:
-        """``base_T_ee`` for configurations ``q`` (n, dof) -> (n, 4, 4)."""
+        """``base_T_ee`` for configurations ``q`` (n, dof) rad -> (n, 4, 4), m: compiled where the kernels
+        are (:func:`~ease_of_reach.arm.kernels.chain_ends`, a fifth of the IK's time in NumPy), else the
+        same product in NumPy (equal to rounding)."""
+        from .kernels import chain_consts, chain_ends
+
         q = np.atleast_2d(q)
+        chain = getattr(self, "_chain", None)
+        if chain is None:
+            chain = self._chain = chain_consts(self.axes, self.points, self.base_T_ee0)
+        out = chain_ends(chain, q)
+        if out is not None:
+            return out
         n = q.shape[0]
         T = np.broadcast_to(np.eye(4), (n, 4, 4)).copy()
         for j in range(self.dof):

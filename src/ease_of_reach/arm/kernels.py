@@ -629,6 +629,33 @@ def joint_placements(cover: Consts, q: np.ndarray) -> np.ndarray | None:
     return out
 
 
+def chain_consts(axes, points, base_T_end0) -> Consts:
+    """The constants of :func:`chain_ends` for a chain of revolute joints: (dof, 3) axes and (dof, 3)
+    points on them in the base frame at q = 0, and the end frame's pose ``base_T_end0`` (4, 4) at q = 0."""
+    dof = len(axes)
+    oMi = np.broadcast_to(np.eye(4), (dof + 1, 4, 4)).copy()
+    oMi[dof] = base_T_end0
+    return Consts((axes, np.float64), (points, np.float64), (oMi, np.float64))
+
+
+def chain_ends(chain: Consts, q: np.ndarray) -> np.ndarray | None:
+    """(N, 4, 4) ``base_T_end`` of configurations ``q`` (N, dof), rad, by the product of exponentials of
+    :func:`joint_placements` (the kernels' arithmetic), for ``chain`` (:func:`chain_consts`); None
+    without the compiled kernels (the caller's NumPy product runs)."""
+    axes, points, oMi = chain.arrays
+    dof = len(axes)
+    if _LIB is None or dof + 1 > 64:
+        return None
+    q = _f(np.atleast_2d(q))
+    M = np.empty((q.shape[0], dof + 1, 3, 4))
+    pa, pp, po = chain.ptrs
+    _LIB.ers_joint_placements(_ptr(q), q.shape[0], q.shape[1], pa, pp, po, _ptr(M))
+    out = np.zeros((q.shape[0], 4, 4))
+    out[:, :3] = M[:, dof]
+    out[:, 3, 3] = 1.0
+    return out
+
+
 def _hit_ptr(a, n: int):
     """The address of :func:`body_codes`' ``hit_hulls`` (a writable (n,) int64 array)."""
     if not (isinstance(a, np.ndarray) and a.dtype == np.int64 and a.flags.c_contiguous and a.flags.writeable
