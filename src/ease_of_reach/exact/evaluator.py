@@ -262,17 +262,18 @@ class CellEvaluator:
         q_prev = Qk[0, b]
         out = [q_prev]
         limit = self.options.max_approach_joint_step
-        sqrt, reduce, inf = np.sqrt, np.add.reduce, np.inf
+        sqrt, reduce, nonzero = np.sqrt, np.add.reduce, np.flatnonzero
         for s in range(1, Qk.shape[0]):
-            cand = OKk[s]
-            if not cand.any():
+            cand = nonzero(OKk[s])  # the step's candidate branches alone, in their order
+            if not len(cand):
                 return None
-            d = Qk[s] - q_prev
-            dist = np.where(cand, sqrt(reduce(d * d, axis=-1)), inf)
+            Qs = Qk[s, cand]
+            d = Qs - q_prev
+            dist = sqrt(reduce(d * d, axis=-1))
             j = int(dist.argmin())
             if dist[j] > limit:
                 return None
-            q_prev = Qk[s, j]
+            q_prev = Qs[j]
             out.append(q_prev)
         return np.array(out)
 
@@ -289,14 +290,17 @@ class CellEvaluator:
         limit = self.options.max_approach_joint_step
         rows = np.arange(len(b))
         for s in range(1, sol_q.shape[1]):
-            cand = sol_ok[k, s]
-            if not cand.any():
+            # the distances to the step's candidate branches alone, in their order (the others are never
+            # chosen: a redundant arm's searched joint makes most of its hundreds of branches none)
+            cand = np.flatnonzero(sol_ok[k, s])
+            if not len(cand):
                 return [None] * len(b)
-            d = sol_q[k, s][None, :, :] - q_prev[:, None, :]  # (B, nb, dof)
-            dist = np.where(cand[None, :], np.sqrt(np.add.reduce(d * d, axis=-1)), np.inf)
+            Qs = sol_q[k, s, cand]
+            d = Qs[None, :, :] - q_prev[:, None, :]  # (B, candidates, dof)
+            dist = np.sqrt(np.add.reduce(d * d, axis=-1))
             j = np.argmin(dist, axis=1)
             alive &= ~(dist[rows, j] > limit)
-            q_prev = sol_q[k, s, j]
+            q_prev = Qs[j]
             out.append(q_prev)
         Q = np.stack(out, axis=1)  # (B, steps, dof)
         return [Q[i] if alive[i] else None for i in range(len(b))]
