@@ -646,17 +646,23 @@ class CellEvaluator:
             if kk != k or not self.target_fits(k, roll):
                 continue
             branches = _nearest_home(sol_q[c, 0], np.nonzero(sol_ok[c, 0])[0], home)
-            if all_branches:  # every branch's approach is needed: followed together
-                branches = [b for b in branches if not self.checker.in_collision(sol_q[c, 0, b])]
+            if all_branches:  # every branch's approach is needed: followed together (each on its own)
                 approaches = self.approach_configs_of(sol_q, sol_ok, c, branches)
             for i, b in enumerate(branches):
                 if all_branches:
+                    # a branch is kept when its approach holds, is neither known nor a near copy, and its
+                    # pre-grasp and approach are free: the cheap tests first (the same branches kept, as
+                    # ``out`` grows by the kept ones alone; the Panda's near copies skip the coal call)
                     configs = approaches[i]
-                    if configs is not None and len(known) and self._is_known(configs, known):
+                    if configs is None:
+                        continue
+                    if len(known) and self._is_known(configs, known):
                         continue  # left out, and its approach checked already
-                    if configs is not None and within is not None and (
-                            self._is_near(configs, known, within) or self._is_near(configs, out, within)):
+                    if within is not None and (self._is_near(configs, known, within)
+                                               or self._is_near(configs, out, within)):
                         continue  # a near copy: dropped whatever its approach, so not checked
+                    if self.checker.in_collision(sol_q[c, 0, b]):
+                        continue
                 elif self.checker.in_collision(sol_q[c, 0, b]):
                     continue
                 else:
