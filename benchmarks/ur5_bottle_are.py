@@ -8,8 +8,8 @@ estimate's wall and CPU time (this process's and its worker processes' together,
 runs on the engine's workers, which ``time.process_time`` does not see; the first scene's includes the
 bottle's own empty map's grasp files where they are not cached yet, and the workers' start). ``--paths N``: the estimate re-plans where the body
 check counts a direction, with RRT-Connect's budget N (``body.paths.iterations``, docs/BLOCKING.md "A
-path round the obstacles"); ``--paths 0``: it does not; default: as the model file says (the shipped
-UR5 model: 1500).
+path round the obstacles"); ``--paths 0``: it does not; default: as the model file says (no shipped
+model re-plans).
 
     ERS_CACHE_DIR=/tmp/ers-cache-x python benchmarks/ur5_bottle_are.py [--model FILE] [--arm ur5] [--workers 2]
         [--paths N]
