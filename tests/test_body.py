@@ -741,6 +741,69 @@ def test_the_cached_joint_placements_give_the_computed_ones_verdicts():
     assert hits > 0
 
 
+def test_the_alternatives_kept_joint_placements_give_the_computed_ones_verdicts():
+    """The second tier's joint placements, kept as its grasps are placed (``_Alternatives.centres``), are
+    those of :func:`~ease_of_reach.arm.kernels.joint_placements`, and the compiled pass reading them gives
+    the verdicts of computing them at every check."""
+    import dataclasses
+
+    from ease_of_reach.arm import kernels
+    from ease_of_reach.arm.recheck import Motions
+    from ease_of_reach.blocking.body import _runs
+    from ease_of_reach.blocking.directional import body_of
+    from ease_of_reach.estimate import load_model
+
+    if not kernels.COMPILED:
+        pytest.skip("no compiled kernels")
+    b = body_of(load_model(), True)
+    alt = b.alternatives
+    grasps = np.arange(0, len(alt.group), 7)  # every seventh alternative placed
+    C = alt.centres(grasps)
+    rows = _runs(alt.start[grasps], alt.count[grasps])
+    np.testing.assert_array_equal(alt._placements[rows], kernels.joint_placements(b.cover.consts, alt.q[rows]))
+    m = Motions(alt.q, alt.owner, alt.base, b.base_above_table, C=C, lo=alt.lo, hi=alt.hi, placements=alt._placements)
+    hits = 0
+    for o in _random_obstacles(np.random.default_rng(13), 5, (0.12, 0.5), (0.2, 0.2, 0.3), cylinders=True):
+        p = b._probe(b._relative(o, (0.0, 0.0)))
+        got = b.recheck.configurations_hit(p, m, rows)
+        want = b.recheck.configurations_hit(p, dataclasses.replace(m, placements=None), rows)
+        np.testing.assert_array_equal(got, want)
+        hits += int(got.sum())
+    assert hits > 0
+
+
+def test_an_obstacles_constants_give_the_verdicts_of_its_arrays():
+    """:func:`~ease_of_reach.arm.kernels.body_codes` given an obstacle's constants made once
+    (:func:`~ease_of_reach.arm.kernels.obstacle_consts`, what a probe passes) gives the verdicts and the
+    undecided rows of its box and primitive passed as arrays; rows or grasps out of range are refused."""
+    from ease_of_reach.arm import kernels
+    from ease_of_reach.blocking.directional import body_of
+    from ease_of_reach.estimate import load_model
+
+    if not kernels.COMPILED:
+        pytest.skip("no compiled kernels")
+    b = body_of(load_model(), True)
+    m, rc = b.motions, b.recheck
+    rows = np.arange(len(m.q))
+    seen = 0
+    for o in _random_obstacles(np.random.default_rng(17), 4, (0.12, 0.5), (0.2, 0.2, 0.3), cylinders=True):
+        p = b._probe(b._relative(o, (0.0, 0.0)))
+        args = (rc.cover.consts, rc.hull_bounds.consts, p.spheres.consts, m.q, rows, m.owner, m.base, m.z)
+        kw = dict(C=m.C, lo=m.lo, hi=m.hi, hull_group=rc.hull_group, solid=rc.hull_bounds.solid_consts,
+                  placements=m.placements)
+        a = kernels.body_codes(*args, (p.lo, p.hi), p.prim, len(m), **kw)
+        c = kernels.body_codes(*args, None, kernels.obstacle_consts((p.lo, p.hi), p.prim), len(m), **kw)
+        np.testing.assert_array_equal(a[0], c[0])
+        np.testing.assert_array_equal(a[1], c[1])
+        seen += int(a[0].sum())
+    assert seen > 0
+    ob = p.body_obstacle
+    with pytest.raises(IndexError):
+        kernels.body_codes(*args[:4], np.array([len(m.q)]), *args[5:], None, ob, len(m), **kw)
+    with pytest.raises(IndexError):  # grasps beyond ``n``: the owners' kept range does not hide them
+        kernels.body_codes(*args, None, ob, int(m.owner[-1]), **kw)
+
+
 def test_the_alternatives_read_from_the_hand_are_the_checked_ones(monkeypatch):
     """Alternatives whose hand takes a blocked first-tier grasp's poses inherit the obstacle that a hand
     hull surely meets (GraspBodies._hand_verdicts): the masks are those of checking every alternative,

@@ -252,6 +252,50 @@ class Consts:
         return (Consts, tuple((a, a.dtype) for a in self.arrays))
 
 
+class ObstacleConsts(Consts):
+    """One padded box or upright cylinder as :func:`body_codes` takes it, made once per obstacle
+    (:func:`obstacle_consts`): ``arrays`` its bound's lo (3,), hi (3,), ``Ro`` (3, 3), ``po`` (3,),
+    ``half`` (3,), and ``kind``."""
+
+    __slots__ = ("kind",)
+
+    def __init__(self, kind: int, *pairs):
+        super().__init__(*pairs)
+        self.kind = int(kind)
+
+    def __reduce__(self):
+        return (ObstacleConsts, (self.kind, *((a, a.dtype) for a in self.arrays)))
+
+
+def obstacle_consts(box: tuple[np.ndarray, np.ndarray], obstacle) -> ObstacleConsts:
+    """:func:`body_codes`' ``box`` (lo (3,), hi (3,), m) and ``obstacle`` (``(kind, Ro, po, half)``) as
+    constants, for an obstacle checked again and again (each tier of the body check, each scene it
+    stays in): the conversions and addresses of every call made once."""
+    kind, Ro, po, half = obstacle
+    f = np.float64
+    return ObstacleConsts(kind, (np.reshape(box[0], 3), f), (np.reshape(box[1], 3), f), (np.reshape(Ro, (3, 3)), f),
+                          (np.reshape(po, 3), f), (np.resize(np.asarray(half, dtype=f), 3), f))
+
+
+#: The smallest and largest value of index arrays passed to the kernels again and again (the cached
+#: grasps' owners): ``{id(array): (weak reference, min, max)}``, as :data:`_ADDRESSES`.
+_RANGES: dict = {}
+
+
+def _kept_range(a: np.ndarray) -> tuple[int, int]:
+    """``(min, max)`` of a non-empty int64 array that outlives the call and is not written after it
+    (the cached grasps' owners), kept while it lives."""
+    import weakref
+
+    k = id(a)
+    got = _RANGES.get(k)
+    if got is not None and got[0]() is a:
+        return got[1], got[2]
+    lo, hi = int(a.min()), int(a.max())
+    _RANGES[k] = (weakref.ref(a, lambda _, k=k: _RANGES.pop(k, None)), lo, hi)
+    return lo, hi
+
+
 def cover_consts(axes, points, oMi0, sjoint, scentre, radius, groups, dref) -> Consts:
     """The constants of a sphere cover, for :func:`cover_centres`, :func:`scene_hit`, :func:`pairs_hit`."""
     f, i = np.float64, np.int64
@@ -562,8 +606,8 @@ def body_codes(cover: Consts, bounds: Consts, scene: Consts, q: np.ndarray, rows
     ``rows`` come in runs of one grasp each (``owner[rows]``),
     each grasp's arm base at (``base[owner]`` (E, 2), ``z``), m, in the frame of the cup (x, y) and the
     table top (z); ``obstacle``: ``(kind, Ro, po, half)`` as :func:`hull_verdicts` takes them, in that
-    frame. The verdicts of those three tests one after the other, without the work whose result is
-    known. ``solid``: :attr:`~ease_of_reach.arm.spheres.HullBounds.solid_consts` (or None): a solid hull
+    frame, or both as one :func:`obstacle_consts` (``box`` then unread). The verdicts of those three tests
+    one after the other, without the work whose result is known. ``solid``: :attr:`~ease_of_reach.arm.spheres.HullBounds.solid_consts` (or None): a solid hull
     that no separating axis of its polytope proves apart goes to GJK on the hull's own vertices, which
     proves it apart by more than ``eps`` or overlapping by more than ``hit_margin`` (m), or leaves it to
     coal: coal's verdict either way, far fewer rows left to it. ``hit_hulls``: an (n,) int64 array (or
@@ -576,9 +620,13 @@ def body_codes(cover: Consts, bounds: Consts, scene: Consts, q: np.ndarray, rows
         return None
     rows = np.ascontiguousarray(rows, dtype=np.int64)
     owner = np.ascontiguousarray(owner, dtype=np.int64)
-    if rows.size and (rows.min() < 0 or rows.max() >= len(owner) or rows.max() >= len(q)
-                      or owner[rows].max() >= min(n, len(base))):
-        raise IndexError(f"rows outside the {min(len(owner), len(q))} configurations or grasps outside the {n}")
+    if rows.size:
+        top = int(rows.max())
+        if rows.min() < 0 or top >= len(owner) or top >= len(q):
+            raise IndexError(f"rows outside the {min(len(owner), len(q))} configurations")
+        o_lo, o_hi = _kept_range(owner)  # every owner in range: those of the rows too (no gather)
+        if (o_lo < 0 or o_hi >= min(n, len(base))) and (owner[rows].min() < 0 or owner[rows].max() >= min(n, len(base))):
+            raise IndexError(f"grasps outside the {min(n, len(base))}")
     if C is not None and (not C.flags.c_contiguous or C.dtype != np.float64 or C.shape[1:] != (len(sjoint), 3)):
         return None
     for a in (lo, hi):
@@ -592,9 +640,9 @@ def body_codes(cover: Consts, bounds: Consts, scene: Consts, q: np.ndarray, rows
         if hull_group.shape != (len(bounds.arrays[0]),) or hull_group.max(initial=-1) >= len(groups):
             raise ValueError(f"hull groups of shape {hull_group.shape} for {len(bounds.arrays[0])} hulls")
     q, base = _f(q), _f(base)
-    blo, bhi = _f(box[0]).reshape(3), _f(box[1]).reshape(3)
-    kind, Ro, po, half = obstacle
-    Ro, po, half = _f(Ro).reshape(3, 3), _f(po).reshape(3), _f(np.resize(np.asarray(half, float), 3))
+    if not isinstance(obstacle, ObstacleConsts):
+        obstacle = obstacle_consts(box, obstacle)
+    pblo, pbhi, pRo, ppo, phalf = obstacle.ptrs
     blocked = np.zeros(n, dtype=np.uint8)
     undecided = np.empty(len(rows), dtype=np.int64)
     count = np.zeros(1, dtype=np.int64)
@@ -604,11 +652,11 @@ def body_codes(cover: Consts, bounds: Consts, scene: Consts, q: np.ndarray, rows
     qj, ql, qD, qh, qv, qvo, qb, qi, qio = bounds.ptrs
     _LIB.ers_body_codes(_ptr(rows), len(rows), _kept_ptr(owner), _kept_ptr(q), q.shape[1], _kept_ptr(base),
                         float(z), None if lo is None else _kept_ptr(lo), None if hi is None else _kept_ptr(hi),
-                        _ptr(blo), _ptr(bhi), None if C is None else _kept_ptr(C), pa, pp, po_, pj, pc, len(sjoint), pr,
+                        pblo, pbhi, None if C is None else _kept_ptr(C), pa, pp, po_, pj, pc, len(sjoint), pr,
                         pg, len(groups), pd,
                         bR, bp, bh, bm, len(scene.arrays[1]), cp, crad, chalf, cm, len(scene.arrays[4]),
-                        len(ljoint), qj, ql, len(D), qD, qh, qv, qvo, qb, qi, qio, int(kind), _ptr(Ro), _ptr(po),
-                        _ptr(half), float(eps), None if hull_group is None else _kept_ptr(hull_group), _ptr(blocked),
+                        len(ljoint), qj, ql, len(D), qD, qh, qv, qvo, qb, qi, qio, obstacle.kind, pRo, ppo,
+                        phalf, float(eps), None if hull_group is None else _kept_ptr(hull_group), _ptr(blocked),
                         _ptr(undecided), _ptr(count), *(solid.ptrs if solid is not None else (None,) * 4),
                         float(hit_margin), None if hit_hulls is None else _hit_ptr(hit_hulls, n),
                         None if placements is None else _kept_ptr(placements))

@@ -146,6 +146,14 @@ class Probe:
         self._arm = recheck.arm
         self._checker = None
 
+    @functools.cached_property
+    def body_obstacle(self):
+        """:attr:`prim` and the probe's box as the compiled pass takes them
+        (:func:`~ease_of_reach.arm.kernels.obstacle_consts`), made once: a probe is checked by each tier."""
+        from .kernels import obstacle_consts
+
+        return obstacle_consts((self.lo, self.hi), self.prim)
+
     def frame_T_obj(self, i: int):
         """Object ``i``'s placement in the probes' frame."""
         import pinocchio as pin
@@ -284,7 +292,7 @@ class Recheck:
         got = None
         if probe.prim is not None:
             got = kernels.body_codes(self.cover.consts, self.hull_bounds.consts, probe.spheres.consts, q, rows, owner,
-                                     base, z, (probe.lo, probe.hi), probe.prim, M, C=motions.C, lo=motions.lo,
+                                     base, z, None, probe.body_obstacle, M, C=motions.C, lo=motions.lo,
                                      hi=motions.hi, hull_group=self.hull_group, solid=self.hull_bounds.solid_consts,
                                      hit_hulls=hit_hulls, placements=motions.placements)
         if got is not None:

@@ -444,7 +444,9 @@ class _Alternatives:
     rad), ...], each configuration's spheres placed the first time one of its grasps is checked (most
     are never needed: only the pairs whose first-tier grasps are all blocked are). The placed spheres
     are held in one array whose memory is taken only as rows are placed (8 bytes x 3 a sphere: at most
-    about 113 MB for the JACO's 106,689 configurations of 44 spheres, if every one is placed)."""
+    about 113 MB for the JACO's 106,689 configurations of 44 spheres, if every one is placed), and so are
+    their joint placements (:func:`~ease_of_reach.arm.kernels.joint_placements`, which the compiled pass
+    reads instead of computing them at every check: 672 bytes a configuration of the JACO, at most 72 MB)."""
 
     def __init__(self, bodies: GraspBodies, items: list):
         self.bodies = bodies
@@ -462,6 +464,7 @@ class _Alternatives:
         self.hi = np.zeros((len(self.q), 3))
         self.placed = np.zeros(len(items), dtype=bool)
         self._centres: np.ndarray | None = None  # (M, S, 3), rows written as they are placed
+        self._placements: np.ndarray | None = None  # (M, dof + 1, 3, 4) their joint placements, the same rows
         self._twin: np.ndarray | None = None  # (A,) :meth:`twins`, -2 where not looked for yet
 
     def rows(self, grasps: np.ndarray) -> np.ndarray:
@@ -472,6 +475,8 @@ class _Alternatives:
         """(M, S, 3) the configurations' sphere centres (cup-relative x, y, z above the table top, m),
         placed for every configuration of ``grasps`` (the other rows are not read)."""
         b = self.bodies
+        from ..arm.kernels import joint_placements
+
         if self._centres is None:
             self._centres = np.empty((len(self.q), len(b.cover.radius), 3))
         todo = grasps[~self.placed[grasps]]
@@ -479,6 +484,11 @@ class _Alternatives:
             rows = self.rows(todo)
             self._centres[rows], self.lo[rows], self.hi[rows] = _place(b.cover, self.q[rows],
                                                                         self.base[self.owner[rows]], b.base_above_table)
+            placed = joint_placements(b.cover.consts, self.q[rows])
+            if placed is not None:
+                if self._placements is None:  # its pages taken only as rows are written, as the centres'
+                    self._placements = np.empty((len(self.q), *placed.shape[1:]))
+                self._placements[rows] = placed
             self.placed[todo] = True
         return self._centres
 
@@ -524,7 +534,8 @@ class _Alternatives:
         """(len(grasps),) bool: which of ``grasps`` cup-relative obstacle ``o`` meets (as :meth:`GraspBodies.blocked`)."""
         b = self.bodies
         C = self.centres(grasps)
-        motions = Motions(self.q, self.owner, self.base, b.base_above_table, C=C, lo=self.lo, hi=self.hi)
+        motions = Motions(self.q, self.owner, self.base, b.base_above_table, C=C, lo=self.lo, hi=self.hi,
+                          placements=self._placements)
         return _motions_hit(b.recheck, b._probe(o), motions, grasps, self.rows(grasps))
 
 
