@@ -210,7 +210,7 @@ class GraspBodies:
             return self._masks(obstacles, cup_xy)
 
     def _masks(self, obstacles, cup_xy) -> tuple[np.ndarray, np.ndarray]:
-        entries = [self._entry(o, cup_xy) for o in obstacles]
+        rels, keys, entries = self._entries(obstacles, cup_xy)
         E = np.zeros(len(self.group), dtype=bool)
         for entry in entries:
             E |= entry[0]  # what each obstacle is known to block
@@ -219,7 +219,7 @@ class GraspBodies:
         for i in _nearest_first(obstacles, cup_xy):
             need = ~E & ~entries[i][4]
             if need.any():
-                self._check_first(entries[i], self._relative(obstacles[i], cup_xy), need)
+                self._check_first(entries[i], rels[i], need, keys[i])
                 E |= entries[i][0]
         full = np.bincount(self.group[E], minlength=len(self.pairs)) == self.n_grasps
         first = self._grid(full)
@@ -241,7 +241,7 @@ class GraspBodies:
             blocks[self.group[entry[0]]] = True
             need = cand[blocks[alt.group[cand]] & ~entry[1][cand]]
             if len(need):
-                entry[2][need] = alt.hits(self._relative(obstacles[i], cup_xy), need)
+                entry[2][need] = alt.hits(rels[i], need, keys[i])
                 entry[1][need] = True
                 hit[need] |= entry[2][need]
                 cand = cand[~hit[cand]]
@@ -251,10 +251,10 @@ class GraspBodies:
         for i in order:
             if not len(cand):
                 break
-            o, entry = obstacles[i], entries[i]
+            entry = entries[i]
             need = cand[~entry[1][cand]]
             if len(need):
-                entry[2][need] = alt.hits(self._relative(o, cup_xy), need)
+                entry[2][need] = alt.hits(rels[i], need, keys[i])
                 entry[1][need] = True
             hit[cand] |= entry[2][cand]
             cand = cand[~hit[cand]]  # an alternative one obstacle meets needs no other's verdict
@@ -307,7 +307,7 @@ class GraspBodies:
         h = self.homes
         if h is None or not len(obstacles):
             return out
-        entries = [self._entry(o, cup_xy) for o in obstacles]
+        rels, keys, entries = self._entries(obstacles, cup_xy)
         hit = np.zeros(len(h.q), dtype=bool)
         for entry in entries:
             hit |= entry[3]
@@ -315,7 +315,7 @@ class GraspBodies:
             e = entries[i]
             need = np.flatnonzero(~hit & ~e[5])
             if len(need):
-                probe = self._probe(self._relative(obstacles[i], cup_xy))
+                probe = self._probe(rels[i], keys[i])
                 e[3][need] = _motions_hit(self.recheck, probe, h.motions, need, need)
                 e[5][need] = True
                 hit |= e[3]
@@ -328,15 +328,22 @@ class GraspBodies:
     def _relative(o, cup_xy):
         return o.model_copy(update={"position": (o.position[0] - cup_xy[0], o.position[1] - cup_xy[1])})
 
-    def _entry(self, o, cup_xy) -> list:
+    def _entries(self, obstacles, cup_xy) -> tuple[list, list, list]:
+        """``(relative, keys, entries)`` of ``obstacles``: each cup-relative (:meth:`_relative`), its JSON
+        (the memo's key) and its cache entry (:meth:`_entry`), each made once per call."""
+        rels = [self._relative(o, cup_xy) for o in obstacles]
+        keys = [r.model_dump_json() for r in rels]
+        return rels, keys, [self._entry(r, (0.0, 0.0), k) for r, k in zip(rels, keys)]
+
+    def _entry(self, o, cup_xy, key: str | None = None) -> list:
         """Obstacle ``o``'s cache entry, filled as verdicts are needed: [first-tier verdicts (E,), which
         alternatives are checked (A,), their verdicts (A,), the home branches' verdicts (H,) or None, which
         first-tier grasps are checked (E,), which home branches are checked (H,) or None, the first-tier
         grasps a hand hull surely meets (E,; :meth:`_hand_verdicts`)]. A verdict is
         True only where checked: a grasp that another obstacle of the scene blocks is not checked against
         this one until a scene without that obstacle needs it (the same masks, less work)."""
-        rel = self._relative(o, cup_xy)
-        key = rel.model_dump_json()
+        if key is None:
+            key = self._relative(o, cup_xy).model_dump_json()
         got = self.memo.peek("obstacle", key)
         if got is None:
             n = 0 if self.alternatives is None else len(self.alternatives.group)
@@ -347,13 +354,13 @@ class GraspBodies:
             self.memo.put("obstacle", key, got)
         return got
 
-    def _check_first(self, entry: list, rel, need: np.ndarray) -> None:
+    def _check_first(self, entry: list, rel, need: np.ndarray, key: str | None = None) -> None:
         """Fill ``entry``'s first-tier verdicts (:meth:`_entry`) of the grasps ``need`` (E,) bool, against
-        cup-relative obstacle ``rel``, where not yet checked."""
+        cup-relative obstacle ``rel`` (``key``: its JSON, if known), where not yet checked."""
         need = need & ~entry[4]
         if need.any():
             hull = np.full(len(self.group), -1, dtype=np.int64)  # the hull of each sure collision found now
-            probe = self._probe(rel)
+            probe = self._probe(rel, key)
             if self.recheck_options == CONFIGURATIONS:
                 grasps = np.flatnonzero(need)
                 entry[0][need] = _motions_hit(self.recheck, probe, self.motions, grasps,
@@ -409,10 +416,10 @@ class GraspBodies:
         q, own, steps, C, lo, hi = (np.concatenate(col) for col in zip(*parts))
         return Motions(q, own, self.base, z, steps, C, lo, hi)
 
-    def _probe(self, o):
+    def _probe(self, o, key: str | None = None):
         """Cup-relative obstacle ``o``'s :class:`~ease_of_reach.arm.recheck.Probe` (:func:`_probe_of`; the
-        last :data:`PROBES` are kept)."""
-        return self.memo.get("probe", o.model_dump_json(), lambda: _probe_of(self, o))
+        last :data:`PROBES` are kept; ``key``: ``o``'s JSON, if known)."""
+        return self.memo.get("probe", o.model_dump_json() if key is None else key, lambda: _probe_of(self, o))
 
 
 class _Homes:
@@ -530,13 +537,14 @@ class _Alternatives:
                     break
         return self._twin[grasps]
 
-    def hits(self, o, grasps: np.ndarray) -> np.ndarray:
-        """(len(grasps),) bool: which of ``grasps`` cup-relative obstacle ``o`` meets (as :meth:`GraspBodies.blocked`)."""
+    def hits(self, o, grasps: np.ndarray, key: str | None = None) -> np.ndarray:
+        """(len(grasps),) bool: which of ``grasps`` cup-relative obstacle ``o`` (``key``: its JSON, if known)
+        meets (as :meth:`GraspBodies.blocked`)."""
         b = self.bodies
         C = self.centres(grasps)
         motions = Motions(self.q, self.owner, self.base, b.base_above_table, C=C, lo=self.lo, hi=self.hi,
                           placements=self._placements)
-        return _motions_hit(b.recheck, b._probe(o), motions, grasps, self.rows(grasps))
+        return _motions_hit(b.recheck, b._probe(o, key), motions, grasps, self.rows(grasps))
 
 
 def _runs(start: np.ndarray, count: np.ndarray) -> np.ndarray:
