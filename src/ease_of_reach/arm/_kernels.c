@@ -989,21 +989,6 @@ void ers_hull_verdicts(const double *q, int64_t N, int64_t dof, const double *ax
 /* The version of this file's functions and their arguments (kernels.KERNELS_VERSION must match). */
 int64_t ers_kernels_version(void) { return 3; }
 
-void ers_body_codes_runs(const int64_t *rows, int64_t N, const int64_t *owner, const double *q, int64_t dof,
-                    const double *base, double z, const double *lo, const double *hi, const double *blo,
-                    const double *bhi, const double *C, const double *axes, const double *points,
-                    const double *oMi0, const int64_t *sjoint, const double *scentre, int64_t S, const double *r,
-                    const int64_t *groups, int64_t G, const double *dref, const double *bR, const double *bp,
-                    const double *bh, const uint8_t *bmask, int64_t B, const double *cp, const double *crad,
-                    const double *chalf, const uint8_t *cmask, int64_t Cn, int64_t L, const int64_t *ljoint,
-                    const double *lplace, int64_t K, const double *D, const double *hk, const double *vert,
-                    const int64_t *voff, const double *bsph, const double *inner, const int64_t *ioff, int64_t kind,
-                    const double *Ro, const double *po, const double *half, double eps, const int64_t *lgroup,
-                    uint8_t *blocked, int64_t *undecided, int64_t *n_undecided, const double *spoints,
-                    const int64_t *soff, const int64_t *snoff, const int64_t *snbr, double hit_margin,
-                    int64_t *hit_hull, const double *placements, const int64_t *slot, const double *runb);
-
-/* ers_body_codes_runs without the motions' bounds. */
 void ers_body_codes(const int64_t *rows, int64_t N, const int64_t *owner, const double *q, int64_t dof,
                     const double *base, double z, const double *lo, const double *hi, const double *blo,
                     const double *bhi, const double *C, const double *axes, const double *points,
@@ -1017,11 +1002,68 @@ void ers_body_codes(const int64_t *rows, int64_t N, const int64_t *owner, const 
                     uint8_t *blocked, int64_t *undecided, int64_t *n_undecided, const double *spoints,
                     const int64_t *soff, const int64_t *snoff, const int64_t *snbr, double hit_margin,
                     int64_t *hit_hull, const double *placements) {
-    ers_body_codes_runs(rows, N, owner, q, dof, base, z, lo, hi, blo, bhi, C, axes, points, oMi0, sjoint, scentre,
-                        S, r, groups, G, dref, bR, bp, bh, bmask, B, cp, crad, chalf, cmask, Cn, L, ljoint, lplace,
-                        K, D, hk, vert, voff, bsph, inner, ioff, kind, Ro, po, half, eps, lgroup, blocked,
-                        undecided, n_undecided, spoints, soff, snoff, snbr, hit_margin, hit_hull, placements, NULL,
-                        NULL);
+    int64_t which = -1;
+    double M[64][12];
+    double Rg[MAX_GROUPS];
+    int64_t sstart[64] = {0};
+    double sdir[64][3];
+    Solid solid = {spoints, soff, snoff, snbr, sstart, hit_margin, sdir};
+    double buf[MAX_SPHERES * 3];
+    uint8_t have[MAX_SPHERES];
+    uint8_t touched[MAX_GROUPS], lnear[64];
+    int64_t c = 0;
+    if (dof + 1 > 64 || L > 64 || G > MAX_GROUPS || S > MAX_SPHERES) { /* coal decides all: never a silent "free" */
+        for (int64_t n = 0; n < N; n++) undecided[c++] = rows[n];
+        *n_undecided = c;
+        return;
+    }
+    group_radii(r, groups, G, dref, Rg);
+    int64_t hint[64];
+    for (int64_t l = 0; l < L; l++) hint[l] = -1;
+    int64_t current = -1, run_start = 0; /* the grasp of the run, its first undecided row's slot */
+    for (int64_t n = 0; n < N; n++) {
+        const int64_t i = rows[n], e = owner[i];
+        if (e != current) {
+            current = e;
+            run_start = c;
+        }
+        if (blocked[e]) continue;
+        if (lo != NULL) {
+            const double *l = lo + 3 * i, *h = hi + 3 * i;
+            if (!(l[0] <= bhi[0] && l[1] <= bhi[1] && l[2] <= bhi[2] && h[0] >= blo[0] && h[1] >= blo[1] &&
+                  h[2] >= blo[2]))
+                continue;
+        }
+        const double o[3] = {base[2 * e], base[2 * e + 1], z};
+        int computed = 0, hit;
+        if (C != NULL) {
+            Centres cs = {C + i * S * 3, NULL, NULL, NULL, NULL, NULL, NULL};
+            hit = env_groups(&cs, r, Rg, S, groups, G, bR, bp, bh, bmask, B, cp, crad, chalf, cmask, Cn, 0, touched) > 0;
+        } else {
+            joint_placements(q + i * dof, dof, axes, points, oMi0, M);
+            computed = 1;
+            for (int64_t k = 0; k < S; k++) have[k] = 0;
+            Centres cs = {NULL, M, sjoint, scentre, buf, have, o};
+            hit = env_groups(&cs, r, Rg, S, groups, G, bR, bp, bh, bmask, B, cp, crad, chalf, cmask, Cn, 1, touched) > 0;
+        }
+        if (!hit) continue;
+        double (*Mi)[12] = M;
+        if (placements != NULL) /* the configuration's joint placements, computed once (ers_joint_placements) */
+            Mi = (double (*)[12])(placements + i * (dof + 1) * 12);
+        else if (!computed)
+            joint_placements(q + i * dof, dof, axes, points, oMi0, M);
+        for (int64_t l = 0; l < L; l++) lnear[l] = lgroup == NULL || lgroup[l] < 0 || touched[lgroup[l]];
+        const uint8_t v = hull_code(Mi, o, L, ljoint, lplace, K, D, hk, vert, voff, bsph, inner, ioff, kind, Ro, po,
+                                    half, eps, hint, lnear, spoints != NULL ? &solid : NULL, &which);
+        if (v == 2) {
+            blocked[e] = 1;
+            if (hit_hull != NULL) hit_hull[e] = which;
+            c = run_start; /* its undecided rows need no coal call */
+        } else if (v == 0) {
+            undecided[c++] = i;
+        }
+    }
+    *n_undecided = c;
 }
 
 /* The boxes lo, hi (N, 3) of configurations' spheres: centres C (N, S, 3), radii r (S,) (the body
@@ -1260,155 +1302,3 @@ void ers_swept_unresolved(const double *Q, int64_t n, int64_t dof, const double 
         top += 2;
     }
 }
-
-/* The body check with the groups bounded over short runs of consecutive configurations (blocking/body.py's
- * first tier and other IK branches): ``slot`` (N,) each configuration's run (-1: none, tested alone),
- * ``runb`` (R, G, 4) each run's bounding sphere (centre x, y, z, radius; m, in the frame of ``C``) of
- * every sphere of each group at every configuration of the run; both NULL: ers_body_codes. A group whose
- * bound misses the obstacle is apart at every configuration of the run (its spheres are inside the
- * bound), so its spheres are not read; a configuration none of whose run's bounds meets the obstacle is
- * skipped. The verdicts, the undecided rows and the hints carried between configurations are those of
- * ers_body_codes: only tests whose answer is known are left out. */
-
-/* Which groups' bounds ``rb`` (G, 4) are strictly closer than their radius to some box or cylinder (the
- * masks of each group's reference sphere): near[g]; returns how many. */
-static int64_t run_groups(const double *rb, int64_t S, const int64_t *groups, int64_t G, const double *bR,
-                          const double *bp, const double *bh, const uint8_t *bmask, int64_t B, const double *cp,
-                          const double *crad, const double *chalf, const uint8_t *cmask, int64_t Cn, uint8_t *near) {
-    int64_t count = 0;
-    for (int64_t g = 0; g < G; g++) {
-        const int64_t ref = groups[3 * g + 2];
-        const double *c = rb + 4 * g, R = rb[4 * g + 3];
-        int t = 0;
-        for (int64_t b = 0; b < B && !t; b++)
-            if (bmask[b * S + ref] && box_distance(c, bR + 9 * b, bp + 3 * b, bh + 3 * b) < R) t = 1;
-        for (int64_t e = 0; e < Cn && !t; e++)
-            if (cmask[e * S + ref] && cylinder_distance(c, cp + 3 * e, crad[e], chalf[e]) < R) t = 1;
-        near[g] = (uint8_t)t;
-        count += t;
-    }
-    return count;
-}
-
-/* env_groups of the groups gmask[g] (NULL: all); the others are not touched (touched[g] = 0). */
-ALWAYS_INLINE int64_t env_groups_of(Centres *cs, const double *r, const double *Rg, int64_t S, const int64_t *groups,
-                                    int64_t G, const double *bR, const double *bp, const double *bh,
-                                    const uint8_t *bmask, int64_t B, const double *cp, const double *crad,
-                                    const double *chalf, const uint8_t *cmask, int64_t Cn, const int lazy,
-                                    uint8_t *touched, const uint8_t *gmask) {
-    int64_t count = 0;
-    for (int64_t g = 0; g < G; g++) {
-        const int64_t ref = groups[3 * g + 2];
-        int t = 0;
-        if (gmask != NULL && !gmask[g]) {
-            touched[g] = 0;
-            continue;
-        }
-        for (int64_t b = 0; b < B && !t; b++) {
-            const double *Rb = bR + 9 * b, *pb = bp + 3 * b, *hb = bh + 3 * b;
-            if (!bmask[b * S + ref]) continue;
-            if (!(box_distance(centre_of(cs, ref, lazy), Rb, pb, hb) < Rg[g])) continue;
-            for (int64_t k = groups[3 * g]; k < groups[3 * g + 1] && !t; k++)
-                if (bmask[b * S + k] && box_distance(centre_of(cs, k, lazy), Rb, pb, hb) < r[k]) t = 1;
-        }
-        for (int64_t e = 0; e < Cn && !t; e++) {
-            if (!cmask[e * S + ref]) continue;
-            if (!(cylinder_distance(centre_of(cs, ref, lazy), cp + 3 * e, crad[e], chalf[e]) < Rg[g])) continue;
-            for (int64_t k = groups[3 * g]; k < groups[3 * g + 1] && !t; k++)
-                if (cmask[e * S + k] && cylinder_distance(centre_of(cs, k, lazy), cp + 3 * e, crad[e], chalf[e]) < r[k])
-                    t = 1;
-        }
-        touched[g] = (uint8_t)t;
-        count += t;
-    }
-    return count;
-}
-
-void ers_body_codes_runs(const int64_t *rows, int64_t N, const int64_t *owner, const double *q, int64_t dof,
-                    const double *base, double z, const double *lo, const double *hi, const double *blo,
-                    const double *bhi, const double *C, const double *axes, const double *points,
-                    const double *oMi0, const int64_t *sjoint, const double *scentre, int64_t S, const double *r,
-                    const int64_t *groups, int64_t G, const double *dref, const double *bR, const double *bp,
-                    const double *bh, const uint8_t *bmask, int64_t B, const double *cp, const double *crad,
-                    const double *chalf, const uint8_t *cmask, int64_t Cn, int64_t L, const int64_t *ljoint,
-                    const double *lplace, int64_t K, const double *D, const double *hk, const double *vert,
-                    const int64_t *voff, const double *bsph, const double *inner, const int64_t *ioff, int64_t kind,
-                    const double *Ro, const double *po, const double *half, double eps, const int64_t *lgroup,
-                    uint8_t *blocked, int64_t *undecided, int64_t *n_undecided, const double *spoints,
-                    const int64_t *soff, const int64_t *snoff, const int64_t *snbr, double hit_margin,
-                    int64_t *hit_hull, const double *placements,
-                         const int64_t *slot, const double *runb) {
-    int64_t which = -1;
-    double M[64][12];
-    double Rg[MAX_GROUPS];
-    int64_t sstart[64] = {0};
-    double sdir[64][3];
-    Solid solid = {spoints, soff, snoff, snbr, sstart, hit_margin, sdir};
-    double buf[MAX_SPHERES * 3];
-    uint8_t have[MAX_SPHERES];
-    uint8_t touched[MAX_GROUPS], lnear[64];
-    int64_t c = 0;
-    if (dof + 1 > 64 || L > 64 || G > MAX_GROUPS || S > MAX_SPHERES) { /* coal decides all: never a silent "free" */
-        for (int64_t n = 0; n < N; n++) undecided[c++] = rows[n];
-        *n_undecided = c;
-        return;
-    }
-    group_radii(r, groups, G, dref, Rg);
-    int64_t hint[64];
-    for (int64_t l = 0; l < L; l++) hint[l] = -1;
-    int64_t current = -1, run_start = 0; /* the grasp of the run, its first undecided row's slot */
-    uint8_t gnear[MAX_GROUPS];
-    const uint8_t *gmask = NULL; /* the groups whose bound over the configuration's run meets it */
-    int64_t run_near = 1, run = -1;
-    for (int64_t n = 0; n < N; n++) {
-        const int64_t i = rows[n], e = owner[i];
-        if (e != current) {
-            current = e;
-            run_start = c;
-        }
-        if (blocked[e]) continue;
-        if (runb != NULL && slot[i] != run) {
-            run = slot[i];
-            gmask = run < 0 ? NULL : gnear;
-            run_near = run < 0 ? 1 : run_groups(runb + run * G * 4, S, groups, G, bR, bp, bh, bmask, B, cp, crad, chalf,
-                                                cmask, Cn, gnear);
-        }
-        if (run_near == 0) continue; /* no group's bound over the run meets the obstacle */
-        if (lo != NULL) {
-            const double *l = lo + 3 * i, *h = hi + 3 * i;
-            if (!(l[0] <= bhi[0] && l[1] <= bhi[1] && l[2] <= bhi[2] && h[0] >= blo[0] && h[1] >= blo[1] &&
-                  h[2] >= blo[2]))
-                continue;
-        }
-        const double o[3] = {base[2 * e], base[2 * e + 1], z};
-        int computed = 0, hit;
-        if (C != NULL) {
-            Centres cs = {C + i * S * 3, NULL, NULL, NULL, NULL, NULL, NULL};
-            hit = env_groups_of(&cs, r, Rg, S, groups, G, bR, bp, bh, bmask, B, cp, crad, chalf, cmask, Cn, 0, touched, gmask) > 0;
-        } else {
-            joint_placements(q + i * dof, dof, axes, points, oMi0, M);
-            computed = 1;
-            for (int64_t k = 0; k < S; k++) have[k] = 0;
-            Centres cs = {NULL, M, sjoint, scentre, buf, have, o};
-            hit = env_groups_of(&cs, r, Rg, S, groups, G, bR, bp, bh, bmask, B, cp, crad, chalf, cmask, Cn, 1, touched, gmask) > 0;
-        }
-        if (!hit) continue;
-        double (*Mi)[12] = M;
-        if (placements != NULL) /* the configuration's joint placements, computed once (ers_joint_placements) */
-            Mi = (double (*)[12])(placements + i * (dof + 1) * 12);
-        else if (!computed)
-            joint_placements(q + i * dof, dof, axes, points, oMi0, M);
-        for (int64_t l = 0; l < L; l++) lnear[l] = lgroup == NULL || lgroup[l] < 0 || touched[lgroup[l]];
-        const uint8_t v = hull_code(Mi, o, L, ljoint, lplace, K, D, hk, vert, voff, bsph, inner, ioff, kind, Ro, po,
-                                    half, eps, hint, lnear, spoints != NULL ? &solid : NULL, &which);
-        if (v == 2) {
-            blocked[e] = 1;
-            if (hit_hull != NULL) hit_hull[e] = which;
-            c = run_start; /* its undecided rows need no coal call */
-        } else if (v == 0) {
-            undecided[c++] = i;
-        }
-    }
-    *n_undecided = c;
-}
-

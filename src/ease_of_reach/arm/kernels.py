@@ -123,8 +123,6 @@ def _declare(lib):
                                    P, P, P, P, I, I, P, P, I, P, P, P, P, P, P, P, I, P, P, P, D, P, P, P, P,
                                    P, P, P, P, D, P, P]
     lib.ers_body_codes.restype = None
-    lib.ers_body_codes_runs.argtypes = lib.ers_body_codes.argtypes + [P, P]
-    lib.ers_body_codes_runs.restype = None
     lib.ers_joint_placements.argtypes = [P, I, I, P, P, P, P]
     lib.ers_joint_placements.restype = None
     lib.ers_gjk_code.argtypes = [P, P, P, P, P, P, I, D, D]
@@ -595,9 +593,7 @@ def body_codes(cover: Consts, bounds: Consts, scene: Consts, q: np.ndarray, rows
                C: np.ndarray | None = None, lo: np.ndarray | None = None, hi: np.ndarray | None = None,
                hull_group: np.ndarray | None = None, eps: float = 1e-6, solid: Consts | None = None,
                hit_margin: float = 1e-5, hit_hulls: np.ndarray | None = None,
-               placements: np.ndarray | None = None,
-               run_slot: np.ndarray | None = None,
-               run_bounds: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray] | None:
+               placements: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray] | None:
     """The body check of configurations ``q[rows]`` (rad) against one padded box or upright cylinder, in
     one pass: ``(blocked, undecided)``, ``blocked`` (n,) bool the grasps (``owner``) with a sure
     collision, ``undecided`` the rows of the other grasps that coal must decide, in order.
@@ -617,13 +613,8 @@ def body_codes(cover: Consts, bounds: Consts, scene: Consts, q: np.ndarray, rows
     coal: coal's verdict either way, far fewer rows left to it. ``hit_hulls``: an (n,) int64 array (or
     None), written for each grasp blocked here: the hull that showed its sure collision (tried from the
     hand back). ``placements``: each configuration's joint placements (:func:`joint_placements`, (N, dof +
-    1, 3, 4)) or None: read instead of computed (the same numbers). ``run_slot`` (N,) int64 and
-    ``run_bounds`` (R, G, 4), or None: each configuration's run of consecutive configurations of its grasp
-    (-1: none) and each run's bounding sphere of each group's spheres over its configurations (centre,
-    radius; m, in the frame of ``C``: :func:`~ease_of_reach.arm.recheck.motion_bounds`): a group whose
-    bound misses the obstacle is not tested at the run's configurations, a configuration none of whose
-    run's bounds meets it is skipped (the same verdicts, less work). None without the compiled kernels (the caller runs the
-    three)."""
+    1, 3, 4)) or None: read instead of computed (the same numbers). None without the compiled kernels (the
+    caller runs the three)."""
     axes, points, oMi0, sjoint, scentre, radius, groups, dref = cover.arrays
     if not _fits(cover) or len(bounds.arrays[0]) > 64:
         return None
@@ -644,16 +635,6 @@ def body_codes(cover: Consts, bounds: Consts, scene: Consts, q: np.ndarray, rows
     if placements is not None and (not placements.flags.c_contiguous or placements.dtype != np.float64
                                    or placements.shape != (len(q), len(axes) + 1, 3, 4)):
         raise ValueError(f"placements of shape {placements.shape} for {len(q)} configurations of {len(axes)} joints")
-    if (run_bounds is None) != (run_slot is None):
-        raise ValueError("run_slot and run_bounds go together")
-    if run_bounds is not None:
-        if (not run_bounds.flags.c_contiguous or run_bounds.dtype != np.float64 or run_bounds.ndim != 3
-                or run_bounds.shape[1:] != (len(groups), 4)):
-            raise ValueError(f"run bounds of shape {run_bounds.shape} for {len(groups)} groups")
-        if (not run_slot.flags.c_contiguous or run_slot.dtype != np.int64 or run_slot.shape != (len(q),)
-                or (rows.size and run_slot[rows].max() >= len(run_bounds))):
-            raise ValueError(f"run slots of shape {run_slot.shape} for {len(q)} configurations and "
-                             f"{len(run_bounds)} runs")
     if hull_group is not None:
         hull_group = np.ascontiguousarray(hull_group, dtype=np.int64)
         if hull_group.shape != (len(bounds.arrays[0]),) or hull_group.max(initial=-1) >= len(groups):
@@ -669,7 +650,7 @@ def body_codes(cover: Consts, bounds: Consts, scene: Consts, q: np.ndarray, rows
     bR, bp, bh, bm, cp, crad, chalf, cm = scene.ptrs
     ljoint, lplace, D, hk, vert, voff, bsph, inner, ioff = bounds.arrays
     qj, ql, qD, qh, qv, qvo, qb, qi, qio = bounds.ptrs
-    _LIB.ers_body_codes_runs(_ptr(rows), len(rows), _kept_ptr(owner), _kept_ptr(q), q.shape[1], _kept_ptr(base),
+    _LIB.ers_body_codes(_ptr(rows), len(rows), _kept_ptr(owner), _kept_ptr(q), q.shape[1], _kept_ptr(base),
                         float(z), None if lo is None else _kept_ptr(lo), None if hi is None else _kept_ptr(hi),
                         pblo, pbhi, None if C is None else _kept_ptr(C), pa, pp, po_, pj, pc, len(sjoint), pr,
                         pg, len(groups), pd,
@@ -678,9 +659,7 @@ def body_codes(cover: Consts, bounds: Consts, scene: Consts, q: np.ndarray, rows
                         phalf, float(eps), None if hull_group is None else _kept_ptr(hull_group), _ptr(blocked),
                         _ptr(undecided), _ptr(count), *(solid.ptrs if solid is not None else (None,) * 4),
                         float(hit_margin), None if hit_hulls is None else _hit_ptr(hit_hulls, n),
-                        None if placements is None else _kept_ptr(placements),
-                        None if run_slot is None else _kept_ptr(run_slot),
-                        None if run_bounds is None else _kept_ptr(run_bounds))
+                        None if placements is None else _kept_ptr(placements))
     return blocked.view(bool), undecided[:int(count[0])]
 
 

@@ -81,11 +81,7 @@ class Motions:
     ``lo``, ``hi`` (N, 3) each configuration's box; ``box`` (M, 2, 3) each motion's swept box (the
     whole motion's hulls inside it) in the probes' frame; ``placements`` (N, dof + 1, 3, 4) each
     configuration's joint placements in its arm base's frame
-    (:func:`~ease_of_reach.arm.kernels.joint_placements`), read by the compiled pass instead of computed;
-    ``runs`` (N,) int64 and ``bounds`` (R, G, 4), or None: each configuration's run of a few consecutive
-    configurations of its motion (-1: none; :func:`short_runs`) and each run's bounding sphere of each
-    sphere group of the cover over its configurations (:func:`motion_bounds`, from ``C``), with which
-    the compiled pass skips the groups, and the configurations, far from an obstacle."""
+    (:func:`~ease_of_reach.arm.kernels.joint_placements`), read by the compiled pass instead of computed."""
 
     q: np.ndarray
     owner: np.ndarray
@@ -97,8 +93,6 @@ class Motions:
     hi: np.ndarray | None = None
     box: np.ndarray | None = None
     placements: np.ndarray | None = None
-    runs: np.ndarray | None = None
-    bounds: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.base)
@@ -300,9 +294,7 @@ class Recheck:
             got = kernels.body_codes(self.cover.consts, self.hull_bounds.consts, probe.spheres.consts, q, rows, owner,
                                      base, z, None, probe.body_obstacle, M, C=motions.C, lo=motions.lo,
                                      hi=motions.hi, hull_group=self.hull_group, solid=self.hull_bounds.solid_consts,
-                                     hit_hulls=hit_hulls, placements=motions.placements,
-                                     **({"run_slot": motions.runs, "run_bounds": motions.bounds}
-                                        if motions.C is not None and motions.bounds is not None else {}))
+                                     hit_hulls=hit_hulls, placements=motions.placements)
         if got is not None:
             out, flagged = got
         else:  # the boxes, the spheres, then the hulls' bounds (a sure collision blocks its motion)
@@ -418,63 +410,6 @@ def _spheres_hit(C: np.ndarray, rows: np.ndarray, spheres, cover) -> np.ndarray:
     if spheres.polytopes or spheres.voxel_sets:
         return spheres.maybe_hit(C[rows], cover.radius, cover)
     return scene_hit_rows(spheres.consts, cover.consts, C, rows, cover.radius)
-
-
-#: How many consecutive configurations of a motion share one bound of each sphere group
-#: (:func:`short_runs`, :func:`motion_bounds`): a longer run is tested once for more configurations, a
-#: shorter one is tighter (the hand moves along an approach). Measured on a new scene 7: docs/BLOCKING.md.
-RUN = 11
-
-
-def short_runs(start: np.ndarray, count: np.ndarray, run: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(first, runs_start, runs_count)``: each motion's configurations ``start[m] .. start[m] + count[m]``
-    cut into runs of at most ``run`` consecutive ones, in order: ``first`` (M + 1,) the index of each
-    motion's first run (and the number of runs last), ``runs_start``, ``runs_count`` (R,) each run's
-    configurations (default :data:`RUN`)."""
-    run = RUN if run is None else int(run)
-    start, count = np.asarray(start, dtype=np.int64), np.asarray(count, dtype=np.int64)
-    k = (count + run - 1) // run  # each motion's runs
-    first = np.concatenate([[0], np.cumsum(k)]).astype(np.int64)
-    j = np.arange(int(first[-1])) - np.repeat(first[:-1], k)  # each run's place in its motion
-    rs = np.repeat(start, k) + j * run
-    rc = np.minimum(run, np.repeat(start + count, k) - rs)
-    return first, rs, rc
-
-
-def run_slots(n: int, runs_start: np.ndarray, runs_count: np.ndarray) -> np.ndarray:
-    """(n,) int64: each of ``n`` configurations' run (:func:`short_runs`), -1 where none holds it."""
-    slot = np.full(n, -1, dtype=np.int64)
-    slot[np.repeat(np.asarray(runs_start, dtype=np.int64) - (np.cumsum(runs_count) - runs_count), runs_count)
-         + np.arange(int(np.sum(runs_count)))] = np.repeat(np.arange(len(runs_start)), runs_count)
-    return slot
-
-
-def motion_bounds(C: np.ndarray, cover, start: np.ndarray, count: np.ndarray) -> np.ndarray:
-    """(R, G, 4): for each run ``m`` of configurations ``start[m] .. start[m] + count[m]`` of centres ``C``
-    (N, S, 3), m (every ``count`` positive; :func:`short_runs`) and each sphere group ``g`` of ``cover``
-    (:attr:`~ease_of_reach.arm.spheres.SphereCover.groups`), a sphere (centre x, y, z, radius; m, in
-    ``C``'s frame) holding every sphere of the group at every one of those configurations (radii
-    ``cover.radius``): an obstacle it misses, none of them meets, so the compiled pass leaves the group
-    untested there (:func:`~ease_of_reach.arm.kernels.body_codes`' ``run_bounds``). The radius is grown
-    by 1e-9 m and a relative 1e-12 so that rounding never puts a sphere outside it."""
-    groups = np.asarray(cover.groups[0], dtype=np.int64).reshape(-1, 3)
-    r = np.asarray(cover.radius, dtype=float)
-    start, count = np.asarray(start, dtype=np.int64), np.asarray(count, dtype=np.int64)
-    out = np.empty((len(start), len(groups), 4))
-    if not len(start):
-        return out
-    n = int(count.sum())
-    rows = np.repeat(start - (np.cumsum(count) - count), count) + np.arange(n)
-    first = np.cumsum(count) - count  # each motion's first row in ``rows``
-    for g, (a, b, _) in enumerate(groups.tolist()):
-        Cg = C[rows, a:b]  # (n, members, 3)
-        lo = np.minimum.reduceat(Cg.min(axis=1), first, axis=0)
-        hi = np.maximum.reduceat(Cg.max(axis=1), first, axis=0)
-        c = 0.5 * (lo + hi)
-        d = np.sqrt(((Cg - np.repeat(c, count, axis=0)[:, None, :]) ** 2).sum(axis=2)) + r[a:b]
-        out[:, g, :3] = c
-        out[:, g, 3] = np.maximum.reduceat(d.max(axis=1), first) * (1 + 1e-12) + 1e-9
-    return out
 
 
 def place(cover, q: np.ndarray, base_xy: np.ndarray, z: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

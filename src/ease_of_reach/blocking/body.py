@@ -49,7 +49,7 @@ import threading
 
 import numpy as np
 
-from ..arm.recheck import CONFIGURATIONS, Motions, RecheckOptions, motion_bounds, run_slots, short_runs
+from ..arm.recheck import CONFIGURATIONS, Motions, RecheckOptions
 from ..arm.recheck import place as _place
 from ..grasps import N_DIRECTIONS
 from ..memo import Memo
@@ -400,7 +400,7 @@ class GraspBodies:
         z = self.base_above_table
         if not (self.recheck_options.path and self._paths):
             return Motions(self.q, self.owner, self.base, z, C=self.centres, lo=self.lo, hi=self.hi,
-                           placements=joint_placements(self.cover.consts, self.q), **self._run_bounds())
+                           placements=joint_placements(self.cover.consts, self.q))
         starts = np.searchsorted(self.owner, np.arange(len(self.group) + 1))  # each grasp's rows
         path = {e: np.asarray(p, dtype=float) for e, p in self._paths if p is not None and len(p)}
         parts = []  # (q, owner, steps, centres, lo, hi) of each run: a grasp's approach, then its path
@@ -415,12 +415,6 @@ class GraspBodies:
                               *placed))
         q, own, steps, C, lo, hi = (np.concatenate(col) for col in zip(*parts))
         return Motions(q, own, self.base, z, steps, C, lo, hi)
-
-    def _run_bounds(self) -> dict:
-        """The first tier's ``runs`` and ``bounds`` (:class:`~ease_of_reach.arm.recheck.Motions`): each grasp's
-        approach cut into short runs (:func:`~ease_of_reach.arm.recheck.short_runs`), each run's groups bounded."""
-        _, rs, rc = short_runs(self._first_start, self._first_count)
-        return {"runs": run_slots(len(self.q), rs, rc), "bounds": motion_bounds(self.centres, self.cover, rs, rc)}
 
     def _probe(self, o, key: str | None = None):
         """Cup-relative obstacle ``o``'s :class:`~ease_of_reach.arm.recheck.Probe` (:func:`_probe_of`; the
@@ -478,12 +472,6 @@ class _Alternatives:
         self.placed = np.zeros(len(items), dtype=bool)
         self._centres: np.ndarray | None = None  # (M, S, 3), rows written as they are placed
         self._placements: np.ndarray | None = None  # (M, dof + 1, 3, 4) their joint placements, the same rows
-        # each grasp's approach in short runs (:func:`~ease_of_reach.arm.recheck.short_runs`): each
-        # configuration's run, each run's groups' bounds (an infinite radius until its grasp is placed)
-        self._run_first, self._run_start, self._run_count = short_runs(self.start, self.count)
-        self.runs = run_slots(len(self.q), self._run_start, self._run_count)
-        self.bounds = np.zeros((len(self._run_start), len(bodies.cover.groups[0]), 4))
-        self.bounds[..., 3] = np.inf
         self._twin: np.ndarray | None = None  # (A,) :meth:`twins`, -2 where not looked for yet
 
     def rows(self, grasps: np.ndarray) -> np.ndarray:
@@ -508,8 +496,6 @@ class _Alternatives:
                 if self._placements is None:  # its pages taken only as rows are written, as the centres'
                     self._placements = np.empty((len(self.q), *placed.shape[1:]))
                 self._placements[rows] = placed
-            k = _runs(self._run_first[todo], self._run_first[todo + 1] - self._run_first[todo])
-            self.bounds[k] = motion_bounds(self._centres, b.cover, self._run_start[k], self._run_count[k])
             self.placed[todo] = True
         return self._centres
 
@@ -557,7 +543,7 @@ class _Alternatives:
         b = self.bodies
         C = self.centres(grasps)
         motions = Motions(self.q, self.owner, self.base, b.base_above_table, C=C, lo=self.lo, hi=self.hi,
-                          placements=self._placements, runs=self.runs, bounds=self.bounds)
+                          placements=self._placements)
         return _motions_hit(b.recheck, b._probe(o, key), motions, grasps, self.rows(grasps))
 
 
