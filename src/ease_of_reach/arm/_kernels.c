@@ -169,6 +169,30 @@ ALWAYS_INLINE int env_hit(Centres *cs, const double *r, const double *Rg, int64_
 
 /* Which groups touched[g] (G,) have a sphere strictly closer than its radius to some box or cylinder
  * (the tests of env_hit, every group tested); returns how many. */
+/* Whether point c may be closer than R (>= 0) to a box (Rb, p, h) or an upright cylinder: box_distance(c) < R
+ * or cylinder_distance(c) < R, tested on squares without a square root, with a relative 1e-12 of slack
+ * on R^2 so that every point those say is closer is closer here too (rounding moves them by far less);
+ * a conservative prefilter, whose extra "closer" only sends a configuration on to the exact tests. */
+static inline int box_within(const double *c, const double *Rb, const double *p, const double *h, double R) {
+    const double dx = c[0] - p[0], dy = c[1] - p[1], dz = c[2] - p[2];
+    double acc = 0.0;
+    for (int i = 0; i < 3; i++) {
+        const double li = fabs(dx * Rb[i] + dy * Rb[3 + i] + dz * Rb[6 + i]) - h[i];
+        if (li > 0.0) acc += li * li;
+    }
+    return acc < R * R * (1.0 + 1e-12);
+}
+
+static inline int cylinder_within(const double *c, const double *p, double rad, double half, double R) {
+    const double ex = c[0] - p[0], ey = c[1] - p[1];
+    double dz = fabs(c[2] - p[2]) - half;
+    if (dz < 0.0) dz = 0.0;
+    if (dz * dz >= R * R * (1.0 + 1e-12)) return 0; /* the height alone keeps it apart */
+    double dr = sqrt(ex * ex + ey * ey) - rad;
+    if (dr < 0.0) dr = 0.0;
+    return dr * dr + dz * dz < R * R * (1.0 + 1e-12);
+}
+
 ALWAYS_INLINE int64_t env_groups(Centres *cs, const double *r, const double *Rg, int64_t S, const int64_t *groups,
                                  int64_t G, const double *bR, const double *bp, const double *bh, const uint8_t *bmask,
                                  int64_t B, const double *cp, const double *crad, const double *chalf,
@@ -180,15 +204,15 @@ ALWAYS_INLINE int64_t env_groups(Centres *cs, const double *r, const double *Rg,
         for (int64_t b = 0; b < B && !t; b++) {
             const double *Rb = bR + 9 * b, *pb = bp + 3 * b, *hb = bh + 3 * b;
             if (!bmask[b * S + ref]) continue;
-            if (!(box_distance(centre_of(cs, ref, lazy), Rb, pb, hb) < Rg[g])) continue;
+            if (!box_within(centre_of(cs, ref, lazy), Rb, pb, hb, Rg[g])) continue;
             for (int64_t k = groups[3 * g]; k < groups[3 * g + 1] && !t; k++)
-                if (bmask[b * S + k] && box_distance(centre_of(cs, k, lazy), Rb, pb, hb) < r[k]) t = 1;
+                if (bmask[b * S + k] && box_within(centre_of(cs, k, lazy), Rb, pb, hb, r[k])) t = 1;
         }
         for (int64_t e = 0; e < Cn && !t; e++) {
             if (!cmask[e * S + ref]) continue;
-            if (!(cylinder_distance(centre_of(cs, ref, lazy), cp + 3 * e, crad[e], chalf[e]) < Rg[g])) continue;
+            if (!cylinder_within(centre_of(cs, ref, lazy), cp + 3 * e, crad[e], chalf[e], Rg[g])) continue;
             for (int64_t k = groups[3 * g]; k < groups[3 * g + 1] && !t; k++)
-                if (cmask[e * S + k] && cylinder_distance(centre_of(cs, k, lazy), cp + 3 * e, crad[e], chalf[e]) < r[k])
+                if (cmask[e * S + k] && cylinder_within(centre_of(cs, k, lazy), cp + 3 * e, crad[e], chalf[e], r[k]))
                     t = 1;
         }
         touched[g] = (uint8_t)t;
