@@ -167,8 +167,6 @@ ALWAYS_INLINE int env_hit(Centres *cs, const double *r, const double *Rg, int64_
     return 0;
 }
 
-/* Which groups touched[g] (G,) have a sphere strictly closer than its radius to some box or cylinder
- * (the tests of env_hit, every group tested); returns how many. */
 /* Whether point c may be closer than R (>= 0) to a box (Rb, p, h) or an upright cylinder: box_distance(c) < R
  * or cylinder_distance(c) < R, tested on squares without a square root, with a relative 1e-12 of slack
  * on R^2 so that every point those say is closer is closer here too (rounding moves them by far less);
@@ -193,6 +191,8 @@ static inline int cylinder_within(const double *c, const double *p, double rad, 
     return dr * dr + dz * dz < R * R * (1.0 + 1e-12);
 }
 
+/* Which groups touched[g] (G,) have a sphere strictly closer than its radius to some box or cylinder
+ * (the tests of env_hit on squares, box_within and cylinder_within, every group tested); returns how many. */
 ALWAYS_INLINE int64_t env_groups(Centres *cs, const double *r, const double *Rg, int64_t S, const int64_t *groups,
                                  int64_t G, const double *bR, const double *bp, const double *bh, const uint8_t *bmask,
                                  int64_t B, const double *cp, const double *crad, const double *chalf,

@@ -606,13 +606,14 @@ def body_codes(cover: Consts, bounds: Consts, scene: Consts, q: np.ndarray, rows
     ``rows`` come in runs of one grasp each (``owner[rows]``),
     each grasp's arm base at (``base[owner]`` (E, 2), ``z``), m, in the frame of the cup (x, y) and the
     table top (z); ``obstacle``: ``(kind, Ro, po, half)`` as :func:`hull_verdicts` takes them, in that
-    frame, or both as one :func:`obstacle_consts` (``box`` then unread). The verdicts of those three tests
-    one after the other, without the work whose result is known. ``solid``: :attr:`~ease_of_reach.arm.spheres.HullBounds.solid_consts` (or None): a solid hull
-    that no separating axis of its polytope proves apart goes to GJK on the hull's own vertices, which
-    proves it apart by more than ``eps`` or overlapping by more than ``hit_margin`` (m), or leaves it to
-    coal: coal's verdict either way, far fewer rows left to it. ``hit_hulls``: an (n,) int64 array (or
-    None), written for each grasp blocked here: the hull that showed its sure collision (tried from the
-    hand back). ``placements``: each configuration's joint placements (:func:`joint_placements`, (N, dof +
+    frame, or both as one :func:`obstacle_consts` (``box`` then unread). The verdicts of those three
+    tests one after the other, without the work whose result is known. ``solid``:
+    :attr:`~ease_of_reach.arm.spheres.HullBounds.solid_consts` (or None): a solid hull that no separating
+    axis of its polytope proves apart goes to GJK on the hull's own vertices, which proves it apart by
+    more than ``eps`` or overlapping by more than ``hit_margin`` (m), or leaves it to coal: coal's
+    verdict either way, far fewer rows left to it. ``hit_hulls``: an (n,) int64 array (or None), written
+    for each grasp blocked here: the hull that showed its sure collision (tried from the hand back).
+    ``placements``: each configuration's joint placements (:func:`joint_placements`, (N, dof +
     1, 3, 4)) or None: read instead of computed (the same numbers). None without the compiled kernels (the
     caller runs the three)."""
     axes, points, oMi0, sjoint, scentre, radius, groups, dref = cover.arrays
@@ -625,8 +626,9 @@ def body_codes(cover: Consts, bounds: Consts, scene: Consts, q: np.ndarray, rows
         if rows.min() < 0 or top >= len(owner) or top >= len(q):
             raise IndexError(f"rows outside the {min(len(owner), len(q))} configurations")
         o_lo, o_hi = _kept_range(owner)  # every owner in range: those of the rows too (no gather)
-        if (o_lo < 0 or o_hi >= min(n, len(base))) and (owner[rows].min() < 0 or owner[rows].max() >= min(n, len(base))):
-            raise IndexError(f"grasps outside the {min(n, len(base))}")
+        m = min(n, len(base))
+        if (o_lo < 0 or o_hi >= m) and (owner[rows].min() < 0 or owner[rows].max() >= m):
+            raise IndexError(f"grasps outside the {m}")
     if C is not None and (not C.flags.c_contiguous or C.dtype != np.float64 or C.shape[1:] != (len(sjoint), 3)):
         return None
     for a in (lo, hi):
