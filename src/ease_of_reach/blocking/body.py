@@ -210,7 +210,7 @@ class GraspBodies:
             return self._masks(obstacles, cup_xy)
 
     def _masks(self, obstacles, cup_xy) -> tuple[np.ndarray, np.ndarray]:
-        entries = [self._entry(o, cup_xy) for o in obstacles]
+        rels, keys, entries = self._entries(obstacles, cup_xy)
         E = np.zeros(len(self.group), dtype=bool)
         for entry in entries:
             E |= entry[0]  # what each obstacle is known to block
@@ -219,7 +219,7 @@ class GraspBodies:
         for i in _nearest_first(obstacles, cup_xy):
             need = ~E & ~entries[i][4]
             if need.any():
-                self._check_first(entries[i], self._relative(obstacles[i], cup_xy), need)
+                self._check_first(entries[i], rels[i], need, keys[i])
                 E |= entries[i][0]
         full = np.bincount(self.group[E], minlength=len(self.pairs)) == self.n_grasps
         first = self._grid(full)
@@ -241,7 +241,7 @@ class GraspBodies:
             blocks[self.group[entry[0]]] = True
             need = cand[blocks[alt.group[cand]] & ~entry[1][cand]]
             if len(need):
-                entry[2][need] = alt.hits(self._relative(obstacles[i], cup_xy), need)
+                entry[2][need] = alt.hits(rels[i], need, keys[i])
                 entry[1][need] = True
                 hit[need] |= entry[2][need]
                 cand = cand[~hit[cand]]
@@ -251,10 +251,10 @@ class GraspBodies:
         for i in order:
             if not len(cand):
                 break
-            o, entry = obstacles[i], entries[i]
+            entry = entries[i]
             need = cand[~entry[1][cand]]
             if len(need):
-                entry[2][need] = alt.hits(self._relative(o, cup_xy), need)
+                entry[2][need] = alt.hits(rels[i], need, keys[i])
                 entry[1][need] = True
             hit[cand] |= entry[2][cand]
             cand = cand[~hit[cand]]  # an alternative one obstacle meets needs no other's verdict
@@ -307,7 +307,7 @@ class GraspBodies:
         h = self.homes
         if h is None or not len(obstacles):
             return out
-        entries = [self._entry(o, cup_xy) for o in obstacles]
+        rels, keys, entries = self._entries(obstacles, cup_xy)
         hit = np.zeros(len(h.q), dtype=bool)
         for entry in entries:
             hit |= entry[3]
@@ -315,7 +315,7 @@ class GraspBodies:
             e = entries[i]
             need = np.flatnonzero(~hit & ~e[5])
             if len(need):
-                probe = self._probe(self._relative(obstacles[i], cup_xy))
+                probe = self._probe(rels[i], keys[i])
                 e[3][need] = _motions_hit(self.recheck, probe, h.motions, need, need)
                 e[5][need] = True
                 hit |= e[3]
@@ -328,15 +328,22 @@ class GraspBodies:
     def _relative(o, cup_xy):
         return o.model_copy(update={"position": (o.position[0] - cup_xy[0], o.position[1] - cup_xy[1])})
 
-    def _entry(self, o, cup_xy) -> list:
+    def _entries(self, obstacles, cup_xy) -> tuple[list, list, list]:
+        """``(relative, keys, entries)`` of ``obstacles``: each cup-relative (:meth:`_relative`), its JSON
+        (the memo's key) and its cache entry (:meth:`_entry`), each made once per call."""
+        rels = [self._relative(o, cup_xy) for o in obstacles]
+        keys = [r.model_dump_json() for r in rels]
+        return rels, keys, [self._entry(r, (0.0, 0.0), k) for r, k in zip(rels, keys)]
+
+    def _entry(self, o, cup_xy, key: str | None = None) -> list:
         """Obstacle ``o``'s cache entry, filled as verdicts are needed: [first-tier verdicts (E,), which
         alternatives are checked (A,), their verdicts (A,), the home branches' verdicts (H,) or None, which
         first-tier grasps are checked (E,), which home branches are checked (H,) or None, the first-tier
         grasps a hand hull surely meets (E,; :meth:`_hand_verdicts`)]. A verdict is
         True only where checked: a grasp that another obstacle of the scene blocks is not checked against
         this one until a scene without that obstacle needs it (the same masks, less work)."""
-        rel = self._relative(o, cup_xy)
-        key = rel.model_dump_json()
+        if key is None:
+            key = self._relative(o, cup_xy).model_dump_json()
         got = self.memo.peek("obstacle", key)
         if got is None:
             n = 0 if self.alternatives is None else len(self.alternatives.group)
@@ -347,13 +354,13 @@ class GraspBodies:
             self.memo.put("obstacle", key, got)
         return got
 
-    def _check_first(self, entry: list, rel, need: np.ndarray) -> None:
+    def _check_first(self, entry: list, rel, need: np.ndarray, key: str | None = None) -> None:
         """Fill ``entry``'s first-tier verdicts (:meth:`_entry`) of the grasps ``need`` (E,) bool, against
-        cup-relative obstacle ``rel``, where not yet checked."""
+        cup-relative obstacle ``rel`` (``key``: its JSON, if known), where not yet checked."""
         need = need & ~entry[4]
         if need.any():
             hull = np.full(len(self.group), -1, dtype=np.int64)  # the hull of each sure collision found now
-            probe = self._probe(rel)
+            probe = self._probe(rel, key)
             if self.recheck_options == CONFIGURATIONS:
                 grasps = np.flatnonzero(need)
                 entry[0][need] = _motions_hit(self.recheck, probe, self.motions, grasps,
@@ -409,10 +416,10 @@ class GraspBodies:
         q, own, steps, C, lo, hi = (np.concatenate(col) for col in zip(*parts))
         return Motions(q, own, self.base, z, steps, C, lo, hi)
 
-    def _probe(self, o):
+    def _probe(self, o, key: str | None = None):
         """Cup-relative obstacle ``o``'s :class:`~ease_of_reach.arm.recheck.Probe` (:func:`_probe_of`; the
-        last :data:`PROBES` are kept)."""
-        return self.memo.get("probe", o.model_dump_json(), lambda: _probe_of(self, o))
+        last :data:`PROBES` are kept; ``key``: ``o``'s JSON, if known)."""
+        return self.memo.get("probe", o.model_dump_json() if key is None else key, lambda: _probe_of(self, o))
 
 
 class _Homes:
@@ -444,7 +451,9 @@ class _Alternatives:
     rad), ...], each configuration's spheres placed the first time one of its grasps is checked (most
     are never needed: only the pairs whose first-tier grasps are all blocked are). The placed spheres
     are held in one array whose memory is taken only as rows are placed (8 bytes x 3 a sphere: at most
-    about 113 MB for the JACO's 106,689 configurations of 44 spheres, if every one is placed)."""
+    about 113 MB for the JACO's 106,689 configurations of 44 spheres, if every one is placed), and so are
+    their joint placements (:func:`~ease_of_reach.arm.kernels.joint_placements`, which the compiled pass
+    reads instead of computing them at every check: 672 bytes a configuration of the JACO, at most 72 MB)."""
 
     def __init__(self, bodies: GraspBodies, items: list):
         self.bodies = bodies
@@ -462,6 +471,7 @@ class _Alternatives:
         self.hi = np.zeros((len(self.q), 3))
         self.placed = np.zeros(len(items), dtype=bool)
         self._centres: np.ndarray | None = None  # (M, S, 3), rows written as they are placed
+        self._placements: np.ndarray | None = None  # (M, dof + 1, 3, 4) their joint placements, the same rows
         self._twin: np.ndarray | None = None  # (A,) :meth:`twins`, -2 where not looked for yet
 
     def rows(self, grasps: np.ndarray) -> np.ndarray:
@@ -472,6 +482,8 @@ class _Alternatives:
         """(M, S, 3) the configurations' sphere centres (cup-relative x, y, z above the table top, m),
         placed for every configuration of ``grasps`` (the other rows are not read)."""
         b = self.bodies
+        from ..arm.kernels import joint_placements
+
         if self._centres is None:
             self._centres = np.empty((len(self.q), len(b.cover.radius), 3))
         todo = grasps[~self.placed[grasps]]
@@ -479,6 +491,11 @@ class _Alternatives:
             rows = self.rows(todo)
             self._centres[rows], self.lo[rows], self.hi[rows] = _place(b.cover, self.q[rows],
                                                                         self.base[self.owner[rows]], b.base_above_table)
+            placed = joint_placements(b.cover.consts, self.q[rows])
+            if placed is not None:
+                if self._placements is None:  # its pages taken only as rows are written, as the centres'
+                    self._placements = np.empty((len(self.q), *placed.shape[1:]))
+                self._placements[rows] = placed
             self.placed[todo] = True
         return self._centres
 
@@ -520,12 +537,14 @@ class _Alternatives:
                     break
         return self._twin[grasps]
 
-    def hits(self, o, grasps: np.ndarray) -> np.ndarray:
-        """(len(grasps),) bool: which of ``grasps`` cup-relative obstacle ``o`` meets (as :meth:`GraspBodies.blocked`)."""
+    def hits(self, o, grasps: np.ndarray, key: str | None = None) -> np.ndarray:
+        """(len(grasps),) bool: which of ``grasps`` cup-relative obstacle ``o`` (``key``: its JSON, if known)
+        meets (as :meth:`GraspBodies.blocked`)."""
         b = self.bodies
         C = self.centres(grasps)
-        motions = Motions(self.q, self.owner, self.base, b.base_above_table, C=C, lo=self.lo, hi=self.hi)
-        return _motions_hit(b.recheck, b._probe(o), motions, grasps, self.rows(grasps))
+        motions = Motions(self.q, self.owner, self.base, b.base_above_table, C=C, lo=self.lo, hi=self.hi,
+                          placements=self._placements)
+        return _motions_hit(b.recheck, b._probe(o, key), motions, grasps, self.rows(grasps))
 
 
 def _runs(start: np.ndarray, count: np.ndarray) -> np.ndarray:
