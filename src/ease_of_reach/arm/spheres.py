@@ -1,8 +1,8 @@
 """A conservative sphere cover of the arm, checked against the scene in NumPy for many configurations.
 
-Each collision geometry (a convex hull of a link mesh) is covered by a few spheres placed along its
-principal axis that together contain the whole hull (see :meth:`SphereCover.from_arm` for the proof);
-so spheres that are clear of an object prove the hull is clear of it. Configurations whose spheres all stay clear of every object
+Each collision geometry (a convex hull of a link mesh) is covered by a few spheres, one about each
+convex piece of the hull cut by the Voronoi cells of k-means centres, that together contain the whole
+hull (see :func:`_cover_hull` for the proof); so spheres that are clear of an object prove the hull is clear of it. Configurations whose spheres all stay clear of every object
 are collision-free without calling coal; the others (the few near contact) go to coal for the exact
 hull test. This turns the checking of whole paths (hundreds of configurations) from hundreds of coal
 calls into a handful of array operations, and it never changes a verdict: a config is declared free
@@ -24,12 +24,216 @@ import coal
 import numpy as np
 import pinocchio as pin
 
+from ..memo import Memo
 from .kernels import (Consts, config_spheres_hit, config_spheres_pairs, cover_centres, cover_consts, hull_verdicts,
                       joint_axes_local, joint_placements_np, pairs_hit, scene_consts, scene_hit,
                       swept_unresolved)
 
 if TYPE_CHECKING:  # annotations only (arm/model.py builds the checkers that use this module)
     from .model import ArmModel
+
+
+#: How :meth:`SphereCover.from_arm` covers a hull (part of :func:`cover_for_arm`'s key): the most
+#: spheres a geometry; the cost of one more sphere, in metres of :func:`_excess`; the directions of the
+#: polytope cut into pieces (:func:`_outer_halfspaces`) and of :func:`_excess`; the hull's vertices
+#: k-means clusters (spread over them) and the points sampled in its bounding box (those inside it join
+#: them: the volume); k-means rounds.
+COVER_SETTINGS = (8, 0.0003, 256, 64, 100, 400, 1500, 15)
+
+#: Added to every cover sphere's radius (m): qhull's and the vertices' rounding stays inside it.
+COVER_EPS = 1e-6
+
+
+def _axial_cover(V: np.ndarray, max_spheres: int) -> np.ndarray:
+    """Spheres (m, 4: centre, radius; m) along the principal axis of points ``V`` (n, 3) that contain their
+    hull, for a hull of no volume (:func:`_cover_hull`'s fallback). Every point lies in the finite
+    cylinder {axial t in [tmin, tmax], distance to the axis <= cross}; that cylinder is convex, so it
+    contains the whole hull. Cut it into m slices of length delta: a sphere at a slice's centre of
+    radius sqrt(cross^2 + (delta/2)^2) contains the slice. Hence the spheres contain the hull."""
+    c0 = V.mean(axis=0)
+    _, _, vt = np.linalg.svd(V - c0, full_matrices=False)
+    a = vt[0]
+    t = (V - c0) @ a
+    cross = float(np.linalg.norm((V - c0) - np.outer(t, a), axis=1).max())
+    length = float(t.max() - t.min())
+    m = int(np.clip(np.ceil(length / max(cross, 1e-3)), 1, max_spheres))
+    delta = length / m
+    ts = t.min() + delta * (np.arange(m) + 0.5)
+    r = float(np.hypot(cross, delta / 2)) + COVER_EPS
+    return np.column_stack([c0 + ts[:, None] * a, np.full(m, r)])
+
+
+def _ball_centre(W: np.ndarray, rounds: int = 32) -> np.ndarray:
+    """A point near the centre of the smallest ball containing points ``W`` (n, 3) (Badoiu and
+    Clarkson's iteration: step towards the farthest point by 1/(t+1)). Any point will do for the
+    proof; this one makes the ball small."""
+    c = 0.5 * (W.min(axis=0) + W.max(axis=0))
+    for t in range(1, rounds + 1):
+        far = W[int(np.argmax(((W - c) ** 2).sum(axis=1)))]
+        c = c + (far - c) / (t + 1)
+    return c
+
+
+def _kmeans(P: np.ndarray, k: int, rounds: int) -> np.ndarray:
+    """``k`` cluster centres (k', 3), k' <= k, of points ``P`` (n, 3) by Lloyd's rounds from a farthest-point
+    start at the point nearest their mean (deterministic); a centre left without points is dropped."""
+    first = P[int(np.argmin(((P - P.mean(axis=0)) ** 2).sum(axis=1)))]
+    C = [first]
+    d = ((P - first) ** 2).sum(axis=1)
+    for _ in range(k - 1):
+        i = int(np.argmax(d))
+        if d[i] <= 0:
+            break
+        C.append(P[i])
+        d = np.minimum(d, ((P - P[i]) ** 2).sum(axis=1))
+    C = np.array(C)
+    for _ in range(rounds):
+        lab = np.argmin(((P[:, None, :] - C[None]) ** 2).sum(axis=2), axis=1)
+        n = np.bincount(lab, minlength=len(C))
+        C = (np.stack([np.bincount(lab, weights=P[:, a], minlength=len(C)) for a in range(3)], axis=1)[n > 0]
+             / n[n > 0, None])
+    return C
+
+
+def _interior_point(hs: np.ndarray, guess: np.ndarray) -> np.ndarray | None:
+    """A point strictly inside the half-spaces ``hs`` (m, 4: ``n.x + d <= 0``): ``guess`` if it is, else
+    the centre of the largest ball inside them (a linear program); None if they have no inside."""
+    norm = np.linalg.norm(hs[:, :3], axis=1)
+    if (hs[:, :3] @ guess + hs[:, 3] < -1e-9 * norm).all():
+        return guess
+    from scipy.optimize import linprog
+
+    res = linprog([0, 0, 0, -1], A_ub=np.column_stack([hs[:, :3], norm]), b_ub=-hs[:, 3],
+                  bounds=[(None, None)] * 3 + [(0, None)], method="highs")
+    if not res.success or res.x[3] <= 1e-9:
+        return None
+    return res.x[:3]
+
+
+def _outer_halfspaces(V: np.ndarray, eq: np.ndarray, n_dirs: int, n_faces: int) -> np.ndarray:
+    """Half-spaces (m, 4: ``n.x + d <= 0``, |n| = 1) of a polytope that contains the convex hull of points
+    ``V`` (n, 3, m) with facet planes ``eq`` (F, 4): the hull itself if it has at most ``n_dirs +
+    n_faces`` facets, else the hull's support planes along ``n_dirs`` directions spread over the sphere
+    and along the normals of its ``n_faces`` largest flat faces (qhull's coplanar triangles merged).
+    Each plane touches the hull and has it on its inner side, so their intersection contains it;
+    with few planes qhull cuts it into pieces in milliseconds (a smooth link's hull has 3,000 facets)."""
+    if len(eq) <= n_dirs + n_faces:
+        return eq
+    from scipy.spatial import ConvexHull
+
+    h = ConvexHull(V)
+    tri = V[h.simplices]
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    key, inv = np.unique(np.round(h.equations[:, :3], 4), axis=0, return_inverse=True)
+    face_area = np.bincount(inv.ravel(), weights=area, minlength=len(key))
+    top = np.argsort(-face_area, kind="stable")[:n_faces]
+    normals = np.array([h.equations[np.flatnonzero(inv.ravel() == t)[0], :3] for t in top]).reshape(-1, 3)
+    D = np.vstack([_directions(n_dirs), normals])
+    return np.column_stack([D, -(V @ D.T).max(axis=0)])
+
+
+def _excess(S: np.ndarray, V: np.ndarray, D: np.ndarray) -> float:
+    """How far (m) spheres ``S`` (m, 4) reach beyond the hull of points ``V`` along directions ``D`` (K, 3),
+    on average: the mean difference of their supports (half the excess of the union's mean width over
+    the hull's; a measure of the cover's looseness, not part of its proof)."""
+    return float(((S[:, :3] @ D.T + S[:, 3:4]).max(axis=0) - (V @ D.T).max(axis=0)).mean())
+
+
+def _pieces_cover(hs: np.ndarray, C: np.ndarray, Vh: np.ndarray) -> np.ndarray | None:
+    """One sphere (m, 4) about each piece ``{hs} ∩ Voronoi cell of C[i]`` (:func:`_cover_hull`), or None if
+    qhull cannot cut one. ``Vh``: the hull's vertices, each added to its cell's piece against rounding."""
+    from scipy.spatial import HalfspaceIntersection, QhullError
+
+    lab = np.argmin(((Vh[:, None, :] - C[None]) ** 2).sum(axis=2), axis=1)
+    out = []
+    for i in range(len(C)):
+        o = np.delete(C, i, axis=0)
+        # the bisector of c_i and c_j: (c_j - c_i).x - (|c_j|^2 - |c_i|^2) / 2 <= 0 on c_i's side
+        cut = np.column_stack([o - C[i], -0.5 * ((o ** 2).sum(axis=1) - (C[i] ** 2).sum())])
+        cut /= np.linalg.norm(cut[:, :3], axis=1, keepdims=True)
+        h = np.vstack([hs, cut])
+        inside = _interior_point(h, C[i])
+        if inside is None:  # an empty piece: the others' closed pieces cover the polytope
+            continue
+        try:
+            W = HalfspaceIntersection(h, inside).intersections
+        except QhullError:
+            return None
+        W = np.vstack([W, Vh[lab == i]])
+        s = _ball_centre(W)
+        out.append([*s, float(np.linalg.norm(W - s, axis=1).max()) + COVER_EPS])
+    return np.array(out, dtype=float).reshape(-1, 4)
+
+
+def _cover_hull(V: np.ndarray, max_spheres: int) -> np.ndarray:
+    """Spheres (m, 4: centre, radius; m), m <= ``max_spheres``, whose union contains the convex hull of
+    points ``V`` (n, 3, m).
+
+    The proof: let Q be a convex polytope containing the hull (:func:`_outer_halfspaces`: the hull
+    itself, or the intersection of its support planes along a few hundred directions). Centres ``c_i``
+    (k-means of points filling the hull: its vertices and uniform samples inside it) have Voronoi
+    cells that split Q into the convex polytopes ``Q ∩ cell_i`` (Q's half-spaces and the bisectors,
+    intersected by qhull), which together are Q. The farthest point of a polytope from any point is
+    one of its vertices, so a sphere about the smallest-ball centre of a piece's vertices whose
+    radius is the largest distance to them (plus :data:`COVER_EPS`) contains the piece; so the spheres
+    contain Q and the hull. Of the covers with 1..``max_spheres`` centres, and the axial one
+    (:func:`_axial_cover`), the one of least :func:`_excess` plus ``COVER_SETTINGS[1]`` a sphere is
+    kept. A hull of no volume gets the axial cover."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    _, cost, n_dirs, n_faces, n_excess, n_vertices, n_samples, rounds = COVER_SETTINGS
+    axial = _axial_cover(V, max_spheres)
+    try:
+        hull = ConvexHull(V)
+    except QhullError:
+        return axial
+    eq = hull.equations  # n.x + d <= 0 inside, |n| = 1
+    Vh = V[hull.vertices]
+    hs = _outer_halfspaces(Vh, eq, n_dirs, n_faces)
+    rng = np.random.default_rng(0)
+    X = rng.uniform(Vh.min(axis=0), Vh.max(axis=0), size=(n_samples, 3))
+    X = X[(X @ eq[:, :3].T + eq[:, 3]).max(axis=1) < 0]
+    P = np.vstack([_spread(Vh, n_vertices), X])
+    D = _directions(n_excess)
+    best, score = axial, _excess(axial, Vh, D) + cost * len(axial)
+    for k in range(1, max_spheres + 1):
+        S = _pieces_cover(hs, _kmeans(P, k, rounds), Vh)
+        if S is None or not len(S):
+            continue
+        sc = _excess(S, Vh, D) + cost * len(S)
+        if sc < score - 1e-12:
+            best, score = S, sc
+    return best
+
+
+def _cover_kinematics(arm: ArmModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The arm's joint axes (dof, 3) and points on them (dof, 3) in the base frame at q = 0, and its joint
+    placements there (dof + 1, 4, 4; index 0 the base): :class:`SphereCover`'s kinematics, m."""
+    model = arm.model
+    data = model.createData()
+    q0 = pin.neutral(model)
+    pin.forwardKinematics(model, data, q0)
+    pin.computeJointJacobians(model, data, q0)
+    oMi0 = np.array([data.oMi[i].homogeneous for i in range(model.njoints)])
+    # Each revolute joint's axis in the base frame: the angular part of its Jacobian column (for a
+    # joint about its frame's z, exactly the frame's third column).
+    axes = np.array([data.J[3:, model.idx_vs[i]] for i in range(1, model.njoints)])
+    points = np.array([data.oMi[i].translation for i in range(1, model.njoints)])
+    return axes, points, oMi0
+
+
+def _cover_consistent(joint, centre, radius, geom, parent: np.ndarray) -> bool:
+    """Whether a cover read back fits the arm: each geometry (``parent``: their joints) covered, its
+    spheres together and on its joint, radii positive and finite (the kernels trust it)."""
+    S = len(radius)
+    return bool(S and joint.shape == (S,) and centre.shape == (S, 3) and geom.shape == (S,)
+                and np.all(np.diff(geom) >= 0) and np.array_equal(np.unique(geom), np.arange(len(parent)))
+                and np.array_equal(joint, parent[geom]) and np.isfinite(centre).all()
+                and np.isfinite(radius).all() and (radius > 0).all())
+
+
+#: The covers this process has built or read (:meth:`SphereCover.from_arm`), by their file's name.
+_COVERS = Memo({"cover": 8}, name="sphere covers")
 
 
 @dataclass(frozen=True)
@@ -44,44 +248,81 @@ class SphereCover:
     points: np.ndarray  # (dof, 3) points on the joint axes at q = 0
     oMi0: np.ndarray  # (dof + 1, 4, 4) joint placements at q = 0 (index 0: the base)
 
+    #: the format of the cover's file (:meth:`from_arm`): part of its name
+    FORMAT = 1
+
     @classmethod
-    def from_arm(cls, arm: ArmModel, max_spheres: int = 8) -> "SphereCover":
-        """Cover each geometry with up to ``max_spheres`` spheres along its principal axis."""
-        model = arm.model
-        data = model.createData()
-        q0 = pin.neutral(model)
-        pin.forwardKinematics(model, data, q0)
-        pin.computeJointJacobians(model, data, q0)
-        oMi0 = np.array([data.oMi[i].homogeneous for i in range(model.njoints)])
-        # Each revolute joint's axis in the base frame: the angular part of its Jacobian column (for a
-        # joint about its frame's z, exactly the frame's third column).
-        axes = np.array([data.J[3:, model.idx_vs[i]] for i in range(1, model.njoints)])
-        points = np.array([data.oMi[i].translation for i in range(1, model.njoints)])
+    def from_arm(cls, arm: ArmModel, max_spheres: int = COVER_SETTINGS[0]) -> "SphereCover":
+        """:meth:`build`, kept: in the process (the last 8 geometries) and in
+        ``<cache>/hulls/cover-<digest>-v1.npz`` (no objects; ``<cache>`` as the hulls':
+        :mod:`~ease_of_reach.arm.hullcache`), under a digest of every geometry's joint, placement and
+        vertices and of the settings (:data:`COVER_SETTINGS`, :data:`COVER_EPS`), so that a process
+        reads it in milliseconds instead of building it (1–2 s of CPU, and SciPy's qhull to import). The
+        shipped arms' files are in the package (:func:`packaged_bounds_dir`, read first, never
+        written). A file that is missing, unreadable or of other geometry is built again
+        (atomically; a read-only cache: built every time; a damaged one, checksummed, with one line
+        of warning). The kinematics (axes, points, placements at q = 0) are read from the arm each time."""
+        import hashlib
+
+        from ..fileio import load_checked_npz, save_checked_npz
+        from .hullcache import cache_dir
+
+        h = hashlib.sha256(repr((cls.FORMAT, max_spheres, COVER_SETTINGS, COVER_EPS)).encode())
+        for go in arm.collision_model.geometryObjects:
+            h.update(np.array([go.parentJoint], dtype=np.int64).tobytes())
+            h.update(np.ascontiguousarray(go.placement.homogeneous, dtype=np.float64).tobytes())
+            h.update(np.ascontiguousarray(hull_vertices(go.geometry), dtype=np.float64).tobytes())
+        name = f"cover-{h.hexdigest()[:32]}-v{cls.FORMAT}.npz"
+        kin = _cover_kinematics(arm)
+        got = _COVERS.peek("cover", name)
+        if got is not None:
+            return cls(*got, *kin)
+        parent = np.array([go.parentJoint for go in arm.collision_model.geometryObjects], dtype=np.int64)
+        for folder in (packaged_bounds_dir(), cache_dir()):
+            z = load_checked_npz(folder / name, legacy_ok=False)
+            try:
+                if z is not None:
+                    arrays = (np.asarray(z["joint"], dtype=np.int64), np.asarray(z["centre"], dtype=float),
+                              np.asarray(z["radius"], dtype=float), np.asarray(z["geom"], dtype=np.int64))
+                    if _cover_consistent(*arrays, parent):
+                        _COVERS.put("cover", name, arrays)
+                        return cls(*arrays, *kin)
+            except (KeyError, ValueError, TypeError):
+                pass
+        built = cls.build(arm, max_spheres)
+        arrays = (built.joint, built.centre, built.radius, built.geom)
+        _COVERS.put("cover", name, arrays)
+        try:
+            save_checked_npz(cache_dir() / name, False, joint=built.joint, centre=built.centre,
+                             radius=built.radius, geom=built.geom)
+        except OSError:
+            pass
+        return built
+
+    @classmethod
+    def build(cls, arm: ArmModel, max_spheres: int = COVER_SETTINGS[0]) -> "SphereCover":
+        """Cover each geometry with up to ``max_spheres`` spheres that together contain its convex hull
+        (:func:`_cover_hull`: the hull cut into convex pieces, one sphere about each; the proof is
+        there), each geometry's spheres listed together, its most central one in the middle (the
+        group's reference, :attr:`groups`). 1–2 s of CPU for a shipped arm: :meth:`from_arm` keeps it."""
         joints, centres, radii, geoms = [], [], [], []
         for g, go in enumerate(arm.collision_model.geometryObjects):
             V = hull_vertices(go.geometry)
             P = go.placement  # joint_T_geom
-            V = V @ P.rotation.T + P.translation
-            c0 = V.mean(axis=0)
-            _, _, vt = np.linalg.svd(V - c0, full_matrices=False)
-            a = vt[0]
-            t = (V - c0) @ a
-            # Every vertex lies in the finite cylinder {axial t in [tmin, tmax], distance to the axis
-            # <= cross}; that cylinder is convex, so it contains the whole hull. Cut it into m slices of
-            # length delta: a sphere at a slice's centre of radius sqrt(cross^2 + (delta/2)^2) contains
-            # the slice. Hence the spheres contain the hull.
-            cross = float(np.linalg.norm((V - c0) - np.outer(t, a), axis=1).max())
-            length = float(t.max() - t.min())
-            m = int(np.clip(np.ceil(length / max(cross, 1e-3)), 1, max_spheres))
-            delta = length / m
-            ts = t.min() + delta * (np.arange(m) + 0.5)
-            r = float(np.hypot(cross, delta / 2)) + 1e-6
-            for s in range(m):
+            S = _cover_hull(V @ P.rotation.T + P.translation, max_spheres)
+            # the sphere whose group bound (distance to another centre plus its radius) is least, in
+            # the middle: the kernels test a geometry's middle sphere's bound first
+            d = np.linalg.norm(S[:, None, :3] - S[None, :, :3], axis=2) + S[None, :, 3]
+            ref = int(np.argmin(d.max(axis=1)))
+            order = [i for i in range(len(S)) if i != ref]
+            order.insert((len(S) - 1) // 2, ref)
+            for c in S[order]:
                 joints.append(go.parentJoint)
-                centres.append(c0 + ts[s] * a)
-                radii.append(r)
+                centres.append(c[:3])
+                radii.append(c[3])
                 geoms.append(g)
-        return cls(np.array(joints), np.array(centres), np.array(radii), np.array(geoms), axes, points, oMi0)
+        return cls(np.array(joints, dtype=np.int64), np.array(centres, dtype=float).reshape(-1, 3),
+                   np.array(radii, dtype=float), np.array(geoms, dtype=np.int64), *_cover_kinematics(arm))
 
     @functools.cached_property
     def groups(self) -> tuple[np.ndarray, np.ndarray]:
