@@ -43,6 +43,10 @@ COVER_SETTINGS = (8, 0.0003, 256, 64, 100, 400, 1500, 15)
 #: Added to every cover sphere's radius (m): qhull's and the vertices' rounding stays inside it.
 COVER_EPS = 1e-6
 
+#: The construction's name in :meth:`SphereCover.from_arm`'s key: a new construction, a new name (so no
+#: file of the old one is read).
+COVER_METHOD = "voronoi-pieces-1"
+
 
 def _axial_cover(V: np.ndarray, max_spheres: int) -> np.ndarray:
     """Spheres (m, 4: centre, radius; m) along the principal axis of points ``V`` (n, 3) that contain their
@@ -139,11 +143,31 @@ def _excess(S: np.ndarray, V: np.ndarray, D: np.ndarray) -> float:
     return float(((S[:, :3] @ D.T + S[:, 3:4]).max(axis=0) - (V @ D.T).max(axis=0)).mean())
 
 
-def _pieces_cover(hs: np.ndarray, C: np.ndarray, Vh: np.ndarray) -> np.ndarray | None:
-    """One sphere (m, 4) about each piece ``{hs} ∩ Voronoi cell of C[i]`` (:func:`_cover_hull`), or None if
-    qhull cannot cut one. ``Vh``: the hull's vertices, each added to its cell's piece against rounding."""
+def _pieces_cover(hs: np.ndarray, pieces: list, Vh: np.ndarray) -> np.ndarray | None:
+    """One sphere (m, 4) about each piece ``{hs} ∩ {cut}`` of ``pieces`` (:func:`_cover_hull`; each
+    ``(cut (c, 4) half-spaces, a guess of a point inside, a mask of the hull's vertices Vh in it)``, the
+    pieces together the whole of ``{hs}``), or None if qhull cannot cut one. The vertices in a piece
+    join its qhull vertices, against rounding."""
     from scipy.spatial import HalfspaceIntersection, QhullError
 
+    out = []
+    for cut, guess, mine in pieces:
+        h = np.vstack([hs, cut])
+        inside = _interior_point(h, guess)
+        if inside is None:  # an empty piece: the others' closed pieces cover the polytope
+            continue
+        try:
+            W = HalfspaceIntersection(h, inside).intersections
+        except QhullError:
+            return None
+        W = np.vstack([W, Vh[mine]])
+        s = _ball_centre(W)
+        out.append([*s, float(np.linalg.norm(W - s, axis=1).max()) + COVER_EPS])
+    return np.array(out, dtype=float).reshape(-1, 4)
+
+
+def _voronoi_pieces(C: np.ndarray, Vh: np.ndarray) -> list:
+    """:func:`_pieces_cover`'s pieces of the Voronoi cells of centres ``C`` (k, 3)."""
     lab = np.argmin(((Vh[:, None, :] - C[None]) ** 2).sum(axis=2), axis=1)
     out = []
     for i in range(len(C)):
@@ -151,18 +175,8 @@ def _pieces_cover(hs: np.ndarray, C: np.ndarray, Vh: np.ndarray) -> np.ndarray |
         # the bisector of c_i and c_j: (c_j - c_i).x - (|c_j|^2 - |c_i|^2) / 2 <= 0 on c_i's side
         cut = np.column_stack([o - C[i], -0.5 * ((o ** 2).sum(axis=1) - (C[i] ** 2).sum())])
         cut /= np.linalg.norm(cut[:, :3], axis=1, keepdims=True)
-        h = np.vstack([hs, cut])
-        inside = _interior_point(h, C[i])
-        if inside is None:  # an empty piece: the others' closed pieces cover the polytope
-            continue
-        try:
-            W = HalfspaceIntersection(h, inside).intersections
-        except QhullError:
-            return None
-        W = np.vstack([W, Vh[lab == i]])
-        s = _ball_centre(W)
-        out.append([*s, float(np.linalg.norm(W - s, axis=1).max()) + COVER_EPS])
-    return np.array(out, dtype=float).reshape(-1, 4)
+        out.append((cut, C[i], lab == i))
+    return out
 
 
 def _cover_hull(V: np.ndarray, max_spheres: int) -> np.ndarray:
@@ -173,11 +187,12 @@ def _cover_hull(V: np.ndarray, max_spheres: int) -> np.ndarray:
     itself, or the intersection of its support planes along a few hundred directions). Centres ``c_i``
     (k-means of points filling the hull: its vertices and uniform samples inside it) have Voronoi
     cells that split Q into the convex polytopes ``Q ∩ cell_i`` (Q's half-spaces and the bisectors,
-    intersected by qhull), which together are Q. The farthest point of a polytope from any point is
-    one of its vertices, so a sphere about the smallest-ball centre of a piece's vertices whose
-    radius is the largest distance to them (plus :data:`COVER_EPS`) contains the piece; so the spheres
-    contain Q and the hull. Of the covers with 1..``max_spheres`` centres, and the axial one
-    (:func:`_axial_cover`), the one of least :func:`_excess` plus ``COVER_SETTINGS[1]`` a sphere is
+    intersected by qhull; :func:`_voronoi_pieces`), which together are Q. The farthest point of a
+    polytope from any point is one of its vertices, so a sphere about the smallest-ball centre of a
+    piece's vertices whose radius is the largest distance to them (plus :data:`COVER_EPS`) contains
+    the piece; so the spheres contain Q and the hull. Of the covers with 1..``max_spheres`` centres,
+    and the axial one (:func:`_axial_cover`), the one of least :func:`_excess` plus
+    ``COVER_SETTINGS[1]`` a sphere is
     kept. A hull of no volume gets the axial cover."""
     from scipy.spatial import ConvexHull, QhullError
 
@@ -196,8 +211,9 @@ def _cover_hull(V: np.ndarray, max_spheres: int) -> np.ndarray:
     P = np.vstack([_spread(Vh, n_vertices), X])
     D = _directions(n_excess)
     best, score = axial, _excess(axial, Vh, D) + cost * len(axial)
-    for k in range(1, max_spheres + 1):
-        S = _pieces_cover(hs, _kmeans(P, k, rounds), Vh)
+    tries = [_voronoi_pieces(_kmeans(P, k, rounds), Vh) for k in range(1, max_spheres + 1)]
+    for pieces in tries:
+        S = _pieces_cover(hs, pieces, Vh)
         if S is None or not len(S):
             continue
         sc = _excess(S, Vh, D) + cost * len(S)
@@ -256,7 +272,7 @@ class SphereCover:
         """:meth:`build`, kept: in the process (the last 8 geometries) and in
         ``<cache>/hulls/cover-<digest>-v1.npz`` (no objects; ``<cache>`` as the hulls':
         :mod:`~ease_of_reach.arm.hullcache`), under a digest of every geometry's joint, placement and
-        vertices and of the settings (:data:`COVER_SETTINGS`, :data:`COVER_EPS`), so that a process
+        vertices and of the construction (:data:`COVER_METHOD`, :data:`COVER_SETTINGS`, :data:`COVER_EPS`), so that a process
         reads it in milliseconds instead of building it (1–2 s of CPU, and SciPy's qhull to import). The
         shipped arms' files are in the package (:func:`packaged_bounds_dir`, read first, never
         written). A file that is missing, unreadable or of other geometry is built again
@@ -267,7 +283,7 @@ class SphereCover:
         from ..fileio import load_checked_npz, save_checked_npz
         from .hullcache import cache_dir
 
-        h = hashlib.sha256(repr((cls.FORMAT, max_spheres, COVER_SETTINGS, COVER_EPS)).encode())
+        h = hashlib.sha256(repr((cls.FORMAT, COVER_METHOD, max_spheres, COVER_SETTINGS, COVER_EPS)).encode())
         for go in arm.collision_model.geometryObjects:
             h.update(np.array([go.parentJoint], dtype=np.int64).tobytes())
             h.update(np.ascontiguousarray(go.placement.homogeneous, dtype=np.float64).tobytes())
