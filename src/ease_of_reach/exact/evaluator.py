@@ -262,17 +262,18 @@ class CellEvaluator:
         q_prev = Qk[0, b]
         out = [q_prev]
         limit = self.options.max_approach_joint_step
-        sqrt, reduce, inf = np.sqrt, np.add.reduce, np.inf
+        sqrt, reduce, nonzero = np.sqrt, np.add.reduce, np.flatnonzero
         for s in range(1, Qk.shape[0]):
-            cand = OKk[s]
-            if not cand.any():
+            cand = nonzero(OKk[s])  # the step's candidate branches alone, in their order
+            if not len(cand):
                 return None
-            d = Qk[s] - q_prev
-            dist = np.where(cand, sqrt(reduce(d * d, axis=-1)), inf)
+            Qs = Qk[s, cand]
+            d = Qs - q_prev
+            dist = sqrt(reduce(d * d, axis=-1))
             j = int(dist.argmin())
             if dist[j] > limit:
                 return None
-            q_prev = Qk[s, j]
+            q_prev = Qs[j]
             out.append(q_prev)
         return np.array(out)
 
@@ -289,14 +290,17 @@ class CellEvaluator:
         limit = self.options.max_approach_joint_step
         rows = np.arange(len(b))
         for s in range(1, sol_q.shape[1]):
-            cand = sol_ok[k, s]
-            if not cand.any():
+            # the distances to the step's candidate branches alone, in their order (the others are never
+            # chosen: a redundant arm's searched joint makes most of its hundreds of branches none)
+            cand = np.flatnonzero(sol_ok[k, s])
+            if not len(cand):
                 return [None] * len(b)
-            d = sol_q[k, s][None, :, :] - q_prev[:, None, :]  # (B, nb, dof)
-            dist = np.where(cand[None, :], np.sqrt(np.add.reduce(d * d, axis=-1)), np.inf)
+            Qs = sol_q[k, s, cand]
+            d = Qs[None, :, :] - q_prev[:, None, :]  # (B, candidates, dof)
+            dist = np.sqrt(np.add.reduce(d * d, axis=-1))
             j = np.argmin(dist, axis=1)
             alive &= ~(dist[rows, j] > limit)
-            q_prev = sol_q[k, s, j]
+            q_prev = Qs[j]
             out.append(q_prev)
         Q = np.stack(out, axis=1)  # (B, steps, dof)
         return [Q[i] if alive[i] else None for i in range(len(b))]
@@ -642,17 +646,23 @@ class CellEvaluator:
             if kk != k or not self.target_fits(k, roll):
                 continue
             branches = _nearest_home(sol_q[c, 0], np.nonzero(sol_ok[c, 0])[0], home)
-            if all_branches:  # every branch's approach is needed: followed together
-                branches = [b for b in branches if not self.checker.in_collision(sol_q[c, 0, b])]
+            if all_branches:  # every branch's approach is needed: followed together (each on its own)
                 approaches = self.approach_configs_of(sol_q, sol_ok, c, branches)
             for i, b in enumerate(branches):
                 if all_branches:
+                    # a branch is kept when its approach holds, is neither known nor a near copy, and its
+                    # pre-grasp and approach are free: the cheap tests first (the same branches kept, as
+                    # ``out`` grows by the kept ones alone; the Panda's near copies skip the coal call)
                     configs = approaches[i]
-                    if configs is not None and len(known) and self._is_known(configs, known):
+                    if configs is None:
+                        continue
+                    if len(known) and self._is_known(configs, known):
                         continue  # left out, and its approach checked already
-                    if configs is not None and within is not None and (
-                            self._is_near(configs, known, within) or self._is_near(configs, out, within)):
+                    if within is not None and (self._is_near(configs, known, within)
+                                               or self._is_near(configs, out, within)):
                         continue  # a near copy: dropped whatever its approach, so not checked
+                    if self.checker.in_collision(sol_q[c, 0, b]):
+                        continue
                 elif self.checker.in_collision(sol_q[c, 0, b]):
                     continue
                 else:
