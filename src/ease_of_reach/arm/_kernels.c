@@ -1302,3 +1302,232 @@ void ers_swept_unresolved(const double *Q, int64_t n, int64_t dof, const double 
         top += 2;
     }
 }
+
+/* ---- The exact engine's flagged pairs proven apart before coal (exact/evaluator.py, _all_free) ---- */
+
+/* One solid hull of a pair: its points V (nv, 3) in its geometry frame, their vertex graph (noff, nbr;
+ * local indices) and the vertex its hill climbing starts from (updated). */
+typedef struct {
+    const double *V;
+    const int64_t *noff, *nbr;
+    int64_t start;
+} HullSide;
+
+/* The vertex of h with the largest d . v, climbing the vertex graph from h->start (updated): a local
+ * maximum of a linear function on a convex polytope's vertices is its maximum. */
+static const double *hull_climb(HullSide *h, const double *d) {
+    const double *V = h->V;
+    int64_t bi = h->start;
+    double best = dot3(V + 3 * bi, d);
+    for (;;) {
+        int64_t next = -1;
+        for (int64_t k = h->noff[bi]; k < h->noff[bi + 1]; k++) {
+            const int64_t v = h->nbr[k];
+            const double s = dot3(V + 3 * v, d);
+            if (s > best) {
+                best = s;
+                next = v;
+            }
+        }
+        if (next < 0) break;
+        bi = next;
+    }
+    h->start = bi;
+    return V + 3 * bi;
+}
+
+/* Two solid hulls a and b, in a's geometry frame: a point x_b of b's frame is R x_b + t there (R 3 x 3
+ * row-major, a_R_b, t: a_p_b). */
+typedef struct {
+    HullSide a, b;
+    double R[9], t[3];
+} HullPair;
+
+/* The support point along d (a's frame) of the Minkowski difference a - b. */
+static void hullpair_support(HullPair *p, const double *d, double *out) {
+    const double *va = hull_climb(&p->a, d);
+    const double *R = p->R;
+    const double db[3] = {-(R[0] * d[0] + R[3] * d[1] + R[6] * d[2]), -(R[1] * d[0] + R[4] * d[1] + R[7] * d[2]),
+                          -(R[2] * d[0] + R[5] * d[1] + R[8] * d[2])}; /* R^T (-d): b's frame */
+    const double *vb = hull_climb(&p->b, db);
+    for (int a = 0; a < 3; a++) out[a] = va[a] - (R[3 * a] * vb[0] + R[3 * a + 1] * vb[1] + R[3 * a + 2] * vb[2] + p->t[a]);
+}
+
+/* GJK between the two hulls of p (the loop of gjk(), with hullpair_support): 1 where a support plane
+ * separates them by more than eps (its normal into sep, or NULL), 0 where that is not proven (an overlap,
+ * the origin near the boundary, no progress). */
+static int gjk_hullpair(HullPair *p, double eps, double *sep) {
+    double S[4][3], d[3];
+    const double *a0 = p->a.V + 3 * p->a.start, *b0 = p->b.V + 3 * p->b.start, *R = p->R;
+    for (int a = 0; a < 3; a++) d[a] = a0[a] - (R[3 * a] * b0[0] + R[3 * a + 1] * b0[1] + R[3 * a + 2] * b0[2] + p->t[a]);
+    if (!(dot3(d, d) > 1e-24)) d[0] = 1.0, d[1] = 0.0, d[2] = 0.0;
+    hullpair_support(p, d, S[0]);
+    int n = 1;
+    d[0] = -S[0][0], d[1] = -S[0][1], d[2] = -S[0][2];
+    for (int it = 0; it < 64; it++) {
+        const double dn = sqrt(dot3(d, d));
+        if (!(dn > 1e-14)) return 0;
+        double a[3];
+        hullpair_support(p, d, a);
+        const double ad = dot3(a, d);
+        if (ad < -eps * dn) { /* every point x of the difference: x . d / |d| < -eps */
+            if (sep != NULL) copy3(d, sep);
+            return 1;
+        }
+        double best = -INFINITY;
+        for (int k = 0; k < n; k++) {
+            const double s = dot3(S[k], d);
+            if (s > best) best = s;
+        }
+        if (ad - best <= 1e-12 * dn) return 0;
+        for (int k = n; k > 0; k--) copy3(S[k - 1], S[k]);
+        copy3(a, S[0]);
+        n++;
+        if (n == 2) {
+            const double ao[3] = {-S[0][0], -S[0][1], -S[0][2]};
+            double ab[3];
+            sub3(S[1], S[0], ab);
+            if (dot3(ab, ao) > 0.0) {
+                triple3(ab, ao, d);
+            } else {
+                n = 1;
+                copy3(ao, d);
+            }
+        } else if (n == 3) {
+            gjk_triangle(S, &n, d);
+        } else {
+            if (gjk_encloses(S, 0.0)) return 0; /* they overlap: coal decides */
+            const double ao[3] = {-S[0][0], -S[0][1], -S[0][2]};
+            double ab[3], ac[3], ad3[3], n1[3], n2[3], n3[3];
+            sub3(S[1], S[0], ab);
+            sub3(S[2], S[0], ac);
+            sub3(S[3], S[0], ad3);
+            cross3(ab, ac, n1);
+            cross3(ac, ad3, n2);
+            cross3(ad3, ab, n3);
+            if (dot3(n1, ad3) > 0.0) n1[0] = -n1[0], n1[1] = -n1[1], n1[2] = -n1[2];
+            if (dot3(n2, ab) > 0.0) n2[0] = -n2[0], n2[1] = -n2[1], n2[2] = -n2[2];
+            if (dot3(n3, ac) > 0.0) n3[0] = -n3[0], n3[1] = -n3[1], n3[2] = -n3[2];
+            const double s1 = dot3(n1, ao), s2 = dot3(n2, ao), s3 = dot3(n3, ao);
+            if (s1 > 0.0 && s1 >= s2 && s1 >= s3) {
+            } else if (s2 > 0.0 && s2 >= s3) {
+                copy3(S[2], S[1]);
+                copy3(S[3], S[2]);
+            } else if (s3 > 0.0) {
+                double b[3];
+                copy3(S[1], b);
+                copy3(S[3], S[1]);
+                copy3(b, S[2]);
+            } else {
+                return 0;
+            }
+            n = 3;
+            gjk_triangle(S, &n, d);
+        }
+    }
+    return 0;
+}
+
+/* The coal pairs ids[n, 0 .. count[n]) (indices into the checker's pair list) of configurations q (N, dof)
+ * that the sphere prefilter could not prove apart, each proven apart by more than eps (m) where it can
+ * be and then dropped (the rest kept in order, count[n] lowered; count[n] <= 0 untouched): a pair of
+ * kind ptype[p] 0 (the arm's hull pa[p] against a box: pR (9, base_R_box, row-major), pp its centre,
+ * phalf its half sizes, all (P, ..) in the arm base frame), 1 (against a cylinder about pR's third
+ * column, phalf = (radius, half height)) or 2 (hull pa[p] against hull pb[p]); -1 kept for coal (a mesh,
+ * a point cloud, a hull that is not a solid). The hulls: L of them, hull l on joint ljoint[l] at lplace[l]
+ * (3 x 4, joint_T_geom), its points spoints[soff[l] .. soff[l + 1]) and vertex graph (snoff, snbr), as
+ * body_codes' Solid. The proof: a direction whose support plane separates the two (GJK's test), the
+ * one that proved the pair apart last first (pdir (P, 3), updated; zero: none), then GJK from the hull
+ * vertices pstart (P, 2) (updated); either is a proof whatever they hold. stats (2,): adds the pairs
+ * tested and those proven apart. */
+void ers_pairs_apart(const double *q, int64_t N, int64_t dof, const double *axes, const double *points,
+                     const double *oMi0, int64_t L, const int64_t *ljoint, const double *lplace,
+                     const double *spoints, const int64_t *soff, const int64_t *snoff, const int64_t *snbr,
+                     int64_t P, const int64_t *ptype, const int64_t *pa, const int64_t *pb, const double *pR,
+                     const double *pp, const double *phalf, int64_t *pstart, double *pdir, double eps,
+                     int64_t *count, int64_t *ids, int64_t Kmax, int64_t *stats) {
+    double M[64][12], T[64][12];
+    uint8_t placed[64];
+    if (dof + 1 > 64 || L > 64) return; /* nothing proven: coal checks every pair */
+    for (int64_t n = 0; n < N; n++) {
+        const int64_t c = count[n];
+        if (c <= 0) continue;
+        int64_t *row = ids + n * Kmax, kept = 0;
+        int have_M = 0;
+        for (int64_t l = 0; l < L; l++) placed[l] = 0;
+        for (int64_t m = 0; m < c; m++) {
+            const int64_t p = row[m];
+            const int64_t kind = (p >= 0 && p < P) ? ptype[p] : -1;
+            int apart = 0;
+            if (kind >= 0) {
+                const int64_t la = pa[p], lb = kind == 2 ? pb[p] : la;
+                if (la < 0 || la >= L || lb < 0 || lb >= L || soff[la + 1] == soff[la] || soff[lb + 1] == soff[lb]) {
+                    row[kept++] = p;
+                    continue;
+                }
+                if (!have_M) {
+                    joint_placements(q + n * dof, dof, axes, points, oMi0, M);
+                    have_M = 1;
+                }
+                const int64_t ls[2] = {la, lb};
+                for (int s = 0; s < 2; s++) { /* T[l] = M[joint] lplace[l]: base_T_geom */
+                    const int64_t l = ls[s];
+                    if (placed[l]) continue;
+                    const double *J = M[ljoint[l]], *Pl = lplace + 12 * l;
+                    for (int a = 0; a < 3; a++)
+                        for (int b = 0; b < 4; b++) {
+                            double acc = J[a * 4] * Pl[b] + J[a * 4 + 1] * Pl[4 + b] + J[a * 4 + 2] * Pl[8 + b];
+                            if (b == 3) acc += J[a * 4 + 3];
+                            T[l][a * 4 + b] = acc;
+                        }
+                    placed[l] = 1;
+                }
+                stats[0] += 1;
+                const double *R = T[la];
+                double *dir = pdir + 3 * p;
+                const int have_dir = dir[0] != 0.0 || dir[1] != 0.0 || dir[2] != 0.0;
+                if (kind <= 1) {
+                    /* the obstacle in the hull's geometry frame: centre R^T (po - t), axes R^T Ro (as hull_code) */
+                    const double *Ro = pR + 9 * p, *po = pp + 3 * p;
+                    double pc[3], A[9];
+                    const double e0 = po[0] - R[3], e1 = po[1] - R[7], e2 = po[2] - R[11];
+                    for (int a = 0; a < 3; a++) {
+                        pc[a] = R[a] * e0 + R[4 + a] * e1 + R[8 + a] * e2;
+                        for (int k = 0; k < 3; k++) A[a * 3 + k] = R[a] * Ro[k] + R[4 + a] * Ro[3 + k] + R[8 + a] * Ro[6 + k];
+                    }
+                    GjkPair gp = {spoints + 3 * soff[la], pc, A, phalf + 3 * p, snoff + soff[la], snbr, pstart[2 * p],
+                                  kind};
+                    if (have_dir) apart = gjk_direction_separates(&gp, dir, eps);
+                    if (!apart) apart = gjk(&gp, eps, 0.0, dir) == 1;
+                    pstart[2 * p] = gp.start;
+                } else {
+                    /* hull b in a's frame: a_R_b = Ra^T Rb, a_p_b = Ra^T (tb - ta) */
+                    const double *Rb = T[lb];
+                    HullPair hp;
+                    hp.a = (HullSide){spoints + 3 * soff[la], snoff + soff[la], snbr, pstart[2 * p]};
+                    hp.b = (HullSide){spoints + 3 * soff[lb], snoff + soff[lb], snbr, pstart[2 * p + 1]};
+                    const double e0 = Rb[3] - R[3], e1 = Rb[7] - R[7], e2 = Rb[11] - R[11];
+                    for (int a = 0; a < 3; a++) {
+                        hp.t[a] = R[a] * e0 + R[4 + a] * e1 + R[8 + a] * e2;
+                        for (int k = 0; k < 3; k++)
+                            hp.R[a * 3 + k] = R[a] * Rb[k] + R[4 + a] * Rb[4 + k] + R[8 + a] * Rb[8 + k];
+                    }
+                    if (have_dir) {
+                        const double dn = sqrt(dot3(dir, dir));
+                        double s[3];
+                        hullpair_support(&hp, dir, s);
+                        apart = dot3(s, dir) < -eps * dn;
+                    }
+                    if (!apart) apart = gjk_hullpair(&hp, eps, dir);
+                    pstart[2 * p] = hp.a.start;
+                    pstart[2 * p + 1] = hp.b.start;
+                }
+            }
+            if (apart)
+                stats[1] += 1;
+            else
+                row[kept++] = p;
+        }
+        count[n] = kept;
+    }
+}

@@ -130,6 +130,8 @@ def _declare(lib):
     lib.ers_swept_unresolved.argtypes = [P, I, I, P, P, P, P, P, I, P, P, I, P, P, P, P, P, P, I, P, P, P, P, I, P,
                                          I, I, I, D, P, P]
     lib.ers_swept_unresolved.restype = None
+    lib.ers_pairs_apart.argtypes = [P, I, I, P, P, P, I, P, P, P, P, P, P, I, P, P, P, P, P, P, P, P, D, P, P, I, P]
+    lib.ers_pairs_apart.restype = None
     return lib
 
 
@@ -709,3 +711,41 @@ def swept_unresolved(cover: Consts, scene: Consts, pairs: Consts, aloc: Consts, 
     if stats is not None:
         stats += st
     return out.view(bool)
+
+
+def pairs_apart(cover: Consts, bounds: Consts, solid: Consts, pairs: Consts, start: np.ndarray, direction: np.ndarray,
+                q, count: np.ndarray, ids: np.ndarray, eps: float = 1e-6, stats: np.ndarray | None = None) -> bool:
+    """Drop from each configuration's list of coal pairs (``ids[n, :count[n]]``, as
+    :func:`config_spheres_pairs` gives them; ``count[n]`` lowered in place, the rest kept in order,
+    ``count[n]`` <= 0 untouched) the pairs proven apart by more than ``eps`` (m) at configuration ``q[n]``
+    (rad): the arm's solid hull against a box or cylinder, or two hulls, by GJK's support planes on the
+    hulls' vertices (``ers_pairs_apart`` in ``_kernels.c``). ``bounds``: :attr:`HullBounds.consts`
+    (its joints and placements), ``solid``: :attr:`HullBounds.solid_consts`; ``pairs``: a :class:`Consts`
+    of each coal pair's kind (P,) (0 a box, 1 a cylinder, 2 two hulls, -1 left to coal), its hull (P,),
+    its second hull (P,), the primitive's ``base_R_obj`` (P, 9), centre (P, 3) and half sizes (P, 3)
+    (a cylinder's: radius, half height), m, arm base frame; ``start`` (P, 2) int64 and ``direction``
+    (P, 3) float64: each pair's hill climbing starts and last separating direction, updated (hints: a
+    proof is one whatever they hold). ``stats`` (2,) int64: adds the pairs tested and proven apart.
+    False without the compiled kernels (nothing dropped: coal checks every pair)."""
+    axes = cover.arrays[0]
+    if _LIB is None or len(axes) + 1 > 64 or len(bounds.arrays[0]) > 64:
+        return False
+    q = _f(np.atleast_2d(q))
+    n = q.shape[0]
+    P = len(pairs.arrays[0])
+    for name, a, dt, shape in (("count", count, np.int64, (n,)), ("ids", ids, np.int64, None),
+                               ("start", start, np.int64, (P, 2)), ("direction", direction, np.float64, (P, 3))):
+        if not (isinstance(a, np.ndarray) and a.dtype == dt and a.flags.c_contiguous and a.flags.writeable
+                and (shape is None or a.shape == shape)):
+            raise ValueError(f"pairs_apart: {name} must be a writable contiguous {np.dtype(dt).name} array"
+                             + (f" of shape {shape}" if shape else ""))
+    if ids.ndim != 2 or ids.shape[0] != n or bool(np.any(count > ids.shape[1])):
+        raise ValueError(f"pairs_apart: ids of shape {ids.shape} for {n} configurations")
+    st = np.zeros(2, dtype=np.int64)
+    pa, pp, po = cover.ptrs[:3]
+    _LIB.ers_pairs_apart(_ptr(q), n, q.shape[1], pa, pp, po, len(bounds.arrays[0]), bounds.ptrs[0], bounds.ptrs[1],
+                         *solid.ptrs, P, *pairs.ptrs, _kept_ptr(start), _kept_ptr(direction), float(eps),
+                         _ptr(count), _ptr(ids), ids.shape[1], _ptr(st))
+    if stats is not None:
+        stats += st
+    return True

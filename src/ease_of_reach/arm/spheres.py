@@ -25,7 +25,7 @@ import numpy as np
 import pinocchio as pin
 
 from .kernels import (Consts, config_spheres_hit, config_spheres_pairs, cover_centres, cover_consts, hull_verdicts,
-                      joint_axes_local, joint_placements_np, pairs_hit, scene_consts, scene_hit,
+                      joint_axes_local, joint_placements_np, pairs_apart, pairs_hit, scene_consts, scene_hit,
                       swept_unresolved)
 
 if TYPE_CHECKING:  # annotations only (arm/model.py builds the checkers that use this module)
@@ -745,3 +745,74 @@ class ConfigSpheres:
             return None
         return swept_unresolved(self.cover.consts, self.scene.consts, self._pairs, self._axes_local, Q,
                                 leaf=self.SWEPT_LEAF, hit_leaf=self.SWEPT_HIT_LEAF, stats=stats)
+
+
+class PairProofs:
+    """The coal pairs of a :class:`~ease_of_reach.arm.collision.CollisionChecker` that the sphere
+    prefilter leaves (:meth:`ConfigSpheres.maybe_hit_pairs`), proven apart before coal, a chunk of
+    configurations in one compiled call (:func:`~ease_of_reach.arm.kernels.pairs_apart`): a link's
+    solid hull against a box or cylinder of the checker (the table, the padded target, the unpadded one
+    the fingers may touch during the approach, a box or cylinder obstacle: the shapes coal checks,
+    padding included, read from the checker's own geometries), or two links' hulls, by a support plane
+    of the two that GJK finds on the hulls' vertices, with a margin of :attr:`EPS` (m). A pair is
+    dropped only on that proof, so coal's verdict on the rest is the verdict of the configuration; a
+    mesh's piece, a point cloud, a hull that is not a solid stay with coal.
+    Call :meth:`set_base` whenever the checker's base moves."""
+
+    #: the margin (m) by which a pair must be proven apart: far above GJK's tolerance in coal
+    #: (:data:`~ease_of_reach.arm.collision.GJK_TOLERANCE`, 1e-9) and the rounding of the placements
+    EPS = 1e-5
+
+    def __init__(self, bounds: HullBounds, checker):
+        self.bounds, self.checker = bounds, checker
+        n_arm = checker.arm.collision_model.ngeoms
+        gm = checker.geom_model
+        solid = np.diff(bounds.solid_offset) > 0
+        kind, a, b = [], [], []
+        for i, j in checker.pairs:
+            if j < n_arm:
+                kind.append(2 if solid[i] and solid[j] else -1)
+            else:
+                g = gm.geometryObjects[j].geometry
+                k = 0 if isinstance(g, coal.Box) else 1 if isinstance(g, coal.Cylinder) else -1
+                kind.append(k if solid[i] else -1)
+            a.append(i)
+            b.append(j if j < n_arm else -1)
+        self.kind = np.array(kind, dtype=np.int64)
+        self._a, self._b = np.array(a, dtype=np.int64), np.array(b, dtype=np.int64)
+        half = np.zeros((len(kind), 3))
+        for p, (i, j) in enumerate(checker.pairs):
+            if self.kind[p] == 0:
+                half[p] = np.asarray(gm.geometryObjects[j].geometry.halfSide, dtype=float)
+            elif self.kind[p] == 1:
+                g = gm.geometryObjects[j].geometry
+                half[p, :2] = (g.radius, g.halfLength)
+        self._half = half
+        #: each pair's hill climbing starts and last separating direction (hints, updated by the kernel)
+        self.start = np.zeros((len(kind), 2), dtype=np.int64)
+        self.direction = np.zeros((len(kind), 3))
+        #: pairs tested and proven apart, summed over the calls
+        self.stats = np.zeros(2, dtype=np.int64)
+        self.set_base()
+
+    def set_base(self) -> None:
+        """Read the environment's placements (``base_T_obj``) from the checker, for its current base."""
+        gm = self.checker.geom_model
+        P = len(self.kind)
+        R, p = np.zeros((P, 9)), np.zeros((P, 3))
+        placed = {}
+        for k in np.flatnonzero((self.kind >= 0) & (self.kind <= 1)).tolist():
+            j = self.checker.pairs[k][1]
+            if j not in placed:
+                M = gm.geometryObjects[j].placement
+                placed[j] = (M.rotation.ravel(), M.translation)
+            R[k], p[k] = placed[j]
+        self._pairs = Consts((self.kind, np.int64), (self._a, np.int64), (self._b, np.int64), (R, np.float64),
+                             (p, np.float64), (self._half, np.float64))
+
+    def prove(self, cover: SphereCover, Q: np.ndarray, count: np.ndarray, ids: np.ndarray) -> bool:
+        """Drop from ``ids[n, :count[n]]`` (:meth:`ConfigSpheres.maybe_hit_pairs`' lists of configurations
+        ``Q`` (N, dof), rad) the pairs proven apart, ``count`` lowered in place; False without the
+        compiled kernels (nothing dropped)."""
+        return pairs_apart(cover.consts, self.bounds.consts, self.bounds.solid_consts, self._pairs, self.start,
+                           self.direction, Q, count, ids, self.EPS, self.stats)

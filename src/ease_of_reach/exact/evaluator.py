@@ -20,7 +20,7 @@ from ..arm.collision import CollisionChecker, EnvObject, env_objects
 from ..arm.contact import HandContact, contact_target
 from ..arm.model import ArmModel, get_arm, shared_arm
 from ..arm.recheck import Motions, Recheck, RecheckOptions
-from ..arm.spheres import ConfigSpheres, SphereCover
+from ..arm.spheres import ConfigSpheres, PairProofs, SphereCover
 from ..grasps import N_DIRECTIONS, approach_directions, approach_offsets, grasp_point, grasp_poses, top_rolls
 from ..arm.opening import fits, hand_opening, target_width
 from ..planning import Planner
@@ -127,6 +127,7 @@ class CellEvaluator:
         self.obstacles_probe = self.rechecker.probe(self.obstacle_objects)  # all of them: the home, the sweeps
         # The spheres as a prefilter of the straight-segment checks (verdicts stay coal's).
         self.config_spheres = ConfigSpheres(self.cover, self.checker)
+        self._pair_proofs: PairProofs | None = None  # the flagged pairs' proofs before coal: on first use
         self.set_base(np.array([0.0, 0.0, scene.base_height]))
         self.planner = Planner(self.checker.is_valid, self.arm.lower, self.arm.upper, options.planner(), self._all_free)
         self._planner_home: np.ndarray | None = None
@@ -152,6 +153,16 @@ class CellEvaluator:
         self.checker.set_base(p_base_world)
         if hasattr(self, "config_spheres"):
             self.config_spheres.set_base()
+        if getattr(self, "_pair_proofs", None) is not None:
+            self._pair_proofs.set_base()
+
+    @property
+    def pair_proofs(self) -> PairProofs:
+        """The checker's flagged pairs proven apart before coal (:class:`~ease_of_reach.arm.spheres.PairProofs`,
+        on the arm's hull bounds), built on first use."""
+        if self._pair_proofs is None:
+            self._pair_proofs = PairProofs(self.rechecker.hull_bounds, self.checker)
+        return self._pair_proofs
 
     def base_world(self, x: float, y: float) -> np.ndarray:
         """World position (m) of the arm base at grid cell centre (x, y)."""
@@ -374,9 +385,13 @@ class CellEvaluator:
                         return False
             else:
                 # coal checks only the pairs the spheres cannot prove apart (the same verdict: every
-                # other pair is apart), about 2.5 µs a configuration instead of ~7 for all of them
+                # other pair is apart), about 2.5 µs a configuration instead of ~7 for all of them, and
+                # of those only the ones the hulls' support planes cannot prove apart either (in C, the
+                # chunk at once: PairProofs), so only configurations with a pair left reach Python
                 hit, count, ids = flagged
-                for k in np.flatnonzero(hit).tolist():
+                if count.any():
+                    self.pair_proofs.prove(self.cover, Qc, count, ids)
+                for k in np.flatnonzero(count).tolist():
                     if _listed_collide(checker, Qc[k], int(count[k]), ids[k], approach):
                         return False
             start, size = start + size, size * 4
