@@ -1436,16 +1436,18 @@ static int gjk_hullpair(HullPair *p, double eps, double *sep) {
  * column, phalf = (radius, half height)) or 2 (hull pa[p] against hull pb[p]); -1 kept for coal (a mesh,
  * a point cloud, a hull that is not a solid). The hulls: L of them, hull l on joint ljoint[l] at lplace[l]
  * (3 x 4, joint_T_geom), its points spoints[soff[l] .. soff[l + 1]) and vertex graph (snoff, snbr), as
- * body_codes' Solid. The proof: a direction whose support plane separates the two (GJK's test), the
- * one that proved the pair apart last first (pdir (P, 3), updated; zero: none), then GJK from the hull
- * vertices pstart (P, 2) (updated); either is a proof whatever they hold. stats (2,): adds the pairs
- * tested and those proven apart. */
-void ers_pairs_apart(const double *q, int64_t N, int64_t dof, const double *axes, const double *points,
-                     const double *oMi0, int64_t L, const int64_t *ljoint, const double *lplace,
-                     const double *spoints, const int64_t *soff, const int64_t *snoff, const int64_t *snbr,
-                     int64_t P, const int64_t *ptype, const int64_t *pa, const int64_t *pb, const double *pR,
-                     const double *pp, const double *phalf, int64_t *pstart, double *pdir, double eps,
-                     int64_t *count, int64_t *ids, int64_t Kmax, int64_t *stats) {
+ * body_codes' Solid, its polytope's bounding sphere bsph[l] (centre, radius: it holds the hull). The
+ * proof: the bounding spheres apart (a hull's from the primitive, or the two hulls'), or a direction
+ * whose support plane separates the two (GJK's test), the one that proved the pair apart last first
+ * (pdir (P, 3), updated; zero: none), then GJK from the hull vertices pstart (P, 2) (updated); each is
+ * a proof whatever the hints hold. stats (3,): adds the pairs tested, those proven apart, and those of
+ * them the bounding spheres or the last direction proved (no GJK). */
+void ers_pairs_apart(const double *q, int64_t N, int64_t dof, int64_t *count, int64_t *ids, int64_t Kmax,
+                     const double *axes, const double *points, const double *oMi0, int64_t L, const int64_t *ljoint,
+                     const double *lplace, const double *bsph, const double *spoints, const int64_t *soff,
+                     const int64_t *snoff, const int64_t *snbr, int64_t P, const int64_t *ptype, const int64_t *pa,
+                     const int64_t *pb, const double *pR, const double *pp, const double *phalf, int64_t *pstart,
+                     double *pdir, double eps, int64_t *stats) {
     double M[64][12], T[64][12];
     uint8_t placed[64];
     if (dof + 1 > 64 || L > 64) return; /* nothing proven: coal checks every pair */
@@ -1497,8 +1499,24 @@ void ers_pairs_apart(const double *q, int64_t N, int64_t dof, const double *axes
                     }
                     GjkPair gp = {spoints + 3 * soff[la], pc, A, phalf + 3 * p, snoff + soff[la], snbr, pstart[2 * p],
                                   kind};
-                    if (have_dir) apart = gjk_direction_separates(&gp, dir, eps);
-                    if (!apart) apart = gjk(&gp, eps, 0.0, dir) == 1;
+                    /* the polytope's bounding sphere, in the primitive's frame: centre A^T (b - pc) */
+                    const double *bs = bsph + 4 * la;
+                    const double w[3] = {bs[0] - pc[0], bs[1] - pc[1], bs[2] - pc[2]};
+                    double u[3], acc = 0.0;
+                    for (int k = 0; k < 3; k++) u[k] = fabs(A[k] * w[0] + A[3 + k] * w[1] + A[6 + k] * w[2]);
+                    const double *hf = phalf + 3 * p;
+                    if (kind == 0) {
+                        for (int k = 0; k < 3; k++)
+                            if (u[k] > hf[k]) acc += (u[k] - hf[k]) * (u[k] - hf[k]);
+                    } else {
+                        const double dr = hypot(u[0], u[1]) - hf[0], dz = u[2] - hf[1];
+                        if (dr > 0.0) acc += dr * dr;
+                        if (dz > 0.0) acc += dz * dz;
+                    }
+                    apart = sqrt(acc) > bs[3] + eps;
+                    if (!apart && have_dir) apart = gjk_direction_separates(&gp, dir, eps);
+                    if (apart) stats[2] += 1;
+                    else apart = gjk(&gp, eps, 0.0, dir) == 1;
                     pstart[2 * p] = gp.start;
                 } else {
                     /* hull b in a's frame: a_R_b = Ra^T Rb, a_p_b = Ra^T (tb - ta) */
@@ -1512,13 +1530,22 @@ void ers_pairs_apart(const double *q, int64_t N, int64_t dof, const double *axes
                         for (int k = 0; k < 3; k++)
                             hp.R[a * 3 + k] = R[a] * Rb[k] + R[4 + a] * Rb[4 + k] + R[8 + a] * Rb[8 + k];
                     }
-                    if (have_dir) {
+                    /* the two bounding spheres (centres placed in the base frame) */
+                    const double *ba = bsph + 4 * la, *bb = bsph + 4 * lb;
+                    double ca[3], cb[3];
+                    place_point(R, ba, ca);
+                    place_point(Rb, bb, cb);
+                    const double dx = ca[0] - cb[0], dy = ca[1] - cb[1], dz = ca[2] - cb[2];
+                    const double rr = ba[3] + bb[3] + eps;
+                    apart = dx * dx + dy * dy + dz * dz > rr * rr;
+                    if (!apart && have_dir) {
                         const double dn = sqrt(dot3(dir, dir));
                         double s[3];
                         hullpair_support(&hp, dir, s);
                         apart = dot3(s, dir) < -eps * dn;
                     }
-                    if (!apart) apart = gjk_hullpair(&hp, eps, dir);
+                    if (apart) stats[2] += 1;
+                    else apart = gjk_hullpair(&hp, eps, dir);
                     pstart[2 * p] = hp.a.start;
                     pstart[2 * p + 1] = hp.b.start;
                 }

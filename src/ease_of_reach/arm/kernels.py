@@ -130,7 +130,7 @@ def _declare(lib):
     lib.ers_swept_unresolved.argtypes = [P, I, I, P, P, P, P, P, I, P, P, I, P, P, P, P, P, P, I, P, P, P, P, I, P,
                                          I, I, I, D, P, P]
     lib.ers_swept_unresolved.restype = None
-    lib.ers_pairs_apart.argtypes = [P, I, I, P, P, P, I, P, P, P, P, P, P, I, P, P, P, P, P, P, P, P, D, P, P, I, P]
+    lib.ers_pairs_apart.argtypes = [P, I, I, P, P, I, P, P, P, I, P, P, P, P, P, P, P, I, P, P, P, P, P, P, P, P, D, P]
     lib.ers_pairs_apart.restype = None
     return lib
 
@@ -364,7 +364,7 @@ def config_spheres_hit(cover: Consts, scene: Consts, pairs: Consts | None, q, r:
     return hit.view(bool)
 
 
-def config_spheres_pairs(cover: Consts, scene: Consts, pairs: Consts, q, slot_pair: Consts
+def config_spheres_pairs(cover: Consts, scene: Consts, pairs: Consts, q, slot_pair: Consts, apart: tuple | None = None
                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """The coal pairs that may touch in each configuration ``q[n]`` (rad), at the cover's own radii:
     ``(hit (N,), count (N,), ids (N, K))``, ``hit`` as :func:`config_spheres_hit` with ``pairs`` says,
@@ -372,7 +372,9 @@ def config_spheres_pairs(cover: Consts, scene: Consts, pairs: Consts, q, slot_pa
     compiled test declined, every pair must be checked). A slot is a (box, group), a (cylinder, group)
     or a self-collision pair of groups: box ``b`` and group ``g`` at ``b·G + g``, cylinder ``e`` at
     ``(B + e)·G + g``, self pair ``p`` at ``(B + C)·G + p``; ``slot_pair`` (K,) maps each to its coal
-    pair, -1 where coal checks none (it is then free). None without the compiled kernels."""
+    pair, -1 where coal checks none (it is then free). ``apart``: :func:`pairs_apart_args` of the same
+    pairs, or None: the pairs then proven apart are dropped from the lists (:func:`pairs_apart`), ``hit``
+    unchanged. None without the compiled kernels."""
     axes, _, _, sjoint, _, _, groups, _ = cover.arrays
     if not _fits(cover):
         return None
@@ -388,6 +390,8 @@ def config_spheres_pairs(cover: Consts, scene: Consts, pairs: Consts, q, slot_pa
                                   bR, bp, bh, bm, len(scene.arrays[1]), cp, crad, chalf, cm, len(scene.arrays[4]),
                                   pairs.ptrs[0], len(pairs.arrays[0]), slot_pair.ptrs[0], ids.shape[1], _ptr(hit),
                                   _ptr(count), _ptr(ids))
+    if apart is not None and count.any():  # the slots' pairs are the checker's: indices below P
+        _pairs_apart_call(q, count, ids, apart)
     return hit.view(bool), count, ids
 
 
@@ -713,39 +717,62 @@ def swept_unresolved(cover: Consts, scene: Consts, pairs: Consts, aloc: Consts, 
     return out.view(bool)
 
 
-def pairs_apart(cover: Consts, bounds: Consts, solid: Consts, pairs: Consts, start: np.ndarray, direction: np.ndarray,
-                q, count: np.ndarray, ids: np.ndarray, eps: float = 1e-6, stats: np.ndarray | None = None) -> bool:
+
+def pairs_apart_args(cover: Consts, bounds: Consts, solid: Consts, pairs: Consts, start: np.ndarray,
+                     direction: np.ndarray, eps: float, stats: np.ndarray) -> tuple | None:
+    """The arguments of ``ers_pairs_apart`` that do not change from call to call (:func:`pairs_apart`,
+    :func:`config_spheres_pairs`' ``apart``), checked and made once: ``bounds``:
+    :attr:`~ease_of_reach.arm.spheres.HullBounds.consts` (its joints, placements, bounding spheres),
+    ``solid``: its ``solid_consts``; ``pairs``: a :class:`Consts` of each coal pair's kind (P,) (0 a box,
+    1 a cylinder, 2 two hulls, -1 left to coal), its hull (P,), its second hull (P,), the primitive's
+    ``base_R_obj`` (P, 9), centre (P, 3) and half sizes (P, 3) (a cylinder's: radius, half height), m,
+    arm base frame; ``start`` (P, 2) int64 and ``direction`` (P, 3) float64: each pair's hill climbing
+    starts and last separating direction, updated by the kernel (hints: a proof is one whatever they
+    hold); ``eps`` (m): the margin of a proof; ``stats`` (3,) int64: adds the pairs tested, those proven
+    apart and those of them a bounding sphere or the last direction proved. None without the compiled
+    kernels or beyond their sizes (64 joints, 64 hulls). The arrays must outlive the arguments."""
+    axes = cover.arrays[0]
+    L = len(bounds.arrays[0])
+    if _LIB is None or len(axes) + 1 > 64 or L > 64:
+        return None
+    P = len(pairs.arrays[0])
+    for name, a, dt, shape in (("start", start, np.int64, (P, 2)), ("direction", direction, np.float64, (P, 3)),
+                               ("stats", stats, np.int64, (3,))):
+        if not (isinstance(a, np.ndarray) and a.dtype == dt and a.flags.c_contiguous and a.flags.writeable
+                and a.shape == shape):
+            raise ValueError(f"pairs_apart: {name} must be a writable contiguous {np.dtype(dt).name} array of shape {shape}")
+    kind, a, b = pairs.arrays[:3]
+    solid_n = np.diff(solid.arrays[1])
+    if len(solid_n) != L or len(kind) and (a.min() < -1 or a.max() >= L or b.max() >= L):
+        raise ValueError("pairs_apart: a pair names a hull the bounds do not have")
+    pa, pp, po = cover.ptrs[:3]
+    return (pa, pp, po, L, bounds.ptrs[0], bounds.ptrs[1], bounds.ptrs[6], *solid.ptrs, P, *pairs.ptrs,
+            _ptr(start), _ptr(direction), float(eps), _ptr(stats))
+
+
+def _pairs_apart_call(q: np.ndarray, count: np.ndarray, ids: np.ndarray, args: tuple) -> None:
+    _LIB.ers_pairs_apart(_ptr(q), q.shape[0], q.shape[1], _ptr(count), _ptr(ids), ids.shape[1], *args)
+
+
+def pairs_apart(q, count: np.ndarray, ids: np.ndarray, args: tuple | None) -> bool:
     """Drop from each configuration's list of coal pairs (``ids[n, :count[n]]``, as
     :func:`config_spheres_pairs` gives them; ``count[n]`` lowered in place, the rest kept in order,
     ``count[n]`` <= 0 untouched) the pairs proven apart by more than ``eps`` (m) at configuration ``q[n]``
-    (rad): the arm's solid hull against a box or cylinder, or two hulls, by GJK's support planes on the
-    hulls' vertices (``ers_pairs_apart`` in ``_kernels.c``). ``bounds``: :attr:`HullBounds.consts`
-    (its joints and placements), ``solid``: :attr:`HullBounds.solid_consts`; ``pairs``: a :class:`Consts`
-    of each coal pair's kind (P,) (0 a box, 1 a cylinder, 2 two hulls, -1 left to coal), its hull (P,),
-    its second hull (P,), the primitive's ``base_R_obj`` (P, 9), centre (P, 3) and half sizes (P, 3)
-    (a cylinder's: radius, half height), m, arm base frame; ``start`` (P, 2) int64 and ``direction``
-    (P, 3) float64: each pair's hill climbing starts and last separating direction, updated (hints: a
-    proof is one whatever they hold). ``stats`` (2,) int64: adds the pairs tested and proven apart.
-    False without the compiled kernels (nothing dropped: coal checks every pair)."""
-    axes = cover.arrays[0]
-    if _LIB is None or len(axes) + 1 > 64 or len(bounds.arrays[0]) > 64:
+    (rad): the arm's solid hull against a box or cylinder, or two hulls, by their bounding spheres or a
+    support plane of the two that GJK finds on the hulls' vertices (``ers_pairs_apart`` in
+    ``_kernels.c``). ``args``: :func:`pairs_apart_args`. False without the compiled kernels (``args``
+    None: nothing dropped, coal checks every pair)."""
+    if args is None:
         return False
     q = _f(np.atleast_2d(q))
     n = q.shape[0]
-    P = len(pairs.arrays[0])
-    for name, a, dt, shape in (("count", count, np.int64, (n,)), ("ids", ids, np.int64, None),
-                               ("start", start, np.int64, (P, 2)), ("direction", direction, np.float64, (P, 3))):
-        if not (isinstance(a, np.ndarray) and a.dtype == dt and a.flags.c_contiguous and a.flags.writeable
-                and (shape is None or a.shape == shape)):
-            raise ValueError(f"pairs_apart: {name} must be a writable contiguous {np.dtype(dt).name} array"
-                             + (f" of shape {shape}" if shape else ""))
-    if ids.ndim != 2 or ids.shape[0] != n or bool(np.any(count > ids.shape[1])):
-        raise ValueError(f"pairs_apart: ids of shape {ids.shape} for {n} configurations")
-    st = np.zeros(2, dtype=np.int64)
-    pa, pp, po = cover.ptrs[:3]
-    _LIB.ers_pairs_apart(_ptr(q), n, q.shape[1], pa, pp, po, len(bounds.arrays[0]), bounds.ptrs[0], bounds.ptrs[1],
-                         *solid.ptrs, P, *pairs.ptrs, _kept_ptr(start), _kept_ptr(direction), float(eps),
-                         _ptr(count), _ptr(ids), ids.shape[1], _ptr(st))
-    if stats is not None:
-        stats += st
+    for name, a in (("count", count), ("ids", ids)):
+        if not (isinstance(a, np.ndarray) and a.dtype == np.int64 and a.flags.c_contiguous and a.flags.writeable):
+            raise ValueError(f"pairs_apart: {name} must be a writable contiguous int64 array")
+    if count.shape != (n,) or ids.ndim != 2 or ids.shape[0] != n or bool(np.any(count > ids.shape[1])):
+        raise ValueError(f"pairs_apart: counts of shape {count.shape} and ids of shape {ids.shape} for {n} configurations")
+    P = args[11]
+    if bool(np.any((ids >= P) & (np.arange(ids.shape[1]) < count[:, None]))):
+        raise ValueError(f"pairs_apart: a pair index beyond the {P} pairs")
+    _pairs_apart_call(q, count, ids, args)
     return True

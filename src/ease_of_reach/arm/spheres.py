@@ -25,7 +25,7 @@ import numpy as np
 import pinocchio as pin
 
 from .kernels import (Consts, config_spheres_hit, config_spheres_pairs, cover_centres, cover_consts, hull_verdicts,
-                      joint_axes_local, joint_placements_np, pairs_apart, pairs_hit, scene_consts, scene_hit,
+                      joint_axes_local, joint_placements_np, pairs_apart, pairs_apart_args, pairs_hit, scene_consts, scene_hit,
                       swept_unresolved)
 
 if TYPE_CHECKING:  # annotations only (arm/model.py builds the checkers that use this module)
@@ -697,17 +697,20 @@ class ConfigSpheres:
         """Place the environment's shapes for the checker's current base."""
         self.scene = SphereScene.from_objects(self.checker.objects, self.checker.world_T_base, self.cover.joint)
 
-    def maybe_hit_pairs(self, Q: np.ndarray, ignore_target: bool = False, approach: bool = False
-                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    def maybe_hit_pairs(self, Q: np.ndarray, ignore_target: bool = False, approach: bool = False,
+                        proofs: "PairProofs | None" = None) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """:meth:`maybe_hit` of configurations ``Q`` (N, dof), rad, with, for each, the checker's pairs
         the spheres cannot prove apart (under :meth:`~ease_of_reach.arm.collision.CollisionChecker.in_collision`'s
         rule for these flags): ``(hit, count, ids)`` of :func:`~ease_of_reach.arm.kernels.config_spheres_pairs`;
         coal need check ``ids[n, :count[n]]`` alone (``count[n]`` -1: every pair). None where the
-        compiled pass does not apply (polytopes or voxels in the scene, no compiled kernels)."""
+        compiled pass does not apply (polytopes or voxels in the scene, no compiled kernels). ``proofs``
+        (:class:`PairProofs` of the same checker): the pairs it proves apart dropped from the lists in the
+        same call (``hit`` unchanged: ``count`` 0 where none is left)."""
         slot_pair = self._slot_pairs.get((ignore_target, approach))
         if slot_pair is None or self.scene.polytopes or self.scene.voxel_sets:
             return None
-        return config_spheres_pairs(self.cover.consts, self.scene.consts, self._pairs, Q, slot_pair)
+        return config_spheres_pairs(self.cover.consts, self.scene.consts, self._pairs, Q, slot_pair,
+                                    proofs.args if proofs is not None else None)
 
     def maybe_hit(self, Q: np.ndarray) -> np.ndarray:
         """(N,) False where configuration ``Q[n]`` (rad) is proven collision-free by the spheres."""
@@ -747,52 +750,52 @@ class ConfigSpheres:
                                 leaf=self.SWEPT_LEAF, hit_leaf=self.SWEPT_HIT_LEAF, stats=stats)
 
 
+
 class PairProofs:
     """The coal pairs of a :class:`~ease_of_reach.arm.collision.CollisionChecker` that the sphere
     prefilter leaves (:meth:`ConfigSpheres.maybe_hit_pairs`), proven apart before coal, a chunk of
     configurations in one compiled call (:func:`~ease_of_reach.arm.kernels.pairs_apart`): a link's
     solid hull against a box or cylinder of the checker (the table, the padded target, the unpadded one
     the fingers may touch during the approach, a box or cylinder obstacle: the shapes coal checks,
-    padding included, read from the checker's own geometries), or two links' hulls, by a support plane
-    of the two that GJK finds on the hulls' vertices, with a margin of :attr:`EPS` (m). A pair is
-    dropped only on that proof, so coal's verdict on the rest is the verdict of the configuration; a
-    mesh's piece, a point cloud, a hull that is not a solid stay with coal.
+    padding included, read from the checker's own geometries), or two links' hulls, by their bounding
+    spheres or a support plane of the two that GJK finds on the hulls' vertices, with a margin of
+    :attr:`EPS` (m). A pair is dropped only on that proof, so coal's verdict on the rest is the
+    configuration's; a mesh's piece, a point cloud, a hull that is not a solid stay with coal.
     Call :meth:`set_base` whenever the checker's base moves."""
 
     #: the margin (m) by which a pair must be proven apart: far above GJK's tolerance in coal
     #: (:data:`~ease_of_reach.arm.collision.GJK_TOLERANCE`, 1e-9) and the rounding of the placements
     EPS = 1e-5
 
-    def __init__(self, bounds: HullBounds, checker):
-        self.bounds, self.checker = bounds, checker
+    def __init__(self, bounds: HullBounds, cover: SphereCover, checker):
+        self.bounds, self.cover, self.checker = bounds, cover, checker
         n_arm = checker.arm.collision_model.ngeoms
         gm = checker.geom_model
         solid = np.diff(bounds.solid_offset) > 0
         kind, a, b = [], [], []
-        for i, j in checker.pairs:
+        half = np.zeros((len(checker.pairs), 3))
+        for p, (i, j) in enumerate(checker.pairs):
+            k = -1
             if j < n_arm:
-                kind.append(2 if solid[i] and solid[j] else -1)
-            else:
+                k = 2 if solid[i] and solid[j] else -1
+            elif solid[i]:
                 g = gm.geometryObjects[j].geometry
-                k = 0 if isinstance(g, coal.Box) else 1 if isinstance(g, coal.Cylinder) else -1
-                kind.append(k if solid[i] else -1)
+                if isinstance(g, coal.Box):
+                    k, half[p] = 0, np.asarray(g.halfSide, dtype=float)
+                elif isinstance(g, coal.Cylinder):
+                    k, half[p, :2] = 1, (g.radius, g.halfLength)
+            kind.append(k)
             a.append(i)
             b.append(j if j < n_arm else -1)
+        #: each coal pair's kind: 0 a hull and a box, 1 a hull and a cylinder, 2 two hulls, -1 coal's alone
         self.kind = np.array(kind, dtype=np.int64)
-        self._a, self._b = np.array(a, dtype=np.int64), np.array(b, dtype=np.int64)
-        half = np.zeros((len(kind), 3))
-        for p, (i, j) in enumerate(checker.pairs):
-            if self.kind[p] == 0:
-                half[p] = np.asarray(gm.geometryObjects[j].geometry.halfSide, dtype=float)
-            elif self.kind[p] == 1:
-                g = gm.geometryObjects[j].geometry
-                half[p, :2] = (g.radius, g.halfLength)
-        self._half = half
+        self._a, self._b, self._half = np.array(a, dtype=np.int64), np.array(b, dtype=np.int64), half
         #: each pair's hill climbing starts and last separating direction (hints, updated by the kernel)
         self.start = np.zeros((len(kind), 2), dtype=np.int64)
         self.direction = np.zeros((len(kind), 3))
-        #: pairs tested and proven apart, summed over the calls
-        self.stats = np.zeros(2, dtype=np.int64)
+        #: summed over the calls: pairs tested, proven apart, and proven by a bounding sphere or the last
+        #: direction (no GJK)
+        self.stats = np.zeros(3, dtype=np.int64)
         self.set_base()
 
     def set_base(self) -> None:
@@ -809,10 +812,13 @@ class PairProofs:
             R[k], p[k] = placed[j]
         self._pairs = Consts((self.kind, np.int64), (self._a, np.int64), (self._b, np.int64), (R, np.float64),
                              (p, np.float64), (self._half, np.float64))
+        #: the compiled call's constant arguments (:func:`~ease_of_reach.arm.kernels.pairs_apart_args`),
+        #: None without the compiled kernels
+        self.args = pairs_apart_args(self.cover.consts, self.bounds.consts, self.bounds.solid_consts, self._pairs,
+                                     self.start, self.direction, self.EPS, self.stats)
 
-    def prove(self, cover: SphereCover, Q: np.ndarray, count: np.ndarray, ids: np.ndarray) -> bool:
+    def prove(self, Q: np.ndarray, count: np.ndarray, ids: np.ndarray) -> bool:
         """Drop from ``ids[n, :count[n]]`` (:meth:`ConfigSpheres.maybe_hit_pairs`' lists of configurations
         ``Q`` (N, dof), rad) the pairs proven apart, ``count`` lowered in place; False without the
         compiled kernels (nothing dropped)."""
-        return pairs_apart(cover.consts, self.bounds.consts, self.bounds.solid_consts, self._pairs, self.start,
-                           self.direction, Q, count, ids, self.EPS, self.stats)
+        return pairs_apart(Q, count, ids, self.args)

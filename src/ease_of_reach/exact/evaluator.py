@@ -161,7 +161,7 @@ class CellEvaluator:
         """The checker's flagged pairs proven apart before coal (:class:`~ease_of_reach.arm.spheres.PairProofs`,
         on the arm's hull bounds), built on first use."""
         if self._pair_proofs is None:
-            self._pair_proofs = PairProofs(self.rechecker.hull_bounds, self.checker)
+            self._pair_proofs = PairProofs(self.rechecker.hull_bounds, self.cover, self.checker)
         return self._pair_proofs
 
     def base_world(self, x: float, y: float) -> np.ndarray:
@@ -378,19 +378,16 @@ class CellEvaluator:
         while start < n:  # in chunks of growing size: a blocked motion stops early, spheres included
             chunk = order[start:start + size]
             Qc = Q[chunk]
-            flagged = self.config_spheres.maybe_hit_pairs(Qc, approach=approach)
+            flagged = self.config_spheres.maybe_hit_pairs(Qc, approach=approach, proofs=self.pair_proofs)
             if flagged is None:
                 for q in Qc[self.config_spheres.maybe_hit(Qc)]:
                     if checker.in_collision(q, approach=approach):
                         return False
             else:
-                # coal checks only the pairs the spheres cannot prove apart (the same verdict: every
-                # other pair is apart), about 2.5 µs a configuration instead of ~7 for all of them, and
-                # of those only the ones the hulls' support planes cannot prove apart either (in C, the
-                # chunk at once: PairProofs), so only configurations with a pair left reach Python
+                # coal checks only the pairs neither the spheres nor the hulls (PairProofs, in the same
+                # compiled call) prove apart: the same verdict, every other pair is apart; only the
+                # configurations with a pair left reach Python
                 hit, count, ids = flagged
-                if count.any():
-                    self.pair_proofs.prove(self.cover, Qc, count, ids)
                 for k in np.flatnonzero(count).tolist():
                     if _listed_collide(checker, Qc[k], int(count[k]), ids[k], approach):
                         return False
