@@ -1354,8 +1354,9 @@ static void hullpair_support(HullPair *p, const double *d, double *out) {
 }
 
 /* GJK between the two hulls of p (the loop of gjk(), with hullpair_support): 1 where a support plane
- * separates them by more than eps (its normal into sep, or NULL), 0 where that is not proven (an overlap,
- * the origin near the boundary, no progress). */
+ * separates them by more than eps (its normal into sep, or NULL), 2 where a tetrahedron of the
+ * difference's support points holds the origin (they overlap), 0 where neither is shown (the origin near
+ * the boundary, no progress). */
 static int gjk_hullpair(HullPair *p, double eps, double *sep) {
     double S[4][3], d[3];
     const double *a0 = p->a.V + 3 * p->a.start, *b0 = p->b.V + 3 * p->b.start, *R = p->R;
@@ -1396,7 +1397,7 @@ static int gjk_hullpair(HullPair *p, double eps, double *sep) {
         } else if (n == 3) {
             gjk_triangle(S, &n, d);
         } else {
-            if (gjk_encloses(S, 0.0)) return 0; /* they overlap: coal decides */
+            if (gjk_encloses(S, 0.0)) return 2; /* they overlap (coal decides) */
             const double ao[3] = {-S[0][0], -S[0][1], -S[0][2]};
             double ab[3], ac[3], ad3[3], n1[3], n2[3], n3[3];
             sub3(S[1], S[0], ab);
@@ -1440,8 +1441,11 @@ static int gjk_hullpair(HullPair *p, double eps, double *sep) {
  * proof: the bounding spheres apart (a hull's from the primitive, or the two hulls'), or a direction
  * whose support plane separates the two (GJK's test), the one that proved the pair apart last first
  * (pdir (P, 3), updated; zero: none), then GJK from the hull vertices pstart (P, 2) (updated); each is
- * a proof whatever the hints hold. stats (3,): adds the pairs tested, those proven apart, and those of
- * them the bounding spheres or the last direction proved (no GJK). */
+ * a proof whatever the hints hold. Where GJK finds a pair overlapping, the call ends: that configuration's
+ * other pairs and the later configurations keep their lists (the caller checks the configurations in
+ * order and stops at the first collision coal finds: the proofs after it would be work for nothing).
+ * stats (4,): adds the pairs tested, those proven apart, those of them the bounding spheres or the last
+ * direction proved (no GJK), and the calls ended by an overlap. */
 void ers_pairs_apart(const double *q, int64_t N, int64_t dof, int64_t *count, int64_t *ids, int64_t Kmax,
                      const double *axes, const double *points, const double *oMi0, int64_t L, const int64_t *ljoint,
                      const double *lplace, const double *bsph, const double *spoints, const int64_t *soff,
@@ -1450,6 +1454,7 @@ void ers_pairs_apart(const double *q, int64_t N, int64_t dof, int64_t *count, in
                      double *pdir, double eps, int64_t *stats) {
     double M[64][12], T[64][12];
     uint8_t placed[64];
+    int overlap = 0; /* GJK found a pair overlapping: coal will find the configuration colliding */
     if (dof + 1 > 64 || L > 64) return; /* nothing proven: coal checks every pair */
     for (int64_t n = 0; n < N; n++) {
         const int64_t c = count[n];
@@ -1515,8 +1520,13 @@ void ers_pairs_apart(const double *q, int64_t N, int64_t dof, int64_t *count, in
                     }
                     apart = sqrt(acc) > bs[3] + eps;
                     if (!apart && have_dir) apart = gjk_direction_separates(&gp, dir, eps);
-                    if (apart) stats[2] += 1;
-                    else apart = gjk(&gp, eps, 0.0, dir) == 1;
+                    if (apart) {
+                        stats[2] += 1;
+                    } else {
+                        const int g = gjk(&gp, eps, 0.0, dir);
+                        apart = g == 1;
+                        overlap = g == 2;
+                    }
                     pstart[2 * p] = gp.start;
                 } else {
                     /* hull b in a's frame: a_R_b = Ra^T Rb, a_p_b = Ra^T (tb - ta) */
@@ -1544,8 +1554,13 @@ void ers_pairs_apart(const double *q, int64_t N, int64_t dof, int64_t *count, in
                         hullpair_support(&hp, dir, s);
                         apart = dot3(s, dir) < -eps * dn;
                     }
-                    if (apart) stats[2] += 1;
-                    else apart = gjk_hullpair(&hp, eps, dir);
+                    if (apart) {
+                        stats[2] += 1;
+                    } else {
+                        const int g = gjk_hullpair(&hp, eps, dir);
+                        apart = g == 1;
+                        overlap = g == 2;
+                    }
                     pstart[2 * p] = hp.a.start;
                     pstart[2 * p + 1] = hp.b.start;
                 }
@@ -1554,7 +1569,15 @@ void ers_pairs_apart(const double *q, int64_t N, int64_t dof, int64_t *count, in
                 stats[1] += 1;
             else
                 row[kept++] = p;
+            if (overlap) { /* this configuration's other pairs, and the later configurations, left to coal */
+                for (int64_t r = m + 1; r < c; r++) row[kept++] = row[r];
+                break;
+            }
         }
         count[n] = kept;
+        if (overlap) {
+            stats[3] += 1;
+            return;
+        }
     }
 }

@@ -728,8 +728,9 @@ def pairs_apart_args(cover: Consts, bounds: Consts, solid: Consts, pairs: Consts
     ``base_R_obj`` (P, 9), centre (P, 3) and half sizes (P, 3) (a cylinder's: radius, half height), m,
     arm base frame; ``start`` (P, 2) int64 and ``direction`` (P, 3) float64: each pair's hill climbing
     starts and last separating direction, updated by the kernel (hints: a proof is one whatever they
-    hold); ``eps`` (m): the margin of a proof; ``stats`` (3,) int64: adds the pairs tested, those proven
-    apart and those of them a bounding sphere or the last direction proved. None without the compiled
+    hold); ``eps`` (m): the margin of a proof; ``stats`` (4,) int64: adds the pairs tested, those proven
+    apart, those of them a bounding sphere or the last direction proved, and the calls that GJK ended at
+    an overlapping pair (:func:`pairs_apart`). None without the compiled
     kernels or beyond their sizes (64 joints, 64 hulls). The arrays must outlive the arguments."""
     axes = cover.arrays[0]
     L = len(bounds.arrays[0])
@@ -737,7 +738,7 @@ def pairs_apart_args(cover: Consts, bounds: Consts, solid: Consts, pairs: Consts
         return None
     P = len(pairs.arrays[0])
     for name, a, dt, shape in (("start", start, np.int64, (P, 2)), ("direction", direction, np.float64, (P, 3)),
-                               ("stats", stats, np.int64, (3,))):
+                               ("stats", stats, np.int64, (4,))):
         if not (isinstance(a, np.ndarray) and a.dtype == dt and a.flags.c_contiguous and a.flags.writeable
                 and a.shape == shape):
             raise ValueError(f"pairs_apart: {name} must be a writable contiguous {np.dtype(dt).name} array of shape {shape}")
@@ -760,7 +761,9 @@ def pairs_apart(q, count: np.ndarray, ids: np.ndarray, args: tuple | None) -> bo
     ``count[n]`` <= 0 untouched) the pairs proven apart by more than ``eps`` (m) at configuration ``q[n]``
     (rad): the arm's solid hull against a box or cylinder, or two hulls, by their bounding spheres or a
     support plane of the two that GJK finds on the hulls' vertices (``ers_pairs_apart`` in
-    ``_kernels.c``). ``args``: :func:`pairs_apart_args`. False without the compiled kernels (``args``
+    ``_kernels.c``). Where GJK finds a pair overlapping, the call ends there: that configuration's other
+    pairs and the later configurations keep their lists (a caller checks them in order and stops at the
+    first collision). ``args``: :func:`pairs_apart_args`. False without the compiled kernels (``args``
     None: nothing dropped, coal checks every pair)."""
     if args is None:
         return False

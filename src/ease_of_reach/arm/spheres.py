@@ -793,9 +793,9 @@ class PairProofs:
         #: each pair's hill climbing starts and last separating direction (hints, updated by the kernel)
         self.start = np.zeros((len(kind), 2), dtype=np.int64)
         self.direction = np.zeros((len(kind), 3))
-        #: summed over the calls: pairs tested, proven apart, and proven by a bounding sphere or the last
-        #: direction (no GJK)
-        self.stats = np.zeros(3, dtype=np.int64)
+        #: summed over the calls: pairs tested, proven apart, proven by a bounding sphere or the last
+        #: direction (no GJK), and calls ended at an overlapping pair
+        self.stats = np.zeros(4, dtype=np.int64)
         self.set_base()
 
     def set_base(self) -> None:
