@@ -34,6 +34,13 @@ configuration, most of it temporaries and call overhead; compiled, a fraction of
   segments and the planner's edges, :meth:`~ease_of_reach.arm.spheres.ConfigSpheres.unresolved`): runs
   of consecutive points whose grown spheres (each by the joints' half-widths times its distance from
   their axes) prove them free, so only the others are tested one by one.
+* :func:`pairs_apart` — the coal pairs that the sphere prefilter lists for configurations
+  (:func:`config_spheres_pairs`, which calls it in the same pass when given its arguments), each tried
+  against the hulls themselves before coal: a link's solid hull against a box or cylinder, or two
+  links' hulls, proven apart by their bounding spheres or a support plane GJK finds on the hulls'
+  vertices (:class:`~ease_of_reach.arm.spheres.PairProofs`); a pair is dropped only on that proof, so
+  coal's verdict on the rest is the configuration's (``tests/test_pair_proofs.py``). No NumPy twin:
+  without the compiled kernels nothing is dropped.
 * :func:`directional_count` — the per-direction estimate's count of directions at many bases
   (:meth:`~ease_of_reach.blocking.directional.DirectionalModel.ers_at`; its NumPy code is the twin).
   Unlike the sphere tests it is an answer: the two agree to ~1e-15 (the order of a product and the
