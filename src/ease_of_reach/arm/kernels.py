@@ -393,12 +393,13 @@ def config_spheres_pairs(cover: Consts, scene: Consts, pairs: Consts, q, slot_pa
     ids = np.empty((n, max(1, len(sp))), dtype=np.int64)
     pa, pp, po, pj, pc, pr, pg, pd = cover.ptrs
     bR, bp, bh, bm, cp, crad, chalf, cm = scene.ptrs
-    _LIB.ers_config_spheres_pairs(_ptr(q), n, q.shape[1], pa, pp, po, pj, pc, len(sjoint), pr, pg, len(groups), pd,
+    pq, pcount, pids = _ptr(q), _ptr(count), _ptr(ids)
+    _LIB.ers_config_spheres_pairs(pq, n, q.shape[1], pa, pp, po, pj, pc, len(sjoint), pr, pg, len(groups), pd,
                                   bR, bp, bh, bm, len(scene.arrays[1]), cp, crad, chalf, cm, len(scene.arrays[4]),
                                   pairs.ptrs[0], len(pairs.arrays[0]), slot_pair.ptrs[0], ids.shape[1], _ptr(hit),
-                                  _ptr(count), _ptr(ids))
+                                  pcount, pids)
     if apart is not None and count.any():  # the slots' pairs are the checker's: indices below P
-        _pairs_apart_call(q, count, ids, apart)
+        _LIB.ers_pairs_apart(pq, n, q.shape[1], pcount, pids, ids.shape[1], *apart)
     return hit.view(bool), count, ids
 
 
