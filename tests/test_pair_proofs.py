@@ -31,12 +31,14 @@ def _near_contact(ev, rng, bases: int, per_base: int):
     each base with its own set: yields (base, Q (n, dof))."""
     ch, home = ev.checker, ev.arm.arm.home_q
     cx, cy = ev.scene.target.position
-    for _ in range(bases):
-        a = rng.uniform(-np.pi, np.pi)
+    done = 0
+    while done < bases:
+        a = rng.uniform(0.6 * np.pi, 1.4 * np.pi)  # the wheelchair's side of the cup (not in an obstacle)
         base = ev.base_world(cx + 0.45 * np.cos(a), cy + 0.45 * np.sin(a))
         ev.set_base(base)
-        out = []
-        while len(out) < per_base * 5:
+        out, tries = [], 0
+        while len(out) < per_base * 5 and tries < 2000:
+            tries += 1
             q0, q1 = home + rng.normal(0, 0.3, len(home)), home + rng.normal(0, 1.0, len(home))
             if ch.in_collision(q0) or not ch.in_collision(q1):
                 continue
@@ -46,7 +48,9 @@ def _near_contact(ev, rng, bases: int, per_base: int):
                 lo, hi = (lo, mid) if ch.in_collision(q0 + mid * (q1 - q0)) else (mid, hi)
             d = (q1 - q0) / np.linalg.norm(q1 - q0)
             out.extend(q0 + hi * (q1 - q0) + k * 2e-4 * d for k in (-4, -1, 0, 1, 4))
-        yield base, np.array(out)
+        if len(out) >= per_base * 5:
+            done += 1
+            yield base, np.array(out)
 
 
 def _check(ev, Q, approach, tally):
@@ -149,3 +153,31 @@ def test_bad_lists_are_refused():
         pp.prove(Q, np.array([3], dtype=np.int64), np.zeros((1, 2), dtype=np.int64))
     count = np.array([-1], dtype=np.int64)  # the whole test: untouched
     assert pp.prove(Q, count, np.zeros((1, 2), dtype=np.int64)) and count[0] == -1
+
+
+def test_the_pandas_box_fingers_are_proven_too():
+    """The Panda's fingers are coal boxes, not convex hulls: their corners are their hull, so their
+    pairs are tried too (no pair left to coal alone), and near contact in its default scene, under both
+    target rules, no pair coal calls colliding is dropped, finger pairs among the dropped."""
+    data = load_default_scene().to_dict()
+    data["arm"] = {"name": "panda"}
+    from ease_of_reach.scene import Scene
+
+    ev = _evaluator(Scene.model_validate(data))
+    pp, ch = ev.pair_proofs, ev.checker
+    assert (pp.kind >= 0).all()
+    names = [ch.geom_model.geometryObjects[i].name for i in range(ch.geom_model.ngeoms)]
+    finger = {k for k, (i, j) in enumerate(ch.pairs) if "finger" in names[i] or "finger" in names[j]}
+    assert finger
+    before = pp.stats.copy()
+    rng = np.random.default_rng(7)
+    tally: dict = {}
+    dropped_fingers = 0
+    for _, Q in _near_contact(ev, rng, bases=2, per_base=8):
+        for approach in (False, True):
+            _check(ev, Q, approach, tally)
+            _, count, ids = ev.config_spheres.maybe_hit_pairs(Q, approach=approach)
+            _, c2, i2 = ev.config_spheres.maybe_hit_pairs(Q, approach=approach, proofs=pp)
+            for row, c, row2, k in zip(ids, count, i2, c2):
+                dropped_fingers += len((set(row[:c].tolist()) - set(row2[:k].tolist())) & finger)
+    assert tally["collides"] > 20 and dropped_fingers > 0 and pp.stats[1] > before[1], tally

@@ -760,7 +760,8 @@ class PairProofs:
     padding included, read from the checker's own geometries), or two links' hulls, by their bounding
     spheres or a support plane of the two that GJK finds on the hulls' vertices, with a margin of
     :attr:`EPS` (m). A pair is dropped only on that proof, so coal's verdict on the rest is the
-    configuration's; a mesh's piece, a point cloud, a hull that is not a solid stay with coal.
+    configuration's; a mesh's piece, a point cloud, a link that is neither a convex hull nor a box
+    stay with coal.
     Call :meth:`set_base` whenever the checker's base moves."""
 
     #: the margin (m) by which a pair must be proven apart: far above GJK's tolerance in coal
@@ -771,7 +772,8 @@ class PairProofs:
         self.bounds, self.cover, self.checker = bounds, cover, checker
         n_arm = checker.arm.collision_model.ngeoms
         gm = checker.geom_model
-        solid = np.diff(bounds.solid_offset) > 0
+        self.solid_consts = self._solids(bounds, [gm.geometryObjects[i].geometry for i in range(n_arm)])
+        solid = np.diff(self.solid_consts.arrays[1]) > 0
         kind, a, b = [], [], []
         half = np.zeros((len(checker.pairs), 3))
         for p, (i, j) in enumerate(checker.pairs):
@@ -798,6 +800,32 @@ class PairProofs:
         self.stats = np.zeros(4, dtype=np.int64)
         self.set_base()
 
+    @staticmethod
+    def _solids(bounds: HullBounds, geometries: list) -> Consts:
+        """The solid hulls' points and vertex graphs (as :attr:`HullBounds.solid_consts`), and of each
+        link that is a box (the Panda's fingers) its 8 corners, whose hull it is, with the cube's edges."""
+        points, off, noff, nbr = [], [0], [0], []
+        for l, g in enumerate(geometries):
+            a, b = int(bounds.solid_offset[l]), int(bounds.solid_offset[l + 1])
+            if b > a:
+                P = bounds.solid_points[a:b]
+                graph = [bounds.neighbours[bounds.neighbour_offset[v]:bounds.neighbour_offset[v + 1]]
+                         for v in range(a, b)]
+            elif isinstance(g, coal.Box):
+                h = np.asarray(g.halfSide, dtype=float)
+                P = np.array([[(-1) ** (1 + (c & 1)), (-1) ** (1 + (c >> 1 & 1)), (-1) ** (1 + (c >> 2 & 1))]
+                              for c in range(8)], dtype=float) * h
+                graph = [np.array([c ^ 1, c ^ 2, c ^ 4]) for c in range(8)]
+            else:
+                P, graph = np.zeros((0, 3)), []
+            points.append(P)
+            off.append(off[-1] + len(P))
+            for nb in graph:
+                nbr.extend(int(v) for v in nb)
+                noff.append(noff[-1] + len(nb))
+        return Consts((np.vstack(points).reshape(-1, 3), np.float64), (np.array(off), np.int64),
+                      (np.array(noff), np.int64), (np.array(nbr, dtype=np.int64), np.int64))
+
     def set_base(self) -> None:
         """Read the environment's placements (``base_T_obj``) from the checker, for its current base."""
         gm = self.checker.geom_model
@@ -814,7 +842,7 @@ class PairProofs:
                              (p, np.float64), (self._half, np.float64))
         #: the compiled call's constant arguments (:func:`~ease_of_reach.arm.kernels.pairs_apart_args`),
         #: None without the compiled kernels
-        self.args = pairs_apart_args(self.cover.consts, self.bounds.consts, self.bounds.solid_consts, self._pairs,
+        self.args = pairs_apart_args(self.cover.consts, self.bounds.consts, self.solid_consts, self._pairs,
                                      self.start, self.direction, self.EPS, self.stats)
 
     def prove(self, Q: np.ndarray, count: np.ndarray, ids: np.ndarray) -> bool:
