@@ -34,6 +34,13 @@ configuration, most of it temporaries and call overhead; compiled, a fraction of
   segments and the planner's edges, :meth:`~ease_of_reach.arm.spheres.ConfigSpheres.unresolved`): runs
   of consecutive points whose grown spheres (each by the joints' half-widths times its distance from
   their axes) prove them free, so only the others are tested one by one.
+* :func:`pairs_apart` — the coal pairs that the sphere prefilter lists for configurations
+  (:func:`config_spheres_pairs`, which calls it in the same pass when given its arguments), each tried
+  against the hulls themselves before coal: a link's solid hull against a box or cylinder, or two
+  links' hulls, proven apart by their bounding spheres or a support plane GJK finds on the hulls'
+  vertices (:class:`~ease_of_reach.arm.spheres.PairProofs`); a pair is dropped only on that proof, so
+  coal's verdict on the rest is the configuration's (``tests/test_pair_proofs.py``). No NumPy twin:
+  without the compiled kernels nothing is dropped.
 * :func:`directional_count` — the per-direction estimate's count of directions at many bases
   (:meth:`~ease_of_reach.blocking.directional.DirectionalModel.ers_at`; its NumPy code is the twin).
   Unlike the sphere tests it is an answer: the two agree to ~1e-15 (the order of a product and the
@@ -130,6 +137,8 @@ def _declare(lib):
     lib.ers_swept_unresolved.argtypes = [P, I, I, P, P, P, P, P, I, P, P, I, P, P, P, P, P, P, I, P, P, P, P, I, P,
                                          I, I, I, D, P, P]
     lib.ers_swept_unresolved.restype = None
+    lib.ers_pairs_apart.argtypes = [P, I, I, P, P, I, P, P, P, I, P, P, P, P, P, P, P, I, P, P, P, P, P, P, P, P, D, P]
+    lib.ers_pairs_apart.restype = None
     return lib
 
 
@@ -406,7 +415,7 @@ def config_spheres_hit(cover: Consts, scene: Consts, pairs: Consts | None, q, r:
     return hit.view(bool)
 
 
-def config_spheres_pairs(cover: Consts, scene: Consts, pairs: Consts, q, slot_pair: Consts
+def config_spheres_pairs(cover: Consts, scene: Consts, pairs: Consts, q, slot_pair: Consts, apart: tuple | None = None
                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """The coal pairs that may touch in each configuration ``q[n]`` (rad), at the cover's own radii:
     ``(hit (N,), count (N,), ids (N, K))``, ``hit`` as :func:`config_spheres_hit` with ``pairs`` says,
@@ -414,7 +423,9 @@ def config_spheres_pairs(cover: Consts, scene: Consts, pairs: Consts, q, slot_pa
     compiled test declined, every pair must be checked). A slot is a (box, group), a (cylinder, group)
     or a self-collision pair of groups: box ``b`` and group ``g`` at ``b·G + g``, cylinder ``e`` at
     ``(B + e)·G + g``, self pair ``p`` at ``(B + C)·G + p``; ``slot_pair`` (K,) maps each to its coal
-    pair, -1 where coal checks none (it is then free). None without the compiled kernels."""
+    pair, -1 where coal checks none (it is then free). ``apart``: :func:`pairs_apart_args` of the same
+    pairs, or None: the pairs then proven apart are dropped from the lists (:func:`pairs_apart`), ``hit``
+    unchanged. None without the compiled kernels."""
     axes, _, _, sjoint, _, _, groups, _ = cover.arrays
     if not _fits(cover):
         return None
@@ -426,10 +437,13 @@ def config_spheres_pairs(cover: Consts, scene: Consts, pairs: Consts, q, slot_pa
     ids = np.empty((n, max(1, len(sp))), dtype=np.int64)
     pa, pp, po, pj, pc, pr, pg, pd = cover.ptrs
     bR, bp, bh, bm, cp, crad, chalf, cm = scene.ptrs
-    _LIB.ers_config_spheres_pairs(_ptr(q), n, q.shape[1], pa, pp, po, pj, pc, len(sjoint), pr, pg, len(groups), pd,
+    pq, pcount, pids = _ptr(q), _ptr(count), _ptr(ids)
+    _LIB.ers_config_spheres_pairs(pq, n, q.shape[1], pa, pp, po, pj, pc, len(sjoint), pr, pg, len(groups), pd,
                                   bR, bp, bh, bm, len(scene.arrays[1]), cp, crad, chalf, cm, len(scene.arrays[4]),
                                   pairs.ptrs[0], len(pairs.arrays[0]), slot_pair.ptrs[0], ids.shape[1], _ptr(hit),
-                                  _ptr(count), _ptr(ids))
+                                  pcount, pids)
+    if apart is not None and count.any():  # the slots' pairs are the checker's: indices below P
+        _LIB.ers_pairs_apart(pq, n, q.shape[1], pcount, pids, ids.shape[1], *apart)
     return hit.view(bool), count, ids
 
 
@@ -786,3 +800,67 @@ def swept_unresolved(cover: Consts, scene: Consts, pairs: Consts, aloc: Consts, 
     if stats is not None:
         stats += st
     return out.view(bool)
+
+
+
+def pairs_apart_args(cover: Consts, bounds: Consts, solid: Consts, pairs: Consts, start: np.ndarray,
+                     direction: np.ndarray, eps: float, stats: np.ndarray) -> tuple | None:
+    """The arguments of ``ers_pairs_apart`` that do not change from call to call (:func:`pairs_apart`,
+    :func:`config_spheres_pairs`' ``apart``), checked and made once: ``bounds``:
+    :attr:`~ease_of_reach.arm.spheres.HullBounds.consts` (its joints, placements, bounding spheres),
+    ``solid``: its ``solid_consts``; ``pairs``: a :class:`Consts` of each coal pair's kind (P,) (0 a box,
+    1 a cylinder, 2 two hulls, -1 left to coal), its hull (P,), its second hull (P,), the primitive's
+    ``base_R_obj`` (P, 9), centre (P, 3) and half sizes (P, 3) (a cylinder's: radius, half height), m,
+    arm base frame; ``start`` (P, 2) int64 and ``direction`` (P, 3) float64: each pair's hill climbing
+    starts and last separating direction, updated by the kernel (hints: a proof is one whatever they
+    hold); ``eps`` (m): the margin of a proof; ``stats`` (4,) int64: adds the pairs tested, those proven
+    apart, those of them a bounding sphere or the last direction proved, and the calls that GJK ended at
+    an overlapping pair (:func:`pairs_apart`). None without the compiled
+    kernels or beyond their sizes (64 joints, 64 hulls). The arrays must outlive the arguments."""
+    axes = cover.arrays[0]
+    L = len(bounds.arrays[0])
+    if _LIB is None or len(axes) + 1 > 64 or L > 64:
+        return None
+    P = len(pairs.arrays[0])
+    for name, a, dt, shape in (("start", start, np.int64, (P, 2)), ("direction", direction, np.float64, (P, 3)),
+                               ("stats", stats, np.int64, (4,))):
+        if not (isinstance(a, np.ndarray) and a.dtype == dt and a.flags.c_contiguous and a.flags.writeable
+                and a.shape == shape):
+            raise ValueError(f"pairs_apart: {name} must be a writable contiguous {np.dtype(dt).name} array of shape {shape}")
+    kind, a, b = pairs.arrays[:3]
+    solid_n = np.diff(solid.arrays[1])
+    if len(solid_n) != L or len(kind) and (a.min() < -1 or a.max() >= L or b.max() >= L):
+        raise ValueError("pairs_apart: a pair names a hull the bounds do not have")
+    pa, pp, po = cover.ptrs[:3]
+    return (pa, pp, po, L, bounds.ptrs[0], bounds.ptrs[1], bounds.ptrs[6], *solid.ptrs, P, *pairs.ptrs,
+            _ptr(start), _ptr(direction), float(eps), _ptr(stats))
+
+
+def _pairs_apart_call(q: np.ndarray, count: np.ndarray, ids: np.ndarray, args: tuple) -> None:
+    _LIB.ers_pairs_apart(_ptr(q), q.shape[0], q.shape[1], _ptr(count), _ptr(ids), ids.shape[1], *args)
+
+
+def pairs_apart(q, count: np.ndarray, ids: np.ndarray, args: tuple | None) -> bool:
+    """Drop from each configuration's list of coal pairs (``ids[n, :count[n]]``, as
+    :func:`config_spheres_pairs` gives them; ``count[n]`` lowered in place, the rest kept in order,
+    ``count[n]`` <= 0 untouched) the pairs proven apart by more than ``eps`` (m) at configuration ``q[n]``
+    (rad): the arm's solid hull against a box or cylinder, or two hulls, by their bounding spheres or a
+    support plane of the two that GJK finds on the hulls' vertices (``ers_pairs_apart`` in
+    ``_kernels.c``). Where GJK finds a pair overlapping, the call ends there: that configuration's other
+    pairs and the later configurations keep their lists (a caller checks them in order and stops at the
+    first collision). ``args``: :func:`pairs_apart_args`. False without the compiled kernels (``args``
+    None: nothing dropped, coal checks every pair)."""
+    if args is None:
+        return False
+    q = _f(np.atleast_2d(q))
+    n = q.shape[0]
+    for name, a in (("count", count), ("ids", ids)):
+        if not (isinstance(a, np.ndarray) and a.dtype == np.int64 and a.flags.c_contiguous and a.flags.writeable):
+            raise ValueError(f"pairs_apart: {name} must be a writable contiguous int64 array")
+    if count.shape != (n,) or ids.ndim != 2 or ids.shape[0] != n or bool(np.any(count > ids.shape[1])):
+        raise ValueError(f"pairs_apart: counts of shape {count.shape} and ids of shape {ids.shape} for {n} configurations")
+    P = args[11]
+    if bool(np.any((ids >= P) & (np.arange(ids.shape[1]) < count[:, None]))):
+        raise ValueError(f"pairs_apart: a pair index beyond the {P} pairs")
+    _pairs_apart_call(q, count, ids, args)
+    return True

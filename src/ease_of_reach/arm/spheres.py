@@ -26,7 +26,7 @@ import pinocchio as pin
 
 from ..memo import Memo
 from .kernels import (Consts, config_spheres_hit, config_spheres_pairs, cover_centres, cover_consts, hull_verdicts,
-                      joint_axes_local, joint_placements_np, pairs_hit, scene_consts, scene_hit,
+                      joint_axes_local, joint_placements_np, pairs_apart, pairs_apart_args, pairs_hit, scene_consts, scene_hit,
                       swept_unresolved)
 
 if TYPE_CHECKING:  # annotations only (arm/model.py builds the checkers that use this module)
@@ -954,17 +954,20 @@ class ConfigSpheres:
         """Place the environment's shapes for the checker's current base."""
         self.scene = SphereScene.from_objects(self.checker.objects, self.checker.world_T_base, self.cover.joint)
 
-    def maybe_hit_pairs(self, Q: np.ndarray, ignore_target: bool = False, approach: bool = False
-                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    def maybe_hit_pairs(self, Q: np.ndarray, ignore_target: bool = False, approach: bool = False,
+                        proofs: "PairProofs | None" = None) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """:meth:`maybe_hit` of configurations ``Q`` (N, dof), rad, with, for each, the checker's pairs
         the spheres cannot prove apart (under :meth:`~ease_of_reach.arm.collision.CollisionChecker.in_collision`'s
         rule for these flags): ``(hit, count, ids)`` of :func:`~ease_of_reach.arm.kernels.config_spheres_pairs`;
         coal need check ``ids[n, :count[n]]`` alone (``count[n]`` -1: every pair). None where the
-        compiled pass does not apply (polytopes or voxels in the scene, no compiled kernels)."""
+        compiled pass does not apply (polytopes or voxels in the scene, no compiled kernels). ``proofs``
+        (:class:`PairProofs` of the same checker): the pairs it proves apart dropped from the lists in the
+        same call (``hit`` unchanged: ``count`` 0 where none is left)."""
         slot_pair = self._slot_pairs.get((ignore_target, approach))
         if slot_pair is None or self.scene.polytopes or self.scene.voxel_sets:
             return None
-        return config_spheres_pairs(self.cover.consts, self.scene.consts, self._pairs, Q, slot_pair)
+        return config_spheres_pairs(self.cover.consts, self.scene.consts, self._pairs, Q, slot_pair,
+                                    proofs.args if proofs is not None else None)
 
     def maybe_hit(self, Q: np.ndarray) -> np.ndarray:
         """(N,) False where configuration ``Q[n]`` (rad) is proven collision-free by the spheres."""
@@ -1002,3 +1005,105 @@ class ConfigSpheres:
             return None
         return swept_unresolved(self.cover.consts, self.scene.consts, self._pairs, self._axes_local, Q,
                                 leaf=self.SWEPT_LEAF, hit_leaf=self.SWEPT_HIT_LEAF, stats=stats)
+
+
+
+class PairProofs:
+    """The coal pairs of a :class:`~ease_of_reach.arm.collision.CollisionChecker` that the sphere
+    prefilter leaves (:meth:`ConfigSpheres.maybe_hit_pairs`), proven apart before coal, a chunk of
+    configurations in one compiled call (:func:`~ease_of_reach.arm.kernels.pairs_apart`): a link's
+    solid hull against a box or cylinder of the checker (the table, the padded target, the unpadded one
+    the fingers may touch during the approach, a box or cylinder obstacle: the shapes coal checks,
+    padding included, read from the checker's own geometries), or two links' hulls, by their bounding
+    spheres or a support plane of the two that GJK finds on the hulls' vertices, with a margin of
+    :attr:`EPS` (m). A pair is dropped only on that proof, so coal's verdict on the rest is the
+    configuration's; a mesh's piece, a point cloud, a link that is neither a convex hull nor a box
+    stay with coal.
+    Call :meth:`set_base` whenever the checker's base moves."""
+
+    #: the margin (m) by which a pair must be proven apart: far above GJK's tolerance in coal
+    #: (:data:`~ease_of_reach.arm.collision.GJK_TOLERANCE`, 1e-9) and the rounding of the placements
+    EPS = 1e-5
+
+    def __init__(self, bounds: HullBounds, cover: SphereCover, checker):
+        self.bounds, self.cover, self.checker = bounds, cover, checker
+        n_arm = checker.arm.collision_model.ngeoms
+        gm = checker.geom_model
+        self.solid_consts = self._solids(bounds, [gm.geometryObjects[i].geometry for i in range(n_arm)])
+        solid = np.diff(self.solid_consts.arrays[1]) > 0
+        kind, a, b = [], [], []
+        half = np.zeros((len(checker.pairs), 3))
+        for p, (i, j) in enumerate(checker.pairs):
+            k = -1
+            if j < n_arm:
+                k = 2 if solid[i] and solid[j] else -1
+            elif solid[i]:
+                g = gm.geometryObjects[j].geometry
+                if isinstance(g, coal.Box):
+                    k, half[p] = 0, np.asarray(g.halfSide, dtype=float)
+                elif isinstance(g, coal.Cylinder):
+                    k, half[p, :2] = 1, (g.radius, g.halfLength)
+            kind.append(k)
+            a.append(i)
+            b.append(j if j < n_arm else -1)
+        #: each coal pair's kind: 0 a hull and a box, 1 a hull and a cylinder, 2 two hulls, -1 coal's alone
+        self.kind = np.array(kind, dtype=np.int64)
+        self._a, self._b, self._half = np.array(a, dtype=np.int64), np.array(b, dtype=np.int64), half
+        #: each pair's hill climbing starts and last separating direction (hints, updated by the kernel)
+        self.start = np.zeros((len(kind), 2), dtype=np.int64)
+        self.direction = np.zeros((len(kind), 3))
+        #: summed over the calls: pairs tested, proven apart, proven by a bounding sphere or the last
+        #: direction (no GJK), and calls ended at an overlapping pair
+        self.stats = np.zeros(4, dtype=np.int64)
+        self.set_base()
+
+    @staticmethod
+    def _solids(bounds: HullBounds, geometries: list) -> Consts:
+        """The solid hulls' points and vertex graphs (as :attr:`HullBounds.solid_consts`), and of each
+        link that is a box (the Panda's fingers) its 8 corners, whose hull it is, with the cube's edges."""
+        points, off, noff, nbr = [], [0], [0], []
+        for l, g in enumerate(geometries):
+            a, b = int(bounds.solid_offset[l]), int(bounds.solid_offset[l + 1])
+            if b > a:
+                P = bounds.solid_points[a:b]
+                graph = [bounds.neighbours[bounds.neighbour_offset[v]:bounds.neighbour_offset[v + 1]]
+                         for v in range(a, b)]
+            elif isinstance(g, coal.Box):
+                h = np.asarray(g.halfSide, dtype=float)
+                P = np.array([[(-1) ** (1 + (c & 1)), (-1) ** (1 + (c >> 1 & 1)), (-1) ** (1 + (c >> 2 & 1))]
+                              for c in range(8)], dtype=float) * h
+                graph = [np.array([c ^ 1, c ^ 2, c ^ 4]) for c in range(8)]
+            else:
+                P, graph = np.zeros((0, 3)), []
+            points.append(P)
+            off.append(off[-1] + len(P))
+            for nb in graph:
+                nbr.extend(int(v) for v in nb)
+                noff.append(noff[-1] + len(nb))
+        return Consts((np.vstack(points).reshape(-1, 3), np.float64), (np.array(off), np.int64),
+                      (np.array(noff), np.int64), (np.array(nbr, dtype=np.int64), np.int64))
+
+    def set_base(self) -> None:
+        """Read the environment's placements (``base_T_obj``) from the checker, for its current base."""
+        gm = self.checker.geom_model
+        P = len(self.kind)
+        R, p = np.zeros((P, 9)), np.zeros((P, 3))
+        placed = {}
+        for k in np.flatnonzero((self.kind >= 0) & (self.kind <= 1)).tolist():
+            j = self.checker.pairs[k][1]
+            if j not in placed:
+                M = gm.geometryObjects[j].placement
+                placed[j] = (M.rotation.ravel(), M.translation)
+            R[k], p[k] = placed[j]
+        self._pairs = Consts((self.kind, np.int64), (self._a, np.int64), (self._b, np.int64), (R, np.float64),
+                             (p, np.float64), (self._half, np.float64))
+        #: the compiled call's constant arguments (:func:`~ease_of_reach.arm.kernels.pairs_apart_args`),
+        #: None without the compiled kernels
+        self.args = pairs_apart_args(self.cover.consts, self.bounds.consts, self.solid_consts, self._pairs,
+                                     self.start, self.direction, self.EPS, self.stats)
+
+    def prove(self, Q: np.ndarray, count: np.ndarray, ids: np.ndarray) -> bool:
+        """Drop from ``ids[n, :count[n]]`` (:meth:`ConfigSpheres.maybe_hit_pairs`' lists of configurations
+        ``Q`` (N, dof), rad) the pairs proven apart, ``count`` lowered in place; False without the
+        compiled kernels (nothing dropped)."""
+        return pairs_apart(Q, count, ids, self.args)
