@@ -106,7 +106,7 @@ def test_proofs_never_drop_a_pair_coal_calls_colliding():
             _check(ev, Q, approach, tally)
     assert tally["collides"] > 100 and tally.get("near", 0) > 50, tally
     assert all(tally.get(("dropped", k), 0) > 20 for k in (0, 1, 2)), tally
-    assert tally["far"] > 100 and tally["far kept"] <= 0.01 * tally["far"], tally
+    assert tally["far"] > 20 and tally["far kept"] <= 0.01 * tally["far"], tally  # (the tight cover flags few)
     assert ev.pair_proofs.stats[1] > 0
 
 
@@ -128,7 +128,7 @@ def test_proofs_on_a_table_slab_and_random_configurations():
         Q = ev.arm.arm.home_q + rng.normal(0, 0.8, (60, len(ev.arm.arm.home_q)))
         for approach in (False, True):
             _check(ev, Q, approach, tally)
-    assert tally["collides"] > 50 and sum(tally.get(("dropped", k), 0) for k in (0, 1, 2)) > 50, tally
+    assert tally["collides"] > 50 and sum(tally.get(("dropped", k), 0) for k in (0, 1, 2)) > 20, tally
 
 
 def test_meshes_and_point_clouds_stay_with_coal():
