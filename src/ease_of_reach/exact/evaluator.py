@@ -273,9 +273,9 @@ class CellEvaluator:
         q_prev = Qk[0, b]
         out = [q_prev]
         limit = self.options.max_approach_joint_step
-        sqrt, reduce, nonzero = np.sqrt, np.add.reduce, np.flatnonzero
+        sqrt, reduce = np.sqrt, np.add.reduce
         for s in range(1, Qk.shape[0]):
-            cand = nonzero(OKk[s])  # the step's candidate branches alone, in their order
+            cand = OKk[s].nonzero()[0]  # the step's candidate branches alone, in their order
             if not len(cand):
                 return None
             Qs = Qk[s, cand]
@@ -303,7 +303,7 @@ class CellEvaluator:
         for s in range(1, sol_q.shape[1]):
             # the distances to the step's candidate branches alone, in their order (the others are never
             # chosen: a redundant arm's searched joint makes most of its hundreds of branches none)
-            cand = np.flatnonzero(sol_ok[k, s])
+            cand = sol_ok[k, s].nonzero()[0]
             if not len(cand):
                 return [None] * len(b)
             Qs = sol_q[k, s, cand]
