@@ -654,14 +654,16 @@ static inline void triple3(const double *a, const double *b, double *o) {
 
 /* The Minkowski difference's support point along d: the hull's (hill climbing on a convex polytope's
  * vertex graph: a local maximum is the maximum) less the obstacle's along -d. */
-static void gjk_support(GjkPair *p, const double *d, double *out) {
-    const double *V = p->V;
-    int64_t bi = p->start;
+/* The vertex of points V with the largest d . v, climbing their vertex graph (noff, nbr) from *start
+ * (updated): a local maximum of a linear function on a convex polytope's vertices is its maximum. */
+ALWAYS_INLINE int64_t hull_vertex_climb(const double *V, const int64_t *noff, const int64_t *nbr, int64_t *start,
+                                        const double *d) {
+    int64_t bi = *start;
     double best = dot3(V + 3 * bi, d);
     for (;;) {
         int64_t next = -1;
-        for (int64_t k = p->noff[bi]; k < p->noff[bi + 1]; k++) {
-            const int64_t v = p->nbr[k];
+        for (int64_t k = noff[bi]; k < noff[bi + 1]; k++) {
+            const int64_t v = nbr[k];
             const double s = dot3(V + 3 * v, d);
             if (s > best) {
                 best = s;
@@ -671,7 +673,13 @@ static void gjk_support(GjkPair *p, const double *d, double *out) {
         if (next < 0) break;
         bi = next;
     }
-    p->start = bi;
+    *start = bi;
+    return bi;
+}
+
+static void gjk_support(GjkPair *p, const double *d, double *out) {
+    const double *V = p->V;
+    const int64_t bi = hull_vertex_climb(V, p->noff, p->nbr, &p->start, d);
     double o[3];
     copy3(p->pc, o);
     const double *A = p->A;
@@ -756,6 +764,78 @@ static void gjk_triangle(double S[4][3], int *n, double *d) {
     }
 }
 
+/* GJK's test of the support point a along d (|d| = dn): 1 where its plane separates the two by more than
+ * eps (d into sep, unless NULL), 0 where it makes no progress (the origin near the boundary), else -1 and
+ * a pushed onto the simplex S (n points, n + 1 after). The one test of gjk() and gjk_hullpair(). */
+ALWAYS_INLINE int gjk_push(double S[4][3], int *n, const double *a, const double *d, double dn, double eps,
+                           double *sep) {
+    const double ad = dot3(a, d);
+    if (ad < -eps * dn) { /* every point x of the difference: x . d / |d| < -eps */
+        if (sep != NULL) copy3(d, sep);
+        return 1;
+    }
+    double best = -INFINITY;
+    for (int k = 0; k < *n; k++) {
+        const double s = dot3(S[k], d);
+        if (s > best) best = s;
+    }
+    if (ad - best <= 1e-12 * dn) return 0;
+    for (int k = *n; k > 0; k--) copy3(S[k - 1], S[k]);
+    copy3(a, S[0]);
+    (*n)++;
+    return -1;
+}
+
+/* GJK's simplex after the support point S[0] joined it (n points, n >= 2): reduced to the part nearest the
+ * origin and the next direction d; 2 where a tetrahedron holds the origin (gjk_encloses, hit_margin), 0
+ * where the origin is too near a face to go on, -1 to go on. The one update of gjk() and gjk_hullpair(). */
+ALWAYS_INLINE int gjk_simplex(double S[4][3], int *n, double *d, double hit_margin) {
+    if (*n == 2) {
+        const double ao[3] = {-S[0][0], -S[0][1], -S[0][2]};
+        double ab[3];
+        sub3(S[1], S[0], ab);
+        if (dot3(ab, ao) > 0.0) {
+            triple3(ab, ao, d);
+        } else {
+            *n = 1;
+            copy3(ao, d);
+        }
+    } else if (*n == 3) {
+        gjk_triangle(S, n, d);
+    } else {
+        if (gjk_encloses(S, hit_margin)) return 2;
+        /* the face of A (ABC, ACD, ADB) the origin is farthest outside of; none: inside, too near a face */
+        const double ao[3] = {-S[0][0], -S[0][1], -S[0][2]};
+        double ab[3], ac[3], ad3[3], n1[3], n2[3], n3[3];
+        sub3(S[1], S[0], ab);
+        sub3(S[2], S[0], ac);
+        sub3(S[3], S[0], ad3);
+        cross3(ab, ac, n1);
+        cross3(ac, ad3, n2);
+        cross3(ad3, ab, n3);
+        if (dot3(n1, ad3) > 0.0) n1[0] = -n1[0], n1[1] = -n1[1], n1[2] = -n1[2];
+        if (dot3(n2, ab) > 0.0) n2[0] = -n2[0], n2[1] = -n2[1], n2[2] = -n2[2];
+        if (dot3(n3, ac) > 0.0) n3[0] = -n3[0], n3[1] = -n3[1], n3[2] = -n3[2];
+        const double s1 = dot3(n1, ao), s2 = dot3(n2, ao), s3 = dot3(n3, ao);
+        if (s1 > 0.0 && s1 >= s2 && s1 >= s3) {
+            /* ABC: S[0..2] already */
+        } else if (s2 > 0.0 && s2 >= s3) { /* ACD */
+            copy3(S[2], S[1]);
+            copy3(S[3], S[2]);
+        } else if (s3 > 0.0) { /* ADB */
+            double b[3];
+            copy3(S[1], b);
+            copy3(S[3], S[1]);
+            copy3(b, S[2]);
+        } else {
+            return 0;
+        }
+        *n = 3;
+        gjk_triangle(S, n, d);
+    }
+    return -1;
+}
+
 static int gjk(GjkPair *p, double eps, double hit_margin, double *sep) {
     double S[4][3], d[3];
     sub3(p->V + 3 * p->start, p->pc, d);
@@ -768,63 +848,10 @@ static int gjk(GjkPair *p, double eps, double hit_margin, double *sep) {
         if (!(dn > 1e-14)) return 0;
         double a[3];
         gjk_support(p, d, a);
-        const double ad = dot3(a, d);
-        if (ad < -eps * dn) { /* every point x of the difference: x . d / |d| < -eps */
-            if (sep != NULL) copy3(d, sep);
-            return 1;
-        }
-        double best = -INFINITY;
-        for (int k = 0; k < n; k++) {
-            const double s = dot3(S[k], d);
-            if (s > best) best = s;
-        }
-        if (ad - best <= 1e-12 * dn) return 0; /* no progress: the origin is near the boundary */
-        for (int k = n; k > 0; k--) copy3(S[k - 1], S[k]);
-        copy3(a, S[0]);
-        n++;
-        if (n == 2) {
-            const double ao[3] = {-S[0][0], -S[0][1], -S[0][2]};
-            double ab[3];
-            sub3(S[1], S[0], ab);
-            if (dot3(ab, ao) > 0.0) {
-                triple3(ab, ao, d);
-            } else {
-                n = 1;
-                copy3(ao, d);
-            }
-        } else if (n == 3) {
-            gjk_triangle(S, &n, d);
-        } else {
-            if (gjk_encloses(S, hit_margin)) return 2;
-            /* the face of A (ABC, ACD, ADB) the origin is farthest outside of; none: inside, too near a face */
-            const double ao[3] = {-S[0][0], -S[0][1], -S[0][2]};
-            double ab[3], ac[3], ad3[3], n1[3], n2[3], n3[3];
-            sub3(S[1], S[0], ab);
-            sub3(S[2], S[0], ac);
-            sub3(S[3], S[0], ad3);
-            cross3(ab, ac, n1);
-            cross3(ac, ad3, n2);
-            cross3(ad3, ab, n3);
-            if (dot3(n1, ad3) > 0.0) n1[0] = -n1[0], n1[1] = -n1[1], n1[2] = -n1[2];
-            if (dot3(n2, ab) > 0.0) n2[0] = -n2[0], n2[1] = -n2[1], n2[2] = -n2[2];
-            if (dot3(n3, ac) > 0.0) n3[0] = -n3[0], n3[1] = -n3[1], n3[2] = -n3[2];
-            const double s1 = dot3(n1, ao), s2 = dot3(n2, ao), s3 = dot3(n3, ao);
-            if (s1 > 0.0 && s1 >= s2 && s1 >= s3) {
-                /* ABC: S[0..2] already */
-            } else if (s2 > 0.0 && s2 >= s3) { /* ACD */
-                copy3(S[2], S[1]);
-                copy3(S[3], S[2]);
-            } else if (s3 > 0.0) { /* ADB */
-                double b[3];
-                copy3(S[1], b);
-                copy3(S[3], S[1]);
-                copy3(b, S[2]);
-            } else {
-                return 0;
-            }
-            n = 3;
-            gjk_triangle(S, &n, d);
-        }
+        const int k = gjk_push(S, &n, a, d, dn, eps, sep);
+        if (k >= 0) return k;
+        const int r = gjk_simplex(S, &n, d, hit_margin);
+        if (r >= 0) return r;
     }
     return 0;
 }
@@ -1337,27 +1364,9 @@ typedef struct {
     int64_t start;
 } HullSide;
 
-/* The vertex of h with the largest d . v, climbing the vertex graph from h->start (updated): a local
- * maximum of a linear function on a convex polytope's vertices is its maximum. */
+/* The vertex of h with the largest d . v (hull_vertex_climb from h->start, updated). */
 static const double *hull_climb(HullSide *h, const double *d) {
-    const double *V = h->V;
-    int64_t bi = h->start;
-    double best = dot3(V + 3 * bi, d);
-    for (;;) {
-        int64_t next = -1;
-        for (int64_t k = h->noff[bi]; k < h->noff[bi + 1]; k++) {
-            const int64_t v = h->nbr[k];
-            const double s = dot3(V + 3 * v, d);
-            if (s > best) {
-                best = s;
-                next = v;
-            }
-        }
-        if (next < 0) break;
-        bi = next;
-    }
-    h->start = bi;
-    return V + 3 * bi;
+    return h->V + 3 * hull_vertex_climb(h->V, h->noff, h->nbr, &h->start, d);
 }
 
 /* Two solid hulls a and b, in a's geometry frame: a point x_b of b's frame is R x_b + t there (R 3 x 3
@@ -1394,61 +1403,10 @@ static int gjk_hullpair(HullPair *p, double eps, double *sep) {
         if (!(dn > 1e-14)) return 0;
         double a[3];
         hullpair_support(p, d, a);
-        const double ad = dot3(a, d);
-        if (ad < -eps * dn) { /* every point x of the difference: x . d / |d| < -eps */
-            if (sep != NULL) copy3(d, sep);
-            return 1;
-        }
-        double best = -INFINITY;
-        for (int k = 0; k < n; k++) {
-            const double s = dot3(S[k], d);
-            if (s > best) best = s;
-        }
-        if (ad - best <= 1e-12 * dn) return 0;
-        for (int k = n; k > 0; k--) copy3(S[k - 1], S[k]);
-        copy3(a, S[0]);
-        n++;
-        if (n == 2) {
-            const double ao[3] = {-S[0][0], -S[0][1], -S[0][2]};
-            double ab[3];
-            sub3(S[1], S[0], ab);
-            if (dot3(ab, ao) > 0.0) {
-                triple3(ab, ao, d);
-            } else {
-                n = 1;
-                copy3(ao, d);
-            }
-        } else if (n == 3) {
-            gjk_triangle(S, &n, d);
-        } else {
-            if (gjk_encloses(S, 0.0)) return 2; /* they overlap (coal decides) */
-            const double ao[3] = {-S[0][0], -S[0][1], -S[0][2]};
-            double ab[3], ac[3], ad3[3], n1[3], n2[3], n3[3];
-            sub3(S[1], S[0], ab);
-            sub3(S[2], S[0], ac);
-            sub3(S[3], S[0], ad3);
-            cross3(ab, ac, n1);
-            cross3(ac, ad3, n2);
-            cross3(ad3, ab, n3);
-            if (dot3(n1, ad3) > 0.0) n1[0] = -n1[0], n1[1] = -n1[1], n1[2] = -n1[2];
-            if (dot3(n2, ab) > 0.0) n2[0] = -n2[0], n2[1] = -n2[1], n2[2] = -n2[2];
-            if (dot3(n3, ac) > 0.0) n3[0] = -n3[0], n3[1] = -n3[1], n3[2] = -n3[2];
-            const double s1 = dot3(n1, ao), s2 = dot3(n2, ao), s3 = dot3(n3, ao);
-            if (s1 > 0.0 && s1 >= s2 && s1 >= s3) {
-            } else if (s2 > 0.0 && s2 >= s3) {
-                copy3(S[2], S[1]);
-                copy3(S[3], S[2]);
-            } else if (s3 > 0.0) {
-                double b[3];
-                copy3(S[1], b);
-                copy3(S[3], S[1]);
-                copy3(b, S[2]);
-            } else {
-                return 0;
-            }
-            n = 3;
-            gjk_triangle(S, &n, d);
-        }
+        const int k = gjk_push(S, &n, a, d, dn, eps, sep);
+        if (k >= 0) return k;
+        const int r = gjk_simplex(S, &n, d, 0.0); /* 2: they overlap (coal decides) */
+        if (r >= 0) return r;
     }
     return 0;
 }
