@@ -36,6 +36,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ErsError
+from .kernels import chain_consts, chain_ends
 from .rotation import rotations
 
 _TWO_PI = 2.0 * np.pi
@@ -186,6 +187,7 @@ class ArmIK:
                           "(lock joints of a 7-DOF arm, or search one: redundancy)")
         #: (dof, 3) unit joint axes and (dof, 3) joint origins at q = 0, base frame; base_T_ee at q = 0.
         self.axes, self.points, self.base_T_ee0 = zero_pose_screws(model, ee_frame_id)
+        self._chain = chain_consts(self.axes, self.points, self.base_T_ee0)  # :meth:`fk`'s, compiled
         ee0 = self.base_T_ee0[:3, 3]
         P = np.column_stack([self.points[0], *np.diff(self.points, axis=0), ee0 - self.points[-1]])
         combos = list(itertools.product(*[[(j, v) for v in values] for j, values in locked]))
@@ -246,13 +248,8 @@ class ArmIK:
         """``base_T_ee`` for configurations ``q`` (n, dof) rad -> (n, 4, 4), m: compiled where the kernels
         are (:func:`~ease_of_reach.arm.kernels.chain_ends`, a fifth of the IK's time in NumPy), else the
         same product in NumPy (equal to rounding)."""
-        from .kernels import chain_consts, chain_ends
-
         q = np.atleast_2d(q)
-        chain = getattr(self, "_chain", None)
-        if chain is None:
-            chain = self._chain = chain_consts(self.axes, self.points, self.base_T_ee0)
-        out = chain_ends(chain, q)
+        out = chain_ends(self._chain, q)
         if out is not None:
             return out
         n = q.shape[0]

@@ -758,7 +758,6 @@ def sphere_boxes(C: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray] 
     return lo, hi
 
 
-
 def joint_axes_local(axes, oMi0) -> np.ndarray:
     """(dof, 3) each joint's axis in its own frame: ``axes`` (dof, 3), in the base frame at q = 0,
     turned by the joint's placement there (``oMi0[j + 1]``'s rotation transposed), for
@@ -802,7 +801,6 @@ def swept_unresolved(cover: Consts, scene: Consts, pairs: Consts, aloc: Consts, 
     return out.view(bool)
 
 
-
 def pairs_apart_args(cover: Consts, bounds: Consts, solid: Consts, pairs: Consts, start: np.ndarray,
                      direction: np.ndarray, eps: float, stats: np.ndarray) -> tuple | None:
     """The arguments of ``ers_pairs_apart`` that do not change from call to call (:func:`pairs_apart`,
@@ -836,10 +834,6 @@ def pairs_apart_args(cover: Consts, bounds: Consts, solid: Consts, pairs: Consts
             _ptr(start), _ptr(direction), float(eps), _ptr(stats))
 
 
-def _pairs_apart_call(q: np.ndarray, count: np.ndarray, ids: np.ndarray, args: tuple) -> None:
-    _LIB.ers_pairs_apart(_ptr(q), q.shape[0], q.shape[1], _ptr(count), _ptr(ids), ids.shape[1], *args)
-
-
 def pairs_apart(q, count: np.ndarray, ids: np.ndarray, args: tuple | None) -> bool:
     """Drop from each configuration's list of coal pairs (``ids[n, :count[n]]``, as
     :func:`config_spheres_pairs` gives them; ``count[n]`` lowered in place, the rest kept in order,
@@ -862,5 +856,5 @@ def pairs_apart(q, count: np.ndarray, ids: np.ndarray, args: tuple | None) -> bo
     P = args[11]
     if bool(np.any((ids >= P) & (np.arange(ids.shape[1]) < count[:, None]))):
         raise ValueError(f"pairs_apart: a pair index beyond the {P} pairs")
-    _pairs_apart_call(q, count, ids, args)
+    _LIB.ers_pairs_apart(_ptr(q), n, q.shape[1], _ptr(count), _ptr(ids), ids.shape[1], *args)
     return True

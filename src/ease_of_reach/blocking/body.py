@@ -184,8 +184,8 @@ class GraspBodies:
         on the configurations the spheres cannot prove apart. :meth:`mask` of the OR over a scene's
         obstacles is what they leave."""
         with self._lock:
-            entry = self._entry(o, cup_xy)
-            self._check_first(entry, self._relative(o, cup_xy), np.ones(len(self.group), dtype=bool))
+            (rel,), (key,), (entry,) = self._entries([o], cup_xy)
+            self._check_first(entry, rel, np.ones(len(self.group), dtype=bool), key)
             return entry[0]
 
     def mask(self, blocked: np.ndarray) -> np.ndarray:
@@ -333,17 +333,16 @@ class GraspBodies:
         (the memo's key) and its cache entry (:meth:`_entry`), each made once per call."""
         rels = [self._relative(o, cup_xy) for o in obstacles]
         keys = [r.model_dump_json() for r in rels]
-        return rels, keys, [self._entry(r, (0.0, 0.0), k) for r, k in zip(rels, keys)]
+        return rels, keys, [self._entry(k) for k in keys]
 
-    def _entry(self, o, cup_xy, key: str | None = None) -> list:
-        """Obstacle ``o``'s cache entry, filled as verdicts are needed: [first-tier verdicts (E,), which
+    def _entry(self, key: str) -> list:
+        """The cache entry of the cup-relative obstacle whose JSON is ``key`` (:meth:`_entries`), filled as
+        verdicts are needed: [first-tier verdicts (E,), which
         alternatives are checked (A,), their verdicts (A,), the home branches' verdicts (H,) or None, which
         first-tier grasps are checked (E,), which home branches are checked (H,) or None, the first-tier
         grasps a hand hull surely meets (E,; :meth:`_hand_verdicts`)]. A verdict is
         True only where checked: a grasp that another obstacle of the scene blocks is not checked against
         this one until a scene without that obstacle needs it (the same masks, less work)."""
-        if key is None:
-            key = self._relative(o, cup_xy).model_dump_json()
         got = self.memo.peek("obstacle", key)
         if got is None:
             n = 0 if self.alternatives is None else len(self.alternatives.group)

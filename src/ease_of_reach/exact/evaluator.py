@@ -391,7 +391,7 @@ class CellEvaluator:
                 # coal checks only the pairs neither the spheres nor the hulls (PairProofs, in the same
                 # compiled call) prove apart: the same verdict, every other pair is apart; only the
                 # configurations with a pair left reach Python
-                hit, count, ids = flagged
+                _, count, ids = flagged
                 for k in np.flatnonzero(count).tolist():
                     if _listed_collide(checker, Qc[k], int(count[k]), ids[k], approach):
                         return False
