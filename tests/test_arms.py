@@ -202,9 +202,10 @@ def test_ers_view_of_another_arm_needs_its_model_and_takes_one(tmp_path, capsys)
     # an arm no model ships for: the UR5's file under another name
     copy = tmp_path / "pandac.yaml"
     copy.write_text(describe_arm("panda").source.read_text().replace("name: panda", "name: pandac"))
-    # asked for by name (with no --model at all, the command line trains one on first use: test_arms_files)
-    assert main(["view", "default", "--arm", str(copy), "--model", "recheck", "--no-block", "--no-exact"]) == 2
-    assert "no trained model ships for the arm 'pandac'" in capsys.readouterr().err
+    # a kind no first use trains, asked for by name (with no --model, or --model recheck, the command line
+    # trains one on first use: test_arms_files)
+    assert main(["view", "default", "--arm", str(copy), "--model", "eq4", "--no-block", "--no-exact"]) == 2
+    assert "no Eq. 4 model ships for the arm 'pandac'" in capsys.readouterr().err
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]

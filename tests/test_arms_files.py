@@ -219,15 +219,19 @@ def test_the_missing_model_hint_runs_as_written_for_an_arm_file(user_arm, cache,
 
     _, f, _ = user_arm
     monkeypatch.chdir(f.parent)
-    # (with no --model at all the command line trains one on first use: test_an_arm_with_no_model_...)
-    assert main(["estimate", "default", "--arm", f.name, "--model", "directional", "--out", str(tmp_path / "e")]) == 2
-    err = capsys.readouterr().err.strip()
+    from ease_of_reach.estimate import load_model
+
+    # (the command line, with no --model or --model recheck, trains one on first use:
+    # test_an_arm_with_no_model_...; the Python API refuses with this hint)
+    with pytest.raises(ErsError) as refused:
+        load_model("recheck", arm=f.name)
+    err = str(refused.value)
     assert len(err.splitlines()) == 1 and "no trained model ships for the arm 'myjaco'" in err
-    for kind in ("eq4", "recheck"):  # a kind of shipped model the arm has none of: the same hint
-        assert main(["estimate", "default", "--arm", f.name, "--model", kind, "--out", str(tmp_path / "e")]) == 2
-        e = capsys.readouterr().err
-        assert "--model: no" in e and f"--arm {f.name} " in e and "No such file" not in e
-        assert str(shipped_arms_dir().parent) not in e  # no path inside the package the user never named
+    # a kind of shipped model the arm has none of, and no first use trains: the same hint
+    assert main(["estimate", "default", "--arm", f.name, "--model", "eq4", "--out", str(tmp_path / "e")]) == 2
+    e = capsys.readouterr().err
+    assert "--model: no" in e and f"--arm {f.name} " in e and "No such file" not in e
+    assert str(shipped_arms_dir().parent) not in e  # no path inside the package the user never named
     commands = re.search(r"train one: `([^`]*)`", err).group(1).split(" && ")
     assert commands[0].startswith(f"ers dataset --arm {f.name} --samples 100")
     monkeypatch.chdir(tmp_path)
@@ -347,7 +351,8 @@ def test_a_grid_that_cuts_the_arms_ring_off_is_a_warning_naming_its_fields(tmp_p
 def test_an_arm_with_no_model_is_trained_for_once_on_first_use(user_arm, cache, tmp_path, capsys, monkeypatch):
     """``ers place`` of an arm file with no ``--model`` and no model shipped: the first run trains one
     (a dataset of ``training.AUTO_SAMPLES`` samples, then ``train``; said on stderr) and keeps it under the
-    arm's identity in the cache; the next runs read it and train nothing. (The dataset and training are
+    arm's identity in the cache; the next runs read it and train nothing, also with ``--model recheck``
+    (the default's name), which refused before. (The dataset and training are
     stood in for by the fixture's model here; they have tests of their own.)"""
     import shutil
 
@@ -369,8 +374,9 @@ def test_an_arm_with_no_model_is_trained_for_once_on_first_use(user_arm, cache, 
         shutil.copy(model, out)
 
     monkeypatch.setattr(training, "train", train)
-    for k in range(2):
-        code = main(["place", "default", "--arm", str(f), "--out", str(tmp_path / f"p{k}")])
+    # the next runs: no --model, or the default's name (README: "no --model, or --model recheck")
+    for k, model_arg in enumerate([[], [], ["--model", "recheck"], ["--model", "directional"]]):
+        code = main(["place", "default", "--arm", str(f), *model_arg, "--out", str(tmp_path / f"p{k}")])
         err = capsys.readouterr().err
         assert code == 0, err
         assert ("training one once" in err) == (k == 0)

@@ -764,12 +764,16 @@ def _cmd_dataset(args: argparse.Namespace) -> int:
 
 def _model_arg(path, scene=None, source: str | None = None):
     """The model of ``--model``: a file, or ``recheck`` / ``eq4`` for one shipped for the scene's arm
-    (None: the arm's default). With ``source`` (the scene's file), the model is made ready for each of
+    (None or ``recheck``: the arm's default, for an arm with no shipped model the one
+    :func:`~ease_of_reach.training.model_for_arm` trains on first use). With ``source`` (the scene's file), the model is made ready for each of
     the scene's targets now (its own empty map computed if needed), a problem named after that file."""
-    from .estimate import estimator, load_model, shipped_model_path
+    from .estimate import MODEL_WORDS, estimator, load_model, shipped_model_path
 
     arm = scene.arm.name if scene is not None else None
-    if path is None and arm is not None and not shipped_model_path(arm).is_file():
+    # 'recheck' (or 'directional') names the default estimator, as no --model does (README): for an arm
+    # with no shipped model that is the model trained on first use, not a refusal
+    default = path is None or (MODEL_WORDS.get(str(path)) == "recheck" and not Path(path).exists())
+    if default and arm is not None and not shipped_model_path(arm).is_file():
         from .training import model_for_arm
 
         path = model_for_arm(arm)  # an arm with no model: trained once on first use, then cached
