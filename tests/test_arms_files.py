@@ -346,6 +346,12 @@ def test_a_grid_that_cuts_the_arms_ring_off_is_a_warning_naming_its_fields(tmp_p
     assert "reaches the target from the grid's edge (ERS_est up to 0.80 there, of 0.80)" in err, err
     assert main(["estimate", "default", "--out", str(tmp_path / "d")]) == 0
     assert "grid's edge" not in capsys.readouterr().err
+    # ers place takes --cells and --spacing too (a wider grid without a scene file of one's own), and says so
+    assert main(["place", "default", "--cells", "8", "--spacing", "0.1", "--out", str(tmp_path / "p"),
+                 "--no-progress"]) == 0
+    err = capsys.readouterr().err
+    assert "reaches the target from the grid's edge (ERS_est up to 0.80 there" in err and ": --cells 21)" in err, err
+    assert json.loads((tmp_path / "p" / "place.json").read_text())["scene"]["grid"]["cells"] == 8
 
 
 def test_an_arm_with_no_model_is_trained_for_once_on_first_use(user_arm, cache, tmp_path, capsys, monkeypatch):

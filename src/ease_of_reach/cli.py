@@ -223,6 +223,7 @@ def _add_place(sub) -> None:
                     help="check the best pose and the runners-up with the exact engine (~25 ms each) and choose "
                          "the one with the best exact ERS (implies --verify)")
     _seed(pl, "planner seed for --verify")
+    _grid_overrides(pl)
     pl.add_argument("--objective", choices=("weighted", "min"), default="weighted",
                     help="a scene of several targets: maximise the weighted mean of their ERS (default) or the "
                          "minimum over them")
@@ -663,12 +664,11 @@ def _cmd_exact(args: argparse.Namespace) -> int:
 RING_CUT_SHARE = 0.5
 
 
-def _warn_ring_cut(source: str, scene, empty_cdgt, what: str = "empty-scene CDGT", fmt: str = "{:.0f}",
-                   option: bool = True) -> None:
+def _warn_ring_cut(source: str, scene, empty_cdgt, what: str = "empty-scene CDGT", fmt: str = "{:.0f}") -> None:
     """A ``warning:`` line when the arm reaches the target well (:data:`RING_CUT_SHARE`) from a cell on the
     grid's edge (``empty_cdgt`` (ny, nx): the empty scene's CDGT, or another map whose values say so, e.g.
     an estimate's ERS, ``what`` naming it, ``fmt`` its numbers): its ring of bases goes on beyond the
-    grid, and so may the best base. ``option``: the command has ``--cells`` (named too)."""
+    grid, and so may the best base; the line names the scene's fields and the command's ``--cells``."""
     from .arm.model import get_arm
     from .grasps import grasp_point
 
@@ -684,7 +684,7 @@ def _warn_ring_cut(source: str, scene, empty_cdgt, what: str = "empty-scene CDGT
     print(f"{PROG}: warning: {source}: grid.cells, grid.spacing: the arm {arm.name!r} reaches the target from the "
           f"grid's edge ({what} up to {fmt.format(edge.max())} there, of {fmt.format(c.max())}): {_grid_reach(scene)}, "
           f"the arm up to {reach:.2f} m; its ring of bases is cut off (grid.cells {need} at this spacing covers "
-          f"it{f': --cells {need}' if option else ''})", file=sys.stderr)
+          f"it: --cells {need})", file=sys.stderr)
 
 
 def _grid_reach(scene) -> str:
@@ -838,7 +838,7 @@ def _cmd_place(args: argparse.Namespace) -> int:
     from .placement import PlacementOptions, place_report
     from .plots import plot_placement
 
-    scene = _load_scene_arg(args.scene, None, None, args.arm)
+    scene = _load_scene_arg(args.scene, args.cells, args.spacing, args.arm)
     _check_out_dir(args.out)
     model = _model_arg(args.model, scene, _source(args.scene))  # a refusal first, alone
     _warn_training_mismatch(scene, _source(args.scene))
@@ -862,7 +862,7 @@ def _cmd_place(args: argparse.Namespace) -> int:
         est = tm.combined if args.objective == "weighted" else replace(tm.combined, ers=tm.minimum)
     else:
         est = estimate(scene, model)
-        _warn_ring_cut(_source(args.scene), scene, est.ers, "ERS_est", "{:.2f}", option=False)
+        _warn_ring_cut(_source(args.scene), scene, est.ers, "ERS_est", "{:.2f}")
     args.out.mkdir(parents=True, exist_ok=True)
     _write_json_atomic(args.out / "place.json", report.to_dict())
     plot_placement(est, scene, result, args.out / "placement.png")
