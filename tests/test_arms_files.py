@@ -391,6 +391,41 @@ def test_an_arm_with_no_model_is_trained_for_once_on_first_use(user_arm, cache, 
     assert kept.is_file()
 
 
+def test_an_interrupted_first_use_resumes_and_says_how_many_samples_are_done(user_arm, cache, tmp_path, capsys,
+                                                                            monkeypatch):
+    """A first use interrupted after some samples (their files and the manifest kept, as Ctrl-C leaves
+    them): the next run says it resumes and how many samples are done (on a pipe no bar shows it), and
+    resumes. (The dataset and training are stood in for, as in the test above.)"""
+    import shutil
+
+    from ease_of_reach import training
+    from ease_of_reach.blocking import dataset
+
+    root, f, model = user_arm
+    kept = training.arm_model_path(str(f))
+    if kept.exists():
+        kept.unlink()
+    data = kept.parent / "dataset"
+    data.mkdir(parents=True, exist_ok=True)
+    try:
+        (data / "manifest.json").write_text("{}\n")
+        fields = dict(distance=0.3, size=0.1, bearing=0.0, position=np.zeros(2), x=np.zeros(4), y=np.zeros(4),
+                      cdgt=np.zeros((4, 4)), empty_cdgt=np.zeros((4, 4)), cdgt_max_empty=1,
+                      blocking=np.zeros((4, 4)), seconds=1.0)
+        for i in (0, 3):  # two finished samples
+            dataset.write_sample(data, {"index": i, **fields})
+        calls = []
+        monkeypatch.setattr(dataset, "run_dataset", lambda out, config, **kw: calls.append(kw["resume"]))
+        monkeypatch.setattr(training, "train", lambda data, out, **kw: shutil.copy(model, out))
+        assert main(["place", "default", "--arm", str(f), "--out", str(tmp_path / "p")]) == 0
+        err = capsys.readouterr().err
+        assert f"resuming the interrupted training of 'myjaco': 2 of {training.AUTO_SAMPLES} samples already done" in err
+        assert calls == [True]
+    finally:
+        shutil.rmtree(data)
+        kept.unlink(missing_ok=True)
+
+
 def test_an_arm_with_no_model_and_a_cache_it_cannot_write_is_one_line(user_arm, tmp_path, capsys, monkeypatch):
     """Before the minutes of training: a cache folder that cannot be written (here below a file) ends in
     one line naming the folder and what to do, exit 2, nothing written."""

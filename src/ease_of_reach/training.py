@@ -415,7 +415,7 @@ def model_for_arm(arm: str | None, workers: int | None = None, progress: bool = 
     it, a few hundred of its 100 x 100 bases; for an arm whose IK is numerical with no fine map: those
     bases cost about 0.18 CPU-s each, and the model is read bilinearly between its cells instead),
     saying so on stderr.
-    Interrupted, it resumes from the samples already done. An :class:`ErsError` where the arm's hand
+    Interrupted, it resumes from the samples already done, saying how many. An :class:`ErsError` where the arm's hand
     fits no dataset's cup (:func:`training_target`: a hand the training cup does not fit is trained
     around a narrower one)."""
     import os
@@ -424,7 +424,7 @@ def model_for_arm(arm: str | None, workers: int | None = None, progress: bool = 
 
     from .arm.catalog import describe_arm
     from .arm.model import get_arm
-    from .blocking.dataset import DatasetConfig, manifest_path, run_dataset
+    from .blocking.dataset import DatasetConfig, finished, manifest_path, run_dataset
 
     path = arm_model_path(arm)
     if path.is_file():
@@ -454,9 +454,12 @@ def model_for_arm(arm: str | None, workers: int | None = None, progress: bool = 
               f"samples, {cup}; this first run takes about {minutes} minutes on two cores, later ones seconds), "
               f"kept in {path.parent}", file=sys.stderr)
     config = DatasetConfig(samples=AUTO_SAMPLES, arm=os.fspath(d.source), target=target)
-    # the dataset's bars on a terminal only (on a pipe or a log file the line above says what runs)
-    run_dataset(data, config, workers=workers, resume=manifest_path(data).exists(),
-                progress=progress and sys.stderr.isatty())
+    resume = manifest_path(data).exists()  # an interrupted first use: its finished samples are kept
+    if progress and resume:
+        print(f"ers: resuming the interrupted training of {d.name!r}: {len(finished(data, config))} of "
+              f"{AUTO_SAMPLES} samples already done", file=sys.stderr)
+    # the dataset's bars on a terminal only (on a pipe or a log file the lines above say what runs)
+    run_dataset(data, config, workers=workers, resume=resume, progress=progress and sys.stderr.isatty())
     train(data, path, arm=os.fspath(d.source), fine=fine, workers=workers, progress=progress,
           log=(lambda line: print(f"ers: train: {line}", file=sys.stderr, flush=True)) if progress else None)
     return path
