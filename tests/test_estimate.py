@@ -465,10 +465,11 @@ def test_a_model_of_another_arm_or_no_model_for_the_arm_is_a_one_line_error(tmp_
 
     copy = tmp_path / "pandac.yaml"
     copy.write_text(describe_arm("panda").source.read_text().replace("name: panda", "name: pandac"))
-    # asked for by name (with no --model at all, the command line trains one on first use: test_arms_files)
-    assert main(["estimate", "default", "--arm", str(copy), "--model", "recheck", "--out", str(tmp_path / "a")]) == 2
+    # a kind no first use trains, asked for by name (with no --model, or --model recheck, the command line
+    # trains one on first use: test_arms_files)
+    assert main(["estimate", "default", "--arm", str(copy), "--model", "eq4", "--out", str(tmp_path / "a")]) == 2
     err = capsys.readouterr().err.strip()
-    assert "no trained model ships for the arm 'pandac'" in err and len(err.splitlines()) == 1
+    assert "no Eq. 4 model ships for the arm 'pandac'" in err and len(err.splitlines()) == 1
     # the JACO's model for the Panda: refused, naming both arms
     from ease_of_reach.estimate import shipped_model_path
 
