@@ -219,15 +219,19 @@ def test_the_missing_model_hint_runs_as_written_for_an_arm_file(user_arm, cache,
 
     _, f, _ = user_arm
     monkeypatch.chdir(f.parent)
-    # (with no --model at all the command line trains one on first use: test_an_arm_with_no_model_...)
-    assert main(["estimate", "default", "--arm", f.name, "--model", "directional", "--out", str(tmp_path / "e")]) == 2
-    err = capsys.readouterr().err.strip()
+    from ease_of_reach.estimate import load_model
+
+    # (the command line, with no --model or --model recheck, trains one on first use:
+    # test_an_arm_with_no_model_...; the Python API refuses with this hint)
+    with pytest.raises(ErsError) as refused:
+        load_model("recheck", arm=f.name)
+    err = str(refused.value)
     assert len(err.splitlines()) == 1 and "no trained model ships for the arm 'myjaco'" in err
-    for kind in ("eq4", "recheck"):  # a kind of shipped model the arm has none of: the same hint
-        assert main(["estimate", "default", "--arm", f.name, "--model", kind, "--out", str(tmp_path / "e")]) == 2
-        e = capsys.readouterr().err
-        assert "--model: no" in e and f"--arm {f.name} " in e and "No such file" not in e
-        assert str(shipped_arms_dir().parent) not in e  # no path inside the package the user never named
+    # a kind of shipped model the arm has none of, and no first use trains: the same hint
+    assert main(["estimate", "default", "--arm", f.name, "--model", "eq4", "--out", str(tmp_path / "e")]) == 2
+    e = capsys.readouterr().err
+    assert "--model: no" in e and f"--arm {f.name} " in e and "No such file" not in e
+    assert str(shipped_arms_dir().parent) not in e  # no path inside the package the user never named
     commands = re.search(r"train one: `([^`]*)`", err).group(1).split(" && ")
     assert commands[0].startswith(f"ers dataset --arm {f.name} --samples 100")
     monkeypatch.chdir(tmp_path)
@@ -342,12 +346,19 @@ def test_a_grid_that_cuts_the_arms_ring_off_is_a_warning_naming_its_fields(tmp_p
     assert "reaches the target from the grid's edge (ERS_est up to 0.80 there, of 0.80)" in err, err
     assert main(["estimate", "default", "--out", str(tmp_path / "d")]) == 0
     assert "grid's edge" not in capsys.readouterr().err
+    # ers place takes --cells and --spacing too (a wider grid without a scene file of one's own), and says so
+    assert main(["place", "default", "--cells", "8", "--spacing", "0.1", "--out", str(tmp_path / "p"),
+                 "--no-progress"]) == 0
+    err = capsys.readouterr().err
+    assert "reaches the target from the grid's edge (ERS_est up to 0.80 there" in err and ": --cells 21)" in err, err
+    assert json.loads((tmp_path / "p" / "place.json").read_text())["scene"]["grid"]["cells"] == 8
 
 
 def test_an_arm_with_no_model_is_trained_for_once_on_first_use(user_arm, cache, tmp_path, capsys, monkeypatch):
     """``ers place`` of an arm file with no ``--model`` and no model shipped: the first run trains one
     (a dataset of ``training.AUTO_SAMPLES`` samples, then ``train``; said on stderr) and keeps it under the
-    arm's identity in the cache; the next runs read it and train nothing. (The dataset and training are
+    arm's identity in the cache; the next runs read it and train nothing, also with ``--model recheck``
+    (the default's name), which refused before. (The dataset and training are
     stood in for by the fixture's model here; they have tests of their own.)"""
     import shutil
 
@@ -369,14 +380,50 @@ def test_an_arm_with_no_model_is_trained_for_once_on_first_use(user_arm, cache, 
         shutil.copy(model, out)
 
     monkeypatch.setattr(training, "train", train)
-    for k in range(2):
-        code = main(["place", "default", "--arm", str(f), "--out", str(tmp_path / f"p{k}")])
+    # the next runs: no --model, or the default's name (README: "no --model, or --model recheck")
+    for k, model_arg in enumerate([[], [], ["--model", "recheck"], ["--model", "directional"]]):
+        code = main(["place", "default", "--arm", str(f), *model_arg, "--out", str(tmp_path / f"p{k}")])
         err = capsys.readouterr().err
         assert code == 0, err
         assert ("training one once" in err) == (k == 0)
         assert json.loads((tmp_path / f"p{k}" / "place.json").read_text())["feasible"] is True
     assert calls == [("dataset", training.AUTO_SAMPLES), ("train", "lazy")]
     assert kept.is_file()
+
+
+def test_an_interrupted_first_use_resumes_and_says_how_many_samples_are_done(user_arm, cache, tmp_path, capsys,
+                                                                            monkeypatch):
+    """A first use interrupted after some samples (their files and the manifest kept, as Ctrl-C leaves
+    them): the next run says it resumes and how many samples are done (on a pipe no bar shows it), and
+    resumes. (The dataset and training are stood in for, as in the test above.)"""
+    import shutil
+
+    from ease_of_reach import training
+    from ease_of_reach.blocking import dataset
+
+    root, f, model = user_arm
+    kept = training.arm_model_path(str(f))
+    if kept.exists():
+        kept.unlink()
+    data = kept.parent / "dataset"
+    data.mkdir(parents=True, exist_ok=True)
+    try:
+        (data / "manifest.json").write_text("{}\n")
+        fields = dict(distance=0.3, size=0.1, bearing=0.0, position=np.zeros(2), x=np.zeros(4), y=np.zeros(4),
+                      cdgt=np.zeros((4, 4)), empty_cdgt=np.zeros((4, 4)), cdgt_max_empty=1,
+                      blocking=np.zeros((4, 4)), seconds=1.0)
+        for i in (0, 3):  # two finished samples
+            dataset.write_sample(data, {"index": i, **fields})
+        calls = []
+        monkeypatch.setattr(dataset, "run_dataset", lambda out, config, **kw: calls.append(kw["resume"]))
+        monkeypatch.setattr(training, "train", lambda data, out, **kw: shutil.copy(model, out))
+        assert main(["place", "default", "--arm", str(f), "--out", str(tmp_path / "p")]) == 0
+        err = capsys.readouterr().err
+        assert f"resuming the interrupted training of 'myjaco': 2 of {training.AUTO_SAMPLES} samples already done" in err
+        assert calls == [True]
+    finally:
+        shutil.rmtree(data)
+        kept.unlink(missing_ok=True)
 
 
 def test_an_arm_with_no_model_and_a_cache_it_cannot_write_is_one_line(user_arm, tmp_path, capsys, monkeypatch):
