@@ -835,6 +835,43 @@ def test_the_alternatives_read_from_the_hand_are_the_checked_ones(monkeypatch):
             np.testing.assert_array_equal(a, b)
     assert sum(read) > 0 and any(f[0].sum() > f[1].sum() for f in fast)
 
+def test_the_twins_are_found_on_the_hands_spheres_alone():
+    """An alternative's twin (``_Alternatives.twins``: the first-tier grasp of its pair whose hand poses it
+    takes, step for step) is found from its hand's spheres placed a chunk at a time, not kept: they are the
+    numbers its whole placement gives, the twins are those of comparing the whole placements, and no
+    alternative is placed for it (only the checks place them)."""
+    from ease_of_reach.blocking.directional import body_of
+    from ease_of_reach.estimate import load_model
+
+    b = body_of(load_model(), True)
+    alt = b.alternatives
+    hand = b._hand_spheres
+    assert len(hand) >= 3
+    grasps = np.arange(len(alt.group))
+    got = alt.twins(grasps)
+    assert not alt.placed.any()  # nothing placed to find them
+    assert (got >= 0).sum() > len(got) // 4
+    some = np.arange(0, len(alt.group), 5)
+    C, at = alt._hand_centres(some, hand)
+    whole = alt.centres(some)  # the whole placement of those
+    rows = alt.rows(some)
+    np.testing.assert_array_equal(C[at[rows]], whole[rows][:, hand])
+    # the reference: each alternative against each first-tier grasp of its pair, whole placements compared
+    first_rows = np.searchsorted(b.owner, np.arange(len(b.group)))
+    count = np.bincount(b.owner, minlength=len(b.group))
+    for a in some[:400]:
+        want = -1
+        for e in np.flatnonzero(b.group == alt.group[a]):
+            if count[e] != alt.count[a]:
+                continue
+            mine = whole[alt.start[a]:alt.start[a] + alt.count[a]][:, hand]
+            theirs = b.centres[first_rows[e]:first_rows[e] + count[e]][:, hand]
+            if np.abs(mine - theirs).max() < 1e-9:
+                want = e
+                break
+        assert got[a] == want
+
+
 def test_the_path_option_blocks_what_the_approach_does_and_more(small_empty, small_empty_scene, small_obstacle_scene):
     """With the re-check's ``path`` option (measured, not the default: docs/BLOCKING.md) a cached grasp is
     blocked where its approach is, and also where its path home -> pre-grasp meets the obstacle: the

@@ -292,6 +292,12 @@ class GraspBodies:
         return hand
 
     @functools.cached_property
+    def _first_hand(self) -> np.ndarray:
+        """(N, len(:attr:`_hand_spheres`), 3): the hand's sphere centres at the first tier's configurations
+        (cup-relative, m), one dense copy for the alternatives' twins (:meth:`_Alternatives.twins`)."""
+        return np.ascontiguousarray(self.centres[:, self._hand_spheres])
+
+    @functools.cached_property
     def _hand_hull(self) -> np.ndarray:
         """(L,) bool: the hulls on the arm's last joint (the hand: placed by the grasp pose alone)."""
         return np.asarray(self.recheck.hull_bounds.joint) == self.arm.model.njoints - 1
@@ -472,6 +478,7 @@ class _Alternatives:
         self._centres: np.ndarray | None = None  # (M, S, 3), rows written as they are placed
         self._placements: np.ndarray | None = None  # (M, dof + 1, 3, 4) their joint placements, the same rows
         self._twin: np.ndarray | None = None  # (A,) :meth:`twins`, -2 where not looked for yet
+        self._at: np.ndarray | None = None  # (M,) :meth:`_hand_centres`' rows
 
     def rows(self, grasps: np.ndarray) -> np.ndarray:
         """The configurations' indices of ``grasps`` (in order)."""
@@ -501,7 +508,7 @@ class _Alternatives:
     def twins(self, grasps: np.ndarray) -> np.ndarray:
         """(len(grasps),) each alternative's first-tier grasp of its pair whose hand poses it takes step
         for step (the same number of steps, the hand's spheres within 1e-9 m at each), else -1; found
-        once per alternative (placing it, which its check does anyway) and kept."""
+        once per alternative (its hand's spheres placed, :meth:`_hand_centres`) and kept."""
         b = self.bodies
         if self._twin is None:
             self._twin = np.full(len(self.group), -2, dtype=np.int64)  # -2: not looked for yet
@@ -513,28 +520,56 @@ class _Alternatives:
             self._kth = np.full((int(rank.max(initial=-1)) + 1, len(b.pairs)), -1, dtype=np.int64)
             self._kth[rank, b.group[order]] = order
         todo = grasps[self._twin[grasps] == -2]
-        if len(todo):
-            C = self.centres(todo)
-            hand = b._hand_spheres
-            self._twin[todo] = -1
-            left = todo
-            for k in range(len(self._kth)):  # each pair's k-th first-tier grasp, all at once
-                e = self._kth[k][self.group[left]]
-                ok = e >= 0
-                ok[ok] = self._fcount[e[ok]] == self.count[left[ok]]
-                if ok.any():
-                    a, e_ok = left[ok], e[ok]
-                    n = self.count[a]
-                    step = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)
-                    mine = C[(np.repeat(self.start[a], n) + step)[:, None], hand]  # the hand's spheres alone
-                    theirs = b.centres[(np.repeat(self._fstart[e_ok], n) + step)[:, None], hand]
-                    diff = np.abs(mine - theirs).reshape(len(step), -1).max(axis=1)
-                    same = np.maximum.reduceat(diff, np.cumsum(n) - n) < 1e-9 if len(step) else np.zeros(0, bool)
-                    self._twin[a[same]] = e_ok[same]
-                left = left[self._twin[left] < 0]
-                if not len(left):
-                    break
+        hand = b._hand_spheres
+        for c in range(0, len(todo), 1024):  # a chunk at a time: its arrays a few MB, their memory reused
+            self._find_twins(todo[c:c + 1024], hand)
         return self._twin[grasps]
+
+    def _find_twins(self, todo: np.ndarray, hand: np.ndarray) -> None:
+        """:meth:`twins` of the alternatives ``todo``, none looked for yet (``hand``: the hand's spheres)."""
+        b = self.bodies
+        C, at = self._hand_centres(todo, hand)
+        self._twin[todo] = -1
+        left = todo
+        for k in range(len(self._kth)):  # each pair's k-th first-tier grasp, all at once
+            e = self._kth[k][self.group[left]]
+            ok = e >= 0
+            ok[ok] = self._fcount[e[ok]] == self.count[left[ok]]
+            if ok.any():
+                a, e_ok = left[ok], e[ok]
+                n = self.count[a]
+                step = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)
+                mine = C[at[np.repeat(self.start[a], n) + step]]  # the hand's spheres alone
+                theirs = b._first_hand[np.repeat(self._fstart[e_ok], n) + step]
+                diff = np.abs(mine - theirs).reshape(len(step), -1).max(axis=1)
+                same = np.maximum.reduceat(diff, np.cumsum(n) - n) < 1e-9 if len(step) else np.zeros(0, bool)
+                self._twin[a[same]] = e_ok[same]
+            left = left[self._twin[left] < 0]
+            if not len(left):
+                break
+
+    def _hand_centres(self, grasps: np.ndarray, hand: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(C, at)``: the centres (R, len(hand), 3) of the spheres ``hand`` at the configurations of
+        ``grasps`` (cup-relative, m: the numbers :meth:`centres` places), row ``at[i]`` of C configuration
+        ``i``'s (for the configurations of ``grasps``; the others' entries are stale). Placed a few thousand configurations at a time and not kept: most
+        alternatives take their verdict from the hand (:meth:`GraspBodies._hand_verdicts`) and are never
+        checked, so their whole spheres and joint placements (1.6 kB a JACO configuration, written into
+        fresh memory) are placed only when a check needs them."""
+        b = self.bodies
+        rows = self.rows(grasps)
+        at = np.full(len(self.q), -1, dtype=np.int64) if self._at is None else self._at
+        self._at = at  # kept: written at ``rows`` only, read there only
+        at[rows] = np.arange(len(rows))
+        C = np.empty((len(rows), len(hand), 3))
+        placed = self.placed[self.owner[rows]]
+        if self._centres is not None and placed.any():
+            C[placed] = self._centres[rows[placed]][:, hand]
+        todo = np.flatnonzero(~placed)
+        for k in range(0, len(todo), 4096):  # (placed a few thousand at a time: less fresh memory)
+            part = todo[k:k + 4096]
+            r = rows[part]
+            C[part] = _place(b.cover, self.q[r], self.base[self.owner[r]], b.base_above_table)[0][:, hand]
+        return C, at
 
     def hits(self, o, grasps: np.ndarray, key: str | None = None) -> np.ndarray:
         """(len(grasps),) bool: which of ``grasps`` cup-relative obstacle ``o`` (``key``: its JSON, if known)
