@@ -758,10 +758,10 @@ def test_the_alternatives_kept_joint_placements_give_the_computed_ones_verdicts(
     b = body_of(load_model(), True)
     alt = b.alternatives
     grasps = np.arange(0, len(alt.group), 7)  # every seventh alternative placed
-    C = alt.centres(grasps)
-    rows = _runs(alt.start[grasps], alt.count[grasps])
-    np.testing.assert_array_equal(alt._placements[rows], kernels.joint_placements(b.cover.consts, alt.q[rows]))
-    m = Motions(alt.q, alt.owner, alt.base, b.base_above_table, C=C, lo=alt.lo, hi=alt.hi, placements=alt._placements)
+    m = alt.motions(grasps)
+    rows = alt.slots(grasps)
+    np.testing.assert_array_equal(m.q[rows], alt.q[_runs(alt.start[grasps], alt.count[grasps])])
+    np.testing.assert_array_equal(m.placements[rows], kernels.joint_placements(b.cover.consts, m.q[rows]))
     hits = 0
     for o in _random_obstacles(np.random.default_rng(13), 5, (0.12, 0.5), (0.2, 0.2, 0.3), cylinders=True):
         p = b._probe(b._relative(o, (0.0, 0.0)))
@@ -853,8 +853,9 @@ def test_the_twins_are_found_on_the_hands_spheres_alone():
     assert (got >= 0).sum() > len(got) // 4
     some = np.arange(0, len(alt.group), 5)
     C, at = alt._hand_centres(some, hand)
-    whole = alt.centres(some)  # the whole placement of those
+    whole = np.zeros((len(alt.q), len(b.cover.radius), 3))
     rows = alt.rows(some)
+    whole[rows] = alt.centres(some)  # the whole placement of those, in the order of their rows
     np.testing.assert_array_equal(C[at[rows]], whole[rows][:, hand])
     # the reference: each alternative against each first-tier grasp of its pair, whole placements compared
     first_rows = np.searchsorted(b.owner, np.arange(len(b.group)))

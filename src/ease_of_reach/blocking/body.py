@@ -454,11 +454,14 @@ class _Homes:
 class _Alternatives:
     """The second tier of :class:`GraspBodies`: grasps ``items`` [(pair index, configurations (steps, dof),
     rad), ...], each configuration's spheres placed the first time one of its grasps is checked (most
-    are never needed: only the pairs whose first-tier grasps are all blocked are). The placed spheres
-    are held in one array whose memory is taken only as rows are placed (8 bytes x 3 a sphere: at most
-    about 113 MB for the JACO's 106,689 configurations of 44 spheres, if every one is placed), and so are
-    their joint placements (:func:`~ease_of_reach.arm.kernels.joint_placements`, which the compiled pass
-    reads instead of computing them at every check: 672 bytes a configuration of the JACO, at most 72 MB)."""
+    are never needed: only the pairs whose first-tier grasps are all blocked are, and most of those take
+    their verdict from the hand). What is placed is stored densely, in the order it is placed (a grasp's
+    configurations in consecutive slots): its configurations, their sphere centres (8 bytes x 3 a sphere),
+    boxes and joint placements (:func:`~ease_of_reach.arm.kernels.joint_placements`, which the compiled
+    pass reads instead of computing them at every check: 672 bytes a configuration of the JACO). The
+    arrays' memory is taken only as slots are written, so a process pays for the configurations it
+    places (about 1.6 kB each for the JACO; at most 170 MB for its 106,689 configurations, if every one
+    is placed), not for the pages around them, which fresh memory on this machine makes costly."""
 
     def __init__(self, bodies: GraspBodies, items: list):
         self.bodies = bodies
@@ -472,38 +475,63 @@ class _Alternatives:
         self.start = np.concatenate([[0], np.cumsum(n)[:-1]])  # (A,) each grasp's first configuration
         self.count = n
         self.owner = np.repeat(np.arange(len(items)), n)
-        self.lo = np.zeros((len(self.q), 3))  # each placed configuration's box
-        self.hi = np.zeros((len(self.q), 3))
         self.placed = np.zeros(len(items), dtype=bool)
-        self._centres: np.ndarray | None = None  # (M, S, 3), rows written as they are placed
-        self._placements: np.ndarray | None = None  # (M, dof + 1, 3, 4) their joint placements, the same rows
+        self.slot = np.full(len(items), -1, dtype=np.int64)  # (A,) each placed grasp's first slot
+        self.used = 0  # slots written
+        self._store: tuple | None = None  # (q, owner, centres, lo, hi, placements or None), M slots each
         self._twin: np.ndarray | None = None  # (A,) :meth:`twins`, -2 where not looked for yet
         self._at: np.ndarray | None = None  # (M,) :meth:`_hand_centres`' rows
 
     def rows(self, grasps: np.ndarray) -> np.ndarray:
-        """The configurations' indices of ``grasps`` (in order)."""
+        """The configurations' indices of ``grasps`` (in order, into :attr:`q`)."""
         return _runs(self.start[grasps], self.count[grasps])
 
-    def centres(self, grasps: np.ndarray) -> np.ndarray:
-        """(M, S, 3) the configurations' sphere centres (cup-relative x, y, z above the table top, m),
-        placed for every configuration of ``grasps`` (the other rows are not read)."""
-        b = self.bodies
+    def slots(self, grasps: np.ndarray) -> np.ndarray:
+        """The slots of the placed ``grasps``' configurations (in order, into :meth:`motions`' arrays)."""
+        return _runs(self.slot[grasps], self.count[grasps])
+
+    def place(self, grasps: np.ndarray) -> None:
+        """Place every configuration of ``grasps`` not placed yet: its sphere centres (cup-relative x, y,
+        z above the table top, m), box and joint placements, in the next free slots."""
         from ..arm.kernels import joint_placements
 
-        if self._centres is None:
-            self._centres = np.empty((len(self.q), len(b.cover.radius), 3))
+        b = self.bodies
         todo = grasps[~self.placed[grasps]]
-        if len(todo):
-            rows = self.rows(todo)
-            self._centres[rows], self.lo[rows], self.hi[rows] = _place(b.cover, self.q[rows],
-                                                                        self.base[self.owner[rows]], b.base_above_table)
-            placed = joint_placements(b.cover.consts, self.q[rows])
-            if placed is not None:
-                if self._placements is None:  # its pages taken only as rows are written, as the centres'
-                    self._placements = np.empty((len(self.q), *placed.shape[1:]))
-                self._placements[rows] = placed
-            self.placed[todo] = True
-        return self._centres
+        if not len(todo):
+            return
+        if self._store is None:
+            M, S = len(self.q), len(b.cover.radius)
+            self._store = (np.empty_like(self.q), np.empty(M, dtype=np.int64), np.empty((M, S, 3)),
+                           np.empty((M, 3)), np.empty((M, 3)), None)
+        rows = self.rows(todo)
+        at = slice(self.used, self.used + len(rows))
+        q, owner, C, lo, hi, placements = self._store
+        q[at], owner[at] = self.q[rows], self.owner[rows]
+        C[at], lo[at], hi[at] = _place(b.cover, self.q[rows], self.base[self.owner[rows]], b.base_above_table)
+        placed = joint_placements(b.cover.consts, self.q[rows])
+        if placed is not None:
+            if placements is None:
+                placements = np.empty((len(self.q), *placed.shape[1:]))
+                self._store = (q, owner, C, lo, hi, placements)
+            placements[at] = placed
+        self.slot[todo] = self.used + np.cumsum(self.count[todo]) - self.count[todo]
+        self.used += len(rows)
+        self.placed[todo] = True
+
+    def motions(self, grasps: np.ndarray) -> Motions:
+        """The placed configurations as :class:`~ease_of_reach.arm.recheck.Motions`, ``grasps`` placed
+        first (:meth:`place`); their rows are :meth:`slots`. Views of the slots written: each call's own."""
+        self.place(grasps)
+        q, owner, C, lo, hi, placements = self._store
+        n = self.used
+        return Motions(q[:n], owner[:n], self.base, self.bodies.base_above_table, C=C[:n], lo=lo[:n], hi=hi[:n],
+                       placements=None if placements is None else placements[:n])
+
+    def centres(self, grasps: np.ndarray) -> np.ndarray:
+        """(R, S, 3) the sphere centres of the configurations of ``grasps`` (cup-relative x, y, z above the
+        table top, m), in the order of :meth:`rows`, placed (:meth:`place`) where not yet."""
+        self.place(grasps)
+        return self._store[2][self.slots(grasps)]
 
     def twins(self, grasps: np.ndarray) -> np.ndarray:
         """(len(grasps),) each alternative's first-tier grasp of its pair whose hand poses it takes step
@@ -561,24 +589,17 @@ class _Alternatives:
         self._at = at  # kept: written at ``rows`` only, read there only
         at[rows] = np.arange(len(rows))
         C = np.empty((len(rows), len(hand), 3))
-        placed = self.placed[self.owner[rows]]
-        if self._centres is not None and placed.any():
-            C[placed] = self._centres[rows[placed]][:, hand]
-        todo = np.flatnonzero(~placed)
-        for k in range(0, len(todo), 4096):  # (placed a few thousand at a time: less fresh memory)
-            part = todo[k:k + 4096]
-            r = rows[part]
-            C[part] = _place(b.cover, self.q[r], self.base[self.owner[r]], b.base_above_table)[0][:, hand]
+        for k in range(0, len(rows), 4096):  # (placed a few thousand at a time: less fresh memory)
+            r = rows[k:k + 4096]
+            C[k:k + 4096] = _place(b.cover, self.q[r], self.base[self.owner[r]], b.base_above_table)[0][:, hand]
         return C, at
 
     def hits(self, o, grasps: np.ndarray, key: str | None = None) -> np.ndarray:
         """(len(grasps),) bool: which of ``grasps`` cup-relative obstacle ``o`` (``key``: its JSON, if known)
         meets (as :meth:`GraspBodies.blocked`)."""
         b = self.bodies
-        C = self.centres(grasps)
-        motions = Motions(self.q, self.owner, self.base, b.base_above_table, C=C, lo=self.lo, hi=self.hi,
-                          placements=self._placements)
-        return _motions_hit(b.recheck, b._probe(o, key), motions, grasps, self.rows(grasps))
+        motions = self.motions(grasps)
+        return _motions_hit(b.recheck, b._probe(o, key), motions, grasps, self.slots(grasps))
 
 
 def _runs(start: np.ndarray, count: np.ndarray) -> np.ndarray:
