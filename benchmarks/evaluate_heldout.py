@@ -1,6 +1,6 @@
 """Evaluate the held-out family (benchmarks/scenes/heldout/) with both shipped estimators.
 
-    nice -n 10 .venv/bin/python benchmarks/evaluate_heldout.py [--out runs/eval-heldout] [--workers 2]
+    nice -n 10 .venv/bin/python benchmarks/evaluate_heldout.py [--family DIR] [--out runs/eval-heldout] [--workers 2]
 
 The same as ``ers evaluate benchmarks/scenes/heldout/*.yaml --out OUT/per-direction`` and, on the same
 exact maps (copied, then reused), ``... --out OUT/eq4 --model eq4``, through
@@ -25,10 +25,14 @@ def main(argv=None) -> int:
     from ease_of_reach.evaluate import evaluate
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--family", type=Path, default=FAMILY,
+                    help="the family's folder (default benchmarks/scenes/heldout; the second: .../heldout2)")
     ap.add_argument("--out", type=Path, default=Path("runs/eval-heldout"))
     ap.add_argument("--workers", type=int, default=None, help="exact-engine processes (default: all cores)")
     args = ap.parse_args(argv)
-    scenes = sorted(str(p) for p in FAMILY.glob("heldout*.yaml"))
+    scenes = sorted(str(p) for p in args.family.glob("heldout*.yaml"))
+    if not scenes:
+        ap.error(f"{args.family}: no heldout*.yaml scene in it")
     first, eq4 = args.out / "per-direction", args.out / "eq4"
     rows = evaluate(scenes, first, workers=args.workers, progress=True)
     for r in rows:
