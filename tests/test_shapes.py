@@ -189,6 +189,67 @@ def test_estimate_reads_a_mesh_as_its_box(files):
     assert (e_box < model.ers_at(make_scene([], {"cells": 20, "spacing": 0.1}), p) - 1e-9).any()
 
 
+def test_a_meshs_towers_hold_its_hull_with_less_to_spare(files, tmp_path):
+    """The per-direction estimate reads a mesh as its hull's towers (shapes.hull_towers): every point of the
+    hull lies in some tower (a conservative reading, as the bounding box), a cone's towers (cylinders)
+    and a wedge's (boxes) hold far less than their boxes, and a prism's is its bounding box alone."""
+    from scipy.spatial import Delaunay
+
+    from pathlib import Path
+
+    meshes = Path(__file__).resolve().parents[1] / "benchmarks" / "scenes" / "heldout" / "meshes"
+
+    def height(t):
+        return t.size[2] if t.shape == "box" else t.height
+
+    def volume(t):
+        return t.size[0] * t.size[1] * t.size[2]
+
+    def inside(t, W):
+        dx, dy = W[:, 0] - t.position[0], W[:, 1] - t.position[1]
+        if t.shape == "cylinder":
+            flat = np.hypot(dx, dy) <= t.radius + 1e-12
+        else:
+            ct, st = np.cos(t.yaw), np.sin(t.yaw)
+            flat = (np.abs(ct * dx + st * dy) <= t.size[0] / 2 + 1e-12) & (np.abs(-st * dx + ct * dy) <= t.size[1] / 2 + 1e-12)
+        return flat & (W[:, 2] <= height(t) + 1e-12)
+
+    rng = np.random.default_rng(5)
+    for name, kind, ratio in (("cone.stl", "cylinder", 0.5), ("wedge.stl", "box", 0.8)):
+        ob = {"shape": "mesh", "file": str(meshes / name), "position": BOX["position"], "yaw": 0.4}
+        sc = make_scene([ob], GRID)
+        towers = sc.obstacles[0].towers()
+        (box,) = sc.primitive_obstacles
+        assert len(towers) == shapes.TOWER_SLABS and all(t.shape == kind for t in towers)
+        assert sc.for_estimate().obstacles == towers and sc.for_estimate(towers=False).obstacles == (box,)
+        hull = sc.obstacles[0].geometry().hull
+        assert max(height(t) for t in towers) == pytest.approx(box.size[2])
+        c, s = np.cos(0.4), np.sin(0.4)
+        P = rng.uniform(hull.min(axis=0), hull.max(axis=0), (40000, 3))
+        P = P[Delaunay(hull).find_simplex(P) >= 0]  # inside the hull, in its own frame
+        W = np.column_stack([BOX["position"][0] + c * P[:, 0] - s * P[:, 1],
+                             BOX["position"][1] + s * P[:, 0] + c * P[:, 1], P[:, 2]])
+        held = np.zeros(len(W), dtype=bool)
+        for t in towers:
+            held |= inside(t, W)
+        assert len(W) > 1000 and held.all()
+        # their union's volume (sampled about the mesh) against the bounding box's
+        Q = rng.uniform([-0.3, -0.3, 0.0], [0.3, 0.3, box.size[2]], (200000, 3)) + [*BOX["position"], 0.0]
+        union = np.zeros(len(Q), dtype=bool)
+        for t in towers:
+            union |= inside(t, Q)
+        assert union.mean() * 0.36 * box.size[2] < ratio * volume(box)
+    prism = make_scene([mesh_ob(files)], GRID)
+    (t,) = prism.obstacles[0].towers()
+    (b,) = prism.primitive_obstacles
+    assert t.shape == "box" and t.size == pytest.approx(b.size, abs=1e-9) and t.position == pytest.approx(b.position, abs=1e-9)
+    rng = np.random.default_rng(1)
+    for _ in range(100):  # the smallest circle holds every point it is made of
+        xy = rng.normal(size=(int(rng.integers(3, 40)), 2))
+        centre, r = shapes.enclosing_circle(xy)
+        assert (np.hypot(*(xy - centre).T) <= r).all()
+
+
 # -- bad input --------------------------------------------------------------------------------------------
 
 

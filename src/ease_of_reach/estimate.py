@@ -285,14 +285,14 @@ class Eq4Estimator:
         return f"Eq4Estimator({self.gaussian!r})"
 
     def prepare(self, scene) -> Eq4Scene:
-        """``scene`` read once: each obstacle's Gaussian (centre, A, σ); a mesh or a point cloud is read
-        as its boxes (:meth:`~ease_of_reach.scene.Scene.for_estimate`); by the estimator on ``scene``'s
+        """``scene`` read once: each obstacle's Gaussian (centre, A, σ); a mesh is read as its bounding box,
+        a point cloud as its boxes (:meth:`~ease_of_reach.scene.Scene.for_estimate`); by the estimator on ``scene``'s
         own empty map where its target, mount or table is not this one's (:func:`~ease_of_reach.blocking.estimator.for_scene`)."""
         own = for_scene(self, scene)
         if own is not self:
             return own.prepare(scene)
         c = np.asarray(scene.target.position, dtype=float)
-        feats = obstacle_features(scene.for_estimate())
+        feats = obstacle_features(scene.for_estimate(towers=False))
         if not feats:
             return Eq4Scene(self, scene, c, None, None)
         prov = self.provenance_ or {}

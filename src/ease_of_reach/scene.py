@@ -307,7 +307,8 @@ class MeshObstacle(BaseModel):
     """A triangle mesh (STL, OBJ or PLY) standing on the table top: its own frame scaled by ``scale``,
     lifted so that its lowest point rests on the table top, turned by ``yaw`` about z and its origin put
     at ``position``. The exact engine checks its convex hull (or, with ``collision: decomposed``, its
-    convex pieces), the estimate its bounding box (:mod:`ease_of_reach.shapes`)."""
+    convex pieces), the estimate its hull's towers (:meth:`towers`; Eq. 4, the plots and the 2-D checks its
+    bounding box, :meth:`primitives`) (:mod:`ease_of_reach.shapes`)."""
 
     model_config = _MODEL_CONFIG
 
@@ -353,6 +354,17 @@ class MeshObstacle(BaseModel):
         from .shapes import box_proxy
 
         return (BoxObstacle(**box_proxy(self.world_hull_xy(), self.geometry().height)),)
+
+    def towers(self) -> tuple["BoxObstacle | CylinderObstacle", ...]:
+        """The boxes and cylinders the per-direction estimate reads (m, rad): its convex hull cut into
+        :data:`~ease_of_reach.shapes.TOWER_SLABS` slabs of its height, each slab's footprint in the smaller
+        of a rectangle and a circle, standing from the table top to the slab's top
+        (:func:`~ease_of_reach.shapes.hull_towers`). Their union holds the hull, as the bounding box does,
+        with less to spare where the mesh narrows upwards or is round."""
+        from .shapes import mesh_towers
+
+        return tuple(BoxObstacle(**t) if t["shape"] == "box" else CylinderObstacle(**t)
+                     for t in mesh_towers(self.file, self.scale, self.position, self.yaw))
 
 
 class PointsObstacle(BaseModel):
@@ -784,12 +796,19 @@ class Scene(BaseModel):
         wheelchair's footprint test read (:mod:`ease_of_reach.shapes`)."""
         return tuple(p for o in self.obstacles for p in _primitives(o, self.table.height))
 
-    def for_estimate(self) -> "Scene":
-        """This scene with :attr:`primitive_obstacles` as its obstacles (not re-validated): the scene the
-        estimators read. Itself when every obstacle is already a box or a cylinder."""
+    def for_estimate(self, towers: bool = True) -> "Scene":
+        """This scene with its obstacles as boxes and cylinders (not re-validated): the scene the
+        estimators read. A mesh is its hull's towers (:meth:`MeshObstacle.towers`), or with ``towers``
+        False its bounding box (:attr:`primitive_obstacles`: what Eq. 4 reads, one Gaussian an obstacle
+        as in the paper); a point cloud a box per cluster. Itself when every obstacle is already a box or
+        a cylinder."""
         if all(isinstance(o, (BoxObstacle, CylinderObstacle)) for o in self.obstacles):
             return self
-        return self.model_copy(update={"obstacles": self.primitive_obstacles})
+        if not towers:
+            return self.model_copy(update={"obstacles": self.primitive_obstacles})
+        obstacles = tuple(p for o in self.obstacles
+                          for p in (o.towers() if isinstance(o, MeshObstacle) else _primitives(o, self.table.height)))
+        return self.model_copy(update={"obstacles": obstacles})
 
     @property
     def table_is_slab(self) -> bool:

@@ -172,6 +172,19 @@ def mesh_geometry(path: str | os.PathLike[str], scale: float = 1.0) -> MeshGeome
     return _mesh_geometry(_stamp(path), float(scale))
 
 
+def mesh_towers(path: str | os.PathLike[str], scale: float, position, yaw: float) -> tuple[dict, ...]:
+    """:func:`hull_towers` of the mesh in ``path`` scaled by ``scale`` at world ``position`` (m), ``yaw``
+    (rad): box obstacles' fields; computed once per file version and pose."""
+    path = os.fspath(path)
+    _check_file(path)
+    return _mesh_towers(_stamp(path), float(scale), (float(position[0]), float(position[1])), float(yaw))
+
+
+@cached("shapes._mesh_towers", 256, "a mesh's towers (a few box obstacles' fields) per file stamp, scale and pose")
+def _mesh_towers(stamp: tuple[str, int, int], scale: float, position: tuple, yaw: float) -> tuple[dict, ...]:
+    return tuple(hull_towers(_mesh_geometry(stamp, scale).hull, position, yaw))
+
+
 #: CoACD's concavity threshold for ``collision: decomposed`` (its default; relative to the mesh's size).
 DECOMPOSITION_THRESHOLD = 0.05
 
@@ -324,6 +337,124 @@ def box_proxy(xy: np.ndarray, height: float) -> dict:
     centre, size, yaw = _oriented_rect(xy)
     return {"shape": "box", "position": (float(centre[0]), float(centre[1])),
             "size": (float(size[0]), float(size[1]), max(float(height), 1e-3)), "yaw": yaw}
+
+
+#: How many slabs of its height a mesh's convex hull is cut into for the estimate (:func:`hull_towers`):
+#: a fixed choice, not fitted to any scene family (docs/SCENES.md, "Meshes").
+TOWER_SLABS = 4
+
+
+def hull_towers(hull: np.ndarray, position, yaw: float, slabs: int = TOWER_SLABS) -> list[dict]:
+    """Box and upright cylinder obstacles' fields (dicts for :class:`~ease_of_reach.scene.BoxObstacle`,
+    :class:`~ease_of_reach.scene.CylinderObstacle`) whose union holds a mesh's convex hull (its vertices
+    ``hull`` (h, 3) in its own frame, m, lowest point on z = 0, the table top), standing at world
+    ``position`` (m) turned by ``yaw`` (rad). The hull is cut at ``slabs`` equal heights; each slab's part
+    (its polytope: the hull's vertices in it and its edges' crossings of the two cuts) gets the smaller
+    of the smallest rectangle and the smallest circle around its footprint, standing from the table top
+    to the slab's top: a tower. A tower that the next (taller) tower holds adds nothing and is left out
+    (a prism is one tower). Every point of the hull lies in its slab's tower, so the towers are a
+    conservative reading of the hull, as the one bounding box is, with much less to spare where the
+    mesh narrows upwards or is round (a cone's box is 3.8 times its hull, its four cylinders 1.4 times)."""
+    from scipy.spatial import ConvexHull
+
+    V = np.asarray(hull, dtype=float)
+    H = float(V[:, 2].max())
+    c, s = math.cos(yaw), math.sin(yaw)
+
+    def world(xy):
+        return np.column_stack([position[0] + c * xy[:, 0] - s * xy[:, 1], position[1] + s * xy[:, 0] + c * xy[:, 1]])
+
+    try:
+        tri = ConvexHull(V).simplices
+    except Exception:  # a flat hull (qhull cannot hull it): its bounding box
+        return [box_proxy(world(V[:, :2]), H)]
+    E = np.unique(np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [0, 2]]]), axis=1), axis=0)
+    a, b = V[E[:, 0]], V[E[:, 1]]
+    cuts = H * np.arange(slabs + 1) / slabs
+    cuts[-1] = H
+    parts = []
+    for j in range(slabs):
+        lo, hi = cuts[j], cuts[j + 1]
+        pts = [V[(V[:, 2] >= lo) & (V[:, 2] <= hi), :2]]
+        for z in (lo, hi):
+            cross = (np.minimum(a[:, 2], b[:, 2]) < z) & (np.maximum(a[:, 2], b[:, 2]) > z)
+            t = (z - a[cross, 2]) / (b[cross, 2] - a[cross, 2])
+            pts.append(a[cross, :2] + t[:, None] * (b[cross, :2] - a[cross, :2]))
+        xy = world(np.concatenate(pts))
+        if not len(xy):
+            continue
+        box = box_proxy(xy, hi)
+        centre, radius = enclosing_circle(xy)
+        if math.pi * radius * radius < box["size"][0] * box["size"][1]:
+            parts.append({"shape": "cylinder", "position": (float(centre[0]), float(centre[1])),
+                          "radius": max(float(radius), 1e-3), "height": max(float(hi), 1e-3)})
+        else:
+            parts.append(box)
+    return [t for j, t in enumerate(parts) if not (j + 1 < len(parts) and _footprint_holds(parts[j + 1], t))]
+
+
+def enclosing_circle(xy: np.ndarray) -> tuple[np.ndarray, float]:
+    """The smallest circle around points ``xy`` (n, 2), m: centre (2,) and radius (m), its radius raised by
+    1e-9 m so that rounding leaves no point outside (Welzl's algorithm, iterative, points in a fixed
+    pseudo-random order: the same circle every time)."""
+    P = np.asarray(xy, dtype=float)[np.random.default_rng(0).permutation(len(xy))]
+
+    def circle2(p, q):
+        return 0.5 * (p + q), 0.5 * float(np.hypot(*(p - q)))
+
+    def circle3(p, q, r):
+        ax, ay = q - p
+        bx, by = r - p
+        d = 2.0 * (ax * by - ay * bx)
+        if abs(d) < 1e-18:  # (nearly) on one line: the widest pair's circle
+            return max((circle2(p, q), circle2(p, r), circle2(q, r)), key=lambda cr: cr[1])
+        ux = (by * (ax * ax + ay * ay) - ay * (bx * bx + by * by)) / d
+        uy = (ax * (bx * bx + by * by) - bx * (ax * ax + ay * ay)) / d
+        return p + np.array([ux, uy]), float(np.hypot(ux, uy))
+
+    def inside(cr, p):
+        return np.hypot(*(p - cr[0])) <= cr[1] * (1.0 + 1e-12) + 1e-12
+
+    cr = (P[0], 0.0)
+    for i in range(1, len(P)):
+        if inside(cr, P[i]):
+            continue
+        cr = (P[i], 0.0)
+        for j in range(i):
+            if inside(cr, P[j]):
+                continue
+            cr = circle2(P[i], P[j])
+            for k in range(j):
+                if not inside(cr, P[k]):
+                    cr = circle3(P[i], P[j], P[k])
+    centre, radius = cr
+    radius = max(radius, float(np.hypot(*(P - centre).T).max()))  # every point, after the rounding
+    return np.asarray(centre, dtype=float), radius + 1e-9
+
+
+def _footprint_holds(outer: dict, inner: dict, tol: float = 1e-9) -> bool:
+    """Whether obstacle ``outer``'s footprint (a box's rectangle or a cylinder's circle; fields as
+    :func:`hull_towers` gives them) holds ``inner``'s."""
+    def corners(box):
+        (x, y), (w, d), t = box["position"], box["size"][:2], box["yaw"]
+        u = np.array([[1, 1], [1, -1], [-1, 1], [-1, -1]]) * 0.5 * np.array([w, d])
+        ct, st = math.cos(t), math.sin(t)
+        return np.column_stack([x + ct * u[:, 0] - st * u[:, 1], y + st * u[:, 0] + ct * u[:, 1]])
+
+    if outer["shape"] == "cylinder":
+        o = np.asarray(outer["position"], dtype=float)
+        if inner["shape"] == "cylinder":
+            return float(np.hypot(*(np.asarray(inner["position"]) - o))) + inner["radius"] <= outer["radius"] + tol
+        return bool(np.all(np.hypot(*(corners(inner) - o).T) <= outer["radius"] + tol))
+    (x, y), (w, d), t = outer["position"], outer["size"][:2], outer["yaw"]
+    ct, st = math.cos(t), math.sin(t)
+    if inner["shape"] == "cylinder":
+        px, py = inner["position"][0] - x, inner["position"][1] - y
+        r = inner["radius"]
+        return abs(ct * px + st * py) + r <= 0.5 * w + tol and abs(-st * px + ct * py) + r <= 0.5 * d + tol
+    p = corners(inner) - (x, y)
+    lx, ly = ct * p[:, 0] + st * p[:, 1], -st * p[:, 0] + ct * p[:, 1]
+    return bool(np.all(np.abs(lx) <= 0.5 * w + tol) and np.all(np.abs(ly) <= 0.5 * d + tol))
 
 
 # ---------------------------------------------------------------------------------------------
