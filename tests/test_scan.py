@@ -193,3 +193,21 @@ def test_views_in_one_process_each_placed_on_its_own_cloud(tmp_path):
     assert np.array_equal(looped[1][1], alone.obstacles[0].geometry(alone.table.height).points)
     assert not np.array_equal(looped[0][1], looped[1][1])
     assert looped[1][0] == poses(alone)
+
+
+def test_views_of_one_cup_read_one_target_size():
+    """The target's radius and height are rounded to ``scan.TARGET_STEP`` (a depth camera's reading of a
+    cup moves by a millimetre or two from view to view, and each new size is a new target for the
+    estimate): views of a cup the package never saw, each with its own noise, give one size."""
+    d = load_default_scene().to_dict()
+    d["target"] = {"position": [0.0, 0.0], "radius": 0.035, "height": 0.14}
+    sc = scene_from_dict(d)
+    sizes = set()
+    for seed in (1, 2, 3, 4):
+        t = scene_from_points(sample_scan(sc, seed=seed), target_xy=(0.0, 0.0)).scene["target"]
+        sizes.add((t["radius"], t["height"]))
+    assert len(sizes) == 1
+    ((radius, height),) = sizes
+    for v in (radius, height):
+        assert abs(v / scan.TARGET_STEP - round(v / scan.TARGET_STEP)) < 1e-9
+    assert radius == pytest.approx(0.035, abs=scan.TARGET_STEP / 2) and height == pytest.approx(0.14, abs=scan.TARGET_STEP / 2)

@@ -75,6 +75,13 @@ class ScanResult:
     obstacle_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  #: (n, 3) m
 
 
+
+#: The step (m) to which ``scene-from-points`` rounds the target's radius and height: a depth camera's
+#: reading of a cup moves by a millimetre or two from view to view, and each new size is a new target
+#: for the estimate (its own empty map, tens of seconds); to 5 mm, views of one cup share it.
+TARGET_STEP = 0.005
+
+
 def _sample3(rng: np.random.RandomState, n: int) -> np.ndarray:
     """Three distinct indices of ``range(n)`` drawn as scikit-learn's ``sample_without_replacement``
     (method ``auto``) draws them from ``rng``: the same random stream, so the same RANSAC trials."""
@@ -331,13 +338,15 @@ def scene_from_points(points: np.ndarray, target_xy=None, obstacles: str = "poin
     z99 = np.percentile(target_pts[:, 2], 99.0)
     height = float(np.median(target_pts[target_pts[:, 2] > z99 - 0.01, 2]) - h)  # the rim, through the noise
     scene = load_default_scene().to_dict()
-    # Measured values to the millimetre (a depth camera's noise is a few mm): a re-scan of the same
-    # table then finds the same empty-scene map in the cache.
+    # Measured values to the millimetre; the target's size to TARGET_STEP, which a depth camera does not
+    # read better (its rim and wall move by a millimetre or two from view to view): a re-scan of the same
+    # table then finds its target's maps in the cache (one more where a reading falls on a step's edge).
     mm = lambda v: round(float(v), 3)  # noqa: E731
+    step = lambda v: round(max(round(float(v) / TARGET_STEP), 1) * TARGET_STEP, 6)  # noqa: E731
     fp = _footprint(table_xy)
     scene["table"] = {"height": mm(h), "footprint": {"center": [mm(v) for v in fp["center"]],
                                                      "size": [mm(v) for v in fp["size"]], "yaw": mm(fp["yaw"])}}
-    scene["target"] = {"position": [mm(c[0]), mm(c[1])], "radius": mm(r), "height": mm(height)}
+    scene["target"] = {"position": [mm(c[0]), mm(c[1])], "radius": step(r), "height": step(height)}
     others = [cl for i, cl in enumerate(clusters) if i != ti]
     obstacle_pts = above[np.isin(own, np.concatenate(others))] if others else np.zeros((0, 3))
     scene["obstacles"] = []
