@@ -7,6 +7,7 @@ held-out family and the validation families when their runs are given.
     .venv/bin/ers evaluate benchmarks/scenes/scene?.yaml --out runs/eval-eq4 --model eq4
     .venv/bin/python benchmarks/write_results.py runs/eval runs/eval-eq4 [runs/eval-val runs/eval-val-eq4]
         [--heldout runs/eval-heldout/per-direction runs/eval-heldout/eq4]
+        [--heldout2 runs/eval-heldout2/per-direction runs/eval-heldout2/eq4]
         [--around runs/eval-around runs/eval-around-eq4] [--mixed runs/eval-mixed runs/eval-mixed-eq4]
 
 The optional third and fourth folders are `ers evaluate` runs of benchmarks/scenes/validation/*.yaml
@@ -110,7 +111,7 @@ def main() -> int:
 
     argv = list(sys.argv)
     extra = {}
-    for flag in ("--heldout", "--around", "--mixed"):
+    for flag in ("--heldout2", "--heldout", "--around", "--mixed"):
         if flag in argv:
             i = argv.index(flag)
             extra[flag] = (Path(argv[i + 1]), Path(argv[i + 2]))
@@ -160,16 +161,28 @@ def main() -> int:
     machine = f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}"
     mean4 = eq4["mean_are"]
     heldout = ""
+    if "--heldout2" in extra:
+        heldout += family_section(
+            "The second held-out family: the headline",
+            "Twelve scenes no choice ever saw (`benchmarks/scenes/heldout2/`, `benchmarks/make_heldout.py --seed-base "
+            "6000`, seeds 6001–6012, drawn and frozen on 2026-12-24 before any map of them was computed; its README "
+            "says why): the first held-out family's generator with new seeds, drawn when that family had served to "
+            "choose how the estimate reads a mesh. Obstacles at every bearing 0.15–1.0 m from the target (boxes, "
+            "cylinders and four meshes), the \"mixed\" family's four targets, the arm base on the table plane or "
+            "0.10 / 0.20 m below the table top, and in heldout03, 06, 09 and 12 a second target (scored on the "
+            "combined maps, the targets' weighted mean). The JACO, default engine settings, seed 0, `nice -n 10 "
+            ".venv/bin/python benchmarks/evaluate_heldout.py --family benchmarks/scenes/heldout2 --out "
+            "runs/eval-heldout2` (both estimators on the same exact maps).",
+            *extra["--heldout2"])
     if "--heldout" in extra:
-        heldout = family_section(
-            "The held-out family: the headline",
-            "Twelve scenes no choice ever saw (`benchmarks/scenes/heldout/`, `benchmarks/make_heldout.py`, seeds "
-            "5001–5012, drawn and frozen on 2026-12-24; its README says at which commit): obstacles at every bearing "
-            "0.15–1.0 m from the target (boxes, cylinders and four meshes), the \"mixed\" family's four targets, the "
-            "arm base on the table plane or 0.10 / 0.20 m below the table top, and in heldout03, 06, 09 and 12 a "
-            "second target (scored on the combined maps, the targets' weighted mean). The JACO, default engine "
-            "settings, seed 0, `nice -n 10 .venv/bin/python benchmarks/evaluate_heldout.py --out runs/eval-heldout` "
-            "(both estimators on the same exact maps).",
+        heldout += family_section(
+            "The first held-out family (a validation family since the meshes' towers)",
+            "Twelve scenes (`benchmarks/scenes/heldout/`, `benchmarks/make_heldout.py`, seeds 5001–5012, drawn and "
+            "frozen on 2026-12-24; its README says at which commit): held out until the per-direction estimate's "
+            "reading of a mesh (its hull's towers instead of its bounding box) was chosen because of its heldout05 "
+            "and heldout10; since then a validation family. The same kinds of scenes as the second family. The "
+            "JACO, default engine settings, seed 0, `nice -n 10 .venv/bin/python benchmarks/evaluate_heldout.py "
+            "--out runs/eval-heldout` (both estimators on the same exact maps).",
             *extra["--heldout"])
     text = f"""# Results: how accurate each estimator is
 
@@ -202,10 +215,11 @@ default engine settings (`ExactOptions()`), seed 0. Tables 1 and the held-out fa
 | "mixed" (`benchmarks/scenes/mixed/`) | `cell_preference`; the fine map (accepted on mixed06); placement variants (rejected on mixed04/05) |
 | targets and mounts, `below10` (`benchmarks/scenes/targets/`) | `cell_preference` |
 | Table 1 (`benchmarks/scenes/scene1..7.yaml`) | nothing (reported only) |
-| held-out (`benchmarks/scenes/heldout/`) | nothing, ever: frozen on 2026-12-24, only reported on |
+| the first held-out family (`benchmarks/scenes/heldout/`) | how the estimate reads a mesh (its hull's towers, on heldout05 and heldout10); held out until then |
+| the second held-out family (`benchmarks/scenes/heldout2/`) | nothing, ever: frozen on 2026-12-24 before any map of it, only reported on |
 
-So the validation, "around" and "mixed" figures below are not held out; Table 1's and the held-out
-family's are.
+So the validation, "around", "mixed" and first held-out figures below are not held out; Table 1's and
+the second held-out family's are.
 
 {heldout}## Table 1, the geometric re-check (default)
 
