@@ -292,6 +292,12 @@ class GraspBodies:
         return hand
 
     @functools.cached_property
+    def _first_hand(self) -> np.ndarray:
+        """(N, len(:attr:`_hand_spheres`), 3): the hand's sphere centres at the first tier's configurations
+        (cup-relative, m), one dense copy for the alternatives' twins (:meth:`_Alternatives.twins`)."""
+        return np.ascontiguousarray(self.centres[:, self._hand_spheres])
+
+    @functools.cached_property
     def _hand_hull(self) -> np.ndarray:
         """(L,) bool: the hulls on the arm's last joint (the hand: placed by the grasp pose alone)."""
         return np.asarray(self.recheck.hull_bounds.joint) == self.arm.model.njoints - 1
@@ -448,11 +454,14 @@ class _Homes:
 class _Alternatives:
     """The second tier of :class:`GraspBodies`: grasps ``items`` [(pair index, configurations (steps, dof),
     rad), ...], each configuration's spheres placed the first time one of its grasps is checked (most
-    are never needed: only the pairs whose first-tier grasps are all blocked are). The placed spheres
-    are held in one array whose memory is taken only as rows are placed (8 bytes x 3 a sphere: at most
-    about 113 MB for the JACO's 106,689 configurations of 44 spheres, if every one is placed), and so are
-    their joint placements (:func:`~ease_of_reach.arm.kernels.joint_placements`, which the compiled pass
-    reads instead of computing them at every check: 672 bytes a configuration of the JACO, at most 72 MB)."""
+    are never needed: only the pairs whose first-tier grasps are all blocked are, and most of those take
+    their verdict from the hand). What is placed is stored densely, in the order it is placed (a grasp's
+    configurations in consecutive slots): its configurations, their sphere centres (8 bytes x 3 a sphere),
+    boxes and joint placements (:func:`~ease_of_reach.arm.kernels.joint_placements`, which the compiled
+    pass reads instead of computing them at every check: 672 bytes a configuration of the JACO). The
+    arrays' memory is taken only as slots are written, so a process pays for the configurations it
+    places (about 1.6 kB each for the JACO; at most 170 MB for its 106,689 configurations, if every one
+    is placed), not for the pages around them, which fresh memory on this machine makes costly."""
 
     def __init__(self, bodies: GraspBodies, items: list):
         self.bodies = bodies
@@ -466,42 +475,68 @@ class _Alternatives:
         self.start = np.concatenate([[0], np.cumsum(n)[:-1]])  # (A,) each grasp's first configuration
         self.count = n
         self.owner = np.repeat(np.arange(len(items)), n)
-        self.lo = np.zeros((len(self.q), 3))  # each placed configuration's box
-        self.hi = np.zeros((len(self.q), 3))
         self.placed = np.zeros(len(items), dtype=bool)
-        self._centres: np.ndarray | None = None  # (M, S, 3), rows written as they are placed
-        self._placements: np.ndarray | None = None  # (M, dof + 1, 3, 4) their joint placements, the same rows
+        self.slot = np.full(len(items), -1, dtype=np.int64)  # (A,) each placed grasp's first slot
+        self.used = 0  # slots written
+        self._store: tuple | None = None  # (q, owner, centres, lo, hi, placements or None), M slots each
         self._twin: np.ndarray | None = None  # (A,) :meth:`twins`, -2 where not looked for yet
+        self._at: np.ndarray | None = None  # (M,) :meth:`_hand_centres`' rows
 
     def rows(self, grasps: np.ndarray) -> np.ndarray:
-        """The configurations' indices of ``grasps`` (in order)."""
+        """The configurations' indices of ``grasps`` (in order, into :attr:`q`)."""
         return _runs(self.start[grasps], self.count[grasps])
 
-    def centres(self, grasps: np.ndarray) -> np.ndarray:
-        """(M, S, 3) the configurations' sphere centres (cup-relative x, y, z above the table top, m),
-        placed for every configuration of ``grasps`` (the other rows are not read)."""
-        b = self.bodies
+    def slots(self, grasps: np.ndarray) -> np.ndarray:
+        """The slots of the placed ``grasps``' configurations (in order, into :meth:`motions`' arrays)."""
+        return _runs(self.slot[grasps], self.count[grasps])
+
+    def place(self, grasps: np.ndarray) -> None:
+        """Place every configuration of ``grasps`` not placed yet: its sphere centres (cup-relative x, y,
+        z above the table top, m), box and joint placements, in the next free slots."""
         from ..arm.kernels import joint_placements
 
-        if self._centres is None:
-            self._centres = np.empty((len(self.q), len(b.cover.radius), 3))
+        b = self.bodies
         todo = grasps[~self.placed[grasps]]
-        if len(todo):
-            rows = self.rows(todo)
-            self._centres[rows], self.lo[rows], self.hi[rows] = _place(b.cover, self.q[rows],
-                                                                        self.base[self.owner[rows]], b.base_above_table)
-            placed = joint_placements(b.cover.consts, self.q[rows])
-            if placed is not None:
-                if self._placements is None:  # its pages taken only as rows are written, as the centres'
-                    self._placements = np.empty((len(self.q), *placed.shape[1:]))
-                self._placements[rows] = placed
-            self.placed[todo] = True
-        return self._centres
+        if not len(todo):
+            return
+        if self._store is None:
+            M, S = len(self.q), len(b.cover.radius)
+            self._store = (np.empty_like(self.q), np.empty(M, dtype=np.int64), np.empty((M, S, 3)),
+                           np.empty((M, 3)), np.empty((M, 3)), None)
+        rows = self.rows(todo)
+        at = slice(self.used, self.used + len(rows))
+        q, owner, C, lo, hi, placements = self._store
+        q[at], owner[at] = self.q[rows], self.owner[rows]
+        C[at], lo[at], hi[at] = _place(b.cover, self.q[rows], self.base[self.owner[rows]], b.base_above_table)
+        placed = joint_placements(b.cover.consts, self.q[rows])
+        if placed is not None:
+            if placements is None:
+                placements = np.empty((len(self.q), *placed.shape[1:]))
+                self._store = (q, owner, C, lo, hi, placements)
+            placements[at] = placed
+        self.slot[todo] = self.used + np.cumsum(self.count[todo]) - self.count[todo]
+        self.used += len(rows)
+        self.placed[todo] = True
+
+    def motions(self, grasps: np.ndarray) -> Motions:
+        """The placed configurations as :class:`~ease_of_reach.arm.recheck.Motions`, ``grasps`` placed
+        first (:meth:`place`); their rows are :meth:`slots`. Views of the slots written: each call's own."""
+        self.place(grasps)
+        q, owner, C, lo, hi, placements = self._store
+        n = self.used
+        return Motions(q[:n], owner[:n], self.base, self.bodies.base_above_table, C=C[:n], lo=lo[:n], hi=hi[:n],
+                       placements=None if placements is None else placements[:n])
+
+    def centres(self, grasps: np.ndarray) -> np.ndarray:
+        """(R, S, 3) the sphere centres of the configurations of ``grasps`` (cup-relative x, y, z above the
+        table top, m), in the order of :meth:`rows`, placed (:meth:`place`) where not yet."""
+        self.place(grasps)
+        return self._store[2][self.slots(grasps)]
 
     def twins(self, grasps: np.ndarray) -> np.ndarray:
         """(len(grasps),) each alternative's first-tier grasp of its pair whose hand poses it takes step
         for step (the same number of steps, the hand's spheres within 1e-9 m at each), else -1; found
-        once per alternative (placing it, which its check does anyway) and kept."""
+        once per alternative (its hand's spheres placed, :meth:`_hand_centres`) and kept."""
         b = self.bodies
         if self._twin is None:
             self._twin = np.full(len(self.group), -2, dtype=np.int64)  # -2: not looked for yet
@@ -513,37 +548,58 @@ class _Alternatives:
             self._kth = np.full((int(rank.max(initial=-1)) + 1, len(b.pairs)), -1, dtype=np.int64)
             self._kth[rank, b.group[order]] = order
         todo = grasps[self._twin[grasps] == -2]
-        if len(todo):
-            C = self.centres(todo)
-            hand = b._hand_spheres
-            self._twin[todo] = -1
-            left = todo
-            for k in range(len(self._kth)):  # each pair's k-th first-tier grasp, all at once
-                e = self._kth[k][self.group[left]]
-                ok = e >= 0
-                ok[ok] = self._fcount[e[ok]] == self.count[left[ok]]
-                if ok.any():
-                    a, e_ok = left[ok], e[ok]
-                    n = self.count[a]
-                    step = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)
-                    mine = C[(np.repeat(self.start[a], n) + step)[:, None], hand]  # the hand's spheres alone
-                    theirs = b.centres[(np.repeat(self._fstart[e_ok], n) + step)[:, None], hand]
-                    diff = np.abs(mine - theirs).reshape(len(step), -1).max(axis=1)
-                    same = np.maximum.reduceat(diff, np.cumsum(n) - n) < 1e-9 if len(step) else np.zeros(0, bool)
-                    self._twin[a[same]] = e_ok[same]
-                left = left[self._twin[left] < 0]
-                if not len(left):
-                    break
+        hand = b._hand_spheres
+        for c in range(0, len(todo), 1024):  # a chunk at a time: its arrays a few MB, their memory reused
+            self._find_twins(todo[c:c + 1024], hand)
         return self._twin[grasps]
+
+    def _find_twins(self, todo: np.ndarray, hand: np.ndarray) -> None:
+        """:meth:`twins` of the alternatives ``todo``, none looked for yet (``hand``: the hand's spheres)."""
+        b = self.bodies
+        C, at = self._hand_centres(todo, hand)
+        self._twin[todo] = -1
+        left = todo
+        for k in range(len(self._kth)):  # each pair's k-th first-tier grasp, all at once
+            e = self._kth[k][self.group[left]]
+            ok = e >= 0
+            ok[ok] = self._fcount[e[ok]] == self.count[left[ok]]
+            if ok.any():
+                a, e_ok = left[ok], e[ok]
+                n = self.count[a]
+                step = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)
+                mine = C[at[np.repeat(self.start[a], n) + step]]  # the hand's spheres alone
+                theirs = b._first_hand[np.repeat(self._fstart[e_ok], n) + step]
+                diff = np.abs(mine - theirs).reshape(len(step), -1).max(axis=1)
+                same = np.maximum.reduceat(diff, np.cumsum(n) - n) < 1e-9 if len(step) else np.zeros(0, bool)
+                self._twin[a[same]] = e_ok[same]
+            left = left[self._twin[left] < 0]
+            if not len(left):
+                break
+
+    def _hand_centres(self, grasps: np.ndarray, hand: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(C, at)``: the centres (R, len(hand), 3) of the spheres ``hand`` at the configurations of
+        ``grasps`` (cup-relative, m: the numbers :meth:`centres` places), row ``at[i]`` of C configuration
+        ``i``'s (for the configurations of ``grasps``; the others' entries are stale). Placed a few thousand configurations at a time and not kept: most
+        alternatives take their verdict from the hand (:meth:`GraspBodies._hand_verdicts`) and are never
+        checked, so their whole spheres and joint placements (1.6 kB a JACO configuration, written into
+        fresh memory) are placed only when a check needs them."""
+        b = self.bodies
+        rows = self.rows(grasps)
+        at = np.full(len(self.q), -1, dtype=np.int64) if self._at is None else self._at
+        self._at = at  # kept: written at ``rows`` only, read there only
+        at[rows] = np.arange(len(rows))
+        C = np.empty((len(rows), len(hand), 3))
+        for k in range(0, len(rows), 4096):  # (placed a few thousand at a time: less fresh memory)
+            r = rows[k:k + 4096]
+            C[k:k + 4096] = _place(b.cover, self.q[r], self.base[self.owner[r]], b.base_above_table)[0][:, hand]
+        return C, at
 
     def hits(self, o, grasps: np.ndarray, key: str | None = None) -> np.ndarray:
         """(len(grasps),) bool: which of ``grasps`` cup-relative obstacle ``o`` (``key``: its JSON, if known)
         meets (as :meth:`GraspBodies.blocked`)."""
         b = self.bodies
-        C = self.centres(grasps)
-        motions = Motions(self.q, self.owner, self.base, b.base_above_table, C=C, lo=self.lo, hi=self.hi,
-                          placements=self._placements)
-        return _motions_hit(b.recheck, b._probe(o, key), motions, grasps, self.rows(grasps))
+        motions = self.motions(grasps)
+        return _motions_hit(b.recheck, b._probe(o, key), motions, grasps, self.slots(grasps))
 
 
 def _runs(start: np.ndarray, count: np.ndarray) -> np.ndarray:
