@@ -1563,3 +1563,88 @@ void ers_pairs_apart(const double *q, int64_t N, int64_t dof, int64_t *count, in
         }
     }
 }
+
+/* The searched redundant joint's IK rows (arm/ik.py, ArmIK._verified; its NumPy code is the twin). q (N, dof),
+ * rad, EAIK's rows, in place: each joint wrapped into its limits lo, hi as ArmIK._into_limits does (wide[j]
+ * 1: a joint of range >= 2 pi, shifted by multiples of two_pi to the value nearest ref[j]; else into
+ * [lo, lo + two_pi), or the shift below within lim_tol of lo; within lim_tol beyond a limit: clamped onto
+ * it), then joint vj set to v[n / per] (the searched value of row n's pose) and joints fj[f] to fv[f] (F
+ * locked ones). mask (N,): -1 where the raw row is not finite, else a bit per limit the row is beyond
+ * (below lo - 1e-12: 1 << j, above hi + 1e-12: 1 << (dof + j)). A row within every limit is verified by
+ * forward kinematics (axes, points, oMi0 as ers_joint_placements) against its pose T (N / per, 4, 4): ok
+ * 1 where the position is within tol_p (m) and the rotation's Frobenius distance within tol_R (NumPy's
+ * norms: the same order of sums), else its mask -1. err (N, 2) or NULL: those two distances of the
+ * verified rows (untouched for the others), for the tests. The same arithmetic as the NumPy code. */
+void ers_ik_rows(double *q, int64_t N, int64_t dof, int64_t per, const double *lo, const double *hi,
+                 const double *ref, const uint8_t *wide, double two_pi, double lim_tol, int64_t vj,
+                 const double *v, const int64_t *fj, const double *fv, int64_t F, const double *T,
+                 const double *axes, const double *points, const double *oMi0, double tol_p, double tol_R,
+                 int64_t *mask, uint8_t *ok, double *err) {
+    double M[64][12];
+    if (dof + 1 > 64 || 2 * dof > 62 || per < 1) return;
+    for (int64_t n = 0; n < N; n++) {
+        double *qn = q + n * dof;
+        const int64_t pose = n / per;
+        int finite = 1;
+        for (int64_t j = 0; j < dof; j++) {
+            const double x = qn[j];
+            if (!isfinite(x)) finite = 0;
+            double out;
+            if (wide[j]) {
+                out = x + two_pi * rint((ref[j] - x) / two_pi);
+                if (out < lo[j]) out = out + two_pi;
+                if (out > hi[j]) out = out - two_pi;
+            } else {
+                double mod = fmod(x - lo[j], two_pi); /* NumPy's float remainder (npy_divmod) */
+                if (mod) {
+                    if ((two_pi < 0) != (mod < 0)) mod += two_pi;
+                } else {
+                    mod = copysign(0.0, two_pi);
+                }
+                out = lo[j] + mod;
+                if ((out > hi[j] + lim_tol) && (out - two_pi >= lo[j] - lim_tol)) out = out - two_pi;
+            }
+            if ((out >= lo[j] - lim_tol) && (out <= hi[j] + lim_tol)) {
+                if (out < lo[j]) out = lo[j];
+                else if (out > hi[j]) out = hi[j];
+            }
+            qn[j] = out;
+        }
+        if (vj >= 0) qn[vj] = v[pose];
+        for (int64_t f = 0; f < F; f++) qn[fj[f]] = fv[f];
+        if (!finite) {
+            mask[n] = -1;
+            ok[n] = 0;
+            continue;
+        }
+        int64_t bits = 0;
+        for (int64_t j = 0; j < dof; j++) {
+            if (qn[j] < lo[j] - 1e-12) bits += (int64_t)1 << j;
+            if (qn[j] > hi[j] + 1e-12) bits += (int64_t)1 << (dof + j);
+        }
+        mask[n] = bits;
+        ok[n] = 0;
+        if (bits) continue;
+        joint_placements(qn, dof, axes, points, oMi0, M);
+        const double *E = M[dof], *Tp = T + pose * 16;
+        double s[9];
+        for (int a = 0; a < 3; a++) {
+            const double d = E[a * 4 + 3] - Tp[a * 4 + 3];
+            s[a] = d * d;
+        }
+        const double ep = sqrt((s[0] + s[1]) + s[2]);
+        for (int a = 0; a < 3; a++)
+            for (int b = 0; b < 3; b++) {
+                const double d = E[a * 4 + b] - Tp[a * 4 + b];
+                s[a * 3 + b] = d * d;
+            }
+        /* NumPy's pairwise sum of 9: eight accumulators, then the ninth */
+        const double eR = sqrt((((s[0] + s[1]) + (s[2] + s[3])) + ((s[4] + s[5]) + (s[6] + s[7]))) + s[8]);
+        if (err != NULL) {
+            err[2 * n] = ep;
+            err[2 * n + 1] = eR;
+        }
+        ok[n] = (ep < tol_p) && (eR < tol_R);
+        if (!ok[n]) mask[n] = -1;
+    }
+}

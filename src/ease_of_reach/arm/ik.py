@@ -36,7 +36,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ErsError
-from .kernels import chain_consts, chain_ends
+from .kernels import chain_consts, chain_ends, ik_rows, ik_rows_consts
 from .rotation import rotations
 
 _TWO_PI = 2.0 * np.pi
@@ -188,6 +188,8 @@ class ArmIK:
         #: (dof, 3) unit joint axes and (dof, 3) joint origins at q = 0, base frame; base_T_ee at q = 0.
         self.axes, self.points, self.base_T_ee0 = zero_pose_screws(model, ee_frame_id)
         self._chain = chain_consts(self.axes, self.points, self.base_T_ee0)  # :meth:`fk`'s, compiled
+        # :meth:`_verified`'s limits, compiled (the joints wrapped nearest a reference: :meth:`_into_limits`)
+        self._limits = ik_rows_consts(self.lower, self.upper, (self.upper - self.lower) >= _TWO_PI - 1e-9)
         ee0 = self.base_T_ee0[:3, 3]
         P = np.column_stack([self.points[0], *np.diff(self.points, axis=0), ee0 - self.points[-1]])
         combos = list(itertools.product(*[[(j, v) for v in values] for j, values in locked]))
@@ -367,8 +369,20 @@ class ArmIK:
         :meth:`solve` does, ok within the limits and verified by forward kinematics, mask the solution's
         state as a number (-1: none, or within the limits but not verified; else a bit per joint limit
         it is beyond, 0 within all). Only the solutions within the limits are verified (the others are
-        never ``ok``; their state only tells where the solution set changes)."""
+        never ``ok``; their state only tells where the solution set changes). Compiled where the kernels
+        are (:func:`~ease_of_reach.arm.kernels.ik_rows`: the same arithmetic, the same bits), else in NumPy."""
         q = self._raw_at(c, T, v)
+        ref = 0.5 * (self.lower + self.upper) if q_ref is None else q_ref
+        got = ik_rows(self._limits, self._chain, q, _PER_ROBOT, ref, _TWO_PI, LIMIT_TOLERANCE,
+                      self.redundancy.joint, v, self._fixed[c], T, self.tol, self.tol * 10)
+        if got is not None:
+            mask, ok = got
+            return q, ok.reshape(q.shape[:2]), mask.reshape(q.shape[:2])
+        return self._verified_numpy(c, T, v, q_ref, q)
+
+    def _verified_numpy(self, c: int, T: np.ndarray, v: np.ndarray, q_ref, q: np.ndarray):
+        """:meth:`_verified` in NumPy (the twin of :func:`~ease_of_reach.arm.kernels.ik_rows`), from EAIK's
+        rows ``q`` (m, 8, dof) (:meth:`_raw_at`)."""
         finite = np.isfinite(q).all(axis=-1)
         q, _ = self._into_limits(q, q_ref)
         q[:, :, self.redundancy.joint] = v[:, None]  # exactly the searched value
@@ -394,13 +408,16 @@ class ArmIK:
         different solution sets (a solution appeared, vanished, or crossed a limit)."""
         return np.sort(mask, axis=-1)
 
-    def _search(self, c: int, T: np.ndarray, q_ref, mask: np.ndarray, ok: np.ndarray) -> list[list[float]]:
+    def _search(self, c: int, T: np.ndarray, q_ref, mask: np.ndarray, ok: np.ndarray,
+                solved: dict | None = None) -> list[list[float]]:
         """The bisection values kept for each pose of ``T`` (k, 4, 4) at locked combination ``c``
         (:class:`Redundancy`), given the states ``mask`` and ``ok`` (k, sweep, 8) of its sweep
         (:meth:`_verified`): for every pair of adjacent sweep values whose solution sets differ, the
         midpoint, then the halves whose ends differ, breadth first, down to ``refine``; a value is kept
         when it has more solutions within the limits than the poorer end of its interval. At most
-        ``max_refined`` a pose, the coarser levels first, each level in increasing value."""
+        ``max_refined`` a pose, the coarser levels first, each level in increasing value. ``solved``: filled
+        with each kept value's :meth:`_verified` (q, ok) (8, ...), by (pose, value): the answer of solving
+        it again (each pose is solved on its own)."""
         k, s = len(T), self.sweep
         sig = self._signature(mask)
         n_ok = ok.sum(axis=-1)
@@ -417,12 +434,14 @@ class ArmIK:
             if not len(pi):
                 break
             m = 0.5 * (a + b)
-            _, okm, maskm = self._verified(c, T[pi], m, q_ref)
+            qm, okm, maskm = self._verified(c, T[pi], m, q_ref)
             sm = self._signature(maskm)
             nm = okm.sum(axis=-1)
             for i in np.flatnonzero(nm > np.minimum(na, nb)):
                 if len(kept[pi[i]]) < self.max_refined:
                     kept[pi[i]].append(float(m[i]))
+                    if solved is not None:
+                        solved[(int(pi[i]), float(m[i]))] = (qm[i], okm[i])
             left = (sa != sm).any(axis=-1)
             right = (sm != sb).any(axis=-1)
             pi = np.concatenate([pi[left], pi[right]])
@@ -465,12 +484,14 @@ class ArmIK:
             ok0 = ok0.reshape(k, ns, _PER_ROBOT)
             q_all[near * chain, c, :ns] = q0.reshape(k, ns, _PER_ROBOT, self.dof)
             ok_all[near * chain, c, :ns] = ok0
-            kept = self._search(c, firsts, q_ref, mask0.reshape(k, ns, _PER_ROBOT), ok0)
+            solved: dict = {}  # the kept values' answers at the first poses, from the search itself
+            kept = self._search(c, firsts, q_ref, mask0.reshape(k, ns, _PER_ROBOT), ok0, solved)
             kc = np.array([i for i, vals in enumerate(kept) for _ in vals], dtype=int)
             ks = np.array([ns + r for vals in kept for r in range(len(vals))], dtype=int)
             kv = np.array([x for vals in kept for x in vals], dtype=float)
             if len(kc):
-                q, ok, _ = self._verified(c, firsts[kc], kv, q_ref)
+                pairs = [solved[(i, x)] for i, vals in enumerate(kept) for x in vals]
+                q, ok = np.stack([a for a, _ in pairs]), np.stack([b for _, b in pairs])
                 q_all[near[kc] * chain, c, ks], ok_all[near[kc] * chain, c, ks] = q, ok
             if chain == 1:
                 continue

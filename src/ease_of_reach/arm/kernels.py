@@ -139,6 +139,8 @@ def _declare(lib):
     lib.ers_swept_unresolved.restype = None
     lib.ers_pairs_apart.argtypes = [P, I, I, P, P, I, P, P, P, I, P, P, P, P, P, P, P, I, P, P, P, P, P, P, P, P, D, P]
     lib.ers_pairs_apart.restype = None
+    lib.ers_ik_rows.argtypes = [P, I, I, I, P, P, P, P, D, D, I, P, P, P, I, P, P, P, P, D, D, P, P, P]
+    lib.ers_ik_rows.restype = None
     return lib
 
 
@@ -858,3 +860,53 @@ def pairs_apart(q, count: np.ndarray, ids: np.ndarray, args: tuple | None) -> bo
         raise ValueError(f"pairs_apart: a pair index beyond the {P} pairs")
     _LIB.ers_pairs_apart(_ptr(q), n, q.shape[1], _ptr(count), _ptr(ids), ids.shape[1], *args)
     return True
+
+
+def ik_rows_consts(lower, upper, wide) -> Consts:
+    """The constants of :func:`ik_rows`: an arm's joint limits ``lower``, ``upper`` (dof,) rad and ``wide``
+    (dof,) bool, the joints of range at least 2π (wrapped to the value nearest a reference)."""
+    return Consts((lower, np.float64), (upper, np.float64), (wide, np.uint8))
+
+
+def ik_rows(limits: Consts, chain: Consts, q: np.ndarray, per: int, ref: np.ndarray, two_pi: float, lim_tol: float,
+            joint: int, v: np.ndarray, fixed, T: np.ndarray, tol_p: float, tol_R: float,
+            err: np.ndarray | None = None):
+    """The searched IK's rows (``ers_ik_rows`` in ``_kernels.c``; :meth:`~ease_of_reach.arm.ik.ArmIK._verified`
+    is its NumPy twin): ``q`` (N, dof) rad, EAIK's rows, ``per`` a pose, wrapped in place into ``limits``
+    (:func:`ik_rows_consts`) as :meth:`~ease_of_reach.arm.ik.ArmIK._into_limits` does around ``ref`` (dof,),
+    joint ``joint`` set to ``v`` (N / per,) and the ``fixed`` (joint, value) pairs set; returns ``(mask,
+    ok)`` (N,): the row's state (-1: not finite, or within the limits but not verified; else a bit per
+    limit it is beyond) and whether it is verified by forward kinematics (``chain``, :func:`chain_consts`)
+    against its pose ``T`` (N / per, 4, 4) within ``tol_p`` m and ``tol_R`` (the rotation's Frobenius
+    distance). ``err`` (N, 2) float64 or None: receives the two distances of the verified rows. None
+    without the compiled kernels (the twin runs)."""
+    if _LIB is None:
+        return None
+    lo, hi, wide = limits.arrays
+    dof = len(lo)
+    if dof + 1 > 64 or 2 * dof > 62:
+        return None
+    if not (isinstance(q, np.ndarray) and q.dtype == np.float64 and q.flags.c_contiguous and q.flags.writeable):
+        raise ValueError("ik_rows: q must be a writable contiguous float64 array")
+    n = q.size // dof if dof else 0
+    if q.size != n * dof or per < 1 or n % per:
+        raise ValueError(f"ik_rows: q of {q.size} values is not rows of {dof} joints, {per} a pose")
+    m = n // per
+    T, v, ref = _f(T), _f(v), _f(ref)
+    if T.shape != (m, 4, 4) or v.shape != (m,) or ref.shape != (dof,):
+        raise ValueError(f"ik_rows: {m} poses need T (m, 4, 4), v (m,), ref ({dof},): got {T.shape}, {v.shape}, {ref.shape}")
+    fj = np.ascontiguousarray([j for j, _ in fixed], dtype=np.int64)
+    fv = np.ascontiguousarray([x for _, x in fixed], dtype=np.float64)
+    if len(fj) and (fj.min() < 0 or fj.max() >= dof) or not -1 <= int(joint) < dof:
+        raise ValueError(f"ik_rows: a joint index outside the {dof} joints")
+    if err is not None and not (isinstance(err, np.ndarray) and err.dtype == np.float64 and err.flags.c_contiguous
+                                and err.flags.writeable and err.shape == (n, 2)):
+        raise ValueError(f"ik_rows: err must be a writable contiguous float64 array of shape ({n}, 2)")
+    mask = np.empty(n, dtype=np.int64)
+    ok = np.empty(n, dtype=np.uint8)
+    pl, ph, pw = limits.ptrs
+    pa, pp, po = chain.ptrs
+    _LIB.ers_ik_rows(_ptr(q), n, dof, int(per), pl, ph, _ptr(ref), pw, float(two_pi), float(lim_tol), int(joint),
+                     _ptr(v), _ptr(fj), _ptr(fv), len(fj), _ptr(T), pa, pp, po, float(tol_p), float(tol_R),
+                     _ptr(mask), _ptr(ok), None if err is None else _ptr(err))
+    return mask, ok.view(bool)
