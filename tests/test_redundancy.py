@@ -245,3 +245,108 @@ def test_poses_beyond_the_last_axis_bound_are_not_swept_and_lose_nothing(panda, 
     want = ik.solve(runs, chain=3)
     assert np.array_equal(got.ok, want.ok) and want.ok[:36].any()
     assert np.array_equal(got.q[got.ok], want.q[want.ok])
+
+
+def _sweep_rows(ik, T, rng):
+    """(c, T (m, 4, 4), v (m,)): poses near and beyond the reach of ``T`` at every sweep value and random
+    values of joint 7 (EAIK's rows there: solutions within the limits, beyond them, and none)."""
+    poses = [T, ik.fk(np.array([0.0, -0.785398, 0.0, -2.35619, 0.0, 1.5707, 0.785398]))[0]]  # and the home's
+    for _ in range(5):
+        P = T.copy()
+        P[:3, 3] += rng.normal(0, 0.3, 3)
+        poses.append(P)
+    v = np.concatenate([ik.sweep, rng.uniform(ik.lower[6], ik.upper[6], 20)])
+    Ts = np.repeat(np.stack(poses), len(v), axis=0)
+    return 0, Ts, np.tile(v, len(poses))
+
+
+def test_the_compiled_rows_are_the_numpy_twins_bit_for_bit(panda):
+    """``kernels.ik_rows`` (``ArmIK._verified`` after EAIK, compiled) gives the NumPy twin's q, ok and
+    state mask bit for bit: wrapped rows, NaN rows, limit bits, verified solutions, at the default and
+    other references (wide joints wrap nearest the reference)."""
+    from ease_of_reach.arm import kernels
+
+    if not kernels.COMPILED:
+        pytest.skip("no compiled kernels")
+    ik = get_arm("panda").ik()
+    rng = np.random.default_rng(3)
+    c, T, v = _sweep_rows(ik, panda[2], rng)
+    for ref in (None, ik.lower + 0.3, rng.uniform(-6, 6, 7)):
+        q, ok, mask = ik._verified(c, T, v, ref)
+        q2, ok2, mask2 = ik._verified_numpy(c, T, v, ref, ik._raw_at(c, T, v))
+        assert np.array_equal(q, q2, equal_nan=True)
+        assert ok.dtype == ok2.dtype and np.array_equal(ok, ok2)
+        assert mask.dtype == mask2.dtype and np.array_equal(mask, mask2)
+        assert ok.any() and (~ok).any() and (mask > 0).any() and (mask == -1).any()  # every kind of row
+
+
+def test_the_compiled_wrap_is_into_limits_on_wide_and_narrow_joints():
+    """The compiled wrap of ``kernels.ik_rows`` is ``ArmIK._into_limits``'s for joints of range 2π and more
+    (nearest the reference) and less (into [lo, lo + 2π)), values a hair beyond a limit clamped onto it,
+    NaN kept; the searched and locked joints then set; the limit bits those of the wrapped rows; the
+    verified rows' distances NumPy's norms of the forward kinematics' error."""
+    from types import SimpleNamespace
+
+    from ease_of_reach.arm import kernels
+    from ease_of_reach.arm.ik import _TWO_PI, LIMIT_TOLERANCE
+
+    if not kernels.COMPILED:
+        pytest.skip("no compiled kernels")
+    ik = get_arm("panda").ik()
+    rng = np.random.default_rng(4)
+    lo = np.array([-np.pi, -2.0, -3 * np.pi, 0.5, -1.0, -np.pi, -2.9])
+    hi = np.array([np.pi, 2.5, 3 * np.pi, 1.5, 1.0, np.pi - 1e-7, 2.9])
+    fake = SimpleNamespace(lower=lo, upper=hi)
+    m, per = 400, 8
+    q = rng.uniform(-12, 12, (m * per, 7))
+    edge = rng.random(q.shape) < 0.2  # at a limit, a hair inside or beyond it
+    col = np.nonzero(edge)[1]
+    q[edge] = np.where(rng.random(edge.sum()) < 0.5, lo[col], hi[col]) + rng.normal(0, 1e-6, edge.sum())
+    q[::13] = np.nan
+    q[::17, 2] = np.nan
+    ref = rng.uniform(-4, 4, 7)
+    v = rng.uniform(-2.9, 2.9, m)
+    want, _ = ArmIK._into_limits(fake, q.copy(), ref)
+    want[:, 6] = np.repeat(v, per)
+    want[:, 1] = 0.25
+    T = ik.fk(np.nan_to_num(want[::per]))  # each pose's first row solves it
+    T[::3, :3, 3] += 1e-7  # some within the tolerance, some beyond
+    T[1::3, 0, 3] += 1e-3
+    err = np.full((m * per, 2), np.nan)
+    got = q.copy()
+    mask, ok = kernels.ik_rows(kernels.ik_rows_consts(lo, hi, (hi - lo) >= _TWO_PI - 1e-9), ik._chain, got, per, ref,
+                               _TWO_PI, LIMIT_TOLERANCE, 6, v, [(1, 0.25)], T, 1e-6, 1e-5, err)
+    assert np.array_equal(got, want, equal_nan=True)
+    bits = (1 << np.arange(14)).reshape(2, 7)
+    beyond = ((want < lo - 1e-12) * bits[0]).sum(axis=1) + ((want > hi + 1e-12) * bits[1]).sum(axis=1)
+    finite = np.isfinite(q).all(axis=1)
+    within = finite & (beyond == 0)
+    assert np.array_equal(mask[finite & ~within], beyond[finite & ~within]) and (mask[~finite] == -1).all()
+    assert within.sum() > 50 and (finite & ~within).any()
+    T_fk = ik.fk(want[within])
+    Tm = np.repeat(T, per, axis=0)[within]
+    e_p = np.linalg.norm(T_fk[:, :3, 3] - Tm[:, :3, 3], axis=-1)
+    e_R = np.linalg.norm(T_fk[:, :3, :3] - Tm[:, :3, :3], axis=(-2, -1))
+    assert np.array_equal(err[within], np.column_stack([e_p, e_R]))
+    assert np.array_equal(ok[within], (e_p < 1e-6) & (e_R < 1e-5)) and not ok[~within].any()
+    assert ok.any() and (within & ~ok).any()
+    assert np.array_equal(mask[within], np.where(ok[within], 0, -1))
+
+
+def test_the_kept_values_answers_are_those_of_solving_them_again(panda):
+    """``_solve_searched`` takes the kept bisection values' answers at a chain's first pose from the search
+    itself: the same q and ok as solving the pose at those values again."""
+    ik = get_arm("panda").ik()
+    T = np.stack([panda[2], ik.fk(Q_NARROW * 0.9)[0]])
+    sol = ik.solve(T)
+    ns = len(ik.sweep)
+    q0, ok0, mask0 = ik._verified(0, np.repeat(T, ns, axis=0), np.tile(ik.sweep, 2), None)
+    kept = ik._search(0, T, None, mask0.reshape(2, ns, 8), ok0.reshape(2, ns, 8))
+    assert sum(map(len, kept)) > 0
+    for i, vals in enumerate(kept):
+        if not vals:
+            continue
+        q, ok, _ = ik._verified(0, np.repeat(T[i:i + 1], len(vals), axis=0), np.array(vals), None)
+        slots = sol.q[i].reshape(-1, 8, 7)[ns:ns + len(vals)]
+        assert np.array_equal(slots, q, equal_nan=True)
+        assert np.array_equal(sol.ok[i].reshape(-1, 8)[ns:ns + len(vals)], ok)
