@@ -444,12 +444,16 @@ class CellEvaluator:
             cols = [c for c, (k, _) in enumerate(self.columns) if k in ks]
         if first_roll:
             cols = [c for c in cols if self.columns[c][1] == 0]
-        q_cols, ok_cols = self._solve_columns(self._base_poses(p_base_world, cols), self.home_q if home is None else home)
-        nb = ok_cols.shape[-1]
+        if not cols:  # as before: nothing to stack
+            self._solve_columns(self._base_poses(p_base_world, cols), self.home_q if home is None else home)
+        # each column's answer copied once into the cell's arrays (not stacked first: a Panda cell's are 7 MB)
+        pairs = self._column_answers(self._base_poses(p_base_world, cols), self.home_q if home is None else home)
+        nb = pairs[0][1].shape[-1]
         q = np.zeros((*shape, nb, self.arm.model.nq))
         ok = np.zeros((*shape, nb), dtype=bool)
-        q[cols] = q_cols
-        ok[cols] = ok_cols
+        for c, (qc, okc) in zip(cols, pairs):
+            q[c] = qc
+            ok[c] = okc
         return q, ok
 
     def _base_poses(self, p_base_world: np.ndarray, cols: list) -> np.ndarray:
@@ -494,7 +498,14 @@ class CellEvaluator:
 
     def _solve_columns(self, T_base: np.ndarray, q_ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """IK of columns of poses ``T_base`` (c, steps, 4, 4), base frame, with reference ``q_ref``
-        (rad): (q (c, steps, branches, dof), ok (c, steps, branches)).
+        (rad): (q (c, steps, branches, dof), ok (c, steps, branches)), :meth:`_column_answers` stacked."""
+        pairs = self._column_answers(T_base, q_ref)
+        return np.stack([a for a, _ in pairs]), np.stack([b for _, b in pairs])
+
+    def _column_answers(self, T_base: np.ndarray, q_ref: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+        """IK of columns of poses ``T_base`` (c, steps, 4, 4), base frame, with reference ``q_ref``
+        (rad): each column's (q (steps, branches, dof), ok (steps, branches)), the kept arrays themselves
+        (read them, or copy them to change them).
 
         A column's answer depends only on its poses and the reference (each pose is solved on its own,
         so a batch's answers are those of its poses alone), not on the scene's obstacles, so it is kept
@@ -535,7 +546,7 @@ class CellEvaluator:
             for j, i in enumerate(miss):
                 pairs[i] = (qm[j], okm[j])
                 memo.put("columns", keys[i], pairs[i])
-        return np.stack([a for a, _ in pairs]), np.stack([b for _, b in pairs])
+        return pairs
 
     def evaluate(self, ix: int, iy: int, p_base_world: np.ndarray, seed: int,
                  directions: Iterable[int] | None = None, home: np.ndarray | None = None) -> list[GraspRecord]:
