@@ -1648,3 +1648,62 @@ void ers_ik_rows(double *q, int64_t N, int64_t dof, int64_t per, const double *l
         if (!ok[n]) mask[n] = -1;
     }
 }
+
+/* Approaches followed along one IK column (exact/evaluator.py, CellEvaluator.approach_configs_of; its NumPy
+ * code is the twin): Q (steps, nb, dof) rad, ok (steps, nb) 1 where a branch is a solution, start (B,)
+ * branches at step 0. out (B, steps, dof): each start's configurations, step 0 its own, then at each step
+ * the solution nearest the configuration before (Euclidean: the squares summed joint by joint in order,
+ * as NumPy reduces fewer than 8; the first of equals, a NaN distance first, as argmin), alive (B,) 0 where
+ * a step's nearest is farther than limit (rad; its rows after that step are not written). Returns 0, or
+ * -1 where a step has no solution (every approach breaks; nothing else written). dof at most 7. */
+int64_t ers_follow_approaches(const double *Q, const uint8_t *ok, int64_t steps, int64_t nb, int64_t dof,
+                              const int64_t *start, int64_t B, double limit, double *out, uint8_t *alive) {
+    if (dof > 7 || dof < 1) return -2;
+    for (int64_t s = 1; s < steps; s++) {
+        int64_t any = 0;
+        for (int64_t c = 0; c < nb && !any; c++) any = ok[s * nb + c];
+        if (!any) return -1;
+    }
+    for (int64_t i = 0; i < B; i++) {
+        double *o = out + i * steps * dof;
+        const double *q0 = Q + start[i] * dof;
+        for (int64_t j = 0; j < dof; j++) o[j] = q0[j];
+        alive[i] = 1;
+        for (int64_t s = 1; s < steps; s++) {
+            const double *prev = o + (s - 1) * dof;
+            const double *Qs = Q + s * nb * dof;
+            const uint8_t *oks = ok + s * nb;
+            int64_t best_c = -1;
+            double best = 0.0;
+            for (int64_t c = 0; c < nb; c++) {
+                if (!oks[c]) continue;
+                const double *qc = Qs + c * dof;
+                double acc = 0.0;
+                for (int64_t j = 0; j < dof; j++) {
+                    const double d = qc[j] - prev[j];
+                    acc = j ? acc + d * d : d * d;
+                }
+                const double dist = sqrt(acc);
+                if (best_c < 0) {
+                    best_c = c;
+                    best = dist;
+                    if (isnan(best)) break;
+                } else if (isnan(dist)) {
+                    best_c = c;
+                    best = dist;
+                    break;
+                } else if (dist < best) {
+                    best_c = c;
+                    best = dist;
+                }
+            }
+            if (best > limit) {
+                alive[i] = 0;
+                break;
+            }
+            const double *qb = Qs + best_c * dof;
+            for (int64_t j = 0; j < dof; j++) o[s * dof + j] = qb[j];
+        }
+    }
+    return 0;
+}

@@ -141,6 +141,8 @@ def _declare(lib):
     lib.ers_pairs_apart.restype = None
     lib.ers_ik_rows.argtypes = [P, I, I, I, P, P, P, P, D, D, I, P, P, P, I, P, P, P, P, D, D, P, P, P]
     lib.ers_ik_rows.restype = None
+    lib.ers_follow_approaches.argtypes = [P, P, I, I, I, P, I, D, P, P]
+    lib.ers_follow_approaches.restype = ctypes.c_int64
     return lib
 
 
@@ -910,3 +912,29 @@ def ik_rows(limits: Consts, chain: Consts, q: np.ndarray, per: int, ref: np.ndar
                      _ptr(v), _ptr(fj), _ptr(fv), len(fj), _ptr(T), pa, pp, po, float(tol_p), float(tol_R),
                      _ptr(mask), _ptr(ok), None if err is None else _ptr(err))
     return mask, ok.view(bool)
+
+
+def follow_approaches(Q: np.ndarray, ok: np.ndarray, start, limit: float):
+    """Approaches followed along one IK column (``ers_follow_approaches`` in ``_kernels.c``;
+    :meth:`~ease_of_reach.exact.evaluator.CellEvaluator.approach_configs_of` is its NumPy twin): ``Q``
+    (steps, branches, dof) rad and ``ok`` (steps, branches) the column's IK, ``start`` (B,) branches at
+    step 0; at each step the solution nearest the configuration before, farther than ``limit`` rad a break.
+    Returns ``(out (B, steps, dof), alive (B,))``, ``False`` where some step has no solution (every
+    approach breaks), or None without the compiled kernels or for more than 7 joints (the twin runs)."""
+    if _LIB is None or Q.ndim != 3 or not 1 <= Q.shape[2] <= 7:
+        return None
+    steps, nb, dof = Q.shape
+    if ok.shape != (steps, nb):
+        raise ValueError(f"follow_approaches: ok of shape {ok.shape} for Q of shape {Q.shape}")
+    Q = _f(Q)
+    okc = np.ascontiguousarray(ok, dtype=np.uint8)
+    b = np.ascontiguousarray(start, dtype=np.int64)
+    if len(b) and (b.min() < 0 or b.max() >= nb):
+        raise ValueError(f"follow_approaches: a start branch outside the {nb} branches")
+    out = np.empty((len(b), steps, dof))
+    alive = np.zeros(len(b), dtype=np.uint8)
+    r = _LIB.ers_follow_approaches(_ptr(Q), _ptr(okc), steps, nb, dof, _ptr(b), len(b), float(limit), _ptr(out),
+                                   _ptr(alive))
+    if r == -1:
+        return False
+    return out, alive.view(bool)

@@ -17,6 +17,7 @@ import coal
 import numpy as np
 
 from ..arm.collision import CollisionChecker, EnvObject, env_objects
+from ..arm.kernels import follow_approaches
 from ..arm.contact import HandContact, contact_target
 from ..arm.model import ArmModel, get_arm, shared_arm
 from ..arm.recheck import Motions, Recheck, RecheckOptions
@@ -97,6 +98,47 @@ def _nearest_home(q: np.ndarray, branches, home: np.ndarray) -> list:
         keyed.append((sqrt(d.dot(d)), b))
     keyed.sort(key=lambda kb: kb[0])  # stable: ties keep the branches' order
     return [b for _, b in keyed]
+
+
+class _Stacks:
+    """Approaches (arrays, rad) grouped by shape and stacked, to tell in one pass whether an approach is
+    within a distance of one of them: :meth:`CellEvaluator._is_known` and :meth:`CellEvaluator._is_near`
+    for many arrays at once, with the same verdicts (the largest |Δq| is exact whatever the order)."""
+
+    __slots__ = ("items", "_stacked")
+
+    def __init__(self, items):
+        self.items = list(items)
+        self._stacked: dict | None = None
+
+    def add(self, a: np.ndarray) -> None:
+        """Add approach ``a``."""
+        self.items.append(a)
+        self._stacked = None
+
+    def within(self, configs: np.ndarray, tol: float, same_shape: bool = False) -> bool:
+        """Whether one of the approaches is within ``tol`` rad of ``configs`` (every |Δq| of the joints and
+        steps at most ``tol``), among those of its shape (``same_shape``: :meth:`CellEvaluator._is_known`)
+        or its length (:meth:`CellEvaluator._is_near`; one of another shape but that length is compared
+        on its own, as there)."""
+        if not self.items:
+            return False
+        if self._stacked is None:
+            groups: dict = {}
+            for a in self.items:
+                groups.setdefault(a.shape, []).append(a)
+            self._stacked = {shape: np.stack(g) for shape, g in groups.items()}
+        S = self._stacked.get(configs.shape)
+        if S is not None:
+            d = np.abs(S - configs)
+            if bool(((d <= tol).all(axis=tuple(range(1, d.ndim)))).any() if same_shape
+                    else (d.reshape(len(d), -1).max(axis=1) <= tol).any()):
+                return True
+        if same_shape:
+            return False
+        return any(shape != configs.shape and len(shape) and shape[0] == len(configs)
+                   and any(np.abs(a - configs).max() <= tol for a in S)
+                   for shape, S in self._stacked.items())
 
 
 class CellEvaluator:
@@ -266,10 +308,15 @@ class CellEvaluator:
 
     # -- the four checks -------------------------------------------------------------------------------
     def approach_configs(self, sol_q: np.ndarray, sol_ok: np.ndarray, k: int, b: int) -> np.ndarray | None:
-        """Configurations along the approach of direction k, following branch b (None if it breaks)."""
+        """Configurations along the approach of direction k, following branch b (None if it breaks):
+        compiled where the kernels are (:func:`~ease_of_reach.arm.kernels.follow_approaches`, the same
+        distances and choices), else in NumPy."""
         # NumPy's row norm as ``np.linalg.norm(axis=-1)`` computes it (``sqrt(add.reduce(d * d))``), without
         # its wrapper: the same distances and choices in less time
         Qk, OKk = sol_q[k], sol_ok[k]
+        got = follow_approaches(Qk, OKk, [b], self.options.max_approach_joint_step)  # compiled: the same
+        if got is not None:
+            return None if got is False or not got[1][0] else got[0][0]
         q_prev = Qk[0, b]
         out = [q_prev]
         limit = self.options.max_approach_joint_step
@@ -291,10 +338,17 @@ class CellEvaluator:
     def approach_configs_of(self, sol_q: np.ndarray, sol_ok: np.ndarray, k: int, branches) -> list:
         """:meth:`approach_configs` of each branch of ``branches`` (column k), all followed at once: the
         same configurations (the same distances, each row's norm computed as NumPy's ``norm`` computes
-        it, and the same choices), or None where a branch's approach breaks."""
+        it, and the same choices), or None where a branch's approach breaks. Compiled where the kernels
+        are (:func:`~ease_of_reach.arm.kernels.follow_approaches`), else in NumPy (the twin)."""
         b = np.asarray(branches, dtype=np.int64)
         if len(b) == 0:
             return []
+        got = follow_approaches(sol_q[k], sol_ok[k], b, self.options.max_approach_joint_step)  # compiled: the same
+        if got is not None:
+            if got is False:
+                return [None] * len(b)
+            Q, alive = got
+            return [Q[i] if alive[i] else None for i in range(len(b))]
         q_prev = sol_q[k, 0, b]  # (B, dof)
         out = [q_prev]
         alive = np.ones(len(b), dtype=bool)
@@ -665,6 +719,10 @@ class CellEvaluator:
     def _free_of(self, k: int, sol_q, sol_ok, home, all_branches: bool, known=(),
                  within: float | None = None) -> list[np.ndarray]:
         out = []
+        # the known approaches and the kept ones stacked by shape: each branch compared with all of them in
+        # one pass (the same verdicts as _is_known and _is_near, which compare them one by one)
+        known_near = _Stacks(known)
+        kept_near = _Stacks(())
         for c, (kk, roll) in enumerate(self.columns):
             if kk != k or not self.target_fits(k, roll):
                 continue
@@ -679,10 +737,10 @@ class CellEvaluator:
                     configs = approaches[i]
                     if configs is None:
                         continue
-                    if len(known) and self._is_known(configs, known):
+                    if len(known) and known_near.within(configs, 1e-9, same_shape=True):
                         continue  # left out, and its approach checked already
-                    if within is not None and (self._is_near(configs, known, within)
-                                               or self._is_near(configs, out, within)):
+                    if within is not None and (known_near.within(configs, within)
+                                               or kept_near.within(configs, within)):
                         continue  # a near copy: dropped whatever its approach, so not checked
                     if self.checker.in_collision(sol_q[c, 0, b]):
                         continue
@@ -692,6 +750,7 @@ class CellEvaluator:
                     configs = self.approach_configs(sol_q, sol_ok, c, b)
                 if configs is not None and self.approach_free(configs):
                     out.append(configs)
+                    kept_near.add(configs)
                     if not all_branches:
                         break
         return out
