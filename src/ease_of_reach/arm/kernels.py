@@ -45,8 +45,14 @@ configuration, most of it temporaries and call overhead; compiled, a fraction of
   (:meth:`~ease_of_reach.blocking.directional.DirectionalModel.ers_at`; its NumPy code is the twin).
   Unlike the sphere tests it is an answer: the two agree to ~1e-15 (the order of a product and the
   last bit of ``exp`` may differ), which ``tests/test_directional.py`` checks.
+* :func:`ik_rows` — a searched redundant joint's IK rows after EAIK (:meth:`~ease_of_reach.arm.ik.ArmIK._verified`,
+  its NumPy twin): wrapped into the limits, their limit bits, verified by forward kinematics. An answer
+  too, so the same arithmetic in the same order: bit for bit the twin's (``tests/test_redundancy.py``).
+* :func:`follow_approaches` — an IK column's branches followed step by step to the nearest solution
+  (:meth:`~ease_of_reach.exact.evaluator.CellEvaluator.approach_configs_of`, its twin): the same sums in
+  the same order and the same choices, bit for bit (``tests/test_approach_follow.py``).
 
-Both twins compute the same formulas; their results may differ in the last bits (the order of the
+The sphere tests' twins compute the same formulas; their results may differ in the last bits (the order of the
 floating-point operations differs). That changes no answer of the engine: these tests only decide
 which configurations go to coal (and, :func:`config_spheres_pairs`, which of their pairs: the others
 are proven apart, so this too relies on the cover containing every hull, as the sphere proof of a
