@@ -421,31 +421,37 @@ class LazyFineMap:
     :class:`~ease_of_reach.blocking.directional.DirectionalEmpty` asks before each reading between its
     cells); inside :meth:`bounds` it computes nothing (the placement's first pass: it then computes the
     cells of the bases it chooses until their scores are the engine's, :func:`ease_of_reach.placement.place`).
-    At a cell the engine evaluates only the directions the bound allows (the others are 0: 9.9 of 17 a
-    cell on average for the default cup, a quarter of the engine's time). Where the scene
+    :meth:`screen` tightens the bound where a reading needs it at a fifth of the engine's cost: the
+    directions whose pre-grasp an IK branch reaches collision-free with the target in the open hand
+    (:func:`~ease_of_reach.exact.empty.reach_directions`; the engine reaches no other), the rest 0
+    (:attr:`screened`; the placement screens its picks' cells before it computes them). At a cell the
+    engine evaluates only the directions the bound allows (the others are 0: 9.9 of 17 a cell on average
+    for the default cup, a quarter of the engine's time). Where the scene
     :func:`turns_alike`, a cell is computed on its quadrant x > 0, y > 0 and gives its three quarter
     turns. Called (no arguments) it is the ``fine`` source of a ``DirectionalEmpty``: ``(values, fill)``.
     Lengths are metres."""
 
     def __init__(self, empty_scene, ok: np.ndarray, options_json: str, void=None, progress: bool = True,
-                 quarter: bool = True, source=None):
+                 quarter: bool = True, source=None, reach_source=None):
         """``empty_scene``, ``ok`` (17, n, n), ``options_json``, ``void``, ``progress``, ``quarter``: as
         :func:`own_fine_empty`'s. ``source`` (tests): a function of the computed scene's cells (k, 2) (ix,
-        iy) that gives their 0/1 (17, k) instead of the engine (nothing is then cached). Nothing is read
-        or computed until the map is first read."""
+        iy) that gives their 0/1 (17, k) instead of the engine (nothing is then cached), and
+        ``reach_source`` the same for :meth:`screen`'s bound (with ``source`` and no ``reach_source``,
+        :meth:`screen` tightens nothing). Nothing is read or computed until the map is first read."""
         import threading
 
-        self._args = (empty_scene, ok, options_json, void, progress, quarter, source)
+        self._args = (empty_scene, ok, options_json, void, progress, quarter, source, reach_source)
         self._ready = False
         self._bounds = threading.local()  # per thread: the viewer's reading is not a placement's bounds
         self.computed_cells = 0  # fine cells (of the computed scene) this process computed
+        self.screened_cells = 0  # fine cells (of the computed scene) this process screened (:meth:`screen`)
         self._cell_tasks = None  # the computed scene's cells worth evaluating (:meth:`_compute`)
 
     def _setup(self) -> None:
         if self._ready:
             return
         self._ready = True
-        empty_scene, ok, options_json, void, progress, quarter, source = self._args
+        empty_scene, ok, options_json, void, progress, quarter, source, reach_source = self._args
         import json
 
         from .blocking.directional import FINE_RATIO, fine_cells
@@ -457,9 +463,10 @@ class LazyFineMap:
         self.nf = n * self.ratio
         self.ok = np.asarray(ok, dtype=float)
         self.computed, self.turned = fine_map_scene_for(empty_scene, ok, quarter)
-        self.options_json, self.progress, self.source = options_json, progress, source
+        self.options_json, self.progress, self.source, self.reach_source = options_json, progress, source, reach_source
         self.d = fine_cells((np.arange(n, dtype=float) - (n - 1) / 2.0) * spacing)  # cup-relative, both axes
         self.values = fine_bound(ok, self.ratio)
+        self._bound = self.values.copy()  # the bound before any cell is screened or computed
         h = self.nf // 2
         # the computed scene's bound: which directions the engine evaluates at a cell (the others are 0)
         self.part_bound = (self.values[:, h:, h:] if self.turned else self.values).copy()
@@ -469,6 +476,8 @@ class LazyFineMap:
         m = self.computed.grid.cells
         self.part = np.zeros((17, m, m))
         self.part_known = np.zeros((m, m), dtype=bool)
+        self.part_reach = np.ones((17, m, m))  # :meth:`screen`'s bound of the computed scene's cells (1: none)
+        self.reach_known = np.zeros((m, m), dtype=bool)
         self.known = self.coarse.copy()
         cx, cy = empty_scene.target.position
         X, Y = np.meshgrid(self.d + cx, self.d + cy)
@@ -512,6 +521,10 @@ class LazyFineMap:
                 known = np.asarray(z["known"], dtype=bool)
                 self.part[:, known] = np.asarray(z["ok"], dtype=float)[:, known]
                 self.part_known |= known
+                if "reach_known" in z and z["reach"].shape == self.part_reach.shape:  # not in older files
+                    rk = np.asarray(z["reach_known"], dtype=bool)
+                    self.part_reach[:, rk] = np.asarray(z["reach"], dtype=float)[:, rk]
+                    self.reach_known |= rk
         except (KeyError, ValueError, TypeError):
             pass  # a foreign or damaged file: a cache miss
 
@@ -520,19 +533,23 @@ class LazyFineMap:
 
         self._load()  # another process's cells too
         write_cache_npz(self._path(), key=np.array(self._key), ok=self.part.astype(np.uint8),
-                        known=self.part_known)
+                        known=self.part_known, reach=self.part_reach.astype(np.uint8), reach_known=self.reach_known)
 
     def _spread(self) -> None:
         """:attr:`values` and :attr:`known` from the computed scene's cells (turned where it turns alike);
         the map's own cells keep ``ok`` (the map's cells win, as in :func:`own_fine_empty`)."""
-        if self.turned:
-            full = turned_quadrant(self.part)
-            known = turned_quadrant(np.broadcast_to(self.part_known, self.part.shape).astype(float))[0] > 0.5
-        else:
-            full, known = self.part, self.part_known
+        def spread(a):
+            return turned_quadrant(a) if self.turned else a
+
+        full = spread(self.part)
+        known = spread(np.broadcast_to(self.part_known, self.part.shape).astype(float))[0] > 0.5
         new = known & ~self.coarse
         self.values[:, new] = full[:, new]
         self.known |= new
+        if self.reach_known.any():  # screened, not computed: the bound and the screen's, the lower
+            reach = spread(self.part_reach)
+            sc = (spread(np.broadcast_to(self.reach_known, self.part.shape).astype(float))[0] > 0.5) & ~self.known
+            self.values[:, sc] = np.minimum(self._bound[:, sc], reach[:, sc])
 
     def cells(self, rel_xy: np.ndarray) -> np.ndarray:
         """The flat indices of the fine cells a bilinear reading at cup-relative ``rel_xy`` (n, 2), m, reads
@@ -571,28 +588,116 @@ class LazyFineMap:
         finally:
             self._bounds.depth -= 1
 
+    @contextmanager
+    def screening(self):
+        """Within (in this thread): :meth:`cover` screens (:meth:`screen`) instead of computing, so that a
+        :class:`~ease_of_reach.blocking.directional.DirectionalEmpty` reading this map rebuilds its grids
+        from the tighter bound (its ``cover``)."""
+        self._bounds.screen = getattr(self._bounds, "screen", 0) + 1
+        try:
+            yield self
+        finally:
+            self._bounds.screen -= 1
+
     def cover(self, rel_xy: np.ndarray) -> bool:
         """Compute the fine cells a reading at cup-relative ``rel_xy`` (n, 2), m, needs that are not yet
-        (none inside :meth:`bounds`); whether any was."""
+        (none inside :meth:`bounds`; inside :meth:`screening`, screen them); whether any was."""
         if getattr(self._bounds, "depth", 0) or self.complete:  # (set up on first use)
             return False
-        flat = self.cells(rel_xy)
-        flat = flat[~self.known.ravel()[flat]]
-        if not len(flat):
+        if getattr(self._bounds, "screen", 0):
+            return self.screen(rel_xy)
+        todo = self._part_cells(rel_xy)
+        if todo is None:
             return False
-        iy, ix = np.divmod(flat, self.nf)
-        if self.turned:  # each to its quarter turn in the quadrant x > 0, y > 0
-            h = self.nf // 2
-            for _ in range(3):
-                out = (iy < h) | (ix < h)
-                iy, ix = np.where(out, ix, iy), np.where(out, self.nf - 1 - iy, ix)
-            iy, ix = iy - h, ix - h
-        todo = np.unique(np.column_stack([ix, iy]), axis=0)
         todo = todo[~self.part_known[todo[:, 1], todo[:, 0]]]
         if len(todo):
             self._compute(todo)
         self._spread()
         return True
+
+    def _part_cells(self, rel_xy: np.ndarray) -> np.ndarray | None:
+        """The computed scene's cells (k, 2) (ix, iy) of the fine cells not yet computed that a reading at
+        ``rel_xy`` (n, 2), m, needs (each to its quarter turn in the quadrant x > 0, y > 0 where the scene
+        turns alike); None if there is none."""
+        flat = self.cells(rel_xy)
+        flat = flat[~self.known.ravel()[flat]]
+        if not len(flat):
+            return None
+        iy, ix = np.divmod(flat, self.nf)
+        if self.turned:
+            h = self.nf // 2
+            for _ in range(3):
+                out = (iy < h) | (ix < h)
+                iy, ix = np.where(out, ix, iy), np.where(out, self.nf - 1 - iy, ix)
+            iy, ix = iy - h, ix - h
+        return np.unique(np.column_stack([ix, iy]), axis=0)
+
+    def screened(self, rel_xy: np.ndarray) -> bool:
+        """Whether every fine cell a reading at ``rel_xy`` (n, 2), m, needs is computed or screened."""
+        if self.complete:
+            return True
+        todo = self._part_cells(rel_xy)
+        return todo is None or bool((self.part_known | self.reach_known)[todo[:, 1], todo[:, 0]].all())
+
+    def screen(self, rel_xy: np.ndarray) -> bool:
+        """Tighten the bound at the fine cells a reading at cup-relative ``rel_xy`` (n, 2), m, needs that are
+        neither computed nor screened yet: each direction 1 only if
+        :func:`~ease_of_reach.exact.empty.reach_directions` has it (none inside :meth:`bounds`); whether any
+        cell was screened. Still an upper bound of the engine's map at every cell."""
+        if getattr(self._bounds, "depth", 0) or self.complete:
+            return False
+        todo = self._part_cells(rel_xy)
+        if todo is None:
+            return False
+        todo = todo[~(self.part_known | self.reach_known)[todo[:, 1], todo[:, 0]]]
+        if not len(todo):
+            return False
+        self._screen(todo)
+        self._spread()
+        return True
+
+    def _tasks(self, options, cells: np.ndarray, bound: np.ndarray) -> list:
+        """The engine's tasks ``(ix, iy, x, y, seed, directions)`` at the computed scene's cells ``cells``
+        (k, 2) (ix, iy) it might reach the target from, each with the directions ``bound`` (17, m, m)
+        allows (none: the cell is 0)."""
+        from .exact.evaluator import cell_tasks
+
+        if self._cell_tasks is None:  # the grid's, listed once (not every round)
+            x, y = self.computed.grid_xy()
+            self._cell_tasks = cell_tasks(self.computed, options, x, y, 0, None)
+        want = {(int(a), int(b)) for a, b in cells}
+        tasks = []
+        for t in self._cell_tasks:
+            if (t.ix, t.iy) in want:
+                ks = [int(k) for k in np.nonzero(bound[:, t.iy, t.ix] > 0.5)[0]]
+                if ks:
+                    tasks.append((t.ix, t.iy, t.x, t.y, t.seed, ks))
+        return tasks
+
+    def _screen(self, cells: np.ndarray) -> None:
+        """:meth:`screen`'s bound at the computed scene's cells ``cells`` (k, 2) (ix, iy) (or :attr:`reach_source`)."""
+        if self.source is not None:  # without a reach_source: screened, tightened nowhere
+            if self.reach_source is not None:
+                self.part_reach[:, cells[:, 1], cells[:, 0]] = self.reach_source(cells)
+        else:
+            import json
+            import os
+
+            from .exact.empty import reach_work
+            from .exact.engine import own_executor
+            from .exact.records import ExactOptions
+
+            options = ExactOptions(**json.loads(self.options_json))
+            tasks = self._tasks(options, cells, self.part_bound)
+            self.part_reach[:, cells[:, 1], cells[:, 0]] = 0.0  # no task: the engine's 0
+            if tasks:
+                with own_executor(None, os.cpu_count() or 1) as ex:
+                    for _, (ix, iy, ks) in ex.imap(reach_work(self.computed, options), [t[:4] for t in tasks]):
+                        self.part_reach[ks, iy, ix] = 1.0
+        self.reach_known[cells[:, 1], cells[:, 0]] = True
+        self.screened_cells += len(cells)
+        if self._key is not None:
+            self._save()
 
     def _compute(self, cells: np.ndarray) -> None:
         """The computed scene's cells ``cells`` (k, 2) (ix, iy) by the engine (or :attr:`source`)."""
@@ -605,21 +710,12 @@ class LazyFineMap:
 
             from .exact.empty import direction_work
             from .exact.engine import own_executor
-            from .exact.evaluator import cell_tasks
             from .exact.records import OK, ExactOptions
 
             options = ExactOptions(**json.loads(self.options_json))
-            if self._cell_tasks is None:  # the grid's, listed once (not every round)
-                x, y = self.computed.grid_xy()
-                self._cell_tasks = cell_tasks(self.computed, options, x, y, 0, None)
-            want = {(int(a), int(b)) for a, b in cells}
             # the cells the engine might reach the target from, each with the directions its bound allows
-            tasks = []
-            for t in self._cell_tasks:
-                if (t.ix, t.iy) in want:
-                    ks = [int(k) for k in np.nonzero(self.part_bound[:, t.iy, t.ix] > 0.5)[0]]
-                    if ks:
-                        tasks.append((t.ix, t.iy, t.x, t.y, t.seed, ks))
+            # (and the screen's, where the cell was screened)
+            tasks = self._tasks(options, cells, self.part_bound * np.where(self.reach_known, self.part_reach, 1.0))
             if self.progress and len(tasks) > FINE_ROUND_SAID:
                 print(f"ers: the fine map between the cells: computing {len(tasks)} of its bases (then cached)",
                       file=sys.stderr)

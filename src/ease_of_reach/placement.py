@@ -506,10 +506,13 @@ def exact_picks(prepareds, options: PlacementOptions, score: Callable[[], None],
                 search: Callable[[], list]) -> list:
     """``search()``'s picks once every fine cell they read is computed: the scores (``score()``, read
     within :func:`fine_bounds`) are upper bounds where the fine maps are not yet computed, so the picks'
-    cells are computed and the search run again until the picks' scores are the engine's. Every
-    estimate is monotone in the fine map, so every other base's bound is then at least its score, and
-    the search on the whole fine map makes the same picks (their order, the footprint tests and the
-    runners-up's separation included)."""
+    cells are tightened and computed and the search run again until the picks' scores are the engine's.
+    Each round first screens the picks' cells not yet screened
+    (:meth:`~ease_of_reach.estimate.LazyFineMap.screen`, a tighter bound at a fifth of the engine's
+    cost), and only picks whose cells are all screened have them computed: most bases a loose bound
+    raises fall behind on the screen alone. Every estimate is monotone in the fine map, so every other
+    base's bound is then at least its score, and the search on the whole fine map makes the same picks
+    (their order, the footprint tests and the runners-up's separation included)."""
     picks = search()
     lazies = [p for p in prepareds if lazy_fine(p) is not None]
     while lazies:
@@ -517,8 +520,13 @@ def exact_picks(prepareds, options: PlacementOptions, score: Callable[[], None],
         todo = [p for p in lazies if (lazy := lazy_fine(p)) is not None and not lazy.covered(at - p.cup_xy)]
         if not todo:
             break
-        for p in todo:
-            p.estimator.empty.cover(at - p.cup_xy)
+        screen = [p for p in todo if not lazy_fine(p).screened(at - p.cup_xy)]
+        for p in screen:  # through the estimator's map, which then reads the tighter bound
+            with lazy_fine(p).screening():
+                p.estimator.empty.cover(at - p.cup_xy)
+        if not screen:
+            for p in todo:
+                p.estimator.empty.cover(at - p.cup_xy)
         score()
         picks = search()
     return picks

@@ -1,0 +1,148 @@
+"""How many fine cells a new target's first placement computes, round by round, and how many it needs.
+
+    .venv/bin/python benchmarks/fine_rounds.py [SCENE] [--arm NAME|FILE] [--cache DIR] [--json OUT]
+
+The placement of a scene whose target or mount the package never saw reads its estimate between the
+10 cm cells from a 2 cm fine map that the exact engine computes only where the placement reads it
+(:class:`ease_of_reach.estimate.LazyFineMap`, :func:`ease_of_reach.placement.exact_picks`: the picks'
+reading points computed, the bases rescored, the search run again until the picks' scores are the
+engine's). This prints, for one scene from an empty cache (default: a new temporary folder), each round
+of ``exact_picks``: the fine cells of the computed scene it evaluated (``cells``), those the engine ran
+(``engine``: a direction left by the bound), the bound's checks where the method has them, and the
+round's CPU time with the workers; then the floor: the cells the final picks' reading points read
+(the best pose and every runner-up), which any method must compute. ``SCENE`` defaults to the default
+scene with a bottle (``bench_new_target.py``'s). The estimator and the scene's preparation (its own
+20 x 20 empty map, the body check) are computed first and not counted. CPU time is this process's and
+its workers' (``RUSAGE_CHILDREN``, the workers stopped after the placement).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import sys
+import tempfile
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+BOTTLE = {"position": [0.0, 0.0], "radius": 0.032, "height": 0.16}
+
+
+def _cpu() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return time.process_time() + r.ru_utime + r.ru_stime
+
+
+def _to_part(lazy, flat: np.ndarray) -> np.ndarray:
+    """The computed scene's cells (k, 2) (ix, iy) of fine cells ``flat`` (as LazyFineMap.cover maps them)."""
+    iy, ix = np.divmod(flat, lazy.nf)
+    if lazy.turned:
+        h = lazy.nf // 2
+        for _ in range(3):
+            out = (iy < h) | (ix < h)
+            iy, ix = np.where(out, ix, iy), np.where(out, lazy.nf - 1 - iy, ix)
+        iy, ix = iy - h, ix - h
+    return np.unique(np.column_stack([ix, iy]), axis=0) if len(flat) else np.zeros((0, 2), dtype=int)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("scene", nargs="?", type=Path, default=None)
+    ap.add_argument("--arm", default=None)
+    ap.add_argument("--cache", type=Path, default=None)
+    ap.add_argument("--json", type=Path, default=None, help="also write the figures here")
+    args = ap.parse_args()
+    tmp = None
+    if args.cache is None:
+        tmp = tempfile.TemporaryDirectory(prefix="ers-fine-rounds-")
+        args.cache = Path(tmp.name)
+    os.environ["ERS_CACHE_DIR"] = str(args.cache)
+
+    from ease_of_reach import estimate as E
+    from ease_of_reach.estimate import estimator, load_model
+    from ease_of_reach.exact.executor import shutdown_workers
+    from ease_of_reach.placement import PlacementOptions, place, reading_points
+    from ease_of_reach.scene import load_default_scene, load_scene, scene_from_dict
+
+    if args.scene is not None:
+        scene = load_scene(args.scene)
+    else:
+        d = load_default_scene().to_dict()
+        d["target"] = dict(BOTTLE)
+        scene = scene_from_dict(d)
+    scene = scene.with_arm(args.arm)
+    est = estimator(load_model(arm=scene.arm.name), scene=scene)
+    prepared = est.prepare(scene)
+    shutdown_workers()
+    lazy = getattr(getattr(prepared.estimator, "empty", None), "lazy", None)
+    if lazy is None:
+        print("this scene's estimate has no fine map computed where it is read", file=sys.stderr)
+        return 1
+
+    rounds = []
+    compute, screen = type(lazy)._compute, getattr(type(lazy), "_screen", None)
+
+    def counted(self, cells):
+        self._setup()
+        engine = int(sum(bool((self.part_bound[:, iy, ix] > 0.5).any()) for ix, iy in cells))
+        t0 = time.perf_counter()
+        compute(self, cells)
+        rounds.append({"kind": "engine", "cells": int(len(cells)), "bound_allows": engine,
+                       "wall_s": time.perf_counter() - t0})
+
+    def screened(self, cells):
+        t0 = time.perf_counter()
+        screen(self, cells)
+        rounds.append({"kind": "screen", "cells": int(len(cells)), "bound_allows": None,
+                       "wall_s": time.perf_counter() - t0})
+
+    type(lazy)._compute = counted
+    if screen is not None:
+        type(lazy)._screen = screened
+    c0, t0 = _cpu(), time.perf_counter()
+    result = place(scene, model=est)
+    shutdown_workers()
+    cpu, wall = _cpu() - c0, time.perf_counter() - t0
+    picks = [p for p in [result.best, *result.runners_up] if p is not None]
+    at = reading_points(np.array([p.base_xy for p in picks]).reshape(-1, 2), PlacementOptions().localisation_sigma)
+    flat = lazy.cells(at - prepared.cup_xy)
+    flat = flat[~lazy.coarse.ravel()[flat]]
+    need = _to_part(lazy, flat)
+    need_engine = int(sum(bool((lazy.part_bound[:, iy, ix] > 0.5).any()) for ix, iy in need))
+    need_dirs = int(sum(int((lazy.part_bound[:, iy, ix] > 0.5).sum()) for ix, iy in need))
+    need_ok = int(sum(int(lazy.part[:, iy, ix].sum()) for ix, iy in need))
+    out = {"scene": str(args.scene or "default scene with a bottle"), "arm": scene.arm.name or "jaco",
+           "when": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"), "load": os.getloadavg()[0],
+           "machine": f"{platform.platform()}, {os.cpu_count()} cores", "rounds": rounds,
+           "computed_cells": int(lazy.computed_cells), "placement_cpu_s": cpu, "placement_wall_s": wall,
+           "picks": len(picks), "floor_cells": int(len(need)), "floor_engine_cells": need_engine,
+           "floor_bound_directions": need_dirs, "floor_ok_directions": need_ok,
+           "best": None if result.best is None else [*map(float, result.best.base_xy), float(result.best.yaw),
+                                                      float(result.best.ers), float(result.best.robust_ers)]}
+    print(f"{out['scene']}; the arm {out['arm']}; {out['machine']}; {out['when']}; load {out['load']:.2f}")
+    print("\n| round | what | fine cells | the bound allows a direction | wall s |\n|---|---|---|---|---|")
+    for i, r in enumerate(rounds):
+        print(f"| {i + 1} | {r['kind']} | {r['cells']} | {'' if r['bound_allows'] is None else r['bound_allows']} "
+              f"| {r['wall_s']:.2f} |")
+    out["screened_cells"] = int(getattr(lazy, "screened_cells", 0))
+    print(f"\nin all {out['computed_cells']} fine cells computed by the engine, {out['screened_cells']} screened; "
+          f"the placement {cpu:.1f} CPU s, {wall:.1f} s wall")
+    print(f"the floor: the {len(picks)} picks' reading points read {len(need)} fine cells of the computed scene "
+          f"({need_engine} with a direction the bound allows; {need_dirs} (cell, direction) pairs allowed, "
+          f"{need_ok} reached)")
+    print(f"best: {out['best']}")
+    if args.json:
+        args.json.write_text(json.dumps(out, indent=1))
+    if tmp is not None:
+        tmp.cleanup()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
