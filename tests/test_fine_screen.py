@@ -1,0 +1,124 @@
+"""The lazy fine map's screen: a per-direction reach bound of a fine cell, cheaper than the engine, that the
+placement reads before it computes its picks' cells (LazyFineMap.screen, exact.empty.reach_directions)."""
+
+from __future__ import annotations
+
+import copy
+import json
+
+import numpy as np
+
+from ease_of_reach.blocking.directional import FINE_RATIO, DirectionalEmpty
+from ease_of_reach.estimate import LazyFineMap, fine_bound, load_model
+from ease_of_reach.scene import load_default_scene
+
+
+def _lazy_copy(m, scene, reach_source=None, screen=True):
+    """``m`` (the shipped JACO model) with its fine map computed where it is read from the shipped whole
+    fine map, screened by ``reach_source``."""
+    from ease_of_reach.exact.empty import empty_scene_for
+
+    e = m.empty
+    full = e.fine
+    options = json.dumps({k: float(v) for k, v in m.options.items()}, sort_keys=True)
+    lazy = LazyFineMap(empty_scene_for(scene, len(e.dx), 0.1), e.ok, options, None, False, quarter=False,
+                       source=lambda cells: full[:, cells[:, 1], cells[:, 0]], reach_source=reach_source)
+    out = copy.copy(m)
+    out.empty = DirectionalEmpty(e.dx, e.dy, e.ok, e.cdgt_max_empty, e.fill, lazy)
+    return out, lazy
+
+
+def test_the_reach_screen_is_never_below_the_engine_and_tighter_than_the_bound():
+    """At fine cells of the default cup where the loose bound and the engine's whole fine map disagree (the
+    edge of the reach, where the placement's bound is loose), every direction the engine reaches the
+    reach screen keeps, it counts what reach_count counts, and it drops some the bound allows."""
+    from ease_of_reach.exact.empty import empty_scene_for, reach_directions
+    from ease_of_reach.exact.engine import evaluator_for
+    from ease_of_reach.exact.evaluator import cell_tasks
+    from ease_of_reach.exact.records import ExactOptions
+
+    m = load_model()
+    scene = load_default_scene()
+    fine = m.empty.fine
+    bound = fine_bound(m.empty.ok, FINE_RATIO)
+    es = empty_scene_for(scene, len(m.empty.dx), 0.1)
+    fs = empty_scene_for(es, len(m.empty.dx) * FINE_RATIO, 0.02)
+    options = ExactOptions(**{k: float(v) for k, v in m.options.items()})
+    x, y = fs.grid_xy()
+    tasks = cell_tasks(fs, options, x, y, 0, None)
+    loose = [t for t in tasks if (bound[:, t.iy, t.ix] > fine[:, t.iy, t.ix]).sum() >= 3]
+    assert len(loose) > 50
+    rng = np.random.default_rng(3)
+    pick = [loose[i] for i in rng.choice(len(loose), 12, replace=False)]
+    ev = evaluator_for(fs.to_dict(), options.to_dict(), fs.file_hashes())
+    dropped = 0
+    for t in pick:
+        p = ev.base_world(t.x, t.y)
+        ks = reach_directions(ev, p)
+        reach = np.zeros(17)
+        reach[ks] = 1.0
+        assert (fine[:, t.iy, t.ix] <= reach).all(), (t.ix, t.iy)  # never below the engine's map
+        assert len(ks) == ev.reach_count(p)
+        dropped += int(((bound[:, t.iy, t.ix] > 0.5) & (reach < 0.5)).sum())
+    assert dropped > 0  # tighter than the loose bound
+
+
+def test_a_screened_placement_chooses_what_the_whole_map_chooses_with_fewer_cells_computed():
+    """Screened by a reach bound (here the whole fine map with some false directions added: any upper bound),
+    the placement makes the whole map's picks and computes fewer cells than without a screen; a screened
+    but uncomputed cell reads at most its loose bound and at least the whole map."""
+    from ease_of_reach.placement import place
+
+    m = load_model()
+    scene = load_default_scene()
+    full = m.empty.fine
+    rng = np.random.default_rng(5)
+    extra = rng.random(full.shape) < 0.1
+
+    def reach(cells):
+        return np.maximum(full, extra)[:, cells[:, 1], cells[:, 0]]
+
+    whole = place(scene, model=m)
+    plain_m, plain = _lazy_copy(m, scene)
+    screened_m, screened = _lazy_copy(m, scene, reach)
+    a, b = place(scene, model=plain_m), place(scene, model=screened_m)
+    assert whole.best == a.best == b.best and whole.runners_up == a.runners_up == b.runners_up
+    assert screened.screened_cells > 0
+    assert screened.computed_cells < plain.computed_cells
+    sc = (screened.reach_known & ~screened.part_known)
+    assert sc.any()
+    v = screened.values[:, sc]
+    assert (v <= screened._bound[:, sc]).all() and (v >= full[:, sc]).all()
+    assert (v < screened._bound[:, sc]).any()
+
+
+def test_the_screen_is_cached_with_the_computed_cells(tmp_path, monkeypatch):
+    """The screened cells are written beside the computed ones (``fine-part-*.npz``) and read back by the
+    next map of the same scene; a file without them (an older one) still gives its computed cells."""
+    from ease_of_reach.exact.cache import write_cache_npz
+    from ease_of_reach.exact.empty import empty_scene_for
+
+    monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path))
+    m = load_model()
+    scene = load_default_scene()
+    options = json.dumps({k: float(v) for k, v in m.options.items()}, sort_keys=True)
+    es = empty_scene_for(scene, len(m.empty.dx), 0.1)
+
+    def lazy():
+        out = LazyFineMap(es, m.empty.ok, options, None, False, quarter=False)
+        out._setup()
+        return out
+
+    a = lazy()
+    cells = np.array([[3, 40], [4, 40]])
+    a.part_reach[:, cells[:, 1], cells[:, 0]] = 0.0
+    a.part_reach[5, 40, 3] = 1.0
+    a.reach_known[cells[:, 1], cells[:, 0]] = True
+    a._save()
+    b = lazy()
+    assert b.reach_known.sum() == 2 and b.part_reach[:, 40, 3].sum() == 1.0 and b.part_reach[5, 40, 3] == 1.0
+    assert not b.part_known.any()
+    assert b.values[:, 40, 4].sum() == 0 and b.values[:, 40, 3].sum() <= 1
+    write_cache_npz(b._path(), key=np.array(b._key), ok=b.part.astype(np.uint8), known=b.part_known)
+    c = lazy()
+    assert not c.reach_known.any()
