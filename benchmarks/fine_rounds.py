@@ -64,7 +64,6 @@ def main() -> int:
         args.cache = Path(tmp.name)
     os.environ["ERS_CACHE_DIR"] = str(args.cache)
 
-    from ease_of_reach import estimate as E
     from ease_of_reach.estimate import estimator, load_model
     from ease_of_reach.exact.executor import shutdown_workers
     from ease_of_reach.placement import PlacementOptions, place, reading_points
@@ -102,6 +101,20 @@ def main() -> int:
         rounds.append({"kind": "screen", "cells": int(len(cells)), "bound_allows": None,
                        "wall_s": time.perf_counter() - t0})
 
+    from ease_of_reach import placement as P
+
+    scoring = {"calls": 0, "wall_s": 0.0}
+    robust = P.robust_ers
+
+    def timed_robust(*a, **k):  # the robust score, the larger part of a round's rescoring
+        t0 = time.perf_counter()
+        try:
+            return robust(*a, **k)
+        finally:
+            scoring["calls"] += 1
+            scoring["wall_s"] += time.perf_counter() - t0
+
+    P.robust_ers = timed_robust
     type(lazy)._compute = counted
     if screen is not None:
         type(lazy)._screen = screened
@@ -131,6 +144,8 @@ def main() -> int:
         print(f"| {i + 1} | {r['kind']} | {r['cells']} | {'' if r['bound_allows'] is None else r['bound_allows']} "
               f"| {r['wall_s']:.2f} |")
     out["screened_cells"] = int(getattr(lazy, "screened_cells", 0))
+    out["robust_calls"], out["robust_wall_s"] = scoring["calls"], scoring["wall_s"]
+    print(f"\nthe robust score computed {scoring['calls']} times, {scoring['wall_s']:.2f} s wall in all")
     print(f"\nin all {out['computed_cells']} fine cells computed by the engine, {out['screened_cells']} screened; "
           f"the placement {cpu:.1f} CPU s, {wall:.1f} s wall")
     print(f"the floor: the {len(picks)} picks' reading points read {len(need)} fine cells of the computed scene "

@@ -681,7 +681,6 @@ class LazyFineMap:
                 self.part_reach[:, cells[:, 1], cells[:, 0]] = self.reach_source(cells)
         else:
             import json
-            import os
 
             from .exact.empty import reach_work
             from .exact.engine import own_executor
@@ -691,7 +690,7 @@ class LazyFineMap:
             tasks = self._tasks(options, cells, self.part_bound)
             self.part_reach[:, cells[:, 1], cells[:, 0]] = 0.0  # no task: the engine's 0
             if tasks:
-                with own_executor(None, os.cpu_count() or 1) as ex:
+                with own_executor(None, fine_round_workers(len(tasks), SCREEN_HERE)) as ex:
                     for _, (ix, iy, ks) in ex.imap(reach_work(self.computed, options), [t[:4] for t in tasks]):
                         self.part_reach[ks, iy, ix] = 1.0
         self.reach_known[cells[:, 1], cells[:, 0]] = True
@@ -705,7 +704,6 @@ class LazyFineMap:
             self.part[:, cells[:, 1], cells[:, 0]] = self.source(cells)
         else:
             import json
-            import os
             import sys
 
             from .exact.empty import direction_work
@@ -722,7 +720,7 @@ class LazyFineMap:
             self.part[:, cells[:, 1], cells[:, 0]] = 0.0  # no task: out of reach, under a table slab, bound 0
             if tasks:
                 bar = fine_round_bar(len(tasks), self.progress, sys.stderr.isatty())
-                with own_executor(None, os.cpu_count() or 1) as ex:
+                with own_executor(None, fine_round_workers(len(tasks), COMPUTE_HERE)) as ex:
                     for _, (ix, iy, rows) in ex.imap(direction_work(self.computed, options), tasks, bar):
                         for r in rows:
                             self.part[r.direction, iy, ix] = r.status == OK
@@ -735,6 +733,21 @@ class LazyFineMap:
 #: A round of the lazy fine map with more bases than this is announced on stderr, with a bar on a terminal:
 #: the UR3's first placement of a bottle computed rounds of 54-100 bases, 30-40 s each on 2 loaded cores.
 FINE_ROUND_SAID = 50
+
+
+#: A round of the lazy fine map's engine (:meth:`LazyFineMap.cover`) of at most this many bases runs in this
+#: process, and a screen (:meth:`LazyFineMap.screen`) of at most :data:`SCREEN_HERE`: starting the local
+#: workers costs about 2 CPU-s (Python and the robotics libraries imported in each), more than such a round
+#: (a JACO fine cell 8-20 ms of the engine, 2-4 ms of the screen; the Panda's 60-70 and 25-30 ms).
+COMPUTE_HERE = 24
+SCREEN_HERE = 96
+
+
+def fine_round_workers(n_tasks: int, here: int) -> int:
+    """The workers of a round of ``n_tasks`` bases: 1 (this process) up to ``here`` bases, else every core."""
+    import os
+
+    return 1 if n_tasks <= here else (os.cpu_count() or 1)
 
 
 def fine_round_bar(n_tasks: int, progress: bool, tty: bool):
