@@ -122,3 +122,16 @@ def test_the_screen_is_cached_with_the_computed_cells(tmp_path, monkeypatch):
     write_cache_npz(b._path(), key=np.array(b._key), ok=b.part.astype(np.uint8), known=b.part_known)
     c = lazy()
     assert not c.reach_known.any()
+
+
+def test_the_screen_stages_are_the_reading_points_by_weight():
+    from ease_of_reach.placement import reading_points, reading_stages
+
+    base = np.array([[0.3, -0.2], [-0.4, 0.1]])
+    stages = reading_stages(base, 0.03)
+    assert [len(s) for s in stages] == [2, 8, 8]
+    np.testing.assert_array_equal(stages[0], base)
+    got = np.unique(np.round(np.concatenate(stages), 12), axis=0)
+    want = np.unique(np.round(reading_points(base, 0.03), 12), axis=0)
+    np.testing.assert_array_equal(got, want)
+    assert len(reading_stages(base, 0.0)) == 1

@@ -507,29 +507,51 @@ def exact_picks(prepareds, options: PlacementOptions, score: Callable[[], None],
     """``search()``'s picks once every fine cell they read is computed: the scores (``score()``, read
     within :func:`fine_bounds`) are upper bounds where the fine maps are not yet computed, so the picks'
     cells are tightened and computed and the search run again until the picks' scores are the engine's.
-    Each round first screens the picks' cells not yet screened
-    (:meth:`~ease_of_reach.estimate.LazyFineMap.screen`, a tighter bound at a fifth of the engine's
-    cost), and only picks whose cells are all screened have them computed: most bases a loose bound
-    raises fall behind on the screen alone. Every estimate is monotone in the fine map, so every other
-    base's bound is then at least its score, and the search on the whole fine map makes the same picks
-    (their order, the footprint tests and the runners-up's separation included)."""
+    A round first screens (:meth:`~ease_of_reach.estimate.LazyFineMap.screen`: a tighter bound at a
+    fifth of the engine's cost on the JACO) the cells of the picks' reading points not yet screened, by
+    their weight in the robust score (:func:`reading_stages`: the bases, then the four nodes beside, then
+    the four corners; one stage a round), and only when every cell the picks read is screened computes
+    them: most bases a loose bound raises fall behind on a part of their cells screened. Every estimate
+    is monotone in the fine map, so every other base's bound is then at least its score, and the search
+    on the whole fine map makes the same picks (their order, the footprint tests and the runners-up's
+    separation included)."""
     picks = search()
     lazies = [p for p in prepareds if lazy_fine(p) is not None]
     while lazies:
-        at = reading_points(np.array([p.base_xy for p in picks]).reshape(-1, 2), options.localisation_sigma)
+        base = np.array([p.base_xy for p in picks]).reshape(-1, 2)
+        at = reading_points(base, options.localisation_sigma)
         todo = [p for p in lazies if (lazy := lazy_fine(p)) is not None and not lazy.covered(at - p.cup_xy)]
         if not todo:
             break
-        screen = [p for p in todo if not lazy_fine(p).screened(at - p.cup_xy)]
-        for p in screen:  # through the estimator's map, which then reads the tighter bound
-            with lazy_fine(p).screening():
-                p.estimator.empty.cover(at - p.cup_xy)
-        if not screen:
+        screened = False
+        for stage in reading_stages(base, options.localisation_sigma):
+            for p in todo:  # through the estimator's map, which then reads the tighter bound
+                lazy = lazy_fine(p)
+                if not lazy.screened(stage - p.cup_xy):
+                    with lazy.screening():
+                        p.estimator.empty.cover(stage - p.cup_xy)
+                    screened = True
+            if screened:
+                break
+        if not screened:
             for p in todo:
                 p.estimator.empty.cover(at - p.cup_xy)
         score()
         picks = search()
     return picks
+
+
+def reading_stages(base_xy: np.ndarray, sigma: float) -> list[np.ndarray]:
+    """:func:`reading_points` of arm bases ``base_xy`` (n, 2), m, in the order :func:`exact_picks` screens
+    them, by their weight in the robust score (:func:`robust_ers`, ``sigma`` m): the bases (4/9), the four
+    nodes beside each (1/9 each), the four corners (1/36 each); one stage with ``sigma`` 0."""
+    base = np.asarray(base_xy, dtype=float).reshape(-1, 2)
+    if sigma <= 0:
+        return [base]
+    s = np.sqrt(3.0) * sigma
+    beside = np.array([[s, 0.0], [-s, 0.0], [0.0, s], [0.0, -s]])
+    corners = np.array([[s, s], [s, -s], [-s, s], [-s, -s]])
+    return [base, *((base[:, None, :] + off[None]).reshape(-1, 2) for off in (beside, corners))]
 
 
 def reading_points(base_xy: np.ndarray, sigma: float) -> np.ndarray:
