@@ -511,7 +511,8 @@ def exact_picks(prepareds, options: PlacementOptions, score: Callable[[], None],
     fifth of the engine's cost on the JACO) the cells of the picks' reading points not yet screened, by
     their weight in the robust score (:func:`reading_stages`: the bases, then the four nodes beside, then
     the four corners; one stage a round), and only when every cell the picks read is screened computes
-    them: most bases a loose bound raises fall behind on a part of their cells screened. Every estimate
+    them, by the same stages: most bases a loose bound raises fall behind on a part of their cells
+    screened, and some a screen leaves high on a part of them computed. Every estimate
     is monotone in the fine map, so every other base's bound is then at least its score, and the search
     on the whole fine map makes the same picks (their order, the footprint tests and the runners-up's
     separation included)."""
@@ -526,16 +527,20 @@ def exact_picks(prepareds, options: PlacementOptions, score: Callable[[], None],
         screened = False
         for stage in reading_stages(base, options.localisation_sigma):
             for p in todo:  # through the estimator's map, which then reads the tighter bound
-                lazy = lazy_fine(p)
+                lazy = p.estimator.empty.lazy
                 if not lazy.screened(stage - p.cup_xy):
                     with lazy.screening():
                         p.estimator.empty.cover(stage - p.cup_xy)
                     screened = True
             if screened:
                 break
-        if not screened:
-            for p in todo:
-                p.estimator.empty.cover(at - p.cup_xy)
+        if not screened:  # computed by the same stages: a pick may fall behind on a part of its cells
+            for stage in reading_stages(base, options.localisation_sigma):
+                need = [p for p in todo if not p.estimator.empty.lazy.covered(stage - p.cup_xy)]
+                for p in need:
+                    p.estimator.empty.cover(stage - p.cup_xy)
+                if need:
+                    break
         score()
         picks = search()
     return picks
