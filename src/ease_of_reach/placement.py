@@ -351,8 +351,7 @@ def place(scene, options: PlacementOptions = PlacementOptions(), model=None, emp
     yaws = options.yaw_grid()
     drive = _drive(scene, options)
 
-    def free_at(idx: np.ndarray) -> np.ndarray:
-        return free_yaws(scene, base[idx], options)
+    free_at = rows_kept(lambda idx: free_yaws(scene, base[idx], options))  # each base's tested once
 
     # Best rank first (_ranked); the footprint is tested in growing batches along
     # that order, only until the best pose and its runners-up are found.
@@ -371,6 +370,24 @@ def place(scene, options: PlacementOptions = PlacementOptions(), model=None, emp
     picks = exact_picks([prepared], options, score, lambda: search(drive))
     return _finish(picks, bx, by, robust.reshape(BX.shape), t0, free_at, drive,
                    (lambda: search(None)) if drive is not None else None)
+
+
+def rows_kept(fn: Callable[[np.ndarray], np.ndarray]) -> Callable[[np.ndarray], np.ndarray]:
+    """``fn`` (flat base indices (n,) -> one row (n, k) per base, each a function of its base alone: the
+    footprint tests of :func:`free_yaws`) with each base's row kept: the search runs again every round
+    of :func:`exact_picks` over the same bases, and tests each only once."""
+    kept: dict[int, np.ndarray] = {}
+
+    def rows(idx: np.ndarray) -> np.ndarray:
+        idx = np.asarray(idx, dtype=int).reshape(-1)
+        if not len(idx):
+            return fn(idx)
+        new = np.array(sorted({int(i) for i in idx} - kept.keys()), dtype=int)
+        if len(new):
+            for i, row in zip(new.tolist(), fn(new)):
+                kept[i] = row
+        return np.array([kept[int(i)] for i in idx]).reshape(len(idx), -1)
+    return rows
 
 
 def _drive(scene, options: PlacementOptions):
@@ -460,8 +477,7 @@ def _place_targets(scene, options: PlacementOptions, est, objective: str, t0: fl
     yaws = options.yaw_grid()
     drive = _drive(scene, options)
 
-    def free_at(idx: np.ndarray) -> np.ndarray:
-        return free_yaws(scene, base[idx], options)
+    free_at = rows_kept(lambda idx: free_yaws(scene, base[idx], options))  # each base's tested once
 
     def info(i: int) -> dict:
         return {"objective": objective, "ers_weighted": float(combine_values(ers_t[:, i], weights)),
@@ -507,15 +523,14 @@ def exact_picks(prepareds, options: PlacementOptions, score: Callable[[], None],
     """``search()``'s picks once every fine cell they read is computed: the scores (``score()``, read
     within :func:`fine_bounds`) are upper bounds where the fine maps are not yet computed, so the picks'
     cells are tightened and computed and the search run again until the picks' scores are the engine's.
-    A round first screens (:meth:`~ease_of_reach.estimate.LazyFineMap.screen`: a tighter bound at a
-    fifth of the engine's cost on the JACO) the cells of the picks' reading points not yet screened, by
-    their weight in the robust score (:func:`reading_stages`: the bases, then the four nodes beside, then
-    the four corners; one stage a round), and only when every cell the picks read is screened computes
-    them, by the same stages: most bases a loose bound raises fall behind on a part of their cells
-    screened, and some a screen leaves high on a part of them computed. Every estimate
-    is monotone in the fine map, so every other base's bound is then at least its score, and the search
-    on the whole fine map makes the same picks (their order, the footprint tests and the runners-up's
-    separation included)."""
+    A round screens the cells the picks read that are not yet screened
+    (:meth:`~ease_of_reach.estimate.LazyFineMap.screen`: a tighter bound at a fifth of the engine's cost
+    on the JACO); once every cell the picks read is screened, it computes them, one stage of their
+    reading points a round, by their weight in the robust score (:func:`reading_stages`: the bases, the
+    nodes beside, the corners): most bases a loose bound raises fall behind on the screen, and some a
+    screen leaves high on a part of their cells computed. Every estimate is monotone in the fine map, so
+    every other base's bound is then at least its score, and the search on the whole fine map makes the
+    same picks (their order, the footprint tests and the runners-up's separation included)."""
     picks = search()
     lazies = [p for p in prepareds if lazy_fine(p) is not None]
     while lazies:
@@ -524,17 +539,11 @@ def exact_picks(prepareds, options: PlacementOptions, score: Callable[[], None],
         todo = [p for p in lazies if (lazy := lazy_fine(p)) is not None and not lazy.covered(at - p.cup_xy)]
         if not todo:
             break
-        screened = False
-        for stage in reading_stages(base, options.localisation_sigma):
-            for p in todo:  # through the estimator's map, which then reads the tighter bound
-                lazy = p.estimator.empty.lazy
-                if not lazy.screened(stage - p.cup_xy):
-                    with lazy.screening():
-                        p.estimator.empty.cover(stage - p.cup_xy)
-                    screened = True
-            if screened:
-                break
-        if not screened:  # computed by the same stages: a pick may fall behind on a part of its cells
+        screen = [p for p in todo if not p.estimator.empty.lazy.screened(at - p.cup_xy)]
+        for p in screen:  # through the estimator's map, which then reads the tighter bound
+            with p.estimator.empty.lazy.screening():
+                p.estimator.empty.cover(at - p.cup_xy)
+        if not screen:
             for stage in reading_stages(base, options.localisation_sigma):
                 need = [p for p in todo if not p.estimator.empty.lazy.covered(stage - p.cup_xy)]
                 for p in need:
@@ -547,7 +556,7 @@ def exact_picks(prepareds, options: PlacementOptions, score: Callable[[], None],
 
 
 def reading_stages(base_xy: np.ndarray, sigma: float) -> list[np.ndarray]:
-    """:func:`reading_points` of arm bases ``base_xy`` (n, 2), m, in the order :func:`exact_picks` screens
+    """:func:`reading_points` of arm bases ``base_xy`` (n, 2), m, in the order :func:`exact_picks` computes
     them, by their weight in the robust score (:func:`robust_ers`, ``sigma`` m): the bases (4/9), the four
     nodes beside each (1/9 each), the four corners (1/36 each); one stage with ``sigma`` 0."""
     base = np.asarray(base_xy, dtype=float).reshape(-1, 2)
