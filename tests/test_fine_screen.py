@@ -135,3 +135,20 @@ def test_the_screen_stages_are_the_reading_points_by_weight():
     want = np.unique(np.round(reading_points(base, 0.03), 12), axis=0)
     np.testing.assert_array_equal(got, want)
     assert len(reading_stages(base, 0.0)) == 1
+
+
+def test_the_search_tests_each_base_footprint_once():
+    from ease_of_reach.placement import rows_kept
+
+    asked = []
+
+    def fn(idx):
+        asked.extend(idx.tolist())
+        return np.column_stack([idx % 2 == 0, idx > 3])
+
+    rows = rows_kept(fn)
+    np.testing.assert_array_equal(rows(np.array([5, 2, 5])), fn(np.array([5, 2, 5])))
+    asked.clear()
+    np.testing.assert_array_equal(rows(np.array([2, 7])), [[True, False], [False, True]])
+    assert asked == [7]  # 2 was kept
+    assert rows(np.array([], dtype=int)).shape == (0, 2)
