@@ -445,6 +445,7 @@ class LazyFineMap:
         self._bounds = threading.local()  # per thread: the viewer's reading is not a placement's bounds
         self.computed_cells = 0  # fine cells (of the computed scene) this process computed
         self.screened_cells = 0  # fine cells (of the computed scene) this process screened (:meth:`screen`)
+        self.screen_seconds = 0.0  # wall time of those screens, s
         self._cell_tasks = None  # the computed scene's cells worth evaluating (:meth:`_compute`)
 
     def _setup(self) -> None:
@@ -674,8 +675,14 @@ class LazyFineMap:
                     tasks.append((t.ix, t.iy, t.x, t.y, t.seed, ks))
         return tasks
 
+    @property
+    def screen_cost(self) -> float | None:
+        """Wall seconds a screened fine cell took on average in this process (None before the first)."""
+        return self.screen_seconds / self.screened_cells if self.screened_cells else None
+
     def _screen(self, cells: np.ndarray) -> None:
         """:meth:`screen`'s bound at the computed scene's cells ``cells`` (k, 2) (ix, iy) (or :attr:`reach_source`)."""
+        t0 = time.perf_counter()
         if self.source is not None:  # without a reach_source: screened, tightened nowhere
             if self.reach_source is not None:
                 self.part_reach[:, cells[:, 1], cells[:, 0]] = self.reach_source(cells)
@@ -695,6 +702,7 @@ class LazyFineMap:
                         self.part_reach[ks, iy, ix] = 1.0
         self.reach_known[cells[:, 1], cells[:, 0]] = True
         self.screened_cells += len(cells)
+        self.screen_seconds += time.perf_counter() - t0
         if self._key is not None:
             self._save()
 

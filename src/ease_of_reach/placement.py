@@ -518,6 +518,13 @@ def fine_bounds(prepareds) -> contextlib.ExitStack:
     return stack
 
 
+#: :func:`exact_picks` screens its picks' cells by stages once a screened cell has cost more than this
+#: many rounds of rescoring and search: a staged screen makes about 1.3 screens fewer for each round more
+#: (simulated on the default scene and scenes 1-7). Measured: the JACO's screen about 0.7 of a round
+#: (not staged), the Panda's about 3 (staged: its bottle's screens 620 -> 349).
+STAGE_SCREEN = 1.5
+
+
 def exact_picks(prepareds, options: PlacementOptions, score: Callable[[], None],
                 search: Callable[[], list]) -> list:
     """``search()``'s picks once every fine cell they read is computed: the scores (``score()``, read
@@ -525,13 +532,19 @@ def exact_picks(prepareds, options: PlacementOptions, score: Callable[[], None],
     cells are tightened and computed and the search run again until the picks' scores are the engine's.
     A round screens the cells the picks read that are not yet screened
     (:meth:`~ease_of_reach.estimate.LazyFineMap.screen`: a tighter bound at a fifth of the engine's cost
-    on the JACO); once every cell the picks read is screened, it computes them, one stage of their
-    reading points a round, by their weight in the robust score (:func:`reading_stages`: the bases, the
-    nodes beside, the corners): most bases a loose bound raises fall behind on the screen, and some a
-    screen leaves high on a part of their cells computed. Every estimate is monotone in the fine map, so
-    every other base's bound is then at least its score, and the search on the whole fine map makes the
-    same picks (their order, the footprint tests and the runners-up's separation included)."""
+    on the JACO, half on the Panda), by stages of their reading points (:func:`reading_stages`: the
+    bases, the nodes beside, the corners; one a round) where a screened cell costs more than
+    :data:`STAGE_SCREEN` rounds, else at once; once every cell the picks read is screened, it computes
+    them, by the same stages: most bases a loose bound raises fall behind on the screen, and some a
+    screen leaves high on a part of their cells computed. The order changes the work, never the
+    answer: every estimate is monotone in the fine map, so every other base's bound is then at least
+    its score, and the search on the whole fine map makes the same picks (their order, the footprint
+    tests and the runners-up's separation included)."""
+    import time
+
+    t0 = time.perf_counter()
     picks = search()
+    round_s = time.perf_counter() - t0
     lazies = [p for p in prepareds if lazy_fine(p) is not None]
     while lazies:
         base = np.array([p.base_xy for p in picks]).reshape(-1, 2)
@@ -539,19 +552,28 @@ def exact_picks(prepareds, options: PlacementOptions, score: Callable[[], None],
         todo = [p for p in lazies if (lazy := lazy_fine(p)) is not None and not lazy.covered(at - p.cup_xy)]
         if not todo:
             break
-        screen = [p for p in todo if not p.estimator.empty.lazy.screened(at - p.cup_xy)]
-        for p in screen:  # through the estimator's map, which then reads the tighter bound
-            with p.estimator.empty.lazy.screening():
-                p.estimator.empty.cover(at - p.cup_xy)
-        if not screen:
-            for stage in reading_stages(base, options.localisation_sigma):
+        stages = reading_stages(base, options.localisation_sigma)
+        screened = False
+        for p in todo:  # through the estimator's map, which then reads the tighter bound
+            lazy = p.estimator.empty.lazy
+            cost = lazy.screen_cost
+            for stage in stages if cost is not None and cost > STAGE_SCREEN * round_s else [at]:
+                if not lazy.screened(stage - p.cup_xy):
+                    with lazy.screening():
+                        p.estimator.empty.cover(stage - p.cup_xy)
+                    screened = True
+                    break
+        if not screened:
+            for stage in stages:
                 need = [p for p in todo if not p.estimator.empty.lazy.covered(stage - p.cup_xy)]
                 for p in need:
                     p.estimator.empty.cover(stage - p.cup_xy)
                 if need:
                     break
+        t0 = time.perf_counter()
         score()
         picks = search()
+        round_s = time.perf_counter() - t0
     return picks
 
 
