@@ -7,13 +7,16 @@ The placement of a scene whose target or mount the package never saw reads its e
 (:class:`ease_of_reach.estimate.LazyFineMap`, :func:`ease_of_reach.placement.exact_picks`: the picks'
 reading points computed, the bases rescored, the search run again until the picks' scores are the
 engine's). This prints, for one scene from an empty cache (default: a new temporary folder), each round
-of ``exact_picks``: the fine cells of the computed scene it evaluated (``cells``), those the engine ran
-(``engine``: a direction left by the bound), the bound's checks where the method has them, and the
-round's CPU time with the workers; then the floor: the cells the final picks' reading points read
-(the best pose and every runner-up), which any method must compute. ``SCENE`` defaults to the default
-scene with a bottle (``bench_new_target.py``'s). The estimator and the scene's preparation (its own
-20 x 20 empty map, the body check) are computed first and not counted. CPU time is this process's and
-its workers' (``RUSAGE_CHILDREN``, the workers stopped after the placement).
+that screened or computed fine cells (:meth:`~ease_of_reach.estimate.LazyFineMap.screen`, where the
+code has it, or the engine): the cells of the computed scene (the quadrant where the scene turns
+alike), those where the bound leaves a direction, and the round's wall time; the fine cells computed
+and screened in all; the robust score's calls (one a round's rescoring); the placement's CPU time
+(this process and its workers, ``RUSAGE_CHILDREN``, the workers stopped after the placement) and
+wall time; and the floor: the cells the final picks' reading points read (the best pose and every
+runner-up), which any method computes. ``SCENE`` defaults to the default scene with a bottle
+(``bench_new_target.py``'s). The estimator and the scene's preparation (its own 20 x 20 empty map,
+the body check) are computed first and not counted. Runs on main's code too (``PYTHONPATH``), which
+has no screen.
 """
 
 from __future__ import annotations
