@@ -424,7 +424,7 @@ class LazyFineMap:
     :meth:`screen` tightens the bound where a reading needs it at a fifth of the engine's cost: the
     directions whose pre-grasp an IK branch reaches collision-free with the target in the open hand
     (:func:`~ease_of_reach.exact.empty.reach_directions`; the engine reaches no other), the rest 0
-    (:attr:`screened`; the placement screens its picks' cells before it computes them). At a cell the
+    (:meth:`screened`; the placement screens its picks' cells before it computes them). At a cell the
     engine evaluates only the directions the bound allows (the others are 0: 9.9 of 17 a cell on average
     for the default cup, a quarter of the engine's time). Where the scene
     :func:`turns_alike`, a cell is computed on its quadrant x > 0, y > 0 and gives its three quarter
