@@ -351,8 +351,7 @@ def place(scene, options: PlacementOptions = PlacementOptions(), model=None, emp
     yaws = options.yaw_grid()
     drive = _drive(scene, options)
 
-    def free_at(idx: np.ndarray) -> np.ndarray:
-        return free_yaws(scene, base[idx], options)
+    free_at = rows_kept(lambda idx: free_yaws(scene, base[idx], options))  # each base's tested once
 
     # Best rank first (_ranked); the footprint is tested in growing batches along
     # that order, only until the best pose and its runners-up are found.
@@ -371,6 +370,24 @@ def place(scene, options: PlacementOptions = PlacementOptions(), model=None, emp
     picks = exact_picks([prepared], options, score, lambda: search(drive))
     return _finish(picks, bx, by, robust.reshape(BX.shape), t0, free_at, drive,
                    (lambda: search(None)) if drive is not None else None)
+
+
+def rows_kept(fn: Callable[[np.ndarray], np.ndarray]) -> Callable[[np.ndarray], np.ndarray]:
+    """``fn`` (flat base indices (n,) -> one row (n, k) per base, each a function of its base alone: the
+    footprint tests of :func:`free_yaws`) with each base's row kept: the search runs again every round
+    of :func:`exact_picks` over the same bases, and tests each only once."""
+    kept: dict[int, np.ndarray] = {}
+
+    def rows(idx: np.ndarray) -> np.ndarray:
+        idx = np.asarray(idx, dtype=int).reshape(-1)
+        if not len(idx):
+            return fn(idx)
+        new = np.array(sorted({int(i) for i in idx} - kept.keys()), dtype=int)
+        if len(new):
+            for i, row in zip(new.tolist(), fn(new)):
+                kept[i] = row
+        return np.array([kept[int(i)] for i in idx]).reshape(len(idx), -1)
+    return rows
 
 
 def _drive(scene, options: PlacementOptions):
@@ -460,8 +477,7 @@ def _place_targets(scene, options: PlacementOptions, est, objective: str, t0: fl
     yaws = options.yaw_grid()
     drive = _drive(scene, options)
 
-    def free_at(idx: np.ndarray) -> np.ndarray:
-        return free_yaws(scene, base[idx], options)
+    free_at = rows_kept(lambda idx: free_yaws(scene, base[idx], options))  # each base's tested once
 
     def info(i: int) -> dict:
         return {"objective": objective, "ers_weighted": float(combine_values(ers_t[:, i], weights)),
@@ -502,26 +518,76 @@ def fine_bounds(prepareds) -> contextlib.ExitStack:
     return stack
 
 
+#: :func:`exact_picks` screens its picks' cells by stages once a screened cell has cost more than this
+#: many rounds of rescoring and search: a staged screen makes about 1.3 screens fewer for each round more
+#: (simulated on the default scene and scenes 1-7). Measured: the JACO's screen about 0.7 of a round
+#: (not staged), the Panda's about 3 (staged: its bottle's screens 620 -> 349).
+STAGE_SCREEN = 1.5
+
+
 def exact_picks(prepareds, options: PlacementOptions, score: Callable[[], None],
                 search: Callable[[], list]) -> list:
     """``search()``'s picks once every fine cell they read is computed: the scores (``score()``, read
     within :func:`fine_bounds`) are upper bounds where the fine maps are not yet computed, so the picks'
-    cells are computed and the search run again until the picks' scores are the engine's. Every
-    estimate is monotone in the fine map, so every other base's bound is then at least its score, and
-    the search on the whole fine map makes the same picks (their order, the footprint tests and the
-    runners-up's separation included)."""
+    cells are tightened and computed and the search run again until the picks' scores are the engine's.
+    A round screens the cells the picks read that are not yet screened
+    (:meth:`~ease_of_reach.estimate.LazyFineMap.screen`: a tighter bound at a fifth of the engine's cost
+    on the JACO, half on the Panda), by stages of their reading points (:func:`reading_stages`: the
+    bases, the nodes beside, the corners; one a round) where a screened cell costs more than
+    :data:`STAGE_SCREEN` rounds, else at once; once every cell the picks read is screened, it computes
+    them, by the same stages: most bases a loose bound raises fall behind on the screen, and some a
+    screen leaves high on a part of their cells computed. The order changes the work, never the
+    answer: every estimate is monotone in the fine map, so every other base's bound is then at least
+    its score, and the search on the whole fine map makes the same picks (their order, the footprint
+    tests and the runners-up's separation included)."""
+    import time
+
+    t0 = time.perf_counter()
     picks = search()
+    round_s = time.perf_counter() - t0
     lazies = [p for p in prepareds if lazy_fine(p) is not None]
     while lazies:
-        at = reading_points(np.array([p.base_xy for p in picks]).reshape(-1, 2), options.localisation_sigma)
+        base = np.array([p.base_xy for p in picks]).reshape(-1, 2)
+        at = reading_points(base, options.localisation_sigma)
         todo = [p for p in lazies if (lazy := lazy_fine(p)) is not None and not lazy.covered(at - p.cup_xy)]
         if not todo:
             break
-        for p in todo:
-            p.estimator.empty.cover(at - p.cup_xy)
+        stages = reading_stages(base, options.localisation_sigma)
+        screened = False
+        for p in todo:  # through the estimator's map, which then reads the tighter bound
+            lazy = p.estimator.empty.lazy
+            cost = lazy.screen_cost
+            for stage in stages if cost is not None and cost > STAGE_SCREEN * round_s else [at]:
+                if not lazy.screened(stage - p.cup_xy):
+                    with lazy.screening():
+                        p.estimator.empty.cover(stage - p.cup_xy)
+                    screened = True
+                    break
+        if not screened:
+            for stage in stages:
+                need = [p for p in todo if not p.estimator.empty.lazy.covered(stage - p.cup_xy)]
+                for p in need:
+                    p.estimator.empty.cover(stage - p.cup_xy)
+                if need:
+                    break
+        t0 = time.perf_counter()
         score()
         picks = search()
+        round_s = time.perf_counter() - t0
     return picks
+
+
+def reading_stages(base_xy: np.ndarray, sigma: float) -> list[np.ndarray]:
+    """:func:`reading_points` of arm bases ``base_xy`` (n, 2), m, in the order :func:`exact_picks` computes
+    them, by their weight in the robust score (:func:`robust_ers`, ``sigma`` m): the bases (4/9), the four
+    nodes beside each (1/9 each), the four corners (1/36 each); one stage with ``sigma`` 0."""
+    base = np.asarray(base_xy, dtype=float).reshape(-1, 2)
+    if sigma <= 0:
+        return [base]
+    s = np.sqrt(3.0) * sigma
+    beside = np.array([[s, 0.0], [-s, 0.0], [0.0, s], [0.0, -s]])
+    corners = np.array([[s, s], [s, -s], [-s, s], [-s, -s]])
+    return [base, *((base[:, None, :] + off[None]).reshape(-1, 2) for off in (beside, corners))]
 
 
 def reading_points(base_xy: np.ndarray, sigma: float) -> np.ndarray:
