@@ -199,6 +199,31 @@ def test_a_fine_map_computed_where_it_is_read_gives_the_same_estimates_and_place
         assert lazy.known.sum() == before
 
 
+def test_a_reading_whose_fine_cells_were_computed_since_its_bounds_reads_them():
+    """Where the obstacles block no cached grasp, the count between the cells is one grid of the fine
+    map weighted by the hand's terms, kept in the model's memo: a fine map computed where it is read
+    must not give the grid built on its bounds again once it has gained cells (heldout02's placement
+    scored a base on its bounds, 14 directions where the computed fine cells hold 9)."""
+    from ease_of_reach.scene import scene_from_dict
+
+    m = load_model()
+    d = load_default_scene().to_dict()
+    d["obstacles"] = [{"shape": "box", "position": [0.8, -0.65], "size": [0.03, 0.03, 0.03], "yaw": 0.0}]
+    scene = scene_from_dict(d)
+    rng = np.random.default_rng(5)
+    p = np.asarray(scene.target.position) + rng.uniform(-0.6, 0.6, (60, 2))
+    whole = ers_estimate_at(scene, p, m)
+    lazy_m, lazy = lazy_copy(m, load_default_scene())
+    lazy_m.memo = copy.copy(m.memo)  # its own memo (a copy starts empty), as a model built on its own map has
+    prepared = lazy_m.prepare(scene)
+    assert prepared.body_grasps is None  # the path in question: nothing blocked, one weighted grid
+    with lazy.bounds():  # the placement's first pass: upper bounds where nothing is computed yet
+        bound = ers_estimate_at(prepared, p)
+    assert (bound > whole + 1e-9).sum() >= 5 and (bound >= whole - 1e-12).all()
+    np.testing.assert_allclose(ers_estimate_at(prepared, p), whole, atol=1e-12)  # computed now: the whole map's
+    assert lazy.covered(p - np.asarray(scene.target.position))
+
+
 def test_the_engine_computes_a_fine_cell_as_the_whole_fine_map_has_it(tmp_path, monkeypatch):
     """A few fine cells of the default cup computed by the exact engine on their own are the shipped whole
     fine map's there (the engine's seeds are per cell), and they are cached for the next process."""

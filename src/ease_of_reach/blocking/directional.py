@@ -187,6 +187,7 @@ class DirectionalEmpty(CupGrid):
         #: :class:`~ease_of_reach.estimate.LazyFineMap`), else None
         self.lazy = fine if hasattr(fine, "cover") else None
         self.fine_version = 0  # how often the lazy source's cells changed (the grids read from them)
+        self._memo_token = object()  # this map in a memo's keys (a model's map may be replaced by another)
 
     def _checked(self, fine, fill) -> tuple:
         fine = np.asarray(fine, dtype=float)
@@ -290,14 +291,19 @@ class DirectionalEmpty(CupGrid):
         """Σ_d w_d F_d of the first ``len(w)`` directions as one grid (on the fine cells with ``fine``).
         Bilinear interpolation is linear, so reading it is weighting the directions' read values (to
         rounding), one channel instead of 17. ``memo``: the reading model's (kind ``"weighted"``): the
-        same weights again (the obstacles' terms unchanged) give the same grid."""
+        same weights again (the obstacles' terms unchanged) give the same grid, on the fine cells only
+        while the fine map is the same (:attr:`fine_version`: a fine map computed where it is read gains
+        cells, and a grid kept from its bounds would read them as bounds)."""
         w = np.asarray(w, dtype=float)
 
         def build():
             src = self.fine if fine else self.ok
             return self.grid(np.tensordot(w, src[: len(w)], axes=1), fine)
 
-        return build() if memo is None else memo.get("weighted", (w.tobytes(), bool(fine)), build)
+        if memo is None:
+            return build()
+        return memo.get("weighted", (self._memo_token, w.tobytes(), bool(fine), self.fine_version if fine else 0),
+                        build)
 
     @functools.cached_property
     def top(self) -> CupGrid:
