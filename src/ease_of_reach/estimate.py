@@ -391,7 +391,9 @@ def fine_bound(ok: np.ndarray, ratio: int) -> np.ndarray:
     it (two fine cells, 4 cm on the default grid, each way), and ``ok`` itself at the map's own cells.
     Measured on the shipped fine maps of the JACO and the Panda (computed whole): no fine cell reaches a
     direction its bound does not; without the 5 x 5 fine cells the Panda's missed 8 (cell, direction)
-    pairs 0.23-0.25 m from the cup, with 3 x 3 of them 2."""
+    pairs 0.23-0.25 m from the cup, with 3 x 3 of them 2. Not an upper bound everywhere: with the arm
+    base 0.2 m below the table top (the first held-out family's heldout12) the whole fine maps of its two
+    targets hold 25 and 133 pairs beyond it (docs/BLOCKING.md, "Between the cells: the fine map")."""
     from scipy.ndimage import maximum_filter
 
     ok = np.asarray(ok, dtype=float)
