@@ -25,6 +25,11 @@ def _block_after(text: str, marker: str, lang: str = "yaml") -> str:
 def doc_files(tmp_path, monkeypatch):
     """``(folder, page text)``: ur3.yaml, ur10.yaml and bottle.yaml written as the page says, an empty cache."""
     monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path / "cache"))
+    # the arm files this process reads are kept in the environment (catalog.read_arm_files): restored
+    # afterwards, so that no later test finds the page's 'ur3' by its name
+    from ease_of_reach.arm.catalog import ARM_FILES_ENV
+
+    monkeypatch.setenv(ARM_FILES_ENV, "{}")
     text = ARMS.read_text()
     ur3 = _block_after(text, "A UR3 with its gripper (`ur3.yaml`):")
     (tmp_path / "ur3.yaml").write_text(ur3)
