@@ -676,6 +676,7 @@ def test_a_read_only_cache_is_one_warning(tmp_path, monkeypatch, capsys):
 
     monkeypatch.setattr(cache, "save_checked_npz", read_only)
     monkeypatch.setattr(cache, "_UNWRITABLE", set())
+    monkeypatch.setattr(cache, "_UNSAVED", type(cache._UNSAVED)())
     assert not cache.save_empty(tmp_path / "empty-k.npz", 2, _toy_records(), "k", 6)
     assert not cache.save_empty(tmp_path / "empty-k.npz", 2, _toy_records(), "k", 6)
     assert not cache.save_empty(tmp_path / "empty-j.npz", 2, _toy_records(), "j", 6)  # another file, same folder
@@ -684,6 +685,31 @@ def test_a_read_only_cache_is_one_warning(tmp_path, monkeypatch, capsys):
                    "else this run computes) is not kept, the next run computes it again (set ERS_CACHE_DIR to a "
                    "folder you can write)"]  # once a process and folder
     assert cache.load_empty(tmp_path / "empty-k.npz", 2, "k") is None
+
+
+def test_a_read_only_cache_keeps_the_map_for_the_process(tmp_path, monkeypatch):
+    """A map the cache folder could not take is kept for the rest of the process (the last few), so the
+    same run does not compute it again (a new target's estimate asks for its empty map twice: its
+    grasps' pass, then the map)."""
+    from ease_of_reach.exact import cache
+    from ease_of_reach.exact.records import ExactOptions
+    from ease_of_reach.scene import load_default_scene
+
+    def read_only(*a, **k):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(cache, "save_checked_npz", read_only)
+    monkeypatch.setattr(cache, "_UNWRITABLE", set())
+    monkeypatch.setattr(cache, "_UNSAVED", type(cache._UNSAVED)())
+    monkeypatch.setattr(cache, "empty_key", lambda scene, options, seed: "k")
+    scene, options = load_default_scene(), ExactOptions()
+    assert cache.find_empty(scene, options, 0, cache_dir=tmp_path, packaged=False) is None
+    recs = _toy_records()
+    assert not cache.save_empty(tmp_path / "empty-k.npz", 2, recs, "k", 6)
+    assert cache.find_empty(scene, options, 0, cache_dir=tmp_path, packaged=False) is recs
+    for i in range(cache.UNSAVED_KEPT):  # bounded: the oldest goes
+        cache.save_empty(tmp_path / f"empty-{i}.npz", 2, _toy_records(), str(i), 6)
+    assert cache.find_empty(scene, options, 0, cache_dir=tmp_path, packaged=False) is None
 
 
 def test_a_later_train_removes_its_model_files_temporaries(tmp_path, capsys):

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections import OrderedDict
 from pathlib import Path
 
 import numpy as np
@@ -134,8 +135,20 @@ def save_empty(path, n: int, recs: dict, key: str, dof: int) -> bool:
                 aoffset += len(r.approach)
     paths = np.concatenate(chunks) if chunks else np.zeros((0, dof))
     approach = np.concatenate(achunks) if achunks else np.zeros((0, dof))
-    return write_cache_npz(path, key=np.array(key), status=status, q=q, index=index, paths=paths,
-                           approach_index=aindex, approach=approach, grasp_q=grasp_q)
+    written = write_cache_npz(path, key=np.array(key), status=status, q=q, index=index, paths=paths,
+                              approach_index=aindex, approach=approach, grasp_q=grasp_q)
+    if not written:  # kept for this process instead (find_empty reads it): computed once a run, not twice
+        _UNSAVED[key] = recs
+        _UNSAVED.move_to_end(key)
+        while len(_UNSAVED) > UNSAVED_KEPT:
+            _UNSAVED.popitem(last=False)
+    return written
+
+
+#: The empty maps this process computed and could not write (a cache folder it cannot write), by key:
+#: the last :data:`UNSAVED_KEPT`, for :func:`find_empty` (a few MB each).
+_UNSAVED: "OrderedDict[str, dict]" = OrderedDict()
+UNSAVED_KEPT = 4
 
 
 #: The cache folders this process found it cannot write (their warning said once).
@@ -207,7 +220,8 @@ def _consistent(n, status, q, index, paths, aindex, approach, grasp_q) -> bool:
 
 def find_empty(scene, options: ExactOptions, seed: int, cache_dir=None, packaged: bool = True) -> dict | None:
     """The cached empty-scene records of ``scene``'s grid, from the package's folder (``packaged``)
-    or the user cache (``cache_dir``, default :func:`default_cache_dir`); None if neither has them."""
+    or the user cache (``cache_dir``, default :func:`default_cache_dir`), or kept by this process where
+    it could not write them (:func:`save_empty`); None if none has them."""
     key = empty_key(scene, options, seed)
     name = empty_file_name(key)
     folders = [Path(str(packaged_empty_dir()))] if packaged else []
@@ -216,4 +230,4 @@ def find_empty(scene, options: ExactOptions, seed: int, cache_dir=None, packaged
         recs = load_empty(folder / name, scene.grid.cells, key) if (folder / name).is_file() else None
         if recs is not None:
             return recs
-    return None
+    return _UNSAVED.get(key)  # computed by this process, its cache folder not writable
