@@ -445,6 +445,9 @@ def test_training_geometry_matches_the_dataset_and_mismatches_are_reported(tmp_p
     d["target"]["radius"] = 0.02
     assert [m.split(";")[0] for m in training_mismatch(scene_from_dict(d))] == [
         "target: a cylinder of radius 0.02 m and height 0.12 m"]
+    assert "the estimate was measured on targets" in training_mismatch(scene_from_dict(d))[0]
+    # the ranges are the JACO's: another arm's line says whose they are
+    assert "measured with the JACO (not this arm)" in training_mismatch(scene_from_dict({**d, "arm": {"name": "ur5"}}))[0]
     d["target"]["radius"] = 0.06
     d["arm"] = {"base_height": d["table"]["height"] + 0.1}
     scene_file = tmp_path / "odd.json"

@@ -978,10 +978,16 @@ def training_mismatch(scene) -> list[str]:
 
     Within that range the estimate starts from the target's and mount's own exact empty map
     (:func:`with_own_empty`) and its accuracy was measured to stay that of the trained cup; outside it
-    the learned terms extrapolate (the exact engine does not: ``ers exact`` / ``--verify``).
+    the learned terms extrapolate (the exact engine does not: ``ers exact`` / ``--verify``). The ranges
+    are the JACO's (its target and mount families): for another arm the line says so.
     """
     out = []
     check = "check it with ers place --verify or ers exact"
+    # the ranges were measured with the JACO: for another arm, say so rather than claim them for it
+    from .arm.catalog import DEFAULT_ARM
+
+    jaco = (scene.arm.name or DEFAULT_ARM) == "jaco"
+    measured = "was measured" if jaco else "was measured with the JACO (not this arm)"
     for k, t in enumerate(scene.targets):
         name = f"target[{k}]" if len(scene.targets) > 1 else "target"
         width = 2 * t.radius if t.shape == "cylinder" else float(np.hypot(t.size[0], t.size[1]))
@@ -989,14 +995,14 @@ def training_mismatch(scene) -> list[str]:
                 f"a cylinder of radius {t.radius:g} m and height {t.height:g} m")
         if not (MEASURED_WIDTH[0] - 1e-9 <= width <= MEASURED_WIDTH[1] + 1e-9
                 and MEASURED_HEIGHT[0] - 1e-9 <= t.height <= MEASURED_HEIGHT[1] + 1e-9):
-            out.append(f"{name}: {what}; the estimate was measured on targets {MEASURED_WIDTH[0]:g}-{MEASURED_WIDTH[1]:g} m "
+            out.append(f"{name}: {what}; the estimate {measured} on targets {MEASURED_WIDTH[0]:g}-{MEASURED_WIDTH[1]:g} m "
                        f"wide and {MEASURED_HEIGHT[0]:g}-{MEASURED_HEIGHT[1]:g} m tall, so it extrapolates ({check})")
         elif abs(t.grasp_z - t.height / 2) > 1e-9:
-            out.append(f"{name}: grasp_height {t.grasp_z:g} m; the estimate was measured with the grasp half-way up, "
+            out.append(f"{name}: grasp_height {t.grasp_z:g} m; the estimate {measured} with the grasp half-way up, "
                        f"so it extrapolates ({check})")
     below = scene.table.height - scene.base_height
     if not (MEASURED_BELOW[0] - 1e-9 <= below <= MEASURED_BELOW[1] + 1e-9):
-        out.append(f"arm.base_height: the arm base is {-below:+g} m from the table plane; the estimate was measured "
+        out.append(f"arm.base_height: the arm base is {-below:+g} m from the table plane; the estimate {measured} "
                    f"with the base on it or up to {MEASURED_BELOW[1]:g} m below it, so it extrapolates ({check})")
     return out
 
