@@ -174,15 +174,28 @@ def mesh_geometry(path: str | os.PathLike[str], scale: float = 1.0) -> MeshGeome
 
 def mesh_towers(path: str | os.PathLike[str], scale: float, position, yaw: float) -> tuple[dict, ...]:
     """:func:`hull_towers` of the mesh in ``path`` scaled by ``scale`` at world ``position`` (m), ``yaw``
-    (rad): box obstacles' fields; computed once per file version and pose."""
+    (rad): box and cylinder obstacles' fields. The towers are found once per file version and scale in
+    the mesh's own frame (a hull of thousands of vertices: tens of ms) and only moved to each pose (the
+    viewer's drag of a mesh: every frame a new pose)."""
     path = os.fspath(path)
     _check_file(path)
-    return _mesh_towers(_stamp(path), float(scale), (float(position[0]), float(position[1])), float(yaw))
+    c, s = math.cos(yaw), math.sin(yaw)
+    out = []
+    for t in _mesh_towers(_stamp(path), float(scale)):
+        x, y = t["position"]
+        at = (float(position[0] + c * x - s * y), float(position[1] + s * x + c * y))
+        if t["shape"] == "cylinder":
+            out.append({**t, "position": at})
+        else:
+            turned = float(math.remainder(t["yaw"] + yaw, 2.0 * math.pi))
+            _, size, turned = _quarter(np.zeros(2), np.asarray(t["size"][:2], dtype=float), turned)
+            out.append({**t, "position": at, "size": (float(size[0]), float(size[1]), t["size"][2]), "yaw": turned})
+    return tuple(out)
 
 
-@cached("shapes._mesh_towers", 256, "a mesh's towers (a few box obstacles' fields) per file stamp, scale and pose")
-def _mesh_towers(stamp: tuple[str, int, int], scale: float, position: tuple, yaw: float) -> tuple[dict, ...]:
-    return tuple(hull_towers(_mesh_geometry(stamp, scale).hull, position, yaw))
+@cached("shapes._mesh_towers", 64, "a mesh's towers in its own frame (a few obstacles' fields) per file stamp and scale")
+def _mesh_towers(stamp: tuple[str, int, int], scale: float) -> tuple[dict, ...]:
+    return tuple(hull_towers(_mesh_geometry(stamp, scale).hull, (0.0, 0.0), 0.0))
 
 
 #: CoACD's concavity threshold for ``collision: decomposed`` (its default; relative to the mesh's size).
