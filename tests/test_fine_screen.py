@@ -1,5 +1,5 @@
 """The lazy fine map's screen: a per-direction reach bound of a fine cell, cheaper than the engine, that the
-placement reads before it computes its picks' cells (LazyFineMap.screen, exact.empty.reach_directions)."""
+placement reads before it computes its picks' cells (LazyFineMap.screen, CellEvaluator.reach_directions)."""
 
 from __future__ import annotations
 
@@ -32,7 +32,7 @@ def test_the_reach_screen_is_never_below_the_engine_and_tighter_than_the_bound()
     """At fine cells of the default cup where the loose bound and the engine's whole fine map disagree (the
     edge of the reach, where the placement's bound is loose), every direction the engine reaches the
     reach screen keeps, it counts what reach_count counts, and it drops some the bound allows."""
-    from ease_of_reach.exact.empty import empty_scene_for, reach_directions
+    from ease_of_reach.exact.empty import empty_scene_for
     from ease_of_reach.exact.engine import evaluator_for
     from ease_of_reach.exact.evaluator import cell_tasks
     from ease_of_reach.exact.records import ExactOptions
@@ -54,7 +54,7 @@ def test_the_reach_screen_is_never_below_the_engine_and_tighter_than_the_bound()
     dropped = 0
     for t in pick:
         p = ev.base_world(t.x, t.y)
-        ks = reach_directions(ev, p)
+        ks = ev.reach_directions(p)
         reach = np.zeros(17)
         reach[ks] = 1.0
         assert (fine[:, t.iy, t.ix] <= reach).all(), (t.ix, t.iy)  # never below the engine's map

@@ -425,7 +425,7 @@ class LazyFineMap:
     cells of the bases it chooses until their scores are the engine's, :func:`ease_of_reach.placement.place`).
     :meth:`screen` tightens the bound where a reading needs it at a fifth of the engine's cost: the
     directions whose pre-grasp an IK branch reaches collision-free with the target in the open hand
-    (:func:`~ease_of_reach.exact.empty.reach_directions`; the engine reaches no other), the rest 0
+    (:meth:`~ease_of_reach.exact.evaluator.CellEvaluator.reach_directions`; the engine reaches no other), the rest 0
     (:meth:`screened`; the placement screens its picks' cells before it computes them). At a cell the
     engine evaluates only the directions the bound allows (the others are 0: 9.9 of 17 a cell on average
     for the default cup, a quarter of the engine's time). Where the scene
@@ -645,7 +645,7 @@ class LazyFineMap:
     def screen(self, rel_xy: np.ndarray) -> bool:
         """Tighten the bound at the fine cells a reading at cup-relative ``rel_xy`` (n, 2), m, needs that are
         neither computed nor screened yet: each direction 1 only if
-        :func:`~ease_of_reach.exact.empty.reach_directions` has it (none inside :meth:`bounds`); whether any
+        :meth:`~ease_of_reach.exact.evaluator.CellEvaluator.reach_directions` has it (none inside :meth:`bounds`); whether any
         cell was screened. Still an upper bound of the engine's map at every cell."""
         if getattr(self._bounds, "depth", 0) or self.complete:
             return False

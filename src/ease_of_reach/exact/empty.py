@@ -93,34 +93,10 @@ def _evaluate_directions(ev, task) -> tuple:
     return ix, iy, ev.evaluate(ix, iy, ev.base_world(x, y), seed, list(directions))
 
 
-def reach_directions(ev, p_base_world) -> list[int]:
-    """The directions :meth:`~ease_of_reach.exact.evaluator.CellEvaluator.reach_count` counts at the base
-    ``p_base_world`` (m, world) of the evaluator ``ev``'s scene: those with a column whose target fits the
-    open hand and some IK branch of which reaches the pre-grasp collision-free (none where the home
-    collides). :meth:`~ease_of_reach.exact.evaluator.CellEvaluator.evaluate` calls a direction ``ok`` only
-    through such a column and branch, so every other direction is exactly not ``ok`` there: a bound of a
-    cell's directions at a fifth of the engine's time (the JACO's bottle: 1.5 ms a fine cell against
-    7.6 ms, one core), for the fine map computed where it is read (:class:`~ease_of_reach.estimate.LazyFineMap`)."""
-    import numpy as np
-
-    ev.set_base(p_base_world)
-    home = ev.home(p_base_world)
-    if home is None:
-        return []
-    sol = ev.ik.solve(ev._base_poses(p_base_world, list(range(len(ev.columns))))[:, 0], q_ref=home)
-    counted: set[int] = set()
-    for c, (k, roll) in enumerate(ev.columns):
-        if k in counted or not sol.ok[c].any() or not ev.target_fits(k, roll):
-            continue
-        if any(not ev.checker.in_collision(sol.q[c, b]) for b in np.flatnonzero(sol.ok[c]).tolist()):
-            counted.add(k)
-    return sorted(int(k) for k in counted)
-
-
 def reach_work(scene, options):
-    """The work of :func:`reach_directions` at some cells of ``scene`` (an empty scene): tasks ``(ix, iy,
-    x, y)`` (x, y the base, m), results ``(ix, iy, directions)``. The same worker state as
-    :func:`direction_work`'s (one evaluator a worker for both)."""
+    """The work of :meth:`~ease_of_reach.exact.evaluator.CellEvaluator.reach_directions` at some cells of
+    ``scene`` (an empty scene): tasks ``(ix, iy, x, y)`` (x, y the base, m), results ``(ix, iy,
+    directions)``. The same worker state as :func:`direction_work`'s (one evaluator a worker for both)."""
     from .engine import evaluator_for
     from .evaluator import CellEvaluator
     from .executor import Work
@@ -131,4 +107,4 @@ def reach_work(scene, options):
 
 def _reach_directions(ev, task) -> tuple:
     ix, iy, x, y = task
-    return ix, iy, reach_directions(ev, ev.base_world(x, y))
+    return ix, iy, ev.reach_directions(ev.base_world(x, y))

@@ -525,17 +525,24 @@ class CellEvaluator:
         sol_q[c], sol_ok[c] = q[0], ok[0]
 
     def reach_count(self, p_base_world: np.ndarray) -> int:
-        """An upper bound on this base's CDGT: how many directions have a column (the top grasp: a roll)
-        whose target fits the open hand and some IK branch of which reaches the pre-grasp collision-free
-        (with the home as :meth:`evaluate` takes it; 0 where the home collides). :meth:`evaluate` calls
-        a direction ``ok`` only through such a column and branch (else ``unreachable``,
-        ``approach_blocked`` or ``in_collision``). The pre-grasps' IK (a tenth of the cell's poses, from
-        the same poses as :meth:`solve_cell`) and a collision test of each reached pre-grasp: the
+        """An upper bound on this base's CDGT: how many directions :meth:`reach_directions` gives. The
         tighter the bound, the fewer cells :func:`~ease_of_reach.exact.engine.empty_cdgt_max` evaluates."""
+        return len(self.reach_directions(p_base_world))
+
+    def reach_directions(self, p_base_world: np.ndarray) -> list[int]:
+        """The directions (sorted) that have a column (the top grasp: a roll) whose target fits the open
+        hand and some IK branch of which reaches the pre-grasp collision-free, at base ``p_base_world``
+        (m, world; with the home as :meth:`evaluate` takes it; none where the home collides).
+        :meth:`evaluate` calls a direction ``ok`` only through such a column and branch (else
+        ``unreachable``, ``approach_blocked`` or ``in_collision``), so every other direction is exactly
+        not ``ok`` there: a bound of a cell's directions from the pre-grasps' IK (a tenth of the cell's
+        poses, from the same poses as :meth:`solve_cell`) and a collision test of each reached pre-grasp,
+        at a fifth of the engine's time (the JACO's bottle: 1.5 ms a fine cell against 7.6 ms, one core);
+        the fine map computed where it is read screens with it (:class:`~ease_of_reach.estimate.LazyFineMap`)."""
         self.set_base(p_base_world)
         home = self.home(p_base_world)
         if home is None:
-            return 0
+            return []
         # the pre-grasps alone: a searched redundant joint's values are chosen at the pre-grasp, so its
         # branches there are those of the whole chain (the same sets on the Panda's default grid)
         sol = self.ik.solve(self._base_poses(p_base_world, list(range(len(self.columns))))[:, 0], q_ref=home)
@@ -545,7 +552,7 @@ class CellEvaluator:
                 continue
             if any(not self.checker.in_collision(sol.q[c, b]) for b in np.flatnonzero(sol.ok[c]).tolist()):
                 counted.add(k)
-        return len(counted)
+        return sorted(int(k) for k in counted)
 
     #: bytes of IK answers a process keeps for one loaded arm (:meth:`_solve_columns`), all its evaluators together
     IK_MEMO_BYTES = 96 * 2 ** 20
