@@ -31,6 +31,20 @@ from pathlib import Path
 BOTTLE = {"position": [0.0, 0.0], "radius": 0.032, "height": 0.16}
 
 
+def scene_of(path, arm):
+    """The scene at ``path`` (None: the default scene with :data:`BOTTLE` as its target), its arm set to
+    ``arm`` (None: the scene's)."""
+    from ease_of_reach.scene import load_default_scene, load_scene, scene_from_dict
+
+    if path is not None:
+        scene = load_scene(path)
+    else:
+        d = load_default_scene().to_dict()
+        d["target"] = dict(BOTTLE)
+        scene = scene_from_dict(d)
+    return scene.with_arm(arm)
+
+
 def _children_cpu() -> float:
     r = resource.getrusage(resource.RUSAGE_CHILDREN)
     return r.ru_utime + r.ru_stime
@@ -61,15 +75,8 @@ def main() -> int:
 
     def load():
         from ease_of_reach.estimate import load_model
-        from ease_of_reach.scene import load_default_scene, load_scene, scene_from_dict
 
-        if args.scene is not None:
-            scene = load_scene(args.scene)
-        else:
-            d = load_default_scene().to_dict()
-            d["target"] = dict(BOTTLE)
-            scene = scene_from_dict(d)
-        scene = scene.with_arm(args.arm)
+        scene = scene_of(args.scene, args.arm)
         return scene, load_model(arm=scene.arm.name)
 
     scene, model = stage("imports, the scene, the model file", load)

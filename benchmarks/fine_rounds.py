@@ -34,24 +34,12 @@ from pathlib import Path
 
 import numpy as np
 
-BOTTLE = {"position": [0.0, 0.0], "radius": 0.032, "height": 0.16}
+from bench_new_target import scene_of
 
 
 def _cpu() -> float:
     r = resource.getrusage(resource.RUSAGE_CHILDREN)
     return time.process_time() + r.ru_utime + r.ru_stime
-
-
-def _to_part(lazy, flat: np.ndarray) -> np.ndarray:
-    """The computed scene's cells (k, 2) (ix, iy) of fine cells ``flat`` (as LazyFineMap.cover maps them)."""
-    iy, ix = np.divmod(flat, lazy.nf)
-    if lazy.turned:
-        h = lazy.nf // 2
-        for _ in range(3):
-            out = (iy < h) | (ix < h)
-            iy, ix = np.where(out, ix, iy), np.where(out, lazy.nf - 1 - iy, ix)
-        iy, ix = iy - h, ix - h
-    return np.unique(np.column_stack([ix, iy]), axis=0) if len(flat) else np.zeros((0, 2), dtype=int)
 
 
 def main() -> int:
@@ -70,15 +58,8 @@ def main() -> int:
     from ease_of_reach.estimate import estimator, load_model
     from ease_of_reach.exact.executor import shutdown_workers
     from ease_of_reach.placement import PlacementOptions, place, reading_points
-    from ease_of_reach.scene import load_default_scene, load_scene, scene_from_dict
 
-    if args.scene is not None:
-        scene = load_scene(args.scene)
-    else:
-        d = load_default_scene().to_dict()
-        d["target"] = dict(BOTTLE)
-        scene = scene_from_dict(d)
-    scene = scene.with_arm(args.arm)
+    scene = scene_of(args.scene, args.arm)
     est = estimator(load_model(arm=scene.arm.name), scene=scene)
     prepared = est.prepare(scene)
     shutdown_workers()
@@ -129,7 +110,7 @@ def main() -> int:
     at = reading_points(np.array([p.base_xy for p in picks]).reshape(-1, 2), PlacementOptions().localisation_sigma)
     flat = lazy.cells(at - prepared.cup_xy)
     flat = flat[~lazy.coarse.ravel()[flat]]
-    need = _to_part(lazy, flat)
+    need = lazy.part_of(flat) if len(flat) else np.zeros((0, 2), dtype=int)
     need_engine = int(sum(bool((lazy.part_bound[:, iy, ix] > 0.5).any()) for ix, iy in need))
     need_dirs = int(sum(int((lazy.part_bound[:, iy, ix] > 0.5).sum()) for ix, iy in need))
     need_ok = int(sum(int(lazy.part[:, iy, ix].sum()) for ix, iy in need))

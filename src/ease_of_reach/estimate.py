@@ -624,9 +624,12 @@ class LazyFineMap:
         turns alike); None if there is none."""
         flat = self.cells(rel_xy)
         flat = flat[~self.known.ravel()[flat]]
-        if not len(flat):
-            return None
-        iy, ix = np.divmod(flat, self.nf)
+        return self.part_of(flat) if len(flat) else None
+
+    def part_of(self, flat: np.ndarray) -> np.ndarray:
+        """The computed scene's cells (k, 2) (ix, iy), each once, of the fine cells whose flat indices are
+        ``flat`` (each to its quarter turn in the quadrant x > 0, y > 0 where the scene turns alike)."""
+        iy, ix = np.divmod(np.asarray(flat, dtype=np.int64), self.nf)
         if self.turned:
             h = self.nf // 2
             for _ in range(3):
