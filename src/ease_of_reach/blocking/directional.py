@@ -222,7 +222,7 @@ class DirectionalEmpty(CupGrid):
                 return
             self._fine = self._checked(*self.lazy())
             self._fine_source = None
-            for k in ("read", "fine_total", "fine_top", "_weighted"):
+            for k in ("read", "fine_total", "fine_top"):  # (the weighted grids are kept per fine_version)
                 self.__dict__.pop(k, None)
             self.fine_version += 1
 
