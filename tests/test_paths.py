@@ -113,3 +113,59 @@ def test_a_bad_paths_section_is_one_line_naming_the_field(tmp_path, paths, field
 def test_path_check_refuses_no_budget():
     with pytest.raises(ValueError, match="iterations"):
         PathCheck(iterations=0)
+
+
+def test_the_re_plan_checks_a_mesh_as_the_engine_does(tmp_path, monkeypatch):
+    """The estimate reads a mesh as its hull's towers, which overlap one another, so a scene of them is
+    refused; its re-plan (``lost_pairs``) is handed the scene's own obstacles, the mesh itself, as the
+    exact engine checks them; and the re-plan's cached answer is keyed by the mesh file's contents (a new
+    scan at the same path plans again)."""
+    import trimesh
+
+    import ease_of_reach.blocking.paths as paths
+    from ease_of_reach.estimate import estimate, load_model
+    from ease_of_reach.scene import scene_from_dict
+
+    from conftest import make_scene
+
+    cone = trimesh.creation.cone(radius=0.06, height=0.2)
+    cone.export(tmp_path / "cone.stl")
+    mesh = {"shape": "mesh", "file": str(tmp_path / "cone.stl"), "position": [0.16, 0.1]}
+    scene = make_scene([mesh])
+    assert len(scene.for_estimate().obstacles) > 1  # read as several towers
+    seen = []
+
+    def record(empty_key, obstacles, cup_xy, counted, check, **kw):
+        seen.append([o.shape for o in obstacles])
+        return np.zeros(counted.shape, dtype=bool)
+
+    monkeypatch.setattr(paths, "lost_pairs", record)
+    model = load_model().with_paths(PathCheck(iterations=50))
+    estimate(scene, model)
+    assert seen == [["mesh"]]
+    monkeypatch.undo()
+    # the engine's re-plan of that mesh, cached; the file rewritten (a new scan): planned again
+    from ease_of_reach.exact.empty import empty_scene_for, empty_scene_records
+
+    d = scene.to_dict()
+    empty = empty_scene_for(scene_from_dict({**d, "obstacles": []}), 3, scene.grid.spacing)
+    key = (json.dumps(empty.to_dict(), sort_keys=True),
+           json.dumps({"padding": 0.01, "standoff": 0.1, "approach_step": 0.01}, sort_keys=True))
+    reached = np.zeros((17, 3, 3), dtype=bool)
+    for (ix, iy), rows in empty_scene_records(*key, False).items():
+        for r in rows:
+            reached[r.direction, iy, ix] = r.status == OK
+    lost_pairs(key, scene.obstacles, tuple(scene.target.position), reached, PathCheck(iterations=50), progress=False,
+               workers=1)
+    import ease_of_reach.exact.engine as engine
+
+    calls = []
+    real = engine.run_cells
+    monkeypatch.setattr(engine, "run_cells", lambda *a, **k: calls.append(1) or real(*a, **k))
+    lost_pairs(key, scene.obstacles, tuple(scene.target.position), reached, PathCheck(iterations=50), progress=False,
+               workers=1)
+    assert calls == []  # the same file: read from the cache
+    trimesh.creation.cone(radius=0.05, height=0.2).export(tmp_path / "cone.stl")
+    lost_pairs(key, scene.obstacles, tuple(scene.target.position), reached, PathCheck(iterations=50), progress=False,
+               workers=1)
+    assert calls == [1]  # new contents at the same path: planned again

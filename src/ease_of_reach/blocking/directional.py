@@ -739,7 +739,7 @@ class DirectionalModel:
             pos = np.array([o.position for o in obs], dtype=float)
             keep = ((1.0 - H[:, :TOP]) * (1.0 - h[:, :TOP])).prod(axis=0)  # (16,)
             keep_top = top_clear(H[:, TOP:]) * (1.0 - h[:, TOP]).prod()  # (TOP_BINS,)
-            grasps = self._grasps(seen, c)
+            grasps = self._grasps(seen, c, scene)
             if grasps is None:
                 side, top, per = self.empty.weighted(keep, memo=self.memo), self.empty.top, None
             else:  # the arm's body blocks some cached grasps: this scene's own grids
@@ -753,12 +753,14 @@ class DirectionalModel:
                 self.memo.put("prepared", key, got)
         return DirectionalScene(self, scene, c, *got)
 
-    def _grasps(self, seen, c: np.ndarray) -> np.ndarray | None:
+    def _grasps(self, seen, c: np.ndarray, scene=None) -> np.ndarray | None:
         """(17, ny, nx) 0/1: the empty map per direction without the (cell, direction) pairs whose every
-        grasp the arm's body meets at some obstacle of ``seen``, and without the cells whose every home
-        branch it meets (:meth:`~ease_of_reach.blocking.body.GraspBodies.masks`, ``homeless``); None
-        without the body check (:attr:`body_check`), without cached grasps for its empty map, or when
-        nothing is blocked."""
+        grasp the arm's body meets at some obstacle of ``seen`` (the scene as the estimate reads it: a mesh
+        as its hull's towers), and without the cells whose every home branch it meets
+        (:meth:`~ease_of_reach.blocking.body.GraspBodies.masks`, ``homeless``); with :attr:`paths`, without
+        the pairs the exact engine's re-plan loses among ``scene``'s own obstacles (default ``seen``'s: the
+        engine checks a mesh as its hull, and refuses the towers, which overlap); None without the body
+        check (:attr:`body_check`), without cached grasps for its empty map, or when nothing is blocked."""
         bodies = self.bodies()
         if bodies is None:
             return None
@@ -769,7 +771,7 @@ class DirectionalModel:
         if self.paths is not None:  # where the engine finds no path to a grasp the body check leaves
             from .paths import lost_pairs
 
-            lost = lost_pairs(empty_key_of(self), seen.obstacles, cup,
+            lost = lost_pairs(empty_key_of(self), (seen if scene is None else scene).obstacles, cup,
                               self.empty.ok.astype(bool) & ~every & ~dead[None], self.paths)
         if not first.any() and not dead.any() and (lost is None or not lost.any()):
             return None

@@ -53,9 +53,10 @@ def lost_pairs(empty_key: tuple, obstacles, cup_xy, counted: np.ndarray, check: 
                keep: bool = True, progress: bool = True, workers: int | None = None) -> np.ndarray:
     """(17, ny, nx) bool: the pairs of ``counted`` (17, ny, nx) bool, on the cells of the empty scene of
     ``empty_key`` (the exact engine's empty-map key: that scene's JSON, the engine settings' JSON), that
-    the exact engine's re-check of the cell does not find ``ok`` with ``obstacles`` (boxes and cylinders,
-    world positions, in a scene whose target is at ``cup_xy``, m: moved with the target onto the empty
-    scene's). Only the cached ``ok`` records of counted pairs are re-checked; a cell with none is not
+    the exact engine's re-check of the cell does not find ``ok`` with ``obstacles`` (the scene's own, as the
+    engine checks them: boxes, cylinders, meshes and point clouds, world positions, in a scene whose target
+    is at ``cup_xy``, m: moved with the target onto the empty scene's; a mesh's or a cloud's file is part of
+    the cached answer's key by its contents). Only the cached ``ok`` records of counted pairs are re-checked; a cell with none is not
     visited. ``check``: the planner's budget and seed. ``keep``: read the answer from the user cache, or
     compute it and keep it there (a read-only cache: one line of warning, computed again next time).
     ``progress``: one line on stderr before it plans (seconds to a minute a new scene: the wait is said).
@@ -88,7 +89,7 @@ def lost_pairs(empty_key: tuple, obstacles, cup_xy, counted: np.ndarray, check: 
     options = ExactOptions(**{**json.loads(empty_key[1]), "planning_iterations": int(check.iterations)})
     ident = json.dumps({"format": PATHS_FORMAT, "empty": map_key(empty, ExactOptions(**json.loads(empty_key[1])), 0),
                         "scene": hashlib.sha256(empty_key[0].encode()).hexdigest(), "obstacles": d["obstacles"],
-                        "check": check.to_dict(),
+                        "files": scene.file_hashes(), "check": check.to_dict(),
                         "counted": hashlib.sha256(np.packbits(counted).tobytes()).hexdigest(),
                         "shape": list(counted.shape)}, sort_keys=True)
     path = default_cache_dir() / f"paths-{hashlib.sha256(ident.encode()).hexdigest()[:24]}.npz"
