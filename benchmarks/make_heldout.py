@@ -14,6 +14,14 @@ edge 0.25 m from the primary target), with
     .venv/bin/python benchmarks/make_heldout.py        # rewrites the family: do not, once results are on it
     .venv/bin/python benchmarks/make_heldout.py --out benchmarks/scenes/heldout2 --seed-base 6000   # a new one
 
+A family for another arm (issue 29: the UR5, whose 5.5 cm plates fit none of the mixed family's targets
+but the bottle): ``--arm NAME`` writes ``arm: {name: NAME}`` in each scene, ``--narrow`` draws the targets
+from :data:`NARROW_TARGETS` (bottles, a can and a box at most 5 cm across) instead, ``--cells N`` writes
+the grid (N x N cells 0.1 m apart) into each scene; the same seeds give the same obstacles' draws only
+while the targets' draws agree, so a narrow family is a family of its own:
+
+    .venv/bin/python benchmarks/make_heldout.py --out benchmarks/scenes/heldout_ur5 --seed-base 7000 --arm ur5 --narrow --cells 12
+
 A family is held out until a choice is made because of a figure on it; then a new one is drawn with new
 seeds (the second, ``heldout2``, seeds 6001-6012, when the first had served to choose how the estimate
 reads a mesh: docs/RESULTS.md).
@@ -40,6 +48,15 @@ COUNTS = (2, 3, 4, 5, 6, 8, 2, 3, 4, 5, 6, 8)
 TWO_TARGETS = (3, 6, 9, 12)
 OUT = Path(__file__).resolve().parent / "scenes" / "heldout"
 MESHES = ("cone.stl", "capsule.stl", "lblock.stl", "wedge.stl")
+#: Targets a 5.5 cm hand fits (the UR5's and UR3's plates; ``--narrow``), four as the mixed family's: the
+#: bottle of benchmarks/ur5_bottle_are.py (5 cm across, 15 cm tall), a can (4 cm, 10 cm), a tall bottle
+#: (4.5 cm, 18 cm) and a 4.5 x 4.5 x 12 cm box (its yaw drawn as the mixed family's box's); m.
+NARROW_TARGETS = (
+    {"radius": 0.025, "height": 0.15},
+    {"radius": 0.02, "height": 0.10},
+    {"radius": 0.0225, "height": 0.18},
+    {"shape": "box", "size": [0.045, 0.045, 0.12]},
+)
 
 
 def prism(polygon, height: float):
@@ -76,15 +93,20 @@ def write_meshes(folder: Path) -> None:
     w.export(folder / "wedge.stl")
 
 
-def make_heldout(i: int, count: int, seed_base: int = SEED_BASE, out: Path = OUT) -> tuple[dict, str]:
+def make_heldout(i: int, count: int, seed_base: int = SEED_BASE, out: Path = OUT, arm: str | None = None,
+                 narrow: bool = False, cells: int | None = None) -> tuple[dict, str]:
     """Scene ``i`` (1-based) of the family drawn from seeds ``seed_base + i`` (its meshes in ``out``) and its
-    header line."""
+    header line; ``arm``: the scene's arm (a name; None: the default arm, no ``name`` written); ``narrow``:
+    its targets from :data:`NARROW_TARGETS`; ``cells``: a grid of that many cells a side, 0.1 m apart
+    (None: the default grid, no ``grid`` written)."""
     rng = np.random.default_rng(seed_base + i)
-    target = {"position": [0.0, 0.0], **MIXED_TARGETS[int(rng.integers(len(MIXED_TARGETS)))]}
+    targets_from = NARROW_TARGETS if narrow else MIXED_TARGETS
+    target = {"position": [0.0, 0.0], **targets_from[int(rng.integers(len(targets_from)))]}
     if target.get("shape") == "box":
         target["yaw"] = round(float(rng.uniform(-np.pi / 4, np.pi / 4)), 3)
     below = MIXED_BELOW[int(rng.integers(len(MIXED_BELOW)))]
-    extra = {"arm": {"base_height": round(AROUND_TABLE["height"] - below, 3)}} if below else {}
+    mount = ({"name": arm} if arm else {}) | ({"base_height": round(AROUND_TABLE["height"] - below, 3)} if below else {})
+    extra = {"arm": mount} if mount else {}
     targets = [target]
     if i in TWO_TARGETS:
         while True:
@@ -93,7 +115,7 @@ def make_heldout(i: int, count: int, seed_base: int = SEED_BASE, out: Path = OUT
             if 0.0 < x < 1.0 and abs(y) < 0.8:
                 break
         second = {"position": [round(float(x), 3), round(float(y), 3)],
-                  **MIXED_TARGETS[int(rng.integers(2))], "weight": float(rng.choice([0.5, 1.0]))}
+                  **targets_from[int(rng.integers(2))], "weight": float(rng.choice([0.5, 1.0]))}
         targets = [dict(target, weight=1.0), second]
     fp = AROUND_TABLE["footprint"]
     x0, x1 = fp["center"][0] - fp["size"][0] / 2, fp["center"][0] + fp["size"][0] / 2
@@ -117,12 +139,14 @@ def make_heldout(i: int, count: int, seed_base: int = SEED_BASE, out: Path = OUT
                 "position": pos, "yaw": yaw}
 
     scene = _fill(rng, count, AROUND_TABLE, draw, 4000, targets if len(targets) > 1 else target, extra or None)
+    if cells is not None:
+        scene["grid"] = {"cells": int(cells), "spacing": 0.1}
     for o in scene["obstacles"]:
         if o["shape"] == "mesh":
             o["file"] = "meshes/" + Path(o["file"]).name  # relative to the scene file's folder
     kinds = ", ".join(f"{sum(o['shape'] == k for o in scene['obstacles'])} {k}" for k in ("box", "cylinder", "mesh"))
     what = ("a box" if target.get("shape") == "box" else f"a cylinder r {target['radius']:g} m h {target['height']:g} m")
-    header = (f"# held-out scene {i}: {what}" + (" and a second target" if len(targets) > 1 else "")
+    header = (f"# held-out scene {i}" + (f" for the {arm}" if arm else "") + f": {what}" + (" and a second target" if len(targets) > 1 else "")
               + f", the arm base {below:g} m below the table top, {count} obstacles at every bearing ({kinds}); "
               "generated by benchmarks/make_heldout.py, seed " + str(seed_base + i))
     return scene, header
@@ -136,11 +160,16 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=OUT, help="the family's folder (default: benchmarks/scenes/heldout)")
     ap.add_argument("--seed-base", type=int, default=SEED_BASE, help="scene i's seed is this + i (default 5000)")
+    ap.add_argument("--arm", default=None, help="the scenes' arm, a name (default: none written, the default arm)")
+    ap.add_argument("--narrow", action="store_true",
+                    help="targets a 5.5 cm hand fits (bottles, a can, a box; NARROW_TARGETS) instead of the mixed family's")
+    ap.add_argument("--cells", type=int, default=None,
+                    help="write a grid of this many cells a side, 0.1 m apart (default: none written, the default grid)")
     args = ap.parse_args(argv)
     out = args.out.resolve()
     write_meshes(out / "meshes")
     for i, n in enumerate(COUNTS, start=1):
-        scene, header = make_heldout(i, n, args.seed_base, out)
+        scene, header = make_heldout(i, n, args.seed_base, out, args.arm, args.narrow, args.cells)
         (out / f"heldout{i:02d}.yaml").write_text(header + "\n" + yaml.safe_dump(scene, sort_keys=False))
         print(header)
 
