@@ -76,12 +76,12 @@ _REPLAN = {}
 
 
 def _replan_on(scene) -> None:
-    """Make the estimate's re-plan (``blocking.paths.lost_pairs``) of ``scene`` check its obstacles as the
-    exact engine does, and anew: the scene's own obstacles (a mesh as the mesh, whose hull the engine
-    checks) in place of the ones the estimate reads (a mesh as its hull's towers, which overlap one another,
-    so that the engine's workers refuse the scene they are sent: ``obstacles[k]: overlaps obstacles[j]``);
-    and not read from the user cache (``keep=False``), so that its CPU time is a new scene's. A benchmark's
-    wrapper: the estimate passes the towers (``DirectionalModel._grasps``), which is the bug measured round."""
+    """Make the estimate's re-plan (``blocking.paths.lost_pairs``) of ``scene`` run anew, not read from the
+    user cache (``keep=False``), so that its CPU time is a new scene's, with the scene's own obstacles (a
+    mesh as the mesh, whose hull the engine checks). The estimate itself passes them since 2026-12-25
+    (``DirectionalModel._grasps``; before, it passed a mesh's towers, which overlap one another, and the
+    engine's scene refused them: ``obstacles[k]: overlaps obstacles[j]``); the figures of
+    docs/RESULTS.md were measured through this wrapper."""
     import ease_of_reach.blocking.paths as paths
 
     if "lost_pairs" not in _REPLAN:
