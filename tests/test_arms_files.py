@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -278,27 +279,50 @@ def test_train_computes_the_fine_map_on_its_workers_and_says_so(user_arm, cache,
     assert "the fine map" not in capsys.readouterr().err
 
 
-def test_a_verified_cdgt_above_the_grids_empty_max_is_a_warning_naming_the_grid(capsys):
-    """`ers place --verify` on a scene whose grid is too small for the arm (a 3 x 3 grid 5 cm apart, where no base
-    reaches the cup) printed `exact CDGT 13 of 0 (ERS 0.00)` and nothing else: the placement searches bases off the
-    grid, the ERS's denominator is the grid's. One warning line names the grid's fields."""
-    from ease_of_reach.cli import _warn_grid_below_verify
+def test_a_verified_cdgt_above_the_empty_max_is_a_warning_naming_the_grid(capsys):
+    """A CDGT at the chosen base above the ERS's denominator (the empty scene's largest at the bases of the
+    grid's spacing within the arm's reach: a base between them that reaches more) is one warning line naming
+    the grid's fields; a denominator of 0 prints the CDGT and no ERS, never `of 0`."""
+    from ease_of_reach.cli import _verify_line, _warn_grid_below_verify
     from ease_of_reach.scene import load_default_scene
 
     scene = load_default_scene().model_copy(update={"grid": load_default_scene().grid.model_copy(
         update={"cells": 3, "spacing": 0.05})})
-    _warn_grid_below_verify("s.yaml", scene, [{"cdgt": 12, "cdgt_max_empty": 15}])  # within the grid's ring
+    _warn_grid_below_verify("s.yaml", scene, [{"cdgt": 12, "cdgt_max_empty": 15}])
     _warn_grid_below_verify("s.yaml", scene, [{"cdgt": 13, "cdgt_max_empty": 13}])
     assert capsys.readouterr().err == ""
-    _warn_grid_below_verify("s.yaml", scene, [{"cdgt": 13, "cdgt_max_empty": 0}])
+    _warn_grid_below_verify("s.yaml", scene, [{"cdgt": 13, "cdgt_max_empty": 12}])
     err = capsys.readouterr().err.strip()
     assert err.startswith("ers: warning: s.yaml: grid.cells, grid.spacing: the exact check finds CDGT 13 at the "
-                          "chosen base, more than the 0 of the empty scene on the grid")
-    assert "the 3 x 3 cells 0.05 m apart reach 0.05 m from the target, not every base" in err and len(err.splitlines()) == 1
+                          "chosen base, more than the empty scene's largest (12, the ERS's denominator) at the bases "
+                          "0.05 m apart within the arm's reach")
+    assert len(err.splitlines()) == 1
     _warn_grid_below_verify("s.yaml", scene, [{"index": 0, "cdgt": 3, "cdgt_max_empty": 4},
                                               {"index": 1, "cdgt": 9, "cdgt_max_empty": 7}])  # several targets
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "grid.spacing: target 1: the exact check finds CDGT 9" in err[0]
+    assert _verify_line("verify: ", {"cdgt": 12, "cdgt_max_empty": 15, "ers": 0.8}) == \
+        "verify: exact CDGT 12 of 15 (ERS 0.80)"
+    none = _verify_line("verify: ", {"cdgt": 0, "cdgt_max_empty": 0, "ers": 0.0})
+    assert "of 0" not in none and "no ERS" in none and "grid.spacing" in none
+
+
+def test_a_place_on_a_tiny_grid_is_verified_against_the_empty_max_over_the_arms_reach(tmp_path, monkeypatch, capsys):
+    """`ers place --verify --cells 3` (the grid 0.1 m about the cup, the JACO reaching 0.96 m; a UR10 of
+    docs/ARMS.md printed `exact CDGT 9 of 0`, the JACO `12 of 9 (ERS 1.33)`): the placement searches bases
+    off the grid, so the check's denominator is the empty scene's largest CDGT at the bases of the grid's
+    spacing within the arm's reach, the default grid's 15, and the ERS at most 1."""
+    from ease_of_reach.cli import main
+
+    monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path / "cache"))
+    assert main(["place", "default", "--cells", "3", "--verify", "--no-progress", "--out", str(tmp_path / "p")]) == 0
+    out = capsys.readouterr().out
+    line = next(s for s in out.splitlines() if s.startswith("verify:"))
+    m = re.match(r"verify: exact CDGT (\d+) of (\d+) \(ERS ([0-9.]+)\)", line)
+    assert m, line
+    assert int(m.group(2)) == 15 and int(m.group(1)) <= 15 and float(m.group(3)) <= 1.0
+    v = json.loads((tmp_path / "p" / "place.json").read_text())["verify"]
+    assert v["cdgt_max_empty"] == 15 and v["ers"] == v["cdgt"] / 15
 
 
 def test_an_estimate_on_a_grid_no_base_of_which_reaches_is_a_warning_naming_the_grid(tmp_path, capsys):

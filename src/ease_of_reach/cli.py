@@ -704,16 +704,26 @@ def _warn_no_base(source: str, scene, what: str) -> None:
 
 def _warn_grid_below_verify(source: str, scene, checks: list[dict]) -> None:
     """A ``warning:`` line for each exact check (``verify``'s dicts, one per target) whose CDGT at the chosen
-    base exceeds the largest CDGT of the scene grid's empty map, the ERS's denominator: the placement
-    searched bases the grid does not cover (the arm grasps better from outside it), so that ERS is not
-    the paper's (it would be above 1, or 0 where no base of the grid reaches)."""
+    base exceeds the ERS's denominator, the empty scene's largest CDGT at the bases of the grid's spacing
+    within the arm's reach (:func:`~ease_of_reach.exact.engine.reach_grid`): the chosen base, between those
+    bases, reaches more than any of them, so that ERS is above 1 (or, with a denominator of 0, none)."""
     for c in checks:
         if c["cdgt"] > c["cdgt_max_empty"]:
             what = "" if c.get("index") is None else f"target {c['index']}: "
             print(f"{PROG}: warning: {source}: grid.cells, grid.spacing: {what}the exact check finds CDGT {c['cdgt']} "
-                  f"at the chosen base, more than the {c['cdgt_max_empty']} of the empty scene on the grid (the ERS's "
-                  f"denominator): {_grid_reach(scene)}, not every base the arm reaches it from, so the ERS printed "
-                  "is not the paper's; widen the grid", file=sys.stderr)
+                  f"at the chosen base, more than the empty scene's largest ({c['cdgt_max_empty']}, the ERS's "
+                  f"denominator) at the bases {scene.grid.spacing:g} m apart within the arm's reach of the target "
+                  "(the grid's cells and, where the grid is smaller than the reach, the same lattice beyond it), "
+                  "so the ERS printed is not the paper's; a finer grid.spacing", file=sys.stderr)
+
+
+def _verify_line(prefix: str, v: dict) -> str:
+    """``verify: ... exact CDGT c of m (ERS e)``, or, where the denominator is 0 (the empty scene reaches
+    the target from no base of the grid's spacing within the arm's reach), the CDGT and no ERS."""
+    if not v["cdgt_max_empty"]:
+        return (f"{prefix}exact CDGT {v['cdgt']}, no ERS: the empty scene reaches the target from no base of the "
+                "grid's spacing (grid.spacing) within the arm's reach")
+    return f"{prefix}exact CDGT {v['cdgt']} of {v['cdgt_max_empty']} (ERS {v['ers']:.2f})"
 
 
 def _cmd_dataset(args: argparse.Namespace) -> int:
@@ -894,11 +904,11 @@ def _cmd_place(args: argparse.Namespace) -> int:
     if report.verify is not None and multi:
         v = report.verify
         for t in v["targets"]:
-            print(f"verify: target {t['index']}: exact CDGT {t['cdgt']} of {t['cdgt_max_empty']} (ERS {t['ers']:.2f})")
+            print(_verify_line(f"verify: target {t['index']}: ", t))
         print(f"verify: exact weighted ERS {v['ers_weighted']:.2f}, minimum {v['ers_min']:.2f} at the arm base")
     elif report.verify is not None:
         v = report.verify
-        print(f"verify: exact CDGT {v['cdgt']} of {v['cdgt_max_empty']} (ERS {v['ers']:.2f}) at the arm base")
+        print(_verify_line("verify: ", v) + " at the arm base")
     if result.path is not None:
         print(f"drive: {result.path_length:.2f} m and {np.degrees(result.path_turn):.0f} deg of turning from the start "
               f"({len(result.path)} poses in place.json)")
