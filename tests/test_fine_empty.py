@@ -256,13 +256,70 @@ def test_a_placement_of_two_targets_computes_their_picks_cells_and_chooses_the_s
     assert 0 < (lazy.known & ~lazy.coarse).sum() < 0.3 * lazy.known.size
 
 
-def test_every_announced_round_of_the_lazy_fine_map_has_a_bar_on_a_terminal():
+def test_every_round_of_the_lazy_fine_map_has_a_bar_on_a_terminal_and_its_lines_say_what_runs():
     """The UR3's first placement of a bottle computed five rounds of 54-100 bases (30-40 s each on 2
-    loaded cores) with a line each and no bar: a bar was drawn from 200 bases only."""
-    from ease_of_reach.estimate import FINE_ROUND_SAID, fine_round_bar
+    loaded cores) with a line each and no bar; then a round of 50 bases or fewer said nothing at all
+    (a JACO box of one's own: 32 of 36 rounds, 27 s in silence). Every round has its bar on a terminal
+    (--no-progress, bars_drawn, turns it off); a large round, a map's first and then one round every few
+    seconds have their line, with the rounds since."""
+    from ease_of_reach.estimate import fine_round_progress
+    from ease_of_reach.exact.executor import bars_drawn
 
-    bar = fine_round_bar(54, True, True)
-    assert bar is not None and bar.desc == "fine map" and bar.unit == "cell"
-    assert fine_round_bar(FINE_ROUND_SAID, True, True) is None  # a round too small to be announced
-    assert fine_round_bar(500, True, False) is None  # on a pipe or a log file: the line alone
-    assert fine_round_bar(500, False, True) is None  # --no-progress
+    for n in (1, 50, 500):
+        bar = fine_round_progress("compute", n, True, True)
+        assert bar is not None and bar.desc == "fine map" and bar.unit == "cell"
+    assert fine_round_progress("screen", 3, True, False) is None  # on a pipe or a log file: the line alone
+    assert fine_round_progress("compute", 500, False, True) is None  # no progress: no line, no bar
+    assert fine_round_progress("compute", 0, True, True) is None  # nothing to compute
+    with bars_drawn(False):
+        assert fine_round_progress("compute", 5, True, True).bar(5).disable
+
+
+def test_a_small_round_of_the_lazy_fine_map_is_announced(tmp_path, monkeypatch, capsys):
+    """A round of one base, through the engine: its screen and its computation each call the round's
+    progress (a bar on a terminal), the map's first round prints its line, a later small one its line once
+    the seconds between lines have passed (and a large one always); ``progress`` False: nothing."""
+    import importlib
+
+    from ease_of_reach.estimate import LazyFineMap
+    from ease_of_reach.exact.empty import empty_scene_for
+
+    monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path))
+    m = load_model()
+    options = json.dumps({k: float(v) for k, v in m.options.items()}, sort_keys=True)
+    rel = np.array([[-0.33, -0.11]])  # a fine cell's centre 0.35 m out: one base read
+    est = importlib.import_module("ease_of_reach.estimate")  # (the package's `estimate` is the function)
+    calls = []
+    progress = est.fine_round_progress
+    monkeypatch.setattr(est, "fine_round_progress", lambda kind, n, *a, **k: calls.append((kind, n)) or
+                        progress(kind, n, *a, **k))
+
+    def lazy(on):
+        out = LazyFineMap(empty_scene_for(load_default_scene(), len(m.empty.dx), 0.1), m.empty.ok, options, None,
+                          on, quarter=False)
+        out._setup()
+        return out
+
+    quiet = lazy(False)
+    with quiet.screening():
+        assert quiet.cover(rel)
+    assert quiet.cover(rel) and quiet.computed_cells == 1
+    assert calls == [("screen", 1), ("compute", 1)] and capsys.readouterr().err == ""
+    for f in tmp_path.glob("fine-part-*.npz"):
+        f.unlink()  # computed again, not read from the cache
+    said = lazy(True)
+    with said.screening():
+        assert said.cover(rel)
+    assert capsys.readouterr().err.splitlines() == [
+        "ers: the fine map between the cells: screening 1 of its bases (the directions an IK branch reaches)"]
+    said.rounds.last_line -= est.FINE_LINE_EVERY  # the seconds between two lines passed
+    assert said.cover(rel) and said.computed_cells == 1
+    assert calls[2:] == [("screen", 1), ("compute", 1)]
+    assert capsys.readouterr().err.splitlines() == [
+        "ers: the fine map between the cells: computing 1 of its bases (then cached; round 2: 1 bases screened, "
+        "1 computed so far)"]
+    st = est.FineRounds(rounds=2, last_line=said.rounds.last_line)
+    progress("compute", 3, True, False, state=st)  # a small round within the seconds: no line
+    progress("compute", est.FINE_ROUND_SAID + 1, True, False, state=st)  # a large one: its line
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and f"computing {est.FINE_ROUND_SAID + 1} of its bases" in err[0] and st.rounds == 4

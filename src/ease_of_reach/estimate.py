@@ -448,6 +448,7 @@ class LazyFineMap:
         self.computed_cells = 0  # fine cells (of the computed scene) this process computed
         self.screened_cells = 0  # fine cells (of the computed scene) this process screened (:meth:`screen`)
         self.screen_seconds = 0.0  # wall time of those screens, s
+        self.rounds = FineRounds()  # the rounds of screens and computations this process ran, for their lines
         self._cell_tasks = None  # the computed scene's cells worth evaluating (:meth:`_compute`)
 
     def _setup(self) -> None:
@@ -702,8 +703,9 @@ class LazyFineMap:
             tasks = self._tasks(options, cells, self.part_bound)
             self.part_reach[:, cells[:, 1], cells[:, 0]] = 0.0  # no task: the engine's 0
             if tasks:
+                bar = fine_round_progress("screen", len(tasks), self.progress, state=self.rounds)
                 with own_executor(None, fine_round_workers(len(tasks), SCREEN_HERE)) as ex:
-                    for _, (ix, iy, ks) in ex.imap(reach_work(self.computed, options), [t[:4] for t in tasks]):
+                    for _, (ix, iy, ks) in ex.imap(reach_work(self.computed, options), [t[:4] for t in tasks], bar):
                         self.part_reach[ks, iy, ix] = 1.0
         self.reach_known[cells[:, 1], cells[:, 0]] = True
         self.screened_cells += len(cells)
@@ -717,7 +719,6 @@ class LazyFineMap:
             self.part[:, cells[:, 1], cells[:, 0]] = self.source(cells)
         else:
             import json
-            import sys
 
             from .exact.empty import direction_work
             from .exact.engine import own_executor
@@ -727,12 +728,9 @@ class LazyFineMap:
             # the cells the engine might reach the target from, each with the directions its bound allows
             # (and the screen's, where the cell was screened)
             tasks = self._tasks(options, cells, self.part_bound * np.where(self.reach_known, self.part_reach, 1.0))
-            if self.progress and len(tasks) > FINE_ROUND_SAID:
-                print(f"ers: the fine map between the cells: computing {len(tasks)} of its bases (then cached)",
-                      file=sys.stderr)
             self.part[:, cells[:, 1], cells[:, 0]] = 0.0  # no task: out of reach, under a table slab, bound 0
             if tasks:
-                bar = fine_round_bar(len(tasks), self.progress, sys.stderr.isatty())
+                bar = fine_round_progress("compute", len(tasks), self.progress, state=self.rounds)
                 with own_executor(None, fine_round_workers(len(tasks), COMPUTE_HERE)) as ex:
                     for _, (ix, iy, rows) in ex.imap(direction_work(self.computed, options), tasks, bar):
                         for r in rows:
@@ -741,11 +739,6 @@ class LazyFineMap:
         self.computed_cells += len(cells)
         if self._key is not None:
             self._save()
-
-
-#: A round of the lazy fine map with more bases than this is announced on stderr, with a bar on a terminal:
-#: the UR3's first placement of a bottle computed rounds of 54-100 bases, 30-40 s each on 2 loaded cores.
-FINE_ROUND_SAID = 50
 
 
 #: A round of the lazy fine map's engine (:meth:`LazyFineMap.cover`) of at most this many bases runs in this
@@ -763,13 +756,58 @@ def fine_round_workers(n_tasks: int, here: int) -> int:
     return 1 if n_tasks <= here else (os.cpu_count() or 1)
 
 
-def fine_round_bar(n_tasks: int, progress: bool, tty: bool):
-    """The progress bar (:class:`~ease_of_reach.exact.executor.Progress`) of a round of ``n_tasks`` bases of
-    the lazy fine map, or None: drawn with ``progress`` on a terminal (``tty``) for a round that is
-    announced (:data:`FINE_ROUND_SAID`), whose bases take about 0.2-0.7 s each on 2 cores."""
+#: A round of the lazy fine map with more bases than this always has its line (the UR3's first placement of a
+#: bottle computed rounds of 54-100 bases, 30-40 s each on 2 loaded cores); a smaller one has its line when it
+#: is a map's first or :data:`FINE_LINE_EVERY` s have passed since the map's last line.
+FINE_ROUND_SAID = 50
+#: Seconds between two lines of a map's small rounds (a placement of a new target runs up to dozens of rounds of
+#: a few bases, 0.01-1 s each: a line each would be dozens of lines, none a line for tens of seconds).
+FINE_LINE_EVERY = 5.0
+
+
+@dataclass
+class FineRounds:
+    """What the rounds of one lazy fine map have done in this process (for their progress lines): rounds,
+    bases screened and computed, and when (``time.monotonic()``, s) the last line was printed."""
+
+    rounds: int = 0
+    screened: int = 0
+    computed: int = 0
+    last_line: float | None = None
+
+
+def fine_round_progress(kind: str, n_tasks: int, progress: bool, tty: bool | None = None,
+                        state: FineRounds | None = None):
+    """Say a round of ``n_tasks`` bases of the lazy fine map (``kind``: "compute", the engine's, or
+    "screen", :meth:`LazyFineMap.screen`'s) on stderr and give its progress bar
+    (:class:`~ease_of_reach.exact.executor.Progress`) on a terminal (``tty``, default: whether stderr is
+    one), or None. Every round has its bar, however small, and the line says what runs: a round of more
+    than :data:`FINE_ROUND_SAID` bases, a map's first round, and otherwise one round every
+    :data:`FINE_LINE_EVERY` s with the rounds since (``state``, the map's :class:`FineRounds`, updated
+    here; None: every round's line). ``progress`` False: neither; ``--no-progress``
+    (:func:`~ease_of_reach.exact.executor.bars_drawn`) turns the bar off and leaves the lines, as for every step."""
+    import sys
+
     from .exact.executor import Progress
 
-    return Progress("fine map", unit="cell") if progress and tty and n_tasks > FINE_ROUND_SAID else None
+    if not progress or n_tasks <= 0:
+        return None
+    st = state if state is not None else FineRounds()
+    st.rounds += 1
+    if kind == "screen":
+        st.screened += n_tasks
+    else:
+        st.computed += n_tasks
+    now = time.monotonic()
+    if state is None or n_tasks > FINE_ROUND_SAID or st.last_line is None or now - st.last_line >= FINE_LINE_EVERY:
+        what = (f"screening {n_tasks} of its bases (the directions an IK branch reaches" if kind == "screen"
+                else f"computing {n_tasks} of its bases (then cached")
+        so_far = (f"; round {st.rounds}: {st.screened} bases screened, {st.computed} computed so far"
+                  if st.rounds > 1 else "")
+        print(f"ers: the fine map between the cells: {what}{so_far})", file=sys.stderr, flush=True)
+        st.last_line = now
+    tty = sys.stderr.isatty() if tty is None else tty
+    return Progress("fine map", unit="cell") if tty else None
 
 
 def turns_alike(empty_scene, ok: np.ndarray) -> bool:
