@@ -152,3 +152,35 @@ def test_the_search_tests_each_base_footprint_once():
     np.testing.assert_array_equal(rows(np.array([2, 7])), [[True, False], [False, True]])
     assert asked == [7]  # 2 was kept
     assert rows(np.array([], dtype=int)).shape == (0, 2)
+
+
+def test_the_lazy_fine_maps_bound_holds_for_a_low_mount(tmp_path, monkeypatch):
+    """With the arm base 0.2 m below the table top (heldout12's first target: a cylinder 3 cm x 18 cm) the
+    2 x 2 cells' bound (``fine_bound``) missed fine cells the engine reaches (25 pairs on heldout12's 20 x 20
+    map, 40 on this 8 x 8 one), so a placement depended on whether the whole fine map was cached. The lazy
+    map's bound, every cell screened (``LazyFineMap.bounds``), is at least the whole fine map's exact value
+    at every fine cell and direction, and equal to it at the map's own cells."""
+    from ease_of_reach.estimate import _own_empty_records, own_fine_empty
+    from ease_of_reach.exact.empty import empty_scene_for
+    from ease_of_reach.scene import scene_from_dict
+
+    d = load_default_scene().to_dict()
+    d["target"] = {"position": [0.0, 0.0], "radius": 0.03, "height": 0.18}
+    d["arm"]["base_height"] = d["table"]["height"] - 0.2
+    d["obstacles"] = []
+    m = load_model()
+    options = json.dumps({k: float(v) for k, v in m.engine_options.items()}, sort_keys=True)
+    es = empty_scene_for(scene_from_dict(d), 8, 0.1)
+    monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path / "whole"))
+    ok, _ = _own_empty_records(json.dumps(es.to_dict(), sort_keys=True), options, False)
+    whole, _ = own_fine_empty(es, ok, options, None, progress=False)  # the engine at every fine cell
+    assert (whole > fine_bound(ok, FINE_RATIO) + 0.5).sum() > 0  # the old bound misses some
+    monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path / "lazy"))  # the whole map not cached: computed where read
+    lazy = LazyFineMap(es, ok, options, None, False)
+    with lazy.bounds():
+        values = lazy()[0].copy()
+    assert not lazy.complete and lazy.computed_cells == 0 and lazy.screened_cells > 0
+    assert (values >= whole).all()
+    at = FINE_RATIO * np.arange(8) + FINE_RATIO // 2
+    np.testing.assert_array_equal(values[:, at[:, None], at[None, :]], ok)
+    assert values.sum() < 1.1 * whole.sum()  # and close: the screen is tight

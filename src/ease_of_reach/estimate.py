@@ -385,15 +385,15 @@ def own_fine_empty(empty_scene, ok: np.ndarray, options_json: str, void=None, pr
 
 
 def fine_bound(ok: np.ndarray, ratio: int) -> np.ndarray:
-    """(17, n * ratio, n * ratio): an upper bound of the fine map of a map ``ok`` (17, n, n) on its fine
-    cells (:func:`~ease_of_reach.blocking.directional.fine_cells`): each direction's largest value over the
-    2 x 2 cells of the map around each fine cell (0 beyond the map), then over the 5 x 5 fine cells about
-    it (two fine cells, 4 cm on the default grid, each way), and ``ok`` itself at the map's own cells.
-    Measured on the shipped fine maps of the JACO and the Panda (computed whole): no fine cell reaches a
-    direction its bound does not; without the 5 x 5 fine cells the Panda's missed 8 (cell, direction)
-    pairs 0.23-0.25 m from the cup, with 3 x 3 of them 2. Not an upper bound everywhere: with the arm
+    """(17, n * ratio, n * ratio): a guess at an upper bound of the fine map of a map ``ok`` (17, n, n) on its
+    fine cells (:func:`~ease_of_reach.blocking.directional.fine_cells`): each direction's largest value over
+    the 2 x 2 cells of the map around each fine cell (0 beyond the map), then over the 5 x 5 fine cells
+    about it (two fine cells, 4 cm on the default grid, each way), and ``ok`` itself at the map's own
+    cells. **Not a bound**: it held on the shipped fine maps of the JACO and the Panda, but with the arm
     base 0.2 m below the table top (the first held-out family's heldout12) the whole fine maps of its two
-    targets hold 25 and 133 pairs beyond it (docs/BLOCKING.md, "Between the cells: the fine map")."""
+    targets hold 25 and 133 (cell, direction) pairs beyond it, some of a direction no cell of the map
+    reaches, so no widening makes it one. :class:`LazyFineMap` bounds with the screen instead; this is
+    its bound only for a test's ``source`` without a ``reach_source``."""
     from scipy.ndimage import maximum_filter
 
     ok = np.asarray(ok, dtype=float)
@@ -414,21 +414,21 @@ def fine_bound(ok: np.ndarray, ratio: int) -> np.ndarray:
 
 class LazyFineMap:
     """The fine map of an empty scene (:func:`own_fine_empty`'s) computed by the exact engine only at the
-    fine cells where it is read, and cached (the empty-map cache folder, ``fine-part-<key>-v1.npz``).
+    fine cells where it is read, and cached (the empty-map cache folder, ``fine-part-<key>-v2.npz``).
 
     ``values`` (17, n * ratio, n * ratio) holds the engine's 0/1 at the cells computed (:attr:`known`, the
-    map's own cells among them) and an upper bound elsewhere (:func:`fine_bound`): every estimate read
-    from it is monotone in it, so a reading at uncomputed cells is an upper bound of the one the whole
-    fine map gives. :meth:`cover` computes the cells a reading needs (what
+    map's own cells among them) and an upper bound elsewhere: the screen's, which holds by construction
+    (:meth:`screen`: the directions whose pre-grasp an IK branch reaches collision-free with the target
+    in the open hand, :meth:`~ease_of_reach.exact.evaluator.CellEvaluator.reach_directions`; the engine
+    reaches no other), every direction where a cell is not screened yet. Every estimate read from it is
+    monotone in it, so a reading at uncomputed cells is an upper bound of the one the whole fine map
+    gives. :meth:`cover` computes the cells a reading needs (what
     :class:`~ease_of_reach.blocking.directional.DirectionalEmpty` asks before each reading between its
-    cells); inside :meth:`bounds` it computes nothing (the placement's first pass: it then computes the
-    cells of the bases it chooses until their scores are the engine's, :func:`ease_of_reach.placement.place`).
-    :meth:`screen` tightens the bound where a reading needs it at a fifth of the engine's cost: the
-    directions whose pre-grasp an IK branch reaches collision-free with the target in the open hand
-    (:meth:`~ease_of_reach.exact.evaluator.CellEvaluator.reach_directions`; the engine reaches no other), the rest 0
-    (:meth:`screened`; the placement screens its picks' cells before it computes them). At a cell the
-    engine evaluates only the directions the bound allows (the others are 0: 9.9 of 17 a cell on average
-    for the default cup, a quarter of the engine's time). Where the scene
+    cells); inside :meth:`bounds` it computes nothing, and on entering it every cell not yet screened is
+    (:meth:`screen_all`, at a fifth of the engine's cost a cell on the JACO: the placement's first pass,
+    which then computes the cells of the bases it chooses until their scores are the engine's,
+    :func:`ease_of_reach.placement.place`). At a cell the engine evaluates only the directions the screen
+    allows (the others are 0), the screen first where a cell was not screened. Where the scene
     :func:`turns_alike`, a cell is computed on its quadrant x > 0, y > 0 and gives its three quarter
     turns. Called (no arguments) it is the ``fine`` source of a ``DirectionalEmpty``: ``(values, fill)``.
     Lengths are metres."""
@@ -469,7 +469,13 @@ class LazyFineMap:
         self.computed, self.turned = fine_map_scene_for(empty_scene, ok, quarter)
         self.options_json, self.progress, self.source, self.reach_source = options_json, progress, source, reach_source
         self.d = fine_cells((np.arange(n, dtype=float) - (n - 1) / 2.0) * spacing)  # cup-relative, both axes
-        self.values = fine_bound(ok, self.ratio)
+        # a bound that holds (:attr:`sound`): every direction at every fine cell until the screen of every
+        # cell (:meth:`bounds`) or of the cells computed (:meth:`_compute`) says which the engine may reach;
+        # with a test's ``source`` and no ``reach_source``, nothing to screen with: :func:`fine_bound`
+        self.sound = source is None or reach_source is not None
+        self.values = np.ones((17, self.nf, self.nf)) if self.sound else fine_bound(ok, self.ratio)
+        at = self.ratio * np.arange(n) + self.ratio // 2
+        self.values[:, at[:, None], at[None, :]] = self.ok
         self._bound = self.values.copy()  # the bound before any cell is screened or computed
         h = self.nf // 2
         # the computed scene's bound: which directions the engine evaluates at a cell (the others are 0)
@@ -514,7 +520,7 @@ class LazyFineMap:
     def _path(self):
         from .fileio import default_cache_dir
 
-        return default_cache_dir() / f"fine-part-{self._key}-v1.npz"
+        return default_cache_dir() / f"fine-part-{self._key}-v2.npz"
 
     def _load(self) -> None:
         from .fileio import load_checked_npz
@@ -585,7 +591,8 @@ class LazyFineMap:
     @contextmanager
     def bounds(self):
         """Within (in this thread): :meth:`cover` computes nothing, readings at uncomputed cells are upper
-        bounds."""
+        bounds: on entry, every fine cell neither computed nor screened is screened (:meth:`screen_all`)."""
+        self.screen_all()
         self._bounds.depth = getattr(self._bounds, "depth", 0) + 1
         try:
             yield self
@@ -616,6 +623,22 @@ class LazyFineMap:
         todo = todo[~self.part_known[todo[:, 1], todo[:, 0]]]
         if len(todo):
             self._compute(todo)
+        self._spread()
+        return True
+
+    def screen_all(self) -> bool:
+        """Screen (:meth:`screen`'s bound) every cell of the computed scene neither computed nor screened yet,
+        in one round, so that :attr:`values` is an upper bound of the engine's fine map at every fine cell
+        (the screen's directions are the only ones the engine can reach: the bound holds by construction,
+        where the 2 x 2 cells' bound of :func:`fine_bound` did not); whether any cell was. Nothing with a
+        test's ``source`` and no ``reach_source``."""
+        self._setup()
+        if not self.sound or self.complete:
+            return False
+        todo = np.argwhere(~(self.part_known | self.reach_known))[:, ::-1]  # (ix, iy)
+        if not len(todo):
+            return False
+        self._screen(todo)
         self._spread()
         return True
 
@@ -725,8 +748,10 @@ class LazyFineMap:
             from .exact.records import OK, ExactOptions
 
             options = ExactOptions(**json.loads(self.options_json))
-            # the cells the engine might reach the target from, each with the directions its bound allows
-            # (and the screen's, where the cell was screened)
+            new = cells[~self.reach_known[cells[:, 1], cells[:, 0]]]
+            if len(new):  # the screen first: its directions are the only ones the engine can reach
+                self._screen(new)
+            # the cells the engine might reach the target from, each with the directions the screen allows
             tasks = self._tasks(options, cells, self.part_bound * np.where(self.reach_known, self.part_reach, 1.0))
             self.part[:, cells[:, 1], cells[:, 0]] = 0.0  # no task: out of reach, under a table slab, bound 0
             if tasks:
