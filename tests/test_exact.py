@@ -426,15 +426,7 @@ def test_check_bases_same_in_this_process_and_on_two_processes(small_obstacle_sc
     checks = verify_bases(small_obstacle_scene, bases, SEED, FAST)
     assert [c["statuses"] for c in checks] == [[STATUSES[r.status] for r in h.records] for h in here]
     assert [c["cdgt"] for c in checks] == [h.cdgt for h in here]
-    # the denominator: the empty scene's maximum over the arm's reach (the 3 x 3 grid's cells 0.3 m apart
-    # and the same lattice beyond them), at least the small grid's own
-    from ease_of_reach.exact.engine import empty_cdgt_max, reach_grid
-
-    wide = reach_grid(small_obstacle_scene)
-    assert wide.grid.cells == 9 and wide.grid.spacing == 0.3  # 1.2 m each side: the JACO reaches 0.96 m
-    cmax = empty_cdgt_max(wide.empty(), FAST, SEED, workers=1, cache_dir=cache_root, over_reach=False)
-    assert cmax >= small_empty.map.cdgt_max_empty
-    assert all(c["cdgt_max_empty"] == cmax for c in checks)
+    assert all(c["cdgt_max_empty"] == small_empty.map.cdgt_max_empty for c in checks)
 
 
 def test_the_empty_maps_maximum_without_the_whole_map(small_empty_scene, small_empty, tmp_path, monkeypatch):
@@ -449,11 +441,10 @@ def test_the_empty_maps_maximum_without_the_whole_map(small_empty_scene, small_e
             assert sum(r.status == OK for r in rows) <= n
     finally:
         ev.close()
-    kw = dict(workers=1, cache_dir=tmp_path, packaged=False, over_reach=False)  # the grid's cells alone
-    got = empty_cdgt_max(small_empty_scene, FAST, SEED, **kw)
+    got = empty_cdgt_max(small_empty_scene, FAST, SEED, workers=1, cache_dir=tmp_path, packaged=False)
     assert got == small_empty.map.cdgt_max_empty > 0
     monkeypatch.setattr(CellEvaluator, "reach_count", lambda *a: pytest.fail("computed again"))
-    assert empty_cdgt_max(small_empty_scene, FAST, SEED, **kw) == got
+    assert empty_cdgt_max(small_empty_scene, FAST, SEED, workers=1, cache_dir=tmp_path, packaged=False) == got
 
 
 def _cells(result) -> dict:

@@ -752,7 +752,10 @@ def place_report(scene, options: PlacementOptions = PlacementOptions(), model=No
                  rerank: bool = False, seed: int = 0, objective: str = "weighted") -> PlaceReport:
     """:func:`place`, then what ``ers place`` adds: with ``verify`` the exact engine at the chosen arm
     base; with ``rerank`` at every reported pose, keeping the one with the best exact ERS (ties: the
-    estimate's order); and the estimate's per-direction chances at the final best base.
+    estimate's order); and the estimate's per-direction chances at the final best base. A check's ERS is
+    its CDGT over the empty scene's largest at every base of the grid's spacing within the arm's reach
+    (:func:`~ease_of_reach.exact.engine.reach_grid`; the grid's own cells where it covers the reach): the
+    search goes beyond a smaller grid.
 
     A scene of several targets: ``objective`` as in :func:`place`; the exact check is every target's at
     the base (:func:`ease_of_reach.targets.verify_targets`), its ``ers`` their combination by
@@ -771,16 +774,22 @@ def place_report(scene, options: PlacementOptions = PlacementOptions(), model=No
 
         def verify_bases(scene, bases, seed=0):  # noqa: F811 - every target's check at each base
             return verify_targets(scene, bases, seed, objective)
+    if rerank or verify:
+        from .exact.engine import reach_grid
+
+        # the search is not bounded by the grid: each check's ERS over the empty scene's largest CDGT at
+        # every base of the grid's spacing within the arm's reach, not only the grid's cells
+        checked = reach_grid(scene)
     if rerank:
         poses = [result.best, *result.runners_up]
-        checks = verify_bases(scene, [p.base_xy for p in poses], seed=seed)
+        checks = verify_bases(checked, [p.base_xy for p in poses], seed=seed)
         k = max(range(len(checks)), key=lambda i: (checks[i]["ers"], -i))
         report.reranked = [{"pose": p.to_dict(), "verify": c} for p, c in zip(poses, checks)]
         result.best, result.runners_up = poses[k], poses[:k] + poses[k + 1:]
         result.set_path()
         report.verify = checks[k]
     elif verify:
-        report.verify = verify_bases(scene, [result.best.base_xy], seed=seed)[0]
+        report.verify = verify_bases(checked, [result.best.base_xy], seed=seed)[0]
     if multi:
         for i, entry in enumerate(result.best.per_target["targets"]):
             sc = scene.for_target(i)

@@ -122,21 +122,27 @@ def _reach_count(ev: CellEvaluator, task: CellTask) -> tuple[int, int, int]:
 
 
 def reach_grid(scene):
-    """``scene`` with its grid widened to every base within the arm's reach of the target: the same
+    """``scene`` with its grid widened to every base within the arm's reach of each target: the same
     spacing, centre and parity of cells (so every cell of ``scene``'s grid is one of the new grid's), as
-    many cells as the arm's horizontal reach at the grasp's height (m,
-    :meth:`~ease_of_reach.arm.model.Arm.horizontal_reach`) needs on each side of the target, at most
+    many cells as the arm's horizontal reach at each target's grasp height (m,
+    :meth:`~ease_of_reach.arm.model.Arm.horizontal_reach`) needs about that target, at most
     :data:`~ease_of_reach.scene.MAX_GRID_CELLS`; ``scene`` itself when its grid already covers it.
-    Why: a placement searches bases off a small grid, and the CDGT of a base it picks must be divided
-    by the empty scene's largest over every base the arm reaches from, not over the few the grid holds."""
+    Why: a placement searches bases within ``search_radius`` of a target whatever the grid, so the CDGT
+    of a base it picks off a small grid must be divided by the empty scene's largest over every base the
+    arm reaches from (:func:`~ease_of_reach.placement.place_report`'s check), not the grid's few."""
     from ..arm.model import get_arm
     from ..grasps import grasp_point
     from ..scene import MAX_GRID_CELLS
 
+    arm = get_arm(scene.arm.name)
     n, sp = scene.grid.cells, scene.grid.spacing
-    reach = get_arm(scene.arm.name).horizontal_reach(float(grasp_point(scene)[2]) - scene.base_height)
-    off = np.abs(np.subtract(scene.grid_center, scene.target.position)).max()  # the grid's centre from the target
-    need = int(np.ceil(2 * (reach + off) / sp - 1e-9)) + 1
+    centre = np.asarray(scene.grid_center, dtype=float)
+    half = 0.0  # m: how far from the grid's centre, along x or y, a base within reach of some target lies
+    for i in range(len(scene.targets)):
+        one = scene.for_target(i) if len(scene.targets) > 1 else scene
+        reach = arm.horizontal_reach(float(grasp_point(one)[2]) - scene.base_height)
+        half = max(half, reach + float(np.abs(centre - np.asarray(one.target.position[:2], dtype=float)).max()))
+    need = int(np.ceil(2 * half / sp - 1e-9)) + 1
     need += (need - n) % 2  # the same parity: the old cells stay cells
     cap = MAX_GRID_CELLS - (MAX_GRID_CELLS - n) % 2
     if need <= n or n >= cap:
@@ -145,12 +151,9 @@ def reach_grid(scene):
 
 
 def empty_cdgt_max(scene, options: ExactOptions, seed: int, workers: int = 1, cache_dir=None,
-                   packaged: bool = True, executor: Executor | None = None, over_reach: bool = True) -> int:
-    """CDGT_max of ``scene``'s empty scene (Eq. 2's denominator) over every base of its grid's spacing
-    within the arm's reach (:func:`reach_grid`: the grid's own cells when it covers the reach, as the
-    default grids do; a wider grid when not, so that a base a placement picks off a small grid is not
-    divided by a smaller maximum, or 0; ``over_reach=False``: the grid's cells alone, its map's
-    maximum): from its cached empty map, else found
+                   packaged: bool = True, executor: Executor | None = None) -> int:
+    """CDGT_max of ``scene``'s empty scene (Eq. 2's denominator) over its grid's cells (for every base
+    within the arm's reach, pass :func:`reach_grid` of it): from its cached empty map, else found
     without computing the whole map. Each cell's CDGT is at most the directions whose target fits the
     open hand and whose pre-grasp an IK branch reaches collision-free
     (:meth:`~ease_of_reach.exact.evaluator.CellEvaluator.reach_count`: a tenth of a cell's IK and a
@@ -161,7 +164,6 @@ def empty_cdgt_max(scene, options: ExactOptions, seed: int, workers: int = 1, ca
     from ..fileio import load_checked_npz
     from .cache import write_cache_npz
 
-    scene = reach_grid(scene) if over_reach else scene
     recs = find_empty(scene, options, seed, cache_dir, packaged)
     if recs is not None:
         return max((sum(r.status == OK for r in rows) for rows in recs.values()), default=0)
