@@ -158,8 +158,9 @@ def test_the_lazy_fine_maps_bound_holds_for_a_low_mount(tmp_path, monkeypatch):
     """With the arm base 0.2 m below the table top (heldout12's first target: a cylinder 3 cm x 18 cm) the
     2 x 2 cells' bound (``fine_bound``) missed fine cells the engine reaches (25 pairs on heldout12's 20 x 20
     map, 40 on this 8 x 8 one), so a placement depended on whether the whole fine map was cached. The lazy
-    map's bound, every cell screened (``LazyFineMap.bounds``), is at least the whole fine map's exact value
-    at every fine cell and direction, and equal to it at the map's own cells."""
+    map's bound, before any screen and with every cell screened (``LazyFineMap.screen_all``), is at least
+    the whole fine map's exact value at every fine cell and direction, and equal to it at the map's own
+    cells."""
     from ease_of_reach.estimate import _own_empty_records, own_fine_empty
     from ease_of_reach.exact.empty import empty_scene_for
     from ease_of_reach.scene import scene_from_dict
@@ -177,6 +178,9 @@ def test_the_lazy_fine_maps_bound_holds_for_a_low_mount(tmp_path, monkeypatch):
     assert (whole > fine_bound(ok, FINE_RATIO) + 0.5).sum() > 0  # the old bound misses some
     monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path / "lazy"))  # the whole map not cached: computed where read
     lazy = LazyFineMap(es, ok, options, None, False)
+    with lazy.bounds():  # before any screen: every direction (1) between the map's cells
+        assert (lazy()[0] >= whole).all()
+    assert lazy.screen_all()  # the tightest bound it holds without the engine
     with lazy.bounds():
         values = lazy()[0].copy()
     assert not lazy.complete and lazy.computed_cells == 0 and lazy.screened_cells > 0

@@ -420,15 +420,17 @@ class LazyFineMap:
     map's own cells among them) and an upper bound elsewhere: the screen's, which holds by construction
     (:meth:`screen`: the directions whose pre-grasp an IK branch reaches collision-free with the target
     in the open hand, :meth:`~ease_of_reach.exact.evaluator.CellEvaluator.reach_directions`; the engine
-    reaches no other), every direction where a cell is not screened yet. Every estimate read from it is
-    monotone in it, so a reading at uncomputed cells is an upper bound of the one the whole fine map
+    reaches no other), and every direction where a cell is not screened yet: a bound that holds by
+    construction, where the 2 x 2 cells' guess of :func:`fine_bound` did not. Every estimate read from it
+    is monotone in it, so a reading at uncomputed cells is an upper bound of the one the whole fine map
     gives. :meth:`cover` computes the cells a reading needs (what
     :class:`~ease_of_reach.blocking.directional.DirectionalEmpty` asks before each reading between its
-    cells); inside :meth:`bounds` it computes nothing, and on entering it every cell not yet screened is
-    (:meth:`screen_all`, at a fifth of the engine's cost a cell on the JACO: the placement's first pass,
-    which then computes the cells of the bases it chooses until their scores are the engine's,
-    :func:`ease_of_reach.placement.place`). At a cell the engine evaluates only the directions the screen
-    allows (the others are 0), the screen first where a cell was not screened. Where the scene
+    cells); inside :meth:`bounds` it computes nothing (the placement's first pass: it then screens and
+    computes the cells of the bases it chooses until their scores are the engine's,
+    :func:`ease_of_reach.placement.place`). :meth:`screen` tightens the bound where a reading needs it at
+    a fifth of the engine's cost a cell on the JACO, half on the Panda. At a cell the engine evaluates
+    only the directions the screen allows (the others are 0), the screen first where a cell was not
+    screened. Where the scene
     :func:`turns_alike`, a cell is computed on its quadrant x > 0, y > 0 and gives its three quarter
     turns. Called (no arguments) it is the ``fine`` source of a ``DirectionalEmpty``: ``(values, fill)``.
     Lengths are metres."""
@@ -469,8 +471,8 @@ class LazyFineMap:
         self.computed, self.turned = fine_map_scene_for(empty_scene, ok, quarter)
         self.options_json, self.progress, self.source, self.reach_source = options_json, progress, source, reach_source
         self.d = fine_cells((np.arange(n, dtype=float) - (n - 1) / 2.0) * spacing)  # cup-relative, both axes
-        # a bound that holds (:attr:`sound`): every direction at every fine cell until the screen of every
-        # cell (:meth:`bounds`) or of the cells computed (:meth:`_compute`) says which the engine may reach;
+        # a bound that holds (:attr:`sound`): every direction at every fine cell until the screen of a cell
+        # (:meth:`screen`, and first at each cell :meth:`_compute` computes) says which the engine may reach;
         # with a test's ``source`` and no ``reach_source``, nothing to screen with: :func:`fine_bound`
         self.sound = source is None or reach_source is not None
         self.values = np.ones((17, self.nf, self.nf)) if self.sound else fine_bound(ok, self.ratio)
@@ -591,8 +593,7 @@ class LazyFineMap:
     @contextmanager
     def bounds(self):
         """Within (in this thread): :meth:`cover` computes nothing, readings at uncomputed cells are upper
-        bounds: on entry, every fine cell neither computed nor screened is screened (:meth:`screen_all`)."""
-        self.screen_all()
+        bounds."""
         self._bounds.depth = getattr(self._bounds, "depth", 0) + 1
         try:
             yield self
@@ -628,10 +629,11 @@ class LazyFineMap:
 
     def screen_all(self) -> bool:
         """Screen (:meth:`screen`'s bound) every cell of the computed scene neither computed nor screened yet,
-        in one round, so that :attr:`values` is an upper bound of the engine's fine map at every fine cell
-        (the screen's directions are the only ones the engine can reach: the bound holds by construction,
-        where the 2 x 2 cells' bound of :func:`fine_bound` did not); whether any cell was. Nothing with a
-        test's ``source`` and no ``reach_source``."""
+        in one round: :attr:`values` is then the screen's bound at every fine cell, the tightest this map
+        holds without the engine (tests and benchmarks: the placement screens only the cells its picks
+        read, 15-60 % of them, fewer CPU-s than this where a screen is costly: the Panda's val01 1,508 of
+        10,000 cells, 71 CPU-s against 224); whether any cell was. Nothing with a test's ``source`` and no
+        ``reach_source``."""
         self._setup()
         if not self.sound or self.complete:
             return False
