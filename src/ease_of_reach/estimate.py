@@ -385,15 +385,15 @@ def own_fine_empty(empty_scene, ok: np.ndarray, options_json: str, void=None, pr
 
 
 def fine_bound(ok: np.ndarray, ratio: int) -> np.ndarray:
-    """(17, n * ratio, n * ratio): an upper bound of the fine map of a map ``ok`` (17, n, n) on its fine
-    cells (:func:`~ease_of_reach.blocking.directional.fine_cells`): each direction's largest value over the
-    2 x 2 cells of the map around each fine cell (0 beyond the map), then over the 5 x 5 fine cells about
-    it (two fine cells, 4 cm on the default grid, each way), and ``ok`` itself at the map's own cells.
-    Measured on the shipped fine maps of the JACO and the Panda (computed whole): no fine cell reaches a
-    direction its bound does not; without the 5 x 5 fine cells the Panda's missed 8 (cell, direction)
-    pairs 0.23-0.25 m from the cup, with 3 x 3 of them 2. Not an upper bound everywhere: with the arm
+    """(17, n * ratio, n * ratio): a guess at an upper bound of the fine map of a map ``ok`` (17, n, n) on its
+    fine cells (:func:`~ease_of_reach.blocking.directional.fine_cells`): each direction's largest value over
+    the 2 x 2 cells of the map around each fine cell (0 beyond the map), then over the 5 x 5 fine cells
+    about it (two fine cells, 4 cm on the default grid, each way), and ``ok`` itself at the map's own
+    cells. **Not a bound**: it held on the shipped fine maps of the JACO and the Panda, but with the arm
     base 0.2 m below the table top (the first held-out family's heldout12) the whole fine maps of its two
-    targets hold 25 and 133 pairs beyond it (docs/BLOCKING.md, "Between the cells: the fine map")."""
+    targets hold 25 and 133 (cell, direction) pairs beyond it, some of a direction no cell of the map
+    reaches, so no widening makes it one. :class:`LazyFineMap` bounds with the screen instead; this is
+    its bound only for a test's ``source`` without a ``reach_source``."""
     from scipy.ndimage import maximum_filter
 
     ok = np.asarray(ok, dtype=float)
@@ -414,21 +414,23 @@ def fine_bound(ok: np.ndarray, ratio: int) -> np.ndarray:
 
 class LazyFineMap:
     """The fine map of an empty scene (:func:`own_fine_empty`'s) computed by the exact engine only at the
-    fine cells where it is read, and cached (the empty-map cache folder, ``fine-part-<key>-v1.npz``).
+    fine cells where it is read, and cached (the empty-map cache folder, ``fine-part-<key>-v2.npz``).
 
     ``values`` (17, n * ratio, n * ratio) holds the engine's 0/1 at the cells computed (:attr:`known`, the
-    map's own cells among them) and an upper bound elsewhere (:func:`fine_bound`): every estimate read
-    from it is monotone in it, so a reading at uncomputed cells is an upper bound of the one the whole
-    fine map gives. :meth:`cover` computes the cells a reading needs (what
+    map's own cells among them) and an upper bound elsewhere: the screen's, which holds by construction
+    (:meth:`screen`: the directions whose pre-grasp an IK branch reaches collision-free with the target
+    in the open hand, :meth:`~ease_of_reach.exact.evaluator.CellEvaluator.reach_directions`; the engine
+    reaches no other), and every direction where a cell is not screened yet: a bound that holds by
+    construction, where the 2 x 2 cells' guess of :func:`fine_bound` did not. Every estimate read from it
+    is monotone in it, so a reading at uncomputed cells is an upper bound of the one the whole fine map
+    gives. :meth:`cover` computes the cells a reading needs (what
     :class:`~ease_of_reach.blocking.directional.DirectionalEmpty` asks before each reading between its
-    cells); inside :meth:`bounds` it computes nothing (the placement's first pass: it then computes the
-    cells of the bases it chooses until their scores are the engine's, :func:`ease_of_reach.placement.place`).
-    :meth:`screen` tightens the bound where a reading needs it at a fifth of the engine's cost: the
-    directions whose pre-grasp an IK branch reaches collision-free with the target in the open hand
-    (:meth:`~ease_of_reach.exact.evaluator.CellEvaluator.reach_directions`; the engine reaches no other), the rest 0
-    (:meth:`screened`; the placement screens its picks' cells before it computes them). At a cell the
-    engine evaluates only the directions the bound allows (the others are 0: 9.9 of 17 a cell on average
-    for the default cup, a quarter of the engine's time). Where the scene
+    cells); inside :meth:`bounds` it computes nothing (the placement's first pass: it then screens and
+    computes the cells of the bases it chooses until their scores are the engine's,
+    :func:`ease_of_reach.placement.place`). :meth:`screen` tightens the bound where a reading needs it at
+    a fifth of the engine's cost a cell on the JACO, half on the Panda. At a cell the engine evaluates
+    only the directions the screen allows (the others are 0), the screen first where a cell was not
+    screened. Where the scene
     :func:`turns_alike`, a cell is computed on its quadrant x > 0, y > 0 and gives its three quarter
     turns. Called (no arguments) it is the ``fine`` source of a ``DirectionalEmpty``: ``(values, fill)``.
     Lengths are metres."""
@@ -448,6 +450,7 @@ class LazyFineMap:
         self.computed_cells = 0  # fine cells (of the computed scene) this process computed
         self.screened_cells = 0  # fine cells (of the computed scene) this process screened (:meth:`screen`)
         self.screen_seconds = 0.0  # wall time of those screens, s
+        self.rounds = FineRounds()  # the rounds of screens and computations this process ran, for their lines
         self._cell_tasks = None  # the computed scene's cells worth evaluating (:meth:`_compute`)
 
     def _setup(self) -> None:
@@ -468,7 +471,13 @@ class LazyFineMap:
         self.computed, self.turned = fine_map_scene_for(empty_scene, ok, quarter)
         self.options_json, self.progress, self.source, self.reach_source = options_json, progress, source, reach_source
         self.d = fine_cells((np.arange(n, dtype=float) - (n - 1) / 2.0) * spacing)  # cup-relative, both axes
-        self.values = fine_bound(ok, self.ratio)
+        # a bound that holds (:attr:`sound`): every direction at every fine cell until the screen of a cell
+        # (:meth:`screen`, and first at each cell :meth:`_compute` computes) says which the engine may reach;
+        # with a test's ``source`` and no ``reach_source``, nothing to screen with: :func:`fine_bound`
+        self.sound = source is None or reach_source is not None
+        self.values = np.ones((17, self.nf, self.nf)) if self.sound else fine_bound(ok, self.ratio)
+        at = self.ratio * np.arange(n) + self.ratio // 2
+        self.values[:, at[:, None], at[None, :]] = self.ok
         self._bound = self.values.copy()  # the bound before any cell is screened or computed
         h = self.nf // 2
         # the computed scene's bound: which directions the engine evaluates at a cell (the others are 0)
@@ -513,7 +522,7 @@ class LazyFineMap:
     def _path(self):
         from .fileio import default_cache_dir
 
-        return default_cache_dir() / f"fine-part-{self._key}-v1.npz"
+        return default_cache_dir() / f"fine-part-{self._key}-v2.npz"
 
     def _load(self) -> None:
         from .fileio import load_checked_npz
@@ -618,6 +627,23 @@ class LazyFineMap:
         self._spread()
         return True
 
+    def screen_all(self) -> bool:
+        """Screen (:meth:`screen`'s bound) every cell of the computed scene neither computed nor screened yet,
+        in one round: :attr:`values` is then the screen's bound at every fine cell, the tightest this map
+        holds without the engine (tests and benchmarks: the placement screens only the cells its picks
+        read, 15-60 % of them, fewer CPU-s than this where a screen is costly: the Panda's val01 1,508 of
+        10,000 cells, 71 CPU-s against 224); whether any cell was. Nothing with a test's ``source`` and no
+        ``reach_source``."""
+        self._setup()
+        if not self.sound or self.complete:
+            return False
+        todo = np.argwhere(~(self.part_known | self.reach_known))[:, ::-1]  # (ix, iy)
+        if not len(todo):
+            return False
+        self._screen(todo)
+        self._spread()
+        return True
+
     def _part_cells(self, rel_xy: np.ndarray) -> np.ndarray | None:
         """The computed scene's cells (k, 2) (ix, iy) of the fine cells not yet computed that a reading at
         ``rel_xy`` (n, 2), m, needs (each to its quarter turn in the quadrant x > 0, y > 0 where the scene
@@ -702,8 +728,9 @@ class LazyFineMap:
             tasks = self._tasks(options, cells, self.part_bound)
             self.part_reach[:, cells[:, 1], cells[:, 0]] = 0.0  # no task: the engine's 0
             if tasks:
+                bar = fine_round_progress("screen", len(tasks), self.progress, state=self.rounds)
                 with own_executor(None, fine_round_workers(len(tasks), SCREEN_HERE)) as ex:
-                    for _, (ix, iy, ks) in ex.imap(reach_work(self.computed, options), [t[:4] for t in tasks]):
+                    for _, (ix, iy, ks) in ex.imap(reach_work(self.computed, options), [t[:4] for t in tasks], bar):
                         self.part_reach[ks, iy, ix] = 1.0
         self.reach_known[cells[:, 1], cells[:, 0]] = True
         self.screened_cells += len(cells)
@@ -717,22 +744,20 @@ class LazyFineMap:
             self.part[:, cells[:, 1], cells[:, 0]] = self.source(cells)
         else:
             import json
-            import sys
 
             from .exact.empty import direction_work
             from .exact.engine import own_executor
             from .exact.records import OK, ExactOptions
 
             options = ExactOptions(**json.loads(self.options_json))
-            # the cells the engine might reach the target from, each with the directions its bound allows
-            # (and the screen's, where the cell was screened)
+            new = cells[~self.reach_known[cells[:, 1], cells[:, 0]]]
+            if len(new):  # the screen first: its directions are the only ones the engine can reach
+                self._screen(new)
+            # the cells the engine might reach the target from, each with the directions the screen allows
             tasks = self._tasks(options, cells, self.part_bound * np.where(self.reach_known, self.part_reach, 1.0))
-            if self.progress and len(tasks) > FINE_ROUND_SAID:
-                print(f"ers: the fine map between the cells: computing {len(tasks)} of its bases (then cached)",
-                      file=sys.stderr)
             self.part[:, cells[:, 1], cells[:, 0]] = 0.0  # no task: out of reach, under a table slab, bound 0
             if tasks:
-                bar = fine_round_bar(len(tasks), self.progress, sys.stderr.isatty())
+                bar = fine_round_progress("compute", len(tasks), self.progress, state=self.rounds)
                 with own_executor(None, fine_round_workers(len(tasks), COMPUTE_HERE)) as ex:
                     for _, (ix, iy, rows) in ex.imap(direction_work(self.computed, options), tasks, bar):
                         for r in rows:
@@ -741,11 +766,6 @@ class LazyFineMap:
         self.computed_cells += len(cells)
         if self._key is not None:
             self._save()
-
-
-#: A round of the lazy fine map with more bases than this is announced on stderr, with a bar on a terminal:
-#: the UR3's first placement of a bottle computed rounds of 54-100 bases, 30-40 s each on 2 loaded cores.
-FINE_ROUND_SAID = 50
 
 
 #: A round of the lazy fine map's engine (:meth:`LazyFineMap.cover`) of at most this many bases runs in this
@@ -763,13 +783,58 @@ def fine_round_workers(n_tasks: int, here: int) -> int:
     return 1 if n_tasks <= here else (os.cpu_count() or 1)
 
 
-def fine_round_bar(n_tasks: int, progress: bool, tty: bool):
-    """The progress bar (:class:`~ease_of_reach.exact.executor.Progress`) of a round of ``n_tasks`` bases of
-    the lazy fine map, or None: drawn with ``progress`` on a terminal (``tty``) for a round that is
-    announced (:data:`FINE_ROUND_SAID`), whose bases take about 0.2-0.7 s each on 2 cores."""
+#: A round of the lazy fine map with more bases than this always has its line (the UR3's first placement of a
+#: bottle computed rounds of 54-100 bases, 30-40 s each on 2 loaded cores); a smaller one has its line when it
+#: is a map's first or :data:`FINE_LINE_EVERY` s have passed since the map's last line.
+FINE_ROUND_SAID = 50
+#: Seconds between two lines of a map's small rounds (a placement of a new target runs up to dozens of rounds of
+#: a few bases, 0.01-1 s each: a line each would be dozens of lines, none a line for tens of seconds).
+FINE_LINE_EVERY = 5.0
+
+
+@dataclass
+class FineRounds:
+    """What the rounds of one lazy fine map have done in this process (for their progress lines): rounds,
+    bases screened and computed, and when (``time.monotonic()``, s) the last line was printed."""
+
+    rounds: int = 0
+    screened: int = 0
+    computed: int = 0
+    last_line: float | None = None
+
+
+def fine_round_progress(kind: str, n_tasks: int, progress: bool, tty: bool | None = None,
+                        state: FineRounds | None = None):
+    """Say a round of ``n_tasks`` bases of the lazy fine map (``kind``: "compute", the engine's, or
+    "screen", :meth:`LazyFineMap.screen`'s) on stderr and give its progress bar
+    (:class:`~ease_of_reach.exact.executor.Progress`) on a terminal (``tty``, default: whether stderr is
+    one), or None. Every round has its bar, however small, and the line says what runs: a round of more
+    than :data:`FINE_ROUND_SAID` bases, a map's first round, and otherwise one round every
+    :data:`FINE_LINE_EVERY` s with the rounds since (``state``, the map's :class:`FineRounds`, updated
+    here; None: every round's line). ``progress`` False: neither; ``--no-progress``
+    (:func:`~ease_of_reach.exact.executor.bars_drawn`) turns the bar off and leaves the lines, as for every step."""
+    import sys
+
     from .exact.executor import Progress
 
-    return Progress("fine map", unit="cell") if progress and tty and n_tasks > FINE_ROUND_SAID else None
+    if not progress or n_tasks <= 0:
+        return None
+    st = state if state is not None else FineRounds()
+    st.rounds += 1
+    if kind == "screen":
+        st.screened += n_tasks
+    else:
+        st.computed += n_tasks
+    now = time.monotonic()
+    if state is None or n_tasks > FINE_ROUND_SAID or st.last_line is None or now - st.last_line >= FINE_LINE_EVERY:
+        what = (f"screening {n_tasks} of its bases (the directions an IK branch reaches" if kind == "screen"
+                else f"computing {n_tasks} of its bases (then cached")
+        so_far = (f"; round {st.rounds}: {st.screened} bases screened, {st.computed} computed so far"
+                  if st.rounds > 1 else "")
+        print(f"ers: the fine map between the cells: {what}{so_far})", file=sys.stderr, flush=True)
+        st.last_line = now
+    tty = sys.stderr.isatty() if tty is None else tty
+    return Progress("fine map", unit="cell") if tty else None
 
 
 def turns_alike(empty_scene, ok: np.ndarray) -> bool:

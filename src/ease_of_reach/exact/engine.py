@@ -121,9 +121,39 @@ def _reach_count(ev: CellEvaluator, task: CellTask) -> tuple[int, int, int]:
     return task.ix, task.iy, ev.reach_count(ev.base_world(task.x, task.y))
 
 
+def reach_grid(scene):
+    """``scene`` with its grid widened to every base within the arm's reach of each target: the same
+    spacing, centre and parity of cells (so every cell of ``scene``'s grid is one of the new grid's), as
+    many cells as the arm's horizontal reach at each target's grasp height (m,
+    :meth:`~ease_of_reach.arm.model.Arm.horizontal_reach`) needs about that target, at most
+    :data:`~ease_of_reach.scene.MAX_GRID_CELLS`; ``scene`` itself when its grid already covers it.
+    Why: a placement searches bases within ``search_radius`` of a target whatever the grid, so the CDGT
+    of a base it picks off a small grid must be divided by the empty scene's largest over every base the
+    arm reaches from (:func:`~ease_of_reach.placement.place_report`'s check), not the grid's few."""
+    from ..arm.model import get_arm
+    from ..grasps import grasp_point
+    from ..scene import MAX_GRID_CELLS
+
+    arm = get_arm(scene.arm.name)
+    n, sp = scene.grid.cells, scene.grid.spacing
+    centre = np.asarray(scene.grid_center, dtype=float)
+    half = 0.0  # m: how far from the grid's centre, along x or y, a base within reach of some target lies
+    for i in range(len(scene.targets)):
+        one = scene.for_target(i) if len(scene.targets) > 1 else scene
+        reach = arm.horizontal_reach(float(grasp_point(one)[2]) - scene.base_height)
+        half = max(half, reach + float(np.abs(centre - np.asarray(one.target.position[:2], dtype=float)).max()))
+    need = int(np.ceil(2 * half / sp - 1e-9)) + 1
+    need += (need - n) % 2  # the same parity: the old cells stay cells
+    cap = MAX_GRID_CELLS - (MAX_GRID_CELLS - n) % 2
+    if need <= n or n >= cap:
+        return scene
+    return scene.model_copy(update={"grid": scene.grid.model_copy(update={"cells": min(need, cap)})})
+
+
 def empty_cdgt_max(scene, options: ExactOptions, seed: int, workers: int = 1, cache_dir=None,
                    packaged: bool = True, executor: Executor | None = None) -> int:
-    """CDGT_max of ``scene``'s empty scene (Eq. 2's denominator): from its cached empty map, else found
+    """CDGT_max of ``scene``'s empty scene (Eq. 2's denominator) over its grid's cells (for every base
+    within the arm's reach, pass :func:`reach_grid` of it): from its cached empty map, else found
     without computing the whole map. Each cell's CDGT is at most the directions whose target fits the
     open hand and whose pre-grasp an IK branch reaches collision-free
     (:meth:`~ease_of_reach.exact.evaluator.CellEvaluator.reach_count`: a tenth of a cell's IK and a
