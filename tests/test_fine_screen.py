@@ -8,7 +8,7 @@ import json
 
 import numpy as np
 
-from ease_of_reach.blocking.directional import FINE_RATIO, DirectionalEmpty
+from ease_of_reach.blocking.directional import FINE_RATIO, DirectionalEmpty, fine_cells
 from ease_of_reach.estimate import LazyFineMap, fine_bound, load_model
 from ease_of_reach.scene import load_default_scene
 
@@ -188,3 +188,35 @@ def test_the_lazy_fine_maps_bound_holds_for_a_low_mount(tmp_path, monkeypatch):
     at = FINE_RATIO * np.arange(8) + FINE_RATIO // 2
     np.testing.assert_array_equal(values[:, at[:, None], at[None, :]], ok)
     assert values.sum() < 1.1 * whole.sum()  # and close: the screen is tight
+
+
+def test_on_a_table_plane_the_lazy_map_bounds_by_its_cells(tmp_path, monkeypatch):
+    """On a table plane (the arm base at the table top) the lazy fine map starts from the 2 x 2 cells' bound
+    (``fine_bound``: a third of the screens of a placement), which holds there: on a small 8 x 8 map of a
+    bottle no fine cell within the map's outer cells reaches a direction beyond it (as on the whole 20 x 20
+    fine maps of ``PLANE_BOUND_HELD``, every fine cell; on this small map one pair at its corner, 0.55 m
+    out, where the bound reads nothing beyond the map); beside a slab (the test above) it starts from
+    every direction."""
+    from ease_of_reach.estimate import PLANE_BOUND_HELD, _own_empty_records, own_fine_empty
+    from ease_of_reach.exact.empty import empty_scene_for
+    from ease_of_reach.scene import scene_from_dict
+
+    d = load_default_scene().to_dict()
+    d["target"] = {"position": [0.0, 0.0], "radius": 0.03, "height": 0.18}
+    d["obstacles"] = []
+    m = load_model()
+    options = json.dumps({k: float(v) for k, v in m.engine_options.items()}, sort_keys=True)
+    es = empty_scene_for(scene_from_dict(d), 8, 0.1)
+    assert not es.table_is_slab and all(v == 0 for v in PLANE_BOUND_HELD.values())
+    monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path / "whole"))
+    ok, _ = _own_empty_records(json.dumps(es.to_dict(), sort_keys=True), options, False)
+    whole, _ = own_fine_empty(es, ok, options, None, progress=False)
+    bound = fine_bound(ok, FINE_RATIO)
+    d = fine_cells((np.arange(8) - 3.5) * 0.1)
+    inside = np.abs(d) <= 0.35 + 1e-9  # within the map's outer cells
+    assert whole.sum() > ok.sum() and (whole <= bound)[:, inside[:, None] & inside[None, :]].all()
+    monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path / "lazy"))
+    lazy = LazyFineMap(es, ok, options, None, False)
+    with lazy.bounds():
+        np.testing.assert_array_equal(lazy()[0], bound)
+    assert not lazy.sound

@@ -389,11 +389,11 @@ def fine_bound(ok: np.ndarray, ratio: int) -> np.ndarray:
     fine cells (:func:`~ease_of_reach.blocking.directional.fine_cells`): each direction's largest value over
     the 2 x 2 cells of the map around each fine cell (0 beyond the map), then over the 5 x 5 fine cells
     about it (two fine cells, 4 cm on the default grid, each way), and ``ok`` itself at the map's own
-    cells. **Not a bound**: it held on the shipped fine maps of the JACO and the Panda, but with the arm
-    base 0.2 m below the table top (the first held-out family's heldout12) the whole fine maps of its two
-    targets hold 25 and 133 (cell, direction) pairs beyond it, some of a direction no cell of the map
-    reaches, so no widening makes it one. :class:`LazyFineMap` bounds with the screen instead; this is
-    its bound only for a test's ``source`` without a ``reach_source``."""
+    cells. **Not a bound beside a table slab**: with the arm base 0.2 m below the table top (the first
+    held-out family's heldout12) the whole fine maps of its two targets hold 25 and 133 (cell, direction)
+    pairs beyond it, some of a direction no cell of the map reaches, so no widening makes it one, and
+    there :class:`LazyFineMap` bounds with the screen. On a table plane it held on every whole fine map
+    measured (:data:`PLANE_BOUND_HELD`), and :class:`LazyFineMap` starts from it."""
     from scipy.ndimage import maximum_filter
 
     ok = np.asarray(ok, dtype=float)
@@ -412,16 +412,26 @@ def fine_bound(ok: np.ndarray, ratio: int) -> np.ndarray:
     return out
 
 
+#: The whole fine maps of a table plane against which :func:`fine_bound` was checked, and the (cell,
+#: direction) pairs each held beyond it: none (the JACO's and the Panda's default cup, shipped; the JACO's
+#: bottle, mug and box of ``benchmarks/scenes/targets/*/val01.yaml``). Beside a table slab it does not
+#: hold (the same JACO families' ``below10`` and ``below20``: 194 and 195 pairs; heldout12's targets 25 and
+#: 133), so there :class:`LazyFineMap` bounds by the screen.
+PLANE_BOUND_HELD = {"jaco default cup": 0, "panda default cup": 0, "jaco bottle": 0, "jaco mug": 0, "jaco box": 0}
+
+
 class LazyFineMap:
     """The fine map of an empty scene (:func:`own_fine_empty`'s) computed by the exact engine only at the
     fine cells where it is read, and cached (the empty-map cache folder, ``fine-part-<key>-v2.npz``).
 
     ``values`` (17, n * ratio, n * ratio) holds the engine's 0/1 at the cells computed (:attr:`known`, the
-    map's own cells among them) and an upper bound elsewhere: the screen's, which holds by construction
-    (:meth:`screen`: the directions whose pre-grasp an IK branch reaches collision-free with the target
-    in the open hand, :meth:`~ease_of_reach.exact.evaluator.CellEvaluator.reach_directions`; the engine
-    reaches no other), and every direction where a cell is not screened yet: a bound that holds by
-    construction, where the 2 x 2 cells' guess of :func:`fine_bound` did not. Every estimate read from it
+    map's own cells among them) and an upper bound elsewhere: the screen's (:meth:`screen`: the directions
+    whose pre-grasp an IK branch reaches collision-free with the target in the open hand,
+    :meth:`~ease_of_reach.exact.evaluator.CellEvaluator.reach_directions`; the engine reaches no other)
+    where a cell is screened, and where it is not yet, beside a table slab every direction (:attr:`sound`:
+    a bound by construction, where the 2 x 2 cells' :func:`fine_bound` did not hold) and on a table plane
+    :func:`fine_bound` (which held there on every whole fine map measured, and needs about a third of the
+    screens: the Panda's first placement of a bottle 25 CPU-s of screens, not 71). Every estimate read from it
     is monotone in it, so a reading at uncomputed cells is an upper bound of the one the whole fine map
     gives. :meth:`cover` computes the cells a reading needs (what
     :class:`~ease_of_reach.blocking.directional.DirectionalEmpty` asks before each reading between its
@@ -471,10 +481,13 @@ class LazyFineMap:
         self.computed, self.turned = fine_map_scene_for(empty_scene, ok, quarter)
         self.options_json, self.progress, self.source, self.reach_source = options_json, progress, source, reach_source
         self.d = fine_cells((np.arange(n, dtype=float) - (n - 1) / 2.0) * spacing)  # cup-relative, both axes
-        # a bound that holds (:attr:`sound`): every direction at every fine cell until the screen of a cell
-        # (:meth:`screen`, and first at each cell :meth:`_compute` computes) says which the engine may reach;
-        # with a test's ``source`` and no ``reach_source``, nothing to screen with: :func:`fine_bound`
-        self.sound = source is None or reach_source is not None
+        # beside a table slab a bound that holds (:attr:`sound`): every direction at every fine cell until the
+        # screen of a cell (:meth:`screen`, and first at each cell :meth:`_compute` computes) says which the
+        # engine may reach; on a table plane :func:`fine_bound`, which held on every whole fine map of a table
+        # plane measured (:data:`PLANE_BOUND_HELD`) and costs the placement a third of the screens; with a
+        # test's ``source`` and no ``reach_source``, nothing to screen with: :func:`fine_bound`
+        self.can_screen = source is None or reach_source is not None
+        self.sound = self.can_screen and bool(empty_scene.table_is_slab)
         self.values = np.ones((17, self.nf, self.nf)) if self.sound else fine_bound(ok, self.ratio)
         at = self.ratio * np.arange(n) + self.ratio // 2
         self.values[:, at[:, None], at[None, :]] = self.ok
@@ -635,7 +648,7 @@ class LazyFineMap:
         10,000 cells, 71 CPU-s against 224); whether any cell was. Nothing with a test's ``source`` and no
         ``reach_source``."""
         self._setup()
-        if not self.sound or self.complete:
+        if not self.can_screen or self.complete:
             return False
         todo = np.argwhere(~(self.part_known | self.reach_known))[:, ::-1]  # (ix, iy)
         if not len(todo):
