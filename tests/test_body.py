@@ -804,43 +804,6 @@ def test_an_obstacles_constants_give_the_verdicts_of_its_arrays():
         kernels.body_codes(*args, None, ob, int(m.owner[-1]), **kw)
 
 
-def test_the_pass_split_over_two_threads_gives_the_one_threads_answer(monkeypatch):
-    """:func:`~ease_of_reach.arm.kernels.body_codes` cut at a grasp boundary and run on two threads gives
-    the blocked grasps, the hulls that showed them and the undecided rows, in order, of one pass over
-    every row; and it does cut (the split point is a boundary between two grasps, with grasps blocked on
-    both sides of it)."""
-    from ease_of_reach.arm import kernels
-    from ease_of_reach.blocking.directional import body_of
-    from ease_of_reach.estimate import load_model
-
-    if not kernels.COMPILED:
-        pytest.skip("no compiled kernels")
-    b = body_of(load_model(), True)
-    m, rc = b.motions, b.recheck
-    rows = np.arange(len(m.q))
-    monkeypatch.setattr(kernels, "_THREADS", [2])
-    cut = kernels._split_point(rows, m.owner)
-    assert cut is not None and m.owner[rows[cut - 1]] != m.owner[rows[cut]]
-    before = after = 0
-    split_grasp = int(m.owner[rows[cut]])
-    for o in _random_obstacles(np.random.default_rng(23), 5, (0.1, 0.45), (0.2, 0.2, 0.3), cylinders=True):
-        p = b._probe(b._relative(o, (0.0, 0.0)))
-        args = (rc.cover.consts, rc.hull_bounds.consts, p.spheres.consts, m.q, rows, m.owner, m.base, m.z, None,
-                p.body_obstacle, len(m))
-        kw = dict(C=m.C, lo=m.lo, hi=m.hi, hull_group=rc.hull_group, solid=rc.hull_bounds.solid_consts,
-                  placements=m.placements)
-        got = {}
-        for threads in (2, 1):
-            monkeypatch.setattr(kernels, "_THREADS", [threads])
-            h = np.full(len(m), -1, dtype=np.int64)
-            got[threads] = (*kernels.body_codes(*args, hit_hulls=h, **kw), h)
-        for a, c in zip(got[2], got[1]):
-            np.testing.assert_array_equal(a, c)
-        before += int(got[1][0][:split_grasp].sum())
-        after += int(got[1][0][split_grasp:].sum())
-    assert before > 0 and after > 0
-
-
 def test_the_alternatives_read_from_the_hand_are_the_checked_ones(monkeypatch):
     """Alternatives whose hand takes a blocked first-tier grasp's poses inherit the obstacle that a hand
     hull surely meets (GraspBodies._hand_verdicts): the masks are those of checking every alternative,

@@ -670,82 +670,23 @@ def body_codes(cover: Consts, bounds: Consts, scene: Consts, q: np.ndarray, rows
         obstacle = obstacle_consts(box, obstacle)
     pblo, pbhi, pRo, ppo, phalf = obstacle.ptrs
     blocked = np.zeros(n, dtype=np.uint8)
+    undecided = np.empty(len(rows), dtype=np.int64)
+    count = np.zeros(1, dtype=np.int64)
     pa, pp, po_, pj, pc, pr, pg, pd = cover.ptrs
     bR, bp, bh, bm, cp, crad, chalf, cm = scene.ptrs
     ljoint, lplace, D, hk, vert, voff, bsph, inner, ioff = bounds.arrays
     qj, ql, qD, qh, qv, qvo, qb, qi, qio = bounds.ptrs
-    head = (_kept_ptr(owner), _kept_ptr(q), q.shape[1], _kept_ptr(base),
-            float(z), None if lo is None else _kept_ptr(lo), None if hi is None else _kept_ptr(hi),
-            pblo, pbhi, None if C is None else _kept_ptr(C), pa, pp, po_, pj, pc, len(sjoint), pr,
-            pg, len(groups), pd,
-            bR, bp, bh, bm, len(scene.arrays[1]), cp, crad, chalf, cm, len(scene.arrays[4]),
-            len(ljoint), qj, ql, len(D), qD, qh, qv, qvo, qb, qi, qio, obstacle.kind, pRo, ppo,
-            phalf, float(eps), None if hull_group is None else _kept_ptr(hull_group), _ptr(blocked))
-    tail = (*(solid.ptrs if solid is not None else (None,) * 4),
-            float(hit_margin), None if hit_hulls is None else _hit_ptr(hit_hulls, n),
-            None if placements is None else _kept_ptr(placements))
-
-    def run(part: np.ndarray) -> np.ndarray:
-        undecided = np.empty(len(part), dtype=np.int64)
-        count = np.zeros(1, dtype=np.int64)
-        _LIB.ers_body_codes(_ptr(part), len(part), *head, _ptr(undecided), _ptr(count), *tail)
-        return undecided[:int(count[0])]
-
-    cut = _split_point(rows, owner)
-    if cut is None:
-        return blocked.view(bool), run(rows)
-    # two runs of whole grasps, one on a second thread (ctypes lets go of the GIL): each grasp's verdict
-    # depends on its own rows alone, and the halves' undecided rows in order are the whole pass's
-    later = _pool().submit(run, rows[cut:])
-    first = run(rows[:cut])
-    return blocked.view(bool), np.concatenate([first, later.result()])
-
-
-#: The fewest rows :func:`body_codes` splits over two threads (about 0.3 ms of one core's work: a
-#: thread's hand-over costs some 20-50 µs).
-SPLIT_ROWS = 4000
-
-
-def body_threads() -> int:
-    """How many threads :func:`body_codes` runs on: 2 in a user's own process on a machine of two
-    cores or more, 1 in the engine's worker processes (each is one core's worth of work already) and
-    where ``ERS_THREADS`` says 1."""
-    import multiprocessing as mp
-    import os
-
-    if _THREADS:
-        return _THREADS[0]
-    n = 1 if mp.parent_process() is not None else min(2, os.cpu_count() or 1)
-    env = os.environ.get("ERS_THREADS", "").strip()
-    if env.isdigit() and int(env) >= 1:
-        n = min(n, int(env))
-    _THREADS.append(n)
-    return n
-
-
-_THREADS: list = []
-_POOL: list = []
-
-
-def _pool():
-    """The one extra thread :func:`body_codes` hands half its rows to, started on first use."""
-    if not _POOL:
-        from concurrent.futures import ThreadPoolExecutor
-
-        _POOL.append(ThreadPoolExecutor(max_workers=1, thread_name_prefix="ers-body"))
-    return _POOL[0]
-
-
-def _split_point(rows: np.ndarray, owner: np.ndarray) -> int | None:
-    """Where :func:`body_codes` cuts ``rows`` (runs of one grasp each) in two for two threads: the
-    first grasp boundary at or after the middle, or None (too few rows, one thread, no boundary)."""
-    if len(rows) < SPLIT_ROWS or body_threads() < 2:
-        return None
-    cut = len(rows) // 2
-    e = owner[rows[cut - 1]]
-    while cut < len(rows) and owner[rows[cut]] == e:
-        cut += 1
-    return cut if 0 < cut < len(rows) else None
+    _LIB.ers_body_codes(_ptr(rows), len(rows), _kept_ptr(owner), _kept_ptr(q), q.shape[1], _kept_ptr(base),
+                        float(z), None if lo is None else _kept_ptr(lo), None if hi is None else _kept_ptr(hi),
+                        pblo, pbhi, None if C is None else _kept_ptr(C), pa, pp, po_, pj, pc, len(sjoint), pr,
+                        pg, len(groups), pd,
+                        bR, bp, bh, bm, len(scene.arrays[1]), cp, crad, chalf, cm, len(scene.arrays[4]),
+                        len(ljoint), qj, ql, len(D), qD, qh, qv, qvo, qb, qi, qio, obstacle.kind, pRo, ppo,
+                        phalf, float(eps), None if hull_group is None else _kept_ptr(hull_group), _ptr(blocked),
+                        _ptr(undecided), _ptr(count), *(solid.ptrs if solid is not None else (None,) * 4),
+                        float(hit_margin), None if hit_hulls is None else _hit_ptr(hit_hulls, n),
+                        None if placements is None else _kept_ptr(placements))
+    return blocked.view(bool), undecided[:int(count[0])]
 
 
 def joint_placements(cover: Consts, q: np.ndarray) -> np.ndarray | None:
