@@ -481,3 +481,23 @@ def test_a_copy_of_an_arm_file_gets_the_same_fingers(tmp_path):
     assert fingers(shared_arm(str(f))) == fingers(shared_arm("ur5")) == ["tool0_0", "tool0_1"]
     jaco = fingers(shared_arm("jaco"))
     assert len(jaco) == 4 and all("finger" in n for n in jaco)
+
+
+def test_the_reach_grid_adds_only_lattice_points_within_the_reach():
+    """``reach_grid`` widens a grid by the lattice's points within the arm's reach: the default 20 x 20 grid
+    (its outer cells 0.95 m out, the JACO reaching 0.96 m) is left as it is (the next points, 1.05 m out,
+    are beyond the reach: widening it to 22 x 22 cost a new target's first check over a second), a 3 x 3
+    grid 5 cm apart grows to the odd lattice out to 0.95 m."""
+    from ease_of_reach.arm.model import get_arm
+    from ease_of_reach.exact.engine import reach_grid
+    from ease_of_reach.grasps import grasp_point
+    from ease_of_reach.scene import load_default_scene
+
+    scene = load_default_scene()
+    reach = get_arm(scene.arm.name).horizontal_reach(float(grasp_point(scene)[2]) - scene.base_height)
+    assert 0.95 < reach < 1.05
+    assert reach_grid(scene) is scene
+    tiny = scene.model_copy(update={"grid": scene.grid.model_copy(update={"cells": 3, "spacing": 0.05})})
+    got = reach_grid(tiny).grid
+    assert got.spacing == 0.05 and got.cells % 2 == 1
+    assert (got.cells - 1) / 2 * 0.05 <= reach < (got.cells + 1) / 2 * 0.05

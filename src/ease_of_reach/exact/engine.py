@@ -142,8 +142,10 @@ def reach_grid(scene):
         one = scene.for_target(i) if len(scene.targets) > 1 else scene
         reach = arm.horizontal_reach(float(grasp_point(one)[2]) - scene.base_height)
         half = max(half, reach + float(np.abs(centre - np.asarray(one.target.position[:2], dtype=float)).max()))
-    need = int(np.ceil(2 * half / sp - 1e-9)) + 1
-    need += (need - n) % 2  # the same parity: the old cells stay cells
+    # the lattice's points within ``half`` of the centre along each axis: (m - 1) / 2 spacings each way,
+    # m of the grid's parity (the old cells stay cells; a point beyond ``half`` is beyond every reach)
+    need = int(np.floor(2 * half / sp + 1 + 1e-9))
+    need -= (need - n) % 2
     cap = MAX_GRID_CELLS - (MAX_GRID_CELLS - n) % 2
     if need <= n or n >= cap:
         return scene
