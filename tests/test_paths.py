@@ -15,6 +15,20 @@ from ease_of_reach.exact import ExactOptions, compute_exact
 from ease_of_reach.exact.records import OK
 
 
+def _empty_reached(empty) -> tuple:
+    """The empty-map key of ``empty`` (a 3 x 3 empty scene) with the engine settings of the shipped model,
+    and the (direction, iy, ix) pairs its map reaches."""
+    from ease_of_reach.exact.empty import empty_scene_records
+
+    key = (json.dumps(empty.to_dict(), sort_keys=True),
+           json.dumps({"padding": 0.01, "standoff": 0.1, "approach_step": 0.01}, sort_keys=True))
+    reached = np.zeros((17, 3, 3), dtype=bool)
+    for (ix, iy), rows in empty_scene_records(*key, False).items():
+        for r in rows:
+            reached[r.direction, iy, ix] = r.status == OK
+    return key, reached
+
+
 def test_the_re_plan_loses_what_the_engine_does_not_reach(small_obstacle_scene, monkeypatch, capsys):
     """On the small scene (3 x 3 cells, three obstacles) the pairs :func:`lost_pairs` drops of every pair
     the empty map reaches are exactly those the exact map (default settings, seed 0) does not find
@@ -26,13 +40,7 @@ def test_the_re_plan_loses_what_the_engine_does_not_reach(small_obstacle_scene, 
     status = np.full((17, 3, 3), -1)
     for r in exact.records:
         status[r.direction, r.iy, r.ix] = r.status
-    empty = empty_scene_for(scene, scene.grid.cells, scene.grid.spacing)
-    key = (json.dumps(empty.to_dict(), sort_keys=True),
-           json.dumps({"padding": 0.01, "standoff": 0.1, "approach_step": 0.01}, sort_keys=True))
-    reached = np.zeros((17, 3, 3), dtype=bool)
-    for (ix, iy), rows in empty_scene_records(*key, False).items():
-        for r in rows:
-            reached[r.direction, iy, ix] = r.status == OK
+    key, reached = _empty_reached(empty_scene_for(scene, scene.grid.cells, scene.grid.spacing))
     want = reached & (status != OK)
     assert want.any() and (reached & (status == OK)).any()  # some pairs lost, some kept: a real test
     capsys.readouterr()
@@ -145,16 +153,10 @@ def test_the_re_plan_checks_a_mesh_as_the_engine_does(tmp_path, monkeypatch):
     assert seen == [["mesh"]]
     monkeypatch.undo()
     # the engine's re-plan of that mesh, cached; the file rewritten (a new scan): planned again
-    from ease_of_reach.exact.empty import empty_scene_for, empty_scene_records
+    from ease_of_reach.exact.empty import empty_scene_for
 
-    d = scene.to_dict()
-    empty = empty_scene_for(scene_from_dict({**d, "obstacles": []}), 3, scene.grid.spacing)
-    key = (json.dumps(empty.to_dict(), sort_keys=True),
-           json.dumps({"padding": 0.01, "standoff": 0.1, "approach_step": 0.01}, sort_keys=True))
-    reached = np.zeros((17, 3, 3), dtype=bool)
-    for (ix, iy), rows in empty_scene_records(*key, False).items():
-        for r in rows:
-            reached[r.direction, iy, ix] = r.status == OK
+    key, reached = _empty_reached(empty_scene_for(scene_from_dict({**scene.to_dict(), "obstacles": []}), 3,
+                                                  scene.grid.spacing))
     lost_pairs(key, scene.obstacles, tuple(scene.target.position), reached, PathCheck(iterations=50), progress=False,
                workers=1)
     import ease_of_reach.exact.engine as engine
