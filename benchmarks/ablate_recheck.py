@@ -36,27 +36,9 @@ VARIANTS = (("full", {}),
 
 def exact_map(scene, d: Path, workers):
     """The exact map of ``scene`` in ``d/exact.json`` (computed there first where missing or stale)."""
-    from ease_of_reach.evaluate import _reusable_exact
-    from ease_of_reach.exact import ENGINE_VERSION, ExactOptions, compute_exact, library_versions
+    from evaluate_heldout import exact_map_of
 
-    options = ExactOptions()
-    m = _reusable_exact(d / "exact.json", scene, options, 0)
-    if m is not None:
-        return m
-    if len(scene.targets) > 1:
-        from ease_of_reach.arm.catalog import describe_arm
-        from ease_of_reach.targets import compute_exact_targets
-
-        m = compute_exact_targets(scene, options, seed=0, workers=workers, progress=True).combined
-        m.meta.update({"seed": 0, "options": options.to_dict(), "scene": scene.to_dict(),
-                       **({"obstacle_files": files} if (files := scene.file_hashes()) else {}),
-                       "engine_version": ENGINE_VERSION, "arm": describe_arm(scene.arm.name).identity(),
-                       "versions": library_versions()})
-    else:
-        m = compute_exact(scene, options, seed=0, workers=workers, progress=True).map
-    d.mkdir(parents=True, exist_ok=True)
-    m.save(d / "exact.json")
-    return m
+    return exact_map_of(scene, d / "exact.json", workers)
 
 
 def variant_model(alternatives: bool = True):

@@ -33,7 +33,7 @@ def test_the_re_plan_loses_what_the_engine_does_not_reach(small_obstacle_scene, 
     """On the small scene (3 x 3 cells, three obstacles) the pairs :func:`lost_pairs` drops of every pair
     the empty map reaches are exactly those the exact map (default settings, seed 0) does not find
     ``ok``: the same re-check, planner and seeds, whichever other pairs are asked at the cell."""
-    from ease_of_reach.exact.empty import empty_scene_for, empty_scene_records
+    from ease_of_reach.exact.empty import empty_scene_for
 
     scene = small_obstacle_scene
     exact = compute_exact(scene, ExactOptions(), seed=0, workers=1, progress=False)
