@@ -253,15 +253,20 @@ def test_same_map_whatever_the_number_of_workers(small_obstacle, small_obstacle_
 # 5. The empty-map cache.
 # --------------------------------------------------------------------------------------------------
 
-def test_cache_second_call_loads_same_map(small_empty, small_empty_scene, cache_root):
-    assert not small_empty.empty_from_cache
+def test_cache_second_call_loads_same_map(small_empty, small_empty_scene, tmp_path):
+    """The first map of an empty cache computes the empty scene and keeps it; the second reads it back, the
+    same map and records (its own cache folder: the session's may hold the map already, as another test
+    file run first computes it there)."""
+    first = compute_exact(small_empty_scene, FAST, seed=SEED, workers=1, progress=False, cache_dir=tmp_path)
+    assert not first.empty_from_cache
     key = empty_key(small_empty_scene, FAST, SEED)
-    assert (cache_root / f"empty-{key}.npz").is_file()
-    again = compute_exact(small_empty_scene, FAST, seed=SEED, workers=1, progress=False, cache_dir=cache_root)
+    assert (tmp_path / f"empty-{key}.npz").is_file()
+    again = compute_exact(small_empty_scene, FAST, seed=SEED, workers=1, progress=False, cache_dir=tmp_path)
     assert again.empty_from_cache and again.map.meta["empty_from_cache"]
-    np.testing.assert_array_equal(again.map.cdgt, small_empty.map.cdgt)
-    np.testing.assert_array_equal(again.map.ers, small_empty.map.ers)
-    assert again.grasps_jsonl() == small_empty.grasps_jsonl()
+    for other in (first, small_empty):
+        np.testing.assert_array_equal(again.map.cdgt, other.map.cdgt)
+        np.testing.assert_array_equal(again.map.ers, other.map.ers)
+        assert again.grasps_jsonl() == other.grasps_jsonl()
     assert again.map.cdgt.max() > 0
 
 
