@@ -345,3 +345,38 @@ def test_a_small_round_of_the_lazy_fine_map_is_announced(tmp_path, monkeypatch, 
     progress("compute", est.FINE_ROUND_SAID + 1, True, False, state=st)  # a large one: its line
     err = capsys.readouterr().err.splitlines()
     assert len(err) == 1 and f"computing {est.FINE_ROUND_SAID + 1} of its bases" in err[0] and st.rounds == 4
+
+
+def test_a_direction_only_the_fine_cells_reach_is_checked_at_its_own_grasp():
+    """A fine cell's direction that no cell of the map around reaches has no cached grasp for the body
+    check; ``fine_only_blocked`` checks the fine cell's own grasps (every IK branch's pre-grasp and
+    approach, in the empty scene) against the scene's obstacles: lost where a box stands over that base
+    (the arm's lower links in it at every grasp), kept where the only obstacle is far away, nothing to
+    say without obstacles."""
+    from ease_of_reach.scene import scene_from_dict
+
+    m = load_model()
+    e = m.empty
+    fine = e.fine
+    rel, where, reach = e._fine_points
+    fiy, fix = 40, 30  # a fine cell 0.39 m and 0.19 m from the cup, between the map's cells
+    k = int(np.flatnonzero(fine[:, fiy, fix] > 0.5)[0])  # a direction it reaches
+    ok = e.ok.copy()
+    (i, j, t, u), n = where, len(e.fdx)
+    ii, jj = int(i[fiy * n + fix]), int(j[fiy * n + fix])
+    ok[k, max(jj - 1, 0):jj + 1, max(ii - 1, 0):ii + 1] = 0.0  # no cell around reaches it now
+    doctored = m.with_empty(DirectionalEmpty(e.dx, e.dy, ok, e.cdgt_max_empty, e.fill, fine))
+    cup = load_default_scene().target.position
+    d = load_default_scene().to_dict()
+
+    def scene(obstacles):
+        return scene_from_dict({**d, "obstacles": obstacles})
+
+    assert doctored.fine_only_blocked(scene([]), cup) is None
+    base = np.asarray(cup, dtype=float) + [e.fdx[fix], e.fdy[fiy]]
+    wall = [{"shape": "box", "position": [float(base[0]), float(base[1])], "size": [0.16, 0.16, 0.5], "yaw": 0.0}]
+    lost = doctored.fine_only_blocked(scene(wall), cup)
+    assert lost is not None and lost[k, fiy, fix]
+    far = [{"shape": "box", "position": [0.8, 0.6], "size": [0.1, 0.1, 0.1], "yaw": 0.0}]
+    got = doctored.fine_only_blocked(scene(far), cup)
+    assert got is None or not got[k, fiy, fix]

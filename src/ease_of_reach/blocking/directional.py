@@ -373,29 +373,46 @@ class DirectionalScene(PreparedScene):
         empty = self.estimator.empty
         got = lazy.get(("fine", empty.fine_version))
         if got is None:
-            if self.body_grasps is None:
+            sharp = self.fine_values()
+            if sharp is None:
                 side, top = empty.weighted(self.keep, fine=True, memo=self.estimator.memo), empty.fine_top
             else:
-                sharp = empty.sharpen(self.body_grasps)
                 side, top = empty.grid(np.tensordot(self.keep, sharp[:TOP], axes=1)), empty.grid(sharp[TOP])
             kernel = self.estimator._kernel_consts(self.positions, self.params, self.keep_top, self.base_regions,
                                                    side, top)
-            for k in [k for k in lazy if k[0] in ("fine", "grasps") and k[-1] != empty.fine_version]:
+            for k in [k for k in lazy if k[0] in ("fine", "grasps", "fine-values") and k[-1] != empty.fine_version]:
                 del lazy[k]  # built from a fine map that has since gained cells
             got = lazy[("fine", empty.fine_version)] = (side, top, kernel)
         return got
 
+    def fine_values(self) -> np.ndarray | None:
+        """(17, nfy, nfx): :attr:`body_grasps` on the fine cells (:meth:`DirectionalEmpty.sharpen`), and
+        0 at the computed fine cells' pairs whose direction no cell around reaches (no cached grasp there
+        for the body check) and whose own grasps the scene's obstacles meet
+        (:meth:`DirectionalModel.fine_only_blocked`); None where neither changes the fine map (nothing
+        blocked). Built once per state of the fine map."""
+        empty = self.estimator.empty
+        lazy = {} if self.lazy is None else self.lazy
+        key = ("fine-values", empty.fine_version)
+        if key not in lazy:
+            values = empty.sharpen(self.body_grasps if self.body_grasps is not None else empty.ok)
+            lost = self.estimator.fine_only_blocked(self.scene, self.cup_xy, lazy.setdefault("fine-only", {}))
+            if lost is not None:
+                values = values * ~lost
+            lazy[key] = values if (self.body_grasps is not None or lost is not None) else None
+        return lazy[key]
+
     def grasps(self, fine: bool) -> CupGrid | None:
-        """:attr:`body_grasps` per direction as one grid (n, 17 when read), on the fine cells or the
-        map's own; None when nothing is blocked."""
-        if self.body_grasps is None:
+        """:attr:`body_grasps` per direction as one grid (n, 17 when read), on the fine cells (with
+        :meth:`fine_values`) or the map's own; None when nothing is blocked."""
+        values = self.fine_values() if fine else self.body_grasps
+        if values is None:
             return None
         empty = self.estimator.empty
         key = ("grasps", bool(fine), empty.fine_version)
         lazy = {} if self.lazy is None else self.lazy
         got = lazy.get(key)
         if got is None:
-            values = empty.sharpen(self.body_grasps) if fine else self.body_grasps
             got = lazy[key] = empty.grid(np.moveaxis(values, 0, -1), fine)
         return got
 
@@ -554,7 +571,7 @@ class DirectionalModel:
     #: (:meth:`DirectionalEmpty.weighted`), the arm's body at the cached grasps (:meth:`bodies`: tens of
     #: MB for the JACO) and the estimators on other geometries' empty maps
     #: (:func:`~ease_of_reach.estimate.with_own_empty`).
-    MEMO_BOUNDS = {"prepared": 64, "obstacle": 4096, "weighted": 256, "bodies": 1, "own": OWN_EMPTIES}
+    MEMO_BOUNDS = {"prepared": 64, "obstacle": 4096, "weighted": 256, "bodies": 1, "own": OWN_EMPTIES, "fine-only": 1}
 
     def __init__(self, span: float = DEFAULT_SPAN, bandwidth: tuple[float, float, float] = DEFAULT_BANDWIDTH,
                  prior_samples: float = DEFAULT_PRIOR_SAMPLES):
@@ -783,6 +800,63 @@ class DirectionalModel:
             return None
         out = self.empty.ok * ~every * ~dead[None]
         return out if lost is None else out * ~lost
+
+    def fine_only_blocked(self, scene, cup_xy, state: dict | None = None) -> np.ndarray | None:
+        """(17, nfy, nfx) bool: the fine map's computed pairs that no cell of the map around reaches (so no
+        cached grasp there is checked against the obstacles: beside a table slab 1.3 % of the pairs a fine
+        map reaches, docs/BLOCKING.md) and that the exact engine's first checks lose among ``scene``'s own
+        obstacles (world, the target at ``cup_xy``, m): every grasp of the direction at that fine cell in
+        the empty scene (each IK branch's pre-grasp and straight approach,
+        :meth:`~ease_of_reach.exact.evaluator.CellEvaluator.free_approaches` with every branch) is met by
+        them (:meth:`~ease_of_reach.exact.evaluator.CellEvaluator.approach_free`, its pre-grasp
+        ``in_collision``). None without the body check, obstacles, a fine map or such a pair. The grasps
+        are kept in the model's memo per fine cell; ``state`` (a prepared scene's, shared by the scenes of
+        the same obstacles): the obstacles' evaluator and each pair's verdict, kept as the fine map grows."""
+        empty = self.empty
+        if not self.body_check or not scene.obstacles or not empty.has_fine:
+            return None
+        fine = empty.fine
+        if fine is None:
+            return None
+        _, _, reach = empty._fine_points  # the map read at the fine cells, (nfy * nfx, 17)
+        known = np.ones(fine.shape[1:], dtype=bool) if empty.lazy is None else empty.lazy.known
+        only = (fine > 0.5) & (reach.T.reshape(fine.shape) <= 0.0) & known[None]
+        pairs = np.argwhere(only)  # (k, fiy, fix)
+        if not len(pairs):
+            return None
+        import json
+
+        from ..exact.evaluator import CellEvaluator
+        from ..exact.records import ExactOptions
+
+        key = empty_key_of(self)
+        empty_scene = scene_from_dict(json.loads(key[0]), source="<the estimate's fine cells>")
+        options = ExactOptions(**json.loads(key[1]))
+        home_xy = np.asarray(empty_scene.target.position, dtype=float)
+        ev, grasps = self.memo.get("fine-only", key, lambda: (CellEvaluator(empty_scene, options), {}))
+        state = {} if state is None else state
+        verdicts = state.setdefault("verdicts", {})
+        lost = np.zeros(fine.shape, dtype=bool)
+        for k, fiy, fix in pairs.tolist():
+            got = verdicts.get((k, fiy, fix))
+            if got is None:
+                if "among" not in state:  # the empty scene with the scene's own obstacles, moved with the target
+                    shift = home_xy - np.asarray(cup_xy, dtype=float)
+                    d = empty_scene.to_dict()
+                    d["obstacles"] = [o.model_copy(update={"position": (float(o.position[0] + shift[0]),
+                                                                        float(o.position[1] + shift[1]))}
+                                                   ).model_dump(mode="json") for o in scene.obstacles]
+                    state["among"] = CellEvaluator(scene_from_dict(d, source="<the estimate's fine cells>"), options)
+                among = state["among"]
+                p = ev.base_world(float(home_xy[0] + empty.fdx[fix]), float(home_xy[1] + empty.fdy[fiy]))
+                approaches = grasps.get((k, fiy, fix))
+                if approaches is None:
+                    approaches = grasps[(k, fiy, fix)] = ev.free_approaches(p, k, all_branches=True)
+                among.set_base(p)
+                got = verdicts[(k, fiy, fix)] = not any(
+                    not among.checker.in_collision(c[0]) and among.approach_free(c) for c in approaches)
+            lost[k, fiy, fix] = got
+        return lost if lost.any() else None
 
     #: What :meth:`fit` reports about the fit (``ers train`` writes it into the provenance); None: loaded.
     fit_summary_: dict | None = None
