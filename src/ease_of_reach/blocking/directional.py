@@ -395,11 +395,12 @@ class DirectionalScene(PreparedScene):
         lazy = {} if self.lazy is None else self.lazy
         key = ("fine-values", empty.fine_version)
         if key not in lazy:
-            values = empty.sharpen(self.body_grasps if self.body_grasps is not None else empty.ok)
             lost = self.estimator.fine_only_blocked(self.scene, self.cup_xy, lazy.setdefault("fine-only", {}))
-            if lost is not None:
-                values = values * ~lost
-            lazy[key] = values if (self.body_grasps is not None or lost is not None) else None
+            if self.body_grasps is None and lost is None:
+                lazy[key] = None  # the fine map itself: nothing to sharpen
+            else:
+                values = empty.sharpen(self.body_grasps if self.body_grasps is not None else empty.ok)
+                lazy[key] = values if lost is None else values * ~lost
         return lazy[key]
 
     def grasps(self, fine: bool) -> CupGrid | None:
