@@ -11,7 +11,6 @@ import pytest
 from ease_of_reach.blocking.directional import (FINE_RATIO, DirectionalEmpty, DirectionalModel, fine_cells,
                                                 pack_fine)
 from ease_of_reach.blocking.hand import TOP
-from ease_of_reach.blocking.estimator import CupGrid
 from ease_of_reach.errors import ErsError
 from ease_of_reach.estimate import ers_estimate_at, estimator, load_model, shipped_model_path
 from ease_of_reach.scene import load_default_scene
@@ -67,27 +66,6 @@ def test_sharpen_keeps_the_blocked_fraction_and_is_the_values_at_the_cells():
     np.testing.assert_allclose(sharp[:, at[:, None], at[None, :]], values)
     np.testing.assert_allclose(sharp[3], 0.25 * fine[3])
     np.testing.assert_allclose(sharp[0], fine[0])  # nothing blocked: the fine map itself
-
-
-def test_sharpen_weighs_a_direction_only_the_fine_cells_reach_as_the_others_around():
-    """A direction no cell of the map reaches but the fine cells do (beside a table slab) has no cached
-    grasp around to check the arm's body at: it keeps the fraction of every direction the cells around
-    keep (it was kept whole, and a base among obstacles was then called sure); with nothing blocked it
-    is the fine map."""
-    e, fine = synthetic()
-    ok = e.ok.copy()
-    ok[2] = 0.0  # direction 2: no cell reaches it, the fine cells (every one) do
-    e = DirectionalEmpty(e.dx, e.dy, ok, 17, fine=fine)
-    np.testing.assert_allclose(e.sharpen(ok.copy())[2], fine[2])  # nothing blocked: the fine map
-    values = ok.copy()
-    values[1] *= 0.5  # the body check keeps half of direction 1 everywhere
-    sharp = e.sharpen(values)
-    rel, where, reach = e._fine_points
-    kept = CupGrid(e.dx, e.dy, np.moveaxis(values, 0, -1)).at(rel, where)
-    want = kept.sum(axis=1) / reach.sum(axis=1)  # every direction's fraction kept around, weighed alike
-    assert (want < 1.0).all() and (want > 0.9).all()
-    np.testing.assert_allclose(sharp[2].ravel(), fine[2].ravel() * want)
-    np.testing.assert_allclose(sharp[1], 0.5 * fine[1])  # a direction the cells reach: its own fraction
 
 
 def test_a_fine_map_given_as_a_function_is_computed_on_the_first_reading_between_cells_only():

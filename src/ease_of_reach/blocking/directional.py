@@ -256,13 +256,10 @@ class DirectionalEmpty(CupGrid):
         """(17, nfy, nfx): ``values`` (17, ny, nx) on this map's cells, each at most ``ok`` (the empty map
         with the arm's body at its cached grasps weighed in, :meth:`DirectionalModel._grasps`), on the
         fine cells: the fine map, each direction times the fraction of it that ``values`` keep there
-        (bilinear ``values`` over bilinear ``ok``, from the map's cells). Where no cell around reaches a
-        direction that the fine map reaches (no cached grasp there to check the body at: beside a table
-        slab, a direction the fine cells alone reach), the fraction of every direction the cells around
-        keep, weighed alike: the obstacles that meet the arm's body at the grasps about it are taken to
-        meet that one as often (it was 1, and the placement's calibration then called such a base sure
-        among obstacles the engine finds it blocked by: heldout12). At the map's own cells it is
-        ``values`` itself."""
+        (bilinear ``values`` over bilinear ``ok``, from the map's cells; 1 where no cell around reaches
+        that direction: no cached grasp there to check the body at, which
+        :meth:`DirectionalScene.fine_values` then checks at the fine cell's own grasps,
+        :meth:`DirectionalModel.fine_only_blocked`). At the map's own cells it is ``values`` itself."""
         values = np.asarray(values, dtype=float)
         rel, (i, j, t, u), reach = self._fine_points
         kept_grid = CupGrid(self.dx, self.dy, np.moveaxis(values, 0, -1), self.fill)
@@ -273,9 +270,7 @@ class DirectionalEmpty(CupGrid):
         if len(near):
             kept = kept_grid.at(rel[near], (i[near], j[near], t[near], u[near]))  # (k, 17)
             r = reach[near]
-            rs = r.sum(axis=1, keepdims=True)
-            every = np.where(rs > 0, kept.sum(axis=1, keepdims=True) / np.where(rs > 0, rs, 1.0), 1.0)
-            frac = np.clip(np.where(r > 0, kept / np.where(r > 0, r, 1.0), every), 0.0, 1.0)
+            frac = np.clip(np.where(r > 0, kept / np.where(r > 0, r, 1.0), 1.0), 0.0, 1.0)
             iy, ix = np.divmod(near, len(self.fdx))
             out[:, iy, ix] *= frac.T
         return out
