@@ -45,6 +45,25 @@ def scene_of(path, arm):
     return scene.with_arm(arm)
 
 
+def scene_arguments(ap: argparse.ArgumentParser) -> None:
+    """The scene, ``--arm`` and ``--cache`` arguments of the new-target benchmarks (this and
+    ``fine_rounds.py``)."""
+    ap.add_argument("scene", nargs="?", type=Path, default=None)
+    ap.add_argument("--arm", default=None)
+    ap.add_argument("--cache", type=Path, default=None)
+
+
+def use_cache(cache: Path | None, prefix: str):
+    """Point ``ERS_CACHE_DIR`` at ``cache``, or at a new temporary folder (the cache empty): the
+    ``TemporaryDirectory`` to clean up, or None."""
+    tmp = None
+    if cache is None:
+        tmp = tempfile.TemporaryDirectory(prefix=prefix)
+        cache = Path(tmp.name)
+    os.environ["ERS_CACHE_DIR"] = str(cache)
+    return tmp
+
+
 def _children_cpu() -> float:
     r = resource.getrusage(resource.RUSAGE_CHILDREN)
     return r.ru_utime + r.ru_stime
@@ -52,15 +71,9 @@ def _children_cpu() -> float:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("scene", nargs="?", type=Path, default=None)
-    ap.add_argument("--arm", default=None)
-    ap.add_argument("--cache", type=Path, default=None)
+    scene_arguments(ap)
     args = ap.parse_args()
-    tmp = None
-    if args.cache is None:
-        tmp = tempfile.TemporaryDirectory(prefix="ers-new-target-")
-        args.cache = Path(tmp.name)
-    os.environ["ERS_CACHE_DIR"] = str(args.cache)
+    tmp = use_cache(args.cache, "ers-new-target-")
     rows = []
     t_all, c_all = time.perf_counter(), time.process_time() + _children_cpu()
 

@@ -27,14 +27,13 @@ import os
 import platform
 import resource
 import sys
-import tempfile
 import time
 from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
 
-from bench_new_target import scene_of
+from bench_new_target import scene_arguments, scene_of, use_cache
 
 
 def _cpu() -> float:
@@ -44,16 +43,10 @@ def _cpu() -> float:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("scene", nargs="?", type=Path, default=None)
-    ap.add_argument("--arm", default=None)
-    ap.add_argument("--cache", type=Path, default=None)
+    scene_arguments(ap)
     ap.add_argument("--json", type=Path, default=None, help="also write the figures here")
     args = ap.parse_args()
-    tmp = None
-    if args.cache is None:
-        tmp = tempfile.TemporaryDirectory(prefix="ers-fine-rounds-")
-        args.cache = Path(tmp.name)
-    os.environ["ERS_CACHE_DIR"] = str(args.cache)
+    tmp = use_cache(args.cache, "ers-fine-rounds-")
 
     from ease_of_reach.estimate import estimator, load_model
     from ease_of_reach.exact.executor import shutdown_workers
