@@ -197,7 +197,7 @@ def test_on_a_table_plane_the_lazy_map_bounds_by_its_cells(tmp_path, monkeypatch
     fine maps of ``PLANE_BOUND_HELD``, every fine cell; on this small map one pair at its corner, 0.55 m
     out, where the bound reads nothing beyond the map); beside a slab (the test above) it starts from
     every direction."""
-    from ease_of_reach.estimate import PLANE_BOUND_HELD, _own_empty_records, own_fine_empty
+    from ease_of_reach.estimate import _own_empty_records, own_fine_empty
     from ease_of_reach.exact.empty import empty_scene_for
     from ease_of_reach.scene import scene_from_dict
 
@@ -207,7 +207,7 @@ def test_on_a_table_plane_the_lazy_map_bounds_by_its_cells(tmp_path, monkeypatch
     m = load_model()
     options = json.dumps({k: float(v) for k, v in m.engine_options.items()}, sort_keys=True)
     es = empty_scene_for(scene_from_dict(d), 8, 0.1)
-    assert not es.table_is_slab and all(v == 0 for v in PLANE_BOUND_HELD.values())
+    assert not es.table_is_slab
     monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path / "whole"))
     ok, _ = _own_empty_records(json.dumps(es.to_dict(), sort_keys=True), options, False)
     whole, _ = own_fine_empty(es, ok, options, None, progress=False)

@@ -431,7 +431,7 @@ class LazyFineMap:
     where a cell is screened, and where it is not yet, beside a table slab every direction (:attr:`sound`:
     a bound by construction, where the 2 x 2 cells' :func:`fine_bound` did not hold) and on a table plane
     :func:`fine_bound` (which held there on every whole fine map measured, and needs about a third of the
-    screens: the Panda's first placement of a bottle 25 CPU-s of screens, not 71). Every estimate read from it
+    screens: the placement of the Panda's first bottle 25 CPU-s, not 71). Every estimate read from it
     is monotone in it, so a reading at uncomputed cells is an upper bound of the one the whole fine map
     gives. :meth:`cover` computes the cells a reading needs (what
     :class:`~ease_of_reach.blocking.directional.DirectionalEmpty` asks before each reading between its
