@@ -174,6 +174,21 @@ def test_the_fine_bound_holds_the_shipped_fine_maps():
         assert bound.sum() < 0.9 * bound.size  # a bound, not everything
 
 
+def test_the_window_max_is_scipys_maximum_filter():
+    """The fine bound's 5 x 5 window, in NumPy (no ``scipy.ndimage`` import in a placement): the numbers of
+    scipy's ``maximum_filter`` with zeros beyond the edge, negative entries and small planes included."""
+    from scipy.ndimage import maximum_filter
+
+    from ease_of_reach.estimate import window_max
+
+    rng = np.random.default_rng(3)
+    for shape in [(17, 40, 40), (3, 5, 7), (2, 1, 1), (1, 3, 2)]:
+        a = rng.normal(size=shape)
+        for half in (1, 2):
+            want = maximum_filter(a, size=(1, 2 * half + 1, 2 * half + 1), mode="constant", cval=0.0)
+            np.testing.assert_array_equal(window_max(a, half), want)
+
+
 def test_a_fine_map_computed_where_it_is_read_gives_the_same_estimates_and_placement():
     """Read between the cells, the lazily computed fine map is the whole one; the placement, which scores
     every base on its bounds and computes only its picks' cells, chooses what the whole map chooses."""

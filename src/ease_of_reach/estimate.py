@@ -394,8 +394,6 @@ def fine_bound(ok: np.ndarray, ratio: int) -> np.ndarray:
     pairs beyond it, some of a direction no cell of the map reaches, so no widening makes it one, and
     there :class:`LazyFineMap` bounds with the screen. On a table plane it held on every whole fine map
     measured (:data:`PLANE_BOUND_HELD`), and :class:`LazyFineMap` starts from it."""
-    from scipy.ndimage import maximum_filter
-
     ok = np.asarray(ok, dtype=float)
     n = ok.shape[1]
     P = np.zeros((ok.shape[0], n + 2, n + 2))
@@ -406,9 +404,27 @@ def fine_bound(ok: np.ndarray, ratio: int) -> np.ndarray:
     for a in (0, 1):
         for b in (0, 1):
             np.maximum(out, P[:, (lo + a)[:, None], (lo + b)[None, :]], out=out)
-    out = maximum_filter(out, size=(1, 5, 5), mode="constant", cval=0.0)
+    out = window_max(out, 2)
     at = ratio * np.arange(n) + ratio // 2
     out[:, at[:, None], at[None, :]] = ok
+    return out
+
+
+def window_max(a: np.ndarray, half: int) -> np.ndarray:
+    """(k, m, n): each entry of ``a`` (k, m, n) replaced by the largest of the (2 half + 1)² entries about
+    it in its (m, n) plane, 0 beyond the plane's edge (scipy's ``maximum_filter`` with ``size=(1, w, w)``,
+    ``mode="constant"``, ``cval=0``: the same numbers; NumPy alone, so that a placement does not import
+    ``scipy.ndimage``, a quarter of a second)."""
+    k, m, n = a.shape
+    w = 2 * half + 1
+    p = np.zeros((k, m + 2 * half, n + 2 * half), dtype=a.dtype)
+    p[:, half:half + m, half:half + n] = a
+    rows = p[:, :, 0:n].copy()
+    for j in range(1, w):
+        np.maximum(rows, p[:, :, j:j + n], out=rows)
+    out = rows[:, 0:m].copy()
+    for i in range(1, w):
+        np.maximum(out, rows[:, i:i + m], out=out)
     return out
 
 
