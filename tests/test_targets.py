@@ -439,6 +439,37 @@ def test_another_target_gets_the_hand_sweep_of_its_own_contact_stop() -> None:
     assert not [n for n in protocol_members() if not hasattr(est, n)]  # a whole estimator, built anew
 
 
+def test_another_targets_hand_sweep_is_kept_on_disk(tmp_path, monkeypatch) -> None:
+    """A new process reads another target's hand sweep from the cache folder instead of computing it
+    again (about a second a command): the same arrays; a file of another key or a damaged one is
+    computed again and rewritten."""
+    from ease_of_reach.blocking import hand
+    from ease_of_reach.blocking.hand import HandSweep, sweep_target_key, urdf_sweep
+
+    monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path))
+    key = sweep_target_key(scene_from_dict(scene_dict([{**PLATE, "position": [0.0, 0.0]}])))
+    hand._urdf_sweep.cache_clear()
+    first = urdf_sweep(0.1, 0.01, None, key)
+    files = sorted(tmp_path.glob("sweep-*.npz"))
+    assert len(files) == 1
+    hand._urdf_sweep.cache_clear()  # as a new process
+    calls = []
+    real = HandSweep.from_urdf
+    monkeypatch.setattr(HandSweep, "from_urdf", classmethod(lambda cls, *a, **k: calls.append(1) or real(*a, **k)))
+    again = urdf_sweep(0.1, 0.01, None, key)
+    assert not calls and again is not first
+    for a, b in ((again.xy, first.xy), (again.z, first.z), (again.column, first.column)):
+        np.testing.assert_array_equal(a, b)
+    files[0].write_bytes(b"not an npz")  # damaged: computed again
+    hand._urdf_sweep.cache_clear()
+    np.testing.assert_array_equal(urdf_sweep(0.1, 0.01, None, key).z, first.z)
+    assert calls == [1]
+    hand._urdf_sweep.cache_clear()
+    other = urdf_sweep(0.1, 0.02, None, key)  # another setting: its own file
+    assert calls == [1, 1] and len(list(tmp_path.glob("sweep-*.npz"))) == 2 and len(other.z) != len(first.z)
+    hand._urdf_sweep.cache_clear()
+
+
 def test_a_model_asked_about_another_target_reads_that_targets_empty_map() -> None:
     """The README's Python API (``load_model().ers_at(scene, p)``, ``direction_survival``, ``prepare``)
     gives for a scene with another target what ``estimate(scene)`` gives: the model prepares the scene

@@ -221,7 +221,58 @@ def urdf_sweep(standoff: float = 0.10, approach_step: float = 0.01, arm: str | N
 
 @cached("blocking.hand._urdf_sweep", 8, "the hand's sweep (its hulls along the approach) per arm, standoff, step and target")
 def _urdf_sweep(standoff: float, approach_step: float, arm: str | None, target_json: str | None) -> HandSweep:
-    return HandSweep.from_urdf(standoff, approach_step, arm=arm, target_json=target_json)
+    if target_json is None:  # the default cup's: the model file carries it, computed for training alone
+        return HandSweep.from_urdf(standoff, approach_step, arm=arm, target_json=target_json)
+    path, key = _sweep_file(standoff, approach_step, arm, target_json)
+    got = _read_sweep(path, key)
+    if got is None:
+        got = HandSweep.from_urdf(standoff, approach_step, arm=arm, target_json=target_json)
+        _write_sweep(path, key, got)
+    return got
+
+
+#: Version of the sweep files' layout and of what they hold (part of their key).
+SWEEP_FORMAT = 1
+
+
+def _sweep_file(standoff: float, approach_step: float, arm: str | None, target_json: str):
+    """``(path, key)`` of the cached sweep of ``arm`` to the target ``target_json``: ``<cache>/sweep-<hash>.npz``
+    (``<cache>``: ``$ERS_CACHE_DIR`` or ``~/.cache/ease_of_reach``), the key what the sweep depends on (the
+    arm's identity: its URDF and file, as the empty maps' keys; the libraries' versions; the settings; the
+    target's geometry)."""
+    import hashlib
+    import json
+
+    from ..arm.catalog import describe_arm
+    from ..exact.cache import library_versions
+    from ..fileio import default_cache_dir
+
+    key = json.dumps({"format": SWEEP_FORMAT, "arm": describe_arm(arm).identity(), "versions": library_versions(),
+                      "standoff": standoff, "approach_step": approach_step, "target": target_json}, sort_keys=True)
+    return default_cache_dir() / f"sweep-{hashlib.sha256(key.encode()).hexdigest()[:20]}.npz", key
+
+
+def _read_sweep(path, key: str) -> HandSweep | None:
+    """The sweep kept at ``path`` if it is there, readable and of ``key``, else None (then computed again)."""
+    try:
+        with np.load(path, allow_pickle=False) as f:
+            if str(f["key"]) != key:
+                return None
+            return HandSweep(f["xy"], f["z"], f["column"])
+    except (OSError, KeyError, ValueError):
+        return None
+
+
+def _write_sweep(path, key: str, sweep: HandSweep) -> None:
+    """Keep ``sweep`` at ``path`` (atomically; a folder that cannot be written is skipped: computed again)."""
+    from ..fileio import atomic_paths
+
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with atomic_paths(path) as (tmp,):
+            np.savez(tmp, key=np.array(key), xy=sweep.xy, z=sweep.z, column=sweep.column)
+    except OSError:
+        pass
 
 
 def hand_blocked(scene, padding: float = 0.01, standoff: float = 0.10, approach_step: float = 0.01,
