@@ -231,7 +231,10 @@ def _urdf_sweep(standoff: float, approach_step: float, arm: str | None, target_j
     return got
 
 
-#: Version of the sweep files' layout and of what they hold (part of their key).
+#: Version of the sweep files' layout and of what they hold (part of their key): raised with any change of
+#: how a sweep is computed (:func:`hand_sweeps`, :meth:`HandSweep.from_urdf`), so that no file of the code
+#: before is read. A user arm's mesh files are not hashed (as for the empty maps: after editing them,
+#: clear the cache).
 SWEEP_FORMAT = 1
 
 
