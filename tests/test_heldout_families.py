@@ -22,6 +22,7 @@ def make_heldout(monkeypatch):
 @pytest.mark.parametrize("folder, options", [
     ("heldout2", {"seed_base": 6000}),
     ("heldout_ur5", {"seed_base": 7000, "arm": "ur5", "narrow": True, "cells": 12}),
+    ("heldout_ur5b", {"seed_base": 7100, "arm": "ur5", "narrow": True, "cells": 12}),
 ])
 def test_a_family_reproduces_from_its_seeds(make_heldout, folder, options):
     """Scenes 1 and 3 (one target; two) of a frozen family, drawn again, are its files byte for byte."""
@@ -32,10 +33,13 @@ def test_a_family_reproduces_from_its_seeds(make_heldout, folder, options):
 
 
 def test_the_ur5_family_is_the_ur5s_with_targets_its_plates_fit(make_heldout):
-    """Every scene of heldout_ur5 names the UR5 and its 12 x 12 grid, and every target is one of the
+    """Every scene of heldout_ur5 and heldout_ur5b names the UR5 and its 12 x 12 grid, and every target is one of the
     narrow four, at most 5 cm across (the UR5's plates open 5.5 cm); the JACO's families name no arm."""
     narrow = [{k: v for k, v in t.items()} for t in make_heldout.NARROW_TARGETS]
-    for path in sorted((BENCH / "scenes" / "heldout_ur5").glob("heldout*.yaml")):
+    paths = [*sorted((BENCH / "scenes" / "heldout_ur5").glob("heldout*.yaml")),
+             *sorted((BENCH / "scenes" / "heldout_ur5b").glob("heldout*.yaml"))]
+    assert len(paths) == 24
+    for path in paths:
         d = yaml.safe_load(path.read_text())
         assert d["arm"]["name"] == "ur5" and d["grid"] == {"cells": 12, "spacing": 0.1}, path.name
         targets = d["target"] if isinstance(d["target"], list) else [d["target"]]
