@@ -945,7 +945,7 @@ def with_own_empty(model, scene, progress: bool = True):
     # that geometry too is read through a lazy fine map, computed where a placement reads it
     lazy = ((getattr(model, "provenance_", None) or {}).get("fine_map") == "lazy")
     if not own_geometry(scene) and not lazy:
-        return model
+        return with_grid_denominator(model, scene)
     from .blocking.estimator import fill_from_nearest
     from .blocking.hand import sweep_target_key
     from .blocking.slab import slab_void
@@ -964,7 +964,7 @@ def with_own_empty(model, scene, progress: bool = True):
                                                                          sort_keys=True))
     held = model.memo.peek("own", key)  # one estimator per geometry (prepared scenes know theirs)
     if held is not None:
-        return held
+        return with_grid_denominator(held, scene)
     if getattr(model, "body_check", False):
         # the body check reads the map's grasp files next: computed with the map, in one pass (the same
         # records and rows; a cell's IK is solved once)
@@ -994,7 +994,59 @@ def with_own_empty(model, scene, progress: bool = True):
                    sweep_target=sweep_target_key(scene))
     out = model.on_own_empty(own)
     model.memo.put("own", key, out)
-    return out
+    return with_grid_denominator(out, scene)
+
+
+def grid_cdgt_max(model, scene) -> int:
+    """Eq. 2's denominator of ``scene`` for the per-direction estimator ``model`` (on ``scene``'s own empty
+    map): the largest estimated count of directions, rounded to a whole number as a map shows it
+    (:func:`rounded_count`), of ``scene``'s empty scene (its target alone on its table) over the bases of
+    ``scene``'s grid (m; :meth:`~ease_of_reach.scene.Scene.grid_xy`).
+
+    The exact map divides each target's CDGT by the largest of its empty scene over the same bases
+    (:func:`~ease_of_reach.exact.compute_exact`), so the estimate, which estimates it, does too: a target
+    whose bases lie between its empty map's cells (a scene's second target) or a grid that leaves out the
+    empty map's best cell is divided by what the exact map divides it by, not by the largest of the empty
+    map's own cells. Between the cells the empty estimate reads the exact fine map (computed there, if
+    lazy, as the scene's estimate on the same bases computes it). Kept in ``model``'s memo per
+    target-relative grid, so computed once per target and grid, not per scene."""
+    from .blocking.directional import DirectionalScene
+
+    x, y = scene.grid_xy()
+    cup = np.asarray(scene.target.position[:2], dtype=float)
+    rel_x, rel_y = np.round(np.asarray(x) - cup[0], 9), np.round(np.asarray(y) - cup[1], 9)
+    key = (rel_x.tobytes(), rel_y.tobytes())
+
+    def compute() -> int:
+        empty = scene.model_copy(update={"obstacles": ()})
+        P = _grid_points(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+        lazy = getattr(model.empty, "lazy", None)
+        held = getattr(lazy, "_bounds", None)  # a placement's bounds: the denominator is read exactly
+        saved = (getattr(held, "depth", 0), getattr(held, "screen", 0)) if held is not None else None
+        try:
+            if held is not None:
+                held.depth, held.screen = 0, 0
+            count = model._survival(DirectionalScene(model, empty, cup, None, None, None, None), P, per_direction=False)
+        finally:
+            if held is not None:
+                held.depth, held.screen = saved
+        return int(np.max(np.round(count), initial=0))
+
+    return model.memo.get("denominator", key, compute)
+
+
+def with_grid_denominator(model, scene):
+    """``model`` with its ERS divided by :func:`grid_cdgt_max` of ``scene`` (a per-direction estimator:
+    :meth:`~ease_of_reach.blocking.directional.DirectionalModel.with_denominator`, kept in its memo); itself
+    where that is its empty map's own largest cell, where no base of the grid reaches the target (0:
+    nothing to divide by, the estimate is 0 there), or for an estimator that counts no directions (Eq. 4,
+    whose learned Gaussians are in ERS units)."""
+    if not getattr(model, "counts_directions", False) or not hasattr(model, "with_denominator"):
+        return model
+    d = grid_cdgt_max(model, scene)
+    if d <= 0 or d == model.empty.cdgt_max_empty:
+        return model
+    return model.memo.get("denominator", ("model", d), lambda: model.with_denominator(d))
 
 
 register_specialiser(lambda model, scene: with_own_empty(model, scene, progress=True))

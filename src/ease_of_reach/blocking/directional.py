@@ -567,7 +567,8 @@ class DirectionalModel:
     #: (:meth:`DirectionalEmpty.weighted`), the arm's body at the cached grasps (:meth:`bodies`: tens of
     #: MB for the JACO) and the estimators on other geometries' empty maps
     #: (:func:`~ease_of_reach.estimate.with_own_empty`).
-    MEMO_BOUNDS = {"prepared": 64, "obstacle": 4096, "weighted": 256, "bodies": 1, "own": OWN_EMPTIES, "fine-only": 1}
+    MEMO_BOUNDS = {"prepared": 64, "obstacle": 4096, "weighted": 256, "bodies": 1, "own": OWN_EMPTIES, "fine-only": 1,
+                   "denominator": 64}
 
     def __init__(self, span: float = DEFAULT_SPAN, bandwidth: tuple[float, float, float] = DEFAULT_BANDWIDTH,
                  prior_samples: float = DEFAULT_PRIOR_SAMPLES):
@@ -714,10 +715,28 @@ class DirectionalModel:
     kind = "recheck"
     counts_directions = True
 
+    #: The CDGT_max this model's ERS is divided by where it is not its empty map's largest cell
+    #: (:meth:`with_denominator`: a scene grid's, :func:`ease_of_reach.estimate.grid_cdgt_max`); None: the map's.
+    denominator_: int | None = None
+
     @property
     def cdgt_max_empty(self) -> int:
-        """CDGT_max(∅) of the empty map the model carries."""
-        return self.empty.cdgt_max_empty
+        """CDGT_max(∅), Eq. 2's denominator (a count of directions): the largest count of the empty scene
+        over the bases of the scene's grid where :meth:`with_denominator` set it, else the largest over the
+        cells of the empty map the model carries."""
+        return self.empty.cdgt_max_empty if self.denominator_ is None else self.denominator_
+
+    def with_denominator(self, cdgt_max: int) -> "DirectionalModel":
+        """This model with its ERS divided by ``cdgt_max`` (a count) instead of its empty map's largest
+        cell: a shallow copy, sharing the empty map (and its fine map), the memo and everything read from
+        them (none of which depends on the denominator), specialised from this model's base
+        (:func:`~ease_of_reach.blocking.estimator.base_of`)."""
+        import copy
+
+        out = copy.copy(self)
+        out.denominator_ = int(cdgt_max)
+        out.specialised_from = self.specialised_from or self
+        return out
 
     def prepare(self, scene) -> DirectionalScene:
         """``scene`` read once: the hand's sweep hits, the plateau and the Gaussians of its obstacles; a
@@ -912,11 +931,12 @@ class DirectionalModel:
         return [(H[i], h[i], params[i]) for i in range(len(obstacles))]
 
     def ers_at(self, scene, p_xy: np.ndarray) -> np.ndarray:
-        """ERS_est at world base positions ``p_xy`` (n, 2), m; ``scene`` plain or prepared (:meth:`prepare`)."""
+        """ERS_est at world base positions ``p_xy`` (n, 2), m: the estimated count of directions over
+        :attr:`cdgt_max_empty`; ``scene`` plain or prepared (:meth:`prepare`)."""
         s = prepared(self, scene)
         if s.estimator is not self:  # prepared on the scene's own empty map
             return s.estimator.ers_at(s, p_xy)
-        return self._survival(s, p_xy, per_direction=False) / self.empty.cdgt_max_empty
+        return self._survival(s, p_xy, per_direction=False) / self.cdgt_max_empty
 
     def direction_survival(self, scene, p_xy: np.ndarray) -> np.ndarray:
         """(n, 17): the estimated chance that each approach direction is feasible at each base ``p_xy``
