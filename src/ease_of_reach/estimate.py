@@ -1183,7 +1183,9 @@ def estimate(scene, model=None, empty: EmptyMap | None = None, provenance: bool 
     by :func:`estimator` (``model``, ``empty``).
 
     The per-direction estimate's map is its count of directions rounded to a whole number (CDGT is a
-    count; :func:`rounded_count`); placement and the calibration read the unrounded count.
+    count; :func:`rounded_count`) over Eq. 2's denominator as the exact map's, the largest count of the
+    target's empty scene over the grid's bases (:func:`grid_cdgt_max`, ``.cdgt_max_empty``); placement
+    and the calibration read the unrounded count.
 
     ``provenance=True`` records the scene and the model in ``.meta`` (for ``map.json``), the unrounded
     count (``meta["cdgt_est"]``, ``[iy][ix]``), and, where
