@@ -1,4 +1,5 @@
-"""Two experiments on a family's shipped per-direction estimate (issue 29; neither is adopted in the code).
+"""Two experiments on a family's shipped per-direction estimate (issue 29; the second is now the code's own
+denominator, ``estimate.grid_cdgt_max``, so its two columns agree but for rounding).
 
 On the exact maps ``benchmarks/evaluate_heldout.py --accuracy-only`` wrote into ``--out``, the ARE and
 Type 1/2/3 counts of the shipped model of the scenes' arm, per scene, and a new scene's estimate's CPU time:
