@@ -15,7 +15,7 @@ from ease_of_reach.arm.catalog import describe_arm, shipped_arm_names
 from ease_of_reach.arm.model import get_arm, load_arm
 from ease_of_reach.cli import main
 from ease_of_reach.errors import ErsError
-from ease_of_reach.estimate import load_model
+from ease_of_reach.estimate import estimate, grid_cdgt_max, load_model
 from ease_of_reach.exact import compute_exact
 from ease_of_reach.scene import load_default_scene, load_scene
 
@@ -209,7 +209,7 @@ def test_ers_view_of_another_arm_needs_its_model_and_takes_one(tmp_path, capsys)
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    from ease_of_reach.estimate import load_model
+    from ease_of_reach.estimate import estimate, grid_cdgt_max, load_model
     from ease_of_reach.viewer import serve
 
     scene = narrow(load_default_scene().with_arm("ur5"))
@@ -347,7 +347,12 @@ def test_another_arm_end_to_end_dataset_train_estimate_place(tmp_path, capsys):
     out = tmp_path / "est"
     assert main(["estimate", "default", "--arm", "panda", "--model", str(model), "--out", str(out)]) == 0
     m = json.loads((out / "map.json").read_text())
-    assert m["cdgt_max_empty"] == json.loads(model.read_text())["empty"]["cdgt_max_empty"]  # the UR5 model's map
+    # divided by the largest count of this model's estimate of the empty scene over the grid's bases (the
+    # exact map's denominator, estimate.grid_cdgt_max), not by its 16 cells' largest: the bases lie between them
+    panda = load_default_scene().with_arm("panda")
+    empty = estimate(panda.empty(), load_model(model))
+    assert m["cdgt_max_empty"] == empty.cdgt_max_empty == grid_cdgt_max(load_model(model), panda)
+    assert float(np.max(empty.ers)) == 1.0
     assert max(max(r) for r in m["ers"]) > 0.5
     assert main(["place", "default", "--arm", "panda", "--model", str(model), "--out", str(tmp_path / "p")]) == 0
     assert json.loads((tmp_path / "p" / "place.json").read_text())["feasible"] is True
