@@ -836,14 +836,7 @@ class DirectionalModel:
         for k, fiy, fix in pairs.tolist():
             got = verdicts.get((k, fiy, fix))
             if got is None:
-                if "among" not in state:  # the empty scene with the scene's own obstacles, moved with the target
-                    shift = home_xy - np.asarray(cup_xy, dtype=float)
-                    d = empty_scene.to_dict()
-                    d["obstacles"] = [o.model_copy(update={"position": (float(o.position[0] + shift[0]),
-                                                                        float(o.position[1] + shift[1]))}
-                                                   ).model_dump(mode="json") for o in scene.obstacles]
-                    state["among"] = CellEvaluator(scene_from_dict(d, source="<the estimate's fine cells>"), options)
-                among = state["among"]
+                among = self._among(scene, cup_xy, state)[0]
                 p = ev.base_world(float(home_xy[0] + empty.fdx[fix]), float(home_xy[1] + empty.fdy[fiy]))
                 approaches = grasps.get((k, fiy, fix))
                 if approaches is None:
@@ -853,6 +846,108 @@ class DirectionalModel:
                     not among.checker.in_collision(c[0]) and among.approach_free(c) for c in approaches)
             lost[k, fiy, fix] = got
         return lost if lost.any() else None
+
+    def _among(self, scene, cup_xy, state: dict) -> tuple:
+        """``(evaluator, shift)``: the exact engine's evaluator of the empty scene of this model's map with
+        ``scene``'s own obstacles, moved with the target (world, the target at ``cup_xy``, m) by ``shift``
+        (2,), m, into that scene's frame; made once and kept in ``state`` (a prepared scene's)."""
+        import json
+
+        from ..exact.evaluator import CellEvaluator
+        from ..exact.records import ExactOptions
+
+        got = state.get("among")
+        if got is None:
+            key = empty_key_of(self)
+            empty_scene = scene_from_dict(json.loads(key[0]), source="<the estimate's fine cells>")
+            shift = np.asarray(empty_scene.target.position, dtype=float) - np.asarray(cup_xy, dtype=float)
+            d = empty_scene.to_dict()
+            d["obstacles"] = [o.model_copy(update={"position": (float(o.position[0] + shift[0]),
+                                                                float(o.position[1] + shift[1]))}
+                                           ).model_dump(mode="json") for o in scene.obstacles]
+            among = CellEvaluator(scene_from_dict(d, source="<the estimate's fine cells>"),
+                                  ExactOptions(**json.loads(key[1])))
+            got = state["among"] = (among, shift)
+        return got
+
+    def home_blocked(self, scene, cup_xy, p_xy: np.ndarray, state: dict | None = None) -> np.ndarray | None:
+        """(n,) bool: the world bases ``p_xy`` (n, 2), m (the target at ``cup_xy``), at which the exact
+        engine's home test (:meth:`~ease_of_reach.exact.evaluator.CellEvaluator.home`) finds no home:
+        no IK branch of the home pose there, or ``scene``'s own obstacles meet every one (each branch
+        checked at the base itself, :meth:`~ease_of_reach.arm.recheck.Recheck.blocked` on the engine's
+        padded obstacles: coal's verdict). The engine makes every direction there ``in_collision``; the
+        estimate reads the cells around between them, whose homes may be free (:meth:`_grasps` checks
+        the homes at the cells alone). The table and the target are not checked (a branch only they meet
+        counts as free), so a base called blocked is one the engine finds blocked. A base farther from
+        every obstacle's padded box than the home's reach (:meth:`_home_reach`) is not tested (its home
+        no obstacle can meet). None without the body check or obstacles. ``state``: a prepared scene's
+        (the evaluator, the reach and each base's verdict, kept)."""
+        if not self.body_check or not scene.obstacles:
+            return None
+        p = np.asarray(p_xy, dtype=float).reshape(-1, 2)
+        state = {} if state is None else state
+        verdicts = state.setdefault("homes", {})
+        keys = [row.tobytes() for row in p]
+        todo = [i for i, k in enumerate(keys) if k not in verdicts]
+        if todo:
+            among, shift = self._among(scene, cup_xy, state)
+            reach = state.get("home_reach")
+            if reach is None:
+                reach = state["home_reach"] = self._home_reach(among)
+            P = p[todo] + shift  # in the evaluator's frame
+            near = np.zeros(len(todo), dtype=bool)
+            for probe in among.obstacle_probes:
+                gap = np.maximum(np.maximum(probe.lo[:2] - P, P - probe.hi[:2]), 0.0)
+                near |= np.hypot(gap[:, 0], gap[:, 1]) <= reach
+            dead = np.zeros(len(todo), dtype=bool)
+            idx = np.flatnonzero(near)
+            if len(idx):
+                dead[idx] = self._homes_met(among, P[idx])
+            for i, v in zip(todo, dead.tolist()):
+                verdicts[keys[i]] = v
+        return np.array([verdicts[k] for k in keys], dtype=bool)
+
+    #: Added to the home's horizontal reach (m) in :meth:`home_blocked`'s choice of the bases to test.
+    HOME_REACH_MARGIN = 0.05
+
+    @staticmethod
+    def _home_reach(ev) -> float:
+        """The farthest (m) any sphere of the arm's cover at any IK branch of the home reaches horizontally
+        from the arm base, at four bases around the target of ``ev`` (an exact evaluator), plus
+        :data:`HOME_REACH_MARGIN`. The home pose is one pose in the base frame turned toward the target,
+        so for an arm whose first joint turns about the base's vertical its branches are the same at every
+        base, turned: this bounds them everywhere."""
+        from ..arm.recheck import place
+
+        c = np.asarray(ev.p_grasp_world[:2], dtype=float)
+        z = float(ev.scene.base_height)
+        P = np.array([[c[0] + 0.4 * np.cos(a), c[1] + 0.4 * np.sin(a), z] for a in np.arange(4) * np.pi / 2])
+        q, ok = ev.home_configurations(P)
+        far = 0.0
+        for i in range(len(P)):
+            Q = q[i][ok[i]]
+            if len(Q):
+                C, lo, hi = place(ev.cover, Q, np.tile(P[i, :2], (len(Q), 1)), z)
+                d = np.maximum(np.abs(lo[:, :2] - P[i, :2]), np.abs(hi[:, :2] - P[i, :2]))
+                far = max(far, float(np.hypot(d[:, 0], d[:, 1]).max()))
+        return far + DirectionalModel.HOME_REACH_MARGIN
+
+    @staticmethod
+    def _homes_met(ev, P: np.ndarray) -> np.ndarray:
+        """(n,) bool: at each base of ``P`` (n, 2), m, in ``ev``'s frame (an exact evaluator with the
+        obstacles), no IK branch of the home, or its obstacles meet every ``ok`` branch."""
+        from ..arm.recheck import CONFIGURATIONS, Motions
+
+        z = float(ev.scene.base_height)
+        q, ok = ev.home_configurations(np.column_stack([P, np.full(len(P), z)]))
+        base_of, branch = np.nonzero(ok)  # one motion of one configuration per (base, ok branch)
+        if not len(base_of):
+            return np.ones(len(P), dtype=bool)
+        motions = Motions(np.ascontiguousarray(q[base_of, branch]), np.arange(len(base_of), dtype=np.int64),
+                          np.ascontiguousarray(P[base_of]), z)
+        hit = ev.rechecker.blocked(ev.obstacle_probes, motions, CONFIGURATIONS)
+        free = np.bincount(base_of[~hit], minlength=len(P))
+        return free == 0
 
     #: What :meth:`fit` reports about the fit (``ers train`` writes it into the provenance); None: loaded.
     fit_summary_: dict | None = None
@@ -934,6 +1029,15 @@ class DirectionalModel:
         void = no_base(s.scene, self.void_, p)  # under a table slab or where the home meets it, as in the exact map
         if void is not None:
             out = out * ~void.reshape((-1,) + (1,) * (out.ndim - 1))
+        if s.positions is not None and self.body_check and self.empty.has_fine and not self.empty.at_cells(p - s.cup_xy):
+            # between the cells the cells' homes are read; the home at the base itself, as the engine tests it
+            live = np.flatnonzero(out > 0 if out.ndim == 1 else (out > 0).any(axis=1))
+            if len(live):
+                lazy = {} if s.lazy is None else s.lazy
+                dead = self.home_blocked(s.scene, s.cup_xy, p[live], lazy.setdefault("fine-only", {}))
+                if dead is not None and dead.any():
+                    out = out.copy()
+                    out[live[dead]] = 0.0
         return out
 
     def _survival_of(self, s: DirectionalScene, p: np.ndarray, per_direction: bool) -> np.ndarray:

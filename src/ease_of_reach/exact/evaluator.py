@@ -283,6 +283,17 @@ class CellEvaluator:
         tries them (the dict: each branch's collision verdict, filled as asked). A
         function of the base alone (the scene's checkers are fixed), so kept per base: the body
         check's preparation asks for a cell's home once per direction."""
+        T = self.home_pose(p_base_world)
+        q_h, ok_h = self._solve_columns(T[None, None], self.home_q)  # kept with the IK's other answers
+        q_h, ok_h = q_h[0, 0], ok_h[0, 0]
+        prefer, weights = self.arm.arm.home_preference
+        order = np.argsort((weights * np.abs(q_h - prefer)).sum(axis=1))
+        return q_h, ok_h, [int(b) for b in order], {}
+
+    def home_pose(self, p_base_world: np.ndarray) -> np.ndarray:
+        """``base_T_ee`` (4, 4) of the home configuration at base ``p_base_world`` (m, world): the hand
+        pointing down at the arm's ``home.ee_xyz`` (default the options' ``home_ee_xyz``) in the base
+        frame turned toward the cup, rolled by the arm's ``home.ee_roll`` (:meth:`home`)."""
         d = self.p_grasp_world[:2] - p_base_world[:2]
         yaw = float(np.arctan2(d[1], d[0]))
         Rz = _rz(yaw)
@@ -294,11 +305,20 @@ class CellEvaluator:
         T[:3, :3] = Rz @ R_down
         xyz = self.arm.arm.spec.home.ee_xyz
         T[:3, 3] = Rz @ np.asarray(self.options.home_ee_xyz if xyz is None else xyz)
-        q_h, ok_h = self._solve_columns(T[None, None], self.home_q)  # kept with the IK's other answers
-        q_h, ok_h = q_h[0, 0], ok_h[0, 0]
-        prefer, weights = self.arm.arm.home_preference
-        order = np.argsort((weights * np.abs(q_h - prefer)).sum(axis=1))
-        return q_h, ok_h, [int(b) for b in order], {}
+        return T
+
+    def home_configurations(self, p_bases_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(q (n, branches, dof), ok (n, branches))``, rad: every IK branch of the home pose
+        (:meth:`home_pose`) at each base of ``p_bases_world`` (n, 3), m, world, before any collision
+        test: the answers :meth:`home` tries (the same solve, kept with the IK's other answers), all
+        bases solved in one batch. :meth:`home` is None at a base where each ``ok`` branch collides."""
+        P = np.asarray(p_bases_world, dtype=float).reshape(-1, 3)
+        if not len(P):
+            dof = len(self.home_q)
+            return np.zeros((0, 0, dof)), np.zeros((0, 0), dtype=bool)
+        T = np.stack([self.home_pose(p) for p in P])
+        q, ok = self._solve_columns(T[:, None], self.home_q)
+        return q[:, 0], ok[:, 0]
 
     def home_branches(self, p_base_world: np.ndarray) -> list[np.ndarray]:
         """Every collision-free IK branch of the home pose at this base (rad), in the order :meth:`home`
