@@ -358,3 +358,54 @@ def test_a_direction_only_the_fine_cells_reach_is_checked_at_its_own_grasp():
     far = [{"shape": "box", "position": [0.8, 0.6], "size": [0.1, 0.1, 0.1], "yaw": 0.0}]
     got = doctored.fine_only_blocked(scene(far), cup)
     assert got is None or not got[k, fiy, fix]
+
+
+def test_between_the_cells_the_home_at_the_base_itself_is_checked(monkeypatch):
+    """A base between the map's cells whose home meets an obstacle that the homes of the cells around
+    miss: the engine finds no home there (every direction ``in_collision``), and the estimate is 0 there
+    (``home_blocked``), where reading the cells around alone it is not; at the cells around it is the
+    cells' own. Sound on the bases around it: called blocked only where the engine finds no home."""
+    from ease_of_reach.arm.recheck import place
+    from ease_of_reach.exact.evaluator import CellEvaluator
+    from ease_of_reach.exact.records import ExactOptions
+    from ease_of_reach.scene import scene_from_dict
+
+    m = load_model()
+    e = m.empty
+    d = load_default_scene().to_dict()
+    empty_scene = scene_from_dict({**d, "obstacles": []})
+    cup = np.asarray(empty_scene.target.position, dtype=float)
+    p = cup + [-0.41, 0.09]  # between the cells (-0.45 / -0.35, 0.05 / 0.15 from the cup)
+    assert not e.at_cells((p - cup)[None])
+    z = empty_scene.base_height
+    ev = CellEvaluator(empty_scene, ExactOptions())
+    try:
+        branches = ev.home_branches(np.array([p[0], p[1], z]))
+    finally:
+        ev.close()
+    assert branches
+    # a thin post under the lowest finger sphere of the home there, its top 1 cm into it
+    hand = np.flatnonzero(ev.cover.joint == ev.cover.joint.max())
+    C, _, _ = place(ev.cover, branches[0][None], p[None], z)
+    low = hand[np.argmin(C[0, hand, 2] - ev.cover.radius[hand])]
+    top = float(C[0, low, 2] - ev.cover.radius[low] + 0.01 - empty_scene.table.height)
+    post = {"shape": "box", "position": [float(C[0, low, 0]), float(C[0, low, 1])], "size": [0.02, 0.02, top],
+            "yaw": 0.0}
+    scene = scene_from_dict({**d, "obstacles": [post]})
+    cells = cup + np.array([[x, y] for x in (-0.45, -0.35) for y in (0.05, 0.15)])
+    engine = CellEvaluator(scene, ExactOptions())
+    try:
+        assert engine.home(np.array([p[0], p[1], z])) is None  # the engine: nowhere to start a path from
+        assert all(engine.home(np.array([c[0], c[1], z])) is not None for c in cells)
+        around = p + np.array([[dx, dy] for dx in (-0.035, 0.0, 0.035) for dy in (-0.035, 0.0, 0.035)])
+        said = m.home_blocked(scene, cup, around)
+        none = np.array([engine.home(np.array([b[0], b[1], z])) is None for b in around])
+    finally:
+        engine.close()
+    assert said[4] and not said.all()
+    assert not (said & ~none).any()  # never blocked where the engine finds a home
+    assert (m.ers_at(scene, cells) > 0).all()  # the cells around keep their homes
+    assert m.ers_at(scene, p[None])[0] == 0.0
+    assert (m.direction_survival(scene, p[None]) == 0.0).all()
+    monkeypatch.setattr(DirectionalModel, "home_blocked", lambda *a, **k: None)
+    assert m.ers_at(scene, p[None])[0] > 0.0  # the cells around alone: not 0
