@@ -878,9 +878,10 @@ class DirectionalModel:
         padded obstacles: coal's verdict). The engine makes every direction there ``in_collision``; the
         estimate reads the cells around between them, whose homes may be free (:meth:`_grasps` checks
         the homes at the cells alone). The table and the target are not checked (a branch only they meet
-        counts as free), so a base called blocked is one the engine finds blocked. A base farther from
-        every obstacle's padded box than the home's reach (:meth:`_home_reach`) is not tested (its home
-        no obstacle can meet). None without the body check or obstacles. ``state``: a prepared scene's
+        counts as free), so a base called blocked is one the engine finds blocked. A base is tested only
+        where some obstacle's padded box comes within the reach of the home's spheres at that box's
+        heights (:meth:`_home_reach`); elsewhere no obstacle can meet its home (and a base not tested
+        keeps its estimate: that choice never makes a 0). None without the body check or obstacles. ``state``: a prepared scene's
         (the evaluator, the reach and each base's verdict, kept)."""
         if not self.body_check or not scene.obstacles:
             return None
@@ -896,9 +897,15 @@ class DirectionalModel:
                 reach = state["home_reach"] = self._home_reach(among)
             P = p[todo] + shift  # in the evaluator's frame
             near = np.zeros(len(todo), dtype=bool)
+            z = float(among.scene.base_height)
+            rho, z_lo, z_hi = reach
+            m = self.HOME_REACH_MARGIN
             for probe in among.obstacle_probes:
+                level = (z_lo - m <= probe.hi[2] - z) & (z_hi + m >= probe.lo[2] - z)  # spheres at its heights
+                if not level.any():
+                    continue
                 gap = np.maximum(np.maximum(probe.lo[:2] - P, P - probe.hi[:2]), 0.0)
-                near |= np.hypot(gap[:, 0], gap[:, 1]) <= reach
+                near |= np.hypot(gap[:, 0], gap[:, 1]) <= float(rho[level].max()) + m
             dead = np.zeros(len(todo), dtype=bool)
             idx = np.flatnonzero(near)
             if len(idx):
@@ -907,30 +914,35 @@ class DirectionalModel:
                 verdicts[keys[i]] = v
         return np.array([verdicts[k] for k in keys], dtype=bool)
 
-    #: Added to the home's horizontal reach (m) in :meth:`home_blocked`'s choice of the bases to test.
+    #: Added to the home's reach (m, horizontally and in height) in :meth:`home_blocked`'s choice of the
+    #: bases to test.
     HOME_REACH_MARGIN = 0.05
 
     @staticmethod
-    def _home_reach(ev) -> float:
-        """The farthest (m) any sphere of the arm's cover at any IK branch of the home reaches horizontally
-        from the arm base, at four bases around the target of ``ev`` (an exact evaluator), plus
-        :data:`HOME_REACH_MARGIN`. The home pose is one pose in the base frame turned toward the target,
-        so for an arm whose first joint turns about the base's vertical its branches are the same at every
-        base, turned: this bounds them everywhere."""
+    def _home_reach(ev) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(rho, z_lo, z_hi)`` (N,) each, m: for every sphere of the arm's cover at every IK branch of
+        the home at four bases around the target of ``ev`` (an exact evaluator), how far it reaches
+        horizontally from the arm base and its lowest and highest point above the arm base. The home
+        pose is one pose in the base frame turned toward the target, so for an arm whose first joint
+        turns about the base's vertical its branches are the same at every base, turned about it: an
+        obstacle's padded box farther from a base than every sphere at its heights reaches (plus
+        :data:`HOME_REACH_MARGIN`) meets no home branch there."""
         from ..arm.recheck import place
 
         c = np.asarray(ev.p_grasp_world[:2], dtype=float)
         z = float(ev.scene.base_height)
         P = np.array([[c[0] + 0.4 * np.cos(a), c[1] + 0.4 * np.sin(a), z] for a in np.arange(4) * np.pi / 2])
         q, ok = ev.home_configurations(P)
-        far = 0.0
+        r = np.asarray(ev.cover.radius, dtype=float)
+        rho, z_lo, z_hi = [np.zeros(0)], [np.zeros(0)], [np.zeros(0)]
         for i in range(len(P)):
             Q = q[i][ok[i]]
             if len(Q):
-                C, lo, hi = place(ev.cover, Q, np.tile(P[i, :2], (len(Q), 1)), z)
-                d = np.maximum(np.abs(lo[:, :2] - P[i, :2]), np.abs(hi[:, :2] - P[i, :2]))
-                far = max(far, float(np.hypot(d[:, 0], d[:, 1]).max()))
-        return far + DirectionalModel.HOME_REACH_MARGIN
+                C, _, _ = place(ev.cover, Q, np.zeros((len(Q), 2)), 0.0)  # base-relative
+                rho.append((np.hypot(C[..., 0], C[..., 1]) + r).ravel())
+                z_lo.append((C[..., 2] - r).ravel())
+                z_hi.append((C[..., 2] + r).ravel())
+        return np.concatenate(rho), np.concatenate(z_lo), np.concatenate(z_hi)
 
     @staticmethod
     def _homes_met(ev, P: np.ndarray) -> np.ndarray:
