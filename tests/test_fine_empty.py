@@ -409,3 +409,24 @@ def test_between_the_cells_the_home_at_the_base_itself_is_checked(monkeypatch):
     assert (m.direction_survival(scene, p[None]) == 0.0).all()
     monkeypatch.setattr(DirectionalModel, "home_blocked", lambda *a, **k: None)
     assert m.ers_at(scene, p[None])[0] > 0.0  # the cells around alone: not 0
+
+
+def test_the_home_configurations_of_many_bases_are_the_engines():
+    """``home_configurations`` (every base at once, as ``home_blocked`` asks) gives at each base the IK
+    answers ``home`` tries there, bit for bit."""
+    from ease_of_reach.exact.evaluator import CellEvaluator
+    from ease_of_reach.exact.records import ExactOptions
+
+    sc = load_default_scene()
+    ev = CellEvaluator(sc, ExactOptions())
+    try:
+        rng = np.random.default_rng(3)
+        P = np.column_stack([rng.uniform(-0.8, 0.8, (24, 2)), np.full(24, sc.base_height)])
+        q, ok = ev.home_configurations(P)
+        assert q.shape[:2] == ok.shape and ok.any()
+        for i, p in enumerate(P):
+            qh, okh, _, _ = ev._home_solutions(p)
+            np.testing.assert_array_equal(okh, ok[i])
+            np.testing.assert_array_equal(qh[okh], q[i][ok[i]])
+    finally:
+        ev.close()

@@ -885,8 +885,13 @@ class DirectionalModel:
         (the evaluator, the reach and each base's verdict, kept)."""
         if not self.body_check or not scene.obstacles:
             return None
-        p = np.asarray(p_xy, dtype=float).reshape(-1, 2)
+        p = np.ascontiguousarray(p_xy, dtype=float).reshape(-1, 2)
         state = {} if state is None else state
+        batches = state.setdefault("home batches", {})  # the same bases again (a placement's next round)
+        whole = p.tobytes()
+        got = batches.get(whole)
+        if got is not None:
+            return got.copy()
         verdicts = state.setdefault("homes", {})
         keys = [row.tobytes() for row in p]
         todo = [i for i, k in enumerate(keys) if k not in verdicts]
@@ -912,7 +917,15 @@ class DirectionalModel:
                 dead[idx] = self._homes_met(among, P[idx])
             for i, v in zip(todo, dead.tolist()):
                 verdicts[keys[i]] = v
-        return np.array([verdicts[k] for k in keys], dtype=bool)
+        out = np.array([verdicts[k] for k in keys], dtype=bool)
+        if len(batches) >= self.HOME_BATCHES:
+            batches.pop(next(iter(batches)))
+        batches[whole] = out
+        return out.copy()
+
+    #: Batches of bases whose :meth:`home_blocked` answers a prepared scene keeps whole (the placement
+    #: reads its lattice and the robust score's eight nodes again every round).
+    HOME_BATCHES = 16
 
     #: Added to the home's reach (m, horizontally and in height) in :meth:`home_blocked`'s choice of the
     #: bases to test.
@@ -953,13 +966,18 @@ class DirectionalModel:
         z = float(ev.scene.base_height)
         q, ok = ev.home_configurations(np.column_stack([P, np.full(len(P), z)]))
         base_of, branch = np.nonzero(ok)  # one motion of one configuration per (base, ok branch)
-        if not len(base_of):
-            return np.ones(len(P), dtype=bool)
-        motions = Motions(np.ascontiguousarray(q[base_of, branch]), np.arange(len(base_of), dtype=np.int64),
-                          np.ascontiguousarray(P[base_of]), z)
-        hit = ev.rechecker.blocked(ev.obstacle_probes, motions, CONFIGURATIONS)
-        free = np.bincount(base_of[~hit], minlength=len(P))
-        return free == 0
+        free = np.zeros(len(P), dtype=bool)
+        # each base's first ok branch, then the others only where it is met (most bases: one test)
+        first = np.r_[True, base_of[1:] != base_of[:-1]] if len(base_of) else np.zeros(0, dtype=bool)
+        for tier in (first, ~first):
+            sel = np.flatnonzero(tier & ~free[base_of])
+            if not len(sel):
+                continue
+            motions = Motions(np.ascontiguousarray(q[base_of[sel], branch[sel]]), np.arange(len(sel), dtype=np.int64),
+                              np.ascontiguousarray(P[base_of[sel]]), z)
+            hit = ev.rechecker.blocked(ev.obstacle_probes, motions, CONFIGURATIONS)
+            free[base_of[sel[~hit]]] = True
+        return ~free
 
     #: What :meth:`fit` reports about the fit (``ers train`` writes it into the provenance); None: loaded.
     fit_summary_: dict | None = None

@@ -310,15 +310,18 @@ class CellEvaluator:
     def home_configurations(self, p_bases_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(q (n, branches, dof), ok (n, branches))``, rad: every IK branch of the home pose
         (:meth:`home_pose`) at each base of ``p_bases_world`` (n, 3), m, world, before any collision
-        test: the answers :meth:`home` tries (the same solve, kept with the IK's other answers), all
-        bases solved in one batch. :meth:`home` is None at a base where each ``ok`` branch collides."""
+        test: the answers :meth:`home` tries (the same solve of the same poses: each pose is solved on
+        its own), all bases in one batch and not kept (thousands of bases between the cells would crowd
+        the IK's kept answers). :meth:`home` is None at a base where each ``ok`` branch collides."""
         P = np.asarray(p_bases_world, dtype=float).reshape(-1, 3)
         if not len(P):
             dof = len(self.home_q)
             return np.zeros((0, 0, dof)), np.zeros((0, 0), dtype=bool)
         T = np.stack([self.home_pose(p) for p in P])
-        q, ok = self._solve_columns(T[:, None], self.home_q)
-        return q[:, 0], ok[:, 0]
+        # as _column_answers solves a column of one pose
+        chained = getattr(self.ik, "redundancy", None) is not None or getattr(self.ik, "chains", False)
+        sol = self.ik.solve(T, q_ref=self.home_q, **({"chain": 1} if chained else {}))
+        return sol.q, sol.ok
 
     def home_branches(self, p_base_world: np.ndarray) -> list[np.ndarray]:
         """Every collision-free IK branch of the home pose at this base (rad), in the order :meth:`home`
