@@ -137,3 +137,34 @@ def test_swept_boxes_are_those_of_each_motions_segments():
         C = RECHECK.cover.centres(np.vstack([r.approach, r.path])) + BASE
         rad = RECHECK.cover.radius[None, :, None]
         assert ((C - rad).min(axis=(0, 1)) >= box[0]).all() and ((C + rad).max(axis=(0, 1)) <= box[1]).all()
+
+
+def test_a_meshs_hull_in_the_compiled_pass_is_coals_verdict():
+    """A mesh's inflated hull checked by the compiled pass (a kind-2 probe: the spheres against towers
+    that hold it, GJK on the arm's hulls against the polytope itself) blocks exactly the motions coal
+    blocks, for four benchmark meshes (a cone, a capsule, an L-shaped block, a wedge) in reach of the
+    arm; the probe without the option (the spheres on the face planes, coal on all they flag) agrees."""
+    from pathlib import Path
+
+    from ease_of_reach.arm import kernels
+    from ease_of_reach.scene import scene_from_dict
+
+    meshes = Path(__file__).resolve().parents[1] / "benchmarks" / "scenes" / "heldout" / "meshes"
+    d = SCENE.model_dump(mode="json")
+    rng = np.random.default_rng(8)
+    chains = [ARM.arm.home_q + rng.normal(0, 0.9, (5, ARM.model.nq)) for _ in range(150)]
+    motions = _motions(chains)
+    seen = 0
+    for k, name in enumerate(("cone.stl", "capsule.stl", "lblock.stl", "wedge.stl")):
+        d["obstacles"] = [{"shape": "mesh", "file": str(meshes / name), "position": [-0.18, 0.3 - 0.2 * k],
+                           "yaw": 0.3 * k}]
+        objects = [o for o in env_objects(scene_from_dict(d), padding=0.01) if o.kind == "obstacle"]
+        (probe,) = fast = [RECHECK.probe(objects, polytope=True)]
+        assert probe.prim is not None and probe.prim[0] == kernels.POLYTOPE
+        coal = CollisionChecker(ARM, objects, self_collision=False)
+        coal.set_base(BASE)
+        want = np.array([any(coal.in_collision(q) for q in c) for c in chains])
+        np.testing.assert_array_equal(RECHECK.blocked(fast, motions, CONFIGURATIONS), want)
+        np.testing.assert_array_equal(RECHECK.blocked([RECHECK.probe(objects)], motions, CONFIGURATIONS), want)
+        seen += int(want.any() and (~want).any())
+    assert seen >= 3  # the samples hold both kinds

@@ -810,6 +810,17 @@ class Scene(BaseModel):
                           for p in (o.towers() if isinstance(o, MeshObstacle) else _primitives(o, self.table.height)))
         return self.model_copy(update={"obstacles": obstacles})
 
+    def body_obstacles(self) -> tuple:
+        """The obstacles the per-direction estimate's body check reads (:mod:`~ease_of_reach.blocking.body`):
+        a mesh whose exact check is its convex hull (``collision: hull``) as itself, so that the body check
+        tests its inflated hull as the exact engine does; every other obstacle as :meth:`for_estimate` reads
+        it (a decomposed mesh its towers, a point cloud a box per cluster)."""
+        return tuple(p for o in self.obstacles
+                     for p in ((o,) if isinstance(o, MeshObstacle) and o.collision == "hull"
+                               else o.towers() if isinstance(o, MeshObstacle)
+                               else (o,) if isinstance(o, (BoxObstacle, CylinderObstacle))
+                               else _primitives(o, self.table.height)))
+
     @property
     def table_is_slab(self) -> bool:
         """Whether the table is a slab (footprint x thickness) rather than an infinite plane: the arm base

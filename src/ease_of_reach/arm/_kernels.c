@@ -94,6 +94,47 @@ static inline double cylinder_distance(const double *c, const double *p, double 
     return hypot(dr, dz);
 }
 
+/* A convex polytope obstacle (kind 2), packed into the obstacle's `half` array (kernels.polytope_half):
+ * P[0] its vertex count nv, P[1] its vertex graph's entry count, P[2..5) the centre and P[5] the radius
+ * of a sphere holding it, P[6 .. 6 + 3 nv) its vertices (obstacle frame), then the graph's offsets
+ * (nv + 1, into the entries) and entries (vertex indices), all as doubles (exact below 2^53). */
+#define POLY_V(P) ((P) + 6)
+#define POLY_OFF(P) ((P) + 6 + 3 * (int64_t)(P)[0])
+#define POLY_NBR(P) ((P) + 6 + 3 * (int64_t)(P)[0] + (int64_t)(P)[0] + 1)
+
+/* The vertex of polytope P with the largest w . v (w in its frame), climbing its vertex graph from
+ * *start (updated): a local maximum of a linear function on a convex polytope's vertices is its maximum. */
+static int64_t poly_climb(const double *P, const double *w, int64_t *start) {
+    const double *V = POLY_V(P), *off = POLY_OFF(P), *nbr = POLY_NBR(P);
+    int64_t bi = *start;
+    double best = w[0] * V[3 * bi] + w[1] * V[3 * bi + 1] + w[2] * V[3 * bi + 2];
+    for (;;) {
+        int64_t next = -1;
+        const int64_t a = (int64_t)off[bi], b = (int64_t)off[bi + 1];
+        for (int64_t k = a; k < b; k++) {
+            const int64_t v = (int64_t)nbr[k];
+            const double s = w[0] * V[3 * v] + w[1] * V[3 * v + 1] + w[2] * V[3 * v + 2];
+            if (s > best) {
+                best = s;
+                next = v;
+            }
+        }
+        if (next < 0) break;
+        bi = next;
+    }
+    *start = bi;
+    return bi;
+}
+
+/* A lower bound of point c's distance to polytope P placed at (Ro, po) (0 where it may be inside): its
+ * distance to the sphere that holds the polytope. */
+static inline double poly_distance_lb(const double *c, const double *Ro, const double *po, const double *P) {
+    double w[3];
+    for (int a = 0; a < 3; a++) w[a] = po[a] + Ro[3 * a] * P[2] + Ro[3 * a + 1] * P[3] + Ro[3 * a + 2] * P[4];
+    const double d = sqrt((c[0] - w[0]) * (c[0] - w[0]) + (c[1] - w[1]) * (c[1] - w[1]) + (c[2] - w[2]) * (c[2] - w[2])) - P[5];
+    return d > 0.0 ? d : 0.0;
+}
+
 #define MAX_GROUPS 256
 #define MAX_SPHERES 1024
 
@@ -578,6 +619,12 @@ static int separates(const Apart *ap, int64_t t, int64_t K, const double *D, int
         if (kind == 0) {
             ho = 0.0;
             for (int j = 0; j < 3; j++) ho += fabs(u[0] * A[j] + u[1] * A[3 + j] + u[2] * A[6 + j]) * half[j];
+        } else if (kind == 2) { /* the polytope's lowest point along u: -max of (-A^T u) . v */
+            double w[3];
+            for (int k = 0; k < 3; k++) w[k] = -(u[0] * A[k] + u[1] * A[3 + k] + u[2] * A[6 + k]);
+            int64_t st = 0;
+            const double *v = POLY_V(half) + 3 * poly_climb(half, w, &st);
+            ho = w[0] * v[0] + w[1] * v[1] + w[2] * v[2];
         } else {
             const double uz = u[0] * A[2] + u[1] * A[5] + u[2] * A[8];
             const double s2 = 1.0 - uz * uz;
@@ -587,7 +634,7 @@ static int separates(const Apart *ap, int64_t t, int64_t K, const double *D, int
     }
     if (t < K + 3) {
         const int64_t j = t - K;
-        if (kind != 0 && j != 2) return 0;
+        if (kind == 2 || (kind != 0 && j != 2)) return 0;
         const double ax = A[j], ay = A[3 + j], az = A[6 + j];
         const double c0 = ax * pc[0] + ay * pc[1] + az * pc[2], hj = kind == 0 ? half[j] : hh;
         double lo = INFINITY, hi = -INFINITY;
@@ -627,6 +674,7 @@ typedef struct {
     const double *V, *pc, *A, *half;
     const int64_t *noff, *nbr;
     int64_t start, kind;
+    int64_t ostart; /* a polytope obstacle's (kind 2) hill climbing start (updated) */
 } GjkPair;
 
 static inline double dot3(const double *a, const double *b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
@@ -683,7 +731,12 @@ static void gjk_support(GjkPair *p, const double *d, double *out) {
     double o[3];
     copy3(p->pc, o);
     const double *A = p->A;
-    if (p->kind == 0) {
+    if (p->kind == 2) { /* the polytope's vertex farthest along -d: its frame's direction A^T (-d) */
+        double w[3];
+        for (int k = 0; k < 3; k++) w[k] = -(d[0] * A[k] + d[1] * A[3 + k] + d[2] * A[6 + k]);
+        const double *v = POLY_V(p->half) + 3 * poly_climb(p->half, w, &p->ostart);
+        for (int a = 0; a < 3; a++) o[a] += A[3 * a] * v[0] + A[3 * a + 1] * v[1] + A[3 * a + 2] * v[2];
+    } else if (p->kind == 0) {
         for (int j = 0; j < 3; j++) {
             const double aj[3] = {A[j], A[3 + j], A[6 + j]};
             const double s = dot3(d, aj) <= 0.0 ? p->half[j] : -p->half[j]; /* along -d */
@@ -917,7 +970,9 @@ static uint8_t hull_code(double M[][12], const double *o, int64_t L, const int64
         const double *R = T[l], *bs = bsph + 4 * l;
         double c[3];
         place_point(R, bs, c);
-        const double d = kind == 0 ? box_distance(c, Ro, po, half) : cylinder_distance(c, po, rad, hh);
+        const double d = kind == 0   ? box_distance(c, Ro, po, half)
+                         : kind == 1 ? cylinder_distance(c, po, rad, hh)
+                                     : poly_distance_lb(c, Ro, po, half);
         if (!(d > bs[3] + eps)) nearl[nn++] = l;
     }
     /* each near hull in its geometry frame, and the separating test that proved it apart last (hint:
@@ -953,7 +1008,8 @@ static uint8_t hull_code(double M[][12], const double *o, int64_t L, const int64
         }
         left[nl++] = l; /* the hand's first, as in nearl from the last */
     }
-    for (int64_t m = 0; m < nl; m++) { /* inner spheres: a sure collision (the hand first: see which) */
+    for (int64_t m = 0; m < nl && kind != 2; m++) { /* inner spheres: a sure collision (the hand first: see
+                                                          * which); a polytope's overlap is GJK's to prove */
         const int64_t l = left[m];
         const double *R = T[l];
         for (int64_t i = ioff[l]; i < ioff[l + 1]; i++) {
@@ -1038,7 +1094,7 @@ void ers_hull_verdicts(const double *q, int64_t N, int64_t dof, const double *ax
  * the box test, ers_spheres_hit_rows and ers_hull_verdicts one after the other (the same arithmetic); work
  * whose result is known is skipped. */
 /* The version of this file's functions and their arguments (kernels.KERNELS_VERSION must match). */
-int64_t ers_kernels_version(void) { return 3; }
+int64_t ers_kernels_version(void) { return 4; }
 
 void ers_body_codes(const int64_t *rows, int64_t N, const int64_t *owner, const double *q, int64_t dof,
                     const double *base, double z, const double *lo, const double *hi, const double *blo,

@@ -80,7 +80,7 @@ from .rotation import rotations
 
 #: The version of ``_kernels.c`` this module calls (``ers_kernels_version``); raised with any change of
 #: a function's arguments, so that a library built from an older source is never called with new ones.
-KERNELS_VERSION = 3
+KERNELS_VERSION = 4
 
 
 def _load():
@@ -289,11 +289,41 @@ class ObstacleConsts(Consts):
 def obstacle_consts(box: tuple[np.ndarray, np.ndarray], obstacle) -> ObstacleConsts:
     """:func:`body_codes`' ``box`` (lo (3,), hi (3,), m) and ``obstacle`` (``(kind, Ro, po, half)``) as
     constants, for an obstacle checked again and again (each tier of the body check, each scene it
-    stays in): the conversions and addresses of every call made once."""
+    stays in): the conversions and addresses of every call made once. Kind 2's ``half`` is a polytope's
+    packed array (:func:`polytope_half`)."""
     kind, Ro, po, half = obstacle
     f = np.float64
+    half = np.asarray(half, dtype=f) if kind == POLYTOPE else np.resize(np.asarray(half, dtype=f), 3)
     return ObstacleConsts(kind, (np.reshape(box[0], 3), f), (np.reshape(box[1], 3), f), (np.reshape(Ro, (3, 3)), f),
-                          (np.reshape(po, 3), f), (np.resize(np.asarray(half, dtype=f), 3), f))
+                          (np.reshape(po, 3), f), (half, f))
+
+
+#: :func:`body_codes`' obstacle kind of a convex polytope (0 a box, 1 an upright cylinder).
+POLYTOPE = 2
+
+
+def polytope_half(vertices: np.ndarray) -> np.ndarray:
+    """A convex polytope (the convex hull of ``vertices`` (n, 3), in its own frame, m) packed as
+    :func:`body_codes` reads a kind-2 obstacle's ``half``: its vertex count, its vertex graph's entry
+    count, a sphere holding it (centre, radius), its hull's vertices, then its vertex graph (each
+    vertex's neighbours along the hull's triangulated faces: a local maximum of a linear function on
+    that graph is the maximum, so the compiled pass finds a support point by hill climbing), every
+    number a float64."""
+    from scipy.spatial import ConvexHull
+
+    hull = ConvexHull(np.asarray(vertices, dtype=float))
+    keep = hull.vertices
+    index = np.full(len(hull.points), -1, dtype=np.int64)
+    index[keep] = np.arange(len(keep))
+    V = hull.points[keep]
+    tri = index[hull.simplices]
+    edges = np.unique(np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [0, 2]]]), axis=1), axis=0)
+    both = np.concatenate([edges, edges[:, ::-1]])
+    both = both[np.lexsort((both[:, 1], both[:, 0]))]
+    off = np.searchsorted(both[:, 0], np.arange(len(V) + 1))
+    centre = 0.5 * (V.min(axis=0) + V.max(axis=0))
+    radius = float(np.sqrt(((V - centre) ** 2).sum(axis=1)).max()) * (1.0 + 1e-12) + 1e-12
+    return np.concatenate([[len(V), len(both)], centre, [radius], V.ravel(), off, both[:, 1]]).astype(np.float64)
 
 
 #: The smallest and largest value of index arrays passed to the kernels again and again (the cached

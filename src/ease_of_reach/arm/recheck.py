@@ -125,11 +125,18 @@ class Probe:
     ``box`` (lo (3,), hi (3,)) a bound of the objects in that frame, default their boxes' union. Holds
     their sphere scene, the primitive the hulls' bounds take (None for several objects, a mesh or a
     point cloud) and, made when first needed, coal's checker of the arm (no self-collision) against
-    them."""
+    them.
 
-    def __init__(self, recheck: "Recheck", objects, origin=(0.0, 0.0, 0.0), box=None):
+    ``polytope``: one convex polytope (a mesh's inflated hull) is checked by the compiled pass too
+    (kind 2, :func:`~ease_of_reach.arm.kernels.polytope_half`: GJK on the arm's hulls against the
+    polytope itself, coal on what it leaves), its spheres tested against towers that hold it
+    (:func:`polytope_towers`); without it (or without the compiled kernels) the spheres test the
+    polytope's face planes and coal decides every configuration they flag."""
+
+    def __init__(self, recheck: "Recheck", objects, origin=(0.0, 0.0, 0.0), box=None, polytope: bool = False):
         import pinocchio as pin
 
+        from . import kernels
         from .spheres import SphereScene
 
         self.objects = list(objects)
@@ -143,6 +150,12 @@ class Probe:
         self.prim = None
         if len(self.objects) == 1 and not (self.spheres.polytopes or self.spheres.voxel_sets):
             self.prim = recheck.hull_bounds.primitive(self.objects[0], self.frame_T_obj(0))
+        elif (polytope and kernels.COMPILED and len(self.objects) == 1 and len(self.spheres.polytopes) == 1
+              and self.objects[0].vertices is not None):
+            T = self.frame_T_obj(0)
+            self.prim = (kernels.POLYTOPE, T.rotation.copy(), T.translation.copy(),
+                         kernels.polytope_half(self.objects[0].vertices))
+            self.spheres = polytope_towers(self.spheres.polytopes[0][1], recheck.cover.joint)
         self._arm = recheck.arm
         self._checker = None
 
@@ -227,9 +240,9 @@ class Recheck:
                          axis=1)
         return boxes + np.column_stack([motions.base, np.full(len(motions), motions.z)])[:, None, :]
 
-    def probe(self, objects, origin=(0.0, 0.0, 0.0), box=None) -> Probe:
-        """A :class:`Probe` of ``objects`` for this arm."""
-        return Probe(self, objects, origin, box)
+    def probe(self, objects, origin=(0.0, 0.0, 0.0), box=None, polytope: bool = False) -> Probe:
+        """A :class:`Probe` of ``objects`` for this arm (``polytope``: as :class:`Probe`'s)."""
+        return Probe(self, objects, origin, box, polytope)
 
     def blocked(self, probes, motions: Motions, options: RecheckOptions = CONFIGURATIONS,
                 need: np.ndarray | None = None, swept=None,
@@ -302,7 +315,7 @@ class Recheck:
             C, lo, hi = self._placed(motions, rows)
             near = rows[np.all(lo[rows] <= probe.hi, axis=1) & np.all(hi[rows] >= probe.lo, axis=1)]
             flagged = near[_spheres_hit(C, near, probe.spheres, self.cover)]
-            if len(flagged) and probe.prim is not None:
+            if len(flagged) and probe.prim is not None and probe.prim[0] != kernels.POLYTOPE:
                 off = np.column_stack([base[owner[flagged]], np.full(len(flagged), z)])
                 codes = self.hull_bounds.verdicts(self.cover, q[flagged], off, probe.objects[0], probe.frame_T_obj(0),
                                                   group=owner[flagged])
@@ -399,6 +412,37 @@ class Recheck:
             a, b, ids, mid = a[keep], b[keep], ids[keep], mid[keep]
             a, b, ids = np.concatenate([a, mid]), np.concatenate([mid, b]), np.concatenate([ids, ids])
         return blocked
+
+
+def polytope_towers(V: np.ndarray, sphere_joint: np.ndarray, slabs: int | None = None):
+    """A :class:`~ease_of_reach.arm.spheres.SphereScene` of boxes and upright cylinders whose union holds
+    the convex polytope of vertices ``V`` (k, 3) (m, the probes' frame): the mesh's towers
+    (:func:`~ease_of_reach.shapes.hull_towers`) of the polytope itself, each from its lowest point up to
+    its slab's top, for the compiled pass's sphere test of a kind-2 probe (a sphere that misses them
+    misses the polytope)."""
+    from ..shapes import TOWER_SLABS, hull_towers
+    from .spheres import SphereScene
+
+    V = np.asarray(V, dtype=float)
+    z0 = float(V[:, 2].min())
+    bR, bp, bh, cp, cr, ch = [], [], [], [], [], []
+    for t in hull_towers(V - [0.0, 0.0, z0], (0.0, 0.0), 0.0, TOWER_SLABS if slabs is None else slabs):
+        h = float(t["height"] if t["shape"] == "cylinder" else t["size"][2])
+        x, y = map(float, t["position"])
+        if t["shape"] == "cylinder":
+            cp.append((x, y, z0 + 0.5 * h))
+            cr.append(float(t["radius"]))
+            ch.append(0.5 * h)
+        else:
+            c, s = np.cos(t["yaw"]), np.sin(t["yaw"])
+            bR.append([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+            bp.append((x, y, z0 + 0.5 * h))
+            bh.append((0.5 * float(t["size"][0]), 0.5 * float(t["size"][1]), 0.5 * h))
+    S = len(sphere_joint)
+    return SphereScene(np.array(bR, dtype=float).reshape(-1, 3, 3), np.array(bp, dtype=float).reshape(-1, 3),
+                       np.array(bh, dtype=float).reshape(-1, 3), np.array(cp, dtype=float).reshape(-1, 3),
+                       np.array(cr, dtype=float), np.array(ch, dtype=float), np.ones((len(bR), S), dtype=bool),
+                       np.ones((len(cp), S), dtype=bool), (), ())
 
 
 def _spheres_hit(C: np.ndarray, rows: np.ndarray, spheres, cover) -> np.ndarray:

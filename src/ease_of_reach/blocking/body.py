@@ -636,6 +636,8 @@ def _probe_of(b: GraspBodies, o):
     # it, e.g. next to a thinner target, or a point cloud's box around the cup)
     scene = b._table_scene.model_copy(update={"obstacles": [o]})
     objects = [obj for obj in env_objects(scene, b.padding) if obj.kind == "obstacle"]
+    if o.shape == "mesh":  # its inflated hull (the exact engine's), bounded by its own vertices' box
+        return b.recheck.probe(objects, (0.0, 0.0, scene.table.height), polytope=True)
     return b.recheck.probe(objects, (0.0, 0.0, scene.table.height), _bound(o, b.padding))
 
 

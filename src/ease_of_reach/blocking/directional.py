@@ -793,8 +793,9 @@ class DirectionalModel:
 
     def _grasps(self, seen, c: np.ndarray, scene=None) -> np.ndarray | None:
         """(17, ny, nx) 0/1: the empty map per direction without the (cell, direction) pairs whose every
-        grasp the arm's body meets at some obstacle of ``seen`` (the scene as the estimate reads it: a mesh
-        as its hull's towers), and without the cells whose every home branch it meets
+        grasp the arm's body meets at some obstacle of ``scene`` (default ``seen``, the scene as the estimate
+        reads it) as the body check reads them (:meth:`~ease_of_reach.scene.Scene.body_obstacles`: a mesh
+        as its inflated hull itself), and without the cells whose every home branch it meets
         (:meth:`~ease_of_reach.blocking.body.GraspBodies.masks`, ``homeless``); with :attr:`paths`, without
         the pairs the exact engine's re-plan loses among ``scene``'s own obstacles (default ``seen``'s: the
         engine checks a mesh as its hull, and refuses the towers, which overlap); None without the body
@@ -803,8 +804,10 @@ class DirectionalModel:
         if bodies is None:
             return None
         cup = (float(c[0]), float(c[1]))
-        first, every = bodies.masks(seen.obstacles, cup)
-        dead = bodies.homeless(seen.obstacles, cup)  # the obstacles meet every home branch: 0, as in the engine
+        # a mesh as its hull itself (the exact engine's reading), not its towers
+        body = (seen if scene is None else scene).body_obstacles()
+        first, every = bodies.masks(body, cup)
+        dead = bodies.homeless(body, cup)  # the obstacles meet every home branch: 0, as in the engine
         lost = None
         if self.paths is not None:  # where the engine finds no path to a grasp the body check leaves
             from .paths import lost_pairs
