@@ -831,7 +831,7 @@ class DirectionalModel:
         are kept in the model's memo per fine cell; ``state`` (a prepared scene's, shared by the scenes of
         the same obstacles): the obstacles' evaluator and each pair's verdict, kept as the fine map grows."""
         empty = self.empty
-        if not self.body_check or not scene.obstacles or not empty.has_fine:
+        if not self.body_check or not scene.obstacles or not empty.has_fine or not self._movable(scene):
             return None
         fine = empty.fine
         if fine is None:
@@ -869,6 +869,13 @@ class DirectionalModel:
             lost[k, fiy, fix] = got
         return lost if lost.any() else None
 
+    @staticmethod
+    def _movable(scene) -> bool:
+        """Whether ``scene``'s obstacles can be moved with the target into the frame of this model's empty
+        scene (:meth:`_among`): every one has a position (a point cloud, in the world frame, has none; its
+        bases keep the estimate of the cells around, as before these checks)."""
+        return all(hasattr(o, "position") for o in scene.obstacles)
+
     def _among(self, scene, cup_xy, state: dict) -> tuple:
         """``(evaluator, shift)``: the exact engine's evaluator of the empty scene of this model's map with
         ``scene``'s own obstacles, moved with the target (world, the target at ``cup_xy``, m) by ``shift``
@@ -903,9 +910,10 @@ class DirectionalModel:
         counts as free), so a base called blocked is one the engine finds blocked. A base is tested only
         where some obstacle's padded box comes within the reach of the home's spheres at that box's
         heights (:meth:`_home_reach`); elsewhere no obstacle can meet its home (and a base not tested
-        keeps its estimate: that choice never makes a 0). None without the body check or obstacles. ``state``: a prepared scene's
+        keeps its estimate: that choice never makes a 0). None without the body check or obstacles, or
+        with a point cloud among them (:meth:`_movable`). ``state``: a prepared scene's
         (the evaluator, the reach and each base's verdict, kept)."""
-        if not self.body_check or not scene.obstacles:
+        if not self.body_check or not scene.obstacles or not self._movable(scene):
             return None
         p = np.ascontiguousarray(p_xy, dtype=float).reshape(-1, 2)
         state = {} if state is None else state
