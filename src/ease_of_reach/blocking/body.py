@@ -36,8 +36,9 @@ where one of its grasps is clear, nothing is learned. And where the obstacles me
 branch of a cell's home configuration (:func:`home_grasps`, :meth:`GraspBodies.homeless`) the engine has
 nowhere to start a path from: the cell is 0, in the estimate as in the exact map.
 
-Obstacles are read as the estimate reads them (boxes and cylinders on the table top:
-:meth:`~ease_of_reach.scene.Scene.for_estimate`). The cached path home → pre-grasp is not checked (the
+Obstacles are read as :meth:`~ease_of_reach.scene.Scene.body_obstacles` gives them: boxes and
+cylinders on the table top, and a mesh as its inflated convex hull, the exact engine's own reading
+(a kind-2 probe of the compiled pass, :class:`~ease_of_reach.arm.recheck.Probe`'s ``polytope``). The cached path home → pre-grasp is not checked (the
 measurement above: no direction whose grasp was clear failed; the re-check's ``path`` option, measured
 in docs/BLOCKING.md, checks it). Lengths are metres, angles radians.
 """
