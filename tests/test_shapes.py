@@ -526,3 +526,27 @@ def test_oriented_rectangle_is_trimeshs():
         T, extents = trimesh.bounds.oriented_bounds_2D(xy)
         mine_T, mine_extents = shapes._oriented_bounds_2d(xy)
         assert np.array_equal(mine_T, T) and np.array_equal(mine_extents, extents)
+
+
+def test_the_hands_sweep_reads_a_mesh_as_its_inflated_hull(files):
+    """The hand's sweep (``hand_blocked``) of a mesh reads its hull inflated by the padding, as the
+    exact engine checks it: a box mesh meets exactly the sweeps its box meets; a cone and a wedge
+    near the cup meet no sweep their towers leave clear, and at some place fewer than the towers."""
+    from pathlib import Path
+
+    from ease_of_reach.blocking.hand import hand_blocked
+
+    meshes = Path(__file__).resolve().parents[1] / "benchmarks" / "scenes" / "heldout" / "meshes"
+    fewer = 0
+    for x, y, yaw in ((-0.17, 0.05, 0.3), (0.0, -0.18, 1.0), (0.16, 0.08, 2.0), (-0.12, -0.14, 0.6)):
+        box = {**BOX, "position": [x, y], "yaw": yaw}
+        H = hand_blocked(make_scene([box], GRID), 0.01)
+        np.testing.assert_array_equal(hand_blocked(make_scene([{**mesh_ob(files), "position": [x, y], "yaw": yaw}],
+                                                              GRID), 0.01), H)
+        for name in ("cone.stl", "wedge.stl"):
+            sc = make_scene([{"shape": "mesh", "file": str(meshes / name), "position": [x, y], "yaw": yaw}], GRID)
+            hull = hand_blocked(sc, 0.01)[0]
+            towers = hand_blocked(sc, 0.01, obstacles=sc.for_estimate().obstacles).any(axis=0)
+            assert not (hull & ~towers).any()
+            fewer += int((towers & ~hull).any())
+    assert H.any() and fewer >= 1

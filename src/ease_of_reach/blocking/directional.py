@@ -132,6 +132,9 @@ def obstacle_size(o) -> float:
     its footprint, a flat tray as less. Measured on the 12 validation scenes (docs/BLOCKING.md): mean
     ARE 0.059 with size_m, 0.050 with this; the cube of equal volume gave 0.051, (size + height)/2 0.051.
     """
+    if o.shape == "mesh":  # its hull's bounding box (read only where nothing is learned: the body check)
+        g = o.geometry()
+        return float(np.sqrt(float(np.ptp(g.hull[:, :2], axis=0).max()) * g.height))
     height = o.size[2] if o.shape == "box" else o.height
     return float(np.sqrt(o.size_m * height))
 
@@ -748,7 +751,9 @@ class DirectionalModel:
             return own.prepare(scene)
         c = np.asarray(scene.target.position, dtype=float)
         seen = scene.for_estimate()
-        obs = seen.obstacles
+        # with the body check nothing is learned per obstacle: the hand's sweep alone reads it, and a mesh
+        # as its inflated hull (the engine's reading); without it the learned terms read the towers
+        obs = scene.body_obstacles() if self.body_check else seen.obstacles
         if not obs:
             return DirectionalScene(self, scene, c, None, None, None, None)
         ring = ((self.provenance_ or {}).get("arm") or {}).get("base_ring")

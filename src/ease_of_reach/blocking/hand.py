@@ -298,6 +298,9 @@ def hand_blocked(scene, padding: float = 0.01, standoff: float = 0.10, approach_
     obstacles = scene.obstacles if obstacles is None else obstacles
     out = np.zeros((len(obstacles), n_cols), dtype=bool)
     for i, o in enumerate(obstacles):
+        if o.shape == "mesh":
+            out[i] = _mesh_hits(sw, o, g, scene.table.height, padding)
+            continue
         rx, ry = o.position[0] - g[0], o.position[1] - g[1]
         if o.shape == "box":
             hx, hy, top = o.size[0] / 2 + padding, o.size[1] / 2 + padding, o.size[2] + padding
@@ -317,6 +320,40 @@ def hand_blocked(scene, padding: float = 0.01, standoff: float = 0.10, approach_
             inside = x * x + y * y <= bound * bound
         inside &= z_low[idx] + dz <= top
         out[i, col[idx[inside]]] = True
+    return out
+
+
+def _mesh_hits(sw: HandSweep, o, g: np.ndarray, table_height: float, padding: float) -> np.ndarray:
+    """(16 + TOP_BINS,) bool: the sweeps whose points mesh obstacle ``o`` (its convex hull inflated face by
+    face by ``padding`` m, as the exact engine checks it) meets, each point read as the column from its
+    height up (the sweep keeps each cell's lowest point: :class:`HandSweep`): a point is hit where the
+    vertical line through it meets the inflated hull at or above it. ``g``: the grasp point (world, m)."""
+    from ..shapes import inflated_hull, mesh_pieces
+
+    (piece,) = mesh_pieces(o.file, o.scale, "hull")
+    V, planes = inflated_hull(piece, padding)
+    c, s = np.cos(o.yaw), np.sin(o.yaw)
+    R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    t = np.array([o.position[0], o.position[1], table_height]) - g  # the mesh frame in the grasp point's
+    n = planes[:, :3] @ R.T
+    d = planes[:, 3] - n @ t  # n . x + d <= 0 inside, x relative to the grasp point
+    W = V @ R.T + t
+    out = np.zeros(TOP + TOP_BINS, dtype=bool)
+    lo, hi = sw.lo, sw.hi
+    cand = np.nonzero((lo[:, 0] <= W[:, 0].max()) & (hi[:, 0] >= W[:, 0].min()) & (lo[:, 1] <= W[:, 1].max())
+                      & (hi[:, 1] >= W[:, 1].min()) & (sw.z_min <= W[:, 2].max()))[0]
+    if not len(cand):
+        return out
+    idx = np.concatenate([sw.index[k] for k in cand])
+    P = sw.xy[idx]
+    rhs = -d[None, :] - P @ n[:, :2].T  # n_z z <= rhs on the line through each point (k, F)
+    nz = n[:, 2]
+    up, down, flat = nz > 1e-12, nz < -1e-12, np.abs(nz) <= 1e-12
+    top = (rhs[:, up] / nz[up]).min(axis=1) if up.any() else np.full(len(P), np.inf)
+    bottom = (rhs[:, down] / nz[down]).max(axis=1) if down.any() else np.full(len(P), -np.inf)
+    meets = (rhs[:, flat] >= 0.0).all(axis=1) if flat.any() else np.ones(len(P), dtype=bool)
+    meets &= np.maximum(bottom, sw.z[idx]) <= top
+    out[sw.column[idx[meets]]] = True
     return out
 
 
