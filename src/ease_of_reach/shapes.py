@@ -198,6 +198,27 @@ def _mesh_towers(stamp: tuple[str, int, int], scale: float) -> tuple[dict, ...]:
     return tuple(hull_towers(_mesh_geometry(stamp, scale).hull, (0.0, 0.0), 0.0))
 
 
+def inflated_pieces(path: str | os.PathLike[str], scale: float, collision: str,
+                    padding: float) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
+    """:func:`inflated_hull` of each of :func:`mesh_pieces` (vertices, face planes; the mesh's own frame,
+    m), found once per file version, scale, collision and padding: the exact engine and the estimate
+    read a mesh's inflated pieces again for every place and yaw it takes (read-only arrays)."""
+    return _inflated_pieces(_stamp(os.fspath(path)), float(scale), str(collision), float(padding))
+
+
+@cached("shapes._inflated_pieces", 64,
+        "a mesh's inflated convex pieces (vertices, planes) in its own frame per file stamp, scale, collision and padding")
+def _inflated_pieces(stamp: tuple[str, int, int], scale: float, collision: str,
+                     padding: float) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
+    out = []
+    for piece in mesh_pieces(stamp[0], scale, collision):
+        V, planes = inflated_hull(piece, padding)
+        V.setflags(write=False)
+        planes.setflags(write=False)
+        out.append((V, planes))
+    return tuple(out)
+
+
 #: CoACD's concavity threshold for ``collision: decomposed`` (its default; relative to the mesh's size).
 DECOMPOSITION_THRESHOLD = 0.05
 

@@ -142,17 +142,31 @@ def _mesh_objects(name: str, o, table_height: float, padding: float) -> list[Env
     """A mesh obstacle as its convex pieces (its hull, or its decomposition:
     :func:`~ease_of_reach.shapes.mesh_pieces`), each inflated face by face
     (:func:`~ease_of_reach.shapes.inflated_hull`)."""
-    from ..shapes import inflated_hull, mesh_pieces
+    from ..shapes import inflated_pieces
 
     pose = _yaw_se3(o.position[0], o.position[1], table_height, o.yaw)
     out = []
-    pieces = mesh_pieces(o.file, o.scale, o.collision)
-    for k, piece in enumerate(pieces):
-        verts, planes = inflated_hull(piece, padding)
-        geom = coal.ConvexBase.convexHull([v for v in verts], False, None)
-        out.append(EnvObject(name if len(pieces) == 1 else f"{name}_{k}", "obstacle", geom, pose,
+    pieces = inflated_pieces(o.file, o.scale, o.collision, padding)
+    for k, (verts, planes) in enumerate(pieces):
+        out.append(EnvObject(name if len(pieces) == 1 else f"{name}_{k}", "obstacle", _convex(verts), pose,
                              planes=planes, vertices=verts))
     return out
+
+
+#: coal's convex geometry of each inflated piece, by its vertices (the same read-only array of
+#: :func:`~ease_of_reach.shapes.inflated_pieces` for every place of a mesh): built once, shared by
+#: the objects placed at each pose (a geometry is not changed by placing it).
+_CONVEX: dict = {}
+
+
+def _convex(verts: np.ndarray):
+    key = (id(verts), verts.shape)
+    got = _CONVEX.get(key)
+    if got is None or got[0] is not verts:
+        if len(_CONVEX) >= 256:
+            _CONVEX.pop(next(iter(_CONVEX)))
+        got = _CONVEX[key] = (verts, coal.ConvexBase.convexHull([v for v in verts], False, None))
+    return got[1]
 
 
 def _points_object(name: str, o, table_height: float, padding: float) -> EnvObject:

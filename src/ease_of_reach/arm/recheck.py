@@ -153,9 +153,9 @@ class Probe:
         elif (polytope and kernels.COMPILED and len(self.objects) == 1 and len(self.spheres.polytopes) == 1
               and self.objects[0].vertices is not None):
             T = self.frame_T_obj(0)
-            self.prim = (kernels.POLYTOPE, T.rotation.copy(), T.translation.copy(),
-                         kernels.polytope_half(self.objects[0].vertices))
-            self.spheres = polytope_towers(self.spheres.polytopes[0][1], recheck.cover.joint)
+            half, towers = _polytope_parts(self.objects[0].vertices)
+            self.prim = (kernels.POLYTOPE, T.rotation.copy(), T.translation.copy(), half)
+            self.spheres = _placed_towers(towers, T, recheck.cover.joint)
         self._arm = recheck.arm
         self._checker = None
 
@@ -414,35 +414,68 @@ class Recheck:
         return blocked
 
 
-def polytope_towers(V: np.ndarray, sphere_joint: np.ndarray, slabs: int | None = None):
-    """A :class:`~ease_of_reach.arm.spheres.SphereScene` of boxes and upright cylinders whose union holds
-    the convex polytope of vertices ``V`` (k, 3) (m, the probes' frame): the mesh's towers
-    (:func:`~ease_of_reach.shapes.hull_towers`) of the polytope itself, each from its lowest point up to
-    its slab's top, for the compiled pass's sphere test of a kind-2 probe (a sphere that misses them
-    misses the polytope)."""
+def polytope_towers(V: np.ndarray, slabs: int | None = None) -> tuple[list, list]:
+    """``(boxes, cylinders)`` whose union holds the convex polytope of vertices ``V`` (k, 3), m, in the same
+    frame: the towers (:func:`~ease_of_reach.shapes.hull_towers`) of the polytope itself, each from its
+    lowest point up to its slab's top; a box ``(R (3, 3), centre (3,), half sizes (3,))``, a cylinder
+    about z ``(centre (3,), radius, half height)``. For the compiled pass's sphere test of a kind-2 probe
+    (a sphere that misses them misses the polytope)."""
     from ..shapes import TOWER_SLABS, hull_towers
-    from .spheres import SphereScene
 
     V = np.asarray(V, dtype=float)
     z0 = float(V[:, 2].min())
-    bR, bp, bh, cp, cr, ch = [], [], [], [], [], []
+    boxes, cylinders = [], []
     for t in hull_towers(V - [0.0, 0.0, z0], (0.0, 0.0), 0.0, TOWER_SLABS if slabs is None else slabs):
         h = float(t["height"] if t["shape"] == "cylinder" else t["size"][2])
         x, y = map(float, t["position"])
         if t["shape"] == "cylinder":
-            cp.append((x, y, z0 + 0.5 * h))
-            cr.append(float(t["radius"]))
-            ch.append(0.5 * h)
+            cylinders.append((np.array([x, y, z0 + 0.5 * h]), float(t["radius"]), 0.5 * h))
         else:
             c, s = np.cos(t["yaw"]), np.sin(t["yaw"])
-            bR.append([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-            bp.append((x, y, z0 + 0.5 * h))
-            bh.append((0.5 * float(t["size"][0]), 0.5 * float(t["size"][1]), 0.5 * h))
+            boxes.append((np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]), np.array([x, y, z0 + 0.5 * h]),
+                          np.array([0.5 * float(t["size"][0]), 0.5 * float(t["size"][1]), 0.5 * h])))
+    return boxes, cylinders
+
+
+#: Each polytope's packed array and towers in its own frame (:func:`_polytope_parts`), by its vertices
+#: array (a mesh's inflated hull is one read-only array for every place it takes,
+#: :func:`~ease_of_reach.shapes.inflated_pieces`).
+_PARTS: dict = {}
+
+
+def _polytope_parts(V: np.ndarray) -> tuple[np.ndarray, tuple[list, list]]:
+    """:func:`~ease_of_reach.arm.kernels.polytope_half` and :func:`polytope_towers` of ``V`` (its own
+    frame), found once per vertices array."""
+    from .kernels import polytope_half
+
+    key = (id(V), V.shape)
+    got = _PARTS.get(key)
+    if got is None or got[0] is not V:
+        if len(_PARTS) >= 256:
+            _PARTS.pop(next(iter(_PARTS)))
+        half = polytope_half(V)
+        half.setflags(write=False)
+        got = _PARTS[key] = (V, half, polytope_towers(V))
+    return got[1], got[2]
+
+
+def _placed_towers(towers: tuple[list, list], T, sphere_joint: np.ndarray):
+    """A :class:`~ease_of_reach.arm.spheres.SphereScene` of ``towers`` (:func:`polytope_towers`, in the
+    polytope's own frame) placed by ``T`` (pin.SE3: a turn about z and a translation, as a mesh is
+    placed), every sphere tested against each."""
+    from .spheres import SphereScene
+
+    R, p = np.asarray(T.rotation), np.asarray(T.translation)
+    boxes, cylinders = towers
     S = len(sphere_joint)
-    return SphereScene(np.array(bR, dtype=float).reshape(-1, 3, 3), np.array(bp, dtype=float).reshape(-1, 3),
-                       np.array(bh, dtype=float).reshape(-1, 3), np.array(cp, dtype=float).reshape(-1, 3),
-                       np.array(cr, dtype=float), np.array(ch, dtype=float), np.ones((len(bR), S), dtype=bool),
-                       np.ones((len(cp), S), dtype=bool), (), ())
+    z3 = np.zeros((0, 3))
+    bR = np.array([R @ b[0] for b in boxes]).reshape(-1, 3, 3)
+    bp = np.array([R @ b[1] + p for b in boxes]).reshape(-1, 3) if boxes else z3
+    bh = np.array([b[2] for b in boxes]).reshape(-1, 3) if boxes else z3
+    cp = np.array([R @ c[0] + p for c in cylinders]).reshape(-1, 3) if cylinders else z3
+    return SphereScene(bR, bp, bh, cp, np.array([c[1] for c in cylinders], dtype=float),
+                       np.array([c[2] for c in cylinders], dtype=float), np.ones((len(boxes), S), dtype=bool),
+                       np.ones((len(cylinders), S), dtype=bool), (), ())
 
 
 def _spheres_hit(C: np.ndarray, rows: np.ndarray, spheres, cover) -> np.ndarray:

@@ -328,10 +328,9 @@ def _mesh_hits(sw: HandSweep, o, g: np.ndarray, table_height: float, padding: fl
     face by ``padding`` m, as the exact engine checks it) meets, each point read as the column from its
     height up (the sweep keeps each cell's lowest point: :class:`HandSweep`): a point is hit where the
     vertical line through it meets the inflated hull at or above it. ``g``: the grasp point (world, m)."""
-    from ..shapes import inflated_hull, mesh_pieces
+    from ..shapes import inflated_pieces
 
-    (piece,) = mesh_pieces(o.file, o.scale, "hull")
-    V, planes = inflated_hull(piece, padding)
+    ((V, planes),) = inflated_pieces(o.file, o.scale, "hull", padding)
     c, s = np.cos(o.yaw), np.sin(o.yaw)
     R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     t = np.array([o.position[0], o.position[1], table_height]) - g  # the mesh frame in the grasp point's
