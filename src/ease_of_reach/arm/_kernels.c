@@ -619,12 +619,12 @@ static int separates(const Apart *ap, int64_t t, int64_t K, const double *D, int
         if (kind == 0) {
             ho = 0.0;
             for (int j = 0; j < 3; j++) ho += fabs(u[0] * A[j] + u[1] * A[3 + j] + u[2] * A[6 + j]) * half[j];
-        } else if (kind == 2) { /* the polytope's lowest point along u: -max of (-A^T u) . v */
+        } else if (kind == 2) { /* the sphere that holds the polytope: its lowest point along u is at most
+                                 * the polytope's (GJK, with the polytope itself, proves the rest) */
+            const double *P = half;
             double w[3];
-            for (int k = 0; k < 3; k++) w[k] = -(u[0] * A[k] + u[1] * A[3 + k] + u[2] * A[6 + k]);
-            int64_t st = 0;
-            const double *v = POLY_V(half) + 3 * poly_climb(half, w, &st);
-            ho = w[0] * v[0] + w[1] * v[1] + w[2] * v[2];
+            for (int k = 0; k < 3; k++) w[k] = u[0] * A[k] + u[1] * A[3 + k] + u[2] * A[6 + k];
+            ho = P[5] - (w[0] * P[2] + w[1] * P[3] + w[2] * P[4]);
         } else {
             const double uz = u[0] * A[2] + u[1] * A[5] + u[2] * A[8];
             const double s2 = 1.0 - uz * uz;

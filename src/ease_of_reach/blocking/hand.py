@@ -344,7 +344,13 @@ def _mesh_hits(sw: HandSweep, o, g: np.ndarray, table_height: float, padding: fl
     if not len(cand):
         return out
     idx = np.concatenate([sw.index[k] for k in cand])
+    lo_w, hi_w = W.min(axis=0), W.max(axis=0)
     P = sw.xy[idx]
+    near = ((P[:, 0] >= lo_w[0]) & (P[:, 0] <= hi_w[0]) & (P[:, 1] >= lo_w[1]) & (P[:, 1] <= hi_w[1])
+            & (sw.z[idx] <= hi_w[2]))  # the others' columns miss the hull's box
+    idx, P = idx[near], P[near]
+    if not len(idx):
+        return out
     rhs = -d[None, :] - P @ n[:, :2].T  # n_z z <= rhs on the line through each point (k, F)
     nz = n[:, 2]
     up, down, flat = nz > 1e-12, nz < -1e-12, np.abs(nz) <= 1e-12
