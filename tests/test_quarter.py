@@ -96,3 +96,55 @@ def test_the_fine_map_is_computed_on_the_quadrant_where_the_scene_turns_alike() 
     d = cup.to_dict()
     box = scene_from_dict({**d, "target": {"shape": "box", "position": d["target"]["position"], "size": [0.06, 0.06, 0.12]}})
     assert fine_map_scene_for(box, model.empty.ok)[0].grid.cells == 100
+
+
+def test_the_empty_map_with_grasps_from_a_quadrant_is_the_engines(tmp_path, monkeypatch) -> None:
+    """With ``quarter_turns`` the estimate's empty map and its grasp files (the top grasp's rolls, the
+    homes, the other IK branches) are computed on one quadrant and turned where the engine's homes agree:
+    the same map, rolls and branches as every cell computed (the homes the same branches, each joint to
+    2π), for the JACO, whose first joint turns the arm; the default options' key has no trace of the
+    option, and the Panda, whose first joint stops short, is never turned."""
+    from ease_of_reach.blocking import body as B
+    from ease_of_reach.exact.cache import empty_key, find_empty
+    from ease_of_reach.exact.empty import empty_scene_for
+    from ease_of_reach.exact.records import OK, ExactOptions
+
+    assert "quarter_turns" not in ExactOptions().to_dict()
+    assert ExactOptions.from_dict(ExactOptions(quarter_turns=True).to_dict()).quarter_turns
+    assert B.first_joint_turns(None) and not B.first_joint_turns("panda")
+    d = load_default_scene().to_dict()
+    d.update(obstacles=[], target={"position": [0.0, 0.0], "radius": 0.03, "height": 0.16})
+    scene = empty_scene_for(scene_from_dict(d), 8, 0.14)  # 8 x 8 bases, out to 0.49 m from the cup
+    assert B.quarter_turnable(scene)
+    turned, add = [], B._add_turned
+
+    def counting(recs, *a, **k):  # the cells each quadrant cell gave by its turns
+        before = len(recs)
+        add(recs, *a, **k)
+        turned.append(len(recs) - before)
+
+    monkeypatch.setattr(B, "_add_turned", counting)
+    got = {}
+    for quarter in (False, True):
+        monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path / str(quarter)))
+        opts = ExactOptions(quarter_turns=quarter)
+        assert B.empty_map_with_grasps(scene, opts, True, workers=1)
+        key = empty_key(scene, opts, 0)
+        recs = find_empty(scene, opts, 0)
+        ok = {(ix, iy, r.direction): r.status == OK for (ix, iy), rows in recs.items() for r in rows}
+        files = [B._read_grasps(name, key, field) for name, field in ((B.rolls_file_name(key), "cell"),
+                                                                      (B.homes_file_name(key), "home"),
+                                                                      (B.branches_file_name(key), "pair"))]
+        got[quarter] = ok, files
+    (ok0, (r0, h0, a0)), (ok1, (r1, h1, a1)) = got[False], got[True]
+    assert sum(turned) >= 12  # most of the 48 cells outside the quadrant, the nearest computed
+    assert ok0 == ok1 and sum(ok0.values()) > 100
+    for whole, turned, two_pi in ((r0, r1, False), (a0, a1, False), (h0, h1, True)):
+        assert whole.keys() == turned.keys() and len(whole) > 10
+        for k in whole:
+            assert len(whole[k]) == len(turned[k])
+            for a, b in zip(whole[k], turned[k]):
+                diff = np.abs(np.asarray(a) - np.asarray(b))
+                if two_pi:  # a home branch's first joint may be the same angle a whole turn away
+                    diff = np.minimum(diff, np.abs(diff - 2 * np.pi))
+                assert diff.max() < 1e-9

@@ -976,8 +976,13 @@ def with_own_empty(model, scene, progress: bool = True):
     if len(dx) != len(dy) or abs(dx[0] + dx[-1]) > 1e-6 or abs(dy[0] + dy[-1]) > 1e-6:
         return model  # not a grid centred on the cup: keep the model's own map
     empty_scene = empty_scene_for(scene, len(dx), spacing)
-    key = (json.dumps(empty_scene.to_dict(), sort_keys=True), json.dumps({k: float(v) for k, v in opts.items()},
-                                                                         sort_keys=True))
+    engine = {k: float(v) for k, v in opts.items()}
+    if getattr(model, "body_check", False):
+        from .blocking.body import quarter_turnable
+
+        if quarter_turnable(empty_scene):  # a quarter of its cells computed, the rest turned (ExactOptions)
+            engine["quarter_turns"] = True
+    key = (json.dumps(empty_scene.to_dict(), sort_keys=True), json.dumps(engine, sort_keys=True))
     held = model.memo.peek("own", key)  # one estimator per geometry (prepared scenes know theirs)
     if held is not None:
         return with_grid_denominator(held, scene)

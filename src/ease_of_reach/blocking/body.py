@@ -986,15 +986,29 @@ def empty_map_with_grasps(scene, options, alternatives: bool = True, workers: in
               f"({scene.grid.cells} x {scene.grid.cells} bases) and the arm's grasps there: computing them "
               f"once (seconds), then cached in {default_cache_dir()}", file=sys.stderr)
     x, y = scene.grid_xy()
-    tasks = [(t, bool(alternatives)) for t in cell_tasks(scene, options, x, y, 0, None)]
+    cells = cell_tasks(scene, options, x, y, 0, None)
+    n = scene.grid.cells
+    quarter = bool(getattr(options, "quarter_turns", False)) and quarter_turnable(scene)
+    first, homes = cells, None
+    if quarter:  # one quadrant computed, its cells turned into the others where the engine's homes agree
+        first, homes = _quarter_plan(scene, options, cells)
+    tasks = [(t, bool(alternatives)) for t in first]
     work = Work(evaluator_for, (scene.to_dict(), options.to_dict(), scene.file_hashes()), _cell_and_grasps,
                 CellEvaluator.close)
     bar = Progress("empty scene", unit="cell") if _on_terminal(progress) else None
     recs, per_cell = {}, {}
+    reachable = {(c.ix, c.iy) for c in cells}
     with own_executor(None, workers or os.cpu_count() or 1) as ex:
         for _, (ix, iy, rows, got) in ex.imap(work, tasks, bar):
             recs[(ix, iy)] = rows
             per_cell[(iy, ix)] = got
+            if homes is not None:
+                _add_turned(recs, per_cell, ix, iy, rows, got, homes, reachable, n, scene.arm.name)
+        rest = [(t, bool(alternatives)) for t in cells if (t.ix, t.iy) not in recs]
+        if rest:  # the cells no turn gave (their home or the source's on a joint limit, or another branch)
+            for _, (ix, iy, rows, got) in ex.imap(work, rest, bar):
+                recs[(ix, iy)] = rows
+                per_cell[(iy, ix)] = got
     recs = _fill_unreachable(recs, scene.grid.cells, scene)
     dof = describe_arm(scene.arm.name).dof
     save_empty(default_cache_dir() / name, scene.grid.cells, recs, key, dof)
@@ -1020,7 +1034,7 @@ def _cell_and_grasps(ev, task) -> tuple:
     iy, ix = cell.iy, cell.ix
     p = [float(cell.x), float(cell.y), float(ev.scene.base_height)]
     top_ok = any(r.direction == N_DIRECTIONS - 1 and r.status == OK for r in rows)
-    rolls, homes = _rolls_homes_of_cell(ev, (iy, ix, p, top_ok, True))
+    rolls, homes_ = _rolls_homes_of_cell(ev, (iy, ix, p, top_ok, True))
     alts = []
     if alternatives:
         first = {(N_DIRECTIONS - 1, iy, ix): rolls} if rolls else {}
@@ -1029,7 +1043,143 @@ def _cell_and_grasps(ev, task) -> tuple:
                  for r in rows if r.status == OK and r.approach is not None and len(r.approach) > 0]
         if pairs:
             alts = _alternatives_of_cell(ev, (iy, ix, p, pairs))
-    return cell.ix, cell.iy, rows, (rolls, homes, alts)
+    return cell.ix, cell.iy, rows, (rolls, homes_, alts)
+
+
+def quarter_turnable(scene) -> bool:
+    """Whether the empty scene ``scene`` and its arm turn alike under a quarter turn about its target, so
+    that :func:`empty_map_with_grasps` may compute its quadrant x > 0, y > 0 alone and turn it
+    (:class:`~ease_of_reach.exact.records.ExactOptions`' ``quarter_turns``): an upright cylinder on the table
+    plane (no slab, whose edges would turn with it), the grid centred on it with an even number of cells,
+    and an arm whose first joint turns the whole arm about the base's vertical (:func:`first_joint_turns`).
+    Each turned cell is still checked against the engine's own home there (:func:`_add_turned`)."""
+    g = scene.grid
+    centred = g.center is None or np.allclose(g.center, scene.target.position, atol=1e-12)
+    return (scene.target.shape == "cylinder" and not scene.table_is_slab and centred and g.cells % 2 == 0
+            and first_joint_turns(scene.arm.name))
+
+
+@functools.lru_cache(maxsize=16)
+def first_joint_turns(arm_name: str | None) -> bool:
+    """Whether turning the arm's first joint by π/2 (either way) turns every joint's placement by a quarter
+    turn about the base's vertical through its origin (checked at three configurations, to 1e-9), and its
+    range holds a whole turn and more: then the arm at a base turned about the target is the arm at the
+    base with its first joint turned (the JACO; not the Panda, whose first joint stops short)."""
+    import pinocchio as pin
+
+    from ..arm.model import shared_arm
+
+    arm = shared_arm(arm_name)
+    model = arm.model
+    lo, hi = np.asarray(arm.lower, dtype=float), np.asarray(arm.upper, dtype=float)
+    if model.nq < 1 or model.nq != model.nv or not (hi[0] - lo[0] > 2.5 * np.pi):
+        return False
+    data = model.createData()
+    Rz = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    rng = np.random.default_rng(0)
+    qs = []
+    for _ in range(3):
+        q = rng.uniform(np.maximum(lo, -np.pi), np.minimum(hi, np.pi))
+        q[0] = 0.0
+        qs.append(q)
+
+    def turns(sign: float) -> bool:  # the first joint's axis may point up or down
+        for q in qs:
+            pin.forwardKinematics(model, data, q)
+            before = [(M.rotation.copy(), M.translation.copy()) for M in data.oMi[1:]]
+            q2 = q.copy()
+            q2[0] += sign * 0.5 * np.pi
+            pin.forwardKinematics(model, data, q2)
+            for (R, t), M in zip(before, data.oMi[1:]):
+                if not (np.allclose(Rz @ R, M.rotation, atol=1e-9) and np.allclose(Rz @ t, M.translation, atol=1e-9)):
+                    return False
+        return True
+
+    return turns(1.0) or turns(-1.0)
+
+
+def _quarter_plan(scene, options, cells) -> tuple[list, dict]:
+    """``(first, homes)``: the cells :func:`empty_map_with_grasps` computes first with quarter turns (the
+    quadrant about the target with the fewest cells whose home is near a limit of the first joint), and
+    the engine's home at every cell (:meth:`~ease_of_reach.exact.evaluator.CellEvaluator.home`, the first
+    free branch, None where none is free), from one evaluator in this process (0.1 s for 400 cells)."""
+    from ..exact.evaluator import CellEvaluator
+
+    ev = CellEvaluator(scene, options)
+    try:
+        homes = {(c.ix, c.iy): ev.home(np.array([c.x, c.y, scene.base_height], dtype=float)) for c in cells}
+        lo, hi = (np.asarray(v, dtype=float) for v in (ev.arm.lower, ev.arm.upper))
+    finally:
+        ev.close()
+    n = scene.grid.cells
+    quads = [[c for c in cells if (c.ix >= n // 2) == qx and (c.iy >= n // 2) == qy] for qx in (True, False)
+             for qy in (True, False)]
+    first = min(quads, key=lambda q: sum(not _turnable_home(homes[(c.ix, c.iy)], lo, hi) for c in q))
+    cx, cy = (float(v) for v in scene.target.position[:2])
+    distance = {(c.ix, c.iy): float(np.hypot(c.x - cx, c.y - cy)) for c in cells}
+    return first, {**homes, "limits": (lo, hi), "distance": distance}
+
+
+def _turnable_home(h, lo: np.ndarray, hi: np.ndarray) -> bool:
+    """Whether a cell whose home is ``h`` (rad, or None) answers as its turns do: a free home whose first
+    joint's half-turn window (the IK's values nearest home, the planning range) lies inside its limits.
+    Where it meets a limit the arm has fewer grasps there than a turned cell (the JACO's first joint
+    stops at ±2π): such a cell is computed, never turned to or from."""
+    return h is not None and h[0] - np.pi >= lo[0] - 1e-12 and h[0] + np.pi <= hi[0] + 1e-12
+
+
+#: Bases nearer the target than this (m) are computed, never turned to or from (:func:`_add_turned`): the
+#: arm's base link does not turn with its first joint, and it is not quite round (the JACO's: its
+#: hull's quarter turn leaves it by up to 8 mm), so near the cup, where the arm folds back towards it and
+#: the target stands beside it, a turned cell's answers can differ from the engine's (an 8 x 8 grid
+#: 0.14 m apart: 4 of 1,088 (cell, direction) pairs, every one at bases 0.10-0.22 m from the cup).
+TURN_MIN_DISTANCE = 0.30
+
+
+def _add_turned(recs: dict, per_cell: dict, ix: int, iy: int, rows: list, got: tuple, homes: dict,
+                reachable: set, n: int, arm_name) -> None:
+    """Add to ``recs`` ({(ix, iy): records}) and ``per_cell`` ({(iy, ix): (rolls, homes, alternatives)})
+    the three quarter turns of cell (ix, iy)'s answers (:func:`empty_map_with_grasps` with quarter turns):
+    the cell turned about the target (the base at (x, y) to (−y, x)), each direction to its turned one
+    (:func:`~ease_of_reach.grasps.quarter_turn_permutation`), every configuration with its first joint
+    turned by the difference of the engine's homes (``homes``: {(ix, iy): the first free branch}, and
+    each cell's distance from the target). A turn is added only from a cell at least
+    :data:`TURN_MIN_DISTANCE` from the target to a cell the engine would compute (``reachable``), where
+    both homes are turnable (:func:`_turnable_home`) and differ in the first joint alone, by a whole
+    number of quarter turns (to 1e-7 rad); the others are left for the engine."""
+    from ..exact.records import GraspRecord
+    from ..grasps import quarter_turn_permutation
+
+    lo, hi = homes["limits"]
+    h0 = homes.get((ix, iy))
+    if not _turnable_home(h0, lo, hi) or homes["distance"][(ix, iy)] < TURN_MIN_DISTANCE:
+        return
+    perm = quarter_turn_permutation()
+    rolls, home_rows, alts = got
+    d_of, jx, jy = np.arange(len(perm)), ix, iy
+    for _ in range(3):
+        jx, jy = n - 1 - jy, jx  # (ix, iy) -> (n - 1 - iy, ix): the base at (x, y) to (-y, x)
+        d_of = perm[d_of]
+        hk = homes.get((jx, jy))
+        if (jx, jy) not in reachable or not _turnable_home(hk, lo, hi):
+            continue
+        shift = float(hk[0] - h0[0])
+        turns = shift / (0.5 * np.pi)
+        if not (np.allclose(hk[1:], h0[1:], atol=1e-7) and abs(turns - round(turns)) < 1e-7):
+            continue
+
+        def turn(q, shift=shift):
+            if q is None:
+                return None
+            q = np.array(q, dtype=float, copy=True)
+            q[..., 0] += shift
+            return q
+
+        recs[(jx, jy)] = sorted((GraspRecord(jx, jy, int(d_of[r.direction]), r.status, turn(r.q), turn(r.path),
+                                             turn(r.approach), turn(r.grasp_q)) for r in rows),
+                                key=lambda r: r.direction)
+        per_cell[(jy, jx)] = ([turn(c) for c in rolls], [turn(c) for c in home_rows],
+                              [((int(d_of[d]), jy, jx), turn(c)) for (d, _iy, _ix), c in alts])
 
 
 #: Version of the home branches' ``.npz`` layout (:func:`home_grasps`).

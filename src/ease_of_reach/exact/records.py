@@ -35,6 +35,11 @@ class ExactOptions:
     straight_line_first: bool = True  # try the straight joint-space segment before RRT-Connect
     top_rolls: int = 4  # rolls of the top grasp about the vertical, π/top_rolls apart (grasps.top_rolls)
     continuous_window: float = 2 * np.pi  # rad, planning range of the joints whose range exceeds it (the JACO's 1, 4, 6: ±2π), centred on home; 0 = full range
+    #: an empty map whose scene and arm turn alike under a quarter turn about the target may be computed
+    #: on one quadrant of its cells and turned (blocking/body.py, empty_map_with_grasps: the estimate's own
+    #: empty maps); False, the default and the exact map's, computes every cell. Part of the map's key only
+    #: when True, so that every other key is as it was.
+    quarter_turns: bool = False
 
     def planner(self):
         """The OMPL settings (:class:`~ease_of_reach.planning.PlannerOptions`) these options imply."""
@@ -47,6 +52,8 @@ class ExactOptions:
         """Plain JSON-able dict."""
         d = asdict(self)
         d["home_ee_xyz"] = list(self.home_ee_xyz)
+        if not d["quarter_turns"]:
+            del d["quarter_turns"]
         return d
 
     @classmethod
