@@ -267,6 +267,11 @@ def test_bad_mesh_files_are_one_line_errors(files, tmp_path):
     assert "obstacles[0].file" in _error(files, {**mesh_ob(files), "file": str(tmp_path / "garbage.stl")})
     (tmp_path / "empty.stl").write_bytes(b"")
     assert "is empty" in _error(files, {**mesh_ob(files), "file": str(tmp_path / "empty.stl")})
+    # a sound file at a wrong scale names the scale, and says how large the mesh came out
+    huge = _error(files, mesh_ob(files, scale=1000))
+    assert "obstacles[0].scale:" in huge and "200 m across" in huge
+    tiny = _error(files, mesh_ob(files, scale=1e-4))
+    assert "obstacles[0].scale:" in tiny and "2e-05 m across" in tiny
     flat = trimesh.Trimesh(vertices=[[0, 0, 0], [0.1, 0, 0], [0, 0.1, 0], [0.1, 0.1, 0]], faces=[[0, 1, 2], [1, 3, 2]])
     flat.export(tmp_path / "flat.stl")
     assert "flat" in _error(files, {**mesh_ob(files), "file": str(tmp_path / "flat.stl")})

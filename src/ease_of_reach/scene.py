@@ -326,7 +326,20 @@ class MeshObstacle(BaseModel):
         from .shapes import ShapeFileError
 
         try:
-            self.geometry()
+            g = self.geometry()
+        except ShapeFileError as exc:
+            across = self._across_unscaled()
+            if across is not None and across * self.scale < 10 * MIN_LENGTH:  # fine at scale 1, too small here
+                raise _file_error("scale", ValueError(
+                    f"the mesh is {across * self.scale:.3g} m across at scale {self.scale:g}: too small to have a "
+                    f"volume (a file in mm needs scale: 0.001, in m scale: 1)")) from None
+            raise _file_error("file", exc) from None
+        size = np.ptp(g.hull, axis=0)
+        if size.max() > MAX_OBSTACLE_SIZE:
+            raise _file_error("scale", ValueError(
+                f"the mesh is {size.max():g} m across at scale {self.scale:g}, more than the {MAX_OBSTACLE_SIZE:g} m "
+                "of an obstacle on a table (a file in mm needs scale: 0.001)"))
+        try:
             if self.collision == "decomposed":
                 from .shapes import mesh_pieces
 
@@ -334,6 +347,18 @@ class MeshObstacle(BaseModel):
         except ShapeFileError as exc:
             raise _file_error("file", exc) from None
         return self
+
+    def _across_unscaled(self) -> float | None:
+        """The mesh's largest extent in its file's own units, where the file reads as a solid at scale 1
+        (None where it does not: the fault is the file's, not the scale's)."""
+        from .shapes import ShapeFileError, mesh_geometry
+
+        if self.scale == 1.0:
+            return None
+        try:
+            return float(np.ptp(mesh_geometry(self.file, 1.0).hull, axis=0).max())
+        except ShapeFileError:
+            return None
 
     def geometry(self):
         """The mesh in its own frame (:class:`~ease_of_reach.shapes.MeshGeometry`, m), read once."""

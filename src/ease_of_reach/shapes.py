@@ -42,8 +42,10 @@ __all__ = [
     "ShapeFileError",
     "box_proxy",
     "inflated_hull",
+    "inflated_pieces",
     "mesh_geometry",
     "points_geometry",
+    "polytope_towers",
     "read_points",
     "unique_rows",
     "write_ply_points",
@@ -425,6 +427,27 @@ def hull_towers(hull: np.ndarray, position, yaw: float, slabs: int = TOWER_SLABS
         else:
             parts.append(box)
     return [t for j, t in enumerate(parts) if not (j + 1 < len(parts) and _footprint_holds(parts[j + 1], t))]
+
+
+def polytope_towers(V: np.ndarray, slabs: int | None = None) -> tuple[list, list]:
+    """``(boxes, cylinders)`` whose union holds the convex polytope of vertices ``V`` (k, 3), m, in the same
+    frame: the towers (:func:`~ease_of_reach.shapes.hull_towers`) of the polytope itself, each from its
+    lowest point up to its slab's top; a box ``(R (3, 3), centre (3,), half sizes (3,))``, a cylinder
+    about z ``(centre (3,), radius, half height)``. For the compiled pass's sphere test of a kind-2 probe
+    (a sphere that misses them misses the polytope)."""
+    V = np.asarray(V, dtype=float)
+    z0 = float(V[:, 2].min())
+    boxes, cylinders = [], []
+    for t in hull_towers(V - [0.0, 0.0, z0], (0.0, 0.0), 0.0, TOWER_SLABS if slabs is None else slabs):
+        h = float(t["height"] if t["shape"] == "cylinder" else t["size"][2])
+        x, y = map(float, t["position"])
+        if t["shape"] == "cylinder":
+            cylinders.append((np.array([x, y, z0 + 0.5 * h]), float(t["radius"]), 0.5 * h))
+        else:
+            c, s = np.cos(t["yaw"]), np.sin(t["yaw"])
+            boxes.append((np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]), np.array([x, y, z0 + 0.5 * h]),
+                          np.array([0.5 * float(t["size"][0]), 0.5 * float(t["size"][1]), 0.5 * h])))
+    return boxes, cylinders
 
 
 def enclosing_circle(xy: np.ndarray) -> tuple[np.ndarray, float]:

@@ -36,6 +36,8 @@ import coal
 import numpy as np
 import pinocchio as pin
 
+from ..memo import cached
+
 if TYPE_CHECKING:  # annotations only: the arm model builds its checker (arm/model.py imports this module)
     from .model import ArmModel
 
@@ -85,6 +87,10 @@ class EnvObject:
     planes: np.ndarray | None = None
     vertices: np.ndarray | None = None
     voxels: object | None = None
+    #: A mesh's piece as the compiled pass reads it: its packed polytope
+    #: (:func:`~ease_of_reach.arm.kernels.polytope_half`) and the towers that hold it
+    #: (:func:`~ease_of_reach.shapes.polytope_towers`), in the object frame; None otherwise.
+    polytope: tuple | None = None
 
 
 def _yaw_se3(x: float, y: float, z: float, yaw: float = 0.0) -> pin.SE3:
@@ -142,31 +148,32 @@ def _mesh_objects(name: str, o, table_height: float, padding: float) -> list[Env
     """A mesh obstacle as its convex pieces (its hull, or its decomposition:
     :func:`~ease_of_reach.shapes.mesh_pieces`), each inflated face by face
     (:func:`~ease_of_reach.shapes.inflated_hull`)."""
-    from ..shapes import inflated_pieces
+    from ..shapes import _stamp
 
     pose = _yaw_se3(o.position[0], o.position[1], table_height, o.yaw)
+    pieces = _mesh_parts(_stamp(str(o.file)), float(o.scale), str(o.collision), float(padding))
+    return [EnvObject(name if len(pieces) == 1 else f"{name}_{k}", "obstacle", geom, pose, planes=planes,
+                      vertices=verts, polytope=(half, towers))
+            for k, (verts, planes, geom, half, towers) in enumerate(pieces)]
+
+
+@cached("arm.collision._mesh_parts", 64, "a mesh's inflated convex pieces in its own frame (vertices, planes, coal's "
+        "geometry, the compiled pass's packed polytope and towers) per file stamp, scale, collision and padding")
+def _mesh_parts(stamp: tuple[str, int, int], scale: float, collision: str, padding: float) -> tuple:
+    """Each inflated piece of a mesh (:func:`~ease_of_reach.shapes.inflated_pieces`) with what every place
+    and yaw of the mesh reads again: coal's convex geometry (a geometry is not changed by placing it), the
+    packed polytope of the compiled pass (:func:`~ease_of_reach.arm.kernels.polytope_half`) and the towers
+    that hold it (:func:`~ease_of_reach.shapes.polytope_towers`), found once."""
+    from ..shapes import inflated_pieces, polytope_towers
+    from .kernels import polytope_half
+
     out = []
-    pieces = inflated_pieces(o.file, o.scale, o.collision, padding)
-    for k, (verts, planes) in enumerate(pieces):
-        out.append(EnvObject(name if len(pieces) == 1 else f"{name}_{k}", "obstacle", _convex(verts), pose,
-                             planes=planes, vertices=verts))
-    return out
-
-
-#: coal's convex geometry of each inflated piece, by its vertices (the same read-only array of
-#: :func:`~ease_of_reach.shapes.inflated_pieces` for every place of a mesh): built once, shared by
-#: the objects placed at each pose (a geometry is not changed by placing it).
-_CONVEX: dict = {}
-
-
-def _convex(verts: np.ndarray):
-    key = (id(verts), verts.shape)
-    got = _CONVEX.get(key)
-    if got is None or got[0] is not verts:
-        if len(_CONVEX) >= 256:
-            _CONVEX.pop(next(iter(_CONVEX)))
-        got = _CONVEX[key] = (verts, coal.ConvexBase.convexHull([v for v in verts], False, None))
-    return got[1]
+    for verts, planes in inflated_pieces(stamp[0], scale, collision, padding):
+        half = polytope_half(verts)
+        half.setflags(write=False)
+        out.append((verts, planes, coal.ConvexBase.convexHull([v for v in verts], False, None), half,
+                    polytope_towers(verts)))
+    return tuple(out)
 
 
 def _points_object(name: str, o, table_height: float, padding: float) -> EnvObject:

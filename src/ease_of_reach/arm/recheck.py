@@ -130,7 +130,7 @@ class Probe:
     ``polytope``: one convex polytope (a mesh's inflated hull) is checked by the compiled pass too
     (kind 2, :func:`~ease_of_reach.arm.kernels.polytope_half`: GJK on the arm's hulls against the
     polytope itself, coal on what it leaves), its spheres tested against towers that hold it
-    (:func:`polytope_towers`); without it (or without the compiled kernels) the spheres test the
+    (:func:`~ease_of_reach.shapes.polytope_towers`); without it (or without the compiled kernels) the spheres test the
     polytope's face planes and coal decides every configuration they flag."""
 
     def __init__(self, recheck: "Recheck", objects, origin=(0.0, 0.0, 0.0), box=None, polytope: bool = False):
@@ -151,9 +151,9 @@ class Probe:
         if len(self.objects) == 1 and not (self.spheres.polytopes or self.spheres.voxel_sets):
             self.prim = recheck.hull_bounds.primitive(self.objects[0], self.frame_T_obj(0))
         elif (polytope and kernels.COMPILED and len(self.objects) == 1 and len(self.spheres.polytopes) == 1
-              and self.objects[0].vertices is not None):
+              and getattr(self.objects[0], "polytope", None) is not None):
             T = self.frame_T_obj(0)
-            half, towers = _polytope_parts(self.objects[0].vertices)
+            half, towers = self.objects[0].polytope
             self.prim = (kernels.POLYTOPE, T.rotation.copy(), T.translation.copy(), half)
             self.spheres = _placed_towers(towers, T, recheck.cover.joint)
         self._arm = recheck.arm
@@ -414,53 +414,8 @@ class Recheck:
         return blocked
 
 
-def polytope_towers(V: np.ndarray, slabs: int | None = None) -> tuple[list, list]:
-    """``(boxes, cylinders)`` whose union holds the convex polytope of vertices ``V`` (k, 3), m, in the same
-    frame: the towers (:func:`~ease_of_reach.shapes.hull_towers`) of the polytope itself, each from its
-    lowest point up to its slab's top; a box ``(R (3, 3), centre (3,), half sizes (3,))``, a cylinder
-    about z ``(centre (3,), radius, half height)``. For the compiled pass's sphere test of a kind-2 probe
-    (a sphere that misses them misses the polytope)."""
-    from ..shapes import TOWER_SLABS, hull_towers
-
-    V = np.asarray(V, dtype=float)
-    z0 = float(V[:, 2].min())
-    boxes, cylinders = [], []
-    for t in hull_towers(V - [0.0, 0.0, z0], (0.0, 0.0), 0.0, TOWER_SLABS if slabs is None else slabs):
-        h = float(t["height"] if t["shape"] == "cylinder" else t["size"][2])
-        x, y = map(float, t["position"])
-        if t["shape"] == "cylinder":
-            cylinders.append((np.array([x, y, z0 + 0.5 * h]), float(t["radius"]), 0.5 * h))
-        else:
-            c, s = np.cos(t["yaw"]), np.sin(t["yaw"])
-            boxes.append((np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]), np.array([x, y, z0 + 0.5 * h]),
-                          np.array([0.5 * float(t["size"][0]), 0.5 * float(t["size"][1]), 0.5 * h])))
-    return boxes, cylinders
-
-
-#: Each polytope's packed array and towers in its own frame (:func:`_polytope_parts`), by its vertices
-#: array (a mesh's inflated hull is one read-only array for every place it takes,
-#: :func:`~ease_of_reach.shapes.inflated_pieces`).
-_PARTS: dict = {}
-
-
-def _polytope_parts(V: np.ndarray) -> tuple[np.ndarray, tuple[list, list]]:
-    """:func:`~ease_of_reach.arm.kernels.polytope_half` and :func:`polytope_towers` of ``V`` (its own
-    frame), found once per vertices array."""
-    from .kernels import polytope_half
-
-    key = (id(V), V.shape)
-    got = _PARTS.get(key)
-    if got is None or got[0] is not V:
-        if len(_PARTS) >= 256:
-            _PARTS.pop(next(iter(_PARTS)))
-        half = polytope_half(V)
-        half.setflags(write=False)
-        got = _PARTS[key] = (V, half, polytope_towers(V))
-    return got[1], got[2]
-
-
 def _placed_towers(towers: tuple[list, list], T, sphere_joint: np.ndarray):
-    """A :class:`~ease_of_reach.arm.spheres.SphereScene` of ``towers`` (:func:`polytope_towers`, in the
+    """A :class:`~ease_of_reach.arm.spheres.SphereScene` of ``towers`` (:func:`~ease_of_reach.shapes.polytope_towers`, in the
     polytope's own frame) placed by ``T`` (pin.SE3: a turn about z and a translation, as a mesh is
     placed), every sphere tested against each."""
     from .spheres import SphereScene

@@ -53,7 +53,7 @@ import numpy as np
 from ..arm.recheck import CONFIGURATIONS, Motions, RecheckOptions
 from ..arm.recheck import place as _place
 from ..grasps import N_DIRECTIONS
-from ..memo import Memo
+from ..memo import Memo, cached
 
 #: What the body check re-checks of the cached grasps (:class:`~ease_of_reach.arm.recheck.RecheckOptions`):
 #: the approach configurations alone, not the path home -> pre-grasp (measured: docs/BLOCKING.md).
@@ -1059,7 +1059,7 @@ def quarter_turnable(scene) -> bool:
             and first_joint_turns(scene.arm.name))
 
 
-@functools.lru_cache(maxsize=16)
+@cached("blocking.body.first_joint_turns", 16, "whether an arm's first joint turns the whole arm, per arm name")
 def first_joint_turns(arm_name: str | None) -> bool:
     """Whether turning the arm's first joint by π/2 (either way) turns every joint's placement by a quarter
     turn about the base's vertical through its origin (checked at three configurations, to 1e-9), and its

@@ -89,12 +89,20 @@ class Progress:
     smoothing: float = 0.3  # tqdm's: weight of the latest rate in the ETA
 
     def bar(self, n_tasks: int):
-        """The tqdm bar."""
+        """The tqdm bar (80 x 24 on a terminal that reports no size, where tqdm would draw nothing: some
+        pseudo-terminals do)."""
+        import os
+
         from tqdm import tqdm
 
+        try:
+            size = os.get_terminal_size(sys.stderr.fileno())
+            sized = size.columns > 0 and size.lines > 0
+        except (OSError, ValueError, AttributeError):
+            sized = False
         return tqdm(total=n_tasks if self.total is None else self.total, initial=self.initial, desc=self.desc,
-                    unit=self.unit, file=sys.stderr, dynamic_ncols=True, leave=self.leave,
-                    smoothing=self.smoothing, disable=not _BARS[0])
+                    unit=self.unit, file=sys.stderr, dynamic_ncols=sized, ncols=None if sized else 80,
+                    nrows=None if sized else 24, leave=self.leave, smoothing=self.smoothing, disable=not _BARS[0])
 
 
 #: In a worker (per thread): {token: (state, close)} of the works it ran last, oldest first.
