@@ -1048,7 +1048,7 @@ def _cell_and_grasps(ev, task) -> tuple:
 
 def quarter_turnable(scene) -> bool:
     """Whether the empty scene ``scene`` and its arm turn alike under a quarter turn about its target, so
-    that :func:`empty_map_with_grasps` may compute its quadrant x > 0, y > 0 alone and turn it
+    that :func:`empty_map_with_grasps` may compute one quadrant of its cells and turn it into the others
     (:class:`~ease_of_reach.exact.records.ExactOptions`' ``quarter_turns``): an upright cylinder on the table
     plane (no slab, whose edges would turn with it), the grid centred on it with an even number of cells,
     and an arm whose first joint turns the whole arm about the base's vertical (:func:`first_joint_turns`).
