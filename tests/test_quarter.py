@@ -116,12 +116,14 @@ def test_the_empty_map_with_grasps_from_a_quadrant_is_the_engines(tmp_path, monk
     d.update(obstacles=[], target={"position": [0.0, 0.0], "radius": 0.03, "height": 0.16})
     scene = empty_scene_for(scene_from_dict(d), 8, 0.14)  # 8 x 8 bases, out to 0.49 m from the cup
     assert B.quarter_turnable(scene)
-    turned, add = [], B._add_turned
+    turned, clipped, add = [], [], B._add_turned
 
     def counting(recs, *a, **k):  # the cells each quadrant cell gave by its turns
-        before = len(recs)
+        before, pending = len(recs), a[-1]
+        n_pending = len(pending)
         add(recs, *a, **k)
         turned.append(len(recs) - before)
+        clipped.append(len(pending) - n_pending)
 
     monkeypatch.setattr(B, "_add_turned", counting)
     got = {}
@@ -138,6 +140,9 @@ def test_the_empty_map_with_grasps_from_a_quadrant_is_the_engines(tmp_path, monk
         got[quarter] = ok, files
     (ok0, (r0, h0, a0)), (ok1, (r1, h1, a1)) = got[False], got[True]
     assert sum(turned) >= 12  # most of the 48 cells outside the quadrant, the nearest computed
+    # some of them where the home's half-turn window meets the first joint's limit (their other IK
+    # branches computed there)
+    assert 0 < sum(clipped) < sum(turned)
     assert ok0 == ok1 and sum(ok0.values()) > 100
     for whole, turned, two_pi in ((r0, r1, False), (a0, a1, False), (h0, h1, True)):
         assert whole.keys() == turned.keys() and len(whole) > 10

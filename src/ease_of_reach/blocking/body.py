@@ -996,16 +996,19 @@ def empty_map_with_grasps(scene, options, alternatives: bool = True, workers: in
     work = Work(evaluator_for, (scene.to_dict(), options.to_dict(), scene.file_hashes()), _cell_and_grasps,
                 CellEvaluator.close)
     bar = Progress("empty scene", unit="cell") if _on_terminal(progress) else None
-    recs, per_cell = {}, {}
+    recs, per_cell, pending = {}, {}, {}
     reachable = {(c.ix, c.iy) for c in cells}
     with own_executor(None, workers or os.cpu_count() or 1) as ex:
         for _, (ix, iy, rows, got) in ex.imap(work, tasks, bar):
             recs[(ix, iy)] = rows
             per_cell[(iy, ix)] = got
             if homes is not None:
-                _add_turned(recs, per_cell, ix, iy, rows, got, homes, reachable, n, scene.arm.name)
+                _add_turned(recs, per_cell, ix, iy, rows, got, homes, reachable, n, scene.arm.name, pending)
+        # the cells no turn gave (their home or the source's on a joint limit, or another branch), and the
+        # other IK branches of those turned whose branches wrap at a limit of the first joint
         rest = [(t, bool(alternatives)) for t in cells if (t.ix, t.iy) not in recs]
-        if rest:  # the cells no turn gave (their home or the source's on a joint limit, or another branch)
+        rest += [(t, True, recs[(t.ix, t.iy)], *pending[(t.ix, t.iy)]) for t in cells if (t.ix, t.iy) in pending]
+        if rest:
             for _, (ix, iy, rows, got) in ex.imap(work, rest, bar):
                 recs[(ix, iy)] = rows
                 per_cell[(iy, ix)] = got
@@ -1024,17 +1027,22 @@ def _cell_and_grasps(ev, task) -> tuple:
     """One cell of :func:`empty_map_with_grasps`: ``(ix, iy, records, (rolls, homes, alternatives))``, the
     engine's records of the cell (:meth:`~ease_of_reach.exact.evaluator.CellEvaluator.evaluate_task`), then
     where one is ``ok`` its rows of :func:`_rolls_homes_of_cell` and (with ``alternatives``)
-    :func:`_alternatives_of_cell`, from the same inputs as their own passes give them."""
+    :func:`_alternatives_of_cell`, from the same inputs as their own passes give them. A task
+    ``(cell, True, records, rolls, homes)`` (a cell turned from another, :func:`_add_turned`): its other IK
+    branches alone, from those."""
     from ..exact.records import OK
 
-    cell, alternatives = task
-    rows = ev.evaluate_task(cell)
-    if not any(r.status == OK for r in rows):
-        return cell.ix, cell.iy, rows, ([], [], [])
+    cell, alternatives, *known = task
     iy, ix = cell.iy, cell.ix
     p = [float(cell.x), float(cell.y), float(ev.scene.base_height)]
-    top_ok = any(r.direction == N_DIRECTIONS - 1 and r.status == OK for r in rows)
-    rolls, homes_ = _rolls_homes_of_cell(ev, (iy, ix, p, top_ok, True))
+    if known:
+        rows, rolls, homes_ = known
+    else:
+        rows = ev.evaluate_task(cell)
+        if not any(r.status == OK for r in rows):
+            return cell.ix, cell.iy, rows, ([], [], [])
+        top_ok = any(r.direction == N_DIRECTIONS - 1 and r.status == OK for r in rows)
+        rolls, homes_ = _rolls_homes_of_cell(ev, (iy, ix, p, top_ok, True))
     alts = []
     if alternatives:
         first = {(N_DIRECTIONS - 1, iy, ix): rolls} if rolls else {}
@@ -1137,17 +1145,20 @@ TURN_MIN_DISTANCE = 0.30
 
 
 def _add_turned(recs: dict, per_cell: dict, ix: int, iy: int, rows: list, got: tuple, homes: dict,
-                reachable: set, n: int, arm_name) -> None:
+                reachable: set, n: int, arm_name, pending: dict | None = None) -> None:
     """Add to ``recs`` ({(ix, iy): records}) and ``per_cell`` ({(iy, ix): (rolls, homes, alternatives)})
     the three quarter turns of cell (ix, iy)'s answers (:func:`empty_map_with_grasps` with quarter turns):
     the cell turned about the target (the base at (x, y) to (−y, x)), each direction to its turned one
     (:func:`~ease_of_reach.grasps.quarter_turn_permutation`), every configuration with its first joint
     turned by the difference of the engine's homes (``homes``: {(ix, iy): the first free branch}, and
     each cell's distance from the target). A turn is added only from a cell at least
-    :data:`TURN_MIN_DISTANCE` from the target to a cell the engine would compute (``reachable``), where
-    both homes are turnable (:func:`_turnable_home`) and differ in the first joint alone, by a whole
-    number of quarter turns (to 1e-7 rad); the others are left for the engine."""
-    from ..exact.records import GraspRecord
+    :data:`TURN_MIN_DISTANCE` from the target whose home is turnable (:func:`_turnable_home`) to a cell
+    the engine would compute (``reachable``) whose home differs from it in the first joint alone, by a
+    whole number of quarter turns (to 1e-7 rad). Where that home's half-turn window meets a limit of the
+    first joint, only as :func:`_turned_within` says, and then its records, rolls and homes alone: its
+    other IK branches are computed there by the engine (:func:`_cell_and_grasps`; ``pending``:
+    {(ix, iy): (rolls, homes)}, None: such a cell is left). The others are left for the engine."""
+    from ..exact.records import NO_PATH, GraspRecord
     from ..grasps import quarter_turn_permutation
 
     lo, hi = homes["limits"]
@@ -1156,13 +1167,17 @@ def _add_turned(recs: dict, per_cell: dict, ix: int, iy: int, rows: list, got: t
         return
     perm = quarter_turn_permutation()
     rolls, home_rows, alts = got
+    planned = any(r.status == NO_PATH for r in rows)
     d_of, jx, jy = np.arange(len(perm)), ix, iy
     for _ in range(3):
         jx, jy = n - 1 - jy, jx  # (ix, iy) -> (n - 1 - iy, ix): the base at (x, y) to (-y, x)
         d_of = perm[d_of]
         hk = homes.get((jx, jy))
-        if (jx, jy) not in reachable or not _turnable_home(hk, lo, hi):
+        if (jx, jy) not in reachable or hk is None:
             continue
+        clipped = not _turnable_home(hk, lo, hi)
+        if clipped and planned:
+            continue  # a branch the engine could not plan to might wrap there and take a straight line
         shift = float(hk[0] - h0[0])
         turns = shift / (0.5 * np.pi)
         if not (np.allclose(hk[1:], h0[1:], atol=1e-7) and abs(turns - round(turns)) < 1e-7):
@@ -1175,11 +1190,42 @@ def _add_turned(recs: dict, per_cell: dict, ix: int, iy: int, rows: list, got: t
             q[..., 0] += shift
             return q
 
+        if clipped and (pending is None or not _turned_within(
+                [q for r in rows for q in (r.q, r.path, r.approach, r.grasp_q)] + list(rolls), turn, lo[0], hi[0])):
+            continue
         recs[(jx, jy)] = sorted((GraspRecord(jx, jy, int(d_of[r.direction]), r.status, turn(r.q), turn(r.path),
                                              turn(r.approach), turn(r.grasp_q)) for r in rows),
                                 key=lambda r: r.direction)
-        per_cell[(jy, jx)] = ([turn(c) for c in rolls], [turn(c) for c in home_rows],
-                              [((int(d_of[d]), jy, jx), turn(c)) for (d, _iy, _ix), c in alts])
+        got_k = ([turn(c) for c in rolls], [_into_first_joint_limits(turn(c), lo[0], hi[0]) for c in home_rows],
+                 [((int(d_of[d]), jy, jx), turn(c)) for (d, _iy, _ix), c in alts])
+        if clipped:  # its other IK branches computed there (`pending`)
+            pending[(jx, jy)] = got_k[:2]
+        else:
+            per_cell[(jy, jx)] = got_k
+
+
+def _turned_within(configurations: list, turn, lo: float, hi: float) -> bool:
+    """Whether every one of ``configurations`` (each (..., dof) rad, or None), turned (``turn``), keeps its
+    first joint within [``lo``, ``hi``] (rad). A cell whose home's half-turn window meets a limit of the
+    first joint has the IK branches of the cell it is turned from, those beyond the limit wrapped a whole
+    turn back, more than π from its home: tried after every other. Where its records and rolls stay within
+    the limits, and no record of the cell turned needed a plan it could not find (which a wrapped branch
+    might take a straight line to), they are that cell's turned. Its other IK branches are not: a branch
+    the turned cell dropped as a near copy of a grasp (:data:`BRANCH_TOLERANCE`) is a whole turn from it
+    once wrapped, and kept (computed there)."""
+    def inside(q) -> bool:
+        return q is None or bool(np.all((np.asarray(q)[..., 0] >= lo - 1e-12) & (np.asarray(q)[..., 0] <= hi + 1e-12)))
+
+    return all(inside(turn(q)) for q in configurations)
+
+
+def _into_first_joint_limits(q: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """``q`` (..., dof), rad, with a first joint beyond [``lo``, ``hi``] moved a whole turn back into them
+    (a home branch turned: the engine's IK gives the same placement of the arm within the limits)."""
+    q = np.array(q, dtype=float, copy=True)
+    q[..., 0] = np.where(q[..., 0] > hi + 1e-12, q[..., 0] - 2 * np.pi, q[..., 0])
+    q[..., 0] = np.where(q[..., 0] < lo - 1e-12, q[..., 0] + 2 * np.pi, q[..., 0])
+    return q
 
 
 #: Version of the home branches' ``.npz`` layout (:func:`home_grasps`).
