@@ -37,18 +37,21 @@ def test_kept_workers_serve_the_next_executor_with_fresh_states(monkeypatch):
     """``keep_workers``: the next executor of the same size gets the same processes, not the states
     they built for the last one (the same work's state rebuilt: every count starts at 1 again); a
     pool in use is not shared; other ``ERS_*`` settings get other processes; shutdown_workers stops
-    them."""
+    them; ``kept_workers`` says how many idle ones an executor started now would find."""
     import os
 
     from ease_of_reach.exact import executor, shutdown_workers
 
     shutdown_workers()
+    assert executor.kept_workers() == 0
     with Executor(2, keep_workers=True) as ex:
         first = _runs(ex)
         pids = set(ex._pool._processes)
+        assert executor.kept_workers() == 0  # in use
         with Executor(2, keep_workers=True) as other:  # the kept pool is busy: a pool of its own
             _runs(other)
             assert not set(other._pool._processes) & pids
+    assert executor.kept_workers() == 2
     # the pool's workers took the tasks (both, unless a loaded machine started one late: which worker takes
     # a task is the scheduler's, not what this test checks)
     assert len(pids) == 2 and set(first) <= pids
@@ -62,15 +65,17 @@ def test_kept_workers_serve_the_next_executor_with_fresh_states(monkeypatch):
         _runs(ex)
         assert not set(ex._pool._processes) & pids
     monkeypatch.setenv("ERS_KEPT_TEST", "1")  # a spawned worker reads ERS_* settings when it starts
+    assert executor.kept_workers() == 0  # the pool kept was started under other settings
     with Executor(2, keep_workers=True) as ex:
         _runs(ex)
         new = set(ex._pool._processes)
         assert not new & pids
     assert len(executor._KEPT) == 1  # one idle pool at a time: the first one was stopped
+    assert executor.kept_workers() == 2
     for pid in pids:
         _gone(pid)
     shutdown_workers()
-    assert not executor._KEPT
+    assert not executor._KEPT and executor.kept_workers() == 0
     for pid in new:
         _gone(pid)
 

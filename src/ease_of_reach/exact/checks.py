@@ -12,7 +12,7 @@ from ..errors import ErsError
 from .cache import empty_key
 from .engine import empty_cdgt_max, evaluator_for
 from .evaluator import CellEvaluator, under_table_records
-from .executor import Executor, Work
+from .executor import Executor, Work, kept_workers
 from .records import OK, STATUSES, ExactOptions, GraspRecord
 
 
@@ -69,8 +69,10 @@ def verify_bases(scene, bases, seed: int = 0, options: ExactOptions | None = Non
     cmax = _CMAX.get(key)
     if cmax is None:
         # the cached map's, or found without the whole map (a scan's new cup: about a second in this
-        # process, less than starting the worker processes would take)
-        cmax = _CMAX[key] = empty_cdgt_max(scene, options, seed, workers=1, executor=executor)
+        # process, less than starting the worker processes would take; on those the estimate's own map
+        # left running, where it did)
+        workers = 1 if executor is not None else max(1, kept_workers())
+        cmax = _CMAX[key] = empty_cdgt_max(scene, options, seed, workers=workers, executor=executor)
     return [{"base_xy": [c.base_xy[0], c.base_xy[1]], "cdgt": int(c.cdgt), "cdgt_max_empty": int(cmax),
              "ers": c.cdgt / cmax if cmax else 0.0, "statuses": [STATUSES[r.status] for r in c.records]}
             for c in check_bases(scene, bases, seed, options, executor)]

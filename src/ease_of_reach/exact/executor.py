@@ -229,6 +229,15 @@ def _kept_key(workers: int) -> tuple:
     return workers, env, tuple(sys.path)
 
 
+def kept_workers() -> int:
+    """How many local worker processes an executor started now with ``keep_workers`` would find running
+    idle (a pool kept under this process's settings, :func:`_kept_key`), 0 if none: work too small to pay
+    for starting workers (about 2 CPU-s) may still use those."""
+    here = _kept_key(0)[1:]
+    with _KEPT_LOCK:
+        return max((k[0] for k in _KEPT if k not in _KEPT_BUSY and k[1:] == here), default=0)
+
+
 def shutdown_workers() -> None:
     """Stop the local worker processes kept alive between maps (``keep_workers``; each holds the arm's
     model and the states of its last map, ~135 MB after the default map). They stop by themselves when
