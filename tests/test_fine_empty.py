@@ -320,6 +320,7 @@ def test_a_small_round_of_the_lazy_fine_map_is_announced(tmp_path, monkeypatch, 
         assert quiet.cover(rel)
     assert quiet.cover(rel) and quiet.computed_cells == 1
     assert calls == [("screen", 1), ("compute", 1)] and capsys.readouterr().err == ""
+    quiet.flush()  # (else the next map of the scene would write what it holds back)
     for f in tmp_path.glob("fine-part-*.npz"):
         f.unlink()  # computed again, not read from the cache
     said = lazy(True)

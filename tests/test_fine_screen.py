@@ -124,6 +124,50 @@ def test_the_screen_is_cached_with_the_computed_cells(tmp_path, monkeypatch):
     assert not c.reach_known.any()
 
 
+def test_a_lazy_fine_map_saves_every_few_seconds_and_at_the_end(tmp_path, monkeypatch):
+    """A map's first save writes at once; one within ``FINE_SAVE_EVERY`` s of it is held back (a placement's
+    rounds come tens of milliseconds apart), until :meth:`flush` (the placement's end), the next save after
+    that time, or another map of the scene in this process (which then reads every cell) writes it."""
+    import importlib
+
+    from ease_of_reach.exact.empty import empty_scene_for
+
+    est = importlib.import_module("ease_of_reach.estimate")  # (the package's `estimate` is the function)
+    monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path))
+    m = load_model()
+    options = json.dumps({k: float(v) for k, v in m.options.items()}, sort_keys=True)
+    es = empty_scene_for(load_default_scene(), len(m.empty.dx), 0.1)
+
+    def lazy():
+        out = LazyFineMap(es, m.empty.ok, options, None, False, quarter=False)
+        out._setup()
+        return out
+
+    def on_disk(a) -> int:
+        return int(np.load(a._path())["reach_known"].sum())
+
+    a = lazy()
+    a.reach_known[40, 3] = True
+    a._save()
+    assert on_disk(a) == 1
+    a.reach_known[40, 4] = True
+    a._save()  # held back
+    assert on_disk(a) == 1 and a in est._UNSAVED
+    a.flush()
+    assert on_disk(a) == 2
+    a.reach_known[40, 5] = True
+    a._save()
+    assert on_disk(a) == 2
+    a._saved_at -= est.FINE_SAVE_EVERY  # the seconds passed: the next save writes
+    a.reach_known[40, 6] = True
+    a._save()
+    assert on_disk(a) == 4
+    a.reach_known[40, 7] = True
+    a._save()
+    assert on_disk(a) == 4
+    assert lazy().reach_known.sum() == 5 and on_disk(a) == 5  # another map of the scene reads it all
+
+
 def test_the_screen_stages_are_the_reading_points_by_weight():
     from ease_of_reach.placement import reading_points, reading_stages
 

@@ -26,7 +26,9 @@ import names from the module with ``from ease_of_reach.estimate import ...``. Le
 
 from __future__ import annotations
 
+import atexit
 import time
+import weakref
 from contextlib import contextmanager
 from dataclasses import dataclass
 from importlib.resources import files
@@ -436,6 +438,22 @@ def window_max(a: np.ndarray, half: int) -> np.ndarray:
 PLANE_BOUND_HELD = {"jaco default cup": 0, "panda default cup": 0, "jaco bottle": 0, "jaco mug": 0, "jaco box": 0}
 
 
+#: Seconds between two saves of a lazy fine map's cells (:meth:`LazyFineMap._save`): each save reads the
+#: cache's file and writes it again compressed (about 10 ms for the 100 x 100 fine map).
+FINE_SAVE_EVERY = 2.0
+#: The lazy fine maps with cells not yet saved, saved when this process exits.
+_UNSAVED: "weakref.WeakSet[LazyFineMap]" = weakref.WeakSet()
+
+
+@atexit.register
+def _save_unsaved() -> None:
+    for lazy in list(_UNSAVED):
+        try:
+            lazy.flush()
+        except Exception:  # an exit with the cache unwritable: the cells are computed again next time
+            pass
+
+
 class LazyFineMap:
     """The fine map of an empty scene (:func:`own_fine_empty`'s) computed by the exact engine only at the
     fine cells where it is read, and cached (the empty-map cache folder, ``fine-part-<key>-v2.npz``).
@@ -478,6 +496,7 @@ class LazyFineMap:
         self.screen_seconds = 0.0  # wall time of those screens, s
         self.rounds = FineRounds()  # the rounds of screens and computations this process ran, for their lines
         self._cell_tasks = None  # the computed scene's cells worth evaluating (:meth:`_compute`)
+        self._dirty, self._saved_at = False, float("-inf")  # cells not yet in the cache; the last save's time
 
     def _setup(self) -> None:
         if self._ready:
@@ -556,6 +575,9 @@ class LazyFineMap:
     def _load(self) -> None:
         from .fileio import load_checked_npz
 
+        for other in list(_UNSAVED):  # this process's other maps of the scene: what they hold back first
+            if other is not self and other._key == self._key:
+                other.flush()
         z = load_checked_npz(self._path())
         try:
             if z is not None and str(z["key"]) == self._key and z["ok"].shape == self.part.shape:
@@ -569,12 +591,27 @@ class LazyFineMap:
         except (KeyError, ValueError, TypeError):
             pass  # a foreign or damaged file: a cache miss
 
-    def _save(self) -> None:
+    def _save(self, now: bool = False) -> None:
+        """Keep the cells computed and screened so far in the cache (with another process's there): at
+        once with ``now``, else at most every :data:`FINE_SAVE_EVERY` s (a placement runs up to a hundred
+        rounds of a few cells each; its end, :meth:`flush`, and this process's exit save the rest)."""
         from .exact.cache import write_cache_npz
 
+        if self._key is None:
+            return
+        if not now and time.monotonic() - self._saved_at < FINE_SAVE_EVERY:
+            self._dirty = True
+            _UNSAVED.add(self)
+            return
         self._load()  # another process's cells too
         write_cache_npz(self._path(), key=np.array(self._key), ok=self.part.astype(np.uint8),
                         known=self.part_known, reach=self.part_reach.astype(np.uint8), reach_known=self.reach_known)
+        self._dirty, self._saved_at = False, time.monotonic()
+
+    def flush(self) -> None:
+        """Save what :meth:`_save` has held back (nothing if nothing is)."""
+        if self._dirty:
+            self._save(now=True)
 
     def _spread(self) -> None:
         """:attr:`values` and :attr:`known` from the computed scene's cells (turned where it turns alike);

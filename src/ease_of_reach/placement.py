@@ -574,6 +574,8 @@ def exact_picks(prepareds, options: PlacementOptions, score: Callable[[], None],
         score()
         picks = search()
         round_s = time.perf_counter() - t0
+    for p in lazies:  # the rounds' cells kept in the cache now (they are saved every few seconds)
+        p.estimator.empty.lazy.flush()
     return picks
 
 
