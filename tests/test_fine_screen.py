@@ -168,6 +168,57 @@ def test_a_lazy_fine_map_saves_every_few_seconds_and_at_the_end(tmp_path, monkey
     assert lazy().reach_known.sum() == 5 and on_disk(a) == 5  # another map of the scene reads it all
 
 
+def test_a_placements_rounds_on_the_workers_left_running_give_the_same_cells(tmp_path, monkeypatch):
+    """Within ``workers_held`` (a placement's rounds) a round of ``HELD_ROUND`` bases or more runs on the idle
+    worker pool, through one executor for every round: the same screens and engine cells as in this
+    process; with no pool running nothing is held."""
+    import importlib
+
+    import executor_works as W
+
+    from ease_of_reach.exact.empty import empty_scene_for
+    from ease_of_reach.exact.executor import Executor, Work, kept_workers, shutdown_workers
+
+    est = importlib.import_module("ease_of_reach.estimate")
+    monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path))
+    m = load_model()
+    options = json.dumps({k: float(v) for k, v in m.options.items()}, sort_keys=True)
+    es = empty_scene_for(load_default_scene(), len(m.empty.dx), 0.1)
+    cells = np.array([[25 + i, 60] for i in range(est.HELD_ROUND + 2)])  # (ix, iy), 0.4-0.5 m from the cup
+
+    def lazy():
+        out = LazyFineMap(es, m.empty.ok, options, None, False, quarter=False)
+        out._setup()
+        return out
+
+    shutdown_workers()
+    here = lazy()
+    with here.workers_held():
+        assert here._held is None  # no pool running: nothing to hold
+        here._compute(cells)  # (screened first)
+    here.flush()
+    for f in tmp_path.glob("fine-part-*.npz"):
+        f.unlink()
+    with Executor(2, keep_workers=True) as ex:  # a pool left running, as a new target's empty map leaves it
+        ex.map(Work(W.no_state, (), W.blas_threads), [1, 2])
+    assert kept_workers() == 2
+    there = lazy()
+    assert not there.part_known.any()
+    try:
+        with there.workers_held():
+            assert there._held is not None
+            there._compute(cells)
+            assert kept_workers() == 0  # the pool is the placement's until its end
+        assert kept_workers() == 2  # handed back
+    finally:
+        shutdown_workers()
+    ix, iy = cells[:, 0], cells[:, 1]
+    assert here.part_known[iy, ix].all() and there.part_known[iy, ix].all()
+    np.testing.assert_array_equal(there.part_reach[:, iy, ix], here.part_reach[:, iy, ix])
+    np.testing.assert_array_equal(there.part[:, iy, ix], here.part[:, iy, ix])
+    assert here.part[:, iy, ix].sum() > 0
+
+
 def test_the_screen_stages_are_the_reading_points_by_weight():
     from ease_of_reach.placement import reading_points, reading_stages
 

@@ -497,6 +497,7 @@ class LazyFineMap:
         self.rounds = FineRounds()  # the rounds of screens and computations this process ran, for their lines
         self._cell_tasks = None  # the computed scene's cells worth evaluating (:meth:`_compute`)
         self._dirty, self._saved_at = False, float("-inf")  # cells not yet in the cache; the last save's time
+        self._held = None  # the executor a placement's rounds share (:meth:`workers_held`), or None
 
     def _setup(self) -> None:
         if self._ready:
@@ -612,6 +613,36 @@ class LazyFineMap:
         """Save what :meth:`_save` has held back (nothing if nothing is)."""
         if self._dirty:
             self._save(now=True)
+
+    @contextmanager
+    def workers_held(self):
+        """Within (a placement's rounds, :func:`~ease_of_reach.placement.exact_picks`): the rounds of
+        :data:`HELD_ROUND` bases or more run on the local worker processes this process left running idle
+        (:func:`~ease_of_reach.exact.executor.kept_workers`: a new target's own empty map leaves them), all
+        through one executor, so that each worker builds its evaluator once, not once a round; nothing
+        where none is running (the rounds then run as :func:`fine_round_workers` says)."""
+        from .exact.executor import Executor, kept_workers
+
+        self._setup()
+        n = kept_workers() if self._held is None and self.source is None else 0
+        if n <= 1:
+            yield self
+            return
+        ex = self._held = Executor(n, keep_workers=True)
+        try:
+            yield self
+        finally:
+            self._held = None
+            ex.close()
+
+    def _round_executor(self, n_tasks: int, here: int):
+        """The executor of a round of ``n_tasks`` bases: the placement's held one (:meth:`workers_held`)
+        from :data:`HELD_ROUND` bases, else :func:`fine_round_workers`' (``here``: its threshold)."""
+        from .exact.engine import own_executor
+
+        if self._held is not None and n_tasks >= HELD_ROUND:
+            return own_executor(self._held, self._held.workers)
+        return own_executor(None, fine_round_workers(n_tasks, here))
 
     def _spread(self) -> None:
         """:attr:`values` and :attr:`known` from the computed scene's cells (turned where it turns alike);
@@ -787,7 +818,6 @@ class LazyFineMap:
             import json
 
             from .exact.empty import reach_work
-            from .exact.engine import own_executor
             from .exact.records import ExactOptions
 
             options = ExactOptions(**json.loads(self.options_json))
@@ -795,7 +825,7 @@ class LazyFineMap:
             self.part_reach[:, cells[:, 1], cells[:, 0]] = 0.0  # no task: the engine's 0
             if tasks:
                 bar = fine_round_progress("screen", len(tasks), self.progress, state=self.rounds)
-                with own_executor(None, fine_round_workers(len(tasks), SCREEN_HERE)) as ex:
+                with self._round_executor(len(tasks), SCREEN_HERE) as ex:
                     for _, (ix, iy, ks) in ex.imap(reach_work(self.computed, options), [t[:4] for t in tasks], bar):
                         self.part_reach[ks, iy, ix] = 1.0
         self.reach_known[cells[:, 1], cells[:, 0]] = True
@@ -812,7 +842,6 @@ class LazyFineMap:
             import json
 
             from .exact.empty import direction_work
-            from .exact.engine import own_executor
             from .exact.records import OK, ExactOptions
 
             options = ExactOptions(**json.loads(self.options_json))
@@ -824,7 +853,7 @@ class LazyFineMap:
             self.part[:, cells[:, 1], cells[:, 0]] = 0.0  # no task: out of reach, under a table slab, bound 0
             if tasks:
                 bar = fine_round_progress("compute", len(tasks), self.progress, state=self.rounds)
-                with own_executor(None, fine_round_workers(len(tasks), COMPUTE_HERE)) as ex:
+                with self._round_executor(len(tasks), COMPUTE_HERE) as ex:
                     for _, (ix, iy, rows) in ex.imap(direction_work(self.computed, options), tasks, bar):
                         for r in rows:
                             self.part[r.direction, iy, ix] = r.status == OK
@@ -840,6 +869,9 @@ class LazyFineMap:
 #: (a JACO fine cell 8-20 ms of the engine, 2-4 ms of the screen; the Panda's 60-70 and 25-30 ms).
 COMPUTE_HERE = 24
 SCREEN_HERE = 96
+#: A round of at least this many bases runs on the workers a placement holds (:meth:`LazyFineMap.workers_held`):
+#: a task there costs about a millisecond more than in this process (sent, answered), a JACO screen 2-4 ms.
+HELD_ROUND = 4
 
 
 def fine_round_workers(n_tasks: int, here: int) -> int:

@@ -546,6 +546,20 @@ def exact_picks(prepareds, options: PlacementOptions, score: Callable[[], None],
     picks = search()
     round_s = time.perf_counter() - t0
     lazies = [p for p in prepareds if lazy_fine(p) is not None]
+    with contextlib.ExitStack() as held:  # the rounds on the workers left running, one executor for all
+        for p in lazies:
+            held.enter_context(p.estimator.empty.lazy.workers_held())
+        picks = _exact_rounds(lazies, options, score, search, picks, round_s)
+    for p in lazies:  # the rounds' cells kept in the cache now (they are saved every few seconds)
+        p.estimator.empty.lazy.flush()
+    return picks
+
+
+def _exact_rounds(lazies, options: PlacementOptions, score: Callable[[], None], search: Callable[[], list],
+                  picks: list, round_s: float) -> list:
+    """:func:`exact_picks`' rounds from ``search()``'s first ``picks`` (its wall time ``round_s``, s)."""
+    import time
+
     while lazies:
         base = np.array([p.base_xy for p in picks]).reshape(-1, 2)
         at = reading_points(base, options.localisation_sigma)
@@ -574,8 +588,6 @@ def exact_picks(prepareds, options: PlacementOptions, score: Callable[[], None],
         score()
         picks = search()
         round_s = time.perf_counter() - t0
-    for p in lazies:  # the rounds' cells kept in the cache now (they are saved every few seconds)
-        p.estimator.empty.lazy.flush()
     return picks
 
 
