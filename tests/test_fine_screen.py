@@ -92,6 +92,42 @@ def test_a_screened_placement_chooses_what_the_whole_map_chooses_with_fewer_cell
     assert (v < screened._bound[:, sc]).any()
 
 
+def test_a_placement_rescores_only_the_bases_whose_fine_cells_changed(monkeypatch):
+    """The placement's rounds score again only the bases whose readings read a fine cell that changed
+    (``placement._Rescore``): the same picks and the same robust map, array for array, as every base
+    scored every round, with far fewer bases scored; and every reading's cells are ``cells``'."""
+    from ease_of_reach import placement as P
+
+    m = load_model()
+    scene = load_default_scene()
+    full = m.empty.fine
+    extra = np.random.default_rng(5).random(full.shape) < 0.1
+
+    def reach(cells):
+        return np.maximum(full, extra)[:, cells[:, 1], cells[:, 0]]
+
+    scored = []
+    bases = P._Rescore.bases
+
+    def counted(self):
+        out = bases(self)
+        scored.append(len(out))
+        return out
+
+    monkeypatch.setattr(P._Rescore, "bases", counted)
+    some = P.place(scene, model=_lazy_copy(m, scene, reach)[0])
+    n_rounds, n_some = len(scored), sum(scored)
+    monkeypatch.setattr(P._Rescore, "bases", lambda self: self.inside)
+    every_m, every = _lazy_copy(m, scene, reach)
+    all_ = P.place(scene, model=every_m)
+    assert some.best == all_.best and some.runners_up == all_.runners_up
+    np.testing.assert_array_equal(some.robust, all_.robust)
+    assert n_rounds > 3 and n_some < 0.5 * n_rounds * scored[0]
+    rel = np.random.default_rng(1).uniform(-0.9, 0.9, (50, 2))
+    per = every.cells_per_point(rel)
+    assert all(set(every.cells(rel[i:i + 1])) == set(per[i]) for i in range(len(rel)))
+
+
 def test_the_screen_is_cached_with_the_computed_cells(tmp_path, monkeypatch):
     """The screened cells are written beside the computed ones (``fine-part-*.npz``) and read back by the
     next map of the same scene; a file without them (an older one) still gives its computed cells."""

@@ -664,6 +664,12 @@ class LazyFineMap:
         """The flat indices of the fine cells a bilinear reading at cup-relative ``rel_xy`` (n, 2), m, reads
         with a weight (the four around each position, one or two on a fine cell's row or column; the
         cells a table slab's fill takes values from included)."""
+        return np.unique(self.cells_per_point(rel_xy))
+
+    def cells_per_point(self, rel_xy: np.ndarray) -> np.ndarray:
+        """(n, k): for each cup-relative position of ``rel_xy`` (n, 2), m, the flat indices of the fine cells
+        :meth:`cells` gives for it alone (repeated where fewer than four have a weight; k = 4, or 8 with
+        a table slab's fill)."""
         self._setup()
         rel = np.asarray(rel_xy, dtype=float).reshape(-1, 2)
         step = self.d[1] - self.d[0]
@@ -675,12 +681,12 @@ class LazyFineMap:
             lo = np.floor(f)
             # at a fine cell's centre the reading takes that cell alone (its neighbour's weight is 0)
             hi = np.where(f > lo, lo + 1, lo)
-            idx.append(np.clip(np.stack([lo, hi]).astype(int), 0, self.nf - 1))  # (2, n)
+            idx.append(np.clip(np.stack([lo, hi], axis=1).astype(int), 0, self.nf - 1))  # (n, 2)
         ix, iy = idx
-        flat = (iy[:, None, :] * self.nf + ix[None, :, :]).ravel()
+        flat = (iy[:, :, None] * self.nf + ix[:, None, :]).reshape(len(rel), 4)
         if self.fill is not None:
-            flat = np.concatenate([flat, self.fill[flat]])
-        return np.unique(flat)
+            flat = np.concatenate([flat, self.fill[flat]], axis=1)
+        return flat
 
     def covered(self, rel_xy: np.ndarray) -> bool:
         """Whether every fine cell a reading at ``rel_xy`` (n, 2), m, needs is computed."""

@@ -340,10 +340,15 @@ def place(scene, options: PlacementOptions = PlacementOptions(), model=None, emp
     robust = np.zeros(len(base))
     p_ok = np.ones(len(base))
 
+    rescore = _Rescore(prepared, base, inside, options.localisation_sigma)
+
     def score() -> None:  # with a fine map computed where it is read: its bounds where it is not yet
-        with fine_bounds([prepared]):
-            ers[inside] = ers_estimate_at(prepared, base[inside])
-            robust[inside] = robust_ers(prepared, base[inside], options.localisation_sigma)
+        idx = rescore.bases()
+        if len(idx):
+            with fine_bounds([prepared]):
+                ers[idx] = ers_estimate_at(prepared, base[idx])
+                robust[idx] = robust_ers(prepared, base[idx], options.localisation_sigma)
+        rescore.scored()
         if cal is not None:
             p_ok[:] = cal.p_feasible(ers * est.cdgt_max_empty)  # the chance each base is feasible
 
@@ -370,6 +375,38 @@ def place(scene, options: PlacementOptions = PlacementOptions(), model=None, emp
     picks = exact_picks([prepared], options, score, lambda: search(drive))
     return _finish(picks, bx, by, robust.reshape(BX.shape), t0, free_at, drive,
                    (lambda: search(None)) if drive is not None else None)
+
+
+class _Rescore:
+    """Which bases :func:`place`'s ``score`` must score again: at first every base inside the search, then,
+    while its fine map is computed where it is read, only those whose readings (the base and the nodes of
+    its robust score, :func:`reading_points`) read a fine cell whose values changed since the last score
+    (:meth:`~ease_of_reach.estimate.LazyFineMap.cells_per_point`: the cells a reading reads with a weight):
+    every estimate at a base is a function of its fine cells and of the scene alone, so the others' scores
+    are what they were. A placement's round changes a few dozen fine cells; a score of the search's
+    ~7,850 bases took about 20 ms, a hundred times in a new target's first placement."""
+
+    def __init__(self, prepared, base: np.ndarray, inside: np.ndarray, sigma: float):
+        self.prepared, self.base, self.inside, self.sigma = prepared, base, np.nonzero(inside)[0], sigma
+        self.reads = None  # (n inside, k): the fine cells each base's readings read
+        self.last = None  # the fine map's values at the last score
+
+    def bases(self) -> np.ndarray:
+        lazy = lazy_fine(self.prepared)
+        if lazy is None or self.last is None or self.reads is None or lazy.values.shape != self.last.shape:
+            return self.inside
+        changed = (lazy.values != self.last).any(axis=0).ravel()
+        return self.inside[changed[self.reads].any(axis=1)]
+
+    def scored(self) -> None:
+        lazy = lazy_fine(self.prepared)
+        if lazy is None:
+            self.last = None
+            return
+        if self.reads is None:
+            at = reading_points(self.base[self.inside], self.sigma) - np.asarray(self.prepared.cup_xy, dtype=float)
+            self.reads = lazy.cells_per_point(at).reshape(len(self.inside), -1)
+        self.last = lazy.values.copy()
 
 
 def rows_kept(fn: Callable[[np.ndarray], np.ndarray]) -> Callable[[np.ndarray], np.ndarray]:
