@@ -797,16 +797,16 @@ class LazyFineMap:
         allows (none: the cell is 0)."""
         from .exact.evaluator import cell_tasks
 
-        if self._cell_tasks is None:  # the grid's, listed once (not every round)
+        if self._cell_tasks is None:  # the grid's, listed once (not every round), by cell
             x, y = self.computed.grid_xy()
-            self._cell_tasks = cell_tasks(self.computed, options, x, y, 0, None)
-        want = {(int(a), int(b)) for a, b in cells}
+            self._cell_tasks = {(t.ix, t.iy): (i, t) for i, t in
+                                enumerate(cell_tasks(self.computed, options, x, y, 0, None))}
         tasks = []
-        for t in self._cell_tasks:
-            if (t.ix, t.iy) in want:
-                ks = [int(k) for k in np.nonzero(bound[:, t.iy, t.ix] > 0.5)[0]]
-                if ks:
-                    tasks.append((t.ix, t.iy, t.x, t.y, t.seed, ks))
+        # in the grid's order (cell_tasks'), as listed
+        for _, t in sorted(self._cell_tasks[c] for c in {(int(a), int(b)) for a, b in cells} if c in self._cell_tasks):
+            ks = [int(k) for k in np.nonzero(bound[:, t.iy, t.ix] > 0.5)[0]]
+            if ks:
+                tasks.append((t.ix, t.iy, t.x, t.y, t.seed, ks))
         return tasks
 
     @property
