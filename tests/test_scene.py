@@ -588,3 +588,13 @@ def test_a_misspelt_required_field_is_named_beside_the_missing_one(tmp_path):
     with pytest.raises(SceneError) as e:
         load_scene(p)
     assert str(e.value) == f"{p}: table.height: field required"
+    # an unknown field where nothing is missing: the known field it is closest to, if one is close
+    for text, said in (("target: {position: [0, 0], heigth: 0.12}", "target.heigth: unknown field (a misspelling of height?)"),
+                       ("target: [{position: [0, 0], raduis: 0.04}]", "target[0].raduis: unknown field (a misspelling of radius?)"),
+                       ("target: {position: [0, 0]}\nobstacles: [{shape: box, position: [0.3, 0.1], size: [0.1, 0.1, 0.1], "
+                        "yaww: 0.2}]", "obstacles[0].yaww: unknown field (a misspelling of yaw?)"),
+                       ("target: {position: [0, 0], colour: red}", "target.colour: unknown field")):
+        p.write_text("table: {height: 0.75}\n" + text + "\n")
+        with pytest.raises(SceneError) as e:
+            load_scene(p)
+        assert str(e.value) == f"{p}: {said}"

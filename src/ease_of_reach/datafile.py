@@ -90,10 +90,12 @@ def describe_validation_error(err: dict[str, Any]) -> tuple[str, str]:
     return _format_loc(loc), (msg[:1].lower() + msg[1:]) if msg else kind
 
 
-def describe_errors(errors: Sequence[dict[str, Any]], default: str) -> tuple[str, str]:
+def describe_errors(errors: Sequence[dict[str, Any]], default: str, model: type | None = None) -> tuple[str, str]:
     """(field path, message) for a validation's errors: the first one's (:func:`describe_validation_error`;
     ``default`` where there is none), and for a required field that is missing, an unknown field beside it
-    named too (``table.height`` missing and ``table.heigth`` given is a typo, not an omission)."""
+    named too (``table.height`` missing and ``table.heigth`` given is a typo, not an omission); for an
+    unknown field, the known field of ``model`` (the pydantic model validated) it is closest to, if one is
+    close (``target.heigth``: "a misspelling of height?")."""
     if not errors:
         return "<top level>", default
     field, message = describe_validation_error(errors[0])
@@ -102,7 +104,47 @@ def describe_errors(errors: Sequence[dict[str, Any]], default: str) -> tuple[str
         beside = [e for e in errors[1:] if e["type"] == "extra_forbidden" and list(e.get("loc", ()))[:-1] == parent]
         if beside:
             message += f" ({_format_loc(beside[0]['loc'])} is there, an unknown field: a misspelling?)"
+    elif errors[0]["type"] == "extra_forbidden" and model is not None:
+        loc = list(errors[0].get("loc", ()))
+        known = _fields_at(model, loc[:-1])
+        if known and isinstance(loc[-1], str):
+            import difflib
+
+            near = difflib.get_close_matches(loc[-1], known, n=1, cutoff=0.7)
+            if near:
+                message += f" (a misspelling of {near[0]}?)"
     return field, message
+
+
+def _fields_at(model: type, loc: list) -> list[str] | None:
+    """The field names of the pydantic model found at ``loc`` (field names and list indices) inside
+    ``model``, following each field's annotation (a model, or a model in an optional, a union, a list or a
+    tuple: the first such); None where none is found."""
+    import typing
+
+    from pydantic import BaseModel
+
+    def models_in(tp) -> list:
+        if isinstance(tp, type) and issubclass(tp, BaseModel):
+            return [tp]
+        return [m for a in typing.get_args(tp) for m in models_in(a)]
+
+    def tagged(m, tag) -> bool:  # a union's member named by its tag (a Literal field's value: "box")
+        return any(tag in typing.get_args(f.annotation) for f in m.model_fields.values()
+                   if typing.get_origin(f.annotation) is typing.Literal)
+
+    current = [model]
+    for part in loc:
+        if isinstance(part, int):
+            continue  # an index into a list or tuple of models
+        have = [m for m in current if part in m.model_fields]
+        if have:
+            current = models_in(have[0].model_fields[part].annotation)
+        else:
+            current = [m for m in current if tagged(m, part)]
+        if not current:
+            return None
+    return list(current[0].model_fields) or None
 
 
 def data_error(source: str, field: str, message: str) -> SceneError:

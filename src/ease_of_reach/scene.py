@@ -664,7 +664,7 @@ def _validate_targets(raw: Sequence) -> tuple[Target, ...]:
             out.append(Target.model_validate(t))
         except ValidationError as exc:
             errors = exc.errors(include_url=False)
-            field, message = describe_errors(errors, "invalid target")
+            field, message = describe_errors(errors, "invalid target", Target)
             raise _error(f"target[{i}]" + ("" if field == "<top level>" else f".{field}"), message) from None
     return tuple(out)
 
@@ -937,7 +937,7 @@ def scene_from_dict(data: Any, source: str = "<scene>") -> Scene:
         return Scene.model_validate(data)
     except ValidationError as exc:
         errors = exc.errors(include_url=False)
-        field, message = describe_errors(errors, "invalid scene")
+        field, message = describe_errors(errors, "invalid scene", Scene)
         raise data_error(source, field, message) from None
 
 

@@ -274,7 +274,7 @@ def read_arm_spec(path: Path) -> ArmSpec:
         return ArmSpec.model_validate(data)
     except ValidationError as exc:
         errors = exc.errors(include_url=False)
-        field, message = describe_errors(errors, "invalid arm file")
+        field, message = describe_errors(errors, "invalid arm file", ArmSpec)
         if field == "<top level>" and ": " in message:  # a cross-field check names its own field
             field, message = message.split(": ", 1)
         raise ErsError(f"{path}: {field}: {message}") from None
