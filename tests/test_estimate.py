@@ -460,6 +460,8 @@ def test_training_geometry_matches_the_dataset_and_mismatches_are_reported(tmp_p
     assert sum(line.startswith(f"ers: warning: {scene_file}: ") for line in err) == 2  # naming the file
     assert any("exact empty-scene map of this target and mount" in line for line in err)  # computed once, said
     assert json.loads((out / "map.json").read_text())["warnings"] == msgs
+    assert main(["place", str(scene_file), "--out", str(tmp_path / "place")]) == 0  # place.json keeps them too
+    assert json.loads((tmp_path / "place" / "place.json").read_text())["warnings"] == msgs
 
 
 def test_a_model_of_another_arm_or_no_model_for_the_arm_is_a_one_line_error(tmp_path, capsys):

@@ -511,7 +511,7 @@ def test_an_out_folder_root_cannot_write_is_found_before_the_computation(monkeyp
     monkeypatch.setattr(exact, "compute_exact", lambda *a, **k: pytest.fail("computed before the check"))
     assert main([*EXACT_TINY, "--out", "/proc/ers-out"]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.startswith("ers: error: /proc/ers-out: --out: /proc is not writable") and "\n" not in err
+    assert err.startswith("ers: error: /proc/ers-out: --out: cannot create a file in /proc (") and "\n" not in err
 
 
 # 7. huge and deep files -------------------------------------------------------------------------

@@ -497,7 +497,7 @@ def _check_out_dir(out: Path) -> None:
         with tempfile.NamedTemporaryFile(dir=probe, prefix=".ers-probe-"):
             pass
     except OSError as exc:
-        raise ErsError(f"{out}: --out: {probe} is not writable ({exc.strerror or type(exc).__name__})") from None
+        raise ErsError(f"{out}: --out: cannot create a file in {probe} ({exc.strerror or type(exc).__name__})") from None
 
 
 def _remove_stale_out_temps(out: Path | None) -> None:
@@ -874,7 +874,10 @@ def _cmd_place(args: argparse.Namespace) -> int:
         est = estimate(scene, model)
         _warn_ring_cut(_source(args.scene), scene, est.ers, "ERS_est", "{:.2f}")
     args.out.mkdir(parents=True, exist_ok=True)
-    _write_json_atomic(args.out / "place.json", report.to_dict())
+    from .estimate import training_mismatch
+
+    # the lines of _warn_training_mismatch kept with the answer they qualify, as map.json keeps them
+    _write_json_atomic(args.out / "place.json", {**report.to_dict(), "warnings": training_mismatch(scene)})
     plot_placement(est, scene, result, args.out / "placement.png")
     if result.best is None and result.drive is not None:
         u = result.best_without_drive
