@@ -339,6 +339,11 @@ def test_a_small_round_of_the_lazy_fine_map_is_announced(tmp_path, monkeypatch, 
     progress("compute", est.FINE_ROUND_SAID + 1, True, False, state=st)  # a large one: its line
     err = capsys.readouterr().err.splitlines()
     assert len(err) == 1 and f"computing {est.FINE_ROUND_SAID + 1} of its bases" in err[0] and st.rounds == 4
+    # what a base took so far known: a round said for its expected time, not its size
+    progress("screen", 2 * est.FINE_ROUND_SAID, True, False, state=st, seconds_each=0.002)  # 0.2 s: no line
+    progress("screen", 40, True, False, state=st, seconds_each=est.FINE_LINE_EVERY / 20)  # 10 s: its line
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and "screening 40 of its bases" in err[0] and st.rounds == 6
 
 
 def test_a_direction_only_the_fine_cells_reach_is_checked_at_its_own_grasp():

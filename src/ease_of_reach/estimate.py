@@ -494,6 +494,7 @@ class LazyFineMap:
         self.computed_cells = 0  # fine cells (of the computed scene) this process computed
         self.screened_cells = 0  # fine cells (of the computed scene) this process screened (:meth:`screen`)
         self.screen_seconds = 0.0  # wall time of those screens, s
+        self.compute_seconds = 0.0  # wall time of the cells this process computed (with their screens), s
         self.rounds = FineRounds()  # the rounds of screens and computations this process ran, for their lines
         self._cell_tasks = None  # the computed scene's cells worth evaluating (:meth:`_compute`)
         self._dirty, self._saved_at = False, float("-inf")  # cells not yet in the cache; the last save's time
@@ -830,7 +831,8 @@ class LazyFineMap:
             tasks = self._tasks(options, cells, self.part_bound)
             self.part_reach[:, cells[:, 1], cells[:, 0]] = 0.0  # no task: the engine's 0
             if tasks:
-                bar = fine_round_progress("screen", len(tasks), self.progress, state=self.rounds)
+                bar = fine_round_progress("screen", len(tasks), self.progress, state=self.rounds,
+                                          seconds_each=self.screen_cost)
                 with self._round_executor(len(tasks), SCREEN_HERE) as ex:
                     for _, (ix, iy, ks) in ex.imap(reach_work(self.computed, options), [t[:4] for t in tasks], bar):
                         self.part_reach[ks, iy, ix] = 1.0
@@ -842,6 +844,7 @@ class LazyFineMap:
 
     def _compute(self, cells: np.ndarray) -> None:
         """The computed scene's cells ``cells`` (k, 2) (ix, iy) by the engine (or :attr:`source`)."""
+        t0 = time.perf_counter()
         if self.source is not None:
             self.part[:, cells[:, 1], cells[:, 0]] = self.source(cells)
         else:
@@ -858,13 +861,16 @@ class LazyFineMap:
             tasks = self._tasks(options, cells, self.part_bound * np.where(self.reach_known, self.part_reach, 1.0))
             self.part[:, cells[:, 1], cells[:, 0]] = 0.0  # no task: out of reach, under a table slab, bound 0
             if tasks:
-                bar = fine_round_progress("compute", len(tasks), self.progress, state=self.rounds)
+                bar = fine_round_progress("compute", len(tasks), self.progress, state=self.rounds,
+                                          seconds_each=self.compute_seconds / self.computed_cells
+                                          if self.computed_cells else None)
                 with self._round_executor(len(tasks), COMPUTE_HERE) as ex:
                     for _, (ix, iy, rows) in ex.imap(direction_work(self.computed, options), tasks, bar):
                         for r in rows:
                             self.part[r.direction, iy, ix] = r.status == OK
         self.part_known[cells[:, 1], cells[:, 0]] = True
         self.computed_cells += len(cells)
+        self.compute_seconds += time.perf_counter() - t0
         if self._key is not None:
             self._save()
 
@@ -908,14 +914,17 @@ class FineRounds:
 
 
 def fine_round_progress(kind: str, n_tasks: int, progress: bool, tty: bool | None = None,
-                        state: FineRounds | None = None):
+                        state: FineRounds | None = None, seconds_each: float | None = None):
     """Say a round of ``n_tasks`` bases of the lazy fine map (``kind``: "compute", the engine's, or
     "screen", :meth:`LazyFineMap.screen`'s) on stderr and give its progress bar
     (:class:`~ease_of_reach.exact.executor.Progress`) on a terminal (``tty``, default: whether stderr is
-    one), or None. Every round has its bar, however small, and the line says what runs: a round of more
-    than :data:`FINE_ROUND_SAID` bases, a map's first round, and otherwise one round every
-    :data:`FINE_LINE_EVERY` s with the rounds since (``state``, the map's :class:`FineRounds`, updated
-    here; None: every round's line). ``progress`` False: neither; ``--no-progress``
+    one), or None. Every round has its bar, however small, and the line says what runs: a round expected
+    to take :data:`FINE_LINE_EVERY` s or more (``seconds_each``: what a base of this kind took so far in
+    this map, s; None: not known yet, and then a round of more than :data:`FINE_ROUND_SAID` bases), a
+    map's first round, and otherwise one round every :data:`FINE_LINE_EVERY` s with the rounds since
+    (``state``, the map's :class:`FineRounds`, updated here; None: every round's line): a first
+    placement beside a table slab ran 81 rounds in 20 s, 30 of them of more than 50 screens, each 0.1-0.2
+    s. ``progress`` False: neither; ``--no-progress``
     (:func:`~ease_of_reach.exact.executor.bars_drawn`) turns the bar off and leaves the lines, as for every step."""
     import sys
 
@@ -930,7 +939,8 @@ def fine_round_progress(kind: str, n_tasks: int, progress: bool, tty: bool | Non
     else:
         st.computed += n_tasks
     now = time.monotonic()
-    if state is None or n_tasks > FINE_ROUND_SAID or st.last_line is None or now - st.last_line >= FINE_LINE_EVERY:
+    long = n_tasks > FINE_ROUND_SAID if seconds_each is None else n_tasks * seconds_each >= FINE_LINE_EVERY
+    if state is None or long or st.last_line is None or now - st.last_line >= FINE_LINE_EVERY:
         what = (f"screening {n_tasks} of its bases (the directions an IK branch reaches" if kind == "screen"
                 else f"computing {n_tasks} of its bases (then cached")
         so_far = (f"; round {st.rounds}: {st.screened} bases screened, {st.computed} computed so far"
