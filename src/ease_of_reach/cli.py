@@ -874,10 +874,7 @@ def _cmd_place(args: argparse.Namespace) -> int:
         est = estimate(scene, model)
         _warn_ring_cut(_source(args.scene), scene, est.ers, "ERS_est", "{:.2f}")
     args.out.mkdir(parents=True, exist_ok=True)
-    from .estimate import training_mismatch
-
-    # the lines of _warn_training_mismatch kept with the answer they qualify, as map.json keeps them
-    _write_json_atomic(args.out / "place.json", {**report.to_dict(), "warnings": training_mismatch(scene)})
+    _write_json_atomic(args.out / "place.json", report.to_dict())  # with the warnings printed above
     plot_placement(est, scene, result, args.out / "placement.png")
     if result.best is None and result.drive is not None:
         u = result.best_without_drive

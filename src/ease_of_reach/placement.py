@@ -773,12 +773,15 @@ class PlaceReport:
         return self.placement.best is not None
 
     def to_dict(self) -> dict:
-        """The ``place.json`` content."""
+        """The ``place.json`` content (``warnings``: where the scene leaves what the estimate was measured
+        on, :func:`~ease_of_reach.estimate.training_mismatch`, as ``map.json``'s)."""
+        from .estimate import training_mismatch
+
         pl = self.placement
         out = {"scene": self.scene.to_dict(), "options": self.options.to_dict(), "estimator": self.estimator,
                "feasible": self.feasible, "seconds": pl.seconds,
                "best": pl.best.to_dict() if pl.best else None,
-               "runners_up": [p.to_dict() for p in pl.runners_up]}
+               "runners_up": [p.to_dict() for p in pl.runners_up], "warnings": training_mismatch(self.scene)}
         if self.objective is not None:
             out["objective"] = self.objective
         if self.reranked is not None:
