@@ -967,7 +967,7 @@ def empty_map_with_grasps(scene, options, alternatives: bool = True, workers: in
     from pathlib import Path
 
     from ..arm.catalog import describe_arm
-    from ..exact.cache import default_cache_dir, empty_file_name, empty_key, packaged_empty_dir, save_empty
+    from ..exact.cache import cache_writable, default_cache_dir, empty_file_name, empty_key, packaged_empty_dir, save_empty
     from ..exact.engine import _fill_unreachable, evaluator_for, own_executor
     from ..exact.evaluator import CellEvaluator, cell_tasks
     from ..exact.executor import Progress, Work
@@ -976,10 +976,7 @@ def empty_map_with_grasps(scene, options, alternatives: bool = True, workers: in
     name = empty_file_name(key)
     if any((Path(str(d)) / name).is_file() for d in (packaged_empty_dir(), default_cache_dir())):
         return False  # the map is cached: its grasp files are read or computed as before
-    folder = default_cache_dir()
-    while not folder.exists() and folder != folder.parent:
-        folder = folder.parent
-    if not os.access(folder, os.W_OK):
+    if not cache_writable():
         return False  # nothing could be kept for the passes after it to read: they compute as before
     if progress:
         print(f"ers: the estimate starts from the exact empty-scene map of this target and mount "

@@ -155,6 +155,32 @@ UNSAVED_KEPT = 4
 _UNWRITABLE: set[str] = set()
 
 
+def cache_writable(folder=None) -> bool:
+    """Whether this process can keep files in the cache folder ``folder`` (default
+    :func:`~ease_of_reach.fileio.default_cache_dir`): it is made if missing, then a file is created in it
+    and removed (what root may not write either, /proc or a read-only mount, is found so, where
+    ``os.access`` says yes). Asked once per folder and process."""
+    import tempfile
+
+    folder = Path(folder or default_cache_dir())
+    if str(folder) in _UNWRITABLE:
+        return False
+    if str(folder) in _WRITABLE:
+        return True
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".ers-probe-"):
+            pass
+    except OSError:
+        return False
+    _WRITABLE.add(str(folder))
+    return True
+
+
+#: The cache folders this process found it can write (:func:`cache_writable`).
+_WRITABLE: set[str] = set()
+
+
 def write_cache_npz(path, compressed: bool = True, **arrays) -> bool:
     """:func:`~ease_of_reach.fileio.save_checked_npz` into a cache folder, cleaning the folder of
     temporaries a killed process left; False if the folder cannot be written, with one line of warning

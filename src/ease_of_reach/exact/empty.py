@@ -56,7 +56,7 @@ def _empty_scene_records(scene_json: str, options_json: str, progress: bool) -> 
     import os
     import sys
 
-    from .cache import default_cache_dir, find_empty
+    from .cache import cache_writable, default_cache_dir, find_empty
     from .engine import empty_records
     from .records import ExactOptions
     from ..scene import scene_from_dict
@@ -66,10 +66,12 @@ def _empty_scene_records(scene_json: str, options_json: str, progress: bool) -> 
     recs = find_empty(scene, options, 0)
     if recs is None:
         if progress:
+            kept = (f"then cached in {default_cache_dir()}" if cache_writable() else
+                    f"not kept: {default_cache_dir()} cannot be written (set ERS_CACHE_DIR to a folder you can write)")
             print(f"ers: the estimate starts from the exact empty-scene map of this target and mount "
                   f"({scene.grid.cells} x {scene.grid.cells} bases): computing it once "
-                  f"({'a minute or two on two cores' if scene.grid.cells > 40 else 'seconds'}), then cached in "
-                  f"{default_cache_dir()}", file=sys.stderr)
+                  f"({'a minute or two on two cores' if scene.grid.cells > 40 else 'seconds'}), {kept}",
+                  file=sys.stderr)
         recs, _ = empty_records(scene, options, 0, workers=os.cpu_count() or 1, progress=progress and sys.stderr.isatty())
     return recs
 
