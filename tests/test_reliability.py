@@ -727,3 +727,17 @@ def test_a_later_train_removes_its_model_files_temporaries(tmp_path, capsys):
         os.utime(p, (old, old))
     assert main(["train", str(tmp_path / "no-dataset"), "--out", str(tmp_path / "model.json")]) == 2
     assert not mine.exists() and other.exists()
+
+
+def test_a_cache_folder_that_cannot_be_written_is_found_before_the_work(tmp_path):
+    """``cache_writable``: a new folder is made and written; under /proc, where ``os.access`` says yes to
+    root, no file can be created, and the answer is no."""
+    import os
+
+    from ease_of_reach.exact.cache import cache_writable
+
+    assert cache_writable(tmp_path / "new" / "cache") and (tmp_path / "new" / "cache").is_dir()
+    assert not list((tmp_path / "new" / "cache").iterdir())  # the probe removed
+    if not Path("/proc/self").is_dir():
+        pytest.skip("no /proc")
+    assert not cache_writable(Path("/proc") / f"ers-nope-{os.getpid()}")
