@@ -380,10 +380,11 @@ def place(scene, options: PlacementOptions = PlacementOptions(), model=None, emp
 class _Rescore:
     """Which bases :func:`place`'s ``score`` must score again: at first every base inside the search, then,
     while its fine map is computed where it is read, only those whose readings (the base and the nodes of
-    its robust score, :func:`reading_points`) read a fine cell whose values changed since the last score
-    (:meth:`~ease_of_reach.estimate.LazyFineMap.cells_per_point`: the cells a reading reads with a weight):
-    every estimate at a base is a function of its fine cells and of the scene alone, so the others' scores
-    are what they were. A placement's round changes a few dozen fine cells; a score of the search's
+    its robust score, :func:`reading_points`) read a fine cell whose values changed since the last score, or
+    that was computed since (:meth:`~ease_of_reach.estimate.LazyFineMap.cells_per_point`: the cells a
+    reading reads with a weight): every estimate at a base is a function of those cells (their values, and
+    whether the engine computed them: a computed pair no cell of the map reaches is checked at the fine
+    cell's own grasps) and of the scene alone, so the others' scores are what they were. A placement's round changes a few dozen fine cells; a score of the search's
     ~7,850 bases took about 20 ms, a hundred times in a new target's first placement."""
 
     def __init__(self, prepared, base: np.ndarray, inside: np.ndarray, sigma: float):
@@ -393,9 +394,12 @@ class _Rescore:
 
     def bases(self) -> np.ndarray:
         lazy = lazy_fine(self.prepared)
-        if lazy is None or self.last is None or self.reads is None or lazy.values.shape != self.last.shape:
+        if lazy is None or self.last is None or self.reads is None or lazy.values.shape != self.last[0].shape:
             return self.inside
-        changed = (lazy.values != self.last).any(axis=0).ravel()
+        values, known = self.last
+        # a cell computed whose value its screen had already is a change too: a computed pair no cell of
+        # the map reaches is checked at that fine cell's own grasps (DirectionalModel.fine_only_blocked)
+        changed = ((lazy.values != values).any(axis=0) | (lazy.known != known)).ravel()
         return self.inside[changed[self.reads].any(axis=1)]
 
     def scored(self) -> None:
@@ -406,7 +410,7 @@ class _Rescore:
         if self.reads is None:
             at = reading_points(self.base[self.inside], self.sigma) - np.asarray(self.prepared.cup_xy, dtype=float)
             self.reads = lazy.cells_per_point(at).reshape(len(self.inside), -1)
-        self.last = lazy.values.copy()
+        self.last = (lazy.values.copy(), lazy.known.copy())
 
 
 def rows_kept(fn: Callable[[np.ndarray], np.ndarray]) -> Callable[[np.ndarray], np.ndarray]:
