@@ -835,7 +835,7 @@ def alternative_grasps(scene, options, records: dict, first: dict | None = None,
     like the rolls."""
     import sys
 
-    from ..exact.cache import empty_key
+    from ..exact.cache import cache_writable, empty_key
 
     key = empty_key(scene, options, 0)
     got = _read_grasps(branches_file_name(key), key, "pair")
@@ -844,7 +844,8 @@ def alternative_grasps(scene, options, records: dict, first: dict | None = None,
     if progress:
         print(f"ers: the estimate checks the arm's other IK branches at the empty map's grasps: computing "
               f"them once ({scene.grid.cells} x {scene.grid.cells} bases, {_branches_time(scene, workers)}), "
-              f"then cached", file=sys.stderr)
+              + ("then cached" if cache_writable() else "not kept (the cache folder cannot be written)"),
+              file=sys.stderr)
     rows, dof = compute_alternatives(scene, options, records, first, workers=workers, progress=progress)
     _write_grasps(branches_file_name(key), key, "pair", rows, dof)
     out: dict = {}
