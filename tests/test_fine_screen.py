@@ -128,6 +128,27 @@ def test_a_placement_rescores_only_the_bases_whose_fine_cells_changed(monkeypatc
     assert all(set(every.cells(rel[i:i + 1])) == set(per[i]) for i in range(len(rel)))
 
 
+def test_a_placement_tests_the_home_at_its_picks_alone_where_the_home_ik_is_dear(monkeypatch):
+    """Where the home's IK is dear (``placement.dear_home``: the Panda's searched joint 7), a placement's
+    scores count an untested home between the cells free (an upper bound) and its rounds test the homes
+    at the picks' reading points alone: the same picks as every home tested, with far fewer tests."""
+    from ease_of_reach import placement as P
+    from ease_of_reach.evaluate import shifted
+
+    m = load_model()
+    scene = shifted(load_default_scene())  # obstacles no other test's placement has tested homes among
+    runs = {}
+    for dear in (True, False):  # (the scenes of the same obstacles share their home tests: the dear one first)
+        monkeypatch.setattr(P, "dear_home", lambda name, dear=dear: dear)
+        lazy_m, _ = _lazy_copy(m, scene)
+        before = len(P.home_tests(lazy_m.prepare(scene)))
+        result = P.place(scene, model=lazy_m)
+        runs[dear] = result, len(P.home_tests(lazy_m.prepare(scene))) - before
+    (every, n_every), (picked, n_picked) = runs[False], runs[True]
+    assert picked.best == every.best and picked.runners_up == every.runners_up
+    assert 0 < n_picked < 0.2 * n_every
+
+
 def test_the_screen_is_cached_with_the_computed_cells(tmp_path, monkeypatch):
     """The screened cells are written beside the computed ones (``fine-part-*.npz``) and read back by the
     next map of the same scene; a file without them (an older one) still gives its computed cells."""

@@ -345,7 +345,7 @@ def place(scene, options: PlacementOptions = PlacementOptions(), model=None, emp
     def score() -> None:  # with a fine map computed where it is read: its bounds where it is not yet
         idx = rescore.bases()
         if len(idx):
-            with fine_bounds([prepared]):
+            with fine_bounds([prepared]), home_bounds_of([prepared]):
                 ers[idx] = ers_estimate_at(prepared, base[idx])
                 robust[idx] = robust_ers(prepared, base[idx], options.localisation_sigma)
         rescore.scored()
@@ -391,6 +391,8 @@ class _Rescore:
         self.prepared, self.base, self.inside, self.sigma = prepared, base, np.nonzero(inside)[0], sigma
         self.reads = None  # (n inside, k): the fine cells each base's readings read
         self.last = None  # the fine map's values at the last score
+        self.homes_seen = 0  # how many of the prepared scene's home tests the last score saw
+        self.point_base = None  # {reading point's bytes: index into inside}
 
     def bases(self) -> np.ndarray:
         lazy = lazy_fine(self.prepared)
@@ -400,9 +402,21 @@ class _Rescore:
         # a cell computed whose value its screen had already is a change too: a computed pair no cell of
         # the map reaches is checked at that fine cell's own grasps (DirectionalModel.fine_only_blocked)
         changed = ((lazy.values != values).any(axis=0) | (lazy.known != known)).ravel()
-        return self.inside[changed[self.reads].any(axis=1)]
+        out = changed[self.reads].any(axis=1)
+        tested = home_tests(self.prepared)
+        if len(tested) > self.homes_seen:  # the home tested at some reading points since (exact_picks)
+            if self.point_base is None:
+                at = reading_points(self.base[self.inside], self.sigma)
+                per = max(1, len(at) // max(1, len(self.inside)))
+                self.point_base = {row.tobytes(): i // per for i, row in enumerate(np.ascontiguousarray(at))}
+            for key in tested[self.homes_seen:]:
+                i = self.point_base.get(key)
+                if i is not None:
+                    out[i] = True
+        return self.inside[out]
 
     def scored(self) -> None:
+        self.homes_seen = len(home_tests(self.prepared))
         lazy = lazy_fine(self.prepared)
         if lazy is None:
             self.last = None
@@ -559,6 +573,37 @@ def fine_bounds(prepareds) -> contextlib.ExitStack:
     return stack
 
 
+def home_bounds_of(prepareds) -> contextlib.ExitStack:
+    """Within: where the prepared scenes ``prepareds`` have a fine map computed where it is read and their
+    arm's home IK is dear (:func:`dear_home`), the home test between the cells runs at no new base and
+    counts an untested one free (:class:`~ease_of_reach.blocking.directional.home_bounds`): an upper
+    bound, as :func:`fine_bounds`'s, tested at the picks' reading points by :func:`exact_picks`."""
+    from .blocking.directional import home_bounds
+
+    stack = contextlib.ExitStack()
+    if any(lazy_fine(p) is not None and dear_home(p.scene.arm.name) for p in prepareds):
+        stack.enter_context(home_bounds())
+    return stack
+
+
+@functools.lru_cache(maxsize=16)
+def dear_home(arm_name) -> bool:
+    """Whether the arm's home IK at a base is dear: a searched redundant joint (the Panda's joint 7: the home
+    test at the ~70,000 points a first placement reads took 44 of its 65 s) or the numerical IK. An
+    analytical 6-joint solve (the JACO, the UR5) is not: its placement tests every point it reads (fewer
+    rounds than testing the picks' alone)."""
+    from .arm.model import get_arm
+
+    arm = get_arm(arm_name)
+    return arm.spec.redundancy is not None or arm.ik_choice[0] != "analytical"
+
+
+def home_tests(prepared) -> list:
+    """The reading points (their bytes) at which ``prepared``'s home test between the cells ran, in order."""
+    state = (getattr(prepared, "lazy", None) or {}).get("fine-only") or {}
+    return state.get("homes tested", [])
+
+
 #: :func:`exact_picks` screens its picks' cells by stages once a screened cell has cost more than this
 #: many rounds of rescoring and search: a staged screen makes about 1.3 screens fewer for each round more
 #: (simulated on the default scene and scenes 1-7). Measured: the JACO's screen about 0.7 of a round
@@ -601,12 +646,25 @@ def _exact_rounds(lazies, options: PlacementOptions, score: Callable[[], None], 
     """:func:`exact_picks`' rounds from ``search()``'s first ``picks`` (its wall time ``round_s``, s)."""
     import time
 
+    from .estimate import ers_estimate_at
+
     while lazies:
         base = np.array([p.base_xy for p in picks]).reshape(-1, 2)
         at = reading_points(base, options.localisation_sigma)
         todo = [p for p in lazies if (lazy := lazy_fine(p)) is not None and not lazy.covered(at - p.cup_xy)]
         if not todo:
-            break
+            # the picks' cells are the engine's: their homes tested too (the scores read them untested,
+            # as free: an upper bound), then scored again; done when none was left to test
+            before = [len(home_tests(p)) for p in lazies]
+            with fine_bounds(lazies):
+                for p in lazies:
+                    ers_estimate_at(p, base)
+                    robust_ers(p, base, options.localisation_sigma)
+            if [len(home_tests(p)) for p in lazies] == before:
+                break
+            score()
+            picks = search()
+            continue
         stages = reading_stages(base, options.localisation_sigma)
         screened = False
         for p in todo:  # through the estimator's map, which then reads the tighter bound

@@ -123,6 +123,25 @@ DEFAULT_BANDWIDTH = (0.025, 0.025, 0.12)
 DEFAULT_PRIOR_SAMPLES = 1.0
 
 
+#: Within :func:`home_bounds` (this thread): :meth:`DirectionalModel.home_blocked` tests no base it has not
+#: tested before and counts such a base free (a home test only lowers an estimate: an upper bound).
+_HOME_BOUND = threading.local()
+
+
+class home_bounds:
+    """Within (in this thread): the home test between the cells (:meth:`DirectionalModel.home_blocked`) runs
+    at no new base, and a base it has not tested counts as free, so every estimate read is an upper bound
+    of the tested one (a placement's rounds, :func:`~ease_of_reach.placement.exact_picks`: the picks'
+    reading points are tested, then rescored, until every one is)."""
+
+    def __enter__(self):
+        _HOME_BOUND.depth = getattr(_HOME_BOUND, "depth", 0) + 1
+        return self
+
+    def __exit__(self, *exc) -> None:
+        _HOME_BOUND.depth -= 1
+
+
 def obstacle_size(o) -> float:
     """The size (m) the learned terms read for obstacle ``o``: sqrt(size_m × height).
 
@@ -930,7 +949,10 @@ class DirectionalModel:
         verdicts = state.setdefault("homes", {})
         keys = [row.tobytes() for row in p]
         todo = [i for i, k in enumerate(keys) if k not in verdicts]
+        if todo and getattr(_HOME_BOUND, "depth", 0):  # within home_bounds: untested bases free, kept untested
+            return np.array([verdicts.get(k, False) for k in keys], dtype=bool)
         if todo:
+            state.setdefault("homes tested", []).extend(keys[i] for i in todo)  # for a placement's rescoring
             among, shift = self._among(scene, cup_xy, state)
             reach = state.get("home_reach")
             if reach is None:
