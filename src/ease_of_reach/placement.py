@@ -42,6 +42,7 @@ from typing import Callable
 import numpy as np
 
 from .errors import ErsError
+from .memo import cached
 
 
 @dataclass(frozen=True)
@@ -586,7 +587,7 @@ def home_bounds_of(prepareds) -> contextlib.ExitStack:
     return stack
 
 
-@functools.lru_cache(maxsize=16)
+@cached("placement.dear_home", 16, "whether an arm's home IK is dear (searched or numerical), per arm name")
 def dear_home(arm_name) -> bool:
     """Whether the arm's home IK at a base is dear: a searched redundant joint (the Panda's joint 7: the home
     test at the ~70,000 points a first placement reads took 44 of its 65 s) or the numerical IK. An
