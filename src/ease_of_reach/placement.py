@@ -385,8 +385,10 @@ class _Rescore:
     that was computed since (:meth:`~ease_of_reach.estimate.LazyFineMap.cells_per_point`: the cells a
     reading reads with a weight): every estimate at a base is a function of those cells (their values, and
     whether the engine computed them: a computed pair no cell of the map reaches is checked at the fine
-    cell's own grasps) and of the scene alone, so the others' scores are what they were. A placement's round changes a few dozen fine cells; a score of the search's
-    ~7,850 bases took about 20 ms, a hundred times in a new target's first placement."""
+    cell's own grasps) and of the scene alone, so the others' scores are what they were; and those whose
+    reading points had their home tested since (:func:`exact_picks`, where :func:`home_bounds_of` holds it
+    back). A placement's round changes a few dozen fine cells; a score of the search's ~7,850 bases took
+    about 20 ms, a hundred times in a new target's first placement."""
 
     def __init__(self, prepared, base: np.ndarray, inside: np.ndarray, sigma: float):
         self.prepared, self.base, self.inside, self.sigma = prepared, base, np.nonzero(inside)[0], sigma
@@ -654,6 +656,8 @@ def _exact_rounds(lazies, options: PlacementOptions, score: Callable[[], None], 
         at = reading_points(base, options.localisation_sigma)
         todo = [p for p in lazies if (lazy := lazy_fine(p)) is not None and not lazy.covered(at - p.cup_xy)]
         if not todo:
+            if not any(dear_home(p.scene.arm.name) for p in lazies):
+                break  # the scores tested every home they read (home_bounds_of)
             # the picks' cells are the engine's: their homes tested too (the scores read them untested,
             # as free: an upper bound), then scored again; done when none was left to test
             before = [len(home_tests(p)) for p in lazies]

@@ -1001,7 +1001,7 @@ def empty_map_with_grasps(scene, options, alternatives: bool = True, workers: in
             recs[(ix, iy)] = rows
             per_cell[(iy, ix)] = got
             if homes is not None:
-                _add_turned(recs, per_cell, ix, iy, rows, got, homes, reachable, n, scene.arm.name, pending)
+                _add_turned(recs, per_cell, ix, iy, rows, got, homes, reachable, n, pending)
         # the cells no turn gave (their home or the source's on a joint limit, or another branch), and the
         # other IK branches of those turned whose branches wrap at a limit of the first joint
         rest = [(t, bool(alternatives)) for t in cells if (t.ix, t.iy) not in recs]
@@ -1143,7 +1143,7 @@ TURN_MIN_DISTANCE = 0.30
 
 
 def _add_turned(recs: dict, per_cell: dict, ix: int, iy: int, rows: list, got: tuple, homes: dict,
-                reachable: set, n: int, arm_name, pending: dict | None = None) -> None:
+                reachable: set, n: int, pending: dict) -> None:
     """Add to ``recs`` ({(ix, iy): records}) and ``per_cell`` ({(iy, ix): (rolls, homes, alternatives)})
     the three quarter turns of cell (ix, iy)'s answers (:func:`empty_map_with_grasps` with quarter turns):
     the cell turned about the target (the base at (x, y) to (−y, x)), each direction to its turned one
@@ -1155,7 +1155,7 @@ def _add_turned(recs: dict, per_cell: dict, ix: int, iy: int, rows: list, got: t
     whole number of quarter turns (to 1e-7 rad). Where that home's half-turn window meets a limit of the
     first joint, only as :func:`_turned_within` says, and then its records, rolls and homes alone: its
     other IK branches are computed there by the engine (:func:`_cell_and_grasps`; ``pending``:
-    {(ix, iy): (rolls, homes)}, None: such a cell is left). The others are left for the engine."""
+    {(ix, iy): (rolls, homes)}, filled here). The others are left for the engine."""
     from ..exact.records import NO_PATH, GraspRecord
     from ..grasps import quarter_turn_permutation
 
@@ -1188,18 +1188,17 @@ def _add_turned(recs: dict, per_cell: dict, ix: int, iy: int, rows: list, got: t
             q[..., 0] += shift
             return q
 
-        if clipped and (pending is None or not _turned_within(
-                [q for r in rows for q in (r.q, r.path, r.approach, r.grasp_q)] + list(rolls), turn, lo[0], hi[0])):
+        if clipped and not _turned_within([q for r in rows for q in (r.q, r.path, r.approach, r.grasp_q)]
+                                          + list(rolls), turn, lo[0], hi[0]):
             continue
         recs[(jx, jy)] = sorted((GraspRecord(jx, jy, int(d_of[r.direction]), r.status, turn(r.q), turn(r.path),
                                              turn(r.approach), turn(r.grasp_q)) for r in rows),
                                 key=lambda r: r.direction)
-        got_k = ([turn(c) for c in rolls], [_into_first_joint_limits(turn(c), lo[0], hi[0]) for c in home_rows],
-                 [((int(d_of[d]), jy, jx), turn(c)) for (d, _iy, _ix), c in alts])
-        if clipped:  # its other IK branches computed there (`pending`)
-            pending[(jx, jy)] = got_k[:2]
+        turned = ([turn(c) for c in rolls], [_into_first_joint_limits(turn(c), lo[0], hi[0]) for c in home_rows])
+        if clipped:  # its other IK branches computed there
+            pending[(jx, jy)] = turned
         else:
-            per_cell[(jy, jx)] = got_k
+            per_cell[(jy, jx)] = (*turned, [((int(d_of[d]), jy, jx), turn(c)) for (d, _iy, _ix), c in alts])
 
 
 def _turned_within(configurations: list, turn, lo: float, hi: float) -> bool:

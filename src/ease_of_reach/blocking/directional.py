@@ -77,6 +77,7 @@ Lengths are metres, angles radians.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
 import threading
@@ -128,17 +129,16 @@ DEFAULT_PRIOR_SAMPLES = 1.0
 _HOME_BOUND = threading.local()
 
 
-class home_bounds:
+@contextlib.contextmanager
+def home_bounds():
     """Within (in this thread): the home test between the cells (:meth:`DirectionalModel.home_blocked`) runs
     at no new base, and a base it has not tested counts as free, so every estimate read is an upper bound
     of the tested one (a placement's rounds, :func:`~ease_of_reach.placement.exact_picks`: the picks'
     reading points are tested, then rescored, until every one is)."""
-
-    def __enter__(self):
-        _HOME_BOUND.depth = getattr(_HOME_BOUND, "depth", 0) + 1
-        return self
-
-    def __exit__(self, *exc) -> None:
+    _HOME_BOUND.depth = getattr(_HOME_BOUND, "depth", 0) + 1
+    try:
+        yield
+    finally:
         _HOME_BOUND.depth -= 1
 
 

@@ -159,7 +159,7 @@ def cache_writable(folder=None) -> bool:
     """Whether this process can keep files in the cache folder ``folder`` (default
     :func:`~ease_of_reach.fileio.default_cache_dir`): it is made if missing, then a file is created in it
     and removed (what root may not write either, /proc or a read-only mount, is found so, where
-    ``os.access`` says yes). Asked once per folder and process."""
+    ``os.access`` says yes). A folder found writable is not asked again in this process."""
     import tempfile
 
     folder = Path(folder or default_cache_dir())
