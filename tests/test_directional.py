@@ -45,6 +45,34 @@ def cube(distance, bearing, size, height=None):
 # The hand's sweep
 # ---------------------------------------------------------------------------------------------
 
+def test_the_compiled_sweep_test_is_the_numpy_one(monkeypatch):
+    # 400 boxes and cylinders of every size, yaw and height around the cup: the compiled column test
+    # (each column to its first point that meets the obstacle, z-sorted) marks the same columns as the
+    # NumPy test of every point
+    from ease_of_reach.arm import kernels
+
+    if kernels._LIB is None:
+        pytest.skip("the compiled kernels are not built")
+    rng = np.random.default_rng(3)
+    scene = cup_scene([cube(0.7, 0.0, 0.1), {"shape": "cylinder", "position": [-0.7, 0.0], "radius": 0.05,
+                                              "height": 0.1}])
+    box, cylinder = scene.obstacles
+    obstacles = []  # (overlapping the cup too: each row depends on its obstacle alone)
+    for i in range(400):
+        p = tuple(float(v) for v in rng.uniform(-0.45, 0.45, 2))
+        if i % 2:
+            obstacles.append(box.model_copy(update={"position": p, "yaw": float(rng.uniform(-np.pi, np.pi)),
+                                                    "size": tuple(float(v) for v in rng.uniform(0.02, 0.35, 3))}))
+        else:
+            obstacles.append(cylinder.model_copy(update={"position": p, "radius": float(rng.uniform(0.01, 0.15)),
+                                                         "height": float(rng.uniform(0.01, 0.35))}))
+    compiled = hand_blocked(scene, obstacles=obstacles)
+    monkeypatch.setattr(kernels, "hand_columns", lambda *a, **k: None)
+    numpy = hand_blocked(scene, obstacles=obstacles)
+    assert compiled.any() and not compiled.all()
+    assert np.array_equal(compiled, numpy)
+
+
 def test_hand_sweep_blocks_the_directions_from_the_obstacles_side():
     # A cube 0.2 m on the +x side of the cup: the hands coming from azimuth 0 meet it, not those from -x.
     H = hand_blocked(cup_scene([cube(0.2, 0.0, 0.12)]))

@@ -56,9 +56,15 @@ MODEL_KINDS = {"recheck": "{arm}.json", "eq4": "{arm}-eq4.json", "empty": "{arm}
 MODEL_WORDS = {"recheck": "recheck", "directional": "recheck", "eq4": "eq4"}
 
 
+@cached("estimate._models_dir", 1, "the folder of the shipped models (a path, looked up once: a fifth of a "
+        "millisecond, each estimate's)")
+def _models_dir() -> Path:
+    return Path(str(files("ease_of_reach") / "data" / "models"))
+
+
 def data_path(name: str) -> Path:
     """Path of a file shipped in ``ease_of_reach/data/models``."""
-    return Path(str(files("ease_of_reach") / "data" / "models" / name))
+    return _models_dir() / name
 
 
 def shipped_model_path(arm: str | None = None, kind: str = "recheck") -> Path:

@@ -1094,7 +1094,7 @@ void ers_hull_verdicts(const double *q, int64_t N, int64_t dof, const double *ax
  * the box test, ers_spheres_hit_rows and ers_hull_verdicts one after the other (the same arithmetic); work
  * whose result is known is skipped. */
 /* The version of this file's functions and their arguments (kernels.KERNELS_VERSION must match). */
-int64_t ers_kernels_version(void) { return 4; }
+int64_t ers_kernels_version(void) { return 5; }
 
 void ers_body_codes(const int64_t *rows, int64_t N, const int64_t *owner, const double *q, int64_t dof,
                     const double *base, double z, const double *lo, const double *hi, const double *blo,
@@ -1762,4 +1762,29 @@ int64_t ers_follow_approaches(const double *Q, const uint8_t *ok, int64_t steps,
         }
     }
     return 0;
+}
+
+/* Which of the hand's sweep columns cand[0 .. nc) a vertical prism obstacle meets (blocking/hand.py,
+ * hand_blocked): column k's points are xy (.., 2), z (..) at start[k] .. end[k], sorted by z within the
+ * column; a point meets the obstacle where z + dz <= top and (x, y) = xy - (rx, ry) is inside it: a box
+ * (kind 0, yaw cosine c and sine s, half sizes hx, hy: |c x + s y| <= hx and |-s x + c y| <= hy) or an
+ * upright cylinder (kind 1: x^2 + y^2 <= r2). hit[n] = 1 where column cand[n] has such a point. The
+ * arithmetic of the NumPy code, point by point; a column stops at its first point that meets the
+ * obstacle, or at its first too high (z sorted: every later one is higher). */
+void ers_hand_columns(const double *xy, const double *z, const int64_t *start, const int64_t *end,
+                      const int64_t *cand, int64_t nc, int64_t kind, double rx, double ry, double c, double s,
+                      double hx, double hy, double r2, double dz, double top, uint8_t *hit) {
+    for (int64_t n = 0; n < nc; n++) {
+        const int64_t k = cand[n];
+        uint8_t h = 0;
+        for (int64_t i = start[k]; i < end[k] && !h; i++) {
+            if (!(z[i] + dz <= top)) break;
+            const double x = xy[2 * i] - rx, y = xy[2 * i + 1] - ry;
+            if (kind == 0)
+                h = fabs(c * x + s * y) <= hx && fabs(-s * x + c * y) <= hy;
+            else
+                h = x * x + y * y <= r2;
+        }
+        hit[n] = h;
+    }
 }

@@ -80,7 +80,7 @@ from .rotation import rotations
 
 #: The version of ``_kernels.c`` this module calls (``ers_kernels_version``); raised with any change of
 #: a function's arguments, so that a library built from an older source is never called with new ones.
-KERNELS_VERSION = 4
+KERNELS_VERSION = 5
 
 
 def _load():
@@ -136,6 +136,8 @@ def _declare(lib):
                                    P, P, P, P, I, I, P, P, I, P, P, P, P, P, P, P, I, P, P, P, D, P, P, P, P,
                                    P, P, P, P, D, P, P]
     lib.ers_body_codes.restype = None
+    lib.ers_hand_columns.argtypes = [P, P, P, P, P, I, I, D, D, D, D, D, D, D, D, D, P]
+    lib.ers_hand_columns.restype = None
     lib.ers_joint_placements.argtypes = [P, I, I, P, P, P, P]
     lib.ers_joint_placements.restype = None
     lib.ers_gjk_code.argtypes = [P, P, P, P, P, P, I, D, D]
@@ -540,6 +542,23 @@ def directional_count(consts: Consts, p: np.ndarray, cup: np.ndarray, nx: int, n
     _LIB.ers_directional_count(_ptr(p), p.shape[0], _ptr(cup), pk, len(keep_top), pp, pa, len(pos), pA, plo, phi, pb,
                                A.shape[0], A.shape[1], ps, pt, nx, ny, dx0, dy0, sx, sy, _ptr(out))
     return out
+
+
+def hand_columns(xy: np.ndarray, z: np.ndarray, start: np.ndarray, end: np.ndarray, cand: np.ndarray, kind: int,
+                 rx: float, ry: float, c: float, s: float, hx: float, hy: float, r2: float, dz: float,
+                 top: float) -> np.ndarray | None:
+    """(len(cand),) bool: which of the hand's sweep columns ``cand`` a box (``kind`` 0) or upright
+    cylinder (1) standing on the table meets: see ``ers_hand_columns`` in ``_kernels.c`` (``xy``, ``z``:
+    the points, m, sorted by column, then by ``z`` within each; ``start``, ``end``: each column's
+    points). None without the compiled kernels."""
+    if _LIB is None:
+        return None
+    cand = np.ascontiguousarray(cand, dtype=np.int64)
+    hit = np.zeros(len(cand), dtype=np.uint8)
+    _LIB.ers_hand_columns(_kept_ptr(xy), _kept_ptr(z), _kept_ptr(start), _kept_ptr(end), _ptr(cand), len(cand),
+                          int(kind), float(rx), float(ry), float(c), float(s), float(hx), float(hy), float(r2),
+                          float(dz), float(top), _ptr(hit))
+    return hit.view(bool)
 
 
 #: :func:`hull_verdicts`' codes: undecided (coal decides), every hull proven apart, a sure collision, not

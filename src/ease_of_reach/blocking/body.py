@@ -157,6 +157,7 @@ class GraspBodies:
         # one check at a time per bodies (the viewer's thread and the caller's may share a model): the
         # obstacles' cache entries, the alternatives' placement and the sphere buffer are shared state
         self._lock = threading.RLock()
+        self._last_keys: tuple | None = None  # (obstacles, cup, relative, keys) of :meth:`_entries`' last list
         #: the cells' home branches (:class:`_Homes`), None without ``homes``
         self.homes = _Homes(self, homes, x, y, cup_xy) if homes else None
         #: the second tier (:class:`_Alternatives`), None without ``alternatives``
@@ -337,9 +338,16 @@ class GraspBodies:
 
     def _entries(self, obstacles, cup_xy) -> tuple[list, list, list]:
         """``(relative, keys, entries)`` of ``obstacles``: each cup-relative (:meth:`_relative`), its JSON
-        (the memo's key) and its cache entry (:meth:`_entry`), each made once per call."""
-        rels = [self._relative(o, cup_xy) for o in obstacles]
-        keys = [r.model_dump_json() for r in rels]
+        (the memo's key) and its cache entry (:meth:`_entry`), each made once per call; the relative
+        obstacles and keys of the last list of obstacles given are reused for the same list object and
+        cup (the estimate asks :meth:`masks` and :meth:`homeless` of one list in turn)."""
+        last = self._last_keys
+        if last is not None and last[0] is obstacles and last[1] == cup_xy:
+            rels, keys = last[2], last[3]
+        else:
+            rels = [self._relative(o, cup_xy) for o in obstacles]
+            keys = [r.model_dump_json() for r in rels]
+            self._last_keys = (obstacles, tuple(cup_xy), rels, keys)
         return rels, keys, [self._entry(k) for k in keys]
 
     def _entry(self, key: str) -> list:

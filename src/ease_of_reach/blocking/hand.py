@@ -28,6 +28,8 @@ relative to the grasp point (the cup's axis, half-way up the cup), world axes, m
 from __future__ import annotations
 
 
+import functools
+
 import numpy as np
 
 from ..grasps import N_DIRECTIONS, approach_directions, approach_offsets, grasp_point, grasp_poses
@@ -184,9 +186,18 @@ class HandSweep:
         if np.any(end <= start):
             raise ValueError("every column needs at least one point")
         self.index = tuple(np.arange(a, b) for a, b in zip(start, end))
+        self._start, self._end = start.astype(np.int64), end.astype(np.int64)
         self.lo = np.array([self.xy[i].min(axis=0) for i in self.index])
         self.hi = np.array([self.xy[i].max(axis=0) for i in self.index])
         self.z_min = np.array([self.z[i].min() for i in self.index])
+
+    @functools.cached_property
+    def by_height(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(xy, z)``: the points of each column (its slots unchanged) ordered by height, lowest first,
+        for the compiled test (:func:`~ease_of_reach.arm.kernels.hand_columns`), which stops a column at
+        its first point above an obstacle."""
+        order = np.lexsort((self.z, self.column))  # by column, then by z (the columns are sorted already)
+        return np.ascontiguousarray(self.xy[order]), np.ascontiguousarray(self.z[order])
 
     @classmethod
     def from_urdf(cls, standoff: float = 0.10, approach_step: float = 0.01, decimals: int = 4,
@@ -290,6 +301,8 @@ def hand_blocked(scene, padding: float = 0.01, standoff: float = 0.10, approach_
     ``obstacles``: these instead of the scene's (each row depends only on its obstacle, the grasp
     point and the table's height).
     """
+    from ..arm import kernels
+
     sw = urdf_sweep(float(standoff), float(approach_step), scene.arm.name) if sweep is None else sweep
     xy, z_low, col, lo, hi, zmin = sw.xy, sw.z, sw.column, sw.lo, sw.hi, sw.z_min
     n_cols = TOP + TOP_BINS
@@ -310,6 +323,13 @@ def hand_blocked(scene, padding: float = 0.01, standoff: float = 0.10, approach_
         cand = np.nonzero((lo[:, 0] <= rx + bound) & (hi[:, 0] >= rx - bound) & (lo[:, 1] <= ry + bound)
                           & (hi[:, 1] >= ry - bound) & (zmin + dz <= top))[0]
         if len(cand) == 0:
+            continue
+        c, s = (np.cos(o.yaw), np.sin(o.yaw)) if o.shape == "box" else (1.0, 0.0)
+        hx_, hy_ = (hx, hy) if o.shape == "box" else (0.0, 0.0)
+        hit = kernels.hand_columns(*sw.by_height, sw._start, sw._end, cand, 0 if o.shape == "box" else 1, rx, ry,
+                                   c, s, hx_, hy_, bound * bound, dz, top)
+        if hit is not None:  # the same test point by point, each column to its first point that meets it
+            out[i, cand[hit]] = True
             continue
         idx = np.concatenate([sw.index[k] for k in cand])
         x, y = xy[idx, 0] - rx, xy[idx, 1] - ry
