@@ -798,8 +798,9 @@ def test_an_obstacles_constants_give_the_verdicts_of_its_arrays():
         seen += int(a[0].sum())
     assert seen > 0
     ob = p.body_obstacle
-    with pytest.raises(IndexError):
-        kernels.body_codes(*args[:4], np.array([len(m.q)]), *args[5:], None, ob, len(m), **kw)
+    for bad in ([len(m.q)], [0, -1]):  # checked row by row in the pass: past the end, or negative
+        with pytest.raises(IndexError):
+            kernels.body_codes(*args[:4], np.array(bad), *args[5:], None, ob, len(m), **kw)
     with pytest.raises(IndexError):  # grasps beyond ``n``: the owners' kept range does not hide them
         kernels.body_codes(*args, None, ob, int(m.owner[-1]), **kw)
 

@@ -1090,11 +1090,14 @@ void ers_hull_verdicts(const double *q, int64_t N, int64_t dof, const double *ax
  * are tried from the hand back: a hand hull is named where its inner spheres meet the obstacle). With spoints (or NULL: none), the solid hulls' points and vertex graph (Solid), a hull
  * that no separating axis of its polytope proves apart goes to GJK on the hull itself (gjk), which
  * decides most of what coal would. placements (.., dof + 1, 12), or NULL: each configuration's joint
- * placements (ers_joint_placements: the same numbers), read instead of computed. The verdicts are those of
+ * placements (ers_joint_placements: the same numbers), read instead of computed. Every row must be
+ * below n_configs (the rows of owner, q, C, lo, hi and placements) and its grasp below n_grasps (of
+ * blocked, base and hit_hull), else *fault is set (1: a row, 2: a grasp) and the pass stops there, its
+ * outputs unread. The verdicts are those of
  * the box test, ers_spheres_hit_rows and ers_hull_verdicts one after the other (the same arithmetic); work
  * whose result is known is skipped. */
 /* The version of this file's functions and their arguments (kernels.KERNELS_VERSION must match). */
-int64_t ers_kernels_version(void) { return 5; }
+int64_t ers_kernels_version(void) { return 6; }
 
 void ers_body_codes(const int64_t *rows, int64_t N, const int64_t *owner, const double *q, int64_t dof,
                     const double *base, double z, const double *lo, const double *hi, const double *blo,
@@ -1108,7 +1111,8 @@ void ers_body_codes(const int64_t *rows, int64_t N, const int64_t *owner, const 
                     const double *Ro, const double *po, const double *half, double eps, const int64_t *lgroup,
                     uint8_t *blocked, int64_t *undecided, int64_t *n_undecided, const double *spoints,
                     const int64_t *soff, const int64_t *snoff, const int64_t *snbr, double hit_margin,
-                    int64_t *hit_hull, const double *placements) {
+                    int64_t *hit_hull, const double *placements, int64_t n_configs, int64_t n_grasps,
+                    int64_t *fault) {
     int64_t which = -1;
     double M[64][12];
     double Rg[MAX_GROUPS];
@@ -1129,7 +1133,16 @@ void ers_body_codes(const int64_t *rows, int64_t N, const int64_t *owner, const 
     for (int64_t l = 0; l < L; l++) hint[l] = -1;
     int64_t current = -1, run_start = 0; /* the grasp of the run, its first undecided row's slot */
     for (int64_t n = 0; n < N; n++) {
-        const int64_t i = rows[n], e = owner[i];
+        const int64_t i = rows[n];
+        if (i < 0 || i >= n_configs) { /* never a read beyond the arrays: the caller raises */
+            *fault = 1;
+            return;
+        }
+        const int64_t e = owner[i];
+        if (e < 0 || e >= n_grasps) {
+            *fault = 2;
+            return;
+        }
         if (e != current) {
             current = e;
             run_start = c;

@@ -80,7 +80,7 @@ from .rotation import rotations
 
 #: The version of ``_kernels.c`` this module calls (``ers_kernels_version``); raised with any change of
 #: a function's arguments, so that a library built from an older source is never called with new ones.
-KERNELS_VERSION = 5
+KERNELS_VERSION = 6
 
 
 def _load():
@@ -134,7 +134,7 @@ def _declare(lib):
     lib.ers_sphere_boxes.restype = None
     lib.ers_body_codes.argtypes = [P, I, P, P, I, P, D, P, P, P, P, P, P, P, P, P, P, I, P, P, I, P, P, P, P, P, I,
                                    P, P, P, P, I, I, P, P, I, P, P, P, P, P, P, P, I, P, P, P, D, P, P, P, P,
-                                   P, P, P, P, D, P, P]
+                                   P, P, P, P, D, P, P, I, I, P]
     lib.ers_body_codes.restype = None
     lib.ers_hand_columns.argtypes = [P, P, P, P, P, I, I, D, D, D, D, D, D, D, D, D, P]
     lib.ers_hand_columns.restype = None
@@ -278,11 +278,14 @@ class ObstacleConsts(Consts):
     (:func:`obstacle_consts`): ``arrays`` its bound's lo (3,), hi (3,), ``Ro`` (3, 3), ``po`` (3,),
     ``half`` (3,), and ``kind``."""
 
-    __slots__ = ("kind",)
+    __slots__ = ("kind", "static")
 
     def __init__(self, kind: int, *pairs):
         super().__init__(*pairs)
         self.kind = int(kind)
+        #: :func:`body_codes`' arguments that depend on this obstacle and the constants it is checked with
+        #: alone, made at its first call with them: ``(constants, eps, before, after, kept)``
+        self.static: tuple | None = None
 
     def __reduce__(self):
         return (ObstacleConsts, (self.kind, *((a, a.dtype) for a in self.arrays)))
@@ -694,14 +697,6 @@ def body_codes(cover: Consts, bounds: Consts, scene: Consts, q: np.ndarray, rows
         return None
     rows = np.ascontiguousarray(rows, dtype=np.int64)
     owner = np.ascontiguousarray(owner, dtype=np.int64)
-    if rows.size:
-        top = int(rows.max())
-        if rows.min() < 0 or top >= len(owner) or top >= len(q):
-            raise IndexError(f"rows outside the {min(len(owner), len(q))} configurations")
-        o_lo, o_hi = _kept_range(owner)  # every owner in range: those of the rows too (no gather)
-        m = min(n, len(base))
-        if (o_lo < 0 or o_hi >= m) and (owner[rows].min() < 0 or owner[rows].max() >= m):
-            raise IndexError(f"grasps outside the {m}")
     if C is not None and (not C.flags.c_contiguous or C.dtype != np.float64 or C.shape[1:] != (len(sjoint), 3)):
         return None
     for a in (lo, hi):
@@ -710,32 +705,56 @@ def body_codes(cover: Consts, bounds: Consts, scene: Consts, q: np.ndarray, rows
     if placements is not None and (not placements.flags.c_contiguous or placements.dtype != np.float64
                                    or placements.shape != (len(q), len(axes) + 1, 3, 4)):
         raise ValueError(f"placements of shape {placements.shape} for {len(q)} configurations of {len(axes)} joints")
-    if hull_group is not None:
-        hull_group = np.ascontiguousarray(hull_group, dtype=np.int64)
-        if hull_group.shape != (len(bounds.arrays[0]),) or hull_group.max(initial=-1) >= len(groups):
-            raise ValueError(f"hull groups of shape {hull_group.shape} for {len(bounds.arrays[0])} hulls")
     q, base = _f(q), _f(base)
     if not isinstance(obstacle, ObstacleConsts):
         obstacle = obstacle_consts(box, obstacle)
-    pblo, pbhi, pRo, ppo, phalf = obstacle.ptrs
+    # the rows' bounds are checked in the pass, row by row (no read beyond the arrays)
+    n_configs = min(len(owner), len(q), *(len(a) for a in (C, lo, hi) if a is not None))
+    n_grasps = min(n, len(base))
+    key = (cover, bounds, scene, hull_group, solid)
+    st = obstacle.static
+    if st is None or st[1] != eps or not all(a is b for a, b in zip(st[0], key)):
+        st = obstacle.static = (key, eps, *_static_args(cover, bounds, scene, obstacle, hull_group, solid, eps))
+    before, after = st[2], st[3]
     blocked = np.zeros(n, dtype=np.uint8)
     undecided = np.empty(len(rows), dtype=np.int64)
-    count = np.zeros(1, dtype=np.int64)
-    pa, pp, po_, pj, pc, pr, pg, pd = cover.ptrs
-    bR, bp, bh, bm, cp, crad, chalf, cm = scene.ptrs
-    ljoint, lplace, D, hk, vert, voff, bsph, inner, ioff = bounds.arrays
-    qj, ql, qD, qh, qv, qvo, qb, qi, qio = bounds.ptrs
+    out = np.zeros(2, dtype=np.int64)  # the count of undecided rows, the fault
+    pout = _ptr(out)
     _LIB.ers_body_codes(_ptr(rows), len(rows), _kept_ptr(owner), _kept_ptr(q), q.shape[1], _kept_ptr(base),
                         float(z), None if lo is None else _kept_ptr(lo), None if hi is None else _kept_ptr(hi),
-                        pblo, pbhi, None if C is None else _kept_ptr(C), pa, pp, po_, pj, pc, len(sjoint), pr,
-                        pg, len(groups), pd,
-                        bR, bp, bh, bm, len(scene.arrays[1]), cp, crad, chalf, cm, len(scene.arrays[4]),
-                        len(ljoint), qj, ql, len(D), qD, qh, qv, qvo, qb, qi, qio, obstacle.kind, pRo, ppo,
-                        phalf, float(eps), None if hull_group is None else _kept_ptr(hull_group), _ptr(blocked),
-                        _ptr(undecided), _ptr(count), *(solid.ptrs if solid is not None else (None,) * 4),
-                        float(hit_margin), None if hit_hulls is None else _hit_ptr(hit_hulls, n),
-                        None if placements is None else _kept_ptr(placements))
-    return blocked.view(bool), undecided[:int(count[0])]
+                        obstacle.ptrs[0], obstacle.ptrs[1], None if C is None else _kept_ptr(C), *before, _ptr(blocked),
+                        _ptr(undecided), pout, *after, float(hit_margin),
+                        None if hit_hulls is None else _hit_ptr(hit_hulls, n),
+                        None if placements is None else _kept_ptr(placements), n_configs, n_grasps, pout + 8)
+    if out[1] == 1:
+        raise IndexError(f"rows outside the {n_configs} configurations")
+    if out[1] == 2:
+        raise IndexError(f"grasps outside the {n_grasps}")
+    return blocked.view(bool), undecided[:int(out[0])]
+
+
+def _static_args(cover: Consts, bounds: Consts, scene: Consts, obstacle: "ObstacleConsts", hull_group, solid,
+                 eps: float) -> tuple[tuple, tuple, object]:
+    """:func:`body_codes`' arguments from the cover's to the hull groups' and the solid hulls' (``(before,
+    after, kept)``: around the outputs, and the hull groups' array they point into, kept alive with
+    them), checked and converted once per obstacle and constants."""
+    groups = cover.arrays[6]
+    L = len(bounds.arrays[0])
+    if hull_group is not None:
+        hull_group = np.ascontiguousarray(hull_group, dtype=np.int64)
+        if hull_group.shape != (L,) or hull_group.max(initial=-1) >= len(groups):
+            raise ValueError(f"hull groups of shape {hull_group.shape} for {L} hulls")
+    pa, pp, po_, pj, pc, pr, pg, pd = cover.ptrs
+    bR, bp, bh, bm, cp, crad, chalf, cm = scene.ptrs
+    _, _, D, *_ = bounds.arrays
+    qj, ql, qD, qh, qv, qvo, qb, qi, qio = bounds.ptrs
+    _, _, pRo, ppo, phalf = obstacle.ptrs
+    before = (pa, pp, po_, pj, pc, len(cover.arrays[3]), pr, pg, len(groups), pd,
+              bR, bp, bh, bm, len(scene.arrays[1]), cp, crad, chalf, cm, len(scene.arrays[4]),
+              L, qj, ql, len(D), qD, qh, qv, qvo, qb, qi, qio, obstacle.kind, pRo, ppo, phalf, float(eps),
+              None if hull_group is None else _kept_ptr(hull_group))
+    after = tuple(solid.ptrs) if solid is not None else (None,) * 4
+    return before, after, hull_group
 
 
 def joint_placements(cover: Consts, q: np.ndarray) -> np.ndarray | None:

@@ -490,6 +490,7 @@ class _Alternatives:
         self._store: tuple | None = None  # (q, owner, centres, lo, hi, placements or None), M slots each
         self._twin: np.ndarray | None = None  # (A,) :meth:`twins`, -2 where not looked for yet
         self._at: np.ndarray | None = None  # (M,) :meth:`_hand_centres`' rows
+        self._motions: tuple | None = None  # (slots used, :meth:`motions`) of the last call
 
     def rows(self, grasps: np.ndarray) -> np.ndarray:
         """The configurations' indices of ``grasps`` (in order, into :attr:`q`)."""
@@ -529,12 +530,17 @@ class _Alternatives:
 
     def motions(self, grasps: np.ndarray) -> Motions:
         """The placed configurations as :class:`~ease_of_reach.arm.recheck.Motions`, ``grasps`` placed
-        first (:meth:`place`); their rows are :meth:`slots`. Views of the slots written: each call's own."""
+        first (:meth:`place`); their rows are :meth:`slots`. Views of the slots written (never written
+        again), the same object until more are placed: the compiled pass then knows their addresses."""
         self.place(grasps)
+        if self._motions is not None and self._motions[0] == self.used:
+            return self._motions[1]
         q, owner, C, lo, hi, placements = self._store
         n = self.used
-        return Motions(q[:n], owner[:n], self.base, self.bodies.base_above_table, C=C[:n], lo=lo[:n], hi=hi[:n],
-                       placements=None if placements is None else placements[:n])
+        m = Motions(q[:n], owner[:n], self.base, self.bodies.base_above_table, C=C[:n], lo=lo[:n], hi=hi[:n],
+                    placements=None if placements is None else placements[:n])
+        self._motions = (n, m)
+        return m
 
     def centres(self, grasps: np.ndarray) -> np.ndarray:
         """(R, S, 3) the sphere centres of the configurations of ``grasps`` (cup-relative x, y, z above the
