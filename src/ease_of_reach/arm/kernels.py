@@ -331,25 +331,6 @@ def polytope_half(vertices: np.ndarray) -> np.ndarray:
     return np.concatenate([[len(V), len(both)], centre, [radius], V.ravel(), off, both[:, 1]]).astype(np.float64)
 
 
-#: The smallest and largest value of index arrays passed to the kernels again and again (the cached
-#: grasps' owners): ``{id(array): (weak reference, min, max)}``, as :data:`_ADDRESSES`.
-_RANGES: dict = {}
-
-
-def _kept_range(a: np.ndarray) -> tuple[int, int]:
-    """``(min, max)`` of a non-empty int64 array that outlives the call and is not written after it
-    (the cached grasps' owners), kept while it lives."""
-    import weakref
-
-    k = id(a)
-    got = _RANGES.get(k)
-    if got is not None and got[0]() is a:
-        return got[1], got[2]
-    lo, hi = int(a.min()), int(a.max())
-    _RANGES[k] = (weakref.ref(a, lambda _, k=k: _RANGES.pop(k, None)), lo, hi)
-    return lo, hi
-
-
 def cover_consts(axes, points, oMi0, sjoint, scentre, radius, groups, dref) -> Consts:
     """The constants of a sphere cover, for :func:`cover_centres`, :func:`scene_hit`, :func:`pairs_hit`."""
     f, i = np.float64, np.int64
