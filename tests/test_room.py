@@ -352,6 +352,18 @@ def test_an_unreachable_best_pose_is_never_chosen(nook):
         assert not (p.x < -0.05 and p.y > -1.0)
 
 
+def test_the_picture_says_whether_the_best_pose_without_the_room_is_reachable(nook, monkeypatch):
+    from ease_of_reach.plots import without_room_label
+
+    _, _, res = nook
+    label, reach = without_room_label(res)
+    assert not reach and label.endswith(", unreachable")
+    # a drive that joins it (the same base at a heading the drive prefers, say): not called unreachable
+    monkeypatch.setattr(res.drive, "join", lambda *a: object())
+    label, reach = without_room_label(res)
+    assert reach and "unreachable" not in label and "reachable" in label
+
+
 def test_distance_weight_trades_ers_for_a_shorter_drive(nook):
     _, scene, res = nook
     far = place(scene, PlacementOptions(distance_weight=0.5))

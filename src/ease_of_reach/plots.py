@@ -182,6 +182,18 @@ def draw_path(ax, scene, path, zorder: float = 6.5) -> None:
                          zorder=zorder))
 
 
+def without_room_label(placement) -> tuple[str, bool]:
+    """``(label, reachable)``: the picture's legend entry of a drive search's best pose without the room
+    (:attr:`~ease_of_reach.placement.Placement.best_without_drive`) and whether the drive reaches it (a
+    pose of the chosen ERS at a longer drive, or one no drive reaches)."""
+    from .placement import drive_reaches
+
+    u = placement.best_without_drive
+    reach = drive_reaches(placement, u)
+    return (f"best without the room (ERS_est {u.ers:.2f}), "
+            + ("reachable, a longer drive" if reach else "unreachable")), reach
+
+
 def plot_placement(ers_map, scene, placement, path) -> Path:
     """Figure 2: the ERS_est heatmap, table, obstacles and the wheelchair drawn at its chosen pose; with a
     drive search (a scene with ``wheelchair.start``), the room's map, the path from the start and the
@@ -237,12 +249,13 @@ def plot_placement(ers_map, scene, placement, path) -> Path:
         u = placement.best_without_drive
         if u is not None and (placement.best is None or (u.x, u.y, u.yaw) != (placement.best.x, placement.best.y,
                                                                               placement.best.yaw)):
+            label, reach = without_room_label(placement)
+            colour = "tab:gray" if reach else "red"
             corners = footprint_corners(scene, u.x, u.y, u.yaw)[0]
-            ax.add_patch(Polygon(corners, closed=True, fill=False, edgecolor="red", linestyle="--", linewidth=1.5,
+            ax.add_patch(Polygon(corners, closed=True, fill=False, edgecolor=colour, linestyle="--", linewidth=1.5,
                                  zorder=6))
             pts.append(corners)
-            handles.append(Line2D([], [], color="red", linestyle="--",
-                                  label=f"best without the room (ERS_est {u.ers:.2f}), unreachable"))
+            handles.append(Line2D([], [], color=colour, linestyle="--", label=label))
         handles[:0] = [Line2D([], [], color="tab:orange", label="drive path"),
                        Line2D([], [], color="tab:orange", linestyle=":", label="start")]
         ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=3, fontsize="small",
