@@ -281,3 +281,14 @@ def test_plot_heatmap_atomic(tmp_path: Path) -> None:
     assert files_in(tmp_path) == ["h.png"]
     assert np.allclose(cell_edges(np.array([0.0, 0.1, 0.2])), [-0.05, 0.05, 0.15, 0.25])
     assert np.allclose(cell_edges(np.array([1.0]), 0.2), [0.9, 1.1])
+
+
+def test_evaluate_names_two_scenes_of_one_file_name_apart(tmp_path):
+    # docrun/scene.yaml and docrun/sc/scene.yaml: two folders (one had overwritten the other), each named
+    # after as many parent folders as tell them apart; the same file twice: a count
+    from ease_of_reach.evaluate import scene_names
+
+    a, b = tmp_path / "docrun" / "scene.yaml", tmp_path / "docrun" / "sc" / "scene.yaml"
+    assert scene_names([a, b, tmp_path / "other.yaml"]) == ["docrun_scene", "sc_scene", "other"]
+    assert scene_names([a, a]) == ["scene", "scene-2"]
+    assert scene_names([tmp_path / "p" / "a" / "x.yaml", tmp_path / "q" / "a" / "x.yaml"]) == ["p_a_x", "q_a_x"]

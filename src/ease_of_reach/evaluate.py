@@ -209,15 +209,47 @@ def summary_markdown(rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def scene_names(scene_paths: list) -> list[str]:
+    """Each scene file's name in ``ers evaluate``'s output (its folder, its row): the file's stem, and for
+    different files of one stem the stem after as many of their parent folders as tell them apart
+    (``docrun/scene.yaml`` and ``docrun/sc/scene.yaml``: ``docrun_scene``, ``sc_scene``); the same file
+    given twice is named with a count the second time (``scene``, ``scene-2``)."""
+    paths = [Path(p).resolve() for p in scene_paths]
+    names = [p.stem for p in paths]
+    groups: dict = {}
+    for i, p in enumerate(paths):
+        groups.setdefault(p.stem, []).append(i)
+    for ix in groups.values():
+        files = sorted({paths[i] for i in ix})
+        if len(files) < 2:
+            continue
+        parts = {f: [q for q in f.parent.parts if q != f.anchor] for f in files}
+        for depth in range(1, max(len(v) for v in parts.values()) + 1):
+            cand = {f: "_".join([*parts[f][-depth:], f.stem]) for f in files}
+            if len(set(cand.values())) == len(files):
+                break
+        for i in ix:
+            names[i] = cand[paths[i]]
+    out, count = [], {}
+    for n in names:
+        count[n] = count.get(n, 0) + 1
+        out.append(n if count[n] == 1 else f"{n}-{count[n]}")
+    return out
+
+
 def evaluate(scene_paths: list[str], out, options=None, seed: int = 0, workers: int | None = None,
              model=None, progress: bool = False, arm: str | None = None) -> list[dict]:
     """Evaluate every scene file (with the arm ``arm``, a name or file, instead of the scenes' own);
-    writes ``summary.json`` and ``summary.md`` in ``out``."""
+    writes ``summary.json`` and ``summary.md`` in ``out``, each scene's files in a folder named after
+    its file (:func:`scene_names`: two files of one name in folders of their own)."""
     from .scene import load_scene
 
     out = Path(out)
-    scenes = [(Path(p).stem, load_scene(p).with_arm(arm)) for p in scene_paths]  # validate all before computing
+    names = scene_names(scene_paths)
+    scenes = [(n, load_scene(p).with_arm(arm)) for n, p in zip(names, scene_paths)]  # validate all before computing
     rows = [evaluate_scene(sc, name, out, options, seed, workers, model, progress) for name, sc in scenes]
+    for r, p in zip(rows, scene_paths):
+        r["file"] = str(p)
     atomic_write_text(out / "summary.json", json.dumps({"scenes": rows, "mean_are": float(np.mean([r["are"] for r in rows])),
                                                         "paper_are": list(PAPER_ARE)}, indent=1) + "\n")
     atomic_write_text(out / "summary.md", summary_markdown(rows))
