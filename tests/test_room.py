@@ -177,16 +177,37 @@ def test_map_frame_round_trip_with_a_turned_origin(tmp_path):
     assert np.allclose(m.extent_world()[1], [1.0 + 3.0 * math.cos(0.7), -2.0 + 3.0 * math.sin(0.7)])
 
 
+NAV2 = "negate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.25\n"  # the fields every Nav2 map has
+
+
 @pytest.mark.parametrize("yaml_text, files, words", [
-    ("image: none.pgm\nresolution: 0.05\norigin: [0, 0, 0]\n", {}, "image: no such file"),
-    ("image: m.pgm\nresolution: -1\norigin: [0, 0, 0]\n", {"m.pgm": b"P5\n1 1\n255\n\x00"}, "resolution: must be > 0"),
-    ("image: m.pgm\nresolution: 0.05\norigin: [0, 0]\nfree_thresh: 0.9\noccupied_thresh: 0.5\n",
+    ("image: none.pgm\nresolution: 0.05\norigin: [0, 0, 0]\n" + NAV2, {}, "image: no such file"),
+    ("image: m.pgm\nresolution: -1\norigin: [0, 0, 0]\n" + NAV2, {"m.pgm": b"P5\n1 1\n255\n\x00"},
+     "resolution: must be > 0"),
+    ("image: m.pgm\nresolution: 0.05\norigin: [0, 0, 0]\nnegate: 0\nfree_thresh: 0.9\noccupied_thresh: 0.5\n",
      {"m.pgm": b"P5\n1 1\n255\n\x00"}, "free_thresh, occupied_thresh"),
-    ("image: m.pgm\nresolution: 0.05\norigin: zero\n", {"m.pgm": b"P5\n1 1\n255\n\x00"}, "origin: must be [x, y, yaw]"),
-    ("image: m.pgm\nresolution: 0.05\norigin: [0, 0, 0]\n", {"m.pgm": b"P5\n4 4\n255\n\x00\x00"}, "truncated PGM data"),
-    ("image: m.png\nresolution: 0.05\norigin: [0, 0, 0]\n", {"m.png": b"\x89PNG\r\n\x1a\nnot really"}, "image: cannot read"),
+    ("image: m.pgm\nresolution: 0.05\norigin: zero\n" + NAV2, {"m.pgm": b"P5\n1 1\n255\n\x00"},
+     "origin: must be [x, y, yaw]"),
+    ("image: m.pgm\nresolution: 0.05\norigin: [0, 0]\n" + NAV2, {"m.pgm": b"P5\n1 1\n255\n\x00"},
+     "origin: must be [x, y, yaw]"),  # two values: Nav2 needs the yaw too
+    ("image: m.pgm\nresolution: 0.05\norigin: [0, 0, 0]\n" + NAV2, {"m.pgm": b"P5\n4 4\n255\n\x00\x00"},
+     "truncated PGM data"),
+    ("image: m.png\nresolution: 0.05\norigin: [0, 0, 0]\n" + NAV2, {"m.png": b"\x89PNG\r\n\x1a\nnot really"},
+     "image: cannot read"),
     ("[unclosed\n", {}, "not YAML"),
     ("resolution: 0.05\n", {}, "image: field required"),
+    # a misspelt field is named (it was read as its default: a negated map read un-negated, and the error
+    # then blamed the start), and so is a missing one
+    ("image: m.pgm\nresolution: 0.05\norigin: [0, 0, 0]\nngate: 1\noccupied_thresh: 0.65\nfree_thresh: 0.25\n",
+     {"m.pgm": b"P5\n1 1\n255\n\x00"}, "ngate: unknown field (a misspelling of negate?)"),
+    ("image: m.pgm\nresolution: 0.05\norigin: [0, 0, 0]\nnegate: 0\noccupied_thresh: 0.65\nfree_tresh: 0.25\n",
+     {"m.pgm": b"P5\n1 1\n255\n\x00"}, "free_tresh: unknown field (a misspelling of free_thresh?)"),
+    ("image: m.pgm\nresolution: 0.05\norigin: [0, 0, 0]\n" + NAV2 + "foo: 1\n", {"m.pgm": b"P5\n1 1\n255\n\x00"},
+     "foo: unknown field"),
+    ("image: m.pgm\nresolution: 0.05\norigin: [0, 0, 0]\nnegate: 0\noccupied_thresh: 0.65\n",
+     {"m.pgm": b"P5\n1 1\n255\n\x00"}, "free_thresh: field required"),
+    ("image: m.pgm\nresolution: 0.05\norigin: [0, 0, 0]\noccupied_thresh: 0.65\nfree_thresh: 0.25\n",
+     {"m.pgm": b"P5\n1 1\n255\n\x00"}, "negate: field required"),
 ])
 def test_bad_map_files_give_one_line_errors(tmp_path, capsys, yaml_text, files, words):
     for name, data in files.items():

@@ -211,6 +211,10 @@ def _read_image(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
     return v, alpha
 
 
+#: The fields of a Nav2 map's YAML (``mode`` optional, the others required, as Nav2's map_server reads them).
+MAP_FIELDS = ("image", "mode", "resolution", "origin", "negate", "occupied_thresh", "free_thresh")
+
+
 def _number(meta: dict, key: str, source: str, default=None) -> float:
     v = meta.get(key, default)
     if v is None:
@@ -234,6 +238,13 @@ def _load_cached(path: str, mtime_ns: int, size: int) -> RoomMap:
         raise RoomMapError(f"{source}: not YAML ({' '.join(str(exc).split())})") from None
     if not isinstance(meta, dict):
         raise RoomMapError(f"{source}: must be a mapping with image, resolution, origin, ... (Nav2 map format)")
+    for key in meta:  # a misspelt field is named, not read as its default (Nav2's map_server refuses it too)
+        if key not in MAP_FIELDS:
+            import difflib
+
+            near = difflib.get_close_matches(str(key), MAP_FIELDS, n=1, cutoff=0.6)
+            hint = f" (a misspelling of {near[0]}?)" if near else ""
+            raise RoomMapError(f"{source}: {key}: unknown field{hint}; a Nav2 map's fields are {', '.join(MAP_FIELDS)}")
     image = meta.get("image")
     if not isinstance(image, str) or not image:
         raise RoomMapError(f"{source}: image: field required (the PGM or PNG file, relative to the YAML)")
@@ -241,15 +252,17 @@ def _load_cached(path: str, mtime_ns: int, size: int) -> RoomMap:
     if res <= 0:
         raise RoomMapError(f"{source}: resolution: must be > 0 m per cell (got {res:g})")
     origin = meta.get("origin")
-    if (not isinstance(origin, (list, tuple)) or len(origin) not in (2, 3)
+    if (not isinstance(origin, (list, tuple)) or len(origin) != 3
             or any(isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) for v in origin)):
         raise RoomMapError(f"{source}: origin: must be [x, y, yaw] (m, m, rad) (got {origin!r})")
-    origin = (float(origin[0]), float(origin[1]), float(origin[2]) if len(origin) == 3 else 0.0)
-    negate = meta.get("negate", 0)
+    origin = (float(origin[0]), float(origin[1]), float(origin[2]))
+    if "negate" not in meta:
+        raise RoomMapError(f"{source}: negate: field required (0, or 1 where white is occupied: Nav2 map format)")
+    negate = meta["negate"]
     if negate not in (0, 1, True, False):
         raise RoomMapError(f"{source}: negate: must be 0 or 1 (got {negate!r})")
-    occ_t = _number(meta, "occupied_thresh", source, 0.65)
-    free_t = _number(meta, "free_thresh", source, 0.25)
+    occ_t = _number(meta, "occupied_thresh", source)
+    free_t = _number(meta, "free_thresh", source)
     if not (0 <= free_t <= occ_t <= 1):
         raise RoomMapError(f"{source}: free_thresh, occupied_thresh: need 0 <= free_thresh <= occupied_thresh <= 1 "
                            f"(got {free_t:g}, {occ_t:g})")
