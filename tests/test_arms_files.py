@@ -363,6 +363,14 @@ def test_a_grid_that_cuts_the_arms_ring_off_is_a_warning_naming_its_fields(tmp_p
     assert main(["exact", "default", "--cells", "3", "--spacing", "0.3", "--out", str(tmp_path / "e"), "--workers",
                  "1", "--no-progress", "--cache-dir", str(tmp_path / "cache")]) == 0
     assert "grid.cells, grid.spacing: the arm 'jaco' reaches the target from the grid's edge" in capsys.readouterr().err
+    # the estimate's and the placement's files keep the warning they print (map.json's, place.json's warnings)
+    import json
+
+    for cmd, name in (("estimate", "map.json"), ("place", "place.json")):
+        assert main([cmd, "default", "--cells", "8", "--out", str(tmp_path / cmd)]) == 0
+        printed = [line for line in capsys.readouterr().err.splitlines() if "ring of bases is cut off" in line]
+        kept = [w for w in json.loads((tmp_path / cmd / name).read_text())["warnings"] if "ring of bases" in w]
+        assert len(printed) == 1 and kept and printed[0].endswith(kept[0])
     # ers estimate and ers place say it from the estimate: 8 x 8 cells 0.1 m apart (0.35 m each way) hold the
     # best cell on their edge; the default grid does not warn
     assert main(["estimate", "default", "--cells", "8", "--spacing", "0.1", "--out", str(tmp_path / "s")]) == 0

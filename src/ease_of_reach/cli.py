@@ -659,39 +659,23 @@ def _cmd_exact(args: argparse.Namespace) -> int:
     return 0
 
 
-#: ``ers exact`` warns that the grid cuts the arm's ring off when a cell on its edge has at least this share
-#: of the empty scene's largest CDGT.
-RING_CUT_SHARE = 0.5
 
 
-def _warn_ring_cut(source: str, scene, empty_cdgt, what: str = "empty-scene CDGT", fmt: str = "{:.0f}") -> None:
-    """A ``warning:`` line when the arm reaches the target well (:data:`RING_CUT_SHARE`) from a cell on the
-    grid's edge (``empty_cdgt`` (ny, nx): the empty scene's CDGT, or another map whose values say so, e.g.
-    an estimate's ERS, ``what`` naming it, ``fmt`` its numbers): its ring of bases goes on beyond the
-    grid, and so may the best base; the line names the scene's fields and the command's ``--cells``."""
-    from .arm.model import get_arm
-    from .grasps import grasp_point
+def _warn_ring_cut(source: str, scene, empty_cdgt, what: str = "empty-scene CDGT", fmt: str = "{:.0f}") -> str | None:
+    """Print :func:`~ease_of_reach.estimate.ring_cut_warning` of these (a ``warning:`` line after the scene's
+    file ``source``) and return it, or None."""
+    from .estimate import ring_cut_warning
 
-    c = np.asarray(empty_cdgt, dtype=float)
-    if c.size == 0:
-        return
-    edge = np.concatenate([c[0], c[-1], c[:, 0], c[:, -1]])
-    if edge.max() <= 0 or edge.max() < RING_CUT_SHARE * c.max():  # (the JACO's default grid: 1 of 15 at a corner)
-        return
-    arm = get_arm(scene.arm.name)
-    reach = arm.horizontal_reach(float(grasp_point(scene)[2]) - scene.base_height)
-    need = int(np.ceil(2 * reach / scene.grid.spacing - 1e-9)) + 1
-    print(f"{PROG}: warning: {source}: grid.cells, grid.spacing: the arm {arm.name!r} reaches the target from the "
-          f"grid's edge ({what} up to {fmt.format(edge.max())} there, of {fmt.format(c.max())}): {_grid_reach(scene)}, "
-          f"the arm up to {reach:.2f} m; its ring of bases is cut off (grid.cells {need} at this spacing covers "
-          f"it: --cells {need})", file=sys.stderr)
+    line = ring_cut_warning(scene, empty_cdgt, what, fmt)
+    if line is not None:
+        print(f"{PROG}: warning: {source}: {line}", file=sys.stderr)
+    return line
 
 
 def _grid_reach(scene) -> str:
-    """How far the scene's grid of bases reaches, in the words every grid warning uses: "the N x N cells S m
-    apart reach R m from the target" (R: the centre-to-edge-cell distance along x or y, m)."""
-    n, sp = scene.grid.cells, scene.grid.spacing
-    return f"the {n} x {n} cells {sp:g} m apart reach {(n - 1) * sp / 2:.2f} m from the target"
+    from .estimate import grid_reach_words
+
+    return grid_reach_words(scene)
 
 
 def _warn_no_base(source: str, scene, what: str) -> None:
@@ -830,7 +814,9 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
         print(_targets_summary(tm, _write_target_outputs(args.out, tm, scene)))
         return 0
     m = estimate(scene, model, provenance=True)
-    _warn_ring_cut(_source(args.scene), scene, m.ers, "ERS_est", "{:.2f}")
+    cut = _warn_ring_cut(_source(args.scene), scene, m.ers, "ERS_est", "{:.2f}")
+    if cut is not None:  # map.json's warnings: every warning of the scene printed
+        m.meta["warnings"] = [*m.meta.get("warnings", []), cut]
     # every ERS_est 0, and not for the obstacles (the empty scene's too): no base of the grid reaches the target
     if float(m.ers.max()) == 0.0 and (not scene.obstacles or float(estimate(scene.empty(), model).ers.max()) == 0.0):
         _warn_no_base(_source(args.scene), scene, "ERS_est")
@@ -872,7 +858,8 @@ def _cmd_place(args: argparse.Namespace) -> int:
         est = tm.combined if args.objective == "weighted" else replace(tm.combined, ers=tm.minimum)
     else:
         est = estimate(scene, model)
-        _warn_ring_cut(_source(args.scene), scene, est.ers, "ERS_est", "{:.2f}")
+        if report.ring_cut is not None:
+            print(f"{PROG}: warning: {_source(args.scene)}: {report.ring_cut}", file=sys.stderr)
     args.out.mkdir(parents=True, exist_ok=True)
     _write_json_atomic(args.out / "place.json", report.to_dict())  # with the warnings printed above
     plot_placement(est, scene, result, args.out / "placement.png")

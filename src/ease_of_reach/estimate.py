@@ -1216,6 +1216,40 @@ MEASURED_HEIGHT = (0.10, 0.18)
 MEASURED_BELOW = (0.0, 0.20)  # the arm base below the table top
 
 
+#: The grid cuts the arm's ring of bases off (:func:`ring_cut_warning`) when a cell on its edge has at least
+#: this share of the map's largest value.
+RING_CUT_SHARE = 0.5
+
+
+def grid_reach_words(scene) -> str:
+    """How far the scene's grid of bases reaches, in the words every grid warning uses: "the N x N cells S m
+    apart reach R m from the target" (R: the centre-to-edge-cell distance along x or y, m)."""
+    n, sp = scene.grid.cells, scene.grid.spacing
+    return f"the {n} x {n} cells {sp:g} m apart reach {(n - 1) * sp / 2:.2f} m from the target"
+
+
+def ring_cut_warning(scene, values, what: str = "empty-scene CDGT", fmt: str = "{:.0f}") -> str | None:
+    """The warning (one line, naming the scene's fields and the command's ``--cells``) when the arm reaches
+    the target well (:data:`RING_CUT_SHARE`) from a cell on the grid's edge, or None: ``values`` (ny, nx)
+    the empty scene's CDGT, or another map whose values say so (an estimate's ERS), ``what`` naming them,
+    ``fmt`` their numbers. Its ring of bases then goes on beyond the grid, and so may the best base."""
+    from .arm.model import get_arm
+    from .grasps import grasp_point
+
+    c = np.asarray(values, dtype=float)
+    if c.size == 0:
+        return None
+    edge = np.concatenate([c[0], c[-1], c[:, 0], c[:, -1]])
+    if edge.max() <= 0 or edge.max() < RING_CUT_SHARE * c.max():  # (the JACO's default grid: 1 of 15 at a corner)
+        return None
+    arm = get_arm(scene.arm.name)
+    reach = arm.horizontal_reach(float(grasp_point(scene)[2]) - scene.base_height)
+    need = int(np.ceil(2 * reach / scene.grid.spacing - 1e-9)) + 1
+    return (f"grid.cells, grid.spacing: the arm {arm.name!r} reaches the target from the grid's edge ({what} up to "
+            f"{fmt.format(edge.max())} there, of {fmt.format(c.max())}): {grid_reach_words(scene)}, the arm up to "
+            f"{reach:.2f} m; its ring of bases is cut off (grid.cells {need} at this spacing covers it: --cells {need})")
+
+
 def training_mismatch(scene) -> list[str]:
     """Where ``scene`` leaves what the estimate was measured on (one line each): a target wider or
     narrower, taller or lower than the measured ones, a grasp point not half-way up, an arm base above

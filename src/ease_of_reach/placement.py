@@ -829,6 +829,9 @@ class PlaceReport:
     verify: dict | None = None  # the exact check of placement.best (ease_of_reach.exact.verify_bases)
     reranked: list[dict] | None = None  # [{"pose", "verify"}] in the estimate's order
     directions_est: list[float] | None = None  # the estimate's chance of each approach direction at the best base
+    #: the grid cuts the arm's ring of bases off (:func:`~ease_of_reach.estimate.ring_cut_warning` of the
+    #: estimate over the grid; one target), or None: in :meth:`to_dict`'s ``warnings``
+    ring_cut: str | None = None
     #: several targets: what the search maximised ("weighted" | "min"); None for one target. Then ``verify``
     #: (and each ``reranked`` check) is :func:`ease_of_reach.targets.verify_targets`' (every target's exact
     #: check), and each target's ``directions_est`` is in ``best``'s ``targets``
@@ -848,7 +851,8 @@ class PlaceReport:
         out = {"scene": self.scene.to_dict(), "options": self.options.to_dict(), "estimator": self.estimator,
                "feasible": self.feasible, "seconds": pl.seconds,
                "best": pl.best.to_dict() if pl.best else None,
-               "runners_up": [p.to_dict() for p in pl.runners_up], "warnings": training_mismatch(self.scene)}
+               "runners_up": [p.to_dict() for p in pl.runners_up],
+               "warnings": training_mismatch(self.scene) + ([self.ring_cut] if self.ring_cut else [])}
         if self.objective is not None:
             out["objective"] = self.objective
         if self.reranked is not None:
@@ -884,10 +888,14 @@ def place_report(scene, options: PlacementOptions = PlacementOptions(), model=No
     from .estimate import estimator
     from .exact import verify_bases
 
+    from .estimate import estimate, ring_cut_warning
+
     est = estimator(model, scene=scene)
     result = place(scene, options, model=est, objective=objective)
     multi = len(scene.targets) > 1
     report = PlaceReport(scene, options, est.kind, result, objective=objective if multi else None)
+    if not multi:
+        report.ring_cut = ring_cut_warning(scene, estimate(scene, est).ers, "ERS_est", "{:.2f}")
     if result.best is None:
         return report
     if multi:
