@@ -83,8 +83,12 @@ def test_bad_scans_are_one_line_errors(tmp_path, capsys):
     trimesh.PointCloud(flat).export(tmp_path / "flat.ply")
     blob = rng.normal(0.0, 0.3, (3000, 3))
     trimesh.PointCloud(blob).export(tmp_path / "blob.ply")
+    (tmp_path / "empty.ply").write_bytes(b"")
+    (tmp_path / "short.ply").write_text("ply\nformat ascii 1.0\nelement vertex 100\nproperty float x\n"
+                                        "property float y\nproperty float z\nend_header\n0 0 0\n")
     for name, words in (("flat.ply", "nothing stands on the table"), ("blob.ply", "no table"),
-                        ("missing.ply", "no such file")):
+                        ("missing.ply", "no such file"), ("empty.ply", "empty.ply: the file is empty"),
+                        ("short.ply", "short.ply: cut short: its header counts 100 vertices")):
         out = tmp_path / f"{name}.yaml"
         assert main(["scene-from-points", str(tmp_path / name), "--out", str(out)]) == 2
         err = capsys.readouterr().err
@@ -97,6 +101,12 @@ def test_bad_scans_are_one_line_errors(tmp_path, capsys):
     assert "no object within" in capsys.readouterr().err
     assert main(["scene-from-points", str(tmp_path / "ok.ply"), "--out", str(tmp_path / "x.yaml"),
                  "--target", "nope"]) == 2
+    capsys.readouterr()
+    for bad in ("-0.01", "0.5"):  # one message for either side of the range, not argparse's usage for one
+        assert main(["scene-from-points", str(tmp_path / "ok.ply"), "--out", str(tmp_path / "x.yaml"),
+                     "--resolution", bad]) == 2
+        err = capsys.readouterr().err
+        assert err.strip() == f"ers: error: --resolution: must be in [0.002, 0.1] m (got {float(bad):g})"
     with pytest.raises(ScanError, match="too few"):
         scene_from_points(np.zeros((3, 3)))
 

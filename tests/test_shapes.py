@@ -266,7 +266,7 @@ def test_bad_mesh_files_are_one_line_errors(files, tmp_path):
     (tmp_path / "garbage.stl").write_text("solid nothing here\n")
     assert "obstacles[0].file" in _error(files, {**mesh_ob(files), "file": str(tmp_path / "garbage.stl")})
     (tmp_path / "empty.stl").write_bytes(b"")
-    assert "is empty" in _error(files, {**mesh_ob(files), "file": str(tmp_path / "empty.stl")})
+    assert "the file is empty" in _error(files, {**mesh_ob(files), "file": str(tmp_path / "empty.stl")})
     # a sound file at a wrong scale names the scale, and says how large the mesh came out
     huge = _error(files, mesh_ob(files, scale=1000))
     assert "obstacles[0].scale:" in huge and "200 m across" in huge

@@ -65,6 +65,16 @@ def _nonnegative_float(text: str) -> float:
     return value
 
 
+def _finite_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number (got {text!r})") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a finite number (got {text!r})")
+    return value
+
+
 def _positive_float(text: str) -> float:
     try:
         value = float(text)
@@ -401,7 +411,7 @@ def _add_scene_from_points(sub) -> None:
                     help="a point (m) near the object to grasp (default: the tallest cylinder-like object)")
     sp.add_argument("--obstacles", choices=("points", "boxes"), default="points",
                     help="the obstacles as their points (default; the exact engine checks voxels) or as boxes")
-    sp.add_argument("--resolution", type=_positive_float, default=d.resolution, metavar="M",
+    sp.add_argument("--resolution", type=_finite_float, default=d.resolution, metavar="M",  # range: one message
                     help=f"voxel size of the clustering and of the points obstacle (m, default {d.resolution})")
     sp.set_defaults(func=_cmd_scene_from_points)
 

@@ -289,7 +289,7 @@ def scene_from_points(points: np.ndarray, target_xy=None, obstacles: str = "poin
     o = options
     pts = np.asarray(points, dtype=float).reshape(-1, 3)
     if len(pts) < 10:
-        raise ScanError(f"{source}: {len(pts)} points: too few for a scan")
+        raise ScanError(f"{source}: {len(pts)} point{'' if len(pts) == 1 else 's'}: too few for a scan (at least 10)")
     h, on_table = _table_plane(pts, o, source)
     table_xy = pts[on_table, :2]
     above = pts[(pts[:, 2] > h + o.above) & ~on_table]
@@ -398,7 +398,11 @@ def _as_box(p: np.ndarray, resolution: float, h: float) -> dict:
     # the voxels' own extent: the centres' rectangle grown by half a voxel each side
     b = box_proxy(p[:, :2], float(p[:, 2].max() + half - h))
     b["size"] = (b["size"][0] + 2 * half, b["size"][1] + 2 * half, b["size"][2])
-    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in b.items()}
+
+    def tidy(v):  # to the micrometre (and the microradian): 0.1, not 0.09999999999999999 or -1.2e-18
+        return round(float(v), 6) + 0.0 if isinstance(v, (int, float, np.floating)) else v
+
+    return {k: ([tidy(x) for x in v] if isinstance(v, (tuple, list)) else tidy(v)) for k, v in b.items()}
 
 
 def write_scan_scene(scan: str | os.PathLike[str], out: str | os.PathLike[str], target_xy=None,

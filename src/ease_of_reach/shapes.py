@@ -76,7 +76,7 @@ def _check_file(path: str) -> None:
         raise ShapeFileError(f"not a file: {path}")
     size = os.path.getsize(path)
     if size == 0:
-        raise ShapeFileError(f"{path} is empty")
+        raise ShapeFileError(f"{path}: the file is empty (0 bytes)")
     if size > MAX_FILE_BYTES:
         raise ShapeFileError(f"{path} is {size / 2**20:.0f} MB; at most {MAX_FILE_BYTES // 2**20} MB "
                              f"(downsample the cloud first, e.g. to 1 cm voxels)")
@@ -537,6 +537,24 @@ def _pcd_header(path: str) -> tuple[dict[str, list[str]], int]:
     raise ShapeFileError(f"{path}: not a PCD file (no DATA line in its header)")
 
 
+def _ply_vertex_count(path: str) -> int | None:
+    """The vertex count a PLY header states (``element vertex N``), or None where it states none readable."""
+    try:
+        with open(path, "rb") as f:
+            for _ in range(256):
+                line = f.readline(1024)
+                if not line:
+                    return None
+                words = line.split()
+                if words[:2] == [b"element", b"vertex"] and len(words) == 3:
+                    return int(words[2])
+                if words[:1] == [b"end_header"]:
+                    return None
+    except (OSError, ValueError):
+        return None
+    return None
+
+
 def _pcd_points(path: str) -> int:
     """How many points the PCD header counts (``POINTS``, else ``WIDTH`` x ``HEIGHT``); a binary file must
     hold all their bytes (the PCD reader takes fewer points from a cut-short file, or none, silently)."""
@@ -595,6 +613,10 @@ def read_points(path: str | os.PathLike[str]) -> np.ndarray:
             if verts is None:
                 raise ShapeFileError(f"{path} has no vertices")
             arr = np.asarray(verts, dtype=float)
+            counted = _ply_vertex_count(path)
+            if counted is not None and len(arr.reshape(-1, 3)) < counted:  # trimesh reads what there is, silently
+                raise ShapeFileError(f"{path}: cut short: its header counts {counted:,} vertices (element vertex), "
+                                     f"its data holds {len(arr.reshape(-1, 3)):,}")
     else:
         raise ShapeFileError(f"{path}: a point cloud must be a .ply or .pcd file (got {suffix or 'no suffix'!r})")
     arr = arr.reshape(-1, 3)
