@@ -292,3 +292,11 @@ def test_evaluate_names_two_scenes_of_one_file_name_apart(tmp_path):
     assert scene_names([a, b, tmp_path / "other.yaml"]) == ["docrun_scene", "sc_scene", "other"]
     assert scene_names([a, a]) == ["scene", "scene-2"]
     assert scene_names([tmp_path / "p" / "a" / "x.yaml", tmp_path / "q" / "a" / "x.yaml"]) == ["p_a_x", "q_a_x"]
+
+
+def test_exact_draws_no_bar_into_a_log_file(tmp_path, capsys):
+    # stderr redirected (here: captured, not a terminal): the summary and the lines, no bar's carriage returns
+    assert main(["exact", "default", "--cells", "3", "--spacing", "0.3", "--out", str(tmp_path / "e"), "--workers",
+                 "1", "--cache-dir", str(tmp_path / "cache")]) == 0
+    captured = capsys.readouterr()
+    assert "\r" not in captured.err and "cell/s" not in captured.err and "map:" in captured.out

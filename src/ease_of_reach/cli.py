@@ -646,10 +646,11 @@ def _cmd_exact(args: argparse.Namespace) -> int:
         options = replace(options, planning_time=args.planning_time)
     if args.planning_iterations is not None:
         options = replace(options, planning_iterations=args.planning_iterations)
+    bars = not args.no_progress and sys.stderr.isatty()  # on a pipe or a log file, no bar's carriage returns
     if len(scene.targets) > 1:
         from .targets import compute_exact_targets
 
-        tm = compute_exact_targets(scene, options, args.seed, args.workers, not args.no_progress, args.cache_dir)
+        tm = compute_exact_targets(scene, options, args.seed, args.workers, bars, args.cache_dir)
         paths = _write_target_outputs(args.out, tm, scene)
         print(_targets_summary(tm, paths))
         return 0
@@ -658,7 +659,7 @@ def _cmd_exact(args: argparse.Namespace) -> int:
         options=options,
         seed=args.seed,
         workers=args.workers,
-        progress=not args.no_progress,
+        progress=bars,
         cache_dir=args.cache_dir,
     )
     if result.map.cdgt_max_empty == 0:
