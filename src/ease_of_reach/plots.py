@@ -182,6 +182,11 @@ def draw_path(ax, scene, path, zorder: float = 6.5) -> None:
                          zorder=zorder))
 
 
+#: A placement's picture shows the whole room map when its larger side is at most this many times the view
+#: of the grid, the start and the path.
+ROOM_VIEW = 2.0
+
+
 def without_room_label(placement) -> tuple[str, bool]:
     """``(label, reachable)``: the picture's legend entry of a drive search's best pose without the room
     (:attr:`~ease_of_reach.placement.Placement.best_without_drive`) and whether the drive reaches it (a
@@ -262,6 +267,11 @@ def plot_placement(ers_map, scene, placement, path) -> Path:
                   frameon=False)
         P = np.concatenate(pts)
         lo, hi = np.minimum(lo, P.min(0) - 0.8), np.maximum(hi, P.max(0) + 0.8)
+        # the whole room where it is not much larger than that (its walls and doors, where the chair could go;
+        # an apartment's map would shrink the table to a speck)
+        E = np.asarray(drive.room.extent_world()) if getattr(drive, "room", None) is not None else None
+        if E is not None and float(max(E.max(0) - E.min(0))) <= ROOM_VIEW * float(max(hi - lo)):
+            lo, hi = np.minimum(lo, E.min(0)), np.maximum(hi, E.max(0))
     side = float(max(hi - lo))
     mid = (lo + hi) / 2
     ax.set_xlim(mid[0] - side / 2, mid[0] + side / 2)
