@@ -292,6 +292,9 @@ def test_evaluate_names_two_scenes_of_one_file_name_apart(tmp_path):
     assert scene_names([a, b, tmp_path / "other.yaml"]) == ["docrun_scene", "sc_scene", "other"]
     assert scene_names([a, a]) == ["scene", "scene-2"]
     assert scene_names([tmp_path / "p" / "a" / "x.yaml", tmp_path / "q" / "a" / "x.yaml"]) == ["p_a_x", "q_a_x"]
+    # a repeat's count never takes another file's name; files of one folder told apart by their suffix
+    assert scene_names([a, a, tmp_path / "b" / "scene-2.yaml"]) == ["scene", "scene-3", "scene-2"]
+    assert scene_names([tmp_path / "d" / "s.yaml", tmp_path / "d" / "s.json"]) == ["s_yaml", "s_json"]
 
 
 def test_exact_draws_no_bar_into_a_log_file(tmp_path, capsys):

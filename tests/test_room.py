@@ -180,6 +180,16 @@ def test_map_frame_round_trip_with_a_turned_origin(tmp_path):
 NAV2 = "negate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.25\n"  # the fields every Nav2 map has
 
 
+def test_a_map_key_nav2_ignores_is_ignored(tmp_path):
+    # servers built on Nav2's map format add keys of their own; a key near a known field's name is refused
+    # as its misspelling (above), another is read past, as Nav2 reads past it
+    write_pgm(tmp_path / "m.pgm", np.full((4, 6), 254))
+    (tmp_path / "m.yaml").write_text("image: m.pgm\nresolution: 0.5\norigin: [0, 0, 0]\n" + NAV2
+                                     + "elevation_image: e.pgm\nmin_height: 0.0\n")
+    m = load_room_map(tmp_path / "m.yaml")
+    assert m.resolution == 0.5 and not m.occupied.any()
+
+
 @pytest.mark.parametrize("yaml_text, files, words", [
     ("image: none.pgm\nresolution: 0.05\norigin: [0, 0, 0]\n" + NAV2, {}, "image: no such file"),
     ("image: m.pgm\nresolution: -1\norigin: [0, 0, 0]\n" + NAV2, {"m.pgm": b"P5\n1 1\n255\n\x00"},
@@ -202,8 +212,6 @@ NAV2 = "negate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.25\n"  # the fields eve
      {"m.pgm": b"P5\n1 1\n255\n\x00"}, "ngate: unknown field (a misspelling of negate?)"),
     ("image: m.pgm\nresolution: 0.05\norigin: [0, 0, 0]\nnegate: 0\noccupied_thresh: 0.65\nfree_tresh: 0.25\n",
      {"m.pgm": b"P5\n1 1\n255\n\x00"}, "free_tresh: unknown field (a misspelling of free_thresh?)"),
-    ("image: m.pgm\nresolution: 0.05\norigin: [0, 0, 0]\n" + NAV2 + "foo: 1\n", {"m.pgm": b"P5\n1 1\n255\n\x00"},
-     "foo: unknown field"),
     ("image: m.pgm\nresolution: 0.05\norigin: [0, 0, 0]\nnegate: 0\noccupied_thresh: 0.65\n",
      {"m.pgm": b"P5\n1 1\n255\n\x00"}, "free_thresh: field required"),
     ("image: m.pgm\nresolution: 0.05\norigin: [0, 0, 0]\noccupied_thresh: 0.65\nfree_thresh: 0.25\n",

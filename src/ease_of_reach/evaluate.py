@@ -210,10 +210,11 @@ def summary_markdown(rows: list[dict]) -> str:
 
 
 def scene_names(scene_paths: list) -> list[str]:
-    """Each scene file's name in ``ers evaluate``'s output (its folder, its row): the file's stem, and for
-    different files of one stem the stem after as many of their parent folders as tell them apart
-    (``docrun/scene.yaml`` and ``docrun/sc/scene.yaml``: ``docrun_scene``, ``sc_scene``); the same file
-    given twice is named with a count the second time (``scene``, ``scene-2``)."""
+    """Each scene file's name in ``ers evaluate``'s output (its folder, its row), all different: the file's
+    stem; for different files of one stem the stem after as many of their parent folders as tell them
+    apart (``docrun/scene.yaml`` and ``docrun/sc/scene.yaml``: ``docrun_scene``, ``sc_scene``), with the
+    suffix where only it does (``scene_yaml``, ``scene_json``); then a count for any name taken already
+    (the same file given twice: ``scene``, ``scene-2``)."""
     paths = [Path(p).resolve() for p in scene_paths]
     names = [p.stem for p in paths]
     groups: dict = {}
@@ -224,16 +225,25 @@ def scene_names(scene_paths: list) -> list[str]:
         if len(files) < 2:
             continue
         parts = {f: [q for q in f.parent.parts if q != f.anchor] for f in files}
+        cand = {f: f.stem for f in files}
         for depth in range(1, max(len(v) for v in parts.values()) + 1):
-            cand = {f: "_".join([*parts[f][-depth:], f.stem]) for f in files}
             if len(set(cand.values())) == len(files):
                 break
+            cand = {f: "_".join([*parts[f][-depth:], f.stem]) for f in files}
+        if len(set(cand.values())) < len(files):  # files of one folder: their suffixes tell them apart
+            cand = {f: f"{f.stem}_{f.suffix.lstrip('.')}" if f.suffix else f.stem for f in files}
         for i in ix:
             names[i] = cand[paths[i]]
-    out, count = [], {}
+    out: list[str] = []
+    taken: set = set()
+    base = set(names)  # a repeat's count never takes another file's own name
     for n in names:
-        count[n] = count.get(n, 0) + 1
-        out.append(n if count[n] == 1 else f"{n}-{count[n]}")
+        name, k = n, 1
+        while name in taken or (k > 1 and name in base):
+            k += 1
+            name = f"{n}-{k}"
+        taken.add(name)
+        out.append(name)
     return out
 
 

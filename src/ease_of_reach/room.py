@@ -238,13 +238,14 @@ def _load_cached(path: str, mtime_ns: int, size: int) -> RoomMap:
         raise RoomMapError(f"{source}: not YAML ({' '.join(str(exc).split())})") from None
     if not isinstance(meta, dict):
         raise RoomMapError(f"{source}: must be a mapping with image, resolution, origin, ... (Nav2 map format)")
-    for key in meta:  # a misspelt field is named, not read as its default (Nav2's map_server refuses it too)
-        if key not in MAP_FIELDS:
+    for key in meta:  # a misspelt field is named, not read as its default; other keys are ignored, as Nav2 does
+        if key not in MAP_FIELDS:  # (servers built on it add their own: elevation_image, min_height, ...)
             import difflib
 
-            near = difflib.get_close_matches(str(key), MAP_FIELDS, n=1, cutoff=0.6)
-            hint = f" (a misspelling of {near[0]}?)" if near else ""
-            raise RoomMapError(f"{source}: {key}: unknown field{hint}; a Nav2 map's fields are {', '.join(MAP_FIELDS)}")
+            near = difflib.get_close_matches(str(key), MAP_FIELDS, n=1, cutoff=0.75)
+            if near:
+                raise RoomMapError(f"{source}: {key}: unknown field (a misspelling of {near[0]}?); a Nav2 map's "
+                                   f"fields are {', '.join(MAP_FIELDS)}")
     image = meta.get("image")
     if not isinstance(image, str) or not image:
         raise RoomMapError(f"{source}: image: field required (the PGM or PNG file, relative to the YAML)")

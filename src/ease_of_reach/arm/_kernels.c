@@ -1093,7 +1093,7 @@ void ers_hull_verdicts(const double *q, int64_t N, int64_t dof, const double *ax
  * placements (ers_joint_placements: the same numbers), read instead of computed. Every row must be
  * below n_configs (the rows of owner, q, C, lo, hi and placements) and its grasp below n_grasps (of
  * blocked, base and hit_hull), else *fault is set (1: a row, 2: a grasp) and the pass stops there, its
- * outputs unread. The verdicts are those of
+ * outputs unread (hit_hull may hold the grasps blocked before the fault). The verdicts are those of
  * the box test, ers_spheres_hit_rows and ers_hull_verdicts one after the other (the same arithmetic); work
  * whose result is known is skipped. */
 /* The version of this file's functions and their arguments (kernels.KERNELS_VERSION must match). */

@@ -339,15 +339,17 @@ class GraspBodies:
     def _entries(self, obstacles, cup_xy) -> tuple[list, list, list]:
         """``(relative, keys, entries)`` of ``obstacles``: each cup-relative (:meth:`_relative`), its JSON
         (the memo's key) and its cache entry (:meth:`_entry`), each made once per call; the relative
-        obstacles and keys of the last list of obstacles given are reused for the same list object and
-        cup (the estimate asks :meth:`masks` and :meth:`homeless` of one list in turn)."""
+        obstacles and keys of the last tuple of obstacles given are reused for the same tuple object and
+        cup (the estimate asks :meth:`masks` and :meth:`homeless` of one tuple in turn)."""
+        cup = (float(cup_xy[0]), float(cup_xy[1]))
         last = self._last_keys
-        if last is not None and last[0] is obstacles and last[1] == cup_xy:
+        if last is not None and last[0] is obstacles and last[1] == cup:
             rels, keys = last[2], last[3]
         else:
-            rels = [self._relative(o, cup_xy) for o in obstacles]
+            rels = [self._relative(o, cup) for o in obstacles]
             keys = [r.model_dump_json() for r in rels]
-            self._last_keys = (obstacles, tuple(cup_xy), rels, keys)
+            # kept for a tuple alone (a list may change in place between the calls; frozen obstacles do not)
+            self._last_keys = (obstacles, cup, rels, keys) if isinstance(obstacles, tuple) else None
         return rels, keys, [self._entry(k) for k in keys]
 
     def _entry(self, key: str) -> list:
