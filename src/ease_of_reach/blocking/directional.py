@@ -590,7 +590,7 @@ class DirectionalModel:
     #: MB for the JACO) and the estimators on other geometries' empty maps
     #: (:func:`~ease_of_reach.estimate.with_own_empty`).
     MEMO_BOUNDS = {"prepared": 64, "obstacle": 4096, "weighted": 256, "bodies": 1, "own": OWN_EMPTIES, "fine-only": 1,
-                   "denominator": 64}
+                   "denominator": 64, "home branches": 65536, "empty key": 1}
 
     def __init__(self, span: float = DEFAULT_SPAN, bandwidth: tuple[float, float, float] = DEFAULT_BANDWIDTH,
                  prior_samples: float = DEFAULT_PRIOR_SAMPLES):
@@ -1014,15 +1014,13 @@ class DirectionalModel:
                 z_hi.append((C[..., 2] + r).ravel())
         return np.concatenate(rho), np.concatenate(z_lo), np.concatenate(z_hi)
 
-    @staticmethod
-    def _homes_met(ev, P: np.ndarray) -> np.ndarray:
+    def _homes_met(self, ev, P: np.ndarray) -> np.ndarray:
         """(n,) bool: at each base of ``P`` (n, 2), m, in ``ev``'s frame (an exact evaluator with the
         obstacles), no IK branch of the home, or its obstacles meet every ``ok`` branch."""
         from ..arm.recheck import CONFIGURATIONS, Motions
 
         z = float(ev.scene.base_height)
-        q, ok = ev.home_configurations(np.column_stack([P, np.full(len(P), z)]))
-        base_of, branch = np.nonzero(ok)  # one motion of one configuration per (base, ok branch)
+        Q, base_of = self._home_branches(ev, np.column_stack([P, np.full(len(P), z)]))
         free = np.zeros(len(P), dtype=bool)
         # each base's first ok branch, then the others only where it is met (most bases: one test)
         first = np.r_[True, base_of[1:] != base_of[:-1]] if len(base_of) else np.zeros(0, dtype=bool)
@@ -1030,11 +1028,32 @@ class DirectionalModel:
             sel = np.flatnonzero(tier & ~free[base_of])
             if not len(sel):
                 continue
-            motions = Motions(np.ascontiguousarray(q[base_of[sel], branch[sel]]), np.arange(len(sel), dtype=np.int64),
+            motions = Motions(np.ascontiguousarray(Q[sel]), np.arange(len(sel), dtype=np.int64),
                               np.ascontiguousarray(P[base_of[sel]]), z)
             hit = ev.rechecker.blocked(ev.obstacle_probes, motions, CONFIGURATIONS)
             free[base_of[sel[~hit]]] = True
         return ~free
+
+    def _home_branches(self, ev, P3: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(Q (k, dof), base_of (k,))``: the ``ok`` IK branches of the home at the bases ``P3`` (n, 3), m,
+        in ``ev``'s frame (:meth:`~ease_of_reach.exact.evaluator.CellEvaluator.home_configurations`, each
+        base's in their order), and each one's base. A base's branches depend on it and this model's
+        geometry alone, not on the obstacles, so they are kept in the model's memo by the base: a placement
+        with an obstacle moved (the viewer's drag) reads the same bases again (5,400 solves: 0.24 s)."""
+        keys = [row.tobytes() for row in P3]
+        branches = [self.memo.peek("home branches", k) for k in keys]
+        todo = [i for i, b in enumerate(branches) if b is None]
+        if todo:
+            q, ok = ev.home_configurations(P3[todo])
+            for j, i in enumerate(todo):
+                b = np.ascontiguousarray(q[j][ok[j]])
+                b.flags.writeable = False
+                branches[i] = b
+                self.memo.put("home branches", keys[i], b)
+        dof = len(ev.home_q)
+        counts = np.array([len(b) for b in branches], dtype=np.int64)
+        Q = np.concatenate(branches) if int(counts.sum()) else np.zeros((0, dof))
+        return Q.reshape(-1, dof), np.repeat(np.arange(len(P3)), counts)
 
     #: What :meth:`fit` reports about the fit (``ers train`` writes it into the provenance); None: loaded.
     fit_summary_: dict | None = None
@@ -1306,11 +1325,16 @@ def empty_key_of(model: "DirectionalModel") -> tuple:
     """The exact engine's empty-map key (the empty scene's JSON, the engine settings' JSON) of the scene
     ``model``'s empty map is of: its own (:attr:`DirectionalModel.empty_scene_key`, a scene's own target
     or mount), else the default scene's of its arm, grid and dataset cup."""
+    if model.empty_scene_key is not None:
+        return model.empty_scene_key
+    return model.memo.get("empty key", 0, lambda: _default_empty_key(model))  # (a YAML read: 20 ms)
+
+
+def _default_empty_key(model: "DirectionalModel") -> tuple:
+    """:func:`empty_key_of` of a model on the default scene of its arm, grid and dataset cup."""
     from ..exact.empty import empty_scene_for
     from ..scene import load_default_scene
 
-    if model.empty_scene_key is not None:
-        return model.empty_scene_key
     dx = model.empty.dx
     arm = ((model.provenance_ or {}).get("arm") or {}).get("name")
     base = load_default_scene().with_arm(arm)
