@@ -115,8 +115,9 @@ class Placement:
     runners_up: list[Pose]
     base_x: np.ndarray
     base_y: np.ndarray
-    #: (ny, nx) robust ERS of each candidate base; where the estimate's fine map is computed where it is
-    #: read (a new target's, :func:`exact_picks`), an upper bound of it at the bases the search did not pick
+    #: (ny, nx) robust ERS of each candidate base; at the bases the search did not pick, an upper bound of it
+    #: where the estimate's fine map is computed where it is read (a new target's, :func:`exact_picks`) or
+    #: the home test between the cells was run at the picks' reading points alone (:func:`home_bounds_of`)
     robust: np.ndarray
     seconds: float
     _free_yaws: Callable[[np.ndarray], np.ndarray] = field(repr=False)  # flat base indices -> (n, yaws) free
@@ -584,9 +585,19 @@ def home_bounds_of(prepareds) -> contextlib.ExitStack:
     from .blocking.directional import home_bounds
 
     stack = contextlib.ExitStack()
-    if any(lazy_fine(p) is not None and dear_home(p.scene.arm.name) for p in prepareds):
+    if any(_home_bounded(p) for p in prepareds):
         stack.enter_context(home_bounds())
     return stack
+
+
+def _home_bounded(prepared) -> bool:
+    """Whether a placement reads ``prepared``'s home test between the cells as a bound (untested homes free)
+    and tests it at its picks' reading points alone (:func:`exact_picks`): where its fine map is computed
+    everywhere (the home test is then all a placement's score computes at bases between the cells: 5,400
+    homes a move of the viewer's obstacle, 0.35 s), or its arm's home IK is dear (:func:`dear_home`).
+    Otherwise (a fine map computed where it is read, an analytical arm) every point read is tested: the
+    fine map's rounds test most of them anyway."""
+    return lazy_fine(prepared) is None or dear_home(prepared.scene.arm.name)
 
 
 @cached("placement.dear_home", 16, "whether an arm's home IK is dear (searched or numerical), per arm name")
@@ -641,6 +652,30 @@ def exact_picks(prepareds, options: PlacementOptions, score: Callable[[], None],
         picks = _exact_rounds(lazies, options, score, search, picks, round_s)
     for p in lazies:  # the rounds' cells kept in the cache now (they are saved every few seconds)
         p.estimator.empty.lazy.flush()
+    done = [p for p in prepareds if lazy_fine(p) is None]  # a fine map computed everywhere: the homes alone
+    if done:
+        picks = _home_rounds(done, options, score, search, picks)
+    return picks
+
+
+def _home_rounds(prepareds, options: PlacementOptions, score: Callable[[], None], search: Callable[[], list],
+                 picks: list) -> list:
+    """:func:`exact_picks`' rounds of the home test alone (``prepareds``' fine maps computed everywhere, their
+    scores read the untested homes as free: :func:`home_bounds_of`): the picks' reading points tested, then
+    every base scored again and the search run again, until a round tests none (the picks' scores are then
+    the tested ones, every other base's at least its own: the same picks as testing every home)."""
+    from .estimate import ers_estimate_at
+
+    while picks:
+        base = np.array([p.base_xy for p in picks]).reshape(-1, 2)
+        before = [len(home_tests(p)) for p in prepareds]
+        for p in prepareds:  # outside the bound: their homes tested
+            ers_estimate_at(p, base)
+            robust_ers(p, base, options.localisation_sigma)
+        if [len(home_tests(p)) for p in prepareds] == before:
+            break
+        score()
+        picks = search()
     return picks
 
 

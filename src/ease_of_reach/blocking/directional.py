@@ -947,10 +947,19 @@ class DirectionalModel:
         if got is not None:
             return got.copy()
         verdicts = state.setdefault("homes", {})
+        bound = getattr(_HOME_BOUND, "depth", 0)
+        bounds = state.setdefault("home bound batches", {})  # within home_bounds: by the tests known
+        got = bounds.get(whole) if bound else None
+        if got is not None and got[0] == len(verdicts):
+            return got[1].copy()
         keys = [row.tobytes() for row in p]
         todo = [i for i, k in enumerate(keys) if k not in verdicts]
-        if todo and getattr(_HOME_BOUND, "depth", 0):  # within home_bounds: untested bases free, kept untested
-            return np.array([verdicts.get(k, False) for k in keys], dtype=bool)
+        if todo and bound:  # within home_bounds: untested bases free, kept untested
+            out = np.array([verdicts.get(k, False) for k in keys], dtype=bool)
+            if len(bounds) >= self.HOME_BATCHES:
+                bounds.pop(next(iter(bounds)))
+            bounds[whole] = (len(verdicts), out)  # the same while no base is tested (a round's rescoring)
+            return out.copy()
         if todo:
             state.setdefault("homes tested", []).extend(keys[i] for i in todo)  # for a placement's rescoring
             among, shift = self._among(scene, cup_xy, state)
