@@ -947,19 +947,17 @@ class DirectionalModel:
         if got is not None:
             return got.copy()
         verdicts = state.setdefault("homes", {})
-        bound = getattr(_HOME_BOUND, "depth", 0)
-        bounds = state.setdefault("home bound batches", {})  # within home_bounds: by the tests known
-        got = bounds.get(whole) if bound else None
-        if got is not None and got[0] == len(verdicts):
-            return got[1].copy()
+        dead_at = state.setdefault("home dead", [])  # the bases tested blocked, their coordinates' bits
+        if getattr(_HOME_BOUND, "depth", 0):
+            # within home_bounds: a base is blocked only where it was tested blocked, untested bases free
+            # (the same as reading each base's verdict: the bits of its coordinates are its key's bytes)
+            out = np.zeros(len(p), dtype=bool)
+            if dead_at:
+                bits = p.view(np.int64)
+                out = (bits[:, None, :] == np.array(dead_at, dtype=np.int64)[None]).all(axis=2).any(axis=1)
+            return out
         keys = [row.tobytes() for row in p]
         todo = [i for i, k in enumerate(keys) if k not in verdicts]
-        if todo and bound:  # within home_bounds: untested bases free, kept untested
-            out = np.array([verdicts.get(k, False) for k in keys], dtype=bool)
-            if len(bounds) >= self.HOME_BATCHES:
-                bounds.pop(next(iter(bounds)))
-            bounds[whole] = (len(verdicts), out)  # the same while no base is tested (a round's rescoring)
-            return out.copy()
         if todo:
             state.setdefault("homes tested", []).extend(keys[i] for i in todo)  # for a placement's rescoring
             among, shift = self._among(scene, cup_xy, state)
@@ -983,6 +981,8 @@ class DirectionalModel:
                 dead[idx] = self._homes_met(among, P[idx])
             for i, v in zip(todo, dead.tolist()):
                 verdicts[keys[i]] = v
+                if v:
+                    dead_at.append(p[i].view(np.int64).copy())
         out = np.array([verdicts[k] for k in keys], dtype=bool)
         if len(batches) >= self.HOME_BATCHES:
             batches.pop(next(iter(batches)))
