@@ -950,12 +950,20 @@ class DirectionalModel:
         dead_at = state.setdefault("home dead", [])  # the bases tested blocked, their coordinates' bits
         if getattr(_HOME_BOUND, "depth", 0):
             # within home_bounds: a base is blocked only where it was tested blocked, untested bases free
-            # (the same as reading each base's verdict: the bits of its coordinates are its key's bytes)
+            # (the same as reading each base's verdict: the bits of its coordinates are its key's bytes),
+            # kept by batch until another base is tested blocked
+            bounds = state.setdefault("home bound batches", {})
+            got = bounds.get(whole)
+            if got is not None and got[0] == len(dead_at):
+                return got[1].copy()
             out = np.zeros(len(p), dtype=bool)
             if dead_at:
                 bits = p.view(np.int64)
                 out = (bits[:, None, :] == np.array(dead_at, dtype=np.int64)[None]).all(axis=2).any(axis=1)
-            return out
+            if len(bounds) >= self.HOME_BATCHES:
+                bounds.pop(next(iter(bounds)))
+            bounds[whole] = (len(dead_at), out)
+            return out.copy()
         keys = [row.tobytes() for row in p]
         todo = [i for i, k in enumerate(keys) if k not in verdicts]
         if todo:
