@@ -590,7 +590,7 @@ class DirectionalModel:
     #: MB for the JACO) and the estimators on other geometries' empty maps
     #: (:func:`~ease_of_reach.estimate.with_own_empty`).
     MEMO_BOUNDS = {"prepared": 64, "obstacle": 4096, "weighted": 256, "bodies": 1, "own": OWN_EMPTIES, "fine-only": 1,
-                   "denominator": 64, "home branches": 65536, "empty key": 1}
+                   "denominator": 64, "home branches": 65536, "empty key": 1, "home evaluator": 1}
 
     def __init__(self, span: float = DEFAULT_SPAN, bandwidth: tuple[float, float, float] = DEFAULT_BANDWIDTH,
                  prior_samples: float = DEFAULT_PRIOR_SAMPLES):
@@ -923,6 +923,33 @@ class DirectionalModel:
             got = state["among"] = (among, shift)
         return got
 
+    def _home_tester(self, scene, cup_xy, state: dict) -> tuple:
+        """``(tester, shift)``: what :meth:`home_blocked` tests with, :meth:`_among`'s evaluator or, where that
+        is not made yet, the exact engine's evaluator of this model's empty scene (made once for the model)
+        with ``scene``'s own obstacles' probes (made as that evaluator makes them: the same verdicts), for a
+        tenth of the cost (an evaluator a scene: 12-14 ms of a moved obstacle's placement)."""
+        import json
+
+        from ..arm.collision import env_objects
+        from ..exact.evaluator import CellEvaluator
+        from ..exact.records import ExactOptions
+
+        got = state.get("among") or state.get("home tester")
+        if got is not None:
+            return got
+        key = empty_key_of(self)
+        options = ExactOptions(**json.loads(key[1]))
+        empty_scene = scene_from_dict(json.loads(key[0]), source="<the estimate's fine cells>")
+        base, lock = self.memo.get("home evaluator", key,
+                                   lambda: (CellEvaluator(empty_scene, options), threading.Lock()))
+        shift = np.asarray(empty_scene.target.position, dtype=float) - np.asarray(cup_xy, dtype=float)
+        moved = empty_scene.model_copy(update={"obstacles": [
+            o.model_copy(update={"position": (float(o.position[0] + shift[0]), float(o.position[1] + shift[1]))})
+            for o in scene.obstacles]})
+        probes = [base.rechecker.probe([o]) for o in env_objects(moved, options.padding) if o.kind == "obstacle"]
+        got = state["home tester"] = (_HomeTester(base, probes, lock), shift)
+        return got
+
     def home_blocked(self, scene, cup_xy, p_xy: np.ndarray, state: dict | None = None) -> np.ndarray | None:
         """(n,) bool: the world bases ``p_xy`` (n, 2), m (the target at ``cup_xy``), at which the exact
         engine's home test (:meth:`~ease_of_reach.exact.evaluator.CellEvaluator.home`) finds no home:
@@ -968,10 +995,11 @@ class DirectionalModel:
         todo = [i for i, k in enumerate(keys) if k not in verdicts]
         if todo:
             state.setdefault("homes tested", []).extend(keys[i] for i in todo)  # for a placement's rescoring
-            among, shift = self._among(scene, cup_xy, state)
+            among, shift = self._home_tester(scene, cup_xy, state)
             reach = state.get("home_reach")
             if reach is None:
-                reach = state["home_reach"] = self._home_reach(among)
+                with getattr(among, "lock", contextlib.nullcontext()):
+                    reach = state["home_reach"] = self._home_reach(among)
             P = p[todo] + shift  # in the evaluator's frame
             near = np.zeros(len(todo), dtype=bool)
             z = float(among.scene.base_height)
@@ -986,7 +1014,8 @@ class DirectionalModel:
             dead = np.zeros(len(todo), dtype=bool)
             idx = np.flatnonzero(near)
             if len(idx):
-                dead[idx] = self._homes_met(among, P[idx])
+                with getattr(among, "lock", contextlib.nullcontext()):
+                    dead[idx] = self._homes_met(among, P[idx])
             for i, v in zip(todo, dead.tolist()):
                 verdicts[keys[i]] = v
                 if v:
@@ -1336,6 +1365,20 @@ def _training_sweep(options: dict, arm: str | None, target: dict | None) -> Hand
     if target is not None:
         key = sweep_target_key(scene_from_dict(training_scene_dict(arm=arm, target=target)))
     return urdf_sweep(float(options["standoff"]), float(options["approach_step"]), arm, key)
+
+
+class _HomeTester:
+    """The exact engine's evaluator of a model's empty scene (``base``) with another scene's obstacle probes:
+    what :meth:`DirectionalModel.home_blocked` reads of an evaluator of that scene (its scene's base height,
+    its probes, its re-check, the home's IK and the arm's cover), without building one."""
+
+    def __init__(self, base, probes: list, lock):
+        self.base, self.obstacle_probes, self.lock = base, probes, lock  # (one test at a time on the shared base)
+        self.scene, self.rechecker, self.cover, self.home_q = base.scene, base.rechecker, base.cover, base.home_q
+        self.p_grasp_world = base.p_grasp_world
+
+    def home_configurations(self, p_bases_world: np.ndarray):
+        return self.base.home_configurations(p_bases_world)
 
 
 def empty_key_of(model: "DirectionalModel") -> tuple:
