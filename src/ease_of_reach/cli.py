@@ -678,17 +678,13 @@ def _warn_ring_cut(source: str, scene, empty_cdgt, what: str = "empty-scene CDGT
     return line
 
 
-def _grid_reach(scene) -> str:
-    from .estimate import grid_reach_words
-
-    return grid_reach_words(scene)
-
-
 def _warn_no_base(source: str, scene, what: str) -> None:
     """The ``warning:`` line of a map (``what``: "ERS" or "ERS_est") that is 0 everywhere because no base of
     the grid reaches the target, even with nothing on the table."""
+    from .estimate import grid_reach_words
+
     print(f"{PROG}: warning: {source}: grid.cells, grid.spacing, arm.base_height: from no base of the grid does the "
-          f"arm reach the target, even with nothing on the table: every {what} is 0 ({_grid_reach(scene)}); a wider "
+          f"arm reach the target, even with nothing on the table: every {what} is 0 ({grid_reach_words(scene)}); a wider "
           "grid, or another arm.base_height", file=sys.stderr)
 
 

@@ -664,27 +664,30 @@ def _home_rounds(prepareds, options: PlacementOptions, score: Callable[[], None]
     scores read the untested homes as free: :func:`home_bounds_of`): the picks' reading points tested, then
     every base scored again and the search run again, until a round tests none (the picks' scores are then
     the tested ones, every other base's at least its own: the same picks as testing every home)."""
-    from .estimate import ers_estimate_at
-
-    while picks:
-        base = np.array([p.base_xy for p in picks]).reshape(-1, 2)
-        before = [len(home_tests(p)) for p in prepareds]
-        for p in prepareds:  # outside the bound: their homes tested
-            ers_estimate_at(p, base)
-            robust_ers(p, base, options.localisation_sigma)
-        if [len(home_tests(p)) for p in prepareds] == before:
-            break
+    while picks and _picks_homes_tested(prepareds, picks, options.localisation_sigma):
         score()
         picks = search()
     return picks
+
+
+def _picks_homes_tested(prepareds, picks: list, sigma: float) -> bool:
+    """Test the homes at ``picks``' reading points (outside :func:`home_bounds_of`: ``prepareds``' estimates
+    read there, within their fine maps' bounds), whether any was left to test."""
+    from .estimate import ers_estimate_at
+
+    base = np.array([p.base_xy for p in picks]).reshape(-1, 2)
+    before = [len(home_tests(p)) for p in prepareds]
+    with fine_bounds(prepareds):
+        for p in prepareds:
+            ers_estimate_at(p, base)
+            robust_ers(p, base, sigma)
+    return [len(home_tests(p)) for p in prepareds] != before
 
 
 def _exact_rounds(lazies, options: PlacementOptions, score: Callable[[], None], search: Callable[[], list],
                   picks: list, round_s: float) -> list:
     """:func:`exact_picks`' rounds from ``search()``'s first ``picks`` (its wall time ``round_s``, s)."""
     import time
-
-    from .estimate import ers_estimate_at
 
     while lazies:
         base = np.array([p.base_xy for p in picks]).reshape(-1, 2)
@@ -695,12 +698,7 @@ def _exact_rounds(lazies, options: PlacementOptions, score: Callable[[], None], 
                 break  # the scores tested every home they read (home_bounds_of)
             # the picks' cells are the engine's: their homes tested too (the scores read them untested,
             # as free: an upper bound), then scored again; done when none was left to test
-            before = [len(home_tests(p)) for p in lazies]
-            with fine_bounds(lazies):
-                for p in lazies:
-                    ers_estimate_at(p, base)
-                    robust_ers(p, base, options.localisation_sigma)
-            if [len(home_tests(p)) for p in lazies] == before:
+            if not _picks_homes_tested(lazies, picks, options.localisation_sigma):
                 break
             score()
             picks = search()

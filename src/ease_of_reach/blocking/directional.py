@@ -904,49 +904,48 @@ class DirectionalModel:
         """``(evaluator, shift)``: the exact engine's evaluator of the empty scene of this model's map with
         ``scene``'s own obstacles, moved with the target (world, the target at ``cup_xy``, m) by ``shift``
         (2,), m, into that scene's frame; made once and kept in ``state`` (a prepared scene's)."""
-        import json
-
         from ..exact.evaluator import CellEvaluator
-        from ..exact.records import ExactOptions
 
         got = state.get("among")
         if got is None:
-            key = empty_key_of(self)
-            empty_scene = scene_from_dict(json.loads(key[0]), source="<the estimate's fine cells>")
-            shift = np.asarray(empty_scene.target.position, dtype=float) - np.asarray(cup_xy, dtype=float)
+            empty_scene, options, shift, moved = self._moved_obstacles(scene, cup_xy)
             d = empty_scene.to_dict()
-            d["obstacles"] = [o.model_copy(update={"position": (float(o.position[0] + shift[0]),
-                                                                float(o.position[1] + shift[1]))}
-                                           ).model_dump(mode="json") for o in scene.obstacles]
-            among = CellEvaluator(scene_from_dict(d, source="<the estimate's fine cells>"),
-                                  ExactOptions(**json.loads(key[1])))
+            d["obstacles"] = [o.model_dump(mode="json") for o in moved]
+            among = CellEvaluator(scene_from_dict(d, source="<the estimate's fine cells>"), options)
             got = state["among"] = (among, shift)
         return got
+
+    def _moved_obstacles(self, scene, cup_xy) -> tuple:
+        """``(empty scene, engine options, shift, obstacles)``: this model's empty scene and settings, and
+        ``scene``'s own obstacles moved with the target (world, the target at ``cup_xy``, m) by ``shift``
+        (2,), m, into that scene's frame (:meth:`_among`, :meth:`_home_tester`)."""
+        import json
+
+        from ..exact.records import ExactOptions
+
+        key = empty_key_of(self)
+        empty_scene = scene_from_dict(json.loads(key[0]), source="<the estimate's fine cells>")
+        shift = np.asarray(empty_scene.target.position, dtype=float) - np.asarray(cup_xy, dtype=float)
+        moved = [o.model_copy(update={"position": (float(o.position[0] + shift[0]), float(o.position[1] + shift[1]))})
+                 for o in scene.obstacles]
+        return empty_scene, ExactOptions(**json.loads(key[1])), shift, moved
 
     def _home_tester(self, scene, cup_xy, state: dict) -> tuple:
         """``(tester, shift)``: what :meth:`home_blocked` tests with, :meth:`_among`'s evaluator or, where that
         is not made yet, the exact engine's evaluator of this model's empty scene (made once for the model)
         with ``scene``'s own obstacles' probes (made as that evaluator makes them: the same verdicts), for a
         tenth of the cost (an evaluator a scene: 12-14 ms of a moved obstacle's placement)."""
-        import json
-
         from ..arm.collision import env_objects
         from ..exact.evaluator import CellEvaluator
-        from ..exact.records import ExactOptions
 
         got = state.get("among") or state.get("home tester")
         if got is not None:
             return got
-        key = empty_key_of(self)
-        options = ExactOptions(**json.loads(key[1]))
-        empty_scene = scene_from_dict(json.loads(key[0]), source="<the estimate's fine cells>")
-        base, lock = self.memo.get("home evaluator", key,
+        empty_scene, options, shift, moved = self._moved_obstacles(scene, cup_xy)
+        base, lock = self.memo.get("home evaluator", empty_key_of(self),
                                    lambda: (CellEvaluator(empty_scene, options), threading.Lock()))
-        shift = np.asarray(empty_scene.target.position, dtype=float) - np.asarray(cup_xy, dtype=float)
-        moved = empty_scene.model_copy(update={"obstacles": [
-            o.model_copy(update={"position": (float(o.position[0] + shift[0]), float(o.position[1] + shift[1]))})
-            for o in scene.obstacles]})
-        probes = [base.rechecker.probe([o]) for o in env_objects(moved, options.padding) if o.kind == "obstacle"]
+        with_them = empty_scene.model_copy(update={"obstacles": moved})
+        probes = [base.rechecker.probe([o]) for o in env_objects(with_them, options.padding) if o.kind == "obstacle"]
         got = state["home tester"] = (_HomeTester(base, probes, lock), shift)
         return got
 
