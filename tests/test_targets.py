@@ -408,12 +408,46 @@ def test_each_target_is_estimated_on_its_own_empty_map_whichever_is_first() -> N
     tm = estimate_targets(s)
     for i in range(2):
         np.testing.assert_allclose(tm.maps[i].ers, estimate(s.for_target(i)).ers, atol=1e-12)
-    assert estimator(scene=s.for_target(1)) is estimator()  # the cup: the model's own map
-    assert estimator(scene=s.for_target(0)) is not estimator()  # the bottle: its own
+    # the cup on the scene's cells (0.25 m and 0.4 m from them: one axis off a map centred on it): the
+    # trained cup's map on cells through the scene's, not the model's own nor the bottle's
+    cup = estimator(scene=s.for_target(1))
+    bottle = estimator(scene=s.for_target(0))
+    assert cup is not estimator() and bottle is not estimator() and cup is not bottle
+    x, y = s.grid_xy()
+    rel = np.column_stack([np.repeat(x, len(y)), np.tile(y, len(x))]) - [0.3, -0.45]
+    assert cup.empty.at_cells(rel) and not estimator().empty.at_cells(rel)
+    np.testing.assert_allclose(cup.cell_centres[0], estimator().cell_centres[0], atol=1e-12)
+    np.testing.assert_allclose(cup.cell_centres[1], estimator().cell_centres[1] - 0.05, atol=1e-12)
+    on = scene_from_dict(scene_dict([{**PLATE, "position": [0.0, 0.0]}, {**CUP, "position": [0.3, -0.4]}]))
+    assert estimator(scene=on.for_target(1)) is estimator()  # on the cells: the model's own map
     best = place(s).best
     for k, entry in enumerate(best.per_target["targets"]):
         want = float(ers_estimate_at(s.for_target(k), np.array([best.base_xy]))[0])
         assert entry["ers"] == pytest.approx(want, abs=1e-9)
+
+
+def test_grid_shift_moves_a_centred_grid_through_the_scenes_cells() -> None:
+    """A target off the cells of a grid centred on it gets the shift (m, each in [-s/2, s/2)) that puts
+    the scene's cells among them; none on the cells, for a scene spacing no shift can match, or for the
+    primary target; a scene spacing twice the map's still lines up."""
+    from ease_of_reach.blocking.estimator import grid_shift
+
+    cells = ((np.arange(20) - 9.5) * 0.1, (np.arange(20) - 9.5) * 0.1)
+    two = scene_from_dict(scene_dict([{**CUP, "position": [0.0, 0.0]}, {**CUP, "position": [0.353, -0.362]}]))
+    sx, sy = grid_shift(two.for_target(1), cells)
+    assert sx == pytest.approx(0.047) and sy == pytest.approx(-0.038)
+    x, y = two.grid_xy()
+    for v, d, t in ((x, cells[0] + sx, 0.353), (y, cells[1] + sy, -0.362)):  # every scene cell is a shifted cell
+        k = (v - t - d[0]) / 0.1
+        assert np.allclose(k, np.rint(k), atol=1e-9)
+    assert grid_shift(two.for_target(0), cells) is None
+    on = scene_from_dict(scene_dict([{**CUP, "position": [0.0, 0.0]}, {**CUP, "position": [0.3, 0.4]}]))
+    assert grid_shift(on.for_target(1), cells) is None
+    half = on.model_copy(update={"grid": on.grid.model_copy(update={"spacing": 0.05})})
+    assert grid_shift(half.for_target(1), cells) is None
+    double = two.model_copy(update={"grid": two.grid.model_copy(update={"spacing": 0.2, "cells": 10})})
+    assert grid_shift(double.for_target(1), cells) == pytest.approx((-0.003, 0.012))
+    assert grid_shift(two.for_target(1), None) is None
 
 
 def test_another_target_gets_the_hand_sweep_of_its_own_contact_stop() -> None:

@@ -37,7 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from .blocking.estimator import (OWN_EMPTIES, SNAP, CupGrid, Estimator, Memo, OwnEmpty, PreparedScene, base_of,
-                                 for_scene, own_geometry, prepared, register_specialiser)
+                                 for_scene, grid_shift, own_geometry, prepared, register_specialiser)
 from .blocking.footprint import base_regions, blocked
 from .blocking.model import BlockingModel
 from .blocking.slab import no_base
@@ -516,6 +516,7 @@ class LazyFineMap:
         from .blocking.directional import FINE_RATIO, fine_cells
         from .blocking.estimator import fill_from_nearest
         from .blocking.slab import no_base
+        from .exact.empty import grid_offset_of
 
         self.ratio = FINE_RATIO
         n, spacing = empty_scene.grid.cells, empty_scene.grid.spacing
@@ -523,7 +524,9 @@ class LazyFineMap:
         self.ok = np.asarray(ok, dtype=float)
         self.computed, self.turned = fine_map_scene_for(empty_scene, ok, quarter)
         self.options_json, self.progress, self.source, self.reach_source = options_json, progress, source, reach_source
-        self.d = fine_cells((np.arange(n, dtype=float) - (n - 1) / 2.0) * spacing)  # cup-relative, both axes
+        centred = (np.arange(n, dtype=float) - (n - 1) / 2.0) * spacing
+        ox, oy = grid_offset_of(empty_scene)  # (0, 0) but for a grid shifted through a scene's cells
+        self.dxf, self.dyf = fine_cells(centred + ox), fine_cells(centred + oy)  # cup-relative
         # beside a table slab a bound that holds (:attr:`sound`): every direction at every fine cell until the
         # screen of a cell (:meth:`screen`, and first at each cell :meth:`_compute` computes) says which the
         # engine may reach; on a table plane :func:`fine_bound`, which held on every whole fine map of a table
@@ -548,7 +551,7 @@ class LazyFineMap:
         self.reach_known = np.zeros((m, m), dtype=bool)
         self.known = self.coarse.copy()
         cx, cy = empty_scene.target.position
-        X, Y = np.meshgrid(self.d + cx, self.d + cy)
+        X, Y = np.meshgrid(self.dxf + cx, self.dyf + cy)
         dead = no_base(empty_scene, void, np.column_stack([X.ravel(), Y.ravel()]))
         self.fill = None if dead is None else fill_from_nearest(dead.reshape(X.shape))
         self._key = None
@@ -679,10 +682,9 @@ class LazyFineMap:
         a table slab's fill)."""
         self._setup()
         rel = np.asarray(rel_xy, dtype=float).reshape(-1, 2)
-        step = self.d[1] - self.d[0]
         idx = []
-        for k in (0, 1):
-            f = (rel[:, k] - self.d[0]) / step
+        for k, d in ((0, self.dxf), (1, self.dyf)):
+            f = (rel[:, k] - d[0]) / (d[1] - d[0])
             r = np.rint(f)
             f = np.where(np.abs(f - r) < SNAP, r, f)  # as CupGrid.locate reads them
             lo = np.floor(f)
@@ -987,8 +989,11 @@ def fine_map_scene_for(empty_scene, ok: np.ndarray, quarter: bool = True):
 
     # rounded: the map's spacing is often read back from its cells (0.09999999999999998), and the cache is
     # keyed by the scene's numbers
+    from .exact.empty import grid_offset_of
+
     n, spacing = empty_scene.grid.cells, empty_scene.grid.spacing
-    fine_scene = empty_scene_for(empty_scene, n * FINE_RATIO, round(spacing / FINE_RATIO, 12))
+    fine_scene = empty_scene_for(empty_scene, n * FINE_RATIO, round(spacing / FINE_RATIO, 12),
+                                 grid_offset_of(empty_scene))  # a shifted grid's fine cells shifted alike
     if quarter and fine_scene.grid.cells % 2 == 0 and turns_alike(empty_scene, ok):
         return quarter_scene(fine_scene), True
     return fine_scene, False
@@ -1051,7 +1056,10 @@ def with_own_empty(model, scene, progress: bool = True):
     # a model trained on first use (training.model_for_arm) has no fine map of its own training geometry:
     # that geometry too is read through a lazy fine map, computed where a placement reads it
     lazy = ((getattr(model, "provenance_", None) or {}).get("fine_map") == "lazy")
-    if not own_geometry(scene) and not lazy:
+    # the body check reads a base at its cell's own grasps: a target off the cells of a map centred on it (a
+    # scene's second target) gets its own map on cells through the scene's (blocking.estimator.grid_shift)
+    shift = grid_shift(scene, model.cell_centres) if getattr(model, "body_check", False) else None
+    if not own_geometry(scene) and not lazy and shift is None:
         return with_grid_denominator(model, scene)
     from .blocking.estimator import fill_from_nearest
     from .blocking.hand import sweep_target_key
@@ -1066,7 +1074,9 @@ def with_own_empty(model, scene, progress: bool = True):
     spacing = float(dx[1] - dx[0])
     if len(dx) != len(dy) or abs(dx[0] + dx[-1]) > 1e-6 or abs(dy[0] + dy[-1]) > 1e-6:
         return model  # not a grid centred on the cup: keep the model's own map
-    empty_scene = empty_scene_for(scene, len(dx), spacing)
+    empty_scene = empty_scene_for(scene, len(dx), spacing, shift or (0.0, 0.0))
+    if shift is not None:  # cup-relative, as the empty scene's grid: through the scene's cells
+        dx, dy = np.round(dx + shift[0], 12), np.round(dy + shift[1], 12)
     engine = {k: float(v) for k, v in opts.items()}
     if getattr(model, "body_check", False):
         from .blocking.body import quarter_turnable

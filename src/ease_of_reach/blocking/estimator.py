@@ -129,8 +129,9 @@ def for_scene(estimator, scene):
     geometry, else the one on ``scene``'s own empty map (another target, mount or table: :func:`own_geometry`;
     computed on first use and kept by the registered specialiser). So a model asked about a scene it was
     not made for never reads another geometry's empty map: a ValueError where no specialiser is registered."""
-    if not own_geometry(scene) and estimator.specialised_from is None:
-        return estimator  # the model's own geometry: nothing to look up
+    if (not own_geometry(scene) and estimator.specialised_from is None
+            and not (getattr(estimator, "body_check", False) and grid_shift(scene, estimator.cell_centres))):
+        return estimator  # the model's own geometry on the scene's cells: nothing to look up
     if _specialiser is None:
         raise ValueError(f"this estimator's empty map is not of this scene's geometry ({', '.join(own_geometry(scene))}): "
                          "import ease_of_reach.estimate to have it computed")
@@ -164,6 +165,37 @@ def own_geometry(scene) -> list[str]:
     if scene.table_is_slab:
         out.append("table")
     return out
+
+
+def grid_shift(scene, cells) -> tuple[float, float] | None:
+    """(sx, sy), m, each in [-s/2, s/2): how far the cells of a grid of spacing s centred on ``scene``'s
+    target (``cells``: an estimator's cup-relative cell centres, dx (nx,), dy (ny,), m) must move so that
+    ``scene``'s own grid cells (:meth:`~ease_of_reach.scene.Scene.grid_xy`) are among them; None where
+    they already are (a grid centred on the target: a scene's primary target), or where no shift can
+    make them so (a scene spacing that is not a whole multiple of s), or without ``cells``.
+
+    A scene's second target (:meth:`~ease_of_reach.scene.Scene.for_target`) stands anywhere on the
+    scene's grid, so its bases lie between the cells of a map centred on it, where the arm's body is
+    checked at the grasps of the cells around (the body check has none at the base itself): on the UR5's
+    held-out families that reading was the whole error of the scenes of two targets. Its own map on
+    cells shifted by this is read at the scene's cells at their own grasps, as the exact map is."""
+    if cells is None:
+        return None
+    dx, dy = (np.asarray(d, dtype=float) for d in cells)
+    if len(dx) < 2 or len(dy) < 2:
+        return None
+    s = float(dx[1] - dx[0])
+    ratio = float(scene.grid.spacing) / s
+    if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-6:
+        return None
+    x, y = scene.grid_xy()
+    tx, ty = (float(v) for v in scene.target.position[:2])
+    out = []
+    for first, d0 in ((float(x[0]) - tx, float(dx[0])), (float(y[0]) - ty, float(dy[0]))):
+        k = round((first - d0) / s, 9)  # (rounded: a shift of s/2 is -s/2 however its float falls)
+        v = round((k - np.floor(k + 0.5)) * s, 9)  # in [-s/2, s/2)
+        out.append(0.0 if abs(v) < 1e-9 else v)
+    return None if out == [0.0, 0.0] else (out[0], out[1])
 
 
 #: How many other geometries' estimators an estimator keeps (:meth:`Memo` kind ``"own"``; the least

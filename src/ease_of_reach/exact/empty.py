@@ -11,11 +11,13 @@ from __future__ import annotations
 from ..memo import cached
 
 
-def empty_scene_for(scene, cells: int, spacing: float):
-    """``scene`` with no obstacles on a ``cells`` x ``spacing`` m grid centred on its target: the scene
-    whose exact map an estimate of ``scene`` starts from. ``spacing`` is rounded to 12 decimals: it is
-    often read back from a map's cells (0.09999999999999998), the empty-map cache is keyed by the
-    scene's numbers, and the exact check of a base (:func:`~ease_of_reach.exact.checks.verify_bases`)
+def empty_scene_for(scene, cells: int, spacing: float, offset: tuple[float, float] = (0.0, 0.0)):
+    """``scene`` with no obstacles on a ``cells`` x ``spacing`` m grid centred on its target, or, with
+    ``offset`` (m), on the target plus ``offset`` (a target whose scene's cells lie off the cells of a
+    grid centred on it: :func:`~ease_of_reach.blocking.estimator.grid_shift`): the scene whose exact map
+    an estimate of ``scene`` starts from. ``spacing`` and ``offset`` are rounded to 12 and 9 decimals:
+    they are often read back from a map's cells (0.09999999999999998), the empty-map cache is keyed by
+    the scene's numbers, and the exact check of a base (:func:`~ease_of_reach.exact.checks.verify_bases`)
     reads the map of the scene's own grid (0.1): one map for both, not two."""
     from ..scene import scene_from_dict
 
@@ -23,7 +25,17 @@ def empty_scene_for(scene, cells: int, spacing: float):
     d["target"] = scene.target.model_dump(mode="json", exclude_defaults=True)  # the primary alone
     d["obstacles"] = []
     d["grid"] = {"cells": int(cells), "spacing": round(float(spacing), 12)}
+    ox, oy = (round(float(v), 9) for v in offset)
+    if ox or oy:
+        tx, ty = scene.target.position
+        d["grid"]["center"] = [round(tx + ox, 12), round(ty + oy, 12)]
     return scene_from_dict(d, source="<empty scene>")
+
+
+def grid_offset_of(scene) -> tuple[float, float]:
+    """(ox, oy), m: where ``scene``'s grid centre lies from its target (0, 0 for a grid on it)."""
+    (cx, cy), (tx, ty) = scene.grid_center, scene.target.position
+    return round(cx - tx, 9), round(cy - ty, 9)
 
 
 def quarter_scene(scene):
