@@ -996,9 +996,13 @@ def empty_map_with_grasps(scene, options, alternatives: bool = True, workers: in
     if not cache_writable():
         return False  # nothing could be kept for the passes after it to read: they compute as before
     if progress:
+        from ..arm.catalog import describe_arm
+
+        numeric = describe_arm(scene.arm.name).spec.ik.solver == "numeric"  # about 300 times EAIK's a pose
         print(f"ers: the estimate starts from the exact empty-scene map of this target and mount "
               f"({scene.grid.cells} x {scene.grid.cells} bases) and the arm's grasps there: computing them "
-              f"once (seconds), then cached in {default_cache_dir()}", file=sys.stderr)
+              f"once ({'a minute or two on two cores' if numeric else 'seconds'}), then cached in "
+              f"{default_cache_dir()}", file=sys.stderr)
     x, y = scene.grid_xy()
     cells = cell_tasks(scene, options, x, y, 0, None)
     n = scene.grid.cells
