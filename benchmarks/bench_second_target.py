@@ -3,7 +3,8 @@
     nice -n 10 .venv/bin/python benchmarks/bench_second_target.py [SCENE ...] [--repeat 2]
 
 For each scene (default: docs/SCENES.md's cup and bottle, the bottle 0.30 m and 0.45 m from the cup,
-so off the cells of a grid centred on it), in a fresh process each time:
+so off the cells of a grid centred on it; and the same with a second cup, the trained one, in the
+bottle's place), in a fresh process each time:
 
 * ``ers estimate SCENE``, the empty-map cache empty (a new temporary ``ERS_CACHE_DIR``);
 * the same again, the cache warm (what every later estimate of those targets pays);
@@ -41,6 +42,11 @@ obstacles:
 grid: {cells: 20, spacing: 0.1}
 """
 
+#: The same scene with the trained cup in the bottle's place: a second target whose map the model file
+#: holds, centred on it (off the scene's cells).
+TWO_CUPS = CUP_AND_BOTTLE.replace("{position: [0.30, -0.45], radius: 0.03, height: 0.18, weight: 0.5}",
+                                  "{position: [0.30, -0.45], weight: 0.5}")
+
 
 def _run(args: list[str], cache: Path, out: Path) -> tuple[float, float]:
     """(wall s, CPU s of the command's processes) of ``ers ARGS --out OUT`` with ``ERS_CACHE_DIR`` = cache."""
@@ -65,8 +71,9 @@ def main(argv=None) -> int:
         tmp = Path(tmp)
         scenes = list(args.scenes)
         if not scenes:
-            scenes = [tmp / "cup-and-bottle.yaml"]
+            scenes = [tmp / "cup-and-bottle.yaml", tmp / "two-cups.yaml"]
             scenes[0].write_text(CUP_AND_BOTTLE)
+            scenes[1].write_text(TWO_CUPS)
         print(f"two targets; {platform.platform()}, {os.cpu_count()} cores; {date.today()}; "
               f"load average {os.getloadavg()[0]:.2f}; the code of {__import__('ease_of_reach').__file__}")
         print("\n| scene | run | `ers estimate`, cache empty | the same, cache warm | `ers place --verify`, cache empty |")

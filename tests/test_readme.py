@@ -116,3 +116,49 @@ def test_the_readmes_evaluate_and_training_commands_run(workdir, monkeypatch, ca
             ran.append(argv[0])
     assert set(ran) == set(SLOW)
     assert (workdir / "models" / "jaco.json").is_file() and (workdir / "runs" / "eval" / "summary.md").is_file()
+
+
+def readme_python_blocks() -> list[str]:
+    """The README's ``python`` blocks, in order, as written."""
+    return re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
+
+
+def _run_block(code: str, workdir: Path, name: str) -> str:
+    """Run one README block as a script of its own (``python NAME.py`` in the user's folder: its worker
+    processes start with spawn and import it again), the test's cache; its stdout."""
+    import subprocess
+    import sys
+
+    script = workdir / f"{name}.py"
+    script.write_text(code)
+    r = subprocess.run([sys.executable, str(script)], cwd=workdir, capture_output=True, text=True, timeout=1200)
+    assert r.returncode == 0, f"README python block {name}: exit {r.returncode}: {r.stderr[-2000:]}"
+    return r.stdout
+
+
+def test_the_readme_has_its_python_blocks():
+    """The two blocks the tests below run: the robot's loop and the Python API, each guarded for spawn."""
+    blocks = readme_python_blocks()
+    assert len(blocks) == 2
+    assert all('if __name__ == "__main__":' in b for b in blocks)
+    assert "estimate_targets" in blocks[0] and "compute_exact" in blocks[1]
+
+
+def test_the_readmes_robot_loop_block_runs(workdir):
+    """The README's first Python block (the estimate, the directions' chances, several targets' maps, a
+    placement) runs as written, on the user's ``scene.yaml`` (the default scene, 4 x 4 cells)."""
+    _run_block(readme_python_blocks()[0], workdir, "robot_loop")
+
+
+@pytest.mark.slow  # the counter's box is a new target and mount: its own 20 x 20 empty map first
+def test_the_readmes_python_api_block_runs(workdir):
+    """The README's Python API block runs as written: the exact map saved and drawn, a placement with its
+    exact check, a new target's estimate, and what it prints (the best pose, its exact ERS, the counter's
+    best base and ERS)."""
+    out = _run_block(readme_python_blocks()[1], workdir, "python_api")
+    assert (workdir / "map.json").is_file() and (workdir / "heatmap.png").is_file()
+    lines = out.strip().splitlines()
+    assert len(lines) == 2 and lines[0].startswith("Pose(x=")  # the best pose, then its exact ERS
+    assert 0.0 < float(lines[0].rsplit(" ", 1)[1]) <= 1.0
+    numbers = [float(v) for v in re.findall(r"-?\d+(?:\.\d+)?(?:e-?\d+)?", lines[1])]  # argmax_xy(), ers.max()
+    assert len(numbers) == 3 and 0.0 < numbers[2] <= 1.0
