@@ -225,6 +225,41 @@ def test_a_lazy_fine_map_saves_every_few_seconds_and_at_the_end(tmp_path, monkey
     assert lazy().reach_known.sum() == 5 and on_disk(a) == 5  # another map of the scene reads it all
 
 
+def test_two_maps_of_one_scene_held_back_save_each_other_once(tmp_path, monkeypatch):
+    """Two maps of the same scene in one process (two targets of one size, each its own estimator), both
+    holding cells back: a save of either writes both sets once (each flushes the other first), without
+    the other's save flushing it again (a RecursionError before)."""
+    import importlib
+
+    from ease_of_reach.exact.empty import empty_scene_for
+
+    est = importlib.import_module("ease_of_reach.estimate")
+    monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path))
+    m = load_model()
+    options = json.dumps({k: float(v) for k, v in m.options.items()}, sort_keys=True)
+    es = empty_scene_for(load_default_scene(), len(m.empty.dx), 0.1)
+
+    def lazy():
+        out = LazyFineMap(es, m.empty.ok, options, None, False, quarter=False)
+        out._setup()
+        return out
+
+    a, b = lazy(), lazy()
+    a.reach_known[40, 3] = True
+    a._save()  # the first save writes at once
+    b.reach_known[41, 3] = True
+    b._save()
+    a.reach_known[40, 4] = True
+    a._save()  # held back
+    b.reach_known[41, 4] = True
+    b._save()  # held back
+    assert a in est._UNSAVED and b in est._UNSAVED
+    a.flush()
+    assert a not in est._UNSAVED and b not in est._UNSAVED
+    on_disk = np.load(a._path())["reach_known"]
+    assert on_disk[40, 3] and on_disk[40, 4] and on_disk[41, 3] and on_disk[41, 4] and on_disk.sum() == 4
+
+
 def test_a_placements_rounds_on_the_workers_left_running_give_the_same_cells(tmp_path, monkeypatch):
     """Within ``workers_held`` (a placement's rounds) a round of ``HELD_ROUND`` bases or more runs on the idle
     worker pool, through one executor for every round: the same screens and engine cells as in this

@@ -614,7 +614,12 @@ class LazyFineMap:
             self._dirty = True
             _UNSAVED.add(self)
             return
-        self._load()  # another process's cells too
+        # no longer held back before the others are flushed: another map of the same key held back too
+        # flushes this one's file first, and its save must not flush this one again (each would call the
+        # other's without end)
+        self._dirty = False
+        _UNSAVED.discard(self)
+        self._load()  # another process's cells too, and this process's other maps of the scene
         write_cache_npz(self._path(), key=np.array(self._key), ok=self.part.astype(np.uint8),
                         known=self.part_known, reach=self.part_reach.astype(np.uint8), reach_known=self.reach_known)
         self._dirty, self._saved_at = False, time.monotonic()
