@@ -63,6 +63,35 @@ def test_the_reach_screen_is_never_below_the_engine_and_tighter_than_the_bound()
     assert dropped > 0  # tighter than the loose bound
 
 
+def test_the_reach_screen_of_a_box_target_turns_its_top_grasp_with_each_base():
+    """A box's width along the closing axis turns with the top grasp's roll, which is about the base's
+    bearing: the screen (and ``empty_cdgt_max``'s bound) reads each base's own, not the bearing of the base
+    evaluated before it, so it keeps every direction the engine reaches (the UR5's plates, 5.5 cm, round a
+    4.5 cm box turned 0.39 rad: before, the top grasp was screened out at every base, and the exact check's
+    denominator of heldout_ur5's heldout12 was 0)."""
+    from ease_of_reach.exact.engine import evaluator_for
+    from ease_of_reach.exact.records import OK, ExactOptions
+    from ease_of_reach.scene import scene_from_dict
+
+    d = load_default_scene().to_dict()
+    d["target"] = {"shape": "box", "position": [0.0, 0.0], "size": [0.045, 0.045, 0.12], "yaw": 0.39}
+    d["arm"] = {"name": "ur5"}
+    d["grid"] = {"cells": 12, "spacing": 0.1}
+    scene = scene_from_dict(d).empty()
+    options = ExactOptions()
+    ev = evaluator_for(scene.to_dict(), options.to_dict(), scene.file_hashes())
+    bases = [(-0.45, -0.05), (-0.05, -0.45), (-0.35, 0.35), (-0.45, 0.15)]
+    top = 0
+    for i, b in enumerate(bases):
+        ev.evaluate(0, 0, ev.base_world(*bases[i - 1]), 0)  # the bearing of another base evaluated last
+        p = ev.base_world(*b)
+        ks = set(ev.reach_directions(p))
+        ok = {r.direction for r in ev.evaluate(0, 0, p, 0) if r.status == OK}
+        assert ok <= ks, (b, sorted(ok - ks))
+        top += 16 in ok
+    assert top >= 1  # the top grasp is reached somewhere: the test bites
+
+
 def test_a_screened_placement_chooses_what_the_whole_map_chooses_with_fewer_cells_computed():
     """Screened by a reach bound (here the whole fine map with some false directions added: any upper bound),
     the placement makes the whole map's picks and computes fewer cells than without a screen; a screened

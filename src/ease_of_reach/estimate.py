@@ -462,7 +462,7 @@ def _save_unsaved() -> None:
 
 class LazyFineMap:
     """The fine map of an empty scene (:func:`own_fine_empty`'s) computed by the exact engine only at the
-    fine cells where it is read, and cached (the empty-map cache folder, ``fine-part-<key>-v2.npz``).
+    fine cells where it is read, and cached (the empty-map cache folder, ``fine-part-<key>-v3.npz``).
 
     ``values`` (17, n * ratio, n * ratio) holds the engine's 0/1 at the cells computed (:attr:`known`, the
     map's own cells among them) and an upper bound elsewhere: the screen's (:meth:`screen`: the directions
@@ -581,7 +581,7 @@ class LazyFineMap:
     def _path(self):
         from .fileio import default_cache_dir
 
-        return default_cache_dir() / f"fine-part-{self._key}-v2.npz"
+        return default_cache_dir() / f"fine-part-{self._key}-v3.npz"
 
     def _load(self) -> None:
         from .fileio import load_checked_npz

@@ -162,7 +162,7 @@ def empty_cdgt_max(scene, options: ExactOptions, seed: int, workers: int = 1, ca
     collision test a reached pre-grasp); the cells are evaluated, as the map evaluates them, in the
     order of that bound until no cell left could beat the best: the map's maximum (for the JACO and
     three new cups, 4-20 of the 344 cells the map evaluates, under 1 s of one core). Kept beside the
-    maps (``cmax-<key>-v1.npz``). ``workers``, ``executor``: as :func:`empty_records`'s."""
+    maps (``cmax-<key>-v2.npz``). ``workers``, ``executor``: as :func:`empty_records`'s."""
     from ..fileio import load_checked_npz
     from .cache import write_cache_npz
 
@@ -170,7 +170,7 @@ def empty_cdgt_max(scene, options: ExactOptions, seed: int, workers: int = 1, ca
     if recs is not None:
         return max((sum(r.status == OK for r in rows) for rows in recs.values()), default=0)
     key = empty_key(scene, options, seed)
-    path = Path(cache_dir or default_cache_dir()) / f"cmax-{key}-v1.npz"  # found before, kept beside the maps
+    path = Path(cache_dir or default_cache_dir()) / f"cmax-{key}-v2.npz"  # found before, kept beside the maps
     z = load_checked_npz(path)
     try:
         if z is not None and str(z["key"]) == key:

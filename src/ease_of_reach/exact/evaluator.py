@@ -566,6 +566,9 @@ class CellEvaluator:
         home = self.home(p_base_world)
         if home is None:
             return []
+        # the top grasp's rolls are about this base's bearing, as evaluate() reads them (target_fits: a
+        # box's width along the closing axis turns with it), not the bearing of the base evaluated last
+        self._bearing = self.bearing_to_base(p_base_world)
         # the pre-grasps alone: a searched redundant joint's values are chosen at the pre-grasp, so its
         # branches there are those of the whole chain (the same sets on the Panda's default grid)
         sol = self.ik.solve(self._base_poses(p_base_world, list(range(len(self.columns))))[:, 0], q_ref=home)
