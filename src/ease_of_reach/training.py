@@ -400,11 +400,10 @@ def training_target(arm: str | None) -> dict | None:
     return target
 
 
-#: What the first use of an arm takes on 2 cores, its whole ``ers place SCENE --verify`` (docs/ARMS.md,
-#: measured on 2 cores shared with other jobs): an analytical IK's (the UR3 1 minute idle to 5 at a load of
-#: 11, the UR10 3 on the default scene at a load of 4-5, 6 to 9 when its training fine map was computed
-#: whole) and a numerical one's (the xArm7, its fine map left out), in minutes.
-FIRST_USE_MINUTES = {"analytical": "1-9", "numerical": "3-10"}
+#: What the first use of an arm takes on 2 cores, its whole ``ers place SCENE --verify`` (docs/ARMS.md):
+#: an analytical IK's (the UR3 17-20 s and the UR10 28 s at a load of 1.5; a busy machine several times
+#: that) and a numerical one's (the xArm7, its fine map left out: 3-7 minutes at a load of 6-12), in minutes.
+FIRST_USE_MINUTES = {"analytical": "0.5-5", "numerical": "3-10"}
 
 
 def model_for_arm(arm: str | None, workers: int | None = None, progress: bool = True) -> Path:
