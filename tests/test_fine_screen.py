@@ -67,8 +67,8 @@ def test_the_reach_screen_of_a_box_target_turns_its_top_grasp_with_each_base():
     """A box's width along the closing axis turns with the top grasp's roll, which is about the base's
     bearing: the screen (and ``empty_cdgt_max``'s bound) reads each base's own, not the bearing of the base
     evaluated before it, so it keeps every direction the engine reaches (the UR5's plates, 5.5 cm, round a
-    4.5 cm box turned 0.39 rad: before, the top grasp was screened out at every base, and the exact check's
-    denominator of heldout_ur5's heldout12 was 0)."""
+    4.5 cm box turned 0.39 rad, as in heldout_ur5's heldout12, whose exact check's denominator is that
+    bound's)."""
     from ease_of_reach.exact.engine import evaluator_for
     from ease_of_reach.exact.records import OK, ExactOptions
     from ease_of_reach.scene import scene_from_dict
@@ -256,14 +256,15 @@ def test_a_lazy_fine_map_saves_every_few_seconds_and_at_the_end(tmp_path, monkey
 
 def test_two_maps_of_one_scene_held_back_save_each_other_once(tmp_path, monkeypatch):
     """Two maps of the same scene in one process (two targets of one size, each its own estimator), both
-    holding cells back: a save of either writes both sets once (each flushes the other first), without
-    the other's save flushing it again (a RecursionError before)."""
+    holding cells back: a save of either writes both sets once (it flushes the other first), and the
+    other's save does not flush it again (each calling the other's would never end)."""
     import importlib
 
     from ease_of_reach.exact.empty import empty_scene_for
 
     est = importlib.import_module("ease_of_reach.estimate")
     monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(est, "FINE_SAVE_EVERY", 1e9)  # every save after a map's first is held back
     m = load_model()
     options = json.dumps({k: float(v) for k, v in m.options.items()}, sort_keys=True)
     es = empty_scene_for(load_default_scene(), len(m.empty.dx), 0.1)

@@ -448,6 +448,13 @@ def test_grid_shift_moves_a_centred_grid_through_the_scenes_cells() -> None:
     double = two.model_copy(update={"grid": two.grid.model_copy(update={"spacing": 0.2, "cells": 10})})
     assert grid_shift(double.for_target(1), cells) == pytest.approx((-0.003, 0.012))
     assert grid_shift(two.for_target(1), None) is None
+    for n, spacing in ((3, 0.3), (4, 0.2), (21, 0.1)):  # a target at its grid's centre: never shifted
+        one = scene_from_dict(scene_dict([CUP], grid={"cells": n, "spacing": spacing}))
+        assert grid_shift(one, cells) is None
+    off = scene_from_dict(scene_dict([CUP], grid={"cells": 4, "spacing": 0.2, "center": [0.0, 0.0]}))
+    assert grid_shift(off, cells) is None  # the centre given, on the target
+    off = scene_from_dict(scene_dict([CUP], grid={"cells": 4, "spacing": 0.2, "center": [0.02, 0.0]}))
+    assert grid_shift(off, cells) == pytest.approx((-0.03, -0.05))  # off it: its cells through the scene's
 
 
 def test_another_target_gets_the_hand_sweep_of_its_own_contact_stop() -> None:

@@ -614,15 +614,20 @@ class LazyFineMap:
             self._dirty = True
             _UNSAVED.add(self)
             return
-        # no longer held back before the others are flushed: another map of the same key held back too
-        # flushes this one's file first, and its save must not flush this one again (each would call the
-        # other's without end)
+        # unmarked before the others are flushed: another map of the same key that holds cells back writes
+        # its own first, and its save reads this one's as on disk, without flushing this one again
         self._dirty = False
         _UNSAVED.discard(self)
-        self._load()  # another process's cells too, and this process's other maps of the scene
-        write_cache_npz(self._path(), key=np.array(self._key), ok=self.part.astype(np.uint8),
-                        known=self.part_known, reach=self.part_reach.astype(np.uint8), reach_known=self.reach_known)
-        self._dirty, self._saved_at = False, time.monotonic()
+        try:
+            self._load()  # another process's cells too, and this process's other maps of the scene
+            write_cache_npz(self._path(), key=np.array(self._key), ok=self.part.astype(np.uint8),
+                            known=self.part_known, reach=self.part_reach.astype(np.uint8),
+                            reach_known=self.reach_known)
+        except BaseException:
+            self._dirty = True  # still held back: the next save, or the exit's, writes it
+            _UNSAVED.add(self)
+            raise
+        self._saved_at = time.monotonic()
 
     def flush(self) -> None:
         """Save what :meth:`_save` has held back (nothing if nothing is)."""
@@ -981,7 +986,8 @@ def turns_alike(empty_scene, ok: np.ndarray) -> bool:
 
 def fine_map_scene_for(empty_scene, ok: np.ndarray, quarter: bool = True):
     """``(scene, turned)``: the empty scene whose exact map the engine computes for the fine map of
-    ``empty_scene`` (its grid centred on its target, its map ``ok`` (17, n, n)): its grid's cells
+    ``empty_scene`` (its grid centred on its target or shifted from it by less than half a cell,
+    :func:`~ease_of_reach.blocking.estimator.grid_shift`; its map ``ok`` (17, n, n)): its grid's cells
     :data:`~ease_of_reach.blocking.directional.FINE_RATIO` times finer, or, with ``quarter``, where the
     scene :func:`turns_alike` and the fine grid's cells are even, that grid's quadrant x > 0, y > 0
     alone (:func:`~ease_of_reach.exact.empty.quarter_scene`; ``turned``: :func:`turned_quadrant` gives the

@@ -996,9 +996,9 @@ def empty_map_with_grasps(scene, options, alternatives: bool = True, workers: in
     if not cache_writable():
         return False  # nothing could be kept for the passes after it to read: they compute as before
     if progress:
-        from ..arm.catalog import describe_arm
+        from ..arm.model import get_arm
 
-        numeric = describe_arm(scene.arm.name).spec.ik.solver == "numeric"  # about 300 times EAIK's a pose
+        numeric = get_arm(scene.arm.name).ik_choice[0] == "numerical"  # about 300 times EAIK's a pose
         print(f"ers: the estimate starts from the exact empty-scene map of this target and mount "
               f"({scene.grid.cells} x {scene.grid.cells} bases) and the arm's grasps there: computing them "
               f"once ({'a minute or two on two cores' if numeric else 'seconds'}), then cached in "

@@ -170,16 +170,21 @@ def own_geometry(scene) -> list[str]:
 def grid_shift(scene, cells) -> tuple[float, float] | None:
     """(sx, sy), m, each in [-s/2, s/2): how far the cells of a grid of spacing s centred on ``scene``'s
     target (``cells``: an estimator's cup-relative cell centres, dx (nx,), dy (ny,), m) must move so that
-    ``scene``'s own grid cells (:meth:`~ease_of_reach.scene.Scene.grid_xy`) are among them; None where
-    they already are (a grid centred on the target: a scene's primary target), or where no shift can
-    make them so (a scene spacing that is not a whole multiple of s), or without ``cells``.
+    ``scene``'s own grid cells (:meth:`~ease_of_reach.scene.Scene.grid_xy`) are among them, for a target
+    that is not the centre of ``scene``'s grid (a scene's second target, :meth:`~ease_of_reach.scene.Scene.for_target`,
+    or a grid given ``grid.center`` off the target). None for a target at the grid's centre (whatever its
+    cells: such a scene reads the model's own map, between its cells where they differ), where the cells
+    already are among them, where no shift can make them so (a scene spacing that is not a whole multiple
+    of s), or without ``cells``.
 
-    A scene's second target (:meth:`~ease_of_reach.scene.Scene.for_target`) stands anywhere on the
-    scene's grid, so its bases lie between the cells of a map centred on it, where the arm's body is
-    checked at the grasps of the cells around (the body check has none at the base itself): on the UR5's
-    held-out families that reading was the whole error of the scenes of two targets. Its own map on
-    cells shifted by this is read at the scene's cells at their own grasps, as the exact map is."""
+    Why: the body check reads a base at the cached grasps of its cell, and between the cells at those of
+    the cells around; a target off the grid's centre stands anywhere on the scene's cells, and its own map
+    on cells shifted by this is read at the scene's cells at their own grasps, as the exact map is."""
     if cells is None:
+        return None
+    tx, ty = (float(v) for v in scene.target.position[:2])
+    cx, cy = (float(v) for v in scene.grid_center)
+    if abs(cx - tx) < 1e-12 and abs(cy - ty) < 1e-12:
         return None
     dx, dy = (np.asarray(d, dtype=float) for d in cells)
     if len(dx) < 2 or len(dy) < 2:
@@ -189,11 +194,10 @@ def grid_shift(scene, cells) -> tuple[float, float] | None:
     if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-6:
         return None
     x, y = scene.grid_xy()
-    tx, ty = (float(v) for v in scene.target.position[:2])
     out = []
     for first, d0 in ((float(x[0]) - tx, float(dx[0])), (float(y[0]) - ty, float(dy[0]))):
         k = round((first - d0) / s, 9)  # (rounded: a shift of s/2 is -s/2 however its float falls)
-        v = round((k - np.floor(k + 0.5)) * s, 9)  # in [-s/2, s/2)
+        v = round(float(k - np.floor(k + 0.5)) * s, 9)  # in [-s/2, s/2)
         out.append(0.0 if abs(v) < 1e-9 else v)
     return None if out == [0.0, 0.0] else (out[0], out[1])
 

@@ -80,9 +80,9 @@ def _empty_scene_records(scene_json: str, options_json: str, progress: bool) -> 
         if progress:
             kept = (f"then cached in {default_cache_dir()}" if cache_writable() else
                     f"not kept: {default_cache_dir()} cannot be written (set ERS_CACHE_DIR to a folder you can write)")
-            from ..arm.catalog import describe_arm
+            from ..arm.model import get_arm
 
-            numeric = describe_arm(scene.arm.name).spec.ik.solver == "numeric"  # about 300 times EAIK's a pose
+            numeric = get_arm(scene.arm.name).ik_choice[0] == "numerical"  # about 300 times EAIK's a pose
             took = ("a minute or two on two cores" if scene.grid.cells > 40 or numeric else "seconds")
             print(f"ers: the estimate starts from the exact empty-scene map of this target and mount "
                   f"({scene.grid.cells} x {scene.grid.cells} bases): computing it once ({took}), {kept}",
