@@ -9,6 +9,7 @@ The method and its determinism: :mod:`ease_of_reach.exact`. Lengths are metres, 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import weakref
 from typing import Iterable, NamedTuple
@@ -572,13 +573,30 @@ class CellEvaluator:
         # the pre-grasps alone: a searched redundant joint's values are chosen at the pre-grasp, so its
         # branches there are those of the whole chain (the same sets on the Panda's default grid)
         sol = self.ik.solve(self._base_poses(p_base_world, list(range(len(self.columns))))[:, 0], q_ref=home)
+        # every candidate pre-grasp (a column whose target fits, each reached branch) through the sphere
+        # prefilter at once: coal's verdict, coal called only on the pairs the spheres cannot prove apart
+        cand = [(c, b) for c, (k, roll) in enumerate(self.columns) if sol.ok[c].any() and self.target_fits(k, roll)
+                for b in np.flatnonzero(sol.ok[c]).tolist()]
+        free = self._pre_grasps_free(np.array([sol.q[c, b] for c, b in cand]).reshape(len(cand), sol.q.shape[-1]))
         counted: set[int] = set()
-        for c, (k, roll) in enumerate(self.columns):
-            if k in counted or not sol.ok[c].any() or not self.target_fits(k, roll):
-                continue
-            if any(not self.checker.in_collision(sol.q[c, b]) for b in np.flatnonzero(sol.ok[c]).tolist()):
+        for (c, _), f in zip(cand, free):
+            k = self.columns[c][0]
+            if k not in counted and f():
                 counted.add(k)
         return sorted(int(k) for k in counted)
+
+    def _pre_grasps_free(self, Q: np.ndarray) -> list:
+        """For each configuration of ``Q`` (N, dof), rad, a function that says whether it is collision-free
+        (:meth:`~ease_of_reach.arm.collision.CollisionChecker.in_collision`'s verdict): the spheres'
+        proof where they give one, else coal on the pairs they leave, called only when asked (a direction
+        counted needs no verdict on its other branches)."""
+        checker = self.checker
+        flagged = self.config_spheres.maybe_hit_pairs(Q, proofs=self.pair_proofs) if len(Q) else None
+        if flagged is None:
+            return [functools.partial(lambda q: not checker.in_collision(q), q) for q in Q]
+        _, count, ids = flagged
+        return [functools.partial(lambda q, n, i: not _listed_collide(checker, q, n, i), Q[k], int(count[k]), ids[k])
+                for k in range(len(Q))]
 
     #: bytes of IK answers a process keeps for one loaded arm (:meth:`_solve_columns`), all its evaluators together
     IK_MEMO_BYTES = 96 * 2 ** 20
