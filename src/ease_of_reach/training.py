@@ -402,8 +402,9 @@ def training_target(arm: str | None) -> dict | None:
 
 #: What the first use of an arm takes on 2 cores, its whole ``ers place SCENE --verify`` (docs/ARMS.md):
 #: an analytical IK's (the UR3 17-20 s and the UR10 28 s at a load of 1.5; a busy machine several times
-#: that) and a numerical one's (the xArm7, its fine map left out: 3-7 minutes at a load of 6-12), in minutes.
-FIRST_USE_MINUTES = {"analytical": "0.5-5", "numerical": "3-10"}
+#: that) and a numerical one's (the xArm7, its fine map left out: 76 s at a load of 1.6, 3-7 minutes at
+#: 6-12), in minutes.
+FIRST_USE_MINUTES = {"analytical": "0.5-5", "numerical": "1-7"}
 
 
 def model_for_arm(arm: str | None, workers: int | None = None, progress: bool = True) -> Path:
