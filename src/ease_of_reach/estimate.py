@@ -516,7 +516,7 @@ class LazyFineMap:
         from .blocking.directional import FINE_RATIO, fine_cells
         from .blocking.estimator import fill_from_nearest
         from .blocking.slab import no_base
-        from .exact.empty import grid_offset_of
+        from .exact.cache import grid_offset_of
 
         self.ratio = FINE_RATIO
         n, spacing = empty_scene.grid.cells, empty_scene.grid.spacing
@@ -1000,7 +1000,7 @@ def fine_map_scene_for(empty_scene, ok: np.ndarray, quarter: bool = True):
 
     # rounded: the map's spacing is often read back from its cells (0.09999999999999998), and the cache is
     # keyed by the scene's numbers
-    from .exact.empty import grid_offset_of
+    from .exact.cache import grid_offset_of
 
     n, spacing = empty_scene.grid.cells, empty_scene.grid.spacing
     fine_scene = empty_scene_for(empty_scene, n * FINE_RATIO, round(spacing / FINE_RATIO, 12),

@@ -71,12 +71,19 @@ def target_identity(target) -> dict:
     return out
 
 
+def grid_offset_of(scene) -> tuple[float, float]:
+    """(ox, oy), m, rounded to 9 decimals: where ``scene``'s grid centre lies from its target (0, 0 for a
+    grid on it)."""
+    (cx, cy), (tx, ty) = scene.grid_center, scene.target.position
+    return round(cx - tx, 9), round(cy - ty, 9)
+
+
 def grid_offset(scene) -> dict:
     """The grid's centre relative to the target when it is not on the target (``grid.center``, e.g. a
     scene of several targets' second one, :meth:`~ease_of_reach.scene.Scene.for_target`): ``{"offset":
-    [dx, dy]}`` (m), else nothing (a grid on the target keys as a scene without ``grid.center``)."""
-    (cx, cy), (tx, ty) = scene.grid_center, scene.target.position
-    d = [round(cx - tx, 9), round(cy - ty, 9)]
+    [dx, dy]}`` (m, :func:`grid_offset_of`), else nothing (a grid on the target keys as a scene without
+    ``grid.center``)."""
+    d = list(grid_offset_of(scene))
     return {"offset": d} if d != [0.0, 0.0] else {}
 
 

@@ -32,12 +32,6 @@ def empty_scene_for(scene, cells: int, spacing: float, offset: tuple[float, floa
     return scene_from_dict(d, source="<empty scene>")
 
 
-def grid_offset_of(scene) -> tuple[float, float]:
-    """(ox, oy), m: where ``scene``'s grid centre lies from its target (0, 0 for a grid on it)."""
-    (cx, cy), (tx, ty) = scene.grid_center, scene.target.position
-    return round(cx - tx, 9), round(cy - ty, 9)
-
-
 def quarter_scene(scene):
     """The quadrant x > 0, y > 0 about its target of ``scene`` (an empty scene whose n x n grid, n even, is
     centred on its target) as a scene of its own: the same cells there, on an n/2 x n/2 grid."""
