@@ -9,7 +9,6 @@ The method and its determinism: :mod:`ease_of_reach.exact`. Lengths are metres, 
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 import weakref
 from typing import Iterable, NamedTuple
@@ -579,24 +578,22 @@ class CellEvaluator:
                 for b in np.flatnonzero(sol.ok[c]).tolist()]
         free = self._pre_grasps_free(np.array([sol.q[c, b] for c, b in cand]).reshape(len(cand), sol.q.shape[-1]))
         counted: set[int] = set()
-        for (c, _), f in zip(cand, free):
+        for j, (c, _) in enumerate(cand):  # a direction counted needs no verdict on its other branches
             k = self.columns[c][0]
-            if k not in counted and f():
+            if k not in counted and free(j):
                 counted.add(k)
         return sorted(int(k) for k in counted)
 
-    def _pre_grasps_free(self, Q: np.ndarray) -> list:
-        """For each configuration of ``Q`` (N, dof), rad, a function that says whether it is collision-free
-        (:meth:`~ease_of_reach.arm.collision.CollisionChecker.in_collision`'s verdict): the spheres'
-        proof where they give one, else coal on the pairs they leave, called only when asked (a direction
-        counted needs no verdict on its other branches)."""
+    def _pre_grasps_free(self, Q: np.ndarray):
+        """``free(j) -> bool``: whether configuration ``Q[j]`` (of ``Q`` (N, dof), rad) is collision-free
+        (:meth:`~ease_of_reach.arm.collision.CollisionChecker.in_collision`'s verdict): the spheres' proof
+        where they give one (all of ``Q`` in one call), else coal on the pairs they leave, when asked."""
         checker = self.checker
         flagged = self.config_spheres.maybe_hit_pairs(Q, proofs=self.pair_proofs) if len(Q) else None
         if flagged is None:
-            return [functools.partial(lambda q: not checker.in_collision(q), q) for q in Q]
+            return lambda j: not checker.in_collision(Q[j])
         _, count, ids = flagged
-        return [functools.partial(lambda q, n, i: not _listed_collide(checker, q, n, i), Q[k], int(count[k]), ids[k])
-                for k in range(len(Q))]
+        return lambda j: not _listed_collide(checker, Q[j], int(count[j]), ids[j])
 
     #: bytes of IK answers a process keeps for one loaded arm (:meth:`_solve_columns`), all its evaluators together
     IK_MEMO_BYTES = 96 * 2 ** 20
