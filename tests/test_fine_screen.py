@@ -178,22 +178,26 @@ def test_a_placement_tests_the_home_at_its_picks_alone_where_the_home_ik_is_dear
     assert 0 < n_picked < 0.2 * n_every
 
 
+def _default_lazy():
+    """A new fine map, computed where it is read, of the shipped model's default scene (its 20 x 20 cells,
+    no quarter turns), set up: what the saving tests write and read back (under ``ERS_CACHE_DIR``)."""
+    from ease_of_reach.exact.empty import empty_scene_for
+
+    m = load_model()
+    options = json.dumps({k: float(v) for k, v in m.options.items()}, sort_keys=True)
+    es = empty_scene_for(load_default_scene(), len(m.empty.dx), 0.1)
+    out = LazyFineMap(es, m.empty.ok, options, None, False, quarter=False)
+    out._setup()
+    return out
+
+
 def test_the_screen_is_cached_with_the_computed_cells(tmp_path, monkeypatch):
     """The screened cells are written beside the computed ones (``fine-part-*.npz``) and read back by the
     next map of the same scene; a file without them (an older one) still gives its computed cells."""
     from ease_of_reach.exact.cache import write_cache_npz
-    from ease_of_reach.exact.empty import empty_scene_for
 
     monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path))
-    m = load_model()
-    scene = load_default_scene()
-    options = json.dumps({k: float(v) for k, v in m.options.items()}, sort_keys=True)
-    es = empty_scene_for(scene, len(m.empty.dx), 0.1)
-
-    def lazy():
-        out = LazyFineMap(es, m.empty.ok, options, None, False, quarter=False)
-        out._setup()
-        return out
+    lazy = _default_lazy
 
     a = lazy()
     cells = np.array([[3, 40], [4, 40]])
@@ -216,18 +220,9 @@ def test_a_lazy_fine_map_saves_every_few_seconds_and_at_the_end(tmp_path, monkey
     that time, or another map of the scene in this process (which then reads every cell) writes it."""
     import importlib
 
-    from ease_of_reach.exact.empty import empty_scene_for
-
     est = importlib.import_module("ease_of_reach.estimate")  # (the package's `estimate` is the function)
     monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path))
-    m = load_model()
-    options = json.dumps({k: float(v) for k, v in m.options.items()}, sort_keys=True)
-    es = empty_scene_for(load_default_scene(), len(m.empty.dx), 0.1)
-
-    def lazy():
-        out = LazyFineMap(es, m.empty.ok, options, None, False, quarter=False)
-        out._setup()
-        return out
+    lazy = _default_lazy
 
     def on_disk(a) -> int:
         return int(np.load(a._path())["reach_known"].sum())
@@ -260,19 +255,10 @@ def test_two_maps_of_one_scene_held_back_save_each_other_once(tmp_path, monkeypa
     other's save does not flush it again (each calling the other's would never end)."""
     import importlib
 
-    from ease_of_reach.exact.empty import empty_scene_for
-
     est = importlib.import_module("ease_of_reach.estimate")
     monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path))
     monkeypatch.setattr(est, "FINE_SAVE_EVERY", 1e9)  # every save after a map's first is held back
-    m = load_model()
-    options = json.dumps({k: float(v) for k, v in m.options.items()}, sort_keys=True)
-    es = empty_scene_for(load_default_scene(), len(m.empty.dx), 0.1)
-
-    def lazy():
-        out = LazyFineMap(es, m.empty.ok, options, None, False, quarter=False)
-        out._setup()
-        return out
+    lazy = _default_lazy
 
     a, b = lazy(), lazy()
     a.reach_known[40, 3] = True
@@ -298,20 +284,12 @@ def test_a_placements_rounds_on_the_workers_left_running_give_the_same_cells(tmp
 
     import executor_works as W
 
-    from ease_of_reach.exact.empty import empty_scene_for
     from ease_of_reach.exact.executor import Executor, Work, kept_workers, shutdown_workers
 
     est = importlib.import_module("ease_of_reach.estimate")
     monkeypatch.setenv("ERS_CACHE_DIR", str(tmp_path))
-    m = load_model()
-    options = json.dumps({k: float(v) for k, v in m.options.items()}, sort_keys=True)
-    es = empty_scene_for(load_default_scene(), len(m.empty.dx), 0.1)
     cells = np.array([[25 + i, 60] for i in range(est.HELD_ROUND + 2)])  # (ix, iy), 0.4-0.5 m from the cup
-
-    def lazy():
-        out = LazyFineMap(es, m.empty.ok, options, None, False, quarter=False)
-        out._setup()
-        return out
+    lazy = _default_lazy
 
     shutdown_workers()
     here = lazy()
