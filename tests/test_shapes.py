@@ -97,6 +97,45 @@ def test_point_cloud_clusters_into_boxes(files, tmp_path):
     assert sorted(p.position[1] for p in prims) == pytest.approx([0.1, 0.55], abs=0.01)
 
 
+@pytest.mark.parametrize("resolution", [0.01, 0.03])
+def test_estimate_box_of_a_cloud_holds_the_engine_voxels(files, tmp_path, resolution):
+    """The box the estimates read for a cloud's cluster, padded as they pad a box, holds every voxel the
+    exact engine builds of it: a box around the points alone left the voxels' last centimetre out (a
+    base 6 cm from a cloud estimated 0.80, every direction in collision for the engine)."""
+    turned = world_box_points(4000, seed=2)  # the box turned by 0.3 rad: its sides off the voxel axes
+    trimesh.PointCloud(turned).export(tmp_path / "c.ply")
+    sc = make_scene([{"shape": "points", "file": str(tmp_path / "c.ply"), "resolution": resolution}], GRID)
+    ob = sc.obstacles[0]
+    padding = 0.01
+    geo = ob.geometry(TABLE)
+    centres = geo.voxel_centres(padding)
+    # every voxel's eight corners, in the (padded) estimate box's frame
+    corners = centres[:, None, :] + 0.5 * resolution * np.array(
+        [[a, b, c] for a in (-1, 1) for b in (-1, 1) for c in (-1, 1)])[None]
+    corners = corners.reshape(-1, 3)
+
+    def holds(box, pad):
+        c, s = np.cos(box.yaw), np.sin(box.yaw)
+        d = corners[:, :2] - np.asarray(box.position)
+        u, v = d @ [c, s], d @ [-s, c]
+        half = np.asarray(box.size[:2]) / 2 + pad
+        return ((np.abs(u) <= half[0] + 1e-9) & (np.abs(v) <= half[1] + 1e-9)
+                & (corners[:, 2] <= TABLE + box.size[2] + pad + 1e-9))
+
+    (est,) = ob.estimate_primitives(TABLE)
+    assert holds(est, padding).all()
+    # and no more: each side and the top touch a voxel (the voxels' own bounds along the box's sides)
+    c, s = np.cos(est.yaw), np.sin(est.yaw)
+    d = corners[:, :2] - np.asarray(est.position)
+    u, v = d @ [c, s], d @ [-s, c]
+    half = np.asarray(est.size[:2]) / 2 + padding
+    assert [u.max(), -u.min(), v.max(), -v.min()] == pytest.approx([half[0]] * 2 + [half[1]] * 2, abs=1e-6)
+    assert corners[:, 2].max() == pytest.approx(TABLE + est.size[2] + padding, abs=1e-6)
+    (plain,) = ob.primitives(TABLE)  # the points' own box: what the footprint and plots read
+    assert not holds(plain, padding).all(), "the test must tell the two boxes apart"
+    assert sc.for_estimate().obstacles == (est,) and sc.body_obstacles() == (est,)
+
+
 def test_pcd_and_ply_read_the_same_cloud(files):
     pts = shapes.read_points(files / "box.pcd")
     assert pts.shape == (5000, 3)

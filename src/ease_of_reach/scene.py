@@ -429,8 +429,13 @@ class PointsObstacle(BaseModel):
         return points_geometry(self.file, self.resolution, table_height)
 
     def primitives(self, table_height: float) -> tuple["BoxObstacle", ...]:
-        """One box per cluster of its points (m, rad)."""
+        """One box per cluster of its points (m, rad): the footprint test's and the plots'."""
         return tuple(BoxObstacle(**p) for p in self.geometry(table_height).proxies())
+
+    def estimate_primitives(self, table_height: float) -> tuple["BoxObstacle", ...]:
+        """One box per cluster that holds the exact engine's voxels of it, less the padding (m, rad;
+        :meth:`~ease_of_reach.shapes.PointsGeometry.estimate_proxies`): what the estimates read."""
+        return tuple(BoxObstacle(**p) for p in self.geometry(table_height).estimate_proxies())
 
 
 Obstacle = Annotated[Union[BoxObstacle, CylinderObstacle, MeshObstacle, PointsObstacle],
@@ -825,14 +830,16 @@ class Scene(BaseModel):
         """This scene with its obstacles as boxes and cylinders (not re-validated): the scene the
         estimators read. A mesh is its hull's towers (:meth:`MeshObstacle.towers`), or with ``towers``
         False its bounding box (:attr:`primitive_obstacles`: what Eq. 4 reads, one Gaussian an obstacle
-        as in the paper); a point cloud a box per cluster. Itself when every obstacle is already a box or
-        a cylinder."""
+        as in the paper); a point cloud a box per cluster that holds the engine's voxels of it
+        (:meth:`PointsObstacle.estimate_primitives`). Itself when every obstacle is already a box or a
+        cylinder."""
         if all(isinstance(o, (BoxObstacle, CylinderObstacle)) for o in self.obstacles):
             return self
-        if not towers:
-            return self.model_copy(update={"obstacles": self.primitive_obstacles})
+        h = self.table.height
         obstacles = tuple(p for o in self.obstacles
-                          for p in (o.towers() if isinstance(o, MeshObstacle) else _primitives(o, self.table.height)))
+                          for p in (o.estimate_primitives(h) if isinstance(o, PointsObstacle)
+                                    else o.towers() if isinstance(o, MeshObstacle) and towers
+                                    else _primitives(o, h)))
         return self.model_copy(update={"obstacles": obstacles})
 
     def body_obstacles(self) -> tuple:
@@ -844,7 +851,7 @@ class Scene(BaseModel):
                      for p in ((o,) if isinstance(o, MeshObstacle) and o.collision == "hull"
                                else o.towers() if isinstance(o, MeshObstacle)
                                else (o,) if isinstance(o, (BoxObstacle, CylinderObstacle))
-                               else _primitives(o, self.table.height)))
+                               else o.estimate_primitives(self.table.height)))
 
     @property
     def table_is_slab(self) -> bool:

@@ -802,7 +802,8 @@ class PointsGeometry:
         return (inflate(self.points, self.keys, self.resolution, padding + self.spread) + 0.5) * self.resolution
 
     def proxies(self) -> list[dict]:
-        """One box per cluster (:func:`box_proxy`), computed once: every estimate of the scene reads them."""
+        """One box per cluster (:func:`box_proxy`) around its points, computed once: what the wheelchair's
+        footprint must not overlap and what the plots draw."""
         if "_proxies" not in self.__dict__:
             boxes = []
             for idx in self.clusters:
@@ -810,6 +811,53 @@ class PointsGeometry:
                 boxes.append(box_proxy(p[:, :2], float(p[:, 2].max()) - self.table_height))
             object.__setattr__(self, "_proxies", tuple(boxes))
         return [dict(b) for b in self.__dict__["_proxies"]]
+
+    def estimate_proxies(self, padding: float = 0.01) -> list[dict]:
+        """One box per cluster that, padded as the estimate pads a box (its sides moved out by ``padding``
+        m, the exact engine's default), holds the exact engine's voxels of the cluster (:meth:`voxel_centres`
+        at that padding): the voxels' bounds along the sides of the cluster's :meth:`proxies` box, less the
+        padding, m, rad. What the estimates read (their body check and blocking): the box around the
+        points alone left out the voxels' last part (up to a voxel side), and with it the collisions an
+        arm's home makes there (a base 6 cm from a cloud estimated 0.80 where the engine finds every
+        direction in collision)."""
+        key = f"_estimate_proxies_{float(padding)!r}"
+        if key not in self.__dict__:
+            r, pad = self.resolution, padding + self.spread
+            boxes = []
+            for idx, b in zip(self.clusters, self.proxies()):
+                p = self.points[idx]
+                c, s = math.cos(b["yaw"]), math.sin(b["yaw"])
+                u, v = np.array([c, s]), np.array([-s, c])
+                hi_u, lo_u = _column_extent(p[:, :2], u, r, pad), -_column_extent(p[:, :2], -u, r, pad)
+                hi_v, lo_v = _column_extent(p[:, :2], v, r, pad), -_column_extent(p[:, :2], -v, r, pad)
+                # the top: the highest cube within the padding of the highest point, in its own column
+                top = (math.floor((float(p[:, 2].max()) + pad) / r) + 1) * r - self.table_height - padding
+                uc, vc = 0.5 * (hi_u + lo_u), 0.5 * (hi_v + lo_v)
+                boxes.append({**b, "position": (float(c * uc - s * vc), float(s * uc + c * vc)),
+                              "size": (max(hi_u - lo_u - 2 * padding, 1e-3), max(hi_v - lo_v - 2 * padding, 1e-3),
+                                       max(top + 1e-9, 1e-3))})
+            object.__setattr__(self, key, tuple(boxes))
+        return [dict(b) for b in self.__dict__[key]]
+
+
+def _column_extent(xy: np.ndarray, u: np.ndarray, resolution: float, padding: float) -> float:
+    """How far (m) along the unit horizontal direction ``u`` the voxel columns within ``padding`` m of a point
+    of ``xy`` (n, 2), m, reach (a column of voxels of side ``resolution`` m is kept where its square comes
+    within the padding: :func:`inflate`'s rule in a point's own layer), plus 1e-9 m. Only the points within
+    the columns' reach of the farthest can hold the farthest column."""
+    r = resolution
+    proj = xy @ u
+    lead = r * (abs(u[0]) + abs(u[1]))  # a column reaches at most this beyond the padding along u
+    cand = xy[proj >= proj.max() - lead - 1e-9]
+    m = int(math.ceil(padding / r - 1e-9))
+    o = np.arange(-m, m + 1)
+    offs = np.stack(np.meshgrid(o, o, indexing="ij"), axis=-1).reshape(-1, 2)
+    k = np.floor(cand / r).astype(np.int64)[:, None, :] + offs[None]  # (n, w, 2) columns
+    lo = k * r
+    gap = np.maximum(np.maximum(lo - cand[:, None, :], cand[:, None, :] - (lo + r)), 0.0)
+    kept = (gap * gap).sum(axis=2) <= padding * padding * (1.0 + 1e-9)
+    far = lo @ u + r * (max(u[0], 0.0) + max(u[1], 0.0))  # each column's farthest corner along u
+    return float(far[kept].max()) + 1e-9
 
 
 @cached("shapes._points_geometry", 32, "a point-cloud file's voxels and clusters per file stamp, resolution and table")
