@@ -97,43 +97,83 @@ def test_point_cloud_clusters_into_boxes(files, tmp_path):
     assert sorted(p.position[1] for p in prims) == pytest.approx([0.1, 0.55], abs=0.01)
 
 
+def _cubes_held(centres: np.ndarray, resolution: float, shapes_, pad: float) -> np.ndarray:
+    """(k,) whether each voxel cube (centres (k, 3), m) lies, all eight corners, in one of the standing
+    boxes and cylinders ``shapes_`` grown by ``pad`` m (their sides, radius and top)."""
+    corners = centres[:, None, :] + 0.5 * resolution * np.array(
+        [[a, b, c] for a in (-1, 1) for b in (-1, 1) for c in (-1, 1)])[None]  # (k, 8, 3)
+    held = np.zeros(len(centres), dtype=bool)
+    for o in shapes_:
+        d = corners[:, :, :2] - np.asarray(o.position)
+        if o.shape == "cylinder":
+            inside = np.hypot(d[..., 0], d[..., 1]) <= o.radius + pad + 1e-9
+            top = o.height
+        else:
+            c, s = np.cos(o.yaw), np.sin(o.yaw)
+            u, v = d @ [c, s], d @ [-s, c]
+            inside = (np.abs(u) <= o.size[0] / 2 + pad + 1e-9) & (np.abs(v) <= o.size[1] / 2 + pad + 1e-9)
+            top = o.size[2]
+        held |= (inside & (corners[:, :, 2] <= TABLE + top + pad + 1e-9)).all(axis=1)
+    return held
+
+
 @pytest.mark.parametrize("resolution", [0.01, 0.03])
-def test_estimate_box_of_a_cloud_holds_the_engine_voxels(files, tmp_path, resolution):
-    """The box the estimates read for a cloud's cluster, padded as they pad a box, holds every voxel the
-    exact engine builds of it: a box around the points alone left the voxels' last centimetre out (a
+def test_estimate_shapes_of_a_cloud_hold_the_engine_voxels(files, tmp_path, resolution):
+    """The shapes the estimates read for a cloud, padded as they pad a box or a cylinder, hold every voxel
+    the exact engine builds of it: the box around the points alone left the voxels' last centimetre out (a
     base 6 cm from a cloud estimated 0.80, every direction in collision for the engine)."""
     turned = world_box_points(4000, seed=2)  # the box turned by 0.3 rad: its sides off the voxel axes
     trimesh.PointCloud(turned).export(tmp_path / "c.ply")
     sc = make_scene([{"shape": "points", "file": str(tmp_path / "c.ply"), "resolution": resolution}], GRID)
     ob = sc.obstacles[0]
     padding = 0.01
+    centres = ob.geometry(TABLE).voxel_centres(padding)
+    est = ob.estimate_primitives(TABLE)
+    assert _cubes_held(centres, resolution, est, padding).all()
+    plain = ob.primitives(TABLE)  # the points' own box: what the footprint and plots read
+    assert not _cubes_held(centres, resolution, plain, padding).all(), "the test must tell them apart"
+    assert sc.for_estimate().obstacles == est and sc.body_obstacles() == est
+
+
+def test_estimate_reads_two_objects_of_one_cluster_apart(files, tmp_path):
+    """A tall box and a low round one 1 cm apart are one cluster; the estimates read them as a box and a
+    cylinder (each holding its voxels), not as one box as high as the taller over both."""
+    rng = np.random.default_rng(3)
+    tall = rng.uniform([-0.30, 0.05, 0.0], [-0.20, 0.15, 0.30], (6000, 3))
+    ang, rad = rng.uniform(0, 2 * np.pi, 6000), 0.06 * np.sqrt(rng.uniform(0, 1, 6000))
+    low = np.column_stack([-0.13 + rad * np.cos(ang), 0.10 + rad * np.sin(ang), rng.uniform(0, 0.08, 6000)])
+    pts = np.vstack([tall, low]) + [0.0, 0.0, TABLE]
+    trimesh.PointCloud(pts).export(tmp_path / "two.ply")
+    sc = make_scene([{"shape": "points", "file": str(tmp_path / "two.ply")}], GRID)
+    ob = sc.obstacles[0]
     geo = ob.geometry(TABLE)
-    centres = geo.voxel_centres(padding)
-    # every voxel's eight corners, in the (padded) estimate box's frame
-    corners = centres[:, None, :] + 0.5 * resolution * np.array(
-        [[a, b, c] for a in (-1, 1) for b in (-1, 1) for c in (-1, 1)])[None]
-    corners = corners.reshape(-1, 3)
+    assert len(geo.clusters) == 1
+    est = ob.estimate_primitives(TABLE)
+    assert _cubes_held(geo.voxel_centres(0.01), geo.resolution, est, 0.01).all()
+    assert len(est) == 2
+    tops = sorted(o.size[2] if o.shape == "box" else o.height for o in est)
+    assert tops[0] < 0.12 and tops[1] > 0.30  # the low one keeps its own height
 
-    def holds(box, pad):
-        c, s = np.cos(box.yaw), np.sin(box.yaw)
-        d = corners[:, :2] - np.asarray(box.position)
-        u, v = d @ [c, s], d @ [-s, c]
-        half = np.asarray(box.size[:2]) / 2 + pad
-        return ((np.abs(u) <= half[0] + 1e-9) & (np.abs(v) <= half[1] + 1e-9)
-                & (corners[:, 2] <= TABLE + box.size[2] + pad + 1e-9))
 
-    (est,) = ob.estimate_primitives(TABLE)
-    assert holds(est, padding).all()
-    # and no more: each side and the top touch a voxel (the voxels' own bounds along the box's sides)
-    c, s = np.cos(est.yaw), np.sin(est.yaw)
-    d = corners[:, :2] - np.asarray(est.position)
-    u, v = d @ [c, s], d @ [-s, c]
-    half = np.asarray(est.size[:2]) / 2 + padding
-    assert [u.max(), -u.min(), v.max(), -v.min()] == pytest.approx([half[0]] * 2 + [half[1]] * 2, abs=1e-6)
-    assert corners[:, 2].max() == pytest.approx(TABLE + est.size[2] + padding, abs=1e-6)
-    (plain,) = ob.primitives(TABLE)  # the points' own box: what the footprint and plots read
-    assert not holds(plain, padding).all(), "the test must tell the two boxes apart"
-    assert sc.for_estimate().obstacles == (est,) and sc.body_obstacles() == (est,)
+def test_estimate_keeps_a_cloud_off_the_target(files, tmp_path, monkeypatch):
+    """Two thin walls round the cup's corner, one cluster: where every reading would cover the cup (the
+    cuts turned off here), the columns are cut until none does, every voxel still held (one box over the
+    cup made every grasp lost)."""
+    monkeypatch.setattr(shapes, "CLOUD_BOXES", 1)
+    rng = np.random.default_rng(4)
+    a = rng.uniform([-0.15, 0.07, 0.0], [0.15, 0.09, 0.25], (5000, 3))  # along x, beside the cup
+    b = rng.uniform([0.07, -0.15, 0.0], [0.09, 0.09, 0.25], (5000, 3))  # along y: the corner at (0.08, 0.08)
+    trimesh.PointCloud(np.vstack([a, b]) + [0.0, 0.0, TABLE]).export(tmp_path / "l.ply")
+    sc = make_scene([{"shape": "points", "file": str(tmp_path / "l.ply")}], GRID)
+    ob, cup = sc.obstacles[0], sc.target
+    geo = ob.geometry(TABLE)
+    disc = ((*cup.position, cup.footprint_radius),)
+    assert len(geo.clusters) == 1
+    assert shapes._covers(ob.geometry(TABLE).estimate_proxies(), disc), "the test must need the keep-out"
+    kept = ob.estimate_primitives(TABLE, sc.targets)
+    assert _cubes_held(geo.voxel_centres(0.01), geo.resolution, kept, 0.01).all()
+    assert not shapes._covers([o.model_dump() for o in kept], disc)
+    assert sc.for_estimate().obstacles == kept
 
 
 def test_pcd_and_ply_read_the_same_cloud(files):

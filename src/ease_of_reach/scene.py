@@ -432,10 +432,13 @@ class PointsObstacle(BaseModel):
         """One box per cluster of its points (m, rad): the footprint test's and the plots'."""
         return tuple(BoxObstacle(**p) for p in self.geometry(table_height).proxies())
 
-    def estimate_primitives(self, table_height: float) -> tuple["BoxObstacle", ...]:
-        """One box per cluster that holds the exact engine's voxels of it, less the padding (m, rad;
-        :meth:`~ease_of_reach.shapes.PointsGeometry.estimate_proxies`): what the estimates read."""
-        return tuple(BoxObstacle(**p) for p in self.geometry(table_height).estimate_proxies())
+    def estimate_primitives(self, table_height: float, targets=()) -> tuple["BoxObstacle | CylinderObstacle", ...]:
+        """Boxes and upright cylinders that hold the exact engine's voxels of it, less the padding (m, rad;
+        :meth:`~ease_of_reach.shapes.PointsGeometry.estimate_proxies`), kept off ``targets``' footprints
+        where they can be: what the estimates read."""
+        keep_out = tuple((*t.position, t.footprint_radius) for t in targets)
+        return tuple(CylinderObstacle(**p) if p["shape"] == "cylinder" else BoxObstacle(**p)
+                     for p in self.geometry(table_height).estimate_proxies(keep_out=keep_out))
 
 
 Obstacle = Annotated[Union[BoxObstacle, CylinderObstacle, MeshObstacle, PointsObstacle],
@@ -837,7 +840,7 @@ class Scene(BaseModel):
             return self
         h = self.table.height
         obstacles = tuple(p for o in self.obstacles
-                          for p in (o.estimate_primitives(h) if isinstance(o, PointsObstacle)
+                          for p in (o.estimate_primitives(h, self.targets) if isinstance(o, PointsObstacle)
                                     else o.towers() if isinstance(o, MeshObstacle) and towers
                                     else _primitives(o, h)))
         return self.model_copy(update={"obstacles": obstacles})
@@ -851,7 +854,7 @@ class Scene(BaseModel):
                      for p in ((o,) if isinstance(o, MeshObstacle) and o.collision == "hull"
                                else o.towers() if isinstance(o, MeshObstacle)
                                else (o,) if isinstance(o, (BoxObstacle, CylinderObstacle))
-                               else o.estimate_primitives(self.table.height)))
+                               else o.estimate_primitives(self.table.height, self.targets)))
 
     @property
     def table_is_slab(self) -> bool:

@@ -812,15 +812,23 @@ class PointsGeometry:
             object.__setattr__(self, "_proxies", tuple(boxes))
         return [dict(b) for b in self.__dict__["_proxies"]]
 
-    def estimate_proxies(self, padding: float = 0.01) -> list[dict]:
-        """One box per cluster that, padded as the estimate pads a box (its sides moved out by ``padding``
-        m, the exact engine's default), holds the exact engine's voxels of the cluster (:meth:`voxel_centres`
-        at that padding): the voxels' bounds along the sides of the cluster's :meth:`proxies` box, less the
-        padding, m, rad. What the estimates read (their body check and blocking): the box around the
-        points alone left out the voxels' last part (up to a voxel side), and with it the collisions an
-        arm's home makes there (a base 6 cm from a cloud estimated 0.80 where the engine finds every
-        direction in collision)."""
-        key = f"_estimate_proxies_{float(padding)!r}"
+    def estimate_proxies(self, padding: float = 0.01, keep_out: tuple = ()) -> list[dict]:
+        """Boxes that, padded as the estimate pads a box (its sides moved out by ``padding`` m, the exact
+        engine's default), hold the exact engine's voxels of the cloud (:meth:`voxel_centres` at that
+        padding), m, rad: what the estimates read (their body check and blocking). Per cluster, the smaller
+        in volume of (1) its :meth:`proxies` box grown to the voxels' reach along its sides and its top and
+        (2) the voxel columns' height map cut into at most :data:`CLOUD_BOXES` boxes along the world axes
+        (:func:`column_boxes`), each as high as its highest column: two objects closer than two voxels are
+        one cluster, and one box around both stood as high as the taller over the gap and the lower one
+        (a scan of Table 1's scene 2: its two boxes, 18 and 33 cm high, were one 62 x 37 x 34 cm box). The
+        box around the points alone left the voxels' last part out (up to a voxel side), and with it the
+        collisions an arm's home makes there (a base 6 cm from a cloud estimated 0.80 where the engine
+        finds every direction in collision). ``keep_out``: discs ``(x, y, radius)``, m (the scene's
+        targets): a reading whose shapes cover one is taken only where every reading does, after the
+        columns were cut (up to :data:`CLOUD_KEEP_OUT_BOXES` boxes) until none does, if they can be (a
+        cluster of several objects beside the cup read as one box over the cup made every grasp lost)."""
+        keep_out = tuple(tuple(float(v) for v in d) for d in keep_out)
+        key = f"_estimate_proxies_{float(padding)!r}_{keep_out!r}"
         if key not in self.__dict__:
             r, pad = self.resolution, padding + self.spread
             boxes = []
@@ -833,11 +841,197 @@ class PointsGeometry:
                 # the top: the highest cube within the padding of the highest point, in its own column
                 top = (math.floor((float(p[:, 2].max()) + pad) / r) + 1) * r - self.table_height - padding
                 uc, vc = 0.5 * (hi_u + lo_u), 0.5 * (hi_v + lo_v)
-                boxes.append({**b, "position": (float(c * uc - s * vc), float(s * uc + c * vc)),
-                              "size": (max(hi_u - lo_u - 2 * padding, 1e-3), max(hi_v - lo_v - 2 * padding, 1e-3),
-                                       max(top + 1e-9, 1e-3))})
+                one = {**b, "position": (float(c * uc - s * vc), float(s * uc + c * vc)),
+                       "size": (max(hi_u - lo_u - 2 * padding, 1e-3), max(hi_v - lo_v - 2 * padding, 1e-3),
+                                max(top + 1e-9, 1e-3))}
+                k0, H = cloud_columns(p, r, pad)
+                options = [[one], [column_cylinder(k0, H, r, padding, self.table_height)],
+                           column_boxes(k0, H, r, padding, self.table_height),
+                           column_towers(k0, H, r, padding, self.table_height)]
+                clear = [o for o in options if not _covers(o, keep_out)]
+                if not clear:
+                    cut = column_boxes(k0, H, r, padding, self.table_height, CLOUD_KEEP_OUT_BOXES, 0.0, keep_out)
+                    clear = [cut] if not _covers(cut, keep_out) else options
+                # the least volume, each shape more counted CLOUD_CUT_GAIN of it (a new scene's estimate pays
+                # per shape)
+                boxes.extend(min(clear, key=lambda o: _volume(o) * (1.0 + CLOUD_CUT_GAIN * (len(o) - 1))))
             object.__setattr__(self, key, tuple(boxes))
         return [dict(b) for b in self.__dict__[key]]
+
+
+#: At most this many boxes a cluster of a cloud for the estimates (:func:`column_boxes`): a fixed choice
+#: (each box is one obstacle more for a new scene's estimate, 1-2 ms), not fitted to any scene family.
+CLOUD_BOXES = 4
+#: A cut of the columns' height map is kept where it lowers the boxes' volume by at least this fraction.
+CLOUD_CUT_GAIN = 0.15
+
+
+#: The most boxes the columns of a cluster are cut into to keep its shapes off a target (``keep_out``).
+CLOUD_KEEP_OUT_BOXES = 16
+
+
+def _covers(shapes_: list[dict], discs: tuple) -> bool:
+    """Whether a standing box or cylinder of ``shapes_`` reaches into a disc ``(x, y, radius)``, m, of ``discs``."""
+    for x, y, rad in discs:
+        for b in shapes_:
+            dx, dy = x - b["position"][0], y - b["position"][1]
+            if b["shape"] == "cylinder":
+                if math.hypot(dx, dy) < b["radius"] + rad:
+                    return True
+                continue
+            c, s = math.cos(b["yaw"]), math.sin(b["yaw"])
+            u, v = abs(c * dx + s * dy) - 0.5 * b["size"][0], abs(-s * dx + c * dy) - 0.5 * b["size"][1]
+            if math.hypot(max(u, 0.0), max(v, 0.0)) < rad:
+                return True
+    return False
+
+
+def _volume(shapes_: list[dict], step: float = 0.005) -> float:
+    """The volume (m^3) of the union of standing boxes and cylinders (fields as :func:`box_proxy` gives
+    them, each from the table top up), each grown by nothing: the tallest at each point of a ``step`` m
+    grid over their footprints, summed (towers stand one inside the other: their own volumes overlap)."""
+    ext = []
+    for b in shapes_:
+        R = b["radius"] if b["shape"] == "cylinder" else 0.5 * math.hypot(b["size"][0], b["size"][1])
+        ext.append((b["position"][0] - R, b["position"][0] + R, b["position"][1] - R, b["position"][1] + R))
+    ext = np.array(ext)
+    xs = np.arange(ext[:, 0].min(), ext[:, 1].max() + step, step) + 0.5 * step
+    ys = np.arange(ext[:, 2].min(), ext[:, 3].max() + step, step) + 0.5 * step
+    X, Y = np.meshgrid(xs, ys, indexing="ij")
+    top = np.zeros(X.shape)
+    for b in shapes_:
+        dx, dy = X - b["position"][0], Y - b["position"][1]
+        if b["shape"] == "cylinder":
+            inside, h = dx * dx + dy * dy <= b["radius"] ** 2, b["height"]
+        else:
+            c, s = math.cos(b["yaw"]), math.sin(b["yaw"])
+            inside = (np.abs(c * dx + s * dy) <= 0.5 * b["size"][0]) & (np.abs(-s * dx + c * dy) <= 0.5 * b["size"][1])
+            h = b["size"][2]
+        top = np.where(inside, np.maximum(top, h), top)
+    return float(top.sum() * step * step)
+
+
+def cloud_columns(points: np.ndarray, resolution: float, reach: float) -> tuple[np.ndarray, np.ndarray]:
+    """The voxel columns of the cubes (side ``resolution`` m, on the world grid) within ``reach`` m of
+    ``points`` (n, 3), m (:func:`inflate`'s rule): ``(k0, H)``, ``H[i, j]`` the top (m, world) of column
+    ``k0 + (i, j)`` (its highest such cube's top), 0 where it has none."""
+    r = resolution
+    m = int(math.ceil(reach / r - 1e-9))
+    o = np.arange(-m, m + 1)
+    offs = np.stack(np.meshgrid(o, o, indexing="ij"), axis=-1).reshape(-1, 2)
+    keys, tops = [], []
+    chunk = max(1, 2_000_000 // len(offs))
+    for a in range(0, len(points), chunk):
+        p = points[a:a + chunk]
+        k = np.floor(p[:, :2] / r).astype(np.int64)[:, None, :] + offs[None]  # (n, w, 2) columns
+        lo = k * r
+        gap = np.maximum(np.maximum(lo - p[:, None, :2], p[:, None, :2] - (lo + r)), 0.0)
+        g2 = (gap * gap).sum(axis=2)
+        kept = g2 <= reach * reach * (1.0 + 1e-9)
+        # the highest cube of the column within reach of the point: its z gap at most sqrt(reach^2 - g2)
+        dz = np.sqrt(np.maximum(reach * reach * (1.0 + 1e-9) - g2, 0.0))
+        top = (np.floor((p[:, None, 2] + dz) / r) + 1) * r
+        keys.append(k[kept])
+        tops.append(top[kept])
+    keys, tops = np.concatenate(keys), np.concatenate(tops)
+    k0 = keys.min(axis=0)
+    H = np.zeros(tuple(keys.max(axis=0) - k0 + 1))
+    np.maximum.at(H, tuple((keys - k0).T), tops)
+    return k0, H
+
+
+def column_cylinder(k0: np.ndarray, H: np.ndarray, resolution: float, padding: float, table_height: float) -> dict:
+    """One upright cylinder that, padded by ``padding`` m, holds the columns ``(k0, H)`` (:func:`cloud_columns`)
+    standing on the table top at ``table_height`` m: the smallest circle around their squares, as high as
+    the highest, less the padding."""
+    from scipy.spatial import ConvexHull
+
+    ij = np.argwhere(H > 0)
+    sq = np.array([[0, 0], [0, 1], [1, 0], [1, 1]])
+    xy = ((k0[None, None, :] + ij[:, None, :] + sq[None]) * resolution).reshape(-1, 2)
+    centre, radius = enclosing_circle(xy[ConvexHull(xy).vertices])  # the hull's corners hold the circle
+    return {"shape": "cylinder", "position": (float(centre[0]), float(centre[1])),
+            "radius": max(float(radius) - padding, 1e-3),
+            "height": max(float(H.max()) - table_height - padding + 1e-9, 1e-3)}
+
+
+def column_towers(k0: np.ndarray, H: np.ndarray, resolution: float, padding: float, table_height: float) -> list[dict]:
+    """:func:`hull_towers` of the convex hull of the columns ``(k0, H)`` (:func:`cloud_columns`; each a prism
+    from the table top at ``table_height`` m to its top), each tower less ``padding`` m on every side and
+    on its top (the estimate pads it back): towers that, padded, hold the columns."""
+    from scipy.spatial import ConvexHull
+
+    r = resolution
+    ij = np.argwhere(H > 0)
+    sq = np.array([[0, 0], [0, 1], [1, 0], [1, 1]])
+    xy = ((k0[None, None, :] + ij[:, None, :] + sq[None]) * r).reshape(-1, 2)
+    top = np.repeat(H[ij[:, 0], ij[:, 1]] - table_height, 4)
+    V = np.vstack([np.column_stack([xy, top]), np.column_stack([xy, np.zeros(len(xy))])])
+    V = V[ConvexHull(V).vertices]  # the same hull and towers, from its corners alone
+    out = []
+    for t in hull_towers(V, (0.0, 0.0), 0.0):
+        if t["shape"] == "cylinder":
+            out.append({**t, "radius": max(float(t["radius"]) - padding, 1e-3),
+                        "height": max(float(t["height"]) - padding + 1e-9, 1e-3)})
+        else:
+            sx, sy, sz = t["size"]
+            out.append({**t, "size": (max(float(sx) - 2 * padding, 1e-3), max(float(sy) - 2 * padding, 1e-3),
+                                      max(float(sz) - padding + 1e-9, 1e-3))})
+    return out
+
+
+def column_boxes(k0: np.ndarray, H: np.ndarray, resolution: float, padding: float, table_height: float,
+                 most: int | None = None, gain: float | None = None, keep_out: tuple = ()) -> list[dict]:
+    """Boxes along the world axes (yaw 0) that, each grown by ``padding`` m on every side, hold the columns
+    ``(k0, H)`` (:func:`cloud_columns`) standing on the table top at ``table_height`` m: the columns'
+    height map, whose rectangle is cut in two where that lowers the boxes' summed volume (area x highest
+    column) by at least ``gain`` (:data:`CLOUD_CUT_GAIN`), the best cut first, until ``most``
+    (:data:`CLOUD_BOXES`) boxes. Each box is its columns' rectangle (less the padding) as high as the
+    highest of them (less the padding). With ``keep_out`` (discs ``(x, y, radius)``, m), only the boxes that
+    reach into one are cut, the cut that lowers the volume most, until none does or ``most``."""
+    most = CLOUD_BOXES if most is None else most
+    gain = CLOUD_CUT_GAIN if gain is None else gain
+    r = resolution
+    shape = H.shape
+
+    def fit(x0, x1, y0, y1):  # the occupied bounds of H[x0:x1, y0:y1] and their cost (area x top)
+        sub = H[x0:x1, y0:y1]
+        xs, ys = np.flatnonzero(sub.any(axis=1)), np.flatnonzero(sub.any(axis=0))
+        if not len(xs):
+            return None
+        a, b, c, d = x0 + xs[0], x0 + xs[-1] + 1, y0 + ys[0], y0 + ys[-1] + 1
+        top = float(H[a:b, c:d].max())
+        return (a, b, c, d, top, (b - a) * (d - c) * r * r * (top - table_height))
+
+    def best_cut(leaf):  # the children of the cut that lowers the cost most, and by how much
+        a, b, c, d, _, cost = leaf
+        best = None
+        for axis, (lo_, hi_) in ((0, (a, b)), (1, (c, d))):
+            for t in range(lo_ + 1, hi_):
+                kids = [fit(a, t, c, d), fit(t, b, c, d)] if axis == 0 else [fit(a, b, c, t), fit(a, b, t, d)]
+                kids = [q for q in kids if q is not None]
+                saved = cost - sum(q[5] for q in kids)
+                if len(kids) == 2 and (best is None or saved > best[0]):
+                    best = (saved, kids)
+        return best
+
+    def box(leaf):
+        a, b, c, d, top, _ = leaf
+        x0, x1, y0, y1 = (k0[0] + a) * r, (k0[0] + b) * r, (k0[1] + c) * r, (k0[1] + d) * r
+        return {"shape": "box", "position": (float(0.5 * (x0 + x1)), float(0.5 * (y0 + y1))),
+                "size": (max(float(x1 - x0) - 2 * padding, 1e-3), max(float(y1 - y0) - 2 * padding, 1e-3),
+                         max(top - table_height - padding + 1e-9, 1e-3)), "yaw": 0.0}
+
+    leaves = [fit(0, shape[0], 0, shape[1])]
+    while len(leaves) < most:
+        live = [i for i, q in enumerate(leaves) if not keep_out or _covers([box(q)], keep_out)]
+        cuts = [(best_cut(leaves[i]), i) for i in live]
+        cuts = [(cut, i) for cut, i in cuts if cut is not None and cut[0] >= gain * leaves[i][5]]
+        if not cuts:
+            break
+        (saved, kids), i = max(cuts, key=lambda t: t[0][0])
+        leaves[i:i + 1] = kids
+    return [box(q) for q in leaves]
 
 
 def _column_extent(xy: np.ndarray, u: np.ndarray, resolution: float, padding: float) -> float:
