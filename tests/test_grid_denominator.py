@@ -50,3 +50,23 @@ def test_the_empty_estimate_is_the_exact_empty_map(two_targets):
         assert float(np.max(est.ers)) == 1.0
         np.testing.assert_allclose(ers_estimate_at(alone, bases).reshape(est.ers.shape) * est.cdgt_max_empty,
                                    np.asarray(est.ers) * est.cdgt_max_empty, atol=0.5)
+
+
+def test_a_grid_between_the_estimates_cells_is_a_warning():
+    """A grid whose cells are not the estimate's own (a 6 x 6 grid 0.2 m apart: cells 0.1 m off the target,
+    the estimate's 0.05 m off) is one warning naming the grid's fields: the estimate is read between its
+    cells there; a grid on them, another arrangement of them, and Eq. 4 (no cells of its own) are not."""
+    from ease_of_reach.estimate import load_model, off_cells_warning
+    from ease_of_reach.scene import load_default_scene
+
+    scene = load_default_scene()
+
+    def on(cells, spacing):
+        return scene.model_copy(update={"grid": scene.grid.model_copy(update={"cells": cells, "spacing": spacing})})
+
+    assert off_cells_warning(scene) is None  # 20 x 20, 0.1 m: the estimate's own cells
+    assert off_cells_warning(on(6, 0.3)) is None  # +-0.15, +-0.45, +-0.75: among them
+    w = off_cells_warning(on(6, 0.2))
+    assert w is not None and w.startswith("grid.cells, grid.spacing: the grid's cells lie between") and "\n" not in w
+    assert off_cells_warning(on(5, 0.1)) is not None  # 0, +-0.1, +-0.2: between them
+    assert off_cells_warning(on(6, 0.2), load_model("eq4")) is None

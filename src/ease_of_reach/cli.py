@@ -22,6 +22,7 @@ import argparse
 import math
 import os
 import sys
+import time
 from dataclasses import replace
 from pathlib import Path
 from typing import Callable, Sequence
@@ -139,10 +140,11 @@ def _arm_value(text: str | None) -> str | None:
     return text if is_arm_name(text) else os.fspath(f)
 
 
-def _arm(p):
+def _arm(p, scene: bool = True):
     p.add_argument("--arm", default=None, metavar="NAME|FILE",
-                   help="the arm: a shipped arm's name (see `ers arms`) or an arm file; overrides the scene's "
-                        "arm.name (default: the scene's, else jaco)")
+                   help="the arm: a shipped arm's name (see `ers arms`) or an arm file; "
+                        + ("overrides the scene's arm.name (default: the scene's, else jaco)" if scene
+                           else "default: jaco"))
 
 
 def _seed(p, what: str = "planner seed (default: 0)", default: int = 0):
@@ -313,7 +315,7 @@ def _add_dataset(sub, exact_defaults) -> None:
     )
     d.add_argument("--samples", type=positive_int, required=True, metavar="N",
                    help="number of samples (at least 2; 90 for the paper's Eq. 4, ers train --kind eq4)")
-    _arm(d)
+    _arm(d, scene=False)
     _out(d, "dataset folder (created if missing; written by this process, also with --scheduler)")
     _workers(d, "local worker processes, or the workers of --scheduler local (default: all cores)", metavar="W")
     d.add_argument("--scheduler", type=_scheduler_address, default=None, metavar="ADDRESS",
@@ -802,9 +804,10 @@ def _warn_training_mismatch(scene, source: str | None = None) -> None:
 
 
 def _cmd_estimate(args: argparse.Namespace) -> int:
-    from .estimate import estimate
+    from .estimate import estimate, off_cells_warning
     from .plots import plot_heatmap
 
+    t0 = time.perf_counter()
     scene = _load_scene_arg(args.scene, args.cells, args.spacing, args.arm)
     _check_out_dir(args.out)
     model = _model_arg(args.model, scene, _source(args.scene))  # a refusal first, alone
@@ -819,6 +822,10 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
     cut = _warn_ring_cut(_source(args.scene), scene, m.ers, "ERS_est", "{:.2f}")
     if cut is not None:  # map.json's warnings: every warning of the scene printed
         m.meta["warnings"] = [*m.meta.get("warnings", []), cut]
+    off = off_cells_warning(scene, model)
+    if off is not None:
+        print(f"{PROG}: warning: {_source(args.scene)}: {off}", file=sys.stderr)
+        m.meta["warnings"] = [*m.meta.get("warnings", []), off]
     # every ERS_est 0, and not for the obstacles (the empty scene's too): no base of the grid reaches the target
     if float(m.ers.max()) == 0.0 and (not scene.obstacles or float(estimate(scene.empty(), model).ers.max()) == 0.0):
         _warn_no_base(_source(args.scene), scene, "ERS_est")
@@ -826,8 +833,12 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
     m.save(args.out / "map.json")
     plot_heatmap(m, scene, args.out / "heatmap.png")
     bx, by = m.argmax_xy()
+    total = time.perf_counter() - t0
+    # the estimate's own time, and what this command paid in all where it is more (the model read, a new
+    # target's own empty map computed once and cached, the figure)
+    took = f"{m.seconds * 1e3:.2f} ms" + (f" ({total:.2f} s in all)" if total > 2 * m.seconds + 0.5 else "")
     print(f"estimate: best cell x = {bx:.3f} m, y = {by:.3f} m, ERS_est = {float(m.ers.max()):.3f}; "
-          f"{m.seconds * 1e3:.2f} ms; map: {args.out / 'map.json'}; heatmap: {args.out / 'heatmap.png'}")
+          f"{took}; map: {args.out / 'map.json'}; heatmap: {args.out / 'heatmap.png'}")
     return 0
 
 
@@ -903,7 +914,7 @@ def _cmd_place(args: argparse.Namespace) -> int:
               f"({len(result.path)} poses in place.json)")
     for i, p in enumerate(result.runners_up, start=2):
         print(f"  #{i}: x = {p.x:.3f}, y = {p.y:.3f}, yaw = {p.yaw:.3f}; base ({p.base_xy[0]:.3f}, {p.base_xy[1]:.3f}), "
-              f"ERS_est {p.ers:.2f}")
+              f"ERS_est {p.ers:.2f} (robust {p.robust_ers:.2f})")  # the robust score ranks them
     print(f"files: {args.out / 'place.json'}, {args.out / 'placement.png'}")
     return 0
 

@@ -1271,6 +1271,35 @@ def ring_cut_warning(scene, values, what: str = "empty-scene CDGT", fmt: str = "
             f"{reach:.2f} m; its ring of bases is cut off (grid.cells {need} at this spacing covers it: --cells {need})")
 
 
+def off_cells_warning(scene, model=None) -> str | None:
+    """The warning (one line, naming the scene's grid fields) when ``scene``'s grid cells are not among the
+    cells of the estimate's own empty map (``model``: :func:`estimator`'s; a per-direction estimate with
+    cells, the target at the grid's centre), or None: there the estimate is read between its cells, from
+    the grasps and counts of the cells around, and can miss a gap between obstacles that one base fits in
+    (a 6 x 6 grid 0.2 m apart beside a box: estimated 0 where the exact map has 0.54). A grid through the
+    target whose cells are its own (its spacing a multiple of theirs, the cells on theirs) is read at them."""
+    from .blocking.estimator import grid_shift
+
+    est = estimator(model, None, scene)
+    cells = getattr(base_of(est), "cell_centres", None)
+    if cells is None or not getattr(est, "body_check", False) or grid_shift(scene, cells) is not None:
+        return None
+    dx, dy = (np.asarray(d, dtype=float) for d in cells)
+    x, y = scene.grid_xy()
+    tx, ty = (float(v) for v in scene.target.position[:2])
+
+    def among(v, d):
+        return bool(np.all(np.min(np.abs(np.asarray(v, dtype=float)[:, None] - d[None, :]), axis=1) < 1e-6))
+
+    if among(x - tx, dx) and among(y - ty, dy):
+        return None
+    s = float(dx[1] - dx[0])
+    return (f"grid.cells, grid.spacing: the grid's cells lie between the estimate's own cells ({s:g} m apart, "
+            f"{abs(float(dx[0])) % s:g} m off the target), where it is read from the cells around and can miss a "
+            f"gap between obstacles one base fits in; a grid on them (e.g. --cells {len(dx)} --spacing {s:g}) is "
+            "read at its own cells (check this one with ers exact)")
+
+
 def training_mismatch(scene) -> list[str]:
     """Where ``scene`` leaves what the estimate was measured on (one line each): a target wider or
     narrower, taller or lower than the measured ones, a grasp point not half-way up, an arm base above

@@ -73,7 +73,7 @@ def plot_heatmap(ers_map, scene, path: str | os.PathLike, title: str | None = No
             handles.append(Line2D([], [], color="black", linestyle="--", label="table footprint"))
         if scene.obstacles:
             handles.append(Patch(facecolor="0.55", edgecolor="black", label="obstacle"))
-        handles.append(Patch(facecolor="white", edgecolor="black", label="cup"))
+        handles.append(Patch(facecolor="white", edgecolor="black", label=_target_words(scene)))
 
     if ers.size and float(np.nanmax(ers)) > 0:
         iy, ix = np.unravel_index(int(np.nanargmax(ers)), ers.shape)
@@ -102,6 +102,13 @@ def plot_heatmap(ers_map, scene, path: str | os.PathLike, title: str | None = No
 # ---------------------------------------------------------------------------------------------------
 # Placement and evaluation figures (the paper's Figures 2, 6 and 7)
 # ---------------------------------------------------------------------------------------------------
+
+def _target_words(scene) -> str:
+    """The legend's name of the scene's target(s): "cup" for an upright cylinder, "box" for a box."""
+    kinds = {t.shape for t in scene.targets}
+    words = "cup" if kinds == {"cylinder"} else "box" if kinds == {"box"} else "target"
+    return words + ("s" if len(scene.targets) > 1 else "")
+
 
 def _draw_scene(ax, scene, with_table: bool = True) -> None:
     from matplotlib.patches import Circle, Polygon
