@@ -143,6 +143,13 @@ def test_bad_option_subprocess(tmp_path: Path) -> None:
     assert not (tmp_path / "out").exists()
 
 
+def test_unknown_option_shows_the_commands_usage(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    assert main(["place", "default", "--frobnicate", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("usage: ers place ") and err.strip().endswith("ers place: error: unrecognized arguments: --frobnicate")
+    assert not (tmp_path / "o").exists()
+
+
 def test_out_is_a_file(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     f = tmp_path / "not_a_dir"
     f.write_text("keep me")

@@ -110,3 +110,24 @@ def test_not_a_run_folder(tmp_path, capsys):
     assert err.startswith("ers: error: ") and "not a run folder" in err and err.count("\n") == 1
     assert main(["report", str(tmp_path / "missing")]) == 2
     assert not (tmp_path / "report.html").exists()
+
+
+def test_report_leaves_out_another_runs_grasps(tmp_path, capsys):
+    """A folder an exact map was written to, then an estimate: the exact run's grasps.jsonl is not the
+    estimate's, and the report says so (one warning) instead of counting it under the estimate."""
+    from ease_of_reach.grid import ErsMap
+
+    x = y = np.array([-0.05, 0.05])
+    rec = lambda bx, by, st: json.dumps({"ix": 0, "iy": 0, "base_world": [bx, by, 0.75], "direction": 0,  # noqa: E731
+                                         "status": st})
+    (tmp_path / "grasps.jsonl").write_text("\n".join(rec(0.05, 0.05, "ok") for _ in range(3)) + "\n")
+    ErsMap(kind="exact", x=x, y=y, ers=np.zeros((2, 2)), cdgt=np.zeros((2, 2), dtype=int)).save(tmp_path / "map.json")
+    assert "Grasp outcomes (all cells" in build_report(tmp_path) and capsys.readouterr().err == ""
+    ErsMap(kind="estimate", x=x, y=y, ers=np.zeros((2, 2))).save(tmp_path / "map.json")
+    page = build_report(tmp_path)
+    assert "Grasp outcomes (all cells" not in page and "is left out" in page
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "grasps.jsonl: not this map's grasps" in err
+    (tmp_path / "grasps.jsonl").write_text(rec(0.35, 0.05, "ok") + "\n")  # an exact map's, of other cells
+    ErsMap(kind="exact", x=x, y=y, ers=np.zeros((2, 2)), cdgt=np.zeros((2, 2), dtype=int)).save(tmp_path / "map.json")
+    assert "is left out" in build_report(tmp_path)

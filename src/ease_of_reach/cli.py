@@ -437,6 +437,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_report(sub)
     _add_arms(sub)
     _add_scene_from_points(sub)
+    parser.set_defaults(_commands=sub.choices)  # main: an unknown option is the command's usage error
     return parser
 
 
@@ -1087,7 +1088,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``ers`` console script; returns the exit code."""
     parser = build_parser()
     try:
-        args = parser.parse_args(argv)  # bad arguments: argparse prints usage + message naming the option
+        # bad arguments: argparse prints usage + message naming the option (an unknown option: the command's usage)
+        args, extra = parser.parse_known_args(argv)
+        if extra:
+            commands = getattr(args, "_commands", None) or {}
+            (commands.get(getattr(args, "command", None)) or parser).error(f"unrecognized arguments: {' '.join(extra)}")
     except SystemExit as exc:  # --help/--version (0) or a usage error (2); return it instead of exiting
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
     import warnings

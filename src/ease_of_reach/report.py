@@ -19,6 +19,7 @@ import datetime as _dt
 import html
 import json
 import math
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -156,13 +157,26 @@ def _section_map(run_dir: Path) -> tuple[str, str]:
     grasps = run_dir / "grasps.jsonl"
     if grasps.is_file():
         counts: dict[str, int] = {}
+        bases = set()
         for line in grasps.read_text(encoding="utf-8").splitlines():
             try:
-                st = json.loads(line).get("status", "?")
+                rec = json.loads(line)
             except ValueError:
                 continue
+            st = rec.get("status", "?")
             counts[st] = counts.get(st, 0) + 1
-        if counts:
+            b = rec.get("base_world") or (None, None)
+            bases.add((round(float(b[0]), 6), round(float(b[1]), 6)) if b[0] is not None else None)
+        # the grasps of this map only: an exact map's, at its cells (a folder written again by another
+        # command keeps the grasps.jsonl of the run before: an estimate counts no grasps)
+        cells = {(round(float(x), 6), round(float(y), 6)) for x in d["x"] for y in d["y"]}
+        if counts and (d.get("kind") != "exact" or not bases <= cells):
+            body += ["<h2>Grasp outcomes</h2>", f"<p>{html.escape(str(grasps))} is left out: it is not this map's "
+                     f"({'an estimate counts no grasps' if d.get('kind') != 'exact' else 'its bases are not the map cells'}; "
+                     "a run written into the folder of another)</p>"]
+            print(f"ers: warning: {grasps}: not this map's grasps (another run's, in the same folder): left out "
+                  "of the report", file=sys.stderr)
+        elif counts:
             body += ["<h2>Grasp outcomes (all cells × directions)</h2>",
                      _grid_table(["status", "count"], [[k, v] for k, v in sorted(counts.items())])]
     body += ["<h2>Scene</h2>", _scene_yaml(d.get("scene"))]

@@ -403,8 +403,8 @@ class PointsObstacle(BaseModel):
 
     shape: Literal["points"] = Field(description="shape tag, always 'points' (no unit)")
     file: str = Field(min_length=1, description="the point file (PLY/PCD, world frame, m); relative to the scene file's folder")
-    resolution: float = Field(default=0.01, strict=True, ge=0.002, le=0.1, allow_inf_nan=False,
-                              description="voxel side of the exact engine's octree (m)")
+    resolution: _bounded(0.1, "a point cloud's voxels", 0.002) = Field(
+        default=0.01, description="voxel side of the exact engine's octree (m)")
 
     @field_validator("file")
     @classmethod
