@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -310,3 +311,21 @@ def test_exact_draws_no_bar_into_a_log_file(tmp_path, capsys):
                  "1", "--cache-dir", str(tmp_path / "cache")]) == 0
     captured = capsys.readouterr()
     assert "\r" not in captured.err and "cell/s" not in captured.err and "map:" in captured.out
+
+
+def test_estimate_cache_dir_keeps_a_new_targets_maps_there(tmp_path: Path, monkeypatch) -> None:
+    """``ers estimate --cache-dir DIR``: a target never seen computes its own empty map into DIR (as
+    $ERS_CACHE_DIR would), and the process's own setting is back afterwards."""
+    import yaml
+
+    from ease_of_reach.scene import load_default_scene
+
+    d = load_default_scene().to_dict()
+    d["target"] = {"position": [0.0, 0.0], "radius": 0.035, "height": 0.125}
+    d["grid"] = {"cells": 20, "spacing": 0.1}
+    (tmp_path / "s.yaml").write_text(yaml.safe_dump(d))
+    before = os.environ.get("ERS_CACHE_DIR")
+    assert main(["estimate", str(tmp_path / "s.yaml"), "--out", str(tmp_path / "o"), "--cache-dir",
+                 str(tmp_path / "c"), "--no-progress"]) == 0
+    assert any(p.name.startswith("empty-") for p in (tmp_path / "c").iterdir())
+    assert os.environ.get("ERS_CACHE_DIR") == before

@@ -194,6 +194,14 @@ def _add_exact(sub, exact_defaults) -> None:
     p.set_defaults(func=_cmd_exact)
 
 
+def _cache_env(p) -> None:
+    """``--cache-dir`` of a command whose caches (a new target's empty maps, grasps, fine map, the arm's
+    hulls) are read through ``$ERS_CACHE_DIR``: it sets that for the command and its workers."""
+    p.add_argument("--cache-dir", type=Path, default=None, metavar="DIR",
+                   help="cache of what a new target, mount or arm computes once (default: $ERS_CACHE_DIR or "
+                        "~/.cache/ease_of_reach)")
+
+
 def _add_estimate(sub) -> None:
     """The ``estimate`` command's arguments."""
     e = sub.add_parser("estimate", help="real-time ERS estimate of a scene",
@@ -209,6 +217,7 @@ def _add_estimate(sub) -> None:
     _model(e)
     _grid_overrides(e)
     _no_progress(e)
+    _cache_env(e)
     e.set_defaults(func=_cmd_estimate)
 
 
@@ -231,6 +240,7 @@ def _add_place(sub) -> None:
                          "the one with the best exact ERS (implies --verify)")
     _seed(pl, "planner seed for --verify")
     _grid_overrides(pl)
+    _cache_env(pl)
     pl.add_argument("--objective", choices=("weighted", "min"), default="weighted",
                     help="a scene of several targets: maximise the weighted mean of their ERS (default) or the "
                          "minimum over them")
@@ -1101,8 +1111,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"{PROG}: warning: {_one_line(message)}", file=sys.stderr)
 
     previous = _catch_sigterm()
+    cache_env = os.environ.get("ERS_CACHE_DIR")
     try:
         _remove_stale_out_temps(getattr(args, "out", None))
+        if getattr(args, "cache_dir", None) is not None and args.command in ("estimate", "place"):
+            os.environ["ERS_CACHE_DIR"] = os.fspath(args.cache_dir.resolve())  # this command's and its workers'
         from .exact.executor import bars_drawn
 
         # --no-progress: no bar anywhere in the command (a first use's training, a new target's maps)
@@ -1120,6 +1133,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
     finally:
         _restore_sigterm(previous)
+        if getattr(args, "cache_dir", None) is not None and args.command in ("estimate", "place"):
+            if cache_env is None:  # (main called in a process that goes on: its own setting back)
+                os.environ.pop("ERS_CACHE_DIR", None)
+            else:
+                os.environ["ERS_CACHE_DIR"] = cache_env
 
 
 if __name__ == "__main__":  # pragma: no cover
