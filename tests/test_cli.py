@@ -313,6 +313,7 @@ def test_exact_draws_no_bar_into_a_log_file(tmp_path, capsys):
     assert "\r" not in captured.err and "cell/s" not in captured.err and "map:" in captured.out
 
 
+@pytest.mark.slow
 def test_estimate_cache_dir_keeps_a_new_targets_maps_there(tmp_path: Path, monkeypatch) -> None:
     """``ers estimate --cache-dir DIR``: a target never seen computes its own empty map into DIR (as
     $ERS_CACHE_DIR would), and the process's own setting is back afterwards."""

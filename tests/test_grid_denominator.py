@@ -52,11 +52,14 @@ def test_the_empty_estimate_is_the_exact_empty_map(two_targets):
                                    np.asarray(est.ers) * est.cdgt_max_empty, atol=0.5)
 
 
-def test_a_grid_between_the_estimates_cells_is_a_warning():
-    """A grid whose cells are not the estimate's own (a 6 x 6 grid 0.2 m apart: cells 0.1 m off the target,
-    the estimate's 0.05 m off) is one warning naming the grid's fields: the estimate is read between its
-    cells there; a grid on them, another arrangement of them, and Eq. 4 (no cells of its own) are not."""
-    from ease_of_reach.estimate import load_model, off_cells_warning
+def test_a_grid_between_the_estimates_cells_is_read_at_its_own_cells():
+    """A grid whose cells lie between the estimate's own (a 6 x 6 grid 0.2 m apart: cells 0.1 m off the
+    target, the estimate's 0.05 m off) gets the target's own map on cells through it, read at its own
+    cells with their own grasps (between them it missed a gap one base fits in: 0 where the exact map has
+    0.54); a spacing that no shift puts on them (0.15 m) is one warning naming the grid's fields; a grid on
+    them and Eq. 4 (no cells of its own) are neither."""
+    from ease_of_reach.blocking.estimator import grid_shift
+    from ease_of_reach.estimate import estimator, load_model, off_cells_warning
     from ease_of_reach.scene import load_default_scene
 
     scene = load_default_scene()
@@ -64,9 +67,18 @@ def test_a_grid_between_the_estimates_cells_is_a_warning():
     def on(cells, spacing):
         return scene.model_copy(update={"grid": scene.grid.model_copy(update={"cells": cells, "spacing": spacing})})
 
-    assert off_cells_warning(scene) is None  # 20 x 20, 0.1 m: the estimate's own cells
-    assert off_cells_warning(on(6, 0.3)) is None  # +-0.15, +-0.45, +-0.75: among them
-    w = off_cells_warning(on(6, 0.2))
+    cells = load_model().cell_centres
+    assert grid_shift(scene, cells) is None and off_cells_warning(scene) is None  # 20 x 20, 0.1 m: its own
+    assert grid_shift(on(6, 0.3), cells) is None and off_cells_warning(on(6, 0.3)) is None  # +-0.15 ...: among
+    assert grid_shift(on(6, 0.2), cells) == (-0.05, -0.05) and off_cells_warning(on(6, 0.2)) is None
+    assert grid_shift(on(5, 0.1), cells) == (-0.05, -0.05)  # 0, +-0.1, +-0.2
+    w = off_cells_warning(on(6, 0.15))
     assert w is not None and w.startswith("grid.cells, grid.spacing: the grid's cells lie between") and "\n" not in w
-    assert off_cells_warning(on(5, 0.1)) is not None  # 0, +-0.1, +-0.2: between them
-    assert off_cells_warning(on(6, 0.2), load_model("eq4")) is None
+    assert off_cells_warning(on(6, 0.15), load_model("eq4")) is None
+    six = on(6, 0.2)
+    from ease_of_reach.blocking.estimator import for_scene
+
+    own = for_scene(estimator(load_model(), scene=six), six)
+    dx, dy = own.cell_centres
+    x, y = six.grid_xy()
+    assert all(np.min(np.abs(dx - v)) < 1e-9 for v in x) and all(np.min(np.abs(dy - v)) < 1e-9 for v in y)

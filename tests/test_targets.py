@@ -428,8 +428,8 @@ def test_each_target_is_estimated_on_its_own_empty_map_whichever_is_first() -> N
 
 def test_grid_shift_moves_a_centred_grid_through_the_scenes_cells() -> None:
     """A target off the cells of a grid centred on it gets the shift (m, each in [-s/2, s/2)) that puts
-    the scene's cells among them; none on the cells, for a scene spacing no shift can match, or for the
-    primary target; a scene spacing twice the map's still lines up."""
+    the scene's cells among them, as does a centred grid whose cells lie between the map's; none on the
+    cells or for a scene spacing no shift can match; a scene spacing twice the map's still lines up."""
     from ease_of_reach.blocking.estimator import grid_shift
 
     cells = ((np.arange(20) - 9.5) * 0.1, (np.arange(20) - 9.5) * 0.1)
@@ -448,11 +448,14 @@ def test_grid_shift_moves_a_centred_grid_through_the_scenes_cells() -> None:
     double = two.model_copy(update={"grid": two.grid.model_copy(update={"spacing": 0.2, "cells": 10})})
     assert grid_shift(double.for_target(1), cells) == pytest.approx((-0.003, 0.012))
     assert grid_shift(two.for_target(1), None) is None
-    for n, spacing in ((3, 0.3), (4, 0.2), (21, 0.1)):  # a target at its grid's centre: never shifted
+    for n, spacing in ((20, 0.1), (6, 0.3), (2, 0.1)):  # a target at its grid's centre, the cells on the map's
         one = scene_from_dict(scene_dict([CUP], grid={"cells": n, "spacing": spacing}))
         assert grid_shift(one, cells) is None
+    for n, spacing in ((3, 0.3), (4, 0.2), (21, 0.1)):  # ... between them: through the scene's cells
+        one = scene_from_dict(scene_dict([CUP], grid={"cells": n, "spacing": spacing}))
+        assert grid_shift(one, cells) == pytest.approx((-0.05, -0.05))
     off = scene_from_dict(scene_dict([CUP], grid={"cells": 4, "spacing": 0.2, "center": [0.0, 0.0]}))
-    assert grid_shift(off, cells) is None  # the centre given, on the target
+    assert grid_shift(off, cells) == pytest.approx((-0.05, -0.05))  # the centre given, on the target
     off = scene_from_dict(scene_dict([CUP], grid={"cells": 4, "spacing": 0.2, "center": [0.02, 0.0]}))
     assert grid_shift(off, cells) == pytest.approx((-0.03, -0.05))  # off it: its cells through the scene's
 

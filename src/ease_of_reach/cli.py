@@ -833,13 +833,12 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
     cut = _warn_ring_cut(_source(args.scene), scene, m.ers, "ERS_est", "{:.2f}")
     if cut is not None:  # map.json's warnings: every warning of the scene printed
         m.meta["warnings"] = [*m.meta.get("warnings", []), cut]
-    off = off_cells_warning(scene, model)
-    if off is not None:
-        print(f"{PROG}: warning: {_source(args.scene)}: {off}", file=sys.stderr)
-        m.meta["warnings"] = [*m.meta.get("warnings", []), off]
     # every ERS_est 0, and not for the obstacles (the empty scene's too): no base of the grid reaches the target
     if float(m.ers.max()) == 0.0 and (not scene.obstacles or float(estimate(scene.empty(), model).ers.max()) == 0.0):
         _warn_no_base(_source(args.scene), scene, "ERS_est")
+    elif (off := off_cells_warning(scene, model)) is not None:  # (a grid no base of which reaches: said above)
+        print(f"{PROG}: warning: {_source(args.scene)}: {off}", file=sys.stderr)
+        m.meta["warnings"] = [*m.meta.get("warnings", []), off]
     args.out.mkdir(parents=True, exist_ok=True)
     m.save(args.out / "map.json")
     plot_heatmap(m, scene, args.out / "heatmap.png")

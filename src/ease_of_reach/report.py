@@ -157,20 +157,20 @@ def _section_map(run_dir: Path) -> tuple[str, str]:
     grasps = run_dir / "grasps.jsonl"
     if grasps.is_file():
         counts: dict[str, int] = {}
-        bases = set()
+        xs, ys = np.asarray(d["x"], dtype=float), np.asarray(d["y"], dtype=float)
+        foreign = False  # a line whose base is none of the map's cells (within the files' rounding)
         for line in grasps.read_text(encoding="utf-8").splitlines():
             try:
                 rec = json.loads(line)
-            except ValueError:
+                st = rec.get("status", "?")
+                bx, by = (float(v) for v in rec["base_world"][:2])
+            except (ValueError, TypeError, KeyError, IndexError, AttributeError):
                 continue
-            st = rec.get("status", "?")
             counts[st] = counts.get(st, 0) + 1
-            b = rec.get("base_world") or (None, None)
-            bases.add((round(float(b[0]), 6), round(float(b[1]), 6)) if b[0] is not None else None)
+            foreign = foreign or np.min(np.abs(xs - bx)) > 2e-6 or np.min(np.abs(ys - by)) > 2e-6
         # the grasps of this map only: an exact map's, at its cells (a folder written again by another
         # command keeps the grasps.jsonl of the run before: an estimate counts no grasps)
-        cells = {(round(float(x), 6), round(float(y), 6)) for x in d["x"] for y in d["y"]}
-        if counts and (d.get("kind") != "exact" or not bases <= cells):
+        if counts and (d.get("kind") != "exact" or foreign):
             body += ["<h2>Grasp outcomes</h2>", f"<p>{html.escape(str(grasps))} is left out: it is not this map's "
                      f"({'an estimate counts no grasps' if d.get('kind') != 'exact' else 'its bases are not the map cells'}; "
                      "a run written into the folder of another)</p>"]

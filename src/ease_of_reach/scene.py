@@ -825,22 +825,23 @@ class Scene(BaseModel):
     @property
     def primitive_obstacles(self) -> tuple[BoxObstacle | CylinderObstacle, ...]:
         """Every obstacle as boxes and cylinders (m, rad): itself for a box or cylinder, its bounding
-        box for a mesh, a box per cluster for a point cloud. What the estimate, the plots and the
-        wheelchair's footprint test read (:mod:`ease_of_reach.shapes`)."""
+        box for a mesh, a box per cluster for a point cloud. What Eq. 4, the plots and the wheelchair's
+        footprint test read (:mod:`ease_of_reach.shapes`; the default estimate: :meth:`for_estimate`)."""
         return tuple(p for o in self.obstacles for p in _primitives(o, self.table.height))
 
     def for_estimate(self, towers: bool = True) -> "Scene":
         """This scene with its obstacles as boxes and cylinders (not re-validated): the scene the
         estimators read. A mesh is its hull's towers (:meth:`MeshObstacle.towers`), or with ``towers``
         False its bounding box (:attr:`primitive_obstacles`: what Eq. 4 reads, one Gaussian an obstacle
-        as in the paper); a point cloud a box per cluster that holds the engine's voxels of it
-        (:meth:`PointsObstacle.estimate_primitives`). Itself when every obstacle is already a box or a
-        cylinder."""
+        as in the paper); a point cloud the shapes that hold the engine's voxels of it
+        (:meth:`PointsObstacle.estimate_primitives`), or with ``towers`` False a box per cluster (Eq. 4's).
+        Itself when every obstacle is already a box or a cylinder."""
         if all(isinstance(o, (BoxObstacle, CylinderObstacle)) for o in self.obstacles):
             return self
         h = self.table.height
+        # Eq. 4 (``towers`` False) one Gaussian an obstacle: a cloud's box per cluster, a mesh's bounding box
         obstacles = tuple(p for o in self.obstacles
-                          for p in (o.estimate_primitives(h, self.targets) if isinstance(o, PointsObstacle)
+                          for p in (o.estimate_primitives(h, self.targets) if isinstance(o, PointsObstacle) and towers
                                     else o.towers() if isinstance(o, MeshObstacle) and towers
                                     else _primitives(o, h)))
         return self.model_copy(update={"obstacles": obstacles})

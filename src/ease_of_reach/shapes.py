@@ -813,14 +813,17 @@ class PointsGeometry:
         return [dict(b) for b in self.__dict__["_proxies"]]
 
     def estimate_proxies(self, padding: float = 0.01, keep_out: tuple = ()) -> list[dict]:
-        """Boxes that, padded as the estimate pads a box (its sides moved out by ``padding`` m, the exact
-        engine's default), hold the exact engine's voxels of the cloud (:meth:`voxel_centres` at that
-        padding), m, rad: what the estimates read (their body check and blocking). Per cluster, the smaller
-        in volume of (1) its :meth:`proxies` box grown to the voxels' reach along its sides and its top and
-        (2) the voxel columns' height map cut into at most :data:`CLOUD_BOXES` boxes along the world axes
-        (:func:`column_boxes`), each as high as its highest column: two objects closer than two voxels are
-        one cluster, and one box around both stood as high as the taller over the gap and the lower one
-        (a scan of Table 1's scene 2: its two boxes, 18 and 33 cm high, were one 62 x 37 x 34 cm box). The
+        """Boxes and upright cylinders that, padded as the estimate pads them (sides and radius moved out by
+        ``padding`` m, the exact engine's default and the shipped models': another padding is not what they
+        were built for), hold the exact engine's voxels of the cloud (:meth:`voxel_centres` at that padding),
+        m, rad: what the default estimate reads (its body check and blocking). Per cluster, the least in volume
+        (each shape more counted :data:`CLOUD_CUT_GAIN` of it) of four readings: its :meth:`proxies` box grown
+        to the voxels' reach along its sides and its top; one cylinder around the voxel columns
+        (:func:`column_cylinder`); the columns' height map cut into at most :data:`CLOUD_BOXES` boxes along
+        the world axes (:func:`column_boxes`), each as high as its highest column (two objects closer than
+        two voxels are one cluster, and one box around both stood as high as the taller over the gap and the
+        lower one: a scan of Table 1's scene 2, its two boxes 18 and 33 cm high were one 62 x 37 x 34 cm box);
+        the towers of the columns' hull (:func:`column_towers`). The
         box around the points alone left the voxels' last part out (up to a voxel side), and with it the
         collisions an arm's home makes there (a base 6 cm from a cloud estimated 0.80 where the engine
         finds every direction in collision). ``keep_out``: discs ``(x, y, radius)``, m (the scene's
@@ -832,19 +835,18 @@ class PointsGeometry:
         if key not in self.__dict__:
             r, pad = self.resolution, padding + self.spread
             boxes = []
-            for idx, b in zip(self.clusters, self.proxies()):
+            for ci, (idx, b) in enumerate(zip(self.clusters, self.proxies())):
                 p = self.points[idx]
+                k0, H = self._columns(ci, padding)
                 c, s = math.cos(b["yaw"]), math.sin(b["yaw"])
                 u, v = np.array([c, s]), np.array([-s, c])
                 hi_u, lo_u = _column_extent(p[:, :2], u, r, pad), -_column_extent(p[:, :2], -u, r, pad)
                 hi_v, lo_v = _column_extent(p[:, :2], v, r, pad), -_column_extent(p[:, :2], -v, r, pad)
-                # the top: the highest cube within the padding of the highest point, in its own column
-                top = (math.floor((float(p[:, 2].max()) + pad) / r) + 1) * r - self.table_height - padding
+                top = float(H.max()) - self.table_height - padding  # the highest column's top
                 uc, vc = 0.5 * (hi_u + lo_u), 0.5 * (hi_v + lo_v)
                 one = {**b, "position": (float(c * uc - s * vc), float(s * uc + c * vc)),
                        "size": (max(hi_u - lo_u - 2 * padding, 1e-3), max(hi_v - lo_v - 2 * padding, 1e-3),
                                 max(top + 1e-9, 1e-3))}
-                k0, H = cloud_columns(p, r, pad)
                 options = [[one], [column_cylinder(k0, H, r, padding, self.table_height)],
                            column_boxes(k0, H, r, padding, self.table_height),
                            column_towers(k0, H, r, padding, self.table_height)]
@@ -857,6 +859,15 @@ class PointsGeometry:
                 boxes.extend(min(clear, key=lambda o: _volume(o) * (1.0 + CLOUD_CUT_GAIN * (len(o) - 1))))
             object.__setattr__(self, key, tuple(boxes))
         return [dict(b) for b in self.__dict__[key]]
+
+    def _columns(self, cluster: int, padding: float) -> tuple[np.ndarray, np.ndarray]:
+        """:func:`cloud_columns` of cluster ``cluster`` at ``padding`` m (plus :attr:`spread`), computed once (a
+        target moved in the viewer reads the same columns)."""
+        key = f"_columns_{cluster}_{float(padding)!r}"
+        if key not in self.__dict__:
+            object.__setattr__(self, key, cloud_columns(self.points[self.clusters[cluster]], self.resolution,
+                                                        padding + self.spread))
+        return self.__dict__[key]
 
 
 #: At most this many boxes a cluster of a cloud for the estimates (:func:`column_boxes`): a fixed choice

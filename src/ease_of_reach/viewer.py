@@ -847,8 +847,7 @@ def serve(scene, host: str = "127.0.0.1", port: int = 8080, block: bool = True, 
     try:
         import viser  # noqa: F401
     except ImportError:  # pragma: no cover - the extra is installed by make test and CI
-        raise ErsError("ers view needs viser: in a checkout, make extras (an installed package: pip install "
-                       "'viser==1.1.1', the version pyproject.toml's view extra pins)") from None
+        raise ErsError("ers view needs viser: pip install 'ease_of_reach[view]' (in a checkout: make extras)") from None
     model = estimator(model, scene=scene)
     import logging
 

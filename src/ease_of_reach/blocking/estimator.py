@@ -170,22 +170,20 @@ def own_geometry(scene) -> list[str]:
 def grid_shift(scene, cells) -> tuple[float, float] | None:
     """(sx, sy), m, each in [-s/2, s/2): how far the cells of a grid of spacing s centred on ``scene``'s
     target (``cells``: an estimator's cup-relative cell centres, dx (nx,), dy (ny,), m) must move so that
-    ``scene``'s own grid cells (:meth:`~ease_of_reach.scene.Scene.grid_xy`) are among them, for a target
-    that is not the centre of ``scene``'s grid (a scene's second target, :meth:`~ease_of_reach.scene.Scene.for_target`,
-    or a grid given ``grid.center`` off the target). None for a target at the grid's centre (whatever its
-    cells: such a scene reads the model's own map, between its cells where they differ), where the cells
+    ``scene``'s own grid cells (:meth:`~ease_of_reach.scene.Scene.grid_xy`) are among them: a target that
+    is not the centre of ``scene``'s grid (a scene's second target, :meth:`~ease_of_reach.scene.Scene.for_target`,
+    or a grid given ``grid.center`` off the target), or a grid whose cells lie between the model's (a
+    6 x 6 grid 0.2 m apart: its cells 0.1 m off the target, the model's 0.05 m). None where the cells
     already are among them, where no shift can make them so (a scene spacing that is not a whole multiple
     of s), or without ``cells``.
 
     Why: the body check reads a base at the cached grasps of its cell, and between the cells at those of
-    the cells around; a target off the grid's centre stands anywhere on the scene's cells, and its own map
-    on cells shifted by this is read at the scene's cells at their own grasps, as the exact map is."""
+    the cells around, which miss a gap between obstacles one base fits in (the 6 x 6 grid beside a box:
+    estimated 0 where the exact map has 0.54); the target's own map on cells shifted by this is read at
+    the scene's cells at their own grasps, as the exact map is."""
     if cells is None:
         return None
     tx, ty = (float(v) for v in scene.target.position[:2])
-    cx, cy = (float(v) for v in scene.grid_center)
-    if abs(cx - tx) < 1e-12 and abs(cy - ty) < 1e-12:
-        return None
     dx, dy = (np.asarray(d, dtype=float) for d in cells)
     if len(dx) < 2 or len(dy) < 2:
         return None
