@@ -997,7 +997,8 @@ def column_boxes(k0: np.ndarray, H: np.ndarray, resolution: float, padding: floa
     ``(k0, H)`` (:func:`cloud_columns`) standing on the table top at ``table_height`` m: the columns'
     height map, whose rectangle is cut in two where that lowers the boxes' summed volume (area x highest
     column) by at least ``gain`` (:data:`CLOUD_CUT_GAIN`), the best cut first, until ``most``
-    (:data:`CLOUD_BOXES`) boxes. Each box is its columns' rectangle (less the padding) as high as the
+    (:data:`CLOUD_BOXES`) boxes. Each piece is the least in footprint of its columns' rectangle along the
+    axes, their smallest turned rectangle and their smallest circle (less the padding), as high as the
     highest of them (less the padding). With ``keep_out`` (discs ``(x, y, radius)``, m), only the boxes that
     reach into one are cut, the cut that lowers the volume most, until none does or ``most``."""
     most = CLOUD_BOXES if most is None else most
@@ -1033,6 +1034,30 @@ def column_boxes(k0: np.ndarray, H: np.ndarray, resolution: float, padding: floa
                 "size": (max(float(x1 - x0) - 2 * padding, 1e-3), max(float(y1 - y0) - 2 * padding, 1e-3),
                          max(top - table_height - padding + 1e-9, 1e-3)), "yaw": 0.0}
 
+    def shape_of(leaf):  # the leaf's columns in the least footprint: its rectangle, turned rectangle or circle
+        from scipy.spatial import ConvexHull
+
+        a, b, c, d, top, _ = leaf
+        ij = np.argwhere(H[a:b, c:d] > 0) + [a, c]
+        sq = np.array([[0, 0], [0, 1], [1, 0], [1, 1]])
+        xy = ((k0[None, None, :] + ij[:, None, :] + sq[None]) * r).reshape(-1, 2)
+        try:
+            xy = xy[ConvexHull(xy).vertices]
+        except Exception:  # (collinear corners: every one kept)
+            pass
+        h = max(top - table_height - padding + 1e-9, 1e-3)
+        options = [box(leaf)]
+        centre, size, yaw = _oriented_rect(xy)
+        options.append({"shape": "box", "position": (float(centre[0]), float(centre[1])),
+                        "size": (max(float(size[0]) + 2e-9 - 2 * padding, 1e-3),
+                                 max(float(size[1]) + 2e-9 - 2 * padding, 1e-3), h), "yaw": float(yaw)})
+        centre, radius = enclosing_circle(xy)
+        options.append({"shape": "cylinder", "position": (float(centre[0]), float(centre[1])),
+                        "radius": max(float(radius) - padding, 1e-3), "height": h})
+        area = [(o["size"][0] + 2 * padding) * (o["size"][1] + 2 * padding) if o["shape"] == "box"
+                else math.pi * (o["radius"] + padding) ** 2 for o in options]
+        return options[int(np.argmin(area))]
+
     leaves = [fit(0, shape[0], 0, shape[1])]
     while len(leaves) < most:
         live = [i for i, q in enumerate(leaves) if not keep_out or _covers([box(q)], keep_out)]
@@ -1042,7 +1067,7 @@ def column_boxes(k0: np.ndarray, H: np.ndarray, resolution: float, padding: floa
             break
         (saved, kids), i = max(cuts, key=lambda t: t[0][0])
         leaves[i:i + 1] = kids
-    return [box(q) for q in leaves]
+    return [shape_of(q) for q in leaves]
 
 
 def _column_extent(xy: np.ndarray, u: np.ndarray, resolution: float, padding: float) -> float:
