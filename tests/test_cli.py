@@ -149,6 +149,9 @@ def test_unknown_option_shows_the_commands_usage(tmp_path: Path, capsys: pytest.
     err = capsys.readouterr().err
     assert err.startswith("usage: ers place ") and err.strip().endswith("ers place: error: unrecognized arguments: --frobnicate")
     assert not (tmp_path / "o").exists()
+    assert main(["--frobnicate", "place", "default", "--out", str(tmp_path / "o")]) == 2  # before it: the top level's
+    err = capsys.readouterr().err
+    assert err.startswith("usage: ers [") and err.strip().endswith("ers: error: unrecognized arguments: --frobnicate")
 
 
 def test_out_is_a_file(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:

@@ -1101,7 +1101,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         args, extra = parser.parse_known_args(argv)
         if extra:
             commands = getattr(args, "_commands", None) or {}
-            (commands.get(getattr(args, "command", None)) or parser).error(f"unrecognized arguments: {' '.join(extra)}")
+            words = list(sys.argv[1:] if argv is None else argv)
+            cmd = getattr(args, "command", None)
+            # the command's usage when every unknown word follows the command's name, else the top level's
+            after = cmd in words and all(w in words[words.index(cmd) + 1:] for w in extra)
+            ((commands.get(cmd) if after else None) or parser).error(f"unrecognized arguments: {' '.join(extra)}")
     except SystemExit as exc:  # --help/--version (0) or a usage error (2); return it instead of exiting
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
     import warnings
