@@ -135,6 +135,24 @@ def test_estimate_shapes_of_a_cloud_hold_the_engine_voxels(files, tmp_path, reso
     assert sc.for_estimate().obstacles == est and sc.body_obstacles() == est
 
 
+def test_estimate_shapes_of_a_downsampled_cloud_hold_its_voxels(files, tmp_path, monkeypatch):
+    """A cloud of more points than :data:`~ease_of_reach.shapes.MAX_POINTS` is kept as its voxel centres, each
+    a file's point up to half a voxel diagonal away (``spread``): the shapes the estimates read still hold
+    the engine's voxels, which are grown by that spread too."""
+    monkeypatch.setattr(shapes, "MAX_POINTS", 1000)
+    trimesh.PointCloud(world_box_points(6000, seed=5)).export(tmp_path / "d.ply")
+    shapes._points_geometry.cache_clear()
+    try:
+        with pytest.warns(UserWarning, match="downsampled"):
+            sc = make_scene([{"shape": "points", "file": str(tmp_path / "d.ply"), "resolution": 0.02}], GRID)
+            geo = sc.obstacles[0].geometry(TABLE)
+        assert geo.spread > 0
+        est = sc.obstacles[0].estimate_primitives(TABLE, sc.targets)
+        assert _cubes_held(geo.voxel_centres(0.01), geo.resolution, est, 0.01).all()
+    finally:
+        shapes._points_geometry.cache_clear()
+
+
 def test_estimate_reads_two_objects_of_one_cluster_apart(files, tmp_path):
     """A tall box and a low round one 1 cm apart are one cluster; the estimates read them as a box and a
     cylinder (each holding its voxels), not as one box as high as the taller over both."""
