@@ -833,15 +833,14 @@ class PointsGeometry:
         keep_out = tuple(tuple(float(v) for v in d) for d in keep_out)
         key = f"_estimate_proxies_{float(padding)!r}_{keep_out!r}"
         if key not in self.__dict__:
-            r, pad = self.resolution, padding + self.spread
+            r = self.resolution
             boxes = []
             for ci, (idx, b) in enumerate(zip(self.clusters, self.proxies())):
-                p = self.points[idx]
                 k0, H = self._columns(ci, padding)
                 c, s = math.cos(b["yaw"]), math.sin(b["yaw"])
-                u, v = np.array([c, s]), np.array([-s, c])
-                hi_u, lo_u = _column_extent(p[:, :2], u, r, pad), -_column_extent(p[:, :2], -u, r, pad)
-                hi_v, lo_v = _column_extent(p[:, :2], v, r, pad), -_column_extent(p[:, :2], -v, r, pad)
+                xy = column_outline(k0, H, r)
+                pu, pv = xy @ [c, s], xy @ [-s, c]  # the columns' reach along the box's sides (plus 1e-9 m)
+                hi_u, lo_u, hi_v, lo_v = pu.max() + 1e-9, pu.min() - 1e-9, pv.max() + 1e-9, pv.min() - 1e-9
                 top = float(H.max()) - self.table_height - padding  # the highest column's top
                 uc, vc = 0.5 * (hi_u + lo_u), 0.5 * (hi_v + lo_v)
                 one = {**b, "position": (float(c * uc - s * vc), float(s * uc + c * vc)),
@@ -951,16 +950,31 @@ def cloud_columns(points: np.ndarray, resolution: float, reach: float) -> tuple[
     return k0, H
 
 
+def _column_corners(k0: np.ndarray, ij: np.ndarray, resolution: float) -> np.ndarray:
+    """(4n, 2): the corners (m, world xy) of the squares of columns ``k0 + ij`` (ij (n, 2))."""
+    sq = np.array([[0, 0], [0, 1], [1, 0], [1, 1]])
+    return ((k0[None, None, :] + ij[:, None, :] + sq[None]) * resolution).reshape(-1, 2)
+
+
+def column_outline(k0: np.ndarray, H: np.ndarray, resolution: float, rect: tuple | None = None) -> np.ndarray:
+    """The corners (k, 2), m, of the convex hull of the squares of the columns ``(k0, H)`` (:func:`cloud_columns`)
+    that have a cube, those within ``rect`` ``(a, b, c, d)`` (``H[a:b, c:d]``) alone if given: what holds
+    them (every corner where qhull cannot hull them)."""
+    from scipy.spatial import ConvexHull
+
+    a, b, c, d = rect if rect is not None else (0, H.shape[0], 0, H.shape[1])
+    xy = _column_corners(k0, np.argwhere(H[a:b, c:d] > 0) + [a, c], resolution)
+    try:
+        return xy[ConvexHull(xy).vertices]
+    except Exception:  # (collinear corners)
+        return xy
+
+
 def column_cylinder(k0: np.ndarray, H: np.ndarray, resolution: float, padding: float, table_height: float) -> dict:
     """One upright cylinder that, padded by ``padding`` m, holds the columns ``(k0, H)`` (:func:`cloud_columns`)
     standing on the table top at ``table_height`` m: the smallest circle around their squares, as high as
     the highest, less the padding."""
-    from scipy.spatial import ConvexHull
-
-    ij = np.argwhere(H > 0)
-    sq = np.array([[0, 0], [0, 1], [1, 0], [1, 1]])
-    xy = ((k0[None, None, :] + ij[:, None, :] + sq[None]) * resolution).reshape(-1, 2)
-    centre, radius = enclosing_circle(xy[ConvexHull(xy).vertices])  # the hull's corners hold the circle
+    centre, radius = enclosing_circle(column_outline(k0, H, resolution))  # the hull's corners hold the circle
     return {"shape": "cylinder", "position": (float(centre[0]), float(centre[1])),
             "radius": max(float(radius) - padding, 1e-3),
             "height": max(float(H.max()) - table_height - padding + 1e-9, 1e-3)}
@@ -972,10 +986,8 @@ def column_towers(k0: np.ndarray, H: np.ndarray, resolution: float, padding: flo
     on its top (the estimate pads it back): towers that, padded, hold the columns."""
     from scipy.spatial import ConvexHull
 
-    r = resolution
     ij = np.argwhere(H > 0)
-    sq = np.array([[0, 0], [0, 1], [1, 0], [1, 1]])
-    xy = ((k0[None, None, :] + ij[:, None, :] + sq[None]) * r).reshape(-1, 2)
+    xy = _column_corners(k0, ij, resolution)
     top = np.repeat(H[ij[:, 0], ij[:, 1]] - table_height, 4)
     V = np.vstack([np.column_stack([xy, top]), np.column_stack([xy, np.zeros(len(xy))])])
     V = V[ConvexHull(V).vertices]  # the same hull and towers, from its corners alone
@@ -1035,16 +1047,8 @@ def column_boxes(k0: np.ndarray, H: np.ndarray, resolution: float, padding: floa
                          max(top - table_height - padding + 1e-9, 1e-3)), "yaw": 0.0}
 
     def shape_of(leaf):  # the leaf's columns in the least footprint: its rectangle, turned rectangle or circle
-        from scipy.spatial import ConvexHull
-
         a, b, c, d, top, _ = leaf
-        ij = np.argwhere(H[a:b, c:d] > 0) + [a, c]
-        sq = np.array([[0, 0], [0, 1], [1, 0], [1, 1]])
-        xy = ((k0[None, None, :] + ij[:, None, :] + sq[None]) * r).reshape(-1, 2)
-        try:
-            xy = xy[ConvexHull(xy).vertices]
-        except Exception:  # (collinear corners: every one kept)
-            pass
+        xy = column_outline(k0, H, r, (a, b, c, d))
         h = max(top - table_height - padding + 1e-9, 1e-3)
         options = [box(leaf)]
         centre, size, yaw = _oriented_rect(xy)
@@ -1068,26 +1072,6 @@ def column_boxes(k0: np.ndarray, H: np.ndarray, resolution: float, padding: floa
         (saved, kids), i = max(cuts, key=lambda t: t[0][0])
         leaves[i:i + 1] = kids
     return [shape_of(q) for q in leaves]
-
-
-def _column_extent(xy: np.ndarray, u: np.ndarray, resolution: float, padding: float) -> float:
-    """How far (m) along the unit horizontal direction ``u`` the voxel columns within ``padding`` m of a point
-    of ``xy`` (n, 2), m, reach (a column of voxels of side ``resolution`` m is kept where its square comes
-    within the padding: :func:`inflate`'s rule in a point's own layer), plus 1e-9 m. Only the points within
-    the columns' reach of the farthest can hold the farthest column."""
-    r = resolution
-    proj = xy @ u
-    lead = r * (abs(u[0]) + abs(u[1]))  # a column reaches at most this beyond the padding along u
-    cand = xy[proj >= proj.max() - lead - 1e-9]
-    m = int(math.ceil(padding / r - 1e-9))
-    o = np.arange(-m, m + 1)
-    offs = np.stack(np.meshgrid(o, o, indexing="ij"), axis=-1).reshape(-1, 2)
-    k = np.floor(cand / r).astype(np.int64)[:, None, :] + offs[None]  # (n, w, 2) columns
-    lo = k * r
-    gap = np.maximum(np.maximum(lo - cand[:, None, :], cand[:, None, :] - (lo + r)), 0.0)
-    kept = (gap * gap).sum(axis=2) <= padding * padding * (1.0 + 1e-9)
-    far = lo @ u + r * (max(u[0], 0.0) + max(u[1], 0.0))  # each column's farthest corner along u
-    return float(far[kept].max()) + 1e-9
 
 
 @cached("shapes._points_geometry", 32, "a point-cloud file's voxels and clusters per file stamp, resolution and table")
